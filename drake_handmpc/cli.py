@@ -1,0 +1,67 @@
+"""The ``drake-handmpc`` command: one subcommand per job.
+
+Each subcommand lives in its own module that defines ``add_arguments(parser)``
+and ``run(args) -> int``; modules are imported only when their subcommand runs,
+so ``drake-handmpc --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("drake_handmpc.experiments.demo", "the main job: push, reach the wall, recover"),
+    "lipm-walk": ("drake_handmpc.experiments.lipm_walk", "Stage-1 MPC walking the reduced LIPM plant"),
+    "bench-mpc": ("drake_handmpc.experiments.bench_mpc", "Stage-1 MPC solve times, two solvers"),
+    "bench-miqp": ("drake_handmpc.experiments.bench_miqp", "contact MIQP back ends (paper Table I)"),
+    "qp-compare": ("drake_handmpc.experiments.qp_compare", "QP1 vs QP2 sweep (paper Sec. V-B)"),
+    "lipm-push": ("drake_handmpc.experiments.lipm_push", "push toward a wall on the reduced model"),
+    "stand": ("drake_handmpc.experiments.humanoid_runs", "humanoid stands under the ID controller"),
+    "walk": ("drake_handmpc.experiments.humanoid_runs", "humanoid walks, driven by the Stage-1 MPC"),
+    "reach": ("drake_handmpc.experiments.humanoid_runs", "humanoid reaches a wall point, holds a force"),
+    "bench-wbc": ("drake_handmpc.experiments.bench_wbc", "whole-body controller tick and real-time factor"),
+    "push-sweep": ("drake_handmpc.experiments.push_sweep", "max recoverable impulse (paper Fig. 4)"),
+    "push-map": ("drake_handmpc.experiments.push_map", "push direction x gait phase robustness map"),
+    "bench-sweep": ("drake_handmpc.experiments.bench_sweep", "sweep executors, cases per second"),
+}
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The top-level parser; only ``command``'s module is imported for its arguments."""
+    parser = argparse.ArgumentParser(prog="drake-handmpc", description=__doc__)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module_name, help_text) in COMMANDS.items():
+        subparser = subparsers.add_parser(name, help=help_text, description=help_text)
+        if name == command:
+            module = importlib.import_module(module_name)
+            if _takes_name(module):
+                module.add_arguments(subparser, name)
+            else:
+                module.add_arguments(subparser)
+    return parser
+
+
+def _takes_name(module) -> bool:
+    """Modules serving several subcommands accept the subcommand name too."""
+    import inspect
+
+    return len(inspect.signature(module.add_arguments).parameters) == 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command if command in COMMANDS else None)
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    module = importlib.import_module(COMMANDS[args.command][0])
+    return int(module.run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
