@@ -1,0 +1,238 @@
+"""Typed configuration schemas, one dataclass per concern.
+
+Every schema loads with ``pydrake.common.yaml.yaml_load_typed`` (plain float,
+int, str and list fields, all with defaults) and has a ``validate()`` that
+raises :class:`~drake_handmpc.errors.ConfigError` naming the field and its
+value, e.g. ``"mpc.period_s=0.0 must be finite and > 0"``. The loader accepts
+NaN and negative numbers, so call ``validate()`` after every load.
+
+Defaults are the paper's (Mason et al., ICRA 2018, Sec. V-C): mass 62.5 kg, CoM
+height 0.78 m, MPC step 0.1 s over 1.6 s, single support 1.0 s, double support
+0.1 s, conservative support polygon scaled by 0.1.
+
+New schemas are appended at the END of this file. No ``from __future__ import
+annotations`` here: ``yaml_load_typed`` needs the field types as real types.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import (
+    require_finite_scalar,
+    require_nonnegative,
+    require_positive,
+    require_positive_int,
+)
+
+SIDES = ("left", "right")
+"""The two foot sides; the left foot is on the +y side of the right one."""
+
+MPC_SOLVERS = ("daqp", "osqp")
+"""Stage-1 QP back ends: daqp (dual active set, the fast one) or Drake's OSQP."""
+
+
+def _prefixed(prefix: str, name: str) -> str:
+    return f"{prefix}.{name}" if prefix else name
+
+
+@dataclass
+class RobotConfig:
+    """The robot as the LIPM sees it: a point mass at constant height on two box feet."""
+
+    mass_kg: float = 62.5
+    """Total mass in kilograms (paper: 62.5 kg)."""
+    com_height_m: float = 0.78
+    """Constant CoM height above the ground in metres (paper: 0.78 m)."""
+    foot_length_m: float = 0.22
+    """Foot sole length along world x, in metres (feet keep zero yaw)."""
+    foot_width_m: float = 0.12
+    """Foot sole width along world y, in metres."""
+
+    def validate(self, prefix: str = "robot") -> "RobotConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        for name in ("mass_kg", "com_height_m", "foot_length_m", "foot_width_m"):
+            require_positive(_prefixed(prefix, name), getattr(self, name))
+        return self
+
+
+@dataclass
+class GaitConfig:
+    """Fixed gait timing and the footstep kinematic limits.
+
+    A gait cycle is one double-support phase followed by one single-support
+    phase; the cycle starts at t = 0 in double support with both feet at
+    ``(0, +-nominal_step_width_m / 2)``. Step limits are relative to the
+    previous foot (the stance foot for the next step).
+    """
+
+    single_support_s: float = 1.0
+    """Single-support duration in seconds (paper: 1.0 s)."""
+    double_support_s: float = 0.1
+    """Double-support duration in seconds (paper: 0.1 s)."""
+    max_step_length_m: float = 0.3
+    """Largest |x| offset of a footstep from the previous foot, in metres."""
+    min_step_width_m: float = 0.15
+    """Smallest lateral distance between consecutive feet, in metres."""
+    max_step_width_m: float = 0.4
+    """Largest lateral distance between consecutive feet, in metres."""
+    nominal_step_width_m: float = 0.2
+    """Lateral foot distance at rest and the initial stance, in metres."""
+    first_stance_side: str = "left"
+    """The foot that stays on the ground during the first single support."""
+
+    def validate(self, prefix: str = "gait") -> "GaitConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        require_positive(_prefixed(prefix, "single_support_s"), self.single_support_s)
+        require_nonnegative(_prefixed(prefix, "double_support_s"), self.double_support_s)
+        require_positive(_prefixed(prefix, "max_step_length_m"), self.max_step_length_m)
+        require_nonnegative(_prefixed(prefix, "min_step_width_m"), self.min_step_width_m)
+        require_positive(_prefixed(prefix, "max_step_width_m"), self.max_step_width_m)
+        require_positive(_prefixed(prefix, "nominal_step_width_m"), self.nominal_step_width_m)
+        if self.max_step_width_m < self.min_step_width_m:
+            raise ConfigError(
+                f"{_prefixed(prefix, 'max_step_width_m')}={self.max_step_width_m!r} must be >= "
+                f"{_prefixed(prefix, 'min_step_width_m')}={self.min_step_width_m!r}"
+            )
+        if not self.min_step_width_m <= self.nominal_step_width_m <= self.max_step_width_m:
+            raise ConfigError(
+                f"{_prefixed(prefix, 'nominal_step_width_m')}={self.nominal_step_width_m!r} "
+                f"must lie in [min_step_width_m, max_step_width_m] = "
+                f"[{self.min_step_width_m!r}, {self.max_step_width_m!r}]"
+            )
+        if self.first_stance_side not in SIDES:
+            raise ConfigError(
+                f"{_prefixed(prefix, 'first_stance_side')}={self.first_stance_side!r} "
+                f"must be one of {SIDES}"
+            )
+        return self
+
+
+@dataclass
+class MpcConfig:
+    """Stage-1 walking MPC (Herdt et al. 2010 with the slack S of paper Sec. IV-A).
+
+    The cost is ``0.5 * (jerk_weight |U|^2 + velocity_weight |V - v_ref|^2 +
+    zmp_weight |Z - foot centre|^2 + slack_weight |S|^2)`` summed over both axes
+    and the horizon (U in m/s^3, V in m/s, Z and S in m).
+    """
+
+    period_s: float = 0.1
+    """MPC step T in seconds (paper: 0.1 s)."""
+    horizon_steps: int = 16
+    """Horizon length N in steps (paper: 16, i.e. 1.6 s)."""
+    jerk_weight: float = 1e-4
+    """Weight on CoM jerk squared, per (m/s^3)^2."""
+    velocity_weight: float = 1.0
+    """Weight on CoM velocity tracking error squared, per (m/s)^2."""
+    zmp_weight: float = 10.0
+    """Weight on the ZMP distance to the support foot centre squared, per m^2."""
+    slack_weight: float = 1e5
+    """Weight on the ZMP slack S squared, per m^2; large so stepping is preferred."""
+    footstep_regularization_weight: float = 1e-2
+    """Pulls footsteps no ZMP sample depends on to the nominal stride, per m^2."""
+    support_polygon_scale: float = 0.1
+    """Conservative polygon = foot box scaled by this factor about its centre (paper: 0.1)."""
+    max_slack_m: float = 0.5
+    """Bound on |S| per axis in metres, keeping the QP bounded."""
+    solver: str = "daqp"
+    """QP back end, one of MPC_SOLVERS."""
+    osqp_eps: float = 1e-5
+    """OSQP absolute and relative tolerance (1e-3, OSQP's default, leaves cm of ZMP error)."""
+    max_solver_iterations: int = 2000
+    """Iteration cap per solve; a solve hitting it counts as failed."""
+
+    def validate(self, prefix: str = "mpc") -> "MpcConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        require_positive(_prefixed(prefix, "period_s"), self.period_s)
+        require_positive_int(_prefixed(prefix, "horizon_steps"), self.horizon_steps)
+        for name in ("jerk_weight", "velocity_weight", "slack_weight"):
+            require_positive(_prefixed(prefix, name), getattr(self, name))
+        require_nonnegative(_prefixed(prefix, "zmp_weight"), self.zmp_weight)
+        require_positive(
+            _prefixed(prefix, "footstep_regularization_weight"),
+            self.footstep_regularization_weight,
+        )
+        scale = require_positive(_prefixed(prefix, "support_polygon_scale"),
+                                 self.support_polygon_scale)
+        if scale > 1.0:
+            raise ConfigError(
+                f"{_prefixed(prefix, 'support_polygon_scale')}={self.support_polygon_scale!r} "
+                "must be in (0, 1]: the conservative polygon lies inside the foot"
+            )
+        require_positive(_prefixed(prefix, "max_slack_m"), self.max_slack_m)
+        if self.solver not in MPC_SOLVERS:
+            raise ConfigError(
+                f"{_prefixed(prefix, 'solver')}={self.solver!r} must be one of {MPC_SOLVERS}"
+            )
+        require_positive(_prefixed(prefix, "osqp_eps"), self.osqp_eps)
+        require_positive_int(_prefixed(prefix, "max_solver_iterations"),
+                             self.max_solver_iterations)
+        return self
+
+
+def gait_ticks(gait: GaitConfig, mpc: MpcConfig) -> tuple[int, int]:
+    """The gait durations as whole MPC steps: (single_support_ticks, double_support_ticks).
+
+    Raises ConfigError unless both durations are multiples of ``mpc.period_s``
+    (to 1e-9 relative), the single support lasts at least one step, and the
+    whole cycle fits in the horizon at least once (so a footstep is planned).
+    """
+    gait.validate()
+    mpc.validate()
+    ticks = []
+    for name in ("single_support_s", "double_support_s"):
+        value = getattr(gait, name)
+        ratio = value / mpc.period_s
+        count = round(ratio)
+        if not math.isclose(ratio, count, rel_tol=0.0, abs_tol=1e-9 * max(1.0, ratio)):
+            raise ConfigError(
+                f"gait.{name}={value!r} must be a whole multiple of mpc.period_s={mpc.period_s!r}"
+            )
+        ticks.append(count)
+    single, double = ticks
+    if single < 1:
+        raise ConfigError(
+            f"gait.single_support_s={gait.single_support_s!r} must be >= one MPC step"
+        )
+    if single + double > mpc.horizon_steps:
+        raise ConfigError(
+            f"gait cycle {gait.single_support_s + gait.double_support_s!r} s is longer than the "
+            f"horizon mpc.horizon_steps={mpc.horizon_steps!r} x {mpc.period_s!r} s: no footstep "
+            "would ever be planned"
+        )
+    return single, double
+
+
+@dataclass
+class PushConfig:
+    """A constant external force on the CoM over a time window (zero force: no push)."""
+
+    force_n: float = 0.0
+    """Force magnitude in newtons."""
+    start_s: float = 1.0
+    """Push onset in seconds of simulated time."""
+    duration_s: float = 0.1
+    """Push duration in seconds."""
+    direction: list[float] = field(default_factory=lambda: [1.0, 0.0])
+    """Direction in world, (x, y) or (x, y, z); normalized on use."""
+
+    def validate(self, prefix: str = "push") -> "PushConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        require_nonnegative(_prefixed(prefix, "force_n"), self.force_n)
+        require_nonnegative(_prefixed(prefix, "start_s"), self.start_s)
+        require_nonnegative(_prefixed(prefix, "duration_s"), self.duration_s)
+        name = _prefixed(prefix, "direction")
+        if len(self.direction) not in (2, 3):
+            raise ConfigError(f"{name}={self.direction!r} must have 2 or 3 components")
+        components = [require_finite_scalar(name, value) for value in self.direction]
+        if math.hypot(*components) < 1e-9:
+            raise ConfigError(f"{name}={self.direction!r} must be a non-zero vector")
+        return self
+
+    def force_vector(self) -> tuple[float, float, float]:
+        """The push force (3,) in world, in newtons."""
+        self.validate()
+        components = [float(value) for value in self.direction] + [0.0] * (3 - len(self.direction))
+        norm = math.hypot(*components)
+        return tuple(self.force_n * value / norm for value in components)
