@@ -1,0 +1,26 @@
+# The demo (issue 5): walking in place next to a wall on the robot's right, pushed toward
+# the wall; the planner picks a candidate and the right hand helps the recovery.
+default:
+  name: default
+  task: demo
+  walk_velocity_mps: [0.0, 0.0]
+  whole_body:
+    hand: right
+  push:
+    force_n: 150.0
+    start_s: 2.0
+    duration_s: 0.1
+    direction: [0.0, -1.0]
+  wall:
+    enabled: true
+    position_m: [0.0, -0.65]
+    yaw_rad: 1.5707963267948966
+    size_m: [0.1, 3.0, 2.0]
+    friction_mu: 1.0
+    candidates:
+      - {name: back, position_m: [0.0, 0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
+      - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
+      - {name: front, position_m: [0.0, -0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
+      - {name: mid_low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
+  simulation:
+    duration_s: 6.0
