@@ -1,0 +1,247 @@
+"""Everything one controller tick needs from the plant, computed once per tick.
+
+``RobotFrames`` resolves the plant lookups once (at construction);
+``compute_kinematics`` fills a ``TickKinematics`` from a plant context whose state
+is already set. All quantities are expressed in the world frame W; Jacobians are
+with respect to the generalized velocities v (``JacobianWrtVariable.kV``), and
+spatial rows are ordered ``[angular; translational]`` as in Drake.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import require_finite_array
+
+FEET = ("left", "right")
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotFrames:
+    """Plant handles the controller needs, resolved once.
+
+    Attributes:
+        model_instance: the humanoid's ModelInstanceIndex (CoM quantities use it only).
+        sole_frames: (left, right) sole frames, z up, x forward.
+        pelvis_frame, torso_frame: body frames of ``pelvis`` and ``torso``.
+        palm_frame: the palm frame of the contact hand.
+        sole_corners_S: (4, 3) corner points of a sole in its sole frame, in metres
+            (the same for both feet).
+        actuated_q_index, actuated_v_index: (na,) position and velocity indices of
+            each actuator's joint, in actuator order.
+        base_v_index: (nv - na,) velocity indices with no actuator (the floating base).
+        effort_limits: (na,) effort limit of each actuator, in N m.
+        joint_damping: (nv,) viscous damping of each velocity's joint, in N m s / rad
+            (the plant applies ``-d v``; the controller's dynamics include it).
+    """
+
+    model_instance: object
+    sole_frames: tuple
+    pelvis_frame: object
+    torso_frame: object
+    palm_frame: object
+    sole_corners_S: np.ndarray
+    actuated_q_index: np.ndarray
+    actuated_v_index: np.ndarray
+    base_v_index: np.ndarray
+    effort_limits: np.ndarray
+    joint_damping: np.ndarray
+
+    @staticmethod
+    def from_plant(plant, sole_corners_S, hand: str = "right",
+                   model_instance_name: str = "humanoid") -> RobotFrames:
+        """Resolves the pinned humanoid names (DESIGN: ``left_sole``, ``pelvis``, ...).
+
+        Args:
+            plant: a finalized MultibodyPlant holding the humanoid.
+            hand: "left" or "right", the hand that makes the contact.
+            sole_corners_S: (4, 3) sole corners (the contact points) in the sole frame,
+                in metres.
+            model_instance_name: name of the humanoid's model instance.
+        """
+        if not plant.is_finalized():
+            raise ConfigError("plant must be finalized before building the controller")
+        if hand not in ("left", "right"):
+            raise ConfigError(f"hand={hand!r} must be 'left' or 'right'")
+        if not plant.HasModelInstanceNamed(model_instance_name):
+            raise ConfigError(f"plant has no model instance named {model_instance_name!r}")
+        instance = plant.GetModelInstanceByName(model_instance_name)
+        sole_frames = tuple(plant.GetFrameByName(f"{side}_sole", instance) for side in FEET)
+        pelvis = plant.GetBodyByName("pelvis", instance).body_frame()
+        torso = plant.GetBodyByName("torso", instance).body_frame()
+        palm = plant.GetFrameByName(f"{hand}_palm", instance)
+        corners = require_finite_array("sole_corners_S", sole_corners_S, (4, 3))
+
+        B = plant.MakeActuationMatrix()
+        nv, na = B.shape
+        if na == 0:
+            raise ConfigError("plant has no actuators")
+        actuated_v = np.empty(na, dtype=int)
+        actuated_q = np.empty(na, dtype=int)
+        efforts = np.empty(na)
+        for a in range(na):
+            actuator = plant.get_joint_actuator(plant.GetJointActuatorIndices()[a])
+            joint = actuator.joint()
+            if joint.num_velocities() != 1:
+                raise ConfigError(f"actuated joint {joint.name()!r} is not 1-DoF")
+            actuated_v[a] = joint.velocity_start()
+            actuated_q[a] = joint.position_start()
+            efforts[a] = actuator.effort_limit()
+            if B[actuated_v[a], a] != 1.0:
+                raise ConfigError(
+                    f"actuator {actuator.name()!r} does not map 1:1 onto its joint velocity"
+                )
+        if not np.all(np.isfinite(efforts)) or np.any(efforts <= 0):
+            raise ConfigError(f"every actuator needs a finite effort limit > 0, got {efforts}")
+        base = np.setdiff1d(np.arange(nv), actuated_v)
+        damping = np.zeros(nv)
+        for joint_index in plant.GetJointIndices():
+            joint = plant.get_joint(joint_index)
+            if joint.num_velocities() > 0:
+                start = joint.velocity_start()
+                damping[start: start + joint.num_velocities()] = joint.default_damping_vector()
+        return RobotFrames(
+            model_instance=instance,
+            sole_frames=sole_frames,
+            pelvis_frame=pelvis,
+            torso_frame=torso,
+            palm_frame=palm,
+            sole_corners_S=corners,
+            actuated_q_index=actuated_q,
+            actuated_v_index=actuated_v,
+            base_v_index=base,
+            effort_limits=efforts,
+            joint_damping=damping,
+        )
+
+
+@dataclasses.dataclass
+class TickKinematics:
+    """Per-tick kinematic and dynamic quantities, all in the world frame W.
+
+    Attributes (nv generalized velocities):
+        q, v: plant positions and velocities.
+        M: (nv, nv) mass matrix. bias: (nv,) C(q, v) v - tau_g(q) + d v (joint damping),
+            so the dynamics read ``M vdot + bias = B u + sum J^T f``. tau_g: (nv,)
+            gravity generalized forces.
+        J_feet: (2, 6, nv) spatial Jacobians of the sole frames (left, right).
+        Jdv_feet: (2, 6) their bias spatial accelerations Jdot v.
+        R_WS: (2, 3, 3) sole orientations; p_WS: (2, 3) sole origins in m;
+        V_WS: (2, 6) sole spatial velocities.
+        J_hand, Jdv_hand: (3, nv), (3,) translational Jacobian / bias of the palm point.
+        p_WH, v_WH: (3,) palm position in m and velocity in m/s.
+        J_com, Jdv_com, p_WCcm, v_WCcm: the humanoid CoM's, same shapes.
+        J_pelvis, Jdv_pelvis: (3, nv), (3,) angular Jacobian / bias of the pelvis.
+        R_WP, w_WP: pelvis orientation and angular velocity in rad/s.
+        J_torso, Jdv_torso, R_WT, w_WT: the same for the torso.
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    M: np.ndarray
+    bias: np.ndarray
+    tau_g: np.ndarray
+    J_feet: np.ndarray
+    Jdv_feet: np.ndarray
+    R_WS: np.ndarray
+    p_WS: np.ndarray
+    V_WS: np.ndarray
+    J_hand: np.ndarray
+    Jdv_hand: np.ndarray
+    p_WH: np.ndarray
+    v_WH: np.ndarray
+    J_com: np.ndarray
+    Jdv_com: np.ndarray
+    p_WCcm: np.ndarray
+    v_WCcm: np.ndarray
+    J_pelvis: np.ndarray
+    Jdv_pelvis: np.ndarray
+    R_WP: np.ndarray
+    w_WP: np.ndarray
+    J_torso: np.ndarray
+    Jdv_torso: np.ndarray
+    R_WT: np.ndarray
+    w_WT: np.ndarray
+
+    @staticmethod
+    def allocate(nq: int, nv: int) -> TickKinematics:
+        """Zero buffers of the right shapes."""
+        z3 = lambda: np.zeros(3)  # noqa: E731
+        return TickKinematics(
+            q=np.zeros(nq), v=np.zeros(nv), M=np.zeros((nv, nv)), bias=np.zeros(nv),
+            tau_g=np.zeros(nv), J_feet=np.zeros((2, 6, nv)), Jdv_feet=np.zeros((2, 6)),
+            R_WS=np.tile(np.eye(3), (2, 1, 1)), p_WS=np.zeros((2, 3)), V_WS=np.zeros((2, 6)),
+            J_hand=np.zeros((3, nv)), Jdv_hand=z3(), p_WH=z3(), v_WH=z3(),
+            J_com=np.zeros((3, nv)), Jdv_com=z3(), p_WCcm=z3(), v_WCcm=z3(),
+            J_pelvis=np.zeros((3, nv)), Jdv_pelvis=z3(), R_WP=np.eye(3), w_WP=z3(),
+            J_torso=np.zeros((3, nv)), Jdv_torso=z3(), R_WT=np.eye(3), w_WT=z3(),
+        )
+
+
+_ZERO3 = np.zeros(3)
+
+
+def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinematics) -> None:
+    """Fills ``out`` from ``plant_context`` (whose state the caller has set).
+
+    Args:
+        plant: the finalized MultibodyPlant.
+        plant_context: its context, state already set.
+        frames: handles from ``RobotFrames.from_plant``.
+        out: buffers from ``TickKinematics.allocate``; overwritten.
+    """
+    kV = JacobianWrtVariable.kV
+    world = plant.world_frame()
+    out.q[:] = plant.GetPositions(plant_context)
+    out.v[:] = plant.GetVelocities(plant_context)
+    v = out.v
+    out.M[:] = plant.CalcMassMatrix(plant_context)
+    out.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
+    out.bias[:] = plant.CalcBiasTerm(plant_context) - out.tau_g + frames.joint_damping * v
+
+    for i, frame in enumerate(frames.sole_frames):
+        J = plant.CalcJacobianSpatialVelocity(plant_context, kV, frame, _ZERO3, world, world)
+        out.J_feet[i] = J
+        out.Jdv_feet[i] = plant.CalcBiasSpatialAcceleration(
+            plant_context, kV, frame, _ZERO3, world, world
+        ).get_coeffs()
+        X = frame.CalcPoseInWorld(plant_context)
+        out.R_WS[i] = X.rotation().matrix()
+        out.p_WS[i] = X.translation()
+        out.V_WS[i] = J @ v
+
+    palm = frames.palm_frame
+    out.J_hand[:] = plant.CalcJacobianTranslationalVelocity(
+        plant_context, kV, palm, _ZERO3, world, world
+    )
+    out.Jdv_hand[:] = plant.CalcBiasTranslationalAcceleration(
+        plant_context, kV, palm, _ZERO3, world, world
+    ).ravel()
+    out.p_WH[:] = palm.CalcPoseInWorld(plant_context).translation()
+    out.v_WH[:] = out.J_hand @ v
+
+    instances = [frames.model_instance]
+    out.p_WCcm[:] = plant.CalcCenterOfMassPositionInWorld(plant_context, instances)
+    out.J_com[:] = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+        plant_context, instances, kV, world, world
+    )
+    out.Jdv_com[:] = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+        plant_context, instances, kV, world, world
+    )
+    out.v_WCcm[:] = out.J_com @ v
+
+    for frame, J_out, Jdv_out, R_out, w_out in (
+        (frames.pelvis_frame, out.J_pelvis, out.Jdv_pelvis, out.R_WP, out.w_WP),
+        (frames.torso_frame, out.J_torso, out.Jdv_torso, out.R_WT, out.w_WT),
+    ):
+        J = plant.CalcJacobianAngularVelocity(plant_context, kV, frame, world, world)
+        J_out[:] = J
+        Jdv_out[:] = plant.CalcBiasSpatialAcceleration(
+            plant_context, kV, frame, _ZERO3, world, world
+        ).rotational()
+        R_out[:] = frame.CalcRotationMatrixInWorld(plant_context).matrix()
+        w_out[:] = J @ v

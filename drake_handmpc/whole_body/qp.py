@@ -1,0 +1,329 @@
+"""The whole-body inverse-dynamics QP: assembly in preallocated buffers and a daqp solve.
+
+Pure numpy + daqp, no Drake systems. Decision variables
+``x = [vdot (nv), lambda (2 feet x 4 corners x 4 edges), f_hand (3)]``:
+
+- ``vdot``: generalized accelerations, in m/s^2 and rad/s^2.
+- ``lambda >= 0``: coefficients on the edges ``(+-mu, +-mu, 1)`` (sole frame) of the
+  linearized friction pyramid at each sole corner, in newtons. The corner force is
+  ``f = R_WS E lambda_corner``; its normal component is ``sum(lambda_corner)`` and the
+  cone is exactly ``|f_x| <= mu f_z, |f_y| <= mu f_z`` in the sole frame.
+- ``f_hand``: the force ON the robot at the palm, world frame, in newtons (DESIGN sign
+  convention). Fixed to 0 unless the hand force lives in the QP ("in_qp" mode).
+
+Constraints: the 6 floating-base rows of ``M vdot + bias = B u + sum J_S^T w_S +
+J_H^T f_hand`` (equalities), one 6-row spatial acceleration constraint per stance sole,
+torque limits on the actuated rows (torques recovered from them), and in "in_qp" contact
+the hand friction pyramid plus a 3-row zero-hand-acceleration constraint. Tasks enter
+the cost as ``sum_i w_i ||J_i vdot + Jdot_v_i - a_des_i||^2``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import daqp
+import numpy as np
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import require_finite_array, require_positive
+
+NUM_FEET = 2
+NUM_CORNERS = 4
+NUM_EDGES = 4
+NUM_LAMBDA_PER_FOOT = NUM_CORNERS * NUM_EDGES
+NUM_HAND_CONE_ROWS = 5
+DAQP_EQUALITY = 5
+DAQP_OPTIMAL = 1
+
+# The pyramid edges in the sole frame, columns (+mu,+mu,1), (+mu,-mu,1), (-mu,+mu,1), (-mu,-mu,1).
+_EDGE_SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
+
+
+def skew(p: np.ndarray) -> np.ndarray:
+    """The 3x3 matrix with ``skew(p) @ f == cross(p, f)``."""
+    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+
+
+def pyramid_edges(mu: float) -> np.ndarray:
+    """(3, 4) edge directions of the friction pyramid in the contact frame (z normal)."""
+    mu = require_positive("mu", mu)
+    edges = np.ones((3, NUM_EDGES))
+    edges[0] = mu * _EDGE_SIGNS[:, 0]
+    edges[1] = mu * _EDGE_SIGNS[:, 1]
+    return edges
+
+
+def sole_wrench_map(sole_corners_S: np.ndarray, mu: float) -> np.ndarray:
+    """(6, 16) map from the 16 edge coefficients of one foot to its wrench at the sole.
+
+    The wrench ``[torque; force]`` is about the sole origin and expressed in the sole
+    frame S; rotate both halves by R_WS for the world frame.
+    """
+    corners = require_finite_array("sole_corners_S", sole_corners_S, (NUM_CORNERS, 3))
+    edges = pyramid_edges(mu)
+    G = np.zeros((6, NUM_LAMBDA_PER_FOOT))
+    for k in range(NUM_CORNERS):
+        columns = slice(NUM_EDGES * k, NUM_EDGES * (k + 1))
+        G[3:, columns] = edges
+        G[:3, columns] = skew(corners[k]) @ edges
+    return G
+
+
+def corner_forces(lam_foot: np.ndarray, R_WS: np.ndarray, mu: float) -> np.ndarray:
+    """(4, 3) world-frame corner forces of one foot from its 16 edge coefficients, in N."""
+    edges = pyramid_edges(mu)
+    local = (edges @ lam_foot.reshape(NUM_CORNERS, NUM_EDGES).T).T
+    return local @ R_WS.T
+
+
+@dataclasses.dataclass
+class QpSolution:
+    """One solve's outcome. ``success`` is False when daqp failed or returned non-finite."""
+
+    success: bool
+    exitflag: int
+    iterations: int
+    vdot: np.ndarray
+    lam: np.ndarray
+    f_hand: np.ndarray
+    tau: np.ndarray
+
+
+class InverseDynamicsQp:
+    """Builds the ID QP once (sizes, constant blocks); per tick fills buffers and solves.
+
+    Args:
+        actuation_matrix: (nv, na) ``plant.MakeActuationMatrix()``; maps actuator
+            efforts u to generalized forces ``B u``.
+        torque_limits: (na,) symmetric bound on each actuator effort, in N m, > 0.
+        sole_corners_S: (4, 3) sole corners in the sole frame, in m.
+        foot_mu: friction coefficient of the foot pyramids, dimensionless, > 0.
+        hand_mu: friction coefficient of the hand pyramid, dimensionless, > 0.
+        iteration_limit: daqp's iteration limit.
+    """
+
+    def __init__(self, actuation_matrix, torque_limits, sole_corners_S, foot_mu: float,
+                 hand_mu: float = 1.0, iteration_limit: int = 1000):
+        B = require_finite_array("actuation_matrix", actuation_matrix, (None, None))
+        nv, na = B.shape
+        limits = require_finite_array("torque_limits", torque_limits, (na,))
+        if np.any(limits < 0):
+            raise ConfigError(f"torque_limits={limits!r} must be >= 0")
+        base = np.flatnonzero(~np.any(B != 0.0, axis=1))
+        if base.size != nv - na:
+            raise ConfigError(
+                f"actuation_matrix has {base.size} unactuated rows, expected nv - na = {nv - na}"
+            )
+        self.nv, self.na = nv, na
+        self.foot_mu = require_positive("foot_mu", foot_mu)
+        self.hand_mu = require_positive("hand_mu", hand_mu)
+        self.iteration_limit = int(iteration_limit)
+        self._B_T = B.T.copy()
+        self._base_rows = base
+        self._torque_limits = limits.copy()
+        self._G_S = sole_wrench_map(sole_corners_S, foot_mu)
+
+        nl = NUM_FEET * NUM_LAMBDA_PER_FOOT
+        self.num_variables = nv + nl + 3
+        self.slice_vdot = slice(0, nv)
+        self.slice_lambda = slice(nv, nv + nl)
+        self.slice_hand = slice(nv + nl, nv + nl + 3)
+        nb = base.size
+        self.rows_base = slice(0, nb)
+        self.rows_feet = slice(nb, nb + 6 * NUM_FEET)
+        self.rows_torque = slice(self.rows_feet.stop, self.rows_feet.stop + na)
+        self.rows_hand_cone = slice(self.rows_torque.stop,
+                                    self.rows_torque.stop + NUM_HAND_CONE_ROWS)
+        self.rows_hand_accel = slice(self.rows_hand_cone.stop, self.rows_hand_cone.stop + 3)
+        self.num_constraints = self.rows_hand_accel.stop
+
+    def allocate(self) -> QpBuffers:
+        """Fresh buffers for one controller (keep them in a cache entry or state)."""
+        n, m = self.num_variables, self.num_constraints
+        return QpBuffers(
+            H=np.zeros((n, n)), f=np.zeros(n), A=np.zeros((m, n)),
+            upper=np.zeros(n + m), lower=np.zeros(n + m),
+            sense=np.zeros(n + m, dtype=np.int32), dynamics=np.zeros((self.nv, n)),
+            bias=np.zeros(self.nv),
+        )
+
+    def assemble(self, buffers: QpBuffers, kin, tasks, stance, hand_in_qp: bool,
+                 f_hand_desired, hand_force_weight: float, R_WC_hand,
+                 hand_max_normal_force: float, stance_foot_kd: float,
+                 hand_contact_kd: float, acceleration_regularization: float,
+                 force_regularization: float, min_corner_normal_force: float = 0.0) -> None:
+        """Fills ``buffers`` for this tick.
+
+        Args:
+            buffers: from ``allocate``; overwritten.
+            kin: a ``TickKinematics`` (M, bias, sole Jacobians, palm Jacobian).
+            tasks: a ``TaskStack`` (stacked rows J, residual targets r = a_des - Jdot v,
+                weights w) already filled for this tick.
+            stance: (2,) bools, left/right sole in contact.
+            hand_in_qp: the hand force is a decision variable with its friction pyramid
+                and the palm is held at zero acceleration.
+            f_hand_desired: (3,) desired force ON the robot at the palm, world, in N.
+            hand_force_weight: weight of ``||f_hand - f_hand_desired||^2``, per N^2.
+            R_WC_hand: (3, 3) contact-surface frame ``[b t n]`` of the hand contact,
+                n the surface normal pointing toward the robot.
+            hand_max_normal_force: upper bound of the hand normal force, in N.
+            stance_foot_kd: stance-sole acceleration target ``-kd V_WS``, in 1/s.
+            hand_contact_kd: palm acceleration target ``-kd v_WH`` in contact, in 1/s.
+            acceleration_regularization, force_regularization: diagonal Hessian terms.
+            min_corner_normal_force: lower bound on each stance corner's normal force, N.
+        """
+        H, f, A = buffers.H, buffers.f, buffers.A
+        upper, lower, sense = buffers.upper, buffers.lower, buffers.sense
+        n = self.num_variables
+        sv, sl, sh = self.slice_vdot, self.slice_lambda, self.slice_hand
+
+        # Cost: tasks on vdot, regularisation, hand-force tracking.
+        H.fill(0.0)
+        f.fill(0.0)
+        weighted = tasks.J[: tasks.rows] * tasks.w[: tasks.rows, None]
+        H[sv, sv] = tasks.J[: tasks.rows].T @ weighted
+        f[sv] = -(weighted.T @ tasks.r[: tasks.rows])
+        diagonal = np.einsum("ii->i", H)
+        diagonal[sv] += acceleration_regularization
+        diagonal[sl] += force_regularization
+        diagonal[sh] += force_regularization
+        if hand_in_qp:
+            diagonal[sh] += hand_force_weight
+            f[sh] = -hand_force_weight * np.asarray(f_hand_desired)
+
+        # Dynamics rows D x = B u - bias, i.e. D = [M, -J_S^T G_W, -J_H^T].
+        D = buffers.dynamics
+        D[:, sv] = kin.M
+        for i in range(NUM_FEET):
+            R = kin.R_WS[i]
+            G_W = np.empty_like(self._G_S)
+            G_W[:3] = R @ self._G_S[:3]
+            G_W[3:] = R @ self._G_S[3:]
+            columns = slice(sl.start + i * NUM_LAMBDA_PER_FOOT,
+                            sl.start + (i + 1) * NUM_LAMBDA_PER_FOOT)
+            D[:, columns] = -(kin.J_feet[i].T @ G_W)
+        D[:, sh] = -kin.J_hand.T
+        buffers.bias[:] = kin.bias
+
+        A.fill(0.0)
+        m0 = n  # daqp: the first n bounds are simple bounds on x
+        # Simple bounds.
+        upper[:n] = np.inf
+        lower[:n] = -np.inf
+        sense[:] = 0
+        for i in range(NUM_FEET):
+            columns = slice(sl.start + i * NUM_LAMBDA_PER_FOOT,
+                            sl.start + (i + 1) * NUM_LAMBDA_PER_FOOT)
+            if stance[i]:
+                lower[columns] = min_corner_normal_force / NUM_EDGES
+            else:
+                lower[columns] = 0.0
+                upper[columns] = 0.0
+                sense[columns] = DAQP_EQUALITY
+        if not hand_in_qp:
+            upper[sh] = 0.0
+            lower[sh] = 0.0
+            sense[sh] = DAQP_EQUALITY
+
+        # Floating-base equations of motion: D_base x = -bias_base.
+        rows = self.rows_base
+        A[rows] = D[self._base_rows]
+        upper[m0 + rows.start: m0 + rows.stop] = -kin.bias[self._base_rows]
+        lower[m0 + rows.start: m0 + rows.stop] = -kin.bias[self._base_rows]
+        sense[m0 + rows.start: m0 + rows.stop] = DAQP_EQUALITY
+
+        # Stance soles: J_S vdot = -Jdot_v_S - kd V_WS (6 rows each).
+        for i in range(NUM_FEET):
+            r0 = self.rows_feet.start + 6 * i
+            block = slice(m0 + r0, m0 + r0 + 6)
+            if stance[i]:
+                A[r0: r0 + 6, sv] = kin.J_feet[i]
+                target = -kin.Jdv_feet[i] - stance_foot_kd * kin.V_WS[i]
+                upper[block] = target
+                lower[block] = target
+                sense[block] = DAQP_EQUALITY
+            else:
+                upper[block] = np.inf
+                lower[block] = -np.inf
+
+        # Torque limits: u = B^T (D x + bias) within +- limits.
+        rows = self.rows_torque
+        A[rows] = self._B_T @ D
+        Bb = self._B_T @ kin.bias
+        upper[m0 + rows.start: m0 + rows.stop] = self._torque_limits - Bb
+        lower[m0 + rows.start: m0 + rows.stop] = -self._torque_limits - Bb
+
+        # Hand pyramid (in_qp contact only): n.f in [0, fmax], |b.f|, |t.f| <= mu n.f.
+        rows = self.rows_hand_cone
+        block = slice(m0 + rows.start, m0 + rows.stop)
+        if hand_in_qp:
+            R = np.asarray(R_WC_hand)
+            b, t, normal = R[:, 0], R[:, 1], R[:, 2]
+            mu = self.hand_mu
+            A[rows.start, sh] = normal
+            A[rows.start + 1, sh] = b - mu * normal
+            A[rows.start + 2, sh] = -b - mu * normal
+            A[rows.start + 3, sh] = t - mu * normal
+            A[rows.start + 4, sh] = -t - mu * normal
+            upper[block] = 0.0
+            lower[block] = -np.inf
+            upper[m0 + rows.start] = hand_max_normal_force
+            lower[m0 + rows.start] = 0.0
+            rows = self.rows_hand_accel
+            A[rows, sv] = kin.J_hand
+            target = -kin.Jdv_hand - hand_contact_kd * kin.v_WH
+            upper[m0 + rows.start: m0 + rows.stop] = target
+            lower[m0 + rows.start: m0 + rows.stop] = target
+            sense[m0 + rows.start: m0 + rows.stop] = DAQP_EQUALITY
+        else:
+            upper[block] = np.inf
+            lower[block] = -np.inf
+            rows = self.rows_hand_accel
+            upper[m0 + rows.start: m0 + rows.stop] = np.inf
+            lower[m0 + rows.start: m0 + rows.stop] = -np.inf
+
+    def solve(self, buffers: QpBuffers) -> QpSolution:
+        """Solves the assembled QP with daqp; checks the exit flag and finiteness."""
+        x, _, exitflag, info = daqp.solve(
+            buffers.H, buffers.f, buffers.A, buffers.upper, buffers.lower, buffers.sense,
+            iter_limit=self.iteration_limit,
+        )
+        x = np.asarray(x, dtype=float)
+        ok = exitflag == DAQP_OPTIMAL and x.shape == (self.num_variables,)
+        ok = ok and bool(np.all(np.isfinite(x)))
+        if ok:
+            tau = self._B_T @ (buffers.dynamics @ x + buffers.bias)
+            ok = bool(np.all(np.isfinite(tau)))
+        else:
+            tau = np.zeros(self.na)
+        if not ok:
+            x = np.zeros(self.num_variables)
+        return QpSolution(
+            success=ok,
+            exitflag=int(exitflag),
+            iterations=int(info.get("iterations", -1)) if isinstance(info, dict) else -1,
+            vdot=x[self.slice_vdot].copy(),
+            lam=x[self.slice_lambda].copy(),
+            f_hand=x[self.slice_hand].copy(),
+            tau=tau,
+        )
+
+    def foot_forces(self, solution: QpSolution, R_WS: np.ndarray) -> np.ndarray:
+        """(2, 4, 3) world-frame corner forces (left, right) of a solution, in N."""
+        lam = solution.lam.reshape(NUM_FEET, NUM_LAMBDA_PER_FOOT)
+        return np.stack([corner_forces(lam[i], R_WS[i], self.foot_mu) for i in range(NUM_FEET)])
+
+
+@dataclasses.dataclass
+class QpBuffers:
+    """Preallocated QP data: daqp's ``H, f, A, upper, lower, sense`` and the dynamics rows."""
+
+    H: np.ndarray
+    f: np.ndarray
+    A: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
+    sense: np.ndarray
+    dynamics: np.ndarray
+    bias: np.ndarray

@@ -1,0 +1,233 @@
+"""Weighted tasks of the whole-body QP, the swing-foot trajectory and the support phase.
+
+Every task is a set of rows ``J vdot + Jdot_v ~= a_des`` with a weight; the rows are
+stacked in one preallocated ``TaskStack`` so the QP cost is built with one product.
+All quantities are in the world frame; positions in m, angles in rad, times in s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from drake_handmpc.errors import ConfigError
+
+LEFT, RIGHT = 0, 1
+SIDE_INDEX = {"left": LEFT, "right": RIGHT}
+
+
+@dataclasses.dataclass
+class TaskStack:
+    """Stacked task rows: ``J[:rows] vdot ~= r[:rows]`` (r = a_des - Jdot v), weights w."""
+
+    J: np.ndarray
+    r: np.ndarray
+    w: np.ndarray
+    rows: int = 0
+
+    @staticmethod
+    def allocate(max_rows: int, nv: int) -> TaskStack:
+        return TaskStack(J=np.zeros((max_rows, nv)), r=np.zeros(max_rows), w=np.zeros(max_rows))
+
+    def clear(self) -> None:
+        self.rows = 0
+
+    def add(self, J: np.ndarray, Jdv: np.ndarray, a_des: np.ndarray, weight: float) -> None:
+        """Appends rows ``J vdot + Jdv ~= a_des`` with a scalar weight."""
+        k = J.shape[0]
+        start, stop = self.rows, self.rows + k
+        if stop > self.J.shape[0]:
+            raise ConfigError(f"TaskStack holds {self.J.shape[0]} rows, asked for {stop}")
+        self.J[start:stop] = J
+        self.r[start:stop] = a_des - Jdv
+        self.w[start:stop] = weight
+        self.rows = stop
+
+
+def rotation_error(R_ref: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """World-frame rotation vector (axis times angle, rad) taking R to R_ref.
+
+    ``R_ref = exp(skew(e)) R``; robust near 0 and accurate up to angles just below pi.
+    """
+    R_err = R_ref @ R.T
+    cos_angle = np.clip(0.5 * (np.trace(R_err) - 1.0), -1.0, 1.0)
+    angle = float(np.arccos(cos_angle))
+    axis_sin = 0.5 * np.array(
+        [R_err[2, 1] - R_err[1, 2], R_err[0, 2] - R_err[2, 0], R_err[1, 0] - R_err[0, 1]]
+    )
+    sin_angle = np.sin(angle)
+    if sin_angle < 1e-9:
+        return axis_sin  # angle ~ 0: e ~ vee(R_err - R_err^T) / 2
+    return axis_sin * (angle / sin_angle)
+
+
+def yaw_rotation(yaw: float) -> np.ndarray:
+    """Rotation about world z by ``yaw`` rad."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def yaw_of(R: np.ndarray) -> float:
+    """Heading (rad) of a rotation matrix's x axis projected on the ground."""
+    return float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+@dataclasses.dataclass(frozen=True)
+class SwingTrajectory:
+    """Swing of one sole from liftoff to touchdown, with a smooth apex.
+
+    The horizontal motion and the yaw follow the quintic ``s = 10 u^3 - 15 u^4 + 6 u^5``
+    of the normalized time u in [0, 1]; the height adds ``apex * 64 u^3 (1 - u)^3`` to the
+    straight line, so position, velocity and acceleration are continuous, velocity and
+    acceleration vanish at both ends, and the apex is reached at u = 1/2.
+
+    Attributes:
+        p_start, p_end: (3,) sole positions at liftoff / touchdown, m.
+        yaw_start, yaw_end: headings at liftoff / touchdown, rad.
+        t_start, t_end: liftoff and touchdown times, s (t_end > t_start).
+        apex_height: height added at mid-swing, m.
+    """
+
+    p_start: np.ndarray
+    p_end: np.ndarray
+    yaw_start: float
+    yaw_end: float
+    t_start: float
+    t_end: float
+    apex_height: float
+
+    def evaluate(self, t: float):
+        """Position (3,), velocity, acceleration, yaw, yaw rate, yaw acceleration at t."""
+        duration = self.t_end - self.t_start
+        if not duration > 0.0:
+            raise ConfigError(f"swing duration={duration!r} s must be > 0")
+        u = float(np.clip((t - self.t_start) / duration, 0.0, 1.0))
+        inside = 0.0 < (t - self.t_start) < duration
+        s = 10 * u**3 - 15 * u**4 + 6 * u**5
+        ds = (30 * u**2 - 60 * u**3 + 30 * u**4) / duration
+        dds = (60 * u - 180 * u**2 + 120 * u**3) / duration**2
+        b = 64 * u**3 * (1 - u) ** 3
+        db = 64 * (3 * u**2 * (1 - u) ** 3 - 3 * u**3 * (1 - u) ** 2) / duration
+        ddb = 64 * (6 * u * (1 - u) ** 3 - 18 * u**2 * (1 - u) ** 2 + 6 * u**3 * (1 - u)) / (
+            duration**2
+        )
+        if not inside:
+            ds = dds = db = ddb = 0.0
+        delta = self.p_end - self.p_start
+        p = self.p_start + delta * s
+        v = delta * ds
+        a = delta * dds
+        p[2] += self.apex_height * b
+        v[2] += self.apex_height * db
+        a[2] += self.apex_height * ddb
+        dyaw = self.yaw_end - self.yaw_start
+        return p, v, a, self.yaw_start + dyaw * s, dyaw * ds, dyaw * dds
+
+
+@dataclasses.dataclass(frozen=True)
+class SupportPhase:
+    """Which soles are in stance now and, in single support, where the swing goes.
+
+    Attributes:
+        stance: (left, right) in contact.
+        swing_foot: LEFT, RIGHT or None in double support.
+        touchdown_xy: (2,) swing target (sole centre), m, or None.
+        touchdown_yaw: swing target heading, rad.
+        liftoff_time_s, touchdown_time_s: swing interval, s.
+    """
+
+    stance: tuple[bool, bool]
+    swing_foot: int | None = None
+    touchdown_xy: np.ndarray | None = None
+    touchdown_yaw: float = 0.0
+    liftoff_time_s: float = 0.0
+    touchdown_time_s: float = 0.0
+
+
+DOUBLE_SUPPORT = SupportPhase(stance=(True, True))
+
+
+def support_phase_from_plan(plan) -> SupportPhase:
+    """The support phase from a ``walking_mpc.FootstepPlan`` (or None: double support).
+
+    Single support needs a next footstep and a positive swing duration; anything else is
+    treated as double support (the safe choice). Footsteps keep zero yaw (walking_mpc).
+    """
+    if plan is None or plan.in_double_support or plan.next_footstep is None:
+        return DOUBLE_SUPPORT
+    swing = SIDE_INDEX.get(plan.swing_side)
+    if swing is None:
+        return DOUBLE_SUPPORT
+    target = np.asarray(plan.next_footstep.position_xy, dtype=float)
+    t0, t1 = float(plan.liftoff_time_s), float(plan.touchdown_time_s)
+    if target.shape != (2,) or not np.all(np.isfinite(target)) or not (
+        np.isfinite(t0) and np.isfinite(t1) and t1 > t0
+    ):
+        return DOUBLE_SUPPORT
+    stance = (swing != LEFT, swing != RIGHT)
+    return SupportPhase(
+        stance=stance, swing_foot=swing, touchdown_xy=target, touchdown_yaw=0.0,
+        liftoff_time_s=t0, touchdown_time_s=t1,
+    )
+
+
+def pd_acceleration(a_ref, x_ref, x, v_ref, v, kp: float, kd: float) -> np.ndarray:
+    """``a_ref + kp (x_ref - x) + kd (v_ref - v)``."""
+    return a_ref + kp * (x_ref - x) + kd * (v_ref - v)
+
+
+def add_com_task(stack: TaskStack, kin, com_desired: np.ndarray, config) -> np.ndarray:
+    """CoM tracking of the Stage-1 plan (9: position m, velocity m/s, acceleration m/s^2).
+
+    Returns the commanded CoM acceleration (3,), m/s^2.
+    """
+    a_des = pd_acceleration(
+        com_desired[6:9], com_desired[0:3], kin.p_WCcm, com_desired[3:6], kin.v_WCcm,
+        config.com_kp, config.com_kd,
+    )
+    stack.add(kin.J_com, kin.Jdv_com, a_des, config.com_weight)
+    return a_des
+
+
+def add_orientation_task(stack: TaskStack, J_w, Jdv_w, R, w, R_ref, kp, kd, weight,
+                         w_ref=None, dw_ref=None) -> None:
+    """Angular rows: ``dw_ref + kp e(R_ref, R) + kd (w_ref - w)``, world frame."""
+    w_ref = np.zeros(3) if w_ref is None else w_ref
+    dw_ref = np.zeros(3) if dw_ref is None else dw_ref
+    a_des = dw_ref + kp * rotation_error(R_ref, R) + kd * (w_ref - w)
+    stack.add(J_w, Jdv_w, a_des, weight)
+
+
+def add_swing_task(stack: TaskStack, kin, foot: int, trajectory: SwingTrajectory, t: float,
+                   config) -> None:
+    """6-row spatial tracking of the swing sole along ``trajectory`` at time t (s)."""
+    p, v, a, yaw, dyaw, ddyaw = trajectory.evaluate(t)
+    J = kin.J_feet[foot]
+    Jdv = kin.Jdv_feet[foot]
+    V = kin.V_WS[foot]
+    a_des = np.empty(6)
+    a_des[:3] = (
+        np.array([0.0, 0.0, ddyaw])
+        + config.swing_kp * rotation_error(yaw_rotation(yaw), kin.R_WS[foot])
+        + config.swing_kd * (np.array([0.0, 0.0, dyaw]) - V[:3])
+    )
+    a_des[3:] = pd_acceleration(a, p, kin.p_WS[foot], v, V[3:], config.swing_kp, config.swing_kd)
+    stack.add(J, Jdv, a_des, config.swing_weight)
+
+
+def add_hand_task(stack: TaskStack, kin, p_target: np.ndarray, config) -> None:
+    """Palm position toward ``p_target`` (3, m, world) with zero target velocity."""
+    a_des = pd_acceleration(
+        np.zeros(3), p_target, kin.p_WH, np.zeros(3), kin.v_WH, config.hand_kp, config.hand_kd
+    )
+    stack.add(kin.J_hand, kin.Jdv_hand, a_des, config.hand_weight)
+
+
+def add_posture_task(stack: TaskStack, kin, J_posture: np.ndarray, q_index: np.ndarray,
+                     v_index: np.ndarray, q_nominal_actuated: np.ndarray, config) -> None:
+    """Every actuated joint toward its nominal angle (rad); ``J_posture`` selects them."""
+    q = kin.q[q_index]
+    v = kin.v[v_index]
+    a_des = config.posture_kp * (q_nominal_actuated - q) - config.posture_kd * v
+    stack.add(J_posture, np.zeros(q.shape[0]), a_des, config.posture_weight)
