@@ -159,7 +159,8 @@ def qp1_closed_form(rotations, mu, max_normal_force, a, o, kappa, f_z_cap):
         f_z_cap: the largest allowed world f_z in N (< m g).
     Returns:
         (f_z (N, K) N, feasible (N, K) bool, step_cost (N, K) N^2 with inf where
-        infeasible, surface (N, K, 3) N). f_z is 0 where infeasible.
+        infeasible, surface (N, K, 3) N, lower (N, K) N, upper (N, K) N): f_z is 0
+        where infeasible; [lower, upper] is the step's feasible interval of f_z.
     """
     # f_S = R^T (d f_z + e) with d = (a_x, a_y, 1), e = (o_x, o_y, 0).
     Rt = rotations[:, None]  # (N, 1, 3, 3); R[i, j]: world i, surface j
@@ -192,7 +193,7 @@ def qp1_closed_form(rotations, mu, max_normal_force, a, o, kappa, f_z_cap):
     surface = np.where(feasible[..., None], surface, 0.0)
     weights = np.array([1.0, 1.0, kappa])
     cost = np.where(feasible, np.einsum("...j,...j,j->...", surface, surface, weights), np.inf)
-    return f_z, feasible, cost, surface
+    return f_z, feasible, cost, surface, lower, upper
 
 
 def vertical_force_bounds(rotations, mu, max_normal_force, f_z_cap):
@@ -483,7 +484,7 @@ def solve_contact_force(
     a, o = force_line(positions, delta, com, cdd, mass)
     relaxation = 0.0
     if formulation == "qp1":
-        f_z, feasible, _, _ = qp1_closed_form(
+        f_z, feasible, *_ = qp1_closed_form(
             rotations, np.array([candidate.mu]), np.array([candidate.max_normal_force]),
             a, o, kappa, f_z_cap,
         )
