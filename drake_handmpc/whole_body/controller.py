@@ -1,0 +1,453 @@
+"""``WholeBodyController``: the 1 kHz whole-body inverse-dynamics controller (Sec. V-C).
+
+A thin LeafSystem over ``kinematics`` (plant quantities once per tick), ``tasks`` (the
+weighted rows) and ``qp`` (assembly + daqp). A periodic discrete update runs one tick
+and stores the actuation in discrete state, so the ``actuation`` output only reads
+state (a zero-order hold, no direct feedthrough from the plant state).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import time
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import require_finite_array
+from drake_handmpc.whole_body import tasks as task_lib
+from drake_handmpc.whole_body.config import WholeBodyControllerConfig
+from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
+from drake_handmpc.whole_body.qp import InverseDynamicsQp
+
+MAX_TIMING_SAMPLES = 200_000
+_MAX_TASK_ROWS = 3 + 6 + 3 + 3 + 3 + 64  # CoM, swing, pelvis, torso, hand, posture
+
+
+class HandMode(enum.IntEnum):
+    """Values of the ``hand_mode`` input (the planner's Alg. 1 modes)."""
+
+    IDLE = 0
+    REACHING = 1
+    IN_CONTACT = 2
+    RELEASING = 3
+
+
+class TickOutcome(enum.IntEnum):
+    """What produced the stored actuation (``ControllerStatus.outcome``)."""
+
+    NOT_RUN = 0
+    QP = 1
+    HOLD_PREVIOUS = 2
+    GRAVITY_COMPENSATION = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerStatus:
+    """The ``controller_status`` output.
+
+    Attributes:
+        outcome: a ``TickOutcome`` value of the last tick.
+        qp_exitflag: daqp's exit flag of the last solve (1 = optimal; 0 before any).
+        qp_iterations: daqp iterations of the last solve.
+        solve_count: QP solves so far. failure_count: failed solves (or non-finite
+            inputs) so far. consecutive_failures: failures since the last success.
+        gravity_fallback_count: ticks that used gravity compensation.
+        kinematics_s, assembly_s, solve_s: wall time of the last tick's parts, seconds.
+    """
+
+    outcome: int
+    qp_exitflag: int
+    qp_iterations: int
+    solve_count: int
+    failure_count: int
+    consecutive_failures: int
+    gravity_fallback_count: int
+    kinematics_s: float
+    assembly_s: float
+    solve_s: float
+
+
+# Indices into the ``counters`` discrete state group.
+_C_OUTCOME, _C_EXITFLAG, _C_ITER, _C_SOLVES, _C_FAILS, _C_CONSEC, _C_GRAVITY = range(7)
+_C_KIN, _C_ASM, _C_SOLVE = 7, 8, 9
+_NUM_COUNTERS = 10
+# ``swing_memory`` group: per foot [in_stance_last_tick, x, y, z, yaw].
+_SWING_STRIDE = 5
+
+
+class _Scratch:
+    """Per-context scratch: the plant context, kinematics and QP buffers, timings."""
+
+    def __init__(self, plant, qp: InverseDynamicsQp):
+        self.plant_context = plant.CreateDefaultContext()
+        self.kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+        self.buffers = qp.allocate()
+        self.stack = task_lib.TaskStack.allocate(_MAX_TASK_ROWS, plant.num_velocities())
+        self.timings = np.zeros((MAX_TIMING_SAMPLES, 3))
+        self.num_timings = 0
+
+
+class WholeBodyController(LeafSystem):
+    """Whole-body inverse dynamics QP at 1 kHz with the paper's hand-force feedback.
+
+    .. pydrake_system::
+
+        name: WholeBodyController
+        input_ports:
+        - robot_state
+        - com_desired
+        - footstep_plan
+        - hand_mode
+        - hand_target
+        - hand_force_desired
+        - hand_force_measured
+        - hand_contact_normal
+        output_ports:
+        - actuation
+        - controller_status
+        - desired_accelerations
+
+    Inputs:
+        robot_state: the plant's state ``[q; v]`` (size nq + nv of ``plant``).
+        com_desired: (9) CoM position (m), velocity (m/s), acceleration (m/s^2), world.
+        footstep_plan: abstract ``walking_mpc.FootstepPlan``; unconnected or None means
+            double support at the current feet.
+        hand_mode: (1) 0 idle, 1 reaching, 2 in contact, 3 releasing (``HandMode``);
+            unconnected means idle.
+        hand_target: (3) palm target, m, world (reaching, releasing and in contact).
+        hand_force_desired: (3) desired force ON the robot at the palm, N, world.
+        hand_force_measured: (3) measured force ON the robot at the palm, N, world
+            (the paper's f_c hat; used by the "feedback" mode).
+        hand_contact_normal: (3) optional unit normal of the contacted surface, pointing
+            toward the robot (the "in_qp" friction pyramid's axis); unconnected: the
+            direction of ``hand_force_desired``.
+
+    Outputs:
+        actuation: (na) actuator efforts in actuator order (``MakeActuationMatrix``), N m.
+        controller_status: abstract ``ControllerStatus``.
+        desired_accelerations: (nv) the QP's generalized accelerations of the last tick.
+
+    The hand force law in "feedback" mode (paper, Sec. V-C) is
+    ``u = u_qp - B^T J_H^T (f_d + P (f_d - f_measured))``, with f the force ON the robot
+    (so the robot pushes the wall with -f_d); the QP itself then plans without the hand
+    force, as in the paper. In "in_qp" mode the hand force is a QP variable in its
+    friction pyramid, the palm is held at zero acceleration and ``||f - f_d||^2`` is
+    penalized. A failed solve (or non-finite input) holds the previous actuation for
+    ``fallback_hold_ticks`` ticks, then switches to gravity compensation with joint
+    damping; every failure is counted. The output is never NaN.
+    """
+
+    def __init__(self, plant, config: WholeBodyControllerConfig, q_nominal, sole_corners_S,
+                 model_instance_name: str = "humanoid"):
+        """
+        Args:
+            plant: the finalized MultibodyPlant the controller drives (not owned; its
+                own context lives in this system's scratch).
+            config: validated here.
+            q_nominal: (nq) nominal positions, the posture task's target, rad / m.
+            sole_corners_S: (4, 3) sole-corner contact points in the sole frame, m.
+            model_instance_name: the humanoid's model instance.
+        """
+        super().__init__()
+        if not isinstance(config, WholeBodyControllerConfig):
+            raise ConfigError(f"config={config!r} must be a WholeBodyControllerConfig")
+        config = dataclasses.replace(config).validate()  # a private copy
+        frames = RobotFrames.from_plant(plant, sole_corners_S, config.hand, model_instance_name)
+        nq, nv = plant.num_positions(), plant.num_velocities()
+        q_nominal = require_finite_array("q_nominal", q_nominal, (nq,))
+        B = plant.MakeActuationMatrix()
+        na = B.shape[1]
+        self._plant = plant
+        self._config = config
+        self._frames = frames
+        self._nq, self._nv, self._na = nq, nv, na
+        self._torque_limits = config.torque_limit_scale * frames.effort_limits
+        self._B_T = B.T.copy()
+        self._q_nominal_actuated = q_nominal[frames.actuated_q_index].copy()
+        self._J_posture = self._B_T.copy()  # rows select each actuator's velocity
+        self._qp = InverseDynamicsQp(
+            B, self._torque_limits, frames.sole_corners_S, config.foot_friction_mu,
+            config.hand_friction_mu, config.qp_iteration_limit,
+        )
+        self._quaternion_start = _floating_quaternion_start(plant, model_instance_name)
+        self._damping_actuated = frames.joint_damping[frames.actuated_v_index]
+
+        # Inputs.
+        self._robot_state = self.DeclareVectorInputPort("robot_state", nq + nv)
+        self._com_desired = self.DeclareVectorInputPort("com_desired", 9)
+        self._footstep_plan = self.DeclareAbstractInputPort(
+            "footstep_plan", AbstractValue.Make(None)
+        )
+        self._hand_mode = self.DeclareVectorInputPort("hand_mode", 1)
+        self._hand_target = self.DeclareVectorInputPort("hand_target", 3)
+        self._hand_force_desired = self.DeclareVectorInputPort("hand_force_desired", 3)
+        self._hand_force_measured = self.DeclareVectorInputPort("hand_force_measured", 3)
+        self._hand_contact_normal = self.DeclareVectorInputPort("hand_contact_normal", 3)
+
+        # State: the stored actuation, counters, swing liftoff memory, accelerations.
+        self._actuation_state = self.DeclareDiscreteState(na)
+        self._counters = self.DeclareDiscreteState(_NUM_COUNTERS)
+        swing_initial = np.zeros(2 * _SWING_STRIDE)
+        swing_initial[0] = swing_initial[_SWING_STRIDE] = 1.0  # both feet start in stance
+        self._swing_memory = self.DeclareDiscreteState(swing_initial)
+        self._accelerations = self.DeclareDiscreteState(nv)
+        self._last_good = self.DeclareDiscreteState(na + 1)  # [u; have_one]
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=config.control_period_s, offset_sec=0.0, update=self._tick
+        )
+
+        # Scratch, never invalidated (nothing_ticket): the tick owns its contents.
+        self._scratch = self.DeclareCacheEntry(
+            description="whole_body_scratch",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(_Scratch(plant, self._qp)),
+                calc=lambda context, value: None,
+            ),
+            prerequisites_of_calc={self.nothing_ticket()},
+        )
+
+        # Outputs read state only.
+        self._actuation = self.DeclareStateOutputPort("actuation", self._actuation_state)
+        self._status = self.DeclareAbstractOutputPort(
+            "controller_status",
+            alloc=lambda: AbstractValue.Make(_status_from_counters(np.zeros(_NUM_COUNTERS))),
+            calc=self._calc_status,
+            prerequisites_of_calc={self.discrete_state_ticket(self._counters)},
+        )
+        self._desired_accelerations = self.DeclareStateOutputPort(
+            "desired_accelerations", self._accelerations
+        )
+
+    # ----------------------------------------------------------------- accessors
+    @property
+    def config(self) -> WholeBodyControllerConfig:
+        return dataclasses.replace(self._config)
+
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """(na,) effort bounds used by the QP and the final clip, N m."""
+        return self._torque_limits.copy()
+
+    def tick_timings(self, context) -> np.ndarray:
+        """(ticks, 3) wall times [kinematics, assembly, solve] of every tick so far, s."""
+        scratch = self._get_scratch(context)
+        return scratch.timings[: scratch.num_timings].copy()
+
+    def _get_scratch(self, context) -> _Scratch:
+        return self._scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+
+    def _calc_status(self, context, output) -> None:
+        counters = context.get_discrete_state(self._counters).get_value()
+        output.set_value(_status_from_counters(counters))
+
+    # ---------------------------------------------------------------- the tick
+    def _tick(self, context, discrete_state) -> None:
+        config = self._config
+        counters = context.get_discrete_state(self._counters).get_value().copy()
+        swing_memory = context.get_discrete_state(self._swing_memory).get_value().copy()
+        last_good = context.get_discrete_state(self._last_good).get_value().copy()
+        scratch = self._get_scratch(context)
+        t = context.get_time()
+
+        x = self._robot_state.Eval(context)
+        com_desired = self._com_desired.Eval(context)
+        mode, hand_target, f_desired, f_measured, normal = self._hand_inputs(context)
+        inputs_ok = (
+            np.all(np.isfinite(x)) and np.all(np.isfinite(com_desired))
+            and np.all(np.isfinite(hand_target)) and np.all(np.isfinite(f_desired))
+            and np.all(np.isfinite(f_measured)) and np.all(np.isfinite(normal))
+        )
+        q = np.array(x[: self._nq])
+        v = np.array(x[self._nq:])
+        if inputs_ok and self._quaternion_start is not None:
+            quaternion = q[self._quaternion_start: self._quaternion_start + 4]
+            norm = np.linalg.norm(quaternion)
+            inputs_ok = norm > 1e-6
+            if inputs_ok:
+                quaternion /= norm
+
+        u = None
+        accelerations = np.zeros(self._nv)
+        timing = np.zeros(3)
+        if inputs_ok:
+            t0 = time.perf_counter()
+            plant_context = scratch.plant_context
+            self._plant.SetPositions(plant_context, q)
+            self._plant.SetVelocities(plant_context, v)
+            kin = scratch.kin
+            compute_kinematics(self._plant, plant_context, self._frames, kin)
+            t1 = time.perf_counter()
+            phase = task_lib.support_phase_from_plan(self._plan_or_none(context))
+            self._update_swing_memory(phase, kin, swing_memory)
+            hand_in_qp = config.hand_force_mode == "in_qp" and mode == HandMode.IN_CONTACT
+            R_WC = _surface_frame(normal, f_desired) if hand_in_qp else np.eye(3)
+            if hand_in_qp and R_WC is None:
+                hand_in_qp = False
+            self._fill_tasks(scratch.stack, kin, phase, swing_memory, com_desired, mode,
+                             hand_target, hand_in_qp, t)
+            self._qp.assemble(
+                scratch.buffers, kin, scratch.stack, phase.stance, hand_in_qp, f_desired,
+                config.hand_force_weight, R_WC, config.hand_max_normal_force_n,
+                config.stance_foot_kd, config.hand_kd, config.acceleration_regularization,
+                config.force_regularization, config.min_corner_normal_force_n,
+            )
+            t2 = time.perf_counter()
+            solution = self._qp.solve(scratch.buffers)
+            t3 = time.perf_counter()
+            timing[:] = (t1 - t0, t2 - t1, t3 - t2)
+            counters[_C_SOLVES] += 1
+            counters[_C_EXITFLAG] = solution.exitflag
+            counters[_C_ITER] = solution.iterations
+            if solution.success:
+                u = solution.tau
+                if config.hand_force_mode == "feedback" and mode == HandMode.IN_CONTACT:
+                    command = f_desired + config.force_feedback_gain * (f_desired - f_measured)
+                    u = u - self._B_T @ (kin.J_hand.T @ command)
+                u = np.clip(u, -self._torque_limits, self._torque_limits)
+                if not np.all(np.isfinite(u)):
+                    u = None
+                else:
+                    accelerations = solution.vdot
+        if u is not None:
+            counters[_C_OUTCOME] = TickOutcome.QP
+            counters[_C_CONSEC] = 0
+            last_good[: self._na] = u
+            last_good[self._na] = 1.0
+        else:
+            counters[_C_FAILS] += 1
+            counters[_C_CONSEC] += 1
+            if last_good[self._na] > 0.0 and counters[_C_CONSEC] <= config.fallback_hold_ticks:
+                counters[_C_OUTCOME] = TickOutcome.HOLD_PREVIOUS
+                u = last_good[: self._na].copy()
+            else:
+                counters[_C_OUTCOME] = TickOutcome.GRAVITY_COMPENSATION
+                counters[_C_GRAVITY] += 1
+                u = self._gravity_compensation(scratch, q, v, inputs_ok)
+        counters[_C_KIN: _C_SOLVE + 1] = timing
+        if scratch.num_timings < MAX_TIMING_SAMPLES:
+            scratch.timings[scratch.num_timings] = timing
+            scratch.num_timings += 1
+
+        discrete_state.get_mutable_vector(self._actuation_state).SetFromVector(u)
+        discrete_state.get_mutable_vector(self._counters).SetFromVector(counters)
+        discrete_state.get_mutable_vector(self._swing_memory).SetFromVector(swing_memory)
+        discrete_state.get_mutable_vector(self._accelerations).SetFromVector(accelerations)
+        discrete_state.get_mutable_vector(self._last_good).SetFromVector(last_good)
+
+    def _hand_inputs(self, context):
+        """Hand mode and vectors; unconnected ports read as idle / zero."""
+        def read(port, default):
+            return np.array(port.Eval(context)) if port.HasValue(context) else default
+
+        mode_value = read(self._hand_mode, np.zeros(1))[0]
+        mode = HandMode.IDLE
+        if np.isfinite(mode_value) and int(round(mode_value)) in HandMode._value2member_map_:
+            mode = HandMode(int(round(mode_value)))
+        hand_target = read(self._hand_target, np.zeros(3))
+        f_desired = read(self._hand_force_desired, np.zeros(3))
+        f_measured = read(self._hand_force_measured, np.zeros(3))
+        normal = read(self._hand_contact_normal, np.zeros(3))
+        return mode, hand_target, f_desired, f_measured, normal
+
+    def _plan_or_none(self, context):
+        if not self._footstep_plan.HasValue(context):
+            return None
+        return self._footstep_plan.Eval(context)
+
+    def _update_swing_memory(self, phase, kin, memory) -> None:
+        """Records each sole's pose at the tick it leaves stance."""
+        for foot in (task_lib.LEFT, task_lib.RIGHT):
+            base = foot * _SWING_STRIDE
+            if not phase.stance[foot] and memory[base] > 0.5:
+                memory[base + 1: base + 4] = kin.p_WS[foot]
+                memory[base + 4] = task_lib.yaw_of(kin.R_WS[foot])
+            memory[base] = 1.0 if phase.stance[foot] else 0.0
+
+    def _fill_tasks(self, stack, kin, phase, swing_memory, com_desired, mode, hand_target,
+                    hand_in_qp, t) -> None:
+        config = self._config
+        stack.clear()
+        task_lib.add_com_task(stack, kin, com_desired, config)
+        if phase.swing_foot is not None:
+            base = phase.swing_foot * _SWING_STRIDE
+            p_start = swing_memory[base + 1: base + 4].copy()
+            p_end = np.array([phase.touchdown_xy[0], phase.touchdown_xy[1], 0.0])
+            trajectory = task_lib.SwingTrajectory(
+                p_start=p_start, p_end=p_end, yaw_start=float(swing_memory[base + 4]),
+                yaw_end=phase.touchdown_yaw, t_start=phase.liftoff_time_s,
+                t_end=phase.touchdown_time_s, apex_height=config.swing_apex_height_m,
+            )
+            task_lib.add_swing_task(stack, kin, phase.swing_foot, trajectory, t, config)
+        heading = 0.5 * (task_lib.yaw_of(kin.R_WS[0]) + task_lib.yaw_of(kin.R_WS[1]))
+        R_heading = task_lib.yaw_rotation(heading)
+        task_lib.add_orientation_task(
+            stack, kin.J_pelvis, kin.Jdv_pelvis, kin.R_WP, kin.w_WP, R_heading,
+            config.pelvis_kp, config.pelvis_kd, config.pelvis_weight,
+        )
+        task_lib.add_orientation_task(
+            stack, kin.J_torso, kin.Jdv_torso, kin.R_WT, kin.w_WT, R_heading,
+            config.torso_kp, config.torso_kd, config.torso_weight,
+        )
+        if mode != HandMode.IDLE and not hand_in_qp:
+            task_lib.add_hand_task(stack, kin, hand_target, config)
+        task_lib.add_posture_task(
+            stack, kin, self._J_posture, self._frames.actuated_q_index,
+            self._frames.actuated_v_index, self._q_nominal_actuated, config,
+        )
+
+    def _gravity_compensation(self, scratch, q, v, state_ok) -> np.ndarray:
+        """``-B^T tau_g(q) - d v_actuated``, clipped; zeros if the state is unusable."""
+        if not state_ok:
+            return np.zeros(self._na)
+        plant_context = scratch.plant_context
+        self._plant.SetPositions(plant_context, q)
+        tau_g = self._plant.CalcGravityGeneralizedForces(plant_context)
+        u = -(self._B_T @ tau_g) - self._config.fallback_joint_damping * (
+            v[self._frames.actuated_v_index]
+        )
+        u = np.clip(u, -self._torque_limits, self._torque_limits)
+        return u if np.all(np.isfinite(u)) else np.zeros(self._na)
+
+
+def _status_from_counters(counters: np.ndarray) -> ControllerStatus:
+    return ControllerStatus(
+        outcome=int(counters[_C_OUTCOME]),
+        qp_exitflag=int(counters[_C_EXITFLAG]),
+        qp_iterations=int(counters[_C_ITER]),
+        solve_count=int(counters[_C_SOLVES]),
+        failure_count=int(counters[_C_FAILS]),
+        consecutive_failures=int(counters[_C_CONSEC]),
+        gravity_fallback_count=int(counters[_C_GRAVITY]),
+        kinematics_s=float(counters[_C_KIN]),
+        assembly_s=float(counters[_C_ASM]),
+        solve_s=float(counters[_C_SOLVE]),
+    )
+
+
+def _surface_frame(normal: np.ndarray, f_desired: np.ndarray):
+    """``[b t n]`` with n the unit surface normal (toward the robot), or None."""
+    n = np.asarray(normal, dtype=float)
+    if np.linalg.norm(n) < 1e-9:
+        n = np.asarray(f_desired, dtype=float)
+    norm = np.linalg.norm(n)
+    if not np.isfinite(norm) or norm < 1e-9:
+        return None
+    n = n / norm
+    helper = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    b = np.cross(helper, n)
+    b /= np.linalg.norm(b)
+    t = np.cross(n, b)
+    return np.column_stack([b, t, n])
+
+
+def _floating_quaternion_start(plant, model_instance_name: str):
+    """Position index of the floating base quaternion, or None if the base is welded."""
+    instance = plant.GetModelInstanceByName(model_instance_name)
+    pelvis = plant.GetBodyByName("pelvis", instance)
+    if pelvis.is_floating_base_body() and pelvis.has_quaternion_dofs():
+        return pelvis.floating_positions_start()
+    return None
