@@ -1,0 +1,148 @@
+"""A simulated wrist force sensor: the contact force on the hand, with noise and bias."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.plant import ContactResults, MultibodyPlant
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import (
+    require_finite_array,
+    require_nonnegative,
+    require_nonnegative_int,
+    require_positive,
+)
+
+
+def hand_contact_force(contact_results: ContactResults, body_index, geometry_ids) -> np.ndarray:
+    """Sum of the contact forces ON one body, in world, in newtons (3,).
+
+    Args:
+        contact_results: the plant's ContactResults.
+        body_index: BodyIndex of the body (the hand).
+        geometry_ids: the body's collision GeometryIds (for hydroelastic contacts).
+
+    Point contacts report f_Bc_W, the force on body B; a contact where the body is A
+    contributes the opposite. Hydroelastic contacts report the spatial force on the body
+    of geometry M; its translational part is the total force, whatever the point.
+    """
+    force = np.zeros(3)
+    for index in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(index)
+        if info.bodyB_index() == body_index:
+            force += info.contact_force()
+        elif info.bodyA_index() == body_index:
+            force -= info.contact_force()
+    for index in range(contact_results.num_hydroelastic_contacts()):
+        info = contact_results.hydroelastic_contact_info(index)
+        surface = info.contact_surface()
+        f_Ac_W = info.F_Ac_W().translational()
+        if surface.id_M() in geometry_ids:
+            force += f_Ac_W
+        elif surface.id_N() in geometry_ids:
+            force -= f_Ac_W
+    return force
+
+
+class HandForceSensor(LeafSystem):
+    """The net contact force the environment applies ON a hand body, as a wrist sensor sees it.
+
+    ``hand_force_true`` sums the plant's contact results on the hand (world frame, N).
+    ``hand_force_measured`` adds a constant bias and, if ``noise_std_n > 0``, zero-mean
+    Gaussian noise that is redrawn every ``sample_period_s`` and held in between. The draw
+    at sample k comes from a Philox generator keyed by ``(random_seed, k)``, so a run is
+    deterministic per seed and independent of how often the output is evaluated.
+
+    .. pydrake_system::
+
+        name: HandForceSensor
+        input_ports:
+        - contact_results
+        output_ports:
+        - hand_force_measured
+        - hand_force_true
+
+    Args:
+        plant: the finalized MultibodyPlant whose ``contact_results`` output feeds this.
+        hand_body: the hand body (a ``Body`` of ``plant``).
+        noise_std_n: noise standard deviation per axis, in newtons (>= 0).
+        bias_n: constant bias (3,) in world, in newtons.
+        random_seed: non-negative integer seed of the noise.
+        sample_period_s: noise redraw period, in seconds (> 0; the controller period).
+    """
+
+    def __init__(
+        self,
+        plant: MultibodyPlant,
+        hand_body,
+        noise_std_n: float = 0.0,
+        bias_n=(0.0, 0.0, 0.0),
+        random_seed: int = 0,
+        sample_period_s: float = 0.001,
+    ):
+        super().__init__()
+        if not plant.is_finalized():
+            raise ConfigError("HandForceSensor: plant must be finalized")
+        self._noise_std = require_nonnegative("noise_std_n", noise_std_n)
+        self._bias = require_finite_array("bias_n", bias_n, (3,)).copy()
+        self._seed = require_nonnegative_int("random_seed", random_seed)
+        self._period = require_positive("sample_period_s", sample_period_s)
+        self._body_index = hand_body.index()
+        self._geometry_ids = frozenset(plant.GetCollisionGeometriesForBody(hand_body))
+        if not self._geometry_ids:
+            raise ConfigError(f"HandForceSensor: body {hand_body.name()!r} has no collision")
+
+        self._contact_results_port = self.DeclareAbstractInputPort(
+            "contact_results", plant.get_contact_results_output_port().Allocate()
+        )
+        # Discrete state: [noise_x, noise_y, noise_z, sample_count].
+        self._noise_state = self.DeclareDiscreteState(4)
+        if self._noise_std > 0.0:
+            self.DeclarePeriodicDiscreteUpdateEvent(
+                period_sec=self._period, offset_sec=0.0, update=self._draw_noise
+            )
+        inputs = {self._contact_results_port.ticket()}
+        self._measured_port = self.DeclareVectorOutputPort(
+            "hand_force_measured", 3, self._calc_measured,
+            prerequisites_of_calc=inputs | {self.discrete_state_ticket(self._noise_state)},
+        )
+        self._true_port = self.DeclareVectorOutputPort(
+            "hand_force_true", 3, self._calc_true, prerequisites_of_calc=inputs
+        )
+
+    def get_contact_results_input_port(self):
+        return self._contact_results_port
+
+    def get_hand_force_measured_output_port(self):
+        return self._measured_port
+
+    def get_hand_force_true_output_port(self):
+        return self._true_port
+
+    def noise_sample(self, sample: int) -> np.ndarray:
+        """The noise (3,) in newtons drawn at sample ``sample`` (a pure function)."""
+        generator = np.random.Generator(np.random.Philox(key=self._seed, counter=sample))
+        return self._noise_std * generator.standard_normal(3)
+
+    def _draw_noise(self, context, discrete_state):
+        old = context.get_discrete_state(self._noise_state).get_value()
+        sample = int(old[3])
+        new = discrete_state.get_mutable_vector(self._noise_state)
+        new.SetAtIndex(3, sample + 1)
+        values = self.noise_sample(sample)
+        for axis in range(3):
+            new.SetAtIndex(axis, values[axis])
+
+    def _true_force(self, context) -> np.ndarray:
+        results = self._contact_results_port.Eval(context)
+        force = hand_contact_force(results, self._body_index, self._geometry_ids)
+        # Contact forces come out of the plant's solver; never pass a NaN downstream.
+        return force if np.all(np.isfinite(force)) else np.zeros(3)
+
+    def _calc_true(self, context, output: BasicVector):
+        output.SetFromVector(self._true_force(context))
+
+    def _calc_measured(self, context, output: BasicVector):
+        noise = context.get_discrete_state(self._noise_state).get_value()[:3]
+        output.SetFromVector(self._true_force(context) + self._bias + noise)
