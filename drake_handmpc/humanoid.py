@@ -37,7 +37,7 @@ NOMINAL_COM_HEIGHT_M = 0.78  # in meters, the paper's CoM height.
 
 # Feet (must match models/make_humanoid.py), in meters.
 FOOT_LENGTH_M = 0.22
-FOOT_WIDTH_M = 0.11
+FOOT_WIDTH_M = 0.12
 ANKLE_HEIGHT_M = 0.07  # ankle axes above the sole.
 SOLE_IN_FOOT = np.array([0.03, 0.0, -ANKLE_HEIGHT_M])
 """Position of the sole frame's origin in the foot body frame, in meters."""
@@ -55,7 +55,7 @@ SOLE_CORNERS_IN_FOOT = SOLE_CORNERS_IN_SOLE + SOLE_IN_FOOT
 """The same four points in the foot body frame, in meters."""
 CORNER_RADIUS_M = 0.005
 HAND_RADIUS_M = 0.04
-NOMINAL_FOOT_SEPARATION_M = 0.18  # lateral distance between the sole centres.
+NOMINAL_FOOT_SEPARATION_M = 0.20  # lateral distance between the sole centres (= GaitConfig.nominal_step_width_m).
 
 SIDES = ("left", "right")
 LEG_JOINT_SUFFIXES = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")

@@ -21,14 +21,14 @@ TOTAL_MASS_KG = 62.5
 JOINT_DAMPING_NMS = 0.1  # in N m s / rad, small on purpose: the controller does the work.
 
 # Leg geometry, in meters.
-HIP_LATERAL_M = 0.09
+HIP_LATERAL_M = 0.10
 HIP_YAW_DROP_M = 0.06
 HIP_ROLL_DROP_M = 0.04
 THIGH_LENGTH_M = 0.34
 SHIN_LENGTH_M = 0.34
 ANKLE_HEIGHT_M = 0.07  # ankle pitch/roll axes above the sole.
 FOOT_LENGTH_M = 0.22
-FOOT_WIDTH_M = 0.11
+FOOT_WIDTH_M = 0.12
 FOOT_FORWARD_OFFSET_M = 0.03  # sole centre ahead of the ankle axis.
 CORNER_RADIUS_M = 0.005
 # Upper body, in meters.

@@ -95,9 +95,9 @@ def test_nominal_pose_yaw_and_offset(scene):
     p_L = plant.GetFrameByName("left_sole").CalcPoseInWorld(context).translation()
     p_R = plant.GetFrameByName("right_sole").CalcPoseInWorld(context).translation()
     np.testing.assert_allclose(0.5 * (p_L + p_R), [0.5, -0.2, 0.0], atol=1e-12)
-    # The left foot lies along the rotated +y axis: (-sin 0.3, cos 0.3) * 0.18 m.
+    # The left foot lies along the rotated +y axis: (-sin 0.3, cos 0.3) * 0.20 m.
     np.testing.assert_allclose(
-        p_L - p_R, 0.18 * np.array([-np.sin(0.3), np.cos(0.3), 0.0]), atol=1e-12
+        p_L - p_R, 0.20 * np.array([-np.sin(0.3), np.cos(0.3), 0.0]), atol=1e-12
     )
 
 
