@@ -55,7 +55,8 @@ SOLE_CORNERS_IN_FOOT = SOLE_CORNERS_IN_SOLE + SOLE_IN_FOOT
 """The same four points in the foot body frame, in meters."""
 CORNER_RADIUS_M = 0.005
 HAND_RADIUS_M = 0.04
-NOMINAL_FOOT_SEPARATION_M = 0.20  # lateral distance between the sole centres (= GaitConfig.nominal_step_width_m).
+# Lateral distance between the sole centres, in meters (= GaitConfig.nominal_step_width_m).
+NOMINAL_FOOT_SEPARATION_M = 0.20
 
 SIDES = ("left", "right")
 LEG_JOINT_SUFFIXES = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
