@@ -232,6 +232,12 @@ class WholeBodyController(LeafSystem):
         """(na,) effort bounds used by the QP and the final clip, N m."""
         return self._torque_limits.copy()
 
+    @property
+    def last_good_actuation_state_index(self):
+        """DiscreteStateIndex of ``[u_last_good (na); have_one]``, what the first
+        fallback holds (exposed so tests and tools can seed it)."""
+        return self._last_good
+
     def tick_timings(self, context) -> np.ndarray:
         """(ticks, 3) wall times [kinematics, assembly, solve] of every tick so far, s."""
         scratch = self._get_scratch(context)

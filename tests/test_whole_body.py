@@ -1,0 +1,435 @@
+"""Whole-body inverse-dynamics controller: QP physics, cones, fallbacks, closed loop."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import HalfSpace
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import (
+    AddMultibodyPlantSceneGraph,
+    CoulombFriction,
+    MultibodyPlant,
+)
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
+
+from drake_handmpc import humanoid
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.walking_mpc import Footstep, FootstepPlan
+from drake_handmpc.whole_body import tasks as task_lib
+from drake_handmpc.whole_body.config import WholeBodyControllerConfig
+from drake_handmpc.whole_body.controller import HandMode, TickOutcome, WholeBodyController
+from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
+from drake_handmpc.whole_body.qp import InverseDynamicsQp, sole_wrench_map
+
+CORNERS = humanoid.SOLE_CORNERS_IN_SOLE
+
+
+@pytest.fixture(scope="module")
+def model():
+    plant = MultibodyPlant(0.001)
+    humanoid.add_humanoid(plant)
+    plant.Finalize()
+    q0 = humanoid.nominal_positions(plant)
+    return plant, q0
+
+
+def _random_state(plant, q0, rng, joint_sigma=0.05, velocity_sigma=0.2):
+    q = q0.copy()
+    q[7:] += rng.normal(0.0, joint_sigma, q.size - 7)
+    quaternion = np.array([1.0, 0.0, 0.0, 0.0]) + rng.normal(0.0, 0.03, 4)
+    q[:4] = quaternion / np.linalg.norm(quaternion)
+    q[4:7] += rng.normal(0.0, 0.02, 3)
+    v = rng.normal(0.0, velocity_sigma, plant.num_velocities())
+    return q, v
+
+
+def _assemble_and_solve(plant, q0, q, v, stance, hand_in_qp, config, f_desired=None,
+                        R_WC=None):
+    f_desired = np.zeros(3) if f_desired is None else f_desired
+    R_WC = np.eye(3) if R_WC is None else R_WC
+    frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
+    B = plant.MakeActuationMatrix()
+    qp = InverseDynamicsQp(B, frames.effort_limits, CORNERS, config.foot_friction_mu,
+                           config.hand_friction_mu)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    plant.SetVelocities(context, v)
+    kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+    compute_kinematics(plant, context, frames, kin)
+    stack = task_lib.TaskStack.allocate(80, plant.num_velocities())
+    com_desired = np.r_[kin.p_WCcm + [0.01, -0.01, 0.0], np.zeros(6)]
+    task_lib.add_com_task(stack, kin, com_desired, config)
+    task_lib.add_orientation_task(stack, kin.J_pelvis, kin.Jdv_pelvis, kin.R_WP, kin.w_WP,
+                                  np.eye(3), 100.0, 20.0, 10.0)
+    task_lib.add_posture_task(stack, kin, B.T, frames.actuated_q_index,
+                              frames.actuated_v_index, q0[frames.actuated_q_index], config)
+    buffers = qp.allocate()
+    qp.assemble(buffers, kin, stack, stance, hand_in_qp, f_desired, 1.0, R_WC, 200.0,
+                config.stance_foot_kd, 10.0, 1e-4, 1e-5)
+    return qp, qp.solve(buffers), context, kin, frames
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_qp_solution_satisfies_equations_of_motion_and_cones(model, seed):
+    plant, q0 = model
+    rng = np.random.default_rng(seed)
+    config = WholeBodyControllerConfig().validate()
+    q, v = _random_state(plant, q0, rng)
+    stance = [(True, True), (True, False), (False, True)][seed % 3]
+    hand_in_qp = seed >= 3
+    # A wall in front: normal -x (toward the robot), the desired force pushes the robot back.
+    R_WC = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+    f_desired = np.array([-20.0, 0.0, 0.0])
+    qp, solution, context, kin, frames = _assemble_and_solve(
+        plant, q0, q, v, stance, hand_in_qp, config, f_desired, R_WC
+    )
+    assert solution.success, solution.exitflag
+
+    # Independent check: Drake's inverse dynamics with the corner forces applied through
+    # corner-point Jacobians (not the QP's wrench map), gravity and damping included.
+    world = plant.world_frame()
+    forces = MultibodyForces(plant)
+    plant.CalcForceElementsContribution(context, forces)
+    corner_forces = qp.foot_forces(solution, kin.R_WS)
+    external = np.zeros(plant.num_velocities())
+    for foot, name in enumerate(("left_sole", "right_sole")):
+        frame = plant.GetFrameByName(name)
+        for k in range(4):
+            J = plant.CalcJacobianTranslationalVelocity(
+                context, JacobianWrtVariable.kV, frame, CORNERS[k], world, world
+            )
+            external += J.T @ corner_forces[foot, k]
+    palm = plant.GetFrameByName(f"{config.hand}_palm")
+    J_palm = plant.CalcJacobianTranslationalVelocity(
+        context, JacobianWrtVariable.kV, palm, np.zeros(3), world, world
+    )
+    external += J_palm.T @ solution.f_hand
+    forces.mutable_generalized_forces()[:] += external
+    tau_id = plant.CalcInverseDynamics(context, solution.vdot, forces)
+    B = plant.MakeActuationMatrix()
+    # Base rows are daqp equalities (tolerance ~1e-9 of N-scale entries) and actuated
+    # rows are recovered exactly; 1e-6 N (N m) leaves room for round-off on ~600 N.
+    np.testing.assert_allclose(tau_id, B @ solution.tau, atol=1e-6)
+
+    mu = config.foot_friction_mu
+    for foot in range(2):
+        local = corner_forces[foot] @ kin.R_WS[foot]  # rows: forces in the sole frame
+        if stance[foot]:
+            # Pyramid |f_x|, |f_y| <= mu f_z, f_z >= 0; 1e-7 N of solver tolerance.
+            assert np.all(local[:, 2] >= -1e-7)
+            assert np.all(np.abs(local[:, :2]) <= mu * local[:, 2:3] + 1e-7)
+            # Stance sole: J vdot + Jdot v = -kd V (6 rows), daqp equality tolerance.
+            achieved = kin.J_feet[foot] @ solution.vdot + kin.Jdv_feet[foot]
+            np.testing.assert_allclose(achieved, -config.stance_foot_kd * kin.V_WS[foot],
+                                       atol=1e-6)
+        else:
+            np.testing.assert_allclose(local, 0.0, atol=1e-9)
+    if hand_in_qp:
+        f_local = R_WC.T @ solution.f_hand
+        assert f_local[2] >= -1e-7
+        assert np.all(np.abs(f_local[:2]) <= config.hand_friction_mu * f_local[2] + 1e-7)
+    else:
+        np.testing.assert_allclose(solution.f_hand, 0.0, atol=1e-9)
+    assert np.all(np.abs(solution.tau) <= frames.effort_limits + 1e-6)
+
+
+def test_sole_wrench_map_matches_cross_products():
+    rng = np.random.default_rng(3)
+    mu = 0.6
+    G = sole_wrench_map(CORNERS, mu)
+    lam = rng.uniform(0.0, 10.0, 16)
+    edges = np.array([[mu, mu, 1.0], [mu, -mu, 1.0], [-mu, mu, 1.0], [-mu, -mu, 1.0]]).T
+    forces = [edges @ lam[4 * k: 4 * k + 4] for k in range(4)]
+    torque = sum(np.cross(CORNERS[k], forces[k]) for k in range(4))
+    # Exact arithmetic on O(10) numbers: 1e-12.
+    np.testing.assert_allclose(G @ lam, np.r_[torque, sum(forces)], atol=1e-12)
+
+
+def test_swing_trajectory_endpoints_apex_and_derivatives():
+    trajectory = task_lib.SwingTrajectory(
+        p_start=np.array([0.0, 0.1, 0.0]), p_end=np.array([0.2, 0.1, 0.0]),
+        yaw_start=0.0, yaw_end=0.1, t_start=1.0, t_end=2.0, apex_height=0.05,
+    )
+    p0, v0, a0, *_ = trajectory.evaluate(1.0)
+    p1, v1, a1, yaw1, *_ = trajectory.evaluate(2.0)
+    pm, *_ = trajectory.evaluate(1.5)
+    np.testing.assert_allclose(p0, [0.0, 0.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(p1, [0.2, 0.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(np.r_[v0, a0, v1, a1], 0.0, atol=1e-12)
+    # Mid-swing: half the way, at the apex (64 (1/2)^6 = 1).
+    np.testing.assert_allclose(pm, [0.1, 0.1, 0.05], atol=1e-12)
+    assert yaw1 == pytest.approx(0.1)
+    # Velocity and acceleration against central differences (h = 1e-5 s: error ~h^2 * p''').
+    h = 1e-5
+    for t in (1.2, 1.5, 1.9):
+        p_plus, v_plus, *_ = trajectory.evaluate(t + h)
+        p_minus, v_minus, *_ = trajectory.evaluate(t - h)
+        _, v, a, *_ = trajectory.evaluate(t)
+        np.testing.assert_allclose((p_plus - p_minus) / (2 * h), v, atol=1e-6)
+        np.testing.assert_allclose((v_plus - v_minus) / (2 * h), a, atol=1e-5)
+
+
+def test_rotation_error_recovers_axis_angle():
+    rng = np.random.default_rng(5)
+    from pydrake.common.eigen_geometry import AngleAxis
+    from pydrake.math import RotationMatrix
+
+    for _ in range(20):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        angle = rng.uniform(0.0, 3.0)
+        R = RotationMatrix(AngleAxis(rng.uniform(0, 1), axis)).matrix()
+        R_ref = RotationMatrix(AngleAxis(angle, axis)).matrix() @ R
+        # arccos near the chosen angles is well conditioned: 1e-9 rad.
+        np.testing.assert_allclose(task_lib.rotation_error(R_ref, R), angle * axis, atol=1e-9)
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ConfigError, match="com_kp"):
+        WholeBodyControllerConfig(com_kp=float("nan")).validate()
+    with pytest.raises(ConfigError, match="hand_force_mode"):
+        WholeBodyControllerConfig(hand_force_mode="magic").validate()
+    with pytest.raises(ConfigError, match="torque_limit_scale"):
+        WholeBodyControllerConfig(torque_limit_scale=0.0).validate()
+
+
+def test_controller_rejects_bad_construction(model):
+    plant, q0 = model
+    with pytest.raises(ConfigError, match="q_nominal"):
+        WholeBodyController(plant, WholeBodyControllerConfig(), q0[:-1], CORNERS)
+    bad = q0.copy()
+    bad[10] = np.nan
+    with pytest.raises(ConfigError, match="q_nominal"):
+        WholeBodyController(plant, WholeBodyControllerConfig(), bad, CORNERS)
+    with pytest.raises(ConfigError, match="sole_corners_S"):
+        WholeBodyController(plant, WholeBodyControllerConfig(), q0, CORNERS[:3])
+
+
+def _tick_once(controller, plant, q, v, com_desired, hand_mode=HandMode.IDLE,
+               f_desired=(0.0, 0.0, 0.0), f_measured=(0.0, 0.0, 0.0)):
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("robot_state").FixValue(context, np.r_[q, v])
+    controller.GetInputPort("com_desired").FixValue(context, com_desired)
+    controller.GetInputPort("hand_mode").FixValue(context, [float(hand_mode)])
+    controller.GetInputPort("hand_target").FixValue(context, [0.3, -0.2, 1.0])
+    controller.GetInputPort("hand_force_desired").FixValue(context, f_desired)
+    controller.GetInputPort("hand_force_measured").FixValue(context, f_measured)
+    update = controller.EvalUniquePeriodicDiscreteUpdate(context)
+    context.SetDiscreteState(update)
+    return context
+
+
+def test_controller_output_is_finite_on_random_states(model):
+    plant, q0 = model
+    rng = np.random.default_rng(11)
+    for mode in ("feedback", "in_qp"):
+        config = WholeBodyControllerConfig(hand_force_mode=mode)
+        controller = WholeBodyController(plant, config, q0, CORNERS)
+        for trial in range(8):
+            # Far from nominal on purpose: large joint noise and velocities.
+            q, v = _random_state(plant, q0, rng, joint_sigma=0.5, velocity_sigma=2.0)
+            com = rng.normal(0.0, 0.3, 9)
+            hand_mode = HandMode(trial % 4)
+            context = _tick_once(controller, plant, q, v, com, hand_mode,
+                                 f_desired=[-30.0, 0.0, 0.0], f_measured=[-25.0, 1.0, 0.0])
+            u = controller.GetOutputPort("actuation").Eval(context)
+            assert u.shape == (plant.num_actuators(),)
+            assert np.all(np.isfinite(u))
+            assert np.all(np.abs(u) <= controller.torque_limits + 1e-9)
+            status = controller.GetOutputPort("controller_status").Eval(context)
+            assert status.solve_count == 1
+
+
+def test_non_finite_input_takes_the_counted_fallback(model):
+    plant, q0 = model
+    controller = WholeBodyController(plant, WholeBodyControllerConfig(), q0, CORNERS)
+    com = np.full(9, np.nan)
+    context = _tick_once(controller, plant, q0, np.zeros(plant.num_velocities()), com)
+    status = controller.GetOutputPort("controller_status").Eval(context)
+    assert status.failure_count == 1
+    assert status.outcome == TickOutcome.GRAVITY_COMPENSATION  # no previous solution
+    assert np.all(np.isfinite(controller.GetOutputPort("actuation").Eval(context)))
+
+
+def test_infeasible_qp_is_reported_as_failure(model):
+    plant, q0 = model
+    config = WholeBodyControllerConfig()
+    qp, solution, *_ = _assemble_and_solve(plant, q0, q0, np.zeros(plant.num_velocities()),
+                                           (True, True), False, config)
+    assert solution.success
+    # Impossible torque limits: every actuator's lower bound above its upper bound.
+    frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
+    impossible = InverseDynamicsQp(plant.MakeActuationMatrix(), frames.effort_limits, CORNERS,
+                                   config.foot_friction_mu)
+    buffers = impossible.allocate()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+    compute_kinematics(plant, context, frames, kin)
+    stack = task_lib.TaskStack.allocate(80, plant.num_velocities())
+    task_lib.add_com_task(stack, kin, np.r_[kin.p_WCcm, np.zeros(6)], config)
+    impossible.assemble(buffers, kin, stack, (True, True), False, np.zeros(3), 1.0, np.eye(3),
+                        200.0, 10.0, 10.0, 1e-4, 1e-5)
+    rows = slice(impossible.num_variables + impossible.rows_torque.start,
+                 impossible.num_variables + impossible.rows_torque.stop)
+    buffers.lower[rows] = buffers.upper[rows] + 1.0
+    failed = impossible.solve(buffers)
+    assert not failed.success
+    assert failed.exitflag != 1
+    assert np.all(np.isfinite(failed.tau))
+
+
+def test_failed_solves_hold_previous_then_gravity_compensation(model):
+    plant, q0 = model
+    # One daqp iteration cannot solve the 72-variable ID QP: every solve fails.
+    config = WholeBodyControllerConfig(qp_iteration_limit=1, fallback_hold_ticks=2)
+    controller = WholeBodyController(plant, config, q0, CORNERS)
+    context = controller.CreateDefaultContext()
+    v = np.zeros(plant.num_velocities())
+    controller.GetInputPort("robot_state").FixValue(context, np.r_[q0, v])
+    com = np.r_[[-0.003, 0.0, 0.78], np.zeros(6)]
+    controller.GetInputPort("com_desired").FixValue(context, com)
+    outcomes = []
+    # Seed the "previous solution" as if one solve had succeeded.
+    state = context.get_mutable_discrete_state(controller.last_good_actuation_state_index)
+    previous = np.linspace(-1.0, 1.0, plant.num_actuators())
+    state.SetFromVector(np.r_[previous, 1.0])
+    actuations = []
+    for _ in range(4):
+        context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))
+        status = controller.GetOutputPort("controller_status").Eval(context)
+        outcomes.append(TickOutcome(status.outcome))
+        actuations.append(controller.GetOutputPort("actuation").Eval(context).copy())
+        assert np.all(np.isfinite(actuations[-1]))
+    assert status.solve_count == 4
+    assert status.failure_count == 4
+    assert status.qp_exitflag != 1
+    assert outcomes == [TickOutcome.HOLD_PREVIOUS, TickOutcome.HOLD_PREVIOUS,
+                        TickOutcome.GRAVITY_COMPENSATION, TickOutcome.GRAVITY_COMPENSATION]
+    assert status.gravity_fallback_count == 2
+    np.testing.assert_array_equal(actuations[0], previous)
+    # Gravity compensation at rest: u = -B^T tau_g(q0), compared with the plant's.
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, q0)
+    expected = -plant.MakeActuationMatrix().T @ plant.CalcGravityGeneralizedForces(plant_context)
+    np.testing.assert_allclose(actuations[3], expected, atol=1e-9)
+
+
+def _closed_loop(config, duration_s, plan_system=None, com_source=None):
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.001)
+    humanoid.add_humanoid(plant, scene_graph)
+    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(),
+                                    "ground", CoulombFriction(1.0, 1.0))
+    plant.Finalize()
+    q0 = humanoid.nominal_positions(plant)
+    controller = builder.AddSystem(WholeBodyController(plant, config, q0, CORNERS))
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    com0 = plant.CalcCenterOfMassPositionInWorld(context)
+    if com_source is None:
+        com_source = builder.AddSystem(ConstantVectorSource(np.r_[com0, np.zeros(6)]))
+    else:
+        com_source = builder.AddSystem(com_source)
+    builder.Connect(plant.get_state_output_port(), controller.GetInputPort("robot_state"))
+    builder.Connect(com_source.get_output_port(0), controller.GetInputPort("com_desired"))
+    if plan_system is not None:
+        builder.AddSystem(plan_system)
+        builder.Connect(plan_system.get_output_port(0), controller.GetInputPort("footstep_plan"))
+    builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(root), q0)
+    simulator.AdvanceTo(duration_s)
+    plant_context = plant.GetMyContextFromRoot(root)
+    status = controller.GetOutputPort("controller_status").Eval(
+        controller.GetMyContextFromRoot(root)
+    )
+    feet = [plant.GetFrameByName(f"{s}_sole").CalcPoseInWorld(plant_context).translation()
+            for s in ("left", "right")]
+    return plant.CalcCenterOfMassPositionInWorld(plant_context), com0, status, feet
+
+
+def test_short_stand_stays_up():
+    com, com0, status, _ = _closed_loop(WholeBodyControllerConfig(), 1.0)
+    assert status.failure_count == 0
+    assert status.solve_count == 1000  # 1 s at 1 kHz, first tick at t = 0... t = 0.999
+    # Standing still: the CoM stays within 1 cm of where it started (falling moves it
+    # by tens of cm).
+    np.testing.assert_allclose(com, com0, atol=0.01)
+
+
+class _StepInPlace(LeafSystem):
+    """A fixed stepping schedule for the test: right foot swings at [0.3, 0.8] s."""
+
+    def __init__(self, right_xy):
+        super().__init__()
+        self._right_xy = np.asarray(right_xy, dtype=float)
+        self.DeclareAbstractOutputPort(
+            "footstep_plan", lambda: AbstractValue.Make(None), self._calc,
+            prerequisites_of_calc={self.time_ticket()},
+        )
+
+    def _calc(self, context, output):
+        t = context.get_time()
+        step = Footstep(position_xy=self._right_xy, side="right", liftoff_time_s=0.3,
+                        touchdown_time_s=0.8)
+        output.set_value(FootstepPlan(
+            time_s=t, stance_side="left", stance_position_xy=-self._right_xy,
+            swing_side="right", swing_start_xy=self._right_xy,
+            in_double_support=not (0.3 <= t < 0.8), next_footstep=step,
+            liftoff_time_s=0.3, touchdown_time_s=0.8, gait_phase=0.0,
+        ))
+
+
+class _ShiftOverLeftFoot(LeafSystem):
+    """CoM reference: a smooth shift over the left sole by 0.2 s, back after 0.9 s."""
+
+    def __init__(self, com0, left_y):
+        super().__init__()
+        self._com0 = np.asarray(com0, dtype=float)
+        self._left_y = float(left_y)
+        self.DeclareVectorOutputPort("com_desired", 9, self._calc,
+                                     prerequisites_of_calc={self.time_ticket()})
+
+    def _calc(self, context, output):
+        t = context.get_time()
+        s = _smooth(t / 0.25) - _smooth((t - 0.9) / 0.25)
+        com = self._com0.copy()
+        com[1] += s * (self._left_y - 0.015)
+        output.SetFromVector(np.r_[com, np.zeros(6)])
+
+
+def _smooth(u):
+    u = min(max(u, 0.0), 1.0)
+    return 10 * u**3 - 15 * u**4 + 6 * u**5
+
+
+def test_short_step_in_place_stays_up_and_lands_on_target():
+    plant = MultibodyPlant(0.001)
+    humanoid.add_humanoid(plant)
+    plant.Finalize()
+    q0 = humanoid.nominal_positions(plant)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    com0 = plant.CalcCenterOfMassPositionInWorld(context)
+    right = plant.GetFrameByName("right_sole").CalcPoseInWorld(context).translation()
+    left = plant.GetFrameByName("left_sole").CalcPoseInWorld(context).translation()
+    target = right[:2] + [0.05, 0.0]  # a 5 cm step forward
+    config = dataclasses.replace(WholeBodyControllerConfig(), com_kp=60.0)
+    com, _, status, feet = _closed_loop(
+        config, 1.2, plan_system=_StepInPlace(target),
+        com_source=_ShiftOverLeftFoot(com0, left[1]),
+    )
+    assert status.failure_count == 0
+    # Stayed up: the CoM height is within 3 cm of nominal (a fall drops it by > 0.3 m).
+    assert abs(com[2] - com0[2]) < 0.03
+    # The right sole landed within 2 cm of the commanded foothold (the issue's bar).
+    np.testing.assert_allclose(feet[1][:2], target, atol=0.02)
+    assert abs(feet[1][2]) < 0.01
