@@ -70,6 +70,13 @@ class GaitConfig:
     """Single-support duration in seconds (paper: 1.0 s)."""
     double_support_s: float = 0.1
     """Double-support duration in seconds (paper: 0.1 s)."""
+    initial_double_support_s: float = 1.0
+    """Double support the gait starts with, in seconds (>= double_support_s).
+
+    With the paper's tiny conservative polygon the ZMP is pinned to the foot
+    centres in single support, so the CoM must already swing toward the first
+    stance foot when it lifts the other: the walk starts from standing with this
+    longer double support, the ZMP free in the box spanning both feet."""
     max_step_length_m: float = 0.3
     """Largest |x| offset of a footstep from the previous foot, in metres."""
     min_step_width_m: float = 0.15
@@ -85,6 +92,15 @@ class GaitConfig:
         """Raises ConfigError naming the first invalid field; returns self."""
         require_positive(_prefixed(prefix, "single_support_s"), self.single_support_s)
         require_nonnegative(_prefixed(prefix, "double_support_s"), self.double_support_s)
+        require_nonnegative(
+            _prefixed(prefix, "initial_double_support_s"), self.initial_double_support_s
+        )
+        if self.initial_double_support_s < self.double_support_s:
+            raise ConfigError(
+                f"{_prefixed(prefix, 'initial_double_support_s')}="
+                f"{self.initial_double_support_s!r} must be >= "
+                f"{_prefixed(prefix, 'double_support_s')}={self.double_support_s!r}"
+            )
         require_positive(_prefixed(prefix, "max_step_length_m"), self.max_step_length_m)
         require_nonnegative(_prefixed(prefix, "min_step_width_m"), self.min_step_width_m)
         require_positive(_prefixed(prefix, "max_step_width_m"), self.max_step_width_m)
@@ -127,10 +143,16 @@ class MpcConfig:
     """Weight on CoM velocity tracking error squared, per (m/s)^2."""
     zmp_weight: float = 10.0
     """Weight on the ZMP distance to the support foot centre squared, per m^2."""
-    slack_weight: float = 1e5
-    """Weight on the ZMP slack S squared, per m^2; large so stepping is preferred."""
-    footstep_regularization_weight: float = 1e-2
-    """Pulls footsteps no ZMP sample depends on to the nominal stride, per m^2."""
+    slack_weight: float = 1e6
+    """Weight on the ZMP slack S squared, per m^2; large so stepping is preferred.
+
+    A quadratic penalty leaves S = multiplier / weight (micrometres) wherever a
+    ZMP bound is active; 1e8 made daqp fail on this QP's conditioning."""
+    footstep_regularization_weight: float = 100.0
+    """Pulls each footstep to the nominal stride from the previous foot, per m^2.
+
+    Nominal stride: ``v_ref_x * cycle duration`` along x, +-nominal_step_width_m
+    along y. Without it the footsteps under-stride: 0.16 m/s instead of 0.2."""
     support_polygon_scale: float = 0.1
     """Conservative polygon = foot box scaled by this factor about its centre (paper: 0.1)."""
     max_slack_m: float = 0.5
@@ -171,17 +193,20 @@ class MpcConfig:
         return self
 
 
-def gait_ticks(gait: GaitConfig, mpc: MpcConfig) -> tuple[int, int]:
-    """The gait durations as whole MPC steps: (single_support_ticks, double_support_ticks).
+def gait_ticks(gait: GaitConfig, mpc: MpcConfig) -> tuple[int, int, int]:
+    """The gait durations as whole MPC steps.
 
-    Raises ConfigError unless both durations are multiples of ``mpc.period_s``
+    Returns:
+        (single_support_ticks, double_support_ticks, initial_double_support_ticks).
+
+    Raises ConfigError unless all durations are multiples of ``mpc.period_s``
     (to 1e-9 relative), the single support lasts at least one step, and the
     whole cycle fits in the horizon at least once (so a footstep is planned).
     """
     gait.validate()
     mpc.validate()
     ticks = []
-    for name in ("single_support_s", "double_support_s"):
+    for name in ("single_support_s", "double_support_s", "initial_double_support_s"):
         value = getattr(gait, name)
         ratio = value / mpc.period_s
         count = round(ratio)
@@ -190,7 +215,7 @@ def gait_ticks(gait: GaitConfig, mpc: MpcConfig) -> tuple[int, int]:
                 f"gait.{name}={value!r} must be a whole multiple of mpc.period_s={mpc.period_s!r}"
             )
         ticks.append(count)
-    single, double = ticks
+    single, double, initial = ticks
     if single < 1:
         raise ConfigError(
             f"gait.single_support_s={gait.single_support_s!r} must be >= one MPC step"
@@ -201,7 +226,7 @@ def gait_ticks(gait: GaitConfig, mpc: MpcConfig) -> tuple[int, int]:
             f"horizon mpc.horizon_steps={mpc.horizon_steps!r} x {mpc.period_s!r} s: no footstep "
             "would ever be planned"
         )
-    return single, double
+    return single, double, initial
 
 
 @dataclass

@@ -36,11 +36,19 @@ Coordinates: world frame W, z up; positions in m, velocities m/s, times s.
 
 from __future__ import annotations
 
+import copy
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-SIDES = ("left", "right")
+from drake_handmpc.config import SIDES, GaitConfig, MpcConfig, RobotConfig, gait_ticks
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.lipm import GRAVITY, prediction_matrices
+from drake_handmpc.validation import (
+    require_finite_array,
+    require_finite_scalar,
+)
 
 
 @dataclass(frozen=True)
@@ -201,3 +209,698 @@ class WalkingPlan:
         )
         state[:, :2] = out
         return state
+
+
+@dataclass(frozen=True)
+class Footholds:
+    """Where each foot is on the ground (or last was), world xy in metres."""
+
+    left_xy: np.ndarray
+    right_xy: np.ndarray
+
+    def of(self, side: str) -> np.ndarray:
+        """(2,) foothold of ``side``."""
+        return self.left_xy if side == "left" else self.right_xy
+
+    def with_foot(self, side: str, position_xy) -> Footholds:
+        """A copy with ``side`` moved to ``position_xy`` (m)."""
+        position = np.asarray(position_xy, dtype=float).copy()
+        if side == "left":
+            return Footholds(left_xy=position, right_xy=self.right_xy.copy())
+        return Footholds(left_xy=self.left_xy.copy(), right_xy=position)
+
+
+def other_side(side: str) -> str:
+    """The opposite foot side."""
+    return "right" if side == "left" else "left"
+
+
+def mirrored_side(side: str) -> str:
+    """Side after mirroring y -> -y (the same as :func:`other_side`)."""
+    return other_side(side)
+
+
+_INFINITY = 1e20
+"""Stands for an absent bound; finite so no solver sees inf arithmetic."""
+
+
+@dataclass(frozen=True)
+class _PhaseStructure:
+    """The parts of the QP fixed by the gait phase r0 = tick mod cycle."""
+
+    # (N,) per sample: -1 = the foot about to lift off, 0 = the current
+    # stance foot (both known), l >= 1 = footstep variable l.
+    support_index: np.ndarray
+    footstep_used: np.ndarray  # (m,) bool, some sample depends on footstep l + 1
+    selection: np.ndarray  # (N, m) 1 where sample k uses footstep variable l + 1
+    hessian: np.ndarray  # (n, n)
+    constraint_matrix: np.ndarray  # (rows, n) general rows (simple bounds excluded)
+
+
+class WalkingMpc:
+    """The Stage-1 MPC: built once for a gait, solved every MPC step.
+
+    One QP structure per gait phase (the cycle has C = single + double support
+    ticks, so C structures) is built at construction; a solve only updates the
+    linear cost and the bounds of the phase's QP. The QP has ``4 N + 2 m``
+    variables (m = footsteps that can fall inside the horizon):
+    ``[S_x, S_y, U_x, U_y, F_x, F_y]``.
+
+    Args:
+        robot: mass (kg), CoM height (m), foot size (m).
+        gait: timing (s) and step limits (m).
+        mpc: weights, horizon, conservative polygon scale, solver.
+        no_step_half_planes: footstep centres p must satisfy ``n . p >= d``.
+        initial_footholds: feet at t = 0 (m); default ``(0, +-w/2)`` with w the
+            nominal step width. They must satisfy the half-planes.
+
+    Raises:
+        ConfigError: on any invalid parameter, naming the field and value.
+    """
+
+    def __init__(
+        self,
+        robot: RobotConfig | None = None,
+        gait: GaitConfig | None = None,
+        mpc: MpcConfig | None = None,
+        no_step_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
+        initial_footholds: Footholds | None = None,
+    ):
+        self._robot = copy.deepcopy(robot or RobotConfig()).validate()
+        self._gait = copy.deepcopy(gait or GaitConfig()).validate()
+        self._mpc = copy.deepcopy(mpc or MpcConfig()).validate()
+        self._single_ticks, self._double_ticks, initial_ticks = gait_ticks(
+            self._gait, self._mpc
+        )
+        self._cycle_ticks = self._single_ticks + self._double_ticks
+        # Ticks of standing before the periodic gait clock starts (cycle 0's
+        # double support is the last double_ticks of the initial one).
+        self._offset = initial_ticks - self._double_ticks
+        N = self._mpc.horizon_steps
+        self._N = N
+        self._T = self._mpc.period_s
+        self._height = self._robot.com_height_m
+        self._half_box = 0.5 * self._mpc.support_polygon_scale * np.array(
+            [self._robot.foot_length_m, self._robot.foot_width_m]
+        )
+        if not np.all(self._half_box > 0.0):
+            raise ConfigError(f"conservative polygon half sizes {self._half_box!r} must be > 0")
+        self._half_planes = tuple(_validated_half_plane(i, h)
+                                  for i, h in enumerate(no_step_half_planes))
+        if initial_footholds is None:
+            half_width = 0.5 * self._gait.nominal_step_width_m
+            initial_footholds = Footholds(
+                left_xy=np.array([0.0, half_width]), right_xy=np.array([0.0, -half_width])
+            )
+        self._initial_footholds = Footholds(
+            left_xy=require_finite_array("initial_footholds.left_xy",
+                                         initial_footholds.left_xy, (2,)).copy(),
+            right_xy=require_finite_array("initial_footholds.right_xy",
+                                          initial_footholds.right_xy, (2,)).copy(),
+        )
+        for index, (normal, offset) in enumerate(self._half_planes):
+            for side in SIDES:
+                p = self._initial_footholds.of(side)
+                if float(normal @ p) < offset - 1e-9:
+                    raise ConfigError(
+                        f"initial_footholds.{side}_xy={p!r} violates "
+                        f"no_step_half_planes[{index}] (n . p = {float(normal @ p)!r} < "
+                        f"d = {offset!r})"
+                    )
+        # m: most footsteps whose single support starts inside the horizon.
+        self._m = max(1, -(-(N - self._double_ticks) // self._cycle_ticks))
+        self._n = 4 * N + 2 * self._m
+        self._pred = prediction_matrices(self._T, N, self._height)
+        self._phases = tuple(self._build_phase(r) for r in range(self._cycle_ticks)) + tuple(
+            self._build_phase(tick - self._offset) for tick in range(self._offset)
+        )
+        self._backend = (_DaqpBackend if self._mpc.solver == "daqp" else _OsqpBackend)(
+            self._phases, 2 * N, self._mpc
+        )
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def robot(self) -> RobotConfig:
+        return copy.deepcopy(self._robot)
+
+    @property
+    def gait(self) -> GaitConfig:
+        return copy.deepcopy(self._gait)
+
+    @property
+    def config(self) -> MpcConfig:
+        return copy.deepcopy(self._mpc)
+
+    @property
+    def horizon_steps(self) -> int:
+        return self._N
+
+    @property
+    def period_s(self) -> float:
+        return self._T
+
+    @property
+    def cycle_ticks(self) -> int:
+        """MPC steps per gait cycle (double + single support)."""
+        return self._cycle_ticks
+
+    @property
+    def double_support_ticks(self) -> int:
+        return self._double_ticks
+
+    @property
+    def num_variables(self) -> int:
+        return self._n
+
+    @property
+    def half_planes(self) -> tuple[NoStepHalfPlane, ...]:
+        return tuple(NoStepHalfPlane(tuple(n), d) for n, d in self._half_planes)
+
+    @property
+    def conservative_half_size(self) -> np.ndarray:
+        """(2,) half length and half width of the conservative box, m."""
+        return self._half_box.copy()
+
+    def initial_footholds(self) -> Footholds:
+        """The feet at t = 0 (m)."""
+        return Footholds(self._initial_footholds.left_xy.copy(),
+                         self._initial_footholds.right_xy.copy())
+
+    # ---------------------------------------------------------------- gait clock
+    def side_of_footstep(self, index: int) -> str:
+        """Side of footstep ``index`` (0: the first stance foot, -1: the other)."""
+        first = self._gait.first_stance_side
+        return first if index % 2 == 0 else other_side(first)
+
+    def tick_of(self, time_s: float) -> int:
+        """The MPC step index of ``time_s`` (s); ConfigError unless on the grid."""
+        t = require_finite_scalar("time_s", time_s)
+        if t < -1e-9:
+            raise ConfigError(f"time_s={time_s!r} must be >= 0")
+        tick = int(round(t / self._T))
+        if abs(t - tick * self._T) > 1e-6:
+            raise ConfigError(f"time_s={time_s!r} is not a multiple of mpc.period_s={self._T!r}")
+        return tick
+
+    def _cycle_of_tick(self, tick: int) -> int:
+        return max(0, (tick - self._offset) // self._cycle_ticks)
+
+    def _phase_index_of_tick(self, tick: int) -> int:
+        gait_tick = tick - self._offset
+        return self._cycle_ticks + tick if gait_tick < 0 else gait_tick % self._cycle_ticks
+
+    def footstep_times(self, index: int) -> tuple[float, float]:
+        """(liftoff, touchdown) of footstep ``index`` >= 1, in seconds."""
+        C, nd, T, offset = self._cycle_ticks, self._double_ticks, self._T, self._offset
+        return ((index - 1) * C + nd + offset) * T, (index * C + offset) * T
+
+    def gait_state(self, time_s: float) -> dict:
+        """Gait bookkeeping at any time (s): cycle, stance side, phase, timings.
+
+        During the initial double support the cycle is 0, ``in_double_support``
+        is True and the phase is 0.
+        """
+        t = require_finite_scalar("time_s", time_s)
+        C, nd, T = self._cycle_ticks, self._double_ticks, self._T
+        cycle_time = C * T
+        gait_time = t - self._offset * T
+        # A tiny epsilon so t = q C T exactly lands in cycle q despite rounding.
+        q = max(0, int(np.floor(gait_time / cycle_time + 1e-9)))
+        elapsed = gait_time - q * cycle_time
+        stance = self.side_of_footstep(q)
+        liftoff, touchdown = self.footstep_times(q + 1)
+        return {
+            "cycle": q,
+            "stance_side": stance,
+            "swing_side": other_side(stance),
+            "in_double_support": bool(elapsed < nd * T - 1e-9),
+            "gait_phase": float(min(max(elapsed / cycle_time, 0.0), np.nextafter(1.0, 0.0))),
+            "liftoff_time_s": liftoff,
+            "touchdown_time_s": touchdown,
+        }
+
+    # --------------------------------------------------------------- structures
+    def _build_phase(self, r0: int) -> _PhaseStructure:
+        """Structure for a tick ``r0`` ticks after the start of its cycle.
+
+        ``r0`` < 0 is a tick of the initial double support (cycle 0 starts
+        ``-r0`` ticks later); samples before the cycle start are bounded by the
+        box spanning both feet (support code -2).
+        """
+        N, m, C, nd = self._N, self._m, self._cycle_ticks, self._double_ticks
+        support = np.zeros(N, dtype=int)
+        for k in range(N):
+            t = r0 + k + 1  # ticks after the start of the current cycle
+            if t < 0:
+                support[k] = -2
+                continue
+            q, r = divmod(t, C)
+            support[k] = q if r >= nd else q - 1
+        selection = np.zeros((N, m))
+        for k in range(N):
+            if support[k] >= 1:
+                selection[k, support[k] - 1] = 1.0
+        used = selection.any(axis=0)
+        pred = self._pred
+        cfg = self._mpc
+        Pzu, Pvu = pred.zmp_jerk, pred.velocity_jerk
+        w_reg = cfg.footstep_regularization_weight
+        difference = _difference_matrix(m)
+        H_uu = (cfg.jerk_weight * np.eye(N) + cfg.velocity_weight * Pvu.T @ Pvu
+                + cfg.zmp_weight * Pzu.T @ Pzu)
+        H_uf = -cfg.zmp_weight * Pzu.T @ selection
+        H_ff = cfg.zmp_weight * selection.T @ selection + w_reg * difference.T @ difference
+        n = self._n
+        H = np.zeros((n, n))
+        H[: 2 * N, : 2 * N] = cfg.slack_weight * np.eye(2 * N)
+        for axis in range(2):
+            u = slice(2 * N + axis * N, 2 * N + (axis + 1) * N)
+            f = slice(4 * N + axis * m, 4 * N + (axis + 1) * m)
+            H[u, u] = H_uu
+            H[u, f] = H_uf
+            H[f, u] = H_uf.T
+            H[f, f] = H_ff
+        H = 0.5 * (H + H.T)
+        rows = []
+        # ZMP rows per axis: Pzu U - selection F + S in [lo, hi] - Pzs x0 + known.
+        for axis in range(2):
+            block = np.zeros((N, n))
+            block[:, axis * N:(axis + 1) * N] = np.eye(N)
+            block[:, 2 * N + axis * N:2 * N + (axis + 1) * N] = Pzu
+            block[:, 4 * N + axis * m:4 * N + (axis + 1) * m] = -selection
+            rows.append(block)
+        # Kinematic rows per axis: F_l - F_{l-1} in limits (F_0 the known stance).
+        for axis in range(2):
+            block = np.zeros((m, n))
+            block[:, 4 * N + axis * m:4 * N + (axis + 1) * m] = difference
+            rows.append(block)
+        # Half-plane rows: n . F_l >= d.
+        for normal, _ in self._half_planes:
+            block = np.zeros((m, n))
+            block[:, 4 * N:4 * N + m] = normal[0] * np.eye(m)
+            block[:, 4 * N + m:4 * N + 2 * m] = normal[1] * np.eye(m)
+            rows.append(block)
+        return _PhaseStructure(
+            support_index=support,
+            footstep_used=used,
+            selection=selection,
+            hessian=H,
+            constraint_matrix=np.vstack(rows),
+        )
+
+    # -------------------------------------------------------------------- solve
+    def standing_plan(self, time_s: float, com_state, footholds: Footholds,
+                      status: str = "standing") -> WalkingPlan:
+        """A zero-jerk plan from ``com_state`` (the fallback when no plan exists yet).
+
+        Args:
+            time_s: start time, s (on the MPC grid).
+            com_state: (3, 2) rows position, velocity, acceleration of the CoM
+                (m, m/s, m/s^2), or (2, 2) without acceleration (taken as 0).
+            footholds: current feet (m).
+        """
+        x0 = _com_state_array(com_state)
+        tick = self.tick_of(time_s)
+        jerk = np.zeros((self._N, 2))
+        return self._assemble(tick, x0, jerk, np.zeros((self._N, 2)), np.zeros((0, 2)),
+                              footholds, 0, status, 0.0, failed=True)
+
+    def solve(
+        self,
+        time_s: float,
+        com_state,
+        footholds: Footholds,
+        reach_delay_steps: int,
+        velocity_command_xy=(0.0, 0.0),
+        previous_plan: WalkingPlan | None = None,
+    ) -> WalkingPlan:
+        """Plans CoM and footsteps from the measured state.
+
+        Args:
+            time_s: current time in s, a multiple of the MPC period.
+            com_state: (3, 2) rows CoM position (m), velocity (m/s), acceleration
+                (m/s^2) in world xy; (2, 2) means zero acceleration.
+            footholds: where the feet are now (m); the ones a landed footstep
+                left, not the swing foot in the air.
+            reach_delay_steps: N_D in [0, N): S_k = 0 for k < N_D.
+            velocity_command_xy: (2,) commanded CoM velocity, m/s.
+            previous_plan: returned shifted by one step if the solve fails;
+                None falls back to :meth:`standing_plan`.
+
+        Returns:
+            The plan; ``plan.failed`` tells a fallback. Never contains NaN.
+
+        Raises:
+            ConfigError: non-finite or misshapen inputs, N_D out of range, time
+                off the MPC grid (before any solver sees them).
+        """
+        tick = self.tick_of(time_s)
+        x0 = _com_state_array(com_state)
+        left = require_finite_array("footholds.left_xy", footholds.left_xy, (2,))
+        right = require_finite_array("footholds.right_xy", footholds.right_xy, (2,))
+        footholds = Footholds(left.copy(), right.copy())
+        delay = _validated_reach_delay(reach_delay_steps, self._N)
+        velocity = require_finite_array("velocity_command_xy", velocity_command_xy, (2,))
+
+        phase_index = self._phase_index_of_tick(tick)
+        phase = self._phases[phase_index]
+        q0 = self._cycle_of_tick(tick)
+        linear, lower, upper = self._vectors(phase, q0, x0, footholds, delay, velocity)
+        start = time.perf_counter()
+        solution, status = self._backend.solve(phase_index, linear, lower, upper)
+        elapsed = time.perf_counter() - start
+        if solution is not None:
+            violation = self._violation(phase, solution, lower, upper)
+            if not np.all(np.isfinite(solution)):
+                status, solution = f"{status}; non-finite solution", None
+            elif violation > _FEASIBILITY_TOLERANCE:
+                status, solution = f"{status}; constraint violation {violation:.3g}", None
+        if solution is None:
+            if previous_plan is None:
+                return self.standing_plan(time_s, x0, footholds, status=f"fallback: {status}")
+            return self.shift_plan(previous_plan, footholds, status=f"fallback: {status}")
+        N, m = self._N, self._m
+        slack = solution[: 2 * N].reshape(2, N).T
+        jerk = solution[2 * N: 4 * N].reshape(2, N).T
+        steps = solution[4 * N:].reshape(2, m).T
+        return self._assemble(tick, x0, jerk, slack, steps, footholds, delay, status, elapsed,
+                              failed=False, used=phase.footstep_used)
+
+    def shift_plan(self, plan: WalkingPlan, footholds: Footholds | None = None,
+                   status: str = "shifted") -> WalkingPlan:
+        """``plan`` one MPC step later: first sample dropped, extended with zero jerk.
+
+        The fallback of a failed solve; the result is marked ``failed`` and
+        carries ``status``. Footsteps that have landed by the new start are
+        dropped; stance, phase and footholds follow the gait clock (``footholds``
+        defaults to the plan's own).
+
+        Args:
+            plan: the plan to shift (must come from an MPC with the same period).
+            footholds: the feet at the new start time, m.
+            status: text stored in the result.
+        """
+        T = plan.period_s
+        new_start = plan.start_time_s + T
+        initial = plan.com_state_at(new_start)
+        last = plan.com_state_at(plan.sample_times_s[-1] + T)
+
+        def extend(array, tail):
+            return np.vstack([array[1:], np.asarray(tail, dtype=float)[None, :]])
+
+        last_zmp = last[0, :2] - plan.initial_com_state[0, 2] * last[2, :2] / GRAVITY
+        gait = self.gait_state(new_start)
+        if footholds is None:
+            footholds = Footholds(plan.stance_position_xy, plan.other_foot_position_xy)
+            if plan.stance_side == "right":
+                footholds = Footholds(plan.other_foot_position_xy, plan.stance_position_xy)
+        stance = footholds.of(gait["stance_side"])
+        other = footholds.of(gait["swing_side"])
+        return WalkingPlan(
+            start_time_s=new_start,
+            period_s=T,
+            sample_times_s=plan.sample_times_s + T,
+            initial_com_state=initial,
+            com_jerk_xy=np.vstack([plan.com_jerk_xy[1:], np.zeros((1, 2))]),
+            com_position=extend(plan.com_position, last[0]),
+            com_velocity=extend(plan.com_velocity, last[1]),
+            com_acceleration=extend(plan.com_acceleration, last[2]),
+            zmp=extend(plan.zmp, last_zmp),
+            slack=extend(plan.slack, plan.slack[-1]),
+            zmp_lower=extend(plan.zmp_lower, plan.zmp_lower[-1]),
+            zmp_upper=extend(plan.zmp_upper, plan.zmp_upper[-1]),
+            support_center_xy=extend(plan.support_center_xy, plan.support_center_xy[-1]),
+            footsteps=tuple(step for step in plan.footsteps
+                            if step.touchdown_time_s > new_start + 1e-9),
+            stance_side=gait["stance_side"],
+            stance_position_xy=np.array(stance, dtype=float),
+            other_foot_position_xy=np.array(other, dtype=float),
+            in_double_support=gait["in_double_support"],
+            gait_phase=gait["gait_phase"],
+            reach_delay_steps=plan.reach_delay_steps,
+            status=status,
+            solve_time_s=0.0,
+            failed=True,
+        )
+
+    def _support_regions(self, phase: _PhaseStructure, q0: int, footholds: Footholds):
+        """Per sample: (N, 2) lower and upper corners of the known support box
+        (relative to zero for samples bounded by a footstep variable), and the
+        (N, 2) known centre the ZMP tracks (zero for variable samples)."""
+        stance_side = self.side_of_footstep(q0)
+        stance = footholds.of(stance_side)
+        lifting = footholds.of(other_side(stance_side))
+        code = phase.support_index[:, None]
+        both_lo = np.minimum(stance, lifting)
+        both_hi = np.maximum(stance, lifting)
+        center = np.where(code == 0, stance,
+                          np.where(code == -1, lifting,
+                                   np.where(code == -2, 0.5 * (stance + lifting), 0.0)))
+        half = self._half_box
+        lower = np.where(code == -2, both_lo - half, center - half)
+        upper = np.where(code == -2, both_hi + half, center + half)
+        return lower, upper, center
+
+    def _vectors(self, phase: _PhaseStructure, q0: int, x0: np.ndarray,
+                 footholds: Footholds, delay: int, velocity: np.ndarray):
+        N, m = self._N, self._m
+        cfg, pred, gait = self._mpc, self._pred, self._gait
+        stance = footholds.of(self.side_of_footstep(q0))
+        region_lo, region_hi, center = self._support_regions(phase, q0, footholds)
+        cycle_time = self._cycle_ticks * self._T
+        linear = np.zeros(self._n)
+        lower_rows, upper_rows = [], []
+        difference = _difference_matrix(m)
+        sides = [self.side_of_footstep(q0 + l) for l in range(1, m + 1)]
+        width_sign = np.array([1.0 if side == "left" else -1.0 for side in sides])
+        for axis in range(2):
+            state = x0[:, axis]
+            zmp_state = pred.zmp_state @ state
+            zmp_free = zmp_state - center[:, axis]
+            velocity_free = pred.velocity_state @ state - velocity[axis]
+            u = slice(2 * N + axis * N, 2 * N + (axis + 1) * N)
+            f = slice(4 * N + axis * m, 4 * N + (axis + 1) * m)
+            linear[u] = (cfg.velocity_weight * pred.velocity_jerk.T @ velocity_free
+                         + cfg.zmp_weight * pred.zmp_jerk.T @ zmp_free)
+            nominal = (np.full(m, velocity[0] * cycle_time) if axis == 0
+                       else width_sign * gait.nominal_step_width_m)
+            nominal = nominal.copy()
+            nominal[0] += stance[axis]
+            linear[f] = (-cfg.zmp_weight * phase.selection.T @ zmp_free
+                         - cfg.footstep_regularization_weight * difference.T @ nominal)
+            lower_rows.append(region_lo[:, axis] - zmp_state)
+            upper_rows.append(region_hi[:, axis] - zmp_state)
+        for axis in range(2):
+            if axis == 0:
+                lo = np.full(m, -gait.max_step_length_m)
+                hi = np.full(m, gait.max_step_length_m)
+            else:
+                lo = np.where(width_sign > 0, gait.min_step_width_m, -gait.max_step_width_m)
+                hi = np.where(width_sign > 0, gait.max_step_width_m, -gait.min_step_width_m)
+            lo = lo.copy()
+            hi = hi.copy()
+            lo[0] += stance[axis]
+            hi[0] += stance[axis]
+            lower_rows.append(lo)
+            upper_rows.append(hi)
+        for _, offset in self._half_planes:
+            lower_rows.append(np.full(m, offset))
+            upper_rows.append(np.full(m, _INFINITY))
+        slack_bound = np.full(N, cfg.max_slack_m)
+        slack_bound[:delay] = 0.0
+        lower = np.concatenate([-slack_bound, -slack_bound, *lower_rows])
+        upper = np.concatenate([slack_bound, slack_bound, *upper_rows])
+        return linear, lower, upper
+
+    def _violation(self, phase: _PhaseStructure, solution, lower, upper) -> float:
+        values = np.concatenate([solution[: 2 * self._N], phase.constraint_matrix @ solution])
+        return float(max(np.max(lower - values), np.max(values - upper), 0.0))
+
+    def _assemble(self, tick, x0, jerk, slack, steps, footholds, delay, status, solve_time,
+                  failed, used=None) -> WalkingPlan:
+        N, T, pred = self._N, self._T, self._pred
+        q0 = self._cycle_of_tick(tick)
+        position = np.zeros((N, 3))
+        velocity = np.zeros((N, 3))
+        acceleration = np.zeros((N, 3))
+        zmp = np.zeros((N, 2))
+        for axis in range(2):
+            state, u = x0[:, axis], jerk[:, axis]
+            position[:, axis] = pred.position_state @ state + pred.position_jerk @ u
+            velocity[:, axis] = pred.velocity_state @ state + pred.velocity_jerk @ u
+            acceleration[:, axis] = pred.acceleration_state @ state + pred.acceleration_jerk @ u
+            zmp[:, axis] = pred.zmp_state @ state + pred.zmp_jerk @ u
+        position[:, 2] = self._height
+        gait = self.gait_state(tick * T)
+        stance_side = gait["stance_side"]
+        stance = footholds.of(stance_side)
+        lifting = footholds.of(other_side(stance_side))
+        phase = self._phases[self._phase_index_of_tick(tick)]
+        footsteps = []
+        centers_of_steps = np.zeros((self._m, 2))
+        for l in range(self._m):
+            # A standing plan has no footsteps: hold the stance foot.
+            centers_of_steps[l] = steps[l] if l < steps.shape[0] else stance
+            if used is None or not used[l]:
+                continue
+            index = q0 + l + 1
+            liftoff, touchdown = self.footstep_times(index)
+            footsteps.append(Footstep(
+                position_xy=steps[l].copy(),
+                side=self.side_of_footstep(index),
+                liftoff_time_s=liftoff,
+                touchdown_time_s=touchdown,
+            ))
+        region_lo, region_hi, centers = self._support_regions(phase, q0, footholds)
+        variable = phase.support_index >= 1
+        centers = centers.copy()
+        centers[variable] = centers_of_steps[phase.support_index[variable] - 1]
+        region_lo = region_lo.copy()
+        region_hi = region_hi.copy()
+        region_lo[variable] += centers[variable]
+        region_hi[variable] += centers[variable]
+        initial = np.zeros((3, 3))
+        initial[:, :2] = x0
+        initial[0, 2] = self._height
+        return WalkingPlan(
+            start_time_s=tick * T,
+            period_s=T,
+            sample_times_s=(tick + 1 + np.arange(N)) * T,
+            initial_com_state=initial,
+            com_jerk_xy=np.array(jerk, dtype=float),
+            com_position=position,
+            com_velocity=velocity,
+            com_acceleration=acceleration,
+            zmp=zmp,
+            slack=np.array(slack, dtype=float),
+            zmp_lower=region_lo,
+            zmp_upper=region_hi,
+            support_center_xy=centers,
+            footsteps=tuple(footsteps),
+            stance_side=stance_side,
+            stance_position_xy=stance.copy(),
+            other_foot_position_xy=lifting.copy(),
+            in_double_support=gait["in_double_support"],
+            gait_phase=gait["gait_phase"],
+            reach_delay_steps=int(delay),
+            status=status,
+            solve_time_s=float(solve_time),
+            failed=bool(failed),
+        )
+
+
+_FEASIBILITY_TOLERANCE = 1e-5
+"""Largest constraint violation (m) a solution may show and still count as solved.
+
+OSQP at eps 1e-5 lands within a few 1e-6 m; daqp within 1e-9."""
+
+
+# ------------------------------------------------------------------- helpers
+def _difference_matrix(m: int) -> np.ndarray:
+    """(m, m) rows F_l - F_{l-1} with F_0 (the known stance foot) left out."""
+    return np.eye(m) - np.eye(m, k=-1)
+
+
+def _validated_half_plane(index: int, half_plane) -> tuple[np.ndarray, float]:
+    name = f"no_step_half_planes[{index}]"
+    if not isinstance(half_plane, NoStepHalfPlane):
+        raise ConfigError(f"{name}={half_plane!r} must be a NoStepHalfPlane")
+    normal = require_finite_array(f"{name}.normal_xy", half_plane.normal_xy, (2,))
+    norm = float(np.linalg.norm(normal))
+    if norm < 1e-9:
+        raise ConfigError(f"{name}.normal_xy={half_plane.normal_xy!r} must be non-zero")
+    offset = require_finite_scalar(f"{name}.offset_m", half_plane.offset_m)
+    return normal / norm, offset / norm
+
+
+def _com_state_array(com_state) -> np.ndarray:
+    """(3, 2) rows position, velocity, acceleration; a (2, 2) input gets zero acceleration."""
+    array = require_finite_array("com_state", com_state)
+    if array.shape == (2, 2):
+        array = np.vstack([array, np.zeros((1, 2))])
+    if array.shape != (3, 2):
+        raise ConfigError(
+            f"com_state has shape {array.shape}, expected (3, 2) or (2, 2) "
+            "(rows position, velocity[, acceleration]; columns x, y)"
+        )
+    return array.copy()
+
+
+def _validated_reach_delay(value, horizon_steps: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ConfigError(f"reach_delay_steps={value!r} must be an integer")
+    if not 0 <= int(value) < horizon_steps:
+        raise ConfigError(
+            f"reach_delay_steps={value!r} must be in [0, horizon_steps={horizon_steps}) "
+            "(N_D >= N would forbid slack over the whole horizon)"
+        )
+    return int(value)
+
+
+class _DaqpBackend:
+    """One persistent daqp workspace per gait phase; per solve only f and bounds change."""
+
+    def __init__(self, phases, num_simple_bounds: int, config: MpcConfig):
+        import daqp
+
+        self._models = []
+        for phase in phases:
+            n = phase.hessian.shape[0]
+            rows = num_simple_bounds + phase.constraint_matrix.shape[0]
+            model = daqp.Model()
+            exitflag, _ = model.setup(
+                np.ascontiguousarray(phase.hessian),
+                np.zeros(n),
+                np.ascontiguousarray(phase.constraint_matrix),
+                np.full(rows, _INFINITY),
+                np.full(rows, -_INFINITY),
+                np.zeros(rows, dtype=np.int32),
+            )
+            if exitflag < 0:
+                raise ConfigError(f"daqp setup failed with exitflag {exitflag} (Hessian not PD?)")
+            model.settings = {"iter_limit": int(config.max_solver_iterations)}
+            self._models.append(model)
+
+    def solve(self, phase_index: int, linear, lower, upper):
+        model = self._models[phase_index]
+        model.update(f=linear, bupper=upper, blower=lower)
+        x, _, exitflag, _ = model.solve()
+        if exitflag < 1:
+            return None, f"daqp exitflag {exitflag}"
+        return np.array(x, dtype=float), "solved"
+
+
+class _OsqpBackend:
+    """One reused Drake MathematicalProgram per gait phase, solved by Drake's OSQP."""
+
+    def __init__(self, phases, num_simple_bounds: int, config: MpcConfig):
+        from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
+
+        self._solver = OsqpSolver()
+        if not self._solver.available():
+            raise ConfigError("mpc.solver='osqp' but Drake's OsqpSolver is not available")
+        self._options = SolverOptions()
+        for name, value in (("eps_abs", config.osqp_eps), ("eps_rel", config.osqp_eps),
+                            ("max_iter", int(config.max_solver_iterations) * 10)):
+            self._options.SetOption(self._solver.solver_id(), name, value)
+        self._programs = []
+        for phase in phases:
+            n = phase.hessian.shape[0]
+            program = MathematicalProgram()
+            x = program.NewContinuousVariables(n, "x")
+            cost = program.AddQuadraticCost(phase.hessian, np.zeros(n), x, is_convex=True)
+            matrix = np.vstack([np.eye(n)[:num_simple_bounds], phase.constraint_matrix])
+            rows = matrix.shape[0]
+            constraint = program.AddLinearConstraint(
+                matrix, np.full(rows, -_INFINITY), np.full(rows, _INFINITY), x
+            )
+            self._programs.append((program, cost, constraint, phase.hessian))
+
+    def solve(self, phase_index: int, linear, lower, upper):
+        program, cost, constraint, hessian = self._programs[phase_index]
+        cost.evaluator().UpdateCoefficients(hessian, linear, 0.0, is_convex=True)
+        constraint.evaluator().set_bounds(lower, upper)
+        result = self._solver.Solve(program, None, self._options)
+        if not result.is_success():
+            return None, f"osqp {result.get_solution_result()}"
+        return np.array(result.GetSolution(), dtype=float), "solved"
