@@ -342,9 +342,22 @@ def _failed_record(case: SweepCase, error_type: str, message: str) -> dict:
     }
 
 
-def _ignore_sigint() -> None:
-    """Process-pool initializer: Ctrl-C goes to the whole group; workers finish their case."""
+def _init_pool_worker(parent_pid: int) -> None:
+    """Process-pool initializer: ignore Ctrl-C, and exit when the driver is gone.
+
+    Ctrl-C goes to the whole process group; the workers finish their case and
+    the driver records it. A driver killed outright (SIGKILL, OOM) cannot shut
+    the pool down, and a pool worker holds both ends of its task queue, so it
+    would wait forever: a daemon thread ends it once it has been reparented.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), daemon=True).start()
+
+
+def _exit_when_orphaned(parent_pid: int, poll_s: float = 0.5) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(poll_s)
+    os._exit(1)
 
 
 # --------------------------------------------------------------------------- results
@@ -570,7 +583,8 @@ class _ProcessBackend:
 
     def _new_pool(self, workers: int) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(
-            max_workers=workers, mp_context=self._context, initializer=_ignore_sigint
+            max_workers=workers, mp_context=self._context, initializer=_init_pool_worker,
+            initargs=(os.getpid(),),
         )
 
     def submit(self, case: SweepCase) -> None:

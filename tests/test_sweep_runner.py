@@ -1,0 +1,367 @@
+"""The sweep runner: executors agree, interrupted sweeps resume exactly, failures are recorded.
+
+The workers are real (drake_handmpc.experiments.sweep_workers): a Drake LIPM
+closed loop with a bisection on the push force, a numpy preview controller,
+and one that ends its process abruptly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.experiments import runner
+from drake_handmpc.experiments import sweep_workers as workers
+from drake_handmpc.experiments.runner import (
+    ExecutorUnavailableError,
+    SweepError,
+    SweepMismatchError,
+    bisect_max_force,
+    bisection_steps,
+    load_results,
+    make_case,
+    read_records,
+    run_sweep,
+)
+from drake_handmpc.lipm import GRAVITY
+
+PREVIEW = "drake_handmpc.experiments.sweep_workers:lipm_preview_tracking"
+PUSH = "drake_handmpc.experiments.sweep_workers:capture_point_push"
+
+# Small Drake grid: 1.5 s simulated per push, 5 N bisection tolerance -> about 8
+# simulations of ~20 ms per case.
+PUSH_GRID = [
+    {"support_half_width_m": a, "sim_duration_s": 1.5, "force_tol_n": 5.0}
+    for a in (0.06, 0.1)
+] + [{"support_half_width_m": 0.08, "push_duration_s": 0.05, "sim_duration_s": 1.5,
+      "force_tol_n": 5.0}]
+
+
+def raw_ids(folder: Path) -> list[str]:
+    records, _, discarded = read_records(folder / runner.RESULTS_FILENAME)
+    assert discarded == 0
+    return [r["case_id"] for r in records]
+
+
+# --------------------------------------------------------------------------- cases
+
+
+@dataclasses.dataclass(frozen=True)
+class _Point:
+    x: float
+    label: str
+
+
+def test_case_ids_follow_content_only():
+    assert make_case({"a": 1, "b": [1, 2]}).case_id == make_case({"b": [1, 2], "a": 1}).case_id
+    assert make_case({"a": 1}).case_id != make_case({"a": 1.0}).case_id  # content, exactly
+    assert make_case(_Point(0.5, "p")).params == {"x": 0.5, "label": "p"}
+    with pytest.raises(ConfigError, match="JSON"):
+        make_case({"x": float("nan")})
+    with pytest.raises(ConfigError, match="twice"):
+        runner.normalize_cases([{"x": 1}, {"x": 1}])
+    with pytest.raises(ConfigError, match="top-level"):
+        runner.worker_reference(lambda case: case)
+    with pytest.raises(ConfigError, match="no 'missing'"):
+        runner.worker_reference("drake_handmpc.experiments.sweep_workers:missing")
+
+
+# --------------------------------------------------------------------------- executors
+
+
+@pytest.fixture(scope="module")
+def push_reference(tmp_path_factory):
+    """The serial run of PUSH_GRID, the reference every executor must reproduce."""
+    folder = tmp_path_factory.mktemp("push_serial")
+    return run_sweep(PUSH_GRID, PUSH, folder, executor="serial", progress=False).outcomes()
+
+
+def test_serial_and_process_pool_give_identical_results(push_reference, tmp_path):
+    results = run_sweep(PUSH_GRID, PUSH, tmp_path, executor="process", workers=2,
+                        progress=False)
+    assert results.complete and not results.failed
+    assert results.outcomes() == push_reference  # exact: same code, same floats
+
+
+def test_ray_local_gives_identical_results(push_reference, tmp_path):
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        pytest.skip("ray not installed: pip install .[cluster]")
+    # run_sweep starts a local Ray with ray.init(num_cpus=2) and shuts it down.
+    results = run_sweep(PUSH_GRID, PUSH, tmp_path, executor="ray", workers=2, progress=False)
+    assert results.outcomes() == push_reference
+
+
+def test_ray_missing_refused_before_anything_is_written(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # makes `import ray` raise ImportError
+    out = tmp_path / "never"
+    with pytest.raises(ExecutorUnavailableError, match=r"pip install .*\[cluster\]"):
+        run_sweep([{"n_steps": 5}], PREVIEW, out, executor="ray", progress=False)
+    assert not out.exists()
+
+
+# --------------------------------------------------------------------------- the Drake worker
+
+
+def _exact_zoh_survives(params: dict, force: float) -> bool:
+    """Independent of Drake: the same loop stepped with the exact ZOH discretization."""
+    m, h = params["mass_kg"], params["com_height_m"]
+    a, k, dt = params["support_half_width_m"], params["gain_per_s"], params["control_period_s"]
+    omega = math.sqrt(GRAVITY / h)
+    M = np.zeros((4, 4))
+    M[:2, :2] = [[0.0, 1.0], [omega**2, 0.0]]
+    M[:2, 2:] = [[0.0, 0.0], [-(omega**2), 1.0 / m]]
+    E = scipy.linalg.expm(M * dt)
+    Ad, Bd = E[:2, :2], E[:2, 2:]
+    x = np.zeros(2)
+    n_push = round(params["push_duration_s"] / dt)
+    for step in range(round(params["sim_duration_s"] / dt)):
+        u = workers.capture_point_zmp(x[0], x[1], omega, k, a)
+        x = Ad @ x + Bd @ [u, force if step < n_push else 0.0]
+    return abs(x[0] + x[1] / omega) < a
+
+
+def test_push_worker_matches_exact_discretization_and_closed_form():
+    case = PUSH_GRID[1]
+    params = workers._push_params(case)
+    result = workers.capture_point_push(case)
+    bound = workers.bang_bang_max_force(62.5, 0.78, 0.1, 0.1)
+    reference, _ = bisect_max_force(lambda f: _exact_zoh_survives(params, f), 0.0, 1.5 * bound,
+                                    tol=params["force_tol_n"], check_lo=False)
+    # Both bisections bracket the true threshold f* from below within tol = 5 N.
+    assert abs(result["max_force_n"] - reference) <= params["force_tol_n"]
+    # The finite-gain controller starts unsaturated, so it survives less than
+    # the bang-bang bound (263.3 N here), but within 5 %: it saturates after
+    # xi > a / (1 + k/w) = 0.1 / 6.6 m, a few ms into the push.
+    assert result["bang_bang_force_n"] == pytest.approx(bound)
+    assert 0.95 * bound <= result["max_force_n"] <= bound
+
+
+# --------------------------------------------------------------------------- failures
+
+
+def test_failing_case_is_recorded_and_others_complete(tmp_path):
+    grid = workers.preview_grid(4, 50, failing=1)
+    results = run_sweep(grid, PREVIEW, tmp_path, executor="process", workers=2, progress=False)
+    assert results.complete and len(results.ok) == 4
+    (failed,) = results.failed
+    assert failed["error"]["type"] == "ConfigError"
+    assert "com_height_m=-0.5" in failed["error"]["message"]
+    assert "Traceback" in failed["error"]["traceback"]
+    # A resume keeps it failed; --retry-failed reruns it (and only it).
+    run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
+    assert len(raw_ids(tmp_path)) == 5
+    again = run_sweep(grid, PREVIEW, tmp_path, executor="serial", retry_failed=True,
+                      progress=False)
+    assert raw_ids(tmp_path)[-1] == failed["case_id"] and len(raw_ids(tmp_path)) == 6
+    assert again.outcomes() == results.outcomes()
+
+
+def test_worker_process_death_is_isolated_to_its_case(tmp_path):
+    grid = [{"value": i} for i in range(5)] + [{"value": 99, "exit": True}]
+    worker = "drake_handmpc.experiments.sweep_workers:exit_on_request"
+    results = run_sweep(grid, worker, tmp_path, executor="process", workers=2, progress=False)
+    assert results.complete
+    assert sorted(r["result"]["value"] for r in results.ok) == [0, 1, 2, 3, 4]
+    (died,) = results.failed
+    assert died["case"]["value"] == 99 and died["error"]["type"] == "WorkerDied"
+
+
+# --------------------------------------------------------------------------- manifest
+
+
+def test_changed_grid_or_scenario_refused_unless_restart(tmp_path):
+    grid = workers.preview_grid(3, 20)
+    run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False, sweep_fingerprint="A")
+    before = (tmp_path / runner.RESULTS_FILENAME).read_bytes()
+    with pytest.raises(SweepMismatchError, match="grid_fingerprint.*--restart"):
+        run_sweep(grid[:2], PREVIEW, tmp_path, executor="serial", progress=False,
+                  sweep_fingerprint="A")
+    with pytest.raises(SweepMismatchError, match="scenario_fingerprint"):
+        run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False,
+                  sweep_fingerprint="B")
+    assert (tmp_path / runner.RESULTS_FILENAME).read_bytes() == before  # refused, untouched
+    # The same grid in another order is the same sweep: nothing to redo.
+    run_sweep(grid[::-1], PREVIEW, tmp_path, executor="serial", progress=False,
+              sweep_fingerprint="A")
+    assert len(raw_ids(tmp_path)) == 3
+    results = run_sweep(grid[:2], PREVIEW, tmp_path, executor="serial", progress=False,
+                        sweep_fingerprint="A", restart=True)
+    assert results.complete and results.n_cases == 2 and len(raw_ids(tmp_path)) == 2
+    (archived,) = (tmp_path / runner.ARCHIVE_DIRNAME).iterdir()
+    assert (archived / runner.RESULTS_FILENAME).read_bytes() == before
+
+
+def test_torn_trailing_record_is_discarded_and_redone(tmp_path):
+    grid = workers.preview_grid(4, 20)
+    complete = run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
+    path = tmp_path / runner.RESULTS_FILENAME
+    data = path.read_bytes()
+    last_start = data.rstrip(b"\n").rfind(b"\n") + 1
+    path.write_bytes(data[: last_start + 40])  # a kill 40 bytes into the last record
+    records, good, discarded = read_records(path)
+    assert len(records) == 3 and good == last_start and discarded == 1
+    assert not load_results(tmp_path).complete
+    resumed = run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
+    assert resumed.outcomes() == complete.outcomes()
+    assert sorted(raw_ids(tmp_path)) == sorted(r["case_id"] for r in complete.records)
+    # Corruption anywhere but the end is not a torn write: refused, not dropped.
+    lines = path.read_bytes().split(b"\n")
+    path.write_bytes(b"\n".join([lines[0], b"{garbage"] + lines[1:]))
+    with pytest.raises(SweepError, match="line 2"):
+        run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
+
+
+# --------------------------------------------------------------------------- signals
+
+
+N_SIGNAL_CASES = 24
+SIGNAL_STEPS = 8000  # ~0.1 s per case on this machine
+
+
+@pytest.fixture(scope="module")
+def preview_reference(tmp_path_factory):
+    grid = workers.preview_grid(N_SIGNAL_CASES, SIGNAL_STEPS, failing=1)
+    folder = tmp_path_factory.mktemp("preview_serial")
+    return run_sweep(grid, PREVIEW, folder, executor="serial", progress=False).outcomes()
+
+
+def _children(pid: int) -> list[int]:
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(p) for p in path.read_text().split()] if path.exists() else []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return False
+    return state != "Z"  # a zombie has exited
+
+
+def _demo_command(out: Path) -> list[str]:
+    return [sys.executable, "-m", "drake_handmpc.experiments.sweep_workers", "--out", str(out),
+            "--n-cases", str(N_SIGNAL_CASES), "--n-steps", str(SIGNAL_STEPS), "--failing", "1",
+            "--workers", "2", "--no-progress"]
+
+
+@pytest.mark.parametrize("signal_number", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],
+                         ids=["SIGINT", "SIGTERM", "SIGKILL"])
+def test_killed_sweep_resumes_to_the_same_results(signal_number, preview_reference, tmp_path):
+    results_path = tmp_path / runner.RESULTS_FILENAME
+    # Files, not pipes: after a SIGKILL the orphaned pool workers would hold a pipe open.
+    with open(tmp_path / "stderr.txt", "w") as stderr_file:
+        process = subprocess.Popen(_demo_command(tmp_path), stdout=subprocess.DEVNULL,
+                                   stderr=stderr_file)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and process.poll() is None:
+            if results_path.exists() and results_path.read_bytes().count(b"\n") >= 3:
+                break
+            time.sleep(0.02)
+        assert process.poll() is None, "the sweep ended before it could be interrupted"
+        pool_pids = _children(process.pid)
+        assert pool_pids, "the pool workers should be running"
+        process.send_signal(signal_number)
+        process.wait(timeout=60)
+    stderr = (tmp_path / "stderr.txt").read_text()
+    if signal_number == signal.SIGKILL:
+        assert process.returncode == -signal.SIGKILL
+        # The orphaned pool workers notice within their 0.5 s watchdog period.
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and any(_alive(pid) for pid in pool_pids):
+            time.sleep(0.1)
+        assert not any(_alive(pid) for pid in pool_pids)
+    else:
+        assert process.returncode == 128 + signal_number
+        assert "rerun the same command to resume" in stderr
+    interrupted = read_records(results_path)[0]
+    assert 3 <= len(interrupted) < N_SIGNAL_CASES + 1
+    rerun = subprocess.run(_demo_command(tmp_path), capture_output=True, text=True, timeout=120)
+    assert rerun.returncode == 0, rerun.stderr
+    ids = raw_ids(tmp_path)
+    assert len(ids) == len(set(ids)) == N_SIGNAL_CASES + 1  # no duplicate, none missing
+    assert load_results(tmp_path).outcomes() == preview_reference
+
+
+# --------------------------------------------------------------------------- bisection
+
+
+def test_bisection_finds_threshold_of_monotone_predicate():
+    rng = np.random.default_rng(7)
+    for threshold in rng.uniform(10.0, 390.0, size=20):
+        calls = []
+
+        def survives(force, threshold=threshold, calls=calls):
+            calls.append(force)
+            return force <= threshold
+
+        value, history = bisect_max_force(survives, 0.0, 400.0, tol=0.5)
+        # Brute force on a 0.5 N grid: the answer is within one grid cell below f*.
+        assert threshold - 0.5 <= value <= threshold
+        assert survives(value)
+        # lo, hi, then ceil(log2(400 / 0.5)) = 10 halvings.
+        assert len(history) == 2 + bisection_steps(0.0, 400.0, 0.5) == 12
+        assert [h["force_n"] for h in history] == calls[:-1]
+
+
+def test_bisection_edges_and_non_monotone_predicate():
+    value, history = bisect_max_force(lambda f: True, 0.0, 100.0, tol=1.0)
+    assert value == 100.0 and all(h["survived"] for h in history)  # censored at hi
+    with pytest.raises(SweepError, match="below the range"):
+        bisect_max_force(lambda f: False, 0.0, 100.0, tol=1.0)
+    value, history = bisect_max_force(lambda f: f <= 30.0, 0.0, 100.0, tol=1.0, max_iter=2)
+    assert value == 25.0 and len(history) == 4  # stopped by max_iter, bracket [25, 50]
+
+    # Survived on [0, 20] and [60, 70]: bisection lands on *a* transition.
+    def islands(force):
+        return force <= 20.0 or 60.0 <= force <= 70.0
+
+    value, history = bisect_max_force(islands, 0.0, 100.0, tol=0.1)
+    assert islands(value) and not islands(value + 0.1)
+    for bad in ({"lo": 1.0, "hi": 1.0}, {"tol": 0.0}, {"hi": float("nan")}, {"max_iter": 0}):
+        kwargs = {"lo": 0.0, "hi": 10.0, "tol": 1.0, "max_iter": 5, **bad}
+        with pytest.raises(ConfigError):
+            bisect_max_force(lambda f: True, **kwargs)
+
+
+# --------------------------------------------------------------------------- CLI plumbing
+
+
+def test_cli_flags_map_to_run_sweep_arguments():
+    parser = argparse.ArgumentParser()
+    runner.add_executor_arguments(parser)
+    assert runner.sweep_kwargs_from_args(parser.parse_args([])) == {
+        "executor": "process", "workers": None, "ray_address": None, "restart": False,
+        "retry_failed": False, "progress": True,
+    }
+    args = parser.parse_args(["--ray-address", "auto", "--workers", "8", "--restart",
+                              "--retry-failed", "--no-progress"])
+    assert runner.sweep_kwargs_from_args(args) == {
+        "executor": "ray", "workers": 8, "ray_address": "auto", "restart": True,
+        "retry_failed": True, "progress": False,
+    }
+    with pytest.raises(ConfigError, match="--workers=0"):
+        runner.sweep_kwargs_from_args(parser.parse_args(["--workers", "0"]))
+
+
+def test_results_json_written_from_the_log(tmp_path):
+    results = run_sweep(workers.preview_grid(2, 10), PREVIEW, tmp_path / "s", executor="serial",
+                        progress=False, sweep_name="demo")
+    document = json.loads(results.to_json(tmp_path / "results.json").read_text())
+    assert document["manifest"]["sweep_name"] == "demo"
+    assert document["outcomes"] == results.outcomes()
+    assert sorted(os.listdir(tmp_path / "s")) == [".sweep.lock", "manifest.json", "results.jsonl"]
