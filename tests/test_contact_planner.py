@@ -1,0 +1,270 @@
+"""The contact MIQP: back ends agree, metamorphic properties, empty and infeasible inputs."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from drake_handmpc import ConfigError, lipm
+from drake_handmpc.contact_force import solve_contact_force
+from drake_handmpc.contact_planner import (
+    ContactPlannerConfig,
+    gurobi_available,
+    miqp_variable_count,
+    plan_contact,
+)
+from drake_handmpc.contacts import ContactCandidate, rotation_from_normal, stack_candidates
+
+MASS = 62.5  # kg, the paper's robot
+WALL_R = rotation_from_normal((-1.0, 0.0, 0.0))
+
+
+def _instance(rng, N, K):
+    """Candidates on a wall ahead (x ~ 0.5 m) tilted by up to ~20 deg, and a push toward it."""
+    candidates = []
+    for i in range(N):
+        R = Rotation.from_rotvec(rng.normal(size=3) * 0.3).as_matrix() @ WALL_R
+        candidates.append(ContactCandidate(
+            (rng.uniform(0.4, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(0.7, 1.4)), R,
+            rng.uniform(0.2, 1.0), rng.uniform(60.0, 300.0), name=f"c{i}",
+        ))
+    ramp = np.linspace(0.4, 1.0, K)
+    delta = np.column_stack([-rng.uniform(0.0, 0.05) * ramp, rng.uniform(-0.02, 0.02) * ramp])
+    com = np.column_stack([np.linspace(0.0, 0.1, K), np.zeros(K), np.full(K, 0.78)])
+    cdd = np.column_stack([rng.uniform(-1.0, 2.0, K), rng.uniform(-0.5, 0.5, K)])
+    return candidates, delta, com, cdd
+
+
+def _assert_same_choice(reference, other):
+    """Same index, or (a near tie) the same cost, at relative 1e-3; both None otherwise."""
+    if reference.index is None:
+        assert other.index is None, other.status
+        return
+    assert other.index is not None, other.status
+    assert other.cost == pytest.approx(reference.cost, rel=1e-3), other.status
+    if other.index != reference.index:
+        # Ties only: the other choice must cost the same within 1e-3.
+        assert reference.candidate_costs[other.index] == pytest.approx(reference.cost, rel=1e-3)
+
+
+def test_enumerate_is_the_best_of_the_single_candidate_solves():
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        candidates, delta, com, cdd = _instance(rng, 6, 5)
+        plan = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=0.8)
+        costs = np.array([
+            solve_contact_force(c, delta, com, cdd, mass=MASS, kappa=0.8).cost
+            for c in candidates
+        ])
+        # The same closed form batched vs one by one: equal to rounding.
+        np.testing.assert_allclose(plan.candidate_costs, costs, rtol=1e-10)
+        if np.all(np.isinf(costs)):
+            assert plan.index is None
+        else:
+            assert plan.index == int(np.argmin(costs))
+            assert plan.cost == pytest.approx(costs.min(), rel=1e-12)
+
+
+def test_branch_and_bound_agrees_with_enumerate_on_200_instances():
+    rng = np.random.default_rng(2018)
+    statuses = {}
+    chosen = 0
+    for _ in range(200):
+        N = int(rng.choice([3, 5, 8]))
+        K = int(rng.choice([2, 4, 6]))
+        candidates, delta, com, cdd = _instance(rng, N, K)
+        reference = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0)
+        bnb = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0,
+                           method="branch_and_bound")
+        statuses[bnb.status.split(":")[0]] = statuses.get(bnb.status.split(":")[0], 0) + 1
+        _assert_same_choice(reference, bnb)
+        chosen += reference.index is not None
+    assert chosen >= 150, "the instance generator should mostly have a feasible candidate"
+    # The B&B itself (not only the fall back) answers most instances.
+    assert statuses.get("bnb_optimal", 0) + statuses.get("bnb_rounded", 0) >= 120, statuses
+
+
+def test_qp2_back_ends_agree_and_beat_qp1():
+    rng = np.random.default_rng(5)
+    for _ in range(12):
+        candidates, delta, com, cdd = _instance(rng, 3, 2)
+        qp1 = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0)
+        qp2 = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0, formulation="qp2")
+        bnb = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0, formulation="qp2",
+                           method="branch_and_bound")
+        _assert_same_choice(qp2, bnb)
+        # QP2 relaxes QP1 (line -> volume): never more expensive, per candidate.
+        assert np.all(qp2.candidate_costs <= qp1.candidate_costs * (1 + 1e-9) + 1e-9)
+
+
+@pytest.mark.skipif(not gurobi_available(), reason="gurobipy not installed (optional [gurobi])")
+def test_gurobi_agrees_with_enumerate_where_the_license_allows():
+    rng = np.random.default_rng(3)
+    solved = 0
+    for _ in range(200):
+        candidates, delta, com, cdd = _instance(rng, int(rng.choice([3, 5])),
+                                                int(rng.choice([2, 4])))
+        reference = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0)
+        other = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0, method="gurobi")
+        if other.status == "skipped: license size":
+            continue
+        _assert_same_choice(reference, other)
+        solved += 1
+    assert solved >= 150
+
+
+def test_gurobi_reports_license_size_instead_of_failing():
+    rng = np.random.default_rng(4)
+    candidates, delta, com, cdd = _instance(rng, 40, 16)
+    assert miqp_variable_count(40, 16, "qp1") == 40 + 640  # > 200
+    plan = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0, method="gurobi")
+    assert plan.index is None
+    if gurobi_available():
+        assert plan.status == "skipped: license size"
+    else:
+        assert plan.status.startswith("skipped")
+
+
+@pytest.mark.parametrize("method", ["enumerate", "branch_and_bound"])
+@pytest.mark.parametrize("formulation", ["qp1", "qp2"])
+def test_returned_forces_are_in_the_cone_and_reproduce_delta_z(method, formulation):
+    rng = np.random.default_rng(9)
+    for _ in range(8):
+        candidates, delta, com, cdd = _instance(rng, 4, 3)
+        plan = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0,
+                            formulation=formulation, method=method)
+        if plan.index is None:
+            continue
+        chosen = candidates[plan.index]
+        assert np.max(chosen.cone_violation(plan.forces)) <= 1e-6  # N
+        p = np.tile(chosen.position, (3, 1))
+        shift = lipm.delta_zmp(MASS, com, cdd, p, plan.forces)
+        if formulation == "qp1":
+            np.testing.assert_allclose(shift, delta, atol=1e-9)  # eq. 7 inverts eq. 8 exactly
+        else:
+            assert np.all(np.abs(shift - delta) <= 0.02 + 1e-9)  # within the slack box
+            np.testing.assert_allclose(shift - delta, plan.s_z, atol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["enumerate", "branch_and_bound", "gurobi"])
+def test_empty_and_all_infeasible_lists_return_none_with_a_reason(method):
+    K = 3
+    delta = np.tile([0.04, 0.0], (K, 1))  # needs a pull from a wall ahead: impossible
+    com = np.tile([0.0, 0.0, 0.78], (K, 1))
+    cdd = np.zeros((K, 2))
+    empty = plan_contact([], delta, com, cdd, mass=MASS, kappa=1.0, method=method)
+    assert empty.index is None and empty.reason
+    assert empty.candidate_costs.shape == (0,)
+    walls = [ContactCandidate((0.5, y, 1.0), WALL_R, 0.3, 200.0) for y in (-0.2, 0.0, 0.2)]
+    none = plan_contact(walls, delta, com, cdd, mass=MASS, kappa=1.0, method=method)
+    assert none.index is None and none.reason and none.cost == np.inf
+    assert np.all(np.isinf(none.candidate_costs))
+    np.testing.assert_array_equal(none.forces, 0.0)
+
+
+def test_raising_one_candidates_mu_never_raises_its_cost():
+    rng = np.random.default_rng(17)
+    for _ in range(40):
+        candidates, delta, com, cdd = _instance(rng, 5, 4)
+        base = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0)
+        j = int(rng.integers(5))
+        c = candidates[j]
+        raised = list(candidates)
+        raised[j] = ContactCandidate(c.position, c.rotation, c.mu + rng.uniform(0.05, 0.5),
+                                     c.max_normal_force, c.name)
+        more = plan_contact(raised, delta, com, cdd, mass=MASS, kappa=1.0)
+        assert more.candidate_costs[j] <= base.candidate_costs[j] * (1 + 1e-12) + 1e-12
+        others = np.arange(5) != j
+        np.testing.assert_array_equal(more.candidate_costs[others], base.candidate_costs[others])
+        assert more.cost <= base.cost * (1 + 1e-12) + 1e-12
+
+
+@pytest.mark.parametrize("method", ["enumerate", "branch_and_bound"])
+def test_adding_an_unreachable_or_infeasible_candidate_never_changes_the_choice(method):
+    rng = np.random.default_rng(23)
+    checked = 0
+    for _ in range(15):
+        candidates, delta, com, cdd = _instance(rng, 4, 3)
+        base = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0, method=method)
+        if base.index is None:
+            continue
+        # The cheapest conceivable candidate (generous cone, same spot as the winner),
+        # but marked unreachable:
+        winner = candidates[base.index]
+        ideal = ContactCandidate(winner.position, winner.rotation, 5.0, 1e4, "unreachable")
+        with_unreachable = plan_contact(
+            [ideal, *candidates], delta, com, cdd, mass=MASS, kappa=1.0, method=method,
+            reachable=np.array([False] + [True] * 4),
+        )
+        assert with_unreachable.index == base.index + 1
+        assert with_unreachable.cost == pytest.approx(base.cost, rel=1e-9)
+        # A floor point facing down can only pull the robot toward the ground: never helps.
+        ceiling = ContactCandidate.from_normal((0.3, 0.0, 1.5), (0.0, 0.0, -1.0), 0.01, 50.0)
+        with_infeasible = plan_contact([*candidates, ceiling], delta, com, cdd, mass=MASS,
+                                       kappa=1.0, method=method)
+        if np.isinf(with_infeasible.candidate_costs[-1]):
+            assert with_infeasible.index == base.index
+            assert with_infeasible.cost == pytest.approx(base.cost, rel=1e-9)
+            checked += 1
+    assert checked >= 8
+
+
+def test_reach_steps_forbid_force_before_the_hand_arrives():
+    candidates = [ContactCandidate((0.5, y, 1.0), WALL_R, 0.8, 200.0) for y in (-0.1, 0.1)]
+    K = 4
+    delta = np.zeros((K, 2))
+    delta[2:, 0] = -0.03  # a shift is needed from step 2 on
+    com = np.tile([0.0, 0.0, 0.78], (K, 1))
+    cdd = np.zeros((K, 2))
+    on_time = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0,
+                           reach_steps=np.array([2, 2]))
+    assert on_time.index is not None
+    np.testing.assert_array_equal(on_time.forces[:2], 0.0)
+    late = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0,
+                        reach_steps=np.array([3, 2]))
+    assert late.index == 1 and np.isinf(late.candidate_costs[0])
+
+
+def test_prestacked_candidates_give_the_same_plan():
+    rng = np.random.default_rng(6)
+    candidates, delta, com, cdd = _instance(rng, 10, 8)
+    listed = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0)
+    stacked = plan_contact(stack_candidates(candidates), delta, com, cdd, mass=MASS, kappa=1.0)
+    assert listed.index == stacked.index
+    np.testing.assert_array_equal(listed.forces, stacked.forces)
+
+
+@pytest.mark.parametrize(
+    "overrides, field",
+    [
+        (dict(delta_zmp=np.array([[np.nan, 0.0]] * 3)), "delta_zmp"),
+        (dict(com_position=np.tile([0.0, 0.0, 0.78], (2, 1))), "K="),
+        (dict(method="simplex"), "method"),
+        (dict(formulation="qp9"), "formulation"),
+        (dict(mass=-1.0), "mass"),
+        (dict(reachable=np.array([True])), "reachable"),
+        (dict(reach_steps=np.array([-1, 0])), "reach_steps"),
+    ],
+)
+def test_bad_planner_inputs_raise_config_error(overrides, field):
+    candidates = [ContactCandidate((0.5, y, 1.0), WALL_R, 0.8, 200.0) for y in (-0.1, 0.1)]
+    arguments = dict(delta_zmp=np.zeros((3, 2)), com_position=np.tile([0.0, 0.0, 0.78], (3, 1)),
+                     com_acceleration=np.zeros((3, 2)), mass=MASS, kappa=1.0)
+    arguments.update(overrides)
+    with pytest.raises(ConfigError, match=field):
+        plan_contact(candidates, **arguments)
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("kappa", 0.0), ("kappa", float("nan")), ("formulation", "qp3"), ("method", "cplex"),
+        ("zmp_slack_bound", -0.1), ("arm_length", 0.0), ("hand_speed", -1.0),
+        ("reach_delay", float("nan")), ("slack_trigger_threshold", 0.0),
+        ("release_threshold", 0.5), ("max_branch_and_bound_nodes", 0),
+    ],
+)
+def test_planner_config_validate_names_the_field(field, value):
+    ContactPlannerConfig().validate()
+    config = ContactPlannerConfig(**{field: value})
+    with pytest.raises(ConfigError, match=field):
+        config.validate()
