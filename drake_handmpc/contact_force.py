@@ -294,9 +294,31 @@ def _solve_qp2_daqp(candidate, a, o, mass, kappa, slack, f_z_cap):
 # --- QP2 in force space, vectorized exact active-set enumeration -------------------------------
 
 _QP2_ROWS = 11
-_QP2_COMBOS = [
-    combo for size in (1, 2, 3) for combo in itertools.combinations(range(_QP2_ROWS), size)
-]
+# Rows 0-3 and 5 all pass through the origin (beta = 0): sets made only of them give y = 0,
+# which the empty set already covers. Rows 4 and 5 are parallel (f_n <= f_max, f_n >= 0).
+# Rows 7 and 8 (and 9 and 10) active together force f_z = m g, beyond the cap row, when
+# the slack bound is positive.
+_APEX_ROWS = frozenset({0, 1, 2, 3, 5})
+_EXCLUSIVE_PAIRS = ({4, 5},)
+_BOX_PAIRS = ({7, 8}, {9, 10})
+
+
+def _qp2_combos(slack_positive: bool):
+    combos = []
+    for size in (1, 2, 3):
+        for combo in itertools.combinations(range(_QP2_ROWS), size):
+            rows = set(combo)
+            if rows <= _APEX_ROWS:
+                continue
+            if any(pair <= rows for pair in _EXCLUSIVE_PAIRS):
+                continue
+            if slack_positive and any(pair <= rows for pair in _BOX_PAIRS):
+                continue
+            combos.append(combo)
+    return combos
+
+
+_QP2_COMBOS = {True: _qp2_combos(True), False: _qp2_combos(False)}
 
 
 def qp2_force_space_constraints(rotations, mu, max_normal_force, a, o, p_z, mass, kappa, slack,
@@ -348,63 +370,96 @@ def qp2_force_space_constraints(rotations, mu, max_normal_force, a, o, p_z, mass
     return nu, beta
 
 
-def project_origin_onto_polytope(nu, beta):
+def project_origin_onto_polytope(nu, beta, combos=None):
     """Exact minimizer of |y|^2 subject to ``nu . y <= beta``, in R^3, vectorized.
 
-    Enumerates every set of at most three active rows, computes the minimizer
-    on that affine subspace, keeps the primal-feasible ones and returns the
-    cheapest (the optimum lies in the relative interior of some face, whose
-    subspace minimizer is the optimum itself; skipping singular sets is safe
-    because a multiplier set with linearly independent rows always exists).
+    Active-set enumeration: for every set of at most three rows, the minimizer
+    on that affine subspace, ``y = N^T (N N^T)^-1 beta``, with KKT multipliers
+    ``lambda = -2 (N N^T)^-1 beta``. A primal-feasible candidate with
+    ``lambda >= 0`` is the optimum (strictly convex cost) and retires its case
+    from the later, larger sets. Cases never certified (numerical ties) keep
+    the cheapest primal-feasible candidate, which is also exact: the optimum
+    lies in the relative interior of some face, whose subspace minimizer it is
+    (singular sets are skipped safely, since a multiplier set with linearly
+    independent rows always exists). No feasible candidate means infeasible.
 
     Args:
-        nu: (n, m, 3). beta: (n, m).
+        nu: (n, m, 3). beta: (n, m). combos: row sets to try (default: all of
+            size 1 to 3).
     Returns:
         (y (n, 3), feasible (n,) bool, cost (n,) with inf where infeasible).
     """
-    n = nu.shape[0]
-    tolerance = FEASIBILITY_TOLERANCE_N * (1.0 + np.abs(beta))
+    n, m = beta.shape
+    if combos is None:
+        combos = [c for size in (1, 2, 3) for c in itertools.combinations(range(m), size)]
     best = np.full(n, np.inf)
     best_y = np.zeros((n, 3))
+    open_cases = np.arange(n)
+    tolerance_all = FEASIBILITY_TOLERANCE_N * (1.0 + np.abs(beta))
+    multiplier_tolerance = 1e-12
 
-    def consider(y, valid):
-        nonlocal best, best_y
-        violation = np.einsum("nmj,nj->nm", nu, y) - beta
-        ok = valid & np.all(violation <= tolerance, axis=1)
-        cost = np.where(ok, np.einsum("nj,nj->n", y, y), np.inf)
-        better = cost < best
-        best = np.where(better, cost, best)
-        best_y = np.where(better[:, None], y, best_y)
-
-    consider(np.zeros((n, 3)), np.ones(n, dtype=bool))
-    norms = np.einsum("nmj,nmj->nm", nu, nu)
-    for combo in _QP2_COMBOS:
+    # The empty active set: y = 0, optimal wherever it is feasible.
+    zero_ok = np.all(beta >= -tolerance_all, axis=1)
+    best[zero_ok] = 0.0
+    open_cases = open_cases[~zero_ok]
+    size = 0
+    for position, combo in enumerate(combos):
+        if len(combo) != size:
+            size = len(combo)
+            if open_cases.size == 0:
+                break
+            nu_o = nu[open_cases]
+            beta_o = beta[open_cases]
+            tol_o = tolerance_all[open_cases]
+            norms = np.einsum("nmj,nmj->nm", nu_o, nu_o)
+            certified = np.zeros(open_cases.size, dtype=bool)
         if len(combo) == 1:
             (i,) = combo
             valid = norms[:, i] > 1e-18
-            y = nu[:, i] * (beta[:, i] / np.where(valid, norms[:, i], 1.0))[:, None]
+            y = nu_o[:, i] * (beta_o[:, i] / np.where(valid, norms[:, i], 1.0))[:, None]
+            positive = beta_o[:, i] <= multiplier_tolerance
         elif len(combo) == 2:
             i, j = combo
-            gij = np.einsum("nj,nj->n", nu[:, i], nu[:, j])
+            gij = np.einsum("nj,nj->n", nu_o[:, i], nu_o[:, j])
             det = norms[:, i] * norms[:, j] - gij * gij
             valid = det > 1e-12 * norms[:, i] * norms[:, j]
             safe = np.where(valid, det, 1.0)
-            li = (norms[:, j] * beta[:, i] - gij * beta[:, j]) / safe
-            lj = (norms[:, i] * beta[:, j] - gij * beta[:, i]) / safe
-            y = nu[:, i] * li[:, None] + nu[:, j] * lj[:, None]
+            li = (norms[:, j] * beta_o[:, i] - gij * beta_o[:, j]) / safe
+            lj = (norms[:, i] * beta_o[:, j] - gij * beta_o[:, i]) / safe
+            y = nu_o[:, i] * li[:, None] + nu_o[:, j] * lj[:, None]
+            # lambda = -2 (li, lj): both must be >= 0.
+            positive = (li <= multiplier_tolerance) & (lj <= multiplier_tolerance)
         else:
             i, j, k = combo
-            cjk = np.cross(nu[:, j], nu[:, k])
-            cki = np.cross(nu[:, k], nu[:, i])
-            cij = np.cross(nu[:, i], nu[:, j])
-            det = np.einsum("nj,nj->n", nu[:, i], cjk)
+            cjk = np.cross(nu_o[:, j], nu_o[:, k])
+            cki = np.cross(nu_o[:, k], nu_o[:, i])
+            cij = np.cross(nu_o[:, i], nu_o[:, j])
+            det = np.einsum("nj,nj->n", nu_o[:, i], cjk)
             scale = np.sqrt(norms[:, i] * norms[:, j] * norms[:, k])
             valid = np.abs(det) > 1e-9 * scale
             safe = np.where(valid, det, 1.0)
             y = (
-                cjk * beta[:, i, None] + cki * beta[:, j, None] + cij * beta[:, k, None]
+                cjk * beta_o[:, i, None] + cki * beta_o[:, j, None] + cij * beta_o[:, k, None]
             ) / safe[:, None]
-        consider(y, valid)
+            # y = N^T mu with N N^T mu = beta; lambda = -2 mu. mu = N^-T y.
+            mu_i = np.einsum("nj,nj->n", y, cjk) / safe
+            mu_j = np.einsum("nj,nj->n", y, cki) / safe
+            mu_k = np.einsum("nj,nj->n", y, cij) / safe
+            positive = (
+                (mu_i <= multiplier_tolerance)
+                & (mu_j <= multiplier_tolerance)
+                & (mu_k <= multiplier_tolerance)
+            )
+        violation = np.einsum("nmj,nj->nm", nu_o, y) - beta_o
+        ok = valid & np.all(violation <= tol_o, axis=1)
+        cost = np.where(ok, np.einsum("nj,nj->n", y, y), np.inf)
+        current = best[open_cases]
+        better = cost < current
+        best[open_cases] = np.where(better, cost, current)
+        best_y[open_cases] = np.where(better[:, None], y, best_y[open_cases])
+        certified |= ok & positive
+        if position + 1 == len(combos) or len(combos[position + 1]) != size:
+            open_cases = open_cases[~certified]
     feasible = np.isfinite(best)
     return np.where(feasible[:, None], best_y, 0.0), feasible, best
 
@@ -421,7 +476,8 @@ def solve_qp2_force_space(rotations, mu, max_normal_force, a, o, p_z, mass, kapp
     nu, beta = qp2_force_space_constraints(
         rotations, mu, max_normal_force, a, o, p_z, mass, kappa, slack, f_z_cap
     )
-    y, feasible, cost = project_origin_onto_polytope(nu, beta)
+    slack_positive = bool(np.all(np.asarray(slack) > 0.0))
+    y, feasible, cost = project_origin_onto_polytope(nu, beta, _QP2_COMBOS[slack_positive])
     surface = y.copy()
     surface[:, 2] /= np.sqrt(kappa)
     forces = np.einsum("nij,nj->ni", rotations, surface)
