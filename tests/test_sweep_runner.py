@@ -365,3 +365,22 @@ def test_results_json_written_from_the_log(tmp_path):
     assert document["manifest"]["sweep_name"] == "demo"
     assert document["outcomes"] == results.outcomes()
     assert sorted(os.listdir(tmp_path / "s")) == [".sweep.lock", "manifest.json", "results.jsonl"]
+
+
+def test_bench_sweep_writes_table_json_and_figure(tmp_path, monkeypatch, capsys):
+    from drake_handmpc.experiments import bench_sweep
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # the Ray column must say why it is empty
+    parser = argparse.ArgumentParser()
+    bench_sweep.add_arguments(parser)
+    args = parser.parse_args(["--out", str(tmp_path), "--n-cases", "2", "--repeats", "1",
+                              "--workers", "2", "--no-progress"])
+    assert bench_sweep.run(args) == 0
+    document = json.loads((tmp_path / "results.json").read_text())
+    assert document["executors"]["ray"] == {"status": "skipped: ray not installed"}
+    for name in ("serial", "process"):
+        row = document["executors"][name]
+        assert row["identical_to_first"] and row["cases_per_s_median"] > 0
+    assert len(document["outcomes"]) == 2
+    assert (tmp_path / "cases_per_second.png").stat().st_size > 0
+    assert "skipped: ray not installed" in capsys.readouterr().out

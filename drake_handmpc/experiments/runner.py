@@ -649,7 +649,7 @@ class _ProcessBackend:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _import_ray():
+def import_ray():
     """``ray`` or ExecutorUnavailableError saying how to install it."""
     try:
         import ray
@@ -664,7 +664,7 @@ class _RayBackend:
     """Ray tasks, one CPU each; a local Ray unless an address is given."""
 
     def __init__(self, worker: str, workers: int | None, address: str | None):
-        ray = _import_ray()
+        ray = import_ray()
         self._ray = ray
         self._worker = worker
         self._owns_ray = False
@@ -759,7 +759,7 @@ class _StopFlag:
 # --------------------------------------------------------------------------- the runner
 
 
-def _default_workers() -> int:
+def default_workers() -> int:
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
@@ -859,7 +859,7 @@ def run_sweep(
     grid = normalize_cases(cases)
     worker_ref = worker_reference(worker)
     if executor == "ray":
-        _import_ray()
+        import_ray()
     manifest = {
         "format_version": FORMAT_VERSION,
         "sweep_name": str(sweep_name),
@@ -941,7 +941,7 @@ def _drive(grid, worker_ref, log, executor, workers, ray_address, retry_failed, 
     if executor == "serial":
         backend = _SerialBackend(worker_ref, stop)
     elif executor == "process":
-        count = min(workers or _default_workers(), len(todo))
+        count = min(workers or default_workers(), len(todo))
         backend = _ProcessBackend(worker_ref, count, start_method, stop)
     else:
         backend = _RayBackend(worker_ref, workers, ray_address)

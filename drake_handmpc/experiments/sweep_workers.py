@@ -268,6 +268,14 @@ def lipm_preview_tracking(case: dict) -> dict:
     }
 
 
+def import_pydrake(case: dict) -> dict:
+    """Worker: imports what :func:`capture_point_push` imports (a pool's warm-up cost)."""
+    import pydrake.systems.analysis  # noqa: F401
+    import pydrake.systems.primitives  # noqa: F401
+
+    return {"pid": os.getpid()}
+
+
 def exit_on_request(case: dict) -> dict:
     """Worker: ``os._exit(3)`` when ``case["exit"]`` is true, else echoes ``case["value"]``."""
     if case.get("exit"):
