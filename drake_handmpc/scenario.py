@@ -393,3 +393,501 @@ def load_scenario(
         raise ConfigError(f"cannot load scenario from {filename} [{scenario_name}]: {error}") \
             from None
     return scenario.validate()
+
+
+# ---------------------------------------------------------------------------------------
+# The diagram.
+
+
+@dataclass
+class DiagramHandles:
+    """The systems inside a scenario diagram, for reading their outputs and contexts.
+
+    ``loggers`` maps a signal name (the keys of :class:`SimulationLog` arrays) to its
+    VectorLogSink. Entries that a task does not use are None.
+    """
+
+    plant: typing.Any
+    scene_graph: typing.Any
+    humanoid: typing.Any  # ModelInstanceIndex
+    q0: np.ndarray
+    controller: typing.Any
+    hand_force_sensor: typing.Any
+    com_estimator: typing.Any
+    push: typing.Any
+    fall_monitor: typing.Any
+    com_reference: typing.Any
+    walking_mpc: typing.Any = None
+    reach: typing.Any = None
+    footstep_vector: typing.Any = None
+    loggers: dict = field(default_factory=dict)
+
+
+def _add_ground(plant, friction_mu: float) -> None:
+    from pydrake.geometry import Box
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.plant import CoulombFriction
+
+    # A 40 m x 40 m slab with its top at z = 0 (a HalfSpace would do the same for point
+    # contact, but makes SAP warn about deformable contact on every build).
+    X_WG = RigidTransform([0.0, 0.0, -0.5])
+    slab = Box(40.0, 40.0, 1.0)
+    plant.RegisterCollisionGeometry(
+        plant.world_body(), X_WG, slab, "ground", CoulombFriction(friction_mu, friction_mu)
+    )
+    plant.RegisterVisualGeometry(
+        plant.world_body(), X_WG, slab, "ground_visual", np.array([0.5, 0.5, 0.45, 1.0])
+    )
+
+
+def _add_wall(plant, wall: WallConfig) -> None:
+    """The wall: body ``wall`` (model instance ``wall``) welded to world, a box collision
+    geometry with the wall's friction, and one small visual-only sphere per candidate."""
+    from pydrake.geometry import Box, Sphere
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.multibody.plant import CoulombFriction
+    from pydrake.multibody.tree import SpatialInertia
+
+    instance = plant.AddModelInstance("wall")
+    # Massless: a welded body's mass still enters the plant's CoM and total mass, which
+    # the controller and the CoM estimator read.
+    body = plant.AddRigidBody("wall", instance, SpatialInertia.Zero())
+    X_WA = RigidTransform(RotationMatrix(wall.rotation_WA()), wall.origin_W())
+    plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WA)
+    thickness, width, height = wall.size_m
+    X_AB = RigidTransform([-0.5 * thickness, 0.0, 0.5 * height])  # box centre in A
+    box = Box(thickness, width, height)
+    plant.RegisterCollisionGeometry(
+        body, X_AB, box, "wall_collision", CoulombFriction(wall.friction_mu, wall.friction_mu)
+    )
+    plant.RegisterVisualGeometry(body, X_AB, box, "wall_visual",
+                                 np.array([0.75, 0.7, 0.6, 0.6]))
+    for candidate in wall.candidates:
+        plant.RegisterVisualGeometry(
+            body, RigidTransform(np.asarray(candidate.position_m, dtype=float)), Sphere(0.02),
+            f"candidate_{candidate.name}", np.array([0.1, 0.7, 0.2, 1.0]),
+        )
+
+
+def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float = 0.35) -> list:
+    """Footstep half-planes keeping foot centres ``min_distance_m`` from the wall surface.
+
+    With n the wall's outward normal (xy, unit) and p_A its surface origin, a footstep
+    centre p must satisfy ``n . p >= n . p_A + min_distance_m``. Empty without a wall.
+    """
+    from drake_handmpc.walking_mpc import NoStepHalfPlane
+
+    if not scenario.wall.enabled:
+        return []
+    normal = scenario.wall.rotation_WA()[:2, 0]
+    offset = float(normal @ scenario.wall.origin_W()[:2]) + min_distance_m
+    return [NoStepHalfPlane(normal_xy=(float(normal[0]), float(normal[1])), offset_m=offset)]
+
+
+def build_diagram(scenario: "Scenario"):
+    """Builds the scenario's Diagram; returns ``(diagram, DiagramHandles)``.
+
+    Exported ports: outputs ``robot_state`` (plant state), ``com_state`` (6),
+    ``com_desired`` (9), ``hand_force_measured`` (3), ``hand_force_true`` (3),
+    ``actuation`` (31), ``controller_status``, ``contact_results``, ``fall_signals`` (2),
+    ``body_poses``, ``query_object``; and for walking ``walking_plan``,
+    ``footstep_plan``, ``zmp_slack``.
+    """
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+    from drake_handmpc import humanoid
+    from drake_handmpc.systems.hand_force_sensor import HandForceSensor
+    from drake_handmpc.systems.scenario_sources import (
+        ComStateEstimator,
+        FallMonitor,
+        FootstepPlanVector,
+        PushForceSource,
+        ReachCommander,
+    )
+    from drake_handmpc.whole_body.controller import WholeBodyController
+
+    scenario = scenario.validate()
+    sim = scenario.simulation
+    builder = DiagramBuilder()
+    plant_config = MultibodyPlantConfig(
+        time_step=sim.time_step_s,
+        contact_model=sim.contact_model,
+        discrete_contact_approximation=sim.discrete_contact_approximation,
+    )
+    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
+    plant.set_name("plant")
+    _add_ground(plant, sim.ground_friction_mu)
+    if scenario.wall.enabled:
+        _add_wall(plant, scenario.wall)
+    instance = humanoid.add_humanoid(plant, scene_graph)
+    plant.Finalize()
+    q0 = humanoid.nominal_positions(
+        plant, instance, x_W=scenario.initial_position_m[0], y_W=scenario.initial_position_m[1],
+        yaw=scenario.initial_yaw_rad,
+    )
+    plant.SetDefaultPositions(q0)
+
+    hand_side = scenario.whole_body.hand
+    hand_body = plant.GetBodyByName(f"{hand_side}_hand", instance)
+    period = scenario.whole_body.control_period_s
+
+    controller = builder.AddNamedSystem(
+        "controller",
+        WholeBodyController(plant, scenario.whole_body, q0, humanoid.SOLE_CORNERS_IN_SOLE),
+    )
+    builder.Connect(plant.get_state_output_port(), controller.GetInputPort("robot_state"))
+    builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port())
+
+    sensor = builder.AddNamedSystem("hand_force_sensor", HandForceSensor(
+        plant, hand_body, noise_std_n=sim.hand_force_noise_std_n, bias_n=sim.hand_force_bias_n,
+        random_seed=sim.random_seed, sample_period_s=period,
+    ))
+    builder.Connect(plant.get_contact_results_output_port(),
+                    sensor.get_contact_results_input_port())
+    builder.Connect(sensor.get_hand_force_measured_output_port(),
+                    controller.GetInputPort("hand_force_measured"))
+
+    com_estimator = builder.AddNamedSystem(
+        "com_estimator", ComStateEstimator(plant, [instance]))
+    builder.Connect(plant.get_state_output_port(), com_estimator.get_robot_state_input_port())
+
+    push = builder.AddNamedSystem("push", PushForceSource(
+        plant, plant.GetBodyByName("torso", instance), scenario.push.force_vector(),
+        scenario.push.start_s, scenario.push.duration_s,
+    ))
+    builder.Connect(push.get_spatial_forces_output_port(),
+                    plant.get_applied_spatial_force_input_port())
+
+    fall_monitor = builder.AddNamedSystem("fall_monitor", FallMonitor(
+        plant, instance, plant.GetBodyByName(humanoid.BASE_BODY_NAME, instance),
+        [plant.GetBodyByName(name, instance)
+         for name in humanoid.FOOT_BODIES + humanoid.HAND_BODIES],
+    ))
+    builder.Connect(plant.get_body_poses_output_port(), fall_monitor.get_body_poses_input_port())
+    builder.Connect(plant.get_contact_results_output_port(),
+                    fall_monitor.get_contact_results_input_port())
+
+    walking_mpc = None
+    footstep_vector = None
+    if scenario.task in ("walk", "demo"):
+        from drake_handmpc.systems.walking_mpc_system import WalkingMpcSystem
+
+        walking_mpc = builder.AddNamedSystem("walking_mpc", _make_walking_mpc_system(
+            WalkingMpcSystem, scenario, plant, q0, instance))
+        builder.Connect(com_estimator.get_com_state_output_port(),
+                        walking_mpc.GetInputPort("com_state"))
+        zero_delay = builder.AddNamedSystem("reach_delay_steps", ConstantVectorSource([0.0]))
+        builder.Connect(zero_delay.get_output_port(), walking_mpc.GetInputPort("reach_delay_steps"))
+        builder.Connect(walking_mpc.GetOutputPort("com_desired"),
+                        controller.GetInputPort("com_desired"))
+        builder.Connect(walking_mpc.GetOutputPort("footstep_plan"),
+                        controller.GetInputPort("footstep_plan"))
+        com_reference = walking_mpc
+        com_desired_port = walking_mpc.GetOutputPort("com_desired")
+        footstep_vector = builder.AddNamedSystem("footstep_vector", FootstepPlanVector(
+            walking_mpc.GetOutputPort("footstep_plan").Allocate()))
+        builder.Connect(walking_mpc.GetOutputPort("footstep_plan"),
+                        footstep_vector.get_footstep_plan_input_port())
+        for name in ("walking_plan", "footstep_plan", "zmp_slack"):
+            builder.ExportOutput(walking_mpc.GetOutputPort(name), name)
+    else:
+        com0 = _nominal_com(plant, q0)
+        com_reference = builder.AddNamedSystem(
+            "com_reference", ConstantVectorSource(np.concatenate([com0, np.zeros(6)])))
+        com_desired_port = com_reference.get_output_port()
+        builder.Connect(com_desired_port, controller.GetInputPort("com_desired"))
+
+    reach = None
+    if scenario.task == "reach":
+        candidate = scenario.reach_candidate()
+        config = scenario.reach
+        reach = builder.AddNamedSystem("reach", ReachCommander(
+            plant, plant.GetFrameByName(f"{hand_side}_palm", instance),
+            scenario.wall.candidate_position_W(candidate),
+            scenario.wall.candidate_normal_W(candidate),
+            hand_radius_m=humanoid.HAND_RADIUS_M, press_depth_m=config.press_depth_m,
+            force_n=config.force_n, start_s=config.start_s, approach_s=config.approach_s,
+            force_ramp_s=config.force_ramp_s, contact_threshold_n=config.contact_threshold_n,
+            hold_s=config.hold_s, period_s=period,
+        ))
+        builder.Connect(plant.get_state_output_port(), reach.get_robot_state_input_port())
+        builder.Connect(sensor.get_hand_force_measured_output_port(),
+                        reach.get_hand_force_measured_input_port())
+        for name in ("hand_mode", "hand_target", "hand_force_desired", "hand_contact_normal"):
+            builder.Connect(reach.GetOutputPort(name), controller.GetInputPort(name))
+
+    builder.ExportOutput(plant.get_state_output_port(), "robot_state")
+    builder.ExportOutput(com_estimator.get_com_state_output_port(), "com_state")
+    builder.ExportOutput(com_desired_port, "com_desired")
+    builder.ExportOutput(sensor.get_hand_force_measured_output_port(), "hand_force_measured")
+    builder.ExportOutput(sensor.get_hand_force_true_output_port(), "hand_force_true")
+    builder.ExportOutput(controller.GetOutputPort("actuation"), "actuation")
+    builder.ExportOutput(controller.GetOutputPort("controller_status"), "controller_status")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(fall_monitor.get_fall_signals_output_port(), "fall_signals")
+    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
+
+    log_period = sim.log_period_s
+    loggers = {
+        "state": LogVectorOutput(plant.get_state_output_port(), builder, log_period),
+        "com": LogVectorOutput(com_estimator.get_com_state_output_port(), builder, log_period),
+        "com_desired": LogVectorOutput(com_desired_port, builder, log_period),
+        "hand_force_measured": LogVectorOutput(
+            sensor.get_hand_force_measured_output_port(), builder, log_period),
+        "hand_force_true": LogVectorOutput(
+            sensor.get_hand_force_true_output_port(), builder, log_period),
+        "actuation": LogVectorOutput(controller.GetOutputPort("actuation"), builder, log_period),
+        "fall_signals": LogVectorOutput(
+            fall_monitor.get_fall_signals_output_port(), builder, log_period),
+    }
+    if footstep_vector is not None:
+        loggers["footstep"] = LogVectorOutput(
+            footstep_vector.get_footstep_vector_output_port(), builder, log_period)
+    if reach is not None:
+        loggers["hand_mode"] = LogVectorOutput(reach.get_hand_mode_output_port(), builder,
+                                               log_period)
+        loggers["hand_force_desired"] = LogVectorOutput(
+            reach.get_hand_force_desired_output_port(), builder, log_period)
+        loggers["hand_target"] = LogVectorOutput(reach.get_hand_target_output_port(), builder,
+                                                 log_period)
+    for name, logger in loggers.items():
+        logger.set_name(f"log_{name}")
+
+    diagram = builder.Build()
+    diagram.set_name(f"scenario_{scenario.name}")
+    handles = DiagramHandles(
+        plant=plant, scene_graph=scene_graph, humanoid=instance, q0=q0, controller=controller,
+        hand_force_sensor=sensor, com_estimator=com_estimator, push=push,
+        fall_monitor=fall_monitor, com_reference=com_reference, walking_mpc=walking_mpc,
+        reach=reach, footstep_vector=footstep_vector, loggers=loggers,
+    )
+    return diagram, handles
+
+
+def _nominal_com(plant, q0) -> np.ndarray:
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    return plant.CalcCenterOfMassPositionInWorld(context).copy()
+
+
+def _make_walking_mpc_system(system_class, scenario, plant, q0, instance):
+    """The Stage-1 MPC system, started from the robot's actual feet."""
+    from drake_handmpc.walking_mpc import Footholds
+
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    feet = {
+        side: plant.GetFrameByName(f"{side}_sole", instance).CalcPoseInWorld(
+            context).translation()[:2].copy()
+        for side in ("left", "right")
+    }
+    return system_class(
+        robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
+        no_step_half_planes=wall_no_step_half_planes(scenario),
+        initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
+        reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# Simulation and its log.
+
+
+@dataclass
+class SimulationLog:
+    """What one run recorded, sampled every ``simulation.log_period_s`` (T samples).
+
+    Arrays: ``times_s`` (T,) s; ``q`` (T, nq) and ``v`` (T, nv) plant positions (rad, m)
+    and velocities; ``com`` (T, 6) CoM position (m) and velocity (m/s); ``com_desired``
+    (T, 9) position, velocity, acceleration; ``hand_force_measured``, ``hand_force_true``,
+    ``hand_force_desired`` (T, 3) N, world, ON the robot; ``hand_mode`` (T,);
+    ``hand_target`` (T, 3) m; ``palm_position`` (T, 3) m; ``sole_positions`` (T, 2, 3) m
+    (left, right); ``actuation`` (T, na) N m; ``fall_signals`` (T, 2) pelvis height (m)
+    and forbidden-contact flag; ``footstep`` (T, 8) the MPC footstep plan (see
+    ``systems.scenario_sources.FOOTSTEP_VECTOR_SIZE``; zeros when not walking).
+    Scalars: wall time, real-time factor, QP and MPC failure counts, the fall verdict.
+    """
+
+    scenario_name: str
+    task: str
+    times_s: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    com: np.ndarray
+    com_desired: np.ndarray
+    hand_force_measured: np.ndarray
+    hand_force_true: np.ndarray
+    hand_force_desired: np.ndarray
+    hand_mode: np.ndarray
+    hand_target: np.ndarray
+    palm_position: np.ndarray
+    sole_positions: np.ndarray
+    actuation: np.ndarray
+    fall_signals: np.ndarray
+    footstep: np.ndarray
+    hand_normal: np.ndarray
+    sim_time_s: float
+    wall_time_s: float
+    real_time_factor: float
+    qp_solves: int
+    qp_failures: int
+    gravity_fallbacks: int
+    mpc_failures: int
+    fell: bool
+    fall_time_s: float
+    error: str = ""
+
+    def save_npz(self, path) -> Path:
+        """Writes every field into one compressed ``.npz`` file; returns its path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        data = {item.name: np.asarray(getattr(self, item.name))
+                for item in dataclasses.fields(self)}
+        np.savez_compressed(path, **data)
+        return path
+
+    @staticmethod
+    def load_npz(path) -> "SimulationLog":
+        """Reads a file written by :meth:`save_npz`."""
+        with np.load(path, allow_pickle=False) as data:
+            values = {}
+            for item in dataclasses.fields(SimulationLog):
+                value = data[item.name]
+                if item.type in (str, "str"):
+                    value = str(value)
+                elif item.type in (float, "float"):
+                    value = float(value)
+                elif item.type in (int, "int"):
+                    value = int(value)
+                elif item.type in (bool, "bool"):
+                    value = bool(value)
+                values[item.name] = value
+        return SimulationLog(**values)
+
+
+def _log_data(logger, context, size: int, times=None):
+    log = logger.FindLog(context)
+    data = log.data().T.copy()
+    if times is not None and data.shape[0] != len(times):
+        data = data[: len(times)]
+    return log.sample_times().copy(), data.reshape(-1, size)
+
+
+def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
+    """Builds and runs the scenario for ``simulation.duration_s``; returns the log.
+
+    No visualizer is attached. ``progress`` shows a tqdm bar (on stderr). A run that the
+    simulator aborts (e.g. a solver exception) returns the log up to that time with
+    ``error`` set and ``fell`` true; it never raises for a failed physics step.
+    """
+    import time as wall_clock
+
+    from pydrake.systems.analysis import Simulator
+
+    from drake_handmpc import humanoid
+    from drake_handmpc.falls import fell_from_log
+
+    diagram, handles = build_diagram(scenario)
+    plant = handles.plant
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(root), handles.q0)
+    duration = scenario.simulation.duration_s
+    chunk = 0.1
+    error = ""
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(duration / chunk), desc=scenario.name, unit="x0.1s",
+                   leave=False)
+    start = wall_clock.perf_counter()
+    try:
+        simulator.Initialize()
+        t = 0.0
+        while t < duration - 1e-12:
+            t = min(t + chunk, duration)
+            simulator.AdvanceTo(t)
+            if bar is not None:
+                bar.update(1)
+    except RuntimeError as exc:
+        error = f"{type(exc).__name__}: {exc}"
+    finally:
+        if bar is not None:
+            bar.close()
+    wall_time = wall_clock.perf_counter() - start
+    sim_time = root.get_time()
+
+    nq, nv = plant.num_positions(), plant.num_velocities()
+    times, state = _log_data(handles.loggers["state"], root, nq + nv)
+    count = len(times)
+
+    def read(name, size):
+        logger = handles.loggers.get(name)
+        if logger is None:
+            return np.zeros((count, size))
+        data = _log_data(logger, root, size)[1]
+        if data.shape[0] < count:  # a logger of a system that stopped early
+            data = np.vstack([data, np.zeros((count - data.shape[0], size))])
+        return data[:count]
+
+    q, v = state[:, :nq], state[:, nq:]
+    # Kinematics for the summaries, once per logged sample.
+    plant_context = plant.CreateDefaultContext()
+    hand = scenario.whole_body.hand
+    palm_frame = plant.GetFrameByName(f"{hand}_palm", handles.humanoid)
+    sole_frames = [plant.GetFrameByName(f"{side}_sole", handles.humanoid)
+                   for side in humanoid.SIDES]
+    palm = np.zeros((count, 3))
+    soles = np.zeros((count, 2, 3))
+    for k in range(count):
+        if not np.all(np.isfinite(q[k])):
+            continue
+        plant.SetPositions(plant_context, q[k])
+        palm[k] = palm_frame.CalcPoseInWorld(plant_context).translation()
+        for side, frame in enumerate(sole_frames):
+            soles[k, side] = frame.CalcPoseInWorld(plant_context).translation()
+
+    status = handles.controller.GetOutputPort("controller_status").Eval(
+        handles.controller.GetMyContextFromRoot(root))
+    mpc_failures = 0
+    if handles.walking_mpc is not None:
+        mpc_failures = _mpc_failure_count(handles.walking_mpc, root)
+    fall_signals = read("fall_signals", 2)
+    fell, fall_time = fell_from_log(fall_signals[:, 0], fall_signals[:, 1], times)
+    if error:
+        fell = True
+        fall_time = sim_time if fall_time is None else fall_time
+    hand_normal = np.zeros(3)
+    if handles.reach is not None:
+        hand_normal = handles.reach.normal_W
+    return SimulationLog(
+        scenario_name=scenario.name, task=scenario.task, times_s=times, q=q, v=v,
+        com=read("com", 6), com_desired=read("com_desired", 9),
+        hand_force_measured=read("hand_force_measured", 3),
+        hand_force_true=read("hand_force_true", 3),
+        hand_force_desired=read("hand_force_desired", 3),
+        hand_mode=read("hand_mode", 1)[:, 0], hand_target=read("hand_target", 3),
+        palm_position=palm, sole_positions=soles,
+        actuation=read("actuation", plant.num_actuators()), fall_signals=fall_signals,
+        footstep=read("footstep", 8), hand_normal=hand_normal,
+        sim_time_s=float(sim_time), wall_time_s=float(wall_time),
+        real_time_factor=float(sim_time / wall_time) if wall_time > 0 else 0.0,
+        qp_solves=int(status.solve_count), qp_failures=int(status.failure_count),
+        gravity_fallbacks=int(status.gravity_fallback_count), mpc_failures=int(mpc_failures),
+        fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else -1.0,
+        error=error,
+    )
+
+
+def _mpc_failure_count(walking_mpc, root) -> int:
+    """The MPC system's failed-solve count, read through its public accessor if any."""
+    context = walking_mpc.GetMyContextFromRoot(root)
+    for name in ("failure_count", "failed_solve_count", "num_failures"):
+        accessor = getattr(walking_mpc, name, None)
+        if callable(accessor):
+            return int(accessor(context))
+    return 0

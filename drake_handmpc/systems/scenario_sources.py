@@ -1,0 +1,409 @@
+"""Small LeafSystems the scenario diagram needs around the plant and the controller.
+
+- :class:`PushForceSource`: the push, an ExternallyAppliedSpatialForce on one body.
+- :class:`ComStateEstimator`: the CoM position and velocity from the plant state.
+- :class:`ReachCommander`: the ``reach`` task's hand mode, target and desired force.
+- :class:`FallMonitor`: the signals of the fall definition (``drake_handmpc.falls``).
+- :class:`FootstepPlanVector`: the MPC's footstep plan as a vector, for logging.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.falls import forbidden_contact_bodies
+from drake_handmpc.validation import (
+    require_finite_array,
+    require_nonnegative,
+    require_positive,
+)
+
+
+class PushForceSource(LeafSystem):
+    """A constant force on one body's point over ``[start_s, start_s + duration_s)``.
+
+    .. pydrake_system::
+
+        name: PushForceSource
+        output_ports:
+        - spatial_forces
+
+    Args:
+        plant: the MultibodyPlant (for the body).
+        body: the pushed body (e.g. the torso).
+        force_W: (3,) force in world, in newtons.
+        start_s: onset, in seconds. duration_s: length, in seconds (0: no push).
+        p_BoBq_B: (3,) application point in the body frame, in meters (default: the
+            body's centre of mass).
+    """
+
+    def __init__(self, plant, body, force_W, start_s: float, duration_s: float,
+                 p_BoBq_B=None):
+        super().__init__()
+        self._force_W = require_finite_array("force_W", force_W, (3,)).copy()
+        self._start = require_nonnegative("start_s", start_s)
+        self._end = self._start + require_nonnegative("duration_s", duration_s)
+        if p_BoBq_B is None:
+            p_BoBq_B = body.default_com()
+        self._p_BoBq_B = require_finite_array("p_BoBq_B", p_BoBq_B, (3,)).copy()
+        self._body_index = body.index()
+        self._output = self.DeclareAbstractOutputPort(
+            "spatial_forces",
+            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+            self._calc,
+            prerequisites_of_calc={self.time_ticket()},
+        )
+
+    def get_spatial_forces_output_port(self):
+        return self._output
+
+    def force_at(self, time_s: float) -> np.ndarray:
+        """The push force (3,) in world at ``time_s``, in newtons."""
+        return self._force_W if self._start <= time_s < self._end else np.zeros(3)
+
+    def _calc(self, context, output):
+        applied = ExternallyAppliedSpatialForce()
+        applied.body_index = self._body_index
+        applied.p_BoBq_B = self._p_BoBq_B
+        applied.F_Bq_W = SpatialForce(np.zeros(3), self.force_at(context.get_time()))
+        output.set_value([applied])
+
+
+class ComStateEstimator(LeafSystem):
+    """The CoM state [p_WCcm; v_WCcm] (6: m, m/s, world) of the whole plant from its state.
+
+    .. pydrake_system::
+
+        name: ComStateEstimator
+        input_ports:
+        - robot_state
+        output_ports:
+        - com_state
+    """
+
+    def __init__(self, plant, model_instances=None):
+        super().__init__()
+        self._plant = plant
+        self._instances = list(model_instances) if model_instances is not None else None
+        self._state_port = self.DeclareVectorInputPort(
+            "robot_state", plant.num_positions() + plant.num_velocities()
+        )
+        self._scratch = self.DeclareCacheEntry(
+            "plant_context",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
+                calc=lambda context, value: None,
+            ),
+            prerequisites_of_calc={self.nothing_ticket()},
+        )
+        self._output = self.DeclareVectorOutputPort(
+            "com_state", 6, self._calc, prerequisites_of_calc={self._state_port.ticket()}
+        )
+
+    def get_robot_state_input_port(self):
+        return self._state_port
+
+    def get_com_state_output_port(self):
+        return self._output
+
+    def _calc(self, context, output: BasicVector):
+        scratch = self._scratch.get_mutable_cache_entry_value(context)
+        plant_context = scratch.GetMutableValueOrThrow()
+        x = self._state_port.Eval(context)
+        if not np.all(np.isfinite(x)):
+            output.SetFromVector(np.zeros(6))
+            return
+        self._plant.SetPositionsAndVelocities(plant_context, x)
+        if self._instances is None:
+            p = self._plant.CalcCenterOfMassPositionInWorld(plant_context)
+            v = self._plant.CalcCenterOfMassTranslationalVelocityInWorld(plant_context)
+        else:
+            p = self._plant.CalcCenterOfMassPositionInWorld(plant_context, self._instances)
+            v = self._plant.CalcCenterOfMassTranslationalVelocityInWorld(
+                plant_context, self._instances
+            )
+        output.SetFromVector(np.concatenate([p, v]))
+
+
+def minimum_jerk(s: float) -> float:
+    """The minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5 of s clipped to [0, 1]."""
+    s = min(max(s, 0.0), 1.0)
+    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+# ReachCommander state layout: [mode, mode_start_s, p0_x, p0_y, p0_z].
+_R_MODE, _R_START, _R_P0 = 0, 1, 2
+
+
+class ReachCommander(LeafSystem):
+    """The ``reach`` task: idle, reach a wall point, press with a force, release, idle.
+
+    Modes (``hand_mode`` values, as the whole-body controller reads them): 0 idle until
+    ``start_s``; 1 reaching: the palm target moves from where the palm was along a
+    minimum-jerk path to ``p_WC + (hand_radius - press_depth) n`` over ``approach_s``
+    and stays there; 2 in contact, entered when the measured force along n exceeds
+    ``contact_threshold_n``: the desired force ON the robot ramps to ``force_n n`` over
+    ``force_ramp_s``; 3 releasing after ``hold_s`` in contact (never if 0): force zero,
+    target backs off 0.1 m along n over ``approach_s``, then idle.
+
+    .. pydrake_system::
+
+        name: ReachCommander
+        input_ports:
+        - robot_state
+        - hand_force_measured
+        output_ports:
+        - hand_mode
+        - hand_target
+        - hand_force_desired
+        - hand_contact_normal
+
+    Args:
+        plant: the MultibodyPlant (for the palm position at reach start).
+        palm_frame: the frame whose origin is the palm (hand sphere centre).
+        p_WC: (3,) the contact point on the wall, in meters, world.
+        normal_W: (3,) the surface's outward normal (toward the robot), normalized here.
+        hand_radius_m, press_depth_m, force_n, start_s, approach_s, force_ramp_s,
+        contact_threshold_n, hold_s: as in ``scenario.ReachConfig`` (m, N, s).
+        period_s: update period, in seconds (the controller's).
+    """
+
+    BACK_OFF_M = 0.1
+
+    def __init__(self, plant, palm_frame, p_WC, normal_W, *, hand_radius_m: float,
+                 press_depth_m: float, force_n: float, start_s: float, approach_s: float,
+                 force_ramp_s: float, contact_threshold_n: float, hold_s: float,
+                 period_s: float = 0.001):
+        super().__init__()
+        self._plant = plant
+        self._palm_frame = palm_frame
+        self._p_WC = require_finite_array("p_WC", p_WC, (3,)).copy()
+        normal = require_finite_array("normal_W", normal_W, (3,))
+        if np.linalg.norm(normal) < 1e-9:
+            raise ConfigError(f"normal_W={normal_W!r} must be non-zero")
+        self._n = normal / np.linalg.norm(normal)
+        self._offset = require_positive("hand_radius_m", hand_radius_m) - require_nonnegative(
+            "press_depth_m", press_depth_m)
+        self._force = require_nonnegative("force_n", force_n)
+        self._start = require_nonnegative("start_s", start_s)
+        self._approach = require_positive("approach_s", approach_s)
+        self._ramp = require_nonnegative("force_ramp_s", force_ramp_s)
+        self._threshold = require_positive("contact_threshold_n", contact_threshold_n)
+        self._hold = require_nonnegative("hold_s", hold_s)
+        self._period = require_positive("period_s", period_s)
+        self._p_goal = self._p_WC + self._offset * self._n
+
+        nx = plant.num_positions() + plant.num_velocities()
+        self._state_port = self.DeclareVectorInputPort("robot_state", nx)
+        self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
+        self._state = self.DeclareDiscreteState(5)
+        self._scratch = self.DeclareCacheEntry(
+            "plant_context",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
+                calc=lambda context, value: None,
+            ),
+            prerequisites_of_calc={self.nothing_ticket()},
+        )
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        depends = {self.time_ticket(), self.discrete_state_ticket(self._state)}
+        self._mode_port = self.DeclareVectorOutputPort(
+            "hand_mode", 1, self._calc_mode,
+            prerequisites_of_calc={self.discrete_state_ticket(self._state)},
+        )
+        self._target_port = self.DeclareVectorOutputPort(
+            "hand_target", 3, self._calc_target, prerequisites_of_calc=depends
+        )
+        self._force_desired_port = self.DeclareVectorOutputPort(
+            "hand_force_desired", 3, self._calc_force, prerequisites_of_calc=depends
+        )
+        self._normal_port = self.DeclareVectorOutputPort(
+            "hand_contact_normal", 3, lambda context, out: out.SetFromVector(self._n),
+            prerequisites_of_calc={self.nothing_ticket()},
+        )
+
+    @property
+    def goal_W(self) -> np.ndarray:
+        """The palm target (3,) while in contact, in meters, world."""
+        return self._p_goal.copy()
+
+    @property
+    def normal_W(self) -> np.ndarray:
+        return self._n.copy()
+
+    def get_robot_state_input_port(self):
+        return self._state_port
+
+    def get_hand_force_measured_input_port(self):
+        return self._force_port
+
+    def get_hand_mode_output_port(self):
+        return self._mode_port
+
+    def get_hand_target_output_port(self):
+        return self._target_port
+
+    def get_hand_force_desired_output_port(self):
+        return self._force_desired_port
+
+    def get_hand_contact_normal_output_port(self):
+        return self._normal_port
+
+    def _palm_position(self, context) -> np.ndarray | None:
+        x = self._state_port.Eval(context)
+        if not np.all(np.isfinite(x)):
+            return None
+        scratch = self._scratch.get_mutable_cache_entry_value(context)
+        plant_context = scratch.GetMutableValueOrThrow()
+        self._plant.SetPositionsAndVelocities(plant_context, x)
+        return self._palm_frame.CalcPoseInWorld(plant_context).translation().copy()
+
+    def _update(self, context, discrete_state):
+        state = context.get_discrete_state(self._state).get_value().copy()
+        t = context.get_time()
+        mode = int(round(state[_R_MODE]))
+        if mode == 0 and state[_R_START] == 0.0 and t >= self._start:
+            palm = self._palm_position(context)
+            if palm is not None:
+                state[_R_MODE], state[_R_START], state[_R_P0:] = 1, t, palm
+        elif mode == 1:
+            measured = np.asarray(self._force_port.Eval(context))
+            if np.all(np.isfinite(measured)) and measured @ self._n >= self._threshold:
+                state[_R_MODE], state[_R_START] = 2, t
+        elif mode == 2 and self._hold > 0.0 and t - state[_R_START] >= self._hold:
+            state[_R_MODE], state[_R_START] = 3, t
+        elif mode == 3 and t - state[_R_START] >= self._approach:
+            # Idle for good: a negative start marks "done" so the reach does not restart.
+            state[_R_MODE], state[_R_START] = 0, -1.0
+        discrete_state.get_mutable_vector(self._state).SetFromVector(state)
+
+    def _calc_mode(self, context, output):
+        output.SetAtIndex(0, context.get_discrete_state(self._state).get_value()[_R_MODE])
+
+    def _calc_target(self, context, output):
+        state = context.get_discrete_state(self._state).get_value()
+        mode = int(round(state[_R_MODE]))
+        t = context.get_time()
+        if mode == 1:
+            s = minimum_jerk((t - state[_R_START]) / self._approach)
+            target = state[_R_P0:] + s * (self._p_goal - state[_R_P0:])
+        elif mode == 3:
+            s = minimum_jerk((t - state[_R_START]) / self._approach)
+            target = self._p_goal + s * self.BACK_OFF_M * self._n
+        elif mode == 2:
+            target = self._p_goal
+        else:
+            target = self._p_goal + self.BACK_OFF_M * self._n if state[_R_START] < 0 else (
+                state[_R_P0:] if np.any(state[_R_P0:]) else self._p_goal)
+        output.SetFromVector(target)
+
+    def _calc_force(self, context, output):
+        state = context.get_discrete_state(self._state).get_value()
+        if int(round(state[_R_MODE])) != 2:
+            output.SetFromVector(np.zeros(3))
+            return
+        elapsed = context.get_time() - state[_R_START]
+        ramp = 1.0 if self._ramp == 0.0 else min(max(elapsed / self._ramp, 0.0), 1.0)
+        output.SetFromVector(ramp * self._force * self._n)
+
+
+class FallMonitor(LeafSystem):
+    """The signals of the fall definition (``drake_handmpc.falls``).
+
+    Output ``fall_signals`` (2): the pelvis origin height in meters, and 1.0 when a robot
+    body other than the feet and hands is in contact (else 0.0).
+
+    .. pydrake_system::
+
+        name: FallMonitor
+        input_ports:
+        - body_poses
+        - contact_results
+        output_ports:
+        - fall_signals
+    """
+
+    def __init__(self, plant, model_instance, pelvis_body, allowed_bodies):
+        super().__init__()
+        self._plant = plant
+        self._pelvis_index = int(pelvis_body.index())
+        self._robot = set(plant.GetBodyIndices(model_instance))
+        self._allowed = {body.index() for body in allowed_bodies}
+        self._poses_port = self.DeclareAbstractInputPort(
+            "body_poses", plant.get_body_poses_output_port().Allocate()
+        )
+        self._contacts_port = self.DeclareAbstractInputPort(
+            "contact_results", plant.get_contact_results_output_port().Allocate()
+        )
+        self._output = self.DeclareVectorOutputPort(
+            "fall_signals", 2, self._calc,
+            prerequisites_of_calc={self._poses_port.ticket(), self._contacts_port.ticket()},
+        )
+
+    def get_body_poses_input_port(self):
+        return self._poses_port
+
+    def get_contact_results_input_port(self):
+        return self._contacts_port
+
+    def get_fall_signals_output_port(self):
+        return self._output
+
+    def _calc(self, context, output):
+        poses = self._poses_port.Eval(context)
+        height = poses[self._pelvis_index].translation()[2]
+        bad = forbidden_contact_bodies(
+            self._contacts_port.Eval(context), self._plant, self._robot, self._allowed
+        )
+        output.SetFromVector([height if np.isfinite(height) else -1.0, 1.0 if bad else 0.0])
+
+
+FOOTSTEP_VECTOR_SIZE = 8
+"""Layout of ``footstep_vector``: [next_x, next_y, next_touchdown_s, next_is_left,
+in_double_support, gait_phase, stance_x, stance_y]; NaN-free (zeros without a plan)."""
+
+
+class FootstepPlanVector(LeafSystem):
+    """The MPC's abstract ``footstep_plan`` flattened into a vector for logging.
+
+    .. pydrake_system::
+
+        name: FootstepPlanVector
+        input_ports:
+        - footstep_plan
+        output_ports:
+        - footstep_vector
+    """
+
+    def __init__(self, model_value: AbstractValue):
+        super().__init__()
+        self._plan_port = self.DeclareAbstractInputPort("footstep_plan", model_value)
+        self._output = self.DeclareVectorOutputPort(
+            "footstep_vector", FOOTSTEP_VECTOR_SIZE, self._calc,
+            prerequisites_of_calc={self._plan_port.ticket()},
+        )
+
+    def get_footstep_plan_input_port(self):
+        return self._plan_port
+
+    def get_footstep_vector_output_port(self):
+        return self._output
+
+    def _calc(self, context, output):
+        plan = self._plan_port.Eval(context)
+        values = np.zeros(FOOTSTEP_VECTOR_SIZE)
+        if plan is not None:
+            step = plan.next_footstep
+            if step is not None:
+                values[0:2] = step.position_xy
+                values[2] = step.touchdown_time_s
+                values[3] = 1.0 if step.side == "left" else 0.0
+            values[4] = 1.0 if plan.in_double_support else 0.0
+            values[5] = plan.gait_phase
+            values[6:8] = plan.stance_position_xy
+        output.SetFromVector(np.where(np.isfinite(values), values, 0.0))
