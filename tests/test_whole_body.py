@@ -275,8 +275,8 @@ def test_infeasible_qp_is_reported_as_failure(model):
     task_lib.add_com_task(stack, kin, np.r_[kin.p_WCcm, np.zeros(6)], config)
     impossible.assemble(buffers, kin, stack, (True, True), False, np.zeros(3), 1.0, np.eye(3),
                         200.0, 10.0, 10.0, 1e-4, 1e-5)
-    rows = slice(impossible.num_variables + impossible.rows_torque.start,
-                 impossible.num_variables + impossible.rows_torque.stop)
+    rows = slice(impossible.num_variables + buffers.torque_row_start,
+                 impossible.num_variables + buffers.num_rows)
     buffers.lower[rows] = buffers.upper[rows] + 1.0
     failed = impossible.solve(buffers)
     assert not failed.success
@@ -433,3 +433,26 @@ def test_short_step_in_place_stays_up_and_lands_on_target():
     # The right sole landed within 2 cm of the commanded foothold (the bar).
     np.testing.assert_allclose(feet[1][:2], target, atol=0.02)
     assert abs(feet[1][2]) < 0.01
+
+
+def test_centroidal_shortcut_matches_drake_com_and_gravity(model):
+    plant, q0 = model
+    frames = RobotFrames.from_plant(plant, CORNERS)
+    assert frames.centroidal_shortcut
+    general = dataclasses.replace(frames, centroidal_shortcut=False)
+    rng = np.random.default_rng(21)
+    context = plant.CreateDefaultContext()
+    fast = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+    slow = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+    for _ in range(5):
+        q, v = _random_state(plant, q0, rng, joint_sigma=0.4, velocity_sigma=1.5)
+        compute_kinematics(plant, context, frames, fast, q, v)
+        compute_kinematics(plant, context, general, slow, q, v)
+        # Exact identities evaluated two ways: round-off only (1e-9 of O(1..600) values).
+        for name in ("J_com", "Jdv_com", "tau_g", "bias", "J_pelvis", "Jdv_pelvis", "w_WP"):
+            np.testing.assert_allclose(getattr(fast, name), getattr(slow, name), atol=1e-9,
+                                       err_msg=name)
+        # And against Drake's own gravity forces directly.
+        plant.SetPositions(context, q)
+        np.testing.assert_allclose(fast.tau_g, plant.CalcGravityGeneralizedForces(context),
+                                   atol=1e-9)

@@ -262,11 +262,10 @@ class WholeBodyController(LeafSystem):
         x = self._robot_state.Eval(context)
         com_desired = self._com_desired.Eval(context)
         mode, hand_target, f_desired, f_measured, normal = self._hand_inputs(context)
-        inputs_ok = (
-            np.all(np.isfinite(x)) and np.all(np.isfinite(com_desired))
-            and np.all(np.isfinite(hand_target)) and np.all(np.isfinite(f_desired))
-            and np.all(np.isfinite(f_measured)) and np.all(np.isfinite(normal))
-        )
+        inputs_ok = bool(np.isfinite(
+            np.sum(x) + np.sum(com_desired) + np.sum(hand_target) + np.sum(f_desired)
+            + np.sum(f_measured) + np.sum(normal)
+        ))  # a sum is finite iff every term is (overflow of finite terms: treated as bad)
         q = np.array(x[: self._nq])
         v = np.array(x[self._nq:])
         if inputs_ok and self._quaternion_start is not None:
@@ -281,11 +280,9 @@ class WholeBodyController(LeafSystem):
         timing = np.zeros(3)
         if inputs_ok:
             t0 = time.perf_counter()
-            plant_context = scratch.plant_context
-            self._plant.SetPositions(plant_context, q)
-            self._plant.SetVelocities(plant_context, v)
             kin = scratch.kin
-            compute_kinematics(self._plant, plant_context, self._frames, kin)
+            compute_kinematics(self._plant, scratch.plant_context, self._frames, kin, q, v,
+                               with_hand=mode != HandMode.IDLE)
             t1 = time.perf_counter()
             phase = task_lib.support_phase_from_plan(self._plan_or_none(context))
             self._update_swing_memory(phase, kin, swing_memory)

@@ -37,6 +37,16 @@ class RobotFrames:
         effort_limits: (na,) effort limit of each actuator, in N m.
         joint_damping: (nv,) viscous damping of each velocity's joint, in N m s / rad
             (the plant applies ``-d v``; the controller's dynamics include it).
+        base_translation_v_index: (3,) velocity indices of the pelvis' translational
+            velocity in world, or None if the pelvis is not a quaternion floating base.
+        base_rotation_v_index: (3,) the same for its angular velocity in world.
+        total_mass: the humanoid's mass, in kg.
+        centroidal_shortcut: True when the humanoid is exactly the pelvis' subtree, so
+            the CoM Jacobian and bias are the translational base rows of M and C(q, v) v
+            divided by the mass (Newton: those rows are the rate of linear momentum) and
+            tau_g = M_trans^T g. Checked numerically at construction against Drake's
+            CoM and gravity functions; False selects the general Drake calls.
+        gravity_W: (3,) the plant's gravity vector, m/s^2.
     """
 
     model_instance: object
@@ -50,6 +60,11 @@ class RobotFrames:
     base_v_index: np.ndarray
     effort_limits: np.ndarray
     joint_damping: np.ndarray
+    base_translation_v_index: np.ndarray | None
+    base_rotation_v_index: np.ndarray | None
+    total_mass: float
+    centroidal_shortcut: bool
+    gravity_W: np.ndarray
 
     @staticmethod
     def from_plant(plant, sole_corners_S, hand: str = "right",
@@ -104,6 +119,21 @@ class RobotFrames:
             if joint.num_velocities() > 0:
                 start = joint.velocity_start()
                 damping[start: start + joint.num_velocities()] = joint.default_damping_vector()
+        pelvis_body = plant.GetBodyByName("pelvis", instance)
+        rotation_index = translation_index = None
+        if pelvis_body.is_floating_base_body() and pelvis_body.has_quaternion_dofs():
+            start = pelvis_body.floating_velocities_start_in_v()
+            rotation_index = np.arange(start, start + 3)
+            translation_index = np.arange(start + 3, start + 6)
+        context = plant.CreateDefaultContext()
+        total_mass = float(plant.CalcTotalMass(context, [instance]))
+        if not total_mass > 0.0:
+            raise ConfigError(f"humanoid mass={total_mass!r} kg must be > 0")
+        gravity = np.array(plant.gravity_field().gravity_vector(), dtype=float)
+        shortcut = translation_index is not None and _shortcut_matches(
+            plant, context, instance, translation_index, rotation_index, total_mass,
+            pelvis_body.body_frame(), gravity,
+        )
         return RobotFrames(
             model_instance=instance,
             sole_frames=sole_frames,
@@ -116,7 +146,48 @@ class RobotFrames:
             base_v_index=base,
             effort_limits=efforts,
             joint_damping=damping,
+            base_translation_v_index=translation_index,
+            base_rotation_v_index=rotation_index,
+            total_mass=total_mass,
+            centroidal_shortcut=bool(shortcut),
+            gravity_W=gravity,
         )
+
+
+def _shortcut_matches(plant, context, instance, translation_index, rotation_index, mass,
+                      pelvis_frame, gravity) -> bool:
+    """Whether base-row CoM and pelvis quantities equal Drake's at a generic state."""
+    rng = np.random.default_rng(0)
+    q = plant.GetPositions(context).copy()
+    start = plant.GetBodyByName("pelvis", instance).floating_positions_start()
+    quaternion = rng.normal(size=4)
+    q[start: start + 4] = quaternion / np.linalg.norm(quaternion)
+    mask = np.ones(q.size, dtype=bool)
+    mask[start: start + 4] = False
+    q[mask] += rng.uniform(-0.3, 0.3, int(mask.sum()))
+    plant.SetPositions(context, q)
+    plant.SetVelocities(context, rng.uniform(-1.0, 1.0, plant.num_velocities()))
+    kV = JacobianWrtVariable.kV
+    world = plant.world_frame()
+    M = plant.CalcMassMatrix(context)
+    Cv = plant.CalcBiasTerm(context)
+    J_com = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+        context, [instance], kV, world, world
+    )
+    bias_com = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+        context, [instance], kV, world, world
+    )
+    tau_g = plant.CalcGravityGeneralizedForces(context)
+    J_w = plant.CalcJacobianAngularVelocity(context, kV, pelvis_frame, world, world)
+    selection = np.zeros_like(J_w)
+    selection[np.arange(3), rotation_index] = 1.0
+    # 1e-9 relative: both are exact identities, differences are round-off only.
+    return bool(
+        np.allclose(M[translation_index] / mass, J_com, atol=1e-9)
+        and np.allclose(Cv[translation_index] / mass, bias_com, atol=1e-9)
+        and np.allclose(J_w, selection, atol=1e-12)
+        and np.allclose(M[translation_index].T @ gravity, tau_g, atol=1e-9 * mass)
+    )
 
 
 @dataclasses.dataclass
@@ -185,23 +256,39 @@ class TickKinematics:
 _ZERO3 = np.zeros(3)
 
 
-def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinematics) -> None:
-    """Fills ``out`` from ``plant_context`` (whose state the caller has set).
+def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinematics,
+                       q=None, v=None, with_hand: bool = True) -> None:
+    """Fills ``out`` from ``plant_context``.
 
     Args:
         plant: the finalized MultibodyPlant.
-        plant_context: its context, state already set.
+        plant_context: its context. If ``q`` and ``v`` are given they are set here,
+            otherwise the context's state is used as it is.
         frames: handles from ``RobotFrames.from_plant``.
         out: buffers from ``TickKinematics.allocate``; overwritten.
+        q, v: optional positions and velocities (already validated finite), rad, m, m/s.
+        with_hand: also the palm quantities (skip them while the hand is idle; they are
+            then left as they were).
     """
     kV = JacobianWrtVariable.kV
     world = plant.world_frame()
-    out.q[:] = plant.GetPositions(plant_context)
-    out.v[:] = plant.GetVelocities(plant_context)
+    if q is None or v is None:
+        out.q[:] = plant.GetPositions(plant_context)
+        out.v[:] = plant.GetVelocities(plant_context)
+    else:
+        out.q[:] = q
+        out.v[:] = v
+        plant.SetPositions(plant_context, out.q)
+        plant.SetVelocities(plant_context, out.v)
     v = out.v
     out.M[:] = plant.CalcMassMatrix(plant_context)
-    out.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
-    out.bias[:] = plant.CalcBiasTerm(plant_context) - out.tau_g + frames.joint_damping * v
+    if frames.centroidal_shortcut:
+        # Uniform gravity on the whole tree: tau_g = m J_com^T g = M_trans^T g.
+        out.tau_g[:] = out.M[frames.base_translation_v_index].T @ frames.gravity_W
+    else:
+        out.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
+    Cv = plant.CalcBiasTerm(plant_context)
+    out.bias[:] = Cv - out.tau_g + frames.joint_damping * v
 
     for i, frame in enumerate(frames.sole_frames):
         J = plant.CalcJacobianSpatialVelocity(plant_context, kV, frame, _ZERO3, world, world)
@@ -214,30 +301,43 @@ def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinem
         out.p_WS[i] = X.translation()
         out.V_WS[i] = J @ v
 
-    palm = frames.palm_frame
-    out.J_hand[:] = plant.CalcJacobianTranslationalVelocity(
-        plant_context, kV, palm, _ZERO3, world, world
-    )
-    out.Jdv_hand[:] = plant.CalcBiasTranslationalAcceleration(
-        plant_context, kV, palm, _ZERO3, world, world
-    ).ravel()
-    out.p_WH[:] = palm.CalcPoseInWorld(plant_context).translation()
-    out.v_WH[:] = out.J_hand @ v
+    if with_hand:
+        palm = frames.palm_frame
+        out.J_hand[:] = plant.CalcJacobianTranslationalVelocity(
+            plant_context, kV, palm, _ZERO3, world, world
+        )
+        out.Jdv_hand[:] = plant.CalcBiasTranslationalAcceleration(
+            plant_context, kV, palm, _ZERO3, world, world
+        ).ravel()
+        out.p_WH[:] = palm.CalcPoseInWorld(plant_context).translation()
+        out.v_WH[:] = out.J_hand @ v
 
     instances = [frames.model_instance]
     out.p_WCcm[:] = plant.CalcCenterOfMassPositionInWorld(plant_context, instances)
-    out.J_com[:] = plant.CalcJacobianCenterOfMassTranslationalVelocity(
-        plant_context, instances, kV, world, world
-    )
-    out.Jdv_com[:] = plant.CalcBiasCenterOfMassTranslationalAcceleration(
-        plant_context, instances, kV, world, world
-    )
+    if frames.centroidal_shortcut:
+        # Rows of M and C v along the base translation are m J_com and m Jdot_com v.
+        out.J_com[:] = out.M[frames.base_translation_v_index] / frames.total_mass
+        out.Jdv_com[:] = Cv[frames.base_translation_v_index] / frames.total_mass
+        out.J_pelvis.fill(0.0)
+        out.J_pelvis[np.arange(3), frames.base_rotation_v_index] = 1.0
+        out.Jdv_pelvis.fill(0.0)
+        out.R_WP[:] = frames.pelvis_frame.CalcRotationMatrixInWorld(plant_context).matrix()
+        out.w_WP[:] = v[frames.base_rotation_v_index]
+        oriented = ((frames.torso_frame, out.J_torso, out.Jdv_torso, out.R_WT, out.w_WT),)
+    else:
+        out.J_com[:] = plant.CalcJacobianCenterOfMassTranslationalVelocity(
+            plant_context, instances, kV, world, world
+        )
+        out.Jdv_com[:] = plant.CalcBiasCenterOfMassTranslationalAcceleration(
+            plant_context, instances, kV, world, world
+        )
+        oriented = (
+            (frames.pelvis_frame, out.J_pelvis, out.Jdv_pelvis, out.R_WP, out.w_WP),
+            (frames.torso_frame, out.J_torso, out.Jdv_torso, out.R_WT, out.w_WT),
+        )
     out.v_WCcm[:] = out.J_com @ v
 
-    for frame, J_out, Jdv_out, R_out, w_out in (
-        (frames.pelvis_frame, out.J_pelvis, out.Jdv_pelvis, out.R_WP, out.w_WP),
-        (frames.torso_frame, out.J_torso, out.Jdv_torso, out.R_WT, out.w_WT),
-    ):
+    for frame, J_out, Jdv_out, R_out, w_out in oriented:
         J = plant.CalcJacobianAngularVelocity(plant_context, kV, frame, world, world)
         J_out[:] = J
         Jdv_out[:] = plant.CalcBiasSpatialAcceleration(

@@ -129,14 +129,11 @@ class InverseDynamicsQp:
         self.slice_vdot = slice(0, nv)
         self.slice_lambda = slice(nv, nv + nl)
         self.slice_hand = slice(nv + nl, nv + nl + 3)
-        nb = base.size
-        self.rows_base = slice(0, nb)
-        self.rows_feet = slice(nb, nb + 6 * NUM_FEET)
-        self.rows_torque = slice(self.rows_feet.stop, self.rows_feet.stop + na)
-        self.rows_hand_cone = slice(self.rows_torque.stop,
-                                    self.rows_torque.stop + NUM_HAND_CONE_ROWS)
-        self.rows_hand_accel = slice(self.rows_hand_cone.stop, self.rows_hand_cone.stop + 3)
-        self.num_constraints = self.rows_hand_accel.stop
+        # Rows (compact, per tick): base equations, stance soles (6 each), hand pyramid
+        # and hand acceleration (in_qp contact), then the torque limits last, so a first
+        # solve can leave them out (see ``solve``).
+        self.num_base_rows = base.size
+        self.num_constraints = base.size + 6 * NUM_FEET + NUM_HAND_CONE_ROWS + 3 + na
 
     def allocate(self) -> QpBuffers:
         """Fresh buffers for one controller (keep them in a cache entry or state)."""
@@ -206,9 +203,7 @@ class InverseDynamicsQp:
         D[:, sh] = -kin.J_hand.T
         buffers.bias[:] = kin.bias
 
-        A.fill(0.0)
-        m0 = n  # daqp: the first n bounds are simple bounds on x
-        # Simple bounds.
+        # Simple bounds (daqp: the first n entries of upper/lower bound x itself).
         upper[:n] = np.inf
         lower[:n] = -np.inf
         sense[:] = 0
@@ -226,88 +221,98 @@ class InverseDynamicsQp:
             lower[sh] = 0.0
             sense[sh] = DAQP_EQUALITY
 
-        # Floating-base equations of motion: D_base x = -bias_base.
-        rows = self.rows_base
-        A[rows] = D[self._base_rows]
-        upper[m0 + rows.start: m0 + rows.stop] = -kin.bias[self._base_rows]
-        lower[m0 + rows.start: m0 + rows.stop] = -kin.bias[self._base_rows]
-        sense[m0 + rows.start: m0 + rows.stop] = DAQP_EQUALITY
+        # General rows, written one block after the other: row r's bounds sit at n + r.
+        row = 0
 
+        def equality_block(rows_matrix, target, columns=slice(None)):
+            nonlocal row
+            k = rows_matrix.shape[0]
+            A[row: row + k].fill(0.0)
+            A[row: row + k, columns] = rows_matrix
+            upper[n + row: n + row + k] = target
+            lower[n + row: n + row + k] = target
+            sense[n + row: n + row + k] = DAQP_EQUALITY
+            row += k
+
+        # Floating-base equations of motion: D_base x = -bias_base.
+        equality_block(D[self._base_rows], -kin.bias[self._base_rows])
         # Stance soles: J_S vdot = -Jdot_v_S - kd V_WS (6 rows each).
         for i in range(NUM_FEET):
-            r0 = self.rows_feet.start + 6 * i
-            block = slice(m0 + r0, m0 + r0 + 6)
             if stance[i]:
-                A[r0: r0 + 6, sv] = kin.J_feet[i]
-                target = -kin.Jdv_feet[i] - stance_foot_kd * kin.V_WS[i]
-                upper[block] = target
-                lower[block] = target
-                sense[block] = DAQP_EQUALITY
-            else:
-                upper[block] = np.inf
-                lower[block] = -np.inf
-
-        # Torque limits: u = B^T (D x + bias) within +- limits.
-        rows = self.rows_torque
-        A[rows] = self._B_T @ D
-        Bb = self._B_T @ kin.bias
-        upper[m0 + rows.start: m0 + rows.stop] = self._torque_limits - Bb
-        lower[m0 + rows.start: m0 + rows.stop] = -self._torque_limits - Bb
-
-        # Hand pyramid (in_qp contact only): n.f in [0, fmax], |b.f|, |t.f| <= mu n.f.
-        rows = self.rows_hand_cone
-        block = slice(m0 + rows.start, m0 + rows.stop)
+                equality_block(kin.J_feet[i], -kin.Jdv_feet[i] - stance_foot_kd * kin.V_WS[i],
+                               sv)
         if hand_in_qp:
+            # Hand pyramid: n.f in [0, fmax], |b.f|, |t.f| <= mu n.f.
             R = np.asarray(R_WC_hand)
             b, t, normal = R[:, 0], R[:, 1], R[:, 2]
             mu = self.hand_mu
-            A[rows.start, sh] = normal
-            A[rows.start + 1, sh] = b - mu * normal
-            A[rows.start + 2, sh] = -b - mu * normal
-            A[rows.start + 3, sh] = t - mu * normal
-            A[rows.start + 4, sh] = -t - mu * normal
-            upper[block] = 0.0
-            lower[block] = -np.inf
-            upper[m0 + rows.start] = hand_max_normal_force
-            lower[m0 + rows.start] = 0.0
-            rows = self.rows_hand_accel
-            A[rows, sv] = kin.J_hand
-            target = -kin.Jdv_hand - hand_contact_kd * kin.v_WH
-            upper[m0 + rows.start: m0 + rows.stop] = target
-            lower[m0 + rows.start: m0 + rows.stop] = target
-            sense[m0 + rows.start: m0 + rows.stop] = DAQP_EQUALITY
-        else:
-            upper[block] = np.inf
-            lower[block] = -np.inf
-            rows = self.rows_hand_accel
-            upper[m0 + rows.start: m0 + rows.stop] = np.inf
-            lower[m0 + rows.start: m0 + rows.stop] = -np.inf
+            block = A[row: row + NUM_HAND_CONE_ROWS]
+            block.fill(0.0)
+            block[0, sh] = normal
+            block[1, sh] = b - mu * normal
+            block[2, sh] = -b - mu * normal
+            block[3, sh] = t - mu * normal
+            block[4, sh] = -t - mu * normal
+            upper[n + row: n + row + NUM_HAND_CONE_ROWS] = 0.0
+            lower[n + row: n + row + NUM_HAND_CONE_ROWS] = -np.inf
+            upper[n + row] = hand_max_normal_force
+            lower[n + row] = 0.0
+            row += NUM_HAND_CONE_ROWS
+            # The palm in contact does not accelerate: J_H vdot = -Jdot_v_H - kd v_WH.
+            equality_block(kin.J_hand, -kin.Jdv_hand - hand_contact_kd * kin.v_WH, sv)
+        # Torque limits last: u = B^T (D x + bias) within +- limits.
+        buffers.torque_row_start = row
+        A[row: row + self.na] = self._B_T @ D
+        Bb = self._B_T @ kin.bias
+        upper[n + row: n + row + self.na] = self._torque_limits - Bb
+        lower[n + row: n + row + self.na] = -self._torque_limits - Bb
+        row += self.na
+        buffers.num_rows = row
 
     def solve(self, buffers: QpBuffers) -> QpSolution:
-        """Solves the assembled QP with daqp; checks the exit flag and finiteness."""
-        x, _, exitflag, info = daqp.solve(
-            buffers.H, buffers.f, buffers.A, buffers.upper, buffers.lower, buffers.sense,
-            iter_limit=self.iteration_limit,
-        )
-        x = np.asarray(x, dtype=float)
-        ok = exitflag == DAQP_OPTIMAL and x.shape == (self.num_variables,)
-        ok = ok and bool(np.all(np.isfinite(x)))
+        """Solves the assembled QP with daqp; checks the exit flag and finiteness.
+
+        The torque-limit rows are first left out; if that solution satisfies them it is
+        also the optimum of the full QP (adding constraints that hold at the optimum of
+        a convex relaxation does not move it), otherwise the full QP is solved.
+        """
+        n = self.num_variables
+        start, stop = buffers.torque_row_start, buffers.num_rows
+        x, exitflag, iterations = self._daqp(buffers, start)
+        if exitflag == DAQP_OPTIMAL and np.all(np.isfinite(x)):
+            torque_rows = buffers.A[start:stop] @ x
+            # 1e-9 N m slack: daqp's primal tolerance on these rows would be ~1e-6.
+            inside = np.all(torque_rows <= buffers.upper[n + start: n + stop] + 1e-9) and \
+                np.all(torque_rows >= buffers.lower[n + start: n + stop] - 1e-9)
+            if not inside:
+                x, exitflag, more = self._daqp(buffers, stop)
+                iterations += more
+        ok = exitflag == DAQP_OPTIMAL and x.shape == (n,) and bool(np.all(np.isfinite(x)))
         if ok:
             tau = self._B_T @ (buffers.dynamics @ x + buffers.bias)
             ok = bool(np.all(np.isfinite(tau)))
-        else:
-            tau = np.zeros(self.na)
         if not ok:
-            x = np.zeros(self.num_variables)
+            tau = np.zeros(self.na)
+            x = np.zeros(n)
         return QpSolution(
             success=ok,
             exitflag=int(exitflag),
-            iterations=int(info.get("iterations", -1)) if isinstance(info, dict) else -1,
+            iterations=int(iterations),
             vdot=x[self.slice_vdot].copy(),
             lam=x[self.slice_lambda].copy(),
             f_hand=x[self.slice_hand].copy(),
             tau=tau,
         )
+
+    def _daqp(self, buffers: QpBuffers, num_rows: int):
+        n = self.num_variables
+        x, _, exitflag, info = daqp.solve(
+            buffers.H, buffers.f, buffers.A[:num_rows], buffers.upper[: n + num_rows],
+            buffers.lower[: n + num_rows], buffers.sense[: n + num_rows],
+            iter_limit=self.iteration_limit,
+        )
+        iterations = int(info.get("iterations", 0)) if isinstance(info, dict) else 0
+        return np.asarray(x, dtype=float), int(exitflag), iterations
 
     def foot_forces(self, solution: QpSolution, R_WS: np.ndarray) -> np.ndarray:
         """(2, 4, 3) world-frame corner forces (left, right) of a solution, in N."""
@@ -317,7 +322,11 @@ class InverseDynamicsQp:
 
 @dataclasses.dataclass
 class QpBuffers:
-    """Preallocated QP data: daqp's ``H, f, A, upper, lower, sense`` and the dynamics rows."""
+    """Preallocated QP data: daqp's ``H, f, A, upper, lower, sense`` and the dynamics rows.
+
+    Only the first ``num_rows`` rows of A (and ``n + num_rows`` bounds) are in use this
+    tick; the torque-limit rows start at ``torque_row_start``.
+    """
 
     H: np.ndarray
     f: np.ndarray
@@ -327,3 +336,5 @@ class QpBuffers:
     sense: np.ndarray
     dynamics: np.ndarray
     bias: np.ndarray
+    torque_row_start: int = 0
+    num_rows: int = 0

@@ -8,6 +8,7 @@ All quantities are in the world frame; positions in m, angles in rad, times in s
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -51,12 +52,12 @@ def rotation_error(R_ref: np.ndarray, R: np.ndarray) -> np.ndarray:
     ``R_ref = exp(skew(e)) R``; robust near 0 and accurate up to angles just below pi.
     """
     R_err = R_ref @ R.T
-    cos_angle = np.clip(0.5 * (np.trace(R_err) - 1.0), -1.0, 1.0)
-    angle = float(np.arccos(cos_angle))
+    cos_angle = min(1.0, max(-1.0, 0.5 * (R_err[0, 0] + R_err[1, 1] + R_err[2, 2] - 1.0)))
+    angle = math.acos(cos_angle)
     axis_sin = 0.5 * np.array(
         [R_err[2, 1] - R_err[1, 2], R_err[0, 2] - R_err[2, 0], R_err[1, 0] - R_err[0, 1]]
     )
-    sin_angle = np.sin(angle)
+    sin_angle = math.sin(angle)
     if sin_angle < 1e-9:
         return axis_sin  # angle ~ 0: e ~ vee(R_err - R_err^T) / 2
     return axis_sin * (angle / sin_angle)
@@ -70,7 +71,7 @@ def yaw_rotation(yaw: float) -> np.ndarray:
 
 def yaw_of(R: np.ndarray) -> float:
     """Heading (rad) of a rotation matrix's x axis projected on the ground."""
-    return float(np.arctan2(R[1, 0], R[0, 0]))
+    return math.atan2(R[1, 0], R[0, 0])
 
 
 @dataclasses.dataclass(frozen=True)
