@@ -1,0 +1,402 @@
+"""``LipmPlant``: the reduced-order robot, a point mass at constant height on two box feet.
+
+The model (world frame, z up, SI units):
+
+* State: CoM horizontal position c_xy (m) and velocity v_xy (m/s), continuous;
+  the height is the constant ``robot.com_height_m``. Discrete state: the two
+  footholds (m), which feet are on the ground, and a latched fall flag.
+* Commanded ZMP: the robot "controller" tracks the MPC's ``com_desired`` with a
+  PD law on the CoM, ``cdd_cmd = a_d + kp (c_d - c) + kd (v_d - v)``, and the
+  centre of pressure the feet need for that acceleration is paper eq. 3 with the
+  measured hand force (``lipm.zmp_hand``): a hand force shifts it by Delta Z.
+  The push is a disturbance the controller does not know.
+* The feet can only realize a centre of pressure inside the real (unscaled)
+  support polygon: the stance foot box, or in double support the convex hull of
+  both foot boxes. The needed one is projected onto that polygon; the resulting
+  CoM acceleration follows from the Newton-Euler equations with the clamped
+  centre of pressure Z, the hand force f at p and the push F at the CoM::
+
+      m h cdd_xy = h F_xy + (c_xy - Z)(m g - f_z - F_z) + p_z f_xy - (p_xy - c_xy) f_z
+
+  (with F = 0 and Z unclamped this is exactly eq. 3 solved for cdd).
+* Footholds switch at touchdown: when the ``footstep_plan`` input says a foot is
+  on the ground that was not, the foot is placed at the planned foothold and
+  stays there until it lifts off.
+* Fall criterion (latched): the capture point ``c + v / omega`` (omega =
+  sqrt(g / h)) lies more than ``fall_capture_margin_m`` outside the real support
+  polygon, further than the largest allowed step can reach, or the state
+  becomes non-finite.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_handmpc.config import RobotConfig
+from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.validation import require_finite_array, require_positive
+from drake_handmpc.walking_mpc import FootstepPlan
+
+# ----------------------------------------------------------------- geometry
+
+
+def foot_corners(center_xy, length_m: float, width_m: float) -> np.ndarray:
+    """(4, 2) corners of an axis-aligned foot box centred at ``center_xy`` (m)."""
+    c = np.asarray(center_xy, dtype=float)
+    hx, hy = 0.5 * length_m, 0.5 * width_m
+    return c + np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+
+
+def convex_hull(points) -> np.ndarray:
+    """(K, 2) counter-clockwise convex hull of (M, 2) points (monotone chain)."""
+    pts = np.unique(np.asarray(points, dtype=float), axis=0)
+    if len(pts) <= 2:
+        return pts
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-15:
+            lower.pop()
+        lower.append(p)
+    for p in pts[::-1]:
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-15:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def support_polygon(foot_centers, length_m: float, width_m: float) -> np.ndarray:
+    """(K, 2) CCW convex hull of the boxes of the given foot centres (m)."""
+    corners = np.vstack([foot_corners(c, length_m, width_m) for c in foot_centers])
+    return convex_hull(corners)
+
+
+def project_to_polygon(point_xy, polygon) -> np.ndarray:
+    """The point of the convex CCW ``polygon`` (K, 2) nearest to ``point_xy`` (m)."""
+    p = np.asarray(point_xy, dtype=float)
+    vertices = np.asarray(polygon, dtype=float)
+    edges = np.roll(vertices, -1, axis=0) - vertices
+    relative = p - vertices
+    if np.all(edges[:, 0] * relative[:, 1] - edges[:, 1] * relative[:, 0] >= 0.0):
+        return p.copy()
+    lengths = np.maximum(np.einsum("ij,ij->i", edges, edges), 1e-300)
+    s = np.clip(np.einsum("ij,ij->i", relative, edges) / lengths, 0.0, 1.0)
+    candidates = vertices + s[:, None] * edges
+    distances = np.linalg.norm(candidates - p, axis=1)
+    return candidates[int(np.argmin(distances))].copy()
+
+
+def distance_to_polygon(point_xy, polygon) -> float:
+    """Distance (m) from ``point_xy`` to the convex polygon; 0 inside."""
+    p = np.asarray(point_xy, dtype=float)
+    return float(np.linalg.norm(project_to_polygon(p, polygon) - p))
+
+
+def lipm_acceleration(mass, com_height, com_xy, zmp_xy, hand_point, hand_force,
+                      push_force) -> np.ndarray:
+    """(2,) CoM acceleration (m/s^2) from Newton-Euler with a given foot CoP.
+
+    Args:
+        mass: kg. com_height: h in m. com_xy: (2,) m. zmp_xy: (2,) centre of
+        pressure of the feet, m. hand_point: (3,) m. hand_force: (3,) N on the
+        robot at the hand. push_force: (3,) N on the robot at the CoM.
+    """
+    c = np.asarray(com_xy, dtype=float)
+    z = np.asarray(zmp_xy, dtype=float)
+    p = np.asarray(hand_point, dtype=float)
+    f = np.asarray(hand_force, dtype=float)
+    F = np.asarray(push_force, dtype=float)
+    normal_load = mass * GRAVITY - f[2] - F[2]
+    moment = (com_height * F[:2] + (c - z) * normal_load + p[2] * f[:2]
+              - (p[:2] - c) * f[2])
+    return moment / (mass * com_height)
+
+
+# ------------------------------------------------------------------- system
+
+_LEFT, _RIGHT = 0, 1
+# Discrete state layout.
+_FEET = slice(0, 4)  # left xy, right xy (m)
+_CONTACT = slice(4, 6)  # left, right on the ground (1/0)
+_FALLEN = 6
+
+
+class LipmPlant(LeafSystem):
+    """Reduced robot model for fast closed-loop runs (see the module docstring).
+
+    .. pydrake_system::
+
+        name: LipmPlant
+        input_ports:
+        - com_desired
+        - footstep_plan
+        - push_force (optional)
+        - hand_force (optional)
+        - hand_point (optional)
+        output_ports:
+        - com_state
+        - zmp
+        - fallen
+        - foot_state
+
+    Input ports:
+        com_desired: (9,) desired CoM position, velocity, acceleration (m, m/s,
+            m/s^2) in world, e.g. ``WalkingMpcSystem.com_desired``.
+        footstep_plan: a :class:`FootstepPlan` (which feet are down, where the
+            landing foot goes).
+        push_force: (3,) N in world, on the CoM; zero when unconnected.
+        hand_force: (3,) N in world, on the robot at ``hand_point``; zero when
+            unconnected.
+        hand_point: (3,) m in world, with z > 0 where a hand force acts.
+
+    Output ports:
+        com_state: (6,) CoM position xyz (m, z = height) and velocity xyz (m/s).
+        zmp: (2,) actual centre of pressure of the feet (m), inside the real
+            support polygon.
+        fallen: (1,) 1.0 once the fall criterion held (latched).
+        foot_state: (6,) left foot xy, right foot xy (m), left and right on the
+            ground (1/0).
+
+    Non-finite force inputs, and a hand force with ``m g - f_z <= 0.1 m g``
+    (the feet would carry almost no load), are treated as zero: nothing
+    non-finite is ever integrated.
+
+    Args:
+        robot: mass, height and foot size (validated).
+        initial_footholds: (2, 2) left and right foot centres at t = 0 (m).
+        initial_com_xy: (2,) CoM at t = 0, m (velocity 0).
+        kp: CoM position gain in 1/s^2. kd: CoM velocity gain in 1/s.
+        update_period_s: foothold and fall-check period in s; the MPC period
+            must be a multiple of it so touchdowns land on an update.
+        fall_capture_margin_m: fall threshold on the capture point, m.
+    """
+
+    def __init__(
+        self,
+        robot: RobotConfig | None = None,
+        initial_footholds=((0.0, 0.1), (0.0, -0.1)),
+        initial_com_xy=(0.0, 0.0),
+        kp: float = 100.0,
+        kd: float = 20.0,
+        update_period_s: float = 0.01,
+        fall_capture_margin_m: float = 0.5,
+    ):
+        super().__init__()
+        self._robot = RobotConfig(**vars(robot)) if robot is not None else RobotConfig()
+        self._robot.validate()
+        self._mass = self._robot.mass_kg
+        self._height = self._robot.com_height_m
+        self._omega = math.sqrt(GRAVITY / self._height)
+        self._foot = (self._robot.foot_length_m, self._robot.foot_width_m)
+        feet = require_finite_array("initial_footholds", initial_footholds, (2, 2))
+        com = require_finite_array("initial_com_xy", initial_com_xy, (2,))
+        self._kp = require_positive("kp", kp)
+        self._kd = require_positive("kd", kd)
+        period = require_positive("update_period_s", update_period_s)
+        self._fall_margin = require_positive("fall_capture_margin_m", fall_capture_margin_m)
+
+        self._com_desired_port = self.DeclareVectorInputPort("com_desired", 9)
+        self._footstep_port = self.DeclareAbstractInputPort(
+            "footstep_plan", AbstractValue.Make(_default_footstep_plan(feet))
+        )
+        self._push_port = self.DeclareVectorInputPort("push_force", 3)
+        self._hand_force_port = self.DeclareVectorInputPort("hand_force", 3)
+        self._hand_point_port = self.DeclareVectorInputPort("hand_point", 3)
+
+        # c_x, c_y (m), v_x, v_y (m/s): two generalized positions, two velocities.
+        self.DeclareContinuousState(BasicVector(np.concatenate([com, np.zeros(2)])), 2, 2, 0)
+        initial_discrete = np.zeros(7)
+        initial_discrete[_FEET] = feet.reshape(-1)
+        initial_discrete[_CONTACT] = 1.0
+        self._discrete = self.DeclareDiscreteState(initial_discrete)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+
+        inputs = {self._com_desired_port.ticket(), self._push_port.ticket(),
+                  self._hand_force_port.ticket(), self._hand_point_port.ticket()}
+        state_tickets = {self.xc_ticket(), self.xd_ticket()}
+        self._com_state_port = self.DeclareVectorOutputPort(
+            "com_state", BasicVector(6), self._calc_com_state,
+            prerequisites_of_calc={self.xc_ticket()},
+        )
+        self._zmp_port = self.DeclareVectorOutputPort(
+            "zmp", BasicVector(2), self._calc_zmp,
+            prerequisites_of_calc=inputs | state_tickets,
+        )
+        self._fallen_port = self.DeclareVectorOutputPort(
+            "fallen", BasicVector(1), self._calc_fallen,
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+
+        self._foot_state_port = self.DeclareVectorOutputPort(
+            "foot_state", BasicVector(6), self._calc_foot_state,
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+
+    # ------------------------------------------------------------------ access
+    def get_com_desired_input_port(self):
+        return self._com_desired_port
+
+    def get_footstep_plan_input_port(self):
+        return self._footstep_port
+
+    def get_push_force_input_port(self):
+        return self._push_port
+
+    def get_hand_force_input_port(self):
+        return self._hand_force_port
+
+    def get_hand_point_input_port(self):
+        return self._hand_point_port
+
+    def get_com_state_output_port(self):
+        return self._com_state_port
+
+    def get_zmp_output_port(self):
+        return self._zmp_port
+
+    def get_fallen_output_port(self):
+        return self._fallen_port
+
+    def get_foot_state_output_port(self):
+        return self._foot_state_port
+
+    def set_com_state(self, context, com_xy, velocity_xy=(0.0, 0.0)) -> None:
+        """Sets the CoM position (m) and velocity (m/s); ConfigError if non-finite."""
+        c = require_finite_array("com_xy", com_xy, (2,))
+        v = require_finite_array("velocity_xy", velocity_xy, (2,))
+        context.SetContinuousState(np.concatenate([c, v]))
+
+    def footholds(self, context) -> np.ndarray:
+        """(2, 2) left and right foot centres (m) in ``context``."""
+        return context.get_discrete_state(self._discrete).get_value()[_FEET].reshape(2, 2).copy()
+
+    def support(self, context) -> np.ndarray:
+        """(K, 2) the real support polygon in ``context`` (m)."""
+        xd = context.get_discrete_state(self._discrete).get_value()
+        return self._polygon(xd)
+
+    # ------------------------------------------------------------------ physics
+    def _polygon(self, xd) -> np.ndarray:
+        feet = xd[_FEET].reshape(2, 2)
+        down = [feet[i] for i in (_LEFT, _RIGHT) if xd[_CONTACT][i] > 0.5]
+        if not down:  # cannot happen with a gait plan; keep both rather than none
+            down = [feet[_LEFT], feet[_RIGHT]]
+        return support_polygon(down, *self._foot)
+
+    def _forces(self, context):
+        def read(port, default):
+            if not port.HasValue(context):
+                return np.array(default, dtype=float)
+            value = np.asarray(port.Eval(context), dtype=float)
+            return value if np.all(np.isfinite(value)) else np.array(default, dtype=float)
+
+        push = read(self._push_port, (0.0, 0.0, 0.0))
+        hand_force = read(self._hand_force_port, (0.0, 0.0, 0.0))
+        hand_point = read(self._hand_point_port, (0.0, 0.0, 1.0))
+        weight = self._mass * GRAVITY
+        if weight - hand_force[2] <= 0.1 * weight or hand_point[2] <= 0.0:
+            hand_force = np.zeros(3)
+        if weight - push[2] - hand_force[2] <= 0.1 * weight:
+            push = np.array([push[0], push[1], 0.0])
+        return push, hand_force, hand_point
+
+    def _zmp_and_acceleration(self, context):
+        x = context.get_continuous_state_vector().CopyToVector()
+        xd = context.get_discrete_state(self._discrete).get_value()
+        c, v = x[:2], x[2:]
+        desired = np.asarray(self._com_desired_port.Eval(context), dtype=float)
+        if not np.all(np.isfinite(desired)):
+            desired = np.concatenate([[c[0], c[1], self._height], np.zeros(6)])
+        push, hand_force, hand_point = self._forces(context)
+        c_d, v_d, a_d = desired[0:2], desired[3:5], desired[6:8]
+        command = a_d + self._kp * (c_d - c) + self._kd * (v_d - v)
+        # Paper eq. 3: the foot CoP that realizes `command` given the hand force.
+        weight = self._mass * GRAVITY
+        needed = (weight * c - self._mass * self._height * command
+                  + hand_point[2] * hand_force[:2] - hand_point[:2] * hand_force[2]) / (
+            weight - hand_force[2])
+        zmp = project_to_polygon(needed, self._polygon(xd))
+        acceleration = lipm_acceleration(self._mass, self._height, c, zmp, hand_point,
+                                         hand_force, push)
+        return zmp, acceleration
+
+    def DoCalcTimeDerivatives(self, context, derivatives):  # noqa: N802 (Drake's name)
+        x = context.get_continuous_state_vector().CopyToVector()
+        _, acceleration = self._zmp_and_acceleration(context)
+        derivatives.get_mutable_vector().SetFromVector(np.concatenate([x[2:], acceleration]))
+
+    # ------------------------------------------------------------------ events
+    def _initialize(self, context, discrete_state):
+        self._update(context, discrete_state)
+
+    def _update(self, context, discrete_state):
+        xd = context.get_discrete_state(self._discrete).get_value().copy()
+        plan = self._footstep_port.Eval(context)
+        if isinstance(plan, FootstepPlan):
+            stance = _LEFT if plan.stance_side == "left" else _RIGHT
+            other = 1 - stance
+            contact = np.zeros(2)
+            contact[stance] = 1.0
+            contact[other] = 1.0 if plan.in_double_support else 0.0
+            feet = xd[_FEET].reshape(2, 2)
+            targets = {stance: plan.stance_position_xy, other: plan.swing_start_xy}
+            for foot in (_LEFT, _RIGHT):
+                landing = contact[foot] > 0.5 and xd[_CONTACT][foot] < 0.5
+                target = np.asarray(targets[foot], dtype=float)
+                if landing and np.all(np.isfinite(target)):
+                    feet[foot] = target
+            xd[_FEET] = feet.reshape(-1)
+            xd[_CONTACT] = contact
+        x = context.get_continuous_state_vector().CopyToVector()
+        if not np.all(np.isfinite(x)):
+            xd[_FALLEN] = 1.0
+        elif xd[_FALLEN] < 0.5:
+            capture_point = x[:2] + x[2:] / self._omega
+            if distance_to_polygon(capture_point, self._polygon(xd)) > self._fall_margin:
+                xd[_FALLEN] = 1.0
+        discrete_state.get_mutable_vector(self._discrete).SetFromVector(xd)
+
+    # ----------------------------------------------------------------- outputs
+    def _calc_com_state(self, context, output):
+        x = context.get_continuous_state_vector().CopyToVector()
+        output.SetFromVector([x[0], x[1], self._height, x[2], x[3], 0.0])
+
+    def _calc_zmp(self, context, output):
+        zmp, _ = self._zmp_and_acceleration(context)
+        output.SetFromVector(zmp)
+
+    def _calc_foot_state(self, context, output):
+        xd = context.get_discrete_state(self._discrete).get_value()
+        output.SetFromVector(xd[:6])
+
+    def _calc_fallen(self, context, output):
+        xd = context.get_discrete_state(self._discrete).get_value()
+        output.SetFromVector([xd[_FALLEN]])
+
+
+def _default_footstep_plan(feet: np.ndarray) -> FootstepPlan:
+    """Both feet down at their initial place (the model value of the input port)."""
+    return FootstepPlan(
+        time_s=0.0, stance_side="left", stance_position_xy=feet[_LEFT].copy(),
+        swing_side="right", swing_start_xy=feet[_RIGHT].copy(), in_double_support=True,
+        next_footstep=None, liftoff_time_s=math.inf, touchdown_time_s=math.inf, gait_phase=0.0,
+    )
+
+
+__all__ = [
+    "LipmPlant",
+    "convex_hull",
+    "distance_to_polygon",
+    "foot_corners",
+    "lipm_acceleration",
+    "project_to_polygon",
+    "support_polygon",
+]
