@@ -1,0 +1,382 @@
+"""``HandContactPlannerSystem``: the paper's Algorithm 1 as a mode machine in abstract state.
+
+Each tick (a periodic unrestricted update every ``period_s``):
+
+1. Filter the candidates reachable from the measured shoulder point
+   (``contact_planner.arm_length``) and turn each one's time to reach
+   (``distance / hand_speed + reach_delay``) into N_D MPC steps; N_D goes to the
+   walking MPC, which keeps its slack at zero for those first steps.
+2. IDLE (or RELEASING) and the Stage-1 slack exceeds ``slack_trigger_threshold``:
+   run the contact MIQP (:func:`~drake_handmpc.contact_planner.plan_contact`) on
+   the slack trajectory ``Delta Z = S`` of the stored walking plan. A choice
+   moves to REACHING; no feasible candidate stays IDLE and records the reason.
+3. REACHING: hold the choice; the hand target is the chosen point. Contact
+   sensed (``hand_contact`` input) moves to IN_CONTACT.
+4. IN_CONTACT: every tick, the single-candidate QP
+   (:func:`~drake_handmpc.contact_force.solve_contact_force`) on the measured
+   CoM and the walking plan's slack and CoM acceleration at the current time
+   gives the desired hand force. When the whole planned slack trajectory is
+   below ``release_threshold`` the hand releases (RELEASING: zero force, the
+   hand target is the rest point) and returns to IDLE after ``release_time_s``.
+
+Sign conventions (DESIGN.md): the force is the force ON the robot, world frame.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, replace
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_handmpc.config import RobotConfig
+from drake_handmpc.contact_force import solve_contact_force
+from drake_handmpc.contact_planner import ContactPlannerConfig, plan_contact
+from drake_handmpc.contacts import (
+    ContactCandidate,
+    reach_steps,
+    reachable_mask,
+    stack_candidates,
+    time_to_reach,
+)
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import (
+    require_finite_array,
+    require_nonnegative,
+    require_positive,
+    require_positive_int,
+)
+from drake_handmpc.walking_mpc import WalkingPlan
+
+
+class HandMode(enum.IntEnum):
+    """Algorithm 1's hand modes; the integer value is what the ``hand_mode`` port carries."""
+
+    IDLE = 0
+    REACHING = 1
+    IN_CONTACT = 2
+    RELEASING = 3
+
+
+@dataclass(frozen=True)
+class PlannerState:
+    """The planner's abstract state (also the ``planner_status`` output).
+
+    Attributes:
+        mode: the current :class:`HandMode`.
+        chosen_index: candidate index, or -1 when none is chosen.
+        mode_since_s: time the current mode was entered, s.
+        hand_target: (3,) hand target point in world, m (the rest point when free).
+        hand_force_desired: (3,) force ON the robot at the hand, world, N.
+        reach_delay_steps: N_D sent to the walking MPC.
+        miqp_solves: number of MIQP runs. miqp_time_s: wall time of the last one, s.
+        force_solves: number of single-candidate QP runs in contact.
+        force_infeasible: how many of those had no force inside the cone.
+        last_reason: why the last MIQP chose nothing ("" otherwise).
+        last_status: the last MIQP/QP status text.
+    """
+
+    mode: HandMode
+    chosen_index: int
+    mode_since_s: float
+    hand_target: np.ndarray
+    hand_force_desired: np.ndarray
+    reach_delay_steps: int
+    miqp_solves: int = 0
+    miqp_time_s: float = 0.0
+    force_solves: int = 0
+    force_infeasible: int = 0
+    last_reason: str = ""
+    last_status: str = ""
+
+
+class HandContactPlannerSystem(LeafSystem):
+    """Stage 2 of the paper: when and where the hand touches, and with what force.
+
+    .. pydrake_system::
+
+        name: HandContactPlannerSystem
+        input_ports:
+        - walking_plan
+        - com_state
+        - hand_position
+        - shoulder_position
+        - hand_contact
+        output_ports:
+        - hand_mode
+        - chosen_contact
+        - hand_target
+        - hand_force_desired
+        - reach_delay_steps
+        - planner_status
+
+    Input ports:
+        walking_plan: the Stage-1 :class:`WalkingPlan` (slack S = Delta Z, CoM plan).
+        com_state: (6,) measured CoM position (m) and velocity (m/s), world.
+        hand_position: (3,) measured hand contact point, world, m.
+        shoulder_position: (3,) measured shoulder point, world, m.
+        hand_contact: (1,) > 0.5 while contact with the chosen surface is sensed.
+
+    Output ports (all read the stored state only):
+        hand_mode: (1,) :class:`HandMode` value.
+        chosen_contact: (1,) candidate index, -1 when none.
+        hand_target: (3,) m, world. hand_force_desired: (3,) N, world, on the robot.
+        reach_delay_steps: (1,) N_D for the walking MPC.
+        planner_status: the :class:`PlannerState`.
+
+    Args:
+        candidates: the wall's :class:`ContactCandidate` list (may be empty).
+        config: :class:`ContactPlannerConfig` (validated here).
+        robot: :class:`RobotConfig` (mass).
+        mpc_period_s: the walking MPC step T, s (N_D is counted in these).
+        horizon_steps: the walking MPC horizon N (N_D is clipped to N - 1).
+        period_s: this system's tick, s.
+        rest_offset_W: (3,) hand rest point relative to the shoulder, world, m.
+        release_time_s: how long RELEASING lasts before IDLE, s.
+        enabled: False makes the planner inert (``--no-hand``): always IDLE,
+            N_D = N - 1, zero force.
+    """
+
+    def __init__(
+        self,
+        candidates,
+        config: ContactPlannerConfig | None = None,
+        robot: RobotConfig | None = None,
+        *,
+        mpc_period_s: float = 0.1,
+        horizon_steps: int = 16,
+        period_s: float = 0.01,
+        rest_offset_W=(0.0, 0.0, -0.55),
+        release_time_s: float = 0.3,
+        enabled: bool = True,
+    ):
+        super().__init__()
+        candidates = list(candidates)
+        for index, candidate in enumerate(candidates):
+            if not isinstance(candidate, ContactCandidate):
+                raise ConfigError(f"candidates[{index}]={candidate!r} must be a ContactCandidate")
+        self._candidates = tuple(candidates)
+        self._arrays = stack_candidates(self._candidates) if candidates else None
+        self._config = (config or ContactPlannerConfig()).validate()
+        self._robot = (robot or RobotConfig()).validate()
+        self._mpc_period = require_positive("mpc_period_s", mpc_period_s)
+        self._horizon = require_positive_int("horizon_steps", horizon_steps)
+        if self._horizon < 2:
+            raise ConfigError(f"horizon_steps={horizon_steps!r} must be >= 2")
+        self._period = require_positive("period_s", period_s)
+        self._rest_offset = require_finite_array("rest_offset_W", rest_offset_W, (3,)).copy()
+        self._release_time = require_nonnegative("release_time_s", release_time_s)
+        self._enabled = bool(enabled)
+        self._max_delay = self._horizon - 1
+
+        initial = PlannerState(
+            mode=HandMode.IDLE, chosen_index=-1, mode_since_s=0.0,
+            hand_target=np.zeros(3), hand_force_desired=np.zeros(3),
+            reach_delay_steps=self._max_delay,
+        )
+        self._plan_port = self.DeclareAbstractInputPort(
+            "walking_plan", AbstractValue.Make(_placeholder_plan()))
+        self._com_port = self.DeclareVectorInputPort("com_state", 6)
+        self._hand_port = self.DeclareVectorInputPort("hand_position", 3)
+        self._shoulder_port = self.DeclareVectorInputPort("shoulder_position", 3)
+        self._contact_port = self.DeclareVectorInputPort("hand_contact", 1)
+        self._state_index = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
+        # A forced update runs the same tick on demand (tests, single-step tools).
+        self.DeclareForcedUnrestrictedUpdateEvent(self._update)
+        ticket = {self.abstract_state_ticket(self._state_index)}
+        self._mode_port = self.DeclareVectorOutputPort(
+            "hand_mode", BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, float(self._state(c).mode)), prerequisites_of_calc=ticket)
+        self._chosen_port = self.DeclareVectorOutputPort(
+            "chosen_contact", BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, float(self._state(c).chosen_index)),
+            prerequisites_of_calc=ticket)
+        self._target_port = self.DeclareVectorOutputPort(
+            "hand_target", BasicVector(3),
+            lambda c, o: o.SetFromVector(self._state(c).hand_target), prerequisites_of_calc=ticket)
+        self._force_port = self.DeclareVectorOutputPort(
+            "hand_force_desired", BasicVector(3),
+            lambda c, o: o.SetFromVector(self._state(c).hand_force_desired),
+            prerequisites_of_calc=ticket)
+        self._delay_port = self.DeclareVectorOutputPort(
+            "reach_delay_steps", BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, float(self._state(c).reach_delay_steps)),
+            prerequisites_of_calc=ticket)
+        self._status_port = self.DeclareAbstractOutputPort(
+            "planner_status", lambda: AbstractValue.Make(initial),
+            lambda c, o: o.set_value(self._state(c)), prerequisites_of_calc=ticket)
+
+    # ------------------------------------------------------------------ access
+    @property
+    def candidates(self) -> tuple[ContactCandidate, ...]:
+        return self._candidates
+
+    def get_walking_plan_input_port(self):
+        return self._plan_port
+
+    def get_com_state_input_port(self):
+        return self._com_port
+
+    def get_hand_position_input_port(self):
+        return self._hand_port
+
+    def get_shoulder_position_input_port(self):
+        return self._shoulder_port
+
+    def get_hand_contact_input_port(self):
+        return self._contact_port
+
+    def get_hand_mode_output_port(self):
+        return self._mode_port
+
+    def get_chosen_contact_output_port(self):
+        return self._chosen_port
+
+    def get_hand_target_output_port(self):
+        return self._target_port
+
+    def get_hand_force_desired_output_port(self):
+        return self._force_port
+
+    def get_reach_delay_steps_output_port(self):
+        return self._delay_port
+
+    def get_planner_status_output_port(self):
+        return self._status_port
+
+    def planner_state(self, context) -> PlannerState:
+        """The stored :class:`PlannerState`."""
+        return self._state(context)
+
+    def _state(self, context) -> PlannerState:
+        return context.get_abstract_state(self._state_index).get_value()
+
+    # ------------------------------------------------------------------ update
+    def _update(self, context, state):
+        previous = self._state(context)
+        time_s = context.get_time()
+        shoulder = self._shoulder_port.Eval(context)
+        hand = self._hand_port.Eval(context)
+        rest = np.asarray(shoulder) + self._rest_offset
+        if (not self._enabled or self._arrays is None
+                or not (np.all(np.isfinite(shoulder)) and np.all(np.isfinite(hand)))):
+            new = replace(previous, mode=HandMode.IDLE, chosen_index=-1,
+                          hand_target=_finite_or_zero(rest), hand_force_desired=np.zeros(3),
+                          reach_delay_steps=self._max_delay)
+            state.get_mutable_abstract_state(self._state_index).set_value(new)
+            return
+        plan: WalkingPlan = self._plan_port.Eval(context)
+        slack_max = float(np.max(np.abs(plan.slack))) if plan.slack.size else 0.0
+        reachable = reachable_mask(self._arrays, shoulder, self._config.arm_length)
+        steps = np.minimum(
+            reach_steps(time_to_reach(self._arrays, hand, self._config.hand_speed,
+                                      self._config.reach_delay), self._mpc_period),
+            self._max_delay)
+        contact = float(self._contact_port.Eval(context)[0]) > 0.5
+        new = self._step(previous, time_s, plan, slack_max, reachable, steps, contact, rest,
+                         context)
+        state.get_mutable_abstract_state(self._state_index).set_value(new)
+
+    def _step(self, s: PlannerState, t, plan, slack_max, reachable, steps, contact, rest,
+              context) -> PlannerState:
+        config = self._config
+        mode = s.mode
+        if mode == HandMode.RELEASING and t - s.mode_since_s >= self._release_time:
+            s = replace(s, mode=HandMode.IDLE, chosen_index=-1, mode_since_s=t)
+            mode = HandMode.IDLE
+        if mode in (HandMode.IDLE, HandMode.RELEASING):
+            delay = int(np.min(steps[reachable])) if np.any(reachable) else self._max_delay
+            target = rest if mode == HandMode.IDLE else s.hand_target
+            s = replace(s, hand_target=target, hand_force_desired=np.zeros(3),
+                        reach_delay_steps=delay)
+            if slack_max > config.slack_trigger_threshold and np.any(reachable):
+                return self._choose(s, t, plan, reachable, steps)
+            return s
+        index = s.chosen_index
+        candidate = self._candidates[index]
+        if mode == HandMode.REACHING:
+            if contact:
+                s = replace(s, mode=HandMode.IN_CONTACT, mode_since_s=t)
+                return self._contact_force(s, t, plan, candidate, context)
+            if slack_max < config.release_threshold:
+                # The need vanished before contact: abandon the reach.
+                return replace(s, mode=HandMode.IDLE, chosen_index=-1, mode_since_s=t,
+                               hand_target=rest, reach_delay_steps=self._max_delay)
+            return replace(s, hand_target=candidate.position.copy(),
+                           hand_force_desired=np.zeros(3), reach_delay_steps=int(steps[index]))
+        # IN_CONTACT
+        if slack_max < config.release_threshold:
+            return replace(s, mode=HandMode.RELEASING, mode_since_s=t, hand_target=rest,
+                           hand_force_desired=np.zeros(3), reach_delay_steps=self._max_delay)
+        if not contact:
+            # Contact lost: reach for the same point again.
+            return replace(s, mode=HandMode.REACHING, mode_since_s=t,
+                           hand_force_desired=np.zeros(3), reach_delay_steps=int(steps[index]))
+        return self._contact_force(s, t, plan, candidate, context)
+
+    def _choose(self, s: PlannerState, t, plan: WalkingPlan, reachable, steps) -> PlannerState:
+        config = self._config
+        result = plan_contact(
+            self._arrays, plan.slack, plan.com_position, plan.com_acceleration[:, :2],
+            mass=self._robot.mass_kg, kappa=config.kappa, formulation=config.formulation,
+            method=config.method, zmp_slack_bound=config.zmp_slack_bound,
+            reachable=reachable, reach_steps=steps,
+            max_branch_and_bound_nodes=config.max_branch_and_bound_nodes,
+        )
+        s = replace(s, miqp_solves=s.miqp_solves + 1, miqp_time_s=result.solve_time_s,
+                    last_status=result.status, last_reason=result.reason)
+        if result.index is None:
+            return s
+        index = int(result.index)
+        return replace(s, mode=HandMode.REACHING, chosen_index=index, mode_since_s=t,
+                       hand_target=self._candidates[index].position.copy(),
+                       hand_force_desired=np.zeros(3), reach_delay_steps=int(steps[index]))
+
+    def _contact_force(self, s: PlannerState, t, plan: WalkingPlan, candidate,
+                       context) -> PlannerState:
+        """The single-candidate QP at the current time on the measured CoM."""
+        com = np.asarray(self._com_port.Eval(context))[:3]
+        k = int(np.clip(np.searchsorted(plan.sample_times_s, t - 1e-9), 0,
+                        plan.horizon_steps - 1))
+        delta = plan.slack[k:k + 1]
+        cdd = plan.com_acceleration[k:k + 1, :2]
+        if not np.all(np.isfinite(com)) or com[2] <= 0.0:
+            com = plan.com_position[k]
+        result = solve_contact_force(
+            candidate, delta, com[None, :], cdd, mass=self._robot.mass_kg,
+            kappa=self._config.kappa, formulation=self._config.formulation,
+            zmp_slack_bound=self._config.zmp_slack_bound,
+        )
+        force = result.forces[0] if result.feasible[0] else np.zeros(3)
+        if not np.all(np.isfinite(force)):
+            force = np.zeros(3)
+        return replace(
+            s, hand_target=candidate.position.copy(), hand_force_desired=force,
+            reach_delay_steps=0, force_solves=s.force_solves + 1,
+            force_infeasible=s.force_infeasible + int(not result.feasible[0]),
+            last_status=result.solver_status[0],
+        )
+
+
+def _finite_or_zero(vector) -> np.ndarray:
+    vector = np.asarray(vector, dtype=float)
+    return vector.copy() if np.all(np.isfinite(vector)) else np.zeros_like(vector)
+
+
+def _placeholder_plan() -> WalkingPlan:
+    """A zero-slack standing plan used only to type the abstract input port."""
+    N = 1
+    return WalkingPlan(
+        start_time_s=0.0, period_s=0.1, sample_times_s=np.array([0.1]),
+        initial_com_state=np.zeros((3, 3)), com_jerk_xy=np.zeros((N, 2)),
+        com_position=np.array([[0.0, 0.0, 0.78]]), com_velocity=np.zeros((N, 3)),
+        com_acceleration=np.zeros((N, 3)), zmp=np.zeros((N, 2)), slack=np.zeros((N, 2)),
+        zmp_lower=np.zeros((N, 2)), zmp_upper=np.zeros((N, 2)),
+        support_center_xy=np.zeros((N, 2)), footsteps=(), stance_side="left",
+        stance_position_xy=np.zeros(2), other_foot_position_xy=np.zeros(2),
+        in_double_support=True, gait_phase=0.0, reach_delay_steps=0, status="placeholder",
+        solve_time_s=0.0,
+    )

@@ -1,0 +1,194 @@
+"""``ReducedHand``: the hand and the wall of the reduced model, for fast experiments.
+
+The reduced (LIPM) plant has no arm. This system stands in for the arm and the
+wall physics of the whole-body simulation with a deliberately simple, stated
+model:
+
+- The hand point moves toward its target (the planner's ``hand_target``) at
+  ``hand_speed`` m/s along a straight line; with no chosen contact the target is
+  the rest point the planner sends. The arm cannot stretch beyond
+  ``arm_length`` from the shoulder: a target further away is never reached.
+- Contact is made when the hand is within ``contact_tolerance`` of the chosen
+  candidate's point; it stays at that point while in contact and breaks when the
+  shoulder moves further than ``arm_length`` from it or the planner leaves
+  IN_CONTACT.
+- The force on the robot follows the planner's desired force through a first-
+  order lag of ``force_time_constant`` s (imperfect force tracking) and is then
+  limited to what the surface can give: normal component in
+  ``[0, max_normal_force]``, tangential components within ``mu`` times the
+  normal (a linearized cone, like the planner's). Each tick that had to limit
+  the force counts as a slip.
+
+Units: m, s, N; world frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from drake_handmpc.contacts import ContactCandidate
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.systems.hand_contact_planner_system import HandMode
+from drake_handmpc.validation import (
+    require_finite_array,
+    require_nonnegative,
+    require_positive,
+)
+
+# Discrete state layout.
+_P = slice(0, 3)  # hand point, m
+_F = slice(3, 6)  # force on the robot, N
+_CONTACT = 6  # 1.0 while in contact
+_SLIPS = 7  # ticks on which the surface limited the force
+_STATE_SIZE = 8
+
+
+class ReducedHand(LeafSystem):
+    """Kinematic hand plus a rigid wall with linearized friction, for the LIPM plant.
+
+    .. pydrake_system::
+
+        name: ReducedHand
+        input_ports:
+        - hand_mode
+        - chosen_contact
+        - hand_target
+        - hand_force_desired
+        - shoulder_position
+        output_ports:
+        - hand_position
+        - hand_contact
+        - hand_force
+        - slip_count
+
+    Args:
+        candidates: the wall's candidates (the same list the planner has).
+        initial_hand_position: (3,) m.
+        hand_speed: m/s (> 0). arm_length: m (> 0).
+        contact_tolerance: m (> 0). force_time_constant: s (>= 0; 0 = perfect tracking).
+        period_s: update period, s.
+    """
+
+    def __init__(self, candidates, initial_hand_position, *, hand_speed: float = 1.0,
+                 arm_length: float = 0.75, contact_tolerance: float = 0.01,
+                 force_time_constant: float = 0.02, period_s: float = 0.001):
+        super().__init__()
+        candidates = list(candidates)
+        for index, candidate in enumerate(candidates):
+            if not isinstance(candidate, ContactCandidate):
+                raise ConfigError(f"candidates[{index}]={candidate!r} must be a ContactCandidate")
+        self._candidates = tuple(candidates)
+        self._speed = require_positive("hand_speed", hand_speed)
+        self._arm = require_positive("arm_length", arm_length)
+        self._tolerance = require_positive("contact_tolerance", contact_tolerance)
+        self._tau = require_nonnegative("force_time_constant", force_time_constant)
+        self._period = require_positive("period_s", period_s)
+        initial = np.zeros(_STATE_SIZE)
+        initial[_P] = require_finite_array("initial_hand_position", initial_hand_position, (3,))
+        self._mode_port = self.DeclareVectorInputPort("hand_mode", 1)
+        self._chosen_port = self.DeclareVectorInputPort("chosen_contact", 1)
+        self._target_port = self.DeclareVectorInputPort("hand_target", 3)
+        self._force_port = self.DeclareVectorInputPort("hand_force_desired", 3)
+        self._shoulder_port = self.DeclareVectorInputPort("shoulder_position", 3)
+        self._state_index = self.DeclareDiscreteState(initial)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        ticket = {self.discrete_state_ticket(self._state_index)}
+        self._position_out = self.DeclareVectorOutputPort(
+            "hand_position", BasicVector(3),
+            lambda c, o: o.SetFromVector(self._x(c)[_P]), prerequisites_of_calc=ticket)
+        self._contact_out = self.DeclareVectorOutputPort(
+            "hand_contact", BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, self._x(c)[_CONTACT]), prerequisites_of_calc=ticket)
+        self._force_out = self.DeclareVectorOutputPort(
+            "hand_force", BasicVector(3),
+            lambda c, o: o.SetFromVector(self._x(c)[_F]), prerequisites_of_calc=ticket)
+        self._slip_out = self.DeclareVectorOutputPort(
+            "slip_count", BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, self._x(c)[_SLIPS]), prerequisites_of_calc=ticket)
+
+    def get_hand_mode_input_port(self):
+        return self._mode_port
+
+    def get_chosen_contact_input_port(self):
+        return self._chosen_port
+
+    def get_hand_target_input_port(self):
+        return self._target_port
+
+    def get_hand_force_desired_input_port(self):
+        return self._force_port
+
+    def get_shoulder_position_input_port(self):
+        return self._shoulder_port
+
+    def get_hand_position_output_port(self):
+        return self._position_out
+
+    def get_hand_contact_output_port(self):
+        return self._contact_out
+
+    def get_hand_force_output_port(self):
+        return self._force_out
+
+    def get_slip_count_output_port(self):
+        return self._slip_out
+
+    def _x(self, context) -> np.ndarray:
+        return context.get_discrete_state(self._state_index).get_value()
+
+    def _update(self, context, discrete_state):
+        x = np.array(self._x(context))
+        mode = int(round(float(self._mode_port.Eval(context)[0])))
+        chosen = int(round(float(self._chosen_port.Eval(context)[0])))
+        target = np.asarray(self._target_port.Eval(context), dtype=float)
+        desired = np.asarray(self._force_port.Eval(context), dtype=float)
+        shoulder = np.asarray(self._shoulder_port.Eval(context), dtype=float)
+        if not (np.all(np.isfinite(target)) and np.all(np.isfinite(desired))
+                and np.all(np.isfinite(shoulder))):
+            target, desired = x[_P].copy(), np.zeros(3)
+        hand = x[_P]
+        candidate = self._candidates[chosen] if 0 <= chosen < len(self._candidates) else None
+        in_contact = x[_CONTACT] > 0.5
+        wants_contact = candidate is not None and mode in (HandMode.REACHING, HandMode.IN_CONTACT)
+        if in_contact and (not wants_contact
+                           or np.linalg.norm(candidate.position - shoulder) > self._arm):
+            in_contact = False
+        if in_contact:
+            hand = candidate.position.copy()
+        else:
+            goal = candidate.position if wants_contact else target
+            # The arm cannot stretch: the goal is clipped to the reachable sphere.
+            offset = goal - shoulder
+            distance = np.linalg.norm(offset)
+            if distance > self._arm:
+                goal = shoulder + offset * (self._arm / distance)
+            step = goal - hand
+            length = np.linalg.norm(step)
+            max_step = self._speed * self._period
+            hand = goal.copy() if length <= max_step else hand + step * (max_step / length)
+            if wants_contact and np.linalg.norm(hand - candidate.position) <= self._tolerance:
+                in_contact = True
+                hand = candidate.position.copy()
+        force = np.zeros(3)
+        slipped = False
+        if in_contact and mode == HandMode.IN_CONTACT:
+            alpha = 1.0 if self._tau == 0.0 else 1.0 - np.exp(-self._period / self._tau)
+            tracked = x[_F] + alpha * (desired - x[_F])
+            force, slipped = _limit_to_surface(candidate, tracked)
+        x[_P] = hand
+        x[_F] = force
+        x[_CONTACT] = 1.0 if in_contact else 0.0
+        x[_SLIPS] += 1.0 if slipped else 0.0
+        discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
+
+
+def _limit_to_surface(candidate: ContactCandidate, force_W) -> tuple[np.ndarray, bool]:
+    """The part of ``force_W`` the surface can give; True if anything was cut."""
+    surface = candidate.rotation.T @ force_W
+    limited = surface.copy()
+    limited[2] = np.clip(limited[2], 0.0, candidate.max_normal_force)
+    bound = candidate.mu * limited[2]
+    limited[:2] = np.clip(limited[:2], -bound, bound)
+    cut = bool(np.max(np.abs(limited - surface)) > 1e-6)
+    return candidate.rotation @ limited, cut
