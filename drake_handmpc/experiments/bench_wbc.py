@@ -1,0 +1,281 @@
+"""Whole-body controller benchmark: tick cost split and real-time factor of closed loops.
+
+For each scenario (by default ``walk_in_place`` for 10 s, then ``stand``) the shipped
+scenario diagram (``scenario.build_diagram``: plant with point contact, MPC, sensor,
+controller) is simulated and timed. Reported per run:
+
+- the controller tick's wall time split into kinematics, assembly (tasks + QP matrices)
+  and solve (daqp), median / p90 / mean over every tick, measured inside the closed
+  loop (so the plant step shares the CPU caches with it);
+- the same tick replayed on the logged robot states in a standalone controller context
+  (``replay``), which isolates the controller from the simulation;
+- the real-time factor (simulated time / wall time), whether the robot fell, and the
+  QP failure count.
+
+Targets from the issue: tick median <= 0.4 ms, real-time factor of walking in place
+>= 1.5 with point contact. ``results.json`` says for each whether it was met; the
+figure ``tick_times.png`` shows the tick time distributions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drake_handmpc.validation import require_positive, require_positive_int
+
+TICK_TARGET_MS = 0.4
+RTF_TARGET = 1.5
+PARTS = ("kinematics", "assembly", "solve")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default="out/bench_wbc", help="output folder")
+    parser.add_argument("--scenarios", nargs="+", default=["walk_in_place", "stand"],
+                        help="shipped scenario names to time (default: walk_in_place stand)")
+    parser.add_argument("--duration", type=float, default=10.0,
+                        help="simulated seconds per scenario (default 10)")
+    parser.add_argument("--replay-ticks", type=int, default=2000,
+                        help="logged states replayed through a standalone tick (default 2000)")
+
+
+def _stats_ms(samples_s: np.ndarray) -> dict:
+    if samples_s.size == 0:
+        return {"median_ms": None, "p90_ms": None, "mean_ms": None, "count": 0}
+    return {
+        "median_ms": float(np.median(samples_s) * 1e3),
+        "p90_ms": float(np.percentile(samples_s, 90) * 1e3),
+        "mean_ms": float(np.mean(samples_s) * 1e3),
+        "count": int(samples_s.size),
+    }
+
+
+def _split_stats(timings_s: np.ndarray) -> dict:
+    """Per-part and total statistics of a (ticks, 3) timing array."""
+    result = {part: _stats_ms(timings_s[:, i]) for i, part in enumerate(PARTS)}
+    result["total"] = _stats_ms(timings_s.sum(axis=1))
+    return result
+
+
+def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True) -> dict:
+    """Simulates one shipped scenario and returns its timing record (library: no prints).
+
+    The record holds the run's real-time factor, fall verdict, QP counts, the in-loop
+    tick timings (``tick``) and the raw arrays under ``_timings_s`` and ``_states``.
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from drake_handmpc.falls import fell_from_log
+    from drake_handmpc.scenario import build_diagram, load_scenario
+
+    duration_s = require_positive("duration", duration_s)
+    scenario = load_scenario(
+        None, scenario_name, f"{{simulation: {{duration_s: {duration_s!r}}}}}"
+    )
+    diagram, handles = build_diagram(scenario)
+    plant, controller = handles.plant, handles.controller
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(root), handles.q0)
+    chunk = 0.1
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=round(duration_s / chunk), desc=scenario_name, unit="x0.1s",
+                   leave=False)
+    error = ""
+    start = time.perf_counter()
+    try:
+        simulator.Initialize()
+        t = 0.0
+        while t < duration_s - 1e-12:
+            t = min(t + chunk, duration_s)
+            simulator.AdvanceTo(t)
+            if bar is not None:
+                bar.update(1)
+    except RuntimeError as exc:  # a failed physics step or solver: recorded, not raised
+        error = f"{type(exc).__name__}: {exc}"
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - start
+    sim_time = root.get_time()
+    controller_context = controller.GetMyContextFromRoot(root)
+    timings = controller.tick_timings(controller_context)
+    status = controller.GetOutputPort("controller_status").Eval(controller_context)
+    fall_log = handles.loggers["fall_signals"].FindLog(root)
+    fall_signals = fall_log.data().T
+    fell, fall_time = fell_from_log(fall_signals[:, 0], fall_signals[:, 1],
+                                    fall_log.sample_times())
+    state_log = handles.loggers["state"].FindLog(root)
+    return {
+        "scenario": scenario_name,
+        "contact_model": scenario.simulation.contact_model,
+        "time_step_s": scenario.simulation.time_step_s,
+        "sim_time_s": float(sim_time),
+        "wall_time_s": float(wall),
+        "real_time_factor": float(sim_time / wall) if wall > 0 else 0.0,
+        "fell": bool(fell or error),
+        "fall_time_s": None if fall_time is None else float(fall_time),
+        "error": error,
+        "qp_solves": int(status.solve_count),
+        "qp_failures": int(status.failure_count),
+        "gravity_fallbacks": int(status.gravity_fallback_count),
+        "tick": _split_stats(timings),
+        "_timings_s": timings,
+        "_states": state_log.data().T.copy(),
+        "_scenario": scenario,
+        "_plant": plant,
+        "_q0": handles.q0,
+    }
+
+
+def replay_ticks(record: dict, max_ticks: int) -> dict:
+    """Runs the tick on logged states in a standalone controller context; timing split.
+
+    The com reference is the logged state's own CoM (tracking error does not change the
+    work per tick) and the feet are in double support; this isolates the controller's
+    cost from the simulation sharing the CPU.
+    """
+    from drake_handmpc import humanoid
+    from drake_handmpc.whole_body.controller import WholeBodyController
+
+    plant = record["_plant"]
+    states = record["_states"]
+    states = states[np.all(np.isfinite(states), axis=1)]
+    if states.shape[0] == 0:
+        return _split_stats(np.zeros((0, 3)))
+    controller = WholeBodyController(plant, record["_scenario"].whole_body, record["_q0"],
+                                     humanoid.SOLE_CORNERS_IN_SOLE)
+    context = controller.CreateDefaultContext()
+    nq = plant.num_positions()
+    plant_context = plant.CreateDefaultContext()
+    state_port = controller.GetInputPort("robot_state")
+    com_port = controller.GetInputPort("com_desired")
+    picks = np.resize(np.arange(states.shape[0]), max_ticks)
+    for index in picks:
+        x = states[index]
+        plant.SetPositions(plant_context, x[:nq])
+        com = plant.CalcCenterOfMassPositionInWorld(plant_context)
+        state_port.FixValue(context, x)
+        com_port.FixValue(context, np.r_[com, np.zeros(6)])
+        context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))
+    return _split_stats(controller.tick_timings(context))
+
+
+def _figure(records: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for record in records:
+        total_ms = record["_timings_s"].sum(axis=1) * 1e3
+        if total_ms.size:
+            axes[0].hist(total_ms, bins=np.linspace(0, max(2.0, np.percentile(total_ms, 99)),
+                                                    80),
+                         histtype="step", label=f"{record['scenario']} (in loop)")
+    axes[0].axvline(TICK_TARGET_MS, color="k", linestyle="--", label="target 0.4 ms")
+    axes[0].set_xlabel("controller tick wall time [ms]")
+    axes[0].set_ylabel("ticks")
+    axes[0].legend()
+    labels = []
+    bottoms = np.zeros(2 * len(records))
+    for i, part in enumerate(PARTS):
+        values = []
+        for record in records:
+            values.append(record["tick"][part]["median_ms"] or 0.0)
+            values.append(record["replay"][part]["median_ms"] or 0.0)
+        axes[1].bar(np.arange(len(values)), values, bottom=bottoms, label=part,
+                    color=f"C{i}")
+        bottoms += np.asarray(values)
+    for record in records:
+        labels += [f"{record['scenario']}\nin loop", f"{record['scenario']}\nreplay"]
+    axes[1].axhline(TICK_TARGET_MS, color="k", linestyle="--")
+    axes[1].set_xticks(np.arange(len(labels)), labels, fontsize=8)
+    axes[1].set_ylabel("median per part [ms]")
+    axes[1].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(args) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    duration = require_positive("--duration", args.duration)
+    replay = require_positive_int("--replay-ticks", args.replay_ticks)
+    records = []
+    for name in args.scenarios:
+        record = run_closed_loop(name, duration)
+        record["replay"] = replay_ticks(record, replay)
+        records.append(record)
+    _figure(records, out / "tick_times.png")
+
+    def public(record):
+        return {k: v for k, v in record.items() if not k.startswith("_")}
+
+    walk = next((r for r in records if r["scenario"] == "walk_in_place"), None)
+    results = {
+        "runs": [public(r) for r in records],
+        "targets": {
+            "tick_median_ms_max": TICK_TARGET_MS,
+            "walk_in_place_rtf_min": RTF_TARGET,
+        },
+    }
+    if walk is not None:
+        results["targets"]["tick_median_met_in_loop"] = bool(
+            walk["tick"]["total"]["median_ms"] is not None
+            and walk["tick"]["total"]["median_ms"] <= TICK_TARGET_MS
+        )
+        results["targets"]["tick_median_met_replay"] = bool(
+            walk["replay"]["total"]["median_ms"] is not None
+            and walk["replay"]["total"]["median_ms"] <= TICK_TARGET_MS
+        )
+        results["targets"]["rtf_met"] = bool(
+            walk["real_time_factor"] >= RTF_TARGET and not walk["fell"]
+        )
+    (out / "results.json").write_text(json.dumps(results, indent=2))
+
+    for record in records:
+        tick, rep = record["tick"]["total"], record["replay"]["total"]
+        parts = ", ".join(
+            f"{part} {record['tick'][part]['median_ms']:.3f}" for part in PARTS
+            if record["tick"][part]["median_ms"] is not None
+        )
+        fall_time = record["fall_time_s"]
+        fall_text = "" if fall_time is None else f" at {fall_time:.2f} s"
+        print(
+            f"{record['scenario']}: {record['sim_time_s']:.2f} s simulated, RTF "
+            f"{record['real_time_factor']:.2f}, fell={record['fell']}{fall_text}, "
+            f"QP failures {record['qp_failures']}/{record['qp_solves']}"
+        )
+        if tick["median_ms"] is not None:
+            print(f"  tick in loop: median {tick['median_ms']:.3f} ms, p90 {tick['p90_ms']:.3f}"
+                  f" ms ({parts})")
+        if rep["median_ms"] is not None:
+            print(f"  tick replay:  median {rep['median_ms']:.3f} ms, p90 {rep['p90_ms']:.3f} ms")
+    if walk is not None:
+        targets = results["targets"]
+        print(f"targets: tick median <= {TICK_TARGET_MS} ms in loop "
+              f"{'met' if targets['tick_median_met_in_loop'] else 'NOT met'}, replay "
+              f"{'met' if targets['tick_median_met_replay'] else 'NOT met'}; walk-in-place "
+              f"RTF >= {RTF_TARGET} {'met' if targets['rtf_met'] else 'NOT met'}")
+    print(f"wrote {out / 'results.json'} and {out / 'tick_times.png'}")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
