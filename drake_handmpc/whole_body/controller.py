@@ -342,18 +342,29 @@ class WholeBodyController(LeafSystem):
         discrete_state.get_mutable_vector(self._last_good).SetFromVector(last_good)
 
     def _hand_inputs(self, context):
-        """Hand mode and vectors; unconnected ports read as idle / zero."""
+        """Hand mode and vectors; unconnected ports read as idle / zero.
+
+        Only the ports the mode needs are evaluated (``HasValue`` and ``Eval`` pull the
+        upstream systems, e.g. the wrist sensor's contact query): idle reads the mode
+        only; the measured force and the surface normal are read in contact only.
+        """
         def read(port, default):
             return np.array(port.Eval(context)) if port.HasValue(context) else default
 
+        zeros = np.zeros(3)
         mode_value = read(self._hand_mode, np.zeros(1))[0]
         mode = HandMode.IDLE
         if np.isfinite(mode_value) and int(round(mode_value)) in HandMode._value2member_map_:
             mode = HandMode(int(round(mode_value)))
-        hand_target = read(self._hand_target, np.zeros(3))
-        f_desired = read(self._hand_force_desired, np.zeros(3))
-        f_measured = read(self._hand_force_measured, np.zeros(3))
-        normal = read(self._hand_contact_normal, np.zeros(3))
+        if mode == HandMode.IDLE:
+            return mode, zeros, zeros, zeros, zeros
+        hand_target = read(self._hand_target, zeros)
+        if mode != HandMode.IN_CONTACT:
+            return mode, hand_target, zeros, zeros, zeros
+        f_desired = read(self._hand_force_desired, zeros)
+        feedback = self._config.hand_force_mode == "feedback"
+        f_measured = read(self._hand_force_measured, zeros) if feedback else zeros
+        normal = zeros if feedback else read(self._hand_contact_normal, zeros)
         return mode, hand_target, f_desired, f_measured, normal
 
     def _plan_or_none(self, context):
