@@ -172,13 +172,15 @@ def test_failing_case_is_recorded_and_others_complete(tmp_path):
 
 
 def test_worker_process_death_is_isolated_to_its_case(tmp_path):
-    grid = [{"value": i} for i in range(5)] + [{"value": 99, "exit": True}]
-    worker = "drake_handmpc.experiments.sweep_workers:exit_on_request"
+    grid = [{"value": i} for i in range(5)] + [{"value": 99, "exit": True},
+                                               {"value": 98, "return_nan": True}]
+    worker = "drake_handmpc.experiments.sweep_workers:misbehaving_worker"
     results = run_sweep(grid, worker, tmp_path, executor="process", workers=2, progress=False)
     assert results.complete
     assert sorted(r["result"]["value"] for r in results.ok) == [0, 1, 2, 3, 4]
-    (died,) = results.failed
-    assert died["case"]["value"] == 99 and died["error"]["type"] == "WorkerDied"
+    errors = {r["case"]["value"]: r["error"] for r in results.failed}
+    assert errors[99]["type"] == "WorkerDied"
+    assert errors[98]["type"] == "TypeError" and "not exact JSON" in errors[98]["message"]
 
 
 # --------------------------------------------------------------------------- manifest
@@ -229,8 +231,8 @@ def test_torn_trailing_record_is_discarded_and_redone(tmp_path):
 # --------------------------------------------------------------------------- signals
 
 
-N_SIGNAL_CASES = 24
-SIGNAL_STEPS = 8000  # ~0.1 s per case on this machine
+N_SIGNAL_CASES = 16
+SIGNAL_STEPS = 6000  # ~0.08 s per case on this machine, 1.3 s per run
 
 
 @pytest.fixture(scope="module")
@@ -259,14 +261,19 @@ def _demo_command(out: Path) -> list[str]:
             "--workers", "2", "--no-progress"]
 
 
-@pytest.mark.parametrize("signal_number", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL],
-                         ids=["SIGINT", "SIGTERM", "SIGKILL"])
-def test_killed_sweep_resumes_to_the_same_results(signal_number, preview_reference, tmp_path):
+@pytest.mark.parametrize(
+    "executor, signal_number",
+    [("process", signal.SIGINT), ("process", signal.SIGTERM), ("process", signal.SIGKILL),
+     ("serial", signal.SIGINT)],
+    ids=["process-SIGINT", "process-SIGTERM", "process-SIGKILL", "serial-SIGINT"],
+)
+def test_killed_sweep_resumes_to_the_same_results(executor, signal_number, preview_reference,
+                                                  tmp_path):
     results_path = tmp_path / runner.RESULTS_FILENAME
     # Files, not pipes: after a SIGKILL the orphaned pool workers would hold a pipe open.
     with open(tmp_path / "stderr.txt", "w") as stderr_file:
-        process = subprocess.Popen(_demo_command(tmp_path), stdout=subprocess.DEVNULL,
-                                   stderr=stderr_file)
+        process = subprocess.Popen(_demo_command(tmp_path) + ["--executor", executor],
+                                   stdout=subprocess.DEVNULL, stderr=stderr_file)
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline and process.poll() is None:
             if results_path.exists() and results_path.read_bytes().count(b"\n") >= 3:
@@ -274,7 +281,7 @@ def test_killed_sweep_resumes_to_the_same_results(signal_number, preview_referen
             time.sleep(0.02)
         assert process.poll() is None, "the sweep ended before it could be interrupted"
         pool_pids = _children(process.pid)
-        assert pool_pids, "the pool workers should be running"
+        assert pool_pids or executor == "serial", "the pool workers should be running"
         process.send_signal(signal_number)
         process.wait(timeout=60)
     stderr = (tmp_path / "stderr.txt").read_text()

@@ -156,9 +156,9 @@ def canonical_json(value) -> str:
             value, sort_keys=True, separators=(",", ":"), allow_nan=False, default=_json_default
         )
     except (TypeError, ValueError) as error:
-        raise ConfigError(
-            f"value={value!r} is not JSON-serializable without loss: {error}"
-        ) from None
+        shown = repr(value)
+        shown = shown if len(shown) <= 300 else shown[:300] + "..."
+        raise ConfigError(f"value={shown} is not JSON-serializable without loss: {error}") from None
 
 
 def fingerprint(value) -> str:
@@ -306,8 +306,12 @@ def execute_case(worker: str, case_id: str, params_json: str) -> dict:
         output = resolve_worker(worker)(params)
         if not isinstance(output, Mapping):
             raise TypeError(f"worker {worker} returned {type(output).__name__}, not a dict")
-        # The round trip makes the in-memory result what a reload reads back.
-        result = json.loads(canonical_json(dict(output)))
+        try:
+            # The round trip makes the in-memory result what a reload reads back.
+            result = json.loads(canonical_json(dict(output)))
+        except ConfigError as bad:
+            raise TypeError(f"worker {worker} returned a result that is not exact JSON "
+                            f"(NaN, inf or an object): {bad}") from None
     except (Exception, SystemExit) as exc:
         error = {
             "type": type(exc).__name__,
@@ -605,6 +609,8 @@ class _ProcessBackend:
             except BrokenProcessPool:
                 broken = True
                 self._futures[future] = case  # handled below with the others in flight
+            except Exception as error:  # e.g. a record that failed to unpickle
+                records.append(_failed_record(case, type(error).__name__, str(error)))
         if broken:
             records.extend(self._recover_from_broken_pool())
         return records
@@ -668,6 +674,8 @@ class _RayBackend:
         self._ray = ray
         self._worker = worker
         self._owns_ray = False
+        # ray.init() itself connects to RAY_ADDRESS when set; then it refuses num_cpus.
+        address = address or os.environ.get("RAY_ADDRESS") or None
         if not ray.is_initialized():
             options = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
             if address:

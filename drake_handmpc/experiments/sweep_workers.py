@@ -14,8 +14,8 @@ worker process or on a Ray node.
   controller (paper eq. 4 predictions) walking a ZMP staircase, re-solved every
   step. Raises ``ConfigError`` for an invalid case (e.g. a negative CoM height):
   the failing case of the tests.
-- :func:`exit_on_request`: ends its process abruptly when the case asks
-  (``os._exit``), as a crash in compiled code would: tests the pool's recovery.
+- :func:`misbehaving_worker`: ends its process abruptly (``os._exit``, as a
+  crash in compiled code would) or returns a NaN when the case asks.
 
 ``python -m drake_handmpc.experiments.sweep_workers --out DIR`` runs a small
 preview-tracking sweep through the runner; the tests interrupt it with signals.
@@ -276,10 +276,17 @@ def import_pydrake(case: dict) -> dict:
     return {"pid": os.getpid()}
 
 
-def exit_on_request(case: dict) -> dict:
-    """Worker: ``os._exit(3)`` when ``case["exit"]`` is true, else echoes ``case["value"]``."""
+def misbehaving_worker(case: dict) -> dict:
+    """Worker: echoes ``case["value"]``, or misbehaves as the case asks.
+
+    ``case["exit"]`` true: ends the process with ``os._exit(3)``, as a crash in
+    compiled code would. ``case["return_nan"]`` true: returns a NaN, which the
+    runner must refuse to record as a result.
+    """
     if case.get("exit"):
         os._exit(3)
+    if case.get("return_nan"):
+        return {"value": float("nan")}
     return {"value": case.get("value")}
 
 
