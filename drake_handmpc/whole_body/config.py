@@ -60,6 +60,10 @@ class WholeBodyControllerConfig:
     hand_weight: float = 20.0
     hand_kp: float = 150.0
     hand_kd: float = 25.0
+    # Stiffness of the hand position task while in contact ("feedback" mode), 1/s^2. The
+    # target of a press lies inside the wall, so any stiffness adds an untracked force;
+    # 0 leaves only damping and the force comes from the feedback law alone.
+    hand_contact_kp: float = 0.0
     # Which hand makes the contact: "left" or "right".
     hand: str = "right"
 
@@ -67,7 +71,7 @@ class WholeBodyControllerConfig:
     # or "in_qp" (beyond the paper: the hand force and its friction cone inside the QP).
     hand_force_mode: str = "feedback"
     # Force feedback gain P of the paper's law, dimensionless.
-    force_feedback_gain: float = 0.5
+    force_feedback_gain: float = 1.0
     # Weight of ||f_hand - f_desired||^2 in the "in_qp" mode, per N^2.
     hand_force_weight: float = 1.0
     # Friction coefficient of the hand on the wall (paper: mu = 1), dimensionless.
@@ -132,6 +136,7 @@ class WholeBodyControllerConfig:
             "posture_kd",
             "hand_kp",
             "hand_kd",
+            "hand_contact_kp",
             "force_feedback_gain",
             "hand_force_weight",
             "min_corner_normal_force_n",

@@ -407,7 +407,8 @@ class WholeBodyController(LeafSystem):
             config.torso_kp, config.torso_kd, config.torso_weight,
         )
         if mode != HandMode.IDLE and not hand_in_qp:
-            task_lib.add_hand_task(stack, kin, hand_target, config)
+            kp = config.hand_contact_kp if mode == HandMode.IN_CONTACT else config.hand_kp
+            task_lib.add_hand_task(stack, kin, hand_target, config, kp)
         task_lib.add_posture_task(
             stack, kin, self._J_posture, self._frames.actuated_q_index,
             self._frames.actuated_v_index, self._q_nominal_actuated, config,

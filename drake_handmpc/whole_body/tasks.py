@@ -217,10 +217,15 @@ def add_swing_task(stack: TaskStack, kin, foot: int, trajectory: SwingTrajectory
     stack.add(J, Jdv, a_des, config.swing_weight)
 
 
-def add_hand_task(stack: TaskStack, kin, p_target: np.ndarray, config) -> None:
-    """Palm position toward ``p_target`` (3, m, world) with zero target velocity."""
+def add_hand_task(stack: TaskStack, kin, p_target: np.ndarray, config,
+                  kp: float | None = None) -> None:
+    """Palm position toward ``p_target`` (3, m, world) with zero target velocity.
+
+    ``kp`` (1/s^2) overrides ``config.hand_kp`` (e.g. ``hand_contact_kp`` in contact).
+    """
+    kp = config.hand_kp if kp is None else kp
     a_des = pd_acceleration(
-        np.zeros(3), p_target, kin.p_WH, np.zeros(3), kin.v_WH, config.hand_kp, config.hand_kd
+        np.zeros(3), p_target, kin.p_WH, np.zeros(3), kin.v_WH, kp, config.hand_kd
     )
     stack.add(kin.J_hand, kin.Jdv_hand, a_des, config.hand_weight)
 
