@@ -1,0 +1,302 @@
+"""Stage-1 walking MPC: validation, the plan against independent computations, fallbacks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.lipm import GRAVITY, discrete_lipm
+from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane, WalkingMpc
+
+# Solvers stop at ~1e-9 (daqp) and polish (OSQP); 1e-6 m leaves margin for both.
+SOLVER_TOLERANCE_M = 1e-6
+# Walking in place: the quadratic slack penalty (1e6) against the footstep
+# regularization leaves S = multiplier / weight, ~5e-7 m measured; 1e-5 m is
+# "zero" with 20x margin while any real need for slack is millimetres or more.
+ZERO_SLACK_M = 1e-5
+
+
+@pytest.fixture(scope="module")
+def mpc():
+    return WalkingMpc()
+
+
+def rest_state():
+    return np.zeros((3, 2))
+
+
+def run_loop(mpc, duration_s, velocity=(0.0, 0.0), kick=None, reach_delay_steps=4):
+    """Closed loop on the MPC's own discrete model; ``kick = (time_s, dv_xy)`` adds velocity."""
+    footholds = mpc.initial_footholds()
+    state = rest_state()
+    plan = None
+    plans = []
+    T = mpc.period_s
+    for tick in range(int(round(duration_s / T))):
+        t = tick * T
+        if plan is not None:
+            for step in plan.footsteps:
+                if abs(step.touchdown_time_s - t) < 1e-9:
+                    footholds = footholds.with_foot(step.side, step.position_xy)
+        plan = mpc.solve(t, state, footholds, reach_delay_steps, velocity, plan)
+        plans.append(plan)
+        state = plan.com_state_at(t + T)[:, :2]
+        if kick is not None and abs(t - kick[0]) < 1e-9:
+            state[1] += np.asarray(kick[1], dtype=float)
+    return plans
+
+
+# ------------------------------------------------------------------ validation
+@pytest.mark.parametrize(
+    "kwargs, fragment",
+    [
+        ({"mpc": MpcConfig(period_s=0.0)}, "mpc.period_s=0.0"),
+        ({"mpc": MpcConfig(period_s=-0.1)}, "mpc.period_s=-0.1"),
+        ({"mpc": MpcConfig(horizon_steps=0)}, "mpc.horizon_steps=0"),
+        ({"robot": RobotConfig(mass_kg=0.0)}, "robot.mass_kg=0.0"),
+        ({"robot": RobotConfig(com_height_m=-0.78)}, "robot.com_height_m=-0.78"),
+        ({"robot": RobotConfig(mass_kg=float("nan"))}, "robot.mass_kg=nan"),
+        ({"gait": GaitConfig(single_support_s=1.05)}, "gait.single_support_s=1.05"),
+        ({"gait": GaitConfig(double_support_s=-0.1)}, "gait.double_support_s=-0.1"),
+        ({"gait": GaitConfig(single_support_s=2.0)}, "horizon"),
+        ({"gait": GaitConfig(first_stance_side="middle")}, "gait.first_stance_side='middle'"),
+        ({"gait": GaitConfig(min_step_width_m=0.5)}, "gait.max_step_width_m=0.4"),
+        # An empty polygon (zero scale or zero foot) and an inverted one (negative size).
+        ({"mpc": MpcConfig(support_polygon_scale=0.0)}, "mpc.support_polygon_scale=0.0"),
+        ({"mpc": MpcConfig(support_polygon_scale=-0.1)}, "mpc.support_polygon_scale=-0.1"),
+        ({"robot": RobotConfig(foot_length_m=0.0)}, "robot.foot_length_m=0.0"),
+        ({"robot": RobotConfig(foot_width_m=-0.12)}, "robot.foot_width_m=-0.12"),
+        ({"mpc": MpcConfig(solver="gurobi")}, "mpc.solver='gurobi'"),
+        ({"no_step_half_planes": [NoStepHalfPlane((0.0, 0.0), 1.0)]},
+         "no_step_half_planes[0].normal_xy"),
+        ({"no_step_half_planes": [NoStepHalfPlane((1.0, 0.0), 0.5)]},
+         "violates no_step_half_planes[0]"),
+        ({"initial_footholds": Footholds(np.array([np.nan, 0.1]), np.array([0.0, -0.1]))},
+         "initial_footholds.left_xy"),
+    ],
+)
+def test_bad_configuration_raises_naming_the_field(kwargs, fragment):
+    with pytest.raises(ConfigError) as error:
+        WalkingMpc(**kwargs)
+    assert fragment in str(error.value)
+
+
+@pytest.mark.parametrize(
+    "change, fragment",
+    [
+        ({"com_state": np.array([[np.nan, 0.0], [0.0, 0.0], [0.0, 0.0]])}, "com_state"),
+        ({"reach_delay_steps": 16}, "reach_delay_steps=16"),
+        ({"reach_delay_steps": -1}, "reach_delay_steps=-1"),
+        ({"reach_delay_steps": 2.5}, "reach_delay_steps=2.5"),
+        ({"time_s": 0.05}, "time_s=0.05"),
+        ({"time_s": float("nan")}, "time_s=nan"),
+        ({"velocity_command_xy": (np.inf, 0.0)}, "velocity_command_xy"),
+        ({"footholds": Footholds(np.array([0.0, np.nan]), np.array([0.0, -0.1]))},
+         "footholds.left_xy"),
+    ],
+)
+def test_bad_solve_input_raises_before_the_solver(mpc, change, fragment):
+    arguments = {"time_s": 0.0, "com_state": rest_state(),
+                 "footholds": mpc.initial_footholds(), "reach_delay_steps": 4}
+    arguments.update(change)
+    with pytest.raises(ConfigError) as error:
+        mpc.solve(**arguments)
+    assert fragment in str(error.value)
+
+
+def test_push_config_validation_and_direction():
+    with pytest.raises(ConfigError, match="push.force_n=-1.0"):
+        PushConfig(force_n=-1.0).validate()
+    with pytest.raises(ConfigError, match="push.direction"):
+        PushConfig(direction=[0.0, 0.0]).validate()
+    # 3-4-5 triangle: 10 N along (3, 4) is (6, 8, 0) N.
+    np.testing.assert_allclose(PushConfig(force_n=10.0, direction=[3.0, 4.0]).force_vector(),
+                               [6.0, 8.0, 0.0], atol=1e-12)
+
+
+# --------------------------------------------------------- the plan vs by hand
+def test_plan_com_matches_step_by_step_integration_of_its_jerk(mpc):
+    """Independent of the prediction matrices: integrate x+ = A x + B u per axis."""
+    rng = np.random.default_rng(7)
+    state = np.array([[0.0, 0.02], [0.05, 0.1], [0.0, 0.0]])
+    plan = mpc.solve(0.0, state, mpc.initial_footholds(), 4)
+    assert not plan.failed
+    A, B = discrete_lipm(mpc.period_s)
+    h = mpc.robot.com_height_m
+    for axis in range(2):
+        x = state[:, axis].copy()
+        for k in range(mpc.horizon_steps):
+            x = A @ x + B * plan.com_jerk_xy[k, axis]
+            # Loose only by float rounding over 16 steps.
+            assert plan.com_position[k, axis] == pytest.approx(x[0], abs=1e-12)
+            assert plan.com_velocity[k, axis] == pytest.approx(x[1], abs=1e-12)
+            assert plan.com_acceleration[k, axis] == pytest.approx(x[2], abs=1e-12)
+            assert plan.zmp[k, axis] == pytest.approx(x[0] - h * x[2] / GRAVITY, abs=1e-12)
+    # com_state_at interpolates the same cubic: at a random time inside step 3.
+    tau = float(rng.uniform(0.0, mpc.period_s))
+    x = plan.com_position[2, 0], plan.com_velocity[2, 0], plan.com_acceleration[2, 0]
+    u = plan.com_jerk_xy[3, 0]
+    expected = x[0] + x[1] * tau + x[2] * tau**2 / 2 + u * tau**3 / 6
+    assert plan.com_state_at(3 * mpc.period_s + tau)[0, 0] == pytest.approx(expected, abs=1e-12)
+    assert np.all(plan.com_position[:, 2] == h)
+
+
+def test_constraints_hold_on_the_plan(mpc):
+    """ZMP + S inside the conservative box of the foot the gait rules assign, by hand."""
+    plans = run_loop(mpc, 6.0)
+    half = 0.5 * 0.1 * np.array([0.22, 0.12])  # foot 0.22 x 0.12 m scaled by 0.1
+    for plan in plans:
+        assert not plan.failed
+        inside = plan.zmp + plan.slack
+        assert np.all(inside >= plan.zmp_lower - SOLVER_TOLERANCE_M)
+        assert np.all(inside <= plan.zmp_upper + SOLVER_TOLERANCE_M)
+        # Every region is at least one conservative box (wider only while standing).
+        assert np.all(plan.zmp_upper - plan.zmp_lower >= 2 * half - 1e-12)
+    # Tick 15 (t = 1.5 s): single support on footstep 0, the left foot at
+    # (0, 0.1), until footstep 1 lands at t = 2.0 s (initial double support
+    # 1.0 s, then single support 1.0 s): samples 1..4 are bounded by the left box.
+    plan = plans[15]
+    assert plan.stance_side == "left" and not plan.in_double_support
+    np.testing.assert_allclose(plan.support_center_xy[:5], [[0.0, 0.1]] * 5, atol=1e-12)
+    np.testing.assert_allclose(plan.zmp_upper[:5] - plan.zmp_lower[:5], [2 * half] * 5,
+                               atol=1e-12)
+    # Sample at t = 2.0 (double support) still uses the left box; 2.1 uses footstep 1.
+    np.testing.assert_allclose(plan.support_center_xy[4], [0.0, 0.1], atol=1e-12)
+    np.testing.assert_allclose(plan.support_center_xy[5], plan.footsteps[0].position_xy,
+                               atol=1e-12)
+    # Footstep limits relative to the stance foot: right foot 0.15..0.4 m to the right.
+    step = plan.footsteps[0]
+    assert step.side == "right"
+    assert step.liftoff_time_s == pytest.approx(1.0) and step.touchdown_time_s == pytest.approx(2.0)
+    assert 0.15 - 1e-9 <= 0.1 - step.position_xy[1] <= 0.4 + 1e-9
+    assert abs(step.position_xy[0]) <= 0.3 + 1e-9
+
+
+def test_walking_in_place_needs_no_slack(mpc):
+    plans = run_loop(mpc, 10.0)
+    assert not any(plan.failed for plan in plans)
+    assert max(np.max(np.abs(plan.slack)) for plan in plans) < ZERO_SLACK_M
+
+
+def test_daqp_and_osqp_agree_on_the_plans():
+    daqp = WalkingMpc(mpc=MpcConfig(solver="daqp"))
+    osqp = WalkingMpc(mpc=MpcConfig(solver="osqp"))
+    # A lateral kick mid single support makes footsteps adapt and constraints bind.
+    plans = run_loop(daqp, 5.0, kick=(2.6, (0.0, 0.1)))
+    for plan in plans:
+        left, right = plan.stance_position_xy, plan.other_foot_position_xy
+        if plan.stance_side == "right":
+            left, right = right, left
+        twin = osqp.solve(plan.start_time_s, plan.initial_com_state[:, :2],
+                          Footholds(left, right), plan.reach_delay_steps)
+        assert not twin.failed
+        # OSQP at eps 1e-5 plus polishing; 1e-5 m is well under any physical scale.
+        np.testing.assert_allclose(twin.zmp, plan.zmp, atol=1e-5)
+        np.testing.assert_allclose(twin.com_position, plan.com_position, atol=1e-5)
+        assert len(twin.footsteps) == len(plan.footsteps)
+        for a, b in zip(twin.footsteps, plan.footsteps, strict=True):
+            np.testing.assert_allclose(a.position_xy, b.position_xy, atol=1e-5)
+
+
+# ------------------------------------------------------------------- slack
+def blocked_state(mpc):
+    """A state at t = 2.7 s with a forward CoM velocity a wall stops the feet from catching."""
+    return np.array([[0.0, -0.03], [0.8, 0.1], [0.0, 0.0]])
+
+
+def test_slack_is_the_zmp_shift_and_respects_reach_delay():
+    """Delta Z = S: Z_lipm + S is inside the box while Z_lipm alone is outside."""
+    wall = NoStepHalfPlane((-1.0, 0.0), -0.1)  # feet at x <= 0.1 m
+    mpc = WalkingMpc(no_step_half_planes=[wall])
+    footholds = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.085]))
+    # t = 2.7 s: single support on the right foot (footstep 1 landed at 2.0 s).
+    for delay in (0, 3, 8):
+        plan = mpc.solve(2.7, blocked_state(mpc), footholds, delay)
+        assert not plan.failed
+        assert plan.stance_side == "right"
+        assert np.all(plan.slack[:delay] == 0.0)
+        # 0.5 mm: 50x the zero-slack tolerance. Forward momentum with the feet
+        # held back needs a ZMP ahead of the box: S_x < 0, a backward shift.
+        assert np.min(plan.slack[delay:, 0]) < -5e-4
+        assert plan.slack[delay, 0] < -5e-4
+        shifted = plan.zmp + plan.slack
+        assert np.all(shifted >= plan.zmp_lower - SOLVER_TOLERANCE_M)
+        assert np.all(shifted <= plan.zmp_upper + SOLVER_TOLERANCE_M)
+        outside = (plan.zmp < plan.zmp_lower - 1e-3) | (plan.zmp > plan.zmp_upper + 1e-3)
+        assert outside.any()
+        for step in plan.footsteps:
+            assert step.position_xy[0] <= 0.1 + SOLVER_TOLERANCE_M
+
+
+def test_mirrored_lateral_push_mirrors_the_plan():
+    """Mirror y -> -y (and left <-> right): the plan mirrors, to solver tolerance."""
+    left_first = WalkingMpc(gait=GaitConfig(first_stance_side="left"))
+    right_first = WalkingMpc(gait=GaitConfig(first_stance_side="right"))
+    mirror = np.array([1.0, -1.0])
+    rng = np.random.default_rng(2018)
+    for _ in range(5):
+        time_s = float(rng.integers(10, 40)) * 0.1
+        state = rng.normal(scale=[[0.02, 0.03], [0.1, 0.2], [0.1, 0.3]])
+        left = np.array([0.0, 0.1]) + rng.normal(scale=0.01, size=2)
+        right = np.array([0.0, -0.1]) + rng.normal(scale=0.01, size=2)
+        plan = left_first.solve(time_s, state, Footholds(left, right), 4)
+        twin = right_first.solve(time_s, state * mirror, Footholds(right * mirror,
+                                                                   left * mirror), 4)
+        assert not plan.failed and not twin.failed
+        np.testing.assert_allclose(twin.zmp, plan.zmp * mirror, atol=SOLVER_TOLERANCE_M)
+        np.testing.assert_allclose(twin.slack, plan.slack * mirror, atol=SOLVER_TOLERANCE_M)
+        np.testing.assert_allclose(twin.com_position[:, :2], plan.com_position[:, :2] * mirror,
+                                   atol=SOLVER_TOLERANCE_M)
+        assert [s.side for s in twin.footsteps] == [
+            "right" if s.side == "left" else "left" for s in plan.footsteps]
+        for a, b in zip(twin.footsteps, plan.footsteps, strict=True):
+            np.testing.assert_allclose(a.position_xy, b.position_xy * mirror,
+                                       atol=SOLVER_TOLERANCE_M)
+
+
+# ---------------------------------------------------------------- fallback
+def test_failed_solve_returns_the_previous_plan_shifted():
+    good = WalkingMpc()
+    # One daqp iteration cannot solve this QP: a real solver failure (exitflag -4).
+    starved = WalkingMpc(mpc=MpcConfig(max_solver_iterations=1))
+    footholds = good.initial_footholds()
+    state = np.array([[0.0, 0.01], [0.0, 0.05], [0.0, 0.0]])
+    previous = good.solve(1.2, state, footholds, 4)
+    assert not previous.failed
+    fallback = starved.solve(1.3, previous.com_state_at(1.3)[:, :2], footholds, 4,
+                             previous_plan=previous)
+    assert fallback.failed and "daqp exitflag" in fallback.status
+    assert fallback.start_time_s == pytest.approx(1.3)
+    # Shifted: the same trajectory wherever the two horizons overlap.
+    for t in np.linspace(1.3, previous.sample_times_s[-1], 23):
+        np.testing.assert_allclose(fallback.com_state_at(t), previous.com_state_at(t),
+                                   atol=1e-12)
+    np.testing.assert_allclose(fallback.zmp[:-1], previous.zmp[1:], atol=0)
+    np.testing.assert_allclose(fallback.slack[:-1], previous.slack[1:], atol=0)
+    assert all(np.all(np.isfinite(getattr(fallback, name))) for name in
+               ("com_position", "com_velocity", "com_acceleration", "zmp", "slack"))
+    # With no previous plan: the standing plan, finite, also flagged.
+    standing = starved.solve(1.3, state, footholds, 4)
+    assert standing.failed and np.all(np.isfinite(standing.com_position))
+    assert np.all(standing.com_jerk_xy == 0.0)
+
+
+def test_gait_clock():
+    mpc = WalkingMpc()
+    # Initial double support 1.0 s, then cycles of 0.1 s double + 1.0 s single.
+    state = mpc.gait_state(0.5)
+    assert state["in_double_support"] and state["stance_side"] == "left"
+    assert state["touchdown_time_s"] == pytest.approx(2.0)
+    state = mpc.gait_state(2.05)
+    assert state["in_double_support"] and state["stance_side"] == "right"
+    assert state["gait_phase"] == pytest.approx(0.05 / 1.1)
+    state = mpc.gait_state(2.6)
+    assert not state["in_double_support"]
+    assert state["liftoff_time_s"] == pytest.approx(2.1)
+    assert state["touchdown_time_s"] == pytest.approx(3.1)
+    assert 0.0 <= mpc.gait_state(3.0999999)["gait_phase"] < 1.0
+    assert math.isclose(mpc.gait_state(3.1)["gait_phase"], 0.0, abs_tol=1e-9)
