@@ -391,3 +391,55 @@ def test_bench_sweep_writes_table_json_and_figure(tmp_path, monkeypatch, capsys)
     assert len(document["outcomes"]) == 2
     assert (tmp_path / "cases_per_second.png").stat().st_size > 0
     assert "skipped: ray not installed" in capsys.readouterr().out
+
+
+def test_second_signal_abandons_cases_in_flight(tmp_path):
+    # Cases of ~6 s each (400000 preview steps): none can finish between the
+    # two signals, so nothing is recorded and the driver exits without waiting.
+    command = [sys.executable, "-m", "drake_handmpc.experiments.sweep_workers", "--out",
+               str(tmp_path), "--n-cases", "4", "--n-steps", "400000", "--workers", "2",
+               "--no-progress"]
+    with open(tmp_path / "stderr.txt", "w") as stderr_file:
+        process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=stderr_file)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and len(_children(process.pid)) < 2:
+            time.sleep(0.05)
+        pool_pids = _children(process.pid)
+        time.sleep(0.5)  # let the workers pick up their first case
+        process.send_signal(signal.SIGTERM)
+        time.sleep(0.3)
+        process.send_signal(signal.SIGTERM)
+        process.wait(timeout=60)
+    assert process.returncode == 128 + signal.SIGTERM
+    assert "rerun the same command to resume" in (tmp_path / "stderr.txt").read_text()
+    assert read_records(tmp_path / runner.RESULTS_FILENAME)[0] == []
+    deadline = time.monotonic() + 10.0  # terminated workers are reaped by then
+    while time.monotonic() < deadline and any(_alive(pid) for pid in pool_pids):
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in pool_pids)
+
+
+def test_pool_that_cannot_start_is_an_error_not_failed_cases(tmp_path):
+    # Spawned workers re-import the main module; a script read from stdin has none.
+    script = (
+        "from drake_handmpc.experiments.runner import run_sweep\n"
+        f"run_sweep([{{'value': 1}}], "
+        f"'drake_handmpc.experiments.sweep_workers:misbehaving_worker', {str(tmp_path)!r}, "
+        "executor='process', workers=1, progress=False)\n"
+    )
+    completed = subprocess.run([sys.executable], input=script, capture_output=True, text=True,
+                               timeout=120)
+    assert completed.returncode != 0
+    assert "workers die before running any case" in completed.stderr
+    assert read_records(tmp_path / runner.RESULTS_FILENAME)[0] == []
+
+
+def test_concurrent_sweep_in_the_same_folder_is_refused(tmp_path):
+    import fcntl
+
+    grid = workers.preview_grid(1, 5)
+    run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
+    with open(tmp_path / runner.LOCK_FILENAME, "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running sweep holds it
+        with pytest.raises(SweepError, match="another sweep is running"):
+            run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)

@@ -635,10 +635,26 @@ class _ProcessBackend:
             future = pool.submit(execute_case, self._worker, case.case_id, case.params_json)
             return future.result()
         except BrokenProcessPool:
-            return _failed_record(
-                case, "WorkerDied", "the worker process died running this case "
-                "(a crash in compiled code, os._exit, or a signal)"
-            )
+            pass
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
+        self._check_pool_can_run()
+        return _failed_record(
+            case, "WorkerDied", "the worker process died running this case "
+            "(a crash in compiled code, os._exit, or a signal)"
+        )
+
+    def _check_pool_can_run(self) -> None:
+        """Blames the environment, not the case, when no worker can run anything."""
+        pool = self._new_pool(1)
+        try:
+            pool.submit(os.getpid).result()
+        except BrokenProcessPool:
+            raise SweepError(
+                "the process pool's workers die before running any case; with the spawn "
+                "start method each worker re-imports the main module, so run the sweep "
+                "from a file or with python -m (not from stdin), or use executor='serial'"
+            ) from None
         finally:
             pool.shutdown(wait=False, cancel_futures=True)
 
