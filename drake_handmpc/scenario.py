@@ -689,6 +689,7 @@ def _make_walking_mpc_system(system_class, scenario, plant, q0, instance):
         no_step_half_planes=wall_no_step_half_planes(scenario),
         initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
         reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
+        initial_com_xy=_nominal_com(plant, q0)[:2],
     )
 
 

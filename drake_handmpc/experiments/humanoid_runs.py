@@ -1,0 +1,283 @@
+"""The humanoid demonstrations: ``stand``, ``walk`` and ``reach`` (issue 4).
+
+Each runs a shipped scenario (or ``--scenario FILE``) on the MultibodyPlant humanoid under
+the 1 kHz whole-body controller and writes into ``--out DIR`` (default ``out/<command>``):
+``log.npz`` (every logged signal), ``com_tracking.png``, ``footsteps.png``,
+``hand_force.png`` (reach) and ``summary.json`` with ``fell``, ``com_tracking_rms_m``,
+``footstep_error_max_m``, ``hand_force_rms_error_n``, ``qp_failures`` and
+``real_time_factor``.
+
+The library part (:func:`make_scenario`, :func:`summarize`, :func:`write_outputs`) returns
+data and prints nothing; :func:`run` prints the summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from drake_handmpc.errors import ConfigError
+
+DEFAULT_SCENARIOS = {"stand": "stand", "walk": "walk_in_place", "reach": "reach"}
+# The footstep error is judged this long after touchdown, when the foot has settled, s.
+TOUCHDOWN_SETTLE_S = 0.05
+# Hand force tracking is judged this long after contact (the issue: after 0.3 s), s.
+CONTACT_SETTLE_S = 0.3
+
+
+def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
+    """Options of the ``stand``, ``walk`` and ``reach`` subcommands."""
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated time in seconds (default: the scenario's)")
+    parser.add_argument("--scenario", type=Path, default=None,
+                        help="a scenario YAML file (default: the shipped "
+                             f"'{DEFAULT_SCENARIOS[name]}')")
+    parser.add_argument("--scenario-name", default=None,
+                        help="top-level key in --scenario (default: the file is one scenario)")
+    parser.add_argument("--set", dest="overrides", default="{}",
+                        help="inline YAML merged last, e.g. '{simulation: {random_seed: 3}}'")
+    parser.add_argument("--out", type=Path, default=Path("out") / name,
+                        help=f"output folder (default: out/{name})")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    if name == "walk":
+        parser.add_argument("--velocity", type=float, nargs="+", default=None,
+                            metavar="V", help="commanded CoM velocity vx [vy] in m/s "
+                                              "(default: the scenario's, 0 = in place)")
+    if name == "reach":
+        parser.add_argument("--force", type=float, default=None,
+                            help="commanded normal hand force in newtons (default 30)")
+        parser.add_argument("--candidate", default=None,
+                            help="name of the wall candidate to reach")
+    parser.set_defaults(command_name=name)
+
+
+def make_scenario(name: str, *, scenario_file=None, scenario_name=None, overrides="{}",
+                  duration_s=None, velocity=None, force_n=None, candidate=None):
+    """The validated Scenario a subcommand runs (the shipped default, then the options)."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    from drake_handmpc.scenario import load_scenario
+
+    if name not in DEFAULT_SCENARIOS:
+        raise ConfigError(f"command {name!r} must be one of {sorted(DEFAULT_SCENARIOS)}")
+    if scenario_file is None:
+        scenario = load_scenario(None, DEFAULT_SCENARIOS[name], overrides)
+    else:
+        scenario = load_scenario(scenario_file, scenario_name, overrides)
+    task = {"stand": "stand", "walk": "walk", "reach": "reach"}[name]
+    patch: dict = {"task": task}
+    if duration_s is not None:
+        patch["simulation"] = {"duration_s": float(duration_s)}
+    if velocity is not None:
+        values = [float(v) for v in velocity]
+        if len(values) not in (1, 2):
+            raise ConfigError(f"--velocity={velocity!r} takes one or two numbers (m/s)")
+        patch["walk_velocity_mps"] = (values + [0.0])[:2]
+    if force_n is not None or candidate is not None:
+        patch["reach"] = {}
+        if force_n is not None:
+            patch["reach"]["force_n"] = float(force_n)
+        if candidate is not None:
+            patch["reach"]["candidate"] = str(candidate)
+    scenario = yaml_load_typed(schema=type(scenario), data=json.dumps(patch), defaults=scenario)
+    return scenario.validate()
+
+
+def footstep_errors(log) -> np.ndarray:
+    """(K, 5) rows [touchdown_s, side (1 left), planned_x, planned_y, error_m] per touchdown.
+
+    The planned footstep is the MPC's ``next_footstep`` just before its touchdown time;
+    the actual one is that side's sole centre ``TOUCHDOWN_SETTLE_S`` later.
+    """
+    times = log.times_s
+    plan = log.footstep
+    rows = []
+    if plan.size == 0 or not np.any(plan[:, 2]):
+        return np.zeros((0, 5))
+    touchdowns = sorted({float(t) for t in plan[:, 2] if t > 0.0})
+    for touchdown in touchdowns:
+        before = np.flatnonzero((plan[:, 2] == touchdown) & (times < touchdown))
+        after = np.flatnonzero(times >= touchdown + TOUCHDOWN_SETTLE_S)
+        if before.size == 0 or after.size == 0:
+            continue
+        k_plan, k_real = before[-1], after[0]
+        side = int(plan[k_plan, 3] > 0.5)
+        planned = plan[k_plan, 0:2]
+        actual = log.sole_positions[k_real, 0 if side else 1, :2]
+        rows.append([touchdown, side, planned[0], planned[1],
+                     float(np.linalg.norm(actual - planned))])
+    return np.array(rows).reshape(-1, 5)
+
+
+def hand_force_metrics(log) -> dict:
+    """Hand-force tracking once settled in contact (mode 2, >= CONTACT_SETTLE_S in).
+
+    Returns RMS of |f_measured - f_desired| (N), the largest relative normal-force error,
+    the largest tangential / normal ratio of the true force, and the samples judged.
+    """
+    mode = log.hand_mode
+    times = log.times_s
+    in_contact = mode == 2
+    judged = np.zeros_like(in_contact)
+    start = None
+    for k in range(len(times)):
+        if in_contact[k]:
+            start = times[k] if start is None else start
+            judged[k] = times[k] - start >= CONTACT_SETTLE_S
+        else:
+            start = None
+    result = {"hand_force_rms_error_n": None, "hand_normal_force_error_max_ratio": None,
+              "hand_tangential_over_normal_max": None, "hand_force_samples": int(judged.sum())}
+    if not np.any(judged):
+        return result
+    error = log.hand_force_measured[judged] - log.hand_force_desired[judged]
+    result["hand_force_rms_error_n"] = float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
+    n = log.hand_normal / max(np.linalg.norm(log.hand_normal), 1e-12)
+    desired_n = log.hand_force_desired[judged] @ n
+    measured_n = log.hand_force_measured[judged] @ n
+    ok = desired_n > 1e-6
+    if np.any(ok):
+        result["hand_normal_force_error_max_ratio"] = float(
+            np.max(np.abs(measured_n[ok] - desired_n[ok]) / desired_n[ok]))
+    true = log.hand_force_true[judged]
+    true_n = true @ n
+    tangential = np.linalg.norm(true - np.outer(true_n, n), axis=1)
+    result["hand_tangential_over_normal_max"] = float(
+        np.max(tangential / np.maximum(true_n, 1e-9)))
+    return result
+
+
+def summarize(log) -> dict:
+    """The summary.json fields of a SimulationLog (see the module docstring)."""
+    com_error = log.com[:, :3] - log.com_desired[:, :3]
+    steps = footstep_errors(log)
+    summary = {
+        "scenario": log.scenario_name,
+        "task": log.task,
+        "fell": bool(log.fell),
+        "fall_time_s": None if log.fall_time_s < 0 else float(log.fall_time_s),
+        "sim_time_s": float(log.sim_time_s),
+        "com_tracking_rms_m": float(np.sqrt(np.mean(np.sum(com_error**2, axis=1)))),
+        "com_tracking_max_m": float(np.max(np.linalg.norm(com_error, axis=1))),
+        "footstep_count": int(steps.shape[0]),
+        "footstep_error_max_m": float(np.max(steps[:, 4])) if steps.size else None,
+        "qp_failures": int(log.qp_failures),
+        "qp_solves": int(log.qp_solves),
+        "gravity_fallbacks": int(log.gravity_fallbacks),
+        "mpc_failures": int(log.mpc_failures),
+        "real_time_factor": float(log.real_time_factor),
+        "wall_time_s": float(log.wall_time_s),
+        "error": log.error,
+    }
+    summary.update(hand_force_metrics(log))
+    return summary
+
+
+def write_outputs(log, summary: dict, out: Path) -> list[Path]:
+    """Writes log.npz, summary.json and the figures into ``out``; returns the paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [log.save_npz(out / "log.npz")]
+    summary_path = out / "summary.json"
+    summary_path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    paths.append(summary_path)
+
+    t = log.times_s
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    for axis, (label, index) in zip(axes, (("x", 0), ("y", 1), ("z", 2)), strict=True):
+        axis.plot(t, log.com_desired[:, index], "--", label="desired (MPC / reference)")
+        axis.plot(t, log.com[:, index], label="measured")
+        axis.set_ylabel(f"CoM {label} [m]")
+        axis.grid(True, alpha=0.3)
+    axes[0].legend(loc="best")
+    axes[0].set_title(f"{log.scenario_name}: CoM tracking, RMS error "
+                      f"{summary['com_tracking_rms_m'] * 100:.2f} cm")
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    paths.append(out / "com_tracking.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+
+    fig, axis = plt.subplots(figsize=(6, 6))
+    axis.plot(log.com[:, 0], log.com[:, 1], color="k", lw=1, label="CoM")
+    for side, color in ((0, "tab:blue"), (1, "tab:red")):
+        axis.plot(log.sole_positions[:, side, 0], log.sole_positions[:, side, 1], ".",
+                  color=color, ms=2, label=("left" if side == 0 else "right") + " sole")
+    steps = footstep_errors(log)
+    if steps.size:
+        axis.plot(steps[:, 2], steps[:, 3], "kx", ms=8, label="planned footsteps")
+    axis.set_aspect("equal", adjustable="datalim")
+    axis.set_xlabel("x [m]")
+    axis.set_ylabel("y [m]")
+    error = summary.get("footstep_error_max_m")
+    axis.set_title("top view" + (f", max footstep error {error * 100:.2f} cm"
+                                 if error is not None else ""))
+    axis.grid(True, alpha=0.3)
+    axis.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "footsteps.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+
+    if log.task == "reach":
+        n = log.hand_normal / max(np.linalg.norm(log.hand_normal), 1e-12)
+        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        axes[0].plot(t, log.hand_force_desired @ n, "--", label="commanded")
+        axes[0].plot(t, log.hand_force_measured @ n, label="measured (sensor)")
+        axes[0].set_ylabel("normal force [N]")
+        axes[0].legend(loc="best")
+        tangential = log.hand_force_true - np.outer(log.hand_force_true @ n, n)
+        axes[1].plot(t, np.linalg.norm(tangential, axis=1), label="|tangential|")
+        axes[1].plot(t, np.maximum(log.hand_force_true @ n, 0.0), ":",
+                     label="mu f_n (mu = 1 bound)")
+        axes[1].set_ylabel("force [N]")
+        axes[1].legend(loc="best")
+        axes[2].plot(t, log.hand_mode)
+        axes[2].set_ylabel("hand mode")
+        axes[2].set_yticks([0, 1, 2, 3], ["idle", "reach", "contact", "release"])
+        axes[-1].set_xlabel("time [s]")
+        for axis in axes:
+            axis.grid(True, alpha=0.3)
+        axes[0].set_title("hand force, commanded vs measured")
+        fig.tight_layout()
+        paths.append(out / "hand_force.png")
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    return paths
+
+
+def run(args) -> int:
+    from drake_handmpc.scenario import simulate
+
+    name = args.command_name
+    scenario = make_scenario(
+        name, scenario_file=args.scenario, scenario_name=args.scenario_name,
+        overrides=args.overrides, duration_s=args.duration,
+        velocity=getattr(args, "velocity", None), force_n=getattr(args, "force", None),
+        candidate=getattr(args, "candidate", None),
+    )
+    log = simulate(scenario, progress=not args.no_progress)
+    summary = summarize(log)
+    paths = write_outputs(log, summary, Path(args.out))
+    print(f"{name}: scenario {scenario.name!r}, {summary['sim_time_s']:.2f} s simulated "
+          f"in {summary['wall_time_s']:.1f} s (real-time factor "
+          f"{summary['real_time_factor']:.2f})")
+    for key in ("fell", "com_tracking_rms_m", "footstep_error_max_m", "hand_force_rms_error_n",
+                "hand_normal_force_error_max_ratio", "hand_tangential_over_normal_max",
+                "qp_failures", "mpc_failures"):
+        value = summary.get(key)
+        if isinstance(value, float) and math.isfinite(value):
+            value = f"{value:.4g}"
+        print(f"  {key}: {value}")
+    if summary["error"]:
+        print(f"  error: {summary['error']}")
+    print(f"  wrote {len(paths)} files into {args.out}")
+    return 1 if summary["fell"] else 0
