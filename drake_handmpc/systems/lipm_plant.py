@@ -136,7 +136,7 @@ class LipmPlant(LeafSystem):
         name: LipmPlant
         input_ports:
         - com_desired
-        - footstep_plan
+        - footstep_plan (optional)
         - push_force (optional)
         - hand_force (optional)
         - hand_point (optional)
@@ -150,7 +150,7 @@ class LipmPlant(LeafSystem):
         com_desired: (9,) desired CoM position, velocity, acceleration (m, m/s,
             m/s^2) in world, e.g. ``WalkingMpcSystem.com_desired``.
         footstep_plan: a :class:`FootstepPlan` (which feet are down, where the
-            landing foot goes).
+            landing foot goes); when unconnected the feet stay where they are.
         push_force: (3,) N in world, on the CoM; zero when unconnected.
         hand_force: (3,) N in world, on the robot at ``hand_point``; zero when
             unconnected.
@@ -218,6 +218,8 @@ class LipmPlant(LeafSystem):
         self._discrete = self.DeclareDiscreteState(initial_discrete)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+        # Forced: the same update on demand (CalcForcedDiscreteVariableUpdate), for tests.
+        self.DeclareForcedDiscreteUpdateEvent(self._update)
 
         inputs = {self._com_desired_port.ticket(), self._push_port.ticket(),
                   self._hand_force_port.ticket(), self._hand_point_port.ticket()}
@@ -339,7 +341,8 @@ class LipmPlant(LeafSystem):
 
     def _update(self, context, discrete_state):
         xd = context.get_discrete_state(self._discrete).get_value().copy()
-        plan = self._footstep_port.Eval(context)
+        # Unconnected: the feet stay as they are (both down by default).
+        plan = self._footstep_port.Eval(context) if self._footstep_port.HasValue(context) else None
         if isinstance(plan, FootstepPlan):
             stance = _LEFT if plan.stance_side == "left" else _RIGHT
             other = 1 - stance
