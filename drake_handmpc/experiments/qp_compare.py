@@ -445,7 +445,8 @@ def plot_case(path: Path, settings: SweepSettings, chunk: dict, results: dict, i
 def pick_figure_case(results: dict) -> int:
     """A clear picture: both succeed, QP2 needs force but >= 20 % less, QP1 segment longest."""
     both = results["qp1_feasible"] & results["qp2_feasible"]
-    saves = (results["qp2_force_n"] <= 0.8 * results["qp1_force_n"]) & (results["qp2_force_n"] > 1.0)
+    force1, force2 = results["qp1_force_n"], results["qp2_force_n"]
+    saves = (force2 <= 0.8 * force1) & (force2 > 1.0)
     score = np.where(both & saves, results["qp1_interval_n"], -np.inf)
     if not np.any(np.isfinite(score)):
         score = np.where(both, results["qp1_interval_n"], -np.inf)
