@@ -1,0 +1,327 @@
+"""Scenarios: loading and validation, the diagram's pieces, and short closed-loop runs."""
+
+import json
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from drake_handmpc import falls
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.scenario import (
+    SimulationLog,
+    build_diagram,
+    list_scenarios,
+    load_scenario,
+    simulate,
+    wall_no_step_half_planes,
+)
+from drake_handmpc.systems.scenario_sources import (
+    ComStateEstimator,
+    ReachCommander,
+    minimum_jerk,
+)
+
+SHIPPED = sorted(list_scenarios())
+
+
+def test_registry_lists_the_shipped_scenarios():
+    assert {"stand", "walk_in_place", "reach", "default"} <= set(SHIPPED)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_scenario_loads_and_validates(name):
+    scenario = load_scenario(scenario_name=name)
+    assert scenario.name == name
+    assert scenario.validate() is scenario
+
+
+def test_layers_file_child_and_inline_override(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text(
+        "first: {name: first, task: stand, simulation: {duration_s: 3.0}}\n"
+        "second: {name: second, task: walk, walk_velocity_mps: [0.1, 0.0]}\n"
+    )
+    scenario = load_scenario(path, "second", "{simulation: {random_seed: 5}}")
+    assert scenario.name == "second" and scenario.task == "walk"
+    assert scenario.walk_velocity_mps == [0.1, 0.0]
+    assert scenario.simulation.random_seed == 5
+    assert scenario.simulation.duration_s == 2.0  # the dataclass default survives
+
+
+@pytest.mark.parametrize(
+    "override, field",
+    [
+        ("{simulation: {time_step_s: .nan}}", "simulation.time_step_s"),
+        ("{simulation: {contact_model: soft}}", "simulation.contact_model"),
+        ("{simulation: {hand_force_noise_std_n: -1.0}}", "simulation.hand_force_noise_std_n"),
+        ("{simulation: {hand_force_bias_n: [0, .inf, 0]}}", "simulation.hand_force_bias_n"),
+        ("{simulation: {random_seed: -3}}", "simulation.random_seed"),
+        ("{task: fly}", "task"),
+        ("{push: {direction: [0.0, 0.0]}}", "push.direction"),
+        ("{push: {force_n: -10.0}}", "push.force_n"),
+        ("{mpc: {horizon_steps: 0}}", "mpc.horizon_steps"),
+        ("{robot: {mass_kg: .nan}}", "robot.mass_kg"),
+        ("{whole_body: {com_kp: -1.0}}", "whole_body.com_kp"),
+        ("{wall: {size_m: [0.1, -1.0, 2.0]}}", "wall.size_m"),
+        ("{wall: {yaw_rad: .nan}}", "wall.yaw_rad"),
+        ("{wall: {candidates: [{name: a, mu: -1.0}]}}", "wall.candidates[0].mu"),
+        ("{wall: {candidates: [{name: a, normal: [0, 0, 0]}]}}", "wall.candidates[0].normal"),
+        ("{wall: {candidates: [{name: a, position_m: [0, 0, 5.0]}]}}",
+         "wall.candidates[0].position_m"),
+        ("{wall: {candidates: [{name: a}, {name: a}]}}", "wall.candidates[1].name"),
+        ("{reach: {force_n: .nan}}", "reach.force_n"),
+        ("{reach: {candidate: nowhere}}", "nowhere"),
+        ("{initial_position_m: [0.0]}", "initial_position_m"),
+    ],
+)
+def test_bad_values_raise_config_error_naming_the_field(override, field):
+    with pytest.raises(ConfigError) as error:
+        load_scenario(scenario_name="reach", scenario_text=override)
+    assert field in str(error.value)
+
+
+def test_unknown_fields_and_names_are_config_errors():
+    with pytest.raises(ConfigError, match="unknown"):
+        load_scenario(scenario_name="stand", scenario_text="{simulation: {time_stpe_s: 1}}")
+    with pytest.raises(ConfigError, match="not shipped"):
+        load_scenario(scenario_name="no_such_scenario")
+
+
+def test_wall_surface_and_candidates_where_the_config_says():
+    scenario = load_scenario(scenario_name="reach")
+    diagram, handles = build_diagram(scenario)
+    context = diagram.CreateDefaultContext()
+    query = handles.scene_graph.get_query_output_port().Eval(
+        handles.scene_graph.GetMyContextFromRoot(context))
+    inspector = query.inspector()
+    wall_ids = {g for g in inspector.GetAllGeometryIds() if inspector.GetName(g).endswith(
+        "wall_collision")}
+    assert len(wall_ids) == 1
+    (wall_id,) = wall_ids
+    for candidate in scenario.wall.contact_candidates():
+        # On the surface (distance 0), and 0.1 m out along its normal is 0.1 m away
+        # (the box is 3 m wide and 2 m tall, so the face is the nearest feature).
+        for offset in (0.0, 0.1):
+            point = candidate.position + offset * candidate.normal
+            distances = {d.id_G: d.distance for d in query.ComputeSignedDistanceToPoint(point)}
+            assert distances[wall_id] == pytest.approx(offset, abs=1e-9)
+    # The reach scenario's wall stands at y = -0.65 facing +y.
+    np.testing.assert_allclose(scenario.wall.contact_candidates()[0].normal, [0, 1, 0],
+                               atol=1e-12)
+    # Footstep half-plane: n . p >= n . p_wall + 0.35, i.e. y >= -0.65 + 0.35.
+    (plane,) = wall_no_step_half_planes(scenario)
+    np.testing.assert_allclose(plane.normal_xy, [0.0, 1.0], atol=1e-12)
+    assert plane.offset_m == pytest.approx(-0.30, abs=1e-12)
+    # The welded wall is massless: the plant's total mass is the robot's.
+    plant_context = handles.plant.GetMyContextFromRoot(context)
+    assert handles.plant.CalcTotalMass(plant_context) == pytest.approx(62.5, abs=1e-9)
+
+
+def test_push_force_on_the_torso_only_inside_its_window():
+    scenario = load_scenario(
+        scenario_name="stand",
+        scenario_text="{push: {force_n: 80.0, start_s: 0.5, duration_s: 0.2, "
+                      "direction: [0.0, -2.0]}}",
+    )
+    diagram, handles = build_diagram(scenario)
+    context = handles.push.CreateDefaultContext()
+    torso = handles.plant.GetBodyByName("torso")
+    for time_s, expected in ((0.49, 0.0), (0.5, 80.0), (0.69, 80.0), (0.7, 0.0)):
+        context.SetTime(time_s)
+        (applied,) = handles.push.get_spatial_forces_output_port().Eval(context)
+        assert applied.body_index == torso.index()
+        np.testing.assert_allclose(applied.F_Bq_W.translational(), [0.0, -expected, 0.0])
+        np.testing.assert_allclose(applied.F_Bq_W.rotational(), np.zeros(3))
+        np.testing.assert_allclose(applied.p_BoBq_B, torso.default_com())
+
+
+def test_com_estimator_matches_finite_differences():
+    scenario = load_scenario(scenario_name="stand")
+    _, handles = build_diagram(scenario)
+    plant = handles.plant
+    estimator = ComStateEstimator(plant)
+    context = estimator.CreateDefaultContext()
+    plant_context = plant.CreateDefaultContext()
+    rng = np.random.default_rng(11)
+    q = handles.q0.copy()
+    q[7:] += rng.uniform(-0.3, 0.3, size=q.size - 7)
+    v = rng.normal(0.0, 0.5, size=plant.num_velocities())
+    estimator.get_robot_state_input_port().FixValue(context, np.concatenate([q, v]))
+    com_state = estimator.get_com_state_output_port().Eval(context)
+    plant.SetPositions(plant_context, q)
+    np.testing.assert_allclose(com_state[:3],
+                               plant.CalcCenterOfMassPositionInWorld(plant_context))
+    # Central difference of the CoM along q(t) with qdot = N(q) v; h = 1e-6 gives
+    # O(h^2) ~ 1e-12 truncation and ~1e-10 rounding.
+    plant.SetVelocities(plant_context, v)
+    qdot = plant.MapVelocityToQDot(plant_context, v)
+    h = 1e-6
+
+    def com_at(qq):
+        plant.SetPositions(plant_context, qq)
+        return plant.CalcCenterOfMassPositionInWorld(plant_context)
+
+    # The quaternion part of q +- h qdot leaves the unit sphere by O(h^2): harmless here.
+    numeric = (com_at(q + h * qdot) - com_at(q - h * qdot)) / (2 * h)
+    np.testing.assert_allclose(com_state[3:], numeric, atol=1e-7)
+
+
+def test_minimum_jerk_blend():
+    assert minimum_jerk(-1.0) == 0.0 and minimum_jerk(2.0) == 1.0
+    assert minimum_jerk(0.5) == pytest.approx(0.5)
+    # Zero slope at both ends: finite differences with h = 1e-6 (slope ~ 30 s^2 h^2).
+    h = 1e-6
+    assert (minimum_jerk(h) - minimum_jerk(0.0)) / h < 1e-9
+    assert (minimum_jerk(1.0) - minimum_jerk(1.0 - h)) / h < 1e-9
+
+
+def test_reach_commander_modes():
+    scenario = load_scenario(scenario_name="reach")
+    _, handles = build_diagram(scenario)
+    plant = handles.plant
+    candidate = scenario.reach_candidate()
+    p_WC = scenario.wall.candidate_position_W(candidate)
+    n = scenario.wall.candidate_normal_W(candidate)
+    commander = ReachCommander(
+        plant, plant.GetFrameByName("right_palm"), p_WC, n, hand_radius_m=0.04,
+        press_depth_m=0.01, force_n=30.0, start_s=0.1, approach_s=0.5, force_ramp_s=0.2,
+        contact_threshold_n=2.0, hold_s=0.4,
+    )
+    simulator = Simulator(commander)
+    context = simulator.get_mutable_context()
+    state = np.concatenate([handles.q0, np.zeros(plant.num_velocities())])
+    commander.get_robot_state_input_port().FixValue(context, state)
+    force_port = commander.get_hand_force_measured_input_port()
+    force_port.FixValue(context, np.zeros(3))
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, handles.q0)
+    p_palm0 = plant.GetFrameByName("right_palm").CalcPoseInWorld(plant_context).translation()
+    goal = p_WC + 0.03 * n  # hand radius 0.04 m minus 0.01 m press depth
+
+    def read():
+        return (commander.get_hand_mode_output_port().Eval(context)[0],
+                commander.get_hand_target_output_port().Eval(context),
+                commander.get_hand_force_desired_output_port().Eval(context))
+
+    simulator.AdvanceTo(0.05)
+    assert read()[0] == 0
+    simulator.AdvanceTo(0.1005)
+    mode, target, force = read()
+    assert mode == 1
+    np.testing.assert_allclose(target, p_palm0, atol=1e-6)  # starts where the palm is
+    simulator.AdvanceTo(0.9)  # approach over (0.5 s), still no contact
+    mode, target, force = read()
+    assert mode == 1 and np.all(force == 0.0)
+    np.testing.assert_allclose(target, goal, atol=1e-12)
+    force_port.FixValue(context, 1.0 * n)  # below the 2 N threshold
+    simulator.AdvanceTo(0.95)
+    assert read()[0] == 1
+    force_port.FixValue(context, 5.0 * n)
+    simulator.AdvanceTo(1.0)
+    mode, _, force = read()
+    assert mode == 2
+    contact_time = 0.951  # the first update after the force crossed the threshold
+    simulator.AdvanceTo(contact_time + 0.1)
+    # Ramp: half way through 0.2 s -> 15 N along n (one update period of slack, 1 ms).
+    np.testing.assert_allclose(read()[2], 15.0 * n, atol=30.0 * 0.001 / 0.2 + 1e-9)
+    simulator.AdvanceTo(contact_time + 0.3)
+    np.testing.assert_allclose(read()[2], 30.0 * n, atol=1e-12)
+    simulator.AdvanceTo(contact_time + 0.41)
+    mode, _, force = read()
+    assert mode == 3 and np.all(force == 0.0)
+    simulator.AdvanceTo(contact_time + 0.95)
+    mode, target, _ = read()
+    assert mode == 0
+    np.testing.assert_allclose(target, goal + 0.1 * n, atol=1e-12)
+    simulator.AdvanceTo(contact_time + 1.5)
+    assert read()[0] == 0  # done for good: no second reach
+
+
+def test_fall_from_log():
+    t = np.arange(5) * 0.1
+    assert falls.fell_from_log([0.8] * 5, [0] * 5, t) == (False, None)
+    assert falls.fell_from_log([0.8, 0.8, 0.5, 0.4, 0.3], [0] * 5, t) == (True, 0.2)
+    assert falls.fell_from_log([0.8] * 5, [0, 0, 0, 1, 0], t) == (True, pytest.approx(0.3))
+    assert falls.fell_from_log([0.8, np.nan, 0.8, 0.8, 0.8], [0] * 5, t)[0]
+    # Outside the judged window the fall is not counted.
+    assert falls.fell_from_log([0.8, 0.8, 0.5, 0.4, 0.3], [0] * 5, t, window=(0.0, 0.15)) == (
+        False, None)
+
+
+def _assert_logs_equal(a: SimulationLog, b: SimulationLog):
+    for name in ("times_s", "q", "v", "com", "com_desired", "hand_force_measured",
+                 "actuation", "fall_signals", "footstep"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_scenario_simulates_finite_and_deterministic(name):
+    text = "{simulation: {duration_s: 0.2, hand_force_noise_std_n: 1.0, random_seed: 3}}"
+    scenario = load_scenario(scenario_name=name, scenario_text=text)
+    first = simulate(scenario)
+    second = simulate(load_scenario(scenario_name=name, scenario_text=text))
+    assert first.error == ""
+    assert first.times_s[-1] == pytest.approx(0.2)
+    for array in (first.q, first.v, first.com, first.actuation, first.hand_force_measured):
+        assert np.all(np.isfinite(array))
+    assert not first.fell
+    _assert_logs_equal(first, second)
+
+
+def test_log_round_trips_through_npz(tmp_path):
+    log = simulate(load_scenario(scenario_name="stand",
+                                 scenario_text="{simulation: {duration_s: 0.05}}"))
+    loaded = SimulationLog.load_npz(log.save_npz(tmp_path / "log.npz"))
+    _assert_logs_equal(log, loaded)
+    assert loaded.scenario_name == "stand" and loaded.fell is False
+    assert loaded.qp_solves == log.qp_solves
+
+
+@pytest.mark.slow
+def test_short_walk_in_place_stays_up_and_steps_on_plan():
+    """Through the first full step (single support 1.1-2.1 s, touchdown at 2.0 s + 0.1 s)."""
+    from drake_handmpc.experiments.humanoid_runs import summarize
+
+    log = simulate(load_scenario(scenario_name="walk_in_place",
+                                 scenario_text="{simulation: {duration_s: 2.4}}"))
+    summary = summarize(log)
+    assert not summary["fell"] and summary["qp_failures"] == 0
+    assert summary["footstep_count"] >= 1
+    # The issue's bounds: footstep error <= 2 cm, CoM tracking RMS <= 2 cm.
+    assert summary["footstep_error_max_m"] <= 0.02
+    assert summary["com_tracking_rms_m"] <= 0.02
+    # The swing foot really lifted (apex 6 cm planned; above 2 cm at some point).
+    assert np.max(log.sole_positions[:, 1, 2]) > 0.02
+
+
+@pytest.mark.slow
+def test_short_reach_holds_the_force_in_the_cone():
+    """Reach faster than the shipped scenario; judge 0.3 s after contact."""
+    from drake_handmpc.experiments.humanoid_runs import summarize
+
+    text = ("{reach: {start_s: 0.1, approach_s: 0.8, hold_s: 0.0}, "
+            "simulation: {duration_s: 1.9}}")
+    log = simulate(load_scenario(scenario_name="reach", scenario_text=text))
+    summary = summarize(log)
+    assert not summary["fell"] and summary["qp_failures"] == 0
+    assert summary["hand_force_samples"] >= 10
+    # The issue: normal force within 10 % of the command, tangential inside the cone
+    # (mu = 1 on the wall, so |f_t| / f_n < 1).
+    assert summary["hand_normal_force_error_max_ratio"] <= 0.10
+    assert summary["hand_tangential_over_normal_max"] < 1.0
+
+
+def test_stand_command_writes_its_outputs(tmp_path):
+    from drake_handmpc.cli import main
+
+    out = tmp_path / "stand"
+    code = main(["stand", "--duration", "0.1", "--out", str(out), "--no-progress"])
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("fell", "com_tracking_rms_m", "footstep_error_max_m", "hand_force_rms_error_n",
+                "qp_failures", "real_time_factor"):
+        assert key in summary
+    assert summary["fell"] is False
+    for name in ("log.npz", "com_tracking.png", "footsteps.png"):
+        assert (out / name).stat().st_size > 0
