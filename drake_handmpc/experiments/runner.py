@@ -13,7 +13,9 @@ Executors
     start method (pydrake and fork do not mix); ``ray`` a local Ray
     (``ray.init(num_cpus=workers)``) or an existing cluster (``ray_address``).
     Ray is the optional ``cluster`` extra; without it the run is refused before
-    anything is written.
+    anything is written. On a cluster every node imports the worker by name, so
+    each needs drake_handmpc (the version in the manifest) installed; only the
+    driver writes files, so the output folder lives on the driver's machine.
 
 Files in the output folder
     ``manifest.json`` is written first (atomically: temporary file, fsync,
