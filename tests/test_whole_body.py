@@ -456,3 +456,27 @@ def test_centroidal_shortcut_matches_drake_com_and_gravity(model):
         plant.SetPositions(context, q)
         np.testing.assert_allclose(fast.tau_g, plant.CalcGravityGeneralizedForces(context),
                                    atol=1e-9)
+
+
+def test_short_walk_in_place_through_the_scenario_diagram():
+    """The shipped walk_in_place scenario (Stage-1 MPC -> controller -> plant) for one
+    step: the right foot lifts off near 1.0 s and lands at 2.0 s."""
+    from drake_handmpc.scenario import load_scenario, simulate
+
+    scenario = load_scenario(None, "walk_in_place", "{simulation: {duration_s: 2.3}}")
+    log = simulate(scenario)
+    assert not log.fell, log.error
+    assert log.qp_failures == 0
+    # The swing foot rose (apex 6 cm by default) and came down again.
+    assert log.sole_positions[:, 1, 2].max() > 0.03
+    assert abs(log.sole_positions[-1, 1, 2]) < 0.005
+    # Landed within the issue's 2 cm of the footstep the MPC commanded for it
+    # (``footstep`` columns 0-1: next footstep, column 2: its touchdown time).
+    before = np.flatnonzero((np.abs(log.footstep[:, 2] - 2.0) < 1e-6)
+                            & (log.times_s < 2.0))
+    assert before.size > 0
+    target = log.footstep[before[-1], :2]
+    np.testing.assert_allclose(log.sole_positions[-1, 1, :2], target, atol=0.02)
+    # CoM tracking of the plan: RMS within the issue's 2 cm.
+    error = log.com[:, :2] - log.com_desired[:, :2]
+    assert np.sqrt(np.mean(np.sum(error**2, axis=1))) < 0.02
