@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import (
     require_finite_array,
@@ -38,9 +39,6 @@ from drake_handmpc.validation import (
     require_positive,
 )
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
-
-# TODO(H2/contact planner): compose `ContactPlannerConfig` from drake_handmpc.contact_planner
-# here as `contact_planner: ContactPlannerConfig` once that module lands.
 
 TASKS = ("stand", "walk", "reach", "demo")
 """What a scenario does: stand still, walk with the Stage-1 MPC, reach a wall candidate
@@ -64,7 +62,8 @@ def _resolve_string_annotations(cls) -> None:
             _resolve_string_annotations(item.type)
 
 
-for _schema in (RobotConfig, GaitConfig, MpcConfig, PushConfig, WholeBodyControllerConfig):
+for _schema in (RobotConfig, GaitConfig, MpcConfig, PushConfig, WholeBodyControllerConfig,
+                ContactPlannerConfig):
     _resolve_string_annotations(_schema)
 
 
@@ -287,6 +286,10 @@ class Scenario:
     mpc: MpcConfig = field(default_factory=MpcConfig)
     push: PushConfig = field(default_factory=PushConfig)
     whole_body: WholeBodyControllerConfig = field(default_factory=WholeBodyControllerConfig)
+    # Stage 2 (issue 5); the humanoid's reach from the shoulder point to a wall contact is
+    # 0.60 m (shoulder to palm 0.56 m plus the 0.04 m hand radius).
+    contact_planner: ContactPlannerConfig = field(
+        default_factory=lambda: ContactPlannerConfig(arm_length=0.6))
     wall: WallConfig = field(default_factory=WallConfig)
     reach: ReachConfig = field(default_factory=ReachConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
@@ -305,6 +308,7 @@ class Scenario:
         self.mpc.validate("mpc")
         self.push.validate("push")
         self.whole_body.validate()
+        self.contact_planner.validate()
         self.wall.validate("wall")
         self.reach.validate("reach")
         self.simulation.validate("simulation")
@@ -491,10 +495,29 @@ def build_diagram(scenario: "Scenario"):
     ``com_desired`` (9), ``hand_force_measured`` (3), ``hand_force_true`` (3),
     ``actuation`` (31), ``controller_status``, ``contact_results``, ``fall_signals`` (2),
     ``body_poses``, ``query_object``; and for walking ``walking_plan``,
-    ``footstep_plan``, ``zmp_slack``.
+    ``footstep_plan``, ``zmp_slack``. In the ``demo`` task nothing drives the hand here
+    (a zero N_D goes to the MPC); use :func:`populate_diagram` with
+    ``connect_hand=False`` to wire a hand planner before building.
+    """
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    handles = populate_diagram(builder, scenario)
+    diagram = builder.Build()
+    diagram.set_name(f"scenario_{scenario.name}")
+    return diagram, handles
+
+
+def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
+    """Adds the scenario's systems to ``builder`` (not built); returns DiagramHandles.
+
+    With ``connect_hand=False`` the controller's ``hand_mode``, ``hand_target``,
+    ``hand_force_desired`` and ``hand_contact_normal`` inputs and the MPC's
+    ``reach_delay_steps`` input stay unconnected for the caller (the reach task's
+    commander is not added either). Loggers are added for every signal the summaries
+    use; the exported ports are those listed in :func:`build_diagram`.
     """
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-    from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
     from drake_handmpc import humanoid
@@ -510,7 +533,6 @@ def build_diagram(scenario: "Scenario"):
 
     scenario = scenario.validate()
     sim = scenario.simulation
-    builder = DiagramBuilder()
     plant_config = MultibodyPlantConfig(
         time_step=sim.time_step_s,
         contact_model=sim.contact_model,
@@ -578,8 +600,10 @@ def build_diagram(scenario: "Scenario"):
             WalkingMpcSystem, scenario, plant, q0, instance))
         builder.Connect(com_estimator.get_com_state_output_port(),
                         walking_mpc.GetInputPort("com_state"))
-        zero_delay = builder.AddNamedSystem("reach_delay_steps", ConstantVectorSource([0.0]))
-        builder.Connect(zero_delay.get_output_port(), walking_mpc.GetInputPort("reach_delay_steps"))
+        if connect_hand:
+            zero_delay = builder.AddNamedSystem("reach_delay_steps", ConstantVectorSource([0.0]))
+            builder.Connect(zero_delay.get_output_port(),
+                            walking_mpc.GetInputPort("reach_delay_steps"))
         builder.Connect(walking_mpc.GetOutputPort("com_desired"),
                         controller.GetInputPort("com_desired"))
         builder.Connect(walking_mpc.GetOutputPort("footstep_plan"),
@@ -600,7 +624,7 @@ def build_diagram(scenario: "Scenario"):
         builder.Connect(com_desired_port, controller.GetInputPort("com_desired"))
 
     reach = None
-    if scenario.task == "reach":
+    if scenario.task == "reach" and connect_hand:
         candidate = scenario.reach_candidate()
         config = scenario.reach
         reach = builder.AddNamedSystem("reach", ReachCommander(
@@ -656,15 +680,12 @@ def build_diagram(scenario: "Scenario"):
     for name, logger in loggers.items():
         logger.set_name(f"log_{name}")
 
-    diagram = builder.Build()
-    diagram.set_name(f"scenario_{scenario.name}")
-    handles = DiagramHandles(
+    return DiagramHandles(
         plant=plant, scene_graph=scene_graph, humanoid=instance, q0=q0, controller=controller,
         hand_force_sensor=sensor, com_estimator=com_estimator, push=push,
         fall_monitor=fall_monitor, com_reference=com_reference, walking_mpc=walking_mpc,
         reach=reach, footstep_vector=footstep_vector, loggers=loggers,
     )
-    return diagram, handles
 
 
 def _nominal_com(plant, q0) -> np.ndarray:
