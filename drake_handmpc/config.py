@@ -129,8 +129,9 @@ class MpcConfig:
     """Stage-1 walking MPC (Herdt et al. 2010 with the slack S of paper Sec. IV-A).
 
     The cost is ``0.5 * (jerk_weight |U|^2 + velocity_weight |V - v_ref|^2 +
-    zmp_weight |Z - foot centre|^2 + slack_weight |S|^2)`` summed over both axes
-    and the horizon (U in m/s^3, V in m/s, Z and S in m).
+    zmp_weight |Z - foot centre|^2 + slack_weight |S|^2 +
+    footstep_regularization_weight |F_j - F_{j-1} - stride|^2)`` summed over both
+    axes and the horizon (U in m/s^3, V in m/s, Z, S and footsteps F in m).
     """
 
     period_s: float = 0.1

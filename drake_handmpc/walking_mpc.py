@@ -26,6 +26,19 @@ foot); the transfer to the new stance foot happens during the last
 double-support interval, while both feet are on the ground. That region is a
 subset of the convex hull of both feet, so it is conservative.
 
+Start: the walk begins with ``gait.initial_double_support_s`` of double support
+(its last ``double_support_s`` is cycle 0's). Before cycle 0 the ZMP may lie in
+the axis-aligned box spanning both feet's conservative boxes, which is their
+convex hull when the feet stand side by side (the default start). With the
+paper's 0.1 scale the single-support ZMP is pinned within a few millimetres of
+the foot centre, so the CoM must already swing over the first stance foot when
+the other lifts off: a 0.1 s start is infeasible without slack.
+
+Cost per axis (weights in :class:`MpcConfig`): jerk, CoM velocity minus the
+command, ZMP minus the centre of its support foot, slack, and each footstep's
+offset from the previous foot minus the nominal stride (``v_cmd * cycle`` plus
++-``nominal_step_width_m`` in y).
+
 No-step half-planes: each :class:`NoStepHalfPlane` ``(n, d)`` requires every
 planned footstep centre p (world xy) to satisfy ``n . p >= d``; n points from
 the forbidden side into the allowed side. A wall whose face is the line
@@ -235,9 +248,6 @@ def other_side(side: str) -> str:
     return "right" if side == "left" else "left"
 
 
-def mirrored_side(side: str) -> str:
-    """Side after mirroring y -> -y (the same as :func:`other_side`)."""
-    return other_side(side)
 
 
 _INFINITY = 1e20
@@ -682,8 +692,9 @@ class WalkingMpc:
             f = slice(4 * N + axis * m, 4 * N + (axis + 1) * m)
             linear[u] = (cfg.velocity_weight * pred.velocity_jerk.T @ velocity_free
                          + cfg.zmp_weight * pred.zmp_jerk.T @ zmp_free)
-            nominal = (np.full(m, velocity[0] * cycle_time) if axis == 0
-                       else width_sign * gait.nominal_step_width_m)
+            nominal = velocity[axis] * cycle_time + (
+                0.0 if axis == 0 else width_sign * gait.nominal_step_width_m)
+            nominal = np.broadcast_to(nominal, (m,))
             nominal = nominal.copy()
             nominal[0] += stance[axis]
             linear[f] = (-cfg.zmp_weight * phase.selection.T @ zmp_free
