@@ -55,7 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.contacts import ContactCandidate, friction_pyramid
+from drake_handmpc.contacts import ContactCandidate, friction_pyramid, pyramid_rows_world
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_finite_array, require_nonnegative, require_positive
@@ -194,6 +194,95 @@ def qp1_closed_form(rotations, mu, max_normal_force, a, o, kappa, f_z_cap):
     weights = np.array([1.0, 1.0, kappa])
     cost = np.where(feasible, np.einsum("...j,...j,j->...", surface, surface, weights), np.inf)
     return f_z, feasible, cost, surface, lower, upper
+
+
+def qp1_world_kernel(rows, rhs, normals, a, o, kappa, f_z_cap):
+    """QP1 in closed form from precomputed world rows: the fast path (same answer as
+    :func:`qp1_closed_form`, fewer array operations).
+
+    The force on the line is ``f = d z + e`` with d = (a_x, a_y, 1) and
+    e = (o_x, o_y, 0); the cost ``|f|^2 + (kappa - 1)(n . f)^2`` (that is
+    f_b^2 + f_t^2 + kappa f_n^2, since R diag(1, 1, kappa) R^T = I + (kappa - 1) n n^T)
+    is ``A z^2 + 2 B z + C``; every row ``P f <= rhs`` is ``(P d) z <= rhs - P e``.
+
+    Args:
+        rows: (N, 6, 3), rhs (N, 6) from
+            :func:`drake_handmpc.contacts.pyramid_rows_world`; normals (N, 3).
+        a, o: (N, K, 2) from :func:`force_line`. kappa: > 0. f_z_cap: N.
+    Returns:
+        (f_z (N, K), feasible (N, K), cost (N, K) inf where infeasible, lower, upper).
+    """
+    rows_xy = np.swapaxes(rows[..., :2], 1, 2)  # (N, 2, 6)
+    q = a @ rows_xy + rows[:, None, :, 2]  # (N, K, 6)
+    r = rhs[:, None, :] - o @ rows_xy
+    # Rows with q ~ 0 become q = +tiny: a satisfied row (r >= 0) then bounds nothing,
+    # a violated one (r < 0) gives upper = -huge, so the step is infeasible, as it must be.
+    tiny = 1e-12
+    q = np.where(np.abs(q) > tiny, q, tiny)
+    ratio = r / q
+    upper = np.minimum(np.min(np.where(q > 0.0, ratio, np.inf), axis=-1), f_z_cap)
+    lower = np.max(np.where(q < 0.0, ratio, -np.inf), axis=-1)
+    feasible = lower <= upper + FEASIBILITY_TOLERANCE_N
+    n_xy = normals[:, None, :2]
+    n_d = np.sum(a * n_xy, axis=-1) + normals[:, None, 2]  # n . d
+    n_e = np.sum(o * n_xy, axis=-1)  # n . e
+    extra = kappa - 1.0
+    quadratic = np.sum(a * a, axis=-1) + 1.0 + extra * n_d * n_d  # >= min(1, kappa) |d|^2
+    linear = np.sum(a * o, axis=-1) + extra * n_d * n_e
+    constant = np.sum(o * o, axis=-1) + extra * n_e * n_e
+    f_z = np.where(feasible, np.minimum(np.maximum(-linear / quadratic, lower), upper), 0.0)
+    cost = np.where(feasible, (quadratic * f_z + 2.0 * linear) * f_z + constant, np.inf)
+    return f_z, feasible, cost, lower, upper
+
+
+class Qp1ContactForce:
+    """The in-contact QP1 for one candidate, set up once and solved every tick.
+
+    The lean path for a 1 kHz loop: no input validation per call (the caller
+    holds a validated candidate and a finite plan), one closed-form solve for
+    all K steps, and a finiteness check of the output (non-finite steps are
+    reported infeasible with zero force).
+
+    Args:
+        candidate: the ContactCandidate in contact.
+        mass: robot mass in kg. kappa: weight of f_n^2 (> 0).
+    """
+
+    def __init__(self, candidate: ContactCandidate, mass: float, kappa: float):
+        if not isinstance(candidate, ContactCandidate):
+            raise ConfigError(f"candidate={candidate!r} must be a ContactCandidate")
+        self._mass = require_positive("mass", mass)
+        self._kappa = require_positive("kappa", kappa)
+        rows, rhs = pyramid_rows_world(candidate.rotation[None], np.array([candidate.mu]),
+                                       np.array([candidate.max_normal_force]))
+        self._rows, self._rhs = rows, rhs
+        self._normals = candidate.normal[None].copy()
+        self._position = candidate.position
+        self._f_z_cap = (1.0 - FOOT_LOAD_MARGIN) * self._mass * GRAVITY
+
+    def solve(self, delta_zmp, com_position, com_acceleration):
+        """Forces (K, 3) in N, feasible (K,), total cost in N^2 (inf if any step fails).
+
+        Args: delta_zmp (K, 2) m, com_position (K, 3) m, com_acceleration (K, 2) m/s^2.
+        """
+        p = self._position
+        lever = com_position[:, 2:3] * com_acceleration / GRAVITY - com_position[:, :2]
+        a = ((p[:2] - delta_zmp + lever) / p[2])[None]
+        o = ((self._mass * GRAVITY / p[2]) * delta_zmp)[None]
+        f_z, feasible, cost, _, _ = qp1_world_kernel(
+            self._rows, self._rhs, self._normals, a, o, self._kappa, self._f_z_cap
+        )
+        forces = np.empty((delta_zmp.shape[0], 3))
+        forces[:, :2] = a[0] * f_z[0, :, None] + o[0]
+        forces[:, 2] = f_z[0]
+        feasible = feasible[0]
+        finite = np.isfinite(forces).all(axis=1)
+        if not finite.all():  # never emit NaN
+            feasible = feasible & finite
+            forces[~finite] = 0.0
+        forces[~feasible] = 0.0
+        total = float(cost[0].sum()) if feasible.all() else float("inf")
+        return forces, feasible, total
 
 
 def vertical_force_bounds(rotations, mu, max_normal_force, f_z_cap):

@@ -47,7 +47,7 @@ from drake_handmpc.contact_force import (
     FOOT_LOAD_MARGIN,
     FORMULATIONS,
     force_line,
-    qp1_closed_form,
+    qp1_world_kernel,
     solve_qp2_force_space,
     validate_trajectory,
     vertical_force_bounds,
@@ -164,8 +164,8 @@ def _exact_tables(arrays, delta, com, cdd, mass, kappa, formulation, slack, reac
     f_z_cap = (1.0 - FOOT_LOAD_MARGIN) * mass * GRAVITY
     a, o = force_line(arrays.positions, delta, com, cdd, mass)
     if formulation == "qp1":
-        f_z, feasible, step_costs, _, lo, hi = qp1_closed_form(
-            arrays.rotations, arrays.mu, arrays.max_normal_force, a, o, kappa, f_z_cap
+        f_z, feasible, step_costs, lo, hi = qp1_world_kernel(
+            arrays.pyramid_rows, arrays.pyramid_rhs, arrays.normals, a, o, kappa, f_z_cap
         )
         lo = np.where(feasible, lo, 0.0)
         hi = np.where(feasible, np.maximum(hi, lo), 0.0)

@@ -213,12 +213,28 @@ class ContactCandidate:
         return lo, hi
 
 
+def pyramid_rows_world(rotations, mu, max_normal_force):
+    """Friction pyramids as world-frame rows ``P f_W <= rhs``: P (N, 6, 3), rhs (N, 6) in N.
+
+    Row order as :func:`drake_handmpc.contacts.friction_pyramid`: with b, t, n
+    the columns of R_WS, the rows are +-b - mu n, +-t - mu n, n, -n.
+    """
+    b, t, n = rotations[..., 0], rotations[..., 1], rotations[..., 2]
+    mu_n = mu[:, None] * n
+    rows = np.stack([b - mu_n, -b - mu_n, t - mu_n, -t - mu_n, n, -n], axis=1)
+    rhs = np.zeros((rotations.shape[0], 6))
+    rhs[:, 4] = max_normal_force
+    return rows, rhs
+
+
 @dataclass(frozen=True)
 class CandidateArrays:
     """A list of candidates stacked into arrays, built once and reused every tick.
 
     ``positions`` (N, 3) m, ``rotations`` (N, 3, 3), ``mu`` (N,),
-    ``max_normal_force`` (N,) N, ``names`` tuple of N strings.
+    ``max_normal_force`` (N,) N, ``names`` tuple of N strings, and the
+    derived ``normals`` (N, 3), ``pyramid_rows`` (N, 6, 3) and ``pyramid_rhs``
+    (N, 6) N of :func:`pyramid_rows_world`, precomputed for the planner.
     """
 
     positions: np.ndarray
@@ -226,6 +242,9 @@ class CandidateArrays:
     mu: np.ndarray
     max_normal_force: np.ndarray
     names: tuple[str, ...]
+    normals: np.ndarray
+    pyramid_rows: np.ndarray
+    pyramid_rhs: np.ndarray
 
     def __len__(self) -> int:
         return len(self.names)
@@ -244,17 +263,26 @@ def stack_candidates(candidates: Sequence[ContactCandidate] | CandidateArrays) -
     count = len(candidates)
     if count == 0:
         return CandidateArrays(
-            np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0), ()
+            np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0), (),
+            np.zeros((0, 3)), np.zeros((0, 6, 3)), np.zeros((0, 6)),
         )
+    rotations = np.array([c.rotation for c in candidates])
+    mu = np.array([c.mu for c in candidates])
+    max_normal_force = np.array([c.max_normal_force for c in candidates])
+    rows, rhs = pyramid_rows_world(rotations, mu, max_normal_force)
     arrays = CandidateArrays(
         positions=np.array([c.position for c in candidates]),
-        rotations=np.array([c.rotation for c in candidates]),
-        mu=np.array([c.mu for c in candidates]),
-        max_normal_force=np.array([c.max_normal_force for c in candidates]),
+        rotations=rotations,
+        mu=mu,
+        max_normal_force=max_normal_force,
         names=tuple(c.name for c in candidates),
+        normals=np.ascontiguousarray(rotations[:, :, 2]),
+        pyramid_rows=rows,
+        pyramid_rhs=rhs,
     )
-    for field in (arrays.positions, arrays.rotations, arrays.mu, arrays.max_normal_force):
-        field.setflags(write=False)
+    for name in ("positions", "rotations", "mu", "max_normal_force", "normals",
+                 "pyramid_rows", "pyramid_rhs"):
+        getattr(arrays, name).setflags(write=False)
     return arrays
 
 

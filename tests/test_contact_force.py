@@ -337,3 +337,20 @@ def test_bad_inputs_raise_config_error_naming_the_field(overrides, field):
     candidate = arguments.pop("candidate")
     with pytest.raises(ConfigError, match=field):
         solve_contact_force(candidate, **arguments)
+
+
+def test_fast_in_contact_path_matches_the_reference_solver():
+    from drake_handmpc.contact_force import Qp1ContactForce
+
+    rng = np.random.default_rng(41)
+    for _ in range(40):
+        candidate, delta, com, cdd = _random_case(rng, 6, tilt=1.0)
+        reference = solve_contact_force(candidate, delta, com, cdd, mass=MASS, kappa=0.6)
+        forces, feasible, cost = Qp1ContactForce(candidate, MASS, 0.6).solve(delta, com, cdd)
+        np.testing.assert_array_equal(feasible, reference.feasible)
+        # Two algebraically equal closed forms (surface frame vs world rows): rounding only.
+        np.testing.assert_allclose(forces, reference.forces, rtol=1e-9, atol=1e-9)
+        if reference.success:
+            assert cost == pytest.approx(reference.cost, rel=1e-9, abs=1e-9)
+        else:
+            assert cost == np.inf
