@@ -1,0 +1,329 @@
+"""Push toward a wall on the reduced model, with and without the hand (Algorithm 1).
+
+``drake-handmpc lipm-push`` runs the Stage-1 MPC on the LIPM plant next to a
+wall on the robot's left (+y), with footsteps kept ``--foot-clearance`` from the
+wall face (a no-step half-plane), contact candidates on the wall, the
+``HandContactPlannerSystem`` choosing one by the MIQP when the slack turns
+non-zero, and the ``ReducedHand`` (kinematic hand + friction-limited wall)
+applying the planned force. The push acts toward the wall. ``--no-hand`` runs
+the same push with the planner disabled.
+
+Writes into ``--out DIR``: ``log.npz``, ``lipm_push.png`` (the paper's Fig. 2:
+ZMP with the shifted support polygon; hand force; mode over time) and
+``summary.json`` (``fell``, ``chosen_contact``, ``max_hand_force_n``, ...).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.contact_planner import ContactPlannerConfig
+from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.validation import require_finite_array, require_positive
+from drake_handmpc.walking_mpc import NoStepHalfPlane
+
+LOG_PERIOD_S = 0.005
+"""Sampling period of the logged signals, s."""
+
+SHOULDER_OFFSET_W = (0.0, 0.18, 0.45)
+"""Left shoulder relative to the CoM, world frame, m (the humanoid's nominal stance)."""
+
+
+@dataclass
+class WallSetup:
+    """A wall parallel to the x axis on the robot's left.
+
+    Attributes:
+        wall_y_m: the wall face is the plane y = wall_y_m (m).
+        foot_clearance_m: footstep centres keep y <= wall_y - clearance (m; paper 0.35).
+        candidates: contact candidates on the face (normal -y, toward the robot).
+    """
+
+    wall_y_m: float = 0.75
+    foot_clearance_m: float = 0.35
+    candidates: list = field(default_factory=list)
+
+    def half_plane(self) -> NoStepHalfPlane:
+        # -y >= -(wall_y - clearance)  <=>  y <= wall_y - clearance
+        return NoStepHalfPlane(normal_xy=(0.0, -1.0),
+                               offset_m=-(self.wall_y_m - self.foot_clearance_m))
+
+
+def default_wall(wall_y_m: float = 0.75, mu: float = 1.0, max_normal_force: float = 300.0,
+                 heights=(0.9, 1.1, 1.3), xs=(-0.3, 0.0, 0.3)) -> WallSetup:
+    """The default wall: a grid of candidates on the face y = ``wall_y_m``."""
+    rotation = rotation_from_normal((0.0, -1.0, 0.0))
+    candidates = [
+        ContactCandidate((x, wall_y_m, z), rotation, mu, max_normal_force, f"x{x:+.1f}_z{z:.1f}")
+        for z in heights for x in xs
+    ]
+    return WallSetup(wall_y_m=wall_y_m, candidates=candidates)
+
+
+@dataclass
+class LipmPushHandles:
+    walk: object
+    planner: object
+    hand: object
+    loggers: dict = field(default_factory=dict)
+
+
+def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: bool = True,
+                            robot: RobotConfig | None = None, gait: GaitConfig | None = None,
+                            mpc: MpcConfig | None = None,
+                            planner: ContactPlannerConfig | None = None,
+                            duration_s: float = 6.0, force_time_constant: float = 0.02):
+    """The reduced closed loop with the hand planner; returns (diagram, handles)."""
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, MatrixGain
+
+    from drake_handmpc.experiments.lipm_walk import add_lipm_walk
+    from drake_handmpc.systems.hand_contact_planner_system import HandContactPlannerSystem
+    from drake_handmpc.systems.reduced_hand import ReducedHand
+
+    robot = robot or RobotConfig()
+    mpc = mpc or MpcConfig()
+    planner_config = (planner or ContactPlannerConfig()).validate()
+    builder = DiagramBuilder()
+    walk = add_lipm_walk(builder, robot=robot, gait=gait, mpc=mpc, push=push,
+                         no_step_half_planes=[wall.half_plane()], duration_s=duration_s,
+                         connect_reach_delay=False)
+    planner_system = builder.AddNamedSystem("hand_contact_planner", HandContactPlannerSystem(
+        wall.candidates, planner_config, robot, mpc_period_s=mpc.period_s,
+        horizon_steps=mpc.horizon_steps, period_s=0.01, enabled=hand_enabled))
+    # Shoulder = CoM position + a constant offset.
+    select = np.hstack([np.eye(3), np.zeros((3, 3))])
+    com_position = builder.AddSystem(MatrixGain(select))
+    offset = builder.AddSystem(ConstantVectorSource(np.asarray(SHOULDER_OFFSET_W)))
+    shoulder = builder.AddNamedSystem("shoulder", Adder(2, 3))
+    builder.Connect(walk.plant.get_com_state_output_port(), com_position.get_input_port())
+    builder.Connect(com_position.get_output_port(), shoulder.get_input_port(0))
+    builder.Connect(offset.get_output_port(), shoulder.get_input_port(1))
+    initial_hand = (np.array([0.0, 0.0, robot.com_height_m]) + np.asarray(SHOULDER_OFFSET_W)
+                    + np.array([0.0, 0.0, -0.55]))
+    hand = builder.AddNamedSystem("hand", ReducedHand(
+        wall.candidates, initial_hand, hand_speed=planner_config.hand_speed,
+        arm_length=planner_config.arm_length, force_time_constant=force_time_constant))
+    mpc_system = walk.walking_mpc
+    builder.Connect(mpc_system.get_walking_plan_output_port(),
+                    planner_system.get_walking_plan_input_port())
+    builder.Connect(walk.plant.get_com_state_output_port(),
+                    planner_system.get_com_state_input_port())
+    builder.Connect(shoulder.get_output_port(), planner_system.get_shoulder_position_input_port())
+    builder.Connect(shoulder.get_output_port(), hand.get_shoulder_position_input_port())
+    builder.Connect(hand.get_hand_position_output_port(),
+                    planner_system.get_hand_position_input_port())
+    builder.Connect(hand.get_hand_contact_output_port(),
+                    planner_system.get_hand_contact_input_port())
+    builder.Connect(planner_system.get_reach_delay_steps_output_port(),
+                    mpc_system.get_reach_delay_steps_input_port())
+    for name in ("hand_mode", "chosen_contact", "hand_target", "hand_force_desired"):
+        builder.Connect(getattr(planner_system, f"get_{name}_output_port")(),
+                        getattr(hand, f"get_{name}_input_port")())
+    builder.Connect(hand.get_hand_force_output_port(), walk.plant.get_hand_force_input_port())
+    builder.Connect(hand.get_hand_position_output_port(),
+                    walk.plant.get_hand_point_input_port())
+    ports = {
+        "com_state": walk.plant.get_com_state_output_port(),
+        "zmp": walk.plant.get_zmp_output_port(),
+        "foot_state": walk.plant.get_foot_state_output_port(),
+        "fallen": walk.plant.get_fallen_output_port(),
+        "com_desired": mpc_system.get_com_desired_output_port(),
+        "push_force": walk.push_source.get_output_port(),
+        "hand_mode": planner_system.get_hand_mode_output_port(),
+        "chosen_contact": planner_system.get_chosen_contact_output_port(),
+        "reach_delay_steps": planner_system.get_reach_delay_steps_output_port(),
+        "hand_force_desired": planner_system.get_hand_force_desired_output_port(),
+        "hand_force": hand.get_hand_force_output_port(),
+        "hand_position": hand.get_hand_position_output_port(),
+        "hand_contact": hand.get_hand_contact_output_port(),
+        "slip_count": hand.get_slip_count_output_port(),
+    }
+    handles = LipmPushHandles(walk=walk, planner=planner_system, hand=hand)
+    for name, port in ports.items():
+        handles.loggers[name] = LogVectorOutput(port, builder, LOG_PERIOD_S)
+    return builder.Build(), handles
+
+
+def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None, *,
+                  hand_enabled: bool = True, duration_s: float = 6.0,
+                  robot: RobotConfig | None = None, mpc: MpcConfig | None = None,
+                  planner: ContactPlannerConfig | None = None, progress: bool = False) -> dict:
+    """Simulates the reduced closed loop; returns ``{"summary", "log"}``."""
+    from pydrake.systems.analysis import Simulator
+
+    from drake_handmpc.lipm import delta_zmp
+
+    wall = wall or default_wall()
+    push = (push or PushConfig(force_n=250.0, start_s=1.7, duration_s=0.1,
+                               direction=[0.0, 1.0])).validate("push")
+    robot = (robot or RobotConfig()).validate()
+    mpc = (mpc or MpcConfig()).validate()
+    require_positive("duration_s", duration_s)
+    diagram, handles = build_lipm_push_diagram(
+        wall, push, hand_enabled=hand_enabled, robot=robot, mpc=mpc, planner=planner,
+        duration_s=duration_s)
+    simulator = Simulator(diagram)
+    integrator = simulator.get_mutable_integrator()
+    integrator.set_maximum_step_size(0.01)
+    integrator.set_target_accuracy(1e-5)
+    simulator.Initialize()
+    root = simulator.get_mutable_context()
+    plant = handles.walk.plant
+    plant_context = plant.GetMyContextFromRoot(root)
+
+    fall_time = []
+
+    def stop_after_fall(context):
+        # Past the fall the reduced model has no meaning (it would walk through the wall):
+        # end the run 0.5 s after the latched fall flag rose.
+        from pydrake.systems.framework import EventStatus
+
+        if plant.get_fallen_output_port().Eval(plant_context)[0] > 0.5:
+            if not fall_time:
+                fall_time.append(context.get_time())
+            if context.get_time() - fall_time[0] > 0.5:
+                return EventStatus.ReachedTermination(plant, "fallen")
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(stop_after_fall)
+    chunks = max(1, int(math.ceil(duration_s / 0.1)))
+    iterator = range(1, chunks + 1)
+    if progress:
+        from tqdm import tqdm
+
+        iterator = tqdm(iterator, desc="lipm-push", unit="0.1s", leave=False)
+    for k in iterator:
+        status = simulator.AdvanceTo(min(k * 0.1, duration_s))
+        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            break
+    log = {}
+    for name, logger in handles.loggers.items():
+        data = logger.FindLog(root)
+        log["times_s"] = data.sample_times().copy()
+        log[name] = data.data().T.copy()
+    state = handles.planner.planner_state(handles.planner.GetMyContextFromRoot(root))
+    chosen = log["chosen_contact"][:, 0]
+    chosen_indices = sorted({int(c) for c in chosen if c >= 0})
+    in_contact = log["hand_contact"][:, 0] > 0.5
+    com = log["com_state"]
+    com_xyz = np.column_stack([com[:, :2], np.full(len(com), robot.com_height_m)])
+    shift = delta_zmp(robot.mass_kg, com_xyz, log["com_desired"][:, 6:8], log["hand_position"],
+                      log["hand_force"])
+    log["hand_zmp_shift"] = shift
+    force_norm = np.linalg.norm(log["hand_force"], axis=1)
+    mpc_context = handles.walk.walking_mpc.GetMyContextFromRoot(root)
+    summary = {
+        "fell": bool(log["fallen"][-1, 0] > 0.5),
+        "hand_enabled": bool(hand_enabled),
+        "chosen_contact": (wall.candidates[chosen_indices[0]].name if chosen_indices else None),
+        "chosen_contacts": [wall.candidates[i].name for i in chosen_indices],
+        "contact_time_s": float(log["times_s"][np.argmax(in_contact)]) if in_contact.any()
+        else None,
+        "contact_duration_s": float(np.sum(in_contact) * LOG_PERIOD_S),
+        "max_hand_force_n": float(np.max(force_norm)),
+        "slip_ticks": int(log["slip_count"][-1, 0]),
+        "miqp_solves": int(state.miqp_solves),
+        "force_qp_solves": int(state.force_solves),
+        "force_qp_infeasible": int(state.force_infeasible),
+        "mpc_failures": int(handles.walk.walking_mpc.failure_count(mpc_context)),
+        "push_impulse_ns": float(push.force_n * push.duration_s),
+        "wall_y_m": float(wall.wall_y_m),
+    }
+    return {"summary": summary, "log": log}
+
+
+def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, title: str) -> None:
+    """The paper's Fig. 2 on the y axis: ZMP with the shifted support polygon; force; mode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = log["times_s"]
+    feet = log["foot_state"]
+    fig, axes = plt.subplots(3, 1, figsize=(10, 10), sharex=True)
+    ax = axes[0]
+    half = 0.5 * robot.foot_width_m
+    lo = np.full(len(t), np.inf)
+    hi = np.full(len(t), -np.inf)
+    lo_c = np.full(len(t), np.inf)
+    hi_c = np.full(len(t), -np.inf)
+    for foot in range(2):
+        down = feet[:, 4 + foot] > 0.5
+        center = feet[:, 2 * foot + 1]
+        lo = np.where(down, np.minimum(lo, center - half), lo)
+        hi = np.where(down, np.maximum(hi, center + half), hi)
+        lo_c = np.where(down, np.minimum(lo_c, center - scale * half), lo_c)
+        hi_c = np.where(down, np.maximum(hi_c, center + scale * half), hi_c)
+    shift = log["hand_zmp_shift"][:, 1]
+    ax.fill_between(t, lo, hi, color="0.85", label="support polygon (real)")
+    ax.fill_between(t, lo_c, hi_c, color="tab:green", alpha=0.35, label="conservative polygon")
+    ax.fill_between(t, lo_c - shift, hi_c - shift, color="tab:orange", alpha=0.35,
+                    label="shifted by the hand (eq. 6)")
+    ax.plot(t, log["com_state"][:, 1], "tab:blue", label="CoM y")
+    ax.plot(t, log["zmp"][:, 1], "tab:red", lw=0.8, label="ZMP of the feet")
+    ax.plot(t, log["zmp"][:, 1] - shift, "k--", lw=0.8, label="Z_lipm = ZMP - Delta Z")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=8)
+    ax = axes[1]
+    for i, name in enumerate("xyz"):
+        ax.plot(t, log["hand_force_desired"][:, i], lw=0.8, ls="--", label=f"desired f_{name}")
+        ax.plot(t, log["hand_force"][:, i], lw=1.2, label=f"applied f_{name}")
+    ax2 = ax.twinx()
+    ax2.plot(t, log["push_force"][:, 1], "k:", lw=0.8)
+    ax2.set_ylabel("push y (N)")
+    ax.set_ylabel("hand force on robot (N)")
+    ax.legend(loc="upper left", fontsize=8, ncol=3)
+    ax = axes[2]
+    ax.step(t, log["hand_mode"][:, 0], where="post", label="mode")
+    ax.step(t, log["reach_delay_steps"][:, 0] / 10.0, where="post", label="N_D / 10")
+    ax.set_yticks([0, 1, 2, 3], ["IDLE", "REACHING", "IN_CONTACT", "RELEASING"])
+    ax.set_xlabel("time (s)")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--duration", type=float, default=6.0, help="simulated time, s")
+    parser.add_argument("--push-force", type=float, default=250.0, help="push toward the wall, N")
+    parser.add_argument("--push-start", type=float, default=1.7, help="push onset, s")
+    parser.add_argument("--push-duration", type=float, default=0.1, help="push length, s")
+    parser.add_argument("--wall-y", type=float, default=0.75, help="wall face at y = WALL_Y, m")
+    parser.add_argument("--mu", type=float, default=1.0, help="friction of every candidate")
+    parser.add_argument("--formulation", choices=("qp1", "qp2"), default="qp1")
+    parser.add_argument("--method", choices=("enumerate", "branch_and_bound", "gurobi"),
+                        default="enumerate", help="MIQP back end")
+    parser.add_argument("--no-hand", action="store_true", help="disable the hand planner")
+    parser.add_argument("--out", type=Path, default=Path("out/lipm_push"))
+
+
+def run(args) -> int:
+    robot, mpc = RobotConfig(), MpcConfig()
+    wall = default_wall(require_finite_array("wall_y", args.wall_y), mu=args.mu)
+    push = PushConfig(force_n=args.push_force, start_s=args.push_start,
+                      duration_s=args.push_duration, direction=[0.0, 1.0]).validate("push")
+    planner = ContactPlannerConfig(formulation=args.formulation, method=args.method).validate()
+    result = run_lipm_push(wall, push, hand_enabled=not args.no_hand, duration_s=args.duration,
+                           robot=robot, mpc=mpc, planner=planner, progress=True)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(out / "log.npz", **result["log"])
+    title = f"push {push.force_n:g} N x {push.duration_s:g} s toward the wall, " + (
+        "hand disabled" if args.no_hand else "hand enabled")
+    plot_lipm_push(result["log"], robot, mpc.support_polygon_scale, out / "lipm_push.png", title)
+    with open(out / "summary.json", "w") as stream:
+        json.dump(result["summary"], stream, indent=2)
+    print(json.dumps(result["summary"], indent=2))
+    print(f"wrote {out}/log.npz, lipm_push.png, summary.json")
+    return 0
