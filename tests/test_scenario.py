@@ -325,3 +325,59 @@ def test_stand_command_writes_its_outputs(tmp_path):
     assert summary["fell"] is False
     for name in ("log.npz", "com_tracking.png", "footsteps.png"):
         assert (out / name).stat().st_size > 0
+
+
+def _synthetic_log(count=101, dt=0.01):
+    zeros = np.zeros((count, 3))
+    return SimulationLog(
+        scenario_name="synthetic", task="reach", times_s=np.arange(count) * dt,
+        q=np.zeros((count, 38)), v=np.zeros((count, 37)), com=np.zeros((count, 6)),
+        com_desired=np.zeros((count, 9)), hand_force_measured=zeros.copy(),
+        hand_force_true=zeros.copy(), hand_force_desired=zeros.copy(),
+        hand_mode=np.zeros(count), hand_target=zeros.copy(), palm_position=zeros.copy(),
+        sole_positions=np.zeros((count, 2, 3)), actuation=np.zeros((count, 31)),
+        fall_signals=np.tile([0.79, 0.0], (count, 1)), footstep=np.zeros((count, 8)),
+        hand_normal=np.array([0.0, 1.0, 0.0]), sim_time_s=1.0, wall_time_s=2.0,
+        real_time_factor=0.5, qp_solves=1000, qp_failures=0, gravity_fallbacks=0,
+        mpc_failures=0, fell=False, fall_time_s=-1.0,
+    )
+
+
+def test_footstep_errors_by_hand():
+    from drake_handmpc.experiments.humanoid_runs import footstep_errors
+
+    log = _synthetic_log()
+    t = log.times_s
+    # Right foot planned to land at (0.1, -0.1) at 0.4 s; the plan moves to the next
+    # (left) step at (0.2, 0.1), touchdown 0.9 s, once the first has landed.
+    first = t < 0.4
+    log.footstep[first] = [0.1, -0.1, 0.4, 0.0, 0.0, 0.0, 0.0, 0.1]
+    log.footstep[~first] = [0.2, 0.1, 0.9, 1.0, 0.0, 0.0, 0.1, -0.1]
+    # Actual: the right sole lands 3 mm short in x and 4 mm out in y (error 5 mm); the
+    # left one lands exactly, but only after the log ends the plan is not judged.
+    log.sole_positions[t >= 0.4, 1, :2] = [0.097, -0.104]
+    log.sole_positions[t >= 0.9, 0, :2] = [0.2, 0.1]
+    rows = footstep_errors(log)
+    # Touchdown 0.9 s + 0.05 s settle = 0.95 s is inside the 1.0 s log: both judged.
+    np.testing.assert_allclose(rows[:, 0], [0.4, 0.9])
+    np.testing.assert_allclose(rows[:, 1], [0, 1])
+    np.testing.assert_allclose(rows[:, 4], [0.005, 0.0], atol=1e-12)
+
+
+def test_hand_force_metrics_by_hand():
+    from drake_handmpc.experiments.humanoid_runs import hand_force_metrics
+
+    log = _synthetic_log()
+    t = log.times_s
+    contact = t >= 0.2  # in contact from 0.2 s; judged from 0.5 s (0.3 s settle)
+    log.hand_mode[contact] = 2
+    log.hand_force_desired[contact] = [0.0, 30.0, 0.0]
+    # Measured: 33 N normal (10 % over) and 3 N tangential along x.
+    log.hand_force_measured[contact] = [3.0, 33.0, 0.0]
+    log.hand_force_true[contact] = [3.0, 33.0, 0.0]
+    metrics = hand_force_metrics(log)
+    assert metrics["hand_force_samples"] == int(np.sum(t >= 0.5 - 1e-9))
+    # |(3, 3, 0)| = sqrt(18) N in every judged sample.
+    assert metrics["hand_force_rms_error_n"] == pytest.approx(np.sqrt(18.0))
+    assert metrics["hand_normal_force_error_max_ratio"] == pytest.approx(0.1)
+    assert metrics["hand_tangential_over_normal_max"] == pytest.approx(3.0 / 33.0)
