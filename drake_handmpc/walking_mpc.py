@@ -347,6 +347,16 @@ class WalkingMpc:
         self._backend = (_DaqpBackend if self._mpc.solver == "daqp" else _OsqpBackend)(
             self._phases, 2 * N, self._mpc
         )
+        self._constructor_arguments = (self._robot, self._gait, self._mpc,
+                                       self.half_planes, self.initial_footholds())
+
+    def __deepcopy__(self, memo) -> WalkingMpc:
+        """A fresh MPC with the same configuration and its own solver workspaces.
+
+        Solver workspaces (daqp's C structs) cannot be copied; rebuilding costs
+        ~20 ms and gives the same solutions (workspaces only warm-start).
+        """
+        return WalkingMpc(*copy.deepcopy(self._constructor_arguments, memo))
 
     # ----------------------------------------------------------------- properties
     @property
@@ -384,7 +394,8 @@ class WalkingMpc:
 
     @property
     def half_planes(self) -> tuple[NoStepHalfPlane, ...]:
-        return tuple(NoStepHalfPlane(tuple(n), d) for n, d in self._half_planes)
+        return tuple(NoStepHalfPlane((float(n[0]), float(n[1])), float(d))
+                     for n, d in self._half_planes)
 
     @property
     def conservative_half_size(self) -> np.ndarray:

@@ -7,12 +7,13 @@ stores the plan in abstract state; the output ports only read the stored plan.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_handmpc.config import GaitConfig, MpcConfig, RobotConfig
 from drake_handmpc.validation import require_finite_array
@@ -114,6 +115,18 @@ class WalkingMpcSystem(LeafSystem):
         self._delay_port = self.DeclareVectorInputPort("reach_delay_steps", 1)
         self._velocity_port = self.DeclareVectorInputPort("velocity_command", 2)
         self._memory_index = self.DeclareAbstractState(AbstractValue.Make(model_memory))
+        # Per-context solver workspaces (a WalkingMpc copy), never invalidated
+        # (nothing_ticket): only the update uses them, and their contents only
+        # warm-start the solver. self._mpc itself is used read-only (gait clock,
+        # plan shifting), so nothing on self changes after construction.
+        self._scratch = self.DeclareCacheEntry(
+            description="walking_mpc_solver",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(copy.deepcopy(self._mpc)),
+                calc=lambda context, value: None,
+            ),
+            prerequisites_of_calc={self.nothing_ticket()},
+        )
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
         state_ticket = self.abstract_state_ticket(self._memory_index)
         self._com_desired_port = self.DeclareVectorOutputPort(
@@ -138,7 +151,7 @@ class WalkingMpcSystem(LeafSystem):
     # ------------------------------------------------------------------ access
     @property
     def mpc(self) -> WalkingMpc:
-        """The math object (read-only use: its solver workspaces are scratch)."""
+        """The math object, for read-only use (each context solves with its own copy)."""
         return self._mpc
 
     def get_com_state_input_port(self):
@@ -215,7 +228,8 @@ class WalkingMpcSystem(LeafSystem):
             previous = memory.plan
             acceleration = previous.com_state_at(on_grid_time)[2, :2]
             com_state = np.vstack([com[0:2], com[3:5], acceleration])
-            plan = self._mpc.solve(
+            solver = self._scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+            plan = solver.solve(
                 on_grid_time, com_state, footholds, delay, velocity,
                 previous_plan=None if previous.status == "initial" else previous,
             )
