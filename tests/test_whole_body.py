@@ -266,19 +266,20 @@ def test_infeasible_qp_is_reported_as_failure(model):
     frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
     impossible = InverseDynamicsQp(plant.MakeActuationMatrix(), frames.effort_limits, CORNERS,
                                    config.foot_friction_mu)
-    buffers = impossible.allocate()
+    workspace = impossible.allocate()
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q0)
     kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
     compute_kinematics(plant, context, frames, kin)
     stack = task_lib.TaskStack.allocate(80, plant.num_velocities())
     task_lib.add_com_task(stack, kin, np.r_[kin.p_WCcm, np.zeros(6)], config)
-    impossible.assemble(buffers, kin, stack, (True, True), False, np.zeros(3), 1.0, np.eye(3),
-                        200.0, 10.0, 10.0, 1e-4, 1e-5)
-    rows = slice(impossible.num_variables + buffers.torque_row_start,
-                 impossible.num_variables + buffers.num_rows)
+    impossible.assemble(workspace, kin, stack, (True, True), False, np.zeros(3), 1.0,
+                        np.eye(3), 200.0, 10.0, 10.0, 1e-4, 1e-5)
+    buffers = workspace.layouts[workspace.active]
+    n = buffers.H.shape[0]
+    rows = slice(n + buffers.torque_row_start, n + buffers.num_rows)
     buffers.lower[rows] = buffers.upper[rows] + 1.0
-    failed = impossible.solve(buffers)
+    failed = impossible.solve(workspace)
     assert not failed.success
     assert failed.exitflag != 1
     assert np.all(np.isfinite(failed.tau))
@@ -286,8 +287,11 @@ def test_infeasible_qp_is_reported_as_failure(model):
 
 def test_failed_solves_hold_previous_then_gravity_compensation(model):
     plant, q0 = model
-    # One daqp iteration cannot solve the 72-variable ID QP: every solve fails.
-    config = WholeBodyControllerConfig(qp_iteration_limit=1, fallback_hold_ticks=2)
+    # Impossible torque limits: every corner must push >= 200 N (1600 N in all, more than
+    # the 613 N weight, so the robot must accelerate upward), through legs allowed 1e-3
+    # of their effort limits. daqp reports the QP infeasible on every tick.
+    config = WholeBodyControllerConfig(torque_limit_scale=1e-3, min_corner_normal_force_n=200.0,
+                                       fallback_hold_ticks=2)
     controller = WholeBodyController(plant, config, q0, CORNERS)
     context = controller.CreateDefaultContext()
     v = np.zeros(plant.num_velocities())
@@ -297,7 +301,7 @@ def test_failed_solves_hold_previous_then_gravity_compensation(model):
     outcomes = []
     # Seed the "previous solution" as if one solve had succeeded.
     state = context.get_mutable_discrete_state(controller.last_good_actuation_state_index)
-    previous = np.linspace(-1.0, 1.0, plant.num_actuators())
+    previous = np.linspace(-0.01, 0.01, plant.num_actuators())  # within the 1e-3 limits
     state.SetFromVector(np.r_[previous, 1.0])
     actuations = []
     for _ in range(4):
@@ -313,11 +317,12 @@ def test_failed_solves_hold_previous_then_gravity_compensation(model):
                         TickOutcome.GRAVITY_COMPENSATION, TickOutcome.GRAVITY_COMPENSATION]
     assert status.gravity_fallback_count == 2
     np.testing.assert_array_equal(actuations[0], previous)
-    # Gravity compensation at rest: u = -B^T tau_g(q0), compared with the plant's.
+    # Gravity compensation at rest: u = -B^T tau_g(q0) (the plant's), clipped to limits.
     plant_context = plant.CreateDefaultContext()
     plant.SetPositions(plant_context, q0)
     expected = -plant.MakeActuationMatrix().T @ plant.CalcGravityGeneralizedForces(plant_context)
-    np.testing.assert_allclose(actuations[3], expected, atol=1e-9)
+    limits = controller.torque_limits
+    np.testing.assert_allclose(actuations[3], np.clip(expected, -limits, limits), atol=1e-9)
 
 
 def _closed_loop(config, duration_s, plan_system=None, com_source=None):

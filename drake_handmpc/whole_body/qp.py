@@ -1,6 +1,6 @@
 """The whole-body inverse-dynamics QP: assembly in preallocated buffers and a daqp solve.
 
-Pure numpy + daqp, no Drake systems. Decision variables
+Pure numpy + daqp, no Drake systems. Decision variables (the full layout)
 ``x = [vdot (nv), lambda (2 feet x 4 corners x 4 edges), f_hand (3)]``:
 
 - ``vdot``: generalized accelerations, in m/s^2 and rad/s^2.
@@ -16,6 +16,11 @@ J_H^T f_hand`` (equalities), one 6-row spatial acceleration constraint per stanc
 torque limits on the actuated rows (torques recovered from them), and in "in_qp" contact
 the hand friction pyramid plus a 3-row zero-hand-acceleration constraint. Tasks enter
 the cost as ``sum_i w_i ||J_i vdot + Jdot_v_i - a_des_i||^2``.
+
+The QP daqp sees is compact: a swing foot's lambda and an unused hand force are fixed to
+zero, so they are left out (single support: 53 instead of 72 variables, about half the
+solve time). One buffer set per (stance, hand) configuration is allocated up front;
+``QpSolution`` always reports the full layout, with zeros for what was left out.
 """
 
 from __future__ import annotations
@@ -125,7 +130,7 @@ class InverseDynamicsQp:
         self._G_S = sole_wrench_map(sole_corners_S, foot_mu)
 
         nl = NUM_FEET * NUM_LAMBDA_PER_FOOT
-        self.num_variables = nv + nl + 3
+        self.num_variables = nv + nl + 3  # the full layout of QpSolution
         self.slice_vdot = slice(0, nv)
         self.slice_lambda = slice(nv, nv + nl)
         self.slice_hand = slice(nv + nl, nv + nl + 3)
@@ -135,25 +140,55 @@ class InverseDynamicsQp:
         self.num_base_rows = base.size
         self.num_constraints = base.size + 6 * NUM_FEET + NUM_HAND_CONE_ROWS + 3 + na
 
-    def allocate(self) -> QpBuffers:
-        """Fresh buffers for one controller (keep them in a cache entry or state)."""
-        n, m = self.num_variables, self.num_constraints
+    @staticmethod
+    def _key(stance, hand_in_qp: bool) -> tuple:
+        return (bool(stance[0]), bool(stance[1]), bool(hand_in_qp))
+
+    def _layout(self, key) -> QpBuffers:
+        """Empty buffers of the compact QP of one (left, right, hand) configuration."""
+        left, right, hand = key
+        nv = self.nv
+        columns = [np.arange(nv)]
+        lambda_columns = [None, None]
+        offset = nv
+        for foot, active in enumerate((left, right)):
+            if active:
+                lambda_columns[foot] = slice(offset, offset + NUM_LAMBDA_PER_FOOT)
+                start = self.slice_lambda.start + foot * NUM_LAMBDA_PER_FOOT
+                columns.append(np.arange(start, start + NUM_LAMBDA_PER_FOOT))
+                offset += NUM_LAMBDA_PER_FOOT
+        hand_columns = None
+        if hand:
+            hand_columns = slice(offset, offset + 3)
+            columns.append(np.arange(self.slice_hand.start, self.slice_hand.stop))
+            offset += 3
+        n, m = offset, self.num_constraints
         return QpBuffers(
             H=np.zeros((n, n)), f=np.zeros(n), A=np.zeros((m, n)),
             upper=np.zeros(n + m), lower=np.zeros(n + m),
-            sense=np.zeros(n + m, dtype=np.int32), dynamics=np.zeros((self.nv, n)),
-            bias=np.zeros(self.nv),
+            sense=np.zeros(n + m, dtype=np.int32), dynamics=np.zeros((nv, n)),
+            bias=np.zeros(nv), full_index=np.concatenate(columns),
+            lambda_columns=tuple(lambda_columns), hand_columns=hand_columns,
         )
 
-    def assemble(self, buffers: QpBuffers, kin, tasks, stance, hand_in_qp: bool,
+    def allocate(self) -> QpWorkspace:
+        """Fresh buffers for one controller (keep them in a cache entry or state)."""
+        layouts = {
+            (left, right, hand): self._layout((left, right, hand))
+            for left in (False, True) for right in (False, True) for hand in (False, True)
+        }
+        return QpWorkspace(layouts=layouts, active=(True, True, False))
+
+    def assemble(self, workspace: QpWorkspace, kin, tasks, stance, hand_in_qp: bool,
                  f_hand_desired, hand_force_weight: float, R_WC_hand,
                  hand_max_normal_force: float, stance_foot_kd: float,
                  hand_contact_kd: float, acceleration_regularization: float,
                  force_regularization: float, min_corner_normal_force: float = 0.0) -> None:
-        """Fills ``buffers`` for this tick.
+        """Fills the buffers of this tick's configuration and marks them active.
 
         Args:
-            buffers: from ``allocate``; overwritten.
+            workspace: from ``allocate``; the active configuration's buffers are
+                overwritten.
             kin: a ``TickKinematics`` (M, bias, sole Jacobians, palm Jacobian).
             tasks: a ``TaskStack`` (stacked rows J, residual targets r = a_des - Jdot v,
                 weights w) already filled for this tick.
@@ -170,56 +205,52 @@ class InverseDynamicsQp:
             acceleration_regularization, force_regularization: diagonal Hessian terms.
             min_corner_normal_force: lower bound on each stance corner's normal force, N.
         """
+        key = self._key(stance, hand_in_qp)
+        workspace.active = key
+        buffers = workspace.layouts[key]
         H, f, A = buffers.H, buffers.f, buffers.A
         upper, lower, sense = buffers.upper, buffers.lower, buffers.sense
-        n = self.num_variables
-        sv, sl, sh = self.slice_vdot, self.slice_lambda, self.slice_hand
+        n = H.shape[0]
+        sv = self.slice_vdot
+        sh = buffers.hand_columns
 
         # Cost: tasks on vdot, regularisation, hand-force tracking.
         H.fill(0.0)
         f.fill(0.0)
-        weighted = tasks.J[: tasks.rows] * tasks.w[: tasks.rows, None]
-        H[sv, sv] = tasks.J[: tasks.rows].T @ weighted
-        f[sv] = -(weighted.T @ tasks.r[: tasks.rows])
+        rows = tasks.rows
+        weighted = tasks.J[:rows] * tasks.w[:rows, None]
+        H[sv, sv] = tasks.J[:rows].T @ weighted
+        f[sv] = -(weighted.T @ tasks.r[:rows])
         diagonal = np.einsum("ii->i", H)
         diagonal[sv] += acceleration_regularization
-        diagonal[sl] += force_regularization
-        diagonal[sh] += force_regularization
-        if hand_in_qp:
+        diagonal[self.nv:] += force_regularization
+        if sh is not None:
             diagonal[sh] += hand_force_weight
             f[sh] = -hand_force_weight * np.asarray(f_hand_desired)
 
-        # Dynamics rows D x = B u - bias, i.e. D = [M, -J_S^T G_W, -J_H^T].
+        # Dynamics rows D x = B u - bias, i.e. D = [M, -J_S^T G_W (stance), -J_H^T].
         D = buffers.dynamics
         D[:, sv] = kin.M
         for i in range(NUM_FEET):
+            columns = buffers.lambda_columns[i]
+            if columns is None:
+                continue
             R = kin.R_WS[i]
             G_W = np.empty_like(self._G_S)
             G_W[:3] = R @ self._G_S[:3]
             G_W[3:] = R @ self._G_S[3:]
-            columns = slice(sl.start + i * NUM_LAMBDA_PER_FOOT,
-                            sl.start + (i + 1) * NUM_LAMBDA_PER_FOOT)
             D[:, columns] = -(kin.J_feet[i].T @ G_W)
-        D[:, sh] = -kin.J_hand.T
+        if sh is not None:
+            D[:, sh] = -kin.J_hand.T
         buffers.bias[:] = kin.bias
 
         # Simple bounds (daqp: the first n entries of upper/lower bound x itself).
         upper[:n] = np.inf
         lower[:n] = -np.inf
         sense[:] = 0
-        for i in range(NUM_FEET):
-            columns = slice(sl.start + i * NUM_LAMBDA_PER_FOOT,
-                            sl.start + (i + 1) * NUM_LAMBDA_PER_FOOT)
-            if stance[i]:
+        for columns in buffers.lambda_columns:
+            if columns is not None:
                 lower[columns] = min_corner_normal_force / NUM_EDGES
-            else:
-                lower[columns] = 0.0
-                upper[columns] = 0.0
-                sense[columns] = DAQP_EQUALITY
-        if not hand_in_qp:
-            upper[sh] = 0.0
-            lower[sh] = 0.0
-            sense[sh] = DAQP_EQUALITY
 
         # General rows, written one block after the other: row r's bounds sit at n + r.
         row = 0
@@ -241,7 +272,7 @@ class InverseDynamicsQp:
             if stance[i]:
                 equality_block(kin.J_feet[i], -kin.Jdv_feet[i] - stance_foot_kd * kin.V_WS[i],
                                sv)
-        if hand_in_qp:
+        if sh is not None:
             # Hand pyramid: n.f in [0, fmax], |b.f|, |t.f| <= mu n.f.
             R = np.asarray(R_WC_hand)
             b, t, normal = R[:, 0], R[:, 1], R[:, 2]
@@ -269,14 +300,15 @@ class InverseDynamicsQp:
         row += self.na
         buffers.num_rows = row
 
-    def solve(self, buffers: QpBuffers) -> QpSolution:
-        """Solves the assembled QP with daqp; checks the exit flag and finiteness.
+    def solve(self, workspace: QpWorkspace) -> QpSolution:
+        """Solves the active configuration's QP with daqp; checks exit flag and finiteness.
 
         The torque-limit rows are first left out; if that solution satisfies them it is
         also the optimum of the full QP (adding constraints that hold at the optimum of
         a convex relaxation does not move it), otherwise the full QP is solved.
         """
-        n = self.num_variables
+        buffers = workspace.layouts[workspace.active]
+        n = buffers.H.shape[0]
         start, stop = buffers.torque_row_start, buffers.num_rows
         x, exitflag, iterations = self._daqp(buffers, start)
         if exitflag == DAQP_OPTIMAL and np.all(np.isfinite(x)):
@@ -288,24 +320,26 @@ class InverseDynamicsQp:
                 x, exitflag, more = self._daqp(buffers, stop)
                 iterations += more
         ok = exitflag == DAQP_OPTIMAL and x.shape == (n,) and bool(np.all(np.isfinite(x)))
+        full = np.zeros(self.num_variables)
         if ok:
             tau = self._B_T @ (buffers.dynamics @ x + buffers.bias)
             ok = bool(np.all(np.isfinite(tau)))
-        if not ok:
+        if ok:
+            full[buffers.full_index] = x
+        else:
             tau = np.zeros(self.na)
-            x = np.zeros(n)
         return QpSolution(
             success=ok,
             exitflag=int(exitflag),
             iterations=int(iterations),
-            vdot=x[self.slice_vdot].copy(),
-            lam=x[self.slice_lambda].copy(),
-            f_hand=x[self.slice_hand].copy(),
+            vdot=full[self.slice_vdot].copy(),
+            lam=full[self.slice_lambda].copy(),
+            f_hand=full[self.slice_hand].copy(),
             tau=tau,
         )
 
     def _daqp(self, buffers: QpBuffers, num_rows: int):
-        n = self.num_variables
+        n = buffers.H.shape[0]
         x, _, exitflag, info = daqp.solve(
             buffers.H, buffers.f, buffers.A[:num_rows], buffers.upper[: n + num_rows],
             buffers.lower[: n + num_rows], buffers.sense[: n + num_rows],
@@ -322,10 +356,14 @@ class InverseDynamicsQp:
 
 @dataclasses.dataclass
 class QpBuffers:
-    """Preallocated QP data: daqp's ``H, f, A, upper, lower, sense`` and the dynamics rows.
+    """Preallocated data of one compact QP: daqp's ``H, f, A, upper, lower, sense`` and
+    the dynamics rows ``D`` (nv x n) with ``bias``.
 
-    Only the first ``num_rows`` rows of A (and ``n + num_rows`` bounds) are in use this
-    tick; the torque-limit rows start at ``torque_row_start``.
+    ``full_index[j]`` is the full-layout index of compact variable j; ``lambda_columns``
+    the compact columns of each stance foot's edge coefficients (None in swing);
+    ``hand_columns`` those of the hand force (None when fixed to zero). Only the first
+    ``num_rows`` rows of A (and ``n + num_rows`` bounds) are in use; the torque-limit
+    rows start at ``torque_row_start``.
     """
 
     H: np.ndarray
@@ -336,5 +374,17 @@ class QpBuffers:
     sense: np.ndarray
     dynamics: np.ndarray
     bias: np.ndarray
+    full_index: np.ndarray
+    lambda_columns: tuple
+    hand_columns: slice | None
     torque_row_start: int = 0
     num_rows: int = 0
+
+
+@dataclasses.dataclass
+class QpWorkspace:
+    """One ``QpBuffers`` per (left stance, right stance, hand in QP) configuration and
+    the key of the one the last ``assemble`` filled."""
+
+    layouts: dict
+    active: tuple
