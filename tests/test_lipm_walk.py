@@ -71,6 +71,10 @@ def test_moderate_push_recovered_by_stepping_alone(in_place, direction, axis):
     pushed = log["footsteps"]
     assert pushed[1, 0] == pytest.approx(3.1) and reference[1, 0] == pytest.approx(3.1)
     assert abs(pushed[1, 1 + axis] - reference[1, 1 + axis]) > 0.02
+    # The push itself drives the plant's CoP out of the conservative box (the
+    # real foot takes it): the violation metric sees it, > 3 cm (the real foot
+    # reaches 0.054 m beyond the conservative box laterally, 0.099 m forward).
+    assert summary["max_zmp_violation_m"] > 0.03
     # And the walk settles: the push-direction velocity averages ~0 over the last 2 s.
     late = log["times_s"] >= 6.0
     assert abs(log["com_state"][late, 3 + axis].mean()) < 0.05

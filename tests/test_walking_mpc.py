@@ -108,6 +108,23 @@ def test_bad_solve_input_raises_before_the_solver(mpc, change, fragment):
     assert fragment in str(error.value)
 
 
+@pytest.mark.parametrize("schema, text, prefix", [
+    (RobotConfig, "mass_kg: .nan", "robot.mass_kg=nan"),
+    (GaitConfig, "single_support_s: -1.0", "gait.single_support_s=-1.0"),
+    (MpcConfig, "horizon_steps: 0", "mpc.horizon_steps=0"),
+    (PushConfig, "duration_s: -0.1", "push.duration_s=-0.1"),
+])
+def test_configs_load_from_yaml_and_validation_names_the_field(schema, text, prefix):
+    from pydrake.common.yaml import yaml_load_typed
+
+    assert yaml_load_typed(schema=schema, data="{}") == schema()  # all fields default
+    loaded = yaml_load_typed(schema=schema, data=text)  # the loader accepts bad values
+    with pytest.raises(ConfigError, match=prefix.replace(".", r"\.")):
+        loaded.validate()
+    overridden = yaml_load_typed(schema=MpcConfig, data="period_s: 0.05\nsolver: osqp")
+    assert overridden.validate().period_s == 0.05 and overridden.solver == "osqp"
+
+
 def test_push_config_validation_and_direction():
     with pytest.raises(ConfigError, match="push.force_n=-1.0"):
         PushConfig(force_n=-1.0).validate()

@@ -226,7 +226,7 @@ def run_lipm_walk(
     period = mpc.period_s
     ticks = int(math.floor(duration_s / period + 1e-9))
     plans = {}
-    iterator = range(1, ticks + 1)
+    iterator = range(ticks + 1)
     if progress:
         from tqdm import tqdm
 
