@@ -317,3 +317,79 @@ def test_gait_clock():
     assert state["touchdown_time_s"] == pytest.approx(3.1)
     assert 0.0 <= mpc.gait_state(3.0999999)["gait_phase"] < 1.0
     assert math.isclose(mpc.gait_state(3.1)["gait_phase"], 0.0, abs_tol=1e-9)
+
+
+def test_plan_matches_an_independent_symbolic_formulation():
+    """The MPC written out from the problem statement, solved by Clarabel, vs the plan.
+
+    Independent of the per-phase matrices: dynamics by repeated A x + B u, the
+    support foot of each sample from the touchdown times by hand, every
+    constraint and cost term spelled out symbolically.
+    """
+    from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+    wall = NoStepHalfPlane((-1.0, 0.0), -0.12)  # footsteps at x <= 0.12 m
+    mpc = WalkingMpc(no_step_half_planes=[wall])
+    cfg, gait = MpcConfig(), GaitConfig()
+    t0, delay, v_ref = 2.7, 3, np.array([0.1, 0.0])
+    state = np.array([[0.01, -0.03], [0.5, 0.12], [0.2, -0.1]])
+    right, left = np.array([0.0, -0.09]), np.array([0.0, 0.1])  # stance: right (landed 2.0)
+    plan = mpc.solve(t0, state, Footholds(left, right), delay, v_ref)
+    assert not plan.failed
+
+    T, N, h = 0.1, 16, 0.78
+    A, B = discrete_lipm(T)
+    half = 0.5 * 0.1 * np.array([0.22, 0.12])
+    prog = MathematicalProgram()
+    U = prog.NewContinuousVariables(N, 2, "U")
+    F = prog.NewContinuousVariables(2, 2, "F")  # footstep 2 (left, lands 3.1), 3 (right, 4.2)
+    S = prog.NewContinuousVariables(N, 2, "S")
+    cost = 0
+    for axis in range(2):
+        x = state[:, axis].astype(object)
+        for k in range(N):
+            x = A @ x + B * U[k, axis]
+            sample_time = t0 + (k + 1) * T
+            # Single support on a foot from 0.1 s after its touchdown; the double
+            # support sample keeps the previous stance foot.
+            if sample_time < 3.2 - 1e-9:
+                center = right[axis]
+            elif sample_time < 4.3 - 1e-9:
+                center = F[0, axis]
+            else:
+                center = F[1, axis]
+            zmp = x[0] - h / GRAVITY * x[2]
+            prog.AddLinearConstraint(zmp + S[k, axis] - center >= -half[axis])
+            prog.AddLinearConstraint(zmp + S[k, axis] - center <= half[axis])
+            cost += cfg.jerk_weight * U[k, axis] ** 2
+            cost += cfg.velocity_weight * (x[1] - v_ref[axis]) ** 2
+            cost += cfg.zmp_weight * (zmp - center) ** 2
+            cost += cfg.slack_weight * S[k, axis] ** 2
+            if k < delay:
+                prog.AddLinearConstraint(S[k, axis] == 0.0)
+            else:
+                prog.AddBoundingBoxConstraint(-0.5, 0.5, S[k, axis])
+    previous = [right, F[0], F[1]]
+    width = [+1.0, -1.0]  # left lands left of right, then right of left
+    for j in range(2):
+        dx = F[j, 0] - previous[j][0]
+        dy = F[j, 1] - previous[j][1]
+        prog.AddLinearConstraint(dx <= gait.max_step_length_m)
+        prog.AddLinearConstraint(dx >= -gait.max_step_length_m)
+        prog.AddLinearConstraint(width[j] * dy >= gait.min_step_width_m)
+        prog.AddLinearConstraint(width[j] * dy <= gait.max_step_width_m)
+        prog.AddLinearConstraint(-F[j, 0] >= -0.12)
+        cost += cfg.footstep_regularization_weight * (dx - v_ref[0] * 1.1) ** 2
+        cost += cfg.footstep_regularization_weight * (
+            dy - v_ref[1] * 1.1 - width[j] * gait.nominal_step_width_m) ** 2
+    prog.AddQuadraticCost(0.5 * cost, is_convex=True)
+    result = ClarabelSolver().Solve(prog)
+    assert result.is_success()
+    steps = result.GetSolution(F)
+    # Clarabel's interior point stops near 1e-8 relative; 1e-5 m is far below
+    # any physical scale and far above both solvers' errors.
+    np.testing.assert_allclose([s.position_xy for s in plan.footsteps], steps, atol=1e-5)
+    np.testing.assert_allclose(plan.com_jerk_xy, result.GetSolution(U), atol=1e-3)
+    np.testing.assert_allclose(plan.slack, result.GetSolution(S), atol=1e-5)
+    assert [s.side for s in plan.footsteps] == ["left", "right"]
+    assert [s.touchdown_time_s for s in plan.footsteps] == pytest.approx([3.1, 4.2])
