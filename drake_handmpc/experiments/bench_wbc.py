@@ -30,7 +30,8 @@ from drake_handmpc.validation import require_positive, require_positive_int
 
 TICK_TARGET_MS = 0.4
 RTF_TARGET = 1.5
-PARTS = ("kinematics", "assembly", "solve")
+PARTS = ("kinematics", "assembly", "solve")  # the controller's own work
+# Columns of WholeBodyController.tick_timings: inputs, kinematics, assembly, solve, total.
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -55,9 +56,16 @@ def _stats_ms(samples_s: np.ndarray) -> dict:
 
 
 def _split_stats(timings_s: np.ndarray) -> dict:
-    """Per-part and total statistics of a (ticks, 3) timing array."""
-    result = {part: _stats_ms(timings_s[:, i]) for i, part in enumerate(PARTS)}
-    result["total"] = _stats_ms(timings_s.sum(axis=1))
+    """Statistics of a (ticks, 5) ``tick_timings`` array.
+
+    ``compute`` is kinematics + assembly + solve; ``total`` the whole tick including
+    input evaluation (which runs upstream systems) and state bookkeeping.
+    """
+    timings_s = np.asarray(timings_s).reshape(-1, 5)
+    result = {part: _stats_ms(timings_s[:, i + 1]) for i, part in enumerate(PARTS)}
+    result["inputs"] = _stats_ms(timings_s[:, 0])
+    result["compute"] = _stats_ms(timings_s[:, 1:4].sum(axis=1))
+    result["total"] = _stats_ms(timings_s[:, 4])
     return result
 
 
@@ -149,7 +157,7 @@ def replay_ticks(record: dict, max_ticks: int) -> dict:
     states = record["_states"]
     states = states[np.all(np.isfinite(states), axis=1)]
     if states.shape[0] == 0:
-        return _split_stats(np.zeros((0, 3)))
+        return _split_stats(np.zeros((0, 5)))
     controller = WholeBodyController(plant, record["_scenario"].whole_body, record["_q0"],
                                      humanoid.SOLE_CORNERS_IN_SOLE)
     context = controller.CreateDefaultContext()
@@ -176,7 +184,7 @@ def _figure(records: list[dict], path: Path) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for record in records:
-        total_ms = record["_timings_s"].sum(axis=1) * 1e3
+        total_ms = record["_timings_s"][:, 4] * 1e3
         if total_ms.size:
             axes[0].hist(total_ms, bins=np.linspace(0, max(2.0, np.percentile(total_ms, 99)),
                                                     80),
@@ -227,28 +235,23 @@ def run(args) -> int:
         "targets": {
             "tick_median_ms_max": TICK_TARGET_MS,
             "walk_in_place_rtf_min": RTF_TARGET,
+            "note": "tick = whole controller update (inputs + compute + bookkeeping); "
+                    "compute = kinematics + assembly + solve",
         },
     }
+
+    def met(stats):
+        return stats["median_ms"] is not None and stats["median_ms"] <= TICK_TARGET_MS
+
     if walk is not None:
-        results["targets"]["tick_median_met_in_loop"] = bool(
-            walk["tick"]["total"]["median_ms"] is not None
-            and walk["tick"]["total"]["median_ms"] <= TICK_TARGET_MS
-        )
-        results["targets"]["tick_median_met_replay"] = bool(
-            walk["replay"]["total"]["median_ms"] is not None
-            and walk["replay"]["total"]["median_ms"] <= TICK_TARGET_MS
-        )
-        results["targets"]["rtf_met"] = bool(
-            walk["real_time_factor"] >= RTF_TARGET and not walk["fell"]
-        )
+        targets = results["targets"]
+        targets["tick_total_median_met_in_loop"] = met(walk["tick"]["total"])
+        targets["tick_compute_median_met_in_loop"] = met(walk["tick"]["compute"])
+        targets["tick_total_median_met_replay"] = met(walk["replay"]["total"])
+        targets["rtf_met"] = bool(walk["real_time_factor"] >= RTF_TARGET and not walk["fell"])
     (out / "results.json").write_text(json.dumps(results, indent=2))
 
     for record in records:
-        tick, rep = record["tick"]["total"], record["replay"]["total"]
-        parts = ", ".join(
-            f"{part} {record['tick'][part]['median_ms']:.3f}" for part in PARTS
-            if record["tick"][part]["median_ms"] is not None
-        )
         fall_time = record["fall_time_s"]
         fall_text = "" if fall_time is None else f" at {fall_time:.2f} s"
         print(
@@ -256,17 +259,23 @@ def run(args) -> int:
             f"{record['real_time_factor']:.2f}, fell={record['fell']}{fall_text}, "
             f"QP failures {record['qp_failures']}/{record['qp_solves']}"
         )
-        if tick["median_ms"] is not None:
-            print(f"  tick in loop: median {tick['median_ms']:.3f} ms, p90 {tick['p90_ms']:.3f}"
-                  f" ms ({parts})")
-        if rep["median_ms"] is not None:
-            print(f"  tick replay:  median {rep['median_ms']:.3f} ms, p90 {rep['p90_ms']:.3f} ms")
+        for label, stats in (("in loop", record["tick"]), ("replay ", record["replay"])):
+            if stats["total"]["median_ms"] is None:
+                continue
+            parts = ", ".join(f"{part} {stats[part]['median_ms']:.3f}"
+                              for part in ("inputs",) + PARTS)
+            print(f"  tick {label}: total median {stats['total']['median_ms']:.3f} ms, p90 "
+                  f"{stats['total']['p90_ms']:.3f} ms; compute median "
+                  f"{stats['compute']['median_ms']:.3f} ms ({parts} ms)")
     if walk is not None:
-        targets = results["targets"]
-        print(f"targets: tick median <= {TICK_TARGET_MS} ms in loop "
-              f"{'met' if targets['tick_median_met_in_loop'] else 'NOT met'}, replay "
-              f"{'met' if targets['tick_median_met_replay'] else 'NOT met'}; walk-in-place "
-              f"RTF >= {RTF_TARGET} {'met' if targets['rtf_met'] else 'NOT met'}")
+        def word(flag):
+            return "met" if flag else "NOT met"
+
+        print(f"targets: tick median <= {TICK_TARGET_MS} ms: in loop total "
+              f"{word(targets['tick_total_median_met_in_loop'])}, in loop compute "
+              f"{word(targets['tick_compute_median_met_in_loop'])}, replay total "
+              f"{word(targets['tick_total_median_met_replay'])}; walk-in-place RTF >= "
+              f"{RTF_TARGET} {word(targets['rtf_met'])}")
     print(f"wrote {out / 'results.json'} and {out / 'tick_times.png'}")
     return 0
 

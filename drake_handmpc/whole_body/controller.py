@@ -56,7 +56,10 @@ class ControllerStatus:
         solve_count: QP solves so far. failure_count: failed solves (or non-finite
             inputs) so far. consecutive_failures: failures since the last success.
         gravity_fallback_count: ticks that used gravity compensation.
-        kinematics_s, assembly_s, solve_s: wall time of the last tick's parts, seconds.
+        inputs_s, kinematics_s, assembly_s, solve_s: wall time of the last tick's parts
+            (input evaluation, which includes upstream systems; plant kinematics; tasks
+            and QP matrices; daqp), seconds. total_s: the whole tick, seconds. Timings
+            live in the scratch, not in state, so simulations stay deterministic.
     """
 
     outcome: int
@@ -66,15 +69,17 @@ class ControllerStatus:
     failure_count: int
     consecutive_failures: int
     gravity_fallback_count: int
+    inputs_s: float
     kinematics_s: float
     assembly_s: float
     solve_s: float
+    total_s: float
 
 
 # Indices into the ``counters`` discrete state group.
 _C_OUTCOME, _C_EXITFLAG, _C_ITER, _C_SOLVES, _C_FAILS, _C_CONSEC, _C_GRAVITY = range(7)
-_C_KIN, _C_ASM, _C_SOLVE = 7, 8, 9
-_NUM_COUNTERS = 10
+_NUM_COUNTERS = 7
+TIMING_COLUMNS = ("inputs", "kinematics", "assembly", "solve", "total")
 # ``swing_memory`` group: per foot [in_stance_last_tick, x, y, z, yaw].
 _SWING_STRIDE = 5
 
@@ -87,7 +92,8 @@ class _Scratch:
         self.kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
         self.buffers = qp.allocate()
         self.stack = task_lib.TaskStack.allocate(_MAX_TASK_ROWS, plant.num_velocities())
-        self.timings = np.zeros((MAX_TIMING_SAMPLES, 3))
+        # Wall times per tick (not state: they must not make simulations differ).
+        self.timings = np.zeros((MAX_TIMING_SAMPLES, len(TIMING_COLUMNS)))
         self.num_timings = 0
 
 
@@ -239,7 +245,8 @@ class WholeBodyController(LeafSystem):
         return self._last_good
 
     def tick_timings(self, context) -> np.ndarray:
-        """(ticks, 3) wall times [kinematics, assembly, solve] of every tick so far, s."""
+        """(ticks, 5) wall times of every tick so far, columns ``TIMING_COLUMNS``
+        (inputs, kinematics, assembly, solve, total), seconds."""
         scratch = self._get_scratch(context)
         return scratch.timings[: scratch.num_timings].copy()
 
@@ -248,10 +255,13 @@ class WholeBodyController(LeafSystem):
 
     def _calc_status(self, context, output) -> None:
         counters = context.get_discrete_state(self._counters).get_value()
-        output.set_value(_status_from_counters(counters))
+        scratch = self._get_scratch(context)
+        timing = scratch.timings[scratch.num_timings - 1] if scratch.num_timings else None
+        output.set_value(_status_from_counters(counters, timing))
 
     # ---------------------------------------------------------------- the tick
     def _tick(self, context, discrete_state) -> None:
+        t_enter = time.perf_counter()
         config = self._config
         counters = context.get_discrete_state(self._counters).get_value().copy()
         swing_memory = context.get_discrete_state(self._swing_memory).get_value().copy()
@@ -262,6 +272,7 @@ class WholeBodyController(LeafSystem):
         x = self._robot_state.Eval(context)
         com_desired = self._com_desired.Eval(context)
         mode, hand_target, f_desired, f_measured, normal = self._hand_inputs(context)
+        plan = self._plan_or_none(context)
         inputs_ok = bool(np.isfinite(
             np.sum(x) + np.sum(com_desired) + np.sum(hand_target) + np.sum(f_desired)
             + np.sum(f_measured) + np.sum(normal)
@@ -277,14 +288,15 @@ class WholeBodyController(LeafSystem):
 
         u = None
         accelerations = np.zeros(self._nv)
-        timing = np.zeros(3)
+        timing = np.zeros(len(TIMING_COLUMNS))
+        t0 = time.perf_counter()
+        timing[0] = t0 - t_enter
         if inputs_ok:
-            t0 = time.perf_counter()
             kin = scratch.kin
             compute_kinematics(self._plant, scratch.plant_context, self._frames, kin, q, v,
                                with_hand=mode != HandMode.IDLE)
             t1 = time.perf_counter()
-            phase = task_lib.support_phase_from_plan(self._plan_or_none(context))
+            phase = task_lib.support_phase_from_plan(plan)
             self._update_swing_memory(phase, kin, swing_memory)
             hand_in_qp = config.hand_force_mode == "in_qp" and mode == HandMode.IN_CONTACT
             R_WC = _surface_frame(normal, f_desired) if hand_in_qp else np.eye(3)
@@ -301,7 +313,7 @@ class WholeBodyController(LeafSystem):
             t2 = time.perf_counter()
             solution = self._qp.solve(scratch.buffers)
             t3 = time.perf_counter()
-            timing[:] = (t1 - t0, t2 - t1, t3 - t2)
+            timing[1:4] = (t1 - t0, t2 - t1, t3 - t2)
             counters[_C_SOLVES] += 1
             counters[_C_EXITFLAG] = solution.exitflag
             counters[_C_ITER] = solution.iterations
@@ -330,16 +342,15 @@ class WholeBodyController(LeafSystem):
                 counters[_C_OUTCOME] = TickOutcome.GRAVITY_COMPENSATION
                 counters[_C_GRAVITY] += 1
                 u = self._gravity_compensation(scratch, q, v, inputs_ok)
-        counters[_C_KIN: _C_SOLVE + 1] = timing
-        if scratch.num_timings < MAX_TIMING_SAMPLES:
-            scratch.timings[scratch.num_timings] = timing
-            scratch.num_timings += 1
-
         discrete_state.get_mutable_vector(self._actuation_state).SetFromVector(u)
         discrete_state.get_mutable_vector(self._counters).SetFromVector(counters)
         discrete_state.get_mutable_vector(self._swing_memory).SetFromVector(swing_memory)
         discrete_state.get_mutable_vector(self._accelerations).SetFromVector(accelerations)
         discrete_state.get_mutable_vector(self._last_good).SetFromVector(last_good)
+        timing[4] = time.perf_counter() - t_enter
+        if scratch.num_timings < MAX_TIMING_SAMPLES:
+            scratch.timings[scratch.num_timings] = timing
+            scratch.num_timings += 1
 
     def _hand_inputs(self, context):
         """Hand mode and vectors; unconnected ports read as idle / zero.
@@ -428,7 +439,8 @@ class WholeBodyController(LeafSystem):
         return u if np.all(np.isfinite(u)) else np.zeros(self._na)
 
 
-def _status_from_counters(counters: np.ndarray) -> ControllerStatus:
+def _status_from_counters(counters: np.ndarray, timing=None) -> ControllerStatus:
+    timing = np.zeros(len(TIMING_COLUMNS)) if timing is None else timing
     return ControllerStatus(
         outcome=int(counters[_C_OUTCOME]),
         qp_exitflag=int(counters[_C_EXITFLAG]),
@@ -437,9 +449,11 @@ def _status_from_counters(counters: np.ndarray) -> ControllerStatus:
         failure_count=int(counters[_C_FAILS]),
         consecutive_failures=int(counters[_C_CONSEC]),
         gravity_fallback_count=int(counters[_C_GRAVITY]),
-        kinematics_s=float(counters[_C_KIN]),
-        assembly_s=float(counters[_C_ASM]),
-        solve_s=float(counters[_C_SOLVE]),
+        inputs_s=float(timing[0]),
+        kinematics_s=float(timing[1]),
+        assembly_s=float(timing[2]),
+        solve_s=float(timing[3]),
+        total_s=float(timing[4]),
     )
 
 
