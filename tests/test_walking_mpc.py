@@ -346,9 +346,10 @@ def test_plan_matches_an_independent_symbolic_formulation():
     S = prog.NewContinuousVariables(N, 2, "S")
     cost = 0
     for axis in range(2):
-        x = state[:, axis].astype(object)
+        x = [float(value) for value in state[:, axis]]
         for k in range(N):
-            x = A @ x + B * U[k, axis]
+            # Scalar loops: numpy's object matmul warns on symbolic entries.
+            x = [sum(A[i, j] * x[j] for j in range(3)) + B[i] * U[k, axis] for i in range(3)]
             sample_time = t0 + (k + 1) * T
             # Single support on a foot from 0.1 s after its touchdown; the double
             # support sample keeps the previous stance foot.
