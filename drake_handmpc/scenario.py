@@ -430,18 +430,76 @@ class DiagramHandles:
 def _add_ground(plant, friction_mu: float) -> None:
     from pydrake.geometry import Box
     from pydrake.math import RigidTransform
-    from pydrake.multibody.plant import CoulombFriction
 
     # A 40 m x 40 m slab with its top at z = 0 (a HalfSpace would do the same for point
     # contact, but makes SAP warn about deformable contact on every build).
     X_WG = RigidTransform([0.0, 0.0, -0.5])
     slab = Box(40.0, 40.0, 1.0)
     plant.RegisterCollisionGeometry(
-        plant.world_body(), X_WG, slab, "ground", CoulombFriction(friction_mu, friction_mu)
+        plant.world_body(), X_WG, slab, "ground", _rigid_properties(friction_mu)
     )
     plant.RegisterVisualGeometry(
         plant.world_body(), X_WG, slab, "ground_visual", np.array([0.5, 0.5, 0.45, 1.0])
     )
+
+# Hand hydroelastic material (used only with contact_model "hydroelastic_with_fallback"):
+# a soft rubber-like cover. Modulus in Pa, Hunt-Crossley dissipation in s/m, mesh
+# resolution hint in m.
+HAND_HYDROELASTIC_MODULUS_PA = 1e6
+HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M = 5.0
+HAND_MESH_RESOLUTION_M = 0.01
+
+
+def _rigid_properties(friction_mu: float):
+    """Proximity properties of the environment: friction, and rigid hydroelastic (which
+    only matters under the hydroelastic contact model; point contact ignores it)."""
+    from pydrake.geometry import (
+        AddContactMaterial,
+        AddRigidHydroelasticProperties,
+        ProximityProperties,
+    )
+    from pydrake.multibody.plant import CoulombFriction
+
+    properties = ProximityProperties()
+    AddContactMaterial(friction=CoulombFriction(friction_mu, friction_mu),
+                       properties=properties)
+    AddRigidHydroelasticProperties(properties)
+    return properties
+
+
+def _assign_robot_materials(plant, scene_graph, instance, scenario: "Scenario") -> None:
+    """Sets the robot's contact friction so every contact has exactly the configured mu.
+
+    Drake combines two friction coefficients as 2 a b / (a + b); giving the feet the
+    ground's mu and the hands the wall's makes the combination that mu. With the
+    hydroelastic model the hands also get a compliant hydroelastic cover (the feet keep
+    point contact at their corner spheres, by fallback).
+    """
+    from pydrake.geometry import (
+        AddCompliantHydroelasticProperties,
+        ProximityProperties,
+        RoleAssign,
+    )
+    from pydrake.multibody.plant import CoulombFriction
+
+    from drake_handmpc import humanoid
+
+    inspector = scene_graph.model_inspector()
+    source_id = plant.get_source_id()
+    materials = {name: scenario.simulation.ground_friction_mu for name in humanoid.FOOT_BODIES}
+    materials.update({name: scenario.wall.friction_mu for name in humanoid.HAND_BODIES})
+    hydroelastic = scenario.simulation.contact_model != "point"
+    for body_name, mu in materials.items():
+        body = plant.GetBodyByName(body_name, instance)
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            properties = ProximityProperties(inspector.GetProximityProperties(geometry_id))
+            properties.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+            if hydroelastic and body_name in humanoid.HAND_BODIES:
+                AddCompliantHydroelasticProperties(
+                    HAND_MESH_RESOLUTION_M, HAND_HYDROELASTIC_MODULUS_PA, properties)
+                properties.UpdateProperty("material", "hunt_crossley_dissipation",
+                                          HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M)
+            scene_graph.AssignRole(source_id, geometry_id, properties, RoleAssign.kReplace)
 
 
 def _add_wall(plant, wall: WallConfig) -> None:
@@ -449,7 +507,6 @@ def _add_wall(plant, wall: WallConfig) -> None:
     geometry with the wall's friction, and one small visual-only sphere per candidate."""
     from pydrake.geometry import Box, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
-    from pydrake.multibody.plant import CoulombFriction
     from pydrake.multibody.tree import SpatialInertia
 
     instance = plant.AddModelInstance("wall")
@@ -462,7 +519,7 @@ def _add_wall(plant, wall: WallConfig) -> None:
     X_AB = RigidTransform([-0.5 * thickness, 0.0, 0.5 * height])  # box centre in A
     box = Box(thickness, width, height)
     plant.RegisterCollisionGeometry(
-        body, X_AB, box, "wall_collision", CoulombFriction(wall.friction_mu, wall.friction_mu)
+        body, X_AB, box, "wall_collision", _rigid_properties(wall.friction_mu)
     )
     plant.RegisterVisualGeometry(body, X_AB, box, "wall_visual",
                                  np.array([0.75, 0.7, 0.6, 0.6]))
@@ -544,6 +601,7 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
     if scenario.wall.enabled:
         _add_wall(plant, scenario.wall)
     instance = humanoid.add_humanoid(plant, scene_graph)
+    _assign_robot_materials(plant, scene_graph, instance, scenario)
     plant.Finalize()
     q0 = humanoid.nominal_positions(
         plant, instance, x_W=scenario.initial_position_m[0], y_W=scenario.initial_position_m[1],

@@ -381,3 +381,31 @@ def test_hand_force_metrics_by_hand():
     assert metrics["hand_force_rms_error_n"] == pytest.approx(np.sqrt(18.0))
     assert metrics["hand_normal_force_error_max_ratio"] == pytest.approx(0.1)
     assert metrics["hand_tangential_over_normal_max"] == pytest.approx(3.0 / 33.0)
+
+
+@pytest.mark.parametrize("contact_model", ["point", "hydroelastic_with_fallback"])
+def test_contact_materials_give_the_configured_friction(contact_model):
+    from pydrake.geometry import Role
+
+    text = ("{wall: {friction_mu: 0.3}, simulation: {ground_friction_mu: 0.8, "
+            f"contact_model: {contact_model}}}}}")
+    scenario = load_scenario(scenario_name="reach", scenario_text=text)
+    _, handles = build_diagram(scenario)
+    inspector = handles.scene_graph.model_inspector()
+    mu = {}
+    hydroelastic = {}
+    for geometry_id in inspector.GetAllGeometryIds(Role.kProximity):
+        properties = inspector.GetProximityProperties(geometry_id)
+        name = inspector.GetName(geometry_id).split("::")[-1]
+        mu[name] = properties.GetProperty("material", "coulomb_friction").static_friction()
+        hydroelastic[name] = properties.HasGroup("hydroelastic")
+
+    def combined(a, b):  # Drake's combination of two friction coefficients
+        return 2 * a * b / (a + b)
+
+    for side in ("left", "right"):
+        assert combined(mu[f"{side}_hand_collision"], mu["wall_collision"]) == pytest.approx(0.3)
+        assert combined(mu[f"{side}_foot_corner_0"], mu["ground"]) == pytest.approx(0.8)
+        # Feet stay point contact (tiny corner spheres) under either model.
+        assert not hydroelastic[f"{side}_foot_corner_0"]
+        assert hydroelastic[f"{side}_hand_collision"] == (contact_model != "point")
