@@ -23,7 +23,7 @@ from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
 from drake_handmpc.whole_body.qp import InverseDynamicsQp
 
-MAX_TIMING_SAMPLES = 200_000
+MAX_TIMING_SAMPLES = 30_000  # a ring: the last 30 s at 1 kHz (1.2 MB per context)
 _MAX_TASK_ROWS = 3 + 6 + 3 + 3 + 3 + 64  # CoM, swing, pelvis, torso, hand, posture
 
 
@@ -180,7 +180,6 @@ class WholeBodyController(LeafSystem):
             config.hand_friction_mu, config.qp_iteration_limit,
         )
         self._quaternion_start = _floating_quaternion_start(plant, model_instance_name)
-        self._damping_actuated = frames.joint_damping[frames.actuated_v_index]
 
         # Inputs.
         self._robot_state = self.DeclareVectorInputPort("robot_state", nq + nv)
@@ -245,10 +244,15 @@ class WholeBodyController(LeafSystem):
         return self._last_good
 
     def tick_timings(self, context) -> np.ndarray:
-        """(ticks, 5) wall times of every tick so far, columns ``TIMING_COLUMNS``
-        (inputs, kinematics, assembly, solve, total), seconds."""
+        """(ticks, 5) wall times of the ticks so far (at most the last
+        ``MAX_TIMING_SAMPLES``, oldest first), columns ``TIMING_COLUMNS`` (inputs,
+        kinematics, assembly, solve, total), seconds."""
         scratch = self._get_scratch(context)
-        return scratch.timings[: scratch.num_timings].copy()
+        count = scratch.num_timings
+        if count <= MAX_TIMING_SAMPLES:
+            return scratch.timings[:count].copy()
+        split = count % MAX_TIMING_SAMPLES
+        return np.vstack([scratch.timings[split:], scratch.timings[:split]])
 
     def _get_scratch(self, context) -> _Scratch:
         return self._scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
@@ -256,7 +260,9 @@ class WholeBodyController(LeafSystem):
     def _calc_status(self, context, output) -> None:
         counters = context.get_discrete_state(self._counters).get_value()
         scratch = self._get_scratch(context)
-        timing = scratch.timings[scratch.num_timings - 1] if scratch.num_timings else None
+        timing = None
+        if scratch.num_timings:
+            timing = scratch.timings[(scratch.num_timings - 1) % MAX_TIMING_SAMPLES]
         output.set_value(_status_from_counters(counters, timing))
 
     # ---------------------------------------------------------------- the tick
@@ -348,9 +354,8 @@ class WholeBodyController(LeafSystem):
         discrete_state.get_mutable_vector(self._accelerations).SetFromVector(accelerations)
         discrete_state.get_mutable_vector(self._last_good).SetFromVector(last_good)
         timing[4] = time.perf_counter() - t_enter
-        if scratch.num_timings < MAX_TIMING_SAMPLES:
-            scratch.timings[scratch.num_timings] = timing
-            scratch.num_timings += 1
+        scratch.timings[scratch.num_timings % MAX_TIMING_SAMPLES] = timing
+        scratch.num_timings += 1
 
     def _hand_inputs(self, context):
         """Hand mode and vectors; unconnected ports read as idle / zero.
