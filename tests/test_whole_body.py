@@ -485,3 +485,53 @@ def test_short_walk_in_place_through_the_scenario_diagram():
     # CoM tracking of the plan: RMS within the issue's 2 cm.
     error = log.com[:, :2] - log.com_desired[:, :2]
     assert np.sqrt(np.mean(np.sum(error**2, axis=1))) < 0.02
+
+
+def test_feedback_law_adds_the_papers_hand_force_term(model):
+    """u(in contact) - u(reaching) = -B^T J_H^T (f_d + P (f_d - f_measured)): the paper's
+    tau = tau_qp + J_c^T (...) with f the force ON the robot, so the robot pushes with -f.
+    Same QP in both modes (hand_contact_kp = hand_kp), so only the law differs."""
+    plant, q0 = model
+    config = WholeBodyControllerConfig(hand_contact_kp=150.0, hand_kp=150.0,
+                                       force_feedback_gain=0.7)
+    controller = WholeBodyController(plant, config, q0, CORNERS)
+    v = np.zeros(plant.num_velocities())
+    com = np.r_[[-0.003, 0.0, 0.78], np.zeros(6)]
+    f_desired = np.array([0.0, 20.0, 0.0])
+    f_measured = np.array([1.0, 15.0, -2.0])
+    u = {}
+    for mode in (HandMode.REACHING, HandMode.IN_CONTACT):
+        context = _tick_once(controller, plant, q0, v, com, mode, f_desired, f_measured)
+        u[mode] = controller.GetOutputPort("actuation").Eval(context).copy()
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, q0)
+    world = plant.world_frame()
+    J_palm = plant.CalcJacobianTranslationalVelocity(
+        plant_context, JacobianWrtVariable.kV, plant.GetFrameByName("right_palm"),
+        np.zeros(3), world, world,
+    )
+    command = f_desired + 0.7 * (f_desired - f_measured)
+    expected = -plant.MakeActuationMatrix().T @ (J_palm.T @ command)
+    # Both QPs are solved to daqp's tolerance on identical data: 1e-8 N m.
+    np.testing.assert_allclose(u[HandMode.IN_CONTACT] - u[HandMode.REACHING], expected,
+                               atol=1e-8)
+    assert np.linalg.norm(expected) > 1.0  # the term is not trivially zero
+
+
+def test_support_phase_from_footstep_plan():
+    step = Footstep(position_xy=np.array([0.1, -0.1]), side="right", liftoff_time_s=1.0,
+                    touchdown_time_s=2.0)
+    plan = FootstepPlan(time_s=1.5, stance_side="left", stance_position_xy=np.zeros(2),
+                        swing_side="right", swing_start_xy=np.array([0.0, -0.1]),
+                        in_double_support=False, next_footstep=step, liftoff_time_s=1.0,
+                        touchdown_time_s=2.0, gait_phase=0.5)
+    phase = task_lib.support_phase_from_plan(plan)
+    assert phase.stance == (True, False)
+    assert phase.swing_foot == task_lib.RIGHT
+    np.testing.assert_array_equal(phase.touchdown_xy, [0.1, -0.1])
+    assert task_lib.support_phase_from_plan(None) == task_lib.DOUBLE_SUPPORT
+    assert task_lib.support_phase_from_plan(
+        dataclasses.replace(plan, in_double_support=True)).stance == (True, True)
+    # A malformed swing interval falls back to double support, the safe choice.
+    assert task_lib.support_phase_from_plan(
+        dataclasses.replace(plan, touchdown_time_s=0.5)).stance == (True, True)
