@@ -11,22 +11,24 @@ import argparse
 import importlib
 import sys
 
-# name -> (module, one-line help)
+_EXPERIMENTS = "drake_handmpc.experiments."
+
 COMMANDS: dict[str, tuple[str, str]] = {
-    "demo": ("drake_handmpc.experiments.demo", "the main job: push, reach the wall, recover"),
-    "lipm-walk": ("drake_handmpc.experiments.lipm_walk", "Stage-1 MPC walking the reduced LIPM plant"),
-    "bench-mpc": ("drake_handmpc.experiments.bench_mpc", "Stage-1 MPC solve times, two solvers"),
-    "bench-miqp": ("drake_handmpc.experiments.bench_miqp", "contact MIQP back ends (paper Table I)"),
-    "qp-compare": ("drake_handmpc.experiments.qp_compare", "QP1 vs QP2 sweep (paper Sec. V-B)"),
-    "lipm-push": ("drake_handmpc.experiments.lipm_push", "push toward a wall on the reduced model"),
-    "stand": ("drake_handmpc.experiments.humanoid_runs", "humanoid stands under the ID controller"),
-    "walk": ("drake_handmpc.experiments.humanoid_runs", "humanoid walks, driven by the Stage-1 MPC"),
-    "reach": ("drake_handmpc.experiments.humanoid_runs", "humanoid reaches a wall point, holds a force"),
-    "bench-wbc": ("drake_handmpc.experiments.bench_wbc", "whole-body controller tick and real-time factor"),
-    "push-sweep": ("drake_handmpc.experiments.push_sweep", "max recoverable impulse (paper Fig. 4)"),
-    "push-map": ("drake_handmpc.experiments.push_map", "push direction x gait phase robustness map"),
-    "bench-sweep": ("drake_handmpc.experiments.bench_sweep", "sweep executors, cases per second"),
+    "demo": ("demo", "the main job: push, reach the wall, recover"),
+    "lipm-walk": ("lipm_walk", "Stage-1 MPC walking the reduced LIPM plant"),
+    "bench-mpc": ("bench_mpc", "Stage-1 MPC solve times, two solvers"),
+    "bench-miqp": ("bench_miqp", "contact MIQP back ends (paper Table I)"),
+    "qp-compare": ("qp_compare", "QP1 vs QP2 sweep (paper Sec. V-B)"),
+    "lipm-push": ("lipm_push", "push toward a wall on the reduced model"),
+    "stand": ("humanoid_runs", "humanoid stands under the ID controller"),
+    "walk": ("humanoid_runs", "humanoid walks, driven by the Stage-1 MPC"),
+    "reach": ("humanoid_runs", "humanoid reaches a wall point, holds a force"),
+    "bench-wbc": ("bench_wbc", "whole-body controller tick and real-time factor"),
+    "push-sweep": ("push_sweep", "max recoverable impulse (paper Fig. 4)"),
+    "push-map": ("push_map", "push direction x gait phase robustness map"),
+    "bench-sweep": ("bench_sweep", "sweep executors, cases per second"),
 }
+"""Subcommand -> (module under drake_handmpc.experiments, one-line help)."""
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -36,7 +38,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     for name, (module_name, help_text) in COMMANDS.items():
         subparser = subparsers.add_parser(name, help=help_text, description=help_text)
         if name == command:
-            module = importlib.import_module(module_name)
+            module = importlib.import_module(_EXPERIMENTS + module_name)
             if _takes_name(module):
                 module.add_arguments(subparser, name)
             else:
@@ -59,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    module = importlib.import_module(COMMANDS[args.command][0])
+    module = importlib.import_module(_EXPERIMENTS + COMMANDS[args.command][0])
     return int(module.run(args) or 0)
 
 

@@ -67,7 +67,7 @@ def require_finite_array(name: str, value, shape: Sequence[int | None] | None = 
         raise ConfigError(f"{name}={value!r} must be an array of numbers") from None
     if shape is not None:
         if array.ndim != len(shape) or any(
-            want is not None and have != want for have, want in zip(array.shape, shape)
+            want is not None and have != want for have, want in zip(array.shape, shape, strict=True)
         ):
             raise ConfigError(
                 f"{name} has shape {array.shape}, expected {tuple(shape)}"

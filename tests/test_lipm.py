@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from drake_handmpc import ConfigError
-from drake_handmpc import lipm
+from drake_handmpc import ConfigError, lipm
 from drake_handmpc.lipm import GRAVITY
 
 MASS = 62.5  # kg, the paper's robot
@@ -46,32 +45,34 @@ def test_zmp_hand_is_newton_euler_foot_cop():
     np.testing.assert_allclose(actual, expected, atol=1e-9, rtol=0)
 
 
-def test_foot_cop_with_two_explicit_feet():
-    # Distribute the required foot wrench onto two support points and recompute the CoP
-    # as a weighted mean of the points: a second, fully explicit construction.
+def test_foot_cop_from_explicit_corner_forces():
+    # A second, explicit construction: find vertical forces at the four corners of a large
+    # sole (z = 0) that balance Newton's z row and Euler's x, y rows, then take the CoP as
+    # the force-weighted mean of the corners. Minimum-norm solution of a 3 x 4 system.
     rng = np.random.default_rng(7)
     com, cdd, p, f = _random_cases(rng, 50)
-    cop = lipm.zmp_hand(MASS, com, cdd, p, f)
-    total_fz = MASS * GRAVITY - f[:, 2]
-    left = cop + np.array([0.1, 0.12])
-    right = cop - np.array([0.1, 0.12])
-    # Equal vertical forces at points symmetric about the CoP must give the CoP back.
-    weighted = (left * (total_fz[:, None] / 2) + right * (total_fz[:, None] / 2)) / total_fz[:, None]
-    np.testing.assert_allclose(weighted, cop, atol=1e-12)
-    # And the moment about the origin from those two point forces matches Euler's equation.
-    moment_x = (left[:, 1] + right[:, 1]) * total_fz / 2
+    corners = np.array([[-2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]])  # m
     total = MASS * np.column_stack([cdd, np.full(len(com), GRAVITY)])
-    euler = np.cross(com, total) - np.cross(p, f)
-    np.testing.assert_allclose(moment_x, euler[:, 0], rtol=1e-9, atol=1e-6)
+    moment = np.cross(com, total) - np.cross(p, f)  # foot moment about the origin
+    foot_fz = total[:, 2] - f[:, 2]
+    # Rows: sum f_i = F_z; sum y_i f_i = M_x; -sum x_i f_i = M_y.
+    A = np.vstack([np.ones(4), corners[:, 1], -corners[:, 0]])
+    for k in range(len(com)):
+        b = np.array([foot_fz[k], moment[k, 0], moment[k, 1]])
+        corner_fz = np.linalg.lstsq(A, b, rcond=None)[0]
+        np.testing.assert_allclose(A @ corner_fz, b, rtol=0, atol=1e-8)  # exactly balanced
+        cop = corner_fz @ corners / np.sum(corner_fz)
+        np.testing.assert_allclose(
+            lipm.zmp_hand(MASS, com[k], cdd[k], p[k], f[k]), cop, atol=1e-9
+        )
 
 
 def test_zero_hand_force_gives_lipm_zmp():
     rng = np.random.default_rng(3)
     com, cdd, p, _ = _random_cases(rng, 100)
     zero = np.zeros((100, 3))
-    np.testing.assert_allclose(
-        lipm.zmp_hand(MASS, com, cdd, p, zero), lipm.zmp_lipm(com[:, :2], com[:, 2], cdd), atol=1e-12
-    )
+    expected = lipm.zmp_lipm(com[:, :2], com[:, 2], cdd)
+    np.testing.assert_allclose(lipm.zmp_hand(MASS, com, cdd, p, zero), expected, atol=1e-12)
     np.testing.assert_allclose(lipm.delta_zmp(MASS, com, cdd, p, zero), 0.0, atol=1e-15)
 
 
@@ -123,8 +124,12 @@ def test_prediction_matrices_match_simulation():
         states.append(x.copy())
     states = np.array(states)
     P = lipm.prediction_matrices(T, N, h)
-    np.testing.assert_allclose(P.position_state @ x0 + P.position_jerk @ jerk, states[:, 0], atol=1e-12)
-    np.testing.assert_allclose(P.velocity_state @ x0 + P.velocity_jerk @ jerk, states[:, 1], atol=1e-12)
+    np.testing.assert_allclose(
+        P.position_state @ x0 + P.position_jerk @ jerk, states[:, 0], atol=1e-12
+    )
+    np.testing.assert_allclose(
+        P.velocity_state @ x0 + P.velocity_jerk @ jerk, states[:, 1], atol=1e-12
+    )
     np.testing.assert_allclose(
         P.acceleration_state @ x0 + P.acceleration_jerk @ jerk, states[:, 2], atol=1e-12
     )
@@ -138,7 +143,9 @@ def test_discrete_lipm_matches_continuous_integration():
     x = np.array([0.1, -0.2, 0.3])
     j = 1.7
     T = 0.05
-    expected = np.array(
-        [x[0] + x[1] * T + x[2] * T**2 / 2 + j * T**3 / 6, x[1] + x[2] * T + j * T**2 / 2, x[2] + j * T]
-    )
+    expected = np.array([
+        x[0] + x[1] * T + x[2] * T**2 / 2 + j * T**3 / 6,
+        x[1] + x[2] * T + j * T**2 / 2,
+        x[2] + j * T,
+    ])
     np.testing.assert_allclose(A @ x + B * j, expected, atol=1e-15)
