@@ -110,9 +110,18 @@ def zmp_lipm(com_xy, com_z, com_acceleration_xy, gravity: float = GRAVITY) -> np
     return c_xy - c_z * cdd_xy / gravity
 
 
-def _hand_denominator(mass, hand_force) -> np.ndarray:
-    f_z = np.asarray(hand_force, dtype=float)[..., 2]
-    return np.asarray(mass, dtype=float) * GRAVITY - f_z
+def _hand_arguments(mass, com_position, com_acceleration_xy, hand_point, hand_force):
+    """The eq. 3 / eq. 7 arguments as float arrays and ``m g - f_z``, checked to be > 0."""
+    c = np.asarray(com_position, dtype=float)
+    cdd = np.asarray(com_acceleration_xy, dtype=float)
+    p = np.asarray(hand_point, dtype=float)
+    f = np.asarray(hand_force, dtype=float)
+    denominator = np.asarray(mass, dtype=float) * GRAVITY - f[..., 2]
+    if np.any(denominator <= 0.0):
+        raise ConfigError(
+            f"hand_force f_z={np.max(f[..., 2])!r} leaves m g - f_z <= 0: the feet carry no load"
+        )
+    return c, cdd, p, f, denominator
 
 
 def zmp_hand(mass, com_position, com_acceleration_xy, hand_point, hand_force) -> np.ndarray:
@@ -130,15 +139,9 @@ def zmp_hand(mass, com_position, com_acceleration_xy, hand_point, hand_force) ->
         (..., 2) ZMP in m. Raises ConfigError where ``m g - f_z <= 0`` (the
         feet would carry no weight and the ZMP is undefined).
     """
-    c = np.asarray(com_position, dtype=float)
-    cdd = np.asarray(com_acceleration_xy, dtype=float)
-    p = np.asarray(hand_point, dtype=float)
-    f = np.asarray(hand_force, dtype=float)
-    denominator = _hand_denominator(mass, f)
-    if np.any(denominator <= 0.0):
-        raise ConfigError(
-            f"hand_force f_z={np.max(f[..., 2])!r} leaves m g - f_z <= 0: the feet carry no load"
-        )
+    c, cdd, p, f, denominator = _hand_arguments(
+        mass, com_position, com_acceleration_xy, hand_point, hand_force
+    )
     m = np.asarray(mass, dtype=float)[..., None]
     numerator = (
         m * GRAVITY * c[..., :2]
@@ -156,15 +159,9 @@ def delta_zmp(mass, com_position, com_acceleration_xy, hand_point, hand_force) -
 
     Same arguments and units as :func:`zmp_hand`; returns (..., 2) in m.
     """
-    c = np.asarray(com_position, dtype=float)
-    cdd = np.asarray(com_acceleration_xy, dtype=float)
-    p = np.asarray(hand_point, dtype=float)
-    f = np.asarray(hand_force, dtype=float)
-    denominator = _hand_denominator(mass, f)
-    if np.any(denominator <= 0.0):
-        raise ConfigError(
-            f"hand_force f_z={np.max(f[..., 2])!r} leaves m g - f_z <= 0: the feet carry no load"
-        )
+    c, cdd, p, f, denominator = _hand_arguments(
+        mass, com_position, com_acceleration_xy, hand_point, hand_force
+    )
     lever = c[..., :2] - c[..., 2:3] * cdd / GRAVITY - p[..., :2]
     numerator = p[..., 2:3] * f[..., :2] + lever * f[..., 2:3]
     return numerator / denominator[..., None]
