@@ -281,6 +281,8 @@ class Scenario:
     # Start pose of the robot: midpoint of the soles (x, y) in meters, heading in radians.
     initial_position_m: list[float] = field(default_factory=lambda: [0.0, 0.0])
     initial_yaw_rad: float = 0.0
+    # False disables the hand contact planner (the demo's --no-hand): stepping alone.
+    hand_enabled: bool = True
     robot: RobotConfig = field(default_factory=RobotConfig)
     gait: GaitConfig = field(default_factory=GaitConfig)
     mpc: MpcConfig = field(default_factory=MpcConfig)
@@ -424,6 +426,8 @@ class DiagramHandles:
     walking_mpc: typing.Any = None
     reach: typing.Any = None
     footstep_vector: typing.Any = None
+    hand_planner: typing.Any = None
+    hand_adapter: typing.Any = None
     loggers: dict = field(default_factory=dict)
 
 
@@ -661,7 +665,7 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
             WalkingMpcSystem, scenario, plant, q0, instance))
         builder.Connect(com_estimator.get_com_state_output_port(),
                         walking_mpc.GetInputPort("com_state"))
-        if connect_hand:
+        if connect_hand and scenario.task == "walk":
             zero_delay = builder.AddNamedSystem("reach_delay_steps", ConstantVectorSource([0.0]))
             builder.Connect(zero_delay.get_output_port(),
                             walking_mpc.GetInputPort("reach_delay_steps"))
@@ -703,6 +707,12 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
         for name in ("hand_mode", "hand_target", "hand_force_desired", "hand_contact_normal"):
             builder.Connect(reach.GetOutputPort(name), controller.GetInputPort(name))
 
+    hand_planner = None
+    hand_adapter = None
+    if scenario.task == "demo" and connect_hand:
+        hand_planner, hand_adapter = _add_hand_planner(
+            builder, scenario, plant, instance, controller, walking_mpc, com_estimator, sensor)
+
     builder.ExportOutput(plant.get_state_output_port(), "robot_state")
     builder.ExportOutput(com_estimator.get_com_state_output_port(), "com_state")
     builder.ExportOutput(com_desired_port, "com_desired")
@@ -738,6 +748,16 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
             reach.get_hand_force_desired_output_port(), builder, log_period)
         loggers["hand_target"] = LogVectorOutput(reach.get_hand_target_output_port(), builder,
                                                  log_period)
+    if hand_planner is not None:
+        loggers["hand_mode"] = LogVectorOutput(hand_planner.GetOutputPort("hand_mode"), builder,
+                                               log_period)
+        loggers["hand_force_desired"] = LogVectorOutput(
+            hand_planner.GetOutputPort("hand_force_desired"), builder, log_period)
+        loggers["hand_target"] = LogVectorOutput(hand_adapter.GetOutputPort("hand_target"),
+                                                 builder, log_period)
+        loggers["chosen_contact"] = LogVectorOutput(
+            hand_planner.GetOutputPort("chosen_contact"), builder, log_period)
+        builder.ExportOutput(hand_planner.GetOutputPort("planner_status"), "planner_status")
     for name, logger in loggers.items():
         logger.set_name(f"log_{name}")
 
@@ -745,8 +765,51 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
         plant=plant, scene_graph=scene_graph, humanoid=instance, q0=q0, controller=controller,
         hand_force_sensor=sensor, com_estimator=com_estimator, push=push,
         fall_monitor=fall_monitor, com_reference=com_reference, walking_mpc=walking_mpc,
-        reach=reach, footstep_vector=footstep_vector, loggers=loggers,
+        reach=reach, footstep_vector=footstep_vector, hand_planner=hand_planner,
+        hand_adapter=hand_adapter, loggers=loggers,
     )
+
+
+def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mpc,
+                      com_estimator, sensor):
+    """Stage 2 (issue 5): the hand contact planner between the MPC and the controller."""
+    from drake_handmpc import humanoid
+    from drake_handmpc.systems.hand_contact_planner_system import HandContactPlannerSystem
+    from drake_handmpc.systems.scenario_sources import HandPlannerAdapter
+
+    candidates = scenario.wall.contact_candidates() if scenario.wall.enabled else []
+    side = scenario.whole_body.hand
+    planner = builder.AddNamedSystem("hand_planner", HandContactPlannerSystem(
+        candidates, scenario.contact_planner, scenario.robot,
+        mpc_period_s=scenario.mpc.period_s, horizon_steps=scenario.mpc.horizon_steps,
+        enabled=scenario.hand_enabled,
+    ))
+    adapter = builder.AddNamedSystem("hand_adapter", HandPlannerAdapter(
+        plant, plant.GetFrameByName(f"{side}_palm", instance),
+        plant.GetFrameByName(f"{side}_shoulder", instance),
+        [c.normal for c in candidates], humanoid.HAND_RADIUS_M,
+    ))
+    builder.Connect(plant.get_state_output_port(), adapter.GetInputPort("robot_state"))
+    builder.Connect(sensor.get_hand_force_measured_output_port(),
+                    adapter.GetInputPort("hand_force_measured"))
+    builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
+                    planner.GetInputPort("walking_plan"))
+    builder.Connect(com_estimator.get_com_state_output_port(), planner.GetInputPort("com_state"))
+    for name in ("hand_position", "shoulder_position", "hand_contact"):
+        builder.Connect(adapter.GetOutputPort(name), planner.GetInputPort(name))
+    builder.Connect(planner.GetOutputPort("chosen_contact"),
+                    adapter.GetInputPort("chosen_contact"))
+    builder.Connect(planner.GetOutputPort("hand_target"),
+                    adapter.GetInputPort("planner_hand_target"))
+    builder.Connect(planner.GetOutputPort("reach_delay_steps"),
+                    walking_mpc.GetInputPort("reach_delay_steps"))
+    builder.Connect(planner.GetOutputPort("hand_mode"), controller.GetInputPort("hand_mode"))
+    builder.Connect(planner.GetOutputPort("hand_force_desired"),
+                    controller.GetInputPort("hand_force_desired"))
+    builder.Connect(adapter.GetOutputPort("hand_target"), controller.GetInputPort("hand_target"))
+    builder.Connect(adapter.GetOutputPort("hand_contact_normal"),
+                    controller.GetInputPort("hand_contact_normal"))
+    return planner, adapter
 
 
 def _nominal_com(plant, q0) -> np.ndarray:
@@ -822,6 +885,8 @@ class SimulationLog:
     fell: bool
     fall_time_s: float
     error: str = ""
+    # (T,) the hand planner's chosen candidate index (-1: none); empty without a planner.
+    chosen_contact: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def save_npz(self, path) -> Path:
         """Writes every field into one compressed ``.npz`` file; returns its path."""
@@ -963,6 +1028,8 @@ def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
         gravity_fallbacks=int(status.gravity_fallback_count), mpc_failures=int(mpc_failures),
         fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else -1.0,
         error=error,
+        chosen_contact=(read("chosen_contact", 1)[:, 0] if "chosen_contact" in handles.loggers
+                        else np.zeros(0)),
     )
 
 

@@ -407,3 +407,103 @@ class FootstepPlanVector(LeafSystem):
             values[5] = plan.gait_phase
             values[6:8] = plan.stance_position_xy
         output.SetFromVector(np.where(np.isfinite(values), values, 0.0))
+
+
+class HandPlannerAdapter(LeafSystem):
+    """Glue between the Stage-2 hand planner and the whole-body controller.
+
+    The planner reasons about contact points on surfaces; the controller moves the palm
+    (the hand sphere's centre). This system measures the palm and shoulder points,
+    senses contact from the wrist sensor, and turns the planner's surface point into a
+    palm target one hand radius out along the chosen candidate's normal.
+
+    .. pydrake_system::
+
+        name: HandPlannerAdapter
+        input_ports:
+        - robot_state
+        - hand_force_measured
+        - chosen_contact
+        - planner_hand_target
+        output_ports:
+        - hand_position
+        - shoulder_position
+        - hand_contact
+        - hand_target
+        - hand_contact_normal
+
+    Args:
+        plant: the MultibodyPlant. palm_frame, shoulder_frame: frames of the hand used.
+        candidate_normals: (N, 3) unit outward normals of the planner's candidates.
+        hand_radius_m: palm to contact surface, in meters.
+        contact_threshold_n: measured force norm that counts as contact, in newtons.
+    """
+
+    def __init__(self, plant, palm_frame, shoulder_frame, candidate_normals,
+                 hand_radius_m: float, contact_threshold_n: float = 2.0):
+        super().__init__()
+        self._plant = plant
+        self._palm_frame = palm_frame
+        self._shoulder_frame = shoulder_frame
+        normals = np.asarray(candidate_normals, dtype=float).reshape(-1, 3)
+        self._normals = require_finite_array("candidate_normals", normals, (None, 3)).copy()
+        self._radius = require_positive("hand_radius_m", hand_radius_m)
+        self._threshold = require_positive("contact_threshold_n", contact_threshold_n)
+        nx = plant.num_positions() + plant.num_velocities()
+        self._state_port = self.DeclareVectorInputPort("robot_state", nx)
+        self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
+        self._chosen_port = self.DeclareVectorInputPort("chosen_contact", 1)
+        self._target_in_port = self.DeclareVectorInputPort("planner_hand_target", 3)
+        self._scratch = self.DeclareCacheEntry(
+            "plant_context",
+            ValueProducer(
+                allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
+                calc=lambda context, value: None,
+            ),
+            prerequisites_of_calc={self.nothing_ticket()},
+        )
+        state_only = {self._state_port.ticket()}
+        self.DeclareVectorOutputPort(
+            "hand_position", 3, lambda c, o: o.SetFromVector(self._point(c, self._palm_frame)),
+            prerequisites_of_calc=state_only)
+        self.DeclareVectorOutputPort(
+            "shoulder_position", 3,
+            lambda c, o: o.SetFromVector(self._point(c, self._shoulder_frame)),
+            prerequisites_of_calc=state_only)
+        self.DeclareVectorOutputPort(
+            "hand_contact", 1, self._calc_contact,
+            prerequisites_of_calc={self._force_port.ticket()})
+        planner = {self._chosen_port.ticket(), self._target_in_port.ticket()}
+        self.DeclareVectorOutputPort("hand_target", 3, self._calc_target,
+                                     prerequisites_of_calc=planner)
+        self.DeclareVectorOutputPort("hand_contact_normal", 3, self._calc_normal,
+                                     prerequisites_of_calc={self._chosen_port.ticket()})
+
+    def _point(self, context, frame) -> np.ndarray:
+        x = self._state_port.Eval(context)
+        if not np.all(np.isfinite(x)):
+            return np.zeros(3)
+        scratch = self._scratch.get_mutable_cache_entry_value(context)
+        plant_context = scratch.GetMutableValueOrThrow()
+        self._plant.SetPositionsAndVelocities(plant_context, x)
+        return frame.CalcPoseInWorld(plant_context).translation().copy()
+
+    def _chosen_normal(self, context) -> np.ndarray | None:
+        index = int(round(self._chosen_port.Eval(context)[0]))
+        if 0 <= index < len(self._normals):
+            return self._normals[index]
+        return None
+
+    def _calc_contact(self, context, output):
+        force = np.asarray(self._force_port.Eval(context))
+        touching = np.all(np.isfinite(force)) and np.linalg.norm(force) >= self._threshold
+        output.SetAtIndex(0, 1.0 if touching else 0.0)
+
+    def _calc_target(self, context, output):
+        target = np.asarray(self._target_in_port.Eval(context), dtype=float)
+        normal = self._chosen_normal(context)
+        output.SetFromVector(target if normal is None else target + self._radius * normal)
+
+    def _calc_normal(self, context, output):
+        normal = self._chosen_normal(context)
+        output.SetFromVector(np.zeros(3) if normal is None else normal)
