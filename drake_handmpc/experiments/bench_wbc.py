@@ -185,17 +185,22 @@ def _figure(records: list[dict], path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for record in records:
         total_ms = record["_timings_s"][:, 4] * 1e3
+        total_ms = total_ms[total_ms > 0.0]
         if total_ms.size:
-            axes[0].hist(total_ms, bins=np.linspace(0, max(2.0, np.percentile(total_ms, 99)),
-                                                    80),
-                         histtype="step", label=f"{record['scenario']} (in loop)")
+            # Log-spaced bins: the bulk sits near 0.5 ms, preempted ticks (the OS time
+            # slice on a shared machine) at several ms.
+            bins = np.geomspace(max(0.05, total_ms.min()), max(1.0, total_ms.max()), 80)
+            axes[0].hist(total_ms, bins=bins, histtype="step",
+                         label=f"{record['scenario']} (in loop)")
+    axes[0].set_xscale("log")
+    axes[0].set_yscale("log")
     axes[0].axvline(TICK_TARGET_MS, color="k", linestyle="--", label="target 0.4 ms")
-    axes[0].set_xlabel("controller tick wall time [ms]")
+    axes[0].set_xlabel("whole controller tick wall time [ms]")
     axes[0].set_ylabel("ticks")
     axes[0].legend()
     labels = []
     bottoms = np.zeros(2 * len(records))
-    for i, part in enumerate(PARTS):
+    for i, part in enumerate(("inputs",) + PARTS):
         values = []
         for record in records:
             values.append(record["tick"][part]["median_ms"] or 0.0)
