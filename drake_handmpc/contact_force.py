@@ -212,26 +212,36 @@ def qp1_world_kernel(rows, rhs, normals, a, o, kappa, f_z_cap):
     Returns:
         (f_z (N, K), feasible (N, K), cost (N, K) inf where infeasible, lower, upper).
     """
-    rows_xy = np.swapaxes(rows[..., :2], 1, 2)  # (N, 2, 6)
-    q = a @ rows_xy + rows[:, None, :, 2]  # (N, K, 6)
-    r = rhs[:, None, :] - o @ rows_xy
+    # Layout (6, N, K), contiguous: reductions over the 6 rows then run over contiguous
+    # (N, K) slabs (numpy reduces a short last or middle axis ~10x slower).
+    N, K = a.shape[0], a.shape[1]
+    d = np.empty((N, 3, K))
+    d[:, 0], d[:, 1], d[:, 2] = a[..., 0], a[..., 1], 1.0
+    e = np.zeros((N, 3, K))
+    e[:, 0], e[:, 1] = o[..., 0], o[..., 1]
+    q = np.ascontiguousarray(np.moveaxis(rows @ d, 1, 0))  # (6, N, K)
+    r = np.ascontiguousarray(np.moveaxis(rhs[:, :, None] - rows @ e, 1, 0))
+    a_x, a_y, o_x, o_y = a[..., 0], a[..., 1], o[..., 0], o[..., 1]
     # Rows with q ~ 0 become q = +tiny: a satisfied row (r >= 0) then bounds nothing,
     # a violated one (r < 0) gives upper = -huge, so the step is infeasible, as it must be.
     tiny = 1e-12
-    q = np.where(np.abs(q) > tiny, q, tiny)
+    q[np.abs(q) <= tiny] = tiny
     ratio = r / q
-    upper = np.minimum(np.min(np.where(q > 0.0, ratio, np.inf), axis=-1), f_z_cap)
-    lower = np.max(np.where(q < 0.0, ratio, -np.inf), axis=-1)
+    positive = q > 0.0
+    upper = np.minimum(np.where(positive, ratio, np.inf).min(axis=0), f_z_cap)
+    lower = np.where(positive, -np.inf, ratio).max(axis=0)
     feasible = lower <= upper + FEASIBILITY_TOLERANCE_N
-    n_xy = normals[:, None, :2]
-    n_d = np.sum(a * n_xy, axis=-1) + normals[:, None, 2]  # n . d
-    n_e = np.sum(o * n_xy, axis=-1)  # n . e
+    n_x, n_y, n_z = (normals[:, i, None] for i in range(3))
+    n_d = a_x * n_x + a_y * n_y + n_z  # n . d
+    n_e = o_x * n_x + o_y * n_y  # n . e
     extra = kappa - 1.0
-    quadratic = np.sum(a * a, axis=-1) + 1.0 + extra * n_d * n_d  # >= min(1, kappa) |d|^2
-    linear = np.sum(a * o, axis=-1) + extra * n_d * n_e
-    constant = np.sum(o * o, axis=-1) + extra * n_e * n_e
-    f_z = np.where(feasible, np.minimum(np.maximum(-linear / quadratic, lower), upper), 0.0)
-    cost = np.where(feasible, (quadratic * f_z + 2.0 * linear) * f_z + constant, np.inf)
+    quadratic = a_x * a_x + a_y * a_y + 1.0 + extra * n_d * n_d  # >= min(1, kappa) |d|^2
+    linear = a_x * o_x + a_y * o_y + extra * n_d * n_e
+    constant = o_x * o_x + o_y * o_y + extra * n_e * n_e
+    f_z = np.minimum(np.maximum(-linear / quadratic, lower), upper)
+    f_z[~feasible] = 0.0
+    cost = (quadratic * f_z + 2.0 * linear) * f_z + constant
+    cost[~feasible] = np.inf
     return f_z, feasible, cost, lower, upper
 
 
@@ -255,34 +265,53 @@ class Qp1ContactForce:
         self._kappa = require_positive("kappa", kappa)
         rows, rhs = pyramid_rows_world(candidate.rotation[None], np.array([candidate.mu]),
                                        np.array([candidate.max_normal_force]))
-        self._rows, self._rhs = rows, rhs
-        self._normals = candidate.normal[None].copy()
-        self._position = candidate.position
-        self._f_z_cap = (1.0 - FOOT_LOAD_MARGIN) * self._mass * GRAVITY
+        # Rows P (6, 3) plus the cap row f_z <= cap: P f <= rhs for f = d z + e.
+        self._rows_T = np.ascontiguousarray(np.vstack([rows[0], [0.0, 0.0, 1.0]]).T)  # (3, 7)
+        f_z_cap = (1.0 - FOOT_LOAD_MARGIN) * self._mass * GRAVITY
+        self._rhs = np.concatenate([rhs[0], [f_z_cap]])
+        n = candidate.normal
+        self._cost_matrix = np.eye(3) + (self._kappa - 1.0) * np.outer(n, n)
+        p = candidate.position
+        self._p_xy = p[:2].copy()
+        self._inv_p_z = 1.0 / p[2]
+        self._offset_gain = self._mass * GRAVITY / p[2]
 
     def solve(self, delta_zmp, com_position, com_acceleration):
         """Forces (K, 3) in N, feasible (K,), total cost in N^2 (inf if any step fails).
 
         Args: delta_zmp (K, 2) m, com_position (K, 3) m, com_acceleration (K, 2) m/s^2.
         """
-        p = self._position
-        lever = com_position[:, 2:3] * com_acceleration / GRAVITY - com_position[:, :2]
-        a = ((p[:2] - delta_zmp + lever) / p[2])[None]
-        o = ((self._mass * GRAVITY / p[2]) * delta_zmp)[None]
-        f_z, feasible, cost, _, _ = qp1_world_kernel(
-            self._rows, self._rhs, self._normals, a, o, self._kappa, self._f_z_cap
-        )
-        forces = np.empty((delta_zmp.shape[0], 3))
-        forces[:, :2] = a[0] * f_z[0, :, None] + o[0]
-        forces[:, 2] = f_z[0]
-        feasible = feasible[0]
-        finite = np.isfinite(forces).all(axis=1)
-        if not finite.all():  # never emit NaN
+        K = delta_zmp.shape[0]
+        d = np.ones((K, 3))
+        d[:, :2] = (
+            self._p_xy - delta_zmp + com_position[:, 2:3] * com_acceleration / GRAVITY
+            - com_position[:, :2]
+        ) * self._inv_p_z
+        e = np.zeros((K, 3))
+        e[:, :2] = self._offset_gain * delta_zmp
+        q = d @ self._rows_T  # (K, 7): row coefficients of z
+        r = self._rhs - e @ self._rows_T
+        # q ~ 0 -> +tiny: see qp1_world_kernel.
+        q[np.abs(q) <= 1e-12] = 1e-12
+        ratio = r / q
+        positive = q > 0.0
+        upper = np.where(positive, ratio, np.inf).min(axis=1)
+        lower = np.where(positive, -np.inf, ratio).max(axis=1)
+        feasible = lower <= upper + FEASIBILITY_TOLERANCE_N
+        dQ = d @ self._cost_matrix
+        z = -(dQ * e).sum(axis=1) / (dQ * d).sum(axis=1)
+        z = np.minimum(np.maximum(z, lower), upper)
+        forces = d * z[:, None] + e
+        if not feasible.all():
+            forces[~feasible] = 0.0
+        if not np.isfinite(forces).all():  # never emit NaN
+            finite = np.isfinite(forces).all(axis=1)
             feasible = feasible & finite
             forces[~finite] = 0.0
-        forces[~feasible] = 0.0
-        total = float(cost[0].sum()) if feasible.all() else float("inf")
-        return forces, feasible, total
+        if not feasible.all():
+            return forces, feasible, float("inf")
+        return forces, feasible, float(np.einsum("kj,jl,kl->", forces, self._cost_matrix,
+                                                 forces))
 
 
 def vertical_force_bounds(rotations, mu, max_normal_force, f_z_cap):

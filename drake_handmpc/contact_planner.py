@@ -149,30 +149,63 @@ class ContactPlan:
 
 @dataclass(frozen=True)
 class _Exact:
-    """Per-candidate, per-step exact solution (the enumerate back end's tables)."""
+    """Per-candidate, per-step exact solution (the enumerate back end's tables).
 
-    f_z_lo: np.ndarray  # (N, K) feasible interval of world f_z, N (QP1 only, else 0)
-    f_z_hi: np.ndarray
-    forces: np.ndarray  # (N, K, 3)
-    s_z: np.ndarray  # (N, K, 2)
-    step_costs: np.ndarray  # (N, K)
-    costs: np.ndarray  # (N,)
+    QP1 keeps only f_z and the line (a, o); forces are formed for the chosen
+    candidate alone (cheaper than forming all N x K of them).
+    """
+
+    feasible: np.ndarray  # (N, K)
+    step_costs: np.ndarray  # (N, K) N^2, inf where infeasible
+    costs: np.ndarray  # (N,) N^2
+    early: np.ndarray | None  # (N, K) steps before the hand arrives (zero force)
+    a: np.ndarray  # (N, K, 2) eq. 8 slope
+    o: np.ndarray  # (N, K, 2) eq. 8 offset, N
+    f_z: np.ndarray | None = None  # (N, K) QP1 only
+    lower: np.ndarray | None = None  # (N, K) QP1's feasible f_z interval, N
+    upper: np.ndarray | None = None
+    qp2_forces: np.ndarray | None = None  # (N, K, 3) QP2 only
+    qp2_s_z: np.ndarray | None = None  # (N, K, 2) QP2 only
+
+    def forces_of(self, index: int) -> np.ndarray:
+        if self.qp2_forces is not None:
+            forces = self.qp2_forces[index].copy()
+        else:
+            f_z = self.f_z[index]
+            forces = np.column_stack([self.a[index] * f_z[:, None] + self.o[index], f_z])
+        forces[~self.feasible[index]] = 0.0
+        if self.early is not None:
+            forces[self.early[index]] = 0.0
+        return forces
+
+    def s_z_of(self, index: int) -> np.ndarray:
+        K = self.feasible.shape[1]
+        if self.qp2_s_z is None:
+            return np.zeros((K, 2))
+        s_z = self.qp2_s_z[index].copy()
+        s_z[~self.feasible[index]] = 0.0
+        if self.early is not None:
+            s_z[self.early[index]] = 0.0
+        return s_z
+
+    def interval(self, index: int, step: int) -> tuple[float, float]:
+        """QP1's feasible f_z interval [lo, hi] in N ([0, 0] where infeasible)."""
+        if not self.feasible[index, step]:
+            return 0.0, 0.0
+        lo = float(self.lower[index, step])
+        return lo, max(float(self.upper[index, step]), lo)
 
 
 def _exact_tables(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable, steps):
     N, K = len(arrays), delta.shape[0]
     f_z_cap = (1.0 - FOOT_LOAD_MARGIN) * mass * GRAVITY
     a, o = force_line(arrays.positions, delta, com, cdd, mass)
+    extra = {}
     if formulation == "qp1":
-        f_z, feasible, step_costs, lo, hi = qp1_world_kernel(
+        f_z, feasible, step_costs, lower, upper = qp1_world_kernel(
             arrays.pyramid_rows, arrays.pyramid_rhs, arrays.normals, a, o, kappa, f_z_cap
         )
-        lo = np.where(feasible, lo, 0.0)
-        hi = np.where(feasible, np.maximum(hi, lo), 0.0)
-        forces = np.concatenate([a * f_z[..., None] + o, f_z[..., None]], axis=-1)
-        forces = np.where(feasible[..., None], forces, 0.0)
-        s_z = np.zeros((N, K, 2))
-        needs_force = np.any(np.abs(delta) > 0.0, axis=1)  # (K,)
+        extra = {"f_z": f_z, "lower": lower, "upper": upper}
     else:
         forces, feasible, step_costs, s_z = solve_qp2_force_space(
             np.repeat(arrays.rotations, K, axis=0),
@@ -183,24 +216,22 @@ def _exact_tables(arrays, delta, com, cdd, mass, kappa, formulation, slack, reac
             np.repeat(arrays.positions[:, 2], K),
             mass, kappa, slack, f_z_cap,
         )
-        forces = forces.reshape(N, K, 3)
         feasible = feasible.reshape(N, K)
         step_costs = step_costs.reshape(N, K)
-        s_z = s_z.reshape(N, K, 2)
-        needs_force = np.any(np.abs(delta) > slack, axis=1)
-        lo = hi = np.zeros((N, K))
+        extra = {"qp2_forces": forces.reshape(N, K, 3), "qp2_s_z": s_z.reshape(N, K, 2)}
+    early = None
     if steps is not None:
         # Before the hand arrives (k < N_D) the force must be zero: feasible only
         # where zero force already meets the step's ZMP requirement.
+        threshold = 0.0 if formulation == "qp1" else slack
+        needs_force = np.any(np.abs(delta) > threshold, axis=1)  # (K,)
         early = np.arange(K)[None, :] < steps[:, None]
         feasible = np.where(early, ~needs_force[None, :], feasible)
         step_costs = np.where(early, np.where(feasible, 0.0, np.inf), step_costs)
-        forces = np.where(early[..., None], 0.0, forces)
-        s_z = np.where(early[..., None], 0.0, s_z)
-    costs = np.sum(step_costs, axis=1)
+    costs = step_costs.sum(axis=1)
     if reachable is not None:
         costs = np.where(reachable, costs, np.inf)
-    return _Exact(lo, hi, forces, s_z, step_costs, costs), a, o
+    return _Exact(feasible, step_costs, costs, early, a, o, **extra), a, o
 
 
 def _validate_masks(N, reachable, reach_steps):
@@ -295,7 +326,7 @@ def plan_contact(
 
 def _answer(arrays, exact, index, method, status, elapsed, backend_cost, reachable,
             details=None) -> ContactPlan:
-    K = exact.forces.shape[1]
+    K = exact.feasible.shape[1]
     if index is None or not np.isfinite(exact.costs[index]):
         reason = _reason_none(len(arrays), reachable, exact)
         return ContactPlan(
@@ -305,8 +336,8 @@ def _answer(arrays, exact, index, method, status, elapsed, backend_cost, reachab
             details=details or {},
         )
     return ContactPlan(
-        index=int(index), name=arrays.names[index], forces=exact.forces[index].copy(),
-        s_z=exact.s_z[index].copy(), cost=float(exact.costs[index]),
+        index=int(index), name=arrays.names[index], forces=exact.forces_of(index),
+        s_z=exact.s_z_of(index), cost=float(exact.costs[index]),
         candidate_costs=exact.costs, method=method, status=status, reason="",
         solve_time_s=elapsed,
         backend_cost=float(backend_cost) if np.isfinite(backend_cost) else float("inf"),
@@ -349,8 +380,9 @@ def _miqp_blocks(arrays, delta, com, cdd, mass, kappa, formulation, slack, a, o,
                 M = np.array([[a[i, k, 0]], [a[i, k, 1]], [1.0]])
                 # Hull bounds: the exact f_z interval of the step, a point when the
                 # exact solution is the only feasible one, [0, 0] when infeasible.
-                x_lo = np.array([exact.f_z_lo[i, k]])
-                x_hi = np.array([exact.f_z_hi[i, k]])
+                lo_ik, hi_ik = exact.interval(i, k)
+                x_lo = np.array([lo_ik])
+                x_hi = np.array([hi_ik])
                 extra_G = np.zeros((0, 1))
                 extra_g = np.zeros(0)
             else:
@@ -544,6 +576,8 @@ def _gurobi(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
                         model.addConstr(x >= block.x_lo * b[i])
                 model.setObjective(objective, gp.GRB.MINIMIZE)
                 model.optimize()
+                details = {"gurobi_runtime_s": float(model.Runtime),
+                           "gurobi_status": int(model.Status)}
                 if model.Status == gp.GRB.OPTIMAL:
                     values = b.X
                     index = int(np.argmax(values))
@@ -563,9 +597,9 @@ def _gurobi(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
     if index is None or not np.isfinite(exact.costs[index]):
         return _answer(arrays, exact, int(np.argmin(exact.costs)), "gurobi",
                        f"fallback_enumerate: {status}", time.perf_counter() - start,
-                       backend_cost, reachable)
+                       backend_cost, reachable, details)
     return _answer(arrays, exact, index, "gurobi", status, time.perf_counter() - start,
-                   backend_cost, reachable)
+                   backend_cost, reachable, details)
 
 
 __all__ = [

@@ -1,0 +1,315 @@
+"""Solve times of the contact-location MIQP back ends beside the paper's Table I.
+
+Grid: Delta Z steps K in {4, 8, 16} x candidates N_c in {5, 10, 20, 40}. For
+every cell, ``--instances`` seeded random instances (:func:`random_instance`:
+candidates on a wall 0.4-0.6 m ahead, |y| <= 0.6 m, z in [0.7, 1.4] m, each
+frame tilted by a random rotation vector with N(0, 0.3 rad) components, mu
+uniform in [0.2, 1], f_n_max uniform in [60, 300] N; a push toward the wall
+asking for Delta Z_x = -A ramp(0.4 .. 1), A uniform in [0, 0.05] m, and
+Delta Z_y = B ramp, B uniform in [-0.02, 0.02] m; CoM drifting 0.1 m forward at
+0.78 m height with accelerations uniform in [-1, 2] x [-0.5, 0.5] m/s^2).
+
+Back ends timed per instance (wall time of :func:`plan_contact`, which
+includes input validation):
+
+- ``enumerate``: candidates pre-stacked once (what a 10 Hz planner holds),
+  ``--repeats`` calls;
+- ``enumerate_list``: the same from a Python list of candidates (restacked on
+  every call);
+- ``branch_and_bound``: Drake's MixedIntegerBranchAndBound over OSQP, program
+  built and solved per call, ``--bnb-repeats`` calls;
+- ``gurobi``: gurobipy where the size-limited license accepts the model
+  (<= 200 variables), ``--bnb-repeats`` calls; the wall time includes creating
+  the Gurobi environment, the model's own ``Runtime`` is reported separately.
+
+Also the in-contact single-candidate QP1 (the paper's 0.11 ms), both through
+:class:`~drake_handmpc.contact_force.Qp1ContactForce` (the 1 kHz path) and the
+validated :func:`~drake_handmpc.contact_force.solve_contact_force`.
+
+Outputs in ``--out``: ``table.csv`` (one row per cell and back end),
+``results.json``, ``bench_miqp.png``. Medians and p90 over all timed calls of
+a cell; the machine is shared, so read medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+PAPER_TABLE_MS = {  # Table I (Gurobi): K -> N_c -> ms
+    16: {5: 5.2, 10: 9.7, 20: 18.7, 40: 35.9},
+    8: {5: 3.2, 10: 5.2, 20: 9.8, 40: 19.8},
+    4: {5: 1.8, 10: 2.9, 20: 5.4, 40: 10.2},
+}
+PAPER_SINGLE_QP_MS = 0.11
+STEPS = (4, 8, 16)
+CANDIDATES = (5, 10, 20, 40)
+MASS = 62.5  # kg, the paper's robot
+KAPPA = 1.0
+TARGET_ENUMERATE_MS = 0.2  # at N_c = 40, K = 16
+TARGET_SINGLE_QP_MS = 0.03
+
+
+def random_instance(rng: np.random.Generator, candidates: int, steps: int):
+    """A seeded random planning instance: (list of ContactCandidate, delta, com, cdd)."""
+    from scipy.spatial.transform import Rotation
+
+    from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+
+    wall = rotation_from_normal((-1.0, 0.0, 0.0))
+    listed = []
+    for i in range(candidates):
+        R = Rotation.from_rotvec(rng.normal(size=3) * 0.3).as_matrix() @ wall
+        listed.append(ContactCandidate(
+            (rng.uniform(0.4, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(0.7, 1.4)), R,
+            rng.uniform(0.2, 1.0), rng.uniform(60.0, 300.0), name=f"c{i}",
+        ))
+    ramp = np.linspace(0.4, 1.0, steps)
+    delta = np.column_stack([-rng.uniform(0.0, 0.05) * ramp, rng.uniform(-0.02, 0.02) * ramp])
+    com = np.column_stack([np.linspace(0.0, 0.1, steps), np.zeros(steps), np.full(steps, 0.78)])
+    cdd = np.column_stack([rng.uniform(-1.0, 2.0, steps), rng.uniform(-0.5, 0.5, steps)])
+    return listed, delta, com, cdd
+
+
+def _timed(call, repeats):
+    times = []
+    result = None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = call()
+        times.append(time.perf_counter() - start)
+    return result, times
+
+
+def _stats_ms(times):
+    if not times:
+        return None, None
+    values = 1e3 * np.asarray(times)
+    return float(np.median(values)), float(np.percentile(values, 90))
+
+
+def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, methods,
+                  progress=None) -> dict:
+    """Times every back end on every cell; returns a JSON-ready dict (prints nothing)."""
+    from drake_handmpc.contact_force import Qp1ContactForce, solve_contact_force
+    from drake_handmpc.contact_planner import (
+        GUROBI_SIZE_LIMIT,
+        gurobi_available,
+        miqp_variable_count,
+        plan_contact,
+    )
+    from drake_handmpc.contacts import stack_candidates
+
+    have_gurobi = gurobi_available()
+    cells = []
+    for K in STEPS:
+        for N in CANDIDATES:
+            rng = np.random.default_rng([seed, K, N])
+            timings = {m: [] for m in methods}
+            gurobi_runtime = []
+            agreement = {m: 0 for m in methods}
+            attempted = {m: 0 for m in methods}
+            statuses = {m: {} for m in methods}
+            skipped = {}
+            for _ in range(instances):
+                listed, delta, com, cdd = random_instance(rng, N, K)
+                stacked = stack_candidates(listed)
+                reference = plan_contact(stacked, delta, com, cdd, mass=MASS, kappa=KAPPA)
+                for method in methods:
+                    if method == "gurobi":
+                        if not have_gurobi:
+                            skipped[method] = "gurobipy not installed"
+                            continue
+                        if miqp_variable_count(N, K, "qp1") > GUROBI_SIZE_LIMIT:
+                            skipped[method] = "skipped: license size"
+                            continue
+                    backend = "enumerate" if method.startswith("enumerate") else method
+                    source = listed if method == "enumerate_list" else stacked
+                    count = repeats if backend == "enumerate" else bnb_repeats
+                    plan, times = _timed(
+                        lambda s=source, b=backend, d=delta, c=com, a=cdd: plan_contact(
+                            s, d, c, a, mass=MASS, kappa=KAPPA, method=b
+                        ),
+                        count,
+                    )
+                    if plan.status == "skipped: license size":
+                        skipped[method] = plan.status
+                        continue
+                    timings[method].extend(times)
+                    if method == "gurobi" and "gurobi_runtime_s" in plan.details:
+                        gurobi_runtime.append(plan.details["gurobi_runtime_s"])
+                    attempted[method] += 1
+                    key = plan.status.split(":")[0]
+                    statuses[method][key] = statuses[method].get(key, 0) + 1
+                    same = (plan.index == reference.index) or (
+                        plan.index is not None and reference.index is not None
+                        and abs(plan.cost - reference.cost) <= 1e-3 * reference.cost
+                    )
+                    agreement[method] += bool(same)
+            row = {"K": K, "N_c": N, "paper_gurobi_ms": PAPER_TABLE_MS[K][N], "methods": {}}
+            for method in methods:
+                median, p90 = _stats_ms(timings[method])
+                row["methods"][method] = {
+                    "median_ms": median, "p90_ms": p90, "calls": len(timings[method]),
+                    "instances": attempted[method], "agree_with_enumerate": agreement[method],
+                    "statuses": statuses[method], "skipped": skipped.get(method),
+                }
+            if gurobi_runtime:
+                row["methods"]["gurobi"]["gurobi_runtime_median_ms"] = float(
+                    1e3 * np.median(gurobi_runtime)
+                )
+            cells.append(row)
+            if progress is not None:
+                progress(1)
+    # The single-contact QP once in contact (K = 16 steps, one candidate).
+    rng = np.random.default_rng([seed, 1])
+    listed, delta, com, cdd = random_instance(rng, 1, 16)
+    fast = Qp1ContactForce(listed[0], MASS, KAPPA)
+    _, fast_times = _timed(lambda: fast.solve(delta, com, cdd), 20 * repeats)
+    _, full_times = _timed(
+        lambda: solve_contact_force(listed[0], delta, com, cdd, mass=MASS, kappa=KAPPA),
+        5 * repeats,
+    )
+    _, qp2_times = _timed(
+        lambda: solve_contact_force(listed[0], delta, com, cdd, mass=MASS, kappa=KAPPA,
+                                    formulation="qp2"),
+        max(repeats // 4, 5),
+    )
+    single = {}
+    for name, times in (("qp1_in_contact_fast", fast_times), ("qp1_solve_contact_force",
+                                                              full_times),
+                        ("qp2_daqp_solve_contact_force", qp2_times)):
+        median, p90 = _stats_ms(times)
+        single[name] = {"median_ms": median, "p90_ms": p90, "calls": len(times), "K": 16}
+    return {
+        "cells": cells,
+        "single_contact": single,
+        "paper_single_qp_ms": PAPER_SINGLE_QP_MS,
+        "targets": {"enumerate_N40_K16_ms": TARGET_ENUMERATE_MS,
+                    "single_qp_ms": TARGET_SINGLE_QP_MS},
+        "settings": {"instances": instances, "repeats": repeats, "bnb_repeats": bnb_repeats,
+                     "seed": seed, "methods": list(methods), "mass": MASS, "kappa": KAPPA},
+        "machine": {"python": platform.python_version(), "processor": platform.processor(),
+                    "node": platform.node()},
+    }
+
+
+def _format(value):
+    return "   -   " if value is None else f"{value:7.3f}"
+
+
+def print_table(results: dict) -> None:
+    methods = results["settings"]["methods"]
+    header = f"{'K':>3s} {'N_c':>4s} " + " ".join(f"{m[:16]:>16s}" for m in methods)
+    print("median solve time [ms] (p90 in the CSV); paper = Gurobi, Table I")
+    print(header + f" {'paper':>8s}")
+    for row in results["cells"]:
+        cells = []
+        for method in methods:
+            info = row["methods"][method]
+            if info["median_ms"] is None:
+                cells.append(f"{'skip':>16s}")
+            else:
+                cells.append(f"{info['median_ms']:16.3f}")
+        print(f"{row['K']:3d} {row['N_c']:4d} " + " ".join(cells)
+              + f" {row['paper_gurobi_ms']:8.1f}")
+    for name, info in results["single_contact"].items():
+        print(f"single contact, K=16, {name}: median {info['median_ms']:.4f} ms, "
+              f"p90 {info['p90_ms']:.4f} ms (paper 0.11 ms)")
+
+
+def write_outputs(out: Path, results: dict) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(results, indent=2))
+    with open(out / "table.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["K", "N_c", "method", "median_ms", "p90_ms", "calls", "instances",
+                         "agree_with_enumerate", "skipped", "paper_gurobi_ms"])
+        for row in results["cells"]:
+            for method, info in row["methods"].items():
+                writer.writerow([row["K"], row["N_c"], method, info["median_ms"], info["p90_ms"],
+                                 info["calls"], info["instances"],
+                                 info["agree_with_enumerate"], info["skipped"] or "",
+                                 row["paper_gurobi_ms"]])
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(1, len(STEPS), figsize=(13, 4), sharey=True)
+    for axis, K in zip(axes, STEPS, strict=True):
+        rows = [r for r in results["cells"] if r["K"] == K]
+        counts = [r["N_c"] for r in rows]
+        axis.plot(counts, [r["paper_gurobi_ms"] for r in rows], "k--o", label="paper (Gurobi)")
+        for method in results["settings"]["methods"]:
+            values = [r["methods"][method]["median_ms"] for r in rows]
+            points = [(c, v) for c, v in zip(counts, values, strict=True) if v is not None]
+            if points:
+                axis.plot(*zip(*points, strict=True), "-o", label=method)
+        axis.set_yscale("log")
+        axis.set_xscale("log", base=2)
+        axis.set_xticks(list(CANDIDATES), [str(c) for c in CANDIDATES])
+        axis.set_xlabel("candidates N_c")
+        axis.set_title(f"K = {K} Delta Z steps")
+        axis.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("median solve time [ms]")
+    axes[0].legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(out / "bench_miqp.png", dpi=120)
+    plt.close(figure)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("out/bench_miqp"),
+                        help="output folder (default out/bench_miqp)")
+    parser.add_argument("--repeats", type=int, default=100,
+                        help="timed calls per instance of the enumerate back ends (default 100)")
+    parser.add_argument("--bnb-repeats", type=int, default=3,
+                        help="timed calls per instance of branch_and_bound and gurobi")
+    parser.add_argument("--instances", type=int, default=5, help="instances per cell")
+    parser.add_argument("--seed", type=int, default=2018)
+    parser.add_argument("--methods", default="enumerate,enumerate_list,branch_and_bound,gurobi",
+                        help="comma-separated back ends")
+
+
+def run(args) -> int:
+    from tqdm import tqdm
+
+    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.validation import require_positive_int
+
+    for name in ("repeats", "bnb_repeats", "instances"):
+        require_positive_int(name, getattr(args, name))
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    allowed = ("enumerate", "enumerate_list", "branch_and_bound", "gurobi")
+    for method in methods:
+        if method not in allowed:
+            raise ConfigError(f"--methods entry {method!r} must be one of {allowed}")
+    with tqdm(total=len(STEPS) * len(CANDIDATES), desc="bench-miqp", unit="cell") as bar:
+        results = run_benchmark(args.instances, args.repeats, args.bnb_repeats, args.seed,
+                                methods, progress=bar.update)
+    write_outputs(Path(args.out), results)
+    print_table(results)
+    big = next(r for r in results["cells"] if r["K"] == 16 and r["N_c"] == 40)
+    if "enumerate" in methods:
+        median = big["methods"]["enumerate"]["median_ms"]
+        verdict = "meets" if median <= TARGET_ENUMERATE_MS else "misses"
+        print(f"enumerate at N_c=40, K=16: {median:.3f} ms median, {verdict} the "
+              f"{TARGET_ENUMERATE_MS} ms target")
+    fast = results["single_contact"]["qp1_in_contact_fast"]["median_ms"]
+    verdict = "meets" if fast <= TARGET_SINGLE_QP_MS else "misses"
+    print(f"single-contact QP1 (fast path): {fast:.4f} ms median, {verdict} the "
+          f"{TARGET_SINGLE_QP_MS} ms target")
+    for row in results["cells"]:
+        for method, info in row["methods"].items():
+            if info["instances"] and info["agree_with_enumerate"] != info["instances"]:
+                print(f"  K={row['K']} N_c={row['N_c']} {method}: agrees with enumerate on "
+                      f"{info['agree_with_enumerate']}/{info['instances']} ({info['statuses']})")
+    print(f"wrote {args.out}/results.json, table.csv, bench_miqp.png")
+    return 0
