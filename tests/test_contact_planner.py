@@ -268,3 +268,25 @@ def test_planner_config_validate_names_the_field(field, value):
     config = ContactPlannerConfig(**{field: value})
     with pytest.raises(ConfigError, match=field):
         config.validate()
+
+
+def test_bench_miqp_quick_run_writes_its_outputs(tmp_path, capsys):
+    import argparse
+    import json
+
+    from drake_handmpc.experiments import bench_miqp
+
+    parser = argparse.ArgumentParser()
+    bench_miqp.add_arguments(parser)
+    args = parser.parse_args(["--out", str(tmp_path), "--instances", "1", "--repeats", "2",
+                              "--bnb-repeats", "1", "--methods", "enumerate,branch_and_bound"])
+    assert bench_miqp.run(args) == 0
+    record = json.loads((tmp_path / "results.json").read_text())
+    assert len(record["cells"]) == 12
+    for cell in record["cells"]:
+        assert cell["paper_gurobi_ms"] == bench_miqp.PAPER_TABLE_MS[cell["K"]][cell["N_c"]]
+        for info in cell["methods"].values():
+            assert info["median_ms"] > 0 and info["agree_with_enumerate"] == info["instances"]
+    assert (tmp_path / "table.csv").read_text().count("\n") == 1 + 12 * 2
+    assert (tmp_path / "bench_miqp.png").stat().st_size > 10_000
+    assert "paper" in capsys.readouterr().out
