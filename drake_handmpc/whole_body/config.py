@@ -31,8 +31,11 @@ class WholeBodyControllerConfig:
     # Control period, in seconds (the paper: 1 kHz).
     control_period_s: float = 0.001
 
-    # CoM task: weight, stiffness in 1/s^2, damping in 1/s.
-    com_weight: float = 100.0
+    # CoM task: weight, stiffness in 1/s^2, damping in 1/s. Measured on the 31-DoF model
+    # (walk_in_place, reach): weights com 100 / posture 0.5 let the posture task hold the
+    # CoM back (walking in place fell within 3.5 s, the hand force held 8 % high);
+    # com 2000 / posture 0.02 walk 10 s and hold the hand force within 1 %.
+    com_weight: float = 2000.0
     com_kp: float = 100.0
     com_kd: float = 20.0
 
@@ -52,7 +55,7 @@ class WholeBodyControllerConfig:
     torso_kd: float = 30.0
 
     # Posture task on every actuated joint, toward the nominal configuration.
-    posture_weight: float = 0.5
+    posture_weight: float = 0.02
     posture_kp: float = 50.0
     posture_kd: float = 10.0
 
