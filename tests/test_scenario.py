@@ -176,27 +176,38 @@ def test_minimum_jerk_blend():
     assert (minimum_jerk(1.0) - minimum_jerk(1.0 - h)) / h < 1e-9
 
 
+def _commander(handles, p_WC, n):
+    return ReachCommander(
+        handles.plant, handles.plant.GetFrameByName("right_palm"), p_WC, n,
+        hand_radius_m=0.04, press_depth_m=0.01, force_n=30.0, start_s=0.1, approach_s=0.5,
+        force_ramp_s=0.2, contact_threshold_n=2.0, hold_s=0.4,
+    )
+
+
+def _fixed_inputs(commander, handles):
+    simulator = Simulator(commander)
+    context = simulator.get_mutable_context()
+    state = np.concatenate([handles.q0, np.zeros(handles.plant.num_velocities())])
+    commander.get_robot_state_input_port().FixValue(context, state)
+    commander.get_hand_force_measured_input_port().FixValue(context, np.zeros(3))
+    return simulator, context
+
+
 def test_reach_commander_modes():
     scenario = load_scenario(scenario_name="reach")
     _, handles = build_diagram(scenario)
     plant = handles.plant
-    candidate = scenario.reach_candidate()
-    p_WC = scenario.wall.candidate_position_W(candidate)
-    n = scenario.wall.candidate_normal_W(candidate)
-    commander = ReachCommander(
-        plant, plant.GetFrameByName("right_palm"), p_WC, n, hand_radius_m=0.04,
-        press_depth_m=0.01, force_n=30.0, start_s=0.1, approach_s=0.5, force_ramp_s=0.2,
-        contact_threshold_n=2.0, hold_s=0.4,
-    )
-    simulator = Simulator(commander)
-    context = simulator.get_mutable_context()
-    state = np.concatenate([handles.q0, np.zeros(plant.num_velocities())])
-    commander.get_robot_state_input_port().FixValue(context, state)
-    force_port = commander.get_hand_force_measured_input_port()
-    force_port.FixValue(context, np.zeros(3))
+    n = scenario.wall.candidate_normal_W(scenario.reach_candidate())
     plant_context = plant.CreateDefaultContext()
     plant.SetPositions(plant_context, handles.q0)
     p_palm0 = plant.GetFrameByName("right_palm").CalcPoseInWorld(plant_context).translation()
+    # The robot state stays fixed at q0, so put the contact point 1 cm beyond the hand
+    # sphere (gap 0.01 m < CONTACT_DISTANCE_M): a sensed force then means contact.
+    p_WC = p_palm0 - (0.04 + 0.01) * n
+    commander = _commander(handles, p_WC, n)
+    assert commander.surface_gap(p_palm0) == pytest.approx(0.01)
+    simulator, context = _fixed_inputs(commander, handles)
+    force_port = commander.get_hand_force_measured_input_port()
     goal = p_WC + 0.03 * n  # hand radius 0.04 m minus 0.01 m press depth
 
     def read():
@@ -236,6 +247,20 @@ def test_reach_commander_modes():
     np.testing.assert_allclose(target, goal + 0.1 * n, atol=1e-12)
     simulator.AdvanceTo(contact_time + 1.5)
     assert read()[0] == 0  # done for good: no second reach
+
+
+def test_reach_commander_ignores_force_far_from_the_wall():
+    """A biased sensor reading 5 N while the palm is 0.3 m away is not contact."""
+    scenario = load_scenario(scenario_name="reach")
+    _, handles = build_diagram(scenario)
+    candidate = scenario.reach_candidate()
+    commander = _commander(handles, scenario.wall.candidate_position_W(candidate),
+                           scenario.wall.candidate_normal_W(candidate))
+    simulator, context = _fixed_inputs(commander, handles)
+    commander.get_hand_force_measured_input_port().FixValue(
+        context, 5.0 * scenario.wall.candidate_normal_W(candidate))
+    simulator.AdvanceTo(1.0)
+    assert commander.get_hand_mode_output_port().Eval(context)[0] == 1
 
 
 def test_fall_from_log():

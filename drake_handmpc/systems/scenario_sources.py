@@ -148,8 +148,10 @@ class ReachCommander(LeafSystem):
     minimum-jerk path to ``p_WC + (hand_radius - press_depth) n`` over ``approach_s``
     and stays there; 2 in contact, entered when the measured force along n exceeds
     ``contact_threshold_n``: the desired force ON the robot ramps to ``force_n n`` over
-    ``force_ramp_s``; 3 releasing after ``hold_s`` in contact (never if 0): force zero,
-    target backs off 0.1 m along n over ``approach_s``, then idle.
+    ``force_ramp_s`` (contact also needs the palm within ``CONTACT_DISTANCE_M`` of the
+    surface, so sensor bias or noise alone does not trigger it); 3 releasing after
+    ``hold_s`` in contact (never if 0): force zero, target backs off 0.1 m along n over
+    ``approach_s``, then idle.
 
     .. pydrake_system::
 
@@ -174,6 +176,7 @@ class ReachCommander(LeafSystem):
     """
 
     BACK_OFF_M = 0.1
+    CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
 
     def __init__(self, plant, palm_frame, p_WC, normal_W, *, hand_radius_m: float,
                  press_depth_m: float, force_n: float, start_s: float, approach_s: float,
@@ -187,8 +190,8 @@ class ReachCommander(LeafSystem):
         if np.linalg.norm(normal) < 1e-9:
             raise ConfigError(f"normal_W={normal_W!r} must be non-zero")
         self._n = normal / np.linalg.norm(normal)
-        self._offset = require_positive("hand_radius_m", hand_radius_m) - require_nonnegative(
-            "press_depth_m", press_depth_m)
+        self._radius = require_positive("hand_radius_m", hand_radius_m)
+        self._offset = self._radius - require_nonnegative("press_depth_m", press_depth_m)
         self._force = require_nonnegative("force_n", force_n)
         self._start = require_nonnegative("start_s", start_s)
         self._approach = require_positive("approach_s", approach_s)
@@ -236,6 +239,10 @@ class ReachCommander(LeafSystem):
     def normal_W(self) -> np.ndarray:
         return self._n.copy()
 
+    def surface_gap(self, p_WPalm) -> float:
+        """Distance from the hand sphere to the contact plane, in meters (< 0: pressed in)."""
+        return float(self._n @ (np.asarray(p_WPalm) - self._p_WC)) - self._radius
+
     def get_robot_state_input_port(self):
         return self._state_port
 
@@ -274,7 +281,11 @@ class ReachCommander(LeafSystem):
         elif mode == 1:
             measured = np.asarray(self._force_port.Eval(context))
             if np.all(np.isfinite(measured)) and measured @ self._n >= self._threshold:
-                state[_R_MODE], state[_R_START] = 2, t
+                # A biased or noisy sensor alone must not declare contact: the palm must
+                # also be within CONTACT_DISTANCE_M of touching the surface.
+                palm = self._palm_position(context)
+                if palm is not None and self.surface_gap(palm) <= self.CONTACT_DISTANCE_M:
+                    state[_R_MODE], state[_R_START] = 2, t
         elif mode == 2 and self._hold > 0.0 and t - state[_R_START] >= self._hold:
             state[_R_MODE], state[_R_START] = 3, t
         elif mode == 3 and t - state[_R_START] >= self._approach:
@@ -439,6 +450,8 @@ class HandPlannerAdapter(LeafSystem):
         contact_threshold_n: measured force norm that counts as contact, in newtons.
     """
 
+    CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
+
     def __init__(self, plant, palm_frame, shoulder_frame, candidate_normals,
                  hand_radius_m: float, contact_threshold_n: float = 2.0):
         super().__init__()
@@ -472,7 +485,8 @@ class HandPlannerAdapter(LeafSystem):
             prerequisites_of_calc=state_only)
         self.DeclareVectorOutputPort(
             "hand_contact", 1, self._calc_contact,
-            prerequisites_of_calc={self._force_port.ticket()})
+            prerequisites_of_calc={self._force_port.ticket(), self._state_port.ticket(),
+                                   self._chosen_port.ticket(), self._target_in_port.ticket()})
         planner = {self._chosen_port.ticket(), self._target_in_port.ticket()}
         self.DeclareVectorOutputPort("hand_target", 3, self._calc_target,
                                      prerequisites_of_calc=planner)
@@ -496,7 +510,14 @@ class HandPlannerAdapter(LeafSystem):
 
     def _calc_contact(self, context, output):
         force = np.asarray(self._force_port.Eval(context))
-        touching = np.all(np.isfinite(force)) and np.linalg.norm(force) >= self._threshold
+        touching = bool(np.all(np.isfinite(force)) and np.linalg.norm(force) >= self._threshold)
+        normal = self._chosen_normal(context) if touching else None
+        if touching and normal is not None:
+            # Sensor bias or noise alone is not contact: the palm must be within
+            # CONTACT_DISTANCE_M of the chosen surface point's plane.
+            palm = self._point(context, self._palm_frame)
+            target = np.asarray(self._target_in_port.Eval(context), dtype=float)
+            touching = float(normal @ (palm - target)) - self._radius <= self.CONTACT_DISTANCE_M
         output.SetAtIndex(0, 1.0 if touching else 0.0)
 
     def _calc_target(self, context, output):
