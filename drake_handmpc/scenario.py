@@ -387,17 +387,26 @@ def load_scenario(
                 f"scenario_name={scenario_name!r} is not shipped; known: {sorted(registry)}"
             )
         filename = registry[scenario_name]
+    # The loader reports schema mismatches as RuntimeError, KeyError, TypeError,
+    # ValueError or (a mapping where a list belongs) AssertionError.
+    errors = (RuntimeError, KeyError, TypeError, ValueError, AssertionError)
     try:
         scenario = yaml_load_typed(
             schema=Scenario, filename=str(filename), child_name=scenario_name,
             defaults=Scenario(),
         )
-        if scenario_name is not None and scenario.name == "unnamed":
-            scenario.name = scenario_name
+    except errors as error:
+        raise ConfigError(
+            f"cannot load scenario {scenario_name!r} from {filename}: "
+            f"{type(error).__name__}: {error}") from None
+    if scenario_name is not None and scenario.name == "unnamed":
+        scenario.name = scenario_name
+    try:
         scenario = yaml_load_typed(schema=Scenario, data=scenario_text, defaults=scenario)
-    except (RuntimeError, KeyError, TypeError, ValueError) as error:
-        raise ConfigError(f"cannot load scenario from {filename} [{scenario_name}]: {error}") \
-            from None
+    except errors as error:
+        raise ConfigError(
+            f"cannot apply scenario_text={scenario_text!r}: {type(error).__name__}: {error}"
+        ) from None
     return scenario.validate()
 
 

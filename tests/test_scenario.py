@@ -84,6 +84,10 @@ def test_bad_values_raise_config_error_naming_the_field(override, field):
 def test_unknown_fields_and_names_are_config_errors():
     with pytest.raises(ConfigError, match="unknown"):
         load_scenario(scenario_name="stand", scenario_text="{simulation: {time_stpe_s: 1}}")
+    for text in ("{simulation: {duration_s: abc}}", "{simulation: {random_seed: 1.5}}",
+                 "{wall: {candidates: {name: a}}}", "[1, 2]"):
+        with pytest.raises(ConfigError, match="scenario_text"):
+            load_scenario(scenario_name="stand", scenario_text=text)
     with pytest.raises(ConfigError, match="not shipped"):
         load_scenario(scenario_name="no_such_scenario")
 
