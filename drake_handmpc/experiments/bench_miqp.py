@@ -207,8 +207,9 @@ def _format(value):
 def print_table(results: dict) -> None:
     methods = results["settings"]["methods"]
     header = f"{'K':>3s} {'N_c':>4s} " + " ".join(f"{m[:16]:>16s}" for m in methods)
-    print("median solve time [ms] (p90 in the CSV); paper = Gurobi, Table I")
-    print(header + f" {'paper':>8s}")
+    print("median solve time [ms] (p90 in the CSV); paper = Gurobi, Table I; gurobi_rt = "
+          "Gurobi's own Runtime (the gurobi column is wall time incl. env and model build)")
+    print(header + f" {'gurobi_rt':>10s} {'paper':>8s}")
     for row in results["cells"]:
         cells = []
         for method in methods:
@@ -217,8 +218,10 @@ def print_table(results: dict) -> None:
                 cells.append(f"{'skip':>16s}")
             else:
                 cells.append(f"{info['median_ms']:16.3f}")
+        runtime = row["methods"].get("gurobi", {}).get("gurobi_runtime_median_ms")
+        runtime_text = f"{runtime:10.3f}" if runtime is not None else f"{'-':>10s}"
         print(f"{row['K']:3d} {row['N_c']:4d} " + " ".join(cells)
-              + f" {row['paper_gurobi_ms']:8.1f}")
+              + f" {runtime_text} {row['paper_gurobi_ms']:8.1f}")
     for name, info in results["single_contact"].items():
         print(f"single contact, K=16, {name}: median {info['median_ms']:.4f} ms, "
               f"p90 {info['p90_ms']:.4f} ms (paper 0.11 ms)")
@@ -252,6 +255,12 @@ def write_outputs(out: Path, results: dict) -> None:
             points = [(c, v) for c, v in zip(counts, values, strict=True) if v is not None]
             if points:
                 axis.plot(*zip(*points, strict=True), "-o", label=method)
+        runtime = [(r["N_c"], r["methods"].get("gurobi", {}).get("gurobi_runtime_median_ms"))
+                   for r in rows]
+        runtime = [(c, v) for c, v in runtime if v is not None]
+        if runtime:
+            axis.plot(*zip(*runtime, strict=True), ":o", color="tab:red",
+                      label="gurobi (own Runtime)")
         axis.set_yscale("log")
         axis.set_xscale("log", base=2)
         axis.set_xticks(list(CANDIDATES), [str(c) for c in CANDIDATES])
