@@ -280,8 +280,8 @@ class WholeBodyController(LeafSystem):
         mode, hand_target, f_desired, f_measured, normal = self._hand_inputs(context)
         plan = self._plan_or_none(context)
         inputs_ok = bool(np.isfinite(
-            np.sum(x) + np.sum(com_desired) + np.sum(hand_target) + np.sum(f_desired)
-            + np.sum(f_measured) + np.sum(normal)
+            x.sum() + com_desired.sum() + hand_target.sum() + f_desired.sum()
+            + f_measured.sum() + normal.sum()
         ))  # a sum is finite iff every term is (overflow of finite terms: treated as bad)
         q = np.array(x[: self._nq])
         v = np.array(x[self._nq:])
@@ -328,8 +328,8 @@ class WholeBodyController(LeafSystem):
                 if config.hand_force_mode == "feedback" and mode == HandMode.IN_CONTACT:
                     command = f_desired + config.force_feedback_gain * (f_desired - f_measured)
                     u = u - self._B_T @ (kin.J_hand.T @ command)
-                u = np.clip(u, -self._torque_limits, self._torque_limits)
-                if not np.all(np.isfinite(u)):
+                u = np.minimum(np.maximum(u, -self._torque_limits), self._torque_limits)
+                if not np.isfinite(u).all():
                     u = None
                 else:
                     accelerations = solution.vdot

@@ -311,19 +311,19 @@ class InverseDynamicsQp:
         n = buffers.H.shape[0]
         start, stop = buffers.torque_row_start, buffers.num_rows
         x, exitflag, iterations = self._daqp(buffers, start)
-        if exitflag == DAQP_OPTIMAL and np.all(np.isfinite(x)):
+        if exitflag == DAQP_OPTIMAL and np.isfinite(x).all():
             torque_rows = buffers.A[start:stop] @ x
             # 1e-9 N m slack: daqp's primal tolerance on these rows would be ~1e-6.
-            inside = np.all(torque_rows <= buffers.upper[n + start: n + stop] + 1e-9) and \
-                np.all(torque_rows >= buffers.lower[n + start: n + stop] - 1e-9)
+            inside = (torque_rows <= buffers.upper[n + start: n + stop] + 1e-9).all() and \
+                (torque_rows >= buffers.lower[n + start: n + stop] - 1e-9).all()
             if not inside:
                 x, exitflag, more = self._daqp(buffers, stop)
                 iterations += more
-        ok = exitflag == DAQP_OPTIMAL and x.shape == (n,) and bool(np.all(np.isfinite(x)))
+        ok = exitflag == DAQP_OPTIMAL and x.shape == (n,) and bool(np.isfinite(x).all())
         full = np.zeros(self.num_variables)
         if ok:
             tau = self._B_T @ (buffers.dynamics @ x + buffers.bias)
-            ok = bool(np.all(np.isfinite(tau)))
+            ok = bool(np.isfinite(tau).all())
         if ok:
             full[buffers.full_index] = x
         else:

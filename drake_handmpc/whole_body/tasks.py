@@ -103,7 +103,7 @@ class SwingTrajectory:
         duration = self.t_end - self.t_start
         if not duration > 0.0:
             raise ConfigError(f"swing duration={duration!r} s must be > 0")
-        u = float(np.clip((t - self.t_start) / duration, 0.0, 1.0))
+        u = min(1.0, max(0.0, (t - self.t_start) / duration))
         inside = 0.0 < (t - self.t_start) < duration
         s = 10 * u**3 - 15 * u**4 + 6 * u**5
         ds = (30 * u**2 - 60 * u**3 + 30 * u**4) / duration
