@@ -535,3 +535,19 @@ def test_support_phase_from_footstep_plan():
     # A malformed swing interval falls back to double support, the safe choice.
     assert task_lib.support_phase_from_plan(
         dataclasses.replace(plan, touchdown_time_s=0.5)).stance == (True, True)
+
+
+def test_config_loads_from_yaml_and_validates():
+    from pydrake.common.yaml import yaml_load_typed
+
+    config = yaml_load_typed(
+        schema=WholeBodyControllerConfig,
+        data="{com_kp: 50.0, hand_force_mode: in_qp, swing_apex_height_m: 0.08}",
+    ).validate()
+    assert config.com_kp == 50.0
+    assert config.hand_force_mode == "in_qp"
+    assert config.swing_apex_height_m == 0.08
+    assert config.control_period_s == 0.001  # untouched fields keep their defaults
+    loaded = yaml_load_typed(schema=WholeBodyControllerConfig, data="{foot_friction_mu: -1.0}")
+    with pytest.raises(ConfigError, match="foot_friction_mu=-1.0"):
+        loaded.validate()
