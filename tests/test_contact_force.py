@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
+from pydrake.math import RollPitchYaw
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
-from scipy.spatial.transform import Rotation
 
 from drake_handmpc import ConfigError, lipm
 from drake_handmpc.contact_force import (
@@ -25,7 +25,7 @@ CONE_TOL = 1e-6  # N, the issue's tolerance on every returned force
 def _random_case(rng, K, tilt=0.4):
     """A wall candidate ahead (+x) tilted randomly, and a push-like Delta Z toward the wall."""
     base = rotation_from_normal((-1.0, 0.0, 0.0))
-    R = Rotation.from_rotvec(rng.normal(size=3) * tilt).as_matrix() @ base
+    R = RollPitchYaw(rng.normal(size=3) * tilt).ToRotationMatrix().matrix() @ base
     candidate = ContactCandidate(
         (rng.uniform(0.35, 0.6), rng.uniform(-0.5, 0.5), rng.uniform(0.7, 1.4)), R,
         rng.uniform(0.1, 1.0), rng.uniform(60.0, 300.0),

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
+from pydrake.math import RollPitchYaw
 
 from drake_handmpc import ConfigError, lipm
 from drake_handmpc.contact_force import solve_contact_force
@@ -22,7 +22,7 @@ def _instance(rng, N, K):
     """Candidates on a wall ahead (x ~ 0.5 m) tilted by up to ~20 deg, and a push toward it."""
     candidates = []
     for i in range(N):
-        R = Rotation.from_rotvec(rng.normal(size=3) * 0.3).as_matrix() @ WALL_R
+        R = RollPitchYaw(rng.normal(size=3) * 0.3).ToRotationMatrix().matrix() @ WALL_R
         candidates.append(ContactCandidate(
             (rng.uniform(0.4, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(0.7, 1.4)), R,
             rng.uniform(0.2, 1.0), rng.uniform(60.0, 300.0), name=f"c{i}",

@@ -2,7 +2,8 @@
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
+from pydrake.common import RandomGenerator
+from pydrake.math import RollPitchYaw, UniformlyRandomRotationMatrix
 
 from drake_handmpc import ConfigError
 from drake_handmpc.contacts import (
@@ -67,7 +68,7 @@ def test_from_normal_rejects_zero_or_nan_normal(normal):
 
 def test_rotation_tolerance_accepts_rounded_rotation():
     # Seven significant digits leave |R^T R - I| ~ 1e-7 < 1e-6: accepted.
-    R = np.round(Rotation.from_euler("xyz", [0.3, -0.2, 1.1]).as_matrix(), 7)
+    R = np.round(RollPitchYaw([0.3, -0.2, 1.1]).ToRotationMatrix().matrix(), 7)
     _candidate(rotation=R)
 
 
@@ -94,7 +95,7 @@ def test_friction_pyramid_rows_match_the_cone_inequalities():
 
 def test_world_pyramid_and_cone_violation_agree_with_surface_frame():
     rng = np.random.default_rng(4)
-    R = Rotation.random(random_state=4).as_matrix()
+    R = UniformlyRandomRotationMatrix(RandomGenerator(4)).matrix()
     candidate = _candidate(rotation=R, mu=0.4)
     forces_W = rng.uniform(-100.0, 100.0, (2000, 3))
     A_W, b = candidate.friction_pyramid_world()
@@ -108,7 +109,7 @@ def test_world_pyramid_and_cone_violation_agree_with_surface_frame():
 def test_vertical_force_range_matches_dense_sampling_of_the_pyramid():
     rng = np.random.default_rng(5)
     for seed in range(20):
-        R = Rotation.random(random_state=seed).as_matrix()
+        R = UniformlyRandomRotationMatrix(RandomGenerator(seed)).matrix()
         candidate = _candidate(rotation=R, mu=rng.uniform(0.1, 1.0), max_normal_force=120.0)
         lo, hi = candidate.vertical_force_range()
         # Points of the pyramid: f_n in [0, fmax], f_b, f_t in [-mu f_n, mu f_n].

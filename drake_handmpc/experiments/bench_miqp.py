@@ -3,7 +3,7 @@
 Grid: Delta Z steps K in {4, 8, 16} x candidates N_c in {5, 10, 20, 40}. For
 every cell, ``--instances`` seeded random instances (:func:`random_instance`:
 candidates on a wall 0.4-0.6 m ahead, |y| <= 0.6 m, z in [0.7, 1.4] m, each
-frame tilted by a random rotation vector with N(0, 0.3 rad) components, mu
+frame tilted by roll-pitch-yaw angles drawn from N(0, 0.3 rad), mu
 uniform in [0.2, 1], f_n_max uniform in [60, 300] N; a push toward the wall
 asking for Delta Z_x = -A ramp(0.4 .. 1), A uniform in [0, 0.05] m, and
 Delta Z_y = B ramp, B uniform in [-0.02, 0.02] m; CoM drifting 0.1 m forward at
@@ -58,14 +58,14 @@ TARGET_SINGLE_QP_MS = 0.03
 
 def random_instance(rng: np.random.Generator, candidates: int, steps: int):
     """A seeded random planning instance: (list of ContactCandidate, delta, com, cdd)."""
-    from scipy.spatial.transform import Rotation
+    from pydrake.math import RollPitchYaw
 
     from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
 
     wall = rotation_from_normal((-1.0, 0.0, 0.0))
     listed = []
     for i in range(candidates):
-        R = Rotation.from_rotvec(rng.normal(size=3) * 0.3).as_matrix() @ wall
+        R = RollPitchYaw(rng.normal(size=3) * 0.3).ToRotationMatrix().matrix() @ wall
         listed.append(ContactCandidate(
             (rng.uniform(0.4, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(0.7, 1.4)), R,
             rng.uniform(0.2, 1.0), rng.uniform(60.0, 300.0), name=f"c{i}",

@@ -350,8 +350,8 @@ def statistics(settings: SweepSettings, merged: dict) -> dict:
 # --- figure: one case, QP1's line against QP2's volume (paper Fig. 6) -----------------------
 
 
-def feasible_polytope_vertices(rotation, mu, a, o, settings: SweepSettings) -> np.ndarray:
-    """World-frame vertices (V, 3) in N of QP2's feasible force set for one case."""
+def feasible_polytope_faces(rotation, mu, a, o, settings: SweepSettings) -> list[np.ndarray]:
+    """World-frame faces (each a (V_i, 3) polygon in N, ordered) of QP2's feasible set."""
     import itertools
 
     f_z_cap = (1.0 - FOOT_LOAD_MARGIN) * settings.mass * GRAVITY
@@ -372,7 +372,21 @@ def feasible_polytope_vertices(rotation, mu, a, o, settings: SweepSettings) -> n
         point = np.linalg.solve(N, rhs[[i, j, k]])
         if np.all(normals @ point <= rhs + 1e-7 * (1 + np.abs(rhs))):
             vertices.append(point)
-    return np.array(vertices).reshape(-1, 3)
+    vertices = np.array(vertices).reshape(-1, 3)
+    faces = []
+    for row in range(len(rhs)):
+        # The vertices on this constraint's plane form one face; order them by angle.
+        on_plane = np.abs(vertices @ normals[row] - rhs[row]) <= 1e-6 * (1 + abs(rhs[row]))
+        polygon = np.unique(np.round(vertices[on_plane], 9), axis=0)
+        if len(polygon) < 3:
+            continue
+        centre = polygon.mean(axis=0)
+        u = polygon[0] - centre
+        u /= np.linalg.norm(u)
+        w = np.cross(normals[row] / np.linalg.norm(normals[row]), u)
+        angles = np.arctan2((polygon - centre) @ w, (polygon - centre) @ u)
+        faces.append(polygon[np.argsort(angles)])
+    return faces
 
 
 def plot_case(path: Path, settings: SweepSettings, chunk: dict, results: dict, index: int):
@@ -382,7 +396,6 @@ def plot_case(path: Path, settings: SweepSettings, chunk: dict, results: dict, i
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-    from scipy.spatial import ConvexHull
 
     R = chunk["rotations"][index]
     mu = float(chunk["mu"][index])
@@ -395,11 +408,15 @@ def plot_case(path: Path, settings: SweepSettings, chunk: dict, results: dict, i
     *_, lower, upper = qp1_closed_form(R[None], np.array([mu]),
                                        np.array([settings.max_normal_force]), a[None, None],
                                        o[None, None], settings.kappa, f_z_cap)
+    faces = feasible_polytope_faces(R, mu, a, o, settings)
+    # Draw the pyramid only up to 1.3 x the largest normal force of the feasible set, so
+    # the sets stay readable (the full pyramid reaches f_n_max).
+    extent = max((float(np.max(face @ R[:, 2])) for face in faces), default=0.0)
+    fmax = min(settings.max_normal_force, max(1.3 * extent, 1.0))
     figure = plt.figure(figsize=(11, 5))
     for panel, title in enumerate(("QP1: exact shift (a segment)", "QP2: slack box (a volume)")):
         axes = figure.add_subplot(1, 2, panel + 1, projection="3d")
-        # The friction pyramid, truncated at f_n_max.
-        fmax = settings.max_normal_force
+        # The friction pyramid, truncated for display (see above).
         corners = np.array([[sb * mu, st * mu, 1.0] for sb, st in
                             ((1, 1), (-1, 1), (-1, -1), (1, -1))]) * fmax
         corners_W = corners @ R.T
@@ -410,20 +427,20 @@ def plot_case(path: Path, settings: SweepSettings, chunk: dict, results: dict, i
         if panel == 0:
             if lower[0, 0] <= upper[0, 0]:
                 zs = np.linspace(lower[0, 0], upper[0, 0], 2)
+                # Clip the segment to the drawn part of the pyramid.
+                scale = np.array([a[0], a[1], 1.0]) @ R[:, 2]
+                offset = np.array([o[0], o[1], 0.0]) @ R[:, 2]
+                if scale > 1e-12:  # f_n = scale z + offset <= fmax
+                    zs[1] = max(zs[0], min(zs[1], (fmax - offset) / scale))
+                elif scale < -1e-12:
+                    zs[0] = min(zs[1], max(zs[0], (fmax - offset) / scale))
                 segment = np.column_stack([a[0] * zs + o[0], a[1] * zs + o[1], zs])
                 axes.plot(*segment.T, color="tab:blue", lw=3, label="feasible forces")
             axes.scatter(*results["qp1_forces"][index], color="k", s=30, label="optimum")
         else:
-            vertices = feasible_polytope_vertices(R, mu, a, o, settings)
-            if len(vertices) >= 4:
-                try:
-                    hull = ConvexHull(vertices)
-                    faces = [vertices[simplex] for simplex in hull.simplices]
-                    axes.add_collection3d(Poly3DCollection(faces, alpha=0.35,
-                                                           facecolor="tab:orange",
-                                                           edgecolor="tab:orange", lw=0.3))
-                except Exception:  # a flat polytope: draw its points instead
-                    axes.scatter(*vertices.T, color="tab:orange", s=8)
+            if faces:
+                axes.add_collection3d(Poly3DCollection(faces, alpha=0.35, facecolor="tab:orange",
+                                                       edgecolor="tab:orange", lw=0.3))
             axes.scatter(*results["qp2_forces"][index], color="k", s=30, label="optimum")
         axes.scatter(0, 0, 0, color="tab:red", s=15, label="zero force")
         axes.set_xlabel("f_x [N]")
