@@ -56,8 +56,8 @@ from drake_handmpc.contacts import CandidateArrays, friction_pyramid, stack_cand
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import (
-    require_finite_scalar,
     require_nonnegative,
+    require_nonnegative_int,
     require_positive,
     require_positive_int,
 )
@@ -109,7 +109,7 @@ class ContactPlannerConfig:
         require_positive_int(
             "contact_planner.max_branch_and_bound_nodes", self.max_branch_and_bound_nodes
         )
-        require_finite_scalar("contact_planner.random_seed", self.random_seed)
+        require_nonnegative_int("contact_planner.random_seed", self.random_seed)
         return self
 
 
