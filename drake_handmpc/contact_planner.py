@@ -511,6 +511,50 @@ def _branch_and_bound(arrays, delta, com, cdd, mass, kappa, formulation, slack, 
                    time.perf_counter() - start, backend_cost, reachable, details)
 
 
+def _dense_miqp(arrays, blocks, allowed, early, kappa):
+    """The hull-form MIQP as dense matrices over z = [b (N), x of every used block].
+
+    Returns (Q, A, lower, upper, binary): cost z^T Q z, rows A z <= 0, bounds
+    on z, and the binary mask. Disallowed candidates get no block variables
+    (their b is fixed to 0); steps before the hand arrives fix x = 0.
+    """
+    N = len(arrays)
+    weights = np.diag([1.0, 1.0, kappa])
+    layout = []  # (i, k, offset)
+    count = N
+    for i in np.flatnonzero(allowed):
+        for k in range(len(blocks[i])):
+            layout.append((int(i), k, count))
+            count += blocks[i][k].M.shape[1]
+    Q = np.zeros((count, count))
+    lower = np.full(count, -np.inf)
+    upper = np.full(count, np.inf)
+    lower[:N], upper[:N] = 0.0, np.where(allowed, 1.0, 0.0)
+    binary = np.zeros(count, dtype=bool)
+    binary[:N] = True
+    rows = []
+    for i, k, offset in layout:
+        block = blocks[i][k]
+        nv = block.M.shape[1]
+        index = np.concatenate([np.arange(offset, offset + nv), [i]])
+        if early[i, k]:
+            lower[offset:offset + nv] = upper[offset:offset + nv] = 0.0
+            continue
+        Q_world = arrays.rotations[i] @ weights @ arrays.rotations[i].T
+        Mh = np.column_stack([block.M, block.e])
+        Q[np.ix_(index, index)] += Mh.T @ Q_world @ Mh
+        local = np.vstack([
+            np.column_stack([block.G, block.g]),
+            np.column_stack([np.eye(nv), -block.x_hi]),
+            np.column_stack([-np.eye(nv), block.x_lo]),
+        ])
+        full = np.zeros((local.shape[0], count))
+        full[:, index] = local
+        rows.append(full)
+    A = np.vstack(rows) if rows else np.zeros((0, count))
+    return Q, A, lower, upper, binary
+
+
 def gurobi_available() -> bool:
     """True when gurobipy imports (the PyPI wheel ships a size-limited license)."""
     try:
@@ -549,32 +593,20 @@ def _gurobi(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
         return _answer(arrays, exact, None, "gurobi", "exact: nothing allowed",
                        time.perf_counter() - start, float("inf"), reachable)
     early = _early_steps(reach_steps, N, K)
-    weights = np.diag([1.0, 1.0, kappa])
     try:
         with gp.Env(empty=True) as env:
             env.setParam("OutputFlag", 0)
             env.start()
+            Q, A, lower, upper, binary = _dense_miqp(arrays, blocks, allowed, early, kappa)
             with gp.Model(env=env) as model:
-                b = model.addMVar(N, vtype=gp.GRB.BINARY)
-                model.addConstr(b.sum() == 1)
-                for i in np.flatnonzero(~allowed):
-                    model.addConstr(b[i] == 0)
-                objective = 0.0
-                for i in np.flatnonzero(allowed):
-                    Q_world = arrays.rotations[i] @ weights @ arrays.rotations[i].T
-                    for k in range(K):
-                        block = blocks[i][k]
-                        nv = block.M.shape[1]
-                        x = model.addMVar(nv, lb=-gp.GRB.INFINITY)
-                        if early[i, k]:
-                            model.addConstr(x == 0)
-                            continue
-                        force = block.M @ x + block.e * b[i]
-                        objective = objective + force @ Q_world @ force
-                        model.addConstr(block.G @ x + block.g * b[i] <= 0)
-                        model.addConstr(x <= block.x_hi * b[i])
-                        model.addConstr(x >= block.x_lo * b[i])
-                model.setObjective(objective, gp.GRB.MINIMIZE)
+                vtype = np.where(binary, gp.GRB.BINARY, gp.GRB.CONTINUOUS)
+                z = model.addMVar(len(lower), lb=lower, ub=upper, vtype=vtype)
+                model.addMConstr(A, z, "<", np.zeros(A.shape[0]))
+                one = np.zeros((1, len(lower)))
+                one[0, :N] = 1.0
+                model.addMConstr(one, z, "=", np.ones(1))
+                model.setMObjective(Q, None, 0.0, sense=gp.GRB.MINIMIZE)
+                b = z[:N]
                 model.optimize()
                 details = {"gurobi_runtime_s": float(model.Runtime),
                            "gurobi_status": int(model.Status)}
