@@ -164,6 +164,14 @@ class MpcConfig:
     """OSQP absolute and relative tolerance (1e-3, OSQP's default, leaves cm of ZMP error)."""
     max_solver_iterations: int = 2000
     """Iteration cap per solve; a solve hitting it counts as failed."""
+    terminal_capture_constraint: bool = True
+    """Require the plan to end capturable (see ``drake_handmpc.walking_mpc``).
+
+    One virtual footstep after the horizon, bound like a planned one (kinematic
+    limits relative to the last planned footstep, no-step half-planes), must
+    hold the capture point ``c_N + v_N / omega`` at the horizon end in its
+    conservative box shifted by the last slack S_N. Without it the horizon end
+    hides a fall and the slack rises too late for a hand to help."""
 
     def validate(self, prefix: str = "mpc") -> "MpcConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
@@ -191,6 +199,11 @@ class MpcConfig:
         require_positive(_prefixed(prefix, "osqp_eps"), self.osqp_eps)
         require_positive_int(_prefixed(prefix, "max_solver_iterations"),
                              self.max_solver_iterations)
+        if not isinstance(self.terminal_capture_constraint, bool):
+            raise ConfigError(
+                f"{_prefixed(prefix, 'terminal_capture_constraint')}="
+                f"{self.terminal_capture_constraint!r} must be a bool"
+            )
         return self
 
 

@@ -44,6 +44,35 @@ planned footstep centre p (world xy) to satisfy ``n . p >= d``; n points from
 the forbidden side into the allowed side. A wall whose face is the line
 ``n . p = w`` with feet kept 0.35 m away is ``NoStepHalfPlane(n, w + 0.35)``.
 
+Terminal capture constraint (``MpcConfig.terminal_capture_constraint``, on by
+default; not in the paper, which plans over a finite horizon only): with a
+horizon of 1.6 s and a gait cycle of 1.1 s, a plan that "falls toward the wall
+and catches itself with the next, wall-limited step" looks feasible with
+almost no slack, because nothing after sample N is checked; the slack then
+rises only when the fall is too close to stop. So one *virtual footstep* V
+(two more variables, x and y) is added after the horizon and the capture point
+at the horizon end, ``xi_N = c_N + v_N / omega`` (omega = sqrt(g / h)), must lie
+in V's conservative box shifted by the last slack::
+
+    V - half <= xi_N + S_N <= V + half
+
+i.e. a robot standing on V with the hand shift held at Delta Z = S_N from then
+on can keep its LIPM ZMP at xi_N forever. V obeys the no-step half-planes and
+the kinematic limits relative to the reference footstep R, the footstep that
+has landed last by the horizon end (the current stance foot or a footstep
+variable): ``|V_x - R_x| <= max_step_length_m`` and ``0 <= s (V_y - R_y) <=
+max_step_width_m`` with s = +1 if V is a left foot, -1 if right. The lower
+width bound is 0, not ``min_step_width_m``: "stay on R" (V = R) must count as
+capturable, or walking in place (xi_N near R late in a single support) would
+need slack. The region is the one-step capture region of a robot at rest; the
+divergence of xi while V is still in the air is left out (it would multiply the
+constraint by up to e^(omega * 1.1 s) ~ 50 depending on the phase). Because
+the capture point diverges, early slack moves xi_N e^(omega t) times more than
+late slack: once V cannot catch the fall the plan asks for slack from step N_D
+on, which is what the hand planner needs. V carries a tiny cost (weight
+``_VIRTUAL_FOOTSTEP_WEIGHT``) pulling it to R, only so the QP stays strictly
+convex; it is not a planned footstep (not in ``WalkingPlan.footsteps``).
+
 Coordinates: world frame W, z up; positions in m, velocities m/s, times s.
 """
 
@@ -162,6 +191,10 @@ class WalkingPlan:
         solve_time_s: wall time of the solve, seconds (0 for a fallback).
         failed: True when this plan is the previous one shifted (or the
             standing plan) because the solve failed.
+        terminal_capture_point_xy: (2,) xi_N = c_N + v_N / omega at the horizon
+            end, m (None for a fallback or with the terminal constraint off).
+        virtual_footstep_xy: (2,) the virtual footstep V after the horizon that
+            holds xi_N + S_N in its conservative box, m (None likewise).
     """
 
     start_time_s: float
@@ -187,6 +220,8 @@ class WalkingPlan:
     status: str
     solve_time_s: float
     failed: bool = field(default=False)
+    terminal_capture_point_xy: np.ndarray | None = field(default=None)
+    virtual_footstep_xy: np.ndarray | None = field(default=None)
 
     @property
     def horizon_steps(self) -> int:
@@ -265,6 +300,10 @@ class _PhaseStructure:
     selection: np.ndarray  # (N, m) 1 where sample k uses footstep variable l + 1
     hessian: np.ndarray  # (n, n)
     constraint_matrix: np.ndarray  # (rows, n) general rows (simple bounds excluded)
+    # Terminal capture constraint: the reference footstep R (0 = the current
+    # stance foot, known; l >= 1 = footstep variable l); -1 when the
+    # constraint is off.
+    terminal_reference: int = -1
 
 
 class WalkingMpc:
@@ -274,7 +313,8 @@ class WalkingMpc:
     ticks, so C structures) is built at construction; a solve only updates the
     linear cost and the bounds of the phase's QP. The QP has ``4 N + 2 m``
     variables (m = footsteps that can fall inside the horizon):
-    ``[S_x, S_y, U_x, U_y, F_x, F_y]``.
+    ``[S_x, S_y, U_x, U_y, F_x, F_y]``, plus the virtual footstep ``[V_x, V_y]``
+    with the terminal capture constraint (module docstring).
 
     Args:
         robot: mass (kg), CoM height (m), foot size (m).
@@ -339,14 +379,30 @@ class WalkingMpc:
                     )
         # m: most footsteps whose single support starts inside the horizon.
         self._m = max(1, -(-(N - self._double_ticks) // self._cycle_ticks))
-        self._n = 4 * N + 2 * self._m
+        self._terminal = bool(self._mpc.terminal_capture_constraint)
+        self._n = 4 * N + 2 * self._m + (2 if self._terminal else 0)
         self._pred = prediction_matrices(self._T, N, self._height)
-        self._phases = tuple(self._build_phase(r) for r in range(self._cycle_ticks)) + tuple(
-            self._build_phase(tick - self._offset) for tick in range(self._offset)
-        )
-        self._backend = (_DaqpBackend if self._mpc.solver == "daqp" else _OsqpBackend)(
-            self._phases, 2 * N, self._mpc
-        )
+        omega = np.sqrt(GRAVITY / self._height)
+        # xi_N = c_N + v_N / omega as rows acting on x0 (3,) and on U (N,).
+        self._capture_state = (self._pred.position_state[-1]
+                               + self._pred.velocity_state[-1] / omega)
+        self._capture_jerk = (self._pred.position_jerk[-1]
+                              + self._pred.velocity_jerk[-1] / omega)
+        backend = _DaqpBackend if self._mpc.solver == "daqp" else _OsqpBackend
+
+        def phases(terminal: bool):
+            return tuple(self._build_phase(r, terminal) for r in range(self._cycle_ticks)) + tuple(
+                self._build_phase(tick - self._offset, terminal) for tick in range(self._offset))
+
+        self._phases = phases(self._terminal)
+        self._backend = backend(self._phases, 2 * N, self._mpc)
+        # With the terminal constraint, a state no plan can make capturable (a
+        # push too strong for any slack <= max_slack_m) makes the QP infeasible:
+        # that solve is retried without the terminal rows (the plain Herdt QP,
+        # always feasible), so the plan stays useful instead of falling back.
+        self._relaxed_phases = phases(False) if self._terminal else None
+        self._relaxed_backend = (backend(self._relaxed_phases, 2 * N, self._mpc)
+                                 if self._terminal else None)
         self._constructor_arguments = (self._robot, self._gait, self._mpc,
                                        self.half_planes, self.initial_footholds())
 
@@ -461,12 +517,13 @@ class WalkingMpc:
         }
 
     # --------------------------------------------------------------- structures
-    def _build_phase(self, r0: int) -> _PhaseStructure:
+    def _build_phase(self, r0: int, terminal: bool) -> _PhaseStructure:
         """Structure for a tick ``r0`` ticks after the start of its cycle.
 
         ``r0`` < 0 is a tick of the initial double support (cycle 0 starts
         ``-r0`` ticks later); samples before the cycle start are bounded by the
-        box spanning both feet (support code -2).
+        box spanning both feet (support code -2). ``terminal`` adds the virtual
+        footstep and the terminal capture rows.
         """
         N, m, C, nd = self._N, self._m, self._cycle_ticks, self._double_ticks
         support = np.zeros(N, dtype=int)
@@ -482,6 +539,14 @@ class WalkingMpc:
             if support[k] >= 1:
                 selection[k, support[k] - 1] = 1.0
         used = selection.any(axis=0)
+        reference = -1
+        if terminal:
+            # The footstep landed last by the horizon end (sample N-1 at tick
+            # r0 + N): footstep q of that cycle, capped at the last variable.
+            end = r0 + N
+            reference = min(end // C, m) if end >= 0 else 0
+            used = used.copy()
+            used[:reference] = True  # they land inside the horizon and bound V
         pred = self._pred
         cfg = self._mpc
         Pzu, Pvu = pred.zmp_jerk, pred.velocity_jerk
@@ -491,7 +556,7 @@ class WalkingMpc:
                 + cfg.zmp_weight * Pzu.T @ Pzu)
         H_uf = -cfg.zmp_weight * Pzu.T @ selection
         H_ff = cfg.zmp_weight * selection.T @ selection + w_reg * difference.T @ difference
-        n = self._n
+        n = 4 * N + 2 * m + (2 if terminal else 0)
         H = np.zeros((n, n))
         H[: 2 * N, : 2 * N] = cfg.slack_weight * np.eye(2 * N)
         for axis in range(2):
@@ -501,6 +566,15 @@ class WalkingMpc:
             H[u, f] = H_uf
             H[f, u] = H_uf.T
             H[f, f] = H_ff
+            if terminal:
+                # _VIRTUAL_FOOTSTEP_WEIGHT / 2 |V - R|^2 (R known: linear term in _vectors).
+                v = 4 * N + 2 * m + axis
+                H[v, v] += _VIRTUAL_FOOTSTEP_WEIGHT
+                if reference >= 1:
+                    r = 4 * N + axis * m + reference - 1
+                    H[r, r] += _VIRTUAL_FOOTSTEP_WEIGHT
+                    H[v, r] -= _VIRTUAL_FOOTSTEP_WEIGHT
+                    H[r, v] -= _VIRTUAL_FOOTSTEP_WEIGHT
         H = 0.5 * (H + H.T)
         rows = []
         # ZMP rows per axis: Pzu U - selection F + S in [lo, hi] - Pzs x0 + known.
@@ -521,13 +595,43 @@ class WalkingMpc:
             block[:, 4 * N:4 * N + m] = normal[0] * np.eye(m)
             block[:, 4 * N + m:4 * N + 2 * m] = normal[1] * np.eye(m)
             rows.append(block)
+        if terminal:
+            rows.extend(self._terminal_rows(reference, n))
         return _PhaseStructure(
             support_index=support,
             footstep_used=used,
             selection=selection,
             hessian=H,
             constraint_matrix=np.vstack(rows),
+            terminal_reference=reference,
         )
+
+    def _terminal_rows(self, reference: int, n: int) -> list[np.ndarray]:
+        """Rows of the terminal capture constraint, in the order :meth:`_vectors` bounds them.
+
+        Per axis ``xi_N + S_N - V`` (bounds: +-half - the x0 part of xi_N); per
+        axis ``V - R`` (bounds: kinematic limits, + R when R is known); per
+        half-plane ``n . V`` (bound: >= d).
+        """
+        N, m = self._N, self._m
+        rows = []
+        for axis in range(2):
+            row = np.zeros((1, n))
+            row[0, axis * N + N - 1] = 1.0
+            row[0, 2 * N + axis * N:2 * N + (axis + 1) * N] = self._capture_jerk
+            row[0, 4 * N + 2 * m + axis] = -1.0
+            rows.append(row)
+        for axis in range(2):
+            row = np.zeros((1, n))
+            row[0, 4 * N + 2 * m + axis] = 1.0
+            if reference >= 1:
+                row[0, 4 * N + axis * m + reference - 1] = -1.0
+            rows.append(row)
+        for normal, _ in self._half_planes:
+            row = np.zeros((1, n))
+            row[0, 4 * N + 2 * m:4 * N + 2 * m + 2] = normal
+            rows.append(row)
+        return rows
 
     # -------------------------------------------------------------------- solve
     def standing_plan(self, time_s: float, com_state, footholds: Footholds,
@@ -588,14 +692,16 @@ class WalkingMpc:
         q0 = self._cycle_of_tick(tick)
         linear, lower, upper = self._vectors(phase, q0, x0, footholds, delay, velocity)
         start = time.perf_counter()
-        solution, status = self._backend.solve(phase_index, linear, lower, upper)
+        solution, status = self._checked_solve(self._backend, phase_index, phase, linear,
+                                               lower, upper)
+        if solution is None and self._relaxed_backend is not None:
+            phase = self._relaxed_phases[phase_index]
+            linear, lower, upper = self._vectors(phase, q0, x0, footholds, delay, velocity)
+            solution, relaxed_status = self._checked_solve(
+                self._relaxed_backend, phase_index, phase, linear, lower, upper)
+            status = (f"solved without the terminal capture constraint ({status})"
+                      if solution is not None else f"{status}; relaxed: {relaxed_status}")
         elapsed = time.perf_counter() - start
-        if solution is not None:
-            violation = self._violation(phase, solution, lower, upper)
-            if not np.all(np.isfinite(solution)):
-                status, solution = f"{status}; non-finite solution", None
-            elif violation > _FEASIBILITY_TOLERANCE:
-                status, solution = f"{status}; constraint violation {violation:.3g}", None
         if solution is None:
             if previous_plan is None:
                 return self.standing_plan(time_s, x0, footholds, status=f"fallback: {status}")
@@ -603,9 +709,11 @@ class WalkingMpc:
         N, m = self._N, self._m
         slack = solution[: 2 * N].reshape(2, N).T
         jerk = solution[2 * N: 4 * N].reshape(2, N).T
-        steps = solution[4 * N:].reshape(2, m).T
+        steps = solution[4 * N:4 * N + 2 * m].reshape(2, m).T
+        virtual = solution[4 * N + 2 * m:4 * N + 2 * m + 2] if solution.size > 4 * N + 2 * m \
+            else None
         return self._assemble(tick, x0, jerk, slack, steps, footholds, delay, status, elapsed,
-                              failed=False, used=phase.footstep_used)
+                              failed=False, used=phase.footstep_used, virtual=virtual)
 
     def shift_plan(self, plan: WalkingPlan, footholds: Footholds | None = None,
                    status: str = "shifted") -> WalkingPlan:
@@ -689,7 +797,7 @@ class WalkingMpc:
         stance = footholds.of(self.side_of_footstep(q0))
         region_lo, region_hi, center = self._support_regions(phase, q0, footholds)
         cycle_time = self._cycle_ticks * self._T
-        linear = np.zeros(self._n)
+        linear = np.zeros(phase.hessian.shape[0])
         lower_rows, upper_rows = [], []
         difference = _difference_matrix(m)
         sides = [self.side_of_footstep(q0 + l) for l in range(1, m + 1)]
@@ -728,18 +836,55 @@ class WalkingMpc:
         for _, offset in self._half_planes:
             lower_rows.append(np.full(m, offset))
             upper_rows.append(np.full(m, _INFINITY))
+        if phase.terminal_reference >= 0:
+            self._terminal_vectors(phase, q0, x0, stance, linear, lower_rows, upper_rows)
         slack_bound = np.full(N, cfg.max_slack_m)
         slack_bound[:delay] = 0.0
         lower = np.concatenate([-slack_bound, -slack_bound, *lower_rows])
         upper = np.concatenate([slack_bound, slack_bound, *upper_rows])
         return linear, lower, upper
 
+    def _terminal_vectors(self, phase: _PhaseStructure, q0: int, x0: np.ndarray,
+                          stance: np.ndarray, linear, lower_rows, upper_rows) -> None:
+        """Appends the bounds of :meth:`_terminal_rows`; adds V's linear cost if R is known."""
+        gait, reference = self._gait, phase.terminal_reference
+        for axis in range(2):
+            xi_free = float(self._capture_state @ x0[:, axis])
+            lower_rows.append(np.array([-self._half_box[axis] - xi_free]))
+            upper_rows.append(np.array([self._half_box[axis] - xi_free]))
+        virtual_side = self.side_of_footstep(q0 + reference + 1)
+        sign = 1.0 if virtual_side == "left" else -1.0
+        known = stance if reference == 0 else np.zeros(2)
+        limits = ((-gait.max_step_length_m, gait.max_step_length_m),
+                  (0.0, gait.max_step_width_m) if sign > 0 else (-gait.max_step_width_m, 0.0))
+        for axis in range(2):
+            lower_rows.append(np.array([limits[axis][0] + known[axis]]))
+            upper_rows.append(np.array([limits[axis][1] + known[axis]]))
+        for _, offset in self._half_planes:
+            lower_rows.append(np.array([offset]))
+            upper_rows.append(np.array([_INFINITY]))
+        if reference == 0:
+            v = 4 * self._N + 2 * self._m
+            linear[v:v + 2] -= _VIRTUAL_FOOTSTEP_WEIGHT * stance
+
+    def _checked_solve(self, backend, phase_index: int, phase: _PhaseStructure, linear, lower,
+                       upper):
+        """(solution or None, status): a solve whose result is finite and feasible."""
+        solution, status = backend.solve(phase_index, linear, lower, upper)
+        if solution is not None:
+            if not np.all(np.isfinite(solution)):
+                return None, f"{status}; non-finite solution"
+            violation = self._violation(phase, solution, lower, upper)
+            if violation > _FEASIBILITY_TOLERANCE:
+                return None, f"{status}; constraint violation {violation:.3g}"
+        return solution, status
+
     def _violation(self, phase: _PhaseStructure, solution, lower, upper) -> float:
         values = np.concatenate([solution[: 2 * self._N], phase.constraint_matrix @ solution])
         return float(max(np.max(lower - values), np.max(values - upper), 0.0))
 
     def _assemble(self, tick, x0, jerk, slack, steps, footholds, delay, status, solve_time,
-                  failed, used=None) -> WalkingPlan:
+                  failed, used=None, virtual=None) -> WalkingPlan:
         N, T, pred = self._N, self._T, self._pred
         q0 = self._cycle_of_tick(tick)
         position = np.zeros((N, 3))
@@ -784,6 +929,11 @@ class WalkingMpc:
         initial = np.zeros((3, 3))
         initial[:, :2] = x0
         initial[0, 2] = self._height
+        capture_point = None
+        if virtual is not None:
+            omega = np.sqrt(GRAVITY / self._height)
+            capture_point = position[-1, :2] + velocity[-1, :2] / omega
+            virtual = np.array(virtual, dtype=float)
         return WalkingPlan(
             start_time_s=tick * T,
             period_s=T,
@@ -808,8 +958,18 @@ class WalkingMpc:
             status=status,
             solve_time_s=float(solve_time),
             failed=bool(failed),
+            terminal_capture_point_xy=capture_point,
+            virtual_footstep_xy=virtual,
         )
 
+
+_VIRTUAL_FOOTSTEP_WEIGHT = 0.1
+"""Cost weight (per m^2) pulling the virtual footstep V to its reference footstep.
+
+Only there to keep the QP strictly convex (V appears in constraints only); small
+against the footstep regularization (100) so it barely moves the plan (its
+multiplier on the terminal rows is at most 0.1 * 0.4 m). 1e-2 left V so weakly
+determined that OSQP at eps 1e-5 stopped 7 mm away from daqp's V."""
 
 _FEASIBILITY_TOLERANCE = 1e-5
 """Largest constraint violation (m) a solution may show and still count as solved.

@@ -10,6 +10,9 @@ import pytest
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY, discrete_lipm
+from drake_handmpc.walking_mpc import (
+    _VIRTUAL_FOOTSTEP_WEIGHT as VIRTUAL_FOOTSTEP_WEIGHT,
+)
 from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane, WalkingMpc
 
 # Solvers stop at ~1e-9 (daqp) and polish (OSQP); 1e-6 m leaves margin for both.
@@ -319,18 +322,20 @@ def test_gait_clock():
     assert math.isclose(mpc.gait_state(3.1)["gait_phase"], 0.0, abs_tol=1e-9)
 
 
-def test_plan_matches_an_independent_symbolic_formulation():
+@pytest.mark.parametrize("terminal", [True, False], ids=["terminal", "no_terminal"])
+def test_plan_matches_an_independent_symbolic_formulation(terminal):
     """The MPC written out from the problem statement, solved by Clarabel, vs the plan.
 
     Independent of the per-phase matrices: dynamics by repeated A x + B u, the
     support foot of each sample from the touchdown times by hand, every
-    constraint and cost term spelled out symbolically.
+    constraint and cost term spelled out symbolically; with ``terminal`` the
+    capture point at the horizon end held by a virtual footstep.
     """
-    from pydrake.solvers import ClarabelSolver, MathematicalProgram
+    from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
     wall = NoStepHalfPlane((-1.0, 0.0), -0.12)  # footsteps at x <= 0.12 m
-    mpc = WalkingMpc(no_step_half_planes=[wall])
-    cfg, gait = MpcConfig(), GaitConfig()
+    cfg, gait = MpcConfig(terminal_capture_constraint=terminal), GaitConfig()
+    mpc = WalkingMpc(mpc=cfg, no_step_half_planes=[wall])
     t0, delay, v_ref = 2.7, 3, np.array([0.1, 0.0])
     state = np.array([[0.01, -0.03], [0.5, 0.12], [0.2, -0.1]])
     right, left = np.array([0.0, -0.09]), np.array([0.0, 0.1])  # stance: right (landed 2.0)
@@ -344,6 +349,8 @@ def test_plan_matches_an_independent_symbolic_formulation():
     U = prog.NewContinuousVariables(N, 2, "U")
     F = prog.NewContinuousVariables(2, 2, "F")  # footstep 2 (left, lands 3.1), 3 (right, 4.2)
     S = prog.NewContinuousVariables(N, 2, "S")
+    V = prog.NewContinuousVariables(2, "V")  # the virtual footstep (left) after 4.3 s
+    omega = math.sqrt(GRAVITY / h)
     cost = 0
     for axis in range(2):
         x = [float(value) for value in state[:, axis]]
@@ -370,6 +377,13 @@ def test_plan_matches_an_independent_symbolic_formulation():
                 prog.AddLinearConstraint(S[k, axis] == 0.0)
             else:
                 prog.AddBoundingBoxConstraint(-0.5, 0.5, S[k, axis])
+        if terminal:
+            # Capture point at 4.3 s (after footstep 3, the right foot F[1], landed
+            # at 4.2 s) inside the virtual left footstep's box shifted by S_N.
+            capture = x[0] + x[1] / omega
+            prog.AddLinearConstraint(capture + S[N - 1, axis] - V[axis] >= -half[axis])
+            prog.AddLinearConstraint(capture + S[N - 1, axis] - V[axis] <= half[axis])
+            cost += VIRTUAL_FOOTSTEP_WEIGHT * (V[axis] - F[1, axis]) ** 2
     previous = [right, F[0], F[1]]
     width = [+1.0, -1.0]  # left lands left of right, then right of left
     for j in range(2):
@@ -383,8 +397,24 @@ def test_plan_matches_an_independent_symbolic_formulation():
         cost += cfg.footstep_regularization_weight * (dx - v_ref[0] * 1.1) ** 2
         cost += cfg.footstep_regularization_weight * (
             dy - v_ref[1] * 1.1 - width[j] * gait.nominal_step_width_m) ** 2
+    if terminal:
+        # V relative to F[1]: |dx| <= 0.3, the left foot 0 .. 0.4 m to the left
+        # (width 0: staying on F[1] counts), and the wall.
+        prog.AddLinearConstraint(V[0] - F[1, 0] <= gait.max_step_length_m)
+        prog.AddLinearConstraint(V[0] - F[1, 0] >= -gait.max_step_length_m)
+        prog.AddLinearConstraint(V[1] - F[1, 1] >= 0.0)
+        prog.AddLinearConstraint(V[1] - F[1, 1] <= gait.max_step_width_m)
+        prog.AddLinearConstraint(-V[0] >= -0.12)
+    else:
+        cost += V[0] ** 2 + V[1] ** 2  # V unused: pinned to 0, the rest unchanged
     prog.AddQuadraticCost(0.5 * cost, is_convex=True)
-    result = ClarabelSolver().Solve(prog)
+    # The objective is ~5e5 (the slack weight 1e6 times the slack needed), so
+    # Clarabel's default relative gap 1e-8 leaves ~5e-3 of cost: enough to move
+    # weakly weighted variables (the virtual footstep) by 5e-5 m. Tight tolerances.
+    options = SolverOptions()
+    for name in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
+        options.SetOption(ClarabelSolver().solver_id(), name, 1e-12)
+    result = ClarabelSolver().Solve(prog, None, options)
     assert result.is_success()
     steps = result.GetSolution(F)
     # Clarabel's interior point stops near 1e-8 relative; 1e-5 m is far below
@@ -394,3 +424,8 @@ def test_plan_matches_an_independent_symbolic_formulation():
     np.testing.assert_allclose(plan.slack, result.GetSolution(S), atol=1e-5)
     assert [s.side for s in plan.footsteps] == ["left", "right"]
     assert [s.touchdown_time_s for s in plan.footsteps] == pytest.approx([3.1, 4.2])
+    if terminal:
+        np.testing.assert_allclose(plan.virtual_footstep_xy, result.GetSolution(V), atol=1e-5)
+        assert plan.status == "solved"
+    else:
+        assert plan.virtual_footstep_xy is None
