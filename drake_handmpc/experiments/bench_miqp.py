@@ -22,6 +22,9 @@ includes input validation):
   (<= 200 variables), ``--bnb-repeats`` calls; the wall time includes creating
   the Gurobi environment, the model's own ``Runtime`` is reported separately.
 
+Only instances with at least one feasible candidate are timed (redrawn until
+enumerate finds one): an infeasible instance returns before any MIQP is built.
+
 Also the in-contact single-candidate QP1 (the paper's 0.11 ms), both through
 :class:`~drake_handmpc.contact_force.Qp1ContactForce` (the 1 kHz path) and the
 validated :func:`~drake_handmpc.contact_force.solve_contact_force`.
@@ -78,13 +81,13 @@ def random_instance(rng: np.random.Generator, candidates: int, steps: int):
 
 
 def _timed(call, repeats):
-    times = []
-    result = None
+    """(results, wall times in s) of ``repeats`` calls."""
+    times, results = [], []
     for _ in range(repeats):
         start = time.perf_counter()
-        result = call()
+        results.append(call())
         times.append(time.perf_counter() - start)
-    return result, times
+    return results, times
 
 
 def _stats_ms(times):
@@ -118,9 +121,14 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
             statuses = {m: {} for m in methods}
             skipped = {}
             for _ in range(instances):
-                listed, delta, com, cdd = random_instance(rng, N, K)
-                stacked = stack_candidates(listed)
-                reference = plan_contact(stacked, delta, com, cdd, mass=MASS, kappa=KAPPA)
+                # Only instances with a feasible candidate: the others return before any
+                # MIQP is built and would flatter the branch-and-bound and gurobi times.
+                for _attempt in range(100):
+                    listed, delta, com, cdd = random_instance(rng, N, K)
+                    stacked = stack_candidates(listed)
+                    reference = plan_contact(stacked, delta, com, cdd, mass=MASS, kappa=KAPPA)
+                    if reference.index is not None:
+                        break
                 for method in methods:
                     if method == "gurobi":
                         if not have_gurobi:
@@ -132,18 +140,20 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                     backend = "enumerate" if method.startswith("enumerate") else method
                     source = listed if method == "enumerate_list" else stacked
                     count = repeats if backend == "enumerate" else bnb_repeats
-                    plan, times = _timed(
+                    plans, times = _timed(
                         lambda s=source, b=backend, d=delta, c=com, a=cdd: plan_contact(
                             s, d, c, a, mass=MASS, kappa=KAPPA, method=b
                         ),
                         count,
                     )
+                    plan = plans[-1]
                     if plan.status == "skipped: license size":
                         skipped[method] = plan.status
                         continue
                     timings[method].extend(times)
-                    if method == "gurobi" and "gurobi_runtime_s" in plan.details:
-                        gurobi_runtime.append(plan.details["gurobi_runtime_s"])
+                    if method == "gurobi":
+                        gurobi_runtime.extend(p.details["gurobi_runtime_s"] for p in plans
+                                              if "gurobi_runtime_s" in p.details)
                     attempted[method] += 1
                     key = plan.status.split(":")[0]
                     statuses[method][key] = statuses[method].get(key, 0) + 1
