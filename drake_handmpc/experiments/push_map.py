@@ -210,9 +210,12 @@ def plot_polar(summary: dict, path: Path) -> None:
         ax.legend(loc="lower left", fontsize=7)
         ax = axes[1, col]
         values = phase_mean(gain[col])
-        ax.plot(angles, np.where(np.isfinite(values), values, np.nan), "o-", color="tab:red")
+        ax.plot(angles, values, "o-", color="tab:red")
+        if np.isfinite(values).any():
+            # A radial axis starting at the most negative gain keeps a loss visible.
+            ax.set_ylim(min(0.0, float(np.nanmin(values))), max(1.0, float(np.nanmax(values))))
         ax.set_title(f"{k} recovery step(s): hand's gain (%)", fontsize=9)
-    fig.suptitle("phase-mean over the push direction (90 deg = toward the wall, on the left)")
+    fig.suptitle("mean over the gait phases, by push direction (90 deg: toward the wall)")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -303,7 +303,7 @@ def direction_from_angle(angle_deg: float) -> tuple[float, float]:
     angle = math.radians(require_finite_scalar("angle_deg", angle_deg))
     x, y = round(math.cos(angle), 12), round(math.sin(angle), 12)
     norm = math.hypot(x, y)
-    return (x / norm, y / norm)
+    return (x / norm + 0.0, y / norm + 0.0)  # + 0.0 turns -0.0 into 0.0
 
 
 def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: float = 0.5,

@@ -1,0 +1,294 @@
+"""Push-recovery experiments: the bisection brackets the fall, the wall distances, both commands.
+
+The closed loop is the real reduced one (``run_lipm_push``: Stage-1 MPC, LIPM
+plant, hand planner, reduced hand). Runs are kept short: the push comes at the
+first lift-off (gait phase 0, t = 1.0 s) and a fall must show within 1.5 s
+after it, about 2.6 s simulated per run.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+from drake_handmpc import cli
+from drake_handmpc.config import GaitConfig
+from drake_handmpc.errors import ConfigError, HandMpcError
+from drake_handmpc.experiments import push_recovery as pr
+from drake_handmpc.experiments.runner import make_case, run_sweep
+
+# Short runs: push at t = 1.0 s (phase 0), falls judged until 1.0 + 0.1 + 1.5 = 2.6 s.
+SHORT = {"gait_phase": 0.0, "settle_s": 1.5}
+
+
+# --------------------------------------------------------------------------- wall distances
+
+
+def _greedy_wall_side_steps(wall_y_m: float, gait: GaitConfig, clearance_m: float) -> int:
+    """Independent count: walk the feet toward the wall as far as the gait limits allow.
+
+    Alternate steps starting with the far (right) foot, each foot going as far
+    toward +y as its width limits and the no-step half-plane y <= wall - clearance
+    allow; count the left-foot steps that gain at least half a stride's gain.
+    """
+    limit = wall_y_m - clearance_m
+    left, right = 0.5 * gait.nominal_step_width_m, -0.5 * gait.nominal_step_width_m
+    threshold = 0.5 * (gait.max_step_width_m - gait.min_step_width_m)
+    count = 0
+    for _ in range(10):
+        right = min(left - gait.min_step_width_m, limit)  # the far foot steps in
+        new_left = min(right + gait.max_step_width_m, limit)
+        if new_left - left >= threshold - 1e-12:
+            count += 1
+        left = max(left, new_left)
+    return count
+
+
+def test_wall_distances_allow_zero_one_two_full_steps():
+    gait = GaitConfig()
+    # y0 = 0.2 / 2 = 0.1 m, clearance 0.35 m, gain 0.4 - 0.15 = 0.25 m:
+    # 0.1 + 0.35 + k 0.25 = 0.45, 0.70, 0.95 m.
+    expected = {0: 0.45, 1: 0.70, 2: 0.95}
+    for k, wall_y in expected.items():
+        assert pr.wall_y_for_recovery_steps(k) == pytest.approx(wall_y, abs=1e-12)
+        assert pr.recovery_steps_allowed(pr.wall_y_for_recovery_steps(k)) == k
+        assert _greedy_wall_side_steps(wall_y, gait, pr.FOOT_CLEARANCE_M) == k
+        # 1 cm closer, the k-th step no longer fits in full (the greedy walk
+        # still counts it as a step when it gains >= g/2, so only check the rule).
+        if k > 0:
+            assert pr.recovery_steps_allowed(wall_y - 0.01) == k - 1
+        # 1 cm farther does not allow another full step.
+        assert pr.recovery_steps_allowed(wall_y + 0.01) == k
+        assert _greedy_wall_side_steps(wall_y + 0.01, gait, pr.FOOT_CLEARANCE_M) == k
+    with pytest.raises(ConfigError, match="wall_y_m=0.3"):
+        pr.recovery_steps_allowed(0.3)  # the nominal left foot (0.1) is 0.2 < 0.35 from it
+    wide = GaitConfig(max_step_width_m=0.5)  # gain 0.35 m: 0.1 + 0.35 + 0.35 = 0.80 m
+    assert pr.wall_y_for_recovery_steps(1, wide) == pytest.approx(0.80, abs=1e-12)
+
+
+def test_count_steps_toward_wall_on_a_hand_made_log():
+    # Left y: 0.1 -> 0.2 (0.10 < g/2 = 0.125: not a recovery step) -> 0.35 (0.15: one).
+    feet = np.zeros((6, 6))
+    feet[:, 1] = [0.1, 0.1, 0.2, 0.2, 0.35, 0.35]
+    times = np.arange(6) * 0.5
+    assert pr.count_steps_toward_wall(feet) == 1
+    assert pr.count_steps_toward_wall(feet, times_s=times, before_s=1.9) == 0
+
+
+@pytest.mark.parametrize("recovery_steps", [0, 1])
+def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recovery_steps):
+    # Push toward the wall at the left foot's lift-off (phase 0.5, t = 2.1 s), hand
+    # disabled, run past the left touchdown at 3.1 s. On the 0-step wall the left
+    # foot cannot move toward the wall at all; on the 1-step wall it takes one step
+    # and lands inside the no-step half-plane y <= wall - 0.35.
+    case = pr.make_push_case(recovery_steps=recovery_steps, gait_phase=0.5, hand_enabled=False,
+                             settle_s=1.1)
+    from drake_handmpc.config import PushConfig
+    from drake_handmpc.experiments.lipm_push import WallSetup, default_wall, run_lipm_push
+
+    wall = WallSetup(wall_y_m=case.wall_y_m, candidates=default_wall(case.wall_y_m).candidates)
+    push = PushConfig(force_n=60.0, start_s=case.push_start_s, duration_s=0.1,
+                      direction=[0.0, 1.0])
+    log = run_lipm_push(wall, push, hand_enabled=False, duration_s=case.duration_s)["log"]
+    left_y = log["foot_state"][:, 1]
+    limit = case.wall_y_m - case.foot_clearance_m
+    assert np.all(left_y <= limit + 1e-9)  # the half-plane holds (MPC hard constraint)
+    assert pr.count_steps_toward_wall(log["foot_state"]) == recovery_steps
+    if recovery_steps == 1:
+        # The step went as far as the gait allows from the right foot (0.4 m width)
+        # or the half-plane, whichever is nearer: at least g / 2 = 0.125 m gained.
+        assert left_y[-1] - left_y[0] >= 0.125
+
+
+# --------------------------------------------------------------------------- the case
+
+
+def test_case_is_picklable_validated_and_names_bad_fields():
+    case = pr.make_push_case(recovery_steps=2, gait_phase=0.25, push_direction_xy=(3.0, 4.0))
+    assert case.wall_y_m == pytest.approx(0.95, abs=1e-12)
+    assert case.push_start_s == pytest.approx(1.0 + 0.25 * 2.2, abs=1e-12)  # 1.55 s
+    assert case.push_direction_xy == pytest.approx((0.6, 0.8), abs=1e-15)
+    assert pickle.loads(pickle.dumps(case)) == case
+    sweep_case = make_case(case)  # JSON content for the runner
+    assert pr.PushRecoveryCase.from_params(sweep_case.params) == case
+    with pytest.raises(ConfigError, match="case.push_duration_s=nan"):
+        pr.PushRecoveryCase(push_duration_s=float("nan")).validate()
+    with pytest.raises(ConfigError, match="case.gait_phase=1.0"):
+        pr.PushRecoveryCase(gait_phase=1.0).validate()
+    with pytest.raises(ConfigError, match="case.plant='atlas'"):
+        pr.PushRecoveryCase(plant="atlas").validate()
+    with pytest.raises(ConfigError, match="force_max_n=10.0"):
+        pr.PushRecoveryCase(force_min_n=20.0, force_max_n=10.0).validate()
+    with pytest.raises(ConfigError, match="unknown"):
+        pr.PushRecoveryCase.from_params({"plant": "lipm", "wall": 1.0})
+
+
+# --------------------------------------------------------------------------- the bisection
+
+
+def test_bisection_brackets_the_fall_on_the_reduced_closed_loop():
+    case = pr.make_push_case(recovery_steps=1, hand_enabled=False, force_max_n=160.0,
+                             force_tol_n=20.0, **SHORT)
+    result = pr.max_impulse_worker(json.loads(make_case(case).params_json))
+    value, tol = result["max_force_n"], case.force_tol_n
+    assert not result["censored"]
+    assert 0.0 < value < case.force_max_n
+    # 0 N and 160 N, then bisection halving 160 N down to <= 20 N: 3 steps.
+    assert result["n_simulations"] == 2 + math.ceil(math.log2(160.0 / 20.0))
+    assert result["first_fall_force_n"] - value <= tol + 1e-12
+    assert result["max_impulse_ns"] == pytest.approx(value * 0.1, rel=1e-12)
+    assert result["push_duration_s"] == 0.1
+    # Re-simulated from scratch: the reported maximum survives, maximum + tol falls.
+    assert not pr.simulate_push(case, value)["fell"]
+    assert pr.simulate_push(case, value + tol)["fell"]
+
+
+def test_humanoid_plant_is_reported_unavailable(tmp_path, capsys):
+    if pr.humanoid_available():
+        pytest.skip("drake_handmpc.closed_loop.run_closed_loop exists in this version")
+    case = pr.make_push_case(plant="humanoid", recovery_steps=0)
+    with pytest.raises(HandMpcError, match="humanoid closed loop .* not available"):
+        pr.max_impulse_worker(make_case(case).params)
+    # Through the runner it is one failed case with that message, not a crash.
+    results = run_sweep([case], pr.max_impulse_worker, tmp_path / "sweep", executor="serial",
+                        progress=False)
+    (record,) = results.records
+    assert record["status"] == "failed" and record["error"]["type"] == "HandMpcError"
+    # The command refuses before writing anything (humanoid is push-sweep's default).
+    out = tmp_path / "never"
+    assert cli.main(["push-sweep", "--out", str(out), "--executor", "serial"]) == 2
+    assert "not available" in capsys.readouterr().err
+    assert not out.exists()
+    assert cli.main(["push-map", "--plant", "humanoid", "--out", str(out)]) == 2
+    assert not out.exists()
+
+
+# --------------------------------------------------------------------------- aggregation
+
+
+def _record(case: pr.PushRecoveryCase, impulse_ns: float | None) -> dict:
+    sweep_case = make_case(case)
+    if impulse_ns is None:
+        return {"case_id": sweep_case.case_id, "case": sweep_case.params, "status": "failed",
+                "result": None, "error": {"type": "SweepError", "message": "boom"}}
+    return {"case_id": sweep_case.case_id, "case": sweep_case.params, "status": "ok",
+            "error": None, "result": {
+                "max_impulse_ns": impulse_ns, "max_force_n": impulse_ns / 0.1,
+                "first_fall_force_n": impulse_ns / 0.1 + 5.0, "censored": False,
+                "n_simulations": 9, "at_max": {"steps_toward_wall": 0}}}
+
+
+def test_push_sweep_summary_on_hand_made_records():
+    from drake_handmpc.experiments import push_sweep
+
+    cases, records = [], []
+    # k = 0: phases 0 and 0.5 with (without, with) = (4, 10) and (6, 12) N s.
+    # k = 1: phase 0 (5, 5), phase 0.5 with-hand case failed.
+    for k, phase, without, with_hand in ((0, 0.0, 4.0, 10.0), (0, 0.5, 6.0, 12.0),
+                                         (1, 0.0, 5.0, 5.0), (1, 0.5, 5.0, None)):
+        for hand, impulse in ((False, without), (True, with_hand)):
+            case = pr.make_push_case(recovery_steps=k, gait_phase=phase, hand_enabled=hand)
+            cases.append(case)
+            records.append(_record(case, impulse))
+    summary = push_sweep.summarize(records, cases)
+    by_k = {d["recovery_steps"]: d for d in summary["per_distance"]}
+    # k = 0: means 5 and 11 -> (11 - 5) / 5 = +120 %; per phase +150 % and +100 %: mean +125 %.
+    assert by_k[0]["improvement_of_means_percent"] == pytest.approx(120.0, abs=1e-9)
+    assert by_k[0]["mean_improvement_percent"] == pytest.approx(125.0, abs=1e-9)
+    assert by_k[0]["paper_improvement_percent"] == 233.0
+    assert by_k[0]["target_improvement_percent"] == 150.0 and not by_k[0]["meets_target"]
+    # k = 1: only phase 0 is complete: 0 %.
+    assert by_k[1]["n_phases_complete"] == 1
+    assert by_k[1]["improvement_of_means_percent"] == pytest.approx(0.0, abs=1e-12)
+    assert summary["n_failed"] == 1 and "boom" in summary["failed"][0]["error"]
+    failed_cell = [c for c in summary["cells"] if c["recovery_steps"] == 1
+                   and c["gait_phase"] == 0.5][0]
+    assert failed_cell["improvement_percent"] is None
+    assert failed_cell["with_hand"]["status"] == "failed"
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def _check_cells_against_csv(document: dict, csv_path):
+    with open(csv_path, newline="") as stream:
+        rows = list(csv.DictReader(stream))
+    assert len(rows) == document["n_cases"]
+    impulse = {(int(r["recovery_steps"]), float(r["push_angle_deg"]), float(r["gait_phase"]),
+                r["hand_enabled"] == "True"): float(r["max_impulse_ns"]) for r in rows}
+    for cell in document["cells"]:
+        key = (cell["recovery_steps"], cell["push_angle_deg"], cell["gait_phase"])
+        with_hand, without = impulse[key + (True,)], impulse[key + (False,)]
+        assert cell["with_hand"]["max_impulse_ns"] == with_hand
+        assert cell["without_hand"]["max_impulse_ns"] == without
+        if without > 0.0:
+            assert cell["improvement_percent"] == pytest.approx(
+                100.0 * (with_hand - without) / without, rel=1e-12)
+        else:
+            assert cell["improvement_percent"] is None
+
+
+def test_push_sweep_end_to_end_serial(tmp_path, capsys):
+    out = tmp_path / "push_sweep"
+    # One distance, one phase, hand on/off: 2 cases; 0 .. 100 N down to 50 N,
+    # at most 3 runs each.
+    argv = ["push-sweep", "--plant", "lipm", "--distances", "0", "--phases", "0",
+            "--settle", "1.5", "--force-max", "100", "--force-tol", "50",
+            "--executor", "serial", "--no-progress", "--out", str(out)]
+    assert cli.main(argv) == 0
+    for name in ("results.json", "push_sweep.csv", "push_sweep.png", "manifest.json",
+                 "results.jsonl"):
+        assert (out / name).stat().st_size > 0, name
+    document = json.loads((out / "results.json").read_text())
+    assert document["n_cases"] == 2 and document["n_failed"] == 0
+    assert document["settings"]["push_duration_s"] == 0.1
+    (cell,) = document["cells"]
+    assert cell["wall_y_m"] == pytest.approx(0.45, abs=1e-12)
+    for side in ("with_hand", "without_hand"):
+        assert cell[side]["max_impulse_ns"] == pytest.approx(
+            cell[side]["max_force_n"] * 0.1, rel=1e-12)
+    (distance,) = document["per_distance"]
+    assert distance["paper_improvement_percent"] == 233.0
+    assert distance["target_improvement_percent"] == 150.0
+    assert distance["improvement_of_means_percent"] == cell["improvement_percent"]
+    _check_cells_against_csv(document, out / "push_sweep.csv")
+    # Rerunning resumes: nothing is recomputed, the same document comes out.
+    lines = (out / "results.jsonl").read_text().splitlines()
+    assert cli.main(argv) == 0
+    assert (out / "results.jsonl").read_text().splitlines() == lines
+    again = json.loads((out / "results.json").read_text())
+    assert again["cells"] == document["cells"]
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_push_map_end_to_end_serial(tmp_path):
+    out = tmp_path / "push_map"
+    # Two directions (toward and away from the wall) x one phase x one distance x
+    # hand on/off = 4 cases; 0 .. 60 N with a 60 N tolerance: 2 runs each.
+    argv = ["push-map", "--distances", "0", "--phases", "0", "--directions", "90", "270",
+            "--settle", "1.5", "--force-max", "60", "--force-tol", "60",
+            "--executor", "serial", "--no-progress", "--out", str(out)]
+    assert cli.main(argv) == 0
+    for name in ("results.json", "push_map.csv", "push_map_heatmaps.png",
+                 "push_map_polar.png"):
+        assert (out / name).stat().st_size > 0, name
+    document = json.loads((out / "results.json").read_text())
+    assert document["n_cases"] == 4 and document["n_failed"] == 0
+    assert document["axes"] == {"recovery_steps": [0], "push_angle_deg": [90.0, 270.0],
+                                "gait_phase": [0.0]}
+    maps = document["maps"]
+    for name in ("max_impulse_without_hand_ns", "max_impulse_with_hand_ns",
+                 "improvement_percent"):
+        assert np.shape(maps[name]) == (1, 2, 1)
+    for cell in document["cells"]:
+        j = document["axes"]["push_angle_deg"].index(cell["push_angle_deg"])
+        assert maps["max_impulse_with_hand_ns"][0][j][0] == cell["with_hand"]["max_impulse_ns"]
+        assert maps["improvement_percent"][0][j][0] == cell["improvement_percent"]
+        assert cell["push_direction_xy"] == pytest.approx(
+            [0.0, 1.0] if cell["push_angle_deg"] == 90.0 else [0.0, -1.0], abs=1e-15)
+    _check_cells_against_csv(document, out / "push_map.csv")
