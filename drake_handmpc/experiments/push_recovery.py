@@ -377,8 +377,11 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
 
     Returns:
         ``{"fell": bool, "force_n", "impulse_ns", "steps_toward_wall",
-        "contact_time_s", "chosen_contact", "max_hand_force_n"}`` (the last
-        four may be None when the plant does not report them).
+        "contact_time_s", "chosen_contact", "max_hand_force_n"}``:
+        ``steps_toward_wall`` counts the recovery steps toward the wall
+        (:func:`count_steps_toward_wall`) before the hand's first contact (over
+        the whole run when there was none); the last four may be None when the
+        plant does not report them.
 
     Raises:
         HandMpcError: ``plant="humanoid"`` and the humanoid closed loop is not
@@ -728,6 +731,9 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
                               "(max_step_width - min_step_width)",
         "gait_phase_rule": "push_start_s = initial_double_support_s + gait_phase * "
                            "2 (single_support_s + double_support_s)",
+        "bisection": "largest survived force on [force_min_n, force_max_n] to force_tol_n, "
+                     "assuming a harder push never makes recovery easier (runner."
+                     "bisect_max_force); censored = the ceiling itself was survived",
         "fall_definition": ("lipm: LipmPlant's latched capture-point criterion (run_lipm_push "
                             "summary 'fell')" if first.plant == "lipm" else
                             "humanoid: drake_handmpc.falls"),
