@@ -121,6 +121,8 @@ def validate_trajectory(delta_zmp, com_position, com_acceleration):
     com = require_finite_array("com_position", com_position, (None, 3))
     cdd = require_finite_array("com_acceleration", com_acceleration, (None, 2))
     K = delta.shape[0]
+    if K == 0:
+        raise ConfigError("delta_zmp has K=0 steps: at least one step is needed")
     if com.shape[0] != K:
         raise ConfigError(
             f"com_position has K={com.shape[0]} steps but delta_zmp has K={K}"

@@ -317,6 +317,8 @@ def test_raising_mu_never_raises_the_cost():
     [
         (dict(delta_zmp=np.array([[np.nan, 0.0], [0.0, 0.0]])), "delta_zmp"),
         (dict(delta_zmp=np.zeros((3, 2))), "K="),
+        (dict(delta_zmp=np.zeros((0, 2)), com_position=np.zeros((0, 3)),
+              com_acceleration=np.zeros((0, 2))), "K=0"),
         (dict(com_acceleration=np.zeros((1, 2))), "com_acceleration"),
         (dict(com_position=np.array([[0.0, 0.0, 0.78], [0.0, 0.0, -0.1]])), "c_z"),
         (dict(mass=0.0), "mass"),
