@@ -17,6 +17,7 @@ are filtered out by ``add_humanoid``.
 from __future__ import annotations
 
 from importlib import resources
+from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration
@@ -27,7 +28,17 @@ from pydrake.multibody.tree import ModelInstanceIndex
 
 from drake_handmpc.errors import ConfigError
 
-HUMANOID_SDF = str(resources.files("drake_handmpc.models").joinpath("humanoid.sdf"))
+
+def _models_directory() -> Path:
+    """Where the SDF files are: the installed ``drake_handmpc.models`` package, or, when the
+    package is imported from a source checkout without installing it, ``models/`` beside it."""
+    try:
+        return Path(str(resources.files("drake_handmpc.models")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "models"
+
+
+HUMANOID_SDF = str(_models_directory() / "humanoid.sdf")
 """Absolute path of the humanoid's SDF file."""
 
 MODEL_INSTANCE_NAME = "humanoid"
