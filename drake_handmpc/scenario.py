@@ -189,7 +189,8 @@ class ReachConfig:
     # Duration of the hand's approach to the point, in seconds.
     approach_s: float = 1.0
     # How far past the surface (along -normal) the position target lies, in meters, so the
-    # hand presses on the wall rather than hovering at it.
+    # hand presses on the wall rather than hovering at it (the demo's reach uses it too,
+    # with contact_threshold_n).
     press_depth_m: float = 0.01
     # Commanded normal force once in contact, in newtons (force ON the robot along n).
     force_n: float = 30.0
@@ -797,6 +798,8 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
         plant, plant.GetFrameByName(f"{side}_palm", instance),
         plant.GetFrameByName(f"{side}_shoulder", instance),
         [c.normal for c in candidates], humanoid.HAND_RADIUS_M,
+        contact_threshold_n=scenario.reach.contact_threshold_n,
+        press_depth_m=scenario.reach.press_depth_m,
     ))
     builder.Connect(plant.get_state_output_port(), adapter.GetInputPort("robot_state"))
     builder.Connect(sensor.get_hand_force_measured_output_port(),

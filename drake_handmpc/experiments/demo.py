@@ -1,30 +1,239 @@
-"""``drake-handmpc demo``: for now, the reduced-model walk recovering from a moderate push.
+"""``drake-handmpc demo``: the main job. The humanoid walks in place next to a wall, is
+pushed toward it, picks a hand contact with the MIQP, reaches, leans on the wall with the
+force the contact QP asks for, and recovers; ``--no-hand`` runs the same push with the
+hand disabled (stepping alone).
 
-Walks in place on the LIPM plant under the Stage-1 MPC for 8 s and takes a
-100 N, 0.1 s forward push at 2.7 s; writes the ``lipm-walk`` outputs into
-``--out`` (default ``out/demo``) and prints the summary. The full humanoid
-demo replaces this later.
+Writes into ``--out DIR`` (default ``out/demo``, ``out/demo_no_hand`` with ``--no-hand``):
+``log.npz`` (every logged signal, :class:`~drake_handmpc.scenario.SimulationLog`),
+``summary.json`` (``fell``, ``chosen_contact``, ``contact_time_s``, ``max_hand_force_n``,
+``hand_force_rms_error_n``, ``real_time_factor`` and more, see
+:mod:`drake_handmpc.closed_loop`), ``fig5.png`` (in the spirit of the paper's Fig. 5:
+the push, the commanded and measured hand force, the CoM and the ZMP against the support
+polygon and its hand-shifted copy), ``com_tracking.png``, ``footsteps.png`` and
+``demo.gif`` (an offscreen animation from the logged poses, see
+:mod:`drake_handmpc.animation`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
+
+import numpy as np
+
+STANCE_HEIGHT_M = 0.005
+"""A sole lower than this above the ground counts as a stance foot, in meters."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("out/demo"))
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default out/demo, or out/demo_no_hand)")
+    parser.add_argument("--no-hand", action="store_true",
+                        help="disable the hand contact: the same push, stepping alone")
+    parser.add_argument("--scenario", type=Path, default=None,
+                        help="a scenario YAML file (default: the shipped 'default')")
+    parser.add_argument("--scenario-name", default=None,
+                        help="top-level key in --scenario (default: the file is one scenario)")
+    parser.add_argument("--set", dest="overrides", default="{}",
+                        help="inline YAML merged last, e.g. '{push: {force_n: 120}}'")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated time in seconds (default: the scenario's)")
+    parser.add_argument("--fps", type=float, default=12.0, help="animation frame rate")
+    parser.add_argument("--no-animation", action="store_true", help="skip demo.gif")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+
+
+def make_scenario(*, scenario_file=None, scenario_name=None, overrides="{}", no_hand=False,
+                  duration_s=None):
+    """The validated demo Scenario (shipped ``default`` unless a file is given)."""
+    from pydrake.common.yaml import yaml_load_typed
+
+    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.scenario import load_scenario
+
+    if scenario_file is None:
+        scenario = load_scenario(None, scenario_name or "default", overrides)
+    else:
+        scenario = load_scenario(scenario_file, scenario_name, overrides)
+    if scenario.task != "demo":
+        raise ConfigError(f"scenario {scenario.name!r} has task={scenario.task!r}; the demo "
+                          "runs task 'demo'")
+    patch: dict = {}
+    if no_hand:
+        patch["hand_enabled"] = False
+    if duration_s is not None:
+        patch["simulation"] = {"duration_s": float(duration_s)}
+    if patch:
+        scenario = yaml_load_typed(schema=type(scenario), data=json.dumps(patch),
+                                   defaults=scenario)
+    return scenario.validate()
+
+
+def zmp_traces(scenario, log) -> dict:
+    """The CoM, the LIPM ZMP (eq. 4, planned CoM acceleration) and the ZMP with the
+    measured hand force (eq. 3), (T, 2) each in meters; NaN where eq. 3 is undefined."""
+    from drake_handmpc.lipm import zmp_lipm
+
+    com = np.asarray(log.com[:, :3], dtype=float)
+    cdd = np.asarray(log.com_desired[:, 6:8], dtype=float)
+    z_lipm = zmp_lipm(com[:, :2], com[:, 2], cdd)
+    force = np.nan_to_num(np.asarray(log.hand_force_measured, dtype=float))
+    palm = np.asarray(log.palm_position, dtype=float)
+    mass = scenario.robot.mass_kg
+    g = 9.81
+    denominator = mass * g - force[:, 2]
+    z_hand = np.full_like(z_lipm, np.nan)
+    ok = denominator > 1e-6
+    # Paper eq. 3 on the rows where the feet carry weight.
+    z_hand[ok] = (mass * g * com[ok, :2] - mass * com[ok, 2:3] * cdd[ok]
+                  + palm[ok, 2:3] * force[ok, :2] - palm[ok, :2] * force[ok, 2:3]
+                  ) / denominator[ok, None]
+    return {"com": com[:, :2], "zmp_lipm": z_lipm, "zmp_hand": z_hand}
+
+
+def support_bounds(scenario, log, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bound (T,) along world ``axis`` of the conservative support polygon
+    (feet scaled by ``mpc.support_polygon_scale``) over the stance feet, in meters (NaN
+    with no foot down)."""
+    half = 0.5 * scenario.mpc.support_polygon_scale * (
+        scenario.robot.foot_length_m if axis == 0 else scenario.robot.foot_width_m)
+    soles = np.asarray(log.sole_positions, dtype=float)
+    down = soles[:, :, 2] < STANCE_HEIGHT_M
+    centre = soles[:, :, axis]
+    low = np.where(down, centre - half, np.inf).min(axis=1)
+    high = np.where(down, centre + half, -np.inf).max(axis=1)
+    none = ~down.any(axis=1)
+    low[none] = np.nan
+    high[none] = np.nan
+    return low, high
+
+
+def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
+    """The Fig.-5-like figure: push, hand force, lateral CoM/ZMP with the support
+    polygon and the polygon shifted by the hand (Delta Z = Z_hand - Z_lipm)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(log.times_s, dtype=float)
+    push = np.asarray(scenario.push.force_vector(), dtype=float)
+    in_push = (t >= scenario.push.start_s) & (t < scenario.push.start_s
+                                             + scenario.push.duration_s)
+    wall_normal = scenario.wall.rotation_WA()[:, 0]
+    # The lateral axis: the one the wall normal points along (y for the default wall).
+    axis_index = int(np.argmax(np.abs(wall_normal[:2])))
+    axis_name = "xy"[axis_index]
+    verdict = (f"FELL at {summary['fall_time_s']:.2f} s" if summary["fell"]
+               else "recovered")
+    figure, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True,
+                                gridspec_kw={"height_ratios": [1, 1.4, 2, 0.8]})
+    axes[0].plot(t, np.where(in_push, np.linalg.norm(push), 0.0), color="tab:purple")
+    axes[0].set_ylabel("push [N]")
+    axes[0].set_title(
+        f"{scenario.name}: push {summary['push_force_n']:.0f} N x "
+        f"{summary['push_duration_s']:.2f} s = {summary['push_impulse_ns']:.1f} N s, "
+        f"hand {'on' if scenario.hand_enabled else 'off'}, "
+        f"{verdict}")
+    chosen = np.asarray(log.chosen_contact, dtype=float)
+    normals = np.array([scenario.wall.candidate_normal_W(c)
+                        for c in scenario.wall.candidates]).reshape(-1, 3)
+    normal = np.zeros((len(t), 3))
+    if chosen.size and normals.size:
+        index = np.clip(np.round(chosen).astype(int), 0, len(normals) - 1)
+        normal = np.where((chosen >= 0)[:, None], normals[index], 0.0)
+    for label, data, style in (("commanded", log.hand_force_desired, "--"),
+                               ("measured (sensor)", log.hand_force_measured, "-"),
+                               ("true (contact results)", log.hand_force_true, ":")):
+        axes[1].plot(t, np.sum(np.nan_to_num(data) * normal, axis=1), style, label=label)
+    true = np.nan_to_num(log.hand_force_true)
+    true_n = np.sum(true * normal, axis=1)
+    tangential = np.linalg.norm(true - true_n[:, None] * normal, axis=1)
+    axes[1].plot(t, tangential, color="0.5", lw=0.8, label="|tangential| (true)")
+    axes[1].set_ylabel("hand normal force [N]")
+    axes[1].legend(loc="upper left", fontsize=7)
+    traces = zmp_traces(scenario, log)
+    low, high = support_bounds(scenario, log, axis_index)
+    shift = traces["zmp_hand"][:, axis_index] - traces["zmp_lipm"][:, axis_index]
+    shift = np.where(np.isfinite(shift), shift, 0.0)
+    axes[2].fill_between(t, low, high, color="tab:green", alpha=0.35, step="mid",
+                         label="support polygon (scaled)")
+    axes[2].fill_between(t, low + shift, high + shift, color="tab:orange", alpha=0.35,
+                         step="mid", label="shifted by the hand")
+    axes[2].plot(t, traces["com"][:, axis_index], "k", label="CoM")
+    axes[2].plot(t, traces["zmp_lipm"][:, axis_index], color="tab:blue", lw=0.8,
+                 label="ZMP, LIPM (eq. 4)")
+    axes[2].plot(t, traces["zmp_hand"][:, axis_index], color="tab:red", lw=0.8,
+                 label="ZMP with hand (eq. 3)")
+    wall_level = float(scenario.wall.origin_W()[axis_index]) if scenario.wall.enabled else None
+    if wall_level is not None:
+        axes[2].axhline(wall_level, color="0.3", ls="--", lw=1, label="wall surface")
+    axes[2].set_ylabel(f"{axis_name} [m]")
+    axes[2].legend(loc="lower left", fontsize=7, ncol=2)
+    axes[3].plot(t, log.hand_mode, drawstyle="steps-post")
+    axes[3].set_yticks([0, 1, 2, 3], ["idle", "reach", "contact", "release"])
+    axes[3].set_xlabel("time [s]")
+    for axis in axes:
+        axis.grid(True, alpha=0.3)
+        axis.axvspan(scenario.push.start_s, scenario.push.start_s + scenario.push.duration_s,
+                     color="tab:purple", alpha=0.1)
+        if summary["fell"]:
+            axis.axvline(summary["fall_time_s"], color="tab:red", lw=1)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def write_outputs(scenario, result: dict, out: Path, *, animation: bool = True,
+                  fps: float = 12.0, progress: bool = False) -> list[Path]:
+    """log.npz, summary.json, the figures and the GIF into ``out``; returns the paths."""
+    from drake_handmpc.experiments import humanoid_runs
+
+    out = Path(out)
+    log = result["log"]
+    summary = dict(humanoid_runs.summarize(log))
+    summary.update(result["summary"])
+    paths = humanoid_runs.write_outputs(log, summary, out)
+    paths.append(write_fig5(scenario, log, summary, out / "fig5.png"))
+    if animation:
+        from drake_handmpc.animation import write_gif
+
+        paths.append(write_gif(log, scenario, out / "demo.gif", fps=fps, progress=progress))
+    return paths
 
 
 def run(args) -> int:
-    from drake_handmpc.config import MpcConfig, PushConfig, RobotConfig
-    from drake_handmpc.experiments.lipm_walk import run_lipm_walk, write_outputs
+    import time
 
-    push = PushConfig(force_n=100.0, start_s=2.7, duration_s=0.1, direction=[1.0, 0.0])
-    result = run_lipm_walk(duration_s=8.0, push=push, progress=True)
-    write_outputs(result, args.out, RobotConfig(), MpcConfig().support_polygon_scale,
-                  name="demo")
-    print(json.dumps(result["summary"], indent=2))
-    print(f"wrote {args.out}/log.npz, demo.png, summary.json")
-    return 1 if result["summary"]["fell"] else 0
+    from drake_handmpc.closed_loop import run_closed_loop
+
+    start = time.perf_counter()
+    scenario = make_scenario(scenario_file=args.scenario, scenario_name=args.scenario_name,
+                             overrides=args.overrides, no_hand=args.no_hand,
+                             duration_s=args.duration)
+    out = args.out or Path("out") / ("demo_no_hand" if args.no_hand else "demo")
+    result = run_closed_loop(scenario, progress=not args.no_progress)
+    paths = write_outputs(scenario, result, out, animation=not args.no_animation, fps=args.fps,
+                          progress=not args.no_progress)
+    summary = result["summary"]
+    total = time.perf_counter() - start
+    print(f"demo: scenario {scenario.name!r}, hand {'on' if scenario.hand_enabled else 'off'}, "
+          f"push {summary['push_force_n']:.0f} N x {summary['push_duration_s']:.2f} s at "
+          f"{summary['push_start_s']:.2f} s; {summary['sim_time_s']:.2f} s simulated in "
+          f"{summary['wall_time_s']:.1f} s (real-time factor "
+          f"{summary['real_time_factor']:.2f}), {total:.1f} s in all")
+    for key in ("fell", "fall_time_s", "chosen_contact", "contact_time_s", "max_hand_force_n",
+                "hand_force_rms_error_n", "qp_failures", "mpc_failures"):
+        value = summary.get(key)
+        if isinstance(value, float) and math.isfinite(value):
+            value = f"{value:.4g}"
+        print(f"  {key}: {value}")
+    if summary["error"]:
+        print(f"  error: {summary['error']}")
+    print(f"  wrote {len(paths)} files into {out}")
+    # Exit status: 0 when the run did what it is for (with the hand: stay up; --no-hand:
+    # the comparison run, whose fall is the expected outcome).
+    return 0 if (not summary["fell"] or args.no_hand) else 1

@@ -12,6 +12,12 @@ default:
     com_weight: 2000.0
     posture_weight: 0.02
     hand: right
+    # Measured (issue 5 diagnosis): with hand kp 150 / kd 25 / weight 20 the palm took
+    # 0.6 s to reach the wall while the CoM diverged toward it; 400 / 40 / 200 reach in
+    # about 0.3 s. A weight of 50 with these gains fell (contact bounced, 38 onsets).
+    hand_kp: 400.0
+    hand_kd: 40.0
+    hand_weight: 200.0
   push:
     force_n: 150.0
     start_s: 2.0
@@ -24,9 +30,15 @@ default:
     size_m: [0.1, 3.0, 2.0]
     friction_mu: 1.0
     candidates:
-      - {name: back, position_m: [0.0, 0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
-      - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
-      - {name: front, position_m: [0.0, -0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
-      - {name: mid_low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
+      - {name: back, position_m: [0.0, 0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
+      - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
+      - {name: front, position_m: [0.0, -0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
+      - {name: mid_low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
+  contact_planner:
+    arm_length: 0.6
+    # The Stage-1 slack right after the push is 0.5 mm over the horizon (the terminal
+    # capture constraint is infeasible then and dropped): the default 1 mm trigger
+    # started the reach 0.45 s after the push, too late; 0.2 mm starts it at 0.25 s.
+    slack_trigger_threshold: 0.0002
   simulation:
     duration_s: 6.0

@@ -426,7 +426,9 @@ class HandPlannerAdapter(LeafSystem):
     The planner reasons about contact points on surfaces; the controller moves the palm
     (the hand sphere's centre). This system measures the palm and shoulder points,
     senses contact from the wrist sensor, and turns the planner's surface point into a
-    palm target one hand radius out along the chosen candidate's normal.
+    palm target one hand radius minus ``press_depth_m`` out along the chosen candidate's
+    normal (a target exactly at the surface stops the hand just short of touching, and
+    contact is then sensed only when the body falls in).
 
     .. pydrake_system::
 
@@ -448,12 +450,15 @@ class HandPlannerAdapter(LeafSystem):
         candidate_normals: (N, 3) unit outward normals of the planner's candidates.
         hand_radius_m: palm to contact surface, in meters.
         contact_threshold_n: measured force norm that counts as contact, in newtons.
+        press_depth_m: how far past the surface the palm target lies, in meters
+            (in [0, hand_radius_m)).
     """
 
     CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
 
     def __init__(self, plant, palm_frame, shoulder_frame, candidate_normals,
-                 hand_radius_m: float, contact_threshold_n: float = 2.0):
+                 hand_radius_m: float, contact_threshold_n: float = 2.0,
+                 press_depth_m: float = 0.0):
         super().__init__()
         self._plant = plant
         self._palm_frame = palm_frame
@@ -462,6 +467,10 @@ class HandPlannerAdapter(LeafSystem):
         self._normals = require_finite_array("candidate_normals", normals, (None, 3)).copy()
         self._radius = require_positive("hand_radius_m", hand_radius_m)
         self._threshold = require_positive("contact_threshold_n", contact_threshold_n)
+        self._press = require_nonnegative("press_depth_m", press_depth_m)
+        if self._press >= self._radius:
+            raise ConfigError(f"press_depth_m={press_depth_m!r} must be < hand_radius_m="
+                              f"{hand_radius_m!r}")
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("robot_state", nx)
         self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
@@ -523,7 +532,10 @@ class HandPlannerAdapter(LeafSystem):
     def _calc_target(self, context, output):
         target = np.asarray(self._target_in_port.Eval(context), dtype=float)
         normal = self._chosen_normal(context)
-        output.SetFromVector(target if normal is None else target + self._radius * normal)
+        if normal is None:
+            output.SetFromVector(target)
+        else:
+            output.SetFromVector(target + (self._radius - self._press) * normal)
 
     def _calc_normal(self, context, output):
         normal = self._chosen_normal(context)
