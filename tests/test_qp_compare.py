@@ -109,7 +109,8 @@ def test_chunked_summaries_merge_to_the_whole():
 def test_cli_quick_run_writes_results(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     qp_compare.add_arguments(parser)
-    args = parser.parse_args(["--out", str(tmp_path), "--cases", "800", "--chunk-outer", "1"])
+    args = parser.parse_args(["--out", str(tmp_path), "--cases", "800", "--chunk-outer", "1",
+                              "--executor", "serial", "--no-progress"])
     assert qp_compare.run(args) == 0
     record = json.loads((tmp_path / "results.json").read_text())
     assert record["results"]["cases"] == 800
@@ -120,3 +121,22 @@ def test_cli_quick_run_writes_results(tmp_path, capsys):
     assert (tmp_path / "fig6_feasible_sets.png").stat().st_size > 10_000
     printed = capsys.readouterr().out
     assert "sampling:" in printed and "36.1%" in printed
+
+
+def test_cli_goes_through_the_sweep_runner_and_resumes(tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    qp_compare.add_arguments(parser)
+    argv = ["--out", str(tmp_path), "--cases", "1200", "--chunk-outer", "1",
+            "--executor", "serial", "--no-progress"]
+    assert qp_compare.run(parser.parse_args(argv)) == 0
+    first = json.loads((tmp_path / "results.json").read_text())["results"]
+    chunk_log = (tmp_path / "chunks" / "results.jsonl").read_text().splitlines()
+    assert len(chunk_log) == 3  # 1200 cases = 3 chunks of 400
+    # A rerun resumes: nothing recomputed, the same statistics.
+    assert qp_compare.run(parser.parse_args(argv)) == 0
+    assert (tmp_path / "chunks" / "results.jsonl").read_text().splitlines() == chunk_log
+    assert json.loads((tmp_path / "results.json").read_text())["results"] == first
+    # A different grid in the same folder is refused without --restart.
+    changed = argv[:3] + ["1600"] + argv[4:]
+    assert qp_compare.run(parser.parse_args(changed)) == 2
+    assert qp_compare.run(parser.parse_args(changed + ["--restart"])) == 0

@@ -40,6 +40,7 @@ import argparse
 import csv
 import json
 import math
+import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -54,6 +55,11 @@ from drake_handmpc.contact_force import (
     qp2_step_matrices,
     solve_qp2_force_space,
     vertical_force_bounds,
+)
+from drake_handmpc.experiments.runner import (
+    add_executor_arguments,
+    run_sweep_cli,
+    sweep_kwargs_from_args,
 )
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_positive, require_positive_int
@@ -300,30 +306,17 @@ def merge(summaries) -> dict:
     return total
 
 
-def run_sweep(settings: SweepSettings, chunk_outer: int = 50, workers: int = 1, progress=None):
-    """Runs every chunk (serially or on a process pool) and returns the merged summary."""
-    settings.validate()
-    bounds = [(first, min(first + chunk_outer, settings.outer_samples))
-              for first in range(0, settings.outer_samples, chunk_outer)]
-    jobs = [{"first_outer": first, "stop_outer": stop, "settings": asdict(settings)}
-            for first, stop in bounds]
-    summaries = []
-    if workers <= 1:
-        for job in jobs:
-            summaries.append(chunk_worker(job))
-            if progress is not None:
-                progress(INNER * (job["stop_outer"] - job["first_outer"]))
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
+WORKER = "drake_handmpc.experiments.qp_compare:chunk_worker"
+"""The sweep-runner worker of one chunk (see :func:`chunk_worker`)."""
 
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            for job, summary in zip(jobs, pool.map(chunk_worker, jobs), strict=True):
-                summaries.append(summary)
-                if progress is not None:
-                    progress(INNER * (job["stop_outer"] - job["first_outer"]))
-    return merge(summaries)
+
+def chunk_cases(settings: SweepSettings, chunk_outer: int = 50) -> list[dict]:
+    """The sweep grid: one case per chunk of ``chunk_outer`` outer samples."""
+    settings.validate()
+    chunk_outer = require_positive_int("chunk_outer", chunk_outer)
+    return [{"first_outer": first, "stop_outer": min(first + chunk_outer, settings.outer_samples),
+             "settings": asdict(settings)}
+            for first in range(0, settings.outer_samples, chunk_outer)]
 
 
 def statistics(settings: SweepSettings, merged: dict) -> dict:
@@ -481,26 +474,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cases", type=int, default=PAPER["cases"],
                         help="number of cases, rounded up to a multiple of 400 (default 2e6)")
     parser.add_argument("--seed", type=int, default=2018)
-    parser.add_argument("--workers", type=int, default=1,
-                        help="processes (spawned) evaluating chunks (default 1)")
     parser.add_argument("--chunk-outer", type=int, default=50,
-                        help="outer samples per chunk (x400 cases, default 50)")
+                        help="outer samples per chunk (x400 cases, default 50); one sweep case "
+                             "per chunk")
+    add_executor_arguments(parser)
 
 
 def run(args) -> int:
-    from tqdm import tqdm
-
     outer = max(1, math.ceil(args.cases / INNER))
     settings = SweepSettings(outer_samples=outer, seed=args.seed).validate()
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     description = sampling_description(settings)
     print(f"qp-compare: {settings.cases} cases\n  sampling: {description}")
     start = time.perf_counter()
-    with tqdm(total=settings.cases, unit="case", unit_scale=True, desc="qp-compare") as bar:
-        merged = run_sweep(settings, chunk_outer=args.chunk_outer, workers=args.workers,
-                           progress=bar.update)
+    # Chunks go through the shared sweep runner: resumable, any executor; its per-chunk
+    # records live in out/chunks (a rerun with the same settings resumes there).
+    sweep, code = run_sweep_cli(chunk_cases(settings, args.chunk_outer), WORKER, out / "chunks",
+                                args, sweep_name="qp-compare")
+    if sweep is None:
+        return code
+    if sweep.failed:
+        for record in sweep.failed:
+            print(f"chunk {record['case']} failed: {record['error']['type']}: "
+                  f"{record['error']['message']}", file=sys.stderr)
+        print(f"{len(sweep.failed)} chunk(s) failed; rerun with --retry-failed", file=sys.stderr)
+        return 1
+    merged = merge(record["result"] for record in sweep.ok)
     elapsed = time.perf_counter() - start
+    workers = sweep_kwargs_from_args(args)
     stats = statistics(settings, merged)
     record = {
         "settings": asdict(settings),
@@ -510,7 +511,8 @@ def run(args) -> int:
         "results": stats,
         "paper": PAPER,
         "elapsed_s": elapsed,
-        "workers": args.workers,
+        "executor": workers["executor"],
+        "workers": workers["workers"],
     }
     (out / "results.json").write_text(json.dumps(record, indent=2))
     with open(out / "per_mu.csv", "w", newline="") as handle:
@@ -535,6 +537,6 @@ def run(args) -> int:
     print(f"daqp vs enumeration: max relative cost gap "
           f"{stats['daqp_vs_enumeration_max_relative_cost_gap']:.2e}, feasibility "
           f"disagreements {stats['daqp_feasibility_disagreements']}")
-    print(f"elapsed {elapsed:.1f} s with {args.workers} worker(s); wrote {out}/results.json, "
+    print(f"elapsed {elapsed:.1f} s ({workers['executor']} executor); wrote {out}/results.json, "
           f"per_mu.csv, fig6_feasible_sets.png")
     return 0
