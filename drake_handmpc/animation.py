@@ -191,8 +191,10 @@ def frame_indices(times_s, fps: float) -> np.ndarray:
     if times_s.size == 0:
         return np.zeros(0, dtype=int)
     clock = np.arange(times_s[0], times_s[-1] + 1e-9, 1.0 / fps)
-    indices = np.clip(np.searchsorted(times_s, clock), 0, len(times_s) - 1)
-    return np.unique(indices)
+    after = np.clip(np.searchsorted(times_s, clock), 0, len(times_s) - 1)
+    before = np.clip(after - 1, 0, len(times_s) - 1)
+    nearer_before = np.abs(times_s[before] - clock) < np.abs(times_s[after] - clock)
+    return np.unique(np.where(nearer_before, before, after))
 
 
 def write_gif(log, scenario, path, *, fps: float = 12.0, dpi: int = 60,
