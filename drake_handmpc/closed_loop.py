@@ -14,9 +14,16 @@ Python values (JSON-ready):
 - ``hand_force_rms_error_n``: RMS of |measured - desired| hand force over the IN_CONTACT
   samples from ``FORCE_SETTLE_S`` after each contact onset, N (0 without such samples);
 - ``push_impulse_ns``: push force times duration, N s;
+- ``hand_tangential_over_normal_max``: over the same samples, the largest ratio of the
+  true contact force's tangential part to its normal part (along the chosen candidate's
+  normal), to compare with ``hand_cone_mu``, that candidate's friction coefficient;
+  ``hand_slip_speed_max_mps``: the largest slip speed the contact results report for the
+  hand over those samples, m/s;
 - ``real_time_factor``, ``wall_time_s``, and the solver failure counts.
 
-The library prints nothing.
+:func:`robustness_scenario` builds the issue's robustness cases from the demo scenario
+(a slippery candidate next to a grippy one, surfaces rotated by +-30 degrees, no
+reachable candidate, a noisy and biased wrist sensor). The library prints nothing.
 """
 
 from __future__ import annotations
@@ -95,6 +102,7 @@ def summarize(scenario, log) -> dict:
     else:
         rms = 0.0
     in_contact_s = float(np.sum(mode.round() == IN_CONTACT) * scenario.simulation.log_period_s)
+    cone = friction_cone_metrics(scenario, log, tracking)
     return {
         "scenario": scenario.name,
         "hand_enabled": bool(scenario.hand_enabled),
@@ -112,6 +120,7 @@ def summarize(scenario, log) -> dict:
         "in_contact_s": in_contact_s,
         "max_hand_force_n": float(np.max(true_norm)) if len(true_norm) else 0.0,
         "hand_force_rms_error_n": rms,
+        **cone,
         "sim_time_s": float(log.sim_time_s),
         "wall_time_s": float(log.wall_time_s),
         "real_time_factor": float(log.real_time_factor),
@@ -119,3 +128,108 @@ def summarize(scenario, log) -> dict:
         "gravity_fallbacks": int(log.gravity_fallbacks),
         "mpc_failures": int(log.mpc_failures),
     }
+
+
+def friction_cone_metrics(scenario, log, mask) -> dict:
+    """Friction-cone use and slip of the hand over the ``mask`` samples (see the module
+    docstring); zeros when no sample is judged."""
+    result = {"hand_tangential_over_normal_max": 0.0, "hand_cone_mu": 0.0,
+              "hand_slip_speed_max_mps": 0.0, "hand_pulls": False}
+    mask = np.asarray(mask, dtype=bool)
+    chosen = np.asarray(log.chosen_contact, dtype=float)
+    if not np.any(mask) or chosen.size != mask.size:
+        return result
+    candidates = scenario.wall.candidates
+    index = np.round(chosen[mask]).astype(int)
+    valid = (index >= 0) & (index < len(candidates))
+    if not np.any(valid):
+        return result
+    normals = np.array([scenario.wall.candidate_normal_W(c) for c in candidates])
+    mus = np.array([c.mu for c in candidates])
+    force = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float)[mask][valid])
+    normal = normals[index[valid]]
+    f_n = np.sum(force * normal, axis=1)
+    tangential = np.linalg.norm(force - f_n[:, None] * normal, axis=1)
+    loaded = f_n > 1.0  # ratios of a near-zero normal force say nothing, N
+    ratio = tangential[loaded] / f_n[loaded]
+    result["hand_tangential_over_normal_max"] = float(ratio.max()) if ratio.size else 0.0
+    result["hand_cone_mu"] = float(np.max(mus[index[valid]]))
+    result["hand_pulls"] = bool(np.any(f_n < -1.0))
+    slip = np.asarray(log.hand_slip_speed, dtype=float)
+    if slip.size == mask.size:
+        result["hand_slip_speed_max_mps"] = float(np.max(slip[mask]))
+    return result
+
+
+ROBUSTNESS_CASES = ("low_friction", "rotated", "unreachable", "sensor_noise")
+"""The robustness cases :func:`robustness_scenario` builds."""
+LOW_MU = 0.1
+"""The slippery candidate's friction coefficient (the demo's hand force needs about 0.5)."""
+ROTATION_DEG = 30.0
+"""Rotation of the tilted candidates' surfaces about the vertical, in degrees."""
+OBLIQUE_PUSH_DIRECTION = (0.3, -1.0)
+"""The low-friction case's push direction (x, y) in world: mostly toward the wall."""
+PROUD_M = 0.02
+"""How far the low-friction case's patches stand out of the wall, in meters: a patch
+flush with the wall would share the contact with the wall's own (mu = 1) face."""
+SENSOR_NOISE_STD_N = 2.0
+"""Wrist sensor noise level of the ``sensor_noise`` case, per axis, in newtons."""
+SENSOR_BIAS_N = (1.5, -1.5, 1.0)
+"""Wrist sensor bias of the ``sensor_noise`` case, world, in newtons."""
+
+
+def robustness_scenario(case: str, base=None, *, duration_s: float | None = None,
+                        random_seed: int = 7):
+    """One robustness case built from ``base`` (default: the shipped demo scenario).
+
+    Cases (the demo's push, robot and wall; only the candidates or the sensor change):
+
+    - ``low_friction``: ``slippery`` (mu = LOW_MU) where the demo's chosen contact was,
+      ``grippy`` (mu = 1) 0.15 m further forward along the wall; each a patch with its
+      own simulated friction.
+    - ``rotated``: two candidates whose surfaces are rotated by +-ROTATION_DEG about the
+      vertical, standing 5 cm proud of the wall.
+    - ``unreachable``: two candidates 1.2 m along the wall at 1.9 m height, out of reach.
+    - ``sensor_noise``: the demo's candidates, wrist sensor noise SENSOR_NOISE_STD_N per
+      axis and bias SENSOR_BIAS_N, seeded with ``random_seed``.
+    """
+    import copy
+
+    from drake_handmpc.scenario import CandidateConfig, load_scenario
+
+    if case not in ROBUSTNESS_CASES:
+        raise ConfigError(f"case={case!r} must be one of {ROBUSTNESS_CASES}")
+    scenario = copy.deepcopy(base) if base is not None else load_scenario(None, "default")
+    scenario.name = f"{scenario.name}_{case}"
+    height = 0.9
+    if case == "low_friction":
+        scenario.wall.candidates = [
+            CandidateConfig(name="slippery", position_m=[PROUD_M, 0.0, height], mu=LOW_MU,
+                            surface_mu=LOW_MU, max_normal_force_n=400.0),
+            CandidateConfig(name="grippy", position_m=[PROUD_M, -0.15, height], mu=1.0,
+                            surface_mu=1.0, max_normal_force_n=400.0),
+        ]
+        # A push with a component along the wall needs a tangential hand force (about
+        # 0.3 of the normal one), which the slippery patch cannot hold.
+        scenario.push.direction = list(OBLIQUE_PUSH_DIRECTION)
+    elif case == "rotated":
+        angle = np.deg2rad(ROTATION_DEG)
+        scenario.wall.candidates = [
+            CandidateConfig(name=f"rotated_{sign}{ROTATION_DEG:.0f}",
+                            position_m=[0.05, offset, height],
+                            normal=[float(np.cos(angle)), float(factor * np.sin(angle)), 0.0],
+                            mu=1.0, max_normal_force_n=400.0)
+            for sign, factor, offset in (("plus", 1.0, -0.1), ("minus", -1.0, 0.1))
+        ]
+    elif case == "unreachable":
+        scenario.wall.candidates = [
+            CandidateConfig(name=f"far_{index}", position_m=[0.0, offset, 1.9])
+            for index, offset in enumerate((-1.2, 1.2))
+        ]
+    else:
+        scenario.simulation.hand_force_noise_std_n = SENSOR_NOISE_STD_N
+        scenario.simulation.hand_force_bias_n = list(SENSOR_BIAS_N)
+    scenario.simulation.random_seed = int(random_seed)
+    if duration_s is not None:
+        scenario.simulation.duration_s = float(duration_s)
+    return scenario.validate()

@@ -83,6 +83,10 @@ class CandidateConfig:
     normal: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0])
     # Friction coefficient the planner assumes, dimensionless (paper: 1).
     mu: float = 1.0
+    # Simulated friction of the candidate's own surface patch against the hand,
+    # dimensionless (the combined coefficient); 0 keeps the wall's surface. A candidate
+    # with a rotated normal or a non-zero surface_mu gets a box patch (see _add_wall).
+    surface_mu: float = 0.0
     # Largest normal force the planner may ask for, in newtons.
     max_normal_force_n: float = 200.0
 
@@ -95,6 +99,7 @@ class CandidateConfig:
         if np.linalg.norm(normal) < 1e-9:
             raise ConfigError(f"{prefix}.normal={self.normal!r} must be a non-zero vector")
         require_positive(f"{prefix}.mu", self.mu)
+        require_nonnegative(f"{prefix}.surface_mu", self.surface_mu)
         require_positive(f"{prefix}.max_normal_force_n", self.max_normal_force_n)
         return self
 
@@ -130,6 +135,11 @@ class WallConfig:
                     f"{prefix}.candidates[{index}].name={candidate.name!r} is not unique"
                 )
             names.add(candidate.name)
+            if candidate.surface_mu > 0.0 and not candidate.surface_mu < 2.0 * self.friction_mu:
+                raise ConfigError(
+                    f"{prefix}.candidates[{index}].surface_mu={candidate.surface_mu!r} must be "
+                    f"< 2 x {prefix}.friction_mu={self.friction_mu!r} (the hand carries the "
+                    "wall's friction; a patch cannot make the combined coefficient larger)")
             p_A = np.asarray(candidate.position_m, dtype=float)
             if not 0.0 < p_A[2] <= size[2]:
                 raise ConfigError(
@@ -200,6 +210,9 @@ class ReachConfig:
     contact_threshold_n: float = 2.0
     # Time in contact before the hand releases (0: never), in seconds.
     hold_s: float = 2.0
+    # Demo task: contact stays reported this long after the wrist sensor last saw it, in
+    # seconds, so a bounce does not send Algorithm 1 back to REACHING (0: no hysteresis).
+    contact_hold_s: float = 0.0
 
     def validate(self, prefix: str = "reach") -> "ReachConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
@@ -210,6 +223,7 @@ class ReachConfig:
         require_nonnegative(f"{prefix}.force_ramp_s", self.force_ramp_s)
         require_positive(f"{prefix}.contact_threshold_n", self.contact_threshold_n)
         require_nonnegative(f"{prefix}.hold_s", self.hold_s)
+        require_nonnegative(f"{prefix}.contact_hold_s", self.contact_hold_s)
         return self
 
 
@@ -518,7 +532,9 @@ def _assign_robot_materials(plant, scene_graph, instance, scenario: "Scenario") 
 
 def _add_wall(plant, wall: WallConfig) -> None:
     """The wall: body ``wall`` (model instance ``wall``) welded to world, a box collision
-    geometry with the wall's friction, and one small visual-only sphere per candidate."""
+    geometry with the wall's friction, one small visual-only sphere per candidate, and a
+    box patch (collision and visual) for every candidate whose normal or friction differs
+    from the wall's (:func:`candidate_needs_patch`)."""
     from pydrake.geometry import Box, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.multibody.tree import SpatialInertia
@@ -542,6 +558,58 @@ def _add_wall(plant, wall: WallConfig) -> None:
             body, RigidTransform(np.asarray(candidate.position_m, dtype=float)), Sphere(0.02),
             f"candidate_{candidate.name}", np.array([0.1, 0.7, 0.2, 1.0]),
         )
+        if candidate_needs_patch(wall, candidate):
+            X_AP, size = candidate_patch_pose(candidate)
+            patch = Box(*size)
+            surface_mu = candidate.surface_mu or wall.friction_mu
+            plant.RegisterCollisionGeometry(
+                body, X_AP, patch, f"patch_{candidate.name}",
+                _rigid_properties(patch_friction(wall.friction_mu, surface_mu)))
+            shade = min(surface_mu, 1.0)
+            plant.RegisterVisualGeometry(body, X_AP, patch, f"patch_{candidate.name}_visual",
+                                         np.array([0.2, 0.3 + 0.5 * shade, 0.9, 0.8]))
+
+
+PATCH_SIZE_M = (0.2, 0.3, 0.3)
+"""A candidate's surface patch: depth along -normal (mostly hidden inside the wall), and
+its face's two sides, in meters."""
+
+
+def candidate_needs_patch(wall: WallConfig, candidate: CandidateConfig) -> bool:
+    """True when a candidate's surface differs from the wall's own (its normal is rotated
+    or it has a ``surface_mu``): it then gets a box patch of its own (see _add_wall)."""
+    normal = np.asarray(candidate.normal, dtype=float)
+    normal = normal / np.linalg.norm(normal)
+    return bool(np.linalg.norm(normal - np.array([1.0, 0.0, 0.0])) > 1e-9
+                or candidate.surface_mu > 0.0)
+
+
+def candidate_patch_pose(candidate: CandidateConfig):
+    """(X_AP, size): the pose in the wall frame A of the candidate's patch box (its
+    outer face through the candidate point, its x axis the candidate's normal) and the
+    box size in meters."""
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    n = np.asarray(candidate.normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    helper = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    b = np.cross(helper, n)
+    b /= np.linalg.norm(b)
+    t = np.cross(n, b)
+    R_AP = RotationMatrix(np.column_stack([n, b, t]))
+    centre = np.asarray(candidate.position_m, dtype=float) - 0.5 * PATCH_SIZE_M[0] * n
+    return RigidTransform(R_AP, centre), PATCH_SIZE_M
+
+
+def patch_friction(hand_mu: float, contact_mu: float) -> float:
+    """The patch's own Coulomb coefficient so that Drake's combination with the hand's,
+    2 a b / (a + b), is ``contact_mu`` (the hand carries the wall's coefficient a).
+
+    Raises ConfigError unless 0 < contact_mu < 2 hand_mu (the combination's range)."""
+    if not 0.0 < contact_mu < 2.0 * hand_mu:
+        raise ConfigError(f"candidate mu={contact_mu!r} must lie in (0, 2 x wall.friction_mu="
+                          f"{2.0 * hand_mu!r}) to be realizable against the hand")
+    return contact_mu * hand_mu / (2.0 * hand_mu - contact_mu)
 
 
 def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float = 0.35) -> list:
@@ -744,6 +812,8 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
             sensor.get_hand_force_measured_output_port(), builder, log_period),
         "hand_force_true": LogVectorOutput(
             sensor.get_hand_force_true_output_port(), builder, log_period),
+        "hand_slip_speed": LogVectorOutput(
+            sensor.get_hand_slip_speed_output_port(), builder, log_period),
         "actuation": LogVectorOutput(controller.GetOutputPort("actuation"), builder, log_period),
         "fall_signals": LogVectorOutput(
             fall_monitor.get_fall_signals_output_port(), builder, log_period),
@@ -800,6 +870,8 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
         [c.normal for c in candidates], humanoid.HAND_RADIUS_M,
         contact_threshold_n=scenario.reach.contact_threshold_n,
         press_depth_m=scenario.reach.press_depth_m,
+        contact_hold_s=scenario.reach.contact_hold_s,
+        period_s=scenario.whole_body.control_period_s,
     ))
     builder.Connect(plant.get_state_output_port(), adapter.GetInputPort("robot_state"))
     builder.Connect(sensor.get_hand_force_measured_output_port(),
@@ -899,6 +971,8 @@ class SimulationLog:
     error: str = ""
     # (T,) the hand planner's chosen candidate index (-1: none); empty without a planner.
     chosen_contact: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # (T,) largest slip speed of the hand's point contacts, m/s (contact results).
+    hand_slip_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def save_npz(self, path) -> Path:
         """Writes every field into one compressed ``.npz`` file; returns its path."""
@@ -915,6 +989,8 @@ class SimulationLog:
         with np.load(path, allow_pickle=False) as data:
             values = {}
             for item in dataclasses.fields(SimulationLog):
+                if item.name not in data and item.default_factory is not dataclasses.MISSING:
+                    continue  # a file written before this field existed: its default
                 value = data[item.name]
                 if item.type in (str, "str"):
                     value = str(value)
@@ -1042,6 +1118,7 @@ def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
         error=error,
         chosen_contact=(read("chosen_contact", 1)[:, 0] if "chosen_contact" in handles.loggers
                         else np.zeros(0)),
+        hand_slip_speed=read("hand_slip_speed", 1)[:, 0],
     )
 
 

@@ -62,6 +62,7 @@ class HandForceSensor(LeafSystem):
         output_ports:
         - hand_force_measured
         - hand_force_true
+        - hand_slip_speed
 
     Args:
         plant: the finalized MultibodyPlant whose ``contact_results`` output feeds this.
@@ -110,6 +111,11 @@ class HandForceSensor(LeafSystem):
         self._true_port = self.DeclareVectorOutputPort(
             "hand_force_true", 3, self._calc_true, prerequisites_of_calc=inputs
         )
+        # The largest slip speed (m/s) of the hand's point contacts, as the plant's contact
+        # results report it (0 without point contact on the hand).
+        self._slip_port = self.DeclareVectorOutputPort(
+            "hand_slip_speed", 1, self._calc_slip, prerequisites_of_calc=inputs
+        )
 
     def get_contact_results_input_port(self):
         return self._contact_results_port
@@ -119,6 +125,20 @@ class HandForceSensor(LeafSystem):
 
     def get_hand_force_true_output_port(self):
         return self._true_port
+
+    def get_hand_slip_speed_output_port(self):
+        return self._slip_port
+
+    def _calc_slip(self, context, output: BasicVector):
+        results = self._contact_results_port.Eval(context)
+        speed = 0.0
+        for index in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(index)
+            if self._body_index in (info.bodyA_index(), info.bodyB_index()):
+                value = float(info.slip_speed())
+                if np.isfinite(value):
+                    speed = max(speed, value)
+        output.SetAtIndex(0, speed)
 
     def noise_sample(self, sample: int) -> np.ndarray:
         """The noise (3,) in newtons drawn at sample ``sample`` (a pure function)."""

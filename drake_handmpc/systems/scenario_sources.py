@@ -452,13 +452,17 @@ class HandPlannerAdapter(LeafSystem):
         contact_threshold_n: measured force norm that counts as contact, in newtons.
         press_depth_m: how far past the surface the palm target lies, in meters
             (in [0, hand_radius_m)).
+        contact_hold_s: contact stays reported this long after it was last sensed, in
+            seconds (0: no hysteresis), so a short bounce does not abort the contact.
+        period_s: the update period of that memory, in seconds.
     """
 
     CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
 
     def __init__(self, plant, palm_frame, shoulder_frame, candidate_normals,
                  hand_radius_m: float, contact_threshold_n: float = 2.0,
-                 press_depth_m: float = 0.0):
+                 press_depth_m: float = 0.0, contact_hold_s: float = 0.0,
+                 period_s: float = 0.001):
         super().__init__()
         self._plant = plant
         self._palm_frame = palm_frame
@@ -471,10 +475,16 @@ class HandPlannerAdapter(LeafSystem):
         if self._press >= self._radius:
             raise ConfigError(f"press_depth_m={press_depth_m!r} must be < hand_radius_m="
                               f"{hand_radius_m!r}")
+        self._hold = require_nonnegative("contact_hold_s", contact_hold_s)
+        self._period = require_positive("period_s", period_s)
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("robot_state", nx)
         self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
         self._chosen_port = self.DeclareVectorInputPort("chosen_contact", 1)
+        # The last time (s) contact was sensed; far in the past before any contact.
+        self._last_contact = self.DeclareDiscreteState([-1e9])
+        if self._hold > 0.0:
+            self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._remember_contact)
         self._target_in_port = self.DeclareVectorInputPort("planner_hand_target", 3)
         self._scratch = self.DeclareCacheEntry(
             "plant_context",
@@ -495,7 +505,9 @@ class HandPlannerAdapter(LeafSystem):
         self.DeclareVectorOutputPort(
             "hand_contact", 1, self._calc_contact,
             prerequisites_of_calc={self._force_port.ticket(), self._state_port.ticket(),
-                                   self._chosen_port.ticket(), self._target_in_port.ticket()})
+                                   self._chosen_port.ticket(), self._target_in_port.ticket(),
+                                   self.time_ticket(),
+                                   self.discrete_state_ticket(self._last_contact)})
         planner = {self._chosen_port.ticket(), self._target_in_port.ticket()}
         self.DeclareVectorOutputPort("hand_target", 3, self._calc_target,
                                      prerequisites_of_calc=planner)
@@ -517,7 +529,20 @@ class HandPlannerAdapter(LeafSystem):
             return self._normals[index]
         return None
 
+    def _remember_contact(self, context, discrete_state):
+        if self._sensed_contact(context):
+            discrete_state.get_mutable_vector(self._last_contact).SetAtIndex(
+                0, context.get_time())
+
     def _calc_contact(self, context, output):
+        touching = self._sensed_contact(context)
+        if not touching and self._hold > 0.0:
+            # Hysteresis: a bounce shorter than contact_hold_s does not end the contact.
+            last = context.get_discrete_state(self._last_contact).get_value()[0]
+            touching = context.get_time() - last <= self._hold + 1e-12
+        output.SetAtIndex(0, 1.0 if touching else 0.0)
+
+    def _sensed_contact(self, context) -> bool:
         force = np.asarray(self._force_port.Eval(context))
         touching = bool(np.all(np.isfinite(force)) and np.linalg.norm(force) >= self._threshold)
         normal = self._chosen_normal(context) if touching else None
@@ -527,7 +552,7 @@ class HandPlannerAdapter(LeafSystem):
             palm = self._point(context, self._palm_frame)
             target = np.asarray(self._target_in_port.Eval(context), dtype=float)
             touching = float(normal @ (palm - target)) - self._radius <= self.CONTACT_DISTANCE_M
-        output.SetAtIndex(0, 1.0 if touching else 0.0)
+        return bool(touching)
 
     def _calc_target(self, context, output):
         target = np.asarray(self._target_in_port.Eval(context), dtype=float)
