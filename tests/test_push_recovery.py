@@ -148,9 +148,10 @@ def test_bisection_brackets_the_fall_on_the_reduced_closed_loop():
     assert pr.simulate_push(case, value + tol)["fell"]
 
 
-def test_humanoid_plant_is_reported_unavailable(tmp_path, capsys):
-    if pr.humanoid_available():
-        pytest.skip("drake_handmpc.closed_loop.run_closed_loop exists in this version")
+def test_humanoid_plant_is_reported_unavailable_when_missing(tmp_path, capsys, monkeypatch):
+    # A version without the humanoid closed loop: its module does not exist.
+    monkeypatch.setattr(pr, "HUMANOID_MODULE", "drake_handmpc.no_such_closed_loop")
+    assert not pr.humanoid_available()
     case = pr.make_push_case(plant="humanoid", recovery_steps=0)
     with pytest.raises(HandMpcError, match="humanoid closed loop .* not available"):
         pr.max_impulse_worker(make_case(case).params)
@@ -159,13 +160,48 @@ def test_humanoid_plant_is_reported_unavailable(tmp_path, capsys):
                         progress=False)
     (record,) = results.records
     assert record["status"] == "failed" and record["error"]["type"] == "HandMpcError"
-    # The command refuses before writing anything (humanoid is push-sweep's default).
+    # The commands refuse before writing anything (humanoid is push-sweep's default).
     out = tmp_path / "never"
     assert cli.main(["push-sweep", "--out", str(out), "--executor", "serial"]) == 2
     assert "not available" in capsys.readouterr().err
     assert not out.exists()
     assert cli.main(["push-map", "--plant", "humanoid", "--out", str(out)]) == 2
     assert not out.exists()
+
+
+def test_humanoid_scenario_places_the_wall_and_push_of_the_case():
+    from drake_handmpc.scenario import load_scenario, wall_no_step_half_planes
+
+    case = pr.make_push_case(plant="humanoid", recovery_steps=1, gait_phase=0.5,
+                             push_direction_xy=(1.0, 1.0), hand_enabled=False, seed=7)
+    scenario = pr.humanoid_scenario(case, 120.0)
+    shipped = load_scenario(scenario_name="default")
+    normal = shipped.wall.rotation_WA()[:2, 0]  # outward, toward the robot
+    # The surface lies 0.70 m from the origin on the wall's side: n . p_A = -0.70.
+    assert float(normal @ scenario.wall.origin_W()[:2]) == pytest.approx(-0.70, abs=1e-12)
+    # Footstep half-plane n . p >= -0.70 + 0.35: the feet stay 0.35 m from the surface.
+    (plane,) = wall_no_step_half_planes(scenario)
+    assert plane.offset_m == pytest.approx(-0.35, abs=1e-12)
+    # Case direction (1, 1)/sqrt(2) (toward the wall and forward) -> x and -n in world.
+    expected = (np.array([1.0, 0.0]) - normal) / math.sqrt(2.0)
+    assert scenario.push.direction == pytest.approx(list(expected), abs=1e-12)
+    assert scenario.push.force_n == 120.0 and scenario.push.start_s == pytest.approx(2.1)
+    assert scenario.push.duration_s == 0.1 and not scenario.hand_enabled
+    assert scenario.simulation.random_seed == 7
+    assert scenario.simulation.duration_s == pytest.approx(2.1 + 0.1 + 3.0, abs=1e-12)
+    too_short = pr.make_push_case(plant="humanoid", settle_s=0.5)
+    with pytest.raises(ConfigError, match="settle_s=0.5"):
+        pr.humanoid_scenario(too_short, 0.0)
+
+
+def test_humanoid_unpushed_run_stays_up():
+    if not pr.humanoid_available():
+        pytest.skip("no drake_handmpc.closed_loop.run_closed_loop in this version")
+    # Zero force: walking in place next to the 1-step wall for 2.1 s must not fall.
+    case = pr.make_push_case(plant="humanoid", recovery_steps=1, gait_phase=0.0, settle_s=1.0)
+    run = pr.simulate_push(case, 0.0)
+    assert run["fell"] is False
+    assert run["impulse_ns"] == 0.0 and run["contact_time_s"] is None
 
 
 # --------------------------------------------------------------------------- aggregation

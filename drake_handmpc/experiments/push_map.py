@@ -12,8 +12,9 @@ on the push force. The full default map is 8 x 10 x 3 x 2 = 480 cases of about
 shrink it.
 
 ``--plant lipm`` (the default here: the quick maps on the reduced closed loop
-of ``lipm-push``); ``--plant humanoid`` needs issue 5's closed loop and is
-refused (exit status 2, nothing written) while this version lacks it.
+of ``lipm-push``); ``--plant humanoid`` runs issue 5's closed loop (about a
+second of wall time per simulated second, so a full map is hours on one
+machine: point it at a Ray cluster with ``--ray-address``).
 
 Runs through the sweep runner (``--executor serial|process|ray``, resumable).
 Writes into ``--out`` (default ``out/push_map``): the runner's files;

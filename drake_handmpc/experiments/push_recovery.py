@@ -21,10 +21,12 @@ The measurement
       LIPM plant, hand planner and reduced hand next to the wall); the fall is
       its ``summary["fell"]``, the LipmPlant's latched capture-point criterion.
     - ``plant="humanoid"``: ``drake_handmpc.closed_loop.run_closed_loop`` (the
-      humanoid Diagram of issue 5) with the fall definition of
-      :mod:`drake_handmpc.falls`. Until that module exists the worker raises
-      :class:`~drake_handmpc.errors.HandMpcError` (the runner records a failed
-      case); no number is ever made up for it.
+      humanoid Diagram of issue 5) on the shipped ``default`` demo scenario with
+      the case's wall, push, hand switch and seed (:func:`humanoid_scenario`);
+      the fall is its ``summary["fell"]``, the definition of
+      :mod:`drake_handmpc.falls`. In a version without that module the worker
+      raises :class:`~drake_handmpc.errors.HandMpcError` (the runner records a
+      failed case); no number is ever made up for it.
 
 Wall distance -> recovery steps before hand contact
     The wall is the plane ``y = wall_y_m`` on the robot's left and footstep
@@ -417,22 +419,66 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
     run_closed_loop = humanoid_closed_loop()
     if run_closed_loop is None:
         raise HandMpcError(HUMANOID_UNAVAILABLE)
-    # The contract this experiment expects of issue 5's closed loop: keyword
-    # arguments as below, a {"summary": {"fell": bool, ...}} result with the
-    # fall judged by drake_handmpc.falls.
-    result = run_closed_loop(wall_y_m=case.wall_y_m, foot_clearance_m=case.foot_clearance_m,
-                             mu=case.mu, push=push, hand_enabled=case.hand_enabled,
-                             duration_s=case.duration_s, seed=case.seed)
-    summary = result["summary"]
+    summary = run_closed_loop(humanoid_scenario(case, force))["summary"]
+    contact_time = summary.get("contact_time_s")
     return {
         "fell": bool(summary["fell"]),
         "force_n": force,
         "impulse_ns": force * case.push_duration_s,
-        "steps_toward_wall": summary.get("steps_toward_wall"),
-        "contact_time_s": summary.get("contact_time_s"),
-        "chosen_contact": summary.get("chosen_contact"),
+        "steps_toward_wall": None,
+        "contact_time_s": None if contact_time is None or contact_time < 0.0 else contact_time,
+        "chosen_contact": summary.get("chosen_contact") or None,
         "max_hand_force_n": summary.get("max_hand_force_n"),
     }
+
+
+def humanoid_scenario(case: PushRecoveryCase, force_n: float):
+    """The humanoid closed-loop Scenario of a case: the shipped ``default`` (demo) scenario
+    with the case's wall distance, push, hand switch, friction and seed.
+
+    The case is written in the frame of the reduced model, wall on the robot's left
+    (+y); the demo scenario's wall may face the robot from either side, so the case's
+    lateral axis is mapped onto the wall's inward direction ``-n`` (``n`` the wall's
+    outward normal): the push direction ``(d_x, d_y)`` becomes ``d_x x + d_y (-n)`` and
+    the wall surface is moved along ``n`` to lie ``wall_y_m`` from the origin (the
+    along-wall position is kept). The gait phase keeps its definition (from the first
+    lift-off of the scenario's gait), but which foot lifts first depends on that gait
+    and on the wall's side: with the shipped demo (wall on the right, left stance first)
+    the wall-side foot lifts first, the mirror of the reduced model.
+
+    Raises:
+        ConfigError: the scenario's gait maps ``wall_y_m`` to another recovery-step
+            label than the case's, or the run would be shorter than the fall window.
+    """
+    from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
+    from drake_handmpc.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name="default")
+    steps = recovery_steps_allowed(case.wall_y_m, scenario.gait, case.foot_clearance_m)
+    if steps != case.recovery_steps:
+        raise ConfigError(
+            f"case.wall_y_m={case.wall_y_m!r} allows {steps} recovery step(s) with the "
+            f"humanoid scenario's gait, not case.recovery_steps={case.recovery_steps!r}")
+    if case.settle_s < MIN_JUDGED_AFTER_PUSH_S:
+        raise ConfigError(f"case.settle_s={case.settle_s!r} must be >= "
+                          f"{MIN_JUDGED_AFTER_PUSH_S} s for the humanoid's fall verdict")
+    wall = scenario.wall
+    normal = np.round(wall.rotation_WA()[:2, 0], 12) + 0.0  # no 1e-17 noise in the case's log
+    origin = np.asarray(wall.position_m, dtype=float)
+    origin = origin - (float(normal @ origin) + case.wall_y_m) * normal
+    wall.position_m = [float(v) for v in origin]
+    wall.friction_mu = float(case.mu)
+    for candidate in wall.candidates:
+        candidate.mu = float(case.mu)
+    dx, dy = case.push_direction_xy
+    direction = np.array([1.0, 0.0]) * dx - normal * dy
+    scenario.push = PushConfig(force_n=float(force_n), start_s=case.push_start_s,
+                               duration_s=case.push_duration_s,
+                               direction=[float(v) for v in direction])
+    scenario.hand_enabled = bool(case.hand_enabled)
+    scenario.simulation.random_seed = int(case.seed)
+    scenario.simulation.duration_s = float(case.duration_s)
+    return scenario.validate()
 
 
 def find_max_impulse(case: PushRecoveryCase) -> dict:
