@@ -38,21 +38,38 @@ FORCE_SETTLE_S = 0.1
 """Force tracking is judged this long after a contact onset (the ramp-in), in seconds."""
 
 
-def run_closed_loop(scenario, *, progress: bool = False) -> dict:
+def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> dict:
     """Simulates one closed-loop scenario; returns ``{"summary": dict, "log": SimulationLog}``.
+
+    Two ways to call it: ``run_closed_loop(scenario)``, or with the keyword arguments of
+    :func:`push_recovery_scenario` (the push sweeps) instead of a scenario.
 
     Args:
         scenario: a validated :class:`drake_handmpc.scenario.Scenario` with ``task: demo``
             (``hand_enabled: false`` is the stepping-only run).
         progress: show a tqdm bar on stderr.
+        push_case: keyword arguments of :func:`push_recovery_scenario` (only without
+            ``scenario``).
     Returns:
         dict with ``summary`` (see the module docstring) and ``log``.
     """
+    from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
     from drake_handmpc.scenario import simulate
 
+    if scenario is None:
+        scenario = push_recovery_scenario(**push_case)
+    elif push_case:
+        raise ConfigError(f"run_closed_loop: pass a scenario or {sorted(push_case)}, not both")
     scenario = scenario.validate()
     if scenario.task != "demo":
         raise ConfigError(f"task={scenario.task!r}: the closed loop runs task 'demo'")
+    push_end = scenario.push.start_s + scenario.push.duration_s
+    if scenario.push.force_n > 0.0 and (
+            scenario.simulation.duration_s < push_end + MIN_JUDGED_AFTER_PUSH_S - 1e-9):
+        raise ConfigError(
+            f"simulation.duration_s={scenario.simulation.duration_s!r} must reach "
+            f"{MIN_JUDGED_AFTER_PUSH_S} s past the push's end ({push_end} s) for the fall "
+            "verdict (drake_handmpc.falls)")
     log = simulate(scenario, progress=progress)
     return {"summary": summarize(scenario, log), "log": log}
 
@@ -165,6 +182,11 @@ ROBUSTNESS_CASES = ("low_friction", "rotated", "unreachable", "sensor_noise")
 """The robustness cases :func:`robustness_scenario` builds."""
 LOW_MU = 0.1
 """The slippery candidate's friction coefficient (the demo's hand force needs about 0.5)."""
+PLANNER_MU_MARGIN = 0.7
+"""The friction coefficient the planner assumes on the rotated (mu = 1) surfaces: its
+pyramid |f_b|, |f_t| <= mu f_n reaches sqrt(2) mu f_n along a diagonal, so 0.7 keeps it
+inside the real circular cone (measured: with mu = 1 the planned force leaned at 0.96 of
+the cone and the hand slid off the patch)."""
 ROTATION_DEG = 30.0
 """Rotation of the tilted candidates' surfaces about the vertical, in degrees."""
 OBLIQUE_PUSH_DIRECTION = (0.3, -1.0)
@@ -218,7 +240,7 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
             CandidateConfig(name=f"rotated_{sign}{ROTATION_DEG:.0f}",
                             position_m=[0.05, offset, height],
                             normal=[float(np.cos(angle)), float(factor * np.sin(angle)), 0.0],
-                            mu=1.0, max_normal_force_n=400.0)
+                            mu=PLANNER_MU_MARGIN, max_normal_force_n=400.0)
             for sign, factor, offset in (("plus", 1.0, -0.1), ("minus", -1.0, 0.1))
         ]
     elif case == "unreachable":
@@ -232,4 +254,54 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
     scenario.simulation.random_seed = int(random_seed)
     if duration_s is not None:
         scenario.simulation.duration_s = float(duration_s)
+    return scenario.validate()
+
+
+def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
+                           duration_s: float | None = None, seed: int = 0,
+                           foot_clearance_m: float = 0.35, mu: float = 1.0, base=None):
+    """The demo scenario moved to a push-sweep cell: the wall plane ``y = wall_y_m``.
+
+    A wall at ``wall_y_m > 0`` stands on the robot's left (its normal -y, the left hand
+    reaches), at ``wall_y_m < 0`` on its right (normal +y, the right hand). The demo's
+    candidates keep their places in the wall frame, with friction ``mu`` (planner and
+    surface: the simulated wall too); footstep centres keep ``foot_clearance_m`` from the
+    wall.
+
+    Args:
+        wall_y_m: the wall surface's world y, in meters (non-zero).
+        push: a :class:`drake_handmpc.config.PushConfig` (on the torso).
+        hand_enabled: False runs stepping alone.
+        duration_s: simulated time, s (default: the push's end + 3 s).
+        seed: ``simulation.random_seed``.
+        foot_clearance_m: footstep distance kept from the wall, in meters.
+        mu: every candidate's friction coefficient, dimensionless.
+        base: the scenario to start from (default: the shipped ``default``).
+    """
+    import copy
+    import math
+
+    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.validation import require_finite_scalar
+
+    wall_y = require_finite_scalar("wall_y_m", wall_y_m)
+    if abs(wall_y) < 1e-9:
+        raise ConfigError(f"wall_y_m={wall_y_m!r} must be non-zero (the robot stands at y = 0)")
+    scenario = copy.deepcopy(base) if base is not None else load_scenario(None, "default")
+    scenario.name = f"{scenario.name}_wall{wall_y:+.2f}"
+    scenario.hand_enabled = bool(hand_enabled)
+    scenario.push = copy.deepcopy(push)
+    scenario.wall.position_m = [0.0, wall_y]
+    scenario.wall.yaw_rad = -math.pi / 2 if wall_y > 0.0 else math.pi / 2
+    scenario.wall.foot_clearance_m = float(foot_clearance_m)
+    scenario.whole_body.hand = "left" if wall_y > 0.0 else "right"
+    scenario.wall.friction_mu = float(mu)  # the wall, and the hand against it
+    for candidate in scenario.wall.candidates:
+        candidate.mu = float(mu)
+        if candidate.surface_mu > 0.0:
+            candidate.surface_mu = float(mu)
+    push_end = scenario.push.start_s + scenario.push.duration_s
+    scenario.simulation.duration_s = float(duration_s if duration_s is not None
+                                           else push_end + 3.0)
+    scenario.simulation.random_seed = int(seed)
     return scenario.validate()

@@ -6,7 +6,13 @@ The robot has fallen when, at any time in the judged window,
    stance 0.78 m, the deepest squat the controller commands stays above 0.65 m), or
 2. a body other than the feet and the hands touches anything (ground or wall): the
    pelvis, thighs, shins, torso and head carry collision geometry for this purpose
-   only.
+   only (the upper body touching the wall is a fall; only the hand may lean on it).
+
+The judged window is the whole run, from t = 0 (a fall before the push counts too) to
+its end, and a push-recovery run must last at least ``MIN_JUDGED_AFTER_PUSH_S`` (1 s)
+after the push ends (``closed_loop.run_closed_loop`` refuses shorter runs): without the
+hand the default demo falls 0.96 s after its push ends. A run the simulator aborts counts
+as a fall at the abort time.
 
 Pure functions here; ``systems.scenario_sources.FallMonitor`` evaluates them in a
 Diagram.
@@ -19,6 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_handmpc.humanoid import FOOT_BODIES, HAND_BODIES
+
+MIN_JUDGED_AFTER_PUSH_S = 1.0
+"""A push-recovery run lasts at least this long after the push ends, in seconds."""
 
 
 @dataclass(frozen=True)

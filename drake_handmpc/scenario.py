@@ -117,6 +117,9 @@ class WallConfig:
     size_m: list[float] = field(default_factory=lambda: [0.1, 3.0, 2.0])
     # Coulomb friction of the wall surface in the simulation, dimensionless.
     friction_mu: float = 1.0
+    # Footstep centres keep at least this distance from the wall surface, in meters
+    # (paper: 0.35).
+    foot_clearance_m: float = 0.35
     candidates: list[CandidateConfig] = field(default_factory=list)
 
     def validate(self, prefix: str = "wall") -> "WallConfig":
@@ -127,6 +130,7 @@ class WallConfig:
         if np.any(size <= 0.0):
             raise ConfigError(f"{prefix}.size_m={self.size_m!r} must be > 0 in every axis")
         require_positive(f"{prefix}.friction_mu", self.friction_mu)
+        require_nonnegative(f"{prefix}.foot_clearance_m", self.foot_clearance_m)
         names = set()
         for index, candidate in enumerate(self.candidates):
             candidate.validate(f"{prefix}.candidates[{index}]")
@@ -612,8 +616,9 @@ def patch_friction(hand_mu: float, contact_mu: float) -> float:
     return contact_mu * hand_mu / (2.0 * hand_mu - contact_mu)
 
 
-def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float = 0.35) -> list:
-    """Footstep half-planes keeping foot centres ``min_distance_m`` from the wall surface.
+def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float | None = None) -> list:
+    """Footstep half-planes keeping foot centres ``min_distance_m`` from the wall surface
+    (default: ``wall.foot_clearance_m``).
 
     With n the wall's outward normal (xy, unit) and p_A its surface origin, a footstep
     centre p must satisfy ``n . p >= n . p_A + min_distance_m``. Empty without a wall.
@@ -622,6 +627,8 @@ def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float = 0.35)
 
     if not scenario.wall.enabled:
         return []
+    if min_distance_m is None:
+        min_distance_m = scenario.wall.foot_clearance_m
     normal = scenario.wall.rotation_WA()[:2, 0]
     offset = float(normal @ scenario.wall.origin_W()[:2]) + min_distance_m
     return [NoStepHalfPlane(normal_xy=(float(normal[0]), float(normal[1])), offset_m=offset)]

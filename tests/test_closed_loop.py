@@ -1,0 +1,283 @@
+"""The full closed loop on the humanoid (issue 5): the hand saves a push that stepping
+alone does not, determinism per seed, and the robustness cases.
+
+Each simulation runs once per module (fixtures) and is 3.5 s long: the demo's push comes at
+2.0 s, contact at about 2.5 s, and without the hand the robot falls at about 3.1 s.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+
+from drake_handmpc import closed_loop
+from drake_handmpc.falls import FallCriterion
+from drake_handmpc.scenario import load_scenario
+
+DURATION_S = 3.5
+
+
+def _demo(**changes):
+    scenario = load_scenario(None, "default")
+    scenario.simulation.duration_s = DURATION_S
+    for name, value in changes.items():
+        setattr(scenario, name, value)
+    return scenario.validate()
+
+
+@pytest.fixture(scope="module")
+def hand_run():
+    scenario = _demo()
+    return scenario, closed_loop.run_closed_loop(scenario)
+
+
+@pytest.fixture(scope="module")
+def no_hand_run():
+    scenario = _demo(hand_enabled=False)
+    return scenario, closed_loop.run_closed_loop(scenario)
+
+
+@pytest.fixture(scope="module")
+def noisy_runs():
+    scenario = closed_loop.robustness_scenario("sensor_noise", duration_s=DURATION_S,
+                                               random_seed=7)
+    first = closed_loop.run_closed_loop(scenario)
+    second = closed_loop.run_closed_loop(copy.deepcopy(scenario))
+    return scenario, first, second
+
+
+def _case(name):
+    scenario = closed_loop.robustness_scenario(name, duration_s=DURATION_S)
+    return scenario, closed_loop.run_closed_loop(scenario)
+
+
+def _true_cone_ratio(scenario, result, candidate_name):
+    """Largest |f_t| / f_n of the true hand force on one candidate, over the samples the
+    summary judges force tracking on (computed here from the log, not the summary)."""
+    log = result["log"]
+    index = [c.name for c in scenario.wall.candidates].index(candidate_name)
+    normal = scenario.wall.candidate_normal_W(scenario.wall.candidates[index])
+    mask = closed_loop.force_tracking_mask(log.times_s, log.hand_mode)
+    mask &= np.round(log.chosen_contact) == index
+    force = log.hand_force_true[mask]
+    f_n = force @ normal
+    tangential = np.linalg.norm(force - np.outer(f_n, normal), axis=1)
+    loaded = f_n > 1.0
+    return mask, tangential[loaded] / f_n[loaded]
+
+
+def _assert_no_slip(log, mask):
+    """The hand holds: the contact results' slip speed is below 1 mm/s on at least 90 % of
+    the judged samples (measured: 98 %; the rest are the instants a bounce re-lands) and
+    below 10 cm/s everywhere."""
+    slip = log.hand_slip_speed[mask]
+    assert slip.size > 10
+    assert np.mean(slip > 1e-3) <= 0.10, np.percentile(slip, [50, 90, 100])
+    assert slip.max() < 0.10
+
+
+# ---------------------------------------------------------------------------------------
+# Helpers on hand-made logs.
+
+
+def test_contact_onsets_and_tracking_mask_on_a_hand_made_mode_trace():
+    t = np.arange(12) * 0.05
+    mode = np.array([0, 1, 2, 2, 2, 2, 1, 2, 2, 2, 3, 0], dtype=float)
+    np.testing.assert_array_equal(closed_loop.contact_onsets(mode), [2, 7])
+    # Settle 0.1 s: an onset at 0.10 s is judged from 0.20 s, one at 0.35 s from 0.45 s.
+    mask = closed_loop.force_tracking_mask(t, mode, settle_s=0.1)
+    np.testing.assert_array_equal(np.flatnonzero(mask), [4, 5, 9])
+
+
+# ---------------------------------------------------------------------------------------
+# The headline: the hand saves the push; without it the robot falls.
+
+
+def test_the_hand_is_triggered_and_the_robot_stays_up(hand_run):
+    scenario, result = hand_run
+    summary, log = result["summary"], result["log"]
+    assert summary["error"] == ""
+    assert not summary["fell"], summary
+    assert summary["chosen_contact"] in [c.name for c in scenario.wall.candidates]
+    push_end = scenario.push.start_s + scenario.push.duration_s
+    # Contact within a second of the push: the reach is started by the Stage-1 slack.
+    assert push_end < summary["contact_time_s"] < push_end + 1.0
+    assert summary["max_hand_force_n"] > 20.0  # the hand carried real load, N
+    assert np.all(np.isfinite(log.q)) and np.all(np.isfinite(log.v))
+    # Independent of the FallMonitor: the pelvis height from the floating-base
+    # coordinates (q = [quaternion, x, y, z, joints]) stays above the fall threshold.
+    assert np.min(log.q[:, 6]) > FallCriterion().pelvis_min_height_m
+    # The planned footsteps keep 0.35 m from the wall surface (y = -0.65): y >= -0.30.
+    planned = log.footstep[log.footstep[:, 2] > 0.0]
+    assert planned.size and np.min(planned[:, 1]) >= -0.30 - 1e-9
+    assert summary["qp_failures"] == 0 and summary["mpc_failures"] == 0
+
+
+def test_the_same_push_without_the_hand_falls(no_hand_run, hand_run):
+    scenario, result = no_hand_run
+    summary, log = result["summary"], result["log"]
+    assert summary["fell"], summary
+    assert summary["fall_time_s"] > scenario.push.start_s
+    assert summary["chosen_contact"] == "" and summary["contact_time_s"] == -1.0
+    assert np.all(np.round(log.hand_mode) == 0)
+    # Same push, same start: the logs agree until the hand run starts its reach. Not
+    # bit for bit: the MPC gets a different N_D (the reach time vs N - 1) and its solver
+    # takes another path to the same zero-slack plan (measured difference 4e-8); 1e-6
+    # (m, rad) is far below any motion of the reach.
+    hand_log = hand_run[1]["log"]
+    first_reach = int(np.argmax(hand_log.hand_mode > 0.5))
+    assert first_reach > 0
+    np.testing.assert_allclose(log.q[:first_reach - 1], hand_log.q[:first_reach - 1],
+                               atol=1e-6, rtol=0.0)
+
+
+# ---------------------------------------------------------------------------------------
+# Determinism and the noisy, biased wrist sensor.
+
+
+def test_same_seed_same_log(noisy_runs):
+    _, first, second = noisy_runs
+    a, b = first["log"], second["log"]
+    for name in ("q", "v", "hand_force_measured", "hand_force_desired", "hand_mode",
+                 "chosen_contact", "com_desired"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    timing = {"wall_time_s", "real_time_factor"}
+    assert ({k: v for k, v in first["summary"].items() if k not in timing}
+            == {k: v for k, v in second["summary"].items() if k not in timing})
+
+
+def test_a_noisy_biased_sensor_still_recovers(noisy_runs):
+    scenario, result, _ = noisy_runs
+    summary, log = result["summary"], result["log"]
+    assert not summary["fell"], summary
+    assert summary["chosen_contact"] != ""
+    # The configured error model is really in the measurement: over the samples with no
+    # contact, measured - true = bias + noise. 2 N noise, ~300 samples per axis: the mean
+    # is within 4 sigma / sqrt(300) = 0.46 N of the bias, the std within 15 % of 2 N.
+    error = (log.hand_force_measured - log.hand_force_true)[np.round(log.hand_mode) == 0]
+    assert error.shape[0] > 200
+    np.testing.assert_allclose(error.mean(axis=0), closed_loop.SENSOR_BIAS_N, atol=0.46)
+    np.testing.assert_allclose(error.std(axis=0), closed_loop.SENSOR_NOISE_STD_N, rtol=0.15)
+
+
+# ---------------------------------------------------------------------------------------
+# Robustness cases.
+
+
+@pytest.fixture(scope="module")
+def low_friction_run():
+    return _case("low_friction")
+
+
+def test_low_friction_candidate_is_avoided_and_the_force_stays_in_the_cone(low_friction_run):
+    scenario, result = low_friction_run
+    summary, log = result["summary"], result["log"]
+    assert summary["error"] == ""
+    assert summary["contacts_used"] == ["grippy"], summary
+    mask, ratio = _true_cone_ratio(scenario, result, "grippy")
+    assert mask.sum() > 10
+    # mu = 1 for the grippy patch: the true force inside the cone (1e-6: rounding of the
+    # contact solver's friction projection).
+    assert ratio.max() <= 1.0 + 1e-6
+    _assert_no_slip(log, mask)
+    assert not summary["fell"], summary
+
+
+@pytest.fixture(scope="module")
+def rotated_run():
+    return _case("rotated")
+
+
+def test_rotated_surfaces_are_used_with_their_own_normal(rotated_run):
+    scenario, result = rotated_run
+    summary, log = result["summary"], result["log"]
+    assert summary["error"] == ""
+    chosen = summary["chosen_contact"]
+    assert chosen.startswith("rotated_"), summary
+    index = [c.name for c in scenario.wall.candidates].index(chosen)
+    normal = scenario.wall.candidate_normal_W(scenario.wall.candidates[index])
+    # The surface really is rotated by 30 degrees from the wall's normal (+y).
+    assert np.degrees(np.arccos(normal @ [0.0, 1.0, 0.0])) == pytest.approx(30.0, abs=1e-9)
+    in_contact = (np.round(log.hand_mode) == closed_loop.IN_CONTACT) & (
+        np.round(log.chosen_contact) == index)
+    desired = log.hand_force_desired[in_contact]
+    desired_n = desired @ normal
+    desired_t = np.linalg.norm(desired - np.outer(desired_n, normal), axis=1)
+    # The planner's force respects the rotated surface's pyramid (|f_b|, |f_t| <= mu f_n
+    # implies |f_tangential| <= sqrt(2) mu f_n), not the wall's.
+    active = desired_n > 1e-6
+    assert active.sum() > 10
+    assert np.all(desired_t[active] <= np.sqrt(2.0) * desired_n[active] + 1e-6)
+    # Physics keeps the true force in the real (mu = 1) cone; whether the hand holds on a
+    # tilted patch is not asserted: measured, it slides about 9 cm along it (see the
+    # closed_loop module notes), yet the robot stays up.
+    _, ratio = _true_cone_ratio(scenario, result, chosen)
+    assert ratio.size == 0 or ratio.max() <= 1.0 + 1e-6
+    assert not summary["fell"], summary
+
+
+def test_no_reachable_candidate_means_stepping_alone_without_a_crash():
+    scenario, result = _case("unreachable")
+    summary, log = result["summary"], result["log"]
+    assert summary["error"] == ""
+    assert np.all(np.round(log.chosen_contact) == -1)
+    assert np.all(np.round(log.hand_mode) == 0)
+    assert np.all(np.isfinite(log.q)) and log.sim_time_s == pytest.approx(DURATION_S)
+    assert summary["qp_failures"] == 0 and summary["mpc_failures"] == 0
+
+
+# ---------------------------------------------------------------------------------------
+# The candidate patches' simulated friction.
+
+
+def test_patch_friction_combines_to_the_surface_mu_as_drake_combines_it():
+    from pydrake.multibody.plant import (
+        CalcContactFrictionFromSurfaceProperties,
+        CoulombFriction,
+    )
+
+    from drake_handmpc.scenario import patch_friction
+
+    for hand_mu, surface_mu in ((1.0, 0.1), (1.0, 1.0), (0.8, 1.5), (0.5, 0.05)):
+        patch = patch_friction(hand_mu, surface_mu)
+        combined = CalcContactFrictionFromSurfaceProperties(
+            CoulombFriction(hand_mu, hand_mu), CoulombFriction(patch, patch))
+        assert combined.static_friction() == pytest.approx(surface_mu, rel=1e-12)
+    from drake_handmpc.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="mu"):
+        patch_friction(1.0, 2.0)
+
+
+def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
+    """The push sweeps' entry (no simulation): wall plane, its normal toward the robot,
+    the hand on the wall's side, the footstep half-plane at the clearance."""
+    from drake_handmpc.config import PushConfig
+    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.scenario import wall_no_step_half_planes
+
+    push = PushConfig(force_n=100.0, start_s=2.1, duration_s=0.1, direction=[0.0, 1.0])
+    left = closed_loop.push_recovery_scenario(wall_y_m=0.7, push=push, mu=0.8,
+                                              foot_clearance_m=0.3)
+    np.testing.assert_allclose(left.wall.rotation_WA()[:, 0], [0.0, -1.0, 0.0], atol=1e-12)
+    assert left.whole_body.hand == "left" and left.wall.friction_mu == 0.8
+    assert all(c.mu == 0.8 for c in left.wall.candidates)
+    # Default duration: push end (2.2 s) + 3 s.
+    assert left.simulation.duration_s == pytest.approx(5.2, abs=1e-12)
+    (plane,) = wall_no_step_half_planes(left)
+    # n . p >= n . p_wall + clearance with n = -y: -y >= -0.7 + 0.3, i.e. y <= 0.4.
+    np.testing.assert_allclose(plane.normal_xy, [0.0, -1.0], atol=1e-12)
+    assert plane.offset_m == pytest.approx(-0.4, abs=1e-12)
+    right = closed_loop.push_recovery_scenario(wall_y_m=-0.65, push=push, hand_enabled=False)
+    assert right.whole_body.hand == "right" and not right.hand_enabled
+    for candidate in right.wall.candidates:  # every candidate on the wall face y = -0.65
+        assert right.wall.candidate_position_W(candidate)[1] == pytest.approx(-0.65, abs=1e-12)
+    with pytest.raises(ConfigError, match="wall_y_m"):
+        closed_loop.push_recovery_scenario(wall_y_m=0.0, push=push)
+    with pytest.raises(ConfigError, match="not both"):
+        closed_loop.run_closed_loop(right, wall_y_m=0.5, push=push)
+    short = closed_loop.push_recovery_scenario(wall_y_m=-0.65, push=push, duration_s=2.5)
+    with pytest.raises(ConfigError, match="past the push"):
+        closed_loop.run_closed_loop(short)
