@@ -281,3 +281,27 @@ def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
     short = closed_loop.push_recovery_scenario(wall_y_m=-0.65, push=push, duration_s=2.5)
     with pytest.raises(ConfigError, match="past the push"):
         closed_loop.run_closed_loop(short)
+
+
+def test_demo_cli_writes_its_outputs(tmp_path):
+    """``drake-handmpc demo --no-hand``, cut short: every file, the summary keys, exit 0
+    (the no-hand run's fall is its expected outcome)."""
+    import json
+
+    from PIL import Image
+
+    from drake_handmpc.cli import main
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--no-hand", "--out", str(out), "--duration", "3.2", "--fps", "5",
+                 "--no-progress"]) == 0
+    for name in ("log.npz", "summary.json", "fig5.png", "com_tracking.png", "footsteps.png",
+                 "demo.gif"):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("fell", "chosen_contact", "contact_time_s", "max_hand_force_n",
+                "hand_force_rms_error_n", "real_time_factor"):
+        assert key in summary, key
+    assert summary["fell"] and not summary["hand_enabled"]
+    with Image.open(out / "demo.gif") as gif:
+        assert gif.n_frames == 17  # 0 to 3.2 s at 5 frames per second
