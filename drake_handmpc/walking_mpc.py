@@ -390,17 +390,20 @@ class WalkingMpc:
                               + self._pred.velocity_jerk[-1] / omega)
         backend = _DaqpBackend if self._mpc.solver == "daqp" else _OsqpBackend
 
-        def phases(terminal: bool):
-            return tuple(self._build_phase(r, terminal) for r in range(self._cycle_ticks)) + tuple(
-                self._build_phase(tick - self._offset, terminal) for tick in range(self._offset))
+        def phases(terminal: bool, soft: bool = False):
+            return tuple(self._build_phase(r, terminal, soft)
+                         for r in range(self._cycle_ticks)) + tuple(
+                self._build_phase(tick - self._offset, terminal, soft)
+                for tick in range(self._offset))
 
         self._phases = phases(self._terminal)
         self._backend = backend(self._phases, 2 * N, self._mpc)
         # With the terminal constraint, a state no plan can make capturable (a
         # push too strong for any slack <= max_slack_m) makes the QP infeasible:
-        # that solve is retried without the terminal rows (the plain Herdt QP,
-        # always feasible), so the plan stays useful instead of falling back.
-        self._relaxed_phases = phases(False) if self._terminal else None
+        # that solve is retried with the terminal rows softened (a violation E
+        # per axis, weighted like the slack; always feasible), so the plan still
+        # asks for all the slack it may have instead of falling back.
+        self._relaxed_phases = phases(True, soft=True) if self._terminal else None
         self._relaxed_backend = (backend(self._relaxed_phases, 2 * N, self._mpc)
                                  if self._terminal else None)
         self._constructor_arguments = (self._robot, self._gait, self._mpc,
@@ -517,13 +520,14 @@ class WalkingMpc:
         }
 
     # --------------------------------------------------------------- structures
-    def _build_phase(self, r0: int, terminal: bool) -> _PhaseStructure:
+    def _build_phase(self, r0: int, terminal: bool, soft: bool = False) -> _PhaseStructure:
         """Structure for a tick ``r0`` ticks after the start of its cycle.
 
         ``r0`` < 0 is a tick of the initial double support (cycle 0 starts
         ``-r0`` ticks later); samples before the cycle start are bounded by the
         box spanning both feet (support code -2). ``terminal`` adds the virtual
-        footstep and the terminal capture rows.
+        footstep and the terminal capture rows; ``soft`` adds their violation
+        E (2 variables after V, cost ``slack_weight / 2 |E|^2``).
         """
         N, m, C, nd = self._N, self._m, self._cycle_ticks, self._double_ticks
         support = np.zeros(N, dtype=int)
@@ -556,7 +560,7 @@ class WalkingMpc:
                 + cfg.zmp_weight * Pzu.T @ Pzu)
         H_uf = -cfg.zmp_weight * Pzu.T @ selection
         H_ff = cfg.zmp_weight * selection.T @ selection + w_reg * difference.T @ difference
-        n = 4 * N + 2 * m + (2 if terminal else 0)
+        n = 4 * N + 2 * m + (2 if terminal else 0) + (2 if terminal and soft else 0)
         H = np.zeros((n, n))
         H[: 2 * N, : 2 * N] = cfg.slack_weight * np.eye(2 * N)
         for axis in range(2):
@@ -596,7 +600,13 @@ class WalkingMpc:
             block[:, 4 * N + m:4 * N + 2 * m] = normal[1] * np.eye(m)
             rows.append(block)
         if terminal:
-            rows.extend(self._terminal_rows(reference, n))
+            terminal_rows = self._terminal_rows(reference, n)
+            if soft:
+                for axis in range(2):
+                    e = 4 * N + 2 * m + 2 + axis
+                    terminal_rows[axis][0, e] = 1.0
+                    H[e, e] = cfg.slack_weight
+            rows.extend(terminal_rows)
         return _PhaseStructure(
             support_index=support,
             footstep_used=used,
@@ -699,8 +709,12 @@ class WalkingMpc:
             linear, lower, upper = self._vectors(phase, q0, x0, footholds, delay, velocity)
             solution, relaxed_status = self._checked_solve(
                 self._relaxed_backend, phase_index, phase, linear, lower, upper)
-            status = (f"solved without the terminal capture constraint ({status})"
-                      if solution is not None else f"{status}; relaxed: {relaxed_status}")
+            if solution is not None:
+                violation = float(np.max(np.abs(solution[self._n:self._n + 2])))
+                status = (f"solved with the terminal capture constraint softened "
+                          f"(violation {violation:.3g} m; {status})")
+            else:
+                status = f"{status}; softened: {relaxed_status}"
         elapsed = time.perf_counter() - start
         if solution is None:
             if previous_plan is None:

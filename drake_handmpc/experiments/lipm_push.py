@@ -26,7 +26,7 @@ import numpy as np
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
-from drake_handmpc.validation import require_finite_array, require_positive
+from drake_handmpc.validation import require_finite_scalar, require_positive
 from drake_handmpc.walking_mpc import NoStepHalfPlane
 
 LOG_PERIOD_S = 0.005
@@ -43,17 +43,27 @@ class WallSetup:
     Attributes:
         wall_y_m: the wall face is the plane y = wall_y_m (m).
         foot_clearance_m: footstep centres keep y <= wall_y - clearance (m; paper 0.35).
+        body_clearance_m: the trunk touches the wall when the CoM is closer than
+            this to the face (m): the shoulder sits 0.18 m beside the CoM
+            (``SHOULDER_OFFSET_W``) and the upper arm adds ~0.07 m. The reduced
+            model counts that as a fall (``LipmPlant.body_half_planes``).
         candidates: contact candidates on the face (normal -y, toward the robot).
     """
 
     wall_y_m: float = 0.75
     foot_clearance_m: float = 0.35
+    body_clearance_m: float = 0.25
     candidates: list = field(default_factory=list)
 
     def half_plane(self) -> NoStepHalfPlane:
         # -y >= -(wall_y - clearance)  <=>  y <= wall_y - clearance
         return NoStepHalfPlane(normal_xy=(0.0, -1.0),
                                offset_m=-(self.wall_y_m - self.foot_clearance_m))
+
+    def body_half_plane(self) -> NoStepHalfPlane:
+        """The CoM keeps y <= wall_y - body_clearance."""
+        return NoStepHalfPlane(normal_xy=(0.0, -1.0),
+                               offset_m=-(self.wall_y_m - self.body_clearance_m))
 
 
 def default_wall(wall_y_m: float = 0.75, mu: float = 1.0, max_normal_force: float = 300.0,
@@ -65,6 +75,50 @@ def default_wall(wall_y_m: float = 0.75, mu: float = 1.0, max_normal_force: floa
         for z in heights for x in xs
     ]
     return WallSetup(wall_y_m=wall_y_m, candidates=candidates)
+
+
+DEFAULT_PUSH_FORCE_N = 135.0
+"""The default push toward the wall, N (over ``DEFAULT_PUSH_DURATION_S``)."""
+DEFAULT_PUSH_START_S = 1.7
+"""Push onset, s: 0.7 s into the first single support, on the left (wall-side) foot."""
+DEFAULT_PUSH_DURATION_S = 0.1
+"""Push length, s."""
+
+
+def default_push(force_n: float = DEFAULT_PUSH_FORCE_N) -> PushConfig:
+    """The default push: toward the wall (+y) at ``DEFAULT_PUSH_START_S``."""
+    return PushConfig(force_n=force_n, start_s=DEFAULT_PUSH_START_S,
+                      duration_s=DEFAULT_PUSH_DURATION_S, direction=[0.0, 1.0]).validate("push")
+
+
+SLACK_TRIGGER_THRESHOLD_M = 0.05
+"""The hand is called when the Stage-1 slack exceeds 5 cm (~28 N of hand force at 1.1 m).
+
+Smaller slack is left to the feet: the real foot reaches 5.4 cm beyond the
+paper's 0.1-scaled conservative box laterally. With the terminal capture
+constraint a push the stepping cannot absorb asks for slack at the bound
+(0.5 m) on the next MPC tick, so the threshold does not delay the reach. After
+a recovery the robot walks with its wall-side foot at the no-step limit, a
+stance the 0.1-scaled polygon calls marginal: the plan then asks for 1-10 cm
+of slack once the hand is gone (N_D back to the reach time); at a 1 cm
+trigger the hand went from RELEASING straight back to REACHING."""
+RELEASE_THRESHOLD_M = 0.003
+"""The hand lets go once the whole planned slack is below 3 mm (~1.7 N of force).
+
+ContactPlannerConfig's 1e-4 m is within reach of the penalty residue of a
+plan whose N_D is 0 (the hand in contact makes slack available from the first
+sample): the hand then stayed on the wall for seconds holding ~1 N."""
+
+
+def default_planner_config(**overrides) -> ContactPlannerConfig:
+    """The hand planner settings ``lipm-push`` uses (ContactPlannerConfig with overrides).
+
+    Differs from ContactPlannerConfig's defaults in the trigger and release
+    thresholds (``SLACK_TRIGGER_THRESHOLD_M``, ``RELEASE_THRESHOLD_M``).
+    """
+    settings = {"slack_trigger_threshold": SLACK_TRIGGER_THRESHOLD_M,
+                "release_threshold": RELEASE_THRESHOLD_M, **overrides}
+    return ContactPlannerConfig(**settings).validate()
 
 
 @dataclass
@@ -90,11 +144,11 @@ def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: 
 
     robot = robot or RobotConfig()
     mpc = mpc or MpcConfig()
-    planner_config = (planner or ContactPlannerConfig()).validate()
+    planner_config = (planner or default_planner_config()).validate()
     builder = DiagramBuilder()
     walk = add_lipm_walk(builder, robot=robot, gait=gait, mpc=mpc, push=push,
                          no_step_half_planes=[wall.half_plane()], duration_s=duration_s,
-                         connect_reach_delay=False)
+                         connect_reach_delay=False, body_half_planes=[wall.body_half_plane()])
     planner_system = builder.AddNamedSystem("hand_contact_planner", HandContactPlannerSystem(
         wall.candidates, planner_config, robot, mpc_period_s=mpc.period_s,
         horizon_steps=mpc.horizon_steps, period_s=0.01, enabled=hand_enabled))
@@ -156,16 +210,24 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
                   hand_enabled: bool = True, duration_s: float = 6.0,
                   robot: RobotConfig | None = None, mpc: MpcConfig | None = None,
                   planner: ContactPlannerConfig | None = None, progress: bool = False) -> dict:
-    """Simulates the reduced closed loop; returns ``{"summary", "log"}``."""
+    """Simulates the reduced closed loop; returns ``{"summary", "log", "plans"}``.
+
+    The run ends at ``duration_s`` or when the plant's fall flag rises (past a
+    fall the reduced model has no meaning: it would lean through the wall).
+    ``plans`` holds the walking plan of every MPC tick; ``log`` the signals
+    sampled every ``LOG_PERIOD_S`` plus ``hand_zmp_shift`` (the Delta Z the
+    applied hand force gives through eq. 7), ``plan_times_s`` and ``plan_slack``.
+    """
     from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import EventStatus
 
     from drake_handmpc.lipm import delta_zmp
 
     wall = wall or default_wall()
-    push = (push or PushConfig(force_n=250.0, start_s=1.7, duration_s=0.1,
-                               direction=[0.0, 1.0])).validate("push")
+    push = (push or default_push()).validate("push")
     robot = (robot or RobotConfig()).validate()
     mpc = (mpc or MpcConfig()).validate()
+    planner = (planner or default_planner_config()).validate()
     require_positive("duration_s", duration_s)
     diagram, handles = build_lipm_push_diagram(
         wall, push, hand_enabled=hand_enabled, robot=robot, mpc=mpc, planner=planner,
@@ -174,70 +236,110 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
     integrator = simulator.get_mutable_integrator()
     integrator.set_maximum_step_size(0.01)
     integrator.set_target_accuracy(1e-5)
-    simulator.Initialize()
     root = simulator.get_mutable_context()
     plant = handles.walk.plant
     plant_context = plant.GetMyContextFromRoot(root)
+    mpc_system = handles.walk.walking_mpc
+    mpc_context = mpc_system.GetMyContextFromRoot(root)
 
-    fall_time = []
-
-    def stop_after_fall(context):
-        # Past the fall the reduced model has no meaning (it would walk through the wall):
-        # end the run 0.5 s after the latched fall flag rose.
-        from pydrake.systems.framework import EventStatus
-
+    def stop_at_fall(context):
         if plant.get_fallen_output_port().Eval(plant_context)[0] > 0.5:
-            if not fall_time:
-                fall_time.append(context.get_time())
-            if context.get_time() - fall_time[0] > 0.5:
-                return EventStatus.ReachedTermination(plant, "fallen")
+            return EventStatus.ReachedTermination(plant, "fallen")
         return EventStatus.Succeeded()
 
-    simulator.set_monitor(stop_after_fall)
-    chunks = max(1, int(math.ceil(duration_s / 0.1)))
-    iterator = range(1, chunks + 1)
+    simulator.set_monitor(stop_at_fall)
+    simulator.Initialize()
+    period = mpc.period_s
+    ticks = int(math.floor(duration_s / period + 1e-9))
+    iterator = range(ticks + 1)
     if progress:
         from tqdm import tqdm
 
-        iterator = tqdm(iterator, desc="lipm-push", unit="0.1s", leave=False)
+        iterator = tqdm(iterator, desc="lipm-push", unit="tick", leave=False)
+    plans = {}
     for k in iterator:
-        status = simulator.AdvanceTo(min(k * 0.1, duration_s))
+        # The MPC update at k T runs at the start of the step after AdvanceTo(k T);
+        # half a period later the plan of k T is stored.
+        status = simulator.AdvanceTo(min((k + 0.5) * period, duration_s))
+        plan = mpc_system.current_plan(mpc_context)
+        plans[round(plan.start_time_s / period)] = plan
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
             break
+    plan_list = [plans[key] for key in sorted(plans)]
     log = {}
     for name, logger in handles.loggers.items():
         data = logger.FindLog(root)
         log["times_s"] = data.sample_times().copy()
         log[name] = data.data().T.copy()
+    com = log["com_state"]
+    com_xyz = np.column_stack([com[:, :2], np.full(len(com), robot.com_height_m)])
+    log["hand_zmp_shift"] = delta_zmp(robot.mass_kg, com_xyz, log["com_desired"][:, 6:8],
+                                      log["hand_position"], log["hand_force"])
+    log["plan_times_s"] = np.array([p.start_time_s for p in plan_list])
+    log["plan_slack"] = np.array([p.slack for p in plan_list])
+    log["plan_failed"] = np.array([p.failed for p in plan_list])
+    # The run stops on the update that latched the fall, possibly before the
+    # logger's next sample: the plant's own state says whether and why.
+    fall_reason = plant.fall_reason(plant_context)
+    summary = _summary(log, plan_list, handles, root, wall, push, hand_enabled, fall_reason,
+                       root.get_time(), mpc_system.failure_count(mpc_context))
+    return {"summary": summary, "log": log, "plans": plan_list}
+
+
+def mode_sequence(modes) -> list[str]:
+    """The logged ``hand_mode`` samples as the list of modes visited, repeats merged."""
+    from drake_handmpc.systems.hand_contact_planner_system import HandMode
+
+    names = []
+    for value in np.asarray(modes, dtype=float).reshape(-1):
+        name = HandMode(int(round(value))).name
+        if not names or names[-1] != name:
+            names.append(name)
+    return names
+
+
+def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, end_time_s,
+             mpc_failures) -> dict:
+    from drake_handmpc.systems.hand_contact_planner_system import HandMode
+
+    t = log["times_s"]
     state = handles.planner.planner_state(handles.planner.GetMyContextFromRoot(root))
     chosen = log["chosen_contact"][:, 0]
     chosen_indices = sorted({int(c) for c in chosen if c >= 0})
     in_contact = log["hand_contact"][:, 0] > 0.5
-    com = log["com_state"]
-    com_xyz = np.column_stack([com[:, :2], np.full(len(com), robot.com_height_m)])
-    shift = delta_zmp(robot.mass_kg, com_xyz, log["com_desired"][:, 6:8], log["hand_position"],
-                      log["hand_force"])
-    log["hand_zmp_shift"] = shift
+    modes = np.round(log["hand_mode"][:, 0]).astype(int)
     force_norm = np.linalg.norm(log["hand_force"], axis=1)
-    mpc_context = handles.walk.walking_mpc.GetMyContextFromRoot(root)
-    summary = {
-        "fell": bool(log["fallen"][-1, 0] > 0.5),
+    fell = bool(fall_reason)
+    released = np.flatnonzero((modes[1:] == HandMode.RELEASING) & (modes[:-1] != modes[1:]))
+    relaxed = sum(1 for p in plans if "constraint softened" in p.status)
+    return {
+        "fell": fell,
+        "fall_reason": fall_reason,
+        "fall_time_s": float(end_time_s) if fell else None,
+        "end_time_s": float(end_time_s),
         "hand_enabled": bool(hand_enabled),
         "chosen_contact": (wall.candidates[chosen_indices[0]].name if chosen_indices else None),
         "chosen_contacts": [wall.candidates[i].name for i in chosen_indices],
-        "contact_time_s": float(log["times_s"][np.argmax(in_contact)]) if in_contact.any()
-        else None,
+        "mode_sequence": mode_sequence(log["hand_mode"][:, 0]),
+        "contact_time_s": float(t[np.argmax(in_contact)]) if in_contact.any() else None,
         "contact_duration_s": float(np.sum(in_contact) * LOG_PERIOD_S),
+        "release_time_s": float(t[released[0] + 1]) if released.size else None,
         "max_hand_force_n": float(np.max(force_norm)),
         "slip_ticks": int(log["slip_count"][-1, 0]),
+        "max_slack_m": float(np.max(np.abs(log["plan_slack"]))) if plans else 0.0,
+        "final_slack_m": float(np.max(np.abs(log["plan_slack"][-1]))) if plans else 0.0,
+        "max_com_y_m": float(np.max(log["com_state"][:, 1])),
         "miqp_solves": int(state.miqp_solves),
         "force_qp_solves": int(state.force_solves),
         "force_qp_infeasible": int(state.force_infeasible),
-        "mpc_failures": int(handles.walk.walking_mpc.failure_count(mpc_context)),
+        "mpc_failures": int(mpc_failures),
+        "mpc_solves_terminal_softened": int(relaxed),
+        "push_force_n": float(push.force_n),
+        "push_start_s": float(push.start_s),
+        "push_duration_s": float(push.duration_s),
         "push_impulse_ns": float(push.force_n * push.duration_s),
         "wall_y_m": float(wall.wall_y_m),
     }
-    return {"summary": summary, "log": log}
 
 
 def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, title: str) -> None:
@@ -296,9 +398,12 @@ def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, titl
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=6.0, help="simulated time, s")
-    parser.add_argument("--push-force", type=float, default=250.0, help="push toward the wall, N")
-    parser.add_argument("--push-start", type=float, default=1.7, help="push onset, s")
-    parser.add_argument("--push-duration", type=float, default=0.1, help="push length, s")
+    parser.add_argument("--push-force", type=float, default=DEFAULT_PUSH_FORCE_N,
+                        help="push toward the wall, N")
+    parser.add_argument("--push-start", type=float, default=DEFAULT_PUSH_START_S,
+                        help="push onset, s")
+    parser.add_argument("--push-duration", type=float, default=DEFAULT_PUSH_DURATION_S,
+                        help="push length, s")
     parser.add_argument("--wall-y", type=float, default=0.75, help="wall face at y = WALL_Y, m")
     parser.add_argument("--mu", type=float, default=1.0, help="friction of every candidate")
     parser.add_argument("--formulation", choices=("qp1", "qp2"), default="qp1")
@@ -310,10 +415,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     robot, mpc = RobotConfig(), MpcConfig()
-    wall = default_wall(require_finite_array("wall_y", args.wall_y), mu=args.mu)
+    wall = default_wall(require_finite_scalar("wall_y", args.wall_y), mu=args.mu)
     push = PushConfig(force_n=args.push_force, start_s=args.push_start,
                       duration_s=args.push_duration, direction=[0.0, 1.0]).validate("push")
-    planner = ContactPlannerConfig(formulation=args.formulation, method=args.method).validate()
+    planner = default_planner_config(formulation=args.formulation, method=args.method)
     result = run_lipm_push(wall, push, hand_enabled=not args.no_hand, duration_s=args.duration,
                            robot=robot, mpc=mpc, planner=planner, progress=True)
     out = Path(args.out)

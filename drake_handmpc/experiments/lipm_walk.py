@@ -69,6 +69,7 @@ def add_lipm_walk(
     reach_delay_steps: int = 4,
     duration_s: float = 10.0,
     connect_reach_delay: bool = True,
+    body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
 ) -> LipmWalkHandles:
     """Adds ``WalkingMpcSystem`` + ``LipmPlant`` + push (and N_D) sources to ``builder``.
 
@@ -85,6 +86,9 @@ def add_lipm_walk(
         no_step_half_planes: footstep centres p satisfy ``n . p >= d``.
         reach_delay_steps: N_D (steps), constant.
         duration_s: planned simulated time, s (sizes the push trajectory).
+        connect_reach_delay: False leaves the MPC's ``reach_delay_steps`` free.
+        body_half_planes: the plant's CoM keep-out half-planes (a wall the
+            trunk must not touch; see :class:`LipmPlant`).
     """
     from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 
@@ -114,6 +118,7 @@ def add_lipm_walk(
         initial_footholds=np.vstack([footholds.left_xy, footholds.right_xy]),
         initial_com_xy=0.5 * (footholds.left_xy + footholds.right_xy),
         update_period_s=mpc.period_s / 10.0,
+        body_half_planes=body_half_planes,
     ))
     builder.Connect(plant.get_com_state_output_port(), mpc_system.get_com_state_input_port())
     builder.Connect(mpc_system.get_com_desired_output_port(),

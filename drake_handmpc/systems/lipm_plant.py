@@ -22,10 +22,29 @@ The model (world frame, z up, SI units):
 * Footholds switch at touchdown: when the ``footstep_plan`` input says a foot is
   on the ground that was not, the foot is placed at the planned foothold and
   stays there until it lifts off.
-* Fall criterion (latched): the capture point ``c + v / omega`` (omega =
-  sqrt(g / h)) lies more than ``fall_capture_margin_m`` outside the real support
-  polygon, further than the largest allowed step can reach, or the state
-  becomes non-finite.
+* Fall criterion (latched, checked every ``update_period_s``), any of:
+
+  1. *capture point*: the capture point ``xi = c + v / omega`` (omega =
+     sqrt(g / h)) lies more than ``fall_capture_margin_m`` outside the region
+     the LIPM ZMP ``c - h cdd / g`` can reach with the feet on the ground and
+     the hand force applied now. From the Newton-Euler equation above (push
+     left out: it is a transient, not a support), a foot CoP Z gives the LIPM
+     ZMP ``A(Z) = (Z (m g - f_z) + p_xy f_z - p_z f_xy) / (m g)``, an affine map,
+     so the region is the real support polygon mapped by A (the polygon itself
+     when the hand carries nothing; shifted by -Delta Z when it does). A robot
+     leaning on a wall through its hand is not fallen while the hand holds it;
+     it is once the hand lets go (or slips off) and the feet cannot catch it;
+  2. *body contact*: the CoM violates one of ``body_half_planes`` (``n . c >=
+     d``): the trunk touches a wall (a wall face ``n . p = w`` and a body
+     radius r give ``NoStepHalfPlane(n, w + r)``); the reduced model has no
+     wall physics, so this is where it ends;
+  3. the state became non-finite.
+
+  The default margin 0.5 m: a walking robot's capture point runs ahead to the
+  next foothold (0.2 m nominal, 0.4 m at the step limit) before touchdown, so a
+  tighter margin would flag normal stepping; 0.5 m outside the reachable ZMP
+  region means the CoM accelerates at >= omega^2 0.5 m = 6.3 m/s^2 away.
+  ``fall_reason`` tells which criterion fired first (:data:`FALL_REASONS`).
 """
 
 from __future__ import annotations
@@ -37,9 +56,14 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_handmpc.config import RobotConfig
+from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY
-from drake_handmpc.validation import require_finite_array, require_positive
-from drake_handmpc.walking_mpc import FootstepPlan
+from drake_handmpc.validation import require_finite_array, require_finite_scalar, require_positive
+from drake_handmpc.walking_mpc import FootstepPlan, NoStepHalfPlane
+
+FALL_REASONS = ("", "capture_point", "body_contact", "non_finite")
+"""``fall_reason`` values by code: 0 not fallen, 1 capture point outside the
+reachable ZMP region, 2 the CoM crossed a body half-plane, 3 non-finite state."""
 
 # ----------------------------------------------------------------- geometry
 
@@ -99,6 +123,22 @@ def distance_to_polygon(point_xy, polygon) -> float:
     return float(np.linalg.norm(project_to_polygon(p, polygon) - p))
 
 
+def lipm_zmp_region(polygon, mass, hand_point, hand_force) -> np.ndarray:
+    """(K, 2) the region of LIPM ZMPs ``c - h cdd / g`` the feet can give with a hand force.
+
+    The Newton-Euler equation of :func:`lipm_acceleration` without push makes the
+    LIPM ZMP an affine function of the foot CoP Z:
+    ``(Z (m g - f_z) + p_xy f_z - p_z f_xy) / (m g)``; this maps the vertices of
+    the (convex) foot ``polygon`` (m). mass: kg; hand_point: (3,) m; hand_force:
+    (3,) N on the robot. With zero force the polygon comes back unchanged.
+    """
+    weight = float(mass) * GRAVITY
+    p = np.asarray(hand_point, dtype=float)
+    f = np.asarray(hand_force, dtype=float)
+    vertices = np.asarray(polygon, dtype=float)
+    return (vertices * (weight - f[2]) + p[:2] * f[2] - p[2] * f[:2]) / weight
+
+
 def lipm_acceleration(mass, com_height, com_xy, zmp_xy, hand_point, hand_force,
                       push_force) -> np.ndarray:
     """(2,) CoM acceleration (m/s^2) from Newton-Euler with a given foot CoP.
@@ -126,6 +166,7 @@ _LEFT, _RIGHT = 0, 1
 _FEET = slice(0, 4)  # left xy, right xy (m)
 _CONTACT = slice(4, 6)  # left, right on the ground (1/0)
 _FALLEN = 6
+_FALL_REASON = 7  # index into FALL_REASONS
 
 
 class LipmPlant(LeafSystem):
@@ -176,6 +217,9 @@ class LipmPlant(LeafSystem):
         update_period_s: foothold and fall-check period in s; the MPC period
             must be a multiple of it so touchdowns land on an update.
         fall_capture_margin_m: fall threshold on the capture point, m.
+        body_half_planes: the CoM c (world xy, m) must satisfy ``n . c >= d``
+            for each :class:`NoStepHalfPlane` ``(n, d)``, or the robot counts
+            as fallen (its body touched a wall).
     """
 
     def __init__(
@@ -187,6 +231,7 @@ class LipmPlant(LeafSystem):
         kd: float = 20.0,
         update_period_s: float = 0.01,
         fall_capture_margin_m: float = 0.5,
+        body_half_planes=(),
     ):
         super().__init__()
         self._robot = RobotConfig(**vars(robot)) if robot is not None else RobotConfig()
@@ -201,6 +246,13 @@ class LipmPlant(LeafSystem):
         self._kd = require_positive("kd", kd)
         period = require_positive("update_period_s", update_period_s)
         self._fall_margin = require_positive("fall_capture_margin_m", fall_capture_margin_m)
+        self._body_half_planes = tuple(
+            _validated_body_half_plane(i, h) for i, h in enumerate(body_half_planes))
+        for index, (normal, offset) in enumerate(self._body_half_planes):
+            if float(normal @ com) < offset:
+                raise ConfigError(
+                    f"initial_com_xy={com!r} violates body_half_planes[{index}] "
+                    f"(n . c = {float(normal @ com)!r} < d = {offset!r})")
 
         self._com_desired_port = self.DeclareVectorInputPort("com_desired", 9)
         self._footstep_port = self.DeclareAbstractInputPort(
@@ -212,7 +264,7 @@ class LipmPlant(LeafSystem):
 
         # c_x, c_y (m), v_x, v_y (m/s): two generalized positions, two velocities.
         self.DeclareContinuousState(BasicVector(np.concatenate([com, np.zeros(2)])), 2, 2, 0)
-        initial_discrete = np.zeros(7)
+        initial_discrete = np.zeros(8)
         initial_discrete[_FEET] = feet.reshape(-1)
         initial_discrete[_CONTACT] = 1.0
         self._discrete = self.DeclareDiscreteState(initial_discrete)
@@ -359,13 +411,32 @@ class LipmPlant(LeafSystem):
             xd[_FEET] = feet.reshape(-1)
             xd[_CONTACT] = contact
         x = context.get_continuous_state_vector().CopyToVector()
-        if not np.all(np.isfinite(x)):
-            xd[_FALLEN] = 1.0
-        elif xd[_FALLEN] < 0.5:
-            capture_point = x[:2] + x[2:] / self._omega
-            if distance_to_polygon(capture_point, self._polygon(xd)) > self._fall_margin:
+        if xd[_FALLEN] < 0.5:
+            reason = self._fall_reason_now(context, x, xd)
+            if reason:
                 xd[_FALLEN] = 1.0
+                xd[_FALL_REASON] = float(reason)
         discrete_state.get_mutable_vector(self._discrete).SetFromVector(xd)
+
+    def _fall_reason_now(self, context, x, xd) -> int:
+        """Index into FALL_REASONS of the first fall criterion that holds now (0: none)."""
+        if not np.all(np.isfinite(x)):
+            return 3
+        com = x[:2]
+        for normal, offset in self._body_half_planes:
+            if float(normal @ com) < offset:
+                return 2
+        _, hand_force, hand_point = self._forces(context)
+        region = lipm_zmp_region(self._polygon(xd), self._mass, hand_point, hand_force)
+        capture_point = com + x[2:] / self._omega
+        if distance_to_polygon(capture_point, convex_hull(region)) > self._fall_margin:
+            return 1
+        return 0
+
+    def fall_reason(self, context) -> str:
+        """Why the latched fall flag rose (:data:`FALL_REASONS`; "" while standing)."""
+        xd = context.get_discrete_state(self._discrete).get_value()
+        return FALL_REASONS[int(round(xd[_FALL_REASON]))]
 
     # ----------------------------------------------------------------- outputs
     def _calc_com_state(self, context, output):
@@ -385,6 +456,18 @@ class LipmPlant(LeafSystem):
         output.SetFromVector([xd[_FALLEN]])
 
 
+def _validated_body_half_plane(index: int, half_plane) -> tuple[np.ndarray, float]:
+    name = f"body_half_planes[{index}]"
+    if not isinstance(half_plane, NoStepHalfPlane):
+        raise ConfigError(f"{name}={half_plane!r} must be a NoStepHalfPlane")
+    normal = require_finite_array(f"{name}.normal_xy", half_plane.normal_xy, (2,))
+    norm = float(np.linalg.norm(normal))
+    if norm < 1e-9:
+        raise ConfigError(f"{name}.normal_xy={half_plane.normal_xy!r} must be non-zero")
+    offset = require_finite_scalar(f"{name}.offset_m", half_plane.offset_m)
+    return normal / norm, offset / norm
+
+
 def _default_footstep_plan(feet: np.ndarray) -> FootstepPlan:
     """Both feet down at their initial place (the model value of the input port)."""
     return FootstepPlan(
@@ -395,11 +478,13 @@ def _default_footstep_plan(feet: np.ndarray) -> FootstepPlan:
 
 
 __all__ = [
+    "FALL_REASONS",
     "LipmPlant",
     "convex_hull",
     "distance_to_polygon",
     "foot_corners",
     "lipm_acceleration",
+    "lipm_zmp_region",
     "project_to_polygon",
     "support_polygon",
 ]

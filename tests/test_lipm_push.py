@@ -1,0 +1,159 @@
+"""lipm-push: the reduced closed loop with the hand (Algorithm 1) next to the default wall."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.experiments.lipm_push import (
+    LOG_PERIOD_S,
+    WallSetup,
+    default_push,
+    default_wall,
+    mode_sequence,
+    run_lipm_push,
+)
+from drake_handmpc.lipm import delta_zmp
+from drake_handmpc.systems.hand_contact_planner_system import HandMode
+
+# Long enough for push (1.7-1.8 s), reach, contact, release and some walking after.
+DURATION_S = 5.0
+# Friction pyramid check on every logged force (issue 3: 1e-6 N).
+CONE_TOLERANCE_N = 1e-6
+
+
+@pytest.fixture(scope="module")
+def with_hand():
+    return run_lipm_push(push=default_push(), duration_s=DURATION_S)
+
+
+@pytest.fixture(scope="module")
+def without_hand():
+    return run_lipm_push(push=default_push(), duration_s=DURATION_S, hand_enabled=False)
+
+
+def surface_forces(log, candidate):
+    """(T, 3) logged hand forces in the candidate's surface frame [b, t, n]."""
+    return log["hand_force"] @ candidate.rotation
+
+
+def test_default_push_recovered_with_the_hand_and_a_fall_without(with_hand, without_hand):
+    summary = with_hand["summary"]
+    assert not summary["fell"]
+    assert summary["chosen_contact"] is not None
+    assert summary["contact_time_s"] is not None and summary["contact_duration_s"] > 0.5
+    assert summary["slip_ticks"] == 0 and summary["mpc_failures"] == 0
+    assert summary["max_hand_force_n"] > 50.0  # it really leans on the wall
+    # The CoM stays clear of the wall (face y = 0.75, trunk 0.25 m beside the CoM).
+    assert summary["max_com_y_m"] < 0.75 - 0.25
+    no_hand = without_hand["summary"]
+    assert no_hand["fell"] and no_hand["fall_reason"] == "capture_point"
+    assert no_hand["chosen_contact"] is None and no_hand["max_hand_force_n"] == 0.0
+    # It falls before the end and the run stops there (no walking through the wall).
+    assert no_hand["end_time_s"] < DURATION_S and no_hand["max_com_y_m"] < 0.75
+
+
+def test_slack_rises_right_after_the_push_from_step_n_d(with_hand):
+    """The terminal capture constraint: the plan asks for slack on the first tick after
+    the push, exactly from step N_D on (before: ~1e-4 m for 0.7 s)."""
+    plans = {round(p.start_time_s * 10): p for p in with_hand["plans"]}
+    before, after = plans[17], plans[18]  # 1.7 s (push onset), 1.8 s (push over)
+    assert np.max(np.abs(before.slack)) < 1e-5
+    delay = after.reach_delay_steps
+    assert np.all(after.slack[:delay] == 0.0)
+    assert np.max(np.abs(after.slack[delay:, 1])) > 0.1  # > 10 cm: needs the hand now
+    # Toward the wall (+y): the hand must shift the ZMP by Delta Z = S < 0.
+    assert after.slack[delay, 1] < -0.1
+
+
+def test_modes_run_idle_reaching_contact_releasing_idle(with_hand):
+    sequence = with_hand["summary"]["mode_sequence"]
+    assert sequence[:5] == ["IDLE", "REACHING", "IN_CONTACT", "RELEASING", "IDLE"]
+    assert mode_sequence([0, 0, 1, 1, 2, 3, 0]) == sequence[:5]
+    # Released once the plan's slack was back below the release threshold (3 mm).
+    log = with_hand["log"]
+    release = with_hand["summary"]["release_time_s"]
+    plan_index = np.searchsorted(log["plan_times_s"], release - 1e-9) - 1
+    assert np.max(np.abs(log["plan_slack"][plan_index])) < 3e-3
+
+
+def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand):
+    log, summary = with_hand["log"], with_hand["summary"]
+    wall = default_wall()
+    index = int(log["chosen_contact"][np.argmax(log["hand_contact"][:, 0] > 0.5), 0])
+    candidate = wall.candidates[index]
+    surface = surface_forces(log, candidate)
+    assert np.all(surface[:, 2] >= -CONE_TOLERANCE_N)
+    assert np.all(surface[:, 2] <= candidate.max_normal_force + CONE_TOLERANCE_N)
+    assert np.all(np.abs(surface[:, :2]) <= candidate.mu * surface[:, 2:3] + CONE_TOLERANCE_N)
+    # Only the chosen candidate ever pushes: zero force whenever not in contact.
+    in_contact = log["hand_contact"][:, 0] > 0.5
+    assert np.all(log["hand_force"][~in_contact] == 0.0)
+    # Delta Z of the applied force (eq. 7, independent of the planner's QP) against
+    # the requested Delta Z = S of the plan at that time. The planner's QP1 force
+    # reproduces S exactly; the applied force follows it through a first-order
+    # lag of tau = 0.02 s, and S jumps at every MPC tick (by up to 0.12 m early in
+    # the contact, as the push is absorbed). So compare from 3 tau = 0.06 s after
+    # each tick and 0.1 s after contact: e^-3 * 0.12 m = 6 mm of lag left, plus
+    # the desired force drifting with the CoM within a tick: 1 cm.
+    modes = np.round(log["hand_mode"][:, 0]).astype(int)
+    holding = in_contact & (modes == HandMode.IN_CONTACT)
+    contact_start = summary["contact_time_s"]
+    since_tick = np.mod(log["times_s"] + 1e-9, 0.1)
+    settled = holding & (log["times_s"] >= contact_start + 0.1) & (since_tick >= 0.06 - 1e-6)
+    assert settled.sum() > 50
+    com = log["com_state"]
+    com_xyz = np.column_stack([com[:, :2], np.full(len(com), 0.78)])
+    shift = delta_zmp(62.5, com_xyz, log["com_desired"][:, 6:8], log["hand_position"],
+                      log["hand_force"])
+    np.testing.assert_allclose(shift, log["hand_zmp_shift"], atol=1e-12)
+    rows = np.searchsorted(log["plan_times_s"], log["times_s"] - 1e-9, side="right") - 1
+    for k in np.flatnonzero(settled):
+        plan = with_hand["plans"][rows[k]]
+        sample = int(np.clip(np.searchsorted(plan.sample_times_s, log["times_s"][k] - 1e-9),
+                             0, plan.horizon_steps - 1))
+        requested = plan.slack[sample]
+        assert np.max(np.abs(shift[k] - requested)) < 0.01, (log["times_s"][k], shift[k],
+                                                            requested)
+
+
+def wall_with(candidates, wall_y_m=0.75) -> WallSetup:
+    return WallSetup(wall_y_m=wall_y_m, candidates=list(candidates))
+
+
+def test_low_friction_candidate_next_to_a_high_friction_one():
+    """mu = 0.05 cannot hold the 0.5 m shift the plan asks for within 300 N (the
+    normal force alone would need m g 0.5 / 0.9 = 340 N); mu = 1 can. The two
+    points mirror each other about the hand (x = -+0.15 m): same reach time, same
+    force cost at equal friction, where the planner takes the first one listed."""
+    rotation = rotation_from_normal((0.0, -1.0, 0.0))
+    first, second = (-0.15, 0.75, 0.9), (0.15, 0.75, 0.9)
+    grippy = ContactCandidate(second, rotation, 1.0, 300.0, "grippy")
+    control = run_lipm_push(
+        wall_with([ContactCandidate(first, rotation, 1.0, 300.0, "first"), grippy]),
+        default_push(), duration_s=2.6)
+    assert control["summary"]["chosen_contacts"] == ["first"]
+    slippery = ContactCandidate(first, rotation, 0.05, 300.0, "slippery")
+    result = run_lipm_push(wall_with([slippery, grippy]), default_push(), duration_s=3.5)
+    summary = result["summary"]
+    assert summary["chosen_contacts"] == ["grippy"]
+    assert not summary["fell"] and summary["slip_ticks"] == 0
+    surface = surface_forces(result["log"], grippy)
+    assert np.all(np.abs(surface[:, :2]) <= grippy.mu * surface[:, 2:3] + CONE_TOLERANCE_N)
+
+
+def test_no_reachable_candidate_means_stepping_alone():
+    rotation = rotation_from_normal((0.0, -1.0, 0.0))
+    far = [ContactCandidate((4.0, 0.75, 1.1), rotation, 1.0, 300.0, "far")]
+    # A push stepping absorbs (60 N, see the scan in the final report): walks on.
+    mild = run_lipm_push(wall_with(far), default_push(60.0), duration_s=3.0)
+    assert not mild["summary"]["fell"]
+    assert mild["summary"]["mode_sequence"] == ["IDLE"]
+    assert mild["summary"]["miqp_solves"] == 0
+    # The hand could have saved this one; without a reachable candidate it falls, cleanly.
+    strong = run_lipm_push(wall_with(far), default_push(), duration_s=DURATION_S)
+    assert strong["summary"]["fell"] and strong["summary"]["chosen_contact"] is None
+    assert np.all(np.isfinite(strong["log"]["com_state"]))
+    assert np.all(strong["log"]["reach_delay_steps"][:, 0] == 15)  # N - 1: no slack early
+    assert LOG_PERIOD_S > 0.0
