@@ -218,3 +218,43 @@ def test_bad_plant_configuration_raises(kwargs, fragment):
     with pytest.raises(ConfigError) as error:
         LipmPlant(**kwargs)
     assert fragment in str(error.value)
+
+
+def test_hand_mapped_zmp_region_matches_newton_euler():
+    """lipm_zmp_region maps a foot CoP to the LIPM ZMP c - h cdd / g of lipm_acceleration."""
+    from drake_handmpc.systems.lipm_plant import lipm_zmp_region
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        com = rng.uniform(-0.2, 0.2, 2)
+        zmp = rng.uniform(-0.3, 0.3, 2)
+        point = np.array([*rng.uniform(-0.5, 0.5, 2), rng.uniform(0.5, 1.5)])
+        force = rng.uniform(-150.0, 150.0, 3)
+        cdd = lipm_acceleration(MASS, HEIGHT, com, zmp, point, force, np.zeros(3))
+        mapped = lipm_zmp_region(zmp[None, :], MASS, point, force)[0]
+        # Same equation rearranged: agreement to float rounding.
+        np.testing.assert_allclose(mapped, com - HEIGHT * cdd / GRAVITY, atol=1e-12)
+    polygon = support_polygon([[0.0, 0.1]], 0.22, 0.12)
+    np.testing.assert_allclose(lipm_zmp_region(polygon, MASS, [0, 0, 1], np.zeros(3)), polygon,
+                               atol=1e-15)  # (m g Z) / (m g): rounding only
+
+
+def test_body_half_plane_latches_a_body_contact_fall():
+    from drake_handmpc.walking_mpc import NoStepHalfPlane
+
+    wall = NoStepHalfPlane((0.0, -1.0), -0.5)  # CoM at y <= 0.5 m
+    plant = LipmPlant(body_half_planes=[wall])
+    context = plant_context(plant, np.array([0.0, 0.0, HEIGHT, 0, 0, 0, 0, 0, 0]))
+    update = plant.AllocateDiscreteVariables()
+    # At rest above the left foot: inside the wall limit, no fall.
+    plant.set_com_state(context, [0.0, 0.1])
+    plant.CalcForcedDiscreteVariableUpdate(context, update)
+    context.SetDiscreteState(update)
+    assert plant.fall_reason(context) == ""
+    plant.set_com_state(context, [0.0, 0.51])
+    plant.CalcForcedDiscreteVariableUpdate(context, update)
+    context.SetDiscreteState(update)
+    assert plant.fall_reason(context) == "body_contact"
+    assert plant.get_fallen_output_port().Eval(context)[0] == 1.0
+    with pytest.raises(ConfigError, match="body_half_planes"):
+        LipmPlant(body_half_planes=[NoStepHalfPlane((0.0, -1.0), 0.5)])  # CoM 0 > -0.5
