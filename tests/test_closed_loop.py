@@ -305,3 +305,49 @@ def test_demo_cli_writes_its_outputs(tmp_path):
     assert summary["fell"] and not summary["hand_enabled"]
     with Image.open(out / "demo.gif") as gif:
         assert gif.n_frames == 17  # 0 to 3.2 s at 5 frames per second
+
+
+def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_bounces():
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drake_handmpc import humanoid
+    from drake_handmpc.systems.scenario_sources import HandPlannerAdapter
+
+    plant = MultibodyPlant(0.001)
+    instance = humanoid.add_humanoid(plant)
+    plant.Finalize()
+    q0 = humanoid.nominal_positions(plant, instance)
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, q0)
+    palm = plant.GetFrameByName("right_palm", instance).CalcPoseInWorld(
+        plant_context).translation()
+    normal = np.array([0.0, 1.0, 0.0])
+    radius, press, hold = 0.04, 0.01, 0.03
+    adapter = HandPlannerAdapter(
+        plant, plant.GetFrameByName("right_palm", instance),
+        plant.GetFrameByName("right_shoulder", instance), [normal], radius,
+        contact_threshold_n=2.0, press_depth_m=press, contact_hold_s=hold)
+    context = adapter.CreateDefaultContext()
+    x = np.concatenate([q0, np.zeros(plant.num_velocities())])
+    adapter.GetInputPort("robot_state").FixValue(context, x)
+    surface_point = palm - radius * normal  # the palm sphere touches this plane point
+
+    def contact(force_n, chosen, target=surface_point, time_s=0.0):
+        context.SetTime(time_s)
+        adapter.GetInputPort("hand_force_measured").FixValue(context, [0.0, force_n, 0.0])
+        adapter.GetInputPort("chosen_contact").FixValue(context, [float(chosen)])
+        adapter.GetInputPort("planner_hand_target").FixValue(context, target)
+        return adapter.GetOutputPort("hand_contact").Eval(context)[0]
+
+    assert contact(5.0, 0) == 1.0
+    assert contact(5.0, -1) == 0.0  # no surface chosen: a force is not contact
+    assert contact(1.0, 0) == 0.0  # below the 2 N threshold
+    assert contact(5.0, 0, target=surface_point - 0.3 * normal) == 0.0  # palm 0.3 m away
+    # The palm target: the surface point plus (radius - press depth) along the normal.
+    np.testing.assert_allclose(adapter.GetOutputPort("hand_target").Eval(context),
+                               surface_point - 0.3 * normal + (radius - press) * normal,
+                               atol=1e-12)
+    # Hysteresis: contact last sensed at 1.0 s is still reported up to 1.0 + hold.
+    context.get_mutable_discrete_state(0).SetFromVector([1.0])
+    assert contact(0.0, 0, time_s=1.0 + 0.9 * hold) == 1.0
+    assert contact(0.0, 0, time_s=1.0 + 1.1 * hold) == 0.0

@@ -545,14 +545,18 @@ class HandPlannerAdapter(LeafSystem):
     def _sensed_contact(self, context) -> bool:
         force = np.asarray(self._force_port.Eval(context))
         touching = bool(np.all(np.isfinite(force)) and np.linalg.norm(force) >= self._threshold)
-        normal = self._chosen_normal(context) if touching else None
-        if touching and normal is not None:
-            # Sensor bias or noise alone is not contact: the palm must be within
-            # CONTACT_DISTANCE_M of the chosen surface point's plane.
-            palm = self._point(context, self._palm_frame)
-            target = np.asarray(self._target_in_port.Eval(context), dtype=float)
-            touching = float(normal @ (palm - target)) - self._radius <= self.CONTACT_DISTANCE_M
-        return bool(touching)
+        if not touching:
+            return False
+        normal = self._chosen_normal(context)
+        if normal is None:
+            # Contact means contact with the chosen surface; with none chosen, a force is
+            # a bump or sensor bias (remembered, it would fake contact at the next choice).
+            return False
+        # Sensor bias or noise alone is not contact: the palm must be within
+        # CONTACT_DISTANCE_M of the chosen surface point's plane.
+        palm = self._point(context, self._palm_frame)
+        target = np.asarray(self._target_in_port.Eval(context), dtype=float)
+        return float(normal @ (palm - target)) - self._radius <= self.CONTACT_DISTANCE_M
 
     def _calc_target(self, context, output):
         target = np.asarray(self._target_in_port.Eval(context), dtype=float)
