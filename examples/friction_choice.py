@@ -1,0 +1,57 @@
+"""Library use: two wall patches, one slippery and one grippy; which one does the hand take?
+
+Builds the reduced-model closed loop of ``drake-handmpc lipm-push`` with a custom wall
+(candidates at the same heights, the ones ahead of the robot with mu = 0.15, the ones
+behind with mu = 1.0), pushes the robot toward the wall, and prints the contact the
+planner chose, the largest tangential-to-normal ratio of the applied hand force, and
+whether the robot stayed up. Run from the repository root::
+
+    python examples/friction_choice.py --out out/friction_choice
+
+Writes ``summary.json`` into ``--out``.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.experiments.lipm_push import WallSetup, default_push, run_lipm_push
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--out", type=Path, default=Path("out/friction_choice"))
+    parser.add_argument("--wall-y", type=float, default=0.75, help="wall face y, m")
+    args = parser.parse_args()
+
+    rotation = rotation_from_normal((0.0, -1.0, 0.0))  # normal out of the wall, toward -y
+    candidates = []
+    for x, mu in ((0.25, 0.15), (-0.25, 1.0)):
+        for z in (0.9, 1.1):
+            candidates.append(ContactCandidate((x, args.wall_y, z), rotation, mu, 300.0,
+                                               f"mu{mu:.2f}_x{x:+.2f}_z{z:.1f}"))
+    wall = WallSetup(wall_y_m=args.wall_y, candidates=candidates)
+    result = run_lipm_push(wall, default_push(), hand_enabled=True, duration_s=6.0)
+    log = result["log"]
+    force = log["hand_force"]
+    in_contact = log["hand_contact"][:, 0] > 0.5
+    ratio = 0.0
+    if in_contact.any():
+        normal = -force[in_contact, 1]  # the wall pushes toward -y
+        tangential = np.linalg.norm(force[in_contact][:, [0, 2]], axis=1)
+        pushing = normal > 1.0
+        if pushing.any():
+            ratio = float(np.max(tangential[pushing] / normal[pushing]))
+    summary = {**result["summary"], "max_tangential_over_normal": ratio}
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"chosen contact: {summary['chosen_contact']}, fell: {summary['fell']}, "
+          f"max |f_t| / f_n = {ratio:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
