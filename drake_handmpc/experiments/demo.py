@@ -160,8 +160,10 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
     shift = np.where(np.isfinite(shift), shift, 0.0)
     axes[2].fill_between(t, low, high, color="tab:green", alpha=0.35, step="mid",
                          label="support polygon (scaled)")
-    axes[2].fill_between(t, low + shift, high + shift, color="tab:orange", alpha=0.35,
-                         step="mid", label="shifted by the hand")
+    # Z_hand = Z_lipm + Delta Z must lie in the polygon P, i.e. Z_lipm in P - Delta Z: the
+    # region the LIPM ZMP may use with the hand.
+    axes[2].fill_between(t, low - shift, high - shift, color="tab:orange", alpha=0.35,
+                         step="mid", label="polygon shifted by the hand (P - Delta Z)")
     axes[2].plot(t, traces["com"][:, axis_index], "k", label="CoM")
     axes[2].plot(t, traces["zmp_lipm"][:, axis_index], color="tab:blue", lw=0.8,
                  label="ZMP, LIPM (eq. 4)")
