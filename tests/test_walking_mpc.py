@@ -200,6 +200,33 @@ def test_walking_in_place_needs_no_slack(mpc):
     plans = run_loop(mpc, 10.0)
     assert not any(plan.failed for plan in plans)
     assert max(np.max(np.abs(plan.slack)) for plan in plans) < ZERO_SLACK_M
+    # Every plan ends capturable with the terminal constraint as a hard one.
+    half = 0.5 * 0.1 * np.array([0.22, 0.12])
+    for plan in plans:
+        assert plan.status == "solved"
+        held = plan.terminal_capture_point_xy + plan.slack[-1] - plan.virtual_footstep_xy
+        assert np.all(np.abs(held) <= half + SOLVER_TOLERANCE_M)
+
+
+def test_terminal_constraint_asks_for_slack_early_when_the_wall_blocks_the_steps():
+    """A lateral kick toward a no-step half-plane: with the terminal constraint the
+    plan needs slack from step N_D on, at once; without it the slack stays near the
+    penalty residue (the horizon end hides the fall)."""
+    wall = NoStepHalfPlane((0.0, -1.0), -0.30)  # feet at y <= 0.3 m
+    state = np.array([[0.0, 0.09], [0.0, 0.15], [0.0, 0.0]])  # 0.15 m/s toward the wall
+    footholds = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
+    delay = 4
+    with_terminal = WalkingMpc(no_step_half_planes=[wall]).solve(1.5, state, footholds, delay)
+    without = WalkingMpc(mpc=MpcConfig(terminal_capture_constraint=False),
+                         no_step_half_planes=[wall]).solve(1.5, state, footholds, delay)
+    assert not with_terminal.failed and not without.failed
+    assert with_terminal.status == "solved"  # capturable: the hard terminal constraint
+    assert np.all(with_terminal.slack[:delay] == 0.0)
+    # Toward +y the hand must shift the ZMP by S < 0. Measured: -0.41 m at step
+    # N_D with the terminal constraint, -1.7 mm without (fading to 0 by the end).
+    assert with_terminal.slack[delay, 1] < -0.1
+    assert np.max(np.abs(without.slack)) < 1e-2
+    assert np.all(with_terminal.virtual_footstep_xy[1] <= 0.3 + SOLVER_TOLERANCE_M)
 
 
 def test_daqp_and_osqp_agree_on_the_plans():

@@ -10,7 +10,23 @@ the same push with the planner disabled.
 
 Writes into ``--out DIR``: ``log.npz``, ``lipm_push.png`` (the paper's Fig. 2:
 ZMP with the shifted support polygon; hand force; mode over time) and
-``summary.json`` (``fell``, ``chosen_contact``, ``max_hand_force_n``, ...).
+``summary.json`` (``fell``, ``fall_reason``, ``chosen_contact``,
+``mode_sequence``, ``max_hand_force_n``, ``slip_ticks``, ...).
+
+A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion:
+the capture point more than 0.5 m outside the region of LIPM ZMPs the feet
+and the applied hand force can give (so leaning on the wall through the hand
+is not a fall), or the CoM closer than ``WallSetup.body_clearance_m`` (0.25 m)
+to the wall face (the trunk touches it). The run stops at the fall.
+
+Measured (push at 1.7 s, 0.1 s long, toward the wall, default wall, hand
+speed 1 m/s, 6 s runs, 10 N steps): stepping alone recovers up to 80 N and
+falls from 85 N; with the hand the robot recovers up to 180 N and falls from
+190 N; so "falls without, recovers with" holds for 85-180 N and the default
+push is 135 N, the middle. After the recovery the robot walks on with its
+wall-side foot at the no-step limit, which the 0.1-scaled conservative
+polygon calls marginal: once the hand has let go, the plan asks for slack
+again and the hand comes back for a second, light contact (about 10 N).
 """
 
 from __future__ import annotations
