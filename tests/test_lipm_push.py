@@ -157,3 +157,21 @@ def test_no_reachable_candidate_means_stepping_alone():
     assert np.all(np.isfinite(strong["log"]["com_state"]))
     assert np.all(strong["log"]["reach_delay_steps"][:, 0] == 15)  # N - 1: no slack early
     assert LOG_PERIOD_S > 0.0
+
+
+def test_lipm_push_cli_writes_its_outputs(tmp_path, capsys):
+    import json
+
+    from drake_handmpc.cli import main
+
+    out = tmp_path / "push"
+    # Stops at the fall (~2.6 s) without the hand: a short run of the default push.
+    assert main(["lipm-push", "--no-hand", "--duration", "4", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["fell"] and summary["push_force_n"] == 135.0
+    for key in ("chosen_contact", "max_hand_force_n", "mode_sequence", "fall_reason"):
+        assert key in summary
+    assert (out / "lipm_push.png").stat().st_size > 10_000
+    with np.load(out / "log.npz") as log:
+        assert log["hand_force"].shape[1] == 3
+    assert '"fell": true' in capsys.readouterr().out

@@ -425,16 +425,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--formulation", choices=("qp1", "qp2"), default="qp1")
     parser.add_argument("--method", choices=("enumerate", "branch_and_bound", "gurobi"),
                         default="enumerate", help="MIQP back end")
+    parser.add_argument("--hand-speed", type=float, default=None,
+                        help="hand speed of the reach model, m/s (default: ContactPlannerConfig's)")
+    parser.add_argument("--no-terminal-constraint", action="store_true",
+                        help="Stage-1 MPC without the terminal capture constraint")
     parser.add_argument("--no-hand", action="store_true", help="disable the hand planner")
     parser.add_argument("--out", type=Path, default=Path("out/lipm_push"))
 
 
 def run(args) -> int:
-    robot, mpc = RobotConfig(), MpcConfig()
+    robot = RobotConfig()
+    mpc = MpcConfig(terminal_capture_constraint=not args.no_terminal_constraint).validate()
     wall = default_wall(require_finite_scalar("wall_y", args.wall_y), mu=args.mu)
     push = PushConfig(force_n=args.push_force, start_s=args.push_start,
                       duration_s=args.push_duration, direction=[0.0, 1.0]).validate("push")
-    planner = default_planner_config(formulation=args.formulation, method=args.method)
+    speed = {} if args.hand_speed is None else {"hand_speed": args.hand_speed}
+    planner = default_planner_config(formulation=args.formulation, method=args.method, **speed)
     result = run_lipm_push(wall, push, hand_enabled=not args.no_hand, duration_s=args.duration,
                            robot=robot, mpc=mpc, planner=planner, progress=True)
     out = Path(args.out)
