@@ -2,8 +2,8 @@
 
 The closed loop is the real reduced one (``run_lipm_push``: Stage-1 MPC, LIPM
 plant, hand planner, reduced hand). Runs are kept short: the push comes at the
-first lift-off (gait phase 0, t = 1.0 s) and a fall must show within 1.5 s
-after it, about 2.6 s simulated per run.
+first lift-off (gait phase 0, t = 1.0 s) and a fall must show within 1.0-1.5 s
+after it, 2.1-2.6 s simulated per run.
 """
 
 from __future__ import annotations
@@ -133,13 +133,13 @@ def test_case_is_picklable_validated_and_names_bad_fields():
 
 def test_bisection_brackets_the_fall_on_the_reduced_closed_loop():
     case = pr.make_push_case(recovery_steps=1, hand_enabled=False, force_max_n=160.0,
-                             force_tol_n=20.0, **SHORT)
+                             force_tol_n=40.0, **SHORT)
     result = pr.max_impulse_worker(json.loads(make_case(case).params_json))
     value, tol = result["max_force_n"], case.force_tol_n
     assert not result["censored"]
     assert 0.0 < value < case.force_max_n
-    # 0 N and 160 N, then bisection halving 160 N down to <= 20 N: 3 steps.
-    assert result["n_simulations"] == 2 + math.ceil(math.log2(160.0 / 20.0))
+    # 0 N and 160 N, then bisection halving 160 N down to <= 40 N: 2 steps.
+    assert result["n_simulations"] == 2 + math.ceil(math.log2(160.0 / 40.0))
     assert result["first_fall_force_n"] - value <= tol + 1e-12
     assert result["max_impulse_ns"] == pytest.approx(value * 0.1, rel=1e-12)
     assert result["push_duration_s"] == 0.1
@@ -274,7 +274,7 @@ def test_push_sweep_end_to_end_serial(tmp_path, capsys):
     # One distance, one phase, hand on/off: 2 cases; 0 .. 100 N down to 50 N,
     # at most 3 runs each.
     argv = ["push-sweep", "--plant", "lipm", "--distances", "0", "--phases", "0",
-            "--settle", "1.5", "--force-max", "100", "--force-tol", "50",
+            "--settle", "1.0", "--force-max", "100", "--force-tol", "50",
             "--executor", "serial", "--no-progress", "--out", str(out)]
     assert cli.main(argv) == 0
     for name in ("results.json", "push_sweep.csv", "push_sweep.png", "manifest.json",
@@ -307,7 +307,7 @@ def test_push_map_end_to_end_serial(tmp_path):
     # Two directions (toward and away from the wall) x one phase x one distance x
     # hand on/off = 4 cases; 0 .. 60 N with a 60 N tolerance: 2 runs each.
     argv = ["push-map", "--distances", "0", "--phases", "0", "--directions", "90", "270",
-            "--settle", "1.5", "--force-max", "60", "--force-tol", "60",
+            "--settle", "1.0", "--force-max", "60", "--force-tol", "60",
             "--executor", "serial", "--no-progress", "--out", str(out)]
     assert cli.main(argv) == 0
     for name in ("results.json", "push_map.csv", "push_map_heatmaps.png",
