@@ -76,6 +76,12 @@ def test_modes_run_idle_reaching_contact_releasing_idle(with_hand):
     release = with_hand["summary"]["release_time_s"]
     plan_index = np.searchsorted(log["plan_times_s"], release - 1e-9) - 1
     assert np.max(np.abs(log["plan_slack"][plan_index])) < 3e-3
+    # ... and keeps walking in place: feet still land after the release (a foothold
+    # changes), the lateral CoM speed stays a walking sway (< 0.5 m/s).
+    after = log["times_s"] >= release
+    feet = log["foot_state"][after][:, :4]
+    assert np.max(np.abs(feet - feet[0])) > 0.01
+    assert np.max(np.abs(log["com_state"][after, 4])) < 0.5
 
 
 def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand):
