@@ -18,6 +18,12 @@ default:
     hand_kp: 400.0
     hand_kd: 40.0
     hand_weight: 200.0
+    # Force feedback gain P of the paper's law, measured on this demo (6 s, one run each):
+    # P = 1: hand force RMS error 18.2 N, peak 234 N; 0.5: 12.3 N, 193 N; 0.25: 24.3 N;
+    # 0: fell at 5.9 s. Hydroelastic hand contact (P = 1): 8.2 N but a 502 N peak and
+    # 19 contact onsets. An approach phase (palm target 5 cm out, closing over 0.3 or
+    # 0.5 s) delayed contact to 2.59 / 2.73 s, and the 0.5 s one fell.
+    force_feedback_gain: 0.5
   push:
     force_n: 150.0
     start_s: 2.0
