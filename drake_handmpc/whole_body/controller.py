@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 import time
 
 import numpy as np
@@ -34,6 +35,9 @@ class HandMode(enum.IntEnum):
     REACHING = 1
     IN_CONTACT = 2
     RELEASING = 3
+
+
+_HAND_MODES = {int(mode): mode for mode in HandMode}
 
 
 class TickOutcome(enum.IntEnum):
@@ -84,14 +88,30 @@ TIMING_COLUMNS = ("inputs", "kinematics", "assembly", "solve", "total")
 _SWING_STRIDE = 5
 
 
-class _Scratch:
-    """Per-context scratch: the plant context, kinematics and QP buffers, timings."""
+_IDENTITY3 = np.eye(3)
+_IDENTITY3.setflags(write=False)
 
-    def __init__(self, plant, qp: InverseDynamicsQp):
+
+class _Scratch:
+    """Per-context scratch: the plant context, kinematics and QP buffers, timings.
+
+    The task stack starts with its fixed rows (``TaskStack.fix``): the posture task
+    (a selection of the actuated velocities) and, with the centroidal shortcut, the
+    pelvis orientation (a selection of the base angular velocity); a tick only
+    refreshes their targets. ``ports_with_value`` remembers the optional input ports
+    found connected or fixed (a port never loses its value), so each tick evaluates
+    them once instead of ``HasValue`` then ``Eval``.
+    """
+
+    def __init__(self, plant, qp: InverseDynamicsQp, fixed_rows):
         self.plant_context = plant.CreateDefaultContext()
         self.kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
         self.buffers = qp.allocate()
         self.stack = task_lib.TaskStack.allocate(_MAX_TASK_ROWS, plant.num_velocities())
+        for J, weight in fixed_rows:
+            self.stack.add(J, np.zeros(J.shape[0]), np.zeros(J.shape[0]), weight)
+        self.stack.fix()
+        self.ports_with_value = set()
         # Wall times per tick (not state: they must not make simulations differ).
         self.timings = np.zeros((MAX_TIMING_SAMPLES, len(TIMING_COLUMNS)))
         self.num_timings = 0
@@ -175,6 +195,13 @@ class WholeBodyController(LeafSystem):
         self._B_T = B.T.copy()
         self._q_nominal_actuated = q_nominal[frames.actuated_q_index].copy()
         self._J_posture = self._B_T.copy()  # rows select each actuator's velocity
+        # Fixed task rows (J and weight constant): posture, then the pelvis when its
+        # angular Jacobian is a constant selection (centroidal shortcut).
+        self._pelvis_fixed = frames.pelvis_angular_jacobian is not None
+        fixed_rows = [(self._J_posture, config.posture_weight)]
+        if self._pelvis_fixed:
+            fixed_rows.append((frames.pelvis_angular_jacobian, config.pelvis_weight))
+        self._pelvis_row = na
         self._qp = InverseDynamicsQp(
             B, self._torque_limits, frames.sole_corners_S, config.foot_friction_mu,
             config.hand_friction_mu, config.qp_iteration_limit,
@@ -209,7 +236,7 @@ class WholeBodyController(LeafSystem):
         self._scratch = self.DeclareCacheEntry(
             description="whole_body_scratch",
             value_producer=ValueProducer(
-                allocate=lambda: AbstractValue.Make(_Scratch(plant, self._qp)),
+                allocate=lambda: AbstractValue.Make(_Scratch(plant, self._qp, fixed_rows)),
                 calc=lambda context, value: None,
             ),
             prerequisites_of_calc={self.nothing_ticket()},
@@ -277,8 +304,8 @@ class WholeBodyController(LeafSystem):
 
         x = self._robot_state.Eval(context)
         com_desired = self._com_desired.Eval(context)
-        mode, hand_target, f_desired, f_measured, normal = self._hand_inputs(context)
-        plan = self._plan_or_none(context)
+        mode, hand_target, f_desired, f_measured, normal = self._hand_inputs(context, scratch)
+        plan = self._plan_or_none(context, scratch)
         inputs_ok = bool(np.isfinite(
             x.sum() + com_desired.sum() + hand_target.sum() + f_desired.sum()
             + f_measured.sum() + normal.sum()
@@ -287,7 +314,7 @@ class WholeBodyController(LeafSystem):
         v = np.array(x[self._nq:])
         if inputs_ok and self._quaternion_start is not None:
             quaternion = q[self._quaternion_start: self._quaternion_start + 4]
-            norm = np.linalg.norm(quaternion)
+            norm = math.sqrt(quaternion @ quaternion)
             inputs_ok = norm > 1e-6
             if inputs_ok:
                 quaternion /= norm
@@ -305,7 +332,7 @@ class WholeBodyController(LeafSystem):
             phase = task_lib.support_phase_from_plan(plan)
             self._update_swing_memory(phase, kin, swing_memory)
             hand_in_qp = config.hand_force_mode == "in_qp" and mode == HandMode.IN_CONTACT
-            R_WC = _surface_frame(normal, f_desired) if hand_in_qp else np.eye(3)
+            R_WC = _surface_frame(normal, f_desired) if hand_in_qp else _IDENTITY3
             if hand_in_qp and R_WC is None:
                 hand_in_qp = False
             self._fill_tasks(scratch.stack, kin, phase, swing_memory, com_desired, mode,
@@ -357,7 +384,17 @@ class WholeBodyController(LeafSystem):
         scratch.timings[scratch.num_timings % MAX_TIMING_SAMPLES] = timing
         scratch.num_timings += 1
 
-    def _hand_inputs(self, context):
+    @staticmethod
+    def _has_value(port, context, scratch) -> bool:
+        """``port.HasValue``, remembered once true (connected or fixed ports keep it)."""
+        if port in scratch.ports_with_value:
+            return True
+        if port.HasValue(context):
+            scratch.ports_with_value.add(port)
+            return True
+        return False
+
+    def _hand_inputs(self, context, scratch):
         """Hand mode and vectors; unconnected ports read as idle / zero.
 
         Only the ports the mode needs are evaluated (``HasValue`` and ``Eval`` pull the
@@ -365,13 +402,15 @@ class WholeBodyController(LeafSystem):
         only; the measured force and the surface normal are read in contact only.
         """
         def read(port, default):
-            return np.array(port.Eval(context)) if port.HasValue(context) else default
+            return np.array(port.Eval(context)) if self._has_value(port, context, scratch) \
+                else default
 
         zeros = np.zeros(3)
-        mode_value = read(self._hand_mode, np.zeros(1))[0]
         mode = HandMode.IDLE
-        if np.isfinite(mode_value) and int(round(mode_value)) in HandMode._value2member_map_:
-            mode = HandMode(int(round(mode_value)))
+        if self._has_value(self._hand_mode, context, scratch):
+            mode_value = float(self._hand_mode.Eval(context)[0])
+            if math.isfinite(mode_value):
+                mode = _HAND_MODES.get(int(round(mode_value)), HandMode.IDLE)
         if mode == HandMode.IDLE:
             return mode, zeros, zeros, zeros, zeros
         hand_target = read(self._hand_target, zeros)
@@ -383,8 +422,8 @@ class WholeBodyController(LeafSystem):
         normal = zeros if feedback else read(self._hand_contact_normal, zeros)
         return mode, hand_target, f_desired, f_measured, normal
 
-    def _plan_or_none(self, context):
-        if not self._footstep_plan.HasValue(context):
+    def _plan_or_none(self, context, scratch):
+        if not self._has_value(self._footstep_plan, context, scratch):
             return None
         return self._footstep_plan.Eval(context)
 
@@ -400,7 +439,19 @@ class WholeBodyController(LeafSystem):
     def _fill_tasks(self, stack, kin, phase, swing_memory, com_desired, mode, hand_target,
                     hand_in_qp, t) -> None:
         config = self._config
-        stack.clear()
+        stack.clear()  # keeps the fixed rows; their targets are refreshed here
+        stack.set_targets(0, task_lib.posture_acceleration(
+            kin, self._frames.actuated_q_index, self._frames.actuated_v_index,
+            self._q_nominal_actuated, config,
+        ))
+        heading = 0.5 * (task_lib.yaw_of(kin.R_WS[0]) + task_lib.yaw_of(kin.R_WS[1]))
+        R_heading = task_lib.yaw_rotation(heading)
+        a_pelvis = task_lib.orientation_acceleration(
+            kin.R_WP, kin.w_WP, R_heading, config.pelvis_kp, config.pelvis_kd)
+        if self._pelvis_fixed:
+            stack.set_targets(self._pelvis_row, a_pelvis - kin.Jdv_pelvis)
+        else:
+            stack.add(kin.J_pelvis, kin.Jdv_pelvis, a_pelvis, config.pelvis_weight)
         task_lib.add_com_task(stack, kin, com_desired, config)
         if phase.swing_foot is not None:
             base = phase.swing_foot * _SWING_STRIDE
@@ -412,12 +463,6 @@ class WholeBodyController(LeafSystem):
                 t_end=phase.touchdown_time_s, apex_height=config.swing_apex_height_m,
             )
             task_lib.add_swing_task(stack, kin, phase.swing_foot, trajectory, t, config)
-        heading = 0.5 * (task_lib.yaw_of(kin.R_WS[0]) + task_lib.yaw_of(kin.R_WS[1]))
-        R_heading = task_lib.yaw_rotation(heading)
-        task_lib.add_orientation_task(
-            stack, kin.J_pelvis, kin.Jdv_pelvis, kin.R_WP, kin.w_WP, R_heading,
-            config.pelvis_kp, config.pelvis_kd, config.pelvis_weight,
-        )
         task_lib.add_orientation_task(
             stack, kin.J_torso, kin.Jdv_torso, kin.R_WT, kin.w_WT, R_heading,
             config.torso_kp, config.torso_kd, config.torso_weight,
@@ -425,10 +470,6 @@ class WholeBodyController(LeafSystem):
         if mode != HandMode.IDLE and not hand_in_qp:
             kp = config.hand_contact_kp if mode == HandMode.IN_CONTACT else config.hand_kp
             task_lib.add_hand_task(stack, kin, hand_target, config, kp)
-        task_lib.add_posture_task(
-            stack, kin, self._J_posture, self._frames.actuated_q_index,
-            self._frames.actuated_v_index, self._q_nominal_actuated, config,
-        )
 
     def _gravity_compensation(self, scratch, q, v, state_ok) -> np.ndarray:
         """``-B^T tau_g(q) - d v_actuated``, clipped; zeros if the state is unusable."""

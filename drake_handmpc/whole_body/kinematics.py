@@ -47,6 +47,9 @@ class RobotFrames:
             tau_g = M_trans^T g. Checked numerically at construction against Drake's
             CoM and gravity functions; False selects the general Drake calls.
         gravity_W: (3,) the plant's gravity vector, m/s^2.
+        pelvis_angular_jacobian: (3, nv) the pelvis' angular-velocity Jacobian when
+            ``centroidal_shortcut`` (it then selects the base rotation velocities), else
+            None.
     """
 
     model_instance: object
@@ -65,6 +68,7 @@ class RobotFrames:
     total_mass: float
     centroidal_shortcut: bool
     gravity_W: np.ndarray
+    pelvis_angular_jacobian: np.ndarray | None = None
 
     @staticmethod
     def from_plant(plant, sole_corners_S, hand: str = "right",
@@ -134,6 +138,10 @@ class RobotFrames:
             plant, context, instance, translation_index, rotation_index, total_mass,
             pelvis_body.body_frame(), gravity,
         )
+        pelvis_jacobian = None
+        if shortcut:
+            pelvis_jacobian = np.zeros((3, nv))
+            pelvis_jacobian[np.arange(3), rotation_index] = 1.0
         return RobotFrames(
             model_instance=instance,
             sole_frames=sole_frames,
@@ -151,6 +159,7 @@ class RobotFrames:
             total_mass=total_mass,
             centroidal_shortcut=bool(shortcut),
             gravity_W=gravity,
+            pelvis_angular_jacobian=pelvis_jacobian,
         )
 
 
@@ -281,14 +290,17 @@ def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinem
         plant.SetPositions(plant_context, out.q)
         plant.SetVelocities(plant_context, out.v)
     v = out.v
-    out.M[:] = plant.CalcMassMatrix(plant_context)
+    M = plant.CalcMassMatrix(plant_context)
+    out.M[:] = M
+    Cv = plant.CalcBiasTerm(plant_context)
     if frames.centroidal_shortcut:
         # Uniform gravity on the whole tree: tau_g = m J_com^T g = M_trans^T g.
-        out.tau_g[:] = out.M[frames.base_translation_v_index].T @ frames.gravity_W
+        translation_rows = M[frames.base_translation_v_index]
+        out.tau_g[:] = frames.gravity_W @ translation_rows
     else:
         out.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
-    Cv = plant.CalcBiasTerm(plant_context)
-    out.bias[:] = Cv - out.tau_g + frames.joint_damping * v
+    np.subtract(Cv, out.tau_g, out=out.bias)
+    out.bias += frames.joint_damping * v
 
     for i, frame in enumerate(frames.sole_frames):
         J = plant.CalcJacobianSpatialVelocity(plant_context, kV, frame, _ZERO3, world, world)
@@ -296,10 +308,10 @@ def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinem
         out.Jdv_feet[i] = plant.CalcBiasSpatialAcceleration(
             plant_context, kV, frame, _ZERO3, world, world
         ).get_coeffs()
-        X = frame.CalcPoseInWorld(plant_context)
-        out.R_WS[i] = X.rotation().matrix()
-        out.p_WS[i] = X.translation()
-        out.V_WS[i] = J @ v
+        X = frame.CalcPoseInWorld(plant_context).GetAsMatrix34()
+        out.R_WS[i] = X[:, :3]
+        out.p_WS[i] = X[:, 3]
+    np.matmul(out.J_feet, v, out=out.V_WS)
 
     if with_hand:
         palm = frames.palm_frame
@@ -316,10 +328,10 @@ def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinem
     out.p_WCcm[:] = plant.CalcCenterOfMassPositionInWorld(plant_context, instances)
     if frames.centroidal_shortcut:
         # Rows of M and C v along the base translation are m J_com and m Jdot_com v.
-        out.J_com[:] = out.M[frames.base_translation_v_index] / frames.total_mass
-        out.Jdv_com[:] = Cv[frames.base_translation_v_index] / frames.total_mass
-        out.J_pelvis.fill(0.0)
-        out.J_pelvis[np.arange(3), frames.base_rotation_v_index] = 1.0
+        inverse_mass = 1.0 / frames.total_mass
+        np.multiply(translation_rows, inverse_mass, out=out.J_com)
+        np.multiply(Cv[frames.base_translation_v_index], inverse_mass, out=out.Jdv_com)
+        out.J_pelvis[:] = frames.pelvis_angular_jacobian
         out.Jdv_pelvis.fill(0.0)
         out.R_WP[:] = frames.pelvis_frame.CalcRotationMatrixInWorld(plant_context).matrix()
         out.w_WP[:] = v[frames.base_rotation_v_index]
@@ -335,13 +347,12 @@ def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinem
             (frames.pelvis_frame, out.J_pelvis, out.Jdv_pelvis, out.R_WP, out.w_WP),
             (frames.torso_frame, out.J_torso, out.Jdv_torso, out.R_WT, out.w_WT),
         )
-    out.v_WCcm[:] = out.J_com @ v
+    np.matmul(out.J_com, v, out=out.v_WCcm)
 
     for frame, J_out, Jdv_out, R_out, w_out in oriented:
-        J = plant.CalcJacobianAngularVelocity(plant_context, kV, frame, world, world)
-        J_out[:] = J
+        J_out[:] = plant.CalcJacobianAngularVelocity(plant_context, kV, frame, world, world)
         Jdv_out[:] = plant.CalcBiasSpatialAcceleration(
             plant_context, kV, frame, _ZERO3, world, world
         ).rotational()
         R_out[:] = frame.CalcRotationMatrixInWorld(plant_context).matrix()
-        w_out[:] = J @ v
+        np.matmul(J_out, v, out=w_out)

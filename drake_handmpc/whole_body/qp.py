@@ -125,9 +125,21 @@ class InverseDynamicsQp:
         self.hand_mu = require_positive("hand_mu", hand_mu)
         self.iteration_limit = int(iteration_limit)
         self._B_T = B.T.copy()
+        # SDF actuators make B a selection (one 1 per column, distinct rows): B^T y is
+        # then an index, not a product.
+        rows_of = np.argmax(B != 0.0, axis=0)
+        is_selection = (
+            na > 0 and np.all(B[rows_of, np.arange(na)] == 1.0)
+            and np.count_nonzero(B) == na and np.unique(rows_of).size == na
+        )
+        self._actuated_rows = rows_of if is_selection else None
         self._base_rows = base
+        contiguous = base.size > 0 and np.all(np.diff(base) == 1)
+        self._base_index = slice(int(base[0]), int(base[-1]) + 1) if contiguous else base
         self._torque_limits = limits.copy()
         self._G_S = sole_wrench_map(sole_corners_S, foot_mu)
+        # (2, 3, 16): torque and force halves, each rotated to world by R_WS in one product.
+        self._G_S_halves = self._G_S.reshape(2, 3, NUM_LAMBDA_PER_FOOT).copy()
 
         nl = NUM_FEET * NUM_LAMBDA_PER_FOOT
         self.num_variables = nv + nl + 3  # the full layout of QpSolution
@@ -144,8 +156,19 @@ class InverseDynamicsQp:
     def _key(stance, hand_in_qp: bool) -> tuple:
         return (bool(stance[0]), bool(stance[1]), bool(hand_in_qp))
 
+    def _transpose_B(self, y: np.ndarray) -> np.ndarray:
+        """``B^T y`` for a vector or a matrix y with nv rows."""
+        if self._actuated_rows is not None:
+            return y[self._actuated_rows]
+        return self._B_T @ y
+
     def _layout(self, key) -> QpBuffers:
-        """Empty buffers of the compact QP of one (left, right, hand) configuration."""
+        """Buffers of the compact QP of one (left, right, hand) configuration.
+
+        Everything fixed by the configuration is written here once: the zero pattern of
+        H and A (entries the per-tick assembly never touches stay zero), the row senses,
+        the infinite simple bounds. ``assemble`` then writes only what changes.
+        """
         left, right, hand = key
         nv = self.nv
         columns = [np.arange(nv)]
@@ -162,13 +185,27 @@ class InverseDynamicsQp:
             hand_columns = slice(offset, offset + 3)
             columns.append(np.arange(self.slice_hand.start, self.slice_hand.stop))
             offset += 3
-        n, m = offset, self.num_constraints
+        n = offset
+        stance_rows = 6 * (int(left) + int(right))
+        equality_end = self.num_base_rows + stance_rows
+        cone_start = equality_end
+        torque_start = equality_end + (NUM_HAND_CONE_ROWS + 3 if hand else 0)
+        m = torque_start + self.na
+        sense = np.zeros(n + m, dtype=np.int32)
+        sense[n: n + equality_end] = DAQP_EQUALITY
+        if hand:
+            sense[n + cone_start + NUM_HAND_CONE_ROWS: n + torque_start] = DAQP_EQUALITY
+        H = np.zeros((n, n))
+        upper = np.full(n + m, np.inf)
+        lower = np.full(n + m, -np.inf)
+        diagonal = np.arange(n) * (n + 1)
         return QpBuffers(
-            H=np.zeros((n, n)), f=np.zeros(n), A=np.zeros((m, n)),
-            upper=np.zeros(n + m), lower=np.zeros(n + m),
-            sense=np.zeros(n + m, dtype=np.int32), dynamics=np.zeros((nv, n)),
-            bias=np.zeros(nv), full_index=np.concatenate(columns),
+            H=H, f=np.zeros(n), A=np.zeros((m, n)), upper=upper, lower=lower, sense=sense,
+            dynamics=np.zeros((nv, n)), bias=np.zeros(nv), full_index=np.concatenate(columns),
             lambda_columns=tuple(lambda_columns), hand_columns=hand_columns,
+            torque_row_start=torque_start, num_rows=m,
+            vdot_diagonal=diagonal[:nv], force_diagonal=diagonal[nv:],
+            hand_diagonal=None if hand_columns is None else diagonal[hand_columns],
         )
 
     def allocate(self) -> QpWorkspace:
@@ -191,7 +228,8 @@ class InverseDynamicsQp:
                 overwritten.
             kin: a ``TickKinematics`` (M, bias, sole Jacobians, palm Jacobian).
             tasks: a ``TaskStack`` (stacked rows J, residual targets r = a_des - Jdot v,
-                weights w) already filled for this tick.
+                weights w) already filled for this tick; its fixed rows' Gram matrix is
+                reused (``TaskStack.fix``).
             stance: (2,) bools, left/right sole in contact.
             hand_in_qp: the hand force is a decision variable with its friction pyramid
                 and the palm is held at zero acceleration.
@@ -209,96 +247,101 @@ class InverseDynamicsQp:
         workspace.active = key
         buffers = workspace.layouts[key]
         H, f, A = buffers.H, buffers.f, buffers.A
-        upper, lower, sense = buffers.upper, buffers.lower, buffers.sense
+        upper, lower = buffers.upper, buffers.lower
+        # A flat view, made here: buffers live in a Context, whose copies (deepcopy)
+        # would turn a stored view into an independent array.
+        H_flat = H.reshape(-1)
         n = H.shape[0]
-        sv = self.slice_vdot
+        nv = self.nv
         sh = buffers.hand_columns
 
-        # Cost: tasks on vdot, regularisation, hand-force tracking.
-        H.fill(0.0)
-        f.fill(0.0)
-        rows = tasks.rows
-        weighted = tasks.J[:rows] * tasks.w[:rows, None]
-        H[sv, sv] = tasks.J[:rows].T @ weighted
-        f[sv] = -(weighted.T @ tasks.r[:rows])
-        diagonal = np.einsum("ii->i", H)
-        diagonal[sv] += acceleration_regularization
-        diagonal[self.nv:] += force_regularization
+        # Cost: tasks on vdot (Gram of the varying rows + the fixed rows' cached Gram),
+        # regularisation, hand-force tracking. H's off-diagonal force entries stay zero.
+        rows, fixed = tasks.rows, tasks.fixed_rows
+        varying = tasks.J[fixed:rows]
+        gram = varying.T @ (varying * tasks.w[fixed:rows, None])
+        if fixed:
+            gram += tasks.fixed_gram
+        H[:nv, :nv] = gram
+        H_flat[buffers.vdot_diagonal] += acceleration_regularization
+        H_flat[buffers.force_diagonal] = force_regularization
+        f[:nv] = -(tasks.J[:rows].T @ (tasks.w[:rows] * tasks.r[:rows]))
+        f[nv:] = 0.0
         if sh is not None:
-            diagonal[sh] += hand_force_weight
+            H_flat[buffers.hand_diagonal] += hand_force_weight
             f[sh] = -hand_force_weight * np.asarray(f_hand_desired)
 
         # Dynamics rows D x = B u - bias, i.e. D = [M, -J_S^T G_W (stance), -J_H^T].
         D = buffers.dynamics
-        D[:, sv] = kin.M
+        D[:, :nv] = kin.M
         for i in range(NUM_FEET):
             columns = buffers.lambda_columns[i]
             if columns is None:
                 continue
-            R = kin.R_WS[i]
-            G_W = np.empty_like(self._G_S)
-            G_W[:3] = R @ self._G_S[:3]
-            G_W[3:] = R @ self._G_S[3:]
+            G_W = (kin.R_WS[i] @ self._G_S_halves).reshape(6, NUM_LAMBDA_PER_FOOT)
             D[:, columns] = -(kin.J_feet[i].T @ G_W)
+            lower[columns] = min_corner_normal_force / NUM_EDGES
         if sh is not None:
             D[:, sh] = -kin.J_hand.T
         buffers.bias[:] = kin.bias
 
-        # Simple bounds (daqp: the first n entries of upper/lower bound x itself).
-        upper[:n] = np.inf
-        lower[:n] = -np.inf
-        sense[:] = 0
-        for columns in buffers.lambda_columns:
-            if columns is not None:
-                lower[columns] = min_corner_normal_force / NUM_EDGES
-
-        # General rows, written one block after the other: row r's bounds sit at n + r.
-        row = 0
-
-        def equality_block(rows_matrix, target, columns=slice(None)):
-            nonlocal row
-            k = rows_matrix.shape[0]
-            A[row: row + k].fill(0.0)
-            A[row: row + k, columns] = rows_matrix
-            upper[n + row: n + row + k] = target
-            lower[n + row: n + row + k] = target
-            sense[n + row: n + row + k] = DAQP_EQUALITY
-            row += k
-
+        # General rows, one block after the other (their order is fixed by the layout):
+        # row r's bounds sit at n + r.
         # Floating-base equations of motion: D_base x = -bias_base.
-        equality_block(D[self._base_rows], -kin.bias[self._base_rows])
-        # Stance soles: J_S vdot = -Jdot_v_S - kd V_WS (6 rows each).
+        nb = self.num_base_rows
+        A[:nb] = D[self._base_index]
+        upper[n: n + nb] = -kin.bias[self._base_index]
+        lower[n: n + nb] = upper[n: n + nb]
+        row = nb
+        # Stance soles: J_S vdot = -Jdot_v_S - kd V_WS (6 rows each; force columns zero).
         for i in range(NUM_FEET):
             if stance[i]:
-                equality_block(kin.J_feet[i], -kin.Jdv_feet[i] - stance_foot_kd * kin.V_WS[i],
-                               sv)
+                A[row: row + 6, :nv] = kin.J_feet[i]
+                target = -kin.Jdv_feet[i] - stance_foot_kd * kin.V_WS[i]
+                upper[n + row: n + row + 6] = target
+                lower[n + row: n + row + 6] = target
+                row += 6
         if sh is not None:
             # Hand pyramid: n.f in [0, fmax], |b.f|, |t.f| <= mu n.f.
             R = np.asarray(R_WC_hand)
             b, t, normal = R[:, 0], R[:, 1], R[:, 2]
             mu = self.hand_mu
             block = A[row: row + NUM_HAND_CONE_ROWS]
-            block.fill(0.0)
             block[0, sh] = normal
             block[1, sh] = b - mu * normal
             block[2, sh] = -b - mu * normal
             block[3, sh] = t - mu * normal
             block[4, sh] = -t - mu * normal
             upper[n + row: n + row + NUM_HAND_CONE_ROWS] = 0.0
-            lower[n + row: n + row + NUM_HAND_CONE_ROWS] = -np.inf
             upper[n + row] = hand_max_normal_force
             lower[n + row] = 0.0
             row += NUM_HAND_CONE_ROWS
             # The palm in contact does not accelerate: J_H vdot = -Jdot_v_H - kd v_WH.
-            equality_block(kin.J_hand, -kin.Jdv_hand - hand_contact_kd * kin.v_WH, sv)
-        # Torque limits last: u = B^T (D x + bias) within +- limits.
-        buffers.torque_row_start = row
-        A[row: row + self.na] = self._B_T @ D
-        Bb = self._B_T @ kin.bias
+            A[row: row + 3, :nv] = kin.J_hand
+            target = -kin.Jdv_hand - hand_contact_kd * kin.v_WH
+            upper[n + row: n + row + 3] = target
+            lower[n + row: n + row + 3] = target
+            row += 3
+        # Torque limits last: u = B^T (D x + bias) within +- limits. Their matrix rows
+        # B^T D are written only when a solve needs them (``_torque_rows``).
+        Bb = self._transpose_B(kin.bias)
+        buffers.torque_bias = Bb
         upper[n + row: n + row + self.na] = self._torque_limits - Bb
         lower[n + row: n + row + self.na] = -self._torque_limits - Bb
-        row += self.na
-        buffers.num_rows = row
+        buffers.torque_rows_written = False
+
+    def _torque_rows(self, buffers: QpBuffers) -> None:
+        """Writes the torque-limit rows ``B^T D`` of A (once per assembly)."""
+        if not buffers.torque_rows_written:
+            start = buffers.torque_row_start
+            buffers.A[start: buffers.num_rows] = self._transpose_B(buffers.dynamics)
+            buffers.torque_rows_written = True
+
+    def _torque_rows_hold(self, buffers: QpBuffers, BDx: np.ndarray, slack: float) -> bool:
+        n = buffers.H.shape[0]
+        start, stop = buffers.torque_row_start, buffers.num_rows
+        return bool((BDx <= buffers.upper[n + start: n + stop] + slack).all()
+                    and (BDx >= buffers.lower[n + start: n + stop] - slack).all())
 
     def solve(self, workspace: QpWorkspace) -> QpSolution:
         """Solves the active configuration's QP with daqp; checks exit flag and finiteness.
@@ -311,18 +354,21 @@ class InverseDynamicsQp:
         n = buffers.H.shape[0]
         start, stop = buffers.torque_row_start, buffers.num_rows
         x, exitflag, iterations = self._daqp(buffers, start)
+        BDx = None
         if exitflag == DAQP_OPTIMAL and np.isfinite(x).all():
-            torque_rows = buffers.A[start:stop] @ x
+            BDx = self._transpose_B(buffers.dynamics @ x)  # = the torque rows times x
             # 1e-9 N m slack: daqp's primal tolerance on these rows would be ~1e-6.
-            inside = (torque_rows <= buffers.upper[n + start: n + stop] + 1e-9).all() and \
-                (torque_rows >= buffers.lower[n + start: n + stop] - 1e-9).all()
-            if not inside:
+            if not self._torque_rows_hold(buffers, BDx, 1e-9):
+                self._torque_rows(buffers)
                 x, exitflag, more = self._daqp(buffers, stop)
                 iterations += more
+                BDx = None
         ok = exitflag == DAQP_OPTIMAL and x.shape == (n,) and bool(np.isfinite(x).all())
         full = np.zeros(self.num_variables)
         if ok:
-            tau = self._B_T @ (buffers.dynamics @ x + buffers.bias)
+            if BDx is None:
+                BDx = self._transpose_B(buffers.dynamics @ x)
+            tau = BDx + buffers.torque_bias
             ok = bool(np.isfinite(tau).all())
         if ok:
             full[buffers.full_index] = x
@@ -361,9 +407,12 @@ class QpBuffers:
 
     ``full_index[j]`` is the full-layout index of compact variable j; ``lambda_columns``
     the compact columns of each stance foot's edge coefficients (None in swing);
-    ``hand_columns`` those of the hand force (None when fixed to zero). Only the first
-    ``num_rows`` rows of A (and ``n + num_rows`` bounds) are in use; the torque-limit
-    rows start at ``torque_row_start``.
+    ``hand_columns`` those of the hand force (None when fixed to zero). A has
+    ``num_rows`` rows; the torque-limit rows start at ``torque_row_start`` and their
+    matrix part is written only when a solve needs it (``torque_rows_written``).
+    ``*_diagonal`` are flat indices of H's diagonal (no views are stored: a Context
+    copy deep-copies the buffers and would detach them);
+    ``torque_bias`` is ``B^T bias`` of the last assembly, N m.
     """
 
     H: np.ndarray
@@ -379,6 +428,11 @@ class QpBuffers:
     hand_columns: slice | None
     torque_row_start: int = 0
     num_rows: int = 0
+    vdot_diagonal: np.ndarray | None = None
+    force_diagonal: np.ndarray | None = None
+    hand_diagonal: np.ndarray | None = None
+    torque_bias: np.ndarray | None = None
+    torque_rows_written: bool = False
 
 
 @dataclasses.dataclass

@@ -20,19 +20,27 @@ SIDE_INDEX = {"left": LEFT, "right": RIGHT}
 
 @dataclasses.dataclass
 class TaskStack:
-    """Stacked task rows: ``J[:rows] vdot ~= r[:rows]`` (r = a_des - Jdot v), weights w."""
+    """Stacked task rows: ``J[:rows] vdot ~= r[:rows]`` (r = a_des - Jdot v), weights w.
+
+    The first ``fixed_rows`` rows may be fixed (``fix``): their J and w never change
+    (e.g. the posture task's selection rows), so the QP reuses their Gram matrix
+    ``fixed_gram = J' W J`` and a tick only refreshes their targets (``set_targets``).
+    """
 
     J: np.ndarray
     r: np.ndarray
     w: np.ndarray
     rows: int = 0
+    fixed_rows: int = 0
+    fixed_gram: np.ndarray | None = None
 
     @staticmethod
     def allocate(max_rows: int, nv: int) -> TaskStack:
         return TaskStack(J=np.zeros((max_rows, nv)), r=np.zeros(max_rows), w=np.zeros(max_rows))
 
     def clear(self) -> None:
-        self.rows = 0
+        """Drops every row after the fixed ones."""
+        self.rows = self.fixed_rows
 
     def add(self, J: np.ndarray, Jdv: np.ndarray, a_des: np.ndarray, weight: float) -> None:
         """Appends rows ``J vdot + Jdv ~= a_des`` with a scalar weight."""
@@ -45,27 +53,38 @@ class TaskStack:
         self.w[start:stop] = weight
         self.rows = stop
 
+    def fix(self) -> None:
+        """Declares the rows added so far fixed: J and w constant from now on."""
+        k = self.rows
+        J = self.J[:k]
+        self.fixed_rows = k
+        self.fixed_gram = J.T @ (J * self.w[:k, None])
+
+    def set_targets(self, start: int, residual: np.ndarray) -> None:
+        """Refreshes ``r`` of fixed rows ``start ..`` (``a_des - Jdot v``)."""
+        stop = start + residual.shape[0]
+        if stop > self.fixed_rows:
+            raise ConfigError(f"rows {start}..{stop} are not all fixed ({self.fixed_rows})")
+        self.r[start:stop] = residual
+
 
 def rotation_error(R_ref: np.ndarray, R: np.ndarray) -> np.ndarray:
     """World-frame rotation vector (axis times angle, rad) taking R to R_ref.
 
     ``R_ref = exp(skew(e)) R``; robust near 0 and accurate up to angles just below pi.
     """
-    R_err = R_ref @ R.T
-    cos_angle = min(1.0, max(-1.0, 0.5 * (R_err[0, 0] + R_err[1, 1] + R_err[2, 2] - 1.0)))
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (R_ref @ R.T).tolist()
+    cos_angle = min(1.0, max(-1.0, 0.5 * (r00 + r11 + r22 - 1.0)))
     angle = math.acos(cos_angle)
-    axis_sin = 0.5 * np.array(
-        [R_err[2, 1] - R_err[1, 2], R_err[0, 2] - R_err[2, 0], R_err[1, 0] - R_err[0, 1]]
-    )
     sin_angle = math.sin(angle)
-    if sin_angle < 1e-9:
-        return axis_sin  # angle ~ 0: e ~ vee(R_err - R_err^T) / 2
-    return axis_sin * (angle / sin_angle)
+    # angle ~ 0: e ~ vee(R_err - R_err^T) / 2; otherwise scaled to the angle.
+    scale = 0.5 if sin_angle < 1e-9 else 0.5 * (angle / sin_angle)
+    return np.array([(r21 - r12) * scale, (r02 - r20) * scale, (r10 - r01) * scale])
 
 
 def yaw_rotation(yaw: float) -> np.ndarray:
     """Rotation about world z by ``yaw`` rad."""
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
@@ -191,12 +210,20 @@ def add_com_task(stack: TaskStack, kin, com_desired: np.ndarray, config) -> np.n
     return a_des
 
 
+def orientation_acceleration(R, w, R_ref, kp, kd, w_ref=None, dw_ref=None) -> np.ndarray:
+    """``dw_ref + kp e(R_ref, R) + kd (w_ref - w)`` (3,), rad/s^2, world frame."""
+    a_des = kp * rotation_error(R_ref, R) - kd * w
+    if w_ref is not None:
+        a_des += kd * w_ref
+    if dw_ref is not None:
+        a_des += dw_ref
+    return a_des
+
+
 def add_orientation_task(stack: TaskStack, J_w, Jdv_w, R, w, R_ref, kp, kd, weight,
                          w_ref=None, dw_ref=None) -> None:
     """Angular rows: ``dw_ref + kp e(R_ref, R) + kd (w_ref - w)``, world frame."""
-    w_ref = np.zeros(3) if w_ref is None else w_ref
-    dw_ref = np.zeros(3) if dw_ref is None else dw_ref
-    a_des = dw_ref + kp * rotation_error(R_ref, R) + kd * (w_ref - w)
+    a_des = orientation_acceleration(R, w, R_ref, kp, kd, w_ref, dw_ref)
     stack.add(J_w, Jdv_w, a_des, weight)
 
 
@@ -207,13 +234,12 @@ def add_swing_task(stack: TaskStack, kin, foot: int, trajectory: SwingTrajectory
     J = kin.J_feet[foot]
     Jdv = kin.Jdv_feet[foot]
     V = kin.V_WS[foot]
+    kp, kd = config.swing_kp, config.swing_kd
     a_des = np.empty(6)
-    a_des[:3] = (
-        np.array([0.0, 0.0, ddyaw])
-        + config.swing_kp * rotation_error(yaw_rotation(yaw), kin.R_WS[foot])
-        + config.swing_kd * (np.array([0.0, 0.0, dyaw]) - V[:3])
-    )
-    a_des[3:] = pd_acceleration(a, p, kin.p_WS[foot], v, V[3:], config.swing_kp, config.swing_kd)
+    # Angular: [0, 0, ddyaw] + kp e(Rz(yaw), R_WS) + kd ([0, 0, dyaw] - w_WS).
+    a_des[:3] = kp * rotation_error(yaw_rotation(yaw), kin.R_WS[foot]) - kd * V[:3]
+    a_des[2] += ddyaw + kd * dyaw
+    a_des[3:] = pd_acceleration(a, p, kin.p_WS[foot], v, V[3:], kp, kd)
     stack.add(J, Jdv, a_des, config.swing_weight)
 
 
@@ -230,10 +256,15 @@ def add_hand_task(stack: TaskStack, kin, p_target: np.ndarray, config,
     stack.add(kin.J_hand, kin.Jdv_hand, a_des, config.hand_weight)
 
 
+def posture_acceleration(kin, q_index: np.ndarray, v_index: np.ndarray,
+                         q_nominal_actuated: np.ndarray, config) -> np.ndarray:
+    """(na,) ``kp (q_nominal - q) - kd v`` of the actuated joints, rad/s^2."""
+    return (config.posture_kp * (q_nominal_actuated - kin.q[q_index])
+            - config.posture_kd * kin.v[v_index])
+
+
 def add_posture_task(stack: TaskStack, kin, J_posture: np.ndarray, q_index: np.ndarray,
                      v_index: np.ndarray, q_nominal_actuated: np.ndarray, config) -> None:
     """Every actuated joint toward its nominal angle (rad); ``J_posture`` selects them."""
-    q = kin.q[q_index]
-    v = kin.v[v_index]
-    a_des = config.posture_kp * (q_nominal_actuated - q) - config.posture_kd * v
-    stack.add(J_posture, np.zeros(q.shape[0]), a_des, config.posture_weight)
+    a_des = posture_acceleration(kin, q_index, v_index, q_nominal_actuated, config)
+    stack.add(J_posture, np.zeros(a_des.shape[0]), a_des, config.posture_weight)
