@@ -201,7 +201,8 @@ SENSOR_BIAS_N = (1.5, -1.5, 1.0)
 
 
 def robustness_scenario(case: str, base=None, *, duration_s: float | None = None,
-                        random_seed: int = 7):
+                        random_seed: int = 7, noise_std_n: float = SENSOR_NOISE_STD_N,
+                        bias_n=SENSOR_BIAS_N):
     """One robustness case built from ``base`` (default: the shipped demo scenario).
 
     Cases (the demo's push, robot and wall; only the candidates or the sensor change):
@@ -212,8 +213,9 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
     - ``rotated``: two candidates whose surfaces are rotated by +-ROTATION_DEG about the
       vertical, standing 5 cm proud of the wall.
     - ``unreachable``: two candidates 1.2 m along the wall at 1.9 m height, out of reach.
-    - ``sensor_noise``: the demo's candidates, wrist sensor noise SENSOR_NOISE_STD_N per
-      axis and bias SENSOR_BIAS_N, seeded with ``random_seed``.
+    - ``sensor_noise``: the demo's candidates, wrist sensor noise ``noise_std_n`` per axis
+      (N, default SENSOR_NOISE_STD_N) and bias ``bias_n`` (3,) in world (N, default
+      SENSOR_BIAS_N), seeded with ``random_seed``.
     """
     import copy
 
@@ -249,8 +251,8 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
             for index, offset in enumerate((-1.2, 1.2))
         ]
     else:
-        scenario.simulation.hand_force_noise_std_n = SENSOR_NOISE_STD_N
-        scenario.simulation.hand_force_bias_n = list(SENSOR_BIAS_N)
+        scenario.simulation.hand_force_noise_std_n = float(noise_std_n)
+        scenario.simulation.hand_force_bias_n = [float(value) for value in bias_n]
     scenario.simulation.random_seed = int(random_seed)
     if duration_s is not None:
         scenario.simulation.duration_s = float(duration_s)
