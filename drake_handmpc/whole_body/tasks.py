@@ -122,25 +122,27 @@ class SwingTrajectory:
         duration = self.t_end - self.t_start
         if not duration > 0.0:
             raise ConfigError(f"swing duration={duration!r} s must be > 0")
-        u = min(1.0, max(0.0, (t - self.t_start) / duration))
-        inside = 0.0 < (t - self.t_start) < duration
-        s = 10 * u**3 - 15 * u**4 + 6 * u**5
-        ds = (30 * u**2 - 60 * u**3 + 30 * u**4) / duration
-        dds = (60 * u - 180 * u**2 + 120 * u**3) / duration**2
-        b = 64 * u**3 * (1 - u) ** 3
-        db = 64 * (3 * u**2 * (1 - u) ** 3 - 3 * u**3 * (1 - u) ** 2) / duration
-        ddb = 64 * (6 * u * (1 - u) ** 3 - 18 * u**2 * (1 - u) ** 2 + 6 * u**3 * (1 - u)) / (
-            duration**2
-        )
-        if not inside:
+        elapsed = t - self.t_start
+        u = min(1.0, max(0.0, elapsed / duration))
+        w = 1.0 - u
+        s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+        b = 64.0 * (u * w) ** 3
+        if 0.0 < elapsed < duration:
+            ds = 30.0 * (u * w) ** 2 / duration
+            dds = 60.0 * u * w * (1.0 - 2.0 * u) / duration**2
+            db = 192.0 * (u * w) ** 2 * (1.0 - 2.0 * u) / duration
+            ddb = 64.0 * (6.0 * u * w**3 - 18.0 * u**2 * w**2 + 6.0 * u**3 * w) / duration**2
+        else:
             ds = dds = db = ddb = 0.0
-        delta = self.p_end - self.p_start
-        p = self.p_start + delta * s
+        start = np.asarray(self.p_start, dtype=float)
+        delta = np.asarray(self.p_end, dtype=float) - start
+        p = start + delta * s
         v = delta * ds
         a = delta * dds
-        p[2] += self.apex_height * b
-        v[2] += self.apex_height * db
-        a[2] += self.apex_height * ddb
+        apex = self.apex_height
+        p[2] += apex * b
+        v[2] += apex * db
+        a[2] += apex * ddb
         dyaw = self.yaw_end - self.yaw_start
         return p, v, a, self.yaw_start + dyaw * s, dyaw * ds, dyaw * dds
 
@@ -181,8 +183,9 @@ def support_phase_from_plan(plan) -> SupportPhase:
         return DOUBLE_SUPPORT
     target = np.asarray(plan.next_footstep.position_xy, dtype=float)
     t0, t1 = float(plan.liftoff_time_s), float(plan.touchdown_time_s)
-    if target.shape != (2,) or not np.all(np.isfinite(target)) or not (
-        np.isfinite(t0) and np.isfinite(t1) and t1 > t0
+    if target.shape != (2,) or not (
+        math.isfinite(target[0]) and math.isfinite(target[1]) and math.isfinite(t0)
+        and math.isfinite(t1) and t1 > t0
     ):
         return DOUBLE_SUPPORT
     stance = (swing != LEFT, swing != RIGHT)
