@@ -150,13 +150,14 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
                    f"{summary['settings']['push_duration_s']:g} s")
     bars.legend(loc="upper right", fontsize=8)
     bars.margins(y=0.25)
-    for d in per_distance:
+    for i, d in enumerate(per_distance):
         mine = sorted((c for c in cells if c["recovery_steps"] == d["recovery_steps"]),
                       key=lambda c: c["gait_phase"])
         phases = [c["gait_phase"] for c in mine]
-        for side, style in (("without_hand", "--"), ("with_hand", "-")):
+        # One colour per distance; dashed without the hand, solid with it.
+        for side, style, marker in (("without_hand", "--", "s"), ("with_hand", "-", "o")):
             ys = [value(c[side]["max_impulse_ns"]) if c[side] else np.nan for c in mine]
-            lines.plot(phases, ys, style, marker="o",
+            lines.plot(phases, ys, style, marker=marker, color=f"C{i}",
                        label=f"{d['recovery_steps']} step(s), {side.replace('_', ' ')}")
     lines.set_xlabel("gait phase at push onset (fraction of the 2.2 s stride)")
     lines.set_ylabel("max recoverable impulse (N s)")
