@@ -9,8 +9,14 @@ controller) is simulated and timed. Reported per run:
   loop (so the plant step shares the CPU caches with it);
 - the same tick replayed on the logged robot states in a standalone controller context
   (``replay``), which isolates the controller from the simulation;
-- the real-time factor (simulated time / wall time), whether the robot fell, and the
+- the real-time factor (simulated time / wall time), the CPU real-time factor
+  (simulated time / process CPU time, less sensitive to other processes on a shared
+  machine), the 1-minute load average before and after, whether the robot fell, and the
   QP failure count.
+
+Each scenario runs ``--runs`` times per discrete contact approximation
+(``--contact-approximations``, default: the scenario's own, then TAMSI); results report
+every run and the medians over runs.
 
 Targets from the issue: tick median <= 0.4 ms, real-time factor of walking in place
 >= 1.5 with point contact. ``results.json`` says for each whether it was met; the
@@ -21,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -28,6 +35,7 @@ import numpy as np
 
 from drake_handmpc.validation import require_positive, require_positive_int
 
+DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged")
 TICK_TARGET_MS = 0.4
 RTF_TARGET = 1.5
 PARTS = ("kinematics", "assembly", "solve")  # the controller's own work
@@ -42,6 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="simulated seconds per scenario (default 10)")
     parser.add_argument("--replay-ticks", type=int, default=2000,
                         help="logged states replayed through a standalone tick (default 2000)")
+    parser.add_argument("--runs", type=int, default=3,
+                        help="closed-loop runs per scenario and approximation (default 3)")
+    parser.add_argument("--contact-approximations", nargs="+", default=None,
+                        choices=sorted(DISCRETE_CONTACT_APPROXIMATIONS),
+                        help="discrete contact solvers to time (default: the scenario's "
+                             "own, then tamsi)")
 
 
 def _stats_ms(samples_s: np.ndarray) -> dict:
@@ -69,11 +83,20 @@ def _split_stats(timings_s: np.ndarray) -> dict:
     return result
 
 
-def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True) -> dict:
+def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True,
+                    contact_approximation: str | None = None) -> dict:
     """Simulates one shipped scenario and returns its timing record (library: no prints).
 
-    The record holds the run's real-time factor, fall verdict, QP counts, the in-loop
-    tick timings (``tick``) and the raw arrays under ``_timings_s`` and ``_states``.
+    Args:
+        scenario_name: a shipped scenario (``scenario.list_scenarios``).
+        duration_s: simulated time, in seconds.
+        progress: show a tqdm bar.
+        contact_approximation: the plant's discrete contact approximation ("sap",
+            "tamsi", ...); None keeps the scenario's.
+
+    The record holds the run's real-time factors (wall and CPU), fall verdict, QP
+    counts, the in-loop tick timings (``tick``) and the raw arrays under ``_timings_s``
+    and ``_states``.
     """
     from pydrake.systems.analysis import Simulator
 
@@ -81,9 +104,10 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     from drake_handmpc.scenario import build_diagram, load_scenario
 
     duration_s = require_positive("duration", duration_s)
-    scenario = load_scenario(
-        None, scenario_name, f"{{simulation: {{duration_s: {duration_s!r}}}}}"
-    )
+    simulation = {"duration_s": duration_s}
+    if contact_approximation is not None:
+        simulation["discrete_contact_approximation"] = contact_approximation
+    scenario = load_scenario(None, scenario_name, json.dumps({"simulation": simulation}))
     diagram, handles = build_diagram(scenario)
     plant, controller = handles.plant, handles.controller
     simulator = Simulator(diagram)
@@ -97,7 +121,9 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
         bar = tqdm(total=round(duration_s / chunk), desc=scenario_name, unit="x0.1s",
                    leave=False)
     error = ""
+    load_before = os.getloadavg()[0]
     start = time.perf_counter()
+    cpu_start = time.process_time()
     try:
         simulator.Initialize()
         t = 0.0
@@ -112,6 +138,8 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
+    load_after = os.getloadavg()[0]
     sim_time = root.get_time()
     controller_context = controller.GetMyContextFromRoot(root)
     timings = controller.tick_timings(controller_context)
@@ -124,10 +152,14 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     return {
         "scenario": scenario_name,
         "contact_model": scenario.simulation.contact_model,
+        "discrete_contact_approximation": scenario.simulation.discrete_contact_approximation,
         "time_step_s": scenario.simulation.time_step_s,
         "sim_time_s": float(sim_time),
         "wall_time_s": float(wall),
+        "cpu_time_s": float(cpu),
         "real_time_factor": float(sim_time / wall) if wall > 0 else 0.0,
+        "cpu_real_time_factor": float(sim_time / cpu) if cpu > 0 else 0.0,
+        "load_average_1min": [float(load_before), float(load_after)],
         "fell": bool(fell or error),
         "fall_time_s": None if fall_time is None else float(fall_time),
         "error": error,
@@ -176,14 +208,48 @@ def replay_ticks(record: dict, max_ticks: int) -> dict:
     return _split_stats(controller.tick_timings(context))
 
 
-def _figure(records: list[dict], path: Path) -> None:
+def _median_of(records: list[dict], *keys):
+    values = []
+    for record in records:
+        value = record
+        for key in keys:
+            value = value[key]
+        if value is not None:
+            values.append(value)
+    return float(np.median(values)) if values else None
+
+
+def summarize_group(records: list[dict]) -> dict:
+    """Medians over the runs of one (scenario, approximation): real-time factors and the
+    per-run in-loop tick medians (``tick_median_ms`` per part, median over runs)."""
+    first = records[0]
+    parts = ("inputs",) + PARTS + ("compute", "total")
+    return {
+        "scenario": first["scenario"],
+        "discrete_contact_approximation": first["discrete_contact_approximation"],
+        "runs": len(records),
+        "real_time_factor_median": _median_of(records, "real_time_factor"),
+        "real_time_factors": [r["real_time_factor"] for r in records],
+        "cpu_real_time_factor_median": _median_of(records, "cpu_real_time_factor"),
+        "cpu_real_time_factors": [r["cpu_real_time_factor"] for r in records],
+        "load_average_1min": [r["load_average_1min"] for r in records],
+        "fell_any": any(r["fell"] for r in records),
+        "qp_failures_max": max(r["qp_failures"] for r in records),
+        "tick_median_ms": {part: _median_of(records, "tick", part, "median_ms")
+                           for part in parts},
+        "tick_p90_ms": {part: _median_of(records, "tick", part, "p90_ms") for part in parts},
+        "replay": first.get("replay"),
+    }
+
+
+def _figure(groups: list[dict], first_runs: list[dict], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for record in records:
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for record in first_runs:
         total_ms = record["_timings_s"][:, 4] * 1e3
         total_ms = total_ms[total_ms > 0.0]
         if total_ms.size:
@@ -191,32 +257,40 @@ def _figure(records: list[dict], path: Path) -> None:
             # slice on a shared machine) at several ms.
             bins = np.geomspace(max(0.05, total_ms.min()), max(1.0, total_ms.max()), 80)
             axes[0].hist(total_ms, bins=bins, histtype="step",
-                         label=f"{record['scenario']} (in loop)")
+                         label=f"{record['scenario']} {record['discrete_contact_approximation']}")
     axes[0].set_xscale("log")
     axes[0].set_yscale("log")
     axes[0].axvline(TICK_TARGET_MS, color="k", linestyle="--", label="target 0.4 ms")
-    axes[0].set_xlabel("whole controller tick wall time [ms]")
+    axes[0].set_xlabel("whole controller tick wall time in the loop, first run [ms]")
     axes[0].set_ylabel("ticks")
-    axes[0].legend()
+    axes[0].legend(fontsize=7)
     labels = []
-    bottoms = np.zeros(2 * len(records))
+    bottoms = np.zeros(2 * len(groups))
     for i, part in enumerate(("inputs",) + PARTS):
         values = []
-        for record in records:
-            values.append(record["tick"][part]["median_ms"] or 0.0)
-            values.append(record["replay"][part]["median_ms"] or 0.0)
+        for group in groups:
+            values.append(group["tick_median_ms"][part] or 0.0)
+            values.append((group["replay"] or {}).get(part, {}).get("median_ms") or 0.0)
         axes[1].bar(np.arange(len(values)), values, bottom=bottoms, label=part,
                     color=f"C{i}")
         bottoms += np.asarray(values)
-    for record in records:
-        labels += [f"{record['scenario']}\nin loop", f"{record['scenario']}\nreplay"]
+    for group in groups:
+        name = f"{group['scenario']}\n{group['discrete_contact_approximation']}"
+        labels += [f"{name}\nin loop", f"{name}\nreplay"]
     axes[1].axhline(TICK_TARGET_MS, color="k", linestyle="--")
-    axes[1].set_xticks(np.arange(len(labels)), labels, fontsize=8)
-    axes[1].set_ylabel("median per part [ms]")
+    axes[1].set_xticks(np.arange(len(labels)), labels, fontsize=7)
+    axes[1].set_ylabel("median per part [ms] (in loop: median over runs)")
     axes[1].legend()
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _approximations(requested) -> list:
+    """The contact approximations to time: the request, or the scenario's then tamsi."""
+    if requested:
+        return list(dict.fromkeys(requested))
+    return [None, "tamsi"]
 
 
 def run(args) -> int:
@@ -224,63 +298,77 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     duration = require_positive("--duration", args.duration)
     replay = require_positive_int("--replay-ticks", args.replay_ticks)
-    records = []
+    runs = require_positive_int("--runs", args.runs)
+    groups, first_runs, all_runs = [], [], []
     for name in args.scenarios:
-        record = run_closed_loop(name, duration)
-        record["replay"] = replay_ticks(record, replay)
-        records.append(record)
-    _figure(records, out / "tick_times.png")
+        seen = set()
+        for approximation in _approximations(args.contact_approximations):
+            records = [run_closed_loop(name, duration, contact_approximation=approximation)
+                       for _ in range(runs)]
+            actual = records[0]["discrete_contact_approximation"]
+            if actual in seen:  # the scenario's own was also requested by name
+                continue
+            seen.add(actual)
+            records[0]["replay"] = replay_ticks(records[0], replay)
+            groups.append(summarize_group(records))
+            first_runs.append(records[0])
+            all_runs += records
+    _figure(groups, first_runs, out / "tick_times.png")
 
     def public(record):
         return {k: v for k, v in record.items() if not k.startswith("_")}
 
-    walk = next((r for r in records if r["scenario"] == "walk_in_place"), None)
-    results = {
-        "runs": [public(r) for r in records],
-        "targets": {
-            "tick_median_ms_max": TICK_TARGET_MS,
-            "walk_in_place_rtf_min": RTF_TARGET,
-            "note": "tick = whole controller update (inputs + compute + bookkeeping); "
-                    "compute = kinematics + assembly + solve",
-        },
+    def met(value):
+        return value is not None and value <= TICK_TARGET_MS
+
+    targets = {
+        "tick_median_ms_max": TICK_TARGET_MS,
+        "walk_in_place_rtf_min": RTF_TARGET,
+        "note": "tick = whole controller update (inputs + compute + bookkeeping); "
+                "compute = kinematics + assembly + solve; medians over runs; the wall "
+                "real-time factor depends on the machine's load (load_average_1min)",
+        "walk_in_place": {},
     }
-
-    def met(stats):
-        return stats["median_ms"] is not None and stats["median_ms"] <= TICK_TARGET_MS
-
-    if walk is not None:
-        targets = results["targets"]
-        targets["tick_total_median_met_in_loop"] = met(walk["tick"]["total"])
-        targets["tick_compute_median_met_in_loop"] = met(walk["tick"]["compute"])
-        targets["tick_total_median_met_replay"] = met(walk["replay"]["total"])
-        targets["rtf_met"] = bool(walk["real_time_factor"] >= RTF_TARGET and not walk["fell"])
+    for group in groups:
+        if group["scenario"] != "walk_in_place":
+            continue
+        targets["walk_in_place"][group["discrete_contact_approximation"]] = {
+            "tick_total_median_met_in_loop": met(group["tick_median_ms"]["total"]),
+            "tick_compute_median_met_in_loop": met(group["tick_median_ms"]["compute"]),
+            "tick_total_median_met_replay": met(
+                (group["replay"] or {}).get("total", {}).get("median_ms")),
+            "rtf_met": bool((group["real_time_factor_median"] or 0.0) >= RTF_TARGET
+                            and not group["fell_any"]),
+            "cpu_rtf_met": bool((group["cpu_real_time_factor_median"] or 0.0) >= RTF_TARGET
+                                and not group["fell_any"]),
+        }
+    results = {"groups": groups, "runs": [public(r) for r in all_runs], "targets": targets}
     (out / "results.json").write_text(json.dumps(results, indent=2))
 
-    for record in records:
-        fall_time = record["fall_time_s"]
-        fall_text = "" if fall_time is None else f" at {fall_time:.2f} s"
+    for group in groups:
+        tick = group["tick_median_ms"]
+        replay_total = (group["replay"] or {}).get("total", {}).get("median_ms")
+        loads = ", ".join(f"{a:.1f}-{b:.1f}" for a, b in group["load_average_1min"])
         print(
-            f"{record['scenario']}: {record['sim_time_s']:.2f} s simulated, RTF "
-            f"{record['real_time_factor']:.2f}, fell={record['fell']}{fall_text}, "
-            f"QP failures {record['qp_failures']}/{record['qp_solves']}"
+            f"{group['scenario']} [{group['discrete_contact_approximation']}], "
+            f"{group['runs']} runs: RTF median {group['real_time_factor_median']:.2f} "
+            f"(CPU RTF {group['cpu_real_time_factor_median']:.2f}), fell={group['fell_any']}, "
+            f"QP failures max {group['qp_failures_max']}, load {loads}"
         )
-        for label, stats in (("in loop", record["tick"]), ("replay ", record["replay"])):
-            if stats["total"]["median_ms"] is None:
-                continue
-            parts = ", ".join(f"{part} {stats[part]['median_ms']:.3f}"
-                              for part in ("inputs",) + PARTS)
-            print(f"  tick {label}: total median {stats['total']['median_ms']:.3f} ms, p90 "
-                  f"{stats['total']['p90_ms']:.3f} ms; compute median "
-                  f"{stats['compute']['median_ms']:.3f} ms ({parts} ms)")
-    if walk is not None:
+        parts = ", ".join(f"{part} {tick[part]:.3f}" for part in ("inputs",) + PARTS)
+        print(f"  tick in loop: total median {tick['total']:.3f} ms (p90 "
+              f"{group['tick_p90_ms']['total']:.3f}); compute {tick['compute']:.3f} ms "
+              f"({parts} ms)" + ("" if replay_total is None
+                                 else f"; replay total median {replay_total:.3f} ms"))
+    for approximation, flags in targets["walk_in_place"].items():
         def word(flag):
             return "met" if flag else "NOT met"
 
-        print(f"targets: tick median <= {TICK_TARGET_MS} ms: in loop total "
-              f"{word(targets['tick_total_median_met_in_loop'])}, in loop compute "
-              f"{word(targets['tick_compute_median_met_in_loop'])}, replay total "
-              f"{word(targets['tick_total_median_met_replay'])}; walk-in-place RTF >= "
-              f"{RTF_TARGET} {word(targets['rtf_met'])}")
+        print(f"targets [{approximation}]: tick median <= {TICK_TARGET_MS} ms in loop "
+              f"{word(flags['tick_total_median_met_in_loop'])} (compute "
+              f"{word(flags['tick_compute_median_met_in_loop'])}, replay "
+              f"{word(flags['tick_total_median_met_replay'])}); walk-in-place RTF >= "
+              f"{RTF_TARGET} {word(flags['rtf_met'])} (CPU RTF {word(flags['cpu_rtf_met'])})")
     print(f"wrote {out / 'results.json'} and {out / 'tick_times.png'}")
     return 0
 
