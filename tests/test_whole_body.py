@@ -551,3 +551,95 @@ def test_config_loads_from_yaml_and_validates():
     loaded = yaml_load_typed(schema=WholeBodyControllerConfig, data="{foot_friction_mu: -1.0}")
     with pytest.raises(ConfigError, match="foot_friction_mu=-1.0"):
         loaded.validate()
+
+
+def _tick_problem(plant, q0, frames, config, qp, rng, stack):
+    """Kinematics of a random state and a CoM + posture task stack assembled into qp."""
+    B = plant.MakeActuationMatrix()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    plant.SetVelocities(context, rng.normal(0.0, 0.5, plant.num_velocities()))
+    kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+    compute_kinematics(plant, context, frames, kin)
+    task_lib.add_com_task(stack, kin, np.r_[kin.p_WCcm + [0.05, -0.05, 0.02], np.zeros(6)],
+                          config)
+    if stack.fixed_rows == 0:
+        task_lib.add_posture_task(stack, kin, B.T, frames.actuated_q_index,
+                                  frames.actuated_v_index, q0[frames.actuated_q_index] + 0.3,
+                                  config)
+    workspace = qp.allocate()
+    qp.assemble(workspace, kin, stack, (True, False), False, np.zeros(3), 1.0, np.eye(3),
+                200.0, config.stance_foot_kd, 10.0, 1e-4, 1e-5)
+    return kin, workspace
+
+
+@pytest.mark.parametrize("limit_scale", [10.0, 0.3])
+def test_torque_rows_left_out_or_added_match_the_full_qp(model, limit_scale):
+    """The solve leaves the torque-limit rows out first and writes them only when that
+    solution violates them; either way the result is the full QP's optimum, here
+    recomputed by daqp on the complete problem with B^T D built independently."""
+    import daqp
+
+    plant, q0 = model
+    config = WholeBodyControllerConfig().validate()
+    frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
+    B = plant.MakeActuationMatrix()
+    limits = limit_scale * frames.effort_limits
+    qp = InverseDynamicsQp(B, limits, CORNERS, config.foot_friction_mu)
+    stack = task_lib.TaskStack.allocate(80, plant.num_velocities())
+    _, workspace = _tick_problem(plant, q0, frames, config, qp, np.random.default_rng(3),
+                                 stack)
+    solution = qp.solve(workspace)
+    assert solution.success
+    buffers = workspace.layouts[workspace.active]
+    # Measured on this state: 0.3 x the effort limits binds (|tau| reaches the limit),
+    # 10 x does not (the rows are then never written).
+    assert buffers.torque_rows_written == (limit_scale < 1.0)
+
+    n = buffers.H.shape[0]
+    start = buffers.torque_row_start
+    A = buffers.A.copy()
+    A[start:] = B.T @ buffers.dynamics  # the torque rows as a product with B itself
+    Bb = B.T @ buffers.bias
+    upper, lower = buffers.upper.copy(), buffers.lower.copy()
+    upper[n + start:] = limits - Bb
+    lower[n + start:] = -limits - Bb
+    x, _, exitflag, _ = daqp.solve(buffers.H, buffers.f, A, upper, lower, buffers.sense)
+    assert exitflag == 1
+    # Both are daqp optima of the same strictly convex QP: agreement to solver tolerance
+    # (primal ~1e-6 on accelerations of order 1-100).
+    np.testing.assert_allclose(solution.vdot, x[:plant.num_velocities()], atol=1e-5)
+    np.testing.assert_allclose(solution.tau, B.T @ (buffers.dynamics @ x + buffers.bias),
+                               atol=1e-4)
+    assert np.all(np.abs(solution.tau) <= limits + 1e-6)
+
+
+def test_fixed_task_rows_give_the_same_qp_as_rows_added_every_tick(model):
+    """TaskStack.fix caches the Gram of the posture rows; the assembled cost must equal
+    the one of a stack that re-adds every row (the old per-tick path)."""
+    plant, q0 = model
+    config = WholeBodyControllerConfig().validate()
+    frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
+    B = plant.MakeActuationMatrix()
+    qp = InverseDynamicsQp(B, frames.effort_limits, CORNERS, config.foot_friction_mu)
+    nv = plant.num_velocities()
+
+    plain = task_lib.TaskStack.allocate(80, nv)
+    _, plain_workspace = _tick_problem(plant, q0, frames, config, qp,
+                                       np.random.default_rng(5), plain)
+
+    fixed = task_lib.TaskStack.allocate(80, nv)
+    fixed.add(B.T, np.zeros(B.shape[1]), np.zeros(B.shape[1]), config.posture_weight)
+    fixed.fix()
+    with pytest.raises(ConfigError):
+        fixed.set_targets(B.shape[1] - 1, np.zeros(2))  # runs past the fixed rows
+    # The same posture targets as the plain stack's (its rows after the CoM's 3).
+    fixed.set_targets(0, plain.r[3:3 + B.shape[1]])
+    _, fixed_workspace = _tick_problem(plant, q0, frames, config, qp,
+                                       np.random.default_rng(5), fixed)
+    a = plain_workspace.layouts[plain_workspace.active]
+    b = fixed_workspace.layouts[fixed_workspace.active]
+    # Same sums in a different order: round-off of entries up to ~2000 (CoM weight).
+    np.testing.assert_allclose(a.H, b.H, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.f, b.f, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(a.A[:a.torque_row_start], b.A[:b.torque_row_start])
