@@ -183,6 +183,29 @@ def test_worker_process_death_is_isolated_to_its_case(tmp_path):
     assert errors[98]["type"] == "TypeError" and "not exact JSON" in errors[98]["message"]
 
 
+def test_submit_to_a_pool_broken_between_waits_recovers(tmp_path):
+    # The race the sweep can meet: a worker dies after the last wait() and before the next
+    # submit(), so the pool refuses the submit before any future has reported the death.
+    worker = "drake_handmpc.experiments.sweep_workers:misbehaving_worker"
+    backend = runner._ProcessBackend(worker, 1, "spawn", runner._StopFlag())
+    try:
+        backend.submit(runner.make_case({"value": 99, "exit": True}))
+        deadline = time.monotonic() + 60.0
+        while not backend._pool._broken and time.monotonic() < deadline:
+            time.sleep(0.05)  # the worker has not died yet: wait for it (spawn is slow)
+        assert backend._pool._broken, "the exiting worker never broke the pool"
+        backend.submit(runner.make_case({"value": 7}))  # must not raise BrokenProcessPool
+        records = []
+        while backend.in_flight() and time.monotonic() < deadline:
+            records.extend(backend.wait())
+    finally:
+        backend.close()
+    by_value = {r["case"]["value"]: r for r in records}
+    assert sorted(by_value) == [7, 99]
+    assert by_value[99]["error"]["type"] == "WorkerDied"
+    assert by_value[7]["status"] == "ok" and by_value[7]["result"] == {"value": 7}
+
+
 # --------------------------------------------------------------------------- manifest
 
 

@@ -584,6 +584,7 @@ class _ProcessBackend:
         self._context = multiprocessing.get_context(start_method)
         self._stop = stop
         self._futures: dict = {}
+        self._recovered: list[dict] = []  # records found while recovering in submit()
         self._pool = self._new_pool(workers)
         self.capacity = workers
 
@@ -594,15 +595,24 @@ class _ProcessBackend:
         )
 
     def submit(self, case: SweepCase) -> None:
-        future = self._pool.submit(execute_case, self._worker, case.case_id, case.params_json)
+        try:
+            future = self._pool.submit(execute_case, self._worker, case.case_id, case.params_json)
+        except BrokenProcessPool:
+            # A worker died between two waits: the pool refuses new work before any future
+            # reports it. Recover now (the records come out of the next wait()), then submit
+            # to the fresh pool.
+            self._recovered.extend(self._recover_from_broken_pool())
+            future = self._pool.submit(execute_case, self._worker, case.case_id, case.params_json)
         self._futures[future] = case
 
     def in_flight(self) -> int:
-        return len(self._futures)
+        return len(self._futures) + len(self._recovered)
 
     def wait(self) -> list[dict]:
+        records, self._recovered = self._recovered, []
+        if not self._futures:
+            return records
         done, _ = wait_futures(list(self._futures), timeout=_POLL_S, return_when=FIRST_COMPLETED)
-        records = []
         broken = False
         for future in done:
             case = self._futures.pop(future)
