@@ -351,3 +351,17 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_b
     context.get_mutable_discrete_state(0).SetFromVector([1.0])
     assert contact(0.0, 0, time_s=1.0 + 0.9 * hold) == 1.0
     assert contact(0.0, 0, time_s=1.0 + 1.1 * hold) == 0.0
+
+
+def test_demo_default_run_recovers_with_the_hand(tmp_path):
+    """The main job as a user runs it (shipped default scenario, full duration), figures
+    only: the robot stays up and the hand was used."""
+    import json
+
+    from drake_handmpc.cli import main
+
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--no-animation", "--no-progress"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert not summary["fell"]
+    assert summary["chosen_contact"] is not None and summary["contact_time_s"] is not None

@@ -197,10 +197,3 @@ def test_bench_mpc_cli_writes_results(tmp_path):
     assert results["daqp"]["failures"] == 0 and results["osqp"]["failures"] == 0
     assert results["max_footstep_difference_m"] < 1e-5
     assert results["daqp"]["median_ms"] > 0.0 and results["osqp"]["p90_ms"] > 0.0
-
-
-def test_demo_cli_runs(tmp_path):
-    out = tmp_path / "demo"
-    assert main(["demo", "--out", str(out)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert not summary["fell"]
