@@ -438,3 +438,20 @@ def test_contact_materials_give_the_configured_friction(contact_model):
         # Feet stay point contact (tiny corner spheres) under either model.
         assert not hydroelastic[f"{side}_foot_corner_0"]
         assert hydroelastic[f"{side}_hand_collision"] == (contact_model != "point")
+
+
+def test_reach_compares_the_feedback_law_with_the_in_qp_hand_force(tmp_path):
+    # Both hand-force modes on the same short reach (contact ramps up from ~1.6 s): the
+    # comparison figure and per-mode summaries exist, and each mode tracked the force.
+    from drake_handmpc.cli import main
+
+    assert main(["reach", "--compare-modes", "--duration", "2.6", "--out", str(tmp_path),
+                 "--no-progress"]) == 0
+    summaries = json.loads((tmp_path / "modes.json").read_text())
+    assert set(summaries) == {"feedback", "in_qp"}
+    for mode, summary in summaries.items():
+        assert not summary["fell"], mode
+        assert summary["hand_force_samples"] > 0, mode
+        # 30 N commanded; 10 % is the tolerance for the reach-and-hold.
+        assert summary["hand_normal_force_error_max_ratio"] < 0.10, mode
+    assert (tmp_path / "hand_force_modes.png").stat().st_size > 10_000

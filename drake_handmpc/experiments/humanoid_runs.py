@@ -52,6 +52,10 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
                             help="commanded normal hand force in newtons (default 30)")
         parser.add_argument("--candidate", default=None,
                             help="name of the wall candidate to reach")
+        parser.add_argument("--compare-modes", action="store_true",
+                            help="run the paper's hand-force feedback law and the in-QP hand "
+                                 "force (beyond the paper) on the same reach; write each run "
+                                 "into a subfolder and hand_force_modes.png comparing them")
     parser.set_defaults(command_name=name)
 
 
@@ -254,6 +258,51 @@ def write_outputs(log, summary: dict, out: Path) -> list[Path]:
     return paths
 
 
+def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dict:
+    """Runs ``scenario`` once per hand-force mode; writes each into ``out/<mode>`` and
+    ``out/hand_force_modes.png``; returns ``{mode: summary}``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pydrake.common.yaml import yaml_load_typed
+
+    from drake_handmpc.scenario import simulate
+    from drake_handmpc.whole_body.config import HAND_FORCE_MODES
+
+    out.mkdir(parents=True, exist_ok=True)
+    summaries, logs = {}, {}
+    for mode in HAND_FORCE_MODES:
+        patch = json.dumps({"whole_body": {"hand_force_mode": mode}})
+        variant = yaml_load_typed(schema=type(scenario), data=patch, defaults=scenario).validate()
+        logs[mode] = simulate(variant, progress=progress)
+        summaries[mode] = summarize(logs[mode])
+        write_outputs(logs[mode], summaries[mode], out / mode)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for mode, log in logs.items():
+        n = log.hand_normal / max(np.linalg.norm(log.hand_normal), 1e-12)
+        rms = summaries[mode]["hand_force_rms_error_n"]
+        label = f"{mode} (RMS error {rms:.3g} N)" if rms is not None else mode
+        line, = axes[0].plot(log.times_s, log.hand_force_measured @ n, label=label)
+        axes[0].plot(log.times_s, log.hand_force_desired @ n, "--", color=line.get_color(),
+                     lw=0.8)
+        com_error = np.linalg.norm(log.com[:, :3] - log.com_desired[:, :3], axis=1)
+        axes[1].plot(log.times_s, com_error * 1000.0, label=mode)
+    axes[0].set_ylabel("normal hand force [N]\n(dashed: commanded)")
+    axes[0].set_title("hand force: the paper's feedback law vs the force inside the ID QP")
+    axes[0].legend(loc="best", fontsize=8)
+    axes[1].set_ylabel("CoM tracking error [mm]")
+    axes[1].set_xlabel("time [s]")
+    axes[1].legend(loc="best", fontsize=8)
+    for axis in axes:
+        axis.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "hand_force_modes.png", dpi=120)
+    plt.close(fig)
+    (out / "modes.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n")
+    return summaries
+
+
 def run(args) -> int:
     from drake_handmpc.scenario import simulate
 
@@ -264,6 +313,16 @@ def run(args) -> int:
         velocity=getattr(args, "velocity", None), force_n=getattr(args, "force", None),
         candidate=getattr(args, "candidate", None),
     )
+    if getattr(args, "compare_modes", False):
+        summaries = compare_hand_force_modes(scenario, Path(args.out),
+                                             progress=not args.no_progress)
+        for mode, summary in summaries.items():
+            print(f"{mode}: fell {summary['fell']}, hand_force_rms_error_n "
+                  f"{summary['hand_force_rms_error_n']}, normal error max ratio "
+                  f"{summary['hand_normal_force_error_max_ratio']}, com_tracking_rms_m "
+                  f"{summary['com_tracking_rms_m']:.4g}")
+        print(f"  wrote {args.out}/hand_force_modes.png, modes.json and one folder per mode")
+        return 1 if any(summary["fell"] for summary in summaries.values()) else 0
     log = simulate(scenario, progress=not args.no_progress)
     summary = summarize(log)
     paths = write_outputs(log, summary, Path(args.out))
