@@ -194,7 +194,7 @@ def plot_polar(summary: dict, path: Path) -> None:
     gain = _grid(summary, "improvement_percent")
     distances = axes_info["recovery_steps"]
     fig, axes = plt.subplots(2, len(distances), subplot_kw={"projection": "polar"},
-                             figsize=(4.6 * len(distances), 9), squeeze=False)
+                             figsize=(max(6.0, 4.6 * len(distances)), 9), squeeze=False)
 
     def phase_mean(array):
         with np.errstate(all="ignore"):
@@ -208,7 +208,7 @@ def plot_polar(summary: dict, path: Path) -> None:
         ax.plot(angles, phase_mean(without[col]), "o--", color="tab:gray", label="without hand")
         ax.plot(angles, phase_mean(with_hand[col]), "o-", color="tab:blue", label="with hand")
         ax.set_title(f"{k} recovery step(s): impulse (N s)", fontsize=9)
-        ax.legend(loc="lower left", fontsize=7)
+        ax.legend(loc="upper left", bbox_to_anchor=(-0.15, 1.12), fontsize=7)
         ax = axes[1, col]
         values = phase_mean(gain[col])
         ax.plot(angles, values, "o-", color="tab:red")
@@ -216,7 +216,8 @@ def plot_polar(summary: dict, path: Path) -> None:
             # A radial axis starting at the most negative gain keeps a loss visible.
             ax.set_ylim(min(0.0, float(np.nanmin(values))), max(1.0, float(np.nanmax(values))))
         ax.set_title(f"{k} recovery step(s): hand's gain (%)", fontsize=9)
-    fig.suptitle("mean over the gait phases, by push direction (90 deg: toward the wall)")
+    fig.suptitle("mean over the gait phases, by push direction\n(90 deg: toward the wall)",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
