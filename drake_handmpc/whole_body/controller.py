@@ -296,9 +296,11 @@ class WholeBodyController(LeafSystem):
     def _tick(self, context, discrete_state) -> None:
         t_enter = time.perf_counter()
         config = self._config
-        counters = context.get_discrete_state(self._counters).get_value().copy()
-        swing_memory = context.get_discrete_state(self._swing_memory).get_value().copy()
-        last_good = context.get_discrete_state(self._last_good).get_value().copy()
+        # Drake hands the update its output pre-initialized with the current discrete
+        # state: these groups are updated in place through writable views.
+        counters = discrete_state.get_mutable_vector(self._counters).get_mutable_value()
+        swing_memory = discrete_state.get_mutable_vector(self._swing_memory).get_mutable_value()
+        last_good = discrete_state.get_mutable_vector(self._last_good).get_mutable_value()
         scratch = self._get_scratch(context)
         t = context.get_time()
 
@@ -306,10 +308,13 @@ class WholeBodyController(LeafSystem):
         com_desired = self._com_desired.Eval(context)
         mode, hand_target, f_desired, f_measured, normal = self._hand_inputs(context, scratch)
         plan = self._plan_or_none(context, scratch)
-        inputs_ok = bool(np.isfinite(
-            x.sum() + com_desired.sum() + hand_target.sum() + f_desired.sum()
-            + f_measured.sum() + normal.sum()
-        ))  # a sum is finite iff every term is (overflow of finite terms: treated as bad)
+        # A sum is finite iff every term is (overflow of finite terms: treated as bad);
+        # idle hand inputs are the zero constants.
+        total = float(x.sum() + com_desired.sum())
+        if mode != HandMode.IDLE:
+            total += float(hand_target.sum() + f_desired.sum() + f_measured.sum()
+                           + normal.sum())
+        inputs_ok = math.isfinite(total)
         q = np.array(x[: self._nq])
         v = np.array(x[self._nq:])
         if inputs_ok and self._quaternion_start is not None:
@@ -376,10 +381,7 @@ class WholeBodyController(LeafSystem):
                 counters[_C_GRAVITY] += 1
                 u = self._gravity_compensation(scratch, q, v, inputs_ok)
         discrete_state.get_mutable_vector(self._actuation_state).SetFromVector(u)
-        discrete_state.get_mutable_vector(self._counters).SetFromVector(counters)
-        discrete_state.get_mutable_vector(self._swing_memory).SetFromVector(swing_memory)
         discrete_state.get_mutable_vector(self._accelerations).SetFromVector(accelerations)
-        discrete_state.get_mutable_vector(self._last_good).SetFromVector(last_good)
         timing[4] = time.perf_counter() - t_enter
         scratch.timings[scratch.num_timings % MAX_TIMING_SAMPLES] = timing
         scratch.num_timings += 1

@@ -295,7 +295,8 @@ def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinem
     Cv = plant.CalcBiasTerm(plant_context)
     if frames.centroidal_shortcut:
         # Uniform gravity on the whole tree: tau_g = m J_com^T g = M_trans^T g.
-        translation_rows = M[frames.base_translation_v_index]
+        start = int(frames.base_translation_v_index[0])  # 3 consecutive indices
+        translation_rows = M[start: start + 3]
         out.tau_g[:] = frames.gravity_W @ translation_rows
     else:
         out.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
