@@ -79,6 +79,7 @@ Coordinates: world frame W, z up; positions in m, velocities m/s, times s.
 from __future__ import annotations
 
 import copy
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -234,28 +235,28 @@ class WalkingPlan:
         Integrates the piecewise-constant jerk exactly; before the start it
         returns the initial state, after the horizon it continues with zero jerk.
         """
+        # Scalar arithmetic on purpose: the whole-body controller evaluates this every
+        # 1 kHz tick, where numpy's per-call overhead on 2-vectors dominated.
         T = self.period_s
         elapsed = max(0.0, float(time_s) - self.start_time_s)
         state = self.initial_com_state.copy()
-        x = state[:, :2].copy()  # rows p, v, a; columns x, y
         N = self.horizon_steps
-        full = min(int(np.floor(elapsed / T + 1e-9)), N)
+        full = min(math.floor(elapsed / T + 1e-9), N)
         if full > 0:
-            x = np.stack(
-                [self.com_position[full - 1, :2], self.com_velocity[full - 1, :2],
-                 self.com_acceleration[full - 1, :2]]
-            )
+            (px, py) = self.com_position[full - 1, :2].tolist()
+            (vx, vy) = self.com_velocity[full - 1, :2].tolist()
+            (ax, ay) = self.com_acceleration[full - 1, :2].tolist()
+        else:
+            (px, py), (vx, vy), (ax, ay) = state[:, :2].tolist()
         tau = elapsed - full * T
-        jerk = self.com_jerk_xy[full] if full < N else np.zeros(2)
-        p, v, a = x
-        out = np.stack(
-            [
-                p + v * tau + a * tau**2 / 2.0 + jerk * tau**3 / 6.0,
-                v + a * tau + jerk * tau**2 / 2.0,
-                a + jerk * tau,
-            ]
-        )
-        state[:, :2] = out
+        jx, jy = self.com_jerk_xy[full].tolist() if full < N else (0.0, 0.0)
+        half_tau2, sixth_tau3 = tau * tau / 2.0, tau**3 / 6.0
+        state[0, 0] = px + vx * tau + ax * half_tau2 + jx * sixth_tau3
+        state[0, 1] = py + vy * tau + ay * half_tau2 + jy * sixth_tau3
+        state[1, 0] = vx + ax * tau + jx * half_tau2
+        state[1, 1] = vy + ay * tau + jy * half_tau2
+        state[2, 0] = ax + jx * tau
+        state[2, 1] = ay + jy * tau
         return state
 
 

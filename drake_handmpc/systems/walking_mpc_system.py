@@ -8,6 +8,7 @@ stores the plan in abstract state; the output ports only read the stored plan.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -24,6 +25,15 @@ from drake_handmpc.walking_mpc import (
     WalkingMpc,
     WalkingPlan,
 )
+
+
+class _FootstepMemo:
+    """Scratch of ``_calc_footstep_plan``: the last FootstepPlan and what it was built from."""
+
+    def __init__(self):
+        self.memory = None  # the _MpcMemory object the plan was built from
+        self.key = None  # (gait cycle, in double support)
+        self.plan = None
 
 
 @dataclass(frozen=True)
@@ -123,6 +133,19 @@ class WalkingMpcSystem(LeafSystem):
             description="walking_mpc_solver",
             value_producer=ValueProducer(
                 allocate=lambda: AbstractValue.Make(copy.deepcopy(self._mpc)),
+                calc=lambda context, value: None,
+            ),
+            prerequisites_of_calc={self.nothing_ticket()},
+        )
+        # Per-context memo of the footstep plan's time-independent part: inside one gait
+        # phase (same stored plan, cycle and support) only time_s and gait_phase change,
+        # and the controller reads this port every 1 kHz tick. Never invalidated by
+        # Drake (nothing_ticket): the memo checks its own key, so a stale or copied
+        # memo costs one recomputation, never a wrong answer.
+        self._footstep_memo = self.DeclareCacheEntry(
+            description="footstep_plan_memo",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(_FootstepMemo()),
                 calc=lambda context, value: None,
             ),
             prerequisites_of_calc={self.nothing_ticket()},
@@ -255,7 +278,16 @@ class WalkingMpcSystem(LeafSystem):
         output.set_value(self._memory(context).plan.slack.copy())
 
     def _calc_footstep_plan(self, context, output):
-        output.set_value(self._footstep_plan_at(context.get_time(), self._memory(context)))
+        time_s = context.get_time()
+        memory = self._memory(context)
+        gait = self._mpc.gait_state(time_s)
+        memo = self._footstep_memo.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        key = (gait["cycle"], gait["in_double_support"])
+        if memo.memory is not memory or memo.key != key:
+            memo.memory, memo.key = memory, key
+            memo.plan = self._footstep_plan_at(time_s, memory)
+        output.set_value(dataclasses.replace(
+            memo.plan, time_s=float(time_s), gait_phase=gait["gait_phase"]))
 
     def _footstep_plan_at(self, time_s: float, memory: _MpcMemory) -> FootstepPlan:
         gait = self._mpc.gait_state(time_s)
