@@ -356,7 +356,7 @@ class WalkingMpc:
         )
         if not np.all(self._half_box > 0.0):
             raise ConfigError(f"conservative polygon half sizes {self._half_box!r} must be > 0")
-        self._half_planes = tuple(_validated_half_plane(i, h)
+        self._half_planes = tuple(validated_half_plane(f"no_step_half_planes[{i}]", h)
                                   for i, h in enumerate(no_step_half_planes))
         if initial_footholds is None:
             half_width = 0.5 * self._gait.nominal_step_width_m
@@ -998,8 +998,12 @@ def _difference_matrix(m: int) -> np.ndarray:
     return np.eye(m) - np.eye(m, k=-1)
 
 
-def _validated_half_plane(index: int, half_plane) -> tuple[np.ndarray, float]:
-    name = f"no_step_half_planes[{index}]"
+def validated_half_plane(name: str, half_plane) -> tuple[np.ndarray, float]:
+    """(unit normal (2,), offset m) of a :class:`NoStepHalfPlane`, scaled together.
+
+    Raises ConfigError naming ``name`` for a wrong type, a non-finite or zero normal,
+    or a non-finite offset.
+    """
     if not isinstance(half_plane, NoStepHalfPlane):
         raise ConfigError(f"{name}={half_plane!r} must be a NoStepHalfPlane")
     normal = require_finite_array(f"{name}.normal_xy", half_plane.normal_xy, (2,))

@@ -58,8 +58,8 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from drake_handmpc.config import RobotConfig
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY
-from drake_handmpc.validation import require_finite_array, require_finite_scalar, require_positive
-from drake_handmpc.walking_mpc import FootstepPlan, NoStepHalfPlane
+from drake_handmpc.validation import require_finite_array, require_positive
+from drake_handmpc.walking_mpc import FootstepPlan, validated_half_plane
 
 FALL_REASONS = ("", "capture_point", "body_contact", "non_finite")
 """``fall_reason`` values by code: 0 not fallen, 1 capture point outside the
@@ -247,7 +247,8 @@ class LipmPlant(LeafSystem):
         period = require_positive("update_period_s", update_period_s)
         self._fall_margin = require_positive("fall_capture_margin_m", fall_capture_margin_m)
         self._body_half_planes = tuple(
-            _validated_body_half_plane(i, h) for i, h in enumerate(body_half_planes))
+            validated_half_plane(f"body_half_planes[{i}]", h)
+            for i, h in enumerate(body_half_planes))
         for index, (normal, offset) in enumerate(self._body_half_planes):
             if float(normal @ com) < offset:
                 raise ConfigError(
@@ -454,18 +455,6 @@ class LipmPlant(LeafSystem):
     def _calc_fallen(self, context, output):
         xd = context.get_discrete_state(self._discrete).get_value()
         output.SetFromVector([xd[_FALLEN]])
-
-
-def _validated_body_half_plane(index: int, half_plane) -> tuple[np.ndarray, float]:
-    name = f"body_half_planes[{index}]"
-    if not isinstance(half_plane, NoStepHalfPlane):
-        raise ConfigError(f"{name}={half_plane!r} must be a NoStepHalfPlane")
-    normal = require_finite_array(f"{name}.normal_xy", half_plane.normal_xy, (2,))
-    norm = float(np.linalg.norm(normal))
-    if norm < 1e-9:
-        raise ConfigError(f"{name}.normal_xy={half_plane.normal_xy!r} must be non-zero")
-    offset = require_finite_scalar(f"{name}.offset_m", half_plane.offset_m)
-    return normal / norm, offset / norm
 
 
 def _default_footstep_plan(feet: np.ndarray) -> FootstepPlan:
