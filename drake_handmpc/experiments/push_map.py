@@ -35,7 +35,7 @@ import numpy as np
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.experiments import push_recovery as pr
-from drake_handmpc.experiments.runner import add_executor_arguments, run_sweep_cli
+from drake_handmpc.experiments.runner import add_executor_arguments
 
 DEFAULT_DIRECTIONS_DEG = tuple(float(a) for a in range(0, 360, 45))
 """Push directions, degrees from +x toward +y (90: toward the wall)."""
@@ -43,7 +43,7 @@ DEFAULT_DIRECTIONS_DEG = tuple(float(a) for a in range(0, 360, 45))
 DEFAULT_PHASES = tuple(round(0.1 * i, 10) for i in range(10))
 """Push onsets, fractions of the stride."""
 
-WORKER = "drake_handmpc.experiments.push_recovery:max_impulse_worker"
+WORKER = pr.WORKER
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -223,27 +223,11 @@ def plot_polar(summary: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def _show(value, fmt: str) -> str:
-    return "n/a" if value is None else format(value, fmt)
-
-
 def run(args) -> int:
-    message = pr.unavailable_plant_message(args.plant)
-    if message:
-        print(f"error: {message}", file=sys.stderr)
-        return 2
-    try:
-        cases = sweep_cases(args)
-    except ConfigError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
-    print(f"push-map: {len(cases)} cases ({args.plant}), results in {out}")
-    results, code = run_sweep_cli(cases, WORKER, out, args, sweep_name="push-map",
-                                  sweep_fingerprint=pr.settings_fingerprint(cases[0]))
-    if results is None:
+    records, cases, code = pr.run_push_cases_cli(args, sweep_cases, "push-map")
+    if records is None:
         return code
-    records = list(results.records)
+    out = Path(args.out)
     summary = summarize(records, cases)
     pr.write_json(out / "results.json", summary)
     pr.write_csv(out / "push_map.csv", pr.case_rows(records))
@@ -252,9 +236,9 @@ def run(args) -> int:
     for d in summary["per_distance"]:
         gain = d["improvement_of_means_percent"]
         print(f"{d['recovery_steps']} recovery step(s), wall y {d['wall_y_m']:.2f} m: mean max "
-              f"impulse without {_show(d['mean_max_impulse_without_hand_ns'], '.2f')} N s, "
-              f"with {_show(d['mean_max_impulse_with_hand_ns'], '.2f')} N s, gain "
-              f"{_show(gain, '+.0f')} % over {d['n_cells_complete']} cell(s)")
+              f"impulse without {pr.show(d['mean_max_impulse_without_hand_ns'], '.2f')} N s, "
+              f"with {pr.show(d['mean_max_impulse_with_hand_ns'], '.2f')} N s, gain "
+              f"{pr.show(gain, '+.0f')} % over {d['n_cells_complete']} cell(s)")
     if summary["n_failed"]:
         print(f"{summary['n_failed']} case(s) failed; see results.json 'failed'", file=sys.stderr)
     print(f"wrote {out}/results.json, push_map.csv, push_map_heatmaps.png, push_map_polar.png")

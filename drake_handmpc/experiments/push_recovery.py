@@ -791,3 +791,44 @@ def unavailable_plant_message(plant: str) -> str | None:
     if plant == "humanoid" and not humanoid_available():
         return HUMANOID_UNAVAILABLE
     return None
+
+
+WORKER = "drake_handmpc.experiments.push_recovery:max_impulse_worker"
+"""The sweep-runner worker every push experiment uses."""
+
+
+def run_push_cases_cli(args, make_cases, sweep_name: str):
+    """The part of ``push-sweep`` and ``push-map`` that is the same: refuse an unavailable
+    plant or a bad grid before writing anything, then run (or resume) the sweep.
+
+    Args:
+        args: the parsed command line (push and executor arguments).
+        make_cases: ``f(args) -> list[PushRecoveryCase]``.
+        sweep_name: the command's name, for the manifest and the printout.
+    Returns:
+        (records, cases, exit code): records None unless the sweep completed.
+    """
+    import sys
+
+    from drake_handmpc.experiments.runner import run_sweep_cli
+
+    message = unavailable_plant_message(args.plant)
+    if message:
+        print(f"error: {message}", file=sys.stderr)
+        return None, [], 2
+    try:
+        cases = make_cases(args)
+    except ConfigError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return None, [], 2
+    print(f"{sweep_name}: {len(cases)} cases ({args.plant}), results in {args.out}")
+    results, code = run_sweep_cli(cases, WORKER, args.out, args, sweep_name=sweep_name,
+                                  sweep_fingerprint=settings_fingerprint(cases[0]))
+    if results is None:
+        return None, cases, code
+    return list(results.records), cases, 0
+
+
+def show(value, fmt: str) -> str:
+    """``value`` formatted, or "n/a" for None (a cell with no result)."""
+    return "n/a" if value is None else format(value, fmt)

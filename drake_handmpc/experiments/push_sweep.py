@@ -30,14 +30,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from drake_handmpc.errors import ConfigError
 from drake_handmpc.experiments import push_recovery as pr
-from drake_handmpc.experiments.runner import add_executor_arguments, run_sweep_cli
+from drake_handmpc.experiments.runner import add_executor_arguments
 
 DEFAULT_PHASES = (0.0, 0.2, 0.4, 0.6, 0.8)
 """Push onsets, fractions of the stride (see push_recovery's module docstring)."""
 
-WORKER = "drake_handmpc.experiments.push_recovery:max_impulse_worker"
+WORKER = pr.WORKER
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -168,27 +167,11 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def _show(value, fmt: str) -> str:
-    return "n/a" if value is None else format(value, fmt)
-
-
 def run(args) -> int:
-    message = pr.unavailable_plant_message(args.plant)
-    if message:
-        print(f"error: {message}", file=sys.stderr)
-        return 2
-    try:
-        cases = sweep_cases(args)
-    except ConfigError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
-    print(f"push-sweep: {len(cases)} cases ({args.plant}), results in {out}")
-    results, code = run_sweep_cli(cases, WORKER, out, args, sweep_name="push-sweep",
-                                  sweep_fingerprint=pr.settings_fingerprint(cases[0]))
-    if results is None:
+    records, cases, code = pr.run_push_cases_cli(args, sweep_cases, "push-sweep")
+    if records is None:
         return code
-    records = list(results.records)
+    out = Path(args.out)
     summary = summarize(records, cases)
     pr.write_json(out / "results.json", summary)
     pr.write_csv(out / "push_sweep.csv", pr.case_rows(records))
@@ -197,11 +180,11 @@ def run(args) -> int:
           f"{'paper':>7s} {'target':>7s}   (mean max impulse over phases, N s)")
     for d in summary["per_distance"]:
         print(f"{d['recovery_steps']:5d} {d['wall_y_m']:7.2f} "
-              f"{_show(d['mean_max_impulse_without_hand_ns'], '9.2f'):>9s} "
-              f"{_show(d['mean_max_impulse_with_hand_ns'], '9.2f'):>9s} "
-              f"{_show(d['improvement_of_means_percent'], '+7.0f'):>7s}% "
-              f"{_show(d['paper_improvement_percent'], '+6.0f'):>6s}% "
-              f"{_show(d['target_improvement_percent'], '+6.0f'):>6s}%")
+              f"{pr.show(d['mean_max_impulse_without_hand_ns'], '9.2f'):>9s} "
+              f"{pr.show(d['mean_max_impulse_with_hand_ns'], '9.2f'):>9s} "
+              f"{pr.show(d['improvement_of_means_percent'], '+7.0f'):>7s}% "
+              f"{pr.show(d['paper_improvement_percent'], '+6.0f'):>6s}% "
+              f"{pr.show(d['target_improvement_percent'], '+6.0f'):>6s}%")
     if summary["n_failed"]:
         print(f"{summary['n_failed']} case(s) failed; see results.json 'failed'", file=sys.stderr)
     print(f"wrote {out}/results.json, push_sweep.csv, push_sweep.png")
