@@ -325,6 +325,30 @@ def vertical_force_bounds(rotations, mu, max_normal_force, f_z_cap):
     return lo, np.minimum(hi, f_z_cap)
 
 
+def mccormick_rows(slack, f_z_lo, f_z_hi):
+    """The McCormick envelope of ``W = S_z f_z`` per axis, as ``A x <= b``.
+
+    Over ``x = (f_z, S_x, S_y, W_x, W_y)`` with ``|S_z| <= slack`` (m) and
+    ``f_z in [f_z_lo, f_z_hi]`` (N); four rows per axis, x first::
+
+        W >= -s f_z + lo S + s lo ;  W >= s f_z + hi S - s hi
+        W <=  s f_z + lo S - s lo ;  W <= -s f_z + hi S + s hi
+
+    Returns:
+        (A (8, 5), b (8,)).
+    """
+    s, lo, hi = slack, f_z_lo, f_z_hi
+    A = np.zeros((8, 5))
+    for axis in range(2):
+        S, W, r = 1 + axis, 3 + axis, 4 * axis
+        A[r + 0, [0, S, W]] = [-s, lo, -1.0]
+        A[r + 1, [0, S, W]] = [s, hi, -1.0]
+        A[r + 2, [0, S, W]] = [-s, -lo, 1.0]
+        A[r + 3, [0, S, W]] = [s, -hi, 1.0]
+    b = np.tile([-s * lo, s * hi, -s * lo, s * hi], 2)
+    return A, b
+
+
 def qp2_step_matrices(
     rotation, mu, max_normal_force, a, o, p_z, mass, kappa, slack, f_z_lo, f_z_hi
 ):
@@ -353,17 +377,9 @@ def qp2_step_matrices(
     rows = [A_cone @ G]
     upper = [b_cone - A_cone @ h]
     s, lo, hi = slack, f_z_lo, f_z_hi
-    for axis in range(2):
-        S, W = 1 + axis, 3 + axis
-        mc = np.zeros((4, 5))
-        # W >= -s f_z + lo S + s lo ;  W >= s f_z + hi S - s hi
-        # W <=  s f_z + lo S - s lo ;  W <= -s f_z + hi S + s hi
-        mc[0, [0, S, W]] = [-s, lo, -1.0]
-        mc[1, [0, S, W]] = [s, hi, -1.0]
-        mc[2, [0, S, W]] = [-s, -lo, 1.0]
-        mc[3, [0, S, W]] = [s, -hi, 1.0]
-        rows.append(mc)
-        upper.append(np.array([-s * lo, s * hi, -s * lo, s * hi]))
+    mc, mc_upper = mccormick_rows(s, lo, hi)
+    rows.append(mc)
+    upper.append(mc_upper)
     A = np.vstack(rows)
     general_upper = np.concatenate(upper)
     w_bound = s * max(abs(lo), abs(hi))

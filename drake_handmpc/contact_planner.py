@@ -47,6 +47,7 @@ from drake_handmpc.contact_force import (
     FOOT_LOAD_MARGIN,
     FORMULATIONS,
     force_line,
+    mccormick_rows,
     qp1_world_kernel,
     solve_qp2_force_space,
     validate_trajectory,
@@ -393,18 +394,8 @@ def _miqp_blocks(arrays, delta, com, cdd, mass, kappa, formulation, slack, a, o,
                 w = slack * max(abs(lo), abs(hi))
                 x_lo = np.array([lo, -slack, -slack, -w, -w])
                 x_hi = np.array([hi, slack, slack, w, w])
-                mc_G, mc_g = [], []
-                for axis in range(2):
-                    S, W = 1 + axis, 3 + axis
-                    rows = np.zeros((4, 5))
-                    rows[0, [0, S, W]] = [-slack, lo, -1.0]
-                    rows[1, [0, S, W]] = [slack, hi, -1.0]
-                    rows[2, [0, S, W]] = [-slack, -lo, 1.0]
-                    rows[3, [0, S, W]] = [slack, -hi, 1.0]
-                    mc_G.append(rows)
-                    mc_g.append(-np.array([-slack * lo, slack * hi, -slack * lo, slack * hi]))
-                extra_G = np.vstack(mc_G)
-                extra_g = np.concatenate(mc_g)
+                extra_G, mc_upper = mccormick_rows(slack, lo, hi)
+                extra_g = -mc_upper
             cone_G = A_cone @ R.T @ M
             cone_g = A_cone @ R.T @ e - b_cone
             G = np.vstack([cone_G, extra_G])
