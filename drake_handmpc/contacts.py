@@ -286,6 +286,16 @@ def stack_candidates(candidates: Sequence[ContactCandidate] | CandidateArrays) -
     return arrays
 
 
+def validated_candidates(candidates) -> tuple[ContactCandidate, ...]:
+    """``candidates`` as a tuple, or ConfigError naming the first entry that is not a
+    :class:`ContactCandidate` (an empty sequence is allowed: no contact to choose)."""
+    candidates = tuple(candidates)
+    for index, candidate in enumerate(candidates):
+        if not isinstance(candidate, ContactCandidate):
+            raise ConfigError(f"candidates[{index}]={candidate!r} must be a ContactCandidate")
+    return candidates
+
+
 def reachable_mask(candidates, shoulder_position, arm_length: float) -> np.ndarray:
     """(N,) bool: which candidates lie within ``arm_length`` m of the shoulder point.
 

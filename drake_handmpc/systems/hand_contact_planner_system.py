@@ -40,6 +40,7 @@ from drake_handmpc.contacts import (
     reachable_mask,
     stack_candidates,
     time_to_reach,
+    validated_candidates,
 )
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import (
@@ -153,12 +154,8 @@ class HandContactPlannerSystem(LeafSystem):
         enabled: bool = True,
     ):
         super().__init__()
-        candidates = list(candidates)
-        for index, candidate in enumerate(candidates):
-            if not isinstance(candidate, ContactCandidate):
-                raise ConfigError(f"candidates[{index}]={candidate!r} must be a ContactCandidate")
-        self._candidates = tuple(candidates)
-        self._arrays = stack_candidates(self._candidates) if candidates else None
+        self._candidates = validated_candidates(candidates)
+        self._arrays = stack_candidates(self._candidates) if self._candidates else None
         self._config = (config or ContactPlannerConfig()).validate()
         self._robot = (robot or RobotConfig()).validate()
         self._mpc_period = require_positive("mpc_period_s", mpc_period_s)

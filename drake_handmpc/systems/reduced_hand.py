@@ -27,8 +27,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_handmpc.contacts import ContactCandidate
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.contacts import ContactCandidate, validated_candidates
 from drake_handmpc.systems.hand_contact_planner_system import HandMode
 from drake_handmpc.validation import (
     require_finite_array,
@@ -74,11 +73,7 @@ class ReducedHand(LeafSystem):
                  arm_length: float = 0.75, contact_tolerance: float = 0.01,
                  force_time_constant: float = 0.02, period_s: float = 0.001):
         super().__init__()
-        candidates = list(candidates)
-        for index, candidate in enumerate(candidates):
-            if not isinstance(candidate, ContactCandidate):
-                raise ConfigError(f"candidates[{index}]={candidate!r} must be a ContactCandidate")
-        self._candidates = tuple(candidates)
+        self._candidates = validated_candidates(candidates)
         self._speed = require_positive("hand_speed", hand_speed)
         self._arm = require_positive("arm_length", arm_length)
         self._tolerance = require_positive("contact_tolerance", contact_tolerance)
