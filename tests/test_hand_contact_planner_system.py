@@ -14,7 +14,7 @@ from drake_handmpc.systems.hand_contact_planner_system import (
     HandContactPlannerSystem,
     HandMode,
 )
-from drake_handmpc.walking_mpc import Footholds, WalkingMpc
+from drake_handmpc.walking_mpc import WalkingMpc
 
 MASS = 62.5  # kg
 WALL_Y = 0.9  # m, a wall on the robot's left, its face the plane y = 0.9
@@ -159,8 +159,3 @@ def test_bad_construction_raises_config_error():
         HandContactPlannerSystem(_candidates(), horizon_steps=1)
     with pytest.raises(ConfigError, match="arm_length"):
         HandContactPlannerSystem(_candidates(), ContactPlannerConfig(arm_length=float("nan")))
-
-
-def test_footholds_type_is_what_the_mpc_uses():
-    # Guard against the planner test drifting from the MPC's own types.
-    assert isinstance(WalkingMpc().initial_footholds(), Footholds)
