@@ -159,3 +159,25 @@ def test_bad_construction_raises_config_error():
         HandContactPlannerSystem(_candidates(), horizon_steps=1)
     with pytest.raises(ConfigError, match="arm_length"):
         HandContactPlannerSystem(_candidates(), ContactPlannerConfig(arm_length=float("nan")))
+
+
+def test_a_non_finite_plan_never_crashes_the_planner():
+    # A plan with a NaN CoM acceleration (as a broken upstream solve could give): the
+    # MIQP and the contact QP refuse it with ConfigError, and the system records it
+    # instead of raising.
+    system = _system()
+    context = system.CreateDefaultContext()
+    good = _plan_with_slack(-0.03, start_step=8)  # 8 steps: the near candidate's reach time
+    broken = replace(good, com_acceleration=np.full_like(good.com_acceleration, np.nan))
+    _fix_inputs(system, context, broken, hand=(0, 0.3, 0.75), contact=False)
+    s = _tick(system, context, 0.0)
+    assert s.mode == HandMode.IDLE and s.last_status == "invalid_plan"
+    assert np.all(np.isfinite(s.hand_force_desired))
+    # In contact with a good plan first, then the broken one: zero force, counted.
+    _fix_inputs(system, context, good, hand=(0, 0.3, 0.75), contact=False)
+    s = _tick(system, context, 0.01)
+    assert s.mode == HandMode.REACHING
+    _fix_inputs(system, context, broken, hand=s.hand_target, contact=True)
+    s = _tick(system, context, 0.02)
+    assert s.mode == HandMode.IN_CONTACT and s.last_status == "invalid_plan"
+    assert np.all(s.hand_force_desired == 0.0) and s.force_infeasible == 1

@@ -316,13 +316,19 @@ class HandContactPlannerSystem(LeafSystem):
 
     def _choose(self, s: PlannerState, t, plan: WalkingPlan, reachable, steps) -> PlannerState:
         config = self._config
-        result = plan_contact(
-            self._arrays, plan.slack, plan.com_position, plan.com_acceleration[:, :2],
-            mass=self._robot.mass_kg, kappa=config.kappa, formulation=config.formulation,
-            method=config.method, zmp_slack_bound=config.zmp_slack_bound,
-            reachable=reachable, reach_steps=steps,
-            max_branch_and_bound_nodes=config.max_branch_and_bound_nodes,
-        )
+        try:
+            result = plan_contact(
+                self._arrays, plan.slack, plan.com_position, plan.com_acceleration[:, :2],
+                mass=self._robot.mass_kg, kappa=config.kappa, formulation=config.formulation,
+                method=config.method, zmp_slack_bound=config.zmp_slack_bound,
+                reachable=reachable, reach_steps=steps,
+                max_branch_and_bound_nodes=config.max_branch_and_bound_nodes,
+            )
+        except ConfigError as error:
+            # A malformed plan (e.g. non-finite numbers from a failed upstream solve) must
+            # not end the simulation: no choice this tick, and the reason is recorded.
+            return replace(s, miqp_solves=s.miqp_solves + 1, last_status="invalid_plan",
+                           last_reason=str(error))
         s = replace(s, miqp_solves=s.miqp_solves + 1, miqp_time_s=result.solve_time_s,
                     last_status=result.status, last_reason=result.reason)
         if result.index is None:
@@ -342,11 +348,19 @@ class HandContactPlannerSystem(LeafSystem):
         cdd = plan.com_acceleration[k:k + 1, :2]
         if not np.all(np.isfinite(com)) or com[2] <= 0.0:
             com = plan.com_position[k]
-        result = solve_contact_force(
-            candidate, delta, com[None, :], cdd, mass=self._robot.mass_kg,
-            kappa=self._config.kappa, formulation=self._config.formulation,
-            zmp_slack_bound=self._config.zmp_slack_bound,
-        )
+        try:
+            result = solve_contact_force(
+                candidate, delta, com[None, :], cdd, mass=self._robot.mass_kg,
+                kappa=self._config.kappa, formulation=self._config.formulation,
+                zmp_slack_bound=self._config.zmp_slack_bound,
+            )
+        except ConfigError as error:
+            # Same policy as the MIQP: a malformed plan gives zero force, counted.
+            return replace(
+                s, hand_target=candidate.position.copy(), hand_force_desired=np.zeros(3),
+                reach_delay_steps=0, force_solves=s.force_solves + 1,
+                force_infeasible=s.force_infeasible + 1, last_status="invalid_plan",
+                last_reason=str(error))
         force = result.forces[0] if result.feasible[0] else np.zeros(3)
         if not np.all(np.isfinite(force)):
             force = np.zeros(3)
