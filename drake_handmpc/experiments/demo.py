@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -211,6 +210,7 @@ def run(args) -> int:
     import time
 
     from drake_handmpc.closed_loop import run_closed_loop
+    from drake_handmpc.experiments import humanoid_runs
 
     start = time.perf_counter()
     scenario = make_scenario(scenario_file=args.scenario, scenario_name=args.scenario_name,
@@ -227,14 +227,9 @@ def run(args) -> int:
           f"{summary['push_start_s']:.2f} s; {summary['sim_time_s']:.2f} s simulated in "
           f"{summary['wall_time_s']:.1f} s (real-time factor "
           f"{summary['real_time_factor']:.2f}), {total:.1f} s in all")
-    for key in ("fell", "fall_time_s", "chosen_contact", "contact_time_s", "max_hand_force_n",
-                "hand_force_rms_error_n", "qp_failures", "mpc_failures"):
-        value = summary.get(key)
-        if isinstance(value, float) and math.isfinite(value):
-            value = f"{value:.4g}"
-        print(f"  {key}: {value}")
-    if summary["error"]:
-        print(f"  error: {summary['error']}")
+    humanoid_runs.print_summary(summary, (
+        "fell", "fall_time_s", "chosen_contact", "contact_time_s", "max_hand_force_n",
+        "hand_force_rms_error_n", "qp_failures", "mpc_failures"))
     print(f"  wrote {len(paths)} files into {out}")
     # Exit status: 0 when the run did what it is for (with the hand: stay up; --no-hand:
     # the comparison run, whose fall is the expected outcome).

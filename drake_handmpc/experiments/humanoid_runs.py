@@ -258,6 +258,17 @@ def write_outputs(log, summary: dict, out: Path) -> list[Path]:
     return paths
 
 
+def print_summary(summary: dict, keys) -> None:
+    """Prints ``keys`` of a run summary one per line (floats to 4 digits), then its error."""
+    for key in keys:
+        value = summary.get(key)
+        if isinstance(value, float) and math.isfinite(value):
+            value = f"{value:.4g}"
+        print(f"  {key}: {value}")
+    if summary["error"]:
+        print(f"  error: {summary['error']}")
+
+
 def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dict:
     """Runs ``scenario`` once per hand-force mode; writes each into ``out/<mode>`` and
     ``out/hand_force_modes.png``; returns ``{mode: summary}``."""
@@ -329,14 +340,8 @@ def run(args) -> int:
     print(f"{name}: scenario {scenario.name!r}, {summary['sim_time_s']:.2f} s simulated "
           f"in {summary['wall_time_s']:.1f} s (real-time factor "
           f"{summary['real_time_factor']:.2f})")
-    for key in ("fell", "com_tracking_rms_m", "footstep_error_max_m", "hand_force_rms_error_n",
-                "hand_normal_force_error_max_ratio", "hand_tangential_over_normal_max",
-                "qp_failures", "mpc_failures"):
-        value = summary.get(key)
-        if isinstance(value, float) and math.isfinite(value):
-            value = f"{value:.4g}"
-        print(f"  {key}: {value}")
-    if summary["error"]:
-        print(f"  error: {summary['error']}")
+    print_summary(summary, ("fell", "com_tracking_rms_m", "footstep_error_max_m",
+                            "hand_force_rms_error_n", "hand_normal_force_error_max_ratio",
+                            "hand_tangential_over_normal_max", "qp_failures", "mpc_failures"))
     print(f"  wrote {len(paths)} files into {args.out}")
     return 1 if summary["fell"] else 0

@@ -237,6 +237,7 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import EventStatus
 
+    from drake_handmpc.experiments.lipm_walk import logged_signals
     from drake_handmpc.lipm import delta_zmp
 
     wall = wall or default_wall()
@@ -282,11 +283,7 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
         if status.reason() == status.ReturnReason.kReachedTerminationCondition:
             break
     plan_list = [plans[key] for key in sorted(plans)]
-    log = {}
-    for name, logger in handles.loggers.items():
-        data = logger.FindLog(root)
-        log["times_s"] = data.sample_times().copy()
-        log[name] = data.data().T.copy()
+    log = logged_signals(handles.loggers, root)
     com = log["com_state"]
     com_xyz = np.column_stack([com[:, :2], np.full(len(com), robot.com_height_m)])
     log["hand_zmp_shift"] = delta_zmp(robot.mass_kg, com_xyz, log["com_desired"][:, 6:8],

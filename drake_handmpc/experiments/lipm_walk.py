@@ -167,6 +167,16 @@ def build_lipm_walk_diagram(**kwargs):
     return diagram, handles
 
 
+def logged_signals(loggers: dict, root_context) -> dict:
+    """``{"times_s": (T,), name: (T, n)}`` from named VectorLogSinks sampled at one period."""
+    log = {}
+    for name, logger in loggers.items():
+        data = logger.FindLog(root_context)
+        log["times_s"] = data.sample_times().copy()
+        log[name] = data.data().T.copy()
+    return log
+
+
 def conservative_violation(zmp_xy, foot_state, robot: RobotConfig, scale: float) -> np.ndarray:
     """(T,) distance (m) of each logged ZMP from the conservative support region.
 
@@ -244,11 +254,7 @@ def run_lipm_walk(
         plans[round(plan.start_time_s / period)] = plan
     simulator.AdvanceTo(duration_s)
     plan_list = [plans[key] for key in sorted(plans)]
-    log = {}
-    for name, logger in handles.loggers.items():
-        data = logger.FindLog(root)
-        log["times_s"] = data.sample_times().copy()
-        log[name] = data.data().T.copy()
+    log = logged_signals(handles.loggers, root)
     log["zmp_violation_m"] = conservative_violation(
         log["zmp"], log["foot_state"], robot, mpc.support_polygon_scale
     )
