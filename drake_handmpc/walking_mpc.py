@@ -288,6 +288,7 @@ def other_side(side: str) -> str:
 
 _INFINITY = 1e20
 """Stands for an absent bound; finite so no solver sees inf arithmetic."""
+_BELOW_ONE = float(np.nextafter(1.0, 0.0))  # the largest gait phase
 
 
 @dataclass(frozen=True)
@@ -515,10 +516,21 @@ class WalkingMpc:
             "stance_side": stance,
             "swing_side": other_side(stance),
             "in_double_support": bool(elapsed < nd * T - 1e-9),
-            "gait_phase": float(min(max(elapsed / cycle_time, 0.0), np.nextafter(1.0, 0.0))),
+            "gait_phase": float(min(max(elapsed / cycle_time, 0.0), _BELOW_ONE)),
             "liftoff_time_s": liftoff,
             "touchdown_time_s": touchdown,
         }
+
+    def gait_clock(self, time_s: float) -> tuple[int, bool, float]:
+        """``(cycle, in_double_support, gait_phase)`` of :meth:`gait_state`, for a
+        finite ``time_s`` (s) the caller has checked: the 1 kHz footstep port's
+        per-tick part, in scalar arithmetic (no dict, no validation)."""
+        cycle_time = self._cycle_ticks * self._T
+        gait_time = time_s - self._offset * self._T
+        q = max(0, math.floor(gait_time / cycle_time + 1e-9))
+        elapsed = gait_time - q * cycle_time
+        phase = min(max(elapsed / cycle_time, 0.0), _BELOW_ONE)
+        return q, elapsed < self._double_ticks * self._T - 1e-9, phase
 
     # --------------------------------------------------------------- structures
     def _build_phase(self, r0: int, terminal: bool, soft: bool = False) -> _PhaseStructure:

@@ -8,7 +8,6 @@ stores the plan in abstract state; the output ports only read the stored plan.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -280,14 +279,19 @@ class WalkingMpcSystem(LeafSystem):
     def _calc_footstep_plan(self, context, output):
         time_s = context.get_time()
         memory = self._memory(context)
-        gait = self._mpc.gait_state(time_s)
+        cycle, in_double_support, gait_phase = self._mpc.gait_clock(time_s)
         memo = self._footstep_memo.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
-        key = (gait["cycle"], gait["in_double_support"])
+        key = (cycle, in_double_support)
         if memo.memory is not memory or memo.key != key:
             memo.memory, memo.key = memory, key
             memo.plan = self._footstep_plan_at(time_s, memory)
-        output.set_value(dataclasses.replace(
-            memo.plan, time_s=float(time_s), gait_phase=gait["gait_phase"]))
+        # The positional constructor, not dataclasses.replace: 2x cheaper at 1 kHz.
+        plan = memo.plan
+        output.set_value(FootstepPlan(
+            time_s, plan.stance_side, plan.stance_position_xy, plan.swing_side,
+            plan.swing_start_xy, plan.in_double_support, plan.next_footstep,
+            plan.liftoff_time_s, plan.touchdown_time_s, gait_phase,
+        ))
 
     def _footstep_plan_at(self, time_s: float, memory: _MpcMemory) -> FootstepPlan:
         gait = self._mpc.gait_state(time_s)
