@@ -315,8 +315,9 @@ class WholeBodyController(LeafSystem):
             total += float(hand_target.sum() + f_desired.sum() + f_measured.sum()
                            + normal.sum())
         inputs_ok = math.isfinite(total)
-        q = np.array(x[: self._nq])
-        v = np.array(x[self._nq:])
+        x = np.array(x)  # one private copy; q and v are views of it
+        q = x[: self._nq]
+        v = x[self._nq:]
         if inputs_ok and self._quaternion_start is not None:
             quaternion = q[self._quaternion_start: self._quaternion_start + 4]
             norm = math.sqrt(quaternion @ quaternion)
@@ -331,8 +332,8 @@ class WholeBodyController(LeafSystem):
         timing[0] = t0 - t_enter
         if inputs_ok:
             kin = scratch.kin
-            compute_kinematics(self._plant, scratch.plant_context, self._frames, kin, q, v,
-                               with_hand=mode != HandMode.IDLE)
+            compute_kinematics(self._plant, scratch.plant_context, self._frames, kin,
+                               with_hand=mode != HandMode.IDLE, x=x)
             t1 = time.perf_counter()
             phase = task_lib.support_phase_from_plan(plan)
             self._update_swing_memory(phase, kin, swing_memory)
@@ -448,12 +449,13 @@ class WholeBodyController(LeafSystem):
         ))
         heading = 0.5 * (task_lib.yaw_of(kin.R_WS[0]) + task_lib.yaw_of(kin.R_WS[1]))
         R_heading = task_lib.yaw_rotation(heading)
-        a_pelvis = task_lib.orientation_acceleration(
-            kin.R_WP, kin.w_WP, R_heading, config.pelvis_kp, config.pelvis_kd)
-        if self._pelvis_fixed:
-            stack.set_targets(self._pelvis_row, a_pelvis - kin.Jdv_pelvis)
+        if self._pelvis_fixed:  # the shortcut's pelvis bias Jdot v is zero
+            stack.set_targets(self._pelvis_row, task_lib.orientation_acceleration(
+                kin.R_WP, kin.w_WP, R_heading, config.pelvis_kp, config.pelvis_kd))
         else:
-            stack.add(kin.J_pelvis, kin.Jdv_pelvis, a_pelvis, config.pelvis_weight)
+            task_lib.add_orientation_task(
+                stack, kin.J_pelvis, kin.Jdv_pelvis, kin.R_WP, kin.w_WP, R_heading,
+                config.pelvis_kp, config.pelvis_kd, config.pelvis_weight)
         task_lib.add_com_task(stack, kin, com_desired, config)
         if phase.swing_foot is not None:
             base = phase.swing_foot * _SWING_STRIDE

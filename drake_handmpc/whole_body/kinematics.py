@@ -50,6 +50,7 @@ class RobotFrames:
         pelvis_angular_jacobian: (3, nv) the pelvis' angular-velocity Jacobian when
             ``centroidal_shortcut`` (it then selects the base rotation velocities), else
             None.
+        world_frame: the plant's world frame (looked up once, not per tick).
     """
 
     model_instance: object
@@ -69,6 +70,7 @@ class RobotFrames:
     centroidal_shortcut: bool
     gravity_W: np.ndarray
     pelvis_angular_jacobian: np.ndarray | None = None
+    world_frame: object = None
 
     @staticmethod
     def from_plant(plant, sole_corners_S, hand: str = "right",
@@ -160,6 +162,7 @@ class RobotFrames:
             centroidal_shortcut=bool(shortcut),
             gravity_W=gravity,
             pelvis_angular_jacobian=pelvis_jacobian,
+            world_frame=plant.world_frame(),
         )
 
 
@@ -266,22 +269,29 @@ _ZERO3 = np.zeros(3)
 
 
 def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinematics,
-                       q=None, v=None, with_hand: bool = True) -> None:
+                       q=None, v=None, with_hand: bool = True, x=None) -> None:
     """Fills ``out`` from ``plant_context``.
 
     Args:
         plant: the finalized MultibodyPlant.
-        plant_context: its context. If ``q`` and ``v`` are given they are set here,
-            otherwise the context's state is used as it is.
+        plant_context: its context. If ``x`` or both ``q`` and ``v`` are given they are
+            set here, otherwise the context's state is used as it is.
         frames: handles from ``RobotFrames.from_plant``.
         out: buffers from ``TickKinematics.allocate``; overwritten.
         q, v: optional positions and velocities (already validated finite), rad, m, m/s.
         with_hand: also the palm quantities (skip them while the hand is idle; they are
             then left as they were).
+        x: optional ``[q; v]`` (already validated finite), set with one call (the 1 kHz
+            controller's path); takes precedence over ``q`` and ``v``.
     """
     kV = JacobianWrtVariable.kV
-    world = plant.world_frame()
-    if q is None or v is None:
+    world = frames.world_frame if frames.world_frame is not None else plant.world_frame()
+    if x is not None:
+        nq = out.q.shape[0]
+        out.q[:] = x[:nq]
+        out.v[:] = x[nq:]
+        plant.SetPositionsAndVelocities(plant_context, x)
+    elif q is None or v is None:
         out.q[:] = plant.GetPositions(plant_context)
         out.v[:] = plant.GetVelocities(plant_context)
     else:

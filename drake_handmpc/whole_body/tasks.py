@@ -53,6 +53,17 @@ class TaskStack:
         self.w[start:stop] = weight
         self.rows = stop
 
+    def add_residual(self, J: np.ndarray, residual, weight: float) -> None:
+        """Appends rows ``J vdot ~= residual`` (``residual = a_des - Jdot v``, a sequence)."""
+        k = J.shape[0]
+        start, stop = self.rows, self.rows + k
+        if stop > self.J.shape[0]:
+            raise ConfigError(f"TaskStack holds {self.J.shape[0]} rows, asked for {stop}")
+        self.J[start:stop] = J
+        self.r[start:stop] = residual
+        self.w[start:stop] = weight
+        self.rows = stop
+
     def fix(self) -> None:
         """Declares the rows added so far fixed: J and w constant from now on."""
         k = self.rows
@@ -62,7 +73,7 @@ class TaskStack:
 
     def set_targets(self, start: int, residual: np.ndarray) -> None:
         """Refreshes ``r`` of fixed rows ``start ..`` (``a_des - Jdot v``)."""
-        stop = start + residual.shape[0]
+        stop = start + len(residual)
         if stop > self.fixed_rows:
             raise ConfigError(f"rows {start}..{stop} are not all fixed ({self.fixed_rows})")
         self.r[start:stop] = residual
@@ -73,13 +84,18 @@ def rotation_error(R_ref: np.ndarray, R: np.ndarray) -> np.ndarray:
 
     ``R_ref = exp(skew(e)) R``; robust near 0 and accurate up to angles just below pi.
     """
+    return np.array(_rotation_error3(R_ref, R))
+
+
+def _rotation_error3(R_ref: np.ndarray, R: np.ndarray) -> tuple:
+    """``rotation_error`` as three floats (the 1 kHz path: no small-array numpy ops)."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = (R_ref @ R.T).tolist()
     cos_angle = min(1.0, max(-1.0, 0.5 * (r00 + r11 + r22 - 1.0)))
     angle = math.acos(cos_angle)
     sin_angle = math.sin(angle)
     # angle ~ 0: e ~ vee(R_err - R_err^T) / 2; otherwise scaled to the angle.
     scale = 0.5 if sin_angle < 1e-9 else 0.5 * (angle / sin_angle)
-    return np.array([(r21 - r12) * scale, (r02 - r20) * scale, (r10 - r01) * scale])
+    return (r21 - r12) * scale, (r02 - r20) * scale, (r10 - r01) * scale
 
 
 def yaw_rotation(yaw: float) -> np.ndarray:
@@ -119,6 +135,11 @@ class SwingTrajectory:
 
     def evaluate(self, t: float):
         """Position (3,), velocity, acceleration, yaw, yaw rate, yaw acceleration at t."""
+        p, v, a, yaw, dyaw, ddyaw = self.evaluate_floats(t)
+        return np.array(p), np.array(v), np.array(a), yaw, dyaw, ddyaw
+
+    def evaluate_floats(self, t: float):
+        """``evaluate`` with the three vectors as lists of floats (the 1 kHz path)."""
         duration = self.t_end - self.t_start
         if not duration > 0.0:
             raise ConfigError(f"swing duration={duration!r} s must be > 0")
@@ -134,11 +155,12 @@ class SwingTrajectory:
             ddb = 64.0 * (6.0 * u * w**3 - 18.0 * u**2 * w**2 + 6.0 * u**3 * w) / duration**2
         else:
             ds = dds = db = ddb = 0.0
-        start = np.asarray(self.p_start, dtype=float)
-        delta = np.asarray(self.p_end, dtype=float) - start
-        p = start + delta * s
-        v = delta * ds
-        a = delta * dds
+        start = np.asarray(self.p_start, dtype=float).tolist()
+        delta = [end - begin for end, begin in zip(
+            np.asarray(self.p_end, dtype=float).tolist(), start, strict=True)]
+        p = [begin + d * s for begin, d in zip(start, delta, strict=True)]
+        v = [d * ds for d in delta]
+        a = [d * dds for d in delta]
         apex = self.apex_height
         p[2] += apex * b
         v[2] += apex * db
@@ -200,22 +222,38 @@ def pd_acceleration(a_ref, x_ref, x, v_ref, v, kp: float, kd: float) -> np.ndarr
     return a_ref + kp * (x_ref - x) + kd * (v_ref - v)
 
 
+# The per-tick tasks below work on 3-vectors as Python floats: in the closed loop each
+# small-array numpy operation costs microseconds (measured: a 3-vector PD law 7.5 us as
+# numpy ops, 3.3 us as floats, on the first call after a plant step).
+
+
+def _pd3_residual(a_ref, x_ref, x, v_ref, v, kp: float, kd: float, jdv) -> list:
+    """``a_ref + kp (x_ref - x) + kd (v_ref - v) - jdv`` for 3-sequences, as floats."""
+    return [a + kp * (xr - xi) + kd * (vr - vi) - j
+            for a, xr, xi, vr, vi, j in zip(a_ref, x_ref, x, v_ref, v, jdv, strict=True)]
+
+
 def add_com_task(stack: TaskStack, kin, com_desired: np.ndarray, config) -> np.ndarray:
     """CoM tracking of the Stage-1 plan (9: position m, velocity m/s, acceleration m/s^2).
 
     Returns the commanded CoM acceleration (3,), m/s^2.
     """
-    a_des = pd_acceleration(
-        com_desired[6:9], com_desired[0:3], kin.p_WCcm, com_desired[3:6], kin.v_WCcm,
-        config.com_kp, config.com_kd,
-    )
-    stack.add(kin.J_com, kin.Jdv_com, a_des, config.com_weight)
-    return a_des
+    desired = com_desired.tolist()
+    jdv = kin.Jdv_com.tolist()
+    residual = _pd3_residual(desired[6:9], desired[0:3], kin.p_WCcm.tolist(), desired[3:6],
+                             kin.v_WCcm.tolist(), config.com_kp, config.com_kd, jdv)
+    stack.add_residual(kin.J_com, residual, config.com_weight)
+    return np.array([r + j for r, j in zip(residual, jdv, strict=True)])
+
+
+def _orientation3(R, w, R_ref, kp: float, kd: float) -> list:
+    """``kp e(R_ref, R) - kd w`` as three floats (w a 3-sequence)."""
+    return [kp * e - kd * wi for e, wi in zip(_rotation_error3(R_ref, R), w, strict=True)]
 
 
 def orientation_acceleration(R, w, R_ref, kp, kd, w_ref=None, dw_ref=None) -> np.ndarray:
     """``dw_ref + kp e(R_ref, R) + kd (w_ref - w)`` (3,), rad/s^2, world frame."""
-    a_des = kp * rotation_error(R_ref, R) - kd * w
+    a_des = np.array(_orientation3(R, w.tolist(), R_ref, kp, kd))
     if w_ref is not None:
         a_des += kd * w_ref
     if dw_ref is not None:
@@ -226,6 +264,10 @@ def orientation_acceleration(R, w, R_ref, kp, kd, w_ref=None, dw_ref=None) -> np
 def add_orientation_task(stack: TaskStack, J_w, Jdv_w, R, w, R_ref, kp, kd, weight,
                          w_ref=None, dw_ref=None) -> None:
     """Angular rows: ``dw_ref + kp e(R_ref, R) + kd (w_ref - w)``, world frame."""
+    if w_ref is None and dw_ref is None:
+        a_des = _orientation3(R, w.tolist(), R_ref, kp, kd)
+        stack.add_residual(J_w, [a - j for a, j in zip(a_des, Jdv_w.tolist(), strict=True)], weight)
+        return
     a_des = orientation_acceleration(R, w, R_ref, kp, kd, w_ref, dw_ref)
     stack.add(J_w, Jdv_w, a_des, weight)
 
@@ -233,17 +275,19 @@ def add_orientation_task(stack: TaskStack, J_w, Jdv_w, R, w, R_ref, kp, kd, weig
 def add_swing_task(stack: TaskStack, kin, foot: int, trajectory: SwingTrajectory, t: float,
                    config) -> None:
     """6-row spatial tracking of the swing sole along ``trajectory`` at time t (s)."""
-    p, v, a, yaw, dyaw, ddyaw = trajectory.evaluate(t)
-    J = kin.J_feet[foot]
-    Jdv = kin.Jdv_feet[foot]
-    V = kin.V_WS[foot]
+    p, v, a, yaw, dyaw, ddyaw = trajectory.evaluate_floats(t)
+    jdv = kin.Jdv_feet[foot].tolist()
+    V = kin.V_WS[foot].tolist()
     kp, kd = config.swing_kp, config.swing_kd
-    a_des = np.empty(6)
     # Angular: [0, 0, ddyaw] + kp e(Rz(yaw), R_WS) + kd ([0, 0, dyaw] - w_WS).
-    a_des[:3] = kp * rotation_error(yaw_rotation(yaw), kin.R_WS[foot]) - kd * V[:3]
-    a_des[2] += ddyaw + kd * dyaw
-    a_des[3:] = pd_acceleration(a, p, kin.p_WS[foot], v, V[3:], kp, kd)
-    stack.add(J, Jdv, a_des, config.swing_weight)
+    angular = _orientation3(kin.R_WS[foot], V[:3], yaw_rotation(yaw), kp, kd)
+    angular[2] += ddyaw + kd * dyaw
+    residual = [ai - j for ai, j in zip(angular, jdv[:3], strict=True)]
+    residual += _pd3_residual(a, p, kin.p_WS[foot].tolist(), v, V[3:], kp, kd, jdv[3:])
+    stack.add_residual(kin.J_feet[foot], residual, config.swing_weight)
+
+
+_ZEROS3 = (0.0, 0.0, 0.0)
 
 
 def add_hand_task(stack: TaskStack, kin, p_target: np.ndarray, config,
@@ -253,10 +297,10 @@ def add_hand_task(stack: TaskStack, kin, p_target: np.ndarray, config,
     ``kp`` (1/s^2) overrides ``config.hand_kp`` (e.g. ``hand_contact_kp`` in contact).
     """
     kp = config.hand_kp if kp is None else kp
-    a_des = pd_acceleration(
-        np.zeros(3), p_target, kin.p_WH, np.zeros(3), kin.v_WH, kp, config.hand_kd
-    )
-    stack.add(kin.J_hand, kin.Jdv_hand, a_des, config.hand_weight)
+    residual = _pd3_residual(_ZEROS3, np.asarray(p_target, dtype=float).tolist(),
+                             kin.p_WH.tolist(), _ZEROS3, kin.v_WH.tolist(), kp, config.hand_kd,
+                             kin.Jdv_hand.tolist())
+    stack.add_residual(kin.J_hand, residual, config.hand_weight)
 
 
 def posture_acceleration(kin, q_index: np.ndarray, v_index: np.ndarray,
