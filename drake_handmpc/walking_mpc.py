@@ -235,29 +235,53 @@ class WalkingPlan:
         Integrates the piecewise-constant jerk exactly; before the start it
         returns the initial state, after the horizon it continues with zero jerk.
         """
-        # Scalar arithmetic on purpose: the whole-body controller evaluates this every
-        # 1 kHz tick, where numpy's per-call overhead on 2-vectors dominated.
+        return np.array(self.com_state_flat(time_s)).reshape(3, 3)
+
+    def com_state_flat(self, time_s: float) -> list:
+        """``com_state_at(time_s)`` flattened row by row: 9 floats ``[p; v; a]``.
+
+        Scalar arithmetic on segment knots made once per plan (``_segment_knots``):
+        the whole-body controller evaluates this every 1 kHz tick, where numpy's
+        per-call overhead on 2-vectors dominated.
+        """
+        knots = self.__dict__.get("_knots")
+        if knots is None:
+            knots = self._segment_knots()
         T = self.period_s
         elapsed = max(0.0, float(time_s) - self.start_time_s)
-        state = self.initial_com_state.copy()
-        N = self.horizon_steps
-        full = min(math.floor(elapsed / T + 1e-9), N)
-        if full > 0:
-            (px, py) = self.com_position[full - 1, :2].tolist()
-            (vx, vy) = self.com_velocity[full - 1, :2].tolist()
-            (ax, ay) = self.com_acceleration[full - 1, :2].tolist()
-        else:
-            (px, py), (vx, vy), (ax, ay) = state[:, :2].tolist()
+        full = min(math.floor(elapsed / T + 1e-9), len(knots) - 1)
+        px, py, vx, vy, ax, ay, jx, jy = knots[full]
+        pz, vz, az = self.__dict__["_z_column"]
         tau = elapsed - full * T
-        jx, jy = self.com_jerk_xy[full].tolist() if full < N else (0.0, 0.0)
         half_tau2, sixth_tau3 = tau * tau / 2.0, tau**3 / 6.0
-        state[0, 0] = px + vx * tau + ax * half_tau2 + jx * sixth_tau3
-        state[0, 1] = py + vy * tau + ay * half_tau2 + jy * sixth_tau3
-        state[1, 0] = vx + ax * tau + jx * half_tau2
-        state[1, 1] = vy + ay * tau + jy * half_tau2
-        state[2, 0] = ax + jx * tau
-        state[2, 1] = ay + jy * tau
-        return state
+        return [
+            px + vx * tau + ax * half_tau2 + jx * sixth_tau3,
+            py + vy * tau + ay * half_tau2 + jy * sixth_tau3,
+            pz,
+            vx + ax * tau + jx * half_tau2,
+            vy + ay * tau + jy * half_tau2,
+            vz,
+            ax + jx * tau,
+            ay + jy * tau,
+            az,
+        ]
+
+    def _segment_knots(self) -> list:
+        """Per jerk segment k = 0..N: ``(p, v, a)`` xy at its start and its jerk (zero
+        after the horizon), as floats; cached on the (frozen) plan."""
+        N = self.horizon_steps
+        starts = np.vstack([
+            np.hstack([self.initial_com_state[:, :2].reshape(-1)]),
+            np.hstack([self.com_position[:, :2], self.com_velocity[:, :2],
+                       self.com_acceleration[:, :2]]),
+        ])  # (N + 1, 6): px py vx vy ax ay
+        jerk = np.vstack([self.com_jerk_xy, np.zeros((1, 2))])
+        knots = [tuple(row) for row in np.hstack([starts, jerk]).tolist()]
+        if len(knots) != N + 1:
+            raise ConfigError(f"plan arrays hold {len(knots) - 1} samples, expected {N}")
+        object.__setattr__(self, "_z_column", tuple(self.initial_com_state[:, 2].tolist()))
+        object.__setattr__(self, "_knots", knots)
+        return knots
 
 
 @dataclass(frozen=True)

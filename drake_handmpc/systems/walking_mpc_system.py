@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -26,23 +26,21 @@ from drake_handmpc.walking_mpc import (
 )
 
 
-class _FootstepMemo:
-    """Scratch of ``_calc_footstep_plan``: the last FootstepPlan and what it was built from."""
-
-    def __init__(self):
-        self.memory = None  # the _MpcMemory object the plan was built from
-        self.key = None  # (gait cycle, in double support)
-        self.plan = None
-
-
 @dataclass(frozen=True)
 class _MpcMemory:
-    """The system's abstract state: the stored plan and the landed footholds."""
+    """The system's abstract state: the stored plan and the landed footholds.
+
+    ``footstep_plans`` memoizes the footstep port's time-independent part per gait key
+    ``(cycle, in_double_support)``: a pure function of this memory and the key, filled
+    on first use (the port is read every 1 kHz tick; the key changes a few times per
+    gait cycle). A copied state copies the memo with it; it never changes a result.
+    """
 
     plan: WalkingPlan
     footholds: Footholds
     solves: int
     failures: int
+    footstep_plans: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 class WalkingMpcSystem(LeafSystem):
@@ -132,19 +130,6 @@ class WalkingMpcSystem(LeafSystem):
             description="walking_mpc_solver",
             value_producer=ValueProducer(
                 allocate=lambda: AbstractValue.Make(copy.deepcopy(self._mpc)),
-                calc=lambda context, value: None,
-            ),
-            prerequisites_of_calc={self.nothing_ticket()},
-        )
-        # Per-context memo of the footstep plan's time-independent part: inside one gait
-        # phase (same stored plan, cycle and support) only time_s and gait_phase change,
-        # and the controller reads this port every 1 kHz tick. Never invalidated by
-        # Drake (nothing_ticket): the memo checks its own key, so a stale or copied
-        # memo costs one recomputation, never a wrong answer.
-        self._footstep_memo = self.DeclareCacheEntry(
-            description="footstep_plan_memo",
-            value_producer=ValueProducer(
-                allocate=lambda: AbstractValue.Make(_FootstepMemo()),
                 calc=lambda context, value: None,
             ),
             prerequisites_of_calc={self.nothing_ticket()},
@@ -266,9 +251,8 @@ class WalkingMpcSystem(LeafSystem):
 
     # ----------------------------------------------------------------- outputs
     def _calc_com_desired(self, context, output):
-        plan = self._memory(context).plan
-        state = plan.com_state_at(context.get_time())
-        output.SetFromVector(state.reshape(-1))
+        output.get_mutable_value()[:] = self._memory(context).plan.com_state_flat(
+            context.get_time())
 
     def _calc_plan(self, context, output):
         output.set_value(self._memory(context).plan)
@@ -280,13 +264,11 @@ class WalkingMpcSystem(LeafSystem):
         time_s = context.get_time()
         memory = self._memory(context)
         cycle, in_double_support, gait_phase = self._mpc.gait_clock(time_s)
-        memo = self._footstep_memo.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
-        key = (cycle, in_double_support)
-        if memo.memory is not memory or memo.key != key:
-            memo.memory, memo.key = memory, key
-            memo.plan = self._footstep_plan_at(time_s, memory)
+        plan = memory.footstep_plans.get((cycle, in_double_support))
+        if plan is None:
+            plan = self._footstep_plan_at(time_s, memory)
+            memory.footstep_plans[(cycle, in_double_support)] = plan
         # The positional constructor, not dataclasses.replace: 2x cheaper at 1 kHz.
-        plan = memo.plan
         output.set_value(FootstepPlan(
             time_s, plan.stance_side, plan.stance_position_xy, plan.swing_side,
             plan.swing_start_xy, plan.in_double_support, plan.next_footstep,

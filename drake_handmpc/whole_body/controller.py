@@ -319,11 +319,12 @@ class WholeBodyController(LeafSystem):
         q = x[: self._nq]
         v = x[self._nq:]
         if inputs_ok and self._quaternion_start is not None:
-            quaternion = q[self._quaternion_start: self._quaternion_start + 4]
-            norm = math.sqrt(quaternion @ quaternion)
+            start = self._quaternion_start
+            w, qx, qy, qz = q[start: start + 4].tolist()
+            norm = math.sqrt(w * w + qx * qx + qy * qy + qz * qz)
             inputs_ok = norm > 1e-6
-            if inputs_ok:
-                quaternion /= norm
+            if inputs_ok and norm != 1.0:
+                q[start: start + 4] = (w / norm, qx / norm, qy / norm, qz / norm)
 
         u = None
         accelerations = np.zeros(self._nv)
