@@ -75,3 +75,13 @@ def require_finite_array(name: str, value, shape: Sequence[int | None] | None = 
     if not np.all(np.isfinite(array)):
         raise ConfigError(f"{name}={array!r} must be finite (no NaN or inf)")
     return array
+
+
+def contiguous_index(index):
+    """``index`` (a 1-D integer array) as an equivalent ``slice`` when it is a contiguous
+    increasing run, else unchanged: slicing is several times cheaper than fancy
+    indexing in a 1 kHz loop. Note a slice gives a view where fancy indexing copies."""
+    index = np.asarray(index)
+    if index.ndim == 1 and index.size > 0 and np.all(np.diff(index) == 1):
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import (
@@ -34,6 +37,12 @@ def hand_contact_force(contact_results: ContactResults, body_index, geometry_ids
             force += info.contact_force()
         elif info.bodyA_index() == body_index:
             force -= info.contact_force()
+    return force + _hydroelastic_force(contact_results, geometry_ids)
+
+
+def _hydroelastic_force(contact_results: ContactResults, geometry_ids) -> np.ndarray:
+    """The hydroelastic part of :func:`hand_contact_force` (3,), N."""
+    force = np.zeros(3)
     for index in range(contact_results.num_hydroelastic_contacts()):
         info = contact_results.hydroelastic_contact_info(index)
         surface = info.contact_surface()
@@ -104,6 +113,14 @@ class HandForceSensor(LeafSystem):
                 period_sec=self._period, offset_sec=0.0, update=self._draw_noise
             )
         inputs = {self._contact_results_port.ticket()}
+        self._hand_contact = self.DeclareCacheEntry(
+            description="hand_contact",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(np.zeros(4)),
+                calc=self._calc_hand_contact,
+            ),
+            prerequisites_of_calc=inputs,
+        )
         self._measured_port = self.DeclareVectorOutputPort(
             "hand_force_measured", 3, self._calc_measured,
             prerequisites_of_calc=inputs | {self.discrete_state_ticket(self._noise_state)},
@@ -129,16 +146,34 @@ class HandForceSensor(LeafSystem):
     def get_hand_slip_speed_output_port(self):
         return self._slip_port
 
-    def _calc_slip(self, context, output: BasicVector):
+    def _calc_hand_contact(self, context, value) -> None:
+        """One pass over the contact results: ``[force ON the hand (3), N; largest slip
+        speed of its point contacts, m/s]`` (the three outputs share it)."""
         results = self._contact_results_port.Eval(context)
+        body = self._body_index
+        force = np.zeros(3)
         speed = 0.0
         for index in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(index)
-            if self._body_index in (info.bodyA_index(), info.bodyB_index()):
-                value = float(info.slip_speed())
-                if np.isfinite(value):
-                    speed = max(speed, value)
-        output.SetAtIndex(0, speed)
+            body_a, body_b = info.bodyA_index(), info.bodyB_index()
+            if body_a != body and body_b != body:
+                continue
+            if body_b == body:
+                force += info.contact_force()
+            else:
+                force -= info.contact_force()
+            slip = float(info.slip_speed())
+            if math.isfinite(slip):
+                speed = max(speed, slip)
+        if results.num_hydroelastic_contacts():
+            force += _hydroelastic_force(results, self._geometry_ids)
+        # Contact forces come out of the plant's solver; never pass a NaN downstream.
+        if not np.all(np.isfinite(force)):
+            force = np.zeros(3)
+        value.set_value(np.array([force[0], force[1], force[2], speed]))
+
+    def _calc_slip(self, context, output: BasicVector):
+        output.SetAtIndex(0, float(self._hand_contact.Eval(context)[3]))
 
     def noise_sample(self, sample: int) -> np.ndarray:
         """The noise (3,) in newtons drawn at sample ``sample`` (a pure function)."""
@@ -155,10 +190,7 @@ class HandForceSensor(LeafSystem):
             new.SetAtIndex(axis, values[axis])
 
     def _true_force(self, context) -> np.ndarray:
-        results = self._contact_results_port.Eval(context)
-        force = hand_contact_force(results, self._body_index, self._geometry_ids)
-        # Contact forces come out of the plant's solver; never pass a NaN downstream.
-        return force if np.all(np.isfinite(force)) else np.zeros(3)
+        return self._hand_contact.Eval(context)[:3]
 
     def _calc_true(self, context, output: BasicVector):
         output.SetFromVector(self._true_force(context))

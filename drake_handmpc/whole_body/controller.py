@@ -18,7 +18,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array
+from drake_handmpc.validation import contiguous_index, require_finite_array
 from drake_handmpc.whole_body import tasks as task_lib
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
@@ -192,8 +192,11 @@ class WholeBodyController(LeafSystem):
         self._frames = frames
         self._nq, self._nv, self._na = nq, nv, na
         self._torque_limits = config.torque_limit_scale * frames.effort_limits
+        self._negative_torque_limits = -self._torque_limits
         self._B_T = B.T.copy()
         self._q_nominal_actuated = q_nominal[frames.actuated_q_index].copy()
+        self._actuated_q = contiguous_index(frames.actuated_q_index)
+        self._actuated_v = contiguous_index(frames.actuated_v_index)
         self._J_posture = self._B_T.copy()  # rows select each actuator's velocity
         # Fixed task rows (J and weight constant): posture, then the pelvis when its
         # angular Jacobian is a constant selection (centroidal shortcut).
@@ -327,8 +330,10 @@ class WholeBodyController(LeafSystem):
                 q[start: start + 4] = (w / norm, qx / norm, qy / norm, qz / norm)
 
         u = None
-        accelerations = np.zeros(self._nv)
-        timing = np.zeros(len(TIMING_COLUMNS))
+        accelerations = None
+        # This tick's row of the timing ring (zeroed: a failed tick has no parts).
+        timing = scratch.timings[scratch.num_timings % MAX_TIMING_SAMPLES]
+        timing.fill(0.0)
         t0 = time.perf_counter()
         timing[0] = t0 - t_enter
         if inputs_ok:
@@ -357,16 +362,20 @@ class WholeBodyController(LeafSystem):
             counters[_C_SOLVES] += 1
             counters[_C_EXITFLAG] = solution.exitflag
             counters[_C_ITER] = solution.iterations
-            if solution.success:
+            if solution.success:  # solve() checked tau finite
                 u = solution.tau
+                finite = True
                 if config.hand_force_mode == "feedback" and mode == HandMode.IN_CONTACT:
                     command = f_desired + config.force_feedback_gain * (f_desired - f_measured)
                     u = u - self._B_T @ (kin.J_hand.T @ command)
-                u = np.minimum(np.maximum(u, -self._torque_limits), self._torque_limits)
-                if not np.isfinite(u).all():
-                    u = None
-                else:
+                    finite = bool(np.isfinite(u).all())
+                if finite:
+                    # In place: u is this tick's own array.
+                    np.minimum(np.maximum(u, self._negative_torque_limits, out=u),
+                               self._torque_limits, out=u)
                     accelerations = solution.vdot
+                else:
+                    u = None
         if u is not None:
             counters[_C_OUTCOME] = TickOutcome.QP
             counters[_C_CONSEC] = 0
@@ -383,9 +392,12 @@ class WholeBodyController(LeafSystem):
                 counters[_C_GRAVITY] += 1
                 u = self._gravity_compensation(scratch, q, v, inputs_ok)
         discrete_state.get_mutable_vector(self._actuation_state).SetFromVector(u)
-        discrete_state.get_mutable_vector(self._accelerations).SetFromVector(accelerations)
+        accelerations_state = discrete_state.get_mutable_vector(self._accelerations)
+        if accelerations is None:
+            accelerations_state.SetZero()
+        else:
+            accelerations_state.SetFromVector(accelerations)
         timing[4] = time.perf_counter() - t_enter
-        scratch.timings[scratch.num_timings % MAX_TIMING_SAMPLES] = timing
         scratch.num_timings += 1
 
     @staticmethod
@@ -445,7 +457,7 @@ class WholeBodyController(LeafSystem):
         config = self._config
         stack.clear()  # keeps the fixed rows; their targets are refreshed here
         stack.set_targets(0, task_lib.posture_acceleration(
-            kin, self._frames.actuated_q_index, self._frames.actuated_v_index,
+            kin, self._actuated_q, self._actuated_v,
             self._q_nominal_actuated, config,
         ))
         heading = 0.5 * (task_lib.yaw_of(kin.R_WS[0]) + task_lib.yaw_of(kin.R_WS[1]))
@@ -484,7 +496,7 @@ class WholeBodyController(LeafSystem):
         self._plant.SetPositions(plant_context, q)
         tau_g = self._plant.CalcGravityGeneralizedForces(plant_context)
         u = -(self._B_T @ tau_g) - self._config.fallback_joint_damping * (
-            v[self._frames.actuated_v_index]
+            v[self._actuated_v]
         )
         u = np.clip(u, -self._torque_limits, self._torque_limits)
         return u if np.all(np.isfinite(u)) else np.zeros(self._na)

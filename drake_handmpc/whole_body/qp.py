@@ -31,7 +31,7 @@ import daqp
 import numpy as np
 
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array, require_positive
+from drake_handmpc.validation import contiguous_index, require_finite_array, require_positive
 
 NUM_FEET = 2
 NUM_CORNERS = 4
@@ -132,7 +132,7 @@ class InverseDynamicsQp:
             na > 0 and np.all(B[rows_of, np.arange(na)] == 1.0)
             and np.count_nonzero(B) == na and np.unique(rows_of).size == na
         )
-        self._actuated_rows = rows_of if is_selection else None
+        self._actuated_rows = contiguous_index(rows_of) if is_selection else None
         self._base_rows = base
         contiguous = base.size > 0 and np.all(np.diff(base) == 1)
         self._base_index = slice(int(base[0]), int(base[-1]) + 1) if contiguous else base
@@ -159,7 +159,7 @@ class InverseDynamicsQp:
     def _transpose_B(self, y: np.ndarray) -> np.ndarray:
         """``B^T y`` for a vector or a matrix y with nv rows."""
         if self._actuated_rows is not None:
-            return y[self._actuated_rows]
+            return y[self._actuated_rows].copy()  # a copy even when the index is a slice
         return self._B_T @ y
 
     def _layout(self, key) -> QpBuffers:
@@ -378,9 +378,10 @@ class InverseDynamicsQp:
             success=ok,
             exitflag=int(exitflag),
             iterations=int(iterations),
-            vdot=full[self.slice_vdot].copy(),
-            lam=full[self.slice_lambda].copy(),
-            f_hand=full[self.slice_hand].copy(),
+            # Views of this solve's own fresh array (nothing else holds it).
+            vdot=full[self.slice_vdot],
+            lam=full[self.slice_lambda],
+            f_hand=full[self.slice_hand],
             tau=tau,
         )
 
