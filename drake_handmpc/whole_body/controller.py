@@ -285,7 +285,9 @@ class WholeBodyController(LeafSystem):
         return np.vstack([scratch.timings[split:], scratch.timings[:split]])
 
     def _get_scratch(self, context) -> _Scratch:
-        return self._scratch.get_mutable_cache_entry_value(context).GetMutableValueOrThrow()
+        # Eval, one binding call: the entry's calc does nothing and nothing invalidates
+        # it, so Eval hands back the same (mutable) per-context object every time.
+        return self._scratch.Eval(context)
 
     def _calc_status(self, context, output) -> None:
         counters = context.get_discrete_state(self._counters).get_value()
