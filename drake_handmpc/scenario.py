@@ -654,28 +654,15 @@ def build_diagram(scenario: "Scenario"):
     return diagram, handles
 
 
-def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
-    """Adds the scenario's systems to ``builder`` (not built); returns DiagramHandles.
+def add_scenario_plant(builder, scenario: "Scenario"):
+    """Adds the scenario's finalized plant (ground, wall, humanoid, contact materials,
+    nominal default positions) with its SceneGraph to ``builder``.
 
-    With ``connect_hand=False`` the controller's ``hand_mode``, ``hand_target``,
-    ``hand_force_desired`` and ``hand_contact_normal`` inputs and the MPC's
-    ``reach_delay_steps`` input stay unconnected for the caller (the reach task's
-    commander is not added either). Loggers are added for every signal the summaries
-    use; the exported ports are those listed in :func:`build_diagram`.
+    Returns ``(plant, scene_graph, humanoid_instance, q0)``.
     """
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
     from drake_handmpc import humanoid
-    from drake_handmpc.systems.hand_force_sensor import HandForceSensor
-    from drake_handmpc.systems.scenario_sources import (
-        ComStateEstimator,
-        FallMonitor,
-        FootstepPlanVector,
-        PushForceSource,
-        ReachCommander,
-    )
-    from drake_handmpc.whole_body.controller import WholeBodyController
 
     scenario = scenario.validate()
     sim = scenario.simulation
@@ -697,6 +684,34 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
         yaw=scenario.initial_yaw_rad,
     )
     plant.SetDefaultPositions(q0)
+    return plant, scene_graph, instance, q0
+
+
+def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
+    """Adds the scenario's systems to ``builder`` (not built); returns DiagramHandles.
+
+    With ``connect_hand=False`` the controller's ``hand_mode``, ``hand_target``,
+    ``hand_force_desired`` and ``hand_contact_normal`` inputs and the MPC's
+    ``reach_delay_steps`` input stay unconnected for the caller (the reach task's
+    commander is not added either). Loggers are added for every signal the summaries
+    use; the exported ports are those listed in :func:`build_diagram`.
+    """
+    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+    from drake_handmpc import humanoid
+    from drake_handmpc.systems.hand_force_sensor import HandForceSensor
+    from drake_handmpc.systems.scenario_sources import (
+        ComStateEstimator,
+        FallMonitor,
+        FootstepPlanVector,
+        PushForceSource,
+        ReachCommander,
+    )
+    from drake_handmpc.whole_body.controller import WholeBodyController
+
+    scenario = scenario.validate()
+    sim = scenario.simulation
+    plant, scene_graph, instance, q0 = add_scenario_plant(builder, scenario)
 
     hand_side = scenario.whole_body.hand
     hand_body = plant.GetBodyByName(f"{hand_side}_hand", instance)

@@ -149,6 +149,9 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     fell, fall_time = fell_from_log(fall_signals[:, 0], fall_signals[:, 1],
                                     fall_log.sample_times())
     state_log = handles.loggers["state"].FindLog(root)
+    actuation_log = handles.loggers["actuation"].FindLog(root)
+    ticks = timings.shape[0]
+    step_ms = wall / max(1, round(sim_time / scenario.simulation.time_step_s)) * 1e3
     return {
         "scenario": scenario_name,
         "contact_model": scenario.simulation.contact_model,
@@ -167,8 +170,17 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
         "qp_failures": int(status.failure_count),
         "gravity_fallbacks": int(status.gravity_fallback_count),
         "tick": _split_stats(timings),
+        # Where each simulated step's wall time goes: the controller's tick (mean) and
+        # the rest (plant step, other systems, logging, the framework), in ms.
+        "step_budget_ms": {
+            "step_mean": float(step_ms),
+            "tick_mean": float(timings[:, 4].mean() * 1e3) if ticks else None,
+            "rest_mean": float(step_ms - timings[:, 4].mean() * 1e3) if ticks else None,
+        },
         "_timings_s": timings,
         "_states": state_log.data().T.copy(),
+        "_actuations": actuation_log.data().T.copy(),
+        "_log_times": state_log.sample_times().copy(),
         "_scenario": scenario,
         "_plant": plant,
         "_q0": handles.q0,
@@ -208,6 +220,59 @@ def replay_ticks(record: dict, max_ticks: int) -> dict:
     return _split_stats(controller.tick_timings(context))
 
 
+def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1) -> dict:
+    """The plant's step alone: the scenario's plant (same config, ground, wall) driven
+    open loop by the run's logged actuation (zero-order hold) from logged states.
+
+    Windows of ``window_s`` start at logged samples spread over the run, up to
+    ``max_steps`` steps in all; each is simulated by its own Simulator with only the
+    plant and a TrajectorySource, so the steps run back to back with warm caches. To
+    compare with the ``rest`` of a closed-loop step, where the controller runs in
+    between. Returns per-step wall-time statistics in ms (``count`` = steps).
+    """
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from drake_handmpc import scenario as scenario_lib
+
+    times, states, actuations = record["_log_times"], record["_states"], record["_actuations"]
+    rows = min(times.shape[0], states.shape[0], actuations.shape[0])
+    times, states, actuations = times[:rows], states[:rows], actuations[:rows]
+    finite = np.all(np.isfinite(states), axis=1) & np.all(np.isfinite(actuations), axis=1)
+    dt = record["time_step_s"]
+    steps_per_window = max(1, round(window_s / dt))
+    usable = np.flatnonzero(finite & (times <= times[-1] - window_s)) if rows > 1 else []
+    if len(usable) == 0 or not np.all(finite):
+        return _stats_ms(np.zeros(0))
+    windows = max(1, min(len(usable), max_steps // steps_per_window))
+    starts = usable[np.linspace(0, len(usable) - 1, windows).round().astype(int)]
+
+    builder = DiagramBuilder()
+    plant = scenario_lib.add_scenario_plant(builder, record["_scenario"])[0]
+    source = builder.AddSystem(TrajectorySource(
+        PiecewisePolynomial.ZeroOrderHold(times, actuations.T)))
+    builder.Connect(source.get_output_port(), plant.get_actuation_input_port())
+    diagram = builder.Build()
+    samples = []
+    for index in starts:
+        context = diagram.CreateDefaultContext()
+        context.SetTime(float(times[index]))
+        plant.SetPositionsAndVelocities(plant.GetMyMutableContextFromRoot(context),
+                                        states[index])
+        simulator = Simulator(diagram, context)
+        simulator.Initialize()
+        start = time.perf_counter()
+        try:
+            simulator.AdvanceTo(float(times[index]) + steps_per_window * dt)
+        except RuntimeError:
+            continue  # an open-loop window that the solver rejects is not timed
+        samples.append(np.full(steps_per_window,
+                               (time.perf_counter() - start) / steps_per_window))
+    return _stats_ms(np.concatenate(samples) if samples else np.zeros(0))
+
+
 def _median_of(records: list[dict], *keys):
     values = []
     for record in records:
@@ -239,6 +304,9 @@ def summarize_group(records: list[dict]) -> dict:
                            for part in parts},
         "tick_p90_ms": {part: _median_of(records, "tick", part, "p90_ms") for part in parts},
         "replay": first.get("replay"),
+        "step_budget_ms": {key: _median_of(records, "step_budget_ms", key)
+                           for key in ("step_mean", "tick_mean", "rest_mean")},
+        "plant_step_standalone": first.get("plant_step"),
     }
 
 
@@ -310,6 +378,8 @@ def run(args) -> int:
                 continue
             seen.add(actual)
             records[0]["replay"] = replay_ticks(records[0], replay)
+            records[0]["plant_step"] = plant_step_replay(
+                records[0], replay, window_s=min(0.1, duration / 2.0))
             groups.append(summarize_group(records))
             first_runs.append(records[0])
             all_runs += records
@@ -360,6 +430,15 @@ def run(args) -> int:
               f"{group['tick_p90_ms']['total']:.3f}); compute {tick['compute']:.3f} ms "
               f"({parts} ms)" + ("" if replay_total is None
                                  else f"; replay total median {replay_total:.3f} ms"))
+        budget = group["step_budget_ms"]
+        plant_alone = (group["plant_step_standalone"] or {}).get("median_ms")
+        if budget["rest_mean"] is not None:
+            bound = 1.0 / (TICK_TARGET_MS + budget["rest_mean"])
+            print(f"  per simulated ms: {budget['step_mean']:.3f} ms wall = tick "
+                  f"{budget['tick_mean']:.3f} + rest {budget['rest_mean']:.3f} (plant step, "
+                  f"other systems, logging); plant step alone "
+                  + ("n/a" if plant_alone is None else f"{plant_alone:.3f}")
+                  + f" ms; RTF at a {TICK_TARGET_MS} ms tick would be {bound:.2f}")
     for approximation, flags in targets["walk_in_place"].items():
         def word(flag):
             return "met" if flag else "NOT met"
