@@ -300,9 +300,8 @@ def test_failed_solves_hold_previous_then_gravity_compensation(model):
     controller.GetInputPort("com_desired").FixValue(context, com)
     outcomes = []
     # Seed the "previous solution" as if one solve had succeeded.
-    state = context.get_mutable_discrete_state(controller.last_good_actuation_state_index)
     previous = np.linspace(-0.01, 0.01, plant.num_actuators())  # within the 1e-3 limits
-    state.SetFromVector(np.r_[previous, 1.0])
+    controller.set_last_good_actuation(context, previous)
     actuations = []
     for _ in range(4):
         context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))

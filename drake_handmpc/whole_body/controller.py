@@ -86,6 +86,9 @@ _NUM_COUNTERS = 7
 TIMING_COLUMNS = ("inputs", "kinematics", "assembly", "solve", "total")
 # ``swing_memory`` group: per foot [in_stance_last_tick, x, y, z, yaw].
 _SWING_STRIDE = 5
+# Offsets in the ``memory`` discrete state group.
+_MEMORY_SWING = _NUM_COUNTERS
+_MEMORY_LAST_GOOD = _MEMORY_SWING + 2 * _SWING_STRIDE
 
 
 _IDENTITY3 = np.eye(3)
@@ -223,14 +226,15 @@ class WholeBodyController(LeafSystem):
         self._hand_force_measured = self.DeclareVectorInputPort("hand_force_measured", 3)
         self._hand_contact_normal = self.DeclareVectorInputPort("hand_contact_normal", 3)
 
-        # State: the stored actuation, counters, swing liftoff memory, accelerations.
+        # State: the stored actuation, the accelerations (both read by output ports), and
+        # one ``memory`` group [counters | swing liftoff memory | last good u; have_one]
+        # (one group: the tick fetches one writable view instead of three).
         self._actuation_state = self.DeclareDiscreteState(na)
-        self._counters = self.DeclareDiscreteState(_NUM_COUNTERS)
-        swing_initial = np.zeros(2 * _SWING_STRIDE)
-        swing_initial[0] = swing_initial[_SWING_STRIDE] = 1.0  # both feet start in stance
-        self._swing_memory = self.DeclareDiscreteState(swing_initial)
+        memory_initial = np.zeros(_MEMORY_LAST_GOOD + na + 1)
+        memory_initial[_MEMORY_SWING] = 1.0  # both feet start in stance
+        memory_initial[_MEMORY_SWING + _SWING_STRIDE] = 1.0
+        self._memory = self.DeclareDiscreteState(memory_initial)
         self._accelerations = self.DeclareDiscreteState(nv)
-        self._last_good = self.DeclareDiscreteState(na + 1)  # [u; have_one]
         self.DeclarePeriodicDiscreteUpdateEvent(
             period_sec=config.control_period_s, offset_sec=0.0, update=self._tick
         )
@@ -251,7 +255,7 @@ class WholeBodyController(LeafSystem):
             "controller_status",
             alloc=lambda: AbstractValue.Make(_status_from_counters(np.zeros(_NUM_COUNTERS))),
             calc=self._calc_status,
-            prerequisites_of_calc={self.discrete_state_ticket(self._counters)},
+            prerequisites_of_calc={self.discrete_state_ticket(self._memory)},
         )
         self._desired_accelerations = self.DeclareStateOutputPort(
             "desired_accelerations", self._accelerations
@@ -267,11 +271,13 @@ class WholeBodyController(LeafSystem):
         """(na,) effort bounds used by the QP and the final clip, N m."""
         return self._torque_limits.copy()
 
-    @property
-    def last_good_actuation_state_index(self):
-        """DiscreteStateIndex of ``[u_last_good (na); have_one]``, what the first
-        fallback holds (exposed so tests and tools can seed it)."""
-        return self._last_good
+    def set_last_good_actuation(self, context, u) -> None:
+        """Seeds what the first fallback holds: ``u`` (na,) as the last good actuation,
+        N m (for tests and tools; finite values only)."""
+        u = require_finite_array("u", u, (self._na,))
+        memory = context.get_mutable_discrete_state(self._memory).get_mutable_value()
+        memory[_MEMORY_LAST_GOOD: _MEMORY_LAST_GOOD + self._na] = u
+        memory[_MEMORY_LAST_GOOD + self._na] = 1.0
 
     def tick_timings(self, context) -> np.ndarray:
         """(ticks, 5) wall times of the ticks so far (at most the last
@@ -290,7 +296,7 @@ class WholeBodyController(LeafSystem):
         return self._scratch.Eval(context)
 
     def _calc_status(self, context, output) -> None:
-        counters = context.get_discrete_state(self._counters).get_value()
+        counters = context.get_discrete_state(self._memory).get_value()[:_NUM_COUNTERS]
         scratch = self._get_scratch(context)
         timing = None
         if scratch.num_timings:
@@ -303,9 +309,10 @@ class WholeBodyController(LeafSystem):
         config = self._config
         # Drake hands the update its output pre-initialized with the current discrete
         # state: these groups are updated in place through writable views.
-        counters = discrete_state.get_mutable_vector(self._counters).get_mutable_value()
-        swing_memory = discrete_state.get_mutable_vector(self._swing_memory).get_mutable_value()
-        last_good = discrete_state.get_mutable_vector(self._last_good).get_mutable_value()
+        memory = discrete_state.get_mutable_vector(self._memory).get_mutable_value()
+        counters = memory[:_NUM_COUNTERS]
+        swing_memory = memory[_MEMORY_SWING: _MEMORY_LAST_GOOD]
+        last_good = memory[_MEMORY_LAST_GOOD:]
         scratch = self._get_scratch(context)
         t = context.get_time()
 
