@@ -261,14 +261,22 @@ class InverseDynamicsQp:
         varying = tasks.J[fixed:rows]
         gram = varying.T @ (varying * tasks.w[fixed:rows, None])
         if fixed:
-            gram += tasks.fixed_gram
-        H[:nv, :nv] = gram
+            np.add(gram, tasks.fixed_gram, out=H[:nv, :nv])
+        else:
+            H[:nv, :nv] = gram
         H_flat[buffers.vdot_diagonal] += acceleration_regularization
-        H_flat[buffers.force_diagonal] = force_regularization
         f[:nv] = -(tasks.J[:rows].T @ (tasks.w[:rows] * tasks.r[:rows]))
-        f[nv:] = 0.0
+        # The force block of H, the zero force part of f and the corner lower bounds only
+        # change with these parameters: written when they do, not every tick.
+        constants = (force_regularization, hand_force_weight, min_corner_normal_force)
+        rewrite = buffers.constants != constants
+        if rewrite:
+            H_flat[buffers.force_diagonal] = force_regularization
+            f[nv:] = 0.0
+            if sh is not None:
+                H_flat[buffers.hand_diagonal] += hand_force_weight
+            buffers.constants = constants
         if sh is not None:
-            H_flat[buffers.hand_diagonal] += hand_force_weight
             f[sh] = -hand_force_weight * np.asarray(f_hand_desired)
 
         # Dynamics rows D x = B u - bias, i.e. D = [M, -J_S^T G_W (stance), -J_H^T].
@@ -280,7 +288,8 @@ class InverseDynamicsQp:
                 continue
             G_W = (kin.R_WS[i] @ self._G_S_halves).reshape(6, NUM_LAMBDA_PER_FOOT)
             D[:, columns] = -(kin.J_feet[i].T @ G_W)
-            lower[columns] = min_corner_normal_force / NUM_EDGES
+            if rewrite:
+                lower[columns] = min_corner_normal_force / NUM_EDGES
         if sh is not None:
             D[:, sh] = -kin.J_hand.T
         buffers.bias[:] = kin.bias
@@ -434,6 +443,9 @@ class QpBuffers:
     hand_diagonal: np.ndarray | None = None
     torque_bias: np.ndarray | None = None
     torque_rows_written: bool = False
+    # (force_regularization, hand_force_weight, min_corner_normal_force) last written
+    # into the constant parts (force block of H, zero part of f, lambda lower bounds).
+    constants: tuple | None = None
 
 
 @dataclasses.dataclass
