@@ -364,7 +364,8 @@ class InverseDynamicsQp:
         start, stop = buffers.torque_row_start, buffers.num_rows
         x, exitflag, iterations = self._daqp(buffers, start)
         BDx = None
-        if exitflag == DAQP_OPTIMAL and np.isfinite(x).all():
+        ok = exitflag == DAQP_OPTIMAL and x.shape == (n,) and bool(np.isfinite(x).all())
+        if ok:
             BDx = self._transpose_B(buffers.dynamics @ x)  # = the torque rows times x
             # 1e-9 N m slack: daqp's primal tolerance on these rows would be ~1e-6.
             if not self._torque_rows_hold(buffers, BDx, 1e-9):
@@ -372,7 +373,8 @@ class InverseDynamicsQp:
                 x, exitflag, more = self._daqp(buffers, stop)
                 iterations += more
                 BDx = None
-        ok = exitflag == DAQP_OPTIMAL and x.shape == (n,) and bool(np.isfinite(x).all())
+                ok = (exitflag == DAQP_OPTIMAL and x.shape == (n,)
+                      and bool(np.isfinite(x).all()))
         full = np.zeros(self.num_variables)
         if ok:
             if BDx is None:
