@@ -249,6 +249,8 @@ class TickKinematics:
     Jdv_torso: np.ndarray
     R_WT: np.ndarray
     w_WT: np.ndarray
+    # Set once the centroidal shortcut's constant pelvis rows are in J_pelvis / Jdv_pelvis.
+    pelvis_constants_written: bool = False
 
     @staticmethod
     def allocate(nq: int, nv: int) -> TickKinematics:
@@ -300,14 +302,14 @@ def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinem
         plant.SetPositions(plant_context, out.q)
         plant.SetVelocities(plant_context, out.v)
     v = out.v
-    M = plant.CalcMassMatrix(plant_context)
-    out.M[:] = M
+    # Drake returns a fresh array: kept as it is (no copy into a buffer).
+    M = out.M = plant.CalcMassMatrix(plant_context)
     Cv = plant.CalcBiasTerm(plant_context)
     if frames.centroidal_shortcut:
         # Uniform gravity on the whole tree: tau_g = m J_com^T g = M_trans^T g.
         start = int(frames.base_translation_v_index[0])  # 3 consecutive indices
         translation_rows = M[start: start + 3]
-        out.tau_g[:] = frames.gravity_W @ translation_rows
+        np.matmul(frames.gravity_W, translation_rows, out=out.tau_g)
     else:
         out.tau_g[:] = plant.CalcGravityGeneralizedForces(plant_context)
     np.subtract(Cv, out.tau_g, out=out.bias)
@@ -341,11 +343,14 @@ def compute_kinematics(plant, plant_context, frames: RobotFrames, out: TickKinem
         # Rows of M and C v along the base translation are m J_com and m Jdot_com v.
         inverse_mass = 1.0 / frames.total_mass
         np.multiply(translation_rows, inverse_mass, out=out.J_com)
-        np.multiply(Cv[frames.base_translation_v_index], inverse_mass, out=out.Jdv_com)
-        out.J_pelvis[:] = frames.pelvis_angular_jacobian
-        out.Jdv_pelvis.fill(0.0)
+        np.multiply(Cv[start: start + 3], inverse_mass, out=out.Jdv_com)
+        if not out.pelvis_constants_written:  # a constant selection and a zero bias
+            out.J_pelvis[:] = frames.pelvis_angular_jacobian
+            out.Jdv_pelvis.fill(0.0)
+            out.pelvis_constants_written = True
         out.R_WP[:] = frames.pelvis_frame.CalcRotationMatrixInWorld(plant_context).matrix()
-        out.w_WP[:] = v[frames.base_rotation_v_index]
+        rotation = int(frames.base_rotation_v_index[0])  # 3 consecutive indices
+        out.w_WP[:] = v[rotation: rotation + 3]
         oriented = ((frames.torso_frame, out.J_torso, out.Jdv_torso, out.R_WT, out.w_WT),)
     else:
         out.J_com[:] = plant.CalcJacobianCenterOfMassTranslationalVelocity(
