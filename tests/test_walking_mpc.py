@@ -349,6 +349,43 @@ def test_gait_clock():
     assert math.isclose(mpc.gait_state(3.1)["gait_phase"], 0.0, abs_tol=1e-9)
 
 
+def test_fast_gait_clock_is_gait_state():
+    # The footstep port's per-tick clock against the validated dict version, on every
+    # 1 kHz tick of 8 s and on the phase boundaries (where rounding matters).
+    mpc = WalkingMpc()
+    times = np.r_[np.arange(8000) * 1e-3, 1.0, 1.1, 2.0, 2.1, 3.1, 3.2, 4.2]
+    for t in times:
+        state = mpc.gait_state(float(t))
+        expected = (state["cycle"], state["in_double_support"], state["gait_phase"])
+        assert mpc.gait_clock(float(t)) == expected, t
+
+
+def test_plan_com_state_between_samples_is_the_exact_jerk_integral(mpc):
+    """com_state_at (the 1 kHz reference) against lipm.discrete_lipm over a partial step,
+    on every segment of the horizon, before the start and after the horizon."""
+    rng = np.random.default_rng(4)
+    state = np.array([[0.01, -0.02], [0.1, 0.05], [0.0, 0.3]])
+    plan = mpc.solve(0.0, state, mpc.initial_footholds(), 0)
+    assert not plan.failed
+    T, N = plan.period_s, plan.horizon_steps
+    knots = np.concatenate([state[None], np.stack(
+        [plan.com_position[:, :2], plan.com_velocity[:, :2], plan.com_acceleration[:, :2]],
+        axis=1)])  # (N + 1, 3, 2): the state at the start of each jerk segment
+    jerks = np.vstack([plan.com_jerk_xy, np.zeros((1, 2))])  # zero after the horizon
+    for k in range(N + 1):
+        tau = float(rng.uniform(0.0, T))
+        A, B = discrete_lipm(tau)
+        expected = A @ knots[k] + np.outer(B, jerks[k])
+        got = plan.com_state_at(plan.start_time_s + k * T + tau)
+        # 1e-12: float rounding of two evaluations of the same cubic.
+        np.testing.assert_allclose(got[:, :2], expected, atol=1e-12)
+        np.testing.assert_array_equal(got[:, 2], plan.initial_com_state[:, 2])
+        assert np.array(plan.com_state_flat(plan.start_time_s + k * T + tau)).reshape(
+            3, 3).tolist() == got.tolist()
+    np.testing.assert_array_equal(plan.com_state_at(plan.start_time_s - 0.5),
+                                  plan.initial_com_state)
+
+
 @pytest.mark.parametrize("terminal", [True, False], ids=["terminal", "no_terminal"])
 def test_plan_matches_an_independent_symbolic_formulation(terminal):
     """The MPC written out from the problem statement, solved by Clarabel, vs the plan.
