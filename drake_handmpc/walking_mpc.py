@@ -271,7 +271,7 @@ class WalkingPlan:
         after the horizon), as floats; cached on the (frozen) plan."""
         N = self.horizon_steps
         starts = np.vstack([
-            np.hstack([self.initial_com_state[:, :2].reshape(-1)]),
+            self.initial_com_state[:, :2].reshape(-1),
             np.hstack([self.com_position[:, :2], self.com_velocity[:, :2],
                        self.com_acceleration[:, :2]]),
         ])  # (N + 1, 6): px py vx vy ax ay

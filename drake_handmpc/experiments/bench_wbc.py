@@ -240,11 +240,14 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1) -> di
     times, states, actuations = record["_log_times"], record["_states"], record["_actuations"]
     rows = min(times.shape[0], states.shape[0], actuations.shape[0])
     times, states, actuations = times[:rows], states[:rows], actuations[:rows]
-    finite = np.all(np.isfinite(states), axis=1) & np.all(np.isfinite(actuations), axis=1)
     dt = record["time_step_s"]
     steps_per_window = max(1, round(window_s / dt))
-    usable = np.flatnonzero(finite & (times <= times[-1] - window_s)) if rows > 1 else []
-    if len(usable) == 0 or not np.all(finite):
+    # A run with a non-finite sample is not replayed: the actuation's zero-order hold
+    # would carry it into the plant (a Drake assertion, not an exception).
+    if rows == 0 or not (np.all(np.isfinite(states)) and np.all(np.isfinite(actuations))):
+        return _stats_ms(np.zeros(0))
+    usable = np.flatnonzero(times <= times[-1] - window_s)
+    if len(usable) == 0:
         return _stats_ms(np.zeros(0))
     windows = max(1, min(len(usable), max_steps // steps_per_window))
     starts = usable[np.linspace(0, len(usable) - 1, windows).round().astype(int)]

@@ -30,14 +30,27 @@ def hand_contact_force(contact_results: ContactResults, body_index, geometry_ids
     contributes the opposite. Hydroelastic contacts report the spatial force on the body
     of geometry M; its translational part is the total force, whatever the point.
     """
+    force, _ = _point_pair_force_and_slip(contact_results, body_index)
+    return force + _hydroelastic_force(contact_results, geometry_ids)
+
+
+def _point_pair_force_and_slip(contact_results: ContactResults, body_index):
+    """The point-contact part of :func:`hand_contact_force` (3,), N, and the largest
+    finite slip speed of those contacts, m/s (0 without any)."""
     force = np.zeros(3)
+    speed = 0.0
     for index in range(contact_results.num_point_pair_contacts()):
         info = contact_results.point_pair_contact_info(index)
         if info.bodyB_index() == body_index:
             force += info.contact_force()
         elif info.bodyA_index() == body_index:
             force -= info.contact_force()
-    return force + _hydroelastic_force(contact_results, geometry_ids)
+        else:
+            continue
+        slip = float(info.slip_speed())
+        if math.isfinite(slip):
+            speed = max(speed, slip)
+    return force, speed
 
 
 def _hydroelastic_force(contact_results: ContactResults, geometry_ids) -> np.ndarray:
@@ -150,21 +163,7 @@ class HandForceSensor(LeafSystem):
         """One pass over the contact results: ``[force ON the hand (3), N; largest slip
         speed of its point contacts, m/s]`` (the three outputs share it)."""
         results = self._contact_results_port.Eval(context)
-        body = self._body_index
-        force = np.zeros(3)
-        speed = 0.0
-        for index in range(results.num_point_pair_contacts()):
-            info = results.point_pair_contact_info(index)
-            body_a, body_b = info.bodyA_index(), info.bodyB_index()
-            if body_a != body and body_b != body:
-                continue
-            if body_b == body:
-                force += info.contact_force()
-            else:
-                force -= info.contact_force()
-            slip = float(info.slip_speed())
-            if math.isfinite(slip):
-                speed = max(speed, slip)
+        force, speed = _point_pair_force_and_slip(results, self._body_index)
         if results.num_hydroelastic_contacts():
             force += _hydroelastic_force(results, self._geometry_ids)
         # Contact forces come out of the plant's solver; never pass a NaN downstream.

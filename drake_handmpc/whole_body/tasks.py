@@ -227,10 +227,20 @@ def pd_acceleration(a_ref, x_ref, x, v_ref, v, kp: float, kd: float) -> np.ndarr
 # numpy ops, 3.3 us as floats, on the first call after a plant step).
 
 
+def _pd3(a_ref, x_ref, x, v_ref, v, kp: float, kd: float) -> list:
+    """``a_ref + kp (x_ref - x) + kd (v_ref - v)`` for 3-sequences, as floats."""
+    return [a + kp * (xr - xi) + kd * (vr - vi)
+            for a, xr, xi, vr, vi in zip(a_ref, x_ref, x, v_ref, v, strict=True)]
+
+
+def _minus(a, b) -> list:
+    """``a - b`` for two sequences, as floats (a target minus its bias Jdot v)."""
+    return [ai - bi for ai, bi in zip(a, b, strict=True)]
+
+
 def _pd3_residual(a_ref, x_ref, x, v_ref, v, kp: float, kd: float, jdv) -> list:
-    """``a_ref + kp (x_ref - x) + kd (v_ref - v) - jdv`` for 3-sequences, as floats."""
-    return [a + kp * (xr - xi) + kd * (vr - vi) - j
-            for a, xr, xi, vr, vi, j in zip(a_ref, x_ref, x, v_ref, v, jdv, strict=True)]
+    """``_pd3(...) - jdv``: the residual a task row stores."""
+    return _minus(_pd3(a_ref, x_ref, x, v_ref, v, kp, kd), jdv)
 
 
 def add_com_task(stack: TaskStack, kin, com_desired: np.ndarray, config) -> np.ndarray:
@@ -239,11 +249,10 @@ def add_com_task(stack: TaskStack, kin, com_desired: np.ndarray, config) -> np.n
     Returns the commanded CoM acceleration (3,), m/s^2.
     """
     desired = com_desired.tolist()
-    jdv = kin.Jdv_com.tolist()
-    residual = _pd3_residual(desired[6:9], desired[0:3], kin.p_WCcm.tolist(), desired[3:6],
-                             kin.v_WCcm.tolist(), config.com_kp, config.com_kd, jdv)
-    stack.add_residual(kin.J_com, residual, config.com_weight)
-    return np.array([r + j for r, j in zip(residual, jdv, strict=True)])
+    a_des = _pd3(desired[6:9], desired[0:3], kin.p_WCcm.tolist(), desired[3:6],
+                 kin.v_WCcm.tolist(), config.com_kp, config.com_kd)
+    stack.add_residual(kin.J_com, _minus(a_des, kin.Jdv_com.tolist()), config.com_weight)
+    return np.array(a_des)
 
 
 def _orientation3(R, w, R_ref, kp: float, kd: float) -> list:
@@ -266,7 +275,7 @@ def add_orientation_task(stack: TaskStack, J_w, Jdv_w, R, w, R_ref, kp, kd, weig
     """Angular rows: ``dw_ref + kp e(R_ref, R) + kd (w_ref - w)``, world frame."""
     if w_ref is None and dw_ref is None:
         a_des = _orientation3(R, w.tolist(), R_ref, kp, kd)
-        stack.add_residual(J_w, [a - j for a, j in zip(a_des, Jdv_w.tolist(), strict=True)], weight)
+        stack.add_residual(J_w, _minus(a_des, Jdv_w.tolist()), weight)
         return
     a_des = orientation_acceleration(R, w, R_ref, kp, kd, w_ref, dw_ref)
     stack.add(J_w, Jdv_w, a_des, weight)
@@ -282,7 +291,7 @@ def add_swing_task(stack: TaskStack, kin, foot: int, trajectory: SwingTrajectory
     # Angular: [0, 0, ddyaw] + kp e(Rz(yaw), R_WS) + kd ([0, 0, dyaw] - w_WS).
     angular = _orientation3(kin.R_WS[foot], V[:3], yaw_rotation(yaw), kp, kd)
     angular[2] += ddyaw + kd * dyaw
-    residual = [ai - j for ai, j in zip(angular, jdv[:3], strict=True)]
+    residual = _minus(angular, jdv[:3])
     residual += _pd3_residual(a, p, kin.p_WS[foot].tolist(), v, V[3:], kp, kd, jdv[3:])
     stack.add_residual(kin.J_feet[foot], residual, config.swing_weight)
 
