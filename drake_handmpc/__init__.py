@@ -2,10 +2,74 @@
 
 Implements and extends Mason, Rotella, Schaal and Righetti, "An MPC Walking
 Framework With External Contact Forces", ICRA 2018.
+
+The names a user builds with are importable from the top level::
+
+    import drake_handmpc as dh
+
+    wall = dh.wall_candidates(0.6, heights=[1.0], lateral=[0.0, 0.3], mu=0.8,
+                              max_normal_force=300.0)   # hand-contact candidates
+    plan = dh.plan_contact(wall, ...)                    # the contact MIQP
+    mpc = dh.WalkingMpcSystem(...)                       # the Stage-1 MPC, a LeafSystem
+
+They are loaded on first use (importing the package does not import pydrake), so
+``import drake_handmpc`` stays fast; ``__all__`` lists them all.
 """
 
-from drake_handmpc.errors import ConfigError, HandMpcError, SolverError
+from __future__ import annotations
+
+import importlib
+
+from drake_handmpc.errors import ConfigError as ConfigError
+from drake_handmpc.errors import HandMpcError as HandMpcError
+from drake_handmpc.errors import SolverError as SolverError
 
 __version__ = "0.1.0"
 
-__all__ = ["ConfigError", "HandMpcError", "SolverError", "__version__"]
+_LAZY: dict[str, str] = {}
+"""Public name -> the module (under drake_handmpc) that defines it."""
+for _module, _names in {
+    "config": ("RobotConfig", "GaitConfig", "MpcConfig", "PushConfig"),
+    "contacts": ("ContactCandidate", "rotation_from_normal", "wall_candidates",
+                 "friction_pyramid"),
+    "contact_force": ("solve_contact_force", "Qp1ContactForce", "ContactForceResult",
+                      "solve_qp2_force_space"),
+    "contact_planner": ("plan_contact", "ContactPlannerConfig", "ContactPlan"),
+    "walking_mpc": ("WalkingMpc", "WalkingPlan", "Footstep", "FootstepPlan", "Footholds",
+                    "NoStepHalfPlane"),
+    "lipm": ("zmp_lipm", "zmp_hand", "delta_zmp"),
+    "systems.walking_mpc_system": ("WalkingMpcSystem",),
+    "systems.hand_contact_planner_system": ("HandContactPlannerSystem", "HandMode"),
+    "systems.lipm_plant": ("LipmPlant",),
+    "systems.reduced_hand": ("ReducedHand",),
+    "systems.hand_force_sensor": ("HandForceSensor",),
+    "whole_body.controller": ("WholeBodyController",),
+    "whole_body.config": ("WholeBodyControllerConfig",),
+    "humanoid": ("add_humanoid", "nominal_positions"),
+    "scenario": ("Scenario", "WallConfig", "CandidateConfig", "load_scenario", "list_scenarios",
+                 "build_diagram", "add_scenario_plant", "populate_diagram", "simulate",
+                 "SimulationLog"),
+    "closed_loop": ("run_closed_loop",),
+    "reduced_loop": ("WallSetup", "default_wall", "default_push", "add_lipm_walk",
+                     "build_lipm_push_diagram", "run_lipm_push"),
+    "render": ("DemoRenderer", "write_video"),
+}.items():
+    for _name in _names:
+        _LAZY[_name] = _module
+del _module, _names, _name
+
+__all__ = sorted(["ConfigError", "HandMpcError", "SolverError", "__version__", *_LAZY])
+
+
+def __getattr__(name: str):
+    """Imports the defining module of a public name on first access (PEP 562)."""
+    module_name = _LAZY.get(name)
+    if module_name is None:
+        raise AttributeError(f"module 'drake_handmpc' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"drake_handmpc.{module_name}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -11,6 +11,8 @@ import argparse
 import importlib
 import sys
 
+from drake_handmpc import __version__
+
 _EXPERIMENTS = "drake_handmpc.experiments."
 
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -34,6 +36,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The top-level parser; only ``command``'s module is imported for its arguments."""
     parser = argparse.ArgumentParser(prog="drake-handmpc", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in COMMANDS.items():
         subparser = subparsers.add_parser(name, help=help_text, description=help_text)

@@ -1,4 +1,4 @@
-"""The full closed loop (issue 5): Stage 1, Stage 2 and the whole-body controller on the
+"""The full closed loop: Stage 1, Stage 2 and the whole-body controller on the
 humanoid next to the wall, pushed toward it; one run and its summary.
 
 :func:`run_closed_loop` is the one entry point every caller uses (``drake-handmpc demo``,

@@ -15,7 +15,7 @@ interval. Solved exactly in closed form, vectorized over steps (and, in
 
 QP2: the ZMP may land anywhere in a box ``|S_z| <= s`` around the target.
 Replacing DZ by DZ + S_z in eq. 8 gives (derived here; the paper's printed
-equation has the opposite sign on the S_z f_z term, DESIGN.md)::
+equation has the opposite sign on the S_z f_z term)::
 
     f_xy = a f_z + o + (m g S_z - S_z f_z) / p_z .
 

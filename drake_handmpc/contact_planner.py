@@ -13,10 +13,10 @@ Back ends of :func:`plan_contact`:
   (:func:`drake_handmpc.contact_force.qp1_closed_form`); QP2 steps go through
   the exact force-space enumeration. Exact, and the reference for the others.
 - ``branch_and_bound``: the MIQP as a Drake ``MathematicalProgram`` in the hull
-  form of DESIGN.md (every constraint of candidate i homogenized by b_i, and
+  form (every constraint of candidate i homogenized by b_i, and
   ``lo_ik b_i <= f_z_ik <= hi_ik b_i`` with [lo, hi] the step's feasible f_z
   interval), solved by ``MixedIntegerBranchAndBound`` over OSQP. Its known
-  traps (DESIGN.md) are handled: a RuntimeError from a node, an "Unknown"
+  traps are handled: a RuntimeError from a node, an "Unknown"
   result or inexact binaries lead to rounding, a re-solve of the chosen
   candidate's continuous QP, and, if that is not feasible, a fall back to
   ``enumerate``; ``status`` says which path produced the answer.

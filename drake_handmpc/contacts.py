@@ -2,7 +2,7 @@
 
 A candidate's surface frame S has ``R_WS = [b t n]``: ``b`` and ``t`` span the
 tangent plane and ``n`` is the unit normal pointing out of the surface toward
-the robot (DESIGN.md). ``f`` is the force the surface applies ON the robot at
+the robot. ``f`` is the force the surface applies ON the robot at
 the contact point; in S its components ``(f_b, f_t, f_n) = R_WS^T f_W`` must
 lie in the linearized friction cone (paper, eq. friction_cone)::
 
@@ -63,6 +63,8 @@ def friction_pyramid(mu: float, max_normal_force: float) -> tuple[np.ndarray, np
 
 
 def _require_rotation(name: str, value) -> np.ndarray:
+    if hasattr(value, "matrix") and callable(value.matrix):
+        value = value.matrix()  # a pydrake RotationMatrix
     R = require_finite_array(name, value, (3, 3))
     orthogonality_error = float(np.max(np.abs(R.T @ R - np.eye(3))))
     determinant = float(np.linalg.det(R))
@@ -107,9 +109,9 @@ class ContactCandidate:
     Args:
         position: p_W (3,) of the contact point in the world frame, in m; its
             height p_z must be > 0 (eq. 8 divides by it).
-        rotation: R_WS (3, 3); columns b, t, n with n the unit normal out of
-            the surface toward the robot. Must be a proper rotation within
-            :data:`ROTATION_TOLERANCE`.
+        rotation: R_WS, a (3, 3) array or a pydrake ``RotationMatrix``; columns b, t,
+            n with n the unit normal out of the surface toward the robot. Must be a
+            proper rotation within :data:`ROTATION_TOLERANCE`.
         mu: friction coefficient of the linearized cone, finite and > 0.
         max_normal_force: f_n_max in N, finite and > 0.
         name: a label for printouts.
@@ -146,6 +148,21 @@ class ContactCandidate:
     ) -> ContactCandidate:
         """A candidate from its outward normal (length > 0); see :func:`rotation_from_normal`."""
         return cls(position, rotation_from_normal(normal, tangent_hint), mu, max_normal_force, name)
+
+    @classmethod
+    def from_pose(cls, X_WS, mu, max_normal_force, name: str = "") -> ContactCandidate:
+        """A candidate from its surface pose X_WS, a pydrake ``RigidTransform`` (the
+        translation is the contact point, the rotation ``[b t n]``)."""
+        if not (hasattr(X_WS, "rotation") and hasattr(X_WS, "translation")):
+            raise ConfigError(f"X_WS={X_WS!r} must be a pydrake RigidTransform")
+        return cls(X_WS.translation(), X_WS.rotation(), mu, max_normal_force, name)
+
+    @property
+    def pose(self):
+        """X_WS as a pydrake ``RigidTransform`` (the surface frame at the contact point)."""
+        from pydrake.math import RigidTransform, RotationMatrix
+
+        return RigidTransform(RotationMatrix(self._rotation), self._position)
 
     @property
     def position(self) -> np.ndarray:

@@ -1,6 +1,6 @@
 """The linear inverted pendulum (LIPM) with CoM jerk input and the paper's ZMP maps.
 
-Conventions (DESIGN.md, pinned by the tests): world frame W with z up, gravity
+Conventions (pinned by the tests): world frame W with z up, gravity
 -z, ground at z = 0. ``f`` is the force the environment applies ON the robot at
 the hand point ``p`` (world). All lengths in metres, forces in newtons, masses
 in kilograms, times in seconds.
@@ -19,7 +19,7 @@ from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import require_positive, require_positive_int
 
 GRAVITY = 9.81
-"""Gravitational acceleration in m/s^2 (DESIGN.md)."""
+"""Gravitational acceleration in m/s^2."""
 
 
 def discrete_lipm(period: float) -> tuple[np.ndarray, np.ndarray]:

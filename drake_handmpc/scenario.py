@@ -42,7 +42,7 @@ from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 
 TASKS = ("stand", "walk", "reach", "demo")
 """What a scenario does: stand still, walk with the Stage-1 MPC, reach a wall candidate
-and hold a force, or the full closed loop (issue 5; built elsewhere)."""
+and hold a force, or the full closed loop (built in :mod:`drake_handmpc.closed_loop`)."""
 CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
 DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged")
 
@@ -307,8 +307,8 @@ class Scenario:
     mpc: MpcConfig = field(default_factory=MpcConfig)
     push: PushConfig = field(default_factory=PushConfig)
     whole_body: WholeBodyControllerConfig = field(default_factory=WholeBodyControllerConfig)
-    # Stage 2 (issue 5); the humanoid's reach from the shoulder point to a wall contact is
-    # 0.60 m (shoulder to palm 0.56 m plus the 0.04 m hand radius).
+    # Stage 2, the hand contact planner; the humanoid's reach from the shoulder point to a
+    # wall contact is 0.60 m (shoulder to palm 0.56 m plus the 0.04 m hand radius).
     contact_planner: ContactPlannerConfig = field(
         default_factory=lambda: ContactPlannerConfig(arm_length=0.6))
     wall: WallConfig = field(default_factory=WallConfig)
@@ -874,7 +874,7 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
 
 def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mpc,
                       com_estimator, sensor):
-    """Stage 2 (issue 5): the hand contact planner between the MPC and the controller."""
+    """Stage 2: the hand contact planner between the MPC and the controller."""
     from drake_handmpc import humanoid
     from drake_handmpc.systems.hand_contact_planner_system import HandContactPlannerSystem
     from drake_handmpc.systems.scenario_sources import HandPlannerAdapter

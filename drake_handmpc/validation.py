@@ -1,7 +1,7 @@
 """Small validators shared by every module: they raise ConfigError naming the field.
 
 Validate before anything reaches Drake: NaN in a bound or a state ends in a C++
-assertion that surfaces as ``SystemExit`` (see DESIGN.md), which no ``except
+assertion that surfaces as ``SystemExit``, which no ``except
 Exception`` catches.
 """
 

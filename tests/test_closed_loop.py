@@ -1,4 +1,4 @@
-"""The full closed loop on the humanoid (issue 5): the hand saves a push that stepping
+"""The full closed loop on the humanoid: the hand saves a push that stepping
 alone does not, determinism per seed, and the robustness cases.
 
 Each simulation runs once per module (fixtures) and is 3.5 s long: the demo's push comes at

@@ -19,7 +19,7 @@ from drake_handmpc.systems.hand_contact_planner_system import HandMode
 
 # Long enough for push (1.7-1.8 s), reach, contact, release and some walking after.
 DURATION_S = 5.0
-# Friction pyramid check on every logged force (issue 3: 1e-6 N).
+# Friction pyramid check on every logged force (1e-6 N).
 CONE_TOLERANCE_N = 1e-6
 
 

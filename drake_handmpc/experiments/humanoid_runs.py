@@ -1,4 +1,4 @@
-"""The humanoid demonstrations: ``stand``, ``walk`` and ``reach`` (issue 4).
+"""The humanoid demonstrations: ``stand``, ``walk`` and ``reach``.
 
 Each runs a shipped scenario (or ``--scenario FILE``) on the MultibodyPlant humanoid under
 the 1 kHz whole-body controller and writes into ``--out DIR`` (default ``out/<command>``):

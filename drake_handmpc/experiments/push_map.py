@@ -1,6 +1,6 @@
 """``drake-handmpc push-map``: push direction x gait phase x wall distance, hand on and off.
 
-The robustness map beyond the paper's three bars (issue 6): for every push
+The robustness map beyond the paper's three bars: for every push
 direction (8 by default: 0, 45, ..., 315 degrees from +x toward +y; 90 degrees
 pushes toward the wall on the robot's left), every gait phase (10 by default:
 0, 0.1, ..., 0.9 of the 2.2 s stride from the first lift-off) and every wall
@@ -12,7 +12,7 @@ on the push force. The full default map is 8 x 10 x 3 x 2 = 480 cases of about
 shrink it.
 
 ``--plant lipm`` (the default here: the quick maps on the reduced closed loop
-of ``lipm-push``); ``--plant humanoid`` runs issue 5's closed loop (about a
+of ``lipm-push``); ``--plant humanoid`` runs the humanoid closed loop (about a
 second of wall time per simulated second, so a full map is hours on one
 machine: point it at a Ray cluster with ``--ray-address``).
 

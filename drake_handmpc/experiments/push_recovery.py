@@ -21,7 +21,7 @@ The measurement
       LIPM plant, hand planner and reduced hand next to the wall); the fall is
       its ``summary["fell"]``, the LipmPlant's latched capture-point criterion.
     - ``plant="humanoid"``: ``drake_handmpc.closed_loop.run_closed_loop`` (the
-      humanoid Diagram of issue 5) on the shipped ``default`` demo scenario with
+      full humanoid Diagram) on the shipped ``default`` demo scenario with
       the case's wall, push, hand switch and seed (:func:`humanoid_scenario`);
       the fall is its ``summary["fell"]``, the definition of
       :mod:`drake_handmpc.falls`. In a version without that module the worker
@@ -96,7 +96,7 @@ PAPER_IMPROVEMENT_PERCENT = {0: 233.0, 1: 156.0, 2: 13.0}
 """The paper's gain in max recoverable impulse with the hand, per recovery-step label (Fig. 4)."""
 
 TARGET_IMPROVEMENT_PERCENT = {0: 150.0, 1: 100.0, 2: 25.0}
-"""Issue 5's targets for the same gains, per recovery-step label."""
+"""The gains this package aims for on the humanoid, per recovery-step label (percent)."""
 
 HUMANOID_MODULE = "drake_handmpc.closed_loop"
 HUMANOID_FUNCTION = "run_closed_loop"
@@ -369,7 +369,7 @@ def humanoid_available() -> bool:
 
 
 HUMANOID_UNAVAILABLE = (
-    f"the humanoid closed loop ({HUMANOID_MODULE}.{HUMANOID_FUNCTION}, issue 5) is not "
+    f"the humanoid closed loop ({HUMANOID_MODULE}.{HUMANOID_FUNCTION}) is not "
     "available in this version of drake_handmpc; use plant 'lipm' (--plant lipm)"
 )
 
@@ -714,7 +714,7 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
 
     parser.add_argument("--plant", choices=PLANTS, default=default_plant,
                         help=f"closed loop to push (default {default_plant}); humanoid needs "
-                             f"{HUMANOID_MODULE}.{HUMANOID_FUNCTION} (issue 5)")
+                             f"{HUMANOID_MODULE}.{HUMANOID_FUNCTION}")
     parser.add_argument("--distances", type=int, nargs="+", default=list(default_distances),
                         metavar="K", help="wall distances by the recovery steps they allow "
                                           "before hand contact (0, 1, 2)")

@@ -8,7 +8,7 @@ five push onsets across the stride (gait phases 0, 0.2, 0.4, 0.6, 0.8 of the
 the largest survived force is found by bisection (0 .. 800 N down to 5 N) and
 the maximum recoverable impulse is force x duration.
 
-``--plant humanoid`` (the default, as issue 5 asks) runs the humanoid closed
+``--plant humanoid`` (the default) runs the humanoid closed
 loop ``drake_handmpc.closed_loop.run_closed_loop`` on the shipped demo scenario
 with each case's wall and push (``push_recovery.humanoid_scenario``); in a
 version without it the command says so and exits with status 2 before writing

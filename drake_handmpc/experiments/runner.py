@@ -1,4 +1,4 @@
-"""The one sweep runner every sweep command uses (issue 6).
+"""The one sweep runner every sweep command uses.
 
 A sweep is a grid of *cases*, each a small JSON-serializable description (a
 dict or a dataclass of plain values) from which a *worker* builds whatever it

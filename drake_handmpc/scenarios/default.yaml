@@ -1,4 +1,4 @@
-# The demo (issue 5): walking in place next to a wall on the robot's right, pushed toward
+# The demo: walking in place next to a wall on the robot's right, pushed toward
 # the wall; the planner picks a candidate and the right hand helps the recovery.
 default:
   name: default
@@ -12,7 +12,7 @@ default:
     com_weight: 2000.0
     posture_weight: 0.02
     hand: right
-    # Measured (issue 5 diagnosis): with hand kp 150 / kd 25 / weight 20 the palm took
+    # Measured while tuning the demo: with hand kp 150 / kd 25 / weight 20 the palm took
     # 0.6 s to reach the wall while the CoM diverged toward it; 400 / 40 / 200 reach in
     # about 0.3 s. A weight of 50 with these gains fell (contact bounced, 38 onsets).
     hand_kp: 400.0

@@ -19,7 +19,7 @@ Each tick (a periodic unrestricted update every ``period_s``):
    below ``release_threshold`` the hand releases (RELEASING: zero force, the
    hand target is the rest point) and returns to IDLE after ``release_time_s``.
 
-Sign conventions (DESIGN.md): the force is the force ON the robot, world frame.
+Sign convention: the force is the force ON the robot, world frame.
 """
 
 from __future__ import annotations
