@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
-from drake_handmpc.experiments.lipm_push import WallSetup, default_push, run_lipm_push
+from drake_handmpc.reduced_loop import WallSetup, default_push, run_lipm_push
 
 
 def main() -> int:

@@ -6,8 +6,8 @@ feet, push over time; every MPC plan's slack and solve time), ``lipm_walk.png``
 ``summary.json`` (``fell``, ``max_zmp_violation_m``, ``max_slack_m``,
 ``mpc_failures``, ``mpc_solve_ms_median``, ...).
 
-Library use: :func:`add_lipm_walk` adds the MPC, the plant and the sources to a
-``DiagramBuilder`` (so ``lipm-push`` can add the hand planner before building);
+Library use: :func:`drake_handmpc.reduced_loop.add_lipm_walk` adds the MPC, the plant
+and the sources to a ``DiagramBuilder`` (so ``lipm-push`` can add the hand planner);
 :func:`build_lipm_walk_diagram` builds it with loggers; :func:`run_lipm_walk`
 simulates and returns the log and the summary.
 """
@@ -17,127 +17,25 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array, require_positive
-from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane
+
+# The builder pieces are package code (drake_handmpc.reduced_loop); these names stay
+# importable from here for existing callers.
+from drake_handmpc.reduced_loop import (  # noqa: F401
+    LipmWalkHandles,
+    add_lipm_walk,
+    logged_signals,
+    push_force_trajectory,
+)
+from drake_handmpc.validation import require_positive
+from drake_handmpc.walking_mpc import NoStepHalfPlane
 
 LOG_PERIOD_S = 0.005
 """Sampling period of the logged signals, seconds."""
-
-
-@dataclass
-class LipmWalkHandles:
-    """The systems :func:`add_lipm_walk` added (all inside one builder)."""
-
-    walking_mpc: object
-    plant: object
-    reach_delay_source: object
-    push_source: object
-    loggers: dict = field(default_factory=dict)
-
-
-def push_force_trajectory(push: PushConfig, end_time_s: float):
-    """A zero-order-hold PiecewisePolynomial (3,) of the push force, N in world."""
-    from pydrake.trajectories import PiecewisePolynomial
-
-    push.validate()
-    force = np.asarray(push.force_vector(), dtype=float)
-    start, stop = push.start_s, push.start_s + push.duration_s
-    end = max(end_time_s, stop) + 1.0
-    if push.force_n == 0.0 or push.duration_s == 0.0:
-        return PiecewisePolynomial.ZeroOrderHold([0.0, end], np.zeros((3, 2)))
-    breaks = [0.0, start, stop, end] if start > 0.0 else [0.0, stop, end]
-    values = ([np.zeros(3), force, np.zeros(3), np.zeros(3)] if start > 0.0
-              else [force, np.zeros(3), np.zeros(3)])
-    return PiecewisePolynomial.ZeroOrderHold(breaks, np.column_stack(values))
-
-
-def add_lipm_walk(
-    builder,
-    robot: RobotConfig | None = None,
-    gait: GaitConfig | None = None,
-    mpc: MpcConfig | None = None,
-    push: PushConfig | None = None,
-    velocity_xy=(0.0, 0.0),
-    no_step_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
-    reach_delay_steps: int = 4,
-    duration_s: float = 10.0,
-    connect_reach_delay: bool = True,
-    body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
-) -> LipmWalkHandles:
-    """Adds ``WalkingMpcSystem`` + ``LipmPlant`` + push (and N_D) sources to ``builder``.
-
-    Connections: plant ``com_state`` -> MPC ``com_state``; MPC ``com_desired``
-    and ``footstep_plan`` -> plant; push trajectory -> plant ``push_force``;
-    a constant N_D -> MPC ``reach_delay_steps`` (unless ``connect_reach_delay``
-    is False, for a planner that drives it). The plant's ``hand_force`` and
-    ``hand_point`` stay free (zero hand force) for the caller.
-
-    Args:
-        builder: a pydrake DiagramBuilder.
-        robot, gait, mpc, push: configuration (validated).
-        velocity_xy: (2,) commanded CoM velocity, m/s.
-        no_step_half_planes: footstep centres p satisfy ``n . p >= d``.
-        reach_delay_steps: N_D (steps), constant.
-        duration_s: planned simulated time, s (sizes the push trajectory).
-        connect_reach_delay: False leaves the MPC's ``reach_delay_steps`` free.
-        body_half_planes: the plant's CoM keep-out half-planes (a wall the
-            trunk must not touch; see :class:`LipmPlant`).
-    """
-    from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
-
-    from drake_handmpc.systems.lipm_plant import LipmPlant
-    from drake_handmpc.systems.walking_mpc_system import WalkingMpcSystem
-
-    robot = robot or RobotConfig()
-    gait = gait or GaitConfig()
-    mpc = mpc or MpcConfig()
-    push = push or PushConfig()
-    push.validate("push")
-    require_positive("duration_s", duration_s)
-    velocity = require_finite_array("velocity_xy", velocity_xy, (2,))
-    mpc_system = builder.AddNamedSystem("walking_mpc", WalkingMpcSystem(
-        robot=robot, gait=gait, mpc=mpc, no_step_half_planes=no_step_half_planes,
-        reference_velocity_xy=velocity,
-    ))
-    delay = int(reach_delay_steps)
-    if delay != reach_delay_steps or not 0 <= delay < mpc.horizon_steps:
-        raise ConfigError(
-            f"reach_delay_steps={reach_delay_steps!r} must be an integer in "
-            f"[0, mpc.horizon_steps={mpc.horizon_steps})"
-        )
-    footholds: Footholds = mpc_system.mpc.initial_footholds()
-    plant = builder.AddNamedSystem("lipm_plant", LipmPlant(
-        robot=robot,
-        initial_footholds=np.vstack([footholds.left_xy, footholds.right_xy]),
-        initial_com_xy=0.5 * (footholds.left_xy + footholds.right_xy),
-        update_period_s=mpc.period_s / 10.0,
-        body_half_planes=body_half_planes,
-    ))
-    builder.Connect(plant.get_com_state_output_port(), mpc_system.get_com_state_input_port())
-    builder.Connect(mpc_system.get_com_desired_output_port(),
-                    plant.get_com_desired_input_port())
-    builder.Connect(mpc_system.get_footstep_plan_output_port(),
-                    plant.get_footstep_plan_input_port())
-    push_source = builder.AddNamedSystem(
-        "push_force", TrajectorySource(push_force_trajectory(push, duration_s))
-    )
-    builder.Connect(push_source.get_output_port(), plant.get_push_force_input_port())
-    delay_source = None
-    if connect_reach_delay:
-        delay_source = builder.AddNamedSystem(
-            "reach_delay_steps", ConstantVectorSource([float(delay)])
-        )
-        builder.Connect(delay_source.get_output_port(),
-                        mpc_system.get_reach_delay_steps_input_port())
-    return LipmWalkHandles(walking_mpc=mpc_system, plant=plant,
-                           reach_delay_source=delay_source, push_source=push_source)
 
 
 def build_lipm_walk_diagram(**kwargs):
@@ -165,16 +63,6 @@ def build_lipm_walk_diagram(**kwargs):
         handles.loggers[name] = LogVectorOutput(port, builder, LOG_PERIOD_S)
     diagram = builder.Build()
     return diagram, handles
-
-
-def logged_signals(loggers: dict, root_context) -> dict:
-    """``{"times_s": (T,), name: (T, n)}`` from named VectorLogSinks sampled at one period."""
-    log = {}
-    for name, logger in loggers.items():
-        data = logger.FindLog(root_context)
-        log["times_s"] = data.sample_times().copy()
-        log[name] = data.data().T.copy()
-    return log
 
 
 def conservative_violation(zmp_xy, foot_state, robot: RobotConfig, scale: float) -> np.ndarray:

@@ -17,7 +17,7 @@ The measurement
     plant's one fall flag:
 
     - ``plant="lipm"``: the reduced closed loop of
-      :func:`~drake_handmpc.experiments.lipm_push.run_lipm_push` (Stage-1 MPC,
+      :func:`~drake_handmpc.reduced_loop.run_lipm_push` (Stage-1 MPC,
       LIPM plant, hand planner and reduced hand next to the wall); the fall is
       its ``summary["fell"]``, the LipmPlant's latched capture-point criterion.
     - ``plant="humanoid"``: ``drake_handmpc.closed_loop.run_closed_loop`` (the
@@ -395,7 +395,7 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
     push = PushConfig(force_n=force, start_s=case.push_start_s, duration_s=case.push_duration_s,
                       direction=list(case.push_direction_xy)).validate("push")
     if case.plant == "lipm":
-        from drake_handmpc.experiments.lipm_push import WallSetup, default_wall, run_lipm_push
+        from drake_handmpc.reduced_loop import WallSetup, default_wall, run_lipm_push
 
         candidates = default_wall(case.wall_y_m, mu=case.mu).candidates
         wall = WallSetup(wall_y_m=case.wall_y_m, foot_clearance_m=case.foot_clearance_m,
