@@ -295,8 +295,11 @@ def test_demo_cli_writes_its_outputs(tmp_path):
     out = tmp_path / "demo"
     assert main(["demo", "--no-hand", "--out", str(out), "--duration", "3.2", "--fps", "5",
                  "--no-progress"]) == 0
-    for name in ("log.npz", "summary.json", "fig5.png", "com_tracking.png", "footsteps.png",
-                 "demo.gif"):
+    from drake_handmpc.render import render_available
+
+    names = ["log.npz", "summary.json", "fig5.png", "com_tracking.png", "footsteps.png",
+             "demo.gif"] + (["demo.mp4"] if render_available()[0] else [])
+    for name in names:
         assert (out / name).stat().st_size > 0, name
     summary = json.loads((out / "summary.json").read_text())
     for key in ("fell", "chosen_contact", "contact_time_s", "max_hand_force_n",
@@ -304,7 +307,7 @@ def test_demo_cli_writes_its_outputs(tmp_path):
         assert key in summary, key
     assert summary["fell"] and not summary["hand_enabled"]
     with Image.open(out / "demo.gif") as gif:
-        assert gif.n_frames == 17  # 0 to 3.2 s at 5 frames per second
+        assert gif.n_frames == 9  # 0 to 3.2 s at 2.5 frames per second (half of --fps)
 
 
 def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_bounces():

@@ -9,9 +9,10 @@ Writes into ``--out DIR`` (default ``out/demo``, ``out/demo_no_hand`` with ``--n
 ``hand_force_rms_error_n``, ``real_time_factor`` and more, see
 :mod:`drake_handmpc.closed_loop`), ``fig5.png`` (in the spirit of the paper's Fig. 5:
 the push, the commanded and measured hand force, the CoM and the ZMP against the support
-polygon and its hand-shifted copy), ``com_tracking.png``, ``footsteps.png`` and
-``demo.gif`` (an offscreen animation from the logged poses, see
-:mod:`drake_handmpc.animation`).
+polygon and its hand-shifted copy), ``com_tracking.png``, ``footsteps.png``, and
+``demo.mp4`` and ``demo.gif`` (the logged poses replayed through Drake's offscreen
+renderer at 1280 x 720, see :mod:`drake_handmpc.render`; without EGL, one line says so
+and ``demo.gif`` is the 2-D animation of :mod:`drake_handmpc.animation`).
 """
 
 from __future__ import annotations
@@ -39,8 +40,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="inline YAML merged last, e.g. '{push: {force_n: 120}}'")
     parser.add_argument("--duration", type=float, default=None,
                         help="simulated time in seconds (default: the scenario's)")
-    parser.add_argument("--fps", type=float, default=12.0, help="animation frame rate")
-    parser.add_argument("--no-animation", action="store_true", help="skip demo.gif")
+    parser.add_argument("--fps", type=float, default=12.0,
+                        help="demo.mp4 frame rate (demo.gif at half of it)")
+    parser.add_argument("--no-animation", action="store_true",
+                        help="skip demo.mp4 and demo.gif")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
 
 
@@ -190,7 +193,7 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
 
 def write_outputs(scenario, result: dict, out: Path, *, animation: bool = True,
                   fps: float = 12.0, progress: bool = False) -> list[Path]:
-    """log.npz, summary.json, the figures and the GIF into ``out``; returns the paths."""
+    """log.npz, summary.json, the figures and the video into ``out``; returns the paths."""
     from drake_handmpc.experiments import humanoid_runs
 
     out = Path(out)
@@ -200,9 +203,10 @@ def write_outputs(scenario, result: dict, out: Path, *, animation: bool = True,
     paths = humanoid_runs.write_outputs(log, summary, out)
     paths.append(write_fig5(scenario, log, summary, out / "fig5.png"))
     if animation:
-        from drake_handmpc.animation import write_gif
+        from drake_handmpc.render import write_demo_video
 
-        paths.append(write_gif(log, scenario, out / "demo.gif", fps=fps, progress=progress))
+        paths.extend(write_demo_video(log, scenario, out, fps=fps, gif_fps=0.5 * fps,
+                                      progress=progress))
     return paths
 
 

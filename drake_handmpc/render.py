@@ -1,0 +1,656 @@
+"""A 3-D video of a logged humanoid run, rendered offscreen by Drake's own renderer.
+
+The replay is separate from the simulation: a fresh ``MultibodyPlant`` holds the same
+humanoid, the wall with its candidate points, a tiled floor and one free marker body
+that highlights the chosen candidate; a ``SceneGraph`` with ``RenderEngineVtk`` (EGL
+backend: no display, no Meshcat) renders it. Every frame sets the logged positions
+``q`` and asks ``QueryObject.RenderColorImage`` for a 1280 x 720 image; the push and
+the measured hand force are drawn on top as arrows projected through the camera
+intrinsics (hand force: :data:`FORCE_ARROW_M_PER_N` meters per newton), with a caption
+giving the time, the hand mode and the force.
+
+:func:`write_video` writes ``demo.mp4`` (H.264 through the ffmpeg binary that the
+``imageio-ffmpeg`` wheel ships) and ``demo.gif`` (Pillow). :func:`render_available`
+tries the renderer once in a child process, so a machine without EGL gets a one-line
+reason instead of a crash. Nothing here runs inside the simulation loop.
+"""
+
+from __future__ import annotations
+
+import functools
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import require_positive
+
+RENDERER_NAME = "drake_handmpc_vtk"
+BACKEND = "EGL"
+"""RenderEngineVtk's OpenGL backend: EGL renders without a display."""
+WIDTH_PX = 1280
+HEIGHT_PX = 720
+FOV_Y_RAD = np.deg2rad(40.0)
+FORCE_ARROW_M_PER_N = 0.004
+"""Drawn length of the hand-force and push arrows per newton, in meters (100 N -> 0.4 m)."""
+HIDDEN_Z_M = -50.0
+"""Where the chosen-candidate marker waits while no candidate is chosen (below the floor)."""
+PUSH_AFTERGLOW_S = 0.4
+"""After the push ends its arrow fades out over this long (s); the timeline marks the
+push's true span."""
+MODE_NAMES = ("idle", "reaching", "in contact", "releasing")
+"""Caption text per logged ``hand_mode`` value (the planner's Algorithm-1 modes)."""
+MODE_COLORS = ((150, 150, 150), (230, 160, 30), (220, 50, 40), (70, 130, 220))
+
+_BACKGROUND = (0.92, 0.94, 0.97)
+_FLOOR_TILE_M = 0.5
+_FLOOR_COLORS = ((0.80, 0.80, 0.78), (0.70, 0.71, 0.70))
+_WALL_COLOR = (0.93, 0.88, 0.80, 1.0)
+_CANDIDATE_COLOR = (0.20, 0.45, 0.85, 1.0)
+_CHOSEN_COLOR = (0.10, 0.85, 0.25, 1.0)
+_FORCE_RGB = (215, 40, 40)
+_PUSH_RGB = (120, 60, 190)
+
+_PROBE = """
+import sys
+import numpy as np
+from pydrake.geometry import (ClippingRange, ColorRenderCamera, MakeRenderEngineVtk,
+    RenderCameraCore, RenderEngineVtkParams, SceneGraph)
+from pydrake.math import RigidTransform
+from pydrake.systems.sensors import CameraInfo
+sg = SceneGraph()
+sg.AddRenderer("probe", MakeRenderEngineVtk(RenderEngineVtkParams(backend=sys.argv[1])))
+context = sg.CreateDefaultContext()
+query = sg.get_query_output_port().Eval(context)
+camera = ColorRenderCamera(RenderCameraCore("probe", CameraInfo(8, 8, 1.0),
+                                            ClippingRange(0.1, 10.0), RigidTransform()))
+image = query.RenderColorImage(camera, sg.world_frame_id(), RigidTransform())
+assert np.asarray(image.data).shape == (8, 8, 4)
+"""
+
+
+def render_available() -> tuple[bool, str]:
+    """(True, "") when Drake's VTK renderer with the :data:`BACKEND` backend renders
+    here; else (False, the reason in one line). Tried in a child process (a missing GL
+    library can abort the process that tries), once per process and backend."""
+    return _probe(BACKEND)
+
+
+@functools.lru_cache(maxsize=4)
+def _probe(backend: str) -> tuple[bool, str]:
+    try:
+        done = subprocess.run([sys.executable, "-c", _PROBE, backend], capture_output=True,
+                              text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired) as error:
+        return False, f"the render probe did not finish ({error})"
+    if done.returncode == 0:
+        return True, ""
+    lines = [line for line in (done.stderr or "").strip().splitlines() if line.strip()]
+    return False, (lines[-1] if lines else f"the render probe exited {done.returncode}")
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)):
+    """The camera pose X_WC for Drake's camera frame (x right, y down, z forward)."""
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    eye = np.asarray(eye, dtype=float)
+    forward = np.asarray(target, dtype=float) - eye
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, np.asarray(up, dtype=float))
+    if np.linalg.norm(right) < 1e-9:
+        raise ConfigError(f"camera eye={eye.tolist()} looks along up={list(up)}")
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    return RigidTransform(RotationMatrix(np.column_stack([right, down, forward])), eye)
+
+
+class DemoRenderer:
+    """Renders the humanoid next to a scenario's wall from logged positions.
+
+    Args:
+        scenario: the run's Scenario (its wall and candidates are drawn; the camera is
+            placed from the wall's side).
+        width, height: image size in pixels.
+        focus: (3,) the world point the camera looks at, in meters (default: the
+            robot's nominal CoM, 0.8 m up).
+
+    Raises ConfigError when the renderer cannot be made (see :func:`render_available`).
+    """
+
+    def __init__(self, scenario, *, width: int = WIDTH_PX, height: int = HEIGHT_PX,
+                 focus=None):
+        from pydrake.geometry import (
+            ClippingRange,
+            ColorRenderCamera,
+            LightParameter,
+            MakeRenderEngineVtk,
+            RenderCameraCore,
+            RenderEngineVtkParams,
+        )
+        from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+        from pydrake.systems.framework import DiagramBuilder
+        from pydrake.systems.sensors import CameraInfo
+
+        from drake_handmpc import humanoid
+
+        if int(width) != width or int(height) != height or width < 16 or height < 16:
+            raise ConfigError(f"image size {width!r} x {height!r} must be integers >= 16 px")
+        self.scenario = scenario
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        self._instance = humanoid.add_humanoid(plant, scene_graph)
+        self._marker = self._add_scene(plant, scene_graph)
+        plant.Finalize()
+        params = RenderEngineVtkParams(
+            backend=BACKEND, default_clear_color=np.array(_BACKGROUND),
+            lights=[LightParameter(type="directional", frame="world", intensity=1.0,
+                                   direction=np.array([-0.3, -0.75, -0.9])),
+                    LightParameter(type="directional", frame="camera", intensity=0.55,
+                                   direction=np.array([0.0, 0.0, 1.0]))],
+            # No shadows: with cast_shadows a frame took about twice as long here and the
+            # 1024 px shadow map left acne on the legs.
+            cast_shadows=False)
+        try:
+            scene_graph.AddRenderer(RENDERER_NAME, MakeRenderEngineVtk(params))
+        except Exception as error:  # pydrake raises RuntimeError without EGL
+            raise ConfigError(f"Drake's VTK renderer is not available: {error}") from error
+        self._diagram = builder.Build()
+        self._context = self._diagram.CreateDefaultContext()
+        self._plant = plant
+        self._plant_context = plant.GetMyContextFromRoot(self._context)
+        self._scene_graph = scene_graph
+        self._sg_context = scene_graph.GetMyContextFromRoot(self._context)
+        self.num_positions = plant.num_positions(self._instance)
+        self.info = CameraInfo(int(width), int(height), FOV_Y_RAD)
+        self._camera = ColorRenderCamera(RenderCameraCore(
+            RENDERER_NAME, self.info, ClippingRange(0.05, 40.0), _identity()), False)
+        focus = (np.array([0.0, 0.0, 0.8]) if focus is None
+                 else np.asarray(focus, dtype=float).reshape(3))
+        self.X_WC = look_at(*self.camera_eye_target(focus))
+
+    def camera_eye_target(self, focus) -> tuple[np.ndarray, np.ndarray]:
+        """A three-quarter front view: in front of the robot (+x), on the side away from
+        the wall, a little above the shoulders; it looks at a point between the robot
+        and the wall so both are in the picture."""
+        wall = self.scenario.wall
+        target = np.array(focus, dtype=float)
+        side = np.array([0.0, 1.0, 0.0])
+        if wall.enabled:
+            to_wall = wall.origin_W()[:2] - target[:2]
+            if np.linalg.norm(to_wall) > 1e-6:
+                side = np.array([*(-to_wall / np.linalg.norm(to_wall)), 0.0])
+            target[:2] += 0.35 * to_wall
+        forward = np.array([1.0, 0.0, 0.0])
+        eye = target + 3.4 * forward + 1.1 * side + np.array([0.0, 0.0, 0.6])
+        target[2] = 0.75
+        return eye, target
+
+    def _add_scene(self, plant, scene_graph):
+        """The floor (a checker texture), the wall, its candidates (discs) as anchored
+        geometry with the perception role only (what the camera sees), and the
+        chosen-candidate marker (a free body); returns the marker body."""
+        from pydrake.geometry import Box, Cylinder, GeometryInstance, Sphere
+        from pydrake.math import RigidTransform, RotationMatrix
+        from pydrake.multibody.tree import SpatialInertia
+
+        source = plant.get_source_id()
+
+        def add(name, X_WG, shape, rgba, texture=None):
+            instance = GeometryInstance(X_WG, shape, name)
+            instance.set_perception_properties(_perception(rgba, texture))
+            scene_graph.RegisterAnchoredGeometry(source, instance)
+
+        tiles = 24
+        add("floor", RigidTransform([0.0, 0.0, -0.01]),
+            Box(tiles * _FLOOR_TILE_M, tiles * _FLOOR_TILE_M, 0.02), (1.0, 1.0, 1.0, 1.0),
+            self._checker_texture(tiles))
+        wall = self.scenario.wall
+        if wall.enabled:
+            R_WA = RotationMatrix(wall.rotation_WA())
+            thickness, width, height = wall.size_m
+            X_WA = RigidTransform(R_WA, wall.origin_W())
+            add("wall", X_WA @ RigidTransform([-0.5 * thickness, 0.0, 0.5 * height]),
+                Box(thickness, width, height), _WALL_COLOR)
+            for candidate in wall.candidates:
+                normal = wall.candidate_normal_W(candidate)
+                # A disc (a short cylinder, its axis along the normal) on the face.
+                centre = wall.candidate_position_W(candidate) + 0.004 * normal
+                add(f"candidate_{candidate.name}",
+                    RigidTransform(RotationMatrix(_rotation_z_to(normal)), centre),
+                    Cylinder(0.04, 0.008), _CANDIDATE_COLOR)
+        marker = plant.AddRigidBody("chosen_marker", plant.AddModelInstance("chosen_marker"),
+                                    SpatialInertia.SolidSphereWithMass(0.1, 0.05))
+        instance = GeometryInstance(_identity(), Sphere(0.055), "chosen_marker")
+        instance.set_perception_properties(_perception(_CHOSEN_COLOR))
+        scene_graph.RegisterGeometry(source, plant.GetBodyFrameIdOrThrow(marker.index()),
+                                     instance)
+        return marker
+
+    def _checker_texture(self, tiles: int) -> str:
+        """A PNG of ``tiles`` x ``tiles`` squares in a temporary folder kept with the
+        renderer; returns its path."""
+        import tempfile
+
+        from PIL import Image
+
+        self._texture_dir = tempfile.TemporaryDirectory(prefix="drake_handmpc_render_")
+        parity = np.add.outer(np.arange(tiles), np.arange(tiles)) % 2
+        colors = np.array([[int(255 * c) for c in rgb] for rgb in _FLOOR_COLORS],
+                          dtype=np.uint8)
+        path = Path(self._texture_dir.name) / "floor.png"
+        Image.fromarray(colors[parity]).resize((16 * tiles, 16 * tiles),
+                                               Image.Resampling.NEAREST).save(path)
+        return str(path)
+
+    def render(self, q, chosen: int = -1) -> np.ndarray:
+        """The (height, width, 3) uint8 image with the humanoid at positions ``q`` and
+        candidate ``chosen`` highlighted (-1: none)."""
+        from pydrake.math import RigidTransform
+
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.num_positions,) or not np.all(np.isfinite(q)):
+            raise ConfigError(f"q of shape {q.shape} must be finite with {self.num_positions} "
+                              "entries (the humanoid's positions)")
+        self._plant.SetPositions(self._plant_context, self._instance, q)
+        wall = self.scenario.wall
+        position = np.array([0.0, 0.0, HIDDEN_Z_M])
+        if wall.enabled and 0 <= chosen < len(wall.candidates):
+            candidate = wall.candidates[chosen]
+            position = (wall.candidate_position_W(candidate)
+                        + 0.02 * wall.candidate_normal_W(candidate))
+        self._plant.SetFreeBodyPose(self._plant_context, self._marker, RigidTransform(position))
+        query = self._scene_graph.get_query_output_port().Eval(self._sg_context)
+        image = query.RenderColorImage(self._camera, self._scene_graph.world_frame_id(),
+                                       self.X_WC)
+        return np.asarray(image.data)[:, :, :3].copy()
+
+    def project(self, points_W) -> np.ndarray:
+        """Pixel coordinates (N, 2) (u right, v down) of world points (N, 3), through the
+        camera's pinhole intrinsics; NaN for points behind the camera."""
+        points_W = np.asarray(points_W, dtype=float).reshape(-1, 3)
+        X_CW = self.X_WC.inverse()
+        p_C = (X_CW.rotation().matrix() @ points_W.T).T + X_CW.translation()
+        uv = np.full((len(p_C), 2), np.nan)
+        ahead = p_C[:, 2] > 1e-6
+        uv[ahead, 0] = self.info.focal_x() * p_C[ahead, 0] / p_C[ahead, 2] + self.info.center_x()
+        uv[ahead, 1] = self.info.focal_y() * p_C[ahead, 1] / p_C[ahead, 2] + self.info.center_y()
+        return uv
+
+    def torso_position(self, q) -> np.ndarray:
+        """Where the push acts: the torso's centre of mass in world at ``q``, in meters."""
+        self._plant.SetPositions(self._plant_context, self._instance, np.asarray(q, float))
+        torso = self._plant.GetBodyByName("torso", self._instance)
+        X_WB = self._plant.EvalBodyPoseInWorld(self._plant_context, torso)
+        return X_WB.multiply(torso.default_com())
+
+
+def _perception(rgba, texture=None):
+    from pydrake.geometry import PerceptionProperties, RenderLabel, Rgba
+
+    properties = PerceptionProperties()
+    properties.AddProperty("phong", "diffuse", Rgba(*rgba))
+    if texture is not None:
+        properties.AddProperty("phong", "diffuse_map", texture)
+    properties.AddProperty("label", "id", RenderLabel.kDontCare)
+    return properties
+
+
+def _identity():
+    from pydrake.math import RigidTransform
+
+    return RigidTransform()
+
+
+def _rotation_z_to(direction) -> np.ndarray:
+    """A rotation whose z axis is the unit ``direction``."""
+    from drake_handmpc.contacts import rotation_from_normal
+
+    return rotation_from_normal(direction)
+
+
+class _Overlay:
+    """Arrows, the caption and a timeline drawn onto a rendered frame (Pillow). Arrows are
+    drawn at twice the size in a small layer and scaled down (anti-aliased edges)."""
+
+    SUPERSAMPLE = 2
+
+    def __init__(self, width: int, height: int):
+        from matplotlib import font_manager
+        from PIL import ImageFont
+
+        self.size = (width, height)
+        bold = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans",
+                                                                 weight="bold"))
+        regular = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans"))
+        self.scale = k = height / 720.0
+        self.title_font = ImageFont.truetype(bold, max(8, int(30 * k)))
+        self.font = ImageFont.truetype(regular, max(8, int(24 * k)))
+        self.small_font = ImageFont.truetype(regular, max(8, int(19 * k)))
+
+    def compose(self, image: np.ndarray, arrows, lines, timeline) -> np.ndarray:
+        """``arrows``: (tail_uv, tip_uv, rgb, label); ``lines``: caption rows (text, rgb,
+        bold); ``timeline``: (fraction, [(start, stop, rgb)], push_span, end_time_s)."""
+        from PIL import Image, ImageDraw
+
+        k = self.scale
+        base = Image.fromarray(image).convert("RGBA")
+        for tail, tip, rgb, _, _, *alpha in arrows:
+            if np.all(np.isfinite(tail)) and np.all(np.isfinite(tip)):
+                self._paste_arrow(base, np.asarray(tail), np.asarray(tip), rgb,
+                                  alpha[0] if alpha else 1.0)
+        layer = Image.new("RGBA", self.size, (0, 0, 0, 0))
+        draw = ImageDraw.Draw(layer)
+        for tail, tip, rgb, label, at_tail, *_ in arrows:
+            if label and np.all(np.isfinite(tail)) and np.all(np.isfinite(tip)):
+                direction = np.asarray(tip) - np.asarray(tail)
+                unit = direction / max(np.linalg.norm(direction), 1e-9)
+                anchor = (np.asarray(tail) - unit * 60 * k if at_tail
+                          else np.asarray(tip) + unit * 45 * k)
+                _label(draw, anchor, label, self.font, rgb, 5 * k)
+        x0, y0, row_height = 22 * k, 18 * k, 36 * k
+        widest = max(draw.textbbox((0, 0), text, font=self.title_font if bold
+                                   else self.font)[2] for text, _, bold in lines)
+        draw.rounded_rectangle((x0 - 12 * k, y0 - 8 * k, x0 + widest + 14 * k,
+                                y0 + row_height * len(lines) + 2 * k),
+                               radius=10 * k, fill=(255, 255, 255, 215))
+        for row, (text, rgb, bold) in enumerate(lines):
+            draw.text((x0, y0 + row * row_height), text, fill=(*rgb, 255),
+                      font=self.title_font if bold else self.font)
+        self._timeline(draw, *timeline)
+        return np.asarray(Image.alpha_composite(base, layer).convert("RGB"))
+
+    def _timeline(self, draw, fraction, spans, push_span, end_time_s) -> None:
+        """The run's hand modes as a colored bar, the push above it, a cursor at ``t``."""
+        k = self.scale
+        width, height = self.size
+        left, right = 40 * k, width - 40 * k
+        top, bottom = height - 34 * k, height - 20 * k
+        draw.rounded_rectangle((left - 12 * k, top - 40 * k, right + 12 * k, bottom + 10 * k),
+                               radius=8 * k, fill=(255, 255, 255, 200))
+        span = right - left
+        for start, stop, rgb in spans:
+            draw.rectangle((left + start * span, top, left + stop * span, bottom),
+                           fill=(*rgb, 255))
+        if push_span is not None:
+            a, b = push_span
+            draw.rectangle((left + a * span, top - 7 * k, left + max(b, a + 0.004) * span,
+                            top - 2 * k), fill=(*_PUSH_RGB, 255))
+        cursor = left + fraction * span
+        draw.rectangle((cursor - 2 * k, top - 9 * k, cursor + 2 * k, bottom + 5 * k),
+                       fill=(20, 20, 20, 255))
+        x, y = left, top - 36 * k
+        legend = [*zip(MODE_NAMES, MODE_COLORS, strict=True), ("push", _PUSH_RGB)]
+        for name, rgb in legend:
+            draw.rectangle((x, y + 6 * k, x + 14 * k, y + 20 * k), fill=(*rgb, 255))
+            draw.text((x + 20 * k, y), name, fill=(40, 40, 40, 255), font=self.small_font)
+            x += 20 * k + draw.textbbox((0, 0), name, font=self.small_font)[2] + 26 * k
+        text = f"0 - {end_time_s:.1f} s"
+        w = draw.textbbox((0, 0), text, font=self.small_font)[2]
+        draw.text((right - w, y), text, fill=(90, 90, 90, 255), font=self.small_font)
+
+    def _paste_arrow(self, base, tail, tip, rgb, alpha: float = 1.0) -> None:
+        """An anti-aliased arrow: drawn at SUPERSAMPLE x in a layer around it, reduced."""
+        from PIL import Image, ImageDraw
+
+        s, k = self.SUPERSAMPLE, self.scale
+        margin = 24 * k
+        lo = np.floor(np.minimum(tail, tip) - margin).astype(int)
+        hi = np.ceil(np.maximum(tail, tip) + margin).astype(int)
+        size = hi - lo
+        if np.any(size <= 0) or np.any(size > 4 * np.array(self.size)):
+            return
+        layer = Image.new("RGBA", tuple(int(v) * s for v in size), (0, 0, 0, 0))
+        _arrow(ImageDraw.Draw(layer), s * (tail - lo), s * (tip - lo), rgb, 10 * k * s,
+               34 * k * s)
+        layer = layer.reduce(s)
+        if alpha < 1.0:
+            layer.putalpha(layer.getchannel("A").point(lambda a: int(a * alpha)))
+        # Clip to the frame (Pillow wants a non-negative destination).
+        crop = np.maximum(-lo, 0)
+        layer = layer.crop((int(crop[0]), int(crop[1]), layer.width, layer.height))
+        dest = np.maximum(lo, 0)
+        if dest[0] < base.width and dest[1] < base.height:
+            base.alpha_composite(layer, dest=(int(dest[0]), int(dest[1])))
+
+
+def _arrow(draw, tail, tip, rgb, width, head) -> None:
+    """A filled arrow from ``tail`` to ``tip`` (pixels) with a white outline."""
+    direction = tip - tail
+    length = float(np.linalg.norm(direction))
+    if length < 1e-6:
+        return
+    d = direction / length
+    n = np.array([-d[1], d[0]])
+    head = min(head, 0.6 * length)
+    base = tip - head * d
+    half = 0.5 * width
+    shaft = [tail + half * n, base + half * n, base + head * 0.55 * n, tip,
+             base - head * 0.55 * n, base - half * n, tail - half * n]
+    outline = [tuple(p) for p in shaft]
+    draw.polygon(outline, fill=(*rgb, 255), outline=(255, 255, 255, 255),
+                 width=max(1, int(width * 0.35)))
+
+
+def _label(draw, anchor, text, font, rgb, pad) -> None:
+    box = draw.textbbox((0, 0), text, font=font)
+    w, h = box[2] - box[0], box[3] - box[1]
+    x, y = anchor[0] - 0.5 * w, anchor[1] - 0.5 * h
+    draw.rounded_rectangle((x - pad, y - pad, x + w + pad, y + h + pad * 1.6),
+                           radius=pad, fill=(255, 255, 255, 225))
+    draw.text((x, y - box[1] + 0.3 * pad), text, fill=(*rgb, 255), font=font)
+
+
+def frame_indices(times_s, fps: float) -> np.ndarray:
+    """Indices of the log samples closest to a ``fps`` frame clock, in order, unique."""
+    times_s = np.asarray(times_s, dtype=float)
+    require_positive("fps", fps)
+    if times_s.size == 0:
+        return np.zeros(0, dtype=int)
+    clock = np.arange(times_s[0], times_s[-1] + 1e-9, 1.0 / fps)
+    after = np.clip(np.searchsorted(times_s, clock), 0, len(times_s) - 1)
+    before = np.clip(after - 1, 0, len(times_s) - 1)
+    nearer_before = np.abs(times_s[before] - clock) < np.abs(times_s[after] - clock)
+    return np.unique(np.where(nearer_before, before, after))
+
+
+def _mode_spans(times_s, modes) -> list:
+    """(start fraction, stop fraction, rgb) of every run of one hand mode."""
+    t = np.asarray(times_s, dtype=float)
+    span = max(t[-1] - t[0], 1e-9)
+    modes = np.round(np.nan_to_num(np.asarray(modes, dtype=float))).astype(int) % 4
+    changes = np.flatnonzero(np.diff(modes)) + 1
+    starts = np.concatenate([[0], changes])
+    stops = np.concatenate([changes, [len(t) - 1]])
+    return [((t[a] - t[0]) / span, (t[b] - t[0]) / span, MODE_COLORS[modes[a]])
+            for a, b in zip(starts, stops, strict=True)]
+
+
+def annotated_frame(renderer: DemoRenderer, overlay: _Overlay, log, k: int,
+                    mode_spans: list) -> np.ndarray:
+    """Log sample ``k`` rendered, with its arrows, caption and timeline."""
+    scenario = renderer.scenario
+    q = np.asarray(log.q[k], dtype=float)
+    chosen = int(round(float(log.chosen_contact[k]))) if len(log.chosen_contact) > k else -1
+    image = renderer.render(q, chosen)
+    t = float(log.times_s[k])
+    t0, t1 = float(log.times_s[0]), float(log.times_s[-1])
+    push = scenario.push
+    pushing = push.force_n > 0.0 and push.start_s <= t < push.start_s + push.duration_s
+    force = np.nan_to_num(np.asarray(log.hand_force_measured[k], dtype=float))
+    palm = np.asarray(log.palm_position[k], dtype=float)
+    mode = int(round(float(log.hand_mode[k]))) % 4 if len(log.hand_mode) > k else 0
+    arrows = []
+    magnitude = float(np.linalg.norm(force))
+    if magnitude > 1.0:
+        uv = renderer.project([palm, palm + FORCE_ARROW_M_PER_N * force])
+        arrows.append((uv[0], uv[1], _FORCE_RGB, f"{magnitude:.0f} N", False))
+    since_push = t - (push.start_s + push.duration_s)
+    if pushing or (push.force_n > 0.0 and 0.0 <= since_push < PUSH_AFTERGLOW_S):
+        # Solid while the push acts, then fading over PUSH_AFTERGLOW_S so that a 0.1 s
+        # push stays visible for more than one frame.
+        alpha = 1.0 if pushing else 0.6 * (1.0 - since_push / PUSH_AFTERGLOW_S)
+        vector = np.asarray(push.force_vector(), dtype=float)
+        point = renderer.torso_position(q)
+        uv = renderer.project([point - FORCE_ARROW_M_PER_N * vector, point])
+        label = f"push {push.force_n:.0f} N, {push.duration_s:.2f} s" if pushing else ""
+        arrows.append((uv[0], uv[1], _PUSH_RGB, label, True, alpha))
+    names = [c.name for c in scenario.wall.candidates]
+    contact = names[chosen] if 0 <= chosen < len(names) else "none"
+    lines = [
+        (f"t = {t:4.2f} s     hand: {MODE_NAMES[mode]}", MODE_COLORS[mode] if mode else
+         (40, 40, 40), True),
+        (f"hand force {magnitude:5.1f} N     chosen contact: {contact}", (40, 40, 40), False),
+        (f"arrow scale: 100 N = {100 * FORCE_ARROW_M_PER_N:.1f} m     scenario "
+         f"'{scenario.name}', hand {'on' if scenario.hand_enabled else 'off'}",
+         (90, 90, 90), False),
+    ]
+    span = max(t1 - t0, 1e-9)
+    push_span = None
+    if push.force_n > 0.0 and push.duration_s > 0.0:
+        push_span = ((push.start_s - t0) / span, (push.start_s + push.duration_s - t0) / span)
+    return overlay.compose(image, arrows, lines,
+                           ((t - t0) / span, mode_spans, push_span, t1 - t0))
+
+
+def write_video(log, scenario, out_dir, *, fps: float = 15.0, gif_fps: float = 10.0,
+                width: int = WIDTH_PX, height: int = HEIGHT_PX, progress: bool = False,
+                stem: str = "demo", frame_png=None) -> dict:
+    """Renders the run into ``out_dir/<stem>.mp4`` and ``out_dir/<stem>.gif``.
+
+    Args:
+        log: a :class:`drake_handmpc.scenario.SimulationLog` of the humanoid.
+        scenario: the run's Scenario (wall, candidates, push).
+        fps: MP4 frames per second of simulated time (it plays in real time).
+        gif_fps: GIF frame rate (every ``fps / gif_fps``-th frame, real time).
+        width, height: pixels (1280 x 720 by default).
+        frame_png: also save the frame closest to this time (s) as ``<stem>_frame.png``.
+    Returns:
+        ``{"paths": [...], "frames": n, "render_s_per_frame": s, "mp4": reason or "",
+        "seconds": total}``; without the ffmpeg binary the MP4 is skipped and ``mp4``
+        says why (the GIF is still written).
+    """
+    import time
+
+    from PIL import Image
+
+    start = time.perf_counter()
+    require_positive("fps", fps)
+    require_positive("gif_fps", gif_fps)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    renderer = DemoRenderer(scenario, width=width, height=height,
+                            focus=_focus(log))
+    q = np.asarray(log.q, dtype=float)
+    if q.ndim != 2 or q.shape[1] != renderer.num_positions:
+        raise ConfigError(f"log.q of shape {q.shape} does not match the humanoid "
+                          f"({renderer.num_positions} positions)")
+    frames = [k for k in frame_indices(log.times_s, fps) if np.all(np.isfinite(q[k]))]
+    if not frames:
+        raise ConfigError("the log holds no finite configuration to render")
+    overlay = _Overlay(int(width), int(height))
+    spans = _mode_spans(log.times_s, log.hand_mode if len(log.hand_mode) else
+                        np.zeros(len(log.times_s)))
+    gif_every = max(1, int(round(fps / gif_fps)))
+    writer, mp4_reason = _mp4_writer(out_dir / f"{stem}.mp4", width, height, fps)
+    gif_frames = []
+    still_k = None
+    if frame_png is not None:
+        still_k = int(np.argmin(np.abs(np.asarray(log.times_s)[frames] - float(frame_png))))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(frames), desc="video", unit="frame", leave=False)
+    paths = []
+    render_time = 0.0
+    try:
+        for number, k in enumerate(frames):
+            tick = time.perf_counter()
+            frame = annotated_frame(renderer, overlay, log, k, spans)
+            render_time += time.perf_counter() - tick
+            if writer is not None:
+                writer.send(np.ascontiguousarray(frame))
+            if number % gif_every == 0:
+                gif_frames.append(Image.fromarray(frame))
+            if still_k == number:
+                still = Image.fromarray(frame)
+                path = out_dir / f"{stem}_frame.png"
+                still.save(path, optimize=True)
+                paths.append(path)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if writer is not None:
+            writer.close()
+        if bar is not None:
+            bar.close()
+    if writer is not None:
+        paths.append(out_dir / f"{stem}.mp4")
+    paths.append(_write_gif(gif_frames, out_dir / f"{stem}.gif", 1000.0 * gif_every / fps))
+    return {"paths": paths, "frames": len(frames),
+            "render_s_per_frame": render_time / len(frames), "mp4": mp4_reason,
+            "seconds": time.perf_counter() - start}
+
+
+def _focus(log) -> np.ndarray:
+    """The camera's focus: the mean logged CoM over the run, 0.8 m up."""
+    com = np.asarray(log.com, dtype=float)[:, :2]
+    com = com[np.all(np.isfinite(com), axis=1)]
+    centre = com.mean(axis=0) if len(com) else np.zeros(2)
+    return np.array([centre[0], centre[1], 0.8])
+
+
+def _mp4_writer(path: Path, width: int, height: int, fps: float):
+    """A started imageio-ffmpeg frame writer (H.264, yuv420p), or (None, why not)."""
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return None, "imageio-ffmpeg is not installed (pip install imageio-ffmpeg)"
+    writer = imageio_ffmpeg.write_frames(
+        str(path), (int(width), int(height)), fps=float(fps), codec="libx264",
+        pix_fmt_out="yuv420p", quality=7, macro_block_size=8,
+        output_params=["-movflags", "+faststart"])
+    writer.send(None)  # starts ffmpeg
+    return writer, ""
+
+
+def _write_gif(frames: list, path: Path, duration_ms: float) -> Path:
+    """One palette from a few frames, shared by all (stable colors, a smaller file)."""
+    from PIL import Image
+
+    sample = frames[:: max(1, len(frames) // 6)][:6]
+    width, height = frames[0].size
+    mosaic = Image.new("RGB", (width, height * len(sample)))
+    for i, frame in enumerate(sample):
+        mosaic.paste(frame, (0, i * height))
+    palette = mosaic.quantize(colors=128, method=Image.Quantize.MEDIANCUT)
+    images = [frame.quantize(palette=palette, dither=Image.Dither.NONE) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:],
+                   duration=round(duration_ms), loop=0, optimize=False)
+    return path
+
+
+def write_demo_video(log, scenario, out_dir, *, fps: float = 12.0, gif_fps: float = 6.0,
+                     progress: bool = False, stem: str = "demo") -> list[Path]:
+    """``<stem>.mp4`` and ``<stem>.gif`` rendered by Drake (:func:`write_video`); where
+    the renderer is not available, one line says so and ``<stem>.gif`` is the 2-D
+    matplotlib animation (:func:`drake_handmpc.animation.write_gif`) instead. Prints one
+    line either way; returns the paths written."""
+    ok, reason = render_available()
+    out_dir = Path(out_dir)
+    if not ok:
+        from drake_handmpc.animation import write_gif
+
+        print(f"  video: Drake's offscreen renderer ({BACKEND}) is not available here "
+              f"({reason}); {stem}.gif is the 2-D animation, no {stem}.mp4")
+        return [write_gif(log, scenario, out_dir / f"{stem}.gif", fps=gif_fps,
+                          progress=progress)]
+    result = write_video(log, scenario, out_dir, fps=fps, gif_fps=gif_fps, progress=progress,
+                         stem=stem)
+    note = f"; no {stem}.mp4: {result['mp4']}" if result["mp4"] else ""
+    print(f"  video: {result['frames']} frames at {WIDTH_PX}x{HEIGHT_PX}, "
+          f"{1e3 * result['render_s_per_frame']:.0f} ms per frame, "
+          f"{result['seconds']:.1f} s in all{note}")
+    return result["paths"]

@@ -1,0 +1,153 @@
+"""The Drake-rendered video: what the camera sees where the robot, the wall and the chosen
+candidate are (world points projected through the intrinsics, compared with renders
+without them), a 3-frame video from a synthetic log, and the one-line fallback where the
+renderer cannot be made."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drake_handmpc import humanoid, render
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.scenario import load_scenario
+
+pytestmark = pytest.mark.skipif(not render.render_available()[0],
+                                reason=f"no offscreen renderer: {render.render_available()[1]}")
+
+SMALL = (480, 270)  # enough pixels to sample; the demo renders 1280 x 720
+
+
+@pytest.fixture(scope="module")
+def nominal_q():
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    instance = humanoid.add_humanoid(plant)
+    plant.Finalize()
+    return humanoid.nominal_positions(plant, instance)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(None, "default")
+
+
+def _synthetic_log(q0, count: int, period_s: float = 0.01):
+    q = np.tile(q0, (count, 1))
+    q[:, 5] += np.linspace(0.0, -0.1, count)  # the pelvis slides toward the wall (-y)
+
+    class Log:
+        times_s = np.arange(count) * period_s
+        com = np.tile([0.0, 0.0, 0.78, 0.0, 0.0, 0.0], (count, 1))
+        palm_position = np.tile([0.1, -0.45, 0.9], (count, 1))
+        hand_force_measured = np.tile([0.0, 60.0, 0.0], (count, 1))
+        hand_mode = np.full(count, 2.0)
+        chosen_contact = np.full(count, 3.0)
+
+    Log.q = q
+    return Log
+
+
+def _pixel(image, uv) -> np.ndarray:
+    u, v = np.round(uv).astype(int)
+    assert 0 <= u < image.shape[1] and 0 <= v < image.shape[0], uv
+    return image[v, u].astype(float)
+
+
+def test_camera_looks_at_its_target_and_projects_like_a_pinhole(scenario):
+    renderer = render.DemoRenderer(scenario, width=SMALL[0], height=SMALL[1])
+    eye, target = renderer.camera_eye_target(np.array([0.0, 0.0, 0.8]))
+    uv = renderer.project([target, eye + (eye - target)])
+    # The target is on the optical axis: the principal point (half the image size).
+    np.testing.assert_allclose(uv[0], [SMALL[0] / 2 - 0.5, SMALL[1] / 2 - 0.5], atol=0.51)
+    assert np.all(np.isnan(uv[1]))  # behind the camera
+    # A point 1 m above the target, at the target's depth d: v shrinks by f / d pixels.
+    depth = np.linalg.norm(target - eye)
+    up = renderer.project([target + renderer.X_WC.rotation().matrix() @ [0, -1.0, 0]])[0]
+    assert uv[0][1] - up[1] == pytest.approx(renderer.info.focal_y() / depth, rel=1e-9)
+
+
+def test_rendered_pixels_show_the_robot_the_wall_and_the_chosen_candidate(scenario,
+                                                                           nominal_q):
+    renderer = render.DemoRenderer(scenario, width=SMALL[0], height=SMALL[1])
+    with_robot = renderer.render(nominal_q, chosen=1)
+    hidden = nominal_q.copy()
+    hidden[6] = -20.0  # the pelvis 20 m below the floor: the background alone
+    background = renderer.render(hidden, chosen=-1)
+    assert with_robot.shape == (SMALL[1], SMALL[0], 3)
+    # The robot: its torso's and pelvis's centres of mass, from the plant's kinematics.
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(0.0)
+    instance = humanoid.add_humanoid(plant)
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, instance, nominal_q)
+    for name in ("torso", "pelvis"):
+        body = plant.GetBodyByName(name, instance)
+        point = plant.EvalBodyPoseInWorld(context, body).multiply(body.default_com())
+        uv = renderer.project([point])[0]
+        difference = np.abs(_pixel(with_robot, uv) - _pixel(background, uv)).max()
+        assert difference > 30.0, (name, point, difference)
+    # The wall: a point on its face near the top is wall-colored, where the same view
+    # without the wall shows the sky (the clear color).
+    wall = scenario.wall
+    face_point = wall.origin_W() + wall.rotation_WA() @ np.array([0.0, 0.5, 1.9])
+    uv = renderer.project([face_point])[0]
+    no_wall = load_scenario(None, "default", "{wall: {enabled: false}}")
+    sky = render.DemoRenderer(no_wall, width=SMALL[0], height=SMALL[1]).render(nominal_q)
+    np.testing.assert_allclose(_pixel(sky, uv), 255 * np.array(render._BACKGROUND), atol=3)
+    assert np.abs(_pixel(background, uv) - _pixel(sky, uv)).max() > 30.0
+    # The chosen candidate wears the green marker; another one shows its blue disc.
+    chosen = renderer.project([wall.candidate_position_W(wall.candidates[1])])[0]
+    r, g, b = _pixel(with_robot, chosen)
+    assert g > r + 40 and g > b + 40, (r, g, b)
+    other = renderer.project([wall.candidate_position_W(wall.candidates[0])])[0]
+    r, g, b = _pixel(with_robot, other)
+    assert b > r + 40, (r, g, b)
+    with pytest.raises(ConfigError, match="finite"):
+        renderer.render(np.full_like(nominal_q, np.nan))
+
+
+def test_three_frame_video_mp4_and_gif(tmp_path, scenario, nominal_q):
+    from PIL import Image
+
+    log = _synthetic_log(nominal_q, count=21)  # 0.2 s at 10 ms: frames at 0, 0.1, 0.2 s
+    result = render.write_video(log, scenario, tmp_path, fps=10.0, gif_fps=10.0,
+                                frame_png=0.1)
+    assert result["frames"] == 3
+    assert (tmp_path / "demo.mp4").stat().st_size > 1000
+    with Image.open(tmp_path / "demo.gif") as gif:
+        assert gif.n_frames == 3
+        assert gif.size == (render.WIDTH_PX, render.HEIGHT_PX)
+    with Image.open(tmp_path / "demo_frame.png") as still:
+        frame = np.asarray(still.convert("RGB")).astype(float)
+    # The hand-force arrow (drawn red) starts at the palm's projection.
+    renderer = render.DemoRenderer(scenario, focus=render._focus(log))
+    palm = renderer.project([log.palm_position[0]])[0]
+    tip = renderer.project([log.palm_position[0]
+                            + render.FORCE_ARROW_M_PER_N * log.hand_force_measured[0]])[0]
+    r, g, b = _pixel(frame, palm + 0.5 * (tip - palm))
+    assert r > g + 80 and r > b + 80, (r, g, b)
+
+
+def test_without_a_renderer_one_line_and_the_2d_gif(tmp_path, capsys, monkeypatch, scenario,
+                                                    nominal_q):
+    """A backend that cannot be made: the probe (a child process) says why, the demo's
+    video step prints one line and falls back to the matplotlib GIF."""
+    from PIL import Image
+
+    monkeypatch.setattr(render, "BACKEND", "NoSuchBackend")
+    ok, reason = render.render_available()
+    assert not ok and "NoSuchBackend" in reason
+    with pytest.raises(ConfigError, match="not available"):
+        render.DemoRenderer(scenario)
+    paths = render.write_demo_video(_synthetic_log(nominal_q, 21), scenario, tmp_path,
+                                    fps=10.0, gif_fps=10.0)
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1 and "not available" in lines[0], lines
+    assert [p.name for p in paths] == ["demo.gif"]
+    assert not (tmp_path / "demo.mp4").exists()
+    with Image.open(tmp_path / "demo.gif") as gif:
+        assert gif.n_frames == 3
