@@ -7,6 +7,7 @@ planner chose, the largest tangential-to-normal ratio of the applied hand force,
 whether the robot stayed up. Run from the repository root::
 
     python examples/friction_choice.py --out out/friction_choice
+    python examples/friction_choice.py --out out/friction_choice --duration 2.5
 
 Writes ``summary.json`` into ``--out``.
 """
@@ -17,14 +18,20 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
-from drake_handmpc.reduced_loop import WallSetup, default_push, run_lipm_push
+from drake_handmpc import (
+    ContactCandidate,
+    WallSetup,
+    default_push,
+    rotation_from_normal,
+    run_lipm_push,
+)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("out/friction_choice"))
     parser.add_argument("--wall-y", type=float, default=0.75, help="wall face y, m")
+    parser.add_argument("--duration", type=float, default=6.0, help="simulated time, s")
     args = parser.parse_args()
 
     rotation = rotation_from_normal((0.0, -1.0, 0.0))  # normal out of the wall, toward -y
@@ -34,7 +41,7 @@ def main() -> int:
             candidates.append(ContactCandidate((x, args.wall_y, z), rotation, mu, 300.0,
                                                f"mu{mu:.2f}_x{x:+.2f}_z{z:.1f}"))
     wall = WallSetup(wall_y_m=args.wall_y, candidates=candidates)
-    result = run_lipm_push(wall, default_push(), hand_enabled=True, duration_s=6.0)
+    result = run_lipm_push(wall, default_push(), hand_enabled=True, duration_s=args.duration)
     log = result["log"]
     force = log["hand_force"]
     in_contact = log["hand_contact"][:, 0] > 0.5
