@@ -1,6 +1,8 @@
-"""An offscreen animation of a logged humanoid run: matplotlib, two 2-D views, a GIF.
+"""The fallback animation of a logged humanoid run: matplotlib, two 2-D views, a GIF.
 
-No Meshcat and no renderer: the robot's illustration geometries (boxes, cylinders,
+The demo's video is rendered by Drake (:mod:`drake_handmpc.render`); this module writes
+``demo.gif`` only where that renderer is not available (no EGL). No Meshcat and no
+renderer: the robot's illustration geometries (boxes, cylinders,
 spheres, read from the SceneGraph inspector) are posed from the logged generalized
 positions ``q`` with the plant's forward kinematics, sampled as surface points, projected
 onto two planes and drawn as their convex hulls (the exact silhouette of a convex

@@ -622,10 +622,19 @@ def _write_gif(frames: list, path: Path, duration_ms: float) -> Path:
 
     sample = frames[:: max(1, len(frames) // 6)][:6]
     width, height = frames[0].size
-    mosaic = Image.new("RGB", (width, height * len(sample)))
+    # A strip of the marker, arrow and mode colors, large enough that the median cut gives
+    # each its own palette entry (small areas would otherwise merge into their neighbours).
+    keys = [tuple(int(255 * c) for c in _CHOSEN_COLOR[:3]),
+            tuple(int(255 * c) for c in _CANDIDATE_COLOR[:3]), _FORCE_RGB, _PUSH_RGB,
+            *MODE_COLORS]
+    strip = height // 2
+    mosaic = Image.new("RGB", (width, height * len(sample) + strip))
     for i, frame in enumerate(sample):
         mosaic.paste(frame, (0, i * height))
-    palette = mosaic.quantize(colors=128, method=Image.Quantize.MEDIANCUT)
+    block = width // len(keys)
+    for i, rgb in enumerate(keys):
+        mosaic.paste(rgb, (i * block, height * len(sample), (i + 1) * block, mosaic.height))
+    palette = mosaic.quantize(colors=192, method=Image.Quantize.MEDIANCUT)
     images = [frame.quantize(palette=palette, dither=Image.Dither.NONE) for frame in frames]
     images[0].save(path, save_all=True, append_images=images[1:],
                    duration=round(duration_ms), loop=0, optimize=False)
