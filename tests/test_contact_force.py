@@ -1,5 +1,6 @@
 """QP1 and QP2 hand forces against brute force, a second QP solver and Newton-Euler (eq. 7)."""
 
+import newton_euler  # tests/newton_euler.py
 import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw
@@ -233,24 +234,42 @@ def test_qp2_daqp_matches_enumeration_and_clarabel():
     assert compared >= 100 and clarabel_compared >= 20
 
 
-def test_qp2_relaxation_error_is_the_exact_bilinear_gap():
+def test_qp2_force_lands_the_zmp_in_the_slack_box_by_newton_euler():
+    """The ZMP each QP2 force really gives, by moment balance about the ground
+    (tests/newton_euler.py, not eq. 3/7/8), lies within the slack bound s of the requested
+    Delta Z, and the reported relaxation error is the force-space distance between that
+    shift and the solver's own Delta Z + S_z.
+
+    Fails if QP2's force map is wrong (a sign flip of its m g S_z / p_z column moves the
+    ZMP out of the box), if a McCormick row is looser than the envelope (the ZMP leaves the
+    box), or if ``relaxation_force_error_n`` is not |W - S_z f_z| / p_z (a flipped sign, a
+    dropped 1 / p_z)."""
     rng = np.random.default_rng(5)
+    checked = 0
     for _ in range(30):
         candidate, delta, com, cdd = _random_case(rng, 4)
         result = solve_contact_force(candidate, delta, com, cdd, mass=MASS, kappa=1.0,
                                      formulation="qp2")
-        ok = result.feasible
-        if not np.any(ok):
+        ok = np.flatnonzero(result.feasible)
+        if ok.size == 0:
             continue
-        a, o = force_line(candidate.position[None], delta, com, cdd, MASS)
-        f_z = result.forces[:, 2]
-        exact = a[0] * f_z[:, None] + o[0] + result.s_z * (MASS * GRAVITY - f_z)[:, None] / (
-            candidate.position[2]
-        )
-        gap = np.linalg.norm(exact[ok] - result.forces[ok, :2], axis=1)
-        # Both sides are the same float64 expression rearranged: 1e-9 N.
-        assert result.relaxation_force_error_n == pytest.approx(np.max(gap), abs=1e-9)
+        gaps = []
+        for k in ok:
+            force = result.forces[k]
+            shift = newton_euler.zmp_shift(MASS, com[k], cdd[k], candidate.position, force)
+            # Physical: the ZMP lands in the box |Z - (Z_lipm + Delta Z)| <= s = 0.02 m
+            # (1e-9 m: daqp's 1e-10 N primal tolerance over m g - f_z >= 30 N).
+            assert np.all(np.abs(shift - delta[k]) <= 0.02 + 1e-9), (shift, delta[k])
+            # A force error e moves the ZMP by p_z e / (m g - f_z) (the moment balance is
+            # linear in f_xy): the gap between the shift and Delta Z + S_z, back in newtons.
+            gap = np.abs(shift - delta[k] - result.s_z[k]) * (
+                MASS * GRAVITY - force[2]) / candidate.position[2]
+            gaps.append(np.linalg.norm(gap))
+            checked += 1
+        # Two routes to one number: round-off of O(100 N) forces, 1e-8 N.
+        assert result.relaxation_force_error_n == pytest.approx(max(gaps), abs=1e-8)
         assert np.all(np.abs(result.s_z) <= 0.02 + 1e-9)
+    assert checked >= 40
 
 
 def test_qp2_never_costs_more_than_qp1_and_equals_it_without_slack():

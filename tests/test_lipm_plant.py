@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import newton_euler  # tests/newton_euler.py
 import numpy as np
 import pytest
 from pydrake.common.value import AbstractValue
@@ -220,20 +221,54 @@ def test_bad_plant_configuration_raises(kwargs, fragment):
     assert fragment in str(error.value)
 
 
-def test_hand_mapped_zmp_region_matches_newton_euler():
-    """lipm_zmp_region maps a foot CoP to the LIPM ZMP c - h cdd / g of lipm_acceleration."""
+def test_plant_derivatives_and_zmp_region_match_newton_euler_by_hand():
+    """The plant's integrated acceleration against Newton-Euler written out in the test
+    (tests/newton_euler.py: m a = m g + f_feet + f_hand + F, zero moment about the CoM),
+    with the plant's own foot CoP (clamped or not), a hand force and a push; and
+    lipm_zmp_region against c - h a / g of that Newton-Euler acceleration.
+
+    Fails if any term of the plant's dynamics is wrong: a flipped p_z f_xy or p_xy f_z
+    hand moment, a dropped push or hand vertical load, or a region map that disagrees."""
     from drake_handmpc.systems.lipm_plant import lipm_zmp_region
 
+    plant = LipmPlant()
     rng = np.random.default_rng(5)
+    clamped = 0
     for _ in range(20):
-        com = rng.uniform(-0.2, 0.2, 2)
-        zmp = rng.uniform(-0.3, 0.3, 2)
+        com = rng.uniform(-0.1, 0.1, 2)
+        velocity = rng.uniform(-0.3, 0.3, 2)
         point = np.array([*rng.uniform(-0.5, 0.5, 2), rng.uniform(0.5, 1.5)])
-        force = rng.uniform(-150.0, 150.0, 3)
-        cdd = lipm_acceleration(MASS, HEIGHT, com, zmp, point, force, np.zeros(3))
-        mapped = lipm_zmp_region(zmp[None, :], MASS, point, force)[0]
-        # Same equation rearranged: agreement to float rounding.
-        np.testing.assert_allclose(mapped, com - HEIGHT * cdd / GRAVITY, atol=1e-12)
+        force = rng.uniform(-60.0, 60.0, 3)
+        push = rng.uniform(-80.0, 80.0, 3)
+        # Near the state, so the PD terms stay small next to the 1.5 m/s^2 feed-forward.
+        desired = np.concatenate([[*(com + rng.uniform(-3e-3, 3e-3, 2)), HEIGHT],
+                                  [*(velocity + rng.uniform(-0.02, 0.02, 2)), 0.0],
+                                  [*rng.uniform(-1.5, 1.5, 2), 0.0]])
+        context = plant_context(plant, desired, hand_force=force, hand_point=point)
+        plant.get_push_force_input_port().FixValue(context, push)
+        plant.set_com_state(context, com, velocity)
+        cop = plant.get_zmp_output_port().Eval(context)
+        derivatives = plant.AllocateTimeDerivatives()
+        plant.CalcTimeDerivatives(context, derivatives)
+        xdot = derivatives.CopyToVector()
+        c = np.array([*com, HEIGHT])
+        expected = newton_euler.com_acceleration(MASS, c, cop, point, force, push)
+        # One linear solve either way: round-off of O(10 m/s^2) accelerations.
+        np.testing.assert_allclose(xdot[2:], expected, atol=1e-9)
+        np.testing.assert_allclose(xdot[:2], velocity, atol=0.0)
+        # The feet's CoP is the point whose moment balance gives that motion.
+        np.testing.assert_allclose(
+            newton_euler.foot_cop(MASS, c, expected, point, force, push), cop, atol=1e-9)
+        # Up to 1.5 m/s^2 and 60 N need a CoP up to ~0.3 m away: some are clamped.
+        needed = newton_euler.foot_cop(
+            MASS, c, desired[6:8] + 100.0 * (desired[:2] - com) + 20.0 * (desired[3:5] - velocity),
+            point, force, push=np.zeros(3))
+        clamped += int(np.linalg.norm(needed - cop) > 1e-6)
+        # The LIPM ZMP region: the CoP mapped to c - h a / g (no push), a = Newton-Euler.
+        free = newton_euler.com_acceleration(MASS, c, cop, point, force)
+        mapped = lipm_zmp_region(cop[None, :], MASS, point, force)[0]
+        np.testing.assert_allclose(mapped, com - HEIGHT * free / GRAVITY, atol=1e-9)
+    assert 3 <= clamped <= 17  # both branches of the CoP projection were exercised
     polygon = support_polygon([[0.0, 0.1]], 0.22, 0.12)
     np.testing.assert_allclose(lipm_zmp_region(polygon, MASS, [0, 0, 1], np.zeros(3)), polygon,
                                atol=1e-15)  # (m g Z) / (m g): rounding only
