@@ -62,3 +62,66 @@ def com_acceleration(mass, com, cop_xy, hand_point=None, hand_force=None, push=N
         return (np.cross(z - c, feet) + np.cross(p - c, f))[:2]
 
     return _solve_affine(moment)
+
+
+def zmp_moment_rows(mass, com, acceleration_xy, hand_point, delta):
+    """The moment balance about the ground with the ZMP at Z_lipm + ``delta``, linear in f.
+
+    Moments about the world origin: Z x F_feet = c x m (a - g) - p x f =: M(f), with
+    F_feet_z = m g - f_z and Z = (Z_x, Z_y, 0), so Z_y F_z = M_x(f) and -Z_x F_z = M_y(f).
+    Returns ``target`` (2,) = (Z_y, Z_x) of the target ZMP, ``rows`` (2, 3) and
+    ``constants`` (2,) with (M_x, -M_y)(f) = rows @ f + constants: the force puts the ZMP
+    at the target iff rows @ f + constants = target (m g - f_z).
+    """
+    c, p = _vec3(com), _vec3(hand_point)
+    a = np.array([*np.asarray(acceleration_xy, dtype=float)[:2], 0.0])
+    inertial = np.cross(c, mass * (a - np.array([0.0, 0.0, -G])))
+    hand = np.column_stack([-np.cross(p, e) for e in np.eye(3)])  # f -> -p x f
+    flip = np.array([1.0, -1.0])
+    target = foot_cop(mass, c, a[:2]) + np.asarray(delta, dtype=float)
+    return target[::-1], flip[:, None] * hand[:2], flip * inertial[:2]
+
+
+def pyramid_rows(R, mu, f_max):
+    """A f <= b (6 rows) for |f_b|, |f_t| <= mu f_n, 0 <= f_n <= f_max, R = [b t n]."""
+    R = np.asarray(R, dtype=float)
+    b_, t_, n_ = R[:, 0], R[:, 1], R[:, 2]
+    A = np.array([b_ - mu * n_, -b_ - mu * n_, t_ - mu * n_, -t_ - mu * n_, -n_, n_])
+    return A, np.array([0.0, 0.0, 0.0, 0.0, 0.0, f_max])
+
+
+def brute_force_qp1(mass, com, acceleration_xy, hand_point, delta, R, mu, f_max, kappa, cap,
+                    samples=20001):
+    """QP1 by search: the cheapest pyramid force whose ZMP is exactly Z_lipm + ``delta``.
+
+    With the ZMP fixed, :func:`zmp_moment_rows` is two linear equations in f: a line
+    parametrized by f_z. A ``samples``-point f_z grid over every f_z the pyramid allows,
+    zoomed twice by 200x around the best sample (the cost is convex on the line), cost
+    f_b^2 + f_t^2 + kappa f_n^2. Returns (min cost in N^2 or inf, the force (3,) or None).
+    """
+    target, rows, constants = zmp_moment_rows(mass, com, acceleration_xy, hand_point, delta)
+    weight = mass * G
+    A_cone, b_cone = pyramid_rows(R, mu, f_max)
+    R = np.asarray(R, dtype=float)
+
+    def evaluate(f_z):
+        # rows_xy f_xy = target (m g - f_z) - constants - rows_z f_z
+        rhs = (target[:, None] * (weight - f_z)[None] - constants[:, None]
+               - rows[:, 2:3] * f_z[None])
+        forces = np.column_stack([np.linalg.solve(rows[:, :2], rhs).T, f_z])
+        inside = np.all(forces @ A_cone.T <= b_cone + 1e-12, axis=1) & (f_z <= cap)
+        surface = forces @ R
+        cost = surface[:, 0] ** 2 + surface[:, 1] ** 2 + kappa * surface[:, 2] ** 2
+        return np.where(inside, cost, np.inf), forces
+
+    limit = f_max * (1.0 + 2.0 * mu)  # |f_z| <= |f_n| + |f_b| + |f_t|
+    # f_z = 0 itself: with no shift asked, f = 0 (the pyramid's apex) may be the only force.
+    grid = np.union1d(np.linspace(-limit, min(limit, cap), samples), [0.0])
+    for _ in range(3):
+        cost, forces = evaluate(grid)
+        best = int(np.argmin(cost))
+        if not np.isfinite(cost[best]):
+            return np.inf, None
+        step = (grid[-1] - grid[0]) / (grid.size - 1)
+        grid = np.linspace(grid[best] - 2 * step, grid[best] + 2 * step, 801)
+    return float(cost[best]), forces[best]

@@ -2,14 +2,13 @@
 
 from dataclasses import replace
 
+import newton_euler  # tests/newton_euler.py
 import numpy as np
 import pytest
 
 from drake_handmpc import ConfigError
-from drake_handmpc.contact_force import solve_contact_force
-from drake_handmpc.contact_planner import ContactPlannerConfig, plan_contact
+from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
-from drake_handmpc.lipm import delta_zmp
 from drake_handmpc.systems.hand_contact_planner_system import (
     HandContactPlannerSystem,
     HandMode,
@@ -18,6 +17,40 @@ from drake_handmpc.walking_mpc import WalkingMpc
 
 MASS = 62.5  # kg
 WALL_Y = 0.9  # m, a wall on the robot's left, its face the plane y = 0.9
+
+
+CAP = 0.95 * MASS * 9.81  # N, the largest upward hand force (the feet keep 5 %)
+SHOULDER = (0.0, 0.25, 1.25)  # m, _fix_inputs' default shoulder
+
+
+def _brute_force_choice(plan, hand, shoulder=SHOULDER):
+    """Total QP1 force cost (N^2) per candidate by search, inf where it cannot do the plan.
+
+    Written from the planner's stated rules, not its code: a candidate further than
+    arm_length from the shoulder is out; it reaches in N_D = ceil((|p - hand| / speed +
+    delay) / T) steps and cannot push before, so any slack before N_D rules it out; from
+    N_D on each step costs the cheapest pyramid force whose Newton-Euler ZMP shift is the
+    slack (newton_euler.brute_force_qp1)."""
+    config = ContactPlannerConfig()
+    costs = []
+    for candidate in _candidates():
+        if np.linalg.norm(candidate.position - np.asarray(shoulder)) > config.arm_length:
+            costs.append(np.inf)
+            continue
+        reach_s = np.linalg.norm(candidate.position - np.asarray(hand)) / config.hand_speed
+        steps = min(int(np.ceil((reach_s + config.reach_delay) / 0.1 - 1e-9)), 15)
+        if np.any(plan.slack[:steps] != 0.0):
+            costs.append(np.inf)
+            continue
+        total = 0.0
+        for k in range(steps, plan.slack.shape[0]):
+            cost, _ = newton_euler.brute_force_qp1(
+                MASS, plan.com_position[k], plan.com_acceleration[k, :2], candidate.position,
+                plan.slack[k], candidate.rotation, candidate.mu, candidate.max_normal_force,
+                config.kappa, CAP)
+            total += cost
+        costs.append(total)
+    return np.array(costs)
 
 
 def _candidates():
@@ -75,23 +108,17 @@ def test_modes_follow_algorithm_1():
     assert s.reach_delay_steps == expected_steps
     assert np.all(s.hand_force_desired == 0.0)
 
-    # Slack appears: the MIQP runs and picks what plan_contact picks.
+    # Slack appears: the MIQP runs and picks what a brute-force search written here picks.
     pushed = _plan_with_slack(-0.03, start_step=expected_steps)
     _fix_inputs(system, context, pushed, hand=hand, contact=False)
     s = _tick(system, context, 0.01)
     assert s.mode == HandMode.REACHING
     assert s.miqp_solves == 1
-    positions = np.array([c.position for c in _candidates()])
-    steps = np.ceil(
-        (np.linalg.norm(positions - hand, axis=1) / config.hand_speed + config.reach_delay) / 0.1
-        - 1e-9).astype(int)
-    reference = plan_contact(
-        _candidates(), pushed.slack, pushed.com_position, pushed.com_acceleration[:, :2],
-        mass=MASS, kappa=config.kappa, reachable=np.array([True, True, False]),
-        reach_steps=np.minimum(steps, 15),
-    )
-    assert reference.index is not None
-    assert s.chosen_index == reference.index
+    costs = _brute_force_choice(pushed, hand)
+    # The far-ahead one needs 9 steps (0.757 m at 1 m/s + 0.1 s) but the slack starts at
+    # step 8; the high one is out of the arm's reach: only "near" can do it.
+    assert np.isfinite(costs[0]) and np.all(np.isinf(costs[1:]))
+    assert s.chosen_index == int(np.argmin(costs))
     np.testing.assert_allclose(s.hand_target, _candidates()[s.chosen_index].position)
 
     # Contact sensed: every tick solves the single-candidate QP on the measured CoM.
@@ -101,13 +128,16 @@ def test_modes_follow_algorithm_1():
     assert s.mode == HandMode.IN_CONTACT and s.reach_delay_steps == 0
     candidate = _candidates()[s.chosen_index]
     k = expected_steps
-    direct = solve_contact_force(
-        candidate, pushed.slack[k:k + 1], np.array([[0, 0, 0.78]]),
-        pushed.com_acceleration[k:k + 1, :2], mass=MASS, kappa=config.kappa)
-    np.testing.assert_allclose(s.hand_force_desired, direct.forces[0], atol=1e-9)
-    # The force shifts the ZMP by the requested slack (eq. 7) and pushes away from the wall.
-    shift = delta_zmp(MASS, [0, 0, 0.78], pushed.com_acceleration[k, :2], candidate.position,
-                      s.hand_force_desired)
+    _, searched = newton_euler.brute_force_qp1(
+        MASS, (0.0, 0.0, 0.78), pushed.com_acceleration[k, :2], candidate.position,
+        pushed.slack[k], candidate.rotation, candidate.mu, candidate.max_normal_force,
+        config.kappa, CAP)
+    # The search ends within ~1e-6 N of the optimum in f_z (the line's slope is < 1).
+    np.testing.assert_allclose(s.hand_force_desired, searched, atol=1e-4)
+    # The force shifts the ZMP by the requested slack (moment balance about the ground)
+    # and pushes away from the wall.
+    shift = newton_euler.zmp_shift(MASS, [0, 0, 0.78], pushed.com_acceleration[k, :2],
+                                   candidate.position, s.hand_force_desired)
     np.testing.assert_allclose(shift, pushed.slack[k], atol=1e-9)
     assert s.hand_force_desired[1] < 0.0
     assert s.force_solves == 1
@@ -118,6 +148,24 @@ def test_modes_follow_algorithm_1():
     assert s.mode == HandMode.RELEASING and np.all(s.hand_force_desired == 0.0)
     s = _tick(system, context, t + 0.5)
     assert s.mode == HandMode.IDLE and s.chosen_index == -1
+
+
+def test_the_cheaper_of_two_feasible_candidates_is_chosen():
+    """Slack from step 9: both wall points can reach in time, so the choice is by force
+    cost. The brute-force costs (computed here) differ by more than 1 %, and the system
+    takes the cheaper. Fails if the MIQP's cost, its reach-time rule or its argmin is wrong
+    (e.g. the first feasible candidate rather than the cheapest)."""
+    system = _system()
+    context = system.CreateDefaultContext()
+    hand = np.array([0.0, 0.3, 0.75])
+    pushed = _plan_with_slack(-0.03, start_step=9)
+    _fix_inputs(system, context, pushed, hand=hand, contact=False)
+    s = _tick(system, context, 0.0)
+    assert s.mode == HandMode.REACHING and s.miqp_solves == 1
+    costs = _brute_force_choice(pushed, hand)
+    assert np.all(np.isfinite(costs[:2])) and np.isinf(costs[2])
+    assert abs(costs[0] - costs[1]) > 0.01 * min(costs[:2])
+    assert s.chosen_index == int(np.argmin(costs))
 
 
 def test_no_reachable_candidate_stays_idle():

@@ -18,6 +18,7 @@ from drake_handmpc.experiments import qp_compare
 from drake_handmpc.lipm import GRAVITY
 
 SETTINGS = qp_compare.SweepSettings(outer_samples=4)
+COM = (0.0, 0.0, SETTINGS.com_height)  # m, every case's CoM
 
 
 def test_sampling_is_per_outer_sample_reproducible_and_proper():
@@ -66,66 +67,6 @@ def test_qp2_sweep_matches_daqp_on_the_literal_mccormick_qp():
     assert checked_feasible >= 100
 
 
-def _target_zmp_and_moment_rows(settings, delta, cdd):
-    """Newton-Euler about the ground for one case (tests/newton_euler.py conventions).
-
-    Moments about the world origin: Z x F_feet = c x m (a - g) - p x f =: M(f), with
-    F_feet_z = m g - f_z and Z = (Z_x, Z_y, 0), so Z_y F_z = M_x(f), -Z_x F_z = M_y(f):
-    linear in f. Returns the target ZMP Z_lipm + Delta Z (2,), the rows (2, 3) and
-    constants (2,) with (M_x, -M_y) = rows @ f + constants.
-    """
-    c = np.array([0.0, 0.0, settings.com_height])
-    p = np.asarray(settings.contact_point, dtype=float)
-    a = np.array([cdd[0], cdd[1], 0.0])
-    inertial = np.cross(c, settings.mass * (a - np.array([0.0, 0.0, -newton_euler.G])))
-    hand = np.column_stack([-np.cross(p, e) for e in np.eye(3)])  # f -> -p x f
-    flip = np.array([1.0, -1.0])
-    rows = flip[:, None] * hand[:2]
-    constants = flip * inertial[:2]
-    target = newton_euler.foot_cop(settings.mass, c, cdd) + np.asarray(delta)
-    return target[::-1], rows, constants
-
-
-def _cone_rows(R, mu, f_max):
-    """A f <= b for the pyramid |f_b|, |f_t| <= mu f_n, 0 <= f_n <= f_max in world f."""
-    b_, t_, n_ = R[:, 0], R[:, 1], R[:, 2]
-    A = np.array([b_ - mu * n_, -b_ - mu * n_, t_ - mu * n_, -t_ - mu * n_, -n_, n_])
-    return A, np.array([0.0, 0.0, 0.0, 0.0, 0.0, f_max])
-
-
-def _brute_force_qp1(settings, R, mu, delta, cdd, cap, samples=20001):
-    """QP1 by a dense f_z grid on the Newton-Euler line, refined twice around the best.
-
-    The ZMP must be exactly Z_lipm + Delta Z: with Z fixed the moment balance
-    (M_x, -M_y)(f) = (Z_y, Z_x) (m g - f_z) is two linear equations in f, a line
-    parametrized by f_z. Returns (min cost N^2 or inf, the force there)."""
-    target, rows, constants = _target_zmp_and_moment_rows(settings, delta, cdd)
-    weight = settings.mass * newton_euler.G
-    # rows_xy f_xy = target (m g - f_z) - constants - rows_z f_z
-    A_cone, b_cone = _cone_rows(R, mu, settings.max_normal_force)
-
-    def evaluate(f_z):
-        rhs = (target[:, None] * (weight - f_z)[None] - constants[:, None]
-               - rows[:, 2:3] * f_z[None])
-        f_xy = np.linalg.solve(rows[:, :2], rhs)
-        forces = np.column_stack([f_xy.T, f_z])
-        inside = np.all(forces @ A_cone.T <= b_cone + 1e-12, axis=1) & (f_z <= cap)
-        surface = forces @ R
-        cost = surface[:, 0] ** 2 + surface[:, 1] ** 2 + settings.kappa * surface[:, 2] ** 2
-        return np.where(inside, cost, np.inf), forces
-
-    limit = settings.max_normal_force * (1.0 + 2.0 * mu)  # |f_z| <= |f_n| + |f_b| + |f_t|
-    grid = np.linspace(-limit, min(limit, cap), samples)
-    for _ in range(3):  # zoom in twice, 200x each, around the best sample
-        cost, forces = evaluate(grid)
-        best = int(np.argmin(cost))
-        if not np.isfinite(cost[best]):
-            return np.inf, None
-        step = grid[1] - grid[0]
-        grid = np.linspace(grid[best] - 2 * step, grid[best] + 2 * step, 801)
-    return float(cost[best]), forces[best]
-
-
 def test_qp1_sweep_against_brute_force_on_the_newton_euler_line():
     """The sweep's QP1 (closed form, vectorized) against a dense search written here on the
     line of forces whose moment balance about the ground puts the ZMP at Z_lipm + Delta Z.
@@ -139,19 +80,22 @@ def test_qp1_sweep_against_brute_force_on_the_newton_euler_line():
     for index in range(0, qp_compare.INNER, 7):
         R, mu = chunk["rotations"][index], float(chunk["mu"][index])
         delta, cdd = chunk["delta"][index], chunk["cdd"][index]
-        cost, _ = _brute_force_qp1(SETTINGS, R, mu, delta, cdd, cap)
+        cost, _ = newton_euler.brute_force_qp1(
+            SETTINGS.mass, COM, cdd, SETTINGS.contact_point, delta, R, mu,
+            SETTINGS.max_normal_force, SETTINGS.kappa, cap)
         if np.isfinite(cost):
             feasible_by_search += 1
             assert results["qp1_feasible"][index], index
         if not results["qp1_feasible"][index]:
             continue
         force = results["qp1_forces"][index]
-        target, rows, constants = _target_zmp_and_moment_rows(SETTINGS, delta, cdd)
+        target, rows, constants = newton_euler.zmp_moment_rows(
+            SETTINGS.mass, COM, cdd, SETTINGS.contact_point, delta)
         weight = SETTINGS.mass * GRAVITY
         # On the line (moments of O(100 N m)), in the pyramid, at the cap.
         np.testing.assert_allclose(rows @ force + constants, target * (weight - force[2]),
                                    atol=1e-8)
-        A_cone, b_cone = _cone_rows(R, mu, SETTINGS.max_normal_force)
+        A_cone, b_cone = newton_euler.pyramid_rows(R, mu, SETTINGS.max_normal_force)
         assert np.all(A_cone @ force <= b_cone + 1e-6) and force[2] <= cap + 1e-9
         if np.isfinite(cost):
             # A grid of ~0.05 N zoomed twice by 200: the search ends within ~1e-6 N of
@@ -168,10 +112,11 @@ def _feasible_by_lp(settings, R, mu, delta, cdd, slack):
     from scipy.optimize import linprog
 
     cap = (1.0 - FOOT_LOAD_MARGIN) * settings.mass * GRAVITY
-    target, rows, constants = _target_zmp_and_moment_rows(settings, delta, cdd)
+    target, rows, constants = newton_euler.zmp_moment_rows(
+        settings.mass, COM, cdd, settings.contact_point, delta)
     weight = settings.mass * newton_euler.G
     # (target - s)(m g - f_z) <= rows f + constants <= (target + s)(m g - f_z)
-    A_cone, b_cone = _cone_rows(R, mu, settings.max_normal_force)
+    A_cone, b_cone = newton_euler.pyramid_rows(R, mu, settings.max_normal_force)
     e_z = np.array([0.0, 0.0, 1.0])
     upper = [rows + np.outer(target + slack, e_z), -rows - np.outer(target - slack, e_z)]
     upper_b = [(target + slack) * weight - constants, constants - (target - slack) * weight]
