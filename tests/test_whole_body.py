@@ -486,35 +486,64 @@ def test_short_walk_in_place_through_the_scenario_diagram():
     assert np.sqrt(np.mean(np.sum(error**2, axis=1))) < 0.02
 
 
-def test_feedback_law_adds_the_papers_hand_force_term(model):
-    """u(in contact) - u(reaching) = -B^T J_H^T (f_d + P (f_d - f_measured)): the paper's
-    tau = tau_qp + J_c^T (...) with f the force ON the robot, so the robot pushes with -f.
-    Same QP in both modes (hand_contact_kp = hand_kp), so only the law differs."""
+def test_hand_force_feedback_pushes_harder_when_the_measured_force_is_low(model):
+    """The physical effect of the hand-force law, by virtual work on finite-difference palm
+    motion (no Jacobian of the controller's): a torque change tau = B du acts on the robot
+    like a force F at the palm when tau . v = F . (dp/dt) for every joint velocity v.
+
+    f is the force ON the robot: the wall pushes the hand toward +y with f_d = 20 N.
+    - Measured 5 N instead of 35 N (below the desired): the extra torque must press the
+      palm harder into the wall, F = -P (35 - 5) N along y with P = 0.7: -21 N.
+    - Entering contact (same QP: hand_contact_kp = hand_kp) adds the whole
+      F = -(f_d + P (f_d - f_m)): the robot pushes the wall with the commanded force.
+    Fails if the feedback sign is flipped (the hand would back off when the force is too
+    low), the term is dropped or scaled, or it acts through another point than the palm."""
     plant, q0 = model
     config = WholeBodyControllerConfig(hand_contact_kp=150.0, hand_kp=150.0,
                                        force_feedback_gain=0.7)
     controller = WholeBodyController(plant, config, q0, CORNERS)
-    v = np.zeros(plant.num_velocities())
+    v0 = np.zeros(plant.num_velocities())
     com = np.r_[[-0.003, 0.0, 0.78], np.zeros(6)]
     f_desired = np.array([0.0, 20.0, 0.0])
-    f_measured = np.array([1.0, 15.0, -2.0])
-    u = {}
-    for mode in (HandMode.REACHING, HandMode.IN_CONTACT):
-        context = _tick_once(controller, plant, q0, v, com, mode, f_desired, f_measured)
-        u[mode] = controller.GetOutputPort("actuation").Eval(context).copy()
-    plant_context = plant.CreateDefaultContext()
-    plant.SetPositions(plant_context, q0)
-    world = plant.world_frame()
-    J_palm = plant.CalcJacobianTranslationalVelocity(
-        plant_context, JacobianWrtVariable.kV, plant.GetFrameByName("right_palm"),
-        np.zeros(3), world, world,
-    )
-    command = f_desired + 0.7 * (f_desired - f_measured)
-    expected = -plant.MakeActuationMatrix().T @ (J_palm.T @ command)
-    # Both QPs are solved to daqp's tolerance on identical data: 1e-8 N m.
-    np.testing.assert_allclose(u[HandMode.IN_CONTACT] - u[HandMode.REACHING], expected,
-                               atol=1e-8)
-    assert np.linalg.norm(expected) > 1.0  # the term is not trivially zero
+
+    def actuation(mode, f_measured):
+        context = _tick_once(controller, plant, q0, v0, com, mode, f_desired, f_measured)
+        return controller.GetOutputPort("actuation").Eval(context).copy()
+
+    low = actuation(HandMode.IN_CONTACT, [0.0, 5.0, 0.0])
+    high = actuation(HandMode.IN_CONTACT, [0.0, 35.0, 0.0])
+    measured = np.array([1.0, 15.0, -2.0])
+    touching = actuation(HandMode.IN_CONTACT, measured)
+    reaching = actuation(HandMode.REACHING, measured)
+
+    B = plant.MakeActuationMatrix()  # actuator torques -> generalized forces
+    context = plant.CreateDefaultContext()
+    palm = plant.GetFrameByName("right_palm")
+
+    def palm_at(q):
+        plant.SetPositions(context, q)
+        return palm.CalcPoseInWorld(context).translation()
+
+    rng = np.random.default_rng(4)
+    checked = 0
+    for _ in range(6):
+        v = np.zeros(plant.num_velocities())
+        v[6:] = rng.normal(size=plant.num_velocities() - 6)  # joints only, base still
+        plant.SetPositions(context, q0)
+        qdot = plant.MapVelocityToQDot(context, v)
+        h = 1e-6  # central difference: O(h^2) = 1e-12 m/s error on O(1) m/s
+        palm_velocity = (palm_at(q0 + h * qdot) - palm_at(q0 - h * qdot)) / (2 * h)
+        if np.linalg.norm(palm_velocity) < 0.05:
+            continue
+        # Both sides are powers of O(10 W); the QPs agree to daqp's 1e-8 and the finite
+        # difference to ~1e-8 m/s: 1e-6 W.
+        assert (B @ (low - high)) @ v == pytest.approx(
+            np.array([0.0, -0.7 * 30.0, 0.0]) @ palm_velocity, abs=1e-6)
+        commanded = f_desired + 0.7 * (f_desired - measured)
+        assert (B @ (touching - reaching)) @ v == pytest.approx(
+            -commanded @ palm_velocity, abs=1e-6)
+        checked += 1
+    assert checked >= 4
 
 
 def test_support_phase_from_footstep_plan():
