@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import newton_euler  # tests/newton_euler.py
 import numpy as np
 import pytest
 
@@ -14,7 +15,6 @@ from drake_handmpc.experiments.lipm_push import (
     mode_sequence,
     run_lipm_push,
 )
-from drake_handmpc.lipm import delta_zmp
 from drake_handmpc.systems.hand_contact_planner_system import HandMode
 
 # Long enough for push (1.7-1.8 s), reach, contact, release and some walking after.
@@ -31,11 +31,6 @@ def with_hand():
 @pytest.fixture(scope="module")
 def without_hand():
     return run_lipm_push(push=default_push(), duration_s=DURATION_S, hand_enabled=False)
-
-
-def surface_forces(log, candidate):
-    """(T, 3) logged hand forces in the candidate's surface frame [b, t, n]."""
-    return log["hand_force"] @ candidate.rotation
 
 
 def test_default_push_recovered_with_the_hand_and_a_fall_without(with_hand, without_hand):
@@ -84,15 +79,33 @@ def test_modes_run_idle_reaching_contact_releasing_idle(with_hand):
     assert np.max(np.abs(log["com_state"][after, 4])) < 0.5
 
 
+def desired_in_contact(log, index):
+    """(M, 3) the planner's desired hand force (before ReducedHand limits it to the
+    surface) on the samples where it holds candidate ``index`` IN_CONTACT."""
+    modes = np.round(log["hand_mode"][:, 0]).astype(int)
+    holding = (modes == HandMode.IN_CONTACT) & (np.round(log["chosen_contact"][:, 0]) == index)
+    return log["hand_force_desired"][holding]
+
+
 def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand):
+    """The planner's desired force (which nothing clips: ReducedHand limits only what it
+    applies, and counts each limited tick as a slip) lies in the chosen candidate's
+    pyramid, no tick was limited, and the applied force's ZMP shift, by Newton-Euler moment
+    balance about the ground written in the test, matches the logged hand_zmp_shift and the
+    slack the plan requested.
+
+    Fails if the planner's force leaves the pyramid (a wrong cone row), if the logged shift
+    (eq. 7) is wrong, or if the applied force does not realize the requested Delta Z."""
     log, summary = with_hand["log"], with_hand["summary"]
     wall = default_wall()
     index = int(log["chosen_contact"][np.argmax(log["hand_contact"][:, 0] > 0.5), 0])
     candidate = wall.candidates[index]
-    surface = surface_forces(log, candidate)
-    assert np.all(surface[:, 2] >= -CONE_TOLERANCE_N)
-    assert np.all(surface[:, 2] <= candidate.max_normal_force + CONE_TOLERANCE_N)
-    assert np.all(np.abs(surface[:, :2]) <= candidate.mu * surface[:, 2:3] + CONE_TOLERANCE_N)
+    desired = desired_in_contact(log, index) @ candidate.rotation
+    assert desired.shape[0] > 100 and np.max(desired[:, 2]) > 50.0
+    assert np.all(desired[:, 2] >= -CONE_TOLERANCE_N)
+    assert np.all(desired[:, 2] <= candidate.max_normal_force + CONE_TOLERANCE_N)
+    assert np.all(np.abs(desired[:, :2]) <= candidate.mu * desired[:, 2:3] + CONE_TOLERANCE_N)
+    assert summary["slip_ticks"] == 0
     # Only the chosen candidate ever pushes: zero force whenever not in contact.
     in_contact = log["hand_contact"][:, 0] > 0.5
     assert np.all(log["hand_force"][~in_contact] == 0.0)
@@ -111,9 +124,12 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand):
     assert settled.sum() > 50
     com = log["com_state"]
     com_xyz = np.column_stack([com[:, :2], np.full(len(com), 0.78)])
-    shift = delta_zmp(62.5, com_xyz, log["com_desired"][:, 6:8], log["hand_position"],
-                      log["hand_force"])
-    np.testing.assert_allclose(shift, log["hand_zmp_shift"], atol=1e-12)
+    shift = np.zeros((len(com), 2))
+    for k in np.flatnonzero(in_contact):
+        shift[k] = newton_euler.zmp_shift(62.5, com_xyz[k], log["com_desired"][k, 6:8],
+                                          log["hand_position"][k], log["hand_force"][k])
+    # Two routes to one number for forces of O(100 N): round-off, 1e-9 m.
+    np.testing.assert_allclose(shift, log["hand_zmp_shift"], atol=1e-9)
     rows = np.searchsorted(log["plan_times_s"], log["times_s"] - 1e-9, side="right") - 1
     for k in np.flatnonzero(settled):
         plan = with_hand["plans"][rows[k]]
@@ -145,8 +161,10 @@ def test_low_friction_candidate_next_to_a_high_friction_one():
     summary = result["summary"]
     assert summary["chosen_contacts"] == ["grippy"]
     assert not summary["fell"] and summary["slip_ticks"] == 0
-    surface = surface_forces(result["log"], grippy)
-    assert np.all(np.abs(surface[:, :2]) <= grippy.mu * surface[:, 2:3] + CONE_TOLERANCE_N)
+    # The planner's desired force on grippy (nothing clips it) is in grippy's pyramid.
+    desired = desired_in_contact(result["log"], 1) @ grippy.rotation
+    assert desired.shape[0] > 50
+    assert np.all(np.abs(desired[:, :2]) <= grippy.mu * desired[:, 2:3] + CONE_TOLERANCE_N)
 
 
 def test_no_reachable_candidate_means_stepping_alone():
