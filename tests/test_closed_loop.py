@@ -171,16 +171,39 @@ def low_friction_run():
     return _case("low_friction")
 
 
-def test_low_friction_candidate_is_avoided_and_the_force_stays_in_the_cone(low_friction_run):
+def _desired_cone_ratio(scenario, log, index):
+    """|f_tangential| / f_n of the planner's desired force on candidate ``index`` while
+    IN_CONTACT there, over the samples with f_n > 1e-6 N. The desired force is what the
+    controller is told to apply; nothing downstream clips it, so a planner that leaves its
+    pyramid shows here (unlike in the true force, which Drake's Coulomb model keeps in the
+    real cone whatever the controller does)."""
+    normal = scenario.wall.candidate_normal_W(scenario.wall.candidates[index])
+    holding = (np.round(log.hand_mode) == closed_loop.IN_CONTACT) & (
+        np.round(log.chosen_contact) == index)
+    desired = log.hand_force_desired[holding]
+    desired_n = desired @ normal
+    desired_t = np.linalg.norm(desired - np.outer(desired_n, normal), axis=1)
+    active = desired_n > 1e-6
+    return desired_t[active] / desired_n[active]
+
+
+def test_low_friction_candidate_is_avoided_and_the_hand_does_not_slip(low_friction_run):
+    """The grippy patch is chosen, the planner's commanded force stays in its pyramid, and
+    the hand holds (slip speed from the contact results, a physical quantity). Fails if the
+    planner takes the slippery patch, commands a force outside the cone, or the hand
+    slides."""
     scenario, result = low_friction_run
     summary, log = result["summary"], result["log"]
     assert summary["error"] == ""
     assert summary["contacts_used"] == ["grippy"], summary
-    mask, ratio = _true_cone_ratio(scenario, result, "grippy")
+    index = [c.name for c in scenario.wall.candidates].index("grippy")
+    mu = scenario.wall.candidates[index].mu
+    # |f_b|, |f_t| <= mu f_n implies |f_tangential| <= sqrt(2) mu f_n (measured max: 0.76).
+    ratio = _desired_cone_ratio(scenario, log, index)
+    assert ratio.size > 10
+    assert ratio.max() <= np.sqrt(2.0) * mu + 1e-6
+    mask, _ = _true_cone_ratio(scenario, result, "grippy")
     assert mask.sum() > 10
-    # mu = 1 for the grippy patch: the true force inside the cone (1e-6: rounding of the
-    # contact solver's friction projection).
-    assert ratio.max() <= 1.0 + 1e-6
     _assert_no_slip(log, mask)
     assert not summary["fell"], summary
 
@@ -200,21 +223,18 @@ def test_rotated_surfaces_are_used_with_their_own_normal(rotated_run):
     normal = scenario.wall.candidate_normal_W(scenario.wall.candidates[index])
     # The surface really is rotated by 30 degrees from the wall's normal (+y).
     assert np.degrees(np.arccos(normal @ [0.0, 1.0, 0.0])) == pytest.approx(30.0, abs=1e-9)
-    in_contact = (np.round(log.hand_mode) == closed_loop.IN_CONTACT) & (
-        np.round(log.chosen_contact) == index)
-    desired = log.hand_force_desired[in_contact]
-    desired_n = desired @ normal
-    desired_t = np.linalg.norm(desired - np.outer(desired_n, normal), axis=1)
     # The planner's force respects the rotated surface's pyramid (|f_b|, |f_t| <= mu f_n
     # implies |f_tangential| <= sqrt(2) mu f_n), not the wall's.
-    active = desired_n > 1e-6
-    assert active.sum() > 10
-    assert np.all(desired_t[active] <= np.sqrt(2.0) * desired_n[active] + 1e-6)
-    # Physics keeps the true force in the real (mu = 1) cone; whether the hand holds on a
-    # tilted patch is not asserted: measured, it slides about 9 cm along it (see the
-    # closed_loop module notes), yet the robot stays up.
+    ratio = _desired_cone_ratio(scenario, log, index)
+    assert ratio.size > 10
+    assert ratio.max() <= np.sqrt(2.0) * scenario.wall.candidates[index].mu + 1e-6
+    # The true force, judged against the rotated normal, on a non-empty sample set: it
+    # would lean past the cone if the simulated patch were not the rotated one. Whether the
+    # hand holds on a tilted patch is not asserted: measured, it slides about 9 cm along it
+    # (see the closed_loop module notes), yet the robot stays up.
     _, ratio = _true_cone_ratio(scenario, result, chosen)
-    assert ratio.size == 0 or ratio.max() <= 1.0 + 1e-6
+    assert ratio.size > 10
+    assert ratio.max() <= 1.0 + 1e-6
     assert not summary["fell"], summary
 
 
