@@ -325,9 +325,15 @@ def test_short_walk_in_place_stays_up_and_steps_on_plan():
 
 
 @pytest.mark.slow
-def test_short_reach_holds_the_force_in_the_cone():
-    """Reach faster than the shipped scenario; judge 0.3 s after contact."""
-    from drake_handmpc.experiments.humanoid_runs import summarize
+def test_short_reach_holds_the_force_without_slipping():
+    """Reach faster than the shipped scenario; judge 0.3 s after contact.
+
+    Physical checks, none of which Drake's Coulomb model guarantees: the normal force
+    within 10 % of the command; the hand does not slide (slip speed from the contact
+    results); and it presses along the normal (true |f_t| / f_n far inside the mu = 1
+    cone: the command has no tangential part). Fails if the force feedback or the hand
+    task pushes sideways or lets the palm slide along the wall."""
+    from drake_handmpc.experiments.humanoid_runs import CONTACT_SETTLE_S, summarize
 
     text = ("{reach: {start_s: 0.1, approach_s: 0.8, hold_s: 0.0}, "
             "simulation: {duration_s: 1.9}}")
@@ -335,10 +341,17 @@ def test_short_reach_holds_the_force_in_the_cone():
     summary = summarize(log)
     assert not summary["fell"] and summary["qp_failures"] == 0
     assert summary["hand_force_samples"] >= 10
-    # The issue: normal force within 10 % of the command, tangential inside the cone
-    # (mu = 1 on the wall, so |f_t| / f_n < 1).
     assert summary["hand_normal_force_error_max_ratio"] <= 0.10
-    assert summary["hand_tangential_over_normal_max"] < 1.0
+    # Measured 0.008 (|f_t| / f_n of the true force); 0.05 is 3 degrees off the normal.
+    assert summary["hand_tangential_over_normal_max"] < 0.05
+    in_contact = log.hand_mode == 2
+    onset = log.times_s[np.argmax(in_contact)]
+    judged = in_contact & (log.times_s >= onset + CONTACT_SETTLE_S)
+    assert judged.sum() >= 10 and log.hand_slip_speed.shape == log.times_s.shape
+    # Measured over all 85 in-contact samples: median 2.4e-7 m/s, p90 2.8e-7, max 3.1e-3
+    # (the landing). Sliding would be cm/s.
+    slip = log.hand_slip_speed[judged]
+    assert np.percentile(slip, 90) < 1e-4 and slip.max() < 5e-3, np.percentile(slip, [50, 100])
 
 
 def test_stand_command_writes_its_outputs(tmp_path):
