@@ -109,7 +109,7 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand):
     # Only the chosen candidate ever pushes: zero force whenever not in contact.
     in_contact = log["hand_contact"][:, 0] > 0.5
     assert np.all(log["hand_force"][~in_contact] == 0.0)
-    # Delta Z of the applied force (eq. 7, independent of the planner's QP) against
+    # Delta Z of the applied force (Newton-Euler, independent of the planner's QP) against
     # the requested Delta Z = S of the plan at that time. The planner's QP1 force
     # reproduces S exactly; the applied force follows it through a first-order
     # lag of tau = 0.02 s, and S jumps at every MPC tick (by up to 0.12 m early in
