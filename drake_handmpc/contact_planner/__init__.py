@@ -1,0 +1,301 @@
+"""The contact-location MIQP of the paper's Sec. IV-D and its solver back ends.
+
+One binary ``b_i`` per candidate with ``sum_i b_i = 1``; the chosen candidate
+must apply, at every step k of the Delta Z trajectory, a force inside its
+friction pyramid that produces the shift (QP1) or a shift within the slack box
+(QP2), and no force before the hand arrives; the cost sums
+``f_b^2 + f_t^2 + kappa f_n^2`` over the steps.
+
+The program: :mod:`~drake_handmpc.contact_planner.program` turns the data into
+the hull-form MIQP (stacked arrays, and a Drake ``MathematicalProgram`` with
+binaries from them); the ``branch_and_bound`` and ``gurobi`` back ends solve
+that same data.
+
+Back ends of :func:`plan_contact`:
+
+- ``enumerate`` (:mod:`~drake_handmpc.contact_planner.enumerate`): the best of
+  N_c separable problems, each step in closed form (QP1) or by exact
+  force-space enumeration (QP2). Exact; the reference for the others.
+- ``branch_and_bound`` (:mod:`~drake_handmpc.contact_planner.branch_and_bound`):
+  a branch-and-bound over the one-hot binary whose every node is a QP solved
+  by Drake's ``OsqpSolver``. Its answer (index, forces, ``s_z``, cost and
+  ``candidate_costs``) comes from its own solves only; a node OSQP does not
+  solve is re-solved with tighter settings, and what still fails is counted
+  in ``status`` and ``details``, never replaced by another back end.
+- ``gurobi`` (:mod:`~drake_handmpc.contact_planner.gurobi`): the same MIQP
+  data in gurobipy when it imports; its answer is Gurobi's own. The
+  size-limited PyPI license refuses models over 200 variables with a
+  quadratic term: ``status = "skipped: license size"`` and no choice.
+
+``solve_time_s`` is the wall time of the whole :func:`plan_contact` call
+(validation, program data and the back end's solves). ``candidate_costs``
+holds what the back end itself computed, see :class:`ContactPlan`.
+
+For a 10 Hz planner: pass :class:`~drake_handmpc.contacts.CandidateArrays`
+(stack once with :func:`~drake_handmpc.contacts.stack_candidates`) to skip
+restacking, and the reachability mask and N_D steps from
+:mod:`drake_handmpc.contacts`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_handmpc.contact_force import FORMULATIONS, validate_trajectory
+from drake_handmpc.contact_planner.branch_and_bound import solve_branch_and_bound
+from drake_handmpc.contact_planner.enumerate import exact_tables
+from drake_handmpc.contact_planner.gurobi import (
+    GUROBI_SIZE_LIMIT,
+    gurobi_available,
+    solve_gurobi,
+)
+from drake_handmpc.contact_planner.program import (
+    build_program,
+    miqp_data,
+    variable_count,
+)
+from drake_handmpc.contacts import CandidateArrays, stack_candidates
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import (
+    require_nonnegative,
+    require_nonnegative_int,
+    require_positive,
+    require_positive_int,
+)
+
+METHODS = ("enumerate", "branch_and_bound", "gurobi")
+
+
+@dataclass
+class ContactPlannerConfig:
+    """Settings of the Stage-2 hand-contact planner (Algorithm 1 of the paper)."""
+
+    kappa: float = 1.0  # weight of f_n^2 in the cost, dimensionless (> 0)
+    formulation: str = "qp1"  # "qp1" (exact shift) or "qp2" (slack box)
+    method: str = "enumerate"  # back end of plan_contact, one of METHODS
+    zmp_slack_bound: float = 0.02  # QP2's |S_z| bound, in m
+    arm_length: float = 0.75  # reach from the shoulder point, in m
+    hand_speed: float = 1.0  # average hand speed while reaching, in m/s
+    reach_delay: float = 0.1  # fixed overhead added to distance / speed, in s
+    slack_trigger_threshold: float = 1e-3  # max |S| of the Stage-1 slack that triggers, in m
+    release_threshold: float = 1e-4  # max |S| below which the hand releases, in m
+    max_branch_and_bound_nodes: int = 1000  # OSQP solves the branch_and_bound back end may use
+    random_seed: int = 0
+
+    def validate(self) -> ContactPlannerConfig:
+        """Raises ConfigError naming the field and value; returns self."""
+        require_positive("contact_planner.kappa", self.kappa)
+        if self.formulation not in FORMULATIONS:
+            raise ConfigError(
+                f"contact_planner.formulation={self.formulation!r} must be one of {FORMULATIONS}"
+            )
+        if self.method not in METHODS:
+            raise ConfigError(f"contact_planner.method={self.method!r} must be one of {METHODS}")
+        require_nonnegative("contact_planner.zmp_slack_bound", self.zmp_slack_bound)
+        require_positive("contact_planner.arm_length", self.arm_length)
+        require_positive("contact_planner.hand_speed", self.hand_speed)
+        require_nonnegative("contact_planner.reach_delay", self.reach_delay)
+        require_positive("contact_planner.slack_trigger_threshold", self.slack_trigger_threshold)
+        require_nonnegative("contact_planner.release_threshold", self.release_threshold)
+        if self.release_threshold > self.slack_trigger_threshold:
+            raise ConfigError(
+                f"contact_planner.release_threshold={self.release_threshold!r} must be <= "
+                f"slack_trigger_threshold={self.slack_trigger_threshold!r}"
+            )
+        require_positive_int(
+            "contact_planner.max_branch_and_bound_nodes", self.max_branch_and_bound_nodes
+        )
+        require_nonnegative_int("contact_planner.random_seed", self.random_seed)
+        return self
+
+
+@dataclass(frozen=True)
+class ContactPlan:
+    """The planner's answer.
+
+    Fields:
+        index: chosen candidate (None when no candidate is feasible; see reason).
+        name: its name ("" when None).
+        forces: (K, 3) world-frame force on the robot in N (zeros when None).
+        s_z: (K, 2) QP2 slack in m: the slack S* that eq. 8 needs for the
+            returned forces (zeros for QP1).
+        cost: N^2, inf when index is None.
+        candidate_costs: (N_c,) N^2, what the back end computed itself:
+            ``enumerate``: every candidate's exact cost (inf where infeasible
+            or unreachable); ``branch_and_bound``: the cost of every leaf it
+            solved, inf where OSQP proved the leaf infeasible or the candidate
+            is unreachable, nan where it did not solve the leaf (node limit,
+            or a leaf OSQP failed on, counted in ``details``); ``gurobi``: the
+            chosen candidate's cost, inf where unreachable, nan elsewhere.
+        method: the back end asked for.
+        status: what happened ("exact", "bnb_optimal", "bnb_node_limit",
+            "bnb_unsolved: ...", "gurobi_optimal", "skipped: license size", ...).
+        reason: why index is None ("" otherwise).
+        solve_time_s: wall time of the whole plan_contact call, s.
+        backend_cost: the objective the back end reported, N^2 (inf if none).
+        details: back-end specifics (branch_and_bound: nodes, retries, failures;
+            gurobi: its own runtime and status).
+    """
+
+    index: int | None
+    name: str
+    forces: np.ndarray
+    s_z: np.ndarray
+    cost: float
+    candidate_costs: np.ndarray
+    method: str
+    status: str
+    reason: str
+    solve_time_s: float
+    backend_cost: float = float("inf")
+    details: dict = field(default_factory=dict)
+
+
+
+
+def _validate_masks(N, reachable, reach_steps):
+    if reachable is not None:
+        reachable = np.asarray(reachable)
+        if reachable.shape != (N,) or reachable.dtype != bool:
+            raise ConfigError(f"reachable has shape {reachable.shape}, expected ({N},) bool")
+    if reach_steps is not None:
+        reach_steps = np.asarray(reach_steps)
+        if reach_steps.shape != (N,) or not np.issubdtype(reach_steps.dtype, np.integer):
+            raise ConfigError(f"reach_steps has shape {reach_steps.shape}, expected ({N},) int")
+        if np.any(reach_steps < 0):
+            raise ConfigError(f"reach_steps={reach_steps.tolist()!r} must be >= 0")
+    return reachable, reach_steps
+
+
+def _reason_none(N, reachable) -> str:
+    if N == 0:
+        return "no candidates"
+    if reachable is not None and not np.any(reachable):
+        return "no candidate is reachable"
+    return "no candidate is feasible at every step (friction cone, force limit or reach time)"
+
+
+def plan_contact(
+    candidates,
+    delta_zmp,
+    com_position,
+    com_acceleration,
+    *,
+    mass: float,
+    kappa: float,
+    formulation: str = "qp1",
+    method: str = "enumerate",
+    zmp_slack_bound: float = 0.02,
+    reachable=None,
+    reach_steps=None,
+    max_branch_and_bound_nodes: int = 1000,
+) -> ContactPlan:
+    """Chooses the hand contact and its force trajectory (the paper's MIQP).
+
+    Args:
+        candidates: sequence of ContactCandidate, or CandidateArrays.
+        delta_zmp: (K, 2) requested ZMP shift in m.
+        com_position: (K, 3) CoM plan in m. com_acceleration: (K, 2) in m/s^2.
+        mass: robot mass in kg. kappa: weight of f_n^2 (> 0).
+        formulation: "qp1" or "qp2". method: one of :data:`METHODS`.
+        zmp_slack_bound: QP2's |S_z| bound in m.
+        reachable: optional (N_c,) bool; False candidates are never chosen.
+        reach_steps: optional (N_c,) int N_D; candidate i can push only from
+            step N_D[i] on (its force is zero before).
+        max_branch_and_bound_nodes: OSQP solves ``branch_and_bound`` may use (>= 1).
+    Returns:
+        :class:`ContactPlan`; index None with a reason when nothing is feasible.
+    """
+    start = time.perf_counter()
+    arrays = stack_candidates(candidates)
+    delta, com, cdd = validate_trajectory(delta_zmp, com_position, com_acceleration)
+    mass = require_positive("mass", mass)
+    kappa = require_positive("kappa", kappa)
+    if formulation not in FORMULATIONS:
+        raise ConfigError(f"formulation={formulation!r} must be one of {FORMULATIONS}")
+    if method not in METHODS:
+        raise ConfigError(f"method={method!r} must be one of {METHODS}")
+    slack = require_nonnegative("zmp_slack_bound", zmp_slack_bound)
+    max_nodes = require_positive_int("max_branch_and_bound_nodes", max_branch_and_bound_nodes)
+    N, K = len(arrays), delta.shape[0]
+    reachable, reach_steps = _validate_masks(N, reachable, reach_steps)
+    if N == 0:
+        return _plan(arrays, K, None, None, None, float("inf"), np.zeros(0), method,
+                     "exact" if method == "enumerate" else f"{method}: no candidates",
+                     "no candidates", start)
+    if method == "enumerate":
+        exact = exact_tables(arrays, delta, com, cdd, mass, kappa, formulation, slack,
+                             reachable, reach_steps)
+        index = int(np.argmin(exact.costs))
+        if not np.isfinite(exact.costs[index]):
+            return _plan(arrays, K, None, None, None, float("inf"), exact.costs, method,
+                         "exact", _reason_none(N, reachable), start)
+        return _plan(arrays, K, index, exact.forces_of(index), exact.s_z_of(index),
+                     float(exact.costs[index]), exact.costs, method, "exact", "", start,
+                     backend_cost=float(exact.costs[index]))
+    data = miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
+                     reach_steps)
+    if method == "branch_and_bound":
+        result = solve_branch_and_bound(data, max_nodes)
+        details = {"nodes": result.nodes, "retries": result.retries,
+                   "failures": result.failures, **result.details}
+        if result.index is None:
+            reason = _reason_none(N, reachable)
+            if result.failures or result.status != "bnb_optimal":
+                reason = f"{reason}; {result.status}"
+            return _plan(arrays, K, None, None, None, float("inf"), result.candidate_costs,
+                         method, result.status, reason, start, details=details)
+        return _plan(arrays, K, result.index, result.forces, result.s_z, result.cost,
+                     result.candidate_costs, method, result.status, "", start,
+                     backend_cost=result.cost, details=details)
+    answer = solve_gurobi(data)
+    costs = np.where(data.allowed, np.nan, np.inf)
+    if answer["index"] is None:
+        return _plan(arrays, K, None, None, None, float("inf"), costs, method,
+                     answer["status"], answer["reason"], start, details=answer["details"])
+    index = answer["index"]
+    forces = answer["forces"]
+    cost = float(answer["cost"])
+    costs[index] = cost
+    return _plan(arrays, K, index, forces, data.exact_slack(index, forces), cost, costs,
+                 method, answer["status"], "", start, backend_cost=cost,
+                 details=answer["details"])
+
+
+def _plan(arrays, K, index, forces, s_z, cost, costs, method, status, reason, start,
+          backend_cost=float("inf"), details=None) -> ContactPlan:
+    if index is None:
+        return ContactPlan(
+            index=None, name="", forces=np.zeros((K, 3)), s_z=np.zeros((K, 2)),
+            cost=float("inf"), candidate_costs=costs, method=method, status=status,
+            reason=reason, solve_time_s=time.perf_counter() - start,
+            backend_cost=backend_cost, details=details or {},
+        )
+    return ContactPlan(
+        index=int(index), name=arrays.names[index], forces=forces, s_z=s_z, cost=float(cost),
+        candidate_costs=costs, method=method, status=status, reason=reason,
+        solve_time_s=time.perf_counter() - start, backend_cost=backend_cost,
+        details=details or {},
+    )
+
+
+def miqp_variable_count(N: int, K: int, formulation: str) -> int:
+    """Variables of the hull-form MIQP: N binaries plus nv continuous per candidate and step."""
+    return variable_count(N, K, formulation)
+
+
+__all__ = [
+    "GUROBI_SIZE_LIMIT",
+    "METHODS",
+    "CandidateArrays",
+    "ContactPlan",
+    "ContactPlannerConfig",
+    "build_program",
+    "gurobi_available",
+    "miqp_data",
+    "miqp_variable_count",
+    "plan_contact",
+]

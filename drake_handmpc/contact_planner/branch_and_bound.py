@@ -1,0 +1,195 @@
+"""A branch-and-bound of our own for the contact MIQP, every node an OSQP QP through Drake.
+
+DESIGN_NOTE_PLACEHOLDER
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_handmpc.contact_planner.program import MiqpData, build_leaf_program, leaf_forces
+
+CONE_TOLERANCE_N = 1e-7
+"""Largest pyramid-row violation in N accepted in a returned force (tighter solve otherwise)."""
+
+MARGIN_TOLERANCE_N = 1e-5
+"""A block whose smallest row violation (the root's margin t) exceeds this, in N, is infeasible."""
+
+# OSQP settings, first try then the tighter re-solve (chosen by measurement, see above).
+DEFAULT_SETTINGS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 4000, "polishing": 1,
+                    "polish_refine_iter": 5, "verbose": 0}
+TIGHT_SETTINGS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 40000, "polishing": 1,
+                  "polish_refine_iter": 20, "verbose": 0, "adaptive_rho_interval": 25,
+                  "check_termination": 25}
+
+
+@dataclass
+class BranchAndBoundResult:
+    """What the branch-and-bound found, every number from its own solves.
+
+    Fields:
+        index: chosen candidate or None. forces: (K, 3) N. s_z: (K, 2) m.
+        cost: N^2 (inf when None). candidate_costs: (N,) N^2: the cost of each
+            explored leaf, inf where the leaf is infeasible or the candidate
+            unreachable, nan where not explored (node limit) or unsolved.
+        status: "bnb_optimal", or what went wrong ("bnb_node_limit", "bnb_unsolved: ...").
+        nodes: OSQP solves. retries: solves repeated with the tighter settings.
+        failures: nodes still unsolved after the tighter settings.
+    """
+
+    index: int | None
+    forces: np.ndarray
+    s_z: np.ndarray
+    cost: float
+    candidate_costs: np.ndarray
+    status: str
+    nodes: int = 0
+    retries: int = 0
+    failures: int = 0
+    details: dict = field(default_factory=dict)
+
+
+_INFEASIBLE = (3, 4)  # OSQP's primal infeasible (and inaccurate) status values
+_SOLVED = 1
+
+
+class _NodeLimit(Exception):
+    pass
+
+
+class _Solver:
+    """Counts nodes, re-solves with tighter settings, never raises on a failed solve."""
+
+    def __init__(self, max_nodes: int):
+        from pydrake.solvers import OsqpSolver, SolverOptions
+
+        self._solver = OsqpSolver()
+        self._options = []
+        for settings in (DEFAULT_SETTINGS, TIGHT_SETTINGS):
+            options = SolverOptions()
+            for key, value in settings.items():
+                options.SetOption(self._solver.id(), key, value)
+            self._options.append(options)
+        self.max_nodes = max_nodes
+        self.nodes = 0
+        self.retries = 0
+        self.failures = 0
+        self.statuses = []
+
+    def solve(self, prog, accept):
+        """Solves ``prog`` (default then tight settings); returns the decision vector or None.
+
+        ``accept(z)`` judges a successful solve's numbers (finite, inside the cones);
+        a rejected or unsuccessful solve is repeated with the tight settings.
+        """
+        for attempt, options in enumerate(self._options):
+            if self.nodes >= self.max_nodes:
+                raise _NodeLimit
+            self.nodes += 1
+            if attempt:
+                self.retries += 1
+            result = self._solver.Solve(prog, None, options)
+            z = np.asarray(result.get_x_val(), dtype=float)
+            status = int(result.get_solver_details().status_val)
+            self.statuses.append(status)
+            if status in _INFEASIBLE:  # a verdict, not a failure
+                return None, status
+            if result.is_success() and np.all(np.isfinite(z)) and accept(z):
+                return z, status
+        self.failures += 1
+        return None, status
+
+
+def solve_branch_and_bound(data: MiqpData, max_nodes: int) -> BranchAndBoundResult:
+    """The MIQP of ``data`` by branch-and-bound over the one-hot binary (see the module doc)."""
+    N, K = data.N, data.K
+    costs = np.full(N, np.nan)
+    costs[~data.allowed] = np.inf
+    solver = _Solver(max_nodes)
+    forces_all = np.zeros((N, K, 3))
+    with _quiet_c_stdout():
+        status = _explore(data, solver, costs, forces_all)
+    if solver.failures and status == "bnb_optimal":
+        status = f"bnb_unsolved: {solver.failures} leaf QP(s) OSQP did not solve"
+    details = {"nodes": solver.nodes, "retries": solver.retries, "failures": solver.failures}
+    finite = np.where(np.isfinite(costs), costs, np.inf)
+    if not np.any(np.isfinite(finite)):
+        return BranchAndBoundResult(None, np.zeros((K, 3)), np.zeros((K, 2)), float("inf"),
+                                    costs, status, solver.nodes, solver.retries,
+                                    solver.failures, details)
+    index = int(np.argmin(finite))
+    forces = forces_all[index]
+    return BranchAndBoundResult(index, forces, data.exact_slack(index, forces),
+                                float(costs[index]), costs, status, solver.nodes,
+                                solver.retries, solver.failures, details)
+
+
+def _explore(data, solver, costs, forces_all) -> str:
+    """Solves the leaf of every allowed candidate; fills costs and forces in place."""
+    for i in np.flatnonzero(data.allowed):
+        i = int(i)
+        prog, _ = build_leaf_program(data, i)
+
+        def accept(z, i=i):
+            forces = leaf_forces(data, i, z)
+            violation = _cone_violation(data, np.array([i]), forces[None])[0]
+            early = np.abs(forces[data.early[i]])
+            return (np.all(violation <= CONE_TOLERANCE_N)
+                    and np.all(early <= CONE_TOLERANCE_N))
+
+        try:
+            z, verdict = solver.solve(prog, accept)
+        except _NodeLimit:
+            return "bnb_node_limit"
+        if z is not None:
+            forces_all[i] = leaf_forces(data, i, z)
+            costs[i] = _costs(data, np.array([i]), forces_all[i][None])[0]
+        elif verdict in _INFEASIBLE:
+            costs[i] = np.inf
+    return "bnb_optimal"
+
+
+@contextlib.contextmanager
+def _quiet_c_stdout():
+    """OSQP's polish prints "Polishing not needed ..." to C stdout whatever its verbose
+    setting; route file descriptor 1 to /dev/null around the solves."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, fd)
+        yield
+    finally:
+        _LIBC.fflush(None)
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(null)
+
+
+_LIBC = ctypes.CDLL(None)
+
+
+def _cone_violation(data, batch, forces):
+    surface = np.einsum("nij,nki->nkj", data.rotations[batch], forces)
+    f_b, f_t, f_n = surface[..., 0], surface[..., 1], surface[..., 2]
+    mu_f_n = data.mu[batch, None] * f_n
+    rows = np.stack([np.abs(f_b) - mu_f_n, np.abs(f_t) - mu_f_n,
+                     f_n - data.max_normal_force[batch, None], -f_n,
+                     forces[..., 2] - data.f_z_cap], axis=-1)
+    return rows.max(axis=-1)
+
+
+def _costs(data, batch, forces):
+    surface = np.einsum("nij,nki->nkj", data.rotations[batch], forces)
+    return np.einsum("nkj,j->n", surface * surface, np.array([1.0, 1.0, data.kappa]))
