@@ -66,7 +66,6 @@ def test_enumerate_is_the_best_of_the_single_candidate_solves():
 
 def test_branch_and_bound_agrees_with_enumerate_on_200_instances():
     rng = np.random.default_rng(2018)
-    statuses = {}
     chosen = 0
     for _ in range(200):
         N = int(rng.choice([3, 5, 8]))
@@ -75,12 +74,11 @@ def test_branch_and_bound_agrees_with_enumerate_on_200_instances():
         reference = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0)
         bnb = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0,
                            method="branch_and_bound")
-        statuses[bnb.status.split(":")[0]] = statuses.get(bnb.status.split(":")[0], 0) + 1
+        # Every answer is the branch-and-bound's own: no node left unsolved, no node limit.
+        assert bnb.status == "bnb_optimal" and bnb.details["failures"] == 0, bnb.status
         _assert_same_choice(reference, bnb)
         chosen += reference.index is not None
     assert chosen >= 150, "the instance generator should mostly have a feasible candidate"
-    # The B&B itself (not only the fall back) answers most instances.
-    assert statuses.get("bnb_optimal", 0) + statuses.get("bnb_rounded", 0) >= 120, statuses
 
 
 def test_qp2_back_ends_agree_and_beat_qp1():
@@ -157,7 +155,12 @@ def test_empty_and_all_infeasible_lists_return_none_with_a_reason(method):
     walls = [ContactCandidate((0.5, y, 1.0), WALL_R, 0.3, 200.0) for y in (-0.2, 0.0, 0.2)]
     none = plan_contact(walls, delta, com, cdd, mass=MASS, kappa=1.0, method=method)
     assert none.index is None and none.reason and none.cost == np.inf
-    assert np.all(np.isinf(none.candidate_costs))
+    if method == "gurobi":
+        # Gurobi reports only its choice: nothing is known of the others (nan).
+        assert not np.any(np.isfinite(none.candidate_costs))
+    else:
+        # enumerate and the branch-and-bound both prove every candidate infeasible.
+        assert np.all(np.isinf(none.candidate_costs))
     np.testing.assert_array_equal(none.forces, 0.0)
 
 
