@@ -291,6 +291,8 @@ def test_bench_miqp_quick_run_writes_its_outputs(tmp_path, capsys):
         assert cell["paper_gurobi_ms"] == bench_miqp.PAPER_TABLE_MS[cell["K"]][cell["N_c"]]
         for info in cell["methods"].values():
             assert info["median_ms"] > 0 and info["agree_with_enumerate"] == info["instances"]
+            assert info["own"] == info["instances"]
+            assert info["fallbacks"] == info["raises"] == info["incomplete"] == 0
     assert (tmp_path / "table.csv").read_text().count("\n") == 1 + 12 * 2
     assert (tmp_path / "bench_miqp.png").stat().st_size > 10_000
     assert "paper" in capsys.readouterr().out

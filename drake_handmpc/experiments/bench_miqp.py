@@ -16,11 +16,18 @@ includes input validation):
   ``--repeats`` calls;
 - ``enumerate_list``: the same from a Python list of candidates (restacked on
   every call);
-- ``branch_and_bound``: Drake's MixedIntegerBranchAndBound over OSQP, program
-  built and solved per call, ``--bnb-repeats`` calls;
+- ``branch_and_bound``: the package's branch-and-bound, every node an OSQP
+  solve through Drake, program data built per call, ``--bnb-repeats`` calls;
 - ``gurobi``: gurobipy where the size-limited license accepts the model
   (<= 200 variables), ``--bnb-repeats`` calls; the wall time includes creating
   the Gurobi environment, the model's own ``Runtime`` is reported separately.
+
+Per back end and cell the bench counts separately: ``own`` answers (the back
+end's own status: "exact", "bnb_optimal", "gurobi_optimal"), ``fallbacks``
+(a status naming a fallback), ``incomplete`` (any other status, e.g. a node
+limit or an unsolved node), ``raises`` (an exception out of plan_contact) and
+``skipped`` (the license size). Times and the agreement with enumerate (same
+cost to 1e-4 relative, or both without a choice) are over own answers only.
 
 Only instances with at least one feasible candidate are timed (redrawn until
 enumerate finds one): an infeasible instance returns before any MIQP is built.
@@ -30,8 +37,9 @@ Also the in-contact single-candidate QP1 (the paper's 0.11 ms), both through
 validated :func:`~drake_handmpc.contact_force.solve_contact_force`.
 
 Outputs in ``--out``: ``table.csv`` (one row per cell and back end),
-``results.json``, ``bench_miqp.png``. Medians and p90 over all timed calls of
-a cell; the machine is shared, so read medians.
+``results.json``, ``bench_miqp.png``. Medians and p90 over the timed calls of
+own answers in a cell; the machine is shared, so read medians side by side
+(the system load average is recorded with the results).
 """
 
 from __future__ import annotations
@@ -39,6 +47,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -56,7 +65,10 @@ CANDIDATES = (5, 10, 20, 40)
 MASS = 62.5  # kg, the paper's robot
 KAPPA = 1.0
 TARGET_ENUMERATE_MS = 0.2  # at N_c = 40, K = 16
+TARGET_BRANCH_AND_BOUND_MS = 10.0  # at N_c = 40, K = 16
 TARGET_SINGLE_QP_MS = 0.03
+OWN_STATUSES = ("exact", "bnb_optimal", "gurobi_optimal")
+AGREEMENT_TOLERANCE = 1e-4  # relative cost
 
 
 def random_instance(rng: np.random.Generator, candidates: int, steps: int):
@@ -97,6 +109,12 @@ def _stats_ms(times):
     return float(np.median(values)), float(np.percentile(values, 90))
 
 
+def _agrees(plan, reference) -> bool:
+    if reference.index is None or plan.index is None:
+        return reference.index is None and plan.index is None
+    return abs(plan.cost - reference.cost) <= AGREEMENT_TOLERANCE * max(reference.cost, 1e-12)
+
+
 def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, methods,
                   progress=None) -> dict:
     """Times every back end on every cell; returns a JSON-ready dict (prints nothing)."""
@@ -114,15 +132,15 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
     for K in STEPS:
         for N in CANDIDATES:
             rng = np.random.default_rng([seed, K, N])
+            counts = {m: {"instances": 0, "own": 0, "agree": 0, "fallbacks": 0,
+                          "incomplete": 0, "raises": 0, "skipped": 0} for m in methods}
             timings = {m: [] for m in methods}
-            gurobi_runtime = []
-            agreement = {m: 0 for m in methods}
-            attempted = {m: 0 for m in methods}
             statuses = {m: {} for m in methods}
+            gurobi_runtime = []
             skipped = {}
             for _ in range(instances):
-                # Only instances with a feasible candidate: the others return before any
-                # MIQP is built and would flatter the branch-and-bound and gurobi times.
+                # Only instances with a feasible candidate: the others are decided before
+                # much work and would flatter every back end but enumerate.
                 for _attempt in range(100):
                     listed, delta, com, cdd = random_instance(rng, N, K)
                     stacked = stack_candidates(listed)
@@ -130,45 +148,59 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                     if reference.index is not None:
                         break
                 for method in methods:
+                    record = counts[method]
                     if method == "gurobi":
                         if not have_gurobi:
                             skipped[method] = "gurobipy not installed"
+                            record["skipped"] += 1
                             continue
                         if miqp_variable_count(N, K, "qp1") > GUROBI_SIZE_LIMIT:
                             skipped[method] = "skipped: license size"
+                            record["skipped"] += 1
                             continue
                     backend = "enumerate" if method.startswith("enumerate") else method
                     source = listed if method == "enumerate_list" else stacked
                     count = repeats if backend == "enumerate" else bnb_repeats
-                    plans, times = _timed(
-                        lambda s=source, b=backend, d=delta, c=com, a=cdd: plan_contact(
-                            s, d, c, a, mass=MASS, kappa=KAPPA, method=b
-                        ),
-                        count,
-                    )
-                    plan = plans[-1]
-                    if plan.status == "skipped: license size":
-                        skipped[method] = plan.status
+                    record["instances"] += 1
+                    try:
+                        plans, times = _timed(
+                            lambda s=source, b=backend, d=delta, c=com, a=cdd: plan_contact(
+                                s, d, c, a, mass=MASS, kappa=KAPPA, method=b
+                            ),
+                            count,
+                        )
+                    except Exception as error:  # counted, never hidden
+                        record["raises"] += 1
+                        key = f"raised {type(error).__name__}"
+                        statuses[method][key] = statuses[method].get(key, 0) + 1
                         continue
+                    plan = plans[-1]
+                    key = plan.status.split(":")[0]
+                    statuses[method][key] = statuses[method].get(key, 0) + 1
+                    if plan.status.startswith("skipped"):
+                        skipped[method] = plan.status
+                        record["instances"] -= 1
+                        record["skipped"] += 1
+                        continue
+                    if "fallback" in plan.status:
+                        record["fallbacks"] += 1
+                        continue
+                    if plan.status not in OWN_STATUSES:
+                        record["incomplete"] += 1
+                        continue
+                    record["own"] += 1
+                    record["agree"] += _agrees(plan, reference)
                     timings[method].extend(times)
                     if method == "gurobi":
                         gurobi_runtime.extend(p.details["gurobi_runtime_s"] for p in plans
                                               if "gurobi_runtime_s" in p.details)
-                    attempted[method] += 1
-                    key = plan.status.split(":")[0]
-                    statuses[method][key] = statuses[method].get(key, 0) + 1
-                    same = (plan.index == reference.index) or (
-                        plan.index is not None and reference.index is not None
-                        and abs(plan.cost - reference.cost) <= 1e-3 * reference.cost
-                    )
-                    agreement[method] += bool(same)
             row = {"K": K, "N_c": N, "paper_gurobi_ms": PAPER_TABLE_MS[K][N], "methods": {}}
             for method in methods:
                 median, p90 = _stats_ms(timings[method])
                 row["methods"][method] = {
                     "median_ms": median, "p90_ms": p90, "calls": len(timings[method]),
-                    "instances": attempted[method], "agree_with_enumerate": agreement[method],
-                    "statuses": statuses[method], "skipped": skipped.get(method),
+                    **counts[method], "agree_with_enumerate": counts[method]["agree"],
+                    "statuses": statuses[method], "skipped_reason": skipped.get(method),
                 }
             if gurobi_runtime:
                 row["methods"]["gurobi"]["gurobi_runtime_median_ms"] = float(
@@ -197,16 +229,22 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                         ("qp2_daqp_solve_contact_force", qp2_times)):
         median, p90 = _stats_ms(times)
         single[name] = {"median_ms": median, "p90_ms": p90, "calls": len(times), "K": 16}
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = None
     return {
         "cells": cells,
         "single_contact": single,
         "paper_single_qp_ms": PAPER_SINGLE_QP_MS,
         "targets": {"enumerate_N40_K16_ms": TARGET_ENUMERATE_MS,
+                    "branch_and_bound_N40_K16_ms": TARGET_BRANCH_AND_BOUND_MS,
                     "single_qp_ms": TARGET_SINGLE_QP_MS},
         "settings": {"instances": instances, "repeats": repeats, "bnb_repeats": bnb_repeats,
                      "seed": seed, "methods": list(methods), "mass": MASS, "kappa": KAPPA},
         "machine": {"python": platform.python_version(), "processor": platform.processor(),
-                    "node": platform.node()},
+                    "node": platform.node(), "load_average_at_end": load,
+                    "cpu_count": os.cpu_count()},
     }
 
 
@@ -216,25 +254,72 @@ def _format(value):
 
 def print_table(results: dict) -> None:
     methods = results["settings"]["methods"]
-    header = f"{'K':>3s} {'N_c':>4s} " + " ".join(f"{m[:16]:>16s}" for m in methods)
-    print("median solve time [ms] (p90 in the CSV); paper = Gurobi, Table I; gurobi_rt = "
-          "Gurobi's own Runtime (the gurobi column is wall time incl. env and model build)")
-    print(header + f" {'gurobi_rt':>10s} {'paper':>8s}")
+    print("median / p90 wall time of plan_contact [ms] over own answers; own = the back "
+          "end's own answers of the timed instances; agree = own answers with enumerate's "
+          "cost (1e-4 rel); fb = fallbacks; inc = incomplete (node limit, unsolved node); "
+          "raise = exceptions; paper = Gurobi, Table I; gurobi_rt = Gurobi's own Runtime")
+    print(f"{'K':>3s} {'N_c':>4s} {'back end':>16s} {'median':>8s} {'p90':>8s} {'own':>7s} "
+          f"{'agree':>6s} {'fb':>3s} {'inc':>3s} {'raise':>5s} {'gurobi_rt':>9s} {'paper':>6s}")
     for row in results["cells"]:
-        cells = []
         for method in methods:
             info = row["methods"][method]
-            if info["median_ms"] is None:
-                cells.append(f"{'skip':>16s}")
-            else:
-                cells.append(f"{info['median_ms']:16.3f}")
-        runtime = row["methods"].get("gurobi", {}).get("gurobi_runtime_median_ms")
-        runtime_text = f"{runtime:10.3f}" if runtime is not None else f"{'-':>10s}"
-        print(f"{row['K']:3d} {row['N_c']:4d} " + " ".join(cells)
-              + f" {runtime_text} {row['paper_gurobi_ms']:8.1f}")
+            if info["median_ms"] is None and not info["instances"]:
+                reason = info.get("skipped_reason") or "no instance"
+                print(f"{row['K']:3d} {row['N_c']:4d} {method[:16]:>16s}   {reason}")
+                continue
+            runtime = info.get("gurobi_runtime_median_ms")
+            runtime_text = f"{runtime:9.3f}" if runtime is not None else f"{'-':>9s}"
+            print(f"{row['K']:3d} {row['N_c']:4d} {method[:16]:>16s} "
+                  f"{_format(info['median_ms'])} {_format(info['p90_ms'])} "
+                  f"{info['own']:3d}/{info['instances']:<3d} {info['agree']:6d} "
+                  f"{info['fallbacks']:3d} {info['incomplete']:3d} {info['raises']:5d} "
+                  f"{runtime_text} {row['paper_gurobi_ms']:6.1f}")
     for name, info in results["single_contact"].items():
         print(f"single contact, K=16, {name}: median {info['median_ms']:.4f} ms, "
               f"p90 {info['p90_ms']:.4f} ms (paper 0.11 ms)")
+
+
+def print_targets(results: dict) -> None:
+    """The speed targets, printed (never asserted): met, or missed with the numbers."""
+    methods = results["settings"]["methods"]
+    cells = results["cells"]
+    if "branch_and_bound" in methods:
+        slower = [(r["K"], r["N_c"], r["methods"]["branch_and_bound"]["median_ms"],
+                   r["paper_gurobi_ms"]) for r in cells
+                  if r["methods"]["branch_and_bound"]["median_ms"] is None
+                  or r["methods"]["branch_and_bound"]["median_ms"] > r["paper_gurobi_ms"]]
+        if slower:
+            listed = ", ".join(f"K={k} N_c={n}: {m if m is None else round(m, 2)} > {p}"
+                               for k, n, m, p in slower)
+            print(f"branch_and_bound median <= paper's Gurobi in every cell: missed in "
+                  f"{len(slower)}/{len(cells)} cells ({listed})")
+        else:
+            print("branch_and_bound median <= paper's Gurobi in every cell: met")
+        big = next(r for r in cells if r["K"] == 16 and r["N_c"] == 40)
+        median = big["methods"]["branch_and_bound"]["median_ms"]
+        verdict = "met" if median is not None and median <= TARGET_BRANCH_AND_BOUND_MS else \
+            "missed"
+        print(f"branch_and_bound at N_c=40, K=16: {_format(median).strip()} ms median, "
+              f"{verdict} (target {TARGET_BRANCH_AND_BOUND_MS} ms)")
+        if "gurobi" in methods:
+            side = [(r["K"], r["N_c"], r["methods"]["branch_and_bound"]["median_ms"],
+                     r["methods"]["gurobi"]["median_ms"]) for r in cells
+                    if r["methods"]["gurobi"]["median_ms"] is not None
+                    and r["methods"]["branch_and_bound"]["median_ms"] is not None]
+            faster = sum(b <= g for _, _, b, g in side)
+            print(f"branch_and_bound faster than gurobipy (wall, same run): {faster}/"
+                  f"{len(side)} cells where the license accepts the model"
+                  + "".join(f"; K={k} N_c={n}: {b:.2f} vs {g:.2f} ms" for k, n, b, g in side))
+    if "enumerate" in methods:
+        big = next(r for r in cells if r["K"] == 16 and r["N_c"] == 40)
+        median = big["methods"]["enumerate"]["median_ms"]
+        verdict = "met" if median <= TARGET_ENUMERATE_MS else "missed"
+        print(f"enumerate at N_c=40, K=16: {median:.3f} ms median, {verdict} (target "
+              f"{TARGET_ENUMERATE_MS} ms)")
+    fast = results["single_contact"]["qp1_in_contact_fast"]["median_ms"]
+    verdict = "met" if fast <= TARGET_SINGLE_QP_MS else "missed"
+    print(f"single-contact QP1 (fast path): {fast:.4f} ms median, {verdict} (target "
+          f"{TARGET_SINGLE_QP_MS} ms)")
 
 
 def write_outputs(out: Path, results: dict) -> None:
@@ -243,12 +328,16 @@ def write_outputs(out: Path, results: dict) -> None:
     with open(out / "table.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["K", "N_c", "method", "median_ms", "p90_ms", "calls", "instances",
-                         "agree_with_enumerate", "skipped", "paper_gurobi_ms"])
+                         "own", "agree_with_enumerate", "fallbacks", "incomplete", "raises",
+                         "skipped", "gurobi_runtime_median_ms", "paper_gurobi_ms"])
         for row in results["cells"]:
             for method, info in row["methods"].items():
                 writer.writerow([row["K"], row["N_c"], method, info["median_ms"], info["p90_ms"],
-                                 info["calls"], info["instances"],
-                                 info["agree_with_enumerate"], info["skipped"] or "",
+                                 info["calls"], info["instances"], info["own"],
+                                 info["agree_with_enumerate"], info["fallbacks"],
+                                 info["incomplete"], info["raises"],
+                                 info["skipped_reason"] or "",
+                                 info.get("gurobi_runtime_median_ms", ""),
                                  row["paper_gurobi_ms"]])
     import matplotlib
 
@@ -315,20 +404,12 @@ def run(args) -> int:
                                 methods, progress=bar.update)
     write_outputs(Path(args.out), results)
     print_table(results)
-    big = next(r for r in results["cells"] if r["K"] == 16 and r["N_c"] == 40)
-    if "enumerate" in methods:
-        median = big["methods"]["enumerate"]["median_ms"]
-        verdict = "meets" if median <= TARGET_ENUMERATE_MS else "misses"
-        print(f"enumerate at N_c=40, K=16: {median:.3f} ms median, {verdict} the "
-              f"{TARGET_ENUMERATE_MS} ms target")
-    fast = results["single_contact"]["qp1_in_contact_fast"]["median_ms"]
-    verdict = "meets" if fast <= TARGET_SINGLE_QP_MS else "misses"
-    print(f"single-contact QP1 (fast path): {fast:.4f} ms median, {verdict} the "
-          f"{TARGET_SINGLE_QP_MS} ms target")
+    print_targets(results)
     for row in results["cells"]:
         for method, info in row["methods"].items():
-            if info["instances"] and info["agree_with_enumerate"] != info["instances"]:
-                print(f"  K={row['K']} N_c={row['N_c']} {method}: agrees with enumerate on "
-                      f"{info['agree_with_enumerate']}/{info['instances']} ({info['statuses']})")
+            if info["instances"] and info["agree"] != info["instances"]:
+                print(f"  K={row['K']} N_c={row['N_c']} {method}: own answers "
+                      f"{info['own']}/{info['instances']}, agreeing with enumerate "
+                      f"{info['agree']} ({info['statuses']})")
     print(f"wrote {args.out}/results.json, table.csv, bench_miqp.png")
     return 0
