@@ -217,6 +217,17 @@ def test_regression_instances_where_drakes_branch_and_bound_raised(seed, K, N):
     _assert_exact(reference, plan, listed, delta, com, cdd, options)
 
 
+@pytest.mark.parametrize("seed, K, N", [(22, 16, 20), (51, 8, 20)])
+def test_regression_instances_where_drakes_branch_and_bound_was_wrong_but_optimal(seed, K, N):
+    """Drake's branch-and-bound called its choice optimal here, 0.39 % and 0.25 % above the
+    optimum."""
+    listed, delta, com, cdd = random_instance(np.random.default_rng([seed, K, N]), N, K)
+    options = {"formulation": "qp1", "kappa": 1.0, "reach_steps": None}
+    reference, plan = _solve_both(listed, delta, com, cdd, options)
+    assert reference.index is not None
+    _assert_exact(reference, plan, listed, delta, com, cdd, options)
+
+
 @pytest.mark.parametrize("seed", [1, 4, 5])
 def test_regression_early_steps_are_constraints_of_the_program(seed):
     """Without the presolve that hid it, the old program left the force before the hand
