@@ -1,6 +1,62 @@
 """A branch-and-bound of our own for the contact MIQP, every node an OSQP QP through Drake.
 
-DESIGN_NOTE_PLACEHOLDER
+The tree: the one-hot binary is branched on which candidate, so the root has
+N_c children and each child ``b_i = 1`` is a leaf, candidate i's own QP
+(:func:`~drake_handmpc.contact_planner.program.build_leaf_program`: the hull
+rows at b_i = 1, the early-step rows, the candidate's cost block). Every leaf
+is one ``MathematicalProgram`` solved by Drake's ``OsqpSolver`` (polished); a
+leaf OSQP proves infeasible costs inf; a leaf whose answer is not a success,
+not finite, or leaves a pyramid row violated by more than
+:data:`CONE_TOLERANCE_N` is solved again with :data:`TIGHT_SETTINGS`; one that
+still fails keeps cost nan and is counted (``failures``, status
+``bnb_unsolved``), never replaced by another method. The incumbent is the
+cheapest solved leaf; its forces, cost and slack are its own solve's.
+
+No node is pruned, by measurement: a valid bound has to cost less than the
+leaves it saves, and none here does. Measured on bench-miqp instances (QP1,
+8 instances with a feasible candidate per cell, wall time on the 2-core
+machine at load average 5-10, so about 3x its CPU time):
+
+=========================  ===========  ============  ============
+                           K=4, N_c=5   K=8, N_c=10   K=16, N_c=40
+=========================  ===========  ============  ============
+every leaf, one solve each   9.0 ms       17.4 ms       95.8 ms
+hull relaxation (root) only  6.2 ms       75.2 ms      1020 ms
+  its OSQP iterations        75           2175          4000 (limit)
+  solved / 8                 8            6             2
+  its bound / the optimum    0.34         0.17          0.12
+feasible leaves in one QP    1.5 ms       6.7 ms        43.1 ms
+Drake's B&B on the program   13.2 ms      149 ms        not run
+  cost off by > 1e-4 rel     6 / 8        2 / 8
+=========================  ===========  ============  ============
+
+- The hull relaxation with its quadratic (not perspective) cost has the value
+  ``min sum b_i^2 c_i = 1 / sum(1 / c_i)``, 0.12-0.34 of the optimum: it prunes
+  no leaf, and OSQP needs far more iterations on it (its optimum is a
+  degenerate vertex where every infeasible candidate's block collapses to
+  b_i = 0) than on all the leaves together (25-125 iterations each).
+- One block-diagonal QP with every leaf is infeasible as a whole when one
+  leaf is. Holding only the feasible ones it is the fastest line above, but
+  finding them costs more than it saves: one QP with every block's rows
+  relaxed by a margin (cost ``sum t^2``) took 1125 OSQP iterations (240 ms)
+  at K=16, N_c=40; the hull form without the one-hot row and with the cost
+  ``sum (1 - b_i)^2`` (b_i = 1 exactly where leaf i is feasible) still had
+  b = 0.22 for an infeasible candidate after 4000 iterations (one of its
+  f_z intervals closes to within 1e-3 N).
+- Drake's ``MixedIntegerBranchAndBound`` runs its root relaxation in its
+  constructor and does not pass solver options to its node solves (OSQP's
+  default tolerance 1e-3); on the program from the builder it answered
+  off by more than 1e-4 relative on 8 of 16 instances and took 13-149 ms.
+- QP2 leaves are posed over the forces (the exact image of the slack box and
+  its McCormick rows, see :mod:`~drake_handmpc.contact_planner.program`):
+  75-100 OSQP iterations there, against 900 to more than 40000 (the
+  iteration limit) on the slack-and-McCormick form of the same leaf, whose
+  Hessian is singular in S_z and W.
+
+OSQP settings: eps_abs = eps_rel = 1e-6 with polishing. On 60 QP1 instances
+the worst relative cost difference to enumerate was 1.1e-9 at 1e-4, 3.4e-11
+at 1e-5 and 6.6e-14 at 1e-6, at the same wall time (the per-solve overhead
+dominates), so the tightest of the three.
 """
 
 from __future__ import annotations
@@ -18,10 +74,7 @@ from drake_handmpc.contact_planner.program import MiqpData, build_leaf_program, 
 CONE_TOLERANCE_N = 1e-7
 """Largest pyramid-row violation in N accepted in a returned force (tighter solve otherwise)."""
 
-MARGIN_TOLERANCE_N = 1e-5
-"""A block whose smallest row violation (the root's margin t) exceeds this, in N, is infeasible."""
-
-# OSQP settings, first try then the tighter re-solve (chosen by measurement, see above).
+# OSQP settings, first try then the tighter re-solve (see the module docstring).
 DEFAULT_SETTINGS = {"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 4000, "polishing": 1,
                     "polish_refine_iter": 5, "verbose": 0}
 TIGHT_SETTINGS = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 40000, "polishing": 1,
@@ -56,7 +109,6 @@ class BranchAndBoundResult:
 
 
 _INFEASIBLE = (3, 4)  # OSQP's primal infeasible (and inaccurate) status values
-_SOLVED = 1
 
 
 class _NodeLimit(Exception):

@@ -108,38 +108,6 @@ class MiqpData:
     mg: float
     weights: np.ndarray
 
-    @property
-    def variable_count(self) -> int:
-        return self.N + self.N * self.K * self.nv
-
-    def x_slice(self, i: int) -> slice:
-        """Columns of candidate i's block variables x_i in z."""
-        width = self.K * self.nv
-        return slice(self.N + i * width, self.N + (i + 1) * width)
-
-    def forces(self, x: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(N, K, 3) world forces in N of a solution (x (N K nv,), b (N,))."""
-        blocks = x.reshape(self.N, self.K, self.nv)
-        return np.einsum("nkjv,nkv->nkj", self.M, blocks) + self.e * b[:, None, None]
-
-    def costs(self, forces: np.ndarray) -> np.ndarray:
-        """(N,) cost sum_k f^T R diag(1, 1, kappa) R^T f in N^2 of (N, K, 3) forces."""
-        return self.step_costs(forces).sum(axis=1)
-
-    def step_costs(self, forces: np.ndarray) -> np.ndarray:
-        surface = np.einsum("nij,nki->nkj", self.rotations, forces)
-        return np.einsum("nkj,j->nk", surface * surface, self._weights)
-
-    def cone_violation(self, forces: np.ndarray) -> np.ndarray:
-        """(N, K) largest pyramid-row violation in N (<= 0 inside), the cap row included."""
-        surface = np.einsum("nij,nki->nkj", self.rotations, forces)
-        f_b, f_t, f_n = surface[..., 0], surface[..., 1], surface[..., 2]
-        mu_f_n = self.mu[:, None] * f_n
-        rows = np.stack([np.abs(f_b) - mu_f_n, np.abs(f_t) - mu_f_n,
-                         f_n - self.max_normal_force[:, None], -f_n,
-                         forces[..., 2] - self.f_z_cap], axis=-1)
-        return rows.max(axis=-1)
-
     def exact_slack(self, i: int, forces: np.ndarray) -> np.ndarray:
         """(K, 2) m: the slack S* that eq. 8 needs for candidate i's (K, 3) forces.
 
@@ -150,10 +118,6 @@ class MiqpData:
             return np.zeros((self.K, 2))
         f_z = forces[:, 2:3]
         return self.p_z[i] * (forces[:, :2] - self.a[i] * f_z - self.o[i]) / (self.mg - f_z)
-
-    @property
-    def _weights(self) -> np.ndarray:
-        return np.array([1.0, 1.0, self.kappa])
 
 
 def miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
