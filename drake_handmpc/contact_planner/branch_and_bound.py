@@ -69,7 +69,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.contact_planner.program import MiqpData, build_leaf_program, leaf_forces
+from drake_handmpc.contact_planner.program import (
+    LeafProgram,
+    MiqpData,
+    leaf_arrays,
+    leaf_forces,
+)
 
 CONE_TOLERANCE_N = 1e-7
 """Largest pyramid-row violation in N accepted in a returned force (tighter solve otherwise)."""
@@ -184,9 +189,13 @@ def solve_branch_and_bound(data: MiqpData, max_nodes: int) -> BranchAndBoundResu
 
 def _explore(data, solver, costs, forces_all) -> str:
     """Solves the leaf of every allowed candidate; fills costs and forces in place."""
-    for i in np.flatnonzero(data.allowed):
+    allowed = np.flatnonzero(data.allowed)
+    if allowed.size == 0:
+        return "bnb_optimal"
+    program = LeafProgram(leaf_arrays(data))
+    for i in allowed:
         i = int(i)
-        prog, _ = build_leaf_program(data, i)
+        prog = program.set_leaf(i)
 
         def accept(z, i=i):
             forces = leaf_forces(data, i, z)

@@ -287,70 +287,105 @@ def build_program(data: MiqpData, *, binary: bool = True, one_hot: bool = True,
     return BuiltProgram(prog, b, x, bounds, chosen)
 
 
+@dataclass(frozen=True)
+class LeafArrays:
+    """Every candidate's leaf QP as dense arrays of one shape, for programs built once.
+
+    Fields: A (N, rows, width), lower and upper (N, rows), hessian (N, width,
+    width), linear (N, width), constant (N,): leaf i is ``min 0.5 x^T H x +
+    linear^T x + constant`` subject to ``lower <= A x <= upper``. The three
+    rows ``f = 0`` of every step are present in every leaf, with infinite
+    bounds after the hand arrives, so that all leaves share one shape.
+    """
+
+    A: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    hessian: np.ndarray
+    linear: np.ndarray
+    constant: np.ndarray
+
+
+def leaf_arrays(data: MiqpData) -> LeafArrays:
+    """The leaves of every candidate (see :func:`build_leaf_program`), stacked."""
+    N, K, nv = data.N, data.K, data.nv
+    early = np.repeat(data.early[:, :, None], 3, axis=2)  # (N, K, 3)
+    free = np.where(early, 0.0, np.inf)
+    if data.formulation == "qp2":
+        values = np.concatenate([data.force_rows,
+                                 np.broadcast_to(np.eye(3), (N, K, 3, 3))], axis=2)
+        lower = np.concatenate([np.full((N, K, 11), -np.inf), -free], axis=2)
+        upper = np.concatenate([data.force_upper, free], axis=2)
+        width = 3 * K
+        hessian = np.zeros((N, K, 3, K, 3))
+        steps = np.arange(K)
+        hessian[:, steps, :, steps, :] = 2.0 * data.weights[None]  # (K, N, 3, 3) broadcast
+        hessian = hessian.reshape(N, width, width)
+        linear, constant = np.zeros((N, width)), np.zeros(N)
+        cols = 3
+    else:
+        L, E = data.local, data.early_rows  # (N, K, 6 + 2 nv, nv + 1), (N, K, 3, nv + 1)
+        values = np.concatenate([L[:, :, :6 + nv, :nv], E[..., :nv]], axis=2)
+        # Row bounds at b = 1: pyramid (-inf, -L_b], box [x_lo, x_hi], early [-e, -e].
+        lower = np.concatenate([np.full((N, K, 6), -np.inf), -L[:, :, 6 + nv:, nv],
+                                np.where(early, -E[..., nv], -np.inf)], axis=2)
+        upper = np.concatenate([-L[:, :, :6 + nv, nv], np.where(early, -E[..., nv], np.inf)],
+                               axis=2)
+        width = K * nv
+        H = data.hessians
+        hessian, linear, constant = H[:, :width, :width], H[:, :width, width], \
+            0.5 * H[:, width, width]
+        cols = nv
+    R = values.shape[2]
+    A = np.zeros((N, K, R, K, cols))
+    steps = np.arange(K)
+    A[:, steps, :, steps, :] = values.transpose(1, 0, 2, 3)  # block diagonal over steps
+    return LeafArrays(A.reshape(N, K * R, K * cols), lower.reshape(N, K * R),
+                      upper.reshape(N, K * R), np.ascontiguousarray(hessian),
+                      np.ascontiguousarray(linear), constant)
+
+
+class LeafProgram:
+    """One MathematicalProgram for the leaves of one planning call, rebuilt by coefficients.
+
+    ``set_leaf(i)`` swaps in leaf i's matrices (``UpdateCoefficients``), so a
+    call builds one program and its variables however many leaves it solves.
+    """
+
+    def __init__(self, leaves: LeafArrays):
+        from pydrake.solvers import MathematicalProgram
+
+        self._leaves = leaves
+        self.prog = MathematicalProgram()
+        self.x = self.prog.NewContinuousVariables(leaves.A.shape[2], "x")
+        self._constraint = self.prog.AddLinearConstraint(
+            leaves.A[0], leaves.lower[0], leaves.upper[0], self.x).evaluator()
+        self._cost = self.prog.AddQuadraticCost(
+            leaves.hessian[0], leaves.linear[0], float(leaves.constant[0]), self.x,
+            is_convex=True).evaluator()
+
+    def set_leaf(self, i: int):
+        leaves = self._leaves
+        self._constraint.UpdateCoefficients(leaves.A[i], leaves.lower[i], leaves.upper[i])
+        self._cost.UpdateCoefficients(leaves.hessian[i], leaves.linear[i],
+                                      float(leaves.constant[i]), is_convex=True)
+        return self.prog
+
+
 def build_leaf_program(data: MiqpData, i: int):
     """Candidate i's own QP (the MIQP's leaf b_i = 1, every other b = 0).
 
     QP2's leaf is posed over the forces with :attr:`MiqpData.force_rows` (its
     exact projection: OSQP needs 75-100 iterations there against 900 to more
     than 40000 on the slack-and-McCormick form, whose Hessian is singular in
-    S_z and W); QP1's over x_i:
-
-    Per step the hull rows at b_i = 1 (the b column moves into the row bounds)
-    and the three rows of ``f_ik = M x + e``, fixed to 0 before the hand arrives
-    and free after; the cost ``0.5 x^T H_xx x + H_xb^T x + 0.5 H_bb`` of
-    candidate i's Hessian block. The constraint matrix is block diagonal with a
-    fixed pattern, assembled straight into CSC form. Returns (prog, x).
+    S_z and W); QP1's over x_i: per step the pyramid rows at b_i = 1 (the b
+    column moves into the row bounds), the hull box as one two-sided row, and
+    three rows ``f = M x + e`` fixed to zero before the hand arrives (free
+    after). The cost is candidate i's block, ``sum_k f^T R diag(1, 1, kappa)
+    R^T f``. Returns (prog, x).
     """
-    from pydrake.solvers import MathematicalProgram
-
-    if data.formulation == "qp2":
-        return _force_leaf_program(data, i)
-    K, nv, r = data.K, data.nv, data.block_rows
-    L = data.local[i]  # (K, r, nv + 1)
-    E = data.early_rows[i]  # (K, 3, nv + 1)
-    rows_per_step = r + 3
-    values = np.concatenate([L[..., :nv], E[..., :nv]], axis=1)  # (K, r + 3, nv)
-    indices, indptr = _leaf_pattern(K, rows_per_step, nv)
-    A = scipy.sparse.csc_matrix((values.transpose(0, 2, 1).ravel(), indices, indptr),
-                                shape=(K * rows_per_step, K * nv))
-    early = data.early[i][:, None]
-    lower = np.concatenate([data.local_lower[None, :] - L[..., nv],
-                            np.where(early, -E[..., nv], -np.inf)], axis=1).ravel()
-    upper = np.concatenate([data.local_upper[None, :] - L[..., nv],
-                            np.where(early, -E[..., nv], np.inf)], axis=1).ravel()
-    prog = MathematicalProgram()
-    x = prog.NewContinuousVariables(K * nv, "x")
-    prog.AddLinearConstraint(A, lower, upper, x)
-    H = data.hessians[i]
-    width = K * nv
-    prog.AddQuadraticCost(H[:width, :width], H[:width, width], 0.5 * H[width, width], x,
-                          is_convex=True)
-    return prog, x
-
-
-def _force_leaf_program(data: MiqpData, i: int):
-    """QP2's leaf over the forces f_i (K, 3): ``force_rows`` per step, f = 0 before
-    the hand arrives, cost ``sum_k f^T R diag(1, 1, kappa) R^T f``."""
-    from pydrake.solvers import MathematicalProgram
-
-    K = data.K
-    rows_per_step = 11 + 3
-    values = np.concatenate([data.force_rows[i],
-                             np.broadcast_to(np.eye(3), (K, 3, 3))], axis=1)  # (K, 14, 3)
-    indices, indptr = _leaf_pattern(K, rows_per_step, 3)
-    A = scipy.sparse.csc_matrix((values.transpose(0, 2, 1).ravel(), indices, indptr),
-                                shape=(K * rows_per_step, 3 * K))
-    early = data.early[i][:, None]
-    lower = np.concatenate([np.full((K, 11), -np.inf),
-                            np.where(early, 0.0, -np.inf) * np.ones((K, 3))], axis=1).ravel()
-    upper = np.concatenate([data.force_upper[i],
-                            np.where(early, 0.0, np.inf) * np.ones((K, 3))], axis=1).ravel()
-    prog = MathematicalProgram()
-    x = prog.NewContinuousVariables(3 * K, "f")
-    prog.AddLinearConstraint(A, lower, upper, x)
-    prog.AddQuadraticCost(np.kron(np.eye(K), 2.0 * data.weights[i]), np.zeros(3 * K), x,
-                          is_convex=True)
-    return prog, x
+    program = LeafProgram(leaf_arrays(data))
+    return program.set_leaf(i), program.x
 
 
 def leaf_forces(data: MiqpData, i: int, z: np.ndarray) -> np.ndarray:
@@ -358,21 +393,6 @@ def leaf_forces(data: MiqpData, i: int, z: np.ndarray) -> np.ndarray:
     if data.formulation == "qp2":
         return z.reshape(data.K, 3).copy()
     return np.einsum("kjv,kv->kj", data.M[i], z.reshape(data.K, data.nv)) + data.e[i]
-
-
-_PATTERNS: dict = {}
-
-
-def _leaf_pattern(K, rows_per_step, nv):
-    """CSC (indices, indptr) of a block-diagonal matrix of K blocks (rows_per_step x nv)."""
-    key = (K, rows_per_step, nv)
-    if key not in _PATTERNS:
-        indices = np.broadcast_to(
-            np.arange(K)[:, None, None] * rows_per_step + np.arange(rows_per_step)[None, None, :],
-            (K, nv, rows_per_step)).ravel().astype(np.int32)
-        indptr = (np.arange(K * nv + 1) * rows_per_step).astype(np.int32)
-        _PATTERNS[key] = (indices, indptr)
-    return _PATTERNS[key]
 
 
 def stacked_rows(data: MiqpData, candidates=None):
