@@ -92,13 +92,16 @@ def random_instance(rng: np.random.Generator, candidates: int, steps: int):
     return listed, delta, com, cdd
 
 
-def _timed(call, repeats):
-    """(results, wall times in s) of ``repeats`` calls."""
+def _timed(call, repeats, cpu_times=None):
+    """(results, wall times in s) of ``repeats`` calls; CPU times appended to ``cpu_times``."""
     times, results = [], []
     for _ in range(repeats):
+        cpu = time.process_time()
         start = time.perf_counter()
         results.append(call())
         times.append(time.perf_counter() - start)
+        if cpu_times is not None:
+            cpu_times.append(time.process_time() - cpu)
     return results, times
 
 
@@ -135,6 +138,7 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
             counts = {m: {"instances": 0, "own": 0, "agree": 0, "fallbacks": 0,
                           "incomplete": 0, "raises": 0, "skipped": 0} for m in methods}
             timings = {m: [] for m in methods}
+            cpu_timings = {m: [] for m in methods}
             statuses = {m: {} for m in methods}
             gurobi_runtime = []
             skipped = {}
@@ -162,12 +166,13 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                     source = listed if method == "enumerate_list" else stacked
                     count = repeats if backend == "enumerate" else bnb_repeats
                     record["instances"] += 1
+                    cpu = []
                     try:
                         plans, times = _timed(
                             lambda s=source, b=backend, d=delta, c=com, a=cdd: plan_contact(
                                 s, d, c, a, mass=MASS, kappa=KAPPA, method=b
                             ),
-                            count,
+                            count, cpu,
                         )
                     except Exception as error:  # counted, never hidden
                         record["raises"] += 1
@@ -191,14 +196,17 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                     record["own"] += 1
                     record["agree"] += _agrees(plan, reference)
                     timings[method].extend(times)
+                    cpu_timings[method].extend(cpu)
                     if method == "gurobi":
                         gurobi_runtime.extend(p.details["gurobi_runtime_s"] for p in plans
                                               if "gurobi_runtime_s" in p.details)
             row = {"K": K, "N_c": N, "paper_gurobi_ms": PAPER_TABLE_MS[K][N], "methods": {}}
             for method in methods:
                 median, p90 = _stats_ms(timings[method])
+                cpu_median, _ = _stats_ms(cpu_timings[method])
                 row["methods"][method] = {
-                    "median_ms": median, "p90_ms": p90, "calls": len(timings[method]),
+                    "median_ms": median, "p90_ms": p90, "cpu_median_ms": cpu_median,
+                    "calls": len(timings[method]),
                     **counts[method], "agree_with_enumerate": counts[method]["agree"],
                     "statuses": statuses[method], "skipped_reason": skipped.get(method),
                 }
@@ -254,11 +262,13 @@ def _format(value):
 
 def print_table(results: dict) -> None:
     methods = results["settings"]["methods"]
-    print("median / p90 wall time of plan_contact [ms] over own answers; own = the back "
+    print("median / p90 wall time of plan_contact [ms] over own answers (cpu = median CPU "
+          "time of the process, the part a loaded machine does not inflate); own = the back "
           "end's own answers of the timed instances; agree = own answers with enumerate's "
           "cost (1e-4 rel); fb = fallbacks; inc = incomplete (node limit, unsolved node); "
           "raise = exceptions; paper = Gurobi, Table I; gurobi_rt = Gurobi's own Runtime")
-    print(f"{'K':>3s} {'N_c':>4s} {'back end':>16s} {'median':>8s} {'p90':>8s} {'own':>7s} "
+    print(f"{'K':>3s} {'N_c':>4s} {'back end':>16s} {'median':>8s} {'p90':>8s} {'cpu':>8s} "
+          f"{'own':>7s} "
           f"{'agree':>6s} {'fb':>3s} {'inc':>3s} {'raise':>5s} {'gurobi_rt':>9s} {'paper':>6s}")
     for row in results["cells"]:
         for method in methods:
@@ -271,6 +281,7 @@ def print_table(results: dict) -> None:
             runtime_text = f"{runtime:9.3f}" if runtime is not None else f"{'-':>9s}"
             print(f"{row['K']:3d} {row['N_c']:4d} {method[:16]:>16s} "
                   f"{_format(info['median_ms'])} {_format(info['p90_ms'])} "
+                  f"{_format(info['cpu_median_ms'])} "
                   f"{info['own']:3d}/{info['instances']:<3d} {info['agree']:6d} "
                   f"{info['fallbacks']:3d} {info['incomplete']:3d} {info['raises']:5d} "
                   f"{runtime_text} {row['paper_gurobi_ms']:6.1f}")
