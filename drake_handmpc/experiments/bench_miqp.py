@@ -9,7 +9,8 @@ asking for Delta Z_x = -A ramp(0.4 .. 1), A uniform in [0, 0.05] m, and
 Delta Z_y = B ramp, B uniform in [-0.02, 0.02] m; CoM drifting 0.1 m forward at
 0.78 m height with accelerations uniform in [-1, 2] x [-0.5, 0.5] m/s^2).
 
-Back ends timed per instance (wall time of :func:`plan_contact`, which
+The formulation is QP1 (the paper's Table I) unless ``--formulation qp2``.
+Back ends timed per instance (wall and CPU time of :func:`plan_contact`, which
 includes input validation):
 
 - ``enumerate``: candidates pre-stacked once (what a 10 Hz planner holds),
@@ -119,7 +120,7 @@ def _agrees(plan, reference) -> bool:
 
 
 def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, methods,
-                  progress=None) -> dict:
+                  progress=None, formulation: str = "qp1") -> dict:
     """Times every back end on every cell; returns a JSON-ready dict (prints nothing)."""
     from drake_handmpc.contact_force import Qp1ContactForce, solve_contact_force
     from drake_handmpc.contact_planner import (
@@ -148,7 +149,8 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                 for _attempt in range(100):
                     listed, delta, com, cdd = random_instance(rng, N, K)
                     stacked = stack_candidates(listed)
-                    reference = plan_contact(stacked, delta, com, cdd, mass=MASS, kappa=KAPPA)
+                    reference = plan_contact(stacked, delta, com, cdd, mass=MASS, kappa=KAPPA,
+                                             formulation=formulation)
                     if reference.index is not None:
                         break
                 for method in methods:
@@ -158,7 +160,7 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                             skipped[method] = "gurobipy not installed"
                             record["skipped"] += 1
                             continue
-                        if miqp_variable_count(N, K, "qp1") > GUROBI_SIZE_LIMIT:
+                        if miqp_variable_count(N, K, formulation) > GUROBI_SIZE_LIMIT:
                             skipped[method] = "skipped: license size"
                             record["skipped"] += 1
                             continue
@@ -170,7 +172,8 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                     try:
                         plans, times = _timed(
                             lambda s=source, b=backend, d=delta, c=com, a=cdd: plan_contact(
-                                s, d, c, a, mass=MASS, kappa=KAPPA, method=b
+                                s, d, c, a, mass=MASS, kappa=KAPPA, method=b,
+                                formulation=formulation,
                             ),
                             count, cpu,
                         )
@@ -249,7 +252,8 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                     "branch_and_bound_N40_K16_ms": TARGET_BRANCH_AND_BOUND_MS,
                     "single_qp_ms": TARGET_SINGLE_QP_MS},
         "settings": {"instances": instances, "repeats": repeats, "bnb_repeats": bnb_repeats,
-                     "seed": seed, "methods": list(methods), "mass": MASS, "kappa": KAPPA},
+                     "seed": seed, "methods": list(methods), "mass": MASS, "kappa": KAPPA,
+                     "formulation": formulation},
         "machine": {"python": platform.python_version(), "processor": platform.processor(),
                     "node": platform.node(), "load_average_at_end": load,
                     "cpu_count": os.cpu_count()},
@@ -393,6 +397,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="timed calls per instance of branch_and_bound and gurobi")
     parser.add_argument("--instances", type=int, default=5, help="instances per cell")
     parser.add_argument("--seed", type=int, default=2018)
+    parser.add_argument("--formulation", choices=("qp1", "qp2"), default="qp1",
+                        help="the MIQP's force formulation (default qp1, the paper's Table I)")
     parser.add_argument("--methods", default="enumerate,enumerate_list,branch_and_bound,gurobi",
                         help="comma-separated back ends")
 
@@ -412,7 +418,7 @@ def run(args) -> int:
             raise ConfigError(f"--methods entry {method!r} must be one of {allowed}")
     with tqdm(total=len(STEPS) * len(CANDIDATES), desc="bench-miqp", unit="cell") as bar:
         results = run_benchmark(args.instances, args.repeats, args.bnb_repeats, args.seed,
-                                methods, progress=bar.update)
+                                methods, progress=bar.update, formulation=args.formulation)
     write_outputs(Path(args.out), results)
     print_table(results)
     print_targets(results)
