@@ -72,7 +72,6 @@ import numpy as np
 from drake_handmpc.contact_planner.program import (
     LeafProgram,
     MiqpData,
-    leaf_arrays,
     leaf_forces,
 )
 
@@ -113,7 +112,8 @@ class BranchAndBoundResult:
     details: dict = field(default_factory=dict)
 
 
-_INFEASIBLE = (3, 4)  # OSQP's primal infeasible (and inaccurate) status values
+_PRIMAL_INFEASIBLE = 3  # OSQP's status values
+_INFEASIBLE = (3, 4)  # primal infeasible, and primal infeasible inaccurate
 
 
 class _NodeLimit(Exception):
@@ -151,16 +151,23 @@ class _Solver:
             self.nodes += 1
             if attempt:
                 self.retries += 1
-            result = self._solver.Solve(prog, None, options)
+            try:
+                result = self._solver.Solve(prog, None, options)
+            except (RuntimeError, ValueError) as error:  # counted below, never raised
+                self.statuses.append(f"raised: {error}")
+                continue
             z = np.asarray(result.get_x_val(), dtype=float)
             status = int(result.get_solver_details().status_val)
             self.statuses.append(status)
-            if status in _INFEASIBLE:  # a verdict, not a failure
+            # OSQP's infeasibility certificate is a verdict, not a failure; an inaccurate
+            # one is checked again with the tight settings first.
+            if status == _PRIMAL_INFEASIBLE or (status in _INFEASIBLE
+                                                and attempt == len(self._options) - 1):
                 return None, status
             if result.is_success() and np.all(np.isfinite(z)) and accept(z):
                 return z, status
         self.failures += 1
-        return None, status
+        return None, None
 
 
 def solve_branch_and_bound(data: MiqpData, max_nodes: int) -> BranchAndBoundResult:
@@ -192,7 +199,7 @@ def _explore(data, solver, costs, forces_all) -> str:
     allowed = np.flatnonzero(data.allowed)
     if allowed.size == 0:
         return "bnb_optimal"
-    program = LeafProgram(leaf_arrays(data))
+    program = LeafProgram(data)
     for i in allowed:
         i = int(i)
         prog = program.set_leaf(i)

@@ -306,25 +306,26 @@ class LeafArrays:
     constant: np.ndarray
 
 
-def leaf_arrays(data: MiqpData) -> LeafArrays:
-    """The leaves of every candidate (see :func:`build_leaf_program`), stacked."""
-    N, K, nv = data.N, data.K, data.nv
-    early = np.repeat(data.early[:, :, None], 3, axis=2)  # (N, K, 3)
+def leaf_arrays(data: MiqpData, candidates) -> LeafArrays:
+    """The leaves of ``candidates`` (indices; see :func:`build_leaf_program`), stacked."""
+    chosen = np.atleast_1d(np.asarray(candidates, dtype=int))
+    N, K, nv = chosen.size, data.K, data.nv
+    early = np.repeat(data.early[chosen, :, None], 3, axis=2)  # (N, K, 3)
     free = np.where(early, 0.0, np.inf)
     if data.formulation == "qp2":
-        values = np.concatenate([data.force_rows,
+        values = np.concatenate([data.force_rows[chosen],
                                  np.broadcast_to(np.eye(3), (N, K, 3, 3))], axis=2)
         lower = np.concatenate([np.full((N, K, 11), -np.inf), -free], axis=2)
-        upper = np.concatenate([data.force_upper, free], axis=2)
+        upper = np.concatenate([data.force_upper[chosen], free], axis=2)
         width = 3 * K
         hessian = np.zeros((N, K, 3, K, 3))
         steps = np.arange(K)
-        hessian[:, steps, :, steps, :] = 2.0 * data.weights[None]  # (K, N, 3, 3) broadcast
+        hessian[:, steps, :, steps, :] = 2.0 * data.weights[chosen][None]  # (K, N, 3, 3)
         hessian = hessian.reshape(N, width, width)
         linear, constant = np.zeros((N, width)), np.zeros(N)
         cols = 3
     else:
-        L, E = data.local, data.early_rows  # (N, K, 6 + 2 nv, nv + 1), (N, K, 3, nv + 1)
+        L, E = data.local[chosen], data.early_rows[chosen]  # (N, K, 6 + 2 nv, nv + 1), (.., 3, ..)
         values = np.concatenate([L[:, :, :6 + nv, :nv], E[..., :nv]], axis=2)
         # Row bounds at b = 1: pyramid (-inf, -L_b], box [x_lo, x_hi], early [-e, -e].
         lower = np.concatenate([np.full((N, K, 6), -np.inf), -L[:, :, 6 + nv:, nv],
@@ -332,7 +333,7 @@ def leaf_arrays(data: MiqpData) -> LeafArrays:
         upper = np.concatenate([-L[:, :, :6 + nv, nv], np.where(early, -E[..., nv], np.inf)],
                                axis=2)
         width = K * nv
-        H = data.hessians
+        H = data.hessians[chosen]
         hessian, linear, constant = H[:, :width, :width], H[:, :width, width], \
             0.5 * H[:, width, width]
         cols = nv
@@ -349,26 +350,28 @@ class LeafProgram:
     """One MathematicalProgram for the leaves of one planning call, rebuilt by coefficients.
 
     ``set_leaf(i)`` swaps in leaf i's matrices (``UpdateCoefficients``), so a
-    call builds one program and its variables however many leaves it solves.
+    call builds one program and its variables however many leaves it solves,
+    and holds one leaf's matrices at a time.
     """
 
-    def __init__(self, leaves: LeafArrays):
+    def __init__(self, data: MiqpData):
         from pydrake.solvers import MathematicalProgram
 
-        self._leaves = leaves
+        self._data = data
+        leaf = leaf_arrays(data, 0)
         self.prog = MathematicalProgram()
-        self.x = self.prog.NewContinuousVariables(leaves.A.shape[2], "x")
+        self.x = self.prog.NewContinuousVariables(leaf.A.shape[2], "x")
         self._constraint = self.prog.AddLinearConstraint(
-            leaves.A[0], leaves.lower[0], leaves.upper[0], self.x).evaluator()
+            leaf.A[0], leaf.lower[0], leaf.upper[0], self.x).evaluator()
         self._cost = self.prog.AddQuadraticCost(
-            leaves.hessian[0], leaves.linear[0], float(leaves.constant[0]), self.x,
+            leaf.hessian[0], leaf.linear[0], float(leaf.constant[0]), self.x,
             is_convex=True).evaluator()
 
     def set_leaf(self, i: int):
-        leaves = self._leaves
-        self._constraint.UpdateCoefficients(leaves.A[i], leaves.lower[i], leaves.upper[i])
-        self._cost.UpdateCoefficients(leaves.hessian[i], leaves.linear[i],
-                                      float(leaves.constant[i]), is_convex=True)
+        leaf = leaf_arrays(self._data, i)
+        self._constraint.UpdateCoefficients(leaf.A[0], leaf.lower[0], leaf.upper[0])
+        self._cost.UpdateCoefficients(leaf.hessian[0], leaf.linear[0], float(leaf.constant[0]),
+                                      is_convex=True)
         return self.prog
 
 
@@ -384,7 +387,7 @@ def build_leaf_program(data: MiqpData, i: int):
     after). The cost is candidate i's block, ``sum_k f^T R diag(1, 1, kappa)
     R^T f``. Returns (prog, x).
     """
-    program = LeafProgram(leaf_arrays(data))
+    program = LeafProgram(data)
     return program.set_leaf(i), program.x
 
 
