@@ -121,53 +121,38 @@ class _NodeLimit(Exception):
 
 
 class _Solver:
-    """Counts nodes, re-solves with tighter settings, never raises on a failed solve."""
+    """Counts nodes and solves one leaf with given settings; never raises on a failed solve."""
 
     def __init__(self, max_nodes: int):
         from pydrake.solvers import OsqpSolver, SolverOptions
 
         self._solver = OsqpSolver()
-        self._options = []
+        self.options = []
         for settings in (DEFAULT_SETTINGS, TIGHT_SETTINGS):
             options = SolverOptions()
             for key, value in settings.items():
                 options.SetOption(self._solver.id(), key, value)
-            self._options.append(options)
+            self.options.append(options)
         self.max_nodes = max_nodes
         self.nodes = 0
         self.retries = 0
         self.failures = 0
-        self.statuses = []
 
-    def solve(self, prog, accept):
-        """Solves ``prog`` (default then tight settings); returns the decision vector or None.
-
-        ``accept(z)`` judges a successful solve's numbers (finite, inside the cones);
-        a rejected or unsuccessful solve is repeated with the tight settings.
-        """
-        for attempt, options in enumerate(self._options):
-            if self.nodes >= self.max_nodes:
-                raise _NodeLimit
-            self.nodes += 1
-            if attempt:
-                self.retries += 1
-            try:
-                result = self._solver.Solve(prog, None, options)
-            except (RuntimeError, ValueError) as error:  # counted below, never raised
-                self.statuses.append(f"raised: {error}")
-                continue
-            z = np.asarray(result.get_x_val(), dtype=float)
-            status = int(result.get_solver_details().status_val)
-            self.statuses.append(status)
-            # OSQP's infeasibility certificate is a verdict, not a failure; an inaccurate
-            # one is checked again with the tight settings first.
-            if status == _PRIMAL_INFEASIBLE or (status in _INFEASIBLE
-                                                and attempt == len(self._options) - 1):
-                return None, status
-            if result.is_success() and np.all(np.isfinite(z)) and accept(z):
-                return z, status
-        self.failures += 1
-        return None, None
+    def solve(self, prog, attempt: int):
+        """(z or None, OSQP status or None): z only for a successful, finite solve."""
+        if self.nodes >= self.max_nodes:
+            raise _NodeLimit
+        self.nodes += 1
+        self.retries += attempt > 0
+        try:
+            result = self._solver.Solve(prog, None, self.options[attempt])
+        except (RuntimeError, ValueError):  # judged as unsolved by the caller, never raised
+            return None, None
+        status = int(result.get_solver_details().status_val)
+        z = np.asarray(result.get_x_val(), dtype=float)
+        if result.is_success() and np.all(np.isfinite(z)):
+            return z, status
+        return None, status
 
 
 def solve_branch_and_bound(data: MiqpData, max_nodes: int) -> BranchAndBoundResult:
@@ -195,32 +180,59 @@ def solve_branch_and_bound(data: MiqpData, max_nodes: int) -> BranchAndBoundResu
 
 
 def _explore(data, solver, costs, forces_all) -> str:
-    """Solves the leaf of every allowed candidate; fills costs and forces in place."""
+    """Solves the leaf of every allowed candidate; fills costs and forces in place.
+
+    First pass: every leaf with the default settings. Then one vectorized check
+    of all answers (pyramid rows and the foot-load cap within
+    :data:`CONE_TOLERANCE_N`, zero force before the hand arrives); a leaf that
+    fails it, was not solved, or was called infeasible only inaccurately is
+    solved again with the tight settings. OSQP's primal infeasibility verdict
+    gives cost inf; a leaf still unsolved keeps nan and counts as a failure.
+    """
     allowed = np.flatnonzero(data.allowed)
     if allowed.size == 0:
         return "bnb_optimal"
-    program = LeafProgram(data)
-    for i in allowed:
-        i = int(i)
-        prog = program.set_leaf(i)
-
-        def accept(z, i=i):
-            forces = leaf_forces(data, i, z)
-            violation = _cone_violation(data, np.array([i]), forces[None])[0]
-            early = np.abs(forces[data.early[i]])
-            return (np.all(violation <= CONE_TOLERANCE_N)
-                    and np.all(early <= CONE_TOLERANCE_N))
-
-        try:
-            z, verdict = solver.solve(prog, accept)
-        except _NodeLimit:
-            return "bnb_node_limit"
-        if z is not None:
-            forces_all[i] = leaf_forces(data, i, z)
-            costs[i] = _costs(data, np.array([i]), forces_all[i][None])[0]
-        elif verdict in _INFEASIBLE:
-            costs[i] = np.inf
+    program = LeafProgram(data, allowed)
+    answers = {}
+    retry = []
+    try:
+        for i in allowed:
+            z, status = solver.solve(program.set_leaf(int(i)), 0)
+            if z is not None:
+                answers[int(i)] = z
+            elif status == _PRIMAL_INFEASIBLE:
+                costs[i] = np.inf
+            else:
+                retry.append(int(i))
+        if answers:
+            solved = np.array(sorted(answers))
+            forces = np.stack([leaf_forces(data, i, answers[i]) for i in solved])
+            ok = _forces_pass(data, solved, forces)
+            forces_all[solved[ok]] = forces[ok]
+            costs[solved[ok]] = _costs(data, solved[ok], forces[ok])
+            retry.extend(int(i) for i in solved[~ok])
+        for i in sorted(retry):
+            z, status = solver.solve(program.set_leaf(i), 1)
+            if z is not None:
+                forces = leaf_forces(data, i, z)[None]
+                if _forces_pass(data, np.array([i]), forces)[0]:
+                    forces_all[i] = forces[0]
+                    costs[i] = _costs(data, np.array([i]), forces)[0]
+                    continue
+            if status in _INFEASIBLE:
+                costs[i] = np.inf
+                continue
+            solver.failures += 1
+    except _NodeLimit:
+        return "bnb_node_limit"
     return "bnb_optimal"
+
+
+def _forces_pass(data, batch, forces) -> np.ndarray:
+    """(n,) bool: the leaves' forces inside every pyramid and cap, zero before arrival."""
+    violation = _cone_violation(data, batch, forces)  # (n, K)
+    early = np.where(data.early[batch][..., None], np.abs(forces), 0.0).max(axis=(1, 2))
+    return (violation.max(axis=1) <= CONE_TOLERANCE_N) & (early <= CONE_TOLERANCE_N)
 
 
 @contextlib.contextmanager

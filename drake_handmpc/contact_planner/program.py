@@ -354,11 +354,17 @@ class LeafProgram:
     and holds one leaf's matrices at a time.
     """
 
-    def __init__(self, data: MiqpData):
+    def __init__(self, data: MiqpData, candidates=None):
         from pydrake.solvers import MathematicalProgram
 
         self._data = data
-        leaf = leaf_arrays(data, 0)
+        chosen = np.arange(data.N) if candidates is None else np.asarray(candidates, int)
+        leaf = leaf_arrays(data, chosen[:1])
+        # All leaves in one numpy pass when they are small (about 4 MB), else one at a time.
+        self._stack = None
+        if chosen.size * leaf.A.size <= 500_000:
+            self._stack = leaf_arrays(data, chosen)
+            self._position = {int(i): j for j, i in enumerate(chosen)}
         self.prog = MathematicalProgram()
         self.x = self.prog.NewContinuousVariables(leaf.A.shape[2], "x")
         self._constraint = self.prog.AddLinearConstraint(
@@ -368,9 +374,12 @@ class LeafProgram:
             is_convex=True).evaluator()
 
     def set_leaf(self, i: int):
-        leaf = leaf_arrays(self._data, i)
-        self._constraint.UpdateCoefficients(leaf.A[0], leaf.lower[0], leaf.upper[0])
-        self._cost.UpdateCoefficients(leaf.hessian[0], leaf.linear[0], float(leaf.constant[0]),
+        if self._stack is not None and i in self._position:
+            leaf, j = self._stack, self._position[i]
+        else:
+            leaf, j = leaf_arrays(self._data, i), 0
+        self._constraint.UpdateCoefficients(leaf.A[j], leaf.lower[j], leaf.upper[j])
+        self._cost.UpdateCoefficients(leaf.hessian[j], leaf.linear[j], float(leaf.constant[j]),
                                       is_convex=True)
         return self.prog
 
