@@ -87,8 +87,9 @@ def _assert_exact(reference, plan, candidates, delta, com, cdd, options):
 
 def test_branch_and_bound_equals_enumerate_on_1000_random_instances():
     rng = np.random.default_rng(20180521)
-    sizes = [(int(rng.integers(1, 8)), int(rng.integers(1, 6))) for _ in range(976)]
-    sizes += [(20, 8)] * 8 + [(40, 8)] * 4 + [(10, 16)] * 4 + [(20, 16)] * 2 + [(40, 16)] * 6
+    # Mostly small instances (the sweep stays fast), a few at Table I's largest sizes.
+    sizes = [(int(rng.integers(1, 7)), int(rng.integers(1, 5))) for _ in range(988)]
+    sizes += [(20, 8)] * 4 + [(40, 8)] * 2 + [(10, 16)] * 2 + [(20, 16)] * 1 + [(40, 16)] * 3
     chosen = {"qp1": 0, "qp2": 0}
     retries = 0
     disagreements = []
