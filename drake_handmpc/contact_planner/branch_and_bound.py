@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import os
 import sys
 from dataclasses import dataclass, field
@@ -124,15 +125,7 @@ class _Solver:
     """Counts nodes and solves one leaf with given settings; never raises on a failed solve."""
 
     def __init__(self, max_nodes: int):
-        from pydrake.solvers import OsqpSolver, SolverOptions
-
-        self._solver = OsqpSolver()
-        self.options = []
-        for settings in (DEFAULT_SETTINGS, TIGHT_SETTINGS):
-            options = SolverOptions()
-            for key, value in settings.items():
-                options.SetOption(self._solver.id(), key, value)
-            self.options.append(options)
+        self._solver, self.options = _osqp()
         self.max_nodes = max_nodes
         self.nodes = 0
         self.retries = 0
@@ -153,6 +146,22 @@ class _Solver:
         if result.is_success() and np.all(np.isfinite(z)):
             return z, status
         return None, status
+
+
+@functools.lru_cache(maxsize=1)
+def _osqp():
+    """Drake's OsqpSolver and the two SolverOptions, made once (about 0.3 ms of SetOption
+    calls a plan otherwise; nothing mutates them after)."""
+    from pydrake.solvers import OsqpSolver, SolverOptions
+
+    solver = OsqpSolver()
+    options = []
+    for settings in (DEFAULT_SETTINGS, TIGHT_SETTINGS):
+        option = SolverOptions()
+        for key, value in settings.items():
+            option.SetOption(solver.id(), key, value)
+        options.append(option)
+    return solver, tuple(options)
 
 
 def solve_branch_and_bound(data: MiqpData, max_nodes: int) -> BranchAndBoundResult:
