@@ -28,7 +28,8 @@ end's own status: "exact", "bnb_optimal", "gurobi_optimal"), ``fallbacks``
 (a status naming a fallback), ``incomplete`` (any other status, e.g. a node
 limit or an unsolved node), ``raises`` (an exception out of plan_contact) and
 ``skipped`` (the license size). Times and the agreement with enumerate (same
-cost to 1e-4 relative, or both without a choice) are over own answers only.
+cost to 1e-4 relative plus 1e-9 N^2, or both without a choice) are over own
+answers only.
 
 Only instances with at least one feasible candidate are timed (redrawn until
 enumerate finds one): an infeasible instance returns before any MIQP is built.
@@ -70,6 +71,7 @@ TARGET_BRANCH_AND_BOUND_MS = 10.0  # at N_c = 40, K = 16
 TARGET_SINGLE_QP_MS = 0.03
 OWN_STATUSES = ("exact", "bnb_optimal", "gurobi_optimal")
 AGREEMENT_TOLERANCE = 1e-4  # relative cost
+AGREEMENT_ABS_N2 = 1e-9  # absolute cost, N^2: QP2 instances whose optimum is zero force
 
 
 def random_instance(rng: np.random.Generator, candidates: int, steps: int):
@@ -116,7 +118,8 @@ def _stats_ms(times):
 def _agrees(plan, reference) -> bool:
     if reference.index is None or plan.index is None:
         return reference.index is None and plan.index is None
-    return abs(plan.cost - reference.cost) <= AGREEMENT_TOLERANCE * max(reference.cost, 1e-12)
+    return abs(plan.cost - reference.cost) <= AGREEMENT_TOLERANCE * reference.cost + \
+        AGREEMENT_ABS_N2
 
 
 def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, methods,
