@@ -17,18 +17,18 @@ leaves it saves, and none here does. Measured on bench-miqp instances (QP1,
 8 instances with a feasible candidate per cell, wall time on the 2-core
 machine at load average 5-10, so about 3x its CPU time):
 
-=========================  ===========  ============  ============
-                           K=4, N_c=5   K=8, N_c=10   K=16, N_c=40
-=========================  ===========  ============  ============
-every leaf, one solve each*  9.0 ms       17.4 ms       95.8 ms
-hull relaxation (root) only  6.2 ms       75.2 ms      1020 ms
-  its OSQP iterations        75           2175          4000 (limit)
-  solved / 8                 8            6             2
-  its bound / the optimum    0.34         0.17          0.12
-feasible leaves in one QP    1.5 ms       6.7 ms        43.1 ms
-Drake's B&B on the program   13.2 ms      149 ms        not run
-  cost off by > 1e-4 rel     6 / 8        2 / 8
-=========================  ===========  ============  ============
+===============================  ============  ============  =============
+                                 K=4, N_c=5    K=8, N_c=10   K=16, N_c=40
+===============================  ============  ============  =============
+every leaf, one solve each (*)   9.0 ms        17.4 ms       95.8 ms
+hull relaxation (root) only      6.2 ms        75.2 ms       1020 ms
+  its OSQP iterations            75            2175          4000 (limit)
+  solved / 8                     8             6             2
+  its bound / the optimum        0.34          0.17          0.12
+feasible leaves in one QP        1.5 ms        6.7 ms        43.1 ms
+Drake's B&B on the program       13.2 ms       149 ms        not run
+  cost off by > 1e-4 rel         6 / 8         2 / 8
+===============================  ============  ============  =============
 
 (*) the first version of this search; the leaf program built once per call
 and one vectorized check of all answers later took it to 2.4, 4.7 and 17.4
