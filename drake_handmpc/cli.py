@@ -12,6 +12,11 @@ import importlib
 import sys
 
 _EXPERIMENTS = "drake_handmpc.experiments."
+EXIT_CODE_EPILOG = (
+    "exit status: 0 when the run completed, whatever the robot did (a fall is a result, "
+    "recorded in summary.json); 2 for bad input; 1 when the run could not complete.")
+"""The exit-code rule (``drake_handmpc.run_folder.EXIT_CODE_EPILOG``; repeated here so that
+``--help`` imports nothing)."""
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "the main job: push, reach the wall, recover"),
@@ -36,7 +41,8 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="drake-handmpc", description=__doc__)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in COMMANDS.items():
-        subparser = subparsers.add_parser(name, help=help_text, description=help_text)
+        subparser = subparsers.add_parser(name, help=help_text, description=help_text,
+                                          epilog=EXIT_CODE_EPILOG)
         if name == command:
             module = importlib.import_module(_EXPERIMENTS + module_name)
             if _takes_name(module):
@@ -62,7 +68,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     module = importlib.import_module(_EXPERIMENTS + COMMANDS[args.command][0])
-    return int(module.run(args) or 0)
+    from drake_handmpc import run_folder
+
+    args.argv = argv  # for run.json: the command line as given
+    run_folder.start_run(args)
+    code = int(module.run(args) or 0)
+    run_folder.record_run(args, code)
+    return code
 
 
 if __name__ == "__main__":

@@ -6,20 +6,32 @@ the humanoid push sweeps, the tests). It simulates a ``task: demo`` scenario wit
 :func:`drake_handmpc.scenario.simulate` and condenses the log into a summary of plain
 Python values (JSON-ready):
 
-- ``fell`` / ``fall_time_s``: the fall definition of :mod:`drake_handmpc.falls`, judged
-  over the whole run (a fall before the push counts too);
-- ``chosen_contact``: the name of the first candidate the planner chose ("" if none);
-- ``contact_time_s``: first time the planner was IN_CONTACT (-1 if never);
-- ``max_hand_force_n``: the largest norm of the true hand contact force, N;
+- ``fell`` / ``fall_time_s`` / ``fall_reason``: the fall definition of
+  :mod:`drake_handmpc.falls`, judged over the whole run (a fall before the push counts
+  too); the run stops ``falls.FALL_STOP_MARGIN_S`` after the fall (``sim_time_s`` says
+  where), and every metric below is computed up to ``fall_time_s``;
+- ``chosen_contact``: the name of the first candidate the planner chose (null if none);
+- ``contact_time_s``: first time the planner was IN_CONTACT (null if never);
+- ``max_hand_force_n``: the largest norm of the true hand contact force over the samples
+  the planner was IN_CONTACT, N (null when it never was: with the hand disabled);
+  ``hand_unplanned_force_max_n``: the same outside IN_CONTACT, N: the hand striking the
+  wall unplanned (falling against it), which is reported, never folded into the former;
 - ``hand_force_rms_error_n``: RMS of |measured - desired| hand force over the IN_CONTACT
-  samples from ``FORCE_SETTLE_S`` after each contact onset, N (0 without such samples);
+  samples from ``FORCE_SETTLE_S`` after each contact onset, N (null without such samples:
+  nothing was tracked);
+- ``hand_normal_force_max_over_limit``: the largest true normal hand force over the
+  IN_CONTACT samples divided by the chosen candidate's ``max_normal_force_n`` (null
+  without contact); ``hand_force_over_limit_samples`` counts the samples above
+  ``HAND_FORCE_LIMIT_WARNING_RATIO`` times that limit, and ``warnings`` says so in words
+  (the planner keeps its force within the limit; the true force is what the contact
+  made of it);
 - ``push_impulse_ns``: push force times duration, N s;
 - ``hand_tangential_over_normal_max``: over the same samples, the largest ratio of the
   true contact force's tangential part to its normal part (along the chosen candidate's
   normal), to compare with ``hand_cone_mu``, that candidate's friction coefficient;
   ``hand_slip_speed_max_mps``: the largest slip speed the contact results report for the
   hand over those samples, m/s;
-- ``real_time_factor``, ``wall_time_s``, and the solver failure counts.
+- ``real_time_factor``, ``wall_time_s``, ``sim_time_s``, and the solver failure counts.
 
 :func:`robustness_scenario` builds the issue's robustness cases from the demo scenario
 (a slippery candidate next to a grippy one, surfaces rotated by +-30 degrees, no
@@ -36,6 +48,11 @@ IN_CONTACT = 2
 """The ``hand_mode`` value of Algorithm 1's IN_CONTACT (``HandMode.IN_CONTACT``)."""
 FORCE_SETTLE_S = 0.1
 """Force tracking is judged this long after a contact onset (the ramp-in), in seconds."""
+HAND_FORCE_LIMIT_WARNING_RATIO = 1.5
+"""A true normal hand force above this multiple of the chosen candidate's
+``max_normal_force_n`` is flagged (a count and a warning in the summary): the planner
+never asks for more than the limit, so a force this far above it is the contact's doing
+(a sensor error driving the feedback, a slip, an impact), not the plan."""
 
 
 def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> dict:
@@ -98,11 +115,15 @@ def force_tracking_mask(times_s: np.ndarray, hand_mode: np.ndarray,
 
 
 def summarize(scenario, log) -> dict:
-    """The run's summary (module docstring) from its scenario and SimulationLog."""
+    """The run's summary (module docstring) from its scenario and SimulationLog; every
+    metric is computed up to the fall (``log.until_fall()``)."""
+    from drake_handmpc.run_folder import fall_time_or_none
+
+    log = log.until_fall()
     times = np.asarray(log.times_s, dtype=float)
     mode = np.asarray(log.hand_mode, dtype=float)
     onsets = contact_onsets(mode) if mode.size else np.zeros(0, dtype=int)
-    chosen_name = ""
+    chosen_name = None
     chosen = np.asarray(log.chosen_contact, dtype=float)
     picked = chosen[chosen >= 0] if chosen.size else chosen
     if picked.size:
@@ -111,33 +132,40 @@ def summarize(scenario, log) -> dict:
             chosen_name = scenario.wall.candidates[index].name
     names_used = sorted({scenario.wall.candidates[int(round(i))].name for i in np.unique(picked)
                          if 0 <= int(round(i)) < len(scenario.wall.candidates)})
-    true_norm = np.linalg.norm(np.nan_to_num(log.hand_force_true), axis=1) if times.size else []
+    true_norm = (np.linalg.norm(np.nan_to_num(log.hand_force_true), axis=1) if times.size
+                 else np.zeros(0))
+    planned = mode.round() == IN_CONTACT if mode.size == true_norm.size else np.zeros(
+        true_norm.size, dtype=bool)
     tracking = force_tracking_mask(times, mode) if times.size else np.zeros(0, dtype=bool)
+    rms = None
     if np.any(tracking):
         error = log.hand_force_measured[tracking] - log.hand_force_desired[tracking]
         rms = float(np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
-    else:
-        rms = 0.0
     in_contact_s = float(np.sum(mode.round() == IN_CONTACT) * scenario.simulation.log_period_s)
     cone = friction_cone_metrics(scenario, log, tracking)
+    limit = force_limit_metrics(scenario, log)
     return {
         "scenario": scenario.name,
         "hand_enabled": bool(scenario.hand_enabled),
         "fell": bool(log.fell),
-        "fall_time_s": float(log.fall_time_s),
-        "error": log.error,
+        "fall_time_s": fall_time_or_none(log.fell, log.fall_time_s),
+        "fall_reason": log.fall_reason if log.fell else "",
+        "error": log.error or None,
         "push_force_n": float(scenario.push.force_n),
         "push_start_s": float(scenario.push.start_s),
         "push_duration_s": float(scenario.push.duration_s),
         "push_impulse_ns": float(scenario.push.force_n * scenario.push.duration_s),
         "chosen_contact": chosen_name,
         "contacts_used": names_used,
-        "contact_time_s": float(times[onsets[0]]) if len(onsets) else -1.0,
+        "contact_time_s": float(times[onsets[0]]) if len(onsets) else None,
         "contact_onsets": int(len(onsets)),
         "in_contact_s": in_contact_s,
-        "max_hand_force_n": float(np.max(true_norm)) if len(true_norm) else 0.0,
+        "max_hand_force_n": float(np.max(true_norm[planned])) if np.any(planned) else None,
+        "hand_unplanned_force_max_n": (float(np.max(true_norm[~planned]))
+                                       if np.any(~planned) else None),
         "hand_force_rms_error_n": rms,
         **cone,
+        **limit,
         "sim_time_s": float(log.sim_time_s),
         "wall_time_s": float(log.wall_time_s),
         "real_time_factor": float(log.real_time_factor),
@@ -147,11 +175,44 @@ def summarize(scenario, log) -> dict:
     }
 
 
+def force_limit_metrics(scenario, log) -> dict:
+    """The true normal hand force against the chosen candidate's limit over the IN_CONTACT
+    samples (module docstring): the largest ratio (null without contact), the count of
+    samples above ``HAND_FORCE_LIMIT_WARNING_RATIO`` and the ``warnings`` list."""
+    result = {"hand_normal_force_max_over_limit": None, "hand_force_over_limit_samples": 0,
+              "warnings": []}
+    mode = np.asarray(log.hand_mode, dtype=float)
+    chosen = np.asarray(log.chosen_contact, dtype=float)
+    candidates = scenario.wall.candidates
+    if not mode.size or chosen.size != mode.size or not candidates:
+        return result
+    index = np.round(chosen).astype(int)
+    judged = (mode.round() == IN_CONTACT) & (index >= 0) & (index < len(candidates))
+    if not np.any(judged):
+        return result
+    normals = np.array([scenario.wall.candidate_normal_W(c) for c in candidates])
+    limits = np.array([c.max_normal_force_n for c in candidates], dtype=float)
+    force = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float)[judged])
+    f_n = np.sum(force * normals[index[judged]], axis=1)
+    ratio = f_n / limits[index[judged]]
+    over = int(np.sum(ratio > HAND_FORCE_LIMIT_WARNING_RATIO))
+    result["hand_normal_force_max_over_limit"] = float(np.max(ratio))
+    result["hand_force_over_limit_samples"] = over
+    if over:
+        worst = int(np.argmax(ratio))
+        name = candidates[index[judged][worst]].name
+        result["warnings"].append(
+            f"true normal hand force reached {f_n[worst]:.0f} N, {ratio[worst]:.1f}x the "
+            f"limit {limits[index[judged]][worst]:.0f} N of candidate {name!r} "
+            f"({over} sample(s) above {HAND_FORCE_LIMIT_WARNING_RATIO}x)")
+    return result
+
+
 def friction_cone_metrics(scenario, log, mask) -> dict:
     """Friction-cone use and slip of the hand over the ``mask`` samples (see the module
-    docstring); zeros when no sample is judged."""
-    result = {"hand_tangential_over_normal_max": 0.0, "hand_cone_mu": 0.0,
-              "hand_slip_speed_max_mps": 0.0, "hand_pulls": False}
+    docstring); null when no sample is judged."""
+    result = {"hand_tangential_over_normal_max": None, "hand_cone_mu": None,
+              "hand_slip_speed_max_mps": None, "hand_pulls": False}
     mask = np.asarray(mask, dtype=bool)
     chosen = np.asarray(log.chosen_contact, dtype=float)
     if not np.any(mask) or chosen.size != mask.size:
@@ -169,7 +230,7 @@ def friction_cone_metrics(scenario, log, mask) -> dict:
     tangential = np.linalg.norm(force - f_n[:, None] * normal, axis=1)
     loaded = f_n > 1.0  # ratios of a near-zero normal force say nothing, N
     ratio = tangential[loaded] / f_n[loaded]
-    result["hand_tangential_over_normal_max"] = float(ratio.max()) if ratio.size else 0.0
+    result["hand_tangential_over_normal_max"] = float(ratio.max()) if ratio.size else None
     result["hand_cone_mu"] = float(np.max(mus[index[valid]]))
     result["hand_pulls"] = bool(np.any(f_n < -1.0))
     slip = np.asarray(log.hand_slip_speed, dtype=float)

@@ -14,12 +14,18 @@ after the push ends (``closed_loop.run_closed_loop`` refuses shorter runs): with
 hand the default demo falls 0.96 s after its push ends. A run the simulator aborts counts
 as a fall at the abort time.
 
+A run stops at its fall: :class:`FallStop`, a ``Simulator`` monitor, ends it
+``FALL_STOP_MARGIN_S`` (0.2 s) after the first sample that meets the definition, and
+summaries, metrics and figures are computed up to the fall time. Every run names why it
+fell (``fall_reason``, one of :data:`FALL_REASONS`; "" for no fall).
+
 Pure functions here; ``systems.scenario_sources.FallMonitor`` evaluates them in a
 Diagram.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +34,21 @@ from drake_handmpc.humanoid import FOOT_BODIES, HAND_BODIES
 
 MIN_JUDGED_AFTER_PUSH_S = 1.0
 """A push-recovery run lasts at least this long after the push ends, in seconds."""
+
+FALL_STOP_MARGIN_S = 0.2
+"""A run that fell goes on this long past its fall time, then stops, in seconds.
+
+Long enough that ``log.npz`` shows how the robot starts to go down (in 0.2 s a free
+fall drops 0.2 m, the pelvis tips a few tens of degrees) and that the reduced plant's
+latch, checked every 10 ms, is logged; short enough that nothing is simulated far outside
+what the models mean (before, a fallen humanoid was simulated for seconds on the ground
+and the reduced model's CoM ran off by kilometres). Summaries and figures end at the
+fall time itself, not at the stop."""
+
+FALL_REASONS = ("pelvis_low", "body_contact", "simulation_error")
+"""Why the humanoid fell: the pelvis below ``FallCriterion.pelvis_min_height_m`` (or a
+non-finite pose), a forbidden body touching something, or the simulator aborting the run.
+(The reduced plant names its own reasons, ``systems.lipm_plant.FALL_REASONS``.)"""
 
 
 @dataclass(frozen=True)
@@ -80,3 +101,73 @@ def fell_from_log(pelvis_height_m, forbidden_contact_flags, times_s=None, window
         return False, None
     first = int(np.argmax(bad))
     return True, (float(times_s[first]) if times_s is not None else None)
+
+
+def fall_reason(pelvis_height_m: float, forbidden_contact_flag: float) -> str:
+    """Which part of the definition one sample meets: "pelvis_low", "body_contact" or ""
+    (both: "pelvis_low", the first criterion of the module docstring).
+
+    Args:
+        pelvis_height_m: pelvis origin height, in meters (non-finite counts as low).
+        forbidden_contact_flag: 1 when a forbidden body touches something, else 0.
+    """
+    height = float(pelvis_height_m)
+    if not np.isfinite(height) or height < FallCriterion().pelvis_min_height_m:
+        return "pelvis_low"
+    return "body_contact" if float(forbidden_contact_flag) > 0.5 else ""
+
+
+class FallStop:
+    """A ``Simulator`` monitor that ends a run ``margin_s`` after its fall.
+
+    ``fallen(root_context)`` says whether the robot counts as fallen now. It is asked once
+    per ``check_period_s`` (None: after every step), after the first step that reaches
+    each multiple of it: in a diagram whose steps land on those multiples (a discrete
+    plant, periodic loggers) a caller that logs the fall signals at that period finds the
+    same first fallen sample as the log (the monitor runs after the step's publish
+    events, on the context the loggers saw). Once
+    fallen, the monitor returns ``EventStatus.ReachedTermination`` at the first step ending
+    at or after ``fall_time_s + margin_s``; ``AdvanceTo`` then returns early and
+    :attr:`stopped` is True.
+
+    ``latched=True`` is for a fall flag a discrete update raises (the reduced plant's): the
+    flag first shows after the step that began with the update, so the fall time is that
+    step's start, the monitor's previous time.
+
+    Attributes:
+        fall_time_s: the fall time in seconds, None until the robot fell.
+        stopped: whether the monitor ended the run.
+    """
+
+    def __init__(self, fallen, system, *, margin_s: float = FALL_STOP_MARGIN_S,
+                 check_period_s: float | None = None, latched: bool = False):
+        self._fallen = fallen
+        self._system = system
+        self._margin_s = float(margin_s)
+        self._period_s = None if check_period_s is None else float(check_period_s)
+        self._latched = bool(latched)
+        self._previous_time_s = 0.0
+        self._last_tick = None
+        self.fall_time_s: float | None = None
+        self.stopped = False
+
+    def _due(self, time_s: float) -> bool:
+        if self._period_s is None:
+            return True
+        tick = math.floor(time_s / self._period_s + 1e-6)
+        due = tick != self._last_tick
+        self._last_tick = tick
+        return due
+
+    def __call__(self, root_context):
+        from pydrake.systems.framework import EventStatus
+
+        time_s = root_context.get_time()
+        if self.fall_time_s is None and self._due(time_s) and self._fallen(root_context):
+            self.fall_time_s = self._previous_time_s if self._latched else time_s
+        self._previous_time_s = time_s
+        if self.fall_time_s is not None and time_s >= self.fall_time_s + self._margin_s - 1e-9:
+            self.stopped = True
+            return EventStatus.ReachedTermination(
+                self._system, f"fell at {self.fall_time_s:.3f} s")
+        return EventStatus.Succeeded()

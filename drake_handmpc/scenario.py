@@ -948,6 +948,10 @@ def _make_walking_mpc_system(system_class, scenario, plant, q0, instance):
 # Simulation and its log.
 
 
+NO_FALL = float("nan")
+"""``SimulationLog.fall_time_s`` of a run without a fall (an npz holds no None)."""
+
+
 @dataclass
 class SimulationLog:
     """What one run recorded, sampled every ``simulation.log_period_s`` (T samples).
@@ -989,12 +993,35 @@ class SimulationLog:
     gravity_fallbacks: int
     mpc_failures: int
     fell: bool
+    # The fall time in seconds; NO_FALL (NaN) when the robot did not fall (summaries: null).
     fall_time_s: float
     error: str = ""
+    # Why it fell (falls.FALL_REASONS), "" for no fall.
+    fall_reason: str = ""
     # (T,) the hand planner's chosen candidate index (-1: none); empty without a planner.
     chosen_contact: np.ndarray = field(default_factory=lambda: np.zeros(0))
     # (T,) largest slip speed of the hand's point contacts, m/s (contact results).
     hand_slip_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # Names of the columns of q (nq,), v (nv,) and actuation (na,), as the plant gives them.
+    position_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+    velocity_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+    actuator_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
+
+    def until_fall(self) -> "SimulationLog":
+        """The log up to the fall time (itself when the robot did not fall): what summaries,
+        metrics and figures are computed from. The run goes on ``FALL_STOP_MARGIN_S`` past
+        the fall; ``log.npz`` keeps that too."""
+        if not self.fell or not np.isfinite(self.fall_time_s):
+            return self
+        keep = np.asarray(self.times_s) <= self.fall_time_s + 1e-9
+        count = len(keep)
+        values = {}
+        for item in dataclasses.fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, np.ndarray) and value.ndim >= 1 and len(value) == count:
+                value = value[keep]
+            values[item.name] = value
+        return SimulationLog(**values)
 
     def save_npz(self, path) -> Path:
         """Writes every field into one compressed ``.npz`` file; returns its path."""
@@ -1002,6 +1029,11 @@ class SimulationLog:
         path.parent.mkdir(parents=True, exist_ok=True)
         data = {item.name: np.asarray(getattr(self, item.name))
                 for item in dataclasses.fields(self)}
+        # What each array is: the per-sample signals (first axis: times_s) by name.
+        count = len(self.times_s)
+        data["signal_names"] = np.array(
+            [name for name, value in data.items()
+             if value.ndim >= 1 and len(value) == count and name != "times_s"], dtype=str)
         np.savez_compressed(path, **data)
         return path
 
@@ -1037,40 +1069,52 @@ def _log_data(logger, context, size: int, times=None):
 def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
     """Builds and runs the scenario for ``simulation.duration_s``; returns the log.
 
-    No visualizer is attached. ``progress`` shows a tqdm bar (on stderr). A run that the
-    simulator aborts (e.g. a solver exception) returns the log up to that time with
-    ``error`` set and ``fell`` true; it never raises for a failed physics step.
+    No visualizer is attached. ``progress`` shows a tqdm bar (on stderr) in simulated
+    seconds. The run stops ``falls.FALL_STOP_MARGIN_S`` after a fall
+    (:class:`drake_handmpc.falls.FallStop`, checked at every logged sample, so the log's
+    first fallen sample is the monitor's): ``fall_time_s`` and ``fall_reason`` say when
+    and why, ``sim_time_s`` where the run ended. A run that the simulator aborts (e.g. a
+    solver exception) returns the log up to that time with ``error`` set and ``fell``
+    true (``fall_reason`` "simulation_error"); it never raises for a failed physics step.
     """
     import time as wall_clock
 
     from pydrake.systems.analysis import Simulator
 
     from drake_handmpc import humanoid
-    from drake_handmpc.falls import fell_from_log
+    from drake_handmpc.falls import FallStop, fall_reason, fell_from_log
 
     diagram, handles = build_diagram(scenario)
     plant = handles.plant
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     plant.SetPositions(plant.GetMyMutableContextFromRoot(root), handles.q0)
+    fall_port = handles.fall_monitor.get_fall_signals_output_port()
+    fall_context = handles.fall_monitor.GetMyContextFromRoot(root)
+
+    def fallen(_root) -> bool:
+        height, flag = fall_port.Eval(fall_context)
+        return bool(fall_reason(height, flag))
+
+    fall_stop = FallStop(fallen, diagram, check_period_s=scenario.simulation.log_period_s)
+    simulator.set_monitor(fall_stop)
     duration = scenario.simulation.duration_s
     chunk = 0.1
     error = ""
     bar = None
     if progress:
-        from tqdm import tqdm
+        from drake_handmpc.run_folder import sim_progress
 
-        bar = tqdm(total=round(duration / chunk), desc=scenario.name, unit="x0.1s",
-                   leave=False)
+        bar = sim_progress(duration, scenario.name)
     start = wall_clock.perf_counter()
     try:
         simulator.Initialize()
         t = 0.0
-        while t < duration - 1e-12:
+        while t < duration - 1e-12 and not fall_stop.stopped:
             t = min(t + chunk, duration)
             simulator.AdvanceTo(t)
             if bar is not None:
-                bar.update(1)
+                bar.update(root.get_time() - bar.n)
     except RuntimeError as exc:
         error = f"{type(exc).__name__}: {exc}"
     finally:
@@ -1116,9 +1160,14 @@ def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
         mpc_failures = _mpc_failure_count(handles.walking_mpc, root)
     fall_signals = read("fall_signals", 2)
     fell, fall_time = fell_from_log(fall_signals[:, 0], fall_signals[:, 1], times)
+    reason = ""
+    if fell:
+        first = int(np.argmin(np.abs(times - fall_time)))
+        reason = fall_reason(*fall_signals[first])
     if error:
         fell = True
-        fall_time = sim_time if fall_time is None else fall_time
+        if fall_time is None:
+            fall_time, reason = sim_time, "simulation_error"
     hand_normal = np.zeros(3)
     if handles.reach is not None:
         hand_normal = handles.reach.normal_W
@@ -1136,11 +1185,17 @@ def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
         real_time_factor=float(sim_time / wall_time) if wall_time > 0 else 0.0,
         qp_solves=int(status.solve_count), qp_failures=int(status.failure_count),
         gravity_fallbacks=int(status.gravity_fallback_count), mpc_failures=int(mpc_failures),
-        fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else -1.0,
-        error=error,
+        fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else NO_FALL,
+        fall_reason=reason, error=error,
         chosen_contact=(read("chosen_contact", 1)[:, 0] if "chosen_contact" in handles.loggers
                         else np.zeros(0)),
         hand_slip_speed=read("hand_slip_speed", 1)[:, 0],
+        position_names=np.array(plant.GetPositionNames(add_model_instance_prefix=False),
+                                dtype=str),
+        velocity_names=np.array(plant.GetVelocityNames(add_model_instance_prefix=False),
+                                dtype=str),
+        actuator_names=np.array(plant.GetActuatorNames(add_model_instance_prefix=False),
+                                dtype=str),
     )
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from drake_handmpc import closed_loop
-from drake_handmpc.falls import FallCriterion
+from drake_handmpc.falls import FALL_REASONS, FALL_STOP_MARGIN_S, FallCriterion
 from drake_handmpc.scenario import load_scenario
 
 DURATION_S = 3.5
@@ -98,7 +98,7 @@ def test_contact_onsets_and_tracking_mask_on_a_hand_made_mode_trace():
 def test_the_hand_is_triggered_and_the_robot_stays_up(hand_run):
     scenario, result = hand_run
     summary, log = result["summary"], result["log"]
-    assert summary["error"] == ""
+    assert summary["error"] is None
     assert not summary["fell"], summary
     assert summary["chosen_contact"] in [c.name for c in scenario.wall.candidates]
     push_end = scenario.push.start_s + scenario.push.duration_s
@@ -120,8 +120,21 @@ def test_the_same_push_without_the_hand_falls(no_hand_run, hand_run):
     summary, log = result["summary"], result["log"]
     assert summary["fell"], summary
     assert summary["fall_time_s"] > scenario.push.start_s
-    assert summary["chosen_contact"] == "" and summary["contact_time_s"] == -1.0
+    assert summary["chosen_contact"] is None and summary["contact_time_s"] is None
     assert np.all(np.round(log.hand_mode) == 0)
+    # The run stops FALL_STOP_MARGIN_S (0.2 s) after the fall: the last logged sample is
+    # the stop (within one 10 ms log period), well before the 3.5 s asked for.
+    assert summary["fall_reason"] in FALL_REASONS
+    assert log.times_s[-1] == pytest.approx(summary["fall_time_s"] + FALL_STOP_MARGIN_S,
+                                            abs=0.011)
+    assert summary["sim_time_s"] < DURATION_S - 0.1
+    # Nothing was tracked with the hand disabled: the hand-force metrics are null.
+    assert summary["max_hand_force_n"] is None and summary["hand_force_rms_error_n"] is None
+    # The fall time is the first logged sample that meets the definition, recomputed
+    # here from the logged signals (and the floating base height, q[6], in the fall).
+    height, flags = log.fall_signals[:, 0], log.fall_signals[:, 1]
+    bad = (height < FallCriterion().pelvis_min_height_m) | (flags > 0.5)
+    assert log.times_s[np.argmax(bad)] == pytest.approx(summary["fall_time_s"], abs=1e-9)
     # Same push, same start: the logs agree until the hand run starts its reach. Not
     # bit for bit: the MPC gets a different N_D (the reach time vs N - 1) and its solver
     # takes another path to the same zero-slack plan (measured difference 4e-8); 1e-6
@@ -174,7 +187,7 @@ def low_friction_run():
 def test_low_friction_candidate_is_avoided_and_the_force_stays_in_the_cone(low_friction_run):
     scenario, result = low_friction_run
     summary, log = result["summary"], result["log"]
-    assert summary["error"] == ""
+    assert summary["error"] is None
     assert summary["contacts_used"] == ["grippy"], summary
     mask, ratio = _true_cone_ratio(scenario, result, "grippy")
     assert mask.sum() > 10
@@ -193,7 +206,7 @@ def rotated_run():
 def test_rotated_surfaces_are_used_with_their_own_normal(rotated_run):
     scenario, result = rotated_run
     summary, log = result["summary"], result["log"]
-    assert summary["error"] == ""
+    assert summary["error"] is None
     chosen = summary["chosen_contact"]
     assert chosen.startswith("rotated_"), summary
     index = [c.name for c in scenario.wall.candidates].index(chosen)
@@ -221,7 +234,7 @@ def test_rotated_surfaces_are_used_with_their_own_normal(rotated_run):
 def test_no_reachable_candidate_means_stepping_alone_without_a_crash():
     scenario, result = _case("unreachable")
     summary, log = result["summary"], result["log"]
-    assert summary["error"] == ""
+    assert summary["error"] is None
     assert np.all(np.round(log.chosen_contact) == -1)
     assert np.all(np.round(log.hand_mode) == 0)
     assert np.all(np.isfinite(log.q)) and log.sim_time_s == pytest.approx(DURATION_S)
@@ -304,7 +317,8 @@ def test_demo_cli_writes_its_outputs(tmp_path):
         assert key in summary, key
     assert summary["fell"] and not summary["hand_enabled"]
     with Image.open(out / "demo.gif") as gif:
-        assert gif.n_frames == 17  # 0 to 3.2 s at 5 frames per second
+        # The animation ends at the fall: frames at 0, 0.2, ... up to the fall time.
+        assert gif.n_frames == int(summary["fall_time_s"] * 5 + 1e-9) + 1
 
 
 def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_bounces():

@@ -51,7 +51,7 @@ def test_default_push_recovered_with_the_hand_and_a_fall_without(with_hand, with
     assert no_hand["fell"] and no_hand["fall_reason"] == "capture_point"
     assert no_hand["chosen_contact"] is None and no_hand["max_hand_force_n"] == 0.0
     # It falls before the end and the run stops there (no walking through the wall).
-    assert no_hand["end_time_s"] < DURATION_S and no_hand["max_com_y_m"] < 0.75
+    assert no_hand["sim_time_s"] < DURATION_S and no_hand["max_com_y_m"] < 0.75
 
 
 def test_slack_rises_right_after_the_push_from_step_n_d(with_hand):

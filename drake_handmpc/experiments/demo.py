@@ -190,28 +190,32 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
 
 def write_outputs(scenario, result: dict, out: Path, *, animation: bool = True,
                   fps: float = 12.0, progress: bool = False) -> list[Path]:
-    """log.npz, summary.json, the figures and the GIF into ``out``; returns the paths."""
+    """log.npz (the whole run, to its stop), summary.json, scenario.yaml, the figures and
+    the GIF (up to the fall) into ``out``; returns the paths."""
     from drake_handmpc.experiments import humanoid_runs
 
     out = Path(out)
     log = result["log"]
-    summary = dict(humanoid_runs.summarize(log))
+    summary = dict(humanoid_runs.summarize(log, "demo"))
     summary.update(result["summary"])
-    paths = humanoid_runs.write_outputs(log, summary, out)
-    paths.append(write_fig5(scenario, log, summary, out / "fig5.png"))
+    paths = humanoid_runs.write_outputs(log, summary, out, scenario)
+    judged = log.until_fall()
+    paths.append(write_fig5(scenario, judged, summary, out / "fig5.png"))
     if animation:
         from drake_handmpc.animation import write_gif
 
-        paths.append(write_gif(log, scenario, out / "demo.gif", fps=fps, progress=progress))
+        paths.append(write_gif(judged, scenario, out / "demo.gif", fps=fps, progress=progress))
     return paths
 
 
 def run(args) -> int:
     import time
 
+    from drake_handmpc import run_folder
     from drake_handmpc.closed_loop import run_closed_loop
     from drake_handmpc.experiments import humanoid_runs
 
+    run_folder.start_run(args)
     start = time.perf_counter()
     scenario = make_scenario(scenario_file=args.scenario, scenario_name=args.scenario_name,
                              overrides=args.overrides, no_hand=args.no_hand,
@@ -228,9 +232,13 @@ def run(args) -> int:
           f"{summary['wall_time_s']:.1f} s (real-time factor "
           f"{summary['real_time_factor']:.2f}), {total:.1f} s in all")
     humanoid_runs.print_summary(summary, (
-        "fell", "fall_time_s", "chosen_contact", "contact_time_s", "max_hand_force_n",
-        "hand_force_rms_error_n", "qp_failures", "mpc_failures"))
+        "fell", "fall_time_s", "fall_reason", "chosen_contact", "contact_time_s",
+        "max_hand_force_n", "hand_force_rms_error_n", "hand_normal_force_max_over_limit",
+        "qp_failures", "mpc_failures"))
+    # A fall is a result (exit 0, with or without the hand); a run the simulator aborted
+    # did not complete (exit 1, its outputs written all the same).
+    code = run_folder.exit_code_for(not summary["error"])
+    paths.append(run_folder.write_run_json(out, args, seed=scenario.simulation.random_seed,
+                                           exit_code=code))
     print(f"  wrote {len(paths)} files into {out}")
-    # Exit status: 0 when the run did what it is for (with the hand: stay up; --no-hand:
-    # the comparison run, whose fall is the expected outcome).
-    return 0 if (not summary["fell"] or args.no_hand) else 1
+    return code

@@ -155,16 +155,21 @@ def hand_force_metrics(log) -> dict:
     return result
 
 
-def summarize(log) -> dict:
-    """The summary.json fields of a SimulationLog (see the module docstring)."""
+def summarize(log, command: str | None = None) -> dict:
+    """The summary.json fields of a SimulationLog (see the module docstring), computed up
+    to the fall (``log.until_fall()``); the shared keys of
+    :data:`drake_handmpc.run_folder.SHARED_SUMMARY_KEYS` included."""
+    from drake_handmpc.run_folder import summary_fields
+
+    log = log.until_fall()
     com_error = log.com[:, :3] - log.com_desired[:, :3]
     steps = footstep_errors(log)
     summary = {
+        **summary_fields(command=command or log.task, fell=log.fell,
+                         fall_time_s=log.fall_time_s, fall_reason=log.fall_reason,
+                         sim_time_s=log.sim_time_s, wall_time_s=log.wall_time_s),
         "scenario": log.scenario_name,
         "task": log.task,
-        "fell": bool(log.fell),
-        "fall_time_s": None if log.fall_time_s < 0 else float(log.fall_time_s),
-        "sim_time_s": float(log.sim_time_s),
         "com_tracking_rms_m": float(np.sqrt(np.mean(np.sum(com_error**2, axis=1)))),
         "com_tracking_max_m": float(np.max(np.linalg.norm(com_error, axis=1))),
         "footstep_count": int(steps.shape[0]),
@@ -174,25 +179,29 @@ def summarize(log) -> dict:
         "gravity_fallbacks": int(log.gravity_fallbacks),
         "mpc_failures": int(log.mpc_failures),
         "real_time_factor": float(log.real_time_factor),
-        "wall_time_s": float(log.wall_time_s),
-        "error": log.error,
+        "error": log.error or None,
     }
     summary.update(hand_force_metrics(log))
     return summary
 
 
-def write_outputs(log, summary: dict, out: Path) -> list[Path]:
-    """Writes log.npz, summary.json and the figures into ``out``; returns the paths."""
+def write_outputs(log, summary: dict, out: Path, scenario=None) -> list[Path]:
+    """Writes log.npz (the whole run, to the stop), summary.json, the resolved
+    scenario.yaml (with ``scenario``) and the figures (up to the fall) into ``out``;
+    returns the paths."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from drake_handmpc.run_folder import write_scenario_yaml, write_summary
+
     out.mkdir(parents=True, exist_ok=True)
     paths = [log.save_npz(out / "log.npz")]
-    summary_path = out / "summary.json"
-    summary_path.write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
-    paths.append(summary_path)
+    paths.append(write_summary(out, summary))
+    if scenario is not None:
+        paths.append(write_scenario_yaml(out, scenario))
+    log = log.until_fall()
 
     t = log.times_s
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
@@ -265,8 +274,10 @@ def print_summary(summary: dict, keys) -> None:
         if isinstance(value, float) and math.isfinite(value):
             value = f"{value:.4g}"
         print(f"  {key}: {value}")
-    if summary["error"]:
+    if summary.get("error"):
         print(f"  error: {summary['error']}")
+    for warning in summary.get("warnings") or ():
+        print(f"  warning: {warning}")
 
 
 def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dict:
@@ -287,8 +298,9 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
         patch = json.dumps({"whole_body": {"hand_force_mode": mode}})
         variant = yaml_load_typed(schema=type(scenario), data=patch, defaults=scenario).validate()
         logs[mode] = simulate(variant, progress=progress)
-        summaries[mode] = summarize(logs[mode])
-        write_outputs(logs[mode], summaries[mode], out / mode)
+        summaries[mode] = summarize(logs[mode], "reach")
+        write_outputs(logs[mode], summaries[mode], out / mode, variant)
+        logs[mode] = logs[mode].until_fall()
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for mode, log in logs.items():
         n = log.hand_normal / max(np.linalg.norm(log.hand_normal), 1e-12)
@@ -310,13 +322,17 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
     fig.tight_layout()
     fig.savefig(out / "hand_force_modes.png", dpi=120)
     plt.close(fig)
-    (out / "modes.json").write_text(json.dumps(summaries, indent=2, sort_keys=True) + "\n")
+    from drake_handmpc.run_folder import write_json
+
+    write_json(out / "modes.json", summaries)
     return summaries
 
 
 def run(args) -> int:
+    from drake_handmpc import run_folder
     from drake_handmpc.scenario import simulate
 
+    run_folder.start_run(args)
     name = args.command_name
     scenario = make_scenario(
         name, scenario_file=args.scenario, scenario_name=args.scenario_name,
@@ -332,11 +348,20 @@ def run(args) -> int:
                   f"{summary['hand_force_rms_error_n']}, normal error max ratio "
                   f"{summary['hand_normal_force_error_max_ratio']}, com_tracking_rms_m "
                   f"{summary['com_tracking_rms_m']:.4g}")
+        completed = not any(summary["error"] for summary in summaries.values())
+        code = run_folder.exit_code_for(completed)
+        run_folder.write_scenario_yaml(args.out, scenario)
+        run_folder.write_run_json(args.out, args, seed=scenario.simulation.random_seed,
+                                  exit_code=code)
         print(f"  wrote {args.out}/hand_force_modes.png, modes.json and one folder per mode")
-        return 1 if any(summary["fell"] for summary in summaries.values()) else 0
+        return code
     log = simulate(scenario, progress=not args.no_progress)
-    summary = summarize(log)
-    paths = write_outputs(log, summary, Path(args.out))
+    summary = summarize(log, name)
+    paths = write_outputs(log, summary, Path(args.out), scenario)
+    # A fall is a result (exit 0); a simulation the simulator aborted did not complete.
+    code = run_folder.exit_code_for(not summary["error"])
+    paths.append(run_folder.write_run_json(args.out, args, seed=scenario.simulation.random_seed,
+                                           exit_code=code))
     print(f"{name}: scenario {scenario.name!r}, {summary['sim_time_s']:.2f} s simulated "
           f"in {summary['wall_time_s']:.1f} s (real-time factor "
           f"{summary['real_time_factor']:.2f})")
@@ -344,4 +369,4 @@ def run(args) -> int:
                             "hand_force_rms_error_n", "hand_normal_force_error_max_ratio",
                             "hand_tangential_over_normal_max", "qp_failures", "mpc_failures"))
     print(f"  wrote {len(paths)} files into {args.out}")
-    return 1 if summary["fell"] else 0
+    return code

@@ -10,14 +10,15 @@ the same push with the planner disabled.
 
 Writes into ``--out DIR``: ``log.npz``, ``lipm_push.png`` (the paper's Fig. 2:
 ZMP with the shifted support polygon; hand force; mode over time) and
-``summary.json`` (``fell``, ``fall_reason``, ``chosen_contact``,
-``mode_sequence``, ``max_hand_force_n``, ``slip_ticks``, ...).
+``summary.json`` (``fell``, ``fall_time_s``, ``fall_reason``, ``chosen_contact``,
+``mode_sequence``, ``max_hand_force_n``, ``slip_ticks``, ...) and ``run.json``.
 
 A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion:
 the capture point more than 0.5 m outside the region of LIPM ZMPs the feet
 and the applied hand force can give (so leaning on the wall through the hand
 is not a fall), or the CoM closer than ``WallSetup.body_clearance_m`` (0.25 m)
-to the wall face (the trunk touches it). The run stops at the fall.
+to the wall face (the trunk touches it). The run stops ``falls.FALL_STOP_MARGIN_S``
+after the fall and the summary and figure end at the fall time.
 
 Measured (push at 1.7 s, 0.1 s long, toward the wall, default wall, hand
 speed 1 m/s, 6 s runs, 10 N steps): stepping alone recovers up to 80 N and
@@ -228,16 +229,19 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
                   planner: ContactPlannerConfig | None = None, progress: bool = False) -> dict:
     """Simulates the reduced closed loop; returns ``{"summary", "log", "plans"}``.
 
-    The run ends at ``duration_s`` or when the plant's fall flag rises (past a
-    fall the reduced model has no meaning: it would lean through the wall).
+    The run ends at ``duration_s`` or ``falls.FALL_STOP_MARGIN_S`` after the plant's fall
+    flag rises (past a fall the reduced model has no meaning: it would lean through the
+    wall); the summary is computed up to the fall time.
     ``plans`` holds the walking plan of every MPC tick; ``log`` the signals
     sampled every ``LOG_PERIOD_S`` plus ``hand_zmp_shift`` (the Delta Z the
     applied hand force gives through eq. 7), ``plan_times_s`` and ``plan_slack``.
     """
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import EventStatus
+    import time
 
-    from drake_handmpc.experiments.lipm_walk import logged_signals
+    from pydrake.systems.analysis import Simulator
+
+    from drake_handmpc.experiments.lipm_walk import cut_at, logged_signals
+    from drake_handmpc.falls import FallStop
     from drake_handmpc.lipm import delta_zmp
 
     wall = wall or default_wall()
@@ -259,29 +263,33 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
     mpc_system = handles.walk.walking_mpc
     mpc_context = mpc_system.GetMyContextFromRoot(root)
 
-    def stop_at_fall(context):
-        if plant.get_fallen_output_port().Eval(plant_context)[0] > 0.5:
-            return EventStatus.ReachedTermination(plant, "fallen")
-        return EventStatus.Succeeded()
-
-    simulator.set_monitor(stop_at_fall)
+    fall_stop = FallStop(
+        lambda _root: plant.get_fallen_output_port().Eval(plant_context)[0] > 0.5,
+        plant, latched=True)
+    simulator.set_monitor(fall_stop)
+    start = time.perf_counter()
     simulator.Initialize()
     period = mpc.period_s
     ticks = int(math.floor(duration_s / period + 1e-9))
-    iterator = range(ticks + 1)
+    bar = None
     if progress:
-        from tqdm import tqdm
+        from drake_handmpc.run_folder import sim_progress
 
-        iterator = tqdm(iterator, desc="lipm-push", unit="tick", leave=False)
+        bar = sim_progress(duration_s, "lipm-push")
     plans = {}
-    for k in iterator:
+    for k in range(ticks + 1):
         # The MPC update at k T runs at the start of the step after AdvanceTo(k T);
         # half a period later the plan of k T is stored.
-        status = simulator.AdvanceTo(min((k + 0.5) * period, duration_s))
+        simulator.AdvanceTo(min((k + 0.5) * period, duration_s))
         plan = mpc_system.current_plan(mpc_context)
         plans[round(plan.start_time_s / period)] = plan
-        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+        if bar is not None:
+            bar.update(root.get_time() - bar.n)
+        if fall_stop.stopped:
             break
+    if bar is not None:
+        bar.close()
+    wall_time = time.perf_counter() - start
     plan_list = [plans[key] for key in sorted(plans)]
     log = logged_signals(handles.loggers, root)
     com = log["com_state"]
@@ -291,11 +299,15 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
     log["plan_times_s"] = np.array([p.start_time_s for p in plan_list])
     log["plan_slack"] = np.array([p.slack for p in plan_list])
     log["plan_failed"] = np.array([p.failed for p in plan_list])
-    # The run stops on the update that latched the fall, possibly before the
-    # logger's next sample: the plant's own state says whether and why.
+    # The plant's own state says whether and why it fell; the monitor saw when.
     fall_reason = plant.fall_reason(plant_context)
-    summary = _summary(log, plan_list, handles, root, wall, push, hand_enabled, fall_reason,
-                       root.get_time(), mpc_system.failure_count(mpc_context))
+    fall_time = fall_stop.fall_time_s
+    judged_plans = [p for p in plan_list
+                    if fall_time is None or p.start_time_s <= fall_time + 1e-9]
+    summary = _summary(cut_at(log, fall_time), judged_plans, handles, root, wall, push,
+                       hand_enabled, fall_reason, fall_time, mpc_system.failure_count(mpc_context))
+    summary["sim_time_s"] = float(root.get_time())
+    summary["wall_time_s"] = float(wall_time)
     return {"summary": summary, "log": log, "plans": plan_list}
 
 
@@ -311,7 +323,7 @@ def mode_sequence(modes) -> list[str]:
     return names
 
 
-def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, end_time_s,
+def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, fall_time_s,
              mpc_failures) -> dict:
     from drake_handmpc.systems.hand_contact_planner_system import HandMode
 
@@ -326,10 +338,10 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, e
     released = np.flatnonzero((modes[1:] == HandMode.RELEASING) & (modes[:-1] != modes[1:]))
     relaxed = sum(1 for p in plans if "constraint softened" in p.status)
     return {
+        "command": "lipm-push",
         "fell": fell,
         "fall_reason": fall_reason,
-        "fall_time_s": float(end_time_s) if fell else None,
-        "end_time_s": float(end_time_s),
+        "fall_time_s": float(fall_time_s) if fell else None,
         "hand_enabled": bool(hand_enabled),
         "chosen_contact": (wall.candidates[chosen_indices[0]].name if chosen_indices else None),
         "chosen_contacts": [wall.candidates[i].name for i in chosen_indices],
@@ -337,10 +349,10 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, e
         "contact_time_s": float(t[np.argmax(in_contact)]) if in_contact.any() else None,
         "contact_duration_s": float(np.sum(in_contact) * LOG_PERIOD_S),
         "release_time_s": float(t[released[0] + 1]) if released.size else None,
-        "max_hand_force_n": float(np.max(force_norm)),
+        "max_hand_force_n": float(np.max(force_norm)) if force_norm.size else None,
         "slip_ticks": int(log["slip_count"][-1, 0]),
-        "max_slack_m": float(np.max(np.abs(log["plan_slack"]))) if plans else 0.0,
-        "final_slack_m": float(np.max(np.abs(log["plan_slack"][-1]))) if plans else 0.0,
+        "max_slack_m": float(np.max(np.abs(log["plan_slack"]))) if plans else None,
+        "final_slack_m": float(np.max(np.abs(log["plan_slack"][-1]))) if plans else None,
         "max_com_y_m": float(np.max(log["com_state"][:, 1])),
         "miqp_solves": int(state.miqp_solves),
         "force_qp_solves": int(state.force_solves),
@@ -430,7 +442,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/lipm_push"))
 
 
+LOG_COLUMN_NAMES = {
+    "column_names_hand_force": ("fx_n", "fy_n", "fz_n"),
+    "column_names_hand_force_desired": ("fx_n", "fy_n", "fz_n"),
+    "column_names_hand_position": ("x_m", "y_m", "z_m"),
+    "column_names_hand_zmp_shift": ("dx_m", "dy_m"),
+}
+"""The column names of ``lipm-push``'s own arrays in ``log.npz`` (with lipm-walk's)."""
+
+
 def run(args) -> int:
+    from drake_handmpc import run_folder
+    from drake_handmpc.experiments.lipm_walk import LOG_COLUMN_NAMES as WALK_COLUMN_NAMES
+    from drake_handmpc.experiments.lipm_walk import cut_at
+
+    run_folder.start_run(args)
     robot = RobotConfig()
     mpc = MpcConfig(terminal_capture_constraint=not args.no_terminal_constraint).validate()
     wall = default_wall(require_finite_scalar("wall_y", args.wall_y), mu=args.mu)
@@ -442,12 +468,16 @@ def run(args) -> int:
                            robot=robot, mpc=mpc, planner=planner, progress=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / "log.npz", **result["log"])
+    names = {key: value for key, value in {**WALK_COLUMN_NAMES, **LOG_COLUMN_NAMES}.items()
+             if key.removeprefix("column_names_") in result["log"]}
+    run_folder.save_log_npz(out / "log.npz", result["log"], names=names)
     title = f"push {push.force_n:g} N x {push.duration_s:g} s toward the wall, " + (
         "hand disabled" if args.no_hand else "hand enabled")
-    plot_lipm_push(result["log"], robot, mpc.support_polygon_scale, out / "lipm_push.png", title)
-    with open(out / "summary.json", "w") as stream:
-        json.dump(result["summary"], stream, indent=2)
+    plot_lipm_push(cut_at(result["log"], result["summary"]["fall_time_s"]), robot,
+                   mpc.support_polygon_scale, out / "lipm_push.png", title)
+    run_folder.write_summary(out, result["summary"])
+    # The reduced closed loop draws no random numbers: no seed. A fall is a result: exit 0.
+    run_folder.write_run_json(out, args, seed=None, exit_code=run_folder.EXIT_OK)
     print(json.dumps(result["summary"], indent=2))
-    print(f"wrote {out}/log.npz, lipm_push.png, summary.json")
-    return 0
+    print(f"wrote {out}/log.npz, lipm_push.png, summary.json, run.json")
+    return run_folder.EXIT_OK

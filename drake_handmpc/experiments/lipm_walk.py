@@ -3,8 +3,12 @@
 ``drake-handmpc lipm-walk`` writes into ``--out DIR``: ``log.npz`` (CoM, ZMP,
 feet, push over time; every MPC plan's slack and solve time), ``lipm_walk.png``
 (CoM, ZMP, footholds and support polygons over time, and a top view) and
-``summary.json`` (``fell``, ``max_zmp_violation_m``, ``max_slack_m``,
-``mpc_failures``, ``mpc_solve_ms_median``, ...).
+``summary.json`` (``fell``, ``fall_time_s``, ``fall_reason``, ``max_zmp_violation_m``,
+``max_slack_m``, ``mpc_failures``, ``mpc_solve_ms_median``, ...) and ``run.json``.
+
+A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` latched criterion; the
+run stops ``falls.FALL_STOP_MARGIN_S`` after it, and the summary's metrics are computed up
+to the fall time.
 
 Library use: :func:`add_lipm_walk` adds the MPC, the plant and the sources to a
 ``DiagramBuilder`` (so ``lipm-push`` can add the hand planner before building);
@@ -17,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -219,6 +224,8 @@ def run_lipm_walk(
     """
     from pydrake.systems.analysis import Simulator
 
+    from drake_handmpc.falls import FallStop
+
     robot = robot or RobotConfig()
     mpc = mpc or MpcConfig()
     gait = gait or GaitConfig()
@@ -237,22 +244,38 @@ def run_lipm_walk(
     root = simulator.get_mutable_context()
     mpc_system = handles.walking_mpc
     mpc_context = mpc_system.GetMyContextFromRoot(root)
+    plant = handles.plant
+    plant_context = plant.GetMyContextFromRoot(root)
+    fall_stop = FallStop(
+        lambda _root: plant.get_fallen_output_port().Eval(plant_context)[0] > 0.5,
+        plant, latched=True)
+    simulator.set_monitor(fall_stop)
+    start = time.perf_counter()
     simulator.Initialize()
     period = mpc.period_s
     ticks = int(math.floor(duration_s / period + 1e-9))
     plans = {}
-    iterator = range(ticks + 1)
+    bar = None
     if progress:
-        from tqdm import tqdm
+        from drake_handmpc.run_folder import sim_progress
 
-        iterator = tqdm(iterator, desc="lipm-walk", unit="tick", leave=False)
-    for k in iterator:
+        bar = sim_progress(duration_s, "lipm-walk")
+    for k in range(ticks + 1):
         # The update at k T is processed at the start of the step after
         # AdvanceTo(k T); half a period later the plan of k T is stored.
         simulator.AdvanceTo(min((k + 0.5) * period, duration_s))
         plan = mpc_system.current_plan(mpc_context)
         plans[round(plan.start_time_s / period)] = plan
-    simulator.AdvanceTo(duration_s)
+        if bar is not None:
+            bar.update(root.get_time() - bar.n)
+        if fall_stop.stopped:
+            break
+    if not fall_stop.stopped:
+        simulator.AdvanceTo(duration_s)
+    if bar is not None:
+        bar.close()
+    end_time = root.get_time()
+    wall_time = time.perf_counter() - start
     plan_list = [plans[key] for key in sorted(plans)]
     log = logged_signals(handles.loggers, root)
     log["zmp_violation_m"] = conservative_violation(
@@ -270,21 +293,33 @@ def run_lipm_walk(
     log["footsteps"] = np.array(
         [[s.touchdown_time_s, *s.position_xy] for _, s in sorted(landed.items())]
     ).reshape(-1, 3)
-    solved = log["plan_solve_ms"][~log["plan_failed"]]
+    # Metrics up to the fall (the run goes on FALL_STOP_MARGIN_S past it).
+    fell = fall_stop.fall_time_s is not None
+    judged_until = fall_stop.fall_time_s if fell else end_time
+    judged = log["times_s"] <= judged_until + 1e-9
+    planned = log["plan_times_s"] <= judged_until + 1e-9
+    solved = log["plan_solve_ms"][planned & ~log["plan_failed"]]
+    com_judged = log["com_state"][judged] if np.any(judged) else log["com_state"][:1]
     summary = {
+        "command": "lipm-walk",
+        "fell": fell,
+        "fall_time_s": float(fall_stop.fall_time_s) if fell else None,
+        "fall_reason": plant.fall_reason(plant_context) if fell else "",
+        "sim_time_s": float(end_time),
+        "wall_time_s": float(wall_time),
         "duration_s": float(duration_s),
-        "fell": bool(log["fallen"][-1, 0] > 0.5),
-        "max_zmp_violation_m": float(np.max(log["zmp_violation_m"])),
-        "max_slack_m": float(np.max(np.abs(log["plan_slack"]))) if plan_list else 0.0,
+        "max_zmp_violation_m": float(np.max(log["zmp_violation_m"][judged])),
+        "max_slack_m": (float(np.max(np.abs(log["plan_slack"][planned])))
+                        if np.any(planned) else None),
         "mpc_failures": int(mpc_system.failure_count(mpc_context)),
         "mpc_solves": int(mpc_system.solve_count(mpc_context)),
-        "mpc_solve_ms_median": float(np.median(solved)) if solved.size else float("nan"),
-        "mpc_solve_ms_p90": float(np.percentile(solved, 90)) if solved.size else float("nan"),
+        "mpc_solve_ms_median": float(np.median(solved)) if solved.size else None,
+        "mpc_solve_ms_p90": float(np.percentile(solved, 90)) if solved.size else None,
         "solver": mpc.solver,
         "reach_delay_steps": int(reach_delay_steps),
         "velocity_command_mps": [float(v) for v in velocity_xy],
-        "final_com_xy": [float(v) for v in log["com_state"][-1, :2]],
-        "footsteps_landed": int(log["footsteps"].shape[0]),
+        "final_com_xy_m": [float(v) for v in com_judged[-1, :2]],
+        "footsteps_landed": int(np.sum(log["footsteps"][:, 0] <= judged_until + 1e-9)),
     }
     return {"summary": summary, "log": log, "plans": plan_list}
 
@@ -346,14 +381,56 @@ def plot_lipm_walk(log: dict, robot: RobotConfig, scale: float, path: Path) -> N
     plt.close(fig)
 
 
+LOG_COLUMN_NAMES = {
+    "column_names_com_state": ("com_x_m", "com_y_m", "com_z_m", "com_vx_mps", "com_vy_mps",
+                               "com_vz_mps"),
+    "column_names_zmp": ("zmp_x_m", "zmp_y_m"),
+    "column_names_com_desired": ("x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps",
+                                 "ax_mps2", "ay_mps2", "az_mps2"),
+    "column_names_foot_state": ("left_x_m", "left_y_m", "right_x_m", "right_y_m",
+                                "left_down", "right_down"),
+    "column_names_push_force": ("fx_n", "fy_n", "fz_n"),
+    "column_names_footsteps": ("touchdown_s", "x_m", "y_m"),
+}
+"""The column names of ``log.npz``'s arrays (stored in it as ``column_names_<array>``)."""
+
+
+def cut_at(log: dict, time_s: float | None) -> dict:
+    """The per-sample arrays of a reduced-model log up to ``time_s`` (None: all), for the
+    figures; the MPC's per-tick arrays up to the same time."""
+    if time_s is None:
+        return log
+    count = len(log["times_s"])
+    keep = log["times_s"] <= time_s + 1e-9
+    cut = {}
+    for key, value in log.items():
+        value = np.asarray(value)
+        if value.ndim >= 1 and len(value) == count:
+            value = value[keep]
+        cut[key] = value
+    if "plan_times_s" in log:
+        planned = np.asarray(log["plan_times_s"]) <= time_s + 1e-9
+        for key in ("plan_times_s", "plan_slack", "plan_solve_ms", "plan_failed"):
+            if key in log and len(log[key]) == len(planned):
+                cut[key] = np.asarray(log[key])[planned]
+    if "footsteps" in log:
+        cut["footsteps"] = log["footsteps"][log["footsteps"][:, 0] <= time_s + 1e-9]
+    return cut
+
+
 def write_outputs(result: dict, out_dir: Path, robot: RobotConfig, scale: float,
                   name: str = "lipm_walk") -> None:
-    """Writes ``log.npz``, ``<name>.png`` and ``summary.json`` into ``out_dir``."""
+    """Writes ``log.npz`` (with its signal and column names; the whole run, to its stop),
+    ``<name>.png`` (up to the fall) and ``summary.json`` into ``out_dir``."""
+    from drake_handmpc.run_folder import save_log_npz, write_summary
+
     out_dir.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out_dir / "log.npz", **result["log"])
-    plot_lipm_walk(result["log"], robot, scale, out_dir / f"{name}.png")
-    with open(out_dir / "summary.json", "w") as stream:
-        json.dump(result["summary"], stream, indent=2)
+    names = {key: value for key, value in LOG_COLUMN_NAMES.items()
+             if key.removeprefix("column_names_") in result["log"]}
+    save_log_npz(out_dir / "log.npz", result["log"], names=names)
+    plot_lipm_walk(cut_at(result["log"], result["summary"]["fall_time_s"]), robot, scale,
+                   out_dir / f"{name}.png")
+    write_summary(out_dir, result["summary"])
 
 
 # ---------------------------------------------------------------------- CLI
@@ -389,6 +466,9 @@ def config_from_args(args):
 
 
 def run(args) -> int:
+    from drake_handmpc import run_folder
+
+    run_folder.start_run(args)
     mpc, push, half_planes = config_from_args(args)
     robot = RobotConfig()
     result = run_lipm_walk(
@@ -398,6 +478,8 @@ def run(args) -> int:
     )
     write_outputs(result, args.out, robot, mpc.support_polygon_scale)
     summary = result["summary"]
+    # The reduced closed loop draws no random numbers: no seed. A fall is a result: exit 0.
+    run_folder.write_run_json(args.out, args, seed=None, exit_code=run_folder.EXIT_OK)
     print(json.dumps(summary, indent=2))
-    print(f"wrote {args.out}/log.npz, lipm_walk.png, summary.json")
-    return 1 if summary["fell"] else 0
+    print(f"wrote {args.out}/log.npz, lipm_walk.png, summary.json, run.json")
+    return run_folder.EXIT_OK

@@ -139,14 +139,23 @@ def _build_push_diagram(mass, com_height, half_width, gain, control_period, push
 def simulate_push(case: dict, push_force: float) -> dict:
     """One closed-loop push on the LIPM; recovered iff the final capture point is inside.
 
+    The run stops at the fall: once the capture point is outside the support (``|xi| >
+    a``) the ZMP, held at the edge, cannot bring it back (``xi_dot = w (xi - u) + F / (m
+    w) > 0`` for ``xi > a >= u`` and a push ``F >= 0``; mirrored for ``xi < -a``), so the
+    verdict is the one the run's end would give, and a
+    :class:`~drake_handmpc.falls.FallStop` monitor ends the simulation there.
+
     Args:
         case: the parameters of :func:`capture_point_push`.
         push_force: the push force in newtons, held for ``push_duration_s``.
 
     Returns:
-        ``{"survived", "final_capture_point_m"}``.
+        ``{"survived", "final_capture_point_m", "fall_time_s"}``: the capture point where
+        the run ended (m) and the time it left the support (s; None when it did not).
     """
     from pydrake.systems.analysis import Simulator
+
+    from drake_handmpc.falls import FallStop
 
     params = _push_params(case)
     diagram, plant = _build_push_diagram(
@@ -158,15 +167,25 @@ def simulate_push(case: dict, push_force: float) -> dict:
     integrator = simulator.get_mutable_integrator()
     integrator.set_target_accuracy(1e-8)
     integrator.set_maximum_step_size(params["control_period_s"])
+    plant_context = plant.GetMyContextFromRoot(simulator.get_context())
+    omega = math.sqrt(GRAVITY / params["com_height_m"])
+
+    def capture_point() -> float:
+        c, cd = plant_context.get_continuous_state_vector().CopyToVector()
+        return float(c + cd / omega)
+
+    def fallen(_root) -> bool:
+        xi = capture_point()
+        return not (np.isfinite(xi) and abs(xi) <= params["support_half_width_m"])
+
+    fall_stop = FallStop(fallen, plant, margin_s=0.0)
+    simulator.set_monitor(fall_stop)
     simulator.Initialize()
     simulator.AdvanceTo(params["sim_duration_s"])
-    plant_context = plant.GetMyContextFromRoot(simulator.get_context())
-    c, cd = plant_context.get_continuous_state_vector().CopyToVector()
-    omega = math.sqrt(GRAVITY / params["com_height_m"])
-    capture_point = c + cd / omega
-    survived = bool(np.isfinite(capture_point) and abs(capture_point)
-                    < params["support_half_width_m"])
-    return {"survived": survived, "final_capture_point_m": float(capture_point)}
+    final = capture_point()
+    survived = bool(np.isfinite(final) and abs(final) < params["support_half_width_m"])
+    return {"survived": survived, "final_capture_point_m": final,
+            "fall_time_s": fall_stop.fall_time_s}
 
 
 _PUSH_DEFAULTS = {
