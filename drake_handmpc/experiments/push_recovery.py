@@ -379,7 +379,9 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
 
     Returns:
         ``{"fell": bool, "force_n", "impulse_ns", "steps_toward_wall",
-        "contact_time_s", "chosen_contact", "max_hand_force_n"}``:
+        "contact_time_s", "chosen_contact", "max_hand_force_n", "fall_time_s",
+        "sim_time_s"}``: a fallen run stops ``falls.FALL_STOP_MARGIN_S`` after its
+        fall (``sim_time_s`` says where it ended, ``fall_time_s`` when it fell);
         ``steps_toward_wall`` counts the recovery steps toward the wall
         (:func:`count_steps_toward_wall`) before the hand's first contact (over
         the whole run when there was none); the last four may be None when the
@@ -415,6 +417,8 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
             "contact_time_s": contact_time,
             "chosen_contact": summary["chosen_contact"],
             "max_hand_force_n": summary["max_hand_force_n"],
+            "fall_time_s": summary["fall_time_s"],
+            "sim_time_s": summary["sim_time_s"],
         }
     run_closed_loop = humanoid_closed_loop()
     if run_closed_loop is None:
@@ -429,6 +433,8 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
         "contact_time_s": None if contact_time is None or contact_time < 0.0 else contact_time,
         "chosen_contact": summary.get("chosen_contact") or None,
         "max_hand_force_n": summary.get("max_hand_force_n"),
+        "fall_time_s": summary.get("fall_time_s"),
+        "sim_time_s": summary.get("sim_time_s"),
     }
 
 
@@ -491,7 +497,8 @@ def find_max_impulse(case: PushRecoveryCase) -> dict:
         ``force_max_n`` was survived: the true maximum is above it),
         ``n_simulations``, ``history`` (every evaluated force and outcome, in
         order) and ``at_max`` (the run at F*: steps toward the wall, contact
-        time, chosen contact, peak hand force).
+        time, chosen contact, peak hand force); ``simulated_s``, the simulated time of all
+        its runs (s: each fallen run stops at its fall plus ``falls.FALL_STOP_MARGIN_S``).
 
     Raises:
         HandMpcError: the humanoid plant is not available.
@@ -525,6 +532,8 @@ def find_max_impulse(case: PushRecoveryCase) -> dict:
         "censored": not fallen,
         "force_tol_n": float(case.force_tol_n),
         "n_simulations": len(history),
+        "simulated_s": float(sum(run["sim_time_s"] for run in runs.values()
+                                 if run.get("sim_time_s") is not None)),
         "history": history,
         "at_max": at_max,
     }
