@@ -237,7 +237,10 @@ def test_no_reachable_candidate_means_stepping_alone_without_a_crash():
     assert summary["error"] is None
     assert np.all(np.round(log.chosen_contact) == -1)
     assert np.all(np.round(log.hand_mode) == 0)
-    assert np.all(np.isfinite(log.q)) and log.sim_time_s == pytest.approx(DURATION_S)
+    # The run completes: to its end, or (stepping alone falls to this push, as without
+    # the hand) to 0.2 s past its fall, where the monitor stops it.
+    end = summary["fall_time_s"] + FALL_STOP_MARGIN_S if summary["fell"] else DURATION_S
+    assert np.all(np.isfinite(log.q)) and log.sim_time_s == pytest.approx(end, abs=1e-6)
     assert summary["qp_failures"] == 0 and summary["mpc_failures"] == 0
 
 

@@ -260,3 +260,33 @@ def test_summary_schema_refuses_sentinels_and_missing_keys():
         run_folder.check_summary({**good, "max_slack_m": float("nan")})
     with pytest.raises(ValueError, match="shared keys"):
         run_folder.check_summary({"fell": False})
+
+
+def test_a_true_hand_force_far_above_the_candidate_limit_is_flagged():
+    """Hand-made log: the true force along the chosen candidate's normal at 0.5, 2.0 and
+    1.6 times its max_normal_force_n while IN_CONTACT, and 9 times it while IDLE (not a
+    planned contact: not judged). The largest ratio is 2.0; two samples exceed 1.5x."""
+    from types import SimpleNamespace
+
+    from drake_handmpc.closed_loop import IN_CONTACT, force_limit_metrics
+    from drake_handmpc.scenario import load_scenario
+
+    scenario = load_scenario(None, "default")
+    candidate = scenario.wall.candidates[0]
+    normal = scenario.wall.candidate_normal_W(candidate)
+    limit = candidate.max_normal_force_n
+    multiples = np.array([0.0, 0.5, 2.0, 1.6, 9.0])
+    log = SimpleNamespace(
+        hand_mode=np.array([0, IN_CONTACT, IN_CONTACT, IN_CONTACT, 0], dtype=float),
+        chosen_contact=np.array([-1.0, 0.0, 0.0, 0.0, 0.0]),
+        hand_force_true=np.outer(multiples * limit, normal))
+    metrics = force_limit_metrics(scenario, log)
+    assert metrics["hand_normal_force_max_over_limit"] == pytest.approx(2.0)
+    assert metrics["hand_force_over_limit_samples"] == 2
+    assert len(metrics["warnings"]) == 1 and candidate.name in metrics["warnings"][0]
+    # No contact at all: nothing judged, null ratio, no warning.
+    idle = SimpleNamespace(hand_mode=np.zeros(5), chosen_contact=-np.ones(5),
+                           hand_force_true=log.hand_force_true)
+    assert force_limit_metrics(scenario, idle) == {
+        "hand_normal_force_max_over_limit": None, "hand_force_over_limit_samples": 0,
+        "warnings": []}
