@@ -137,9 +137,10 @@ def write_run_json(out, args, *, seed=None, exit_code: int = EXIT_OK,
 def record_run(args, exit_code: int) -> Path | None:
     """Writes ``run.json`` into ``args.out`` for a command that did not write its own in
     this run (the sweeps and benchmarks: their seed is ``args.seed`` where they take one);
-    returns its path, or None without an output folder."""
+    returns its path, or None without an output folder or for bad input (which writes
+    nothing)."""
     out = getattr(args, "out", None)
-    if out is None or not Path(out).is_dir():
+    if exit_code == EXIT_BAD_INPUT or out is None or not Path(out).is_dir():
         return None
     path = Path(out) / "run.json"
     clock = start_run(args)
