@@ -243,6 +243,31 @@ def write_summary(out, summary: dict) -> Path:
 # ----------------------------------------------------------------------------- scenario, log
 
 
+def cut_log_at(log: dict, time_s: float | None) -> dict:
+    """A dict log (``times_s`` and per-sample arrays, as the reduced-model runs keep it) up
+    to ``time_s`` (None: all): what summaries and figures of a fallen run use. The MPC's
+    per-tick ``plan_*`` arrays are cut by ``plan_times_s``, ``footsteps`` (rows of
+    touchdown time, x, y) by their touchdown time; other entries are kept."""
+    if time_s is None:
+        return log
+    count = len(log["times_s"])
+    keep = log["times_s"] <= time_s + 1e-9
+    cut = {}
+    for key, value in log.items():
+        value = np.asarray(value)
+        if value.ndim >= 1 and len(value) == count:
+            value = value[keep]
+        cut[key] = value
+    if "plan_times_s" in log:
+        planned = np.asarray(log["plan_times_s"]) <= time_s + 1e-9
+        for key in ("plan_times_s", "plan_slack", "plan_solve_ms", "plan_failed"):
+            if key in log and len(log[key]) == len(planned):
+                cut[key] = np.asarray(log[key])[planned]
+    if "footsteps" in log:
+        cut["footsteps"] = log["footsteps"][log["footsteps"][:, 0] <= time_s + 1e-9]
+    return cut
+
+
 def write_scenario_yaml(out, scenario) -> Path:
     """Writes the resolved ``scenario`` to ``out/scenario.yaml`` (Drake's typed YAML dump;
     ``--scenario out/scenario.yaml`` runs it again)."""

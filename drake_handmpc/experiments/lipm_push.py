@@ -240,9 +240,10 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
 
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.experiments.lipm_walk import cut_at, logged_signals
+    from drake_handmpc.experiments.lipm_walk import logged_signals
     from drake_handmpc.falls import FallStop
     from drake_handmpc.lipm import delta_zmp
+    from drake_handmpc.run_folder import cut_log_at
 
     wall = wall or default_wall()
     push = (push or default_push()).validate("push")
@@ -304,7 +305,7 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
     fall_time = fall_stop.fall_time_s
     judged_plans = [p for p in plan_list
                     if fall_time is None or p.start_time_s <= fall_time + 1e-9]
-    summary = _summary(cut_at(log, fall_time), judged_plans, handles, root, wall, push,
+    summary = _summary(cut_log_at(log, fall_time), judged_plans, handles, root, wall, push,
                        hand_enabled, fall_reason, fall_time, mpc_system.failure_count(mpc_context))
     summary["sim_time_s"] = float(root.get_time())
     summary["wall_time_s"] = float(wall_time)
@@ -454,7 +455,6 @@ LOG_COLUMN_NAMES = {
 def run(args) -> int:
     from drake_handmpc import run_folder
     from drake_handmpc.experiments.lipm_walk import LOG_COLUMN_NAMES as WALK_COLUMN_NAMES
-    from drake_handmpc.experiments.lipm_walk import cut_at
 
     run_folder.start_run(args)
     robot = RobotConfig()
@@ -473,7 +473,7 @@ def run(args) -> int:
     run_folder.save_log_npz(out / "log.npz", result["log"], names=names)
     title = f"push {push.force_n:g} N x {push.duration_s:g} s toward the wall, " + (
         "hand disabled" if args.no_hand else "hand enabled")
-    plot_lipm_push(cut_at(result["log"], result["summary"]["fall_time_s"]), robot,
+    plot_lipm_push(run_folder.cut_log_at(result["log"], result["summary"]["fall_time_s"]), robot,
                    mpc.support_polygon_scale, out / "lipm_push.png", title)
     run_folder.write_summary(out, result["summary"])
     # The reduced closed loop draws no random numbers: no seed. A fall is a result: exit 0.

@@ -395,40 +395,17 @@ LOG_COLUMN_NAMES = {
 """The column names of ``log.npz``'s arrays (stored in it as ``column_names_<array>``)."""
 
 
-def cut_at(log: dict, time_s: float | None) -> dict:
-    """The per-sample arrays of a reduced-model log up to ``time_s`` (None: all), for the
-    figures; the MPC's per-tick arrays up to the same time."""
-    if time_s is None:
-        return log
-    count = len(log["times_s"])
-    keep = log["times_s"] <= time_s + 1e-9
-    cut = {}
-    for key, value in log.items():
-        value = np.asarray(value)
-        if value.ndim >= 1 and len(value) == count:
-            value = value[keep]
-        cut[key] = value
-    if "plan_times_s" in log:
-        planned = np.asarray(log["plan_times_s"]) <= time_s + 1e-9
-        for key in ("plan_times_s", "plan_slack", "plan_solve_ms", "plan_failed"):
-            if key in log and len(log[key]) == len(planned):
-                cut[key] = np.asarray(log[key])[planned]
-    if "footsteps" in log:
-        cut["footsteps"] = log["footsteps"][log["footsteps"][:, 0] <= time_s + 1e-9]
-    return cut
-
-
 def write_outputs(result: dict, out_dir: Path, robot: RobotConfig, scale: float,
                   name: str = "lipm_walk") -> None:
     """Writes ``log.npz`` (with its signal and column names; the whole run, to its stop),
     ``<name>.png`` (up to the fall) and ``summary.json`` into ``out_dir``."""
-    from drake_handmpc.run_folder import save_log_npz, write_summary
+    from drake_handmpc.run_folder import cut_log_at, save_log_npz, write_summary
 
     out_dir.mkdir(parents=True, exist_ok=True)
     names = {key: value for key, value in LOG_COLUMN_NAMES.items()
              if key.removeprefix("column_names_") in result["log"]}
     save_log_npz(out_dir / "log.npz", result["log"], names=names)
-    plot_lipm_walk(cut_at(result["log"], result["summary"]["fall_time_s"]), robot, scale,
+    plot_lipm_walk(cut_log_at(result["log"], result["summary"]["fall_time_s"]), robot, scale,
                    out_dir / f"{name}.png")
     write_summary(out_dir, result["summary"])
 
