@@ -10,14 +10,15 @@ the same push with the planner disabled.
 
 Writes into ``--out DIR``: ``log.npz``, ``lipm_push.png`` (the paper's Fig. 2:
 ZMP with the shifted support polygon; hand force; mode over time) and
-``summary.json`` (``fell``, ``fall_reason``, ``chosen_contact``,
-``mode_sequence``, ``max_hand_force_n``, ``slip_ticks``, ...).
+``summary.json`` (``fell``, ``fall_time_s``, ``fall_reason``, ``chosen_contact``,
+``mode_sequence``, ``max_hand_force_n``, ``slip_ticks``, ...) and ``run.json``.
 
 A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion:
 the capture point more than 0.5 m outside the region of LIPM ZMPs the feet
 and the applied hand force can give (so leaning on the wall through the hand
 is not a fall), or the CoM closer than ``WallSetup.body_clearance_m`` (0.25 m)
-to the wall face (the trunk touches it). The run stops at the fall.
+to the wall face (the trunk touches it). The run stops ``falls.FALL_STOP_MARGIN_S``
+after the fall and the summary and figure end at the fall time.
 
 Measured (push at 1.7 s, 0.1 s long, toward the wall, default wall, hand
 speed 1 m/s, 6 s runs, 10 N steps): stepping alone recovers up to 80 N and
@@ -136,7 +137,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/lipm_push"))
 
 
+LOG_COLUMN_NAMES = {
+    "column_names_hand_force": ("fx_n", "fy_n", "fz_n"),
+    "column_names_hand_force_desired": ("fx_n", "fy_n", "fz_n"),
+    "column_names_hand_position": ("x_m", "y_m", "z_m"),
+    "column_names_hand_zmp_shift": ("dx_m", "dy_m"),
+}
+"""The column names of ``lipm-push``'s own arrays in ``log.npz`` (with lipm-walk's)."""
+
+
 def run(args) -> int:
+    from drake_handmpc import run_folder
+    from drake_handmpc.experiments.lipm_walk import LOG_COLUMN_NAMES as WALK_COLUMN_NAMES
+
+    run_folder.start_run(args)
     robot = RobotConfig()
     mpc = MpcConfig(terminal_capture_constraint=not args.no_terminal_constraint).validate()
     wall = default_wall(require_finite_scalar("wall_y", args.wall_y), mu=args.mu)
@@ -148,12 +162,16 @@ def run(args) -> int:
                            robot=robot, mpc=mpc, planner=planner, progress=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / "log.npz", **result["log"])
+    names = {key: value for key, value in {**WALK_COLUMN_NAMES, **LOG_COLUMN_NAMES}.items()
+             if key.removeprefix("column_names_") in result["log"]}
+    run_folder.save_log_npz(out / "log.npz", result["log"], names=names)
     title = f"push {push.force_n:g} N x {push.duration_s:g} s toward the wall, " + (
         "hand disabled" if args.no_hand else "hand enabled")
-    plot_lipm_push(result["log"], robot, mpc.support_polygon_scale, out / "lipm_push.png", title)
-    with open(out / "summary.json", "w") as stream:
-        json.dump(result["summary"], stream, indent=2)
+    plot_lipm_push(run_folder.cut_log_at(result["log"], result["summary"]["fall_time_s"]), robot,
+                   mpc.support_polygon_scale, out / "lipm_push.png", title)
+    run_folder.write_summary(out, result["summary"])
+    # The reduced closed loop draws no random numbers: no seed. A fall is a result: exit 0.
+    run_folder.write_run_json(out, args, seed=None, exit_code=run_folder.EXIT_OK)
     print(json.dumps(result["summary"], indent=2))
-    print(f"wrote {out}/log.npz, lipm_push.png, summary.json")
-    return 0
+    print(f"wrote {out}/log.npz, lipm_push.png, summary.json, run.json")
+    return run_folder.EXIT_OK
