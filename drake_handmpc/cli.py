@@ -3,6 +3,12 @@
 Each subcommand lives in its own module that defines ``add_arguments(parser)``
 and ``run(args) -> int``; modules are imported only when their subcommand runs,
 so ``drake-handmpc --help`` stays fast.
+
+Errors: every invalid input (a flag, a YAML file, a ``--set`` override, an output
+folder) is reported as one line on stderr, ``drake-handmpc COMMAND: error: MESSAGE``,
+with exit status 2 and nothing simulated or written. ``--debug`` (before the command)
+also prints the traceback. Exit status 1 means the run finished but failed (a fall,
+failed sweep cases).
 """
 
 from __future__ import annotations
@@ -10,6 +16,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import traceback
+
+from drake_handmpc.errors import HandMpcError
 
 _EXPERIMENTS = "drake_handmpc.experiments."
 
@@ -31,10 +40,28 @@ COMMANDS: dict[str, tuple[str, str]] = {
 """Subcommand -> (module under drake_handmpc.experiments, one-line help)."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the package's one-line error format (exit status 2)."""
+
+    def error(self, message: str):
+        print(f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)",
+              file=sys.stderr)
+        sys.exit(2)
+
+
+def one_line(text) -> str:
+    """``text`` with its lines joined, so an error is always one line."""
+    return " ".join(part.strip() for part in str(text).splitlines() if part.strip())
+
+
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The top-level parser; only ``command``'s module is imported for its arguments."""
-    parser = argparse.ArgumentParser(prog="drake-handmpc", description=__doc__)
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser = _Parser(prog="drake-handmpc", description=__doc__,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--debug", action="store_true",
+                        help="on an error, print the traceback too")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND",
+                                       parser_class=_Parser)
     for name, (module_name, help_text) in COMMANDS.items():
         subparser = subparsers.add_parser(name, help=help_text, description=help_text)
         if name == command:
@@ -57,12 +84,39 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in COMMANDS else None)
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit_request:  # --help, or a usage error already printed
+        return exit_request.code if isinstance(exit_request.code, int) else 2
     if args.command is None:
         parser.print_help()
         return 2
-    module = importlib.import_module(_EXPERIMENTS + COMMANDS[args.command][0])
-    return int(module.run(args) or 0)
+    try:
+        module = importlib.import_module(_EXPERIMENTS + COMMANDS[args.command][0])
+        check_common_arguments(args)
+        return int(module.run(args) or 0)
+    except (HandMpcError, OSError) as error:
+        if args.debug:
+            traceback.print_exc()
+        print(f"drake-handmpc {args.command}: error: {describe_error(error)}", file=sys.stderr)
+        return 2
+
+
+def check_common_arguments(args: argparse.Namespace) -> None:
+    """Checks the flags every command shares before its ``run`` touches anything:
+    ``--out`` must be a folder this process can create or write into."""
+    from drake_handmpc.validation import require_output_dir
+
+    if getattr(args, "out", None) is not None:
+        require_output_dir("--out", args.out)
+
+
+def describe_error(error: BaseException) -> str:
+    """One line for a package error or an OSError (which names its file)."""
+    if isinstance(error, OSError) and not isinstance(error, HandMpcError):
+        where = f"{error.filename}: " if error.filename else ""
+        return one_line(f"{where}{error.strerror or error}")
+    return one_line(error)
 
 
 if __name__ == "__main__":

@@ -381,6 +381,166 @@ def list_scenarios() -> dict[str, Path]:
     return registry
 
 
+_YAML_TAG = "tag:yaml.org,2002:"
+
+
+def _node_kind(node) -> str:
+    """What a YAML node holds, in words, for an error message."""
+    import yaml
+
+    if isinstance(node, yaml.MappingNode):
+        return "a mapping"
+    if isinstance(node, yaml.SequenceNode):
+        return "a list"
+    if node.tag == _YAML_TAG + "null":
+        return "null"
+    return repr(node.value)
+
+
+def _type_name(kind) -> str:
+    if dataclasses.is_dataclass(kind):
+        return f"a mapping of {kind.__name__} fields"
+    if typing.get_origin(kind) is list:
+        return f"a list of {_type_name(typing.get_args(kind)[0])}s"
+    return {float: "number", int: "integer", bool: "boolean (true or false)",
+            str: "string"}.get(kind, getattr(kind, "__name__", str(kind)))
+
+
+def _at(where: str, node) -> str:
+    """``where`` with the node's line, unless ``where`` is a flag (one line of text)."""
+    if where.startswith("--") or node is None:
+        return where
+    return f"{where} line {node.start_mark.line + 1}"
+
+
+def _check_node(node, kind, path: str, where: str) -> None:
+    """Raises ConfigError unless the YAML ``node`` can load as the field type ``kind``.
+
+    ``path`` is the dotted field path, ``where`` the source (a file, or a flag) for
+    the message; the node's line is added when the source is a file.
+    """
+    import yaml
+
+    def refuse(expected: str):
+        raise ConfigError(f"{_at(where, node)}: {path or 'the scenario'} must be {expected}, "
+                          f"got {_node_kind(node)}")
+
+    if dataclasses.is_dataclass(kind):
+        if not isinstance(node, yaml.MappingNode):
+            refuse(_type_name(kind))
+        fields = {item.name: item.type for item in dataclasses.fields(kind)}
+        for key_node, value_node in node.value:
+            key = key_node.value
+            if key == "<<":  # a YAML merge key: its mapping(s) hold fields of this schema
+                merged = value_node.value if isinstance(value_node, yaml.SequenceNode) \
+                    else [value_node]
+                for item in merged:
+                    _check_node(item, kind, path, where)
+                continue
+            if key not in fields:
+                name = f"{path}.{key}" if path else key
+                raise ConfigError(f"{_at(where, key_node)}: {name} is not a field of "
+                                  f"{kind.__name__}; known: {sorted(fields)}")
+            _check_node(value_node, fields[key], f"{path}.{key}" if path else key, where)
+        return
+    if typing.get_origin(kind) is list:
+        if not isinstance(node, yaml.SequenceNode):
+            refuse(_type_name(kind))
+        (item_kind,) = typing.get_args(kind)
+        for index, item in enumerate(node.value):
+            _check_node(item, item_kind, f"{path}[{index}]", where)
+        return
+    if not isinstance(node, yaml.ScalarNode) or node.tag == _YAML_TAG + "null":
+        refuse(f"a {_type_name(kind)}")
+    tag = node.tag[len(_YAML_TAG):] if node.tag.startswith(_YAML_TAG) else node.tag
+    if kind is bool:
+        if tag != "bool":
+            refuse(f"a {_type_name(kind)}")
+    elif kind is int:
+        if tag != "int":
+            refuse(f"an {_type_name(kind)}")
+    elif kind is str:
+        if tag != "str":
+            refuse(f"a {_type_name(kind)} (quote it)")
+    elif kind is float and tag not in ("int", "float"):
+        try:  # PyYAML reads 1e-3 as a string; Drake's loader reads it as a number
+            float(node.value)
+        except ValueError:
+            refuse(f"a {_type_name(kind)}")
+        if tag != "str":
+            refuse(f"a {_type_name(kind)}")
+
+
+def _compose_yaml(text: str, where: str):
+    """The YAML node tree of ``text``; a syntax error becomes a ConfigError naming
+    ``where`` and the line."""
+    import yaml
+
+    try:
+        return yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        line = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        problem = getattr(error, "problem", None) or str(error)
+        raise ConfigError(f"{where}{line}: invalid YAML: {problem}") from None
+
+
+def _read_scenario_file(filename) -> str:
+    """The text of a scenario file; a missing file, a folder or an OS error becomes a
+    ConfigError naming the file."""
+    path = Path(filename)
+    if not path.exists():
+        raise ConfigError(f"scenario file {str(path)!r} does not exist")
+    if path.is_dir():
+        raise ConfigError(f"scenario file {str(path)!r} is a folder, not a YAML file")
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(f"scenario file {str(path)!r} cannot be read: {error}") from None
+
+
+def check_scenario_yaml(text: str, where: str, scenario_name: str | None = None) -> None:
+    """Raises ConfigError (naming ``where``, the field path, the expected type and, for a
+    file, the line) unless ``text`` loads as a Scenario: a mapping of Scenario fields, or
+    with ``scenario_name`` a mapping whose key ``scenario_name`` is one."""
+    import yaml
+
+    root = _compose_yaml(text, where)
+    if root is None:
+        if scenario_name is None and not where.startswith("--"):
+            raise ConfigError(f"{where}: the file is empty; expected a mapping of "
+                              "Scenario fields")
+        if scenario_name is None:
+            raise ConfigError(f"{where} {text!r} is empty; expected a YAML mapping such as "
+                              "'{simulation: {duration_s: 1.0}}'")
+    if scenario_name is not None:
+        if not isinstance(root, yaml.MappingNode):
+            raise ConfigError(f"{where}: expected a mapping of scenario names, got "
+                              f"{_node_kind(root) if root is not None else 'nothing'}")
+        children = {key.value: value for key, value in root.value}
+        if scenario_name not in children:
+            raise ConfigError(f"--scenario-name {scenario_name!r} is not in {where}; known: "
+                              f"{sorted(children)}")
+        root = children[scenario_name]
+    _check_node(root, Scenario, "", where)
+
+
+def check_scenario_arguments(scenario_file, scenario_name, overrides: str) -> None:
+    """Checks the ``--scenario``, ``--scenario-name`` and ``--set`` flags before a command
+    runs; raises ConfigError naming the flag (and the file, field and line)."""
+    if scenario_name is not None and not str(scenario_name).strip():
+        raise ConfigError(f"--scenario-name {scenario_name!r} must not be empty")
+    if scenario_file is None:
+        if scenario_name is not None and scenario_name not in list_scenarios():
+            raise ConfigError(f"--scenario-name {scenario_name!r} is not a shipped scenario "
+                              f"(and no --scenario file is given); known: "
+                              f"{sorted(list_scenarios())}")
+    else:
+        check_scenario_yaml(_read_scenario_file(scenario_file), str(scenario_file),
+                            scenario_name)
+    check_scenario_yaml(overrides, "--set")
+
+
 def load_scenario(
     filename: str | Path | None = None,
     scenario_name: str | None = None,
@@ -409,6 +569,9 @@ def load_scenario(
     # The loader reports schema mismatches as RuntimeError, KeyError, TypeError,
     # ValueError or (a mapping where a list belongs) AssertionError.
     errors = (RuntimeError, KeyError, TypeError, ValueError, AssertionError)
+    # Check the YAML first: the loader's own errors name neither the field nor the line.
+    check_scenario_yaml(_read_scenario_file(filename), str(filename), scenario_name)
+    check_scenario_yaml(scenario_text, "scenario_text")
     try:
         scenario = yaml_load_typed(
             schema=Scenario, filename=str(filename), child_name=scenario_name,

@@ -85,3 +85,132 @@ def contiguous_index(index):
     if index.ndim == 1 and index.size > 0 and np.all(np.diff(index) == 1):
         return slice(int(index[0]), int(index[-1]) + 1)
     return index
+
+
+def require_output_dir(name: str, value):
+    """Returns ``value`` as a Path, or raises unless it is (or can become) a writable folder.
+
+    Nothing is created: the nearest existing ancestor must be a folder in which a
+    temporary file can be made (and is removed at once). ``name`` is the flag or
+    field the path came from, e.g. ``"--out"``.
+    """
+    import tempfile
+    from pathlib import Path
+
+    if value is None or str(value) == "":
+        raise ConfigError(f"{name}={value!r} must name a folder")
+    path = Path(value)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"{name} {str(path)!r} is a file, not a folder")
+    probe = path.absolute()
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ConfigError(f"{name} {str(path)!r}: {str(probe)!r} is a file, not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as error:
+        raise ConfigError(
+            f"{name} {str(path)!r} is not writable ({probe}: {error.strerror or error})"
+        ) from None
+    return path
+
+
+# ---- argparse ``type=`` converters: argparse reports their message after the flag,
+# e.g. "argument --repeats: 0 must be an integer >= 1".
+
+
+def _argument_error(text: str, expected: str):
+    import argparse
+
+    return argparse.ArgumentTypeError(f"{text!r} must be {expected}")
+
+
+def _parse_number(text: str, expected: str) -> float:
+    try:
+        number = float(text)
+    except ValueError:
+        raise _argument_error(text, expected) from None
+    if not math.isfinite(number):
+        raise _argument_error(text, expected)
+    return number
+
+
+def _parse_int(text: str, expected: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise _argument_error(text, expected) from None
+
+
+def finite_float_arg(text: str) -> float:
+    """argparse type: a finite number."""
+    return _parse_number(text, "a finite number")
+
+
+def positive_float_arg(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    number = _parse_number(text, "a finite number > 0")
+    if number <= 0.0:
+        raise _argument_error(text, "a finite number > 0")
+    return number
+
+
+def nonnegative_float_arg(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    number = _parse_number(text, "a finite number >= 0")
+    if number < 0.0:
+        raise _argument_error(text, "a finite number >= 0")
+    return number
+
+
+def positive_int_arg(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    number = _parse_int(text, "an integer >= 1")
+    if number < 1:
+        raise _argument_error(text, "an integer >= 1")
+    return number
+
+
+def nonnegative_int_arg(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    number = _parse_int(text, "an integer >= 0")
+    if number < 0:
+        raise _argument_error(text, "an integer >= 0")
+    return number
+
+
+def seed_arg(text: str) -> int:
+    """argparse type: a random seed, an integer in [0, 2^32)."""
+    number = _parse_int(text, "an integer in [0, 2^32)")
+    if not 0 <= number < 2**32:
+        raise _argument_error(text, "an integer in [0, 2^32)")
+    return number
+
+
+def unit_interval_arg(text: str) -> float:
+    """argparse type: a number in [0, 1)."""
+    number = _parse_number(text, "a number in [0, 1)")
+    if not 0.0 <= number < 1.0:
+        raise _argument_error(text, "a number in [0, 1)")
+    return number
+
+
+def check_push_window(force_n, start_s, duration_s, run_duration_s, *,
+                      names=("--push-start", "--push-duration", "--duration")) -> None:
+    """Raises unless a push of ``force_n`` N over [start_s, start_s + duration_s] lies
+    inside a run of ``run_duration_s`` seconds (a zero push may lie anywhere).
+
+    ``names`` are the flags (or fields) of the start, the push duration and the run
+    duration, for the message.
+    """
+    start_name, duration_name, run_name = names
+    if float(force_n) <= 0.0 or float(duration_s) <= 0.0:
+        return
+    end = float(start_s) + float(duration_s)
+    if end > float(run_duration_s) + 1e-9:
+        raise ConfigError(
+            f"{start_name} {start_s!r} s + {duration_name} {duration_s!r} s ends at {end:g} s, "
+            f"after the run ({run_name} {run_duration_s!r} s): the push would not (fully) "
+            "happen; lengthen the run or move the push")

@@ -384,8 +384,11 @@ def test_cli_flags_map_to_run_sweep_arguments():
         "executor": "ray", "workers": 8, "ray_address": "auto", "restart": True,
         "retry_failed": True, "progress": False,
     }
+    with pytest.raises(SystemExit):  # argparse refuses it, naming the flag
+        parser.parse_args(["--workers", "0"])
+    args.workers = 0  # a namespace built by hand is checked too
     with pytest.raises(ConfigError, match="--workers=0"):
-        runner.sweep_kwargs_from_args(parser.parse_args(["--workers", "0"]))
+        runner.sweep_kwargs_from_args(args)
 
 
 def test_results_json_written_from_the_log(tmp_path):

@@ -98,15 +98,22 @@ def benchmark(duration_s: float = 10.0, repeats: int = 5, push_force_n: float = 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--duration", type=float, default=10.0, help="closed-loop time, s")
-    parser.add_argument("--repeats", type=int, default=5,
-                        help="times each back end re-solves the whole sequence")
-    parser.add_argument("--push-force", type=float, default=100.0,
+    from drake_handmpc.validation import nonnegative_float_arg, positive_float_arg, positive_int_arg
+
+    parser.add_argument("--duration", type=positive_float_arg, default=10.0,
+                        help="closed-loop time, s")
+    parser.add_argument("--repeats", type=positive_int_arg, default=5,
+                        help="times each back end re-solves the whole sequence (>= 1)")
+    parser.add_argument("--push-force", type=nonnegative_float_arg, default=100.0,
                         help="forward push at 2.7 s for 0.1 s, N (0: none)")
     parser.add_argument("--out", type=Path, default=Path("out/bench_mpc"))
 
 
 def run(args) -> int:
+    from drake_handmpc.validation import check_push_window
+
+    check_push_window(args.push_force, 2.7, 0.1, args.duration,
+                      names=("the push at", "its", "--duration"))
     results = benchmark(duration_s=args.duration, repeats=args.repeats,
                         push_force_n=args.push_force, progress=True)
     args.out.mkdir(parents=True, exist_ok=True)

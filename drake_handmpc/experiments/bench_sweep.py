@@ -26,6 +26,7 @@ from drake_handmpc.errors import ConfigError
 from drake_handmpc.experiments.runner import (
     EXECUTORS,
     ExecutorUnavailableError,
+    connect_ray,
     default_workers,
     import_ray,
     run_sweep,
@@ -212,12 +213,14 @@ def plot(document: dict, path: Path) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.validation import positive_int_arg
+
     parser.add_argument("--out", default="out/bench_sweep", help="output folder")
     parser.add_argument("--executors", default=",".join(EXECUTORS),
                         help="comma-separated subset of serial,process,ray")
-    parser.add_argument("--n-cases", type=int, default=16, help="grid size")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per executor")
-    parser.add_argument("--workers", type=int, default=None,
+    parser.add_argument("--n-cases", type=positive_int_arg, default=16, help="grid size")
+    parser.add_argument("--repeats", type=positive_int_arg, default=3, help="runs per executor")
+    parser.add_argument("--workers", type=positive_int_arg, default=None,
                         help="pool / local Ray size (default: all cores)")
     parser.add_argument("--ray-address", default=None, metavar="ADDR",
                         help="benchmark an existing Ray cluster instead of a local Ray")
@@ -226,14 +229,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     executors = [name.strip() for name in args.executors.split(",") if name.strip()]
+    unknown = [name for name in executors if name not in EXECUTORS]
+    if unknown or not executors or len(set(executors)) != len(executors):
+        raise ConfigError(f"--executors {args.executors!r} must be a comma-separated subset "
+                          f"of {','.join(EXECUTORS)}, each once")
+    if args.ray_address and "ray" not in executors:
+        raise ConfigError(f"--ray-address {args.ray_address!r} is only used with --executors "
+                          "including ray")
+    if args.ray_address:  # an unreachable cluster is refused before anything is written
+        connect_ray(args.ray_address, args.workers).close()
     out_dir = Path(args.out)
-    try:
-        document = run_benchmark(executors, args.n_cases, args.repeats, out_dir,
-                                 workers=args.workers, ray_address=args.ray_address,
-                                 progress=not args.no_progress)
-    except ConfigError as error:
-        print(f"error: {error}")
-        return 2
+    document = run_benchmark(executors, args.n_cases, args.repeats, out_dir,
+                             workers=args.workers, ray_address=args.ray_address,
+                             progress=not args.no_progress)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "results.json").write_text(json.dumps(document, indent=1) + "\n")
     plot(document, out_dir / "cases_per_second.png")

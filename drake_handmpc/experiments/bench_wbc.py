@@ -43,14 +43,16 @@ PARTS = ("kinematics", "assembly", "solve")  # the controller's own work
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.validation import positive_float_arg, positive_int_arg
+
     parser.add_argument("--out", default="out/bench_wbc", help="output folder")
     parser.add_argument("--scenarios", nargs="+", default=["walk_in_place", "stand"],
                         help="shipped scenario names to time (default: walk_in_place stand)")
-    parser.add_argument("--duration", type=float, default=10.0,
+    parser.add_argument("--duration", type=positive_float_arg, default=10.0,
                         help="simulated seconds per scenario (default 10)")
-    parser.add_argument("--replay-ticks", type=int, default=2000,
+    parser.add_argument("--replay-ticks", type=positive_int_arg, default=2000,
                         help="logged states replayed through a standalone tick (default 2000)")
-    parser.add_argument("--runs", type=int, default=3,
+    parser.add_argument("--runs", type=positive_int_arg, default=3,
                         help="closed-loop runs per scenario and approximation (default 3)")
     parser.add_argument("--contact-approximations", nargs="+", default=None,
                         choices=sorted(DISCRETE_CONTACT_APPROXIMATIONS),
@@ -365,11 +367,19 @@ def _approximations(requested) -> list:
 
 
 def run(args) -> int:
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.scenario import list_scenarios
+
+    shipped = list_scenarios()
+    unknown = [name for name in args.scenarios if name not in shipped]
+    if unknown or len(set(args.scenarios)) != len(args.scenarios):
+        raise ConfigError(f"--scenarios {args.scenarios!r} must name shipped scenarios, each "
+                          f"once; known: {sorted(shipped)}")
     duration = require_positive("--duration", args.duration)
     replay = require_positive_int("--replay-ticks", args.replay_ticks)
     runs = require_positive_int("--runs", args.runs)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     groups, first_runs, all_runs = [], [], []
     for name in args.scenarios:
         seen = set()

@@ -27,6 +27,8 @@ STANCE_HEIGHT_M = 0.005
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.validation import positive_float_arg
+
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default out/demo, or out/demo_no_hand)")
     parser.add_argument("--no-hand", action="store_true",
@@ -34,12 +36,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", type=Path, default=None,
                         help="a scenario YAML file (default: the shipped 'default')")
     parser.add_argument("--scenario-name", default=None,
-                        help="top-level key in --scenario (default: the file is one scenario)")
+                        help="top-level key in --scenario (default: the file is one "
+                             "scenario); without --scenario, the shipped scenario of that name")
     parser.add_argument("--set", dest="overrides", default="{}",
                         help="inline YAML merged last, e.g. '{push: {force_n: 120}}'")
-    parser.add_argument("--duration", type=float, default=None,
+    parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's)")
-    parser.add_argument("--fps", type=float, default=12.0, help="animation frame rate")
+    parser.add_argument("--fps", type=positive_float_arg, default=12.0,
+                        help="animation frame rate, frames per second (> 0)")
     parser.add_argument("--no-animation", action="store_true", help="skip demo.gif")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
 

@@ -31,24 +31,27 @@ CONTACT_SETTLE_S = 0.3
 
 def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
     """Options of the ``stand``, ``walk`` and ``reach`` subcommands."""
-    parser.add_argument("--duration", type=float, default=None,
+    from drake_handmpc.validation import finite_float_arg, nonnegative_float_arg, positive_float_arg
+
+    parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's)")
     parser.add_argument("--scenario", type=Path, default=None,
                         help="a scenario YAML file (default: the shipped "
                              f"'{DEFAULT_SCENARIOS[name]}')")
     parser.add_argument("--scenario-name", default=None,
-                        help="top-level key in --scenario (default: the file is one scenario)")
+                        help="top-level key in --scenario (default: the file is one "
+                             "scenario); without --scenario, the shipped scenario of that name")
     parser.add_argument("--set", dest="overrides", default="{}",
                         help="inline YAML merged last, e.g. '{simulation: {random_seed: 3}}'")
     parser.add_argument("--out", type=Path, default=Path("out") / name,
                         help=f"output folder (default: out/{name})")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     if name == "walk":
-        parser.add_argument("--velocity", type=float, nargs="+", default=None,
+        parser.add_argument("--velocity", type=finite_float_arg, nargs="+", default=None,
                             metavar="V", help="commanded CoM velocity vx [vy] in m/s "
                                               "(default: the scenario's, 0 = in place)")
     if name == "reach":
-        parser.add_argument("--force", type=float, default=None,
+        parser.add_argument("--force", type=nonnegative_float_arg, default=None,
                             help="commanded normal hand force in newtons (default 30)")
         parser.add_argument("--candidate", default=None,
                             help="name of the wall candidate to reach")
@@ -69,11 +72,15 @@ def make_scenario(name: str, *, scenario_file=None, scenario_name=None, override
     if name not in DEFAULT_SCENARIOS:
         raise ConfigError(f"command {name!r} must be one of {sorted(DEFAULT_SCENARIOS)}")
     if scenario_file is None:
-        scenario = load_scenario(None, DEFAULT_SCENARIOS[name], overrides)
+        scenario = load_scenario(None, scenario_name or DEFAULT_SCENARIOS[name], overrides)
     else:
         scenario = load_scenario(scenario_file, scenario_name, overrides)
     task = {"stand": "stand", "walk": "walk", "reach": "reach"}[name]
     patch: dict = {"task": task}
+    if task == "reach" and candidate is not None and candidate not in {
+            c.name for c in scenario.wall.candidates}:
+        raise ConfigError(f"--candidate {candidate!r} is not on the wall; known: "
+                          f"{[c.name for c in scenario.wall.candidates]}")
     if duration_s is not None:
         patch["simulation"] = {"duration_s": float(duration_s)}
     if velocity is not None:
@@ -315,9 +322,10 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
 
 
 def run(args) -> int:
-    from drake_handmpc.scenario import simulate
+    from drake_handmpc.scenario import check_scenario_arguments, simulate
 
     name = args.command_name
+    check_scenario_arguments(args.scenario, args.scenario_name, args.overrides)
     scenario = make_scenario(
         name, scenario_file=args.scenario, scenario_name=args.scenario_name,
         overrides=args.overrides, duration_s=args.duration,

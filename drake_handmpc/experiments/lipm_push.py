@@ -410,19 +410,24 @@ def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, titl
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--duration", type=float, default=6.0, help="simulated time, s")
-    parser.add_argument("--push-force", type=float, default=DEFAULT_PUSH_FORCE_N,
+    from drake_handmpc.validation import finite_float_arg, nonnegative_float_arg, positive_float_arg
+
+    parser.add_argument("--duration", type=positive_float_arg, default=6.0,
+                        help="simulated time, s")
+    parser.add_argument("--push-force", type=nonnegative_float_arg, default=DEFAULT_PUSH_FORCE_N,
                         help="push toward the wall, N")
-    parser.add_argument("--push-start", type=float, default=DEFAULT_PUSH_START_S,
-                        help="push onset, s")
-    parser.add_argument("--push-duration", type=float, default=DEFAULT_PUSH_DURATION_S,
-                        help="push length, s")
-    parser.add_argument("--wall-y", type=float, default=0.75, help="wall face at y = WALL_Y, m")
-    parser.add_argument("--mu", type=float, default=1.0, help="friction of every candidate")
+    parser.add_argument("--push-start", type=nonnegative_float_arg, default=DEFAULT_PUSH_START_S,
+                        help="push onset, s (the push must end within --duration)")
+    parser.add_argument("--push-duration", type=nonnegative_float_arg,
+                        default=DEFAULT_PUSH_DURATION_S, help="push length, s")
+    parser.add_argument("--wall-y", type=finite_float_arg, default=0.75,
+                        help="wall face at y = WALL_Y, m")
+    parser.add_argument("--mu", type=positive_float_arg, default=1.0,
+                        help="friction of every candidate")
     parser.add_argument("--formulation", choices=("qp1", "qp2"), default="qp1")
     parser.add_argument("--method", choices=("enumerate", "branch_and_bound", "gurobi"),
                         default="enumerate", help="MIQP back end")
-    parser.add_argument("--hand-speed", type=float, default=None,
+    parser.add_argument("--hand-speed", type=positive_float_arg, default=None,
                         help="hand speed of the reach model, m/s (default: ContactPlannerConfig's)")
     parser.add_argument("--no-terminal-constraint", action="store_true",
                         help="Stage-1 MPC without the terminal capture constraint")
@@ -430,7 +435,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/lipm_push"))
 
 
+def check_arguments(args) -> None:
+    """Refuses flag values no run could honour, naming the flag."""
+    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.validation import check_push_window
+
+    check_push_window(args.push_force, args.push_start, args.push_duration, args.duration)
+    clearance = WallSetup().foot_clearance_m
+    if args.wall_y <= clearance:
+        raise ConfigError(f"--wall-y {args.wall_y!r} m must be > the foot clearance "
+                          f"{clearance} m: the robot starts at y = 0, facing the wall at +y")
+
+
 def run(args) -> int:
+    check_arguments(args)
     robot = RobotConfig()
     mpc = MpcConfig(terminal_capture_constraint=not args.no_terminal_constraint).validate()
     wall = default_wall(require_finite_scalar("wall_y", args.wall_y), mu=args.mu)

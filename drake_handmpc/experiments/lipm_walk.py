@@ -24,7 +24,7 @@ import numpy as np
 
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array, require_positive
+from drake_handmpc.validation import check_push_window, require_finite_array, require_positive
 from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane
 
 LOG_PERIOD_S = 0.005
@@ -358,26 +358,48 @@ def write_outputs(result: dict, out_dir: Path, robot: RobotConfig, scale: float,
 
 # ---------------------------------------------------------------------- CLI
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--duration", type=float, default=10.0, help="simulated time, s")
-    parser.add_argument("--velocity", type=float, nargs=2, default=(0.0, 0.0),
+    from drake_handmpc.validation import (
+        finite_float_arg,
+        nonnegative_float_arg,
+        nonnegative_int_arg,
+        positive_float_arg,
+    )
+
+    parser.add_argument("--duration", type=positive_float_arg, default=10.0,
+                        help="simulated time, s")
+    parser.add_argument("--velocity", type=finite_float_arg, nargs=2, default=(0.0, 0.0),
                         metavar=("VX", "VY"), help="commanded CoM velocity, m/s")
-    parser.add_argument("--push-force", type=float, default=0.0, help="push magnitude, N")
-    parser.add_argument("--push-start", type=float, default=2.7, help="push onset, s")
-    parser.add_argument("--push-duration", type=float, default=0.1, help="push length, s")
-    parser.add_argument("--push-direction", type=float, nargs="+", default=[1.0, 0.0],
+    parser.add_argument("--push-force", type=nonnegative_float_arg, default=0.0,
+                        help="push magnitude, N")
+    parser.add_argument("--push-start", type=nonnegative_float_arg, default=2.7,
+                        help="push onset, s")
+    parser.add_argument("--push-duration", type=nonnegative_float_arg, default=0.1,
+                        help="push length, s")
+    parser.add_argument("--push-direction", type=finite_float_arg, nargs="+",
+                        default=[1.0, 0.0],
                         metavar="D", help="push direction, 2 or 3 components (world)")
-    parser.add_argument("--wall", type=float, nargs=3, default=None,
+    parser.add_argument("--wall", type=finite_float_arg, nargs=3, default=None,
                         metavar=("NX", "NY", "OFFSET"),
                         help="no-step half-plane: footstep centres p keep n . p >= OFFSET (m)")
-    parser.add_argument("--reach-delay-steps", type=int, default=4,
+    parser.add_argument("--reach-delay-steps", type=nonnegative_int_arg, default=4,
                         help="N_D: slack is zero for the first N_D MPC steps")
     parser.add_argument("--solver", choices=("daqp", "osqp"), default="daqp")
     parser.add_argument("--out", type=Path, default=Path("out/lipm_walk"))
 
 
 def config_from_args(args):
-    """(mpc, push, half_planes) from the parsed arguments (validated)."""
+    """(mpc, push, half_planes) from the parsed arguments (validated; errors name the flag)."""
     mpc = MpcConfig(solver=args.solver).validate()
+    if len(args.push_direction) not in (2, 3):
+        raise ConfigError(f"--push-direction {args.push_direction!r} takes 2 or 3 components")
+    if math.hypot(*args.push_direction) < 1e-9:
+        raise ConfigError(f"--push-direction {args.push_direction!r} must be a non-zero vector")
+    check_push_window(args.push_force, args.push_start, args.push_duration, args.duration)
+    if args.reach_delay_steps >= mpc.horizon_steps:
+        raise ConfigError(f"--reach-delay-steps {args.reach_delay_steps!r} must be < the "
+                          f"horizon, {mpc.horizon_steps} MPC steps")
+    if args.wall is not None and math.hypot(args.wall[0], args.wall[1]) < 1e-9:
+        raise ConfigError(f"--wall {args.wall!r}: the normal (NX, NY) must be non-zero")
     push = PushConfig(force_n=args.push_force, start_s=args.push_start,
                       duration_s=args.push_duration,
                       direction=list(args.push_direction)).validate()

@@ -50,7 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     pr.add_push_arguments(parser, default_plant="lipm",
                           default_distances=pr.RECOVERY_STEP_LABELS,
                           default_phases=DEFAULT_PHASES, default_out="out/push_map")
-    parser.add_argument("--directions", type=float, nargs="+",
+    from drake_handmpc.validation import finite_float_arg
+
+    parser.add_argument("--directions", type=finite_float_arg, nargs="+",
                         default=list(DEFAULT_DIRECTIONS_DEG), metavar="DEG",
                         help="push directions in degrees from +x toward +y (90: toward the "
                              "wall); default 0 45 ... 315")

@@ -712,25 +712,41 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
     """The flags push-sweep and push-map share (plant, grid, bisection, output)."""
     from pathlib import Path
 
+    from drake_handmpc.validation import (
+        positive_float_arg,
+        seed_arg,
+        unit_interval_arg,
+    )
+
+    def recovery_steps_arg(text: str) -> int:
+        import argparse
+
+        if text not in {str(k) for k in RECOVERY_STEP_LABELS}:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} must be one of {', '.join(str(k) for k in RECOVERY_STEP_LABELS)}")
+        return int(text)
+
     parser.add_argument("--plant", choices=PLANTS, default=default_plant,
                         help=f"closed loop to push (default {default_plant}); humanoid needs "
                              f"{HUMANOID_MODULE}.{HUMANOID_FUNCTION} (issue 5)")
-    parser.add_argument("--distances", type=int, nargs="+", default=list(default_distances),
+    parser.add_argument("--distances", type=recovery_steps_arg, nargs="+",
+                        default=list(default_distances),
                         metavar="K", help="wall distances by the recovery steps they allow "
                                           "before hand contact (0, 1, 2)")
-    parser.add_argument("--phases", type=float, nargs="+", default=list(default_phases),
+    parser.add_argument("--phases", type=unit_interval_arg, nargs="+", default=list(default_phases),
                         metavar="PHASE", help="push onsets as fractions of the 2.2 s stride "
                                               "from the first lift-off, in [0, 1)")
-    parser.add_argument("--push-duration", type=float, default=0.1,
+    parser.add_argument("--push-duration", type=positive_float_arg, default=0.1,
                         help="fixed push duration, s (default 0.1)")
-    parser.add_argument("--force-max", type=float, default=800.0,
+    parser.add_argument("--force-max", type=positive_float_arg, default=800.0,
                         help="bisection ceiling on the push force, N (default 800)")
-    parser.add_argument("--force-tol", type=float, default=5.0,
+    parser.add_argument("--force-tol", type=positive_float_arg, default=5.0,
                         help="bisection tolerance on the push force, N (default 5)")
-    parser.add_argument("--settle", type=float, default=3.0,
+    parser.add_argument("--settle", type=positive_float_arg, default=3.0,
                         help="simulated time after the push within which a fall counts, s")
-    parser.add_argument("--mu", type=float, default=1.0, help="wall friction coefficient")
-    parser.add_argument("--seed", type=int, default=0, help="random seed of every run")
+    parser.add_argument("--mu", type=positive_float_arg, default=1.0,
+                        help="wall friction coefficient")
+    parser.add_argument("--seed", type=seed_arg, default=0, help="random seed of every run")
     parser.add_argument("--out", type=Path, default=Path(default_out),
                         help=f"output folder (default {default_out})")
 
@@ -808,19 +824,13 @@ def run_push_cases_cli(args, make_cases, sweep_name: str):
     Returns:
         (records, cases, exit code): records None unless the sweep completed.
     """
-    import sys
 
     from drake_handmpc.experiments.runner import run_sweep_cli
 
     message = unavailable_plant_message(args.plant)
     if message:
-        print(f"error: {message}", file=sys.stderr)
-        return None, [], 2
-    try:
-        cases = make_cases(args)
-    except ConfigError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return None, [], 2
+        raise HandMpcError(message)
+    cases = make_cases(args)  # a ConfigError names the flag; the command line reports it
     print(f"{sweep_name}: {len(cases)} cases ({args.plant}), results in {args.out}")
     results, code = run_sweep_cli(cases, WORKER, args.out, args, sweep_name=sweep_name,
                                   sweep_fingerprint=settings_fingerprint(cases[0]))

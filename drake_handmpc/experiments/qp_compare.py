@@ -471,10 +471,13 @@ def pick_figure_case(results: dict) -> int:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/qp_compare"),
                         help="output folder (default out/qp_compare)")
-    parser.add_argument("--cases", type=int, default=PAPER["cases"],
+    from drake_handmpc.validation import positive_int_arg, seed_arg
+
+    parser.add_argument("--cases", type=positive_int_arg, default=PAPER["cases"],
                         help="number of cases, rounded up to a multiple of 400 (default 2e6)")
-    parser.add_argument("--seed", type=int, default=2018)
-    parser.add_argument("--chunk-outer", type=int, default=50,
+    parser.add_argument("--seed", type=seed_arg, default=2018,
+                        help="random seed, an integer in [0, 2^32) (default 2018)")
+    parser.add_argument("--chunk-outer", type=positive_int_arg, default=50,
                         help="outer samples per chunk (x400 cases, default 50); one sweep case "
                              "per chunk")
     add_executor_arguments(parser)

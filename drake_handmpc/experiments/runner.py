@@ -305,7 +305,7 @@ def execute_case(worker: str, case_id: str, params_json: str) -> dict:
     result = None
     error = None
     try:
-        output = resolve_worker(worker)(params)
+        output = _run_worker(worker, params)
         if not isinstance(output, Mapping):
             raise TypeError(f"worker {worker} returned {type(output).__name__}, not a dict")
         try:
@@ -331,6 +331,17 @@ def execute_case(worker: str, case_id: str, params_json: str) -> dict:
         "host": socket.gethostname(),
         "pid": os.getpid(),
     }
+
+
+def _run_worker(worker: str, params: dict):
+    """Calls the worker; Drake systems it built and dropped are released afterwards
+    (see :mod:`drake_handmpc.lifetime`), so a long sweep keeps a flat memory."""
+    from drake_handmpc.lifetime import releasing_new_systems
+
+    function = resolve_worker(worker)
+
+    with releasing_new_systems():
+        return function(params)
 
 
 def _failed_record(case: SweepCase, error_type: str, message: str) -> dict:
@@ -507,7 +518,7 @@ def load_results(out_dir) -> SweepResults:
     manifest_path = folder / MANIFEST_FILENAME
     if not manifest_path.exists():
         raise SweepError(f"{folder} holds no {MANIFEST_FILENAME}: not a sweep folder")
-    manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+    manifest = read_manifest(manifest_path)
     records, _, _ = read_records(folder / RESULTS_FILENAME)
     latest = _latest_by_case(records)
     return SweepResults(
@@ -683,34 +694,72 @@ class _ProcessBackend:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def import_ray():
-    """``ray`` or ExecutorUnavailableError saying how to install it."""
+def import_ray(address: str | None = None):
+    """``ray`` or ExecutorUnavailableError saying how to install it (naming
+    ``--ray-address`` when an address was given)."""
     try:
         import ray
     except ImportError:
+        what = (f"--ray-address {address!r}" if address
+                else "executor 'ray' (--executor ray)")
         raise ExecutorUnavailableError(
-            f"executor 'ray' needs Ray, which is not installed here: {RAY_INSTALL_HINT}"
+            f"{what} needs Ray, which is not installed here: {RAY_INSTALL_HINT}"
         ) from None
     return ray
+
+
+@dataclasses.dataclass
+class RayConnection:
+    """A connected Ray: the module, and whether this process started it (and so
+    shuts it down)."""
+
+    ray: Any
+    owned: bool
+
+    def close(self) -> None:
+        if self.owned:
+            with contextlib.suppress(Exception):
+                self.ray.shutdown()
+            self.owned = False
+
+
+def connect_ray(address: str | None, workers: int | None) -> RayConnection:
+    """Connects to the Ray cluster at ``address`` (or starts a local Ray) before a sweep
+    touches its folder.
+
+    Raises:
+        ExecutorUnavailableError: Ray is not installed, or the cluster cannot be
+            reached (the message names ``--ray-address`` and the address).
+    """
+    ray = import_ray(address)
+    # ray.init() itself connects to RAY_ADDRESS when set; then it refuses num_cpus.
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if ray.is_initialized():
+        return RayConnection(ray, owned=False)
+    options = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
+    try:
+        if address:
+            ray.init(address=address, **options)
+        else:
+            ray.init(num_cpus=workers, **options)
+    except Exception as error:  # ConnectionError, RuntimeError, ValueError, ...
+        with contextlib.suppress(Exception):
+            ray.shutdown()
+        where = f"--ray-address {address!r}" if address else "a local Ray"
+        raise ExecutorUnavailableError(
+            f"{where}: cannot reach the Ray cluster ({type(error).__name__}: "
+            f"{' '.join(str(error).split())[:300]}); nothing was run or written"
+        ) from None
+    return RayConnection(ray, owned=True)
 
 
 class _RayBackend:
     """Ray tasks, one CPU each; a local Ray unless an address is given."""
 
-    def __init__(self, worker: str, workers: int | None, address: str | None):
-        ray = import_ray()
+    def __init__(self, worker: str, workers: int | None, connection: RayConnection):
+        ray = connection.ray
         self._ray = ray
         self._worker = worker
-        self._owns_ray = False
-        # ray.init() itself connects to RAY_ADDRESS when set; then it refuses num_cpus.
-        address = address or os.environ.get("RAY_ADDRESS") or None
-        if not ray.is_initialized():
-            options = dict(include_dashboard=False, log_to_driver=False, logging_level="ERROR")
-            if address:
-                ray.init(address=address, **options)
-            else:
-                ray.init(num_cpus=workers, **options)
-            self._owns_ray = True
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.capacity = max(1, cpus if workers is None else min(cpus, workers))
         # Ray retries tasks whose worker or node died (system failures, not the
@@ -743,8 +792,7 @@ class _RayBackend:
         self._refs.clear()
 
     def close(self) -> None:
-        if self._owns_ray:
-            self._ray.shutdown()
+        pass  # run_sweep closes the RayConnection it opened
 
 
 class _StopFlag:
@@ -808,19 +856,93 @@ def _package_version() -> str:
     return __version__
 
 
-def _archive(folder: Path) -> Path | None:
-    """Moves an old manifest and results into ``previous/<UTC time>/``."""
-    old = [folder / MANIFEST_FILENAME, folder / RESULTS_FILENAME]
-    old = [path for path in old if path.exists()]
+def _archive(folder: Path, also: Iterable[Path] = ()) -> Path | None:
+    """Moves every output of the old sweep into ``previous/<UTC time>/``.
+
+    Everything in ``folder`` but the lock and ``previous/`` goes (manifest, results,
+    and whatever a command derived from them: results.json, CSV, PNG), plus the files
+    ``also`` (outputs of the sweep kept outside its folder). The derived outputs go
+    first and the manifest last: a kill part-way leaves the old manifest with fewer
+    outputs, never old outputs next to a new sweep.
+    """
+    keep = {LOCK_FILENAME, ARCHIVE_DIRNAME}
+    inside = [path for path in folder.iterdir() if path.name not in keep]
+    outside = [Path(path) for path in also if Path(path).exists()]
+    order = {MANIFEST_FILENAME: 2, RESULTS_FILENAME: 1}
+    old = outside + sorted(inside, key=lambda path: (order.get(path.name, 0), path.name))
     if not old:
         return None
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S_%fZ")
     target = folder / ARCHIVE_DIRNAME / stamp
     target.mkdir(parents=True)
     for path in old:
-        os.replace(path, target / path.name)
+        name = path.name if path.parent == folder else f"{path.parent.name}_{path.name}"
+        os.replace(path, target / name)
+        _fsync_dir(path.parent)
     _fsync_dir(folder)
     return target
+
+
+def read_manifest(path) -> dict:
+    """The manifest at ``path``; a corrupt one raises SweepError with its path and line.
+
+    Raises:
+        SweepError: the file is not JSON, not a mapping, or lacks a manifest key.
+    """
+    path = Path(path)
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as error:
+        raise SweepError(f"{path}: corrupt manifest (not UTF-8 text: {error}); rerun with "
+                         "--restart to archive it and start over") from None
+    except json.JSONDecodeError as error:
+        raise SweepError(f"{path}: corrupt manifest, line {error.lineno} column "
+                         f"{error.colno}: {error.msg}; rerun with --restart to archive it "
+                         "and start over") from None
+    missing = [key for key in (*_COMPARED_MANIFEST_KEYS, "n_cases")
+               if not isinstance(manifest, dict) or key not in manifest]
+    if missing or not isinstance(manifest.get("n_cases"), int):
+        raise SweepError(f"{path}: corrupt manifest (line 1: missing or invalid "
+                         f"{missing or ['n_cases']}); rerun with --restart to archive it "
+                         "and start over")
+    return manifest
+
+
+def write_derived(path, write: Callable[[Path], Any], lock_folder=None) -> Path:
+    """Writes an output derived from a sweep (results.json, CSV, PNG) atomically, while
+    holding the sweep folder's lock.
+
+    ``write(temporary_path)`` writes the file; it is then renamed over ``path``. The
+    lock is that of ``lock_folder`` (default: ``path``'s folder), so a derived output
+    never lands while another process runs or restarts the sweep there.
+
+    Raises:
+        SweepError: another sweep holds the folder's lock.
+    """
+    path = Path(path)
+    folder = Path(lock_folder) if lock_folder is not None else path.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock_fd = os.open(folder / LOCK_FILENAME, os.O_WRONLY | os.O_CREAT, 0o644)
+    temporary = path.with_name(f".{path.name}.tmp{os.getpid()}{path.suffix}")
+    try:
+        try:
+            fcntl.flock(lock_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise SweepError(f"another sweep is running in {folder}; {path.name} was not "
+                             "written") from None
+        try:
+            write(temporary)
+            with open(temporary, "rb") as stream:
+                os.fsync(stream.fileno())
+            os.replace(temporary, path)
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(temporary)
+        _fsync_dir(path.parent)
+    finally:
+        os.close(lock_fd)
+    return path
 
 
 _COMPARED_MANIFEST_KEYS = (
@@ -851,6 +973,7 @@ def run_sweep(
     sweep_name: str = "sweep",
     sweep_fingerprint=None,
     start_method: str = "spawn",
+    outputs: Iterable = (),
 ) -> SweepResults:
     """Runs (or resumes) a sweep and returns every case's latest record.
 
@@ -872,14 +995,18 @@ def run_sweep(
             A different one is refused on resume.
         start_method: multiprocessing start method of the process pool,
             ``"spawn"`` or ``"forkserver"`` (never fork: pydrake holds threads).
+        outputs: files outside ``out_dir`` derived from this sweep; ``restart``
+            archives them with it (everything inside ``out_dir`` is archived anyway).
 
     Returns:
         The :class:`SweepResults`, complete.
 
     Raises:
         ConfigError: invalid arguments (checked before anything is written).
-        ExecutorUnavailableError: ``executor="ray"`` without Ray installed
-            (checked before anything is written).
+        ExecutorUnavailableError: ``executor="ray"`` without Ray installed, or a
+            Ray cluster that cannot be reached (checked before anything is written).
+        SweepError: a corrupt manifest or results file (its path and line;
+            ``restart`` archives it), or another sweep running in ``out_dir``.
         SweepMismatchError: ``out_dir`` holds another sweep and ``restart`` is False.
         SweepInterrupted: SIGINT/SIGTERM stopped it; rerun the same call to resume.
     """
@@ -895,7 +1022,7 @@ def run_sweep(
     grid = normalize_cases(cases)
     worker_ref = worker_reference(worker)
     if executor == "ray":
-        import_ray()
+        import_ray(ray_address)
     manifest = {
         "format_version": FORMAT_VERSION,
         "sweep_name": str(sweep_name),
@@ -909,48 +1036,60 @@ def run_sweep(
     folder = Path(out_dir)
     manifest_path = folder / MANIFEST_FILENAME
     results_path = folder / RESULTS_FILENAME
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"out_dir {str(folder)!r} is a file, not a folder")
     old_manifest = None
-    if manifest_path.exists():
-        old_manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+    if restart:
+        pass  # whatever is there, corrupt or not, is archived under the lock
+    elif manifest_path.exists():
+        old_manifest = read_manifest(manifest_path)
         problems = _mismatches(old_manifest, manifest)
-        if problems and not restart:
+        if problems:
             raise SweepMismatchError(
                 f"{folder} holds a different sweep ({'; '.join(problems)}); rerun with "
                 "--restart (restart=True) to archive it and start over, or use another --out"
             )
-    elif results_path.exists() and not restart:
+        read_records(results_path)  # a corrupt results file is refused before any write
+    elif results_path.exists():
         raise SweepMismatchError(
             f"{results_path} exists without {MANIFEST_FILENAME}; rerun with --restart "
             "(restart=True) to archive it and start over"
         )
+    # A cluster that cannot be reached is refused before the folder is touched.
+    ray_connection = connect_ray(ray_address, workers) if executor == "ray" else None
 
     # ---- the folder: lock, archive, manifest, results log
-    folder.mkdir(parents=True, exist_ok=True)
-    lock_fd = os.open(folder / LOCK_FILENAME, os.O_WRONLY | os.O_CREAT, 0o644)
     try:
+        folder.mkdir(parents=True, exist_ok=True)
+        lock_fd = os.open(folder / LOCK_FILENAME, os.O_WRONLY | os.O_CREAT, 0o644)
         try:
-            fcntl.flock(lock_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise SweepError(f"another sweep is running in {folder}") from None
-        if restart:
-            _archive(folder)
-            old_manifest = None
-        if old_manifest is None:
-            _atomic_write_text(manifest_path, json.dumps(manifest, indent=1, sort_keys=True) + "\n")
-        else:
-            manifest = old_manifest
-        log = _ResultsLog(results_path)
-        try:
-            _drive(grid, worker_ref, log, executor, workers, ray_address, retry_failed,
-                   progress, sweep_name, start_method)
+            try:
+                fcntl.flock(lock_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise SweepError(f"another sweep is running in {folder}") from None
+            if restart:
+                _archive(folder, outputs)
+                old_manifest = None
+            if old_manifest is None:
+                _atomic_write_text(manifest_path,
+                                   json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+            else:
+                manifest = old_manifest
+            log = _ResultsLog(results_path)
+            try:
+                _drive(grid, worker_ref, log, executor, workers, ray_connection,
+                       retry_failed, progress, sweep_name, start_method)
+            finally:
+                log.close()
         finally:
-            log.close()
+            os.close(lock_fd)
     finally:
-        os.close(lock_fd)
+        if ray_connection is not None:
+            ray_connection.close()
     return load_results(folder)
 
 
-def _drive(grid, worker_ref, log, executor, workers, ray_address, retry_failed, progress,
+def _drive(grid, worker_ref, log, executor, workers, ray_connection, retry_failed, progress,
            sweep_name, start_method) -> None:
     """Submits what is left, records what finishes, reacts to signals."""
     latest = _latest_by_case(log.records)
@@ -980,7 +1119,7 @@ def _drive(grid, worker_ref, log, executor, workers, ray_address, retry_failed, 
         count = min(workers or default_workers(), len(todo))
         backend = _ProcessBackend(worker_ref, count, start_method, stop)
     else:
-        backend = _RayBackend(worker_ref, workers, ray_address)
+        backend = _RayBackend(worker_ref, workers, ray_connection)
     try:
         with stop.installed():
             try:
@@ -1104,8 +1243,10 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
         "--executor", choices=EXECUTORS, default="process",
         help="serial; process pool on all cores (default); ray (needs the 'cluster' extra)",
     )
+    from drake_handmpc.validation import positive_int_arg
+
     group.add_argument(
-        "--workers", type=int, default=None,
+        "--workers", type=positive_int_arg, default=None,
         help="parallel cases (default: all cores; with ray: all CPUs of the cluster)",
     )
     group.add_argument(
@@ -1152,16 +1293,17 @@ def run_sweep_cli(
     """``run_sweep`` for a CLI ``run(args)``: prints why it stopped, gives an exit code.
 
     Returns:
-        (results, 0) on success; (None, code) after printing the reason to
-        stderr: 128 + the signal number when interrupted, 2 for a refused run
-        (mismatched folder, missing Ray, bad arguments).
+        (results, 0) on success; (None, 128 + the signal number) after printing
+        why to stderr when interrupted.
+
+    Raises:
+        SweepError, ConfigError: a refused run (mismatched or corrupt folder,
+            unreachable Ray, bad arguments); the command line prints it as one
+            line with exit status 2.
     """
     try:
         results = run_sweep(cases, worker, out_dir, **sweep_kwargs_from_args(args), **kwargs)
     except SweepInterrupted as stopped:
         print(f"interrupted: {stopped}", file=sys.stderr)
         return None, 128 + int(stopped.signal_number)
-    except (SweepError, ConfigError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return None, 2
     return results, 0
