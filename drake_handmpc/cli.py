@@ -96,10 +96,17 @@ def main(argv: list[str] | None = None) -> int:
         check_common_arguments(args)
         return int(module.run(args) or 0)
     except (HandMpcError, OSError) as error:
-        if args.debug:
-            traceback.print_exc()
-        print(f"drake-handmpc {args.command}: error: {describe_error(error)}", file=sys.stderr)
-        return 2
+        return report_error(args, error)
+
+
+def report_error(args: argparse.Namespace, error: BaseException) -> int:
+    """Prints ``error`` as the one stderr line of a refused run (with ``--debug``, after
+    its traceback); returns the exit status 2."""
+    if getattr(args, "debug", False):
+        traceback.print_exception(error)
+    command = getattr(args, "command", None) or "command"
+    print(f"drake-handmpc {command}: error: {describe_error(error)}", file=sys.stderr)
+    return 2
 
 
 def check_common_arguments(args: argparse.Namespace) -> None:

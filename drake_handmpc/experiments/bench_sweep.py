@@ -30,6 +30,8 @@ from drake_handmpc.experiments.runner import (
     default_workers,
     import_ray,
     run_sweep,
+    save_figure,
+    write_derived,
 )
 from drake_handmpc.validation import require_positive_int
 
@@ -208,7 +210,7 @@ def plot(document: dict, path: Path) -> None:
     axes.set_ylabel("cases per second (median; line: p90)")
     axes.set_title(f"{document['n_cases']} Drake push cases, {document['workers']} workers")
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    save_figure(figure, path, dpi=120)
     plt.close(figure)
 
 
@@ -243,7 +245,8 @@ def run(args: argparse.Namespace) -> int:
                              workers=args.workers, ray_address=args.ray_address,
                              progress=not args.no_progress)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "results.json").write_text(json.dumps(document, indent=1) + "\n")
+    text = json.dumps(document, indent=1) + "\n"
+    write_derived(out_dir / "results.json", lambda path: path.write_text(text))
     plot(document, out_dir / "cases_per_second.png")
     print(format_table(document))
     print(f"-> {out_dir / 'results.json'}, {out_dir / 'cases_per_second.png'}")

@@ -35,7 +35,7 @@ import numpy as np
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.experiments import push_recovery as pr
-from drake_handmpc.experiments.runner import add_executor_arguments
+from drake_handmpc.experiments.runner import add_executor_arguments, save_figure
 
 DEFAULT_DIRECTIONS_DEG = tuple(float(a) for a in range(0, 360, 45))
 """Push directions, degrees from +x toward +y (90: toward the wall)."""
@@ -178,7 +178,7 @@ def plot_heatmaps(summary: dict, path: Path) -> None:
     fig.suptitle(f"push-map ({summary['settings']['plant']}): max recoverable impulse, push "
                  f"{summary['settings']['push_duration_s']:g} s; blank = failed case")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
 
 
@@ -221,7 +221,7 @@ def plot_polar(summary: dict, path: Path) -> None:
     fig.suptitle("mean over the gait phases, by push direction\n(90 deg: toward the wall)",
                  fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
 
 

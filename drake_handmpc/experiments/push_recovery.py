@@ -675,27 +675,31 @@ def case_rows(records: Sequence[dict]) -> list[dict]:
 
 
 def write_csv(path, rows: Sequence[dict]) -> None:
-    """Writes :func:`case_rows` to ``path`` (empty fields for None)."""
+    """Writes :func:`case_rows` to ``path`` (empty fields for None), atomically and under
+    the sweep folder's lock."""
     import csv
 
-    with open(path, "w", newline="", encoding="utf-8") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(CSV_COLUMNS))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: ("" if row[k] is None else row[k]) for k in CSV_COLUMNS})
+    from drake_handmpc.experiments.runner import write_derived
+
+    def write(temporary):
+        with open(temporary, "w", newline="", encoding="utf-8") as stream:
+            writer = csv.DictWriter(stream, fieldnames=list(CSV_COLUMNS))
+            writer.writeheader()
+            for row in rows:
+                writer.writerow({k: ("" if row[k] is None else row[k]) for k in CSV_COLUMNS})
+
+    write_derived(path, write)
 
 
 def write_json(path, document) -> None:
-    """Writes ``document`` as indented JSON, atomically (temporary file, then rename)."""
+    """Writes ``document`` as indented JSON, atomically (temporary file, then rename) and
+    under the sweep folder's lock."""
     import json
-    import os
-    from pathlib import Path
 
-    path = Path(path)
-    temporary = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    temporary.write_text(json.dumps(document, indent=2, allow_nan=False) + "\n",
-                         encoding="utf-8")
-    os.replace(temporary, path)
+    from drake_handmpc.experiments.runner import write_derived
+
+    text = json.dumps(document, indent=2, allow_nan=False) + "\n"
+    write_derived(path, lambda temporary: temporary.write_text(text, encoding="utf-8"))
 
 
 def mean_or_none(values) -> float | None:

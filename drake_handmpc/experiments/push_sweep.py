@@ -31,7 +31,7 @@ import sys
 from pathlib import Path
 
 from drake_handmpc.experiments import push_recovery as pr
-from drake_handmpc.experiments.runner import add_executor_arguments
+from drake_handmpc.experiments.runner import add_executor_arguments, save_figure
 
 DEFAULT_PHASES = (0.0, 0.2, 0.4, 0.6, 0.8)
 """Push onsets, fractions of the stride (see push_recovery's module docstring)."""
@@ -163,7 +163,7 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
     lines.legend(fontsize=7)
     lines.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 

@@ -59,7 +59,9 @@ from drake_handmpc.contact_force import (
 from drake_handmpc.experiments.runner import (
     add_executor_arguments,
     run_sweep_cli,
+    save_figure,
     sweep_kwargs_from_args,
+    write_derived,
 )
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_positive, require_positive_int
@@ -448,7 +450,7 @@ def plot_case(path: Path, settings: SweepSettings, chunk: dict, results: dict, i
         f"|f| QP1 {results['qp1_force_n'][index]:.1f} N, QP2 {results['qp2_force_n'][index]:.1f} N"
     )
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    save_figure(figure, path, Path(path).parent / "chunks", dpi=120)
     plt.close(figure)
 
 
@@ -493,7 +495,9 @@ def run(args) -> int:
     # Chunks go through the shared sweep runner: resumable, any executor; its per-chunk
     # records live in out/chunks (a rerun with the same settings resumes there).
     sweep, code = run_sweep_cli(chunk_cases(settings, args.chunk_outer), WORKER, out / "chunks",
-                                args, sweep_name="qp-compare")
+                                args, sweep_name="qp-compare", outputs=[
+                                    out / "results.json", out / "per_mu.csv",
+                                    out / "fig6_feasible_sets.png"])
     if sweep is None:
         return code
     if sweep.failed:
@@ -517,15 +521,20 @@ def run(args) -> int:
         "executor": workers["executor"],
         "workers": workers["workers"],
     }
-    (out / "results.json").write_text(json.dumps(record, indent=2))
-    with open(out / "per_mu.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["mu", "cases", "qp1_success_rate", "qp1_average_force_n",
-                         "qp2_success_rate", "qp2_average_force_n"])
-        for row1, row2 in zip(stats["qp1_per_mu"], stats["qp2_per_mu"], strict=True):
-            writer.writerow([row1["mu"], row1["cases"], f"{row1['success_rate']:.6f}",
-                             f"{row1['average_force_n']:.4f}", f"{row2['success_rate']:.6f}",
-                             f"{row2['average_force_n']:.4f}"])
+    text = json.dumps(record, indent=2)
+    write_derived(out / "results.json", lambda path: path.write_text(text), out / "chunks")
+
+    def write_per_mu(path):
+        with open(path, "w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["mu", "cases", "qp1_success_rate", "qp1_average_force_n",
+                             "qp2_success_rate", "qp2_average_force_n"])
+            for row1, row2 in zip(stats["qp1_per_mu"], stats["qp2_per_mu"], strict=True):
+                writer.writerow([row1["mu"], row1["cases"], f"{row1['success_rate']:.6f}",
+                                 f"{row1['average_force_n']:.4f}",
+                                 f"{row2['success_rate']:.6f}", f"{row2['average_force_n']:.4f}"])
+
+    write_derived(out / "per_mu.csv", write_per_mu, out / "chunks")
     # The figure: one case from the first outer sample's chunk.
     chunk = sample_cases(settings, 0, min(outer, 5))
     results = evaluate_cases(chunk, settings)

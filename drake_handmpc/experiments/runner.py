@@ -883,6 +883,13 @@ def _archive(folder: Path, also: Iterable[Path] = ()) -> Path | None:
     return target
 
 
+def save_figure(figure, path, lock_folder=None, **savefig_options) -> Path:
+    """``figure.savefig`` as a PNG through :func:`write_derived` (atomic, under the lock)."""
+    return write_derived(path, lambda temporary: figure.savefig(temporary, format="png",
+                                                                **savefig_options),
+                         lock_folder)
+
+
 def read_manifest(path) -> dict:
     """The manifest at ``path``; a corrupt one raises SweepError with its path and line.
 
@@ -1293,17 +1300,18 @@ def run_sweep_cli(
     """``run_sweep`` for a CLI ``run(args)``: prints why it stopped, gives an exit code.
 
     Returns:
-        (results, 0) on success; (None, 128 + the signal number) after printing
-        why to stderr when interrupted.
-
-    Raises:
-        SweepError, ConfigError: a refused run (mismatched or corrupt folder,
-            unreachable Ray, bad arguments); the command line prints it as one
-            line with exit status 2.
+        (results, 0) on success; (None, code) after printing the reason to
+        stderr: 128 + the signal number when interrupted, 2 for a refused run
+        (mismatched or corrupt folder, unreachable Ray, bad arguments), printed
+        as the command line's one error line.
     """
+    from drake_handmpc.cli import report_error
+
     try:
         results = run_sweep(cases, worker, out_dir, **sweep_kwargs_from_args(args), **kwargs)
     except SweepInterrupted as stopped:
         print(f"interrupted: {stopped}", file=sys.stderr)
         return None, 128 + int(stopped.signal_number)
+    except (SweepError, ConfigError) as error:
+        return None, report_error(args, error)
     return results, 0
