@@ -254,12 +254,7 @@ def stack_candidates(candidates: Sequence[ContactCandidate] | CandidateArrays) -
     """Stacks validated candidates into :class:`CandidateArrays` (a no-op if already stacked)."""
     if isinstance(candidates, CandidateArrays):
         return candidates
-    candidates = list(candidates)
-    for index, candidate in enumerate(candidates):
-        if not isinstance(candidate, ContactCandidate):
-            raise ConfigError(
-                f"candidates[{index}]={candidate!r} must be a ContactCandidate"
-            )
+    candidates = list(validated_candidates(candidates))
     count = len(candidates)
     if count == 0:
         return CandidateArrays(
@@ -286,13 +281,25 @@ def stack_candidates(candidates: Sequence[ContactCandidate] | CandidateArrays) -
     return arrays
 
 
-def validated_candidates(candidates) -> tuple[ContactCandidate, ...]:
+def validated_candidates(candidates, require_names: bool = False
+                         ) -> tuple[ContactCandidate, ...]:
     """``candidates`` as a tuple, or ConfigError naming the first entry that is not a
-    :class:`ContactCandidate` (an empty sequence is allowed: no contact to choose)."""
+    :class:`ContactCandidate`, whose name is already taken, or (``require_names``, where
+    the names identify the chosen contact in plans, logs and summaries) is empty. An
+    empty sequence is allowed: no contact to choose."""
     candidates = tuple(candidates)
+    seen: dict[str, int] = {}
     for index, candidate in enumerate(candidates):
         if not isinstance(candidate, ContactCandidate):
             raise ConfigError(f"candidates[{index}]={candidate!r} must be a ContactCandidate")
+        if candidate.name != candidate.name.strip() or (
+                require_names and not candidate.name):
+            raise ConfigError(f"candidates[{index}].name={candidate.name!r} must be a "
+                              "non-empty name without surrounding spaces")
+        if candidate.name and candidate.name in seen:
+            raise ConfigError(f"candidates[{index}].name={candidate.name!r} is already the "
+                              f"name of candidates[{seen[candidate.name]}]; names must be unique")
+        seen[candidate.name] = index
     return candidates
 
 

@@ -104,6 +104,12 @@ class CandidateConfig:
         return self
 
 
+CANDIDATE_SURFACE_TOLERANCE_M = 0.01
+"""A wall candidate's x_A (its distance from the wall surface) may be at most this, m."""
+MIN_CANDIDATE_NORMAL_COSINE = 0.1
+"""A candidate's normal must make less than ~84 deg with the wall's outward normal."""
+
+
 @dataclass
 class WallConfig:
     """A vertical box welded to the world, and the contact candidates on it."""
@@ -145,10 +151,31 @@ class WallConfig:
                     f"< 2 x {prefix}.friction_mu={self.friction_mu!r} (the hand carries the "
                     "wall's friction; a patch cannot make the combined coefficient larger)")
             p_A = np.asarray(candidate.position_m, dtype=float)
+            where = f"{prefix}.candidates[{index}]"
+            named = f"(candidate {candidate.name!r})"
             if not 0.0 < p_A[2] <= size[2]:
                 raise ConfigError(
-                    f"{prefix}.candidates[{index}].position_m={candidate.position_m!r}: "
+                    f"{where}.position_m={candidate.position_m!r} {named}: "
                     f"height must lie in (0, {size[2]}] m (on the wall)"
+                )
+            if abs(p_A[0]) > CANDIDATE_SURFACE_TOLERANCE_M:
+                raise ConfigError(
+                    f"{where}.position_m={candidate.position_m!r} {named}: x_A={p_A[0]!r} m "
+                    f"must be within {CANDIDATE_SURFACE_TOLERANCE_M} m of the wall surface x_A = 0 "
+                    "(a candidate off the surface is a point in the air or inside the wall)"
+                )
+            if abs(p_A[1]) > 0.5 * size[1]:
+                raise ConfigError(
+                    f"{where}.position_m={candidate.position_m!r} {named}: y_A={p_A[1]!r} m "
+                    f"must lie within the wall's width, |y_A| <= {0.5 * size[1]!r} m (off the edge)"
+                )
+            normal = np.asarray(candidate.normal, dtype=float)
+            if normal[0] < MIN_CANDIDATE_NORMAL_COSINE * np.linalg.norm(normal):
+                raise ConfigError(
+                    f"{where}.normal={candidate.normal!r} {named} must point out of the wall, "
+                    f"toward the robot: its x_A component must be > "
+                    f"{MIN_CANDIDATE_NORMAL_COSINE} of its length (it points into the wall or "
+                    "along it)"
                 )
         return self
 
@@ -439,8 +466,8 @@ def _check_node(node, kind, path: str, where: str) -> None:
                 continue
             if key not in fields:
                 name = f"{path}.{key}" if path else key
-                raise ConfigError(f"{_at(where, key_node)}: {name} is not a field of "
-                                  f"{kind.__name__}; known: {sorted(fields)}")
+                raise ConfigError(f"{_at(where, key_node)}: unknown field {name} (not in "
+                                  f"{kind.__name__}); known: {sorted(fields)}")
             _check_node(value_node, fields[key], f"{path}.{key}" if path else key, where)
         return
     if typing.get_origin(kind) is list:

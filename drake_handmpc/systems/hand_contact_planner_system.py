@@ -154,7 +154,7 @@ class HandContactPlannerSystem(LeafSystem):
         enabled: bool = True,
     ):
         super().__init__()
-        self._candidates = validated_candidates(candidates)
+        self._candidates = validated_candidates(candidates, require_names=True)
         self._arrays = stack_candidates(self._candidates) if self._candidates else None
         self._config = (config or ContactPlannerConfig()).validate()
         self._robot = (robot or RobotConfig()).validate()

@@ -73,7 +73,7 @@ class ReducedHand(LeafSystem):
                  arm_length: float = 0.75, contact_tolerance: float = 0.01,
                  force_time_constant: float = 0.02, period_s: float = 0.001):
         super().__init__()
-        self._candidates = validated_candidates(candidates)
+        self._candidates = validated_candidates(candidates, require_names=True)
         self._speed = require_positive("hand_speed", hand_speed)
         self._arm = require_positive("arm_length", arm_length)
         self._tolerance = require_positive("contact_tolerance", contact_tolerance)
