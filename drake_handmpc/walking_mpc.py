@@ -394,6 +394,15 @@ class WalkingMpc:
             right_xy=require_finite_array("initial_footholds.right_xy",
                                           initial_footholds.right_xy, (2,)).copy(),
         )
+        width = float(self._initial_footholds.left_xy[1] - self._initial_footholds.right_xy[1])
+        if width < self._gait.min_step_width_m - 1e-9:
+            raise ConfigError(
+                f"initial_footholds: left_xy={self._initial_footholds.left_xy.tolist()!r} and "
+                f"right_xy={self._initial_footholds.right_xy.tolist()!r} are "
+                + ("crossed (the left foot must be on the +y side of the right one)"
+                   if width <= 0.0 else "too close")
+                + f": lateral distance {width:.4g} m < gait.min_step_width_m="
+                f"{self._gait.min_step_width_m!r}")
         for index, (normal, offset) in enumerate(self._half_planes):
             for side in SIDES:
                 p = self._initial_footholds.of(side)
