@@ -214,8 +214,51 @@ def plot(document: dict, path: Path) -> None:
     plt.close(figure)
 
 
+MEMORY_WORKER = "drake_handmpc.experiments.sweep_workers:reduced_plant_push"
+MEMORY_CHECKPOINT = 10
+"""The memory benchmark reports the growth from this case to the last one."""
+
+
+def memory_benchmark(n_cases: int, duration_s: float, out_dir, progress: bool = True) -> dict:
+    """A serial sweep of ``n_cases`` reduced-plant runs (``duration_s`` simulated seconds
+    each) in this process; returns the resident memory at the start of every case.
+
+    The document: ``rss_mb`` (n_cases,) in MiB, in the order the cases ran;
+    ``rss_mb_at_checkpoint`` (case ``MEMORY_CHECKPOINT``), ``rss_mb_at_last``, their
+    difference ``growth_mb`` and ``growth_per_case_mb``.
+    """
+    n_cases = require_positive_int("--memory-cases", n_cases)
+    if n_cases <= MEMORY_CHECKPOINT:
+        raise ConfigError(f"--memory-cases {n_cases!r} must be > {MEMORY_CHECKPOINT} (the "
+                          "growth is reported from that case on)")
+    grid = [{"duration_s": float(duration_s), "force_n": 60.0, "case": index}
+            for index in range(n_cases)]
+    start = time.perf_counter()
+    results = run_sweep(grid, MEMORY_WORKER, Path(out_dir) / "memory", executor="serial",
+                        restart=True, progress=progress, sweep_name="bench-sweep-memory")
+    wall = time.perf_counter() - start
+    if results.failed:
+        raise ConfigError(f"memory case failed: {results.failed[0]['error']}")
+    ordered = sorted(results.records, key=lambda record: record["case"]["case"])
+    rss = [record["result"]["rss_mb_at_start"] for record in ordered]
+    at_checkpoint, at_last = rss[MEMORY_CHECKPOINT - 1], rss[-1]
+    return {
+        "n_cases": n_cases,
+        "duration_s": float(duration_s),
+        "worker": MEMORY_WORKER,
+        "executor": "serial",
+        "wall_s": wall,
+        "rss_mb": rss,
+        "checkpoint_case": MEMORY_CHECKPOINT,
+        "rss_mb_at_checkpoint": at_checkpoint,
+        "rss_mb_at_last": at_last,
+        "growth_mb": at_last - at_checkpoint,
+        "growth_per_case_mb": (at_last - at_checkpoint) / (n_cases - MEMORY_CHECKPOINT),
+    }
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from drake_handmpc.validation import positive_int_arg
+    from drake_handmpc.validation import positive_float_arg, positive_int_arg
 
     parser.add_argument("--out", default="out/bench_sweep", help="output folder")
     parser.add_argument("--executors", default=",".join(EXECUTORS),
@@ -226,6 +269,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="pool / local Ray size (default: all cores)")
     parser.add_argument("--ray-address", default=None, metavar="ADDR",
                         help="benchmark an existing Ray cluster instead of a local Ray")
+    parser.add_argument("--memory-cases", type=positive_int_arg, default=None, metavar="N",
+                        help="instead of the executors, measure the resident memory of a "
+                             "serial sweep of N reduced-plant runs (e.g. 100); prints it at "
+                             f"case {MEMORY_CHECKPOINT} and case N and writes memory.json")
+    parser.add_argument("--memory-duration", type=positive_float_arg, default=1.0,
+                        metavar="S", help="simulated seconds per memory case (default 1.0)")
     parser.add_argument("--no-progress", action="store_true")
 
 
@@ -238,9 +287,25 @@ def run(args: argparse.Namespace) -> int:
     if args.ray_address and "ray" not in executors:
         raise ConfigError(f"--ray-address {args.ray_address!r} is only used with --executors "
                           "including ray")
+    if args.memory_cases is not None and args.memory_cases <= MEMORY_CHECKPOINT:
+        raise ConfigError(f"--memory-cases {args.memory_cases!r} must be > "
+                          f"{MEMORY_CHECKPOINT} (the growth is reported from that case on)")
     if args.ray_address:  # an unreachable cluster is refused before anything is written
         connect_ray(args.ray_address, args.workers).close()
     out_dir = Path(args.out)
+    if args.memory_cases is not None:
+        memory = memory_benchmark(args.memory_cases, args.memory_duration, out_dir,
+                                  progress=not args.no_progress)
+        text = json.dumps(memory, indent=1) + "\n"
+        write_derived(out_dir / "memory.json", lambda path: path.write_text(text))
+        print(f"serial sweep of {memory['n_cases']} reduced-plant runs "
+              f"({memory['duration_s']:g} s simulated each, {memory['wall_s']:.0f} s wall): "
+              f"resident memory {memory['rss_mb_at_checkpoint']:.1f} MiB at case "
+              f"{MEMORY_CHECKPOINT}, {memory['rss_mb_at_last']:.1f} MiB at case "
+              f"{memory['n_cases']}: growth {memory['growth_mb']:.1f} MiB "
+              f"({memory['growth_per_case_mb']:.2f} MiB per case)")
+        print(f"-> {out_dir / 'memory.json'}")
+        return 0
     document = run_benchmark(executors, args.n_cases, args.repeats, out_dir,
                              workers=args.workers, ray_address=args.ray_address,
                              progress=not args.no_progress)

@@ -276,6 +276,35 @@ def import_pydrake(case: dict) -> dict:
     return {"pid": os.getpid()}
 
 
+def resident_memory_mb() -> float:
+    """This process's resident set size in MiB, from ``/proc/self/statm`` (Linux)."""
+    with open("/proc/self/statm", encoding="ascii") as stream:
+        resident_pages = int(stream.read().split()[1])
+    return resident_pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def reduced_plant_push(case: dict) -> dict:
+    """Worker: one run of the reduced closed loop of ``lipm-push`` (LIPM plant, Stage-1
+    MPC, hand planner, reduced hand), pushed toward the wall; what the memory benchmark
+    and its test sweep.
+
+    The case: ``duration_s`` (simulated time, s, default 1.0), ``force_n`` (the push,
+    N, default 60) starting at ``push_start_s`` (default 0.2 s) for 0.1 s. Returns
+    ``fell`` and ``rss_mb_at_start``, this process's resident memory when the case
+    started (so after the previous case was released), in MiB.
+    """
+    from drake_handmpc.config import PushConfig
+    from drake_handmpc.experiments.lipm_push import run_lipm_push
+
+    rss = resident_memory_mb()
+    duration = require_positive("duration_s", case.get("duration_s", 1.0))
+    push = PushConfig(force_n=float(case.get("force_n", 60.0)),
+                      start_s=float(case.get("push_start_s", 0.2)), duration_s=0.1,
+                      direction=[0.0, 1.0])
+    summary = run_lipm_push(push=push, duration_s=duration)["summary"]
+    return {"fell": bool(summary["fell"]), "rss_mb_at_start": rss}
+
+
 def misbehaving_worker(case: dict) -> dict:
     """Worker: echoes ``case["value"]``, or misbehaves as the case asks.
 

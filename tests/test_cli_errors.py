@@ -1,0 +1,275 @@
+"""Bad input through the command line: one stderr line, exit status 2, nothing written.
+
+Every case runs ``drake_handmpc.cli.main(argv)`` in this process (a couple go through
+a real ``python -m drake_handmpc.cli`` subprocess at the end). Each asserts:
+
+- the exit status is 2;
+- stderr holds exactly one line, ``drake-handmpc COMMAND: error: ...``, and no
+  traceback;
+- the line names the offending flag or field (or file);
+- nothing was written into ``--out`` (the folder does not exist afterwards).
+
+A case fails if the input is accepted (a run starts: it would also take far longer
+than the test), if a foreign exception escapes (a traceback, exit 1), or if the
+message names something else than what the user typed.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from drake_handmpc import cli
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+
+# YAML files the cases refer to as {tmp}/NAME.
+FILES = {
+    "syntax.yaml": "simulation: {duration_s: 1.0\nrobot: [\n",
+    "half_a_second.yaml": "simulation:\n  duration_s: half a second\n",
+    "typo.yaml": "task: stand\nsimulation:\n  time_stpe_s: 0.001\n",
+    "null_robot.yaml": "robot: null\n",
+    "list_for_float.yaml": "simulation:\n  duration_s: [0.5, 0.001]\n",
+    "two.yaml": "first: {task: stand}\nsecond: {task: walk}\n",
+    "not_a_mapping.yaml": "- 1\n- 2\n",
+    "empty.yaml": "",
+    "in_the_air.yaml": (
+        "task: stand\nwall:\n  candidates:\n"
+        "    - {name: air, position_m: [0.3, 0.0, 1.0]}\n"),
+}
+
+# (id, argv with {tmp} for the test's folder, text the error line must contain).
+# Every argv gets "--out {tmp}/out" appended unless it names --out itself.
+CASES = [
+    # lipm-walk
+    ("walk-duration-0", ["lipm-walk", "--duration", "0"], "--duration"),
+    ("walk-duration-negative", ["lipm-walk", "--duration", "-1"], "--duration"),
+    ("walk-duration-nan", ["lipm-walk", "--duration", "nan"], "--duration"),
+    ("walk-duration-words", ["lipm-walk", "--duration", "half a second"], "--duration"),
+    ("walk-push-force-negative", ["lipm-walk", "--push-force", "-5"], "--push-force"),
+    ("walk-push-start-negative", ["lipm-walk", "--push-start", "-1"], "--push-start"),
+    ("walk-push-direction-zero", ["lipm-walk", "--push-direction", "0", "0"],
+     "--push-direction"),
+    ("walk-push-direction-one", ["lipm-walk", "--push-direction", "1"], "--push-direction"),
+    ("walk-push-after-the-run", ["lipm-walk", "--push-force", "10", "--duration", "1"],
+     "--push-start"),
+    ("walk-reach-delay-negative", ["lipm-walk", "--reach-delay-steps", "-1"],
+     "--reach-delay-steps"),
+    ("walk-reach-delay-horizon", ["lipm-walk", "--reach-delay-steps", "16"],
+     "--reach-delay-steps"),
+    ("walk-wall-zero-normal", ["lipm-walk", "--wall", "0", "0", "0.1"], "--wall"),
+    ("walk-solver-label", ["lipm-walk", "--solver", "gurobi"], "--solver"),
+    ("walk-velocity-count", ["lipm-walk", "--velocity", "1"], "--velocity"),
+    # lipm-push
+    ("push-before-its-start", ["lipm-push", "--duration", "0.5"], "--push-start"),
+    ("push-past-the-end", ["lipm-push", "--push-start", "5.95"], "--push-start"),
+    ("push-mu-0", ["lipm-push", "--mu", "0"], "--mu"),
+    ("push-wall-at-the-robot", ["lipm-push", "--wall-y", "0.2"], "--wall-y"),
+    ("push-hand-speed-0", ["lipm-push", "--hand-speed", "0"], "--hand-speed"),
+    ("push-method-label", ["lipm-push", "--method", "magic"], "--method"),
+    ("push-formulation-label", ["lipm-push", "--formulation", "qp3"], "--formulation"),
+    ("push-duration-negative", ["lipm-push", "--push-duration", "-0.1"], "--push-duration"),
+    # stand / walk / reach: flags, YAML files, --set overrides
+    ("stand-duration-0", ["stand", "--duration", "0"], "--duration"),
+    ("stand-missing-file", ["stand", "--scenario", "{tmp}/missing.yaml"], "missing.yaml"),
+    ("stand-folder-as-file", ["stand", "--scenario", "{tmp}"], "is a folder"),
+    ("stand-yaml-syntax", ["stand", "--scenario", "{tmp}/syntax.yaml"], "syntax.yaml line"),
+    ("stand-yaml-words-for-float", ["stand", "--scenario", "{tmp}/half_a_second.yaml"],
+     "simulation.duration_s"),
+    ("stand-yaml-typo", ["stand", "--scenario", "{tmp}/typo.yaml"], "simulation.time_stpe_s"),
+    ("stand-yaml-null-robot", ["stand", "--scenario", "{tmp}/null_robot.yaml"], "robot"),
+    ("stand-yaml-list-for-float", ["stand", "--scenario", "{tmp}/list_for_float.yaml"],
+     "simulation.duration_s"),
+    ("stand-yaml-not-a-mapping", ["stand", "--scenario", "{tmp}/not_a_mapping.yaml"],
+     "not_a_mapping.yaml"),
+    ("stand-yaml-empty", ["stand", "--scenario", "{tmp}/empty.yaml"], "empty.yaml"),
+    ("stand-yaml-candidate-in-the-air", ["stand", "--scenario", "{tmp}/in_the_air.yaml"],
+     "wall.candidates[0].position_m"),
+    ("stand-scenario-name-not-in-file",
+     ["stand", "--scenario", "{tmp}/two.yaml", "--scenario-name", "third"], "--scenario-name"),
+    ("stand-scenario-name-not-shipped", ["stand", "--scenario-name", "nowhere"],
+     "--scenario-name"),
+    ("stand-scenario-name-empty", ["stand", "--scenario-name", ""], "--scenario-name"),
+    ("set-robot-null", ["stand", "--set", "{robot: null}"], "robot"),
+    ("set-empty", ["stand", "--set", ""], "--set"),
+    ("set-words-for-float", ["stand", "--set", "{simulation: {duration_s: half a second}}"],
+     "simulation.duration_s"),
+    ("set-list-for-float", ["stand", "--set", "{simulation: {duration_s: [0.5, 0.001]}}"],
+     "simulation.duration_s"),
+    ("set-wrong-length", ["stand", "--set", "{wall: {size_m: [1, 2]}}"], "wall.size_m"),
+    ("set-yaml-syntax", ["stand", "--set", "[1, 2"], "--set"),
+    ("set-int-for-string", ["stand", "--set", "{mpc: {solver: 3}}"], "mpc.solver"),
+    ("set-seed-negative", ["stand", "--set", "{simulation: {random_seed: -1}}"],
+     "simulation.random_seed"),
+    ("set-float-for-int", ["stand", "--set", "{simulation: {random_seed: 1.5}}"],
+     "simulation.random_seed"),
+    ("set-unknown-field", ["stand", "--set", "{simulation: {time_stpe_s: 0.001}}"],
+     "simulation.time_stpe_s"),
+    ("set-task-label", ["stand", "--set", "{task: fly}"], "task"),
+    ("set-contact-model-label", ["stand", "--set", "{simulation: {contact_model: soft}}"],
+     "simulation.contact_model"),
+    ("set-candidate-off-the-edge",
+     ["stand", "--set", "{wall: {candidates: [{name: edge, position_m: [0.0, 2.0, 1.0]}]}}"],
+     "wall.candidates[0].position_m"),
+    ("set-candidate-into-the-wall",
+     ["stand", "--set", "{wall: {candidates: [{name: inward, normal: [-1.0, 0.0, 0.0]}]}}"],
+     "wall.candidates[0].normal"),
+    ("set-candidate-names-duplicated",
+     ["stand", "--set", "{wall: {candidates: [{name: a}, {name: a}]}}"],
+     "wall.candidates[1].name"),
+    ("set-candidate-name-empty", ["stand", "--set", "{wall: {candidates: [{name: ''}]}}"],
+     "wall.candidates[0].name"),
+    ("walk-velocity-three", ["walk", "--velocity", "1", "2", "3"], "--velocity"),
+    ("walk-velocity-nan", ["walk", "--velocity", "nan"], "--velocity"),
+    ("reach-force-negative", ["reach", "--force", "-1"], "--force"),
+    ("reach-candidate-unknown", ["reach", "--candidate", "nowhere"], "--candidate"),
+    ("out-is-a-file", ["stand", "--out", "{tmp}/a_file"], "--out"),
+    ("out-under-a-file", ["stand", "--out", "{tmp}/a_file/sub"], "--out"),
+    ("out-unwritable", ["stand", "--out", "/proc/drake_handmpc_out"], "--out"),
+    # demo
+    ("demo-fps-0", ["demo", "--fps", "0"], "--fps"),
+    ("demo-fps-negative", ["demo", "--fps", "-3"], "--fps"),
+    ("demo-duration-0", ["demo", "--duration", "0"], "--duration"),
+    ("demo-wrong-task", ["demo", "--scenario-name", "stand"], "task"),
+    ("demo-set-push-negative", ["demo", "--set", "{push: {force_n: -1}}"], "push.force_n"),
+    ("demo-out-is-a-file", ["demo", "--out", "{tmp}/a_file"], "--out"),
+    # bench-mpc
+    ("bench-mpc-repeats-0", ["bench-mpc", "--repeats", "0"], "--repeats"),
+    ("bench-mpc-repeats-negative", ["bench-mpc", "--repeats", "-2"], "--repeats"),
+    ("bench-mpc-duration-0", ["bench-mpc", "--duration", "0"], "--duration"),
+    ("bench-mpc-push-after-the-run", ["bench-mpc", "--duration", "2"], "--duration"),
+    # qp-compare
+    ("qp-cases-0", ["qp-compare", "--cases", "0"], "--cases"),
+    ("qp-cases-negative", ["qp-compare", "--cases", "-400"], "--cases"),
+    ("qp-seed-negative", ["qp-compare", "--seed", "-1"], "--seed"),
+    ("qp-chunk-outer-0", ["qp-compare", "--chunk-outer", "0"], "--chunk-outer"),
+    ("qp-workers-0", ["qp-compare", "--workers", "0"], "--workers"),
+    ("qp-executor-label", ["qp-compare", "--executor", "cluster"], "--executor"),
+    # push-sweep / push-map
+    ("sweep-distance-label", ["push-sweep", "--plant", "lipm", "--distances", "7"],
+     "--distances"),
+    ("sweep-phase-one", ["push-sweep", "--plant", "lipm", "--phases", "1.0"], "--phases"),
+    ("sweep-phase-negative", ["push-sweep", "--plant", "lipm", "--phases", "-0.1"], "--phases"),
+    ("sweep-force-tol-0", ["push-sweep", "--plant", "lipm", "--force-tol", "0"], "--force-tol"),
+    ("sweep-settle-0", ["push-sweep", "--plant", "lipm", "--settle", "0"], "--settle"),
+    ("sweep-seed-negative", ["push-sweep", "--plant", "lipm", "--seed", "-1"], "--seed"),
+    ("sweep-mu-negative", ["push-sweep", "--plant", "lipm", "--mu", "-1"], "--mu"),
+    ("sweep-plant-label", ["push-sweep", "--plant", "robot"], "--plant"),
+    ("sweep-ray-unreachable",
+     ["push-sweep", "--plant", "lipm", "--ray-address", "127.0.0.1:1"], "--ray-address"),
+    ("sweep-out-is-a-file", ["push-sweep", "--plant", "lipm", "--out", "{tmp}/a_file"],
+     "--out"),
+    ("map-direction-nan", ["push-map", "--directions", "nan"], "--directions"),
+    ("map-distance-label", ["push-map", "--distances", "3"], "--distances"),
+    # bench-sweep
+    ("bench-sweep-executor-label", ["bench-sweep", "--executors", "serial,gpu"],
+     "--executors"),
+    ("bench-sweep-n-cases-0", ["bench-sweep", "--n-cases", "0"], "--n-cases"),
+    ("bench-sweep-repeats-0", ["bench-sweep", "--repeats", "0"], "--repeats"),
+    ("bench-sweep-memory-cases-few", ["bench-sweep", "--memory-cases", "5"],
+     "--memory-cases"),
+    ("bench-sweep-ray-without-ray", ["bench-sweep", "--executors", "serial", "--ray-address",
+                                     "127.0.0.1:1"], "--ray-address"),
+    ("bench-sweep-ray-unreachable", ["bench-sweep", "--ray-address", "127.0.0.1:1"],
+     "--ray-address"),
+    # bench-wbc
+    ("bench-wbc-scenario-unknown", ["bench-wbc", "--scenarios", "nowhere"], "--scenarios"),
+    ("bench-wbc-runs-0", ["bench-wbc", "--runs", "0"], "--runs"),
+    ("bench-wbc-replay-ticks-0", ["bench-wbc", "--replay-ticks", "0"], "--replay-ticks"),
+    ("bench-wbc-duration-0", ["bench-wbc", "--duration", "0"], "--duration"),
+    # the command line itself
+    ("unknown-command", ["fly"], "fly"),
+    ("unknown-flag", ["stand", "--bogus"], "--bogus"),
+]
+
+
+def _argv(template: list[str], tmp_path: Path) -> list[str]:
+    argv = [part.replace("{tmp}", str(tmp_path)) for part in template]
+    if "--out" not in argv and argv[0] != "fly":
+        argv += ["--out", str(tmp_path / "out")]
+    return argv
+
+
+@pytest.fixture
+def bad_inputs_folder(tmp_path):
+    for name, text in FILES.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "a_file").write_text("not a folder\n")
+    return tmp_path
+
+
+def test_at_least_sixty_bad_inputs_across_the_commands():
+    commands = {argv[0] for _, argv, _ in CASES}
+    assert len(CASES) >= 60
+    assert {"lipm-walk", "lipm-push", "stand", "walk", "reach", "demo", "bench-mpc",
+            "qp-compare", "push-sweep", "push-map", "bench-sweep", "bench-wbc"} <= commands
+
+
+@pytest.mark.parametrize("template, named", [case[1:] for case in CASES],
+                         ids=[case[0] for case in CASES])
+def test_bad_input_is_one_line_exit_2_and_nothing_written(template, named, bad_inputs_folder,
+                                                          capsys):
+    tmp_path = bad_inputs_folder
+    before = sorted(path.name for path in tmp_path.iterdir())
+    code = cli.main(_argv(template, tmp_path))
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert code == 2, captured.err
+    assert len(lines) == 1, captured.err
+    assert "Traceback" not in captured.err
+    assert lines[0].startswith("drake-handmpc"), lines[0]
+    assert ": error: " in lines[0], lines[0]
+    assert named in lines[0], lines[0]
+    assert not (tmp_path / "out").exists()
+    assert sorted(path.name for path in tmp_path.iterdir()) == before
+    assert (tmp_path / "a_file").read_text() == "not a folder\n"
+
+
+def test_the_error_line_names_the_command(bad_inputs_folder, capsys):
+    assert cli.main(["bench-mpc", "--repeats", "0", "--out", str(bad_inputs_folder / "o")]) == 2
+    assert capsys.readouterr().err.startswith("drake-handmpc bench-mpc: error: argument "
+                                              "--repeats: '0'")
+    assert cli.main(["lipm-push", "--duration", "0.5", "--out",
+                     str(bad_inputs_folder / "o")]) == 2
+    assert capsys.readouterr().err.startswith("drake-handmpc lipm-push: error: --push-start")
+
+
+def test_help_still_exits_0(capsys):
+    assert cli.main(["--help"]) == 0
+    assert "--debug" in capsys.readouterr().out
+
+
+def _subprocess(argv, cwd):
+    environment = dict(os.environ, PYTHONPATH=str(REPOSITORY))
+    return subprocess.run([sys.executable, "-m", "drake_handmpc.cli", *argv], cwd=cwd,
+                          env=environment, capture_output=True, text=True, timeout=300)
+
+
+def test_real_entry_point_prints_one_line_and_exits_2(bad_inputs_folder):
+    out = bad_inputs_folder / "out"
+    completed = _subprocess(["stand", "--set", "{robot: null}", "--out", str(out)],
+                            bad_inputs_folder)
+    assert completed.returncode == 2, completed.stderr
+    assert completed.stderr.splitlines() == [
+        "drake-handmpc stand: error: --set: robot must be a mapping of RobotConfig fields, "
+        "got null"]
+    assert not out.exists()
+    completed = _subprocess(["qp-compare", "--seed", "-1", "--out", str(out)], bad_inputs_folder)
+    assert completed.returncode == 2
+    assert len(completed.stderr.splitlines()) == 1 and "--seed" in completed.stderr
+    assert not out.exists()
+
+
+def test_debug_adds_the_traceback(bad_inputs_folder):
+    out = bad_inputs_folder / "out"
+    completed = _subprocess(["--debug", "stand", "--scenario",
+                             str(bad_inputs_folder / "syntax.yaml"), "--out", str(out)],
+                            bad_inputs_folder)
+    assert completed.returncode == 2
+    assert "Traceback" in completed.stderr and "ConfigError" in completed.stderr
+    assert completed.stderr.splitlines()[-1].startswith("drake-handmpc stand: error: ")
+    assert not out.exists()
