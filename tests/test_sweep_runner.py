@@ -469,3 +469,174 @@ def test_concurrent_sweep_in_the_same_folder_is_refused(tmp_path):
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running sweep holds it
         with pytest.raises(SweepError, match="another sweep is running"):
             run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
+
+
+# ----------------------------------------------------------- folders that tell the truth
+
+
+def _complete_sweep_with_outputs(folder: Path, n_cases: int = 3) -> list[str]:
+    """A finished preview sweep plus the outputs a command derives from it."""
+    results = run_sweep(workers.preview_grid(n_cases, 10), PREVIEW, folder, executor="serial",
+                        progress=False, sweep_name="old")
+    results.to_json(folder / "results.json")
+    runner.write_derived(folder / "old.csv", lambda path: path.write_text("a,b\n1,2\n"))
+    runner.write_derived(folder / "old.png", lambda path: path.write_bytes(b"\x89PNG old"))
+    return sorted(path.name for path in folder.iterdir() if not path.name.startswith("."))
+
+
+def test_killed_restart_leaves_no_output_of_the_old_sweep(tmp_path, monkeypatch):
+    """A restart killed after its first new case: the folder holds only the new, partial
+    sweep; every file of the old one (manifest, records, results.json, CSV, PNG) is in
+    previous/. Fails if any old output is left beside the new manifest."""
+    old_files = _complete_sweep_with_outputs(tmp_path)
+    assert old_files == ["manifest.json", "old.csv", "old.png", "results.json",
+                         "results.jsonl"]
+    appended = []
+    real_append = runner._ResultsLog.append
+
+    def append_then_die(self, record):
+        real_append(self, record)
+        appended.append(record["case_id"])
+        raise KeyboardInterrupt  # the process is killed here, mid-sweep
+
+    monkeypatch.setattr(runner._ResultsLog, "append", append_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(workers.preview_grid(4, 12), PREVIEW, tmp_path, executor="serial",
+                  restart=True, progress=False, sweep_name="new")
+    left = sorted(path.name for path in tmp_path.iterdir() if not path.name.startswith("."))
+    assert left == ["manifest.json", "previous", "results.jsonl"]
+    assert json.loads((tmp_path / "manifest.json").read_text())["sweep_name"] == "new"
+    assert raw_ids(tmp_path) == appended  # one new record, none of the old
+    (archive,) = (tmp_path / "previous").iterdir()
+    assert sorted(path.name for path in archive.iterdir()) == old_files
+    assert json.loads((archive / "manifest.json").read_text())["sweep_name"] == "old"
+    assert (archive / "old.png").read_bytes() == b"\x89PNG old"
+    # Reading the partial folder says so.
+    monkeypatch.undo()
+    partial = load_results(tmp_path)
+    assert not partial.complete and partial.n_cases == 4 and len(partial.records) == 1
+
+
+def test_restart_archives_outputs_kept_outside_the_folder(tmp_path):
+    chunks = tmp_path / "chunks"
+    run_sweep(workers.preview_grid(2, 10), PREVIEW, chunks, executor="serial", progress=False)
+    (tmp_path / "results.json").write_text("{}\n")
+    run_sweep(workers.preview_grid(3, 10), PREVIEW, chunks, executor="serial", progress=False,
+              restart=True, outputs=[tmp_path / "results.json"])
+    assert not (tmp_path / "results.json").exists()
+    (archive,) = (chunks / "previous").iterdir()
+    assert (archive / f"{tmp_path.name}_results.json").read_text() == "{}\n"
+
+
+@pytest.mark.parametrize("text, line", [
+    ('{"format_version": 1,\n "sweep_name": "x",\n garbage\n', 3),
+    ("[1, 2, 3]\n", 1),
+    ('{"format_version": 1}\n', 1),
+])
+def test_corrupt_manifest_refused_with_path_and_line_then_recovered_by_restart(
+        tmp_path, text, line):
+    grid = workers.preview_grid(2, 10)
+    run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
+    manifest = tmp_path / runner.MANIFEST_FILENAME
+    manifest.write_text(text)
+    for call in (lambda: run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False),
+                 lambda: load_results(tmp_path)):
+        with pytest.raises(SweepError, match=rf"{manifest}: corrupt manifest.*line {line}"):
+            call()
+    assert manifest.read_text() == text  # refused, not touched
+    results = run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False,
+                        restart=True)
+    assert results.complete and not results.failed
+    (archive,) = (tmp_path / "previous").iterdir()
+    assert (archive / runner.MANIFEST_FILENAME).read_text() == text
+
+
+def test_corrupt_results_file_refused_before_any_write_then_recovered(tmp_path):
+    grid = workers.preview_grid(3, 10)
+    run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
+    results_path = tmp_path / runner.RESULTS_FILENAME
+    lines = results_path.read_text().splitlines()
+    lines[1] = "{not json"
+    corrupt = "\n".join(lines) + "\n"
+    results_path.write_text(corrupt)
+    with pytest.raises(SweepError, match=rf"{results_path}: line 2 is not a valid record"):
+        run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
+    assert results_path.read_text() == corrupt
+    results = run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False,
+                        restart=True)
+    assert results.complete and len(raw_ids(tmp_path)) == 3
+
+
+class _UnreachableRay:
+    """Stands in for the ``ray`` module: every connection attempt fails as Ray's does."""
+
+    def __init__(self):
+        self.attempts = []
+
+    def is_initialized(self):
+        return False
+
+    def init(self, address=None, **options):
+        self.attempts.append(address)
+        raise ConnectionError(f"Could not find any running Ray instance at {address}")
+
+    def shutdown(self):
+        pass
+
+
+def test_unreachable_ray_address_refused_before_anything_is_written(tmp_path, monkeypatch):
+    fake = _UnreachableRay()
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    out = tmp_path / "never"
+    with pytest.raises(ExecutorUnavailableError,
+                       match=r"--ray-address '10\.0\.0\.1:6379': cannot reach"):
+        run_sweep(workers.preview_grid(2, 10), PREVIEW, out, executor="ray",
+                  ray_address="10.0.0.1:6379", progress=False)
+    assert fake.attempts == ["10.0.0.1:6379"]
+    assert not out.exists()
+    # An existing sweep folder is left exactly as it was.
+    run_sweep(workers.preview_grid(2, 10), PREVIEW, out, executor="serial", progress=False)
+    before = {path.name: path.read_bytes() for path in out.iterdir() if path.is_file()}
+    with pytest.raises(ExecutorUnavailableError):
+        run_sweep(workers.preview_grid(2, 10), PREVIEW, out, executor="ray",
+                  ray_address="10.0.0.1:6379", progress=False, restart=True)
+    assert {path.name: path.read_bytes() for path in out.iterdir() if path.is_file()} == before
+    assert not (out / "previous").exists()
+
+
+def test_unreachable_ray_through_the_command_line(tmp_path, monkeypatch, capsys):
+    from drake_handmpc import cli
+
+    monkeypatch.setitem(sys.modules, "ray", _UnreachableRay())
+    out = tmp_path / "out"
+    code = cli.main(["push-sweep", "--plant", "lipm", "--ray-address", "10.0.0.1:6379",
+                     "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err.splitlines()
+    assert code == 2 and len(err) == 1 and "--ray-address" in err[0] and "cannot reach" in err[0]
+    assert not out.exists()
+
+
+def test_derived_outputs_are_atomic_and_wait_for_the_lock(tmp_path):
+    import fcntl
+
+    target = tmp_path / "results.json"
+    target.write_text("old\n")
+
+    def fails_half_way(path):
+        path.write_text("half")
+        raise OSError("disk full")
+
+    with pytest.raises(OSError, match="disk full"):
+        runner.write_derived(target, fails_half_way)
+    assert target.read_text() == "old\n"  # the old file, whole
+    assert sorted(path.name for path in tmp_path.iterdir()) == [".sweep.lock", "results.json"]
+    lock = os.open(tmp_path / runner.LOCK_FILENAME, os.O_WRONLY | os.O_CREAT)
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a sweep is running here
+        with pytest.raises(SweepError, match="another sweep is running"):
+            runner.write_derived(target, lambda path: path.write_text("new\n"))
+        assert target.read_text() == "old\n"
+    finally:
+        os.close(lock)
+    runner.write_derived(target, lambda path: path.write_text("new\n"))
+    assert target.read_text() == "new\n"

@@ -1,4 +1,5 @@
-"""validation.contiguous_index: a slice exactly when it selects the same elements."""
+"""Validation: contiguous_index, the flag converters, and the API refusing bad input
+(ConfigError naming the field)."""
 
 import numpy as np
 import pytest
@@ -19,3 +20,168 @@ def test_other_indices_stay_arrays(index):
     converted = contiguous_index(np.array(index, dtype=int))
     assert isinstance(converted, np.ndarray)
     np.testing.assert_array_equal(converted, index)
+
+
+# ------------------------------------------------- the API refuses bad input, naming the field
+
+
+def _wall_candidate(**fields):
+    from drake_handmpc.scenario import CandidateConfig, WallConfig
+
+    return WallConfig(candidates=[CandidateConfig(name="c", **fields)])
+
+
+def _crossed_mpc():
+    from drake_handmpc.walking_mpc import Footholds, WalkingMpc
+
+    return WalkingMpc(initial_footholds=Footholds(np.array([0.0, -0.1]), np.array([0.0, 0.1])))
+
+
+def _narrow_mpc():
+    from drake_handmpc.walking_mpc import Footholds, WalkingMpc
+
+    return WalkingMpc(initial_footholds=Footholds(np.array([0.0, 0.04]), np.array([0.0, -0.04])))
+
+
+def _candidates(*names):
+    from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+
+    rotation = rotation_from_normal((0.0, -1.0, 0.0))
+    return [ContactCandidate((0.3 * i, 0.75, 1.1), rotation, 1.0, 300.0, name)
+            for i, name in enumerate(names)]
+
+
+def _validated(candidates, **options):
+    from drake_handmpc.contacts import validated_candidates
+
+    return validated_candidates(candidates, **options)
+
+
+def _stacked(candidates):
+    from drake_handmpc.contacts import stack_candidates
+
+    return stack_candidates(candidates)
+
+
+def _planner_system(candidates):
+    from drake_handmpc.systems.hand_contact_planner_system import HandContactPlannerSystem
+
+    return HandContactPlannerSystem(candidates)
+
+
+def _load(tmp_path, text, name=None):
+    from drake_handmpc.scenario import load_scenario
+
+    path = tmp_path / "scenario.yaml"
+    path.write_text(text)
+    return load_scenario(path, name)
+
+
+API_CASES = [
+    # contact candidates: names
+    ("duplicate-names", lambda tmp: _validated(_candidates("a", "b", "a")),
+     r"candidates\[2\]\.name='a'"),
+    ("duplicate-names-stacked", lambda tmp: _stacked(_candidates("a", "a")),
+     r"candidates\[1\]\.name"),
+    ("empty-name-where-names-identify", lambda tmp: _validated(_candidates("a", ""),
+                                                               require_names=True),
+     r"candidates\[1\]\.name=''"),
+    ("blank-name", lambda tmp: _validated(_candidates(" a")), r"candidates\[0\]\.name=' a'"),
+    ("empty-name-planner-system", lambda tmp: _planner_system(_candidates("")),
+     r"candidates\[0\]\.name=''"),
+    ("not-a-candidate", lambda tmp: _validated([*_candidates("a"), "b"]), r"candidates\[1\]"),
+    # wall candidates: on their surface, normal toward the robot
+    ("candidate-in-the-air", lambda tmp: _wall_candidate(position_m=[0.3, 0.0, 1.0]).validate(),
+     r"wall\.candidates\[0\]\.position_m=.*'c'.*x_A"),
+    ("candidate-inside-the-wall",
+     lambda tmp: _wall_candidate(position_m=[-0.05, 0.0, 1.0]).validate(),
+     r"wall\.candidates\[0\]\.position_m"),
+    ("candidate-off-the-edge", lambda tmp: _wall_candidate(position_m=[0.0, 1.6, 1.0]).validate(),
+     r"wall\.candidates\[0\]\.position_m=.*y_A"),
+    ("candidate-above-the-wall",
+     lambda tmp: _wall_candidate(position_m=[0.0, 0.0, 2.5]).validate(),
+     r"wall\.candidates\[0\]\.position_m"),
+    ("normal-into-the-wall", lambda tmp: _wall_candidate(normal=[-1.0, 0.0, 0.0]).validate(),
+     r"wall\.candidates\[0\]\.normal"),
+    ("normal-along-the-wall", lambda tmp: _wall_candidate(normal=[0.0, 1.0, 0.0]).validate(),
+     r"wall\.candidates\[0\]\.normal"),
+    # walking MPC: the initial feet
+    ("crossed-feet", lambda tmp: _crossed_mpc(), r"initial_footholds.*crossed"),
+    ("feet-too-close", lambda tmp: _narrow_mpc(), r"initial_footholds.*min_step_width_m"),
+    # scenario files
+    ("missing-file", lambda tmp: _load_missing(tmp), r"missing\.yaml"),
+    ("folder-as-file", lambda tmp: _load_folder(tmp), r"is a folder"),
+    ("yaml-syntax", lambda tmp: _load(tmp, "a: [1,\nb: 2\n"), r"scenario\.yaml line \d"),
+    ("yaml-wrong-type", lambda tmp: _load(tmp, "robot:\n  mass_kg: heavy\n"),
+     r"scenario\.yaml line 2: robot\.mass_kg must be a number, got 'heavy'"),
+    ("yaml-null", lambda tmp: _load(tmp, "gait: null\n"), r"gait must be a mapping"),
+    ("yaml-unknown-child", lambda tmp: _load(tmp, "one: {task: stand}\n", "two"),
+     r"'two' is not in"),
+    # push windows
+    ("push-after-the-run", lambda tmp: _push_window(1.7, 0.1, 0.5), r"--push-start 1\.7"),
+]
+
+
+def _load_missing(tmp_path):
+    from drake_handmpc.scenario import load_scenario
+
+    return load_scenario(tmp_path / "missing.yaml")
+
+
+def _load_folder(tmp_path):
+    from drake_handmpc.scenario import load_scenario
+
+    return load_scenario(tmp_path)
+
+
+def _push_window(start, duration, run):
+    from drake_handmpc.validation import check_push_window
+
+    check_push_window(100.0, start, duration, run)
+
+
+@pytest.mark.parametrize("call, field", [case[1:] for case in API_CASES],
+                         ids=[case[0] for case in API_CASES])
+def test_api_refuses_bad_input_naming_the_field(call, field, tmp_path):
+    from drake_handmpc.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=field):
+        call(tmp_path)
+
+
+def test_the_checks_accept_what_is_valid(tmp_path):
+    """The other side of the refusals: the shipped walls, unnamed candidates in the
+    math API, a push inside its run, a writable folder."""
+    from drake_handmpc.scenario import list_scenarios, load_scenario
+    from drake_handmpc.validation import check_push_window, require_output_dir
+
+    for name in list_scenarios():
+        assert load_scenario(scenario_name=name).name
+    assert len(_stacked(_candidates("", ""))) == 2  # labels are optional for the math
+    check_push_window(100.0, 1.7, 0.1, 1.8)
+    check_push_window(0.0, 5.0, 0.1, 1.0)  # no push: nothing to happen
+    assert require_output_dir("--out", tmp_path / "new" / "sub") == tmp_path / "new" / "sub"
+    assert not (tmp_path / "new").exists()  # checked, not created
+
+
+@pytest.mark.parametrize("converter, text, ok", [
+    ("positive_int_arg", "3", 3), ("positive_int_arg", "0", None),
+    ("positive_int_arg", "1.5", None), ("nonnegative_int_arg", "0", 0),
+    ("nonnegative_int_arg", "-1", None), ("positive_float_arg", "0.5", 0.5),
+    ("positive_float_arg", "0", None), ("positive_float_arg", "inf", None),
+    ("nonnegative_float_arg", "0", 0.0), ("nonnegative_float_arg", "-0.1", None),
+    ("finite_float_arg", "-2", -2.0), ("finite_float_arg", "nan", None),
+    ("seed_arg", "0", 0), ("seed_arg", "-1", None), ("seed_arg", str(2**32), None),
+    ("unit_interval_arg", "0.99", 0.99), ("unit_interval_arg", "1", None),
+])
+def test_flag_converters(converter, text, ok):
+    import argparse
+
+    from drake_handmpc import validation
+
+    function = getattr(validation, converter)
+    if ok is None:
+        with pytest.raises(argparse.ArgumentTypeError, match=repr(text)):
+            function(text)
+    else:
+        assert function(text) == ok
