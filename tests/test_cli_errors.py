@@ -73,6 +73,8 @@ CASES = [
     ("push-method-label", ["lipm-push", "--method", "magic"], "--method"),
     ("push-formulation-label", ["lipm-push", "--formulation", "qp3"], "--formulation"),
     ("push-duration-negative", ["lipm-push", "--push-duration", "-0.1"], "--push-duration"),
+    ("push-hand-speed-without-hand", ["lipm-push", "--no-hand", "--hand-speed", "2"],
+     "--hand-speed"),
     # stand / walk / reach: flags, YAML files, --set overrides
     ("stand-duration-0", ["stand", "--duration", "0"], "--duration"),
     ("stand-missing-file", ["stand", "--scenario", "{tmp}/missing.yaml"], "missing.yaml"),
@@ -137,6 +139,9 @@ CASES = [
     ("demo-wrong-task", ["demo", "--scenario-name", "stand"], "task"),
     ("demo-set-push-negative", ["demo", "--set", "{push: {force_n: -1}}"], "push.force_n"),
     ("demo-out-is-a-file", ["demo", "--out", "{tmp}/a_file"], "--out"),
+    ("demo-fps-without-animation", ["demo", "--fps", "5", "--no-animation"], "--fps"),
+    ("demo-scenario-name-not-shipped", ["demo", "--scenario-name", "nowhere"],
+     "--scenario-name"),
     # bench-mpc
     ("bench-mpc-repeats-0", ["bench-mpc", "--repeats", "0"], "--repeats"),
     ("bench-mpc-repeats-negative", ["bench-mpc", "--repeats", "-2"], "--repeats"),
@@ -149,6 +154,9 @@ CASES = [
     ("qp-chunk-outer-0", ["qp-compare", "--chunk-outer", "0"], "--chunk-outer"),
     ("qp-workers-0", ["qp-compare", "--workers", "0"], "--workers"),
     ("qp-executor-label", ["qp-compare", "--executor", "cluster"], "--executor"),
+    ("qp-workers-with-serial", ["qp-compare", "--executor", "serial", "--workers", "2"],
+     "--workers"),
+    ("qp-retry-with-restart", ["qp-compare", "--restart", "--retry-failed"], "--retry-failed"),
     # push-sweep / push-map
     ("sweep-distance-label", ["push-sweep", "--plant", "lipm", "--distances", "7"],
      "--distances"),

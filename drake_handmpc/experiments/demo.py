@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+DEFAULT_FPS = 12.0
+"""Frame rate of demo.gif, frames per second."""
 STANCE_HEIGHT_M = 0.005
 """A sole lower than this above the ground counts as a stance foot, in meters."""
 
@@ -42,8 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="inline YAML merged last, e.g. '{push: {force_n: 120}}'")
     parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's)")
-    parser.add_argument("--fps", type=positive_float_arg, default=12.0,
-                        help="animation frame rate, frames per second (> 0)")
+    parser.add_argument("--fps", type=positive_float_arg, default=None,
+                        help="animation frame rate, frames per second (> 0, default 12)")
     parser.add_argument("--no-animation", action="store_true", help="skip demo.gif")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
 
@@ -214,8 +216,17 @@ def run(args) -> int:
     import time
 
     from drake_handmpc.closed_loop import run_closed_loop
+    from drake_handmpc.errors import ConfigError
     from drake_handmpc.experiments import humanoid_runs
+    from drake_handmpc.scenario import check_scenario_arguments
+    from drake_handmpc.validation import require_output_dir
 
+    if args.no_animation and args.fps is not None:
+        raise ConfigError(f"--fps {args.fps!r} has no effect with --no-animation")
+    args.fps = DEFAULT_FPS if args.fps is None else args.fps
+    check_scenario_arguments(args.scenario, args.scenario_name, args.overrides)
+    require_output_dir("--out", args.out or Path("out") / ("demo_no_hand" if args.no_hand
+                                                           else "demo"))
     start = time.perf_counter()
     scenario = make_scenario(scenario_file=args.scenario, scenario_name=args.scenario_name,
                              overrides=args.overrides, no_hand=args.no_hand,

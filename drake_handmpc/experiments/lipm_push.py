@@ -441,6 +441,8 @@ def check_arguments(args) -> None:
     from drake_handmpc.validation import check_push_window
 
     check_push_window(args.push_force, args.push_start, args.push_duration, args.duration)
+    if args.no_hand and args.hand_speed is not None:
+        raise ConfigError(f"--hand-speed {args.hand_speed!r} has no effect with --no-hand")
     clearance = WallSetup().foot_clearance_m
     if args.wall_y <= clearance:
         raise ConfigError(f"--wall-y {args.wall_y!r} m must be > the foot clearance "

@@ -1284,6 +1284,12 @@ def sweep_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
     workers = args.workers
     if workers is not None:
         workers = require_positive_int("--workers", workers)
+        if executor == "serial":
+            raise ConfigError(f"--workers {workers!r} is not used by --executor serial (one "
+                              "case at a time); drop it or use --executor process")
+    if args.restart and args.retry_failed:
+        raise ConfigError("--retry-failed has nothing to retry with --restart (every case "
+                          "runs again); use one of them")
     return {
         "executor": executor,
         "workers": workers,
