@@ -63,6 +63,7 @@ from drake_handmpc.experiments.runner import (
     sweep_kwargs_from_args,
     write_derived,
 )
+from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_positive, require_positive_int
 
@@ -103,6 +104,10 @@ class SweepSettings:
         require_positive("kappa", self.kappa)
         require_positive("slack_bound", self.slack_bound)
         require_positive("acceleration_bound", self.acceleration_bound)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not (
+                0 <= self.seed < 2**32):
+            # numpy's default_rng([seed, j]) refuses a negative seed, inside every worker
+            raise ConfigError(f"seed={self.seed!r} must be an integer in [0, 2^32)")
         return self
 
     @property
