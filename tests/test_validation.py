@@ -185,3 +185,13 @@ def test_flag_converters(converter, text, ok):
             function(text)
     else:
         assert function(text) == ok
+
+
+def test_qp_compare_settings_refuse_a_seed_numpy_would_refuse_in_every_worker():
+    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.experiments.qp_compare import SweepSettings
+
+    with pytest.raises(ConfigError, match="seed=-1"):
+        SweepSettings(outer_samples=1, seed=-1).validate()
+    with pytest.raises(ValueError):  # what the workers would have hit
+        np.random.default_rng([-1, 0])

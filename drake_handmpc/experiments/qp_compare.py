@@ -56,6 +56,7 @@ from drake_handmpc.contact_force import (
     solve_qp2_force_space,
     vertical_force_bounds,
 )
+from drake_handmpc.errors import ConfigError
 from drake_handmpc.experiments.runner import (
     add_executor_arguments,
     run_sweep_cli,
@@ -63,7 +64,6 @@ from drake_handmpc.experiments.runner import (
     sweep_kwargs_from_args,
     write_derived,
 )
-from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_positive, require_positive_int
 
