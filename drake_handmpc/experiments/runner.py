@@ -36,8 +36,22 @@ Resuming
     unless ``retry_failed=True``; the retried record is appended and the
     latest record of a case wins. A changed grid, scenario, worker or package
     version is refused with :class:`SweepMismatchError` unless
-    ``restart=True``, which moves the old manifest and results into
-    ``previous/<UTC time>/``.
+    ``restart=True``, which moves every output of the old sweep (manifest,
+    results, and the results.json, CSV and PNG a command derived from them)
+    into ``previous/<UTC time>/``. A corrupt manifest or results file is
+    refused with its path and line; ``restart=True`` archives it too. A Ray
+    cluster that cannot be reached is refused before the folder is touched.
+
+Derived outputs
+    Commands write what they derive from the records through
+    :func:`write_derived`: a temporary file renamed over the old one, while
+    holding the folder's lock, so no half-written or stale-beside-new file
+    is ever seen.
+
+Memory
+    A case's worker builds Drake diagrams and returns plain data; the Python
+    systems it built are released when it returns
+    (:mod:`drake_handmpc.lifetime`), so a long serial sweep keeps a flat memory.
 
 Signals
     The first SIGINT or SIGTERM stops submitting, lets the cases in flight
