@@ -158,18 +158,26 @@ class WallConfig:
                     f"{where}.position_m={candidate.position_m!r} {named}: "
                     f"height must lie in (0, {size[2]}] m (on the wall)"
                 )
-            if abs(p_A[0]) > CANDIDATE_SURFACE_TOLERANCE_M:
+            # A candidate with its own patch may stand proud of the wall as long as the
+            # patch box (its outer face through the point) still reaches back into it.
+            normal = np.asarray(candidate.normal, dtype=float)
+            proud = (PATCH_SIZE_M[0] * normal[0] / np.linalg.norm(normal)
+                     - CANDIDATE_SURFACE_TOLERANCE_M
+                     if candidate_needs_patch(self, candidate) else CANDIDATE_SURFACE_TOLERANCE_M)
+            if not -CANDIDATE_SURFACE_TOLERANCE_M <= p_A[0] <= max(proud,
+                                                                   CANDIDATE_SURFACE_TOLERANCE_M):
                 raise ConfigError(
                     f"{where}.position_m={candidate.position_m!r} {named}: x_A={p_A[0]!r} m "
-                    f"must be within {CANDIDATE_SURFACE_TOLERANCE_M} m of the wall surface x_A = 0 "
-                    "(a candidate off the surface is a point in the air or inside the wall)"
+                    f"must lie in [-{CANDIDATE_SURFACE_TOLERANCE_M}, "
+                    f"{max(proud, CANDIDATE_SURFACE_TOLERANCE_M):.3g}] m "
+                    "of the wall surface x_A = 0 (off the surface: a point in the air or "
+                    "inside the wall)"
                 )
             if abs(p_A[1]) > 0.5 * size[1]:
                 raise ConfigError(
                     f"{where}.position_m={candidate.position_m!r} {named}: y_A={p_A[1]!r} m "
                     f"must lie within the wall's width, |y_A| <= {0.5 * size[1]!r} m (off the edge)"
                 )
-            normal = np.asarray(candidate.normal, dtype=float)
             if normal[0] < MIN_CANDIDATE_NORMAL_COSINE * np.linalg.norm(normal):
                 raise ConfigError(
                     f"{where}.normal={candidate.normal!r} {named} must point out of the wall, "

@@ -96,6 +96,9 @@ API_CASES = [
     ("candidate-inside-the-wall",
      lambda tmp: _wall_candidate(position_m=[-0.05, 0.0, 1.0]).validate(),
      r"wall\.candidates\[0\]\.position_m"),
+    ("patch-candidate-floating",
+     lambda tmp: _wall_candidate(position_m=[0.25, 0.0, 1.0], surface_mu=0.5).validate(),
+     r"wall\.candidates\[0\]\.position_m=.*x_A"),
     ("candidate-off-the-edge", lambda tmp: _wall_candidate(position_m=[0.0, 1.6, 1.0]).validate(),
      r"wall\.candidates\[0\]\.position_m=.*y_A"),
     ("candidate-above-the-wall",
@@ -157,6 +160,9 @@ def test_the_checks_accept_what_is_valid(tmp_path):
 
     for name in list_scenarios():
         assert load_scenario(scenario_name=name).name
+    # A candidate on its own rotated patch may stand proud of the wall (the patch box
+    # reaches back into it).
+    _wall_candidate(position_m=[0.05, 0.0, 1.0], normal=[0.866, 0.5, 0.0]).validate()
     assert len(_stacked(_candidates("", ""))) == 2  # labels are optional for the math
     check_push_window(100.0, 1.7, 0.1, 1.8)
     check_push_window(0.0, 5.0, 0.1, 1.0)  # no push: nothing to happen
