@@ -177,7 +177,7 @@ def test_footstep_plan_output_follows_the_gait_clock():
 # ---------------------------------------------------------------------- CLI
 def test_lipm_walk_cli_writes_its_outputs(tmp_path, capsys):
     out = tmp_path / "walk"
-    code = main(["lipm-walk", "--duration", "2.5", "--push-force", "50",
+    code = main(["lipm-walk", "--duration", "2.5", "--push-force", "50", "--push-start", "1.5",
                  "--push-direction", "1", "0", "--wall", "-1", "0", "-0.3", "--out", str(out)])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())

@@ -295,7 +295,11 @@ def test_killed_sweep_resumes_to_the_same_results(executor, signal_number, previ
     results_path = tmp_path / runner.RESULTS_FILENAME
     # Files, not pipes: after a SIGKILL the orphaned pool workers would hold a pipe open.
     with open(tmp_path / "stderr.txt", "w") as stderr_file:
-        process = subprocess.Popen(_demo_command(tmp_path) + ["--executor", executor],
+        command = _demo_command(tmp_path) + ["--executor", executor]
+        if executor == "serial":  # --workers is refused there: serial runs one case at a time
+            index = command.index("--workers")
+            del command[index:index + 2]
+        process = subprocess.Popen(command,
                                    stdout=subprocess.DEVNULL, stderr=stderr_file)
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline and process.poll() is None:
@@ -379,11 +383,18 @@ def test_cli_flags_map_to_run_sweep_arguments():
         "retry_failed": False, "progress": True,
     }
     args = parser.parse_args(["--ray-address", "auto", "--workers", "8", "--restart",
-                              "--retry-failed", "--no-progress"])
+                              "--no-progress"])
     assert runner.sweep_kwargs_from_args(args) == {
         "executor": "ray", "workers": 8, "ray_address": "auto", "restart": True,
-        "retry_failed": True, "progress": False,
+        "retry_failed": False, "progress": False,
     }
+    retry = parser.parse_args(["--retry-failed"])
+    assert runner.sweep_kwargs_from_args(retry)["retry_failed"] is True
+    with pytest.raises(ConfigError, match="--retry-failed"):  # nothing to retry
+        runner.sweep_kwargs_from_args(parser.parse_args(["--restart", "--retry-failed"]))
+    with pytest.raises(ConfigError, match="--workers 2 is not used by --executor serial"):
+        runner.sweep_kwargs_from_args(parser.parse_args(["--executor", "serial",
+                                                         "--workers", "2"]))
     with pytest.raises(SystemExit):  # argparse refuses it, naming the flag
         parser.parse_args(["--workers", "0"])
     args.workers = 0  # a namespace built by hand is checked too

@@ -36,6 +36,10 @@ def solve_inputs_of(plan: WalkingPlan) -> dict:
     }
 
 
+DEFAULT_PUSH_FORCE_N = 100.0
+"""The default forward push of the benchmark, N (at 2.7 s for 0.1 s)."""
+
+
 def benchmark(duration_s: float = 10.0, repeats: int = 5, push_force_n: float = 100.0,
               progress: bool = False) -> dict:
     """Times both back ends on the QP sequence of one closed loop.
@@ -104,14 +108,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="closed-loop time, s")
     parser.add_argument("--repeats", type=positive_int_arg, default=5,
                         help="times each back end re-solves the whole sequence (>= 1)")
-    parser.add_argument("--push-force", type=nonnegative_float_arg, default=100.0,
-                        help="forward push at 2.7 s for 0.1 s, N (0: none)")
+    parser.add_argument("--push-force", type=nonnegative_float_arg, default=None,
+                        help="forward push at 2.7 s for 0.1 s, N (0: none; default 100 N "
+                             "when --duration reaches past the push, else none)")
     parser.add_argument("--out", type=Path, default=Path("out/bench_mpc"))
 
 
 def run(args) -> int:
     from drake_handmpc.validation import check_push_window
 
+    if args.push_force is None:  # the default push, when the run reaches its end
+        args.push_force = DEFAULT_PUSH_FORCE_N if args.duration >= 2.8 else 0.0
     check_push_window(args.push_force, 2.7, 0.1, args.duration,
                       names=("the push at", "its", "--duration"))
     results = benchmark(duration_s=args.duration, repeats=args.repeats,
