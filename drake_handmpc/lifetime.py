@@ -5,7 +5,7 @@ or cache entries call its own bound methods: the C++ side holds those callbacks
 where Python's garbage collector cannot see them. Such a system keeps its
 attributes alive, and through the ports it stores (each port keeps its system
 alive in the other direction) the whole Diagram with it. On the reduced plant
-that is about 8 MB per simulation, which a serial sweep piles up case after case.
+that is about 7.5 MiB per simulation, which a serial sweep piles up case after case.
 
 Emptying the instance dictionaries of those systems breaks every cycle that runs
 through Python: the Diagram, its contexts and logs are then freed by the next
