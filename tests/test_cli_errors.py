@@ -146,7 +146,8 @@ CASES = [
     ("bench-mpc-repeats-0", ["bench-mpc", "--repeats", "0"], "--repeats"),
     ("bench-mpc-repeats-negative", ["bench-mpc", "--repeats", "-2"], "--repeats"),
     ("bench-mpc-duration-0", ["bench-mpc", "--duration", "0"], "--duration"),
-    ("bench-mpc-push-after-the-run", ["bench-mpc", "--duration", "2"], "--duration"),
+    ("bench-mpc-push-after-the-run", ["bench-mpc", "--duration", "2", "--push-force", "50"],
+     "--duration"),
     # qp-compare
     ("qp-cases-0", ["qp-compare", "--cases", "0"], "--cases"),
     ("qp-cases-negative", ["qp-compare", "--cases", "-400"], "--cases"),
