@@ -104,6 +104,12 @@ class CandidateConfig:
         return self
 
 
+CANDIDATE_SURFACE_TOLERANCE_M = 0.01
+"""A wall candidate's x_A (its distance from the wall surface) may be at most this, m."""
+MIN_CANDIDATE_NORMAL_COSINE = 0.1
+"""A candidate's normal must make less than ~84 deg with the wall's outward normal."""
+
+
 @dataclass
 class WallConfig:
     """A vertical box welded to the world, and the contact candidates on it."""
@@ -145,10 +151,39 @@ class WallConfig:
                     f"< 2 x {prefix}.friction_mu={self.friction_mu!r} (the hand carries the "
                     "wall's friction; a patch cannot make the combined coefficient larger)")
             p_A = np.asarray(candidate.position_m, dtype=float)
+            where = f"{prefix}.candidates[{index}]"
+            named = f"(candidate {candidate.name!r})"
             if not 0.0 < p_A[2] <= size[2]:
                 raise ConfigError(
-                    f"{prefix}.candidates[{index}].position_m={candidate.position_m!r}: "
+                    f"{where}.position_m={candidate.position_m!r} {named}: "
                     f"height must lie in (0, {size[2]}] m (on the wall)"
+                )
+            # A candidate with its own patch may stand proud of the wall as long as the
+            # patch box (its outer face through the point) still reaches back into it.
+            normal = np.asarray(candidate.normal, dtype=float)
+            proud = (PATCH_SIZE_M[0] * normal[0] / np.linalg.norm(normal)
+                     - CANDIDATE_SURFACE_TOLERANCE_M
+                     if candidate_needs_patch(self, candidate) else CANDIDATE_SURFACE_TOLERANCE_M)
+            if not -CANDIDATE_SURFACE_TOLERANCE_M <= p_A[0] <= max(proud,
+                                                                   CANDIDATE_SURFACE_TOLERANCE_M):
+                raise ConfigError(
+                    f"{where}.position_m={candidate.position_m!r} {named}: x_A={p_A[0]!r} m "
+                    f"must lie in [-{CANDIDATE_SURFACE_TOLERANCE_M}, "
+                    f"{max(proud, CANDIDATE_SURFACE_TOLERANCE_M):.3g}] m "
+                    "of the wall surface x_A = 0 (off the surface: a point in the air or "
+                    "inside the wall)"
+                )
+            if abs(p_A[1]) > 0.5 * size[1]:
+                raise ConfigError(
+                    f"{where}.position_m={candidate.position_m!r} {named}: y_A={p_A[1]!r} m "
+                    f"must lie within the wall's width, |y_A| <= {0.5 * size[1]!r} m (off the edge)"
+                )
+            if normal[0] < MIN_CANDIDATE_NORMAL_COSINE * np.linalg.norm(normal):
+                raise ConfigError(
+                    f"{where}.normal={candidate.normal!r} {named} must point out of the wall, "
+                    f"toward the robot: its x_A component must be > "
+                    f"{MIN_CANDIDATE_NORMAL_COSINE} of its length (it points into the wall or "
+                    "along it)"
                 )
         return self
 
@@ -381,6 +416,166 @@ def list_scenarios() -> dict[str, Path]:
     return registry
 
 
+_YAML_TAG = "tag:yaml.org,2002:"
+
+
+def _node_kind(node) -> str:
+    """What a YAML node holds, in words, for an error message."""
+    import yaml
+
+    if isinstance(node, yaml.MappingNode):
+        return "a mapping"
+    if isinstance(node, yaml.SequenceNode):
+        return "a list"
+    if node.tag == _YAML_TAG + "null":
+        return "null"
+    return repr(node.value)
+
+
+def _type_name(kind) -> str:
+    if dataclasses.is_dataclass(kind):
+        return f"a mapping of {kind.__name__} fields"
+    if typing.get_origin(kind) is list:
+        return f"a list of {_type_name(typing.get_args(kind)[0])}s"
+    return {float: "number", int: "integer", bool: "boolean (true or false)",
+            str: "string"}.get(kind, getattr(kind, "__name__", str(kind)))
+
+
+def _at(where: str, node) -> str:
+    """``where`` with the node's line, unless ``where`` is a flag (one line of text)."""
+    if where.startswith("--") or node is None:
+        return where
+    return f"{where} line {node.start_mark.line + 1}"
+
+
+def _check_node(node, kind, path: str, where: str) -> None:
+    """Raises ConfigError unless the YAML ``node`` can load as the field type ``kind``.
+
+    ``path`` is the dotted field path, ``where`` the source (a file, or a flag) for
+    the message; the node's line is added when the source is a file.
+    """
+    import yaml
+
+    def refuse(expected: str):
+        raise ConfigError(f"{_at(where, node)}: {path or 'the scenario'} must be {expected}, "
+                          f"got {_node_kind(node)}")
+
+    if dataclasses.is_dataclass(kind):
+        if not isinstance(node, yaml.MappingNode):
+            refuse(_type_name(kind))
+        fields = {item.name: item.type for item in dataclasses.fields(kind)}
+        for key_node, value_node in node.value:
+            key = key_node.value
+            if key == "<<":  # a YAML merge key: its mapping(s) hold fields of this schema
+                merged = value_node.value if isinstance(value_node, yaml.SequenceNode) \
+                    else [value_node]
+                for item in merged:
+                    _check_node(item, kind, path, where)
+                continue
+            if key not in fields:
+                name = f"{path}.{key}" if path else key
+                raise ConfigError(f"{_at(where, key_node)}: unknown field {name} (not in "
+                                  f"{kind.__name__}); known: {sorted(fields)}")
+            _check_node(value_node, fields[key], f"{path}.{key}" if path else key, where)
+        return
+    if typing.get_origin(kind) is list:
+        if not isinstance(node, yaml.SequenceNode):
+            refuse(_type_name(kind))
+        (item_kind,) = typing.get_args(kind)
+        for index, item in enumerate(node.value):
+            _check_node(item, item_kind, f"{path}[{index}]", where)
+        return
+    if not isinstance(node, yaml.ScalarNode) or node.tag == _YAML_TAG + "null":
+        refuse(f"a {_type_name(kind)}")
+    tag = node.tag[len(_YAML_TAG):] if node.tag.startswith(_YAML_TAG) else node.tag
+    if kind is bool:
+        if tag != "bool":
+            refuse(f"a {_type_name(kind)}")
+    elif kind is int:
+        if tag != "int":
+            refuse(f"an {_type_name(kind)}")
+    elif kind is str:
+        if tag != "str":
+            refuse(f"a {_type_name(kind)} (quote it)")
+    elif kind is float and tag not in ("int", "float"):
+        try:  # PyYAML reads 1e-3 as a string; Drake's loader reads it as a number
+            float(node.value)
+        except ValueError:
+            refuse(f"a {_type_name(kind)}")
+        if tag != "str":
+            refuse(f"a {_type_name(kind)}")
+
+
+def _compose_yaml(text: str, where: str):
+    """The YAML node tree of ``text``; a syntax error becomes a ConfigError naming
+    ``where`` and the line."""
+    import yaml
+
+    try:
+        return yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        line = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(error, "problem", None) or str(error)
+        raise ConfigError(f"{where}{line}: invalid YAML: {problem}") from None
+
+
+def _read_scenario_file(filename) -> str:
+    """The text of a scenario file; a missing file, a folder or an OS error becomes a
+    ConfigError naming the file."""
+    path = Path(filename)
+    if not path.exists():
+        raise ConfigError(f"scenario file {str(path)!r} does not exist")
+    if path.is_dir():
+        raise ConfigError(f"scenario file {str(path)!r} is a folder, not a YAML file")
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(f"scenario file {str(path)!r} cannot be read: {error}") from None
+
+
+def check_scenario_yaml(text: str, where: str, scenario_name: str | None = None) -> None:
+    """Raises ConfigError (naming ``where``, the field path, the expected type and, for a
+    file, the line) unless ``text`` loads as a Scenario: a mapping of Scenario fields, or
+    with ``scenario_name`` a mapping whose key ``scenario_name`` is one."""
+    import yaml
+
+    root = _compose_yaml(text, where)
+    if root is None:
+        if scenario_name is None and not where.startswith("--"):
+            raise ConfigError(f"{where}: the file is empty; expected a mapping of "
+                              "Scenario fields")
+        if scenario_name is None:
+            raise ConfigError(f"{where} {text!r} is empty; expected a YAML mapping such as "
+                              "'{simulation: {duration_s: 1.0}}'")
+    if scenario_name is not None:
+        if not isinstance(root, yaml.MappingNode):
+            raise ConfigError(f"{where}: expected a mapping of scenario names, got "
+                              f"{_node_kind(root) if root is not None else 'nothing'}")
+        children = {key.value: value for key, value in root.value}
+        if scenario_name not in children:
+            raise ConfigError(f"--scenario-name {scenario_name!r} is not in {where}; known: "
+                              f"{sorted(children)}")
+        root = children[scenario_name]
+    _check_node(root, Scenario, "", where)
+
+
+def check_scenario_arguments(scenario_file, scenario_name, overrides: str) -> None:
+    """Checks the ``--scenario``, ``--scenario-name`` and ``--set`` flags before a command
+    runs; raises ConfigError naming the flag (and the file, field and line)."""
+    if scenario_name is not None and not str(scenario_name).strip():
+        raise ConfigError(f"--scenario-name {scenario_name!r} must not be empty")
+    if scenario_file is None:
+        if scenario_name is not None and scenario_name not in list_scenarios():
+            raise ConfigError(f"--scenario-name {scenario_name!r} is not a shipped scenario "
+                              f"(and no --scenario file is given); known: "
+                              f"{sorted(list_scenarios())}")
+    else:
+        check_scenario_yaml(_read_scenario_file(scenario_file), str(scenario_file),
+                            scenario_name)
+    check_scenario_yaml(overrides, "--set")
+
+
 def load_scenario(
     filename: str | Path | None = None,
     scenario_name: str | None = None,
@@ -409,6 +604,9 @@ def load_scenario(
     # The loader reports schema mismatches as RuntimeError, KeyError, TypeError,
     # ValueError or (a mapping where a list belongs) AssertionError.
     errors = (RuntimeError, KeyError, TypeError, ValueError, AssertionError)
+    # Check the YAML first: the loader's own errors name neither the field nor the line.
+    check_scenario_yaml(_read_scenario_file(filename), str(filename), scenario_name)
+    check_scenario_yaml(scenario_text, "scenario_text")
     try:
         scenario = yaml_load_typed(
             schema=Scenario, filename=str(filename), child_name=scenario_name,

@@ -235,9 +235,7 @@ def test_a_command_without_its_own_run_json_gets_one_from_the_command_line(tmp_p
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
 def test_every_command_states_the_exit_code_rule_in_its_help(command, capsys):
-    with pytest.raises(SystemExit) as stop:
-        main([command, "--help"])
-    assert stop.value.code == 0
+    assert main([command, "--help"]) == 0  # main returns argparse's exit status
     text = " ".join(capsys.readouterr().out.split())
     assert " ".join(EXIT_CODE_EPILOG.split()) in text
     assert EXIT_CODE_EPILOG == run_folder.EXIT_CODE_EPILOG

@@ -26,9 +26,12 @@ from drake_handmpc.errors import ConfigError
 from drake_handmpc.experiments.runner import (
     EXECUTORS,
     ExecutorUnavailableError,
+    connect_ray,
     default_workers,
     import_ray,
     run_sweep,
+    save_figure,
+    write_derived,
 )
 from drake_handmpc.validation import require_positive_int
 
@@ -207,35 +210,108 @@ def plot(document: dict, path: Path) -> None:
     axes.set_ylabel("cases per second (median; line: p90)")
     axes.set_title(f"{document['n_cases']} Drake push cases, {document['workers']} workers")
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    save_figure(figure, path, dpi=120)
     plt.close(figure)
 
 
+MEMORY_WORKER = "drake_handmpc.experiments.sweep_workers:reduced_plant_push"
+MEMORY_CHECKPOINT = 10
+"""The memory benchmark reports the growth from this case to the last one."""
+
+
+def memory_benchmark(n_cases: int, duration_s: float, out_dir, progress: bool = True) -> dict:
+    """A serial sweep of ``n_cases`` reduced-plant runs (``duration_s`` simulated seconds
+    each) in this process; returns the resident memory at the start of every case.
+
+    The document: ``rss_mb`` (n_cases,) in MiB, in the order the cases ran;
+    ``rss_mb_at_checkpoint`` (case ``MEMORY_CHECKPOINT``), ``rss_mb_at_last``, their
+    difference ``growth_mb`` and ``growth_per_case_mb``.
+    """
+    n_cases = require_positive_int("--memory-cases", n_cases)
+    if n_cases <= MEMORY_CHECKPOINT:
+        raise ConfigError(f"--memory-cases {n_cases!r} must be > {MEMORY_CHECKPOINT} (the "
+                          "growth is reported from that case on)")
+    grid = [{"duration_s": float(duration_s), "force_n": 60.0, "case": index}
+            for index in range(n_cases)]
+    start = time.perf_counter()
+    results = run_sweep(grid, MEMORY_WORKER, Path(out_dir) / "memory", executor="serial",
+                        restart=True, progress=progress, sweep_name="bench-sweep-memory")
+    wall = time.perf_counter() - start
+    if results.failed:
+        raise ConfigError(f"memory case failed: {results.failed[0]['error']}")
+    ordered = sorted(results.records, key=lambda record: record["case"]["case"])
+    rss = [record["result"]["rss_mb_at_start"] for record in ordered]
+    at_checkpoint, at_last = rss[MEMORY_CHECKPOINT - 1], rss[-1]
+    return {
+        "n_cases": n_cases,
+        "duration_s": float(duration_s),
+        "worker": MEMORY_WORKER,
+        "executor": "serial",
+        "wall_s": wall,
+        "rss_mb": rss,
+        "checkpoint_case": MEMORY_CHECKPOINT,
+        "rss_mb_at_checkpoint": at_checkpoint,
+        "rss_mb_at_last": at_last,
+        "growth_mb": at_last - at_checkpoint,
+        "growth_per_case_mb": (at_last - at_checkpoint) / (n_cases - MEMORY_CHECKPOINT),
+    }
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.validation import positive_float_arg, positive_int_arg
+
     parser.add_argument("--out", default="out/bench_sweep", help="output folder")
     parser.add_argument("--executors", default=",".join(EXECUTORS),
                         help="comma-separated subset of serial,process,ray")
-    parser.add_argument("--n-cases", type=int, default=16, help="grid size")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per executor")
-    parser.add_argument("--workers", type=int, default=None,
+    parser.add_argument("--n-cases", type=positive_int_arg, default=16, help="grid size")
+    parser.add_argument("--repeats", type=positive_int_arg, default=3, help="runs per executor")
+    parser.add_argument("--workers", type=positive_int_arg, default=None,
                         help="pool / local Ray size (default: all cores)")
     parser.add_argument("--ray-address", default=None, metavar="ADDR",
                         help="benchmark an existing Ray cluster instead of a local Ray")
+    parser.add_argument("--memory-cases", type=positive_int_arg, default=None, metavar="N",
+                        help="instead of the executors, measure the resident memory of a "
+                             "serial sweep of N reduced-plant runs (e.g. 100); prints it at "
+                             f"case {MEMORY_CHECKPOINT} and case N and writes memory.json")
+    parser.add_argument("--memory-duration", type=positive_float_arg, default=1.0,
+                        metavar="S", help="simulated seconds per memory case (default 1.0)")
     parser.add_argument("--no-progress", action="store_true")
 
 
 def run(args: argparse.Namespace) -> int:
     executors = [name.strip() for name in args.executors.split(",") if name.strip()]
+    unknown = [name for name in executors if name not in EXECUTORS]
+    if unknown or not executors or len(set(executors)) != len(executors):
+        raise ConfigError(f"--executors {args.executors!r} must be a comma-separated subset "
+                          f"of {','.join(EXECUTORS)}, each once")
+    if args.ray_address and "ray" not in executors:
+        raise ConfigError(f"--ray-address {args.ray_address!r} is only used with --executors "
+                          "including ray")
+    if args.memory_cases is not None and args.memory_cases <= MEMORY_CHECKPOINT:
+        raise ConfigError(f"--memory-cases {args.memory_cases!r} must be > "
+                          f"{MEMORY_CHECKPOINT} (the growth is reported from that case on)")
+    if args.ray_address:  # an unreachable cluster is refused before anything is written
+        connect_ray(args.ray_address, args.workers).close()
     out_dir = Path(args.out)
-    try:
-        document = run_benchmark(executors, args.n_cases, args.repeats, out_dir,
-                                 workers=args.workers, ray_address=args.ray_address,
-                                 progress=not args.no_progress)
-    except ConfigError as error:
-        print(f"error: {error}")
-        return 2
+    if args.memory_cases is not None:
+        memory = memory_benchmark(args.memory_cases, args.memory_duration, out_dir,
+                                  progress=not args.no_progress)
+        text = json.dumps(memory, indent=1) + "\n"
+        write_derived(out_dir / "memory.json", lambda path: path.write_text(text))
+        print(f"serial sweep of {memory['n_cases']} reduced-plant runs "
+              f"({memory['duration_s']:g} s simulated each, {memory['wall_s']:.0f} s wall): "
+              f"resident memory {memory['rss_mb_at_checkpoint']:.1f} MiB at case "
+              f"{MEMORY_CHECKPOINT}, {memory['rss_mb_at_last']:.1f} MiB at case "
+              f"{memory['n_cases']}: growth {memory['growth_mb']:.1f} MiB "
+              f"({memory['growth_per_case_mb']:.2f} MiB per case)")
+        print(f"-> {out_dir / 'memory.json'}")
+        return 0
+    document = run_benchmark(executors, args.n_cases, args.repeats, out_dir,
+                             workers=args.workers, ray_address=args.ray_address,
+                             progress=not args.no_progress)
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "results.json").write_text(json.dumps(document, indent=1) + "\n")
+    text = json.dumps(document, indent=1) + "\n"
+    write_derived(out_dir / "results.json", lambda path: path.write_text(text))
     plot(document, out_dir / "cases_per_second.png")
     print(format_table(document))
     print(f"-> {out_dir / 'results.json'}, {out_dir / 'cases_per_second.png'}")

@@ -23,11 +23,15 @@ from pathlib import Path
 
 import numpy as np
 
+DEFAULT_FPS = 12.0
+"""Frame rate of demo.gif, frames per second."""
 STANCE_HEIGHT_M = 0.005
 """A sole lower than this above the ground counts as a stance foot, in meters."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.validation import positive_float_arg
+
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default out/demo, or out/demo_no_hand)")
     parser.add_argument("--no-hand", action="store_true",
@@ -35,13 +39,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", type=Path, default=None,
                         help="a scenario YAML file (default: the shipped 'default')")
     parser.add_argument("--scenario-name", default=None,
-                        help="top-level key in --scenario (default: the file is one scenario)")
+                        help="top-level key in --scenario (default: the file is one "
+                             "scenario); without --scenario, the shipped scenario of that name")
     parser.add_argument("--set", dest="overrides", default="{}",
                         help="inline YAML merged last, e.g. '{push: {force_n: 120}}'")
-    parser.add_argument("--duration", type=float, default=None,
+    parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's)")
-    parser.add_argument("--fps", type=float, default=12.0,
-                        help="demo.mp4 frame rate (demo.gif at half of it)")
+    parser.add_argument("--fps", type=positive_float_arg, default=None,
+                        help="demo.mp4 frame rate, frames per second (> 0, default 12; "
+                             "demo.gif at half of it)")
     parser.add_argument("--no-animation", action="store_true",
                         help="skip demo.mp4 and demo.gif")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
@@ -217,8 +223,17 @@ def run(args) -> int:
 
     from drake_handmpc import run_folder
     from drake_handmpc.closed_loop import run_closed_loop
+    from drake_handmpc.errors import ConfigError
     from drake_handmpc.experiments import humanoid_runs
+    from drake_handmpc.scenario import check_scenario_arguments
+    from drake_handmpc.validation import require_output_dir
 
+    if args.no_animation and args.fps is not None:
+        raise ConfigError(f"--fps {args.fps!r} has no effect with --no-animation")
+    args.fps = DEFAULT_FPS if args.fps is None else args.fps
+    check_scenario_arguments(args.scenario, args.scenario_name, args.overrides)
+    require_output_dir("--out", args.out or Path("out") / ("demo_no_hand" if args.no_hand
+                                                           else "demo"))
     run_folder.start_run(args)
     start = time.perf_counter()
     scenario = make_scenario(scenario_file=args.scenario, scenario_name=args.scenario_name,

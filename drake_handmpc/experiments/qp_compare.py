@@ -56,10 +56,13 @@ from drake_handmpc.contact_force import (
     solve_qp2_force_space,
     vertical_force_bounds,
 )
+from drake_handmpc.errors import ConfigError
 from drake_handmpc.experiments.runner import (
     add_executor_arguments,
     run_sweep_cli,
+    save_figure,
     sweep_kwargs_from_args,
+    write_derived,
 )
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_positive, require_positive_int
@@ -101,6 +104,10 @@ class SweepSettings:
         require_positive("kappa", self.kappa)
         require_positive("slack_bound", self.slack_bound)
         require_positive("acceleration_bound", self.acceleration_bound)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not (
+                0 <= self.seed < 2**32):
+            # numpy's default_rng([seed, j]) refuses a negative seed, inside every worker
+            raise ConfigError(f"seed={self.seed!r} must be an integer in [0, 2^32)")
         return self
 
     @property
@@ -448,7 +455,7 @@ def plot_case(path: Path, settings: SweepSettings, chunk: dict, results: dict, i
         f"|f| QP1 {results['qp1_force_n'][index]:.1f} N, QP2 {results['qp2_force_n'][index]:.1f} N"
     )
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    save_figure(figure, path, Path(path).parent / "chunks", dpi=120)
     plt.close(figure)
 
 
@@ -471,10 +478,13 @@ def pick_figure_case(results: dict) -> int:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/qp_compare"),
                         help="output folder (default out/qp_compare)")
-    parser.add_argument("--cases", type=int, default=PAPER["cases"],
+    from drake_handmpc.validation import positive_int_arg, seed_arg
+
+    parser.add_argument("--cases", type=positive_int_arg, default=PAPER["cases"],
                         help="number of cases, rounded up to a multiple of 400 (default 2e6)")
-    parser.add_argument("--seed", type=int, default=2018)
-    parser.add_argument("--chunk-outer", type=int, default=50,
+    parser.add_argument("--seed", type=seed_arg, default=2018,
+                        help="random seed, an integer in [0, 2^32) (default 2018)")
+    parser.add_argument("--chunk-outer", type=positive_int_arg, default=50,
                         help="outer samples per chunk (x400 cases, default 50); one sweep case "
                              "per chunk")
     add_executor_arguments(parser)
@@ -490,7 +500,9 @@ def run(args) -> int:
     # Chunks go through the shared sweep runner: resumable, any executor; its per-chunk
     # records live in out/chunks (a rerun with the same settings resumes there).
     sweep, code = run_sweep_cli(chunk_cases(settings, args.chunk_outer), WORKER, out / "chunks",
-                                args, sweep_name="qp-compare")
+                                args, sweep_name="qp-compare", outputs=[
+                                    out / "results.json", out / "per_mu.csv",
+                                    out / "fig6_feasible_sets.png"])
     if sweep is None:
         return code
     if sweep.failed:
@@ -514,15 +526,20 @@ def run(args) -> int:
         "executor": workers["executor"],
         "workers": workers["workers"],
     }
-    (out / "results.json").write_text(json.dumps(record, indent=2))
-    with open(out / "per_mu.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["mu", "cases", "qp1_success_rate", "qp1_average_force_n",
-                         "qp2_success_rate", "qp2_average_force_n"])
-        for row1, row2 in zip(stats["qp1_per_mu"], stats["qp2_per_mu"], strict=True):
-            writer.writerow([row1["mu"], row1["cases"], f"{row1['success_rate']:.6f}",
-                             f"{row1['average_force_n']:.4f}", f"{row2['success_rate']:.6f}",
-                             f"{row2['average_force_n']:.4f}"])
+    text = json.dumps(record, indent=2)
+    write_derived(out / "results.json", lambda path: path.write_text(text), out / "chunks")
+
+    def write_per_mu(path):
+        with open(path, "w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["mu", "cases", "qp1_success_rate", "qp1_average_force_n",
+                             "qp2_success_rate", "qp2_average_force_n"])
+            for row1, row2 in zip(stats["qp1_per_mu"], stats["qp2_per_mu"], strict=True):
+                writer.writerow([row1["mu"], row1["cases"], f"{row1['success_rate']:.6f}",
+                                 f"{row1['average_force_n']:.4f}",
+                                 f"{row2['success_rate']:.6f}", f"{row2['average_force_n']:.4f}"])
+
+    write_derived(out / "per_mu.csv", write_per_mu, out / "chunks")
     # The figure: one case from the first outer sample's chunk.
     chunk = sample_cases(settings, 0, min(outer, 5))
     results = evaluate_cases(chunk, settings)
