@@ -1,0 +1,165 @@
+"""The gait schedule: the one gait clock of the package.
+
+Fixed timing in whole MPC steps (ticks of ``mpc.period_s``): cycle q starts at
+tick ``offset + q C`` (C = double + single support ticks) with footstep q
+touching down; double support lasts the first ``double_support_ticks`` ticks of
+the cycle, then footstep q - 1 lifts off and footstep q is the single-support
+stance foot until footstep q + 1 lands at the start of cycle q + 1. Footstep 0
+is the initial ``gait.first_stance_side`` foot, footstep -1 the other one; sides
+alternate. ``offset`` is the standing before the periodic clock starts: the walk
+begins with ``gait.initial_double_support_s`` of double support, whose last
+``double_support_s`` is cycle 0's.
+
+A *stride* is two steps (two cycles); its phase in [0, 1) is counted from the
+first lift-off, at ``gait.initial_double_support_s``. Push experiments place a
+push at a stride phase with :func:`stride_phase_time_s`.
+
+Times in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from drake_handmpc.config import GaitConfig, MpcConfig, gait_ticks
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import require_finite_scalar
+
+_BELOW_ONE = float(np.nextafter(1.0, 0.0))  # the largest gait phase
+
+
+def other_side(side: str) -> str:
+    """The opposite foot side."""
+    return "right" if side == "left" else "left"
+
+
+def stride_duration_s(gait: GaitConfig | None = None) -> float:
+    """One stride (two steps), seconds: ``2 (single_support_s + double_support_s)``."""
+    gait = (gait or GaitConfig()).validate()
+    return 2.0 * (gait.single_support_s + gait.double_support_s)
+
+
+def stride_phase_time_s(gait_phase: float, gait: GaitConfig | None = None) -> float:
+    """The time (s) at which a fraction ``gait_phase`` in [0, 1) of the first stride,
+    counted from the first lift-off, has elapsed."""
+    phase = require_finite_scalar("gait_phase", gait_phase)
+    if not 0.0 <= phase < 1.0:
+        raise ConfigError(f"gait_phase={gait_phase!r} must be in [0, 1)")
+    gait = (gait or GaitConfig()).validate()
+    return gait.initial_double_support_s + phase * stride_duration_s(gait)
+
+
+class GaitSchedule:
+    """Which foot stands, which swings, and when, at any time (the module's clock).
+
+    Args:
+        gait: timing (s); validated. Durations must be whole multiples of the period.
+        mpc: the MPC whose step ``period_s`` (s) is the clock's tick.
+
+    Raises:
+        ConfigError: on invalid configuration (see ``config.gait_ticks``).
+    """
+
+    def __init__(self, gait: GaitConfig, mpc: MpcConfig):
+        self._first_side = gait.first_stance_side
+        self._single_ticks, self._double_ticks, initial_ticks = gait_ticks(gait, mpc)
+        self._cycle_ticks = self._single_ticks + self._double_ticks
+        # Ticks of standing before the periodic gait clock starts (cycle 0's
+        # double support is the last double_ticks of the initial one).
+        self._offset = initial_ticks - self._double_ticks
+        self._T = mpc.period_s
+
+    # ----------------------------------------------------------------- sizes
+    @property
+    def period_s(self) -> float:
+        """The clock's tick, the MPC step T, seconds."""
+        return self._T
+
+    @property
+    def cycle_ticks(self) -> int:
+        """MPC steps per gait cycle (double + single support)."""
+        return self._cycle_ticks
+
+    @property
+    def single_support_ticks(self) -> int:
+        return self._single_ticks
+
+    @property
+    def double_support_ticks(self) -> int:
+        return self._double_ticks
+
+    @property
+    def offset_ticks(self) -> int:
+        """Ticks of standing before cycle 0 starts."""
+        return self._offset
+
+    # ----------------------------------------------------------------- clock
+    def side_of_footstep(self, index: int) -> str:
+        """Side of footstep ``index`` (0: the first stance foot, -1: the other)."""
+        first = self._first_side
+        return first if index % 2 == 0 else other_side(first)
+
+    def tick_of(self, time_s: float) -> int:
+        """The MPC step index of ``time_s`` (s); ConfigError unless on the grid."""
+        t = require_finite_scalar("time_s", time_s)
+        if t < -1e-9:
+            raise ConfigError(f"time_s={time_s!r} must be >= 0")
+        tick = int(round(t / self._T))
+        if abs(t - tick * self._T) > 1e-6:
+            raise ConfigError(f"time_s={time_s!r} is not a multiple of mpc.period_s={self._T!r}")
+        return tick
+
+    def cycle_of_tick(self, tick: int) -> int:
+        """The gait cycle q of MPC step ``tick`` (0 during the initial double support)."""
+        return max(0, (tick - self._offset) // self._cycle_ticks)
+
+    def phase_index_of_tick(self, tick: int) -> int:
+        """Index of the QP structure of ``tick``: ``(tick - offset) mod C`` in the
+        periodic gait, ``C + tick`` during the initial standing."""
+        gait_tick = tick - self._offset
+        return self._cycle_ticks + tick if gait_tick < 0 else gait_tick % self._cycle_ticks
+
+    def footstep_times(self, index: int) -> tuple[float, float]:
+        """(liftoff, touchdown) of footstep ``index`` >= 1, in seconds."""
+        C, nd, T, offset = self._cycle_ticks, self._double_ticks, self._T, self._offset
+        return ((index - 1) * C + nd + offset) * T, (index * C + offset) * T
+
+    def state(self, time_s: float) -> dict:
+        """Gait bookkeeping at any time (s): ``cycle``, ``stance_side``, ``swing_side``,
+        ``in_double_support``, ``gait_phase`` (fraction of the cycle in [0, 1)),
+        ``liftoff_time_s`` and ``touchdown_time_s`` of the current swing (s).
+
+        During the initial double support the cycle is 0, ``in_double_support``
+        is True and the phase is 0.
+        """
+        t = require_finite_scalar("time_s", time_s)
+        C, nd, T = self._cycle_ticks, self._double_ticks, self._T
+        cycle_time = C * T
+        gait_time = t - self._offset * T
+        # A tiny epsilon so t = q C T exactly lands in cycle q despite rounding.
+        q = max(0, int(np.floor(gait_time / cycle_time + 1e-9)))
+        elapsed = gait_time - q * cycle_time
+        stance = self.side_of_footstep(q)
+        liftoff, touchdown = self.footstep_times(q + 1)
+        return {
+            "cycle": q,
+            "stance_side": stance,
+            "swing_side": other_side(stance),
+            "in_double_support": bool(elapsed < nd * T - 1e-9),
+            "gait_phase": float(min(max(elapsed / cycle_time, 0.0), _BELOW_ONE)),
+            "liftoff_time_s": liftoff,
+            "touchdown_time_s": touchdown,
+        }
+
+    def clock(self, time_s: float) -> tuple[int, bool, float]:
+        """``(cycle, in_double_support, gait_phase)`` of :meth:`state`, for a finite
+        ``time_s`` (s) the caller has checked: the 1 kHz footstep port's per-tick
+        part, in scalar arithmetic (no dict, no validation)."""
+        cycle_time = self._cycle_ticks * self._T
+        gait_time = time_s - self._offset * self._T
+        q = max(0, math.floor(gait_time / cycle_time + 1e-9))
+        elapsed = gait_time - q * cycle_time
+        phase = min(max(elapsed / cycle_time, 0.0), _BELOW_ONE)
+        return q, elapsed < self._double_ticks * self._T - 1e-9, phase

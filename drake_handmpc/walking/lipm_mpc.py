@@ -1,0 +1,834 @@
+"""The LIPM walking MPC (paper Sec. IV-A, after Herdt et al. 2010): CoM, footsteps, ZMP slack.
+
+Problem -> QP -> plan. Per axis the decision variables are the CoM jerk over the
+horizon (N), the positions of the footsteps that touch down inside the horizon,
+and the ZMP slack S_k (N). The ZMP constraint is written as the paper writes it::
+
+    Z_lo - S_k <= Z_lipm,k <= Z_hi - S_k        k = 1 .. N
+
+with ``[Z_lo, Z_hi]`` the conservative support box (the foot box scaled by
+``mpc.support_polygon_scale`` about the foot centre). Comparing with paper
+eq. 6, ``Z_lo - Delta Z <= Z_lipm <= Z_hi - Delta Z``, the ZMP shift a hand
+force must produce is exactly **Delta Z = S** (not -S): the slack trajectory of
+a plan is the Delta Z trajectory Stage 2 plans the hand force for. S_k = 0 for
+the first N_D steps (``reach_delay_steps``).
+
+Gait: fixed timing in integer MPC steps, kept by the one gait clock,
+:class:`drake_handmpc.walking.gait.GaitSchedule` (cycle q starts with footstep q
+touching down, double support first, then footstep q - 1 lifts off).
+
+Double support: at a ZMP sample in double support the ZMP is bounded by the
+conservative box of the foot that is about to lift off (the previous stance
+foot); the transfer to the new stance foot happens during the last
+double-support interval, while both feet are on the ground. That region is a
+subset of the convex hull of both feet, so it is conservative.
+
+Start: the walk begins with ``gait.initial_double_support_s`` of double support
+(its last ``double_support_s`` is cycle 0's). Before cycle 0 the ZMP may lie in
+the axis-aligned box spanning both feet's conservative boxes, which is their
+convex hull when the feet stand side by side (the default start). With the
+paper's 0.1 scale the single-support ZMP is pinned within a few millimetres of
+the foot centre, so the CoM must already swing over the first stance foot when
+the other lifts off: a 0.1 s start is infeasible without slack.
+
+Cost per axis (weights in :class:`MpcConfig`): jerk, CoM velocity minus the
+command, ZMP minus the centre of its support foot, slack, and each footstep's
+offset from the previous foot minus the nominal stride (``v_cmd * cycle`` plus
++-``nominal_step_width_m`` in y).
+
+No-step half-planes: each :class:`NoStepHalfPlane` ``(n, d)`` requires every
+planned footstep centre p (world xy) to satisfy ``n . p >= d``; n points from
+the forbidden side into the allowed side. A wall whose face is the line
+``n . p = w`` with feet kept 0.35 m away is ``NoStepHalfPlane(n, w + 0.35)``.
+
+Terminal capture constraint (``MpcConfig.terminal_capture_constraint``, on by
+default; not in the paper, which plans over a finite horizon only): with a
+horizon of 1.6 s and a gait cycle of 1.1 s, a plan that "falls toward the wall
+and catches itself with the next, wall-limited step" looks feasible with
+almost no slack, because nothing after sample N is checked; the slack then
+rises only when the fall is too close to stop. So one *virtual footstep* V
+(two more variables, x and y) is added after the horizon and the capture point
+at the horizon end, ``xi_N = c_N + v_N / omega`` (omega = sqrt(g / h)), must lie
+in V's conservative box shifted by the last slack::
+
+    V - half <= xi_N + S_N <= V + half
+
+i.e. a robot standing on V with the hand shift held at Delta Z = S_N from then
+on can keep its LIPM ZMP at xi_N forever. V obeys the no-step half-planes and
+the kinematic limits relative to the reference footstep R, the footstep that
+has landed last by the horizon end (the current stance foot or a footstep
+variable): ``|V_x - R_x| <= max_step_length_m`` and ``0 <= s (V_y - R_y) <=
+max_step_width_m`` with s = +1 if V is a left foot, -1 if right. The lower
+width bound is 0, not ``min_step_width_m``: "stay on R" (V = R) must count as
+capturable, or walking in place (xi_N near R late in a single support) would
+need slack. The region is the one-step capture region of a robot at rest; the
+divergence of xi while V is still in the air is left out (it would multiply the
+constraint by up to e^(omega * 1.1 s) ~ 50 depending on the phase). Because
+the capture point diverges, early slack moves xi_N e^(omega t) times more than
+late slack: once V cannot catch the fall the plan asks for slack from step N_D
+on, which is what the hand planner needs. V carries a tiny cost (weight
+``_VIRTUAL_FOOTSTEP_WEIGHT``) pulling it to R, only so the QP stays strictly
+convex; it is not a planned footstep (not in ``WalkingPlan.footsteps``).
+
+Coordinates: world frame W, z up; positions in m, velocities m/s, times s.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_handmpc.config import SIDES, GaitConfig, MpcConfig, RobotConfig
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.lipm import GRAVITY, prediction_matrices
+from drake_handmpc.validation import require_finite_array
+from drake_handmpc.walking.backends import INFINITY as _INFINITY
+from drake_handmpc.walking.backends import make_backend
+from drake_handmpc.walking.gait import GaitSchedule, other_side
+from drake_handmpc.walking.plan import (
+    Footholds,
+    Footstep,
+    NoStepHalfPlane,
+    WalkingPlan,
+    validated_half_plane,
+)
+
+
+@dataclass(frozen=True)
+class _PhaseStructure:
+    """The parts of the QP fixed by the gait phase r0 = tick mod cycle."""
+
+    # (N,) per sample: -1 = the foot about to lift off, 0 = the current
+    # stance foot (both known), l >= 1 = footstep variable l.
+    support_index: np.ndarray
+    footstep_used: np.ndarray  # (m,) bool, some sample depends on footstep l + 1
+    selection: np.ndarray  # (N, m) 1 where sample k uses footstep variable l + 1
+    hessian: np.ndarray  # (n, n)
+    constraint_matrix: np.ndarray  # (rows, n) general rows (simple bounds excluded)
+    # Terminal capture constraint: the reference footstep R (0 = the current
+    # stance foot, known; l >= 1 = footstep variable l); -1 when the
+    # constraint is off.
+    terminal_reference: int = -1
+
+
+class WalkingMpc:
+    """The Stage-1 MPC: built once for a gait, solved every MPC step.
+
+    One QP structure per gait phase (the cycle has C = single + double support
+    ticks, so C structures) is built at construction; a solve only updates the
+    linear cost and the bounds of the phase's QP. The QP has ``4 N + 2 m``
+    variables (m = footsteps that can fall inside the horizon):
+    ``[S_x, S_y, U_x, U_y, F_x, F_y]``, plus the virtual footstep ``[V_x, V_y]``
+    with the terminal capture constraint (module docstring).
+
+    Args:
+        robot: mass (kg), CoM height (m), foot size (m).
+        gait: timing (s) and step limits (m).
+        mpc: weights, horizon, conservative polygon scale, solver.
+        no_step_half_planes: footstep centres p must satisfy ``n . p >= d``.
+        initial_footholds: feet at t = 0 (m); default ``(0, +-w/2)`` with w the
+            nominal step width. They must satisfy the half-planes.
+
+    Raises:
+        ConfigError: on any invalid parameter, naming the field and value.
+    """
+
+    def __init__(
+        self,
+        robot: RobotConfig | None = None,
+        gait: GaitConfig | None = None,
+        mpc: MpcConfig | None = None,
+        no_step_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
+        initial_footholds: Footholds | None = None,
+    ):
+        checked = validated_mpc_inputs(robot, gait, mpc, no_step_half_planes, initial_footholds)
+        self._robot, self._gait, self._mpc = checked.robot, checked.gait, checked.mpc
+        self._schedule = checked.schedule
+        self._half_box = checked.half_box
+        self._half_planes = checked.half_planes
+        self._initial_footholds = checked.initial_footholds
+        self._cycle_ticks = self._schedule.cycle_ticks
+        self._double_ticks = self._schedule.double_support_ticks
+        self._offset = self._schedule.offset_ticks
+        N = self._mpc.horizon_steps
+        self._N = N
+        self._T = self._mpc.period_s
+        self._height = self._robot.com_height_m
+        # m: most footsteps whose single support starts inside the horizon.
+        self._m = max(1, -(-(N - self._double_ticks) // self._cycle_ticks))
+        self._terminal = bool(self._mpc.terminal_capture_constraint)
+        self._n = 4 * N + 2 * self._m + (2 if self._terminal else 0)
+        self._pred = prediction_matrices(self._T, N, self._height)
+        omega = np.sqrt(GRAVITY / self._height)
+        # xi_N = c_N + v_N / omega as rows acting on x0 (3,) and on U (N,).
+        self._capture_state = (self._pred.position_state[-1]
+                               + self._pred.velocity_state[-1] / omega)
+        self._capture_jerk = (self._pred.position_jerk[-1]
+                              + self._pred.velocity_jerk[-1] / omega)
+
+        def phases(terminal: bool, soft: bool = False):
+            return tuple(self._build_phase(r, terminal, soft)
+                         for r in range(self._cycle_ticks)) + tuple(
+                self._build_phase(tick - self._offset, terminal, soft)
+                for tick in range(self._offset))
+
+        self._phases = phases(self._terminal)
+        self._backend = make_backend(self._phases, 2 * N, self._mpc)
+        # With the terminal constraint, a state no plan can make capturable (a
+        # push too strong for any slack <= max_slack_m) makes the QP infeasible:
+        # that solve is retried with the terminal rows softened (a violation E
+        # per axis, weighted like the slack; always feasible), so the plan still
+        # asks for all the slack it may have instead of falling back.
+        self._relaxed_phases = phases(True, soft=True) if self._terminal else None
+        self._relaxed_backend = (make_backend(self._relaxed_phases, 2 * N, self._mpc)
+                                 if self._terminal else None)
+        self._constructor_arguments = (self._robot, self._gait, self._mpc,
+                                       self.half_planes, self.initial_footholds())
+
+    def __deepcopy__(self, memo) -> WalkingMpc:
+        """A fresh MPC with the same configuration and its own solver workspaces.
+
+        Solver workspaces (daqp's C structs) cannot be copied; rebuilding costs
+        ~20 ms and gives the same solutions (workspaces only warm-start).
+        """
+        return WalkingMpc(*copy.deepcopy(self._constructor_arguments, memo))
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def robot(self) -> RobotConfig:
+        return copy.deepcopy(self._robot)
+
+    @property
+    def gait(self) -> GaitConfig:
+        return copy.deepcopy(self._gait)
+
+    @property
+    def config(self) -> MpcConfig:
+        return copy.deepcopy(self._mpc)
+
+    @property
+    def horizon_steps(self) -> int:
+        return self._N
+
+    @property
+    def period_s(self) -> float:
+        return self._T
+
+    @property
+    def cycle_ticks(self) -> int:
+        """MPC steps per gait cycle (double + single support)."""
+        return self._cycle_ticks
+
+    @property
+    def double_support_ticks(self) -> int:
+        return self._double_ticks
+
+    @property
+    def num_variables(self) -> int:
+        return self._n
+
+    @property
+    def half_planes(self) -> tuple[NoStepHalfPlane, ...]:
+        return tuple(NoStepHalfPlane((float(n[0]), float(n[1])), float(d))
+                     for n, d in self._half_planes)
+
+    @property
+    def conservative_half_size(self) -> np.ndarray:
+        """(2,) half length and half width of the conservative box, m."""
+        return self._half_box.copy()
+
+    def initial_footholds(self) -> Footholds:
+        """The feet at t = 0 (m)."""
+        return Footholds(self._initial_footholds.left_xy.copy(),
+                         self._initial_footholds.right_xy.copy())
+
+    @property
+    def schedule(self) -> GaitSchedule:
+        """The gait clock this MPC plans with (immutable)."""
+        return self._schedule
+
+    # ------------------------------------------------- gait clock (the schedule's)
+    def side_of_footstep(self, index: int) -> str:
+        """Side of footstep ``index`` (0: the first stance foot, -1: the other)."""
+        return self._schedule.side_of_footstep(index)
+
+    def tick_of(self, time_s: float) -> int:
+        """The MPC step index of ``time_s`` (s); ConfigError unless on the grid."""
+        return self._schedule.tick_of(time_s)
+
+    def footstep_times(self, index: int) -> tuple[float, float]:
+        """(liftoff, touchdown) of footstep ``index`` >= 1, in seconds."""
+        return self._schedule.footstep_times(index)
+
+    def gait_state(self, time_s: float) -> dict:
+        """:meth:`GaitSchedule.state` at ``time_s`` (s)."""
+        return self._schedule.state(time_s)
+
+    def gait_clock(self, time_s: float) -> tuple[int, bool, float]:
+        """:meth:`GaitSchedule.clock` at a finite ``time_s`` (s)."""
+        return self._schedule.clock(time_s)
+
+    # --------------------------------------------------------------- structures
+    def _build_phase(self, r0: int, terminal: bool, soft: bool = False) -> _PhaseStructure:
+        """Structure for a tick ``r0`` ticks after the start of its cycle.
+
+        ``r0`` < 0 is a tick of the initial double support (cycle 0 starts
+        ``-r0`` ticks later); samples before the cycle start are bounded by the
+        box spanning both feet (support code -2). ``terminal`` adds the virtual
+        footstep and the terminal capture rows; ``soft`` adds their violation
+        E (2 variables after V, cost ``slack_weight / 2 |E|^2``).
+        """
+        N, m, C, nd = self._N, self._m, self._cycle_ticks, self._double_ticks
+        support = np.zeros(N, dtype=int)
+        for k in range(N):
+            t = r0 + k + 1  # ticks after the start of the current cycle
+            if t < 0:
+                support[k] = -2
+                continue
+            q, r = divmod(t, C)
+            support[k] = q if r >= nd else q - 1
+        selection = np.zeros((N, m))
+        for k in range(N):
+            if support[k] >= 1:
+                selection[k, support[k] - 1] = 1.0
+        used = selection.any(axis=0)
+        reference = -1
+        if terminal:
+            # The footstep landed last by the horizon end (sample N-1 at tick
+            # r0 + N): footstep q of that cycle, capped at the last variable.
+            end = r0 + N
+            reference = min(end // C, m) if end >= 0 else 0
+            used = used.copy()
+            used[:reference] = True  # they land inside the horizon and bound V
+        pred = self._pred
+        cfg = self._mpc
+        Pzu, Pvu = pred.zmp_jerk, pred.velocity_jerk
+        w_reg = cfg.footstep_regularization_weight
+        difference = _difference_matrix(m)
+        H_uu = (cfg.jerk_weight * np.eye(N) + cfg.velocity_weight * Pvu.T @ Pvu
+                + cfg.zmp_weight * Pzu.T @ Pzu)
+        H_uf = -cfg.zmp_weight * Pzu.T @ selection
+        H_ff = cfg.zmp_weight * selection.T @ selection + w_reg * difference.T @ difference
+        n = 4 * N + 2 * m + (2 if terminal else 0) + (2 if terminal and soft else 0)
+        H = np.zeros((n, n))
+        H[: 2 * N, : 2 * N] = cfg.slack_weight * np.eye(2 * N)
+        for axis in range(2):
+            u = slice(2 * N + axis * N, 2 * N + (axis + 1) * N)
+            f = slice(4 * N + axis * m, 4 * N + (axis + 1) * m)
+            H[u, u] = H_uu
+            H[u, f] = H_uf
+            H[f, u] = H_uf.T
+            H[f, f] = H_ff
+            if terminal:
+                # _VIRTUAL_FOOTSTEP_WEIGHT / 2 |V - R|^2 (R known: linear term in _vectors).
+                v = 4 * N + 2 * m + axis
+                H[v, v] += _VIRTUAL_FOOTSTEP_WEIGHT
+                if reference >= 1:
+                    r = 4 * N + axis * m + reference - 1
+                    H[r, r] += _VIRTUAL_FOOTSTEP_WEIGHT
+                    H[v, r] -= _VIRTUAL_FOOTSTEP_WEIGHT
+                    H[r, v] -= _VIRTUAL_FOOTSTEP_WEIGHT
+        H = 0.5 * (H + H.T)
+        rows = []
+        # ZMP rows per axis: Pzu U - selection F + S in [lo, hi] - Pzs x0 + known.
+        for axis in range(2):
+            block = np.zeros((N, n))
+            block[:, axis * N:(axis + 1) * N] = np.eye(N)
+            block[:, 2 * N + axis * N:2 * N + (axis + 1) * N] = Pzu
+            block[:, 4 * N + axis * m:4 * N + (axis + 1) * m] = -selection
+            rows.append(block)
+        # Kinematic rows per axis: F_l - F_{l-1} in limits (F_0 the known stance).
+        for axis in range(2):
+            block = np.zeros((m, n))
+            block[:, 4 * N + axis * m:4 * N + (axis + 1) * m] = difference
+            rows.append(block)
+        # Half-plane rows: n . F_l >= d.
+        for normal, _ in self._half_planes:
+            block = np.zeros((m, n))
+            block[:, 4 * N:4 * N + m] = normal[0] * np.eye(m)
+            block[:, 4 * N + m:4 * N + 2 * m] = normal[1] * np.eye(m)
+            rows.append(block)
+        if terminal:
+            terminal_rows = self._terminal_rows(reference, n)
+            if soft:
+                for axis in range(2):
+                    e = 4 * N + 2 * m + 2 + axis
+                    terminal_rows[axis][0, e] = 1.0
+                    H[e, e] = cfg.slack_weight
+            rows.extend(terminal_rows)
+        return _PhaseStructure(
+            support_index=support,
+            footstep_used=used,
+            selection=selection,
+            hessian=H,
+            constraint_matrix=np.vstack(rows),
+            terminal_reference=reference,
+        )
+
+    def _terminal_rows(self, reference: int, n: int) -> list[np.ndarray]:
+        """Rows of the terminal capture constraint, in the order :meth:`_vectors` bounds them.
+
+        Per axis ``xi_N + S_N - V`` (bounds: +-half - the x0 part of xi_N); per
+        axis ``V - R`` (bounds: kinematic limits, + R when R is known); per
+        half-plane ``n . V`` (bound: >= d).
+        """
+        N, m = self._N, self._m
+        rows = []
+        for axis in range(2):
+            row = np.zeros((1, n))
+            row[0, axis * N + N - 1] = 1.0
+            row[0, 2 * N + axis * N:2 * N + (axis + 1) * N] = self._capture_jerk
+            row[0, 4 * N + 2 * m + axis] = -1.0
+            rows.append(row)
+        for axis in range(2):
+            row = np.zeros((1, n))
+            row[0, 4 * N + 2 * m + axis] = 1.0
+            if reference >= 1:
+                row[0, 4 * N + axis * m + reference - 1] = -1.0
+            rows.append(row)
+        for normal, _ in self._half_planes:
+            row = np.zeros((1, n))
+            row[0, 4 * N + 2 * m:4 * N + 2 * m + 2] = normal
+            rows.append(row)
+        return rows
+
+    # -------------------------------------------------------------------- solve
+    def standing_plan(self, time_s: float, com_state, footholds: Footholds,
+                      status: str = "standing") -> WalkingPlan:
+        """A zero-jerk plan from ``com_state`` (the fallback when no plan exists yet).
+
+        Args:
+            time_s: start time, s (on the MPC grid).
+            com_state: (3, 2) rows position, velocity, acceleration of the CoM
+                (m, m/s, m/s^2), or (2, 2) without acceleration (taken as 0).
+            footholds: current feet (m).
+        """
+        x0 = _com_state_array(com_state)
+        tick = self.tick_of(time_s)
+        jerk = np.zeros((self._N, 2))
+        return self._assemble(tick, x0, jerk, np.zeros((self._N, 2)), np.zeros((0, 2)),
+                              footholds, 0, status, 0.0, failed=True)
+
+    def solve(
+        self,
+        time_s: float,
+        com_state,
+        footholds: Footholds,
+        reach_delay_steps: int,
+        velocity_command_xy=(0.0, 0.0),
+        previous_plan: WalkingPlan | None = None,
+    ) -> WalkingPlan:
+        """Plans CoM and footsteps from the measured state.
+
+        Args:
+            time_s: current time in s, a multiple of the MPC period.
+            com_state: (3, 2) rows CoM position (m), velocity (m/s), acceleration
+                (m/s^2) in world xy; (2, 2) means zero acceleration.
+            footholds: where the feet are now (m); the ones a landed footstep
+                left, not the swing foot in the air.
+            reach_delay_steps: N_D in [0, N): S_k = 0 for k < N_D.
+            velocity_command_xy: (2,) commanded CoM velocity, m/s.
+            previous_plan: returned shifted by one step if the solve fails;
+                None falls back to :meth:`standing_plan`.
+
+        Returns:
+            The plan; ``plan.failed`` tells a fallback. Never contains NaN.
+
+        Raises:
+            ConfigError: non-finite or misshapen inputs, N_D out of range, time
+                off the MPC grid (before any solver sees them).
+        """
+        tick = self.tick_of(time_s)
+        x0 = _com_state_array(com_state)
+        left = require_finite_array("footholds.left_xy", footholds.left_xy, (2,))
+        right = require_finite_array("footholds.right_xy", footholds.right_xy, (2,))
+        footholds = Footholds(left.copy(), right.copy())
+        delay = _validated_reach_delay(reach_delay_steps, self._N)
+        velocity = require_finite_array("velocity_command_xy", velocity_command_xy, (2,))
+
+        phase_index = self._schedule.phase_index_of_tick(tick)
+        phase = self._phases[phase_index]
+        q0 = self._schedule.cycle_of_tick(tick)
+        linear, lower, upper = self._vectors(phase, q0, x0, footholds, delay, velocity)
+        start = time.perf_counter()
+        solution, status = self._checked_solve(self._backend, phase_index, phase, linear,
+                                               lower, upper)
+        if solution is None and self._relaxed_backend is not None:
+            phase = self._relaxed_phases[phase_index]
+            linear, lower, upper = self._vectors(phase, q0, x0, footholds, delay, velocity)
+            solution, relaxed_status = self._checked_solve(
+                self._relaxed_backend, phase_index, phase, linear, lower, upper)
+            if solution is not None:
+                violation = float(np.max(np.abs(solution[self._n:self._n + 2])))
+                status = (f"solved with the terminal capture constraint softened "
+                          f"(violation {violation:.3g} m; {status})")
+            else:
+                status = f"{status}; softened: {relaxed_status}"
+        elapsed = time.perf_counter() - start
+        if solution is None:
+            if previous_plan is None:
+                return self.standing_plan(time_s, x0, footholds, status=f"fallback: {status}")
+            return self.shift_plan(previous_plan, footholds, status=f"fallback: {status}")
+        N, m = self._N, self._m
+        slack = solution[: 2 * N].reshape(2, N).T
+        jerk = solution[2 * N: 4 * N].reshape(2, N).T
+        steps = solution[4 * N:4 * N + 2 * m].reshape(2, m).T
+        virtual = solution[4 * N + 2 * m:4 * N + 2 * m + 2] if solution.size > 4 * N + 2 * m \
+            else None
+        return self._assemble(tick, x0, jerk, slack, steps, footholds, delay, status, elapsed,
+                              failed=False, used=phase.footstep_used, virtual=virtual)
+
+    def shift_plan(self, plan: WalkingPlan, footholds: Footholds | None = None,
+                   status: str = "shifted") -> WalkingPlan:
+        """``plan`` one MPC step later: first sample dropped, extended with zero jerk.
+
+        The fallback of a failed solve; the result is marked ``failed`` and
+        carries ``status``. Footsteps that have landed by the new start are
+        dropped; stance, phase and footholds follow the gait clock (``footholds``
+        defaults to the plan's own).
+
+        Args:
+            plan: the plan to shift (must come from an MPC with the same period).
+            footholds: the feet at the new start time, m.
+            status: text stored in the result.
+        """
+        T = plan.period_s
+        new_start = plan.start_time_s + T
+        initial = plan.com_state_at(new_start)
+        last = plan.com_state_at(plan.sample_times_s[-1] + T)
+
+        def extend(array, tail):
+            return np.vstack([array[1:], np.asarray(tail, dtype=float)[None, :]])
+
+        last_zmp = last[0, :2] - plan.initial_com_state[0, 2] * last[2, :2] / GRAVITY
+        gait = self.gait_state(new_start)
+        if footholds is None:
+            footholds = Footholds(plan.stance_position_xy, plan.other_foot_position_xy)
+            if plan.stance_side == "right":
+                footholds = Footholds(plan.other_foot_position_xy, plan.stance_position_xy)
+        stance = footholds.of(gait["stance_side"])
+        other = footholds.of(gait["swing_side"])
+        return WalkingPlan(
+            start_time_s=new_start,
+            period_s=T,
+            sample_times_s=plan.sample_times_s + T,
+            initial_com_state=initial,
+            com_jerk_xy=np.vstack([plan.com_jerk_xy[1:], np.zeros((1, 2))]),
+            com_position=extend(plan.com_position, last[0]),
+            com_velocity=extend(plan.com_velocity, last[1]),
+            com_acceleration=extend(plan.com_acceleration, last[2]),
+            zmp=extend(plan.zmp, last_zmp),
+            slack=extend(plan.slack, plan.slack[-1]),
+            zmp_lower=extend(plan.zmp_lower, plan.zmp_lower[-1]),
+            zmp_upper=extend(plan.zmp_upper, plan.zmp_upper[-1]),
+            support_center_xy=extend(plan.support_center_xy, plan.support_center_xy[-1]),
+            footsteps=tuple(step for step in plan.footsteps
+                            if step.touchdown_time_s > new_start + 1e-9),
+            stance_side=gait["stance_side"],
+            stance_position_xy=np.array(stance, dtype=float),
+            other_foot_position_xy=np.array(other, dtype=float),
+            in_double_support=gait["in_double_support"],
+            gait_phase=gait["gait_phase"],
+            reach_delay_steps=plan.reach_delay_steps,
+            status=status,
+            solve_time_s=0.0,
+            failed=True,
+        )
+
+    def _support_regions(self, phase: _PhaseStructure, q0: int, footholds: Footholds):
+        """Per sample: (N, 2) lower and upper corners of the known support box
+        (relative to zero for samples bounded by a footstep variable), and the
+        (N, 2) known centre the ZMP tracks (zero for variable samples)."""
+        stance_side = self.side_of_footstep(q0)
+        stance = footholds.of(stance_side)
+        lifting = footholds.of(other_side(stance_side))
+        code = phase.support_index[:, None]
+        both_lo = np.minimum(stance, lifting)
+        both_hi = np.maximum(stance, lifting)
+        center = np.where(code == 0, stance,
+                          np.where(code == -1, lifting,
+                                   np.where(code == -2, 0.5 * (stance + lifting), 0.0)))
+        half = self._half_box
+        lower = np.where(code == -2, both_lo - half, center - half)
+        upper = np.where(code == -2, both_hi + half, center + half)
+        return lower, upper, center
+
+    def _vectors(self, phase: _PhaseStructure, q0: int, x0: np.ndarray,
+                 footholds: Footholds, delay: int, velocity: np.ndarray):
+        N, m = self._N, self._m
+        cfg, pred, gait = self._mpc, self._pred, self._gait
+        stance = footholds.of(self.side_of_footstep(q0))
+        region_lo, region_hi, center = self._support_regions(phase, q0, footholds)
+        cycle_time = self._cycle_ticks * self._T
+        linear = np.zeros(phase.hessian.shape[0])
+        lower_rows, upper_rows = [], []
+        difference = _difference_matrix(m)
+        sides = [self.side_of_footstep(q0 + l) for l in range(1, m + 1)]
+        width_sign = np.array([1.0 if side == "left" else -1.0 for side in sides])
+        for axis in range(2):
+            state = x0[:, axis]
+            zmp_state = pred.zmp_state @ state
+            zmp_free = zmp_state - center[:, axis]
+            velocity_free = pred.velocity_state @ state - velocity[axis]
+            u = slice(2 * N + axis * N, 2 * N + (axis + 1) * N)
+            f = slice(4 * N + axis * m, 4 * N + (axis + 1) * m)
+            linear[u] = (cfg.velocity_weight * pred.velocity_jerk.T @ velocity_free
+                         + cfg.zmp_weight * pred.zmp_jerk.T @ zmp_free)
+            nominal = velocity[axis] * cycle_time + (
+                0.0 if axis == 0 else width_sign * gait.nominal_step_width_m)
+            nominal = np.broadcast_to(nominal, (m,))
+            nominal = nominal.copy()
+            nominal[0] += stance[axis]
+            linear[f] = (-cfg.zmp_weight * phase.selection.T @ zmp_free
+                         - cfg.footstep_regularization_weight * difference.T @ nominal)
+            lower_rows.append(region_lo[:, axis] - zmp_state)
+            upper_rows.append(region_hi[:, axis] - zmp_state)
+        for axis in range(2):
+            if axis == 0:
+                lo = np.full(m, -gait.max_step_length_m)
+                hi = np.full(m, gait.max_step_length_m)
+            else:
+                lo = np.where(width_sign > 0, gait.min_step_width_m, -gait.max_step_width_m)
+                hi = np.where(width_sign > 0, gait.max_step_width_m, -gait.min_step_width_m)
+            lo = lo.copy()
+            hi = hi.copy()
+            lo[0] += stance[axis]
+            hi[0] += stance[axis]
+            lower_rows.append(lo)
+            upper_rows.append(hi)
+        for _, offset in self._half_planes:
+            lower_rows.append(np.full(m, offset))
+            upper_rows.append(np.full(m, _INFINITY))
+        if phase.terminal_reference >= 0:
+            self._terminal_vectors(phase, q0, x0, stance, linear, lower_rows, upper_rows)
+        slack_bound = np.full(N, cfg.max_slack_m)
+        slack_bound[:delay] = 0.0
+        lower = np.concatenate([-slack_bound, -slack_bound, *lower_rows])
+        upper = np.concatenate([slack_bound, slack_bound, *upper_rows])
+        return linear, lower, upper
+
+    def _terminal_vectors(self, phase: _PhaseStructure, q0: int, x0: np.ndarray,
+                          stance: np.ndarray, linear, lower_rows, upper_rows) -> None:
+        """Appends the bounds of :meth:`_terminal_rows`; adds V's linear cost if R is known."""
+        gait, reference = self._gait, phase.terminal_reference
+        for axis in range(2):
+            xi_free = float(self._capture_state @ x0[:, axis])
+            lower_rows.append(np.array([-self._half_box[axis] - xi_free]))
+            upper_rows.append(np.array([self._half_box[axis] - xi_free]))
+        virtual_side = self.side_of_footstep(q0 + reference + 1)
+        sign = 1.0 if virtual_side == "left" else -1.0
+        known = stance if reference == 0 else np.zeros(2)
+        limits = ((-gait.max_step_length_m, gait.max_step_length_m),
+                  (0.0, gait.max_step_width_m) if sign > 0 else (-gait.max_step_width_m, 0.0))
+        for axis in range(2):
+            lower_rows.append(np.array([limits[axis][0] + known[axis]]))
+            upper_rows.append(np.array([limits[axis][1] + known[axis]]))
+        for _, offset in self._half_planes:
+            lower_rows.append(np.array([offset]))
+            upper_rows.append(np.array([_INFINITY]))
+        if reference == 0:
+            v = 4 * self._N + 2 * self._m
+            linear[v:v + 2] -= _VIRTUAL_FOOTSTEP_WEIGHT * stance
+
+    def _checked_solve(self, backend, phase_index: int, phase: _PhaseStructure, linear, lower,
+                       upper):
+        """(solution or None, status): a solve whose result is finite and feasible."""
+        solution, status = backend.solve(phase_index, linear, lower, upper)
+        if solution is not None:
+            if not np.all(np.isfinite(solution)):
+                return None, f"{status}; non-finite solution"
+            violation = self._violation(phase, solution, lower, upper)
+            if violation > _FEASIBILITY_TOLERANCE:
+                return None, f"{status}; constraint violation {violation:.3g}"
+        return solution, status
+
+    def _violation(self, phase: _PhaseStructure, solution, lower, upper) -> float:
+        values = np.concatenate([solution[: 2 * self._N], phase.constraint_matrix @ solution])
+        return float(max(np.max(lower - values), np.max(values - upper), 0.0))
+
+    def _assemble(self, tick, x0, jerk, slack, steps, footholds, delay, status, solve_time,
+                  failed, used=None, virtual=None) -> WalkingPlan:
+        N, T, pred = self._N, self._T, self._pred
+        q0 = self._schedule.cycle_of_tick(tick)
+        position = np.zeros((N, 3))
+        velocity = np.zeros((N, 3))
+        acceleration = np.zeros((N, 3))
+        zmp = np.zeros((N, 2))
+        for axis in range(2):
+            state, u = x0[:, axis], jerk[:, axis]
+            position[:, axis] = pred.position_state @ state + pred.position_jerk @ u
+            velocity[:, axis] = pred.velocity_state @ state + pred.velocity_jerk @ u
+            acceleration[:, axis] = pred.acceleration_state @ state + pred.acceleration_jerk @ u
+            zmp[:, axis] = pred.zmp_state @ state + pred.zmp_jerk @ u
+        position[:, 2] = self._height
+        gait = self.gait_state(tick * T)
+        stance_side = gait["stance_side"]
+        stance = footholds.of(stance_side)
+        lifting = footholds.of(other_side(stance_side))
+        phase = self._phases[self._schedule.phase_index_of_tick(tick)]
+        footsteps = []
+        centers_of_steps = np.zeros((self._m, 2))
+        for l in range(self._m):
+            # A standing plan has no footsteps: hold the stance foot.
+            centers_of_steps[l] = steps[l] if l < steps.shape[0] else stance
+            if used is None or not used[l]:
+                continue
+            index = q0 + l + 1
+            liftoff, touchdown = self.footstep_times(index)
+            footsteps.append(Footstep(
+                position_xy=steps[l].copy(),
+                side=self.side_of_footstep(index),
+                liftoff_time_s=liftoff,
+                touchdown_time_s=touchdown,
+            ))
+        region_lo, region_hi, centers = self._support_regions(phase, q0, footholds)
+        variable = phase.support_index >= 1
+        centers = centers.copy()
+        centers[variable] = centers_of_steps[phase.support_index[variable] - 1]
+        region_lo = region_lo.copy()
+        region_hi = region_hi.copy()
+        region_lo[variable] += centers[variable]
+        region_hi[variable] += centers[variable]
+        initial = np.zeros((3, 3))
+        initial[:, :2] = x0
+        initial[0, 2] = self._height
+        capture_point = None
+        if virtual is not None:
+            omega = np.sqrt(GRAVITY / self._height)
+            capture_point = position[-1, :2] + velocity[-1, :2] / omega
+            virtual = np.array(virtual, dtype=float)
+        return WalkingPlan(
+            start_time_s=tick * T,
+            period_s=T,
+            sample_times_s=(tick + 1 + np.arange(N)) * T,
+            initial_com_state=initial,
+            com_jerk_xy=np.array(jerk, dtype=float),
+            com_position=position,
+            com_velocity=velocity,
+            com_acceleration=acceleration,
+            zmp=zmp,
+            slack=np.array(slack, dtype=float),
+            zmp_lower=region_lo,
+            zmp_upper=region_hi,
+            support_center_xy=centers,
+            footsteps=tuple(footsteps),
+            stance_side=stance_side,
+            stance_position_xy=stance.copy(),
+            other_foot_position_xy=lifting.copy(),
+            in_double_support=gait["in_double_support"],
+            gait_phase=gait["gait_phase"],
+            reach_delay_steps=int(delay),
+            status=status,
+            solve_time_s=float(solve_time),
+            failed=bool(failed),
+            terminal_capture_point_xy=capture_point,
+            virtual_footstep_xy=virtual,
+        )
+
+
+_VIRTUAL_FOOTSTEP_WEIGHT = 0.1
+"""Cost weight (per m^2) pulling the virtual footstep V to its reference footstep.
+
+Only there to keep the QP strictly convex (V appears in constraints only); small
+against the footstep regularization (100) so it barely moves the plan (its
+multiplier on the terminal rows is at most 0.1 * 0.4 m). 1e-2 left V so weakly
+determined that OSQP at eps 1e-5 stopped 7 mm away from daqp's V."""
+
+_FEASIBILITY_TOLERANCE = 1e-5
+"""Largest constraint violation (m) a solution may show and still count as solved.
+
+OSQP at eps 1e-5 lands within a few 1e-6 m; daqp within 1e-9."""
+
+
+# ------------------------------------------------------------------- helpers
+def _difference_matrix(m: int) -> np.ndarray:
+    """(m, m) rows F_l - F_{l-1} with F_0 (the known stance foot) left out."""
+    return np.eye(m) - np.eye(m, k=-1)
+
+
+
+@dataclass(frozen=True)
+class _CheckedInputs:
+    """The constructor arguments of :class:`WalkingMpc`, validated and normalized."""
+
+    robot: RobotConfig
+    gait: GaitConfig
+    mpc: MpcConfig
+    schedule: GaitSchedule
+    half_box: np.ndarray  # (2,) conservative box half length, half width, m
+    half_planes: tuple  # ((unit normal (2,), offset m), ...)
+    initial_footholds: Footholds
+
+
+def validated_mpc_inputs(robot, gait, mpc, no_step_half_planes, initial_footholds
+                         ) -> _CheckedInputs:
+    """Every construction-time check of :class:`WalkingMpc`, in one place.
+
+    Copies and validates the configurations, derives the gait schedule and the
+    conservative box, normalizes the no-step half-planes and checks the initial
+    footholds (default ``(0, +-w/2)``, w the nominal step width) against them.
+
+    Raises:
+        ConfigError: naming the offending field and quoting its value.
+    """
+    robot = copy.deepcopy(robot or RobotConfig()).validate()
+    gait = copy.deepcopy(gait or GaitConfig()).validate()
+    mpc = copy.deepcopy(mpc or MpcConfig()).validate()
+    schedule = GaitSchedule(gait, mpc)
+    half_box = 0.5 * mpc.support_polygon_scale * np.array(
+        [robot.foot_length_m, robot.foot_width_m]
+    )
+    if not np.all(half_box > 0.0):
+        raise ConfigError(f"conservative polygon half sizes {half_box!r} must be > 0")
+    half_planes = tuple(validated_half_plane(f"no_step_half_planes[{i}]", h)
+                        for i, h in enumerate(no_step_half_planes))
+    if initial_footholds is None:
+        half_width = 0.5 * gait.nominal_step_width_m
+        initial_footholds = Footholds(
+            left_xy=np.array([0.0, half_width]), right_xy=np.array([0.0, -half_width])
+        )
+    footholds = Footholds(
+        left_xy=require_finite_array("initial_footholds.left_xy",
+                                     initial_footholds.left_xy, (2,)).copy(),
+        right_xy=require_finite_array("initial_footholds.right_xy",
+                                      initial_footholds.right_xy, (2,)).copy(),
+    )
+    for index, (normal, offset) in enumerate(half_planes):
+        for side in SIDES:
+            p = footholds.of(side)
+            if float(normal @ p) < offset - 1e-9:
+                raise ConfigError(
+                    f"initial_footholds.{side}_xy={p!r} violates "
+                    f"no_step_half_planes[{index}] (n . p = {float(normal @ p)!r} < "
+                    f"d = {offset!r})"
+                )
+    return _CheckedInputs(robot=robot, gait=gait, mpc=mpc, schedule=schedule,
+                          half_box=half_box, half_planes=half_planes,
+                          initial_footholds=footholds)
+
+
+def _com_state_array(com_state) -> np.ndarray:
+    """(3, 2) rows position, velocity, acceleration; a (2, 2) input gets zero acceleration."""
+    array = require_finite_array("com_state", com_state)
+    if array.shape == (2, 2):
+        array = np.vstack([array, np.zeros((1, 2))])
+    if array.shape != (3, 2):
+        raise ConfigError(
+            f"com_state has shape {array.shape}, expected (3, 2) or (2, 2) "
+            "(rows position, velocity[, acceleration]; columns x, y)"
+        )
+    return array.copy()
+
+
+def _validated_reach_delay(value, horizon_steps: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ConfigError(f"reach_delay_steps={value!r} must be an integer")
+    if not 0 <= int(value) < horizon_steps:
+        raise ConfigError(
+            f"reach_delay_steps={value!r} must be in [0, horizon_steps={horizon_steps}) "
+            "(N_D >= N would forbid slack over the whole horizon)"
+        )
+    return int(value)
