@@ -10,7 +10,7 @@ The names a user builds with are importable from the top level::
     wall = dh.wall_candidates(0.6, heights=[1.0], lateral=[0.0, 0.3], mu=0.8,
                               max_normal_force=300.0)   # hand-contact candidates
     plan = dh.plan_contact(wall, ...)                    # the contact MIQP
-    mpc = dh.WalkingMpcSystem(...)                       # the Stage-1 MPC, a LeafSystem
+    mpc = dh.WalkingMpcSystem.from_config(...)           # the Stage-1 MPC, a LeafSystem
 
 They are loaded on first use (importing the package does not import pydrake), so
 ``import drake_handmpc`` stays fast; ``__all__`` lists them all.
@@ -35,10 +35,12 @@ for _module, _names in {
     "contact_force": ("solve_contact_force", "Qp1ContactForce", "ContactForceResult",
                       "solve_qp2_force_space"),
     "contact_planner": ("plan_contact", "ContactPlannerConfig", "ContactPlan"),
-    "walking_mpc": ("WalkingMpc", "WalkingPlan", "Footstep", "FootstepPlan", "Footholds",
-                    "NoStepHalfPlane"),
+    "walking.lipm_mpc": ("WalkingMpc",),
+    "walking.plan": ("WalkingPlan", "Footstep", "FootstepPlan", "Footholds", "NoStepHalfPlane"),
+    "walking.gait": ("GaitSchedule",),
+    "walking.planner": ("WalkingPlanner", "make_walking_planner"),
     "lipm": ("zmp_lipm", "zmp_hand", "delta_zmp"),
-    "systems.walking_mpc_system": ("WalkingMpcSystem",),
+    "walking.system": ("WalkingMpcSystem",),
     "systems.hand_contact_planner_system": ("HandContactPlannerSystem", "HandMode"),
     "systems.lipm_plant": ("LipmPlant",),
     "systems.reduced_hand": ("ReducedHand",),

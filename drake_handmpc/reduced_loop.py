@@ -103,7 +103,7 @@ def add_lipm_walk(
     push.validate("push")
     require_positive("duration_s", duration_s)
     velocity = require_finite_array("velocity_xy", velocity_xy, (2,))
-    mpc_system = builder.AddNamedSystem("walking_mpc", WalkingMpcSystem(
+    mpc_system = builder.AddNamedSystem("walking_mpc", WalkingMpcSystem.from_config(
         robot=robot, gait=gait, mpc=mpc, no_step_half_planes=no_step_half_planes,
         reference_velocity_xy=velocity,
     ))

@@ -762,7 +762,7 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
         from drake_handmpc.systems.walking_mpc_system import WalkingMpcSystem
 
         walking_mpc = builder.AddNamedSystem("walking_mpc", _make_walking_mpc_system(
-            WalkingMpcSystem, scenario, plant, q0, instance))
+            WalkingMpcSystem.from_config, scenario, plant, q0, instance))
         builder.Connect(com_estimator.get_com_state_output_port(),
                         walking_mpc.GetInputPort("com_state"))
         if connect_hand and scenario.task == "walk":

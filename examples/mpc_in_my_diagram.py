@@ -26,7 +26,7 @@ def main() -> int:
 
     robot, gait, mpc = dh.RobotConfig(), dh.GaitConfig(), dh.MpcConfig()
     builder = DiagramBuilder()
-    walking_mpc = builder.AddSystem(dh.WalkingMpcSystem(
+    walking_mpc = builder.AddSystem(dh.WalkingMpcSystem.from_config(
         robot=robot, gait=gait, mpc=mpc, reference_velocity_xy=(0.2, 0.0)))
     feet = walking_mpc.mpc.initial_footholds()
     plant = builder.AddSystem(dh.LipmPlant(

@@ -122,7 +122,7 @@ def test_same_inputs_same_log():
 
 # ------------------------------------------------------------------- system
 def test_system_counts_failed_solves_and_never_emits_nan():
-    system = WalkingMpcSystem(mpc=MpcConfig(max_solver_iterations=1))
+    system = WalkingMpcSystem.from_config(mpc=MpcConfig(max_solver_iterations=1))
     context = system.CreateDefaultContext()
     system.get_com_state_input_port().FixValue(context, np.zeros(6))
     system.get_reach_delay_steps_input_port().FixValue(context, [4.0])
@@ -136,7 +136,7 @@ def test_system_counts_failed_solves_and_never_emits_nan():
 
 
 def test_system_treats_non_finite_inputs_as_failures_and_clips_n_d():
-    system = WalkingMpcSystem()
+    system = WalkingMpcSystem.from_config()
     context = system.CreateDefaultContext()
     system.get_com_state_input_port().FixValue(context, np.zeros(6))
     system.get_reach_delay_steps_input_port().FixValue(context, [99.0])
@@ -157,7 +157,7 @@ def test_system_treats_non_finite_inputs_as_failures_and_clips_n_d():
 
 
 def test_footstep_plan_output_follows_the_gait_clock():
-    system = WalkingMpcSystem()
+    system = WalkingMpcSystem.from_config()
     context = system.CreateDefaultContext()
     system.get_com_state_input_port().FixValue(context, np.zeros(6))
     system.get_reach_delay_steps_input_port().FixValue(context, [4.0])
