@@ -79,6 +79,7 @@ from drake_handmpc.validation import (
     require_nonnegative_int,
     require_positive,
 )
+from drake_handmpc.walking import gait as gait_clock
 
 PLANTS = ("lipm", "humanoid")
 """The closed loops a case can run on."""
@@ -163,18 +164,14 @@ def recovery_steps_allowed(wall_y_m: float, gait: GaitConfig | None = None,
 
 
 def stride_duration_s(gait: GaitConfig | None = None) -> float:
-    """Two steps (left and right), each a single plus a double support, s."""
-    gait = (gait or GaitConfig()).validate()
-    return 2.0 * (gait.single_support_s + gait.double_support_s)
+    """One stride (two steps) in seconds: the gait clock's (``walking.gait``)."""
+    return gait_clock.stride_duration_s(gait)
 
 
 def push_start_for_phase(gait_phase: float, gait: GaitConfig | None = None) -> float:
-    """Push onset (s) for a gait phase in [0, 1) of the first stride (see module docstring)."""
-    phase = require_finite_scalar("gait_phase", gait_phase)
-    if not 0.0 <= phase < 1.0:
-        raise ConfigError(f"gait_phase={gait_phase!r} must be in [0, 1)")
-    gait = (gait or GaitConfig()).validate()
-    return gait.initial_double_support_s + phase * stride_duration_s(gait)
+    """Push onset (s) for a gait phase in [0, 1) of the first stride (see module docstring);
+    the gait clock's :func:`drake_handmpc.walking.gait.stride_phase_time_s`."""
+    return gait_clock.stride_phase_time_s(gait_phase, gait)
 
 
 def count_steps_toward_wall(foot_state, gait: GaitConfig | None = None,
