@@ -93,6 +93,7 @@ from drake_handmpc.walking.plan import (
     Footstep,
     NoStepHalfPlane,
     WalkingPlan,
+    shifted_plan,
     validated_half_plane,
 )
 
@@ -495,48 +496,7 @@ class WalkingMpc:
             footholds: the feet at the new start time, m.
             status: text stored in the result.
         """
-        T = plan.period_s
-        new_start = plan.start_time_s + T
-        initial = plan.com_state_at(new_start)
-        last = plan.com_state_at(plan.sample_times_s[-1] + T)
-
-        def extend(array, tail):
-            return np.vstack([array[1:], np.asarray(tail, dtype=float)[None, :]])
-
-        last_zmp = last[0, :2] - plan.initial_com_state[0, 2] * last[2, :2] / GRAVITY
-        gait = self.gait_state(new_start)
-        if footholds is None:
-            footholds = Footholds(plan.stance_position_xy, plan.other_foot_position_xy)
-            if plan.stance_side == "right":
-                footholds = Footholds(plan.other_foot_position_xy, plan.stance_position_xy)
-        stance = footholds.of(gait["stance_side"])
-        other = footholds.of(gait["swing_side"])
-        return WalkingPlan(
-            start_time_s=new_start,
-            period_s=T,
-            sample_times_s=plan.sample_times_s + T,
-            initial_com_state=initial,
-            com_jerk_xy=np.vstack([plan.com_jerk_xy[1:], np.zeros((1, 2))]),
-            com_position=extend(plan.com_position, last[0]),
-            com_velocity=extend(plan.com_velocity, last[1]),
-            com_acceleration=extend(plan.com_acceleration, last[2]),
-            zmp=extend(plan.zmp, last_zmp),
-            slack=extend(plan.slack, plan.slack[-1]),
-            zmp_lower=extend(plan.zmp_lower, plan.zmp_lower[-1]),
-            zmp_upper=extend(plan.zmp_upper, plan.zmp_upper[-1]),
-            support_center_xy=extend(plan.support_center_xy, plan.support_center_xy[-1]),
-            footsteps=tuple(step for step in plan.footsteps
-                            if step.touchdown_time_s > new_start + 1e-9),
-            stance_side=gait["stance_side"],
-            stance_position_xy=np.array(stance, dtype=float),
-            other_foot_position_xy=np.array(other, dtype=float),
-            in_double_support=gait["in_double_support"],
-            gait_phase=gait["gait_phase"],
-            reach_delay_steps=plan.reach_delay_steps,
-            status=status,
-            solve_time_s=0.0,
-            failed=True,
-        )
+        return shifted_plan(plan, self._schedule, footholds, status)
 
     def _support_regions(self, phase: _PhaseStructure, q0: int, footholds: Footholds):
         """Per sample: (N, 2) lower and upper corners of the known support box
