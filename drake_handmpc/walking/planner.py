@@ -84,6 +84,8 @@ class WalkingPlanner(Protocol):
 
 _PLANNERS: dict[str, str] = {
     "drake_handmpc.config:MpcConfig": "drake_handmpc.walking.lipm_mpc:WalkingMpc",
+    "drake_handmpc.walking.support_hold:SupportHoldConfig":
+        "drake_handmpc.walking.support_hold:SupportHoldPlanner",
 }
 """One entry per planner: ``"module:ConfigClass"`` -> ``"module:PlannerClass"``.
 
