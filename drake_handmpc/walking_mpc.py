@@ -2,14 +2,13 @@
 
 The code lives in :mod:`drake_handmpc.walking`: the plan types in
 ``walking.plan``, the gait clock in ``walking.gait``, the LIPM MPC (problem and
-QP) in ``walking.lipm_mpc`` and its solver back ends in ``walking.backends``.
+QP) in ``walking.lipm_mpc`` and ``walking.lipm_qp``, and its solver back ends in
+``walking.backends``.
 """
 
 from drake_handmpc.walking.gait import other_side
-from drake_handmpc.walking.lipm_mpc import (
-    _VIRTUAL_FOOTSTEP_WEIGHT,
-    WalkingMpc,
-)
+from drake_handmpc.walking.lipm_mpc import WalkingMpc
+from drake_handmpc.walking.lipm_qp import _VIRTUAL_FOOTSTEP_WEIGHT
 from drake_handmpc.walking.plan import (
     ComSegments,
     Footholds,
