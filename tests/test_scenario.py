@@ -62,7 +62,7 @@ def test_layers_file_child_and_inline_override(tmp_path):
         ("{push: {force_n: -10.0}}", "push.force_n"),
         ("{mpc: {horizon_steps: 0}}", "mpc.horizon_steps"),
         ("{robot: {mass_kg: .nan}}", "robot.mass_kg"),
-        ("{whole_body: {com_kp: -1.0}}", "whole_body.com_kp"),
+        ("{whole_body: {com: {kp: -1.0}}}", "whole_body.com.kp"),
         ("{wall: {size_m: [0.1, -1.0, 2.0]}}", "wall.size_m"),
         ("{wall: {yaw_rad: .nan}}", "wall.yaw_rad"),
         ("{wall: {candidates: [{name: a, mu: -1.0}]}}", "wall.candidates[0].mu"),

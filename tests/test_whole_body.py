@@ -20,6 +20,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from drake_handmpc import humanoid
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.walking_mpc import Footstep, FootstepPlan
+from drake_handmpc.whole_body import support
 from drake_handmpc.whole_body import tasks as task_lib
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.controller import HandMode, TickOutcome, WholeBodyController
@@ -48,6 +49,23 @@ def _random_state(plant, q0, rng, joint_sigma=0.05, velocity_sigma=0.2):
     return q, v
 
 
+def _task_model(plant, q0, frames):
+    """What the controller hands its tasks at construction."""
+    B = plant.MakeActuationMatrix()
+    return task_lib.TaskModel(plant=plant, frames=frames, q_nominal=q0,
+                              actuated_q_index=frames.actuated_q_index,
+                              actuated_v_index=frames.actuated_v_index,
+                              actuated_selection=B.T.copy())
+
+
+def _append(stack, group, name, model, kin, com_desired=None, **refs):
+    """Builds the task of config ``group`` and appends its rows for this state."""
+    references = task_lib.TickReferences(**refs)
+    if com_desired is not None:
+        references.com_desired = com_desired
+    stack.append(group.build(name, model), kin, references)
+
+
 def _assemble_and_solve(plant, q0, q, v, stance, hand_in_qp, config, f_desired=None,
                         R_WC=None):
     f_desired = np.zeros(3) if f_desired is None else f_desired
@@ -63,11 +81,11 @@ def _assemble_and_solve(plant, q0, q, v, stance, hand_in_qp, config, f_desired=N
     compute_kinematics(plant, context, frames, kin)
     stack = task_lib.TaskStack.allocate(80, plant.num_velocities())
     com_desired = np.r_[kin.p_WCcm + [0.01, -0.01, 0.0], np.zeros(6)]
-    task_lib.add_com_task(stack, kin, com_desired, config)
-    task_lib.add_orientation_task(stack, kin.J_pelvis, kin.Jdv_pelvis, kin.R_WP, kin.w_WP,
-                                  np.eye(3), 100.0, 20.0, 10.0)
-    task_lib.add_posture_task(stack, kin, B.T, frames.actuated_q_index,
-                              frames.actuated_v_index, q0[frames.actuated_q_index], config)
+    model = _task_model(plant, q0, frames)
+    _append(stack, config.com, "com", model, kin, com_desired)
+    _append(stack, task_lib.PelvisTaskConfig(weight=10.0, kp=100.0, kd=20.0), "pelvis",
+            model, kin)
+    _append(stack, config.posture, "posture", model, kin)
     buffers = qp.allocate()
     qp.assemble(buffers, kin, stack, stance, hand_in_qp, f_desired, 1.0, R_WC, 200.0,
                 config.stance_foot_kd, 10.0, 1e-4, 1e-5)
@@ -190,8 +208,15 @@ def test_rotation_error_recovers_axis_angle():
 
 
 def test_config_rejects_bad_values():
-    with pytest.raises(ConfigError, match="com_kp"):
-        WholeBodyControllerConfig(com_kp=float("nan")).validate()
+    with pytest.raises(ConfigError, match=r"whole_body\.com\.kp=nan"):
+        WholeBodyControllerConfig(com=task_lib.ComTaskConfig(kp=float("nan"))).validate()
+    with pytest.raises(ConfigError, match=r"whole_body\.swing_foot\.apex_height_m=-0\.1"):
+        WholeBodyControllerConfig(
+            swing_foot=task_lib.SwingFootTaskConfig(apex_height_m=-0.1)).validate()
+    with pytest.raises(ConfigError, match="control_period_s=0.5"):
+        WholeBodyControllerConfig(control_period_s=0.5).validate()
+    with pytest.raises(ConfigError, match="fallback_hold_ticks=1.5"):
+        WholeBodyControllerConfig(fallback_hold_ticks=1.5).validate()
     with pytest.raises(ConfigError, match="hand_force_mode"):
         WholeBodyControllerConfig(hand_force_mode="magic").validate()
     with pytest.raises(ConfigError, match="torque_limit_scale"):
@@ -272,7 +297,8 @@ def test_infeasible_qp_is_reported_as_failure(model):
     kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
     compute_kinematics(plant, context, frames, kin)
     stack = task_lib.TaskStack.allocate(80, plant.num_velocities())
-    task_lib.add_com_task(stack, kin, np.r_[kin.p_WCcm, np.zeros(6)], config)
+    _append(stack, config.com, "com", _task_model(plant, q0, frames), kin,
+            np.r_[kin.p_WCcm, np.zeros(6)])
     impossible.assemble(workspace, kin, stack, (True, True), False, np.zeros(3), 1.0,
                         np.eye(3), 200.0, 10.0, 10.0, 1e-4, 1e-5)
     buffers = workspace.layouts[workspace.active]
@@ -426,7 +452,7 @@ def test_short_step_in_place_stays_up_and_lands_on_target():
     right = plant.GetFrameByName("right_sole").CalcPoseInWorld(context).translation()
     left = plant.GetFrameByName("left_sole").CalcPoseInWorld(context).translation()
     target = right[:2] + [0.05, 0.0]  # a 5 cm step forward
-    config = dataclasses.replace(WholeBodyControllerConfig(), com_kp=60.0)
+    config = WholeBodyControllerConfig(com=task_lib.ComTaskConfig(kp=60.0))
     com, _, status, feet = _closed_loop(
         config, 1.2, plan_system=_StepInPlace(target),
         com_source=_ShiftOverLeftFoot(com0, left[1]),
@@ -499,8 +525,9 @@ def test_hand_force_feedback_pushes_harder_when_the_measured_force_is_low(model)
     Fails if the feedback sign is flipped (the hand would back off when the force is too
     low), the term is dropped or scaled, or it acts through another point than the palm."""
     plant, q0 = model
-    config = WholeBodyControllerConfig(hand_contact_kp=150.0, hand_kp=150.0,
-                                       force_feedback_gain=0.7)
+    config = WholeBodyControllerConfig(
+        hand_position=task_lib.HandPositionTaskConfig(contact_kp=150.0, kp=150.0),
+        force_feedback_gain=0.7)
     controller = WholeBodyController(plant, config, q0, CORNERS)
     v0 = np.zeros(plant.num_velocities())
     com = np.r_[[-0.003, 0.0, 0.78], np.zeros(6)]
@@ -553,15 +580,15 @@ def test_support_phase_from_footstep_plan():
                         swing_side="right", swing_start_xy=np.array([0.0, -0.1]),
                         in_double_support=False, next_footstep=step, liftoff_time_s=1.0,
                         touchdown_time_s=2.0, gait_phase=0.5)
-    phase = task_lib.support_phase_from_plan(plan)
+    phase = support.support_phase_from_plan(plan)
     assert phase.stance == (True, False)
-    assert phase.swing_foot == task_lib.RIGHT
+    assert phase.swing_foot == support.RIGHT
     np.testing.assert_array_equal(phase.touchdown_xy, [0.1, -0.1])
-    assert task_lib.support_phase_from_plan(None) == task_lib.DOUBLE_SUPPORT
-    assert task_lib.support_phase_from_plan(
+    assert support.support_phase_from_plan(None) == support.DOUBLE_SUPPORT
+    assert support.support_phase_from_plan(
         dataclasses.replace(plan, in_double_support=True)).stance == (True, True)
     # A malformed swing interval falls back to double support, the safe choice.
-    assert task_lib.support_phase_from_plan(
+    assert support.support_phase_from_plan(
         dataclasses.replace(plan, touchdown_time_s=0.5)).stance == (True, True)
 
 
@@ -570,11 +597,12 @@ def test_config_loads_from_yaml_and_validates():
 
     config = yaml_load_typed(
         schema=WholeBodyControllerConfig,
-        data="{com_kp: 50.0, hand_force_mode: in_qp, swing_apex_height_m: 0.08}",
+        data="{com: {kp: 50.0}, hand_force_mode: in_qp, swing_foot: {apex_height_m: 0.08}}",
     ).validate()
-    assert config.com_kp == 50.0
+    assert config.com.kp == 50.0
+    assert config.com.kd == 20.0  # the rest of a group keeps its defaults
     assert config.hand_force_mode == "in_qp"
-    assert config.swing_apex_height_m == 0.08
+    assert config.swing_foot.apex_height_m == 0.08
     assert config.control_period_s == 0.001  # untouched fields keep their defaults
     loaded = yaml_load_typed(schema=WholeBodyControllerConfig, data="{foot_friction_mu: -1.0}")
     with pytest.raises(ConfigError, match="foot_friction_mu=-1.0"):
@@ -583,18 +611,16 @@ def test_config_loads_from_yaml_and_validates():
 
 def _tick_problem(plant, q0, frames, config, qp, rng, stack):
     """Kinematics of a random state and a CoM + posture task stack assembled into qp."""
-    B = plant.MakeActuationMatrix()
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q0)
     plant.SetVelocities(context, rng.normal(0.0, 0.5, plant.num_velocities()))
     kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
     compute_kinematics(plant, context, frames, kin)
-    task_lib.add_com_task(stack, kin, np.r_[kin.p_WCcm + [0.05, -0.05, 0.02], np.zeros(6)],
-                          config)
+    model = _task_model(plant, q0 + 0.3 * (np.arange(q0.size) >= 7), frames)
+    _append(stack, config.com, "com", model, kin,
+            np.r_[kin.p_WCcm + [0.05, -0.05, 0.02], np.zeros(6)])
     if stack.fixed_rows == 0:
-        task_lib.add_posture_task(stack, kin, B.T, frames.actuated_q_index,
-                                  frames.actuated_v_index, q0[frames.actuated_q_index] + 0.3,
-                                  config)
+        _append(stack, config.posture, "posture", model, kin)
     workspace = qp.allocate()
     qp.assemble(workspace, kin, stack, (True, False), False, np.zeros(3), 1.0, np.eye(3),
                 200.0, config.stance_foot_kd, 10.0, 1e-4, 1e-5)
@@ -643,30 +669,39 @@ def test_torque_rows_left_out_or_added_match_the_full_qp(model, limit_scale):
 
 
 def test_fixed_task_rows_give_the_same_qp_as_rows_added_every_tick(model):
-    """TaskStack.fix caches the Gram of the posture rows; the assembled cost must equal
-    the one of a stack that re-adds every row (the old per-tick path)."""
+    """The stack caches the Gram of the fixed tasks (posture, and the pelvis with the
+    centroidal shortcut); the assembled cost must equal the one of a stack that treats
+    every task as varying and re-adds all rows each tick (the plain path)."""
     plant, q0 = model
     config = WholeBodyControllerConfig().validate()
     frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
     B = plant.MakeActuationMatrix()
     qp = InverseDynamicsQp(B, frames.effort_limits, CORNERS, config.foot_friction_mu)
     nv = plant.num_velocities()
-
-    plain = task_lib.TaskStack.allocate(80, nv)
-    _, plain_workspace = _tick_problem(plant, q0, frames, config, qp,
-                                       np.random.default_rng(5), plain)
-
-    fixed = task_lib.TaskStack.allocate(80, nv)
-    fixed.add(B.T, np.zeros(B.shape[1]), np.zeros(B.shape[1]), config.posture_weight)
-    fixed.fix()
-    with pytest.raises(ConfigError):
-        fixed.set_targets(B.shape[1] - 1, np.zeros(2))  # runs past the fixed rows
-    # The same posture targets as the plain stack's (its rows after the CoM's 3).
-    fixed.set_targets(0, plain.r[3:3 + B.shape[1]])
-    _, fixed_workspace = _tick_problem(plant, q0, frames, config, qp,
-                                       np.random.default_rng(5), fixed)
-    a = plain_workspace.layouts[plain_workspace.active]
-    b = fixed_workspace.layouts[fixed_workspace.active]
+    model_ = _task_model(plant, q0, frames)
+    tasks = [group.build(name, model_) for name, group in config.task_groups()]
+    tasks.sort(key=lambda task: not task.fixed)
+    assert [task.name for task in tasks if task.fixed] == ["posture", "pelvis"]
+    q, v = _random_state(plant, q0, np.random.default_rng(5))
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    plant.SetVelocities(context, v)
+    kin = TickKinematics.allocate(plant.num_positions(), nv)
+    compute_kinematics(plant, context, frames, kin)
+    refs = task_lib.TickReferences(
+        com_desired=np.r_[kin.p_WCcm + [0.05, -0.05, 0.02], np.zeros(6)],
+        R_heading=task_lib.yaw_rotation(0.1), hand_tracking=True,
+        hand_target=kin.p_WH + [0.1, 0.0, 0.05])
+    workspaces = []
+    for fixed_gram in (False, True):
+        stack = task_lib.TaskStack.for_tasks(tasks, nv, fixed_gram=fixed_gram)
+        assert stack.fixed_rows == (B.shape[1] + 3 if fixed_gram else 0)
+        stack.fill(kin, refs)
+        workspace = qp.allocate()
+        qp.assemble(workspace, kin, stack, (True, True), False, np.zeros(3), 1.0, np.eye(3),
+                    200.0, config.stance_foot_kd, 10.0, 1e-4, 1e-5)
+        workspaces.append(workspace.layouts[workspace.active])
+    a, b = workspaces
     # Same sums in a different order: round-off of entries up to ~2000 (CoM weight).
     np.testing.assert_allclose(a.H, b.H, rtol=0, atol=1e-9)
     np.testing.assert_allclose(a.f, b.f, rtol=0, atol=1e-9)

@@ -5,19 +5,17 @@ default:
   task: demo
   walk_velocity_mps: [0.0, 0.0]
   whole_body:
-    # Measured on this machine: the default weights (com 100, posture 0.5) let the posture
-    # task resist CoM motion (CoM velocity 5-8 % behind the plan, walking fell within 3 s;
-    # reaching left 1.2 cm CoM error and +24 % hand force). com 2000 / posture 0.02 track
-    # the CoM to ~3 mm and the hand force to < 1 %.
-    com_weight: 2000.0
-    posture_weight: 0.02
+    # Measured on this machine: weights com 100 / posture 0.5 let the posture task resist
+    # CoM motion (CoM velocity 5-8 % behind the plan, walking fell within 3 s; reaching
+    # left 1.2 cm CoM error and +24 % hand force). com 2000 / posture 0.02 track the CoM
+    # to ~3 mm and the hand force to < 1 %.
+    com: {weight: 2000.0}
+    posture: {weight: 0.02}
     hand: right
     # Measured while tuning the demo: with hand kp 150 / kd 25 / weight 20 the palm took
     # 0.6 s to reach the wall while the CoM diverged toward it; 400 / 40 / 200 reach in
     # about 0.3 s. A weight of 50 with these gains fell (contact bounced, 38 onsets).
-    hand_kp: 400.0
-    hand_kd: 40.0
-    hand_weight: 200.0
+    hand_position: {kp: 400.0, kd: 40.0, weight: 200.0}
     # Force feedback gain P of the paper's law, measured on this demo (6 s, one run each):
     # P = 1: hand force RMS error 18.2 N, peak 234 N; 0.5: 12.3 N, 193 N; 0.25: 24.3 N;
     # 0: fell at 5.9 s. Hydroelastic hand contact (P = 1): 8.2 N but a 502 N peak and

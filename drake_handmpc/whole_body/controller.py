@@ -19,13 +19,19 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import contiguous_index, require_finite_array
-from drake_handmpc.whole_body import tasks as task_lib
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
 from drake_handmpc.whole_body.qp import InverseDynamicsQp
+from drake_handmpc.whole_body.support import LEFT, RIGHT, support_phase_from_plan
+from drake_handmpc.whole_body.tasks.base import (
+    TaskModel,
+    TaskStack,
+    TickReferences,
+    yaw_of,
+    yaw_rotation,
+)
 
 MAX_TIMING_SAMPLES = 30_000  # a ring: the last 30 s at 1 kHz (1.2 MB per context)
-_MAX_TASK_ROWS = 3 + 6 + 3 + 3 + 3 + 64  # CoM, swing, pelvis, torso, hand, posture
 
 
 class HandMode(enum.IntEnum):
@@ -96,24 +102,23 @@ _IDENTITY3.setflags(write=False)
 
 
 class _Scratch:
-    """Per-context scratch: the plant context, kinematics and QP buffers, timings.
+    """Per-context scratch: the plant context, kinematics, task rows, QP buffers, timings.
 
-    The task stack starts with its fixed rows (``TaskStack.fix``): the posture task
-    (a selection of the actuated velocities) and, with the centroidal shortcut, the
-    pelvis orientation (a selection of the base angular velocity); a tick only
-    refreshes their targets. ``ports_with_value`` remembers the optional input ports
-    found connected or fixed (a port never loses its value), so each tick evaluates
-    them once instead of ``HasValue`` then ``Eval``.
+    The task stack is laid out once from the controller's tasks (``TaskStack.for_tasks``):
+    the fixed tasks' rows first (the posture task and, with the centroidal shortcut, the
+    pelvis orientation), whose Gram matrix is cached, so a tick only refreshes their
+    targets. ``refs`` are the tick's task references, overwritten every tick.
+    ``ports_with_value`` remembers the optional input ports found connected or fixed (a
+    port never loses its value), so each tick evaluates them once instead of
+    ``HasValue`` then ``Eval``.
     """
 
-    def __init__(self, plant, qp: InverseDynamicsQp, fixed_rows):
+    def __init__(self, plant, qp: InverseDynamicsQp, tasks):
         self.plant_context = plant.CreateDefaultContext()
         self.kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
         self.buffers = qp.allocate()
-        self.stack = task_lib.TaskStack.allocate(_MAX_TASK_ROWS, plant.num_velocities())
-        for J, weight in fixed_rows:
-            self.stack.add(J, np.zeros(J.shape[0]), np.zeros(J.shape[0]), weight)
-        self.stack.fix()
+        self.stack = TaskStack.for_tasks(tasks, plant.num_velocities())
+        self.refs = TickReferences(plant_context=self.plant_context)
         self.ports_with_value = set()
         # Wall times per tick (not state: they must not make simulations differ).
         self.timings = np.zeros((MAX_TIMING_SAMPLES, len(TIMING_COLUMNS)))
@@ -197,17 +202,16 @@ class WholeBodyController(LeafSystem):
         self._torque_limits = config.torque_limit_scale * frames.effort_limits
         self._negative_torque_limits = -self._torque_limits
         self._B_T = B.T.copy()
-        self._q_nominal_actuated = q_nominal[frames.actuated_q_index].copy()
-        self._actuated_q = contiguous_index(frames.actuated_q_index)
         self._actuated_v = contiguous_index(frames.actuated_v_index)
-        self._J_posture = self._B_T.copy()  # rows select each actuator's velocity
-        # Fixed task rows (J and weight constant): posture, then the pelvis when its
-        # angular Jacobian is a constant selection (centroidal shortcut).
-        self._pelvis_fixed = frames.pelvis_angular_jacobian is not None
-        fixed_rows = [(self._J_posture, config.posture_weight)]
-        if self._pelvis_fixed:
-            fixed_rows.append((frames.pelvis_angular_jacobian, config.pelvis_weight))
-        self._pelvis_row = na
+        # The task stack: one task per configuration group, in field order, the fixed
+        # ones (constant J and weight) moved first.
+        model = TaskModel(
+            plant=plant, frames=frames, q_nominal=q_nominal.copy(),
+            actuated_q_index=contiguous_index(frames.actuated_q_index),
+            actuated_v_index=self._actuated_v, actuated_selection=self._B_T.copy(),
+        )
+        tasks = [group.build(name, model) for name, group in config.task_groups()]
+        self._tasks = tuple(sorted(tasks, key=lambda task: not task.fixed))  # stable
         self._qp = InverseDynamicsQp(
             B, self._torque_limits, frames.sole_corners_S, config.foot_friction_mu,
             config.hand_friction_mu, config.qp_iteration_limit,
@@ -243,7 +247,7 @@ class WholeBodyController(LeafSystem):
         self._scratch = self.DeclareCacheEntry(
             description="whole_body_scratch",
             value_producer=ValueProducer(
-                allocate=lambda: AbstractValue.Make(_Scratch(plant, self._qp, fixed_rows)),
+                allocate=lambda: AbstractValue.Make(_Scratch(plant, self._qp, self._tasks)),
                 calc=lambda context, value: None,
             ),
             prerequisites_of_calc={self.nothing_ticket()},
@@ -265,6 +269,11 @@ class WholeBodyController(LeafSystem):
     @property
     def config(self) -> WholeBodyControllerConfig:
         return dataclasses.replace(self._config)
+
+    @property
+    def tasks(self) -> tuple:
+        """The task stack's tasks, in row order (fixed tasks first)."""
+        return self._tasks
 
     @property
     def torque_limits(self) -> np.ndarray:
@@ -350,18 +359,19 @@ class WholeBodyController(LeafSystem):
             compute_kinematics(self._plant, scratch.plant_context, self._frames, kin,
                                with_hand=mode != HandMode.IDLE, x=x)
             t1 = time.perf_counter()
-            phase = task_lib.support_phase_from_plan(plan)
+            phase = support_phase_from_plan(plan)
             self._update_swing_memory(phase, kin, swing_memory)
             hand_in_qp = config.hand_force_mode == "in_qp" and mode == HandMode.IN_CONTACT
             R_WC = _surface_frame(normal, f_desired) if hand_in_qp else _IDENTITY3
             if hand_in_qp and R_WC is None:
                 hand_in_qp = False
-            self._fill_tasks(scratch.stack, kin, phase, swing_memory, com_desired, mode,
+            self._fill_tasks(scratch, kin, phase, swing_memory, com_desired, mode,
                              hand_target, hand_in_qp, t)
             self._qp.assemble(
                 scratch.buffers, kin, scratch.stack, phase.stance, hand_in_qp, f_desired,
                 config.hand_force_weight, R_WC, config.hand_max_normal_force_n,
-                config.stance_foot_kd, config.hand_kd, config.acceleration_regularization,
+                config.stance_foot_kd, config.hand_position.kd,
+                config.acceleration_regularization,
                 config.force_regularization, config.min_corner_normal_force_n,
             )
             t2 = time.perf_counter()
@@ -454,48 +464,31 @@ class WholeBodyController(LeafSystem):
 
     def _update_swing_memory(self, phase, kin, memory) -> None:
         """Records each sole's pose at the tick it leaves stance."""
-        for foot in (task_lib.LEFT, task_lib.RIGHT):
+        for foot in (LEFT, RIGHT):
             base = foot * _SWING_STRIDE
             if not phase.stance[foot] and memory[base] > 0.5:
                 memory[base + 1: base + 4] = kin.p_WS[foot]
-                memory[base + 4] = task_lib.yaw_of(kin.R_WS[foot])
+                memory[base + 4] = yaw_of(kin.R_WS[foot])
             memory[base] = 1.0 if phase.stance[foot] else 0.0
 
-    def _fill_tasks(self, stack, kin, phase, swing_memory, com_desired, mode, hand_target,
+    def _fill_tasks(self, scratch, kin, phase, swing_memory, com_desired, mode, hand_target,
                     hand_in_qp, t) -> None:
-        config = self._config
-        stack.clear()  # keeps the fixed rows; their targets are refreshed here
-        stack.set_targets(0, task_lib.posture_acceleration(
-            kin, self._actuated_q, self._actuated_v,
-            self._q_nominal_actuated, config,
-        ))
-        heading = 0.5 * (task_lib.yaw_of(kin.R_WS[0]) + task_lib.yaw_of(kin.R_WS[1]))
-        R_heading = task_lib.yaw_rotation(heading)
-        if self._pelvis_fixed:  # the shortcut's pelvis bias Jdot v is zero
-            stack.set_targets(self._pelvis_row, task_lib.orientation_acceleration(
-                kin.R_WP, kin.w_WP, R_heading, config.pelvis_kp, config.pelvis_kd))
-        else:
-            task_lib.add_orientation_task(
-                stack, kin.J_pelvis, kin.Jdv_pelvis, kin.R_WP, kin.w_WP, R_heading,
-                config.pelvis_kp, config.pelvis_kd, config.pelvis_weight)
-        task_lib.add_com_task(stack, kin, com_desired, config)
+        """Sets this tick's task references and fills the stack (a loop over the tasks)."""
+        refs = scratch.refs
+        refs.t = t
+        refs.plant_context = scratch.plant_context
+        refs.com_desired = com_desired
+        refs.phase = phase
         if phase.swing_foot is not None:
             base = phase.swing_foot * _SWING_STRIDE
-            p_start = swing_memory[base + 1: base + 4].copy()
-            p_end = np.array([phase.touchdown_xy[0], phase.touchdown_xy[1], 0.0])
-            trajectory = task_lib.SwingTrajectory(
-                p_start=p_start, p_end=p_end, yaw_start=float(swing_memory[base + 4]),
-                yaw_end=phase.touchdown_yaw, t_start=phase.liftoff_time_s,
-                t_end=phase.touchdown_time_s, apex_height=config.swing_apex_height_m,
-            )
-            task_lib.add_swing_task(stack, kin, phase.swing_foot, trajectory, t, config)
-        task_lib.add_orientation_task(
-            stack, kin.J_torso, kin.Jdv_torso, kin.R_WT, kin.w_WT, R_heading,
-            config.torso_kp, config.torso_kd, config.torso_weight,
-        )
-        if mode != HandMode.IDLE and not hand_in_qp:
-            kp = config.hand_contact_kp if mode == HandMode.IN_CONTACT else config.hand_kp
-            task_lib.add_hand_task(stack, kin, hand_target, config, kp)
+            refs.swing_start_position[:] = swing_memory[base + 1: base + 4]
+            refs.swing_start_yaw = float(swing_memory[base + 4])
+        refs.hand_tracking = mode != HandMode.IDLE and not hand_in_qp
+        refs.hand_in_contact = mode == HandMode.IN_CONTACT
+        refs.hand_target = hand_target
+        heading = 0.5 * (yaw_of(kin.R_WS[0]) + yaw_of(kin.R_WS[1]))
+        refs.R_heading = yaw_rotation(heading)
+        scratch.stack.fill(kin, refs)
 
     def _gravity_compensation(self, scratch, q, v, state_ok) -> np.ndarray:
         """``-B^T tau_g(q) - d v_actuated``, clipped; zeros if the state is unusable."""

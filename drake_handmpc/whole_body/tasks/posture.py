@@ -1,0 +1,50 @@
+"""Posture task: every actuated joint toward its nominal angle (one row per actuator).
+
+Its rows select the actuated velocities, so J and the weight are constant: the task is
+fixed and the stack caches its Gram matrix.
+"""
+
+import dataclasses
+
+from drake_handmpc.whole_body.checks import nonnegative
+from drake_handmpc.whole_body.tasks.base import Task, TaskConfig
+
+
+@dataclasses.dataclass
+class PostureTaskConfig(TaskConfig):
+    """Weight, stiffness (1/s^2) and damping (1/s) of the posture task."""
+
+    weight: float = nonnegative(0.02)
+    kp: float = nonnegative(50.0)
+    kd: float = nonnegative(10.0)
+
+    def build(self, name, model):
+        return PostureTask(name, self, model)
+
+
+class PostureTask(Task):
+    """``a_des = kp (q_nominal - q) - kd v`` of the actuated joints, rad/s^2."""
+
+    fixed = True
+
+    def __init__(self, name, config: PostureTaskConfig, model):
+        self.name = name
+        self.weight = config.weight
+        self.kp, self.kd = config.kp, config.kd
+        self._J = model.actuated_selection.copy()
+        self.num_rows = self._J.shape[0]
+        self._q_index = model.actuated_q_index
+        self._v_index = model.actuated_v_index
+        self._q_target = model.q_nominal[model.actuated_q_index].copy()
+
+    def constant_jacobian(self):
+        return self._J
+
+    def fill(self, kin, refs, rows, start):
+        # Jdot v of a joint coordinate is zero: the jdv rows stay zero.
+        rows.a_des[start:start + self.num_rows] = (
+            self.kp * (self._q_target - kin.q[self._q_index])
+            - self.kd * kin.v[self._v_index])
+
+    def measure(self, plant, plant_context, refs):
+        return None, plant.GetPositions(plant_context)[self._q_index]
