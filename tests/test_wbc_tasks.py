@@ -1,0 +1,190 @@
+"""Every whole-body task's J and Jdot v against finite differences, and a task added in
+one file (tests/wbc_joint_task.py) plus one configuration field."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.math import RotationMatrix
+from pydrake.multibody.plant import MultibodyPlant
+from wbc_joint_task import JointTargetTaskConfig  # tests/wbc_joint_task.py
+
+from drake_handmpc import humanoid
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.whole_body import tasks as task_lib
+from drake_handmpc.whole_body.config import WholeBodyControllerConfig
+from drake_handmpc.whole_body.controller import HandMode, WholeBodyController
+from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
+from drake_handmpc.whole_body.support import RIGHT, SupportPhase
+
+CORNERS = humanoid.SOLE_CORNERS_IN_SOLE
+STEP = 1e-6  # central differences: truncation ~STEP^2, round-off ~1e-16 / STEP
+
+
+@dataclasses.dataclass
+class ConfigWithJointTask(WholeBodyControllerConfig):
+    """The one configuration entry the new task needs."""
+
+    left_elbow_target: JointTargetTaskConfig = dataclasses.field(
+        default_factory=JointTargetTaskConfig)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    plant = MultibodyPlant(0.001)
+    humanoid.add_humanoid(plant)
+    plant.Finalize()
+    q0 = humanoid.nominal_positions(plant)
+    frames = RobotFrames.from_plant(plant, CORNERS, "right")
+    model = task_lib.TaskModel(
+        plant=plant, frames=frames, q_nominal=q0, actuated_q_index=frames.actuated_q_index,
+        actuated_v_index=frames.actuated_v_index,
+        actuated_selection=plant.MakeActuationMatrix().T.copy())
+    config = ConfigWithJointTask(left_elbow_target=JointTargetTaskConfig(weight=1.0))
+    tasks = [group.build(name, model) for name, group in config.task_groups()]
+    return plant, q0, frames, tasks
+
+
+def _random_state(plant, q0, rng):
+    q = q0.copy()
+    q[7:] += rng.normal(0.0, 0.2, q.size - 7)
+    quaternion = np.array([1.0, 0.0, 0.0, 0.0]) + rng.normal(0.0, 0.2, 4)
+    q[:4] = quaternion / np.linalg.norm(quaternion)
+    return q, rng.normal(0.0, 0.5, plant.num_velocities())
+
+
+def _moved(plant, context, q, dv):
+    """q moved by generalized velocity dv for unit time: q + N(q) dv, quaternion renormed."""
+    plant.SetPositions(context, q)
+    moved = q + plant.MapVelocityToQDot(context, dv)
+    moved[:4] /= np.linalg.norm(moved[:4])
+    return moved
+
+
+def _rows_rate(task, plant, context, q_plus, q_minus, refs):
+    """Central difference of the task's measured pose between q_minus and q_plus."""
+    values = []
+    for q in (q_plus, q_minus):
+        plant.SetPositions(context, q)
+        R, p = task.measure(plant, context, refs)
+        values.append((None if R is None else np.asarray(R), None if p is None else
+                       np.array(p, dtype=float).ravel()))
+    (R1, p1), (R0, p0) = values
+    rate = []
+    if R1 is not None:
+        # World-frame angular velocity: R(+) R(-)^T = exp(skew(2 h w)).
+        rate.append(RotationMatrix(R1 @ R0.T).ToAngleAxis().angle()
+                    * RotationMatrix(R1 @ R0.T).ToAngleAxis().axis() / (2 * STEP))
+    if p1 is not None:
+        rate.append((p1 - p0) / (2 * STEP))
+    return np.concatenate(rate)
+
+
+def _task_rows(task, plant, frames, q, v, refs):
+    """The task's J and Jdot v rows as the controller computes them at (q, v)."""
+    context = plant.CreateDefaultContext()
+    kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+    compute_kinematics(plant, context, frames, kin, q=q, v=v)
+    stack = task_lib.TaskStack.allocate(task.num_rows, plant.num_velocities())
+    stack.append(task, kin, refs)
+    return stack.J.copy(), stack.jdv.copy()
+
+
+def _references():
+    phase = SupportPhase(stance=(True, False), swing_foot=RIGHT,
+                         touchdown_xy=np.array([0.1, -0.1]), liftoff_time_s=0.0,
+                         touchdown_time_s=1.0)
+    return task_lib.TickReferences(t=0.4, phase=phase, hand_tracking=True,
+                                   com_desired=np.r_[0.0, 0.0, 0.8, np.zeros(6)],
+                                   hand_target=np.array([0.3, -0.3, 1.0]))
+
+
+TASK_NAMES = ["posture", "pelvis", "com", "swing_foot", "torso", "hand_position",
+              "left_elbow_target"]
+
+
+@pytest.mark.parametrize("name", TASK_NAMES)
+def test_task_jacobian_and_bias_match_finite_differences(setup, name):
+    """J against central differences of the task's pose over q (each velocity direction,
+    the quaternion moved by N(q) and renormalized), and Jdot v against the difference of
+    J v along q(t) = q + N(q) v t, on seeded random states far from nominal."""
+    plant, q0, frames, tasks = setup
+    (task,) = [task for task in tasks if task.name == name]
+    refs = _references()
+    context = plant.CreateDefaultContext()
+    nv = plant.num_velocities()
+    rng = np.random.default_rng(sum(map(ord, name)))
+    for _ in range(2):
+        q, v = _random_state(plant, q0, rng)
+        J, jdv = _task_rows(task, plant, frames, q, v, refs)
+        J_fd = np.column_stack([
+            _rows_rate(task, plant, context, _moved(plant, context, q, STEP * e),
+                       _moved(plant, context, q, -STEP * e), refs)
+            for e in np.eye(nv)])
+        assert J_fd.shape == J.shape
+        # Measured: at most 1.9e-10 over all tasks (round-off of the differences).
+        np.testing.assert_allclose(J, J_fd, rtol=0, atol=1e-8)
+        q_plus, q_minus = _moved(plant, context, q, STEP * v), _moved(plant, context, q, -STEP * v)
+        Jv_plus = _task_rows(task, plant, frames, q_plus, v, refs)[0] @ v
+        Jv_minus = _task_rows(task, plant, frames, q_minus, v, refs)[0] @ v
+        jdv_fd = (Jv_plus - Jv_minus) / (2 * STEP)
+        # Measured: at most 2.4e-10, with |Jdot v| up to 1.1 (hand) on these states.
+        np.testing.assert_allclose(jdv, jdv_fd, rtol=0, atol=1e-8)
+
+
+def _desired_accelerations(plant, q0, config):
+    controller = WholeBodyController(plant, config, q0, CORNERS)
+    context = controller.CreateDefaultContext()
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, q0)
+    com = plant.CalcCenterOfMassPositionInWorld(plant_context)
+    controller.GetInputPort("robot_state").FixValue(
+        context, np.r_[q0, np.zeros(plant.num_velocities())])
+    controller.GetInputPort("com_desired").FixValue(context, np.r_[com, np.zeros(6)])
+    controller.GetInputPort("hand_mode").FixValue(context, [float(HandMode.IDLE)])
+    context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))
+    status = controller.GetOutputPort("controller_status").Eval(context)
+    assert status.failure_count == 0
+    return controller, controller.GetOutputPort("desired_accelerations").Eval(context).copy()
+
+
+def test_a_task_added_in_one_file_and_one_config_field_acts_on_the_qp(setup):
+    """tests/wbc_joint_task.py plus the field of ConfigWithJointTask: the controller builds
+    the task into its stack, and the QP's elbow acceleration moves from where the other
+    tasks put it to the new task's target acceleration as its weight grows."""
+    plant, q0, _, _ = setup
+    joint = plant.GetJointByName("left_elbow")
+    q_j, v_j = joint.position_start(), joint.velocity_start()
+    target = float(q0[q_j] - 0.5)
+    text = f"{{left_elbow_target: {{joint: left_elbow, target_rad: {target!r}, weight: %s}}}}"
+    _, baseline = _desired_accelerations(plant, q0, WholeBodyControllerConfig())
+    a_target = 50.0 * (target - q0[q_j])  # kp (target - q), at rest
+    errors = []
+    for weight in (0.0, 1.0, 1e3):
+        config = yaml_load_typed(schema=ConfigWithJointTask, data=text % weight)
+        controller, vdot = _desired_accelerations(plant, q0, config)
+        assert [task.name for task in controller.tasks][-1] == "left_elbow_target"
+        errors.append(abs(vdot[v_j] - a_target))
+        if weight == 0.0:  # a zero-weight row leaves the optimum where it was
+            np.testing.assert_allclose(vdot, baseline, atol=1e-6)
+    # Measured: |vdot_j - a_target| 25.0 (weight 0), 0.49 (1), 0.0005 (1000) rad/s^2.
+    assert errors[0] > 20.0 and errors[1] < 0.1 * errors[0] and errors[2] < 1e-3 * errors[0]
+
+
+def test_new_task_config_is_validated_by_the_same_loop():
+    with pytest.raises(ConfigError, match=r"whole_body\.left_elbow_target\.weight=-1\.0"):
+        ConfigWithJointTask(left_elbow_target=JointTargetTaskConfig(weight=-1.0)).validate()
+    with pytest.raises(ConfigError, match="left_elbow_target.joint"):
+        ConfigWithJointTask(left_elbow_target=JointTargetTaskConfig(joint="")).validate()
+
+
+def test_every_config_field_declares_a_check():
+    """validate() refuses a field without a declared check (no unchecked gain slips in)."""
+    @dataclasses.dataclass
+    class Unchecked(WholeBodyControllerConfig):
+        extra_gain: float = 1.0
+
+    with pytest.raises(TypeError, match="extra_gain"):
+        Unchecked().validate()
+    WholeBodyControllerConfig().validate()
