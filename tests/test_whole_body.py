@@ -520,7 +520,7 @@ def test_hand_force_feedback_pushes_harder_when_the_measured_force_is_low(model)
     f is the force ON the robot: the wall pushes the hand toward +y with f_d = 20 N.
     - Measured 5 N instead of 35 N (below the desired): the extra torque must press the
       palm harder into the wall, F = -P (35 - 5) N along y with P = 0.7: -21 N.
-    - Entering contact (same QP: hand_contact_kp = hand_kp) adds the whole
+    - Entering contact (same QP: hand_position contact_kp = kp) adds the whole
       F = -(f_d + P (f_d - f_m)): the robot pushes the wall with the commanded force.
     Fails if the feedback sign is flipped (the hand would back off when the force is too
     low), the term is dropped or scaled, or it acts through another point than the palm."""
