@@ -2,9 +2,10 @@
 
 A thin LeafSystem over ``kinematics`` (plant quantities once per tick), ``tasks`` (the
 named, weighted tasks: the configuration's task groups build them once, in order, into
-one ``TaskStack`` that a tick fills in a loop) and ``qp`` (assembly + daqp). A periodic discrete update runs one tick
-and stores the actuation in discrete state, so the ``actuation`` output only reads
-state (a zero-order hold, no direct feedthrough from the plant state).
+one ``TaskStack`` that a tick fills in a loop) and ``qp`` (assembly + daqp). A periodic
+discrete update runs one tick and stores the actuation in discrete state, so the
+``actuation`` output only reads state (a zero-order hold, no direct feedthrough from the
+plant state).
 """
 
 from __future__ import annotations
