@@ -150,7 +150,22 @@ def record_run(args, exit_code: int) -> Path | None:
                 return path  # the command wrote it, with what it knows (the scenario seed)
         except (OSError, ValueError, AttributeError):
             pass
+    _record_summary(out, args, clock)
     return write_run_json(out, args, seed=getattr(args, "seed", None), exit_code=exit_code)
+
+
+def _record_summary(out, args, clock: RunClock) -> None:
+    """``summary.json`` with the shared keys for a command that writes none of its own (the
+    sweeps and benchmarks, whose results are in their own files): no single robot run, so
+    ``fell``, ``fall_time_s`` and ``sim_time_s`` are null. A summary the command wrote in
+    this run (newer than its start) is kept."""
+    path = Path(out) / "summary.json"
+    started = time.time() - clock.wall_time_s()
+    if path.is_file() and path.stat().st_mtime >= started - 1.0:
+        return
+    write_summary(out, summary_fields(command=getattr(args, "command", None) or "",
+                                      fell=None, fall_time_s=None, fall_reason="",
+                                      sim_time_s=None, wall_time_s=clock.wall_time_s()))
 
 
 def write_json(path, document) -> Path:

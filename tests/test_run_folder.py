@@ -231,6 +231,10 @@ def test_a_command_without_its_own_run_json_gets_one_from_the_command_line(tmp_p
     out = tmp_path / "bench_mpc"
     assert main(["bench-mpc", "--duration", "1", "--repeats", "1", "--out", str(out)]) == 0
     _check_run_json(out, "bench-mpc", None)
+    # ... and the shared summary keys: no single robot run, so no fall verdict.
+    summary = _check_summary(out, "bench-mpc")
+    assert summary["fell"] is None and summary["sim_time_s"] is None
+    assert summary["wall_time_s"] > 0.0
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
