@@ -43,9 +43,8 @@ from __future__ import annotations
 import numpy as np
 
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.hand_command import HandMode
 
-IN_CONTACT = 2
-"""The ``hand_mode`` value of Algorithm 1's IN_CONTACT (``HandMode.IN_CONTACT``)."""
 FORCE_SETTLE_S = 0.1
 """Force tracking is judged this long after a contact onset (the ramp-in), in seconds."""
 HAND_FORCE_LIMIT_WARNING_RATIO = 1.5
@@ -94,7 +93,7 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
 def contact_onsets(hand_mode: np.ndarray) -> np.ndarray:
     """Indices where ``hand_mode`` becomes IN_CONTACT (a sample equal to it after one that
     is not, or the first sample)."""
-    in_contact = np.asarray(hand_mode).round() == IN_CONTACT
+    in_contact = np.asarray(hand_mode).round() == HandMode.IN_CONTACT
     previous = np.concatenate([[False], in_contact[:-1]])
     return np.flatnonzero(in_contact & ~previous)
 
@@ -103,7 +102,7 @@ def force_tracking_mask(times_s: np.ndarray, hand_mode: np.ndarray,
                         settle_s: float = FORCE_SETTLE_S) -> np.ndarray:
     """(T,) bool: IN_CONTACT samples at least ``settle_s`` seconds after their onset."""
     times_s = np.asarray(times_s, dtype=float)
-    in_contact = np.asarray(hand_mode).round() == IN_CONTACT
+    in_contact = np.asarray(hand_mode).round() == HandMode.IN_CONTACT
     onset_time = np.full(len(times_s), np.inf)
     current = np.inf
     for k in range(len(times_s)):
@@ -134,14 +133,15 @@ def summarize(scenario, log) -> dict:
                          if 0 <= int(round(i)) < len(scenario.wall.candidates)})
     true_norm = (np.linalg.norm(np.nan_to_num(log.hand_force_true), axis=1) if times.size
                  else np.zeros(0))
-    planned = mode.round() == IN_CONTACT if mode.size == true_norm.size else np.zeros(
+    planned = mode.round() == HandMode.IN_CONTACT if mode.size == true_norm.size else np.zeros(
         true_norm.size, dtype=bool)
     tracking = force_tracking_mask(times, mode) if times.size else np.zeros(0, dtype=bool)
     rms = None
     if np.any(tracking):
         error = log.hand_force_measured[tracking] - log.hand_force_desired[tracking]
         rms = float(np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
-    in_contact_s = float(np.sum(mode.round() == IN_CONTACT) * scenario.simulation.log_period_s)
+    in_contact_s = float(np.sum(mode.round() == HandMode.IN_CONTACT)
+                         * scenario.simulation.log_period_s)
     cone = friction_cone_metrics(scenario, log, tracking)
     limit = force_limit_metrics(scenario, log)
     return {
@@ -187,7 +187,7 @@ def force_limit_metrics(scenario, log) -> dict:
     if not mode.size or chosen.size != mode.size or not candidates:
         return result
     index = np.round(chosen).astype(int)
-    judged = (mode.round() == IN_CONTACT) & (index >= 0) & (index < len(candidates))
+    judged = (mode.round() == HandMode.IN_CONTACT) & (index >= 0) & (index < len(candidates))
     if not np.any(judged):
         return result
     normals = np.array([scenario.wall.candidate_normal_W(c) for c in candidates])

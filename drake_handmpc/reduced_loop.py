@@ -258,7 +258,10 @@ def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: 
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, MatrixGain
 
-    from drake_handmpc.systems.hand_contact_planner_system import HandContactPlannerSystem
+    from drake_handmpc.systems.hand_contact_planner_system import (
+        HandCommandVectors,
+        HandContactPlannerSystem,
+    )
     from drake_handmpc.systems.reduced_hand import ReducedHand
 
     robot = robot or RobotConfig()
@@ -282,7 +285,7 @@ def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: 
     initial_hand = (np.array([0.0, 0.0, robot.com_height_m]) + np.asarray(SHOULDER_OFFSET_W)
                     + np.array([0.0, 0.0, -0.55]))
     hand = builder.AddNamedSystem("hand", ReducedHand(
-        wall.candidates, initial_hand, hand_speed=planner_config.hand_speed,
+        initial_hand, hand_speed=planner_config.hand_speed,
         arm_length=planner_config.arm_length, force_time_constant=force_time_constant))
     mpc_system = walk.walking_mpc
     builder.Connect(mpc_system.get_walking_plan_output_port(),
@@ -297,9 +300,12 @@ def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: 
                     planner_system.get_hand_contact_input_port())
     builder.Connect(planner_system.get_reach_delay_steps_output_port(),
                     mpc_system.get_reach_delay_steps_input_port())
-    for name in ("hand_mode", "chosen_contact", "hand_target", "hand_force_desired"):
-        builder.Connect(getattr(planner_system, f"get_{name}_output_port")(),
-                        getattr(hand, f"get_{name}_input_port")())
+    builder.Connect(planner_system.get_hand_command_output_port(),
+                    hand.get_hand_command_input_port())
+    # The logged hand signals, unpacked from the command.
+    command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
+    builder.Connect(planner_system.get_hand_command_output_port(),
+                    command_vectors.get_hand_command_input_port())
     builder.Connect(hand.get_hand_force_output_port(), walk.plant.get_hand_force_input_port())
     builder.Connect(hand.get_hand_position_output_port(),
                     walk.plant.get_hand_point_input_port())
@@ -310,10 +316,10 @@ def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: 
         "fallen": walk.plant.get_fallen_output_port(),
         "com_desired": mpc_system.get_com_desired_output_port(),
         "push_force": walk.push_source.get_output_port(),
-        "hand_mode": planner_system.get_hand_mode_output_port(),
-        "chosen_contact": planner_system.get_chosen_contact_output_port(),
+        "hand_mode": command_vectors.GetOutputPort("hand_mode"),
+        "chosen_contact": command_vectors.GetOutputPort("chosen_contact"),
         "reach_delay_steps": planner_system.get_reach_delay_steps_output_port(),
-        "hand_force_desired": planner_system.get_hand_force_desired_output_port(),
+        "hand_force_desired": command_vectors.GetOutputPort("hand_force_desired"),
         "hand_force": hand.get_hand_force_output_port(),
         "hand_position": hand.get_hand_position_output_port(),
         "hand_contact": hand.get_hand_contact_output_port(),
@@ -415,7 +421,7 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
 
 def mode_sequence(modes) -> list[str]:
     """The logged ``hand_mode`` samples as the list of modes visited, repeats merged."""
-    from drake_handmpc.systems.hand_contact_planner_system import HandMode
+    from drake_handmpc.hand_command import HandMode
 
     names = []
     for value in np.asarray(modes, dtype=float).reshape(-1):
@@ -427,7 +433,7 @@ def mode_sequence(modes) -> list[str]:
 
 def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, fall_time_s,
              mpc_failures) -> dict:
-    from drake_handmpc.systems.hand_contact_planner_system import HandMode
+    from drake_handmpc.hand_command import HandMode
 
     t = log["times_s"]
     state = handles.planner.planner_state(handles.planner.GetMyContextFromRoot(root))

@@ -1007,8 +1007,9 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
 
     hand_planner = None
     hand_adapter = None
+    command_vectors = None
     if scenario.task == "demo" and connect_hand:
-        hand_planner, hand_adapter = _add_hand_planner(
+        hand_planner, hand_adapter, command_vectors = _add_hand_planner(
             builder, scenario, plant, instance, controller, walking_mpc, com_estimator, sensor)
 
     builder.ExportOutput(plant.get_state_output_port(), "robot_state")
@@ -1049,14 +1050,14 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
         loggers["hand_target"] = LogVectorOutput(reach.get_hand_target_output_port(), builder,
                                                  log_period)
     if hand_planner is not None:
-        loggers["hand_mode"] = LogVectorOutput(hand_planner.GetOutputPort("hand_mode"), builder,
-                                               log_period)
+        loggers["hand_mode"] = LogVectorOutput(command_vectors.GetOutputPort("hand_mode"),
+                                               builder, log_period)
         loggers["hand_force_desired"] = LogVectorOutput(
-            hand_planner.GetOutputPort("hand_force_desired"), builder, log_period)
+            command_vectors.GetOutputPort("hand_force_desired"), builder, log_period)
         loggers["hand_target"] = LogVectorOutput(hand_adapter.GetOutputPort("hand_target"),
                                                  builder, log_period)
         loggers["chosen_contact"] = LogVectorOutput(
-            hand_planner.GetOutputPort("chosen_contact"), builder, log_period)
+            command_vectors.GetOutputPort("chosen_contact"), builder, log_period)
         builder.ExportOutput(hand_planner.GetOutputPort("planner_status"), "planner_status")
     for name, logger in loggers.items():
         logger.set_name(f"log_{name}")
@@ -1072,9 +1073,13 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
 
 def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mpc,
                       com_estimator, sensor):
-    """Stage 2: the hand contact planner between the MPC and the controller."""
+    """Stage 2: the hand contact planner between the MPC and the controller; returns the
+    planner, the palm adapter and the HandCommandVectors that unpacks its command."""
     from drake_handmpc import humanoid
-    from drake_handmpc.systems.hand_contact_planner_system import HandContactPlannerSystem
+    from drake_handmpc.systems.hand_contact_planner_system import (
+        HandCommandVectors,
+        HandContactPlannerSystem,
+    )
     from drake_handmpc.systems.scenario_sources import HandPlannerAdapter
 
     candidates = scenario.wall.contact_candidates() if scenario.wall.enabled else []
@@ -1086,8 +1091,7 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
     ))
     adapter = builder.AddNamedSystem("hand_adapter", HandPlannerAdapter(
         plant, plant.GetFrameByName(f"{side}_palm", instance),
-        plant.GetFrameByName(f"{side}_shoulder", instance),
-        [c.normal for c in candidates], humanoid.HAND_RADIUS_M,
+        plant.GetFrameByName(f"{side}_shoulder", instance), humanoid.HAND_RADIUS_M,
         contact_threshold_n=scenario.reach.contact_threshold_n,
         press_depth_m=scenario.reach.press_depth_m,
         contact_hold_s=scenario.reach.contact_hold_s,
@@ -1101,19 +1105,23 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
     builder.Connect(com_estimator.get_com_state_output_port(), planner.GetInputPort("com_state"))
     for name in ("hand_position", "shoulder_position", "hand_contact"):
         builder.Connect(adapter.GetOutputPort(name), planner.GetInputPort(name))
-    builder.Connect(planner.GetOutputPort("chosen_contact"),
-                    adapter.GetInputPort("chosen_contact"))
-    builder.Connect(planner.GetOutputPort("hand_target"),
-                    adapter.GetInputPort("planner_hand_target"))
+    builder.Connect(planner.GetOutputPort("hand_command"), adapter.GetInputPort("hand_command"))
     builder.Connect(planner.GetOutputPort("reach_delay_steps"),
                     walking_mpc.GetInputPort("reach_delay_steps"))
-    builder.Connect(planner.GetOutputPort("hand_mode"), controller.GetInputPort("hand_mode"))
-    builder.Connect(planner.GetOutputPort("hand_force_desired"),
+    # The controller takes plain vectors: the mode and force come from the command; the
+    # palm target and the contact normal from the adapter (the command's surface point
+    # moved out by the hand radius, and its candidate's normal).
+    command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
+    builder.Connect(planner.GetOutputPort("hand_command"),
+                    command_vectors.get_hand_command_input_port())
+    builder.Connect(command_vectors.GetOutputPort("hand_mode"),
+                    controller.GetInputPort("hand_mode"))
+    builder.Connect(command_vectors.GetOutputPort("hand_force_desired"),
                     controller.GetInputPort("hand_force_desired"))
     builder.Connect(adapter.GetOutputPort("hand_target"), controller.GetInputPort("hand_target"))
     builder.Connect(adapter.GetOutputPort("hand_contact_normal"),
                     controller.GetInputPort("hand_contact_normal"))
-    return planner, adapter
+    return planner, adapter, command_vectors
 
 
 def _nominal_com(plant, q0) -> np.ndarray:

@@ -14,6 +14,7 @@ import pytest
 
 from drake_handmpc import closed_loop
 from drake_handmpc.falls import FALL_REASONS, FALL_STOP_MARGIN_S, FallCriterion
+from drake_handmpc.hand_command import HandMode
 from drake_handmpc.scenario import load_scenario
 
 DURATION_S = 3.5
@@ -191,7 +192,7 @@ def _desired_cone_ratio(scenario, log, index):
     pyramid shows here (unlike in the true force, which Drake's Coulomb model keeps in the
     real cone whatever the controller does)."""
     normal = scenario.wall.candidate_normal_W(scenario.wall.candidates[index])
-    holding = (np.round(log.hand_mode) == closed_loop.IN_CONTACT) & (
+    holding = (np.round(log.hand_mode) == HandMode.IN_CONTACT) & (
         np.round(log.chosen_contact) == index)
     desired = log.hand_force_desired[holding]
     desired_n = desired @ normal
@@ -349,9 +350,12 @@ def test_demo_cli_writes_its_outputs(tmp_path):
 
 
 def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_bounces():
+    from pydrake.common.value import AbstractValue
     from pydrake.multibody.plant import MultibodyPlant
 
     from drake_handmpc import humanoid
+    from drake_handmpc.contacts import ContactCandidate
+    from drake_handmpc.hand_command import HandCommand
     from drake_handmpc.systems.scenario_sources import HandPlannerAdapter
 
     plant = MultibodyPlant(0.001)
@@ -366,18 +370,24 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_b
     radius, press, hold = 0.04, 0.01, 0.03
     adapter = HandPlannerAdapter(
         plant, plant.GetFrameByName("right_palm", instance),
-        plant.GetFrameByName("right_shoulder", instance), [normal], radius,
+        plant.GetFrameByName("right_shoulder", instance), radius,
         contact_threshold_n=2.0, press_depth_m=press, contact_hold_s=hold)
     context = adapter.CreateDefaultContext()
     x = np.concatenate([q0, np.zeros(plant.num_velocities())])
     adapter.GetInputPort("robot_state").FixValue(context, x)
     surface_point = palm - radius * normal  # the palm sphere touches this plane point
 
+    wall = ContactCandidate.from_normal(surface_point, normal, 0.8, 300.0, "wall")
+
     def contact(force_n, chosen, target=surface_point, time_s=0.0):
+        """``chosen``: 0 sends a command holding the wall candidate, -1 one with none."""
         context.SetTime(time_s)
         adapter.GetInputPort("hand_force_measured").FixValue(context, [0.0, force_n, 0.0])
-        adapter.GetInputPort("chosen_contact").FixValue(context, [float(chosen)])
-        adapter.GetInputPort("planner_hand_target").FixValue(context, target)
+        command = HandCommand(mode=HandMode.REACHING if chosen == 0 else HandMode.IDLE,
+                              target_W=np.asarray(target, dtype=float),
+                              candidate=wall if chosen == 0 else None,
+                              candidate_index=chosen)
+        adapter.GetInputPort("hand_command").FixValue(context, AbstractValue.Make(command))
         return adapter.GetOutputPort("hand_contact").Eval(context)[0]
 
     assert contact(5.0, 0) == 1.0

@@ -5,11 +5,14 @@ from dataclasses import replace
 import newton_euler  # tests/newton_euler.py
 import numpy as np
 import pytest
+from pydrake.common.value import AbstractValue
 
 from drake_handmpc import ConfigError
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.hand_command import HandCommand
 from drake_handmpc.systems.hand_contact_planner_system import (
+    HandCommandVectors,
     HandContactPlannerSystem,
     HandMode,
 )
@@ -229,3 +232,47 @@ def test_a_non_finite_plan_never_crashes_the_planner():
     s = _tick(system, context, 0.02)
     assert s.mode == HandMode.IN_CONTACT and s.last_status == "invalid_plan"
     assert np.all(s.hand_force_desired == 0.0) and s.force_infeasible == 1
+
+
+def test_the_hand_command_carries_the_chosen_candidate_and_unpacks_into_the_logged_vectors():
+    """The ``hand_command`` port holds the candidate object itself (here "near", the only
+    one that can reach in time, as the walkthrough above shows by brute force), the
+    force the single-candidate QP gives (checked against the brute-force search), and
+    HandCommandVectors turns it back into the vectors the logs hold."""
+    system = _system()
+    context = system.CreateDefaultContext()
+    hand = np.array([0.0, 0.3, 0.75])
+    _fix_inputs(system, context, _plan_with_slack(0.0), hand=hand, contact=False)
+    _tick(system, context, 0.0)
+    idle = system.get_hand_command_output_port().Eval(context)
+    assert idle.mode == HandMode.IDLE and idle.candidate is None and idle.candidate_index == -1
+    np.testing.assert_array_equal(idle.force_desired_W, np.zeros(3))
+    np.testing.assert_allclose(idle.target_W, np.array([0.0, 0.25, 1.25]) + [0.0, 0.0, -0.55])
+
+    pushed = _plan_with_slack(-0.03, start_step=8)
+    _fix_inputs(system, context, pushed, hand=hand, contact=False)
+    _tick(system, context, 0.01)
+    near = _candidates()[0].position
+    _fix_inputs(system, context, pushed, hand=near, contact=True)
+    _tick(system, context, pushed.sample_times_s[8] - 1e-3)
+    command = system.get_hand_command_output_port().Eval(context)
+    assert isinstance(command, HandCommand)
+    assert command.mode == HandMode.IN_CONTACT and command.candidate.name == "near"
+    assert command.candidate is system.candidates[0] and command.candidate_index == 0
+    np.testing.assert_array_equal(command.target_W, near)
+    config = ContactPlannerConfig()
+    _, searched = newton_euler.brute_force_qp1(
+        MASS, (0.0, 0.0, 0.78), pushed.com_acceleration[8, :2], near, pushed.slack[8],
+        command.candidate.rotation, 1.0, 300.0, config.kappa, CAP)
+    np.testing.assert_allclose(command.force_desired_W, searched, atol=1e-4)
+
+    vectors = HandCommandVectors()
+    vectors_context = vectors.CreateDefaultContext()
+    vectors.get_hand_command_input_port().FixValue(vectors_context, AbstractValue.Make(command))
+    read = {name: vectors.GetOutputPort(name).Eval(vectors_context)
+            for name in ("hand_mode", "chosen_contact", "hand_target", "hand_force_desired")}
+    assert read["hand_mode"].tolist() == [2.0] and read["chosen_contact"].tolist() == [0.0]
+    np.testing.assert_array_equal(read["hand_target"], near)
+    np.testing.assert_array_equal(read["hand_force_desired"], command.force_desired_W)
+    # An unconnected consumer sees the idle command.
+    assert HandCommand.idle().mode == HandMode.IDLE and HandCommand.idle().candidate is None

@@ -266,7 +266,8 @@ def test_a_true_hand_force_far_above_the_candidate_limit_is_flagged():
     planned contact: not judged). The largest ratio is 2.0; two samples exceed 1.5x."""
     from types import SimpleNamespace
 
-    from drake_handmpc.closed_loop import IN_CONTACT, force_limit_metrics
+    from drake_handmpc.closed_loop import force_limit_metrics
+    from drake_handmpc.hand_command import HandMode
     from drake_handmpc.scenario import load_scenario
 
     scenario = load_scenario(None, "default")
@@ -275,7 +276,7 @@ def test_a_true_hand_force_far_above_the_candidate_limit_is_flagged():
     limit = candidate.max_normal_force_n
     multiples = np.array([0.0, 0.5, 2.0, 1.6, 9.0])
     log = SimpleNamespace(
-        hand_mode=np.array([0, IN_CONTACT, IN_CONTACT, IN_CONTACT, 0], dtype=float),
+        hand_mode=np.array([0, 1, 1, 1, 0], dtype=float) * float(HandMode.IN_CONTACT),
         chosen_contact=np.array([-1.0, 0.0, 0.0, 0.0, 0.0]),
         hand_force_true=np.outer(multiples * limit, normal))
     metrics = force_limit_metrics(scenario, log)

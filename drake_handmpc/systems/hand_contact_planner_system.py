@@ -24,7 +24,6 @@ Sign convention: the force is the force ON the robot, world frame.
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -43,6 +42,7 @@ from drake_handmpc.contacts import (
     validated_candidates,
 )
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.hand_command import HandCommand, HandMode
 from drake_handmpc.validation import (
     require_finite_array,
     require_nonnegative,
@@ -50,15 +50,6 @@ from drake_handmpc.validation import (
     require_positive_int,
 )
 from drake_handmpc.walking_mpc import WalkingPlan
-
-
-class HandMode(enum.IntEnum):
-    """Algorithm 1's hand modes; the integer value is what the ``hand_mode`` port carries."""
-
-    IDLE = 0
-    REACHING = 1
-    IN_CONTACT = 2
-    RELEASING = 3
 
 
 @dataclass(frozen=True)
@@ -106,10 +97,7 @@ class HandContactPlannerSystem(LeafSystem):
         - shoulder_position
         - hand_contact
         output_ports:
-        - hand_mode
-        - chosen_contact
-        - hand_target
-        - hand_force_desired
+        - hand_command
         - reach_delay_steps
         - planner_status
 
@@ -121,9 +109,9 @@ class HandContactPlannerSystem(LeafSystem):
         hand_contact: (1,) > 0.5 while contact with the chosen surface is sensed.
 
     Output ports (all read the stored state only):
-        hand_mode: (1,) :class:`HandMode` value.
-        chosen_contact: (1,) candidate index, -1 when none.
-        hand_target: (3,) m, world. hand_force_desired: (3,) N, world, on the robot.
+        hand_command: the :class:`~drake_handmpc.hand_command.HandCommand` (mode,
+            target m world, the chosen candidate or None, desired force N world on
+            the robot); :class:`HandCommandVectors` unpacks it into vectors.
         reach_delay_steps: (1,) N_D for the walking MPC.
         planner_status: the :class:`PlannerState`.
 
@@ -184,20 +172,9 @@ class HandContactPlannerSystem(LeafSystem):
         # A forced update runs the same tick on demand (tests, single-step tools).
         self.DeclareForcedUnrestrictedUpdateEvent(self._update)
         ticket = {self.abstract_state_ticket(self._state_index)}
-        self._mode_port = self.DeclareVectorOutputPort(
-            "hand_mode", BasicVector(1),
-            lambda c, o: o.SetAtIndex(0, float(self._state(c).mode)), prerequisites_of_calc=ticket)
-        self._chosen_port = self.DeclareVectorOutputPort(
-            "chosen_contact", BasicVector(1),
-            lambda c, o: o.SetAtIndex(0, float(self._state(c).chosen_index)),
-            prerequisites_of_calc=ticket)
-        self._target_port = self.DeclareVectorOutputPort(
-            "hand_target", BasicVector(3),
-            lambda c, o: o.SetFromVector(self._state(c).hand_target), prerequisites_of_calc=ticket)
-        self._force_port = self.DeclareVectorOutputPort(
-            "hand_force_desired", BasicVector(3),
-            lambda c, o: o.SetFromVector(self._state(c).hand_force_desired),
-            prerequisites_of_calc=ticket)
+        self._command_port = self.DeclareAbstractOutputPort(
+            "hand_command", lambda: AbstractValue.Make(HandCommand.idle()),
+            lambda c, o: o.set_value(self.hand_command(c)), prerequisites_of_calc=ticket)
         self._delay_port = self.DeclareVectorOutputPort(
             "reach_delay_steps", BasicVector(1),
             lambda c, o: o.SetAtIndex(0, float(self._state(c).reach_delay_steps)),
@@ -226,17 +203,8 @@ class HandContactPlannerSystem(LeafSystem):
     def get_hand_contact_input_port(self):
         return self._contact_port
 
-    def get_hand_mode_output_port(self):
-        return self._mode_port
-
-    def get_chosen_contact_output_port(self):
-        return self._chosen_port
-
-    def get_hand_target_output_port(self):
-        return self._target_port
-
-    def get_hand_force_desired_output_port(self):
-        return self._force_port
+    def get_hand_command_output_port(self):
+        return self._command_port
 
     def get_reach_delay_steps_output_port(self):
         return self._delay_port
@@ -247,6 +215,16 @@ class HandContactPlannerSystem(LeafSystem):
     def planner_state(self, context) -> PlannerState:
         """The stored :class:`PlannerState`."""
         return self._state(context)
+
+    def hand_command(self, context) -> HandCommand:
+        """The :class:`HandCommand` of the stored state (what ``hand_command`` carries)."""
+        s = self._state(context)
+        index = int(s.chosen_index)
+        candidate = self._candidates[index] if 0 <= index < len(self._candidates) else None
+        return HandCommand(
+            mode=HandMode(s.mode), target_W=np.array(s.hand_target, dtype=float),
+            candidate=candidate, force_desired_W=np.array(s.hand_force_desired, dtype=float),
+            candidate_index=index if candidate is not None else -1)
 
     def _state(self, context) -> PlannerState:
         return context.get_abstract_state(self._state_index).get_value()
@@ -370,6 +348,54 @@ class HandContactPlannerSystem(LeafSystem):
             force_infeasible=s.force_infeasible + int(not result.feasible[0]),
             last_status=result.solver_status[0],
         )
+
+
+class HandCommandVectors(LeafSystem):
+    """Unpacks a :class:`~drake_handmpc.hand_command.HandCommand` into vectors, for
+    loggers and for consumers that take plain vectors (the whole-body controller).
+
+    .. pydrake_system::
+
+        name: HandCommandVectors
+        input_ports:
+        - hand_command
+        output_ports:
+        - hand_mode
+        - chosen_contact
+        - hand_target
+        - hand_force_desired
+
+    Output ports: hand_mode (1,) the :class:`HandMode` value; chosen_contact (1,) the
+    command's ``candidate_index`` (-1 when no candidate is chosen), for logs only;
+    hand_target (3,) m, world; hand_force_desired (3,) N, world, ON the robot.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self._command_port = self.DeclareAbstractInputPort(
+            "hand_command", AbstractValue.Make(HandCommand.idle()))
+        ticket = {self._command_port.ticket()}
+        self.DeclareVectorOutputPort(
+            "hand_mode", BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, float(self._command(c).mode)),
+            prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "chosen_contact", BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, float(self._command(c).candidate_index)),
+            prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "hand_target", BasicVector(3),
+            lambda c, o: o.SetFromVector(self._command(c).target_W), prerequisites_of_calc=ticket)
+        self.DeclareVectorOutputPort(
+            "hand_force_desired", BasicVector(3),
+            lambda c, o: o.SetFromVector(self._command(c).force_desired_W),
+            prerequisites_of_calc=ticket)
+
+    def get_hand_command_input_port(self):
+        return self._command_port
+
+    def _command(self, context) -> HandCommand:
+        return self._command_port.Eval(context)
 
 
 def _finite_or_zero(vector) -> np.ndarray:

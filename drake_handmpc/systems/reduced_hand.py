@@ -4,7 +4,7 @@ The reduced (LIPM) plant has no arm. This system stands in for the arm and the
 wall physics of the whole-body simulation with a deliberately simple, stated
 model:
 
-- The hand point moves toward its target (the planner's ``hand_target``) at
+- The hand point moves toward its target (the ``target_W`` of the planner's hand command) at
   ``hand_speed`` m/s along a straight line; with no chosen contact the target is
   the rest point the planner sends. The arm cannot stretch beyond
   ``arm_length`` from the shoulder: a target further away is never reached.
@@ -25,10 +25,11 @@ Units: m, s, N; world frame.
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_handmpc.contacts import ContactCandidate, validated_candidates
-from drake_handmpc.systems.hand_contact_planner_system import HandMode
+from drake_handmpc.contacts import ContactCandidate
+from drake_handmpc.hand_command import HandCommand, HandMode
 from drake_handmpc.validation import (
     require_finite_array,
     require_nonnegative,
@@ -50,10 +51,7 @@ class ReducedHand(LeafSystem):
 
         name: ReducedHand
         input_ports:
-        - hand_mode
-        - chosen_contact
-        - hand_target
-        - hand_force_desired
+        - hand_command
         - shoulder_position
         output_ports:
         - hand_position
@@ -61,19 +59,21 @@ class ReducedHand(LeafSystem):
         - hand_force
         - slip_count
 
+    Input ports: hand_command, the planner's
+    :class:`~drake_handmpc.hand_command.HandCommand` (its candidate is the surface the
+    hand goes to); shoulder_position (3,) m, world.
+
     Args:
-        candidates: the wall's candidates (the same list the planner has).
         initial_hand_position: (3,) m.
         hand_speed: m/s (> 0). arm_length: m (> 0).
         contact_tolerance: m (> 0). force_time_constant: s (>= 0; 0 = perfect tracking).
         period_s: update period, s.
     """
 
-    def __init__(self, candidates, initial_hand_position, *, hand_speed: float = 1.0,
+    def __init__(self, initial_hand_position, *, hand_speed: float = 1.0,
                  arm_length: float = 0.75, contact_tolerance: float = 0.01,
                  force_time_constant: float = 0.02, period_s: float = 0.001):
         super().__init__()
-        self._candidates = validated_candidates(candidates, require_names=True)
         self._speed = require_positive("hand_speed", hand_speed)
         self._arm = require_positive("arm_length", arm_length)
         self._tolerance = require_positive("contact_tolerance", contact_tolerance)
@@ -81,10 +81,8 @@ class ReducedHand(LeafSystem):
         self._period = require_positive("period_s", period_s)
         initial = np.zeros(_STATE_SIZE)
         initial[_P] = require_finite_array("initial_hand_position", initial_hand_position, (3,))
-        self._mode_port = self.DeclareVectorInputPort("hand_mode", 1)
-        self._chosen_port = self.DeclareVectorInputPort("chosen_contact", 1)
-        self._target_port = self.DeclareVectorInputPort("hand_target", 3)
-        self._force_port = self.DeclareVectorInputPort("hand_force_desired", 3)
+        self._command_port = self.DeclareAbstractInputPort(
+            "hand_command", AbstractValue.Make(HandCommand.idle()))
         self._shoulder_port = self.DeclareVectorInputPort("shoulder_position", 3)
         self._state_index = self.DeclareDiscreteState(initial)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
@@ -102,17 +100,8 @@ class ReducedHand(LeafSystem):
             "slip_count", BasicVector(1),
             lambda c, o: o.SetAtIndex(0, self._x(c)[_SLIPS]), prerequisites_of_calc=ticket)
 
-    def get_hand_mode_input_port(self):
-        return self._mode_port
-
-    def get_chosen_contact_input_port(self):
-        return self._chosen_port
-
-    def get_hand_target_input_port(self):
-        return self._target_port
-
-    def get_hand_force_desired_input_port(self):
-        return self._force_port
+    def get_hand_command_input_port(self):
+        return self._command_port
 
     def get_shoulder_position_input_port(self):
         return self._shoulder_port
@@ -134,16 +123,16 @@ class ReducedHand(LeafSystem):
 
     def _update(self, context, discrete_state):
         x = np.array(self._x(context))
-        mode = int(round(float(self._mode_port.Eval(context)[0])))
-        chosen = int(round(float(self._chosen_port.Eval(context)[0])))
-        target = np.asarray(self._target_port.Eval(context), dtype=float)
-        desired = np.asarray(self._force_port.Eval(context), dtype=float)
+        command: HandCommand = self._command_port.Eval(context)
+        mode = command.mode
+        target = np.asarray(command.target_W, dtype=float)
+        desired = np.asarray(command.force_desired_W, dtype=float)
         shoulder = np.asarray(self._shoulder_port.Eval(context), dtype=float)
         if not (np.all(np.isfinite(target)) and np.all(np.isfinite(desired))
                 and np.all(np.isfinite(shoulder))):
             target, desired = x[_P].copy(), np.zeros(3)
         hand = x[_P]
-        candidate = self._candidates[chosen] if 0 <= chosen < len(self._candidates) else None
+        candidate = command.candidate
         in_contact = x[_CONTACT] > 0.5
         wants_contact = candidate is not None and mode in (HandMode.REACHING, HandMode.IN_CONTACT)
         if in_contact and (not wants_contact

@@ -17,6 +17,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.falls import forbidden_contact_bodies
+from drake_handmpc.hand_command import HandCommand
 from drake_handmpc.validation import (
     require_finite_array,
     require_nonnegative,
@@ -436,8 +437,7 @@ class HandPlannerAdapter(LeafSystem):
         input_ports:
         - robot_state
         - hand_force_measured
-        - chosen_contact
-        - planner_hand_target
+        - hand_command
         output_ports:
         - hand_position
         - shoulder_position
@@ -445,9 +445,12 @@ class HandPlannerAdapter(LeafSystem):
         - hand_target
         - hand_contact_normal
 
+    Input ports: robot_state; hand_force_measured (3,) N; hand_command, the planner's
+    :class:`~drake_handmpc.hand_command.HandCommand` (its target is a surface point, its
+    candidate gives the surface normal).
+
     Args:
         plant: the MultibodyPlant. palm_frame, shoulder_frame: frames of the hand used.
-        candidate_normals: (N, 3) unit outward normals of the planner's candidates.
         hand_radius_m: palm to contact surface, in meters.
         contact_threshold_n: measured force norm that counts as contact, in newtons.
         press_depth_m: how far past the surface the palm target lies, in meters
@@ -459,16 +462,14 @@ class HandPlannerAdapter(LeafSystem):
 
     CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
 
-    def __init__(self, plant, palm_frame, shoulder_frame, candidate_normals,
-                 hand_radius_m: float, contact_threshold_n: float = 2.0,
+    def __init__(self, plant, palm_frame, shoulder_frame, hand_radius_m: float,
+                 contact_threshold_n: float = 2.0,
                  press_depth_m: float = 0.0, contact_hold_s: float = 0.0,
                  period_s: float = 0.001):
         super().__init__()
         self._plant = plant
         self._palm_frame = palm_frame
         self._shoulder_frame = shoulder_frame
-        normals = np.asarray(candidate_normals, dtype=float).reshape(-1, 3)
-        self._normals = require_finite_array("candidate_normals", normals, (None, 3)).copy()
         self._radius = require_positive("hand_radius_m", hand_radius_m)
         self._threshold = require_positive("contact_threshold_n", contact_threshold_n)
         self._press = require_nonnegative("press_depth_m", press_depth_m)
@@ -480,12 +481,12 @@ class HandPlannerAdapter(LeafSystem):
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("robot_state", nx)
         self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
-        self._chosen_port = self.DeclareVectorInputPort("chosen_contact", 1)
+        self._command_port = self.DeclareAbstractInputPort(
+            "hand_command", AbstractValue.Make(HandCommand.idle()))
         # The last time (s) contact was sensed; far in the past before any contact.
         self._last_contact = self.DeclareDiscreteState([-1e9])
         if self._hold > 0.0:
             self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._remember_contact)
-        self._target_in_port = self.DeclareVectorInputPort("planner_hand_target", 3)
         self._scratch = self.DeclareCacheEntry(
             "plant_context",
             ValueProducer(
@@ -505,14 +506,13 @@ class HandPlannerAdapter(LeafSystem):
         self.DeclareVectorOutputPort(
             "hand_contact", 1, self._calc_contact,
             prerequisites_of_calc={self._force_port.ticket(), self._state_port.ticket(),
-                                   self._chosen_port.ticket(), self._target_in_port.ticket(),
-                                   self.time_ticket(),
+                                   self._command_port.ticket(), self.time_ticket(),
                                    self.discrete_state_ticket(self._last_contact)})
-        planner = {self._chosen_port.ticket(), self._target_in_port.ticket()}
+        planner = {self._command_port.ticket()}
         self.DeclareVectorOutputPort("hand_target", 3, self._calc_target,
                                      prerequisites_of_calc=planner)
         self.DeclareVectorOutputPort("hand_contact_normal", 3, self._calc_normal,
-                                     prerequisites_of_calc={self._chosen_port.ticket()})
+                                     prerequisites_of_calc=planner)
 
     def _point(self, context, frame) -> np.ndarray:
         x = self._state_port.Eval(context)
@@ -524,10 +524,8 @@ class HandPlannerAdapter(LeafSystem):
         return frame.CalcPoseInWorld(plant_context).translation().copy()
 
     def _chosen_normal(self, context) -> np.ndarray | None:
-        index = int(round(self._chosen_port.Eval(context)[0]))
-        if 0 <= index < len(self._normals):
-            return self._normals[index]
-        return None
+        candidate = self._command_port.Eval(context).candidate
+        return None if candidate is None else candidate.normal
 
     def _remember_contact(self, context, discrete_state):
         if self._sensed_contact(context):
@@ -555,11 +553,11 @@ class HandPlannerAdapter(LeafSystem):
         # Sensor bias or noise alone is not contact: the palm must be within
         # CONTACT_DISTANCE_M of the chosen surface point's plane.
         palm = self._point(context, self._palm_frame)
-        target = np.asarray(self._target_in_port.Eval(context), dtype=float)
+        target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
         return float(normal @ (palm - target)) - self._radius <= self.CONTACT_DISTANCE_M
 
     def _calc_target(self, context, output):
-        target = np.asarray(self._target_in_port.Eval(context), dtype=float)
+        target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
         normal = self._chosen_normal(context)
         if normal is None:
             output.SetFromVector(target)

@@ -20,6 +20,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.hand_command import HandMode
 from drake_handmpc.validation import contiguous_index, require_finite_array
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
@@ -34,15 +35,6 @@ from drake_handmpc.whole_body.tasks.base import (
 )
 
 MAX_TIMING_SAMPLES = 30_000  # a ring: the last 30 s at 1 kHz (1.2 MB per context)
-
-
-class HandMode(enum.IntEnum):
-    """Values of the ``hand_mode`` input (the planner's Alg. 1 modes)."""
-
-    IDLE = 0
-    REACHING = 1
-    IN_CONTACT = 2
-    RELEASING = 3
 
 
 _HAND_MODES = {int(mode): mode for mode in HandMode}
