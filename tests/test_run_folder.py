@@ -111,7 +111,7 @@ def _exact_survives(params, force):
     (matrix exponential of the zero-order hold) to the end of the run, no stop."""
     from scipy.linalg import expm
 
-    from drake_handmpc.experiments import sweep_workers as workers
+    from drake_handmpc.sweeps import workers
 
     omega = math.sqrt(GRAVITY / params["com_height_m"])
     dt = params["control_period_s"]
@@ -135,7 +135,7 @@ def test_capture_point_worker_stops_fallen_runs_with_the_verdict_of_the_full_run
     """Around the survivable force (about 255-263 N, the bang-bang bound 263.3 N), the
     verdict with the stop equals that of an exact discretization run to the end; a
     fallen run ends early (its capture point left the support, it cannot come back)."""
-    from drake_handmpc.experiments import sweep_workers as workers
+    from drake_handmpc.sweeps import workers
 
     params = workers._push_params({})
     result = workers.simulate_push(params, force_n)

@@ -9,8 +9,8 @@ Diagram, not the simulated time, is what stays); with the release it grows by ab
 from both: the test fails if the cases are kept alive again.
 """
 
-from drake_handmpc.experiments import runner
 from drake_handmpc.experiments.bench_sweep import MEMORY_WORKER
+from drake_handmpc.sweeps import runner
 
 GROWTH_BOUND_MB = 30.0
 """Allowed growth from case 5 to case 20, MiB (15 cases at 7.4+ MiB leaked ~111 MiB)."""

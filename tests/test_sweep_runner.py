@@ -1,6 +1,6 @@
 """The sweep runner: executors agree, interrupted sweeps resume exactly, failures are recorded.
 
-The workers are real (drake_handmpc.experiments.sweep_workers): a Drake LIPM
+The workers are real (drake_handmpc.sweeps.workers): a Drake LIPM
 closed loop with a bisection on the push force, a numpy preview controller,
 and one that ends its process abruptly.
 """
@@ -23,23 +23,25 @@ import pytest
 import scipy.linalg
 
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.experiments import runner
-from drake_handmpc.experiments import sweep_workers as workers
-from drake_handmpc.experiments.runner import (
+from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.sweeps import (
     ExecutorUnavailableError,
     SweepError,
     SweepMismatchError,
-    bisect_max_force,
-    bisection_steps,
     load_results,
     make_case,
     read_records,
     run_sweep,
+    runner,
+    workers,
 )
-from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.sweeps import cases as sweep_cases
+from drake_handmpc.sweeps import executors as sweep_executors
+from drake_handmpc.sweeps import results as sweep_results
+from drake_handmpc.sweeps.push import bisect_max_force, bisection_steps
 
-PREVIEW = "drake_handmpc.experiments.sweep_workers:lipm_preview_tracking"
-PUSH = "drake_handmpc.experiments.sweep_workers:capture_point_push"
+PREVIEW = "drake_handmpc.sweeps.workers:lipm_preview_tracking"
+PUSH = "drake_handmpc.sweeps.workers:capture_point_push"
 
 # Small Drake grid: 1.5 s simulated per push, 5 N bisection tolerance -> about 8
 # simulations of ~20 ms per case.
@@ -51,7 +53,7 @@ PUSH_GRID = [
 
 
 def raw_ids(folder: Path) -> list[str]:
-    records, _, discarded = read_records(folder / runner.RESULTS_FILENAME)
+    records, _, discarded = read_records(folder / sweep_results.RESULTS_FILENAME)
     assert discarded == 0
     return [r["case_id"] for r in records]
 
@@ -72,11 +74,11 @@ def test_case_ids_follow_content_only():
     with pytest.raises(ConfigError, match="JSON"):
         make_case({"x": float("nan")})
     with pytest.raises(ConfigError, match="twice"):
-        runner.normalize_cases([{"x": 1}, {"x": 1}])
+        sweep_cases.normalize_cases([{"x": 1}, {"x": 1}])
     with pytest.raises(ConfigError, match="top-level"):
-        runner.worker_reference(lambda case: case)
+        sweep_cases.worker_reference(lambda case: case)
     with pytest.raises(ConfigError, match="no 'missing'"):
-        runner.worker_reference("drake_handmpc.experiments.sweep_workers:missing")
+        sweep_cases.worker_reference("drake_handmpc.sweeps.workers:missing")
 
 
 # --------------------------------------------------------------------------- executors
@@ -174,7 +176,7 @@ def test_failing_case_is_recorded_and_others_complete(tmp_path):
 def test_worker_process_death_is_isolated_to_its_case(tmp_path):
     grid = [{"value": i} for i in range(5)] + [{"value": 99, "exit": True},
                                                {"value": 98, "return_nan": True}]
-    worker = "drake_handmpc.experiments.sweep_workers:misbehaving_worker"
+    worker = "drake_handmpc.sweeps.workers:misbehaving_worker"
     results = run_sweep(grid, worker, tmp_path, executor="process", workers=2, progress=False)
     assert results.complete
     assert sorted(r["result"]["value"] for r in results.ok) == [0, 1, 2, 3, 4]
@@ -186,15 +188,15 @@ def test_worker_process_death_is_isolated_to_its_case(tmp_path):
 def test_submit_to_a_pool_broken_between_waits_recovers(tmp_path):
     # The race the sweep can meet: a worker dies after the last wait() and before the next
     # submit(), so the pool refuses the submit before any future has reported the death.
-    worker = "drake_handmpc.experiments.sweep_workers:misbehaving_worker"
-    backend = runner._ProcessBackend(worker, 1, "spawn", runner._StopFlag())
+    worker = "drake_handmpc.sweeps.workers:misbehaving_worker"
+    backend = sweep_executors._ProcessBackend(worker, 1, "spawn", sweep_executors._StopFlag())
     try:
-        backend.submit(runner.make_case({"value": 99, "exit": True}))
+        backend.submit(sweep_cases.make_case({"value": 99, "exit": True}))
         deadline = time.monotonic() + 60.0
         while not backend._pool._broken and time.monotonic() < deadline:
             time.sleep(0.05)  # the worker has not died yet: wait for it (spawn is slow)
         assert backend._pool._broken, "the exiting worker never broke the pool"
-        backend.submit(runner.make_case({"value": 7}))  # must not raise BrokenProcessPool
+        backend.submit(sweep_cases.make_case({"value": 7}))  # must not raise BrokenProcessPool
         records = []
         while backend.in_flight() and time.monotonic() < deadline:
             records.extend(backend.wait())
@@ -212,14 +214,14 @@ def test_submit_to_a_pool_broken_between_waits_recovers(tmp_path):
 def test_changed_grid_or_scenario_refused_unless_restart(tmp_path):
     grid = workers.preview_grid(3, 20)
     run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False, sweep_fingerprint="A")
-    before = (tmp_path / runner.RESULTS_FILENAME).read_bytes()
+    before = (tmp_path / sweep_results.RESULTS_FILENAME).read_bytes()
     with pytest.raises(SweepMismatchError, match="grid_fingerprint.*--restart"):
         run_sweep(grid[:2], PREVIEW, tmp_path, executor="serial", progress=False,
                   sweep_fingerprint="A")
     with pytest.raises(SweepMismatchError, match="scenario_fingerprint"):
         run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False,
                   sweep_fingerprint="B")
-    assert (tmp_path / runner.RESULTS_FILENAME).read_bytes() == before  # refused, untouched
+    assert (tmp_path / sweep_results.RESULTS_FILENAME).read_bytes() == before  # refused, untouched
     # The same grid in another order is the same sweep: nothing to redo.
     run_sweep(grid[::-1], PREVIEW, tmp_path, executor="serial", progress=False,
               sweep_fingerprint="A")
@@ -227,14 +229,14 @@ def test_changed_grid_or_scenario_refused_unless_restart(tmp_path):
     results = run_sweep(grid[:2], PREVIEW, tmp_path, executor="serial", progress=False,
                         sweep_fingerprint="A", restart=True)
     assert results.complete and results.n_cases == 2 and len(raw_ids(tmp_path)) == 2
-    (archived,) = (tmp_path / runner.ARCHIVE_DIRNAME).iterdir()
-    assert (archived / runner.RESULTS_FILENAME).read_bytes() == before
+    (archived,) = (tmp_path / sweep_results.ARCHIVE_DIRNAME).iterdir()
+    assert (archived / sweep_results.RESULTS_FILENAME).read_bytes() == before
 
 
 def test_torn_trailing_record_is_discarded_and_redone(tmp_path):
     grid = workers.preview_grid(4, 20)
     complete = run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
-    path = tmp_path / runner.RESULTS_FILENAME
+    path = tmp_path / sweep_results.RESULTS_FILENAME
     data = path.read_bytes()
     last_start = data.rstrip(b"\n").rfind(b"\n") + 1
     path.write_bytes(data[: last_start + 40])  # a kill 40 bytes into the last record
@@ -279,7 +281,7 @@ def _alive(pid: int) -> bool:
 
 
 def _demo_command(out: Path) -> list[str]:
-    return [sys.executable, "-m", "drake_handmpc.experiments.sweep_workers", "--out", str(out),
+    return [sys.executable, "-m", "drake_handmpc.sweeps.workers", "--out", str(out),
             "--n-cases", str(N_SIGNAL_CASES), "--n-steps", str(SIGNAL_STEPS), "--failing", "1",
             "--workers", "2", "--no-progress"]
 
@@ -292,7 +294,7 @@ def _demo_command(out: Path) -> list[str]:
 )
 def test_killed_sweep_resumes_to_the_same_results(executor, signal_number, preview_reference,
                                                   tmp_path):
-    results_path = tmp_path / runner.RESULTS_FILENAME
+    results_path = tmp_path / sweep_results.RESULTS_FILENAME
     # Files, not pipes: after a SIGKILL the orphaned pool workers would hold a pipe open.
     with open(tmp_path / "stderr.txt", "w") as stderr_file:
         command = _demo_command(tmp_path) + ["--executor", executor]
@@ -433,7 +435,7 @@ def test_bench_sweep_writes_table_json_and_figure(tmp_path, monkeypatch, capsys)
 def test_second_signal_abandons_cases_in_flight(tmp_path):
     # Cases of ~6 s each (400000 preview steps): none can finish between the
     # two signals, so nothing is recorded and the driver exits without waiting.
-    command = [sys.executable, "-m", "drake_handmpc.experiments.sweep_workers", "--out",
+    command = [sys.executable, "-m", "drake_handmpc.sweeps.workers", "--out",
                str(tmp_path), "--n-cases", "4", "--n-steps", "400000", "--workers", "2",
                "--no-progress"]
     with open(tmp_path / "stderr.txt", "w") as stderr_file:
@@ -449,7 +451,7 @@ def test_second_signal_abandons_cases_in_flight(tmp_path):
         process.wait(timeout=60)
     assert process.returncode == 128 + signal.SIGTERM
     assert "rerun the same command to resume" in (tmp_path / "stderr.txt").read_text()
-    assert read_records(tmp_path / runner.RESULTS_FILENAME)[0] == []
+    assert read_records(tmp_path / sweep_results.RESULTS_FILENAME)[0] == []
     deadline = time.monotonic() + 10.0  # terminated workers are reaped by then
     while time.monotonic() < deadline and any(_alive(pid) for pid in pool_pids):
         time.sleep(0.1)
@@ -459,16 +461,16 @@ def test_second_signal_abandons_cases_in_flight(tmp_path):
 def test_pool_that_cannot_start_is_an_error_not_failed_cases(tmp_path):
     # Spawned workers re-import the main module; a script read from stdin has none.
     script = (
-        "from drake_handmpc.experiments.runner import run_sweep\n"
+        "from drake_handmpc.sweeps import run_sweep\n"
         f"run_sweep([{{'value': 1}}], "
-        f"'drake_handmpc.experiments.sweep_workers:misbehaving_worker', {str(tmp_path)!r}, "
+        f"'drake_handmpc.sweeps.workers:misbehaving_worker', {str(tmp_path)!r}, "
         "executor='process', workers=1, progress=False)\n"
     )
     completed = subprocess.run([sys.executable], input=script, capture_output=True, text=True,
                                timeout=120)
     assert completed.returncode != 0
     assert "workers die before running any case" in completed.stderr
-    assert read_records(tmp_path / runner.RESULTS_FILENAME)[0] == []
+    assert read_records(tmp_path / sweep_results.RESULTS_FILENAME)[0] == []
 
 
 def test_concurrent_sweep_in_the_same_folder_is_refused(tmp_path):
@@ -476,7 +478,7 @@ def test_concurrent_sweep_in_the_same_folder_is_refused(tmp_path):
 
     grid = workers.preview_grid(1, 5)
     run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
-    with open(tmp_path / runner.LOCK_FILENAME, "w") as lock:
+    with open(tmp_path / sweep_results.LOCK_FILENAME, "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running sweep holds it
         with pytest.raises(SweepError, match="another sweep is running"):
             run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
@@ -490,8 +492,8 @@ def _complete_sweep_with_outputs(folder: Path, n_cases: int = 3) -> list[str]:
     results = run_sweep(workers.preview_grid(n_cases, 10), PREVIEW, folder, executor="serial",
                         progress=False, sweep_name="old")
     results.to_json(folder / "results.json")
-    runner.write_derived(folder / "old.csv", lambda path: path.write_text("a,b\n1,2\n"))
-    runner.write_derived(folder / "old.png", lambda path: path.write_bytes(b"\x89PNG old"))
+    sweep_results.write_derived(folder / "old.csv", lambda path: path.write_text("a,b\n1,2\n"))
+    sweep_results.write_derived(folder / "old.png", lambda path: path.write_bytes(b"\x89PNG old"))
     return sorted(path.name for path in folder.iterdir() if not path.name.startswith("."))
 
 
@@ -503,14 +505,14 @@ def test_killed_restart_leaves_no_output_of_the_old_sweep(tmp_path, monkeypatch)
     assert old_files == ["manifest.json", "old.csv", "old.png", "results.json",
                          "results.jsonl"]
     appended = []
-    real_append = runner._ResultsLog.append
+    real_append = sweep_results._ResultsLog.append
 
     def append_then_die(self, record):
         real_append(self, record)
         appended.append(record["case_id"])
         raise KeyboardInterrupt  # the process is killed here, mid-sweep
 
-    monkeypatch.setattr(runner._ResultsLog, "append", append_then_die)
+    monkeypatch.setattr(sweep_results._ResultsLog, "append", append_then_die)
     with pytest.raises(KeyboardInterrupt):
         run_sweep(workers.preview_grid(4, 12), PREVIEW, tmp_path, executor="serial",
                   restart=True, progress=False, sweep_name="new")
@@ -548,7 +550,7 @@ def test_corrupt_manifest_refused_with_path_and_line_then_recovered_by_restart(
         tmp_path, text, line):
     grid = workers.preview_grid(2, 10)
     run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
-    manifest = tmp_path / runner.MANIFEST_FILENAME
+    manifest = tmp_path / sweep_results.MANIFEST_FILENAME
     manifest.write_text(text)
     for call in (lambda: run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False),
                  lambda: load_results(tmp_path)):
@@ -559,13 +561,13 @@ def test_corrupt_manifest_refused_with_path_and_line_then_recovered_by_restart(
                         restart=True)
     assert results.complete and not results.failed
     (archive,) = (tmp_path / "previous").iterdir()
-    assert (archive / runner.MANIFEST_FILENAME).read_text() == text
+    assert (archive / sweep_results.MANIFEST_FILENAME).read_text() == text
 
 
 def test_corrupt_results_file_refused_before_any_write_then_recovered(tmp_path):
     grid = workers.preview_grid(3, 10)
     run_sweep(grid, PREVIEW, tmp_path, executor="serial", progress=False)
-    results_path = tmp_path / runner.RESULTS_FILENAME
+    results_path = tmp_path / sweep_results.RESULTS_FILENAME
     lines = results_path.read_text().splitlines()
     lines[1] = "{not json"
     corrupt = "\n".join(lines) + "\n"
@@ -638,16 +640,16 @@ def test_derived_outputs_are_atomic_and_wait_for_the_lock(tmp_path):
         raise OSError("disk full")
 
     with pytest.raises(OSError, match="disk full"):
-        runner.write_derived(target, fails_half_way)
+        sweep_results.write_derived(target, fails_half_way)
     assert target.read_text() == "old\n"  # the old file, whole
     assert sorted(path.name for path in tmp_path.iterdir()) == [".sweep.lock", "results.json"]
-    lock = os.open(tmp_path / runner.LOCK_FILENAME, os.O_WRONLY | os.O_CREAT)
+    lock = os.open(tmp_path / sweep_results.LOCK_FILENAME, os.O_WRONLY | os.O_CREAT)
     try:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a sweep is running here
         with pytest.raises(SweepError, match="another sweep is running"):
-            runner.write_derived(target, lambda path: path.write_text("new\n"))
+            sweep_results.write_derived(target, lambda path: path.write_text("new\n"))
         assert target.read_text() == "old\n"
     finally:
         os.close(lock)
-    runner.write_derived(target, lambda path: path.write_text("new\n"))
+    sweep_results.write_derived(target, lambda path: path.write_text("new\n"))
     assert target.read_text() == "new\n"

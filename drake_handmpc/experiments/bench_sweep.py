@@ -3,7 +3,7 @@
 Every executor runs the same grid of real, compute-bound cases through the
 sweep runner: a Drake closed loop (the LIPM under a 1 kHz capture-point ZMP
 controller) pushed at a bisected force, about 10 simulations and 0.2-0.5 s per
-case (:func:`drake_handmpc.experiments.sweep_workers.capture_point_push`).
+case (:func:`drake_handmpc.sweeps.workers.capture_point_push`).
 Each run starts from an empty folder (``restart``). ``startup_s`` is a one-time
 cost measured apart: for ``ray``, ``ray.init`` of the local Ray (paid once per
 session, not in the runs' wall time: the Ray workers then persist across
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.experiments.runner import (
+from drake_handmpc.sweeps import (
     EXECUTORS,
     ExecutorUnavailableError,
     connect_ray,
@@ -35,7 +35,7 @@ from drake_handmpc.experiments.runner import (
 )
 from drake_handmpc.validation import require_positive_int
 
-WORKER = "drake_handmpc.experiments.sweep_workers:capture_point_push"
+WORKER = "drake_handmpc.sweeps.workers:capture_point_push"
 
 
 def bench_grid(n_cases: int) -> list[dict]:
@@ -73,7 +73,7 @@ def _process_pool_startup(workers: int) -> float:
 
 
 def _warm(index: int) -> int:
-    from drake_handmpc.experiments.sweep_workers import import_pydrake
+    from drake_handmpc.sweeps.workers import import_pydrake
 
     import_pydrake({})
     return index
@@ -214,7 +214,7 @@ def plot(document: dict, path: Path) -> None:
     plt.close(figure)
 
 
-MEMORY_WORKER = "drake_handmpc.experiments.sweep_workers:reduced_plant_push"
+MEMORY_WORKER = "drake_handmpc.sweeps.workers:reduced_plant_push"
 MEMORY_CHECKPOINT = 10
 """The memory benchmark reports the growth from this case to the last one."""
 

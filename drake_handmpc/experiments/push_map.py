@@ -5,7 +5,7 @@ direction (8 by default: 0, 45, ..., 315 degrees from +x toward +y; 90 degrees
 pushes toward the wall on the robot's left), every gait phase (10 by default:
 0, 0.1, ..., 0.9 of the 2.2 s stride from the first lift-off) and every wall
 distance (0, 1, 2 recovery steps before hand contact, see
-:mod:`drake_handmpc.experiments.push_recovery`), with and without the hand,
+:mod:`drake_handmpc.sweeps.push`), with and without the hand,
 the maximum recoverable impulse at a fixed push duration (0.1 s) by bisection
 on the push force. The full default map is 8 x 10 x 3 x 2 = 480 cases of about
 9 closed-loop runs each; ``--directions``, ``--phases`` and ``--distances``
@@ -35,7 +35,7 @@ import numpy as np
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.experiments import push_recovery as pr
-from drake_handmpc.experiments.runner import add_executor_arguments, save_figure
+from drake_handmpc.sweeps import add_executor_arguments, push, push_tables, save_figure
 
 DEFAULT_DIRECTIONS_DEG = tuple(float(a) for a in range(0, 360, 45))
 """Push directions, degrees from +x toward +y (90: toward the wall)."""
@@ -43,12 +43,12 @@ DEFAULT_DIRECTIONS_DEG = tuple(float(a) for a in range(0, 360, 45))
 DEFAULT_PHASES = tuple(round(0.1 * i, 10) for i in range(10))
 """Push onsets, fractions of the stride."""
 
-WORKER = pr.WORKER
+WORKER = push.WORKER
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     pr.add_push_arguments(parser, default_plant="lipm",
-                          default_distances=pr.RECOVERY_STEP_LABELS,
+                          default_distances=push.RECOVERY_STEP_LABELS,
                           default_phases=DEFAULT_PHASES, default_out="out/push_map")
     from drake_handmpc.validation import finite_float_arg
 
@@ -59,12 +59,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_executor_arguments(parser)
 
 
-def sweep_cases(args) -> list[pr.PushRecoveryCase]:
+def sweep_cases(args) -> list[push.PushRecoveryCase]:
     """The push-map grid: distances x directions x phases x hand on/off."""
     if not args.directions:
         raise ConfigError("--directions must name at least one push direction")
     angles = sorted({float(a) % 360.0 for a in args.directions})
-    return pr.cases_from_args(args, [pr.direction_from_angle(a) for a in angles])
+    return pr.cases_from_args(args, [push.direction_from_angle(a) for a in angles])
 
 
 def _axis_index(values, value) -> int:
@@ -81,9 +81,9 @@ def summarize(records, cases) -> dict:
     where a case failed or is missing: ``max_impulse_without_hand_ns``,
     ``max_impulse_with_hand_ns``, ``improvement_percent``.
     """
-    cells = pr.pair_cells(records)
+    cells = push_tables.pair_cells(records)
     distances = sorted({c.recovery_steps for c in cases})
-    angles = sorted({pr.push_angle_deg(c.push_direction_xy) for c in cases})
+    angles = sorted({push_tables.push_angle_deg(c.push_direction_xy) for c in cases})
     phases = sorted({c.gait_phase for c in cases})
     shape = (len(distances), len(angles), len(phases))
     maps = {name: np.full(shape, np.nan) for name in (
@@ -112,23 +112,24 @@ def summarize(records, cases) -> dict:
         mean_with = float(np.mean(with_hand[both])) if both.any() else None
         per_distance.append({
             "recovery_steps": k,
-            "wall_y_m": pr.wall_y_for_recovery_steps(k),
+            "wall_y_m": push.wall_y_for_recovery_steps(k),
             "n_cells_complete": int(both.sum()),
             "mean_max_impulse_without_hand_ns": mean_without,
             "mean_max_impulse_with_hand_ns": mean_with,
-            "improvement_of_means_percent": pr.improvement_percent(mean_with, mean_without),
+            "improvement_of_means_percent": push_tables.improvement_percent(mean_with,
+                                                                            mean_without),
         })
     failed = [r for r in records if r["status"] != "ok"]
     return {
         "command": "push-map",
-        "settings": pr.grid_settings(cases),
+        "settings": push_tables.grid_settings(cases),
         "improvement_definition": "100 (with - without) / without, of the max recoverable "
                                   "impulse (N s)",
         "axes": {"recovery_steps": distances, "push_angle_deg": angles, "gait_phase": phases},
         "n_cases": len(cases),
         "n_recorded": len(records),
         "n_failed": len(failed),
-        "failed": [{"case": r["case"], "error": pr.cell_side(r)["error"]} for r in failed],
+        "failed": [{"case": r["case"], "error": push_tables.cell_side(r)["error"]} for r in failed],
         "maps": {name: as_lists(array) for name, array in maps.items()},
         "per_distance": per_distance,
         "cells": cells,
@@ -231,8 +232,8 @@ def run(args) -> int:
         return code
     out = Path(args.out)
     summary = summarize(records, cases)
-    pr.write_json(out / "results.json", summary)
-    pr.write_csv(out / "push_map.csv", pr.case_rows(records))
+    push_tables.write_json(out / "results.json", summary)
+    push_tables.write_csv(out / "push_map.csv", push_tables.case_rows(records))
     plot_heatmaps(summary, out / "push_map_heatmaps.png")
     plot_polar(summary, out / "push_map_polar.png")
     for d in summary["per_distance"]:

@@ -2,7 +2,7 @@
 
 Three wall distances, allowing zero, one and two recovery steps before hand
 contact (``wall_y = 0.45, 0.70, 0.95 m``; the rule is in
-:mod:`drake_handmpc.experiments.push_recovery`), x with and without the hand x
+:mod:`drake_handmpc.sweeps.push`), x with and without the hand x
 five push onsets across the stride (gait phases 0, 0.2, 0.4, 0.6, 0.8 of the
 2.2 s stride). Every push acts toward the wall (+y) for a fixed 0.1 s; per case
 the largest survived force is found by bisection (0 .. 800 N down to 5 N) and
@@ -10,7 +10,7 @@ the maximum recoverable impulse is force x duration.
 
 ``--plant humanoid`` (the default) runs the humanoid closed
 loop ``drake_handmpc.closed_loop.run_closed_loop`` on the shipped demo scenario
-with each case's wall and push (``push_recovery.humanoid_scenario``); in a
+with each case's wall and push (``sweeps.push.humanoid_scenario``); in a
 version without it the command says so and exits with status 2 before writing
 anything. ``--plant lipm`` runs the reduced closed loop (``lipm-push``).
 
@@ -31,24 +31,24 @@ import sys
 from pathlib import Path
 
 from drake_handmpc.experiments import push_recovery as pr
-from drake_handmpc.experiments.runner import add_executor_arguments, save_figure
+from drake_handmpc.sweeps import add_executor_arguments, push, push_tables, save_figure
 
 DEFAULT_PHASES = (0.0, 0.2, 0.4, 0.6, 0.8)
-"""Push onsets, fractions of the stride (see push_recovery's module docstring)."""
+"""Push onsets, fractions of the stride (see drake_handmpc.sweeps.push's module docstring)."""
 
-WORKER = pr.WORKER
+WORKER = push.WORKER
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     pr.add_push_arguments(parser, default_plant="humanoid",
-                          default_distances=pr.RECOVERY_STEP_LABELS,
+                          default_distances=push.RECOVERY_STEP_LABELS,
                           default_phases=DEFAULT_PHASES, default_out="out/push_sweep")
     add_executor_arguments(parser)
 
 
-def sweep_cases(args) -> list[pr.PushRecoveryCase]:
+def sweep_cases(args) -> list[push.PushRecoveryCase]:
     """The push-sweep grid: distances x phases x hand on/off, pushes toward the wall."""
-    return pr.cases_from_args(args, [pr.TOWARD_WALL_XY])
+    return pr.cases_from_args(args, [push.TOWARD_WALL_XY])
 
 
 def summarize(records, cases) -> dict:
@@ -60,16 +60,17 @@ def summarize(records, cases) -> dict:
     ``mean_improvement_percent`` (the mean of the per-phase improvements).
     Means use only the phases where both cases finished.
     """
-    cells = pr.pair_cells(records)
+    cells = push_tables.pair_cells(records)
     per_distance = []
     for k in sorted({cell["recovery_steps"] for cell in cells}):
         mine = [c for c in cells if c["recovery_steps"] == k]
         complete = [c for c in mine if c["with_hand"] and c["without_hand"]
                     and c["with_hand"]["status"] == "ok" and c["without_hand"]["status"] == "ok"]
-        mean_with = pr.mean_or_none(c["with_hand"]["max_impulse_ns"] for c in complete)
-        mean_without = pr.mean_or_none(c["without_hand"]["max_impulse_ns"] for c in complete)
-        improvement = pr.improvement_percent(mean_with, mean_without)
-        target = pr.TARGET_IMPROVEMENT_PERCENT.get(k)
+        mean_with = push_tables.mean_or_none(c["with_hand"]["max_impulse_ns"] for c in complete)
+        mean_without = push_tables.mean_or_none(c["without_hand"]["max_impulse_ns"]
+                                                for c in complete)
+        improvement = push_tables.improvement_percent(mean_with, mean_without)
+        target = push.TARGET_IMPROVEMENT_PERCENT.get(k)
         per_distance.append({
             "recovery_steps": k,
             "wall_y_m": mine[0]["wall_y_m"],
@@ -78,11 +79,11 @@ def summarize(records, cases) -> dict:
             "mean_max_impulse_without_hand_ns": mean_without,
             "mean_max_impulse_with_hand_ns": mean_with,
             "improvement_of_means_percent": improvement,
-            "mean_improvement_percent": pr.mean_or_none(
+            "mean_improvement_percent": push_tables.mean_or_none(
                 c["improvement_percent"] for c in complete),
             "any_censored": any(c[side]["censored"] for c in complete
                                 for side in ("with_hand", "without_hand")),
-            "paper_improvement_percent": pr.PAPER_IMPROVEMENT_PERCENT.get(k),
+            "paper_improvement_percent": push.PAPER_IMPROVEMENT_PERCENT.get(k),
             "target_improvement_percent": target,
             "meets_target": (None if improvement is None or target is None
                              else bool(improvement >= target)),
@@ -90,19 +91,19 @@ def summarize(records, cases) -> dict:
     failed = [r for r in records if r["status"] != "ok"]
     return {
         "command": "push-sweep",
-        "settings": pr.grid_settings(cases),
-        "push_direction_xy": list(pr.TOWARD_WALL_XY),
+        "settings": push_tables.grid_settings(cases),
+        "push_direction_xy": list(push.TOWARD_WALL_XY),
         "improvement_definition": "100 (with - without) / without, of the max recoverable "
                                   "impulse (N s)",
         "n_cases": len(cases),
         "n_recorded": len(records),
         "n_failed": len(failed),
-        "failed": [{"case": r["case"], "error": pr.cell_side(r)["error"]} for r in failed],
+        "failed": [{"case": r["case"], "error": push_tables.cell_side(r)["error"]} for r in failed],
         "cells": cells,
         "per_distance": per_distance,
-        "paper_improvement_percent": {str(k): v for k, v in pr.PAPER_IMPROVEMENT_PERCENT.items()},
+        "paper_improvement_percent": {str(k): v for k, v in push.PAPER_IMPROVEMENT_PERCENT.items()},
         "target_improvement_percent": {str(k): v
-                                       for k, v in pr.TARGET_IMPROVEMENT_PERCENT.items()},
+                                       for k, v in push.TARGET_IMPROVEMENT_PERCENT.items()},
     }
 
 
@@ -173,8 +174,8 @@ def run(args) -> int:
         return code
     out = Path(args.out)
     summary = summarize(records, cases)
-    pr.write_json(out / "results.json", summary)
-    pr.write_csv(out / "push_sweep.csv", pr.case_rows(records))
+    push_tables.write_json(out / "results.json", summary)
+    push_tables.write_csv(out / "push_sweep.csv", push_tables.case_rows(records))
     plot_push_sweep(summary, out / "push_sweep.png")
     print(f"{'steps':>5s} {'wall y':>7s} {'without':>9s} {'with':>9s} {'gain':>8s} "
           f"{'paper':>7s} {'target':>7s}   (mean max impulse over phases, N s)")

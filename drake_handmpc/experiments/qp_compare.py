@@ -57,14 +57,14 @@ from drake_handmpc.contact_force import (
     vertical_force_bounds,
 )
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.experiments.runner import (
+from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.sweeps import (
     add_executor_arguments,
     run_sweep_cli,
     save_figure,
     sweep_kwargs_from_args,
     write_derived,
 )
-from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_positive, require_positive_int
 
 PAPER = {

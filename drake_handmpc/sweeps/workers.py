@@ -8,7 +8,7 @@ worker process or on a Ray node.
   experiment: the LIPM (a continuous ``LinearSystem``) under a 1 kHz Python
   capture-point ZMP controller saturated at the support edge, pushed for a
   fixed duration; the largest survived push force is found with
-  :func:`~drake_handmpc.experiments.runner.bisect_max_force`. It has a closed
+  :func:`~drake_handmpc.sweeps.push.bisect_max_force`. It has a closed
   form (:func:`bang_bang_max_force`) to check against. 0.2-1 s per case.
 - :func:`lipm_preview_tracking`: numpy only, a receding-horizon ZMP preview
   controller (paper eq. 4 predictions) walking a ZMP staircase, re-solved every
@@ -17,7 +17,7 @@ worker process or on a Ray node.
 - :func:`misbehaving_worker`: ends its process abruptly (``os._exit``, as a
   crash in compiled code would) or returns a NaN when the case asks.
 
-``python -m drake_handmpc.experiments.sweep_workers --out DIR`` runs a small
+``python -m drake_handmpc.sweeps.workers --out DIR`` runs a small
 preview-tracking sweep through the runner; the tests interrupt it with signals.
 """
 
@@ -221,7 +221,7 @@ def capture_point_push(case: dict) -> dict:
         ``max_force_n``, ``max_impulse_ns``, the closed-form bound
         ``bang_bang_force_n``, ``n_simulations`` and the bisection ``history``.
     """
-    from drake_handmpc.experiments.runner import bisect_max_force
+    from drake_handmpc.sweeps.push import bisect_max_force
 
     params = _push_params(case)
     bound = bang_bang_max_force(params["mass_kg"], params["com_height_m"],
@@ -313,7 +313,7 @@ def reduced_plant_push(case: dict) -> dict:
     started (so after the previous case was released), in MiB.
     """
     from drake_handmpc.config import PushConfig
-    from drake_handmpc.experiments.lipm_push import run_lipm_push
+    from drake_handmpc.reduced_loop import run_lipm_push
 
     rss = resident_memory_mb()
     duration = require_positive("duration_s", case.get("duration_s", 1.0))
@@ -361,7 +361,7 @@ def preview_grid(n_cases: int, n_steps: int, failing: int = 0) -> list[dict]:
 
 def main(argv=None) -> int:
     """A small preview-tracking sweep through the runner (used by the signal tests)."""
-    from drake_handmpc.experiments.runner import add_executor_arguments, run_sweep_cli
+    from drake_handmpc.sweeps.runner import add_executor_arguments, run_sweep_cli
 
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("--out", required=True, help="output folder")
@@ -373,7 +373,7 @@ def main(argv=None) -> int:
     grid = preview_grid(args.n_cases, args.n_steps, args.failing)
     results, code = run_sweep_cli(
         # By name: run as ``python -m``, this module is __main__, which workers cannot import.
-        grid, "drake_handmpc.experiments.sweep_workers:lipm_preview_tracking", args.out, args,
+        grid, "drake_handmpc.sweeps.workers:lipm_preview_tracking", args.out, args,
         sweep_name="preview-demo", sweep_fingerprint={"n_steps": args.n_steps},
     )
     if results is None:

@@ -1,0 +1,642 @@
+"""The push-recovery case: the maximum recoverable impulse of one sweep cell.
+
+Used by ``push-sweep`` (the paper's Fig. 4) and ``push-map`` (direction x
+gait phase x wall distance). One module of about 640 lines on purpose: the
+case's geometry, its one push, and the bisection over pushes read each other's
+definitions, and splitting them would only scatter one measurement.
+
+One cell is a :class:`PushRecoveryCase`, a frozen dataclass of plain values (it
+pickles and goes through :func:`~drake_handmpc.sweeps.cases.make_case`); the
+sweep worker :func:`max_impulse_worker` builds its own Diagram from it, so it
+runs the same serially, in a process pool or on a Ray node.
+
+The measurement
+    At a fixed push duration ``T`` (0.1 s by default) the largest survived push
+    force ``F*`` is found by bisection (:func:`bisect_max_force`) on
+    ``[force_min_n, force_max_n]`` down to ``force_tol_n``; the maximum
+    recoverable impulse is ``F* T`` (both are in the output). ``survives(F)``
+    runs the whole closed loop once with a push of ``F`` newtons and reads the
+    plant's one fall flag:
+
+    - ``plant="lipm"``: the reduced closed loop of
+      :func:`~drake_handmpc.reduced_loop.run_lipm_push` (Stage-1 MPC,
+      LIPM plant, hand planner and reduced hand next to the wall); the fall is
+      its ``summary["fell"]``, the LipmPlant's latched capture-point criterion.
+    - ``plant="humanoid"``: ``drake_handmpc.closed_loop.run_closed_loop`` (the
+      full humanoid Diagram) on the shipped ``default`` demo scenario with
+      the case's wall, push, hand switch and seed (:func:`humanoid_scenario`);
+      the fall is its ``summary["fell"]``, the definition of
+      :mod:`drake_handmpc.falls`. In a version without that module the worker
+      raises :class:`~drake_handmpc.errors.HandMpcError` (the runner records a
+      failed case); no number is ever made up for it.
+
+Wall distance -> recovery steps before hand contact
+    The wall is the plane ``y = wall_y_m`` on the robot's left and footstep
+    centres keep ``y <= wall_y_m - foot_clearance_m`` (the no-step half-plane,
+    0.35 m as in the paper). The left foot starts at ``y0 =
+    nominal_step_width_m / 2``. One stride (the right foot stepping in to the
+    minimum width, then the left foot out to the maximum width) moves the
+    wall-side foot toward the wall by at most the lateral step gain
+    ``g = max_step_width_m - min_step_width_m`` (0.4 - 0.15 = 0.25 m with the
+    default gait). A wall that allows ``k`` recovery steps before the hand must
+    take over puts the half-plane exactly ``k`` full lateral steps from the
+    nominal left foot::
+
+        wall_y_m(k) = y0 + foot_clearance_m + k g        # 0.45, 0.70, 0.95 m
+
+    so ``k = 0`` leaves the left foot no room toward the wall at all, and the
+    ``k``-th full step ends on the half-plane. :func:`recovery_steps_allowed`
+    inverts it (floor). A *recovery step toward the wall* in a logged run is a
+    touchdown that moves the left foot at least ``g / 2`` toward the wall
+    (:func:`count_steps_toward_wall`); the tests check both against a pushed run.
+
+Gait phase
+    ``gait_phase`` in [0, 1) is the fraction of one stride (two steps,
+    ``2 (single_support_s + double_support_s)`` = 2.2 s) elapsed at push onset,
+    counted from the first lift-off (``initial_double_support_s`` = 1.0 s, the
+    right foot swings first, the left foot stands): phase 0 pushes at the
+    right foot's lift-off, phase 0.5 at the left foot's lift-off.
+
+Seeds
+    Every case carries ``seed``. The reduced closed loop is deterministic and
+    draws no random numbers, so for ``lipm`` the seed only labels the case; the
+    humanoid closed loop receives it (sensor noise).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from drake_handmpc.config import GaitConfig, PushConfig
+from drake_handmpc.errors import ConfigError, HandMpcError
+from drake_handmpc.sweeps.cases import SweepError
+from drake_handmpc.validation import (
+    require_finite_array,
+    require_finite_scalar,
+    require_nonnegative,
+    require_nonnegative_int,
+    require_positive,
+    require_positive_int,
+)
+from drake_handmpc.walking import gait as gait_clock
+
+PLANTS = ("lipm", "humanoid")
+"""The closed loops a case can run on."""
+
+RECOVERY_STEP_LABELS = (0, 1, 2)
+"""The paper's three wall distances, by the recovery steps they allow before hand contact."""
+
+FOOT_CLEARANCE_M = 0.35
+"""Footstep centres keep this distance from the wall face, m (paper Sec. V-C)."""
+
+TOWARD_WALL_XY = (0.0, 1.0)
+"""Unit push direction toward the wall (the wall is on the robot's left, +y)."""
+
+PAPER_IMPROVEMENT_PERCENT = {0: 233.0, 1: 156.0, 2: 13.0}
+"""The paper's gain in max recoverable impulse with the hand, per recovery-step label (Fig. 4)."""
+
+TARGET_IMPROVEMENT_PERCENT = {0: 150.0, 1: 100.0, 2: 25.0}
+"""The gains this package aims for on the humanoid, per recovery-step label (percent)."""
+
+HUMANOID_MODULE = "drake_handmpc.closed_loop"
+HUMANOID_FUNCTION = "run_closed_loop"
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def lateral_step_gain_m(gait: GaitConfig | None = None) -> float:
+    """The most one stride moves the wall-side foot toward the wall, m.
+
+    ``max_step_width_m - min_step_width_m``: the far foot steps in to the
+    minimum width, the wall-side foot steps out to the maximum width.
+    """
+    gait = (gait or GaitConfig()).validate()
+    gain = gait.max_step_width_m - gait.min_step_width_m
+    if gain <= 0.0:
+        raise ConfigError(
+            f"gait.max_step_width_m - gait.min_step_width_m = {gain!r} m must be > 0: "
+            "the feet could never step toward the wall"
+        )
+    return gain
+
+
+def wall_y_for_recovery_steps(recovery_steps: int, gait: GaitConfig | None = None,
+                              foot_clearance_m: float = FOOT_CLEARANCE_M) -> float:
+    """The wall face y (m) that allows ``recovery_steps`` full lateral steps before the hand.
+
+    ``nominal_step_width_m / 2 + foot_clearance_m + recovery_steps * g`` (see the
+    module docstring); with the defaults 0.45, 0.70 and 0.95 m for 0, 1, 2.
+
+    Args:
+        recovery_steps: the label k, an integer >= 0.
+        gait: the gait (its step-width limits and nominal stance), default GaitConfig().
+        foot_clearance_m: footstep distance kept from the wall, m.
+    """
+    k = require_nonnegative_int("recovery_steps", recovery_steps)
+    gait = (gait or GaitConfig()).validate()
+    clearance = require_nonnegative("foot_clearance_m", foot_clearance_m)
+    return 0.5 * gait.nominal_step_width_m + clearance + k * lateral_step_gain_m(gait)
+
+
+def recovery_steps_allowed(wall_y_m: float, gait: GaitConfig | None = None,
+                           foot_clearance_m: float = FOOT_CLEARANCE_M) -> int:
+    """How many full lateral steps toward the wall fit before the no-step half-plane.
+
+    The inverse of :func:`wall_y_for_recovery_steps` (rounded down; 1 um of slack
+    so that the exact distances map back to their labels).
+
+    Raises:
+        ConfigError: the wall is closer than the clearance to the nominal left foot
+            (the initial stance itself would violate the half-plane).
+    """
+    gait = (gait or GaitConfig()).validate()
+    wall_y = require_finite_scalar("wall_y_m", wall_y_m)
+    clearance = require_nonnegative("foot_clearance_m", foot_clearance_m)
+    room = wall_y - clearance - 0.5 * gait.nominal_step_width_m
+    if room < -1e-6:
+        raise ConfigError(
+            f"wall_y_m={wall_y_m!r} leaves the nominal left foot (y = "
+            f"{0.5 * gait.nominal_step_width_m!r} m) inside the {clearance!r} m clearance"
+        )
+    return int(math.floor(max(room, 0.0) / lateral_step_gain_m(gait) + 1e-6))
+
+
+def stride_duration_s(gait: GaitConfig | None = None) -> float:
+    """One stride (two steps) in seconds: the gait clock's (``walking.gait``)."""
+    return gait_clock.stride_duration_s(gait)
+
+
+def push_start_for_phase(gait_phase: float, gait: GaitConfig | None = None) -> float:
+    """Push onset (s) for a gait phase in [0, 1) of the first stride (see module docstring);
+    the gait clock's :func:`drake_handmpc.walking.gait.stride_phase_time_s`."""
+    return gait_clock.stride_phase_time_s(gait_phase, gait)
+
+
+def count_steps_toward_wall(foot_state, gait: GaitConfig | None = None,
+                            times_s=None, before_s: float | None = None) -> int:
+    """Touchdowns that moved the left (wall-side) foot >= g/2 toward the wall (+y).
+
+    Args:
+        foot_state: (T, 6) logged LipmPlant ``foot_state`` rows (left xy, right
+            xy in m, left/right on the ground as 0/1).
+        gait: the gait whose lateral step gain g sets the threshold.
+        times_s: (T,) sample times in s, needed with ``before_s``.
+        before_s: count only footholds that changed before this time, s.
+    """
+    feet = require_finite_array("foot_state", foot_state, (None, 6))
+    threshold = 0.5 * lateral_step_gain_m(gait)
+    left_y = feet[:, 1]
+    if before_s is not None:
+        times = require_finite_array("times_s", times_s, (len(feet),))
+        left_y = left_y[times < before_s]
+    if len(left_y) < 2:
+        return 0
+    changes = np.diff(left_y)
+    return int(np.sum(changes >= threshold))
+
+
+# --------------------------------------------------------------------------- the case
+
+
+@dataclasses.dataclass(frozen=True)
+class PushRecoveryCase:
+    """One cell of a push-recovery sweep (plain values only: it pickles and hashes).
+
+    Attributes:
+        plant: ``"lipm"`` or ``"humanoid"``.
+        recovery_steps: the wall-distance label, recovery steps allowed before hand contact.
+        wall_y_m: the wall face y, m (from the label by :func:`wall_y_for_recovery_steps`).
+        foot_clearance_m: footstep distance kept from the wall face, m.
+        gait_phase: fraction of the stride at push onset, in [0, 1).
+        push_start_s: push onset, s (from the phase by :func:`push_start_for_phase`).
+        push_direction_xy: unit push direction in world (x, y); (0, 1) is toward the wall.
+        push_duration_s: the fixed push duration T, s.
+        hand_enabled: whether the hand planner may make a contact.
+        seed: random seed of the run (see the module docstring).
+        settle_s: simulated time after the push ends within which a fall counts, s.
+        force_min_n: lower end of the bisection, N (checked to be survived).
+        force_max_n: search ceiling, N (a survived ceiling is reported as censored).
+        force_tol_n: bisection bracket width at which to stop, N.
+        mu: friction coefficient of every wall candidate.
+    """
+
+    plant: str = "lipm"
+    recovery_steps: int = 1
+    wall_y_m: float = 0.7
+    foot_clearance_m: float = FOOT_CLEARANCE_M
+    gait_phase: float = 0.5
+    push_start_s: float = 2.1
+    push_direction_xy: tuple[float, float] = TOWARD_WALL_XY
+    push_duration_s: float = 0.1
+    hand_enabled: bool = True
+    seed: int = 0
+    settle_s: float = 3.0
+    force_min_n: float = 0.0
+    force_max_n: float = 800.0
+    force_tol_n: float = 5.0
+    mu: float = 1.0
+
+    @property
+    def duration_s(self) -> float:
+        """Simulated time of one run: push onset + push + settle, s."""
+        return self.push_start_s + self.push_duration_s + self.settle_s
+
+    def validate(self) -> PushRecoveryCase:
+        """Raises ConfigError naming the first invalid field; returns self."""
+        if self.plant not in PLANTS:
+            raise ConfigError(f"case.plant={self.plant!r} must be one of {PLANTS}")
+        require_nonnegative_int("case.recovery_steps", self.recovery_steps)
+        require_finite_scalar("case.wall_y_m", self.wall_y_m)
+        require_nonnegative("case.foot_clearance_m", self.foot_clearance_m)
+        phase = require_finite_scalar("case.gait_phase", self.gait_phase)
+        if not 0.0 <= phase < 1.0:
+            raise ConfigError(f"case.gait_phase={self.gait_phase!r} must be in [0, 1)")
+        require_nonnegative("case.push_start_s", self.push_start_s)
+        direction = require_finite_array("case.push_direction_xy", self.push_direction_xy, (2,))
+        if abs(float(np.linalg.norm(direction)) - 1.0) > 1e-9:
+            raise ConfigError(
+                f"case.push_direction_xy={self.push_direction_xy!r} must be a unit vector"
+            )
+        require_positive("case.push_duration_s", self.push_duration_s)
+        if not isinstance(self.hand_enabled, bool):
+            raise ConfigError(f"case.hand_enabled={self.hand_enabled!r} must be a bool")
+        require_nonnegative_int("case.seed", self.seed)
+        require_positive("case.settle_s", self.settle_s)
+        lo = require_nonnegative("case.force_min_n", self.force_min_n)
+        hi = require_positive("case.force_max_n", self.force_max_n)
+        if not hi > lo:
+            raise ConfigError(
+                f"case.force_max_n={self.force_max_n!r} must be > case.force_min_n={lo!r}"
+            )
+        require_positive("case.force_tol_n", self.force_tol_n)
+        require_positive("case.mu", self.mu)
+        return self
+
+    @classmethod
+    def from_params(cls, params) -> PushRecoveryCase:
+        """The case from its dict (what a sweep worker receives); validated.
+
+        Raises:
+            ConfigError: an unknown or invalid field.
+        """
+        if isinstance(params, cls):
+            return params.validate()
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(params) - known)
+        if unknown:
+            raise ConfigError(f"case fields {unknown} are unknown; known: {sorted(known)}")
+        values = dict(params)
+        if "push_direction_xy" in values:
+            values["push_direction_xy"] = tuple(float(v) for v in values["push_direction_xy"])
+        return cls(**values).validate()
+
+
+def direction_from_angle(angle_deg: float) -> tuple[float, float]:
+    """Unit (x, y) of a push direction given by its angle from +x toward +y, degrees.
+
+    90 degrees is toward the wall. Components are rounded to 12 digits so that
+    the same angle gives bit-identical case content (and case id) everywhere.
+    """
+    angle = math.radians(require_finite_scalar("angle_deg", angle_deg))
+    x, y = round(math.cos(angle), 12), round(math.sin(angle), 12)
+    norm = math.hypot(x, y)
+    return (x / norm + 0.0, y / norm + 0.0)  # + 0.0 turns -0.0 into 0.0
+
+
+def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: float = 0.5,
+                   push_direction_xy: Sequence[float] = TOWARD_WALL_XY,
+                   push_duration_s: float = 0.1, hand_enabled: bool = True, seed: int = 0,
+                   settle_s: float = 3.0, force_min_n: float = 0.0, force_max_n: float = 800.0,
+                   force_tol_n: float = 5.0, mu: float = 1.0,
+                   foot_clearance_m: float = FOOT_CLEARANCE_M,
+                   gait: GaitConfig | None = None) -> PushRecoveryCase:
+    """A validated case with the wall distance and push onset derived from their labels.
+
+    Args:
+        plant: ``"lipm"`` or ``"humanoid"``.
+        recovery_steps: wall-distance label (recovery steps before hand contact).
+        gait_phase: fraction of the stride at push onset, in [0, 1).
+        push_direction_xy: push direction (x, y) in world, normalized here.
+        push_duration_s: fixed push duration, s.
+        hand_enabled: whether the hand may make a contact.
+        seed: the run's random seed.
+        settle_s: time after the push within which a fall counts, s.
+        force_min_n, force_max_n, force_tol_n: bisection range and tolerance, N.
+        mu: wall friction coefficient.
+        foot_clearance_m: footstep distance kept from the wall, m.
+        gait: the gait (default GaitConfig(), what the closed loops run).
+    """
+    direction = require_finite_array("push_direction_xy", push_direction_xy, (2,))
+    norm = float(np.linalg.norm(direction))
+    if norm < 1e-9:
+        raise ConfigError(f"push_direction_xy={push_direction_xy!r} must be non-zero")
+    direction = tuple(float(v) for v in direction / norm)
+    wall_y = wall_y_for_recovery_steps(recovery_steps, gait, foot_clearance_m)
+    return PushRecoveryCase(
+        plant=plant, recovery_steps=int(recovery_steps), wall_y_m=round(wall_y, 12),
+        foot_clearance_m=float(foot_clearance_m), gait_phase=float(gait_phase),
+        push_start_s=round(push_start_for_phase(gait_phase, gait), 12),
+        push_direction_xy=direction, push_duration_s=float(push_duration_s),
+        hand_enabled=bool(hand_enabled), seed=int(seed), settle_s=float(settle_s),
+        force_min_n=float(force_min_n), force_max_n=float(force_max_n),
+        force_tol_n=float(force_tol_n), mu=float(mu),
+    ).validate()
+
+
+# --------------------------------------------------------------------------- one push
+
+
+def humanoid_closed_loop():
+    """``drake_handmpc.closed_loop.run_closed_loop``, or None when this version lacks it."""
+    try:
+        module = importlib.import_module(HUMANOID_MODULE)
+    except ModuleNotFoundError as error:
+        if error.name in (HUMANOID_MODULE, *HUMANOID_MODULE.split(".")[:1]):
+            return None
+        raise
+    function = getattr(module, HUMANOID_FUNCTION, None)
+    return function if callable(function) else None
+
+
+def humanoid_available() -> bool:
+    """Whether the humanoid closed loop exists in this version."""
+    return humanoid_closed_loop() is not None
+
+
+HUMANOID_UNAVAILABLE = (
+    f"the humanoid closed loop ({HUMANOID_MODULE}.{HUMANOID_FUNCTION}) is not "
+    "available in this version of drake_handmpc; use plant 'lipm' (--plant lipm)"
+)
+
+
+def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
+    """Runs the case's closed loop once with a push of ``force_n`` newtons.
+
+    Returns:
+        ``{"fell": bool, "force_n", "impulse_ns", "steps_toward_wall",
+        "contact_time_s", "chosen_contact", "max_hand_force_n", "fall_time_s",
+        "sim_time_s"}``: a fallen run stops ``falls.FALL_STOP_MARGIN_S`` after its
+        fall (``sim_time_s`` says where it ended, ``fall_time_s`` when it fell);
+        ``steps_toward_wall`` counts the recovery steps toward the wall
+        (:func:`count_steps_toward_wall`) before the hand's first contact (over
+        the whole run when there was none); the last four may be None when the
+        plant does not report them.
+
+    Raises:
+        HandMpcError: ``plant="humanoid"`` and the humanoid closed loop is not
+            available in this version.
+        ConfigError: an invalid case or force.
+    """
+    case = case.validate()
+    force = require_nonnegative("force_n", force_n)
+    push = PushConfig(force_n=force, start_s=case.push_start_s, duration_s=case.push_duration_s,
+                      direction=list(case.push_direction_xy)).validate("push")
+    if case.plant == "lipm":
+        from drake_handmpc.reduced_loop import WallSetup, default_wall, run_lipm_push
+
+        candidates = default_wall(case.wall_y_m, mu=case.mu).candidates
+        wall = WallSetup(wall_y_m=case.wall_y_m, foot_clearance_m=case.foot_clearance_m,
+                         candidates=candidates)
+        result = run_lipm_push(wall, push, hand_enabled=case.hand_enabled,
+                               duration_s=case.duration_s)
+        summary = result["summary"]
+        log = result["log"]
+        contact_time = summary["contact_time_s"]
+        steps = count_steps_toward_wall(log["foot_state"], times_s=log["times_s"],
+                                        before_s=contact_time)
+        return {
+            "fell": bool(summary["fell"]),
+            "force_n": force,
+            "impulse_ns": force * case.push_duration_s,
+            "steps_toward_wall": steps,
+            "contact_time_s": contact_time,
+            "chosen_contact": summary["chosen_contact"],
+            "max_hand_force_n": summary["max_hand_force_n"],
+            "fall_time_s": summary["fall_time_s"],
+            "sim_time_s": summary["sim_time_s"],
+        }
+    run_closed_loop = humanoid_closed_loop()
+    if run_closed_loop is None:
+        raise HandMpcError(HUMANOID_UNAVAILABLE)
+    summary = run_closed_loop(humanoid_scenario(case, force))["summary"]
+    contact_time = summary.get("contact_time_s")
+    return {
+        "fell": bool(summary["fell"]),
+        "force_n": force,
+        "impulse_ns": force * case.push_duration_s,
+        "steps_toward_wall": None,
+        "contact_time_s": None if contact_time is None or contact_time < 0.0 else contact_time,
+        "chosen_contact": summary.get("chosen_contact") or None,
+        "max_hand_force_n": summary.get("max_hand_force_n"),
+        "fall_time_s": summary.get("fall_time_s"),
+        "sim_time_s": summary.get("sim_time_s"),
+    }
+
+
+def humanoid_scenario(case: PushRecoveryCase, force_n: float):
+    """The humanoid closed-loop Scenario of a case: the shipped ``default`` (demo) scenario
+    with the case's wall distance, push, hand switch, friction and seed.
+
+    The case is written in the frame of the reduced model, wall on the robot's left
+    (+y); the demo scenario's wall may face the robot from either side, so the case's
+    lateral axis is mapped onto the wall's inward direction ``-n`` (``n`` the wall's
+    outward normal): the push direction ``(d_x, d_y)`` becomes ``d_x x + d_y (-n)`` and
+    the wall surface is moved along ``n`` to lie ``wall_y_m`` from the origin (the
+    along-wall position is kept). The gait phase keeps its definition (from the first
+    lift-off of the scenario's gait), but which foot lifts first depends on that gait
+    and on the wall's side: with the shipped demo (wall on the right, left stance first)
+    the wall-side foot lifts first, the mirror of the reduced model.
+
+    Raises:
+        ConfigError: the scenario's gait maps ``wall_y_m`` to another recovery-step
+            label than the case's, or the run would be shorter than the fall window.
+    """
+    from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
+    from drake_handmpc.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name="default")
+    steps = recovery_steps_allowed(case.wall_y_m, scenario.gait, case.foot_clearance_m)
+    if steps != case.recovery_steps:
+        raise ConfigError(
+            f"case.wall_y_m={case.wall_y_m!r} allows {steps} recovery step(s) with the "
+            f"humanoid scenario's gait, not case.recovery_steps={case.recovery_steps!r}")
+    if case.settle_s < MIN_JUDGED_AFTER_PUSH_S:
+        raise ConfigError(f"case.settle_s={case.settle_s!r} must be >= "
+                          f"{MIN_JUDGED_AFTER_PUSH_S} s for the humanoid's fall verdict")
+    wall = scenario.wall
+    normal = np.round(wall.rotation_WA()[:2, 0], 12) + 0.0  # no 1e-17 noise in the case's log
+    origin = np.asarray(wall.position_m, dtype=float)
+    origin = origin - (float(normal @ origin) + case.wall_y_m) * normal
+    wall.position_m = [float(v) for v in origin]
+    wall.friction_mu = float(case.mu)
+    for candidate in wall.candidates:
+        candidate.mu = float(case.mu)
+    dx, dy = case.push_direction_xy
+    direction = np.array([1.0, 0.0]) * dx - normal * dy
+    scenario.push = PushConfig(force_n=float(force_n), start_s=case.push_start_s,
+                               duration_s=case.push_duration_s,
+                               direction=[float(v) for v in direction])
+    scenario.hand_enabled = bool(case.hand_enabled)
+    scenario.simulation.random_seed = int(case.seed)
+    scenario.simulation.duration_s = float(case.duration_s)
+    return scenario.validate()
+
+
+def find_max_impulse(case: PushRecoveryCase) -> dict:
+    """The largest survived push force and impulse of a case, by bisection on the force.
+
+    Returns:
+        A JSON-ready dict: ``max_force_n`` (F*, N), ``push_duration_s`` (T, s),
+        ``max_impulse_ns`` (F* T, N s), ``first_fall_force_n`` (the smallest
+        force seen to fall, N; None when censored), ``censored`` (the ceiling
+        ``force_max_n`` was survived: the true maximum is above it),
+        ``n_simulations``, ``history`` (every evaluated force and outcome, in
+        order) and ``at_max`` (the run at F*: steps toward the wall, contact
+        time, chosen contact, peak hand force); ``simulated_s``, the simulated time of all
+        its runs (s: each fallen run stops at its fall plus ``falls.FALL_STOP_MARGIN_S``).
+
+    Raises:
+        HandMpcError: the humanoid plant is not available.
+        SweepError: the lower end ``force_min_n`` already falls.
+    """
+    case = case.validate()
+    if case.plant == "humanoid" and not humanoid_available():
+        raise HandMpcError(HUMANOID_UNAVAILABLE)
+    runs: dict[float, dict] = {}
+
+    def survives(force: float) -> bool:
+        run = simulate_push(case, force)
+        runs[float(force)] = run
+        return not run["fell"]
+
+    value, history = bisect_max_force(survives, case.force_min_n, case.force_max_n,
+                                      case.force_tol_n)
+    fallen = [entry["force_n"] for entry in history if not entry["survived"]]
+    at_max = dict(runs[float(value)])
+    at_max.pop("fell")
+    return {
+        "plant": case.plant,
+        "recovery_steps": case.recovery_steps,
+        "hand_enabled": case.hand_enabled,
+        "max_force_n": float(value),
+        "push_duration_s": float(case.push_duration_s),
+        "max_impulse_ns": float(value) * case.push_duration_s,
+        "first_fall_force_n": min(fallen) if fallen else None,
+        "censored": not fallen,
+        "force_tol_n": float(case.force_tol_n),
+        "n_simulations": len(history),
+        "simulated_s": float(sum(run["sim_time_s"] for run in runs.values()
+                                 if run.get("sim_time_s") is not None)),
+        "history": history,
+        "at_max": at_max,
+    }
+
+
+def max_impulse_worker(case: dict) -> dict:
+    """Sweep worker: a :class:`PushRecoveryCase` as a dict -> :func:`find_max_impulse`'s dict."""
+    return find_max_impulse(PushRecoveryCase.from_params(case))
+
+
+def settings_fingerprint(case: PushRecoveryCase) -> dict:
+    """What every case shares and the grid does not say: recorded in the sweep manifest."""
+    from drake_handmpc.config import MpcConfig, RobotConfig
+
+    return {
+        "gait": dataclasses.asdict(GaitConfig()),
+        "robot": dataclasses.asdict(RobotConfig()),
+        "mpc": dataclasses.asdict(MpcConfig()),
+        "plant": case.plant,
+    }
+
+
+def unavailable_plant_message(plant: str) -> str | None:
+    """Why ``plant`` cannot run in this version, or None when it can."""
+    if plant == "humanoid" and not humanoid_available():
+        return HUMANOID_UNAVAILABLE
+    return None
+
+
+WORKER = "drake_handmpc.sweeps.push:max_impulse_worker"
+"""The sweep-runner worker every push experiment uses."""
+
+
+# --------------------------------------------------------------------------- bisection
+
+
+def bisect_max_force(
+    survives: Callable[[float], bool],
+    lo: float,
+    hi: float,
+    tol: float,
+    max_iter: int = 60,
+    *,
+    check_lo: bool = True,
+) -> tuple[float, list[dict]]:
+    """The largest push force the robot survives, by bisection at a fixed push duration.
+
+    Assumption (monotonicity): there is a threshold ``f*`` with ``survives(f)``
+    True for every ``f <= f*`` and False above: a harder push never makes
+    recovery easier. Under it the answer is within ``tol`` below ``f*``.
+    Without it (a non-monotone ``survives``) the result is still a genuine
+    transition: ``survives(value)`` was True and ``survives(b)`` False for the
+    bracket end ``b`` with ``b - value <= tol`` (unless ``max_iter`` ran out),
+    but not necessarily the largest one.
+
+    Args:
+        survives: runs one push of the given force (newtons) and says whether
+            the robot recovered.
+        lo: a force in newtons that is survived (``check_lo`` tests it).
+        hi: the search ceiling in newtons, > lo.
+        tol: the bracket width in newtons at which to stop, > 0.
+        max_iter: the most bisection steps (evaluations between lo and hi).
+        check_lo: evaluate ``survives(lo)``; pass False when ``lo`` is known to
+            be survived (e.g. no push at all) to save one simulation.
+
+    Returns:
+        (value, history): ``value`` is the largest force in newtons known to be
+        survived, which is ``hi`` itself when ``hi`` is survived (then the true
+        maximum is censored at ``hi``: no False in the history). ``history``
+        lists every evaluation in order as ``{"force_n", "survived"}``.
+
+    Raises:
+        ConfigError: invalid bounds or tolerances.
+        SweepError: ``survives(lo)`` is False: the maximum is below the range.
+    """
+    lo = require_finite_scalar("lo", lo)
+    hi = require_finite_scalar("hi", hi)
+    tol = require_positive("tol", tol)
+    max_iter = require_positive_int("max_iter", max_iter)
+    if not hi > lo:
+        raise ConfigError(f"hi={hi!r} must be > lo={lo!r}")
+    history: list[dict] = []
+
+    def evaluate(force: float) -> bool:
+        survived = bool(survives(force))
+        history.append({"force_n": float(force), "survived": survived})
+        return survived
+
+    if check_lo and not evaluate(lo):
+        raise SweepError(f"survives(lo={lo!r}) is False: the maximum force is below the range")
+    if evaluate(hi):
+        return hi, history
+    for _ in range(max_iter):
+        if hi - lo <= tol:
+            break
+        middle = 0.5 * (lo + hi)
+        if evaluate(middle):
+            lo = middle
+        else:
+            hi = middle
+    return lo, history
+
+
+def bisection_steps(lo: float, hi: float, tol: float) -> int:
+    """Bisection steps after which the bracket [lo, hi] is at most ``tol`` wide."""
+    width = require_finite_scalar("hi - lo", hi - lo)
+    return max(0, math.ceil(math.log2(width / require_positive("tol", tol))))

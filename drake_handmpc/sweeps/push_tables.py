@@ -1,0 +1,200 @@
+"""The tables a push sweep's records give: hand on/off pairs, CSV rows, results.json.
+
+``push-sweep`` and ``push-map`` write these from the records of
+:func:`drake_handmpc.sweeps.push.max_impulse_worker`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from drake_handmpc.sweeps.push import PushRecoveryCase, lateral_step_gain_m, stride_duration_s
+
+
+def improvement_percent(with_hand: float | None, without_hand: float | None) -> float | None:
+    """``100 (with - without) / without``; None when either is missing or without <= 0."""
+    if with_hand is None or without_hand is None or not without_hand > 0.0:
+        return None
+    return 100.0 * (with_hand - without_hand) / without_hand
+
+
+def pair_cells(records: Sequence[dict]) -> list[dict]:
+    """Pairs the with-hand and without-hand records of each cell of a sweep.
+
+    A cell is (recovery_steps, wall_y_m, gait_phase, push_start_s, push
+    direction); the rest of a case (bisection settings, seed) is the same for
+    every case of one sweep.
+
+    Args:
+        records: the runner's records (``SweepResults.records``), ok or failed.
+
+    Returns:
+        One dict per cell, sorted by (recovery_steps, direction angle, gait_phase):
+        the cell's fields, ``push_angle_deg``, ``with_hand`` and ``without_hand``
+        (each :func:`cell_side` or None when that case is missing) and
+        ``improvement_percent`` (of the max impulse; None unless both are ok and
+        the without-hand impulse is > 0).
+    """
+    cells: dict[tuple, dict] = {}
+    for record in records:
+        case = PushRecoveryCase.from_params(record["case"])
+        direction = tuple(float(v) for v in case.push_direction_xy)
+        key = (case.recovery_steps, case.wall_y_m, case.gait_phase, direction)
+        cell = cells.setdefault(key, {
+            "recovery_steps": case.recovery_steps,
+            "wall_y_m": case.wall_y_m,
+            "gait_phase": case.gait_phase,
+            "push_start_s": case.push_start_s,
+            "push_direction_xy": list(direction),
+            "push_angle_deg": push_angle_deg(direction),
+            "with_hand": None,
+            "without_hand": None,
+        })
+        cell["with_hand" if case.hand_enabled else "without_hand"] = cell_side(record)
+    out = []
+    for key in sorted(cells, key=lambda k: (k[0], push_angle_deg(k[3]), k[2])):
+        cell = cells[key]
+        with_hand, without = cell["with_hand"], cell["without_hand"]
+        cell["improvement_percent"] = improvement_percent(
+            with_hand["max_impulse_ns"] if with_hand else None,
+            without["max_impulse_ns"] if without else None,
+        )
+        out.append(cell)
+    return out
+
+
+def push_angle_deg(direction_xy) -> float:
+    """Angle of a push direction from +x toward +y in [0, 360), degrees (90: toward the wall)."""
+    x, y = (float(v) for v in direction_xy)
+    return round(math.degrees(math.atan2(y, x)) % 360.0, 9) % 360.0
+
+
+def cell_side(record: dict) -> dict:
+    """The part of a runner record a results table needs (max impulse or the error)."""
+    if record["status"] != "ok":
+        error = record.get("error") or {}
+        return {"status": "failed", "max_impulse_ns": None, "max_force_n": None,
+                "censored": None, "n_simulations": None,
+                "error": f"{error.get('type', '?')}: {error.get('message', '')}"}
+    result = record["result"]
+    return {
+        "status": "ok",
+        "max_impulse_ns": result["max_impulse_ns"],
+        "max_force_n": result["max_force_n"],
+        "first_fall_force_n": result["first_fall_force_n"],
+        "censored": result["censored"],
+        "n_simulations": result["n_simulations"],
+        "steps_toward_wall": result["at_max"].get("steps_toward_wall"),
+        "contact_time_s": result["at_max"].get("contact_time_s"),
+        "chosen_contact": result["at_max"].get("chosen_contact"),
+        "error": None,
+    }
+
+
+CSV_COLUMNS = (
+    "case_id", "status", "plant", "recovery_steps", "wall_y_m", "gait_phase", "push_start_s",
+    "push_angle_deg", "push_direction_x", "push_direction_y", "push_duration_s", "hand_enabled",
+    "seed", "max_force_n", "max_impulse_ns", "first_fall_force_n", "censored", "force_tol_n",
+    "n_simulations", "steps_toward_wall", "contact_time_s", "chosen_contact", "error",
+)
+
+
+def case_rows(records: Sequence[dict]) -> list[dict]:
+    """One flat row per case (the CSV), sorted like :func:`pair_cells`, without hand first."""
+    rows = []
+    for record in records:
+        case = PushRecoveryCase.from_params(record["case"])
+        side = cell_side(record)
+        rows.append({
+            "case_id": record["case_id"],
+            "status": record["status"],
+            "plant": case.plant,
+            "recovery_steps": case.recovery_steps,
+            "wall_y_m": case.wall_y_m,
+            "gait_phase": case.gait_phase,
+            "push_start_s": case.push_start_s,
+            "push_angle_deg": push_angle_deg(case.push_direction_xy),
+            "push_direction_x": case.push_direction_xy[0],
+            "push_direction_y": case.push_direction_xy[1],
+            "push_duration_s": case.push_duration_s,
+            "hand_enabled": case.hand_enabled,
+            "seed": case.seed,
+            "max_force_n": side["max_force_n"],
+            "max_impulse_ns": side["max_impulse_ns"],
+            "first_fall_force_n": side.get("first_fall_force_n"),
+            "censored": side["censored"],
+            "force_tol_n": case.force_tol_n,
+            "n_simulations": side["n_simulations"],
+            "steps_toward_wall": side.get("steps_toward_wall"),
+            "contact_time_s": side.get("contact_time_s"),
+            "chosen_contact": side.get("chosen_contact"),
+            "error": side["error"],
+        })
+    rows.sort(key=lambda r: (r["recovery_steps"], r["push_angle_deg"], r["gait_phase"],
+                             r["hand_enabled"]))
+    return rows
+
+
+def write_csv(path, rows: Sequence[dict]) -> None:
+    """Writes :func:`case_rows` to ``path`` (empty fields for None), atomically and under
+    the sweep folder's lock."""
+    import csv
+
+    from drake_handmpc.sweeps.results import write_derived
+
+    def write(temporary):
+        with open(temporary, "w", newline="", encoding="utf-8") as stream:
+            writer = csv.DictWriter(stream, fieldnames=list(CSV_COLUMNS))
+            writer.writeheader()
+            for row in rows:
+                writer.writerow({k: ("" if row[k] is None else row[k]) for k in CSV_COLUMNS})
+
+    write_derived(path, write)
+
+
+def write_json(path, document) -> None:
+    """Writes ``document`` as indented JSON, atomically (temporary file, then rename) and
+    under the sweep folder's lock."""
+    import json
+
+    from drake_handmpc.sweeps.results import write_derived
+
+    text = json.dumps(document, indent=2, allow_nan=False) + "\n"
+    write_derived(path, lambda temporary: temporary.write_text(text, encoding="utf-8"))
+
+
+def mean_or_none(values) -> float | None:
+    """The mean of the values that are not None; None when there are none."""
+    present = [float(v) for v in values if v is not None]
+    return float(np.mean(present)) if present else None
+
+
+def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
+    """The settings every case of a grid shares, for results.json."""
+    first = cases[0]
+    return {
+        "plant": first.plant,
+        "push_duration_s": first.push_duration_s,
+        "force_min_n": first.force_min_n,
+        "force_max_n": first.force_max_n,
+        "force_tol_n": first.force_tol_n,
+        "settle_s": first.settle_s,
+        "foot_clearance_m": first.foot_clearance_m,
+        "mu": first.mu,
+        "seed": first.seed,
+        "lateral_step_gain_m": lateral_step_gain_m(),
+        "stride_duration_s": stride_duration_s(),
+        "wall_distance_rule": "wall_y_m = nominal_step_width/2 + foot_clearance + k * "
+                              "(max_step_width - min_step_width)",
+        "gait_phase_rule": "push_start_s = initial_double_support_s + gait_phase * "
+                           "2 (single_support_s + double_support_s)",
+        "bisection": "largest survived force on [force_min_n, force_max_n] to force_tol_n, "
+                     "assuming a harder push never makes recovery easier (sweeps.push."
+                     "bisect_max_force); censored = the ceiling itself was survived",
+        "fall_definition": ("lipm: LipmPlant's latched capture-point criterion (run_lipm_push "
+                            "summary 'fell')" if first.plant == "lipm" else
+                            "humanoid: drake_handmpc.falls"),
+    }
