@@ -39,7 +39,7 @@ class SweepInterrupted(SweepError):
 
     Attributes:
         signal_number: the signal that stopped it (``signal.SIGINT`` ...).
-        results: the :class:`SweepResults` recorded so far.
+        results: the :class:`~drake_handmpc.sweeps.results.SweepResults` recorded so far.
     """
 
     def __init__(self, message: str, signal_number: int, results: SweepResults):

@@ -153,7 +153,8 @@ def _latest_by_case(records: Iterable[dict]) -> dict[str, dict]:
 
 
 def load_results(out_dir) -> SweepResults:
-    """Reads a sweep folder written by :func:`run_sweep` (complete or not).
+    """Reads a sweep folder written by :func:`~drake_handmpc.sweeps.runner.run_sweep`
+    (complete or not).
 
     Raises:
         SweepError: the folder holds no manifest, or its results are corrupt.

@@ -44,9 +44,9 @@ Resuming
 
 Derived outputs
     Commands write what they derive from the records through
-    :func:`write_derived`: a temporary file renamed over the old one, while
-    holding the folder's lock, so no half-written or stale-beside-new file
-    is ever seen.
+    :func:`~drake_handmpc.sweeps.results.write_derived`: a temporary file
+    renamed over the old one, while holding the folder's lock, so no
+    half-written or stale-beside-new file is ever seen.
 
 Memory
     A case's worker builds Drake diagrams and returns plain data; the Python
