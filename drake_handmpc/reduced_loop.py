@@ -344,11 +344,9 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
     sampled every ``LOG_PERIOD_S`` plus ``hand_zmp_shift`` (the Delta Z the
     applied hand force gives through eq. 7), ``plan_times_s`` and ``plan_slack``.
     """
-    import time
 
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.falls import FallStop
     from drake_handmpc.lipm import delta_zmp
     from drake_handmpc.run_folder import cut_log_at
 
@@ -362,43 +360,14 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
         wall, push, hand_enabled=hand_enabled, robot=robot, mpc=mpc, planner=planner,
         duration_s=duration_s)
     simulator = Simulator(diagram)
-    integrator = simulator.get_mutable_integrator()
-    integrator.set_maximum_step_size(0.01)
-    integrator.set_target_accuracy(1e-5)
     root = simulator.get_mutable_context()
     plant = handles.walk.plant
     plant_context = plant.GetMyContextFromRoot(root)
     mpc_system = handles.walk.walking_mpc
     mpc_context = mpc_system.GetMyContextFromRoot(root)
-
-    fall_stop = FallStop(
-        lambda _root: plant.get_fallen_output_port().Eval(plant_context)[0] > 0.5,
-        plant, latched=True)
-    simulator.set_monitor(fall_stop)
-    start = time.perf_counter()
-    simulator.Initialize()
-    period = mpc.period_s
-    ticks = int(math.floor(duration_s / period + 1e-9))
-    bar = None
-    if progress:
-        from drake_handmpc.run_folder import sim_progress
-
-        bar = sim_progress(duration_s, "lipm-push")
-    plans = {}
-    for k in range(ticks + 1):
-        # The MPC update at k T runs at the start of the step after AdvanceTo(k T);
-        # half a period later the plan of k T is stored.
-        simulator.AdvanceTo(min((k + 0.5) * period, duration_s))
-        plan = mpc_system.current_plan(mpc_context)
-        plans[round(plan.start_time_s / period)] = plan
-        if bar is not None:
-            bar.update(root.get_time() - bar.n)
-        if fall_stop.stopped:
-            break
-    if bar is not None:
-        bar.close()
-    wall_time = time.perf_counter() - start
-    plan_list = [plans[key] for key in sorted(plans)]
+    plan_list, fall_stop, wall_time = simulate_collecting_plans(
+        simulator, plant, mpc_system, duration_s, mpc.period_s, label="lipm-push",
+        progress=progress)
     log = logged_signals(handles.loggers, root)
     com = log["com_state"]
     com_xyz = np.column_stack([com[:, :2], np.full(len(com), robot.com_height_m)])
@@ -418,6 +387,56 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
     summary["wall_time_s"] = float(wall_time)
     return {"summary": summary, "log": log, "plans": plan_list}
 
+
+
+def simulate_collecting_plans(simulator, plant, mpc_system, duration_s: float, period_s: float,
+                              *, label: str, progress: bool = False, finish: bool = False):
+    """Runs a reduced closed loop for ``duration_s`` s, stopping ``falls.FALL_STOP_MARGIN_S``
+    after the plant's latched fall; returns ``(plans, fall_stop, wall_time_s)``.
+
+    Sets the integrator (RK3 with error control: the dynamics are Lipschitz, the ZMP being
+    a projection, and only inputs jump, at the MPC ticks and the push edges) and the fall
+    monitor, then advances tick by tick: the MPC update at k T runs at the start of the
+    step after AdvanceTo(k T), so half a period later the plan of k T is stored. ``plans``
+    holds the walking plan of every MPC tick, in time order. ``finish`` advances to
+    ``duration_s`` once more after the last tick when no fall stopped the run.
+    """
+    import time
+
+    from drake_handmpc.falls import FallStop
+
+    integrator = simulator.get_mutable_integrator()
+    integrator.set_maximum_step_size(0.01)
+    integrator.set_target_accuracy(1e-5)
+    root = simulator.get_mutable_context()
+    plant_context = plant.GetMyContextFromRoot(root)
+    mpc_context = mpc_system.GetMyContextFromRoot(root)
+    fall_stop = FallStop(
+        lambda _root: plant.get_fallen_output_port().Eval(plant_context)[0] > 0.5,
+        plant, latched=True)
+    simulator.set_monitor(fall_stop)
+    start = time.perf_counter()
+    simulator.Initialize()
+    ticks = int(math.floor(duration_s / period_s + 1e-9))
+    bar = None
+    if progress:
+        from drake_handmpc.run_folder import sim_progress
+
+        bar = sim_progress(duration_s, label)
+    plans = {}
+    for k in range(ticks + 1):
+        simulator.AdvanceTo(min((k + 0.5) * period_s, duration_s))
+        plan = mpc_system.current_plan(mpc_context)
+        plans[round(plan.start_time_s / period_s)] = plan
+        if bar is not None:
+            bar.update(root.get_time() - bar.n)
+        if fall_stop.stopped:
+            break
+    if finish and not fall_stop.stopped:
+        simulator.AdvanceTo(duration_s)
+    if bar is not None:
+        bar.close()
+    return [plans[key] for key in sorted(plans)], fall_stop, time.perf_counter() - start
 
 def mode_sequence(modes) -> list[str]:
     """The logged ``hand_mode`` samples as the list of modes visited, repeats merged."""

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +35,7 @@ from drake_handmpc.reduced_loop import (  # noqa: F401
     add_lipm_walk,
     logged_signals,
     push_force_trajectory,
+    simulate_collecting_plans,
 )
 from drake_handmpc.validation import check_push_window, require_positive
 from drake_handmpc.walking_mpc import NoStepHalfPlane
@@ -113,7 +113,6 @@ def run_lipm_walk(
     """
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.falls import FallStop
 
     robot = robot or RobotConfig()
     mpc = mpc or MpcConfig()
@@ -125,47 +124,15 @@ def run_lipm_walk(
         duration_s=duration_s,
     )
     simulator = Simulator(diagram)
-    # RK3 with error control; the dynamics are Lipschitz (the ZMP is a
-    # projection) and only inputs jump, at the MPC ticks and the push edges.
-    integrator = simulator.get_mutable_integrator()
-    integrator.set_maximum_step_size(0.01)
-    integrator.set_target_accuracy(1e-5)
     root = simulator.get_mutable_context()
     mpc_system = handles.walking_mpc
     mpc_context = mpc_system.GetMyContextFromRoot(root)
     plant = handles.plant
     plant_context = plant.GetMyContextFromRoot(root)
-    fall_stop = FallStop(
-        lambda _root: plant.get_fallen_output_port().Eval(plant_context)[0] > 0.5,
-        plant, latched=True)
-    simulator.set_monitor(fall_stop)
-    start = time.perf_counter()
-    simulator.Initialize()
-    period = mpc.period_s
-    ticks = int(math.floor(duration_s / period + 1e-9))
-    plans = {}
-    bar = None
-    if progress:
-        from drake_handmpc.run_folder import sim_progress
-
-        bar = sim_progress(duration_s, "lipm-walk")
-    for k in range(ticks + 1):
-        # The update at k T is processed at the start of the step after
-        # AdvanceTo(k T); half a period later the plan of k T is stored.
-        simulator.AdvanceTo(min((k + 0.5) * period, duration_s))
-        plan = mpc_system.current_plan(mpc_context)
-        plans[round(plan.start_time_s / period)] = plan
-        if bar is not None:
-            bar.update(root.get_time() - bar.n)
-        if fall_stop.stopped:
-            break
-    if not fall_stop.stopped:
-        simulator.AdvanceTo(duration_s)
-    if bar is not None:
-        bar.close()
+    plan_list, fall_stop, wall_time = simulate_collecting_plans(
+        simulator, plant, mpc_system, duration_s, mpc.period_s, label="lipm-walk",
+        progress=progress, finish=True)
     end_time = root.get_time()
-    wall_time = time.perf_counter() - start
-    plan_list = [plans[key] for key in sorted(plans)]
     log = logged_signals(handles.loggers, root)
     log["zmp_violation_m"] = conservative_violation(
         log["zmp"], log["foot_state"], robot, mpc.support_polygon_scale
@@ -178,7 +145,7 @@ def run_lipm_walk(
     for p in plan_list:
         for step in p.footsteps:
             if step.touchdown_time_s <= duration_s + 1e-9:
-                landed[round(step.touchdown_time_s / period)] = step
+                landed[round(step.touchdown_time_s / mpc.period_s)] = step
     log["footsteps"] = np.array(
         [[s.touchdown_time_s, *s.position_xy] for _, s in sorted(landed.items())]
     ).reshape(-1, 3)
