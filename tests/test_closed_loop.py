@@ -335,7 +335,8 @@ def test_demo_cli_writes_its_outputs(tmp_path):
     from drake_handmpc.render import render_available
 
     names = ["log.npz", "summary.json", "fig5.png", "com_tracking.png", "footsteps.png",
-             "demo.gif"] + (["demo.mp4"] if render_available()[0] else [])
+             "demo.gif", "run.json", "scenario.yaml"] + (
+                 ["demo.mp4"] if render_available()[0] else [])
     for name in names:
         assert (out / name).stat().st_size > 0, name
     summary = json.loads((out / "summary.json").read_text())
@@ -343,6 +344,13 @@ def test_demo_cli_writes_its_outputs(tmp_path):
                 "hand_force_rms_error_n", "real_time_factor"):
         assert key in summary, key
     assert summary["fell"] and not summary["hand_enabled"]
+    from drake_handmpc import run_folder
+
+    run_folder.check_summary(summary)  # the shared keys, null for none
+    assert summary["command"] == "demo" and summary["max_hand_force_n"] is None
+    assert summary["sim_time_s"] <= summary["fall_time_s"] + 0.5  # stopped at the fall
+    run_record = json.loads((out / "run.json").read_text())
+    assert run_record["command"] == "demo" and run_record["exit_code"] == 0
     with Image.open(out / "demo.gif") as gif:
         # The video ends at the fall: GIF frames at 0, 0.4, ... s (half of --fps) up to the
         # fall time.
