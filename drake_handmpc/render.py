@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_handmpc.animation import frame_indices
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import require_positive
 
@@ -440,19 +441,6 @@ def _label(draw, anchor, text, font, rgb, pad) -> None:
     draw.rounded_rectangle((x - pad, y - pad, x + w + pad, y + h + pad * 1.6),
                            radius=pad, fill=(255, 255, 255, 225))
     draw.text((x, y - box[1] + 0.3 * pad), text, fill=(*rgb, 255), font=font)
-
-
-def frame_indices(times_s, fps: float) -> np.ndarray:
-    """Indices of the log samples closest to a ``fps`` frame clock, in order, unique."""
-    times_s = np.asarray(times_s, dtype=float)
-    require_positive("fps", fps)
-    if times_s.size == 0:
-        return np.zeros(0, dtype=int)
-    clock = np.arange(times_s[0], times_s[-1] + 1e-9, 1.0 / fps)
-    after = np.clip(np.searchsorted(times_s, clock), 0, len(times_s) - 1)
-    before = np.clip(after - 1, 0, len(times_s) - 1)
-    nearer_before = np.abs(times_s[before] - clock) < np.abs(times_s[after] - clock)
-    return np.unique(np.where(nearer_before, before, after))
 
 
 def _mode_spans(times_s, modes) -> list:

@@ -140,8 +140,6 @@ class WalkingMpc:
         self._half_box = checked.half_box
         self._half_planes = checked.half_planes
         self._initial_footholds = checked.initial_footholds
-        self._cycle_ticks = self._schedule.cycle_ticks
-        self._double_ticks = self._schedule.double_support_ticks
         self._offset = self._schedule.offset_ticks
         N = self._mpc.horizon_steps
         self._N = N
@@ -156,7 +154,7 @@ class WalkingMpc:
 
         def phases(terminal: bool, soft: bool = False):
             return tuple(self._qp.build_phase(r, terminal, soft)
-                         for r in range(self._cycle_ticks)) + tuple(
+                         for r in range(self._schedule.cycle_ticks)) + tuple(
                 self._qp.build_phase(tick - self._offset, terminal, soft)
                 for tick in range(self._offset))
 
@@ -204,12 +202,12 @@ class WalkingMpc:
 
     @property
     def cycle_ticks(self) -> int:
-        """MPC steps per gait cycle (double + single support)."""
-        return self._cycle_ticks
+        """MPC steps per gait cycle (double + single support), the schedule's."""
+        return self._schedule.cycle_ticks
 
     @property
     def double_support_ticks(self) -> int:
-        return self._double_ticks
+        return self._schedule.double_support_ticks
 
     @property
     def num_variables(self) -> int:
