@@ -1,4 +1,4 @@
-"""Scenarios: typed configuration loaded from YAML, the diagram builder and the simulator.
+"""Scenarios: typed configuration loaded from YAML and checked, and the shipped ones.
 
 A :class:`Scenario` composes one dataclass per concern (robot, gait, MPC, push, whole-body
 controller, wall with its contact candidates, reach command, simulation). Load it in
@@ -7,10 +7,8 @@ which validates after loading (``yaml_load_typed`` accepts NaN and negative numb
 The shipped scenarios live in ``drake_handmpc/scenarios/*.yaml``; :func:`list_scenarios`
 names them.
 
-:func:`build_diagram` wires a MultibodyPlant (ground, wall, humanoid), the push, the wrist
-force sensor, the whole-body controller and, for walking, the Stage-1 MPC;
-:func:`simulate` runs it and returns a :class:`SimulationLog` of numpy arrays. No
-visualizer is ever added.
+:mod:`drake_handmpc.simulation` builds and runs a scenario (``build_diagram``,
+``populate_diagram``, ``simulate`` and ``SimulationLog`` stay importable from here).
 
 Frames: world W (z up, ground at z = 0). The wall frame A has its origin on the
 robot-facing surface at ground level, +x_A the outward normal (toward the robot), +z_A
@@ -32,6 +30,7 @@ import numpy as np
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.stacks import HandPlannerSystemConfig
 from drake_handmpc.validation import (
     require_finite_array,
     require_finite_scalar,
@@ -63,7 +62,7 @@ def _resolve_string_annotations(cls) -> None:
 
 
 for _schema in (RobotConfig, GaitConfig, MpcConfig, PushConfig, WholeBodyControllerConfig,
-                ContactPlannerConfig):
+                ContactPlannerConfig, HandPlannerSystemConfig):
     _resolve_string_annotations(_schema)
 
 
@@ -322,6 +321,16 @@ class SimulationConfig:
         _vector(f"{prefix}.hand_force_bias_n", self.hand_force_bias_n, 3)
         return self
 
+    def plant_config(self):
+        """Drake's MultibodyPlantConfig of this simulation."""
+        from pydrake.multibody.plant import MultibodyPlantConfig
+
+        return MultibodyPlantConfig(
+            time_step=self.time_step_s,
+            contact_model=self.contact_model,
+            discrete_contact_approximation=self.discrete_contact_approximation,
+        )
+
 
 @dataclass
 class Scenario:
@@ -346,6 +355,8 @@ class Scenario:
     # wall contact is 0.60 m (shoulder to palm 0.56 m plus the 0.04 m hand radius).
     contact_planner: ContactPlannerConfig = field(
         default_factory=lambda: ContactPlannerConfig(arm_length=0.6))
+    # How the hand planner runs in the diagram: its tick, the hand's rest pose, release.
+    hand_planner: HandPlannerSystemConfig = field(default_factory=HandPlannerSystemConfig)
     wall: WallConfig = field(default_factory=WallConfig)
     reach: ReachConfig = field(default_factory=ReachConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
@@ -365,6 +376,7 @@ class Scenario:
         self.push.validate("push")
         self.whole_body.validate()
         self.contact_planner.validate()
+        self.hand_planner.validate("hand_planner")
         self.wall.validate("wall")
         self.reach.validate("reach")
         self.simulation.validate("simulation")
@@ -628,33 +640,7 @@ def load_scenario(
 
 
 # ---------------------------------------------------------------------------------------
-# The diagram.
-
-
-@dataclass
-class DiagramHandles:
-    """The systems inside a scenario diagram, for reading their outputs and contexts.
-
-    ``loggers`` maps a signal name (the keys of :class:`SimulationLog` arrays) to its
-    VectorLogSink. Entries that a task does not use are None.
-    """
-
-    plant: typing.Any
-    scene_graph: typing.Any
-    humanoid: typing.Any  # ModelInstanceIndex
-    q0: np.ndarray
-    controller: typing.Any
-    hand_force_sensor: typing.Any
-    com_estimator: typing.Any
-    push: typing.Any
-    fall_monitor: typing.Any
-    com_reference: typing.Any
-    walking_mpc: typing.Any = None
-    reach: typing.Any = None
-    footstep_vector: typing.Any = None
-    hand_planner: typing.Any = None
-    hand_adapter: typing.Any = None
-    loggers: dict = field(default_factory=dict)
+# The environment's geometry and materials (the humanoid station adds them to its plant).
 
 
 def _add_ground(plant, friction_mu: float) -> None:
@@ -832,584 +818,20 @@ def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float | None 
     return [NoStepHalfPlane(normal_xy=(float(normal[0]), float(normal[1])), offset_m=offset)]
 
 
-def build_diagram(scenario: "Scenario"):
-    """Builds the scenario's Diagram; returns ``(diagram, DiagramHandles)``.
-
-    Exported ports: outputs ``robot_state`` (plant state), ``com_state`` (6),
-    ``com_desired`` (9), ``hand_force_measured`` (3), ``hand_force_true`` (3),
-    ``actuation`` (31), ``controller_status``, ``contact_results``, ``fall_signals`` (2),
-    ``body_poses``, ``query_object``; and for walking ``walking_plan``,
-    ``footstep_plan``, ``zmp_slack``. In the ``demo`` task nothing drives the hand here
-    (a zero N_D goes to the MPC); use :func:`populate_diagram` with
-    ``connect_hand=False`` to wire a hand planner before building.
-    """
-    from pydrake.systems.framework import DiagramBuilder
-
-    builder = DiagramBuilder()
-    handles = populate_diagram(builder, scenario)
-    diagram = builder.Build()
-    diagram.set_name(f"scenario_{scenario.name}")
-    return diagram, handles
+_MOVED = {
+    "simulation": ("DiagramHandles", "SIMULATION_LOG_TABLE", "NO_FALL", "SimulationLog",
+                   "build_diagram", "populate_diagram", "simulate"),
+    "station": ("add_scenario_plant",),
+}
+"""Names that lived here and moved (module under drake_handmpc -> names); they stay
+importable from this module."""
 
 
-def add_scenario_plant(builder, scenario: "Scenario"):
-    """Adds the scenario's finalized plant (ground, wall, humanoid, contact materials,
-    nominal default positions) with its SceneGraph to ``builder``.
+def __getattr__(name: str):
+    """The moved names of ``_MOVED``, imported on first access (PEP 562)."""
+    import importlib
 
-    Returns ``(plant, scene_graph, humanoid_instance, q0)``.
-    """
-    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-
-    from drake_handmpc import humanoid
-
-    scenario = scenario.validate()
-    sim = scenario.simulation
-    plant_config = MultibodyPlantConfig(
-        time_step=sim.time_step_s,
-        contact_model=sim.contact_model,
-        discrete_contact_approximation=sim.discrete_contact_approximation,
-    )
-    plant, scene_graph = AddMultibodyPlant(plant_config, builder)
-    plant.set_name("plant")
-    _add_ground(plant, sim.ground_friction_mu)
-    if scenario.wall.enabled:
-        _add_wall(plant, scenario.wall)
-    instance = humanoid.add_humanoid(plant, scene_graph)
-    _assign_robot_materials(plant, scene_graph, instance, scenario)
-    plant.Finalize()
-    q0 = humanoid.nominal_positions(
-        plant, instance, x_W=scenario.initial_position_m[0], y_W=scenario.initial_position_m[1],
-        yaw=scenario.initial_yaw_rad,
-    )
-    plant.SetDefaultPositions(q0)
-    return plant, scene_graph, instance, q0
-
-
-def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
-    """Adds the scenario's systems to ``builder`` (not built); returns DiagramHandles.
-
-    With ``connect_hand=False`` the controller's ``hand_mode``, ``hand_target``,
-    ``hand_force_desired`` and ``hand_contact_normal`` inputs and the MPC's
-    ``reach_delay_steps`` input stay unconnected for the caller (the reach task's
-    commander is not added either). Loggers are added for every signal the summaries
-    use; the exported ports are those listed in :func:`build_diagram`.
-    """
-    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
-
-    from drake_handmpc import humanoid
-    from drake_handmpc.systems.hand_force_sensor import HandForceSensor
-    from drake_handmpc.systems.scenario_sources import (
-        ComStateEstimator,
-        FallMonitor,
-        FootstepPlanVector,
-        PushForceSource,
-        ReachCommander,
-    )
-    from drake_handmpc.whole_body.controller import WholeBodyController
-
-    scenario = scenario.validate()
-    sim = scenario.simulation
-    plant, scene_graph, instance, q0 = add_scenario_plant(builder, scenario)
-
-    hand_side = scenario.whole_body.hand
-    hand_body = plant.GetBodyByName(f"{hand_side}_hand", instance)
-    period = scenario.whole_body.control_period_s
-
-    controller = builder.AddNamedSystem(
-        "controller",
-        WholeBodyController(plant, scenario.whole_body, q0, humanoid.SOLE_CORNERS_IN_SOLE),
-    )
-    builder.Connect(plant.get_state_output_port(), controller.GetInputPort("robot_state"))
-    builder.Connect(controller.GetOutputPort("actuation"), plant.get_actuation_input_port())
-
-    sensor = builder.AddNamedSystem("hand_force_sensor", HandForceSensor(
-        plant, hand_body, noise_std_n=sim.hand_force_noise_std_n, bias_n=sim.hand_force_bias_n,
-        random_seed=sim.random_seed, sample_period_s=period,
-    ))
-    builder.Connect(plant.get_contact_results_output_port(),
-                    sensor.get_contact_results_input_port())
-    builder.Connect(sensor.get_hand_force_measured_output_port(),
-                    controller.GetInputPort("hand_force_measured"))
-
-    com_estimator = builder.AddNamedSystem(
-        "com_estimator", ComStateEstimator(plant, [instance]))
-    builder.Connect(plant.get_state_output_port(), com_estimator.get_robot_state_input_port())
-
-    push = builder.AddNamedSystem("push", PushForceSource(
-        plant, plant.GetBodyByName("torso", instance), scenario.push.force_vector(),
-        scenario.push.start_s, scenario.push.duration_s,
-    ))
-    if scenario.push.force_n > 0.0 and scenario.push.duration_s > 0.0:
-        # Unconnected when there is no push: the plant evaluates this input every step
-        # (0.08 ms per call measured, ~3 % of a walking run).
-        builder.Connect(push.get_spatial_forces_output_port(),
-                        plant.get_applied_spatial_force_input_port())
-
-    fall_monitor = builder.AddNamedSystem("fall_monitor", FallMonitor(
-        plant, instance, plant.GetBodyByName(humanoid.BASE_BODY_NAME, instance),
-        [plant.GetBodyByName(name, instance)
-         for name in humanoid.FOOT_BODIES + humanoid.HAND_BODIES],
-    ))
-    builder.Connect(plant.get_body_poses_output_port(), fall_monitor.get_body_poses_input_port())
-    builder.Connect(plant.get_contact_results_output_port(),
-                    fall_monitor.get_contact_results_input_port())
-
-    walking_mpc = None
-    footstep_vector = None
-    if scenario.task in ("walk", "demo"):
-        from drake_handmpc.systems.walking_mpc_system import WalkingMpcSystem
-
-        walking_mpc = builder.AddNamedSystem("walking_mpc", _make_walking_mpc_system(
-            WalkingMpcSystem.from_config, scenario, plant, q0, instance))
-        builder.Connect(com_estimator.get_com_state_output_port(),
-                        walking_mpc.GetInputPort("com_state"))
-        if connect_hand and scenario.task == "walk":
-            zero_delay = builder.AddNamedSystem("reach_delay_steps", ConstantVectorSource([0.0]))
-            builder.Connect(zero_delay.get_output_port(),
-                            walking_mpc.GetInputPort("reach_delay_steps"))
-        builder.Connect(walking_mpc.GetOutputPort("com_desired"),
-                        controller.GetInputPort("com_desired"))
-        builder.Connect(walking_mpc.GetOutputPort("footstep_plan"),
-                        controller.GetInputPort("footstep_plan"))
-        com_reference = walking_mpc
-        com_desired_port = walking_mpc.GetOutputPort("com_desired")
-        footstep_vector = builder.AddNamedSystem("footstep_vector", FootstepPlanVector(
-            walking_mpc.GetOutputPort("footstep_plan").Allocate()))
-        builder.Connect(walking_mpc.GetOutputPort("footstep_plan"),
-                        footstep_vector.get_footstep_plan_input_port())
-        for name in ("walking_plan", "footstep_plan", "zmp_slack"):
-            builder.ExportOutput(walking_mpc.GetOutputPort(name), name)
-    else:
-        com0 = _nominal_com(plant, q0)
-        com_reference = builder.AddNamedSystem(
-            "com_reference", ConstantVectorSource(np.concatenate([com0, np.zeros(6)])))
-        com_desired_port = com_reference.get_output_port()
-        builder.Connect(com_desired_port, controller.GetInputPort("com_desired"))
-
-    reach = None
-    if scenario.task == "reach" and connect_hand:
-        candidate = scenario.reach_candidate()
-        config = scenario.reach
-        reach = builder.AddNamedSystem("reach", ReachCommander(
-            plant, plant.GetFrameByName(f"{hand_side}_palm", instance),
-            scenario.wall.candidate_position_W(candidate),
-            scenario.wall.candidate_normal_W(candidate),
-            hand_radius_m=humanoid.HAND_RADIUS_M, press_depth_m=config.press_depth_m,
-            force_n=config.force_n, start_s=config.start_s, approach_s=config.approach_s,
-            force_ramp_s=config.force_ramp_s, contact_threshold_n=config.contact_threshold_n,
-            hold_s=config.hold_s, period_s=period,
-        ))
-        builder.Connect(plant.get_state_output_port(), reach.get_robot_state_input_port())
-        builder.Connect(sensor.get_hand_force_measured_output_port(),
-                        reach.get_hand_force_measured_input_port())
-        for name in ("hand_mode", "hand_target", "hand_force_desired", "hand_contact_normal"):
-            builder.Connect(reach.GetOutputPort(name), controller.GetInputPort(name))
-
-    hand_planner = None
-    hand_adapter = None
-    command_vectors = None
-    if scenario.task == "demo" and connect_hand:
-        hand_planner, hand_adapter, command_vectors = _add_hand_planner(
-            builder, scenario, plant, instance, controller, walking_mpc, com_estimator, sensor)
-
-    builder.ExportOutput(plant.get_state_output_port(), "robot_state")
-    builder.ExportOutput(com_estimator.get_com_state_output_port(), "com_state")
-    builder.ExportOutput(com_desired_port, "com_desired")
-    builder.ExportOutput(sensor.get_hand_force_measured_output_port(), "hand_force_measured")
-    builder.ExportOutput(sensor.get_hand_force_true_output_port(), "hand_force_true")
-    builder.ExportOutput(controller.GetOutputPort("actuation"), "actuation")
-    builder.ExportOutput(controller.GetOutputPort("controller_status"), "controller_status")
-    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
-    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
-    builder.ExportOutput(fall_monitor.get_fall_signals_output_port(), "fall_signals")
-    builder.ExportOutput(scene_graph.get_query_output_port(), "query_object")
-
-    log_period = sim.log_period_s
-    loggers = {
-        "state": LogVectorOutput(plant.get_state_output_port(), builder, log_period),
-        "com": LogVectorOutput(com_estimator.get_com_state_output_port(), builder, log_period),
-        "com_desired": LogVectorOutput(com_desired_port, builder, log_period),
-        "hand_force_measured": LogVectorOutput(
-            sensor.get_hand_force_measured_output_port(), builder, log_period),
-        "hand_force_true": LogVectorOutput(
-            sensor.get_hand_force_true_output_port(), builder, log_period),
-        "hand_slip_speed": LogVectorOutput(
-            sensor.get_hand_slip_speed_output_port(), builder, log_period),
-        "actuation": LogVectorOutput(controller.GetOutputPort("actuation"), builder, log_period),
-        "fall_signals": LogVectorOutput(
-            fall_monitor.get_fall_signals_output_port(), builder, log_period),
-    }
-    if footstep_vector is not None:
-        loggers["footstep"] = LogVectorOutput(
-            footstep_vector.get_footstep_vector_output_port(), builder, log_period)
-    if reach is not None:
-        loggers["hand_mode"] = LogVectorOutput(reach.get_hand_mode_output_port(), builder,
-                                               log_period)
-        loggers["hand_force_desired"] = LogVectorOutput(
-            reach.get_hand_force_desired_output_port(), builder, log_period)
-        loggers["hand_target"] = LogVectorOutput(reach.get_hand_target_output_port(), builder,
-                                                 log_period)
-    if hand_planner is not None:
-        loggers["hand_mode"] = LogVectorOutput(command_vectors.GetOutputPort("hand_mode"),
-                                               builder, log_period)
-        loggers["hand_force_desired"] = LogVectorOutput(
-            command_vectors.GetOutputPort("hand_force_desired"), builder, log_period)
-        loggers["hand_target"] = LogVectorOutput(hand_adapter.GetOutputPort("hand_target"),
-                                                 builder, log_period)
-        loggers["chosen_contact"] = LogVectorOutput(
-            command_vectors.GetOutputPort("chosen_contact"), builder, log_period)
-        builder.ExportOutput(hand_planner.GetOutputPort("planner_status"), "planner_status")
-    for name, logger in loggers.items():
-        logger.set_name(f"log_{name}")
-
-    return DiagramHandles(
-        plant=plant, scene_graph=scene_graph, humanoid=instance, q0=q0, controller=controller,
-        hand_force_sensor=sensor, com_estimator=com_estimator, push=push,
-        fall_monitor=fall_monitor, com_reference=com_reference, walking_mpc=walking_mpc,
-        reach=reach, footstep_vector=footstep_vector, hand_planner=hand_planner,
-        hand_adapter=hand_adapter, loggers=loggers,
-    )
-
-
-def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mpc,
-                      com_estimator, sensor):
-    """Stage 2: the hand contact planner between the MPC and the controller; returns the
-    planner, the palm adapter and the HandCommandVectors that unpacks its command."""
-    from drake_handmpc import humanoid
-    from drake_handmpc.systems.hand_contact_planner_system import (
-        HandCommandVectors,
-        HandContactPlannerSystem,
-    )
-    from drake_handmpc.systems.scenario_sources import HandPlannerAdapter
-
-    candidates = scenario.wall.contact_candidates() if scenario.wall.enabled else []
-    side = scenario.whole_body.hand
-    planner = builder.AddNamedSystem("hand_planner", HandContactPlannerSystem(
-        candidates, scenario.contact_planner, scenario.robot,
-        mpc_period_s=scenario.mpc.period_s, horizon_steps=scenario.mpc.horizon_steps,
-        enabled=scenario.hand_enabled,
-    ))
-    adapter = builder.AddNamedSystem("hand_adapter", HandPlannerAdapter(
-        plant, plant.GetFrameByName(f"{side}_palm", instance),
-        plant.GetFrameByName(f"{side}_shoulder", instance), humanoid.HAND_RADIUS_M,
-        contact_threshold_n=scenario.reach.contact_threshold_n,
-        press_depth_m=scenario.reach.press_depth_m,
-        contact_hold_s=scenario.reach.contact_hold_s,
-        period_s=scenario.whole_body.control_period_s,
-    ))
-    builder.Connect(plant.get_state_output_port(), adapter.GetInputPort("robot_state"))
-    builder.Connect(sensor.get_hand_force_measured_output_port(),
-                    adapter.GetInputPort("hand_force_measured"))
-    builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
-                    planner.GetInputPort("walking_plan"))
-    builder.Connect(com_estimator.get_com_state_output_port(), planner.GetInputPort("com_state"))
-    for name in ("hand_position", "shoulder_position", "hand_contact"):
-        builder.Connect(adapter.GetOutputPort(name), planner.GetInputPort(name))
-    builder.Connect(planner.GetOutputPort("hand_command"), adapter.GetInputPort("hand_command"))
-    builder.Connect(planner.GetOutputPort("reach_delay_steps"),
-                    walking_mpc.GetInputPort("reach_delay_steps"))
-    # The controller takes plain vectors: the mode and force come from the command; the
-    # palm target and the contact normal from the adapter (the command's surface point
-    # moved out by the hand radius, and its candidate's normal).
-    command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
-    builder.Connect(planner.GetOutputPort("hand_command"),
-                    command_vectors.get_hand_command_input_port())
-    builder.Connect(command_vectors.GetOutputPort("hand_mode"),
-                    controller.GetInputPort("hand_mode"))
-    builder.Connect(command_vectors.GetOutputPort("hand_force_desired"),
-                    controller.GetInputPort("hand_force_desired"))
-    builder.Connect(adapter.GetOutputPort("hand_target"), controller.GetInputPort("hand_target"))
-    builder.Connect(adapter.GetOutputPort("hand_contact_normal"),
-                    controller.GetInputPort("hand_contact_normal"))
-    return planner, adapter, command_vectors
-
-
-def _nominal_com(plant, q0) -> np.ndarray:
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, q0)
-    return plant.CalcCenterOfMassPositionInWorld(context).copy()
-
-
-def _make_walking_mpc_system(system_class, scenario, plant, q0, instance):
-    """The Stage-1 MPC system, started from the robot's actual feet."""
-    from drake_handmpc.walking_mpc import Footholds
-
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, q0)
-    feet = {
-        side: plant.GetFrameByName(f"{side}_sole", instance).CalcPoseInWorld(
-            context).translation()[:2].copy()
-        for side in ("left", "right")
-    }
-    return system_class(
-        robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
-        no_step_half_planes=wall_no_step_half_planes(scenario),
-        initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
-        reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
-        initial_com_xy=_nominal_com(plant, q0)[:2],
-    )
-
-
-# ---------------------------------------------------------------------------------------
-# Simulation and its log.
-
-
-NO_FALL = float("nan")
-"""``SimulationLog.fall_time_s`` of a run without a fall (an npz holds no None)."""
-
-
-@dataclass
-class SimulationLog:
-    """What one run recorded, sampled every ``simulation.log_period_s`` (T samples).
-
-    Arrays: ``times_s`` (T,) s; ``q`` (T, nq) and ``v`` (T, nv) plant positions (rad, m)
-    and velocities; ``com`` (T, 6) CoM position (m) and velocity (m/s); ``com_desired``
-    (T, 9) position, velocity, acceleration; ``hand_force_measured``, ``hand_force_true``,
-    ``hand_force_desired`` (T, 3) N, world, ON the robot; ``hand_mode`` (T,);
-    ``hand_target`` (T, 3) m; ``palm_position`` (T, 3) m; ``sole_positions`` (T, 2, 3) m
-    (left, right); ``actuation`` (T, na) N m; ``fall_signals`` (T, 2) pelvis height (m)
-    and forbidden-contact flag; ``footstep`` (T, 8) the MPC footstep plan (see
-    ``systems.scenario_sources.FOOTSTEP_VECTOR_SIZE``; zeros when not walking).
-    Scalars: wall time, real-time factor, QP and MPC failure counts, the fall verdict.
-    """
-
-    scenario_name: str
-    task: str
-    times_s: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    com: np.ndarray
-    com_desired: np.ndarray
-    hand_force_measured: np.ndarray
-    hand_force_true: np.ndarray
-    hand_force_desired: np.ndarray
-    hand_mode: np.ndarray
-    hand_target: np.ndarray
-    palm_position: np.ndarray
-    sole_positions: np.ndarray
-    actuation: np.ndarray
-    fall_signals: np.ndarray
-    footstep: np.ndarray
-    hand_normal: np.ndarray
-    sim_time_s: float
-    wall_time_s: float
-    real_time_factor: float
-    qp_solves: int
-    qp_failures: int
-    gravity_fallbacks: int
-    mpc_failures: int
-    fell: bool
-    # The fall time in seconds; NO_FALL (NaN) when the robot did not fall (summaries: null).
-    fall_time_s: float
-    error: str = ""
-    # Why it fell (falls.FALL_REASONS), "" for no fall.
-    fall_reason: str = ""
-    # (T,) the hand planner's chosen candidate index (-1: none); empty without a planner.
-    chosen_contact: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    # (T,) largest slip speed of the hand's point contacts, m/s (contact results).
-    hand_slip_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    # Names of the columns of q (nq,), v (nv,) and actuation (na,), as the plant gives them.
-    position_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
-    velocity_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
-    actuator_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
-
-    def until_fall(self) -> "SimulationLog":
-        """The log up to the fall time (itself when the robot did not fall): what summaries,
-        metrics and figures are computed from. The run goes on ``FALL_STOP_MARGIN_S`` past
-        the fall; ``log.npz`` keeps that too."""
-        if not self.fell or not np.isfinite(self.fall_time_s):
-            return self
-        keep = np.asarray(self.times_s) <= self.fall_time_s + 1e-9
-        count = len(keep)
-        values = {}
-        for item in dataclasses.fields(self):
-            value = getattr(self, item.name)
-            if isinstance(value, np.ndarray) and value.ndim >= 1 and len(value) == count:
-                value = value[keep]
-            values[item.name] = value
-        return SimulationLog(**values)
-
-    def save_npz(self, path) -> Path:
-        """Writes every field into one compressed ``.npz`` file; returns its path."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        data = {item.name: np.asarray(getattr(self, item.name))
-                for item in dataclasses.fields(self)}
-        # What each array is: the per-sample signals (first axis: times_s) by name.
-        count = len(self.times_s)
-        data["signal_names"] = np.array(
-            [name for name, value in data.items()
-             if value.ndim >= 1 and len(value) == count and name != "times_s"], dtype=str)
-        np.savez_compressed(path, **data)
-        return path
-
-    @staticmethod
-    def load_npz(path) -> "SimulationLog":
-        """Reads a file written by :meth:`save_npz`."""
-        with np.load(path, allow_pickle=False) as data:
-            values = {}
-            for item in dataclasses.fields(SimulationLog):
-                if item.name not in data and item.default_factory is not dataclasses.MISSING:
-                    continue  # a file written before this field existed: its default
-                value = data[item.name]
-                if item.type in (str, "str"):
-                    value = str(value)
-                elif item.type in (float, "float"):
-                    value = float(value)
-                elif item.type in (int, "int"):
-                    value = int(value)
-                elif item.type in (bool, "bool"):
-                    value = bool(value)
-                values[item.name] = value
-        return SimulationLog(**values)
-
-
-def _log_data(logger, context, size: int, times=None):
-    log = logger.FindLog(context)
-    data = log.data().T.copy()
-    if times is not None and data.shape[0] != len(times):
-        data = data[: len(times)]
-    return log.sample_times().copy(), data.reshape(-1, size)
-
-
-def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
-    """Builds and runs the scenario for ``simulation.duration_s``; returns the log.
-
-    No visualizer is attached. ``progress`` shows a tqdm bar (on stderr) in simulated
-    seconds. The run stops ``falls.FALL_STOP_MARGIN_S`` after a fall
-    (:class:`drake_handmpc.falls.FallStop`, checked at every logged sample, so the log's
-    first fallen sample is the monitor's): ``fall_time_s`` and ``fall_reason`` say when
-    and why, ``sim_time_s`` where the run ended. A run that the simulator aborts (e.g. a
-    solver exception) returns the log up to that time with ``error`` set and ``fell``
-    true (``fall_reason`` "simulation_error"); it never raises for a failed physics step.
-    """
-    import time as wall_clock
-
-    from pydrake.systems.analysis import Simulator
-
-    from drake_handmpc import humanoid
-    from drake_handmpc.falls import FallStop, fall_reason, fell_from_log
-
-    diagram, handles = build_diagram(scenario)
-    plant = handles.plant
-    simulator = Simulator(diagram)
-    root = simulator.get_mutable_context()
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(root), handles.q0)
-    fall_port = handles.fall_monitor.get_fall_signals_output_port()
-    fall_context = handles.fall_monitor.GetMyContextFromRoot(root)
-
-    def fallen(_root) -> bool:
-        height, flag = fall_port.Eval(fall_context)
-        return bool(fall_reason(height, flag))
-
-    fall_stop = FallStop(fallen, diagram, check_period_s=scenario.simulation.log_period_s)
-    simulator.set_monitor(fall_stop)
-    duration = scenario.simulation.duration_s
-    chunk = 0.1
-    error = ""
-    bar = None
-    if progress:
-        from drake_handmpc.run_folder import sim_progress
-
-        bar = sim_progress(duration, scenario.name)
-    start = wall_clock.perf_counter()
-    try:
-        simulator.Initialize()
-        t = 0.0
-        while t < duration - 1e-12 and not fall_stop.stopped:
-            t = min(t + chunk, duration)
-            simulator.AdvanceTo(t)
-            if bar is not None:
-                bar.update(root.get_time() - bar.n)
-    except RuntimeError as exc:
-        error = f"{type(exc).__name__}: {exc}"
-    finally:
-        if bar is not None:
-            bar.close()
-    wall_time = wall_clock.perf_counter() - start
-    sim_time = root.get_time()
-
-    nq, nv = plant.num_positions(), plant.num_velocities()
-    times, state = _log_data(handles.loggers["state"], root, nq + nv)
-    count = len(times)
-
-    def read(name, size):
-        logger = handles.loggers.get(name)
-        if logger is None:
-            return np.zeros((count, size))
-        data = _log_data(logger, root, size)[1]
-        if data.shape[0] < count:  # a logger of a system that stopped early
-            data = np.vstack([data, np.zeros((count - data.shape[0], size))])
-        return data[:count]
-
-    q, v = state[:, :nq], state[:, nq:]
-    # Kinematics for the summaries, once per logged sample.
-    plant_context = plant.CreateDefaultContext()
-    hand = scenario.whole_body.hand
-    palm_frame = plant.GetFrameByName(f"{hand}_palm", handles.humanoid)
-    sole_frames = [plant.GetFrameByName(f"{side}_sole", handles.humanoid)
-                   for side in humanoid.SIDES]
-    palm = np.zeros((count, 3))
-    soles = np.zeros((count, 2, 3))
-    for k in range(count):
-        if not np.all(np.isfinite(q[k])):
-            continue
-        plant.SetPositions(plant_context, q[k])
-        palm[k] = palm_frame.CalcPoseInWorld(plant_context).translation()
-        for side, frame in enumerate(sole_frames):
-            soles[k, side] = frame.CalcPoseInWorld(plant_context).translation()
-
-    status = handles.controller.GetOutputPort("controller_status").Eval(
-        handles.controller.GetMyContextFromRoot(root))
-    mpc_failures = 0
-    if handles.walking_mpc is not None:
-        mpc_failures = _mpc_failure_count(handles.walking_mpc, root)
-    fall_signals = read("fall_signals", 2)
-    fell, fall_time = fell_from_log(fall_signals[:, 0], fall_signals[:, 1], times)
-    reason = ""
-    if fell:
-        first = int(np.argmin(np.abs(times - fall_time)))
-        reason = fall_reason(*fall_signals[first])
-    if error:
-        fell = True
-        if fall_time is None:
-            fall_time, reason = sim_time, "simulation_error"
-    hand_normal = np.zeros(3)
-    if handles.reach is not None:
-        hand_normal = handles.reach.normal_W
-    return SimulationLog(
-        scenario_name=scenario.name, task=scenario.task, times_s=times, q=q, v=v,
-        com=read("com", 6), com_desired=read("com_desired", 9),
-        hand_force_measured=read("hand_force_measured", 3),
-        hand_force_true=read("hand_force_true", 3),
-        hand_force_desired=read("hand_force_desired", 3),
-        hand_mode=read("hand_mode", 1)[:, 0], hand_target=read("hand_target", 3),
-        palm_position=palm, sole_positions=soles,
-        actuation=read("actuation", plant.num_actuators()), fall_signals=fall_signals,
-        footstep=read("footstep", 8), hand_normal=hand_normal,
-        sim_time_s=float(sim_time), wall_time_s=float(wall_time),
-        real_time_factor=float(sim_time / wall_time) if wall_time > 0 else 0.0,
-        qp_solves=int(status.solve_count), qp_failures=int(status.failure_count),
-        gravity_fallbacks=int(status.gravity_fallback_count), mpc_failures=int(mpc_failures),
-        fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else NO_FALL,
-        fall_reason=reason, error=error,
-        chosen_contact=(read("chosen_contact", 1)[:, 0] if "chosen_contact" in handles.loggers
-                        else np.zeros(0)),
-        hand_slip_speed=read("hand_slip_speed", 1)[:, 0],
-        position_names=np.array(plant.GetPositionNames(add_model_instance_prefix=False),
-                                dtype=str),
-        velocity_names=np.array(plant.GetVelocityNames(add_model_instance_prefix=False),
-                                dtype=str),
-        actuator_names=np.array(plant.GetActuatorNames(add_model_instance_prefix=False),
-                                dtype=str),
-    )
-
-
-def _mpc_failure_count(walking_mpc, root) -> int:
-    """The MPC system's failed-solve count, read through its public accessor if any."""
-    context = walking_mpc.GetMyContextFromRoot(root)
-    for name in ("failure_count", "failed_solve_count", "num_failures"):
-        accessor = getattr(walking_mpc, name, None)
-        if callable(accessor):
-            return int(accessor(context))
-    return 0
+    for module, names in _MOVED.items():
+        if name in names:
+            return getattr(importlib.import_module(f"drake_handmpc.{module}"), name)
+    raise AttributeError(f"module 'drake_handmpc.scenario' has no attribute {name!r}")

@@ -45,8 +45,7 @@ def main() -> int:
 
     builder = DiagramBuilder()
     handles = dh.populate_diagram(builder, scenario)  # plant, MPC, planner, controller, ...
-    wrist = LogVectorOutput(handles.hand_force_sensor.get_hand_force_measured_output_port(),
-                            builder, 0.01)
+    wrist = LogVectorOutput(handles.station.GetOutputPort("hand_force_measured"), builder, 0.01)
     diagram = builder.Build()
 
     simulator = Simulator(diagram)

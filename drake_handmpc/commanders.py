@@ -1,0 +1,204 @@
+"""Commanders: what drives the whole-body controller in each scenario task.
+
+One small dataclass per task kind (``Scenario.task``), made from the scenario by
+:func:`commander_for` and knowing how to add itself next to a humanoid station and its
+controller:
+
+- :class:`StandTask`: a constant CoM reference at the nominal stance;
+- :class:`ReachTask`: the same, plus a scripted reach to one wall candidate that holds a
+  force (``ReachCommander``);
+- :class:`WalkTask`: the walking stack (the Stage-1 MPC) with a zero N_D;
+- :class:`DemoTask`: the walking stack with the hand contact planner (Algorithm 1),
+  which talks to the station's hand interface.
+
+A kind with no commander is refused with a ConfigError listing the known ones.
+"""
+
+from __future__ import annotations
+
+import typing
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_handmpc.errors import ConfigError
+
+
+@dataclass
+class CommanderParts:
+    """What a commander added: the controller's references and the named signal ports
+    that the log table reads (``com_desired``, ``footstep``, ``hand_mode``, ...)."""
+
+    com_desired: typing.Any
+    ports: dict = field(default_factory=dict)
+    com_reference: typing.Any = None
+    walking_mpc: typing.Any = None
+    footstep_vector: typing.Any = None
+    reach: typing.Any = None
+    hand_planner: typing.Any = None
+    command_vectors: typing.Any = None
+
+
+@dataclass
+class StandTask:
+    """Stand still: the CoM held at the nominal stance."""
+
+    kind: typing.ClassVar[str] = "stand"
+
+    @classmethod
+    def from_scenario(cls, scenario) -> StandTask:
+        return cls()
+
+    def needs_hand_interface(self, connect_hand: bool) -> bool:
+        return False
+
+    def add(self, builder, station, controller, connect_hand: bool = True) -> CommanderParts:
+        from pydrake.systems.primitives import ConstantVectorSource
+
+        from drake_handmpc.stacks import connect_reference, nominal_com
+
+        com0 = nominal_com(station.plant, station.q0)
+        reference = builder.AddNamedSystem(
+            "com_reference", ConstantVectorSource(np.concatenate([com0, np.zeros(6)])))
+        connect_reference(builder, controller, reference.get_output_port())
+        return CommanderParts(com_desired=reference.get_output_port(),
+                              ports={"com_desired": reference.get_output_port()},
+                              com_reference=reference)
+
+
+@dataclass
+class ReachTask(StandTask):
+    """Stand, and reach one wall candidate with the hand and hold a force there."""
+
+    kind: typing.ClassVar[str] = "reach"
+    # The scenario's reach settings (ReachConfig), the target in world and its normal.
+    reach: typing.Any = None
+    p_WC: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    normal_W: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    hand: str = "left"
+    period_s: float = 0.001
+
+    @classmethod
+    def from_scenario(cls, scenario) -> ReachTask:
+        candidate = scenario.reach_candidate()
+        return cls(reach=scenario.reach, p_WC=scenario.wall.candidate_position_W(candidate),
+                   normal_W=scenario.wall.candidate_normal_W(candidate),
+                   hand=scenario.whole_body.hand,
+                   period_s=scenario.whole_body.control_period_s)
+
+    def add(self, builder, station, controller, connect_hand: bool = True) -> CommanderParts:
+        from drake_handmpc import humanoid
+        from drake_handmpc.stacks import connect_hand_vectors
+        from drake_handmpc.systems.scenario_sources import ReachCommander
+
+        parts = super().add(builder, station, controller, connect_hand)
+        if not connect_hand:
+            return parts
+        plant, config, system = station.plant, self.reach, station.diagram
+        reach = builder.AddNamedSystem("reach", ReachCommander(
+            plant, plant.GetFrameByName(f"{self.hand}_palm", station.humanoid),
+            self.p_WC, self.normal_W,
+            hand_radius_m=humanoid.HAND_RADIUS_M, press_depth_m=config.press_depth_m,
+            force_n=config.force_n, start_s=config.start_s, approach_s=config.approach_s,
+            force_ramp_s=config.force_ramp_s, contact_threshold_n=config.contact_threshold_n,
+            hold_s=config.hold_s, period_s=self.period_s,
+        ))
+        builder.Connect(system.GetOutputPort("robot_state"), reach.get_robot_state_input_port())
+        builder.Connect(system.GetOutputPort("hand_force_measured"),
+                        reach.get_hand_force_measured_input_port())
+        hand_ports = {name: reach.GetOutputPort(name) for name in
+                      ("hand_mode", "hand_target", "hand_force_desired", "hand_contact_normal")}
+        connect_hand_vectors(builder, hand_ports, controller)
+        parts.reach = reach
+        parts.ports.update({name: hand_ports[name]
+                            for name in ("hand_mode", "hand_force_desired", "hand_target")})
+        return parts
+
+
+@dataclass
+class WalkTask:
+    """Walk with the Stage-1 MPC at the scenario's velocity; no hand (N_D = 0)."""
+
+    kind: typing.ClassVar[str] = "walk"
+    scenario: typing.Any = None
+
+    @classmethod
+    def from_scenario(cls, scenario):
+        return cls(scenario=scenario)
+
+    def needs_hand_interface(self, connect_hand: bool) -> bool:
+        return False
+
+    def _hand(self, connect_hand: bool):
+        return None
+
+    def add(self, builder, station, controller, connect_hand: bool = True) -> CommanderParts:
+        from drake_handmpc.stacks import add_walking_stack, connect_reference, humanoid_walking_mpc
+        from drake_handmpc.systems.scenario_sources import FootstepPlanVector
+
+        scenario = self.scenario
+        mpc_system = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid)
+        hand = self._hand(connect_hand)
+        stack = add_walking_stack(
+            builder, station.diagram, mpc_system, robot=scenario.robot, mpc=scenario.mpc,
+            hand=hand, reach_delay_steps=0 if connect_hand else None)
+        walking_mpc = stack.walking_mpc
+        connect_reference(builder, controller, walking_mpc.GetOutputPort("com_desired"),
+                          walking_mpc.GetOutputPort("footstep_plan"))
+        footstep_vector = builder.AddNamedSystem("footstep_vector", FootstepPlanVector(
+            walking_mpc.GetOutputPort("footstep_plan").Allocate()))
+        builder.Connect(walking_mpc.GetOutputPort("footstep_plan"),
+                        footstep_vector.get_footstep_plan_input_port())
+        parts = CommanderParts(
+            com_desired=walking_mpc.GetOutputPort("com_desired"), com_reference=walking_mpc,
+            walking_mpc=walking_mpc, footstep_vector=footstep_vector,
+            hand_planner=stack.hand_planner, command_vectors=stack.command_vectors,
+            ports={"com_desired": walking_mpc.GetOutputPort("com_desired"),
+                   "footstep": footstep_vector.get_footstep_vector_output_port(),
+                   **{name: walking_mpc.GetOutputPort(name)
+                      for name in ("walking_plan", "footstep_plan", "zmp_slack")}})
+        if stack.hand_planner is not None:
+            from drake_handmpc.stacks import connect_hand_command
+
+            hand_ports = connect_hand_command(builder, stack, station.diagram, controller)
+            vectors = stack.command_vectors
+            parts.ports.update({
+                "hand_mode": hand_ports["hand_mode"],
+                "hand_force_desired": hand_ports["hand_force_desired"],
+                "hand_target": hand_ports["hand_target"],
+                "chosen_contact": vectors.GetOutputPort("chosen_contact"),
+                "planner_status": stack.hand_planner.GetOutputPort("planner_status"),
+            })
+        return parts
+
+
+@dataclass
+class DemoTask(WalkTask):
+    """Walk, pushed toward the wall, with the hand contact planner (Algorithm 1)."""
+
+    kind: typing.ClassVar[str] = "demo"
+
+    def needs_hand_interface(self, connect_hand: bool) -> bool:
+        return connect_hand
+
+    def _hand(self, connect_hand: bool):
+        from drake_handmpc.stacks import HandStack
+
+        if not connect_hand:
+            return None
+        scenario = self.scenario
+        candidates = scenario.wall.contact_candidates() if scenario.wall.enabled else []
+        return HandStack(candidates=candidates, planner=scenario.contact_planner,
+                         system=scenario.hand_planner, enabled=scenario.hand_enabled)
+
+
+COMMANDERS = {kind.kind: kind for kind in (StandTask, WalkTask, ReachTask, DemoTask)}
+"""Scenario task kind -> its commander class."""
+
+
+def commander_for(scenario):
+    """The commander of ``scenario.task``; raises ConfigError for a kind with none."""
+    kind = COMMANDERS.get(scenario.task)
+    if kind is None:
+        raise ConfigError(f"task={scenario.task!r} has no commander; known: {sorted(COMMANDERS)}")
+    return kind.from_scenario(scenario)

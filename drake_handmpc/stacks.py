@@ -1,0 +1,232 @@
+"""Stacks: the controllers and planners added next to a station, by port name.
+
+:func:`add_walking_stack` adds the Stage-1 walking MPC and, optionally, the Stage-2 hand
+contact planner to a builder that holds a station (:mod:`drake_handmpc.station`). It is
+written once for both stations: it reads ``com_state`` from the station and, with the
+hand, ``hand_position``, ``shoulder_position`` and ``hand_contact``, and drives the
+station's ``hand_command``. When the station takes ``com_desired`` and ``footstep_plan``
+itself (the reduced station) the MPC drives them; on the humanoid the whole-body
+controller takes them instead (:func:`add_whole_body_controller`,
+:func:`connect_reference`).
+
+:func:`connect_hand_command` is the one place where the hand planner's command reaches
+the whole-body controller.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import require_finite_array, require_nonnegative, require_positive
+
+
+@dataclass
+class HandPlannerSystemConfig:
+    """How the hand contact planner system runs inside a diagram (its tick and the
+    hand's rest pose and release); the planning itself is ``ContactPlannerConfig``."""
+
+    # The planner's tick, in seconds.
+    period_s: float = 0.01
+    # The hand's rest point relative to the shoulder, world (x, y, z), in meters.
+    rest_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, -0.55])
+    # How long RELEASING lasts before IDLE, in seconds.
+    release_time_s: float = 0.3
+
+    def validate(self, prefix: str = "hand_planner") -> HandPlannerSystemConfig:
+        """Raises ConfigError naming the first invalid field; returns self."""
+        require_positive(f"{prefix}.period_s", self.period_s)
+        require_finite_array(f"{prefix}.rest_offset_m", self.rest_offset_m, (3,))
+        require_nonnegative(f"{prefix}.release_time_s", self.release_time_s)
+        return self
+
+
+@dataclass
+class HandStack:
+    """What the hand planner of a walking stack needs: the candidates and the configs."""
+
+    candidates: list
+    planner: object  # ContactPlannerConfig
+    system: HandPlannerSystemConfig = field(default_factory=HandPlannerSystemConfig)
+    enabled: bool = True
+
+
+@dataclass
+class WalkingStack:
+    """The systems :func:`add_walking_stack` added."""
+
+    walking_mpc: object
+    hand_planner: object = None
+    command_vectors: object = None
+    reach_delay_source: object = None
+
+
+def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
+                      hand: HandStack | None = None,
+                      reach_delay_steps: int | None = 0) -> WalkingStack:
+    """Adds the walking MPC (and the hand planner) next to ``station``.
+
+    Args:
+        builder: the DiagramBuilder that holds ``station`` (a station Diagram).
+        station: the station system in ``builder``.
+        walking_mpc: the (not yet added) WalkingMpcSystem, started from the station's feet.
+        robot, mpc: RobotConfig (the planner's mass) and the MPC config (T, N).
+        hand: the hand planner; None: no planner.
+        reach_delay_steps: without a hand, a constant N_D drives the MPC; None leaves
+            its ``reach_delay_steps`` input free for the caller.
+    """
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_handmpc.systems.hand_contact_planner_system import (
+        HandCommandVectors,
+        HandContactPlannerSystem,
+    )
+
+    walking_mpc = builder.AddNamedSystem("walking_mpc", walking_mpc)
+    builder.Connect(station.GetOutputPort("com_state"), walking_mpc.GetInputPort("com_state"))
+    for name in ("com_desired", "footstep_plan"):
+        if station.HasInputPort(name):
+            builder.Connect(walking_mpc.GetOutputPort(name), station.GetInputPort(name))
+    stack = WalkingStack(walking_mpc=walking_mpc)
+    if hand is None:
+        if reach_delay_steps is not None:
+            delay = int(reach_delay_steps)
+            if delay != reach_delay_steps or not 0 <= delay < mpc.horizon_steps:
+                raise ConfigError(
+                    f"reach_delay_steps={reach_delay_steps!r} must be an integer in "
+                    f"[0, mpc.horizon_steps={mpc.horizon_steps})")
+            stack.reach_delay_source = builder.AddNamedSystem(
+                "reach_delay_steps", ConstantVectorSource([float(delay)]))
+            builder.Connect(stack.reach_delay_source.get_output_port(),
+                            walking_mpc.GetInputPort("reach_delay_steps"))
+        return stack
+    system = hand.system.validate()
+    planner = builder.AddNamedSystem("hand_planner", HandContactPlannerSystem(
+        hand.candidates, hand.planner, robot, mpc_period_s=mpc.period_s,
+        horizon_steps=mpc.horizon_steps, period_s=system.period_s,
+        rest_offset_W=system.rest_offset_m, release_time_s=system.release_time_s,
+        enabled=hand.enabled))
+    builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
+                    planner.GetInputPort("walking_plan"))
+    for name in ("com_state", "hand_position", "shoulder_position", "hand_contact"):
+        builder.Connect(station.GetOutputPort(name), planner.GetInputPort(name))
+    builder.Connect(planner.GetOutputPort("hand_command"), station.GetInputPort("hand_command"))
+    builder.Connect(planner.GetOutputPort("reach_delay_steps"),
+                    walking_mpc.GetInputPort("reach_delay_steps"))
+    # The command unpacked into vectors, for logs (and today's controller inputs).
+    command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
+    builder.Connect(planner.GetOutputPort("hand_command"),
+                    command_vectors.get_hand_command_input_port())
+    stack.hand_planner = planner
+    stack.command_vectors = command_vectors
+    return stack
+
+
+def add_whole_body_controller(builder, station, plant, config, q0):
+    """Adds the whole-body controller between the humanoid station's state, wrist force
+    and actuation; returns it. Its references (``com_desired``, ``footstep_plan``) and
+    hand inputs are left for :func:`connect_reference` and the hand connection."""
+    from drake_handmpc import humanoid
+    from drake_handmpc.whole_body.controller import WholeBodyController
+
+    controller = builder.AddNamedSystem(
+        "controller", WholeBodyController(plant, config, q0, humanoid.SOLE_CORNERS_IN_SOLE))
+    builder.Connect(station.GetOutputPort("robot_state"), controller.GetInputPort("robot_state"))
+    builder.Connect(controller.GetOutputPort("actuation"), station.GetInputPort("actuation"))
+    builder.Connect(station.GetOutputPort("hand_force_measured"),
+                    controller.GetInputPort("hand_force_measured"))
+    return controller
+
+
+def connect_reference(builder, controller, com_desired, footstep_plan=None) -> None:
+    """The controller follows ``com_desired`` (9,) and, when walking, ``footstep_plan``."""
+    builder.Connect(com_desired, controller.GetInputPort("com_desired"))
+    if footstep_plan is not None:
+        builder.Connect(footstep_plan, controller.GetInputPort("footstep_plan"))
+
+
+HAND_VECTOR_INPUTS = ("hand_mode", "hand_target", "hand_force_desired", "hand_contact_normal")
+"""The controller's hand inputs: mode (1,), palm target (3,) m, desired force (3,) N ON the
+robot, contact normal (3,), all world."""
+
+
+def connect_hand_vectors(builder, ports: dict, controller) -> None:
+    """Connects the four hand vectors (``HAND_VECTOR_INPUTS``, by name in ``ports``) to
+    the controller."""
+    for name in HAND_VECTOR_INPUTS:
+        builder.Connect(ports[name], controller.GetInputPort(name))
+
+
+def connect_hand_command(builder, stack: WalkingStack, station, controller) -> dict:
+    """The hand planner's command to the whole-body controller: the mode and the force
+    come from the command, the palm target and the contact normal from the station's
+    hand interface (the command's surface point moved out by the hand radius, and its
+    candidate's normal). Returns the ports used, by the controller's input names."""
+    ports = {
+        "hand_mode": stack.command_vectors.GetOutputPort("hand_mode"),
+        "hand_force_desired": stack.command_vectors.GetOutputPort("hand_force_desired"),
+        "hand_target": station.GetOutputPort("hand_target"),
+        "hand_contact_normal": station.GetOutputPort("hand_contact_normal"),
+    }
+    connect_hand_vectors(builder, ports, controller)
+    return ports
+
+
+def humanoid_walking_mpc(scenario, plant, q0, instance):
+    """The Stage-1 MPC system of a scenario, started from the robot's actual feet and CoM
+    (not added to any builder)."""
+    from drake_handmpc.scenario import wall_no_step_half_planes
+    from drake_handmpc.walking.plan import Footholds
+    from drake_handmpc.walking.system import WalkingMpcSystem
+
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    feet = {
+        side: plant.GetFrameByName(f"{side}_sole", instance).CalcPoseInWorld(
+            context).translation()[:2].copy()
+        for side in ("left", "right")
+    }
+    return WalkingMpcSystem.from_config(
+        robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
+        no_step_half_planes=wall_no_step_half_planes(scenario),
+        initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
+        reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
+        initial_com_xy=nominal_com(plant, q0)[:2],
+    )
+
+
+def nominal_com(plant, q0) -> np.ndarray:
+    """p_WCcm (3,) of the plant at the positions ``q0``, m."""
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    return plant.CalcCenterOfMassPositionInWorld(context).copy()
+
+
+@dataclass(frozen=True)
+class LoggedSignal:
+    """One row of a log table: the log's name, the named port it reads, its size."""
+
+    name: str
+    port: str
+    size: int
+
+
+def add_loggers(builder, table, ports: dict, period_s: float) -> dict:
+    """A VectorLogSink (named ``log_<name>``) for every row of ``table`` whose port is in
+    ``ports``; returns ``{name: logger}``."""
+    from pydrake.systems.primitives import LogVectorOutput
+
+    if not math.isfinite(period_s) or period_s <= 0.0:
+        raise ConfigError(f"log period_s={period_s!r} must be > 0")
+    loggers = {}
+    for row in table:
+        port = ports.get(row.port)
+        if port is None:
+            continue
+        logger = LogVectorOutput(port, builder, period_s)
+        logger.set_name(f"log_{row.name}")
+        loggers[row.name] = logger
+    return loggers

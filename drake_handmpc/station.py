@@ -1,0 +1,304 @@
+"""Stations: the simulated world and robot as one Diagram with named ports.
+
+A station holds what is simulated (the plant, its environment, the push, the sensors and
+the monitors); controllers and planners stay outside it and are added next to it by
+:mod:`drake_handmpc.stacks`. Two stations share the port names that mean the same thing,
+so the walking stack is wired once for both.
+
+:func:`make_humanoid_station` (the humanoid MultibodyPlant on the ground, next to the
+wall of the scenario) exports:
+
+=======================  ======  ==================================================
+port                     dir     what
+=======================  ======  ==================================================
+``actuation``            in      joint torques (na,), N m
+``hand_command``         in      the hand planner's HandCommand (hand interface only)
+``robot_state``          out     plant state [q; v]
+``com_state``            out     CoM position and velocity (6,), m, m/s, world
+``hand_force_measured``  out     wrist sensor force ON the robot (3,), N, world
+``hand_force_true``      out     the true hand contact force (3,), N, world
+``hand_slip_speed``      out     largest slip speed of the hand's contacts (1,), m/s
+``fall_signals``         out     pelvis height (m) and forbidden-contact flag (2,)
+``contact_results``      out     the plant's ContactResults
+``body_poses``           out     the plant's body poses
+``query_object``         out     SceneGraph's QueryObject (for renderers)
+``hand_position``        out     palm point (3,), m (hand interface only)
+``shoulder_position``    out     shoulder point (3,), m (hand interface only)
+``hand_contact``         out     1 when the hand touches its commanded surface (1,)
+``hand_target``          out     the palm target for the controller (3,), m (ditto)
+``hand_contact_normal``  out     the commanded surface normal (3,) (ditto)
+=======================  ======  ==================================================
+
+:func:`make_reduced_station` (the LIPM plant, :class:`~drake_handmpc.systems.lipm_plant.
+LipmPlant`, with a kinematic hand on a friction-limited wall) exports ``com_state``,
+``hand_position``, ``shoulder_position``, ``hand_contact`` and ``hand_command`` with the
+same meaning, and its own: inputs ``com_desired`` (9,) and ``footstep_plan`` (the LIPM
+plant follows the plan directly, as a perfect whole-body controller would); outputs
+``zmp`` (2,), ``foot_state`` (6,), ``fallen`` (1,), ``push_force`` (3,) N and, with the
+hand, ``hand_force`` (3,) N and ``slip_count`` (1,).
+
+The "hand interface" (``hand_interface=True``) is what a hand planner talks to: on the
+humanoid, an adapter that reads the palm and shoulder from the plant and the contact
+from the wrist sensor; on the reduced model, the kinematic hand itself. A station
+without it has no ``hand_command`` input.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+HUMANOID_PORTS = ("actuation", "hand_command", "robot_state", "com_state",
+                  "hand_force_measured", "hand_force_true", "hand_slip_speed", "fall_signals",
+                  "contact_results", "body_poses", "query_object", "hand_position",
+                  "shoulder_position", "hand_contact", "hand_target", "hand_contact_normal")
+"""Every port name the humanoid station may export (see the module docstring)."""
+REDUCED_PORTS = ("com_desired", "footstep_plan", "hand_command", "com_state", "zmp",
+                 "foot_state", "fallen", "push_force", "hand_position", "shoulder_position",
+                 "hand_contact", "hand_force", "slip_count")
+"""Every port name the reduced station may export."""
+
+
+@dataclass
+class HumanoidStation:
+    """The humanoid station Diagram and the systems inside it (for reading contexts)."""
+
+    diagram: object
+    plant: object
+    scene_graph: object
+    humanoid: object  # ModelInstanceIndex
+    q0: np.ndarray
+    hand_force_sensor: object
+    com_estimator: object
+    push: object
+    fall_monitor: object
+    hand_adapter: object = None
+
+
+@dataclass
+class ReducedStation:
+    """The reduced station Diagram and the systems inside it."""
+
+    diagram: object
+    plant: object
+    push_source: object
+    hand: object = None
+
+
+def add_scenario_plant(builder, scenario):
+    """Adds the scenario's finalized plant (ground, wall, humanoid, contact materials,
+    nominal default positions) with its SceneGraph to ``builder``.
+
+    Returns ``(plant, scene_graph, humanoid_instance, q0)``.
+    """
+    from pydrake.multibody.plant import AddMultibodyPlant
+
+    from drake_handmpc import humanoid
+    from drake_handmpc.scenario import _add_ground, _add_wall, _assign_robot_materials
+
+    scenario = scenario.validate()
+    sim = scenario.simulation
+    plant, scene_graph = AddMultibodyPlant(sim.plant_config(), builder)
+    plant.set_name("plant")
+    _add_ground(plant, sim.ground_friction_mu)
+    if scenario.wall.enabled:
+        _add_wall(plant, scenario.wall)
+    instance = humanoid.add_humanoid(plant, scene_graph)
+    _assign_robot_materials(plant, scene_graph, instance, scenario)
+    plant.Finalize()
+    q0 = humanoid.nominal_positions(
+        plant, instance, x_W=scenario.initial_position_m[0], y_W=scenario.initial_position_m[1],
+        yaw=scenario.initial_yaw_rad,
+    )
+    plant.SetDefaultPositions(q0)
+    return plant, scene_graph, instance, q0
+
+
+def make_humanoid_station(scenario, *, hand_interface: bool = False) -> HumanoidStation:
+    """The humanoid station of ``scenario`` as a built Diagram named ``station``.
+
+    Contents: the plant (ground, wall, humanoid), the wrist force sensor, the CoM
+    estimator, the push on the torso, the fall monitor, and with ``hand_interface`` the
+    adapter between the plant and a hand planner. Ports: the module docstring.
+    """
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_handmpc import humanoid
+    from drake_handmpc.systems.hand_force_sensor import HandForceSensor
+    from drake_handmpc.systems.scenario_sources import (
+        ComStateEstimator,
+        FallMonitor,
+        HandPlannerAdapter,
+        PushForceSource,
+    )
+
+    scenario = scenario.validate()
+    sim = scenario.simulation
+    builder = DiagramBuilder()
+    plant, scene_graph, instance, q0 = add_scenario_plant(builder, scenario)
+    side = scenario.whole_body.hand
+    period = scenario.whole_body.control_period_s
+
+    sensor = builder.AddNamedSystem("hand_force_sensor", HandForceSensor(
+        plant, plant.GetBodyByName(f"{side}_hand", instance),
+        noise_std_n=sim.hand_force_noise_std_n, bias_n=sim.hand_force_bias_n,
+        random_seed=sim.random_seed, sample_period_s=period,
+    ))
+    builder.Connect(plant.get_contact_results_output_port(),
+                    sensor.get_contact_results_input_port())
+
+    com_estimator = builder.AddNamedSystem(
+        "com_estimator", ComStateEstimator(plant, [instance]))
+    builder.Connect(plant.get_state_output_port(), com_estimator.get_robot_state_input_port())
+
+    push = builder.AddNamedSystem("push", PushForceSource(
+        plant, plant.GetBodyByName("torso", instance), scenario.push.force_vector(),
+        scenario.push.start_s, scenario.push.duration_s,
+    ))
+    if scenario.push.force_n > 0.0 and scenario.push.duration_s > 0.0:
+        # Unconnected when there is no push: the plant evaluates this input every step
+        # (0.08 ms per call measured, ~3 % of a walking run).
+        builder.Connect(push.get_spatial_forces_output_port(),
+                        plant.get_applied_spatial_force_input_port())
+
+    fall_monitor = builder.AddNamedSystem("fall_monitor", FallMonitor(
+        plant, instance, plant.GetBodyByName(humanoid.BASE_BODY_NAME, instance),
+        [plant.GetBodyByName(name, instance)
+         for name in humanoid.FOOT_BODIES + humanoid.HAND_BODIES],
+    ))
+    builder.Connect(plant.get_body_poses_output_port(), fall_monitor.get_body_poses_input_port())
+    builder.Connect(plant.get_contact_results_output_port(),
+                    fall_monitor.get_contact_results_input_port())
+
+    builder.ExportInput(plant.get_actuation_input_port(), "actuation")
+    exports = {
+        "robot_state": plant.get_state_output_port(),
+        "com_state": com_estimator.get_com_state_output_port(),
+        "hand_force_measured": sensor.get_hand_force_measured_output_port(),
+        "hand_force_true": sensor.get_hand_force_true_output_port(),
+        "hand_slip_speed": sensor.get_hand_slip_speed_output_port(),
+        "fall_signals": fall_monitor.get_fall_signals_output_port(),
+        "contact_results": plant.get_contact_results_output_port(),
+        "body_poses": plant.get_body_poses_output_port(),
+        "query_object": scene_graph.get_query_output_port(),
+    }
+
+    adapter = None
+    if hand_interface:
+        adapter = builder.AddNamedSystem("hand_adapter", HandPlannerAdapter(
+            plant, plant.GetFrameByName(f"{side}_palm", instance),
+            plant.GetFrameByName(f"{side}_shoulder", instance), humanoid.HAND_RADIUS_M,
+            contact_threshold_n=scenario.reach.contact_threshold_n,
+            press_depth_m=scenario.reach.press_depth_m,
+            contact_hold_s=scenario.reach.contact_hold_s,
+            period_s=period,
+        ))
+        builder.Connect(plant.get_state_output_port(), adapter.GetInputPort("robot_state"))
+        builder.Connect(sensor.get_hand_force_measured_output_port(),
+                        adapter.GetInputPort("hand_force_measured"))
+        builder.ExportInput(adapter.GetInputPort("hand_command"), "hand_command")
+        for name in ("hand_position", "shoulder_position", "hand_contact", "hand_target",
+                     "hand_contact_normal"):
+            exports[name] = adapter.GetOutputPort(name)
+    for name, port in exports.items():
+        builder.ExportOutput(port, name)
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return HumanoidStation(
+        diagram=diagram, plant=plant, scene_graph=scene_graph, humanoid=instance, q0=q0,
+        hand_force_sensor=sensor, com_estimator=com_estimator, push=push,
+        fall_monitor=fall_monitor, hand_adapter=adapter)
+
+
+SHOULDER_OFFSET_W = (0.0, 0.18, 0.45)
+"""Left shoulder relative to the CoM, world frame, m (the humanoid's nominal stance)."""
+REDUCED_HAND_DROP_M = 0.55
+"""The reduced hand starts this far below the shoulder, m (the arm hanging down)."""
+
+
+@dataclass
+class ReducedHandConfig:
+    """The reduced model's kinematic hand (the hand interface of the reduced station)."""
+
+    # Hand speed toward its target, m/s.
+    hand_speed: float = 1.0
+    # Largest shoulder-to-hand distance, m.
+    arm_length: float = 0.75
+    # Time constant of the applied force following the commanded one, s (0: perfect).
+    force_time_constant: float = 0.02
+
+
+def make_reduced_station(robot, initial_footholds, *, mpc_period_s: float, push_trajectory,
+                         body_half_planes=(), hand: ReducedHandConfig | None = None
+                         ) -> ReducedStation:
+    """The reduced station as a built Diagram named ``station``.
+
+    Args:
+        robot: RobotConfig (mass, CoM height, feet).
+        initial_footholds: Footholds at t = 0 (the walking planner's).
+        mpc_period_s: the MPC period T, s; the plant checks footholds and falls every T / 10.
+        push_trajectory: the push force (3,) N over time, a Trajectory.
+        body_half_planes: the plant's CoM keep-out half-planes (a wall the trunk must not
+            touch).
+        hand: the kinematic hand (the hand interface); None: no hand, zero hand force.
+    """
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, TrajectorySource
+
+    from drake_handmpc.systems.lipm_plant import LipmPlant
+    from drake_handmpc.systems.reduced_hand import ReducedHand
+
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("lipm_plant", LipmPlant(
+        robot=robot,
+        initial_footholds=np.vstack([initial_footholds.left_xy, initial_footholds.right_xy]),
+        initial_com_xy=0.5 * (initial_footholds.left_xy + initial_footholds.right_xy),
+        update_period_s=mpc_period_s / 10.0,
+        body_half_planes=body_half_planes,
+    ))
+    push_source = builder.AddNamedSystem("push_force", TrajectorySource(push_trajectory))
+    builder.Connect(push_source.get_output_port(), plant.get_push_force_input_port())
+    builder.ExportInput(plant.get_com_desired_input_port(), "com_desired")
+    builder.ExportInput(plant.get_footstep_plan_input_port(), "footstep_plan")
+    exports = {
+        "com_state": plant.get_com_state_output_port(),
+        "zmp": plant.get_zmp_output_port(),
+        "foot_state": plant.get_foot_state_output_port(),
+        "fallen": plant.get_fallen_output_port(),
+        "push_force": push_source.get_output_port(),
+    }
+    hand_system = None
+    if hand is not None:
+        # Shoulder = CoM position + a constant offset.
+        select = np.hstack([np.eye(3), np.zeros((3, 3))])
+        com_position = builder.AddSystem(MatrixGain(select))
+        offset = builder.AddSystem(ConstantVectorSource(np.asarray(SHOULDER_OFFSET_W)))
+        shoulder = builder.AddNamedSystem("shoulder", Adder(2, 3))
+        builder.Connect(plant.get_com_state_output_port(), com_position.get_input_port())
+        builder.Connect(com_position.get_output_port(), shoulder.get_input_port(0))
+        builder.Connect(offset.get_output_port(), shoulder.get_input_port(1))
+        initial_hand = (np.array([0.0, 0.0, robot.com_height_m]) + np.asarray(SHOULDER_OFFSET_W)
+                        + np.array([0.0, 0.0, -REDUCED_HAND_DROP_M]))
+        hand_system = builder.AddNamedSystem("hand", ReducedHand(
+            initial_hand, hand_speed=hand.hand_speed, arm_length=hand.arm_length,
+            force_time_constant=hand.force_time_constant))
+        builder.Connect(shoulder.get_output_port(), hand_system.get_shoulder_position_input_port())
+        builder.Connect(hand_system.get_hand_force_output_port(), plant.get_hand_force_input_port())
+        builder.Connect(hand_system.get_hand_position_output_port(),
+                        plant.get_hand_point_input_port())
+        builder.ExportInput(hand_system.get_hand_command_input_port(), "hand_command")
+        exports.update({
+            "shoulder_position": shoulder.get_output_port(),
+            "hand_position": hand_system.get_hand_position_output_port(),
+            "hand_contact": hand_system.get_hand_contact_output_port(),
+            "hand_force": hand_system.get_hand_force_output_port(),
+            "slip_count": hand_system.get_slip_count_output_port(),
+        })
+    for name, port in exports.items():
+        builder.ExportOutput(port, name)
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return ReducedStation(diagram=diagram, plant=plant, push_source=push_source,
+                          hand=hand_system)
+
