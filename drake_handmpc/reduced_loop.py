@@ -26,6 +26,8 @@ from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.stacks import HandStack
+from drake_handmpc.station import SHOULDER_OFFSET_W, ReducedHandConfig  # noqa: F401
 from drake_handmpc.validation import require_finite_array, require_positive
 from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane
 
@@ -34,13 +36,17 @@ LOG_PERIOD_S = 0.005
 
 @dataclass
 class LipmWalkHandles:
-    """The systems :func:`add_lipm_walk` added (all inside one builder)."""
+    """The systems :func:`add_lipm_walk` added (all inside one builder): the reduced
+    station (``station``, a Diagram with named ports; ``plant`` and ``push_source`` are
+    inside it) and the walking stack."""
 
     walking_mpc: object
     plant: object
     reach_delay_source: object
     push_source: object
     loggers: dict = field(default_factory=dict)
+    station: object = None
+    stack: object = None
 
 
 def push_force_trajectory(push: PushConfig, end_time_s: float):
@@ -71,14 +77,17 @@ def add_lipm_walk(
     duration_s: float = 10.0,
     connect_reach_delay: bool = True,
     body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
+    hand: HandStack | None = None,
+    reduced_hand: ReducedHandConfig | None = None,
 ) -> LipmWalkHandles:
-    """Adds ``WalkingMpcSystem`` + ``LipmPlant`` + push (and N_D) sources to ``builder``.
+    """Adds the reduced station (``LipmPlant`` + the push) and the walking stack
+    (``WalkingMpcSystem``, with ``hand`` the hand planner) to ``builder``.
 
-    Connections: plant ``com_state`` -> MPC ``com_state``; MPC ``com_desired``
-    and ``footstep_plan`` -> plant; push trajectory -> plant ``push_force``;
-    a constant N_D -> MPC ``reach_delay_steps`` (unless ``connect_reach_delay``
-    is False, for a planner that drives it). The plant's ``hand_force`` and
-    ``hand_point`` stay free (zero hand force) for the caller.
+    Connections: station ``com_state`` -> MPC ``com_state``; MPC ``com_desired``
+    and ``footstep_plan`` -> station; a constant N_D -> MPC ``reach_delay_steps``
+    (unless ``connect_reach_delay`` is False, or a hand planner drives it). Without a
+    hand the station's ``hand_force`` and ``hand_point`` stay free (zero hand force)
+    for the caller.
 
     Args:
         builder: a pydrake DiagramBuilder.
@@ -90,10 +99,11 @@ def add_lipm_walk(
         connect_reach_delay: False leaves the MPC's ``reach_delay_steps`` free.
         body_half_planes: the plant's CoM keep-out half-planes (a wall the
             trunk must not touch; see :class:`LipmPlant`).
+        hand, reduced_hand: the hand planner and the station's kinematic hand
+            (both or neither).
     """
-    from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
-
-    from drake_handmpc.systems.lipm_plant import LipmPlant
+    from drake_handmpc.stacks import add_walking_stack
+    from drake_handmpc.station import make_reduced_station
     from drake_handmpc.systems.walking_mpc_system import WalkingMpcSystem
 
     robot = robot or RobotConfig()
@@ -103,42 +113,24 @@ def add_lipm_walk(
     push.validate("push")
     require_positive("duration_s", duration_s)
     velocity = require_finite_array("velocity_xy", velocity_xy, (2,))
-    mpc_system = builder.AddNamedSystem("walking_mpc", WalkingMpcSystem.from_config(
+    if (hand is None) != (reduced_hand is None):
+        raise ConfigError("add_lipm_walk: pass hand and reduced_hand together (or neither)")
+    mpc_system = WalkingMpcSystem.from_config(
         robot=robot, gait=gait, mpc=mpc, no_step_half_planes=no_step_half_planes,
         reference_velocity_xy=velocity,
-    ))
-    delay = int(reach_delay_steps)
-    if delay != reach_delay_steps or not 0 <= delay < mpc.horizon_steps:
-        raise ConfigError(
-            f"reach_delay_steps={reach_delay_steps!r} must be an integer in "
-            f"[0, mpc.horizon_steps={mpc.horizon_steps})"
-        )
-    footholds: Footholds = mpc_system.mpc.initial_footholds()
-    plant = builder.AddNamedSystem("lipm_plant", LipmPlant(
-        robot=robot,
-        initial_footholds=np.vstack([footholds.left_xy, footholds.right_xy]),
-        initial_com_xy=0.5 * (footholds.left_xy + footholds.right_xy),
-        update_period_s=mpc.period_s / 10.0,
-        body_half_planes=body_half_planes,
-    ))
-    builder.Connect(plant.get_com_state_output_port(), mpc_system.get_com_state_input_port())
-    builder.Connect(mpc_system.get_com_desired_output_port(),
-                    plant.get_com_desired_input_port())
-    builder.Connect(mpc_system.get_footstep_plan_output_port(),
-                    plant.get_footstep_plan_input_port())
-    push_source = builder.AddNamedSystem(
-        "push_force", TrajectorySource(push_force_trajectory(push, duration_s))
     )
-    builder.Connect(push_source.get_output_port(), plant.get_push_force_input_port())
-    delay_source = None
-    if connect_reach_delay:
-        delay_source = builder.AddNamedSystem(
-            "reach_delay_steps", ConstantVectorSource([float(delay)])
-        )
-        builder.Connect(delay_source.get_output_port(),
-                        mpc_system.get_reach_delay_steps_input_port())
-    return LipmWalkHandles(walking_mpc=mpc_system, plant=plant,
-                           reach_delay_source=delay_source, push_source=push_source)
+    footholds: Footholds = mpc_system.mpc.initial_footholds()
+    station = make_reduced_station(
+        robot, footholds, mpc_period_s=mpc.period_s,
+        push_trajectory=push_force_trajectory(push, duration_s),
+        body_half_planes=body_half_planes, hand=reduced_hand)
+    builder.AddSystem(station.diagram)
+    stack = add_walking_stack(
+        builder, station.diagram, mpc_system, robot=robot, mpc=mpc, hand=hand,
+        reach_delay_steps=reach_delay_steps if connect_reach_delay else None)
+    return LipmWalkHandles(walking_mpc=stack.walking_mpc, plant=station.plant,
+                           reach_delay_source=stack.reach_delay_source,
+                           push_source=station.push_source, station=station, stack=stack)
 
 
 def logged_signals(loggers: dict, root_context) -> dict:
@@ -150,10 +142,6 @@ def logged_signals(loggers: dict, root_context) -> dict:
         log[name] = data.data().T.copy()
     return log
 
-
-
-SHOULDER_OFFSET_W = (0.0, 0.18, 0.45)
-"""Left shoulder relative to the CoM, world frame, m (the humanoid's nominal stance)."""
 
 
 @dataclass
@@ -241,6 +229,12 @@ def default_planner_config(**overrides) -> ContactPlannerConfig:
     return ContactPlannerConfig(**settings).validate()
 
 
+LIPM_PUSH_LOGGED = ("com_state", "zmp", "foot_state", "fallen", "com_desired", "push_force",
+                    "hand_mode", "chosen_contact", "reach_delay_steps", "hand_force_desired",
+                    "hand_force", "hand_position", "hand_contact", "slip_count")
+"""The signals ``lipm-push`` logs every ``LOG_PERIOD_S``, by port name."""
+
+
 @dataclass
 class LipmPushHandles:
     walk: object
@@ -256,78 +250,32 @@ def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: 
                             duration_s: float = 6.0, force_time_constant: float = 0.02):
     """The reduced closed loop with the hand planner; returns (diagram, handles)."""
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, MatrixGain
 
-    from drake_handmpc.systems.hand_contact_planner_system import (
-        HandCommandVectors,
-        HandContactPlannerSystem,
-    )
-    from drake_handmpc.systems.reduced_hand import ReducedHand
+    from drake_handmpc.stacks import LoggedSignal, add_loggers
 
     robot = robot or RobotConfig()
     mpc = mpc or MpcConfig()
     planner_config = (planner or default_planner_config()).validate()
     builder = DiagramBuilder()
-    walk = add_lipm_walk(builder, robot=robot, gait=gait, mpc=mpc, push=push,
-                         no_step_half_planes=[wall.half_plane()], duration_s=duration_s,
-                         connect_reach_delay=False, body_half_planes=[wall.body_half_plane()])
-    planner_system = builder.AddNamedSystem("hand_contact_planner", HandContactPlannerSystem(
-        wall.candidates, planner_config, robot, mpc_period_s=mpc.period_s,
-        horizon_steps=mpc.horizon_steps, period_s=0.01, enabled=hand_enabled))
-    # Shoulder = CoM position + a constant offset.
-    select = np.hstack([np.eye(3), np.zeros((3, 3))])
-    com_position = builder.AddSystem(MatrixGain(select))
-    offset = builder.AddSystem(ConstantVectorSource(np.asarray(SHOULDER_OFFSET_W)))
-    shoulder = builder.AddNamedSystem("shoulder", Adder(2, 3))
-    builder.Connect(walk.plant.get_com_state_output_port(), com_position.get_input_port())
-    builder.Connect(com_position.get_output_port(), shoulder.get_input_port(0))
-    builder.Connect(offset.get_output_port(), shoulder.get_input_port(1))
-    initial_hand = (np.array([0.0, 0.0, robot.com_height_m]) + np.asarray(SHOULDER_OFFSET_W)
-                    + np.array([0.0, 0.0, -0.55]))
-    hand = builder.AddNamedSystem("hand", ReducedHand(
-        initial_hand, hand_speed=planner_config.hand_speed,
-        arm_length=planner_config.arm_length, force_time_constant=force_time_constant))
-    mpc_system = walk.walking_mpc
-    builder.Connect(mpc_system.get_walking_plan_output_port(),
-                    planner_system.get_walking_plan_input_port())
-    builder.Connect(walk.plant.get_com_state_output_port(),
-                    planner_system.get_com_state_input_port())
-    builder.Connect(shoulder.get_output_port(), planner_system.get_shoulder_position_input_port())
-    builder.Connect(shoulder.get_output_port(), hand.get_shoulder_position_input_port())
-    builder.Connect(hand.get_hand_position_output_port(),
-                    planner_system.get_hand_position_input_port())
-    builder.Connect(hand.get_hand_contact_output_port(),
-                    planner_system.get_hand_contact_input_port())
-    builder.Connect(planner_system.get_reach_delay_steps_output_port(),
-                    mpc_system.get_reach_delay_steps_input_port())
-    builder.Connect(planner_system.get_hand_command_output_port(),
-                    hand.get_hand_command_input_port())
-    # The logged hand signals, unpacked from the command.
-    command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
-    builder.Connect(planner_system.get_hand_command_output_port(),
-                    command_vectors.get_hand_command_input_port())
-    builder.Connect(hand.get_hand_force_output_port(), walk.plant.get_hand_force_input_port())
-    builder.Connect(hand.get_hand_position_output_port(),
-                    walk.plant.get_hand_point_input_port())
-    ports = {
-        "com_state": walk.plant.get_com_state_output_port(),
-        "zmp": walk.plant.get_zmp_output_port(),
-        "foot_state": walk.plant.get_foot_state_output_port(),
-        "fallen": walk.plant.get_fallen_output_port(),
-        "com_desired": mpc_system.get_com_desired_output_port(),
-        "push_force": walk.push_source.get_output_port(),
-        "hand_mode": command_vectors.GetOutputPort("hand_mode"),
-        "chosen_contact": command_vectors.GetOutputPort("chosen_contact"),
-        "reach_delay_steps": planner_system.get_reach_delay_steps_output_port(),
-        "hand_force_desired": command_vectors.GetOutputPort("hand_force_desired"),
-        "hand_force": hand.get_hand_force_output_port(),
-        "hand_position": hand.get_hand_position_output_port(),
-        "hand_contact": hand.get_hand_contact_output_port(),
-        "slip_count": hand.get_slip_count_output_port(),
-    }
-    handles = LipmPushHandles(walk=walk, planner=planner_system, hand=hand)
-    for name, port in ports.items():
-        handles.loggers[name] = LogVectorOutput(port, builder, LOG_PERIOD_S)
+    walk = add_lipm_walk(
+        builder, robot=robot, gait=gait, mpc=mpc, push=push,
+        no_step_half_planes=[wall.half_plane()], duration_s=duration_s,
+        body_half_planes=[wall.body_half_plane()],
+        hand=HandStack(candidates=wall.candidates, planner=planner_config,
+                       enabled=hand_enabled),
+        reduced_hand=ReducedHandConfig(hand_speed=planner_config.hand_speed,
+                                       arm_length=planner_config.arm_length,
+                                       force_time_constant=force_time_constant))
+    station, stack = walk.station.diagram, walk.stack
+    ports = {station.get_output_port(i).get_name(): station.get_output_port(i)
+             for i in range(station.num_output_ports())}
+    ports["com_desired"] = stack.walking_mpc.get_com_desired_output_port()
+    ports["reach_delay_steps"] = stack.hand_planner.get_reach_delay_steps_output_port()
+    for name in ("hand_mode", "chosen_contact", "hand_force_desired"):
+        ports[name] = stack.command_vectors.GetOutputPort(name)
+    table = [LoggedSignal(name, name, 0) for name in LIPM_PUSH_LOGGED]
+    handles = LipmPushHandles(walk=walk, planner=stack.hand_planner, hand=walk.station.hand,
+                              loggers=add_loggers(builder, table, ports, LOG_PERIOD_S))
     return builder.Build(), handles
 
 

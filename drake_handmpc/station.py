@@ -33,7 +33,9 @@ port                     dir     what
 LipmPlant`, with a kinematic hand on a friction-limited wall) exports ``com_state``,
 ``hand_position``, ``shoulder_position``, ``hand_contact`` and ``hand_command`` with the
 same meaning, and its own: inputs ``com_desired`` (9,) and ``footstep_plan`` (the LIPM
-plant follows the plan directly, as a perfect whole-body controller would); outputs
+plant follows the plan directly, as a perfect whole-body controller would) and, without
+the hand, the plant's ``hand_force`` (3,) N and ``hand_point`` (3,) m (free: zero force);
+outputs
 ``zmp`` (2,), ``foot_state`` (6,), ``fallen`` (1,), ``push_force`` (3,) N and, with the
 hand, ``hand_force`` (3,) N and ``slip_count`` (1,).
 
@@ -54,7 +56,7 @@ HUMANOID_PORTS = ("actuation", "hand_command", "robot_state", "com_state",
                   "contact_results", "body_poses", "query_object", "hand_position",
                   "shoulder_position", "hand_contact", "hand_target", "hand_contact_normal")
 """Every port name the humanoid station may export (see the module docstring)."""
-REDUCED_PORTS = ("com_desired", "footstep_plan", "hand_command", "com_state", "zmp",
+REDUCED_PORTS = ("com_desired", "footstep_plan", "hand_command", "hand_point", "com_state", "zmp",
                  "foot_state", "fallen", "push_force", "hand_position", "shoulder_position",
                  "hand_contact", "hand_force", "slip_count")
 """Every port name the reduced station may export."""
@@ -269,7 +271,10 @@ def make_reduced_station(robot, initial_footholds, *, mpc_period_s: float, push_
         "push_force": push_source.get_output_port(),
     }
     hand_system = None
-    if hand is not None:
+    if hand is None:
+        builder.ExportInput(plant.get_hand_force_input_port(), "hand_force")
+        builder.ExportInput(plant.get_hand_point_input_port(), "hand_point")
+    else:
         # Shoulder = CoM position + a constant offset.
         select = np.hstack([np.eye(3), np.zeros((3, 3))])
         com_position = builder.AddSystem(MatrixGain(select))

@@ -103,10 +103,10 @@ def test_second_planner_walks_in_place_on_the_reduced_plant():
     handles = add_lipm_walk(builder, mpc=SupportHoldConfig(), duration_s=duration,
                             reach_delay_steps=0)
     assert isinstance(handles.walking_mpc.planner, SupportHoldPlanner)
-    plant = handles.plant
-    com_log = LogVectorOutput(plant.get_com_state_output_port(), builder, 0.01)
-    feet_log = LogVectorOutput(plant.get_foot_state_output_port(), builder, 0.01)
-    fallen_log = LogVectorOutput(plant.get_fallen_output_port(), builder, 0.01)
+    station = handles.station.diagram  # the plant is inside: its ports by name
+    com_log = LogVectorOutput(station.GetOutputPort("com_state"), builder, 0.01)
+    feet_log = LogVectorOutput(station.GetOutputPort("foot_state"), builder, 0.01)
+    fallen_log = LogVectorOutput(station.GetOutputPort("fallen"), builder, 0.01)
     simulator = Simulator(builder.Build())
     simulator.get_mutable_integrator().set_maximum_step_size(0.01)
     simulator.AdvanceTo(duration)

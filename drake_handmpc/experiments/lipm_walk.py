@@ -44,6 +44,10 @@ LOG_PERIOD_S = 0.005
 """Sampling period of the logged signals, seconds."""
 
 
+LIPM_WALK_LOGGED = ("com_state", "zmp", "com_desired", "foot_state", "fallen", "push_force")
+"""The signals ``lipm-walk`` logs every ``LOG_PERIOD_S``, by port name."""
+
+
 def build_lipm_walk_diagram(**kwargs):
     """Builds the closed loop of :func:`add_lipm_walk` with loggers; returns (diagram, handles).
 
@@ -52,21 +56,17 @@ def build_lipm_walk_diagram(**kwargs):
     ``push_force`` (3).
     """
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
+
+    from drake_handmpc.stacks import LoggedSignal, add_loggers
 
     builder = DiagramBuilder()
     handles = add_lipm_walk(builder, **kwargs)
-    plant, mpc_system = handles.plant, handles.walking_mpc
-    ports = {
-        "com_state": plant.get_com_state_output_port(),
-        "zmp": plant.get_zmp_output_port(),
-        "foot_state": plant.get_foot_state_output_port(),
-        "fallen": plant.get_fallen_output_port(),
-        "com_desired": mpc_system.get_com_desired_output_port(),
-        "push_force": handles.push_source.get_output_port(),
-    }
-    for name, port in ports.items():
-        handles.loggers[name] = LogVectorOutput(port, builder, LOG_PERIOD_S)
+    station = handles.station.diagram
+    ports = {name: station.GetOutputPort(name)
+             for name in ("com_state", "zmp", "foot_state", "fallen", "push_force")}
+    ports["com_desired"] = handles.walking_mpc.get_com_desired_output_port()
+    table = [LoggedSignal(name, name, 0) for name in LIPM_WALK_LOGGED]
+    handles.loggers.update(add_loggers(builder, table, ports, LOG_PERIOD_S))
     diagram = builder.Build()
     return diagram, handles
 
