@@ -26,6 +26,7 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+from pydrake.multibody.plant import MultibodyPlantConfig
 
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.contact_planner import ContactPlannerConfig
@@ -265,41 +266,74 @@ class ReachConfig:
         return self
 
 
-@dataclass
+@dataclass(eq=False)
 class SimulationConfig:
     """Plant, contact model, duration, seed and the wrist force sensor's error model."""
 
-    # Plant (and controller log) time step, in seconds.
-    time_step_s: float = 0.001
-    # "point" or "hydroelastic_with_fallback".
-    contact_model: str = "point"
-    # Discrete solver: "sap" (implicit joint damping, robust), "tamsi", "similar", "lagged".
-    discrete_contact_approximation: str = "sap"
+    # Drake's own plant settings: time_step (s; the plant's and the controller log's
+    # step), contact_model ("point" or "hydroelastic_with_fallback"),
+    # discrete_contact_approximation ("sap": implicit joint damping, robust; "tamsi",
+    # "similar", "lagged"), and the rest of MultibodyPlantConfig at Drake's defaults.
+    plant_config: MultibodyPlantConfig = field(default_factory=lambda: MultibodyPlantConfig(
+        time_step=0.001, contact_model="point", discrete_contact_approximation="sap"))
     # Simulated duration, in seconds.
     duration_s: float = 2.0
     # Seed of every random draw (sensor noise), an integer.
     random_seed: int = 0
     # Coulomb friction of the ground, dimensionless.
     ground_friction_mu: float = 1.0
-    # Period of the logged signals, in seconds (the plant runs at time_step_s).
+    # Period of the logged signals, in seconds (the plant runs at plant_config.time_step).
     log_period_s: float = 0.01
     # Wrist force sensor: white Gaussian noise standard deviation per axis, in newtons,
     # and a constant bias (3,) in world, in newtons.
     hand_force_noise_std_n: float = 0.0
     hand_force_bias_n: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
+    MOVED_FIELDS: typing.ClassVar[dict] = {
+        "time_step_s": "plant_config.time_step",
+        "contact_model": "plant_config.contact_model",
+        "discrete_contact_approximation": "plant_config.discrete_contact_approximation",
+    }
+    """Keys of older scenario files -> where they live now (the YAML check says so)."""
+
+    @property
+    def time_step_s(self) -> float:
+        """The plant's time step, in seconds (``plant_config.time_step``)."""
+        return self.plant_config.time_step
+
+    @property
+    def contact_model(self) -> str:
+        """``plant_config.contact_model``."""
+        return self.plant_config.contact_model
+
+    @property
+    def discrete_contact_approximation(self) -> str:
+        """``plant_config.discrete_contact_approximation``."""
+        return self.plant_config.discrete_contact_approximation
+
+    def __eq__(self, other) -> bool:
+        # Drake's config struct has no ==: compare it field by field.
+        if not isinstance(other, SimulationConfig):
+            return NotImplemented
+        mine, theirs = self.plant_config, other.plant_config
+        return all(getattr(mine, item.name) == getattr(theirs, item.name)
+                   for item in MultibodyPlantConfig.__fields__) and all(
+            getattr(self, item.name) == getattr(other, item.name)
+            for item in dataclasses.fields(self) if item.name != "plant_config")
+
     def validate(self, prefix: str = "simulation") -> "SimulationConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
-        require_positive(f"{prefix}.time_step_s", self.time_step_s)
+        plant = f"{prefix}.plant_config"
+        require_positive(f"{plant}.time_step", self.time_step_s)
         if self.time_step_s > 0.01:
-            raise ConfigError(f"{prefix}.time_step_s={self.time_step_s!r} must be <= 0.01 s")
+            raise ConfigError(f"{plant}.time_step={self.time_step_s!r} must be <= 0.01 s")
         if self.contact_model not in CONTACT_MODELS:
             raise ConfigError(
-                f"{prefix}.contact_model={self.contact_model!r} must be one of {CONTACT_MODELS}"
+                f"{plant}.contact_model={self.contact_model!r} must be one of {CONTACT_MODELS}"
             )
         if self.discrete_contact_approximation not in DISCRETE_CONTACT_APPROXIMATIONS:
             raise ConfigError(
-                f"{prefix}.discrete_contact_approximation="
+                f"{plant}.discrete_contact_approximation="
                 f"{self.discrete_contact_approximation!r} must be one of "
                 f"{DISCRETE_CONTACT_APPROXIMATIONS}"
             )
@@ -314,22 +348,13 @@ class SimulationConfig:
         require_positive(f"{prefix}.log_period_s", self.log_period_s)
         if self.log_period_s < self.time_step_s:
             raise ConfigError(
-                f"{prefix}.log_period_s={self.log_period_s!r} must be >= time_step_s="
+                f"{prefix}.log_period_s={self.log_period_s!r} must be >= plant_config.time_step="
                 f"{self.time_step_s!r}"
             )
         require_nonnegative(f"{prefix}.hand_force_noise_std_n", self.hand_force_noise_std_n)
         _vector(f"{prefix}.hand_force_bias_n", self.hand_force_bias_n, 3)
         return self
 
-    def plant_config(self):
-        """Drake's MultibodyPlantConfig of this simulation."""
-        from pydrake.multibody.plant import MultibodyPlantConfig
-
-        return MultibodyPlantConfig(
-            time_step=self.time_step_s,
-            contact_model=self.contact_model,
-            discrete_contact_approximation=self.discrete_contact_approximation,
-        )
 
 
 @dataclass
@@ -392,7 +417,7 @@ class Scenario:
         ) and self.whole_body.control_period_s < self.simulation.time_step_s:
             raise ConfigError(
                 f"whole_body.control_period_s={self.whole_body.control_period_s!r} must be >= "
-                f"simulation.time_step_s={self.simulation.time_step_s!r}"
+                f"simulation.plant_config.time_step={self.simulation.time_step_s!r}"
             )
         return self
 
@@ -444,8 +469,18 @@ def _node_kind(node) -> str:
     return repr(node.value)
 
 
+def _is_schema(kind) -> bool:
+    """A dataclass, or one of Drake's config structs (which list ``__fields__``)."""
+    return dataclasses.is_dataclass(kind) or (isinstance(kind, type)
+                                              and hasattr(kind, "__fields__"))
+
+
+def _schema_fields(kind):
+    return dataclasses.fields(kind) if dataclasses.is_dataclass(kind) else kind.__fields__
+
+
 def _type_name(kind) -> str:
-    if dataclasses.is_dataclass(kind):
+    if _is_schema(kind):
         return f"a mapping of {kind.__name__} fields"
     if typing.get_origin(kind) is list:
         return f"a list of {_type_name(typing.get_args(kind)[0])}s"
@@ -472,10 +507,11 @@ def _check_node(node, kind, path: str, where: str) -> None:
         raise ConfigError(f"{_at(where, node)}: {path or 'the scenario'} must be {expected}, "
                           f"got {_node_kind(node)}")
 
-    if dataclasses.is_dataclass(kind):
+    if _is_schema(kind):
         if not isinstance(node, yaml.MappingNode):
             refuse(_type_name(kind))
-        fields = {item.name: item.type for item in dataclasses.fields(kind)}
+        fields = {item.name: item.type for item in _schema_fields(kind)}
+        moved = getattr(kind, "MOVED_FIELDS", {})
         for key_node, value_node in node.value:
             key = key_node.value
             if key == "<<":  # a YAML merge key: its mapping(s) hold fields of this schema
@@ -484,6 +520,10 @@ def _check_node(node, kind, path: str, where: str) -> None:
                 for item in merged:
                     _check_node(item, kind, path, where)
                 continue
+            if key in moved:
+                name = f"{path}.{key}" if path else key
+                target = f"{path}.{moved[key]}" if path else moved[key]
+                raise ConfigError(f"{_at(where, key_node)}: {name} moved to {target}")
             if key not in fields:
                 name = f"{path}.{key}" if path else key
                 raise ConfigError(f"{_at(where, key_node)}: unknown field {name} (not in "

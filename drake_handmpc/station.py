@@ -101,7 +101,7 @@ def add_scenario_plant(builder, scenario):
 
     scenario = scenario.validate()
     sim = scenario.simulation
-    plant, scene_graph = AddMultibodyPlant(sim.plant_config(), builder)
+    plant, scene_graph = AddMultibodyPlant(sim.plant_config, builder)
     plant.set_name("plant")
     _add_ground(plant, sim.ground_friction_mu)
     if scenario.wall.enabled:

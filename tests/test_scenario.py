@@ -52,8 +52,11 @@ def test_layers_file_child_and_inline_override(tmp_path):
 @pytest.mark.parametrize(
     "override, field",
     [
-        ("{simulation: {time_step_s: .nan}}", "simulation.time_step_s"),
-        ("{simulation: {contact_model: soft}}", "simulation.contact_model"),
+        ("{simulation: {plant_config: {time_step: .nan}}}", "simulation.plant_config.time_step"),
+        ("{simulation: {plant_config: {contact_model: soft}}}",
+         "simulation.plant_config.contact_model"),
+        # A key of older scenario files: the message says where it lives now.
+        ("{simulation: {time_step_s: 0.001}}", "moved to simulation.plant_config.time_step"),
         ("{simulation: {hand_force_noise_std_n: -1.0}}", "simulation.hand_force_noise_std_n"),
         ("{simulation: {hand_force_bias_n: [0, .inf, 0]}}", "simulation.hand_force_bias_n"),
         ("{simulation: {random_seed: -3}}", "simulation.random_seed"),
@@ -430,7 +433,7 @@ def test_contact_materials_give_the_configured_friction(contact_model):
     from pydrake.geometry import Role
 
     text = ("{wall: {friction_mu: 0.3}, simulation: {ground_friction_mu: 0.8, "
-            f"contact_model: {contact_model}}}}}")
+            f"plant_config: {{contact_model: {contact_model}}}}}}}")
     scenario = load_scenario(scenario_name="reach", scenario_text=text)
     _, handles = build_diagram(scenario)
     inspector = handles.scene_graph.model_inspector()

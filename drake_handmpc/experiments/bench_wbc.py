@@ -108,7 +108,7 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     duration_s = require_positive("duration", duration_s)
     simulation = {"duration_s": duration_s}
     if contact_approximation is not None:
-        simulation["discrete_contact_approximation"] = contact_approximation
+        simulation["plant_config"] = {"discrete_contact_approximation": contact_approximation}
     scenario = load_scenario(None, scenario_name, json.dumps({"simulation": simulation}))
     diagram, handles = build_diagram(scenario)
     plant, controller = handles.plant, handles.controller
