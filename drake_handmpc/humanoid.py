@@ -167,3 +167,34 @@ def nominal_positions(
     p_WP = np.array([x_W, y_W, 0.0]) - R_WP.multiply(p_mid)
     plant.SetFreeBodyPose(context, pelvis, RigidTransform(R_WP, p_WP))
     return plant.GetPositions(context).copy()
+
+
+def lipm_model(plant: MultibodyPlant, scene_graph, instance: ModelInstanceIndex, q0):
+    """The humanoid as the LIPM sees it, read from the plant: a RobotConfig whose mass is
+    the instance's total mass (kg), whose CoM height is the CoM's height at ``q0`` (m),
+    and whose feet span the sole-corner contact spheres of the left foot (m, in its sole
+    frame, lowest points)."""
+    from drake_handmpc.config import RobotConfig
+
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    inspector = scene_graph.model_inspector()
+    foot = plant.GetBodyByName("left_foot", instance)
+    X_SF = plant.GetFrameByName("left_sole", instance).CalcPose(context, foot.body_frame())
+    lowest = []
+    for geometry_id in plant.GetCollisionGeometriesForBody(foot):
+        shape = inspector.GetShape(geometry_id)
+        if type(shape).__name__ != "Sphere":
+            continue
+        p_FG = inspector.GetPoseInFrame(geometry_id).translation()
+        lowest.append(X_SF.multiply(p_FG) - np.array([0.0, 0.0, shape.radius()]))
+    if len(lowest) < 3:
+        raise ConfigError(f"lipm_model: the left foot has {len(lowest)} contact spheres; "
+                          "the sole needs at least 3")
+    corners = np.array(lowest)
+    span = corners.max(axis=0) - corners.min(axis=0)
+    return RobotConfig(
+        mass_kg=float(plant.CalcTotalMass(context, [instance])),
+        com_height_m=float(plant.CalcCenterOfMassPositionInWorld(context, [instance])[2]),
+        foot_length_m=float(span[0]), foot_width_m=float(span[1]),
+    ).validate("lipm_model")

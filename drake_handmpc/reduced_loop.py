@@ -79,6 +79,7 @@ def add_lipm_walk(
     body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
     hand: HandStack | None = None,
     reduced_hand: ReducedHandConfig | None = None,
+    shoulder_offset_W=SHOULDER_OFFSET_W,
 ) -> LipmWalkHandles:
     """Adds the reduced station (``LipmPlant`` + the push) and the walking stack
     (``WalkingMpcSystem``, with ``hand`` the hand planner) to ``builder``.
@@ -101,6 +102,7 @@ def add_lipm_walk(
             trunk must not touch; see :class:`LipmPlant`).
         hand, reduced_hand: the hand planner and the station's kinematic hand
             (both or neither).
+        shoulder_offset_W: (3,) the hand's shoulder relative to the CoM, world, m.
     """
     from drake_handmpc.stacks import add_walking_stack
     from drake_handmpc.station import make_reduced_station
@@ -123,7 +125,8 @@ def add_lipm_walk(
     station = make_reduced_station(
         robot, footholds, mpc_period_s=mpc.period_s,
         push_trajectory=push_force_trajectory(push, duration_s),
-        body_half_planes=body_half_planes, hand=reduced_hand)
+        body_half_planes=body_half_planes, hand=reduced_hand,
+        shoulder_offset_W=shoulder_offset_W)
     builder.AddSystem(station.diagram)
     stack = add_walking_stack(
         builder, station.diagram, mpc_system, robot=robot, mpc=mpc, hand=hand,
@@ -131,6 +134,44 @@ def add_lipm_walk(
     return LipmWalkHandles(walking_mpc=stack.walking_mpc, plant=station.plant,
                            reach_delay_source=stack.reach_delay_source,
                            push_source=station.push_source, station=station, stack=stack)
+
+
+def add_reduced_scenario(builder, scenario, body_clearance_m: float = 0.25) -> LipmWalkHandles:
+    """The humanoid scenario's walking and hand stack on the reduced plant: the same
+    ``add_walking_stack`` with the scenario's robot (read from the humanoid plant when
+    ``robot_from_plant``), gait, MPC, push, hand planner and wall candidates; the wall's
+    no-step half-plane keeps the feet off it and one ``body_clearance_m`` from its face
+    keeps the CoM off it. The hand's shoulder is on the scenario's hand side. Walks at
+    ``walk_velocity_mps`` for ``simulation.duration_s``."""
+    from drake_handmpc.scenario import wall_no_step_half_planes
+
+    scenario = scenario.validate()
+    robot = scenario.robot
+    if scenario.robot_from_plant:
+        from pydrake.systems.framework import DiagramBuilder
+
+        from drake_handmpc.humanoid import lipm_model
+        from drake_handmpc.station import add_scenario_plant
+
+        plant, scene_graph, instance, q0 = add_scenario_plant(DiagramBuilder(), scenario)
+        robot = lipm_model(plant, scene_graph, instance, q0)
+    hand = None
+    reduced_hand = None
+    if scenario.task == "demo":
+        candidates = scenario.wall.contact_candidates() if scenario.wall.enabled else []
+        hand = HandStack(candidates=candidates, planner=scenario.contact_planner,
+                         system=scenario.hand_planner, enabled=scenario.hand_enabled)
+        reduced_hand = ReducedHandConfig(hand_speed=scenario.contact_planner.hand_speed,
+                                         arm_length=scenario.contact_planner.arm_length)
+    side = 1.0 if scenario.whole_body.hand == "left" else -1.0
+    shoulder = np.array(SHOULDER_OFFSET_W) * np.array([1.0, side, 1.0])
+    return add_lipm_walk(
+        builder, robot=robot, gait=scenario.gait, mpc=scenario.mpc, push=scenario.push,
+        velocity_xy=scenario.walk_velocity_mps,
+        no_step_half_planes=wall_no_step_half_planes(scenario),
+        body_half_planes=wall_no_step_half_planes(scenario, body_clearance_m),
+        reach_delay_steps=0, duration_s=scenario.simulation.duration_s, hand=hand,
+        reduced_hand=reduced_hand, shoulder_offset_W=shoulder)
 
 
 def logged_signals(loggers: dict, root_context) -> dict:

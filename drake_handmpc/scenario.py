@@ -371,7 +371,12 @@ class Scenario:
     initial_yaw_rad: float = 0.0
     # False disables the hand contact planner (the demo's --no-hand): stepping alone.
     hand_enabled: bool = True
+    # The robot as the LIPM (Stage 1, Stage 2) sees it: mass, CoM height, feet.
     robot: RobotConfig = field(default_factory=RobotConfig)
+    # True: read the LIPM model from the humanoid plant instead (humanoid.lipm_model: its
+    # total mass, its CoM height in the nominal stance, its sole corners); `robot` is then
+    # not used.
+    robot_from_plant: bool = False
     gait: GaitConfig = field(default_factory=GaitConfig)
     mpc: MpcConfig = field(default_factory=MpcConfig)
     push: PushConfig = field(default_factory=PushConfig)

@@ -114,6 +114,12 @@ def populate_diagram(builder, scenario, connect_hand: bool = True):
         scenario, hand_interface=commander.needs_hand_interface(connect_hand))
     builder.AddSystem(station.diagram)
     plant = station.plant
+    if scenario.robot_from_plant:
+        from drake_handmpc.humanoid import lipm_model
+
+        scenario = dataclasses.replace(scenario, robot=lipm_model(
+            plant, station.scene_graph, station.humanoid, station.q0))
+        commander = commander_for(scenario)
     controller = add_whole_body_controller(builder, station.diagram, plant,
                                            scenario.whole_body, station.q0)
     parts = commander.add(builder, station, controller, connect_hand)

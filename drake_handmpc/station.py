@@ -232,8 +232,8 @@ class ReducedHandConfig:
 
 
 def make_reduced_station(robot, initial_footholds, *, mpc_period_s: float, push_trajectory,
-                         body_half_planes=(), hand: ReducedHandConfig | None = None
-                         ) -> ReducedStation:
+                         body_half_planes=(), hand: ReducedHandConfig | None = None,
+                         shoulder_offset_W=SHOULDER_OFFSET_W) -> ReducedStation:
     """The reduced station as a built Diagram named ``station``.
 
     Args:
@@ -244,6 +244,7 @@ def make_reduced_station(robot, initial_footholds, *, mpc_period_s: float, push_
         body_half_planes: the plant's CoM keep-out half-planes (a wall the trunk must not
             touch).
         hand: the kinematic hand (the hand interface); None: no hand, zero hand force.
+        shoulder_offset_W: (3,) the hand's shoulder relative to the CoM, world, m.
     """
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, TrajectorySource
@@ -278,12 +279,13 @@ def make_reduced_station(robot, initial_footholds, *, mpc_period_s: float, push_
         # Shoulder = CoM position + a constant offset.
         select = np.hstack([np.eye(3), np.zeros((3, 3))])
         com_position = builder.AddSystem(MatrixGain(select))
-        offset = builder.AddSystem(ConstantVectorSource(np.asarray(SHOULDER_OFFSET_W)))
+        offset = builder.AddSystem(ConstantVectorSource(np.asarray(shoulder_offset_W, dtype=float)))
         shoulder = builder.AddNamedSystem("shoulder", Adder(2, 3))
         builder.Connect(plant.get_com_state_output_port(), com_position.get_input_port())
         builder.Connect(com_position.get_output_port(), shoulder.get_input_port(0))
         builder.Connect(offset.get_output_port(), shoulder.get_input_port(1))
-        initial_hand = (np.array([0.0, 0.0, robot.com_height_m]) + np.asarray(SHOULDER_OFFSET_W)
+        initial_hand = (np.array([0.0, 0.0, robot.com_height_m])
+                        + np.asarray(shoulder_offset_W, dtype=float)
                         + np.array([0.0, 0.0, -REDUCED_HAND_DROP_M]))
         hand_system = builder.AddNamedSystem("hand", ReducedHand(
             initial_hand, hand_speed=hand.hand_speed, arm_length=hand.arm_length,

@@ -1,0 +1,188 @@
+"""Stations, stacks and commanders: the named ports, a diagram of your own from the
+pieces, the LIPM model read from the plant, and the scenario with one of everything on
+both plants."""
+
+import numpy as np
+import pytest
+
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.scenario import load_scenario
+
+
+def _port_names(system, kind):
+    count = system.num_input_ports() if kind == "in" else system.num_output_ports()
+    get = system.get_input_port if kind == "in" else system.get_output_port
+    return {get(i).get_name() for i in range(count)}
+
+
+def test_the_two_stations_export_the_shared_names():
+    from drake_handmpc.reduced_loop import push_force_trajectory
+    from drake_handmpc.station import (
+        HUMANOID_PORTS,
+        REDUCED_PORTS,
+        ReducedHandConfig,
+        make_humanoid_station,
+        make_reduced_station,
+    )
+    from drake_handmpc.walking.plan import Footholds
+
+    scenario = load_scenario(scenario_name="default")
+    plain = make_humanoid_station(scenario).diagram
+    handed = make_humanoid_station(scenario, hand_interface=True).diagram
+    assert _port_names(plain, "in") == {"actuation"}
+    hand_outputs = {"hand_position", "shoulder_position", "hand_contact", "hand_target",
+                    "hand_contact_normal"}
+    assert _port_names(handed, "in") == {"actuation", "hand_command"}
+    assert _port_names(handed, "out") == _port_names(plain, "out") | hand_outputs
+    assert (_port_names(handed, "in") | _port_names(handed, "out")) == set(HUMANOID_PORTS)
+
+    feet = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
+    reduced = make_reduced_station(
+        scenario.robot, feet, mpc_period_s=0.1,
+        push_trajectory=push_force_trajectory(scenario.push, 1.0),
+        hand=ReducedHandConfig()).diagram
+    reduced_names = _port_names(reduced, "in") | _port_names(reduced, "out")
+    assert reduced_names <= set(REDUCED_PORTS)
+    # What the walking stack reads and drives has one name on both plants.
+    shared = {"com_state", "hand_position", "shoulder_position", "hand_contact",
+              "hand_command"}
+    assert shared <= reduced_names and shared <= set(HUMANOID_PORTS)
+    # Each shared output means the same size on both.
+    for name in shared - {"hand_command"}:
+        assert reduced.GetOutputPort(name).size() == handed.GetOutputPort(name).size(), name
+
+
+def test_a_task_kind_without_a_commander_is_refused():
+    from drake_handmpc.commanders import COMMANDERS, commander_for
+
+    scenario = load_scenario(scenario_name="stand")
+    assert sorted(COMMANDERS) == ["demo", "reach", "stand", "walk"]
+    scenario.task = "juggle"  # past validation, as a caller might set it
+    with pytest.raises(ConfigError, match="task='juggle' has no commander"):
+        commander_for(scenario)
+
+
+def test_an_old_plant_key_says_where_it_moved():
+    with pytest.raises(ConfigError, match=r"simulation.contact_model moved to "
+                                          r"simulation.plant_config.contact_model"):
+        load_scenario(scenario_name="stand",
+                      scenario_text="{simulation: {contact_model: point}}")
+
+
+def test_loggers_come_from_the_table_and_skip_missing_ports():
+    from drake_handmpc.scenario import build_diagram
+    from drake_handmpc.simulation import SIMULATION_LOG_TABLE
+
+    stand = build_diagram(load_scenario(scenario_name="stand"))[1]
+    demo = build_diagram(load_scenario(scenario_name="default"))[1]
+    everything = {row.name for row in SIMULATION_LOG_TABLE}
+    assert set(demo.loggers) == everything
+    # Standing: no footstep plan and no hand command to log.
+    assert set(stand.loggers) == everything - {"footstep", "hand_mode", "hand_force_desired",
+                                               "hand_target", "chosen_contact"}
+
+
+def test_the_lipm_model_read_from_the_plant_matches_a_sum_over_bodies():
+    from drake_handmpc import humanoid
+    from drake_handmpc.station import make_humanoid_station
+
+    station = make_humanoid_station(load_scenario(scenario_name="stand"))
+    plant, instance = station.plant, station.humanoid
+    model = humanoid.lipm_model(plant, station.scene_graph, instance, station.q0)
+    # By hand: mass and first moment body by body, at the nominal stance.
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, station.q0)
+    mass, moment = 0.0, np.zeros(3)
+    for index in plant.GetBodyIndices(instance):
+        body = plant.get_body(index)
+        X_WB = body.EvalPoseInWorld(context)
+        mass += body.default_mass()
+        moment += body.default_mass() * X_WB.multiply(body.default_com())
+    assert model.mass_kg == pytest.approx(mass, rel=1e-12)
+    assert model.mass_kg == pytest.approx(humanoid.TOTAL_MASS_KG, rel=1e-9)
+    assert model.com_height_m == pytest.approx(moment[2] / mass, abs=1e-12)
+    # The feet the model was built with (models/make_humanoid.py).
+    assert model.foot_length_m == pytest.approx(humanoid.FOOT_LENGTH_M, abs=1e-12)
+    assert model.foot_width_m == pytest.approx(humanoid.FOOT_WIDTH_M, abs=1e-12)
+    # The typed paper values are within 4 mm of the plant's CoM height.
+    assert abs(model.com_height_m - humanoid.NOMINAL_COM_HEIGHT_M) < 0.004
+
+
+def test_your_own_diagram_from_the_station_and_stacks_is_the_scenario_diagram():
+    """The README example: the station, the controller and the walking stack by hand
+    give the same walk as ``simulate`` on the scenario."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from drake_handmpc.scenario import simulate
+    from drake_handmpc.stacks import (
+        add_walking_stack,
+        add_whole_body_controller,
+        connect_reference,
+        humanoid_walking_mpc,
+    )
+    from drake_handmpc.station import make_humanoid_station
+
+    scenario = load_scenario(scenario_name="walk_in_place",
+                             scenario_text="{simulation: {duration_s: 0.3}}")
+    station = make_humanoid_station(scenario)
+    builder = DiagramBuilder()
+    builder.AddSystem(station.diagram)
+    controller = add_whole_body_controller(builder, station.diagram, station.plant,
+                                           scenario.whole_body, station.q0)
+    mpc = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid)
+    stack = add_walking_stack(builder, station.diagram, mpc, robot=scenario.robot,
+                              mpc=scenario.mpc)
+    connect_reference(builder, controller, stack.walking_mpc.GetOutputPort("com_desired"),
+                      stack.walking_mpc.GetOutputPort("footstep_plan"))
+    com_log = LogVectorOutput(station.diagram.GetOutputPort("com_state"), builder, 0.01)
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(0.3)
+    com = com_log.FindLog(simulator.get_context()).data().T
+
+    log = simulate(scenario)
+    assert com.shape == log.com.shape
+    np.testing.assert_array_equal(com, log.com)
+
+
+@pytest.mark.parametrize("plant", ["humanoid", "reduced"])
+def test_one_of_everything_runs_on_both_plants(plant):
+    scenario = load_scenario(scenario_name="one_of_everything",
+                             scenario_text="{simulation: {duration_s: 0.3}}")
+    if plant == "humanoid":
+        from drake_handmpc.scenario import build_diagram, simulate
+
+        log = simulate(scenario)
+        assert log.error == "" and not log.fell
+        assert np.all(np.isfinite(log.q)) and np.all(np.isfinite(log.actuation))
+        assert log.qp_failures == 0 and log.gravity_fallbacks == 0
+        # The noisy, biased sensor reads force while the hand touches nothing.
+        assert np.all(log.hand_force_true == 0.0)
+        assert np.std(log.hand_force_measured[1:, 0]) > 0.5
+        _, handles = build_diagram(scenario)
+        assert handles.controller is not None and handles.hand_planner is not None
+        names = {handles.scene_graph.model_inspector().GetName(g) for g in
+                 handles.scene_graph.model_inspector().GetAllGeometryIds()}
+        assert any(name.endswith("patch_rotated") for name in names)
+        return
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from drake_handmpc.reduced_loop import add_reduced_scenario, simulate_collecting_plans
+
+    builder = DiagramBuilder()
+    handles = add_reduced_scenario(builder, scenario)
+    com_log = LogVectorOutput(handles.station.diagram.GetOutputPort("com_state"), builder,
+                              0.01)
+    simulator = Simulator(builder.Build())
+    plans, fall_stop, _ = simulate_collecting_plans(
+        simulator, handles.plant, handles.walking_mpc, 0.3, scenario.mpc.period_s,
+        label="one_of_everything", finish=True)
+    com = com_log.FindLog(simulator.get_context()).data()
+    assert not fall_stop.stopped and len(plans) == 3  # the ticks at 0, 0.1, 0.2 s
+    assert np.all(np.isfinite(com))
+    assert handles.stack.hand_planner is not None
+    # The reduced model is the plant's (robot_from_plant): its CoM height.
+    assert handles.plant._robot.com_height_m == pytest.approx(0.7837, abs=1e-4)
