@@ -39,6 +39,14 @@ from drake_handmpc.validation import (
     require_positive,
 )
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
+from drake_handmpc.yaml_check import (
+    _YAML_TAG,  # noqa: F401  (older callers)
+    check_node,
+    compose_yaml,
+    node_kind,
+    read_scenario_file,
+    resolve_string_annotations,
+)
 
 TASKS = ("stand", "walk", "reach", "demo")
 """What a scenario does: stand still, walk with the Stage-1 MPC, reach a wall candidate
@@ -47,24 +55,9 @@ CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
 DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged")
 
 
-def _resolve_string_annotations(cls) -> None:
-    """Turns string field annotations of a dataclass tree into real types, in place.
-
-    ``yaml_load_typed`` reads ``dataclasses.fields(cls)[i].type`` directly; a module with
-    ``from __future__ import annotations`` leaves those as strings, which the loader
-    cannot use. Idempotent.
-    """
-    hints = typing.get_type_hints(cls)
-    for item in dataclasses.fields(cls):
-        if isinstance(item.type, str):
-            item.type = hints[item.name]
-        if dataclasses.is_dataclass(item.type):
-            _resolve_string_annotations(item.type)
-
-
 for _schema in (RobotConfig, GaitConfig, MpcConfig, PushConfig, WholeBodyControllerConfig,
                 ContactPlannerConfig, HandPlannerSystemConfig):
-    _resolve_string_annotations(_schema)
+    resolve_string_annotations(_schema)
 
 
 def _vector(name: str, value, size: int) -> np.ndarray:
@@ -458,146 +451,13 @@ def list_scenarios() -> dict[str, Path]:
     return registry
 
 
-_YAML_TAG = "tag:yaml.org,2002:"
-
-
-def _node_kind(node) -> str:
-    """What a YAML node holds, in words, for an error message."""
-    import yaml
-
-    if isinstance(node, yaml.MappingNode):
-        return "a mapping"
-    if isinstance(node, yaml.SequenceNode):
-        return "a list"
-    if node.tag == _YAML_TAG + "null":
-        return "null"
-    return repr(node.value)
-
-
-def _is_schema(kind) -> bool:
-    """A dataclass, or one of Drake's config structs (which list ``__fields__``)."""
-    return dataclasses.is_dataclass(kind) or (isinstance(kind, type)
-                                              and hasattr(kind, "__fields__"))
-
-
-def _schema_fields(kind):
-    return dataclasses.fields(kind) if dataclasses.is_dataclass(kind) else kind.__fields__
-
-
-def _type_name(kind) -> str:
-    if _is_schema(kind):
-        return f"a mapping of {kind.__name__} fields"
-    if typing.get_origin(kind) is list:
-        return f"a list of {_type_name(typing.get_args(kind)[0])}s"
-    return {float: "number", int: "integer", bool: "boolean (true or false)",
-            str: "string"}.get(kind, getattr(kind, "__name__", str(kind)))
-
-
-def _at(where: str, node) -> str:
-    """``where`` with the node's line, unless ``where`` is a flag (one line of text)."""
-    if where.startswith("--") or node is None:
-        return where
-    return f"{where} line {node.start_mark.line + 1}"
-
-
-def _check_node(node, kind, path: str, where: str) -> None:
-    """Raises ConfigError unless the YAML ``node`` can load as the field type ``kind``.
-
-    ``path`` is the dotted field path, ``where`` the source (a file, or a flag) for
-    the message; the node's line is added when the source is a file.
-    """
-    import yaml
-
-    def refuse(expected: str):
-        raise ConfigError(f"{_at(where, node)}: {path or 'the scenario'} must be {expected}, "
-                          f"got {_node_kind(node)}")
-
-    if _is_schema(kind):
-        if not isinstance(node, yaml.MappingNode):
-            refuse(_type_name(kind))
-        fields = {item.name: item.type for item in _schema_fields(kind)}
-        moved = getattr(kind, "MOVED_FIELDS", {})
-        for key_node, value_node in node.value:
-            key = key_node.value
-            if key == "<<":  # a YAML merge key: its mapping(s) hold fields of this schema
-                merged = value_node.value if isinstance(value_node, yaml.SequenceNode) \
-                    else [value_node]
-                for item in merged:
-                    _check_node(item, kind, path, where)
-                continue
-            if key in moved:
-                name = f"{path}.{key}" if path else key
-                target = f"{path}.{moved[key]}" if path else moved[key]
-                raise ConfigError(f"{_at(where, key_node)}: {name} moved to {target}")
-            if key not in fields:
-                name = f"{path}.{key}" if path else key
-                raise ConfigError(f"{_at(where, key_node)}: unknown field {name} (not in "
-                                  f"{kind.__name__}); known: {sorted(fields)}")
-            _check_node(value_node, fields[key], f"{path}.{key}" if path else key, where)
-        return
-    if typing.get_origin(kind) is list:
-        if not isinstance(node, yaml.SequenceNode):
-            refuse(_type_name(kind))
-        (item_kind,) = typing.get_args(kind)
-        for index, item in enumerate(node.value):
-            _check_node(item, item_kind, f"{path}[{index}]", where)
-        return
-    if not isinstance(node, yaml.ScalarNode) or node.tag == _YAML_TAG + "null":
-        refuse(f"a {_type_name(kind)}")
-    tag = node.tag[len(_YAML_TAG):] if node.tag.startswith(_YAML_TAG) else node.tag
-    if kind is bool:
-        if tag != "bool":
-            refuse(f"a {_type_name(kind)}")
-    elif kind is int:
-        if tag != "int":
-            refuse(f"an {_type_name(kind)}")
-    elif kind is str:
-        if tag != "str":
-            refuse(f"a {_type_name(kind)} (quote it)")
-    elif kind is float and tag not in ("int", "float"):
-        try:  # PyYAML reads 1e-3 as a string; Drake's loader reads it as a number
-            float(node.value)
-        except ValueError:
-            refuse(f"a {_type_name(kind)}")
-        if tag != "str":
-            refuse(f"a {_type_name(kind)}")
-
-
-def _compose_yaml(text: str, where: str):
-    """The YAML node tree of ``text``; a syntax error becomes a ConfigError naming
-    ``where`` and the line."""
-    import yaml
-
-    try:
-        return yaml.compose(text, Loader=yaml.SafeLoader)
-    except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        line = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(error, "problem", None) or str(error)
-        raise ConfigError(f"{where}{line}: invalid YAML: {problem}") from None
-
-
-def _read_scenario_file(filename) -> str:
-    """The text of a scenario file; a missing file, a folder or an OS error becomes a
-    ConfigError naming the file."""
-    path = Path(filename)
-    if not path.exists():
-        raise ConfigError(f"scenario file {str(path)!r} does not exist")
-    if path.is_dir():
-        raise ConfigError(f"scenario file {str(path)!r} is a folder, not a YAML file")
-    try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as error:
-        raise ConfigError(f"scenario file {str(path)!r} cannot be read: {error}") from None
-
-
 def check_scenario_yaml(text: str, where: str, scenario_name: str | None = None) -> None:
     """Raises ConfigError (naming ``where``, the field path, the expected type and, for a
     file, the line) unless ``text`` loads as a Scenario: a mapping of Scenario fields, or
     with ``scenario_name`` a mapping whose key ``scenario_name`` is one."""
     import yaml
 
-    root = _compose_yaml(text, where)
+    root = compose_yaml(text, where)
     if root is None:
         if scenario_name is None and not where.startswith("--"):
             raise ConfigError(f"{where}: the file is empty; expected a mapping of "
@@ -608,13 +468,13 @@ def check_scenario_yaml(text: str, where: str, scenario_name: str | None = None)
     if scenario_name is not None:
         if not isinstance(root, yaml.MappingNode):
             raise ConfigError(f"{where}: expected a mapping of scenario names, got "
-                              f"{_node_kind(root) if root is not None else 'nothing'}")
+                              f"{node_kind(root) if root is not None else 'nothing'}")
         children = {key.value: value for key, value in root.value}
         if scenario_name not in children:
             raise ConfigError(f"--scenario-name {scenario_name!r} is not in {where}; known: "
                               f"{sorted(children)}")
         root = children[scenario_name]
-    _check_node(root, Scenario, "", where)
+    check_node(root, Scenario, "", where)
 
 
 def check_scenario_arguments(scenario_file, scenario_name, overrides: str) -> None:
@@ -628,7 +488,7 @@ def check_scenario_arguments(scenario_file, scenario_name, overrides: str) -> No
                               f"(and no --scenario file is given); known: "
                               f"{sorted(list_scenarios())}")
     else:
-        check_scenario_yaml(_read_scenario_file(scenario_file), str(scenario_file),
+        check_scenario_yaml(read_scenario_file(scenario_file), str(scenario_file),
                             scenario_name)
     check_scenario_yaml(overrides, "--set")
 
@@ -662,7 +522,7 @@ def load_scenario(
     # ValueError or (a mapping where a list belongs) AssertionError.
     errors = (RuntimeError, KeyError, TypeError, ValueError, AssertionError)
     # Check the YAML first: the loader's own errors name neither the field nor the line.
-    check_scenario_yaml(_read_scenario_file(filename), str(filename), scenario_name)
+    check_scenario_yaml(read_scenario_file(filename), str(filename), scenario_name)
     check_scenario_yaml(scenario_text, "scenario_text")
     try:
         scenario = yaml_load_typed(

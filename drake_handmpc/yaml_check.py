@@ -1,0 +1,164 @@
+"""Checking YAML text against a typed schema before Drake's loader reads it.
+
+``yaml_load_typed`` reports a schema mismatch without the field path or the line; the
+checks here walk the YAML node tree next to the schema (dataclasses, and Drake's own
+config structs, which list ``__fields__``) and raise a ConfigError naming the source,
+the dotted field path, what was expected and, for a file, the line. A schema may list
+``MOVED_FIELDS`` (old key -> new dotted path): an old key gets a one-line error saying
+where it moved.
+"""
+
+# No `from __future__ import annotations`: the checks read the schemas' field types.
+import dataclasses
+import typing
+from pathlib import Path
+
+from drake_handmpc.errors import ConfigError
+
+
+def resolve_string_annotations(cls) -> None:
+    """Turns string field annotations of a dataclass tree into real types, in place.
+
+    ``yaml_load_typed`` reads ``dataclasses.fields(cls)[i].type`` directly; a module with
+    ``from __future__ import annotations`` leaves those as strings, which the loader
+    cannot use. Idempotent.
+    """
+    hints = typing.get_type_hints(cls)
+    for item in dataclasses.fields(cls):
+        if isinstance(item.type, str):
+            item.type = hints[item.name]
+        if dataclasses.is_dataclass(item.type):
+            resolve_string_annotations(item.type)
+
+
+_YAML_TAG = "tag:yaml.org,2002:"
+
+
+def node_kind(node) -> str:
+    """What a YAML node holds, in words, for an error message."""
+    import yaml
+
+    if isinstance(node, yaml.MappingNode):
+        return "a mapping"
+    if isinstance(node, yaml.SequenceNode):
+        return "a list"
+    if node.tag == _YAML_TAG + "null":
+        return "null"
+    return repr(node.value)
+
+
+def _is_schema(kind) -> bool:
+    """A dataclass, or one of Drake's config structs (which list ``__fields__``)."""
+    return dataclasses.is_dataclass(kind) or (isinstance(kind, type)
+                                              and hasattr(kind, "__fields__"))
+
+
+def _schema_fields(kind):
+    return dataclasses.fields(kind) if dataclasses.is_dataclass(kind) else kind.__fields__
+
+
+def _type_name(kind) -> str:
+    if _is_schema(kind):
+        return f"a mapping of {kind.__name__} fields"
+    if typing.get_origin(kind) is list:
+        return f"a list of {_type_name(typing.get_args(kind)[0])}s"
+    return {float: "number", int: "integer", bool: "boolean (true or false)",
+            str: "string"}.get(kind, getattr(kind, "__name__", str(kind)))
+
+
+def _at(where: str, node) -> str:
+    """``where`` with the node's line, unless ``where`` is a flag (one line of text)."""
+    if where.startswith("--") or node is None:
+        return where
+    return f"{where} line {node.start_mark.line + 1}"
+
+
+def check_node(node, kind, path: str, where: str) -> None:
+    """Raises ConfigError unless the YAML ``node`` can load as the field type ``kind``.
+
+    ``path`` is the dotted field path, ``where`` the source (a file, or a flag) for
+    the message; the node's line is added when the source is a file.
+    """
+    import yaml
+
+    def refuse(expected: str):
+        raise ConfigError(f"{_at(where, node)}: {path or 'the scenario'} must be {expected}, "
+                          f"got {node_kind(node)}")
+
+    if _is_schema(kind):
+        if not isinstance(node, yaml.MappingNode):
+            refuse(_type_name(kind))
+        fields = {item.name: item.type for item in _schema_fields(kind)}
+        moved = getattr(kind, "MOVED_FIELDS", {})
+        for key_node, value_node in node.value:
+            key = key_node.value
+            if key == "<<":  # a YAML merge key: its mapping(s) hold fields of this schema
+                merged = value_node.value if isinstance(value_node, yaml.SequenceNode) \
+                    else [value_node]
+                for item in merged:
+                    check_node(item, kind, path, where)
+                continue
+            if key in moved:
+                name = f"{path}.{key}" if path else key
+                target = f"{path}.{moved[key]}" if path else moved[key]
+                raise ConfigError(f"{_at(where, key_node)}: {name} moved to {target}")
+            if key not in fields:
+                name = f"{path}.{key}" if path else key
+                raise ConfigError(f"{_at(where, key_node)}: unknown field {name} (not in "
+                                  f"{kind.__name__}); known: {sorted(fields)}")
+            check_node(value_node, fields[key], f"{path}.{key}" if path else key, where)
+        return
+    if typing.get_origin(kind) is list:
+        if not isinstance(node, yaml.SequenceNode):
+            refuse(_type_name(kind))
+        (item_kind,) = typing.get_args(kind)
+        for index, item in enumerate(node.value):
+            check_node(item, item_kind, f"{path}[{index}]", where)
+        return
+    if not isinstance(node, yaml.ScalarNode) or node.tag == _YAML_TAG + "null":
+        refuse(f"a {_type_name(kind)}")
+    tag = node.tag[len(_YAML_TAG):] if node.tag.startswith(_YAML_TAG) else node.tag
+    if kind is bool:
+        if tag != "bool":
+            refuse(f"a {_type_name(kind)}")
+    elif kind is int:
+        if tag != "int":
+            refuse(f"an {_type_name(kind)}")
+    elif kind is str:
+        if tag != "str":
+            refuse(f"a {_type_name(kind)} (quote it)")
+    elif kind is float and tag not in ("int", "float"):
+        try:  # PyYAML reads 1e-3 as a string; Drake's loader reads it as a number
+            float(node.value)
+        except ValueError:
+            refuse(f"a {_type_name(kind)}")
+        if tag != "str":
+            refuse(f"a {_type_name(kind)}")
+
+
+def compose_yaml(text: str, where: str):
+    """The YAML node tree of ``text``; a syntax error becomes a ConfigError naming
+    ``where`` and the line."""
+    import yaml
+
+    try:
+        return yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        line = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(error, "problem", None) or str(error)
+        raise ConfigError(f"{where}{line}: invalid YAML: {problem}") from None
+
+
+def read_scenario_file(filename) -> str:
+    """The text of a scenario file; a missing file, a folder or an OS error becomes a
+    ConfigError naming the file."""
+    path = Path(filename)
+    if not path.exists():
+        raise ConfigError(f"scenario file {str(path)!r} does not exist")
+    if path.is_dir():
+        raise ConfigError(f"scenario file {str(path)!r} is a folder, not a YAML file")
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(f"scenario file {str(path)!r} cannot be read: {error}") from None
