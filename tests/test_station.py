@@ -186,3 +186,13 @@ def test_one_of_everything_runs_on_both_plants(plant):
     assert handles.stack.hand_planner is not None
     # The reduced model is the plant's (robot_from_plant): its CoM height.
     assert handles.plant._robot.com_height_m == pytest.approx(0.7837, abs=1e-4)
+
+
+@pytest.mark.parametrize("override, field", [
+    ("{hand_planner: {period_s: -0.01}}", "hand_planner.period_s"),
+    ("{hand_planner: {rest_offset_m: [0.0, .nan, 0.0]}}", "hand_planner.rest_offset_m"),
+    ("{hand_planner: {release_time_s: -1.0}}", "hand_planner.release_time_s"),
+])
+def test_bad_hand_planner_settings_name_the_field(override, field):
+    with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
+        load_scenario(scenario_name="default", scenario_text=override)
