@@ -142,6 +142,28 @@ class ContactCandidate:
     def __setattr__(self, key, value):
         raise AttributeError("ContactCandidate is immutable")
 
+    def __reduce__(self):
+        """Pickles (and copies) through the constructor, which re-validates; the generic
+        slot-by-slot path would hit the refused attribute writes."""
+        return (type(self), (self._position.copy(), self._rotation.copy(), self._mu,
+                             self._max_normal_force, self._name))
+
+    def __copy__(self) -> ContactCandidate:
+        return self  # immutable: a shallow copy may share everything
+
+    def __deepcopy__(self, memo) -> ContactCandidate:
+        """An independent candidate: its own read-only copies of the arrays, the same
+        values, not validated again (the values are already valid)."""
+        copy = object.__new__(type(self))
+        for key in ("_position", "_rotation"):
+            array = getattr(self, key).copy()
+            array.setflags(write=False)
+            object.__setattr__(copy, key, array)
+        for key in ("_mu", "_max_normal_force", "_name"):
+            object.__setattr__(copy, key, getattr(self, key))
+        memo[id(self)] = copy
+        return copy
+
     @classmethod
     def from_normal(
         cls, position, normal, mu, max_normal_force, name: str = "", tangent_hint=(0.0, 0.0, 1.0)

@@ -157,3 +157,29 @@ def test_stack_and_reach_helpers():
 def test_reach_helpers_validate(call, field):
     with pytest.raises(ConfigError, match=field):
         call([_candidate()])
+
+
+def test_candidate_deep_copy_and_pickle_give_independent_equal_candidates():
+    import copy
+    import pickle
+
+    from drake_handmpc.hand_command import HandCommand, HandMode
+
+    original = _candidate(name="grip", rotation=rotation_from_normal((-0.6, 0.8, 0.0)))
+    assert copy.copy(original) is original  # immutable: sharing is a correct shallow copy
+    for clone in (copy.deepcopy(original), pickle.loads(pickle.dumps(original))):
+        assert clone is not original and type(clone) is ContactCandidate
+        assert clone.position is not original.position
+        np.testing.assert_array_equal(clone.position, original.position)
+        np.testing.assert_array_equal(clone.rotation, original.rotation)
+        assert (clone.mu, clone.max_normal_force, clone.name) == (0.7, 200.0, "grip")
+        assert not clone.position.flags.writeable and not clone.rotation.flags.writeable
+        with pytest.raises(AttributeError, match="immutable"):
+            clone.mu = 2.0
+    # A container that holds the candidate twice keeps one copy of it (memo honoured), and
+    # a message holding a candidate deep-copies without a hand-written copy of its own.
+    pair = copy.deepcopy([original, original])
+    assert pair[0] is pair[1] and pair[0] is not original
+    command = HandCommand(mode=HandMode.REACHING, target_W=np.ones(3), candidate=original)
+    copied = copy.deepcopy(command)
+    np.testing.assert_array_equal(copied.candidate.normal, original.normal)
