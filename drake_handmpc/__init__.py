@@ -49,6 +49,7 @@ for _module, _names in {
     "whole_body.controller": ("WholeBodyController",),
     "whole_body.config": ("WholeBodyControllerConfig",),
     "humanoid": ("add_humanoid", "nominal_positions"),
+    "environment": ("Environment", "BoxConfig", "PanelConfig", "Surface", "register_surface"),
     "scenario": ("Scenario", "WallConfig", "CandidateConfig", "load_scenario", "list_scenarios",
                  "build_diagram", "add_scenario_plant", "populate_diagram", "simulate",
                  "SimulationLog"),

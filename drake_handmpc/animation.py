@@ -230,7 +230,7 @@ def write_gif(log, scenario, path, *, fps: float = 12.0, dpi: int = 60,
 
     figure, axes = plt.subplots(1, 2, figsize=(8, 4))
     names = ("front", "top")
-    wall = scenario.wall
+    environment = scenario.environment()
     center = np.asarray(log.com[frames[0], :2], dtype=float)
     limits = {
         "front": ((center[1] - 1.0, center[1] + 1.0), (-0.05, 1.8)),
@@ -247,7 +247,7 @@ def write_gif(log, scenario, path, *, fps: float = 12.0, dpi: int = 60,
         axis.tick_params(labelsize=7)
         if name == "front":
             axis.axhline(0.0, color="0.4", lw=1)
-        _draw_wall(axis, wall, h, v)
+        _draw_surfaces(axis, environment, h, v)
     patches = {name: [] for name in names}
     for axis, name in zip(axes, names, strict=True):
         for shape in robot.shapes:
@@ -262,7 +262,7 @@ def write_gif(log, scenario, path, *, fps: float = 12.0, dpi: int = 60,
     chosen_marks = {name: axis.plot([], [], "o", ms=7, mfc="none", mec="tab:green", mew=2)[0]
                     for axis, name in zip(axes, names, strict=True)}
     title = figure.suptitle("", fontsize=9)
-    candidates_W = np.array([wall.candidate_position_W(c) for c in wall.candidates]).reshape(
+    candidates_W = np.array([c.position for c in environment.contact_candidates()]).reshape(
         -1, 3)
     push_force = np.asarray(scenario.push.force_vector(), dtype=float)
     modes = ("idle", "reaching", "in contact", "releasing")
@@ -339,18 +339,13 @@ def write_gif(log, scenario, path, *, fps: float = 12.0, dpi: int = 60,
     return path
 
 
-def _draw_wall(axis, wall, h: int, v: int) -> None:
-    """The wall box and its candidate points, projected onto the view's axes."""
+def _draw_surfaces(axis, environment, h: int, v: int) -> None:
+    """Every surface's boxes and candidate points, projected onto the view's axes."""
     from matplotlib.patches import Polygon
 
-    if not wall.enabled:
-        return
-    thickness, width, height = wall.size_m
-    corners_A = _box_points([thickness, width, height]) + np.array(
-        [-0.5 * thickness, 0.0, 0.5 * height])
-    corners_W = (wall.rotation_WA() @ corners_A.T).T + wall.origin_W()
-    axis.add_patch(Polygon(convex_hull_2d(corners_W[:, [h, v]]), closed=True,
-                           fc=(0.75, 0.7, 0.6, 0.6), ec="0.4", lw=0.8))
-    for candidate in wall.candidates:
-        p = wall.candidate_position_W(candidate)
+    for box in environment.visual_boxes():
+        axis.add_patch(Polygon(convex_hull_2d(box.corners_W()[:, [h, v]]), closed=True,
+                               fc=box.color, ec="0.4", lw=0.8))
+    for candidate in environment.contact_candidates():
+        p = candidate.position
         axis.plot(p[h], p[v], "s", color="tab:green", ms=3)

@@ -125,12 +125,13 @@ def summarize(scenario, log) -> dict:
     chosen_name = None
     chosen = np.asarray(log.chosen_contact, dtype=float)
     picked = chosen[chosen >= 0] if chosen.size else chosen
+    names = [c.name for c in scenario.contact_candidates()]
     if picked.size:
         index = int(round(picked[0]))
-        if 0 <= index < len(scenario.wall.candidates):
-            chosen_name = scenario.wall.candidates[index].name
-    names_used = sorted({scenario.wall.candidates[int(round(i))].name for i in np.unique(picked)
-                         if 0 <= int(round(i)) < len(scenario.wall.candidates)})
+        if 0 <= index < len(names):
+            chosen_name = names[index]
+    names_used = sorted({names[int(round(i))] for i in np.unique(picked)
+                         if 0 <= int(round(i)) < len(names)})
     true_norm = (np.linalg.norm(np.nan_to_num(log.hand_force_true), axis=1) if times.size
                  else np.zeros(0))
     planned = mode.round() == HandMode.IN_CONTACT if mode.size == true_norm.size else np.zeros(
@@ -183,15 +184,15 @@ def force_limit_metrics(scenario, log) -> dict:
               "warnings": []}
     mode = np.asarray(log.hand_mode, dtype=float)
     chosen = np.asarray(log.chosen_contact, dtype=float)
-    candidates = scenario.wall.candidates
+    candidates = scenario.contact_candidates()
     if not mode.size or chosen.size != mode.size or not candidates:
         return result
     index = np.round(chosen).astype(int)
     judged = (mode.round() == HandMode.IN_CONTACT) & (index >= 0) & (index < len(candidates))
     if not np.any(judged):
         return result
-    normals = np.array([scenario.wall.candidate_normal_W(c) for c in candidates])
-    limits = np.array([c.max_normal_force_n for c in candidates], dtype=float)
+    normals = np.array([c.normal for c in candidates])
+    limits = np.array([c.max_normal_force for c in candidates], dtype=float)
     force = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float)[judged])
     f_n = np.sum(force * normals[index[judged]], axis=1)
     ratio = f_n / limits[index[judged]]
@@ -217,12 +218,12 @@ def friction_cone_metrics(scenario, log, mask) -> dict:
     chosen = np.asarray(log.chosen_contact, dtype=float)
     if not np.any(mask) or chosen.size != mask.size:
         return result
-    candidates = scenario.wall.candidates
+    candidates = scenario.contact_candidates()
     index = np.round(chosen[mask]).astype(int)
     valid = (index >= 0) & (index < len(candidates))
     if not np.any(valid):
         return result
-    normals = np.array([scenario.wall.candidate_normal_W(c) for c in candidates])
+    normals = np.array([c.normal for c in candidates])
     mus = np.array([c.mu for c in candidates])
     force = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float)[mask][valid])
     normal = normals[index[valid]]
@@ -280,15 +281,17 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
     """
     import copy
 
-    from drake_handmpc.scenario import CandidateConfig, load_scenario
+    from drake_handmpc.environment import CandidateConfig, WallConfig, only_surface
+    from drake_handmpc.scenario import load_scenario
 
     if case not in ROBUSTNESS_CASES:
         raise ConfigError(f"case={case!r} must be one of {ROBUSTNESS_CASES}")
     scenario = copy.deepcopy(base) if base is not None else load_scenario(None, "default")
     scenario.name = f"{scenario.name}_{case}"
+    wall: WallConfig = only_surface(scenario.surfaces, "wall")  # the case's candidates
     height = 0.9
     if case == "low_friction":
-        scenario.wall.candidates = [
+        wall.candidates = [
             CandidateConfig(name="slippery", position_m=[PROUD_M, 0.0, height], mu=LOW_MU,
                             surface_mu=LOW_MU, max_normal_force_n=400.0),
             CandidateConfig(name="grippy", position_m=[PROUD_M, -0.15, height], mu=1.0,
@@ -299,7 +302,7 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
         scenario.push.direction = list(OBLIQUE_PUSH_DIRECTION)
     elif case == "rotated":
         angle = np.deg2rad(ROTATION_DEG)
-        scenario.wall.candidates = [
+        wall.candidates = [
             CandidateConfig(name=f"rotated_{sign}{ROTATION_DEG:.0f}",
                             position_m=[0.05, offset, height],
                             normal=[float(np.cos(angle)), float(factor * np.sin(angle)), 0.0],
@@ -307,7 +310,7 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
             for sign, factor, offset in (("plus", 1.0, -0.1), ("minus", -1.0, 0.1))
         ]
     elif case == "unreachable":
-        scenario.wall.candidates = [
+        wall.candidates = [
             CandidateConfig(name=f"far_{index}", position_m=[0.0, offset, 1.9])
             for index, offset in enumerate((-1.2, 1.2))
         ]
@@ -344,6 +347,7 @@ def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
     import copy
     import math
 
+    from drake_handmpc.environment import only_surface
     from drake_handmpc.scenario import load_scenario
     from drake_handmpc.validation import require_finite_scalar
 
@@ -354,12 +358,13 @@ def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
     scenario.name = f"{scenario.name}_wall{wall_y:+.2f}"
     scenario.hand_enabled = bool(hand_enabled)
     scenario.push = copy.deepcopy(push)
-    scenario.wall.position_m = [0.0, wall_y]
-    scenario.wall.yaw_rad = -math.pi / 2 if wall_y > 0.0 else math.pi / 2
-    scenario.wall.foot_clearance_m = float(foot_clearance_m)
+    wall = only_surface(scenario.surfaces, "wall")  # the sweep moves the scenario's wall
+    wall.position_m = [0.0, wall_y]
+    wall.yaw_rad = -math.pi / 2 if wall_y > 0.0 else math.pi / 2
+    wall.foot_clearance_m = float(foot_clearance_m)
     scenario.whole_body.hand = "left" if wall_y > 0.0 else "right"
-    scenario.wall.friction_mu = float(mu)  # the wall, and the hand against it
-    for candidate in scenario.wall.candidates:
+    wall.friction_mu = float(mu)  # the wall, and the hand against it
+    for candidate in wall.candidates:
         candidate.mu = float(mu)
         if candidate.surface_mu > 0.0:
             candidate.surface_mu = float(mu)

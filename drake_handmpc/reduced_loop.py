@@ -4,8 +4,11 @@ the hand planner, as package code a user can build on.
 :func:`add_lipm_walk` adds ``WalkingMpcSystem`` + ``LipmPlant`` + the push (and N_D)
 sources to a caller's ``DiagramBuilder``; :func:`build_lipm_push_diagram` adds the
 ``HandContactPlannerSystem`` and the ``ReducedHand`` (a kinematic hand on a
-friction-limited wall) next to a :class:`WallSetup`; :func:`run_lipm_push` simulates
-it and returns the log, the summary and every MPC plan. ``drake-handmpc lipm-walk``
+friction-limited wall) next to the surroundings: a :class:`WallSetup` (the reduced model's
+y-plane wall) or any :class:`~drake_handmpc.environment.Environment` of typed surfaces
+(``scenario.environment()``), which give the candidates and the footstep and body
+half-planes; :func:`run_lipm_push` simulates it and returns the log, the summary and every
+MPC plan. ``drake-handmpc lipm-walk``
 and ``drake-handmpc lipm-push`` are built on these.
 
 A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion: the
@@ -158,7 +161,8 @@ SHOULDER_OFFSET_W = (0.0, 0.18, 0.45)
 
 @dataclass
 class WallSetup:
-    """A wall parallel to the x axis on the robot's left.
+    """A wall parallel to the x axis on the robot's left, for the reduced model (no plant
+    geometry; it yields what the planners read, as an environment does).
 
     Attributes:
         wall_y_m: the wall face is the plane y = wall_y_m (m).
@@ -174,6 +178,16 @@ class WallSetup:
     foot_clearance_m: float = 0.35
     body_clearance_m: float = 0.25
     candidates: list = field(default_factory=list)
+
+    def contact_candidates(self) -> list:
+        """The candidates on the face."""
+        return list(self.candidates)
+
+    def no_step_half_planes(self) -> list:
+        return [self.half_plane()]
+
+    def body_half_planes(self) -> list:
+        return [self.body_half_plane()]
 
     def half_plane(self) -> NoStepHalfPlane:
         # -y >= -(wall_y - clearance)  <=>  y <= wall_y - clearance
@@ -249,12 +263,17 @@ class LipmPushHandles:
     loggers: dict = field(default_factory=dict)
 
 
-def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: bool = True,
+def build_lipm_push_diagram(wall, push: PushConfig, *, hand_enabled: bool = True,
                             robot: RobotConfig | None = None, gait: GaitConfig | None = None,
                             mpc: MpcConfig | None = None,
                             planner: ContactPlannerConfig | None = None,
                             duration_s: float = 6.0, force_time_constant: float = 0.02):
-    """The reduced closed loop with the hand planner; returns (diagram, handles)."""
+    """The reduced closed loop with the hand planner; returns (diagram, handles).
+
+    ``wall``: the surroundings, a :class:`WallSetup` or an
+    :class:`~drake_handmpc.environment.Environment` (anything with
+    ``contact_candidates()``, ``no_step_half_planes()`` and ``body_half_planes()``).
+    """
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Adder, ConstantVectorSource, LogVectorOutput, MatrixGain
 
@@ -269,10 +288,10 @@ def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: 
     planner_config = (planner or default_planner_config()).validate()
     builder = DiagramBuilder()
     walk = add_lipm_walk(builder, robot=robot, gait=gait, mpc=mpc, push=push,
-                         no_step_half_planes=[wall.half_plane()], duration_s=duration_s,
-                         connect_reach_delay=False, body_half_planes=[wall.body_half_plane()])
+                         no_step_half_planes=wall.no_step_half_planes(), duration_s=duration_s,
+                         connect_reach_delay=False, body_half_planes=wall.body_half_planes())
     planner_system = builder.AddNamedSystem("hand_contact_planner", HandContactPlannerSystem(
-        wall.candidates, planner_config, robot, mpc_period_s=mpc.period_s,
+        wall.contact_candidates(), planner_config, robot, mpc_period_s=mpc.period_s,
         horizon_steps=mpc.horizon_steps, period_s=0.01, enabled=hand_enabled))
     # Shoulder = CoM position + a constant offset.
     select = np.hstack([np.eye(3), np.zeros((3, 3))])
@@ -331,11 +350,14 @@ def build_lipm_push_diagram(wall: WallSetup, push: PushConfig, *, hand_enabled: 
     return builder.Build(), handles
 
 
-def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None, *,
+def run_lipm_push(wall=None, push: PushConfig | None = None, *,
                   hand_enabled: bool = True, duration_s: float = 6.0,
                   robot: RobotConfig | None = None, mpc: MpcConfig | None = None,
                   planner: ContactPlannerConfig | None = None, progress: bool = False) -> dict:
     """Simulates the reduced closed loop; returns ``{"summary", "log", "plans"}``.
+
+    ``wall``: the surroundings (see :func:`build_lipm_push_diagram`; default
+    :func:`default_wall`).
 
     The run ends at ``duration_s`` or ``falls.FALL_STOP_MARGIN_S`` after the plant's fall
     flag rises (past a fall the reduced model has no meaning: it would lean through the
@@ -455,6 +477,7 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, f
     from drake_handmpc.hand_command import HandMode
 
     t = log["times_s"]
+    names = [c.name for c in wall.contact_candidates()]
     state = handles.planner.planner_state(handles.planner.GetMyContextFromRoot(root))
     chosen = log["chosen_contact"][:, 0]
     chosen_indices = sorted({int(c) for c in chosen if c >= 0})
@@ -470,8 +493,8 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, f
         "fall_reason": fall_reason,
         "fall_time_s": float(fall_time_s) if fell else None,
         "hand_enabled": bool(hand_enabled),
-        "chosen_contact": (wall.candidates[chosen_indices[0]].name if chosen_indices else None),
-        "chosen_contacts": [wall.candidates[i].name for i in chosen_indices],
+        "chosen_contact": (names[chosen_indices[0]] if chosen_indices else None),
+        "chosen_contacts": [names[i] for i in chosen_indices],
         "mode_sequence": mode_sequence(log["hand_mode"][:, 0]),
         "contact_time_s": float(t[np.argmax(in_contact)]) if in_contact.any() else None,
         "contact_duration_s": float(np.sum(in_contact) * LOG_PERIOD_S),
@@ -490,5 +513,6 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, f
         "push_start_s": float(push.start_s),
         "push_duration_s": float(push.duration_s),
         "push_impulse_ns": float(push.force_n * push.duration_s),
-        "wall_y_m": float(wall.wall_y_m),
+        # The y-plane wall's place (null for other surroundings).
+        "wall_y_m": float(wall.wall_y_m) if isinstance(wall, WallSetup) else None,
     }

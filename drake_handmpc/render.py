@@ -1,8 +1,8 @@
 """A 3-D video of a logged humanoid run, rendered offscreen by Drake's own renderer.
 
 The replay is separate from the simulation: a fresh ``MultibodyPlant`` holds the same
-humanoid, the wall with its candidate points, a tiled floor and one free marker body
-that highlights the chosen candidate; a ``SceneGraph`` with ``RenderEngineVtk`` (EGL
+humanoid, the scenario's surfaces with their candidate points, a tiled floor and one free
+marker body that highlights the chosen candidate; a ``SceneGraph`` with ``RenderEngineVtk`` (EGL
 backend: no display, no Meshcat) renders it. Every frame sets the logged positions
 ``q`` and asks ``QueryObject.RenderColorImage`` for a 1280 x 720 image; the push and
 the measured hand force are drawn on top as arrows projected through the camera
@@ -12,7 +12,8 @@ giving the time, the hand mode and the force.
 :func:`write_video` writes ``demo.mp4`` (H.264 through the ffmpeg binary that the
 ``imageio-ffmpeg`` wheel ships) and ``demo.gif`` (Pillow). :func:`render_available`
 tries the renderer once in a child process, so a machine without EGL gets a one-line
-reason instead of a crash. Nothing here runs inside the simulation loop.
+reason instead of a crash. Nothing here runs inside the simulation loop. The arrows,
+caption and timeline are drawn by :mod:`drake_handmpc.render_overlay`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,13 @@ import numpy as np
 
 from drake_handmpc.animation import frame_indices
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.render_overlay import (  # noqa: F401  (MODE_NAMES, MODE_COLORS: importable here)
+    MODE_COLORS,
+    MODE_NAMES,
+    PUSH_RGB,
+    Overlay,
+    mode_spans,
+)
 from drake_handmpc.validation import require_positive
 
 RENDERER_NAME = "drake_handmpc_vtk"
@@ -41,9 +49,6 @@ HIDDEN_Z_M = -50.0
 PUSH_AFTERGLOW_S = 0.4
 """After the push ends its arrow fades out over this long (s); the timeline marks the
 push's true span."""
-MODE_NAMES = ("idle", "reaching", "in contact", "releasing")
-"""Caption text per logged ``hand_mode`` value (the planner's Algorithm-1 modes)."""
-MODE_COLORS = ((150, 150, 150), (230, 160, 30), (220, 50, 40), (70, 130, 220))
 
 _BACKGROUND = (0.92, 0.94, 0.97)
 _FLOOR_TILE_M = 0.5
@@ -52,7 +57,7 @@ _WALL_COLOR = (0.93, 0.88, 0.80, 1.0)
 _CANDIDATE_COLOR = (0.20, 0.45, 0.85, 1.0)
 _CHOSEN_COLOR = (0.10, 0.85, 0.25, 1.0)
 _FORCE_RGB = (215, 40, 40)
-_PUSH_RGB = (120, 60, 190)
+_PUSH_RGB = PUSH_RGB
 
 _PROBE = """
 import sys
@@ -108,11 +113,11 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)):
 
 
 class DemoRenderer:
-    """Renders the humanoid next to a scenario's wall from logged positions.
+    """Renders the humanoid next to a scenario's surfaces from logged positions.
 
     Args:
-        scenario: the run's Scenario (its wall and candidates are drawn; the camera is
-            placed from the wall's side).
+        scenario: the run's Scenario (its surfaces and candidates are drawn; the camera
+            is placed from the side of its first surface).
         width, height: image size in pixels.
         focus: (3,) the world point the camera looks at, in meters (default: the
             robot's nominal CoM, 0.8 m up).
@@ -170,16 +175,17 @@ class DemoRenderer:
         focus = (np.array([0.0, 0.0, 0.8]) if focus is None
                  else np.asarray(focus, dtype=float).reshape(3))
         self.X_WC = look_at(*self.camera_eye_target(focus))
+        self._candidates = self.scenario.contact_candidates()
 
     def camera_eye_target(self, focus) -> tuple[np.ndarray, np.ndarray]:
         """A three-quarter front view: in front of the robot (+x), on the side away from
         the wall, a little above the shoulders; it looks at a point between the robot
         and the wall so both are in the picture."""
-        wall = self.scenario.wall
+        faces = self.scenario.environment().faces_W()
         target = np.array(focus, dtype=float)
         side = np.array([0.0, 1.0, 0.0])
-        if wall.enabled:
-            to_wall = wall.origin_W()[:2] - target[:2]
+        if faces:  # the first surface (the wall of the shipped scenarios)
+            to_wall = faces[0][0][:2] - target[:2]
             if np.linalg.norm(to_wall) > 1e-6:
                 side = np.array([*(-to_wall / np.linalg.norm(to_wall)), 0.0])
             target[:2] += 0.35 * to_wall
@@ -189,7 +195,7 @@ class DemoRenderer:
         return eye, target
 
     def _add_scene(self, plant, scene_graph):
-        """The floor (a checker texture), the wall, its candidates (discs) as anchored
+        """The floor (a checker texture), the surfaces, their candidates (discs) as anchored
         geometry with the perception role only (what the camera sees), and the
         chosen-candidate marker (a free body); returns the marker body."""
         from pydrake.geometry import Box, Cylinder, GeometryInstance, Sphere
@@ -207,20 +213,19 @@ class DemoRenderer:
         add("floor", RigidTransform([0.0, 0.0, -0.01]),
             Box(tiles * _FLOOR_TILE_M, tiles * _FLOOR_TILE_M, 0.02), (1.0, 1.0, 1.0, 1.0),
             self._checker_texture(tiles))
-        wall = self.scenario.wall
-        if wall.enabled:
-            R_WA = RotationMatrix(wall.rotation_WA())
-            thickness, width, height = wall.size_m
-            X_WA = RigidTransform(R_WA, wall.origin_W())
-            add("wall", X_WA @ RigidTransform([-0.5 * thickness, 0.0, 0.5 * height]),
-                Box(thickness, width, height), _WALL_COLOR)
-            for candidate in wall.candidates:
-                normal = wall.candidate_normal_W(candidate)
-                # A disc (a short cylinder, its axis along the normal) on the face.
-                centre = wall.candidate_position_W(candidate) + 0.004 * normal
-                add(f"candidate_{candidate.name}",
-                    RigidTransform(RotationMatrix(_rotation_z_to(normal)), centre),
-                    Cylinder(0.04, 0.008), _CANDIDATE_COLOR)
+        environment = self.scenario.environment()
+        for surface in environment.surfaces:
+            for box in surface.visual_boxes():
+                color = _WALL_COLOR if surface.kind == "wall" else (*box.color[:3], 1.0)
+                add(box.name, RigidTransform(RotationMatrix(box.R_WB), box.p_WB),
+                    Box(*box.size_m), color)
+        for candidate in environment.contact_candidates():
+            normal = candidate.normal
+            # A disc (a short cylinder, its axis along the normal) on the face.
+            centre = candidate.position + 0.004 * normal
+            add(f"candidate_{candidate.name}",
+                RigidTransform(RotationMatrix(_rotation_z_to(normal)), centre),
+                Cylinder(0.04, 0.008), _CANDIDATE_COLOR)
         marker = plant.AddRigidBody("chosen_marker", plant.AddModelInstance("chosen_marker"),
                                     SpatialInertia.SolidSphereWithMass(0.1, 0.05))
         instance = GeometryInstance(_identity(), Sphere(0.055), "chosen_marker")
@@ -255,12 +260,11 @@ class DemoRenderer:
             raise ConfigError(f"q of shape {q.shape} must be finite with {self.num_positions} "
                               "entries (the humanoid's positions)")
         self._plant.SetPositions(self._plant_context, self._instance, q)
-        wall = self.scenario.wall
+        candidates = self._candidates
         position = np.array([0.0, 0.0, HIDDEN_Z_M])
-        if wall.enabled and 0 <= chosen < len(wall.candidates):
-            candidate = wall.candidates[chosen]
-            position = (wall.candidate_position_W(candidate)
-                        + 0.02 * wall.candidate_normal_W(candidate))
+        if 0 <= chosen < len(candidates):
+            candidate = candidates[chosen]
+            position = candidate.position + 0.02 * candidate.normal
         self._plant.SetFreeBodyPose(self._plant_context, self._marker, RigidTransform(position))
         query = self._scene_graph.get_query_output_port().Eval(self._sg_context)
         image = query.RenderColorImage(self._camera, self._scene_graph.world_frame_id(),
@@ -311,151 +315,7 @@ def _rotation_z_to(direction) -> np.ndarray:
     return rotation_from_normal(direction)
 
 
-class _Overlay:
-    """Arrows, the caption and a timeline drawn onto a rendered frame (Pillow). Arrows are
-    drawn at twice the size in a small layer and scaled down (anti-aliased edges)."""
-
-    SUPERSAMPLE = 2
-
-    def __init__(self, width: int, height: int):
-        from matplotlib import font_manager
-        from PIL import ImageFont
-
-        self.size = (width, height)
-        bold = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans",
-                                                                 weight="bold"))
-        regular = font_manager.findfont(font_manager.FontProperties(family="DejaVu Sans"))
-        self.scale = k = height / 720.0
-        self.title_font = ImageFont.truetype(bold, max(8, int(30 * k)))
-        self.font = ImageFont.truetype(regular, max(8, int(24 * k)))
-        self.small_font = ImageFont.truetype(regular, max(8, int(19 * k)))
-
-    def compose(self, image: np.ndarray, arrows, lines, timeline) -> np.ndarray:
-        """``arrows``: (tail_uv, tip_uv, rgb, label); ``lines``: caption rows (text, rgb,
-        bold); ``timeline``: (fraction, [(start, stop, rgb)], push_span, end_time_s)."""
-        from PIL import Image, ImageDraw
-
-        k = self.scale
-        base = Image.fromarray(image).convert("RGBA")
-        for tail, tip, rgb, _, _, *alpha in arrows:
-            if np.all(np.isfinite(tail)) and np.all(np.isfinite(tip)):
-                self._paste_arrow(base, np.asarray(tail), np.asarray(tip), rgb,
-                                  alpha[0] if alpha else 1.0)
-        layer = Image.new("RGBA", self.size, (0, 0, 0, 0))
-        draw = ImageDraw.Draw(layer)
-        for tail, tip, rgb, label, at_tail, *_ in arrows:
-            if label and np.all(np.isfinite(tail)) and np.all(np.isfinite(tip)):
-                direction = np.asarray(tip) - np.asarray(tail)
-                unit = direction / max(np.linalg.norm(direction), 1e-9)
-                anchor = (np.asarray(tail) - unit * 60 * k if at_tail
-                          else np.asarray(tip) + unit * 45 * k)
-                _label(draw, anchor, label, self.font, rgb, 5 * k)
-        x0, y0, row_height = 22 * k, 18 * k, 36 * k
-        widest = max(draw.textbbox((0, 0), text, font=self.title_font if bold
-                                   else self.font)[2] for text, _, bold in lines)
-        draw.rounded_rectangle((x0 - 12 * k, y0 - 8 * k, x0 + widest + 14 * k,
-                                y0 + row_height * len(lines) + 2 * k),
-                               radius=10 * k, fill=(255, 255, 255, 215))
-        for row, (text, rgb, bold) in enumerate(lines):
-            draw.text((x0, y0 + row * row_height), text, fill=(*rgb, 255),
-                      font=self.title_font if bold else self.font)
-        self._timeline(draw, *timeline)
-        return np.asarray(Image.alpha_composite(base, layer).convert("RGB"))
-
-    def _timeline(self, draw, fraction, spans, push_span, end_time_s) -> None:
-        """The run's hand modes as a colored bar, the push above it, a cursor at ``t``."""
-        k = self.scale
-        width, height = self.size
-        left, right = 40 * k, width - 40 * k
-        top, bottom = height - 34 * k, height - 20 * k
-        draw.rounded_rectangle((left - 12 * k, top - 40 * k, right + 12 * k, bottom + 10 * k),
-                               radius=8 * k, fill=(255, 255, 255, 200))
-        span = right - left
-        for start, stop, rgb in spans:
-            draw.rectangle((left + start * span, top, left + stop * span, bottom),
-                           fill=(*rgb, 255))
-        if push_span is not None:
-            a, b = push_span
-            draw.rectangle((left + a * span, top - 7 * k, left + max(b, a + 0.004) * span,
-                            top - 2 * k), fill=(*_PUSH_RGB, 255))
-        cursor = left + fraction * span
-        draw.rectangle((cursor - 2 * k, top - 9 * k, cursor + 2 * k, bottom + 5 * k),
-                       fill=(20, 20, 20, 255))
-        x, y = left, top - 36 * k
-        legend = [*zip(MODE_NAMES, MODE_COLORS, strict=True), ("push", _PUSH_RGB)]
-        for name, rgb in legend:
-            draw.rectangle((x, y + 6 * k, x + 14 * k, y + 20 * k), fill=(*rgb, 255))
-            draw.text((x + 20 * k, y), name, fill=(40, 40, 40, 255), font=self.small_font)
-            x += 20 * k + draw.textbbox((0, 0), name, font=self.small_font)[2] + 26 * k
-        text = f"0 - {end_time_s:.1f} s"
-        w = draw.textbbox((0, 0), text, font=self.small_font)[2]
-        draw.text((right - w, y), text, fill=(90, 90, 90, 255), font=self.small_font)
-
-    def _paste_arrow(self, base, tail, tip, rgb, alpha: float = 1.0) -> None:
-        """An anti-aliased arrow: drawn at SUPERSAMPLE x in a layer around it, reduced."""
-        from PIL import Image, ImageDraw
-
-        s, k = self.SUPERSAMPLE, self.scale
-        margin = 24 * k
-        lo = np.floor(np.minimum(tail, tip) - margin).astype(int)
-        hi = np.ceil(np.maximum(tail, tip) + margin).astype(int)
-        size = hi - lo
-        if np.any(size <= 0) or np.any(size > 4 * np.array(self.size)):
-            return
-        layer = Image.new("RGBA", tuple(int(v) * s for v in size), (0, 0, 0, 0))
-        _arrow(ImageDraw.Draw(layer), s * (tail - lo), s * (tip - lo), rgb, 10 * k * s,
-               34 * k * s)
-        layer = layer.reduce(s)
-        if alpha < 1.0:
-            layer.putalpha(layer.getchannel("A").point(lambda a: int(a * alpha)))
-        # Clip to the frame (Pillow wants a non-negative destination).
-        crop = np.maximum(-lo, 0)
-        layer = layer.crop((int(crop[0]), int(crop[1]), layer.width, layer.height))
-        dest = np.maximum(lo, 0)
-        if dest[0] < base.width and dest[1] < base.height:
-            base.alpha_composite(layer, dest=(int(dest[0]), int(dest[1])))
-
-
-def _arrow(draw, tail, tip, rgb, width, head) -> None:
-    """A filled arrow from ``tail`` to ``tip`` (pixels) with a white outline."""
-    direction = tip - tail
-    length = float(np.linalg.norm(direction))
-    if length < 1e-6:
-        return
-    d = direction / length
-    n = np.array([-d[1], d[0]])
-    head = min(head, 0.6 * length)
-    base = tip - head * d
-    half = 0.5 * width
-    shaft = [tail + half * n, base + half * n, base + head * 0.55 * n, tip,
-             base - head * 0.55 * n, base - half * n, tail - half * n]
-    outline = [tuple(p) for p in shaft]
-    draw.polygon(outline, fill=(*rgb, 255), outline=(255, 255, 255, 255),
-                 width=max(1, int(width * 0.35)))
-
-
-def _label(draw, anchor, text, font, rgb, pad) -> None:
-    box = draw.textbbox((0, 0), text, font=font)
-    w, h = box[2] - box[0], box[3] - box[1]
-    x, y = anchor[0] - 0.5 * w, anchor[1] - 0.5 * h
-    draw.rounded_rectangle((x - pad, y - pad, x + w + pad, y + h + pad * 1.6),
-                           radius=pad, fill=(255, 255, 255, 225))
-    draw.text((x, y - box[1] + 0.3 * pad), text, fill=(*rgb, 255), font=font)
-
-
-def _mode_spans(times_s, modes) -> list:
-    """(start fraction, stop fraction, rgb) of every run of one hand mode."""
-    t = np.asarray(times_s, dtype=float)
-    span = max(t[-1] - t[0], 1e-9)
-    modes = np.round(np.nan_to_num(np.asarray(modes, dtype=float))).astype(int) % 4
-    changes = np.flatnonzero(np.diff(modes)) + 1
-    starts = np.concatenate([[0], changes])
-    stops = np.concatenate([changes, [len(t) - 1]])
-    return [((t[a] - t[0]) / span, (t[b] - t[0]) / span, MODE_COLORS[modes[a]])
-            for a, b in zip(starts, stops, strict=True)]
-
-
-def annotated_frame(renderer: DemoRenderer, overlay: _Overlay, log, k: int,
+def annotated_frame(renderer: DemoRenderer, overlay: Overlay, log, k: int,
                     mode_spans: list) -> np.ndarray:
     """Log sample ``k`` rendered, with its arrows, caption and timeline."""
     scenario = renderer.scenario
@@ -484,7 +344,7 @@ def annotated_frame(renderer: DemoRenderer, overlay: _Overlay, log, k: int,
         uv = renderer.project([point - FORCE_ARROW_M_PER_N * vector, point])
         label = f"push {push.force_n:.0f} N, {push.duration_s:.2f} s" if pushing else ""
         arrows.append((uv[0], uv[1], _PUSH_RGB, label, True, alpha))
-    names = [c.name for c in scenario.wall.candidates]
+    names = [c.name for c in scenario.contact_candidates()]
     contact = names[chosen] if 0 <= chosen < len(names) else "none"
     lines = [
         (f"t = {t:4.2f} s     hand: {MODE_NAMES[mode]}", MODE_COLORS[mode] if mode else
@@ -537,8 +397,8 @@ def write_video(log, scenario, out_dir, *, fps: float = 15.0, gif_fps: float = 1
     frames = [k for k in frame_indices(log.times_s, fps) if np.all(np.isfinite(q[k]))]
     if not frames:
         raise ConfigError("the log holds no finite configuration to render")
-    overlay = _Overlay(int(width), int(height))
-    spans = _mode_spans(log.times_s, log.hand_mode if len(log.hand_mode) else
+    overlay = Overlay(int(width), int(height))
+    spans = mode_spans(log.times_s, log.hand_mode if len(log.hand_mode) else
                         np.zeros(len(log.times_s)))
     gif_every = max(1, int(round(fps / gif_fps)))
     writer, mp4_reason = _mp4_writer(out_dir / f"{stem}.mp4", width, height, fps)

@@ -286,11 +286,9 @@ def cut_log_at(log: dict, time_s: float | None) -> dict:
 def write_scenario_yaml(out, scenario) -> Path:
     """Writes the resolved ``scenario`` to ``out/scenario.yaml`` (Drake's typed YAML dump;
     ``--scenario out/scenario.yaml`` runs it again)."""
-    from pydrake.common.yaml import yaml_dump_typed
-
     path = Path(out) / "scenario.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml_dump_typed(scenario), encoding="utf-8")
+    path.write_text(scenario.to_yaml(), encoding="utf-8")
     return path
 
 

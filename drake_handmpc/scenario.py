@@ -1,21 +1,21 @@
 """Scenarios: typed configuration loaded from YAML, the diagram builder and the simulator.
 
 A :class:`Scenario` composes one dataclass per concern (robot, gait, MPC, push, whole-body
-controller, wall with its contact candidates, reach command, simulation). Load it in
+controller, the surfaces with their contact candidates, reach command, simulation). Load it in
 layers with :func:`load_scenario` (a YAML file, a named child in it, an inline override),
 which validates after loading (``yaml_load_typed`` accepts NaN and negative numbers).
 The shipped scenarios live in ``drake_handmpc/scenarios/*.yaml``; :func:`list_scenarios`
 names them.
 
-:func:`build_diagram` wires a MultibodyPlant (ground, wall, humanoid), the push, the wrist
+:func:`build_diagram` wires a MultibodyPlant (ground, surfaces, humanoid), the push, the wrist
 force sensor, the whole-body controller and, for walking, the Stage-1 MPC;
 :func:`simulate` runs it and returns a :class:`SimulationLog` of numpy arrays. No
 visualizer is ever added.
 
-Frames: world W (z up, ground at z = 0). The wall frame A has its origin on the
-robot-facing surface at ground level, +x_A the outward normal (toward the robot), +z_A
-up; the wall box occupies -thickness <= x_A <= 0, |y_A| <= width / 2, 0 <= z_A <= height.
-``WallConfig.position_m`` (x, y in W) and ``yaw_rad`` place A in W.
+Frames: world W (z up, ground at z = 0). Each surface (``surfaces``, a list of typed
+surfaces of :mod:`drake_handmpc.environment`: a wall, a box, a tilted panel, ...) has
+its own frame, described with its kind; :class:`~drake_handmpc.environment.WallConfig`
+is the paper's wall.
 """
 
 # No `from __future__ import annotations`: yaml_load_typed reads the dataclass field types
@@ -31,6 +31,23 @@ import numpy as np
 
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.contact_planner import ContactPlannerConfig
+from drake_handmpc.environment import (
+    OLD_WALL_KEY_MESSAGE,
+    Environment,
+    WallConfig,
+    check_surfaces_node,
+    load_surfaces,
+    rigid_properties,
+)
+from drake_handmpc.environment.surface import surface_friction as patch_friction  # noqa: F401
+from drake_handmpc.environment.wall import (  # noqa: F401  (importable from here too)
+    CANDIDATE_SURFACE_TOLERANCE_M,
+    MIN_CANDIDATE_NORMAL_COSINE,
+    PATCH_SIZE_M,
+    CandidateConfig,
+    candidate_needs_patch,
+    candidate_patch_pose,
+)
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import (
     require_finite_array,
@@ -71,160 +88,8 @@ def _vector(name: str, value, size: int) -> np.ndarray:
     return require_finite_array(name, value, (size,))
 
 
-@dataclass
-class CandidateConfig:
-    """One hand-contact candidate on the wall, given in the wall frame A."""
-
-    name: str = "candidate"
-    # Contact point in the wall frame A, in meters; x_A = 0 lies on the surface.
-    position_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 1.0])
-    # Outward surface normal in A (toward the robot), any non-zero length; [1, 0, 0] is the
-    # wall's own normal, a tilted one models a rotated surface patch.
-    normal: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0])
-    # Friction coefficient the planner assumes, dimensionless (paper: 1).
-    mu: float = 1.0
-    # Simulated friction of the candidate's own surface patch against the hand,
-    # dimensionless (the combined coefficient); 0 keeps the wall's surface. A candidate
-    # with a rotated normal or a non-zero surface_mu gets a box patch (see _add_wall).
-    surface_mu: float = 0.0
-    # Largest normal force the planner may ask for, in newtons.
-    max_normal_force_n: float = 200.0
-
-    def validate(self, prefix: str = "candidate") -> "CandidateConfig":
-        """Raises ConfigError naming the first invalid field; returns self."""
-        if not self.name:
-            raise ConfigError(f"{prefix}.name={self.name!r} must be a non-empty string")
-        _vector(f"{prefix}.position_m", self.position_m, 3)
-        normal = _vector(f"{prefix}.normal", self.normal, 3)
-        if np.linalg.norm(normal) < 1e-9:
-            raise ConfigError(f"{prefix}.normal={self.normal!r} must be a non-zero vector")
-        require_positive(f"{prefix}.mu", self.mu)
-        require_nonnegative(f"{prefix}.surface_mu", self.surface_mu)
-        require_positive(f"{prefix}.max_normal_force_n", self.max_normal_force_n)
-        return self
-
-
-CANDIDATE_SURFACE_TOLERANCE_M = 0.01
-"""A wall candidate's x_A (its distance from the wall surface) may be at most this, m."""
-MIN_CANDIDATE_NORMAL_COSINE = 0.1
-"""A candidate's normal must make less than ~84 deg with the wall's outward normal."""
-
-
-@dataclass
-class WallConfig:
-    """A vertical box welded to the world, and the contact candidates on it."""
-
-    enabled: bool = True
-    # Origin of the wall frame A (robot-facing surface, ground level) in W: x, y in meters.
-    position_m: list[float] = field(default_factory=lambda: [0.0, -0.65])
-    # Rotation of A about world z, in radians. pi/2 makes the wall face +y (robot at +y).
-    yaw_rad: float = math.pi / 2
-    # Box size: thickness (along x_A), width (along y_A), height, in meters.
-    size_m: list[float] = field(default_factory=lambda: [0.1, 3.0, 2.0])
-    # Coulomb friction of the wall surface in the simulation, dimensionless.
-    friction_mu: float = 1.0
-    # Footstep centres keep at least this distance from the wall surface, in meters
-    # (paper: 0.35).
-    foot_clearance_m: float = 0.35
-    candidates: list[CandidateConfig] = field(default_factory=list)
-
-    def validate(self, prefix: str = "wall") -> "WallConfig":
-        """Raises ConfigError naming the first invalid field; returns self."""
-        _vector(f"{prefix}.position_m", self.position_m, 2)
-        require_finite_scalar(f"{prefix}.yaw_rad", self.yaw_rad)
-        size = _vector(f"{prefix}.size_m", self.size_m, 3)
-        if np.any(size <= 0.0):
-            raise ConfigError(f"{prefix}.size_m={self.size_m!r} must be > 0 in every axis")
-        require_positive(f"{prefix}.friction_mu", self.friction_mu)
-        require_nonnegative(f"{prefix}.foot_clearance_m", self.foot_clearance_m)
-        names = set()
-        for index, candidate in enumerate(self.candidates):
-            candidate.validate(f"{prefix}.candidates[{index}]")
-            if candidate.name in names:
-                raise ConfigError(
-                    f"{prefix}.candidates[{index}].name={candidate.name!r} is not unique"
-                )
-            names.add(candidate.name)
-            if candidate.surface_mu > 0.0 and not candidate.surface_mu < 2.0 * self.friction_mu:
-                raise ConfigError(
-                    f"{prefix}.candidates[{index}].surface_mu={candidate.surface_mu!r} must be "
-                    f"< 2 x {prefix}.friction_mu={self.friction_mu!r} (the hand carries the "
-                    "wall's friction; a patch cannot make the combined coefficient larger)")
-            p_A = np.asarray(candidate.position_m, dtype=float)
-            where = f"{prefix}.candidates[{index}]"
-            named = f"(candidate {candidate.name!r})"
-            if not 0.0 < p_A[2] <= size[2]:
-                raise ConfigError(
-                    f"{where}.position_m={candidate.position_m!r} {named}: "
-                    f"height must lie in (0, {size[2]}] m (on the wall)"
-                )
-            # A candidate with its own patch may stand proud of the wall as long as the
-            # patch box (its outer face through the point) still reaches back into it.
-            normal = np.asarray(candidate.normal, dtype=float)
-            proud = (PATCH_SIZE_M[0] * normal[0] / np.linalg.norm(normal)
-                     - CANDIDATE_SURFACE_TOLERANCE_M
-                     if candidate_needs_patch(self, candidate) else CANDIDATE_SURFACE_TOLERANCE_M)
-            if not -CANDIDATE_SURFACE_TOLERANCE_M <= p_A[0] <= max(proud,
-                                                                   CANDIDATE_SURFACE_TOLERANCE_M):
-                raise ConfigError(
-                    f"{where}.position_m={candidate.position_m!r} {named}: x_A={p_A[0]!r} m "
-                    f"must lie in [-{CANDIDATE_SURFACE_TOLERANCE_M}, "
-                    f"{max(proud, CANDIDATE_SURFACE_TOLERANCE_M):.3g}] m "
-                    "of the wall surface x_A = 0 (off the surface: a point in the air or "
-                    "inside the wall)"
-                )
-            if abs(p_A[1]) > 0.5 * size[1]:
-                raise ConfigError(
-                    f"{where}.position_m={candidate.position_m!r} {named}: y_A={p_A[1]!r} m "
-                    f"must lie within the wall's width, |y_A| <= {0.5 * size[1]!r} m (off the edge)"
-                )
-            if normal[0] < MIN_CANDIDATE_NORMAL_COSINE * np.linalg.norm(normal):
-                raise ConfigError(
-                    f"{where}.normal={candidate.normal!r} {named} must point out of the wall, "
-                    f"toward the robot: its x_A component must be > "
-                    f"{MIN_CANDIDATE_NORMAL_COSINE} of its length (it points into the wall or "
-                    "along it)"
-                )
-        return self
-
-    def rotation_WA(self) -> np.ndarray:
-        """R_WA (3, 3) of the wall frame."""
-        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
-        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-    def origin_W(self) -> np.ndarray:
-        """p_WA (3,) in meters: the wall frame origin in world."""
-        return np.array([self.position_m[0], self.position_m[1], 0.0], dtype=float)
-
-    def candidate_position_W(self, candidate: CandidateConfig) -> np.ndarray:
-        """p_WC (3,) in meters of a candidate."""
-        return self.origin_W() + self.rotation_WA() @ np.asarray(candidate.position_m, float)
-
-    def candidate_normal_W(self, candidate: CandidateConfig) -> np.ndarray:
-        """Unit outward normal (3,) of a candidate in world."""
-        normal = self.rotation_WA() @ np.asarray(candidate.normal, dtype=float)
-        return normal / np.linalg.norm(normal)
-
-    def contact_candidates(self) -> list:
-        """The candidates as :class:`drake_handmpc.contacts.ContactCandidate` in world."""
-        from drake_handmpc.contacts import ContactCandidate
-
-        return [
-            ContactCandidate.from_normal(
-                self.candidate_position_W(c), self.candidate_normal_W(c), c.mu,
-                c.max_normal_force_n, c.name,
-            )
-            for c in self.candidates
-        ]
-
-    def find_candidate(self, name: str) -> CandidateConfig:
-        """The candidate called ``name``; raises ConfigError listing the known names."""
-        for candidate in self.candidates:
-            if candidate.name == name:
-                return candidate
-        raise ConfigError(
-            f"candidate {name!r} is not on the wall; known: {[c.name for c in self.candidates]}"
-        )
+# The wall and its candidates live in drake_handmpc.environment (with the other surface
+# kinds); their names stay importable from here.
 
 
 @dataclass
@@ -346,7 +211,10 @@ class Scenario:
     # wall contact is 0.60 m (shoulder to palm 0.56 m plus the 0.04 m hand radius).
     contact_planner: ContactPlannerConfig = field(
         default_factory=lambda: ContactPlannerConfig(arm_length=0.6))
-    wall: WallConfig = field(default_factory=WallConfig)
+    # The surroundings: a list of typed surfaces (drake_handmpc.environment), declared in
+    # YAML as [{kind: wall, ...}, {kind: box, ...}]; empty for open ground. The default
+    # is one wall with no candidates.
+    surfaces: list = field(default_factory=lambda: [WallConfig()])
     reach: ReachConfig = field(default_factory=ReachConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
@@ -365,16 +233,16 @@ class Scenario:
         self.push.validate("push")
         self.whole_body.validate()
         self.contact_planner.validate()
-        self.wall.validate("wall")
+        environment = self.environment().validate("surfaces")
         self.reach.validate("reach")
         self.simulation.validate("simulation")
         if self.task == "reach":
-            if not self.wall.enabled or not self.wall.candidates:
+            if not environment.contact_candidates():
                 raise ConfigError(
-                    "task='reach' needs wall.enabled=True and at least one wall.candidates entry"
+                    "task='reach' needs a surface with at least one candidate in surfaces"
                 )
             if self.reach.candidate:
-                self.wall.find_candidate(self.reach.candidate)
+                environment.find_candidate(self.reach.candidate)
         if not math.isclose(
             self.whole_body.control_period_s, self.simulation.time_step_s, rel_tol=1e-9
         ) and self.whole_body.control_period_s < self.simulation.time_step_s:
@@ -384,13 +252,56 @@ class Scenario:
             )
         return self
 
-    def reach_candidate(self) -> CandidateConfig:
-        """The candidate the reach task targets (the first one if none is named)."""
+    YAML_REPLACED_KEYS: typing.ClassVar[dict] = {"wall": OLD_WALL_KEY_MESSAGE}
+    """Keys of older scenario files, and what to write instead."""
+    YAML_CUSTOM_KEYS: typing.ClassVar[dict] = {"surfaces": check_surfaces_node}
+    """Fields whose YAML a checker of their own reads (a list of kinds)."""
+
+    @property
+    def wall(self):
+        """Refused: the wall is one of ``surfaces`` now (a ConfigError saying so)."""
+        raise ConfigError("Scenario.wall is replaced by Scenario.surfaces, a list of typed "
+                          "surfaces: use scenario.surfaces = [WallConfig(...)] and "
+                          "scenario.contact_candidates() / scenario.environment()")
+
+    @wall.setter
+    def wall(self, value):
+        raise ConfigError(f"Scenario.wall={value!r}: the wall is one of Scenario.surfaces now; "
+                          "write scenario.surfaces = [WallConfig(...)]")
+
+    def to_yaml(self) -> str:
+        """The scenario as YAML that :func:`load_scenario` reads back (Drake's typed dump
+        of each field; the surfaces as a list of ``{kind: ..., fields}``)."""
+        from pydrake.common.yaml import yaml_dump, yaml_dump_typed, yaml_load
+
+        document = {}
+        for item in dataclasses.fields(self):
+            value = getattr(self, item.name)
+            if item.name == "surfaces":
+                value = [{"kind": type(surface).kind,
+                          **yaml_load(data=yaml_dump_typed(surface))} for surface in value]
+            elif dataclasses.is_dataclass(value):
+                value = yaml_load(data=yaml_dump_typed(value))
+            document[item.name] = value
+        return yaml_dump(document)
+
+    def environment(self) -> Environment:
+        """The scenario's surfaces together (geometry, candidates, half-planes)."""
+        return Environment(self.surfaces)
+
+    def contact_candidates(self) -> list:
+        """Every surface's ContactCandidate in world, in the hand planner's order."""
+        return self.environment().contact_candidates()
+
+    def reach_candidate(self):
+        """The ContactCandidate the reach task targets (the first one if none is named)."""
+        environment = self.environment()
         if self.reach.candidate:
-            return self.wall.find_candidate(self.reach.candidate)
-        if not self.wall.candidates:
-            raise ConfigError("wall.candidates is empty: nothing to reach")
-        return self.wall.candidates[0]
+            return environment.find_candidate(self.reach.candidate)
+        candidates = environment.contact_candidates()
+        if not candidates:
+            raise ConfigError("surfaces hold no candidate: nothing to reach")
+        return candidates[0]
 
 
 # ---------------------------------------------------------------------------------------
@@ -471,6 +382,12 @@ def _check_node(node, kind, path: str, where: str) -> None:
                     else [value_node]
                 for item in merged:
                     _check_node(item, kind, path, where)
+                continue
+            if key in getattr(kind, "YAML_REPLACED_KEYS", {}):
+                raise ConfigError(f"{_at(where, key_node)}: {kind.YAML_REPLACED_KEYS[key]}")
+            if key in getattr(kind, "YAML_CUSTOM_KEYS", {}):
+                kind.YAML_CUSTOM_KEYS[key](value_node, f"{path}.{key}" if path else key, where,
+                                           _check_node)
                 continue
             if key not in fields:
                 name = f"{path}.{key}" if path else key
@@ -591,7 +508,7 @@ def load_scenario(
     Returns:
         the validated Scenario. Raises ConfigError naming the first invalid field.
     """
-    from pydrake.common.yaml import yaml_load_typed
+    from pydrake.common.yaml import yaml_dump, yaml_load, yaml_load_typed
 
     if filename is None:
         scenario_name = scenario_name or "default"
@@ -607,24 +524,38 @@ def load_scenario(
     # Check the YAML first: the loader's own errors name neither the field nor the line.
     check_scenario_yaml(_read_scenario_file(filename), str(filename), scenario_name)
     check_scenario_yaml(scenario_text, "scenario_text")
+    # The surfaces are a list of kinds, which yaml_load_typed cannot tell apart: they are
+    # read apart (load_surfaces) and the rest of the mapping goes through the typed loader.
     try:
-        scenario = yaml_load_typed(
-            schema=Scenario, filename=str(filename), child_name=scenario_name,
-            defaults=Scenario(),
-        )
+        fields, surfaces = _split_surfaces(yaml_load(filename=str(filename)), scenario_name)
+        scenario = yaml_load_typed(schema=Scenario, data=yaml_dump(fields),
+                                   defaults=Scenario())
     except errors as error:
         raise ConfigError(
             f"cannot load scenario {scenario_name!r} from {filename}: "
             f"{type(error).__name__}: {error}") from None
+    if surfaces is not None:
+        scenario.surfaces = load_surfaces(surfaces, f"{filename}: surfaces")
     if scenario_name is not None and scenario.name == "unnamed":
         scenario.name = scenario_name
     try:
-        scenario = yaml_load_typed(schema=Scenario, data=scenario_text, defaults=scenario)
+        fields, surfaces = _split_surfaces(yaml_load(data=scenario_text), None)
+        scenario = yaml_load_typed(schema=Scenario, data=yaml_dump(fields), defaults=scenario)
     except errors as error:
         raise ConfigError(
             f"cannot apply scenario_text={scenario_text!r}: {type(error).__name__}: {error}"
         ) from None
+    if surfaces is not None:  # a list replaces the list, as the typed loader does
+        scenario.surfaces = load_surfaces(surfaces, "scenario_text: surfaces")
     return scenario.validate()
+
+
+def _split_surfaces(document, scenario_name):
+    """(the scenario mapping without ``surfaces``, its ``surfaces`` list or None) of a
+    loaded YAML document (its child ``scenario_name`` if given)."""
+    mapping = document[scenario_name] if scenario_name is not None else document
+    mapping = dict(mapping or {})
+    return mapping, mapping.pop("surfaces", None)
 
 
 # ---------------------------------------------------------------------------------------
@@ -681,29 +612,19 @@ HAND_MESH_RESOLUTION_M = 0.01
 
 
 def _rigid_properties(friction_mu: float):
-    """Proximity properties of the environment: friction, and rigid hydroelastic (which
-    only matters under the hydroelastic contact model; point contact ignores it)."""
-    from pydrake.geometry import (
-        AddContactMaterial,
-        AddRigidHydroelasticProperties,
-        ProximityProperties,
-    )
-    from pydrake.multibody.plant import CoulombFriction
-
-    properties = ProximityProperties()
-    AddContactMaterial(friction=CoulombFriction(friction_mu, friction_mu),
-                       properties=properties)
-    AddRigidHydroelasticProperties(properties)
-    return properties
+    """Proximity properties of the environment (see
+    :func:`drake_handmpc.environment.rigid_properties`)."""
+    return rigid_properties(friction_mu)
 
 
 def _assign_robot_materials(plant, scene_graph, instance, scenario: "Scenario") -> None:
     """Sets the robot's contact friction so every contact has exactly the configured mu.
 
     Drake combines two friction coefficients as 2 a b / (a + b); giving the feet the
-    ground's mu and the hands the wall's makes the combination that mu. With the
-    hydroelastic model the hands also get a compliant hydroelastic cover (the feet keep
-    point contact at their corner spheres, by fallback).
+    ground's mu and the hands the first surface's (``Environment.hand_friction_mu``; the
+    other surfaces' materials make up the difference) makes the combination that mu. With
+    the hydroelastic model the hands also get a compliant hydroelastic cover (the feet
+    keep point contact at their corner spheres, by fallback).
     """
     from pydrake.geometry import (
         AddCompliantHydroelasticProperties,
@@ -717,7 +638,8 @@ def _assign_robot_materials(plant, scene_graph, instance, scenario: "Scenario") 
     inspector = scene_graph.model_inspector()
     source_id = plant.get_source_id()
     materials = {name: scenario.simulation.ground_friction_mu for name in humanoid.FOOT_BODIES}
-    materials.update({name: scenario.wall.friction_mu for name in humanoid.HAND_BODIES})
+    hand_mu = scenario.environment().hand_friction_mu
+    materials.update({name: hand_mu for name in humanoid.HAND_BODIES})
     hydroelastic = scenario.simulation.contact_model != "point"
     for body_name, mu in materials.items():
         body = plant.GetBodyByName(body_name, instance)
@@ -732,104 +654,18 @@ def _assign_robot_materials(plant, scene_graph, instance, scenario: "Scenario") 
             scene_graph.AssignRole(source_id, geometry_id, properties, RoleAssign.kReplace)
 
 
-def _add_wall(plant, wall: WallConfig) -> None:
-    """The wall: body ``wall`` (model instance ``wall``) welded to world, a box collision
-    geometry with the wall's friction, one small visual-only sphere per candidate, and a
-    box patch (collision and visual) for every candidate whose normal or friction differs
-    from the wall's (:func:`candidate_needs_patch`)."""
-    from pydrake.geometry import Box, Sphere
-    from pydrake.math import RigidTransform, RotationMatrix
-    from pydrake.multibody.tree import SpatialInertia
-
-    instance = plant.AddModelInstance("wall")
-    # Massless: a welded body's mass still enters the plant's CoM and total mass, which
-    # the controller and the CoM estimator read.
-    body = plant.AddRigidBody("wall", instance, SpatialInertia.Zero())
-    X_WA = RigidTransform(RotationMatrix(wall.rotation_WA()), wall.origin_W())
-    plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WA)
-    thickness, width, height = wall.size_m
-    X_AB = RigidTransform([-0.5 * thickness, 0.0, 0.5 * height])  # box centre in A
-    box = Box(thickness, width, height)
-    plant.RegisterCollisionGeometry(
-        body, X_AB, box, "wall_collision", _rigid_properties(wall.friction_mu)
-    )
-    plant.RegisterVisualGeometry(body, X_AB, box, "wall_visual",
-                                 np.array([0.75, 0.7, 0.6, 0.6]))
-    for candidate in wall.candidates:
-        plant.RegisterVisualGeometry(
-            body, RigidTransform(np.asarray(candidate.position_m, dtype=float)), Sphere(0.02),
-            f"candidate_{candidate.name}", np.array([0.1, 0.7, 0.2, 1.0]),
-        )
-        if candidate_needs_patch(wall, candidate):
-            X_AP, size = candidate_patch_pose(candidate)
-            patch = Box(*size)
-            surface_mu = candidate.surface_mu or wall.friction_mu
-            plant.RegisterCollisionGeometry(
-                body, X_AP, patch, f"patch_{candidate.name}",
-                _rigid_properties(patch_friction(wall.friction_mu, surface_mu)))
-            shade = min(surface_mu, 1.0)
-            plant.RegisterVisualGeometry(body, X_AP, patch, f"patch_{candidate.name}_visual",
-                                         np.array([0.2, 0.3 + 0.5 * shade, 0.9, 0.8]))
-
-
-PATCH_SIZE_M = (0.2, 0.3, 0.3)
-"""A candidate's surface patch: depth along -normal (mostly hidden inside the wall), and
-its face's two sides, in meters."""
-
-
-def candidate_needs_patch(wall: WallConfig, candidate: CandidateConfig) -> bool:
-    """True when a candidate's surface differs from the wall's own (its normal is rotated
-    or it has a ``surface_mu``): it then gets a box patch of its own (see _add_wall)."""
-    normal = np.asarray(candidate.normal, dtype=float)
-    normal = normal / np.linalg.norm(normal)
-    return bool(np.linalg.norm(normal - np.array([1.0, 0.0, 0.0])) > 1e-9
-                or candidate.surface_mu > 0.0)
-
-
-def candidate_patch_pose(candidate: CandidateConfig):
-    """(X_AP, size): the pose in the wall frame A of the candidate's patch box (its
-    outer face through the candidate point, its x axis the candidate's normal) and the
-    box size in meters."""
-    from pydrake.math import RigidTransform, RotationMatrix
-
-    n = np.asarray(candidate.normal, dtype=float)
-    n = n / np.linalg.norm(n)
-    helper = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    b = np.cross(helper, n)
-    b /= np.linalg.norm(b)
-    t = np.cross(n, b)
-    R_AP = RotationMatrix(np.column_stack([n, b, t]))
-    centre = np.asarray(candidate.position_m, dtype=float) - 0.5 * PATCH_SIZE_M[0] * n
-    return RigidTransform(R_AP, centre), PATCH_SIZE_M
-
-
-def patch_friction(hand_mu: float, contact_mu: float) -> float:
-    """The patch's own Coulomb coefficient so that Drake's combination with the hand's,
-    2 a b / (a + b), is ``contact_mu`` (the hand carries the wall's coefficient a).
-
-    Raises ConfigError unless 0 < contact_mu < 2 hand_mu (the combination's range)."""
-    if not 0.0 < contact_mu < 2.0 * hand_mu:
-        raise ConfigError(f"candidate mu={contact_mu!r} must lie in (0, 2 x wall.friction_mu="
-                          f"{2.0 * hand_mu!r}) to be realizable against the hand")
-    return contact_mu * hand_mu / (2.0 * hand_mu - contact_mu)
-
-
 def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float | None = None) -> list:
-    """Footstep half-planes keeping foot centres ``min_distance_m`` from the wall surface
-    (default: ``wall.foot_clearance_m``).
+    """Footstep half-planes of every surface of the scenario (:class:`Environment`); with
+    ``min_distance_m`` the walls' clearance is that instead of their ``foot_clearance_m``.
 
-    With n the wall's outward normal (xy, unit) and p_A its surface origin, a footstep
-    centre p must satisfy ``n . p >= n . p_A + min_distance_m``. Empty without a wall.
+    For a wall with outward normal n (xy, unit) and surface origin p_A, a footstep centre
+    p must satisfy ``n . p >= n . p_A + clearance``. Empty without surfaces.
     """
-    from drake_handmpc.walking_mpc import NoStepHalfPlane
-
-    if not scenario.wall.enabled:
-        return []
     if min_distance_m is None:
-        min_distance_m = scenario.wall.foot_clearance_m
-    normal = scenario.wall.rotation_WA()[:2, 0]
-    offset = float(normal @ scenario.wall.origin_W()[:2]) + min_distance_m
-    return [NoStepHalfPlane(normal_xy=(float(normal[0]), float(normal[1])), offset_m=offset)]
+        return scenario.environment().no_step_half_planes()
+    return [h for surface in scenario.surfaces for h in (
+        surface.no_step_half_planes(min_distance_m) if isinstance(surface, WallConfig)
+        else surface.no_step_half_planes())]
 
 
 def build_diagram(scenario: "Scenario"):
@@ -853,7 +689,7 @@ def build_diagram(scenario: "Scenario"):
 
 
 def add_scenario_plant(builder, scenario: "Scenario"):
-    """Adds the scenario's finalized plant (ground, wall, humanoid, contact materials,
+    """Adds the scenario's finalized plant (ground, surfaces, humanoid, contact materials,
     nominal default positions) with its SceneGraph to ``builder``.
 
     Returns ``(plant, scene_graph, humanoid_instance, q0)``.
@@ -872,8 +708,7 @@ def add_scenario_plant(builder, scenario: "Scenario"):
     plant, scene_graph = AddMultibodyPlant(plant_config, builder)
     plant.set_name("plant")
     _add_ground(plant, sim.ground_friction_mu)
-    if scenario.wall.enabled:
-        _add_wall(plant, scenario.wall)
+    scenario.environment().add_to_plant(plant)
     instance = humanoid.add_humanoid(plant, scene_graph)
     _assign_robot_materials(plant, scene_graph, instance, scenario)
     plant.Finalize()
@@ -992,8 +827,7 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
         config = scenario.reach
         reach = builder.AddNamedSystem("reach", ReachCommander(
             plant, plant.GetFrameByName(f"{hand_side}_palm", instance),
-            scenario.wall.candidate_position_W(candidate),
-            scenario.wall.candidate_normal_W(candidate),
+            candidate.position, candidate.normal,
             hand_radius_m=humanoid.HAND_RADIUS_M, press_depth_m=config.press_depth_m,
             force_n=config.force_n, start_s=config.start_s, approach_s=config.approach_s,
             force_ramp_s=config.force_ramp_s, contact_threshold_n=config.contact_threshold_n,
@@ -1082,7 +916,7 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
     )
     from drake_handmpc.systems.scenario_sources import HandPlannerAdapter
 
-    candidates = scenario.wall.contact_candidates() if scenario.wall.enabled else []
+    candidates = scenario.contact_candidates()
     side = scenario.whole_body.hand
     planner = builder.AddNamedSystem("hand_planner", HandContactPlannerSystem(
         candidates, scenario.contact_planner, scenario.robot,
@@ -1143,7 +977,7 @@ def _make_walking_mpc_system(system_class, scenario, plant, q0, instance):
     }
     return system_class(
         robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
-        no_step_half_planes=wall_no_step_half_planes(scenario),
+        no_step_half_planes=scenario.environment().no_step_half_planes(),
         initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
         reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
         initial_com_xy=_nominal_com(plant, q0)[:2],

@@ -1,8 +1,8 @@
 """The humanoid with the whole walking stack, next to a wall you define.
 
 Takes the shipped ``default`` scenario (robot, gait, MPC, whole-body controller, the push
-toward the wall), replaces its wall by your own (closer, shorter, three candidates, one of
-them slippery), adds the scenario's systems to your own ``DiagramBuilder`` with
+toward the wall), replaces its surfaces by a wall of your own (closer, shorter, three
+candidates, one of them slippery), adds the scenario's systems to your own ``DiagramBuilder`` with
 ``populate_diagram``, adds a logger of your own on the wrist force sensor, and simulates.
 Run from the repository root::
 
@@ -29,7 +29,7 @@ def main() -> int:
     scenario = dh.load_scenario(None, "default")
     # A wall on the robot's right (-y), facing it (yaw pi/2: its normal points to +y).
     # Candidates are in the wall frame: x on the surface, y along it, z up (meters).
-    scenario.wall = dh.WallConfig(
+    scenario.surfaces = [dh.WallConfig(
         position_m=[0.0, -0.62], yaw_rad=math.pi / 2, size_m=[0.1, 2.0, 1.6],
         candidates=[
             dh.CandidateConfig(name="shoulder_height", position_m=[0.0, 0.0, 1.15],
@@ -39,7 +39,7 @@ def main() -> int:
             # A slippery patch: the planner assumes mu 0.2, the simulation gives it 0.2.
             dh.CandidateConfig(name="slippery", position_m=[0.0, -0.2, 1.0], mu=0.2,
                                surface_mu=0.2, max_normal_force_n=400.0),
-        ])
+        ])]
     scenario.simulation.duration_s = args.duration
     scenario = scenario.validate()
 
@@ -56,7 +56,7 @@ def main() -> int:
 
     force = np.linalg.norm(wrist.FindLog(context).data(), axis=0)
     chosen = handles.loggers["chosen_contact"].FindLog(context).data()[0]
-    names = [c.name for c in scenario.wall.candidates]
+    names = [c.name for c in scenario.contact_candidates()]
     picked = sorted({names[int(i)] for i in chosen if i >= 0})
     pelvis_z = handles.loggers["fall_signals"].FindLog(context).data()[0, -1]
     print(f"{args.duration:.1f} s simulated: chosen contact(s) {picked or 'none'}, "

@@ -58,8 +58,8 @@ def _true_cone_ratio(scenario, result, candidate_name):
     """Largest |f_t| / f_n of the true hand force on one candidate, over the samples the
     summary judges force tracking on (computed here from the log, not the summary)."""
     log = result["log"]
-    index = [c.name for c in scenario.wall.candidates].index(candidate_name)
-    normal = scenario.wall.candidate_normal_W(scenario.wall.candidates[index])
+    index = [c.name for c in scenario.surfaces[0].candidates].index(candidate_name)
+    normal = scenario.surfaces[0].candidate_normal_W(scenario.surfaces[0].candidates[index])
     mask = closed_loop.force_tracking_mask(log.times_s, log.hand_mode)
     mask &= np.round(log.chosen_contact) == index
     force = log.hand_force_true[mask]
@@ -101,7 +101,7 @@ def test_the_hand_is_triggered_and_the_robot_stays_up(hand_run):
     summary, log = result["summary"], result["log"]
     assert summary["error"] is None
     assert not summary["fell"], summary
-    assert summary["chosen_contact"] in [c.name for c in scenario.wall.candidates]
+    assert summary["chosen_contact"] in [c.name for c in scenario.surfaces[0].candidates]
     push_end = scenario.push.start_s + scenario.push.duration_s
     # Contact within a second of the push: the reach is started by the Stage-1 slack.
     assert push_end < summary["contact_time_s"] < push_end + 1.0
@@ -191,7 +191,7 @@ def _desired_cone_ratio(scenario, log, index):
     controller is told to apply; nothing downstream clips it, so a planner that leaves its
     pyramid shows here (unlike in the true force, which Drake's Coulomb model keeps in the
     real cone whatever the controller does)."""
-    normal = scenario.wall.candidate_normal_W(scenario.wall.candidates[index])
+    normal = scenario.surfaces[0].candidate_normal_W(scenario.surfaces[0].candidates[index])
     holding = (np.round(log.hand_mode) == HandMode.IN_CONTACT) & (
         np.round(log.chosen_contact) == index)
     desired = log.hand_force_desired[holding]
@@ -210,8 +210,8 @@ def test_low_friction_candidate_is_avoided_and_the_hand_does_not_slip(low_fricti
     summary, log = result["summary"], result["log"]
     assert summary["error"] is None
     assert summary["contacts_used"] == ["grippy"], summary
-    index = [c.name for c in scenario.wall.candidates].index("grippy")
-    mu = scenario.wall.candidates[index].mu
+    index = [c.name for c in scenario.surfaces[0].candidates].index("grippy")
+    mu = scenario.surfaces[0].candidates[index].mu
     # |f_b|, |f_t| <= mu f_n implies |f_tangential| <= sqrt(2) mu f_n (measured max: 0.76).
     ratio = _desired_cone_ratio(scenario, log, index)
     assert ratio.size > 10
@@ -233,15 +233,15 @@ def test_rotated_surfaces_are_used_with_their_own_normal(rotated_run):
     assert summary["error"] is None
     chosen = summary["chosen_contact"]
     assert chosen.startswith("rotated_"), summary
-    index = [c.name for c in scenario.wall.candidates].index(chosen)
-    normal = scenario.wall.candidate_normal_W(scenario.wall.candidates[index])
+    index = [c.name for c in scenario.surfaces[0].candidates].index(chosen)
+    normal = scenario.surfaces[0].candidate_normal_W(scenario.surfaces[0].candidates[index])
     # The surface really is rotated by 30 degrees from the wall's normal (+y).
     assert np.degrees(np.arccos(normal @ [0.0, 1.0, 0.0])) == pytest.approx(30.0, abs=1e-9)
     # The planner's force respects the rotated surface's pyramid (|f_b|, |f_t| <= mu f_n
     # implies |f_tangential| <= sqrt(2) mu f_n), not the wall's.
     ratio = _desired_cone_ratio(scenario, log, index)
     assert ratio.size > 10
-    assert ratio.max() <= np.sqrt(2.0) * scenario.wall.candidates[index].mu + 1e-6
+    assert ratio.max() <= np.sqrt(2.0) * scenario.surfaces[0].candidates[index].mu + 1e-6
     # The true force, judged against the rotated normal, on a non-empty sample set: it
     # would lean past the cone if the simulated patch were not the rotated one. Whether the
     # hand holds on a tilted patch is not asserted: measured, it slides about 9 cm along it
@@ -298,9 +298,9 @@ def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
     push = PushConfig(force_n=100.0, start_s=2.1, duration_s=0.1, direction=[0.0, 1.0])
     left = closed_loop.push_recovery_scenario(wall_y_m=0.7, push=push, mu=0.8,
                                               foot_clearance_m=0.3)
-    np.testing.assert_allclose(left.wall.rotation_WA()[:, 0], [0.0, -1.0, 0.0], atol=1e-12)
-    assert left.whole_body.hand == "left" and left.wall.friction_mu == 0.8
-    assert all(c.mu == 0.8 for c in left.wall.candidates)
+    np.testing.assert_allclose(left.surfaces[0].rotation_WA()[:, 0], [0.0, -1.0, 0.0], atol=1e-12)
+    assert left.whole_body.hand == "left" and left.surfaces[0].friction_mu == 0.8
+    assert all(c.mu == 0.8 for c in left.surfaces[0].candidates)
     # Default duration: push end (2.2 s) + 3 s.
     assert left.simulation.duration_s == pytest.approx(5.2, abs=1e-12)
     (plane,) = wall_no_step_half_planes(left)
@@ -309,8 +309,9 @@ def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
     assert plane.offset_m == pytest.approx(-0.4, abs=1e-12)
     right = closed_loop.push_recovery_scenario(wall_y_m=-0.65, push=push, hand_enabled=False)
     assert right.whole_body.hand == "right" and not right.hand_enabled
-    for candidate in right.wall.candidates:  # every candidate on the wall face y = -0.65
-        assert right.wall.candidate_position_W(candidate)[1] == pytest.approx(-0.65, abs=1e-12)
+    for candidate in right.surfaces[0].candidates:  # every candidate on the wall face y = -0.65
+        assert right.surfaces[0].candidate_position_W(candidate)[1] == pytest.approx(
+            -0.65, abs=1e-12)
     with pytest.raises(ConfigError, match="wall_y_m"):
         closed_loop.push_recovery_scenario(wall_y_m=0.0, push=push)
     with pytest.raises(ConfigError, match="not both"):

@@ -176,9 +176,9 @@ def test_humanoid_scenario_places_the_wall_and_push_of_the_case():
                              push_direction_xy=(1.0, 1.0), hand_enabled=False, seed=7)
     scenario = pr.humanoid_scenario(case, 120.0)
     shipped = load_scenario(scenario_name="default")
-    normal = shipped.wall.rotation_WA()[:2, 0]  # outward, toward the robot
+    normal = shipped.surfaces[0].rotation_WA()[:2, 0]  # outward, toward the robot
     # The surface lies 0.70 m from the origin on the wall's side: n . p_A = -0.70.
-    assert float(normal @ scenario.wall.origin_W()[:2]) == pytest.approx(-0.70, abs=1e-12)
+    assert float(normal @ scenario.surfaces[0].origin_W()[:2]) == pytest.approx(-0.70, abs=1e-12)
     # Footstep half-plane n . p >= -0.70 + 0.35: the feet stay 0.35 m from the surface.
     (plane,) = wall_no_step_half_planes(scenario)
     assert plane.offset_m == pytest.approx(-0.35, abs=1e-12)

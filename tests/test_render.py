@@ -92,10 +92,10 @@ def test_rendered_pixels_show_the_robot_the_wall_and_the_chosen_candidate(scenar
         assert difference > 30.0, (name, point, difference)
     # The wall: a point on its face near the top is wall-colored, where the same view
     # without the wall shows the sky (the clear color).
-    wall = scenario.wall
+    wall = scenario.surfaces[0]
     face_point = wall.origin_W() + wall.rotation_WA() @ np.array([0.0, 0.5, 1.9])
     uv = renderer.project([face_point])[0]
-    no_wall = load_scenario(None, "default", "{wall: {enabled: false}}")
+    no_wall = load_scenario(None, "default", "{surfaces: []}")
     sky = render.DemoRenderer(no_wall, width=SMALL[0], height=SMALL[1]).render(nominal_q)
     np.testing.assert_allclose(_pixel(sky, uv), 255 * np.array(render._BACKGROUND), atol=3)
     assert np.abs(_pixel(background, uv) - _pixel(sky, uv)).max() > 30.0

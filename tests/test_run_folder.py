@@ -275,8 +275,8 @@ def test_a_true_hand_force_far_above_the_candidate_limit_is_flagged():
     from drake_handmpc.scenario import load_scenario
 
     scenario = load_scenario(None, "default")
-    candidate = scenario.wall.candidates[0]
-    normal = scenario.wall.candidate_normal_W(candidate)
+    candidate = scenario.surfaces[0].candidates[0]
+    normal = scenario.surfaces[0].candidate_normal_W(candidate)
     limit = candidate.max_normal_force_n
     multiples = np.array([0.0, 0.5, 2.0, 1.6, 9.0])
     log = SimpleNamespace(

@@ -63,13 +63,23 @@ def test_layers_file_child_and_inline_override(tmp_path):
         ("{mpc: {horizon_steps: 0}}", "mpc.horizon_steps"),
         ("{robot: {mass_kg: .nan}}", "robot.mass_kg"),
         ("{whole_body: {com: {kp: -1.0}}}", "whole_body.com.kp"),
-        ("{wall: {size_m: [0.1, -1.0, 2.0]}}", "wall.size_m"),
-        ("{wall: {yaw_rad: .nan}}", "wall.yaw_rad"),
-        ("{wall: {candidates: [{name: a, mu: -1.0}]}}", "wall.candidates[0].mu"),
-        ("{wall: {candidates: [{name: a, normal: [0, 0, 0]}]}}", "wall.candidates[0].normal"),
-        ("{wall: {candidates: [{name: a, position_m: [0, 0, 5.0]}]}}",
-         "wall.candidates[0].position_m"),
-        ("{wall: {candidates: [{name: a}, {name: a}]}}", "wall.candidates[1].name"),
+        ("{surfaces: [{kind: wall, size_m: [0.1, -1.0, 2.0]}]}", "surfaces[0].size_m"),
+        ("{surfaces: [{kind: wall, yaw_rad: .nan}]}", "surfaces[0].yaw_rad"),
+        ("{surfaces: [{kind: wall, candidates: [{name: a, mu: -1.0}]}]}",
+         "surfaces[0].candidates[0].mu"),
+        ("{surfaces: [{kind: wall, candidates: [{name: a, normal: [0, 0, 0]}]}]}",
+         "surfaces[0].candidates[0].normal"),
+        ("{surfaces: [{kind: wall, candidates: [{name: a, position_m: [0, 0, 5.0]}]}]}",
+         "surfaces[0].candidates[0].position_m"),
+        ("{surfaces: [{kind: wall, candidates: [{name: a}, {name: a}]}]}",
+         "surfaces[0].candidates[1].name"),
+        # Older files and kinds nobody registered: one line saying what to write.
+        ("{wall: {friction_mu: 0.5}}", "surfaces: [{kind: wall"),
+        ("{surfaces: [{kind: trampoline}]}", "'trampoline' is not a surface kind; known: ['box'"),
+        ("{surfaces: [{position_m: [0, 1]}]}", "no 'kind'"),
+        ("{surfaces: [{kind: wall, name: a}, {kind: box, name: a}]}", "surfaces[1].name"),
+        ("{surfaces: [{kind: wall, candidates: [{name: a}]}, "
+         "{kind: box, candidates: [{name: a, position_m: [0, 0, 0.5]}]}]}", "unique across"),
         ("{reach: {force_n: .nan}}", "reach.force_n"),
         ("{reach: {candidate: nowhere}}", "nowhere"),
         ("{initial_position_m: [0.0]}", "initial_position_m"),
@@ -85,7 +95,7 @@ def test_unknown_fields_and_names_are_config_errors():
     with pytest.raises(ConfigError, match="unknown"):
         load_scenario(scenario_name="stand", scenario_text="{simulation: {time_stpe_s: 1}}")
     for text in ("{simulation: {duration_s: abc}}", "{simulation: {random_seed: 1.5}}",
-                 "{wall: {candidates: {name: a}}}", "[1, 2]"):
+                 "{surfaces: [{kind: wall, candidates: {name: a}}]}", "[1, 2]"):
         with pytest.raises(ConfigError, match="scenario_text"):
             load_scenario(scenario_name="stand", scenario_text=text)
     with pytest.raises(ConfigError, match="not shipped"):
@@ -103,7 +113,7 @@ def test_wall_surface_and_candidates_where_the_config_says():
         "wall_collision")}
     assert len(wall_ids) == 1
     (wall_id,) = wall_ids
-    for candidate in scenario.wall.contact_candidates():
+    for candidate in scenario.surfaces[0].contact_candidates():
         # On the surface (distance 0), and 0.1 m out along its normal is 0.1 m away
         # (the box is 3 m wide and 2 m tall, so the face is the nearest feature).
         for offset in (0.0, 0.1):
@@ -111,7 +121,7 @@ def test_wall_surface_and_candidates_where_the_config_says():
             distances = {d.id_G: d.distance for d in query.ComputeSignedDistanceToPoint(point)}
             assert distances[wall_id] == pytest.approx(offset, abs=1e-9)
     # The reach scenario's wall stands at y = -0.65 facing +y.
-    np.testing.assert_allclose(scenario.wall.contact_candidates()[0].normal, [0, 1, 0],
+    np.testing.assert_allclose(scenario.surfaces[0].contact_candidates()[0].normal, [0, 1, 0],
                                atol=1e-12)
     # Footstep half-plane: n . p >= n . p_wall + 0.35, i.e. y >= -0.65 + 0.35.
     (plane,) = wall_no_step_half_planes(scenario)
@@ -201,7 +211,7 @@ def test_reach_commander_modes():
     scenario = load_scenario(scenario_name="reach")
     _, handles = build_diagram(scenario)
     plant = handles.plant
-    n = scenario.wall.candidate_normal_W(scenario.reach_candidate())
+    n = scenario.reach_candidate().normal
     plant_context = plant.CreateDefaultContext()
     plant.SetPositions(plant_context, handles.q0)
     p_palm0 = plant.GetFrameByName("right_palm").CalcPoseInWorld(plant_context).translation()
@@ -258,11 +268,10 @@ def test_reach_commander_ignores_force_far_from_the_wall():
     scenario = load_scenario(scenario_name="reach")
     _, handles = build_diagram(scenario)
     candidate = scenario.reach_candidate()
-    commander = _commander(handles, scenario.wall.candidate_position_W(candidate),
-                           scenario.wall.candidate_normal_W(candidate))
+    commander = _commander(handles, candidate.position, candidate.normal)
     simulator, context = _fixed_inputs(commander, handles)
     commander.get_hand_force_measured_input_port().FixValue(
-        context, 5.0 * scenario.wall.candidate_normal_W(candidate))
+        context, 5.0 * candidate.normal)
     simulator.AdvanceTo(1.0)
     assert commander.get_hand_mode_output_port().Eval(context)[0] == 1
 
@@ -429,9 +438,9 @@ def test_hand_force_metrics_by_hand():
 def test_contact_materials_give_the_configured_friction(contact_model):
     from pydrake.geometry import Role
 
-    text = ("{wall: {friction_mu: 0.3}, simulation: {ground_friction_mu: 0.8, "
-            f"contact_model: {contact_model}}}}}")
+    text = f"{{simulation: {{ground_friction_mu: 0.8, contact_model: {contact_model}}}}}"
     scenario = load_scenario(scenario_name="reach", scenario_text=text)
+    scenario.surfaces[0].friction_mu = 0.3  # the wall (a --set list would replace them all)
     _, handles = build_diagram(scenario)
     inspector = handles.scene_graph.model_inspector()
     mu = {}

@@ -130,9 +130,11 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
     push = np.asarray(scenario.push.force_vector(), dtype=float)
     in_push = (t >= scenario.push.start_s) & (t < scenario.push.start_s
                                              + scenario.push.duration_s)
-    wall_normal = scenario.wall.rotation_WA()[:, 0]
-    # The lateral axis: the one the wall normal points along (y for the default wall).
-    axis_index = int(np.argmax(np.abs(wall_normal[:2])))
+    faces = scenario.environment().faces_W()
+    face_normal = faces[0][1] if faces else np.array([0.0, 1.0, 0.0])
+    # The lateral axis: the one the first surface's normal points along (y for the
+    # default wall).
+    axis_index = int(np.argmax(np.abs(face_normal[:2])))
     axis_name = "xy"[axis_index]
     verdict = (f"FELL at {summary['fall_time_s']:.2f} s" if summary["fell"]
                else "recovered")
@@ -146,8 +148,7 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
         f"hand {'on' if scenario.hand_enabled else 'off'}, "
         f"{verdict}")
     chosen = np.asarray(log.chosen_contact, dtype=float)
-    normals = np.array([scenario.wall.candidate_normal_W(c)
-                        for c in scenario.wall.candidates]).reshape(-1, 3)
+    normals = np.array([c.normal for c in scenario.contact_candidates()]).reshape(-1, 3)
     normal = np.zeros((len(t), 3))
     if chosen.size and normals.size:
         index = np.clip(np.round(chosen).astype(int), 0, len(normals) - 1)
@@ -177,9 +178,9 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
                  label="ZMP, LIPM (eq. 4)")
     axes[2].plot(t, traces["zmp_hand"][:, axis_index], color="tab:red", lw=0.8,
                  label="ZMP with hand (eq. 3)")
-    wall_level = float(scenario.wall.origin_W()[axis_index]) if scenario.wall.enabled else None
-    if wall_level is not None:
-        axes[2].axhline(wall_level, color="0.3", ls="--", lw=1, label="wall surface")
+    if faces:
+        axes[2].axhline(float(faces[0][0][axis_index]), color="0.3", ls="--", lw=1,
+                        label=f"{scenario.surfaces[0].kind} surface")
     axes[2].set_ylabel(f"{axis_name} [m]")
     axes[2].legend(loc="lower left", fontsize=7, ncol=2)
     axes[3].plot(t, log.hand_mode, drawstyle="steps-post")

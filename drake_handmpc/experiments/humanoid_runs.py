@@ -77,10 +77,9 @@ def make_scenario(name: str, *, scenario_file=None, scenario_name=None, override
         scenario = load_scenario(scenario_file, scenario_name, overrides)
     task = {"stand": "stand", "walk": "walk", "reach": "reach"}[name]
     patch: dict = {"task": task}
-    if task == "reach" and candidate is not None and candidate not in {
-            c.name for c in scenario.wall.candidates}:
-        raise ConfigError(f"--candidate {candidate!r} is not on the wall; known: "
-                          f"{[c.name for c in scenario.wall.candidates]}")
+    names = [c.name for c in scenario.contact_candidates()]
+    if task == "reach" and candidate is not None and candidate not in names:
+        raise ConfigError(f"--candidate {candidate!r} is on no surface; known: {names}")
     if duration_s is not None:
         patch["simulation"] = {"duration_s": float(duration_s)}
     if velocity is not None:

@@ -27,17 +27,17 @@ default:
     start_s: 2.0
     duration_s: 0.1
     direction: [0.0, -1.0]
-  wall:
-    enabled: true
-    position_m: [0.0, -0.65]
-    yaw_rad: 1.5707963267948966
-    size_m: [0.1, 3.0, 2.0]
-    friction_mu: 1.0
-    candidates:
-      - {name: back, position_m: [0.0, 0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
-      - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
-      - {name: front, position_m: [0.0, -0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
-      - {name: mid_low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
+  surfaces:
+    - kind: wall
+      position_m: [0.0, -0.65]
+      yaw_rad: 1.5707963267948966
+      size_m: [0.1, 3.0, 2.0]
+      friction_mu: 1.0
+      candidates:
+        - {name: back, position_m: [0.0, 0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
+        - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
+        - {name: front, position_m: [0.0, -0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
+        - {name: mid_low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
   reach:
     # Palm target 1 cm into the surface (a target at the surface stops just short of it
     # and contact came only when the body fell in); contact held through bounces < 30 ms.

@@ -11,16 +11,16 @@ reach:
     com: {weight: 2000.0}
     posture: {weight: 0.02}
     hand: right
-  wall:
-    enabled: true
-    position_m: [0.0, -0.65]
-    yaw_rad: 1.5707963267948966
-    size_m: [0.1, 3.0, 2.0]
-    friction_mu: 1.0
-    candidates:
-      - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
-      - {name: front, position_m: [0.0, -0.2, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
-      - {name: low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
+  surfaces:
+    - kind: wall
+      position_m: [0.0, -0.65]
+      yaw_rad: 1.5707963267948966
+      size_m: [0.1, 3.0, 2.0]
+      friction_mu: 1.0
+      candidates:
+        - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
+        - {name: front, position_m: [0.0, -0.2, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
+        - {name: low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
   reach:
     candidate: mid
     start_s: 0.5

@@ -9,7 +9,6 @@ stand:
     # to ~3 mm and the hand force to < 1 %.
     com: {weight: 2000.0}
     posture: {weight: 0.02}
-  wall:
-    enabled: false
+  surfaces: []  # open ground
   simulation:
     duration_s: 10.0

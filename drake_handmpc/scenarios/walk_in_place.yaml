@@ -10,7 +10,6 @@ walk_in_place:
     # to ~3 mm and the hand force to < 1 %.
     com: {weight: 2000.0}
     posture: {weight: 0.02}
-  wall:
-    enabled: false
+  surfaces: []  # open ground
   simulation:
     duration_s: 10.0

@@ -457,6 +457,7 @@ def humanoid_scenario(case: PushRecoveryCase, force_n: float):
         ConfigError: the scenario's gait maps ``wall_y_m`` to another recovery-step
             label than the case's, or the run would be shorter than the fall window.
     """
+    from drake_handmpc.environment import only_surface
     from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
     from drake_handmpc.scenario import load_scenario
 
@@ -469,7 +470,7 @@ def humanoid_scenario(case: PushRecoveryCase, force_n: float):
     if case.settle_s < MIN_JUDGED_AFTER_PUSH_S:
         raise ConfigError(f"case.settle_s={case.settle_s!r} must be >= "
                           f"{MIN_JUDGED_AFTER_PUSH_S} s for the humanoid's fall verdict")
-    wall = scenario.wall
+    wall = only_surface(scenario.surfaces, "wall")  # the case moves the scenario's wall
     normal = np.round(wall.rotation_WA()[:2, 0], 12) + 0.0  # no 1e-17 noise in the case's log
     origin = np.asarray(wall.position_m, dtype=float)
     origin = origin - (float(normal @ origin) + case.wall_y_m) * normal
