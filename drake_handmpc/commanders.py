@@ -81,8 +81,8 @@ class ReachTask(StandTask):
     @classmethod
     def from_scenario(cls, scenario) -> ReachTask:
         candidate = scenario.reach_candidate()
-        return cls(reach=scenario.reach, p_WC=scenario.wall.candidate_position_W(candidate),
-                   normal_W=scenario.wall.candidate_normal_W(candidate),
+        return cls(reach=scenario.reach, p_WC=np.asarray(candidate.position, dtype=float),
+                   normal_W=np.asarray(candidate.normal, dtype=float),
                    hand=scenario.whole_body.hand,
                    period_s=scenario.whole_body.control_period_s)
 
@@ -187,7 +187,7 @@ class DemoTask(WalkTask):
         if not connect_hand:
             return None
         scenario = self.scenario
-        candidates = scenario.wall.contact_candidates() if scenario.wall.enabled else []
+        candidates = scenario.contact_candidates()
         return HandStack(candidates=candidates, planner=scenario.contact_planner,
                          system=scenario.hand_planner, enabled=scenario.hand_enabled)
 

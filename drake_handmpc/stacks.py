@@ -178,7 +178,6 @@ def connect_hand_command(builder, stack: WalkingStack, station, controller) -> d
 def humanoid_walking_mpc(scenario, plant, q0, instance):
     """The Stage-1 MPC system of a scenario, started from the robot's actual feet and CoM
     (not added to any builder)."""
-    from drake_handmpc.scenario import wall_no_step_half_planes
     from drake_handmpc.walking.plan import Footholds
     from drake_handmpc.walking.system import WalkingMpcSystem
 
@@ -191,7 +190,7 @@ def humanoid_walking_mpc(scenario, plant, q0, instance):
     }
     return WalkingMpcSystem.from_config(
         robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
-        no_step_half_planes=wall_no_step_half_planes(scenario),
+        no_step_half_planes=scenario.environment().no_step_half_planes(),
         initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
         reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
         initial_com_xy=nominal_com(plant, q0)[:2],

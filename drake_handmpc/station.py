@@ -89,7 +89,7 @@ class ReducedStation:
 
 
 def add_scenario_plant(builder, scenario):
-    """Adds the scenario's finalized plant (ground, wall, humanoid, contact materials,
+    """Adds the scenario's finalized plant (ground, surfaces, humanoid, contact materials,
     nominal default positions) with its SceneGraph to ``builder``.
 
     Returns ``(plant, scene_graph, humanoid_instance, q0)``.
@@ -97,15 +97,14 @@ def add_scenario_plant(builder, scenario):
     from pydrake.multibody.plant import AddMultibodyPlant
 
     from drake_handmpc import humanoid
-    from drake_handmpc.scenario import _add_ground, _add_wall, _assign_robot_materials
+    from drake_handmpc.scenario import _add_ground, _assign_robot_materials
 
     scenario = scenario.validate()
     sim = scenario.simulation
     plant, scene_graph = AddMultibodyPlant(sim.plant_config, builder)
     plant.set_name("plant")
     _add_ground(plant, sim.ground_friction_mu)
-    if scenario.wall.enabled:
-        _add_wall(plant, scenario.wall)
+    scenario.environment().add_to_plant(plant)
     instance = humanoid.add_humanoid(plant, scene_graph)
     _assign_robot_materials(plant, scene_graph, instance, scenario)
     plant.Finalize()
@@ -120,7 +119,7 @@ def add_scenario_plant(builder, scenario):
 def make_humanoid_station(scenario, *, hand_interface: bool = False) -> HumanoidStation:
     """The humanoid station of ``scenario`` as a built Diagram named ``station``.
 
-    Contents: the plant (ground, wall, humanoid), the wrist force sensor, the CoM
+    Contents: the plant (ground, surfaces, humanoid), the wrist force sensor, the CoM
     estimator, the push on the torso, the fall monitor, and with ``hand_interface`` the
     adapter between the plant and a hand planner. Ports: the module docstring.
     """

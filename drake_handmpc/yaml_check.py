@@ -102,6 +102,12 @@ def check_node(node, kind, path: str, where: str) -> None:
                 name = f"{path}.{key}" if path else key
                 target = f"{path}.{moved[key]}" if path else moved[key]
                 raise ConfigError(f"{_at(where, key_node)}: {name} moved to {target}")
+            if key in getattr(kind, "YAML_REPLACED_KEYS", {}):
+                raise ConfigError(f"{_at(where, key_node)}: {kind.YAML_REPLACED_KEYS[key]}")
+            if key in getattr(kind, "YAML_CUSTOM_KEYS", {}):
+                kind.YAML_CUSTOM_KEYS[key](value_node, f"{path}.{key}" if path else key, where,
+                                           check_node)
+                continue
             if key not in fields:
                 name = f"{path}.{key}" if path else key
                 raise ConfigError(f"{_at(where, key_node)}: unknown field {name} (not in "

@@ -16,16 +16,16 @@ one_of_everything:
     start_s: 2.0
     duration_s: 0.1
     direction: [0.0, -1.0]
-  wall:
-    enabled: true
-    position_m: [0.0, -0.65]
-    yaw_rad: 1.5707963267948966
-    size_m: [0.1, 3.0, 2.0]
-    friction_mu: 1.0
-    candidates:
-      - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
-      # cos 30 deg, sin 30 deg: the patch faces 30 degrees toward the robot's front.
-      - {name: rotated, position_m: [0.0, -0.25, 1.1], normal: [0.866, -0.5, 0.0], mu: 0.8, surface_mu: 0.8, max_normal_force_n: 400.0}
+  surfaces:
+    - kind: wall
+      position_m: [0.0, -0.65]
+      yaw_rad: 1.5707963267948966
+      size_m: [0.1, 3.0, 2.0]
+      friction_mu: 1.0
+      candidates:
+        - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
+        # cos 30 deg, sin 30 deg: the patch faces 30 degrees toward the robot's front.
+        - {name: rotated, position_m: [0.0, -0.25, 1.1], normal: [0.866, -0.5, 0.0], mu: 0.8, surface_mu: 0.8, max_normal_force_n: 400.0}
   reach:
     press_depth_m: 0.01
     contact_hold_s: 0.03
