@@ -888,8 +888,7 @@ def add_scenario_plant(builder, scenario: "Scenario"):
 def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
     """Adds the scenario's systems to ``builder`` (not built); returns DiagramHandles.
 
-    With ``connect_hand=False`` the controller's ``hand_mode``, ``hand_target``,
-    ``hand_force_desired`` and ``hand_contact_normal`` inputs and the MPC's
+    With ``connect_hand=False`` the controller's ``hand_command`` input and the MPC's
     ``reach_delay_steps`` input stay unconnected for the caller (the reach task's
     commander is not added either). Loggers are added for every signal the summaries
     use; the exported ports are those listed in :func:`build_diagram`.
@@ -1002,8 +1001,16 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
         builder.Connect(plant.get_state_output_port(), reach.get_robot_state_input_port())
         builder.Connect(sensor.get_hand_force_measured_output_port(),
                         reach.get_hand_force_measured_input_port())
-        for name in ("hand_mode", "hand_target", "hand_force_desired", "hand_contact_normal"):
-            builder.Connect(reach.GetOutputPort(name), controller.GetInputPort(name))
+        from drake_handmpc.contacts import ContactCandidate
+        from drake_handmpc.hand_contact_phase import HandCommandFromVectors
+
+        packer = builder.AddNamedSystem("reach_command", HandCommandFromVectors(
+            ContactCandidate.from_normal(reach.goal_W, reach.normal_W, candidate.mu,
+                                         candidate.max_normal_force_n, candidate.name)))
+        for name in ("hand_mode", "hand_target", "hand_force_desired"):
+            builder.Connect(reach.GetOutputPort(name), packer.GetInputPort(name))
+        builder.Connect(packer.GetOutputPort("hand_command"),
+                        controller.GetInputPort("hand_command"))
 
     hand_planner = None
     hand_adapter = None
@@ -1108,19 +1115,19 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
     builder.Connect(planner.GetOutputPort("hand_command"), adapter.GetInputPort("hand_command"))
     builder.Connect(planner.GetOutputPort("reach_delay_steps"),
                     walking_mpc.GetInputPort("reach_delay_steps"))
-    # The controller takes plain vectors: the mode and force come from the command; the
-    # palm target and the contact normal from the adapter (the command's surface point
-    # moved out by the hand radius, and its candidate's normal).
+    # The controller takes the contact phase's palm command (the planner's surface
+    # command made into a palm target); HandCommandVectors unpacks the planner's command
+    # for the loggers.
+    from drake_handmpc.hand_contact_phase import HandContactPhase
+
+    phase = builder.AddNamedSystem("hand_contact_phase", HandContactPhase(
+        humanoid.HAND_RADIUS_M, press_depth_m=scenario.reach.press_depth_m))
+    builder.Connect(planner.GetOutputPort("hand_command"),
+                    phase.get_hand_command_input_port())
+    builder.Connect(phase.get_palm_command_output_port(), controller.GetInputPort("hand_command"))
     command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
     builder.Connect(planner.GetOutputPort("hand_command"),
                     command_vectors.get_hand_command_input_port())
-    builder.Connect(command_vectors.GetOutputPort("hand_mode"),
-                    controller.GetInputPort("hand_mode"))
-    builder.Connect(command_vectors.GetOutputPort("hand_force_desired"),
-                    controller.GetInputPort("hand_force_desired"))
-    builder.Connect(adapter.GetOutputPort("hand_target"), controller.GetInputPort("hand_target"))
-    builder.Connect(adapter.GetOutputPort("hand_contact_normal"),
-                    controller.GetInputPort("hand_contact_normal"))
     return planner, adapter, command_vectors
 
 

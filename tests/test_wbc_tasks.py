@@ -12,9 +12,10 @@ from wbc_joint_task import JointTargetTaskConfig  # tests/wbc_joint_task.py
 
 from drake_handmpc import humanoid
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.hand_command import HandCommand
 from drake_handmpc.whole_body import tasks as task_lib
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
-from drake_handmpc.whole_body.controller import HandMode, WholeBodyController
+from drake_handmpc.whole_body.controller import WholeBodyController
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
 from drake_handmpc.whole_body.support import RIGHT, SupportPhase
 
@@ -142,7 +143,7 @@ def _desired_accelerations(plant, q0, config):
     controller.GetInputPort("robot_state").FixValue(
         context, np.r_[q0, np.zeros(plant.num_velocities())])
     controller.GetInputPort("com_desired").FixValue(context, np.r_[com, np.zeros(6)])
-    controller.GetInputPort("hand_mode").FixValue(context, [float(HandMode.IDLE)])
+    controller.GetInputPort("hand_command").FixValue(context, HandCommand.idle())
     context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))
     status = controller.GetOutputPort("controller_status").Eval(context)
     assert status.failure_count == 0

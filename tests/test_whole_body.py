@@ -19,6 +19,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_handmpc import humanoid
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.hand_command import HandCommand
 from drake_handmpc.walking_mpc import Footstep, FootstepPlan
 from drake_handmpc.whole_body import support
 from drake_handmpc.whole_body import tasks as task_lib
@@ -240,9 +241,9 @@ def _tick_once(controller, plant, q, v, com_desired, hand_mode=HandMode.IDLE,
     context = controller.CreateDefaultContext()
     controller.GetInputPort("robot_state").FixValue(context, np.r_[q, v])
     controller.GetInputPort("com_desired").FixValue(context, com_desired)
-    controller.GetInputPort("hand_mode").FixValue(context, [float(hand_mode)])
-    controller.GetInputPort("hand_target").FixValue(context, [0.3, -0.2, 1.0])
-    controller.GetInputPort("hand_force_desired").FixValue(context, f_desired)
+    controller.GetInputPort("hand_command").FixValue(context, HandCommand(
+        mode=HandMode(hand_mode), target_W=np.array([0.3, -0.2, 1.0]),
+        force_desired_W=np.array(f_desired, dtype=float)))
     controller.GetInputPort("hand_force_measured").FixValue(context, f_measured)
     update = controller.EvalUniquePeriodicDiscreteUpdate(context)
     context.SetDiscreteState(update)

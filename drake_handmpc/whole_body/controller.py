@@ -20,7 +20,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.hand_command import HandMode
+from drake_handmpc.hand_command import HandCommand, HandMode
 from drake_handmpc.validation import contiguous_index, require_finite_array
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
@@ -129,11 +129,8 @@ class WholeBodyController(LeafSystem):
         - robot_state
         - com_desired
         - footstep_plan
-        - hand_mode
-        - hand_target
-        - hand_force_desired
+        - hand_command
         - hand_force_measured
-        - hand_contact_normal
         output_ports:
         - actuation
         - controller_status
@@ -144,15 +141,14 @@ class WholeBodyController(LeafSystem):
         com_desired: (9) CoM position (m), velocity (m/s), acceleration (m/s^2), world.
         footstep_plan: abstract ``walking_mpc.FootstepPlan``; unconnected or None means
             double support at the current feet.
-        hand_mode: (1) 0 idle, 1 reaching, 2 in contact, 3 releasing (``HandMode``);
-            unconnected means idle.
-        hand_target: (3) palm target, m, world (reaching, releasing and in contact).
-        hand_force_desired: (3) desired force ON the robot at the palm, N, world.
+        hand_command: abstract :class:`~drake_handmpc.hand_command.HandCommand` for the
+            palm: its mode, its ``target_W`` the palm target (m, world; reaching,
+            releasing and in contact), its ``force_desired_W`` the desired force ON the
+            robot at the palm (N, world) and its candidate's normal (toward the robot)
+            the "in_qp" friction pyramid's axis (no candidate: the direction of the
+            desired force). Unconnected means idle.
         hand_force_measured: (3) measured force ON the robot at the palm, N, world
             (the paper's f_c hat; used by the "feedback" mode).
-        hand_contact_normal: (3) optional unit normal of the contacted surface, pointing
-            toward the robot (the "in_qp" friction pyramid's axis); unconnected: the
-            direction of ``hand_force_desired``.
 
     Outputs:
         actuation: (na) actuator efforts in actuator order (``MakeActuationMatrix``), N m.
@@ -218,11 +214,9 @@ class WholeBodyController(LeafSystem):
         self._footstep_plan = self.DeclareAbstractInputPort(
             "footstep_plan", AbstractValue.Make(None)
         )
-        self._hand_mode = self.DeclareVectorInputPort("hand_mode", 1)
-        self._hand_target = self.DeclareVectorInputPort("hand_target", 3)
-        self._hand_force_desired = self.DeclareVectorInputPort("hand_force_desired", 3)
+        self._hand_command = self.DeclareAbstractInputPort(
+            "hand_command", AbstractValue.Make(HandCommand.idle()))
         self._hand_force_measured = self.DeclareVectorInputPort("hand_force_measured", 3)
-        self._hand_contact_normal = self.DeclareVectorInputPort("hand_contact_normal", 3)
 
         # State: the stored actuation, the accelerations (both read by output ports), and
         # one ``memory`` group [counters | swing liftoff memory | last good u; have_one]
@@ -424,31 +418,31 @@ class WholeBodyController(LeafSystem):
         return False
 
     def _hand_inputs(self, context, scratch):
-        """Hand mode and vectors; unconnected ports read as idle / zero.
+        """Hand mode, palm target, desired and measured force, surface normal; an
+        unconnected command reads as idle (zeros).
 
-        Only the ports the mode needs are evaluated (``HasValue`` and ``Eval`` pull the
-        upstream systems, e.g. the wrist sensor's contact query): idle reads the mode
-        only; the measured force and the surface normal are read in contact only.
+        Only what the mode needs is evaluated (``HasValue`` and ``Eval`` pull the upstream
+        systems, e.g. the wrist sensor's contact query): idle reads the command only; the
+        measured force and the surface normal are read in contact only.
         """
-        def read(port, default):
-            return np.array(port.Eval(context)) if self._has_value(port, context, scratch) \
-                else default
-
         zeros = np.zeros(3)
-        mode = HandMode.IDLE
-        if self._has_value(self._hand_mode, context, scratch):
-            mode_value = float(self._hand_mode.Eval(context)[0])
-            if math.isfinite(mode_value):
-                mode = _HAND_MODES.get(int(round(mode_value)), HandMode.IDLE)
+        if not self._has_value(self._hand_command, context, scratch):
+            return HandMode.IDLE, zeros, zeros, zeros, zeros
+        command = self._hand_command.Eval(context)
+        mode = _HAND_MODES.get(int(command.mode), HandMode.IDLE)
         if mode == HandMode.IDLE:
             return mode, zeros, zeros, zeros, zeros
-        hand_target = read(self._hand_target, zeros)
+        hand_target = np.array(command.target_W, dtype=float)
         if mode != HandMode.IN_CONTACT:
             return mode, hand_target, zeros, zeros, zeros
-        f_desired = read(self._hand_force_desired, zeros)
+        f_desired = np.array(command.force_desired_W, dtype=float)
         feedback = self._config.hand_force_mode == "feedback"
-        f_measured = read(self._hand_force_measured, zeros) if feedback else zeros
-        normal = zeros if feedback else read(self._hand_contact_normal, zeros)
+        f_measured = zeros
+        if feedback and self._has_value(self._hand_force_measured, context, scratch):
+            f_measured = np.array(self._hand_force_measured.Eval(context))
+        normal = zeros
+        if not feedback and command.candidate is not None:
+            normal = np.array(command.candidate.normal, dtype=float)
         return mode, hand_target, f_desired, f_measured, normal
 
     def _plan_or_none(self, context, scratch):
