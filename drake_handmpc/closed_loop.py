@@ -12,13 +12,21 @@ Python values (JSON-ready):
   where), and every metric below is computed up to ``fall_time_s``;
 - ``chosen_contact``: the name of the first candidate the planner chose (null if none);
 - ``contact_time_s``: first time the planner was IN_CONTACT (null if never);
+  ``contact_episodes``: how many times it became IN_CONTACT; ``contact_onsets``: how
+  many times the hand touched, from the true contact force at every control tick (one
+  touch per episode: no bounce);
+- ``max_planned_hand_force_n``: the largest norm of the planned hand force over the
+  IN_CONTACT samples, N;
+- ``slip_fraction``: the share of loaded IN_CONTACT samples whose hand slip speed exceeds
+  ``SLIP_SPEED_MPS`` (null without such samples);
 - ``max_hand_force_n``: the largest norm of the true hand contact force over the samples
   the planner was IN_CONTACT, N (null when it never was: with the hand disabled);
   ``hand_unplanned_force_max_n``: the same outside IN_CONTACT, N: the hand striking the
   wall unplanned (falling against it), which is reported, never folded into the former;
-- ``hand_force_rms_error_n``: RMS of |measured - desired| hand force over the IN_CONTACT
-  samples from ``FORCE_SETTLE_S`` after each contact onset, N (null without such samples:
-  nothing was tracked);
+- ``hand_force_rms_error_n``: RMS of the true minus the planned normal hand force over
+  the IN_CONTACT samples from ``FORCE_SETTLE_S`` after each contact onset, N (null
+  without such samples: nothing was tracked); ``hand_force_rms_error_measured_n``: RMS of
+  |measured - planned| force over the same samples, N (includes the sensor's noise);
 - ``hand_normal_force_max_over_limit``: the largest true normal hand force over the
   IN_CONTACT samples divided by the chosen candidate's ``max_normal_force_n`` (null
   without contact); ``hand_force_over_limit_samples`` counts the samples above
@@ -45,7 +53,7 @@ import numpy as np
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.hand_command import HandMode
 
-FORCE_SETTLE_S = 0.1
+FORCE_SETTLE_S = 0.05
 """Force tracking is judged this long after a contact onset (the ramp-in), in seconds."""
 HAND_FORCE_LIMIT_WARNING_RATIO = 1.5
 """A true normal hand force above this multiple of the chosen candidate's
@@ -136,10 +144,7 @@ def summarize(scenario, log) -> dict:
     planned = mode.round() == HandMode.IN_CONTACT if mode.size == true_norm.size else np.zeros(
         true_norm.size, dtype=bool)
     tracking = force_tracking_mask(times, mode) if times.size else np.zeros(0, dtype=bool)
-    rms = None
-    if np.any(tracking):
-        error = log.hand_force_measured[tracking] - log.hand_force_desired[tracking]
-        rms = float(np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
+    contact = contact_metrics(scenario, log, tracking)
     in_contact_s = float(np.sum(mode.round() == HandMode.IN_CONTACT)
                          * scenario.simulation.log_period_s)
     cone = friction_cone_metrics(scenario, log, tracking)
@@ -158,21 +163,74 @@ def summarize(scenario, log) -> dict:
         "chosen_contact": chosen_name,
         "contacts_used": names_used,
         "contact_time_s": float(times[onsets[0]]) if len(onsets) else None,
-        "contact_onsets": int(len(onsets)),
+        "contact_episodes": int(len(onsets)),
         "in_contact_s": in_contact_s,
         "max_hand_force_n": float(np.max(true_norm[planned])) if np.any(planned) else None,
+        "max_planned_hand_force_n": (
+            float(np.max(np.linalg.norm(log.hand_force_desired[planned], axis=1)))
+            if np.any(planned) else None),
         "hand_unplanned_force_max_n": (float(np.max(true_norm[~planned]))
                                        if np.any(~planned) else None),
-        "hand_force_rms_error_n": rms,
+        **contact,
         **cone,
         **limit,
         "sim_time_s": float(log.sim_time_s),
         "wall_time_s": float(log.wall_time_s),
         "real_time_factor": float(log.real_time_factor),
+        "hand_feedback_clipped_ticks": int(log.hand_feedback_clipped_ticks),
         "qp_failures": int(log.qp_failures),
         "gravity_fallbacks": int(log.gravity_fallbacks),
         "mpc_failures": int(log.mpc_failures),
     }
+
+
+SLIP_SPEED_MPS = 1e-3
+"""A hand in contact moving faster than this along the surface slips, m/s."""
+LOADED_N = 1.0
+"""A true hand force below this norm is no contact for the slip count, N."""
+
+
+def contact_metrics(scenario, log, tracking) -> dict:
+    """Touches, normal-force tracking and slip of the hand (module docstring).
+
+    ``contact_onsets``: the hand's touches, counted by the wrist sensor from the true
+    contact force at every control tick (``log.hand_touches``), to compare with the
+    planned IN_CONTACT episodes; ``hand_force_rms_error_n``: RMS of the true normal
+    force minus the planned normal force over the ``tracking`` samples, N (null without
+    any); ``hand_force_rms_error_measured_n``: the same for the measured force vector
+    minus the planned one, N; ``slip_fraction``: the share of IN_CONTACT samples with a
+    loaded contact (true force above LOADED_N) whose slip speed exceeds SLIP_SPEED_MPS
+    (null without such samples).
+    """
+    touches = np.asarray(log.hand_touches, dtype=float)
+    result = {"contact_onsets": int(round(touches[-1])) if touches.size else 0,
+              "hand_force_rms_error_n": None, "hand_force_rms_error_measured_n": None,
+              "slip_fraction": None}
+    mode = np.asarray(log.hand_mode, dtype=float)
+    chosen = np.asarray(log.chosen_contact, dtype=float)
+    candidates = scenario.wall.candidates
+    if not mode.size or chosen.size != mode.size or not candidates:
+        return result
+    index = np.round(chosen).astype(int)
+    valid = (index >= 0) & (index < len(candidates))
+    normals = np.array([scenario.wall.candidate_normal_W(c) for c in candidates])
+    normal = np.zeros((mode.size, 3))
+    normal[valid] = normals[index[valid]]
+    true = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float))
+    desired = np.asarray(log.hand_force_desired, dtype=float)
+    judged = np.asarray(tracking, dtype=bool) & valid
+    if np.any(judged):
+        error_n = np.sum((true[judged] - desired[judged]) * normal[judged], axis=1)
+        result["hand_force_rms_error_n"] = float(np.sqrt(np.mean(error_n ** 2)))
+        error = np.asarray(log.hand_force_measured, dtype=float)[judged] - desired[judged]
+        result["hand_force_rms_error_measured_n"] = float(
+            np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
+    slip = np.asarray(log.hand_slip_speed, dtype=float)
+    loaded = ((mode.round() == HandMode.IN_CONTACT) & valid
+              & (np.linalg.norm(true, axis=1) > LOADED_N))
+    if slip.size == mode.size and np.any(loaded):
+        result["slip_fraction"] = float(np.mean(slip[loaded] > SLIP_SPEED_MPS))
+    return result
 
 
 def force_limit_metrics(scenario, log) -> dict:

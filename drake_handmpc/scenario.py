@@ -927,8 +927,10 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
     ))
     builder.Connect(plant.get_contact_results_output_port(),
                     sensor.get_contact_results_input_port())
-    builder.Connect(sensor.get_hand_force_measured_output_port(),
-                    controller.GetInputPort("hand_force_measured"))
+    if not (scenario.task == "demo" and connect_hand):
+        # In the demo the hand contact phase's filtered force feeds the controller.
+        builder.Connect(sensor.get_hand_force_measured_output_port(),
+                        controller.GetInputPort("hand_force_measured"))
 
     com_estimator = builder.AddNamedSystem(
         "com_estimator", ComStateEstimator(plant, [instance]))
@@ -1015,8 +1017,9 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
     hand_planner = None
     hand_adapter = None
     command_vectors = None
+    contact_phase = None
     if scenario.task == "demo" and connect_hand:
-        hand_planner, hand_adapter, command_vectors = _add_hand_planner(
+        hand_planner, hand_adapter, command_vectors, contact_phase = _add_hand_planner(
             builder, scenario, plant, instance, controller, walking_mpc, com_estimator, sensor)
 
     builder.ExportOutput(plant.get_state_output_port(), "robot_state")
@@ -1042,6 +1045,8 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
             sensor.get_hand_force_true_output_port(), builder, log_period),
         "hand_slip_speed": LogVectorOutput(
             sensor.get_hand_slip_speed_output_port(), builder, log_period),
+        "hand_touches": LogVectorOutput(
+            sensor.get_hand_touches_output_port(), builder, log_period),
         "actuation": LogVectorOutput(controller.GetOutputPort("actuation"), builder, log_period),
         "fall_signals": LogVectorOutput(
             fall_monitor.get_fall_signals_output_port(), builder, log_period),
@@ -1066,6 +1071,8 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
         loggers["chosen_contact"] = LogVectorOutput(
             command_vectors.GetOutputPort("chosen_contact"), builder, log_period)
         builder.ExportOutput(hand_planner.GetOutputPort("planner_status"), "planner_status")
+        loggers["contact_phase"] = LogVectorOutput(
+            contact_phase.GetOutputPort("contact_phase"), builder, log_period)
     for name, logger in loggers.items():
         logger.set_name(f"log_{name}")
 
@@ -1095,6 +1102,9 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
         candidates, scenario.contact_planner, scenario.robot,
         mpc_period_s=scenario.mpc.period_s, horizon_steps=scenario.mpc.horizon_steps,
         enabled=scenario.hand_enabled,
+        friction_margin=scenario.whole_body.contact_phase.planner_friction_margin,
+        contact_com=scenario.whole_body.contact_phase.planner_contact_com,
+        contact_point=scenario.whole_body.contact_phase.planner_contact_point,
     ))
     adapter = builder.AddNamedSystem("hand_adapter", HandPlannerAdapter(
         plant, plant.GetFrameByName(f"{side}_palm", instance),
@@ -1110,7 +1120,7 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
     builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
                     planner.GetInputPort("walking_plan"))
     builder.Connect(com_estimator.get_com_state_output_port(), planner.GetInputPort("com_state"))
-    for name in ("hand_position", "shoulder_position", "hand_contact"):
+    for name in ("hand_position", "shoulder_position"):
         builder.Connect(adapter.GetOutputPort(name), planner.GetInputPort(name))
     builder.Connect(planner.GetOutputPort("hand_command"), adapter.GetInputPort("hand_command"))
     builder.Connect(planner.GetOutputPort("reach_delay_steps"),
@@ -1120,15 +1130,25 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
     # for the loggers.
     from drake_handmpc.hand_contact_phase import HandContactPhase
 
+    whole_body = scenario.whole_body
     phase = builder.AddNamedSystem("hand_contact_phase", HandContactPhase(
-        humanoid.HAND_RADIUS_M, press_depth_m=scenario.reach.press_depth_m))
+        plant, plant.GetFrameByName(f"{side}_palm", instance), humanoid.HAND_RADIUS_M,
+        whole_body.contact_phase, press_depth_m=scenario.reach.press_depth_m,
+        task_kp=whole_body.hand_position.kp, task_kd=whole_body.hand_position.kd,
+        period_s=whole_body.control_period_s))
     builder.Connect(planner.GetOutputPort("hand_command"),
                     phase.get_hand_command_input_port())
+    builder.Connect(plant.get_state_output_port(), phase.get_robot_state_input_port())
+    builder.Connect(sensor.get_hand_force_measured_output_port(),
+                    phase.get_hand_force_measured_input_port())
     builder.Connect(phase.get_palm_command_output_port(), controller.GetInputPort("hand_command"))
+    builder.Connect(phase.get_hand_force_filtered_output_port(),
+                    controller.GetInputPort("hand_force_measured"))
+    builder.Connect(phase.get_hand_contact_output_port(), planner.GetInputPort("hand_contact"))
     command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
     builder.Connect(planner.GetOutputPort("hand_command"),
                     command_vectors.get_hand_command_input_port())
-    return planner, adapter, command_vectors
+    return planner, adapter, command_vectors, phase
 
 
 def _nominal_com(plant, q0) -> np.ndarray:
@@ -1215,6 +1235,13 @@ class SimulationLog:
     chosen_contact: np.ndarray = field(default_factory=lambda: np.zeros(0))
     # (T,) largest slip speed of the hand's point contacts, m/s (contact results).
     hand_slip_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # (T,) the hand's touches so far, counted by the wrist sensor from the true force at
+    # every control tick; (T, 2) the hand contact phase [phase, commanded normal force N]
+    # (empty without a hand planner).
+    hand_touches: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    contact_phase: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    # Controller ticks whose "feedback" hand torque took the actuation past its limits.
+    hand_feedback_clipped_ticks: int = field(default_factory=int)
     # Names of the columns of q (nq,), v (nv,) and actuation (na,), as the plant gives them.
     position_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
     velocity_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
@@ -1403,6 +1430,11 @@ def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
         chosen_contact=(read("chosen_contact", 1)[:, 0] if "chosen_contact" in handles.loggers
                         else np.zeros(0)),
         hand_slip_speed=read("hand_slip_speed", 1)[:, 0],
+        hand_touches=read("hand_touches", 1)[:, 0],
+        contact_phase=(read("contact_phase", 2) if "contact_phase" in handles.loggers
+                       else np.zeros((0, 2))),
+        hand_feedback_clipped_ticks=handles.controller.feedback_clipped_ticks(
+            handles.controller.GetMyContextFromRoot(root)),
         position_names=np.array(plant.GetPositionNames(add_model_instance_prefix=False),
                                 dtype=str),
         velocity_names=np.array(plant.GetVelocityNames(add_model_instance_prefix=False),

@@ -92,6 +92,35 @@ def test_contact_onsets_and_tracking_mask_on_a_hand_made_mode_trace():
     np.testing.assert_array_equal(np.flatnonzero(mask), [4, 5, 9])
 
 
+def test_contact_metrics_on_a_hand_made_log():
+    """Touches, normal RMS error and slip fraction, recomputed here by hand."""
+    import types
+
+    scenario = load_scenario(None, "default").validate()
+    index = 3  # mid_low, normal +y in world
+    mode = np.array([1, 2, 2, 2, 2, 3], dtype=float)
+    planned = np.array([[0, 0, 0], [0, 50, 5], [0, 60, 5], [0, 60, 5], [0, 40, 0],
+                        [0, 0, 0]], dtype=float)
+    true = np.array([[0, 0, 0], [3, 48, 5], [1, 66, 5], [0, 57, 5], [0, 0.5, 0],
+                     [0, 0, 0]], dtype=float)
+    log = types.SimpleNamespace(
+        hand_touches=np.array([0, 1, 1, 1, 2, 2.0]), hand_mode=mode,
+        chosen_contact=np.full(6, float(index)), hand_force_true=true,
+        hand_force_desired=planned, hand_force_measured=true + [0.0, 1.0, 0.0],
+        hand_slip_speed=np.array([0, 0.002, 0, 0.0005, 0.05, 0]))
+    tracking = np.array([0, 0, 1, 1, 1, 0], dtype=bool)
+    metrics = closed_loop.contact_metrics(scenario, log, tracking)
+    assert metrics["contact_onsets"] == 2
+    # Normal (+y) errors over the tracked samples: 6, -3, -39.5.
+    assert metrics["hand_force_rms_error_n"] == pytest.approx(
+        np.sqrt((36 + 9 + 39.5 ** 2) / 3))
+    # Measured - planned vectors: (1, 7, 0), (0, -2, 0), (0, -38.5, 0).
+    assert metrics["hand_force_rms_error_measured_n"] == pytest.approx(
+        np.sqrt((1 + 49 + 4 + 38.5 ** 2) / 3))
+    # Loaded IN_CONTACT samples: 1, 2, 3 (sample 4's 0.5 N is no contact); one slips.
+    assert metrics["slip_fraction"] == pytest.approx(1.0 / 3.0)
+
+
 # ---------------------------------------------------------------------------------------
 # The headline: the hand saves the push; without it the robot falls.
 

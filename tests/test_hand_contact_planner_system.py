@@ -276,3 +276,25 @@ def test_the_hand_command_carries_the_chosen_candidate_and_unpacks_into_the_logg
     np.testing.assert_array_equal(read["hand_force_desired"], command.force_desired_W)
     # An unconnected consumer sees the idle command.
     assert HandCommand.idle().mode == HandMode.IDLE and HandCommand.idle().candidate is None
+
+
+def test_in_contact_candidate_moves_to_the_palm_foot_and_scales_mu():
+    from drake_handmpc.contacts import ContactCandidate
+    from drake_handmpc.systems.hand_contact_planner_system import _contact_candidate
+
+    candidate = ContactCandidate.from_normal([0.0, -0.65, 0.9], [0.0, 1.0, 0.0], 1.0, 400.0,
+                                             "wall")
+    palm = np.array([0.01, -0.61, 0.88])  # 4 cm off the plane y = -0.65
+    moved = _contact_candidate(candidate, palm, 0.8)
+    np.testing.assert_allclose(moved.position, [0.01, -0.65, 0.88], atol=1e-12)
+    np.testing.assert_array_equal(moved.rotation, candidate.rotation)
+    assert moved.mu == pytest.approx(0.8) and moved.max_normal_force == 400.0
+    # A palm far along the surface (a slide of more than 5 cm) keeps the nominal point;
+    # no palm and no margin: the candidate itself.
+    far = _contact_candidate(candidate, [0.2, -0.61, 0.9], 1.0)
+    assert far is candidate
+    assert _contact_candidate(candidate, np.full(3, np.nan), 1.0) is candidate
+    with pytest.raises(ConfigError, match="friction_margin"):
+        HandContactPlannerSystem([candidate], friction_margin=1.2)
+    with pytest.raises(ConfigError, match="contact_com"):
+        HandContactPlannerSystem([candidate], contact_com="guess")

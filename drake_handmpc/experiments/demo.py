@@ -136,8 +136,11 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
     axis_name = "xy"[axis_index]
     verdict = (f"FELL at {summary['fall_time_s']:.2f} s" if summary["fell"]
                else "recovered")
-    figure, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True,
-                                gridspec_kw={"height_ratios": [1, 1.4, 2, 0.8]})
+    figure = plt.figure(figsize=(8, 11.5))
+    grid = figure.add_gridspec(6, 1, height_ratios=[1, 1.4, 2, 0.8, 0.25, 1.4])
+    axes = [figure.add_subplot(grid[0])]
+    axes += [figure.add_subplot(grid[k], sharex=axes[0]) for k in (1, 2, 3)]
+    zoom = figure.add_subplot(grid[5])
     axes[0].plot(t, np.where(in_push, np.linalg.norm(push), 0.0), color="tab:purple")
     axes[0].set_ylabel("push [N]")
     axes[0].set_title(
@@ -152,10 +155,14 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
     if chosen.size and normals.size:
         index = np.clip(np.round(chosen).astype(int), 0, len(normals) - 1)
         normal = np.where((chosen >= 0)[:, None], normals[index], 0.0)
-    for label, data, style in (("commanded", log.hand_force_desired, "--"),
+    phase = np.asarray(log.contact_phase, dtype=float).reshape(-1, 2)
+    commanded = phase[:, 1] if len(phase) == len(t) else None
+    for label, data, style in (("planned", log.hand_force_desired, "--"),
                                ("measured (sensor)", log.hand_force_measured, "-"),
                                ("true (contact results)", log.hand_force_true, ":")):
         axes[1].plot(t, np.sum(np.nan_to_num(data) * normal, axis=1), style, label=label)
+    if commanded is not None:
+        axes[1].plot(t, commanded, color="tab:brown", lw=0.9, label="commanded (contact phase)")
     true = np.nan_to_num(log.hand_force_true)
     true_n = np.sum(true * normal, axis=1)
     tangential = np.linalg.norm(true - true_n[:, None] * normal, axis=1)
@@ -182,9 +189,32 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
         axes[2].axhline(wall_level, color="0.3", ls="--", lw=1, label="wall surface")
     axes[2].set_ylabel(f"{axis_name} [m]")
     axes[2].legend(loc="lower left", fontsize=7, ncol=2)
-    axes[3].plot(t, log.hand_mode, drawstyle="steps-post")
+    axes[3].plot(t, log.hand_mode, drawstyle="steps-post", label="planner mode")
+    touching = np.linalg.norm(true, axis=1) >= 1.0
+    axes[3].plot(t, np.where(touching, 2.0, 0.0), color="tab:red", lw=0.8,
+                 drawstyle="steps-post", label="hand touching (true force >= 1 N)")
     axes[3].set_yticks([0, 1, 2, 3], ["idle", "reach", "contact", "release"])
+    axes[3].set_title(f"touches {summary.get('contact_onsets')}, planned contact episodes "
+                      f"{summary.get('contact_episodes')}", fontsize=8)
+    axes[3].legend(loc="upper left", fontsize=7)
     axes[3].set_xlabel("time [s]")
+    # The touch, zoomed: the first planned contact's first 0.3 s.
+    in_contact = np.flatnonzero(np.round(np.asarray(log.hand_mode)) == 2)
+    if in_contact.size:
+        t0 = float(t[in_contact[0]])
+        window = (t >= t0 - 0.1) & (t <= t0 + 0.3)
+        zoom.plot(t[window], np.sum(np.nan_to_num(log.hand_force_desired) * normal,
+                                    axis=1)[window], "--", label="planned")
+        if commanded is not None:
+            zoom.plot(t[window], commanded[window], color="tab:brown", label="commanded")
+        zoom.plot(t[window], np.sum(np.nan_to_num(log.hand_force_measured) * normal,
+                                    axis=1)[window], lw=0.8, label="measured")
+        zoom.plot(t[window], true_n[window], ":", label="true")
+        zoom.set_title("the touch (first planned contact)", fontsize=8)
+        zoom.legend(loc="upper left", fontsize=7)
+    zoom.set_xlabel("time [s]")
+    zoom.set_ylabel("normal force [N]")
+    zoom.grid(True, alpha=0.3)
     for axis in axes:
         axis.grid(True, alpha=0.3)
         axis.axvspan(scenario.push.start_s, scenario.push.start_s + scenario.push.duration_s,
@@ -252,7 +282,8 @@ def run(args) -> int:
           f"{summary['real_time_factor']:.2f}), {total:.1f} s in all")
     humanoid_runs.print_summary(summary, (
         "fell", "fall_time_s", "fall_reason", "chosen_contact", "contact_time_s",
-        "max_hand_force_n", "hand_force_rms_error_n", "hand_normal_force_max_over_limit",
+        "contact_onsets", "contact_episodes", "max_hand_force_n", "max_planned_hand_force_n",
+        "hand_force_rms_error_n", "slip_fraction", "hand_normal_force_max_over_limit",
         "qp_failures", "mpc_failures"))
     # A fall is a result (exit 0, with or without the hand); a run the simulator aborted
     # did not complete (exit 1, its outputs written all the same).

@@ -126,6 +126,16 @@ class HandContactPlannerSystem(LeafSystem):
         release_time_s: how long RELEASING lasts before IDLE, s.
         enabled: False makes the planner inert (``--no-hand``): always IDLE,
             N_D = N - 1, zero force.
+        friction_margin: in contact, the force QP's friction coefficient is this
+            fraction of the candidate's (in (0, 1]; 1: none), so the planned force keeps
+            off the real cone's edge.
+        contact_com: the in-contact force QP's CoM and CoM acceleration: "measured"
+            (the measured CoM with the stored plan's acceleration at the current time)
+            or "plan" (both from the stored plan at the current time, one consistent
+            pair).
+        contact_point: the in-contact force QP's contact point: "candidate" (its
+            nominal point) or "palm" (the measured palm's foot on the candidate's
+            surface plane).
     """
 
     def __init__(
@@ -140,6 +150,9 @@ class HandContactPlannerSystem(LeafSystem):
         rest_offset_W=(0.0, 0.0, -0.55),
         release_time_s: float = 0.3,
         enabled: bool = True,
+        friction_margin: float = 1.0,
+        contact_com: str = "measured",
+        contact_point: str = "candidate",
     ):
         super().__init__()
         self._candidates = validated_candidates(candidates, require_names=True)
@@ -154,6 +167,17 @@ class HandContactPlannerSystem(LeafSystem):
         self._rest_offset = require_finite_array("rest_offset_W", rest_offset_W, (3,)).copy()
         self._release_time = require_nonnegative("release_time_s", release_time_s)
         self._enabled = bool(enabled)
+        self._friction_margin = require_positive("friction_margin", friction_margin)
+        if self._friction_margin > 1.0:
+            raise ConfigError(f"friction_margin={friction_margin!r} must be in (0, 1]")
+        if contact_com not in CONTACT_COM_SOURCES:
+            raise ConfigError(f"contact_com={contact_com!r} must be one of "
+                              f"{CONTACT_COM_SOURCES}")
+        self._contact_com = contact_com
+        if contact_point not in CONTACT_POINT_SOURCES:
+            raise ConfigError(f"contact_point={contact_point!r} must be one of "
+                              f"{CONTACT_POINT_SOURCES}")
+        self._contact_point = contact_point
         self._max_delay = self._horizon - 1
 
         initial = PlannerState(
@@ -318,17 +342,21 @@ class HandContactPlannerSystem(LeafSystem):
 
     def _contact_force(self, s: PlannerState, t, plan: WalkingPlan, candidate,
                        context) -> PlannerState:
-        """The single-candidate QP at the current time on the measured CoM."""
+        """The single-candidate QP at the current time (its CoM and contact point as
+        configured), with the friction margin."""
         com = np.asarray(self._com_port.Eval(context))[:3]
         k = int(np.clip(np.searchsorted(plan.sample_times_s, t - 1e-9), 0,
                         plan.horizon_steps - 1))
         delta = plan.slack[k:k + 1]
         cdd = plan.com_acceleration[k:k + 1, :2]
-        if not np.all(np.isfinite(com)) or com[2] <= 0.0:
+        if self._contact_com == "plan" or not np.all(np.isfinite(com)) or com[2] <= 0.0:
             com = plan.com_position[k]
+        palm = (self._hand_port.Eval(context) if self._contact_point == "palm"
+                else np.full(3, np.nan))
+        contact = _contact_candidate(candidate, palm, self._friction_margin)
         try:
             result = solve_contact_force(
-                candidate, delta, com[None, :], cdd, mass=self._robot.mass_kg,
+                contact, delta, com[None, :], cdd, mass=self._robot.mass_kg,
                 kappa=self._config.kappa, formulation=self._config.formulation,
                 zmp_slack_bound=self._config.zmp_slack_bound,
             )
@@ -396,6 +424,28 @@ class HandCommandVectors(LeafSystem):
 
     def _command(self, context) -> HandCommand:
         return self._command_port.Eval(context)
+
+
+CONTACT_COM_SOURCES = ("measured", "plan")
+CONTACT_POINT_SOURCES = ("candidate", "palm")
+
+
+def _contact_candidate(candidate: ContactCandidate, palm, friction_margin: float):
+    """The candidate moved to the measured palm's foot on its surface plane (where a
+    sphere touching the plane touches it), its mu scaled by ``friction_margin``; the
+    candidate itself when the palm is not finite, lies more than 5 cm off the plane, or
+    nothing changes."""
+    palm = np.asarray(palm, dtype=float)
+    position = candidate.position
+    if np.all(np.isfinite(palm)):
+        n = candidate.normal
+        foot = palm - float(n @ (palm - candidate.position)) * n
+        if np.linalg.norm(foot - candidate.position) <= 0.05 and foot[2] > 0.0:
+            position = foot
+    if friction_margin == 1.0 and position is candidate.position:
+        return candidate
+    return ContactCandidate(position, candidate.rotation, candidate.mu * friction_margin,
+                            candidate.max_normal_force, candidate.name)
 
 
 def _finite_or_zero(vector) -> np.ndarray:

@@ -75,6 +75,8 @@ class HandForceSensor(LeafSystem):
     Gaussian noise that is redrawn every ``sample_period_s`` and held in between. The draw
     at sample k comes from a Philox generator keyed by ``(random_seed, k)``, so a run is
     deterministic per seed and independent of how often the output is evaluated.
+    ``hand_touches`` counts the hand's touches at every sample from the true force (a
+    touch begins at ``TOUCH_ON_N`` and ends below ``TOUCH_OFF_N``, N).
 
     .. pydrake_system::
 
@@ -85,6 +87,7 @@ class HandForceSensor(LeafSystem):
         - hand_force_measured
         - hand_force_true
         - hand_slip_speed
+        - hand_touches
 
     Args:
         plant: the finalized MultibodyPlant whose ``contact_results`` output feeds this.
@@ -125,6 +128,12 @@ class HandForceSensor(LeafSystem):
             self.DeclarePeriodicDiscreteUpdateEvent(
                 period_sec=self._period, offset_sec=0.0, update=self._draw_noise
             )
+        # Touches of the hand, counted at every sample from the true force: [touching
+        # (0/1), touches so far]. A touch starts when the force norm reaches TOUCH_ON_N
+        # and ends when it falls below TOUCH_OFF_N (a bounce is a new touch).
+        self._touch_state = self.DeclareDiscreteState(2)
+        self.DeclarePeriodicDiscreteUpdateEvent(
+            period_sec=self._period, offset_sec=0.0, update=self._count_touches)
         inputs = {self._contact_results_port.ticket()}
         self._hand_contact = self.DeclareCacheEntry(
             description="hand_contact",
@@ -146,6 +155,27 @@ class HandForceSensor(LeafSystem):
         self._slip_port = self.DeclareVectorOutputPort(
             "hand_slip_speed", 1, self._calc_slip, prerequisites_of_calc=inputs
         )
+
+        self._touches_port = self.DeclareVectorOutputPort(
+            "hand_touches", 1,
+            lambda c, o: o.SetAtIndex(0, c.get_discrete_state(self._touch_state).get_value()[1]),
+            prerequisites_of_calc={self.discrete_state_ticket(self._touch_state)})
+
+    TOUCH_ON_N = 1.0
+    TOUCH_OFF_N = 0.1
+
+    def get_hand_touches_output_port(self):
+        """(1,) how many touches the hand has made so far (from the true force)."""
+        return self._touches_port
+
+    def _count_touches(self, context, discrete_state):
+        touching, count = context.get_discrete_state(self._touch_state).get_value()
+        norm = float(np.linalg.norm(self._true_force(context)))
+        if touching < 0.5 and norm >= self.TOUCH_ON_N:
+            touching, count = 1.0, count + 1.0
+        elif touching > 0.5 and norm < self.TOUCH_OFF_N:
+            touching = 0.0
+        discrete_state.get_mutable_vector(self._touch_state).SetFromVector([touching, count])
 
     def get_contact_results_input_port(self):
         return self._contact_results_port

@@ -38,6 +38,54 @@ def _group(cls):
 
 
 @dataclasses.dataclass
+class ContactPhaseConfig:
+    """How the hand makes, holds and breaks its contact (``HandContactPhase``)."""
+
+    # The approach is guarded within this gap of the palm's sphere to the surface, m
+    # (0: unguarded, the position task alone).
+    guard_distance_m: float = nonnegative(0.03)
+    # Normal hand speed allowed at the surface, m/s.
+    impact_velocity_mps: float = positive(0.05)
+    # The guard's speed profile sqrt(v_impact^2 + 2 a gap): its deceleration a, m/s^2.
+    guard_deceleration_mps2: float = positive(1.0)
+    # Gain of the guard's normal speed servo, 1/s.
+    guard_velocity_gain: float = positive(80.0)
+    # Filtered measured normal force that, with the palm at the surface, is the touch, N.
+    touch_force_n: float = positive(2.0)
+    # The palm sphere's gap to the surface below which a force counts as the touch, m.
+    touch_gap_m: float = nonnegative(0.02)
+    # While holding, the palm target lies this far past the surface, m (the position
+    # task's ``contact_kp`` then pulls a separating hand back).
+    hold_press_depth_m: float = nonnegative(0.0)
+    # The least normal force commanded while holding the contact (a preload), N.
+    hold_force_n: float = nonnegative(3.0)
+    # The commanded force ramps from the touch force to the plan over this time, s.
+    force_ramp_s: float = nonnegative(0.04)
+    # After the planner releases, the force ramps to zero over this time with the palm
+    # held, before the palm leaves, s.
+    unload_s: float = nonnegative(0.1)
+    # First-order low-pass time constant of the measured hand force (what the touch
+    # detection and the force feedback see), s (0: unfiltered).
+    filter_time_constant_s: float = nonnegative(0.005)
+
+    # In contact, the hand planner's force QP uses this fraction of the candidate's
+    # friction coefficient (in (0, 1]; 1: none), keeping the plan off the cone's edge.
+    planner_friction_margin: float = positive(1.0, maximum=1.0)
+    # The in-contact force QP's CoM: "measured" (with the stored plan's acceleration)
+    # or "plan" (CoM and acceleration from the stored plan, one consistent pair).
+    planner_contact_com: str = one_of("plan", ("measured", "plan"))
+
+    # The in-contact force QP's contact point: "candidate" (its nominal point) or "palm"
+    # (the measured palm's foot on the candidate's surface plane).
+    planner_contact_point: str = one_of("candidate", ("candidate", "palm"))
+
+    def validate(self, prefix: str = "contact_phase") -> "ContactPhaseConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        validate_fields(self, prefix)
+        return self
+
+
+@dataclasses.dataclass
 class WholeBodyControllerConfig:
     """Gains, weights and limits of the whole-body inverse-dynamics QP.
 
@@ -57,6 +105,9 @@ class WholeBodyControllerConfig:
     torso: TorsoTaskConfig = _group(TorsoTaskConfig)
     hand_position: HandPositionTaskConfig = _group(HandPositionTaskConfig)
 
+    # The hand contact's approach, touch, force ramp, release and wrist-sensor filter.
+    contact_phase: ContactPhaseConfig = _group(ContactPhaseConfig)
+
     # Which hand makes the contact: "left" or "right".
     hand: str = one_of("right", HANDS)
 
@@ -69,7 +120,8 @@ class WholeBodyControllerConfig:
     hand_force_weight: float = nonnegative(1.0)
     # Friction coefficient of the hand on the wall (paper: mu = 1), dimensionless.
     hand_friction_mu: float = positive(1.0)
-    # Upper bound on the hand normal force in the "in_qp" mode, in newtons.
+    # Upper bound on the hand normal force in the "in_qp" mode when the hand command
+    # carries no candidate (with one, its max_normal_force_n), in newtons.
     hand_max_normal_force_n: float = positive(200.0)
 
     # Friction coefficient used for the foot pyramids, dimensionless. Keep it below the

@@ -114,6 +114,11 @@ class _Scratch:
         self.stack = TaskStack.for_tasks(tasks, plant.num_velocities())
         self.refs = TickReferences(plant_context=self.plant_context)
         self.ports_with_value = set()
+        # Ticks whose "feedback" hand torque took the actuation past its limits (then
+        # clipped: the QP did not plan for it); wall-clock free, so deterministic.
+        self.feedback_clipped_ticks = 0
+        # The "in_qp" hand normal-force bound of this tick, N.
+        self.hand_max_normal_force_n = 0.0
         # Wall times per tick (not state: they must not make simulations differ).
         self.timings = np.zeros((MAX_TIMING_SAMPLES, len(TIMING_COLUMNS)))
         self.num_timings = 0
@@ -159,10 +164,12 @@ class WholeBodyController(LeafSystem):
     ``u = u_qp - B^T J_H^T (f_d + P (f_d - f_measured))``, with f the force ON the robot
     (so the robot pushes the wall with -f_d); the QP itself then plans without the hand
     force, as in the paper. In "in_qp" mode the hand force is a QP variable in its
-    friction pyramid, the palm is held at zero acceleration and ``||f - f_d||^2`` is
-    penalized. A failed solve (or non-finite input) holds the previous actuation for
-    ``fallback_hold_ticks`` ticks, then switches to gravity compensation with joint
-    damping; every failure is counted. The output is never NaN.
+    friction pyramid (its normal bounded by the command's candidate's
+    ``max_normal_force``, else ``hand_max_normal_force_n``), the palm is held at zero
+    acceleration and ``||f - f_d||^2`` is penalized. A failed solve (or non-finite
+    input) holds the previous actuation for ``fallback_hold_ticks`` ticks, then
+    switches to gravity compensation with joint damping; every failure is counted. The
+    output is never NaN.
     """
 
     def __init__(self, plant, config: WholeBodyControllerConfig, q_nominal, sole_corners_S,
@@ -287,6 +294,11 @@ class WholeBodyController(LeafSystem):
         split = count % MAX_TIMING_SAMPLES
         return np.vstack([scratch.timings[split:], scratch.timings[:split]])
 
+    def feedback_clipped_ticks(self, context) -> int:
+        """Ticks so far whose "feedback" hand torque, added after the QP, took the
+        actuation past its limits (the clip then changed what the QP planned)."""
+        return int(self._get_scratch(context).feedback_clipped_ticks)
+
     def _get_scratch(self, context) -> _Scratch:
         # Eval, one binding call: the entry's calc does nothing and nothing invalidates
         # it, so Eval hands back the same (mutable) per-context object every time.
@@ -357,7 +369,7 @@ class WholeBodyController(LeafSystem):
                              hand_target, hand_in_qp, t)
             self._qp.assemble(
                 scratch.buffers, kin, scratch.stack, phase.stance, hand_in_qp, f_desired,
-                config.hand_force_weight, R_WC, config.hand_max_normal_force_n,
+                config.hand_force_weight, R_WC, scratch.hand_max_normal_force_n,
                 config.stance_foot_kd, config.hand_position.kd,
                 config.acceleration_regularization,
                 config.force_regularization, config.min_corner_normal_force_n,
@@ -376,6 +388,8 @@ class WholeBodyController(LeafSystem):
                     command = f_desired + config.force_feedback_gain * (f_desired - f_measured)
                     u = u - self._B_T @ (kin.J_hand.T @ command)
                     finite = bool(np.isfinite(u).all())
+                    if finite and np.any(np.abs(u) > self._torque_limits):
+                        scratch.feedback_clipped_ticks += 1
                 if finite:
                     # In place: u is this tick's own array.
                     np.minimum(np.maximum(u, self._negative_torque_limits, out=u),
@@ -441,8 +455,11 @@ class WholeBodyController(LeafSystem):
         if feedback and self._has_value(self._hand_force_measured, context, scratch):
             f_measured = np.array(self._hand_force_measured.Eval(context))
         normal = zeros
+        scratch.hand_max_normal_force_n = self._config.hand_max_normal_force_n
         if not feedback and command.candidate is not None:
             normal = np.array(command.candidate.normal, dtype=float)
+            # The candidate's own limit, the one the planner planned within.
+            scratch.hand_max_normal_force_n = float(command.candidate.max_normal_force)
         return mode, hand_target, f_desired, f_measured, normal
 
     def _plan_or_none(self, context, scratch):

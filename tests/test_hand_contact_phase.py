@@ -1,0 +1,207 @@
+"""The hand contact phase: palm target, guarded approach, touch, force ramp, unloading."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import SpatialInertia
+
+from drake_handmpc.contacts import ContactCandidate
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.hand_command import HandCommand, HandMode
+from drake_handmpc.hand_contact_phase import (
+    FREE,
+    HOLDING,
+    RELEASED,
+    UNLOADING,
+    HandCommandFromVectors,
+    HandContactPhase,
+)
+from drake_handmpc.whole_body.config import ContactPhaseConfig
+
+RADIUS = 0.04
+PRESS = 0.01
+KP, KD = 400.0, 40.0
+N = np.array([1.0, 0.0, 0.0])
+SURFACE = np.array([0.5, 0.1, 0.9])
+CANDIDATE = ContactCandidate.from_normal(SURFACE, N, 1.0, 400.0, "wall")
+
+
+def _palm_plant():
+    """One free body whose frame is the palm."""
+    plant = MultibodyPlant(0.0)
+    body = plant.AddRigidBody("palm", SpatialInertia.SolidSphereWithMass(1.0, RADIUS))
+    plant.Finalize()
+    return plant, body.body_frame()
+
+
+def _phase(**config):
+    plant, frame = _palm_plant()
+    system = HandContactPhase(plant, frame, RADIUS, ContactPhaseConfig(**config),
+                              press_depth_m=PRESS, task_kp=KP, task_kd=KD, period_s=0.001)
+    return system, system.CreateDefaultContext(), plant
+
+
+def _set(system, context, plant, *, t, mode, gap, force_n=0.0, v_n=0.0, planned=(0, 0, 0)):
+    """Palm ``gap`` m off the surface moving at ``v_n`` m/s along n, sensor reading
+    ``force_n`` N along n, planner in ``mode`` with force ``planned``."""
+    context.SetTime(t)
+    p = SURFACE + (RADIUS + gap) * N
+    x = np.zeros(plant.num_positions() + plant.num_velocities())
+    x[0] = 1.0  # identity quaternion
+    x[4:7] = p
+    x[7 + 3: 7 + 6] = v_n * N
+    system.get_robot_state_input_port().FixValue(context, x)
+    system.get_hand_force_measured_input_port().FixValue(context, force_n * N)
+    system.get_hand_command_input_port().FixValue(context, HandCommand(
+        mode=mode, target_W=SURFACE.copy(), candidate=CANDIDATE,
+        force_desired_W=np.array(planned, dtype=float), candidate_index=0))
+
+
+def _tick(system, context):
+    context.SetDiscreteState(system.EvalUniquePeriodicDiscreteUpdate(context))
+
+
+def _phase_of(system, context):
+    return int(system.GetOutputPort("contact_phase").Eval(context)[0])
+
+
+def test_palm_target_lies_one_radius_minus_press_out_of_the_surface():
+    system, context, plant = _phase(guard_distance_m=0.0)
+    _set(system, context, plant, t=0.0, mode=HandMode.REACHING, gap=0.2)
+    command = system.get_palm_command_output_port().Eval(context)
+    assert command.mode == HandMode.REACHING
+    np.testing.assert_allclose(command.target_W, [0.5 + 0.03, 0.1, 0.9], atol=1e-12)
+    np.testing.assert_array_equal(command.force_desired_W, np.zeros(3))
+
+
+def test_guard_servoes_the_normal_speed_near_the_surface_and_not_far_from_it():
+    system, context, plant = _phase(guard_distance_m=0.03, impact_velocity_mps=0.05,
+                                    guard_deceleration_mps2=1.0, guard_velocity_gain=80.0)
+    goal = SURFACE + (RADIUS - PRESS) * N
+    # Far: the goal itself.
+    _set(system, context, plant, t=0.0, mode=HandMode.REACHING, gap=0.1, v_n=-0.5)
+    np.testing.assert_allclose(system.get_palm_command_output_port().Eval(context).target_W,
+                               goal, atol=1e-12)
+    # Near and fast: the PD acceleration the target implies is the speed servo's.
+    gap, v_n = 0.01, -0.4
+    _set(system, context, plant, t=0.0, mode=HandMode.REACHING, gap=gap, v_n=v_n)
+    target = system.get_palm_command_output_port().Eval(context).target_W
+    palm = SURFACE + (RADIUS + gap) * N
+    a_n = KP * float(N @ (target - palm)) - KD * v_n
+    v_allow = math.sqrt(0.05 ** 2 + 2.0 * 1.0 * gap)
+    assert a_n == pytest.approx(-80.0 * (v_n + v_allow), rel=1e-9)
+    assert a_n > KP * float(N @ (goal - palm)) - KD * v_n  # brakes harder than the PD
+    # Near but already slow: the PD toward the goal is gentler, the goal stays.
+    _set(system, context, plant, t=0.0, mode=HandMode.REACHING, gap=gap, v_n=0.0)
+    np.testing.assert_allclose(system.get_palm_command_output_port().Eval(context).target_W,
+                               goal, atol=1e-12)
+
+
+def test_touch_needs_force_at_the_surface_then_ramps_from_touch_force_to_the_plan():
+    system, context, plant = _phase(touch_force_n=2.0, force_ramp_s=0.04, hold_force_n=0.0,
+                                    filter_time_constant_s=0.0)
+    # A biased sensor far from the surface is no touch.
+    _set(system, context, plant, t=0.100, mode=HandMode.REACHING, gap=0.1, force_n=5.0)
+    _tick(system, context)
+    assert _phase_of(system, context) == FREE
+    assert system.get_hand_contact_output_port().Eval(context)[0] == 0.0
+    # At the surface: the touch, at once.
+    _set(system, context, plant, t=0.101, mode=HandMode.REACHING, gap=0.0, force_n=5.0)
+    _tick(system, context)
+    assert _phase_of(system, context) == HOLDING
+    assert system.get_hand_contact_output_port().Eval(context)[0] == 1.0
+    command = system.get_palm_command_output_port().Eval(context)
+    assert command.mode == HandMode.IN_CONTACT
+    np.testing.assert_allclose(command.force_desired_W, 5.0 * N, atol=1e-12)
+    # The planner's plan arrives: half way through the ramp the minimum-jerk blend is 1/2.
+    plan = np.array([45.0, 10.0, 20.0])
+    _set(system, context, plant, t=0.121, mode=HandMode.IN_CONTACT, gap=0.0, force_n=5.0,
+         planned=plan)
+    command = system.get_palm_command_output_port().Eval(context)
+    np.testing.assert_allclose(command.force_desired_W, 0.5 * (5.0 * N + plan), atol=1e-9)
+    _set(system, context, plant, t=0.2, mode=HandMode.IN_CONTACT, gap=0.0, force_n=5.0,
+         planned=plan)
+    np.testing.assert_allclose(system.get_palm_command_output_port().Eval(context)
+                               .force_desired_W, plan, atol=1e-12)
+
+
+def test_preload_keeps_a_small_normal_force_while_holding():
+    system, context, plant = _phase(hold_force_n=3.0, force_ramp_s=0.0, filter_time_constant_s=0.0)
+    _set(system, context, plant, t=0.1, mode=HandMode.REACHING, gap=0.0, force_n=4.0)
+    _tick(system, context)
+    _set(system, context, plant, t=0.2, mode=HandMode.IN_CONTACT, gap=0.0, force_n=4.0,
+         planned=(0.5, 2.0, 0.0))
+    force = system.get_palm_command_output_port().Eval(context).force_desired_W
+    np.testing.assert_allclose(force, [3.0, 2.0, 0.0], atol=1e-12)
+
+
+def test_release_unloads_then_leaves_and_ignores_a_later_touch():
+    system, context, plant = _phase(force_ramp_s=0.0, unload_s=0.1, hold_force_n=0.0,
+                                    touch_force_n=2.0, filter_time_constant_s=0.0)
+    plan = 40.0 * N
+    _set(system, context, plant, t=0.1, mode=HandMode.REACHING, gap=0.0, force_n=4.0)
+    _tick(system, context)
+    _set(system, context, plant, t=0.2, mode=HandMode.IN_CONTACT, gap=0.0, force_n=40.0,
+         planned=plan)
+    _tick(system, context)
+    _set(system, context, plant, t=0.3, mode=HandMode.RELEASING, gap=0.0, force_n=40.0)
+    _tick(system, context)
+    assert _phase_of(system, context) == UNLOADING
+    assert system.get_hand_contact_output_port().Eval(context)[0] == 0.0
+    forces = []
+    for k in range(1, 101):
+        _set(system, context, plant, t=0.3 + 0.001 * k, mode=HandMode.RELEASING, gap=0.0,
+             force_n=20.0)
+        command = system.get_palm_command_output_port().Eval(context)
+        forces.append(float(N @ command.force_desired_W))
+        _tick(system, context)
+        if _phase_of(system, context) == RELEASED:
+            break
+    assert forces[0] < 40.0 and np.all(np.diff(forces) <= 1e-12)  # a monotone unload
+    assert _phase_of(system, context) == RELEASED
+    # It ended once the command fell below the touch force, before the ramp's end.
+    assert 0.0 <= forces[-1] < 2.0 + 1e-9 and len(forces) < 100
+    command = system.get_palm_command_output_port().Eval(context)
+    assert command.mode == HandMode.RELEASING
+    np.testing.assert_array_equal(command.force_desired_W, np.zeros(3))
+    # A force at the surface during the release is not a new touch.
+    _set(system, context, plant, t=0.5, mode=HandMode.RELEASING, gap=0.0, force_n=30.0)
+    _tick(system, context)
+    assert _phase_of(system, context) == RELEASED
+
+
+def test_filter_is_a_first_order_low_pass_with_the_stated_time_constant():
+    tau = 0.005
+    system, context, plant = _phase(filter_time_constant_s=tau)
+    _set(system, context, plant, t=0.0, mode=HandMode.IDLE, gap=0.2, force_n=10.0)
+    for _ in range(5):
+        _tick(system, context)
+    filtered = system.get_hand_force_filtered_output_port().Eval(context)
+    # Step response of the exact discretization after 5 ticks of 1 ms.
+    assert filtered[0] == pytest.approx(10.0 * (1.0 - math.exp(-0.005 / tau)), rel=1e-12)
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ConfigError, match="impact_velocity_mps"):
+        ContactPhaseConfig(impact_velocity_mps=0.0).validate()
+    with pytest.raises(ConfigError, match="planner_friction_margin"):
+        ContactPhaseConfig(planner_friction_margin=1.5).validate()
+    plant, frame = _palm_plant()
+    with pytest.raises(ConfigError, match="press_depth_m"):
+        HandContactPhase(plant, frame, RADIUS, press_depth_m=RADIUS)
+
+
+def test_command_from_vectors_packs_mode_target_force_and_candidate():
+    packer = HandCommandFromVectors(CANDIDATE)
+    context = packer.CreateDefaultContext()
+    packer.GetInputPort("hand_mode").FixValue(context, [2.0])
+    packer.GetInputPort("hand_target").FixValue(context, [1.0, 2.0, 3.0])
+    packer.GetInputPort("hand_force_desired").FixValue(context, [4.0, 5.0, 6.0])
+    command = packer.GetOutputPort("hand_command").Eval(context)
+    assert command.mode == HandMode.IN_CONTACT and command.candidate is CANDIDATE
+    np.testing.assert_array_equal(command.target_W, [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(command.force_desired_W, [4.0, 5.0, 6.0])
+    packer.GetInputPort("hand_mode").FixValue(context, [0.0])
+    assert packer.GetOutputPort("hand_command").Eval(context).candidate is None
