@@ -43,7 +43,7 @@ RELEASED = 3  # unloaded: the palm leaves; no touch is detected until a new reac
 _S_PHASE, _S_SINCE, _S_TOUCH_N = 0, 1, 2
 _S_HELD = 3  # (3,) the force command when unloading began, N
 _S_FILTERED = 6  # (3,) the low-passed measured force, N
-_S_GOAL = 9  # (3,) the palm target held while unloading, m
+_S_GOAL = 9  # (3,) where the palm touched, then where it was when unloading began, m
 _S_SIZE = 12
 
 
@@ -66,7 +66,9 @@ class HandContactPhase(LeafSystem):
     - **Hold** (HOLDING): mode IN_CONTACT; the force command ramps from the touch force
       (along the normal) to the planner's force over ``force_ramp_s``; until the
       planner's own IN_CONTACT tick, the plan is the touch force. The normal command
-      never drops below ``hold_force_n`` (the preload that keeps the touch).
+      never drops below ``hold_force_n`` (the preload that keeps the touch). The palm
+      target stays where the palm touched along the surface (see
+      :meth:`_holding_target`).
     - **Release** (planner RELEASING or IDLE while HOLDING): UNLOADING ramps the force
       command to zero over ``unload_s`` with the palm held where it was (ending early
       once the command is below ``touch_force_n``), then RELEASED passes the planner's
@@ -214,11 +216,13 @@ class HandContactPhase(LeafSystem):
                 palm = self._palm(context) if f_n >= config.touch_force_n else None
                 if palm is not None and self.gap(command, palm[0]) <= config.touch_gap_m:
                     state[_S_PHASE], state[_S_SINCE], state[_S_TOUCH_N] = HOLDING, t, f_n
+                    state[_S_GOAL:_S_GOAL + 3] = palm[0]  # where the palm touched
         elif phase == HOLDING:
             if planner in (HandMode.RELEASING, HandMode.IDLE) or command.candidate is None:
                 # _S_HELD keeps the last HOLDING command: unloading starts from it.
                 palm = self._palm(context)
-                state[_S_GOAL:_S_GOAL + 3] = palm[0] if palm is not None else 0.0
+                if palm is not None:
+                    state[_S_GOAL:_S_GOAL + 3] = palm[0]
                 state[_S_PHASE], state[_S_SINCE] = UNLOADING, t
             else:
                 state[_S_HELD:_S_HELD + 3] = self._holding_force(state, command, t)
@@ -235,6 +239,18 @@ class HandContactPhase(LeafSystem):
             # A new reach (the planner chose again): touches count again.
             state[_S_PHASE], state[_S_SINCE] = FREE, t
         discrete_state.get_mutable_vector(self._state).SetFromVector(state)
+
+    def _holding_target(self, context, state, command: HandCommand) -> np.ndarray:
+        """The palm target while holding: along the surface, where the palm touched
+        (the position task's in-contact stiffness holds it there, against rolling and
+        sliding); along the normal, ``hold_press_depth_m`` past the surface, or where
+        the palm is now if that is deeper (no stiffness pulls it out of the surface)."""
+        n = command.candidate.normal
+        touched = np.array(state[_S_GOAL:_S_GOAL + 3])
+        surface = float(n @ command.target_W) + self._radius - self._config.hold_press_depth_m
+        palm = self._palm(context)
+        depth = surface if palm is None else min(surface, float(n @ palm[0]))
+        return touched + (depth - float(n @ touched)) * n
 
     def _unload_progress(self, state, t) -> float:
         unload = self._config.unload_s
@@ -265,11 +281,7 @@ class HandContactPhase(LeafSystem):
         phase = int(state[_S_PHASE])
         t = context.get_time()
         if phase == HOLDING and command.candidate is not None:
-            # The palm held at the surface (the position task's in-contact stiffness only
-            # resists a separation).
-            target = (np.array(command.target_W, dtype=float)
-                      + (self._radius - self._config.hold_press_depth_m)
-                      * command.candidate.normal)
+            target = self._holding_target(context, state, command)
             return HandCommand(
                 mode=HandMode.IN_CONTACT, target_W=target,
                 candidate=command.candidate,

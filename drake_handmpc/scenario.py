@@ -927,10 +927,8 @@ def populate_diagram(builder, scenario: "Scenario", connect_hand: bool = True):
     ))
     builder.Connect(plant.get_contact_results_output_port(),
                     sensor.get_contact_results_input_port())
-    if not (scenario.task == "demo" and connect_hand):
-        # In the demo the hand contact phase's filtered force feeds the controller.
-        builder.Connect(sensor.get_hand_force_measured_output_port(),
-                        controller.GetInputPort("hand_force_measured"))
+    builder.Connect(sensor.get_hand_force_measured_output_port(),
+                    controller.GetInputPort("hand_force_measured"))
 
     com_estimator = builder.AddNamedSystem(
         "com_estimator", ComStateEstimator(plant, [instance]))
@@ -1142,8 +1140,6 @@ def _add_hand_planner(builder, scenario, plant, instance, controller, walking_mp
     builder.Connect(sensor.get_hand_force_measured_output_port(),
                     phase.get_hand_force_measured_input_port())
     builder.Connect(phase.get_palm_command_output_port(), controller.GetInputPort("hand_command"))
-    builder.Connect(phase.get_hand_force_filtered_output_port(),
-                    controller.GetInputPort("hand_force_measured"))
     builder.Connect(phase.get_hand_contact_output_port(), planner.GetInputPort("hand_contact"))
     command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
     builder.Connect(planner.GetOutputPort("hand_command"),

@@ -16,12 +16,13 @@ default:
     # 0.6 s to reach the wall while the CoM diverged toward it; 400 / 40 / 200 reach in
     # about 0.3 s. A weight of 50 with these gains fell (contact bounced, 38 onsets).
     hand_position: {kp: 400.0, kd: 40.0, weight: 200.0}
-    # Force feedback gain P of the paper's law, measured on this demo (6 s, one run each):
-    # P = 1: hand force RMS error 18.2 N, peak 234 N; 0.5: 12.3 N, 193 N; 0.25: 24.3 N;
-    # 0: fell at 5.9 s. Hydroelastic hand contact (P = 1): 8.2 N but a 502 N peak and
-    # 19 contact onsets. An approach phase (palm target 5 cm out, closing over 0.3 or
-    # 0.5 s) delayed contact to 2.59 / 2.73 s, and the 0.5 s one fell.
-    force_feedback_gain: 0.5
+    # Force feedback gain P of the paper's law, measured on this demo with the hand
+    # contact phase (6 s, one run each): P = 0.25: 9 touches in 2 contact episodes,
+    # normal-force RMS error 4.7 N, peak 193 N for 205 N planned. With the sensor force
+    # low-passed (5 ms) before the feedback: P = 0.5: 22 touches in 3 episodes, 4.3 N;
+    # 0.25: 6 in 2, 5.2 N; 0.1: 6 in 2, 6.2 N. (Before the contact phase: P = 0.5 gave
+    # 12.3 N and a 193 N peak, 0.25 24.3 N, 0 fell at 5.9 s.)
+    force_feedback_gain: 0.25
   push:
     force_n: 150.0
     start_s: 2.0

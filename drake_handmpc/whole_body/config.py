@@ -64,8 +64,9 @@ class ContactPhaseConfig:
     # After the planner releases, the force ramps to zero over this time with the palm
     # held, before the palm leaves, s.
     unload_s: float = nonnegative(0.1)
-    # First-order low-pass time constant of the measured hand force (what the touch
-    # detection and the force feedback see), s (0: unfiltered).
+    # First-order low-pass time constant of the measured hand force the touch detection
+    # sees, s (0: unfiltered). The force feedback takes the sensor as it is: measured on
+    # the demo, feeding it the 5 ms filtered force gave 6 touches instead of 4.
     filter_time_constant_s: float = nonnegative(0.005)
 
     # In contact, the hand planner's force QP uses this fraction of the candidate's
