@@ -306,8 +306,9 @@ PLANNER_MU_MARGIN = 0.7
 pyramid |f_b|, |f_t| <= mu f_n reaches sqrt(2) mu f_n along a diagonal, so 0.7 keeps it
 inside the real circular cone (measured: with mu = 1 the planned force leaned at 0.96 of
 the cone and the hand slid off the patch)."""
-ROTATED_CONTACT_KP = 100.0
-"""The hand position task's in-contact stiffness on the tilted patches, 1/s^2."""
+PATCH_CONTACT_KP = 100.0
+"""The hand position task's in-contact stiffness on the patch cases (low friction,
+rotated), 1/s^2: the palm is held along the patch where it touched."""
 ROTATION_DEG = 30.0
 """Rotation of the tilted candidates' surfaces about the vertical, in degrees."""
 OBLIQUE_PUSH_DIRECTION = (0.3, -1.0)
@@ -330,10 +331,11 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
 
     - ``low_friction``: ``slippery`` (mu = LOW_MU) where the demo's chosen contact was,
       ``grippy`` (mu = 1) 0.15 m further forward along the wall; each a patch with its
-      own simulated friction.
+      own simulated friction; the palm is held along the patch where it touched
+      (``whole_body.hand_position.contact_kp`` = PATCH_CONTACT_KP).
     - ``rotated``: two candidates whose surfaces are rotated by +-ROTATION_DEG about the
       vertical, standing 5 cm proud of the wall; the palm is held along the patch where
-      it touched (``whole_body.hand_position.contact_kp`` = ROTATED_CONTACT_KP).
+      it touched (``whole_body.hand_position.contact_kp`` = PATCH_CONTACT_KP).
     - ``unreachable``: two candidates 1.2 m along the wall at 1.9 m height, out of reach.
     - ``sensor_noise``: the demo's candidates, wrist sensor noise ``noise_std_n`` per axis
       (N, default SENSOR_NOISE_STD_N) and bias ``bias_n`` (3,) in world (N, default
@@ -358,12 +360,15 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
         # A push with a component along the wall needs a tangential hand force (about
         # 0.3 of the normal one), which the slippery patch cannot hold.
         scenario.push.direction = list(OBLIQUE_PUSH_DIRECTION)
+        # Measured on the 6 s case: contact_kp 0: 59 touches, 7.1 % slip, 9.7 N RMS;
+        # PATCH_CONTACT_KP: 40 touches, 5.9 %, 5.6 N.
+        scenario.whole_body.hand_position.contact_kp = PATCH_CONTACT_KP
     elif case == "rotated":
         # The palm held along the tilted patch where it touched (measured on the 6 s
         # case: contact_kp 0 let it roll 3.5 cm to the patch's edge, 45 touches, 21 %
         # slip; 100: 7 touches, 1.9 % slip; 30: 30 touches; on the flat demo wall 100
         # made it worse, 15 touches instead of 9, so the demo keeps 0).
-        scenario.whole_body.hand_position.contact_kp = ROTATED_CONTACT_KP
+        scenario.whole_body.hand_position.contact_kp = PATCH_CONTACT_KP
         angle = np.deg2rad(ROTATION_DEG)
         scenario.wall.candidates = [
             CandidateConfig(name=f"rotated_{sign}{ROTATION_DEG:.0f}",

@@ -71,8 +71,8 @@ def _true_cone_ratio(scenario, result, candidate_name):
 
 def _assert_no_slip(log, mask):
     """The hand holds: the contact results' slip speed is below 1 mm/s on at least 90 % of
-    the judged samples (measured: 98 %; the rest are the instants a bounce re-lands) and
-    below 10 cm/s everywhere."""
+    the judged samples (the rest are the instants a bounce re-lands; on the 6 s low
+    friction case the summary's slip fraction is 5.9 %) and below 10 cm/s everywhere."""
     slip = log.hand_slip_speed[mask]
     assert slip.size > 10
     assert np.mean(slip > 1e-3) <= 0.10, np.percentile(slip, [50, 90, 100])
