@@ -294,12 +294,10 @@ class HandContactPhase(LeafSystem):
                 candidate=command.candidate,
                 force_desired_W=(1.0 - s) * np.array(state[_S_HELD:_S_HELD + 3]),
                 candidate_index=command.candidate_index)
+        # FREE with the planner IN_CONTACT (its contact input wired elsewhere) passes
+        # the planner's command on; RELEASED never presses again.
         mode = command.mode
-        if phase == FREE and mode == HandMode.IN_CONTACT:
-            # The planner believes in a contact this system has not sensed (its input
-            # came from elsewhere): pass it on unchanged.
-            pass
-        elif phase == RELEASED and mode == HandMode.IN_CONTACT:
+        if phase == RELEASED and mode == HandMode.IN_CONTACT:
             mode = HandMode.RELEASING
         target = self._palm_goal(command)
         if (phase == FREE and mode == HandMode.REACHING and command.candidate is not None
