@@ -37,6 +37,7 @@ class CommanderParts:
     reach: typing.Any = None
     hand_planner: typing.Any = None
     command_vectors: typing.Any = None
+    contact_phase: typing.Any = None
 
 
 @dataclass
@@ -73,6 +74,7 @@ class ReachTask(StandTask):
     kind: typing.ClassVar[str] = "reach"
     # The scenario's reach settings (ReachConfig), the target in world and its normal.
     reach: typing.Any = None
+    candidate: typing.Any = None  # the ContactCandidate reached
     p_WC: np.ndarray = field(default_factory=lambda: np.zeros(3))
     normal_W: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     hand: str = "left"
@@ -81,14 +83,16 @@ class ReachTask(StandTask):
     @classmethod
     def from_scenario(cls, scenario) -> ReachTask:
         candidate = scenario.reach_candidate()
-        return cls(reach=scenario.reach, p_WC=np.asarray(candidate.position, dtype=float),
+        return cls(reach=scenario.reach, candidate=candidate,
+                   p_WC=np.asarray(candidate.position, dtype=float),
                    normal_W=np.asarray(candidate.normal, dtype=float),
                    hand=scenario.whole_body.hand,
                    period_s=scenario.whole_body.control_period_s)
 
     def add(self, builder, station, controller, connect_hand: bool = True) -> CommanderParts:
         from drake_handmpc import humanoid
-        from drake_handmpc.stacks import connect_hand_vectors
+        from drake_handmpc.contacts import ContactCandidate
+        from drake_handmpc.hand_contact_phase import HandCommandFromVectors
         from drake_handmpc.systems.scenario_sources import ReachCommander
 
         parts = super().add(builder, station, controller, connect_hand)
@@ -106,9 +110,18 @@ class ReachTask(StandTask):
         builder.Connect(system.GetOutputPort("robot_state"), reach.get_robot_state_input_port())
         builder.Connect(system.GetOutputPort("hand_force_measured"),
                         reach.get_hand_force_measured_input_port())
+        # The reach's vectors packed into the controller's one hand command, with the
+        # candidate the hand presses on (its normal and friction).
+        candidate = self.candidate
+        packer = builder.AddNamedSystem("reach_command", HandCommandFromVectors(
+            ContactCandidate.from_normal(reach.goal_W, reach.normal_W, candidate.mu,
+                                         candidate.max_normal_force, candidate.name)))
         hand_ports = {name: reach.GetOutputPort(name) for name in
-                      ("hand_mode", "hand_target", "hand_force_desired", "hand_contact_normal")}
-        connect_hand_vectors(builder, hand_ports, controller)
+                      ("hand_mode", "hand_target", "hand_force_desired")}
+        for name, port in hand_ports.items():
+            builder.Connect(port, packer.GetInputPort(name))
+        builder.Connect(packer.GetOutputPort("hand_command"),
+                        controller.GetInputPort("hand_command"))
         parts.reach = reach
         parts.ports.update({name: hand_ports[name]
                             for name in ("hand_mode", "hand_force_desired", "hand_target")})
@@ -158,14 +171,25 @@ class WalkTask:
                    **{name: walking_mpc.GetOutputPort(name)
                       for name in ("walking_plan", "footstep_plan", "zmp_slack")}})
         if stack.hand_planner is not None:
+            from drake_handmpc import humanoid
             from drake_handmpc.stacks import connect_hand_command
 
-            hand_ports = connect_hand_command(builder, stack, station.diagram, controller)
+            whole_body = scenario.whole_body
+            plant = station.plant
+            hand_ports = connect_hand_command(
+                builder, stack, station.diagram, controller, plant=plant,
+                palm_frame=plant.GetFrameByName(f"{whole_body.hand}_palm", station.humanoid),
+                hand_radius_m=humanoid.HAND_RADIUS_M, contact_phase=whole_body.contact_phase,
+                press_depth_m=scenario.reach.press_depth_m,
+                task_kp=whole_body.hand_position.kp, task_kd=whole_body.hand_position.kd,
+                period_s=whole_body.control_period_s)
             vectors = stack.command_vectors
+            parts.contact_phase = hand_ports["system"]
             parts.ports.update({
                 "hand_mode": hand_ports["hand_mode"],
                 "hand_force_desired": hand_ports["hand_force_desired"],
                 "hand_target": hand_ports["hand_target"],
+                "contact_phase": hand_ports["contact_phase"],
                 "chosen_contact": vectors.GetOutputPort("chosen_contact"),
                 "planner_status": stack.hand_planner.GetOutputPort("planner_status"),
             })
@@ -188,8 +212,13 @@ class DemoTask(WalkTask):
             return None
         scenario = self.scenario
         candidates = scenario.contact_candidates()
+        phase = scenario.whole_body.contact_phase
         return HandStack(candidates=candidates, planner=scenario.contact_planner,
-                         system=scenario.hand_planner, enabled=scenario.hand_enabled)
+                         system=scenario.hand_planner, enabled=scenario.hand_enabled,
+                         contact_from_station=False, planner_options=dict(
+                             friction_margin=phase.planner_friction_margin,
+                             contact_com=phase.planner_contact_com,
+                             contact_point=phase.planner_contact_point))
 
 
 COMMANDERS = {kind.kind: kind for kind in (StandTask, WalkTask, ReachTask, DemoTask)}

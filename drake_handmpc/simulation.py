@@ -61,6 +61,8 @@ SIMULATION_LOG_TABLE = (
     LoggedSignal("hand_force_desired", "hand_force_desired", 3),
     LoggedSignal("hand_target", "hand_target", 3),
     LoggedSignal("chosen_contact", "chosen_contact", 1),
+    LoggedSignal("hand_touches", "hand_touches", 1),
+    LoggedSignal("contact_phase", "contact_phase", 2),
 )
 """What a scenario run logs: (log name, named port, size; 0: sized by the plant). A row
 whose port the diagram lacks (no footstep plan when standing, no hand command when
@@ -98,8 +100,7 @@ def populate_diagram(builder, scenario, connect_hand: bool = True):
 
     The humanoid station (``handles.station``, a Diagram with named ports, see
     :mod:`drake_handmpc.station`), the whole-body controller and the commander of
-    ``scenario.task``. With ``connect_hand=False`` the controller's ``hand_mode``,
-    ``hand_target``, ``hand_force_desired`` and ``hand_contact_normal`` inputs and the
+    ``scenario.task``. With ``connect_hand=False`` the controller's ``hand_command`` input and the
     MPC's ``reach_delay_steps`` input stay unconnected for the caller (the reach task's
     commander and the hand planner are not added either). Loggers come from
     ``SIMULATION_LOG_TABLE``; the exported ports are those listed in :func:`build_diagram`.
@@ -198,6 +199,13 @@ class SimulationLog:
     chosen_contact: np.ndarray = field(default_factory=lambda: np.zeros(0))
     # (T,) largest slip speed of the hand's point contacts, m/s (contact results).
     hand_slip_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # (T,) the hand's touches so far, counted by the wrist sensor from the true force at
+    # every control tick; (T, 2) the hand contact phase [phase, commanded normal force N]
+    # (empty without a hand planner).
+    hand_touches: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    contact_phase: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    # Controller ticks whose "feedback" hand torque took the actuation past its limits.
+    hand_feedback_clipped_ticks: int = field(default_factory=int)
     # Names of the columns of q (nq,), v (nv,) and actuation (na,), as the plant gives them.
     position_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
     velocity_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
@@ -389,6 +397,11 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         chosen_contact=(read("chosen_contact")[:, 0] if "chosen_contact" in handles.loggers
                         else np.zeros(0)),
         hand_slip_speed=read("hand_slip_speed")[:, 0],
+        hand_touches=read("hand_touches")[:, 0],
+        contact_phase=(read("contact_phase") if "contact_phase" in handles.loggers
+                       else np.zeros((0, 2))),
+        hand_feedback_clipped_ticks=handles.controller.feedback_clipped_ticks(
+            handles.controller.GetMyContextFromRoot(root)),
         position_names=np.array(plant.GetPositionNames(add_model_instance_prefix=False),
                                 dtype=str),
         velocity_names=np.array(plant.GetVelocityNames(add_model_instance_prefix=False),

@@ -52,6 +52,12 @@ class HandStack:
     planner: object  # ContactPlannerConfig
     system: HandPlannerSystemConfig = field(default_factory=HandPlannerSystemConfig)
     enabled: bool = True
+    # Where the planner learns that the hand touches: the station's ``hand_contact``
+    # port (True), or the caller connects it (the humanoid's hand contact phase does).
+    contact_from_station: bool = True
+    # Further keyword arguments of HandContactPlannerSystem (the in-contact force plan's
+    # friction margin and its CoM / contact-point sources).
+    planner_options: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -62,6 +68,8 @@ class WalkingStack:
     hand_planner: object = None
     command_vectors: object = None
     reach_delay_source: object = None
+    # True when the planner's ``hand_contact`` input is left for the caller.
+    hand_contact_free: bool = False
 
 
 def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
@@ -108,10 +116,12 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
         hand.candidates, hand.planner, robot, mpc_period_s=mpc.period_s,
         horizon_steps=mpc.horizon_steps, period_s=system.period_s,
         rest_offset_W=system.rest_offset_m, release_time_s=system.release_time_s,
-        enabled=hand.enabled))
+        enabled=hand.enabled, **hand.planner_options))
     builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
                     planner.GetInputPort("walking_plan"))
-    for name in ("com_state", "hand_position", "shoulder_position", "hand_contact"):
+    inputs = ("com_state", "hand_position", "shoulder_position") + (
+        ("hand_contact",) if hand.contact_from_station else ())
+    for name in inputs:
         builder.Connect(station.GetOutputPort(name), planner.GetInputPort(name))
     builder.Connect(planner.GetOutputPort("hand_command"), station.GetInputPort("hand_command"))
     builder.Connect(planner.GetOutputPort("reach_delay_steps"),
@@ -121,6 +131,7 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
     builder.Connect(planner.GetOutputPort("hand_command"),
                     command_vectors.get_hand_command_input_port())
     stack.hand_planner = planner
+    stack.hand_contact_free = not hand.contact_from_station
     stack.command_vectors = command_vectors
     return stack
 
@@ -148,31 +159,37 @@ def connect_reference(builder, controller, com_desired, footstep_plan=None) -> N
         builder.Connect(footstep_plan, controller.GetInputPort("footstep_plan"))
 
 
-HAND_VECTOR_INPUTS = ("hand_mode", "hand_target", "hand_force_desired", "hand_contact_normal")
-"""The controller's hand inputs: mode (1,), palm target (3,) m, desired force (3,) N ON the
-robot, contact normal (3,), all world."""
+def connect_hand_command(builder, stack: WalkingStack, station, controller, *, plant,
+                         palm_frame, hand_radius_m, contact_phase, press_depth_m, task_kp,
+                         task_kd, period_s) -> dict:
+    """The hand planner's command to the whole-body controller, through the hand contact
+    phase (:class:`~drake_handmpc.hand_contact_phase.HandContactPhase`): it turns the
+    planner's surface command into the palm command the controller takes on its one
+    ``hand_command`` port, senses the touch, and tells the planner (its ``hand_contact``
+    input, when the stack was built with ``contact_from_station=False``). Returns the
+    ports the logs use (``hand_mode``, ``hand_force_desired``, ``hand_target``,
+    ``contact_phase``) and the phase system under ``"system"``."""
+    from drake_handmpc.hand_contact_phase import HandContactPhase
 
-
-def connect_hand_vectors(builder, ports: dict, controller) -> None:
-    """Connects the four hand vectors (``HAND_VECTOR_INPUTS``, by name in ``ports``) to
-    the controller."""
-    for name in HAND_VECTOR_INPUTS:
-        builder.Connect(ports[name], controller.GetInputPort(name))
-
-
-def connect_hand_command(builder, stack: WalkingStack, station, controller) -> dict:
-    """The hand planner's command to the whole-body controller: the mode and the force
-    come from the command, the palm target and the contact normal from the station's
-    hand interface (the command's surface point moved out by the hand radius, and its
-    candidate's normal). Returns the ports used, by the controller's input names."""
-    ports = {
+    phase = builder.AddNamedSystem("hand_contact_phase", HandContactPhase(
+        plant, palm_frame, hand_radius_m, contact_phase, press_depth_m=press_depth_m,
+        task_kp=task_kp, task_kd=task_kd, period_s=period_s))
+    planner = stack.hand_planner
+    builder.Connect(planner.GetOutputPort("hand_command"), phase.get_hand_command_input_port())
+    builder.Connect(station.GetOutputPort("robot_state"), phase.get_robot_state_input_port())
+    builder.Connect(station.GetOutputPort("hand_force_measured"),
+                    phase.get_hand_force_measured_input_port())
+    builder.Connect(phase.get_palm_command_output_port(), controller.GetInputPort("hand_command"))
+    if stack.hand_contact_free:
+        builder.Connect(phase.get_hand_contact_output_port(), planner.GetInputPort("hand_contact"))
+    return {
         "hand_mode": stack.command_vectors.GetOutputPort("hand_mode"),
         "hand_force_desired": stack.command_vectors.GetOutputPort("hand_force_desired"),
         "hand_target": station.GetOutputPort("hand_target"),
-        "hand_contact_normal": station.GetOutputPort("hand_contact_normal"),
+        "contact_phase": phase.GetOutputPort("contact_phase"),
+        "hand_contact": phase.get_hand_contact_output_port(),
+        "system": phase,
     }
-    connect_hand_vectors(builder, ports, controller)
-    return ports
 
 
 def humanoid_walking_mpc(scenario, plant, q0, instance):

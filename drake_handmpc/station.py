@@ -18,13 +18,15 @@ port                     dir     what
 ``hand_force_measured``  out     wrist sensor force ON the robot (3,), N, world
 ``hand_force_true``      out     the true hand contact force (3,), N, world
 ``hand_slip_speed``      out     largest slip speed of the hand's contacts (1,), m/s
+``hand_touches``         out     touches counted from the true hand force so far (1,)
 ``fall_signals``         out     pelvis height (m) and forbidden-contact flag (2,)
 ``contact_results``      out     the plant's ContactResults
 ``body_poses``           out     the plant's body poses
 ``query_object``         out     SceneGraph's QueryObject (for renderers)
 ``hand_position``        out     palm point (3,), m (hand interface only)
 ``shoulder_position``    out     shoulder point (3,), m (hand interface only)
-``hand_contact``         out     1 when the hand touches its commanded surface (1,)
+``hand_contact``         out     1 when the hand touches its commanded surface (1,); the
+                                 demo's planner reads the hand contact phase's instead
 ``hand_target``          out     the palm target for the controller (3,), m (ditto)
 ``hand_contact_normal``  out     the commanded surface normal (3,) (ditto)
 =======================  ======  ==================================================
@@ -52,7 +54,8 @@ from dataclasses import dataclass
 import numpy as np
 
 HUMANOID_PORTS = ("actuation", "hand_command", "robot_state", "com_state",
-                  "hand_force_measured", "hand_force_true", "hand_slip_speed", "fall_signals",
+                  "hand_force_measured", "hand_force_true", "hand_slip_speed", "hand_touches",
+                  "fall_signals",
                   "contact_results", "body_poses", "query_object", "hand_position",
                   "shoulder_position", "hand_contact", "hand_target", "hand_contact_normal")
 """Every port name the humanoid station may export (see the module docstring)."""
@@ -179,6 +182,7 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
         "hand_force_measured": sensor.get_hand_force_measured_output_port(),
         "hand_force_true": sensor.get_hand_force_true_output_port(),
         "hand_slip_speed": sensor.get_hand_slip_speed_output_port(),
+        "hand_touches": sensor.get_hand_touches_output_port(),
         "fall_signals": fall_monitor.get_fall_signals_output_port(),
         "contact_results": plant.get_contact_results_output_port(),
         "body_poses": plant.get_body_poses_output_port(),

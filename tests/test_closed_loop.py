@@ -71,8 +71,8 @@ def _true_cone_ratio(scenario, result, candidate_name):
 
 def _assert_no_slip(log, mask):
     """The hand holds: the contact results' slip speed is below 1 mm/s on at least 90 % of
-    the judged samples (measured: 98 %; the rest are the instants a bounce re-lands) and
-    below 10 cm/s everywhere."""
+    the judged samples (the rest are the instants a bounce re-lands; on the 6 s low
+    friction case the summary's slip fraction is 5.9 %) and below 10 cm/s everywhere."""
     slip = log.hand_slip_speed[mask]
     assert slip.size > 10
     assert np.mean(slip > 1e-3) <= 0.10, np.percentile(slip, [50, 90, 100])
@@ -90,6 +90,35 @@ def test_contact_onsets_and_tracking_mask_on_a_hand_made_mode_trace():
     # Settle 0.1 s: an onset at 0.10 s is judged from 0.20 s, one at 0.35 s from 0.45 s.
     mask = closed_loop.force_tracking_mask(t, mode, settle_s=0.1)
     np.testing.assert_array_equal(np.flatnonzero(mask), [4, 5, 9])
+
+
+def test_contact_metrics_on_a_hand_made_log():
+    """Touches, normal RMS error and slip fraction, recomputed here by hand."""
+    import types
+
+    scenario = load_scenario(None, "default").validate()
+    index = 3  # mid_low, normal +y in world
+    mode = np.array([1, 2, 2, 2, 2, 3], dtype=float)
+    planned = np.array([[0, 0, 0], [0, 50, 5], [0, 60, 5], [0, 60, 5], [0, 40, 0],
+                        [0, 0, 0]], dtype=float)
+    true = np.array([[0, 0, 0], [3, 48, 5], [1, 66, 5], [0, 57, 5], [0, 0.5, 0],
+                     [0, 0, 0]], dtype=float)
+    log = types.SimpleNamespace(
+        hand_touches=np.array([0, 1, 1, 1, 2, 2.0]), hand_mode=mode,
+        chosen_contact=np.full(6, float(index)), hand_force_true=true,
+        hand_force_desired=planned, hand_force_measured=true + [0.0, 1.0, 0.0],
+        hand_slip_speed=np.array([0, 0.002, 0, 0.0005, 0.05, 0]))
+    tracking = np.array([0, 0, 1, 1, 1, 0], dtype=bool)
+    metrics = closed_loop.contact_metrics(scenario, log, tracking)
+    assert metrics["contact_onsets"] == 2
+    # Normal (+y) errors over the tracked samples: 6, -3, -39.5.
+    assert metrics["hand_force_rms_error_n"] == pytest.approx(
+        np.sqrt((36 + 9 + 39.5 ** 2) / 3))
+    # Measured - planned vectors: (1, 7, 0), (0, -2, 0), (0, -38.5, 0).
+    assert metrics["hand_force_rms_error_measured_n"] == pytest.approx(
+        np.sqrt((1 + 49 + 4 + 38.5 ** 2) / 3))
+    # Loaded IN_CONTACT samples: 1, 2, 3 (sample 4's 0.5 N is no contact); one slips.
+    assert metrics["slip_fraction"] == pytest.approx(1.0 / 3.0)
 
 
 # ---------------------------------------------------------------------------------------
@@ -243,12 +272,19 @@ def test_rotated_surfaces_are_used_with_their_own_normal(rotated_run):
     assert ratio.size > 10
     assert ratio.max() <= np.sqrt(2.0) * scenario.surfaces[0].candidates[index].mu + 1e-6
     # The true force, judged against the rotated normal, on a non-empty sample set: it
-    # would lean past the cone if the simulated patch were not the rotated one. Whether the
-    # hand holds on a tilted patch is not asserted: measured, it slides about 9 cm along it
-    # (see the closed_loop module notes), yet the robot stays up.
+    # would lean past the cone if the simulated patch were not the rotated one.
     _, ratio = _true_cone_ratio(scenario, result, chosen)
     assert ratio.size > 10
     assert ratio.max() <= 1.0 + 1e-6
+    # The hand holds on the tilted patch: slip (contact results' slip speed above 1 mm/s)
+    # on few loaded contact samples, recomputed here from the log. Measured on the 6 s
+    # case: 1.9 % (the 1 % aim is not met); without the palm held along the patch, 21 %.
+    holding = ((np.round(log.hand_mode) == HandMode.IN_CONTACT)
+               & (np.linalg.norm(log.hand_force_true, axis=1) > 1.0))
+    assert holding.sum() > 10
+    slip_fraction = float(np.mean(log.hand_slip_speed[holding] > 1e-3))
+    assert slip_fraction == pytest.approx(summary["slip_fraction"])
+    assert slip_fraction <= 0.05, slip_fraction
     assert not summary["fell"], summary
 
 

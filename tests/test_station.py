@@ -79,7 +79,8 @@ def test_loggers_come_from_the_table_and_skip_missing_ports():
     assert set(demo.loggers) == everything
     # Standing: no footstep plan and no hand command to log.
     assert set(stand.loggers) == everything - {"footstep", "hand_mode", "hand_force_desired",
-                                               "hand_target", "chosen_contact"}
+                                               "hand_target", "chosen_contact",
+                                               "contact_phase"}
 
 
 def test_the_lipm_model_read_from_the_plant_matches_a_sum_over_bodies():

@@ -20,7 +20,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.hand_command import HandMode
+from drake_handmpc.hand_command import HandCommand, HandMode
 from drake_handmpc.validation import contiguous_index, require_finite_array
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
@@ -114,6 +114,11 @@ class _Scratch:
         self.stack = TaskStack.for_tasks(tasks, plant.num_velocities())
         self.refs = TickReferences(plant_context=self.plant_context)
         self.ports_with_value = set()
+        # Ticks whose "feedback" hand torque took the actuation past its limits (then
+        # clipped: the QP did not plan for it); wall-clock free, so deterministic.
+        self.feedback_clipped_ticks = 0
+        # The "in_qp" hand normal-force bound of this tick, N.
+        self.hand_max_normal_force_n = 0.0
         # Wall times per tick (not state: they must not make simulations differ).
         self.timings = np.zeros((MAX_TIMING_SAMPLES, len(TIMING_COLUMNS)))
         self.num_timings = 0
@@ -129,11 +134,8 @@ class WholeBodyController(LeafSystem):
         - robot_state
         - com_desired
         - footstep_plan
-        - hand_mode
-        - hand_target
-        - hand_force_desired
+        - hand_command
         - hand_force_measured
-        - hand_contact_normal
         output_ports:
         - actuation
         - controller_status
@@ -144,15 +146,14 @@ class WholeBodyController(LeafSystem):
         com_desired: (9) CoM position (m), velocity (m/s), acceleration (m/s^2), world.
         footstep_plan: abstract ``walking_mpc.FootstepPlan``; unconnected or None means
             double support at the current feet.
-        hand_mode: (1) 0 idle, 1 reaching, 2 in contact, 3 releasing (``HandMode``);
-            unconnected means idle.
-        hand_target: (3) palm target, m, world (reaching, releasing and in contact).
-        hand_force_desired: (3) desired force ON the robot at the palm, N, world.
+        hand_command: abstract :class:`~drake_handmpc.hand_command.HandCommand` for the
+            palm: its mode, its ``target_W`` the palm target (m, world; reaching,
+            releasing and in contact), its ``force_desired_W`` the desired force ON the
+            robot at the palm (N, world) and its candidate's normal (toward the robot)
+            the "in_qp" friction pyramid's axis (no candidate: the direction of the
+            desired force). Unconnected means idle.
         hand_force_measured: (3) measured force ON the robot at the palm, N, world
             (the paper's f_c hat; used by the "feedback" mode).
-        hand_contact_normal: (3) optional unit normal of the contacted surface, pointing
-            toward the robot (the "in_qp" friction pyramid's axis); unconnected: the
-            direction of ``hand_force_desired``.
 
     Outputs:
         actuation: (na) actuator efforts in actuator order (``MakeActuationMatrix``), N m.
@@ -163,10 +164,12 @@ class WholeBodyController(LeafSystem):
     ``u = u_qp - B^T J_H^T (f_d + P (f_d - f_measured))``, with f the force ON the robot
     (so the robot pushes the wall with -f_d); the QP itself then plans without the hand
     force, as in the paper. In "in_qp" mode the hand force is a QP variable in its
-    friction pyramid, the palm is held at zero acceleration and ``||f - f_d||^2`` is
-    penalized. A failed solve (or non-finite input) holds the previous actuation for
-    ``fallback_hold_ticks`` ticks, then switches to gravity compensation with joint
-    damping; every failure is counted. The output is never NaN.
+    friction pyramid (its normal bounded by the command's candidate's
+    ``max_normal_force``, else ``hand_max_normal_force_n``), the palm is held at zero
+    acceleration and ``||f - f_d||^2`` is penalized. A failed solve (or non-finite
+    input) holds the previous actuation for ``fallback_hold_ticks`` ticks, then
+    switches to gravity compensation with joint damping; every failure is counted. The
+    output is never NaN.
     """
 
     def __init__(self, plant, config: WholeBodyControllerConfig, q_nominal, sole_corners_S,
@@ -218,11 +221,9 @@ class WholeBodyController(LeafSystem):
         self._footstep_plan = self.DeclareAbstractInputPort(
             "footstep_plan", AbstractValue.Make(None)
         )
-        self._hand_mode = self.DeclareVectorInputPort("hand_mode", 1)
-        self._hand_target = self.DeclareVectorInputPort("hand_target", 3)
-        self._hand_force_desired = self.DeclareVectorInputPort("hand_force_desired", 3)
+        self._hand_command = self.DeclareAbstractInputPort(
+            "hand_command", AbstractValue.Make(HandCommand.idle()))
         self._hand_force_measured = self.DeclareVectorInputPort("hand_force_measured", 3)
-        self._hand_contact_normal = self.DeclareVectorInputPort("hand_contact_normal", 3)
 
         # State: the stored actuation, the accelerations (both read by output ports), and
         # one ``memory`` group [counters | swing liftoff memory | last good u; have_one]
@@ -292,6 +293,11 @@ class WholeBodyController(LeafSystem):
             return scratch.timings[:count].copy()
         split = count % MAX_TIMING_SAMPLES
         return np.vstack([scratch.timings[split:], scratch.timings[:split]])
+
+    def feedback_clipped_ticks(self, context) -> int:
+        """Ticks so far whose "feedback" hand torque, added after the QP, took the
+        actuation past its limits (the clip then changed what the QP planned)."""
+        return int(self._get_scratch(context).feedback_clipped_ticks)
 
     def _get_scratch(self, context) -> _Scratch:
         # Eval, one binding call: the entry's calc does nothing and nothing invalidates
@@ -363,7 +369,7 @@ class WholeBodyController(LeafSystem):
                              hand_target, hand_in_qp, t)
             self._qp.assemble(
                 scratch.buffers, kin, scratch.stack, phase.stance, hand_in_qp, f_desired,
-                config.hand_force_weight, R_WC, config.hand_max_normal_force_n,
+                config.hand_force_weight, R_WC, scratch.hand_max_normal_force_n,
                 config.stance_foot_kd, config.hand_position.kd,
                 config.acceleration_regularization,
                 config.force_regularization, config.min_corner_normal_force_n,
@@ -382,6 +388,8 @@ class WholeBodyController(LeafSystem):
                     command = f_desired + config.force_feedback_gain * (f_desired - f_measured)
                     u = u - self._B_T @ (kin.J_hand.T @ command)
                     finite = bool(np.isfinite(u).all())
+                    if finite and np.any(np.abs(u) > self._torque_limits):
+                        scratch.feedback_clipped_ticks += 1
                 if finite:
                     # In place: u is this tick's own array.
                     np.minimum(np.maximum(u, self._negative_torque_limits, out=u),
@@ -424,31 +432,34 @@ class WholeBodyController(LeafSystem):
         return False
 
     def _hand_inputs(self, context, scratch):
-        """Hand mode and vectors; unconnected ports read as idle / zero.
+        """Hand mode, palm target, desired and measured force, surface normal; an
+        unconnected command reads as idle (zeros).
 
-        Only the ports the mode needs are evaluated (``HasValue`` and ``Eval`` pull the
-        upstream systems, e.g. the wrist sensor's contact query): idle reads the mode
-        only; the measured force and the surface normal are read in contact only.
+        Only what the mode needs is evaluated (``HasValue`` and ``Eval`` pull the upstream
+        systems, e.g. the wrist sensor's contact query): idle reads the command only; the
+        measured force and the surface normal are read in contact only.
         """
-        def read(port, default):
-            return np.array(port.Eval(context)) if self._has_value(port, context, scratch) \
-                else default
-
         zeros = np.zeros(3)
-        mode = HandMode.IDLE
-        if self._has_value(self._hand_mode, context, scratch):
-            mode_value = float(self._hand_mode.Eval(context)[0])
-            if math.isfinite(mode_value):
-                mode = _HAND_MODES.get(int(round(mode_value)), HandMode.IDLE)
+        if not self._has_value(self._hand_command, context, scratch):
+            return HandMode.IDLE, zeros, zeros, zeros, zeros
+        command = self._hand_command.Eval(context)
+        mode = _HAND_MODES.get(int(command.mode), HandMode.IDLE)
         if mode == HandMode.IDLE:
             return mode, zeros, zeros, zeros, zeros
-        hand_target = read(self._hand_target, zeros)
+        hand_target = np.array(command.target_W, dtype=float)
         if mode != HandMode.IN_CONTACT:
             return mode, hand_target, zeros, zeros, zeros
-        f_desired = read(self._hand_force_desired, zeros)
+        f_desired = np.array(command.force_desired_W, dtype=float)
         feedback = self._config.hand_force_mode == "feedback"
-        f_measured = read(self._hand_force_measured, zeros) if feedback else zeros
-        normal = zeros if feedback else read(self._hand_contact_normal, zeros)
+        f_measured = zeros
+        if feedback and self._has_value(self._hand_force_measured, context, scratch):
+            f_measured = np.array(self._hand_force_measured.Eval(context))
+        normal = zeros
+        scratch.hand_max_normal_force_n = self._config.hand_max_normal_force_n
+        if not feedback and command.candidate is not None:
+            normal = np.array(command.candidate.normal, dtype=float)
+            # The candidate's own limit, the one the planner planned within.
+            scratch.hand_max_normal_force_n = float(command.candidate.max_normal_force)
         return mode, hand_target, f_desired, f_measured, normal
 
     def _plan_or_none(self, context, scratch):
