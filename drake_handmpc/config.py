@@ -29,6 +29,14 @@ SIDES = ("left", "right")
 """The two foot sides; the left foot is on the +y side of the right one."""
 
 MPC_SOLVERS = ("daqp", "osqp")
+TERMINAL_MODES = ("none", "capture")
+"""Values of ``MpcConfig.terminal``: the paper's Stage 1, or with the capture condition."""
+REMOVED_FIELDS = {
+    ("MpcConfig", "terminal_capture_constraint"):
+        "was replaced by mpc.terminal: write `terminal: capture` (for true) or "
+        "`terminal: none` (for false)",
+}
+"""Fields a scenario may still name from an older release: (schema, field) -> what to write."""
 """Stage-1 QP back ends: daqp (dual active set, the fast one) or Drake's OSQP."""
 
 
@@ -164,14 +172,17 @@ class MpcConfig:
     """OSQP absolute and relative tolerance (1e-3, OSQP's default, leaves cm of ZMP error)."""
     max_solver_iterations: int = 2000
     """Iteration cap per solve; a solve hitting it counts as failed."""
-    terminal_capture_constraint: bool = True
-    """Require the plan to end capturable (see ``drake_handmpc.walking_mpc``).
+    terminal: str = "capture"
+    """What the plan must satisfy at the horizon end, one of TERMINAL_MODES.
 
-    One virtual footstep after the horizon, bound like a planned one (kinematic
-    limits relative to the last planned footstep, no-step half-planes), must
-    hold the capture point ``c_N + v_N / omega`` at the horizon end in its
-    conservative box shifted by the last slack S_N. Without it the horizon end
-    hides a fall and the slack rises too late for a hand to help."""
+    ``none``: nothing; the paper's Stage 1 exactly (ZMP rows with slack S_k,
+    S_k = 0 for the first N_D steps, quadratic slack cost). Without it the
+    horizon end hides a fall and the slack rises too late for a hand to help.
+    ``capture`` (not in the paper): one virtual footstep after the horizon,
+    bound like a planned one (kinematic limits relative to the last planned
+    footstep, no-step half-planes), must hold the capture point
+    ``c_N + v_N / omega`` at the horizon end in its conservative box shifted by
+    the last slack S_N (see ``drake_handmpc.walking.lipm_mpc``)."""
 
     def validate(self, prefix: str = "mpc") -> "MpcConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
@@ -199,10 +210,10 @@ class MpcConfig:
         require_positive(_prefixed(prefix, "osqp_eps"), self.osqp_eps)
         require_positive_int(_prefixed(prefix, "max_solver_iterations"),
                              self.max_solver_iterations)
-        if not isinstance(self.terminal_capture_constraint, bool):
+        if self.terminal not in TERMINAL_MODES:
             raise ConfigError(
-                f"{_prefixed(prefix, 'terminal_capture_constraint')}="
-                f"{self.terminal_capture_constraint!r} must be a bool"
+                f"{_prefixed(prefix, 'terminal')}={self.terminal!r} must be one of "
+                f"{TERMINAL_MODES}"
             )
         return self
 

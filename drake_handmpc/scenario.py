@@ -474,6 +474,11 @@ def _check_node(node, kind, path: str, where: str) -> None:
                 continue
             if key not in fields:
                 name = f"{path}.{key}" if path else key
+                from drake_handmpc.config import REMOVED_FIELDS
+
+                if (kind.__name__, key) in REMOVED_FIELDS:
+                    raise ConfigError(f"{_at(where, key_node)}: {name} "
+                                      f"{REMOVED_FIELDS[(kind.__name__, key)]}")
                 raise ConfigError(f"{_at(where, key_node)}: unknown field {name} (not in "
                                   f"{kind.__name__}); known: {sorted(fields)}")
             _check_node(value_node, fields[key], f"{path}.{key}" if path else key, where)

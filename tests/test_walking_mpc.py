@@ -92,7 +92,7 @@ def test_bad_configuration_raises_naming_the_field(kwargs, fragment):
     "change, fragment",
     [
         ({"com_state": np.array([[np.nan, 0.0], [0.0, 0.0], [0.0, 0.0]])}, "com_state"),
-        ({"reach_delay_steps": 16}, "reach_delay_steps=16"),
+        ({"reach_delay_steps": 17}, "reach_delay_steps=17"),
         ({"reach_delay_steps": -1}, "reach_delay_steps=-1"),
         ({"reach_delay_steps": 2.5}, "reach_delay_steps=2.5"),
         ({"time_s": 0.05}, "time_s=0.05"),
@@ -217,7 +217,7 @@ def test_terminal_constraint_asks_for_slack_early_when_the_wall_blocks_the_steps
     footholds = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
     delay = 4
     with_terminal = WalkingMpc(no_step_half_planes=[wall]).solve(1.5, state, footholds, delay)
-    without = WalkingMpc(mpc=MpcConfig(terminal_capture_constraint=False),
+    without = WalkingMpc(mpc=MpcConfig(terminal="none"),
                          no_step_half_planes=[wall]).solve(1.5, state, footholds, delay)
     assert not with_terminal.failed and not without.failed
     assert with_terminal.status == "solved"  # capturable: the hard terminal constraint
@@ -399,7 +399,7 @@ def test_plan_matches_an_independent_symbolic_formulation(terminal):
     from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
     wall = NoStepHalfPlane((-1.0, 0.0), -0.12)  # footsteps at x <= 0.12 m
-    cfg, gait = MpcConfig(terminal_capture_constraint=terminal), GaitConfig()
+    cfg, gait = MpcConfig(terminal="capture" if terminal else "none"), GaitConfig()
     mpc = WalkingMpc(mpc=cfg, no_step_half_planes=[wall])
     t0, delay, v_ref = 2.7, 3, np.array([0.1, 0.0])
     state = np.array([[0.01, -0.03], [0.5, 0.12], [0.2, -0.1]])
@@ -494,3 +494,50 @@ def test_plan_matches_an_independent_symbolic_formulation(terminal):
         assert plan.status == "solved"
     else:
         assert plan.virtual_footstep_xy is None
+
+
+def test_paper_stage1_builds_no_terminal_rows():
+    """``terminal: none`` is the paper's Stage 1: slack, jerk and footsteps only; no
+    virtual footstep, no terminal rows, no softened retry."""
+    wall = NoStepHalfPlane((0.0, -1.0), -0.30)
+    paper = WalkingMpc(mpc=MpcConfig(terminal="none"), no_step_half_planes=[wall])
+    capture = WalkingMpc(mpc=MpcConfig(terminal="capture"), no_step_half_planes=[wall])
+    N, m = paper.horizon_steps, paper._m
+    assert paper.num_variables == 4 * N + 2 * m
+    assert capture.num_variables == 4 * N + 2 * m + 2
+    for phase in paper._phases:
+        # ZMP rows (2 N), kinematic rows (2 m), one half-plane row per footstep (m).
+        assert phase.constraint_matrix.shape == (2 * N + 3 * m, 4 * N + 2 * m)
+        assert phase.terminal_reference == -1
+    for phase in capture._phases:
+        # + per axis the capture row and the V - R row, + V's half-plane row.
+        assert phase.constraint_matrix.shape[0] == 2 * N + 3 * m + 5
+    assert paper._relaxed_backend is None
+    state = np.array([[0.0, 0.09], [0.0, 0.15], [0.0, 0.0]])
+    plan = paper.solve(1.5, state, Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1])), 4)
+    assert plan.virtual_footstep_xy is None and plan.terminal_capture_point_xy is None
+
+
+def test_terminal_mode_is_validated_and_the_old_key_is_refused():
+    from drake_handmpc.scenario import load_scenario
+
+    with pytest.raises(ConfigError, match=r"mpc\.terminal='soft' must be one of"):
+        MpcConfig(terminal="soft").validate()
+    with pytest.raises(ConfigError, match=r"terminal_capture_constraint was replaced by "
+                                          r"mpc\.terminal: write `terminal: capture`"):
+        load_scenario(scenario_text="{mpc: {terminal_capture_constraint: false}}")
+    assert load_scenario(scenario_text="{mpc: {terminal: none}}").mpc.terminal == "none"
+
+
+def test_no_hand_delay_leaves_no_slack_anywhere():
+    """N_D = N (no hand): every S_k is exactly 0, even when the push needs a shift."""
+    wall = NoStepHalfPlane((0.0, -1.0), -0.30)
+    state = np.array([[0.0, 0.09], [0.0, 0.15], [0.0, 0.0]])
+    footholds = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
+    for terminal in ("none", "capture"):
+        mpc = WalkingMpc(mpc=MpcConfig(terminal=terminal), no_step_half_planes=[wall])
+        plan = mpc.solve(1.5, state, footholds, mpc.horizon_steps)
+        assert not plan.failed
+        assert np.all(plan.slack == 0.0)
+        with pytest.raises(ConfigError, match="reach_delay_steps=17"):
+            mpc.solve(1.5, state, footholds, mpc.horizon_steps + 1)

@@ -172,7 +172,7 @@ def run(args) -> int:
     check_arguments(args)
     run_folder.start_run(args)
     robot = RobotConfig()
-    mpc = MpcConfig(terminal_capture_constraint=not args.no_terminal_constraint).validate()
+    mpc = MpcConfig(terminal="none" if args.no_terminal_constraint else "capture").validate()
     wall = default_wall(require_finite_scalar("wall_y", args.wall_y), mu=args.mu)
     push = PushConfig(force_n=args.push_force, start_s=args.push_start,
                       duration_s=args.push_duration, direction=[0.0, 1.0]).validate("push")

@@ -44,8 +44,9 @@ planned footstep centre p (world xy) to satisfy ``n . p >= d``; n points from
 the forbidden side into the allowed side. A wall whose face is the line
 ``n . p = w`` with feet kept 0.35 m away is ``NoStepHalfPlane(n, w + 0.35)``.
 
-Terminal capture constraint (``MpcConfig.terminal_capture_constraint``, on by
-default; not in the paper, which plans over a finite horizon only): with a
+Terminal capture constraint (``MpcConfig.terminal``: ``capture``, the default;
+not in the paper, which plans over a finite horizon only; ``none`` is the
+paper's Stage 1 exactly, with no terminal rows and no virtual footstep): with a
 horizon of 1.6 s and a gait cycle of 1.1 s, a plan that "falls toward the wall
 and catches itself with the next, wall-limited step" looks feasible with
 almost no slack, because nothing after sample N is checked; the slack then
@@ -148,7 +149,7 @@ class WalkingMpc:
         self._qp = LipmQp(self._robot, self._gait, self._mpc, self._schedule, self._half_box,
                           self._half_planes)
         self._m = self._qp.num_footsteps
-        self._terminal = bool(self._mpc.terminal_capture_constraint)
+        self._terminal = self._mpc.terminal == "capture"
         self._n = self._qp.num_variables
         self._pred = self._qp.prediction
 
@@ -288,7 +289,7 @@ class WalkingMpc:
                 (m/s^2) in world xy; (2, 2) means zero acceleration.
             footholds: where the feet are now (m); the ones a landed footstep
                 left, not the swing foot in the air.
-            reach_delay_steps: N_D in [0, N): S_k = 0 for k < N_D.
+            reach_delay_steps: N_D in [0, N]: S_k = 0 for k < N_D (N: no hand).
             velocity_command_xy: (2,) commanded CoM velocity, m/s.
             previous_plan: returned shifted by one step if the solve fails;
                 None falls back to :meth:`standing_plan`.
@@ -539,9 +540,9 @@ def _com_state_array(com_state) -> np.ndarray:
 def _validated_reach_delay(value, horizon_steps: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise ConfigError(f"reach_delay_steps={value!r} must be an integer")
-    if not 0 <= int(value) < horizon_steps:
+    if not 0 <= int(value) <= horizon_steps:
         raise ConfigError(
-            f"reach_delay_steps={value!r} must be in [0, horizon_steps={horizon_steps}) "
-            "(N_D >= N would forbid slack over the whole horizon)"
+            f"reach_delay_steps={value!r} must be in [0, horizon_steps={horizon_steps}] "
+            "(N_D = N: no hand, no slack anywhere in the horizon)"
         )
     return int(value)

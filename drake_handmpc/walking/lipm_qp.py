@@ -68,7 +68,7 @@ class LipmQp:
         self._half_planes = half_planes
         # m: most footsteps whose single support starts inside the horizon.
         self._m = max(1, -(-(N - self._double_ticks) // self._cycle_ticks))
-        self._terminal = bool(mpc.terminal_capture_constraint)
+        self._terminal = mpc.terminal == "capture"
         self._n = 4 * N + 2 * self._m + (2 if self._terminal else 0)
         self._pred = prediction_matrices(self._T, N, self._height)
         omega = np.sqrt(GRAVITY / self._height)
