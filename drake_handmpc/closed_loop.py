@@ -172,6 +172,21 @@ def summarize(scenario, log) -> dict:
         "qp_failures": int(log.qp_failures),
         "gravity_fallbacks": int(log.gravity_fallbacks),
         "mpc_failures": int(log.mpc_failures),
+        **stage1_keys(scenario.mpc, scenario.contact_planner,
+                      getattr(log, "max_slack_before_contact_m", float("nan"))),
+    }
+
+
+def stage1_keys(mpc, planner, max_slack_before_contact_m) -> dict:
+    """The summary keys that say how Stage 1 and the hand trigger ran: the terminal mode,
+    the trigger, the slack's safeguard bound (m) and max |S| over the plans from the push
+    to the first contact (m; null without a hand planner)."""
+    value = float(max_slack_before_contact_m)
+    return {
+        "stage1_terminal": mpc.terminal,
+        "trigger": planner.trigger,
+        "slack_bound_m": float(mpc.max_slack_m),
+        "max_slack_before_contact_m": value if np.isfinite(value) else None,
     }
 
 

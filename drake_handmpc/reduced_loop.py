@@ -211,34 +211,10 @@ def default_push(force_n: float = DEFAULT_PUSH_FORCE_N) -> PushConfig:
                       duration_s=DEFAULT_PUSH_DURATION_S, direction=[0.0, 1.0]).validate("push")
 
 
-SLACK_TRIGGER_THRESHOLD_M = 0.05
-"""The hand is called when the Stage-1 slack exceeds 5 cm (~28 N of hand force at 1.1 m).
-
-Smaller slack is left to the feet: the real foot reaches 5.4 cm beyond the
-paper's 0.1-scaled conservative box laterally. With the terminal capture
-constraint a push the stepping cannot absorb asks for slack at the bound
-(0.5 m) on the next MPC tick, so the threshold does not delay the reach. After
-a recovery the robot walks with its wall-side foot at the no-step limit, a
-stance the 0.1-scaled polygon calls marginal: the plan then asks for 1-10 cm
-of slack once the hand is gone (N_D back to the reach time); at a 1 cm
-trigger the hand went from RELEASING straight back to REACHING."""
-RELEASE_THRESHOLD_M = 0.003
-"""The hand lets go once the whole planned slack is below 3 mm (~1.7 N of force).
-
-ContactPlannerConfig's 1e-4 m is within reach of the penalty residue of a
-plan whose N_D is 0 (the hand in contact makes slack available from the first
-sample): the hand then stayed on the wall for seconds holding ~1 N."""
-
-
 def default_planner_config(**overrides) -> ContactPlannerConfig:
-    """The hand planner settings ``lipm-push`` uses (ContactPlannerConfig with overrides).
-
-    Differs from ContactPlannerConfig's defaults in the trigger and release
-    thresholds (``SLACK_TRIGGER_THRESHOLD_M``, ``RELEASE_THRESHOLD_M``).
-    """
-    settings = {"slack_trigger_threshold": SLACK_TRIGGER_THRESHOLD_M,
-                "release_threshold": RELEASE_THRESHOLD_M, **overrides}
-    return ContactPlannerConfig(**settings).validate()
+    """The hand planner settings ``lipm-push`` uses: ContactPlannerConfig's defaults (the
+    same trigger and release thresholds as the humanoid) with ``overrides``."""
+    return ContactPlannerConfig(**overrides).validate()
 
 
 @dataclass
@@ -385,6 +361,13 @@ def run_lipm_push(wall: WallSetup | None = None, push: PushConfig | None = None,
                        hand_enabled, fall_reason, fall_time, mpc_system.failure_count(mpc_context))
     summary["sim_time_s"] = float(root.get_time())
     summary["wall_time_s"] = float(wall_time)
+    from drake_handmpc.closed_loop import stage1_keys
+
+    contact_time = summary["contact_time_s"]
+    window = [p for p in judged_plans if p.start_time_s >= push.start_s - 1e-9
+              and (contact_time is None or p.start_time_s <= contact_time + 1e-9)]
+    summary.update(stage1_keys(mpc, planner, max(
+        (float(np.max(np.abs(p.slack))) for p in window), default=0.0)))
     return {"summary": summary, "log": log, "plans": plan_list}
 
 

@@ -1213,6 +1213,9 @@ class SimulationLog:
     chosen_contact: np.ndarray = field(default_factory=lambda: np.zeros(0))
     # (T,) largest slip speed of the hand's point contacts, m/s (contact results).
     hand_slip_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    # max |S| over the walking plans the hand planner read before its first contact, m
+    # (the whole run without contact); NaN without a hand planner.
+    max_slack_before_contact_m: float = float("nan")
     # Names of the columns of q (nq,), v (nv,) and actuation (na,), as the plant gives them.
     position_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
     velocity_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
@@ -1382,6 +1385,10 @@ def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
     hand_normal = np.zeros(3)
     if handles.reach is not None:
         hand_normal = handles.reach.normal_W
+    max_slack_before_contact = float("nan")
+    if handles.hand_planner is not None:
+        max_slack_before_contact = handles.hand_planner.planner_state(
+            handles.hand_planner.GetMyContextFromRoot(root)).max_slack_before_contact_m
     return SimulationLog(
         scenario_name=scenario.name, task=scenario.task, times_s=times, q=q, v=v,
         com=read("com", 6), com_desired=read("com_desired", 9),
@@ -1397,7 +1404,7 @@ def simulate(scenario: "Scenario", progress: bool = False) -> SimulationLog:
         qp_solves=int(status.solve_count), qp_failures=int(status.failure_count),
         gravity_fallbacks=int(status.gravity_fallback_count), mpc_failures=int(mpc_failures),
         fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else NO_FALL,
-        fall_reason=reason, error=error,
+        fall_reason=reason, error=error, max_slack_before_contact_m=max_slack_before_contact,
         chosen_contact=(read("chosen_contact", 1)[:, 0] if "chosen_contact" in handles.loggers
                         else np.zeros(0)),
         hand_slip_speed=read("hand_slip_speed", 1)[:, 0],

@@ -112,7 +112,7 @@ def test_modes_follow_algorithm_1():
     assert np.all(s.hand_force_desired == 0.0)
 
     # Slack appears: the MIQP runs and picks what a brute-force search written here picks.
-    pushed = _plan_with_slack(-0.03, start_step=expected_steps)
+    pushed = _plan_with_slack(-0.08, start_step=expected_steps)
     _fix_inputs(system, context, pushed, hand=hand, contact=False)
     s = _tick(system, context, 0.01)
     assert s.mode == HandMode.REACHING
@@ -161,7 +161,7 @@ def test_the_cheaper_of_two_feasible_candidates_is_chosen():
     system = _system()
     context = system.CreateDefaultContext()
     hand = np.array([0.0, 0.3, 0.75])
-    pushed = _plan_with_slack(-0.03, start_step=9)
+    pushed = _plan_with_slack(-0.08, start_step=9)
     _fix_inputs(system, context, pushed, hand=hand, contact=False)
     s = _tick(system, context, 0.0)
     assert s.mode == HandMode.REACHING and s.miqp_solves == 1
@@ -175,18 +175,18 @@ def test_no_reachable_candidate_stays_idle():
     system = _system()
     context = system.CreateDefaultContext()
     # The shoulder far from the wall: nothing within reach.
-    _fix_inputs(system, context, _plan_with_slack(-0.03), hand=(0, -2, 0.7), contact=False,
+    _fix_inputs(system, context, _plan_with_slack(-0.08), hand=(0, -2, 0.7), contact=False,
                 shoulder=(0.0, -2.0, 1.3))
     s = _tick(system, context, 0.0)
     assert s.mode == HandMode.IDLE and s.miqp_solves == 0
-    assert s.reach_delay_steps == 15  # N - 1: no candidate, the slack stays late
+    assert s.reach_delay_steps == 16  # N: no candidate, no hand to provide slack
 
 
 def test_infeasible_request_stays_idle_with_reason():
     system = _system()
     context = system.CreateDefaultContext()
     # A shift toward the wall (+y) needs a pull: no pushing contact can give it.
-    _fix_inputs(system, context, _plan_with_slack(+0.03, start_step=3), hand=(0, 0.3, 0.75),
+    _fix_inputs(system, context, _plan_with_slack(+0.08, start_step=3), hand=(0, 0.3, 0.75),
                 contact=False)
     s = _tick(system, context, 0.0)
     assert s.mode == HandMode.IDLE and s.miqp_solves == 1 and s.last_reason
@@ -195,10 +195,10 @@ def test_infeasible_request_stays_idle_with_reason():
 def test_disabled_planner_is_inert():
     system = _system(enabled=False)
     context = system.CreateDefaultContext()
-    _fix_inputs(system, context, _plan_with_slack(-0.03, start_step=3), hand=(0, 0.3, 0.75),
+    _fix_inputs(system, context, _plan_with_slack(-0.08, start_step=3), hand=(0, 0.3, 0.75),
                 contact=False)
     s = _tick(system, context, 0.0)
-    assert s.mode == HandMode.IDLE and s.miqp_solves == 0 and s.reach_delay_steps == 15
+    assert s.mode == HandMode.IDLE and s.miqp_solves == 0 and s.reach_delay_steps == 16
 
 
 def test_bad_construction_raises_config_error():
@@ -218,7 +218,7 @@ def test_a_non_finite_plan_never_crashes_the_planner():
     # instead of raising.
     system = _system()
     context = system.CreateDefaultContext()
-    good = _plan_with_slack(-0.03, start_step=8)  # 8 steps: the near candidate's reach time
+    good = _plan_with_slack(-0.08, start_step=8)  # 8 steps: the near candidate's reach time
     broken = replace(good, com_acceleration=np.full_like(good.com_acceleration, np.nan))
     _fix_inputs(system, context, broken, hand=(0, 0.3, 0.75), contact=False)
     s = _tick(system, context, 0.0)
@@ -249,7 +249,7 @@ def test_the_hand_command_carries_the_chosen_candidate_and_unpacks_into_the_logg
     np.testing.assert_array_equal(idle.force_desired_W, np.zeros(3))
     np.testing.assert_allclose(idle.target_W, np.array([0.0, 0.25, 1.25]) + [0.0, 0.0, -0.55])
 
-    pushed = _plan_with_slack(-0.03, start_step=8)
+    pushed = _plan_with_slack(-0.08, start_step=8)
     _fix_inputs(system, context, pushed, hand=hand, contact=False)
     _tick(system, context, 0.01)
     near = _candidates()[0].position
@@ -276,3 +276,52 @@ def test_the_hand_command_carries_the_chosen_candidate_and_unpacks_into_the_logg
     np.testing.assert_array_equal(read["hand_force_desired"], command.force_desired_W)
     # An unconnected consumer sees the idle command.
     assert HandCommand.idle().mode == HandMode.IDLE and HandCommand.idle().candidate is None
+
+
+def _reach_plan(slack_x, start_time_s):
+    """Slack -0.08 m in y and ``slack_x`` in x from step 9 (both wall points in time),
+    as a plan starting at ``start_time_s`` (a new plan: the planner re-solves on it)."""
+    plan = _plan_with_slack(-0.08, start_step=9)
+    slack = plan.slack.copy()
+    slack[9:, 0] = slack_x
+    return replace(plan, slack=slack, start_time_s=start_time_s)
+
+
+@pytest.mark.parametrize("replanning", ["switch", "commit"])
+def test_replanning_switches_early_in_the_reach_only_by_its_rule(replanning):
+    """Algorithm 1 re-solves the MIQP on every new plan while reaching. The costs come
+    from the brute-force search written here: on the first plan "near" is cheaper; on a
+    plan 7 % cheaper for "ahead" (inside the 20 % margin) nothing moves; on one 33 %
+    cheaper for "ahead" the hand switches while it is far, never once it is within
+    switch_lock_distance_m of its target; ``commit`` never switches."""
+    hand = np.array([0.0, 0.3, 0.75])
+    first, within_margin, cheaper = _reach_plan(0.03, 0.0), _reach_plan(0.0, 0.1), \
+        _reach_plan(-0.06, 0.2)
+    costs = [_brute_force_choice(p, hand)[:2] for p in (first, within_margin, cheaper)]
+    assert costs[0][0] < costs[0][1]  # near first
+    assert (1 - 0.2) * costs[1][0] < costs[1][1] < costs[1][0]  # ahead cheaper, by < 20 %
+    assert costs[2][1] < (1 - 0.2) * costs[2][0]  # ahead cheaper by > 20 %
+    config = ContactPlannerConfig(replanning=replanning)
+    for lock in (False, True):
+        system = HandContactPlannerSystem(_candidates(), config, mpc_period_s=0.1,
+                                          horizon_steps=16, period_s=0.01)
+        context = system.CreateDefaultContext()
+        _fix_inputs(system, context, first, hand=hand, contact=False)
+        s = _tick(system, context, 0.0)
+        assert s.mode == HandMode.REACHING and s.chosen_index == 0
+        _fix_inputs(system, context, within_margin, hand=hand, contact=False)
+        s = _tick(system, context, 0.01)
+        assert s.chosen_index == 0 and s.switches == 0
+        # The hand on its way (far), or 5 cm from the near target (inside the 10 cm lock).
+        where = _candidates()[0].position + np.array([0.0, -0.05, 0.0]) if lock else hand
+        _fix_inputs(system, context, cheaper, hand=where, contact=False)
+        s = _tick(system, context, 0.02)
+        switched = replanning == "switch" and not lock
+        assert s.chosen_index == (1 if switched else 0)
+        assert s.switches == int(switched)
+        assert s.switches_locked == int(replanning == "switch" and lock)
+        np.testing.assert_allclose(s.hand_target, _candidates()[s.chosen_index].position)
+        assert s.miqp_solves == (3 if replanning == "switch" else 1)
+        # The same plan again: no new solve.
+        s = _tick(system, context, 0.03)
+        assert s.miqp_solves == (3 if replanning == "switch" else 1)

@@ -49,6 +49,17 @@ def test_default_push_recovered_with_the_hand_and_a_fall_without(with_hand, with
     assert no_hand["sim_time_s"] < DURATION_S and no_hand["max_com_y_m"] < 0.75
 
 
+def test_no_hand_baseline_plans_without_any_slack(without_hand):
+    """The hand disabled: N_D = N, so every S_k of every plan is exactly 0 (pure
+    stepping; nothing left free for a terminal row to use)."""
+    plans = without_hand["plans"]
+    assert len(plans) > 20
+    assert all(plan.reach_delay_steps == plan.horizon_steps for plan in plans[1:])
+    for plan in plans:
+        assert np.all(plan.slack == 0.0), plan.start_time_s
+    assert without_hand["summary"]["max_slack_before_contact_m"] == 0.0
+
+
 def test_slack_rises_right_after_the_push_from_step_n_d(with_hand):
     """The terminal capture constraint: the plan asks for slack on the first tick after
     the push, exactly from step N_D on (before: ~1e-4 m for 0.7 s)."""
@@ -179,7 +190,7 @@ def test_no_reachable_candidate_means_stepping_alone():
     strong = run_lipm_push(wall_with(far), default_push(), duration_s=DURATION_S)
     assert strong["summary"]["fell"] and strong["summary"]["chosen_contact"] is None
     assert np.all(np.isfinite(strong["log"]["com_state"]))
-    assert np.all(strong["log"]["reach_delay_steps"][:, 0] == 15)  # N - 1: no slack early
+    assert np.all(strong["log"]["reach_delay_steps"][:, 0] == 16)  # N: no slack at all
     assert LOG_PERIOD_S > 0.0
 
 

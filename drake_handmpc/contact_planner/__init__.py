@@ -67,6 +67,10 @@ from drake_handmpc.validation import (
 )
 
 METHODS = ("enumerate", "branch_and_bound", "gurobi")
+TRIGGERS = ("slack", "dcm")
+"""Values of ``ContactPlannerConfig.trigger``."""
+REPLANNING = ("switch", "commit")
+"""Values of ``ContactPlannerConfig.replanning``."""
 
 
 @dataclass
@@ -80,8 +84,44 @@ class ContactPlannerConfig:
     arm_length: float = 0.75  # reach from the shoulder point, in m
     hand_speed: float = 1.0  # average hand speed while reaching, in m/s
     reach_delay: float = 0.1  # fixed overhead added to distance / speed, in s
-    slack_trigger_threshold: float = 1e-3  # max |S| of the Stage-1 slack that triggers, in m
-    release_threshold: float = 1e-4  # max |S| below which the hand releases, in m
+    trigger: str = "slack"
+    """What calls the hand, one of TRIGGERS (the same threshold rule for both).
+
+    ``slack``: Delta Z is the Stage-1 slack S of the walking plan (the MPC plans
+    with N_D = the fastest reach). ``dcm``: while the hand is free the MPC plans
+    pure stepping (N_D = N) and Delta Z is the constant shift from the fastest
+    reach on that brings the plan's capture point at the horizon end,
+    ``c_N + v_N / omega``, back into the support at the horizon end:
+    ``Delta Z = -e / (exp(omega (N - N_D) T) - 1)`` with e the capture point's
+    distance outside that support box (per axis, signed). Stage 2 is unchanged."""
+    slack_trigger_threshold: float = 0.05
+    """The hand is called when max |Delta Z| over the horizon exceeds this, in m.
+
+    One rule and one default for every plant: Delta Z below 5 cm is a shift the
+    feet can give themselves (the foot's ZMP range reaches 5.4 cm beyond the
+    0.1-scaled conservative box laterally); the capture-mode plan asks for
+    tens of cm on the first tick after a push stepping cannot absorb, so the
+    threshold does not delay the reach. After a recovery the wall-side foot
+    stands at the no-step limit, a stance the conservative box calls marginal:
+    the plan then asks for 1-10 cm, and a 1 cm trigger called the hand straight
+    back. The paper's Stage 1 (``mpc.terminal: none``) keeps S near 1e-4 m until
+    too late, so it needs a far smaller value to react at all."""
+    release_threshold: float = 0.003
+    """The hand lets go (or abandons a reach) once max |S| of the plan is below this, m.
+
+    3 mm is ~1.7 N of hand force; 1e-4 m is within reach of the penalty residue
+    of a plan whose N_D is 0 (the hand in contact makes slack available from the
+    first sample): the hand then stayed on the wall for seconds holding ~1 N."""
+    replanning: str = "switch"
+    """While reaching, one of REPLANNING: ``switch`` re-solves the MIQP on every new
+    walking plan until contact (Algorithm 1) and moves to another candidate only if
+    it is cheaper than the current one by ``switch_margin`` and the hand is farther
+    than ``switch_lock_distance_m`` from the current target; ``commit`` solves once
+    at the trigger and holds the choice."""
+    switch_margin: float = 0.2
+    """Relative cost drop that justifies a switch, in [0, 1): new < (1 - margin) old."""
+    switch_lock_distance_m: float = 0.1
+    """No switch once the hand is within this distance of its current target, m."""
     max_branch_and_bound_nodes: int = 1000  # OSQP solves the branch_and_bound back end may use
     random_seed: int = 0
 
@@ -98,6 +138,17 @@ class ContactPlannerConfig:
         require_positive("contact_planner.arm_length", self.arm_length)
         require_positive("contact_planner.hand_speed", self.hand_speed)
         require_nonnegative("contact_planner.reach_delay", self.reach_delay)
+        if self.trigger not in TRIGGERS:
+            raise ConfigError(f"contact_planner.trigger={self.trigger!r} must be one of {TRIGGERS}")
+        if self.replanning not in REPLANNING:
+            raise ConfigError(f"contact_planner.replanning={self.replanning!r} must be one of "
+                              f"{REPLANNING}")
+        margin = require_nonnegative("contact_planner.switch_margin", self.switch_margin)
+        if margin >= 1.0:
+            raise ConfigError(f"contact_planner.switch_margin={self.switch_margin!r} must be "
+                              "in [0, 1)")
+        require_nonnegative("contact_planner.switch_lock_distance_m",
+                            self.switch_lock_distance_m)
         require_positive("contact_planner.slack_trigger_threshold", self.slack_trigger_threshold)
         require_nonnegative("contact_planner.release_threshold", self.release_threshold)
         if self.release_threshold > self.slack_trigger_threshold:

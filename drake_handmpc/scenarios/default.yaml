@@ -45,9 +45,5 @@ default:
     contact_hold_s: 0.03
   contact_planner:
     arm_length: 0.6
-    # The Stage-1 slack right after the push is 0.5 mm over the horizon (the terminal
-    # capture constraint is infeasible then and dropped): the default 1 mm trigger
-    # started the reach 0.45 s after the push, too late; 0.2 mm starts it at 0.25 s.
-    slack_trigger_threshold: 0.0002
   simulation:
     duration_s: 6.0

@@ -6,12 +6,20 @@ Each tick (a periodic unrestricted update every ``period_s``):
    (``contact_planner.arm_length``) and turn each one's time to reach
    (``distance / hand_speed + reach_delay``) into N_D MPC steps; N_D goes to the
    walking MPC, which keeps its slack at zero for those first steps.
-2. IDLE (or RELEASING) and the Stage-1 slack exceeds ``slack_trigger_threshold``:
-   run the contact MIQP (:func:`~drake_handmpc.contact_planner.plan_contact`) on
-   the slack trajectory ``Delta Z = S`` of the stored walking plan. A choice
-   moves to REACHING; no feasible candidate stays IDLE and records the reason.
-3. REACHING: hold the choice; the hand target is the chosen point. Contact
-   sensed (``hand_contact`` input) moves to IN_CONTACT.
+2. IDLE (or RELEASING) and max |Delta Z| over the horizon exceeds
+   ``slack_trigger_threshold`` (m), Delta Z being the Stage-1 slack S of the
+   stored walking plan (``trigger: slack``) or the shift the DCM error asks for
+   (``trigger: dcm``, :meth:`HandContactPlannerSystem.trigger_shift`): run the
+   contact MIQP (:func:`~drake_handmpc.contact_planner.plan_contact`) on that
+   Delta Z. A choice moves to REACHING; no feasible candidate stays IDLE and
+   records the reason. With no candidate reachable, or the planner disabled,
+   N_D = N: the MPC plans pure stepping, S = 0 everywhere.
+3. REACHING: the hand target is the chosen point. With ``replanning: switch``
+   the MIQP is re-solved on every new walking plan until contact and the
+   choice moves only by the switching rule (cheaper by ``switch_margin`` and
+   the hand farther than ``switch_lock_distance_m`` from the current target);
+   ``commit`` holds the first choice. Contact sensed (``hand_contact`` input)
+   moves to IN_CONTACT.
 4. IN_CONTACT: every tick, the single-candidate QP
    (:func:`~drake_handmpc.contact_force.solve_contact_force`) on the measured
    CoM and the walking plan's slack and CoM acceleration at the current time
@@ -43,6 +51,7 @@ from drake_handmpc.contacts import (
 )
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.hand_command import HandCommand, HandMode
+from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import (
     require_finite_array,
     require_nonnegative,
@@ -68,6 +77,13 @@ class PlannerState:
         force_infeasible: how many of those had no force inside the cone.
         last_reason: why the last MIQP chose nothing ("" otherwise).
         last_status: the last MIQP/QP status text.
+        max_slack_before_contact_m: max |S| over the walking plans this system
+            read until the first sensed contact (the whole run without one), m.
+        first_contact_s: time of the first sensed contact, s (-1 before it).
+        switches: candidate switches while reaching (``replanning: switch``).
+        switches_locked: cheaper candidates not taken because the hand was within
+            ``switch_lock_distance_m`` of its target.
+        replanned_plan_time_s: start time of the walking plan last re-planned on, s.
     """
 
     mode: HandMode
@@ -82,6 +98,11 @@ class PlannerState:
     force_infeasible: int = 0
     last_reason: str = ""
     last_status: str = ""
+    max_slack_before_contact_m: float = 0.0
+    first_contact_s: float = -1.0
+    switches: int = 0
+    switches_locked: int = 0
+    replanned_plan_time_s: float = -1.0
 
 
 class HandContactPlannerSystem(LeafSystem):
@@ -125,7 +146,8 @@ class HandContactPlannerSystem(LeafSystem):
         rest_offset_W: (3,) hand rest point relative to the shoulder, world, m.
         release_time_s: how long RELEASING lasts before IDLE, s.
         enabled: False makes the planner inert (``--no-hand``): always IDLE,
-            N_D = N - 1, zero force.
+            N_D = N (no slack anywhere in the plan: pure stepping), zero force.
+            With no candidate reachable N_D is N as well.
     """
 
     def __init__(
@@ -155,11 +177,13 @@ class HandContactPlannerSystem(LeafSystem):
         self._release_time = require_nonnegative("release_time_s", release_time_s)
         self._enabled = bool(enabled)
         self._max_delay = self._horizon - 1
+        # N_D = N: no sample of the horizon may use slack (no hand to provide it).
+        self._no_hand_delay = self._horizon
 
         initial = PlannerState(
             mode=HandMode.IDLE, chosen_index=-1, mode_since_s=0.0,
             hand_target=np.zeros(3), hand_force_desired=np.zeros(3),
-            reach_delay_steps=self._max_delay,
+            reach_delay_steps=self._no_hand_delay,
         )
         self._plan_port = self.DeclareAbstractInputPort(
             "walking_plan", AbstractValue.Make(_placeholder_plan()))
@@ -236,39 +260,52 @@ class HandContactPlannerSystem(LeafSystem):
         shoulder = self._shoulder_port.Eval(context)
         hand = self._hand_port.Eval(context)
         rest = np.asarray(shoulder) + self._rest_offset
+        plan: WalkingPlan = self._plan_port.Eval(context)
+        slack_max = float(np.max(np.abs(plan.slack))) if plan.slack.size else 0.0
+        contact = float(self._contact_port.Eval(context)[0]) > 0.5
+        if previous.first_contact_s < 0.0:
+            previous = replace(previous, max_slack_before_contact_m=max(
+                previous.max_slack_before_contact_m, slack_max if np.isfinite(slack_max)
+                else previous.max_slack_before_contact_m))
+            if contact:
+                previous = replace(previous, first_contact_s=float(time_s))
         if (not self._enabled or self._arrays is None
                 or not (np.all(np.isfinite(shoulder)) and np.all(np.isfinite(hand)))):
             new = replace(previous, mode=HandMode.IDLE, chosen_index=-1,
                           hand_target=_finite_or_zero(rest), hand_force_desired=np.zeros(3),
-                          reach_delay_steps=self._max_delay)
+                          reach_delay_steps=self._no_hand_delay)
             state.get_mutable_abstract_state(self._state_index).set_value(new)
             return
-        plan: WalkingPlan = self._plan_port.Eval(context)
-        slack_max = float(np.max(np.abs(plan.slack))) if plan.slack.size else 0.0
         reachable = reachable_mask(self._arrays, shoulder, self._config.arm_length)
         steps = np.minimum(
             reach_steps(time_to_reach(self._arrays, hand, self._config.hand_speed,
                                       self._config.reach_delay), self._mpc_period),
             self._max_delay)
-        contact = float(self._contact_port.Eval(context)[0]) > 0.5
         new = self._step(previous, time_s, plan, slack_max, reachable, steps, contact, rest,
-                         context)
+                         context, np.asarray(hand, dtype=float))
         state.get_mutable_abstract_state(self._state_index).set_value(new)
 
     def _step(self, s: PlannerState, t, plan, slack_max, reachable, steps, contact, rest,
-              context) -> PlannerState:
+              context, hand) -> PlannerState:
         config = self._config
         mode = s.mode
         if mode == HandMode.RELEASING and t - s.mode_since_s >= self._release_time:
             s = replace(s, mode=HandMode.IDLE, chosen_index=-1, mode_since_s=t)
             mode = HandMode.IDLE
         if mode in (HandMode.IDLE, HandMode.RELEASING):
-            delay = int(np.min(steps[reachable])) if np.any(reachable) else self._max_delay
+            fastest = (int(np.min(steps[reachable])) if np.any(reachable)
+                       else self._no_hand_delay)
+            # The slack trigger reads the plan's slack, so the MPC plans with the fastest
+            # reach; the DCM trigger reads a pure-stepping plan (N_D = N).
+            delay = fastest if config.trigger == "slack" else self._no_hand_delay
             target = rest if mode == HandMode.IDLE else s.hand_target
             s = replace(s, hand_target=target, hand_force_desired=np.zeros(3),
                         reach_delay_steps=delay)
-            if slack_max > config.slack_trigger_threshold and np.any(reachable):
-                return self._choose(s, t, plan, reachable, steps)
+            if not np.any(reachable):
+                return s
+            delta = self.trigger_shift(plan, fastest)
+            if float(np.max(np.abs(delta))) > config.slack_trigger_threshold:
+                return self._choose(s, t, plan, delta, reachable, steps)
             return s
         index = s.chosen_index
         candidate = self._candidates[index]
@@ -276,12 +313,18 @@ class HandContactPlannerSystem(LeafSystem):
             if contact:
                 s = replace(s, mode=HandMode.IN_CONTACT, mode_since_s=t)
                 return self._contact_force(s, t, plan, candidate, context)
-            if slack_max < config.release_threshold:
-                # The need vanished before contact: abandon the reach.
+            if (slack_max < config.release_threshold
+                    and plan.start_time_s > s.mode_since_s + 1e-9):
+                # The need vanished before contact (in a plan made after the reach began,
+                # with its N_D; the DCM trigger's plan had none): abandon the reach.
                 return replace(s, mode=HandMode.IDLE, chosen_index=-1, mode_since_s=t,
-                               hand_target=rest, reach_delay_steps=self._max_delay)
-            return replace(s, hand_target=candidate.position.copy(),
-                           hand_force_desired=np.zeros(3), reach_delay_steps=int(steps[index]))
+                               hand_target=rest, reach_delay_steps=self._no_hand_delay)
+            s = replace(s, hand_target=candidate.position.copy(),
+                        hand_force_desired=np.zeros(3), reach_delay_steps=int(steps[index]))
+            if (config.replanning == "switch"
+                    and abs(plan.start_time_s - s.replanned_plan_time_s) > 1e-9):
+                s = self._replan(s, plan, reachable, steps, hand)
+            return s
         # IN_CONTACT
         if slack_max < config.release_threshold:
             return replace(s, mode=HandMode.RELEASING, mode_since_s=t, hand_target=rest,
@@ -292,29 +335,95 @@ class HandContactPlannerSystem(LeafSystem):
                            hand_force_desired=np.zeros(3), reach_delay_steps=int(steps[index]))
         return self._contact_force(s, t, plan, candidate, context)
 
-    def _choose(self, s: PlannerState, t, plan: WalkingPlan, reachable, steps) -> PlannerState:
+    def trigger_shift(self, plan: WalkingPlan, fastest: int) -> np.ndarray:
+        """(N, 2) the Delta Z trajectory the trigger reads, m (``contact_planner.trigger``).
+
+        ``slack``: the plan's slack. ``dcm``: zero before step ``fastest`` (the
+        fastest reach), then the constant shift that moves the plan's capture point
+        at the horizon end, ``xi_N = c_N + v_N / omega``, back into the support that
+        stepping reaches by then (the virtual footstep's conservative box when the
+        plan has one, else the last sample's support box): with
+        ``dxi_dt = omega (xi - Z_lipm)`` and ``Z_lipm = Z_feet - Delta Z``, a
+        constant Delta Z over the last ``N - fastest`` steps moves xi_N by
+        ``Delta Z (exp(omega (N - fastest) T) - 1)``.
+        """
+        if self._config.trigger == "slack":
+            return plan.slack
+        N = plan.horizon_steps
+        delta = np.zeros((N, 2))
+        if fastest >= N:
+            return delta
+        omega = np.sqrt(GRAVITY / self._robot.com_height_m)
+        xi = plan.com_position[-1, :2] + plan.com_velocity[-1, :2] / omega
+        lo, hi = plan.zmp_lower[-1], plan.zmp_upper[-1]
+        if plan.virtual_footstep_xy is not None:
+            half = 0.5 * (hi - lo)
+            lo, hi = plan.virtual_footstep_xy - half, plan.virtual_footstep_xy + half
+        error = xi - np.clip(xi, lo, hi)
+        gain = np.expm1(omega * (N - fastest) * plan.period_s)
+        delta[fastest:] = -error / gain
+        return delta if np.all(np.isfinite(delta)) else np.zeros((N, 2))
+
+    def _miqp(self, plan: WalkingPlan, delta, reachable, steps):
         config = self._config
+        return plan_contact(
+            self._arrays, delta, plan.com_position, plan.com_acceleration[:, :2],
+            mass=self._robot.mass_kg, kappa=config.kappa, formulation=config.formulation,
+            method=config.method, zmp_slack_bound=config.zmp_slack_bound,
+            reachable=reachable, reach_steps=steps,
+            max_branch_and_bound_nodes=config.max_branch_and_bound_nodes,
+        )
+
+    def _choose(self, s: PlannerState, t, plan: WalkingPlan, delta, reachable,
+                steps) -> PlannerState:
         try:
-            result = plan_contact(
-                self._arrays, plan.slack, plan.com_position, plan.com_acceleration[:, :2],
-                mass=self._robot.mass_kg, kappa=config.kappa, formulation=config.formulation,
-                method=config.method, zmp_slack_bound=config.zmp_slack_bound,
-                reachable=reachable, reach_steps=steps,
-                max_branch_and_bound_nodes=config.max_branch_and_bound_nodes,
-            )
+            result = self._miqp(plan, delta, reachable, steps)
         except ConfigError as error:
             # A malformed plan (e.g. non-finite numbers from a failed upstream solve) must
             # not end the simulation: no choice this tick, and the reason is recorded.
             return replace(s, miqp_solves=s.miqp_solves + 1, last_status="invalid_plan",
                            last_reason=str(error))
         s = replace(s, miqp_solves=s.miqp_solves + 1, miqp_time_s=result.solve_time_s,
-                    last_status=result.status, last_reason=result.reason)
+                    last_status=result.status, last_reason=result.reason,
+                    replanned_plan_time_s=float(plan.start_time_s))
         if result.index is None:
             return s
         index = int(result.index)
         return replace(s, mode=HandMode.REACHING, chosen_index=index, mode_since_s=t,
                        hand_target=self._candidates[index].position.copy(),
                        hand_force_desired=np.zeros(3), reach_delay_steps=int(steps[index]))
+
+    def _replan(self, s: PlannerState, plan: WalkingPlan, reachable, steps,
+                hand) -> PlannerState:
+        """Algorithm 1 while reaching: the MIQP on the new plan, and the switching rule.
+
+        Switch to the new choice only if its cost is below ``(1 - switch_margin)``
+        times the current candidate's cost on the same plan (an infeasible current
+        candidate costs inf) and the hand is farther than ``switch_lock_distance_m``
+        from the current target. A failed solve keeps the choice.
+        """
+        config = self._config
+        s = replace(s, replanned_plan_time_s=float(plan.start_time_s))
+        try:
+            result = self._miqp(plan, plan.slack, reachable, steps)
+        except ConfigError as error:
+            return replace(s, miqp_solves=s.miqp_solves + 1, last_status="invalid_plan",
+                           last_reason=str(error))
+        s = replace(s, miqp_solves=s.miqp_solves + 1, miqp_time_s=result.solve_time_s,
+                    last_status=result.status, last_reason=result.reason)
+        current = s.chosen_index
+        if result.index is None or int(result.index) == current:
+            return s
+        current_cost = float(np.asarray(result.candidate_costs, dtype=float)[current])
+        if not float(result.cost) < (1.0 - config.switch_margin) * current_cost:
+            return s  # not cheaper by the margin (nan: the back end did not cost it)
+        target = self._candidates[current].position
+        if (np.all(np.isfinite(hand))
+                and float(np.linalg.norm(hand - target)) <= config.switch_lock_distance_m):
+            return replace(s, switches_locked=s.switches_locked + 1)
+        index = int(result.index)
+        return replace(s, chosen_index=index, hand_target=self._candidates[index].position.copy(),
+                       reach_delay_steps=int(steps[index]), switches=s.switches + 1)
 
     def _contact_force(self, s: PlannerState, t, plan: WalkingPlan, candidate,
                        context) -> PlannerState:

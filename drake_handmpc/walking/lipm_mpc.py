@@ -333,7 +333,10 @@ class WalkingMpc:
                 return self.standing_plan(time_s, x0, footholds, status=f"fallback: {status}")
             return self.shift_plan(previous_plan, footholds, status=f"fallback: {status}")
         N, m = self._N, self._m
-        slack = solution[: 2 * N].reshape(2, N).T
+        slack = solution[: 2 * N].reshape(2, N).T.copy()
+        # S_k for k < N_D is bounded to [0, 0]; a solver may leave round-off (1e-29 m
+        # was seen) there, so those samples are set to the exact 0 they stand for.
+        slack[:delay] = 0.0
         jerk = solution[2 * N: 4 * N].reshape(2, N).T
         steps = solution[4 * N:4 * N + 2 * m].reshape(2, m).T
         virtual = solution[4 * N + 2 * m:4 * N + 2 * m + 2] if solution.size > 4 * N + 2 * m \

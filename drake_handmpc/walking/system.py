@@ -75,7 +75,7 @@ class WalkingMpcSystem(LeafSystem):
         com_state: (6,) CoM position xyz (m) and velocity xyz (m/s) in world;
             only x and y are used (the LIPM height is ``robot.com_height_m``).
         reach_delay_steps: (1,) N_D, the steps the hand needs to reach a
-            contact; rounded to an integer and clipped to [0, N - 1]. A
+            contact; rounded to an integer and clipped to [0, N] (N: no hand). A
             non-finite value makes that tick's solve count as failed.
         velocity_command: (2,) commanded CoM velocity xy in m/s; when not
             connected, ``reference_velocity_xy`` from the constructor.
@@ -293,7 +293,7 @@ class WalkingMpcSystem(LeafSystem):
         if problem is not None:
             plan = self._planner.shift_plan(memory.plan, footholds, status=f"fallback: {problem}")
         else:
-            delay = int(np.clip(round(delay_value), 0, self._horizon - 1))
+            delay = int(np.clip(round(delay_value), 0, self._horizon))
             previous = memory.plan
             acceleration = previous.com_state_at(on_grid_time)[2, :2]
             com_state = np.vstack([com[0:2], com[3:5], acceleration])
