@@ -62,6 +62,9 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
     parser.add_argument("--mu", type=positive_float_arg, default=1.0,
                         help="wall friction coefficient")
     parser.add_argument("--seed", type=seed_arg, default=0, help="random seed of every run")
+    parser.add_argument("--stage1", default="{}", metavar="YAML",
+                        help="mpc / contact_planner fields for every run, e.g. "
+                             "'{mpc: {terminal: none}, contact_planner: {trigger: dcm}}'")
     parser.add_argument("--out", type=Path, default=Path(default_out),
                         help=f"output folder (default {default_out})")
 
@@ -85,7 +88,8 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
                         plant=args.plant, recovery_steps=k, gait_phase=phase,
                         push_direction_xy=direction, push_duration_s=args.push_duration,
                         hand_enabled=hand, seed=args.seed, settle_s=args.settle,
-                        force_max_n=args.force_max, force_tol_n=args.force_tol, mu=args.mu))
+                        force_max_n=args.force_max, force_tol_n=args.force_tol, mu=args.mu,
+                        stage1=args.stage1))
     return cases
 
 

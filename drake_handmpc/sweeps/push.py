@@ -224,6 +224,9 @@ class PushRecoveryCase:
         force_max_n: search ceiling, N (a survived ceiling is reported as censored).
         force_tol_n: bisection bracket width at which to stop, N.
         mu: friction coefficient of every wall candidate.
+        stage1: YAML mapping with ``mpc`` and/or ``contact_planner`` fields set on
+            both plants (e.g. ``{mpc: {terminal: none}, contact_planner: {trigger:
+            dcm}}``); ``"{}"`` keeps the defaults.
     """
 
     plant: str = "lipm"
@@ -241,6 +244,7 @@ class PushRecoveryCase:
     force_max_n: float = 800.0
     force_tol_n: float = 5.0
     mu: float = 1.0
+    stage1: str = "{}"
 
     @property
     def duration_s(self) -> float:
@@ -276,6 +280,7 @@ class PushRecoveryCase:
             )
         require_positive("case.force_tol_n", self.force_tol_n)
         require_positive("case.mu", self.mu)
+        stage1_configs(self.stage1)
         return self
 
     @classmethod
@@ -297,6 +302,34 @@ class PushRecoveryCase:
         return cls(**values).validate()
 
 
+def stage1_configs(text: str):
+    """``(MpcConfig, ContactPlannerConfig)`` from a case's ``stage1`` YAML mapping.
+
+    Raises:
+        ConfigError: not a mapping of ``mpc`` / ``contact_planner`` fields, or a field
+            value the config refuses (named).
+    """
+    import yaml
+
+    from drake_handmpc.config import MpcConfig
+    from drake_handmpc.contact_planner import ContactPlannerConfig
+
+    try:
+        data = yaml.safe_load(text) if isinstance(text, str) else None
+    except yaml.YAMLError as error:
+        raise ConfigError(f"case.stage1={text!r} is not YAML: {error}") from None
+    if not isinstance(data, dict) or not set(data) <= {"mpc", "contact_planner"} or not all(
+            isinstance(v, dict) for v in data.values()):
+        raise ConfigError(f"case.stage1={text!r} must be a mapping with 'mpc' and/or "
+                          "'contact_planner' mappings")
+    try:
+        mpc = MpcConfig(**data.get("mpc", {}))
+        planner = ContactPlannerConfig(**data.get("contact_planner", {}))
+    except TypeError as error:
+        raise ConfigError(f"case.stage1={text!r}: {error}") from None
+    return mpc.validate(), planner.validate()
+
+
 def direction_from_angle(angle_deg: float) -> tuple[float, float]:
     """Unit (x, y) of a push direction given by its angle from +x toward +y, degrees.
 
@@ -315,7 +348,7 @@ def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: 
                    settle_s: float = 3.0, force_min_n: float = 0.0, force_max_n: float = 800.0,
                    force_tol_n: float = 5.0, mu: float = 1.0,
                    foot_clearance_m: float = FOOT_CLEARANCE_M,
-                   gait: GaitConfig | None = None) -> PushRecoveryCase:
+                   gait: GaitConfig | None = None, stage1: str = "{}") -> PushRecoveryCase:
     """A validated case with the wall distance and push onset derived from their labels.
 
     Args:
@@ -331,6 +364,7 @@ def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: 
         mu: wall friction coefficient.
         foot_clearance_m: footstep distance kept from the wall, m.
         gait: the gait (default GaitConfig(), what the closed loops run).
+        stage1: ``mpc`` / ``contact_planner`` fields for both plants, YAML text.
     """
     direction = require_finite_array("push_direction_xy", push_direction_xy, (2,))
     norm = float(np.linalg.norm(direction))
@@ -345,7 +379,7 @@ def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: 
         push_direction_xy=direction, push_duration_s=float(push_duration_s),
         hand_enabled=bool(hand_enabled), seed=int(seed), settle_s=float(settle_s),
         force_min_n=float(force_min_n), force_max_n=float(force_max_n),
-        force_tol_n=float(force_tol_n), mu=float(mu),
+        force_tol_n=float(force_tol_n), mu=float(mu), stage1=str(stage1),
     ).validate()
 
 
@@ -403,8 +437,9 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
         candidates = default_wall(case.wall_y_m, mu=case.mu).candidates
         wall = WallSetup(wall_y_m=case.wall_y_m, foot_clearance_m=case.foot_clearance_m,
                          candidates=candidates)
+        mpc, planner = stage1_configs(case.stage1)
         result = run_lipm_push(wall, push, hand_enabled=case.hand_enabled,
-                               duration_s=case.duration_s)
+                               duration_s=case.duration_s, mpc=mpc, planner=planner)
         summary = result["summary"]
         log = result["log"]
         contact_time = summary["contact_time_s"]
@@ -460,7 +495,8 @@ def humanoid_scenario(case: PushRecoveryCase, force_n: float):
     from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
     from drake_handmpc.scenario import load_scenario
 
-    scenario = load_scenario(scenario_name="default")
+    stage1_configs(case.stage1)
+    scenario = load_scenario(scenario_name="default", scenario_text=case.stage1)
     steps = recovery_steps_allowed(case.wall_y_m, scenario.gait, case.foot_clearance_m)
     if steps != case.recovery_steps:
         raise ConfigError(

@@ -184,6 +184,7 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
         "settle_s": first.settle_s,
         "foot_clearance_m": first.foot_clearance_m,
         "mu": first.mu,
+        "stage1": first.stage1,
         "seed": first.seed,
         "lateral_step_gain_m": lateral_step_gain_m(),
         "stride_duration_s": stride_duration_s(),
