@@ -210,3 +210,23 @@ def test_lipm_push_cli_writes_its_outputs(tmp_path, capsys):
     with np.load(out / "log.npz") as log:
         assert log["hand_force"].shape[1] == 3
     assert '"fell": true' in capsys.readouterr().out
+
+
+def test_peak_slack_before_contact_grows_with_the_push():
+    """Metamorphic: five increasing pushes toward the wall, each needing the hand (stepping
+    alone falls from 85 N). The peak |S| of the plans from the push to the first contact
+    strictly increases with the push and, in every recovered case, stays below the
+    safeguard bound (kept at 0.5 m; recovered: standing at 3 s). Measured (6 s runs): 0.088, 0.203,
+    0.321, 0.440 m at 90-120 N; the bound is reached from ~128 N (the default 135 N push
+    asks for the bound)."""
+    peaks = []
+    for force in (90.0, 100.0, 110.0, 115.0, 120.0):
+        result = run_lipm_push(push=default_push(force), duration_s=3.0)
+        summary = result["summary"]
+        assert summary["slack_bound_m"] == 0.5
+        assert summary["stage1_terminal"] == "capture" and summary["trigger"] == "slack"
+        assert summary["contact_time_s"] is not None
+        if not summary["fell"]:
+            assert summary["max_slack_before_contact_m"] < 0.5 - 1e-3
+        peaks.append(summary["max_slack_before_contact_m"])
+    assert np.all(np.diff(peaks) > 0.0), peaks
