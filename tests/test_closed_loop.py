@@ -114,6 +114,10 @@ def test_the_hand_is_triggered_and_the_robot_stays_up(hand_run):
     planned = log.footstep[log.footstep[:, 2] > 0.0]
     assert planned.size and np.min(planned[:, 1]) >= -0.30 - 1e-9
     assert summary["qp_failures"] == 0 and summary["mpc_failures"] == 0
+    assert summary["stage1_terminal"] == "capture" and summary["trigger"] == "slack"
+    assert summary["slack_bound_m"] == scenario.mpc.max_slack_m
+    # The hand was called by the slack: over the plans before contact it passed the trigger.
+    assert summary["max_slack_before_contact_m"] > scenario.contact_planner.slack_trigger_threshold
 
 
 def test_the_same_push_without_the_hand_falls(no_hand_run, hand_run):
@@ -131,13 +135,15 @@ def test_the_same_push_without_the_hand_falls(no_hand_run, hand_run):
     assert summary["sim_time_s"] < DURATION_S - 0.1
     # Nothing was tracked with the hand disabled: the hand-force metrics are null.
     assert summary["max_hand_force_n"] is None and summary["hand_force_rms_error_n"] is None
+    # Pure stepping: no plan had any slack (N_D = N with the hand disabled).
+    assert summary["max_slack_before_contact_m"] == 0.0
     # The fall time is the first logged sample that meets the definition, recomputed
     # here from the logged signals (and the floating base height, q[6], in the fall).
     height, flags = log.fall_signals[:, 0], log.fall_signals[:, 1]
     bad = (height < FallCriterion().pelvis_min_height_m) | (flags > 0.5)
     assert log.times_s[np.argmax(bad)] == pytest.approx(summary["fall_time_s"], abs=1e-9)
     # Same push, same start: the logs agree until the hand run starts its reach. Not
-    # bit for bit: the MPC gets a different N_D (the reach time vs N - 1) and its solver
+    # bit for bit: the MPC gets a different N_D (the reach time vs N) and its solver
     # takes another path to the same zero-slack plan (measured difference 4e-8); 1e-6
     # (m, rad) is far below any motion of the reach.
     hand_log = hand_run[1]["log"]

@@ -11,7 +11,9 @@ the same push with the planner disabled.
 Writes into ``--out DIR``: ``log.npz``, ``lipm_push.png`` (the paper's Fig. 2:
 ZMP with the shifted support polygon; hand force; mode over time) and
 ``summary.json`` (``fell``, ``fall_time_s``, ``fall_reason``, ``chosen_contact``,
-``mode_sequence``, ``max_hand_force_n``, ``slip_ticks``, ...) and ``run.json``.
+``mode_sequence``, ``max_hand_force_n``, ``slip_ticks``, ``stage1_terminal``,
+``trigger``, ``slack_bound_m``, ``max_slack_before_contact_m`` (max |S| over the
+plans from the push to the first contact), ...) and ``run.json``.
 
 A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion:
 the capture point more than 0.5 m outside the region of LIPM ZMPs the feet
@@ -135,7 +137,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hand-speed", type=positive_float_arg, default=None,
                         help="hand speed of the reach model, m/s (default: ContactPlannerConfig's)")
     parser.add_argument("--no-terminal-constraint", action="store_true",
-                        help="Stage-1 MPC without the terminal capture constraint")
+                        help="Stage-1 MPC without the terminal capture constraint "
+                             "(mpc.terminal none: the paper's Stage 1)")
+    parser.add_argument("--trigger", choices=("slack", "dcm"), default="slack",
+                        help="what calls the hand (contact_planner.trigger)")
+    parser.add_argument("--replanning", choices=("switch", "commit"), default="switch",
+                        help="re-solve the MIQP while reaching, or hold the first choice")
     parser.add_argument("--no-hand", action="store_true", help="disable the hand planner")
     parser.add_argument("--out", type=Path, default=Path("out/lipm_push"))
 
@@ -175,7 +182,8 @@ def run(args) -> int:
     push = PushConfig(force_n=args.push_force, start_s=args.push_start,
                       duration_s=args.push_duration, direction=[0.0, 1.0]).validate("push")
     speed = {} if args.hand_speed is None else {"hand_speed": args.hand_speed}
-    planner = default_planner_config(formulation=args.formulation, method=args.method, **speed)
+    planner = default_planner_config(formulation=args.formulation, method=args.method,
+                                     trigger=args.trigger, replanning=args.replanning, **speed)
     result = run_lipm_push(wall, push, hand_enabled=not args.no_hand, duration_s=args.duration,
                            robot=robot, mpc=mpc, planner=planner, progress=True)
     out = Path(args.out)
