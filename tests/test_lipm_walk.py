@@ -143,7 +143,7 @@ def test_system_treats_non_finite_inputs_as_failures_and_clips_n_d():
     simulator = Simulator(system, context)
     simulator.AdvanceTo(0.05)
     assert system.failure_count(context) == 0
-    assert system.current_plan(context).reach_delay_steps == 15  # clipped to N - 1
+    assert system.current_plan(context).reach_delay_steps == 16  # clipped to N (no hand)
     system.get_reach_delay_steps_input_port().FixValue(context, [-3.4])
     simulator.AdvanceTo(0.15)
     assert system.current_plan(context).reach_delay_steps == 0
