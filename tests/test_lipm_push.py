@@ -49,6 +49,17 @@ def test_default_push_recovered_with_the_hand_and_a_fall_without(with_hand, with
     assert no_hand["sim_time_s"] < DURATION_S and no_hand["max_com_y_m"] < 0.75
 
 
+def test_no_hand_baseline_plans_without_any_slack(without_hand):
+    """The hand disabled: N_D = N, so every S_k of every plan is exactly 0 (pure
+    stepping; nothing left free for a terminal row to use)."""
+    plans = without_hand["plans"]
+    assert len(plans) > 20
+    assert all(plan.reach_delay_steps == plan.horizon_steps for plan in plans[1:])
+    for plan in plans:
+        assert np.all(plan.slack == 0.0), plan.start_time_s
+    assert without_hand["summary"]["max_slack_before_contact_m"] == 0.0
+
+
 def test_slack_rises_right_after_the_push_from_step_n_d(with_hand):
     """The terminal capture constraint: the plan asks for slack on the first tick after
     the push, exactly from step N_D on (before: ~1e-4 m for 0.7 s)."""
@@ -179,7 +190,7 @@ def test_no_reachable_candidate_means_stepping_alone():
     strong = run_lipm_push(wall_with(far), default_push(), duration_s=DURATION_S)
     assert strong["summary"]["fell"] and strong["summary"]["chosen_contact"] is None
     assert np.all(np.isfinite(strong["log"]["com_state"]))
-    assert np.all(strong["log"]["reach_delay_steps"][:, 0] == 15)  # N - 1: no slack early
+    assert np.all(strong["log"]["reach_delay_steps"][:, 0] == 16)  # N: no slack at all
     assert LOG_PERIOD_S > 0.0
 
 
@@ -199,3 +210,23 @@ def test_lipm_push_cli_writes_its_outputs(tmp_path, capsys):
     with np.load(out / "log.npz") as log:
         assert log["hand_force"].shape[1] == 3
     assert '"fell": true' in capsys.readouterr().out
+
+
+def test_peak_slack_before_contact_grows_with_the_push():
+    """Metamorphic: five increasing pushes toward the wall, each needing the hand (stepping
+    alone falls from 85 N). The peak |S| of the plans from the push to the first contact
+    strictly increases with the push and, in every recovered case, stays below the
+    safeguard bound (kept at 0.5 m; recovered: standing at 3 s). Measured (6 s runs): 0.088, 0.203,
+    0.321, 0.440 m at 90-120 N; the bound is reached from ~128 N (the default 135 N push
+    asks for the bound)."""
+    peaks = []
+    for force in (90.0, 100.0, 110.0, 115.0, 120.0):
+        result = run_lipm_push(push=default_push(force), duration_s=3.0)
+        summary = result["summary"]
+        assert summary["slack_bound_m"] == 0.5
+        assert summary["stage1_terminal"] == "capture" and summary["trigger"] == "slack"
+        assert summary["contact_time_s"] is not None
+        if not summary["fell"]:
+            assert summary["max_slack_before_contact_m"] < 0.5 - 1e-3
+        peaks.append(summary["max_slack_before_contact_m"])
+    assert np.all(np.diff(peaks) > 0.0), peaks

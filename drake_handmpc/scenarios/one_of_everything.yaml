@@ -31,7 +31,6 @@ one_of_everything:
     contact_hold_s: 0.03
   contact_planner:
     arm_length: 0.6
-    slack_trigger_threshold: 0.0002
   simulation:
     plant_config:
       time_step: 0.001
