@@ -209,12 +209,12 @@ def contact_metrics(scenario, log, tracking) -> dict:
               "slip_fraction": None}
     mode = np.asarray(log.hand_mode, dtype=float)
     chosen = np.asarray(log.chosen_contact, dtype=float)
-    candidates = scenario.wall.candidates
+    candidates = scenario.contact_candidates()
     if not mode.size or chosen.size != mode.size or not candidates:
         return result
     index = np.round(chosen).astype(int)
     valid = (index >= 0) & (index < len(candidates))
-    normals = np.array([scenario.wall.candidate_normal_W(c) for c in candidates])
+    normals = np.array([c.normal for c in candidates], dtype=float)
     normal = np.zeros((mode.size, 3))
     normal[valid] = normals[index[valid]]
     true = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float))
