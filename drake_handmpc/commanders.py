@@ -182,7 +182,8 @@ class WalkTask:
                 hand_radius_m=humanoid.HAND_RADIUS_M, contact_phase=whole_body.contact_phase,
                 press_depth_m=scenario.reach.press_depth_m,
                 task_kp=whole_body.hand_position.kp, task_kd=whole_body.hand_position.kd,
-                period_s=whole_body.control_period_s)
+                period_s=whole_body.control_period_s,
+                sensor_noise_std_n=scenario.simulation.hand_force_noise_std_n)
             vectors = stack.command_vectors
             parts.contact_phase = hand_ports["system"]
             parts.ports.update({

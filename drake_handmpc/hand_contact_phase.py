@@ -44,7 +44,9 @@ _S_PHASE, _S_SINCE, _S_TOUCH_N = 0, 1, 2
 _S_HELD = 3  # (3,) the force command when unloading began, N
 _S_FILTERED = 6  # (3,) the low-passed measured force, N
 _S_GOAL = 9  # (3,) where the palm touched, then where it was when unloading began, m
-_S_SIZE = 12
+_S_FB_MEASURED = 12  # (3,) the feedback filter's measured force, N
+_S_FB_COMMAND = 15  # (3,) the feedback filter's commanded force, N
+_S_SIZE = 18
 
 
 class HandContactPhase(LeafSystem):
@@ -87,11 +89,23 @@ class HandContactPhase(LeafSystem):
         - hand_contact
         - hand_force_filtered
         - contact_phase
+        - hand_force_feedback
 
     Outputs: ``palm_command`` the controller's :class:`HandCommand` (palm target, m,
     world; force command ON the robot, N, world); ``hand_contact`` (1) 1 while HOLDING;
     ``hand_force_filtered`` (3) the low-passed measured force, N, world;
-    ``contact_phase`` (2) [phase, commanded normal force N].
+    ``contact_phase`` (2) [phase, commanded normal force N];
+    ``hand_force_feedback`` (3) the measured force the controller's force feedback
+    compares with the command, N, world: with a noisy sensor
+    (``sensor_noise_std_n`` > 0) ``F(f_meas) + f_cmd - F(f_cmd)`` for the first-order
+    filter ``F`` of time constant ``feedback_filter_s_per_n * sensor_noise_std_n``, so
+    the feedback law ``f_cmd + P (f_cmd - feedback)`` acts on ``P (F(f_cmd) -
+    F(f_meas))``: both sides delayed alike; otherwise the sensor as it is.
+
+    Touch under noise: the touch threshold is ``max(touch_force_n,
+    touch_noise_multiple * sigma_f)``, ``sigma_f = sensor_noise_std_n *
+    sqrt(alpha / (2 - alpha))`` the noise left after the touch filter (per-tick
+    alpha, white noise redrawn every tick).
 
     Args:
         plant: the MultibodyPlant; palm_frame: the palm (hand sphere centre) frame.
@@ -102,11 +116,14 @@ class HandContactPhase(LeafSystem):
         task_kp, task_kd: the hand position task's stiffness (1/s^2) and damping (1/s)
             the guard works through.
         period_s: the update period, s (the controller's).
+        sensor_noise_std_n: the wrist sensor's noise standard deviation per axis, N
+            (>= 0), which sets the touch threshold's floor and the feedback filter.
     """
 
     def __init__(self, plant, palm_frame, hand_radius_m: float,
                  config: ContactPhaseConfig | None = None, *, press_depth_m: float = 0.0,
-                 task_kp: float = 400.0, task_kd: float = 40.0, period_s: float = 0.001):
+                 task_kp: float = 400.0, task_kd: float = 40.0, period_s: float = 0.001,
+                 sensor_noise_std_n: float = 0.0):
         super().__init__()
         self._config = dataclasses.replace(config or ContactPhaseConfig()).validate()
         self._plant = plant
@@ -121,6 +138,13 @@ class HandContactPhase(LeafSystem):
         self._period = require_positive("period_s", period_s)
         tau = self._config.filter_time_constant_s
         self._alpha = 1.0 if tau == 0.0 else 1.0 - math.exp(-self._period / tau)
+        noise = require_nonnegative("sensor_noise_std_n", sensor_noise_std_n)
+        self._touch_force = max(
+            self._config.touch_force_n, self._config.touch_noise_multiple * noise
+            * math.sqrt(self._alpha / (2.0 - self._alpha)))
+        self._tau_fb = self._config.feedback_filter_s_per_n * noise
+        self._alpha_fb = (1.0 if self._tau_fb == 0.0
+                          else 1.0 - math.exp(-self._period / self._tau_fb))
         nx = plant.num_positions() + plant.num_velocities()
         self._command_port = self.DeclareAbstractInputPort(
             "hand_command", AbstractValue.Make(HandCommand.idle()))
@@ -147,6 +171,9 @@ class HandContactPhase(LeafSystem):
             prerequisites_of_calc=state_only | {self._force_port.ticket()})
         self._phase_port = self.DeclareVectorOutputPort(
             "contact_phase", 2, self._calc_phase_vector, prerequisites_of_calc=depends)
+        self._feedback_port = self.DeclareVectorOutputPort(
+            "hand_force_feedback", 3, self._calc_feedback,
+            prerequisites_of_calc=depends | {self._force_port.ticket()})
 
     # ----------------------------------------------------------------- access
     @property
@@ -170,6 +197,19 @@ class HandContactPhase(LeafSystem):
 
     def get_hand_force_filtered_output_port(self):
         return self._filtered_port
+
+    def get_hand_force_feedback_output_port(self):
+        return self._feedback_port
+
+    @property
+    def touch_force_n(self) -> float:
+        """The touch threshold in use, N (``touch_force_n`` or the noise floor)."""
+        return self._touch_force
+
+    @property
+    def feedback_filter_time_constant_s(self) -> float:
+        """The force feedback's filter time constant, s (0: unfiltered)."""
+        return self._tau_fb
 
     def _phase(self, context) -> int:
         return int(context.get_discrete_state(self._state).get_value()[_S_PHASE])
@@ -206,6 +246,14 @@ class HandContactPhase(LeafSystem):
         if np.all(np.isfinite(measured)):
             filtered = state[_S_FILTERED:_S_FILTERED + 3]
             state[_S_FILTERED:_S_FILTERED + 3] = filtered + self._alpha * (measured - filtered)
+            if self._alpha_fb < 1.0:
+                fb = state[_S_FB_MEASURED:_S_FB_MEASURED + 3]
+                state[_S_FB_MEASURED:_S_FB_MEASURED + 3] = fb + self._alpha_fb * (measured - fb)
+        if self._alpha_fb < 1.0:
+            # The command this tick (before the phase moves on), through the same filter.
+            commanded = np.array(self.palm_command(context).force_desired_W, dtype=float)
+            fc = state[_S_FB_COMMAND:_S_FB_COMMAND + 3]
+            state[_S_FB_COMMAND:_S_FB_COMMAND + 3] = fc + self._alpha_fb * (commanded - fc)
         command: HandCommand = self._command_port.Eval(context)
         phase = int(state[_S_PHASE])
         planner = command.mode
@@ -213,7 +261,7 @@ class HandContactPhase(LeafSystem):
             if (planner in (HandMode.REACHING, HandMode.IN_CONTACT)
                     and command.candidate is not None):
                 f_n = float(command.candidate.normal @ state[_S_FILTERED:_S_FILTERED + 3])
-                palm = self._palm(context) if f_n >= config.touch_force_n else None
+                palm = self._palm(context) if f_n >= self._touch_force else None
                 if palm is not None and self.gap(command, palm[0]) <= config.touch_gap_m:
                     state[_S_PHASE], state[_S_SINCE], state[_S_TOUCH_N] = HOLDING, t, f_n
                     state[_S_GOAL:_S_GOAL + 3] = palm[0]  # where the palm touched
@@ -335,6 +383,16 @@ class HandContactPhase(LeafSystem):
             return
         state = context.get_discrete_state(self._state).get_value()
         output.SetFromVector(state[_S_FILTERED:_S_FILTERED + 3])
+
+    def _calc_feedback(self, context, output) -> None:
+        measured = np.asarray(self._force_port.Eval(context), dtype=float)
+        if self._alpha_fb == 1.0:
+            output.SetFromVector(measured)
+            return
+        state = context.get_discrete_state(self._state).get_value()
+        commanded = np.array(self.palm_command(context).force_desired_W, dtype=float)
+        output.SetFromVector(state[_S_FB_MEASURED:_S_FB_MEASURED + 3] + commanded
+                             - state[_S_FB_COMMAND:_S_FB_COMMAND + 3])
 
     def _calc_phase_vector(self, context, output) -> None:
         command = self.palm_command(context)

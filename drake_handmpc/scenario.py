@@ -494,6 +494,10 @@ def _add_ground(plant, friction_mu: float) -> None:
 HAND_HYDROELASTIC_MODULUS_PA = 1e6
 HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M = 5.0
 HAND_MESH_RESOLUTION_M = 0.01
+# Hand point-contact material (contact_model "point"): stiffness in N/m and the SAP
+# solver's dissipation time scale in s; None keeps Drake's defaults (a near-rigid hand).
+HAND_POINT_CONTACT_STIFFNESS_N_PER_M = None
+HAND_POINT_CONTACT_RELAXATION_TIME_S = None
 
 
 def _rigid_properties(friction_mu: float):
@@ -536,6 +540,13 @@ def _assign_robot_materials(plant, scene_graph, instance, scenario: "Scenario") 
                     HAND_MESH_RESOLUTION_M, HAND_HYDROELASTIC_MODULUS_PA, properties)
                 properties.UpdateProperty("material", "hunt_crossley_dissipation",
                                           HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M)
+            elif body_name in humanoid.HAND_BODIES:
+                if HAND_POINT_CONTACT_STIFFNESS_N_PER_M is not None:
+                    properties.UpdateProperty("material", "point_contact_stiffness",
+                                              HAND_POINT_CONTACT_STIFFNESS_N_PER_M)
+                if HAND_POINT_CONTACT_RELAXATION_TIME_S is not None:
+                    properties.UpdateProperty("material", "relaxation_time",
+                                              HAND_POINT_CONTACT_RELAXATION_TIME_S)
             scene_graph.AssignRole(source_id, geometry_id, properties, RoleAssign.kReplace)
 
 

@@ -161,25 +161,32 @@ def connect_reference(builder, controller, com_desired, footstep_plan=None) -> N
 
 def connect_hand_command(builder, stack: WalkingStack, station, controller, *, plant,
                          palm_frame, hand_radius_m, contact_phase, press_depth_m, task_kp,
-                         task_kd, period_s) -> dict:
+                         task_kd, period_s, sensor_noise_std_n=0.0) -> dict:
     """The hand planner's command to the whole-body controller, through the hand contact
     phase (:class:`~drake_handmpc.hand_contact_phase.HandContactPhase`): it turns the
     planner's surface command into the palm command the controller takes on its one
     ``hand_command`` port, senses the touch, and tells the planner (its ``hand_contact``
     input, when the stack was built with ``contact_from_station=False``). Returns the
     ports the logs use (``hand_mode``, ``hand_force_desired``, ``hand_target``,
-    ``contact_phase``) and the phase system under ``"system"``."""
+    ``contact_phase``) and the phase system under ``"system"``. The controller's
+    ``hand_force_measured`` comes from the phase's ``hand_force_feedback`` (the sensor
+    as it is when ``sensor_noise_std_n`` is 0, N)."""
     from drake_handmpc.hand_contact_phase import HandContactPhase
 
     phase = builder.AddNamedSystem("hand_contact_phase", HandContactPhase(
         plant, palm_frame, hand_radius_m, contact_phase, press_depth_m=press_depth_m,
-        task_kp=task_kp, task_kd=task_kd, period_s=period_s))
+        task_kp=task_kp, task_kd=task_kd, period_s=period_s,
+        sensor_noise_std_n=sensor_noise_std_n))
     planner = stack.hand_planner
     builder.Connect(planner.GetOutputPort("hand_command"), phase.get_hand_command_input_port())
     builder.Connect(station.GetOutputPort("robot_state"), phase.get_robot_state_input_port())
     builder.Connect(station.GetOutputPort("hand_force_measured"),
                     phase.get_hand_force_measured_input_port())
     builder.Connect(phase.get_palm_command_output_port(), controller.GetInputPort("hand_command"))
+    builder.Disconnect(station.GetOutputPort("hand_force_measured"),
+                       controller.GetInputPort("hand_force_measured"))
+    builder.Connect(phase.get_hand_force_feedback_output_port(),
+                    controller.GetInputPort("hand_force_measured"))
     if stack.hand_contact_free:
         builder.Connect(phase.get_hand_contact_output_port(), planner.GetInputPort("hand_contact"))
     return {

@@ -36,10 +36,11 @@ def _palm_plant():
     return plant, body.body_frame()
 
 
-def _phase(**config):
+def _phase(noise_std_n=0.0, **config):
     plant, frame = _palm_plant()
     system = HandContactPhase(plant, frame, RADIUS, ContactPhaseConfig(**config),
-                              press_depth_m=PRESS, task_kp=KP, task_kd=KD, period_s=0.001)
+                              press_depth_m=PRESS, task_kp=KP, task_kd=KD, period_s=0.001,
+                              sensor_noise_std_n=noise_std_n)
     return system, system.CreateDefaultContext(), plant
 
 
@@ -181,6 +182,76 @@ def test_filter_is_a_first_order_low_pass_with_the_stated_time_constant():
     filtered = system.get_hand_force_filtered_output_port().Eval(context)
     # Step response of the exact discretization after 5 ticks of 1 ms.
     assert filtered[0] == pytest.approx(10.0 * (1.0 - math.exp(-0.005 / tau)), rel=1e-12)
+
+
+def test_noisy_sensor_in_free_air_at_the_surface_is_no_touch():
+    """Seeded noise of 10 N per axis at the surface with no contact: the noise-aware
+    threshold never reads a touch; the plain 2 N threshold does."""
+    rng = np.random.default_rng(3)
+    noise = 10.0 * rng.standard_normal((2000, 3))
+    touched = {}
+    for noise_std_n in (10.0, 0.0):
+        system, context, plant = _phase(noise_std_n=noise_std_n, touch_force_n=2.0)
+        touched[noise_std_n] = False
+        for k in range(noise.shape[0]):
+            _set(system, context, plant, t=0.001 * k, mode=HandMode.REACHING, gap=0.0)
+            system.get_hand_force_measured_input_port().FixValue(context, noise[k])
+            _tick(system, context)
+            if _phase_of(system, context) != FREE:
+                touched[noise_std_n] = True
+                break
+    assert touched == {10.0: False, 0.0: True}
+    # The threshold: 3 sigma of the 5 ms filter's output for white noise redrawn at 1 kHz.
+    system, _, _ = _phase(noise_std_n=10.0)
+    a = 1.0 - math.exp(-0.001 / 0.005)
+    assert system.touch_force_n == pytest.approx(3.0 * 10.0 * math.sqrt(a / (2.0 - a)))
+
+
+def test_feedback_filter_follows_the_noise_level_and_delays_command_and_measurement_alike():
+    # Noiseless sensor: the feedback is the sensor as it is.
+    system, context, plant = _phase(noise_std_n=0.0)
+    _set(system, context, plant, t=0.0, mode=HandMode.REACHING, gap=0.1, force_n=7.0)
+    _tick(system, context)
+    np.testing.assert_array_equal(
+        system.get_hand_force_feedback_output_port().Eval(context), 7.0 * N)
+    # 10 N noise: time constant 0.001 s/N * 10 N = 10 ms; with no command the feedback
+    # is the measured force's step response 1 - exp(-t / tau).
+    system, context, plant = _phase(noise_std_n=10.0, feedback_filter_s_per_n=0.001)
+    assert system.feedback_filter_time_constant_s == pytest.approx(0.01)
+    _set(system, context, plant, t=0.0, mode=HandMode.REACHING, gap=0.1, force_n=10.0)
+    for _ in range(7):
+        _tick(system, context)
+    assert system.get_hand_force_feedback_output_port().Eval(context)[0] == pytest.approx(
+        10.0 * (1.0 - math.exp(-0.007 / 0.01)), rel=1e-12)
+    # Holding through the force ramp with the sensor reading exactly the command: once
+    # the touch's own transient has decayed (5 time constants), the error the feedback
+    # sees (command - feedback) is ~0 although the filtered measurement alone lags the
+    # ramp by newtons.
+    system, context, plant = _phase(noise_std_n=10.0, filter_time_constant_s=0.0,
+                                    touch_force_n=2.0, hold_force_n=0.0, force_ramp_s=0.1)
+    plan = np.array([80.0, 0.0, 0.0])
+    _set(system, context, plant, t=0.0, mode=HandMode.REACHING, gap=0.0, force_n=40.0)
+    _tick(system, context)
+    assert _phase_of(system, context) == HOLDING
+    errors, lags = [], []
+    filtered_measured = 1.0 - math.exp(-0.001 / 0.01)  # per N: the touch tick's 40 N
+    filtered_measured *= 40.0
+    a = 1.0 - math.exp(-0.001 / 0.01)
+    for k in range(1, 100):
+        _set(system, context, plant, t=0.001 * k, mode=HandMode.IN_CONTACT, gap=0.0,
+             planned=plan)
+        command = np.array(system.get_palm_command_output_port().Eval(context).force_desired_W)
+        system.get_hand_force_measured_input_port().FixValue(context, command)
+        _tick(system, context)
+        filtered_measured += a * (command[0] - filtered_measured)
+        command = np.array(system.get_palm_command_output_port().Eval(context).force_desired_W)
+        system.get_hand_force_measured_input_port().FixValue(context, command)
+        feedback = system.get_hand_force_feedback_output_port().Eval(context)
+        if k >= 50:
+            errors.append(abs(command[0] - feedback[0]))
+            lags.append(command[0] - filtered_measured)
+    assert max(errors) < 0.05
+    assert max(lags) > 5.0
 
 
 def test_config_rejects_bad_values():

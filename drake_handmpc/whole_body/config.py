@@ -68,6 +68,15 @@ class ContactPhaseConfig:
     # sees, s (0: unfiltered). The force feedback takes the sensor as it is: measured on
     # the demo, feeding it the 5 ms filtered force gave 6 touches instead of 4.
     filter_time_constant_s: float = nonnegative(0.005)
+    # The touch threshold is at least this multiple of the noise standard deviation the
+    # touch filter leaves of the wrist sensor's noise (dimensionless; 0: touch_force_n
+    # alone): a noisy sensor otherwise reads a touch in free air.
+    touch_noise_multiple: float = nonnegative(3.0)
+    # The force feedback's own low-pass time constant per newton of the wrist sensor's
+    # noise standard deviation, s/N (0: unfiltered feedback): 0.001 gives 10 ms at 10 N
+    # noise and none on a noiseless sensor. The commanded force passes the same filter
+    # before the two are compared, so the filter's delay does not enter the error.
+    feedback_filter_s_per_n: float = nonnegative(0.001)
 
     # In contact, the hand planner's force QP uses this fraction of the candidate's
     # friction coefficient (in (0, 1]; 1: none), keeping the plan off the cone's edge.
