@@ -494,10 +494,13 @@ def _add_ground(plant, friction_mu: float) -> None:
 HAND_HYDROELASTIC_MODULUS_PA = 1e6
 HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M = 5.0
 HAND_MESH_RESOLUTION_M = 0.01
-# Hand point-contact material (contact_model "point"): stiffness in N/m and the SAP
-# solver's dissipation time scale in s; None keeps Drake's defaults (a near-rigid hand).
-HAND_POINT_CONTACT_STIFFNESS_N_PER_M = None
-HAND_POINT_CONTACT_RELAXATION_TIME_S = None
+# Hand point-contact material (contact_model "point"): a compliant cover, stiffness in
+# N/m (1 cm at 200 N) and the SAP solver's dissipation time scale in s (None: Drake's
+# near-rigid default). Measured on the 6 s demo: the near-rigid hand touched 9 times in
+# 2 planned contacts (1-4 ms separations); 2e4 N/m with 0.03 s touches once per contact;
+# 1e4 let the hand sink off a tilted patch (a fall), 3e4 chattered (50-62 touches).
+HAND_POINT_CONTACT_STIFFNESS_N_PER_M = 2e4
+HAND_POINT_CONTACT_RELAXATION_TIME_S = 0.03
 
 
 def _rigid_properties(friction_mu: float):
@@ -513,7 +516,9 @@ def _assign_robot_materials(plant, scene_graph, instance, scenario: "Scenario") 
     ground's mu and the hands the first surface's (``Environment.hand_friction_mu``; the
     other surfaces' materials make up the difference) makes the combination that mu. With
     the hydroelastic model the hands also get a compliant hydroelastic cover (the feet
-    keep point contact at their corner spheres, by fallback).
+    keep point contact at their corner spheres, by fallback); with point contact a
+    compliant point-contact cover (``HAND_POINT_CONTACT_STIFFNESS_N_PER_M``,
+    ``HAND_POINT_CONTACT_RELAXATION_TIME_S``).
     """
     from pydrake.geometry import (
         AddCompliantHydroelasticProperties,
