@@ -310,6 +310,9 @@ the cone and the hand slid off the patch)."""
 PATCH_CONTACT_KP = 100.0
 """The hand position task's in-contact stiffness on the patch cases (low friction,
 rotated), 1/s^2: the palm is held along the patch where it touched."""
+PATCH_HOLD_FORCE_N = 10.0
+"""The contact phase's least held normal force on the patch cases, N (the demo keeps
+the config's 3 N): at a few newtons the hand slid along the small patch and off it."""
 ROTATION_DEG = 30.0
 """Rotation of the tilted candidates' surfaces about the vertical, in degrees."""
 OBLIQUE_PUSH_DIRECTION = (0.3, -1.0)
@@ -333,10 +336,11 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
     - ``low_friction``: ``slippery`` (mu = LOW_MU) where the demo's chosen contact was,
       ``grippy`` (mu = 1) 0.15 m further forward along the wall; each a patch with its
       own simulated friction; the palm is held along the patch where it touched
-      (``whole_body.hand_position.contact_kp`` = PATCH_CONTACT_KP).
+      (``whole_body.hand_position.contact_kp`` = PATCH_CONTACT_KP) with at least
+      PATCH_HOLD_FORCE_N (``whole_body.contact_phase.hold_force_n``).
     - ``rotated``: two candidates whose surfaces are rotated by +-ROTATION_DEG about the
-      vertical, standing 5 cm proud of the wall; the palm is held along the patch where
-      it touched (``whole_body.hand_position.contact_kp`` = PATCH_CONTACT_KP).
+      vertical, standing 5 cm proud of the wall; the palm is held as on the low-friction
+      case.
     - ``unreachable``: two candidates 1.2 m along the wall at 1.9 m height, out of reach.
     - ``sensor_noise``: the demo's candidates, wrist sensor noise ``noise_std_n`` per axis
       (N, default SENSOR_NOISE_STD_N) and bias ``bias_n`` (3,) in world (N, default
@@ -363,15 +367,18 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
         # A push with a component along the wall needs a tangential hand force (about
         # 0.3 of the normal one), which the slippery patch cannot hold.
         scenario.push.direction = list(OBLIQUE_PUSH_DIRECTION)
-        # Measured on the 6 s case: contact_kp 0: 59 touches, 7.1 % slip, 9.7 N RMS;
-        # PATCH_CONTACT_KP: 40 touches, 5.9 %, 5.6 N.
+        # Measured on the 6 s case with the compliant hand: contact_kp 0: 19 touches,
+        # 24 % slip; PATCH_CONTACT_KP: 37 touches, 25 %; with PATCH_HOLD_FORCE_N too: 2
+        # touches (one per contact), 4.9 % slip, 5.6 N RMS (20 N: 1 touch, 2.7 %, 8.5 N).
         scenario.whole_body.hand_position.contact_kp = PATCH_CONTACT_KP
+        scenario.whole_body.contact_phase.hold_force_n = PATCH_HOLD_FORCE_N
     elif case == "rotated":
         # The palm held along the tilted patch where it touched (measured on the 6 s
-        # case: contact_kp 0 let it roll 3.5 cm to the patch's edge, 45 touches, 21 %
-        # slip; 100: 7 touches, 1.9 % slip; 30: 30 touches; on the flat demo wall 100
-        # made it worse, 15 touches instead of 9, so the demo keeps 0).
+        # case with the compliant hand: contact_kp 0: 29 touches, 24 % slip; 100: 1
+        # touch, 1.9 % slip, the same with the 10 N hold; on the flat demo wall 100 gave
+        # 5.1 N RMS instead of 4.7 N, so the demo keeps 0).
         scenario.whole_body.hand_position.contact_kp = PATCH_CONTACT_KP
+        scenario.whole_body.contact_phase.hold_force_n = PATCH_HOLD_FORCE_N
         angle = np.deg2rad(ROTATION_DEG)
         wall.candidates = [
             CandidateConfig(name=f"rotated_{sign}{ROTATION_DEG:.0f}",

@@ -71,8 +71,8 @@ def _true_cone_ratio(scenario, result, candidate_name):
 
 def _assert_no_slip(log, mask):
     """The hand holds: the contact results' slip speed is below 1 mm/s on at least 90 % of
-    the judged samples (the rest are the instants a bounce re-lands; on the 6 s low
-    friction case the summary's slip fraction is 5.9 %) and below 10 cm/s everywhere."""
+    the judged samples (on the 6 s low friction case the summary's slip fraction is
+    4.9 %) and below 10 cm/s everywhere."""
     slip = log.hand_slip_speed[mask]
     assert slip.size > 10
     assert np.mean(slip > 1e-3) <= 0.10, np.percentile(slip, [50, 90, 100])
@@ -278,7 +278,7 @@ def test_rotated_surfaces_are_used_with_their_own_normal(rotated_run):
     assert ratio.max() <= 1.0 + 1e-6
     # The hand holds on the tilted patch: slip (contact results' slip speed above 1 mm/s)
     # on few loaded contact samples, recomputed here from the log. Measured on the 6 s
-    # case: 1.9 % (the 1 % aim is not met); without the palm held along the patch, 21 %.
+    # case: 1.9 % (the 1 % aim is not met); without the palm held along the patch, 24 %.
     holding = ((np.round(log.hand_mode) == HandMode.IN_CONTACT)
                & (np.linalg.norm(log.hand_force_true, axis=1) > 1.0))
     assert holding.sum() > 10
