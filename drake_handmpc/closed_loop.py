@@ -310,6 +310,10 @@ the cone and the hand slid off the patch)."""
 PATCH_CONTACT_KP = 100.0
 """The hand position task's in-contact stiffness on the patch cases (low friction,
 rotated), 1/s^2: the palm is held along the patch where it touched."""
+ROTATED_CONTACT_KP = 150.0
+"""The same stiffness on the rotated case, 1/s^2 (measured on the 6 s case: 100 left
+1.9 % slip, 150 none, at a normal RMS of 10.9 N instead of 4.7 N; on the low-friction case
+150 gave 8.9 % slip instead of 4.9 %)."""
 PATCH_HOLD_FORCE_N = 10.0
 """The contact phase's least held normal force on the patch cases, N (the demo keeps
 the config's 3 N): at a few newtons the hand slid along the small patch and off it."""
@@ -340,7 +344,7 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
       PATCH_HOLD_FORCE_N (``whole_body.contact_phase.hold_force_n``).
     - ``rotated``: two candidates whose surfaces are rotated by +-ROTATION_DEG about the
       vertical, standing 5 cm proud of the wall; the palm is held as on the low-friction
-      case.
+      case, with ``contact_kp`` = ROTATED_CONTACT_KP.
     - ``unreachable``: two candidates 1.2 m along the wall at 1.9 m height, out of reach.
     - ``sensor_noise``: the demo's candidates, wrist sensor noise ``noise_std_n`` per axis
       (N, default SENSOR_NOISE_STD_N) and bias ``bias_n`` (3,) in world (N, default
@@ -375,9 +379,10 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
     elif case == "rotated":
         # The palm held along the tilted patch where it touched (measured on the 6 s
         # case with the compliant hand: contact_kp 0: 29 touches, 24 % slip; 100: 1
-        # touch, 1.9 % slip, the same with the 10 N hold; on the flat demo wall 100 gave
-        # 5.1 N RMS instead of 4.7 N, so the demo keeps 0).
-        scenario.whole_body.hand_position.contact_kp = PATCH_CONTACT_KP
+        # touch, 1.9 % slip, the same with the 10 N hold; 150: 0 %, RMS 10.9 N; 200: 0 %
+        # but a 239 N peak for a 151 N plan; on the flat demo wall 100 gave 5.1 N RMS
+        # instead of 4.7 N, so the demo keeps 0).
+        scenario.whole_body.hand_position.contact_kp = ROTATED_CONTACT_KP
         scenario.whole_body.contact_phase.hold_force_n = PATCH_HOLD_FORCE_N
         angle = np.deg2rad(ROTATION_DEG)
         wall.candidates = [

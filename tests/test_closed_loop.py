@@ -278,13 +278,13 @@ def test_rotated_surfaces_are_used_with_their_own_normal(rotated_run):
     assert ratio.max() <= 1.0 + 1e-6
     # The hand holds on the tilted patch: slip (contact results' slip speed above 1 mm/s)
     # on few loaded contact samples, recomputed here from the log. Measured on the 6 s
-    # case: 1.9 % (the 1 % aim is not met); without the palm held along the patch, 24 %.
+    # case: 0 % (1.9 % with contact_kp 100, 24 % without the palm held along the patch).
     holding = ((np.round(log.hand_mode) == HandMode.IN_CONTACT)
                & (np.linalg.norm(log.hand_force_true, axis=1) > 1.0))
     assert holding.sum() > 10
     slip_fraction = float(np.mean(log.hand_slip_speed[holding] > 1e-3))
     assert slip_fraction == pytest.approx(summary["slip_fraction"])
-    assert slip_fraction <= 0.05, slip_fraction
+    assert slip_fraction <= 0.01, slip_fraction
     assert not summary["fell"], summary
 
 
