@@ -5,12 +5,6 @@ default:
   task: demo
   walk_velocity_mps: [0.0, 0.0]
   whole_body:
-    # Measured on this machine: weights com 100 / posture 0.5 let the posture task resist
-    # CoM motion (CoM velocity 5-8 % behind the plan, walking fell within 3 s; reaching
-    # left 1.2 cm CoM error and +24 % hand force). com 2000 / posture 0.02 track the CoM
-    # to ~3 mm and the hand force to < 1 %.
-    com: {weight: 2000.0}
-    posture: {weight: 0.02}
     hand: right
     # Measured while tuning the demo: with hand kp 150 / kd 25 / weight 20 the palm took
     # 0.6 s to reach the wall while the CoM diverged toward it; 400 / 40 / 200 reach in

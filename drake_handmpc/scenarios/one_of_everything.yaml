@@ -7,8 +7,6 @@ one_of_everything:
   task: demo
   robot_from_plant: true
   whole_body:
-    com: {weight: 2000.0}
-    posture: {weight: 0.02}
     hand: right
     hand_force_mode: in_qp
   push:
