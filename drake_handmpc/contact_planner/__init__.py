@@ -112,12 +112,17 @@ class ContactPlannerConfig:
     3 mm is ~1.7 N of hand force; 1e-4 m is within reach of the penalty residue
     of a plan whose N_D is 0 (the hand in contact makes slack available from the
     first sample): the hand then stayed on the wall for seconds holding ~1 N."""
-    replanning: str = "switch"
+    replanning: str = "commit"
     """While reaching, one of REPLANNING: ``switch`` re-solves the MIQP on every new
     walking plan until contact (Algorithm 1) and moves to another candidate only if
     it is cheaper than the current one by ``switch_margin`` and the hand is farther
-    than ``switch_lock_distance_m`` from the current target; ``commit`` solves once
-    at the trigger and holds the choice."""
+    than ``switch_lock_distance_m`` from the current target; ``commit`` (the default)
+    solves once at the trigger and holds the choice. Measured on the humanoid demo
+    (6 s, one run each): ``switch`` moved the reach from one candidate to another
+    and the hand touched 66 times in 2 planned contacts (peak 334 N for a 176 N
+    plan, 25 % of the contact samples slipping); ``commit`` touched 7 times in 3
+    (peak 191 N for 206 N, 1.2 % slipping). On the reduced model both give the same
+    contact."""
     switch_margin: float = 0.2
     """Relative cost drop that justifies a switch, in [0, 1): new < (1 - margin) old."""
     switch_lock_distance_m: float = 0.1

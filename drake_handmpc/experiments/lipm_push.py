@@ -141,8 +141,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(mpc.terminal none: the paper's Stage 1)")
     parser.add_argument("--trigger", choices=("slack", "dcm"), default="slack",
                         help="what calls the hand (contact_planner.trigger)")
-    parser.add_argument("--replanning", choices=("switch", "commit"), default="switch",
-                        help="re-solve the MIQP while reaching, or hold the first choice")
+    parser.add_argument("--replanning", choices=("switch", "commit"), default="commit",
+                        help="hold the first choice (default), or re-solve the MIQP while "
+                             "reaching and switch by the configured rule (Algorithm 1)")
     parser.add_argument("--no-hand", action="store_true", help="disable the hand planner")
     parser.add_argument("--out", type=Path, default=Path("out/lipm_push"))
 
