@@ -172,6 +172,10 @@ class MpcConfig:
     """OSQP absolute and relative tolerance (1e-3, OSQP's default, leaves cm of ZMP error)."""
     max_solver_iterations: int = 2000
     """Iteration cap per solve; a solve hitting it counts as failed."""
+    body_keep_out_margin_m: float = 0.05
+    """Capture mode: the planned CoM keeps this far inside the plant's body keep-out
+    half-planes (m; the rows ``n . c_k >= d + margin`` at every sample), so tracking
+    error between samples does not touch the wall. Only used with body half-planes."""
     terminal: str = "capture"
     """What the plan must satisfy at the horizon end, one of TERMINAL_MODES.
 
@@ -203,6 +207,8 @@ class MpcConfig:
                 "must be in (0, 1]: the conservative polygon lies inside the foot"
             )
         require_positive(_prefixed(prefix, "max_slack_m"), self.max_slack_m)
+        require_nonnegative(_prefixed(prefix, "body_keep_out_margin_m"),
+                            self.body_keep_out_margin_m)
         if self.solver not in MPC_SOLVERS:
             raise ConfigError(
                 f"{_prefixed(prefix, 'solver')}={self.solver!r} must be one of {MPC_SOLVERS}"

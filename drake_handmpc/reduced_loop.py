@@ -122,7 +122,7 @@ def add_lipm_walk(
         raise ConfigError("add_lipm_walk: pass hand and reduced_hand together (or neither)")
     mpc_system = WalkingMpcSystem.from_config(
         robot=robot, gait=gait, mpc=mpc, no_step_half_planes=no_step_half_planes,
-        reference_velocity_xy=velocity,
+        reference_velocity_xy=velocity, body_half_planes=body_half_planes,
     )
     footholds: Footholds = mpc_system.mpc.initial_footholds()
     station = make_reduced_station(

@@ -394,13 +394,15 @@ def test_plan_matches_an_independent_symbolic_formulation(terminal):
     Independent of the per-phase matrices: dynamics by repeated A x + B u, the
     support foot of each sample from the touchdown times by hand, every
     constraint and cost term spelled out symbolically; with ``terminal`` the
-    capture point at the horizon end held by a virtual footstep.
+    capture point at the horizon end held by a virtual footstep, one slack from
+    N_D on and the CoM kept off a body half-plane (planned margin inside it).
     """
     from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
     wall = NoStepHalfPlane((-1.0, 0.0), -0.12)  # footsteps at x <= 0.12 m
+    body = NoStepHalfPlane((0.0, -2.0), -0.5)  # CoM at y <= 0.25 m (scaled normal)
     cfg, gait = MpcConfig(terminal="capture" if terminal else "none"), GaitConfig()
-    mpc = WalkingMpc(mpc=cfg, no_step_half_planes=[wall])
+    mpc = WalkingMpc(mpc=cfg, no_step_half_planes=[wall], body_half_planes=[body])
     t0, delay, v_ref = 2.7, 3, np.array([0.1, 0.0])
     state = np.array([[0.01, -0.03], [0.5, 0.12], [0.2, -0.1]])
     right, left = np.array([0.0, -0.09]), np.array([0.0, 0.1])  # stance: right (landed 2.0)
@@ -442,6 +444,10 @@ def test_plan_matches_an_independent_symbolic_formulation(terminal):
                 prog.AddLinearConstraint(S[k, axis] == 0.0)
             else:
                 prog.AddBoundingBoxConstraint(-0.5, 0.5, S[k, axis])
+            if terminal and k > delay:
+                prog.AddLinearConstraint(S[k, axis] == S[delay, axis])
+            if terminal and axis == 1:
+                prog.AddLinearConstraint(x[0] <= 0.25 - cfg.body_keep_out_margin_m)
         if terminal:
             # Capture point at 4.3 s (after footstep 3, the right foot F[1], landed
             # at 4.2 s) inside the virtual left footstep's box shifted by S_N.
@@ -492,6 +498,8 @@ def test_plan_matches_an_independent_symbolic_formulation(terminal):
     if terminal:
         np.testing.assert_allclose(plan.virtual_footstep_xy, result.GetSolution(V), atol=1e-5)
         assert plan.status == "solved"
+        assert np.max(plan.com_position[:, 1]) == pytest.approx(0.2, abs=1e-6)  # active
+        assert np.ptp(plan.slack[delay:], axis=0) == pytest.approx([0.0, 0.0], abs=1e-9)
     else:
         assert plan.virtual_footstep_xy is None
 
@@ -510,8 +518,9 @@ def test_paper_stage1_builds_no_terminal_rows():
         assert phase.constraint_matrix.shape == (2 * N + 3 * m, 4 * N + 2 * m)
         assert phase.terminal_reference == -1
     for phase in capture._phases:
-        # + per axis the capture row and the V - R row, + V's half-plane row.
-        assert phase.constraint_matrix.shape[0] == 2 * N + 3 * m + 5
+        # + per axis N - 1 rows S_k - S_{k+1} (one slack from N_D on), the capture
+        # row and the V - R row, + V's half-plane row.
+        assert phase.constraint_matrix.shape[0] == 2 * N + 3 * m + 2 * (N - 1) + 5
     assert paper._relaxed_backend is None
     state = np.array([[0.0, 0.09], [0.0, 0.15], [0.0, 0.0]])
     plan = paper.solve(1.5, state, Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1])), 4)

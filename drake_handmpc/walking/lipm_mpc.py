@@ -134,8 +134,12 @@ class WalkingMpc:
         mpc: MpcConfig | None = None,
         no_step_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
         initial_footholds: Footholds | None = None,
+        body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
     ):
         checked = validated_mpc_inputs(robot, gait, mpc, no_step_half_planes, initial_footholds)
+        body = tuple(validated_half_plane(f"body_half_planes[{i}]", h)
+                     for i, h in enumerate(body_half_planes))
+        self._body_half_planes = body
         self._robot, self._gait, self._mpc = checked.robot, checked.gait, checked.mpc
         self._schedule = checked.schedule
         self._half_box = checked.half_box
@@ -147,7 +151,8 @@ class WalkingMpc:
         self._T = self._mpc.period_s
         self._height = self._robot.com_height_m
         self._qp = LipmQp(self._robot, self._gait, self._mpc, self._schedule, self._half_box,
-                          self._half_planes)
+                          self._half_planes,
+                          body if self._mpc.terminal == "capture" else ())
         self._m = self._qp.num_footsteps
         self._terminal = self._mpc.terminal == "capture"
         self._n = self._qp.num_variables
@@ -170,7 +175,9 @@ class WalkingMpc:
         self._relaxed_backend = (make_backend(self._relaxed_phases, 2 * N, self._mpc)
                                  if self._terminal else None)
         self._constructor_arguments = (self._robot, self._gait, self._mpc,
-                                       self.half_planes, self.initial_footholds())
+                                       self.half_planes, self.initial_footholds(),
+                                       tuple(NoStepHalfPlane((float(n[0]), float(n[1])),
+                                                             float(d)) for n, d in body))
 
     def __deepcopy__(self, memo) -> WalkingMpc:
         """A fresh MPC with the same configuration and its own solver workspaces.

@@ -43,6 +43,9 @@ class PhaseStructure:
     # stance foot, known; l >= 1 = footstep variable l); -1 when the
     # constraint is off.
     terminal_reference: int = -1
+    # The CoM keep-out rows are in this phase (the hard capture-mode QP; the
+    # softened retry leaves them out so it stays feasible).
+    keeps_body_out: bool = False
 
 
 class LipmQp:
@@ -56,8 +59,10 @@ class LipmQp:
     """
 
     def __init__(self, robot: RobotConfig, gait: GaitConfig, mpc: MpcConfig,
-                 schedule: GaitSchedule, half_box: np.ndarray, half_planes: tuple):
+                 schedule: GaitSchedule, half_box: np.ndarray, half_planes: tuple,
+                 body_half_planes: tuple = ()):
         self._gait, self._mpc, self._schedule = gait, mpc, schedule
+        self._body_half_planes = body_half_planes
         self._cycle_ticks = schedule.cycle_ticks
         self._double_ticks = schedule.double_support_ticks
         N = mpc.horizon_steps
@@ -176,6 +181,20 @@ class LipmQp:
             block[:, 4 * N + m:4 * N + 2 * m] = normal[1] * np.eye(m)
             rows.append(block)
         if terminal:
+            # One hand shift from N_D on: S_k - S_{k+1} = 0 for k >= N_D (bounds per
+            # tick; free before N_D, where S is 0 by its bounds).
+            for axis in range(2):
+                block = np.zeros((N - 1, n))
+                block[:, axis * N:axis * N + N - 1] = np.eye(N - 1)
+                block[:, axis * N + 1:axis * N + N] -= np.eye(N - 1)
+                rows.append(block)
+            # CoM keep-out: n . c_k >= d for every sample and body half-plane.
+            Ppu = pred.position_jerk
+            for normal, _ in (() if soft else self._body_half_planes):
+                block = np.zeros((N, n))
+                block[:, 2 * N:3 * N] = normal[0] * Ppu
+                block[:, 3 * N:4 * N] = normal[1] * Ppu
+                rows.append(block)
             terminal_rows = self._terminal_rows(reference, n)
             if soft:
                 for axis in range(2):
@@ -190,6 +209,7 @@ class LipmQp:
             hessian=H,
             constraint_matrix=np.vstack(rows),
             terminal_reference=reference,
+            keeps_body_out=terminal and not soft and bool(self._body_half_planes),
         )
 
     def _terminal_rows(self, reference: int, n: int) -> list[np.ndarray]:
@@ -284,6 +304,15 @@ class LipmQp:
             lower_rows.append(np.full(m, offset))
             upper_rows.append(np.full(m, _INFINITY))
         if phase.terminal_reference >= 0:
+            for _ in range(2):
+                free = np.arange(N - 1) < delay
+                lower_rows.append(np.where(free, -_INFINITY, 0.0))
+                upper_rows.append(np.where(free, _INFINITY, 0.0))
+            for normal, offset in (self._body_half_planes if phase.keeps_body_out else ()):
+                com_free = (normal[0] * (pred.position_state @ x0[:, 0])
+                            + normal[1] * (pred.position_state @ x0[:, 1]))
+                lower_rows.append(offset + cfg.body_keep_out_margin_m - com_free)
+                upper_rows.append(np.full(N, _INFINITY))
             self._terminal_vectors(phase, q0, x0, stance, linear, lower_rows, upper_rows)
         slack_bound = np.full(N, cfg.max_slack_m)
         slack_bound[:delay] = 0.0

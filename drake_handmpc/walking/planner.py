@@ -114,6 +114,7 @@ def make_walking_planner(
     gait: GaitConfig | None = None,
     no_step_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
     initial_footholds: Footholds | None = None,
+    body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
 ) -> WalkingPlanner:
     """The planner ``config`` selects (default ``MpcConfig()``: the LIPM MPC), built once.
 
@@ -122,7 +123,12 @@ def make_walking_planner(
         robot, gait: configuration (validated by the planner).
         no_step_half_planes: footstep centres p satisfy ``n . p >= d``.
         initial_footholds: the feet at t = 0 (m); default ``(0, +-w/2)``.
+        body_half_planes: CoM keep-out half-planes ``n . c >= d`` (a wall the trunk
+            must not touch); only planners that take them (the LIPM MPC) may get any.
     """
     config = MpcConfig() if config is None else config
-    return planner_class_for(config)(robot, gait, config, no_step_half_planes,
-                                     initial_footholds)
+    planner = planner_class_for(config)
+    if body_half_planes:
+        return planner(robot, gait, config, no_step_half_planes, initial_footholds,
+                       body_half_planes=body_half_planes)
+    return planner(robot, gait, config, no_step_half_planes, initial_footholds)

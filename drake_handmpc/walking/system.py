@@ -116,6 +116,7 @@ class WalkingMpcSystem(LeafSystem):
         initial_footholds: Footholds | None = None,
         reference_velocity_xy=(0.0, 0.0),
         initial_com_xy=None,
+        body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
     ) -> WalkingMpcSystem:
         """The system around the planner ``mpc`` selects (default the LIPM MPC).
 
@@ -125,8 +126,11 @@ class WalkingMpcSystem(LeafSystem):
             no_step_half_planes: footstep centres p satisfy ``n . p >= d``.
             initial_footholds: the feet at t = 0 (m); default ``(0, +-w/2)``.
             reference_velocity_xy, initial_com_xy: as in the constructor.
+            body_half_planes: CoM keep-out half-planes ``n . c >= d`` (m), planned
+                by the LIPM MPC's capture mode.
         """
-        planner = make_walking_planner(mpc, robot, gait, no_step_half_planes, initial_footholds)
+        planner = make_walking_planner(mpc, robot, gait, no_step_half_planes, initial_footholds,
+                                       body_half_planes)
         return cls(planner, reference_velocity_xy=reference_velocity_xy,
                    initial_com_xy=initial_com_xy)
 
