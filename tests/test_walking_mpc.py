@@ -550,3 +550,39 @@ def test_no_hand_delay_leaves_no_slack_anywhere():
         assert np.all(plan.slack == 0.0)
         with pytest.raises(ConfigError, match="reach_delay_steps=17"):
             mpc.solve(1.5, state, footholds, mpc.horizon_steps + 1)
+
+
+def test_capture_slack_is_one_shift_near_the_closed_form_dcm_shift():
+    """Capture mode: S is one shift from N_D on (zero before), and it matches the
+    closed-form minimal constant shift of the capture point, Delta Z = -e /
+    (exp(omega (N - N_D) T) - 1), e the horizon-end capture point's distance outside
+    the virtual footstep's box in the pure-stepping plan (N_D = N; terminal softened).
+    The closed form ignores how the slack changes the rest of the plan, so agreement
+    is expected within 20 % (measured 13-17 %), not exactly. Later reaches need more.
+    The state: the reduced model 0.1 s after a 110 N push toward the wall."""
+    from drake_handmpc.reduced_loop import default_wall
+
+    wall = default_wall()
+    mpc = WalkingMpc(no_step_half_planes=wall.no_step_half_planes(),
+                     body_half_planes=wall.body_half_planes())
+    state = np.array([[0.0, 0.0584], [0.0, -0.0620], [0.0, -0.5987]])
+    feet = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
+    N, T = mpc.horizon_steps, mpc.period_s
+    omega = math.sqrt(GRAVITY / mpc.robot.com_height_m)
+    stepping = mpc.solve(1.9, state, feet, N)
+    assert "softened" in stepping.status and np.all(stepping.slack == 0.0)
+    xi = stepping.com_position[-1, :2] + stepping.com_velocity[-1, :2] / omega
+    half = mpc.conservative_half_size
+    box = (stepping.virtual_footstep_xy - half, stepping.virtual_footstep_xy + half)
+    error = xi - np.clip(xi, *box)
+    assert abs(error[1]) > 0.1 and error[0] == 0.0
+    shifts = []
+    for delay in (4, 7):
+        plan = mpc.solve(1.9, state, feet, delay)
+        assert plan.status == "solved"
+        assert np.all(plan.slack[:delay] == 0.0)
+        assert np.ptp(plan.slack[delay:, 1]) < 1e-9
+        closed_form = -error[1] / np.expm1(omega * (N - delay) * T)
+        assert plan.slack[delay, 1] == pytest.approx(closed_form, rel=0.2)
+        shifts.append(abs(plan.slack[delay, 1]))
+    assert shifts[0] < shifts[1] < 0.5
