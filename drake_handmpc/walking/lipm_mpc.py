@@ -67,12 +67,54 @@ width bound is 0, not ``min_step_width_m``: "stay on R" (V = R) must count as
 capturable, or walking in place (xi_N near R late in a single support) would
 need slack. The region is the one-step capture region of a robot at rest; the
 divergence of xi while V is still in the air is left out (it would multiply the
-constraint by up to e^(omega * 1.1 s) ~ 50 depending on the phase). Because
-the capture point diverges, early slack moves xi_N e^(omega t) times more than
-late slack: once V cannot catch the fall the plan asks for slack from step N_D
-on, which is what the hand planner needs. V carries a tiny cost (weight
-``_VIRTUAL_FOOTSTEP_WEIGHT``) pulling it to R, only so the QP stays strictly
-convex; it is not a planned footstep (not in ``WalkingPlan.footsteps``).
+constraint by up to e^(omega * 1.1 s) ~ 50 depending on the phase). V carries
+a tiny cost (weight ``_VIRTUAL_FOOTSTEP_WEIGHT``) pulling it to R, only so the QP
+stays strictly convex; it is not a planned footstep (not in
+``WalkingPlan.footsteps``).
+
+The slack in the capture mode: one hand shift from N_D on. The hand's force is
+one force held over the contact, so its ZMP shift is one Delta Z, not a free
+sample-by-sample trajectory; the capture mode therefore asks for a single S per
+axis from step N_D on (rows ``S_k - S_{k+1} = 0`` for k >= N_D, bounded per tick;
+S_k = 0 before N_D by its bounds). Why the constant and not per-sample slack:
+with ``dxi/dt = omega (xi - Z_lipm)`` and ``Z_lipm = Z_feet - S``, slack at step
+k moves xi_N by about ``S_k (exp(omega (N - k) T) - 1)``, so with per-sample
+slack the least-squares allocation concentrates it at k = N_D, where it reaches
+the ``max_slack_m`` safeguard long before the need does. With one S held over
+the last ``N - N_D`` steps the capture point at the horizon end moves by::
+
+    xi_N(S) = xi_N(0) + S (exp(omega (N - N_D) T) - 1)
+
+(exactly for a piecewise-constant ZMP; the plan's ZMP is jerk-driven, so
+approximately), and the terminal row ``V - half <= xi_N + S <= V + half`` is
+satisfied by the smallest |S| with::
+
+    |S| = e / (exp(omega (N - N_D) T) - 1)
+
+e the distance of the stepping-only capture point from the support V can reach
+(the closed form the hand planner's DCM trigger uses). The slack weight (1e6
+against weights of order 1-100) makes the QP's S this minimum up to the
+terms the shift changes elsewhere in the plan (measured within 20 % of the
+closed form). S is then continuous in the state (a strictly convex QP's
+solution is a continuous, piecewise-affine function of x0), grows in
+proportion to the push (e grows linearly with the push's impulse), and stays
+below the bound unless e exceeds ``max_slack_m (exp(omega (N - N_D) T) - 1)``.
+The hard terminal constraint holds xi_N + S, i.e. the shift is assumed to stay
+while the robot stands on V: the hand keeps the shift it is asked for.
+
+CoM keep-out (capture mode, when the planner is given ``body_half_planes``,
+as the reduced model's wall is): every sample's CoM satisfies
+``n . c_k >= d + mpc.body_keep_out_margin_m``. Without these rows the minimal
+shift is found by letting the CoM drift up to the wall (a lean of 0.55 m was
+planned past a 0.5 m clearance line), which the plant counts as a body contact;
+with them the plan buys the distance with a larger S. The margin covers the
+CoM's overshoot between samples and the tracking error.
+
+Softened retry: when no S within ``max_slack_m`` makes the state capturable (or
+the keep-out rows cannot be met), the solve is repeated with the terminal rows
+softened by a violation E and without the keep-out rows. E is a separate
+variable with the slack's weight, never part of ``plan.slack``: the hand is
+asked only for S (at most the bound), never for E.
 
 Coordinates: world frame W, z up; positions in m, velocities m/s, times s.
 """
@@ -122,6 +164,9 @@ class WalkingMpc:
         no_step_half_planes: footstep centres p must satisfy ``n . p >= d``.
         initial_footholds: feet at t = 0 (m); default ``(0, +-w/2)`` with w the
             nominal step width. They must satisfy the half-planes.
+        body_half_planes: CoM keep-out half-planes ``n . c >= d`` (m); the capture
+            mode keeps every planned CoM sample ``mpc.body_keep_out_margin_m``
+            inside them (ignored by ``terminal: none``).
 
     Raises:
         ConfigError: on any invalid parameter, naming the field and value.

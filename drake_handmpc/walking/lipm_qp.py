@@ -9,7 +9,9 @@ S the ZMP slack, U the CoM jerk, F the footsteps landing inside the horizon, V
 the virtual footstep after it, E the softened terminal rows' violation. The
 slack has simple bounds; every other row is general: per axis the ZMP rows,
 the kinematic rows between successive footsteps, one block per no-step
-half-plane, then the terminal rows. The Hessian and the rows depend on the gait
+half-plane, then (capture mode) the rows ``S_k - S_{k+1}`` holding one slack from
+N_D on, the CoM keep-out rows per body half-plane (not in the softened retry),
+and the terminal rows. The Hessian and the rows depend on the gait
 phase only, so :meth:`LipmQp.build_phase` makes them once per phase; per tick
 :meth:`LipmQp.vectors` fills the linear cost and the bounds. The problem and its
 cost are described in ``walking.lipm_mpc``.
