@@ -586,3 +586,10 @@ def test_capture_slack_is_one_shift_near_the_closed_form_dcm_shift():
         assert plan.slack[delay, 1] == pytest.approx(closed_form, rel=0.2)
         shifts.append(abs(plan.slack[delay, 1]))
     assert shifts[0] < shifts[1] < 0.5
+
+
+def test_body_keep_out_margin_is_validated():
+    with pytest.raises(ConfigError, match=r"mpc.body_keep_out_margin_m.*-0.01"):
+        MpcConfig(body_keep_out_margin_m=-0.01).validate()
+    with pytest.raises(ConfigError, match=r"body_half_planes\[0\]"):
+        WalkingMpc(body_half_planes=[(0.0, -1.0)])
