@@ -307,7 +307,10 @@ class LipmQp:
             upper_rows.append(np.full(m, _INFINITY))
         if phase.terminal_reference >= 0:
             for _ in range(2):
-                free = np.arange(N - 1) < delay
+                # N_D = 0 (the hand is on the surface): per-sample slack, so the
+                # plan can let the shift decay and release; a held shift would make
+                # the lean c = V - S the plan's equilibrium.
+                free = (np.arange(N - 1) < delay) | (delay == 0)
                 lower_rows.append(np.where(free, -_INFINITY, 0.0))
                 upper_rows.append(np.where(free, _INFINITY, 0.0))
             for normal, offset in (self._body_half_planes if phase.keeps_body_out else ()):
