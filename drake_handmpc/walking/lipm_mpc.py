@@ -76,7 +76,10 @@ The slack in the capture mode: one hand shift from N_D on. The hand's force is
 one force held over the contact, so its ZMP shift is one Delta Z, not a free
 sample-by-sample trajectory; the capture mode therefore asks for a single S per
 axis from step N_D on (rows ``S_k - S_{k+1} = 0`` for k >= N_D, bounded per tick;
-S_k = 0 before N_D by its bounds). Why the constant and not per-sample slack:
+S_k = 0 before N_D by its bounds). Once the hand is on the surface (N_D = 0) the
+slack is per sample again: a shift held over the whole horizon would make the
+lean ``c = V - S`` the plan's equilibrium and the hand would never let go;
+per sample, the plan lets the shift decay to the release. Why the constant and not per-sample slack:
 with ``dxi/dt = omega (xi - Z_lipm)`` and ``Z_lipm = Z_feet - S``, slack at step
 k moves xi_N by about ``S_k (exp(omega (N - k) T) - 1)``, so with per-sample
 slack the least-squares allocation concentrates it at k = N_D, where it reaches
