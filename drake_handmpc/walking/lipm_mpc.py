@@ -67,12 +67,57 @@ width bound is 0, not ``min_step_width_m``: "stay on R" (V = R) must count as
 capturable, or walking in place (xi_N near R late in a single support) would
 need slack. The region is the one-step capture region of a robot at rest; the
 divergence of xi while V is still in the air is left out (it would multiply the
-constraint by up to e^(omega * 1.1 s) ~ 50 depending on the phase). Because
-the capture point diverges, early slack moves xi_N e^(omega t) times more than
-late slack: once V cannot catch the fall the plan asks for slack from step N_D
-on, which is what the hand planner needs. V carries a tiny cost (weight
-``_VIRTUAL_FOOTSTEP_WEIGHT``) pulling it to R, only so the QP stays strictly
-convex; it is not a planned footstep (not in ``WalkingPlan.footsteps``).
+constraint by up to e^(omega * 1.1 s) ~ 50 depending on the phase). V carries
+a tiny cost (weight ``_VIRTUAL_FOOTSTEP_WEIGHT``) pulling it to R, only so the QP
+stays strictly convex; it is not a planned footstep (not in
+``WalkingPlan.footsteps``).
+
+The slack in the capture mode: one hand shift from N_D on. The hand's force is
+one force held over the contact, so its ZMP shift is one Delta Z, not a free
+sample-by-sample trajectory; the capture mode therefore asks for a single S per
+axis from step N_D on (rows ``S_k - S_{k+1} = 0`` for k >= N_D, bounded per tick;
+S_k = 0 before N_D by its bounds). Once the hand is on the surface (N_D = 0) the
+slack is per sample again: a shift held over the whole horizon would make the
+lean ``c = V - S`` the plan's equilibrium and the hand would never let go;
+per sample, the plan lets the shift decay to the release. Why the constant and not per-sample slack:
+with ``dxi/dt = omega (xi - Z_lipm)`` and ``Z_lipm = Z_feet - S``, slack at step
+k moves xi_N by about ``S_k (exp(omega (N - k) T) - 1)``, so with per-sample
+slack the least-squares allocation concentrates it at k = N_D, where it reaches
+the ``max_slack_m`` safeguard long before the need does. With one S held over
+the last ``N - N_D`` steps the capture point at the horizon end moves by::
+
+    xi_N(S) = xi_N(0) + S (exp(omega (N - N_D) T) - 1)
+
+(exactly for a piecewise-constant ZMP; the plan's ZMP is jerk-driven, so
+approximately), and the terminal row ``V - half <= xi_N + S <= V + half`` is
+satisfied by the smallest |S| with::
+
+    |S| = e / (exp(omega (N - N_D) T) - 1)
+
+e the distance of the stepping-only capture point from the support V can reach
+(the closed form the hand planner's DCM trigger uses). The slack weight (1e6
+against weights of order 1-100) makes the QP's S this minimum up to the
+terms the shift changes elsewhere in the plan (measured within 20 % of the
+closed form). S is then continuous in the state (a strictly convex QP's
+solution is a continuous, piecewise-affine function of x0), grows in
+proportion to the push (e grows linearly with the push's impulse), and stays
+below the bound unless e exceeds ``max_slack_m (exp(omega (N - N_D) T) - 1)``.
+The hard terminal constraint holds xi_N + S, i.e. the shift is assumed to stay
+while the robot stands on V: the hand keeps the shift it is asked for.
+
+CoM keep-out (capture mode, when the planner is given ``body_half_planes``,
+as the reduced model's wall is): every sample's CoM satisfies
+``n . c_k >= d + mpc.body_keep_out_margin_m``. Without these rows the minimal
+shift is found by letting the CoM drift up to the wall (a lean of 0.55 m was
+planned past a 0.5 m clearance line), which the plant counts as a body contact;
+with them the plan buys the distance with a larger S. The margin covers the
+CoM's overshoot between samples and the tracking error.
+
+Softened retry: when no S within ``max_slack_m`` makes the state capturable (or
+the keep-out rows cannot be met), the solve is repeated with the terminal rows
+softened by a violation E and without the keep-out rows. E is a separate
+variable with the slack's weight, never part of ``plan.slack``: the hand is
+asked only for S (at most the bound), never for E.
 
 Coordinates: world frame W, z up; positions in m, velocities m/s, times s.
 """
@@ -122,6 +167,9 @@ class WalkingMpc:
         no_step_half_planes: footstep centres p must satisfy ``n . p >= d``.
         initial_footholds: feet at t = 0 (m); default ``(0, +-w/2)`` with w the
             nominal step width. They must satisfy the half-planes.
+        body_half_planes: CoM keep-out half-planes ``n . c >= d`` (m); the capture
+            mode keeps every planned CoM sample ``mpc.body_keep_out_margin_m``
+            inside them (ignored by ``terminal: none``).
 
     Raises:
         ConfigError: on any invalid parameter, naming the field and value.
@@ -134,8 +182,12 @@ class WalkingMpc:
         mpc: MpcConfig | None = None,
         no_step_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
         initial_footholds: Footholds | None = None,
+        body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
     ):
         checked = validated_mpc_inputs(robot, gait, mpc, no_step_half_planes, initial_footholds)
+        body = tuple(validated_half_plane(f"body_half_planes[{i}]", h)
+                     for i, h in enumerate(body_half_planes))
+        self._body_half_planes = body
         self._robot, self._gait, self._mpc = checked.robot, checked.gait, checked.mpc
         self._schedule = checked.schedule
         self._half_box = checked.half_box
@@ -147,7 +199,8 @@ class WalkingMpc:
         self._T = self._mpc.period_s
         self._height = self._robot.com_height_m
         self._qp = LipmQp(self._robot, self._gait, self._mpc, self._schedule, self._half_box,
-                          self._half_planes)
+                          self._half_planes,
+                          body if self._mpc.terminal == "capture" else ())
         self._m = self._qp.num_footsteps
         self._terminal = self._mpc.terminal == "capture"
         self._n = self._qp.num_variables
@@ -170,7 +223,9 @@ class WalkingMpc:
         self._relaxed_backend = (make_backend(self._relaxed_phases, 2 * N, self._mpc)
                                  if self._terminal else None)
         self._constructor_arguments = (self._robot, self._gait, self._mpc,
-                                       self.half_planes, self.initial_footholds())
+                                       self.half_planes, self.initial_footholds(),
+                                       tuple(NoStepHalfPlane((float(n[0]), float(n[1])),
+                                                             float(d)) for n, d in body))
 
     def __deepcopy__(self, memo) -> WalkingMpc:
         """A fresh MPC with the same configuration and its own solver workspaces.
