@@ -1,7 +1,7 @@
 """The push-recovery case: the maximum recoverable impulse of one sweep cell.
 
 Used by ``push-sweep`` (the paper's Fig. 4) and ``push-map`` (direction x
-gait phase x wall distance). One module of about 640 lines on purpose: the
+gait phase x wall distance). One module of about 680 lines on purpose: the
 case's geometry, its one push, and the bisection over pushes read each other's
 definitions, and splitting them would only scatter one measurement.
 

@@ -1,7 +1,8 @@
 """The LIPM walking MPC (paper Sec. IV-A, after Herdt et al. 2010): CoM, footsteps, ZMP slack.
 
 Problem -> QP -> plan: this module states the problem, builds and solves it and
-assembles the plan; the QP's variable layout, its structure per gait phase and
+assembles the plan (about 600 lines, a third of them the derivations below, kept next to
+the rows they justify); the QP's variable layout, its structure per gait phase and
 its vectors per tick are in ``walking.lipm_qp``, the solvers in
 ``walking.backends``. Per axis the decision variables are the CoM jerk over the
 horizon (N), the positions of the footsteps that touch down inside the horizon,
