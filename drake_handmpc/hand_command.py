@@ -60,9 +60,9 @@ class HandCommand:
     candidate_index: int = -1
 
     def __deepcopy__(self, memo) -> HandCommand:
-        """Copies the arrays and shares the candidate: a ContactCandidate is immutable
-        (and refuses the attribute writes a generic deep copy makes). Drake copies a
-        value this way when a port value is fixed or cloned."""
+        """Copies the arrays and shares the candidate: a ContactCandidate is immutable,
+        so sharing it is safe and spares a copy of its arrays on every clone. Drake
+        copies a value this way when a port value is fixed or cloned."""
         return HandCommand(mode=self.mode, target_W=np.array(self.target_W, dtype=float),
                            candidate=self.candidate,
                            force_desired_W=np.array(self.force_desired_W, dtype=float),

@@ -119,9 +119,9 @@ class ContactPlannerConfig:
     than ``switch_lock_distance_m`` from the current target; ``commit`` (the default)
     solves once at the trigger and holds the choice. Measured on the humanoid demo
     (6 s, one run each): ``switch`` moved the reach from one candidate to another
-    and the hand touched 66 times in 2 planned contacts (peak 334 N for a 176 N
-    plan, 25 % of the contact samples slipping); ``commit`` touched 7 times in 3
-    (peak 191 N for 206 N, 1.2 % slipping). On the reduced model both give the same
+    and the hand touched 43 times in 2 planned contacts (peak 334 N for a 176 N
+    plan, 15.6 % of the contact samples slipping); ``commit`` touched 5 times in 3
+    (peak 191 N for 206 N, 0.6 % slipping). On the reduced model both give the same
     contact."""
     switch_margin: float = 0.2
     """Relative cost drop that justifies a switch, in [0, 1): new < (1 - margin) old."""
