@@ -85,33 +85,125 @@ def _assert_exact(reference, plan, candidates, delta, com, cdd, options):
     _check_forces(plan, candidates, delta, com, cdd, options)
 
 
-def test_branch_and_bound_equals_enumerate_on_1000_random_instances():
+def test_best_first_equals_exhaustive_and_enumerate_on_1000_random_instances():
+    """Best-first with pruning answers what the exhaustive search answers (1e-6 relative on
+    the cost, the same index up to ties), and both what enumerate answers; every bound is
+    at most its leaf's optimum on every leaf the exhaustive search solved; pruned leaves
+    are counted and are exactly the nan entries."""
     rng = np.random.default_rng(20180521)
     # Mostly small instances (the sweep stays fast), a few at Table I's largest sizes.
     sizes = [(int(rng.integers(1, 7)), int(rng.integers(1, 5))) for _ in range(988)]
     sizes += [(20, 8)] * 4 + [(40, 8)] * 2 + [(10, 16)] * 2 + [(20, 16)] * 1 + [(40, 16)] * 3
     chosen = {"qp1": 0, "qp2": 0}
-    retries = 0
-    disagreements = []
+    pruned = proved = bounds_checked = leaves_solved = leaves = compared = 0
     for number, (N, K) in enumerate(sizes):
         candidates, delta, com, cdd, options = _random_problem(rng, N, K)
-        reference, plan = _solve_both(candidates, delta, com, cdd, options)
-        _assert_exact(reference, plan, candidates, delta, com, cdd, options)
-        retries += plan.details["retries"]
+        plan = plan_contact(candidates, delta, com, cdd, mass=MASS, method="branch_and_bound",
+                            **options)
+        full = plan_contact(candidates, delta, com, cdd, mass=MASS, method="branch_and_bound",
+                            exhaustive=True, **options)
+        # Enumerate on every QP1 instance and every fifth small QP2 one (its exact QP2 is
+        # ~20x slower than the rest of this loop); the forces are checked by hand on all.
+        if options["formulation"] == "qp1" or (number % 5 == 0 and N * K <= 24):
+            reference = plan_contact(candidates, delta, com, cdd, mass=MASS, **options)
+            _assert_exact(reference, plan, candidates, delta, com, cdd, options)
+            _assert_exact(reference, full, candidates, delta, com, cdd, options)
+            finite = np.isfinite(reference.candidate_costs)
+            np.testing.assert_array_equal(np.isfinite(full.candidate_costs), finite)
+            np.testing.assert_allclose(full.candidate_costs[finite],
+                                       reference.candidate_costs[finite], rtol=1e-6, atol=1e-9)
+            compared += 1
+        for answer in (plan, full):
+            assert answer.status == "bnb_optimal" and answer.details["failures"] == 0
+            assert (answer.index is None) == (full.index is None)
+            if answer.index is not None:
+                _check_forces(answer, candidates, delta, com, cdd, options)
         chosen[options["formulation"]] += plan.index is not None
-        # The leaves it solved carry the candidates' exact costs; inf exactly where
-        # enumerate finds no force.
-        finite = np.isfinite(reference.candidate_costs)
-        if not np.array_equal(np.isfinite(plan.candidate_costs), finite):
-            disagreements.append(number)
-        np.testing.assert_allclose(plan.candidate_costs[finite & np.isfinite(
-            plan.candidate_costs)], reference.candidate_costs[finite & np.isfinite(
-                plan.candidate_costs)], rtol=1e-4, atol=1e-9)
+        if full.index is not None:
+            assert plan.cost == pytest.approx(full.cost, rel=1e-6, abs=1e-9)
+            # Same index, or one whose exhaustive cost ties with the exhaustive optimum.
+            assert full.candidate_costs[plan.index] == pytest.approx(full.cost, rel=1e-6,
+                                                                     abs=1e-9)
+        # Exhaustive: every allowed leaf solved (no nan), none pruned.
+        assert full.details["pruned"] == 0 and not np.any(np.isnan(full.candidate_costs))
+        # Every bound at most its leaf's optimum on every solved leaf (a 1e-9 relative
+        # margin for the solves' accuracy); an infinite bound only where OSQP finds the
+        # leaf infeasible.
+        bounds = full.details["bounds"]
+        finite = np.isfinite(full.candidate_costs)
+        assert np.all(bounds[finite] <= full.candidate_costs[finite] * (1 + 1e-9) + 1e-9)
+        bounds_checked += int(np.sum(finite))
+        # Best-first: solved leaves carry the exhaustive cost, proven-infeasible ones inf,
+        # pruned ones nan (their bound at the optimum or above), and the counts say so.
+        solved = np.isfinite(plan.candidate_costs)
+        np.testing.assert_allclose(plan.candidate_costs[solved], full.candidate_costs[solved],
+                                   rtol=1e-6, atol=1e-9)
+        assert np.all(np.isinf(full.candidate_costs[np.isinf(plan.candidate_costs)]))
+        assert plan.details["pruned"] == int(np.sum(np.isnan(plan.candidate_costs)))
+        assert np.all(bounds[np.isnan(plan.candidate_costs)] >= plan.cost * (1 - 1e-9))
+        pruned += plan.details["pruned"]
+        proved += plan.details["proved_infeasible"]
+        leaves_solved += plan.details["solved"]
+        leaves += N
     assert len(sizes) == 1000
-    # Not a vacuous sweep: both formulations choose a contact in many instances.
+    # Not a vacuous sweep: both formulations choose a contact in many instances, leaves
+    # are pruned and proved infeasible by their bounds.
     assert chosen["qp1"] >= 150 and chosen["qp2"] >= 150, chosen
-    assert disagreements == [], disagreements
-    print(f"chosen {chosen}, retries with the tight settings {retries}")
+    assert pruned >= 500 and proved >= 500 and bounds_checked >= 1000, (pruned, proved)
+    assert compared >= 500
+    print(f"chosen {chosen}; compared with enumerate {compared}; leaves {leaves}, solved "
+          f"best-first {leaves_solved}, pruned {pruned}, proved infeasible by the bound "
+          f"{proved}; bounds checked {bounds_checked}")
+
+
+def test_every_bound_kind_is_below_every_leafs_exact_cost():
+    """The three bounds (the dual one for QP2) never exceed enumerate's exact leaf cost and
+    are infinite only where enumerate finds the leaf infeasible."""
+    from drake_handmpc.contact_planner.branch_and_bound import leaf_bounds
+
+    rng = np.random.default_rng(99)
+    compared = 0
+    for _ in range(60):
+        N, K = int(rng.integers(1, 9)), int(rng.integers(1, 7))
+        candidates, delta, com, cdd, options = _random_problem(rng, N, K)
+        reference = plan_contact(candidates, delta, com, cdd, mass=MASS, **options)
+        data = miqp_data(stack_candidates(candidates), delta, com, cdd, MASS,
+                         options["kappa"], options["formulation"], options["zmp_slack_bound"],
+                         options["reachable"], options["reach_steps"], hull=False)
+        exact = reference.candidate_costs
+        finite = np.isfinite(exact)
+        kinds = ["unconstrained", "single_row"] + (["dual"] if options["formulation"] == "qp2"
+                                                   else [])
+        for kind in kinds:
+            bounds = leaf_bounds(data, kind)
+            assert np.all(bounds[finite] <= exact[finite] * (1 + 1e-9) + 1e-9), kind
+            compared += int(np.sum(finite))
+        if options["formulation"] == "qp1":
+            # QP1's single-row bound is the leaf's optimum on every feasible leaf.
+            np.testing.assert_allclose(leaf_bounds(data, "single_row")[finite], exact[finite],
+                                       rtol=1e-9, atol=1e-9)
+    assert compared >= 120
+
+
+def test_solve_leaves_are_always_costed():
+    """A leaf named in solve_leaves is solved whatever its bound (a re-planner's current
+    candidate), so its cost is known; the others may be pruned."""
+    rng = np.random.default_rng(12)
+    checked = 0
+    for _ in range(40):
+        listed, delta, com, cdd = random_instance(rng, 10, 6)
+        reference = plan_contact(listed, delta, com, cdd, mass=MASS, kappa=1.0)
+        feasible = np.flatnonzero(np.isfinite(reference.candidate_costs))
+        if reference.index is None or feasible.size < 2:
+            continue
+        other = int(feasible[feasible != reference.index][0])
+        plan = plan_contact(listed, delta, com, cdd, mass=MASS, kappa=1.0,
+                            method="branch_and_bound", solve_leaves=(other,))
+        assert plan.candidate_costs[other] == pytest.approx(reference.candidate_costs[other],
+                                                            rel=1e-6)
+        assert plan.cost == pytest.approx(reference.cost, rel=1e-6)
+        checked += 1
+    assert checked >= 10
 
 
 def test_branch_and_bound_never_calls_the_enumeration(monkeypatch):
@@ -248,7 +340,8 @@ def test_node_limit_is_reported_and_bad_limits_raise():
     rng = np.random.default_rng(5)
     listed, delta, com, cdd = random_instance(rng, 6, 4)
     plan = plan_contact(listed, delta, com, cdd, mass=MASS, kappa=1.0,
-                        method="branch_and_bound", max_branch_and_bound_nodes=2)
+                        method="branch_and_bound", max_branch_and_bound_nodes=2,
+                        exhaustive=True)
     assert plan.status == "bnb_node_limit"
     assert plan.details["nodes"] == 2
     assert np.sum(~np.isnan(plan.candidate_costs)) <= 2  # the rest was never solved

@@ -17,8 +17,9 @@ Back ends of :func:`plan_contact`:
   N_c separable problems, each step in closed form (QP1) or by exact
   force-space enumeration (QP2). Exact; the reference for the others.
 - ``branch_and_bound`` (:mod:`~drake_handmpc.contact_planner.branch_and_bound`):
-  a branch-and-bound over the one-hot binary whose every node is a QP solved
-  by Drake's ``OsqpSolver``. Its answer (index, forces, ``s_z``, cost and
+  a best-first branch-and-bound over the one-hot binary that prunes by a
+  per-leaf lower bound and solves the leaves it keeps as QPs through Drake's
+  ``OsqpSolver``. Its answer (index, forces, ``s_z``, cost and
   ``candidate_costs``) comes from its own solves only; a node OSQP does not
   solve is re-solved with tighter settings, and what still fails is counted
   in ``status`` and ``details``, never replaced by another back end.
@@ -182,9 +183,11 @@ class ContactPlan:
         candidate_costs: (N_c,) N^2, what the back end computed itself:
             ``enumerate``: every candidate's exact cost (inf where infeasible
             or unreachable); ``branch_and_bound``: the cost of every leaf it
-            solved, inf where OSQP proved the leaf infeasible or the candidate
-            is unreachable, nan where it did not solve the leaf (node limit,
-            or a leaf OSQP failed on, counted in ``details``); ``gurobi``: the
+            solved, inf where its bound or OSQP proved the leaf infeasible or
+            the candidate is unreachable, nan where it pruned the leaf (bound at
+            or above the incumbent) or did not solve it (node limit, or a leaf
+            OSQP failed on, counted in ``details``; the bounds are
+            ``details["bounds"]``); ``gurobi``: the
             chosen candidate's cost, inf where unreachable, nan elsewhere.
         method: the back end asked for.
         status: what happened ("exact", "bnb_optimal", "bnb_node_limit",
@@ -248,6 +251,8 @@ def plan_contact(
     reachable=None,
     reach_steps=None,
     max_branch_and_bound_nodes: int = 1000,
+    exhaustive: bool = False,
+    solve_leaves=(),
 ) -> ContactPlan:
     """Chooses the hand contact and its force trajectory (the paper's MIQP).
 
@@ -262,6 +267,9 @@ def plan_contact(
         reach_steps: optional (N_c,) int N_D; candidate i can push only from
             step N_D[i] on (its force is zero before).
         max_branch_and_bound_nodes: OSQP solves ``branch_and_bound`` may use (>= 1).
+        exhaustive: ``branch_and_bound`` solves every leaf (no pruning).
+        solve_leaves: candidate indices ``branch_and_bound`` solves whatever their
+            bound (so that their cost is in ``candidate_costs``).
     Returns:
         :class:`ContactPlan`; index None with a reason when nothing is feasible.
     """
@@ -293,11 +301,11 @@ def plan_contact(
                      float(exact.costs[index]), exact.costs, method, "exact", "", start,
                      backend_cost=float(exact.costs[index]))
     data = miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
-                     reach_steps)
+                     reach_steps, hull=method == "gurobi")
     if method == "branch_and_bound":
-        result = solve_branch_and_bound(data, max_nodes)
-        details = {"nodes": result.nodes, "retries": result.retries,
-                   "failures": result.failures, **result.details}
+        result = solve_branch_and_bound(data, max_nodes, exhaustive=exhaustive,
+                                        solve_leaves=solve_leaves)
+        details = dict(result.details)
         if result.index is None:
             reason = _reason_none(N, reachable)
             if result.failures or result.status != "bnb_optimal":

@@ -121,14 +121,19 @@ class MiqpData:
 
 
 def miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
-              reach_steps) -> MiqpData:
-    """The hull-form MIQP of :mod:`~drake_handmpc.contact_planner.program` from the data.
+              reach_steps, *, hull: bool = True) -> MiqpData:
+    """The contact MIQP of :mod:`~drake_handmpc.contact_planner.program` from the data.
 
     Args:
         arrays: :class:`~drake_handmpc.contacts.CandidateArrays` (N >= 1).
         delta (K, 2) m, com (K, 3) m, cdd (K, 2) m/s^2: validated trajectory.
         mass kg, kappa (> 0), formulation "qp1"/"qp2", slack m (QP2's |S_z| bound).
         reachable: (N,) bool or None. reach_steps: (N,) int N_D or None.
+        hull: also build the hull form (``M``, ``e``, ``hessians``, ``local``,
+            ``early_rows``: what :func:`build_program` and the ``gurobi`` back end
+            need). The branch-and-bound needs only the leaf form (the eq. 8 line,
+            the force rows and the cost weights) and passes False: at N_c = 40,
+            K = 16 the hull form is most of the QP2 preparation.
     """
     N, K = len(arrays), delta.shape[0]
     nv = 1 if formulation == "qp1" else 5
@@ -136,6 +141,42 @@ def miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachabl
     f_z_cap = (1.0 - FOOT_LOAD_MARGIN) * mg
     a, o = force_line(arrays.positions, delta, com, cdd, mass)  # (N, K, 2) each
     p_z = arrays.positions[:, 2]
+    P, rhs = arrays.pyramid_rows, arrays.pyramid_rhs  # (N, 6, 3), (N, 6)
+    early = np.zeros((N, K), dtype=bool)
+    if reach_steps is not None:
+        early = np.arange(K)[None, :] < np.asarray(reach_steps)[:, None]
+    allowed = np.ones(N, dtype=bool) if reachable is None else np.asarray(reachable, bool).copy()
+    # Cost of a world force: f^T Q f with Q = R diag(1, 1, kappa) R^T = I + (kappa - 1) n n^T.
+    normals = arrays.rotations[:, :, 2]
+    Q = np.eye(3)[None] + (kappa - 1.0) * normals[:, :, None] * normals[:, None, :]
+
+    # The leaf's rows over the world force, force_rows f <= force_upper: the pyramid,
+    # the foot-load cap, and for QP2 the exact image of the slack box with its
+    # McCormick rows (|f_xy - a f_z - o| <= (s / p_z)(m g - f_z), see contact_force).
+    rows = 7 if nv == 1 else 11
+    force_rows = np.zeros((N, K, rows, 3))
+    force_upper = np.zeros((N, K, rows))
+    force_rows[:, :, :6] = P[:, None]
+    force_upper[:, :, :6] = rhs[:, None]
+    force_rows[:, :, 6, 2] = 1.0
+    force_upper[:, :, 6] = f_z_cap
+    if nv == 5:
+        width_z = (slack / p_z)[:, None]  # (N, 1)
+        room = (slack * mg / p_z)[:, None]
+        for row, (axis, sign) in enumerate(((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0))):
+            force_rows[:, :, 7 + row, axis] = sign
+            force_rows[:, :, 7 + row, 2] = -sign * a[..., axis] + width_z
+            force_upper[:, :, 7 + row] = sign * o[..., axis] + room
+    common = dict(
+        formulation=formulation, N=N, K=K, nv=nv, allowed=allowed, early=early,
+        rotations=arrays.rotations, mu=arrays.mu, max_normal_force=arrays.max_normal_force,
+        kappa=float(kappa), f_z_cap=float(f_z_cap), force_rows=force_rows,
+        force_upper=force_upper, a=a, o=o, p_z=p_z, mg=mg, weights=Q,
+    )
+    if not hull:
+        return MiqpData(M=None, e=None, hessians=None, block_rows=0, local=None,
+                        local_lower=None, local_upper=None, early_rows=None, **common)
+
     M = np.zeros((N, K, 3, nv))
     M[:, :, 0, 0], M[:, :, 1, 0], M[:, :, 2, 0] = a[..., 0], a[..., 1], 1.0
     if nv == 5:
@@ -155,7 +196,6 @@ def miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachabl
         x_lo[:, 3:5], x_hi[:, 3:5] = -w[:, None], w[:, None]
 
     # Local rows of every block over (x_ik (nv), b_i): L (N, K, r, nv + 1), row bounds.
-    P, rhs = arrays.pyramid_rows, arrays.pyramid_rhs  # (N, 6, 3), (N, 6)
     pyramid = np.concatenate([
         np.einsum("nrj,nkjv->nkrv", P, M),
         (np.einsum("nrj,nkj->nkr", P, e) - rhs[:, None, :])[..., None],
@@ -171,38 +211,14 @@ def miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachabl
     if nv == 5:
         mc = np.empty((N, 8, 6))
         for i in range(N):  # N small calls on 8x5 matrices: the McCormick rows per candidate
-            rows, bound = mccormick_rows(slack, f_z_lo[i], f_z_hi[i])
-            mc[i, :, :5], mc[i, :, 5] = rows, -bound
+            rows_i, bound = mccormick_rows(slack, f_z_lo[i], f_z_hi[i])
+            mc[i, :, :5], mc[i, :, 5] = rows_i, -bound
         local.append(np.broadcast_to(mc[:, None], (N, K, 8, 6)))
         upper_local.append(np.zeros(8))
         lower_local.append(np.full(8, -np.inf))
     L = np.concatenate(local, axis=2)
-    r = L.shape[2]
-    early = np.zeros((N, K), dtype=bool)
-    if reach_steps is not None:
-        early = np.arange(K)[None, :] < np.asarray(reach_steps)[:, None]
 
-    force_rows = force_upper = None
-    if nv == 5:
-        # The McCormick envelope of W = S_z f_z over the box is the hull of its four
-        # corners; under u = m g S_z - W it is |u| <= s (m g - f_z) at fixed f_z, so the
-        # leaf's feasible forces are these linear rows in f alone (see contact_force).
-        width_z = (slack / p_z)[:, None]  # (N, 1)
-        room = (slack * mg / p_z)[:, None]
-        force_rows = np.zeros((N, K, 11, 3))
-        force_upper = np.zeros((N, K, 11))
-        force_rows[:, :, :6] = P[:, None]
-        force_upper[:, :, :6] = rhs[:, None]
-        force_rows[:, :, 6, 2] = 1.0
-        force_upper[:, :, 6] = f_z_cap
-        for row, (axis, sign) in enumerate(((0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0))):
-            force_rows[:, :, 7 + row, axis] = sign
-            force_rows[:, :, 7 + row, 2] = -sign * a[..., axis] + width_z
-            force_upper[:, :, 7 + row] = sign * o[..., axis] + room
-
-    # Cost blocks: f^T Q f with Q = R diag(1, 1, kappa) R^T, over (x_ik, b_i).
-    Q = np.einsum("nij,j,nlj->nil", arrays.rotations, np.array([1.0, 1.0, kappa]),
-                  arrays.rotations)
+    # Cost blocks: f^T Q f over (x_ik, b_i).
     Mh = np.concatenate([M, e[..., None]], axis=-1)  # (N, K, 3, nv + 1)
     C = 2.0 * np.einsum("nkiv,nij,nkjw->nkvw", Mh, Q, Mh)  # (N, K, nv + 1, nv + 1)
     width = K * nv
@@ -212,18 +228,11 @@ def miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachabl
     H[:, idx, width] = C[:, :, :nv, nv]
     H[:, width, idx] = C[:, :, nv, :nv]
     H[:, width, width] = C[:, :, nv, nv].sum(axis=1)
-
-    allowed = np.ones(N, dtype=bool) if reachable is None else np.asarray(reachable, bool).copy()
-    data_out = MiqpData(
-        formulation=formulation, N=N, K=K, nv=nv, M=M, e=e, hessians=H, allowed=allowed,
-        early=early, rotations=arrays.rotations, mu=arrays.mu,
-        max_normal_force=arrays.max_normal_force,
-        block_rows=r, kappa=float(kappa), f_z_cap=float(f_z_cap), local=L,
+    return MiqpData(
+        M=M, e=e, hessians=H, block_rows=L.shape[2], local=L,
         local_lower=np.concatenate(lower_local), local_upper=np.concatenate(upper_local),
-        early_rows=np.concatenate([M, e[..., None]], axis=-1), force_rows=force_rows,
-        force_upper=force_upper, a=a, o=o, p_z=p_z, mg=mg, weights=Q,
+        early_rows=Mh, **common,
     )
-    return data_out
 
 
 @dataclass(frozen=True)
@@ -287,124 +296,100 @@ def build_program(data: MiqpData, *, binary: bool = True, one_hot: bool = True,
     return BuiltProgram(prog, b, x, bounds, chosen)
 
 
-@dataclass(frozen=True)
-class LeafArrays:
-    """Every candidate's leaf QP as dense arrays of one shape, for programs built once.
-
-    Fields: A (N, rows, width), lower and upper (N, rows), hessian (N, width,
-    width), linear (N, width), constant (N,): leaf i is ``min 0.5 x^T H x +
-    linear^T x + constant`` subject to ``lower <= A x <= upper``. The three
-    rows ``f = 0`` of every step are present in every leaf, with infinite
-    bounds after the hand arrives, so that all leaves share one shape.
-    """
-
-    A: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    hessian: np.ndarray
-    linear: np.ndarray
-    constant: np.ndarray
-
-
-def leaf_arrays(data: MiqpData, candidates) -> LeafArrays:
-    """The leaves of ``candidates`` (indices; see :func:`build_leaf_program`), stacked."""
-    chosen = np.atleast_1d(np.asarray(candidates, dtype=int))
-    N, K, nv = chosen.size, data.K, data.nv
-    early = np.repeat(data.early[chosen, :, None], 3, axis=2)  # (N, K, 3)
-    free = np.where(early, 0.0, np.inf)
-    if data.formulation == "qp2":
-        values = np.concatenate([data.force_rows[chosen],
-                                 np.broadcast_to(np.eye(3), (N, K, 3, 3))], axis=2)
-        lower = np.concatenate([np.full((N, K, 11), -np.inf), -free], axis=2)
-        upper = np.concatenate([data.force_upper[chosen], free], axis=2)
-        width = 3 * K
-        hessian = np.zeros((N, K, 3, K, 3))
-        steps = np.arange(K)
-        hessian[:, steps, :, steps, :] = 2.0 * data.weights[chosen][None]  # (K, N, 3, 3)
-        hessian = hessian.reshape(N, width, width)
-        linear, constant = np.zeros((N, width)), np.zeros(N)
-        cols = 3
-    else:
-        L, E = data.local[chosen], data.early_rows[chosen]  # (N, K, 6 + 2 nv, nv + 1), (.., 3, ..)
-        values = np.concatenate([L[:, :, :6 + nv, :nv], E[..., :nv]], axis=2)
-        # Row bounds at b = 1: pyramid (-inf, -L_b], box [x_lo, x_hi], early [-e, -e].
-        lower = np.concatenate([np.full((N, K, 6), -np.inf), -L[:, :, 6 + nv:, nv],
-                                np.where(early, -E[..., nv], -np.inf)], axis=2)
-        upper = np.concatenate([-L[:, :, :6 + nv, nv], np.where(early, -E[..., nv], np.inf)],
-                               axis=2)
-        width = K * nv
-        H = data.hessians[chosen]
-        hessian, linear, constant = H[:, :width, :width], H[:, :width, width], \
-            0.5 * H[:, width, width]
-        cols = nv
-    R = values.shape[2]
-    A = np.zeros((N, K, R, K, cols))
-    steps = np.arange(K)
-    A[:, steps, :, steps, :] = values.transpose(1, 0, 2, 3)  # block diagonal over steps
-    return LeafArrays(A.reshape(N, K * R, K * cols), lower.reshape(N, K * R),
-                      upper.reshape(N, K * R), np.ascontiguousarray(hessian),
-                      np.ascontiguousarray(linear), constant)
-
-
 class LeafProgram:
-    """One MathematicalProgram for the leaves of one planning call, rebuilt by coefficients.
+    """One ``MathematicalProgram`` for the leaves of one (formulation, K), updated per leaf.
 
-    ``set_leaf(i)`` swaps in leaf i's matrices (``UpdateCoefficients``), so a
-    call builds one program and its variables however many leaves it solves,
-    and holds one leaf's matrices at a time.
+    Leaf i (the MIQP at ``b_i = 1``, every other b = 0) is posed over the
+    force itself, step by step: QP1 over ``f_z`` (K variables; the force is
+    ``f = d f_z + e`` on eq. 8's line, d = (a_x, a_y, 1), e = (o_x, o_y, 0)),
+    QP2 over the world force f (3 K variables). Per step the rows are
+    :attr:`MiqpData.force_rows` (pyramid, foot-load cap and, for QP2, the
+    exact image of the slack box with its McCormick rows: OSQP needs 75-100
+    iterations there against 900 to more than 40000 on the slack-and-McCormick
+    form, whose Hessian is singular in S_z and W) and three rows ``f = 0``,
+    bounded to zero before the hand arrives and free after, so that every leaf
+    has one shape. The cost is ``sum_k f_k^T Q_i f_k`` with
+    ``Q_i = R_i diag(1, 1, kappa) R_i^T``.
+
+    ``set_leaf(data, i)`` swaps leaf i's coefficients in
+    (``UpdateCoefficients``, the constraint matrix as a sparse matrix of a
+    fixed block-diagonal pattern); the program, its variables and its bindings
+    are built once.
     """
 
-    def __init__(self, data: MiqpData, candidates=None):
+    def __init__(self, formulation: str, K: int):
         from pydrake.solvers import MathematicalProgram
 
-        self._data = data
-        chosen = np.arange(data.N) if candidates is None else np.asarray(candidates, int)
-        leaf = leaf_arrays(data, chosen[:1])
-        # All leaves in one numpy pass when they are small (about 4 MB), else one at a time.
-        self._stack = None
-        if chosen.size * leaf.A.size <= 500_000:
-            self._stack = leaf_arrays(data, chosen)
-            self._position = {int(i): j for j, i in enumerate(chosen)}
+        self.formulation, self.K = formulation, K
+        self.cols = 1 if formulation == "qp1" else 3  # variables per step
+        self.rows = (7 if formulation == "qp1" else 11) + 3  # rows per step
+        width, height = K * self.cols, K * self.rows
+        # Column-major pattern: the column of (step k, variable j) holds the rows of step k.
+        column_step = np.repeat(np.arange(K), self.cols)
+        self._indices = (column_step[:, None] * self.rows + np.arange(self.rows)).ravel()
+        self._indptr = np.arange(width + 1) * self.rows
+        self._shape = (height, width)
         self.prog = MathematicalProgram()
-        self.x = self.prog.NewContinuousVariables(leaf.A.shape[2], "x")
+        self.x = self.prog.NewContinuousVariables(width, "x")
         self._constraint = self.prog.AddLinearConstraint(
-            leaf.A[0], leaf.lower[0], leaf.upper[0], self.x).evaluator()
+            np.zeros((height, width)), np.full(height, -np.inf), np.full(height, np.inf),
+            self.x).evaluator()
         self._cost = self.prog.AddQuadraticCost(
-            leaf.hessian[0], leaf.linear[0], float(leaf.constant[0]), self.x,
-            is_convex=True).evaluator()
+            np.eye(width), np.zeros(width), 0.0, self.x, is_convex=True).evaluator()
+        self._blocks = np.zeros((K, 3, K, 3))
+        # One sparse matrix of the fixed pattern whose values are overwritten per leaf.
+        self._A = scipy.sparse.csc_matrix(
+            (np.zeros(self._indices.size), self._indices, self._indptr), shape=self._shape)
+        self._steps = np.arange(K)
 
-    def set_leaf(self, i: int):
-        if self._stack is not None and i in self._position:
-            leaf, j = self._stack, self._position[i]
+    def set_leaf(self, data: MiqpData, i: int):
+        """Leaf i of ``data`` (same formulation and K) in the program; returns the program."""
+        K = self.K
+        rows, upper = data.force_rows[i], data.force_upper[i]  # (K, r, 3), (K, r)
+        early = np.repeat(data.early[i][:, None], 3, axis=1)  # (K, 3)
+        if self.formulation == "qp1":
+            d = np.column_stack([data.a[i], np.ones(K)])  # (K, 3)
+            e = np.column_stack([data.o[i], np.zeros(K)])
+            values = np.concatenate([np.einsum("krj,kj->kr", rows, d), d], axis=1)  # (K, r+3)
+            fixed = np.where(early, -e, np.nan)
+            row_upper = upper - np.einsum("krj,kj->kr", rows, e)
+            Q = data.weights[i]
+            quadratic = np.einsum("ki,ij,kj->k", d, Q, d)
+            linear = np.einsum("ki,ij,kj->k", d, Q, e)
+            constant = float(np.einsum("ki,ij,kj->", e, Q, e))
+            hessian = np.diag(2.0 * quadratic)
+            gradient = 2.0 * linear
         else:
-            leaf, j = leaf_arrays(self._data, i), 0
-        self._constraint.UpdateCoefficients(leaf.A[j], leaf.lower[j], leaf.upper[j])
-        self._cost.UpdateCoefficients(leaf.hessian[j], leaf.linear[j], float(leaf.constant[j]),
-                                      is_convex=True)
+            # (K, 3 columns, r + 3 rows): column j of step k is rows[:, j] then the unit row.
+            values = np.concatenate([rows.transpose(0, 2, 1),
+                                     np.broadcast_to(np.eye(3), (K, 3, 3))], axis=2)
+            fixed = np.where(early, 0.0, np.nan)
+            row_upper = upper
+            blocks = self._blocks
+            blocks[self._steps, :, self._steps, :] = 2.0 * data.weights[i]
+            hessian = blocks.reshape(3 * K, 3 * K)
+            gradient, constant = np.zeros(3 * K), 0.0
+        lower = np.concatenate([np.full(rows.shape[:2], -np.inf),
+                                np.where(np.isnan(fixed), -np.inf, fixed)], axis=1)
+        upper_all = np.concatenate([row_upper, np.where(np.isnan(fixed), np.inf, fixed)], axis=1)
+        self._A.data[:] = values.ravel()
+        self._constraint.UpdateCoefficients(self._A, lower.ravel(), upper_all.ravel())
+        self._cost.UpdateCoefficients(hessian, gradient, constant, is_convex=True)
         return self.prog
 
 
 def build_leaf_program(data: MiqpData, i: int):
-    """Candidate i's own QP (the MIQP's leaf b_i = 1, every other b = 0).
-
-    QP2's leaf is posed over the forces with :attr:`MiqpData.force_rows` (its
-    exact projection: OSQP needs 75-100 iterations there against 900 to more
-    than 40000 on the slack-and-McCormick form, whose Hessian is singular in
-    S_z and W); QP1's over x_i: per step the pyramid rows at b_i = 1 (the b
-    column moves into the row bounds), the hull box as one two-sided row, and
-    three rows ``f = M x + e`` fixed to zero before the hand arrives (free
-    after). The cost is candidate i's block, ``sum_k f^T R diag(1, 1, kappa)
-    R^T f``. Returns (prog, x).
-    """
-    program = LeafProgram(data)
-    return program.set_leaf(i), program.x
+    """Candidate i's own QP (see :class:`LeafProgram`) in a new program. Returns (prog, x)."""
+    program = LeafProgram(data.formulation, data.K)
+    return program.set_leaf(data, i), program.x
 
 
 def leaf_forces(data: MiqpData, i: int, z: np.ndarray) -> np.ndarray:
-    """(K, 3) world forces in N of a solution z of :func:`build_leaf_program` (data, i)."""
+    """(K, 3) world forces in N of a solution z of leaf i's :class:`LeafProgram`."""
     if data.formulation == "qp2":
         return z.reshape(data.K, 3).copy()
-    return np.einsum("kjv,kv->kj", data.M[i], z.reshape(data.K, data.nv)) + data.e[i]
+    f_z = z.reshape(data.K)
+    return np.column_stack([data.a[i] * f_z[:, None] + data.o[i], f_z])
 
 
 def stacked_rows(data: MiqpData, candidates=None):

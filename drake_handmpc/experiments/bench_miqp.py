@@ -67,7 +67,7 @@ CANDIDATES = (5, 10, 20, 40)
 MASS = 62.5  # kg, the paper's robot
 KAPPA = 1.0
 TARGET_ENUMERATE_MS = 0.2  # at N_c = 40, K = 16
-TARGET_BRANCH_AND_BOUND_MS = 10.0  # at N_c = 40, K = 16
+TARGET_BRANCH_AND_BOUND_MS = {"qp1": 3.0, "qp2": 6.0}  # median at N_c = 40, K = 16
 TARGET_SINGLE_QP_MS = 0.03
 OWN_STATUSES = ("exact", "bnb_optimal", "gurobi_optimal")
 AGREEMENT_TOLERANCE = 1e-4  # relative cost
@@ -143,6 +143,7 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                           "incomplete": 0, "raises": 0, "skipped": 0} for m in methods}
             timings = {m: [] for m in methods}
             cpu_timings = {m: [] for m in methods}
+            leaves_solved = {m: [] for m in methods}
             statuses = {m: {} for m in methods}
             gurobi_runtime = []
             skipped = {}
@@ -203,15 +204,20 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
                     record["agree"] += _agrees(plan, reference)
                     timings[method].extend(times)
                     cpu_timings[method].extend(cpu)
+                    if "solved" in plan.details:
+                        leaves_solved[method].append(plan.details["solved"])
                     if method == "gurobi":
                         gurobi_runtime.extend(p.details["gurobi_runtime_s"] for p in plans
                                               if "gurobi_runtime_s" in p.details)
             row = {"K": K, "N_c": N, "paper_gurobi_ms": PAPER_TABLE_MS[K][N], "methods": {}}
             for method in methods:
                 median, p90 = _stats_ms(timings[method])
-                cpu_median, _ = _stats_ms(cpu_timings[method])
+                cpu_median, cpu_p90 = _stats_ms(cpu_timings[method])
+                solved = leaves_solved[method]
                 row["methods"][method] = {
                     "median_ms": median, "p90_ms": p90, "cpu_median_ms": cpu_median,
+                    "cpu_p90_ms": cpu_p90,
+                    "mean_leaves_solved": float(np.mean(solved)) if solved else None,
                     "calls": len(timings[method]),
                     **counts[method], "agree_with_enumerate": counts[method]["agree"],
                     "statuses": statuses[method], "skipped_reason": skipped.get(method),
@@ -252,7 +258,7 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
         "single_contact": single,
         "paper_single_qp_ms": PAPER_SINGLE_QP_MS,
         "targets": {"enumerate_N40_K16_ms": TARGET_ENUMERATE_MS,
-                    "branch_and_bound_N40_K16_ms": TARGET_BRANCH_AND_BOUND_MS,
+                    "branch_and_bound_N40_K16_ms": TARGET_BRANCH_AND_BOUND_MS[formulation],
                     "single_qp_ms": TARGET_SINGLE_QP_MS},
         "settings": {"instances": instances, "repeats": repeats, "bnb_repeats": bnb_repeats,
                      "seed": seed, "methods": list(methods), "mass": MASS, "kappa": KAPPA,
@@ -263,19 +269,89 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
     }
 
 
+def bound_study(instances: int, seed: int, K: int = 16, N: int = 40) -> dict:
+    """Per formulation and bound kind of the branch-and-bound: leaves solved best-first
+    (median, p90, max) and the bound's CPU time over ``instances`` seeded instances with a
+    feasible candidate (prints nothing)."""
+    from drake_handmpc.contact_planner import miqp_data, plan_contact
+    from drake_handmpc.contact_planner.branch_and_bound import (
+        BOUND_KINDS,
+        leaf_bounds,
+        solve_branch_and_bound,
+    )
+    from drake_handmpc.contacts import stack_candidates
+
+    study = {}
+    for formulation in ("qp1", "qp2"):
+        rng = np.random.default_rng([seed, K, N, 1])
+        kinds = [k for k in BOUND_KINDS if k != "dual" or formulation == "qp2"]
+        solved = {k: [] for k in kinds}
+        cpu = {k: [] for k in kinds}
+        ratio = {k: [] for k in kinds}
+        wrong = {k: 0 for k in kinds}
+        done = 0
+        while done < instances:
+            listed, delta, com, cdd = random_instance(rng, N, K)
+            stacked = stack_candidates(listed)
+            reference = plan_contact(stacked, delta, com, cdd, mass=MASS, kappa=KAPPA,
+                                     formulation=formulation)
+            if reference.index is None:
+                continue
+            done += 1
+            data = miqp_data(stacked, delta, com, cdd, MASS, KAPPA, formulation, 0.02, None,
+                             None, hull=False)
+            exact = reference.candidate_costs
+            finite = np.isfinite(exact)
+            for kind in kinds:
+                start = time.process_time()
+                for _ in range(10):
+                    bounds = leaf_bounds(data, kind)
+                cpu[kind].append((time.process_time() - start) / 10)
+                positive = finite & (exact > 0.0)
+                if np.any(positive):
+                    ratio[kind].append(float(np.median(bounds[positive] / exact[positive])))
+                result = solve_branch_and_bound(data, 1000, bound=kind)
+                solved[kind].append(result.details["solved"])
+                wrong[kind] += abs(result.cost - reference.cost) > 1e-6 * reference.cost
+        study[formulation] = {
+            kind: {"leaves_median": float(np.median(solved[kind])),
+                   "leaves_p90": float(np.percentile(solved[kind], 90)),
+                   "leaves_max": int(np.max(solved[kind])),
+                   "bound_cpu_median_ms": float(1e3 * np.median(cpu[kind])),
+                   "bound_over_optimum_median": float(np.median(ratio[kind])),
+                   "cost_off_by_1e-6": int(wrong[kind])}
+            for kind in kinds}
+    return {"K": K, "N_c": N, "instances": instances, "seed": seed, "bounds": study}
+
+
+def print_bound_study(study: dict) -> None:
+    print(f"branch-and-bound bounds at N_c = {study['N_c']}, K = {study['K']}, "
+          f"{study['instances']} instances with a feasible candidate: leaves solved best-first "
+          "(median / p90 / max), the bound's CPU time (median), the median over instances of "
+          "the median bound / exact leaf cost on feasible leaves of positive cost, answers off "
+          "by > 1e-6 rel")
+    for formulation, kinds in study["bounds"].items():
+        for kind, info in kinds.items():
+            print(f"  {formulation} {kind:>13s}: leaves {info['leaves_median']:.0f} / "
+                  f"{info['leaves_p90']:.0f} / {info['leaves_max']}, bound "
+                  f"{info['bound_cpu_median_ms']:.3f} ms, bound/optimum "
+                  f"{info['bound_over_optimum_median']:.4f}, off {info['cost_off_by_1e-6']}")
+
+
 def _format(value):
     return "   -   " if value is None else f"{value:7.3f}"
 
 
 def print_table(results: dict) -> None:
     methods = results["settings"]["methods"]
-    print("median / p90 wall time of plan_contact [ms] over own answers (cpu = median CPU "
-          "time of the process, the part a loaded machine does not inflate); own = the back "
+    print(f"formulation {results['settings']['formulation']}: median / p90 wall and CPU "
+          "time of plan_contact [ms] over own answers (CPU = the process's time, the part a "
+          "loaded machine does not inflate); leaves = mean leaf QPs solved; own = the back "
           "end's own answers of the timed instances; agree = own answers with enumerate's "
           "cost (1e-4 rel); fb = fallbacks; inc = incomplete (node limit, unsolved node); "
           "raise = exceptions; paper = Gurobi, Table I; gurobi_rt = Gurobi's own Runtime")
     print(f"{'K':>3s} {'N_c':>4s} {'back end':>16s} {'median':>8s} {'p90':>8s} {'cpu':>8s} "
-          f"{'own':>7s} "
+          f"{'cpu p90':>8s} {'leaves':>6s} {'own':>7s} "
           f"{'agree':>6s} {'fb':>3s} {'inc':>3s} {'raise':>5s} {'gurobi_rt':>9s} {'paper':>6s}")
     for row in results["cells"]:
         for method in methods:
@@ -286,9 +362,12 @@ def print_table(results: dict) -> None:
                 continue
             runtime = info.get("gurobi_runtime_median_ms")
             runtime_text = f"{runtime:9.3f}" if runtime is not None else f"{'-':>9s}"
+            leaves = info.get("mean_leaves_solved")
+            leaves_text = f"{leaves:6.2f}" if leaves is not None else f"{'-':>6s}"
             print(f"{row['K']:3d} {row['N_c']:4d} {method[:16]:>16s} "
                   f"{_format(info['median_ms'])} {_format(info['p90_ms'])} "
-                  f"{_format(info['cpu_median_ms'])} "
+                  f"{_format(info['cpu_median_ms'])} {_format(info.get('cpu_p90_ms'))} "
+                  f"{leaves_text} "
                   f"{info['own']:3d}/{info['instances']:<3d} {info['agree']:6d} "
                   f"{info['fallbacks']:3d} {info['incomplete']:3d} {info['raises']:5d} "
                   f"{runtime_text} {row['paper_gurobi_ms']:6.1f}")
@@ -315,10 +394,11 @@ def print_targets(results: dict) -> None:
             print("branch_and_bound median <= paper's Gurobi in every cell: met")
         big = next(r for r in cells if r["K"] == 16 and r["N_c"] == 40)
         median = big["methods"]["branch_and_bound"]["median_ms"]
-        verdict = "met" if median is not None and median <= TARGET_BRANCH_AND_BOUND_MS else \
-            "missed"
-        print(f"branch_and_bound at N_c=40, K=16: {_format(median).strip()} ms median, "
-              f"{verdict} (target {TARGET_BRANCH_AND_BOUND_MS} ms)")
+        cpu = big["methods"]["branch_and_bound"]["cpu_median_ms"]
+        target = TARGET_BRANCH_AND_BOUND_MS[results["settings"]["formulation"]]
+        verdict = "met" if median is not None and median <= target else "missed"
+        print(f"branch_and_bound at N_c=40, K=16: {_format(median).strip()} ms median wall "
+              f"({_format(cpu).strip()} ms CPU), {verdict} (target {target} ms)")
         if "gurobi" in methods:
             side = [(r["K"], r["N_c"], r["methods"]["branch_and_bound"]["median_ms"],
                      r["methods"]["gurobi"]["median_ms"]) for r in cells
@@ -404,6 +484,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the MIQP's force formulation (default qp1, the paper's Table I)")
     parser.add_argument("--methods", default="enumerate,enumerate_list,branch_and_bound,gurobi",
                         help="comma-separated back ends")
+    parser.add_argument("--bounds", action="store_true",
+                        help="instead: compare the branch-and-bound's bounds at N_c = 40, "
+                             "K = 16 over --instances instances")
 
 
 def run(args) -> int:
@@ -414,6 +497,14 @@ def run(args) -> int:
 
     for name in ("repeats", "bnb_repeats", "instances"):
         require_positive_int(name, getattr(args, name))
+    if args.bounds:
+        study = bound_study(args.instances, args.seed)
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "bounds.json").write_text(json.dumps(study, indent=2))
+        print_bound_study(study)
+        print(f"wrote {args.out}/bounds.json")
+        return 0
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     allowed = ("enumerate", "enumerate_list", "branch_and_bound", "gurobi")
     for method in methods:
