@@ -349,42 +349,34 @@ def test_replanning_switches_early_in_the_reach_only_by_its_rule(replanning):
         assert s.miqp_solves == (3 if replanning == "switch" else 1)
 
 
-def test_dcm_trigger_shift_puts_the_capture_point_back_on_the_support():
-    """The DCM trigger's Delta Z, checked by integrating the DCM by hand: a pure-stepping
-    plan after a kick toward a no-step limit ends with its capture point outside the
-    support; the constant shift from step N_D on, fed through dxi/dt = omega (xi - z)
-    with z = -Delta Z (the plan's own ZMP adds linearly), must bring xi_N onto the edge
-    of the virtual footstep's box. Fails if the gain, the sign or the window is wrong."""
+def test_dcm_trigger_shift_is_the_exact_minimal_shift_the_mpc_asks_for():
+    """The DCM trigger's Delta Z on a pure-stepping plan after a kick toward a no-step
+    limit equals minimal_capture_shift on the same state (1e-9 relative), which is the
+    one shift the capture-mode MPC plans with that N_D (1e-6 relative). Fails if the
+    gain, the sign or the window is wrong."""
+    from drake_handmpc.walking import minimal_capture_shift
     from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane
 
     wall = NoStepHalfPlane((0.0, -1.0), -0.30)
     mpc = WalkingMpc(no_step_half_planes=[wall])
     state = np.array([[0.0, 0.09], [0.0, 0.25], [0.0, 0.0]])
-    plan = mpc.solve(1.5, state, Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1])),
-                     mpc.horizon_steps)
+    feet = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
+    plan = mpc.solve(1.5, state, feet, mpc.horizon_steps)
     assert np.all(plan.slack == 0.0)
     system = HandContactPlannerSystem(_candidates(), ContactPlannerConfig(trigger="dcm"),
                                       mpc_period_s=0.1, horizon_steps=16, period_s=0.01)
-    delay = 5
-    delta = system.trigger_shift(plan, delay)
-    assert np.all(delta[:delay] == 0.0) and np.all(delta[delay:] == delta[delay])
-    omega = np.sqrt(9.81 / 0.78)
-    xi_end = plan.com_position[-1, :2] + plan.com_velocity[-1, :2] / omega
-    half = 0.5 * 0.1 * np.array([0.22, 0.12])
-    upper = plan.virtual_footstep_xy + half
-    assert xi_end[1] > upper[1] + 0.01  # outside by more than 1 cm toward the wall
-    # RK4 on the shift's own contribution to xi over the window (xi(t_D) = 0).
-    xi, dt = 0.0, 1e-4
-    for _ in range(int(round((16 - delay) * 0.1 / dt))):
-        def f(x):
-            return omega * (x + delta[delay, 1])  # z = -Delta Z
-        k1 = f(xi)
-        k2 = f(xi + 0.5 * dt * k1)
-        k3 = f(xi + 0.5 * dt * k2)
-        k4 = f(xi + dt * k3)
-        xi += dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    assert xi_end[1] + xi == pytest.approx(upper[1], abs=1e-6)
-    assert delta[delay, 1] < 0.0  # toward +y the hand shifts by S < 0
+    compared = 0
+    for delay in range(1, mpc.horizon_steps):
+        delta = system.trigger_shift(plan, delay)
+        assert np.all(delta[:delay] == 0.0) and np.all(delta[delay:] == delta[delay])
+        exact = minimal_capture_shift(mpc, 1.5, state, feet, delay)
+        np.testing.assert_allclose(delta[delay], exact, rtol=1e-9, atol=1e-12)
+        assert delta[delay, 1] < 0.0  # toward +y the hand shifts by S < 0
+        capture = mpc.solve(1.5, state, feet, delay)
+        if capture.status == "solved":
+            np.testing.assert_allclose(capture.slack[delay], exact, rtol=1e-6, atol=1e-12)
+            compared += 1
+    assert compared >= 4  # the early reaches; later ones need more than max_slack_m
     # The slack trigger reads the plan's slack as it is.
     slack_system = _system()
     assert slack_system.trigger_shift(plan, delay) is plan.slack

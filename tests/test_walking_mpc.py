@@ -552,40 +552,71 @@ def test_no_hand_delay_leaves_no_slack_anywhere():
             mpc.solve(1.5, state, footholds, mpc.horizon_steps + 1)
 
 
-def test_capture_slack_is_one_shift_near_the_closed_form_dcm_shift():
-    """Capture mode: S is one shift from N_D on (zero before), and it matches the
-    closed-form minimal constant shift of the capture point, Delta Z = -e /
-    (exp(omega (N - N_D) T) - 1), e the horizon-end capture point's distance outside
-    the virtual footstep's box in the pure-stepping plan (N_D = N; terminal softened).
-    The closed form ignores how the slack changes the rest of the plan, so agreement
-    is expected within 20 % (measured 13-17 %), not exactly. Later reaches need more.
-    The state: the reduced model 0.1 s after a 110 N push toward the wall."""
+def _pushed_reduced_model_state(scale):
+    """The reduced model 0.1 s after a 110 N push toward the wall (CoM position, velocity
+    and acceleration, m, m/s, m/s^2), scaled by ``scale``."""
+    return scale * np.array([[0.0, 0.0584], [0.0, -0.0620], [0.0, -0.5987]])
+
+
+def test_capture_slack_is_the_exact_minimal_shift_at_every_reach_delay():
+    """Capture mode: S is one shift from N_D on (zero before) and equals
+    minimal_capture_shift (-e / G from the stepping-only plan and the prediction
+    matrices) to 1e-6 relative at every N_D = 1..N-1, on pushed states (the push scaled
+    down for late reaches so that the shift stays below max_slack_m and the terminal rows
+    are not softened). The continuous-time form e / (exp(omega (N - N_D) T) - 1) is off."""
     from drake_handmpc.reduced_loop import default_wall
+    from drake_handmpc.walking import minimal_capture_shift
+
+    wall = default_wall()
+    mpc = WalkingMpc(no_step_half_planes=wall.no_step_half_planes())
+    feet = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
+    N, T = mpc.horizon_steps, mpc.period_s
+    omega = math.sqrt(GRAVITY / mpc.robot.com_height_m)
+    continuous_off = []
+    for delay in range(1, N):
+        for scale in (1.0, 0.8, 0.6, 0.5, 0.4, 0.3):
+            state = _pushed_reduced_model_state(scale)
+            plan = mpc.solve(1.9, state, feet, delay)
+            if plan.status == "solved":
+                break
+        assert plan.status == "solved", (delay, plan.status)
+        shift = minimal_capture_shift(mpc, 1.9, state, feet, delay)
+        assert abs(shift[1]) > 0.01 and shift[0] == 0.0  # a real shift, lateral only
+        assert np.all(plan.slack[:delay] == 0.0)
+        assert np.ptp(plan.slack[delay:, 1]) < 1e-9
+        np.testing.assert_allclose(plan.slack[delay], shift, rtol=1e-6, atol=1e-12)
+        stepping = mpc.solve(1.9, state, feet, N)
+        xi = stepping.terminal_capture_point_xy
+        half = mpc.conservative_half_size
+        error = xi - np.clip(xi, stepping.virtual_footstep_xy - half,
+                             stepping.virtual_footstep_xy + half)
+        continuous = -error[1] / np.expm1(omega * (N - delay) * T)
+        continuous_off.append(abs(continuous / shift[1] - 1.0))
+    # The continuous-time form is 2.5-12.8 % off on these states (it leaves out the 1 of
+    # xi_N + S and the jerk model's smaller gain): the test would fail with it.
+    assert min(continuous_off) > 0.02 and max(continuous_off) > 0.1, continuous_off
+
+
+def test_keep_out_rows_only_ever_ask_for_more_than_the_minimal_shift():
+    """With the reduced model's CoM keep-out rows the capture mode's S is at least the
+    minimal shift (the keep-out is not preserved by the shift map), equal where the rows
+    do not bind (early reaches), more where they do."""
+    from drake_handmpc.reduced_loop import default_wall
+    from drake_handmpc.walking import minimal_capture_shift
 
     wall = default_wall()
     mpc = WalkingMpc(no_step_half_planes=wall.no_step_half_planes(),
                      body_half_planes=wall.body_half_planes())
-    state = np.array([[0.0, 0.0584], [0.0, -0.0620], [0.0, -0.5987]])
     feet = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
-    N, T = mpc.horizon_steps, mpc.period_s
-    omega = math.sqrt(GRAVITY / mpc.robot.com_height_m)
-    stepping = mpc.solve(1.9, state, feet, N)
-    assert "softened" in stepping.status and np.all(stepping.slack == 0.0)
-    xi = stepping.com_position[-1, :2] + stepping.com_velocity[-1, :2] / omega
-    half = mpc.conservative_half_size
-    box = (stepping.virtual_footstep_xy - half, stepping.virtual_footstep_xy + half)
-    error = xi - np.clip(xi, *box)
-    assert abs(error[1]) > 0.1 and error[0] == 0.0
-    shifts = []
-    for delay in (4, 7):
+    state = _pushed_reduced_model_state(1.0)
+    ratios = []
+    for delay in range(1, 9):
         plan = mpc.solve(1.9, state, feet, delay)
         assert plan.status == "solved"
-        assert np.all(plan.slack[:delay] == 0.0)
-        assert np.ptp(plan.slack[delay:, 1]) < 1e-9
-        closed_form = -error[1] / np.expm1(omega * (N - delay) * T)
-        assert plan.slack[delay, 1] == pytest.approx(closed_form, rel=0.2)
-        shifts.append(abs(plan.slack[delay, 1]))
-    assert shifts[0] < shifts[1] < 0.5
+        shift = minimal_capture_shift(mpc, 1.9, state, feet, delay)
+        ratios.append(plan.slack[delay, 1] / shift[1])
+    assert all(r >= 1.0 - 1e-9 for r in ratios), ratios
+    assert ratios[0] == pytest.approx(1.0, rel=1e-6) and ratios[-1] > 1.05, ratios
 
 
 def test_body_keep_out_margin_is_validated():

@@ -90,11 +90,11 @@ class ContactPlannerConfig:
 
     ``slack``: Delta Z is the Stage-1 slack S of the walking plan (the MPC plans
     with N_D = the fastest reach). ``dcm``: while the hand is free the MPC plans
-    pure stepping (N_D = N) and Delta Z is the constant shift from the fastest
-    reach on that brings the plan's capture point at the horizon end,
-    ``c_N + v_N / omega``, back into the support at the horizon end:
-    ``Delta Z = -e / (exp(omega (N - N_D) T) - 1)`` with e the capture point's
-    distance outside that support box (per axis, signed). Stage 2 is unchanged."""
+    pure stepping (N_D = N) and Delta Z is the smallest constant shift from the
+    fastest reach on that makes that state capturable,
+    :func:`drake_handmpc.walking.minimal_capture_shift` (``-e / G``: e the plan's
+    horizon-end capture-point error outside its virtual footstep's box, G =
+    1 + d xi_N / d S of the MPC's discrete model). Stage 2 is unchanged."""
     slack_trigger_threshold: float = 0.05
     """The hand is called when max |Delta Z| over the horizon exceeds this, in m.
 

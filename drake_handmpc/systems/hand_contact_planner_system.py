@@ -51,13 +51,13 @@ from drake_handmpc.contacts import (
 )
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.hand_command import HandCommand, HandMode
-from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import (
     require_finite_array,
     require_nonnegative,
     require_positive,
     require_positive_int,
 )
+from drake_handmpc.walking.capture_shift import capture_point_error, capture_shift_gain
 from drake_handmpc.walking_mpc import WalkingPlan
 
 
@@ -201,6 +201,10 @@ class HandContactPlannerSystem(LeafSystem):
                               f"{CONTACT_POINT_SOURCES}")
         self._contact_point = contact_point
         self._max_delay = self._horizon - 1
+        # The DCM trigger's G per N_D (a pure function of the MPC's discrete model).
+        self._capture_gains = np.array([
+            capture_shift_gain(self._mpc_period, self._horizon, self._robot.com_height_m, d)
+            for d in range(self._horizon)])
         # N_D = N: no sample of the horizon may use slack (no hand to provide it).
         self._no_hand_delay = self._horizon
 
@@ -363,13 +367,15 @@ class HandContactPlannerSystem(LeafSystem):
         """(N, 2) the Delta Z trajectory the trigger reads, m (``contact_planner.trigger``).
 
         ``slack``: the plan's slack. ``dcm``: zero before step ``fastest`` (the
-        fastest reach), then the constant shift that moves the plan's capture point
-        at the horizon end, ``xi_N = c_N + v_N / omega``, back into the support that
-        stepping reaches by then (the virtual footstep's conservative box when the
-        plan has one, else the last sample's support box): with
-        ``dxi_dt = omega (xi - Z_lipm)`` and ``Z_lipm = Z_feet - Delta Z``, a
-        constant Delta Z over the last ``N - fastest`` steps moves xi_N by
-        ``Delta Z (exp(omega (N - fastest) T) - 1)``.
+        fastest reach), then the smallest constant shift that makes the
+        pure-stepping plan's state capturable,
+        :func:`~drake_handmpc.walking.minimal_capture_shift` from the plan the
+        MPC already made: ``-e / G``, e the plan's horizon-end capture-point
+        error outside its virtual footstep's box (else the last sample's support
+        box), G = 1 + d xi_N / d S of the MPC's discrete model
+        (:func:`~drake_handmpc.walking.capture_shift.capture_shift_gain`, built
+        once per N_D). This is the shift the capture mode's MPC asks for while
+        its CoM keep-out rows are inactive.
         """
         if self._config.trigger == "slack":
             return plan.slack
@@ -377,18 +383,12 @@ class HandContactPlannerSystem(LeafSystem):
         delta = np.zeros((N, 2))
         if fastest >= N:
             return delta
-        omega = np.sqrt(GRAVITY / self._robot.com_height_m)
-        xi = plan.com_position[-1, :2] + plan.com_velocity[-1, :2] / omega
-        lo, hi = plan.zmp_lower[-1], plan.zmp_upper[-1]
-        if plan.virtual_footstep_xy is not None:
-            half = 0.5 * (hi - lo)
-            lo, hi = plan.virtual_footstep_xy - half, plan.virtual_footstep_xy + half
-        error = xi - np.clip(xi, lo, hi)
-        gain = np.expm1(omega * (N - fastest) * plan.period_s)
-        delta[fastest:] = -error / gain
+        gain = (self._capture_gains[fastest] if N == self._horizon else
+                capture_shift_gain(plan.period_s, N, self._robot.com_height_m, fastest))
+        delta[fastest:] = -capture_point_error(plan) / gain
         return delta if np.all(np.isfinite(delta)) else np.zeros((N, 2))
 
-    def _miqp(self, plan: WalkingPlan, delta, reachable, steps):
+    def _miqp(self, plan: WalkingPlan, delta, reachable, steps, solve_leaves=()):
         config = self._config
         return plan_contact(
             self._arrays, delta, plan.com_position, plan.com_acceleration[:, :2],
@@ -396,6 +396,7 @@ class HandContactPlannerSystem(LeafSystem):
             method=config.method, zmp_slack_bound=config.zmp_slack_bound,
             reachable=reachable, reach_steps=steps,
             max_branch_and_bound_nodes=config.max_branch_and_bound_nodes,
+            solve_leaves=solve_leaves,
         )
 
     def _choose(self, s: PlannerState, t, plan: WalkingPlan, delta, reachable,
@@ -429,7 +430,10 @@ class HandContactPlannerSystem(LeafSystem):
         config = self._config
         s = replace(s, replanned_plan_time_s=float(plan.start_time_s))
         try:
-            result = self._miqp(plan, plan.slack, reachable, steps)
+            # The current candidate's leaf is solved whatever its bound: the rule needs
+            # its cost (the branch-and-bound would otherwise prune it, nan).
+            result = self._miqp(plan, plan.slack, reachable, steps,
+                                solve_leaves=(s.chosen_index,))
         except ConfigError as error:
             return replace(s, miqp_solves=s.miqp_solves + 1, last_status="invalid_plan",
                            last_reason=str(error))

@@ -85,24 +85,20 @@ with ``dxi/dt = omega (xi - Z_lipm)`` and ``Z_lipm = Z_feet - S``, slack at step
 k moves xi_N by about ``S_k (exp(omega (N - k) T) - 1)``, so with per-sample
 slack the least-squares allocation concentrates it at k = N_D, where it reaches
 the ``max_slack_m`` safeguard long before the need does. With one S held over
-the last ``N - N_D`` steps the capture point at the horizon end moves by::
-
-    xi_N(S) = xi_N(0) + S (exp(omega (N - N_D) T) - 1)
-
-(exactly for a piecewise-constant ZMP; the plan's ZMP is jerk-driven, so
-approximately), and the terminal row ``V - half <= xi_N + S <= V + half`` is
-satisfied by the smallest |S| with::
-
-    |S| = e / (exp(omega (N - N_D) T) - 1)
-
-e the distance of the stepping-only capture point from the support V can reach
-(the closed form the hand planner's DCM trigger uses). The slack weight (1e6
-against weights of order 1-100) makes the QP's S this minimum up to the
-terms the shift changes elsewhere in the plan (measured within 20 % of the
-closed form). S is then continuous in the state (a strictly convex QP's
+the last ``N - N_D`` steps the smallest shift that makes the state capturable
+is, exactly for this discrete model,
+:func:`drake_handmpc.walking.minimal_capture_shift`: ``S = -e / G``, e the
+capture-point error of the stepping-only plan (N_D = N) outside its virtual
+footstep's box, ``G = 1 - r_u P_zu^-1 w`` from the prediction matrices (the
+terminal row holds ``xi_N + S``; the derivation is in
+:mod:`drake_handmpc.walking.capture_shift`). The slack weight (1e6 against
+weights of order 1-100) makes the QP's S that minimum: measured equal to
+1e-15 relative at every N_D = 1..15 on pushed reduced-model states while the
+CoM keep-out rows below are inactive, and larger where they bind (the shift
+moves the CoM). S is then continuous in the state (a strictly convex QP's
 solution is a continuous, piecewise-affine function of x0), grows in
 proportion to the push (e grows linearly with the push's impulse), and stays
-below the bound unless e exceeds ``max_slack_m (exp(omega (N - N_D) T) - 1)``.
+below the bound unless ``|e / G|`` exceeds ``max_slack_m``.
 The hard terminal constraint holds xi_N + S, i.e. the shift is assumed to stay
 while the robot stands on V: the hand keeps the shift it is asked for.
 
