@@ -230,3 +230,25 @@ def test_peak_slack_before_contact_grows_with_the_push():
             assert summary["max_slack_before_contact_m"] < 0.5 * summary["slack_bound_m"]
         peaks.append(summary["max_slack_before_contact_m"])
     assert np.all(np.diff(peaks) > 0.0), peaks
+
+
+def test_branch_and_bound_default_makes_the_same_choices_as_enumerate(with_hand):
+    """The loop's default contact solver (branch_and_bound) and the exact reference
+    (enumerate) give the same run: every summary field but the wall time, and every
+    logged trajectory and plan slack, bit for bit."""
+    from drake_handmpc.contact_planner import ContactPlannerConfig
+    from drake_handmpc.experiments.lipm_push import default_planner_config
+
+    assert ContactPlannerConfig().method == "branch_and_bound"
+    reference = run_lipm_push(push=default_push(), duration_s=DURATION_S,
+                              planner=default_planner_config(method="enumerate"))
+    summary, expected = with_hand["summary"], reference["summary"]
+    assert summary["miqp_solves"] >= 1 and summary["chosen_contact"] is not None
+    assert set(summary) == set(expected)
+    for key in summary:
+        if key != "wall_time_s":
+            assert summary[key] == expected[key], key
+    assert set(with_hand["log"]) == set(reference["log"])
+    for key, values in with_hand["log"].items():
+        np.testing.assert_array_equal(np.asarray(values), np.asarray(reference["log"][key]),
+                                      err_msg=key)

@@ -80,7 +80,11 @@ class ContactPlannerConfig:
 
     kappa: float = 1.0  # weight of f_n^2 in the cost, dimensionless (> 0)
     formulation: str = "qp1"  # "qp1" (exact shift) or "qp2" (slack box)
-    method: str = "enumerate"  # back end of plan_contact, one of METHODS
+    method: str = "branch_and_bound"
+    """Back end of plan_contact, one of METHODS. ``branch_and_bound`` (the design's
+    contact planner; its own OSQP solves) is the default on both plants; ``enumerate``
+    (exact, closed form per step) is the reference and gives the same runs (the demo
+    and lipm-push: same summaries and trajectories, timing aside)."""
     zmp_slack_bound: float = 0.02  # QP2's |S_z| bound, in m
     arm_length: float = 0.75  # reach from the shoulder point, in m
     hand_speed: float = 1.0  # average hand speed while reaching, in m/s

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from drake_handmpc.config import MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.contact_planner import METHODS, ContactPlannerConfig
 
 # The reduced closed loop is package code (drake_handmpc.reduced_loop); these names stay
 # importable from here for existing callers.
@@ -132,8 +133,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mu", type=positive_float_arg, default=1.0,
                         help="friction of every candidate")
     parser.add_argument("--formulation", choices=("qp1", "qp2"), default="qp1")
-    parser.add_argument("--method", choices=("enumerate", "branch_and_bound", "gurobi"),
-                        default="enumerate", help="MIQP back end")
+    parser.add_argument("--method", choices=METHODS,
+                        default=ContactPlannerConfig().method,
+                        help="MIQP back end (default: the planner's, branch_and_bound)")
     parser.add_argument("--hand-speed", type=positive_float_arg, default=None,
                         help="hand speed of the reach model, m/s (default: ContactPlannerConfig's)")
     parser.add_argument("--no-terminal-constraint", action="store_true",
