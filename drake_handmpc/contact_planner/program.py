@@ -59,26 +59,29 @@ from drake_handmpc.lipm import GRAVITY
 class MiqpData:
     """The hull-form MIQP of one planning call as stacked arrays.
 
-    Fields (N = candidates, K = steps, nv = variables per block):
+    Fields (N = candidates, K = steps, nv = variables per block). The leaf form,
+    always present:
         formulation: "qp1" or "qp2". N, K, nv: sizes.
-        M: (N, K, 3, nv) force map; e: (N, K, 3) force offset in N (per unit b).
-        hessians: (N, K nv + 1, K nv + 1) cost Hessian of candidate i over
-            (x_i, b_i): the cost is ``0.5 z_i^T H_i z_i`` in N^2.
         allowed: (N,) bool, False where the data fix b_i = 0 (unreachable).
         early: (N, K) bool, the steps before the hand arrives.
         rotations, mu, max_normal_force: the candidates' cone data (for checks).
-        block_rows: rows per (candidate, step) block (hull rows only).
         kappa: the cost weight. f_z_cap: the foot-load cap on f_z in N.
-        local: (N, K, r, nv + 1) the hull rows of every block over (x_ik, b_i), with
-            bounds local_lower, local_upper (r,); early_rows: (N, K, 3, nv + 1) the
-            rows of ``f_ik = M x + e b`` (zero on the early steps).
-        force_rows, force_upper: QP2 only, (N, K, 11, 3) and (N, K, 11): the
-            McCormick leaf projected onto the force, ``force_rows f <= force_upper``
-            (pyramid, foot-load cap, and ``|f_xy - a f_z - o| <= (s / p_z)(m g - f_z)``,
-            the exact image of the slack box with its McCormick rows at b = 1).
+        force_rows, force_upper: (N, K, r, 3) and (N, K, r): candidate i's rows at
+            step k over the world force, ``force_rows f <= force_upper``: the pyramid
+            (6), the foot-load cap (1) and, for QP2 (r = 11), ``|f_xy - a f_z - o| <=
+            (s / p_z)(m g - f_z)``, the exact image of the slack box with its McCormick
+            rows at b = 1.
         a, o: (N, K, 2) eq. 8 slope and offset (N); p_z: (N,) contact heights in m;
         mg: m g in N (for the exact slack of a QP2 force).
         weights: (N, 3, 3) ``R diag(1, 1, kappa) R^T``, the cost of a world force.
+    The hull form (None when built with ``hull=False``):
+        M: (N, K, 3, nv) force map; e: (N, K, 3) force offset in N (per unit b).
+        hessians: (N, K nv + 1, K nv + 1) cost Hessian of candidate i over
+            (x_i, b_i): the cost is ``0.5 z_i^T H_i z_i`` in N^2.
+        block_rows: rows per (candidate, step) block (hull rows only).
+        local: (N, K, r, nv + 1) the hull rows of every block over (x_ik, b_i), with
+            bounds local_lower, local_upper (r,); early_rows: (N, K, 3, nv + 1) the
+            rows of ``f_ik = M x + e b`` (zero on the early steps).
     """
 
     formulation: str
@@ -133,7 +136,10 @@ def miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachabl
             ``early_rows``: what :func:`build_program` and the ``gurobi`` back end
             need). The branch-and-bound needs only the leaf form (the eq. 8 line,
             the force rows and the cost weights) and passes False: at N_c = 40,
-            K = 16 the hull form is most of the QP2 preparation.
+            K = 16 the call takes 0.13 ms of CPU time for QP2 (0.07 ms for QP1)
+            without the hull form and 3.9 ms (0.8 ms) with it, whose three-operand
+            einsums, per-candidate McCormick loop and (N, 5K+1, 5K+1) Hessians
+            were the cost (median of 50 calls on one bench-miqp instance).
     """
     N, K = len(arrays), delta.shape[0]
     nv = 1 if formulation == "qp1" else 5
