@@ -71,8 +71,9 @@ feasible leaf (a 1-D convex quadratic over an interval is minimised at the
 clamp of its unconstrained minimiser to the binding end), so best-first solves
 one leaf and prunes the rest, and its two-row check proves every infeasible
 QP1 leaf infeasible. For QP2 it leaves a few leaves unpruned (the pyramid and
-the slack box couple), but the dual sweeps that close the gap cost more than
-the one or two leaf solves (0.1-0.3 ms each) they save; a QP2 leaf infeasible
+the slack box couple), but the dual sweeps that close the gap (2.6 ms) cost
+more than the one to three leaf solves they save (a whole one-leaf QP1 plan
+takes 0.84 ms at N_c = 5, K = 4 in ``bench-miqp``); a QP2 leaf infeasible
 only through that coupling is proved infeasible by OSQP when its turn comes.
 
 OSQP settings: eps_abs = eps_rel = 1e-6 with polishing. On 60 QP1 instances
