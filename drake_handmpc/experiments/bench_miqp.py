@@ -425,13 +425,16 @@ def write_outputs(out: Path, results: dict) -> None:
     (out / "results.json").write_text(json.dumps(results, indent=2))
     with open(out / "table.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["K", "N_c", "method", "median_ms", "p90_ms", "calls", "instances",
+        writer.writerow(["K", "N_c", "method", "median_ms", "p90_ms", "cpu_median_ms",
+                         "cpu_p90_ms", "mean_leaves_solved", "calls", "instances",
                          "own", "agree_with_enumerate", "fallbacks", "incomplete", "raises",
                          "skipped", "gurobi_runtime_median_ms", "paper_gurobi_ms"])
         for row in results["cells"]:
             for method, info in row["methods"].items():
                 writer.writerow([row["K"], row["N_c"], method, info["median_ms"], info["p90_ms"],
-                                 info["calls"], info["instances"], info["own"],
+                                 info["cpu_median_ms"], info["cpu_p90_ms"],
+                                 info["mean_leaves_solved"], info["calls"], info["instances"],
+                                 info["own"],
                                  info["agree_with_enumerate"], info["fallbacks"],
                                  info["incomplete"], info["raises"],
                                  info["skipped_reason"] or "",
