@@ -17,8 +17,10 @@ includes input validation):
   ``--repeats`` calls;
 - ``enumerate_list``: the same from a Python list of candidates (restacked on
   every call);
-- ``branch_and_bound``: the package's branch-and-bound, every node an OSQP
-  solve through Drake, program data built per call, ``--bnb-repeats`` calls;
+- ``branch_and_bound``: the package's best-first branch-and-bound (bounds for
+  every leaf, then OSQP solves through Drake of the leaves the bounds do not
+  prune; its leaf program is built once per process), program data built per
+  call, ``--bnb-repeats`` calls; the mean number of leaves it solved is printed;
 - ``gurobi``: gurobipy where the size-limited license accepts the model
   (<= 200 variables), ``--bnb-repeats`` calls; the wall time includes creating
   the Gurobi environment, the model's own ``Runtime`` is reported separately.
@@ -37,6 +39,10 @@ enumerate finds one): an infeasible instance returns before any MIQP is built.
 Also the in-contact single-candidate QP1 (the paper's 0.11 ms), both through
 :class:`~drake_handmpc.contact_force.Qp1ContactForce` (the 1 kHz path) and the
 validated :func:`~drake_handmpc.contact_force.solve_contact_force`.
+
+``--bounds`` instead compares the branch-and-bound's bound kinds at N_c = 40,
+K = 16 (leaves solved, the bound's CPU time, bound / optimum) over
+``--instances`` instances per formulation, into ``bounds.json``.
 
 Outputs in ``--out``: ``table.csv`` (one row per cell and back end),
 ``results.json``, ``bench_miqp.png``. Medians and p90 over the timed calls of
