@@ -17,8 +17,9 @@ Back ends of :func:`plan_contact`:
   N_c separable problems, each step in closed form (QP1) or by exact
   force-space enumeration (QP2). Exact; the reference for the others.
 - ``branch_and_bound`` (:mod:`~drake_handmpc.contact_planner.branch_and_bound`):
-  a branch-and-bound over the one-hot binary whose every node is a QP solved
-  by Drake's ``OsqpSolver``. Its answer (index, forces, ``s_z``, cost and
+  a best-first branch-and-bound over the one-hot binary that prunes by a
+  per-leaf lower bound and solves the leaves it keeps as QPs through Drake's
+  ``OsqpSolver``. Its answer (index, forces, ``s_z``, cost and
   ``candidate_costs``) comes from its own solves only; a node OSQP does not
   solve is re-solved with tighter settings, and what still fails is counted
   in ``status`` and ``details``, never replaced by another back end.
@@ -79,7 +80,11 @@ class ContactPlannerConfig:
 
     kappa: float = 1.0  # weight of f_n^2 in the cost, dimensionless (> 0)
     formulation: str = "qp1"  # "qp1" (exact shift) or "qp2" (slack box)
-    method: str = "enumerate"  # back end of plan_contact, one of METHODS
+    method: str = "branch_and_bound"
+    """Back end of plan_contact, one of METHODS. ``branch_and_bound`` (the design's
+    contact planner; its own OSQP solves) is the default on both plants; ``enumerate``
+    (exact, closed form per step) is the reference and gives the same runs (the demo
+    and lipm-push: same summaries and trajectories, timing aside)."""
     zmp_slack_bound: float = 0.02  # QP2's |S_z| bound, in m
     arm_length: float = 0.75  # reach from the shoulder point, in m
     hand_speed: float = 1.0  # average hand speed while reaching, in m/s
@@ -89,11 +94,11 @@ class ContactPlannerConfig:
 
     ``slack``: Delta Z is the Stage-1 slack S of the walking plan (the MPC plans
     with N_D = the fastest reach). ``dcm``: while the hand is free the MPC plans
-    pure stepping (N_D = N) and Delta Z is the constant shift from the fastest
-    reach on that brings the plan's capture point at the horizon end,
-    ``c_N + v_N / omega``, back into the support at the horizon end:
-    ``Delta Z = -e / (exp(omega (N - N_D) T) - 1)`` with e the capture point's
-    distance outside that support box (per axis, signed). Stage 2 is unchanged."""
+    pure stepping (N_D = N) and Delta Z is the smallest constant shift from the
+    fastest reach on that makes that state capturable,
+    :func:`drake_handmpc.walking.minimal_capture_shift` (``-e / G``: e the plan's
+    horizon-end capture-point error outside its virtual footstep's box, G =
+    1 + d xi_N / d S of the MPC's discrete model). Stage 2 is unchanged."""
     slack_trigger_threshold: float = 0.05
     """The hand is called when max |Delta Z| over the horizon exceeds this, in m.
 
@@ -182,9 +187,11 @@ class ContactPlan:
         candidate_costs: (N_c,) N^2, what the back end computed itself:
             ``enumerate``: every candidate's exact cost (inf where infeasible
             or unreachable); ``branch_and_bound``: the cost of every leaf it
-            solved, inf where OSQP proved the leaf infeasible or the candidate
-            is unreachable, nan where it did not solve the leaf (node limit,
-            or a leaf OSQP failed on, counted in ``details``); ``gurobi``: the
+            solved, inf where its bound or OSQP proved the leaf infeasible or
+            the candidate is unreachable, nan where it pruned the leaf (bound at
+            or above the incumbent) or did not solve it (node limit, or a leaf
+            OSQP failed on, counted in ``details``; the bounds are
+            ``details["bounds"]``); ``gurobi``: the
             chosen candidate's cost, inf where unreachable, nan elsewhere.
         method: the back end asked for.
         status: what happened ("exact", "bnb_optimal", "bnb_node_limit",
@@ -248,6 +255,8 @@ def plan_contact(
     reachable=None,
     reach_steps=None,
     max_branch_and_bound_nodes: int = 1000,
+    exhaustive: bool = False,
+    solve_leaves=(),
 ) -> ContactPlan:
     """Chooses the hand contact and its force trajectory (the paper's MIQP).
 
@@ -262,6 +271,9 @@ def plan_contact(
         reach_steps: optional (N_c,) int N_D; candidate i can push only from
             step N_D[i] on (its force is zero before).
         max_branch_and_bound_nodes: OSQP solves ``branch_and_bound`` may use (>= 1).
+        exhaustive: ``branch_and_bound`` solves every leaf (no pruning).
+        solve_leaves: candidate indices ``branch_and_bound`` solves whatever their
+            bound (so that their cost is in ``candidate_costs``).
     Returns:
         :class:`ContactPlan`; index None with a reason when nothing is feasible.
     """
@@ -293,11 +305,11 @@ def plan_contact(
                      float(exact.costs[index]), exact.costs, method, "exact", "", start,
                      backend_cost=float(exact.costs[index]))
     data = miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
-                     reach_steps)
+                     reach_steps, hull=method == "gurobi")
     if method == "branch_and_bound":
-        result = solve_branch_and_bound(data, max_nodes)
-        details = {"nodes": result.nodes, "retries": result.retries,
-                   "failures": result.failures, **result.details}
+        result = solve_branch_and_bound(data, max_nodes, exhaustive=exhaustive,
+                                        solve_leaves=solve_leaves)
+        details = dict(result.details)
         if result.index is None:
             reason = _reason_none(N, reachable)
             if result.failures or result.status != "bnb_optimal":
