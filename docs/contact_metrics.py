@@ -18,7 +18,7 @@ CASES = (("demo", None), ("demo, no hand", None), ("low-friction patch", "low_fr
          ("+-30 deg surfaces", "rotated"), ("sensor noise 2 N", 2.0),
          ("sensor noise 5 N", 5.0), ("sensor noise 10 N", 10.0))
 KEYS = ("fell", "fall_time_s", "contact_time_s", "contact_onsets", "contact_episodes",
-        "max_hand_force_n", "max_planned_hand_force_n", "hand_force_rms_error_n",
+        "max_hand_normal_force_n", "max_planned_hand_normal_force_n", "hand_force_rms_error_n",
         "slip_fraction", "max_slack_before_contact_m")
 
 
@@ -57,7 +57,8 @@ def main() -> int:
         fell = f"at {row['fall_time_s']:.2f} s" if row["fell"] else "no"
         slip = None if row["slip_fraction"] is None else 100.0 * row["slip_fraction"]
         print(f"| {label} | {fell} | {row['contact_onsets']} / {row['contact_episodes']} "
-              f"| {_cell(row['max_hand_force_n'])} / {_cell(row['max_planned_hand_force_n'])} "
+              f"| {_cell(row['max_hand_normal_force_n'])} / "
+              f"{_cell(row['max_planned_hand_normal_force_n'])} "
               f"| {_cell(row['hand_force_rms_error_n'])} | {_cell(slip)} |")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as stream:

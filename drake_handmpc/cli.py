@@ -28,6 +28,18 @@ EXIT_CODE_EPILOG = (
     "recorded in summary.json); 2 for bad input; 1 when the run could not complete.")
 """The exit-code rule (``drake_handmpc.run_folder.EXIT_CODE_EPILOG``; repeated here so that
 ``--help`` imports nothing)."""
+DESCRIPTION = """\
+Walking MPC with planned hand contacts (Mason et al., ICRA 2018) on Drake: one command
+per job; each writes its data, figures and summary.json into --out DIR.
+'drake-handmpc COMMAND --help' lists a command's options.
+
+Errors: every invalid input (a flag, a YAML file, a --set override, an output folder) is
+reported as one line on stderr, 'drake-handmpc COMMAND: error: MESSAGE', with exit
+status 2 and nothing simulated or written. --debug (before the command) also prints the
+traceback. A run that completed exits 0, whatever the robot did (a fall is a result,
+recorded in summary.json); a run that could not complete (the simulator aborted it,
+sweep cases failed) exits 1."""
+"""The top-level ``--help`` text (plain text: argparse prints it as written)."""
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "the main job: push, reach the wall, recover"),
@@ -48,7 +60,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with the package's one-line error format (exit status 2)."""
+    """argparse with the package's one-line error format (exit status 2).
+
+    ``subcommand_parsers`` (top level only): the parser of each subcommand, so that an
+    unrecognized flag is reported by, and points to the help of, its subcommand."""
+
+    subcommand_parsers: dict[str, argparse.ArgumentParser] = {}
 
     def error(self, message: str):
         print(f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)",
@@ -63,8 +80,9 @@ def one_line(text) -> str:
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The top-level parser; only ``command``'s module is imported for its arguments."""
-    parser = _Parser(prog="drake-handmpc", description=__doc__,
+    parser = _Parser(prog="drake-handmpc", description=DESCRIPTION,
                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.subcommand_parsers = {}
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     parser.add_argument("--debug", action="store_true",
                         help="on an error, print the traceback too")
@@ -73,6 +91,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     for name, (module_name, help_text) in COMMANDS.items():
         subparser = subparsers.add_parser(name, help=help_text, description=help_text,
                                           epilog=EXIT_CODE_EPILOG)
+        parser.subcommand_parsers[name] = subparser
         if name == command:
             module = importlib.import_module(_EXPERIMENTS + module_name)
             if _takes_name(module):
@@ -94,7 +113,10 @@ def main(argv: list[str] | None = None) -> int:
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in COMMANDS else None)
     try:
-        args = parser.parse_args(argv)
+        args, extras = parser.parse_known_args(argv)
+        if extras:  # the subcommand's error, pointing to its own --help
+            parser.subcommand_parsers.get(args.command, parser).error(
+                f"unrecognized arguments: {' '.join(extras)}")
     except SystemExit as exit_request:  # --help, or a usage error already printed
         return exit_request.code if isinstance(exit_request.code, int) else 2
     if args.command is None:

@@ -16,11 +16,14 @@ Python values (JSON-ready):
   many times the hand touched, from the true contact force at every control tick (one
   touch per episode: no bounce);
 - ``max_planned_hand_force_n``: the largest norm of the planned hand force over the
-  IN_CONTACT samples, N;
+  IN_CONTACT samples, N; ``max_planned_hand_normal_force_n``: the largest component of
+  the planned force along the chosen candidate's normal over the same samples, N;
 - ``slip_fraction``: the share of loaded IN_CONTACT samples whose hand slip speed exceeds
   ``SLIP_SPEED_MPS`` (null without such samples);
 - ``max_hand_force_n``: the largest norm of the true hand contact force over the samples
   the planner was IN_CONTACT, N (null when it never was: with the hand disabled);
+  ``max_hand_normal_force_n``: the largest component of that force along the chosen
+  candidate's normal over the same samples, N (null likewise);
   ``hand_unplanned_force_max_n``: the same outside IN_CONTACT, N: the hand striking the
   wall unplanned (falling against it), which is reported, never folded into the former;
 - ``hand_force_rms_error_n``: RMS of the true minus the planned normal hand force over
@@ -155,7 +158,7 @@ def summarize(scenario, log) -> dict:
         "hand_enabled": bool(scenario.hand_enabled),
         "fell": bool(log.fell),
         "fall_time_s": fall_time_or_none(log.fell, log.fall_time_s),
-        "fall_reason": log.fall_reason if log.fell else "",
+        "fall_reason": log.fall_reason if log.fell else None,
         "error": log.error or None,
         "push_force_n": float(scenario.push.force_n),
         "push_start_s": float(scenario.push.start_s),
@@ -214,13 +217,17 @@ def contact_metrics(scenario, log, tracking) -> dict:
     planned IN_CONTACT episodes; ``hand_force_rms_error_n``: RMS of the true normal
     force minus the planned normal force over the ``tracking`` samples, N (null without
     any); ``hand_force_rms_error_measured_n``: the same for the measured force vector
-    minus the planned one, N; ``slip_fraction``: the share of IN_CONTACT samples with a
+    minus the planned one, N; ``max_hand_normal_force_n`` and
+    ``max_planned_hand_normal_force_n``: the largest true and planned force components
+    along the chosen candidate's normal over the IN_CONTACT samples, N (null without
+    any); ``slip_fraction``: the share of IN_CONTACT samples with a
     loaded contact (true force above LOADED_N) whose slip speed exceeds SLIP_SPEED_MPS
     (null without such samples).
     """
     touches = np.asarray(log.hand_touches, dtype=float)
-    result = {"contact_onsets": int(round(touches[-1])) if touches.size else 0,
+    result = {"contact_onsets": int(round(touches[-1])) if touches.size else None,
               "hand_force_rms_error_n": None, "hand_force_rms_error_measured_n": None,
+              "max_hand_normal_force_n": None, "max_planned_hand_normal_force_n": None,
               "slip_fraction": None}
     mode = np.asarray(log.hand_mode, dtype=float)
     chosen = np.asarray(log.chosen_contact, dtype=float)
@@ -234,6 +241,13 @@ def contact_metrics(scenario, log, tracking) -> dict:
     normal[valid] = normals[index[valid]]
     true = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float))
     desired = np.asarray(log.hand_force_desired, dtype=float)
+    in_contact = (mode.round() == HandMode.IN_CONTACT) & valid
+    if np.any(in_contact):
+        # The normal components, along each sample's chosen candidate's normal, N.
+        result["max_hand_normal_force_n"] = float(np.max(
+            np.sum(true[in_contact] * normal[in_contact], axis=1)))
+        result["max_planned_hand_normal_force_n"] = float(np.max(
+            np.sum(desired[in_contact] * normal[in_contact], axis=1)))
     judged = np.asarray(tracking, dtype=bool) & valid
     if np.any(judged):
         error_n = np.sum((true[judged] - desired[judged]) * normal[judged], axis=1)

@@ -17,7 +17,8 @@ as a fall at the abort time.
 A run stops at its fall: :class:`FallStop`, a ``Simulator`` monitor, ends it
 ``FALL_STOP_MARGIN_S`` (0.2 s) after the first sample that meets the definition, and
 summaries, metrics and figures are computed up to the fall time. Every run names why it
-fell (``fall_reason``, one of :data:`FALL_REASONS`; "" for no fall).
+fell (``fall_reason``, one of :data:`FALL_REASONS`; None, and null in summaries, for no
+fall).
 
 Pure functions here; ``systems.scenario_sources.FallMonitor`` evaluates them in a
 Diagram.
@@ -103,9 +104,9 @@ def fell_from_log(pelvis_height_m, forbidden_contact_flags, times_s=None, window
     return True, (float(times_s[first]) if times_s is not None else None)
 
 
-def fall_reason(pelvis_height_m: float, forbidden_contact_flag: float) -> str:
-    """Which part of the definition one sample meets: "pelvis_low", "body_contact" or ""
-    (both: "pelvis_low", the first criterion of the module docstring).
+def fall_reason(pelvis_height_m: float, forbidden_contact_flag: float) -> str | None:
+    """Which part of the definition one sample meets: "pelvis_low", "body_contact" or None
+    for neither (both: "pelvis_low", the first criterion of the module docstring).
 
     Args:
         pelvis_height_m: pelvis origin height, in meters (non-finite counts as low).
@@ -114,7 +115,7 @@ def fall_reason(pelvis_height_m: float, forbidden_contact_flag: float) -> str:
     height = float(pelvis_height_m)
     if not np.isfinite(height) or height < FallCriterion().pelvis_min_height_m:
         return "pelvis_low"
-    return "body_contact" if float(forbidden_contact_flag) > 0.5 else ""
+    return "body_contact" if float(forbidden_contact_flag) > 0.5 else None
 
 
 class FallStop:

@@ -456,7 +456,12 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, f
     in_contact = log["hand_contact"][:, 0] > 0.5
     modes = np.round(log["hand_mode"][:, 0]).astype(int)
     force_norm = np.linalg.norm(log["hand_force"], axis=1)
-    fell = bool(fall_reason)
+    # The applied force's component along the chosen candidate's normal, per sample, N.
+    normals = np.array([c.normal for c in wall.contact_candidates()], dtype=float)
+    index = np.round(chosen).astype(int) if chosen.size else np.zeros(0, dtype=int)
+    valid = (index >= 0) & (index < len(normals)) & in_contact
+    force_normal = np.sum(log["hand_force"][valid] * normals[index[valid]], axis=1)
+    fell = fall_reason is not None
     released = np.flatnonzero((modes[1:] == HandMode.RELEASING) & (modes[:-1] != modes[1:]))
     relaxed = sum(1 for p in plans if "constraint softened" in p.status)
     return {
@@ -471,7 +476,10 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, f
         "contact_time_s": float(t[np.argmax(in_contact)]) if in_contact.any() else None,
         "contact_duration_s": float(np.sum(in_contact) * LOG_PERIOD_S),
         "release_time_s": float(t[released[0] + 1]) if released.size else None,
-        "max_hand_force_n": float(np.max(force_norm)) if force_norm.size else None,
+        # Over the samples in contact, as on the humanoid: null without contact.
+        "max_hand_force_n": (float(np.max(force_norm[in_contact])) if np.any(in_contact)
+                             else None),
+        "max_hand_normal_force_n": float(np.max(force_normal)) if force_normal.size else None,
         "slip_ticks": int(log["slip_count"][-1, 0]),
         "max_slack_m": float(np.max(np.abs(log["plan_slack"]))) if plans else None,
         "final_slack_m": float(np.max(np.abs(log["plan_slack"][-1]))) if plans else None,

@@ -9,9 +9,9 @@ Each command writes into its ``--out`` folder:
   commands that run one (loadable again with ``--scenario``);
 - ``summary.json`` (:func:`write_summary`), whose shared keys (:data:`SHARED_SUMMARY_KEYS`)
   mean the same thing in every command: ``fell`` (bool, or null where no robot is
-  simulated), ``fall_time_s`` (s, null for no fall), ``fall_reason`` ("" for no fall),
+  simulated), ``fall_time_s`` (s, null for no fall), ``fall_reason`` (null for no fall),
   ``sim_time_s`` (where the simulation ended, s) and ``wall_time_s``. Absent values are
-  ``null``, never a sentinel such as -1; keys carry their SI unit (``_s``, ``_m``,
+  ``null``, never a sentinel such as ``""``, 0 or -1; keys carry their SI unit (``_s``, ``_m``,
   ``_n``, ``_ns``, ``_mps``);
 - ``log.npz`` with the names of what it holds (:func:`save_log_npz`).
 
@@ -164,7 +164,7 @@ def _record_summary(out, args, clock: RunClock) -> None:
     if path.is_file() and path.stat().st_mtime >= started - 1.0:
         return
     write_summary(out, summary_fields(command=getattr(args, "command", None) or "",
-                                      fell=None, fall_time_s=None, fall_reason="",
+                                      fell=None, fall_time_s=None, fall_reason=None,
                                       sim_time_s=None, wall_time_s=clock.wall_time_s()))
 
 
@@ -215,7 +215,7 @@ def summary_fields(*, command: str, fell, fall_time_s, fall_reason: str | None,
         command: the subcommand name.
         fell: whether the robot fell (None where no robot is simulated).
         fall_time_s: the fall time, s (None, NaN or anything with ``fell`` false: null).
-        fall_reason: why it fell ("" or None for no fall).
+        fall_reason: why it fell (None for no fall; ignored with ``fell`` false).
         sim_time_s: simulated time at the end of the run, s (None: nothing simulated).
         wall_time_s: wall time of the run, s.
     """
@@ -224,7 +224,7 @@ def summary_fields(*, command: str, fell, fall_time_s, fall_reason: str | None,
         "command": command,
         "fell": fell_value,
         "fall_time_s": fall_time_or_none(bool(fell_value), fall_time_s),
-        "fall_reason": (fall_reason or "") if fell_value else "",
+        "fall_reason": (fall_reason or None) if fell_value else None,
         "sim_time_s": None if sim_time_s is None else float(sim_time_s),
         "wall_time_s": None if wall_time_s is None else float(wall_time_s),
     }
@@ -233,8 +233,9 @@ def summary_fields(*, command: str, fell, fall_time_s, fall_reason: str | None,
 def check_summary(summary: dict) -> dict:
     """Raises ValueError when a summary breaks the shared schema; returns it.
 
-    The shared keys are present; ``fall_time_s`` is null exactly when ``fell`` is not
-    true; no value is a non-finite float.
+    The shared keys are present; ``fall_time_s`` and ``fall_reason`` are null exactly
+    when ``fell`` is not true; no value is a non-finite float or an empty string (absent
+    is null).
     """
     missing = [key for key in SHARED_SUMMARY_KEYS if key not in summary]
     if missing:
@@ -244,9 +245,15 @@ def check_summary(summary: dict) -> dict:
     if not summary["fell"] and summary["fall_time_s"] is not None:
         raise ValueError(f"summary says fell={summary['fell']!r} but fall_time_s="
                          f"{summary['fall_time_s']!r}")
+    if bool(summary["fell"]) != (summary["fall_reason"] is not None):
+        raise ValueError(f"summary says fell={summary['fell']!r} but fall_reason="
+                         f"{summary['fall_reason']!r}")
     for key, value in summary.items():
         if isinstance(value, float) and not math.isfinite(value):
             raise ValueError(f"summary {key}={value!r} must be finite (null for none)")
+        if isinstance(value, str) and not value:
+            raise ValueError(f"summary {key}='' : an absent value is null, not an empty "
+                             "string")
     return summary
 
 

@@ -160,7 +160,9 @@ class SimulationLog:
     ``hand_target`` (T, 3) m; ``palm_position`` (T, 3) m; ``sole_positions`` (T, 2, 3) m
     (left, right); ``actuation`` (T, na) N m; ``fall_signals`` (T, 2) pelvis height (m)
     and forbidden-contact flag; ``footstep`` (T, 8) the MPC footstep plan (see
-    ``systems.scenario_sources.FOOTSTEP_VECTOR_SIZE``; zeros when not walking).
+    ``systems.scenario_sources.FOOTSTEP_VECTOR_SIZE``; zeros when not walking);
+    ``hand_normal`` (3,) the unit normal of the surface the hand was sent to (the reach
+    target's, or the first candidate the hand planner chose), NaN when there was none.
     Scalars: wall time, real-time factor, QP and MPC failure counts, the fall verdict.
     """
 
@@ -192,9 +194,10 @@ class SimulationLog:
     fell: bool
     # The fall time in seconds; NO_FALL (NaN) when the robot did not fall (summaries: null).
     fall_time_s: float
-    error: str = ""
-    # Why it fell (falls.FALL_REASONS), "" for no fall.
-    fall_reason: str = ""
+    # What stopped the simulator (the exception's type and message); None when nothing did.
+    error: str | None = None
+    # Why it fell (falls.FALL_REASONS); None for no fall.
+    fall_reason: str | None = None
     # (T,) the hand planner's chosen candidate index (-1: none); empty without a planner.
     chosen_contact: np.ndarray = field(default_factory=lambda: np.zeros(0))
     # (T,) largest slip speed of the hand's point contacts, m/s (contact results).
@@ -231,11 +234,13 @@ class SimulationLog:
         return SimulationLog(**values)
 
     def save_npz(self, path) -> Path:
-        """Writes every field into one compressed ``.npz`` file; returns its path."""
+        """Writes every field into one compressed ``.npz`` file; returns its path. A field
+        that is None (``fall_reason`` without a fall, ``error`` without one) is left out:
+        absent, never an empty-string sentinel."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         data = {item.name: np.asarray(getattr(self, item.name))
-                for item in dataclasses.fields(self)}
+                for item in dataclasses.fields(self) if getattr(self, item.name) is not None}
         # What each array is: the per-sample signals (first axis: times_s) by name.
         count = len(self.times_s)
         data["signal_names"] = np.array(
@@ -250,10 +255,11 @@ class SimulationLog:
         with np.load(path, allow_pickle=False) as data:
             values = {}
             for item in dataclasses.fields(SimulationLog):
-                if item.name not in data and item.default_factory is not dataclasses.MISSING:
-                    continue  # a file written before this field existed: its default
+                if item.name not in data and (item.default_factory is not dataclasses.MISSING
+                                              or item.default is not dataclasses.MISSING):
+                    continue  # absent (None), or written before the field existed: default
                 value = data[item.name]
-                if item.type in (str, "str"):
+                if item.type in (str, "str", str | None, "str | None"):
                     value = str(value)
                 elif item.type in (float, "float"):
                     value = float(value)
@@ -307,7 +313,7 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
     simulator.set_monitor(fall_stop)
     duration = scenario.simulation.duration_s
     chunk = 0.1
-    error = ""
+    error = None
     bar = None
     if progress:
         from drake_handmpc.run_folder import sim_progress
@@ -370,7 +376,7 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         mpc_failures = _mpc_failure_count(handles.walking_mpc, root)
     fall_signals = read("fall_signals")
     fell, fall_time = fell_from_log(fall_signals[:, 0], fall_signals[:, 1], times)
-    reason = ""
+    reason = None
     if fell:
         first = int(np.argmin(np.abs(times - fall_time)))
         reason = fall_reason(*fall_signals[first])
@@ -378,9 +384,16 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         fell = True
         if fall_time is None:
             fall_time, reason = sim_time, "simulation_error"
-    hand_normal = np.zeros(3)
+    chosen_contact = (read("chosen_contact")[:, 0] if "chosen_contact" in handles.loggers
+                      else np.zeros(0))
+    hand_normal = np.full(3, np.nan)  # no surface targeted: absent, never a zero vector
     if handles.reach is not None:
-        hand_normal = handles.reach.normal_W
+        hand_normal = np.asarray(handles.reach.normal_W, dtype=float)
+    elif np.any(chosen_contact >= 0):
+        first = int(round(chosen_contact[chosen_contact >= 0][0]))
+        candidates = scenario.contact_candidates()
+        if 0 <= first < len(candidates):
+            hand_normal = np.asarray(candidates[first].normal, dtype=float)
     max_slack_before_contact = float("nan")
     if handles.hand_planner is not None:
         max_slack_before_contact = handles.hand_planner.planner_state(
@@ -401,8 +414,7 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         gravity_fallbacks=int(status.gravity_fallback_count), mpc_failures=int(mpc_failures),
         fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else NO_FALL,
         fall_reason=reason, error=error, max_slack_before_contact_m=max_slack_before_contact,
-        chosen_contact=(read("chosen_contact")[:, 0] if "chosen_contact" in handles.loggers
-                        else np.zeros(0)),
+        chosen_contact=chosen_contact,
         hand_slip_speed=read("hand_slip_speed")[:, 0],
         hand_touches=read("hand_touches")[:, 0],
         contact_phase=(read("contact_phase") if "contact_phase" in handles.loggers

@@ -149,6 +149,37 @@ def test_the_hand_is_triggered_and_the_robot_stays_up(hand_run):
     assert summary["max_slack_before_contact_m"] > scenario.contact_planner.slack_trigger_threshold
 
 
+def test_demo_summary_has_null_fall_reason_and_the_normal_force_peaks_of_log_npz(
+        hand_run, tmp_path):
+    """The demo's own writer on the hand run: no fall gives fall_reason null; the normal
+    keys are the peaks of the force components along log.npz's hand_normal (the chosen
+    candidate's normal), recomputed here from the file; the norm keys stay the norms."""
+    import json
+
+    from drake_handmpc.experiments.demo import write_outputs
+
+    scenario, result = hand_run
+    write_outputs(scenario, result, tmp_path, animation=False)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["fell"] is False and summary["fall_reason"] is None
+    assert summary["contacts_used"] == [summary["chosen_contact"]]  # one surface touched
+    normal = next(c.normal for c in scenario.contact_candidates()
+                  if c.name == summary["chosen_contact"])
+    with np.load(tmp_path / "log.npz") as log:
+        assert "fall_reason" not in log and "error" not in log  # absent, never ""
+        np.testing.assert_allclose(log["hand_normal"], normal, rtol=0, atol=1e-12)
+        in_contact = np.round(log["hand_mode"]) == HandMode.IN_CONTACT
+        true, planned = log["hand_force_true"][in_contact], log["hand_force_desired"][in_contact]
+    n = normal / np.linalg.norm(normal)
+    assert summary["max_hand_normal_force_n"] == pytest.approx(np.max(true @ n), abs=1e-9)
+    assert summary["max_planned_hand_normal_force_n"] == pytest.approx(np.max(planned @ n),
+                                                                       abs=1e-9)
+    assert summary["max_hand_force_n"] == pytest.approx(
+        np.max(np.linalg.norm(true, axis=1)), abs=1e-9)
+    # The norm is at least the normal component; the demo's force leans off the normal.
+    assert summary["max_hand_force_n"] > summary["max_hand_normal_force_n"]
+
+
 def test_the_same_push_without_the_hand_falls(no_hand_run, hand_run):
     scenario, result = no_hand_run
     summary, log = result["summary"], result["log"]

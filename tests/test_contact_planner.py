@@ -110,16 +110,79 @@ def test_gurobi_agrees_with_enumerate_where_the_license_allows():
     assert solved >= 150
 
 
+@pytest.mark.skipif(not gurobi_available(), reason="gurobipy not installed (optional [gurobi])")
 def test_gurobi_reports_license_size_instead_of_failing():
     rng = np.random.default_rng(4)
     candidates, delta, com, cdd = _instance(rng, 40, 16)
     assert miqp_variable_count(40, 16, "qp1") == 40 + 640  # > 200
     plan = plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0, method="gurobi")
     assert plan.index is None
-    if gurobi_available():
-        assert plan.status == "skipped: license size"
-    else:
-        assert plan.status.startswith("skipped")
+    assert plan.status == "skipped: license size"
+
+
+def test_gurobi_without_gurobipy_raises_naming_the_package(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "gurobipy", None)  # `import gurobipy` now fails
+    candidates, delta, com, cdd = _instance(np.random.default_rng(4), 3, 4)
+    with pytest.raises(ConfigError, match="gurobipy"):
+        plan_contact(candidates, delta, com, cdd, mass=MASS, kappa=1.0, method="gurobi")
+    with pytest.raises(ConfigError, match="gurobipy"):
+        ContactPlannerConfig(method="gurobi").validate()
+
+
+# One candidate on the README's wall (face y = 0.6 m, normal -y) level with the CoM: a
+# 4 cm ZMP shift away from the wall needs 17.4 N of normal force (the README's example).
+_README_K = 16
+
+
+def _readme_problem(shift_y=-0.04, point=(0.0, 0.6, 1.0), normal=(0.0, -1.0, 0.0),
+                    **candidate):
+    wall = [ContactCandidate.from_normal(point, normal, name="mid",
+                                         **{"mu": 0.8, "max_normal_force": 300.0, **candidate})]
+    return (wall, np.tile([0.0, shift_y], (_README_K, 1)),
+            np.tile([0.0, 0.0, 0.78], (_README_K, 1)), np.zeros((_README_K, 2)))
+
+
+@pytest.mark.parametrize("method", ["enumerate", "branch_and_bound"])
+@pytest.mark.parametrize("expected, problem, masks", [
+    ("out of reach", {}, {"reachable": np.array([False])}),
+    ("reach time: steps 0, 1, 2, 3, ... need a force before the hand arrives at step 16",
+     {}, {"reach_steps": np.array([_README_K])}),
+    ("force limit: steps 0, 1, 2, 3, ... need a normal force above its max_normal_force 10 N",
+     {"max_normal_force": 10.0}, {}),
+    ("friction cone: steps 0, 1, 2, 3, ... need a force outside its friction pyramid (mu 0.8)",
+     {"shift_y": 0.04}, {}),  # toward the wall: only a pull would do
+    ("foot load: steps 0, 1, 2, 3, ... need the hand to lift more than 95% of the weight",
+     # A table top at p = (0, 0.3, 0.8) m (normal +z, mu 0.5): eq. 8 gives the line
+     # f_y = ((0.3 - 3) f_z + m g 3) / 0.8, inside |f_y| <= 0.5 f_z only for f_z in
+     # [613.1 * 3 / 3.1, 613.1 * 3 / 2.3] = [593, 800] N, above 0.95 m g = 582.5 N.
+     {"shift_y": 3.0, "point": (0.0, 0.3, 0.8), "normal": (0.0, 0.0, 1.0), "mu": 0.5,
+      "max_normal_force": 1e5}, {}),
+])
+def test_an_infeasible_plan_names_each_candidates_reason(method, expected, problem, masks):
+    plan = plan_contact(*_readme_problem(**problem), mass=MASS, kappa=1.0, method=method,
+                        **masks)
+    assert plan.index is None
+    assert expected in plan.details["candidate_reasons"]["mid"], plan.details
+    assert expected in plan.reason and "'mid'" in plan.reason
+
+
+def test_each_candidate_gets_its_own_reason():
+    K = _README_K
+    wall = [ContactCandidate.from_normal((x, 0.6, 1.0), (0.0, -1.0, 0.0), mu=0.8,
+                                         max_normal_force=force, name=name)
+            for x, force, name in ((-0.3, 300.0, "far"), (0.0, 10.0, "weak"),
+                                   (0.3, 300.0, "late"))]
+    plan = plan_contact(wall, np.tile([0.0, -0.04], (K, 1)), np.tile([0.0, 0.0, 0.78], (K, 1)),
+                        np.zeros((K, 2)), mass=MASS, kappa=1.0,
+                        reachable=np.array([False, True, True]),
+                        reach_steps=np.array([0, 0, K]))
+    reasons = plan.details["candidate_reasons"]
+    assert plan.index is None and sorted(reasons) == ["far", "late", "weak"]
+    assert reasons["far"].startswith("out of reach")
+    assert reasons["weak"].startswith("force limit")
+    assert reasons["late"].startswith("reach time")
 
 
 @pytest.mark.parametrize("method", ["enumerate", "branch_and_bound"])
@@ -143,7 +206,8 @@ def test_returned_forces_are_in_the_cone_and_reproduce_delta_z(method, formulati
             np.testing.assert_allclose(shift - delta, plan.s_z, atol=1e-9)
 
 
-@pytest.mark.parametrize("method", ["enumerate", "branch_and_bound", "gurobi"])
+@pytest.mark.parametrize("method", ["enumerate", "branch_and_bound", pytest.param(
+    "gurobi", marks=pytest.mark.skipif(not gurobi_available(), reason="gurobipy not installed"))])
 def test_empty_and_all_infeasible_lists_return_none_with_a_reason(method):
     K = 3
     delta = np.tile([0.04, 0.0], (K, 1))  # needs a pull from a wall ahead: impossible

@@ -285,7 +285,7 @@ def test_body_half_plane_latches_a_body_contact_fall():
     plant.set_com_state(context, [0.0, 0.1])
     plant.CalcForcedDiscreteVariableUpdate(context, update)
     context.SetDiscreteState(update)
-    assert plant.fall_reason(context) == ""
+    assert plant.fall_reason(context) is None
     plant.set_com_state(context, [0.0, 0.51])
     plant.CalcForcedDiscreteVariableUpdate(context, update)
     context.SetDiscreteState(update)

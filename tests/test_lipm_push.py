@@ -44,7 +44,7 @@ def test_default_push_recovered_with_the_hand_and_a_fall_without(with_hand, with
     assert summary["max_com_y_m"] < 0.75 - 0.25
     no_hand = without_hand["summary"]
     assert no_hand["fell"] and no_hand["fall_reason"] == "capture_point"
-    assert no_hand["chosen_contact"] is None and no_hand["max_hand_force_n"] == 0.0
+    assert no_hand["chosen_contact"] is None and no_hand["max_hand_force_n"] is None
     # It falls before the end and the run stops there (no walking through the wall).
     assert no_hand["sim_time_s"] < DURATION_S and no_hand["max_com_y_m"] < 0.75
 

@@ -198,7 +198,9 @@ def test_lipm_push_folder(tmp_path):
     out = tmp_path / "lipm_push"
     assert main(["lipm-push", "--duration", "2.5", "--no-hand", "--out", str(out)]) == 0
     summary = _check_summary(out, "lipm-push")
-    assert summary["max_hand_force_n"] == 0.0  # the hand is disabled: nothing applied
+    # The hand is disabled: no contact, so the contact metrics are null (never 0).
+    assert summary["max_hand_force_n"] is None and summary["max_hand_normal_force_n"] is None
+    assert summary["fall_reason"] is None or summary["fell"]
     _check_run_json(out, "lipm-push", None)
     with np.load(out / "log.npz") as log:
         assert set(log["signal_names"]) >= {"com_state", "hand_force", "fallen"}

@@ -302,7 +302,7 @@ def test_every_scenario_simulates_finite_and_deterministic(name):
     scenario = load_scenario(scenario_name=name, scenario_text=text)
     first = simulate(scenario)
     second = simulate(load_scenario(scenario_name=name, scenario_text=text))
-    assert first.error == ""
+    assert first.error is None
     assert first.times_s[-1] == pytest.approx(0.2)
     for array in (first.q, first.v, first.com, first.actuation, first.hand_force_measured):
         assert np.all(np.isfinite(array))

@@ -155,7 +155,7 @@ def test_one_of_everything_runs_on_both_plants(plant):
         from drake_handmpc.scenario import build_diagram, simulate
 
         log = simulate(scenario)
-        assert log.error == "" and not log.fell
+        assert log.error is None and not log.fell
         assert np.all(np.isfinite(log.q)) and np.all(np.isfinite(log.actuation))
         assert log.qp_failures == 0 and log.gravity_fallbacks == 0
         # The noisy, biased sensor reads force while the hand touches nothing.

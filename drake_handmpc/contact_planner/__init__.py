@@ -23,7 +23,8 @@ Back ends of :func:`plan_contact`:
   solve is re-solved with tighter settings, and what still fails is counted
   in ``status`` and ``details``, never replaced by another back end.
 - ``gurobi`` (:mod:`~drake_handmpc.contact_planner.gurobi`): the same MIQP
-  data in gurobipy when it imports; its answer is Gurobi's own. The
+  data in gurobipy (an optional package: without it, asking for this back end
+  raises ConfigError naming gurobipy); its answer is Gurobi's own. The
   size-limited PyPI license refuses models over 200 variables with a
   quadratic term: ``status = "skipped: license size"`` and no choice.
 
@@ -46,10 +47,11 @@ import numpy as np
 
 from drake_handmpc.contact_force import FORMULATIONS, validate_trajectory
 from drake_handmpc.contact_planner.branch_and_bound import solve_branch_and_bound
-from drake_handmpc.contact_planner.enumerate import exact_tables
+from drake_handmpc.contact_planner.enumerate import exact_tables, infeasibility_reasons
 from drake_handmpc.contact_planner.gurobi import (
     GUROBI_SIZE_LIMIT,
     gurobi_available,
+    require_gurobipy,
     solve_gurobi,
 )
 from drake_handmpc.contact_planner.program import (
@@ -67,6 +69,8 @@ from drake_handmpc.validation import (
 )
 
 METHODS = ("enumerate", "branch_and_bound", "gurobi")
+GUROBI_INFEASIBLE_STATUSES = ("gurobi_status_3", "gurobi_status_4")
+"""Gurobi's INFEASIBLE and INF_OR_UNBD: the statuses where each candidate's reason is told."""
 TRIGGERS = ("slack", "dcm")
 """Values of ``ContactPlannerConfig.trigger``."""
 REPLANNING = ("switch", "commit")
@@ -139,6 +143,8 @@ class ContactPlannerConfig:
             )
         if self.method not in METHODS:
             raise ConfigError(f"contact_planner.method={self.method!r} must be one of {METHODS}")
+        if self.method == "gurobi":
+            require_gurobipy()
         require_nonnegative("contact_planner.zmp_slack_bound", self.zmp_slack_bound)
         require_positive("contact_planner.arm_length", self.arm_length)
         require_positive("contact_planner.hand_speed", self.hand_speed)
@@ -193,7 +199,9 @@ class ContactPlan:
         solve_time_s: wall time of the whole plan_contact call, s.
         backend_cost: the objective the back end reported, N^2 (inf if none).
         details: back-end specifics (branch_and_bound: nodes, retries, failures;
-            gurobi: its own runtime and status).
+            gurobi: its own runtime and status); with no feasible candidate,
+            ``candidate_reasons``: each infeasible candidate's name -> why (out of
+            reach, reach time, force limit, foot load, friction cone, with the steps).
     """
 
     index: int | None
@@ -226,12 +234,26 @@ def _validate_masks(N, reachable, reach_steps):
     return reachable, reach_steps
 
 
-def _reason_none(N, reachable) -> str:
+def _reason_none(N, reachable, candidate_reasons=None) -> str:
     if N == 0:
         return "no candidates"
-    if reachable is not None and not np.any(reachable):
-        return "no candidate is reachable"
-    return "no candidate is feasible at every step (friction cone, force limit or reach time)"
+    head = ("no candidate is reachable" if reachable is not None and not np.any(reachable)
+            else "no candidate is feasible at every step")
+    if not candidate_reasons:
+        return head
+    return f"{head}: " + "; ".join(
+        f"{name!r}: {why}" for name, why in candidate_reasons.items())
+
+
+def _candidate_reasons(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
+                       reach_steps, exact=None) -> dict[str, str]:
+    """Each infeasible candidate's reason (``enumerate.infeasibility_reasons``), from the
+    exact tables (computed here for the other back ends: a diagnosis, not their answer)."""
+    if exact is None:
+        exact = exact_tables(arrays, delta, com, cdd, mass, kappa, formulation, slack,
+                             reachable, reach_steps)
+    return infeasibility_reasons(arrays, delta, com, cdd, mass, kappa, formulation, slack,
+                                 reachable, reach_steps, exact)
 
 
 def plan_contact(
@@ -274,6 +296,8 @@ def plan_contact(
         raise ConfigError(f"formulation={formulation!r} must be one of {FORMULATIONS}")
     if method not in METHODS:
         raise ConfigError(f"method={method!r} must be one of {METHODS}")
+    if method == "gurobi":
+        require_gurobipy()
     slack = require_nonnegative("zmp_slack_bound", zmp_slack_bound)
     max_nodes = require_positive_int("max_branch_and_bound_nodes", max_branch_and_bound_nodes)
     N, K = len(arrays), delta.shape[0]
@@ -287,8 +311,11 @@ def plan_contact(
                              reachable, reach_steps)
         index = int(np.argmin(exact.costs))
         if not np.isfinite(exact.costs[index]):
+            reasons = _candidate_reasons(arrays, delta, com, cdd, mass, kappa, formulation,
+                                         slack, reachable, reach_steps, exact)
             return _plan(arrays, K, None, None, None, float("inf"), exact.costs, method,
-                         "exact", _reason_none(N, reachable), start)
+                         "exact", _reason_none(N, reachable, reasons), start,
+                         details={"candidate_reasons": reasons})
         return _plan(arrays, K, index, exact.forces_of(index), exact.s_z_of(index),
                      float(exact.costs[index]), exact.costs, method, "exact", "", start,
                      backend_cost=float(exact.costs[index]))
@@ -299,7 +326,9 @@ def plan_contact(
         details = {"nodes": result.nodes, "retries": result.retries,
                    "failures": result.failures, **result.details}
         if result.index is None:
-            reason = _reason_none(N, reachable)
+            details["candidate_reasons"] = _candidate_reasons(
+                arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable, reach_steps)
+            reason = _reason_none(N, reachable, details["candidate_reasons"])
             if result.failures or result.status != "bnb_optimal":
                 reason = f"{reason}; {result.status}"
             return _plan(arrays, K, None, None, None, float("inf"), result.candidate_costs,
@@ -310,8 +339,14 @@ def plan_contact(
     answer = solve_gurobi(data)
     costs = np.where(data.allowed, np.nan, np.inf)
     if answer["index"] is None:
+        details = dict(answer["details"])
+        reason = answer["reason"]
+        if answer["status"] in GUROBI_INFEASIBLE_STATUSES:
+            details["candidate_reasons"] = _candidate_reasons(
+                arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable, reach_steps)
+            reason = _reason_none(N, reachable, details["candidate_reasons"])
         return _plan(arrays, K, None, None, None, float("inf"), costs, method,
-                     answer["status"], answer["reason"], start, details=answer["details"])
+                     answer["status"], reason, start, details=details)
     index = answer["index"]
     forces = answer["forces"]
     cost = float(answer["cost"])

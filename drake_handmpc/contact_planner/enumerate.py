@@ -11,7 +11,7 @@ reference the other back ends are tested against.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -65,10 +65,14 @@ class ExactTables:
 
 
 def exact_tables(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
-                 steps) -> ExactTables:
-    """Every candidate's exact per-step solution (see the module docstring)."""
+                 steps, *, f_z_cap: float | None = None) -> ExactTables:
+    """Every candidate's exact per-step solution (see the module docstring).
+
+    ``f_z_cap``: the largest upward hand force, N (default: the foot-load cap
+    ``(1 - FOOT_LOAD_MARGIN) m g``; :func:`infeasibility_reasons` lifts it)."""
     N, K = len(arrays), delta.shape[0]
-    f_z_cap = (1.0 - FOOT_LOAD_MARGIN) * mass * GRAVITY
+    if f_z_cap is None:
+        f_z_cap = (1.0 - FOOT_LOAD_MARGIN) * mass * GRAVITY
     a, o = force_line(arrays.positions, delta, com, cdd, mass)
     extra = {}
     if formulation == "qp1":
@@ -102,3 +106,66 @@ def exact_tables(arrays, delta, com, cdd, mass, kappa, formulation, slack, reach
     if reachable is not None:
         costs = np.where(reachable, costs, np.inf)
     return ExactTables(feasible, step_costs, costs, early, a, o, **extra)
+
+
+UNLIMITED_N = 1e12
+"""A force bound that binds nothing, N (the relaxed problems of :func:`infeasibility_reasons`)."""
+
+
+def _steps_text(steps) -> str:
+    steps = [int(k) for k in steps]
+    shown = ", ".join(str(k) for k in steps[:4]) + (", ..." if len(steps) > 4 else "")
+    return f"step{'s' if len(steps) > 1 else ''} {shown}"
+
+
+def infeasibility_reasons(arrays, delta, com, cdd, mass, kappa, formulation, slack,
+                          reachable, steps, tables: ExactTables) -> dict[str, str]:
+    """Why each candidate that ``tables`` finds infeasible cannot be chosen, by name.
+
+    The checks, in order, each on the steps the previous ones leave:
+
+    - ``out of reach``: ``reachable`` is False for it;
+    - ``reach time``: a step before the hand arrives (k < N_D) already needs a force;
+    - ``force limit``: a step is feasible once ``max_normal_force`` is lifted;
+    - ``foot load``: a step is feasible once the foot-load cap on the upward force
+      (the feet keep ``FOOT_LOAD_MARGIN`` of the weight) is lifted too;
+    - ``friction cone``: the rest: no force on the eq. 8 line (QP1; within the slack box
+      for QP2) lies in the friction pyramid, whatever its magnitude.
+
+    Each reason names the first steps (0-based, the Delta Z samples) where it holds.
+    Feasible candidates are left out.
+    """
+    N = len(arrays)
+    unlimited_rhs = arrays.pyramid_rhs.copy()
+    unlimited_rhs[:, 4] = UNLIMITED_N
+    unlimited = replace(arrays, max_normal_force=np.full(N, UNLIMITED_N),
+                        pyramid_rhs=unlimited_rhs)
+    no_limit = exact_tables(unlimited, delta, com, cdd, mass, kappa, formulation, slack,
+                            None, None)
+    no_cap = exact_tables(unlimited, delta, com, cdd, mass, kappa, formulation, slack,
+                          None, None, f_z_cap=UNLIMITED_N)
+    reasons = {}
+    for i, name in enumerate(arrays.names):
+        parts = []
+        if reachable is not None and not reachable[i]:
+            parts.append("out of reach (arm length from the shoulder)")
+        failing = ~tables.feasible[i]
+        if tables.early is not None and np.any(failing & tables.early[i]):
+            parts.append(f"reach time: {_steps_text(np.flatnonzero(failing & tables.early[i]))} "
+                         f"need a force before the hand arrives at step {int(steps[i])}")
+            failing = failing & ~tables.early[i]
+        limited = failing & no_limit.feasible[i]
+        if np.any(limited):
+            parts.append(f"force limit: {_steps_text(np.flatnonzero(limited))} need a normal "
+                         f"force above its max_normal_force {arrays.max_normal_force[i]:g} N")
+        capped = failing & ~no_limit.feasible[i] & no_cap.feasible[i]
+        if np.any(capped):
+            parts.append(f"foot load: {_steps_text(np.flatnonzero(capped))} need the hand to "
+                         f"lift more than {1.0 - FOOT_LOAD_MARGIN:.0%} of the weight")
+        cone = failing & ~no_cap.feasible[i]
+        if np.any(cone):
+            parts.append(f"friction cone: {_steps_text(np.flatnonzero(cone))} need a force "
+                         f"outside its friction pyramid (mu {arrays.mu[i]:g})")
+        if parts:
+            reasons[name] = "; ".join(parts)
+    return reasons

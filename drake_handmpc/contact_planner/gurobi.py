@@ -23,6 +23,19 @@ GUROBI_SIZE_LIMIT = 200
 """Variables the size-limited gurobipy license accepts once the model has a quadratic term."""
 
 
+GUROBIPY_MISSING = ("method='gurobi' needs the gurobipy package, which is not installed: "
+                    "pip install gurobipy (or the package's [gurobi] extra)")
+"""The error text when the ``gurobi`` back end is asked for without gurobipy."""
+
+
+def require_gurobipy() -> None:
+    """Raises ConfigError naming gurobipy when it does not import."""
+    from drake_handmpc.errors import ConfigError
+
+    if not gurobi_available():
+        raise ConfigError(GUROBIPY_MISSING)
+
+
 def gurobi_available() -> bool:
     """True when gurobipy imports (the PyPI wheel ships a size-limited license)."""
     try:
@@ -36,13 +49,12 @@ def solve_gurobi(data: MiqpData) -> dict:
     """Solves the MIQP of ``data`` with gurobipy.
 
     Returns a dict with index (int or None), forces (K, 3) N, cost N^2, status,
-    reason and details (Gurobi's own runtime and status code).
+    reason and details (Gurobi's own runtime and status code). Raises ConfigError
+    naming gurobipy when it is not installed.
     """
     K = data.K
     none = {"index": None, "forces": np.zeros((K, 3)), "cost": float("inf"), "details": {}}
-    if not gurobi_available():
-        return {**none, "status": "skipped: gurobipy not installed",
-                "reason": "gurobipy not installed"}
+    require_gurobipy()
     count = variable_count(data.N, K, data.formulation)
     if count > GUROBI_SIZE_LIMIT:
         return {**none, "status": "skipped: license size",

@@ -11,7 +11,9 @@ the same push with the planner disabled.
 Writes into ``--out DIR``: ``log.npz``, ``lipm_push.png`` (the paper's Fig. 2:
 ZMP with the shifted support polygon; hand force; mode over time) and
 ``summary.json`` (``fell``, ``fall_time_s``, ``fall_reason``, ``chosen_contact``,
-``mode_sequence``, ``max_hand_force_n``, ``slip_ticks``, ``stage1_terminal``,
+``mode_sequence``, ``max_hand_force_n`` (the applied hand force's largest norm in
+contact, N; null without contact), ``max_hand_normal_force_n`` (its largest component
+along the chosen candidate's normal, N), ``slip_ticks``, ``stage1_terminal``,
 ``trigger``, ``slack_bound_m``, ``max_slack_before_contact_m`` (max |S| over the
 plans from the push to the first contact), ...) and ``run.json``.
 
@@ -35,7 +37,6 @@ again and the hand comes back for a second, light contact (about 10 N).
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -146,7 +147,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "reaching and switch by the configured rule (Algorithm 1)")
     parser.add_argument("--no-hand", action="store_true", help="disable the hand planner")
     parser.add_argument("--out", type=Path, default=Path("out/lipm_push"))
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
+
+SUMMARY_PRINTED_KEYS = (
+    "fell", "fall_time_s", "fall_reason", "chosen_contact", "contact_time_s",
+    "mode_sequence", "max_hand_force_n", "max_hand_normal_force_n", "max_slack_before_contact_m",
+    "slip_ticks", "mpc_failures")
+"""The summary keys ``lipm-push`` prints (like ``demo``: the verdict, the contact, the
+force); ``summary.json`` holds them all."""
 
 LOG_COLUMN_NAMES = {
     "column_names_hand_force": ("fx_n", "fy_n", "fz_n"),
@@ -173,6 +182,7 @@ def check_arguments(args) -> None:
 
 def run(args) -> int:
     from drake_handmpc import run_folder
+    from drake_handmpc.experiments.humanoid_runs import print_summary
     from drake_handmpc.experiments.lipm_walk import LOG_COLUMN_NAMES as WALK_COLUMN_NAMES
 
     check_arguments(args)
@@ -186,7 +196,8 @@ def run(args) -> int:
     planner = default_planner_config(formulation=args.formulation, method=args.method,
                                      trigger=args.trigger, replanning=args.replanning, **speed)
     result = run_lipm_push(wall, push, hand_enabled=not args.no_hand, duration_s=args.duration,
-                           robot=robot, mpc=mpc, planner=planner, progress=True)
+                           robot=robot, mpc=mpc, planner=planner,
+                           progress=not args.no_progress)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = {key: value for key, value in {**WALK_COLUMN_NAMES, **LOG_COLUMN_NAMES}.items()
@@ -199,6 +210,11 @@ def run(args) -> int:
     run_folder.write_summary(out, result["summary"])
     # The reduced closed loop draws no random numbers: no seed. A fall is a result: exit 0.
     run_folder.write_run_json(out, args, seed=None, exit_code=run_folder.EXIT_OK)
-    print(json.dumps(result["summary"], indent=2))
-    print(f"wrote {out}/log.npz, lipm_push.png, summary.json, run.json")
+    summary = result["summary"]
+    print(f"lipm-push: hand {'off' if args.no_hand else 'on'}, push {push.force_n:g} N x "
+          f"{push.duration_s:g} s at {push.start_s:g} s, wall at y = {args.wall_y:g} m; "
+          f"{summary['sim_time_s']:.2f} s simulated in {summary['wall_time_s']:.1f} s")
+    print_summary(summary, SUMMARY_PRINTED_KEYS)
+    print(f"  wrote {out}/log.npz, lipm_push.png, summary.json, run.json "
+          "(summary.json has every key)")
     return run_folder.EXIT_OK

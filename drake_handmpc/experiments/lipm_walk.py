@@ -160,7 +160,7 @@ def run_lipm_walk(
         "command": "lipm-walk",
         "fell": fell,
         "fall_time_s": float(fall_stop.fall_time_s) if fell else None,
-        "fall_reason": plant.fall_reason(plant_context) if fell else "",
+        "fall_reason": plant.fall_reason(plant_context) if fell else None,
         "sim_time_s": float(end_time),
         "wall_time_s": float(wall_time),
         "duration_s": float(duration_s),

@@ -61,8 +61,8 @@ from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_finite_array, require_positive
 from drake_handmpc.walking_mpc import FootstepPlan, validated_half_plane
 
-FALL_REASONS = ("", "capture_point", "body_contact", "non_finite")
-"""``fall_reason`` values by code: 0 not fallen, 1 capture point outside the
+FALL_REASONS = (None, "capture_point", "body_contact", "non_finite")
+"""``fall_reason`` values by code: 0 not fallen (None), 1 capture point outside the
 reachable ZMP region, 2 the CoM crossed a body half-plane, 3 non-finite state."""
 
 # ----------------------------------------------------------------- geometry
@@ -434,8 +434,8 @@ class LipmPlant(LeafSystem):
             return 1
         return 0
 
-    def fall_reason(self, context) -> str:
-        """Why the latched fall flag rose (:data:`FALL_REASONS`; "" while standing)."""
+    def fall_reason(self, context) -> str | None:
+        """Why the latched fall flag rose (:data:`FALL_REASONS`); None while standing."""
         xd = context.get_discrete_state(self._discrete).get_value()
         return FALL_REASONS[int(round(xd[_FALL_REASON]))]
 
