@@ -54,6 +54,7 @@ for _module, _names in {
                  "build_diagram", "add_scenario_plant", "populate_diagram", "simulate",
                  "SimulationLog"),
     "closed_loop": ("run_closed_loop",),
+    "falls": ("stop_at_fall", "FallStop", "FALL_STOP_MARGIN_S"),
     "reduced_loop": ("WallSetup", "default_wall", "default_push", "add_lipm_walk",
                      "build_lipm_push_diagram", "run_lipm_push"),
     "render": ("DemoRenderer", "write_video"),

@@ -21,7 +21,9 @@ fell (``fall_reason``, one of :data:`FALL_REASONS`; None, and null in summaries,
 fall).
 
 Pure functions here; ``systems.scenario_sources.FallMonitor`` evaluates them in a
-Diagram.
+Diagram. In a diagram of your own, :func:`stop_at_fall` (``drake_handmpc.stop_at_fall``)
+puts the same stop on your ``Simulator``, for a ``LipmPlant`` (its latched ``fallen``
+output) or a humanoid station (its ``fall_signals`` output).
 """
 
 from __future__ import annotations
@@ -172,3 +174,53 @@ class FallStop:
             return EventStatus.ReachedTermination(
                 self._system, f"fell at {self.fall_time_s:.3f} s")
         return EventStatus.Succeeded()
+
+
+def stop_at_fall(simulator, system, *, margin_s: float = FALL_STOP_MARGIN_S,
+                 check_period_s: float | None = None) -> FallStop:
+    """Makes ``simulator`` stop ``margin_s`` after ``system`` falls; returns the monitor.
+
+    ``system`` is the part of the simulator's diagram that says whether the robot fell:
+    a :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` (its ``fallen`` output, 1.0
+    once its latched criterion held) or a humanoid station diagram, or its
+    ``FallMonitor``, with a ``fall_signals`` output (pelvis height in m, forbidden-contact
+    flag; judged by :func:`fall_reason`). The monitor replaces any the simulator had.
+    After ``simulator.AdvanceTo(t)`` returns, ``monitor.stopped`` says whether the fall
+    ended the run and ``monitor.fall_time_s`` when it fell (s; None without a fall).
+
+    Args:
+        simulator: a ``pydrake.systems.analysis.Simulator`` of the diagram holding
+            ``system`` (or of ``system`` itself).
+        system: the plant or station, as added to the diagram.
+        margin_s: how long the run goes on past the fall, s (>= 0).
+        check_period_s: judge the fall once per this period, s (None: after every step).
+    Raises:
+        ConfigError: ``system`` has neither output, or ``margin_s`` is negative.
+    """
+    from drake_handmpc.errors import ConfigError
+
+    margin = float(margin_s)
+    if not math.isfinite(margin) or margin < 0.0:
+        raise ConfigError(f"margin_s={margin_s!r} must be finite and >= 0")
+    context = system.GetMyContextFromRoot(simulator.get_context())
+    if system.HasOutputPort("fallen"):
+        port = system.GetOutputPort("fallen")
+
+        def fallen(_root) -> bool:
+            return bool(port.Eval(context)[0] > 0.5)
+
+        latched = True
+    elif system.HasOutputPort("fall_signals"):
+        port = system.GetOutputPort("fall_signals")
+
+        def fallen(_root) -> bool:
+            return fall_reason(*port.Eval(context)) is not None
+
+        latched = False
+    else:
+        raise ConfigError(f"system {system.get_name()!r} has no 'fallen' or 'fall_signals' "
+                          "output port: pass the LipmPlant or the humanoid station")
+    monitor = FallStop(fallen, system, margin_s=margin, check_period_s=check_period_s,
+                       latched=latched)
+    simulator.set_monitor(monitor)
+    return monitor

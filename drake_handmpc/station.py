@@ -32,14 +32,39 @@ port                     dir     what
 =======================  ======  ==================================================
 
 :func:`make_reduced_station` (the LIPM plant, :class:`~drake_handmpc.systems.lipm_plant.
-LipmPlant`, with a kinematic hand on a friction-limited wall) exports ``com_state``,
-``hand_position``, ``shoulder_position``, ``hand_contact`` and ``hand_command`` with the
-same meaning, and its own: inputs ``com_desired`` (9,) and ``footstep_plan`` (the LIPM
-plant follows the plan directly, as a perfect whole-body controller would) and, without
-the hand, the plant's ``hand_force`` (3,) N and ``hand_point`` (3,) m (free: zero force);
-outputs
-``zmp`` (2,), ``foot_state`` (6,), ``fallen`` (1,), ``push_force`` (3,) N and, with the
-hand, ``hand_force`` (3,) N and ``slip_count`` (1,).
+LipmPlant`, with the push and, with the hand interface, a kinematic hand on a
+friction-limited wall) exports the names above with the same meaning, and its own:
+
+=======================  ======  ==================================================
+port                     dir     what
+=======================  ======  ==================================================
+``com_desired``          in      the CoM reference (9,): position, velocity,
+                                 acceleration, m, m/s, m/s^2, world (the plant follows
+                                 it as a perfect whole-body controller would)
+``footstep_plan``        in      a FootstepPlan: which feet are down, where the next
+                                 one lands
+``hand_command``         in      the hand planner's HandCommand (hand interface only)
+``hand_force``           in      without the hand interface: the hand force ON the
+                                 robot (3,), N, world (unconnected: zero)
+``hand_point``           in      without the hand interface: where it acts (3,), m
+``com_state``            out     CoM position and velocity (6,), m, m/s (z: the
+                                 constant height, vertical velocity 0)
+``zmp``                  out     the feet's centre of pressure (2,), m
+``foot_state``           out     left foot xy, right foot xy (m), left and right on the
+                                 ground (1/0) (6,)
+``fallen``               out     1 once the plant's latched fall criterion held (1,)
+``push_force``           out     the push applied at the CoM (3,), N, world
+``hand_position``        out     palm point (3,), m (hand interface only)
+``shoulder_position``    out     shoulder point (3,), m (hand interface only)
+``hand_contact``         out     1 when the hand holds the surface (1,) (ditto)
+``hand_force``           out     the hand force the kinematic hand applies ON the robot
+                                 (3,), N, world (ditto)
+``slip_count``           out     the hand's update ticks on which friction limited its
+                                 force, so far (1,) (ditto)
+=======================  ======  ==================================================
+
+In a diagram of your own, ``drake_handmpc.stop_at_fall(simulator, station.diagram)``
+stops the run 0.2 s after a fall on either station (``fall_signals`` or ``fallen``).
 
 The "hand interface" (``hand_interface=True``) is what a hand planner talks to: on the
 humanoid, an adapter that reads the palm and shoulder from the plant and the contact
@@ -248,6 +273,8 @@ def make_reduced_station(robot, initial_footholds, *, mpc_period_s: float, push_
             touch).
         hand: the kinematic hand (the hand interface); None: no hand, zero hand force.
         shoulder_offset_W: (3,) the hand's shoulder relative to the CoM, world, m.
+
+    Ports: the module docstring.
     """
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, TrajectorySource

@@ -56,6 +56,22 @@ def require_nonnegative_int(name: str, value) -> int:
     return int(value)
 
 
+def shape_in_words(shape: Sequence[int | None]) -> str:
+    """An array shape as a user reads it: ``(None, 2)`` is "rows of 2 numbers (any number
+    of rows)", ``(3,)`` "3 numbers", ``(2, 2)`` "2 rows of 2 numbers"."""
+    shape = tuple(shape)
+    if len(shape) == 0:
+        return "a single number"
+    if len(shape) == 1:
+        return "a list of numbers" if shape[0] is None else f"{shape[0]} numbers"
+    if len(shape) == 2:
+        rows, columns = shape
+        each = "numbers" if columns is None else f"{columns} numbers"
+        return (f"rows of {each} (any number of rows)" if rows is None
+                else f"{rows} rows of {each}")
+    return " x ".join("any" if n is None else str(n) for n in shape) + " numbers"
+
+
 def require_finite_array(name: str, value, shape: Sequence[int | None] | None = None) -> np.ndarray:
     """Returns ``value`` as a float ndarray, or raises if it is non-finite or misshapen.
 
@@ -69,9 +85,7 @@ def require_finite_array(name: str, value, shape: Sequence[int | None] | None = 
         if array.ndim != len(shape) or any(
             want is not None and have != want for have, want in zip(array.shape, shape, strict=True)
         ):
-            raise ConfigError(
-                f"{name} has shape {array.shape}, expected {tuple(shape)}"
-            )
+            raise ConfigError(f"{name} has shape {array.shape}, expected {shape_in_words(shape)}")
     if not np.all(np.isfinite(array)):
         raise ConfigError(f"{name}={array!r} must be finite (no NaN or inf)")
     return array

@@ -359,4 +359,6 @@ def test_bench_miqp_quick_run_writes_its_outputs(tmp_path, capsys):
             assert info["fallbacks"] == info["raises"] == info["incomplete"] == 0
     assert (tmp_path / "table.csv").read_text().count("\n") == 1 + 12 * 2
     assert (tmp_path / "bench_miqp.png").stat().st_size > 10_000
-    assert "paper" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "paper" in printed
+    assert "target" not in printed and "missed" not in printed  # no unexplained aims

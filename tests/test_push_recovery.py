@@ -237,7 +237,7 @@ def test_push_sweep_summary_on_hand_made_records():
     assert by_k[0]["improvement_of_means_percent"] == pytest.approx(120.0, abs=1e-9)
     assert by_k[0]["mean_improvement_percent"] == pytest.approx(125.0, abs=1e-9)
     assert by_k[0]["paper_improvement_percent"] == 233.0
-    assert by_k[0]["target_improvement_percent"] == 150.0 and not by_k[0]["meets_target"]
+    assert "target_improvement_percent" not in by_k[0]  # no internal aim in the results
     # k = 1: only phase 0 is complete: 0 %.
     assert by_k[1]["n_phases_complete"] == 1
     assert by_k[1]["improvement_of_means_percent"] == pytest.approx(0.0, abs=1e-12)
@@ -290,7 +290,6 @@ def test_push_sweep_end_to_end_serial(tmp_path, capsys):
             cell[side]["max_force_n"] * 0.1, rel=1e-12)
     (distance,) = document["per_distance"]
     assert distance["paper_improvement_percent"] == 233.0
-    assert distance["target_improvement_percent"] == 150.0
     assert distance["improvement_of_means_percent"] == cell["improvement_percent"]
     _check_cells_against_csv(document, out / "push_sweep.csv")
     # Rerunning resumes: nothing is recomputed, the same document comes out.
@@ -299,7 +298,9 @@ def test_push_sweep_end_to_end_serial(tmp_path, capsys):
     assert (out / "results.jsonl").read_text().splitlines() == lines
     again = json.loads((out / "results.json").read_text())
     assert again["cells"] == document["cells"]
-    assert "wrote" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "wrote" in printed and "gain = 100 (with - without) / without" in printed
+    assert "target" not in printed  # only the paper's gains, explained in the header
 
 
 def test_push_map_end_to_end_serial(tmp_path):

@@ -66,9 +66,6 @@ STEPS = (4, 8, 16)
 CANDIDATES = (5, 10, 20, 40)
 MASS = 62.5  # kg, the paper's robot
 KAPPA = 1.0
-TARGET_ENUMERATE_MS = 0.2  # at N_c = 40, K = 16
-TARGET_BRANCH_AND_BOUND_MS = 10.0  # at N_c = 40, K = 16
-TARGET_SINGLE_QP_MS = 0.03
 OWN_STATUSES = ("exact", "bnb_optimal", "gurobi_optimal")
 AGREEMENT_TOLERANCE = 1e-4  # relative cost
 AGREEMENT_ABS_N2 = 1e-9  # absolute cost, N^2: QP2 instances whose optimum is zero force
@@ -251,9 +248,6 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
         "cells": cells,
         "single_contact": single,
         "paper_single_qp_ms": PAPER_SINGLE_QP_MS,
-        "targets": {"enumerate_N40_K16_ms": TARGET_ENUMERATE_MS,
-                    "branch_and_bound_N40_K16_ms": TARGET_BRANCH_AND_BOUND_MS,
-                    "single_qp_ms": TARGET_SINGLE_QP_MS},
         "settings": {"instances": instances, "repeats": repeats, "bnb_repeats": bnb_repeats,
                      "seed": seed, "methods": list(methods), "mass": MASS, "kappa": KAPPA,
                      "formulation": formulation},
@@ -297,8 +291,9 @@ def print_table(results: dict) -> None:
               f"p90 {info['p90_ms']:.4f} ms (paper 0.11 ms)")
 
 
-def print_targets(results: dict) -> None:
-    """The speed targets, printed (never asserted): met, or missed with the numbers."""
+def print_comparisons(results: dict) -> None:
+    """The back ends against the paper's Gurobi times (Table I) and against gurobipy in the
+    same run, printed (never asserted)."""
     methods = results["settings"]["methods"]
     cells = results["cells"]
     if "branch_and_bound" in methods:
@@ -306,19 +301,10 @@ def print_targets(results: dict) -> None:
                    r["paper_gurobi_ms"]) for r in cells
                   if r["methods"]["branch_and_bound"]["median_ms"] is None
                   or r["methods"]["branch_and_bound"]["median_ms"] > r["paper_gurobi_ms"]]
-        if slower:
-            listed = ", ".join(f"K={k} N_c={n}: {m if m is None else round(m, 2)} > {p}"
-                               for k, n, m, p in slower)
-            print(f"branch_and_bound median <= paper's Gurobi in every cell: missed in "
-                  f"{len(slower)}/{len(cells)} cells ({listed})")
-        else:
-            print("branch_and_bound median <= paper's Gurobi in every cell: met")
-        big = next(r for r in cells if r["K"] == 16 and r["N_c"] == 40)
-        median = big["methods"]["branch_and_bound"]["median_ms"]
-        verdict = "met" if median is not None and median <= TARGET_BRANCH_AND_BOUND_MS else \
-            "missed"
-        print(f"branch_and_bound at N_c=40, K=16: {_format(median).strip()} ms median, "
-              f"{verdict} (target {TARGET_BRANCH_AND_BOUND_MS} ms)")
+        listed = "".join(f"; K={k} N_c={n}: {m if m is None else round(m, 2)} > {p} ms"
+                         for k, n, m, p in slower)
+        print(f"branch_and_bound median within the paper's Gurobi time (Table I) in "
+              f"{len(cells) - len(slower)}/{len(cells)} cells{listed}")
         if "gurobi" in methods:
             side = [(r["K"], r["N_c"], r["methods"]["branch_and_bound"]["median_ms"],
                      r["methods"]["gurobi"]["median_ms"]) for r in cells
@@ -328,16 +314,12 @@ def print_targets(results: dict) -> None:
             print(f"branch_and_bound faster than gurobipy (wall, same run): {faster}/"
                   f"{len(side)} cells where the license accepts the model"
                   + "".join(f"; K={k} N_c={n}: {b:.2f} vs {g:.2f} ms" for k, n, b, g in side))
-    if "enumerate" in methods:
-        big = next(r for r in cells if r["K"] == 16 and r["N_c"] == 40)
-        median = big["methods"]["enumerate"]["median_ms"]
-        verdict = "met" if median <= TARGET_ENUMERATE_MS else "missed"
-        print(f"enumerate at N_c=40, K=16: {median:.3f} ms median, {verdict} (target "
-              f"{TARGET_ENUMERATE_MS} ms)")
-    fast = results["single_contact"]["qp1_in_contact_fast"]["median_ms"]
-    verdict = "met" if fast <= TARGET_SINGLE_QP_MS else "missed"
-    print(f"single-contact QP1 (fast path): {fast:.4f} ms median, {verdict} (target "
-          f"{TARGET_SINGLE_QP_MS} ms)")
+    big = next(r for r in cells if r["K"] == 16 and r["N_c"] == 40)
+    for method in ("enumerate", "branch_and_bound"):
+        if method in methods:
+            median = big["methods"][method]["median_ms"]
+            print(f"{method} at N_c=40, K=16: {_format(median).strip()} ms median (the "
+                  f"paper's Gurobi: {big['paper_gurobi_ms']} ms)")
 
 
 def write_outputs(out: Path, results: dict) -> None:
@@ -394,6 +376,7 @@ def write_outputs(out: Path, results: dict) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/bench_miqp"),
                         help="output folder (default out/bench_miqp)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument("--repeats", type=int, default=100,
                         help="timed calls per instance of the enumerate back ends (default 100)")
     parser.add_argument("--bnb-repeats", type=int, default=3,
@@ -419,12 +402,13 @@ def run(args) -> int:
     for method in methods:
         if method not in allowed:
             raise ConfigError(f"--methods entry {method!r} must be one of {allowed}")
-    with tqdm(total=len(STEPS) * len(CANDIDATES), desc="bench-miqp", unit="cell") as bar:
+    with tqdm(total=len(STEPS) * len(CANDIDATES), desc="bench-miqp", unit="cell",
+              disable=args.no_progress) as bar:
         results = run_benchmark(args.instances, args.repeats, args.bnb_repeats, args.seed,
                                 methods, progress=bar.update, formulation=args.formulation)
     write_outputs(Path(args.out), results)
     print_table(results)
-    print_targets(results)
+    print_comparisons(results)
     for row in results["cells"]:
         for method, info in row["methods"].items():
             if info["instances"] and info["agree"] != info["instances"]:

@@ -112,6 +112,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="forward push at 2.7 s for 0.1 s, N (0: none; default 100 N "
                              "when --duration reaches past the push, else none)")
     parser.add_argument("--out", type=Path, default=Path("out/bench_mpc"))
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
 def run(args) -> int:
@@ -122,7 +123,7 @@ def run(args) -> int:
     check_push_window(args.push_force, 2.7, 0.1, args.duration,
                       names=("the push at", "its", "--duration"))
     results = benchmark(duration_s=args.duration, repeats=args.repeats,
-                        push_force_n=args.push_force, progress=True)
+                        push_force_n=args.push_force, progress=not args.no_progress)
     args.out.mkdir(parents=True, exist_ok=True)
     with open(args.out / "results.json", "w") as stream:
         json.dump(results, stream, indent=2)

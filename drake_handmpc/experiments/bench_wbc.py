@@ -46,6 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from drake_handmpc.validation import positive_float_arg, positive_int_arg
 
     parser.add_argument("--out", default="out/bench_wbc", help="output folder")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument("--scenarios", nargs="+", default=["walk_in_place", "stand"],
                         help="shipped scenario names to time (default: walk_in_place stand)")
     parser.add_argument("--duration", type=positive_float_arg, default=10.0,
@@ -384,7 +385,8 @@ def run(args) -> int:
     for name in args.scenarios:
         seen = set()
         for approximation in _approximations(args.contact_approximations):
-            records = [run_closed_loop(name, duration, contact_approximation=approximation)
+            records = [run_closed_loop(name, duration, contact_approximation=approximation,
+                                       progress=not args.no_progress)
                        for _ in range(runs)]
             actual = records[0]["discrete_contact_approximation"]
             if actual in seen:  # the scenario's own was also requested by name

@@ -295,6 +295,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="N_D: slack is zero for the first N_D MPC steps")
     parser.add_argument("--solver", choices=("daqp", "osqp"), default="daqp")
     parser.add_argument("--out", type=Path, default=Path("out/lipm_walk"))
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
 def config_from_args(args):
@@ -329,7 +330,7 @@ def run(args) -> int:
     result = run_lipm_walk(
         duration_s=args.duration, mpc=mpc, push=push, velocity_xy=args.velocity,
         no_step_half_planes=half_planes, reach_delay_steps=args.reach_delay_steps,
-        progress=True,
+        progress=not args.no_progress,
     )
     write_outputs(result, args.out, robot, mpc.support_polygon_scale)
     summary = result["summary"]

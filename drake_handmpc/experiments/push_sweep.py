@@ -20,7 +20,7 @@ rerun the same command to continue an interrupted sweep). Writes into ``--out``
 ``results.jsonl``; ``push_sweep.csv`` (one row per case); ``results.json``
 (per cell the max impulse with and without the hand and the improvement in
 percent; per distance the means over the phases beside the paper's +233 %,
-+156 %, +13 % and the targets +150 %, +100 %, +25 %); ``push_sweep.png`` (bars
++156 %, +13 %); ``push_sweep.png`` (bars
 like Fig. 4, and the impulse over the gait phase).
 """
 
@@ -56,7 +56,7 @@ def summarize(records, cases) -> dict:
 
     ``per_distance[k]``: the mean over the phases of the max impulse without
     and with the hand, ``improvement_of_means_percent`` (of those means: what
-    the bars show; the headline compared with the paper and the target) and
+    the bars show; the headline compared with the paper) and
     ``mean_improvement_percent`` (the mean of the per-phase improvements).
     Means use only the phases where both cases finished.
     """
@@ -70,7 +70,6 @@ def summarize(records, cases) -> dict:
         mean_without = push_tables.mean_or_none(c["without_hand"]["max_impulse_ns"]
                                                 for c in complete)
         improvement = push_tables.improvement_percent(mean_with, mean_without)
-        target = push.TARGET_IMPROVEMENT_PERCENT.get(k)
         per_distance.append({
             "recovery_steps": k,
             "wall_y_m": mine[0]["wall_y_m"],
@@ -84,9 +83,6 @@ def summarize(records, cases) -> dict:
             "any_censored": any(c[side]["censored"] for c in complete
                                 for side in ("with_hand", "without_hand")),
             "paper_improvement_percent": push.PAPER_IMPROVEMENT_PERCENT.get(k),
-            "target_improvement_percent": target,
-            "meets_target": (None if improvement is None or target is None
-                             else bool(improvement >= target)),
         })
     failed = [r for r in records if r["status"] != "ok"]
     return {
@@ -102,8 +98,6 @@ def summarize(records, cases) -> dict:
         "cells": cells,
         "per_distance": per_distance,
         "paper_improvement_percent": {str(k): v for k, v in push.PAPER_IMPROVEMENT_PERCENT.items()},
-        "target_improvement_percent": {str(k): v
-                                       for k, v in push.TARGET_IMPROVEMENT_PERCENT.items()},
     }
 
 
@@ -138,9 +132,7 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
         gain = d["improvement_of_means_percent"]
         text = ("n/a" if gain is None else f"{gain:+.0f} %") + (
             f"\npaper {d['paper_improvement_percent']:+.0f} %"
-            if d["paper_improvement_percent"] is not None else "") + (
-            f", target {d['target_improvement_percent']:+.0f} %"
-            if d["target_improvement_percent"] is not None else "")
+            if d["paper_improvement_percent"] is not None else "")
         bars.text(i, top * 1.03 + 0.1, text, ha="center", va="bottom", fontsize=8)
     bars.set_xticks(x, [f"{d['recovery_steps']} step(s)\nwall y={d['wall_y_m']:.2f} m"
                         for d in per_distance])
@@ -177,15 +169,16 @@ def run(args) -> int:
     push_tables.write_json(out / "results.json", summary)
     push_tables.write_csv(out / "push_sweep.csv", push_tables.case_rows(records))
     plot_push_sweep(summary, out / "push_sweep.png")
+    print("max recoverable impulse, mean over the gait phases, N s; gain = 100 (with - "
+          "without) / without; paper = the gain of the paper's Fig. 4")
     print(f"{'steps':>5s} {'wall y':>7s} {'without':>9s} {'with':>9s} {'gain':>8s} "
-          f"{'paper':>7s} {'target':>7s}   (mean max impulse over phases, N s)")
+          f"{'paper':>7s}")
     for d in summary["per_distance"]:
         print(f"{d['recovery_steps']:5d} {d['wall_y_m']:7.2f} "
               f"{pr.show(d['mean_max_impulse_without_hand_ns'], '9.2f'):>9s} "
               f"{pr.show(d['mean_max_impulse_with_hand_ns'], '9.2f'):>9s} "
               f"{pr.show(d['improvement_of_means_percent'], '+7.0f'):>7s}% "
-              f"{pr.show(d['paper_improvement_percent'], '+6.0f'):>6s}% "
-              f"{pr.show(d['target_improvement_percent'], '+6.0f'):>6s}%")
+              f"{pr.show(d['paper_improvement_percent'], '+6.0f'):>6s}%")
     if summary["n_failed"]:
         print(f"{summary['n_failed']} case(s) failed; see results.json 'failed'", file=sys.stderr)
     print(f"wrote {out}/results.json, push_sweep.csv, push_sweep.png")

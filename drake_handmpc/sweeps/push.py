@@ -100,9 +100,6 @@ TOWARD_WALL_XY = (0.0, 1.0)
 PAPER_IMPROVEMENT_PERCENT = {0: 233.0, 1: 156.0, 2: 13.0}
 """The paper's gain in max recoverable impulse with the hand, per recovery-step label (Fig. 4)."""
 
-TARGET_IMPROVEMENT_PERCENT = {0: 150.0, 1: 100.0, 2: 25.0}
-"""The gains this package aims for on the humanoid, per recovery-step label (percent)."""
-
 HUMANOID_MODULE = "drake_handmpc.closed_loop"
 HUMANOID_FUNCTION = "run_closed_loop"
 
