@@ -409,7 +409,7 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         actuation=read("actuation"), fall_signals=fall_signals,
         footstep=read("footstep"), hand_normal=hand_normal,
         sim_time_s=float(sim_time), wall_time_s=float(wall_time),
-        real_time_factor=float(sim_time / wall_time) if wall_time > 0 else 0.0,
+        real_time_factor=float(sim_time / wall_time) if wall_time > 0 else float("nan"),
         qp_solves=int(status.solve_count), qp_failures=int(status.failure_count),
         gravity_fallbacks=int(status.gravity_fallback_count), mpc_failures=int(mpc_failures),
         fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else NO_FALL,

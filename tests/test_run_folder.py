@@ -254,8 +254,14 @@ def test_every_command_states_the_exit_code_rule_in_its_help(command, capsys):
 def test_summary_schema_refuses_sentinels_and_missing_keys():
     good = run_folder.summary_fields(command="x", fell=False, fall_time_s=float("nan"),
                                      fall_reason="", sim_time_s=1.0, wall_time_s=2.0)
-    assert good["fall_time_s"] is None
+    assert good["fall_time_s"] is None and good["fall_reason"] is None  # null, never ""
     run_folder.check_summary(good)
+    with pytest.raises(ValueError, match="fall_reason"):
+        run_folder.check_summary({**good, "fall_reason": ""})
+    with pytest.raises(ValueError, match="fall_reason"):
+        run_folder.check_summary({**good, "fell": True, "fall_time_s": 1.0})
+    with pytest.raises(ValueError, match="empty string"):
+        run_folder.check_summary({**good, "chosen_contact": ""})
     with pytest.raises(ValueError, match="fall_time_s"):
         run_folder.check_summary({**good, "fall_time_s": -1.0})
     with pytest.raises(ValueError, match="fall_time_s"):
