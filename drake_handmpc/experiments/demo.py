@@ -44,7 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", dest="overrides", default="{}",
                         help="inline YAML merged last, e.g. '{push: {force_n: 120}}'")
     parser.add_argument("--duration", type=positive_float_arg, default=None,
-                        help="simulated time in seconds (default: the scenario's)")
+                        help="simulated time in seconds (default: the scenario's); it must "
+                             "reach 1 s past the push's end: a quick run is --duration 1.5 "
+                             "--set '{push: {start_s: 0.4}}'")
     parser.add_argument("--fps", type=positive_float_arg, default=None,
                         help="demo.mp4 frame rate, frames per second (> 0, default 12; "
                              "demo.gif at half of it)")
