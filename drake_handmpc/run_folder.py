@@ -163,7 +163,7 @@ def _record_summary(out, args, clock: RunClock) -> None:
     started = time.time() - clock.wall_time_s()
     if path.is_file() and path.stat().st_mtime >= started - 1.0:
         return
-    write_summary(out, summary_fields(command=getattr(args, "command", None) or "",
+    write_summary(out, summary_fields(command=getattr(args, "command", None),
                                       fell=None, fall_time_s=None, fall_reason=None,
                                       sim_time_s=None, wall_time_s=clock.wall_time_s()))
 

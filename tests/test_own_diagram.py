@@ -69,3 +69,28 @@ def test_stop_at_fall_refuses_a_system_without_a_fall_output():
         dh.stop_at_fall(Simulator(source), source)
     with pytest.raises(dh.ConfigError, match="margin_s"):
         dh.stop_at_fall(Simulator(diagram), diagram, margin_s=-1.0)
+
+
+def test_stop_at_fall_reads_the_humanoid_stations_fall_signals():
+    """On the humanoid station the monitor judges ``fall_signals`` with the package's fall
+    definition: a standing robot is not stopped, and the same monitor on a pelvis height
+    below 0.55 m (the criterion of ``drake_handmpc.falls``) reports the fall."""
+    from drake_handmpc.falls import FallCriterion
+    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.station import make_humanoid_station
+
+    station = make_humanoid_station(load_scenario(scenario_name="stand"))
+    builder = DiagramBuilder()
+    builder.AddSystem(station.diagram)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    plant_context = station.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    station.plant.SetPositions(plant_context, station.q0)
+    monitor = dh.stop_at_fall(simulator, station.diagram)
+    simulator.AdvanceTo(0.01)  # s: the robot (unactuated) has not dropped 0.23 m yet
+    assert not monitor.stopped and monitor.fall_time_s is None
+    low = station.q0.copy()
+    low[6] = FallCriterion().pelvis_min_height_m - 0.05  # pelvis z, m (q = [quat, xyz, ...])
+    station.plant.SetPositions(plant_context, low)
+    simulator.AdvanceTo(0.02)
+    assert monitor.fall_time_s is not None
