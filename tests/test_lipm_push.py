@@ -209,7 +209,8 @@ def test_lipm_push_cli_writes_its_outputs(tmp_path, capsys):
     assert (out / "lipm_push.png").stat().st_size > 10_000
     with np.load(out / "log.npz") as log:
         assert log["hand_force"].shape[1] == 3
-    assert '"fell": true' in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "  fell: True" in printed and "  fall_reason: capture_point" in printed
 
 
 def test_peak_slack_before_contact_grows_with_the_push():
