@@ -46,3 +46,17 @@ def test_a_shape_error_says_the_shape_in_words():
         require_finite_array("delta_zmp", np.zeros(3), (None, 2))
     assert str(error.value) == ("delta_zmp has shape (3,), expected rows of 2 numbers "
                                 "(any number of rows)")
+
+
+@pytest.mark.skipif(__import__("importlib").util.find_spec("gurobipy") is not None,
+                    reason="gurobipy is installed")
+@pytest.mark.parametrize("argv", [
+    ["lipm-push", "--method", "gurobi"],
+    ["demo", "--set", "{contact_planner: {method: gurobi}}"],
+])
+def test_the_gurobi_back_end_without_gurobipy_is_refused_naming_it(argv, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert cli.main([*argv, "--out", str(out)]) == 2
+    error = capsys.readouterr().err.strip()
+    assert "gurobipy" in error and "method='gurobi'" in error and "\n" not in error
+    assert not out.exists()

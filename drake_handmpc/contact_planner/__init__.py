@@ -144,7 +144,7 @@ class ContactPlannerConfig:
         if self.method not in METHODS:
             raise ConfigError(f"contact_planner.method={self.method!r} must be one of {METHODS}")
         if self.method == "gurobi":
-            require_gurobipy()
+            require_gurobipy("contact_planner.method")
         require_nonnegative("contact_planner.zmp_slack_bound", self.zmp_slack_bound)
         require_positive("contact_planner.arm_length", self.arm_length)
         require_positive("contact_planner.hand_speed", self.hand_speed)

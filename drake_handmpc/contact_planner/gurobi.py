@@ -23,17 +23,17 @@ GUROBI_SIZE_LIMIT = 200
 """Variables the size-limited gurobipy license accepts once the model has a quadratic term."""
 
 
-GUROBIPY_MISSING = ("method='gurobi' needs the gurobipy package, which is not installed: "
+GUROBIPY_MISSING = ("{field}='gurobi' needs the gurobipy package, which is not installed: "
                     "pip install gurobipy (or the package's [gurobi] extra)")
 """The error text when the ``gurobi`` back end is asked for without gurobipy."""
 
 
-def require_gurobipy() -> None:
-    """Raises ConfigError naming gurobipy when it does not import."""
+def require_gurobipy(field: str = "method") -> None:
+    """Raises ConfigError naming ``field`` and gurobipy when gurobipy does not import."""
     from drake_handmpc.errors import ConfigError
 
     if not gurobi_available():
-        raise ConfigError(GUROBIPY_MISSING)
+        raise ConfigError(GUROBIPY_MISSING.format(field=field))
 
 
 def gurobi_available() -> bool:
