@@ -17,10 +17,13 @@ as a fall at the abort time.
 A run stops at its fall: :class:`FallStop`, a ``Simulator`` monitor, ends it
 ``FALL_STOP_MARGIN_S`` (0.2 s) after the first sample that meets the definition, and
 summaries, metrics and figures are computed up to the fall time. Every run names why it
-fell (``fall_reason``, one of :data:`FALL_REASONS`; "" for no fall).
+fell (``fall_reason``, one of :data:`FALL_REASONS`; None, and null in summaries, for no
+fall).
 
 Pure functions here; ``systems.scenario_sources.FallMonitor`` evaluates them in a
-Diagram.
+Diagram. In a diagram of your own, :func:`stop_at_fall` (``drake_handmpc.stop_at_fall``)
+puts the same stop on your ``Simulator``, for a ``LipmPlant`` (its latched ``fallen``
+output) or a humanoid station (its ``fall_signals`` output).
 """
 
 from __future__ import annotations
@@ -103,9 +106,9 @@ def fell_from_log(pelvis_height_m, forbidden_contact_flags, times_s=None, window
     return True, (float(times_s[first]) if times_s is not None else None)
 
 
-def fall_reason(pelvis_height_m: float, forbidden_contact_flag: float) -> str:
-    """Which part of the definition one sample meets: "pelvis_low", "body_contact" or ""
-    (both: "pelvis_low", the first criterion of the module docstring).
+def fall_reason(pelvis_height_m: float, forbidden_contact_flag: float) -> str | None:
+    """Which part of the definition one sample meets: "pelvis_low", "body_contact" or None
+    for neither (both: "pelvis_low", the first criterion of the module docstring).
 
     Args:
         pelvis_height_m: pelvis origin height, in meters (non-finite counts as low).
@@ -114,7 +117,7 @@ def fall_reason(pelvis_height_m: float, forbidden_contact_flag: float) -> str:
     height = float(pelvis_height_m)
     if not np.isfinite(height) or height < FallCriterion().pelvis_min_height_m:
         return "pelvis_low"
-    return "body_contact" if float(forbidden_contact_flag) > 0.5 else ""
+    return "body_contact" if float(forbidden_contact_flag) > 0.5 else None
 
 
 class FallStop:
@@ -171,3 +174,53 @@ class FallStop:
             return EventStatus.ReachedTermination(
                 self._system, f"fell at {self.fall_time_s:.3f} s")
         return EventStatus.Succeeded()
+
+
+def stop_at_fall(simulator, system, *, margin_s: float = FALL_STOP_MARGIN_S,
+                 check_period_s: float | None = None) -> FallStop:
+    """Makes ``simulator`` stop ``margin_s`` after ``system`` falls; returns the monitor.
+
+    ``system`` is the part of the simulator's diagram that says whether the robot fell:
+    a :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` (its ``fallen`` output, 1.0
+    once its latched criterion held) or a humanoid station diagram, or its
+    ``FallMonitor``, with a ``fall_signals`` output (pelvis height in m, forbidden-contact
+    flag; judged by :func:`fall_reason`). The monitor replaces any the simulator had.
+    After ``simulator.AdvanceTo(t)`` returns, ``monitor.stopped`` says whether the fall
+    ended the run and ``monitor.fall_time_s`` when it fell (s; None without a fall).
+
+    Args:
+        simulator: a ``pydrake.systems.analysis.Simulator`` of the diagram holding
+            ``system`` (or of ``system`` itself).
+        system: the plant or station, as added to the diagram.
+        margin_s: how long the run goes on past the fall, s (>= 0).
+        check_period_s: judge the fall once per this period, s (None: after every step).
+    Raises:
+        ConfigError: ``system`` has neither output, or ``margin_s`` is negative.
+    """
+    from drake_handmpc.errors import ConfigError
+
+    margin = float(margin_s)
+    if not math.isfinite(margin) or margin < 0.0:
+        raise ConfigError(f"margin_s={margin_s!r} must be finite and >= 0")
+    context = system.GetMyContextFromRoot(simulator.get_context())
+    if system.HasOutputPort("fallen"):
+        port = system.GetOutputPort("fallen")
+
+        def fallen(_root) -> bool:
+            return bool(port.Eval(context)[0] > 0.5)
+
+        latched = True
+    elif system.HasOutputPort("fall_signals"):
+        port = system.GetOutputPort("fall_signals")
+
+        def fallen(_root) -> bool:
+            return fall_reason(*port.Eval(context)) is not None
+
+        latched = False
+    else:
+        raise ConfigError(f"system {system.get_name()!r} has no 'fallen' or 'fall_signals' "
+                          "output port: pass the LipmPlant or the humanoid station")
+    monitor = FallStop(fallen, system, margin_s=margin, check_period_s=check_period_s,
+                       latched=latched)
+    simulator.set_monitor(monitor)
+    return monitor

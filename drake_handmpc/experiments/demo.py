@@ -44,7 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", dest="overrides", default="{}",
                         help="inline YAML merged last, e.g. '{push: {force_n: 120}}'")
     parser.add_argument("--duration", type=positive_float_arg, default=None,
-                        help="simulated time in seconds (default: the scenario's)")
+                        help="simulated time in seconds (default: the scenario's); it must "
+                             "reach 1 s past the push's end: a quick run is --duration 1.5 "
+                             "--set '{push: {start_s: 0.4}}'")
     parser.add_argument("--fps", type=positive_float_arg, default=None,
                         help="demo.mp4 frame rate, frames per second (> 0, default 12; "
                              "demo.gif at half of it)")
@@ -284,7 +286,8 @@ def run(args) -> int:
     humanoid_runs.print_summary(summary, (
         "fell", "fall_time_s", "fall_reason", "chosen_contact", "contact_time_s",
         "contact_onsets", "contact_episodes", "max_hand_force_n", "max_planned_hand_force_n",
-        "hand_force_rms_error_n", "slip_fraction", "hand_normal_force_max_over_limit",
+        "max_hand_normal_force_n", "max_planned_hand_normal_force_n", "hand_force_rms_error_n",
+        "slip_fraction", "hand_normal_force_max_over_limit",
         "qp_failures", "mpc_failures"))
     # A fall is a result (exit 0, with or without the hand); a run the simulator aborted
     # did not complete (exit 1, its outputs written all the same).
