@@ -237,6 +237,10 @@ def test_branch_and_bound_never_calls_the_enumeration(monkeypatch):
     with pytest.raises(AssertionError, match="exact solver"):
         listed, delta, com, cdd, options, _ = problems[0]
         plan_contact(listed, delta, com, cdd, mass=MASS, **options)  # the patch is live
+    # An infeasible plan's per-candidate reasons are a diagnosis that plan_contact adds
+    # from the exact tables after the back end has answered (documented in plan_contact);
+    # it is left out here so that everything the search itself does stays patched.
+    monkeypatch.setattr(contact_planner, "_candidate_reasons", lambda *args, **kwargs: {})
     answered = 0
     for listed, delta, com, cdd, options, reference in problems:
         plan = plan_contact(listed, delta, com, cdd, mass=MASS, method="branch_and_bound",

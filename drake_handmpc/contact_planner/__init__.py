@@ -255,7 +255,8 @@ def _reason_none(N, reachable, candidate_reasons=None) -> str:
 def _candidate_reasons(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachable,
                        reach_steps, exact=None) -> dict[str, str]:
     """Each infeasible candidate's reason (``enumerate.infeasibility_reasons``), from the
-    exact tables (computed here for the other back ends: a diagnosis, not their answer)."""
+    exact tables. For ``branch_and_bound`` and ``gurobi`` it runs only after the back end has
+    answered "no feasible candidate": a diagnosis of that answer, never its source."""
     if exact is None:
         exact = exact_tables(arrays, delta, com, cdd, mass, kappa, formulation, slack,
                              reachable, reach_steps)
