@@ -225,26 +225,13 @@ def write_outputs(log, summary: dict, out: Path, scenario=None) -> list[Path]:
     fig.savefig(paths[-1], dpi=120)
     plt.close(fig)
 
-    fig, axis = plt.subplots(figsize=(6, 6))
-    axis.plot(log.com[:, 0], log.com[:, 1], color="k", lw=1, label="CoM")
-    for side, color in ((0, "tab:blue"), (1, "tab:red")):
-        axis.plot(log.sole_positions[:, side, 0], log.sole_positions[:, side, 1], ".",
-                  color=color, ms=2, label=("left" if side == 0 else "right") + " sole")
+    from drake_handmpc.experiments.footstep_figure import write_footsteps_figure
+
     steps = footstep_errors(log)
-    if steps.size:
-        axis.plot(steps[:, 2], steps[:, 3], "kx", ms=8, label="planned footsteps")
-    axis.set_aspect("equal", adjustable="datalim")
-    axis.set_xlabel("x [m]")
-    axis.set_ylabel("y [m]")
     error = summary.get("footstep_error_max_m")
-    axis.set_title("top view" + (f", max footstep error {error * 100:.2f} cm"
-                                 if error is not None else ""))
-    axis.grid(True, alpha=0.3)
-    axis.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    paths.append(out / "footsteps.png")
-    fig.savefig(paths[-1], dpi=120)
-    plt.close(fig)
+    paths.append(write_footsteps_figure(
+        log, out / "footsteps.png", scenario, planned=steps[:, 2:4] if steps.size else None,
+        title=f", max footstep error {error * 100:.2f} cm" if error is not None else ""))
 
     if log.task == "reach":
         n = log.hand_normal / max(np.linalg.norm(log.hand_normal), 1e-12)
