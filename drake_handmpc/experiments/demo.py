@@ -139,10 +139,10 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
     verdict = (f"FELL at {summary['fall_time_s']:.2f} s" if summary["fell"]
                else "recovered")
     figure = plt.figure(figsize=(8, 11.5))
-    grid = figure.add_gridspec(6, 1, height_ratios=[1, 1.4, 2, 0.8, 0.25, 1.4])
+    grid = figure.add_gridspec(5, 1, height_ratios=[1, 1.4, 2, 0.8, 1.4])
     axes = [figure.add_subplot(grid[0])]
     axes += [figure.add_subplot(grid[k], sharex=axes[0]) for k in (1, 2, 3)]
-    zoom = figure.add_subplot(grid[5])
+    zoom = figure.add_subplot(grid[4])
     axes[0].plot(t, np.where(in_push, np.linalg.norm(push), 0.0), color="tab:purple")
     axes[0].set_ylabel("push [N]")
     axes[0].set_title(
@@ -174,12 +174,17 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
     low, high = support_bounds(scenario, log, axis_index)
     shift = traces["zmp_hand"][:, axis_index] - traces["zmp_lipm"][:, axis_index]
     shift = np.where(np.isfinite(shift), shift, 0.0)
-    axes[2].fill_between(t, low, high, color="tab:green", alpha=0.35, step="mid",
+    # Two regions that overlap most of the time: the polygon filled, its shifted copy
+    # hatched and outlined (two translucent fills would blend into one third colour).
+    axes[2].fill_between(t, low, high, facecolor="tab:green", alpha=0.3, lw=0, step="mid",
                          label="support polygon (scaled)")
     # Z_hand = Z_lipm + Delta Z must lie in the polygon P, i.e. Z_lipm in P - Delta Z: the
     # region the LIPM ZMP may use with the hand.
-    axes[2].fill_between(t, low - shift, high - shift, color="tab:orange", alpha=0.35,
-                         step="mid", label="polygon shifted by the hand (P - Delta Z)")
+    axes[2].fill_between(t, low - shift, high - shift, facecolor="none",
+                         edgecolor="tab:orange", hatch="////", lw=0.0, step="mid",
+                         label="polygon shifted by the hand (P - Delta Z)")
+    for bound in (low - shift, high - shift):
+        axes[2].step(t, bound, where="mid", color="tab:orange", lw=0.9)
     axes[2].plot(t, traces["com"][:, axis_index], "k", label="CoM")
     axes[2].plot(t, traces["zmp_lipm"][:, axis_index], color="tab:blue", lw=0.8,
                  label="ZMP, LIPM (eq. 4)")
