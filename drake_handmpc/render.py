@@ -46,9 +46,16 @@ FORCE_ARROW_M_PER_N = 0.004
 """Drawn length of the hand-force and push arrows per newton, in meters (100 N -> 0.4 m)."""
 HIDDEN_Z_M = -50.0
 """Where the chosen-candidate marker waits while no candidate is chosen (below the floor)."""
-PUSH_AFTERGLOW_S = 0.4
-"""After the push ends its arrow fades out over this long (s); the timeline marks the
-push's true span."""
+PUSH_MIN_VISIBLE_S = 0.6
+"""The push arrow stays on screen at least this long from the push's start, s: a 0.1 s
+push would otherwise span one or two frames. It is drawn on every frame whose interval
+overlaps the push and then held; its label gives the push's true span, and so does the
+timeline."""
+FALL_HOLD_S = 1.0
+"""A run that fell ends on the fall's frame, with its banner, held this long, s."""
+FALL_REASON_TEXT = {"pelvis_low": "pelvis too low", "body_contact": "body contact",
+                    "simulation_error": "simulation error"}
+"""The banner's words for each ``fall_reason``."""
 
 _BACKGROUND = (0.92, 0.94, 0.97)
 _FLOOR_TILE_M = 0.5
@@ -315,35 +322,55 @@ def _rotation_z_to(direction) -> np.ndarray:
     return rotation_from_normal(direction)
 
 
+def push_shown(push, t: float, frame_period_s: float) -> bool:
+    """Whether the push arrow is on the frame at ``t`` (s) of a video with frames every
+    ``frame_period_s`` (s): the frame's interval [t - T/2, t + T/2) overlaps the push,
+    or the push started less than :data:`PUSH_MIN_VISIBLE_S` before it."""
+    if push.force_n <= 0.0 or push.duration_s <= 0.0:
+        return False
+    start, end = push.start_s, push.start_s + push.duration_s
+    low, high = t - 0.5 * frame_period_s, t + 0.5 * frame_period_s
+    return high > start and (low < end or t < start + PUSH_MIN_VISIBLE_S)
+
+
+def fall_banner(log, t: float) -> str:
+    """"fell at 3.06 s (body contact)" on the frames from the log's fall on, else ""."""
+    fall = float(getattr(log, "fall_time_s", float("nan")))
+    if not getattr(log, "fell", False) or not np.isfinite(fall) or t < fall - 1e-9:
+        return ""
+    reason = str(getattr(log, "fall_reason", "") or "")
+    words = FALL_REASON_TEXT.get(reason, reason.replace("_", " "))
+    return f"fell at {fall:.2f} s" + (f" ({words})" if words else "")
+
+
 def annotated_frame(renderer: DemoRenderer, overlay: Overlay, log, k: int,
-                    mode_spans: list) -> np.ndarray:
-    """Log sample ``k`` rendered, with its arrows, caption and timeline."""
+                    mode_spans: list, frame_period_s: float = 0.1) -> np.ndarray:
+    """Log sample ``k`` rendered into the overlay's scene band, with its arrows, caption,
+    timeline and, from a fall on, the fall banner; ``frame_period_s``: the video's frame
+    period, s (the push arrow's visibility, :func:`push_shown`)."""
     scenario = renderer.scenario
     q = np.asarray(log.q[k], dtype=float)
     chosen = int(round(float(log.chosen_contact[k]))) if len(log.chosen_contact) > k else -1
-    image = renderer.render(q, chosen)
+    image = overlay.frame(renderer.render(q, chosen))
+    shift = np.array([0.0, float(overlay.scene_top)])
     t = float(log.times_s[k])
     t0, t1 = float(log.times_s[0]), float(log.times_s[-1])
     push = scenario.push
-    pushing = push.force_n > 0.0 and push.start_s <= t < push.start_s + push.duration_s
     force = np.nan_to_num(np.asarray(log.hand_force_measured[k], dtype=float))
     palm = np.asarray(log.palm_position[k], dtype=float)
     mode = int(round(float(log.hand_mode[k]))) % 4 if len(log.hand_mode) > k else 0
     arrows = []
     magnitude = float(np.linalg.norm(force))
     if magnitude > 1.0:
-        uv = renderer.project([palm, palm + FORCE_ARROW_M_PER_N * force])
+        uv = renderer.project([palm, palm + FORCE_ARROW_M_PER_N * force]) + shift
         arrows.append((uv[0], uv[1], _FORCE_RGB, f"{magnitude:.0f} N", False))
-    since_push = t - (push.start_s + push.duration_s)
-    if pushing or (push.force_n > 0.0 and 0.0 <= since_push < PUSH_AFTERGLOW_S):
-        # Solid while the push acts, then fading over PUSH_AFTERGLOW_S so that a 0.1 s
-        # push stays visible for more than one frame.
-        alpha = 1.0 if pushing else 0.6 * (1.0 - since_push / PUSH_AFTERGLOW_S)
+    if push_shown(push, t, frame_period_s):
         vector = np.asarray(push.force_vector(), dtype=float)
         point = renderer.torso_position(q)
-        uv = renderer.project([point - FORCE_ARROW_M_PER_N * vector, point])
-        label = f"push {push.force_n:.0f} N, {push.duration_s:.2f} s" if pushing else ""
-        arrows.append((uv[0], uv[1], _PUSH_RGB, label, True, alpha))
+        uv = renderer.project([point - FORCE_ARROW_M_PER_N * vector, point]) + shift
+        end = push.start_s + push.duration_s
+        label = f"push {push.force_n:.0f} N, {push.start_s:.2f}-{end:.2f} s"
+        arrows.append((uv[0], uv[1], _PUSH_RGB, label, True))
     names = [c.name for c in scenario.contact_candidates()]
     contact = names[chosen] if 0 <= chosen < len(names) else "none"
     lines = [
@@ -359,7 +386,8 @@ def annotated_frame(renderer: DemoRenderer, overlay: Overlay, log, k: int,
     if push.force_n > 0.0 and push.duration_s > 0.0:
         push_span = ((push.start_s - t0) / span, (push.start_s + push.duration_s - t0) / span)
     return overlay.compose(image, arrows, lines,
-                           ((t - t0) / span, mode_spans, push_span, t1 - t0))
+                           ((t - t0) / span, mode_spans, push_span, t1 - t0),
+                           banner=fall_banner(log, t))
 
 
 def write_video(log, scenario, out_dir, *, fps: float = 15.0, gif_fps: float = 10.0,
@@ -371,13 +399,20 @@ def write_video(log, scenario, out_dir, *, fps: float = 15.0, gif_fps: float = 1
         log: a :class:`drake_handmpc.scenario.SimulationLog` of the humanoid.
         scenario: the run's Scenario (wall, candidates, push).
         fps: MP4 frames per second of simulated time (it plays in real time).
-        gif_fps: GIF frame rate (every ``fps / gif_fps``-th frame, real time).
+        gif_fps: GIF frame rate: every ``round(fps / gif_fps)``-th frame, each shown for
+            a whole number of centiseconds (a GIF's delay unit), so the GIF runs at
+            ``100 / round(100 * every / fps)`` frames per second (returned as
+            ``gif_fps``; 5 at ``fps`` 10, the demo's default).
         width, height: pixels (1280 x 720 by default).
         frame_png: also save the frame closest to this time (s) as ``<stem>_frame.png``.
     Returns:
         ``{"paths": [...], "frames": n, "render_s_per_frame": s, "mp4": reason or "",
-        "seconds": total}``; without the ffmpeg binary the MP4 is skipped and ``mp4``
-        says why (the GIF is still written).
+        "seconds": total, "gif_fps": the GIF's real rate}``; without the ffmpeg binary
+        the MP4 is skipped and ``mp4`` says why (the GIF is still written).
+
+    The frames follow a ``fps`` clock from the log's first sample and always include its
+    last one (a log cut at a fall ends on the fall); a run that fell ends on that frame,
+    with its banner, held for :data:`FALL_HOLD_S`.
     """
     import time
 
@@ -388,19 +423,23 @@ def write_video(log, scenario, out_dir, *, fps: float = 15.0, gif_fps: float = 1
     require_positive("gif_fps", gif_fps)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    renderer = DemoRenderer(scenario, width=width, height=height,
+    overlay = Overlay(int(width), int(height))
+    renderer = DemoRenderer(scenario, width=width, height=overlay.scene_height,
                             focus=_focus(log))
     q = np.asarray(log.q, dtype=float)
     if q.ndim != 2 or q.shape[1] != renderer.num_positions:
         raise ConfigError(f"log.q of shape {q.shape} does not match the humanoid "
                           f"({renderer.num_positions} positions)")
-    frames = [k for k in frame_indices(log.times_s, fps) if np.all(np.isfinite(q[k]))]
+    clock = np.append(frame_indices(log.times_s, fps), len(q) - 1)
+    frames = [int(k) for k in np.unique(clock) if np.all(np.isfinite(q[k]))]
     if not frames:
         raise ConfigError("the log holds no finite configuration to render")
-    overlay = Overlay(int(width), int(height))
     spans = mode_spans(log.times_s, log.hand_mode if len(log.hand_mode) else
                         np.zeros(len(log.times_s)))
     gif_every = max(1, int(round(fps / gif_fps)))
+    gif_delay_cs = max(2, int(round(100.0 * gif_every / fps)))  # browsers treat 0-1 as 10
+    held = bool(getattr(log, "fell", False)) and bool(fall_banner(log, float(
+        log.times_s[frames[-1]])))
     writer, mp4_reason = _mp4_writer(out_dir / f"{stem}.mp4", width, height, fps)
     gif_frames = []
     still_k = None
@@ -416,11 +455,14 @@ def write_video(log, scenario, out_dir, *, fps: float = 15.0, gif_fps: float = 1
     try:
         for number, k in enumerate(frames):
             tick = time.perf_counter()
-            frame = annotated_frame(renderer, overlay, log, k, spans)
+            frame = annotated_frame(renderer, overlay, log, k, spans, 1.0 / fps)
             render_time += time.perf_counter() - tick
+            last = number == len(frames) - 1
+            repeats = 1 + (int(round(FALL_HOLD_S * fps)) if held and last else 0)
             if writer is not None:
-                writer.send(np.ascontiguousarray(frame))
-            if number % gif_every == 0:
+                for _ in range(repeats):
+                    writer.send(np.ascontiguousarray(frame))
+            if number % gif_every == 0 or last:
                 gif_frames.append(Image.fromarray(frame))
             if still_k == number:
                 still = Image.fromarray(frame)
@@ -436,10 +478,13 @@ def write_video(log, scenario, out_dir, *, fps: float = 15.0, gif_fps: float = 1
             bar.close()
     if writer is not None:
         paths.append(out_dir / f"{stem}.mp4")
-    paths.append(_write_gif(gif_frames, out_dir / f"{stem}.gif", 1000.0 * gif_every / fps))
+    delays_ms = [10 * gif_delay_cs] * len(gif_frames)
+    if held:
+        delays_ms[-1] += 10 * int(round(100 * FALL_HOLD_S))
+    paths.append(_write_gif(gif_frames, out_dir / f"{stem}.gif", delays_ms))
     return {"paths": paths, "frames": len(frames),
             "render_s_per_frame": render_time / len(frames), "mp4": mp4_reason,
-            "seconds": time.perf_counter() - start}
+            "seconds": time.perf_counter() - start, "gif_fps": 100.0 / gif_delay_cs}
 
 
 def _focus(log) -> np.ndarray:
@@ -464,8 +509,9 @@ def _mp4_writer(path: Path, width: int, height: int, fps: float):
     return writer, ""
 
 
-def _write_gif(frames: list, path: Path, duration_ms: float) -> Path:
-    """One palette from a few frames, shared by all (stable colors, a smaller file)."""
+def _write_gif(frames: list, path: Path, durations_ms: list) -> Path:
+    """One palette from a few frames, shared by all (stable colors, a smaller file);
+    ``durations_ms``: each frame's delay, whole centiseconds (in ms)."""
     from PIL import Image
 
     sample = frames[:: max(1, len(frames) // 6)][:6]
@@ -485,11 +531,11 @@ def _write_gif(frames: list, path: Path, duration_ms: float) -> Path:
     palette = mosaic.quantize(colors=192, method=Image.Quantize.MEDIANCUT)
     images = [frame.quantize(palette=palette, dither=Image.Dither.NONE) for frame in frames]
     images[0].save(path, save_all=True, append_images=images[1:],
-                   duration=round(duration_ms), loop=0, optimize=False)
+                   duration=[int(d) for d in durations_ms], loop=0, optimize=False)
     return path
 
 
-def write_demo_video(log, scenario, out_dir, *, fps: float = 12.0, gif_fps: float = 6.0,
+def write_demo_video(log, scenario, out_dir, *, fps: float = 10.0, gif_fps: float = 5.0,
                      progress: bool = False, stem: str = "demo") -> list[Path]:
     """``<stem>.mp4`` and ``<stem>.gif`` rendered by Drake (:func:`write_video`); where
     the renderer is not available, one line says so and ``<stem>.gif`` is the 2-D
@@ -507,7 +553,8 @@ def write_demo_video(log, scenario, out_dir, *, fps: float = 12.0, gif_fps: floa
     result = write_video(log, scenario, out_dir, fps=fps, gif_fps=gif_fps, progress=progress,
                          stem=stem)
     note = f"; no {stem}.mp4: {result['mp4']}" if result["mp4"] else ""
-    print(f"  video: {result['frames']} frames at {WIDTH_PX}x{HEIGHT_PX}, "
+    print(f"  video: {result['frames']} frames at {WIDTH_PX}x{HEIGHT_PX} "
+          f"({stem}.gif at {result['gif_fps']:.4g} fps), "
           f"{1e3 * result['render_s_per_frame']:.0f} ms per frame, "
           f"{result['seconds']:.1f} s in all{note}")
     return result["paths"]

@@ -16,9 +16,14 @@ PUSH_RGB = (120, 60, 190)
 
 class Overlay:
     """Arrows, the caption and a timeline drawn onto a rendered frame (Pillow). Arrows are
-    drawn at twice the size in a small layer and scaled down (anti-aliased edges)."""
+    drawn at twice the size in a small layer and scaled down (anti-aliased edges).
+
+    The frame is three bands: the caption on top (:attr:`caption_height`), the rendered
+    scene (:attr:`scene_height` rows from :attr:`scene_top`), the timeline at the bottom;
+    nothing but the arrows and their labels is drawn over the scene."""
 
     SUPERSAMPLE = 2
+    CAPTION_ROWS = 3
 
     def __init__(self, width: int, height: int):
         from matplotlib import font_manager
@@ -32,10 +37,28 @@ class Overlay:
         self.title_font = ImageFont.truetype(bold, max(8, int(30 * k)))
         self.font = ImageFont.truetype(regular, max(8, int(24 * k)))
         self.small_font = ImageFont.truetype(regular, max(8, int(19 * k)))
+        self.banner_font = ImageFont.truetype(bold, max(8, int(30 * k)))
+        self.caption_height = int(round(k * (26 + 36 * self.CAPTION_ROWS)))
+        self.timeline_height = int(round(84 * k))
+        self.scene_top = self.caption_height
+        self.scene_height = height - self.caption_height - self.timeline_height
+        if self.scene_height < 16:
+            raise ValueError(f"a {width} x {height} frame leaves no room for the scene")
 
-    def compose(self, image: np.ndarray, arrows, lines, timeline) -> np.ndarray:
-        """``arrows``: (tail_uv, tip_uv, rgb, label); ``lines``: caption rows (text, rgb,
-        bold); ``timeline``: (fraction, [(start, stop, rgb)], push_span, end_time_s)."""
+    def frame(self, scene: np.ndarray) -> np.ndarray:
+        """The (height, width, 3) frame with the rendered ``scene`` (scene_height, width,
+        3) in its middle band and the caption and timeline bands blank."""
+        width, height = self.size
+        frame = np.full((height, width, 3), 255, dtype=np.uint8)
+        frame[self.scene_top: self.scene_top + self.scene_height] = scene
+        return frame
+
+    def compose(self, image: np.ndarray, arrows, lines, timeline, banner: str = "") -> np.ndarray:
+        """``image``: the frame (:meth:`frame`); ``arrows``: (tail_uv, tip_uv, rgb, label,
+        label_at_tail[, alpha]) in frame pixels; ``lines``: caption rows (text, rgb, bold);
+        ``timeline``: (fraction, [(start, stop, rgb)], push_span, end_time_s);
+        ``banner``: a line drawn large, white on red, at the right of the caption band ("" for
+        none)."""
         from PIL import Image, ImageDraw
 
         k = self.scale
@@ -53,15 +76,22 @@ class Overlay:
                 anchor = (np.asarray(tail) - unit * 60 * k if at_tail
                           else np.asarray(tip) + unit * 45 * k)
                 draw_label(draw, anchor, label, self.font, rgb, 5 * k)
-        x0, y0, row_height = 22 * k, 18 * k, 36 * k
-        widest = max(draw.textbbox((0, 0), text, font=self.title_font if bold
-                                   else self.font)[2] for text, _, bold in lines)
-        draw.rounded_rectangle((x0 - 12 * k, y0 - 8 * k, x0 + widest + 14 * k,
-                                y0 + row_height * len(lines) + 2 * k),
-                               radius=10 * k, fill=(255, 255, 255, 215))
-        for row, (text, rgb, bold) in enumerate(lines):
+        x0, y0, row_height = 22 * k, 14 * k, 36 * k
+        for row, (text, rgb, bold) in enumerate(lines[: self.CAPTION_ROWS]):
             draw.text((x0, y0 + row * row_height), text, fill=(*rgb, 255),
                       font=self.title_font if bold else self.font)
+        if banner:
+            box = draw.textbbox((0, 0), banner, font=self.banner_font)
+            w, h = box[2] - box[0], box[3] - box[1]
+            # In the caption band, right of the caption rows.
+            widest = max(draw.textbbox((0, 0), text, font=self.title_font if bold
+                                       else self.font)[2] for text, _, bold in lines)
+            x = max(self.size[0] - w - 40 * k, x0 + widest + 40 * k)
+            y = 0.5 * (self.caption_height - h) - 4 * k
+            draw.rounded_rectangle((x - 18 * k, y - 10 * k, x + w + 18 * k, y + h + 16 * k),
+                                   radius=10 * k, fill=(200, 30, 30, 235))
+            draw.text((x, y - box[1]), banner, fill=(255, 255, 255, 255),
+                      font=self.banner_font)
         self._timeline(draw, *timeline)
         return np.asarray(Image.alpha_composite(base, layer).convert("RGB"))
 
@@ -71,8 +101,6 @@ class Overlay:
         width, height = self.size
         left, right = 40 * k, width - 40 * k
         top, bottom = height - 34 * k, height - 20 * k
-        draw.rounded_rectangle((left - 12 * k, top - 40 * k, right + 12 * k, bottom + 10 * k),
-                               radius=8 * k, fill=(255, 255, 255, 200))
         span = right - left
         for start, stop, rgb in spans:
             draw.rectangle((left + start * span, top, left + stop * span, bottom),

@@ -395,9 +395,12 @@ def test_demo_cli_writes_its_outputs(tmp_path):
     run_record = json.loads((out / "run.json").read_text())
     assert run_record["command"] == "demo" and run_record["exit_code"] == 0
     with Image.open(out / "demo.gif") as gif:
-        # The video ends at the fall: GIF frames at 0, 0.4, ... s (half of --fps) up to the
-        # fall time.
-        assert gif.n_frames == int(summary["fall_time_s"] * 2.5 + 1e-9) + 1
+        # The video reaches the fall: frames on the 5 fps clock up to the fall time, plus
+        # the fall's own sample when it is off the clock; the GIF has every second one
+        # and the last.
+        fall = summary["fall_time_s"]
+        frames = int(fall * 5 + 1e-9) + 1 + (abs(fall * 5 - round(fall * 5)) > 1e-6)
+        assert gif.n_frames == (frames + 1) // 2 + (frames % 2 == 0)
 
 
 def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_bounces():

@@ -110,26 +110,89 @@ def test_rendered_pixels_show_the_robot_the_wall_and_the_chosen_candidate(scenar
         renderer.render(np.full_like(nominal_q, np.nan))
 
 
-def test_three_frame_video_mp4_and_gif(tmp_path, scenario, nominal_q):
+def test_video_reaches_the_fall_with_its_banner_and_whole_centisecond_gif(tmp_path, scenario,
+                                                                          nominal_q):
+    import imageio_ffmpeg
     from PIL import Image
 
-    log = _synthetic_log(nominal_q, count=21)  # 0.2 s at 10 ms: frames at 0, 0.1, 0.2 s
-    result = render.write_video(log, scenario, tmp_path, fps=10.0, gif_fps=10.0,
+    # 0.24 s at 10 ms, fallen at its last sample: frames on the 10 fps clock at 0, 0.1,
+    # 0.2 s and the fall's sample at 0.24 s.
+    log = _synthetic_log(nominal_q, count=25)
+    log.fell, log.fall_time_s, log.fall_reason = True, 0.24, "body_contact"
+    result = render.write_video(log, scenario, tmp_path, fps=10.0, gif_fps=5.0,
                                 frame_png=0.1)
-    assert result["frames"] == 3
-    assert (tmp_path / "demo.mp4").stat().st_size > 1000
+    assert result["frames"] == 4
+    # The MP4 holds the fall's frame FALL_HOLD_S = 1 s longer: 4 + 10 frames at 10 fps.
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(tmp_path / "demo.mp4"))
+    assert frames == 4 + round(render.FALL_HOLD_S * 10)
+    # The GIF: every second frame and the last, 20 cs each (5 fps exactly), the last held.
+    assert result["gif_fps"] == 5.0
     with Image.open(tmp_path / "demo.gif") as gif:
         assert gif.n_frames == 3
         assert gif.size == (render.WIDTH_PX, render.HEIGHT_PX)
+        delays = []
+        for number in range(gif.n_frames):
+            gif.seek(number)
+            delays.append(gif.info["duration"])
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB")).astype(float)
+    assert delays == [200, 200, 200 + 1000 * render.FALL_HOLD_S]
+    # The banner (white on red) at the right of the caption band, above the scene: its
+    # right margin, between the text (40 px from the edge) and the box (22 px).
+    overlay = render.Overlay(render.WIDTH_PX, render.HEIGHT_PX)
+    r, g, b = _pixel(last, (render.WIDTH_PX - 30, 0.5 * overlay.caption_height))
+    assert r > g + 80 and r > b + 80, (r, g, b)
     with Image.open(tmp_path / "demo_frame.png") as still:
         frame = np.asarray(still.convert("RGB")).astype(float)
-    # The hand-force arrow (drawn red) starts at the palm's projection.
-    renderer = render.DemoRenderer(scenario, focus=render._focus(log))
-    palm = renderer.project([log.palm_position[0]])[0]
+    # No banner before the fall: the caption band is white there.
+    np.testing.assert_allclose(
+        _pixel(frame, (render.WIDTH_PX - 30, 0.5 * overlay.caption_height)), 255, atol=1)
+    # The hand-force arrow (drawn red) starts at the palm's projection into the scene band.
+    renderer = render.DemoRenderer(scenario, height=overlay.scene_height,
+                                   focus=render._focus(log))
+    top = np.array([0.0, overlay.scene_top])
+    palm = renderer.project([log.palm_position[0]])[0] + top
     tip = renderer.project([log.palm_position[0]
-                            + render.FORCE_ARROW_M_PER_N * log.hand_force_measured[0]])[0]
+                            + render.FORCE_ARROW_M_PER_N * log.hand_force_measured[0]])[0] + top
+    assert overlay.scene_top < palm[1] < overlay.scene_top + overlay.scene_height
     r, g, b = _pixel(frame, palm + 0.5 * (tip - palm))
     assert r > g + 80 and r > b + 80, (r, g, b)
+
+
+@pytest.mark.parametrize("fps", [2.0, 5.0, 6.0, 10.0, 12.0, 30.0])
+def test_push_arrow_is_on_every_frame_the_push_overlaps_and_held(fps):
+    from drake_handmpc.config import PushConfig
+
+    rng = np.random.default_rng(7)
+    period = 1.0 / fps
+    frames = np.arange(0.0, 4.0, period)
+    for _ in range(20):
+        push = PushConfig(force_n=150.0, start_s=float(rng.uniform(1.0, 2.0)),
+                          duration_s=float(rng.uniform(0.01, 0.2)))
+        end = push.start_s + push.duration_s
+        shown = np.array([render.push_shown(push, t, period) for t in frames])
+        overlaps = (frames + 0.5 * period > push.start_s) & (frames - 0.5 * period < end)
+        assert overlaps.any() and np.all(shown[overlaps])
+        # Held: every frame from the push's first one to PUSH_MIN_VISIBLE_S past its
+        # start, and none before it or after both the push and the hold are over.
+        first = np.flatnonzero(overlaps)[0]
+        held = (frames >= frames[first]) & (frames < push.start_s + render.PUSH_MIN_VISIBLE_S)
+        assert np.all(shown[held])
+        assert not np.any(shown[:first])
+        late = (frames - 0.5 * period >= end) & (
+            frames >= push.start_s + render.PUSH_MIN_VISIBLE_S)
+        assert not np.any(shown[late])
+    assert not render.push_shown(PushConfig(force_n=0.0), 2.0, period)
+
+
+def test_fall_banner_names_the_time_and_the_reason():
+    class Log:
+        fell, fall_time_s, fall_reason = True, 3.06, "body_contact"
+
+    assert render.fall_banner(Log, 3.0) == ""
+    assert render.fall_banner(Log, 3.06) == "fell at 3.06 s (body contact)"
+    Log.fell = False
+    assert render.fall_banner(Log, 3.1) == ""
 
 
 def test_without_a_renderer_one_line_and_the_2d_gif(tmp_path, capsys, monkeypatch, scenario,

@@ -23,8 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_FPS = 12.0
-"""Frame rate of demo.gif, frames per second."""
+DEFAULT_FPS = 10.0
+"""Frame rate of demo.mp4, frames per second (demo.gif: every second frame, 5 per
+second; a GIF's frame delay is a whole number of centiseconds, so 10 / 2 is exact)."""
 STANCE_HEIGHT_M = 0.005
 """A sole lower than this above the ground counts as a stance foot, in meters."""
 
@@ -46,8 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's)")
     parser.add_argument("--fps", type=positive_float_arg, default=None,
-                        help="demo.mp4 frame rate, frames per second (> 0, default 12; "
-                             "demo.gif at half of it)")
+                        help="demo.mp4 frame rate, frames per second (> 0, default 10; "
+                             "demo.gif every second frame, its delay rounded to whole "
+                             "centiseconds)")
     parser.add_argument("--no-animation", action="store_true",
                         help="skip demo.mp4 and demo.gif")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
@@ -234,7 +236,7 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
 
 
 def write_outputs(scenario, result: dict, out: Path, *, animation: bool = True,
-                  fps: float = 12.0, progress: bool = False) -> list[Path]:
+                  fps: float = DEFAULT_FPS, progress: bool = False) -> list[Path]:
     """log.npz (the whole run, to its stop), summary.json, scenario.yaml, the figures and
     the video (up to the fall) into ``out``; returns the paths."""
     from drake_handmpc.experiments import humanoid_runs
