@@ -101,7 +101,7 @@ def _references():
                                    hand_target=np.array([0.3, -0.3, 1.0]))
 
 
-TASK_NAMES = ["posture", "pelvis", "com", "swing_foot", "torso", "hand_position",
+TASK_NAMES = ["posture", "free_arm", "pelvis", "com", "swing_foot", "torso", "hand_position",
               "left_elbow_target"]
 
 
@@ -189,3 +189,37 @@ def test_every_config_field_declares_a_check():
     with pytest.raises(TypeError, match="extra_gain"):
         Unchecked().validate()
     WholeBodyControllerConfig().validate()
+
+
+@pytest.mark.parametrize("hand", ["right", "left"])
+def test_free_arm_task_holds_the_other_arm_toward_its_nominal_angles(hand):
+    from drake_handmpc.whole_body.tasks.free_arm import FreeArmTaskConfig
+
+    plant = MultibodyPlant(0.001)
+    humanoid.add_humanoid(plant)
+    plant.Finalize()
+    q0 = humanoid.nominal_positions(plant)
+    frames = RobotFrames.from_plant(plant, CORNERS, hand)
+    model = task_lib.TaskModel(
+        plant=plant, frames=frames, q_nominal=q0, actuated_q_index=frames.actuated_q_index,
+        actuated_v_index=frames.actuated_v_index,
+        actuated_selection=plant.MakeActuationMatrix().T.copy())
+    task = FreeArmTaskConfig(weight=1.0, kp=50.0, kd=14.0).build("free_arm", model)
+    # The chain from the torso to the other palm is that arm's seven joints, in the
+    # model's own order (shoulder first).
+    expected = humanoid.LEFT_ARM_JOINTS if hand == "right" else humanoid.RIGHT_ARM_JOINTS
+    assert task.joint_names == expected and task.fixed
+    # a_des = kp (q0 - q) - kd v on exactly those joints, by hand.
+    rng = np.random.default_rng(3)
+    q, v = _random_state(plant, q0, rng)
+    kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+    kin.q, kin.v = q, v
+    stack = task_lib.TaskStack.allocate(task.num_rows, plant.num_velocities())
+    task.fill(kin, None, stack, 0)
+    joints = [plant.GetJointByName(name) for name in expected]
+    qi = [j.position_start() for j in joints]
+    vi = [j.velocity_start() for j in joints]
+    np.testing.assert_allclose(stack.a_des[:7], 50.0 * (q0[qi] - q[qi]) - 14.0 * v[vi],
+                               rtol=1e-12)
+    J = task.constant_jacobian()
+    assert np.count_nonzero(J) == 7 and np.all(J[np.arange(7), vi] == 1.0)

@@ -670,8 +670,8 @@ def test_torque_rows_left_out_or_added_match_the_full_qp(model, limit_scale):
 
 
 def test_fixed_task_rows_give_the_same_qp_as_rows_added_every_tick(model):
-    """The stack caches the Gram of the fixed tasks (posture, and the pelvis with the
-    centroidal shortcut); the assembled cost must equal the one of a stack that treats
+    """The stack caches the Gram of the fixed tasks (posture, the free arm, and the pelvis
+    with the centroidal shortcut); the assembled cost must equal the one of a stack that treats
     every task as varying and re-adds all rows each tick (the plain path)."""
     plant, q0 = model
     config = WholeBodyControllerConfig().validate()
@@ -682,7 +682,7 @@ def test_fixed_task_rows_give_the_same_qp_as_rows_added_every_tick(model):
     model_ = _task_model(plant, q0, frames)
     tasks = [group.build(name, model_) for name, group in config.task_groups()]
     tasks.sort(key=lambda task: not task.fixed)
-    assert [task.name for task in tasks if task.fixed] == ["posture", "pelvis"]
+    assert [task.name for task in tasks if task.fixed] == ["posture", "free_arm", "pelvis"]
     q, v = _random_state(plant, q0, np.random.default_rng(5))
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q)
@@ -696,7 +696,8 @@ def test_fixed_task_rows_give_the_same_qp_as_rows_added_every_tick(model):
     workspaces = []
     for fixed_gram in (False, True):
         stack = task_lib.TaskStack.for_tasks(tasks, nv, fixed_gram=fixed_gram)
-        assert stack.fixed_rows == (B.shape[1] + 3 if fixed_gram else 0)
+        # Posture: one row per actuator; the free arm: its 7 joints; the pelvis: 3.
+        assert stack.fixed_rows == (B.shape[1] + 7 + 3 if fixed_gram else 0)
         stack.fill(kin, refs)
         workspace = qp.allocate()
         qp.assemble(workspace, kin, stack, (True, True), False, np.zeros(3), 1.0, np.eye(3),

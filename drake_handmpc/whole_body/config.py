@@ -23,6 +23,7 @@ from drake_handmpc.whole_body.checks import (
 )
 from drake_handmpc.whole_body.tasks.base import TaskConfig
 from drake_handmpc.whole_body.tasks.com import ComTaskConfig
+from drake_handmpc.whole_body.tasks.free_arm import FreeArmTaskConfig
 from drake_handmpc.whole_body.tasks.hand_position import HandPositionTaskConfig
 from drake_handmpc.whole_body.tasks.pelvis import PelvisTaskConfig
 from drake_handmpc.whole_body.tasks.posture import PostureTaskConfig
@@ -109,6 +110,8 @@ class WholeBodyControllerConfig:
 
     # The tasks, one group each, in stack order (fixed tasks are moved first).
     posture: PostureTaskConfig = _group(PostureTaskConfig)
+    # The arm that makes no contact (the one opposite ``hand``) toward its nominal angles.
+    free_arm: FreeArmTaskConfig = _group(FreeArmTaskConfig)
     pelvis: PelvisTaskConfig = _group(PelvisTaskConfig)
     com: ComTaskConfig = _group(ComTaskConfig)
     swing_foot: SwingFootTaskConfig = _group(SwingFootTaskConfig)

@@ -19,6 +19,7 @@ from drake_handmpc.whole_body.tasks.base import (
     yaw_rotation,
 )
 from drake_handmpc.whole_body.tasks.com import ComTask, ComTaskConfig
+from drake_handmpc.whole_body.tasks.free_arm import FreeArmTask, FreeArmTaskConfig
 from drake_handmpc.whole_body.tasks.hand_position import HandPositionTask, HandPositionTaskConfig
 from drake_handmpc.whole_body.tasks.pelvis import PelvisTask, PelvisTaskConfig
 from drake_handmpc.whole_body.tasks.posture import PostureTask, PostureTaskConfig
@@ -30,9 +31,9 @@ from drake_handmpc.whole_body.tasks.swing_foot import (
 from drake_handmpc.whole_body.tasks.torso import TorsoTask, TorsoTaskConfig
 
 __all__ = [
-    "ComTask", "ComTaskConfig", "HandPositionTask", "HandPositionTaskConfig", "PelvisTask",
-    "PelvisTaskConfig", "PostureTask", "PostureTaskConfig", "SwingFootTask",
-    "SwingFootTaskConfig", "SwingTrajectory", "Task", "TaskConfig", "TaskModel", "TaskStack",
-    "TickReferences", "TorsoTask", "TorsoTaskConfig", "orientation_acceleration",
-    "pd_acceleration", "rotation_error", "yaw_of", "yaw_rotation",
+    "ComTask", "ComTaskConfig", "FreeArmTask", "FreeArmTaskConfig", "HandPositionTask",
+    "HandPositionTaskConfig", "PelvisTask", "PelvisTaskConfig", "PostureTask",
+    "PostureTaskConfig", "SwingFootTask", "SwingFootTaskConfig", "SwingTrajectory", "Task",
+    "TaskConfig", "TaskModel", "TaskStack", "TickReferences", "TorsoTask", "TorsoTaskConfig",
+    "orientation_acceleration", "pd_acceleration", "rotation_error", "yaw_of", "yaw_rotation",
 ]
