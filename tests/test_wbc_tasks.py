@@ -158,8 +158,12 @@ def test_a_task_added_in_one_file_and_one_config_field_acts_on_the_qp(setup):
     joint = plant.GetJointByName("left_elbow")
     q_j, v_j = joint.position_start(), joint.velocity_start()
     target = float(q0[q_j] - 0.5)
-    text = f"{{left_elbow_target: {{joint: left_elbow, target_rad: {target!r}, weight: %s}}}}"
-    _, baseline = _desired_accelerations(plant, q0, WholeBodyControllerConfig())
+    # The free-arm task holds this (left) elbow too: off here, so the new task alone
+    # pulls it.
+    text = (f"{{free_arm: {{weight: 0.0}}, left_elbow_target: {{joint: left_elbow, "
+            f"target_rad: {target!r}, weight: %s}}}}")
+    _, baseline = _desired_accelerations(plant, q0, yaml_load_typed(
+        schema=WholeBodyControllerConfig, data="{free_arm: {weight: 0.0}}"))
     a_target = 50.0 * (target - q0[q_j])  # kp (target - q), at rest
     errors = []
     for weight in (0.0, 1.0, 1e3):

@@ -24,9 +24,17 @@ _OTHER_SIDE = {"left": "right", "right": "left"}
 @dataclasses.dataclass
 class FreeArmTaskConfig(TaskConfig):
     """Weight, stiffness (1/s^2) and damping (1/s) of the free arm's posture task
-    (weight 0: the arm is held by the posture task alone)."""
+    (weight 0: the arm is held by the posture task alone).
 
-    weight: float = nonnegative(0.0)
+    Measured on the shipped demo (``drake-handmpc demo``, 6 s) with the torso task at
+    weight 1: the free arm's largest joint excursion from nominal 2.69 rad at weight 0
+    (torso 10), 0.18 rad at 0.5. Holding the arm without softening the torso task
+    (weight 0.5, 2 or 20, torso 10) kept it down (0.27-0.35 rad in the first 4 s) but
+    raised the peak hand force from 190.7 N to 220-259 N: the torso's demand then went
+    through the hand and the legs.
+    """
+
+    weight: float = nonnegative(0.5)
     kp: float = nonnegative(50.0)
     kd: float = nonnegative(14.0)
 
