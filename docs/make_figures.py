@@ -51,13 +51,13 @@ def main() -> int:
         sweep = Path("out/docs/push_sweep")
         _run("push-sweep", "--plant", "lipm", "--no-progress", "--out", str(sweep))
 
-    from drake_handmpc.experiments.demo import make_scenario
+    from drake_handmpc.experiments.demo import DEFAULT_FPS, make_scenario
     from drake_handmpc.render import write_video
     from drake_handmpc.scenario import SimulationLog
 
     frames = Path("out/docs/frame")
-    write_video(SimulationLog.load_npz(demo / "log.npz"), make_scenario(), frames, fps=12,
-                frame_png=2.7)
+    write_video(SimulationLog.load_npz(demo / "log.npz"), make_scenario(), frames,
+                fps=DEFAULT_FPS, frame_png=2.7)
     (DOCS / "demo_frame.png").write_bytes((frames / "demo_frame.png").read_bytes())
     print(f"wrote {DOCS / 'demo_frame.png'}")
     _shrink(demo / "fig5.png", DOCS / "fig5.png", 640)
