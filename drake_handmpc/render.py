@@ -4,10 +4,12 @@ The replay is separate from the simulation: a fresh ``MultibodyPlant`` holds the
 humanoid, the scenario's surfaces with their candidate points, a tiled floor and one free
 marker body that highlights the chosen candidate; a ``SceneGraph`` with ``RenderEngineVtk`` (EGL
 backend: no display, no Meshcat) renders it. Every frame sets the logged positions
-``q`` and asks ``QueryObject.RenderColorImage`` for a 1280 x 720 image; the push and
-the measured hand force are drawn on top as arrows projected through the camera
-intrinsics (hand force: :data:`FORCE_ARROW_M_PER_N` meters per newton), with a caption
-giving the time, the hand mode and the force.
+``q`` and asks ``QueryObject.RenderColorImage`` for the scene band of a 1280 x 720
+frame (a caption band above it gives the time, the hand mode and the force, a timeline
+band below it the hand modes and the push); the push and the measured hand force are
+drawn on the scene as arrows projected through the camera intrinsics (hand force:
+:data:`FORCE_ARROW_M_PER_N` meters per newton), the push held for
+:data:`PUSH_MIN_VISIBLE_S`, and a run that fell ends on a "fell at t s (reason)" banner.
 
 :func:`write_video` writes ``demo.mp4`` (H.264 through the ffmpeg binary that the
 ``imageio-ffmpeg`` wheel ships) and ``demo.gif`` (Pillow). :func:`render_available`
