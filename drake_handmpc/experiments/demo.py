@@ -23,8 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_FPS = 12.0
-"""Frame rate of demo.gif, frames per second."""
+DEFAULT_FPS = 10.0
+"""Frame rate of demo.mp4, frames per second (demo.gif: every second frame, 5 per
+second; a GIF's frame delay is a whole number of centiseconds, so 10 / 2 is exact)."""
 STANCE_HEIGHT_M = 0.005
 """A sole lower than this above the ground counts as a stance foot, in meters."""
 
@@ -48,8 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "reach 1 s past the push's end: a quick run is --duration 1.5 "
                              "--set '{push: {start_s: 0.4}}'")
     parser.add_argument("--fps", type=positive_float_arg, default=None,
-                        help="demo.mp4 frame rate, frames per second (> 0, default 12; "
-                             "demo.gif at half of it)")
+                        help="demo.mp4 frame rate, frames per second (> 0, default 10; "
+                             "demo.gif every second frame, its delay rounded to whole "
+                             "centiseconds)")
     parser.add_argument("--no-animation", action="store_true",
                         help="skip demo.mp4 and demo.gif")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
@@ -141,10 +143,10 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
     verdict = (f"FELL at {summary['fall_time_s']:.2f} s" if summary["fell"]
                else "recovered")
     figure = plt.figure(figsize=(8, 11.5))
-    grid = figure.add_gridspec(6, 1, height_ratios=[1, 1.4, 2, 0.8, 0.25, 1.4])
+    grid = figure.add_gridspec(5, 1, height_ratios=[1, 1.4, 2, 0.8, 1.4])
     axes = [figure.add_subplot(grid[0])]
     axes += [figure.add_subplot(grid[k], sharex=axes[0]) for k in (1, 2, 3)]
-    zoom = figure.add_subplot(grid[5])
+    zoom = figure.add_subplot(grid[4])
     axes[0].plot(t, np.where(in_push, np.linalg.norm(push), 0.0), color="tab:purple")
     axes[0].set_ylabel("push [N]")
     axes[0].set_title(
@@ -176,12 +178,17 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
     low, high = support_bounds(scenario, log, axis_index)
     shift = traces["zmp_hand"][:, axis_index] - traces["zmp_lipm"][:, axis_index]
     shift = np.where(np.isfinite(shift), shift, 0.0)
-    axes[2].fill_between(t, low, high, color="tab:green", alpha=0.35, step="mid",
+    # Two regions that overlap most of the time: the polygon filled, its shifted copy
+    # hatched and outlined (two translucent fills would blend into one third colour).
+    axes[2].fill_between(t, low, high, facecolor="tab:green", alpha=0.3, lw=0, step="mid",
                          label="support polygon (scaled)")
     # Z_hand = Z_lipm + Delta Z must lie in the polygon P, i.e. Z_lipm in P - Delta Z: the
     # region the LIPM ZMP may use with the hand.
-    axes[2].fill_between(t, low - shift, high - shift, color="tab:orange", alpha=0.35,
-                         step="mid", label="polygon shifted by the hand (P - Delta Z)")
+    axes[2].fill_between(t, low - shift, high - shift, facecolor="none",
+                         edgecolor="tab:orange", hatch="////", lw=0.0, step="mid",
+                         label="polygon shifted by the hand (P - Delta Z)")
+    for bound in (low - shift, high - shift):
+        axes[2].step(t, bound, where="mid", color="tab:orange", lw=0.9)
     axes[2].plot(t, traces["com"][:, axis_index], "k", label="CoM")
     axes[2].plot(t, traces["zmp_lipm"][:, axis_index], color="tab:blue", lw=0.8,
                  label="ZMP, LIPM (eq. 4)")
@@ -231,7 +238,7 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
 
 
 def write_outputs(scenario, result: dict, out: Path, *, animation: bool = True,
-                  fps: float = 12.0, progress: bool = False) -> list[Path]:
+                  fps: float = DEFAULT_FPS, progress: bool = False) -> list[Path]:
     """log.npz (the whole run, to its stop), summary.json, scenario.yaml, the figures and
     the video (up to the fall) into ``out``; returns the paths."""
     from drake_handmpc.experiments import humanoid_runs
