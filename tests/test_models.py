@@ -201,7 +201,8 @@ def test_reach_to_the_side():
 
 
 def test_sdf_is_up_to_date():
-    """The committed SDF equals what the generator writes (masses stay consistent)."""
+    """The committed SDF and URDF equal what the generator writes (masses stay
+    consistent)."""
     import importlib.util
     import sys
     from pathlib import Path
@@ -217,6 +218,8 @@ def test_sdf_is_up_to_date():
     finally:
         del sys.modules[spec.name]
     assert Path(humanoid.HUMANOID_SDF).read_text() == module.make_sdf()
+    # The controller's URDF comes from the same description.
+    assert Path(humanoid.HUMANOID_SDF).with_suffix(".urdf").read_text() == module.make_urdf()
     # Constants duplicated in humanoid.py agree with the generator.
     assert humanoid.FOOT_LENGTH_M == module.FOOT_LENGTH_M
     assert humanoid.FOOT_WIDTH_M == module.FOOT_WIDTH_M

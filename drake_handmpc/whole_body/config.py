@@ -31,6 +31,7 @@ from drake_handmpc.whole_body.tasks.torso import TorsoTaskConfig
 
 HAND_FORCE_MODES = ("feedback", "in_qp")
 HANDS = ("left", "right")
+DYNAMICS = ("drake", "pinocchio")
 
 
 def _group(cls):
@@ -106,6 +107,12 @@ class WholeBodyControllerConfig:
 
     # Control period, in seconds (the paper: 1 kHz).
     control_period_s: float = positive(0.001, maximum=0.1)
+
+    # Where each tick's mass matrix, bias, Jacobians and Jdot v come from: "drake"
+    # (MultibodyPlant calls on the controller's own plant context, the reference) or
+    # "pinocchio" (the humanoid's URDF in Pinocchio, checked against the plant when the
+    # controller is built; equal to round-off).
+    dynamics: str = one_of("drake", DYNAMICS)
 
     # The tasks, one group each, in stack order (fixed tasks are moved first).
     posture: PostureTaskConfig = _group(PostureTaskConfig)

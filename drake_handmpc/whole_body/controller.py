@@ -1,6 +1,7 @@
 """``WholeBodyController``: the 1 kHz whole-body inverse-dynamics controller (Sec. V-C).
 
-A thin LeafSystem over ``kinematics`` (plant quantities once per tick), ``tasks`` (the
+A thin LeafSystem over ``kinematics`` (plant quantities once per tick, from Drake or,
+with ``dynamics: pinocchio``, from ``pinocchio_kinematics``), ``tasks`` (the
 named, weighted tasks: the configuration's task groups build them once, in order, into
 one ``TaskStack`` that a tick fills in a loop) and ``qp`` (assembly + daqp). A periodic
 discrete update runs one tick and stores the actuation in discrete state, so the
@@ -107,8 +108,10 @@ class _Scratch:
     ``HasValue`` then ``Eval``.
     """
 
-    def __init__(self, plant, qp: InverseDynamicsQp, tasks):
+    def __init__(self, plant, qp: InverseDynamicsQp, tasks, dynamics_model=None):
         self.plant_context = plant.CreateDefaultContext()
+        # Pinocchio's per-context data when the controller's dynamics are "pinocchio".
+        self.dynamics_data = None if dynamics_model is None else dynamics_model.allocate()
         self.kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
         self.buffers = qp.allocate()
         self.stack = TaskStack.for_tasks(tasks, plant.num_velocities())
@@ -214,6 +217,11 @@ class WholeBodyController(LeafSystem):
             config.hand_friction_mu, config.qp_iteration_limit,
         )
         self._quaternion_start = _floating_quaternion_start(plant, model_instance_name)
+        self._dynamics_model = None
+        if config.dynamics == "pinocchio":
+            from drake_handmpc.whole_body.pinocchio_kinematics import PinocchioModel
+
+            self._dynamics_model = PinocchioModel(plant, frames)
 
         # Inputs.
         self._robot_state = self.DeclareVectorInputPort("robot_state", nq + nv)
@@ -242,7 +250,8 @@ class WholeBodyController(LeafSystem):
         self._scratch = self.DeclareCacheEntry(
             description="whole_body_scratch",
             value_producer=ValueProducer(
-                allocate=lambda: AbstractValue.Make(_Scratch(plant, self._qp, self._tasks)),
+                allocate=lambda: AbstractValue.Make(
+                    _Scratch(plant, self._qp, self._tasks, self._dynamics_model)),
                 calc=lambda context, value: None,
             ),
             prerequisites_of_calc={self.nothing_ticket()},
@@ -356,8 +365,14 @@ class WholeBodyController(LeafSystem):
         timing[0] = t0 - t_enter
         if inputs_ok:
             kin = scratch.kin
-            compute_kinematics(self._plant, scratch.plant_context, self._frames, kin,
-                               with_hand=mode != HandMode.IDLE, x=x)
+            if self._dynamics_model is None:
+                compute_kinematics(self._plant, scratch.plant_context, self._frames, kin,
+                                   with_hand=mode != HandMode.IDLE, x=x)
+            else:
+                self._dynamics_model.compute(x, scratch.dynamics_data, kin,
+                                             with_hand=mode != HandMode.IDLE)
+                # TickReferences promises tasks a plant context at this tick's state.
+                self._plant.SetPositionsAndVelocities(scratch.plant_context, x)
             t1 = time.perf_counter()
             phase = support_phase_from_plan(plan)
             self._update_swing_memory(phase, kin, swing_memory)
