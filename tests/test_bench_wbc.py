@@ -55,12 +55,31 @@ def test_cli_writes_targets_for_each_solver(tmp_path, capsys):
                               "0.05", "--runs", "1", "--replay-ticks", "20"])
     assert bench_wbc.run(args) == 0
     results = json.loads((tmp_path / "results.json").read_text())
-    solvers = [group["discrete_contact_approximation"] for group in results["groups"]]
-    assert solvers == ["sap", "tamsi"]
+    groups = [(group["discrete_contact_approximation"], group["dynamics"])
+              for group in results["groups"]]
+    # Both dynamics side by side for each solver (the default --dynamics).
+    assert groups == [("sap", "drake"), ("sap", "pinocchio"), ("tamsi", "drake"),
+                      ("tamsi", "pinocchio")]
     for group in results["groups"]:
         assert set(group["step_budget_ms"]) == {"step_mean", "tick_mean", "rest_mean"}
         assert group["plant_step_standalone"]["count"] > 0
         assert group["replay"]["total"]["count"] == 20
+        split = group["rest_split_ms"]
+        # The split is an identity: its parts add up to the rest (1e-9 ms: round-off).
+        assert sum(split.values()) == pytest.approx(group["step_budget_ms"]["rest_mean"],
+                                                    abs=1e-9)
+        assert group["plant_limit_fraction"] == pytest.approx(
+            split["plant"] / group["step_budget_ms"]["step_mean"], rel=1e-12)
     assert (tmp_path / "tick_times.png").stat().st_size > 0
     printed = capsys.readouterr().out
     assert "plant step alone" in printed and "targets [" not in printed  # no walk_in_place
+    assert printed.count("side by side stand") == 2  # pinocchio / drake, per solver
+
+
+def test_plant_replay_with_extras_adds_the_named_systems(stand_record):
+    for extras in (("hand_force_sensor",), ("python_update",)):
+        result = bench_wbc.plant_step_replay(stand_record, max_steps=20, window_s=0.02,
+                                             extras=extras)
+        assert result["count"] == 20
+    with pytest.raises(ValueError, match="extras"):
+        bench_wbc.plant_step_replay(stand_record, max_steps=20, extras=("logger",))

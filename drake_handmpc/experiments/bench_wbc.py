@@ -2,7 +2,9 @@
 
 For each scenario (by default ``walk_in_place`` for 10 s, then ``stand``) the shipped
 scenario diagram (``scenario.build_diagram``: plant with point contact, MPC, sensor,
-controller) is simulated and timed. Reported per run:
+controller) is simulated and timed, once per controller dynamics (``--dynamics``:
+Drake's MultibodyPlant calls, the reference, and Pinocchio; runs alternate between
+them so both see the same machine load). Reported per run:
 
 - the controller tick's wall time split into kinematics, assembly (tasks + QP matrices)
   and solve (daqp), median / p90 / mean over every tick, measured inside the closed
@@ -12,14 +14,20 @@ controller) is simulated and timed. Reported per run:
 - the real-time factor (simulated time / wall time), the CPU real-time factor
   (simulated time / process CPU time, less sensitive to other processes on a shared
   machine), the 1-minute load average before and after, whether the robot fell, and the
-  QP failure count.
+  QP failure count;
+- where a simulated step's wall time goes: the tick, and the rest split by replays of
+  the plant open loop (``plant_step_replay``): the plant's step alone, the wrist force
+  sensor (the station's one other system updated every step), the cost of dispatching a
+  do-nothing Python update every step, and what remains (loggers, the 10 Hz MPC, the
+  framework); the plant-only limit (time step / the plant's step alone) and the loop's
+  real-time factor as a fraction of it.
 
 Each scenario runs ``--runs`` times per discrete contact approximation
 (``--contact-approximations``, default: the scenario's own, then TAMSI); results report
 every run and the medians over runs.
 
-Targets from the issue: tick median <= 0.4 ms, real-time factor of walking in place
->= 1.5 with point contact. ``results.json`` says for each whether it was met; the
+Targets, printed and never asserted: tick median <= 0.2 ms in the loop, and the loop at
+>= 50 % of the plant-only limit. ``results.json`` says for each whether it was met; the
 figure ``tick_times.png`` shows the tick time distributions.
 """
 
@@ -36,8 +44,10 @@ import numpy as np
 from drake_handmpc.validation import require_positive, require_positive_int
 
 DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged")
-TICK_TARGET_MS = 0.4
-RTF_TARGET = 1.5
+DYNAMICS = ("drake", "pinocchio")
+TICK_TARGET_MS = 0.2
+PLANT_LIMIT_FRACTION_TARGET = 0.5
+REPLAY_EXTRAS = ("hand_force_sensor", "python_update")
 PARTS = ("kinematics", "assembly", "solve")  # the controller's own work
 # Columns of WholeBodyController.tick_timings: inputs, kinematics, assembly, solve, total.
 
@@ -58,6 +68,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         choices=sorted(DISCRETE_CONTACT_APPROXIMATIONS),
                         help="discrete contact solvers to time (default: the scenario's "
                              "own, then tamsi)")
+    parser.add_argument("--dynamics", nargs="+", default=list(DYNAMICS),
+                        choices=DYNAMICS,
+                        help="controller dynamics to time side by side, runs alternating "
+                             "(default: drake pinocchio)")
 
 
 def _stats_ms(samples_s: np.ndarray) -> dict:
@@ -86,7 +100,8 @@ def _split_stats(timings_s: np.ndarray) -> dict:
 
 
 def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True,
-                    contact_approximation: str | None = None) -> dict:
+                    contact_approximation: str | None = None,
+                    dynamics: str | None = None) -> dict:
     """Simulates one shipped scenario and returns its timing record (library: no prints).
 
     Args:
@@ -95,6 +110,8 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
         progress: show a tqdm bar.
         contact_approximation: the plant's discrete contact approximation ("sap",
             "tamsi", ...); None keeps the scenario's.
+        dynamics: the controller's ``whole_body.dynamics`` ("drake", "pinocchio");
+            None keeps the scenario's.
 
     The record holds the run's real-time factors (wall and CPU), fall verdict, QP
     counts, the in-loop tick timings (``tick``) and the raw arrays under ``_timings_s``
@@ -109,7 +126,10 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     simulation = {"duration_s": duration_s}
     if contact_approximation is not None:
         simulation["plant_config"] = {"discrete_contact_approximation": contact_approximation}
-    scenario = load_scenario(None, scenario_name, json.dumps({"simulation": simulation}))
+    override = {"simulation": simulation}
+    if dynamics is not None:
+        override["whole_body"] = {"dynamics": dynamics}
+    scenario = load_scenario(None, scenario_name, json.dumps(override))
     diagram, handles = build_diagram(scenario)
     plant, controller = handles.plant, handles.controller
     simulator = Simulator(diagram)
@@ -158,6 +178,7 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
         "scenario": scenario_name,
         "contact_model": scenario.simulation.contact_model,
         "discrete_contact_approximation": scenario.simulation.discrete_contact_approximation,
+        "dynamics": scenario.whole_body.dynamics,
         "time_step_s": scenario.simulation.time_step_s,
         "sim_time_s": float(sim_time),
         "wall_time_s": float(wall),
@@ -222,9 +243,34 @@ def replay_ticks(record: dict, max_ticks: int) -> dict:
     return _split_stats(controller.tick_timings(context))
 
 
-def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1) -> dict:
+class _PythonUpdate:
+    """A LeafSystem whose periodic update does nothing (built lazily: pydrake import)."""
+
+    @staticmethod
+    def make(period_s: float):
+        from pydrake.systems.framework import LeafSystem
+
+        class PythonUpdate(LeafSystem):
+            def __init__(self):
+                super().__init__()
+                self.DeclareDiscreteState(1)
+                self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+
+            def _update(self, context, discrete_state):
+                pass
+
+        return PythonUpdate()
+
+
+def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1,
+                      extras: tuple = ()) -> dict:
     """The plant's step alone: the scenario's plant (same config, ground, wall) driven
     open loop by the run's logged actuation (zero-order hold) from logged states.
+
+    ``extras`` adds systems beside the plant, to time what each adds to a step:
+    "hand_force_sensor" (the station's wrist sensor, with its every-step touch count,
+    on the plant's contact results) and "python_update" (a Python LeafSystem whose
+    update, every control period, does nothing: the cost of the dispatch alone).
 
     Windows of ``window_s`` start at logged samples spread over the run, up to
     ``max_steps`` steps in all; each is simulated by its own Simulator with only the
@@ -254,11 +300,28 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1) -> di
     windows = max(1, min(len(usable), max_steps // steps_per_window))
     starts = usable[np.linspace(0, len(usable) - 1, windows).round().astype(int)]
 
+    unknown = set(extras) - set(REPLAY_EXTRAS)
+    if unknown:
+        raise ValueError(f"extras {sorted(unknown)!r} must be among {REPLAY_EXTRAS}")
+    scenario = record["_scenario"]
     builder = DiagramBuilder()
-    plant = scenario_lib.add_scenario_plant(builder, record["_scenario"])[0]
+    plant, _, instance, _ = scenario_lib.add_scenario_plant(builder, scenario)
     source = builder.AddSystem(TrajectorySource(
         PiecewisePolynomial.ZeroOrderHold(times, actuations.T)))
     builder.Connect(source.get_output_port(), plant.get_actuation_input_port())
+    period = scenario.whole_body.control_period_s
+    if "hand_force_sensor" in extras:
+        from drake_handmpc.systems.hand_force_sensor import HandForceSensor
+
+        sim = scenario.simulation
+        sensor = builder.AddSystem(HandForceSensor(
+            plant, plant.GetBodyByName(f"{scenario.whole_body.hand}_hand", instance),
+            noise_std_n=sim.hand_force_noise_std_n, bias_n=sim.hand_force_bias_n,
+            random_seed=sim.random_seed, sample_period_s=period))
+        builder.Connect(plant.get_contact_results_output_port(),
+                        sensor.get_contact_results_input_port())
+    if "python_update" in extras:
+        builder.AddSystem(_PythonUpdate.make(period))
     diagram = builder.Build()
     samples = []
     for index in starts:
@@ -297,6 +360,8 @@ def summarize_group(records: list[dict]) -> dict:
     return {
         "scenario": first["scenario"],
         "discrete_contact_approximation": first["discrete_contact_approximation"],
+        "dynamics": first.get("dynamics"),
+        "time_step_ms": first["time_step_s"] * 1e3,
         "runs": len(records),
         "real_time_factor_median": _median_of(records, "real_time_factor"),
         "real_time_factors": [r["real_time_factor"] for r in records],
@@ -312,7 +377,35 @@ def summarize_group(records: list[dict]) -> dict:
         "step_budget_ms": {key: _median_of(records, "step_budget_ms", key)
                            for key in ("step_mean", "tick_mean", "rest_mean")},
         "plant_step_standalone": first.get("plant_step"),
+        "rest_split_ms": first.get("rest_split_ms"),
+        "plant_limit_fraction": _plant_limit_fraction(
+            _median_of(records, "step_budget_ms", "step_mean"), first.get("rest_split_ms")),
     }
+
+
+def rest_split(step_replays: dict, rest_mean_ms: float | None) -> dict | None:
+    """The rest of a closed-loop step split by the replays (means, ms per step): the plant
+    alone, what the wrist sensor adds, what a do-nothing Python update adds, and what
+    remains of ``rest_mean_ms`` (loggers, the 10 Hz MPC, the framework). Differences of
+    separately timed replays: on a loaded machine a part can come out negative."""
+    plant = (step_replays.get("plant") or {}).get("mean_ms")
+    if plant is None or rest_mean_ms is None:
+        return None
+    sensor = (step_replays.get("plant+hand_force_sensor") or {}).get("mean_ms")
+    update = (step_replays.get("plant+python_update") or {}).get("mean_ms")
+    split = {"plant": plant,
+             "hand_force_sensor": None if sensor is None else sensor - plant,
+             "python_update_dispatch": None if update is None else update - plant}
+    split["other"] = rest_mean_ms - sum(v for v in split.values() if v is not None)
+    return split
+
+
+def _plant_limit_fraction(step_mean_ms, split) -> float | None:
+    """The loop's speed as a fraction of the plant-only limit: plant step alone / the
+    closed loop's step (both ms of wall time per step), i.e. RTF / (dt / plant step)."""
+    if not step_mean_ms or not split or not split.get("plant"):
+        return None
+    return float(split["plant"] / step_mean_ms)
 
 
 def _figure(groups: list[dict], first_runs: list[dict], path: Path) -> None:
@@ -333,7 +426,7 @@ def _figure(groups: list[dict], first_runs: list[dict], path: Path) -> None:
                          label=f"{record['scenario']} {record['discrete_contact_approximation']}")
     axes[0].set_xscale("log")
     axes[0].set_yscale("log")
-    axes[0].axvline(TICK_TARGET_MS, color="k", linestyle="--", label="target 0.4 ms")
+    axes[0].axvline(TICK_TARGET_MS, color="k", linestyle="--", label=f"target {TICK_TARGET_MS} ms")
     axes[0].set_xlabel("whole controller tick wall time in the loop, first run [ms]")
     axes[0].set_ylabel("ticks")
     axes[0].legend(fontsize=7)
@@ -378,91 +471,141 @@ def run(args) -> int:
     duration = require_positive("--duration", args.duration)
     replay = require_positive_int("--replay-ticks", args.replay_ticks)
     runs = require_positive_int("--runs", args.runs)
+    dynamics = list(dict.fromkeys(getattr(args, "dynamics", None) or DYNAMICS))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     groups, first_runs, all_runs = [], [], []
     for name in args.scenarios:
         seen = set()
         for approximation in _approximations(args.contact_approximations):
-            records = [run_closed_loop(name, duration, contact_approximation=approximation)
-                       for _ in range(runs)]
-            actual = records[0]["discrete_contact_approximation"]
+            # Runs alternate between the dynamics: both see the same load over time.
+            by_dynamics = {kind: [] for kind in dynamics}
+            for _ in range(runs):
+                for kind in dynamics:
+                    by_dynamics[kind].append(run_closed_loop(
+                        name, duration, contact_approximation=approximation, dynamics=kind))
+            reference = by_dynamics[dynamics[0]][0]
+            actual = reference["discrete_contact_approximation"]
             if actual in seen:  # the scenario's own was also requested by name
                 continue
             seen.add(actual)
-            records[0]["replay"] = replay_ticks(records[0], replay)
-            records[0]["plant_step"] = plant_step_replay(
-                records[0], replay, window_s=min(0.1, duration / 2.0))
-            groups.append(summarize_group(records))
-            first_runs.append(records[0])
-            all_runs += records
+            # The plant replays do not depend on the controller: timed once, shared.
+            window = min(0.1, duration / 2.0)
+            step_replays = {"plant": plant_step_replay(reference, replay, window_s=window)}
+            for extra in REPLAY_EXTRAS:
+                step_replays[f"plant+{extra}"] = plant_step_replay(
+                    reference, replay, window_s=window, extras=(extra,))
+            for kind in dynamics:
+                records = by_dynamics[kind]
+                records[0]["replay"] = replay_ticks(records[0], replay)
+                records[0]["plant_step"] = step_replays["plant"]
+                records[0]["plant_step_replays"] = step_replays
+                records[0]["rest_split_ms"] = rest_split(
+                    step_replays, _median_of(records, "step_budget_ms", "rest_mean"))
+                groups.append(summarize_group(records))
+                first_runs.append(records[0])
+                all_runs += records
     _figure(groups, first_runs, out / "tick_times.png")
 
     def public(record):
         return {k: v for k, v in record.items() if not k.startswith("_")}
 
-    def met(value):
-        return value is not None and value <= TICK_TARGET_MS
-
     targets = {
         "tick_median_ms_max": TICK_TARGET_MS,
-        "walk_in_place_rtf_min": RTF_TARGET,
+        "plant_limit_fraction_min": PLANT_LIMIT_FRACTION_TARGET,
         "note": "tick = whole controller update (inputs + compute + bookkeeping); "
-                "compute = kinematics + assembly + solve; medians over runs; the wall "
-                "real-time factor depends on the machine's load (load_average_1min)",
+                "compute = kinematics + assembly + solve; medians over runs; the "
+                "plant-limit fraction is the plant's step alone / the loop's step (wall "
+                "time, which depends on the machine's load: load_average_1min)",
         "walk_in_place": {},
     }
     for group in groups:
         if group["scenario"] != "walk_in_place":
             continue
-        targets["walk_in_place"][group["discrete_contact_approximation"]] = {
-            "tick_total_median_met_in_loop": met(group["tick_median_ms"]["total"]),
-            "tick_compute_median_met_in_loop": met(group["tick_median_ms"]["compute"]),
-            "tick_total_median_met_replay": met(
-                (group["replay"] or {}).get("total", {}).get("median_ms")),
-            "rtf_met": bool((group["real_time_factor_median"] or 0.0) >= RTF_TARGET
-                            and not group["fell_any"]),
-            "cpu_rtf_met": bool((group["cpu_real_time_factor_median"] or 0.0) >= RTF_TARGET
-                                and not group["fell_any"]),
+        key = f"{group['discrete_contact_approximation']}/{group['dynamics']}"
+        fraction = group["plant_limit_fraction"]
+        total = group["tick_median_ms"]["total"]
+        targets["walk_in_place"][key] = {
+            "tick_total_median_met_in_loop": total is not None and total <= TICK_TARGET_MS,
+            "plant_limit_fraction_met": bool(
+                fraction is not None and fraction >= PLANT_LIMIT_FRACTION_TARGET
+                and not group["fell_any"]),
         }
     results = {"groups": groups, "runs": [public(r) for r in all_runs], "targets": targets}
     (out / "results.json").write_text(json.dumps(results, indent=2))
 
     for group in groups:
-        tick = group["tick_median_ms"]
-        replay_total = (group["replay"] or {}).get("total", {}).get("median_ms")
-        loads = ", ".join(f"{a:.1f}-{b:.1f}" for a, b in group["load_average_1min"])
-        print(
-            f"{group['scenario']} [{group['discrete_contact_approximation']}], "
-            f"{group['runs']} runs: RTF median {group['real_time_factor_median']:.2f} "
-            f"(CPU RTF {group['cpu_real_time_factor_median']:.2f}), fell={group['fell_any']}, "
-            f"QP failures max {group['qp_failures_max']}, load {loads}"
-        )
-        parts = ", ".join(f"{part} {tick[part]:.3f}" for part in ("inputs",) + PARTS)
-        print(f"  tick in loop: total median {tick['total']:.3f} ms (p90 "
-              f"{group['tick_p90_ms']['total']:.3f}); compute {tick['compute']:.3f} ms "
-              f"({parts} ms)" + ("" if replay_total is None
-                                 else f"; replay total median {replay_total:.3f} ms"))
-        budget = group["step_budget_ms"]
-        plant_alone = (group["plant_step_standalone"] or {}).get("median_ms")
-        if budget["rest_mean"] is not None:
-            bound = 1.0 / (TICK_TARGET_MS + budget["rest_mean"])
-            print(f"  per simulated ms: {budget['step_mean']:.3f} ms wall = tick "
-                  f"{budget['tick_mean']:.3f} + rest {budget['rest_mean']:.3f} (plant step, "
-                  f"other systems, logging); plant step alone "
-                  + ("n/a" if plant_alone is None else f"{plant_alone:.3f}")
-                  + f" ms; RTF at a {TICK_TARGET_MS} ms tick would be {bound:.2f}")
-    for approximation, flags in targets["walk_in_place"].items():
+        _print_group(group)
+    _print_side_by_side(groups)
+    for key, flags in targets["walk_in_place"].items():
         def word(flag):
             return "met" if flag else "NOT met"
 
-        print(f"targets [{approximation}]: tick median <= {TICK_TARGET_MS} ms in loop "
-              f"{word(flags['tick_total_median_met_in_loop'])} (compute "
-              f"{word(flags['tick_compute_median_met_in_loop'])}, replay "
-              f"{word(flags['tick_total_median_met_replay'])}); walk-in-place RTF >= "
-              f"{RTF_TARGET} {word(flags['rtf_met'])} (CPU RTF {word(flags['cpu_rtf_met'])})")
+        print(f"targets [{key}]: tick median <= {TICK_TARGET_MS} ms in loop "
+              f"{word(flags['tick_total_median_met_in_loop'])}; loop >= "
+              f"{PLANT_LIMIT_FRACTION_TARGET:.0%} of the plant-only limit "
+              f"{word(flags['plant_limit_fraction_met'])}")
     print(f"wrote {out / 'results.json'} and {out / 'tick_times.png'}")
     return 0
+
+
+def _fmt(value, pattern="{:.3f}") -> str:
+    return "n/a" if value is None else pattern.format(value)
+
+
+def _print_group(group: dict) -> None:
+    tick = group["tick_median_ms"]
+    replay_total = (group["replay"] or {}).get("total", {}).get("median_ms")
+    loads = ", ".join(f"{a:.1f}-{b:.1f}" for a, b in group["load_average_1min"])
+    print(
+        f"{group['scenario']} [{group['discrete_contact_approximation']}, dynamics "
+        f"{group['dynamics']}], {group['runs']} runs: RTF median "
+        f"{group['real_time_factor_median']:.2f} (CPU RTF "
+        f"{group['cpu_real_time_factor_median']:.2f}), fell={group['fell_any']}, "
+        f"QP failures max {group['qp_failures_max']}, load {loads}"
+    )
+    parts = ", ".join(f"{part} {tick[part]:.3f}" for part in ("inputs",) + PARTS)
+    print(f"  tick in loop: total median {tick['total']:.3f} ms (p90 "
+          f"{group['tick_p90_ms']['total']:.3f}); compute {tick['compute']:.3f} ms "
+          f"({parts} ms)" + ("" if replay_total is None
+                             else f"; replay total median {replay_total:.3f} ms"))
+    budget = group["step_budget_ms"]
+    split = group.get("rest_split_ms")
+    if budget["rest_mean"] is None:
+        return
+    line = (f"  per simulated step (mean, ms of wall time): {budget['step_mean']:.3f} = tick "
+            f"{budget['tick_mean']:.3f} + rest {budget['rest_mean']:.3f}")
+    if split:
+        line += (f" (plant step alone {_fmt(split['plant'])}, hand force sensor "
+                 f"{_fmt(split['hand_force_sensor'])}, a Python update's dispatch "
+                 f"{_fmt(split['python_update_dispatch'])}, other {_fmt(split['other'])})")
+    print(line)
+    fraction = group.get("plant_limit_fraction")
+    if split and split.get("plant"):
+        limit = group["time_step_ms"] / split["plant"]
+        print(f"  plant-only limit RTF {limit:.2f}; the loop runs at "
+              f"{_fmt(fraction, '{:.0%}')} of it")
+
+
+def _print_side_by_side(groups: list[dict]) -> None:
+    """Each dynamics against the first one of the same scenario and solver."""
+    reference = {}
+    for group in groups:
+        key = (group["scenario"], group["discrete_contact_approximation"])
+        if key not in reference:
+            reference[key] = group
+            continue
+        base = reference[key]
+
+        def ratio(a, b):
+            return "n/a" if not a or not b else f"{a / b:.2f}x"
+
+        tick, base_tick = group["tick_median_ms"], base["tick_median_ms"]
+        rtf, cpu_rtf = "real_time_factor_median", "cpu_real_time_factor_median"
+        print(f"side by side {key[0]} [{key[1]}]: {group['dynamics']} / {base['dynamics']}: "
+              f"tick median {ratio(tick['total'], base_tick['total'])}, kinematics "
+              f"{ratio(tick['kinematics'], base_tick['kinematics'])}, RTF "
+              f"{ratio(group[rtf], base[rtf])}, CPU RTF {ratio(group[cpu_rtf], base[cpu_rtf])}")
 
 
 def main(argv=None) -> int:
