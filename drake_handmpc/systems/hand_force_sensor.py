@@ -37,20 +37,23 @@ def hand_contact_force(contact_results: ContactResults, body_index, geometry_ids
 def _point_pair_force_and_slip(contact_results: ContactResults, body_index):
     """The point-contact part of :func:`hand_contact_force` (3,), N, and the largest
     finite slip speed of those contacts, m/s (0 without any)."""
-    force = np.zeros(3)
+    force = None
     speed = 0.0
     for index in range(contact_results.num_point_pair_contacts()):
         info = contact_results.point_pair_contact_info(index)
+        # Most contacts are the feet's: one index comparison each rejects them.
         if info.bodyB_index() == body_index:
-            force += info.contact_force()
+            sign = 1.0
         elif info.bodyA_index() == body_index:
-            force -= info.contact_force()
+            sign = -1.0
         else:
             continue
+        contribution = sign * info.contact_force()
+        force = contribution if force is None else force + contribution
         slip = float(info.slip_speed())
         if math.isfinite(slip):
             speed = max(speed, slip)
-    return force, speed
+    return (np.zeros(3) if force is None else force), speed
 
 
 def _hydroelastic_force(contact_results: ContactResults, geometry_ids) -> np.ndarray:
@@ -169,13 +172,16 @@ class HandForceSensor(LeafSystem):
         return self._touches_port
 
     def _count_touches(self, context, discrete_state):
-        touching, count = context.get_discrete_state(self._touch_state).get_value()
-        norm = float(np.linalg.norm(self._true_force(context)))
+        # Every control period: scalar arithmetic, and the state is written only when
+        # it changes (Drake hands the update the current state already).
+        touching, count = context.get_discrete_state(self._touch_state).get_value().tolist()
+        fx, fy, fz = self._true_force(context).tolist()
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         if touching < 0.5 and norm >= self.TOUCH_ON_N:
-            touching, count = 1.0, count + 1.0
+            discrete_state.get_mutable_vector(self._touch_state).SetFromVector(
+                [1.0, count + 1.0])
         elif touching > 0.5 and norm < self.TOUCH_OFF_N:
-            touching = 0.0
-        discrete_state.get_mutable_vector(self._touch_state).SetFromVector([touching, count])
+            discrete_state.get_mutable_vector(self._touch_state).SetAtIndex(0, 0.0)
 
     def get_contact_results_input_port(self):
         return self._contact_results_port
