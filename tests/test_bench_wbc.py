@@ -70,6 +70,10 @@ def test_cli_writes_targets_for_each_solver(tmp_path, capsys):
                                                     abs=1e-9)
         assert group["plant_limit_fraction"] == pytest.approx(
             split["plant"] / group["step_budget_ms"]["step_mean"], rel=1e-12)
+        cpu = group["cpu_split_ms"]
+        parts = ("plant", "hand_force_sensor", "python_update_dispatch",
+                 "controller_and_other")
+        assert sum(cpu[part] for part in parts) == pytest.approx(cpu["loop_step"], abs=1e-9)
     assert (tmp_path / "tick_times.png").stat().st_size > 0
     printed = capsys.readouterr().out
     assert "plant step alone" in printed and "targets [" not in printed  # no walk_in_place

@@ -20,7 +20,9 @@ them so both see the same machine load). Reported per run:
   sensor (the station's one other system updated every step), the cost of dispatching a
   do-nothing Python update every step, and what remains (loggers, the 10 Hz MPC, the
   framework); the plant-only limit (time step / the plant's step alone) and the loop's
-  real-time factor as a fraction of it.
+  real-time factor as a fraction of it. The same split in process CPU time (the loop's
+  CPU time per step, the replays' CPU medians) is printed beside it: on a machine shared
+  with other processes wall times include waiting for a core, CPU times do not.
 
 Each scenario runs ``--runs`` times per discrete contact approximation
 (``--contact-approximations``, default: the scenario's own, then TAMSI); results report
@@ -193,6 +195,8 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
         "qp_failures": int(status.failure_count),
         "gravity_fallbacks": int(status.gravity_fallback_count),
         "tick": _split_stats(timings),
+        "cpu_step_ms": float(cpu / max(1, round(sim_time / scenario.simulation.time_step_s))
+                             * 1e3),
         # Where each simulated step's wall time goes: the controller's tick (mean) and
         # the rest (plant step, other systems, logging, the framework), in ms.
         "step_budget_ms": {
@@ -292,11 +296,12 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1,
     steps_per_window = max(1, round(window_s / dt))
     # A run with a non-finite sample is not replayed: the actuation's zero-order hold
     # would carry it into the plant (a Drake assertion, not an exception).
+    empty = {**_stats_ms(np.zeros(0)), "cpu_median_ms": None, "cpu_mean_ms": None}
     if rows == 0 or not (np.all(np.isfinite(states)) and np.all(np.isfinite(actuations))):
-        return _stats_ms(np.zeros(0))
+        return empty
     usable = np.flatnonzero(times <= times[-1] - window_s)
     if len(usable) == 0:
-        return _stats_ms(np.zeros(0))
+        return empty
     windows = max(1, min(len(usable), max_steps // steps_per_window))
     starts = usable[np.linspace(0, len(usable) - 1, windows).round().astype(int)]
 
@@ -323,7 +328,7 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1,
     if "python_update" in extras:
         builder.AddSystem(_PythonUpdate.make(period))
     diagram = builder.Build()
-    samples = []
+    samples, cpu_samples = [], []
     for index in starts:
         context = diagram.CreateDefaultContext()
         context.SetTime(float(times[index]))
@@ -332,13 +337,20 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1,
         simulator = Simulator(diagram, context)
         simulator.Initialize()
         start = time.perf_counter()
+        cpu_start = time.process_time()
         try:
             simulator.AdvanceTo(float(times[index]) + steps_per_window * dt)
         except RuntimeError:
             continue  # an open-loop window that the solver rejects is not timed
         samples.append(np.full(steps_per_window,
                                (time.perf_counter() - start) / steps_per_window))
-    return _stats_ms(np.concatenate(samples) if samples else np.zeros(0))
+        cpu_samples.append(np.full(steps_per_window,
+                                   (time.process_time() - cpu_start) / steps_per_window))
+    result = _stats_ms(np.concatenate(samples) if samples else np.zeros(0))
+    # Process CPU time per step (other processes on a shared machine do not count).
+    cpu = _stats_ms(np.concatenate(cpu_samples) if cpu_samples else np.zeros(0))
+    result["cpu_median_ms"], result["cpu_mean_ms"] = cpu["median_ms"], cpu["mean_ms"]
+    return result
 
 
 def _median_of(records: list[dict], *keys):
@@ -380,6 +392,9 @@ def summarize_group(records: list[dict]) -> dict:
         "rest_split_ms": first.get("rest_split_ms"),
         "plant_limit_fraction": _plant_limit_fraction(
             _median_of(records, "step_budget_ms", "step_mean"), first.get("rest_split_ms")),
+        "cpu_split_ms": first.get("cpu_split_ms"),
+        "plant_limit_fraction_cpu": _plant_limit_fraction(
+            _median_of(records, "cpu_step_ms"), first.get("cpu_split_ms")),
     }
 
 
@@ -397,6 +412,29 @@ def rest_split(step_replays: dict, rest_mean_ms: float | None) -> dict | None:
              "hand_force_sensor": None if sensor is None else sensor - plant,
              "python_update_dispatch": None if update is None else update - plant}
     split["other"] = rest_mean_ms - sum(v for v in split.values() if v is not None)
+    return split
+
+
+def rest_split_cpu(step_replays: dict, cpu_step_ms: float | None) -> dict | None:
+    """The same split in process CPU time per step (medians of the replays' windows,
+    robust to other processes on a shared machine): the loop's CPU per step
+    (``cpu_time_s`` / steps, controller included), the plant alone, what the wrist sensor
+    and a do-nothing Python update add, and the loop's remainder (controller, loggers,
+    the MPC, the framework)."""
+    plant = (step_replays.get("plant") or {}).get("cpu_median_ms")
+    if plant is None or cpu_step_ms is None:
+        return None
+
+    def added(name):
+        value = (step_replays.get(name) or {}).get("cpu_median_ms")
+        return None if value is None else value - plant
+
+    split = {"loop_step": cpu_step_ms, "plant": plant,
+             "hand_force_sensor": added("plant+hand_force_sensor"),
+             "python_update_dispatch": added("plant+python_update")}
+    split["controller_and_other"] = cpu_step_ms - sum(
+        split[key] for key in ("plant", "hand_force_sensor", "python_update_dispatch")
+        if split[key] is not None)
     return split
 
 
@@ -502,6 +540,8 @@ def run(args) -> int:
                 records[0]["plant_step_replays"] = step_replays
                 records[0]["rest_split_ms"] = rest_split(
                     step_replays, _median_of(records, "step_budget_ms", "rest_mean"))
+                records[0]["cpu_split_ms"] = rest_split_cpu(
+                    step_replays, _median_of(records, "cpu_step_ms"))
                 groups.append(summarize_group(records))
                 first_runs.append(records[0])
                 all_runs += records
@@ -530,6 +570,9 @@ def run(args) -> int:
             "plant_limit_fraction_met": bool(
                 fraction is not None and fraction >= PLANT_LIMIT_FRACTION_TARGET
                 and not group["fell_any"]),
+            "plant_limit_fraction_cpu_met": bool(
+                (group["plant_limit_fraction_cpu"] or 0.0) >= PLANT_LIMIT_FRACTION_TARGET
+                and not group["fell_any"]),
         }
     results = {"groups": groups, "runs": [public(r) for r in all_runs], "targets": targets}
     (out / "results.json").write_text(json.dumps(results, indent=2))
@@ -544,7 +587,8 @@ def run(args) -> int:
         print(f"targets [{key}]: tick median <= {TICK_TARGET_MS} ms in loop "
               f"{word(flags['tick_total_median_met_in_loop'])}; loop >= "
               f"{PLANT_LIMIT_FRACTION_TARGET:.0%} of the plant-only limit "
-              f"{word(flags['plant_limit_fraction_met'])}")
+              f"{word(flags['plant_limit_fraction_met'])} (CPU "
+              f"{word(flags['plant_limit_fraction_cpu_met'])})")
     print(f"wrote {out / 'results.json'} and {out / 'tick_times.png'}")
     return 0
 
@@ -580,11 +624,20 @@ def _print_group(group: dict) -> None:
                  f"{_fmt(split['hand_force_sensor'])}, a Python update's dispatch "
                  f"{_fmt(split['python_update_dispatch'])}, other {_fmt(split['other'])})")
     print(line)
+    cpu = group.get("cpu_split_ms")
+    if cpu:
+        print(f"  per simulated step (CPU, ms): loop {cpu['loop_step']:.3f} = plant step "
+              f"alone {_fmt(cpu['plant'])} + hand force sensor "
+              f"{_fmt(cpu['hand_force_sensor'])} + a Python update's dispatch "
+              f"{_fmt(cpu['python_update_dispatch'])} + controller and other "
+              f"{_fmt(cpu['controller_and_other'])}")
     fraction = group.get("plant_limit_fraction")
     if split and split.get("plant"):
         limit = group["time_step_ms"] / split["plant"]
-        print(f"  plant-only limit RTF {limit:.2f}; the loop runs at "
-              f"{_fmt(fraction, '{:.0%}')} of it")
+        print(f"  plant-only limit RTF {limit:.2f} (wall; CPU "
+              + ("n/a" if not cpu else f"{group['time_step_ms'] / cpu['plant']:.2f}")
+              + f"); the loop runs at {_fmt(fraction, '{:.0%}')} of it (CPU "
+              f"{_fmt(group.get('plant_limit_fraction_cpu'), '{:.0%}')})")
 
 
 def _print_side_by_side(groups: list[dict]) -> None:
