@@ -201,11 +201,13 @@ class HandForceSensor(LeafSystem):
         results = self._contact_results_port.Eval(context)
         force, speed = _point_pair_force_and_slip(results, self._body_index)
         if results.num_hydroelastic_contacts():
-            force += _hydroelastic_force(results, self._geometry_ids)
+            force = force + _hydroelastic_force(results, self._geometry_ids)
+        fx, fy, fz = force.tolist()
         # Contact forces come out of the plant's solver; never pass a NaN downstream.
-        if not np.all(np.isfinite(force)):
-            force = np.zeros(3)
-        value.set_value(np.array([force[0], force[1], force[2], speed]))
+        if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)):
+            fx = fy = fz = 0.0
+        # In place: the cache entry's own array (every step, on every humanoid run).
+        value.get_mutable_value()[:] = (fx, fy, fz, speed)
 
     def _calc_slip(self, context, output: BasicVector):
         output.SetAtIndex(0, float(self._hand_contact.Eval(context)[3]))
