@@ -193,3 +193,22 @@ def test_controller_ticks_agree_between_the_two_dynamics(setup, hand_force_mode)
         # conditioning (~1e4) plenty of room.
         np.testing.assert_allclose(actuations[1], actuations[0], rtol=0, atol=1e-6,
                                    err_msg=str(mode))
+
+
+def test_a_cloned_context_ticks_on_its_own_pinocchio_data(setup):
+    """Context copies (sweeps, the simulator) get their own Pinocchio Data and tick alike."""
+    plant, _, _ = setup
+    q0 = humanoid.nominal_positions(plant)
+    controller = WholeBodyController(
+        plant, WholeBodyControllerConfig(dynamics="pinocchio"), q0, CORNERS)
+    context = controller.CreateDefaultContext()
+    controller.GetInputPort("robot_state").FixValue(
+        context, np.r_[q0, np.zeros(plant.num_velocities())])
+    controller.GetInputPort("com_desired").FixValue(context, np.r_[0.0, 0.0, 0.75, np.zeros(6)])
+    clone = context.Clone()
+    for each in (context, clone):
+        each.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(each))
+    np.testing.assert_array_equal(controller.GetOutputPort("actuation").Eval(clone),
+                                  controller.GetOutputPort("actuation").Eval(context))
+    assert (controller._get_scratch(clone).dynamics_data.data
+            is not controller._get_scratch(context).dynamics_data.data)
