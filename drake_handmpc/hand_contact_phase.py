@@ -243,7 +243,8 @@ class HandContactPhase(LeafSystem):
         t = context.get_time()
         config = self._config
         measured = np.asarray(self._force_port.Eval(context), dtype=float)
-        if np.all(np.isfinite(measured)):
+        mx, my, mz = measured.tolist()
+        if math.isfinite(mx) and math.isfinite(my) and math.isfinite(mz):
             filtered = state[_S_FILTERED:_S_FILTERED + 3]
             state[_S_FILTERED:_S_FILTERED + 3] = filtered + self._alpha * (measured - filtered)
             if self._alpha_fb < 1.0:

@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.math import SpatialForce
@@ -541,9 +543,10 @@ class HandPlannerAdapter(LeafSystem):
         output.SetAtIndex(0, 1.0 if touching else 0.0)
 
     def _sensed_contact(self, context) -> bool:
-        force = np.asarray(self._force_port.Eval(context))
-        touching = bool(np.all(np.isfinite(force)) and np.linalg.norm(force) >= self._threshold)
-        if not touching:
+        # Every control period while a hold is configured: scalar arithmetic.
+        fx, fy, fz = self._force_port.Eval(context).tolist()
+        if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)
+                and math.sqrt(fx * fx + fy * fy + fz * fz) >= self._threshold):
             return False
         normal = self._chosen_normal(context)
         if normal is None:
