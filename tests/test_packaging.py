@@ -23,6 +23,7 @@ EXTRA_IMPORTS = {
     "gurobipy": ("gurobi", {"drake_handmpc/contact_planner/gurobi.py",
                             "drake_handmpc/experiments/bench_miqp.py"}),
     "ray": ("cluster", {"drake_handmpc/sweeps/executors.py"}),
+    "pinocchio": ("pinocchio", {"drake_handmpc/whole_body/pinocchio_kinematics.py"}),
 }
 
 

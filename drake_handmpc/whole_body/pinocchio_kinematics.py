@@ -54,7 +54,8 @@ def _import_pinocchio():
     try:
         import pinocchio
     except ImportError as exc:  # an optional extra: its absence is one line
-        raise ConfigError(f"whole_body.dynamics: pinocchio needs the 'pin' package (pip install \"drake_handmpc[pinocchio]\"): {exc}") from None
+        raise ConfigError("whole_body.dynamics: pinocchio needs the optional 'pin' package "
+                          f"(pip install \"drake_handmpc[pinocchio]\"): {exc}") from None
     return pinocchio
 
 
