@@ -29,6 +29,13 @@ EXIT_CODE_EPILOG = (
 """The exit-code rule (``drake_handmpc.run_folder.EXIT_CODE_EPILOG``; repeated here so that
 ``--help`` imports nothing)."""
 
+OVERWRITE_HELP = (
+    "let --out replace a folder that holds another command's run or files no run of this "
+    "command wrote (the files this run does not write again are deleted when it ends). "
+    "Without it such a folder is refused; a folder of this command's own earlier run is "
+    "replaced by the rerun (a sweep's is resumed) without it")
+"""The ``--overwrite`` help (the rule: ``drake_handmpc.run_folder.check_out_folder``)."""
+
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "the main job: push, reach the wall, recover"),
     "lipm-walk": ("lipm_walk", "Stage-1 MPC walking the reduced LIPM plant"),
@@ -79,6 +86,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
                 module.add_arguments(subparser, name)
             else:
                 module.add_arguments(subparser)
+            subparser.add_argument("--overwrite", action="store_true", help=OVERWRITE_HELP)
     return parser
 
 
@@ -102,13 +110,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         module = importlib.import_module(_EXPERIMENTS + COMMANDS[args.command][0])
-        check_common_arguments(args)
+        if getattr(args, "out", None) is None and hasattr(module, "default_out"):
+            args.out = module.default_out(args)
+        check_common_arguments(args, argv)
         from drake_handmpc import run_folder
 
         args.argv = argv  # for run.json: the command line as given
         run_folder.start_run(args)
         code = int(module.run(args) or 0)
+        if code != run_folder.EXIT_BAD_INPUT:
+            run_folder.finish_out_folder(getattr(args, "out_folder", None))
         run_folder.record_run(args, code)
+        if code != run_folder.EXIT_BAD_INPUT and getattr(args, "out", None) is not None:
+            run_folder.refresh_files_list(args.out)
         return code
     except (HandMpcError, OSError) as error:
         return report_error(args, error)
@@ -124,13 +138,26 @@ def report_error(args: argparse.Namespace, error: BaseException) -> int:
     return 2
 
 
-def check_common_arguments(args: argparse.Namespace) -> None:
+def check_common_arguments(args: argparse.Namespace, argv=()) -> None:
     """Checks the flags every command shares before its ``run`` touches anything:
-    ``--out`` must be a folder this process can create or write into."""
+    ``--out`` must be given as a non-empty path (an empty one would mean the current
+    folder), be a folder this process can create or write into, and hold nothing this
+    command may not replace (:func:`drake_handmpc.run_folder.check_out_folder`)."""
+    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.run_folder import check_out_folder
     from drake_handmpc.validation import require_output_dir
 
+    argv = list(argv)
+    for index, item in enumerate(argv):
+        value = (argv[index + 1] if item == "--out" and index + 1 < len(argv)
+                 else item[len("--out="):] if item.startswith("--out=") else None)
+        if value is not None and not value.strip():
+            raise ConfigError(f"--out {value!r} is empty; name a folder (an empty path would "
+                              "write into the current folder)")
     if getattr(args, "out", None) is not None:
         require_output_dir("--out", args.out)
+        args.out_folder = check_out_folder(args.out, args.command,
+                                           overwrite=getattr(args, "overwrite", False))
 
 
 def describe_error(error: BaseException) -> str:

@@ -40,6 +40,44 @@ REMOVED_FIELDS = {
 """Stage-1 QP back ends: daqp (dual active set, the fast one) or Drake's OSQP."""
 
 
+MAX_HORIZON_STEPS = 200
+"""The longest MPC horizon accepted, in steps (20 s at the paper's 0.1 s step; the
+paper's is 16). The condensed QP's matrices grow with its square: a horizon of 10^6
+steps would ask for about 22 TiB, so a longer one is refused before anything is built."""
+MAX_PUSH_FORCE_N = 1.0e4
+"""The largest push accepted, in newtons: 16 times the default robot's weight (62.5 kg x
+9.81 m/s^2 = 613 N), far past any push a robot recovers from, and finite for the
+integrator (a 1e308 N push overflows it)."""
+
+
+def max_walking_speed_mps(gait: "GaitConfig") -> tuple[float, float]:
+    """The fastest steady walk the footstep limits allow, (vx, vy) in m/s.
+
+    Each step cycle (single plus double support) moves a foot at most
+    ``max_step_length_m`` ahead of the other, so the CoM advances at most that much per
+    cycle; sideways, two steps widen the stance to ``max_step_width_m`` and narrow it to
+    ``min_step_width_m``, a net ``max - min`` per two cycles. With the defaults:
+    0.3 m / 1.1 s = 0.273 m/s forward and 0.25 m / 2.2 s = 0.114 m/s sideways.
+    """
+    cycle = gait.single_support_s + gait.double_support_s
+    return (gait.max_step_length_m / cycle,
+            (gait.max_step_width_m - gait.min_step_width_m) / (2.0 * cycle))
+
+
+def check_walking_velocity(name: str, velocity, gait: "GaitConfig") -> list:
+    """``velocity`` (vx, vy) in m/s as floats, or ConfigError naming ``name`` when a
+    component is not finite or exceeds :func:`max_walking_speed_mps` (a command no
+    footstep sequence can follow; 1e300 m/s made every MPC solve fail)."""
+    values = [require_finite_scalar(name, value) for value in velocity]
+    limits = max_walking_speed_mps(gait)
+    for value, limit, axis in zip(values, limits, "xy", strict=False):
+        if abs(value) > limit + 1e-12:
+            raise ConfigError(
+                f"{name}={list(velocity)!r}: |v{axis}| = {abs(value):g} m/s is more than the "
+                f"{limit:.3g} m/s the gait's footstep limits allow (max_walking_speed_mps)")
+    return values
+
+
 def _prefixed(prefix: str, name: str) -> str:
     return f"{prefix}.{name}" if prefix else name
 
@@ -192,6 +230,10 @@ class MpcConfig:
         """Raises ConfigError naming the first invalid field; returns self."""
         require_positive(_prefixed(prefix, "period_s"), self.period_s)
         require_positive_int(_prefixed(prefix, "horizon_steps"), self.horizon_steps)
+        if self.horizon_steps > MAX_HORIZON_STEPS:
+            raise ConfigError(
+                f"{_prefixed(prefix, 'horizon_steps')}={self.horizon_steps!r} must be <= "
+                f"{MAX_HORIZON_STEPS} (MAX_HORIZON_STEPS; the QP grows with its square)")
         for name in ("jerk_weight", "velocity_weight", "slack_weight"):
             require_positive(_prefixed(prefix, name), getattr(self, name))
         require_nonnegative(_prefixed(prefix, "zmp_weight"), self.zmp_weight)
@@ -276,6 +318,9 @@ class PushConfig:
     def validate(self, prefix: str = "push") -> "PushConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
         require_nonnegative(_prefixed(prefix, "force_n"), self.force_n)
+        if self.force_n > MAX_PUSH_FORCE_N:
+            raise ConfigError(f"{_prefixed(prefix, 'force_n')}={self.force_n!r} must be <= "
+                              f"{MAX_PUSH_FORCE_N:g} N (MAX_PUSH_FORCE_N)")
         require_nonnegative(_prefixed(prefix, "start_s"), self.start_s)
         require_nonnegative(_prefixed(prefix, "duration_s"), self.duration_s)
         name = _prefixed(prefix, "direction")

@@ -114,7 +114,10 @@ class ContactCandidate:
             proper rotation within :data:`ROTATION_TOLERANCE`.
         mu: friction coefficient of the linearized cone, finite and > 0.
         max_normal_force: f_n_max in N, finite and > 0.
-        name: a label for printouts.
+        name: a label for printouts and plans, a string. ``""`` (the default) leaves the
+            candidate unnamed, which the math functions accept; where names identify the
+            chosen contact (the planner system, scenarios) an empty name is refused.
+            Anything but a string (``None``) is refused.
 
     Raises ConfigError naming the field for every invalid value. Instances are
     immutable (arrays are read-only copies).
@@ -137,7 +140,10 @@ class ContactCandidate:
         object.__setattr__(
             self, "_max_normal_force", require_positive("max_normal_force", max_normal_force)
         )
-        object.__setattr__(self, "_name", str(name))
+        if not isinstance(name, str):
+            raise ConfigError(f"name={name!r} must be a string ('' leaves the candidate "
+                              "unnamed)")
+        object.__setattr__(self, "_name", name)
 
     def __setattr__(self, key, value):
         raise AttributeError("ContactCandidate is immutable")
@@ -326,6 +332,12 @@ def validated_candidates(candidates, require_names: bool = False
     :class:`ContactCandidate`, whose name is already taken, or (``require_names``, where
     the names identify the chosen contact in plans, logs and summaries) is empty. An
     empty sequence is allowed: no contact to choose."""
+    if isinstance(candidates, ContactCandidate):
+        raise ConfigError(f"candidates={candidates!r} must be a list of ContactCandidate, "
+                          "not one candidate (write [candidate])")
+    if candidates is None or isinstance(candidates, (str, bytes, dict)) or not hasattr(
+            candidates, "__iter__"):
+        raise ConfigError(f"candidates={candidates!r} must be a list of ContactCandidate")
     candidates = tuple(candidates)
     seen: dict[str, int] = {}
     for index, candidate in enumerate(candidates):

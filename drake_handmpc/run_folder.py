@@ -15,6 +15,19 @@ Each command writes into its ``--out`` folder:
   ``_n``, ``_ns``, ``_mps``);
 - ``log.npz`` with the names of what it holds (:func:`save_log_npz`).
 
+``run.json`` also lists ``files``, every file the run left in the folder (relative paths),
+so that a later command can tell a run's own files from any other.
+
+Output folders never mix (:func:`check_out_folder`, before the command runs): ``--out``
+must be new, empty, or hold an earlier run of the same command. A rerun of the same
+command replaces that run: the files of the old run this one does not write again are
+deleted when it ends (the sweeps, which resume, keep them: rerunning a sweep into its
+folder resumes it). A folder holding another command's run, or files no run of this
+command wrote, is refused unless ``--overwrite`` is given, which makes the run replace
+it the same way (its files this run does not rewrite are deleted at the end; refused for
+the current folder, one of its parents, and the home folder). An empty ``--out`` is
+refused (it would mean the current folder).
+
 The exit-code rule (:data:`EXIT_CODE_EPILOG`, in every command's ``--help``): a completed
 run exits 0 whatever the robot did (a fall is a result, recorded in the summary); bad input
 exits 2; a run that could not complete exits 1.
@@ -52,7 +65,7 @@ SHARED_SUMMARY_KEYS = ("command", "fell", "fall_time_s", "fall_reason", "sim_tim
 """Keys every ``summary.json`` has, with one meaning across commands (module docstring)."""
 
 RUN_JSON_KEYS = ("package", "package_version", "drake_version", "command", "command_line",
-                 "seed", "start_time_utc", "wall_time_s", "exit_code")
+                 "seed", "start_time_utc", "wall_time_s", "exit_code", "files")
 """Keys of ``run.json``."""
 
 
@@ -129,6 +142,7 @@ def write_run_json(out, args, *, seed=None, exit_code: int = EXIT_OK,
         "start_time_utc": clock.start_time_utc,
         "wall_time_s": float(clock.wall_time_s()),
         "exit_code": int(exit_code),
+        "files": sorted({*folder_files(out), "run.json"}),
         **(extra or {}),
     }
     return write_json(Path(out) / "run.json", document)
@@ -166,6 +180,128 @@ def _record_summary(out, args, clock: RunClock) -> None:
     write_summary(out, summary_fields(command=getattr(args, "command", None) or "",
                                       fell=None, fall_time_s=None, fall_reason="",
                                       sim_time_s=None, wall_time_s=clock.wall_time_s()))
+
+
+# ----------------------------------------------------------------------------- --out folders
+
+RESUMABLE_COMMANDS = frozenset({"push-sweep", "push-map", "qp-compare"})
+"""Commands whose rerun into their own folder resumes it (the sweep runner's), so the
+earlier run's files are kept."""
+
+
+def folder_files(folder) -> dict[str, tuple[int, int, int]]:
+    """Every file under ``folder`` (relative POSIX path -> (inode, mtime in ns, size));
+    empty for a missing folder. Symbolic links are listed, not followed."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return {}
+    files = {}
+    for root, _, names in os.walk(folder):
+        for name in names:
+            path = Path(root) / name
+            status = path.lstat()
+            files[path.relative_to(folder).as_posix()] = (status.st_ino, status.st_mtime_ns,
+                                                          status.st_size)
+    return files
+
+
+def _run_owner(folder: Path) -> tuple[str | None, list | None]:
+    """(the command whose run ``folder`` holds, the files its run.json lists) from its
+    ``run.json``, or for an interrupted sweep from its ``manifest.json``; (None, None) when
+    neither names a drake_handmpc command."""
+    for name, key in (("run.json", "command"), ("manifest.json", "sweep_name")):
+        try:
+            document = json.loads((folder / name).read_text(encoding="utf-8"))
+        except (OSError, ValueError, UnicodeDecodeError):
+            continue
+        if isinstance(document, dict) and isinstance(document.get(key), str) and (
+                name == "manifest.json" or document.get("package") == "drake_handmpc"):
+            files = document.get("files") if name == "run.json" else None
+            return document[key], (files if isinstance(files, list) else None)
+    return None, None
+
+
+def check_out_folder(out, command: str, *, overwrite: bool = False) -> dict:
+    """Refuses an ``--out`` folder this command may not write into (module docstring);
+    returns what :func:`finish_out_folder` needs at the end of the run. Writes nothing.
+
+    Raises ConfigError naming ``--out`` and what the folder holds.
+    """
+    from drake_handmpc.errors import ConfigError
+
+    folder = Path(out)
+    files = folder_files(folder)
+    state = {"out": str(folder), "stale_candidates": {}}
+    if not files:
+        return state
+    owner, listed = _run_owner(folder)
+    if owner == command:
+        foreign = [] if listed is None else sorted(set(files) - set(listed) - {"run.json"})
+    else:
+        foreign = sorted(files)
+    if owner != command or foreign:
+        if owner is not None and owner != command:
+            what = f"holds a run of {owner!r}"
+        elif owner == command:
+            what = (f"holds a {command} run and {len(foreign)} files it did not write "
+                    f"(e.g. {foreign[0]!r})")
+        else:
+            what = (f"holds {len(foreign)} files no drake-handmpc run wrote (e.g. "
+                    f"{foreign[0]!r})")
+        if not overwrite:
+            raise ConfigError(
+                f"--out {str(out)!r} {what}; {command} writes into a new or empty folder or "
+                "one of its own runs: pick another --out, or add --overwrite to replace it")
+        _refuse_overwriting_a_working_folder(folder)
+    elif command in RESUMABLE_COMMANDS:
+        return state  # its own sweep: resumed, every file kept
+    state["stale_candidates"] = files
+    return state
+
+
+def _refuse_overwriting_a_working_folder(folder: Path) -> None:
+    from drake_handmpc.errors import ConfigError
+
+    resolved = folder.resolve()
+    cwd = Path.cwd().resolve()
+    if resolved == cwd or resolved in cwd.parents or resolved == Path.home().resolve():
+        raise ConfigError(f"--out {str(folder)!r} --overwrite would delete files of the "
+                          "current folder, one of its parents or the home folder; pick a "
+                          "folder of its own")
+
+
+def finish_out_folder(state: dict | None) -> list[str]:
+    """At the end of a run: deletes the files that were in ``--out`` before it (as
+    :func:`check_out_folder` found them) and that it did not write again, then the folders
+    that left empty; returns the deleted paths (relative)."""
+    if not state or not state["stale_candidates"]:
+        return []
+    folder = Path(state["out"])
+    now = folder_files(folder)
+    deleted = []
+    for name, before in state["stale_candidates"].items():
+        if now.get(name) == before:
+            (folder / name).unlink()
+            deleted.append(name)
+    for name in sorted({str(Path(name).parent) for name in deleted}, key=len, reverse=True):
+        directory = folder / name
+        while directory != folder and directory.is_dir() and not any(directory.iterdir()):
+            directory.rmdir()
+            directory = directory.parent
+    return deleted
+
+
+def refresh_files_list(out) -> None:
+    """Rewrites ``run.json``'s ``files`` as the folder holds them now (after the stale
+    files of an earlier run were deleted)."""
+    path = Path(out) / "run.json"
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    if isinstance(document, dict):
+        document["files"] = sorted({*folder_files(out), "run.json"})
+        write_json(path, document)
 
 
 def write_json(path, document) -> Path:

@@ -28,7 +28,13 @@ from pathlib import Path
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlantConfig
 
-from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.config import (
+    GaitConfig,
+    MpcConfig,
+    PushConfig,
+    RobotConfig,
+    check_walking_velocity,
+)
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.environment import (
     OLD_WALL_KEY_MESSAGE,
@@ -65,6 +71,10 @@ from drake_handmpc.yaml_check import (
     resolve_string_annotations,
 )
 
+GROUND_HALF_SIZE_M = 20.0
+"""Half the side of the square ground slab, in meters (the slab is 40 m x 40 m)."""
+START_MARGIN_M = 1.0
+"""How far inside the ground's edge the robot must start, in meters."""
 TASKS = ("stand", "walk", "reach", "demo")
 """What a scenario does: stand still, walk with the Stage-1 MPC, reach a wall candidate
 and hold a force, or the full closed loop (built in :mod:`drake_handmpc.closed_loop`)."""
@@ -259,10 +269,16 @@ class Scenario:
         if self.task not in TASKS:
             raise ConfigError(f"task={self.task!r} must be one of {TASKS}")
         _vector("walk_velocity_mps", self.walk_velocity_mps, 2)
-        _vector("initial_position_m", self.initial_position_m, 2)
+        start = _vector("initial_position_m", self.initial_position_m, 2)
+        if np.max(np.abs(start)) > GROUND_HALF_SIZE_M - START_MARGIN_M:
+            raise ConfigError(
+                f"initial_position_m={list(self.initial_position_m)!r} must lie within "
+                f"{GROUND_HALF_SIZE_M - START_MARGIN_M:g} m of the origin in x and y (the "
+                f"ground is {2 * GROUND_HALF_SIZE_M:g} m square)")
         require_finite_scalar("initial_yaw_rad", self.initial_yaw_rad)
         self.robot.validate("robot")
         self.gait.validate("gait")
+        check_walking_velocity("walk_velocity_mps", self.walk_velocity_mps, self.gait)
         self.mpc.validate("mpc")
         self.push.validate("push")
         self.whole_body.validate()
@@ -276,8 +292,12 @@ class Scenario:
                 raise ConfigError(
                     "task='reach' needs a surface with at least one candidate in surfaces"
                 )
-            if self.reach.candidate:
-                environment.find_candidate(self.reach.candidate)
+            target = (environment.find_candidate(self.reach.candidate) if self.reach.candidate
+                      else environment.contact_candidates()[0])
+            if self.reach.force_n > target.max_normal_force:
+                raise ConfigError(
+                    f"reach.force_n={self.reach.force_n!r} N is more than the candidate "
+                    f"{target.name!r} takes (max_normal_force {target.max_normal_force!r} N)")
         if not math.isclose(
             self.whole_body.control_period_s, self.simulation.time_step_s, rel_tol=1e-9
         ) and self.whole_body.control_period_s < self.simulation.time_step_s:
@@ -404,6 +424,59 @@ def check_scenario_arguments(scenario_file, scenario_name, overrides: str) -> No
     check_scenario_yaml(overrides, "--set")
 
 
+def set_help(example: str, flag_fields: dict) -> str:
+    """The ``--set`` help of a scenario command: ``example`` and the one rule for flags
+    and ``--set`` (``flag_fields``: flag -> the dotted field it sets)."""
+    fields = ", ".join(f"{flag} sets {path}" for flag, path in flag_fields.items())
+    return (f"inline YAML merged over the scenario, e.g. {example!r}; a flag and --set that "
+            f"set the same field are refused together ({fields})")
+
+
+def check_flags_against_set(overrides: str, flags: dict) -> None:
+    """Refuses a flag and ``--set`` that name the same scenario field: one rule for every
+    command, so no value silently beats another.
+
+    Args:
+        overrides: the ``--set`` text (already checked by :func:`check_scenario_arguments`).
+        flags: flag -> (dotted field path, the flag's value or None when not given).
+    Raises:
+        ConfigError naming both, e.g. ``--duration 1.0 and --set both set
+        simulation.duration_s``.
+    """
+    import yaml
+
+    document = yaml.safe_load(overrides) or {}
+    for flag, (path, value) in flags.items():
+        if value is None or value is False:
+            continue
+        node = document
+        for key in path.split("."):
+            if not isinstance(node, dict) or key not in node:
+                break
+            node = node[key]
+        else:
+            shown = flag if value is True else f"{flag} {value!r}"
+            raise ConfigError(
+                f"{shown} and --set both set {path} (--set gives {node!r}); give the "
+                "value once, by the flag or by --set")
+
+
+def check_scenario_task(scenario: "Scenario", task: str, command: str, scenario_file,
+                        scenario_name) -> None:
+    """Refuses a scenario whose task is not the command's (``stand --scenario-name reach``
+    would otherwise run the reach scenario as a stand task), naming where it came from."""
+    if scenario.task == task:
+        return
+    where = (f"--scenario {str(scenario_file)!r}" if scenario_file is not None
+             else f"--scenario-name {scenario_name!r}" if scenario_name is not None
+             else f"scenario {scenario.name!r}")
+    if scenario_name is not None and scenario_file is not None:
+        where += f" --scenario-name {scenario_name!r}"
+    raise ConfigError(f"{where} has task={scenario.task!r}; {command} runs task {task!r} "
+                      f"scenarios (set task: {task} in the scenario, or run it with the "
+                      "command of its task)")
+
+
 def load_scenario(
     filename: str | Path | None = None,
     scenario_name: str | None = None,
@@ -433,12 +506,13 @@ def load_scenario(
     # ValueError or (a mapping where a list belongs) AssertionError.
     errors = (RuntimeError, KeyError, TypeError, ValueError, AssertionError)
     # Check the YAML first: the loader's own errors name neither the field nor the line.
-    check_scenario_yaml(read_scenario_file(filename), str(filename), scenario_name)
+    text = read_scenario_file(filename)
+    check_scenario_yaml(text, str(filename), scenario_name)
     check_scenario_yaml(scenario_text, "scenario_text")
     # The surfaces are a list of kinds, which yaml_load_typed cannot tell apart: they are
     # read apart (load_surfaces) and the rest of the mapping goes through the typed loader.
     try:
-        fields, surfaces = _split_surfaces(yaml_load(filename=str(filename)), scenario_name)
+        fields, surfaces = _split_surfaces(yaml_load(data=text), scenario_name)
         scenario = yaml_load_typed(schema=Scenario, data=yaml_dump(fields),
                                    defaults=Scenario())
     except errors as error:
@@ -480,7 +554,7 @@ def _add_ground(plant, friction_mu: float) -> None:
     # A 40 m x 40 m slab with its top at z = 0 (a HalfSpace would do the same for point
     # contact, but makes SAP warn about deformable contact on every build).
     X_WG = RigidTransform([0.0, 0.0, -0.5])
-    slab = Box(40.0, 40.0, 1.0)
+    slab = Box(2 * GROUND_HALF_SIZE_M, 2 * GROUND_HALF_SIZE_M, 1.0)
     plant.RegisterCollisionGeometry(
         plant.world_body(), X_WG, slab, "ground", _rigid_properties(friction_mu)
     )

@@ -62,9 +62,15 @@ def require_finite_array(name: str, value, shape: Sequence[int | None] | None = 
     ``shape`` may hold ``None`` for a free dimension, e.g. ``(None, 2)``.
     """
     try:
-        array = np.asarray(value, dtype=float)
+        array = value if isinstance(value, np.ndarray) else np.asarray(value)
+        complex_values = array.dtype.kind == "c" or (array.dtype.kind == "O" and any(
+            isinstance(item, complex) for item in array.flat))
+        if not complex_values:
+            array = np.asarray(array, dtype=float)
     except (TypeError, ValueError):
         raise ConfigError(f"{name}={value!r} must be an array of numbers") from None
+    if complex_values:  # a float conversion would drop the imaginary part with a warning
+        raise ConfigError(f"{name}={value!r} must hold real numbers, not complex ones")
     if shape is not None:
         if array.ndim != len(shape) or any(
             want is not None and have != want for have, want in zip(array.shape, shape, strict=True)

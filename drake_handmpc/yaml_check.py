@@ -147,29 +147,140 @@ def check_node(node, kind, path: str, where: str) -> None:
             refuse(f"a {_type_name(kind)}")
 
 
+MAX_YAML_NODES = 100_000
+"""The most YAML nodes a scenario may hold once its aliases and merge keys are expanded
+(the shipped scenarios hold under 1000): a few hundred bytes of nested aliases (a
+"billion laughs" document) expand past any memory, so a larger one is refused before it
+is walked or loaded."""
+MAX_YAML_DEPTH = 64
+"""The deepest nesting of mappings and lists a scenario may have (the schema nests
+under 10 levels)."""
+MAX_SCENARIO_FILE_BYTES = 1 << 20
+"""The largest scenario file read, in bytes (1 MiB; the shipped ones are under 10 kB)."""
+_CORE_TAGS = frozenset(_YAML_TAG + name for name in (
+    "str", "int", "float", "bool", "null", "map", "seq", "merge", "timestamp"))
+"""The tags of plain YAML values; any other (``!!python/object``, a local ``!tag``)
+is refused."""
+
+
+def _bounded_loader():
+    """A SafeLoader whose composer refuses nesting deeper than :data:`MAX_YAML_DEPTH`
+    (PyYAML's composer recurses per level: 3000 nested brackets end in a RecursionError)."""
+    import yaml
+
+    class BoundedLoader(yaml.SafeLoader):
+        def compose_node(self, parent, index):
+            depth = getattr(self, "_depth", 0)
+            if depth >= MAX_YAML_DEPTH:
+                mark = self.peek_event().start_mark
+                raise yaml.YAMLError(f"nesting deeper than {MAX_YAML_DEPTH} levels at line "
+                                     f"{mark.line + 1}")
+            self._depth = depth + 1
+            try:
+                return super().compose_node(parent, index)
+            finally:
+                self._depth = depth
+
+    return BoundedLoader
+
+
+def check_yaml_tree(root, where: str) -> None:
+    """Raises ConfigError naming ``where`` and the line when the composed YAML tree ``root``
+    has a duplicate key in a mapping, a tag other than a plain value's, or more than
+    :data:`MAX_YAML_NODES` nodes once aliases and merge keys are expanded.
+
+    Each distinct node is visited once (an alias shares its anchor's node), so the walk is
+    linear in the text even when the expansion is exponential.
+    """
+    import yaml
+
+    expanded: dict[int, int] = {}
+    entered: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, children_done = stack.pop()
+        if id(node) in expanded:
+            continue
+        if not children_done and id(node) in entered:
+            raise ConfigError(f"{_at(where, node)}: the YAML refers to itself through an "
+                              "alias (a recursive structure); refused")
+        entered.add(id(node))
+        children = [] if isinstance(node, yaml.ScalarNode) else (
+            [item for pair in node.value for item in pair]
+            if isinstance(node, yaml.MappingNode) else list(node.value))
+        if not children_done:
+            if node.tag not in _CORE_TAGS:
+                tag = node.tag.replace(_YAML_TAG, "!!", 1)
+                raise ConfigError(f"{_at(where, node)}: tag {tag!r} is not allowed "
+                                  "(plain YAML values only)")
+            if isinstance(node, yaml.MappingNode):
+                first_line: dict = {}
+                for key_node, _ in node.value:
+                    if not isinstance(key_node, yaml.ScalarNode) or key_node.value == "<<":
+                        continue
+                    if key_node.value in first_line:
+                        raise ConfigError(
+                            f"{_at(where, key_node)}: duplicate key {key_node.value!r} (first "
+                            f"at line {first_line[key_node.value]}); give each key once")
+                    first_line[key_node.value] = key_node.start_mark.line + 1
+            stack.append((node, True))
+            stack.extend((child, False) for child in children if id(child) not in expanded)
+            continue
+        expanded[id(node)] = 1 + sum(expanded.get(id(child), 0) for child in children)
+        if expanded[id(node)] > MAX_YAML_NODES:
+            raise ConfigError(f"{_at(where, node)}: the YAML expands to more than "
+                              f"{MAX_YAML_NODES} values through its aliases and merge keys "
+                              "(refused: a document this large is no scenario)")
+
+
 def compose_yaml(text: str, where: str):
-    """The YAML node tree of ``text``; a syntax error becomes a ConfigError naming
+    """The YAML node tree of ``text``, checked by :func:`check_yaml_tree`; a syntax error
+    or a nesting deeper than :data:`MAX_YAML_DEPTH` becomes a ConfigError naming
     ``where`` and the line."""
     import yaml
 
     try:
-        return yaml.compose(text, Loader=yaml.SafeLoader)
+        root = yaml.compose(text, Loader=_bounded_loader())
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         line = f" line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(error, "problem", None) or str(error)
         raise ConfigError(f"{where}{line}: invalid YAML: {problem}") from None
+    if root is not None:
+        check_yaml_tree(root, where)
+    return root
 
 
 def read_scenario_file(filename) -> str:
-    """The text of a scenario file; a missing file, a folder or an OS error becomes a
-    ConfigError naming the file."""
+    """The text of a scenario file; a missing file, a folder, anything but a regular file
+    (a FIFO or a device, which would block or never end), a file over
+    :data:`MAX_SCENARIO_FILE_BYTES` or an OS error becomes a ConfigError naming the file.
+    The kind and size are checked with ``stat`` before the file is opened."""
+    import os
+    import stat
+
     path = Path(filename)
-    if not path.exists():
-        raise ConfigError(f"scenario file {str(path)!r} does not exist")
-    if path.is_dir():
-        raise ConfigError(f"scenario file {str(path)!r} is a folder, not a YAML file")
     try:
-        return path.read_text(encoding="utf-8")
+        status = os.stat(path)
+    except FileNotFoundError:
+        raise ConfigError(f"scenario file {str(path)!r} does not exist") from None
+    except OSError as error:
+        raise ConfigError(f"scenario file {str(path)!r} cannot be read: "
+                          f"{error.strerror or error}") from None
+    if stat.S_ISDIR(status.st_mode):
+        raise ConfigError(f"scenario file {str(path)!r} is a folder, not a YAML file")
+    if not stat.S_ISREG(status.st_mode):
+        raise ConfigError(f"scenario file {str(path)!r} is not a regular file (a FIFO, "
+                          "socket or device); give a YAML file")
+    if status.st_size > MAX_SCENARIO_FILE_BYTES:
+        raise ConfigError(f"scenario file {str(path)!r} holds {status.st_size} bytes, more "
+                          f"than the {MAX_SCENARIO_FILE_BYTES} a scenario may have")
+    try:
+        with open(path, "rb") as stream:
+            data = stream.read(MAX_SCENARIO_FILE_BYTES + 1)
+        if len(data) > MAX_SCENARIO_FILE_BYTES:
+            raise ConfigError(f"scenario file {str(path)!r} holds more than the "
+                              f"{MAX_SCENARIO_FILE_BYTES} bytes a scenario may have")
+        return data.decode("utf-8")
     except (OSError, UnicodeDecodeError) as error:
         raise ConfigError(f"scenario file {str(path)!r} cannot be read: {error}") from None

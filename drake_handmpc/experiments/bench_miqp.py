@@ -392,6 +392,8 @@ def write_outputs(out: Path, results: dict) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.validation import seed_arg
+
     parser.add_argument("--out", type=Path, default=Path("out/bench_miqp"),
                         help="output folder (default out/bench_miqp)")
     parser.add_argument("--repeats", type=int, default=100,
@@ -399,7 +401,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bnb-repeats", type=int, default=3,
                         help="timed calls per instance of branch_and_bound and gurobi")
     parser.add_argument("--instances", type=int, default=5, help="instances per cell")
-    parser.add_argument("--seed", type=int, default=2018)
+    parser.add_argument("--seed", type=seed_arg, default=2018,
+                        help="random seed of the instances, an integer in [0, 2^32)")
     parser.add_argument("--formulation", choices=("qp1", "qp2"), default="qp1",
                         help="the MIQP's force formulation (default qp1, the paper's Table I)")
     parser.add_argument("--methods", default="enumerate,enumerate_list,branch_and_bound,gurobi",
@@ -419,6 +422,9 @@ def run(args) -> int:
     for method in methods:
         if method not in allowed:
             raise ConfigError(f"--methods entry {method!r} must be one of {allowed}")
+    if not methods:
+        raise ConfigError(f"--methods {args.methods!r} names no back end; give a "
+                          f"comma-separated subset of {','.join(allowed)}")
     with tqdm(total=len(STEPS) * len(CANDIDATES), desc="bench-miqp", unit="cell") as bar:
         results = run_benchmark(args.instances, args.repeats, args.bnb_repeats, args.seed,
                                 methods, progress=bar.update, formulation=args.formulation)

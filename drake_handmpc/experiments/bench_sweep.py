@@ -214,6 +214,11 @@ def plot(document: dict, path: Path) -> None:
     plt.close(figure)
 
 
+DEFAULT_N_CASES = 16
+DEFAULT_REPEATS = 3
+DEFAULT_MEMORY_DURATION_S = 1.0
+EXECUTOR_FLAGS = ("--executors", "--n-cases", "--repeats", "--workers", "--ray-address")
+"""The flags of the executor benchmark, refused with ``--memory-cases``."""
 MEMORY_WORKER = "drake_handmpc.sweeps.workers:reduced_plant_push"
 MEMORY_CHECKPOINT = 10
 """The memory benchmark reports the growth from this case to the last one."""
@@ -261,10 +266,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from drake_handmpc.validation import positive_float_arg, positive_int_arg
 
     parser.add_argument("--out", default="out/bench_sweep", help="output folder")
-    parser.add_argument("--executors", default=",".join(EXECUTORS),
-                        help="comma-separated subset of serial,process,ray")
-    parser.add_argument("--n-cases", type=positive_int_arg, default=16, help="grid size")
-    parser.add_argument("--repeats", type=positive_int_arg, default=3, help="runs per executor")
+    parser.add_argument("--executors", default=None,
+                        help="comma-separated subset of serial,process,ray (default all)")
+    parser.add_argument("--n-cases", type=positive_int_arg, default=None,
+                        help=f"grid size (default {DEFAULT_N_CASES})")
+    parser.add_argument("--repeats", type=positive_int_arg, default=None,
+                        help=f"runs per executor (default {DEFAULT_REPEATS})")
     parser.add_argument("--workers", type=positive_int_arg, default=None,
                         help="pool / local Ray size (default: all cores)")
     parser.add_argument("--ray-address", default=None, metavar="ADDR",
@@ -272,13 +279,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--memory-cases", type=positive_int_arg, default=None, metavar="N",
                         help="instead of the executors, measure the resident memory of a "
                              "serial sweep of N reduced-plant runs (e.g. 100); prints it at "
-                             f"case {MEMORY_CHECKPOINT} and case N and writes memory.json")
-    parser.add_argument("--memory-duration", type=positive_float_arg, default=1.0,
-                        metavar="S", help="simulated seconds per memory case (default 1.0)")
+                             f"case {MEMORY_CHECKPOINT} and case N and writes memory.json "
+                             "(the executor flags are then refused)")
+    parser.add_argument("--memory-duration", type=positive_float_arg, default=None,
+                        metavar="S", help="simulated seconds per memory case (default "
+                                          f"{DEFAULT_MEMORY_DURATION_S:g})")
     parser.add_argument("--no-progress", action="store_true")
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.memory_cases is not None:
+        for flag in EXECUTOR_FLAGS:
+            value = getattr(args, flag.removeprefix("--").replace("-", "_"))
+            if value is not None:
+                raise ConfigError(f"{flag} {value!r} has no effect with --memory-cases (a "
+                                  "serial sweep in this process)")
+    elif args.memory_duration is not None:
+        raise ConfigError(f"--memory-duration {args.memory_duration!r} is only used with "
+                          "--memory-cases")
+    args.executors = ",".join(EXECUTORS) if args.executors is None else args.executors
+    args.n_cases = DEFAULT_N_CASES if args.n_cases is None else args.n_cases
+    args.repeats = DEFAULT_REPEATS if args.repeats is None else args.repeats
+    args.memory_duration = (DEFAULT_MEMORY_DURATION_S if args.memory_duration is None
+                            else args.memory_duration)
     executors = [name.strip() for name in args.executors.split(",") if name.strip()]
     unknown = [name for name in executors if name not in EXECUTORS]
     if unknown or not executors or len(set(executors)) != len(executors):

@@ -25,11 +25,16 @@ import numpy as np
 
 DEFAULT_FPS = 12.0
 """Frame rate of demo.gif, frames per second."""
+MAX_FPS = 60.0
+"""The highest --fps accepted, frames per second (each frame is a 1280 x 720 render)."""
+FLAG_FIELDS = {"--duration": "simulation.duration_s", "--no-hand": "hand_enabled"}
+"""The scenario field each flag sets (a flag and ``--set`` for one field are refused)."""
 STANCE_HEIGHT_M = 0.005
 """A sole lower than this above the ground counts as a stance foot, in meters."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.scenario import set_help
     from drake_handmpc.validation import positive_float_arg
 
     parser.add_argument("--out", type=Path, default=None,
@@ -42,15 +47,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="top-level key in --scenario (default: the file is one "
                              "scenario); without --scenario, the shipped scenario of that name")
     parser.add_argument("--set", dest="overrides", default="{}",
-                        help="inline YAML merged last, e.g. '{push: {force_n: 120}}'")
+                        help=set_help("{push: {force_n: 120}}", FLAG_FIELDS))
     parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's)")
     parser.add_argument("--fps", type=positive_float_arg, default=None,
-                        help="demo.mp4 frame rate, frames per second (> 0, default 12; "
-                             "demo.gif at half of it)")
+                        help=f"demo.mp4 frame rate, frames per second (> 0 and <= {MAX_FPS:g}, "
+                             "default 12; demo.gif at half of it)")
     parser.add_argument("--no-animation", action="store_true",
                         help="skip demo.mp4 and demo.gif")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+
+
+def default_out(args) -> Path:
+    """The output folder without ``--out``: ``out/demo``, or ``out/demo_no_hand``."""
+    return Path("out") / ("demo_no_hand" if args.no_hand else "demo")
 
 
 def make_scenario(*, scenario_file=None, scenario_name=None, overrides="{}", no_hand=False,
@@ -59,8 +69,11 @@ def make_scenario(*, scenario_file=None, scenario_name=None, overrides="{}", no_
     from pydrake.common.yaml import yaml_load_typed
 
     from drake_handmpc.errors import ConfigError
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenario import check_flags_against_set, load_scenario
 
+    check_flags_against_set(overrides, {
+        "--duration": (FLAG_FIELDS["--duration"], duration_s),
+        "--no-hand": (FLAG_FIELDS["--no-hand"], True if no_hand else None)})
     if scenario_file is None:
         scenario = load_scenario(None, scenario_name or "default", overrides)
     else:
@@ -261,6 +274,8 @@ def run(args) -> int:
 
     if args.no_animation and args.fps is not None:
         raise ConfigError(f"--fps {args.fps!r} has no effect with --no-animation")
+    if args.fps is not None and args.fps > MAX_FPS:
+        raise ConfigError(f"--fps {args.fps!r} must be <= {MAX_FPS:g} frames per second")
     args.fps = DEFAULT_FPS if args.fps is None else args.fps
     check_scenario_arguments(args.scenario, args.scenario_name, args.overrides)
     require_output_dir("--out", args.out or Path("out") / ("demo_no_hand" if args.no_hand

@@ -23,6 +23,11 @@ import numpy as np
 from drake_handmpc.errors import ConfigError
 
 DEFAULT_SCENARIOS = {"stand": "stand", "walk": "walk_in_place", "reach": "reach"}
+FLAG_FIELDS = {"--duration": "simulation.duration_s", "--velocity": "walk_velocity_mps",
+               "--force": "reach.force_n", "--candidate": "reach.candidate"}
+"""The scenario field each flag sets (a flag and ``--set`` for one field are refused)."""
+COMMAND_FLAGS = {"stand": ("--duration",), "walk": ("--duration", "--velocity"),
+                 "reach": ("--duration", "--force", "--candidate")}
 # The footstep error is judged this long after touchdown, when the foot has settled, s.
 TOUCHDOWN_SETTLE_S = 0.05
 # Hand force tracking is judged this long after contact (the issue: after 0.3 s), s.
@@ -31,6 +36,7 @@ CONTACT_SETTLE_S = 0.3
 
 def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
     """Options of the ``stand``, ``walk`` and ``reach`` subcommands."""
+    from drake_handmpc.scenario import set_help
     from drake_handmpc.validation import finite_float_arg, nonnegative_float_arg, positive_float_arg
 
     parser.add_argument("--duration", type=positive_float_arg, default=None,
@@ -42,7 +48,9 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
                         help="top-level key in --scenario (default: the file is one "
                              "scenario); without --scenario, the shipped scenario of that name")
     parser.add_argument("--set", dest="overrides", default="{}",
-                        help="inline YAML merged last, e.g. '{simulation: {random_seed: 3}}'")
+                        help=set_help("{simulation: {random_seed: 3}}", {
+                            flag: path for flag, path in FLAG_FIELDS.items()
+                            if flag in COMMAND_FLAGS[name]}))
     parser.add_argument("--out", type=Path, default=Path("out") / name,
                         help=f"output folder (default: out/{name})")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -67,26 +75,42 @@ def make_scenario(name: str, *, scenario_file=None, scenario_name=None, override
     """The validated Scenario a subcommand runs (the shipped default, then the options)."""
     from pydrake.common.yaml import yaml_load_typed
 
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.config import check_walking_velocity
+    from drake_handmpc.scenario import check_flags_against_set, check_scenario_task, load_scenario
 
     if name not in DEFAULT_SCENARIOS:
         raise ConfigError(f"command {name!r} must be one of {sorted(DEFAULT_SCENARIOS)}")
+    check_flags_against_set(overrides, {
+        "--duration": (FLAG_FIELDS["--duration"], duration_s),
+        "--velocity": (FLAG_FIELDS["--velocity"], velocity),
+        "--force": (FLAG_FIELDS["--force"], force_n),
+        "--candidate": (FLAG_FIELDS["--candidate"], candidate)})
     if scenario_file is None:
         scenario = load_scenario(None, scenario_name or DEFAULT_SCENARIOS[name], overrides)
     else:
         scenario = load_scenario(scenario_file, scenario_name, overrides)
     task = {"stand": "stand", "walk": "walk", "reach": "reach"}[name]
+    check_scenario_task(scenario, task, name, scenario_file, scenario_name)
     patch: dict = {"task": task}
     names = [c.name for c in scenario.contact_candidates()]
     if task == "reach" and candidate is not None and candidate not in names:
         raise ConfigError(f"--candidate {candidate!r} is on no surface; known: {names}")
+    if task == "reach" and force_n is not None:
+        target = (scenario.environment().find_candidate(candidate or scenario.reach.candidate)
+                  if (candidate or scenario.reach.candidate)
+                  else scenario.contact_candidates()[0])
+        if float(force_n) > target.max_normal_force:
+            raise ConfigError(f"--force {force_n!r} N is more than the candidate "
+                              f"{target.name!r} takes (max_normal_force "
+                              f"{target.max_normal_force!r} N)")
     if duration_s is not None:
         patch["simulation"] = {"duration_s": float(duration_s)}
     if velocity is not None:
         values = [float(v) for v in velocity]
         if len(values) not in (1, 2):
             raise ConfigError(f"--velocity={velocity!r} takes one or two numbers (m/s)")
-        patch["walk_velocity_mps"] = (values + [0.0])[:2]
+        patch["walk_velocity_mps"] = check_walking_velocity("--velocity", (values + [0.0])[:2],
+                                                            scenario.gait)
     if force_n is not None or candidate is not None:
         patch["reach"] = {}
         if force_n is not None:

@@ -131,22 +131,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="wall face at y = WALL_Y, m")
     parser.add_argument("--mu", type=positive_float_arg, default=1.0,
                         help="friction of every candidate")
-    parser.add_argument("--formulation", choices=("qp1", "qp2"), default="qp1")
+    parser.add_argument("--formulation", choices=("qp1", "qp2"), default=None,
+                        help="the MIQP's force formulation (default qp1)")
     parser.add_argument("--method", choices=("enumerate", "branch_and_bound", "gurobi"),
-                        default="enumerate", help="MIQP back end")
+                        default=None, help="MIQP back end (default enumerate)")
     parser.add_argument("--hand-speed", type=positive_float_arg, default=None,
                         help="hand speed of the reach model, m/s (default: ContactPlannerConfig's)")
     parser.add_argument("--no-terminal-constraint", action="store_true",
                         help="Stage-1 MPC without the terminal capture constraint "
                              "(mpc.terminal none: the paper's Stage 1)")
-    parser.add_argument("--trigger", choices=("slack", "dcm"), default="slack",
-                        help="what calls the hand (contact_planner.trigger)")
-    parser.add_argument("--replanning", choices=("switch", "commit"), default="commit",
-                        help="hold the first choice (default), or re-solve the MIQP while "
-                             "reaching and switch by the configured rule (Algorithm 1)")
-    parser.add_argument("--no-hand", action="store_true", help="disable the hand planner")
+    parser.add_argument("--trigger", choices=("slack", "dcm"), default=None,
+                        help="what calls the hand (contact_planner.trigger; default slack)")
+    parser.add_argument("--replanning", choices=("switch", "commit"), default=None,
+                        help="hold the first choice (commit, the default), or re-solve the "
+                             "MIQP while reaching and switch by the configured rule "
+                             "(Algorithm 1)")
+    parser.add_argument("--no-hand", action="store_true",
+                        help="disable the hand planner (the hand options above are then "
+                             "refused: they would have no effect)")
     parser.add_argument("--out", type=Path, default=Path("out/lipm_push"))
 
+
+HAND_ONLY_FLAGS = ("--hand-speed", "--formulation", "--method", "--trigger", "--replanning")
+"""Flags that configure the hand planner, refused with ``--no-hand``."""
+HAND_FLAG_DEFAULTS = {"--formulation": "qp1", "--method": "enumerate", "--trigger": "slack",
+                      "--replanning": "commit"}
+"""What the hand flags mean when not given (``--hand-speed``: ContactPlannerConfig's)."""
+MAX_WALL_Y_M = 100.0
+"""The farthest ``--wall-y`` accepted, in meters."""
 
 LOG_COLUMN_NAMES = {
     "column_names_hand_force": ("fx_n", "fy_n", "fz_n"),
@@ -159,13 +171,25 @@ LOG_COLUMN_NAMES = {
 
 def check_arguments(args) -> None:
     """Refuses flag values no run could honour, naming the flag."""
+    from drake_handmpc.config import MAX_PUSH_FORCE_N
     from drake_handmpc.errors import ConfigError
     from drake_handmpc.validation import check_push_window
 
     check_push_window(args.push_force, args.push_start, args.push_duration, args.duration)
-    if args.no_hand and args.hand_speed is not None:
-        raise ConfigError(f"--hand-speed {args.hand_speed!r} has no effect with --no-hand")
+    if args.push_force > MAX_PUSH_FORCE_N:
+        raise ConfigError(f"--push-force {args.push_force!r} must be <= {MAX_PUSH_FORCE_N:g} N")
+    if args.no_hand:
+        for flag in HAND_ONLY_FLAGS:
+            value = getattr(args, flag.removeprefix("--").replace("-", "_"))
+            if value is not None:
+                raise ConfigError(f"{flag} {value!r} has no effect with --no-hand")
+    for flag, default in HAND_FLAG_DEFAULTS.items():
+        name = flag.removeprefix("--").replace("-", "_")
+        if getattr(args, name) is None:
+            setattr(args, name, default)
     clearance = WallSetup().foot_clearance_m
+    if args.wall_y > MAX_WALL_Y_M:
+        raise ConfigError(f"--wall-y {args.wall_y!r} m must be <= {MAX_WALL_Y_M:g} m")
     if args.wall_y <= clearance:
         raise ConfigError(f"--wall-y {args.wall_y!r} m must be > the foot clearance "
                           f"{clearance} m: the robot starts at y = 0, facing the wall at +y")

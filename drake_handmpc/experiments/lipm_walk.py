@@ -4,7 +4,8 @@
 feet, push over time; every MPC plan's slack and solve time), ``lipm_walk.png``
 (CoM, ZMP, footholds and support polygons over time, and a top view) and
 ``summary.json`` (``fell``, ``fall_time_s``, ``fall_reason``, ``max_zmp_violation_m``,
-``max_slack_m``, ``mpc_failures``, ``mpc_solve_ms_median``, ...) and ``run.json``.
+``max_slack_m``, ``mpc_failures``, ``mpc_solve_ms_median``, ..., and ``warnings``: a
+sentence when MPC solves failed, also printed on stderr) and ``run.json``.
 
 A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` latched criterion; the
 run stops ``falls.FALL_STOP_MARGIN_S`` after it, and the summary's metrics are computed up
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +42,8 @@ from drake_handmpc.reduced_loop import (  # noqa: F401
 from drake_handmpc.validation import check_push_window, require_positive
 from drake_handmpc.walking_mpc import NoStepHalfPlane
 
+MAX_WALL_OFFSET_M = 100.0
+"""The farthest a ``--wall`` half-plane may lie from the origin, in meters."""
 LOG_PERIOD_S = 0.005
 """Sampling period of the logged signals, seconds."""
 
@@ -177,7 +181,19 @@ def run_lipm_walk(
         "final_com_xy_m": [float(v) for v in com_judged[-1, :2]],
         "footsteps_landed": int(np.sum(log["footsteps"][:, 0] <= judged_until + 1e-9)),
     }
+    summary["warnings"] = solve_warnings(summary["mpc_failures"], summary["mpc_solves"])
     return {"summary": summary, "log": log, "plans": plan_list}
+
+
+def solve_warnings(failures: int, solves: int) -> list[str]:
+    """The summary's ``warnings``: a sentence when MPC solves failed (each failed tick
+    re-used the previous plan, shifted), empty when none did."""
+    if solves and failures >= solves:
+        return [f"every one of the {solves} MPC solves failed: the robot followed no plan "
+                "of its own (check the command and the configuration)"]
+    if failures:
+        return [f"{failures} of {solves} MPC solves failed (each re-used the previous plan)"]
+    return []
 
 
 def plot_lipm_walk(log: dict, robot: RobotConfig, scale: float, path: Path) -> None:
@@ -278,19 +294,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=positive_float_arg, default=10.0,
                         help="simulated time, s")
     parser.add_argument("--velocity", type=finite_float_arg, nargs=2, default=(0.0, 0.0),
-                        metavar=("VX", "VY"), help="commanded CoM velocity, m/s")
+                        metavar=("VX", "VY"),
+                        help="commanded CoM velocity, m/s (at most what the footstep limits "
+                             "allow: 0.273 forward, 0.114 sideways)")
     parser.add_argument("--push-force", type=nonnegative_float_arg, default=0.0,
-                        help="push magnitude, N")
+                        help="push magnitude, N (<= 10000)")
     parser.add_argument("--push-start", type=nonnegative_float_arg, default=2.7,
                         help="push onset, s")
     parser.add_argument("--push-duration", type=nonnegative_float_arg, default=0.1,
                         help="push length, s")
     parser.add_argument("--push-direction", type=finite_float_arg, nargs="+",
-                        default=[1.0, 0.0],
-                        metavar="D", help="push direction, 2 or 3 components (world)")
+                        default=None, metavar="D",
+                        help="push direction, 2 or 3 components (world; default +x); only "
+                             "with --push-force")
     parser.add_argument("--wall", type=finite_float_arg, nargs=3, default=None,
                         metavar=("NX", "NY", "OFFSET"),
-                        help="no-step half-plane: footstep centres p keep n . p >= OFFSET (m)")
+                        help="no-step half-plane: footstep centres p keep n . p >= OFFSET (m, "
+                             "|OFFSET| <= 100)")
     parser.add_argument("--reach-delay-steps", type=nonnegative_int_arg, default=4,
                         help="N_D: slack is zero for the first N_D MPC steps")
     parser.add_argument("--solver", choices=("daqp", "osqp"), default="daqp")
@@ -299,7 +319,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args):
     """(mpc, push, half_planes) from the parsed arguments (validated; errors name the flag)."""
+    from drake_handmpc.config import MAX_PUSH_FORCE_N, check_walking_velocity
+
     mpc = MpcConfig(solver=args.solver).validate()
+    check_walking_velocity("--velocity", args.velocity, GaitConfig())
+    if args.push_force > MAX_PUSH_FORCE_N:
+        raise ConfigError(f"--push-force {args.push_force!r} must be <= {MAX_PUSH_FORCE_N:g} N")
+    if args.push_direction is not None and args.push_force == 0.0:
+        raise ConfigError(f"--push-direction {args.push_direction!r} has no effect without "
+                          "--push-force")
+    if args.push_direction is None:
+        args.push_direction = [1.0, 0.0]
     if len(args.push_direction) not in (2, 3):
         raise ConfigError(f"--push-direction {args.push_direction!r} takes 2 or 3 components")
     if math.hypot(*args.push_direction) < 1e-9:
@@ -310,6 +340,9 @@ def config_from_args(args):
                           f"horizon, {mpc.horizon_steps} MPC steps")
     if args.wall is not None and math.hypot(args.wall[0], args.wall[1]) < 1e-9:
         raise ConfigError(f"--wall {args.wall!r}: the normal (NX, NY) must be non-zero")
+    if args.wall is not None and abs(args.wall[2]) > MAX_WALL_OFFSET_M:
+        raise ConfigError(f"--wall {args.wall!r}: |OFFSET| = {abs(args.wall[2]):g} m must be "
+                          f"<= {MAX_WALL_OFFSET_M:g} m (the robot starts at the origin)")
     push = PushConfig(force_n=args.push_force, start_s=args.push_start,
                       duration_s=args.push_duration,
                       direction=list(args.push_direction)).validate()
@@ -336,5 +369,7 @@ def run(args) -> int:
     # The reduced closed loop draws no random numbers: no seed. A fall is a result: exit 0.
     run_folder.write_run_json(args.out, args, seed=None, exit_code=run_folder.EXIT_OK)
     print(json.dumps(summary, indent=2))
+    for warning in summary["warnings"]:
+        print(f"lipm-walk: warning: {warning}", file=sys.stderr)
     print(f"wrote {args.out}/log.npz, lipm_walk.png, summary.json, run.json")
     return run_folder.EXIT_OK

@@ -79,6 +79,14 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
         raise ConfigError("--distances must name at least one wall distance")
     if not args.phases:
         raise ConfigError("--phases must name at least one gait phase")
+    from drake_handmpc.config import MAX_PUSH_FORCE_N
+
+    if args.force_max > MAX_PUSH_FORCE_N:
+        raise ConfigError(f"--force-max {args.force_max!r} must be <= {MAX_PUSH_FORCE_N:g} N "
+                          "(MAX_PUSH_FORCE_N)")
+    if args.force_tol >= args.force_max:
+        raise ConfigError(f"--force-tol {args.force_tol!r} must be < --force-max "
+                          f"{args.force_max!r}: the bisection would stop before its first push")
     cases = []
     for k in sorted(set(args.distances)):
         for direction in directions_xy:
