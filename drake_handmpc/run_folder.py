@@ -205,19 +205,32 @@ def folder_files(folder) -> dict[str, tuple[int, int, int]]:
     return files
 
 
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+
+
 def _run_owner(folder: Path) -> tuple[str | None, list | None]:
     """(the command whose run ``folder`` holds, the files its run.json lists) from its
-    ``run.json``, or for an interrupted sweep from its ``manifest.json``; (None, None) when
-    neither names a drake_handmpc command."""
-    for name, key in (("run.json", "command"), ("manifest.json", "sweep_name")):
-        try:
-            document = json.loads((folder / name).read_text(encoding="utf-8"))
-        except (OSError, ValueError, UnicodeDecodeError):
-            continue
-        if isinstance(document, dict) and isinstance(document.get(key), str) and (
-                name == "manifest.json" or document.get("package") == "drake_handmpc"):
-            files = document.get("files") if name == "run.json" else None
-            return document[key], (files if isinstance(files, list) else None)
+    ``run.json``, or for a sweep interrupted before it wrote one from the sweep runner's
+    ``manifest.json`` (in the folder or one level down, its ``sweep_name`` the command's
+    name, or that name and a suffix); (None, None) when none names a command."""
+    document = _read_json(folder / "run.json")
+    if isinstance(document, dict) and document.get("package") == "drake_handmpc" and \
+            isinstance(document.get("command"), str):
+        files = document.get("files")
+        return document["command"], (files if isinstance(files, list) else None)
+    for manifest in [folder / "manifest.json", *sorted(folder.glob("*/manifest.json"))]:
+        document = _read_json(manifest)
+        if isinstance(document, dict) and isinstance(document.get("sweep_name"), str):
+            name = document["sweep_name"]
+            from drake_handmpc.cli import COMMANDS
+
+            owner = next((command for command in COMMANDS
+                          if name == command or name.startswith(command + "-")), name)
+            return owner, None
     return None, None
 
 

@@ -40,6 +40,15 @@ FILES = {
     "in_the_air.yaml": (
         "task: stand\nsurfaces:\n  - kind: wall\n    candidates:\n"
         "      - {name: air, position_m: [0.3, 0.0, 1.0]}\n"),
+    # The probes of a first hour as a new user: each ran, hung or was silently accepted.
+    "duplicate_key.yaml": "task: stand\nsimulation:\n  duration_s: 0.3\nsimulation:\n"
+                          "  duration_s: 2.0\n",
+    "python_tag.yaml": "task: stand\nrobot: !!python/object:builtins.dict {}\n",
+    "far_start.yaml": "task: stand\ninitial_position_m: [1e308, 0]\n",
+    "long_horizon.yaml": "task: stand\nmpc: {horizon_steps: 1000000}\n",
+    # 2^24 copies of one mapping through nested merge keys, in 625 bytes.
+    "merge_bomb.yaml": "task: stand\nsimulation: {<<: [&a0 {duration_s: 0.3}, " + ", ".join(
+        f"&a{i} {{<<: [*a{i - 1}, *a{i - 1}]}}" for i in range(1, 25)) + "]}\n",
 }
 
 # (id, argv with {tmp} for the test's folder, text the error line must contain).
@@ -194,6 +203,80 @@ CASES = [
     ("bench-wbc-runs-0", ["bench-wbc", "--runs", "0"], "--runs"),
     ("bench-wbc-replay-ticks-0", ["bench-wbc", "--replay-ticks", "0"], "--replay-ticks"),
     ("bench-wbc-duration-0", ["bench-wbc", "--duration", "0"], "--duration"),
+    # probes: raw tracebacks before
+    ("miqp-seed-negative", ["bench-miqp", "--seed", "-1"], "--seed"),
+    ("demo-fps-huge", ["demo", "--fps", "1e9"], "--fps"),
+    ("set-3000-brackets", ["stand", "--set", "[" * 3000 + "]" * 3000], "--set"),
+    ("yaml-start-off-the-ground", ["stand", "--scenario", "{tmp}/far_start.yaml"],
+     "initial_position_m"),
+    ("set-horizon-huge", ["stand", "--set", "{mpc: {horizon_steps: 1000000}}"],
+     "mpc.horizon_steps"),
+    ("yaml-horizon-huge", ["stand", "--scenario", "{tmp}/long_horizon.yaml"],
+     "mpc.horizon_steps"),
+    ("walk-push-force-huge", ["lipm-walk", "--push-force", "1e308"], "--push-force"),
+    ("push-push-force-huge", ["lipm-push", "--push-force", "1e308"], "--push-force"),
+    ("demo-set-push-huge", ["demo", "--set", "{push: {force_n: 1e308}}"], "push.force_n"),
+    ("scenario-dev-zero", ["stand", "--scenario", "/dev/zero"], "/dev/zero"),
+    # probes: hangs before
+    ("scenario-fifo", ["stand", "--scenario", "{tmp}/fifo.yaml"], "fifo.yaml"),
+    ("yaml-merge-bomb", ["demo", "--scenario", "{tmp}/merge_bomb.yaml"], "merge_bomb.yaml line"),
+    # probes: silently accepted before
+    ("yaml-duplicate-key", ["stand", "--scenario", "{tmp}/duplicate_key.yaml"],
+     "duplicate key 'simulation'"),
+    ("set-duplicate-key", ["stand", "--set", "{task: stand, task: stand}"], "duplicate key"),
+    ("walk-velocity-and-set", ["walk", "--velocity", "0.1", "--set",
+                               "{walk_velocity_mps: [0.2, 0.0]}"], "--velocity"),
+    ("reach-force-and-set", ["reach", "--force", "20", "--set", "{reach: {force_n: 30}}"],
+     "--force"),
+    ("reach-candidate-and-set", ["reach", "--candidate", "mid", "--set",
+                                 "{reach: {candidate: mid}}"], "--candidate"),
+    ("stand-duration-and-set", ["stand", "--duration", "1", "--set",
+                                "{simulation: {duration_s: 2}}"], "--duration"),
+    ("demo-no-hand-and-set", ["demo", "--no-hand", "--set", "{hand_enabled: true}"],
+     "--no-hand"),
+    ("demo-duration-and-set", ["demo", "--duration", "1", "--set",
+                               "{simulation: {duration_s: 2}}"], "--duration"),
+    ("push-no-hand-trigger", ["lipm-push", "--no-hand", "--trigger", "dcm"], "--trigger"),
+    ("push-no-hand-method", ["lipm-push", "--no-hand", "--method", "branch_and_bound"],
+     "--method"),
+    ("push-no-hand-formulation", ["lipm-push", "--no-hand", "--formulation", "qp2"],
+     "--formulation"),
+    ("push-no-hand-replanning", ["lipm-push", "--no-hand", "--replanning", "switch"],
+     "--replanning"),
+    ("walk-push-direction-without-force", ["lipm-walk", "--push-direction", "0", "1"],
+     "--push-direction"),
+    ("bench-sweep-memory-with-executors",
+     ["bench-sweep", "--memory-cases", "20", "--executors", "serial"], "--executors"),
+    ("bench-sweep-memory-with-n-cases", ["bench-sweep", "--memory-cases", "20", "--n-cases",
+                                         "4"], "--n-cases"),
+    ("bench-sweep-memory-with-workers", ["bench-sweep", "--memory-cases", "20", "--workers",
+                                         "2"], "--workers"),
+    ("bench-sweep-memory-duration-alone", ["bench-sweep", "--memory-duration", "2"],
+     "--memory-duration"),
+    ("walk-velocity-1e300", ["lipm-walk", "--velocity", "1e300", "0"], "--velocity"),
+    ("walk-velocity-sideways", ["lipm-walk", "--velocity", "0", "0.5"], "--velocity"),
+    ("humanoid-walk-velocity-1e9", ["walk", "--velocity", "1e9"], "--velocity"),
+    ("set-walk-velocity-1e9", ["walk", "--set", "{walk_velocity_mps: [1e9, 0]}"],
+     "walk_velocity_mps"),
+    ("reach-force-over-the-candidate", ["reach", "--force", "1e9"], "--force"),
+    ("set-reach-force-over-the-candidate", ["reach", "--set", "{reach: {force_n: 1e9}}"],
+     "reach.force_n"),
+    ("sweep-tol-over-max", ["push-sweep", "--plant", "lipm", "--force-tol", "400",
+                            "--force-max", "40"], "--force-tol"),
+    ("sweep-force-max-huge", ["push-sweep", "--plant", "lipm", "--force-max", "1e308"],
+     "--force-max"),
+    ("miqp-methods-empty", ["bench-miqp", "--methods", ","], "--methods"),
+    ("stand-runs-the-reach-scenario", ["stand", "--scenario-name", "reach"],
+     "--scenario-name 'reach' has task='reach'"),
+    ("walk-runs-the-stand-scenario", ["walk", "--scenario-name", "stand"],
+     "--scenario-name 'stand'"),
+    ("out-empty", ["stand", "--out", ""], "--out ''"),
+    ("out-empty-equals", ["lipm-walk", "--out="], "--out ''"),
+    # probes: an error that named something else
+    ("walk-wall-offset-huge", ["lipm-walk", "--wall", "0", "1", "1e300"], "--wall"),
+    ("push-wall-y-huge", ["lipm-push", "--wall-y", "1e300"], "--wall-y"),
+    ("yaml-python-tag", ["stand", "--scenario", "{tmp}/python_tag.yaml"],
+     "python_tag.yaml line 2: tag '!!python/object"),
     # the command line itself
     ("unknown-command", ["fly"], "fly"),
     ("unknown-flag", ["stand", "--bogus"], "--bogus"),
@@ -202,7 +285,8 @@ CASES = [
 
 def _argv(template: list[str], tmp_path: Path) -> list[str]:
     argv = [part.replace("{tmp}", str(tmp_path)) for part in template]
-    if "--out" not in argv and argv[0] != "fly":
+    if "--out" not in argv and argv[0] != "fly" and not any(
+            part.startswith("--out=") for part in argv):
         argv += ["--out", str(tmp_path / "out")]
     return argv
 
@@ -212,6 +296,7 @@ def bad_inputs_folder(tmp_path):
     for name, text in FILES.items():
         (tmp_path / name).write_text(text)
     (tmp_path / "a_file").write_text("not a folder\n")
+    os.mkfifo(tmp_path / "fifo.yaml")  # opening it would block until a writer comes
     return tmp_path
 
 
@@ -225,8 +310,9 @@ def test_at_least_sixty_bad_inputs_across_the_commands():
 @pytest.mark.parametrize("template, named", [case[1:] for case in CASES],
                          ids=[case[0] for case in CASES])
 def test_bad_input_is_one_line_exit_2_and_nothing_written(template, named, bad_inputs_folder,
-                                                          capsys):
+                                                          capsys, monkeypatch):
     tmp_path = bad_inputs_folder
+    monkeypatch.chdir(tmp_path)  # an empty --out must not write here either
     before = sorted(path.name for path in tmp_path.iterdir())
     code = cli.main(_argv(template, tmp_path))
     captured = capsys.readouterr()

@@ -293,3 +293,96 @@ def test_a_true_hand_force_far_above_the_candidate_limit_is_flagged():
     assert force_limit_metrics(scenario, idle) == {
         "hand_normal_force_max_over_limit": None, "hand_force_over_limit_samples": 0,
         "warnings": []}
+
+
+# ---------------------------------------------------------------------------------------
+# Output folders that never mix.
+
+
+def _hashes(folder):
+    """Every file under ``folder`` -> the SHA-256 of its bytes."""
+    import hashlib
+
+    return {path.relative_to(folder).as_posix(): hashlib.sha256(path.read_bytes()).hexdigest()
+            for path in sorted(folder.rglob("*")) if path.is_file()}
+
+
+def _demo_folder(folder):
+    """A folder as ``demo`` leaves it: run.json and summary.json written by the package's
+    own writers (command 'demo'), and stand-in bytes for the log, a figure and the video."""
+    from argparse import Namespace
+
+    folder.mkdir()
+    for name, data in (("log.npz", b"npz bytes"), ("fig5.png", b"png bytes"),
+                       ("demo.mp4", b"mp4 bytes")):
+        (folder / name).write_bytes(data)
+    run_folder.write_summary(folder, run_folder.summary_fields(
+        command="demo", fell=False, fall_time_s=None, fall_reason=None, sim_time_s=6.0,
+        wall_time_s=60.0))
+    run_folder.write_run_json(folder, Namespace(command="demo", argv=["demo"]), seed=0)
+    return folder
+
+
+@pytest.mark.parametrize("argv", [
+    ["push-sweep", "--plant", "lipm"], ["lipm-walk", "--duration", "0.3"],
+    ["lipm-push", "--duration", "2"], ["stand", "--duration", "0.05"], ["bench-mpc"],
+    ["qp-compare", "--cases", "400"], ["bench-sweep", "--memory-cases", "11"]],
+    ids=lambda argv: argv[0])
+def test_a_command_refuses_a_demo_folder_and_leaves_it_byte_identical(argv, tmp_path, capsys):
+    folder = _demo_folder(tmp_path / "demo")
+    before = _hashes(folder)
+    assert main([*argv, "--out", str(folder)]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 1 and "holds a run of 'demo'" in lines[0] and "--overwrite" in lines[0]
+    assert _hashes(folder) == before
+
+
+def test_reruns_replace_their_own_run_and_overwrite_replaces_a_foreign_folder(
+        tmp_path, capsys, monkeypatch):
+    """The rule of README's "Run folders", on lipm-walk (0.3 s runs):
+    its own folder is replaced by a rerun (a file of the old run it does not write again is
+    deleted); a file no run wrote makes the folder foreign, refused byte-identical unless
+    --overwrite, which deletes it at the end; run.json lists exactly what the folder holds."""
+    out = tmp_path / "walk"
+    command = ["lipm-walk", "--duration", "0.3", "--out", str(out)]
+    assert main(command) == 0
+    listed = _read(out, "run.json")["files"]
+    assert listed == sorted(_hashes(out)) and "log.npz" in listed
+    # A file an earlier run of the same command wrote and this one does not: deleted.
+    (out / "old_figure.png").write_bytes(b"from an earlier run")
+    record = _read(out, "run.json")
+    run_folder.write_json(out / "run.json", {**record, "files": [*listed, "old_figure.png"]})
+    assert main(command) == 0
+    assert not (out / "old_figure.png").exists()
+    assert _read(out, "run.json")["files"] == sorted(_hashes(out))
+    # A file no run wrote: refused, nothing touched.
+    (out / "notes.txt").write_text("mine\n")
+    before = _hashes(out)
+    capsys.readouterr()
+    assert main(command) == 2
+    assert "'notes.txt'" in capsys.readouterr().err
+    assert _hashes(out) == before
+    # ... unless told to replace it.
+    assert main([*command, "--overwrite"]) == 0
+    assert not (out / "notes.txt").exists()
+    assert _read(out, "run.json")["files"] == sorted(_hashes(out))
+    # --overwrite never empties the current folder.
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "thesis.tex").write_text("keep\n")
+    monkeypatch.chdir(work)
+    assert main(["lipm-walk", "--duration", "0.3", "--out", ".", "--overwrite"]) == 2
+    assert "current folder" in capsys.readouterr().err
+    assert (work / "thesis.tex").read_text() == "keep\n"
+
+
+def test_a_sweep_rerun_into_its_own_folder_resumes(tmp_path):
+    """qp-compare (one 400-case chunk through the sweep runner): the rerun is accepted and
+    resumes (its one chunk recorded once), even when the first run wrote no run.json (an
+    interrupted sweep, recognised by its manifest)."""
+    out = tmp_path / "qp"
+    command = ["qp-compare", "--cases", "400", "--executor", "serial", "--out", str(out)]
+    assert main(command) == 0
+    (out / "run.json").unlink()
+    assert main(command) == 0
+    assert len((out / "chunks" / "results.jsonl").read_text().splitlines()) == 1

@@ -122,7 +122,88 @@ API_CASES = [
      r"'two' is not in"),
     # push windows
     ("push-after-the-run", lambda tmp: _push_window(1.7, 0.1, 0.5), r"--push-start 1\.7"),
+    # probes of a first hour as a new user (raw tracebacks, hangs or silent acceptance)
+    ("plan-contact-candidates-none", lambda tmp: _plan(None), r"candidates=None must be a list"),
+    ("plan-contact-one-candidate", lambda tmp: _plan(_candidates("a")[0]),
+     r"not one candidate \(write \[candidate\]\)"),
+    ("candidate-name-none", lambda tmp: _candidate(name=None), r"name=None must be a string"),
+    ("candidate-name-number", lambda tmp: _candidate(name=3), r"name=3 must be a string"),
+    ("candidate-position-complex", lambda tmp: _candidate(position=(0.3 + 1j, 0.75, 1.1)),
+     r"position=.*must hold real numbers, not complex"),
+    ("mpc-horizon-huge", lambda tmp: _mpc(horizon_steps=1_000_000), r"horizon_steps=1000000"),
+    ("push-force-huge", lambda tmp: _push(force_n=1e308), r"push\.force_n=1e\+308"),
+    ("yaml-duplicate-key", lambda tmp: _load(tmp, "task: stand\ntask: walk\n"),
+     r"scenario\.yaml line 2: duplicate key 'task' \(first at line 1\)"),
+    ("yaml-python-tag", lambda tmp: _load(tmp, "robot: !!python/object:os.system {}\n"),
+     r"scenario\.yaml line 1: tag '!!python/object:os\.system' is not allowed"),
+    ("yaml-alias-loop", lambda tmp: _load(tmp, "walk_velocity_mps: &a [*a]\n"),
+     r"refers to itself"),
+    ("yaml-billion-laughs", lambda tmp: _load(tmp, _laughs()), r"expands to more than"),
+    ("yaml-too-deep", lambda tmp: _load(tmp, "a: " + "[" * 100 + "]" * 100 + "\n"),
+     r"nesting deeper than 64"),
+    ("scenario-dev-zero", lambda tmp: _load_path("/dev/zero"), r"'/dev/zero' is not a regular"),
+    ("scenario-fifo", lambda tmp: _load_fifo(tmp), r"fifo\.yaml' is not a regular file"),
+    ("scenario-too-large", lambda tmp: _load(tmp, "#" * (1 << 20) + "\ntask: stand\n"),
+     r"more than the 1048576"),
+    ("start-off-the-ground", lambda tmp: _load(tmp, "initial_position_m: [1e308, 0]\n"),
+     r"initial_position_m=\[1e\+308"),
+    ("walk-velocity-unreachable", lambda tmp: _load(tmp, "walk_velocity_mps: [0.5, 0]\n"),
+     r"walk_velocity_mps=\[0\.5, 0\.0\]: \|vx\| = 0\.5 m/s"),
+    ("reach-force-over-the-limit",
+     lambda tmp: _shipped("reach", "{reach: {force_n: 1e9}}"),
+     r"reach\.force_n=1000000000\.0 N is more than the candidate 'mid'"),
 ]
+
+
+def _plan(candidates):
+    from drake_handmpc.contact_planner import plan_contact
+
+    return plan_contact(candidates, np.zeros((16, 2)), np.zeros((16, 3)), np.zeros((16, 2)),
+                        mass=60.0, kappa=1e-4)
+
+
+def _candidate(position=(0.3, 0.75, 1.1), name="c"):
+    from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+
+    return ContactCandidate(position, rotation_from_normal((0.0, -1.0, 0.0)), 1.0, 300.0, name)
+
+
+def _mpc(**fields):
+    from drake_handmpc.config import MpcConfig
+
+    return MpcConfig(**fields).validate()
+
+
+def _push(**fields):
+    from drake_handmpc.config import PushConfig
+
+    return PushConfig(**fields).validate()
+
+
+def _laughs():
+    """Ten lists of ten aliases of the previous: 10^10 values from about 400 bytes."""
+    lines = ["l0: &l0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 10) + "]" for i in range(1, 10)]
+    return "\n".join(lines) + "\n"
+
+
+def _load_path(path):
+    from drake_handmpc.scenario import load_scenario
+
+    return load_scenario(path)
+
+
+def _load_fifo(tmp_path):
+    import os
+
+    os.mkfifo(tmp_path / "fifo.yaml")
+    return _load_path(tmp_path / "fifo.yaml")
+
+
+def _shipped(name, overrides):
+    from drake_handmpc.scenario import load_scenario
+
+    return load_scenario(None, name, overrides)
 
 
 def _load_missing(tmp_path):
@@ -164,6 +245,7 @@ def test_the_checks_accept_what_is_valid(tmp_path):
     # reaches back into it).
     _wall_candidate(position_m=[0.05, 0.0, 1.0], normal=[0.866, 0.5, 0.0]).validate()
     assert len(_stacked(_candidates("", ""))) == 2  # labels are optional for the math
+    assert _candidate(name="").name == ""  # '' is an unnamed candidate (documented)
     check_push_window(100.0, 1.7, 0.1, 1.8)
     check_push_window(0.0, 5.0, 0.1, 1.0)  # no push: nothing to happen
     assert require_output_dir("--out", tmp_path / "new" / "sub") == tmp_path / "new" / "sub"
