@@ -266,6 +266,8 @@ CASES = [
     ("sweep-force-max-huge", ["push-sweep", "--plant", "lipm", "--force-max", "1e308"],
      "--force-max"),
     ("miqp-methods-empty", ["bench-miqp", "--methods", ","], "--methods"),
+    ("sweep-stage1-duplicate-key", ["push-sweep", "--plant", "lipm", "--stage1",
+                                    "{mpc: {terminal: none}, mpc: {}}"], "--stage1"),
     ("stand-runs-the-reach-scenario", ["stand", "--scenario-name", "reach"],
      "--scenario-name 'reach' has task='reach'"),
     ("walk-runs-the-stand-scenario", ["walk", "--scenario-name", "stand"],

@@ -197,3 +197,18 @@ def test_bench_mpc_cli_writes_results(tmp_path):
     assert results["daqp"]["failures"] == 0 and results["osqp"]["failures"] == 0
     assert results["max_footstep_difference_m"] < 1e-5
     assert results["daqp"]["median_ms"] > 0.0 and results["osqp"]["p90_ms"] > 0.0
+
+
+def test_a_walk_whose_mpc_solves_all_fail_says_so():
+    """A velocity of 1e300 m/s (the command line refuses it; the library runs it): every
+    MPC solve fails, each tick falls back, and the summary's warnings say so (before, the
+    run exited 0 with no word of it). 1 s at the 0.1 s MPC period: 11 solves."""
+    from drake_handmpc.experiments.lipm_walk import run_lipm_walk, solve_warnings
+
+    summary = run_lipm_walk(duration_s=1.0, velocity_xy=(1e300, 0.0))["summary"]
+    assert summary["mpc_solves"] > 0
+    assert summary["mpc_failures"] == summary["mpc_solves"]
+    assert summary["warnings"] == solve_warnings(summary["mpc_solves"], summary["mpc_solves"])
+    assert summary["warnings"][0].startswith(f"every one of the {summary['mpc_solves']} MPC")
+    assert solve_warnings(0, 11) == []
+    assert solve_warnings(2, 11) == ["2 of 11 MPC solves failed (each re-used the previous plan)"]

@@ -84,6 +84,9 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
     if args.force_max > MAX_PUSH_FORCE_N:
         raise ConfigError(f"--force-max {args.force_max!r} must be <= {MAX_PUSH_FORCE_N:g} N "
                           "(MAX_PUSH_FORCE_N)")
+    from drake_handmpc.yaml_check import compose_yaml
+
+    compose_yaml(args.stage1, "--stage1")  # depth, expansion, duplicate keys, tags
     if args.force_tol >= args.force_max:
         raise ConfigError(f"--force-tol {args.force_tol!r} must be < --force-max "
                           f"{args.force_max!r}: the bisection would stop before its first push")

@@ -313,8 +313,11 @@ def stage1_configs(text: str):
 
     from drake_handmpc.config import MpcConfig
     from drake_handmpc.contact_planner import ContactPlannerConfig
+    from drake_handmpc.yaml_check import compose_yaml
 
     try:
+        if isinstance(text, str):  # bounded first: depth, expansion, duplicate keys, tags
+            compose_yaml(text, "case.stage1")
         data = yaml.safe_load(text) if isinstance(text, str) else None
     except yaml.YAMLError as error:
         raise ConfigError(f"case.stage1={text!r} is not YAML: {error}") from None
