@@ -27,6 +27,20 @@ def test_serial_sweep_of_the_reduced_plant_keeps_a_flat_memory(tmp_path):
     assert growth < GROWTH_BOUND_MB, rss
 
 
+def test_a_reduced_plant_case_leaves_no_python_system_alive():
+    """The five Python systems of a reduced-plant case (plant, MPC, hand planner, its
+    vector ports, reduced hand) are freed once the case returns: their own port callbacks
+    no longer keep them (and their C++ side) alive. Before, five empty shells per case
+    stayed, and a serial sweep crept by 0.25 MiB per case."""
+    from drake_handmpc.lifetime import python_leaf_systems
+    from drake_handmpc.sweeps.executors import _run_worker
+
+    before = len(python_leaf_systems())
+    for index in range(2):
+        _run_worker(MEMORY_WORKER, {"duration_s": 0.05, "force_n": 60.0, "case": index})
+    assert len(python_leaf_systems()) == before
+
+
 def test_released_systems_are_only_those_built_inside(tmp_path):
     """A system built before the block survives it intact; one built inside is emptied."""
     from pydrake.systems.framework import LeafSystem

@@ -57,6 +57,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_handmpc.config import RobotConfig
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.lifetime import weak_method
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_finite_array, require_positive
 from drake_handmpc.walking_mpc import FootstepPlan, validated_half_plane
@@ -278,20 +279,20 @@ class LipmPlant(LeafSystem):
                   self._hand_force_port.ticket(), self._hand_point_port.ticket()}
         state_tickets = {self.xc_ticket(), self.xd_ticket()}
         self._com_state_port = self.DeclareVectorOutputPort(
-            "com_state", BasicVector(6), self._calc_com_state,
+            "com_state", BasicVector(6), weak_method(self._calc_com_state),
             prerequisites_of_calc={self.xc_ticket()},
         )
         self._zmp_port = self.DeclareVectorOutputPort(
-            "zmp", BasicVector(2), self._calc_zmp,
+            "zmp", BasicVector(2), weak_method(self._calc_zmp),
             prerequisites_of_calc=inputs | state_tickets,
         )
         self._fallen_port = self.DeclareVectorOutputPort(
-            "fallen", BasicVector(1), self._calc_fallen,
+            "fallen", BasicVector(1), weak_method(self._calc_fallen),
             prerequisites_of_calc={self.xd_ticket()},
         )
 
         self._foot_state_port = self.DeclareVectorOutputPort(
-            "foot_state", BasicVector(6), self._calc_foot_state,
+            "foot_state", BasicVector(6), weak_method(self._calc_foot_state),
             prerequisites_of_calc={self.xd_ticket()},
         )
 

@@ -19,6 +19,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_handmpc.config import GaitConfig, MpcConfig, RobotConfig
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.lifetime import weak_method
 from drake_handmpc.validation import require_finite_array
 from drake_handmpc.walking.plan import (
     ComSegments,
@@ -197,23 +198,24 @@ class WalkingMpcSystem(LeafSystem):
             prerequisites_of_calc={state_ticket},
         )
         self._com_desired_port = self.DeclareVectorOutputPort(
-            "com_desired", BasicVector(9), self._calc_com_desired,
+            "com_desired", BasicVector(9), weak_method(self._calc_com_desired),
             prerequisites_of_calc={self.time_ticket(), self._com_segments.ticket()},
         )
         self._plan_port = self.DeclareAbstractOutputPort(
-            "walking_plan", lambda: AbstractValue.Make(initial_plan), self._calc_plan,
+            "walking_plan", lambda: AbstractValue.Make(initial_plan),
+            weak_method(self._calc_plan),
             prerequisites_of_calc={state_ticket},
         )
         self._footstep_port = self.DeclareAbstractOutputPort(
             "footstep_plan",
             lambda: AbstractValue.Make(self._footstep_plan_at(0.0, model_memory)),
-            self._calc_footstep_plan,
+            weak_method(self._calc_footstep_plan),
             prerequisites_of_calc={self.time_ticket(), state_ticket,
                                    self._footstep_memo.ticket()},
         )
         self._slack_port = self.DeclareAbstractOutputPort(
             "zmp_slack", lambda: AbstractValue.Make(np.zeros((self._horizon, 2))),
-            self._calc_slack, prerequisites_of_calc={state_ticket},
+            weak_method(self._calc_slack), prerequisites_of_calc={state_ticket},
         )
 
     # ------------------------------------------------------------------ access
