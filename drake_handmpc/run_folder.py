@@ -189,19 +189,36 @@ RESUMABLE_COMMANDS = frozenset({"push-sweep", "push-map", "qp-compare"})
 earlier run's files are kept."""
 
 
-def folder_files(folder) -> dict[str, tuple[int, int, int]]:
+MAX_REPLACED_FILES = 10_000
+"""The most files a run folder that a run replaces may hold (a larger folder is no run
+folder: refused, rather than listed for minutes)."""
+
+
+def _iter_files(folder: Path):
+    """(relative POSIX path, path) of every file under ``folder``, lazily; symbolic links
+    are listed, not followed."""
+    for root, _, names in os.walk(folder):
+        for name in names:
+            path = Path(root) / name
+            yield path.relative_to(folder).as_posix(), path
+
+
+def folder_files(folder, limit: int | None = None) -> dict[str, tuple[int, int, int]]:
     """Every file under ``folder`` (relative POSIX path -> (inode, mtime in ns, size));
-    empty for a missing folder. Symbolic links are listed, not followed."""
+    empty for a missing folder. With ``limit``, a folder holding more files raises
+    ConfigError naming it."""
     folder = Path(folder)
     if not folder.is_dir():
         return {}
     files = {}
-    for root, _, names in os.walk(folder):
-        for name in names:
-            path = Path(root) / name
-            status = path.lstat()
-            files[path.relative_to(folder).as_posix()] = (status.st_ino, status.st_mtime_ns,
-                                                          status.st_size)
+    for name, path in _iter_files(folder):
+        if limit is not None and len(files) >= limit:
+            from drake_handmpc.errors import ConfigError
+
+            raise ConfigError(f"--out {str(folder)!r} holds more than {limit} files: no run "
+                              "folder; pick a folder of its own")
+        status = path.lstat()
+        files[name] = (status.st_ino, status.st_mtime_ns, status.st_size)
     return files
 
 
@@ -243,15 +260,19 @@ def check_out_folder(out, command: str, *, overwrite: bool = False) -> dict:
     from drake_handmpc.errors import ConfigError
 
     folder = Path(out)
-    files = folder_files(folder)
     state = {"out": str(folder), "stale_candidates": {}}
-    if not files:
-        return state
+    first = next(_iter_files(folder), None) if folder.is_dir() else None
+    if first is None:
+        return state  # new, or empty (empty subfolders only)
     owner, listed = _run_owner(folder)
-    if owner == command:
-        foreign = [] if listed is None else sorted(set(files) - set(listed) - {"run.json"})
-    else:
-        foreign = sorted(files)
+    if overwrite and owner != command:
+        _refuse_overwriting_a_working_folder(folder)
+    if owner == command or overwrite:
+        files = folder_files(folder, limit=MAX_REPLACED_FILES)
+        foreign = sorted(set(files) - set(listed or files) - {"run.json"}) \
+            if owner == command else sorted(files)
+    else:  # refused below: no need to list every file of a foreign folder
+        files, foreign = {}, [first[0]]
     if owner != command or foreign:
         if owner is not None and owner != command:
             what = f"holds a run of {owner!r}"
@@ -259,8 +280,7 @@ def check_out_folder(out, command: str, *, overwrite: bool = False) -> dict:
             what = (f"holds a {command} run and {len(foreign)} files it did not write "
                     f"(e.g. {foreign[0]!r})")
         else:
-            what = (f"holds {len(foreign)} files no drake-handmpc run wrote (e.g. "
-                    f"{foreign[0]!r})")
+            what = f"holds files no drake-handmpc run wrote (e.g. {foreign[0]!r})"
         if not overwrite:
             raise ConfigError(
                 f"--out {str(out)!r} {what}; {command} writes into a new or empty folder or "

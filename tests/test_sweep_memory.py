@@ -4,9 +4,12 @@ pydrake never frees a Python LeafSystem whose ports or events call its own bound
 methods, and such a system keeps its whole Diagram alive. Before the sweep runner
 released the systems each case built, a serial sweep of the reduced plant (lipm-push's
 closed loop) grew by 7.4-7.7 MiB per case, measured on 0.05 s and 0.3 s runs (the
-Diagram, not the simulated time, is what stays); with the release it grows by about
-0.15 MiB per case. The bound below (30 MiB over 15 cases, 2 MiB per case) sits far
-from both: the test fails if the cases are kept alive again.
+Diagram, not the simulated time, is what stays); with the release alone it grew by
+0.25 MiB per case (the systems' shells stayed), and now that their callbacks do not hold
+them it stays flat (bench-sweep --memory-cases 100: 153.7 MiB at case 10, 153.4 MiB at
+case 100). The bound below (30 MiB over 15 cases, 2 MiB per case) sits far from the
+first: the test fails if the cases are kept alive again; the shells are counted exactly
+by the next test.
 """
 
 from drake_handmpc.experiments.bench_sweep import MEMORY_WORKER

@@ -57,7 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
     if name == "walk":
         parser.add_argument("--velocity", type=finite_float_arg, nargs="+", default=None,
                             metavar="V", help="commanded CoM velocity vx [vy] in m/s "
-                                              "(default: the scenario's, 0 = in place)")
+                                              "(default: the scenario's, 0 = in place; at "
+                                              "most what the gait's footstep limits allow, "
+                                              "0.273 forward and 0.114 sideways by default)")
     if name == "reach":
         parser.add_argument("--force", type=nonnegative_float_arg, default=None,
                             help="commanded normal hand force in newtons (default 30)")
