@@ -87,9 +87,9 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
     from drake_handmpc.yaml_check import compose_yaml
 
     compose_yaml(args.stage1, "--stage1")  # depth, expansion, duplicate keys, tags
-    if args.force_tol >= args.force_max:
-        raise ConfigError(f"--force-tol {args.force_tol!r} must be < --force-max "
-                          f"{args.force_max!r}: the bisection would stop before its first push")
+    if args.force_tol > args.force_max:
+        raise ConfigError(f"--force-tol {args.force_tol!r} must be <= --force-max "
+                          f"{args.force_max!r}: a bracket finer than the whole range")
     cases = []
     for k in sorted(set(args.distances)):
         for direction in directions_xy:
