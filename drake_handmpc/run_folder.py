@@ -15,6 +15,19 @@ Each command writes into its ``--out`` folder:
   ``_n``, ``_ns``, ``_mps``);
 - ``log.npz`` with the names of what it holds (:func:`save_log_npz`).
 
+``run.json`` also lists ``files``, every file the run left in the folder (relative paths),
+so that a later command can tell a run's own files from any other.
+
+Output folders never mix (:func:`check_out_folder`, before the command runs): ``--out``
+must be new, empty, or hold an earlier run of the same command. A rerun of the same
+command replaces that run: the files of the old run this one does not write again are
+deleted when it ends (the sweeps, which resume, keep them: rerunning a sweep into its
+folder resumes it). A folder holding another command's run, or files no run of this
+command wrote, is refused unless ``--overwrite`` is given, which makes the run replace
+it the same way (its files this run does not rewrite are deleted at the end; refused for
+the current folder, one of its parents, and the home folder). An empty ``--out`` is
+refused (it would mean the current folder).
+
 The exit-code rule (:data:`EXIT_CODE_EPILOG`, in every command's ``--help``): a completed
 run exits 0 whatever the robot did (a fall is a result, recorded in the summary); bad input
 exits 2; a run that could not complete exits 1.
@@ -52,7 +65,7 @@ SHARED_SUMMARY_KEYS = ("command", "fell", "fall_time_s", "fall_reason", "sim_tim
 """Keys every ``summary.json`` has, with one meaning across commands (module docstring)."""
 
 RUN_JSON_KEYS = ("package", "package_version", "drake_version", "command", "command_line",
-                 "seed", "start_time_utc", "wall_time_s", "exit_code")
+                 "seed", "start_time_utc", "wall_time_s", "exit_code", "files")
 """Keys of ``run.json``."""
 
 
@@ -129,6 +142,7 @@ def write_run_json(out, args, *, seed=None, exit_code: int = EXIT_OK,
         "start_time_utc": clock.start_time_utc,
         "wall_time_s": float(clock.wall_time_s()),
         "exit_code": int(exit_code),
+        "files": sorted({*folder_files(out), "run.json"}),
         **(extra or {}),
     }
     return write_json(Path(out) / "run.json", document)
@@ -166,6 +180,161 @@ def _record_summary(out, args, clock: RunClock) -> None:
     write_summary(out, summary_fields(command=getattr(args, "command", None),
                                       fell=None, fall_time_s=None, fall_reason=None,
                                       sim_time_s=None, wall_time_s=clock.wall_time_s()))
+
+
+# ----------------------------------------------------------------------------- --out folders
+
+RESUMABLE_COMMANDS = frozenset({"push-sweep", "push-map", "qp-compare"})
+"""Commands whose rerun into their own folder resumes it (the sweep runner's), so the
+earlier run's files are kept."""
+
+
+MAX_REPLACED_FILES = 10_000
+"""The most files a run folder that a run replaces may hold (a larger folder is no run
+folder: refused, rather than listed for minutes)."""
+
+
+def _iter_files(folder: Path):
+    """(relative POSIX path, path) of every file under ``folder``, lazily; symbolic links
+    are listed, not followed."""
+    for root, _, names in os.walk(folder):
+        for name in names:
+            path = Path(root) / name
+            yield path.relative_to(folder).as_posix(), path
+
+
+def folder_files(folder, limit: int | None = None) -> dict[str, tuple[int, int, int]]:
+    """Every file under ``folder`` (relative POSIX path -> (inode, mtime in ns, size));
+    empty for a missing folder. With ``limit``, a folder holding more files raises
+    ConfigError naming it."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return {}
+    files = {}
+    for name, path in _iter_files(folder):
+        if limit is not None and len(files) >= limit:
+            from drake_handmpc.errors import ConfigError
+
+            raise ConfigError(f"--out {str(folder)!r} holds more than {limit} files: no run "
+                              "folder; pick a folder of its own")
+        status = path.lstat()
+        files[name] = (status.st_ino, status.st_mtime_ns, status.st_size)
+    return files
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return None
+
+
+def _run_owner(folder: Path) -> tuple[str | None, list | None]:
+    """(the command whose run ``folder`` holds, the files its run.json lists) from its
+    ``run.json``, or for a sweep interrupted before it wrote one from the sweep runner's
+    ``manifest.json`` (in the folder or one level down, its ``sweep_name`` the command's
+    name, or that name and a suffix); (None, None) when none names a command."""
+    document = _read_json(folder / "run.json")
+    if isinstance(document, dict) and document.get("package") == "drake_handmpc" and \
+            isinstance(document.get("command"), str):
+        files = document.get("files")
+        return document["command"], (files if isinstance(files, list) else None)
+    for manifest in [folder / "manifest.json", *sorted(folder.glob("*/manifest.json"))]:
+        document = _read_json(manifest)
+        if isinstance(document, dict) and isinstance(document.get("sweep_name"), str):
+            name = document["sweep_name"]
+            from drake_handmpc.cli import COMMANDS
+
+            owner = next((command for command in COMMANDS
+                          if name == command or name.startswith(command + "-")), name)
+            return owner, None
+    return None, None
+
+
+def check_out_folder(out, command: str, *, overwrite: bool = False) -> dict:
+    """Refuses an ``--out`` folder this command may not write into (module docstring);
+    returns what :func:`finish_out_folder` needs at the end of the run. Writes nothing.
+
+    Raises ConfigError naming ``--out`` and what the folder holds.
+    """
+    from drake_handmpc.errors import ConfigError
+
+    folder = Path(out)
+    state = {"out": str(folder), "stale_candidates": {}}
+    first = next(_iter_files(folder), None) if folder.is_dir() else None
+    if first is None:
+        return state  # new, or empty (empty subfolders only)
+    owner, listed = _run_owner(folder)
+    if overwrite and owner != command:
+        _refuse_overwriting_a_working_folder(folder)
+    if owner == command or overwrite:
+        files = folder_files(folder, limit=MAX_REPLACED_FILES)
+        foreign = sorted(set(files) - set(listed or files) - {"run.json"}) \
+            if owner == command else sorted(files)
+    else:  # refused below: no need to list every file of a foreign folder
+        files, foreign = {}, [first[0]]
+    if owner != command or foreign:
+        if owner is not None and owner != command:
+            what = f"holds a run of {owner!r}"
+        elif owner == command:
+            what = (f"holds a {command} run and {len(foreign)} files it did not write "
+                    f"(e.g. {foreign[0]!r})")
+        else:
+            what = f"holds files no drake-handmpc run wrote (e.g. {foreign[0]!r})"
+        if not overwrite:
+            raise ConfigError(
+                f"--out {str(out)!r} {what}; {command} writes into a new or empty folder or "
+                "one of its own runs: pick another --out, or add --overwrite to replace it")
+        _refuse_overwriting_a_working_folder(folder)
+    elif command in RESUMABLE_COMMANDS:
+        return state  # its own sweep: resumed, every file kept
+    state["stale_candidates"] = files
+    return state
+
+
+def _refuse_overwriting_a_working_folder(folder: Path) -> None:
+    from drake_handmpc.errors import ConfigError
+
+    resolved = folder.resolve()
+    cwd = Path.cwd().resolve()
+    if resolved == cwd or resolved in cwd.parents or resolved == Path.home().resolve():
+        raise ConfigError(f"--out {str(folder)!r} --overwrite would delete files of the "
+                          "current folder, one of its parents or the home folder; pick a "
+                          "folder of its own")
+
+
+def finish_out_folder(state: dict | None) -> list[str]:
+    """At the end of a run: deletes the files that were in ``--out`` before it (as
+    :func:`check_out_folder` found them) and that it did not write again, then the folders
+    that left empty; returns the deleted paths (relative)."""
+    if not state or not state["stale_candidates"]:
+        return []
+    folder = Path(state["out"])
+    now = folder_files(folder)
+    deleted = []
+    for name, before in state["stale_candidates"].items():
+        if now.get(name) == before:
+            (folder / name).unlink()
+            deleted.append(name)
+    for name in sorted({str(Path(name).parent) for name in deleted}, key=len, reverse=True):
+        directory = folder / name
+        while directory != folder and directory.is_dir() and not any(directory.iterdir()):
+            directory.rmdir()
+            directory = directory.parent
+    return deleted
+
+
+def refresh_files_list(out) -> None:
+    """Rewrites ``run.json``'s ``files`` as the folder holds them now (after the stale
+    files of an earlier run were deleted)."""
+    path = Path(out) / "run.json"
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    if isinstance(document, dict):
+        document["files"] = sorted({*folder_files(out), "run.json"})
+        write_json(path, document)
 
 
 def write_json(path, document) -> Path:
