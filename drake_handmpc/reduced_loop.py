@@ -32,7 +32,7 @@ from drake_handmpc.errors import ConfigError
 from drake_handmpc.stacks import HandStack
 from drake_handmpc.station import SHOULDER_OFFSET_W, ReducedHandConfig  # noqa: F401
 from drake_handmpc.validation import require_finite_array, require_positive
-from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane
+from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane
 
 LOG_PERIOD_S = 0.005
 """Sampling period of the logged signals, s."""
@@ -109,7 +109,7 @@ def add_lipm_walk(
     """
     from drake_handmpc.stacks import add_walking_stack
     from drake_handmpc.station import make_reduced_station
-    from drake_handmpc.systems.walking_mpc_system import WalkingMpcSystem
+    from drake_handmpc.walking.system import WalkingMpcSystem
 
     robot = robot or RobotConfig()
     gait = gait or GaitConfig()

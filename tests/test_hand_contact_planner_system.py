@@ -16,7 +16,7 @@ from drake_handmpc.systems.hand_contact_planner_system import (
     HandContactPlannerSystem,
     HandMode,
 )
-from drake_handmpc.walking_mpc import WalkingMpc
+from drake_handmpc.walking.lipm_mpc import WalkingMpc
 
 MASS = 62.5  # kg
 WALL_Y = 0.9  # m, a wall on the robot's left, its face the plane y = 0.9
@@ -355,7 +355,7 @@ def test_dcm_trigger_shift_puts_the_capture_point_back_on_the_support():
     support; the constant shift from step N_D on, fed through dxi/dt = omega (xi - z)
     with z = -Delta Z (the plan's own ZMP adds linearly), must bring xi_N onto the edge
     of the virtual footstep's box. Fails if the gain, the sign or the window is wrong."""
-    from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane
+    from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane
 
     wall = NoStepHalfPlane((0.0, -1.0), -0.30)
     mpc = WalkingMpc(no_step_half_planes=[wall])

@@ -20,7 +20,7 @@ from drake_handmpc.systems.lipm_plant import (
     project_to_polygon,
     support_polygon,
 )
-from drake_handmpc.walking_mpc import Footstep, FootstepPlan
+from drake_handmpc.walking.plan import Footstep, FootstepPlan
 
 MASS, HEIGHT = 62.5, 0.78
 
@@ -275,7 +275,7 @@ def test_plant_derivatives_and_zmp_region_match_newton_euler_by_hand():
 
 
 def test_body_half_plane_latches_a_body_contact_fall():
-    from drake_handmpc.walking_mpc import NoStepHalfPlane
+    from drake_handmpc.walking.plan import NoStepHalfPlane
 
     wall = NoStepHalfPlane((0.0, -1.0), -0.5)  # CoM at y <= 0.5 m
     plant = LipmPlant(body_half_planes=[wall])

@@ -11,8 +11,8 @@ from pydrake.systems.analysis import Simulator
 from drake_handmpc.cli import main
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig
 from drake_handmpc.experiments.lipm_walk import run_lipm_walk
-from drake_handmpc.systems.walking_mpc_system import WalkingMpcSystem
-from drake_handmpc.walking_mpc import NoStepHalfPlane
+from drake_handmpc.walking.plan import NoStepHalfPlane
+from drake_handmpc.walking.system import WalkingMpcSystem
 
 # See tests/test_walking_mpc.py: the quadratic slack penalty leaves ~1e-6 m
 # where a ZMP bound is active; real need for slack is millimetres or more.

@@ -32,13 +32,15 @@ def _wall_candidate(**fields):
 
 
 def _crossed_mpc():
-    from drake_handmpc.walking_mpc import Footholds, WalkingMpc
+    from drake_handmpc.walking.lipm_mpc import WalkingMpc
+    from drake_handmpc.walking.plan import Footholds
 
     return WalkingMpc(initial_footholds=Footholds(np.array([0.0, -0.1]), np.array([0.0, 0.1])))
 
 
 def _narrow_mpc():
-    from drake_handmpc.walking_mpc import Footholds, WalkingMpc
+    from drake_handmpc.walking.lipm_mpc import WalkingMpc
+    from drake_handmpc.walking.plan import Footholds
 
     return WalkingMpc(initial_footholds=Footholds(np.array([0.0, 0.04]), np.array([0.0, -0.04])))
 

@@ -10,10 +10,9 @@ import pytest
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY, discrete_lipm
-from drake_handmpc.walking_mpc import (
-    _VIRTUAL_FOOTSTEP_WEIGHT as VIRTUAL_FOOTSTEP_WEIGHT,
-)
-from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane, WalkingMpc
+from drake_handmpc.walking.lipm_mpc import WalkingMpc
+from drake_handmpc.walking.lipm_qp import _VIRTUAL_FOOTSTEP_WEIGHT as VIRTUAL_FOOTSTEP_WEIGHT
+from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane
 
 # Solvers stop at ~1e-9 (daqp) and polish (OSQP); 1e-6 m leaves margin for both.
 SOLVER_TOLERANCE_M = 1e-6

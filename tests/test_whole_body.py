@@ -20,7 +20,7 @@ from pydrake.systems.primitives import ConstantVectorSource
 from drake_handmpc import humanoid
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.hand_command import HandCommand
-from drake_handmpc.walking_mpc import Footstep, FootstepPlan
+from drake_handmpc.walking.plan import Footstep, FootstepPlan
 from drake_handmpc.whole_body import support
 from drake_handmpc.whole_body import tasks as task_lib
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig

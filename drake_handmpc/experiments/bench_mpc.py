@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from drake_handmpc.config import MpcConfig, PushConfig
-from drake_handmpc.walking_mpc import Footholds, WalkingMpc, WalkingPlan
+from drake_handmpc.walking.lipm_mpc import WalkingMpc
+from drake_handmpc.walking.plan import Footholds, WalkingPlan
 
 
 def solve_inputs_of(plan: WalkingPlan) -> dict:

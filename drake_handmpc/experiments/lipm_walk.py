@@ -38,7 +38,7 @@ from drake_handmpc.reduced_loop import (  # noqa: F401
     simulate_collecting_plans,
 )
 from drake_handmpc.validation import check_push_window, require_positive
-from drake_handmpc.walking_mpc import NoStepHalfPlane
+from drake_handmpc.walking.plan import NoStepHalfPlane
 
 LOG_PERIOD_S = 0.005
 """Sampling period of the logged signals, seconds."""

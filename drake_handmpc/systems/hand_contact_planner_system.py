@@ -58,7 +58,7 @@ from drake_handmpc.validation import (
     require_positive,
     require_positive_int,
 )
-from drake_handmpc.walking_mpc import WalkingPlan
+from drake_handmpc.walking.plan import WalkingPlan
 
 
 @dataclass(frozen=True)

@@ -59,7 +59,7 @@ from drake_handmpc.config import RobotConfig
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_finite_array, require_positive
-from drake_handmpc.walking_mpc import FootstepPlan, validated_half_plane
+from drake_handmpc.walking.plan import FootstepPlan, validated_half_plane
 
 FALL_REASONS = ("", "capture_point", "body_contact", "non_finite")
 """``fall_reason`` values by code: 0 not fallen, 1 capture point outside the

@@ -144,7 +144,7 @@ class WholeBodyController(LeafSystem):
     Inputs:
         robot_state: the plant's state ``[q; v]`` (size nq + nv of ``plant``).
         com_desired: (9) CoM position (m), velocity (m/s), acceleration (m/s^2), world.
-        footstep_plan: abstract ``walking_mpc.FootstepPlan``; unconnected or None means
+        footstep_plan: abstract ``walking.plan.FootstepPlan``; unconnected or None means
             double support at the current feet.
         hand_command: abstract :class:`~drake_handmpc.hand_command.HandCommand` for the
             palm: its mode, its ``target_W`` the palm target (m, world; reaching,

@@ -35,10 +35,10 @@ DOUBLE_SUPPORT = SupportPhase(stance=(True, True))
 
 
 def support_phase_from_plan(plan) -> SupportPhase:
-    """The support phase from a ``walking_mpc.FootstepPlan`` (or None: double support).
+    """The support phase from a ``walking.plan.FootstepPlan`` (or None: double support).
 
     Single support needs a next footstep and a positive swing duration; anything else is
-    treated as double support (the safe choice). Footsteps keep zero yaw (walking_mpc).
+    treated as double support (the safe choice). Footsteps keep zero yaw (walking.plan).
     """
     if plan is None or plan.in_double_support or plan.next_footstep is None:
         return DOUBLE_SUPPORT
