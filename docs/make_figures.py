@@ -53,7 +53,7 @@ def main() -> int:
 
     from drake_handmpc.experiments.demo import make_scenario
     from drake_handmpc.render import write_video
-    from drake_handmpc.scenario import SimulationLog
+    from drake_handmpc.simulation import SimulationLog
 
     frames = Path("out/docs/frame")
     write_video(SimulationLog.load_npz(demo / "log.npz"), make_scenario(), frames, fps=12,

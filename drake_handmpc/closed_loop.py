@@ -3,7 +3,7 @@ humanoid next to the wall, pushed toward it; one run and its summary.
 
 :func:`run_closed_loop` is the one entry point every caller uses (``drake-handmpc demo``,
 the humanoid push sweeps, the tests). It simulates a ``task: demo`` scenario with
-:func:`drake_handmpc.scenario.simulate` and condenses the log into a summary of plain
+:func:`drake_handmpc.simulation.simulate` and condenses the log into a summary of plain
 Python values (JSON-ready):
 
 - ``fell`` / ``fall_time_s`` / ``fall_reason``: the fall definition of
@@ -78,7 +78,7 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
         dict with ``summary`` (see the module docstring) and ``log``.
     """
     from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
-    from drake_handmpc.scenario import simulate
+    from drake_handmpc.simulation import simulate
 
     if scenario is None:
         scenario = push_recovery_scenario(**push_case)

@@ -8,7 +8,7 @@ The shipped scenarios live in ``drake_handmpc/scenarios/*.yaml``; :func:`list_sc
 names them.
 
 :mod:`drake_handmpc.simulation` builds and runs a scenario (``build_diagram``,
-``populate_diagram``, ``simulate`` and ``SimulationLog`` stay importable from here).
+``populate_diagram``, ``simulate``, ``SimulationLog``).
 
 Frames: world W (z up, ground at z = 0). Each surface (``surfaces``, a list of typed
 surfaces of :mod:`drake_handmpc.environment`: a wall, a box, a tilted panel, ...) has
@@ -38,15 +38,6 @@ from drake_handmpc.environment import (
     load_surfaces,
     rigid_properties,
 )
-from drake_handmpc.environment.surface import surface_friction as patch_friction  # noqa: F401
-from drake_handmpc.environment.wall import (  # noqa: F401  (importable from here too)
-    CANDIDATE_SURFACE_TOLERANCE_M,
-    MIN_CANDIDATE_NORMAL_COSINE,
-    PATCH_SIZE_M,
-    CandidateConfig,
-    candidate_needs_patch,
-    candidate_patch_pose,
-)
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.stacks import HandPlannerSystemConfig
 from drake_handmpc.validation import (
@@ -57,7 +48,6 @@ from drake_handmpc.validation import (
 )
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.yaml_check import (
-    _YAML_TAG,  # noqa: F401  (older callers)
     check_node,
     compose_yaml,
     node_kind,
@@ -79,10 +69,6 @@ for _schema in (RobotConfig, GaitConfig, MpcConfig, PushConfig, WholeBodyControl
 
 def _vector(name: str, value, size: int) -> np.ndarray:
     return require_finite_array(name, value, (size,))
-
-
-# The wall and its candidates live in drake_handmpc.environment (with the other surface
-# kinds); their names stay importable from here.
 
 
 @dataclass
@@ -568,21 +554,3 @@ def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float | None 
         surface.no_step_half_planes(min_distance_m) if isinstance(surface, WallConfig)
         else surface.no_step_half_planes())]
 
-
-_MOVED = {
-    "simulation": ("DiagramHandles", "SIMULATION_LOG_TABLE", "NO_FALL", "SimulationLog",
-                   "build_diagram", "populate_diagram", "simulate"),
-    "station": ("add_scenario_plant",),
-}
-"""Names that lived here and moved (module under drake_handmpc -> names); they stay
-importable from this module."""
-
-
-def __getattr__(name: str):
-    """The moved names of ``_MOVED``, imported on first access (PEP 562)."""
-    import importlib
-
-    for module, names in _MOVED.items():
-        if name in names:
-            return getattr(importlib.import_module(f"drake_handmpc.{module}"), name)
-    raise AttributeError(f"module 'drake_handmpc.scenario' has no attribute {name!r}")

@@ -34,7 +34,8 @@ LIPM_SIGNALS = ("com_state", "com_desired", "hand_force", "hand_mode", "plan_sla
 def run_all() -> dict[str, np.ndarray]:
     """Every pinned signal, keyed ``<run>/<signal>``."""
     from drake_handmpc.reduced_loop import run_lipm_push
-    from drake_handmpc.scenario import load_scenario, simulate
+    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.simulation import simulate
 
     arrays = {}
     for name, (scenario_name, duration_s) in HUMANOID_RUNS.items():

@@ -317,17 +317,17 @@ def test_patch_friction_combines_to_the_surface_mu_as_drake_combines_it():
         CoulombFriction,
     )
 
-    from drake_handmpc.scenario import patch_friction
+    from drake_handmpc.environment.surface import surface_friction
 
     for hand_mu, surface_mu in ((1.0, 0.1), (1.0, 1.0), (0.8, 1.5), (0.5, 0.05)):
-        patch = patch_friction(hand_mu, surface_mu)
+        patch = surface_friction(hand_mu, surface_mu)
         combined = CalcContactFrictionFromSurfaceProperties(
             CoulombFriction(hand_mu, hand_mu), CoulombFriction(patch, patch))
         assert combined.static_friction() == pytest.approx(surface_mu, rel=1e-12)
     from drake_handmpc.errors import ConfigError
 
     with pytest.raises(ConfigError, match="mu"):
-        patch_friction(1.0, 2.0)
+        surface_friction(1.0, 2.0)
 
 
 def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():

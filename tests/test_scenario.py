@@ -8,14 +8,8 @@ from pydrake.systems.analysis import Simulator
 
 from drake_handmpc import falls
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.scenario import (
-    SimulationLog,
-    build_diagram,
-    list_scenarios,
-    load_scenario,
-    simulate,
-    wall_no_step_half_planes,
-)
+from drake_handmpc.scenario import list_scenarios, load_scenario, wall_no_step_half_planes
+from drake_handmpc.simulation import SimulationLog, build_diagram, simulate
 from drake_handmpc.systems.scenario_sources import (
     ComStateEstimator,
     ReachCommander,

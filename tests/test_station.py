@@ -70,8 +70,7 @@ def test_an_old_plant_key_says_where_it_moved():
 
 
 def test_loggers_come_from_the_table_and_skip_missing_ports():
-    from drake_handmpc.scenario import build_diagram
-    from drake_handmpc.simulation import SIMULATION_LOG_TABLE
+    from drake_handmpc.simulation import SIMULATION_LOG_TABLE, build_diagram
 
     stand = build_diagram(load_scenario(scenario_name="stand"))[1]
     demo = build_diagram(load_scenario(scenario_name="default"))[1]
@@ -116,7 +115,7 @@ def test_your_own_diagram_from_the_station_and_stacks_is_the_scenario_diagram():
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_handmpc.scenario import simulate
+    from drake_handmpc.simulation import simulate
     from drake_handmpc.stacks import (
         add_walking_stack,
         add_whole_body_controller,
@@ -152,7 +151,7 @@ def test_one_of_everything_runs_on_both_plants(plant):
     scenario = load_scenario(scenario_name="one_of_everything",
                              scenario_text="{simulation: {duration_s: 0.3}}")
     if plant == "humanoid":
-        from drake_handmpc.scenario import build_diagram, simulate
+        from drake_handmpc.simulation import build_diagram, simulate
 
         log = simulate(scenario)
         assert log.error == "" and not log.fell

@@ -26,7 +26,8 @@ def test_other_indices_stay_arrays(index):
 
 
 def _wall_candidate(**fields):
-    from drake_handmpc.scenario import CandidateConfig, WallConfig
+    from drake_handmpc.environment.wall import CandidateConfig
+    from drake_handmpc.scenario import WallConfig
 
     return WallConfig(candidates=[CandidateConfig(name="c", **fields)])
 

@@ -1,7 +1,7 @@
 """Whole-body controller benchmark: tick cost split and real-time factor of closed loops.
 
 For each scenario (by default ``walk_in_place`` for 10 s, then ``stand``) the shipped
-scenario diagram (``scenario.build_diagram``: plant with point contact, MPC, sensor,
+scenario diagram (``simulation.build_diagram``: plant with point contact, MPC, sensor,
 controller) is simulated and timed. Reported per run:
 
 - the controller tick's wall time split into kinematics, assembly (tasks + QP matrices)
@@ -103,7 +103,8 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     from pydrake.systems.analysis import Simulator
 
     from drake_handmpc.falls import fell_from_log
-    from drake_handmpc.scenario import build_diagram, load_scenario
+    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.simulation import build_diagram
 
     duration_s = require_positive("duration", duration_s)
     simulation = {"duration_s": duration_s}
@@ -237,7 +238,7 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1) -> di
     from pydrake.systems.primitives import TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
-    from drake_handmpc import scenario as scenario_lib
+    from drake_handmpc.station import add_scenario_plant
 
     times, states, actuations = record["_log_times"], record["_states"], record["_actuations"]
     rows = min(times.shape[0], states.shape[0], actuations.shape[0])
@@ -255,7 +256,7 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1) -> di
     starts = usable[np.linspace(0, len(usable) - 1, windows).round().astype(int)]
 
     builder = DiagramBuilder()
-    plant = scenario_lib.add_scenario_plant(builder, record["_scenario"])[0]
+    plant = add_scenario_plant(builder, record["_scenario"])[0]
     source = builder.AddSystem(TrajectorySource(
         PiecewisePolynomial.ZeroOrderHold(times, actuations.T)))
     builder.Connect(source.get_output_port(), plant.get_actuation_input_port())

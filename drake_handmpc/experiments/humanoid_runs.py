@@ -295,7 +295,7 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
     import matplotlib.pyplot as plt
     from pydrake.common.yaml import yaml_load_typed
 
-    from drake_handmpc.scenario import simulate
+    from drake_handmpc.simulation import simulate
     from drake_handmpc.whole_body.config import HAND_FORCE_MODES
 
     out.mkdir(parents=True, exist_ok=True)
@@ -336,7 +336,8 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
 
 def run(args) -> int:
     from drake_handmpc import run_folder
-    from drake_handmpc.scenario import check_scenario_arguments, simulate
+    from drake_handmpc.scenario import check_scenario_arguments
+    from drake_handmpc.simulation import simulate
 
     run_folder.start_run(args)
     name = args.command_name
