@@ -30,7 +30,7 @@ from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.stacks import HandStack
-from drake_handmpc.station import SHOULDER_OFFSET_W, ReducedHandConfig  # noqa: F401
+from drake_handmpc.station import SHOULDER_OFFSET_W, ReducedHandConfig
 from drake_handmpc.validation import require_finite_array, require_positive
 from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane
 

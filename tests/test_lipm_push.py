@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
-from drake_handmpc.experiments.lipm_push import (
+from drake_handmpc.reduced_loop import (
     LOG_PERIOD_S,
     WallSetup,
     default_push,

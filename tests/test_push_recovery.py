@@ -89,7 +89,7 @@ def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recover
     case = pr.make_push_case(recovery_steps=recovery_steps, gait_phase=0.5, hand_enabled=False,
                              settle_s=1.1)
     from drake_handmpc.config import PushConfig
-    from drake_handmpc.experiments.lipm_push import WallSetup, default_wall, run_lipm_push
+    from drake_handmpc.reduced_loop import WallSetup, default_wall, run_lipm_push
 
     wall = WallSetup(wall_y_m=case.wall_y_m, candidates=default_wall(case.wall_y_m).candidates)
     push = PushConfig(force_n=60.0, start_s=case.push_start_s, duration_s=0.1,

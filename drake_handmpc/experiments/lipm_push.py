@@ -41,22 +41,13 @@ from pathlib import Path
 import numpy as np
 
 from drake_handmpc.config import MpcConfig, PushConfig, RobotConfig
-
-# The reduced closed loop is package code (drake_handmpc.reduced_loop); these names stay
-# importable from here for existing callers.
-from drake_handmpc.reduced_loop import (  # noqa: F401
+from drake_handmpc.reduced_loop import (
     DEFAULT_PUSH_DURATION_S,
     DEFAULT_PUSH_FORCE_N,
     DEFAULT_PUSH_START_S,
-    LOG_PERIOD_S,
-    SHOULDER_OFFSET_W,
-    LipmPushHandles,
     WallSetup,
-    build_lipm_push_diagram,
     default_planner_config,
-    default_push,
     default_wall,
-    mode_sequence,
     run_lipm_push,
 )
 from drake_handmpc.validation import require_finite_scalar

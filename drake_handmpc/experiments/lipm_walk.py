@@ -26,15 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
-
-# The builder pieces are package code (drake_handmpc.reduced_loop); these names stay
-# importable from here for existing callers.
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.reduced_loop import (  # noqa: F401
-    LipmWalkHandles,
+from drake_handmpc.reduced_loop import (
     add_lipm_walk,
     logged_signals,
-    push_force_trajectory,
     simulate_collecting_plans,
 )
 from drake_handmpc.validation import check_push_window, require_positive
