@@ -31,12 +31,6 @@ SIDES = ("left", "right")
 MPC_SOLVERS = ("daqp", "osqp")
 TERMINAL_MODES = ("none", "capture")
 """Values of ``MpcConfig.terminal``: the paper's Stage 1, or with the capture condition."""
-REMOVED_FIELDS = {
-    ("MpcConfig", "terminal_capture_constraint"):
-        "was replaced by mpc.terminal: write `terminal: capture` (for true) or "
-        "`terminal: none` (for false)",
-}
-"""Fields a scenario may still name from an older release: (schema, field) -> what to write."""
 """Stage-1 QP back ends: daqp (dual active set, the fast one) or Drake's OSQP."""
 
 

@@ -31,7 +31,6 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.environment import (
-    OLD_WALL_KEY_MESSAGE,
     Environment,
     WallConfig,
     check_surfaces_node,
@@ -132,13 +131,6 @@ class SimulationConfig:
     # and a constant bias (3,) in world, in newtons.
     hand_force_noise_std_n: float = 0.0
     hand_force_bias_n: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
-
-    MOVED_FIELDS: typing.ClassVar[dict] = {
-        "time_step_s": "plant_config.time_step",
-        "contact_model": "plant_config.contact_model",
-        "discrete_contact_approximation": "plant_config.discrete_contact_approximation",
-    }
-    """Keys of older scenario files -> where they live now (the YAML check says so)."""
 
     @property
     def time_step_s(self) -> float:
@@ -273,22 +265,8 @@ class Scenario:
             )
         return self
 
-    YAML_REPLACED_KEYS: typing.ClassVar[dict] = {"wall": OLD_WALL_KEY_MESSAGE}
-    """Keys of older scenario files, and what to write instead."""
     YAML_CUSTOM_KEYS: typing.ClassVar[dict] = {"surfaces": check_surfaces_node}
     """Fields whose YAML a checker of their own reads (a list of kinds)."""
-
-    @property
-    def wall(self):
-        """Refused: the wall is one of ``surfaces`` now (a ConfigError saying so)."""
-        raise ConfigError("Scenario.wall is replaced by Scenario.surfaces, a list of typed "
-                          "surfaces: use scenario.surfaces = [WallConfig(...)] and "
-                          "scenario.contact_candidates() / scenario.environment()")
-
-    @wall.setter
-    def wall(self, value):
-        raise ConfigError(f"Scenario.wall={value!r}: the wall is one of Scenario.surfaces now; "
-                          "write scenario.surfaces = [WallConfig(...)]")
 
     def to_yaml(self) -> str:
         """The scenario as YAML that :func:`load_scenario` reads back (Drake's typed dump

@@ -3,9 +3,7 @@
 ``yaml_load_typed`` reports a schema mismatch without the field path or the line; the
 checks here walk the YAML node tree next to the schema (dataclasses, and Drake's own
 config structs, which list ``__fields__``) and raise a ConfigError naming the source,
-the dotted field path, what was expected and, for a file, the line. A schema may list
-``MOVED_FIELDS`` (old key -> new dotted path): an old key gets a one-line error saying
-where it moved.
+the dotted field path, what was expected and, for a file, the line.
 """
 
 # No `from __future__ import annotations`: the checks read the schemas' field types.
@@ -89,7 +87,6 @@ def check_node(node, kind, path: str, where: str) -> None:
         if not isinstance(node, yaml.MappingNode):
             refuse(_type_name(kind))
         fields = {item.name: item.type for item in _schema_fields(kind)}
-        moved = getattr(kind, "MOVED_FIELDS", {})
         for key_node, value_node in node.value:
             key = key_node.value
             if key == "<<":  # a YAML merge key: its mapping(s) hold fields of this schema
@@ -98,23 +95,12 @@ def check_node(node, kind, path: str, where: str) -> None:
                 for item in merged:
                     check_node(item, kind, path, where)
                 continue
-            if key in moved:
-                name = f"{path}.{key}" if path else key
-                target = f"{path}.{moved[key]}" if path else moved[key]
-                raise ConfigError(f"{_at(where, key_node)}: {name} moved to {target}")
-            if key in getattr(kind, "YAML_REPLACED_KEYS", {}):
-                raise ConfigError(f"{_at(where, key_node)}: {kind.YAML_REPLACED_KEYS[key]}")
             if key in getattr(kind, "YAML_CUSTOM_KEYS", {}):
                 kind.YAML_CUSTOM_KEYS[key](value_node, f"{path}.{key}" if path else key, where,
                                            check_node)
                 continue
             if key not in fields:
                 name = f"{path}.{key}" if path else key
-                from drake_handmpc.config import REMOVED_FIELDS
-
-                if (kind.__name__, key) in REMOVED_FIELDS:
-                    raise ConfigError(f"{_at(where, key_node)}: {name} "
-                                      f"{REMOVED_FIELDS[(kind.__name__, key)]}")
                 raise ConfigError(f"{_at(where, key_node)}: unknown field {name} (not in "
                                   f"{kind.__name__}); known: {sorted(fields)}")
             check_node(value_node, fields[key], f"{path}.{key}" if path else key, where)

@@ -49,8 +49,8 @@ def test_layers_file_child_and_inline_override(tmp_path):
         ("{simulation: {plant_config: {time_step: .nan}}}", "simulation.plant_config.time_step"),
         ("{simulation: {plant_config: {contact_model: soft}}}",
          "simulation.plant_config.contact_model"),
-        # A key of older scenario files: the message says where it lives now.
-        ("{simulation: {time_step_s: 0.001}}", "moved to simulation.plant_config.time_step"),
+        # A key the schema does not have (one of an earlier release, too): unknown.
+        ("{simulation: {time_step_s: 0.001}}", "unknown field simulation.time_step_s"),
         ("{simulation: {hand_force_noise_std_n: -1.0}}", "simulation.hand_force_noise_std_n"),
         ("{simulation: {hand_force_bias_n: [0, .inf, 0]}}", "simulation.hand_force_bias_n"),
         ("{simulation: {random_seed: -3}}", "simulation.random_seed"),
@@ -70,8 +70,8 @@ def test_layers_file_child_and_inline_override(tmp_path):
          "surfaces[0].candidates[0].position_m"),
         ("{surfaces: [{kind: wall, candidates: [{name: a}, {name: a}]}]}",
          "surfaces[0].candidates[1].name"),
-        # Older files and kinds nobody registered: one line saying what to write.
-        ("{wall: {friction_mu: 0.5}}", "surfaces: [{kind: wall"),
+        # Keys the schema does not have and kinds nobody registered: one line each.
+        ("{wall: {friction_mu: 0.5}}", "unknown field wall (not in Scenario)"),
         ("{surfaces: [{kind: trampoline}]}", "'trampoline' is not a surface kind; known: ['box'"),
         ("{surfaces: [{position_m: [0, 1]}]}", "no 'kind'"),
         ("{surfaces: [{kind: wall, name: a}, {kind: box, name: a}]}", "surfaces[1].name"),

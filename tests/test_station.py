@@ -62,9 +62,9 @@ def test_a_task_kind_without_a_commander_is_refused():
         commander_for(scenario)
 
 
-def test_an_old_plant_key_says_where_it_moved():
-    with pytest.raises(ConfigError, match=r"simulation.contact_model moved to "
-                                          r"simulation.plant_config.contact_model"):
+def test_a_plant_key_outside_plant_config_is_an_unknown_field():
+    with pytest.raises(ConfigError, match=r"unknown field simulation.contact_model "
+                                          r"\(not in SimulationConfig\)"):
         load_scenario(scenario_name="stand",
                       scenario_text="{simulation: {contact_model: point}}")
 

@@ -166,7 +166,7 @@ def test_scenario_yaml_round_trip_keeps_every_surface(tmp_path):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("wall:\n  friction_mu: 0.5\n", "surfaces: [{kind: wall"),
+    ("wall:\n  friction_mu: 0.5\n", "unknown field wall (not in Scenario)"),
     ("surfaces:\n  - {kind: shelf}\n", "known: ["),
     ("surfaces: {kind: wall}\n", "must be a list of surfaces"),
     ("surfaces:\n  - {kind: box, candidates: [{name: a, position_m: [0.3, 0.0, 0.5]}]}\n",

@@ -526,13 +526,13 @@ def test_paper_stage1_builds_no_terminal_rows():
     assert plan.virtual_footstep_xy is None and plan.terminal_capture_point_xy is None
 
 
-def test_terminal_mode_is_validated_and_the_old_key_is_refused():
+def test_terminal_mode_is_validated_and_an_unknown_key_is_refused():
     from drake_handmpc.scenario import load_scenario
 
     with pytest.raises(ConfigError, match=r"mpc\.terminal='soft' must be one of"):
         MpcConfig(terminal="soft").validate()
-    with pytest.raises(ConfigError, match=r"terminal_capture_constraint was replaced by "
-                                          r"mpc\.terminal: write `terminal: capture`"):
+    with pytest.raises(ConfigError, match=r"unknown field mpc\.terminal_capture_constraint "
+                                          r"\(not in MpcConfig\)"):
         load_scenario(scenario_text="{mpc: {terminal_capture_constraint: false}}")
     assert load_scenario(scenario_text="{mpc: {terminal: none}}").mpc.terminal == "none"
 

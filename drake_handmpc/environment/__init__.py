@@ -9,7 +9,6 @@ A new surface kind is one dataclass with a ``kind`` name, decorated with
 
 from drake_handmpc.environment.box import BoxConfig
 from drake_handmpc.environment.environment import (
-    OLD_WALL_KEY_MESSAGE,
     Environment,
     check_surfaces_node,
     load_surfaces,
@@ -32,7 +31,7 @@ from drake_handmpc.environment.surface import (
 from drake_handmpc.environment.wall import CandidateConfig, WallConfig
 
 __all__ = [
-    "BoxConfig", "CandidateConfig", "Environment", "FacePointConfig", "OLD_WALL_KEY_MESSAGE",
+    "BoxConfig", "CandidateConfig", "Environment", "FacePointConfig",
     "PanelConfig", "Surface", "SurfaceBox", "WallConfig", "add_welded_body",
     "candidate_markers", "check_surfaces_node", "face_half_plane", "load_surfaces",
     "only_surface", "register_surface", "rigid_properties", "surface_class",

@@ -117,12 +117,6 @@ class Environment:
 # ---------------------------------------------------------------------------------------
 # YAML: a list of {kind: ..., fields...} mappings.
 
-OLD_WALL_KEY_MESSAGE = (
-    "the scenario key 'wall' is replaced by 'surfaces': write "
-    "'surfaces: [{kind: wall, position_m: ..., candidates: [...]}]' (the wall's fields, "
-    "without 'enabled'; 'surfaces: []' for no wall)")
-
-
 def check_surfaces_node(node, path: str, where: str, check_node) -> None:
     """Raises ConfigError unless the YAML ``node`` is a list of surface mappings, each
     with a known ``kind`` and that kind's fields (``check_node`` checks the fields)."""
