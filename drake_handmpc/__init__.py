@@ -22,7 +22,6 @@ import importlib
 
 from drake_handmpc.errors import ConfigError as ConfigError
 from drake_handmpc.errors import HandMpcError as HandMpcError
-from drake_handmpc.errors import SolverError as SolverError
 
 __version__ = "0.1.0"
 
@@ -63,7 +62,7 @@ for _module, _names in {
         _LAZY[_name] = _module
 del _module, _names, _name
 
-__all__ = sorted(["ConfigError", "HandMpcError", "SolverError", "__version__", *_LAZY])
+__all__ = sorted(["ConfigError", "HandMpcError", "__version__", *_LAZY])
 
 
 def __getattr__(name: str):

@@ -45,15 +45,15 @@ class StandTask:
     """Stand still: the CoM held at the nominal stance."""
 
     kind: typing.ClassVar[str] = "stand"
+    # True: the station exports the hand interface (palm and shoulder kinematics) the
+    # hand planner's stack reads.
+    needs_hand_interface: typing.ClassVar[bool] = False
 
     @classmethod
     def from_scenario(cls, scenario) -> StandTask:
         return cls()
 
-    def needs_hand_interface(self, connect_hand: bool) -> bool:
-        return False
-
-    def add(self, builder, station, controller, connect_hand: bool = True) -> CommanderParts:
+    def add(self, builder, station, controller) -> CommanderParts:
         from pydrake.systems.primitives import ConstantVectorSource
 
         from drake_handmpc.stacks import connect_reference, nominal_com
@@ -89,15 +89,13 @@ class ReachTask(StandTask):
                    hand=scenario.whole_body.hand,
                    period_s=scenario.whole_body.control_period_s)
 
-    def add(self, builder, station, controller, connect_hand: bool = True) -> CommanderParts:
+    def add(self, builder, station, controller) -> CommanderParts:
         from drake_handmpc import humanoid
         from drake_handmpc.contacts import ContactCandidate
         from drake_handmpc.hand_contact_phase import HandCommandFromVectors
         from drake_handmpc.systems.scenario_sources import ReachCommander
 
-        parts = super().add(builder, station, controller, connect_hand)
-        if not connect_hand:
-            return parts
+        parts = super().add(builder, station, controller)
         plant, config, system = station.plant, self.reach, station.diagram
         reach = builder.AddNamedSystem("reach", ReachCommander(
             plant, plant.GetFrameByName(f"{self.hand}_palm", station.humanoid),
@@ -133,28 +131,25 @@ class WalkTask:
     """Walk with the Stage-1 MPC at the scenario's velocity; no hand (N_D = 0)."""
 
     kind: typing.ClassVar[str] = "walk"
+    needs_hand_interface: typing.ClassVar[bool] = False
     scenario: typing.Any = None
 
     @classmethod
     def from_scenario(cls, scenario):
         return cls(scenario=scenario)
 
-    def needs_hand_interface(self, connect_hand: bool) -> bool:
-        return False
-
-    def _hand(self, connect_hand: bool):
+    def _hand(self):
         return None
 
-    def add(self, builder, station, controller, connect_hand: bool = True) -> CommanderParts:
+    def add(self, builder, station, controller) -> CommanderParts:
         from drake_handmpc.stacks import add_walking_stack, connect_reference, humanoid_walking_mpc
         from drake_handmpc.systems.scenario_sources import FootstepPlanVector
 
         scenario = self.scenario
         mpc_system = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid)
-        hand = self._hand(connect_hand)
         stack = add_walking_stack(
             builder, station.diagram, mpc_system, robot=scenario.robot, mpc=scenario.mpc,
-            hand=hand, reach_delay_steps=0 if connect_hand else None)
+            hand=self._hand(), reach_delay_steps=0)
         walking_mpc = stack.walking_mpc
         connect_reference(builder, controller, walking_mpc.GetOutputPort("com_desired"),
                           walking_mpc.GetOutputPort("footstep_plan"))
@@ -202,15 +197,11 @@ class DemoTask(WalkTask):
     """Walk, pushed toward the wall, with the hand contact planner (Algorithm 1)."""
 
     kind: typing.ClassVar[str] = "demo"
+    needs_hand_interface: typing.ClassVar[bool] = True
 
-    def needs_hand_interface(self, connect_hand: bool) -> bool:
-        return connect_hand
-
-    def _hand(self, connect_hand: bool):
+    def _hand(self):
         from drake_handmpc.stacks import HandStack
 
-        if not connect_hand:
-            return None
         scenario = self.scenario
         candidates = scenario.contact_candidates()
         phase = scenario.whole_body.contact_phase

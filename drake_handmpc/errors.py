@@ -11,7 +11,3 @@ class ConfigError(HandMpcError, ValueError):
     The message names the offending field and quotes its value, e.g.
     ``ConfigError("mpc.horizon_steps=0 must be a positive integer")``.
     """
-
-
-class SolverError(HandMpcError, RuntimeError):
-    """An optimization failed where no fallback exists."""

@@ -78,7 +78,6 @@ def add_lipm_walk(
     no_step_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
     reach_delay_steps: int = 4,
     duration_s: float = 10.0,
-    connect_reach_delay: bool = True,
     body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
     hand: HandStack | None = None,
     reduced_hand: ReducedHandConfig | None = None,
@@ -89,7 +88,7 @@ def add_lipm_walk(
 
     Connections: station ``com_state`` -> MPC ``com_state``; MPC ``com_desired``
     and ``footstep_plan`` -> station; a constant N_D -> MPC ``reach_delay_steps``
-    (unless ``connect_reach_delay`` is False, or a hand planner drives it). Without a
+    (unless a hand planner drives it). Without a
     hand the station's ``hand_force`` and ``hand_point`` stay free (zero hand force)
     for the caller.
 
@@ -100,7 +99,6 @@ def add_lipm_walk(
         no_step_half_planes: footstep centres p satisfy ``n . p >= d``.
         reach_delay_steps: N_D (steps), constant.
         duration_s: planned simulated time, s (sizes the push trajectory).
-        connect_reach_delay: False leaves the MPC's ``reach_delay_steps`` free.
         body_half_planes: the plant's CoM keep-out half-planes (a wall the
             trunk must not touch; see :class:`LipmPlant`).
         hand, reduced_hand: the hand planner and the station's kinematic hand
@@ -133,7 +131,7 @@ def add_lipm_walk(
     builder.AddSystem(station.diagram)
     stack = add_walking_stack(
         builder, station.diagram, mpc_system, robot=robot, mpc=mpc, hand=hand,
-        reach_delay_steps=reach_delay_steps if connect_reach_delay else None)
+        reach_delay_steps=reach_delay_steps)
     return LipmWalkHandles(walking_mpc=stack.walking_mpc, plant=station.plant,
                            reach_delay_source=stack.reach_delay_source,
                            push_source=station.push_source, station=station, stack=stack)

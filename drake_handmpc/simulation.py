@@ -83,8 +83,7 @@ def build_diagram(scenario):
     ``hand_force_true`` (3), ``actuation`` (31), ``controller_status``,
     ``contact_results``, ``fall_signals`` (2), ``body_poses``, ``query_object``; and for
     walking ``walking_plan``, ``footstep_plan``, ``zmp_slack``; with the hand planner
-    ``planner_status``. Use :func:`populate_diagram` with ``connect_hand=False`` to wire
-    a hand commander of your own before building.
+    ``planner_status``.
     """
     from pydrake.systems.framework import DiagramBuilder
 
@@ -95,14 +94,12 @@ def build_diagram(scenario):
     return diagram, handles
 
 
-def populate_diagram(builder, scenario, connect_hand: bool = True):
+def populate_diagram(builder, scenario):
     """Adds the scenario's systems to ``builder`` (not built); returns DiagramHandles.
 
     The humanoid station (``handles.station``, a Diagram with named ports, see
     :mod:`drake_handmpc.station`), the whole-body controller and the commander of
-    ``scenario.task``. With ``connect_hand=False`` the controller's ``hand_command`` input and the
-    MPC's ``reach_delay_steps`` input stay unconnected for the caller (the reach task's
-    commander and the hand planner are not added either). Loggers come from
+    ``scenario.task``. Loggers come from
     ``SIMULATION_LOG_TABLE``; the exported ports are those listed in :func:`build_diagram`.
     """
     from drake_handmpc.commanders import commander_for
@@ -112,7 +109,7 @@ def populate_diagram(builder, scenario, connect_hand: bool = True):
     scenario = scenario.validate()
     commander = commander_for(scenario)
     station = make_humanoid_station(
-        scenario, hand_interface=commander.needs_hand_interface(connect_hand))
+        scenario, hand_interface=commander.needs_hand_interface)
     builder.AddSystem(station.diagram)
     plant = station.plant
     if scenario.robot_from_plant:
@@ -123,7 +120,7 @@ def populate_diagram(builder, scenario, connect_hand: bool = True):
         commander = commander_for(scenario)
     controller = add_whole_body_controller(builder, station.diagram, plant,
                                            scenario.whole_body, station.q0)
-    parts = commander.add(builder, station, controller, connect_hand)
+    parts = commander.add(builder, station, controller)
 
     ports = {station.diagram.get_output_port(i).get_name(): station.diagram.get_output_port(i)
              for i in range(station.diagram.num_output_ports())}
@@ -367,7 +364,8 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         handles.controller.GetMyContextFromRoot(root))
     mpc_failures = 0
     if handles.walking_mpc is not None:
-        mpc_failures = _mpc_failure_count(handles.walking_mpc, root)
+        mpc_failures = handles.walking_mpc.failure_count(
+            handles.walking_mpc.GetMyContextFromRoot(root))
     fall_signals = read("fall_signals")
     fell, fall_time = fell_from_log(fall_signals[:, 0], fall_signals[:, 1], times)
     reason = ""
@@ -416,13 +414,3 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         actuator_names=np.array(plant.GetActuatorNames(add_model_instance_prefix=False),
                                 dtype=str),
     )
-
-
-def _mpc_failure_count(walking_mpc, root) -> int:
-    """The MPC system's failed-solve count, read through its public accessor if any."""
-    context = walking_mpc.GetMyContextFromRoot(root)
-    for name in ("failure_count", "failed_solve_count", "num_failures"):
-        accessor = getattr(walking_mpc, name, None)
-        if callable(accessor):
-            return int(accessor(context))
-    return 0

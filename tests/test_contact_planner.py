@@ -263,8 +263,7 @@ def test_bad_planner_inputs_raise_config_error(overrides, field):
         ("kappa", 0.0), ("kappa", float("nan")), ("formulation", "qp3"), ("method", "cplex"),
         ("zmp_slack_bound", -0.1), ("arm_length", 0.0), ("hand_speed", -1.0),
         ("reach_delay", float("nan")), ("slack_trigger_threshold", 0.0),
-        ("release_threshold", 0.5), ("max_branch_and_bound_nodes", 0), ("random_seed", -1),
-        ("random_seed", 1.5),
+        ("release_threshold", 0.5), ("max_branch_and_bound_nodes", 0),
     ],
 )
 def test_planner_config_validate_names_the_field(field, value):

@@ -18,8 +18,8 @@ import pytest
 
 from drake_handmpc import cli
 from drake_handmpc.config import GaitConfig
-from drake_handmpc.errors import ConfigError, HandMpcError
-from drake_handmpc.sweeps import make_case, run_sweep
+from drake_handmpc.errors import ConfigError
+from drake_handmpc.sweeps import make_case
 from drake_handmpc.sweeps import push as pr
 
 # Short runs: push at t = 1.0 s (phase 0), falls judged until 1.0 + 0.1 + 1.5 = 2.6 s.
@@ -148,27 +148,6 @@ def test_bisection_brackets_the_fall_on_the_reduced_closed_loop():
     assert pr.simulate_push(case, value + tol)["fell"]
 
 
-def test_humanoid_plant_is_reported_unavailable_when_missing(tmp_path, capsys, monkeypatch):
-    # A version without the humanoid closed loop: its module does not exist.
-    monkeypatch.setattr(pr, "HUMANOID_MODULE", "drake_handmpc.no_such_closed_loop")
-    assert not pr.humanoid_available()
-    case = pr.make_push_case(plant="humanoid", recovery_steps=0)
-    with pytest.raises(HandMpcError, match="humanoid closed loop .* not available"):
-        pr.max_impulse_worker(make_case(case).params)
-    # Through the runner it is one failed case with that message, not a crash.
-    results = run_sweep([case], pr.max_impulse_worker, tmp_path / "sweep", executor="serial",
-                        progress=False)
-    (record,) = results.records
-    assert record["status"] == "failed" and record["error"]["type"] == "HandMpcError"
-    # The commands refuse before writing anything (humanoid is push-sweep's default).
-    out = tmp_path / "never"
-    assert cli.main(["push-sweep", "--out", str(out), "--executor", "serial"]) == 2
-    assert "not available" in capsys.readouterr().err
-    assert not out.exists()
-    assert cli.main(["push-map", "--plant", "humanoid", "--out", str(out)]) == 2
-    assert not out.exists()
-
-
 def test_humanoid_scenario_places_the_wall_and_push_of_the_case():
     from drake_handmpc.scenario import load_scenario, wall_no_step_half_planes
 
@@ -195,8 +174,6 @@ def test_humanoid_scenario_places_the_wall_and_push_of_the_case():
 
 
 def test_humanoid_unpushed_run_stays_up():
-    if not pr.humanoid_available():
-        pytest.skip("no drake_handmpc.closed_loop.run_closed_loop in this version")
     # Zero force: walking in place next to the 1-step wall for 2.1 s must not fall.
     case = pr.make_push_case(plant="humanoid", recovery_steps=1, gait_phase=0.0, settle_s=1.0)
     run = pr.simulate_push(case, 0.0)

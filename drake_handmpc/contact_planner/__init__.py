@@ -61,7 +61,6 @@ from drake_handmpc.contacts import CandidateArrays, stack_candidates
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import (
     require_nonnegative,
-    require_nonnegative_int,
     require_positive,
     require_positive_int,
 )
@@ -128,7 +127,6 @@ class ContactPlannerConfig:
     switch_lock_distance_m: float = 0.1
     """No switch once the hand is within this distance of its current target, m."""
     max_branch_and_bound_nodes: int = 1000  # OSQP solves the branch_and_bound back end may use
-    random_seed: int = 0
 
     def validate(self) -> ContactPlannerConfig:
         """Raises ConfigError naming the field and value; returns self."""
@@ -164,7 +162,6 @@ class ContactPlannerConfig:
         require_positive_int(
             "contact_planner.max_branch_and_bound_nodes", self.max_branch_and_bound_nodes
         )
-        require_nonnegative_int("contact_planner.random_seed", self.random_seed)
         return self
 
 

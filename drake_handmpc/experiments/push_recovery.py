@@ -6,17 +6,14 @@ The push case, its bisection and the result tables are package code in
 """
 from __future__ import annotations
 
-from drake_handmpc.errors import ConfigError, HandMpcError
+from drake_handmpc.errors import ConfigError
 from drake_handmpc.sweeps.push import (
-    HUMANOID_FUNCTION,
-    HUMANOID_MODULE,
     PLANTS,
     RECOVERY_STEP_LABELS,
     WORKER,
     PushRecoveryCase,
     make_push_case,
     settings_fingerprint,
-    unavailable_plant_message,
 )
 
 # --------------------------------------------------------------------------- CLI pieces
@@ -42,8 +39,7 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
         return int(text)
 
     parser.add_argument("--plant", choices=PLANTS, default=default_plant,
-                        help=f"closed loop to push (default {default_plant}); humanoid needs "
-                             f"{HUMANOID_MODULE}.{HUMANOID_FUNCTION}")
+                        help=f"closed loop to push (default {default_plant})")
     parser.add_argument("--distances", type=recovery_steps_arg, nargs="+",
                         default=list(default_distances),
                         metavar="K", help="wall distances by the recovery steps they allow "
@@ -94,8 +90,8 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
 
 
 def run_push_cases_cli(args, make_cases, sweep_name: str):
-    """The part of ``push-sweep`` and ``push-map`` that is the same: refuse an unavailable
-    plant or a bad grid before writing anything, then run (or resume) the sweep.
+    """The part of ``push-sweep`` and ``push-map`` that is the same: refuse a bad grid
+    before writing anything, then run (or resume) the sweep.
 
     Args:
         args: the parsed command line (push and executor arguments).
@@ -107,9 +103,6 @@ def run_push_cases_cli(args, make_cases, sweep_name: str):
 
     from drake_handmpc.sweeps.runner import run_sweep_cli
 
-    message = unavailable_plant_message(args.plant)
-    if message:
-        raise HandMpcError(message)
     cases = make_cases(args)  # a ConfigError names the flag; the command line reports it
     print(f"{sweep_name}: {len(cases)} cases ({args.plant}), results in {args.out}")
     results, code = run_sweep_cli(cases, WORKER, args.out, args, sweep_name=sweep_name,

@@ -26,9 +26,7 @@ The measurement
       full humanoid Diagram) on the shipped ``default`` demo scenario with
       the case's wall, push, hand switch and seed (:func:`humanoid_scenario`);
       the fall is its ``summary["fell"]``, the definition of
-      :mod:`drake_handmpc.falls`. In a version without that module the worker
-      raises :class:`~drake_handmpc.errors.HandMpcError` (the runner records a
-      failed case); no number is ever made up for it.
+      :mod:`drake_handmpc.falls`.
 
 Wall distance -> recovery steps before hand contact
     The wall is the plane ``y = wall_y_m`` on the robot's left and footstep
@@ -66,14 +64,13 @@ Seeds
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from drake_handmpc.config import GaitConfig, PushConfig
-from drake_handmpc.errors import ConfigError, HandMpcError
+from drake_handmpc.errors import ConfigError
 from drake_handmpc.sweeps.cases import SweepError
 from drake_handmpc.validation import (
     require_finite_array,
@@ -102,9 +99,6 @@ PAPER_IMPROVEMENT_PERCENT = {0: 233.0, 1: 156.0, 2: 13.0}
 
 TARGET_IMPROVEMENT_PERCENT = {0: 150.0, 1: 100.0, 2: 25.0}
 """The gains this package aims for on the humanoid, per recovery-step label (percent)."""
-
-HUMANOID_MODULE = "drake_handmpc.closed_loop"
-HUMANOID_FUNCTION = "run_closed_loop"
 
 
 # --------------------------------------------------------------------------- geometry
@@ -386,29 +380,6 @@ def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: 
 # --------------------------------------------------------------------------- one push
 
 
-def humanoid_closed_loop():
-    """``drake_handmpc.closed_loop.run_closed_loop``, or None when this version lacks it."""
-    try:
-        module = importlib.import_module(HUMANOID_MODULE)
-    except ModuleNotFoundError as error:
-        if error.name in (HUMANOID_MODULE, *HUMANOID_MODULE.split(".")[:1]):
-            return None
-        raise
-    function = getattr(module, HUMANOID_FUNCTION, None)
-    return function if callable(function) else None
-
-
-def humanoid_available() -> bool:
-    """Whether the humanoid closed loop exists in this version."""
-    return humanoid_closed_loop() is not None
-
-
-HUMANOID_UNAVAILABLE = (
-    f"the humanoid closed loop ({HUMANOID_MODULE}.{HUMANOID_FUNCTION}) is not "
-    "available in this version of drake_handmpc; use plant 'lipm' (--plant lipm)"
-)
-
-
 def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
     """Runs the case's closed loop once with a push of ``force_n`` newtons.
 
@@ -423,8 +394,6 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
         plant does not report them.
 
     Raises:
-        HandMpcError: ``plant="humanoid"`` and the humanoid closed loop is not
-            available in this version.
         ConfigError: an invalid case or force.
     """
     case = case.validate()
@@ -456,9 +425,8 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
             "fall_time_s": summary["fall_time_s"],
             "sim_time_s": summary["sim_time_s"],
         }
-    run_closed_loop = humanoid_closed_loop()
-    if run_closed_loop is None:
-        raise HandMpcError(HUMANOID_UNAVAILABLE)
+    from drake_handmpc.closed_loop import run_closed_loop
+
     summary = run_closed_loop(humanoid_scenario(case, force))["summary"]
     contact_time = summary.get("contact_time_s")
     return {
@@ -539,12 +507,9 @@ def find_max_impulse(case: PushRecoveryCase) -> dict:
         its runs (s: each fallen run stops at its fall plus ``falls.FALL_STOP_MARGIN_S``).
 
     Raises:
-        HandMpcError: the humanoid plant is not available.
         SweepError: the lower end ``force_min_n`` already falls.
     """
     case = case.validate()
-    if case.plant == "humanoid" and not humanoid_available():
-        raise HandMpcError(HUMANOID_UNAVAILABLE)
     runs: dict[float, dict] = {}
 
     def survives(force: float) -> bool:
@@ -592,11 +557,6 @@ def settings_fingerprint(case: PushRecoveryCase) -> dict:
     }
 
 
-def unavailable_plant_message(plant: str) -> str | None:
-    """Why ``plant`` cannot run in this version, or None when it can."""
-    if plant == "humanoid" and not humanoid_available():
-        return HUMANOID_UNAVAILABLE
-    return None
 
 
 WORKER = "drake_handmpc.sweeps.push:max_impulse_worker"
