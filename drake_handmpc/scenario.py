@@ -28,7 +28,13 @@ from pathlib import Path
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlantConfig
 
-from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.config import (
+    GaitConfig,
+    HandPlannerSystemConfig,
+    MpcConfig,
+    PushConfig,
+    RobotConfig,
+)
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.environment import (
     Environment,
@@ -38,7 +44,6 @@ from drake_handmpc.environment import (
     rigid_properties,
 )
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.stacks import HandPlannerSystemConfig
 from drake_handmpc.validation import (
     require_finite_array,
     require_finite_scalar,

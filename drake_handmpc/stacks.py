@@ -20,28 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_handmpc.config import HandPlannerSystemConfig
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array, require_nonnegative, require_positive
-
-
-@dataclass
-class HandPlannerSystemConfig:
-    """How the hand contact planner system runs inside a diagram (its tick and the
-    hand's rest pose and release); the planning itself is ``ContactPlannerConfig``."""
-
-    # The planner's tick, in seconds.
-    period_s: float = 0.01
-    # The hand's rest point relative to the shoulder, world (x, y, z), in meters.
-    rest_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, -0.55])
-    # How long RELEASING lasts before IDLE, in seconds.
-    release_time_s: float = 0.3
-
-    def validate(self, prefix: str = "hand_planner") -> HandPlannerSystemConfig:
-        """Raises ConfigError naming the first invalid field; returns self."""
-        require_positive(f"{prefix}.period_s", self.period_s)
-        require_finite_array(f"{prefix}.rest_offset_m", self.rest_offset_m, (3,))
-        require_nonnegative(f"{prefix}.release_time_s", self.release_time_s)
-        return self
 
 
 @dataclass
