@@ -97,9 +97,6 @@ class ReachConfig:
     contact_threshold_n: float = 2.0
     # Time in contact before the hand releases (0: never), in seconds.
     hold_s: float = 2.0
-    # Demo task: contact stays reported this long after the wrist sensor last saw it, in
-    # seconds, so a bounce does not send Algorithm 1 back to REACHING (0: no hysteresis).
-    contact_hold_s: float = 0.0
 
     def validate(self, prefix: str = "reach") -> "ReachConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
@@ -110,7 +107,6 @@ class ReachConfig:
         require_nonnegative(f"{prefix}.force_ramp_s", self.force_ramp_s)
         require_positive(f"{prefix}.contact_threshold_n", self.contact_threshold_n)
         require_nonnegative(f"{prefix}.hold_s", self.hold_s)
-        require_nonnegative(f"{prefix}.contact_hold_s", self.contact_hold_s)
         return self
 
 

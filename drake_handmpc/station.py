@@ -196,8 +196,6 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
             plant.GetFrameByName(f"{side}_shoulder", instance), humanoid.HAND_RADIUS_M,
             contact_threshold_n=scenario.reach.contact_threshold_n,
             press_depth_m=scenario.reach.press_depth_m,
-            contact_hold_s=scenario.reach.contact_hold_s,
-            period_s=period,
         ))
         builder.Connect(plant.get_state_output_port(), adapter.GetInputPort("robot_state"))
         builder.Connect(sensor.get_hand_force_measured_output_port(),

@@ -400,7 +400,7 @@ def test_demo_cli_writes_its_outputs(tmp_path):
         assert gif.n_frames == int(summary["fall_time_s"] * 2.5 + 1e-9) + 1
 
 
-def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_bounces():
+def test_hand_planner_adapter_contact_needs_a_chosen_surface():
     from pydrake.common.value import AbstractValue
     from pydrake.multibody.plant import MultibodyPlant
 
@@ -418,11 +418,11 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_b
     palm = plant.GetFrameByName("right_palm", instance).CalcPoseInWorld(
         plant_context).translation()
     normal = np.array([0.0, 1.0, 0.0])
-    radius, press, hold = 0.04, 0.01, 0.03
+    radius, press = 0.04, 0.01
     adapter = HandPlannerAdapter(
         plant, plant.GetFrameByName("right_palm", instance),
         plant.GetFrameByName("right_shoulder", instance), radius,
-        contact_threshold_n=2.0, press_depth_m=press, contact_hold_s=hold)
+        contact_threshold_n=2.0, press_depth_m=press)
     context = adapter.CreateDefaultContext()
     x = np.concatenate([q0, np.zeros(plant.num_velocities())])
     adapter.GetInputPort("robot_state").FixValue(context, x)
@@ -430,9 +430,8 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_b
 
     wall = ContactCandidate.from_normal(surface_point, normal, 0.8, 300.0, "wall")
 
-    def contact(force_n, chosen, target=surface_point, time_s=0.0):
+    def contact(force_n, chosen, target=surface_point):
         """``chosen``: 0 sends a command holding the wall candidate, -1 one with none."""
-        context.SetTime(time_s)
         adapter.GetInputPort("hand_force_measured").FixValue(context, [0.0, force_n, 0.0])
         command = HandCommand(mode=HandMode.REACHING if chosen == 0 else HandMode.IDLE,
                               target_W=np.asarray(target, dtype=float),
@@ -449,10 +448,6 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_b
     np.testing.assert_allclose(adapter.GetOutputPort("hand_target").Eval(context),
                                surface_point - 0.3 * normal + (radius - press) * normal,
                                atol=1e-12)
-    # Hysteresis: contact last sensed at 1.0 s is still reported up to 1.0 + hold.
-    context.get_mutable_discrete_state(0).SetFromVector([1.0])
-    assert contact(0.0, 0, time_s=1.0 + 0.9 * hold) == 1.0
-    assert contact(0.0, 0, time_s=1.0 + 1.1 * hold) == 0.0
 
 
 def test_demo_default_run_recovers_with_the_hand(tmp_path):

@@ -35,9 +35,8 @@ default:
         - {name: mid_low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
   reach:
     # Palm target 1 cm into the surface (a target at the surface stops just short of it
-    # and contact came only when the body fell in); contact held through bounces < 30 ms.
+    # and contact came only when the body fell in).
     press_depth_m: 0.01
-    contact_hold_s: 0.03
   contact_planner:
     arm_length: 0.6
   simulation:

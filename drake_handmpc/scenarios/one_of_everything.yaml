@@ -26,7 +26,6 @@ one_of_everything:
         - {name: rotated, position_m: [0.0, -0.25, 1.1], normal: [0.866, -0.5, 0.0], mu: 0.8, surface_mu: 0.8, max_normal_force_n: 400.0}
   reach:
     press_depth_m: 0.01
-    contact_hold_s: 0.03
   contact_planner:
     arm_length: 0.6
   simulation:

@@ -455,17 +455,13 @@ class HandPlannerAdapter(LeafSystem):
         contact_threshold_n: measured force norm that counts as contact, in newtons.
         press_depth_m: how far past the surface the palm target lies, in meters
             (in [0, hand_radius_m)).
-        contact_hold_s: contact stays reported this long after it was last sensed, in
-            seconds (0: no hysteresis), so a short bounce does not abort the contact.
-        period_s: the update period of that memory, in seconds.
     """
 
     CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
 
     def __init__(self, plant, palm_frame, shoulder_frame, hand_radius_m: float,
                  contact_threshold_n: float = 2.0,
-                 press_depth_m: float = 0.0, contact_hold_s: float = 0.0,
-                 period_s: float = 0.001):
+                 press_depth_m: float = 0.0):
         super().__init__()
         self._plant = plant
         self._palm_frame = palm_frame
@@ -476,17 +472,11 @@ class HandPlannerAdapter(LeafSystem):
         if self._press >= self._radius:
             raise ConfigError(f"press_depth_m={press_depth_m!r} must be < hand_radius_m="
                               f"{hand_radius_m!r}")
-        self._hold = require_nonnegative("contact_hold_s", contact_hold_s)
-        self._period = require_positive("period_s", period_s)
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("robot_state", nx)
         self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
         self._command_port = self.DeclareAbstractInputPort(
             "hand_command", AbstractValue.Make(HandCommand.idle()))
-        # The last time (s) contact was sensed; far in the past before any contact.
-        self._last_contact = self.DeclareDiscreteState([-1e9])
-        if self._hold > 0.0:
-            self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._remember_contact)
         self._scratch = self.DeclareCacheEntry(
             "plant_context",
             ValueProducer(
@@ -506,8 +496,7 @@ class HandPlannerAdapter(LeafSystem):
         self.DeclareVectorOutputPort(
             "hand_contact", 1, self._calc_contact,
             prerequisites_of_calc={self._force_port.ticket(), self._state_port.ticket(),
-                                   self._command_port.ticket(), self.time_ticket(),
-                                   self.discrete_state_ticket(self._last_contact)})
+                                   self._command_port.ticket()})
         planner = {self._command_port.ticket()}
         self.DeclareVectorOutputPort("hand_target", 3, self._calc_target,
                                      prerequisites_of_calc=planner)
@@ -527,18 +516,8 @@ class HandPlannerAdapter(LeafSystem):
         candidate = self._command_port.Eval(context).candidate
         return None if candidate is None else candidate.normal
 
-    def _remember_contact(self, context, discrete_state):
-        if self._sensed_contact(context):
-            discrete_state.get_mutable_vector(self._last_contact).SetAtIndex(
-                0, context.get_time())
-
     def _calc_contact(self, context, output):
-        touching = self._sensed_contact(context)
-        if not touching and self._hold > 0.0:
-            # Hysteresis: a bounce shorter than contact_hold_s does not end the contact.
-            last = context.get_discrete_state(self._last_contact).get_value()[0]
-            touching = context.get_time() - last <= self._hold + 1e-12
-        output.SetAtIndex(0, 1.0 if touching else 0.0)
+        output.SetAtIndex(0, 1.0 if self._sensed_contact(context) else 0.0)
 
     def _sensed_contact(self, context) -> bool:
         force = np.asarray(self._force_port.Eval(context))
