@@ -17,10 +17,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-import traceback
 
 from drake_handmpc import __version__
-from drake_handmpc.errors import HandMpcError
+from drake_handmpc.errors import HandMpcError, one_line, report_error
 
 _EXPERIMENTS = "drake_handmpc.experiments."
 EXIT_CODE_EPILOG = (
@@ -54,11 +53,6 @@ class _Parser(argparse.ArgumentParser):
         print(f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)",
               file=sys.stderr)
         sys.exit(2)
-
-
-def one_line(text) -> str:
-    """``text`` with its lines joined, so an error is always one line."""
-    return " ".join(part.strip() for part in str(text).splitlines() if part.strip())
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -114,16 +108,6 @@ def main(argv: list[str] | None = None) -> int:
         return report_error(args, error)
 
 
-def report_error(args: argparse.Namespace, error: BaseException) -> int:
-    """Prints ``error`` as the one stderr line of a refused run (with ``--debug``, after
-    its traceback); returns the exit status 2."""
-    if getattr(args, "debug", False):
-        traceback.print_exception(error)
-    command = getattr(args, "command", None) or "command"
-    print(f"drake-handmpc {command}: error: {describe_error(error)}", file=sys.stderr)
-    return 2
-
-
 def check_common_arguments(args: argparse.Namespace) -> None:
     """Checks the flags every command shares before its ``run`` touches anything:
     ``--out`` must be a folder this process can create or write into."""
@@ -131,14 +115,6 @@ def check_common_arguments(args: argparse.Namespace) -> None:
 
     if getattr(args, "out", None) is not None:
         require_output_dir("--out", args.out)
-
-
-def describe_error(error: BaseException) -> str:
-    """One line for a package error or an OSError (which names its file)."""
-    if isinstance(error, OSError) and not isinstance(error, HandMpcError):
-        where = f"{error.filename}: " if error.filename else ""
-        return one_line(f"{where}{error.strerror or error}")
-    return one_line(error)
 
 
 if __name__ == "__main__":

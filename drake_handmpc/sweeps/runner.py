@@ -392,7 +392,7 @@ def run_sweep_cli(
         (mismatched or corrupt folder, unreachable Ray, bad arguments), printed
         as the command line's one error line.
     """
-    from drake_handmpc.cli import report_error
+    from drake_handmpc.errors import report_error
 
     try:
         results = run_sweep(cases, worker, out_dir, **sweep_kwargs_from_args(args), **kwargs)
