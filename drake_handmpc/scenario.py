@@ -41,7 +41,6 @@ from drake_handmpc.environment import (
     WallConfig,
     check_surfaces_node,
     load_surfaces,
-    rigid_properties,
 )
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import (
@@ -432,92 +431,6 @@ def _split_surfaces(document, scenario_name):
     mapping = document[scenario_name] if scenario_name is not None else document
     mapping = dict(mapping or {})
     return mapping, mapping.pop("surfaces", None)
-
-
-# ---------------------------------------------------------------------------------------
-# The environment's geometry and materials (the humanoid station adds them to its plant).
-
-
-def _add_ground(plant, friction_mu: float) -> None:
-    from pydrake.geometry import Box
-    from pydrake.math import RigidTransform
-
-    # A 40 m x 40 m slab with its top at z = 0 (a HalfSpace would do the same for point
-    # contact, but makes SAP warn about deformable contact on every build).
-    X_WG = RigidTransform([0.0, 0.0, -0.5])
-    slab = Box(40.0, 40.0, 1.0)
-    plant.RegisterCollisionGeometry(
-        plant.world_body(), X_WG, slab, "ground", _rigid_properties(friction_mu)
-    )
-    plant.RegisterVisualGeometry(
-        plant.world_body(), X_WG, slab, "ground_visual", np.array([0.5, 0.5, 0.45, 1.0])
-    )
-
-# Hand hydroelastic material (used only with contact_model "hydroelastic_with_fallback"):
-# a soft rubber-like cover. Modulus in Pa, Hunt-Crossley dissipation in s/m, mesh
-# resolution hint in m.
-HAND_HYDROELASTIC_MODULUS_PA = 1e6
-HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M = 5.0
-HAND_MESH_RESOLUTION_M = 0.01
-# Hand point-contact material (contact_model "point"): a compliant cover, stiffness in
-# N/m (1 cm at 200 N) and the SAP solver's dissipation time scale in s (None: Drake's
-# near-rigid default). Measured on the 6 s demo: the near-rigid hand touched 9 times in
-# 2 planned contacts (1-4 ms separations); 2e4 N/m with 0.03 s touches once per contact;
-# 1e4 let the hand sink off a tilted patch (a fall), 3e4 chattered (50-62 touches).
-HAND_POINT_CONTACT_STIFFNESS_N_PER_M = 2e4
-HAND_POINT_CONTACT_RELAXATION_TIME_S = 0.03
-
-
-def _rigid_properties(friction_mu: float):
-    """Proximity properties of the environment (see
-    :func:`drake_handmpc.environment.rigid_properties`)."""
-    return rigid_properties(friction_mu)
-
-
-def _assign_robot_materials(plant, scene_graph, instance, scenario: "Scenario") -> None:
-    """Sets the robot's contact friction so every contact has exactly the configured mu.
-
-    Drake combines two friction coefficients as 2 a b / (a + b); giving the feet the
-    ground's mu and the hands the first surface's (``Environment.hand_friction_mu``; the
-    other surfaces' materials make up the difference) makes the combination that mu. With
-    the hydroelastic model the hands also get a compliant hydroelastic cover (the feet
-    keep point contact at their corner spheres, by fallback); with point contact a
-    compliant point-contact cover (``HAND_POINT_CONTACT_STIFFNESS_N_PER_M``,
-    ``HAND_POINT_CONTACT_RELAXATION_TIME_S``).
-    """
-    from pydrake.geometry import (
-        AddCompliantHydroelasticProperties,
-        ProximityProperties,
-        RoleAssign,
-    )
-    from pydrake.multibody.plant import CoulombFriction
-
-    from drake_handmpc import humanoid
-
-    inspector = scene_graph.model_inspector()
-    source_id = plant.get_source_id()
-    materials = {name: scenario.simulation.ground_friction_mu for name in humanoid.FOOT_BODIES}
-    hand_mu = scenario.environment().hand_friction_mu
-    materials.update({name: hand_mu for name in humanoid.HAND_BODIES})
-    hydroelastic = scenario.simulation.contact_model != "point"
-    for body_name, mu in materials.items():
-        body = plant.GetBodyByName(body_name, instance)
-        for geometry_id in plant.GetCollisionGeometriesForBody(body):
-            properties = ProximityProperties(inspector.GetProximityProperties(geometry_id))
-            properties.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
-            if hydroelastic and body_name in humanoid.HAND_BODIES:
-                AddCompliantHydroelasticProperties(
-                    HAND_MESH_RESOLUTION_M, HAND_HYDROELASTIC_MODULUS_PA, properties)
-                properties.UpdateProperty("material", "hunt_crossley_dissipation",
-                                          HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M)
-            elif body_name in humanoid.HAND_BODIES:
-                if HAND_POINT_CONTACT_STIFFNESS_N_PER_M is not None:
-                    properties.UpdateProperty("material", "point_contact_stiffness",
-                                              HAND_POINT_CONTACT_STIFFNESS_N_PER_M)
-                if HAND_POINT_CONTACT_RELAXATION_TIME_S is not None:
-                    properties.UpdateProperty("material", "relaxation_time",
-                                              HAND_POINT_CONTACT_RELAXATION_TIME_S)
-            scene_graph.AssignRole(source_id, geometry_id, properties, RoleAssign.kReplace)
 
 
 def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float | None = None) -> list:

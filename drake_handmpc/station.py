@@ -64,6 +64,19 @@ REDUCED_PORTS = ("com_desired", "footstep_plan", "hand_command", "hand_point", "
                  "hand_contact", "hand_force", "slip_count")
 """Every port name the reduced station may export."""
 
+# The humanoid hands' contact materials (the feet keep the humanoid model's point contact).
+# Point contact (contact_model "point"): a compliant cover, stiffness in N/m (1 cm at
+# 200 N) and SAP's dissipation time scale in s. On the 6 s demo the near-rigid default
+# touched 9 times in 2 planned contacts, these values once per contact; half the
+# stiffness let the hand sink off a tilted patch, 1.5 times it chattered.
+HAND_POINT_CONTACT_STIFFNESS_N_PER_M = 2e4
+HAND_POINT_CONTACT_RELAXATION_TIME_S = 0.03
+# Hydroelastic ("hydroelastic_with_fallback"): a soft rubber-like cover, modulus in Pa,
+# Hunt-Crossley dissipation in s/m, mesh resolution hint in m.
+HAND_HYDROELASTIC_MODULUS_PA = 1e6
+HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M = 5.0
+HAND_MESH_RESOLUTION_M = 0.01
+
 
 @dataclass
 class HumanoidStation:
@@ -100,13 +113,13 @@ def add_scenario_plant(builder, scenario):
     from pydrake.multibody.plant import AddMultibodyPlant
 
     from drake_handmpc import humanoid
-    from drake_handmpc.scenario import _add_ground, _assign_robot_materials
+    from drake_handmpc.environment import add_ground
 
     scenario = scenario.validate()
     sim = scenario.simulation
     plant, scene_graph = AddMultibodyPlant(sim.plant_config, builder)
     plant.set_name("plant")
-    _add_ground(plant, sim.ground_friction_mu)
+    add_ground(plant, sim.ground_friction_mu)
     scenario.environment().add_to_plant(plant)
     instance = humanoid.add_humanoid(plant, scene_graph)
     _assign_robot_materials(plant, scene_graph, instance, scenario)
@@ -117,6 +130,48 @@ def add_scenario_plant(builder, scenario):
     )
     plant.SetDefaultPositions(q0)
     return plant, scene_graph, instance, q0
+
+
+def _assign_robot_materials(plant, scene_graph, instance, scenario) -> None:
+    """Sets the robot's contact friction so every contact has exactly the configured mu.
+
+    Drake combines two friction coefficients as 2 a b / (a + b); giving the feet the
+    ground's mu and the hands the first surface's (``Environment.hand_friction_mu``; the
+    other surfaces' materials make up the difference) makes the combination that mu. The
+    hands also get the compliant cover of the scenario's contact model (the
+    ``HAND_*`` constants above).
+    """
+    from pydrake.geometry import (
+        AddCompliantHydroelasticProperties,
+        ProximityProperties,
+        RoleAssign,
+    )
+    from pydrake.multibody.plant import CoulombFriction
+
+    from drake_handmpc import humanoid
+
+    inspector = scene_graph.model_inspector()
+    source_id = plant.get_source_id()
+    materials = {name: scenario.simulation.ground_friction_mu for name in humanoid.FOOT_BODIES}
+    hand_mu = scenario.environment().hand_friction_mu
+    materials.update({name: hand_mu for name in humanoid.HAND_BODIES})
+    hydroelastic = scenario.simulation.contact_model != "point"
+    for body_name, mu in materials.items():
+        body = plant.GetBodyByName(body_name, instance)
+        for geometry_id in plant.GetCollisionGeometriesForBody(body):
+            properties = ProximityProperties(inspector.GetProximityProperties(geometry_id))
+            properties.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+            if hydroelastic and body_name in humanoid.HAND_BODIES:
+                AddCompliantHydroelasticProperties(
+                    HAND_MESH_RESOLUTION_M, HAND_HYDROELASTIC_MODULUS_PA, properties)
+                properties.UpdateProperty("material", "hunt_crossley_dissipation",
+                                          HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M)
+            elif body_name in humanoid.HAND_BODIES:
+                properties.UpdateProperty("material", "point_contact_stiffness",
+                                          HAND_POINT_CONTACT_STIFFNESS_N_PER_M)
+                properties.UpdateProperty("material", "relaxation_time",
+                                          HAND_POINT_CONTACT_RELAXATION_TIME_S)
+            scene_graph.AssignRole(source_id, geometry_id, properties, RoleAssign.kReplace)
 
 
 def make_humanoid_station(scenario, *, hand_interface: bool = False) -> HumanoidStation:

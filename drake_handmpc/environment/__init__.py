@@ -18,6 +18,7 @@ from drake_handmpc.environment.panel import FacePointConfig, PanelConfig
 from drake_handmpc.environment.surface import (
     Surface,
     SurfaceBox,
+    add_ground,
     add_welded_body,
     candidate_markers,
     face_half_plane,
@@ -32,7 +33,7 @@ from drake_handmpc.environment.wall import CandidateConfig, WallConfig
 
 __all__ = [
     "BoxConfig", "CandidateConfig", "Environment", "FacePointConfig",
-    "PanelConfig", "Surface", "SurfaceBox", "WallConfig", "add_welded_body",
+    "PanelConfig", "Surface", "SurfaceBox", "WallConfig", "add_ground", "add_welded_body",
     "candidate_markers", "check_surfaces_node", "face_half_plane", "load_surfaces",
     "only_surface", "register_surface", "rigid_properties", "surface_class",
     "surface_friction", "surface_kinds", "yaw_rotation",

@@ -161,6 +161,23 @@ def rigid_properties(friction_mu: float, resolution_hint_m: float | None = None)
     return properties
 
 
+def add_ground(plant, friction_mu: float) -> None:
+    """Registers the ground with ``plant``'s world body: a 40 m x 40 m slab, 1 m thick,
+    with its top at z = 0 and Coulomb friction ``friction_mu`` (dimensionless). A slab,
+    not a HalfSpace: the HalfSpace makes SAP warn about deformable contact on every build."""
+    from pydrake.geometry import Box
+    from pydrake.math import RigidTransform
+
+    X_WG = RigidTransform([0.0, 0.0, -0.5])
+    slab = Box(40.0, 40.0, 1.0)
+    plant.RegisterCollisionGeometry(
+        plant.world_body(), X_WG, slab, "ground", rigid_properties(friction_mu)
+    )
+    plant.RegisterVisualGeometry(
+        plant.world_body(), X_WG, slab, "ground_visual", np.array([0.5, 0.5, 0.45, 1.0])
+    )
+
+
 def add_welded_body(plant, name: str, X_WA):
     """A massless body ``name`` (in its own model instance ``name``) welded to world at
     ``X_WA``; returns the body. Massless: a welded body's mass still enters the plant's
