@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.hand_command import HandMode
 
@@ -423,7 +424,8 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
 
 def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
                            duration_s: float | None = None, seed: int = 0,
-                           foot_clearance_m: float = 0.35, mu: float = 1.0, base=None):
+                           foot_clearance_m: float = FOOT_CLEARANCE_M, mu: float = 1.0,
+                           base=None):
     """The demo scenario moved to a push-sweep cell: the wall plane ``y = wall_y_m``.
 
     A wall at ``wall_y_m > 0`` stands on the robot's left (its normal -y, the left hand

@@ -28,6 +28,7 @@ import numpy as np
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.stacks import HandStack
 from drake_handmpc.station import SHOULDER_OFFSET_W, ReducedHandConfig
@@ -35,7 +36,13 @@ from drake_handmpc.validation import require_finite_array, require_positive
 from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane
 
 LOG_PERIOD_S = 0.005
-"""Sampling period of the logged signals, s."""
+"""Sampling period of the reduced model's logged signals (lipm-walk, lipm-push), s."""
+INTEGRATOR_MAX_STEP_S = 0.01
+"""Largest step of the reduced loop's integrator (Drake's default RK3 with error
+control), s: a tenth of the default MPC period (0.1 s)."""
+INTEGRATOR_TARGET_ACCURACY = 1e-5
+"""The reduced loop's integrator target accuracy (Drake's relative error measure)."""
+
 
 @dataclass
 class LipmWalkHandles:
@@ -193,7 +200,7 @@ class WallSetup:
 
     Attributes:
         wall_y_m: the wall face is the plane y = wall_y_m (m).
-        foot_clearance_m: footstep centres keep y <= wall_y - clearance (m; paper 0.35).
+        foot_clearance_m: footstep centres keep y <= wall_y - clearance (m).
         body_clearance_m: the trunk touches the wall when the CoM is closer than
             this to the face (m): the shoulder sits 0.18 m beside the CoM
             (``SHOULDER_OFFSET_W``) and the upper arm adds ~0.07 m. The reduced
@@ -202,7 +209,7 @@ class WallSetup:
     """
 
     wall_y_m: float = 0.75
-    foot_clearance_m: float = 0.35
+    foot_clearance_m: float = FOOT_CLEARANCE_M
     body_clearance_m: float = 0.25
     candidates: list = field(default_factory=list)
 
@@ -380,14 +387,14 @@ def run_lipm_push(wall=None, push: PushConfig | None = None, *,
     return {"summary": summary, "log": log, "plans": plan_list}
 
 
-
 def simulate_collecting_plans(simulator, plant, mpc_system, duration_s: float, period_s: float,
                               *, label: str, progress: bool = False, finish: bool = False):
     """Runs a reduced closed loop for ``duration_s`` s, stopping ``falls.FALL_STOP_MARGIN_S``
     after the plant's latched fall; returns ``(plans, fall_stop, wall_time_s)``.
 
-    Sets the integrator (RK3 with error control: the dynamics are Lipschitz, the ZMP being
-    a projection, and only inputs jump, at the MPC ticks and the push edges) and the fall
+    Sets the integrator (``INTEGRATOR_*``; error control suits these dynamics: they are
+    Lipschitz, the ZMP being a projection, and only inputs jump, at the MPC ticks and the
+    push edges) and the fall
     monitor, then advances tick by tick: the MPC update at k T runs at the start of the
     step after AdvanceTo(k T), so half a period later the plan of k T is stored. ``plans``
     holds the walking plan of every MPC tick, in time order. ``finish`` advances to
@@ -398,8 +405,8 @@ def simulate_collecting_plans(simulator, plant, mpc_system, duration_s: float, p
     from drake_handmpc.falls import FallStop
 
     integrator = simulator.get_mutable_integrator()
-    integrator.set_maximum_step_size(0.01)
-    integrator.set_target_accuracy(1e-5)
+    integrator.set_maximum_step_size(INTEGRATOR_MAX_STEP_S)
+    integrator.set_target_accuracy(INTEGRATOR_TARGET_ACCURACY)
     root = simulator.get_mutable_context()
     plant_context = plant.GetMyContextFromRoot(root)
     mpc_context = mpc_system.GetMyContextFromRoot(root)

@@ -60,7 +60,9 @@ from drake_handmpc.yaml_check import (
 
 TASKS = ("stand", "walk", "reach", "demo")
 """What a scenario does: stand still, walk with the Stage-1 MPC, reach a wall candidate
-and hold a force, or the full closed loop (built in :mod:`drake_handmpc.closed_loop`)."""
+and hold a force, or the full closed loop (built in :mod:`drake_handmpc.closed_loop`).
+Each name is the ``kind`` of one commander in ``commanders.COMMANDERS`` (a test checks
+the two lists agree; the schema does not import the builders)."""
 CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
 DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged")
 

@@ -54,9 +54,11 @@ def test_the_two_stations_export_the_shared_names():
 
 def test_a_task_kind_without_a_commander_is_refused():
     from drake_handmpc.commanders import COMMANDERS, commander_for
+    from drake_handmpc.scenario import TASKS
 
     scenario = load_scenario(scenario_name="stand")
-    assert sorted(COMMANDERS) == ["demo", "reach", "stand", "walk"]
+    # The schema's task names and the commanders are one list: each task has one.
+    assert sorted(COMMANDERS) == sorted(TASKS) == ["demo", "reach", "stand", "walk"]
     scenario.task = "juggle"  # past validation, as a caller might set it
     with pytest.raises(ConfigError, match="task='juggle' has no commander"):
         commander_for(scenario)

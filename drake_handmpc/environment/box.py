@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drake_handmpc.environment.surface import (
+    FOOT_CLEARANCE_M,
     SurfaceBox,
     add_welded_body,
     candidate_markers,
@@ -55,7 +56,7 @@ class BoxConfig:
     # Coulomb friction of the box against the hand in the simulation, dimensionless.
     friction_mu: float = 1.0
     # Footstep centres keep this distance from the front face's plane, in meters.
-    foot_clearance_m: float = 0.35
+    foot_clearance_m: float = FOOT_CLEARANCE_M
     # The reduced model's CoM keeps this distance from the front face's plane, meters.
     body_clearance_m: float = 0.25
     # Points on the box in A; each normal must leave the box through the nearest face.

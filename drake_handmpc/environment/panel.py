@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drake_handmpc.environment.surface import (
+    FOOT_CLEARANCE_M,
     SurfaceBox,
     add_welded_body,
     candidate_markers,
@@ -68,7 +69,7 @@ class PanelConfig:
     # Coulomb friction of the face against the hand in the simulation, dimensionless.
     friction_mu: float = 1.0
     # Footstep centres keep this distance from the face's vertical projection, meters.
-    foot_clearance_m: float = 0.35
+    foot_clearance_m: float = FOOT_CLEARANCE_M
     # The reduced model's CoM keeps this distance from it, meters.
     body_clearance_m: float = 0.25
     candidates: list[FacePointConfig] = field(default_factory=list)

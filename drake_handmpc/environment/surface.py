@@ -18,6 +18,10 @@ import numpy as np
 
 from drake_handmpc.errors import ConfigError
 
+FOOT_CLEARANCE_M = 0.35
+"""Default distance footstep centres keep from a surface's face, in meters (the paper's,
+Sec. V-C): every surface kind, the reduced model's wall and the push sweeps use it."""
+
 
 @typing.runtime_checkable
 class Surface(typing.Protocol):

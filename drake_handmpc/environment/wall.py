@@ -17,6 +17,7 @@ import numpy as np
 
 from drake_handmpc.contacts import rotation_from_normal
 from drake_handmpc.environment.surface import (
+    FOOT_CLEARANCE_M,
     SurfaceBox,
     add_welded_body,
     candidate_markers,
@@ -105,9 +106,8 @@ class WallConfig:
     size_m: list[float] = field(default_factory=lambda: [0.1, 3.0, 2.0])
     # Coulomb friction of the wall surface in the simulation, dimensionless.
     friction_mu: float = 1.0
-    # Footstep centres keep at least this distance from the wall surface, in meters
-    # (paper: 0.35).
-    foot_clearance_m: float = 0.35
+    # Footstep centres keep at least this distance from the wall surface, in meters.
+    foot_clearance_m: float = FOOT_CLEARANCE_M
     # The reduced model counts the CoM closer than this to the face as the trunk touching
     # it (a fall), in meters; the humanoid's own contacts decide that for the humanoid.
     body_clearance_m: float = 0.25

@@ -28,16 +28,13 @@ import numpy as np
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.reduced_loop import (
+    LOG_PERIOD_S,
     add_lipm_walk,
     logged_signals,
     simulate_collecting_plans,
 )
 from drake_handmpc.validation import check_push_window, require_positive
 from drake_handmpc.walking.plan import NoStepHalfPlane
-
-LOG_PERIOD_S = 0.005
-"""Sampling period of the logged signals, seconds."""
-
 
 LIPM_WALK_LOGGED = ("com_state", "zmp", "com_desired", "foot_state", "fallen", "push_force")
 """The signals ``lipm-walk`` logs every ``LOG_PERIOD_S``, by port name."""

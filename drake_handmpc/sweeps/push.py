@@ -70,6 +70,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from drake_handmpc.config import GaitConfig, PushConfig
+from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.sweeps.cases import SweepError
 from drake_handmpc.validation import (
@@ -88,8 +89,6 @@ PLANTS = ("lipm", "humanoid")
 RECOVERY_STEP_LABELS = (0, 1, 2)
 """The paper's three wall distances, by the recovery steps they allow before hand contact."""
 
-FOOT_CLEARANCE_M = 0.35
-"""Footstep centres keep this distance from the wall face, m (paper Sec. V-C)."""
 
 TOWARD_WALL_XY = (0.0, 1.0)
 """Unit push direction toward the wall (the wall is on the robot's left, +y)."""

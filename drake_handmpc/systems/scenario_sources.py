@@ -24,6 +24,10 @@ from drake_handmpc.validation import (
     require_positive,
 )
 
+CONTACT_DISTANCE_M = 0.02
+"""Palm gap to the surface (m) below which a sensed force means contact, for the reach
+commander and the hand planner adapter alike: sensor bias or noise alone is not contact."""
+
 
 class PushForceSource(LeafSystem):
     """A constant force on one body's point over ``[start_s, start_s + duration_s)``.
@@ -177,8 +181,6 @@ class ReachCommander(LeafSystem):
     """
 
     BACK_OFF_M = 0.1
-    CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
-
     def __init__(self, plant, palm_frame, p_WC, normal_W, *, hand_radius_m: float,
                  press_depth_m: float, force_n: float, start_s: float, approach_s: float,
                  force_ramp_s: float, contact_threshold_n: float, hold_s: float,
@@ -285,7 +287,7 @@ class ReachCommander(LeafSystem):
                 # A biased or noisy sensor alone must not declare contact: the palm must
                 # also be within CONTACT_DISTANCE_M of touching the surface.
                 palm = self._palm_position(context)
-                if palm is not None and self.surface_gap(palm) <= self.CONTACT_DISTANCE_M:
+                if palm is not None and self.surface_gap(palm) <= CONTACT_DISTANCE_M:
                     state[_R_MODE], state[_R_START] = 2, t
         elif mode == 2 and self._hold > 0.0 and t - state[_R_START] >= self._hold:
             state[_R_MODE], state[_R_START] = 3, t
@@ -457,8 +459,6 @@ class HandPlannerAdapter(LeafSystem):
             (in [0, hand_radius_m)).
     """
 
-    CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
-
     def __init__(self, plant, palm_frame, shoulder_frame, hand_radius_m: float,
                  contact_threshold_n: float = 2.0,
                  press_depth_m: float = 0.0):
@@ -533,7 +533,7 @@ class HandPlannerAdapter(LeafSystem):
         # CONTACT_DISTANCE_M of the chosen surface point's plane.
         palm = self._point(context, self._palm_frame)
         target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
-        return float(normal @ (palm - target)) - self._radius <= self.CONTACT_DISTANCE_M
+        return float(normal @ (palm - target)) - self._radius <= CONTACT_DISTANCE_M
 
     def _calc_target(self, context, output):
         target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
