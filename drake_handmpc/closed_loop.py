@@ -41,7 +41,7 @@ Python values (JSON-ready):
   hand over those samples, m/s;
 - ``real_time_factor``, ``wall_time_s``, ``sim_time_s``, and the solver failure counts.
 
-:func:`robustness_scenario` builds the issue's robustness cases from the demo scenario
+:func:`robustness_scenario` builds the robustness cases from the demo scenario
 (a slippery candidate next to a grippy one, surfaces rotated by +-30 degrees, no
 reachable candidate, a noisy and biased wrist sensor). The library prints nothing.
 """
@@ -327,9 +327,8 @@ PATCH_CONTACT_KP = 100.0
 """The hand position task's in-contact stiffness on the patch cases (low friction,
 rotated), 1/s^2: the palm is held along the patch where it touched."""
 ROTATED_CONTACT_KP = 150.0
-"""The same stiffness on the rotated case, 1/s^2 (measured on the 6 s case: 100 left
-1.9 % slip, 150 none, at a normal RMS of 10.9 N instead of 4.7 N; on the low-friction case
-150 gave 8.9 % slip instead of 4.9 %)."""
+"""The same stiffness on the rotated case, 1/s^2: there 150 left no slip where 100 left
+some, at a larger normal-force error; on the low-friction case 150 slipped more."""
 PATCH_HOLD_FORCE_N = 10.0
 """The contact phase's least held normal force on the patch cases, N (the demo keeps
 the config's 3 N): at a few newtons the hand slid along the small patch and off it."""
@@ -387,17 +386,10 @@ def robustness_scenario(case: str, base=None, *, duration_s: float | None = None
         # A push with a component along the wall needs a tangential hand force (about
         # 0.3 of the normal one), which the slippery patch cannot hold.
         scenario.push.direction = list(OBLIQUE_PUSH_DIRECTION)
-        # Measured on the 6 s case with the compliant hand: contact_kp 0: 19 touches,
-        # 24 % slip; PATCH_CONTACT_KP: 37 touches, 25 %; with PATCH_HOLD_FORCE_N too: 2
-        # touches (one per contact), 4.9 % slip, 5.6 N RMS (20 N: 1 touch, 2.7 %, 8.5 N).
         scenario.whole_body.hand_position.contact_kp = PATCH_CONTACT_KP
         scenario.whole_body.contact_phase.hold_force_n = PATCH_HOLD_FORCE_N
     elif case == "rotated":
-        # The palm held along the tilted patch where it touched (measured on the 6 s
-        # case with the compliant hand: contact_kp 0: 29 touches, 24 % slip; 100: 1
-        # touch, 1.9 % slip, the same with the 10 N hold; 150: 0 %, RMS 10.9 N; 200: 0 %
-        # but a 239 N peak for a 151 N plan; on the flat demo wall 100 gave 5.1 N RMS
-        # instead of 4.7 N, so the demo keeps 0).
+        # The palm held along the tilted patch where it touched (ROTATED_CONTACT_KP).
         scenario.whole_body.hand_position.contact_kp = ROTATED_CONTACT_KP
         scenario.whole_body.contact_phase.hold_force_n = PATCH_HOLD_FORCE_N
         angle = np.deg2rad(ROTATION_DEG)

@@ -18,7 +18,7 @@ Each scenario runs ``--runs`` times per discrete contact approximation
 (``--contact-approximations``, default: the scenario's own, then TAMSI); results report
 every run and the medians over runs.
 
-Targets from the issue: tick median <= 0.4 ms, real-time factor of walking in place
+Targets: tick median <= 0.4 ms, real-time factor of walking in place
 >= 1.5 with point contact. ``results.json`` says for each whether it was met; the
 figure ``tick_times.png`` shows the tick time distributions.
 """

@@ -25,7 +25,7 @@ from drake_handmpc.errors import ConfigError
 DEFAULT_SCENARIOS = {"stand": "stand", "walk": "walk_in_place", "reach": "reach"}
 # The footstep error is judged this long after touchdown, when the foot has settled, s.
 TOUCHDOWN_SETTLE_S = 0.05
-# Hand force tracking is judged this long after contact (the issue: after 0.3 s), s.
+# Hand force tracking is judged this long after contact, s.
 CONTACT_SETTLE_S = 0.3
 
 

@@ -6,16 +6,11 @@ default:
   walk_velocity_mps: [0.0, 0.0]
   whole_body:
     hand: right
-    # Measured while tuning the demo: with hand kp 150 / kd 25 / weight 20 the palm took
-    # 0.6 s to reach the wall while the CoM diverged toward it; 400 / 40 / 200 reach in
-    # about 0.3 s. A weight of 50 with these gains fell (contact bounced, 38 onsets).
+    # Stiff enough that the palm reaches the wall in about 0.3 s; with softer gains the
+    # CoM diverged toward the wall before the hand got there.
     hand_position: {kp: 400.0, kd: 40.0, weight: 200.0}
-    # Force feedback gain P of the paper's law, measured on this demo with the hand
-    # contact phase (6 s, one run each): P = 0.25: 9 touches in 2 contact episodes,
-    # normal-force RMS error 4.7 N, peak 193 N for 205 N planned. With the sensor force
-    # low-passed (5 ms) before the feedback: P = 0.5: 22 touches in 3 episodes, 4.3 N;
-    # 0.25: 6 in 2, 5.2 N; 0.1: 6 in 2, 6.2 N. (Before the contact phase: P = 0.5 gave
-    # 12.3 N and a 193 N peak, 0.25 24.3 N, 0 fell at 5.9 s.)
+    # The paper's force feedback gain P, tuned on this demo: 0.5 bounced off the wall
+    # more often, 0.1 tracked the planned force less closely.
     force_feedback_gain: 0.25
   push:
     force_n: 150.0
