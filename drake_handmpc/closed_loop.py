@@ -223,13 +223,10 @@ def contact_metrics(scenario, log, tracking) -> dict:
     result = {"contact_onsets": int(round(touches[-1])) if touches.size else 0,
               "hand_force_rms_error_n": None, "hand_force_rms_error_measured_n": None,
               "slip_fraction": None}
-    mode = np.asarray(log.hand_mode, dtype=float)
-    chosen = np.asarray(log.chosen_contact, dtype=float)
-    candidates = scenario.contact_candidates()
-    if not mode.size or chosen.size != mode.size or not candidates:
+    chosen = _chosen_candidates(scenario, log)
+    if chosen is None:
         return result
-    index = np.round(chosen).astype(int)
-    valid = (index >= 0) & (index < len(candidates))
+    mode, index, valid, candidates = chosen
     normals = np.array([c.normal for c in candidates], dtype=float)
     normal = np.zeros((mode.size, 3))
     normal[valid] = normals[index[valid]]
@@ -250,19 +247,30 @@ def contact_metrics(scenario, log, tracking) -> dict:
     return result
 
 
+def _chosen_candidates(scenario, log):
+    """``(hand_mode, chosen index, index valid, candidates)`` per logged sample, or None
+    when the log has no hand mode, no chosen-contact column of its length, or the
+    scenario no candidate."""
+    mode = np.asarray(log.hand_mode, dtype=float)
+    chosen = np.asarray(log.chosen_contact, dtype=float)
+    candidates = scenario.contact_candidates()
+    if not mode.size or chosen.size != mode.size or not candidates:
+        return None
+    index = np.round(chosen).astype(int)
+    return mode, index, (index >= 0) & (index < len(candidates)), candidates
+
+
 def force_limit_metrics(scenario, log) -> dict:
     """The true normal hand force against the chosen candidate's limit over the IN_CONTACT
     samples (module docstring): the largest ratio (null without contact), the count of
     samples above ``HAND_FORCE_LIMIT_WARNING_RATIO`` and the ``warnings`` list."""
     result = {"hand_normal_force_max_over_limit": None, "hand_force_over_limit_samples": 0,
               "warnings": []}
-    mode = np.asarray(log.hand_mode, dtype=float)
-    chosen = np.asarray(log.chosen_contact, dtype=float)
-    candidates = scenario.contact_candidates()
-    if not mode.size or chosen.size != mode.size or not candidates:
+    chosen = _chosen_candidates(scenario, log)
+    if chosen is None:
         return result
-    index = np.round(chosen).astype(int)
-    judged = (mode.round() == HandMode.IN_CONTACT) & (index >= 0) & (index < len(candidates))
+    mode, index, valid, candidates = chosen
+    judged = (mode.round() == HandMode.IN_CONTACT) & valid
     if not np.any(judged):
         return result
     normals = np.array([c.normal for c in candidates])

@@ -39,6 +39,11 @@ def _prefixed(prefix: str, name: str) -> str:
     return f"{prefix}.{name}" if prefix else name
 
 
+def _require_choice(name: str, value, choices) -> None:
+    if value not in choices:
+        raise ConfigError(f"{name}={value!r} must be one of {choices}")
+
+
 @dataclass
 class RobotConfig:
     """The robot as the LIPM sees it: a point mass at constant height on two box feet."""
@@ -119,11 +124,7 @@ class GaitConfig:
                 f"must lie in [min_step_width_m, max_step_width_m] = "
                 f"[{self.min_step_width_m!r}, {self.max_step_width_m!r}]"
             )
-        if self.first_stance_side not in SIDES:
-            raise ConfigError(
-                f"{_prefixed(prefix, 'first_stance_side')}={self.first_stance_side!r} "
-                f"must be one of {SIDES}"
-            )
+        _require_choice(_prefixed(prefix, "first_stance_side"), self.first_stance_side, SIDES)
         return self
 
 
@@ -204,18 +205,11 @@ class MpcConfig:
         require_positive(_prefixed(prefix, "max_slack_m"), self.max_slack_m)
         require_nonnegative(_prefixed(prefix, "body_keep_out_margin_m"),
                             self.body_keep_out_margin_m)
-        if self.solver not in MPC_SOLVERS:
-            raise ConfigError(
-                f"{_prefixed(prefix, 'solver')}={self.solver!r} must be one of {MPC_SOLVERS}"
-            )
+        _require_choice(_prefixed(prefix, "solver"), self.solver, MPC_SOLVERS)
         require_positive(_prefixed(prefix, "osqp_eps"), self.osqp_eps)
         require_positive_int(_prefixed(prefix, "max_solver_iterations"),
                              self.max_solver_iterations)
-        if self.terminal not in TERMINAL_MODES:
-            raise ConfigError(
-                f"{_prefixed(prefix, 'terminal')}={self.terminal!r} must be one of "
-                f"{TERMINAL_MODES}"
-            )
+        _require_choice(_prefixed(prefix, "terminal"), self.terminal, TERMINAL_MODES)
         return self
 
 

@@ -144,6 +144,14 @@ def _parse_int(text: str, expected: str) -> int:
         raise _argument_error(text, expected) from None
 
 
+def _bounded(text: str, parse, expected: str, accept):
+    """``parse(text)``, refused (naming ``expected``) unless ``accept`` holds for it."""
+    number = parse(text, expected)
+    if not accept(number):
+        raise _argument_error(text, expected)
+    return number
+
+
 def finite_float_arg(text: str) -> float:
     """argparse type: a finite number."""
     return _parse_number(text, "a finite number")
@@ -151,50 +159,32 @@ def finite_float_arg(text: str) -> float:
 
 def positive_float_arg(text: str) -> float:
     """argparse type: a finite number > 0."""
-    number = _parse_number(text, "a finite number > 0")
-    if number <= 0.0:
-        raise _argument_error(text, "a finite number > 0")
-    return number
+    return _bounded(text, _parse_number, "a finite number > 0", lambda x: x > 0.0)
 
 
 def nonnegative_float_arg(text: str) -> float:
     """argparse type: a finite number >= 0."""
-    number = _parse_number(text, "a finite number >= 0")
-    if number < 0.0:
-        raise _argument_error(text, "a finite number >= 0")
-    return number
+    return _bounded(text, _parse_number, "a finite number >= 0", lambda x: x >= 0.0)
 
 
 def positive_int_arg(text: str) -> int:
     """argparse type: an integer >= 1."""
-    number = _parse_int(text, "an integer >= 1")
-    if number < 1:
-        raise _argument_error(text, "an integer >= 1")
-    return number
+    return _bounded(text, _parse_int, "an integer >= 1", lambda x: x >= 1)
 
 
 def nonnegative_int_arg(text: str) -> int:
     """argparse type: an integer >= 0."""
-    number = _parse_int(text, "an integer >= 0")
-    if number < 0:
-        raise _argument_error(text, "an integer >= 0")
-    return number
+    return _bounded(text, _parse_int, "an integer >= 0", lambda x: x >= 0)
 
 
 def seed_arg(text: str) -> int:
     """argparse type: a random seed, an integer in [0, 2^32)."""
-    number = _parse_int(text, "an integer in [0, 2^32)")
-    if not 0 <= number < 2**32:
-        raise _argument_error(text, "an integer in [0, 2^32)")
-    return number
+    return _bounded(text, _parse_int, "an integer in [0, 2^32)", lambda x: 0 <= x < 2**32)
 
 
 def unit_interval_arg(text: str) -> float:
     """argparse type: a number in [0, 1)."""
-    number = _parse_number(text, "a number in [0, 1)")
-    if not 0.0 <= number < 1.0:
-        raise _argument_error(text, "a number in [0, 1)")
-    return number
+    return _bounded(text, _parse_number, "a number in [0, 1)", lambda x: 0.0 <= x < 1.0)
 
 
 def check_push_window(force_n, start_s, duration_s, run_duration_s, *,

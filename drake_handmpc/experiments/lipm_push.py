@@ -38,8 +38,6 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
-
 from drake_handmpc.config import MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.reduced_loop import (
     DEFAULT_PUSH_DURATION_S,
@@ -60,22 +58,13 @@ def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, titl
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from drake_handmpc.experiments.lipm_walk import support_bounds
+
     t = log["times_s"]
     feet = log["foot_state"]
     fig, axes = plt.subplots(3, 1, figsize=(10, 10), sharex=True)
     ax = axes[0]
-    half = 0.5 * robot.foot_width_m
-    lo = np.full(len(t), np.inf)
-    hi = np.full(len(t), -np.inf)
-    lo_c = np.full(len(t), np.inf)
-    hi_c = np.full(len(t), -np.inf)
-    for foot in range(2):
-        down = feet[:, 4 + foot] > 0.5
-        center = feet[:, 2 * foot + 1]
-        lo = np.where(down, np.minimum(lo, center - half), lo)
-        hi = np.where(down, np.maximum(hi, center + half), hi)
-        lo_c = np.where(down, np.minimum(lo_c, center - scale * half), lo_c)
-        hi_c = np.where(down, np.maximum(hi_c, center + scale * half), hi_c)
+    lo, hi, lo_c, hi_c = support_bounds(feet, 1, 0.5 * robot.foot_width_m, scale)
     shift = log["hand_zmp_shift"][:, 1]
     ax.fill_between(t, lo, hi, color="0.85", label="support polygon (real)")
     ax.fill_between(t, lo_c, hi_c, color="tab:green", alpha=0.35, label="conservative polygon")

@@ -172,6 +172,24 @@ def run_lipm_walk(
     return {"summary": summary, "log": log, "plans": plan_list}
 
 
+def support_bounds(feet: np.ndarray, axis: int, half_m: float, scale: float):
+    """The support interval along world ``axis`` (0: x, 1: y) per logged sample, of the
+    real feet and of the conservative polygon scaled by ``scale``: ``(lo, hi, lo_c, hi_c)``
+    in m (+-inf where no foot is down). ``feet`` is the logged ``foot_state`` (N, 6),
+    ``half_m`` the half foot size along ``axis``, m."""
+    lo = np.full(len(feet), np.inf)
+    hi = np.full(len(feet), -np.inf)
+    lo_c, hi_c = lo.copy(), hi.copy()
+    for foot in range(2):
+        down = feet[:, 4 + foot] > 0.5
+        center = feet[:, 2 * foot + axis]
+        lo = np.where(down, np.minimum(lo, center - half_m), lo)
+        hi = np.where(down, np.maximum(hi, center + half_m), hi)
+        lo_c = np.where(down, np.minimum(lo_c, center - scale * half_m), lo_c)
+        hi_c = np.where(down, np.maximum(hi_c, center + scale * half_m), hi_c)
+    return lo, hi, lo_c, hi_c
+
+
 def plot_lipm_walk(log: dict, robot: RobotConfig, scale: float, path: Path) -> None:
     """Writes the figure: x and y over time with support polygons, and a top view."""
     import matplotlib
@@ -186,17 +204,7 @@ def plot_lipm_walk(log: dict, robot: RobotConfig, scale: float, path: Path) -> N
     half = 0.5 * np.array([robot.foot_length_m, robot.foot_width_m])
     for axis, ax in enumerate(axes[:2]):
         name = "xy"[axis]
-        lo = np.full(len(t), np.inf)
-        hi = np.full(len(t), -np.inf)
-        lo_c = np.full(len(t), np.inf)
-        hi_c = np.full(len(t), -np.inf)
-        for foot in range(2):
-            down = feet[:, 4 + foot] > 0.5
-            center = feet[:, 2 * foot + axis]
-            lo = np.where(down, np.minimum(lo, center - half[axis]), lo)
-            hi = np.where(down, np.maximum(hi, center + half[axis]), hi)
-            lo_c = np.where(down, np.minimum(lo_c, center - scale * half[axis]), lo_c)
-            hi_c = np.where(down, np.maximum(hi_c, center + scale * half[axis]), hi_c)
+        lo, hi, lo_c, hi_c = support_bounds(feet, axis, half[axis], scale)
         ax.fill_between(t, lo, hi, color="0.85", label="support polygon (real)")
         ax.fill_between(t, lo_c, hi_c, color="tab:green", alpha=0.4,
                         label=f"conservative (x{scale:g})")
