@@ -86,19 +86,15 @@ class ReducedHand(LeafSystem):
         self._shoulder_port = self.DeclareVectorInputPort("shoulder_position", 3)
         self._state_index = self.DeclareDiscreteState(initial)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        # Each output port reads one slice of the discrete state.
         ticket = {self.discrete_state_ticket(self._state_index)}
-        self._position_out = self.DeclareVectorOutputPort(
-            "hand_position", BasicVector(3),
-            lambda c, o: o.SetFromVector(self._x(c)[_P]), prerequisites_of_calc=ticket)
-        self._contact_out = self.DeclareVectorOutputPort(
-            "hand_contact", BasicVector(1),
-            lambda c, o: o.SetAtIndex(0, self._x(c)[_CONTACT]), prerequisites_of_calc=ticket)
-        self._force_out = self.DeclareVectorOutputPort(
-            "hand_force", BasicVector(3),
-            lambda c, o: o.SetFromVector(self._x(c)[_F]), prerequisites_of_calc=ticket)
-        self._slip_out = self.DeclareVectorOutputPort(
-            "slip_count", BasicVector(1),
-            lambda c, o: o.SetAtIndex(0, self._x(c)[_SLIPS]), prerequisites_of_calc=ticket)
+        self._position_out, self._contact_out, self._force_out, self._slip_out = (
+            self.DeclareVectorOutputPort(
+                name, BasicVector(size),
+                lambda c, o, part=part: o.SetFromVector(np.atleast_1d(self._x(c)[part])),
+                prerequisites_of_calc=ticket)
+            for name, size, part in (("hand_position", 3, _P), ("hand_contact", 1, _CONTACT),
+                                     ("hand_force", 3, _F), ("slip_count", 1, _SLIPS)))
 
     def get_hand_command_input_port(self):
         return self._command_port
