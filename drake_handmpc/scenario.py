@@ -134,21 +134,6 @@ class SimulationConfig:
     hand_force_noise_std_n: float = 0.0
     hand_force_bias_n: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
-    @property
-    def time_step_s(self) -> float:
-        """The plant's time step, in seconds (``plant_config.time_step``)."""
-        return self.plant_config.time_step
-
-    @property
-    def contact_model(self) -> str:
-        """``plant_config.contact_model``."""
-        return self.plant_config.contact_model
-
-    @property
-    def discrete_contact_approximation(self) -> str:
-        """``plant_config.discrete_contact_approximation``."""
-        return self.plant_config.discrete_contact_approximation
-
     def __eq__(self, other) -> bool:
         # Drake's config struct has no ==: compare it field by field.
         if not isinstance(other, SimulationConfig):
@@ -162,17 +147,18 @@ class SimulationConfig:
     def validate(self, prefix: str = "simulation") -> "SimulationConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
         plant = f"{prefix}.plant_config"
-        require_positive(f"{plant}.time_step", self.time_step_s)
-        if self.time_step_s > 0.01:
-            raise ConfigError(f"{plant}.time_step={self.time_step_s!r} must be <= 0.01 s")
-        if self.contact_model not in CONTACT_MODELS:
+        config = self.plant_config
+        require_positive(f"{plant}.time_step", config.time_step)
+        if config.time_step > 0.01:
+            raise ConfigError(f"{plant}.time_step={config.time_step!r} must be <= 0.01 s")
+        if config.contact_model not in CONTACT_MODELS:
             raise ConfigError(
-                f"{plant}.contact_model={self.contact_model!r} must be one of {CONTACT_MODELS}"
+                f"{plant}.contact_model={config.contact_model!r} must be one of {CONTACT_MODELS}"
             )
-        if self.discrete_contact_approximation not in DISCRETE_CONTACT_APPROXIMATIONS:
+        if config.discrete_contact_approximation not in DISCRETE_CONTACT_APPROXIMATIONS:
             raise ConfigError(
                 f"{plant}.discrete_contact_approximation="
-                f"{self.discrete_contact_approximation!r} must be one of "
+                f"{config.discrete_contact_approximation!r} must be one of "
                 f"{DISCRETE_CONTACT_APPROXIMATIONS}"
             )
         require_positive(f"{prefix}.duration_s", self.duration_s)
@@ -184,15 +170,14 @@ class SimulationConfig:
             )
         require_positive(f"{prefix}.ground_friction_mu", self.ground_friction_mu)
         require_positive(f"{prefix}.log_period_s", self.log_period_s)
-        if self.log_period_s < self.time_step_s:
+        if self.log_period_s < config.time_step:
             raise ConfigError(
                 f"{prefix}.log_period_s={self.log_period_s!r} must be >= plant_config.time_step="
-                f"{self.time_step_s!r}"
+                f"{config.time_step!r}"
             )
         require_nonnegative(f"{prefix}.hand_force_noise_std_n", self.hand_force_noise_std_n)
         _vector(f"{prefix}.hand_force_bias_n", self.hand_force_bias_n, 3)
         return self
-
 
 
 @dataclass
@@ -258,12 +243,12 @@ class Scenario:
                 )
             if self.reach.candidate:
                 environment.find_candidate(self.reach.candidate)
-        if not math.isclose(
-            self.whole_body.control_period_s, self.simulation.time_step_s, rel_tol=1e-9
-        ) and self.whole_body.control_period_s < self.simulation.time_step_s:
+        time_step = self.simulation.plant_config.time_step
+        if not math.isclose(self.whole_body.control_period_s, time_step, rel_tol=1e-9) and \
+                self.whole_body.control_period_s < time_step:
             raise ConfigError(
                 f"whole_body.control_period_s={self.whole_body.control_period_s!r} must be >= "
-                f"simulation.plant_config.time_step={self.simulation.time_step_s!r}"
+                f"simulation.plant_config.time_step={time_step!r}"
             )
         return self
 

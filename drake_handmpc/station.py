@@ -155,7 +155,7 @@ def _assign_robot_materials(plant, scene_graph, instance, scenario) -> None:
     materials = {name: scenario.simulation.ground_friction_mu for name in humanoid.FOOT_BODIES}
     hand_mu = scenario.environment().hand_friction_mu
     materials.update({name: hand_mu for name in humanoid.HAND_BODIES})
-    hydroelastic = scenario.simulation.contact_model != "point"
+    hydroelastic = scenario.simulation.plant_config.contact_model != "point"
     for body_name, mu in materials.items():
         body = plant.GetBodyByName(body_name, instance)
         for geometry_id in plant.GetCollisionGeometriesForBody(body):

@@ -154,12 +154,13 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     state_log = handles.loggers["state"].FindLog(root)
     actuation_log = handles.loggers["actuation"].FindLog(root)
     ticks = timings.shape[0]
-    step_ms = wall / max(1, round(sim_time / scenario.simulation.time_step_s)) * 1e3
+    plant_config = scenario.simulation.plant_config
+    step_ms = wall / max(1, round(sim_time / plant_config.time_step)) * 1e3
     return {
         "scenario": scenario_name,
-        "contact_model": scenario.simulation.contact_model,
-        "discrete_contact_approximation": scenario.simulation.discrete_contact_approximation,
-        "time_step_s": scenario.simulation.time_step_s,
+        "contact_model": plant_config.contact_model,
+        "discrete_contact_approximation": plant_config.discrete_contact_approximation,
+        "time_step_s": plant_config.time_step,
         "sim_time_s": float(sim_time),
         "wall_time_s": float(wall),
         "cpu_time_s": float(cpu),
