@@ -28,7 +28,6 @@ over the push direction, one panel per distance).
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -227,13 +226,10 @@ def plot_polar(summary: dict, path: Path) -> None:
 
 
 def run(args) -> int:
-    records, cases, code = pr.run_push_cases_cli(args, sweep_cases, "push-map")
-    if records is None:
+    summary, out, code = pr.run_push_cases_cli(args, sweep_cases, "push-map", summarize,
+                                               "push_map.csv")
+    if summary is None:
         return code
-    out = Path(args.out)
-    summary = summarize(records, cases)
-    push_tables.write_json(out / "results.json", summary)
-    push_tables.write_csv(out / "push_map.csv", push_tables.case_rows(records))
     plot_heatmaps(summary, out / "push_map_heatmaps.png")
     plot_polar(summary, out / "push_map_polar.png")
     for d in summary["per_distance"]:
@@ -242,7 +238,5 @@ def run(args) -> int:
               f"impulse without {pr.show(d['mean_max_impulse_without_hand_ns'], '.2f')} N s, "
               f"with {pr.show(d['mean_max_impulse_with_hand_ns'], '.2f')} N s, gain "
               f"{pr.show(gain, '+.0f')} % over {d['n_cells_complete']} cell(s)")
-    if summary["n_failed"]:
-        print(f"{summary['n_failed']} case(s) failed; see results.json 'failed'", file=sys.stderr)
-    print(f"wrote {out}/results.json, push_map.csv, push_map_heatmaps.png, push_map_polar.png")
-    return 1 if summary["n_failed"] else 0
+    return pr.finish_push_cases_cli(
+        summary, out, "results.json, push_map.csv, push_map_heatmaps.png, push_map_polar.png")

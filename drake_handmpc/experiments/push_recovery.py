@@ -89,27 +89,48 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
     return cases
 
 
-def run_push_cases_cli(args, make_cases, sweep_name: str):
+def run_push_cases_cli(args, make_cases, sweep_name: str, summarize, csv_name: str):
     """The part of ``push-sweep`` and ``push-map`` that is the same: refuse a bad grid
-    before writing anything, then run (or resume) the sweep.
+    before writing anything, run (or resume) the sweep, and write ``results.json`` (the
+    summary) and the per-case CSV into ``args.out``.
 
     Args:
         args: the parsed command line (push and executor arguments).
         make_cases: ``f(args) -> list[PushRecoveryCase]``.
         sweep_name: the command's name, for the manifest and the printout.
+        summarize: ``f(records, cases) -> dict``, the command's summary.
+        csv_name: the file name of the per-case table.
     Returns:
-        (records, cases, exit code): records None unless the sweep completed.
+        (summary, output folder, exit code): summary None unless the sweep completed.
     """
+    from pathlib import Path
 
+    from drake_handmpc.sweeps import push_tables
     from drake_handmpc.sweeps.runner import run_sweep_cli
 
     cases = make_cases(args)  # a ConfigError names the flag; the command line reports it
     print(f"{sweep_name}: {len(cases)} cases ({args.plant}), results in {args.out}")
     results, code = run_sweep_cli(cases, WORKER, args.out, args, sweep_name=sweep_name,
                                   sweep_fingerprint=settings_fingerprint(cases[0]))
+    out = Path(args.out)
     if results is None:
-        return None, cases, code
-    return list(results.records), cases, 0
+        return None, out, code
+    records = list(results.records)
+    summary = summarize(records, cases)
+    push_tables.write_json(out / "results.json", summary)
+    push_tables.write_csv(out / csv_name, push_tables.case_rows(records))
+    return summary, out, 0
+
+
+def finish_push_cases_cli(summary: dict, out, written: str) -> int:
+    """Reports failed cases on stderr and the ``written`` files; returns the exit code
+    (1 when a case failed)."""
+    import sys
+
+    if summary["n_failed"]:
+        print(f"{summary['n_failed']} case(s) failed; see results.json 'failed'", file=sys.stderr)
+    print(f"wrote {out}/{written}")
+    return 1 if summary["n_failed"] else 0
 
 
 def show(value, fmt: str) -> str:

@@ -27,7 +27,6 @@ like Fig. 4, and the impulse over the gait phase).
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from drake_handmpc.experiments import push_recovery as pr
@@ -169,13 +168,10 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
 
 
 def run(args) -> int:
-    records, cases, code = pr.run_push_cases_cli(args, sweep_cases, "push-sweep")
-    if records is None:
+    summary, out, code = pr.run_push_cases_cli(args, sweep_cases, "push-sweep", summarize,
+                                               "push_sweep.csv")
+    if summary is None:
         return code
-    out = Path(args.out)
-    summary = summarize(records, cases)
-    push_tables.write_json(out / "results.json", summary)
-    push_tables.write_csv(out / "push_sweep.csv", push_tables.case_rows(records))
     plot_push_sweep(summary, out / "push_sweep.png")
     print(f"{'steps':>5s} {'wall y':>7s} {'without':>9s} {'with':>9s} {'gain':>8s} "
           f"{'paper':>7s} {'target':>7s}   (mean max impulse over phases, N s)")
@@ -186,7 +182,4 @@ def run(args) -> int:
               f"{pr.show(d['improvement_of_means_percent'], '+7.0f'):>7s}% "
               f"{pr.show(d['paper_improvement_percent'], '+6.0f'):>6s}% "
               f"{pr.show(d['target_improvement_percent'], '+6.0f'):>6s}%")
-    if summary["n_failed"]:
-        print(f"{summary['n_failed']} case(s) failed; see results.json 'failed'", file=sys.stderr)
-    print(f"wrote {out}/results.json, push_sweep.csv, push_sweep.png")
-    return 1 if summary["n_failed"] else 0
+    return pr.finish_push_cases_cli(summary, out, "results.json, push_sweep.csv, push_sweep.png")
