@@ -41,7 +41,7 @@ Python values (JSON-ready):
   hand over those samples, m/s;
 - ``real_time_factor``, ``wall_time_s``, ``sim_time_s``, and the solver failure counts.
 
-:func:`robustness_scenario` builds the robustness cases from the demo scenario
+:func:`robustness_scenario` loads the shipped robustness cases of the demo scenario
 (a slippery candidate next to a grippy one, surfaces rotated by +-30 degrees, no
 reachable candidate, a noisy and biased wrist sensor). The library prints nothing.
 """
@@ -323,102 +323,37 @@ def friction_cone_metrics(scenario, log, mask) -> dict:
 
 
 ROBUSTNESS_CASES = ("low_friction", "rotated", "unreachable", "sensor_noise")
-"""The robustness cases :func:`robustness_scenario` builds."""
-LOW_MU = 0.1
-"""The slippery candidate's friction coefficient (the demo's hand force needs about 0.5)."""
-PLANNER_MU_MARGIN = 0.7
-"""The friction coefficient the planner assumes on the rotated (mu = 1) surfaces: its
-pyramid |f_b|, |f_t| <= mu f_n reaches sqrt(2) mu f_n along a diagonal, so 0.7 keeps it
-inside the real circular cone (measured: with mu = 1 the planned force leaned at 0.96 of
-the cone and the hand slid off the patch)."""
-PATCH_CONTACT_KP = 100.0
-"""The hand position task's in-contact stiffness on the patch cases (low friction,
-rotated), 1/s^2: the palm is held along the patch where it touched."""
-ROTATED_CONTACT_KP = 150.0
-"""The same stiffness on the rotated case, 1/s^2: there 150 left no slip where 100 left
-some, at a larger normal-force error; on the low-friction case 150 slipped more."""
-PATCH_HOLD_FORCE_N = 10.0
-"""The contact phase's least held normal force on the patch cases, N (the demo keeps
-the config's 3 N): at a few newtons the hand slid along the small patch and off it."""
-ROTATION_DEG = 30.0
-"""Rotation of the tilted candidates' surfaces about the vertical, in degrees."""
-OBLIQUE_PUSH_DIRECTION = (0.3, -1.0)
-"""The low-friction case's push direction (x, y) in world: mostly toward the wall."""
-PROUD_M = 0.02
-"""How far the low-friction case's patches stand out of the wall, in meters: a patch
-flush with the wall would share the contact with the wall's own (mu = 1) face."""
-SENSOR_NOISE_STD_N = 2.0
-"""Wrist sensor noise level of the ``sensor_noise`` case, per axis, in newtons."""
-SENSOR_BIAS_N = (1.5, -1.5, 1.0)
-"""Wrist sensor bias of the ``sensor_noise`` case, world, in newtons."""
+"""The robustness cases, each a shipped scenario ``default_<case>`` (in ``default.yaml``,
+where each one's values are explained)."""
 
 
-def robustness_scenario(case: str, base=None, *, duration_s: float | None = None,
-                        random_seed: int = 7, noise_std_n: float = SENSOR_NOISE_STD_N,
-                        bias_n=SENSOR_BIAS_N):
-    """One robustness case built from ``base`` (default: the shipped demo scenario).
+def robustness_scenario(case: str, *, duration_s: float | None = None,
+                        random_seed: int | None = None, noise_std_n: float | None = None,
+                        bias_n=None):
+    """The shipped robustness scenario ``default_<case>``: the demo with only its
+    candidates or its wrist sensor changed.
 
-    Cases (the demo's push, robot and wall; only the candidates or the sensor change):
-
-    - ``low_friction``: ``slippery`` (mu = LOW_MU) where the demo's chosen contact was,
-      ``grippy`` (mu = 1) 0.15 m further forward along the wall; each a patch with its
-      own simulated friction; the palm is held along the patch where it touched
-      (``whole_body.hand_position.contact_kp`` = PATCH_CONTACT_KP) with at least
-      PATCH_HOLD_FORCE_N (``whole_body.contact_phase.hold_force_n``).
-    - ``rotated``: two candidates whose surfaces are rotated by +-ROTATION_DEG about the
-      vertical, standing 5 cm proud of the wall; the palm is held as on the low-friction
-      case, with ``contact_kp`` = ROTATED_CONTACT_KP.
-    - ``unreachable``: two candidates 1.2 m along the wall at 1.9 m height, out of reach.
-    - ``sensor_noise``: the demo's candidates, wrist sensor noise ``noise_std_n`` per axis
-      (N, default SENSOR_NOISE_STD_N) and bias ``bias_n`` (3,) in world (N, default
-      SENSOR_BIAS_N), seeded with ``random_seed``.
+    Cases: ``low_friction`` (a slippery patch next to a grippy one, a push with a
+    component along the wall), ``rotated`` (two candidates on surfaces rotated by +-30
+    degrees), ``unreachable`` (two candidates out of reach) and ``sensor_noise`` (a noisy,
+    biased wrist sensor). ``duration_s`` (s), ``random_seed``, the sensor noise
+    ``noise_std_n`` per axis (N) and bias ``bias_n`` (3,) in world (N) replace the
+    scenario's own when given.
     """
-    import copy
-
-    from drake_handmpc.environment import CandidateConfig, WallConfig, only_surface
     from drake_handmpc.scenario import load_scenario
 
     if case not in ROBUSTNESS_CASES:
         raise ConfigError(f"case={case!r} must be one of {ROBUSTNESS_CASES}")
-    scenario = copy.deepcopy(base) if base is not None else load_scenario(None, "default")
-    scenario.name = f"{scenario.name}_{case}"
-    wall: WallConfig = only_surface(scenario.surfaces, "wall")  # the case's candidates
-    height = 0.9
-    if case == "low_friction":
-        wall.candidates = [
-            CandidateConfig(name="slippery", position_m=[PROUD_M, 0.0, height], mu=LOW_MU,
-                            surface_mu=LOW_MU, max_normal_force_n=400.0),
-            CandidateConfig(name="grippy", position_m=[PROUD_M, -0.15, height], mu=1.0,
-                            surface_mu=1.0, max_normal_force_n=400.0),
-        ]
-        # A push with a component along the wall needs a tangential hand force (about
-        # 0.3 of the normal one), which the slippery patch cannot hold.
-        scenario.push.direction = list(OBLIQUE_PUSH_DIRECTION)
-        scenario.whole_body.hand_position.contact_kp = PATCH_CONTACT_KP
-        scenario.whole_body.contact_phase.hold_force_n = PATCH_HOLD_FORCE_N
-    elif case == "rotated":
-        # The palm held along the tilted patch where it touched (ROTATED_CONTACT_KP).
-        scenario.whole_body.hand_position.contact_kp = ROTATED_CONTACT_KP
-        scenario.whole_body.contact_phase.hold_force_n = PATCH_HOLD_FORCE_N
-        angle = np.deg2rad(ROTATION_DEG)
-        wall.candidates = [
-            CandidateConfig(name=f"rotated_{sign}{ROTATION_DEG:.0f}",
-                            position_m=[0.05, offset, height],
-                            normal=[float(np.cos(angle)), float(factor * np.sin(angle)), 0.0],
-                            mu=PLANNER_MU_MARGIN, max_normal_force_n=400.0)
-            for sign, factor, offset in (("plus", 1.0, -0.1), ("minus", -1.0, 0.1))
-        ]
-    elif case == "unreachable":
-        wall.candidates = [
-            CandidateConfig(name=f"far_{index}", position_m=[0.0, offset, 1.9])
-            for index, offset in enumerate((-1.2, 1.2))
-        ]
-    else:
-        scenario.simulation.hand_force_noise_std_n = float(noise_std_n)
-        scenario.simulation.hand_force_bias_n = [float(value) for value in bias_n]
-    scenario.simulation.random_seed = int(random_seed)
+    scenario = load_scenario(None, f"default_{case}")
+    simulation = scenario.simulation
+    if random_seed is not None:
+        simulation.random_seed = int(random_seed)
+    if noise_std_n is not None:
+        simulation.hand_force_noise_std_n = float(noise_std_n)
+    if bias_n is not None:
+        simulation.hand_force_bias_n = [float(value) for value in bias_n]
     if duration_s is not None:
-        scenario.simulation.duration_s = float(duration_s)
+        simulation.duration_s = float(duration_s)
     return scenario.validate()
 
 

@@ -207,8 +207,10 @@ def test_a_noisy_biased_sensor_still_recovers(noisy_runs):
     # is within 4 sigma / sqrt(300) = 0.46 N of the bias, the std within 15 % of 2 N.
     error = (log.hand_force_measured - log.hand_force_true)[np.round(log.hand_mode) == 0]
     assert error.shape[0] > 200
-    np.testing.assert_allclose(error.mean(axis=0), closed_loop.SENSOR_BIAS_N, atol=0.46)
-    np.testing.assert_allclose(error.std(axis=0), closed_loop.SENSOR_NOISE_STD_N, rtol=0.15)
+    sensor = scenario.simulation
+    assert sensor.hand_force_noise_std_n == 2.0
+    np.testing.assert_allclose(error.mean(axis=0), sensor.hand_force_bias_n, atol=0.46)
+    np.testing.assert_allclose(error.std(axis=0), sensor.hand_force_noise_std_n, rtol=0.15)
 
 
 # ---------------------------------------------------------------------------------------
