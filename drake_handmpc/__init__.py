@@ -22,7 +22,6 @@ import importlib
 
 from drake_handmpc.errors import ConfigError as ConfigError
 from drake_handmpc.errors import HandMpcError as HandMpcError
-from drake_handmpc.errors import SolverError as SolverError
 
 __version__ = "0.1.0"
 
@@ -50,9 +49,10 @@ for _module, _names in {
     "whole_body.config": ("WholeBodyControllerConfig",),
     "humanoid": ("add_humanoid", "nominal_positions"),
     "environment": ("Environment", "BoxConfig", "PanelConfig", "Surface", "register_surface"),
-    "scenario": ("Scenario", "WallConfig", "CandidateConfig", "load_scenario", "list_scenarios",
-                 "build_diagram", "add_scenario_plant", "populate_diagram", "simulate",
-                 "SimulationLog"),
+    "environment.wall": ("WallConfig", "CandidateConfig"),
+    "scenario": ("Scenario", "load_scenario", "list_scenarios"),
+    "simulation": ("build_diagram", "populate_diagram", "simulate", "SimulationLog"),
+    "station": ("add_scenario_plant",),
     "closed_loop": ("run_closed_loop",),
     "falls": ("stop_at_fall", "FallStop", "FALL_STOP_MARGIN_S"),
     "reduced_loop": ("WallSetup", "default_wall", "default_push", "add_lipm_walk",
@@ -63,7 +63,7 @@ for _module, _names in {
         _LAZY[_name] = _module
 del _module, _names, _name
 
-__all__ = sorted(["ConfigError", "HandMpcError", "SolverError", "__version__", *_LAZY])
+__all__ = sorted(["ConfigError", "HandMpcError", "__version__", *_LAZY])
 
 
 def __getattr__(name: str):

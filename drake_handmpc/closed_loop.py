@@ -3,7 +3,7 @@ humanoid next to the wall, pushed toward it; one run and its summary.
 
 :func:`run_closed_loop` is the one entry point every caller uses (``drake-handmpc demo``,
 the humanoid push sweeps, the tests). It simulates a ``task: demo`` scenario with
-:func:`drake_handmpc.scenario.simulate` and condenses the log into a summary of plain
+:func:`drake_handmpc.simulation.simulate` and condenses the log into a summary of plain
 Python values (JSON-ready):
 
 - ``fell`` / ``fall_time_s`` / ``fall_reason``: the fall definition of
@@ -44,7 +44,7 @@ Python values (JSON-ready):
   hand over those samples, m/s;
 - ``real_time_factor``, ``wall_time_s``, ``sim_time_s``, and the solver failure counts.
 
-:func:`robustness_scenario` builds the issue's robustness cases from the demo scenario
+:func:`robustness_scenario` loads the shipped robustness cases of the demo scenario
 (a slippery candidate next to a grippy one, surfaces rotated by +-30 degrees, no
 reachable candidate, a noisy and biased wrist sensor). The library prints nothing.
 """
@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.hand_command import HandMode
 
@@ -81,7 +82,7 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
         dict with ``summary`` (see the module docstring) and ``log``.
     """
     from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
-    from drake_handmpc.scenario import simulate
+    from drake_handmpc.simulation import simulate
 
     if scenario is None:
         scenario = push_recovery_scenario(**push_case)
@@ -229,13 +230,10 @@ def contact_metrics(scenario, log, tracking) -> dict:
               "hand_force_rms_error_n": None, "hand_force_rms_error_measured_n": None,
               "max_hand_normal_force_n": None, "max_planned_hand_normal_force_n": None,
               "slip_fraction": None}
-    mode = np.asarray(log.hand_mode, dtype=float)
-    chosen = np.asarray(log.chosen_contact, dtype=float)
-    candidates = scenario.contact_candidates()
-    if not mode.size or chosen.size != mode.size or not candidates:
+    chosen = _chosen_candidates(scenario, log)
+    if chosen is None:
         return result
-    index = np.round(chosen).astype(int)
-    valid = (index >= 0) & (index < len(candidates))
+    mode, index, valid, candidates = chosen
     normals = np.array([c.normal for c in candidates], dtype=float)
     normal = np.zeros((mode.size, 3))
     normal[valid] = normals[index[valid]]
@@ -263,19 +261,30 @@ def contact_metrics(scenario, log, tracking) -> dict:
     return result
 
 
+def _chosen_candidates(scenario, log):
+    """``(hand_mode, chosen index, index valid, candidates)`` per logged sample, or None
+    when the log has no hand mode, no chosen-contact column of its length, or the
+    scenario no candidate."""
+    mode = np.asarray(log.hand_mode, dtype=float)
+    chosen = np.asarray(log.chosen_contact, dtype=float)
+    candidates = scenario.contact_candidates()
+    if not mode.size or chosen.size != mode.size or not candidates:
+        return None
+    index = np.round(chosen).astype(int)
+    return mode, index, (index >= 0) & (index < len(candidates)), candidates
+
+
 def force_limit_metrics(scenario, log) -> dict:
     """The true normal hand force against the chosen candidate's limit over the IN_CONTACT
     samples (module docstring): the largest ratio (null without contact), the count of
     samples above ``HAND_FORCE_LIMIT_WARNING_RATIO`` and the ``warnings`` list."""
     result = {"hand_normal_force_max_over_limit": None, "hand_force_over_limit_samples": 0,
               "warnings": []}
-    mode = np.asarray(log.hand_mode, dtype=float)
-    chosen = np.asarray(log.chosen_contact, dtype=float)
-    candidates = scenario.contact_candidates()
-    if not mode.size or chosen.size != mode.size or not candidates:
+    chosen = _chosen_candidates(scenario, log)
+    if chosen is None:
         return result
-    index = np.round(chosen).astype(int)
-    judged = (mode.round() == HandMode.IN_CONTACT) & (index >= 0) & (index < len(candidates))
+    mode, index, valid, candidates = chosen
+    judged = (mode.round() == HandMode.IN_CONTACT) & valid
     if not np.any(judged):
         return result
     normals = np.array([c.normal for c in candidates])
@@ -328,116 +337,44 @@ def friction_cone_metrics(scenario, log, mask) -> dict:
 
 
 ROBUSTNESS_CASES = ("low_friction", "rotated", "unreachable", "sensor_noise")
-"""The robustness cases :func:`robustness_scenario` builds."""
-LOW_MU = 0.1
-"""The slippery candidate's friction coefficient (the demo's hand force needs about 0.5)."""
-PLANNER_MU_MARGIN = 0.7
-"""The friction coefficient the planner assumes on the rotated (mu = 1) surfaces: its
-pyramid |f_b|, |f_t| <= mu f_n reaches sqrt(2) mu f_n along a diagonal, so 0.7 keeps it
-inside the real circular cone (measured: with mu = 1 the planned force leaned at 0.96 of
-the cone and the hand slid off the patch)."""
-PATCH_CONTACT_KP = 100.0
-"""The hand position task's in-contact stiffness on the patch cases (low friction,
-rotated), 1/s^2: the palm is held along the patch where it touched."""
-ROTATED_CONTACT_KP = 150.0
-"""The same stiffness on the rotated case, 1/s^2 (measured on the 6 s case: 100 left
-1.9 % slip, 150 none, at a normal RMS of 10.9 N instead of 4.7 N; on the low-friction case
-150 gave 8.9 % slip instead of 4.9 %)."""
-PATCH_HOLD_FORCE_N = 10.0
-"""The contact phase's least held normal force on the patch cases, N (the demo keeps
-the config's 3 N): at a few newtons the hand slid along the small patch and off it."""
-ROTATION_DEG = 30.0
-"""Rotation of the tilted candidates' surfaces about the vertical, in degrees."""
-OBLIQUE_PUSH_DIRECTION = (0.3, -1.0)
-"""The low-friction case's push direction (x, y) in world: mostly toward the wall."""
-PROUD_M = 0.02
-"""How far the low-friction case's patches stand out of the wall, in meters: a patch
-flush with the wall would share the contact with the wall's own (mu = 1) face."""
-SENSOR_NOISE_STD_N = 2.0
-"""Wrist sensor noise level of the ``sensor_noise`` case, per axis, in newtons."""
-SENSOR_BIAS_N = (1.5, -1.5, 1.0)
-"""Wrist sensor bias of the ``sensor_noise`` case, world, in newtons."""
+"""The robustness cases, each a shipped scenario ``default_<case>`` (in ``default.yaml``,
+where each one's values are explained)."""
 
 
-def robustness_scenario(case: str, base=None, *, duration_s: float | None = None,
-                        random_seed: int = 7, noise_std_n: float = SENSOR_NOISE_STD_N,
-                        bias_n=SENSOR_BIAS_N):
-    """One robustness case built from ``base`` (default: the shipped demo scenario).
+def robustness_scenario(case: str, *, duration_s: float | None = None,
+                        random_seed: int | None = None, noise_std_n: float | None = None,
+                        bias_n=None):
+    """The shipped robustness scenario ``default_<case>``: the demo with only its
+    candidates or its wrist sensor changed.
 
-    Cases (the demo's push, robot and wall; only the candidates or the sensor change):
-
-    - ``low_friction``: ``slippery`` (mu = LOW_MU) where the demo's chosen contact was,
-      ``grippy`` (mu = 1) 0.15 m further forward along the wall; each a patch with its
-      own simulated friction; the palm is held along the patch where it touched
-      (``whole_body.hand_position.contact_kp`` = PATCH_CONTACT_KP) with at least
-      PATCH_HOLD_FORCE_N (``whole_body.contact_phase.hold_force_n``).
-    - ``rotated``: two candidates whose surfaces are rotated by +-ROTATION_DEG about the
-      vertical, standing 5 cm proud of the wall; the palm is held as on the low-friction
-      case, with ``contact_kp`` = ROTATED_CONTACT_KP.
-    - ``unreachable``: two candidates 1.2 m along the wall at 1.9 m height, out of reach.
-    - ``sensor_noise``: the demo's candidates, wrist sensor noise ``noise_std_n`` per axis
-      (N, default SENSOR_NOISE_STD_N) and bias ``bias_n`` (3,) in world (N, default
-      SENSOR_BIAS_N), seeded with ``random_seed``.
+    Cases: ``low_friction`` (a slippery patch next to a grippy one, a push with a
+    component along the wall), ``rotated`` (two candidates on surfaces rotated by +-30
+    degrees), ``unreachable`` (two candidates out of reach) and ``sensor_noise`` (a noisy,
+    biased wrist sensor). ``duration_s`` (s), ``random_seed``, the sensor noise
+    ``noise_std_n`` per axis (N) and bias ``bias_n`` (3,) in world (N) replace the
+    scenario's own when given.
     """
-    import copy
-
-    from drake_handmpc.environment import CandidateConfig, WallConfig, only_surface
     from drake_handmpc.scenario import load_scenario
 
     if case not in ROBUSTNESS_CASES:
         raise ConfigError(f"case={case!r} must be one of {ROBUSTNESS_CASES}")
-    scenario = copy.deepcopy(base) if base is not None else load_scenario(None, "default")
-    scenario.name = f"{scenario.name}_{case}"
-    wall: WallConfig = only_surface(scenario.surfaces, "wall")  # the case's candidates
-    height = 0.9
-    if case == "low_friction":
-        wall.candidates = [
-            CandidateConfig(name="slippery", position_m=[PROUD_M, 0.0, height], mu=LOW_MU,
-                            surface_mu=LOW_MU, max_normal_force_n=400.0),
-            CandidateConfig(name="grippy", position_m=[PROUD_M, -0.15, height], mu=1.0,
-                            surface_mu=1.0, max_normal_force_n=400.0),
-        ]
-        # A push with a component along the wall needs a tangential hand force (about
-        # 0.3 of the normal one), which the slippery patch cannot hold.
-        scenario.push.direction = list(OBLIQUE_PUSH_DIRECTION)
-        # Measured on the 6 s case with the compliant hand: contact_kp 0: 19 touches,
-        # 24 % slip; PATCH_CONTACT_KP: 37 touches, 25 %; with PATCH_HOLD_FORCE_N too: 2
-        # touches (one per contact), 4.9 % slip, 5.6 N RMS (20 N: 1 touch, 2.7 %, 8.5 N).
-        scenario.whole_body.hand_position.contact_kp = PATCH_CONTACT_KP
-        scenario.whole_body.contact_phase.hold_force_n = PATCH_HOLD_FORCE_N
-    elif case == "rotated":
-        # The palm held along the tilted patch where it touched (measured on the 6 s
-        # case with the compliant hand: contact_kp 0: 29 touches, 24 % slip; 100: 1
-        # touch, 1.9 % slip, the same with the 10 N hold; 150: 0 %, RMS 10.9 N; 200: 0 %
-        # but a 239 N peak for a 151 N plan; on the flat demo wall 100 gave 5.1 N RMS
-        # instead of 4.7 N, so the demo keeps 0).
-        scenario.whole_body.hand_position.contact_kp = ROTATED_CONTACT_KP
-        scenario.whole_body.contact_phase.hold_force_n = PATCH_HOLD_FORCE_N
-        angle = np.deg2rad(ROTATION_DEG)
-        wall.candidates = [
-            CandidateConfig(name=f"rotated_{sign}{ROTATION_DEG:.0f}",
-                            position_m=[0.05, offset, height],
-                            normal=[float(np.cos(angle)), float(factor * np.sin(angle)), 0.0],
-                            mu=PLANNER_MU_MARGIN, max_normal_force_n=400.0)
-            for sign, factor, offset in (("plus", 1.0, -0.1), ("minus", -1.0, 0.1))
-        ]
-    elif case == "unreachable":
-        wall.candidates = [
-            CandidateConfig(name=f"far_{index}", position_m=[0.0, offset, 1.9])
-            for index, offset in enumerate((-1.2, 1.2))
-        ]
-    else:
-        scenario.simulation.hand_force_noise_std_n = float(noise_std_n)
-        scenario.simulation.hand_force_bias_n = [float(value) for value in bias_n]
-    scenario.simulation.random_seed = int(random_seed)
+    scenario = load_scenario(None, f"default_{case}")
+    simulation = scenario.simulation
+    if random_seed is not None:
+        simulation.random_seed = int(random_seed)
+    if noise_std_n is not None:
+        simulation.hand_force_noise_std_n = float(noise_std_n)
+    if bias_n is not None:
+        simulation.hand_force_bias_n = [float(value) for value in bias_n]
     if duration_s is not None:
-        scenario.simulation.duration_s = float(duration_s)
+        simulation.duration_s = float(duration_s)
     return scenario.validate()
 
 
 def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
                            duration_s: float | None = None, seed: int = 0,
-                           foot_clearance_m: float = 0.35, mu: float = 1.0, base=None):
+                           foot_clearance_m: float = FOOT_CLEARANCE_M, mu: float = 1.0,
+                           base=None):
     """The demo scenario moved to a push-sweep cell: the wall plane ``y = wall_y_m``.
 
     A wall at ``wall_y_m > 0`` stands on the robot's left (its normal -y, the left hand

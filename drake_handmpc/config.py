@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import (
+    require_finite_array,
     require_finite_scalar,
     require_nonnegative,
     require_positive,
@@ -31,12 +32,6 @@ SIDES = ("left", "right")
 MPC_SOLVERS = ("daqp", "osqp")
 TERMINAL_MODES = ("none", "capture")
 """Values of ``MpcConfig.terminal``: the paper's Stage 1, or with the capture condition."""
-REMOVED_FIELDS = {
-    ("MpcConfig", "terminal_capture_constraint"):
-        "was replaced by mpc.terminal: write `terminal: capture` (for true) or "
-        "`terminal: none` (for false)",
-}
-"""Fields a scenario may still name from an older release: (schema, field) -> what to write."""
 """Stage-1 QP back ends: daqp (dual active set, the fast one) or Drake's OSQP."""
 
 
@@ -80,6 +75,11 @@ def check_walking_velocity(name: str, velocity, gait: "GaitConfig") -> list:
 
 def _prefixed(prefix: str, name: str) -> str:
     return f"{prefix}.{name}" if prefix else name
+
+
+def _require_choice(name: str, value, choices) -> None:
+    if value not in choices:
+        raise ConfigError(f"{name}={value!r} must be one of {choices}")
 
 
 @dataclass
@@ -162,11 +162,7 @@ class GaitConfig:
                 f"must lie in [min_step_width_m, max_step_width_m] = "
                 f"[{self.min_step_width_m!r}, {self.max_step_width_m!r}]"
             )
-        if self.first_stance_side not in SIDES:
-            raise ConfigError(
-                f"{_prefixed(prefix, 'first_stance_side')}={self.first_stance_side!r} "
-                f"must be one of {SIDES}"
-            )
+        _require_choice(_prefixed(prefix, "first_stance_side"), self.first_stance_side, SIDES)
         return self
 
 
@@ -251,18 +247,11 @@ class MpcConfig:
         require_positive(_prefixed(prefix, "max_slack_m"), self.max_slack_m)
         require_nonnegative(_prefixed(prefix, "body_keep_out_margin_m"),
                             self.body_keep_out_margin_m)
-        if self.solver not in MPC_SOLVERS:
-            raise ConfigError(
-                f"{_prefixed(prefix, 'solver')}={self.solver!r} must be one of {MPC_SOLVERS}"
-            )
+        _require_choice(_prefixed(prefix, "solver"), self.solver, MPC_SOLVERS)
         require_positive(_prefixed(prefix, "osqp_eps"), self.osqp_eps)
         require_positive_int(_prefixed(prefix, "max_solver_iterations"),
                              self.max_solver_iterations)
-        if self.terminal not in TERMINAL_MODES:
-            raise ConfigError(
-                f"{_prefixed(prefix, 'terminal')}={self.terminal!r} must be one of "
-                f"{TERMINAL_MODES}"
-            )
+        _require_choice(_prefixed(prefix, "terminal"), self.terminal, TERMINAL_MODES)
         return self
 
 
@@ -337,3 +326,23 @@ class PushConfig:
         components = [float(value) for value in self.direction] + [0.0] * (3 - len(self.direction))
         norm = math.hypot(*components)
         return tuple(self.force_n * value / norm for value in components)
+
+
+@dataclass
+class HandPlannerSystemConfig:
+    """How the hand contact planner system runs inside a diagram (its tick and the
+    hand's rest pose and release); the planning itself is ``ContactPlannerConfig``."""
+
+    # The planner's tick, in seconds.
+    period_s: float = 0.01
+    # The hand's rest point relative to the shoulder, world (x, y, z), in meters.
+    rest_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, -0.55])
+    # How long RELEASING lasts before IDLE, in seconds.
+    release_time_s: float = 0.3
+
+    def validate(self, prefix: str = "hand_planner") -> "HandPlannerSystemConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        require_positive(f"{prefix}.period_s", self.period_s)
+        require_finite_array(f"{prefix}.rest_offset_m", self.rest_offset_m, (3,))
+        require_nonnegative(f"{prefix}.release_time_s", self.release_time_s)
+        return self

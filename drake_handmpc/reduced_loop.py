@@ -28,14 +28,21 @@ import numpy as np
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.stacks import HandStack
-from drake_handmpc.station import SHOULDER_OFFSET_W, ReducedHandConfig  # noqa: F401
+from drake_handmpc.station import SHOULDER_OFFSET_W, ReducedHandConfig
 from drake_handmpc.validation import require_finite_array, require_positive
-from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane
+from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane
 
 LOG_PERIOD_S = 0.005
-"""Sampling period of the logged signals, s."""
+"""Sampling period of the reduced model's logged signals (lipm-walk, lipm-push), s."""
+INTEGRATOR_MAX_STEP_S = 0.01
+"""Largest step of the reduced loop's integrator (Drake's default RK3 with error
+control), s: a tenth of the default MPC period (0.1 s)."""
+INTEGRATOR_TARGET_ACCURACY = 1e-5
+"""The reduced loop's integrator target accuracy (Drake's relative error measure)."""
+
 
 @dataclass
 class LipmWalkHandles:
@@ -78,7 +85,6 @@ def add_lipm_walk(
     no_step_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
     reach_delay_steps: int = 4,
     duration_s: float = 10.0,
-    connect_reach_delay: bool = True,
     body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
     hand: HandStack | None = None,
     reduced_hand: ReducedHandConfig | None = None,
@@ -89,7 +95,7 @@ def add_lipm_walk(
 
     Connections: station ``com_state`` -> MPC ``com_state``; MPC ``com_desired``
     and ``footstep_plan`` -> station; a constant N_D -> MPC ``reach_delay_steps``
-    (unless ``connect_reach_delay`` is False, or a hand planner drives it). Without a
+    (unless a hand planner drives it). Without a
     hand the station's ``hand_force`` and ``hand_point`` stay free (zero hand force)
     for the caller.
 
@@ -100,7 +106,6 @@ def add_lipm_walk(
         no_step_half_planes: footstep centres p satisfy ``n . p >= d``.
         reach_delay_steps: N_D (steps), constant.
         duration_s: planned simulated time, s (sizes the push trajectory).
-        connect_reach_delay: False leaves the MPC's ``reach_delay_steps`` free.
         body_half_planes: the plant's CoM keep-out half-planes (a wall the
             trunk must not touch; see :class:`LipmPlant`).
         hand, reduced_hand: the hand planner and the station's kinematic hand
@@ -109,7 +114,7 @@ def add_lipm_walk(
     """
     from drake_handmpc.stacks import add_walking_stack
     from drake_handmpc.station import make_reduced_station
-    from drake_handmpc.systems.walking_mpc_system import WalkingMpcSystem
+    from drake_handmpc.walking.system import WalkingMpcSystem
 
     robot = robot or RobotConfig()
     gait = gait or GaitConfig()
@@ -133,7 +138,7 @@ def add_lipm_walk(
     builder.AddSystem(station.diagram)
     stack = add_walking_stack(
         builder, station.diagram, mpc_system, robot=robot, mpc=mpc, hand=hand,
-        reach_delay_steps=reach_delay_steps if connect_reach_delay else None)
+        reach_delay_steps=reach_delay_steps)
     return LipmWalkHandles(walking_mpc=stack.walking_mpc, plant=station.plant,
                            reach_delay_source=stack.reach_delay_source,
                            push_source=station.push_source, station=station, stack=stack)
@@ -195,7 +200,7 @@ class WallSetup:
 
     Attributes:
         wall_y_m: the wall face is the plane y = wall_y_m (m).
-        foot_clearance_m: footstep centres keep y <= wall_y - clearance (m; paper 0.35).
+        foot_clearance_m: footstep centres keep y <= wall_y - clearance (m).
         body_clearance_m: the trunk touches the wall when the CoM is closer than
             this to the face (m): the shoulder sits 0.18 m beside the CoM
             (``SHOULDER_OFFSET_W``) and the upper arm adds ~0.07 m. The reduced
@@ -204,7 +209,7 @@ class WallSetup:
     """
 
     wall_y_m: float = 0.75
-    foot_clearance_m: float = 0.35
+    foot_clearance_m: float = FOOT_CLEARANCE_M
     body_clearance_m: float = 0.25
     candidates: list = field(default_factory=list)
 
@@ -382,14 +387,14 @@ def run_lipm_push(wall=None, push: PushConfig | None = None, *,
     return {"summary": summary, "log": log, "plans": plan_list}
 
 
-
 def simulate_collecting_plans(simulator, plant, mpc_system, duration_s: float, period_s: float,
                               *, label: str, progress: bool = False, finish: bool = False):
     """Runs a reduced closed loop for ``duration_s`` s, stopping ``falls.FALL_STOP_MARGIN_S``
     after the plant's latched fall; returns ``(plans, fall_stop, wall_time_s)``.
 
-    Sets the integrator (RK3 with error control: the dynamics are Lipschitz, the ZMP being
-    a projection, and only inputs jump, at the MPC ticks and the push edges) and the fall
+    Sets the integrator (``INTEGRATOR_*``; error control suits these dynamics: they are
+    Lipschitz, the ZMP being a projection, and only inputs jump, at the MPC ticks and the
+    push edges) and the fall
     monitor, then advances tick by tick: the MPC update at k T runs at the start of the
     step after AdvanceTo(k T), so half a period later the plan of k T is stored. ``plans``
     holds the walking plan of every MPC tick, in time order. ``finish`` advances to
@@ -400,8 +405,8 @@ def simulate_collecting_plans(simulator, plant, mpc_system, duration_s: float, p
     from drake_handmpc.falls import FallStop
 
     integrator = simulator.get_mutable_integrator()
-    integrator.set_maximum_step_size(0.01)
-    integrator.set_target_accuracy(1e-5)
+    integrator.set_maximum_step_size(INTEGRATOR_MAX_STEP_S)
+    integrator.set_target_accuracy(INTEGRATOR_TARGET_ACCURACY)
     root = simulator.get_mutable_context()
     plant_context = plant.GetMyContextFromRoot(root)
     mpc_context = mpc_system.GetMyContextFromRoot(root)

@@ -8,7 +8,7 @@ The shipped scenarios live in ``drake_handmpc/scenarios/*.yaml``; :func:`list_sc
 names them.
 
 :mod:`drake_handmpc.simulation` builds and runs a scenario (``build_diagram``,
-``populate_diagram``, ``simulate`` and ``SimulationLog`` stay importable from here).
+``populate_diagram``, ``simulate``, ``SimulationLog``).
 
 Frames: world W (z up, ground at z = 0). Each surface (``surfaces``, a list of typed
 surfaces of :mod:`drake_handmpc.environment`: a wall, a box, a tilted panel, ...) has
@@ -30,6 +30,7 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 
 from drake_handmpc.config import (
     GaitConfig,
+    HandPlannerSystemConfig,
     MpcConfig,
     PushConfig,
     RobotConfig,
@@ -37,24 +38,13 @@ from drake_handmpc.config import (
 )
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.environment import (
-    OLD_WALL_KEY_MESSAGE,
     Environment,
     WallConfig,
     check_surfaces_node,
     load_surfaces,
-    rigid_properties,
 )
-from drake_handmpc.environment.surface import surface_friction as patch_friction  # noqa: F401
-from drake_handmpc.environment.wall import (  # noqa: F401  (importable from here too)
-    CANDIDATE_SURFACE_TOLERANCE_M,
-    MIN_CANDIDATE_NORMAL_COSINE,
-    PATCH_SIZE_M,
-    CandidateConfig,
-    candidate_needs_patch,
-    candidate_patch_pose,
-)
+from drake_handmpc.environment.surface import GROUND_HALF_SIZE_M
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.stacks import HandPlannerSystemConfig
 from drake_handmpc.validation import (
     require_finite_array,
     require_finite_scalar,
@@ -63,7 +53,6 @@ from drake_handmpc.validation import (
 )
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.yaml_check import (
-    _YAML_TAG,  # noqa: F401  (older callers)
     check_node,
     compose_yaml,
     node_kind,
@@ -71,13 +60,13 @@ from drake_handmpc.yaml_check import (
     resolve_string_annotations,
 )
 
-GROUND_HALF_SIZE_M = 20.0
-"""Half the side of the square ground slab, in meters (the slab is 40 m x 40 m)."""
 START_MARGIN_M = 1.0
 """How far inside the ground's edge the robot must start, in meters."""
 TASKS = ("stand", "walk", "reach", "demo")
 """What a scenario does: stand still, walk with the Stage-1 MPC, reach a wall candidate
-and hold a force, or the full closed loop (built in :mod:`drake_handmpc.closed_loop`)."""
+and hold a force, or the full closed loop (built in :mod:`drake_handmpc.closed_loop`).
+Each name is the ``kind`` of one commander in ``commanders.COMMANDERS`` (a test checks
+the two lists agree; the schema does not import the builders)."""
 CONTACT_MODELS = ("point", "hydroelastic_with_fallback")
 DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged")
 
@@ -89,10 +78,6 @@ for _schema in (RobotConfig, GaitConfig, MpcConfig, PushConfig, WholeBodyControl
 
 def _vector(name: str, value, size: int) -> np.ndarray:
     return require_finite_array(name, value, (size,))
-
-
-# The wall and its candidates live in drake_handmpc.environment (with the other surface
-# kinds); their names stay importable from here.
 
 
 @dataclass
@@ -117,9 +102,6 @@ class ReachConfig:
     contact_threshold_n: float = 2.0
     # Time in contact before the hand releases (0: never), in seconds.
     hold_s: float = 2.0
-    # Demo task: contact stays reported this long after the wrist sensor last saw it, in
-    # seconds, so a bounce does not send Algorithm 1 back to REACHING (0: no hysteresis).
-    contact_hold_s: float = 0.0
 
     def validate(self, prefix: str = "reach") -> "ReachConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
@@ -130,7 +112,6 @@ class ReachConfig:
         require_nonnegative(f"{prefix}.force_ramp_s", self.force_ramp_s)
         require_positive(f"{prefix}.contact_threshold_n", self.contact_threshold_n)
         require_nonnegative(f"{prefix}.hold_s", self.hold_s)
-        require_nonnegative(f"{prefix}.contact_hold_s", self.contact_hold_s)
         return self
 
 
@@ -157,28 +138,6 @@ class SimulationConfig:
     hand_force_noise_std_n: float = 0.0
     hand_force_bias_n: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
-    MOVED_FIELDS: typing.ClassVar[dict] = {
-        "time_step_s": "plant_config.time_step",
-        "contact_model": "plant_config.contact_model",
-        "discrete_contact_approximation": "plant_config.discrete_contact_approximation",
-    }
-    """Keys of older scenario files -> where they live now (the YAML check says so)."""
-
-    @property
-    def time_step_s(self) -> float:
-        """The plant's time step, in seconds (``plant_config.time_step``)."""
-        return self.plant_config.time_step
-
-    @property
-    def contact_model(self) -> str:
-        """``plant_config.contact_model``."""
-        return self.plant_config.contact_model
-
-    @property
-    def discrete_contact_approximation(self) -> str:
-        """``plant_config.discrete_contact_approximation``."""
-        return self.plant_config.discrete_contact_approximation
-
     def __eq__(self, other) -> bool:
         # Drake's config struct has no ==: compare it field by field.
         if not isinstance(other, SimulationConfig):
@@ -192,17 +151,18 @@ class SimulationConfig:
     def validate(self, prefix: str = "simulation") -> "SimulationConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
         plant = f"{prefix}.plant_config"
-        require_positive(f"{plant}.time_step", self.time_step_s)
-        if self.time_step_s > 0.01:
-            raise ConfigError(f"{plant}.time_step={self.time_step_s!r} must be <= 0.01 s")
-        if self.contact_model not in CONTACT_MODELS:
+        config = self.plant_config
+        require_positive(f"{plant}.time_step", config.time_step)
+        if config.time_step > 0.01:
+            raise ConfigError(f"{plant}.time_step={config.time_step!r} must be <= 0.01 s")
+        if config.contact_model not in CONTACT_MODELS:
             raise ConfigError(
-                f"{plant}.contact_model={self.contact_model!r} must be one of {CONTACT_MODELS}"
+                f"{plant}.contact_model={config.contact_model!r} must be one of {CONTACT_MODELS}"
             )
-        if self.discrete_contact_approximation not in DISCRETE_CONTACT_APPROXIMATIONS:
+        if config.discrete_contact_approximation not in DISCRETE_CONTACT_APPROXIMATIONS:
             raise ConfigError(
                 f"{plant}.discrete_contact_approximation="
-                f"{self.discrete_contact_approximation!r} must be one of "
+                f"{config.discrete_contact_approximation!r} must be one of "
                 f"{DISCRETE_CONTACT_APPROXIMATIONS}"
             )
         require_positive(f"{prefix}.duration_s", self.duration_s)
@@ -214,15 +174,14 @@ class SimulationConfig:
             )
         require_positive(f"{prefix}.ground_friction_mu", self.ground_friction_mu)
         require_positive(f"{prefix}.log_period_s", self.log_period_s)
-        if self.log_period_s < self.time_step_s:
+        if self.log_period_s < config.time_step:
             raise ConfigError(
                 f"{prefix}.log_period_s={self.log_period_s!r} must be >= plant_config.time_step="
-                f"{self.time_step_s!r}"
+                f"{config.time_step!r}"
             )
         require_nonnegative(f"{prefix}.hand_force_noise_std_n", self.hand_force_noise_std_n)
         _vector(f"{prefix}.hand_force_bias_n", self.hand_force_bias_n, 3)
         return self
-
 
 
 @dataclass
@@ -298,31 +257,17 @@ class Scenario:
                 raise ConfigError(
                     f"reach.force_n={self.reach.force_n!r} N is more than the candidate "
                     f"{target.name!r} takes (max_normal_force {target.max_normal_force!r} N)")
-        if not math.isclose(
-            self.whole_body.control_period_s, self.simulation.time_step_s, rel_tol=1e-9
-        ) and self.whole_body.control_period_s < self.simulation.time_step_s:
+        time_step = self.simulation.plant_config.time_step
+        if not math.isclose(self.whole_body.control_period_s, time_step, rel_tol=1e-9) and \
+                self.whole_body.control_period_s < time_step:
             raise ConfigError(
                 f"whole_body.control_period_s={self.whole_body.control_period_s!r} must be >= "
-                f"simulation.plant_config.time_step={self.simulation.time_step_s!r}"
+                f"simulation.plant_config.time_step={time_step!r}"
             )
         return self
 
-    YAML_REPLACED_KEYS: typing.ClassVar[dict] = {"wall": OLD_WALL_KEY_MESSAGE}
-    """Keys of older scenario files, and what to write instead."""
     YAML_CUSTOM_KEYS: typing.ClassVar[dict] = {"surfaces": check_surfaces_node}
     """Fields whose YAML a checker of their own reads (a list of kinds)."""
-
-    @property
-    def wall(self):
-        """Refused: the wall is one of ``surfaces`` now (a ConfigError saying so)."""
-        raise ConfigError("Scenario.wall is replaced by Scenario.surfaces, a list of typed "
-                          "surfaces: use scenario.surfaces = [WallConfig(...)] and "
-                          "scenario.contact_candidates() / scenario.environment()")
-
-    @wall.setter
-    def wall(self, value):
-        raise ConfigError(f"Scenario.wall={value!r}: the wall is one of Scenario.surfaces now; "
-                          "write scenario.surfaces = [WallConfig(...)]")
 
     def to_yaml(self) -> str:
         """The scenario as YAML that :func:`load_scenario` reads back (Drake's typed dump
@@ -543,92 +488,6 @@ def _split_surfaces(document, scenario_name):
     return mapping, mapping.pop("surfaces", None)
 
 
-# ---------------------------------------------------------------------------------------
-# The environment's geometry and materials (the humanoid station adds them to its plant).
-
-
-def _add_ground(plant, friction_mu: float) -> None:
-    from pydrake.geometry import Box
-    from pydrake.math import RigidTransform
-
-    # A 40 m x 40 m slab with its top at z = 0 (a HalfSpace would do the same for point
-    # contact, but makes SAP warn about deformable contact on every build).
-    X_WG = RigidTransform([0.0, 0.0, -0.5])
-    slab = Box(2 * GROUND_HALF_SIZE_M, 2 * GROUND_HALF_SIZE_M, 1.0)
-    plant.RegisterCollisionGeometry(
-        plant.world_body(), X_WG, slab, "ground", _rigid_properties(friction_mu)
-    )
-    plant.RegisterVisualGeometry(
-        plant.world_body(), X_WG, slab, "ground_visual", np.array([0.5, 0.5, 0.45, 1.0])
-    )
-
-# Hand hydroelastic material (used only with contact_model "hydroelastic_with_fallback"):
-# a soft rubber-like cover. Modulus in Pa, Hunt-Crossley dissipation in s/m, mesh
-# resolution hint in m.
-HAND_HYDROELASTIC_MODULUS_PA = 1e6
-HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M = 5.0
-HAND_MESH_RESOLUTION_M = 0.01
-# Hand point-contact material (contact_model "point"): a compliant cover, stiffness in
-# N/m (1 cm at 200 N) and the SAP solver's dissipation time scale in s (None: Drake's
-# near-rigid default). Measured on the 6 s demo: the near-rigid hand touched 9 times in
-# 2 planned contacts (1-4 ms separations); 2e4 N/m with 0.03 s touches once per contact;
-# 1e4 let the hand sink off a tilted patch (a fall), 3e4 chattered (50-62 touches).
-HAND_POINT_CONTACT_STIFFNESS_N_PER_M = 2e4
-HAND_POINT_CONTACT_RELAXATION_TIME_S = 0.03
-
-
-def _rigid_properties(friction_mu: float):
-    """Proximity properties of the environment (see
-    :func:`drake_handmpc.environment.rigid_properties`)."""
-    return rigid_properties(friction_mu)
-
-
-def _assign_robot_materials(plant, scene_graph, instance, scenario: "Scenario") -> None:
-    """Sets the robot's contact friction so every contact has exactly the configured mu.
-
-    Drake combines two friction coefficients as 2 a b / (a + b); giving the feet the
-    ground's mu and the hands the first surface's (``Environment.hand_friction_mu``; the
-    other surfaces' materials make up the difference) makes the combination that mu. With
-    the hydroelastic model the hands also get a compliant hydroelastic cover (the feet
-    keep point contact at their corner spheres, by fallback); with point contact a
-    compliant point-contact cover (``HAND_POINT_CONTACT_STIFFNESS_N_PER_M``,
-    ``HAND_POINT_CONTACT_RELAXATION_TIME_S``).
-    """
-    from pydrake.geometry import (
-        AddCompliantHydroelasticProperties,
-        ProximityProperties,
-        RoleAssign,
-    )
-    from pydrake.multibody.plant import CoulombFriction
-
-    from drake_handmpc import humanoid
-
-    inspector = scene_graph.model_inspector()
-    source_id = plant.get_source_id()
-    materials = {name: scenario.simulation.ground_friction_mu for name in humanoid.FOOT_BODIES}
-    hand_mu = scenario.environment().hand_friction_mu
-    materials.update({name: hand_mu for name in humanoid.HAND_BODIES})
-    hydroelastic = scenario.simulation.contact_model != "point"
-    for body_name, mu in materials.items():
-        body = plant.GetBodyByName(body_name, instance)
-        for geometry_id in plant.GetCollisionGeometriesForBody(body):
-            properties = ProximityProperties(inspector.GetProximityProperties(geometry_id))
-            properties.UpdateProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
-            if hydroelastic and body_name in humanoid.HAND_BODIES:
-                AddCompliantHydroelasticProperties(
-                    HAND_MESH_RESOLUTION_M, HAND_HYDROELASTIC_MODULUS_PA, properties)
-                properties.UpdateProperty("material", "hunt_crossley_dissipation",
-                                          HAND_HUNT_CROSSLEY_DISSIPATION_S_PER_M)
-            elif body_name in humanoid.HAND_BODIES:
-                if HAND_POINT_CONTACT_STIFFNESS_N_PER_M is not None:
-                    properties.UpdateProperty("material", "point_contact_stiffness",
-                                              HAND_POINT_CONTACT_STIFFNESS_N_PER_M)
-                if HAND_POINT_CONTACT_RELAXATION_TIME_S is not None:
-                    properties.UpdateProperty("material", "relaxation_time",
-                                              HAND_POINT_CONTACT_RELAXATION_TIME_S)
-            scene_graph.AssignRole(source_id, geometry_id, properties, RoleAssign.kReplace)
-
-
 def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float | None = None) -> list:
     """Footstep half-planes of every surface of the scenario (:class:`Environment`); with
     ``min_distance_m`` the walls' clearance is that instead of their ``foot_clearance_m``.
@@ -642,21 +501,3 @@ def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float | None 
         surface.no_step_half_planes(min_distance_m) if isinstance(surface, WallConfig)
         else surface.no_step_half_planes())]
 
-
-_MOVED = {
-    "simulation": ("DiagramHandles", "SIMULATION_LOG_TABLE", "NO_FALL", "SimulationLog",
-                   "build_diagram", "populate_diagram", "simulate"),
-    "station": ("add_scenario_plant",),
-}
-"""Names that lived here and moved (module under drake_handmpc -> names); they stay
-importable from this module."""
-
-
-def __getattr__(name: str):
-    """The moved names of ``_MOVED``, imported on first access (PEP 562)."""
-    import importlib
-
-    for module, names in _MOVED.items():
-        if name in names:
-            return getattr(importlib.import_module(f"drake_handmpc.{module}"), name)
-    raise AttributeError(f"module 'drake_handmpc.scenario' has no attribute {name!r}")

@@ -241,8 +241,10 @@ def test_a_noisy_biased_sensor_still_recovers(noisy_runs):
     # is within 4 sigma / sqrt(300) = 0.46 N of the bias, the std within 15 % of 2 N.
     error = (log.hand_force_measured - log.hand_force_true)[np.round(log.hand_mode) == 0]
     assert error.shape[0] > 200
-    np.testing.assert_allclose(error.mean(axis=0), closed_loop.SENSOR_BIAS_N, atol=0.46)
-    np.testing.assert_allclose(error.std(axis=0), closed_loop.SENSOR_NOISE_STD_N, rtol=0.15)
+    sensor = scenario.simulation
+    assert sensor.hand_force_noise_std_n == 2.0
+    np.testing.assert_allclose(error.mean(axis=0), sensor.hand_force_bias_n, atol=0.46)
+    np.testing.assert_allclose(error.std(axis=0), sensor.hand_force_noise_std_n, rtol=0.15)
 
 
 # ---------------------------------------------------------------------------------------
@@ -351,17 +353,17 @@ def test_patch_friction_combines_to_the_surface_mu_as_drake_combines_it():
         CoulombFriction,
     )
 
-    from drake_handmpc.scenario import patch_friction
+    from drake_handmpc.environment.surface import surface_friction
 
     for hand_mu, surface_mu in ((1.0, 0.1), (1.0, 1.0), (0.8, 1.5), (0.5, 0.05)):
-        patch = patch_friction(hand_mu, surface_mu)
+        patch = surface_friction(hand_mu, surface_mu)
         combined = CalcContactFrictionFromSurfaceProperties(
             CoulombFriction(hand_mu, hand_mu), CoulombFriction(patch, patch))
         assert combined.static_friction() == pytest.approx(surface_mu, rel=1e-12)
     from drake_handmpc.errors import ConfigError
 
     with pytest.raises(ConfigError, match="mu"):
-        patch_friction(1.0, 2.0)
+        surface_friction(1.0, 2.0)
 
 
 def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
@@ -437,7 +439,7 @@ def test_demo_cli_writes_its_outputs(tmp_path):
         assert gif.n_frames == (frames + 1) // 2 + (frames % 2 == 0)
 
 
-def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_bounces():
+def test_hand_planner_adapter_contact_needs_a_chosen_surface():
     from pydrake.common.value import AbstractValue
     from pydrake.multibody.plant import MultibodyPlant
 
@@ -455,11 +457,11 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_b
     palm = plant.GetFrameByName("right_palm", instance).CalcPoseInWorld(
         plant_context).translation()
     normal = np.array([0.0, 1.0, 0.0])
-    radius, press, hold = 0.04, 0.01, 0.03
+    radius, press = 0.04, 0.01
     adapter = HandPlannerAdapter(
         plant, plant.GetFrameByName("right_palm", instance),
         plant.GetFrameByName("right_shoulder", instance), radius,
-        contact_threshold_n=2.0, press_depth_m=press, contact_hold_s=hold)
+        contact_threshold_n=2.0, press_depth_m=press)
     context = adapter.CreateDefaultContext()
     x = np.concatenate([q0, np.zeros(plant.num_velocities())])
     adapter.GetInputPort("robot_state").FixValue(context, x)
@@ -467,9 +469,8 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_b
 
     wall = ContactCandidate.from_normal(surface_point, normal, 0.8, 300.0, "wall")
 
-    def contact(force_n, chosen, target=surface_point, time_s=0.0):
+    def contact(force_n, chosen, target=surface_point):
         """``chosen``: 0 sends a command holding the wall candidate, -1 one with none."""
-        context.SetTime(time_s)
         adapter.GetInputPort("hand_force_measured").FixValue(context, [0.0, force_n, 0.0])
         command = HandCommand(mode=HandMode.REACHING if chosen == 0 else HandMode.IDLE,
                               target_W=np.asarray(target, dtype=float),
@@ -486,10 +487,6 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface_and_holds_through_b
     np.testing.assert_allclose(adapter.GetOutputPort("hand_target").Eval(context),
                                surface_point - 0.3 * normal + (radius - press) * normal,
                                atol=1e-12)
-    # Hysteresis: contact last sensed at 1.0 s is still reported up to 1.0 + hold.
-    context.get_mutable_discrete_state(0).SetFromVector([1.0])
-    assert contact(0.0, 0, time_s=1.0 + 0.9 * hold) == 1.0
-    assert contact(0.0, 0, time_s=1.0 + 1.1 * hold) == 0.0
 
 
 def test_demo_default_run_recovers_with_the_hand(tmp_path):

@@ -16,7 +16,7 @@ from drake_handmpc.systems.hand_contact_planner_system import (
     HandContactPlannerSystem,
     HandMode,
 )
-from drake_handmpc.walking_mpc import WalkingMpc
+from drake_handmpc.walking.lipm_mpc import WalkingMpc
 
 MASS = 62.5  # kg
 WALL_Y = 0.9  # m, a wall on the robot's left, its face the plane y = 0.9
@@ -355,7 +355,7 @@ def test_dcm_trigger_shift_is_the_exact_minimal_shift_the_mpc_asks_for():
     one shift the capture-mode MPC plans with that N_D (1e-6 relative). Fails if the
     gain, the sign or the window is wrong."""
     from drake_handmpc.walking import minimal_capture_shift
-    from drake_handmpc.walking_mpc import Footholds, NoStepHalfPlane
+    from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane
 
     wall = NoStepHalfPlane((0.0, -1.0), -0.30)
     mpc = WalkingMpc(no_step_half_planes=[wall])

@@ -54,24 +54,25 @@ def test_the_two_stations_export_the_shared_names():
 
 def test_a_task_kind_without_a_commander_is_refused():
     from drake_handmpc.commanders import COMMANDERS, commander_for
+    from drake_handmpc.scenario import TASKS
 
     scenario = load_scenario(scenario_name="stand")
-    assert sorted(COMMANDERS) == ["demo", "reach", "stand", "walk"]
+    # The schema's task names and the commanders are one list: each task has one.
+    assert sorted(COMMANDERS) == sorted(TASKS) == ["demo", "reach", "stand", "walk"]
     scenario.task = "juggle"  # past validation, as a caller might set it
     with pytest.raises(ConfigError, match="task='juggle' has no commander"):
         commander_for(scenario)
 
 
-def test_an_old_plant_key_says_where_it_moved():
-    with pytest.raises(ConfigError, match=r"simulation.contact_model moved to "
-                                          r"simulation.plant_config.contact_model"):
+def test_a_plant_key_outside_plant_config_is_an_unknown_field():
+    with pytest.raises(ConfigError, match=r"unknown field simulation.contact_model "
+                                          r"\(not in SimulationConfig\)"):
         load_scenario(scenario_name="stand",
                       scenario_text="{simulation: {contact_model: point}}")
 
 
 def test_loggers_come_from_the_table_and_skip_missing_ports():
-    from drake_handmpc.scenario import build_diagram
-    from drake_handmpc.simulation import SIMULATION_LOG_TABLE
+    from drake_handmpc.simulation import SIMULATION_LOG_TABLE, build_diagram
 
     stand = build_diagram(load_scenario(scenario_name="stand"))[1]
     demo = build_diagram(load_scenario(scenario_name="default"))[1]
@@ -116,7 +117,7 @@ def test_your_own_diagram_from_the_station_and_stacks_is_the_scenario_diagram():
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_handmpc.scenario import simulate
+    from drake_handmpc.simulation import simulate
     from drake_handmpc.stacks import (
         add_walking_stack,
         add_whole_body_controller,
@@ -152,7 +153,7 @@ def test_one_of_everything_runs_on_both_plants(plant):
     scenario = load_scenario(scenario_name="one_of_everything",
                              scenario_text="{simulation: {duration_s: 0.3}}")
     if plant == "humanoid":
-        from drake_handmpc.scenario import build_diagram, simulate
+        from drake_handmpc.simulation import build_diagram, simulate
 
         log = simulate(scenario)
         assert log.error is None and not log.fell

@@ -11,7 +11,9 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_handmpc.environment import BoxConfig, Environment, PanelConfig, surface_kinds
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.scenario import add_scenario_plant, build_diagram, load_scenario
+from drake_handmpc.scenario import load_scenario
+from drake_handmpc.simulation import build_diagram
+from drake_handmpc.station import add_scenario_plant
 
 # The shipped demo's wall (on the robot's right, facing +y) with two of its candidates,
 # and one more entry: a handrail on the robot's left (its normal -y, toward the robot).
@@ -164,7 +166,7 @@ def test_scenario_yaml_round_trip_keeps_every_surface(tmp_path):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("wall:\n  friction_mu: 0.5\n", "surfaces: [{kind: wall"),
+    ("wall:\n  friction_mu: 0.5\n", "unknown field wall (not in Scenario)"),
     ("surfaces:\n  - {kind: shelf}\n", "known: ["),
     ("surfaces: {kind: wall}\n", "must be a list of surfaces"),
     ("surfaces:\n  - {kind: box, candidates: [{name: a, position_m: [0.3, 0.0, 0.5]}]}\n",

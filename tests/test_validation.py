@@ -26,19 +26,22 @@ def test_other_indices_stay_arrays(index):
 
 
 def _wall_candidate(**fields):
-    from drake_handmpc.scenario import CandidateConfig, WallConfig
+    from drake_handmpc.environment.wall import CandidateConfig
+    from drake_handmpc.scenario import WallConfig
 
     return WallConfig(candidates=[CandidateConfig(name="c", **fields)])
 
 
 def _crossed_mpc():
-    from drake_handmpc.walking_mpc import Footholds, WalkingMpc
+    from drake_handmpc.walking.lipm_mpc import WalkingMpc
+    from drake_handmpc.walking.plan import Footholds
 
     return WalkingMpc(initial_footholds=Footholds(np.array([0.0, -0.1]), np.array([0.0, 0.1])))
 
 
 def _narrow_mpc():
-    from drake_handmpc.walking_mpc import Footholds, WalkingMpc
+    from drake_handmpc.walking.lipm_mpc import WalkingMpc
+    from drake_handmpc.walking.plan import Footholds
 
     return WalkingMpc(initial_footholds=Footholds(np.array([0.0, 0.04]), np.array([0.0, -0.04])))
 

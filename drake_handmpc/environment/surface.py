@@ -18,6 +18,13 @@ import numpy as np
 
 from drake_handmpc.errors import ConfigError
 
+GROUND_HALF_SIZE_M = 20.0
+"""Half the side of the square ground slab, in meters (the slab is 40 m x 40 m)."""
+
+FOOT_CLEARANCE_M = 0.35
+"""Default distance footstep centres keep from a surface's face, in meters (the paper's,
+Sec. V-C): every surface kind, the reduced model's wall and the push sweeps use it."""
+
 
 @typing.runtime_checkable
 class Surface(typing.Protocol):
@@ -159,6 +166,24 @@ def rigid_properties(friction_mu: float, resolution_hint_m: float | None = None)
     else:
         AddRigidHydroelasticProperties(resolution_hint_m, properties)
     return properties
+
+
+def add_ground(plant, friction_mu: float) -> None:
+    """Registers the ground with ``plant``'s world body: a square slab
+    ``2 GROUND_HALF_SIZE_M`` (40 m) wide, 1 m thick,
+    with its top at z = 0 and Coulomb friction ``friction_mu`` (dimensionless). A slab,
+    not a HalfSpace: the HalfSpace makes SAP warn about deformable contact on every build."""
+    from pydrake.geometry import Box
+    from pydrake.math import RigidTransform
+
+    X_WG = RigidTransform([0.0, 0.0, -0.5])
+    slab = Box(2 * GROUND_HALF_SIZE_M, 2 * GROUND_HALF_SIZE_M, 1.0)
+    plant.RegisterCollisionGeometry(
+        plant.world_body(), X_WG, slab, "ground", rigid_properties(friction_mu)
+    )
+    plant.RegisterVisualGeometry(
+        plant.world_body(), X_WG, slab, "ground_visual", np.array([0.5, 0.5, 0.45, 1.0])
+    )
 
 
 def add_welded_body(plant, name: str, X_WA):

@@ -1,7 +1,7 @@
 """Whole-body controller benchmark: tick cost split and real-time factor of closed loops.
 
 For each scenario (by default ``walk_in_place`` for 10 s, then ``stand``) the shipped
-scenario diagram (``scenario.build_diagram``: plant with point contact, MPC, sensor,
+scenario diagram (``simulation.build_diagram``: plant with point contact, MPC, sensor,
 controller) is simulated and timed, once per controller dynamics (``--dynamics``:
 Drake's MultibodyPlant calls, the reference, and Pinocchio; runs alternate between
 them so both see the same machine load). Reported per run:
@@ -131,7 +131,8 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     from pydrake.systems.analysis import Simulator
 
     from drake_handmpc.falls import fell_from_log
-    from drake_handmpc.scenario import build_diagram, load_scenario
+    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.simulation import build_diagram
 
     duration_s = require_positive("duration", duration_s)
     simulation = {"duration_s": duration_s}
@@ -184,13 +185,14 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     state_log = handles.loggers["state"].FindLog(root)
     actuation_log = handles.loggers["actuation"].FindLog(root)
     ticks = timings.shape[0]
-    step_ms = wall / max(1, round(sim_time / scenario.simulation.time_step_s)) * 1e3
+    plant_config = scenario.simulation.plant_config
+    step_ms = wall / max(1, round(sim_time / plant_config.time_step)) * 1e3
     return {
         "scenario": scenario_name,
-        "contact_model": scenario.simulation.contact_model,
-        "discrete_contact_approximation": scenario.simulation.discrete_contact_approximation,
+        "contact_model": plant_config.contact_model,
+        "discrete_contact_approximation": plant_config.discrete_contact_approximation,
         "dynamics": scenario.whole_body.dynamics,
-        "time_step_s": scenario.simulation.time_step_s,
+        "time_step_s": plant_config.time_step,
         "sim_time_s": float(sim_time),
         "wall_time_s": float(wall),
         "cpu_time_s": float(cpu),
@@ -296,7 +298,7 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1,
     from pydrake.systems.primitives import TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
-    from drake_handmpc import scenario as scenario_lib
+    from drake_handmpc.station import add_scenario_plant
 
     times, states, actuations = record["_log_times"], record["_states"], record["_actuations"]
     rows = min(times.shape[0], states.shape[0], actuations.shape[0])
@@ -319,7 +321,7 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1,
         raise ValueError(f"extras {sorted(unknown)!r} must be among {REPLAY_EXTRAS}")
     scenario = record["_scenario"]
     builder = DiagramBuilder()
-    plant, _, instance, _ = scenario_lib.add_scenario_plant(builder, scenario)
+    plant, _, instance, _ = add_scenario_plant(builder, scenario)
     source = builder.AddSystem(TrajectorySource(
         PiecewisePolynomial.ZeroOrderHold(times, actuations.T)))
     builder.Connect(source.get_output_port(), plant.get_actuation_input_port())

@@ -30,7 +30,7 @@ COMMAND_FLAGS = {"stand": ("--duration",), "walk": ("--duration", "--velocity"),
                  "reach": ("--duration", "--force", "--candidate")}
 # The footstep error is judged this long after touchdown, when the foot has settled, s.
 TOUCHDOWN_SETTLE_S = 0.05
-# Hand force tracking is judged this long after contact (the issue: after 0.3 s), s.
+# Hand force tracking is judged this long after contact, s.
 CONTACT_SETTLE_S = 0.3
 
 
@@ -308,7 +308,7 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
     import matplotlib.pyplot as plt
     from pydrake.common.yaml import yaml_load_typed
 
-    from drake_handmpc.scenario import simulate
+    from drake_handmpc.simulation import simulate
     from drake_handmpc.whole_body.config import HAND_FORCE_MODES
 
     out.mkdir(parents=True, exist_ok=True)
@@ -349,7 +349,8 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
 
 def run(args) -> int:
     from drake_handmpc import run_folder
-    from drake_handmpc.scenario import check_scenario_arguments, simulate
+    from drake_handmpc.scenario import check_scenario_arguments
+    from drake_handmpc.simulation import simulate
 
     run_folder.start_run(args)
     name = args.command_name

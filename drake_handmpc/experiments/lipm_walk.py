@@ -28,24 +28,18 @@ from pathlib import Path
 import numpy as np
 
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
-
-# The builder pieces are package code (drake_handmpc.reduced_loop); these names stay
-# importable from here for existing callers.
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.reduced_loop import (  # noqa: F401
-    LipmWalkHandles,
+from drake_handmpc.reduced_loop import (
+    LOG_PERIOD_S,
     add_lipm_walk,
     logged_signals,
-    push_force_trajectory,
     simulate_collecting_plans,
 )
 from drake_handmpc.validation import check_push_window, require_positive
-from drake_handmpc.walking_mpc import NoStepHalfPlane
+from drake_handmpc.walking.plan import NoStepHalfPlane
 
 MAX_WALL_OFFSET_M = 100.0
 """The farthest a ``--wall`` half-plane may lie from the origin, in meters."""
-LOG_PERIOD_S = 0.005
-"""Sampling period of the logged signals, seconds."""
 
 
 LIPM_WALK_LOGGED = ("com_state", "zmp", "com_desired", "foot_state", "fallen", "push_force")
@@ -196,6 +190,24 @@ def solve_warnings(failures: int, solves: int) -> list[str]:
     return []
 
 
+def support_bounds(feet: np.ndarray, axis: int, half_m: float, scale: float):
+    """The support interval along world ``axis`` (0: x, 1: y) per logged sample, of the
+    real feet and of the conservative polygon scaled by ``scale``: ``(lo, hi, lo_c, hi_c)``
+    in m (+-inf where no foot is down). ``feet`` is the logged ``foot_state`` (N, 6),
+    ``half_m`` the half foot size along ``axis``, m."""
+    lo = np.full(len(feet), np.inf)
+    hi = np.full(len(feet), -np.inf)
+    lo_c, hi_c = lo.copy(), hi.copy()
+    for foot in range(2):
+        down = feet[:, 4 + foot] > 0.5
+        center = feet[:, 2 * foot + axis]
+        lo = np.where(down, np.minimum(lo, center - half_m), lo)
+        hi = np.where(down, np.maximum(hi, center + half_m), hi)
+        lo_c = np.where(down, np.minimum(lo_c, center - scale * half_m), lo_c)
+        hi_c = np.where(down, np.maximum(hi_c, center + scale * half_m), hi_c)
+    return lo, hi, lo_c, hi_c
+
+
 def plot_lipm_walk(log: dict, robot: RobotConfig, scale: float, path: Path) -> None:
     """Writes the figure: x and y over time with support polygons, and a top view."""
     import matplotlib
@@ -210,17 +222,7 @@ def plot_lipm_walk(log: dict, robot: RobotConfig, scale: float, path: Path) -> N
     half = 0.5 * np.array([robot.foot_length_m, robot.foot_width_m])
     for axis, ax in enumerate(axes[:2]):
         name = "xy"[axis]
-        lo = np.full(len(t), np.inf)
-        hi = np.full(len(t), -np.inf)
-        lo_c = np.full(len(t), np.inf)
-        hi_c = np.full(len(t), -np.inf)
-        for foot in range(2):
-            down = feet[:, 4 + foot] > 0.5
-            center = feet[:, 2 * foot + axis]
-            lo = np.where(down, np.minimum(lo, center - half[axis]), lo)
-            hi = np.where(down, np.maximum(hi, center + half[axis]), hi)
-            lo_c = np.where(down, np.minimum(lo_c, center - scale * half[axis]), lo_c)
-            hi_c = np.where(down, np.maximum(hi_c, center + scale * half[axis]), hi_c)
+        lo, hi, lo_c, hi_c = support_bounds(feet, axis, half[axis], scale)
         ax.fill_between(t, lo, hi, color="0.85", label="support polygon (real)")
         ax.fill_between(t, lo_c, hi_c, color="tab:green", alpha=0.4,
                         label=f"conservative (x{scale:g})")

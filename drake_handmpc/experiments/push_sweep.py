@@ -27,7 +27,6 @@ like Fig. 4, and the impulse over the gait phase).
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from drake_handmpc.experiments import push_recovery as pr
@@ -161,13 +160,10 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
 
 
 def run(args) -> int:
-    records, cases, code = pr.run_push_cases_cli(args, sweep_cases, "push-sweep")
-    if records is None:
+    summary, out, code = pr.run_push_cases_cli(args, sweep_cases, "push-sweep", summarize,
+                                               "push_sweep.csv")
+    if summary is None:
         return code
-    out = Path(args.out)
-    summary = summarize(records, cases)
-    push_tables.write_json(out / "results.json", summary)
-    push_tables.write_csv(out / "push_sweep.csv", push_tables.case_rows(records))
     plot_push_sweep(summary, out / "push_sweep.png")
     print("max recoverable impulse, mean over the gait phases, N s; gain = 100 (with - "
           "without) / without; paper = the gain of the paper's Fig. 4")
@@ -179,7 +175,4 @@ def run(args) -> int:
               f"{pr.show(d['mean_max_impulse_with_hand_ns'], '9.2f'):>9s} "
               f"{pr.show(d['improvement_of_means_percent'], '+7.0f'):>7s}% "
               f"{pr.show(d['paper_improvement_percent'], '+6.0f'):>6s}%")
-    if summary["n_failed"]:
-        print(f"{summary['n_failed']} case(s) failed; see results.json 'failed'", file=sys.stderr)
-    print(f"wrote {out}/results.json, push_sweep.csv, push_sweep.png")
-    return 1 if summary["n_failed"] else 0
+    return pr.finish_push_cases_cli(summary, out, "results.json, push_sweep.csv, push_sweep.png")

@@ -26,6 +26,10 @@ from drake_handmpc.validation import (
     require_positive,
 )
 
+CONTACT_DISTANCE_M = 0.02
+"""Palm gap to the surface (m) below which a sensed force means contact, for the reach
+commander and the hand planner adapter alike: sensor bias or noise alone is not contact."""
+
 
 class PushForceSource(LeafSystem):
     """A constant force on one body's point over ``[start_s, start_s + duration_s)``.
@@ -179,8 +183,6 @@ class ReachCommander(LeafSystem):
     """
 
     BACK_OFF_M = 0.1
-    CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
-
     def __init__(self, plant, palm_frame, p_WC, normal_W, *, hand_radius_m: float,
                  press_depth_m: float, force_n: float, start_s: float, approach_s: float,
                  force_ramp_s: float, contact_threshold_n: float, hold_s: float,
@@ -287,7 +289,7 @@ class ReachCommander(LeafSystem):
                 # A biased or noisy sensor alone must not declare contact: the palm must
                 # also be within CONTACT_DISTANCE_M of touching the surface.
                 palm = self._palm_position(context)
-                if palm is not None and self.surface_gap(palm) <= self.CONTACT_DISTANCE_M:
+                if palm is not None and self.surface_gap(palm) <= CONTACT_DISTANCE_M:
                     state[_R_MODE], state[_R_START] = 2, t
         elif mode == 2 and self._hold > 0.0 and t - state[_R_START] >= self._hold:
             state[_R_MODE], state[_R_START] = 3, t
@@ -457,17 +459,11 @@ class HandPlannerAdapter(LeafSystem):
         contact_threshold_n: measured force norm that counts as contact, in newtons.
         press_depth_m: how far past the surface the palm target lies, in meters
             (in [0, hand_radius_m)).
-        contact_hold_s: contact stays reported this long after it was last sensed, in
-            seconds (0: no hysteresis), so a short bounce does not abort the contact.
-        period_s: the update period of that memory, in seconds.
     """
-
-    CONTACT_DISTANCE_M = 0.02  # palm gap to the surface below which force means contact, m
 
     def __init__(self, plant, palm_frame, shoulder_frame, hand_radius_m: float,
                  contact_threshold_n: float = 2.0,
-                 press_depth_m: float = 0.0, contact_hold_s: float = 0.0,
-                 period_s: float = 0.001):
+                 press_depth_m: float = 0.0):
         super().__init__()
         self._plant = plant
         self._palm_frame = palm_frame
@@ -478,17 +474,11 @@ class HandPlannerAdapter(LeafSystem):
         if self._press >= self._radius:
             raise ConfigError(f"press_depth_m={press_depth_m!r} must be < hand_radius_m="
                               f"{hand_radius_m!r}")
-        self._hold = require_nonnegative("contact_hold_s", contact_hold_s)
-        self._period = require_positive("period_s", period_s)
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("robot_state", nx)
         self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
         self._command_port = self.DeclareAbstractInputPort(
             "hand_command", AbstractValue.Make(HandCommand.idle()))
-        # The last time (s) contact was sensed; far in the past before any contact.
-        self._last_contact = self.DeclareDiscreteState([-1e9])
-        if self._hold > 0.0:
-            self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._remember_contact)
         self._scratch = self.DeclareCacheEntry(
             "plant_context",
             ValueProducer(
@@ -508,8 +498,7 @@ class HandPlannerAdapter(LeafSystem):
         self.DeclareVectorOutputPort(
             "hand_contact", 1, self._calc_contact,
             prerequisites_of_calc={self._force_port.ticket(), self._state_port.ticket(),
-                                   self._command_port.ticket(), self.time_ticket(),
-                                   self.discrete_state_ticket(self._last_contact)})
+                                   self._command_port.ticket()})
         planner = {self._command_port.ticket()}
         self.DeclareVectorOutputPort("hand_target", 3, self._calc_target,
                                      prerequisites_of_calc=planner)
@@ -529,18 +518,8 @@ class HandPlannerAdapter(LeafSystem):
         candidate = self._command_port.Eval(context).candidate
         return None if candidate is None else candidate.normal
 
-    def _remember_contact(self, context, discrete_state):
-        if self._sensed_contact(context):
-            discrete_state.get_mutable_vector(self._last_contact).SetAtIndex(
-                0, context.get_time())
-
     def _calc_contact(self, context, output):
-        touching = self._sensed_contact(context)
-        if not touching and self._hold > 0.0:
-            # Hysteresis: a bounce shorter than contact_hold_s does not end the contact.
-            last = context.get_discrete_state(self._last_contact).get_value()[0]
-            touching = context.get_time() - last <= self._hold + 1e-12
-        output.SetAtIndex(0, 1.0 if touching else 0.0)
+        output.SetAtIndex(0, 1.0 if self._sensed_contact(context) else 0.0)
 
     def _sensed_contact(self, context) -> bool:
         # Every control period while a hold is configured: scalar arithmetic.
@@ -557,7 +536,7 @@ class HandPlannerAdapter(LeafSystem):
         # CONTACT_DISTANCE_M of the chosen surface point's plane.
         palm = self._point(context, self._palm_frame)
         target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
-        return float(normal @ (palm - target)) - self._radius <= self.CONTACT_DISTANCE_M
+        return float(normal @ (palm - target)) - self._radius <= CONTACT_DISTANCE_M
 
     def _calc_target(self, context, output):
         target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
