@@ -209,6 +209,15 @@ class SimulationLog:
     # max |S| over the walking plans the hand planner read before its first contact, m
     # (the whole run without contact); NaN without a hand planner.
     max_slack_before_contact_m: float = float("nan")
+    # Stage-1 plans that needed the softened retry, and the start time of the first, s
+    # (NaN: none).
+    mpc_softened_plans: int = field(default_factory=int)
+    mpc_first_softened_s: float = field(default_factory=lambda: float("nan"))
+    # The hand planner's MIQP runs and why its last one chose nothing ("" when it chose).
+    hand_planner_miqp_solves: int = field(default_factory=int)
+    hand_planner_last_reason: str = field(default_factory=str)
+    # (na,) the controller's torque limit of each actuator (actuation's columns), N m.
+    torque_limits_nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
     # Names of the columns of q (nq,), v (nv,) and actuation (na,), as the plant gives them.
     position_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
     velocity_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
@@ -382,9 +391,17 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
     if handles.reach is not None:
         hand_normal = handles.reach.normal_W
     max_slack_before_contact = float("nan")
+    miqp_solves, last_reason = 0, ""
     if handles.hand_planner is not None:
-        max_slack_before_contact = handles.hand_planner.planner_state(
-            handles.hand_planner.GetMyContextFromRoot(root)).max_slack_before_contact_m
+        planner_state = handles.hand_planner.planner_state(
+            handles.hand_planner.GetMyContextFromRoot(root))
+        max_slack_before_contact = planner_state.max_slack_before_contact_m
+        miqp_solves, last_reason = planner_state.miqp_solves, planner_state.last_reason
+    softened, first_softened = 0, None
+    if handles.walking_mpc is not None and hasattr(handles.walking_mpc, "softened_count"):
+        mpc_context = handles.walking_mpc.GetMyContextFromRoot(root)
+        softened = handles.walking_mpc.softened_count(mpc_context)
+        first_softened = handles.walking_mpc.first_softened_time_s(mpc_context)
     return SimulationLog(
         scenario_name=scenario.name, task=scenario.task, times_s=times, q=q, v=v,
         com=read("com"), com_desired=read("com_desired"),
@@ -401,6 +418,10 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         gravity_fallbacks=int(status.gravity_fallback_count), mpc_failures=int(mpc_failures),
         fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else NO_FALL,
         fall_reason=reason, error=error, max_slack_before_contact_m=max_slack_before_contact,
+        mpc_softened_plans=int(softened),
+        mpc_first_softened_s=float("nan") if first_softened is None else float(first_softened),
+        hand_planner_miqp_solves=int(miqp_solves), hand_planner_last_reason=str(last_reason),
+        torque_limits_nm=np.asarray(handles.controller.torque_limits, dtype=float),
         chosen_contact=(read("chosen_contact")[:, 0] if "chosen_contact" in handles.loggers
                         else np.zeros(0)),
         hand_slip_speed=read("hand_slip_speed")[:, 0],

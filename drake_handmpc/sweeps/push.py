@@ -74,6 +74,7 @@ import numpy as np
 
 from drake_handmpc.config import GaitConfig, PushConfig
 from drake_handmpc.errors import ConfigError, HandMpcError
+from drake_handmpc.sweeps import push_limits
 from drake_handmpc.sweeps.cases import SweepError
 from drake_handmpc.validation import (
     require_finite_array,
@@ -421,6 +422,10 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
         (:func:`count_steps_toward_wall`) before the hand's first contact (over
         the whole run when there was none); the last four may be None when the
         plant does not report them.
+        Also ``within_limits`` (the recovery rule of
+        :func:`~drake_handmpc.sweeps.push_limits.recovery_verdict`), ``violations``,
+        ``limit_reason`` and ``limit_events`` (:func:`~drake_handmpc.sweeps.push_limits.
+        classify_limit`) and ``signals``, the recorded signals they are computed from.
 
     Raises:
         HandMpcError: ``plant="humanoid"`` and the humanoid closed loop is not
@@ -445,6 +450,7 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
         contact_time = summary["contact_time_s"]
         steps = count_steps_toward_wall(log["foot_state"], times_s=log["times_s"],
                                         before_s=contact_time)
+        signals = push_limits.lipm_run_signals(result, candidates, push)
         return {
             "fell": bool(summary["fell"]),
             "force_n": force,
@@ -455,11 +461,15 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
             "max_hand_force_n": summary["max_hand_force_n"],
             "fall_time_s": summary["fall_time_s"],
             "sim_time_s": summary["sim_time_s"],
+            **_judged(signals),
         }
     run_closed_loop = humanoid_closed_loop()
     if run_closed_loop is None:
         raise HandMpcError(HUMANOID_UNAVAILABLE)
-    summary = run_closed_loop(humanoid_scenario(case, force))["summary"]
+    scenario = humanoid_scenario(case, force)
+    result = run_closed_loop(scenario)
+    summary = result["summary"]
+    signals = push_limits.humanoid_run_signals(scenario, result["log"])
     contact_time = summary.get("contact_time_s")
     return {
         "fell": bool(summary["fell"]),
@@ -471,7 +481,17 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
         "max_hand_force_n": summary.get("max_hand_force_n"),
         "fall_time_s": summary.get("fall_time_s"),
         "sim_time_s": summary.get("sim_time_s"),
+        **_judged(signals),
     }
+
+
+def _judged(signals: dict) -> dict:
+    """A run's recovery verdict and limit reason (``sweeps.push_limits``), with its signals."""
+    verdict = push_limits.recovery_verdict(signals)
+    limit = push_limits.classify_limit(signals)
+    return {"within_limits": verdict["within_limits"], "violations": verdict["violations"],
+            "limit_reason": limit["reason"], "limit_events": limit["events"],
+            "signals": signals}
 
 
 def humanoid_scenario(case: PushRecoveryCase, force_n: float):
@@ -526,17 +546,29 @@ def humanoid_scenario(case: PushRecoveryCase, force_n: float):
 
 
 def find_max_impulse(case: PushRecoveryCase) -> dict:
-    """The largest survived push force and impulse of a case, by bisection on the force.
+    """The largest survived push force and impulse of a case, by bisection on the force,
+    in two brackets: survived at all, and recovered within the contact's limits.
+
+    Both brackets bisect ``[force_min_n, force_max_n]`` down to ``force_tol_n``; the
+    second with the rule of :func:`drake_handmpc.sweeps.push_limits.recovery_verdict`
+    (no fall, the hand's true normal force within its candidate's limit, slip on at most
+    ``MAX_SLIP_FRACTION`` of the contact samples). They share their runs (a force is
+    simulated once), so without the hand, where the rules agree, the second costs none.
 
     Returns:
-        A JSON-ready dict: ``max_force_n`` (F*, N), ``push_duration_s`` (T, s),
-        ``max_impulse_ns`` (F* T, N s), ``first_fall_force_n`` (the smallest
-        force seen to fall, N; None when censored), ``censored`` (the ceiling
-        ``force_max_n`` was survived: the true maximum is above it),
-        ``n_simulations``, ``history`` (every evaluated force and outcome, in
-        order) and ``at_max`` (the run at F*: steps toward the wall, contact
-        time, chosen contact, peak hand force); ``simulated_s``, the simulated time of all
-        its runs (s: each fallen run stops at its fall plus ``falls.FALL_STOP_MARGIN_S``).
+        A JSON-ready dict. The survived bracket at the top level: ``max_force_n`` (F*,
+        N), ``push_duration_s`` (T, s), ``max_impulse_ns`` (F* T, N s),
+        ``first_fall_force_n`` (the smallest force seen to fall, N; None when
+        censored), ``censored`` (the ceiling ``force_max_n`` was survived: the true
+        maximum is above it), ``history`` (every evaluated force and outcome, in
+        order), ``at_max`` (the run at F*: steps toward the wall, contact time, chosen
+        contact, peak hand force, its verdict and signals), ``at_failure`` (the run at
+        the smallest failing force, None when censored) and ``limit_reason`` (what
+        failed first in it, ``push_limits.classify_limit``; "none" when censored).
+        ``within_limits``: the same keys for the second bracket (``first_failure_force_n``
+        for the smallest force that did not recover within limits). ``n_simulations``
+        (distinct runs of both), ``simulated_s`` (their simulated time, s: each fallen
+        run stops at its fall plus ``falls.FALL_STOP_MARGIN_S``).
 
     Raises:
         HandMpcError: the humanoid plant is not available.
@@ -547,31 +579,51 @@ def find_max_impulse(case: PushRecoveryCase) -> dict:
         raise HandMpcError(HUMANOID_UNAVAILABLE)
     runs: dict[float, dict] = {}
 
-    def survives(force: float) -> bool:
-        run = simulate_push(case, force)
-        runs[float(force)] = run
-        return not run["fell"]
+    def run(force: float) -> dict:
+        if float(force) not in runs:
+            runs[float(force)] = simulate_push(case, force)
+        return runs[float(force)]
 
-    value, history = bisect_max_force(survives, case.force_min_n, case.force_max_n,
-                                      case.force_tol_n)
-    fallen = [entry["force_n"] for entry in history if not entry["survived"]]
-    at_max = dict(runs[float(value)])
-    at_max.pop("fell")
+    value, history = bisect_max_force(lambda force: not run(force)["fell"], case.force_min_n,
+                                      case.force_max_n, case.force_tol_n)
+    within_value, within_history = bisect_max_force(
+        lambda force: run(force)["within_limits"], case.force_min_n, case.force_max_n,
+        case.force_tol_n)
+    survived = _bracket(case, value, history, runs)
+    within = _bracket(case, within_value, within_history, runs)
+    within["first_failure_force_n"] = within.pop("first_fall_force_n")
     return {
         "plant": case.plant,
         "recovery_steps": case.recovery_steps,
         "hand_enabled": case.hand_enabled,
+        **survived,
+        "force_tol_n": float(case.force_tol_n),
+        "n_simulations": len(runs),
+        "simulated_s": float(sum(run["sim_time_s"] for run in runs.values()
+                                 if run.get("sim_time_s") is not None)),
+        "within_limits": within,
+    }
+
+
+def _bracket(case: PushRecoveryCase, value: float, history: list[dict],
+             runs: dict[float, dict]) -> dict:
+    """One bracket of :func:`find_max_impulse` from its bisection and the shared runs."""
+    failing = [entry["force_n"] for entry in history if not entry["survived"]]
+    at_max = dict(runs[float(value)])
+    at_max.pop("fell")
+    at_failure = None
+    if failing:
+        at_failure = dict(runs[float(min(failing))])
+    return {
         "max_force_n": float(value),
         "push_duration_s": float(case.push_duration_s),
         "max_impulse_ns": float(value) * case.push_duration_s,
-        "first_fall_force_n": min(fallen) if fallen else None,
-        "censored": not fallen,
-        "force_tol_n": float(case.force_tol_n),
-        "n_simulations": len(history),
-        "simulated_s": float(sum(run["sim_time_s"] for run in runs.values()
-                                 if run.get("sim_time_s") is not None)),
+        "first_fall_force_n": min(failing) if failing else None,
+        "censored": not failing,
         "history": history,
         "at_max": at_max,
+        "at_failure": at_failure,
+        "limit_reason": at_failure["limit_reason"] if at_failure else "none",
     }
 
 

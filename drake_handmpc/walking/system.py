@@ -29,15 +29,22 @@ from drake_handmpc.walking.plan import (
 )
 from drake_handmpc.walking.planner import WalkingPlanner, make_walking_planner
 
+SOFTENED_STATUS = "constraint softened"
+"""The words a plan's status carries when it needed the softened retry (``walking.lipm_mpc``)."""
+
 
 @dataclass(frozen=True)
 class _MpcMemory:
-    """The system's abstract state: the stored plan and the landed footholds."""
+    """The system's abstract state: the stored plan, the landed footholds and the counts
+    (``softened``: plans solved with the terminal constraint softened; ``first_softened_s``:
+    the start time of the first of them, s, -1 before it)."""
 
     plan: WalkingPlan
     footholds: Footholds
     solves: int
     failures: int
+    softened: int = 0
+    first_softened_s: float = -1.0
 
 
 class _FootstepMemo:
@@ -259,6 +266,15 @@ class WalkingMpcSystem(LeafSystem):
         """MPC updates so far."""
         return self._memory(context).solves
 
+    def softened_count(self, context) -> int:
+        """Plans so far that needed the softened retry (terminal constraint softened)."""
+        return self._memory(context).softened
+
+    def first_softened_time_s(self, context) -> float | None:
+        """Start time of the first plan that needed the softened retry, s (None before)."""
+        value = self._memory(context).first_softened_s
+        return None if value < 0.0 else float(value)
+
     def current_plan(self, context) -> WalkingPlan:
         return self._memory(context).plan
 
@@ -306,12 +322,16 @@ class WalkingMpcSystem(LeafSystem):
                 on_grid_time, com_state, footholds, delay, velocity,
                 previous_plan=None if previous.status == "initial" else previous,
             )
+        softened = SOFTENED_STATUS in plan.status
         state.get_mutable_abstract_state(self._memory_index).set_value(
             _MpcMemory(
                 plan=plan,
                 footholds=footholds,
                 solves=memory.solves + 1,
                 failures=memory.failures + (1 if plan.failed else 0),
+                softened=memory.softened + (1 if softened else 0),
+                first_softened_s=(on_grid_time if softened and memory.first_softened_s < 0.0
+                                  else memory.first_softened_s),
             )
         )
 

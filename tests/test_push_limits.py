@@ -1,0 +1,178 @@
+"""The recovery rule and the limit classifier of a push sweep, on small constructed runs.
+
+One constructed run per reason the classifier names; the signals are what the sweep
+records (``push_limits.humanoid_run_signals`` / ``lipm_run_signals``), built by hand.
+"""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+from drake_handmpc.hand_command import HandMode
+from drake_handmpc.sweeps import push_limits as pl
+
+
+def _signals(**changes) -> dict:
+    """A clean recovery: pushed at 2.0 s, the hand in contact at 2.5 s within its limit."""
+    base = {
+        "plant": "humanoid", "hand_enabled": True, "push_start_s": 2.0, "push_end_s": 2.1,
+        "fell": False, "fall_time_s": None, "fall_reason": "",
+        "triggered_time_s": 2.2, "contact_time_s": 2.5, "loaded_contact_time_s": 2.51,
+        "hand_force_ratio_max": 0.5, "hand_over_limit_time_s": None,
+        "hand_at_limit_time_s": None, "slip_fraction": 0.01, "hand_slip_time_s": 2.9,
+        "no_candidate": False, "softened_plans": 0, "softened_time_s": None,
+        "stage1_failures": 0, "controller_failures": 0, "torque_limit_time_s": None,
+    }
+    base.update(changes)
+    return base
+
+
+FELL = {"fell": True, "fall_time_s": 3.0, "fall_reason": "pelvis_low"}
+
+CASES = {
+    # reason: the constructed run (a fall at 3.0 s unless said otherwise)
+    "none": _signals(),
+    "controller_qp_failure": _signals(**FELL, controller_failures=2,
+                                      hand_over_limit_time_s=2.6, hand_force_ratio_max=1.2),
+    "stage1_failure": _signals(**FELL, stage1_failures=1),
+    # Over the limit without falling: survived, not within limits.
+    "hand_force_limit": _signals(hand_force_ratio_max=1.3, hand_over_limit_time_s=2.7,
+                                 softened_time_s=2.1),
+    "hand_slip": _signals(**FELL, slip_fraction=0.2, hand_slip_time_s=2.6,
+                          torque_limit_time_s=2.8),
+    "torque_limit": _signals(**FELL, torque_limit_time_s=2.4, softened_time_s=2.1),
+    "no_feasible_candidate": _signals(**FELL, triggered_time_s=None, contact_time_s=None,
+                                      loaded_contact_time_s=None, no_candidate=True,
+                                      hand_force_ratio_max=None, slip_fraction=None),
+    "hand_not_triggered": _signals(**FELL, triggered_time_s=None, contact_time_s=None,
+                                   loaded_contact_time_s=None, hand_force_ratio_max=None,
+                                   slip_fraction=None),
+    # Touching 20 ms before the fall but never loaded: late.
+    "hand_late": _signals(**FELL, contact_time_s=2.98, loaded_contact_time_s=None,
+                          softened_time_s=2.1),
+    "softened_plan": _signals(**FELL, softened_time_s=2.1),
+    "pelvis_drop": _signals(**FELL),
+    "body_contact": _signals(fell=True, fall_time_s=3.0, fall_reason="body_contact"),
+    "capture_point": _signals(plant="lipm", hand_enabled=False, fell=True, fall_time_s=3.0,
+                              fall_reason="capture_point", triggered_time_s=None,
+                              contact_time_s=None, loaded_contact_time_s=None,
+                              hand_force_ratio_max=None, slip_fraction=None),
+    "simulation_error": _signals(fell=True, fall_time_s=3.0, fall_reason="simulation_error"),
+}
+
+
+def test_every_reason_has_a_constructed_run():
+    assert set(CASES) == set(pl.LIMIT_REASONS)
+
+
+@pytest.mark.parametrize("reason", sorted(CASES))
+def test_classifier_names_what_failed_first(reason):
+    result = pl.classify_limit(CASES[reason])
+    assert result["reason"] == reason
+    assert result["reason"] in pl.LIMIT_REASONS
+    assert (result["events"] == []) == (reason == "none")
+
+
+def test_classifier_orders_the_events_it_finds():
+    # Slip from 2.6 s, a torque limit from 2.8 s, a softened plan at 2.1 s, the fall at
+    # 3.0 s: physical limits by time, then the softened plan, then the fall.
+    events = pl.classify_limit(CASES["hand_slip"])["events"]
+    assert [e["reason"] for e in events] == ["hand_slip", "torque_limit", "pelvis_drop"]
+    assert [e["time_s"] for e in events] == [2.6, 2.8, 3.0]
+    events = pl.classify_limit(CASES["hand_late"])["events"]
+    assert [e["reason"] for e in events] == ["hand_late", "softened_plan", "pelvis_drop"]
+    # A limit reached after the fall is not what failed first.
+    late_torque = _signals(**FELL, torque_limit_time_s=3.1)
+    assert pl.classify_limit(late_torque)["reason"] == "pelvis_drop"
+    # At 99 % of the limit counts only in a run that fell (the reduced hand clamps there).
+    at_limit = _signals(hand_force_ratio_max=1.0, hand_at_limit_time_s=2.7)
+    assert pl.recovery_verdict(at_limit)["within_limits"]
+    assert pl.classify_limit({**at_limit, **FELL})["reason"] == "hand_force_limit"
+
+
+def test_recovery_rule_brackets():
+    assert pl.recovery_verdict(CASES["none"]) == {
+        "survived": True, "within_limits": True, "violations": []}
+    # 1.0x the limit is within it; 1.01x is not; the rule is the limit itself.
+    assert pl.recovery_verdict(_signals(hand_force_ratio_max=1.0))["within_limits"]
+    over = pl.recovery_verdict(_signals(hand_force_ratio_max=1.01))
+    assert over["survived"] and not over["within_limits"]
+    assert over["violations"] == ["hand_force_over_limit"]
+    # 5 % slip is within the rule, 5.1 % is not.
+    assert pl.recovery_verdict(_signals(slip_fraction=0.05))["within_limits"]
+    assert pl.recovery_verdict(_signals(slip_fraction=0.051))["violations"] == ["hand_slip"]
+    fell = pl.recovery_verdict(_signals(**FELL))
+    assert not fell["survived"] and fell["violations"] == ["fell"]
+
+
+def test_hand_signals_from_per_sample_arrays():
+    from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+
+    candidate = ContactCandidate(position=[0.0, 0.5, 1.0],
+                                 rotation=rotation_from_normal([0.0, -1.0, 0.0]), mu=1.0,
+                                 max_normal_force=100.0)
+    times = np.arange(6) * 0.01
+    mode = np.array([0, 1, 2, 2, 2, 2]) * 1.0
+    chosen = np.array([-1, 0, 0, 0, 0, 0]) * 1.0
+    # Force on the robot along the candidate's normal (-y): 0.5, 50, 120, 80 N.
+    normal = np.array([0.0, -1.0, 0.0])
+    force = np.outer([0.0, 0.0, 0.5, 50.0, 120.0, 80.0], normal)
+    slipping = np.array([False, False, True, True, False, False])
+    out = pl._hand_signals(times, mode, chosen, force, [candidate], slipping)
+    assert out["triggered_time_s"] == 0.01 and out["contact_time_s"] == 0.02
+    assert out["loaded_contact_time_s"] == 0.03  # 0.5 N at 0.02 s is below LOADED_N
+    assert out["hand_force_ratio_max"] == pytest.approx(1.2, abs=1e-12)  # 120 / 100
+    assert out["hand_over_limit_time_s"] == 0.04
+    # Loaded samples 0.03, 0.04, 0.05 s; one slips (0.02 s is unloaded): 1 / 3.
+    assert out["slip_fraction"] == pytest.approx(1.0 / 3.0, abs=1e-12)
+    assert out["hand_slip_time_s"] == 0.03
+
+
+def test_sustained_saturation_needs_its_duration():
+    times = np.arange(10) * 0.01
+    mask = np.array([0, 1, 1, 0, 1, 1, 1, 1, 1, 1], dtype=bool)
+    assert pl._first_sustained_time(times, mask, 0.05) == 0.04  # 0.04 .. 0.09 s
+    assert pl._first_sustained_time(times, mask, 0.01) == 0.01
+    assert pl._first_sustained_time(times, mask, 0.2) is None
+
+
+def test_humanoid_signals_from_a_constructed_log():
+    from drake_handmpc.scenario import load_scenario
+
+    scenario = load_scenario(None, "default")
+    candidates = scenario.contact_candidates()
+    limit = candidates[0].max_normal_force
+    n = 400
+    times = np.arange(n) * 0.01
+    mode = np.where(times >= 2.5, HandMode.IN_CONTACT, np.where(
+        times >= 2.2, HandMode.REACHING, HandMode.IDLE)).astype(float)
+    chosen = np.where(times >= 2.2, 0.0, -1.0)
+    force = np.zeros((n, 3))
+    force[times >= 2.5] = 0.5 * limit * np.asarray(candidates[0].normal)
+    force[times >= 3.0] = 1.5 * limit * np.asarray(candidates[0].normal)  # over from 3.0 s
+    na = 3
+    limits = np.array([100.0, 50.0, 10.0])
+    actuation = np.zeros((n, na))
+    actuation[(times >= 2.3) & (times < 2.32), 2] = 10.0  # 20 ms: not sustained
+    actuation[times >= 2.8, 1] = -50.0  # held at its limit from 2.8 s
+    fall_time = 3.5
+    log = types.SimpleNamespace(
+        times_s=times, fell=True, fall_time_s=fall_time, fall_reason="pelvis_low",
+        hand_slip_speed=np.zeros(n), hand_mode=mode, chosen_contact=chosen,
+        hand_force_true=force, hand_planner_miqp_solves=1, hand_planner_last_reason="",
+        mpc_softened_plans=1, mpc_first_softened_s=2.1, mpc_failures=0, qp_failures=0,
+        gravity_fallbacks=0, torque_limits_nm=limits, actuation=actuation)
+    log.until_fall = lambda: log
+    out = pl.humanoid_run_signals(scenario, log)
+    assert out["fell"] and out["fall_time_s"] == fall_time
+    assert out["triggered_time_s"] == pytest.approx(2.2) and out["contact_time_s"] == 2.5
+    assert out["hand_force_ratio_max"] == pytest.approx(1.5, abs=1e-9)
+    assert out["hand_over_limit_time_s"] == 3.0
+    assert out["torque_limit_time_s"] == pytest.approx(2.8)
+    assert out["softened_time_s"] == 2.1 and out["slip_fraction"] == 0.0
+    # The torque limit at 2.8 s came before the hand's over-limit force at 3.0 s.
+    assert [e["reason"] for e in pl.classify_limit(out)["events"]] == [
+        "torque_limit", "hand_force_limit", "softened_plan", "pelvis_drop"]
