@@ -33,6 +33,10 @@ Python values (JSON-ready):
   ``HAND_FORCE_LIMIT_WARNING_RATIO`` times that limit, and ``warnings`` says so in words
   (the planner keeps its force within the limit; the true force is what the contact
   made of it);
+- ``recovered_within_limits``: the push sweeps' rule (no fall, the true normal hand force
+  within its candidate's limit, slip on at most 5 % of the loaded contact samples;
+  :mod:`drake_handmpc.sweeps.push_limits`), and ``limit_reason``, what failed first when
+  it did not ("none" when it did);
 - ``push_impulse_ns``: push force times duration, N s;
 - ``hand_tangential_over_normal_max``: over the same samples, the largest ratio of the
   true contact force's tangential part to its normal part (along the chosen candidate's
@@ -126,6 +130,7 @@ def summarize(scenario, log) -> dict:
     metric is computed up to the fall (``log.until_fall()``)."""
     from drake_handmpc.run_folder import fall_time_or_none
 
+    full_log = log
     log = log.until_fall()
     times = np.asarray(log.times_s, dtype=float)
     mode = np.asarray(log.hand_mode, dtype=float)
@@ -151,6 +156,7 @@ def summarize(scenario, log) -> dict:
     cone = friction_cone_metrics(scenario, log, tracking)
     limit = force_limit_metrics(scenario, log)
     return {
+        **recovery_keys(scenario, full_log),
         "scenario": scenario.name,
         "hand_enabled": bool(scenario.hand_enabled),
         "fell": bool(log.fell),
@@ -185,6 +191,16 @@ def summarize(scenario, log) -> dict:
         **stage1_keys(scenario.mpc, scenario.contact_planner,
                       getattr(log, "max_slack_before_contact_m", float("nan"))),
     }
+
+
+def recovery_keys(scenario, log) -> dict:
+    """``recovered_within_limits`` and ``limit_reason``: the push sweeps' recovery rule and
+    limit classifier (:mod:`drake_handmpc.sweeps.push_limits`) applied to this run."""
+    from drake_handmpc.sweeps import push_limits
+
+    signals = push_limits.humanoid_run_signals(scenario, log)
+    return {"recovered_within_limits": push_limits.recovery_verdict(signals)["within_limits"],
+            "limit_reason": push_limits.classify_limit(signals)["reason"]}
 
 
 def stage1_keys(mpc, planner, max_slack_before_contact_m) -> dict:

@@ -176,3 +176,40 @@ def test_humanoid_signals_from_a_constructed_log():
     # The torque limit at 2.8 s came before the hand's over-limit force at 3.0 s.
     assert [e["reason"] for e in pl.classify_limit(out)["events"]] == [
         "torque_limit", "hand_force_limit", "softened_plan", "pelvis_drop"]
+
+
+def test_two_brackets_share_their_runs_and_keep_the_failing_runs(monkeypatch):
+    """find_max_impulse on a stand-in plant: falls above 200 N, over its hand limit above
+    120 N (the force ratio F / 100 N), so the brackets are (200, 120) N to the tolerance."""
+    from drake_handmpc.sweeps import push as pr
+
+    calls = []
+
+    def fake_simulate_push(case, force_n):
+        calls.append(force_n)
+        ratio = force_n / 120.0
+        signals = _signals(fell=force_n > 200.0, fall_time_s=3.0 if force_n > 200.0 else None,
+                           fall_reason="pelvis_low", hand_force_ratio_max=ratio,
+                           hand_over_limit_time_s=2.6 if ratio > 1.0 else None,
+                           hand_at_limit_time_s=2.6 if ratio >= 0.99 else None)
+        return {"fell": signals["fell"], "force_n": force_n, "impulse_ns": 0.1 * force_n,
+                "sim_time_s": 3.0, **pr._judged(signals)}
+
+    monkeypatch.setattr(pr, "simulate_push", fake_simulate_push)
+    case = pr.make_push_case(force_max_n=400.0, force_tol_n=10.0)
+    result = pr.find_max_impulse(case)
+    # Survived: 0, 400, 200, 300, 250, 225, 212.5, 206.25 N -> 200 N; within limits
+    # 0, 400, 200 (shared), 100, 150, 125, 112.5, 118.75 N -> 118.75 N.
+    assert result["max_force_n"] == 200.0 and result["first_fall_force_n"] == 206.25
+    within = result["within_limits"]
+    assert within["max_force_n"] == 118.75 and within["first_failure_force_n"] == 125.0
+    assert len(calls) == len(set(calls)) == result["n_simulations"] == 13
+    # What failed first: the fall's smallest run was over the hand limit at 2.6 s first;
+    # the within-limits bracket's smallest failure survived, over the limit.
+    assert result["limit_reason"] == "hand_force_limit"
+    assert result["at_failure"]["force_n"] == 206.25 and result["at_failure"]["fell"]
+    assert within["limit_reason"] == "hand_force_limit"
+    assert within["at_failure"]["force_n"] == 125.0 and not within["at_failure"]["fell"]
+    # No maximum counted as recovered within limits has a hand force over its limit.
+    assert within["at_max"]["signals"]["hand_force_ratio_max"] <= pl.HAND_FORCE_LIMIT_RATIO
+    assert result["at_max"]["signals"]["hand_force_ratio_max"] > pl.HAND_FORCE_LIMIT_RATIO

@@ -21,6 +21,7 @@ from drake_handmpc.config import GaitConfig
 from drake_handmpc.errors import ConfigError, HandMpcError
 from drake_handmpc.sweeps import make_case, run_sweep
 from drake_handmpc.sweeps import push as pr
+from drake_handmpc.sweeps import push_limits
 
 # Short runs: push at t = 1.0 s (phase 0), falls judged until 1.0 + 0.1 + 1.5 = 2.6 s.
 SHORT = {"gait_phase": 0.0, "settle_s": 1.5}
@@ -207,16 +208,26 @@ def test_humanoid_unpushed_run_stays_up():
 # --------------------------------------------------------------------------- aggregation
 
 
-def _record(case: pr.PushRecoveryCase, impulse_ns: float | None) -> dict:
+def _record(case: pr.PushRecoveryCase, impulse_ns: float | None,
+            survived_ns: float | None = None) -> dict:
+    """A record with ``impulse_ns`` recovered within limits and ``survived_ns`` (default the
+    same) survived at all."""
     sweep_case = make_case(case)
     if impulse_ns is None:
         return {"case_id": sweep_case.case_id, "case": sweep_case.params, "status": "failed",
                 "result": None, "error": {"type": "SweepError", "message": "boom"}}
+    survived_ns = impulse_ns if survived_ns is None else survived_ns
+    reason = "hand_force_limit" if case.hand_enabled else "capture_point"
     return {"case_id": sweep_case.case_id, "case": sweep_case.params, "status": "ok",
             "error": None, "result": {
-                "max_impulse_ns": impulse_ns, "max_force_n": impulse_ns / 0.1,
-                "first_fall_force_n": impulse_ns / 0.1 + 5.0, "censored": False,
-                "n_simulations": 9, "at_max": {"steps_toward_wall": 0}}}
+                "max_impulse_ns": survived_ns, "max_force_n": survived_ns / 0.1,
+                "first_fall_force_n": survived_ns / 0.1 + 5.0, "censored": False,
+                "limit_reason": "body_contact", "n_simulations": 9,
+                "at_max": {"steps_toward_wall": 0},
+                "within_limits": {
+                    "max_impulse_ns": impulse_ns, "max_force_n": impulse_ns / 0.1,
+                    "first_failure_force_n": impulse_ns / 0.1 + 5.0, "censored": False,
+                    "limit_reason": reason, "at_max": {"steps_toward_wall": 0}}}}
 
 
 def test_push_sweep_summary_on_hand_made_records():
@@ -230,7 +241,9 @@ def test_push_sweep_summary_on_hand_made_records():
         for hand, impulse in ((False, without), (True, with_hand)):
             case = pr.make_push_case(recovery_steps=k, gait_phase=phase, hand_enabled=hand)
             cases.append(case)
-            records.append(_record(case, impulse))
+            # With the hand the robot survives 2 N s more than it recovers within limits.
+            records.append(_record(case, impulse, None if impulse is None or not hand
+                                   else impulse + 2.0))
     summary = push_sweep.summarize(records, cases)
     by_k = {d["recovery_steps"]: d for d in summary["per_distance"]}
     # k = 0: means 5 and 11 -> (11 - 5) / 5 = +120 %; per phase +150 % and +100 %: mean +125 %.
@@ -238,6 +251,12 @@ def test_push_sweep_summary_on_hand_made_records():
     assert by_k[0]["mean_improvement_percent"] == pytest.approx(125.0, abs=1e-9)
     assert by_k[0]["paper_improvement_percent"] == 233.0
     assert by_k[0]["target_improvement_percent"] == 150.0 and not by_k[0]["meets_target"]
+    # Survived at all: with the hand 12 and 14 N s: means 5 and 13 -> +160 % beside it.
+    assert by_k[0]["survived_mean_max_impulse_with_hand_ns"] == pytest.approx(13.0)
+    assert by_k[0]["survived_improvement_of_means_percent"] == pytest.approx(160.0, abs=1e-9)
+    assert by_k[0]["limit_reasons_with_hand"] == {"hand_force_limit": 2}
+    assert by_k[0]["limit_reasons_without_hand"] == {"capture_point": 2}
+    assert by_k[0]["fall_limit_reasons_with_hand"] == {"body_contact": 2}
     # k = 1: only phase 0 is complete: 0 %.
     assert by_k[1]["n_phases_complete"] == 1
     assert by_k[1]["improvement_of_means_percent"] == pytest.approx(0.0, abs=1e-12)
@@ -288,6 +307,13 @@ def test_push_sweep_end_to_end_serial(tmp_path, capsys):
     for side in ("with_hand", "without_hand"):
         assert cell[side]["max_impulse_ns"] == pytest.approx(
             cell[side]["max_force_n"] * 0.1, rel=1e-12)
+        # Both brackets and a reason for each; the within-limits maximum's run kept its
+        # hand force within its candidate's limit.
+        assert cell[side]["limit_reason"] in push_limits.LIMIT_REASONS
+        assert cell[side]["fall_limit_reason"] in push_limits.LIMIT_REASONS
+        assert cell[side]["survived_max_impulse_ns"] is not None
+        ratio = cell[side]["at_max_hand_force_ratio"]
+        assert ratio is None or ratio <= push_limits.HAND_FORCE_LIMIT_RATIO
     (distance,) = document["per_distance"]
     assert distance["paper_improvement_percent"] == 233.0
     assert distance["target_improvement_percent"] == 150.0

@@ -137,7 +137,8 @@ def write_fig5(scenario, log, summary: dict, path: Path) -> Path:
     axis_index = int(np.argmax(np.abs(face_normal[:2])))
     axis_name = "xy"[axis_index]
     verdict = (f"FELL at {summary['fall_time_s']:.2f} s" if summary["fell"]
-               else "recovered")
+               else "recovered" if summary.get("recovered_within_limits", True)
+               else f"survived over the contact's limits ({summary.get('limit_reason')})")
     figure = plt.figure(figsize=(8, 11.5))
     grid = figure.add_gridspec(6, 1, height_ratios=[1, 1.4, 2, 0.8, 0.25, 1.4])
     axes = [figure.add_subplot(grid[0])]
@@ -282,7 +283,8 @@ def run(args) -> int:
           f"{summary['wall_time_s']:.1f} s (real-time factor "
           f"{summary['real_time_factor']:.2f}), {total:.1f} s in all")
     humanoid_runs.print_summary(summary, (
-        "fell", "fall_time_s", "fall_reason", "chosen_contact", "contact_time_s",
+        "fell", "fall_time_s", "fall_reason", "recovered_within_limits", "limit_reason",
+        "chosen_contact", "contact_time_s",
         "contact_onsets", "contact_episodes", "max_hand_force_n", "max_planned_hand_force_n",
         "hand_force_rms_error_n", "slip_fraction", "hand_normal_force_max_over_limit",
         "qp_failures", "mpc_failures"))

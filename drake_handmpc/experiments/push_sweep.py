@@ -51,14 +51,26 @@ def sweep_cases(args) -> list[push.PushRecoveryCase]:
     return pr.cases_from_args(args, [push.TOWARD_WALL_XY])
 
 
+def _reason_counts(cells, side: str, key: str) -> dict:
+    """How many of the cells' ``side`` gave each limit reason (``key`` of :func:`cell_side`)."""
+    counts: dict[str, int] = {}
+    for cell in cells:
+        reason = cell[side].get(key) if cell[side] else None
+        if reason is not None:
+            counts[reason] = counts.get(reason, 0) + 1
+    return dict(sorted(counts.items()))
+
+
 def summarize(records, cases) -> dict:
     """The results.json document from the runner's records (pure; prints nothing).
 
-    ``per_distance[k]``: the mean over the phases of the max impulse without
-    and with the hand, ``improvement_of_means_percent`` (of those means: what
-    the bars show; the headline compared with the paper and the target) and
-    ``mean_improvement_percent`` (the mean of the per-phase improvements).
-    Means use only the phases where both cases finished.
+    ``per_distance[k]``, over the phases where both cases finished: the mean max impulse
+    recovered within limits (``sweeps.push_limits``) without and with the hand and
+    ``improvement_of_means_percent`` (of those means: what the bars show; the headline
+    compared with the paper and the target), ``mean_improvement_percent`` (the mean of the
+    per-phase improvements); the same for the survived-at-all bracket under
+    ``survived_*`` beside it; and the limit reasons of each side, counted over the phases
+    (``limit_reasons_*``: within limits; ``fall_limit_reasons_*``: survived at all).
     """
     cells = push_tables.pair_cells(records)
     per_distance = []
@@ -66,35 +78,44 @@ def summarize(records, cases) -> dict:
         mine = [c for c in cells if c["recovery_steps"] == k]
         complete = [c for c in mine if c["with_hand"] and c["without_hand"]
                     and c["with_hand"]["status"] == "ok" and c["without_hand"]["status"] == "ok"]
-        mean_with = push_tables.mean_or_none(c["with_hand"]["max_impulse_ns"] for c in complete)
-        mean_without = push_tables.mean_or_none(c["without_hand"]["max_impulse_ns"]
-                                                for c in complete)
-        improvement = push_tables.improvement_percent(mean_with, mean_without)
+        row = {"recovery_steps": k, "wall_y_m": mine[0]["wall_y_m"], "n_phases": len(mine),
+               "n_phases_complete": len(complete)}
+        for prefix, key, gain in (("", "max_impulse_ns", "improvement_percent"),
+                                  ("survived_", "survived_max_impulse_ns",
+                                   "survived_improvement_percent")):
+            mean_with = push_tables.mean_or_none(c["with_hand"][key] for c in complete)
+            mean_without = push_tables.mean_or_none(c["without_hand"][key] for c in complete)
+            row[f"{prefix}mean_max_impulse_without_hand_ns"] = mean_without
+            row[f"{prefix}mean_max_impulse_with_hand_ns"] = mean_with
+            row[f"{prefix}improvement_of_means_percent"] = push_tables.improvement_percent(
+                mean_with, mean_without)
+            row[f"{prefix}mean_improvement_percent"] = push_tables.mean_or_none(
+                c[gain] for c in complete)
+        improvement = row["improvement_of_means_percent"]
         target = push.TARGET_IMPROVEMENT_PERCENT.get(k)
-        per_distance.append({
-            "recovery_steps": k,
-            "wall_y_m": mine[0]["wall_y_m"],
-            "n_phases": len(mine),
-            "n_phases_complete": len(complete),
-            "mean_max_impulse_without_hand_ns": mean_without,
-            "mean_max_impulse_with_hand_ns": mean_with,
-            "improvement_of_means_percent": improvement,
-            "mean_improvement_percent": push_tables.mean_or_none(
-                c["improvement_percent"] for c in complete),
+        row.update({
             "any_censored": any(c[side]["censored"] for c in complete
                                 for side in ("with_hand", "without_hand")),
+            "limit_reasons_without_hand": _reason_counts(complete, "without_hand",
+                                                         "limit_reason"),
+            "limit_reasons_with_hand": _reason_counts(complete, "with_hand", "limit_reason"),
+            "fall_limit_reasons_without_hand": _reason_counts(complete, "without_hand",
+                                                              "fall_limit_reason"),
+            "fall_limit_reasons_with_hand": _reason_counts(complete, "with_hand",
+                                                           "fall_limit_reason"),
             "paper_improvement_percent": push.PAPER_IMPROVEMENT_PERCENT.get(k),
             "target_improvement_percent": target,
             "meets_target": (None if improvement is None or target is None
                              else bool(improvement >= target)),
         })
+        per_distance.append(row)
     failed = [r for r in records if r["status"] != "ok"]
     return {
         "command": "push-sweep",
         "settings": push_tables.grid_settings(cases),
         "push_direction_xy": list(push.TOWARD_WALL_XY),
-        "improvement_definition": "100 (with - without) / without, of the max recoverable "
-                                  "impulse (N s)",
+        "improvement_definition": "100 (with - without) / without, of the max impulse (N s) "
+                                  "recovered within limits (survived_*: survived at all)",
         "n_cases": len(cases),
         "n_recorded": len(records),
         "n_failed": len(failed),
@@ -107,8 +128,21 @@ def summarize(records, cases) -> dict:
     }
 
 
+REASON_ABBREVIATIONS = {
+    "none": "", "controller_qp_failure": "QP", "stage1_failure": "MPC",
+    "hand_force_limit": "F", "hand_slip": "sl", "torque_limit": "tq",
+    "no_feasible_candidate": "nc", "hand_not_triggered": "nt", "hand_late": "late",
+    "softened_plan": "soft", "pelvis_drop": "pel", "body_contact": "body",
+    "capture_point": "cp", "simulation_error": "err",
+}
+"""The figure's short labels of the limit reasons (``sweeps.push_limits.LIMIT_REASONS``)."""
+
+
 def plot_push_sweep(summary: dict, path: Path) -> None:
-    """Fig.-4-like bars (mean over phases, with/without hand) and the impulse over the phase."""
+    """Fig.-4-style bars: one panel per gait phase (max impulse recovered within limits,
+    without and with the hand, at each wall distance; the survived-at-all bracket as a
+    black tick, the limit reason under each bar), and a last panel with the means over
+    the phases and their gains beside the paper's."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -117,55 +151,97 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
 
     per_distance = summary["per_distance"]
     cells = summary["cells"]
-    fig, (bars, lines) = plt.subplots(1, 2, figsize=(12, 4.8))
-    x = np.arange(len(per_distance))
+    steps = [d["recovery_steps"] for d in per_distance]
+    phases = sorted({c["gait_phase"] for c in cells})
     width = 0.38
+    x = np.arange(len(steps))
+    colours = {"without_hand": "tab:gray", "with_hand": "tab:blue"}
+    offsets = {"without_hand": -width / 2, "with_hand": width / 2}
 
     def value(v):
-        return np.nan if v is None else v
+        return np.nan if v is None else float(v)
 
-    without = [value(d["mean_max_impulse_without_hand_ns"]) for d in per_distance]
-    with_hand = [value(d["mean_max_impulse_with_hand_ns"]) for d in per_distance]
-    bars.bar(x - width / 2, without, width, color="tab:gray", label="without hand")
-    bars.bar(x + width / 2, with_hand, width, color="tab:blue", label="with hand")
+    top = max([value(c[side][key]) for c in cells for side in colours
+               for key in ("max_impulse_ns", "survived_max_impulse_ns")
+               if c[side] and c[side][key] is not None] + [1.0])
+    fig, axes = plt.subplots(1, len(phases) + 1, figsize=(2.6 * (len(phases) + 1) + 1.0, 4.6),
+                             sharey=True, squeeze=False)
+    axes = axes[0]
+    used: set[str] = set()
+    for axis, phase in zip(axes, phases, strict=False):
+        for side, colour in colours.items():
+            within, survived, reasons = [], [], []
+            for k in steps:
+                cell = next((c for c in cells if c["gait_phase"] == phase
+                             and c["recovery_steps"] == k), None)
+                data = cell[side] if cell else None
+                within.append(value(data["max_impulse_ns"]) if data else np.nan)
+                survived.append(value(data["survived_max_impulse_ns"]) if data else np.nan)
+                reasons.append(REASON_ABBREVIATIONS.get(data.get("limit_reason") or "", "?")
+                               if data and data["status"] == "ok" else "failed")
+            axis.bar(x + offsets[side], within, width, color=colour,
+                     label=side.replace("_", " "))
+            axis.plot(x + offsets[side], survived, "k_", ms=14, mew=1.5,
+                      label="survived at all" if side == "with_hand" else None)
+            used.update(r for r in reasons if r)
+            for i, reason in enumerate(reasons):
+                axis.text(x[i] + offsets[side], 0.02 * top, reason, ha="center", va="bottom",
+                          fontsize=7, rotation=90, color="white" if within[i] > 0.1 * top
+                          else "black")
+        axis.set_title(f"gait phase {phase:g}", fontsize=9)
+        axis.set_xticks(x, [f"{k}" for k in steps])
+        axis.set_xlabel("recovery steps")
+        axis.grid(axis="y", alpha=0.3)
+    axes[0].set_ylabel("max impulse recovered within limits (N s)")
+    mean_axis = axes[-1]
+    for side, colour in colours.items():
+        means = [value(d[f"mean_max_impulse_{side}_ns"]) for d in per_distance]
+        survived = [value(d[f"survived_mean_max_impulse_{side}_ns"]) for d in per_distance]
+        mean_axis.bar(x + offsets[side], means, width, color=colour)
+        mean_axis.plot(x + offsets[side], survived, "k_", ms=14, mew=1.5)
     for i, d in enumerate(per_distance):
-        mine = [c for c in cells if c["recovery_steps"] == d["recovery_steps"]]
-        for offset, side in ((-width / 2, "without_hand"), (width / 2, "with_hand")):
-            ys = [c[side]["max_impulse_ns"] for c in mine
-                  if c[side] and c[side]["max_impulse_ns"] is not None]
-            bars.plot(np.full(len(ys), i + offset), ys, "k.", ms=4)
-        top = np.nanmax([without[i], with_hand[i], 0.0])
-        gain = d["improvement_of_means_percent"]
+        gain, paper = d["improvement_of_means_percent"], d["paper_improvement_percent"]
+        height = np.nanmax([value(d["mean_max_impulse_with_hand_ns"]),
+                            value(d["survived_mean_max_impulse_with_hand_ns"]), 0.0])
         text = ("n/a" if gain is None else f"{gain:+.0f} %") + (
-            f"\npaper {d['paper_improvement_percent']:+.0f} %"
-            if d["paper_improvement_percent"] is not None else "") + (
-            f", target {d['target_improvement_percent']:+.0f} %"
-            if d["target_improvement_percent"] is not None else "")
-        bars.text(i, top * 1.03 + 0.1, text, ha="center", va="bottom", fontsize=8)
-    bars.set_xticks(x, [f"{d['recovery_steps']} step(s)\nwall y={d['wall_y_m']:.2f} m"
-                        for d in per_distance])
-    bars.set_ylabel("max recoverable impulse (N s)")
-    bars.set_title(f"mean over {len(summary['cells']) // max(1, len(per_distance))} push "
-                   f"phase(s), {summary['settings']['plant']}, push "
-                   f"{summary['settings']['push_duration_s']:g} s")
-    bars.legend(loc="upper right", fontsize=8)
-    bars.margins(y=0.25)
-    for i, d in enumerate(per_distance):
-        mine = sorted((c for c in cells if c["recovery_steps"] == d["recovery_steps"]),
-                      key=lambda c: c["gait_phase"])
-        phases = [c["gait_phase"] for c in mine]
-        # One colour per distance; dashed without the hand, solid with it.
-        for side, style, marker in (("without_hand", "--", "s"), ("with_hand", "-", "o")):
-            ys = [value(c[side]["max_impulse_ns"]) if c[side] else np.nan for c in mine]
-            lines.plot(phases, ys, style, marker=marker, color=f"C{i}",
-                       label=f"{d['recovery_steps']} step(s), {side.replace('_', ' ')}")
-    lines.set_xlabel("gait phase at push onset (fraction of the 2.2 s stride)")
-    lines.set_ylabel("max recoverable impulse (N s)")
-    lines.legend(fontsize=7)
-    lines.grid(alpha=0.3)
-    fig.tight_layout()
+            "" if paper is None else f"\npaper {paper:+.0f} %")
+        mean_axis.text(x[i], height + 0.03 * top, text, ha="center", va="bottom", fontsize=8)
+    mean_axis.set_title("mean over the phases: gain", fontsize=9)
+    mean_axis.set_xticks(x, [f"{k}" for k in steps])
+    mean_axis.set_xlabel("recovery steps")
+    mean_axis.grid(axis="y", alpha=0.3)
+    mean_axis.set_ylim(0.0, 1.3 * top)
+    handles, labels = axes[0].get_legend_handles_labels()
+    settings = summary["settings"]
+    fig.suptitle(f"{settings['plant']}, Stage 1 {stage1_label(settings['stage1'])}: max "
+                 f"impulse of a {settings['push_duration_s']:g} s push toward the wall "
+                 f"(bars: recovered within limits; ticks: survived at all; letters: what "
+                 f"failed first)", fontsize=9)
+    fig.legend(handles, labels, loc="lower left", ncol=3, fontsize=8)
+    names = {short: long for long, short in REASON_ABBREVIATIONS.items() if short}
+    key = "; ".join(f"{short}: {names.get(short, short).replace('_', ' ')}"
+                    for short in sorted(used))
+    fig.text(0.99, 0.02, f"what failed first: {key}", ha="right", va="bottom", fontsize=8)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
     save_figure(fig, path, dpi=110)
     plt.close(fig)
+
+
+def stage1_label(stage1_text: str) -> str:
+    """A short name of a sweep's ``--stage1`` YAML: ``default``, ``DCM trigger``, ``paper's
+    Stage 1`` (``mpc.terminal: none``), with any other field named in brackets."""
+    import yaml
+
+    data = yaml.safe_load(stage1_text or "{}") or {}
+    mpc, planner = dict(data.get("mpc") or {}), dict(data.get("contact_planner") or {})
+    names = []
+    if mpc.pop("terminal", None) == "none":
+        names.append("paper's Stage 1")
+    if planner.pop("trigger", None) == "dcm":
+        names.append("DCM trigger")
+    label = ", ".join(names) or "default"
+    others = [f"{key}={value}" for key, value in sorted({**mpc, **planner}.items())]
+    return label + (f" ({', '.join(others)})" if others else "")
 
 
 def run(args) -> int:
@@ -177,15 +253,23 @@ def run(args) -> int:
     push_tables.write_json(out / "results.json", summary)
     push_tables.write_csv(out / "push_sweep.csv", push_tables.case_rows(records))
     plot_push_sweep(summary, out / "push_sweep.png")
-    print(f"{'steps':>5s} {'wall y':>7s} {'without':>9s} {'with':>9s} {'gain':>8s} "
-          f"{'paper':>7s} {'target':>7s}   (mean max impulse over phases, N s)")
+    print("mean max impulse over the phases, N s: recovered within limits (survived at "
+          "all); limit reasons without / with the hand")
+    print(f"{'steps':>5s} {'wall y':>7s} {'without':>17s} {'with':>17s} {'gain':>15s} "
+          f"{'paper':>7s} {'target':>7s}  reasons")
     for d in summary["per_distance"]:
+        def pair(key, fmt, d=d):
+            return (f"{pr.show(d[key], fmt).strip()} "
+                    f"({pr.show(d['survived_' + key], fmt).strip()})")
+        reasons = " / ".join(", ".join(f"{name} {count}" for name, count in
+                                       d[f"limit_reasons_{side}"].items()) or "-"
+                             for side in ("without_hand", "with_hand"))
         print(f"{d['recovery_steps']:5d} {d['wall_y_m']:7.2f} "
-              f"{pr.show(d['mean_max_impulse_without_hand_ns'], '9.2f'):>9s} "
-              f"{pr.show(d['mean_max_impulse_with_hand_ns'], '9.2f'):>9s} "
-              f"{pr.show(d['improvement_of_means_percent'], '+7.0f'):>7s}% "
+              f"{pair('mean_max_impulse_without_hand_ns', '.2f'):>17s} "
+              f"{pair('mean_max_impulse_with_hand_ns', '.2f'):>17s} "
+              f"{pair('improvement_of_means_percent', '+.0f'):>15s} "
               f"{pr.show(d['paper_improvement_percent'], '+6.0f'):>6s}% "
-              f"{pr.show(d['target_improvement_percent'], '+6.0f'):>6s}%")
+              f"{pr.show(d['target_improvement_percent'], '+6.0f'):>6s}%  {reasons}")
     if summary["n_failed"]:
         print(f"{summary['n_failed']} case(s) failed; see results.json 'failed'", file=sys.stderr)
     print(f"wrote {out}/results.json, push_sweep.csv, push_sweep.png")

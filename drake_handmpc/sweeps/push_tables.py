@@ -11,6 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from drake_handmpc.sweeps import push_limits
 from drake_handmpc.sweeps.push import PushRecoveryCase, lateral_step_gain_m, stride_duration_s
 
 
@@ -35,8 +36,9 @@ def pair_cells(records: Sequence[dict]) -> list[dict]:
         One dict per cell, sorted by (recovery_steps, direction angle, gait_phase):
         the cell's fields, ``push_angle_deg``, ``with_hand`` and ``without_hand``
         (each :func:`cell_side` or None when that case is missing) and
-        ``improvement_percent`` (of the max impulse; None unless both are ok and
-        the without-hand impulse is > 0).
+        ``improvement_percent`` (of the max impulse recovered within limits; None
+        unless both are ok and the without-hand impulse is > 0) and
+        ``survived_improvement_percent`` (the same for the survived-at-all bracket).
     """
     cells: dict[tuple, dict] = {}
     for record in records:
@@ -62,6 +64,10 @@ def pair_cells(records: Sequence[dict]) -> list[dict]:
             with_hand["max_impulse_ns"] if with_hand else None,
             without["max_impulse_ns"] if without else None,
         )
+        cell["survived_improvement_percent"] = improvement_percent(
+            with_hand["survived_max_impulse_ns"] if with_hand else None,
+            without["survived_max_impulse_ns"] if without else None,
+        )
         out.append(cell)
     return out
 
@@ -73,23 +79,43 @@ def push_angle_deg(direction_xy) -> float:
 
 
 def cell_side(record: dict) -> dict:
-    """The part of a runner record a results table needs (max impulse or the error)."""
+    """The part of a runner record a results table needs: both brackets and their limit
+    reasons (or the error).
+
+    ``max_impulse_ns`` / ``max_force_n`` / ``censored`` / ``limit_reason`` are the
+    recovered-within-limits bracket (:mod:`drake_handmpc.sweeps.push_limits`), the one
+    every gain uses; ``survived_*`` and ``fall_limit_reason`` the survived-at-all bracket
+    beside it. ``at_max_hand_force_ratio``: the largest true normal hand force over its
+    candidate's limit in the run at the within-limits maximum (None without contact). A
+    record written before the within-limits bracket existed has None there.
+    """
     if record["status"] != "ok":
         error = record.get("error") or {}
         return {"status": "failed", "max_impulse_ns": None, "max_force_n": None,
-                "censored": None, "n_simulations": None,
+                "censored": None, "n_simulations": None, "limit_reason": None,
+                "survived_max_impulse_ns": None, "survived_max_force_n": None,
+                "survived_censored": None, "fall_limit_reason": None,
                 "error": f"{error.get('type', '?')}: {error.get('message', '')}"}
     result = record["result"]
+    within = result.get("within_limits") or {}
+    at_max = within.get("at_max") or {}
     return {
         "status": "ok",
-        "max_impulse_ns": result["max_impulse_ns"],
-        "max_force_n": result["max_force_n"],
+        "max_impulse_ns": within.get("max_impulse_ns"),
+        "max_force_n": within.get("max_force_n"),
+        "first_failure_force_n": within.get("first_failure_force_n"),
+        "censored": within.get("censored"),
+        "limit_reason": within.get("limit_reason"),
+        "survived_max_impulse_ns": result["max_impulse_ns"],
+        "survived_max_force_n": result["max_force_n"],
         "first_fall_force_n": result["first_fall_force_n"],
-        "censored": result["censored"],
+        "survived_censored": result["censored"],
+        "fall_limit_reason": result.get("limit_reason"),
         "n_simulations": result["n_simulations"],
-        "steps_toward_wall": result["at_max"].get("steps_toward_wall"),
-        "contact_time_s": result["at_max"].get("contact_time_s"),
-        "chosen_contact": result["at_max"].get("chosen_contact"),
+        "steps_toward_wall": at_max.get("steps_toward_wall"),
+        "contact_time_s": at_max.get("contact_time_s"),
+        "chosen_contact": at_max.get("chosen_contact"),
+        "at_max_hand_force_ratio": (at_max.get("signals") or {}).get("hand_force_ratio_max"),
         "error": None,
     }
 
@@ -97,9 +123,21 @@ def cell_side(record: dict) -> dict:
 CSV_COLUMNS = (
     "case_id", "status", "plant", "recovery_steps", "wall_y_m", "gait_phase", "push_start_s",
     "push_angle_deg", "push_direction_x", "push_direction_y", "push_duration_s", "hand_enabled",
-    "seed", "max_force_n", "max_impulse_ns", "first_fall_force_n", "censored", "force_tol_n",
-    "n_simulations", "steps_toward_wall", "contact_time_s", "chosen_contact", "error",
+    "seed", "max_force_n", "max_impulse_ns", "first_failure_force_n", "censored",
+    "limit_reason", "survived_max_force_n", "survived_max_impulse_ns", "first_fall_force_n",
+    "survived_censored", "fall_limit_reason", "force_tol_n", "n_simulations",
+    "steps_toward_wall", "contact_time_s", "chosen_contact", "at_max_hand_force_ratio", "error",
 )
+"""The CSV's columns: the within-limits bracket first, the survived-at-all one beside it."""
+
+
+BRACKET_COLUMNS = (
+    "max_force_n", "max_impulse_ns", "first_failure_force_n", "censored", "limit_reason",
+    "survived_max_force_n", "survived_max_impulse_ns", "first_fall_force_n",
+    "survived_censored", "fall_limit_reason", "n_simulations", "steps_toward_wall",
+    "contact_time_s", "chosen_contact", "at_max_hand_force_ratio", "error",
+)
+"""The CSV columns that come from :func:`cell_side`."""
 
 
 def case_rows(records: Sequence[dict]) -> list[dict]:
@@ -122,16 +160,8 @@ def case_rows(records: Sequence[dict]) -> list[dict]:
             "push_duration_s": case.push_duration_s,
             "hand_enabled": case.hand_enabled,
             "seed": case.seed,
-            "max_force_n": side["max_force_n"],
-            "max_impulse_ns": side["max_impulse_ns"],
-            "first_fall_force_n": side.get("first_fall_force_n"),
-            "censored": side["censored"],
             "force_tol_n": case.force_tol_n,
-            "n_simulations": side["n_simulations"],
-            "steps_toward_wall": side.get("steps_toward_wall"),
-            "contact_time_s": side.get("contact_time_s"),
-            "chosen_contact": side.get("chosen_contact"),
-            "error": side["error"],
+            **{key: side.get(key) for key in CSV_COLUMNS if key in BRACKET_COLUMNS},
         })
     rows.sort(key=lambda r: (r["recovery_steps"], r["push_angle_deg"], r["gait_phase"],
                              r["hand_enabled"]))
@@ -195,6 +225,15 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
         "bisection": "largest survived force on [force_min_n, force_max_n] to force_tol_n, "
                      "assuming a harder push never makes recovery easier (sweeps.push."
                      "bisect_max_force); censored = the ceiling itself was survived",
+        "recovery_rule": (
+            "recovered within limits = no fall, the true normal hand force at most "
+            f"{push_limits.HAND_FORCE_LIMIT_RATIO:g}x its chosen candidate's max_normal_force "
+            f"and slip on at most {100 * push_limits.MAX_SLIP_FRACTION:g} % of the loaded "
+            "contact samples (sweeps.push_limits.recovery_verdict); max_impulse_ns is that "
+            "bracket, survived_max_impulse_ns the survived-at-all one"),
+        "limit_reasons": ("what failed first in the smallest failing run of each bracket "
+                          "(sweeps.push_limits.classify_limit): " + ", ".join(
+                              push_limits.LIMIT_REASONS)),
         "fall_definition": ("lipm: LipmPlant's latched capture-point criterion (run_lipm_push "
                             "summary 'fell')" if first.plant == "lipm" else
                             "humanoid: drake_handmpc.falls"),
