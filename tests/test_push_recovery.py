@@ -19,9 +19,8 @@ import pytest
 from drake_handmpc import cli
 from drake_handmpc.config import GaitConfig
 from drake_handmpc.errors import ConfigError, HandMpcError
-from drake_handmpc.sweeps import make_case, run_sweep
+from drake_handmpc.sweeps import make_case, push_limits, run_sweep
 from drake_handmpc.sweeps import push as pr
-from drake_handmpc.sweeps import push_limits
 
 # Short runs: push at t = 1.0 s (phase 0), falls judged until 1.0 + 0.1 + 1.5 = 2.6 s.
 SHORT = {"gait_phase": 0.0, "settle_s": 1.5}
