@@ -213,3 +213,54 @@ def test_two_brackets_share_their_runs_and_keep_the_failing_runs(monkeypatch):
     # No maximum counted as recovered within limits has a hand force over its limit.
     assert within["at_max"]["signals"]["hand_force_ratio_max"] <= pl.HAND_FORCE_LIMIT_RATIO
     assert result["at_max"]["signals"]["hand_force_ratio_max"] > pl.HAND_FORCE_LIMIT_RATIO
+
+
+def _sweep_record(case, within_ns, survived_ns, reason):
+    from drake_handmpc.sweeps import make_case
+
+    sweep_case = make_case(case)
+    return {"case_id": sweep_case.case_id, "case": sweep_case.params, "status": "ok",
+            "error": None, "duration_s": 30.0, "finished_utc": "2026-01-01T00:00:00Z",
+            "result": {"max_impulse_ns": survived_ns, "max_force_n": 10.0 * survived_ns,
+                       "first_fall_force_n": 10.0 * survived_ns + 5.0, "censored": False,
+                       "limit_reason": "pelvis_drop", "n_simulations": 9, "at_max": {},
+                       "within_limits": {"max_impulse_ns": within_ns,
+                                         "max_force_n": 10.0 * within_ns,
+                                         "first_failure_force_n": 10.0 * within_ns + 5.0,
+                                         "censored": False, "limit_reason": reason,
+                                         "at_max": {}}}}
+
+
+def test_readme_table_reads_both_brackets_and_the_reasons():
+    from drake_handmpc.experiments import push_sweep
+    from drake_handmpc.sweeps import push as pr
+    from drake_handmpc.sweeps.push_tables import readme_table, sweep_command
+
+    documents = []
+    for plant, stage1 in (("lipm", "{}"), ("humanoid", "{contact_planner: {trigger: dcm}}")):
+        cases, records = [], []
+        for k in (0, 1):
+            for hand in (False, True):
+                case = pr.make_push_case(plant=plant, recovery_steps=k, gait_phase=0.2,
+                                         hand_enabled=hand, stage1=stage1, force_tol_n=10.0)
+                cases.append(case)
+                # Without the hand 4 N s (both brackets); with it 10 within limits and
+                # 16 survived at all: +150 % and +300 %.
+                records.append(_sweep_record(case, 10.0 if hand else 4.0,
+                                             16.0 if hand else 4.0,
+                                             "hand_force_limit" if hand else "capture_point"))
+        documents.append(push_sweep.summarize(records, cases))
+    table = readme_table(documents).splitlines()
+    # The humanoid first, then the reduced model; the paper's gains last.
+    assert table[2].startswith("| humanoid | DCM trigger [1] | 1 | 4.0 / 4.0 | 10.0 / 10.0 | "
+                               "+150 / +150 | 4.0 / 4.0; 16.0 / 16.0; +300 / +300 | "
+                               "capture point / capture point | "
+                               "hand force limit / hand force limit |")
+    assert table[3].startswith("| reduced model | default [2] |")
+    assert table[4] == "| paper (Fig. 4) | | | | | +233 / +156 / +13 | | | |"
+    assert table[6] == ("[1] `" + sweep_command(documents[1]) + "` (2 case-minutes)")
+    assert sweep_command(documents[0]) == (
+        "drake-handmpc push-sweep --plant lipm --distances 0 1 --phases 0.2 --settle 3 "
+        "--force-max 800 --force-tol 10")
+    assert sweep_command(documents[1]).endswith(
+        "--stage1 '{contact_planner: {trigger: dcm}}'")

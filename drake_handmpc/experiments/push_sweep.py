@@ -110,8 +110,15 @@ def summarize(records, cases) -> dict:
         })
         per_distance.append(row)
     failed = [r for r in records if r["status"] != "ok"]
+    durations = [float(r["duration_s"]) for r in records if r.get("duration_s") is not None]
+    finished = sorted(r["finished_utc"] for r in records if r.get("finished_utc"))
     return {
         "command": "push-sweep",
+        # Wall time of the cases (their sum; with N workers the sweep takes about 1/N of
+        # it) and when the first and last finished: informative, not compared on resume.
+        "timing": {"cases_wall_time_s": float(sum(durations)) if durations else None,
+                   "first_finished_utc": finished[0] if finished else None,
+                   "last_finished_utc": finished[-1] if finished else None},
         "settings": push_tables.grid_settings(cases),
         "push_direction_xy": list(push.TOWARD_WALL_XY),
         "improvement_definition": "100 (with - without) / without, of the max impulse (N s) "

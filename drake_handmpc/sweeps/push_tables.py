@@ -238,3 +238,93 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
                             "summary 'fell')" if first.plant == "lipm" else
                             "humanoid: drake_handmpc.falls"),
     }
+
+
+# --------------------------------------------------------------------------- the README table
+
+MODE_ORDER = ("default", "DCM trigger", "paper's Stage 1")
+"""The Stage-1 modes in the order the README table lists them (others after them)."""
+
+
+def sweep_command(document: dict) -> str:
+    """The ``drake-handmpc push-sweep`` command line that gives a push-sweep results.json
+    (its grid and the settings that differ from the command's defaults)."""
+    import shlex
+
+    settings = document["settings"]
+    cells = document["cells"]
+    steps = sorted({c["recovery_steps"] for c in cells})
+    phases = sorted({c["gait_phase"] for c in cells})
+    parts = ["drake-handmpc", "push-sweep", "--plant", settings["plant"],
+             "--distances", *[str(k) for k in steps], "--phases", *[f"{p:g}" for p in phases],
+             "--settle", f"{settings['settle_s']:g}", "--force-max",
+             f"{settings['force_max_n']:g}", "--force-tol", f"{settings['force_tol_n']:g}"]
+    for flag, key, default in (("--push-duration", "push_duration_s", 0.1),
+                               ("--mu", "mu", 1.0), ("--seed", "seed", 0)):
+        if settings[key] != default:
+            parts += [flag, f"{settings[key]:g}"]
+    if settings["stage1"] not in ("", "{}"):
+        parts += ["--stage1", settings["stage1"]]
+    return shlex.join(parts)
+
+
+def _triple(rows: Sequence[dict], key: str, fmt: str) -> str:
+    return " / ".join("-" if row.get(key) is None else format(row[key], fmt) for row in rows)
+
+
+def _reasons(rows: Sequence[dict], side: str) -> str:
+    """Per distance, the limit reasons of one side, ``name xN`` joined."""
+    parts = []
+    for row in rows:
+        counts = row.get(f"limit_reasons_{side}") or {}
+        parts.append(", ".join(f"{name.replace('_', ' ')} x{count}" if count > 1
+                               else name.replace("_", " ") for name, count in counts.items())
+                     or "-")
+    return " / ".join(parts)
+
+
+def readme_table(documents: Sequence[dict]) -> str:
+    """The README's push-sweep table (markdown) from push-sweep results.json documents:
+    one row per plant and Stage-1 mode with the mean max impulses over the phases at the
+    0 / 1 / 2-step walls, recovered within limits without and with the hand, their gain,
+    the survived-at-all bracket beside them, and what failed first; the paper's gains in
+    the last row, then each row's command and wall time."""
+    from drake_handmpc.experiments.push_sweep import stage1_label
+    from drake_handmpc.sweeps.push import PAPER_IMPROVEMENT_PERCENT
+
+    def order(document):
+        label = stage1_label(document["settings"]["stage1"])
+        return (document["settings"]["plant"] != "humanoid",
+                MODE_ORDER.index(label) if label in MODE_ORDER else len(MODE_ORDER), label)
+
+    lines = [
+        "| plant | Stage 1 | phases | without hand, N s (0 / 1 / 2 steps) | with hand, N s | "
+        "gain, % | survived at all: without / with hand, N s; gain, % | what failed first: "
+        "without hand | with hand |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    footnotes = []
+    for number, document in enumerate(sorted(documents, key=order), start=1):
+        rows = sorted(document["per_distance"], key=lambda row: row["recovery_steps"])
+        settings = document["settings"]
+        phases = sorted({c["gait_phase"] for c in document["cells"]})
+        plant = {"lipm": "reduced model"}.get(settings["plant"], settings["plant"])
+        survived = (f"{_triple(rows, 'survived_mean_max_impulse_without_hand_ns', '.1f')}; "
+                    f"{_triple(rows, 'survived_mean_max_impulse_with_hand_ns', '.1f')}; "
+                    f"{_triple(rows, 'survived_improvement_of_means_percent', '+.0f')}")
+        incomplete = "" if document["n_recorded"] == document["n_cases"] else (
+            f" ({document['n_recorded']} of {document['n_cases']} cases)")
+        lines.append(
+            f"| {plant} | {stage1_label(settings['stage1'])} [{number}] | {len(phases)}"
+            f"{incomplete} | {_triple(rows, 'mean_max_impulse_without_hand_ns', '.1f')} | "
+            f"{_triple(rows, 'mean_max_impulse_with_hand_ns', '.1f')} | "
+            f"{_triple(rows, 'improvement_of_means_percent', '+.0f')} | {survived} | "
+            f"{_reasons(rows, 'without_hand')} | {_reasons(rows, 'with_hand')} |")
+        timing = document.get("timing") or {}
+        wall = timing.get("cases_wall_time_s")
+        footnotes.append(f"[{number}] `{sweep_command(document)}`" + (
+            "" if wall is None else f" ({wall / 60.0:.0f} case-minutes)"))
+    paper = " / ".join(f"{PAPER_IMPROVEMENT_PERCENT[k]:+.0f}" for k in sorted(
+        PAPER_IMPROVEMENT_PERCENT))
+    lines.append(f"| paper (Fig. 4) | | | | | {paper} | | | |")
+    return "\n".join(lines + [""] + footnotes) + "\n"
