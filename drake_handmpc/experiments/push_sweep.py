@@ -14,14 +14,25 @@ with each case's wall and push (``sweeps.push.humanoid_scenario``); in a
 version without it the command says so and exits with status 2 before writing
 anything. ``--plant lipm`` runs the reduced closed loop (``lipm-push``).
 
+A push counts as recovered within the contact's limits only if the robot did
+not fall, the hand's true normal force stayed within its candidate's limit and
+the hand slipped on at most 5 % of its contact samples
+(``drake_handmpc.sweeps.push_limits``); every case reports that bracket (the
+one every gain uses) and the survived-at-all bracket beside it, each with what
+failed first in its smallest failing push (hand force limit, hand slip, torque
+limit, hand late, no feasible candidate, softened Stage-1 plan, the fall's
+reason, ...).
+
 Runs through the sweep runner (``--executor serial|process|ray``, resumable:
 rerun the same command to continue an interrupted sweep). Writes into ``--out``
 (default ``out/push_sweep``): the runner's ``manifest.json`` and
 ``results.jsonl``; ``push_sweep.csv`` (one row per case); ``results.json``
-(per cell the max impulse with and without the hand and the improvement in
-percent; per distance the means over the phases beside the paper's +233 %,
-+156 %, +13 % and the targets +150 %, +100 %, +25 %); ``push_sweep.png`` (bars
-like Fig. 4, and the impulse over the gait phase).
+(per cell both brackets with and without the hand, their limit reasons and the
+improvement in percent; per distance the means over the phases beside the
+paper's +233 %, +156 %, +13 % and the targets +150 %, +100 %, +25 %);
+``push_sweep.png`` (Fig. 4 per gait phase: bars with and without the hand at
+each distance, the limit reason on each bar; and the mean gains beside the
+paper's).
 """
 
 from __future__ import annotations
