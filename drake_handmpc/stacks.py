@@ -35,12 +35,16 @@ class HandPlannerSystemConfig:
     rest_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, -0.55])
     # How long RELEASING lasts before IDLE, in seconds.
     release_time_s: float = 0.3
+    # How long the plan's slack must stay below contact_planner.release_threshold, in
+    # contact, before the hand lets go, in seconds (0: at once).
+    release_hold_s: float = 0.0
 
     def validate(self, prefix: str = "hand_planner") -> HandPlannerSystemConfig:
         """Raises ConfigError naming the first invalid field; returns self."""
         require_positive(f"{prefix}.period_s", self.period_s)
         require_finite_array(f"{prefix}.rest_offset_m", self.rest_offset_m, (3,))
         require_nonnegative(f"{prefix}.release_time_s", self.release_time_s)
+        require_nonnegative(f"{prefix}.release_hold_s", self.release_hold_s)
         return self
 
 
@@ -116,6 +120,7 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
         hand.candidates, hand.planner, robot, mpc_period_s=mpc.period_s,
         horizon_steps=mpc.horizon_steps, period_s=system.period_s,
         rest_offset_W=system.rest_offset_m, release_time_s=system.release_time_s,
+        release_hold_s=system.release_hold_s,
         enabled=hand.enabled, **hand.planner_options))
     builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
                     planner.GetInputPort("walking_plan"))

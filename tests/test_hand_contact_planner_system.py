@@ -388,3 +388,45 @@ def test_dcm_trigger_shift_puts_the_capture_point_back_on_the_support():
     # The slack trigger reads the plan's slack as it is.
     slack_system = _system()
     assert slack_system.trigger_shift(plan, delay) is plan.slack
+
+
+def test_release_waits_for_the_need_to_stay_gone_for_the_hold_time():
+    """release_hold_s = 0.3: a slack that drops below the release threshold and comes back
+    within 0.3 s keeps the one contact; one that stays below for 0.3 s releases it."""
+    system = _system(release_hold_s=0.3)
+    context = system.CreateDefaultContext()
+    hand = np.array([0.0, 0.3, 0.75])
+    # Slack from step 9: reachable in time (test_the_cheaper_of_two_feasible_candidates...).
+    pushed, quiet = _plan_with_slack(-0.08, start_step=9), _plan_with_slack(0.0)
+    _fix_inputs(system, context, pushed, hand=hand, contact=False)
+    s = _tick(system, context, 0.0)
+    assert s.mode == HandMode.REACHING
+    _fix_inputs(system, context, pushed, hand=s.hand_target, contact=True)
+    assert _tick(system, context, 0.05).mode == HandMode.IN_CONTACT
+    # The need vanishes at 0.1 s and is back at 0.3 s (0.2 s < the hold): still in contact.
+    _fix_inputs(system, context, quiet, hand=s.hand_target, contact=True)
+    s = _tick(system, context, 0.1)
+    assert s.mode == HandMode.IN_CONTACT and s.release_pending_since_s == pytest.approx(0.1)
+    s = _tick(system, context, 0.29)
+    assert s.mode == HandMode.IN_CONTACT
+    _fix_inputs(system, context, pushed, hand=s.hand_target, contact=True)
+    s = _tick(system, context, 0.3)
+    assert s.mode == HandMode.IN_CONTACT and s.release_pending_since_s == -1.0
+    # Gone from 0.4 s: held until 0.69 s, released at 0.7 s (0.4 + 0.3).
+    _fix_inputs(system, context, quiet, hand=s.hand_target, contact=True)
+    for t in (0.4, 0.5, 0.69):
+        assert _tick(system, context, t).mode == HandMode.IN_CONTACT
+    s = _tick(system, context, 0.7)
+    assert s.mode == HandMode.RELEASING and np.all(s.hand_force_desired == 0.0)
+    assert s.release_pending_since_s == -1.0
+    # Without a hold (the default) the same quiet plan releases on its first tick.
+    system = _system()
+    context = system.CreateDefaultContext()
+    _fix_inputs(system, context, pushed, hand=hand, contact=False)
+    s = _tick(system, context, 0.0)
+    _fix_inputs(system, context, pushed, hand=s.hand_target, contact=True)
+    _tick(system, context, 0.05)
+    _fix_inputs(system, context, quiet, hand=s.hand_target, contact=True)
+    assert _tick(system, context, 0.1).mode == HandMode.RELEASING
+    with pytest.raises(ConfigError, match="release_hold_s=-1"):
+        _system(release_hold_s=-1.0)

@@ -23,9 +23,10 @@ Each tick (a periodic unrestricted update every ``period_s``):
 4. IN_CONTACT: every tick, the single-candidate QP
    (:func:`~drake_handmpc.contact_force.solve_contact_force`) on the measured
    CoM and the walking plan's slack and CoM acceleration at the current time
-   gives the desired hand force. When the whole planned slack trajectory is
-   below ``release_threshold`` the hand releases (RELEASING: zero force, the
-   hand target is the rest point) and returns to IDLE after ``release_time_s``.
+   gives the desired hand force. When the whole planned slack trajectory has
+   stayed below ``release_threshold`` for ``release_hold_s`` the hand releases
+   (RELEASING: zero force, the hand target is the rest point) and returns to
+   IDLE after ``release_time_s``.
 
 Sign convention: the force is the force ON the robot, world frame.
 """
@@ -84,6 +85,8 @@ class PlannerState:
         switches_locked: cheaper candidates not taken because the hand was within
             ``switch_lock_distance_m`` of its target.
         replanned_plan_time_s: start time of the walking plan last re-planned on, s.
+        release_pending_since_s: in contact, since when the plan's slack has stayed
+            below the release threshold, s (-1 while it is not).
     """
 
     mode: HandMode
@@ -103,6 +106,7 @@ class PlannerState:
     switches: int = 0
     switches_locked: int = 0
     replanned_plan_time_s: float = -1.0
+    release_pending_since_s: float = -1.0
 
 
 class HandContactPlannerSystem(LeafSystem):
@@ -145,6 +149,8 @@ class HandContactPlannerSystem(LeafSystem):
         period_s: this system's tick, s.
         rest_offset_W: (3,) hand rest point relative to the shoulder, world, m.
         release_time_s: how long RELEASING lasts before IDLE, s.
+        release_hold_s: in contact, how long max |S| must stay below
+            ``release_threshold`` before the hand lets go, s (0: at once).
         enabled: False makes the planner inert (``--no-hand``): always IDLE,
             N_D = N (no slack anywhere in the plan: pure stepping), zero force.
             With no candidate reachable N_D is N as well.
@@ -171,6 +177,7 @@ class HandContactPlannerSystem(LeafSystem):
         period_s: float = 0.01,
         rest_offset_W=(0.0, 0.0, -0.55),
         release_time_s: float = 0.3,
+        release_hold_s: float = 0.0,
         enabled: bool = True,
         friction_margin: float = 1.0,
         contact_com: str = "measured",
@@ -188,6 +195,7 @@ class HandContactPlannerSystem(LeafSystem):
         self._period = require_positive("period_s", period_s)
         self._rest_offset = require_finite_array("rest_offset_W", rest_offset_W, (3,)).copy()
         self._release_time = require_nonnegative("release_time_s", release_time_s)
+        self._release_hold = require_nonnegative("release_hold_s", release_hold_s)
         self._enabled = bool(enabled)
         self._friction_margin = require_positive("friction_margin", friction_margin)
         if self._friction_margin > 1.0:
@@ -349,14 +357,23 @@ class HandContactPlannerSystem(LeafSystem):
                     and abs(plan.start_time_s - s.replanned_plan_time_s) > 1e-9):
                 s = self._replan(s, plan, reachable, steps, hand)
             return s
-        # IN_CONTACT
+        # IN_CONTACT: let go once the need has stayed below the release threshold for
+        # release_hold_s (a need that comes back within it keeps the same contact).
         if slack_max < config.release_threshold:
-            return replace(s, mode=HandMode.RELEASING, mode_since_s=t, hand_target=rest,
-                           hand_force_desired=np.zeros(3), reach_delay_steps=self._max_delay)
+            since = s.release_pending_since_s if s.release_pending_since_s >= 0.0 else t
+            if t - since >= self._release_hold - 1e-9:
+                return replace(s, mode=HandMode.RELEASING, mode_since_s=t, hand_target=rest,
+                               hand_force_desired=np.zeros(3),
+                               reach_delay_steps=self._max_delay,
+                               release_pending_since_s=-1.0)
+            s = replace(s, release_pending_since_s=float(since))
+        elif s.release_pending_since_s >= 0.0:
+            s = replace(s, release_pending_since_s=-1.0)
         if not contact:
             # Contact lost: reach for the same point again.
             return replace(s, mode=HandMode.REACHING, mode_since_s=t,
-                           hand_force_desired=np.zeros(3), reach_delay_steps=int(steps[index]))
+                           hand_force_desired=np.zeros(3), reach_delay_steps=int(steps[index]),
+                           release_pending_since_s=-1.0)
         return self._contact_force(s, t, plan, candidate, context)
 
     def trigger_shift(self, plan: WalkingPlan, fastest: int) -> np.ndarray:
