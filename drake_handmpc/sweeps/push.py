@@ -30,6 +30,12 @@ The measurement
       raises :class:`~drake_handmpc.errors.HandMpcError` (the runner records a
       failed case); no number is ever made up for it.
 
+    A second bracket over the same runs counts a push as recovered only within
+    the contact's limits (no fall, the hand's true normal force within its
+    candidate's limit, little slip: :mod:`drake_handmpc.sweeps.push_limits`);
+    the tables' gains use it. Each bracket keeps its smallest failing run,
+    classified by what failed first.
+
 Wall distance -> recovery steps before hand contact
     The wall is the plane ``y = wall_y_m`` on the robot's left and footstep
     centres keep ``y <= wall_y_m - foot_clearance_m`` (the no-step half-plane,
