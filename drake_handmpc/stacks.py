@@ -36,8 +36,13 @@ class HandPlannerSystemConfig:
     # How long RELEASING lasts before IDLE, in seconds.
     release_time_s: float = 0.3
     # How long the plan's slack must stay below contact_planner.release_threshold, in
-    # contact, before the hand lets go, in seconds (0: at once).
-    release_hold_s: float = 0.0
+    # contact, before the hand lets go, in seconds (0: at once). Measured on the 6 s
+    # humanoid demo: 0 s released at 3.52 s and the hand came back twice (5 touches in 3
+    # planned contacts); 0.15, 0.25, 0.5, 1 and 2 s each gave 1 touch in 1 planned
+    # contact. A longer hold keeps the hand longer on a slippery patch: the low-friction
+    # robustness case slipped on 1.7 % of its contact samples without a hold (2 touches in
+    # 2 contacts), 6.8 % at 0.15 s, 7.1 % at 0.25 s (1 in 1), 19.5 % at 0.5 s (43 in 1).
+    release_hold_s: float = 0.25
 
     def validate(self, prefix: str = "hand_planner") -> HandPlannerSystemConfig:
         """Raises ConfigError naming the first invalid field; returns self."""

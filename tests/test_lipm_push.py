@@ -17,8 +17,9 @@ from drake_handmpc.experiments.lipm_push import (
 )
 from drake_handmpc.systems.hand_contact_planner_system import HandMode
 
-# Long enough for push (1.7-1.8 s), reach, contact, release and some walking after.
-DURATION_S = 5.0
+# Long enough for push (1.7-1.8 s), reach, contact, release (4.17 s with the 0.25 s
+# release hold; 3.92 s without it, when 5 s was enough) and some walking after.
+DURATION_S = 6.0
 # Friction pyramid check on every logged force (1e-6 N).
 CONE_TOLERANCE_N = 1e-6
 
