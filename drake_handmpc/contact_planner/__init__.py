@@ -121,8 +121,9 @@ class ContactPlannerConfig:
     (6 s, one run each): ``switch`` moved the reach from one candidate to another
     and the hand touched 43 times in 2 planned contacts (peak 334 N for a 176 N
     plan, 15.6 % of the contact samples slipping); ``commit`` touched 5 times in 3
-    (peak 191 N for 206 N, 0.6 % slipping). On the reduced model both give the same
-    contact."""
+    (peak 191 N for 206 N, 0.6 % slipping; both before the 0.25 s release hold, with
+    which ``commit`` touches once in one contact). On the reduced model both give the
+    same contact."""
     switch_margin: float = 0.2
     """Relative cost drop that justifies a switch, in [0, 1): new < (1 - margin) old."""
     switch_lock_distance_m: float = 0.1
