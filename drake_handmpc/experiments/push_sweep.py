@@ -182,7 +182,8 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
     top = max([value(c[side][key]) for c in cells for side in colours
                for key in ("max_impulse_ns", "survived_max_impulse_ns")
                if c[side] and c[side][key] is not None] + [1.0])
-    fig, axes = plt.subplots(1, len(phases) + 1, figsize=(2.6 * (len(phases) + 1) + 1.0, 4.6),
+    fig, axes = plt.subplots(1, len(phases) + 1,
+                             figsize=(max(2.6 * (len(phases) + 1) + 1.0, 9.0), 4.8),
                              sharey=True, squeeze=False)
     axes = axes[0]
     used: set[str] = set()
@@ -232,15 +233,15 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
     handles, labels = axes[0].get_legend_handles_labels()
     settings = summary["settings"]
     fig.suptitle(f"{settings['plant']}, Stage 1 {stage1_label(settings['stage1'])}: max "
-                 f"impulse of a {settings['push_duration_s']:g} s push toward the wall "
-                 f"(bars: recovered within limits; ticks: survived at all; letters: what "
-                 f"failed first)", fontsize=9)
+                 f"impulse of a {settings['push_duration_s']:g} s push toward the wall\n"
+                 f"bars: recovered within the contact's limits; ticks: survived at all; "
+                 f"labels: what failed first", fontsize=9)
     fig.legend(handles, labels, loc="lower left", ncol=3, fontsize=8)
     names = {short: long for long, short in REASON_ABBREVIATIONS.items() if short}
     key = "; ".join(f"{short}: {names.get(short, short).replace('_', ' ')}"
                     for short in sorted(used))
     fig.text(0.99, 0.02, f"what failed first: {key}", ha="right", va="bottom", fontsize=8)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    fig.tight_layout(rect=(0, 0.08, 1, 0.93))
     save_figure(fig, path, dpi=110)
     plt.close(fig)
 
