@@ -55,7 +55,7 @@ HAND_AT_LIMIT_RATIO = 0.99
 having given all its contact allows (the reduced hand clamps at the limit itself)."""
 MAX_SLIP_FRACTION = 0.05
 """A recovery within limits slips on at most this share of its loaded contact samples
-(measured on the humanoid demo: 0.6 % at 150 N, 24 % at 240 N)."""
+(measured on the humanoid demo: 0.9 % at 150 N, 24 % at 240 N)."""
 TORQUE_SATURATION_RATIO = 0.999
 """An actuator at this fraction of its torque limit is saturated."""
 TORQUE_SATURATION_MIN_S = 0.05
