@@ -264,3 +264,28 @@ def test_readme_table_reads_both_brackets_and_the_reasons():
         "--force-max 800 --force-tol 10")
     assert sweep_command(documents[1]).endswith(
         "--stage1 '{contact_planner: {trigger: dcm}}'")
+
+
+def test_walking_mpc_system_counts_its_softened_plans():
+    """A CoM running at 1.5 m/s sideways cannot be captured by stepping within the slack
+    bound (max_slack_m, 0.5 m), so its plan needs the softened retry: the system counts it
+    and keeps the first plan's time (what the humanoid's limit classifier reads); a CoM at
+    rest does not."""
+    from drake_handmpc.walking.system import SOFTENED_STATUS, WalkingMpcSystem
+
+    from pydrake.systems.analysis import Simulator
+
+    system = WalkingMpcSystem.from_config()
+    simulator = Simulator(system)
+    context = simulator.get_mutable_context()
+    system.get_reach_delay_steps_input_port().FixValue(context, np.array([16.0]))
+    system.get_com_state_input_port().FixValue(context, np.array([0, 0, 0.78, 0, 0, 0.0]))
+    simulator.AdvanceTo(0.05)  # the update at 0 s
+    assert system.current_plan(context).status != "initial"
+    assert system.softened_count(context) == 0
+    assert system.first_softened_time_s(context) is None
+    system.get_com_state_input_port().FixValue(context, np.array([0, 0, 0.78, 0, 1.5, 0.0]))
+    simulator.AdvanceTo(0.15)  # the update at 0.1 s
+    assert SOFTENED_STATUS in system.current_plan(context).status
+    assert system.softened_count(context) == 1
+    assert system.first_softened_time_s(context) == pytest.approx(0.1)
