@@ -271,9 +271,9 @@ def test_walking_mpc_system_counts_its_softened_plans():
     bound (max_slack_m, 0.5 m), so its plan needs the softened retry: the system counts it
     and keeps the first plan's time (what the humanoid's limit classifier reads); a CoM at
     rest does not."""
-    from drake_handmpc.walking.system import SOFTENED_STATUS, WalkingMpcSystem
-
     from pydrake.systems.analysis import Simulator
+
+    from drake_handmpc.walking.system import SOFTENED_STATUS, WalkingMpcSystem
 
     system = WalkingMpcSystem.from_config()
     simulator = Simulator(system)
