@@ -467,3 +467,7 @@ def test_demo_default_run_recovers_with_the_hand(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert not summary["fell"]
     assert summary["chosen_contact"] is not None and summary["contact_time_s"] is not None
+    # One touch per planned contact and one contact in the recovery (the release hold:
+    # without it 5 touches in 3 planned contacts), within the contact's limits.
+    assert summary["contact_onsets"] == summary["contact_episodes"] == 1, summary
+    assert summary["recovered_within_limits"] and summary["limit_reason"] == "none"
