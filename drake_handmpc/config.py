@@ -339,10 +339,16 @@ class HandPlannerSystemConfig:
     rest_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, -0.55])
     # How long RELEASING lasts before IDLE, in seconds.
     release_time_s: float = 0.3
+    # How long the plan's slack must stay below contact_planner.release_threshold, in
+    # contact, before the hand lets go, in seconds (0: at once): a need that comes back
+    # within it keeps the same contact instead of a release and a recall. The README's
+    # "The hand contact" gives its measured effect on the demo and the robustness cases.
+    release_hold_s: float = 0.25
 
     def validate(self, prefix: str = "hand_planner") -> "HandPlannerSystemConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
         require_positive(f"{prefix}.period_s", self.period_s)
         require_finite_array(f"{prefix}.rest_offset_m", self.rest_offset_m, (3,))
         require_nonnegative(f"{prefix}.release_time_s", self.release_time_s)
+        require_nonnegative(f"{prefix}.release_hold_s", self.release_hold_s)
         return self

@@ -96,6 +96,7 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
         hand.candidates, hand.planner, robot, mpc_period_s=mpc.period_s,
         horizon_steps=mpc.horizon_steps, period_s=system.period_s,
         rest_offset_W=system.rest_offset_m, release_time_s=system.release_time_s,
+        release_hold_s=system.release_hold_s,
         enabled=hand.enabled, **hand.planner_options))
     builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
                     planner.GetInputPort("walking_plan"))
