@@ -206,7 +206,7 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
         "qp_failures": int(status.failure_count),
         "gravity_fallbacks": int(status.gravity_fallback_count),
         "tick": _split_stats(timings),
-        "cpu_step_ms": float(cpu / max(1, round(sim_time / scenario.simulation.time_step_s))
+        "cpu_step_ms": float(cpu / max(1, round(sim_time / plant_config.time_step))
                              * 1e3),
         # Where each simulated step's wall time goes: the controller's tick (mean) and
         # the rest (plant step, other systems, logging, the framework), in ms.
