@@ -340,10 +340,11 @@ class HandPlannerSystemConfig:
     # How long RELEASING lasts before IDLE, in seconds.
     release_time_s: float = 0.3
     # How long the plan's slack must stay below contact_planner.release_threshold, in
-    # contact, before the hand lets go, in seconds (0: at once): a need that comes back
-    # within it keeps the same contact instead of a release and a recall. The README's
-    # "The hand contact" gives its measured effect on the demo and the robustness cases.
-    release_hold_s: float = 0.25
+    # contact, before the hand lets go, in seconds (0, the default: at once): a need that
+    # comes back within it keeps the same contact instead of a release and a recall. The
+    # README's "The hand contact" gives its measured effect on the demo and the robustness
+    # cases, and why it is off by default.
+    release_hold_s: float = 0.0
 
     def validate(self, prefix: str = "hand_planner") -> "HandPlannerSystemConfig":
         """Raises ConfigError naming the first invalid field; returns self."""

@@ -490,7 +490,7 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, f
         "final_slack_m": float(np.max(np.abs(log["plan_slack"][-1]))) if plans else None,
         "max_com_y_m": float(np.max(log["com_state"][:, 1])),
         "miqp_solves": int(state.miqp_solves),
-        "planner_last_reason": str(state.last_reason),
+        "planner_last_reason": str(state.last_reason) or None,
         "force_qp_solves": int(state.force_solves),
         "force_qp_infeasible": int(state.force_infeasible),
         "mpc_failures": int(mpc_failures),

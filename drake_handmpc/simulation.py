@@ -213,9 +213,9 @@ class SimulationLog:
     # (NaN: none).
     mpc_softened_plans: int = field(default_factory=int)
     mpc_first_softened_s: float = field(default_factory=lambda: float("nan"))
-    # The hand planner's MIQP runs and why its last one chose nothing ("" when it chose).
+    # The hand planner's MIQP runs and why its last one chose nothing (None when it chose).
     hand_planner_miqp_solves: int = field(default_factory=int)
-    hand_planner_last_reason: str = field(default_factory=str)
+    hand_planner_last_reason: str | None = None
     # (na,) the controller's torque limit of each actuator (actuation's columns), N m.
     torque_limits_nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
     # Names of the columns of q (nq,), v (nv,) and actuation (na,), as the plant gives them.
@@ -247,6 +247,8 @@ class SimulationLog:
         path.parent.mkdir(parents=True, exist_ok=True)
         data = {item.name: np.asarray(getattr(self, item.name))
                 for item in dataclasses.fields(self) if getattr(self, item.name) is not None}
+        # The planner's port says "no candidate" with -1; the file says it with NaN.
+        data["chosen_contact"] = index_signal_for_file(data["chosen_contact"])
         # What each array is: the per-sample signals (first axis: times_s) by name.
         count = len(self.times_s)
         data["signal_names"] = np.array(
@@ -274,7 +276,24 @@ class SimulationLog:
                 elif item.type in (bool, "bool"):
                     value = bool(value)
                 values[item.name] = value
+        if "chosen_contact" in values:
+            values["chosen_contact"] = index_signal_from_file(values["chosen_contact"])
         return SimulationLog(**values)
+
+
+def index_signal_for_file(values) -> np.ndarray:
+    """A logged candidate index as ``log.npz`` stores it: float, NaN where no candidate
+    was chosen (the planner's ``chosen_contact`` port uses -1 there)."""
+    values = np.asarray(values, dtype=float).copy()
+    values[values < 0] = np.nan
+    return values
+
+
+def index_signal_from_file(values) -> np.ndarray:
+    """The inverse of :func:`index_signal_for_file` (NaN back to the port's -1)."""
+    values = np.asarray(values, dtype=float).copy()
+    values[~np.isfinite(values)] = -1.0
+    return values
 
 
 def _log_data(logger, context, size: int, times=None):
@@ -431,7 +450,7 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         fall_reason=reason, error=error, max_slack_before_contact_m=max_slack_before_contact,
         mpc_softened_plans=int(softened),
         mpc_first_softened_s=float("nan") if first_softened is None else float(first_softened),
-        hand_planner_miqp_solves=int(miqp_solves), hand_planner_last_reason=str(last_reason),
+        hand_planner_miqp_solves=int(miqp_solves), hand_planner_last_reason=str(last_reason) or None,
         torque_limits_nm=np.asarray(handles.controller.torque_limits, dtype=float),
         chosen_contact=chosen_contact,
         hand_slip_speed=read("hand_slip_speed")[:, 0],

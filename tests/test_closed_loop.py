@@ -172,6 +172,9 @@ def test_demo_summary_has_null_fall_reason_and_the_normal_force_peaks_of_log_npz
         np.testing.assert_allclose(log["hand_normal"], normal, rtol=0, atol=1e-12)
         in_contact = np.round(log["hand_mode"]) == HandMode.IN_CONTACT
         true, planned = log["hand_force_true"][in_contact], log["hand_force_desired"][in_contact]
+        # No candidate chosen is NaN in the file, never the port's -1.
+        chosen = log["chosen_contact"]
+        assert not np.any(chosen < 0) and np.any(np.isnan(chosen)) and np.any(chosen >= 0)
     n = normal / np.linalg.norm(normal)
     assert summary["max_hand_normal_force_n"] == pytest.approx(np.max(true @ n), abs=1e-9)
     assert summary["max_planned_hand_normal_force_n"] == pytest.approx(np.max(planned @ n),

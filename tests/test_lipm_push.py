@@ -210,6 +210,8 @@ def test_lipm_push_cli_writes_its_outputs(tmp_path, capsys):
     assert (out / "lipm_push.png").stat().st_size > 10_000
     with np.load(out / "log.npz") as log:
         assert log["hand_force"].shape[1] == 3
+        if "chosen_contact" in log:  # no candidate is NaN in the file, never -1
+            assert not np.any(log["chosen_contact"] < 0)
     printed = capsys.readouterr().out
     assert "  fell: True" in printed and "  fall_reason: capture_point" in printed
 

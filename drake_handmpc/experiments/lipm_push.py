@@ -50,6 +50,7 @@ from drake_handmpc.reduced_loop import (
     default_wall,
     run_lipm_push,
 )
+from drake_handmpc.simulation import index_signal_for_file
 from drake_handmpc.validation import require_finite_scalar
 
 
@@ -207,7 +208,10 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     names = {key: value for key, value in {**WALK_COLUMN_NAMES, **LOG_COLUMN_NAMES}.items()
              if key.removeprefix("column_names_") in result["log"]}
-    run_folder.save_log_npz(out / "log.npz", result["log"], names=names)
+    signals = dict(result["log"])
+    if "chosen_contact" in signals:
+        signals["chosen_contact"] = index_signal_for_file(signals["chosen_contact"])
+    run_folder.save_log_npz(out / "log.npz", signals, names=names)
     title = f"push {push.force_n:g} N x {push.duration_s:g} s toward the wall, " + (
         "hand disabled" if args.no_hand else "hand enabled")
     plot_lipm_push(run_folder.cut_log_at(result["log"], result["summary"]["fall_time_s"]), robot,
