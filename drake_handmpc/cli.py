@@ -43,6 +43,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "push-sweep": ("push_sweep", "max recoverable impulse (paper Fig. 4)"),
     "push-map": ("push_map", "push direction x gait phase robustness map"),
     "bench-sweep": ("bench_sweep", "sweep executors, cases per second"),
+    "bench-lipm": ("bench_lipm", "lipm-push wall time against simulated time"),
 }
 """Subcommand -> (module under drake_handmpc.experiments, one-line help)."""
 

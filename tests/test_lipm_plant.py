@@ -293,3 +293,58 @@ def test_body_half_plane_latches_a_body_contact_fall():
     assert plant.get_fallen_output_port().Eval(context)[0] == 1.0
     with pytest.raises(ConfigError, match="body_half_planes"):
         LipmPlant(body_half_planes=[NoStepHalfPlane((0.0, -1.0), 0.5)])  # CoM 0 > -0.5
+
+
+def test_cached_support_geometry_projects_as_the_array_reference():
+    """SupportGeometry.project (floats, the derivative's path) equals project_to_polygon."""
+    from drake_handmpc.systems.lipm_plant import SupportGeometry
+
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        centers = rng.uniform(-0.3, 0.3, size=(int(rng.integers(1, 3)), 2))
+        polygon = support_polygon(centers, 0.22, 0.12)
+        geometry = SupportGeometry(polygon)
+        for point in rng.uniform(-0.6, 0.6, size=(20, 2)):
+            expected = project_to_polygon(point, polygon)
+            # Same operations in the same order: equal to rounding (1e-15 m).
+            assert np.allclose(geometry.project(*point), expected, atol=1e-15, rtol=0.0)
+
+
+def test_derivative_matches_the_array_reference_after_touchdown():
+    """The derivative (cached polygon) equals Newton-Euler with the rebuilt polygon, in
+    double and single support, with hand and push forces on its inputs."""
+    plant = LipmPlant()
+    context = plant.CreateDefaultContext()
+    plant.get_com_desired_input_port().FixValue(
+        context, [0.03, 0.05, HEIGHT, 0.1, -0.2, 0.0, 0.4, -0.3, 0.0])
+    push, hand_force, hand_point = [5.0, 60.0, 0.0], [-3.0, -40.0, 8.0], [0.1, 0.5, 1.1]
+    plant.get_push_force_input_port().FixValue(context, push)
+    plant.get_hand_force_input_port().FixValue(context, hand_force)
+    plant.get_hand_point_input_port().FixValue(context, hand_point)
+    single = Footstep(position_xy=np.array([0.2, 0.1]), side="left", liftoff_time_s=0.0,
+                      touchdown_time_s=1.0)
+    plans = [None, FootstepPlan(
+        time_s=0.0, stance_side="right", stance_position_xy=np.array([0.0, -0.1]),
+        swing_side="left", swing_start_xy=np.array([0.0, 0.1]), in_double_support=False,
+        next_footstep=single, liftoff_time_s=0.0, touchdown_time_s=1.0, gait_phase=0.0)]
+    for plan in plans:
+        if plan is not None:
+            plant.get_footstep_plan_input_port().FixValue(context, AbstractValue.Make(plan))
+            context.SetDiscreteState(plant.EvalUniquePeriodicDiscreteUpdate(context).value())
+        # Both feet (top edge at 0.1 + 0.06) or the right foot alone (-0.1 + 0.06), m.
+        top = float(np.max(plant.support(context)[:, 1]))
+        assert top == pytest.approx(0.16 if plan is None else -0.04, abs=1e-12)
+        for com, velocity in (((0.0, 0.0), (0.0, 0.0)), ((0.05, 0.3), (0.2, 0.9))):
+            plant.set_com_state(context, com, velocity)
+            derivatives = plant.EvalTimeDerivatives(context).CopyToVector()
+            desired = plant.get_com_desired_input_port().Eval(context)
+            command = (desired[6:8] + 100.0 * (desired[0:2] - np.array(com))
+                       + 20.0 * (desired[3:5] - np.array(velocity)))
+            weight = MASS * GRAVITY
+            needed = (weight * np.array(com) - MASS * HEIGHT * command
+                      + hand_point[2] * np.array(hand_force[:2])
+                      - np.array(hand_point[:2]) * hand_force[2]) / (weight - hand_force[2])
+            zmp = project_to_polygon(needed, plant.support(context))
+            expected = lipm_acceleration(MASS, HEIGHT, com, zmp, hand_point, hand_force, push)
+            assert np.allclose(derivatives[:2], velocity, atol=0.0)
+            assert np.allclose(derivatives[2:], expected, atol=1e-12, rtol=0.0)

@@ -53,7 +53,7 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from drake_handmpc.config import RobotConfig
 from drake_handmpc.errors import ConfigError
@@ -157,6 +157,52 @@ def lipm_acceleration(mass, com_height, com_xy, zmp_xy, hand_point, hand_force,
     moment = (com_height * F[:2] + (c - z) * normal_load + p[2] * f[:2]
               - (p[:2] - c) * f[2])
     return moment / (mass * com_height)
+
+
+class SupportGeometry:
+    """A convex CCW polygon with what :func:`project_to_polygon` needs, precomputed once.
+
+    The derivative of :class:`LipmPlant` projects the needed centre of pressure onto
+    the support polygon on every call, and the polygon changes only at touchdown and
+    lift-off: it lives in a cache entry that depends on the discrete state only, and
+    :meth:`project` does on Python floats what :func:`project_to_polygon` does on
+    arrays (the same operations in the same order).
+
+    Attributes:
+        vertices: (K, 2) the polygon (m).
+    """
+
+    __slots__ = ("vertices", "_rows")
+
+    def __init__(self, polygon):
+        self.vertices = np.asarray(polygon, dtype=float)
+        rolled = np.roll(self.vertices, -1, axis=0)
+        rows = []
+        for (x0, y0), (x1, y1) in zip(self.vertices.tolist(), rolled.tolist(), strict=True):
+            ex, ey = x1 - x0, y1 - y0
+            rows.append((x0, y0, ex, ey, max(ex * ex + ey * ey, 1e-300)))
+        self._rows = tuple(rows)
+
+    def project(self, px: float, py: float) -> tuple[float, float]:
+        """The polygon's point nearest to (px, py) (m), as :func:`project_to_polygon`."""
+        rows = self._rows
+        inside = True
+        for x0, y0, ex, ey, _ in rows:
+            if ex * (py - y0) - ey * (px - x0) < 0.0:
+                inside = False
+                break
+        if inside:
+            return px, py
+        best = (math.inf, px, py)
+        for x0, y0, ex, ey, length in rows:
+            rx, ry = px - x0, py - y0
+            t = (rx * ex + ry * ey) / length
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            qx, qy = x0 + t * ex, y0 + t * ey
+            distance = math.hypot(qx - px, qy - py)
+            if distance < best[0]:
+                best = (distance, qx, qy)
+        return best[1], best[2]
 
 
 # ------------------------------------------------------------------- system
@@ -269,6 +315,18 @@ class LipmPlant(LeafSystem):
         initial_discrete[_FEET] = feet.reshape(-1)
         initial_discrete[_CONTACT] = 1.0
         self._discrete = self.DeclareDiscreteState(initial_discrete)
+        # The real support polygon changes only when the discrete state does (touchdown,
+        # lift-off): built once per change, not in every derivative.
+        self._support_cache = self.DeclareCacheEntry(
+            description="support_geometry",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(SupportGeometry(self._polygon(
+                    initial_discrete))),
+                calc=lambda context, value: value.set_value(SupportGeometry(self._polygon(
+                    context.get_discrete_state(self._discrete).get_value()))),
+            ),
+            prerequisites_of_calc={self.xd_ticket()},
+        )
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
         # Forced: the same update on demand (CalcForcedDiscreteVariableUpdate), for tests.
@@ -347,46 +405,58 @@ class LipmPlant(LeafSystem):
         return support_polygon(down, *self._foot)
 
     def _forces(self, context):
+        """(push, hand force, hand point) as float lists: N, N, m (see the class doc)."""
         def read(port, default):
             if not port.HasValue(context):
-                return np.array(default, dtype=float)
-            value = np.asarray(port.Eval(context), dtype=float)
-            return value if np.all(np.isfinite(value)) else np.array(default, dtype=float)
+                return list(default)
+            value = port.Eval(context).tolist()
+            return value if all(math.isfinite(v) for v in value) else list(default)
 
         push = read(self._push_port, (0.0, 0.0, 0.0))
         hand_force = read(self._hand_force_port, (0.0, 0.0, 0.0))
         hand_point = read(self._hand_point_port, (0.0, 0.0, 1.0))
         weight = self._mass * GRAVITY
         if weight - hand_force[2] <= 0.1 * weight or hand_point[2] <= 0.0:
-            hand_force = np.zeros(3)
+            hand_force = [0.0, 0.0, 0.0]
         if weight - push[2] - hand_force[2] <= 0.1 * weight:
-            push = np.array([push[0], push[1], 0.0])
+            push = [push[0], push[1], 0.0]
         return push, hand_force, hand_point
 
     def _zmp_and_acceleration(self, context):
-        x = context.get_continuous_state_vector().CopyToVector()
-        xd = context.get_discrete_state(self._discrete).get_value()
-        c, v = x[:2], x[2:]
-        desired = np.asarray(self._com_desired_port.Eval(context), dtype=float)
-        if not np.all(np.isfinite(desired)):
-            desired = np.concatenate([[c[0], c[1], self._height], np.zeros(6)])
+        """The feet's centre of pressure (m) and the CoM acceleration (m/s^2), as tuples.
+
+        The same arithmetic as :func:`project_to_polygon` and :func:`lipm_acceleration`,
+        on Python floats with the polygon from the cache: this runs in every derivative.
+        """
+        cx, cy, vx, vy = context.get_continuous_state_vector().CopyToVector().tolist()
+        desired = self._com_desired_port.Eval(context).tolist()
+        if not all(math.isfinite(value) for value in desired):
+            desired = [cx, cy, self._height, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         push, hand_force, hand_point = self._forces(context)
-        c_d, v_d, a_d = desired[0:2], desired[3:5], desired[6:8]
-        command = a_d + self._kp * (c_d - c) + self._kd * (v_d - v)
+        kp, kd = self._kp, self._kd
+        command_x = desired[6] + kp * (desired[0] - cx) + kd * (desired[3] - vx)
+        command_y = desired[7] + kp * (desired[1] - cy) + kd * (desired[4] - vy)
         # Paper eq. 3: the foot CoP that realizes `command` given the hand force.
-        weight = self._mass * GRAVITY
-        needed = (weight * c - self._mass * self._height * command
-                  + hand_point[2] * hand_force[:2] - hand_point[:2] * hand_force[2]) / (
-            weight - hand_force[2])
-        zmp = project_to_polygon(needed, self._polygon(xd))
-        acceleration = lipm_acceleration(self._mass, self._height, c, zmp, hand_point,
-                                         hand_force, push)
-        return zmp, acceleration
+        mass, height = self._mass, self._height
+        weight = mass * GRAVITY
+        fx, fy, fz = hand_force
+        hx, hy, hz = hand_point
+        load = weight - fz
+        needed_x = (weight * cx - mass * height * command_x + hz * fx - hx * fz) / load
+        needed_y = (weight * cy - mass * height * command_y + hz * fy - hy * fz) / load
+        support = self._support_cache.Eval(context)
+        zx, zy = support.project(needed_x, needed_y)
+        normal_load = weight - fz - push[2]
+        scale = mass * height
+        ax = (height * push[0] + (cx - zx) * normal_load + hz * fx - (hx - cx) * fz) / scale
+        ay = (height * push[1] + (cy - zy) * normal_load + hz * fy - (hy - cy) * fz) / scale
+        return (zx, zy), (ax, ay)
 
     def DoCalcTimeDerivatives(self, context, derivatives):  # noqa: N802 (Drake's name)
-        x = context.get_continuous_state_vector().CopyToVector()
-        _, acceleration = self._zmp_and_acceleration(context)
-        derivatives.get_mutable_vector().SetFromVector(np.concatenate([x[2:], acceleration]))
+        x = context.get_continuous_state_vector()
+        _, (ax, ay) = self._zmp_and_acceleration(context)
+        derivatives.get_mutable_vector().SetFromVector(
+            [x.GetAtIndex(2), x.GetAtIndex(3), ax, ay])
 
     # ------------------------------------------------------------------ events
     def _initialize(self, context, discrete_state):
@@ -428,7 +498,8 @@ class LipmPlant(LeafSystem):
             if float(normal @ com) < offset:
                 return 2
         _, hand_force, hand_point = self._forces(context)
-        region = lipm_zmp_region(self._polygon(xd), self._mass, hand_point, hand_force)
+        region = lipm_zmp_region(self._polygon(xd), self._mass, np.array(hand_point),
+                                 np.array(hand_force))
         capture_point = com + x[2:] / self._omega
         if distance_to_polygon(capture_point, convex_hull(region)) > self._fall_margin:
             return 1
