@@ -2,8 +2,8 @@
 
 The closed loop is the real reduced one (``run_lipm_push``: Stage-1 MPC, LIPM
 plant, hand planner, reduced hand). Runs are kept short: the push comes at the
-first lift-off (gait phase 0, t = 1.0 s) and a fall must show within 1.0-1.5 s
-after it, 2.1-2.6 s simulated per run.
+wall-side (left) foot's first lift-off (gait phase 0, t = 2.1 s on the reduced model)
+and a fall must show within 1.0-1.5 s after it, 3.2-3.7 s simulated per run.
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ from drake_handmpc.errors import ConfigError, HandMpcError
 from drake_handmpc.sweeps import make_case, run_sweep
 from drake_handmpc.sweeps import push as pr
 
-# Short runs: push at t = 1.0 s (phase 0), falls judged until 1.0 + 0.1 + 1.5 = 2.6 s.
+# Short runs: push at t = 2.1 s (phase 0: the left, wall-side foot lifts off), falls judged
+# until 2.1 + 0.1 + 1.5 = 3.7 s.
 SHORT = {"gait_phase": 0.0, "settle_s": 1.5}
 
 
@@ -82,12 +83,13 @@ def test_count_steps_toward_wall_on_a_hand_made_log():
 
 @pytest.mark.parametrize("recovery_steps", [0, 1])
 def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recovery_steps):
-    # Push toward the wall at the left foot's lift-off (phase 0.5, t = 2.1 s), hand
-    # disabled, run past the left touchdown at 3.1 s. On the 0-step wall the left
+    # Push toward the wall at the left (wall-side) foot's lift-off (phase 0, t = 2.1 s),
+    # hand disabled, run past the left touchdown at 3.1 s. On the 0-step wall the left
     # foot cannot move toward the wall at all; on the 1-step wall it takes one step
     # and lands inside the no-step half-plane y <= wall - 0.35.
-    case = pr.make_push_case(recovery_steps=recovery_steps, gait_phase=0.5, hand_enabled=False,
+    case = pr.make_push_case(recovery_steps=recovery_steps, gait_phase=0.0, hand_enabled=False,
                              settle_s=1.1)
+    assert case.push_start_s == pytest.approx(2.1, abs=1e-12)
     from drake_handmpc.config import PushConfig
     from drake_handmpc.experiments.lipm_push import WallSetup, default_wall, run_lipm_push
 
@@ -99,6 +101,15 @@ def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recover
     limit = case.wall_y_m - case.foot_clearance_m
     assert np.all(left_y <= limit + 1e-9)  # the half-plane holds (MPC hard constraint)
     assert pr.count_steps_toward_wall(log["foot_state"]) == recovery_steps
+    # The touchdown record counts the same steps and sees the half-plane where it binds.
+    record = pr.stepping_record(
+        pr.touchdowns_from_foot_state(log["times_s"], log["foot_state"]), wall_side="left",
+        wall_y_m=case.wall_y_m, foot_clearance_m=case.foot_clearance_m,
+        push_start_s=case.push_start_s, contact_time_s=None)
+    assert record["steps_toward_wall"] == recovery_steps
+    (landing,) = [f for f in record["footsteps"] if f["foot"] == "wall"]
+    assert landing["time_s"] == pytest.approx(3.1, abs=0.011)  # 2.1 + 1.0 s single support
+    assert landing["at_wall_limit"] == (recovery_steps == 0 or landing["y_m"] >= limit - 5e-3)
     if recovery_steps == 1:
         # The step went as far as the gait allows from the right foot (0.4 m width)
         # or the half-plane, whichever is nearer: at least g / 2 = 0.125 m gained.
@@ -111,7 +122,11 @@ def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recover
 def test_case_is_picklable_validated_and_names_bad_fields():
     case = pr.make_push_case(recovery_steps=2, gait_phase=0.25, push_direction_xy=(3.0, 4.0))
     assert case.wall_y_m == pytest.approx(0.95, abs=1e-12)
-    assert case.push_start_s == pytest.approx(1.0 + 0.25 * 2.2, abs=1e-12)  # 1.55 s
+    # Phase 0.25 from the left (wall-side) foot's first lift-off at 2.1 s: 2.1 + 0.55 s.
+    assert case.push_start_s == pytest.approx(2.1 + 0.25 * 2.2, abs=1e-12)
+    # Two left touchdowns after the push's end (2.75 s): 2.1 + 1.0 = 3.1 s and
+    # 3.1 + 2.2 = 5.3 s, then 1.0 s: 5.3 + 1.0 - 2.75 = 3.55 s.
+    assert case.settle_s == pytest.approx(3.55, abs=1e-12)
     assert case.push_direction_xy == pytest.approx((0.6, 0.8), abs=1e-15)
     assert pickle.loads(pickle.dumps(case)) == case
     sweep_case = make_case(case)  # JSON content for the runner
@@ -133,7 +148,7 @@ def test_case_is_picklable_validated_and_names_bad_fields():
 
 def test_bisection_brackets_the_fall_on_the_reduced_closed_loop():
     case = pr.make_push_case(recovery_steps=1, hand_enabled=False, force_max_n=160.0,
-                             force_tol_n=40.0, **SHORT)
+                             force_tol_n=40.0, monotonic_grid_points=0, **SHORT)
     result = pr.max_impulse_worker(json.loads(make_case(case).params_json))
     value, tol = result["max_force_n"], case.force_tol_n
     assert not result["censored"]
@@ -188,7 +203,11 @@ def test_humanoid_scenario_places_the_wall_and_push_of_the_case():
     assert scenario.push.force_n == 120.0 and scenario.push.start_s == pytest.approx(2.1)
     assert scenario.push.duration_s == 0.1 and not scenario.hand_enabled
     assert scenario.simulation.random_seed == 7
-    assert scenario.simulation.duration_s == pytest.approx(2.1 + 0.1 + 3.0, abs=1e-12)
+    # Phase 0.5 from the right (wall-side) foot's first lift-off at 1.0 s: 2.1 s, the
+    # same foot state as the reduced model's phase 0.5 (4.3 s). The run holds the right
+    # foot's touchdowns at 4.2 and 6.4 s after the push's end (2.2 s), then 1.0 s.
+    assert case.wall_side == "right"
+    assert scenario.simulation.duration_s == pytest.approx(6.4 + 1.0, abs=1e-12)
     too_short = pr.make_push_case(plant="humanoid", settle_s=0.5)
     with pytest.raises(ConfigError, match="settle_s=0.5"):
         pr.humanoid_scenario(too_short, 0.0)
@@ -227,12 +246,18 @@ def test_push_sweep_summary_on_hand_made_records():
     # k = 1: phase 0 (5, 5), phase 0.5 with-hand case failed.
     for k, phase, without, with_hand in ((0, 0.0, 4.0, 10.0), (0, 0.5, 6.0, 12.0),
                                          (1, 0.0, 5.0, 5.0), (1, 0.5, 5.0, None)):
-        for hand, impulse in ((False, without), (True, with_hand)):
-            case = pr.make_push_case(recovery_steps=k, gait_phase=phase, hand_enabled=hand)
+        paper = 0.5 * without  # the paper-like baseline: half the strongest one
+        for hand, polygon, impulse in ((False, "real", without), (False, "conservative", paper),
+                                       (True, "conservative", with_hand)):
+            case = pr.make_push_case(recovery_steps=k, gait_phase=phase, hand_enabled=hand,
+                                     stage1_polygon=polygon, settle_s=3.0)
             cases.append(case)
             records.append(_record(case, impulse))
     summary = push_sweep.summarize(records, cases)
     by_k = {d["recovery_steps"]: d for d in summary["per_distance"]}
+    # The paper-like baseline at k = 0: means 2.5 and 11 -> (11 - 2.5) / 2.5 = +340 %.
+    assert by_k[0]["mean_max_impulse_without_hand_paper_ns"] == pytest.approx(2.5)
+    assert by_k[0]["improvement_over_paper_baseline_of_means_percent"] == pytest.approx(340.0)
     # k = 0: means 5 and 11 -> (11 - 5) / 5 = +120 %; per phase +150 % and +100 %: mean +125 %.
     assert by_k[0]["improvement_of_means_percent"] == pytest.approx(120.0, abs=1e-9)
     assert by_k[0]["mean_improvement_percent"] == pytest.approx(125.0, abs=1e-9)
@@ -256,10 +281,15 @@ def _check_cells_against_csv(document: dict, csv_path):
         rows = list(csv.DictReader(stream))
     assert len(rows) == document["n_cases"]
     impulse = {(int(r["recovery_steps"]), float(r["push_angle_deg"]), float(r["gait_phase"]),
-                r["hand_enabled"] == "True"): float(r["max_impulse_ns"]) for r in rows}
+                r["hand_enabled"] == "True", r["stage1_polygon"]): float(r["max_impulse_ns"])
+               for r in rows}
     for cell in document["cells"]:
         key = (cell["recovery_steps"], cell["push_angle_deg"], cell["gait_phase"])
-        with_hand, without = impulse[key + (True,)], impulse[key + (False,)]
+        with_hand = impulse[key + (True, "conservative")]
+        without = impulse[key + (False, "real")]
+        if cell["without_hand_paper"] is not None:
+            assert cell["without_hand_paper"]["max_impulse_ns"] == impulse[
+                key + (False, "conservative")]
         assert cell["with_hand"]["max_impulse_ns"] == with_hand
         assert cell["without_hand"]["max_impulse_ns"] == without
         if without > 0.0:
@@ -271,17 +301,25 @@ def _check_cells_against_csv(document: dict, csv_path):
 
 def test_push_sweep_end_to_end_serial(tmp_path, capsys):
     out = tmp_path / "push_sweep"
-    # One distance, one phase, hand on/off: 2 cases; 0 .. 100 N down to 50 N,
-    # at most 3 runs each.
+    # One distance, one phase: the hand and both baselines, 3 cases; 0 .. 100 N down to
+    # 50 N with one grid push below the bracket: at most 4 runs each.
     argv = ["push-sweep", "--plant", "lipm", "--distances", "0", "--phases", "0",
-            "--settle", "1.0", "--force-max", "100", "--force-tol", "50",
+            "--settle", "1.0", "--force-max", "100", "--force-tol", "50", "--grid-points", "1",
             "--executor", "serial", "--no-progress", "--out", str(out)]
     assert cli.main(argv) == 0
     for name in ("results.json", "push_sweep.csv", "push_sweep.png", "manifest.json",
                  "results.jsonl"):
         assert (out / name).stat().st_size > 0, name
     document = json.loads((out / "results.json").read_text())
-    assert document["n_cases"] == 2 and document["n_failed"] == 0
+    assert document["n_cases"] == 3 and document["n_failed"] == 0
+    (cell,) = document["cells"]
+    for side in ("with_hand", "without_hand", "without_hand_paper"):
+        assert cell[side]["status"] == "ok" and cell[side]["n_simulations"] <= 4, side
+        assert isinstance(cell[side]["steps_toward_wall"], int)
+        assert isinstance(cell[side]["non_monotonic"], bool)
+    (distance,) = document["per_distance"]
+    assert distance["mean_max_impulse_without_hand_paper_ns"] == \
+        cell["without_hand_paper"]["max_impulse_ns"]
     assert document["settings"]["push_duration_s"] == 0.1
     (cell,) = document["cells"]
     assert cell["wall_y_m"] == pytest.approx(0.45, abs=1e-12)
@@ -307,7 +345,8 @@ def test_push_map_end_to_end_serial(tmp_path):
     # Two directions (toward and away from the wall) x one phase x one distance x
     # hand on/off = 4 cases; 0 .. 60 N with a 60 N tolerance: 2 runs each.
     argv = ["push-map", "--distances", "0", "--phases", "0", "--directions", "90", "270",
-            "--settle", "1.0", "--force-max", "60", "--force-tol", "60",
+            "--settle", "1.0", "--force-max", "60", "--force-tol", "60", "--grid-points", "0",
+            "--baselines", "strongest",
             "--executor", "serial", "--no-progress", "--out", str(out)]
     assert cli.main(argv) == 0
     for name in ("results.json", "push_map.csv", "push_map_heatmaps.png",
@@ -328,3 +367,119 @@ def test_push_map_end_to_end_serial(tmp_path):
         assert cell["push_direction_xy"] == pytest.approx(
             [0.0, 1.0] if cell["push_angle_deg"] == 90.0 else [0.0, -1.0], abs=1e-15)
     _check_cells_against_csv(document, out / "push_map.csv")
+
+
+# --------------------------------------------------------------------------- the protocol
+
+
+def test_one_gait_phase_is_one_foot_state_on_both_plants():
+    """The same phase gives the wall-side foot the same state (swinging or on the ground,
+    and whether both feet are down) on the reduced model (wall left, left foot stands
+    first) and the humanoid (wall right, right foot swings first)."""
+    from drake_handmpc.config import MpcConfig
+    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.walking.gait import GaitSchedule
+
+    humanoid = load_scenario(scenario_name="default")
+    plants = {"lipm": (GaitConfig(), MpcConfig()),
+              "humanoid": (humanoid.gait, humanoid.mpc)}
+    sides = {plant: pr.plant_wall_side(plant) for plant in plants}
+    assert sides == {"lipm": "left", "humanoid": "right"}
+
+    def wall_foot_state(plant, phase):
+        gait, mpc = plants[plant]
+        start = pr.push_start_for_phase(phase, sides[plant], gait)
+        state = GaitSchedule(gait, mpc).state(start + 1e-6)
+        swinging = not state["in_double_support"] and state["swing_side"] == sides[plant]
+        return swinging, state["in_double_support"]
+
+    phases = np.arange(0.0, 1.0, 0.025)
+    states = {plant: [wall_foot_state(plant, phase) for phase in phases] for plant in plants}
+    assert states["lipm"] == states["humanoid"]
+    # The wall-side foot swings from phase 0 to its touchdown at 1.0 / 2.2 = 0.4545, both
+    # feet stand until 0.5, then the far foot swings until 0.5 + 0.4545 = 0.9545.
+    touchdown = 1.0 / 2.2 - 1e-9
+    expected = [(bool(phase < touchdown),
+                 bool(touchdown <= phase < 0.5 or phase >= 0.5 + touchdown))
+                for phase in phases]
+    assert states["lipm"] == expected
+    # And the reduced plant's logged feet agree: at phase 0.2 the left foot is in the air.
+    case = pr.make_push_case(recovery_steps=1, gait_phase=0.2, hand_enabled=False, settle_s=0.2)
+    run = pr.simulate_push(case, 0.0)
+    assert run["fell"] is False and case.push_start_s == pytest.approx(2.1 + 0.44)
+
+
+def test_protocol_window_holds_two_wall_side_steps_after_every_push():
+    for plant in ("lipm", "humanoid"):
+        side = pr.plant_wall_side(plant)
+        for phase in (0.0, 0.2, 0.4, 0.6, 0.8):
+            case = pr.make_push_case(plant=plant, recovery_steps=1, gait_phase=phase)
+            end = case.push_start_s + case.push_duration_s
+            touchdowns = gait_touchdowns(side, case.duration_s)
+            after = [t for t in touchdowns if end < t <= case.duration_s - 1.0 + 1e-9]
+            assert len(after) == 2, (plant, phase, after)
+
+
+def gait_touchdowns(side, until_s):
+    """Independent: the side's touchdowns from the gait's timing by enumeration."""
+    gait = GaitConfig()
+    step = gait.single_support_s + gait.double_support_s
+    times, t, stance = [], gait.initial_double_support_s, gait.first_stance_side
+    while t < until_s:
+        swing = "right" if stance == "left" else "left"
+        if swing == side:
+            times.append(t + gait.single_support_s)
+        t += step
+        stance = swing
+    return times
+
+
+def test_monotonic_check_finds_a_harder_push_that_was_recovered(monkeypatch):
+    """A constructed survival: falls at [20, 30) N and from 70 N on. Bisection on 0..100 N
+    alone finds the 70 N edge; the grid below it hits the failing band and the bracket
+    moves there."""
+    def fake(case, force):
+        fell = 20.0 <= force < 30.0 or force >= 70.0
+        return {"fell": fell, "force_n": force, "impulse_ns": 0.1 * force,
+                "steps_toward_wall": 0, "footsteps": [], "sim_time_s": 1.0}
+
+    monkeypatch.setattr(pr, "simulate_push", fake)
+    case = pr.make_push_case(recovery_steps=0, force_max_n=100.0, force_tol_n=2.0,
+                             monotonic_grid_points=3, settle_s=1.0)
+    result = pr.find_max_impulse(case)
+    # Bisection: 0, 100, 50, 75, 62.5, 68.75, 71.875, 70.3125 (bracket width 1.56 <= 2):
+    # F* = 68.75 N; the grid at 68.75 (1/4, 2/4, 3/4) = 17.2, 34.4, 51.6 N all survive, so
+    # the band [20, 30) is missed and the cell looks monotonic.
+    assert not result["non_monotonic"]
+    assert result["max_force_n"] == pytest.approx(68.75)
+    case = pr.make_push_case(recovery_steps=0, force_max_n=100.0, force_tol_n=2.0,
+                             monotonic_grid_points=5, settle_s=1.0)
+    result = pr.find_max_impulse(case)
+    # Grid at 68.75 k / 6: 11.46, 22.92 (falls), 34.38, 45.83, 57.29 N: non-monotonic; the
+    # bracket [11.46, 22.92] is bisected to 2 N: 17.19 survives, 20.05 falls, 18.62
+    # survives (width 1.43): F* = 18.62 N, within 2 N below the band's 20 N edge.
+    assert result["non_monotonic"]
+    assert result["max_force_n"] == pytest.approx(68.75 * 13.0 / 48.0)  # lo + 5/8 (hi - lo)
+    assert result["first_fall_force_n"] - result["max_force_n"] <= 2.0 + 1e-9
+    assert [g["survived"] for g in result["grid"]] == [True, False, True, True, True]
+    assert not result["censored"]
+
+
+def test_push_sweep_on_the_humanoid_end_to_end(tmp_path):
+    """One phase, one distance, the hand case alone, two pushes (0 and 60 N): the
+    humanoid protocol runs through the sweep and records its stepping."""
+    if not pr.humanoid_available():
+        pytest.skip("no drake_handmpc.closed_loop.run_closed_loop in this version")
+    out = tmp_path / "humanoid_sweep"
+    argv = ["push-sweep", "--plant", "humanoid", "--distances", "1", "--phases", "0",
+            "--settle", "1.0", "--force-max", "60", "--force-tol", "60", "--grid-points", "0",
+            "--baselines", "none", "--executor", "serial", "--no-progress", "--out", str(out)]
+    assert cli.main(argv) == 0
+    document = json.loads((out / "results.json").read_text())
+    assert document["n_cases"] == 1 and document["n_failed"] == 0
+    (cell,) = document["cells"]
+    assert cell["push_start_s"] == pytest.approx(1.0)  # the right foot's first lift-off
+    side = cell["with_hand"]
+    assert side["status"] == "ok" and side["n_simulations"] == 2
+    assert isinstance(side["steps_toward_wall"], int)
+    assert isinstance(side["footsteps"], list)

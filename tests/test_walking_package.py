@@ -21,19 +21,26 @@ from drake_handmpc.walking.support_hold import SupportHoldConfig, SupportHoldPla
 ])
 def test_stride_phases_land_on_the_schedules_liftoffs(gait):
     # The push experiments' stride phase (seconds arithmetic from the config) and the
-    # MPC's schedule (whole ticks) are one clock: phase 0 is footstep 1's liftoff,
-    # phase 0.5 footstep 2's, and a full stride later footstep 3's.
+    # MPC's schedule (whole ticks) are one clock: counted from the first stance foot's
+    # other foot, phase 0 is footstep 1's liftoff, phase 0.5 footstep 2's, and a full
+    # stride later footstep 3's; counted from the first stance foot, phase 0 is
+    # footstep 2's liftoff.
     schedule = GaitSchedule(gait, MpcConfig())
-    assert stride_phase_time_s(0.0, gait) == pytest.approx(schedule.footstep_times(1)[0],
-                                                           abs=1e-12)
-    assert stride_phase_time_s(0.5, gait) == pytest.approx(schedule.footstep_times(2)[0],
-                                                           abs=1e-12)
-    assert stride_phase_time_s(0.0, gait) + stride_duration_s(gait) == pytest.approx(
-        schedule.footstep_times(3)[0], abs=1e-12)
-    # The swing that starts at phase 0 is the footstep the schedule lifts first.
-    state = schedule.state(stride_phase_time_s(0.25, gait))
-    assert not state["in_double_support"]
-    assert state["swing_side"] == schedule.side_of_footstep(1)
+    first_swing = schedule.side_of_footstep(1)
+    first_stance = schedule.side_of_footstep(2)
+    assert stride_phase_time_s(0.0, first_swing, gait) == pytest.approx(
+        schedule.footstep_times(1)[0], abs=1e-12)
+    assert stride_phase_time_s(0.5, first_swing, gait) == pytest.approx(
+        schedule.footstep_times(2)[0], abs=1e-12)
+    assert stride_phase_time_s(0.0, first_swing, gait) + stride_duration_s(gait) == \
+        pytest.approx(schedule.footstep_times(3)[0], abs=1e-12)
+    assert stride_phase_time_s(0.0, first_stance, gait) == pytest.approx(
+        schedule.footstep_times(2)[0], abs=1e-12)
+    # At phase 0.25 the named foot swings, whichever it is.
+    for side in (first_swing, first_stance):
+        state = schedule.state(stride_phase_time_s(0.25, side, gait))
+        assert not state["in_double_support"]
+        assert state["swing_side"] == side
 
 
 def test_both_planners_declare_the_interface_and_the_config_picks_one():

@@ -3,7 +3,7 @@
 The robustness map beyond the paper's three bars: for every push
 direction (8 by default: 0, 45, ..., 315 degrees from +x toward +y; 90 degrees
 pushes toward the wall on the robot's left), every gait phase (10 by default:
-0, 0.1, ..., 0.9 of the 2.2 s stride from the first lift-off) and every wall
+0, 0.1, ..., 0.9 of the 2.2 s stride from the wall-side foot's first lift-off) and every wall
 distance (0, 1, 2 recovery steps before hand contact, see
 :mod:`drake_handmpc.sweeps.push`), with and without the hand,
 the maximum recoverable impulse at a fixed push duration (0.1 s) by bisection

@@ -10,6 +10,7 @@ from drake_handmpc.errors import ConfigError, HandMpcError
 from drake_handmpc.sweeps.push import (
     HUMANOID_FUNCTION,
     HUMANOID_MODULE,
+    MONOTONIC_GRID_POINTS,
     PLANTS,
     RECOVERY_STEP_LABELS,
     WORKER,
@@ -28,6 +29,7 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
     from pathlib import Path
 
     from drake_handmpc.validation import (
+        nonnegative_int_arg,
         positive_float_arg,
         seed_arg,
         unit_interval_arg,
@@ -50,15 +52,29 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
                                           "before hand contact (0, 1, 2)")
     parser.add_argument("--phases", type=unit_interval_arg, nargs="+", default=list(default_phases),
                         metavar="PHASE", help="push onsets as fractions of the 2.2 s stride "
-                                              "from the first lift-off, in [0, 1)")
+                                              "from the first lift-off of the wall-side foot, "
+                                              "in [0, 1)")
     parser.add_argument("--push-duration", type=positive_float_arg, default=0.1,
                         help="fixed push duration, s (default 0.1)")
     parser.add_argument("--force-max", type=positive_float_arg, default=800.0,
                         help="bisection ceiling on the push force, N (default 800)")
     parser.add_argument("--force-tol", type=positive_float_arg, default=5.0,
                         help="bisection tolerance on the push force, N (default 5)")
-    parser.add_argument("--settle", type=positive_float_arg, default=3.0,
-                        help="simulated time after the push within which a fall counts, s")
+    parser.add_argument("--settle", type=positive_float_arg, default=None,
+                        help="simulated time after the push within which a fall counts, s "
+                             "(default: until 1.0 s after the wall-side foot's second "
+                             "touchdown after the push)")
+    parser.add_argument("--grid-points", type=nonnegative_int_arg,
+                        default=MONOTONIC_GRID_POINTS,
+                        help="pushes of a coarse grid below each bisection's bracket, run to "
+                             f"check monotonic survival (default {MONOTONIC_GRID_POINTS}; 0: "
+                             "no check)")
+    parser.add_argument("--baselines", choices=("both", "strongest", "none"), default="both",
+                        help="stepping-only (no-hand) cases per cell: the strongest (Stage 1 "
+                             "on the real foot) and the paper-like (the conservative "
+                             "polygon), only the strongest, or none (the hand alone: with the "
+                             "hand disabled the contact_planner fields change nothing, so "
+                             "another --stage1 mode's baselines serve)")
     parser.add_argument("--mu", type=positive_float_arg, default=1.0,
                         help="wall friction coefficient")
     parser.add_argument("--seed", type=seed_arg, default=0, help="random seed of every run")
@@ -79,17 +95,26 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
         raise ConfigError("--distances must name at least one wall distance")
     if not args.phases:
         raise ConfigError("--phases must name at least one gait phase")
+    # Per cell: the strongest stepping-only baseline (no hand, the real foot), the
+    # paper-like one (no hand, the conservative polygon), and the hand.
+    baselines = getattr(args, "baselines", "both")
+    variants = [] if baselines == "none" else [(False, "real")]
+    if baselines == "both":
+        variants.append((False, "conservative"))
+    variants.append((True, "conservative"))
     cases = []
     for k in sorted(set(args.distances)):
         for direction in directions_xy:
             for phase in sorted(set(args.phases)):
-                for hand in (False, True):
+                for hand, polygon in variants:
                     cases.append(make_push_case(
                         plant=args.plant, recovery_steps=k, gait_phase=phase,
                         push_direction_xy=direction, push_duration_s=args.push_duration,
                         hand_enabled=hand, seed=args.seed, settle_s=args.settle,
                         force_max_n=args.force_max, force_tol_n=args.force_tol, mu=args.mu,
-                        stage1=args.stage1))
+                        stage1=args.stage1, stage1_polygon=polygon,
+                        monotonic_grid_points=getattr(args, "grid_points",
+                                                      MONOTONIC_GRID_POINTS)))
     return cases
 
 

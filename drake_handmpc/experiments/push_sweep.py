@@ -1,12 +1,30 @@
 """``drake-handmpc push-sweep``: max recoverable impulse with and without the hand (paper Fig. 4).
 
-Three wall distances, allowing zero, one and two recovery steps before hand
-contact (``wall_y = 0.45, 0.70, 0.95 m``; the rule is in
-:mod:`drake_handmpc.sweeps.push`), x with and without the hand x
-five push onsets across the stride (gait phases 0, 0.2, 0.4, 0.6, 0.8 of the
-2.2 s stride). Every push acts toward the wall (+y) for a fixed 0.1 s; per case
-the largest survived force is found by bisection (0 .. 800 N down to 5 N) and
-the maximum recoverable impulse is force x duration.
+The protocol (the defaults; the same on both plants):
+
+- Gait phase: the fraction of the 2.2 s stride elapsed at push onset, counted from
+  the first lift-off of the wall-side foot. The wall-side foot swings for phases in
+  [0, 0.4545) (touchdown 1.0 s after its lift-off), both feet stand until 0.5, the
+  far foot swings from 0.5. Pushes at phases 0, 0.2, 0.4, 0.6, 0.8.
+- Walls at the distances that allow 0 / 1 / 2 recovery steps toward the wall
+  (wall_y = 0.45, 0.70, 0.95 m; footsteps kept 0.35 m from the wall face).
+- Every push acts toward the wall (+y) for a fixed 0.1 s. Each run lasts until
+  1.0 s after the wall-side foot's second touchdown after the push (two wall-side
+  steps can follow any push).
+- Per cell three cases: with the hand (Stage 1 on the conservative polygon, the
+  hand's trigger); the strongest stepping-only baseline (no hand, Stage 1 on the
+  real foot scaled by 0.9: a 6 mm lateral margin on the reduced model's foot),
+  the reference of every headline gain; the paper-like baseline (no hand, the
+  conservative polygon), reported beside it (--baselines chooses).
+- Per case the largest survived force is found by bisection from 0 N to
+  --force-max down to --force-tol (default 800 N, 5 N: the impulse to 0.5 N s);
+  the maximum recoverable impulse is force x duration. Bisection assumes a
+  harder push never makes recovery easier, so every case also runs --grid-points
+  (4) pushes evenly spaced below the bracket: a failing one marks the cell
+  non-monotonic and the bracket moves below the lowest failing push.
+- Every run records its steps toward the wall before the hand's first contact
+  and each touchdown after the push, with its width and whether it sits at a
+  step-width limit or at the wall's no-step line.
 
 ``--plant humanoid`` (the default) runs the humanoid closed
 loop ``drake_handmpc.closed_loop.run_closed_loop`` on the shipped demo scenario
@@ -18,10 +36,10 @@ Runs through the sweep runner (``--executor serial|process|ray``, resumable:
 rerun the same command to continue an interrupted sweep). Writes into ``--out``
 (default ``out/push_sweep``): the runner's ``manifest.json`` and
 ``results.jsonl``; ``push_sweep.csv`` (one row per case); ``results.json``
-(per cell the max impulse with and without the hand and the improvement in
+(per cell the max impulse with the hand and of both baselines and the gains in
 percent; per distance the means over the phases beside the paper's +233 %,
-+156 %, +13 % and the targets +150 %, +100 %, +25 %); ``push_sweep.png`` (bars
-like Fig. 4, and the impulse over the gait phase).
++156 %, +13 % and the targets +150 %, +100 %, +25 %; the non-monotonic cells);
+``push_sweep.png`` (bars like Fig. 4, and the impulse over the gait phase).
 """
 
 from __future__ import annotations
@@ -40,6 +58,8 @@ WORKER = push.WORKER
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     pr.add_push_arguments(parser, default_plant="humanoid",
                           default_distances=push.RECOVERY_STEP_LABELS,
                           default_phases=DEFAULT_PHASES, default_out="out/push_sweep")
@@ -70,6 +90,12 @@ def summarize(records, cases) -> dict:
         mean_without = push_tables.mean_or_none(c["without_hand"]["max_impulse_ns"]
                                                 for c in complete)
         improvement = push_tables.improvement_percent(mean_with, mean_without)
+        paper_complete = [c for c in complete if c["without_hand_paper"]
+                          and c["without_hand_paper"]["status"] == "ok"]
+        mean_with_paper_cells = push_tables.mean_or_none(
+            c["with_hand"]["max_impulse_ns"] for c in paper_complete)
+        mean_paper = push_tables.mean_or_none(c["without_hand_paper"]["max_impulse_ns"]
+                                              for c in paper_complete)
         target = push.TARGET_IMPROVEMENT_PERCENT.get(k)
         per_distance.append({
             "recovery_steps": k,
@@ -81,6 +107,18 @@ def summarize(records, cases) -> dict:
             "improvement_of_means_percent": improvement,
             "mean_improvement_percent": push_tables.mean_or_none(
                 c["improvement_percent"] for c in complete),
+            "n_phases_complete_paper_baseline": len(paper_complete),
+            "mean_max_impulse_without_hand_paper_ns": mean_paper,
+            "improvement_over_paper_baseline_of_means_percent":
+                push_tables.improvement_percent(mean_with_paper_cells, mean_paper),
+            "steps_toward_wall_without_hand": [c["without_hand"].get("steps_toward_wall")
+                                               for c in complete],
+            "steps_toward_wall_without_hand_at_first_fall": [
+                c["without_hand"].get("steps_toward_wall_at_first_fall") for c in complete],
+            "non_monotonic_cells": [
+                {"gait_phase": c["gait_phase"], "side": side}
+                for c in mine for side in ("with_hand", "without_hand", "without_hand_paper")
+                if c[side] and c[side].get("non_monotonic")],
             "any_censored": any(c[side]["censored"] for c in complete
                                 for side in ("with_hand", "without_hand")),
             "paper_improvement_percent": push.PAPER_IMPROVEMENT_PERCENT.get(k),
@@ -178,12 +216,16 @@ def run(args) -> int:
     push_tables.write_csv(out / "push_sweep.csv", push_tables.case_rows(records))
     plot_push_sweep(summary, out / "push_sweep.png")
     print(f"{'steps':>5s} {'wall y':>7s} {'without':>9s} {'with':>9s} {'gain':>8s} "
-          f"{'paper':>7s} {'target':>7s}   (mean max impulse over phases, N s)")
+          f"{'paper-like':>10s} {'gain':>8s} {'paper':>7s} {'target':>7s}   "
+          "(mean max impulse over phases, N s; 'without': the strongest stepping-only "
+          "baseline)")
     for d in summary["per_distance"]:
         print(f"{d['recovery_steps']:5d} {d['wall_y_m']:7.2f} "
               f"{pr.show(d['mean_max_impulse_without_hand_ns'], '9.2f'):>9s} "
               f"{pr.show(d['mean_max_impulse_with_hand_ns'], '9.2f'):>9s} "
               f"{pr.show(d['improvement_of_means_percent'], '+7.0f'):>7s}% "
+              f"{pr.show(d['mean_max_impulse_without_hand_paper_ns'], '10.2f'):>10s} "
+              f"{pr.show(d['improvement_over_paper_baseline_of_means_percent'], '+7.0f'):>7s}% "
               f"{pr.show(d['paper_improvement_percent'], '+6.0f'):>6s}% "
               f"{pr.show(d['target_improvement_percent'], '+6.0f'):>6s}%")
     if summary["n_failed"]:

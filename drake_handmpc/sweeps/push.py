@@ -50,12 +50,39 @@ Wall distance -> recovery steps before hand contact
     touchdown that moves the left foot at least ``g / 2`` toward the wall
     (:func:`count_steps_toward_wall`); the tests check both against a pushed run.
 
-Gait phase
+Gait phase (one definition on both plants)
     ``gait_phase`` in [0, 1) is the fraction of one stride (two steps,
     ``2 (single_support_s + double_support_s)`` = 2.2 s) elapsed at push onset,
-    counted from the first lift-off (``initial_double_support_s`` = 1.0 s, the
-    right foot swings first, the left foot stands): phase 0 pushes at the
-    right foot's lift-off, phase 0.5 at the left foot's lift-off.
+    counted from the first lift-off of the *wall-side* foot
+    (:func:`drake_handmpc.walking.gait.stride_phase_time_s`): phase 0 is the
+    wall-side foot's lift-off, 1.0 / 2.2 = 0.4545 its touchdown (double support
+    until 0.5), 0.5 the other foot's lift-off, so the wall-side foot swings for
+    phases in [0, 0.4545) and stands for the rest. The reduced model's wall is on
+    its left and its left foot stands first, so its phase origin is its second
+    lift-off (2.1 s); the shipped humanoid scenario's wall is on its right and its
+    right foot lifts first (1.0 s). The same phase is the same foot state on both.
+
+The protocol (``push-sweep``'s default)
+    - Pushes toward the wall for a fixed ``push_duration_s`` = 0.1 s at 5 gait
+      phases 0, 0.2, 0.4, 0.6, 0.8: the wall-side foot swings at 0, 0.2 and 0.4
+      (the far foot stands), stands at 0.6 and 0.8 (the far foot swings).
+    - Walls allowing 0 / 1 / 2 recovery steps (0.45 / 0.70 / 0.95 m), footsteps
+      kept 0.35 m from the wall face.
+    - A run lasts until ``JUDGED_AFTER_LAST_STEP_S`` (1.0 s) after the second
+      touchdown of the wall-side foot after the push ends
+      (:func:`protocol_settle_s`), so two wall-side steps can follow the push.
+    - Three cases per cell: with the hand (Stage 1 plans with the conservative
+      polygon, the hand's trigger), the strongest stepping-only baseline (no hand,
+      Stage 1 plans with the real foot scaled by ``REAL_POLYGON_SCALE`` = 0.9, a
+      stated margin of 6 mm laterally and 11 mm fore-aft on the 0.22 x 0.12 m foot)
+      and the paper-like baseline (no hand, the conservative polygon).
+    - Bisection on the force (:func:`bisect_max_force`) from 0 N to ``force_max_n``
+      down to ``force_tol_n``; then the pushes of a coarse grid of
+      ``monotonic_grid_points`` forces evenly spaced below the bracket are run
+      too. A grid push that falls below the bisection's answer makes the cell
+      *non-monotonic* (a harder push was recovered): the bracket is then moved
+      below the lowest failing push and bisected again there, and the cell says
+      so (``non_monotonic``).
 
 Seeds
     Every case carries ``seed``. The reduced closed loop is deterministic and
@@ -102,6 +129,28 @@ PAPER_IMPROVEMENT_PERCENT = {0: 233.0, 1: 156.0, 2: 13.0}
 
 TARGET_IMPROVEMENT_PERCENT = {0: 150.0, 1: 100.0, 2: 25.0}
 """The gains this package aims for on the humanoid, per recovery-step label (percent)."""
+
+REAL_POLYGON_SCALE = 0.9
+"""``mpc.support_polygon_scale`` of the strongest stepping-only baseline: Stage 1 plans with
+the real foot box scaled by 0.9 about its centre (a margin of 6 mm laterally and 11 mm
+fore-aft on the reduced model's 0.22 x 0.12 m foot)."""
+
+STAGE1_POLYGONS = ("conservative", "real")
+"""What Stage 1 keeps the ZMP in: the configured conservative polygon (the hand's trigger,
+``support_polygon_scale`` 0.1 by default), or the real foot with the margin of
+``REAL_POLYGON_SCALE``."""
+
+JUDGED_AFTER_LAST_STEP_S = 1.0
+"""A run lasts this long past the second wall-side touchdown after the push, s."""
+
+WALL_SIDE_STEPS_AFTER_PUSH = 2
+"""Wall-side touchdowns after the push that every run's window holds."""
+
+MONOTONIC_GRID_POINTS = 4
+"""Forces of the coarse grid below the bisection's bracket that every cell also runs."""
+
+STEP_LIMIT_TOLERANCE_M = 0.005
+"""A footstep within this distance of a width limit or of the no-step half-plane is at it, m."""
 
 HUMANOID_MODULE = "drake_handmpc.closed_loop"
 HUMANOID_FUNCTION = "run_closed_loop"
@@ -172,10 +221,39 @@ def stride_duration_s(gait: GaitConfig | None = None) -> float:
     return gait_clock.stride_duration_s(gait)
 
 
-def push_start_for_phase(gait_phase: float, gait: GaitConfig | None = None) -> float:
-    """Push onset (s) for a gait phase in [0, 1) of the first stride (see module docstring);
-    the gait clock's :func:`drake_handmpc.walking.gait.stride_phase_time_s`."""
-    return gait_clock.stride_phase_time_s(gait_phase, gait)
+def plant_wall_side(plant: str) -> str:
+    """Which foot of ``plant`` is on the wall's side: ``"left"`` for the reduced model
+    (its wall is at +y), the shipped ``default`` scenario's side for the humanoid (the
+    case's +y is the wall's inward direction, :func:`humanoid_scenario`)."""
+    if plant not in PLANTS:
+        raise ConfigError(f"plant={plant!r} must be one of {PLANTS}")
+    if plant == "lipm":
+        return "left"
+    from drake_handmpc.environment import only_surface
+    from drake_handmpc.scenario import load_scenario
+
+    scenario = load_scenario(scenario_name="default")
+    normal = only_surface(scenario.surfaces, "wall").rotation_WA()[:2, 0]
+    # The wall lies along -n from the robot; the robot's left is +y at zero yaw.
+    return "left" if float(-normal[1]) > 0.0 else "right"
+
+
+def push_start_for_phase(gait_phase: float, wall_side: str,
+                         gait: GaitConfig | None = None) -> float:
+    """Push onset (s) for a gait phase in [0, 1), counted from the first lift-off of the
+    ``wall_side`` foot (see the module docstring); the gait clock's
+    :func:`drake_handmpc.walking.gait.stride_phase_time_s`."""
+    return gait_clock.stride_phase_time_s(gait_phase, wall_side, gait)
+
+
+def protocol_settle_s(push_start_s: float, push_duration_s: float, wall_side: str,
+                      gait: GaitConfig | None = None) -> float:
+    """Simulated time after the push's end (s) that holds ``WALL_SIDE_STEPS_AFTER_PUSH``
+    touchdowns of the wall-side foot and ``JUDGED_AFTER_LAST_STEP_S`` after the last."""
+    end = require_nonnegative("push_start_s", push_start_s) + require_positive(
+        "push_duration_s", push_duration_s)
+    last = gait_clock.touchdowns_after_s(end, WALL_SIDE_STEPS_AFTER_PUSH, wall_side, gait)[-1]
+    return last - end + JUDGED_AFTER_LAST_STEP_S
 
 
 def count_steps_toward_wall(foot_state, gait: GaitConfig | None = None,
@@ -199,6 +277,109 @@ def count_steps_toward_wall(foot_state, gait: GaitConfig | None = None,
         return 0
     changes = np.diff(left_y)
     return int(np.sum(changes >= threshold))
+
+
+def touchdowns_from_foot_state(times_s, foot_state) -> list[dict]:
+    """The footholds of a logged reduced-model run: the initial two, then one per landing.
+
+    Args:
+        times_s: (T,) s. foot_state: (T, 6) ``LipmPlant`` rows (left xy, right xy in m,
+            left/right on the ground as 0/1).
+
+    Returns:
+        ``[{"time_s", "side", "x_m", "y_m"}]`` in time order (sides "left" / "right"),
+        the initial footholds at the first sample's time.
+    """
+    feet = require_finite_array("foot_state", foot_state, (None, 6))
+    times = require_finite_array("times_s", times_s, (len(feet),))
+    out = []
+    for i, side in enumerate(("left", "right")):
+        out.append({"time_s": float(times[0]), "side": side,
+                    "x_m": float(feet[0, 2 * i]), "y_m": float(feet[0, 2 * i + 1])})
+    for i, side in enumerate(("left", "right")):
+        down = feet[:, 4 + i] > 0.5
+        for j in np.flatnonzero(down[1:] & ~down[:-1]) + 1:
+            out.append({"time_s": float(times[j]), "side": side,
+                        "x_m": float(feet[j, 2 * i]), "y_m": float(feet[j, 2 * i + 1])})
+    return sorted(out, key=lambda t: t["time_s"])
+
+
+def touchdowns_from_soles(times_s, soles_W, toward_wall_xy, *, lift_m: float = 0.01) -> list[dict]:
+    """The footholds of a logged humanoid run, in the case's frame (+y toward the wall).
+
+    A foot is down while its sole is within ``lift_m`` of its lowest logged height; each
+    down episode is one foothold at its mean position. ``toward_wall_xy``: the world unit
+    vector the case's +y maps to (x stays x).
+
+    Args:
+        times_s: (T,) s. soles_W: (T, 2, 3) left and right sole positions in world, m.
+    """
+    soles = require_finite_array("soles_W", soles_W, (None, 2, 3))
+    times = require_finite_array("times_s", times_s, (len(soles),))
+    toward = require_finite_array("toward_wall_xy", toward_wall_xy, (2,))
+    out = []
+    for i, side in enumerate(("left", "right")):
+        z = soles[:, i, 2]
+        down = z <= float(np.min(z)) + lift_m
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], down.astype(int), [0]])))
+        for start, stop in zip(edges[0::2], edges[1::2], strict=True):
+            mean = np.mean(soles[start:stop, i, :2], axis=0)
+            out.append({"time_s": float(times[start]), "side": side,
+                        "x_m": float(mean[0]), "y_m": float(mean @ toward)})
+    return sorted(out, key=lambda t: t["time_s"])
+
+
+def stepping_record(touchdowns: list[dict], *, wall_side: str, wall_y_m: float,
+                    foot_clearance_m: float, push_start_s: float,
+                    contact_time_s: float | None, gait: GaitConfig | None = None) -> dict:
+    """What the feet did after a push: the steps toward the wall and each step's limits.
+
+    Args:
+        touchdowns: footholds in the case's frame (+y toward the wall), time order, the
+            first two the initial ones (:func:`touchdowns_from_foot_state`,
+            :func:`touchdowns_from_soles`).
+        wall_side: the wall-side foot, "left" or "right".
+        wall_y_m, foot_clearance_m: the wall face and the footstep clearance, m.
+        push_start_s: push onset, s. contact_time_s: the hand's first contact, s (None:
+            none).
+
+    Returns:
+        ``steps_toward_wall`` (wall-side touchdowns before the hand's first contact that
+        moved that foot at least g / 2 toward the wall, g = :func:`lateral_step_gain_m`),
+        and ``footsteps``: every touchdown from the push on, ``{"time_s", "foot"
+        ("wall" / "far"), "x_m", "y_m", "width_m" (lateral distance to the other foot),
+        "at_max_width", "at_min_width", "at_wall_limit"}`` (within
+        ``STEP_LIMIT_TOLERANCE_M`` of the gait's step widths or of the no-step
+        half-plane ``y = wall_y_m - foot_clearance_m``).
+    """
+    gait = (gait or GaitConfig()).validate()
+    threshold = 0.5 * lateral_step_gain_m(gait)
+    limit = wall_y_m - foot_clearance_m
+    tol = STEP_LIMIT_TOLERANCE_M
+    last = {}
+    steps = 0
+    footsteps = []
+    for touchdown in touchdowns:
+        side, y = touchdown["side"], touchdown["y_m"]
+        previous = last.get(side)
+        other = last.get("left" if side == "right" else "right")
+        last[side] = touchdown
+        if previous is None:
+            continue
+        before_contact = contact_time_s is None or touchdown["time_s"] < contact_time_s
+        if side == wall_side and before_contact and y - previous["y_m"] >= threshold:
+            steps += 1
+        if touchdown["time_s"] < push_start_s or other is None:
+            continue
+        width = abs(y - other["y_m"])
+        footsteps.append({
+            "time_s": touchdown["time_s"], "foot": "wall" if side == wall_side else "far",
+            "x_m": touchdown["x_m"], "y_m": y, "width_m": width,
+            "at_max_width": bool(width >= gait.max_step_width_m - tol),
+            "at_min_width": bool(width <= gait.min_step_width_m + tol),
+            "at_wall_limit": bool(side == wall_side and y >= limit - tol),
+        })
+    return {"steps_toward_wall": steps, "footsteps": footsteps}
 
 
 # --------------------------------------------------------------------------- the case
@@ -227,6 +408,13 @@ class PushRecoveryCase:
         stage1: YAML mapping with ``mpc`` and/or ``contact_planner`` fields set on
             both plants (e.g. ``{mpc: {terminal: none}, contact_planner: {trigger:
             dcm}}``); ``"{}"`` keeps the defaults.
+        wall_side: the plant's wall-side foot, "left" or "right" (:func:`plant_wall_side`);
+            the gait phase counts from its first lift-off.
+        stage1_polygon: one of ``STAGE1_POLYGONS``: ``"real"`` replaces the
+            ``mpc.support_polygon_scale`` by ``REAL_POLYGON_SCALE`` (the strongest
+            stepping-only baseline).
+        monotonic_grid_points: forces of the coarse grid below the bracket that are run
+            to check that survival is monotonic in the force (0: no check).
     """
 
     plant: str = "lipm"
@@ -245,6 +433,9 @@ class PushRecoveryCase:
     force_tol_n: float = 5.0
     mu: float = 1.0
     stage1: str = "{}"
+    wall_side: str = "left"
+    stage1_polygon: str = "conservative"
+    monotonic_grid_points: int = MONOTONIC_GRID_POINTS
 
     @property
     def duration_s(self) -> float:
@@ -281,7 +472,23 @@ class PushRecoveryCase:
         require_positive("case.force_tol_n", self.force_tol_n)
         require_positive("case.mu", self.mu)
         stage1_configs(self.stage1)
+        if self.wall_side not in ("left", "right"):
+            raise ConfigError(f"case.wall_side={self.wall_side!r} must be 'left' or 'right'")
+        if self.stage1_polygon not in STAGE1_POLYGONS:
+            raise ConfigError(f"case.stage1_polygon={self.stage1_polygon!r} must be one of "
+                              f"{STAGE1_POLYGONS}")
+        require_nonnegative_int("case.monotonic_grid_points", self.monotonic_grid_points)
         return self
+
+    def stage1_text(self) -> str:
+        """The case's ``stage1`` YAML with ``stage1_polygon`` applied (what the runs get)."""
+        import yaml
+
+        if self.stage1_polygon == "conservative":
+            return self.stage1
+        data = yaml.safe_load(self.stage1) or {}
+        data.setdefault("mpc", {})["support_polygon_scale"] = REAL_POLYGON_SCALE
+        return yaml.safe_dump(data, default_flow_style=True).strip()
 
     @classmethod
     def from_params(cls, params) -> PushRecoveryCase:
@@ -345,10 +552,12 @@ def direction_from_angle(angle_deg: float) -> tuple[float, float]:
 def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: float = 0.5,
                    push_direction_xy: Sequence[float] = TOWARD_WALL_XY,
                    push_duration_s: float = 0.1, hand_enabled: bool = True, seed: int = 0,
-                   settle_s: float = 3.0, force_min_n: float = 0.0, force_max_n: float = 800.0,
-                   force_tol_n: float = 5.0, mu: float = 1.0,
+                   settle_s: float | None = None, force_min_n: float = 0.0,
+                   force_max_n: float = 800.0, force_tol_n: float = 5.0, mu: float = 1.0,
                    foot_clearance_m: float = FOOT_CLEARANCE_M,
-                   gait: GaitConfig | None = None, stage1: str = "{}") -> PushRecoveryCase:
+                   gait: GaitConfig | None = None, stage1: str = "{}",
+                   stage1_polygon: str = "conservative",
+                   monotonic_grid_points: int = MONOTONIC_GRID_POINTS) -> PushRecoveryCase:
     """A validated case with the wall distance and push onset derived from their labels.
 
     Args:
@@ -359,12 +568,15 @@ def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: 
         push_duration_s: fixed push duration, s.
         hand_enabled: whether the hand may make a contact.
         seed: the run's random seed.
-        settle_s: time after the push within which a fall counts, s.
+        settle_s: time after the push within which a fall counts, s; None: the
+            protocol's (:func:`protocol_settle_s`).
         force_min_n, force_max_n, force_tol_n: bisection range and tolerance, N.
         mu: wall friction coefficient.
         foot_clearance_m: footstep distance kept from the wall, m.
         gait: the gait (default GaitConfig(), what the closed loops run).
         stage1: ``mpc`` / ``contact_planner`` fields for both plants, YAML text.
+        stage1_polygon: "conservative" or "real" (see :class:`PushRecoveryCase`).
+        monotonic_grid_points: the coarse grid's size below the bracket.
     """
     direction = require_finite_array("push_direction_xy", push_direction_xy, (2,))
     norm = float(np.linalg.norm(direction))
@@ -372,14 +584,20 @@ def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: 
         raise ConfigError(f"push_direction_xy={push_direction_xy!r} must be non-zero")
     direction = tuple(float(v) for v in direction / norm)
     wall_y = wall_y_for_recovery_steps(recovery_steps, gait, foot_clearance_m)
+    wall_side = plant_wall_side(plant)
+    start = round(push_start_for_phase(gait_phase, wall_side, gait), 12)
+    if settle_s is None:
+        settle_s = round(protocol_settle_s(start, push_duration_s, wall_side, gait), 12)
     return PushRecoveryCase(
         plant=plant, recovery_steps=int(recovery_steps), wall_y_m=round(wall_y, 12),
         foot_clearance_m=float(foot_clearance_m), gait_phase=float(gait_phase),
-        push_start_s=round(push_start_for_phase(gait_phase, gait), 12),
+        push_start_s=start,
         push_direction_xy=direction, push_duration_s=float(push_duration_s),
         hand_enabled=bool(hand_enabled), seed=int(seed), settle_s=float(settle_s),
         force_min_n=float(force_min_n), force_max_n=float(force_max_n),
         force_tol_n=float(force_tol_n), mu=float(mu), stage1=str(stage1),
+        wall_side=wall_side, stage1_polygon=str(stage1_polygon),
+        monotonic_grid_points=int(monotonic_grid_points),
     ).validate()
 
 
@@ -413,14 +631,15 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
     """Runs the case's closed loop once with a push of ``force_n`` newtons.
 
     Returns:
-        ``{"fell": bool, "force_n", "impulse_ns", "steps_toward_wall",
+        ``{"fell": bool, "force_n", "impulse_ns", "steps_toward_wall", "footsteps",
         "contact_time_s", "chosen_contact", "max_hand_force_n", "fall_time_s",
         "sim_time_s"}``: a fallen run stops ``falls.FALL_STOP_MARGIN_S`` after its
         fall (``sim_time_s`` says where it ended, ``fall_time_s`` when it fell);
-        ``steps_toward_wall`` counts the recovery steps toward the wall
-        (:func:`count_steps_toward_wall`) before the hand's first contact (over
-        the whole run when there was none); the last four may be None when the
-        plant does not report them.
+        ``steps_toward_wall`` counts the recovery steps toward the wall before the
+        hand's first contact (over the whole run when there was none) and
+        ``footsteps`` lists every touchdown from the push on with its width and
+        whether it is at a step limit (:func:`stepping_record`); the last four may
+        be None when the plant does not report them.
 
     Raises:
         HandMpcError: ``plant="humanoid"`` and the humanoid closed loop is not
@@ -431,25 +650,27 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
     force = require_nonnegative("force_n", force_n)
     push = PushConfig(force_n=force, start_s=case.push_start_s, duration_s=case.push_duration_s,
                       direction=list(case.push_direction_xy)).validate("push")
+    stepping = {"wall_side": case.wall_side, "wall_y_m": case.wall_y_m,
+                "foot_clearance_m": case.foot_clearance_m, "push_start_s": case.push_start_s}
     if case.plant == "lipm":
         from drake_handmpc.reduced_loop import WallSetup, default_wall, run_lipm_push
 
         candidates = default_wall(case.wall_y_m, mu=case.mu).candidates
         wall = WallSetup(wall_y_m=case.wall_y_m, foot_clearance_m=case.foot_clearance_m,
                          candidates=candidates)
-        mpc, planner = stage1_configs(case.stage1)
+        mpc, planner = stage1_configs(case.stage1_text())
         result = run_lipm_push(wall, push, hand_enabled=case.hand_enabled,
                                duration_s=case.duration_s, mpc=mpc, planner=planner)
         summary = result["summary"]
         log = result["log"]
         contact_time = summary["contact_time_s"]
-        steps = count_steps_toward_wall(log["foot_state"], times_s=log["times_s"],
-                                        before_s=contact_time)
+        record = stepping_record(touchdowns_from_foot_state(log["times_s"], log["foot_state"]),
+                                 contact_time_s=contact_time, **stepping)
         return {
             "fell": bool(summary["fell"]),
             "force_n": force,
             "impulse_ns": force * case.push_duration_s,
-            "steps_toward_wall": steps,
+            **record,
             "contact_time_s": contact_time,
             "chosen_contact": summary["chosen_contact"],
             "max_hand_force_n": summary["max_hand_force_n"],
@@ -459,14 +680,23 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
     run_closed_loop = humanoid_closed_loop()
     if run_closed_loop is None:
         raise HandMpcError(HUMANOID_UNAVAILABLE)
-    summary = run_closed_loop(humanoid_scenario(case, force))["summary"]
+    scenario = humanoid_scenario(case, force)
+    result = run_closed_loop(scenario)
+    summary, log = result["summary"], result["log"]
     contact_time = summary.get("contact_time_s")
+    contact_time = None if contact_time is None or contact_time < 0.0 else contact_time
+    from drake_handmpc.environment import only_surface
+
+    normal = only_surface(scenario.surfaces, "wall").rotation_WA()[:2, 0]
+    record = stepping_record(
+        touchdowns_from_soles(log.times_s, log.sole_positions, -normal),
+        contact_time_s=contact_time, **stepping)
     return {
         "fell": bool(summary["fell"]),
         "force_n": force,
         "impulse_ns": force * case.push_duration_s,
-        "steps_toward_wall": None,
-        "contact_time_s": None if contact_time is None or contact_time < 0.0 else contact_time,
+        **record,
+        "contact_time_s": contact_time,
         "chosen_contact": summary.get("chosen_contact") or None,
         "max_hand_force_n": summary.get("max_hand_force_n"),
         "fall_time_s": summary.get("fall_time_s"),
@@ -483,10 +713,9 @@ def humanoid_scenario(case: PushRecoveryCase, force_n: float):
     lateral axis is mapped onto the wall's inward direction ``-n`` (``n`` the wall's
     outward normal): the push direction ``(d_x, d_y)`` becomes ``d_x x + d_y (-n)`` and
     the wall surface is moved along ``n`` to lie ``wall_y_m`` from the origin (the
-    along-wall position is kept). The gait phase keeps its definition (from the first
-    lift-off of the scenario's gait), but which foot lifts first depends on that gait
-    and on the wall's side: with the shipped demo (wall on the right, left stance first)
-    the wall-side foot lifts first, the mirror of the reduced model.
+    along-wall position is kept). The gait phase counts from the first lift-off of the
+    wall-side foot on both plants (``case.push_start_s``): with the shipped demo (wall
+    on the right, left stance first) that is the first lift-off, at 1.0 s.
 
     Raises:
         ConfigError: the scenario's gait maps ``wall_y_m`` to another recovery-step
@@ -496,8 +725,9 @@ def humanoid_scenario(case: PushRecoveryCase, force_n: float):
     from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
     from drake_handmpc.scenario import load_scenario
 
-    stage1_configs(case.stage1)
-    scenario = load_scenario(scenario_name="default", scenario_text=case.stage1)
+    text = case.stage1_text()
+    stage1_configs(text)
+    scenario = load_scenario(scenario_name="default", scenario_text=text)
     steps = recovery_steps_allowed(case.wall_y_m, scenario.gait, case.foot_clearance_m)
     if steps != case.recovery_steps:
         raise ConfigError(
@@ -526,17 +756,28 @@ def humanoid_scenario(case: PushRecoveryCase, force_n: float):
 
 
 def find_max_impulse(case: PushRecoveryCase) -> dict:
-    """The largest survived push force and impulse of a case, by bisection on the force.
+    """The largest survived push force and impulse of a case, by bisection on the force,
+    checked for monotonic survival on a coarse grid below the bracket.
+
+    After the bisection (:func:`bisect_max_force`) the pushes of
+    ``case.monotonic_grid_points`` forces evenly spaced in (``force_min_n``, F*) are run
+    too. If one of them falls, survival is not monotonic in the force: the bracket is
+    moved to [the largest survived force below the lowest failing one, that failing
+    force] and bisected again there, so F* is then the largest force survived below
+    every failing push seen (``non_monotonic`` True).
 
     Returns:
         A JSON-ready dict: ``max_force_n`` (F*, N), ``push_duration_s`` (T, s),
         ``max_impulse_ns`` (F* T, N s), ``first_fall_force_n`` (the smallest
         force seen to fall, N; None when censored), ``censored`` (the ceiling
-        ``force_max_n`` was survived: the true maximum is above it),
+        ``force_max_n`` was survived and no grid push fell: the true maximum is above
+        it), ``non_monotonic``, ``grid`` (the grid's forces and outcomes),
         ``n_simulations``, ``history`` (every evaluated force and outcome, in
-        order) and ``at_max`` (the run at F*: steps toward the wall, contact
-        time, chosen contact, peak hand force); ``simulated_s``, the simulated time of all
-        its runs (s: each fallen run stops at its fall plus ``falls.FALL_STOP_MARGIN_S``).
+        order) and ``at_max`` (the run at F*: steps toward the wall, footsteps, contact
+        time, chosen contact, peak hand force) and ``at_first_fall`` (the same for the
+        smallest failing push; None when censored); ``simulated_s``, the simulated time
+        of all its runs (s: each fallen run stops at its fall plus
+        ``falls.FALL_STOP_MARGIN_S``).
 
     Raises:
         HandMpcError: the humanoid plant is not available.
@@ -548,30 +789,59 @@ def find_max_impulse(case: PushRecoveryCase) -> dict:
     runs: dict[float, dict] = {}
 
     def survives(force: float) -> bool:
-        run = simulate_push(case, force)
-        runs[float(force)] = run
-        return not run["fell"]
+        force = float(force)
+        if force not in runs:
+            runs[force] = simulate_push(case, force)
+        return not runs[force]["fell"]
 
     value, history = bisect_max_force(survives, case.force_min_n, case.force_max_n,
                                       case.force_tol_n)
-    fallen = [entry["force_n"] for entry in history if not entry["survived"]]
+    n = case.monotonic_grid_points
+    grid_forces = [case.force_min_n + (value - case.force_min_n) * (i + 1) / (n + 1)
+                   for i in range(n)]
+    grid = []
+    for force in grid_forces:
+        known = force in runs
+        survived = survives(force)
+        if not known:
+            history.append({"force_n": float(force), "survived": survived})
+        grid.append({"force_n": float(force), "survived": survived})
+    failing = sorted(f for f, run in runs.items() if run["fell"])
+    non_monotonic = bool(failing) and failing[0] < value
+    if non_monotonic:
+        lowest = failing[0]
+        below = max(f for f, run in runs.items() if not run["fell"] and f < lowest)
+        refined, more = bisect_max_force(survives, below, lowest, case.force_tol_n,
+                                         check_lo=False)
+        history.extend(entry for entry in more if entry["force_n"] not in (below, lowest))
+        value = refined
+        failing = sorted(f for f, run in runs.items() if run["fell"])
+    fallen = failing
     at_max = dict(runs[float(value)])
     at_max.pop("fell")
+    at_first_fall = None
+    if fallen:
+        at_first_fall = dict(runs[fallen[0]])
+        at_first_fall.pop("fell")
     return {
         "plant": case.plant,
         "recovery_steps": case.recovery_steps,
         "hand_enabled": case.hand_enabled,
+        "stage1_polygon": case.stage1_polygon,
         "max_force_n": float(value),
         "push_duration_s": float(case.push_duration_s),
         "max_impulse_ns": float(value) * case.push_duration_s,
         "first_fall_force_n": min(fallen) if fallen else None,
         "censored": not fallen,
         "force_tol_n": float(case.force_tol_n),
-        "n_simulations": len(history),
+        "non_monotonic": non_monotonic,
+        "grid": grid,
+        "n_simulations": len(runs),
         "simulated_s": float(sum(run["sim_time_s"] for run in runs.values()
                                  if run.get("sim_time_s") is not None)),
         "history": history,
         "at_max": at_max,
+        "at_first_fall": at_first_fall,
     }
 
 

@@ -11,7 +11,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from drake_handmpc.sweeps.push import PushRecoveryCase, lateral_step_gain_m, stride_duration_s
+from drake_handmpc.sweeps.push import (
+    REAL_POLYGON_SCALE,
+    PushRecoveryCase,
+    lateral_step_gain_m,
+    stride_duration_s,
+)
 
 
 def improvement_percent(with_hand: float | None, without_hand: float | None) -> float | None:
@@ -52,18 +57,31 @@ def pair_cells(records: Sequence[dict]) -> list[dict]:
             "push_angle_deg": push_angle_deg(direction),
             "with_hand": None,
             "without_hand": None,
+            "without_hand_paper": None,
         })
-        cell["with_hand" if case.hand_enabled else "without_hand"] = cell_side(record)
+        cell[side_of_case(case)] = cell_side(record)
     out = []
     for key in sorted(cells, key=lambda k: (k[0], push_angle_deg(k[3]), k[2])):
         cell = cells[key]
-        with_hand, without = cell["with_hand"], cell["without_hand"]
-        cell["improvement_percent"] = improvement_percent(
-            with_hand["max_impulse_ns"] if with_hand else None,
-            without["max_impulse_ns"] if without else None,
-        )
+        with_hand = cell["with_hand"]
+        for side, name in (("without_hand", "improvement_percent"),
+                           ("without_hand_paper", "improvement_over_paper_baseline_percent")):
+            without = cell[side]
+            cell[name] = improvement_percent(
+                with_hand["max_impulse_ns"] if with_hand else None,
+                without["max_impulse_ns"] if without else None,
+            )
         out.append(cell)
     return out
+
+
+def side_of_case(case: PushRecoveryCase) -> str:
+    """Which side of its cell a case is: ``with_hand``; ``without_hand`` (the strongest
+    stepping-only baseline: no hand, Stage 1 on the real foot, ``stage1_polygon`` "real");
+    ``without_hand_paper`` (the paper-like baseline: no hand, the conservative polygon)."""
+    if case.hand_enabled:
+        return "with_hand"
+    return "without_hand" if case.stage1_polygon == "real" else "without_hand_paper"
 
 
 def push_angle_deg(direction_xy) -> float:
@@ -88,6 +106,10 @@ def cell_side(record: dict) -> dict:
         "censored": result["censored"],
         "n_simulations": result["n_simulations"],
         "steps_toward_wall": result["at_max"].get("steps_toward_wall"),
+        "steps_toward_wall_at_first_fall": (result.get("at_first_fall") or {}).get(
+            "steps_toward_wall"),
+        "footsteps": result["at_max"].get("footsteps"),
+        "non_monotonic": result.get("non_monotonic"),
         "contact_time_s": result["at_max"].get("contact_time_s"),
         "chosen_contact": result["at_max"].get("chosen_contact"),
         "error": None,
@@ -97,8 +119,9 @@ def cell_side(record: dict) -> dict:
 CSV_COLUMNS = (
     "case_id", "status", "plant", "recovery_steps", "wall_y_m", "gait_phase", "push_start_s",
     "push_angle_deg", "push_direction_x", "push_direction_y", "push_duration_s", "hand_enabled",
-    "seed", "max_force_n", "max_impulse_ns", "first_fall_force_n", "censored", "force_tol_n",
-    "n_simulations", "steps_toward_wall", "contact_time_s", "chosen_contact", "error",
+    "stage1_polygon", "seed", "max_force_n", "max_impulse_ns", "first_fall_force_n", "censored",
+    "force_tol_n", "n_simulations", "non_monotonic", "steps_toward_wall",
+    "steps_toward_wall_at_first_fall", "contact_time_s", "chosen_contact", "error",
 )
 
 
@@ -121,6 +144,7 @@ def case_rows(records: Sequence[dict]) -> list[dict]:
             "push_direction_y": case.push_direction_xy[1],
             "push_duration_s": case.push_duration_s,
             "hand_enabled": case.hand_enabled,
+            "stage1_polygon": case.stage1_polygon,
             "seed": case.seed,
             "max_force_n": side["max_force_n"],
             "max_impulse_ns": side["max_impulse_ns"],
@@ -128,13 +152,15 @@ def case_rows(records: Sequence[dict]) -> list[dict]:
             "censored": side["censored"],
             "force_tol_n": case.force_tol_n,
             "n_simulations": side["n_simulations"],
+            "non_monotonic": side.get("non_monotonic"),
             "steps_toward_wall": side.get("steps_toward_wall"),
+            "steps_toward_wall_at_first_fall": side.get("steps_toward_wall_at_first_fall"),
             "contact_time_s": side.get("contact_time_s"),
             "chosen_contact": side.get("chosen_contact"),
             "error": side["error"],
         })
     rows.sort(key=lambda r: (r["recovery_steps"], r["push_angle_deg"], r["gait_phase"],
-                             r["hand_enabled"]))
+                             r["hand_enabled"], r["stage1_polygon"]))
     return rows
 
 
@@ -181,7 +207,10 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
         "force_min_n": first.force_min_n,
         "force_max_n": first.force_max_n,
         "force_tol_n": first.force_tol_n,
-        "settle_s": first.settle_s,
+        "settle_s": sorted({case.settle_s for case in cases}),
+        "wall_side": first.wall_side,
+        "real_polygon_scale": REAL_POLYGON_SCALE,
+        "monotonic_grid_points": first.monotonic_grid_points,
         "foot_clearance_m": first.foot_clearance_m,
         "mu": first.mu,
         "stage1": first.stage1,
@@ -190,11 +219,19 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
         "stride_duration_s": stride_duration_s(),
         "wall_distance_rule": "wall_y_m = nominal_step_width/2 + foot_clearance + k * "
                               "(max_step_width - min_step_width)",
-        "gait_phase_rule": "push_start_s = initial_double_support_s + gait_phase * "
-                           "2 (single_support_s + double_support_s)",
-        "bisection": "largest survived force on [force_min_n, force_max_n] to force_tol_n, "
-                     "assuming a harder push never makes recovery easier (sweeps.push."
-                     "bisect_max_force); censored = the ceiling itself was survived",
+        "gait_phase_rule": "push_start_s = (first lift-off of the wall-side foot) + "
+                           "gait_phase * 2 (single_support_s + double_support_s)",
+        "settle_rule": "each run lasts until 1.0 s after the wall-side foot's second "
+                       "touchdown after the push's end",
+        "baselines": "without_hand: no hand, Stage 1 on the real foot scaled by "
+                     f"{REAL_POLYGON_SCALE} (the strongest stepping-only baseline, the "
+                     "headline gains' reference); without_hand_paper: no hand, Stage 1 on "
+                     "the conservative polygon (paper-like)",
+        "bisection": "largest survived force on [force_min_n, force_max_n] to force_tol_n "
+                     "(sweeps.push.bisect_max_force), then monotonic_grid_points pushes "
+                     "evenly spaced below it; a failing grid push marks the cell "
+                     "non_monotonic and the bracket is bisected again below the lowest "
+                     "failing push; censored = the ceiling itself was survived",
         "fall_definition": ("lipm: LipmPlant's latched capture-point criterion (run_lipm_push "
                             "summary 'fell')" if first.plant == "lipm" else
                             "humanoid: drake_handmpc.falls"),

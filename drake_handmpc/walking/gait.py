@@ -10,9 +10,12 @@ alternate. ``offset`` is the standing before the periodic clock starts: the walk
 begins with ``gait.initial_double_support_s`` of double support, whose last
 ``double_support_s`` is cycle 0's.
 
-A *stride* is two steps (two cycles); its phase in [0, 1) is counted from the
-first lift-off, at ``gait.initial_double_support_s``. Push experiments place a
-push at a stride phase with :func:`stride_phase_time_s`.
+A *stride* is two steps (two cycles). Its phase in [0, 1) is counted from the first
+lift-off of a named foot (push experiments name the wall-side foot, so that one phase
+means one foot state on every plant whichever foot it lifts first): phase 0 is that
+foot's lift-off, ``single_support_s / stride`` (0.4545 with the defaults) its touchdown,
+0.5 the other foot's lift-off. Push experiments place a push at a stride phase with
+:func:`stride_phase_time_s`.
 
 Times in seconds.
 """
@@ -41,14 +44,37 @@ def stride_duration_s(gait: GaitConfig | None = None) -> float:
     return 2.0 * (gait.single_support_s + gait.double_support_s)
 
 
-def stride_phase_time_s(gait_phase: float, gait: GaitConfig | None = None) -> float:
-    """The time (s) at which a fraction ``gait_phase`` in [0, 1) of the first stride,
-    counted from the first lift-off, has elapsed."""
+def first_liftoff_s(side: str, gait: GaitConfig | None = None) -> float:
+    """The time (s) at which the ``side`` foot ("left" or "right") first lifts off:
+    ``initial_double_support_s``, one step (single + double support) later when the
+    ``side`` foot is the first stance foot."""
+    if side not in ("left", "right"):
+        raise ConfigError(f"side={side!r} must be 'left' or 'right'")
+    gait = (gait or GaitConfig()).validate()
+    later = side == gait.first_stance_side
+    return gait.initial_double_support_s + (
+        gait.single_support_s + gait.double_support_s if later else 0.0)
+
+
+def stride_phase_time_s(gait_phase: float, side: str, gait: GaitConfig | None = None) -> float:
+    """The time (s) at which a fraction ``gait_phase`` in [0, 1) of a stride has elapsed,
+    counted from the first lift-off of the ``side`` foot (:func:`first_liftoff_s`)."""
     phase = require_finite_scalar("gait_phase", gait_phase)
     if not 0.0 <= phase < 1.0:
         raise ConfigError(f"gait_phase={gait_phase!r} must be in [0, 1)")
     gait = (gait or GaitConfig()).validate()
-    return gait.initial_double_support_s + phase * stride_duration_s(gait)
+    return first_liftoff_s(side, gait) + phase * stride_duration_s(gait)
+
+
+def touchdowns_after_s(time_s: float, count: int, side: str,
+                       gait: GaitConfig | None = None) -> list[float]:
+    """The first ``count`` touchdown times (s) of the ``side`` foot strictly after
+    ``time_s`` (s): its first lift-off plus ``single_support_s``, then once a stride."""
+    gait = (gait or GaitConfig()).validate()
+    stride = stride_duration_s(gait)
+    first = first_liftoff_s(side, gait) + gait.single_support_s
+    start = max(0, math.floor((float(time_s) - first) / stride + 1e-9) + 1)
+    return [first + (start + n) * stride for n in range(int(count))]
 
 
 class GaitSchedule:
