@@ -77,8 +77,13 @@ def summarize(records, cases) -> dict:
     ``per_distance[k]``: the mean over the phases of the max impulse without
     and with the hand, ``improvement_of_means_percent`` (of those means: what
     the bars show; the headline compared with the paper and the target) and
-    ``mean_improvement_percent`` (the mean of the per-phase improvements).
-    Means use only the phases where both cases finished.
+    ``mean_improvement_percent`` (the mean of the per-phase improvements), both against
+    the strongest stepping-only baseline; the paper-like baseline's mean and the gain
+    over it; the no-hand runs' stepping per phase (steps toward the wall at the bracket's
+    survived push and at its first failing one, the wall-side touchdowns at the survived
+    push); the non-monotonic cells. Means use only the phases where both cases finished
+    (``mean_max_impulse_with_hand_all_phases_ns``: every finished hand case, for a sweep
+    run without baselines).
     """
     cells = push_tables.pair_cells(records)
     per_distance = []
@@ -107,6 +112,9 @@ def summarize(records, cases) -> dict:
             "improvement_of_means_percent": improvement,
             "mean_improvement_percent": push_tables.mean_or_none(
                 c["improvement_percent"] for c in complete),
+            "mean_max_impulse_with_hand_all_phases_ns": push_tables.mean_or_none(
+                c["with_hand"]["max_impulse_ns"] for c in mine
+                if c["with_hand"] and c["with_hand"]["status"] == "ok"),
             "n_phases_complete_paper_baseline": len(paper_complete),
             "mean_max_impulse_without_hand_paper_ns": mean_paper,
             "improvement_over_paper_baseline_of_means_percent":
@@ -115,6 +123,16 @@ def summarize(records, cases) -> dict:
                                                for c in complete],
             "steps_toward_wall_without_hand_at_first_fall": [
                 c["without_hand"].get("steps_toward_wall_at_first_fall") for c in complete],
+            "stepping_without_hand": [
+                {"gait_phase": c["gait_phase"],
+                 "steps_toward_wall": c["without_hand"].get("steps_toward_wall"),
+                 "steps_toward_wall_at_first_fall":
+                     c["without_hand"].get("steps_toward_wall_at_first_fall"),
+                 "wall_side_touchdowns": [
+                     {key: f[key] for key in ("time_s", "y_m", "width_m", "at_max_width",
+                                              "at_wall_limit")}
+                     for f in c["without_hand"].get("footsteps") or [] if f["foot"] == "wall"]}
+                for c in complete],
             "non_monotonic_cells": [
                 {"gait_phase": c["gait_phase"], "side": side}
                 for c in mine for side in ("with_hand", "without_hand", "without_hand_paper")
