@@ -797,8 +797,9 @@ def find_max_impulse(case: PushRecoveryCase) -> dict:
     value, history = bisect_max_force(survives, case.force_min_n, case.force_max_n,
                                       case.force_tol_n)
     n = case.monotonic_grid_points
+    # Strictly between force_min_n (survived) and F*: none when F* is force_min_n.
     grid_forces = [case.force_min_n + (value - case.force_min_n) * (i + 1) / (n + 1)
-                   for i in range(n)]
+                   for i in range(n)] if value > case.force_min_n else []
     grid = []
     for force in grid_forces:
         known = force in runs
