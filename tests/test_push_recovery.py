@@ -346,7 +346,6 @@ def test_push_map_end_to_end_serial(tmp_path):
     # hand on/off = 4 cases; 0 .. 60 N with a 60 N tolerance: 2 runs each.
     argv = ["push-map", "--distances", "0", "--phases", "0", "--directions", "90", "270",
             "--settle", "1.0", "--force-max", "60", "--force-tol", "60", "--grid-points", "0",
-            "--baselines", "strongest",
             "--executor", "serial", "--no-progress", "--out", str(out)]
     assert cli.main(argv) == 0
     for name in ("results.json", "push_map.csv", "push_map_heatmaps.png",

@@ -5,7 +5,9 @@ direction (8 by default: 0, 45, ..., 315 degrees from +x toward +y; 90 degrees
 pushes toward the wall on the robot's left), every gait phase (10 by default:
 0, 0.1, ..., 0.9 of the 2.2 s stride from the wall-side foot's first lift-off) and every wall
 distance (0, 1, 2 recovery steps before hand contact, see
-:mod:`drake_handmpc.sweeps.push`), with and without the hand,
+:mod:`drake_handmpc.sweeps.push`), with the hand and without it (the strongest
+stepping-only baseline: Stage 1 on the real foot; ``--baselines both`` adds the
+paper-like one),
 the maximum recoverable impulse at a fixed push duration (0.1 s) by bisection
 on the push force. The full default map is 8 x 10 x 3 x 2 = 480 cases of about
 9 closed-loop runs each; ``--directions``, ``--phases`` and ``--distances``
@@ -49,7 +51,8 @@ WORKER = push.WORKER
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     pr.add_push_arguments(parser, default_plant="lipm",
                           default_distances=push.RECOVERY_STEP_LABELS,
-                          default_phases=DEFAULT_PHASES, default_out="out/push_map")
+                          default_phases=DEFAULT_PHASES, default_out="out/push_map",
+                          default_baselines="strongest")
     from drake_handmpc.validation import finite_float_arg
 
     parser.add_argument("--directions", type=finite_float_arg, nargs="+",

@@ -24,7 +24,7 @@ from drake_handmpc.sweeps.push import (
 
 
 def add_push_arguments(parser, *, default_plant: str, default_distances, default_phases,
-                       default_out: str) -> None:
+                       default_out: str, default_baselines: str = "both") -> None:
     """The flags push-sweep and push-map share (plant, grid, bisection, output)."""
     from pathlib import Path
 
@@ -69,12 +69,14 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
                         help="pushes of a coarse grid below each bisection's bracket, run to "
                              f"check monotonic survival (default {MONOTONIC_GRID_POINTS}; 0: "
                              "no check)")
-    parser.add_argument("--baselines", choices=("both", "strongest", "none"), default="both",
+    parser.add_argument("--baselines", choices=("both", "strongest", "none"),
+                        default=default_baselines,
                         help="stepping-only (no-hand) cases per cell: the strongest (Stage 1 "
                              "on the real foot) and the paper-like (the conservative "
                              "polygon), only the strongest, or none (the hand alone: with the "
                              "hand disabled the contact_planner fields change nothing, so "
-                             "another --stage1 mode's baselines serve)")
+                             f"another --stage1 mode's baselines serve; default "
+                             f"{default_baselines})")
     parser.add_argument("--mu", type=positive_float_arg, default=1.0,
                         help="wall friction coefficient")
     parser.add_argument("--seed", type=seed_arg, default=0, help="random seed of every run")
