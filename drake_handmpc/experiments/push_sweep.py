@@ -1,12 +1,30 @@
 """``drake-handmpc push-sweep``: max recoverable impulse with and without the hand (paper Fig. 4).
 
-Three wall distances, allowing zero, one and two recovery steps before hand
-contact (``wall_y = 0.45, 0.70, 0.95 m``; the rule is in
-:mod:`drake_handmpc.sweeps.push`), x with and without the hand x
-five push onsets across the stride (gait phases 0, 0.2, 0.4, 0.6, 0.8 of the
-2.2 s stride). Every push acts toward the wall (+y) for a fixed 0.1 s; per case
-the largest survived force is found by bisection (0 .. 800 N down to 5 N) and
-the maximum recoverable impulse is force x duration.
+The protocol (the defaults; the same on both plants):
+
+- Gait phase: the fraction of the 2.2 s stride elapsed at push onset, counted from
+  the first lift-off of the wall-side foot. The wall-side foot swings for phases in
+  [0, 0.4545) (touchdown 1.0 s after its lift-off), both feet stand until 0.5, the
+  far foot swings from 0.5. Pushes at phases 0, 0.2, 0.4, 0.6, 0.8.
+- Walls at the distances that allow 0 / 1 / 2 recovery steps toward the wall
+  (wall_y = 0.45, 0.70, 0.95 m; footsteps kept 0.35 m from the wall face).
+- Every push acts toward the wall (+y) for a fixed 0.1 s. Each run lasts until
+  1.0 s after the wall-side foot's second touchdown after the push (two wall-side
+  steps can follow any push).
+- Per cell three cases: with the hand (Stage 1 on the conservative polygon, the
+  hand's trigger); the strongest stepping-only baseline (no hand, Stage 1 on the
+  real foot scaled by 0.9: a 6 mm lateral margin on the reduced model's foot),
+  the reference of every headline gain; the paper-like baseline (no hand, the
+  conservative polygon), reported beside it (--baselines chooses).
+- Per case the largest survived force is found by bisection from 0 N to
+  --force-max down to --force-tol (default 800 N, 5 N: the impulse to 0.5 N s);
+  the maximum recoverable impulse is force x duration. Bisection assumes a
+  harder push never makes recovery easier, so every case also runs --grid-points
+  (4) pushes evenly spaced below the bracket: a failing one marks the cell
+  non-monotonic and the bracket moves below the lowest failing push.
+- Every run records its steps toward the wall before the hand's first contact
+  and each touchdown after the push, with its width and whether it sits at a
+  step-width limit or at the wall's no-step line.
 
 ``--plant humanoid`` (the default) runs the humanoid closed
 loop ``drake_handmpc.closed_loop.run_closed_loop`` on the shipped demo scenario
@@ -27,12 +45,11 @@ Runs through the sweep runner (``--executor serial|process|ray``, resumable:
 rerun the same command to continue an interrupted sweep). Writes into ``--out``
 (default ``out/push_sweep``): the runner's ``manifest.json`` and
 ``results.jsonl``; ``push_sweep.csv`` (one row per case); ``results.json``
-(per cell both brackets with and without the hand, their limit reasons and the
-improvement in percent; per distance the means over the phases beside the
-paper's +233 %, +156 %, +13 %);
-``push_sweep.png`` (Fig. 4 per gait phase: bars with and without the hand at
-each distance, the limit reason on each bar; and the mean gains beside the
-paper's).
+(per cell both brackets with the hand and of both baselines, their limit reasons
+and the gains in percent; per distance the means over the phases beside the paper's
++233 %, +156 %, +13 %; the non-monotonic cells); ``push_sweep.png`` (Fig. 4 per gait
+phase: bars with and without the hand at each distance, the limit reason on each bar;
+and the mean gains beside the paper's).
 """
 
 from __future__ import annotations
@@ -50,6 +67,8 @@ WORKER = push.WORKER
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     pr.add_push_arguments(parser, default_plant="humanoid",
                           default_distances=push.RECOVERY_STEP_LABELS,
                           default_phases=DEFAULT_PHASES, default_out="out/push_sweep")
@@ -81,6 +100,13 @@ def summarize(records, cases) -> dict:
     per-phase improvements); the same for the survived-at-all bracket under
     ``survived_*`` beside it; and the limit reasons of each side, counted over the phases
     (``limit_reasons_*``: within limits; ``fall_limit_reasons_*``: survived at all).
+    Every mean and gain is against the strongest stepping-only baseline
+    (``without_hand``); the paper-like baseline's means and the gains over it beside
+    (``*_paper_*``); the no-hand runs' stepping per phase (steps toward the wall at the
+    bracket's survived push and at its first failing one, the wall-side touchdowns at the
+    survived push); the non-monotonic cells. Means use only the phases where both cases
+    finished (``mean_max_impulse_with_hand_all_phases_ns``: every finished hand case, for
+    a sweep run without baselines).
     """
     cells = push_tables.pair_cells(records)
     per_distance = []
@@ -101,7 +127,46 @@ def summarize(records, cases) -> dict:
                 mean_with, mean_without)
             row[f"{prefix}mean_improvement_percent"] = push_tables.mean_or_none(
                 c[gain] for c in complete)
+        paper_complete = [c for c in complete if c["without_hand_paper"]
+                          and c["without_hand_paper"]["status"] == "ok"]
+        mean_with_paper_cells = push_tables.mean_or_none(
+            c["with_hand"]["max_impulse_ns"] for c in paper_complete)
+        mean_paper = push_tables.mean_or_none(c["without_hand_paper"]["max_impulse_ns"]
+                                              for c in paper_complete)
+        survived_mean_with_paper_cells = push_tables.mean_or_none(
+            c["with_hand"]["survived_max_impulse_ns"] for c in paper_complete)
+        survived_mean_paper = push_tables.mean_or_none(
+            c["without_hand_paper"]["survived_max_impulse_ns"] for c in paper_complete)
         row.update({
+            "mean_max_impulse_with_hand_all_phases_ns": push_tables.mean_or_none(
+                c["with_hand"]["max_impulse_ns"] for c in mine
+                if c["with_hand"] and c["with_hand"]["status"] == "ok"),
+            "n_phases_complete_paper_baseline": len(paper_complete),
+            "mean_max_impulse_without_hand_paper_ns": mean_paper,
+            "improvement_over_paper_baseline_of_means_percent":
+                push_tables.improvement_percent(mean_with_paper_cells, mean_paper),
+            "survived_mean_max_impulse_without_hand_paper_ns": survived_mean_paper,
+            "survived_improvement_over_paper_baseline_of_means_percent":
+                push_tables.improvement_percent(survived_mean_with_paper_cells,
+                                                survived_mean_paper),
+            "steps_toward_wall_without_hand": [c["without_hand"].get("steps_toward_wall")
+                                               for c in complete],
+            "steps_toward_wall_without_hand_at_first_fall": [
+                c["without_hand"].get("steps_toward_wall_at_first_fall") for c in complete],
+            "stepping_without_hand": [
+                {"gait_phase": c["gait_phase"],
+                 "steps_toward_wall": c["without_hand"].get("steps_toward_wall"),
+                 "steps_toward_wall_at_first_fall":
+                     c["without_hand"].get("steps_toward_wall_at_first_fall"),
+                 "wall_side_touchdowns": [
+                     {key: f[key] for key in ("time_s", "y_m", "width_m", "at_max_width",
+                                              "at_wall_limit")}
+                     for f in c["without_hand"].get("footsteps") or [] if f["foot"] == "wall"]}
+                for c in complete],
+            "non_monotonic_cells": [
+                {"gait_phase": c["gait_phase"], "side": side}
+                for c in mine for side in ("with_hand", "without_hand", "without_hand_paper")
+                if c[side] and c[side].get("non_monotonic")],
             "any_censored": any(c[side]["censored"] for c in complete
                                 for side in ("with_hand", "without_hand")),
             "limit_reasons_without_hand": _reason_counts(complete, "without_hand",
@@ -262,9 +327,10 @@ def run(args) -> int:
         return code
     plot_push_sweep(summary, out / "push_sweep.png")
     print("mean max impulse over the phases, N s: recovered within limits (survived at "
-          "all); limit reasons without / with the hand")
+          "all); 'without': the strongest stepping-only baseline; 'paper-like': no hand on "
+          "the conservative polygon; limit reasons without / with the hand")
     print(f"{'steps':>5s} {'wall y':>7s} {'without':>17s} {'with':>17s} {'gain':>15s} "
-          f"{'paper':>7s}  reasons")
+          f"{'paper-like':>17s} {'gain':>15s} {'paper':>7s}  reasons")
     for d in summary["per_distance"]:
         def pair(key, fmt, d=d):
             return (f"{pr.show(d[key], fmt).strip()} "
@@ -276,5 +342,7 @@ def run(args) -> int:
               f"{pair('mean_max_impulse_without_hand_ns', '.2f'):>17s} "
               f"{pair('mean_max_impulse_with_hand_ns', '.2f'):>17s} "
               f"{pair('improvement_of_means_percent', '+.0f'):>15s} "
+              f"{pair('mean_max_impulse_without_hand_paper_ns', '.2f'):>17s} "
+              f"{pair('improvement_over_paper_baseline_of_means_percent', '+.0f'):>15s} "
               f"{pr.show(d['paper_improvement_percent'], '+6.0f'):>6s}%  {reasons}")
     return pr.finish_push_cases_cli(summary, out, "results.json, push_sweep.csv, push_sweep.png")

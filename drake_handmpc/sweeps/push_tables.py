@@ -12,7 +12,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from drake_handmpc.sweeps import push_limits
-from drake_handmpc.sweeps.push import PushRecoveryCase, lateral_step_gain_m, stride_duration_s
+from drake_handmpc.sweeps.push import (
+    REAL_POLYGON_SCALE,
+    PushRecoveryCase,
+    lateral_step_gain_m,
+    stride_duration_s,
+)
 
 
 def improvement_percent(with_hand: float | None, without_hand: float | None) -> float | None:
@@ -54,22 +59,35 @@ def pair_cells(records: Sequence[dict]) -> list[dict]:
             "push_angle_deg": push_angle_deg(direction),
             "with_hand": None,
             "without_hand": None,
+            "without_hand_paper": None,
         })
-        cell["with_hand" if case.hand_enabled else "without_hand"] = cell_side(record)
+        cell[side_of_case(case)] = cell_side(record)
     out = []
     for key in sorted(cells, key=lambda k: (k[0], push_angle_deg(k[3]), k[2])):
         cell = cells[key]
-        with_hand, without = cell["with_hand"], cell["without_hand"]
-        cell["improvement_percent"] = improvement_percent(
-            with_hand["max_impulse_ns"] if with_hand else None,
-            without["max_impulse_ns"] if without else None,
-        )
-        cell["survived_improvement_percent"] = improvement_percent(
-            with_hand["survived_max_impulse_ns"] if with_hand else None,
-            without["survived_max_impulse_ns"] if without else None,
-        )
+        with_hand = cell["with_hand"]
+        for side, name in (("without_hand", "improvement_percent"),
+                           ("without_hand_paper", "improvement_over_paper_baseline_percent")):
+            without = cell[side]
+            cell[name] = improvement_percent(
+                with_hand["max_impulse_ns"] if with_hand else None,
+                without["max_impulse_ns"] if without else None,
+            )
+            cell[f"survived_{name}"] = improvement_percent(
+                with_hand["survived_max_impulse_ns"] if with_hand else None,
+                without["survived_max_impulse_ns"] if without else None,
+            )
         out.append(cell)
     return out
+
+
+def side_of_case(case: PushRecoveryCase) -> str:
+    """Which side of its cell a case is: ``with_hand``; ``without_hand`` (the strongest
+    stepping-only baseline: no hand, Stage 1 on the real foot, ``stage1_polygon`` "real");
+    ``without_hand_paper`` (the paper-like baseline: no hand, the conservative polygon)."""
+    if case.hand_enabled:
+        return "with_hand"
+    return "without_hand" if case.stage1_polygon == "real" else "without_hand_paper"
 
 
 def push_angle_deg(direction_xy) -> float:
@@ -116,6 +134,11 @@ def cell_side(record: dict) -> dict:
         "contact_time_s": at_max.get("contact_time_s"),
         "chosen_contact": at_max.get("chosen_contact"),
         "at_max_hand_force_ratio": (at_max.get("signals") or {}).get("hand_force_ratio_max"),
+        "footsteps": at_max.get("footsteps"),
+        "non_monotonic": within.get("non_monotonic"),
+        "survived_non_monotonic": result.get("non_monotonic"),
+        "steps_toward_wall_at_first_fall": (result.get("at_failure") or {}).get(
+            "steps_toward_wall"),
         "error": None,
     }
 
@@ -123,10 +146,12 @@ def cell_side(record: dict) -> dict:
 CSV_COLUMNS = (
     "case_id", "status", "plant", "recovery_steps", "wall_y_m", "gait_phase", "push_start_s",
     "push_angle_deg", "push_direction_x", "push_direction_y", "push_duration_s", "hand_enabled",
-    "seed", "max_force_n", "max_impulse_ns", "first_failure_force_n", "censored",
-    "limit_reason", "survived_max_force_n", "survived_max_impulse_ns", "first_fall_force_n",
-    "survived_censored", "fall_limit_reason", "force_tol_n", "n_simulations",
-    "steps_toward_wall", "contact_time_s", "chosen_contact", "at_max_hand_force_ratio", "error",
+    "stage1_polygon", "seed", "max_force_n", "max_impulse_ns", "first_failure_force_n",
+    "censored", "limit_reason", "survived_max_force_n", "survived_max_impulse_ns",
+    "first_fall_force_n", "survived_censored", "fall_limit_reason", "force_tol_n",
+    "n_simulations", "non_monotonic", "survived_non_monotonic", "steps_toward_wall",
+    "steps_toward_wall_at_first_fall", "contact_time_s", "chosen_contact",
+    "at_max_hand_force_ratio", "error",
 )
 """The CSV's columns: the within-limits bracket first, the survived-at-all one beside it."""
 
@@ -134,7 +159,8 @@ CSV_COLUMNS = (
 BRACKET_COLUMNS = (
     "max_force_n", "max_impulse_ns", "first_failure_force_n", "censored", "limit_reason",
     "survived_max_force_n", "survived_max_impulse_ns", "first_fall_force_n",
-    "survived_censored", "fall_limit_reason", "n_simulations", "steps_toward_wall",
+    "survived_censored", "fall_limit_reason", "n_simulations", "non_monotonic",
+    "survived_non_monotonic", "steps_toward_wall", "steps_toward_wall_at_first_fall",
     "contact_time_s", "chosen_contact", "at_max_hand_force_ratio", "error",
 )
 """The CSV columns that come from :func:`cell_side`."""
@@ -159,12 +185,13 @@ def case_rows(records: Sequence[dict]) -> list[dict]:
             "push_direction_y": case.push_direction_xy[1],
             "push_duration_s": case.push_duration_s,
             "hand_enabled": case.hand_enabled,
+            "stage1_polygon": case.stage1_polygon,
             "seed": case.seed,
             "force_tol_n": case.force_tol_n,
             **{key: side.get(key) for key in CSV_COLUMNS if key in BRACKET_COLUMNS},
         })
     rows.sort(key=lambda r: (r["recovery_steps"], r["push_angle_deg"], r["gait_phase"],
-                             r["hand_enabled"]))
+                             r["hand_enabled"], r["stage1_polygon"]))
     return rows
 
 
@@ -211,7 +238,10 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
         "force_min_n": first.force_min_n,
         "force_max_n": first.force_max_n,
         "force_tol_n": first.force_tol_n,
-        "settle_s": first.settle_s,
+        "settle_s": sorted({case.settle_s for case in cases}),
+        "wall_side": first.wall_side,
+        "real_polygon_scale": REAL_POLYGON_SCALE,
+        "monotonic_grid_points": first.monotonic_grid_points,
         "foot_clearance_m": first.foot_clearance_m,
         "mu": first.mu,
         "stage1": first.stage1,
@@ -220,11 +250,19 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
         "stride_duration_s": stride_duration_s(),
         "wall_distance_rule": "wall_y_m = nominal_step_width/2 + foot_clearance + k * "
                               "(max_step_width - min_step_width)",
-        "gait_phase_rule": "push_start_s = initial_double_support_s + gait_phase * "
-                           "2 (single_support_s + double_support_s)",
-        "bisection": "largest survived force on [force_min_n, force_max_n] to force_tol_n, "
-                     "assuming a harder push never makes recovery easier (sweeps.push."
-                     "bisect_max_force); censored = the ceiling itself was survived",
+        "gait_phase_rule": "push_start_s = (first lift-off of the wall-side foot) + "
+                           "gait_phase * 2 (single_support_s + double_support_s)",
+        "settle_rule": "each run lasts until 1.0 s after the wall-side foot's second "
+                       "touchdown after the push's end",
+        "baselines": "without_hand: no hand, Stage 1 on the real foot scaled by "
+                     f"{REAL_POLYGON_SCALE} (the strongest stepping-only baseline, the "
+                     "headline gains' reference); without_hand_paper: no hand, Stage 1 on "
+                     "the conservative polygon (paper-like)",
+        "bisection": "largest survived force on [force_min_n, force_max_n] to force_tol_n "
+                     "(sweeps.push.bisect_max_force), then monotonic_grid_points pushes "
+                     "evenly spaced below it; a failing grid push marks the cell "
+                     "non_monotonic and the bracket is bisected again below the lowest "
+                     "failing push; censored = the ceiling itself was survived",
         "recovery_rule": (
             "recovered within limits = no fall, the true normal hand force at most "
             f"{push_limits.HAND_FORCE_LIMIT_RATIO:g}x its chosen candidate's max_normal_force "
