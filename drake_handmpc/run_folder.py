@@ -229,7 +229,7 @@ def _read_json(path: Path):
         return None
 
 
-def _run_owner(folder: Path) -> tuple[str | None, list | None]:
+def _run_owner(folder: Path, command: str) -> tuple[str | None, list | None]:
     """(the command whose run ``folder`` holds, the files its run.json lists) from its
     ``run.json``, or for a sweep interrupted before it wrote one from the sweep runner's
     ``manifest.json`` (in the folder or one level down, its ``sweep_name`` the command's
@@ -243,11 +243,9 @@ def _run_owner(folder: Path) -> tuple[str | None, list | None]:
         document = _read_json(manifest)
         if isinstance(document, dict) and isinstance(document.get("sweep_name"), str):
             name = document["sweep_name"]
-            from drake_handmpc.cli import COMMANDS
-
-            owner = next((command for command in COMMANDS
-                          if name == command or name.startswith(command + "-")), name)
-            return owner, None
+            # A sweep's manifest names its command, or the command and a suffix.
+            mine = name == command or name.startswith(command + "-")
+            return (command if mine else name), None
     return None, None
 
 
@@ -264,7 +262,7 @@ def check_out_folder(out, command: str, *, overwrite: bool = False) -> dict:
     first = next(_iter_files(folder), None) if folder.is_dir() else None
     if first is None:
         return state  # new, or empty (empty subfolders only)
-    owner, listed = _run_owner(folder)
+    owner, listed = _run_owner(folder, command)
     if overwrite and owner != command:
         _refuse_overwriting_a_working_folder(folder)
     if owner == command or overwrite:

@@ -196,7 +196,8 @@ def test_two_brackets_share_their_runs_and_keep_the_failing_runs(monkeypatch):
                 "sim_time_s": 3.0, **pr._judged(signals)}
 
     monkeypatch.setattr(pr, "simulate_push", fake_simulate_push)
-    case = pr.make_push_case(force_max_n=400.0, force_tol_n=10.0)
+    # No monotonicity grid here (its pushes would add runs): the two bisections alone.
+    case = pr.make_push_case(force_max_n=400.0, force_tol_n=10.0, monotonic_grid_points=0)
     result = pr.find_max_impulse(case)
     # Survived: 0, 400, 200, 300, 250, 225, 212.5, 206.25 N -> 200 N; within limits
     # 0, 400, 200 (shared), 100, 150, 125, 112.5, 118.75 N -> 118.75 N.
@@ -241,8 +242,10 @@ def test_readme_table_reads_both_brackets_and_the_reasons():
         cases, records = [], []
         for k in (0, 1):
             for hand in (False, True):
+                # Without the hand: the strongest baseline (Stage 1 on the real foot).
                 case = pr.make_push_case(plant=plant, recovery_steps=k, gait_phase=0.2,
-                                         hand_enabled=hand, stage1=stage1, force_tol_n=10.0)
+                                         hand_enabled=hand, stage1=stage1, force_tol_n=10.0,
+                                         stage1_polygon="conservative" if hand else "real")
                 cases.append(case)
                 # Without the hand 4 N s (both brackets); with it 10 within limits and
                 # 16 survived at all: +150 % and +300 %.
@@ -260,8 +263,8 @@ def test_readme_table_reads_both_brackets_and_the_reasons():
     assert table[4] == "| paper (Fig. 4) | | | | | +233 / +156 / +13 | | | |"
     assert table[6] == ("[1] `" + sweep_command(documents[1]) + "` (2 case-minutes)")
     assert sweep_command(documents[0]) == (
-        "drake-handmpc push-sweep --plant lipm --distances 0 1 --phases 0.2 --settle 3 "
-        "--force-max 800 --force-tol 10")
+        "drake-handmpc push-sweep --plant lipm --distances 0 1 --phases 0.2 "
+        "--force-max 800 --force-tol 10 --settle 3.66")  # one phase: the protocol's window
     assert sweep_command(documents[1]).endswith(
         "--stage1 '{contact_planner: {trigger: dcm}}'")
 

@@ -442,8 +442,10 @@ def test_monotonic_check_finds_a_harder_push_that_was_recovered(monkeypatch):
     moves there."""
     def fake(case, force):
         fell = 20.0 <= force < 30.0 or force >= 70.0
+        # Within limits exactly when it survived: the two brackets must agree.
         return {"fell": fell, "force_n": force, "impulse_ns": 0.1 * force,
-                "steps_toward_wall": 0, "footsteps": [], "sim_time_s": 1.0}
+                "steps_toward_wall": 0, "footsteps": [], "sim_time_s": 1.0,
+                "within_limits": not fell, "limit_reason": "pelvis_drop" if fell else "none"}
 
     monkeypatch.setattr(pr, "simulate_push", fake)
     case = pr.make_push_case(recovery_steps=0, force_max_n=100.0, force_tol_n=2.0,
@@ -465,13 +467,13 @@ def test_monotonic_check_finds_a_harder_push_that_was_recovered(monkeypatch):
     assert result["first_fall_force_n"] - result["max_force_n"] <= 2.0 + 1e-9
     assert [g["survived"] for g in result["grid"]] == [True, False, True, True, True]
     assert not result["censored"]
+    within = result["within_limits"]
+    assert within["non_monotonic"] and within["max_force_n"] == result["max_force_n"]
 
 
 def test_push_sweep_on_the_humanoid_end_to_end(tmp_path):
     """One phase, one distance, the hand case alone, two pushes (0 and 60 N): the
     humanoid protocol runs through the sweep and records its stepping."""
-    if not pr.humanoid_available():
-        pytest.skip("no drake_handmpc.closed_loop.run_closed_loop in this version")
     out = tmp_path / "humanoid_sweep"
     argv = ["push-sweep", "--plant", "humanoid", "--distances", "1", "--phases", "0",
             "--settle", "1.0", "--force-max", "60", "--force-tol", "60", "--grid-points", "0",

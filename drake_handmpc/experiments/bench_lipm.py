@@ -48,6 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--against", type=Path, default=None,
                         help="another checkout of the package to time beside this one")
     parser.add_argument("--out", type=Path, default=Path("out/bench_lipm"))
+    parser.add_argument("--no-progress", action="store_true",
+                        help="do not print each run's line as it finishes (the table only)")
 
 
 def _run_child(tree: Path | None, duration_s: float, log_path: Path) -> dict:
@@ -82,9 +84,10 @@ def run(args) -> int:
                 measured = _run_child(tree, args.duration, path)
                 times[name].append(measured)
                 logs.setdefault(name, np.load(path))
-                print(f"[{repeat + 1}/{args.repeats}] {name} ({measured['package']}): "
-                      f"{measured['wall_s']:.2f} s wall for {measured['sim_s']:.2f} s simulated",
-                      flush=True)
+                if not args.no_progress:
+                    print(f"[{repeat + 1}/{args.repeats}] {name} ({measured['package']}): "
+                          f"{measured['wall_s']:.2f} s wall for {measured['sim_s']:.2f} s "
+                          "simulated", flush=True)
     rows = {}
     for name, samples in times.items():
         wall = statistics.median(s["wall_s"] for s in samples)

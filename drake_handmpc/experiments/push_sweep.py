@@ -289,7 +289,8 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
     mean_axis.set_ylim(0.0, 1.3 * top)
     handles, labels = axes[0].get_legend_handles_labels()
     settings = summary["settings"]
-    fig.suptitle(f"{settings['plant']}, Stage 1 {stage1_label(settings['stage1'])}: max "
+    label = push_tables.stage1_label(settings["stage1"])
+    fig.suptitle(f"{settings['plant']}, Stage 1 {label}: max "
                  f"impulse of a {settings['push_duration_s']:g} s push toward the wall\n"
                  f"bars: recovered within the contact's limits; ticks: survived at all; "
                  f"labels: what failed first", fontsize=9)
@@ -303,23 +304,6 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def stage1_label(stage1_text: str) -> str:
-    """A short name of a sweep's ``--stage1`` YAML: ``default``, ``DCM trigger``, ``paper's
-    Stage 1`` (``mpc.terminal: none``), with any other field named in brackets."""
-    import yaml
-
-    data = yaml.safe_load(stage1_text or "{}") or {}
-    mpc, planner = dict(data.get("mpc") or {}), dict(data.get("contact_planner") or {})
-    names = []
-    if mpc.pop("terminal", None) == "none":
-        names.append("paper's Stage 1")
-    if planner.pop("trigger", None) == "dcm":
-        names.append("DCM trigger")
-    label = ", ".join(names) or "default"
-    others = [f"{key}={value}" for key, value in sorted({**mpc, **planner}.items())]
-    return label + (f" ({', '.join(others)})" if others else "")
-
-
 def run(args) -> int:
     summary, out, code = pr.run_push_cases_cli(args, sweep_cases, "push-sweep", summarize,
                                                "push_sweep.csv")
@@ -328,7 +312,8 @@ def run(args) -> int:
     plot_push_sweep(summary, out / "push_sweep.png")
     print("mean max impulse over the phases, N s: recovered within limits (survived at "
           "all); 'without': the strongest stepping-only baseline; 'paper-like': no hand on "
-          "the conservative polygon; limit reasons without / with the hand")
+          "the conservative polygon; gain = 100 (with - without) / without; paper = the "
+          "gain of the paper's Fig. 4; limit reasons without / with the hand")
     print(f"{'steps':>5s} {'wall y':>7s} {'without':>17s} {'with':>17s} {'gain':>15s} "
           f"{'paper-like':>17s} {'gain':>15s} {'paper':>7s}  reasons")
     for d in summary["per_distance"]:

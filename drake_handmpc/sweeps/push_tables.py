@@ -280,6 +280,23 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
 
 # --------------------------------------------------------------------------- the README table
 
+def stage1_label(stage1_text: str) -> str:
+    """A short name of a sweep's ``--stage1`` YAML: ``default``, ``DCM trigger``, ``paper's
+    Stage 1`` (``mpc.terminal: none``), with any other field named in brackets."""
+    import yaml
+
+    data = yaml.safe_load(stage1_text or "{}") or {}
+    mpc, planner = dict(data.get("mpc") or {}), dict(data.get("contact_planner") or {})
+    names = []
+    if mpc.pop("terminal", None) == "none":
+        names.append("paper's Stage 1")
+    if planner.pop("trigger", None) == "dcm":
+        names.append("DCM trigger")
+    label = ", ".join(names) or "default"
+    others = [f"{key}={value}" for key, value in sorted({**mpc, **planner}.items())]
+    return label + (f" ({', '.join(others)})" if others else "")
+
+
 MODE_ORDER = ("default", "DCM trigger", "paper's Stage 1")
 """The Stage-1 modes in the order the README table lists them (others after them)."""
 
@@ -295,8 +312,12 @@ def sweep_command(document: dict) -> str:
     phases = sorted({c["gait_phase"] for c in cells})
     parts = ["drake-handmpc", "push-sweep", "--plant", settings["plant"],
              "--distances", *[str(k) for k in steps], "--phases", *[f"{p:g}" for p in phases],
-             "--settle", f"{settings['settle_s']:g}", "--force-max",
-             f"{settings['force_max_n']:g}", "--force-tol", f"{settings['force_tol_n']:g}"]
+             "--force-max", f"{settings['force_max_n']:g}",
+             "--force-tol", f"{settings['force_tol_n']:g}"]
+    settle = settings["settle_s"]
+    settle = settle if isinstance(settle, list) else [settle]
+    if len(settle) == 1:  # several: the protocol's window per phase (no --settle)
+        parts += ["--settle", f"{settle[0]:g}"]
     for flag, key, default in (("--push-duration", "push_duration_s", 0.1),
                                ("--mu", "mu", 1.0), ("--seed", "seed", 0)):
         if settings[key] != default:
@@ -327,7 +348,6 @@ def readme_table(documents: Sequence[dict]) -> str:
     0 / 1 / 2-step walls, recovered within limits without and with the hand, their gain,
     the survived-at-all bracket beside them, and what failed first; the paper's gains in
     the last row, then each row's command and wall time."""
-    from drake_handmpc.experiments.push_sweep import stage1_label
     from drake_handmpc.sweeps.push import PAPER_IMPROVEMENT_PERCENT
 
     def order(document):
