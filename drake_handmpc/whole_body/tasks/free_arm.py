@@ -16,7 +16,8 @@ import numpy as np
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.whole_body.checks import nonnegative
-from drake_handmpc.whole_body.tasks.base import Task, TaskConfig
+from drake_handmpc.whole_body.tasks.base import TaskConfig
+from drake_handmpc.whole_body.tasks.posture import JointPostureTask
 
 _OTHER_SIDE = {"left": "right", "right": "left"}
 
@@ -72,33 +73,16 @@ def free_arm_joints(plant, palm_frame) -> list:
     return chain[::-1]
 
 
-class FreeArmTask(Task):
+class FreeArmTask(JointPostureTask):
     """``a_des = kp (q_nominal - q) - kd v`` of the free arm's joints, rad/s^2."""
-
-    fixed = True
 
     def __init__(self, name, config: FreeArmTaskConfig, model):
         plant = model.plant
         joints = free_arm_joints(plant, model.frames.palm_frame)
-        self.name = name
-        self.weight = config.weight
-        self.kp, self.kd = config.kp, config.kd
         self.joint_names = tuple(joint.name() for joint in joints)
-        self._q_index = np.array([joint.position_start() for joint in joints])
-        self._v_index = np.array([joint.velocity_start() for joint in joints])
-        self.num_rows = len(joints)
-        self._J = np.zeros((self.num_rows, plant.num_velocities()))
-        self._J[np.arange(self.num_rows), self._v_index] = 1.0
-        self._q_target = np.asarray(model.q_nominal, dtype=float)[self._q_index].copy()
-
-    def constant_jacobian(self):
-        return self._J
-
-    def fill(self, kin, refs, rows, start):
-        # Jdot v of a joint coordinate is zero: the jdv rows stay zero.
-        rows.a_des[start:start + self.num_rows] = (
-            self.kp * (self._q_target - kin.q[self._q_index])
-            - self.kd * kin.v[self._v_index])
-
-    def measure(self, plant, plant_context, refs):
-        return None, plant.GetPositions(plant_context)[self._q_index]
+        q_index = np.array([joint.position_start() for joint in joints])
+        v_index = np.array([joint.velocity_start() for joint in joints])
+        jacobian = np.zeros((len(joints), plant.num_velocities()))
+        jacobian[np.arange(len(joints)), v_index] = 1.0
+        super().__init__(name, config, jacobian, q_index, v_index,
+                         np.asarray(model.q_nominal, dtype=float)[q_index].copy())

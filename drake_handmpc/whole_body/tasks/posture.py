@@ -22,20 +22,22 @@ class PostureTaskConfig(TaskConfig):
         return PostureTask(name, self, model)
 
 
-class PostureTask(Task):
-    """``a_des = kp (q_nominal - q) - kd v`` of the actuated joints, rad/s^2."""
+class JointPostureTask(Task):
+    """``a_des = kp (q_target - q) - kd v`` of chosen joint coordinates, rad/s^2: the rows
+    of a posture-like task (posture, free arm). ``jacobian`` selects the joints' velocity
+    columns; ``q_index`` / ``v_index`` are their position and velocity indices."""
 
     fixed = True
 
-    def __init__(self, name, config: PostureTaskConfig, model):
+    def __init__(self, name, config, jacobian, q_index, v_index, q_target):
         self.name = name
         self.weight = config.weight
         self.kp, self.kd = config.kp, config.kd
-        self._J = model.actuated_selection.copy()
+        self._J = jacobian
         self.num_rows = self._J.shape[0]
-        self._q_index = model.actuated_q_index
-        self._v_index = model.actuated_v_index
-        self._q_target = model.q_nominal[model.actuated_q_index].copy()
+        self._q_index = q_index
+        self._v_index = v_index
+        self._q_target = q_target
 
     def constant_jacobian(self):
         return self._J
@@ -48,3 +50,12 @@ class PostureTask(Task):
 
     def measure(self, plant, plant_context, refs):
         return None, plant.GetPositions(plant_context)[self._q_index]
+
+
+class PostureTask(JointPostureTask):
+    """``a_des = kp (q_nominal - q) - kd v`` of the actuated joints, rad/s^2."""
+
+    def __init__(self, name, config: PostureTaskConfig, model):
+        super().__init__(name, config, model.actuated_selection.copy(),
+                         model.actuated_q_index, model.actuated_v_index,
+                         model.q_nominal[model.actuated_q_index].copy())
