@@ -39,8 +39,10 @@ def main() -> int:
                     plant.get_com_desired_input_port())
     builder.Connect(walking_mpc.get_footstep_plan_output_port(),
                     plant.get_footstep_plan_input_port())
-    # No hand here: the MPC's reach delay N_D is a constant.
-    reach_delay = builder.AddSystem(ConstantVectorSource([4.0]))
+    # No hand here: the MPC's reach delay N_D is the horizon N, which means no hand shift
+    # anywhere in the plan (a smaller N_D would let the MPC plan a hand force nothing
+    # applies).
+    reach_delay = builder.AddSystem(ConstantVectorSource([float(mpc.horizon_steps)]))
     builder.Connect(reach_delay.get_output_port(),
                     walking_mpc.get_reach_delay_steps_input_port())
     com_log = LogVectorOutput(plant.get_com_state_output_port(), builder, 0.01)
