@@ -1,42 +1,35 @@
-"""The reduced closed loop: the Stage-1 MPC on the LIPM plant, with a wall, a push and
-the hand planner, as package code a user can build on.
+"""The reduced closed loop: a scenario with ``plant: lipm`` (the Stage-1 MPC on the LIPM
+plant, its surfaces, its push and, with ``task: demo``, the hand planner and a kinematic
+hand), as package code a user can build on.
 
-:func:`add_lipm_walk` adds ``WalkingMpcSystem`` + ``LipmPlant`` + the push (and N_D)
-sources to a caller's ``DiagramBuilder``; :func:`build_lipm_push_diagram` adds the
-``HandContactPlannerSystem`` and the ``ReducedHand`` (a kinematic hand on a
-friction-limited wall) next to the surroundings: a :class:`WallSetup` (the reduced model's
-y-plane wall) or any :class:`~drake_handmpc.environment.Environment` of typed surfaces
-(``scenario.environment()``), which give the candidates and the footstep and body
-half-planes; :func:`run_lipm_push` simulates it and returns the log, the summary and every
-MPC plan. ``drake-handmpc lipm-walk``
-and ``drake-handmpc lipm-push`` are built on these.
+:func:`add_lipm_walk` adds the reduced station (:func:`drake_handmpc.station.
+make_reduced_station`) and the walking stack of a scenario to a caller's
+``DiagramBuilder``; :func:`build_lipm_push_diagram` adds loggers;
+:func:`run_lipm_push` simulates it and returns the log, the summary and every MPC plan.
+The shipped scenarios ``lipm_push`` and ``lipm_walk`` (``scenarios/lipm.yaml``) are what
+``drake-handmpc lipm-push`` and ``lipm-walk`` run; :func:`lipm_push_scenario` is the
+first with fields replaced.
 
 A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion: the
 capture point more than 0.5 m outside the region of LIPM ZMPs the feet and the applied
 hand force can give (so leaning on the wall through the hand is not a fall), or the
-CoM closer than ``WallSetup.body_clearance_m`` (0.25 m) to the wall face (the trunk
-touches it). :func:`run_lipm_push` stops at the fall.
+CoM closer than a surface's ``body_clearance_m`` (a wall's: 0.25 m) to its face (the
+trunk touches it). :func:`run_lipm_push` stops at the fall.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
-from drake_handmpc.contact_planner import ContactPlannerConfig
-from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
-from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.config import PushConfig, RobotConfig
 from drake_handmpc.stacks import HandStack
-from drake_handmpc.station import SHOULDER_OFFSET_W, ReducedHandConfig
-from drake_handmpc.validation import require_finite_array, require_positive
-from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane
 
 LOG_PERIOD_S = 0.005
-"""Sampling period of the reduced model's logged signals (lipm-walk, lipm-push), s."""
+"""Sampling period of the shipped reduced scenarios' logs (their ``simulation.log_period_s``), s."""
 INTEGRATOR_MAX_STEP_S = 0.01
 """Largest step of the reduced loop's integrator (Drake's default RK3 with error
 control), s: a tenth of the default MPC period (0.1 s)."""
@@ -47,8 +40,8 @@ INTEGRATOR_TARGET_ACCURACY = 1e-5
 @dataclass
 class LipmWalkHandles:
     """The systems :func:`add_lipm_walk` added (all inside one builder): the reduced
-    station (``station``, a Diagram with named ports; ``plant`` and ``push_source`` are
-    inside it) and the walking stack."""
+    station (``station``, a ReducedStation; ``plant`` and ``push_source`` are inside it)
+    and the walking stack."""
 
     walking_mpc: object
     plant: object
@@ -57,129 +50,69 @@ class LipmWalkHandles:
     loggers: dict = field(default_factory=dict)
     station: object = None
     stack: object = None
+    robot: RobotConfig | None = None
 
 
-def push_force_trajectory(push: PushConfig, end_time_s: float):
-    """A zero-order-hold PiecewisePolynomial (3,) of the push force, N in world."""
-    from pydrake.trajectories import PiecewisePolynomial
+def reduced_robot(scenario) -> RobotConfig:
+    """The LIPM model of a reduced scenario: ``scenario.robot``, or with
+    ``robot_from_plant`` the humanoid plant's (``humanoid.lipm_model``)."""
+    if not scenario.robot_from_plant:
+        return scenario.robot
+    from pydrake.systems.framework import DiagramBuilder
 
-    push.validate()
-    force = np.asarray(push.force_vector(), dtype=float)
-    start, stop = push.start_s, push.start_s + push.duration_s
-    end = max(end_time_s, stop) + 1.0
-    if push.force_n == 0.0 or push.duration_s == 0.0:
-        return PiecewisePolynomial.ZeroOrderHold([0.0, end], np.zeros((3, 2)))
-    breaks = [0.0, start, stop, end] if start > 0.0 else [0.0, stop, end]
-    values = ([np.zeros(3), force, np.zeros(3), np.zeros(3)] if start > 0.0
-              else [force, np.zeros(3), np.zeros(3)])
-    return PiecewisePolynomial.ZeroOrderHold(breaks, np.column_stack(values))
+    from drake_handmpc.humanoid import lipm_model
+    from drake_handmpc.station import add_scenario_plant
+
+    plant, scene_graph, instance, q0 = add_scenario_plant(DiagramBuilder(), scenario)
+    return lipm_model(plant, scene_graph, instance, q0)
 
 
-def add_lipm_walk(
-    builder,
-    robot: RobotConfig | None = None,
-    gait: GaitConfig | None = None,
-    mpc: MpcConfig | None = None,
-    push: PushConfig | None = None,
-    velocity_xy=(0.0, 0.0),
-    no_step_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
-    reach_delay_steps: int = 4,
-    duration_s: float = 10.0,
-    body_half_planes: tuple[NoStepHalfPlane, ...] | list[NoStepHalfPlane] = (),
-    hand: HandStack | None = None,
-    reduced_hand: ReducedHandConfig | None = None,
-    shoulder_offset_W=SHOULDER_OFFSET_W,
-) -> LipmWalkHandles:
-    """Adds the reduced station (``LipmPlant`` + the push) and the walking stack
-    (``WalkingMpcSystem``, with ``hand`` the hand planner) to ``builder``.
-
-    Connections: station ``com_state`` -> MPC ``com_state``; MPC ``com_desired``
-    and ``footstep_plan`` -> station; a constant N_D -> MPC ``reach_delay_steps``
-    (unless a hand planner drives it). Without a
-    hand the station's ``hand_force`` and ``hand_point`` stay free (zero hand force)
-    for the caller.
-
-    Args:
-        builder: a pydrake DiagramBuilder.
-        robot, gait, mpc, push: configuration (validated).
-        velocity_xy: (2,) commanded CoM velocity, m/s.
-        no_step_half_planes: footstep centres p satisfy ``n . p >= d``.
-        reach_delay_steps: N_D (steps), constant.
-        duration_s: planned simulated time, s (sizes the push trajectory).
-        body_half_planes: the plant's CoM keep-out half-planes (a wall the
-            trunk must not touch; see :class:`LipmPlant`).
-        hand, reduced_hand: the hand planner and the station's kinematic hand
-            (both or neither).
-        shoulder_offset_W: (3,) the hand's shoulder relative to the CoM, world, m.
-    """
-    from drake_handmpc.stacks import add_walking_stack
-    from drake_handmpc.station import make_reduced_station
+def reduced_walking_planner(scenario, robot: RobotConfig | None = None):
+    """The Stage-1 planner system of a reduced scenario (not added to any builder): its
+    ``mpc`` config, the surfaces' footstep and CoM half-planes, the commanded velocity."""
     from drake_handmpc.walking.system import WalkingMpcSystem
 
-    robot = robot or RobotConfig()
-    gait = gait or GaitConfig()
-    mpc = mpc or MpcConfig()
-    push = push or PushConfig()
-    push.validate("push")
-    require_positive("duration_s", duration_s)
-    velocity = require_finite_array("velocity_xy", velocity_xy, (2,))
-    if (hand is None) != (reduced_hand is None):
-        raise ConfigError("add_lipm_walk: pass hand and reduced_hand together (or neither)")
-    mpc_system = WalkingMpcSystem.from_config(
-        robot=robot, gait=gait, mpc=mpc, no_step_half_planes=no_step_half_planes,
-        reference_velocity_xy=velocity, body_half_planes=body_half_planes,
-    )
-    footholds: Footholds = mpc_system.mpc.initial_footholds()
-    station = make_reduced_station(
-        robot, footholds, mpc_period_s=mpc.period_s,
-        push_trajectory=push_force_trajectory(push, duration_s),
-        body_half_planes=body_half_planes, hand=reduced_hand,
-        shoulder_offset_W=shoulder_offset_W)
+    environment = scenario.environment()
+    return WalkingMpcSystem.from_config(
+        robot=robot or scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
+        no_step_half_planes=environment.no_step_half_planes(),
+        reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
+        body_half_planes=environment.body_half_planes())
+
+
+def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkHandles:
+    """Adds the reduced station and the walking stack of ``scenario`` (``plant: lipm``) to
+    ``builder``; with ``task: demo`` the hand planner (the scenario's candidates,
+    ``contact_planner``, ``hand_planner``, ``hand_enabled``) drives the station's hand.
+
+    Connections: station ``com_state`` -> MPC ``com_state``; MPC ``com_desired``
+    and ``footstep_plan`` -> station; without the hand a constant N_D
+    (``reach_delay_steps``) -> MPC ``reach_delay_steps``, and the station's
+    ``hand_force`` and ``hand_point`` stay free (zero hand force) for the caller.
+    """
+    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.stacks import add_walking_stack
+    from drake_handmpc.station import make_reduced_station
+
+    scenario = scenario.validate()
+    if scenario.plant != "lipm":
+        raise ConfigError(f"plant={scenario.plant!r}: add_lipm_walk builds plant 'lipm'")
+    robot = reduced_robot(scenario)
+    mpc_system = reduced_walking_planner(scenario, robot)
+    station = make_reduced_station(scenario, mpc_system.mpc.initial_footholds(), robot=robot)
     builder.AddSystem(station.diagram)
+    hand = None
+    if scenario.task == "demo":
+        hand = HandStack(candidates=scenario.contact_candidates(),
+                         planner=scenario.contact_planner, system=scenario.hand_planner,
+                         enabled=scenario.hand_enabled)
     stack = add_walking_stack(
-        builder, station.diagram, mpc_system, robot=robot, mpc=mpc, hand=hand,
+        builder, station.diagram, mpc_system, robot=robot, mpc=scenario.mpc, hand=hand,
         reach_delay_steps=reach_delay_steps)
     return LipmWalkHandles(walking_mpc=stack.walking_mpc, plant=station.plant,
                            reach_delay_source=stack.reach_delay_source,
-                           push_source=station.push_source, station=station, stack=stack)
-
-
-def add_reduced_scenario(builder, scenario, body_clearance_m: float = 0.25) -> LipmWalkHandles:
-    """The humanoid scenario's walking and hand stack on the reduced plant: the same
-    ``add_walking_stack`` with the scenario's robot (read from the humanoid plant when
-    ``robot_from_plant``), gait, MPC, push, hand planner and wall candidates; the wall's
-    no-step half-plane keeps the feet off it and one ``body_clearance_m`` from its face
-    keeps the CoM off it. The hand's shoulder is on the scenario's hand side. Walks at
-    ``walk_velocity_mps`` for ``simulation.duration_s``."""
-    from drake_handmpc.scenario import wall_no_step_half_planes
-
-    scenario = scenario.validate()
-    robot = scenario.robot
-    if scenario.robot_from_plant:
-        from pydrake.systems.framework import DiagramBuilder
-
-        from drake_handmpc.humanoid import lipm_model
-        from drake_handmpc.station import add_scenario_plant
-
-        plant, scene_graph, instance, q0 = add_scenario_plant(DiagramBuilder(), scenario)
-        robot = lipm_model(plant, scene_graph, instance, q0)
-    hand = None
-    reduced_hand = None
-    if scenario.task == "demo":
-        candidates = scenario.contact_candidates()
-        hand = HandStack(candidates=candidates, planner=scenario.contact_planner,
-                         system=scenario.hand_planner, enabled=scenario.hand_enabled)
-        reduced_hand = ReducedHandConfig(hand_speed=scenario.contact_planner.hand_speed,
-                                         arm_length=scenario.contact_planner.arm_length)
-    side = 1.0 if scenario.whole_body.hand == "left" else -1.0
-    shoulder = np.array(SHOULDER_OFFSET_W) * np.array([1.0, side, 1.0])
-    return add_lipm_walk(
-        builder, robot=robot, gait=scenario.gait, mpc=scenario.mpc, push=scenario.push,
-        velocity_xy=scenario.walk_velocity_mps,
-        no_step_half_planes=wall_no_step_half_planes(scenario),
-        body_half_planes=wall_no_step_half_planes(scenario, body_clearance_m),
-        reach_delay_steps=0, duration_s=scenario.simulation.duration_s, hand=hand,
-        reduced_hand=reduced_hand, shoulder_offset_W=shoulder)
+                           push_source=station.push_source, station=station, stack=stack,
+                           robot=robot)
 
 
 def logged_signals(loggers: dict, root_context) -> dict:
@@ -192,61 +125,8 @@ def logged_signals(loggers: dict, root_context) -> dict:
     return log
 
 
-
-@dataclass
-class WallSetup:
-    """A wall parallel to the x axis on the robot's left, for the reduced model (no plant
-    geometry; it yields what the planners read, as an environment does).
-
-    Attributes:
-        wall_y_m: the wall face is the plane y = wall_y_m (m).
-        foot_clearance_m: footstep centres keep y <= wall_y - clearance (m).
-        body_clearance_m: the trunk touches the wall when the CoM is closer than
-            this to the face (m): the shoulder sits 0.18 m beside the CoM
-            (``SHOULDER_OFFSET_W``) and the upper arm adds ~0.07 m. The reduced
-            model counts that as a fall (``LipmPlant.body_half_planes``).
-        candidates: contact candidates on the face (normal -y, toward the robot).
-    """
-
-    wall_y_m: float = 0.75
-    foot_clearance_m: float = FOOT_CLEARANCE_M
-    body_clearance_m: float = 0.25
-    candidates: list = field(default_factory=list)
-
-    def contact_candidates(self) -> list:
-        """The candidates on the face."""
-        return list(self.candidates)
-
-    def no_step_half_planes(self) -> list:
-        return [self.half_plane()]
-
-    def body_half_planes(self) -> list:
-        return [self.body_half_plane()]
-
-    def half_plane(self) -> NoStepHalfPlane:
-        # -y >= -(wall_y - clearance)  <=>  y <= wall_y - clearance
-        return NoStepHalfPlane(normal_xy=(0.0, -1.0),
-                               offset_m=-(self.wall_y_m - self.foot_clearance_m))
-
-    def body_half_plane(self) -> NoStepHalfPlane:
-        """The CoM keeps y <= wall_y - body_clearance."""
-        return NoStepHalfPlane(normal_xy=(0.0, -1.0),
-                               offset_m=-(self.wall_y_m - self.body_clearance_m))
-
-
-def default_wall(wall_y_m: float = 0.75, mu: float = 1.0, max_normal_force: float = 300.0,
-                 heights=(0.9, 1.1, 1.3), xs=(-0.3, 0.0, 0.3)) -> WallSetup:
-    """The default wall: a grid of candidates on the face y = ``wall_y_m``."""
-    rotation = rotation_from_normal((0.0, -1.0, 0.0))
-    candidates = [
-        ContactCandidate((x, wall_y_m, z), rotation, mu, max_normal_force, f"x{x:+.1f}_z{z:.1f}")
-        for z in heights for x in xs
-    ]
-    return WallSetup(wall_y_m=wall_y_m, candidates=candidates)
-
-
 DEFAULT_PUSH_FORCE_N = 135.0
-"""The default push toward the wall, N (over ``DEFAULT_PUSH_DURATION_S``)."""
+"""``lipm_push``'s push toward the wall, N (over ``DEFAULT_PUSH_DURATION_S``)."""
 DEFAULT_PUSH_START_S = 1.7
 """Push onset, s: 0.7 s into the first single support, on the left (wall-side) foot."""
 DEFAULT_PUSH_DURATION_S = 0.1
@@ -254,21 +134,32 @@ DEFAULT_PUSH_DURATION_S = 0.1
 
 
 def default_push(force_n: float = DEFAULT_PUSH_FORCE_N) -> PushConfig:
-    """The default push: toward the wall (+y) at ``DEFAULT_PUSH_START_S``."""
+    """``lipm_push``'s push with another force: toward the wall (+y) at
+    ``DEFAULT_PUSH_START_S``."""
     return PushConfig(force_n=force_n, start_s=DEFAULT_PUSH_START_S,
                       duration_s=DEFAULT_PUSH_DURATION_S, direction=[0.0, 1.0]).validate("push")
 
 
-def default_planner_config(**overrides) -> ContactPlannerConfig:
-    """The hand planner settings ``lipm-push`` uses: ContactPlannerConfig's defaults (the
-    same trigger and release thresholds as the humanoid) with ``overrides``."""
-    return ContactPlannerConfig(**overrides).validate()
+def lipm_push_scenario(*, push: PushConfig | None = None, hand_enabled: bool | None = None,
+                       duration_s: float | None = None, surfaces=None, mpc=None,
+                       contact_planner=None, robot: RobotConfig | None = None):
+    """The shipped ``lipm_push`` scenario with the given fields replaced (None: keep)."""
+    from drake_handmpc.scenario import load_scenario
+
+    scenario = load_scenario(None, "lipm_push")
+    changes = {"push": push, "hand_enabled": hand_enabled, "surfaces": surfaces, "mpc": mpc,
+               "contact_planner": contact_planner, "robot": robot}
+    scenario = dataclasses.replace(
+        scenario, **{key: value for key, value in changes.items() if value is not None})
+    if duration_s is not None:
+        scenario.simulation = dataclasses.replace(scenario.simulation, duration_s=duration_s)
+    return scenario.validate()
 
 
 LIPM_PUSH_LOGGED = ("com_state", "zmp", "foot_state", "fallen", "com_desired", "push_force",
                     "hand_mode", "chosen_contact", "reach_delay_steps", "hand_force_desired",
                     "hand_force", "hand_position", "hand_contact", "slip_count")
-"""The signals ``lipm-push`` logs every ``LOG_PERIOD_S``, by port name."""
+"""The signals ``lipm-push`` logs every ``simulation.log_period_s``, by port name."""
 
 
 @dataclass
@@ -279,34 +170,18 @@ class LipmPushHandles:
     loggers: dict = field(default_factory=dict)
 
 
-def build_lipm_push_diagram(wall, push: PushConfig, *, hand_enabled: bool = True,
-                            robot: RobotConfig | None = None, gait: GaitConfig | None = None,
-                            mpc: MpcConfig | None = None,
-                            planner: ContactPlannerConfig | None = None,
-                            duration_s: float = 6.0, force_time_constant: float = 0.02):
-    """The reduced closed loop with the hand planner; returns (diagram, handles).
-
-    ``wall``: the surroundings, a :class:`WallSetup` or an
-    :class:`~drake_handmpc.environment.Environment` (anything with
-    ``contact_candidates()``, ``no_step_half_planes()`` and ``body_half_planes()``).
-    """
+def build_lipm_push_diagram(scenario):
+    """The reduced closed loop of a ``task: demo`` scenario with its loggers; returns
+    (diagram, handles)."""
     from pydrake.systems.framework import DiagramBuilder
 
+    from drake_handmpc.errors import ConfigError
     from drake_handmpc.stacks import LoggedSignal, add_loggers
 
-    robot = robot or RobotConfig()
-    mpc = mpc or MpcConfig()
-    planner_config = (planner or default_planner_config()).validate()
+    if scenario.task != "demo":
+        raise ConfigError(f"task={scenario.task!r}: the reduced push loop runs task 'demo'")
     builder = DiagramBuilder()
-    walk = add_lipm_walk(
-        builder, robot=robot, gait=gait, mpc=mpc, push=push,
-        no_step_half_planes=wall.no_step_half_planes(), duration_s=duration_s,
-        body_half_planes=wall.body_half_planes(),
-        hand=HandStack(candidates=wall.contact_candidates(), planner=planner_config,
-                       enabled=hand_enabled),
-        reduced_hand=ReducedHandConfig(hand_speed=planner_config.hand_speed,
-                                       arm_length=planner_config.arm_length,
-                                       force_time_constant=force_time_constant))
+    walk = add_lipm_walk(builder, scenario)
     station, stack = walk.station.diagram, walk.stack
     ports = {station.get_output_port(i).get_name(): station.get_output_port(i)
              for i in range(station.num_output_ports())}
@@ -316,24 +191,20 @@ def build_lipm_push_diagram(wall, push: PushConfig, *, hand_enabled: bool = True
         ports[name] = stack.command_vectors.GetOutputPort(name)
     table = [LoggedSignal(name, name, 0) for name in LIPM_PUSH_LOGGED]
     handles = LipmPushHandles(walk=walk, planner=stack.hand_planner, hand=walk.station.hand,
-                              loggers=add_loggers(builder, table, ports, LOG_PERIOD_S))
+                              loggers=add_loggers(builder, table, ports,
+                                                  scenario.simulation.log_period_s))
     return builder.Build(), handles
 
 
-def run_lipm_push(wall=None, push: PushConfig | None = None, *,
-                  hand_enabled: bool = True, duration_s: float = 6.0,
-                  robot: RobotConfig | None = None, mpc: MpcConfig | None = None,
-                  planner: ContactPlannerConfig | None = None, progress: bool = False) -> dict:
-    """Simulates the reduced closed loop; returns ``{"summary", "log", "plans"}``.
+def run_lipm_push(scenario=None, *, progress: bool = False) -> dict:
+    """Simulates a reduced ``task: demo`` scenario (default: the shipped ``lipm_push``);
+    returns ``{"summary", "log", "plans"}``.
 
-    ``wall``: the surroundings (see :func:`build_lipm_push_diagram`; default
-    :func:`default_wall`).
-
-    The run ends at ``duration_s`` or ``falls.FALL_STOP_MARGIN_S`` after the plant's fall
-    flag rises (past a fall the reduced model has no meaning: it would lean through the
-    wall); the summary is computed up to the fall time.
+    The run ends at ``simulation.duration_s`` or ``falls.FALL_STOP_MARGIN_S`` after the
+    plant's fall flag rises (past a fall the reduced model has no meaning: it would lean
+    through the wall); the summary is computed up to the fall time.
     ``plans`` holds the walking plan of every MPC tick; ``log`` the signals
-    sampled every ``LOG_PERIOD_S`` plus ``hand_zmp_shift`` (the Delta Z the
+    sampled every ``simulation.log_period_s`` plus ``hand_zmp_shift`` (the Delta Z the
     applied hand force gives through eq. 7), ``plan_times_s`` and ``plan_slack``.
     """
 
@@ -342,15 +213,11 @@ def run_lipm_push(wall=None, push: PushConfig | None = None, *,
     from drake_handmpc.lipm import delta_zmp
     from drake_handmpc.run_folder import cut_log_at
 
-    wall = wall or default_wall()
-    push = (push or default_push()).validate("push")
-    robot = (robot or RobotConfig()).validate()
-    mpc = (mpc or MpcConfig()).validate()
-    planner = (planner or default_planner_config()).validate()
-    require_positive("duration_s", duration_s)
-    diagram, handles = build_lipm_push_diagram(
-        wall, push, hand_enabled=hand_enabled, robot=robot, mpc=mpc, planner=planner,
-        duration_s=duration_s)
+    scenario = (scenario or lipm_push_scenario()).validate()
+    push = scenario.push
+    duration_s = scenario.simulation.duration_s
+    diagram, handles = build_lipm_push_diagram(scenario)
+    robot = handles.walk.robot
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     plant = handles.walk.plant
@@ -358,7 +225,7 @@ def run_lipm_push(wall=None, push: PushConfig | None = None, *,
     mpc_system = handles.walk.walking_mpc
     mpc_context = mpc_system.GetMyContextFromRoot(root)
     plan_list, fall_stop, wall_time = simulate_collecting_plans(
-        simulator, plant, mpc_system, duration_s, mpc.period_s, label="lipm-push",
+        simulator, plant, mpc_system, duration_s, scenario.mpc.period_s, label="lipm-push",
         progress=progress)
     log = logged_signals(handles.loggers, root)
     com = log["com_state"]
@@ -373,8 +240,8 @@ def run_lipm_push(wall=None, push: PushConfig | None = None, *,
     fall_time = fall_stop.fall_time_s
     judged_plans = [p for p in plan_list
                     if fall_time is None or p.start_time_s <= fall_time + 1e-9]
-    summary = _summary(cut_log_at(log, fall_time), judged_plans, handles, root, wall, push,
-                       hand_enabled, fall_reason, fall_time, mpc_system.failure_count(mpc_context))
+    summary = _summary(cut_log_at(log, fall_time), judged_plans, handles, root, scenario,
+                       fall_reason, fall_time, mpc_system.failure_count(mpc_context))
     summary["sim_time_s"] = float(root.get_time())
     summary["wall_time_s"] = float(wall_time)
     from drake_handmpc.closed_loop import stage1_keys
@@ -382,7 +249,7 @@ def run_lipm_push(wall=None, push: PushConfig | None = None, *,
     contact_time = summary["contact_time_s"]
     window = [p for p in judged_plans if p.start_time_s >= push.start_s - 1e-9
               and (contact_time is None or p.start_time_s <= contact_time + 1e-9)]
-    summary.update(stage1_keys(mpc, planner, max(
+    summary.update(stage1_keys(scenario.mpc, scenario.contact_planner, max(
         (float(np.max(np.abs(p.slack))) for p in window), default=0.0)))
     return {"summary": summary, "log": log, "plans": plan_list}
 
@@ -437,6 +304,7 @@ def simulate_collecting_plans(simulator, plant, mpc_system, duration_s: float, p
         bar.close()
     return [plans[key] for key in sorted(plans)], fall_stop, time.perf_counter() - start
 
+
 def mode_sequence(modes) -> list[str]:
     """The logged ``hand_mode`` samples as the list of modes visited, repeats merged."""
     from drake_handmpc.hand_command import HandMode
@@ -449,12 +317,14 @@ def mode_sequence(modes) -> list[str]:
     return names
 
 
-def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, fall_time_s,
+def _summary(log, plans, handles, root, scenario, fall_reason, fall_time_s,
              mpc_failures) -> dict:
     from drake_handmpc.hand_command import HandMode
 
     t = log["times_s"]
-    names = [c.name for c in wall.contact_candidates()]
+    push, hand_enabled = scenario.push, scenario.hand_enabled
+    candidates = scenario.contact_candidates()
+    names = [c.name for c in candidates]
     state = handles.planner.planner_state(handles.planner.GetMyContextFromRoot(root))
     chosen = log["chosen_contact"][:, 0]
     chosen_indices = sorted({int(c) for c in chosen if c >= 0})
@@ -462,7 +332,7 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, f
     modes = np.round(log["hand_mode"][:, 0]).astype(int)
     force_norm = np.linalg.norm(log["hand_force"], axis=1)
     # The applied force's component along the chosen candidate's normal, per sample, N.
-    normals = np.array([c.normal for c in wall.contact_candidates()], dtype=float)
+    normals = np.array([c.normal for c in candidates], dtype=float)
     index = np.round(chosen).astype(int) if chosen.size else np.zeros(0, dtype=int)
     valid = (index >= 0) & (index < len(normals)) & in_contact
     force_normal = np.sum(log["hand_force"][valid] * normals[index[valid]], axis=1)
@@ -479,7 +349,7 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, f
         "chosen_contacts": [names[i] for i in chosen_indices],
         "mode_sequence": mode_sequence(log["hand_mode"][:, 0]),
         "contact_time_s": float(t[np.argmax(in_contact)]) if in_contact.any() else None,
-        "contact_duration_s": float(np.sum(in_contact) * LOG_PERIOD_S),
+        "contact_duration_s": float(np.sum(in_contact) * scenario.simulation.log_period_s),
         "release_time_s": float(t[released[0] + 1]) if released.size else None,
         # Over the samples in contact, as on the humanoid: null without contact.
         "max_hand_force_n": (float(np.max(force_norm[in_contact])) if np.any(in_contact)
@@ -499,6 +369,4 @@ def _summary(log, plans, handles, root, wall, push, hand_enabled, fall_reason, f
         "push_start_s": float(push.start_s),
         "push_duration_s": float(push.duration_s),
         "push_impulse_ns": float(push.force_n * push.duration_s),
-        # The y-plane wall's place (null for other surroundings).
-        "wall_y_m": float(wall.wall_y_m) if isinstance(wall, WallSetup) else None,
     }

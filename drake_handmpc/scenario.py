@@ -62,6 +62,12 @@ from drake_handmpc.yaml_check import (
 
 START_MARGIN_M = 1.0
 """How far inside the ground's edge the robot must start, in meters."""
+PLANTS = ("humanoid", "lipm")
+"""What a scenario runs on: the humanoid (the 31-DoF MultibodyPlant with the whole-body
+controller) or the reduced model (the LIPM point mass with a kinematic hand, see
+:mod:`drake_handmpc.reduced_loop`). ``station.make_station`` builds either."""
+REDUCED_TASKS = ("walk", "demo")
+"""The tasks the reduced model runs (it has no arm to stand or reach with)."""
 TASKS = ("stand", "walk", "reach", "demo")
 """What a scenario does: stand still, walk with the Stage-1 MPC, reach a wall candidate
 and hold a force, or the full closed loop (built in :mod:`drake_handmpc.closed_loop`).
@@ -189,7 +195,9 @@ class Scenario:
     """Everything one run needs; see the module docstring for the frames."""
 
     name: str = "unnamed"
-    # One of TASKS.
+    # One of PLANTS: "humanoid" or "lipm" (the reduced model).
+    plant: str = "humanoid"
+    # One of TASKS (with plant lipm: walk or demo).
     task: str = "stand"
     # Commanded CoM velocity (x, y) in world for walking, in m/s (zero: walk in place).
     walk_velocity_mps: list[float] = field(default_factory=lambda: [0.0, 0.0])
@@ -225,9 +233,10 @@ class Scenario:
         """Raises ConfigError naming the first invalid field (dotted path); returns self."""
         if not self.name:
             raise ConfigError(f"name={self.name!r} must be a non-empty string")
+        if self.plant not in PLANTS:
+            raise ConfigError(f"plant={self.plant!r} must be one of {PLANTS}")
         if self.task not in TASKS:
             raise ConfigError(f"task={self.task!r} must be one of {TASKS}")
-        _vector("walk_velocity_mps", self.walk_velocity_mps, 2)
         start = _vector("initial_position_m", self.initial_position_m, 2)
         if np.max(np.abs(start)) > GROUND_HALF_SIZE_M - START_MARGIN_M:
             raise ConfigError(
@@ -235,6 +244,16 @@ class Scenario:
                 f"{GROUND_HALF_SIZE_M - START_MARGIN_M:g} m of the origin in x and y (the "
                 f"ground is {2 * GROUND_HALF_SIZE_M:g} m square)")
         require_finite_scalar("initial_yaw_rad", self.initial_yaw_rad)
+        if self.plant == "lipm":
+            if self.task not in REDUCED_TASKS:
+                raise ConfigError(f"task={self.task!r} is not one the reduced model runs "
+                                  f"(plant 'lipm': one of {REDUCED_TASKS})")
+            if list(self.initial_position_m) != [0.0, 0.0] or self.initial_yaw_rad != 0.0:
+                raise ConfigError(
+                    f"initial_position_m={list(self.initial_position_m)!r}, initial_yaw_rad="
+                    f"{self.initial_yaw_rad!r}: the reduced model starts at the origin facing "
+                    "+x (plant 'lipm'); place the surfaces instead")
+        _vector("walk_velocity_mps", self.walk_velocity_mps, 2)
         self.robot.validate("robot")
         self.gait.validate("gait")
         check_walking_velocity("walk_velocity_mps", self.walk_velocity_mps, self.gait)
@@ -486,18 +505,3 @@ def _split_surfaces(document, scenario_name):
     mapping = document[scenario_name] if scenario_name is not None else document
     mapping = dict(mapping or {})
     return mapping, mapping.pop("surfaces", None)
-
-
-def wall_no_step_half_planes(scenario: "Scenario", min_distance_m: float | None = None) -> list:
-    """Footstep half-planes of every surface of the scenario (:class:`Environment`); with
-    ``min_distance_m`` the walls' clearance is that instead of their ``foot_clearance_m``.
-
-    For a wall with outward normal n (xy, unit) and surface origin p_A, a footstep centre
-    p must satisfy ``n . p >= n . p_A + clearance``. Empty without surfaces.
-    """
-    if min_distance_m is None:
-        return scenario.environment().no_step_half_planes()
-    return [h for surface in scenario.surfaces for h in (
-        surface.no_step_half_planes(min_distance_m) if isinstance(surface, WallConfig)
-        else surface.no_step_half_planes())]
-

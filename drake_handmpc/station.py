@@ -312,20 +312,53 @@ class ReducedHandConfig:
     force_time_constant: float = 0.02
 
 
-def make_reduced_station(robot, initial_footholds, *, mpc_period_s: float, push_trajectory,
-                         body_half_planes=(), hand: ReducedHandConfig | None = None,
-                         shoulder_offset_W=SHOULDER_OFFSET_W) -> ReducedStation:
-    """The reduced station as a built Diagram named ``station``.
+def push_force_trajectory(push, end_time_s: float):
+    """A zero-order-hold PiecewisePolynomial (3,) of the push force, N in world: the
+    reduced station's push source (``push`` a validated PushConfig)."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    force = np.asarray(push.force_vector(), dtype=float)
+    start, stop = push.start_s, push.start_s + push.duration_s
+    end = max(end_time_s, stop) + 1.0
+    if push.force_n == 0.0 or push.duration_s == 0.0:
+        return PiecewisePolynomial.ZeroOrderHold([0.0, end], np.zeros((3, 2)))
+    breaks = [0.0, start, stop, end] if start > 0.0 else [0.0, stop, end]
+    values = ([np.zeros(3), force, np.zeros(3), np.zeros(3)] if start > 0.0
+              else [force, np.zeros(3), np.zeros(3)])
+    return PiecewisePolynomial.ZeroOrderHold(breaks, np.column_stack(values))
+
+
+def reduced_shoulder_offset(scenario) -> np.ndarray:
+    """(3,) the reduced hand's shoulder relative to the CoM, world, m: ``SHOULDER_OFFSET_W``
+    on the side of ``scenario.whole_body.hand``."""
+    side = 1.0 if scenario.whole_body.hand == "left" else -1.0
+    return np.array(SHOULDER_OFFSET_W) * np.array([1.0, side, 1.0])
+
+
+def make_station(scenario, **options):
+    """The station of ``scenario.plant``: :func:`make_humanoid_station` ("humanoid") or
+    :func:`make_reduced_station` ("lipm"), with ``options`` passed on."""
+    scenario = scenario.validate()
+    if scenario.plant == "lipm":
+        return make_reduced_station(scenario, **options)
+    return make_humanoid_station(scenario, **options)
+
+
+def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> ReducedStation:
+    """The reduced station of a scenario with ``plant: lipm``, as a built Diagram named
+    ``station``.
+
+    From the scenario: the robot (``robot`` when given: the LIPM model the caller
+    resolved, e.g. from the humanoid plant), the push over ``simulation.duration_s``, the
+    surfaces' body half-planes (the CoM keep-out of the plant's fall), and with
+    ``task: demo`` the kinematic hand (``contact_planner.hand_speed`` and ``arm_length``),
+    its shoulder on the side of ``whole_body.hand``.
 
     Args:
-        robot: RobotConfig (mass, CoM height, feet).
-        initial_footholds: Footholds at t = 0 (the walking planner's).
-        mpc_period_s: the MPC period T, s; the plant checks footholds and falls every T / 10.
-        push_trajectory: the push force (3,) N over time, a Trajectory.
-        body_half_planes: the plant's CoM keep-out half-planes (a wall the trunk must not
-            touch).
-        hand: the kinematic hand (the hand interface); None: no hand, zero hand force.
-        shoulder_offset_W: (3,) the hand's shoulder relative to the CoM, world, m.
+        scenario: the Scenario.
+        initial_footholds: Footholds at t = 0 (the walking planner's); None: the
+            scenario's walking planner's.
+        robot: the RobotConfig to use instead of ``scenario.robot``.
 
     Ports: the module docstring.
     """
@@ -335,6 +368,19 @@ def make_reduced_station(robot, initial_footholds, *, mpc_period_s: float, push_
     from drake_handmpc.systems.lipm_plant import LipmPlant
     from drake_handmpc.systems.reduced_hand import ReducedHand
 
+    robot = robot or scenario.robot
+    if initial_footholds is None:
+        from drake_handmpc.reduced_loop import reduced_walking_planner
+
+        initial_footholds = reduced_walking_planner(scenario, robot).mpc.initial_footholds()
+    mpc_period_s = scenario.mpc.period_s
+    push_trajectory = push_force_trajectory(scenario.push, scenario.simulation.duration_s)
+    body_half_planes = scenario.environment().body_half_planes()
+    hand = None
+    if scenario.task == "demo":
+        hand = ReducedHandConfig(hand_speed=scenario.contact_planner.hand_speed,
+                                 arm_length=scenario.contact_planner.arm_length)
+    shoulder_offset_W = reduced_shoulder_offset(scenario)
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("lipm_plant", LipmPlant(
         robot=robot,

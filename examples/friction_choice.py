@@ -18,13 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc import (
-    ContactCandidate,
-    WallSetup,
-    default_push,
-    rotation_from_normal,
-    run_lipm_push,
-)
+from drake_handmpc import CandidateConfig, lipm_push_scenario, place_wall, run_lipm_push
 
 
 def main() -> int:
@@ -34,14 +28,16 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=6.0, help="simulated time, s")
     args = parser.parse_args()
 
-    rotation = rotation_from_normal((0.0, -1.0, 0.0))  # normal out of the wall, toward -y
-    candidates = []
-    for x, mu in ((0.25, 0.15), (-0.25, 1.0)):
-        for z in (0.9, 1.1):
-            candidates.append(ContactCandidate((x, args.wall_y, z), rotation, mu, 300.0,
-                                               f"mu{mu:.2f}_x{x:+.2f}_z{z:.1f}"))
-    wall = WallSetup(wall_y_m=args.wall_y, candidates=candidates)
-    result = run_lipm_push(wall, default_push(), hand_enabled=True, duration_s=args.duration)
+    # The shipped lipm_push scenario (its wall on the robot's left, facing -y) with other
+    # candidates. In the wall's frame a point (0, a, z) is at x = a along the wall.
+    scenario = lipm_push_scenario(duration_s=args.duration)
+    (wall,) = scenario.surfaces
+    wall.candidates = [
+        CandidateConfig(name=f"mu{mu:.2f}_x{x:+.2f}_z{z:.1f}", position_m=[0.0, x, z], mu=mu,
+                        max_normal_force_n=300.0)
+        for x, mu in ((0.25, 0.15), (-0.25, 1.0)) for z in (0.9, 1.1)]
+    place_wall(wall, args.wall_y)
+    result = run_lipm_push(scenario.validate())
     log = result["log"]
     force = log["hand_force"]
     in_contact = log["hand_contact"][:, 0] > 0.5

@@ -33,7 +33,7 @@ LIPM_SIGNALS = ("com_state", "com_desired", "hand_force", "hand_mode", "plan_sla
 
 def run_all() -> dict[str, np.ndarray]:
     """Every pinned signal, keyed ``<run>/<signal>``."""
-    from drake_handmpc.reduced_loop import run_lipm_push
+    from drake_handmpc.reduced_loop import lipm_push_scenario, run_lipm_push
     from drake_handmpc.scenario import load_scenario
     from drake_handmpc.simulation import simulate
 
@@ -44,7 +44,7 @@ def run_all() -> dict[str, np.ndarray]:
         log = simulate(scenario.validate())
         for signal in HUMANOID_SIGNALS:
             arrays[f"{name}/{signal}"] = np.asarray(getattr(log, signal), dtype=float)
-    log = run_lipm_push(duration_s=LIPM_PUSH_DURATION_S)["log"]
+    log = run_lipm_push(lipm_push_scenario(duration_s=LIPM_PUSH_DURATION_S))["log"]
     for signal in LIPM_SIGNALS:
         arrays[f"lipm_push/{signal}"] = np.asarray(log[signal], dtype=float)
     return arrays

@@ -374,7 +374,6 @@ def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
     the hand on the wall's side, the footstep half-plane at the clearance."""
     from drake_handmpc.config import PushConfig
     from drake_handmpc.errors import ConfigError
-    from drake_handmpc.scenario import wall_no_step_half_planes
 
     push = PushConfig(force_n=100.0, start_s=2.1, duration_s=0.1, direction=[0.0, 1.0])
     left = closed_loop.push_recovery_scenario(wall_y_m=0.7, push=push, mu=0.8,
@@ -384,7 +383,7 @@ def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
     assert all(c.mu == 0.8 for c in left.surfaces[0].candidates)
     # Default duration: push end (2.2 s) + 3 s.
     assert left.simulation.duration_s == pytest.approx(5.2, abs=1e-12)
-    (plane,) = wall_no_step_half_planes(left)
+    (plane,) = left.environment().no_step_half_planes()
     # n . p >= n . p_wall + clearance with n = -y: -y >= -0.7 + 0.3, i.e. y <= 0.4.
     np.testing.assert_allclose(plane.normal_xy, [0.0, -1.0], atol=1e-12)
     assert plane.offset_m == pytest.approx(-0.4, abs=1e-12)

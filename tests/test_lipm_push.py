@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 import newton_euler  # tests/newton_euler.py
 import numpy as np
 import pytest
 
 from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.environment import CandidateConfig, WallConfig
 from drake_handmpc.reduced_loop import (
     LOG_PERIOD_S,
-    WallSetup,
     default_push,
-    default_wall,
+    lipm_push_scenario,
     mode_sequence,
     run_lipm_push,
 )
@@ -26,12 +28,13 @@ CONE_TOLERANCE_N = 1e-6
 
 @pytest.fixture(scope="module")
 def with_hand():
-    return run_lipm_push(push=default_push(), duration_s=DURATION_S)
+    return run_lipm_push(lipm_push_scenario(push=default_push(), duration_s=DURATION_S))
 
 
 @pytest.fixture(scope="module")
 def without_hand():
-    return run_lipm_push(push=default_push(), duration_s=DURATION_S, hand_enabled=False)
+    return run_lipm_push(lipm_push_scenario(push=default_push(), duration_s=DURATION_S,
+                                            hand_enabled=False))
 
 
 def test_default_push_recovered_with_the_hand_and_a_fall_without(with_hand, without_hand):
@@ -109,9 +112,9 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand):
     Fails if the planner's force leaves the pyramid (a wrong cone row), if the logged shift
     (eq. 7) is wrong, or if the applied force does not realize the requested Delta Z."""
     log, summary = with_hand["log"], with_hand["summary"]
-    wall = default_wall()
+    wall = lipm_push_scenario().environment()
     index = int(log["chosen_contact"][np.argmax(log["hand_contact"][:, 0] > 0.5), 0])
-    candidate = wall.candidates[index]
+    candidate = wall.contact_candidates()[index]
     desired = desired_in_contact(log, index) @ candidate.rotation
     assert desired.shape[0] > 100 and np.max(desired[:, 2]) > 50.0
     assert np.all(desired[:, 2] >= -CONE_TOLERANCE_N)
@@ -152,24 +155,41 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand):
                                                             requested)
 
 
-def wall_with(candidates, wall_y_m=0.75) -> WallSetup:
-    return WallSetup(wall_y_m=wall_y_m, candidates=list(candidates))
+def wall_with(candidates, wall_y_m=0.75) -> list:
+    """The surfaces of a lipm_push scenario whose wall (face y = ``wall_y_m``, facing -y,
+    10 m wide) holds these candidates, given in world at (x, wall_y_m, z)."""
+    wall = WallConfig(position_m=[0.0, wall_y_m], yaw_rad=-math.pi / 2, size_m=[0.1, 10.0, 2.0],
+                      candidates=[CandidateConfig(
+                          name=c.name, position_m=[0.0, float(c.position[0]),
+                                                   float(c.position[2])],
+                          mu=c.mu, max_normal_force_n=c.max_normal_force)
+                          for c in candidates])
+    return [wall]
+
+
+def push_run(surfaces, push, duration_s):
+    return run_lipm_push(lipm_push_scenario(surfaces=surfaces, push=push, duration_s=duration_s))
 
 
 def test_low_friction_candidate_next_to_a_high_friction_one():
     """mu = 0.05 cannot hold the 0.5 m shift the plan asks for within 300 N (the
-    normal force alone would need m g 0.5 / 0.9 = 340 N); mu = 1 can. The two
-    points mirror each other about the hand (x = -+0.15 m): same reach time, same
-    force cost at equal friction, where the planner takes the first one listed."""
+    normal force alone would need m g 0.5 / 0.9 = 340 N); mu = 1 can. At equal friction
+    the planner takes the point at x = -0.10 m over the one at +0.15 m (in either order
+    of the list: at -0.15 / +0.15 the two cost the same to rounding and the choice is
+    the rounding's), so the slippery patch there is refused for its friction alone."""
     rotation = rotation_from_normal((0.0, -1.0, 0.0))
-    first, second = (-0.15, 0.75, 0.9), (0.15, 0.75, 0.9)
+    first, second = (-0.10, 0.75, 0.9), (0.15, 0.75, 0.9)
     grippy = ContactCandidate(second, rotation, 1.0, 300.0, "grippy")
-    control = run_lipm_push(
+    control = push_run(
         wall_with([ContactCandidate(first, rotation, 1.0, 300.0, "first"), grippy]),
         default_push(), duration_s=2.6)
     assert control["summary"]["chosen_contacts"] == ["first"]
+    reversed_order = push_run(
+        wall_with([grippy, ContactCandidate(first, rotation, 1.0, 300.0, "first")]),
+        default_push(), duration_s=2.6)
+    assert reversed_order["summary"]["chosen_contacts"] == ["first"]
     slippery = ContactCandidate(first, rotation, 0.05, 300.0, "slippery")
-    result = run_lipm_push(wall_with([slippery, grippy]), default_push(), duration_s=3.5)
+    result = push_run(wall_with([slippery, grippy]), default_push(), duration_s=3.5)
     summary = result["summary"]
     assert summary["chosen_contacts"] == ["grippy"]
     assert not summary["fell"] and summary["slip_ticks"] == 0
@@ -183,12 +203,12 @@ def test_no_reachable_candidate_means_stepping_alone():
     rotation = rotation_from_normal((0.0, -1.0, 0.0))
     far = [ContactCandidate((4.0, 0.75, 1.1), rotation, 1.0, 300.0, "far")]
     # A push stepping absorbs (60 N, see the scan in the final report): walks on.
-    mild = run_lipm_push(wall_with(far), default_push(60.0), duration_s=3.0)
+    mild = push_run(wall_with(far), default_push(60.0), duration_s=3.0)
     assert not mild["summary"]["fell"]
     assert mild["summary"]["mode_sequence"] == ["IDLE"]
     assert mild["summary"]["miqp_solves"] == 0
     # The hand could have saved this one; without a reachable candidate it falls, cleanly.
-    strong = run_lipm_push(wall_with(far), default_push(), duration_s=DURATION_S)
+    strong = push_run(wall_with(far), default_push(), duration_s=DURATION_S)
     assert strong["summary"]["fell"] and strong["summary"]["chosen_contact"] is None
     assert np.all(np.isfinite(strong["log"]["com_state"]))
     assert np.all(strong["log"]["reach_delay_steps"][:, 0] == 16)  # N: no slack at all
@@ -225,7 +245,7 @@ def test_peak_slack_before_contact_grows_with_the_push():
     0.052, 0.120, 0.191, 0.230 m at 90, 100, 110, 115 N; 120 N asks for 0.271 m."""
     peaks = []
     for force in (90.0, 95.0, 100.0, 110.0, 115.0):
-        result = run_lipm_push(push=default_push(force), duration_s=3.0)
+        result = run_lipm_push(lipm_push_scenario(push=default_push(force), duration_s=3.0))
         summary = result["summary"]
         assert summary["slack_bound_m"] == 0.5
         assert summary["stage1_terminal"] == "capture" and summary["trigger"] == "slack"
@@ -241,11 +261,10 @@ def test_branch_and_bound_default_makes_the_same_choices_as_enumerate(with_hand)
     (enumerate) give the same run: every summary field but the wall time, and every
     logged trajectory and plan slack, bit for bit."""
     from drake_handmpc.contact_planner import ContactPlannerConfig
-    from drake_handmpc.experiments.lipm_push import default_planner_config
-
     assert ContactPlannerConfig().method == "branch_and_bound"
-    reference = run_lipm_push(push=default_push(), duration_s=DURATION_S,
-                              planner=default_planner_config(method="enumerate"))
+    reference = run_lipm_push(lipm_push_scenario(
+        push=default_push(), duration_s=DURATION_S,
+        contact_planner=ContactPlannerConfig(method="enumerate")))
     summary, expected = with_hand["summary"], reference["summary"]
     assert summary["miqp_solves"] >= 1 and summary["chosen_contact"] is not None
     assert set(summary) == set(expected)

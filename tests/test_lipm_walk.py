@@ -200,12 +200,14 @@ def test_bench_mpc_cli_writes_results(tmp_path):
 
 
 def test_a_walk_whose_mpc_solves_all_fail_says_so():
-    """A velocity of 1e300 m/s (the command line refuses it; the library runs it): every
-    MPC solve fails, each tick falls back, and the summary's warnings say so (before, the
-    run exited 0 with no word of it). 1 s at the 0.1 s MPC period: 11 solves."""
+    """A solver allowed one iteration (walking at 0.25 m/s): every MPC solve fails, each
+    tick falls back, and the summary's warnings say so (before, a run whose solves all
+    failed exited 0 with no word of it). 1 s at the 0.1 s MPC period: 11 solves."""
+    from drake_handmpc.config import MpcConfig
     from drake_handmpc.experiments.lipm_walk import run_lipm_walk, solve_warnings
 
-    summary = run_lipm_walk(duration_s=1.0, velocity_xy=(1e300, 0.0))["summary"]
+    summary = run_lipm_walk(duration_s=1.0, velocity_xy=(0.25, 0.0),
+                            mpc=MpcConfig(max_solver_iterations=1))["summary"]
     assert summary["mpc_solves"] > 0
     assert summary["mpc_failures"] == summary["mpc_solves"]
     assert summary["warnings"] == solve_warnings(summary["mpc_solves"], summary["mpc_solves"])

@@ -91,12 +91,14 @@ def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recover
                              settle_s=1.1)
     assert case.push_start_s == pytest.approx(2.1, abs=1e-12)
     from drake_handmpc.config import PushConfig
-    from drake_handmpc.reduced_loop import WallSetup, default_wall, run_lipm_push
+    from drake_handmpc.environment import only_surface, place_wall
+    from drake_handmpc.reduced_loop import lipm_push_scenario, run_lipm_push
 
-    wall = WallSetup(wall_y_m=case.wall_y_m, candidates=default_wall(case.wall_y_m).candidates)
     push = PushConfig(force_n=60.0, start_s=case.push_start_s, duration_s=0.1,
                       direction=[0.0, 1.0])
-    log = run_lipm_push(wall, push, hand_enabled=False, duration_s=case.duration_s)["log"]
+    scenario = lipm_push_scenario(push=push, hand_enabled=False, duration_s=case.duration_s)
+    place_wall(only_surface(scenario.surfaces, "wall"), case.wall_y_m)
+    log = run_lipm_push(scenario)["log"]
     left_y = log["foot_state"][:, 1]
     limit = case.wall_y_m - case.foot_clearance_m
     assert np.all(left_y <= limit + 1e-9)  # the half-plane holds (MPC hard constraint)
@@ -164,17 +166,17 @@ def test_bisection_brackets_the_fall_on_the_reduced_closed_loop():
 
 
 def test_humanoid_scenario_places_the_wall_and_push_of_the_case():
-    from drake_handmpc.scenario import load_scenario, wall_no_step_half_planes
+    from drake_handmpc.scenario import load_scenario
 
     case = pr.make_push_case(plant="humanoid", recovery_steps=1, gait_phase=0.5,
                              push_direction_xy=(1.0, 1.0), hand_enabled=False, seed=7)
-    scenario = pr.humanoid_scenario(case, 120.0)
+    scenario = pr.case_scenario(case, 120.0)
     shipped = load_scenario(scenario_name="default")
     normal = shipped.surfaces[0].rotation_WA()[:2, 0]  # outward, toward the robot
     # The surface lies 0.70 m from the origin on the wall's side: n . p_A = -0.70.
     assert float(normal @ scenario.surfaces[0].origin_W()[:2]) == pytest.approx(-0.70, abs=1e-12)
     # Footstep half-plane n . p >= -0.70 + 0.35: the feet stay 0.35 m from the surface.
-    (plane,) = wall_no_step_half_planes(scenario)
+    (plane,) = scenario.environment().no_step_half_planes()
     assert plane.offset_m == pytest.approx(-0.35, abs=1e-12)
     # Case direction (1, 1)/sqrt(2) (toward the wall and forward) -> x and -n in world.
     expected = (np.array([1.0, 0.0]) - normal) / math.sqrt(2.0)
@@ -189,7 +191,7 @@ def test_humanoid_scenario_places_the_wall_and_push_of_the_case():
     assert scenario.simulation.duration_s == pytest.approx(6.4 + 1.0, abs=1e-12)
     too_short = pr.make_push_case(plant="humanoid", settle_s=0.5)
     with pytest.raises(ConfigError, match="settle_s=0.5"):
-        pr.humanoid_scenario(too_short, 0.0)
+        pr.case_scenario(too_short, 0.0)
 
 
 def test_humanoid_unpushed_run_stays_up():

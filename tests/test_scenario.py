@@ -8,7 +8,7 @@ from pydrake.systems.analysis import Simulator
 
 from drake_handmpc import falls
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.scenario import list_scenarios, load_scenario, wall_no_step_half_planes
+from drake_handmpc.scenario import list_scenarios, load_scenario
 from drake_handmpc.simulation import SimulationLog, build_diagram, simulate
 from drake_handmpc.systems.scenario_sources import (
     ComStateEstimator,
@@ -121,7 +121,7 @@ def test_wall_surface_and_candidates_where_the_config_says():
     np.testing.assert_allclose(scenario.surfaces[0].contact_candidates()[0].normal, [0, 1, 0],
                                atol=1e-12)
     # Footstep half-plane: n . p >= n . p_wall + 0.35, i.e. y >= -0.65 + 0.35.
-    (plane,) = wall_no_step_half_planes(scenario)
+    (plane,) = scenario.environment().no_step_half_planes()
     np.testing.assert_allclose(plane.normal_xy, [0.0, 1.0], atol=1e-12)
     assert plane.offset_m == pytest.approx(-0.30, abs=1e-12)
     # The welded wall is massless: the plant's total mass is the robot's.

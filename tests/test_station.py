@@ -2,6 +2,8 @@
 pieces, the LIPM model read from the plant, and the scenario with one of everything on
 both plants."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -16,19 +18,12 @@ def _port_names(system, kind):
 
 
 def test_the_two_stations_export_the_shared_names():
-    from drake_handmpc.reduced_loop import push_force_trajectory
-    from drake_handmpc.station import (
-        HUMANOID_PORTS,
-        REDUCED_PORTS,
-        ReducedHandConfig,
-        make_humanoid_station,
-        make_reduced_station,
-    )
-    from drake_handmpc.walking.plan import Footholds
+    from drake_handmpc.reduced_loop import lipm_push_scenario
+    from drake_handmpc.station import HUMANOID_PORTS, REDUCED_PORTS, make_station
 
     scenario = load_scenario(scenario_name="default")
-    plain = make_humanoid_station(scenario).diagram
-    handed = make_humanoid_station(scenario, hand_interface=True).diagram
+    plain = make_station(scenario).diagram
+    handed = make_station(scenario, hand_interface=True).diagram
     assert _port_names(plain, "in") == {"actuation"}
     hand_outputs = {"hand_position", "shoulder_position", "hand_contact", "hand_target",
                     "hand_contact_normal"}
@@ -36,11 +31,8 @@ def test_the_two_stations_export_the_shared_names():
     assert _port_names(handed, "out") == _port_names(plain, "out") | hand_outputs
     assert (_port_names(handed, "in") | _port_names(handed, "out")) == set(HUMANOID_PORTS)
 
-    feet = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
-    reduced = make_reduced_station(
-        scenario.robot, feet, mpc_period_s=0.1,
-        push_trajectory=push_force_trajectory(scenario.push, 1.0),
-        hand=ReducedHandConfig()).diagram
+    # The reduced station of the same kind of scenario (plant: lipm), by the same call.
+    reduced = make_station(lipm_push_scenario()).diagram
     reduced_names = _port_names(reduced, "in") | _port_names(reduced, "out")
     assert reduced_names <= set(REDUCED_PORTS)
     # What the walking stack reads and drives has one name on both plants.
@@ -172,10 +164,10 @@ def test_one_of_everything_runs_on_both_plants(plant):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_handmpc.reduced_loop import add_reduced_scenario, simulate_collecting_plans
+    from drake_handmpc.reduced_loop import add_lipm_walk, simulate_collecting_plans
 
     builder = DiagramBuilder()
-    handles = add_reduced_scenario(builder, scenario)
+    handles = add_lipm_walk(builder, dataclasses.replace(scenario, plant="lipm"))
     com_log = LogVectorOutput(handles.station.diagram.GetOutputPort("com_state"), builder,
                               0.01)
     simulator = Simulator(builder.Build())

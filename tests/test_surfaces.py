@@ -193,35 +193,20 @@ def test_the_environment_refuses_what_is_not_a_surface():
     assert Environment([PanelConfig()]).hand_friction_mu == 1.0
 
 
-def test_the_reduced_loop_runs_next_to_an_environment_as_next_to_its_wall_setup():
-    """The reduced closed loop takes typed surfaces: a wall declared as a WallConfig in
-    the place of the default WallSetup (face y = 0.75 facing -y, the same 3 x 3 grid of
-    candidates) gives the pinned push-recovery run with the WallSetup
-    (tests/data/behaviour_pin.npz, 3 s) over its first 2.5 s, through the hand contact
-    at about 2.35 s. Yaw -pi/2 leaves cos(-pi/2) = 6e-17 in the normal, so the runs agree
-    to rounding, not bitwise."""
-    from behaviour_pin import PIN_FILE
+def test_the_reduced_model_leans_on_the_handrail_of_one_test_file():
+    """The handrail kind of ``tests/handrail_surface.py`` (no package file knows it) in a
+    reduced scenario (plant: lipm) with nothing else beside the robot: the shipped
+    lipm_push push toward it (+y) needs the hand, the planner picks a rail candidate, the
+    hand touches it and the robot stands; without the hand the same push falls (so the
+    rail, not stepping, saved it). The humanoid builds the same rail (the tests above)."""
+    from drake_handmpc.reduced_loop import run_lipm_push
 
-    from drake_handmpc.environment import CandidateConfig, WallConfig
-    from drake_handmpc.reduced_loop import default_wall, run_lipm_push
-
-    setup = default_wall()
-    # A point (x, 0.75, z) in world is (0, x, z) in the frame of a wall at (0, 0.75) with
-    # yaw -pi/2 (x_A -> -y, y_A -> +x).
-    wall = WallConfig(position_m=[0.0, 0.75], yaw_rad=-math.pi / 2, candidates=[
-        CandidateConfig(name=c.name, position_m=[0.0, float(c.position[0]),
-                                                 float(c.position[2])],
-                        max_normal_force_n=c.max_normal_force)
-        for c in setup.candidates])
-    environment = Environment([wall]).validate()
-    assert [c.name for c in environment.contact_candidates()] == [
-        c.name for c in setup.candidates]
-    declared = run_lipm_push(environment, duration_s=2.5)
-    assert declared["summary"]["chosen_contact"] is not None  # the hand was used
-    assert declared["summary"]["wall_y_m"] is None
-    with np.load(PIN_FILE) as pinned:
-        for signal in ("com_state", "hand_force", "hand_mode"):
-            actual = np.asarray(declared["log"][signal], dtype=float)
-            expected = pinned[f"lipm_push/{signal}"][:len(actual)]
-            assert len(actual) > 200
-            np.testing.assert_allclose(actual, expected, atol=1e-6, err_msg=signal)
+    text = (f"{{surfaces: [{RAIL}], simulation: {{duration_s: 4.0}}}}")
+    scenario = load_scenario(None, "lipm_push", scenario_text=text)
+    assert [type(s).kind for s in scenario.surfaces] == ["handrail"]
+    result = run_lipm_push(scenario)
+    summary = result["summary"]
+    assert summary["chosen_contact"] in ("rail_back", "rail_front")
+    assert summary["contact_time_s"] is not None and not summary["fell"]
+    scenario.hand_enabled = False
+    assert run_lipm_push(scenario)["summary"]["fell"]

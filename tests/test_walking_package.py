@@ -107,7 +107,9 @@ def test_second_planner_walks_in_place_on_the_reduced_plant():
 
     duration = 3.4  # initial double support 1.0 s, then two 1.1 s cycles and a bit
     builder = DiagramBuilder()
-    handles = add_lipm_walk(builder, mpc=SupportHoldConfig(), duration_s=duration,
+    from drake_handmpc.experiments.lipm_walk import lipm_walk_scenario
+
+    handles = add_lipm_walk(builder, lipm_walk_scenario(duration, mpc=SupportHoldConfig()),
                             reach_delay_steps=0)
     assert isinstance(handles.walking_mpc.planner, SupportHoldPlanner)
     station = handles.station.diagram  # the plant is inside: its ports by name

@@ -14,6 +14,7 @@ from drake_handmpc.environment.environment import (
     load_surfaces,
     only_surface,
 )
+from drake_handmpc.environment.line import NoStepLineConfig
 from drake_handmpc.environment.panel import FacePointConfig, PanelConfig
 from drake_handmpc.environment.surface import (
     Surface,
@@ -29,12 +30,13 @@ from drake_handmpc.environment.surface import (
     surface_kinds,
     yaw_rotation,
 )
-from drake_handmpc.environment.wall import CandidateConfig, WallConfig
+from drake_handmpc.environment.wall import CandidateConfig, WallConfig, place_wall
 
 __all__ = [
     "BoxConfig", "CandidateConfig", "Environment", "FacePointConfig",
-    "PanelConfig", "Surface", "SurfaceBox", "WallConfig", "add_ground", "add_welded_body",
+    "NoStepLineConfig", "PanelConfig", "Surface", "SurfaceBox", "WallConfig", "add_ground",
+    "add_welded_body",
     "candidate_markers", "check_surfaces_node", "face_half_plane", "load_surfaces",
-    "only_surface", "register_surface", "rigid_properties", "surface_class",
+    "only_surface", "place_wall", "register_surface", "rigid_properties", "surface_class",
     "surface_friction", "surface_kinds", "yaw_rotation",
 ]

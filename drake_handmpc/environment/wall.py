@@ -289,3 +289,16 @@ def candidate_patch_pose(candidate: CandidateConfig):
     R_AP = RotationMatrix(np.column_stack([n, R_AS[:, 0], R_AS[:, 1]]))  # [n b t]
     centre = np.asarray(candidate.position_m, dtype=float) - 0.5 * PATCH_SIZE_M[0] * n
     return RigidTransform(R_AP, centre), PATCH_SIZE_M
+
+
+def place_wall(wall: WallConfig, distance_m: float) -> WallConfig:
+    """Moves ``wall`` (in place) along its outward normal n so that its face lies
+    ``distance_m`` from the world origin on the side opposite n (``n . p_A = -distance_m``),
+    keeping its place along the face; returns it. The normal is rounded to 12 decimals,
+    so a wall at a right angle moves exactly (cos(pi/2) is 6e-17, not 0)."""
+    distance = require_finite_scalar("distance_m", distance_m)
+    normal = np.round(wall.rotation_WA()[:2, 0], 12) + 0.0
+    origin = np.asarray(wall.position_m, dtype=float)
+    origin = origin - (float(normal @ origin) + distance) * normal
+    wall.position_m = [float(v) for v in origin]
+    return wall

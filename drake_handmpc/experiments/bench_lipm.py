@@ -29,8 +29,14 @@ _CHILD = """
 import json, sys, time
 import numpy as np
 from drake_handmpc.reduced_loop import run_lipm_push
+try:
+    from drake_handmpc.reduced_loop import lipm_push_scenario
+    scenario = lipm_push_scenario(duration_s=float(sys.argv[1]))
+    run = lambda: run_lipm_push(scenario)
+except ImportError:  # a checkout from before the reduced loop took a Scenario
+    run = lambda: run_lipm_push(duration_s=float(sys.argv[1]))
 start = time.perf_counter()
-result = run_lipm_push(duration_s=float(sys.argv[1]))
+result = run()
 wall = time.perf_counter() - start
 np.save(sys.argv[2], result["log"]["com_state"])
 import drake_handmpc

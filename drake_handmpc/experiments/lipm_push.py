@@ -39,15 +39,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drake_handmpc.config import MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.config import PushConfig, RobotConfig
 from drake_handmpc.contact_planner import METHODS, ContactPlannerConfig
 from drake_handmpc.reduced_loop import (
     DEFAULT_PUSH_DURATION_S,
     DEFAULT_PUSH_FORCE_N,
     DEFAULT_PUSH_START_S,
-    WallSetup,
-    default_planner_config,
-    default_wall,
     run_lipm_push,
 )
 from drake_handmpc.simulation import index_signal_for_file
@@ -178,12 +175,40 @@ def check_arguments(args) -> None:
         name = flag.removeprefix("--").replace("-", "_")
         if getattr(args, name) is None:
             setattr(args, name, default)
-    clearance = WallSetup().foot_clearance_m
+    from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
+
+    clearance = FOOT_CLEARANCE_M
     if args.wall_y > MAX_WALL_Y_M:
         raise ConfigError(f"--wall-y {args.wall_y!r} m must be <= {MAX_WALL_Y_M:g} m")
     if args.wall_y <= clearance:
         raise ConfigError(f"--wall-y {args.wall_y!r} m must be > the foot clearance "
                           f"{clearance} m: the robot starts at y = 0, facing the wall at +y")
+
+
+def scenario_from_args(args):
+    """The shipped ``lipm_push`` scenario with the command's flags: the wall's face moved
+    to ``--wall-y`` and every candidate's friction ``--mu``, the push, the hand switch,
+    the Stage-1 terminal mode and the hand planner's flags."""
+    import dataclasses
+
+    from drake_handmpc.environment import only_surface, place_wall
+    from drake_handmpc.reduced_loop import lipm_push_scenario
+
+    scenario = lipm_push_scenario(
+        push=PushConfig(force_n=args.push_force, start_s=args.push_start,
+                        duration_s=args.push_duration, direction=[0.0, 1.0]),
+        hand_enabled=not args.no_hand, duration_s=args.duration)
+    wall = place_wall(only_surface(scenario.surfaces, "wall"),
+                      require_finite_scalar("wall_y", args.wall_y))
+    for candidate in wall.candidates:
+        candidate.mu = float(args.mu)
+    scenario.mpc = dataclasses.replace(
+        scenario.mpc, terminal="none" if args.no_terminal_constraint else "capture")
+    speed = {} if args.hand_speed is None else {"hand_speed": args.hand_speed}
+    scenario.contact_planner = dataclasses.replace(
+        scenario.contact_planner, formulation=args.formulation, method=args.method,
+        trigger=args.trigger, replanning=args.replanning, **speed)
+    return scenario.validate()
 
 
 def run(args) -> int:
@@ -193,17 +218,11 @@ def run(args) -> int:
 
     check_arguments(args)
     run_folder.start_run(args)
-    robot = RobotConfig()
-    mpc = MpcConfig(terminal="none" if args.no_terminal_constraint else "capture").validate()
-    wall = default_wall(require_finite_scalar("wall_y", args.wall_y), mu=args.mu)
-    push = PushConfig(force_n=args.push_force, start_s=args.push_start,
-                      duration_s=args.push_duration, direction=[0.0, 1.0]).validate("push")
-    speed = {} if args.hand_speed is None else {"hand_speed": args.hand_speed}
-    planner = default_planner_config(formulation=args.formulation, method=args.method,
-                                     trigger=args.trigger, replanning=args.replanning, **speed)
-    result = run_lipm_push(wall, push, hand_enabled=not args.no_hand, duration_s=args.duration,
-                           robot=robot, mpc=mpc, planner=planner,
-                           progress=not args.no_progress)
+    scenario = scenario_from_args(args)
+    push, robot, mpc = scenario.push, scenario.robot, scenario.mpc
+    result = run_lipm_push(scenario, progress=not args.no_progress)
+    # The command's wall: the face's distance from the start (--wall-y).
+    result["summary"]["wall_y_m"] = float(args.wall_y)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = {key: value for key, value in {**WALK_COLUMN_NAMES, **LOG_COLUMN_NAMES}.items()

@@ -11,10 +11,11 @@ A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` latched crite
 run stops ``falls.FALL_STOP_MARGIN_S`` after it, and the summary's metrics are computed up
 to the fall time.
 
-Library use: :func:`drake_handmpc.reduced_loop.add_lipm_walk` adds the MPC, the plant
-and the sources to a ``DiagramBuilder`` (so ``lipm-push`` can add the hand planner);
-:func:`build_lipm_walk_diagram` builds it with loggers; :func:`run_lipm_walk`
-simulates and returns the log and the summary.
+Library use: :func:`lipm_walk_scenario` is the shipped ``lipm_walk`` scenario (plant
+``lipm``, task ``walk``) with the command's settings;
+:func:`drake_handmpc.reduced_loop.add_lipm_walk` adds its station and walking stack to a
+``DiagramBuilder``; :func:`build_lipm_walk_diagram` builds it with loggers;
+:func:`run_lipm_walk` simulates and returns the log and the summary.
 """
 
 from __future__ import annotations
@@ -30,12 +31,11 @@ import numpy as np
 from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.reduced_loop import (
-    LOG_PERIOD_S,
     add_lipm_walk,
     logged_signals,
     simulate_collecting_plans,
 )
-from drake_handmpc.validation import check_push_window, require_positive
+from drake_handmpc.validation import check_push_window
 from drake_handmpc.walking.plan import NoStepHalfPlane
 
 MAX_WALL_OFFSET_M = 100.0
@@ -43,13 +43,37 @@ MAX_WALL_OFFSET_M = 100.0
 
 
 LIPM_WALK_LOGGED = ("com_state", "zmp", "com_desired", "foot_state", "fallen", "push_force")
-"""The signals ``lipm-walk`` logs every ``LOG_PERIOD_S``, by port name."""
+"""The signals ``lipm-walk`` logs every ``simulation.log_period_s``, by port name."""
 
 
-def build_lipm_walk_diagram(**kwargs):
+def lipm_walk_scenario(duration_s: float = 10.0, robot: RobotConfig | None = None,
+                       gait: GaitConfig | None = None, mpc: MpcConfig | None = None,
+                       push: PushConfig | None = None, velocity_xy=(0.0, 0.0),
+                       no_step_half_planes=()):
+    """The shipped ``lipm_walk`` scenario with these settings: each no-step half-plane
+    becomes a ``no_step_line`` surface (``n . p >= offset``, the normal as given)."""
+    import dataclasses
+
+    from drake_handmpc.environment import NoStepLineConfig
+    from drake_handmpc.scenario import load_scenario
+
+    scenario = load_scenario(None, "lipm_walk")
+    lines = [NoStepLineConfig(name=f"no_step_line_{index}",
+                              normal_xy=[float(v) for v in plane.normal_xy],
+                              offset_m=float(plane.offset_m))
+             for index, plane in enumerate(no_step_half_planes)]
+    changes = {"robot": robot, "gait": gait, "mpc": mpc, "push": push}
+    scenario = dataclasses.replace(
+        scenario, surfaces=lines, walk_velocity_mps=[float(v) for v in velocity_xy],
+        **{key: value for key, value in changes.items() if value is not None})
+    scenario.simulation = dataclasses.replace(scenario.simulation, duration_s=duration_s)
+    return scenario.validate()
+
+
+def build_lipm_walk_diagram(scenario, reach_delay_steps: int = 4):
     """Builds the closed loop of :func:`add_lipm_walk` with loggers; returns (diagram, handles).
 
-    Loggers (``handles.loggers``, sampled every ``LOG_PERIOD_S``): ``com_state``
+    Loggers (``handles.loggers``, sampled every ``simulation.log_period_s``): ``com_state``
     (6), ``zmp`` (2), ``com_desired`` (9), ``foot_state`` (6), ``fallen`` (1),
     ``push_force`` (3).
     """
@@ -58,13 +82,13 @@ def build_lipm_walk_diagram(**kwargs):
     from drake_handmpc.stacks import LoggedSignal, add_loggers
 
     builder = DiagramBuilder()
-    handles = add_lipm_walk(builder, **kwargs)
+    handles = add_lipm_walk(builder, scenario, reach_delay_steps=reach_delay_steps)
     station = handles.station.diagram
     ports = {name: station.GetOutputPort(name)
              for name in ("com_state", "zmp", "foot_state", "fallen", "push_force")}
     ports["com_desired"] = handles.walking_mpc.get_com_desired_output_port()
     table = [LoggedSignal(name, name, 0) for name in LIPM_WALK_LOGGED]
-    handles.loggers.update(add_loggers(builder, table, ports, LOG_PERIOD_S))
+    handles.loggers.update(add_loggers(builder, table, ports, scenario.simulation.log_period_s))
     diagram = builder.Build()
     return diagram, handles
 
@@ -98,8 +122,11 @@ def run_lipm_walk(
     no_step_half_planes=(),
     reach_delay_steps: int = 4,
     progress: bool = False,
+    scenario=None,
 ) -> dict:
-    """Simulates the closed loop for ``duration_s`` seconds; returns log and summary.
+    """Simulates the reduced walk of :func:`lipm_walk_scenario` with these settings (or
+    ``scenario``, a ``plant: lipm``, ``task: walk`` scenario, in their place) for its
+    ``simulation.duration_s``; returns log and summary.
 
     Returns:
         dict with ``summary`` (the summary.json content) and ``log`` (arrays:
@@ -111,16 +138,16 @@ def run_lipm_walk(
     """
     from pydrake.systems.analysis import Simulator
 
-
-    robot = robot or RobotConfig()
-    mpc = mpc or MpcConfig()
-    gait = gait or GaitConfig()
-    require_positive("duration_s", duration_s)
-    diagram, handles = build_lipm_walk_diagram(
-        robot=robot, gait=gait, mpc=mpc, push=push, velocity_xy=velocity_xy,
-        no_step_half_planes=no_step_half_planes, reach_delay_steps=reach_delay_steps,
-        duration_s=duration_s,
-    )
+    if scenario is None:
+        scenario = lipm_walk_scenario(duration_s, robot, gait, mpc, push, velocity_xy,
+                                      no_step_half_planes)
+    scenario = scenario.validate()
+    if scenario.task != "walk":
+        raise ConfigError(f"task={scenario.task!r}: run_lipm_walk runs task 'walk'")
+    mpc, duration_s = scenario.mpc, scenario.simulation.duration_s
+    velocity_xy = scenario.walk_velocity_mps
+    diagram, handles = build_lipm_walk_diagram(scenario, reach_delay_steps)
+    robot = handles.robot
     simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
     mpc_system = handles.walking_mpc

@@ -28,7 +28,7 @@ The protocol (the defaults; the same on both plants):
 
 ``--plant humanoid`` (the default) runs the humanoid closed
 loop ``drake_handmpc.closed_loop.run_closed_loop`` on the shipped demo scenario
-with each case's wall and push (``sweeps.push.humanoid_scenario``); in a
+with each case's wall and push (``sweeps.push.case_scenario``); in a
 version without it the command says so and exits with status 2 before writing
 anything. ``--plant lipm`` runs the reduced closed loop (``lipm-push``).
 

@@ -24,7 +24,7 @@ The measurement
       its ``summary["fell"]``, the LipmPlant's latched capture-point criterion.
     - ``plant="humanoid"``: ``drake_handmpc.closed_loop.run_closed_loop`` (the
       full humanoid Diagram) on the shipped ``default`` demo scenario with
-      the case's wall, push, hand switch and seed (:func:`humanoid_scenario`);
+      the case's wall, push, hand switch and seed (:func:`case_scenario`);
       the fall is its ``summary["fell"]``, the definition of
       :mod:`drake_handmpc.falls`.
 
@@ -221,7 +221,7 @@ def stride_duration_s(gait: GaitConfig | None = None) -> float:
 def plant_wall_side(plant: str) -> str:
     """Which foot of ``plant`` is on the wall's side: ``"left"`` for the reduced model
     (its wall is at +y), the shipped ``default`` scenario's side for the humanoid (the
-    case's +y is the wall's inward direction, :func:`humanoid_scenario`)."""
+    case's +y is the wall's inward direction, :func:`case_scenario`)."""
     if plant not in PLANTS:
         raise ConfigError(f"plant={plant!r} must be one of {PLANTS}")
     if plant == "lipm":
@@ -631,47 +631,26 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
                       direction=list(case.push_direction_xy)).validate("push")
     stepping = {"wall_side": case.wall_side, "wall_y_m": case.wall_y_m,
                 "foot_clearance_m": case.foot_clearance_m, "push_start_s": case.push_start_s}
-    if case.plant == "lipm":
-        from drake_handmpc.reduced_loop import WallSetup, default_wall, run_lipm_push
+    scenario = case_scenario(case, force)
+    if scenario.plant == "lipm":
+        from drake_handmpc.reduced_loop import run_lipm_push
 
-        candidates = default_wall(case.wall_y_m, mu=case.mu).candidates
-        wall = WallSetup(wall_y_m=case.wall_y_m, foot_clearance_m=case.foot_clearance_m,
-                         candidates=candidates)
-        mpc, planner = stage1_configs(case.stage1_text())
-        result = run_lipm_push(wall, push, hand_enabled=case.hand_enabled,
-                               duration_s=case.duration_s, mpc=mpc, planner=planner)
-        summary = result["summary"]
-        log = result["log"]
-        contact_time = summary["contact_time_s"]
-        record = stepping_record(touchdowns_from_foot_state(log["times_s"], log["foot_state"]),
-                                 contact_time_s=contact_time, **stepping)
-        signals = push_limits.lipm_run_signals(result, candidates, push)
-        return {
-            "fell": bool(summary["fell"]),
-            "force_n": force,
-            "impulse_ns": force * case.push_duration_s,
-            **record,
-            "contact_time_s": contact_time,
-            "chosen_contact": summary["chosen_contact"],
-            "max_hand_force_n": summary["max_hand_force_n"],
-            "fall_time_s": summary["fall_time_s"],
-            "sim_time_s": summary["sim_time_s"],
-            **_judged(signals),
-        }
-    from drake_handmpc.closed_loop import run_closed_loop
+        result = run_lipm_push(scenario)
+        summary, log = result["summary"], result["log"]
+        touchdowns = touchdowns_from_foot_state(log["times_s"], log["foot_state"])
+        signals = push_limits.lipm_run_signals(result, scenario.contact_candidates(), push)
+    else:
+        from drake_handmpc.closed_loop import run_closed_loop
+        from drake_handmpc.environment import only_surface
 
-    scenario = humanoid_scenario(case, force)
-    result = run_closed_loop(scenario)
-    summary, log = result["summary"], result["log"]
-    signals = push_limits.humanoid_run_signals(scenario, log)
+        result = run_closed_loop(scenario)
+        summary, log = result["summary"], result["log"]
+        signals = push_limits.humanoid_run_signals(scenario, log)
+        normal = only_surface(scenario.surfaces, "wall").rotation_WA()[:2, 0]
+        touchdowns = touchdowns_from_soles(log.times_s, log.sole_positions, -normal)
     contact_time = summary.get("contact_time_s")
     contact_time = None if contact_time is None or contact_time < 0.0 else contact_time
-    from drake_handmpc.environment import only_surface
-
-    normal = only_surface(scenario.surfaces, "wall").rotation_WA()[:2, 0]
-    record = stepping_record(
-        touchdowns_from_soles(log.times_s, log.sole_positions, -normal),
-        contact_time_s=contact_time, **stepping)
+    record = stepping_record(touchdowns, contact_time_s=contact_time, **stepping)
     return {
         "fell": bool(summary["fell"]),
         "force_n": force,
@@ -695,43 +674,49 @@ def _judged(signals: dict) -> dict:
             "signals": signals}
 
 
-def humanoid_scenario(case: PushRecoveryCase, force_n: float):
-    """The humanoid closed-loop Scenario of a case: the shipped ``default`` (demo) scenario
-    with the case's wall distance, push, hand switch, friction and seed.
+CASE_SCENARIOS = {"humanoid": "default", "lipm": "lipm_push"}
+"""The shipped scenario each plant's cases start from (both: a wall, a hand, a push)."""
+
+
+def case_scenario(case: PushRecoveryCase, force_n: float):
+    """The closed-loop Scenario of a case on its plant: the shipped scenario of
+    ``CASE_SCENARIOS`` (the humanoid's demo, the reduced model's ``lipm_push``) with the
+    case's Stage-1 fields, wall distance and clearance, push, hand switch, friction and
+    seed.
 
     The case is written in the frame of the reduced model, wall on the robot's left
-    (+y); the demo scenario's wall may face the robot from either side, so the case's
+    (+y); a scenario's wall may face the robot from either side, so the case's
     lateral axis is mapped onto the wall's inward direction ``-n`` (``n`` the wall's
     outward normal): the push direction ``(d_x, d_y)`` becomes ``d_x x + d_y (-n)`` and
-    the wall surface is moved along ``n`` to lie ``wall_y_m`` from the origin (the
-    along-wall position is kept). The gait phase counts from the first lift-off of the
-    wall-side foot on both plants (``case.push_start_s``): with the shipped demo (wall
-    on the right, left stance first) that is the first lift-off, at 1.0 s.
+    the wall surface is moved along ``n`` to lie ``wall_y_m`` from the origin
+    (:func:`~drake_handmpc.environment.place_wall`; the along-wall position is kept). The
+    gait phase counts from the first lift-off of the wall-side foot on both plants
+    (``case.push_start_s``): with the shipped demo (wall on the right, left stance first)
+    that is the first lift-off, at 1.0 s.
 
     Raises:
         ConfigError: the scenario's gait maps ``wall_y_m`` to another recovery-step
-            label than the case's, or the run would be shorter than the fall window.
+            label than the case's, or (humanoid) the run would be shorter than the fall
+            window.
     """
-    from drake_handmpc.environment import only_surface
+    from drake_handmpc.environment import only_surface, place_wall
     from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
     from drake_handmpc.scenario import load_scenario
 
     text = case.stage1_text()
     stage1_configs(text)
-    scenario = load_scenario(scenario_name="default", scenario_text=text)
+    scenario = load_scenario(scenario_name=CASE_SCENARIOS[case.plant], scenario_text=text)
     steps = recovery_steps_allowed(case.wall_y_m, scenario.gait, case.foot_clearance_m)
     if steps != case.recovery_steps:
         raise ConfigError(
             f"case.wall_y_m={case.wall_y_m!r} allows {steps} recovery step(s) with the "
-            f"humanoid scenario's gait, not case.recovery_steps={case.recovery_steps!r}")
-    if case.settle_s < MIN_JUDGED_AFTER_PUSH_S:
+            f"{case.plant} scenario's gait, not case.recovery_steps={case.recovery_steps!r}")
+    if case.plant == "humanoid" and case.settle_s < MIN_JUDGED_AFTER_PUSH_S:
         raise ConfigError(f"case.settle_s={case.settle_s!r} must be >= "
                           f"{MIN_JUDGED_AFTER_PUSH_S} s for the humanoid's fall verdict")
-    wall = only_surface(scenario.surfaces, "wall")  # the case moves the scenario's wall
+    wall = place_wall(only_surface(scenario.surfaces, "wall"), case.wall_y_m)
     normal = np.round(wall.rotation_WA()[:2, 0], 12) + 0.0  # no 1e-17 noise in the case's log
-    origin = np.asarray(wall.position_m, dtype=float)
-    origin = origin - (float(normal @ origin) + case.wall_y_m) * normal
-    wall.position_m = [float(v) for v in origin]
+    wall.foot_clearance_m = float(case.foot_clearance_m)
     wall.friction_mu = float(case.mu)
     for candidate in wall.candidates:
         candidate.mu = float(case.mu)
