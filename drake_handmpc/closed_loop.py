@@ -208,14 +208,14 @@ def recovery_keys(scenario, log) -> dict:
 
 
 def stage1_keys(mpc, planner, max_slack_before_contact_m) -> dict:
-    """The summary keys that say how Stage 1 and the hand trigger ran: the terminal mode,
-    the trigger, the slack's safeguard bound (m) and max |S| over the plans from the push
-    to the first contact (m; null without a hand planner)."""
+    """The summary keys that say how Stage 1 and the hand trigger ran: the Stage-1
+    planner's own (``summary_keys()``: the LIPM MPC's terminal mode and slack bound, m),
+    the trigger, and max |S| over the plans from the push to the first contact (m; null
+    without a hand planner)."""
     value = float(max_slack_before_contact_m)
     return {
-        "stage1_terminal": mpc.terminal,
+        **mpc.summary_keys(),  # the Stage-1 planner's own keys
         "trigger": planner.trigger,
-        "slack_bound_m": float(mpc.max_slack_m),
         "max_slack_before_contact_m": value if np.isfinite(value) else None,
     }
 

@@ -15,6 +15,7 @@ annotations`` here: ``yaml_load_typed`` needs the field types as real types.
 """
 
 import math
+import typing
 from dataclasses import dataclass, field
 
 from drake_handmpc.errors import ConfigError
@@ -210,6 +211,9 @@ class MpcConfig:
     """Capture mode: the planned CoM keeps this far inside the plant's body keep-out
     half-planes (m; the rows ``n . c_k >= d + margin`` at every sample), so tracking
     error between samples does not touch the wall. Only used with body half-planes."""
+    kind: typing.ClassVar[str] = "lipm_mpc"
+    """The Stage-1 kind a scenario names this planner by (``mpc: {kind: lipm_mpc}``)."""
+
     terminal: str = "capture"
     """What the plan must satisfy at the horizon end, one of TERMINAL_MODES.
 
@@ -221,6 +225,10 @@ class MpcConfig:
     footstep, no-step half-planes), must hold the capture point
     ``c_N + v_N / omega`` at the horizon end in its conservative box shifted by
     the last slack S_N (see ``drake_handmpc.walking.lipm_mpc``)."""
+
+    def summary_keys(self) -> dict:
+        """Its keys in a run's summary: the terminal mode and the slack bound (m)."""
+        return {"stage1_terminal": self.terminal, "slack_bound_m": float(self.max_slack_m)}
 
     def validate(self, prefix: str = "mpc") -> "MpcConfig":
         """Raises ConfigError naming the first invalid field; returns self."""

@@ -51,6 +51,7 @@ from drake_handmpc.validation import (
     require_nonnegative,
     require_positive,
 )
+from drake_handmpc.walking.planner import check_stage1_node, load_stage1, stage1_yaml
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.yaml_check import (
     check_node,
@@ -213,7 +214,9 @@ class Scenario:
     # not used.
     robot_from_plant: bool = False
     gait: GaitConfig = field(default_factory=GaitConfig)
-    mpc: MpcConfig = field(default_factory=MpcConfig)
+    # Stage 1, the walking planner: a registered kind and its fields, in YAML
+    # {kind: lipm_mpc, ...} (walking.planner); without kind, fields of the current kind.
+    mpc: typing.Any = field(default_factory=MpcConfig)
     push: PushConfig = field(default_factory=PushConfig)
     whole_body: WholeBodyControllerConfig = field(default_factory=WholeBodyControllerConfig)
     # Stage 2, the hand contact planner; the humanoid's reach from the shoulder point to a
@@ -285,8 +288,9 @@ class Scenario:
             )
         return self
 
-    YAML_CUSTOM_KEYS: typing.ClassVar[dict] = {"surfaces": check_surfaces_node}
-    """Fields whose YAML a checker of their own reads (a list of kinds)."""
+    YAML_CUSTOM_KEYS: typing.ClassVar[dict] = {"surfaces": check_surfaces_node,
+                                                "mpc": check_stage1_node}
+    """Fields whose YAML a checker of their own reads (kind-tagged entries)."""
 
     def to_yaml(self) -> str:
         """The scenario as YAML that :func:`load_scenario` reads back (Drake's typed dump
@@ -299,6 +303,8 @@ class Scenario:
             if item.name == "surfaces":
                 value = [{"kind": type(surface).kind,
                           **yaml_load(data=yaml_dump_typed(surface))} for surface in value]
+            elif item.name == "mpc":
+                value = stage1_yaml(value)
             elif dataclasses.is_dataclass(value):
                 value = yaml_load(data=yaml_dump_typed(value))
             document[item.name] = value
@@ -476,7 +482,7 @@ def load_scenario(
     # The surfaces are a list of kinds, which yaml_load_typed cannot tell apart: they are
     # read apart (load_surfaces) and the rest of the mapping goes through the typed loader.
     try:
-        fields, surfaces = _split_surfaces(yaml_load(data=text), scenario_name)
+        fields, surfaces, stage1 = _split_custom(yaml_load(data=text), scenario_name)
         scenario = yaml_load_typed(schema=Scenario, data=yaml_dump(fields),
                                    defaults=Scenario())
     except errors as error:
@@ -485,10 +491,12 @@ def load_scenario(
             f"{type(error).__name__}: {error}") from None
     if surfaces is not None:
         scenario.surfaces = load_surfaces(surfaces, f"{filename}: surfaces")
+    if stage1 is not None:
+        scenario.mpc = load_stage1(stage1, scenario.mpc, f"{filename}: mpc")
     if scenario_name is not None and scenario.name == "unnamed":
         scenario.name = scenario_name
     try:
-        fields, surfaces = _split_surfaces(yaml_load(data=scenario_text), None)
+        fields, surfaces, stage1 = _split_custom(yaml_load(data=scenario_text), None)
         scenario = yaml_load_typed(schema=Scenario, data=yaml_dump(fields), defaults=scenario)
     except errors as error:
         raise ConfigError(
@@ -496,12 +504,15 @@ def load_scenario(
         ) from None
     if surfaces is not None:  # a list replaces the list, as the typed loader does
         scenario.surfaces = load_surfaces(surfaces, "scenario_text: surfaces")
+    if stage1 is not None:
+        scenario.mpc = load_stage1(stage1, scenario.mpc, "scenario_text: mpc")
     return scenario.validate()
 
 
-def _split_surfaces(document, scenario_name):
-    """(the scenario mapping without ``surfaces``, its ``surfaces`` list or None) of a
-    loaded YAML document (its child ``scenario_name`` if given)."""
+def _split_custom(document, scenario_name):
+    """(the scenario mapping without ``surfaces`` and ``mpc``, its ``surfaces`` list or
+    None, its ``mpc`` mapping or None) of a loaded YAML document (its child
+    ``scenario_name`` if given): the kind-tagged entries the typed loader cannot read."""
     mapping = document[scenario_name] if scenario_name is not None else document
     mapping = dict(mapping or {})
-    return mapping, mapping.pop("surfaces", None)
+    return mapping, mapping.pop("surfaces", None), mapping.pop("mpc", None)

@@ -1,8 +1,9 @@
 """Push toward a wall on the reduced model, with and without the hand (Algorithm 1).
 
-``drake-handmpc lipm-push`` runs the Stage-1 MPC on the LIPM plant next to a
-wall on the robot's left (+y), with footsteps kept ``--foot-clearance`` from the
-wall face (a no-step half-plane), contact candidates on the wall, the
+``drake-handmpc lipm-push`` runs a reduced scenario (``plant: lipm``, ``task: demo``;
+the shipped ``lipm_push`` unless ``--scenario`` names another): the Stage-1 MPC on the
+LIPM plant next to a wall on the robot's left (+y), with footsteps kept the wall's
+``foot_clearance_m`` from its face (a no-step half-plane), contact candidates on the wall, the
 ``HandContactPlannerSystem`` choosing one by the MIQP when the slack turns
 non-zero, and the ``ReducedHand`` (kinematic hand + friction-limited wall)
 applying the planned force. The push acts toward the wall. ``--no-hand`` runs
@@ -20,7 +21,7 @@ plans from the push to the first contact), ...) and ``run.json``.
 A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion:
 the capture point more than 0.5 m outside the region of LIPM ZMPs the feet
 and the applied hand force can give (so leaning on the wall through the hand
-is not a fall), or the CoM closer than ``WallSetup.body_clearance_m`` (0.25 m)
+is not a fall), or the CoM closer than the wall's ``body_clearance_m`` (0.25 m)
 to the wall face (the trunk touches it). The run stops ``falls.FALL_STOP_MARGIN_S``
 after the fall and the summary and figure end at the fall time.
 
@@ -40,7 +41,7 @@ import argparse
 from pathlib import Path
 
 from drake_handmpc.config import PushConfig, RobotConfig
-from drake_handmpc.contact_planner import METHODS, ContactPlannerConfig
+from drake_handmpc.contact_planner import METHODS
 from drake_handmpc.reduced_loop import (
     DEFAULT_PUSH_DURATION_S,
     DEFAULT_PUSH_FORCE_N,
@@ -96,28 +97,53 @@ def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, titl
     plt.close(fig)
 
 
+FLAG_FIELDS = {
+    "--duration": "simulation.duration_s", "--push-force": "push.force_n",
+    "--push-start": "push.start_s", "--push-duration": "push.duration_s",
+    "--no-hand": "hand_enabled", "--hand-speed": "contact_planner.hand_speed",
+    "--formulation": "contact_planner.formulation", "--method": "contact_planner.method",
+    "--trigger": "contact_planner.trigger", "--replanning": "contact_planner.replanning",
+    "--no-terminal-constraint": "mpc.terminal",
+}
+"""The scenario field each flag sets (a flag and ``--set`` for one field are refused);
+``--wall-y`` and ``--mu`` move the scenario's one wall and set its candidates' friction."""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.scenario import set_help
     from drake_handmpc.validation import finite_float_arg, nonnegative_float_arg, positive_float_arg
 
-    parser.add_argument("--duration", type=positive_float_arg, default=6.0,
-                        help="simulated time, s")
-    parser.add_argument("--push-force", type=nonnegative_float_arg, default=DEFAULT_PUSH_FORCE_N,
-                        help="push toward the wall, N")
-    parser.add_argument("--push-start", type=nonnegative_float_arg, default=DEFAULT_PUSH_START_S,
-                        help="push onset, s (the push must end within --duration)")
-    parser.add_argument("--push-duration", type=nonnegative_float_arg,
-                        default=DEFAULT_PUSH_DURATION_S, help="push length, s")
-    parser.add_argument("--wall-y", type=finite_float_arg, default=0.75,
-                        help="wall face at y = WALL_Y, m")
-    parser.add_argument("--mu", type=positive_float_arg, default=1.0,
-                        help="friction of every candidate")
+    parser.add_argument("--scenario", type=Path, default=None,
+                        help="a reduced scenario YAML file (plant: lipm, task: demo; default: "
+                             "the shipped 'lipm_push')")
+    parser.add_argument("--scenario-name", default=None,
+                        help="top-level key in --scenario (default: the file is one scenario); "
+                             "without --scenario, the shipped scenario of that name")
+    parser.add_argument("--set", dest="overrides", default="{}",
+                        help=set_help("{mpc: {kind: support_hold}}", FLAG_FIELDS))
+    parser.add_argument("--duration", type=positive_float_arg, default=None,
+                        help="simulated time, s (default: the scenario's, 6)")
+    parser.add_argument("--push-force", type=nonnegative_float_arg, default=None,
+                        help=f"push toward the wall, N (default: the scenario's, "
+                             f"{DEFAULT_PUSH_FORCE_N:g})")
+    parser.add_argument("--push-start", type=nonnegative_float_arg, default=None,
+                        help=f"push onset, s (default: the scenario's, {DEFAULT_PUSH_START_S:g}); "
+                             "the push must end within --duration")
+    parser.add_argument("--push-duration", type=nonnegative_float_arg, default=None,
+                        help=f"push length, s (default: the scenario's, "
+                             f"{DEFAULT_PUSH_DURATION_S:g})")
+    parser.add_argument("--wall-y", type=finite_float_arg, default=None,
+                        help="move the scenario's wall so that its face is WALL_Y m from the "
+                             "start (the shipped one: 0.75, on the left)")
+    parser.add_argument("--mu", type=positive_float_arg, default=None,
+                        help="friction of every candidate of the wall (default: the scenario's)")
     parser.add_argument("--formulation", choices=("qp1", "qp2"), default=None,
-                        help="the MIQP's force formulation (default qp1)")
+                        help="the MIQP's force formulation (default: the scenario's, qp1)")
     parser.add_argument("--method", choices=METHODS,
                         default=None,
-                        help="MIQP back end (default: the planner's, branch_and_bound)")
+                        help="MIQP back end (default: the scenario's, branch_and_bound)")
     parser.add_argument("--hand-speed", type=positive_float_arg, default=None,
-                        help="hand speed of the reach model, m/s (default: ContactPlannerConfig's)")
+                        help="hand speed of the reach model, m/s (default: the scenario's)")
     parser.add_argument("--no-terminal-constraint", action="store_true",
                         help="Stage-1 MPC without the terminal capture constraint "
                              "(mpc.terminal none: the paper's Stage 1)")
@@ -142,9 +168,6 @@ SUMMARY_PRINTED_KEYS = (
 force); ``summary.json`` holds them all."""
 HAND_ONLY_FLAGS = ("--hand-speed", "--formulation", "--method", "--trigger", "--replanning")
 """Flags that configure the hand planner, refused with ``--no-hand``."""
-HAND_FLAG_DEFAULTS = {"--formulation": "qp1", "--method": ContactPlannerConfig().method,
-                      "--trigger": "slack", "--replanning": "commit"}
-"""What the hand flags mean when not given (``--hand-speed``: ContactPlannerConfig's)."""
 MAX_WALL_Y_M = 100.0
 """The farthest ``--wall-y`` accepted, in meters."""
 
@@ -157,57 +180,101 @@ LOG_COLUMN_NAMES = {
 """The column names of ``lipm-push``'s own arrays in ``log.npz`` (with lipm-walk's)."""
 
 
-def check_arguments(args) -> None:
-    """Refuses flag values no run could honour, naming the flag."""
+def _flag(args, flag: str):
+    return getattr(args, flag.removeprefix("--").replace("-", "_"))
+
+
+def base_scenario(args):
+    """The scenario ``--scenario`` / ``--scenario-name`` / ``--set`` give (default the
+    shipped ``lipm_push``), before the other flags; refuses one that is not a reduced
+    push (plant lipm, task demo)."""
+    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.scenario import (
+        check_flags_against_set,
+        check_scenario_arguments,
+        load_scenario,
+    )
+
+    check_scenario_arguments(args.scenario, args.scenario_name, args.overrides)
+    check_flags_against_set(args.overrides, {
+        flag: (path, _flag(args, flag)) for flag, path in FLAG_FIELDS.items()})
+    if args.scenario is None:
+        scenario = load_scenario(None, args.scenario_name or "lipm_push", args.overrides)
+    else:
+        scenario = load_scenario(args.scenario, args.scenario_name, args.overrides)
+    if scenario.plant != "lipm" or scenario.task != "demo":
+        raise ConfigError(f"scenario {scenario.name!r} has plant={scenario.plant!r}, "
+                          f"task={scenario.task!r}; lipm-push runs plant 'lipm', task 'demo' "
+                          "(the humanoid's push is the demo command)")
+    return scenario
+
+
+def check_arguments(args, scenario) -> None:
+    """Refuses flag values no run of ``scenario`` could honour, naming the flag."""
     from drake_handmpc.config import MAX_PUSH_FORCE_N
     from drake_handmpc.errors import ConfigError
     from drake_handmpc.validation import check_push_window
 
-    check_push_window(args.push_force, args.push_start, args.push_duration, args.duration)
-    if args.push_force > MAX_PUSH_FORCE_N:
+    push = scenario.push
+    force = push.force_n if args.push_force is None else args.push_force
+    start = push.start_s if args.push_start is None else args.push_start
+    length = push.duration_s if args.push_duration is None else args.push_duration
+    duration = scenario.simulation.duration_s if args.duration is None else args.duration
+    check_push_window(force, start, length, duration)
+    if args.push_force is not None and args.push_force > MAX_PUSH_FORCE_N:
         raise ConfigError(f"--push-force {args.push_force!r} must be <= {MAX_PUSH_FORCE_N:g} N")
     if args.no_hand:
         for flag in HAND_ONLY_FLAGS:
-            value = getattr(args, flag.removeprefix("--").replace("-", "_"))
+            value = _flag(args, flag)
             if value is not None:
                 raise ConfigError(f"{flag} {value!r} has no effect with --no-hand")
-    for flag, default in HAND_FLAG_DEFAULTS.items():
-        name = flag.removeprefix("--").replace("-", "_")
-        if getattr(args, name) is None:
-            setattr(args, name, default)
-    from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
+    if args.no_terminal_constraint and not hasattr(scenario.mpc, "terminal"):
+        raise ConfigError(f"--no-terminal-constraint has no effect on Stage-1 kind "
+                          f"{type(scenario.mpc).kind!r} (it has no terminal condition)")
+    if args.wall_y is not None:
+        from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
 
-    clearance = FOOT_CLEARANCE_M
-    if args.wall_y > MAX_WALL_Y_M:
-        raise ConfigError(f"--wall-y {args.wall_y!r} m must be <= {MAX_WALL_Y_M:g} m")
-    if args.wall_y <= clearance:
-        raise ConfigError(f"--wall-y {args.wall_y!r} m must be > the foot clearance "
-                          f"{clearance} m: the robot starts at y = 0, facing the wall at +y")
+        if args.wall_y > MAX_WALL_Y_M:
+            raise ConfigError(f"--wall-y {args.wall_y!r} m must be <= {MAX_WALL_Y_M:g} m")
+        if args.wall_y <= FOOT_CLEARANCE_M:
+            raise ConfigError(f"--wall-y {args.wall_y!r} m must be > the foot clearance "
+                              f"{FOOT_CLEARANCE_M} m: the robot starts at y = 0, facing the "
+                              "wall at +y")
 
 
-def scenario_from_args(args):
-    """The shipped ``lipm_push`` scenario with the command's flags: the wall's face moved
-    to ``--wall-y`` and every candidate's friction ``--mu``, the push, the hand switch,
-    the Stage-1 terminal mode and the hand planner's flags."""
+def scenario_from_args(args, scenario=None):
+    """The run's scenario: :func:`base_scenario` with the flags applied (``--wall-y``
+    moves its one wall's face to that distance, ``--mu`` sets that wall's candidates'
+    friction, the others set the fields of ``FLAG_FIELDS``); validated."""
     import dataclasses
 
     from drake_handmpc.environment import only_surface, place_wall
-    from drake_handmpc.reduced_loop import lipm_push_scenario
 
-    scenario = lipm_push_scenario(
-        push=PushConfig(force_n=args.push_force, start_s=args.push_start,
-                        duration_s=args.push_duration, direction=[0.0, 1.0]),
-        hand_enabled=not args.no_hand, duration_s=args.duration)
-    wall = place_wall(only_surface(scenario.surfaces, "wall"),
-                      require_finite_scalar("wall_y", args.wall_y))
-    for candidate in wall.candidates:
-        candidate.mu = float(args.mu)
-    scenario.mpc = dataclasses.replace(
-        scenario.mpc, terminal="none" if args.no_terminal_constraint else "capture")
-    speed = {} if args.hand_speed is None else {"hand_speed": args.hand_speed}
-    scenario.contact_planner = dataclasses.replace(
-        scenario.contact_planner, formulation=args.formulation, method=args.method,
-        trigger=args.trigger, replanning=args.replanning, **speed)
+    scenario = base_scenario(args) if scenario is None else scenario
+    check_arguments(args, scenario)
+    push = scenario.push
+    scenario.push = PushConfig(
+        force_n=push.force_n if args.push_force is None else args.push_force,
+        start_s=push.start_s if args.push_start is None else args.push_start,
+        duration_s=push.duration_s if args.push_duration is None else args.push_duration,
+        direction=list(push.direction))
+    if args.duration is not None:
+        scenario.simulation = dataclasses.replace(scenario.simulation, duration_s=args.duration)
+    if args.no_hand:
+        scenario.hand_enabled = False
+    if args.wall_y is not None or args.mu is not None:
+        wall = only_surface(scenario.surfaces, "wall")
+        if args.wall_y is not None:
+            place_wall(wall, require_finite_scalar("wall_y", args.wall_y))
+        for candidate in wall.candidates if args.mu is not None else ():
+            candidate.mu = float(args.mu)
+    if args.no_terminal_constraint:
+        scenario.mpc = dataclasses.replace(scenario.mpc, terminal="none")
+    planner = {name: value for name, value in (
+        ("hand_speed", args.hand_speed), ("formulation", args.formulation),
+        ("method", args.method), ("trigger", args.trigger), ("replanning", args.replanning))
+        if value is not None}
+    scenario.contact_planner = dataclasses.replace(scenario.contact_planner, **planner)
     return scenario.validate()
 
 
@@ -216,13 +283,14 @@ def run(args) -> int:
     from drake_handmpc.experiments.humanoid_runs import print_summary
     from drake_handmpc.experiments.lipm_walk import LOG_COLUMN_NAMES as WALK_COLUMN_NAMES
 
-    check_arguments(args)
-    run_folder.start_run(args)
     scenario = scenario_from_args(args)
+    run_folder.start_run(args)
     push, robot, mpc = scenario.push, scenario.robot, scenario.mpc
     result = run_lipm_push(scenario, progress=not args.no_progress)
-    # The command's wall: the face's distance from the start (--wall-y).
-    result["summary"]["wall_y_m"] = float(args.wall_y)
+    # The wall's face: its distance from the start, m (null without exactly one wall).
+    walls = [s for s in scenario.surfaces if type(s).kind == "wall"]
+    result["summary"]["wall_y_m"] = (float(-walls[0].face_W()[1][:2] @ walls[0].face_W()[0][:2])
+                                     if len(walls) == 1 else None)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = {key: value for key, value in {**WALK_COLUMN_NAMES, **LOG_COLUMN_NAMES}.items()
@@ -240,7 +308,7 @@ def run(args) -> int:
     run_folder.write_run_json(out, args, seed=None, exit_code=run_folder.EXIT_OK)
     summary = result["summary"]
     print(f"lipm-push: hand {'off' if args.no_hand else 'on'}, push {push.force_n:g} N x "
-          f"{push.duration_s:g} s at {push.start_s:g} s, wall at y = {args.wall_y:g} m; "
+          f"{push.duration_s:g} s at {push.start_s:g} s, {scenario.name}; "
           f"{summary['sim_time_s']:.2f} s simulated in {summary['wall_time_s']:.1f} s")
     print_summary(summary, SUMMARY_PRINTED_KEYS)
     print(f"  wrote {out}/log.npz, lipm_push.png, summary.json, run.json "

@@ -196,7 +196,7 @@ def run_lipm_walk(
         "mpc_solves": int(mpc_system.solve_count(mpc_context)),
         "mpc_solve_ms_median": float(np.median(solved)) if solved.size else None,
         "mpc_solve_ms_p90": float(np.percentile(solved, 90)) if solved.size else None,
-        "solver": mpc.solver,
+        "solver": getattr(mpc, "solver", None),  # the LIPM MPC's QP back end
         "reach_delay_steps": int(reach_delay_steps),
         "velocity_command_mps": [float(v) for v in velocity_xy],
         "final_com_xy_m": [float(v) for v in com_judged[-1, :2]],

@@ -468,7 +468,7 @@ class PushRecoveryCase:
             )
         require_positive("case.force_tol_n", self.force_tol_n)
         require_positive("case.mu", self.mu)
-        stage1_configs(self.stage1)
+        check_stage1(self.stage1)
         if self.wall_side not in ("left", "right"):
             raise ConfigError(f"case.wall_side={self.wall_side!r} must be 'left' or 'right'")
         if self.stage1_polygon not in STAGE1_POLYGONS:
@@ -483,8 +483,16 @@ class PushRecoveryCase:
 
         if self.stage1_polygon == "conservative":
             return self.stage1
+        import dataclasses
+
+        from drake_handmpc.walking.planner import stage1_config_class
+
         data = yaml.safe_load(self.stage1) or {}
-        data.setdefault("mpc", {})["support_polygon_scale"] = REAL_POLYGON_SCALE
+        stage1 = data.setdefault("mpc", {})
+        kind = stage1_config_class(stage1.get("kind", "lipm_mpc"), "case.stage1: mpc.kind")
+        if "support_polygon_scale" not in {f.name for f in dataclasses.fields(kind)}:
+            return self.stage1  # a kind that plans in the real foot already
+        stage1["support_polygon_scale"] = REAL_POLYGON_SCALE
         return yaml.safe_dump(data, default_flow_style=True).strip()
 
     @classmethod
@@ -506,17 +514,17 @@ class PushRecoveryCase:
         return cls(**values).validate()
 
 
-def stage1_configs(text: str):
-    """``(MpcConfig, ContactPlannerConfig)`` from a case's ``stage1`` YAML mapping.
+def check_stage1(text: str) -> None:
+    """Checks a case's ``stage1`` YAML: a mapping with ``mpc`` (a Stage-1 entry, kind-tagged
+    or fields of the scenario's kind, see ``walking.planner``) and/or ``contact_planner``
+    fields, merged on the scenario of each plant (:func:`case_scenario`).
 
     Raises:
-        ConfigError: not a mapping of ``mpc`` / ``contact_planner`` fields, or a field
-            value the config refuses (named).
+        ConfigError: not such a mapping, or a field or value the scenario refuses (named).
     """
     import yaml
 
-    from drake_handmpc.config import MpcConfig
-    from drake_handmpc.contact_planner import ContactPlannerConfig
+    from drake_handmpc.scenario import load_scenario
     from drake_handmpc.yaml_check import compose_yaml
 
     try:
@@ -529,12 +537,11 @@ def stage1_configs(text: str):
             isinstance(v, dict) for v in data.values()):
         raise ConfigError(f"case.stage1={text!r} must be a mapping with 'mpc' and/or "
                           "'contact_planner' mappings")
-    try:
-        mpc = MpcConfig(**data.get("mpc", {}))
-        planner = ContactPlannerConfig(**data.get("contact_planner", {}))
-    except TypeError as error:
-        raise ConfigError(f"case.stage1={text!r}: {error}") from None
-    return mpc.validate(), planner.validate()
+    for plant, name in CASE_SCENARIOS.items():
+        try:
+            load_scenario(None, name, scenario_text=text)
+        except ConfigError as error:
+            raise ConfigError(f"case.stage1={text!r} ({plant}): {error}") from None
 
 
 def direction_from_angle(angle_deg: float) -> tuple[float, float]:
@@ -704,7 +711,6 @@ def case_scenario(case: PushRecoveryCase, force_n: float):
     from drake_handmpc.scenario import load_scenario
 
     text = case.stage1_text()
-    stage1_configs(text)
     scenario = load_scenario(scenario_name=CASE_SCENARIOS[case.plant], scenario_text=text)
     steps = recovery_steps_allowed(case.wall_y_m, scenario.gait, case.foot_clearance_m)
     if steps != case.recovery_steps:

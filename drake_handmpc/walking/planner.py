@@ -2,18 +2,21 @@
 
 ``WalkingMpcSystem`` receives a planner and calls only the methods declared
 here. A planner is built from its configuration by :func:`make_walking_planner`,
-which dispatches once on the configuration's type through the table
-``_PLANNERS`` (a registry keyed by config type, like a typed union resolved in
-one place): adding a planner is one new module (its config class and its
-planner class) plus one entry in that table. Why a table and not a typed union
-in the scenario: the scenario's ``mpc`` field stays one schema for the YAML
-loader, and code that builds a planner by hand passes any registered config.
-Every configuration carries ``period_s`` (s) and ``horizon_steps`` as
-:class:`drake_handmpc.config.MpcConfig` does, so the gait schedule and the hand
-planner read them the same way from any planner's configuration.
+which dispatches once on the configuration's kind through the table ``_PLANNERS``:
+adding a planner is one new module (its config class, with a ``kind`` class attribute,
+and its planner class) plus one entry in that table. A scenario names the kind in YAML
+like a surface's (``mpc: {kind: support_hold, ...}``; without ``kind`` the mapping sets
+fields of the scenario's current kind, ``lipm_mpc`` by default); :func:`load_stage1`
+reads it and :func:`check_stage1_node` checks it before loading.
+
+Every configuration carries ``period_s`` (s), ``horizon_steps`` and
+``support_polygon_scale`` (the foot box the plan keeps its ZMP in, scaled about its
+centre; 1: the real foot) as :class:`drake_handmpc.config.MpcConfig` does, so the gait
+schedule, the hand planner and the drawings read them the same way from any planner's
+configuration, and ``summary_keys()``, the planner's own keys in a run's summary.
 
 Every planner class takes ``(robot, gait, config, no_step_half_planes,
-initial_footholds)`` and validates them in its constructor.
+initial_footholds, body_half_planes=())`` and validates them in its constructor.
 """
 
 from __future__ import annotations
@@ -82,30 +85,110 @@ class WalkingPlanner(Protocol):
         ...
 
 
-_PLANNERS: dict[str, str] = {
-    "drake_handmpc.config:MpcConfig": "drake_handmpc.walking.lipm_mpc:WalkingMpc",
-    "drake_handmpc.walking.support_hold:SupportHoldConfig":
-        "drake_handmpc.walking.support_hold:SupportHoldPlanner",
+_PLANNERS: dict[str, tuple[str, str]] = {
+    "lipm_mpc": ("drake_handmpc.config:MpcConfig", "drake_handmpc.walking.lipm_mpc:WalkingMpc"),
+    "support_hold": ("drake_handmpc.walking.support_hold:SupportHoldConfig",
+                     "drake_handmpc.walking.support_hold:SupportHoldPlanner"),
 }
-"""One entry per planner: ``"module:ConfigClass"`` -> ``"module:PlannerClass"``.
+"""One entry per planner: its kind -> (``"module:ConfigClass"``, ``"module:PlannerClass"``).
 
 Named by path, not imported, so the table costs no imports and a planner module
 may hold its own config class without an import cycle."""
 
 
-def _type_path(kind: type) -> str:
-    return f"{kind.__module__}:{kind.__qualname__}"
+def _load(path: str) -> type:
+    module_name, class_name = path.split(":")
+    return getattr(importlib.import_module(module_name), class_name)
+
+
+def stage1_kinds() -> tuple[str, ...]:
+    """The registered Stage-1 kinds, in table order."""
+    return tuple(_PLANNERS)
+
+
+def stage1_config_class(kind, where: str = "mpc.kind") -> type:
+    """The config dataclass of ``kind``; ConfigError listing the known kinds."""
+    from drake_handmpc.yaml_check import resolve_string_annotations
+
+    if kind not in _PLANNERS:
+        raise ConfigError(f"{where}={kind!r} is not a Stage-1 kind; known: {list(_PLANNERS)}")
+    cls = _load(_PLANNERS[kind][0])
+    resolve_string_annotations(cls)  # the typed loader and the YAML check read the types
+    return cls
+
+
+def stage1_kind(config) -> str:
+    """The kind of a Stage-1 configuration object (ConfigError for an unregistered type)."""
+    path = f"{type(config).__module__}:{type(config).__qualname__}"
+    for kind, (config_path, _) in _PLANNERS.items():
+        if config_path == path:
+            return kind
+    raise ConfigError(f"mpc={config!r} is a {type(config).__name__}; no walking planner is "
+                      f"registered for it (known: {list(_PLANNERS)})")
 
 
 def planner_class_for(config) -> type:
-    """The planner class ``config``'s type selects (ConfigError for an unknown type)."""
-    target = _PLANNERS.get(_type_path(type(config)))
-    if target is None:
-        known = ", ".join(sorted(path.split(":")[1] for path in _PLANNERS))
-        raise ConfigError(f"mpc={config!r} is a {type(config).__name__}; no walking planner is "
-                          f"registered for it (known: {known})")
-    module_name, class_name = target.split(":")
-    return getattr(importlib.import_module(module_name), class_name)
+    """The planner class ``config``'s kind selects (ConfigError for an unknown type)."""
+    return _load(_PLANNERS[stage1_kind(config)][1])
+
+
+def load_stage1(mapping, current=None, where: str = "mpc"):
+    """The Stage-1 config a YAML mapping gives (plain values, as ``yaml_load`` reads
+    them): with ``kind`` that kind's defaults and the fields; without, the fields set
+    on ``current`` (a copy; default ``MpcConfig()``). Raises ConfigError naming
+    ``where``."""
+    import copy
+
+    from pydrake.common.yaml import yaml_dump, yaml_load_typed
+
+    current = MpcConfig() if current is None else current
+    if not isinstance(mapping, dict):
+        raise ConfigError(f"{where}={mapping!r} must be a mapping of Stage-1 fields")
+    fields = {key: value for key, value in mapping.items() if key != "kind"}
+    kind = mapping.get("kind", stage1_kind(current))
+    cls = stage1_config_class(kind, f"{where}.kind")
+    base = copy.deepcopy(current) if type(current) is cls else cls()
+    try:
+        return yaml_load_typed(schema=cls, data=yaml_dump(fields), defaults=base)
+    except (RuntimeError, KeyError, TypeError, ValueError, AssertionError) as error:
+        raise ConfigError(f"{where} ({kind}): cannot load: {type(error).__name__}: "
+                          f"{error}") from None
+
+
+def stage1_yaml(config) -> dict:
+    """``{"kind": ..., fields}`` of a Stage-1 config: what :func:`load_stage1` reads back."""
+    from pydrake.common.yaml import yaml_dump_typed, yaml_load
+
+    return {"kind": stage1_kind(config), **yaml_load(data=yaml_dump_typed(config))}
+
+
+def check_stage1_node(node, path: str, where: str, check_node) -> None:
+    """Raises ConfigError unless the YAML ``node`` is a mapping of Stage-1 fields: those
+    of its ``kind`` when it names one, else fields some registered kind has (the loader
+    then checks them against the scenario's kind)."""
+    import yaml
+
+    def at(item) -> str:
+        return where if where.startswith("--") else f"{where} line {item.start_mark.line + 1}"
+
+    if not isinstance(node, yaml.MappingNode):
+        raise ConfigError(f"{at(node)}: {path} must be a mapping of Stage-1 fields such as "
+                          "{kind: lipm_mpc, terminal: none}")
+    kinds = [value for key, value in node.value if key.value == "kind"]
+    fields = yaml.MappingNode(node.tag, [(k, v) for k, v in node.value if k.value != "kind"])
+    fields.start_mark = node.start_mark
+    if kinds:
+        check_node(fields, stage1_config_class(kinds[0].value, f"{at(node)}: {path}.kind"),
+                   path, where)
+        return
+    errors = []
+    for kind in _PLANNERS:
+        try:
+            check_node(fields, stage1_config_class(kind), path, where)
+            return
+        except ConfigError as error:
+            errors.append(str(error))
+    raise ConfigError(errors[0])
 
 
 def make_walking_planner(
@@ -124,11 +207,9 @@ def make_walking_planner(
         no_step_half_planes: footstep centres p satisfy ``n . p >= d``.
         initial_footholds: the feet at t = 0 (m); default ``(0, +-w/2)``.
         body_half_planes: CoM keep-out half-planes ``n . c >= d`` (a wall the trunk
-            must not touch); only planners that take them (the LIPM MPC) may get any.
+            must not touch); each planner says what it does with them.
     """
     config = MpcConfig() if config is None else config
     planner = planner_class_for(config)
-    if body_half_planes:
-        return planner(robot, gait, config, no_step_half_planes, initial_footholds,
-                       body_half_planes=body_half_planes)
-    return planner(robot, gait, config, no_step_half_planes, initial_footholds)
+    return planner(robot, gait, config, no_step_half_planes, initial_footholds,
+                   body_half_planes=body_half_planes)

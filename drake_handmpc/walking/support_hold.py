@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import copy
 import time
+import typing
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,11 +55,19 @@ class SupportHoldConfig:
         velocity_weight: weight on |V|^2, m/s.
     """
 
+    kind: typing.ClassVar[str] = "support_hold"
+    # Its plans keep the ZMP in the real foot box (the Stage-1 protocol's scale).
+    support_polygon_scale: typing.ClassVar[float] = 1.0
+
     period_s: float = 0.1
     horizon_steps: int = 16
     jerk_weight: float = 1e-4
     zmp_weight: float = 10.0
     velocity_weight: float = 1.0
+
+    def summary_keys(self) -> dict:
+        """Its keys in a run's summary: no terminal condition and no slack."""
+        return {"stage1_terminal": None, "slack_bound_m": None}
 
     def validate(self, prefix: str = "mpc") -> SupportHoldConfig:
         """Raises ConfigError naming the field for a non-positive value; returns self."""
@@ -78,12 +87,16 @@ class SupportHoldPlanner:
         config: a :class:`SupportHoldConfig`.
         no_step_half_planes: the initial feet must satisfy them (they never move).
         initial_footholds: feet at t = 0 (m); default ``(0, +-w/2)``.
+        body_half_planes: CoM keep-out half-planes, checked (finite, non-zero normal) and
+            not planned with: the CoM plan tracks the support's centre, which the feet
+            (held inside the no-step half-planes) keep off the surfaces.
     """
 
     def __init__(self, robot: RobotConfig | None = None, gait: GaitConfig | None = None,
                  config: SupportHoldConfig | None = None,
                  no_step_half_planes: tuple[NoStepHalfPlane, ...] | list = (),
-                 initial_footholds: Footholds | None = None):
+                 initial_footholds: Footholds | None = None,
+                 body_half_planes: tuple[NoStepHalfPlane, ...] | list = ()):
         self._robot = copy.deepcopy(robot or RobotConfig()).validate()
         self._gait = copy.deepcopy(gait or GaitConfig()).validate()
         self._config = copy.deepcopy(config or SupportHoldConfig()).validate()
@@ -98,6 +111,8 @@ class SupportHoldPlanner:
             require_finite_array("initial_footholds.left_xy", initial_footholds.left_xy, (2,)),
             require_finite_array("initial_footholds.right_xy", initial_footholds.right_xy, (2,)),
         )
+        for index, half_plane in enumerate(body_half_planes):
+            validated_half_plane(f"body_half_planes[{index}]", half_plane)
         for index, half_plane in enumerate(no_step_half_planes):
             normal, offset = validated_half_plane(f"no_step_half_planes[{index}]", half_plane)
             for side in SIDES:
