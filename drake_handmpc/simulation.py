@@ -106,7 +106,13 @@ def populate_diagram(builder, scenario):
     from drake_handmpc.stacks import add_whole_body_controller
     from drake_handmpc.station import make_humanoid_station
 
+    from drake_handmpc.errors import ConfigError
+
     scenario = scenario.validate()
+    if scenario.plant != "humanoid":
+        raise ConfigError(f"scenario {scenario.name!r} has plant={scenario.plant!r}: this "
+                          "diagram is the humanoid's (the reduced model runs through "
+                          "drake_handmpc.reduced_loop: lipm-push, lipm-walk)")
     commander = commander_for(scenario)
     station = make_humanoid_station(
         scenario, hand_interface=commander.needs_hand_interface)

@@ -100,3 +100,18 @@ def test_the_planner_is_the_support_hold_one():
     config = load_scenario(None, "lipm_push", scenario_text="{" + STAGE1 + "}").mpc
     assert stage1_kind(config) == "support_hold"
     assert isinstance(make_walking_planner(config), SupportHoldPlanner)
+
+
+def test_a_reduced_scenario_is_refused_by_the_humanoid_commands(tmp_path):
+    """A plant: lipm scenario given to a humanoid command fails in one line before any
+    simulation (it would otherwise run the humanoid under the reduced scenario's name),
+    and a humanoid scenario given to lipm-push likewise."""
+    lipm_file = tmp_path / "lipm.yaml"
+    lipm_file.write_text(LIPM)
+    assert main(["demo", "--scenario", str(lipm_file), "--no-animation",
+                 "--out", str(tmp_path / "demo")]) == 2
+    assert not (tmp_path / "demo" / "summary.json").exists()
+    demo_file = tmp_path / "demo.yaml"
+    demo_file.write_text(DEMO)
+    assert main(["lipm-push", "--scenario", str(demo_file),
+                 "--out", str(tmp_path / "push")]) == 2
