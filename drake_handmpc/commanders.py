@@ -204,13 +204,9 @@ class DemoTask(WalkTask):
 
         scenario = self.scenario
         candidates = scenario.contact_candidates()
-        phase = scenario.whole_body.contact_phase
         return HandStack(candidates=candidates, planner=scenario.contact_planner,
                          system=scenario.hand_planner, enabled=scenario.hand_enabled,
-                         contact_from_station=False, planner_options=dict(
-                             friction_margin=phase.planner_friction_margin,
-                             contact_com=phase.planner_contact_com,
-                             contact_point=phase.planner_contact_point))
+                         contact_from_station=False)
 
 
 COMMANDERS = {kind.kind: kind for kind in (StandTask, WalkTask, ReachTask, DemoTask)}

@@ -103,10 +103,9 @@ def populate_diagram(builder, scenario):
     ``SIMULATION_LOG_TABLE``; the exported ports are those listed in :func:`build_diagram`.
     """
     from drake_handmpc.commanders import commander_for
+    from drake_handmpc.errors import ConfigError
     from drake_handmpc.stacks import add_whole_body_controller
     from drake_handmpc.station import make_humanoid_station
-
-    from drake_handmpc.errors import ConfigError
 
     scenario = scenario.validate()
     if scenario.plant != "humanoid":

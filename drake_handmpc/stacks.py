@@ -35,9 +35,6 @@ class HandStack:
     # Where the planner learns that the hand touches: the station's ``hand_contact``
     # port (True), or the caller connects it (the humanoid's hand contact phase does).
     contact_from_station: bool = True
-    # Further keyword arguments of HandContactPlannerSystem (the in-contact force plan's
-    # friction margin and its CoM / contact-point sources).
-    planner_options: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -97,7 +94,7 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
         horizon_steps=mpc.horizon_steps, period_s=system.period_s,
         rest_offset_W=system.rest_offset_m, release_time_s=system.release_time_s,
         release_hold_s=system.release_hold_s,
-        enabled=hand.enabled, **hand.planner_options))
+        enabled=hand.enabled))
     builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
                     planner.GetInputPort("walking_plan"))
     inputs = ("com_state", "hand_position", "shoulder_position") + (

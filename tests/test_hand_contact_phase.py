@@ -257,8 +257,10 @@ def test_feedback_filter_follows_the_noise_level_and_delays_command_and_measurem
 def test_config_rejects_bad_values():
     with pytest.raises(ConfigError, match="impact_velocity_mps"):
         ContactPhaseConfig(impact_velocity_mps=0.0).validate()
-    with pytest.raises(ConfigError, match="planner_friction_margin"):
-        ContactPhaseConfig(planner_friction_margin=1.5).validate()
+    from drake_handmpc.contact_planner import ContactPlannerConfig
+
+    with pytest.raises(ConfigError, match="contact_planner.contact_friction_margin"):
+        ContactPlannerConfig(contact_friction_margin=1.5).validate()
     plant, frame = _palm_plant()
     with pytest.raises(ConfigError, match="press_depth_m"):
         HandContactPhase(plant, frame, RADIUS, press_depth_m=RADIUS)

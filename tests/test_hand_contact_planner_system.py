@@ -294,10 +294,12 @@ def test_in_contact_candidate_moves_to_the_palm_foot_and_scales_mu():
     far = _contact_candidate(candidate, [0.2, -0.61, 0.9], 1.0)
     assert far is candidate
     assert _contact_candidate(candidate, np.full(3, np.nan), 1.0) is candidate
-    with pytest.raises(ConfigError, match="friction_margin"):
-        HandContactPlannerSystem([candidate], friction_margin=1.2)
+    from drake_handmpc.contact_planner import ContactPlannerConfig
+
+    with pytest.raises(ConfigError, match="contact_friction_margin"):
+        HandContactPlannerSystem([candidate], ContactPlannerConfig(contact_friction_margin=1.2))
     with pytest.raises(ConfigError, match="contact_com"):
-        HandContactPlannerSystem([candidate], contact_com="guess")
+        HandContactPlannerSystem([candidate], ContactPlannerConfig(contact_com="guess"))
 
 
 def _reach_plan(slack_x, start_time_s):

@@ -262,9 +262,9 @@ def test_branch_and_bound_default_makes_the_same_choices_as_enumerate(with_hand)
     logged trajectory and plan slack, bit for bit."""
     from drake_handmpc.contact_planner import ContactPlannerConfig
     assert ContactPlannerConfig().method == "branch_and_bound"
-    reference = run_lipm_push(lipm_push_scenario(
-        push=default_push(), duration_s=DURATION_S,
-        contact_planner=ContactPlannerConfig(method="enumerate")))
+    scenario = lipm_push_scenario(push=default_push(), duration_s=DURATION_S)
+    scenario.contact_planner.method = "enumerate"
+    reference = run_lipm_push(scenario)
     summary, expected = with_hand["summary"], reference["summary"]
     assert summary["miqp_solves"] >= 1 and summary["chosen_contact"] is not None
     assert set(summary) == set(expected)

@@ -17,6 +17,8 @@ from drake_handmpc.systems.scenario_sources import (
 )
 
 SHIPPED = sorted(list_scenarios())
+HUMANOID_SHIPPED = [name for name in SHIPPED
+                    if load_scenario(scenario_name=name).plant == "humanoid"]
 
 
 def test_registry_lists_the_shipped_scenarios():
@@ -290,7 +292,7 @@ def _assert_logs_equal(a: SimulationLog, b: SimulationLog):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
-@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("name", HUMANOID_SHIPPED)
 def test_every_scenario_simulates_finite_and_deterministic(name):
     text = "{simulation: {duration_s: 0.2, hand_force_noise_std_n: 1.0, random_seed: 3}}"
     scenario = load_scenario(scenario_name=name, scenario_text=text)
@@ -302,6 +304,23 @@ def test_every_scenario_simulates_finite_and_deterministic(name):
         assert np.all(np.isfinite(array))
     assert not first.fell
     _assert_logs_equal(first, second)
+
+
+def test_the_reduced_shipped_scenarios_run_finite_and_deterministic():
+    from drake_handmpc.experiments.lipm_walk import run_lipm_walk
+    from drake_handmpc.reduced_loop import run_lipm_push
+
+    assert sorted(set(SHIPPED) - set(HUMANOID_SHIPPED)) == ["lipm_push", "lipm_walk"]
+    text = "{simulation: {duration_s: 0.3}}"
+    for run, name in ((run_lipm_push, "lipm_push"),
+                      (lambda s: run_lipm_walk(scenario=s), "lipm_walk")):
+        first = run(load_scenario(scenario_name=name, scenario_text=text))
+        second = run(load_scenario(scenario_name=name, scenario_text=text))
+        assert not first["summary"]["fell"]
+        for key, values in first["log"].items():
+            assert np.all(np.isfinite(values)), key
+            if key != "plan_solve_ms":  # wall-clock solve times
+                np.testing.assert_array_equal(values, second["log"][key], err_msg=key)
 
 
 def test_log_round_trips_through_npz(tmp_path):

@@ -75,6 +75,10 @@ TRIGGERS = ("slack", "dcm")
 """Values of ``ContactPlannerConfig.trigger``."""
 REPLANNING = ("switch", "commit")
 """Values of ``ContactPlannerConfig.replanning``."""
+CONTACT_COM_SOURCES = ("measured", "plan")
+"""Values of ``ContactPlannerConfig.contact_com``."""
+CONTACT_POINT_SOURCES = ("candidate", "palm")
+"""Values of ``ContactPlannerConfig.contact_point``."""
 
 
 @dataclass
@@ -137,6 +141,17 @@ class ContactPlannerConfig:
     switch_lock_distance_m: float = 0.1
     """No switch once the hand is within this distance of its current target, m."""
     max_branch_and_bound_nodes: int = 1000  # OSQP solves the branch_and_bound back end may use
+    contact_friction_margin: float = 1.0
+    """In contact, the force QP uses this fraction of the candidate's friction
+    coefficient (in (0, 1]; 1: none), keeping the plan off the cone's edge."""
+    contact_com: str = "plan"
+    """The in-contact force QP's CoM and CoM acceleration, one of CONTACT_COM_SOURCES:
+    ``plan`` (both from the stored walking plan at the current time, one consistent
+    pair) or ``measured`` (the measured CoM with the plan's acceleration)."""
+    contact_point: str = "candidate"
+    """The in-contact force QP's contact point, one of CONTACT_POINT_SOURCES: the
+    candidate's nominal point, or ``palm`` (the measured palm's foot on the candidate's
+    surface plane)."""
 
     def validate(self) -> ContactPlannerConfig:
         """Raises ConfigError naming the field and value; returns self."""
@@ -164,6 +179,17 @@ class ContactPlannerConfig:
                               "in [0, 1)")
         require_nonnegative("contact_planner.switch_lock_distance_m",
                             self.switch_lock_distance_m)
+        margin = require_positive("contact_planner.contact_friction_margin",
+                                  self.contact_friction_margin)
+        if margin > 1.0:
+            raise ConfigError(f"contact_planner.contact_friction_margin="
+                              f"{self.contact_friction_margin!r} must be in (0, 1]")
+        if self.contact_com not in CONTACT_COM_SOURCES:
+            raise ConfigError(f"contact_planner.contact_com={self.contact_com!r} must be one "
+                              f"of {CONTACT_COM_SOURCES}")
+        if self.contact_point not in CONTACT_POINT_SOURCES:
+            raise ConfigError(f"contact_planner.contact_point={self.contact_point!r} must be "
+                              f"one of {CONTACT_POINT_SOURCES}")
         require_positive("contact_planner.slack_trigger_threshold", self.slack_trigger_threshold)
         require_nonnegative("contact_planner.release_threshold", self.release_threshold)
         if self.release_threshold > self.slack_trigger_threshold:

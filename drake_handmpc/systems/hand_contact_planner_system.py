@@ -154,16 +154,6 @@ class HandContactPlannerSystem(LeafSystem):
         enabled: False makes the planner inert (``--no-hand``): always IDLE,
             N_D = N (no slack anywhere in the plan: pure stepping), zero force.
             With no candidate reachable N_D is N as well.
-        friction_margin: in contact, the force QP's friction coefficient is this
-            fraction of the candidate's (in (0, 1]; 1: none), so the planned force keeps
-            off the real cone's edge.
-        contact_com: the in-contact force QP's CoM and CoM acceleration: "measured"
-            (the measured CoM with the stored plan's acceleration at the current time)
-            or "plan" (both from the stored plan at the current time, one consistent
-            pair).
-        contact_point: the in-contact force QP's contact point: "candidate" (its
-            nominal point) or "palm" (the measured palm's foot on the candidate's
-            surface plane).
     """
 
     def __init__(
@@ -179,9 +169,6 @@ class HandContactPlannerSystem(LeafSystem):
         release_time_s: float = 0.3,
         release_hold_s: float = 0.0,
         enabled: bool = True,
-        friction_margin: float = 1.0,
-        contact_com: str = "measured",
-        contact_point: str = "candidate",
     ):
         super().__init__()
         self._candidates = validated_candidates(candidates, require_names=True)
@@ -197,17 +184,10 @@ class HandContactPlannerSystem(LeafSystem):
         self._release_time = require_nonnegative("release_time_s", release_time_s)
         self._release_hold = require_nonnegative("release_hold_s", release_hold_s)
         self._enabled = bool(enabled)
-        self._friction_margin = require_positive("friction_margin", friction_margin)
-        if self._friction_margin > 1.0:
-            raise ConfigError(f"friction_margin={friction_margin!r} must be in (0, 1]")
-        if contact_com not in CONTACT_COM_SOURCES:
-            raise ConfigError(f"contact_com={contact_com!r} must be one of "
-                              f"{CONTACT_COM_SOURCES}")
-        self._contact_com = contact_com
-        if contact_point not in CONTACT_POINT_SOURCES:
-            raise ConfigError(f"contact_point={contact_point!r} must be one of "
-                              f"{CONTACT_POINT_SOURCES}")
-        self._contact_point = contact_point
+        # The in-contact force QP's settings (ContactPlannerConfig.contact_*).
+        self._friction_margin = self._config.contact_friction_margin
+        self._contact_com = self._config.contact_com
+        self._contact_point = self._config.contact_point
         self._max_delay = self._horizon - 1
         # The DCM trigger's G per N_D (a pure function of the MPC's discrete model).
         self._capture_gains = np.array([
@@ -556,8 +536,6 @@ class HandCommandVectors(LeafSystem):
         return self._command_port.Eval(context)
 
 
-CONTACT_COM_SOURCES = ("measured", "plan")
-CONTACT_POINT_SOURCES = ("candidate", "palm")
 
 
 def _contact_candidate(candidate: ContactCandidate, palm, friction_margin: float):

@@ -80,16 +80,6 @@ class ContactPhaseConfig:
     # before the two are compared, so the filter's delay does not enter the error.
     feedback_filter_s_per_n: float = nonnegative(0.001)
 
-    # In contact, the hand planner's force QP uses this fraction of the candidate's
-    # friction coefficient (in (0, 1]; 1: none), keeping the plan off the cone's edge.
-    planner_friction_margin: float = positive(1.0, maximum=1.0)
-    # The in-contact force QP's CoM: "measured" (with the stored plan's acceleration)
-    # or "plan" (CoM and acceleration from the stored plan, one consistent pair).
-    planner_contact_com: str = one_of("plan", ("measured", "plan"))
-
-    # The in-contact force QP's contact point: "candidate" (its nominal point) or "palm"
-    # (the measured palm's foot on the candidate's surface plane).
-    planner_contact_point: str = one_of("candidate", ("candidate", "palm"))
 
     def validate(self, prefix: str = "contact_phase") -> "ContactPhaseConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
