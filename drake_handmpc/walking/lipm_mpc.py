@@ -1,7 +1,7 @@
 """The LIPM walking MPC (paper Sec. IV-A, after Herdt et al. 2010): CoM, footsteps, ZMP slack.
 
 Problem -> QP -> plan: this module states the problem, builds and solves it and
-assembles the plan (about 600 lines, a third of them the derivations below, kept next to
+assembles the plan (about 520 lines, a third of them the derivations below, kept next to
 the rows they justify); the QP's variable layout, its structure per gait phase and
 its vectors per tick are in ``walking.lipm_qp``, the solvers in
 ``walking.backends``. Per axis the decision variables are the CoM jerk over the
@@ -127,7 +127,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.config import SIDES, GaitConfig, MpcConfig, RobotConfig
+from drake_handmpc.config import GaitConfig, MpcConfig, RobotConfig
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.lipm import GRAVITY
 from drake_handmpc.validation import require_finite_array
@@ -142,12 +142,16 @@ from drake_handmpc.walking.plan import (
     Footstep,
     NoStepHalfPlane,
     WalkingPlan,
-    shifted_plan,
     validated_half_plane,
+)
+from drake_handmpc.walking.planner import (
+    LipmPlannerBase,
+    checked_initial_footholds,
+    com_state_array,
 )
 
 
-class WalkingMpc:
+class WalkingMpc(LipmPlannerBase):
     """The Stage-1 MPC: built once for a gait, solved every MPC step.
 
     One QP structure per gait phase (the cycle has C = single + double support
@@ -246,14 +250,6 @@ class WalkingMpc:
         return copy.deepcopy(self._mpc)
 
     @property
-    def horizon_steps(self) -> int:
-        return self._N
-
-    @property
-    def period_s(self) -> float:
-        return self._T
-
-    @property
     def cycle_ticks(self) -> int:
         """MPC steps per gait cycle (double + single support), the schedule's."""
         return self._schedule.cycle_ticks
@@ -275,16 +271,6 @@ class WalkingMpc:
     def conservative_half_size(self) -> np.ndarray:
         """(2,) half length and half width of the conservative box, m."""
         return self._half_box.copy()
-
-    def initial_footholds(self) -> Footholds:
-        """The feet at t = 0 (m)."""
-        return Footholds(self._initial_footholds.left_xy.copy(),
-                         self._initial_footholds.right_xy.copy())
-
-    @property
-    def schedule(self) -> GaitSchedule:
-        """The gait clock this MPC plans with (immutable)."""
-        return self._schedule
 
     # ------------------------------------------------- gait clock (the schedule's)
     def side_of_footstep(self, index: int) -> str:
@@ -318,7 +304,7 @@ class WalkingMpc:
                 (m, m/s, m/s^2), or (2, 2) without acceleration (taken as 0).
             footholds: current feet (m).
         """
-        x0 = _com_state_array(com_state)
+        x0 = com_state_array(com_state)
         tick = self.tick_of(time_s)
         jerk = np.zeros((self._N, 2))
         return self._assemble(tick, x0, jerk, np.zeros((self._N, 2)), np.zeros((0, 2)),
@@ -354,7 +340,7 @@ class WalkingMpc:
                 off the MPC grid (before any solver sees them).
         """
         tick = self.tick_of(time_s)
-        x0 = _com_state_array(com_state)
+        x0 = com_state_array(com_state)
         left = require_finite_array("footholds.left_xy", footholds.left_xy, (2,))
         right = require_finite_array("footholds.right_xy", footholds.right_xy, (2,))
         footholds = Footholds(left.copy(), right.copy())
@@ -396,22 +382,6 @@ class WalkingMpc:
         return self._assemble(tick, x0, jerk, slack, steps, footholds, delay, status, elapsed,
                               failed=False, used=phase.footstep_used, virtual=virtual)
 
-    def shift_plan(self, plan: WalkingPlan, footholds: Footholds | None = None,
-                   status: str = "shifted") -> WalkingPlan:
-        """``plan`` one MPC step later: first sample dropped, extended with zero jerk.
-
-        The fallback of a failed solve; the result is marked ``failed`` and
-        carries ``status``. Footsteps that have landed by the new start are
-        dropped; stance, phase and footholds follow the gait clock (``footholds``
-        defaults to the plan's own).
-
-        Args:
-            plan: the plan to shift (must come from an MPC with the same period).
-            footholds: the feet at the new start time, m.
-            status: text stored in the result.
-        """
-        return shifted_plan(plan, self._schedule, footholds, status)
-
     def _checked_solve(self, backend, phase_index: int, phase: PhaseStructure, linear, lower,
                        upper):
         """(solution or None, status): a solve whose result is finite and feasible."""
@@ -426,19 +396,9 @@ class WalkingMpc:
 
     def _assemble(self, tick, x0, jerk, slack, steps, footholds, delay, status, solve_time,
                   failed, used=None, virtual=None) -> WalkingPlan:
-        N, T, pred = self._N, self._T, self._pred
+        N, T = self._N, self._T
         q0 = self._schedule.cycle_of_tick(tick)
-        position = np.zeros((N, 3))
-        velocity = np.zeros((N, 3))
-        acceleration = np.zeros((N, 3))
-        zmp = np.zeros((N, 2))
-        for axis in range(2):
-            state, u = x0[:, axis], jerk[:, axis]
-            position[:, axis] = pred.position_state @ state + pred.position_jerk @ u
-            velocity[:, axis] = pred.velocity_state @ state + pred.velocity_jerk @ u
-            acceleration[:, axis] = pred.acceleration_state @ state + pred.acceleration_jerk @ u
-            zmp[:, axis] = pred.zmp_state @ state + pred.zmp_jerk @ u
-        position[:, 2] = self._height
+        position, velocity, acceleration, zmp, initial = self._com_trajectory(x0, jerk)
         gait = self.gait_state(tick * T)
         stance_side = gait["stance_side"]
         stance = footholds.of(stance_side)
@@ -467,9 +427,6 @@ class WalkingMpc:
         region_hi = region_hi.copy()
         region_lo[variable] += centers[variable]
         region_hi[variable] += centers[variable]
-        initial = np.zeros((3, 3))
-        initial[:, :2] = x0
-        initial[0, 2] = self._height
         capture_point = None
         if virtual is not None:
             omega = np.sqrt(GRAVITY / self._height)
@@ -545,51 +502,11 @@ def validated_mpc_inputs(robot, gait, mpc, no_step_half_planes, initial_foothold
         raise ConfigError(f"conservative polygon half sizes {half_box!r} must be > 0")
     half_planes = tuple(validated_half_plane(f"no_step_half_planes[{i}]", h)
                         for i, h in enumerate(no_step_half_planes))
-    if initial_footholds is None:
-        half_width = 0.5 * gait.nominal_step_width_m
-        initial_footholds = Footholds(
-            left_xy=np.array([0.0, half_width]), right_xy=np.array([0.0, -half_width])
-        )
-    footholds = Footholds(
-        left_xy=require_finite_array("initial_footholds.left_xy",
-                                     initial_footholds.left_xy, (2,)).copy(),
-        right_xy=require_finite_array("initial_footholds.right_xy",
-                                      initial_footholds.right_xy, (2,)).copy(),
-    )
-    width = float(footholds.left_xy[1] - footholds.right_xy[1])
-    if width < gait.min_step_width_m - 1e-9:
-        raise ConfigError(
-            f"initial_footholds: left_xy={footholds.left_xy.tolist()!r} and "
-            f"right_xy={footholds.right_xy.tolist()!r} are "
-            + ("crossed (the left foot must be on the +y side of the right one)"
-               if width <= 0.0 else "too close")
-            + f": lateral distance {width:.4g} m < gait.min_step_width_m="
-            f"{gait.min_step_width_m!r}")
-    for index, (normal, offset) in enumerate(half_planes):
-        for side in SIDES:
-            p = footholds.of(side)
-            if float(normal @ p) < offset - 1e-9:
-                raise ConfigError(
-                    f"initial_footholds.{side}_xy={p!r} violates "
-                    f"no_step_half_planes[{index}] (n . p = {float(normal @ p)!r} < "
-                    f"d = {offset!r})"
-                )
+    footholds = checked_initial_footholds(gait, initial_footholds, half_planes,
+                                          gait.min_step_width_m)
     return _CheckedInputs(robot=robot, gait=gait, mpc=mpc, schedule=schedule,
                           half_box=half_box, half_planes=half_planes,
                           initial_footholds=footholds)
-
-
-def _com_state_array(com_state) -> np.ndarray:
-    """(3, 2) rows position, velocity, acceleration; a (2, 2) input gets zero acceleration."""
-    array = require_finite_array("com_state", com_state)
-    if array.shape == (2, 2):
-        array = np.vstack([array, np.zeros((1, 2))])
-    if array.shape != (3, 2):
-        raise ConfigError(
-            f"com_state has shape {array.shape}, expected (3, 2) or (2, 2) "
-            "(rows position, velocity[, acceleration]; columns x, y)"
-        )
-    return array.copy()
 
 
 def _validated_reach_delay(value, horizon_steps: int) -> int:

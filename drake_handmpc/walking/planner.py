@@ -13,7 +13,10 @@ Every configuration carries ``period_s`` (s) and ``horizon_steps`` as
 planner read them the same way from any planner's configuration.
 
 Every planner class takes ``(robot, gait, config, no_step_half_planes,
-initial_footholds)`` and validates them in its constructor.
+initial_footholds)`` and validates them in its constructor. The LIPM planners here
+share :class:`LipmPlannerBase` (the gait clock, the horizon, the feet at t = 0, the
+shifted fallback and the CoM trajectory of a jerk sequence),
+:func:`checked_initial_footholds` and :func:`com_state_array`.
 """
 
 from __future__ import annotations
@@ -21,10 +24,13 @@ from __future__ import annotations
 import importlib
 from typing import Protocol, runtime_checkable
 
-from drake_handmpc.config import GaitConfig, MpcConfig, RobotConfig
+import numpy as np
+
+from drake_handmpc.config import SIDES, GaitConfig, MpcConfig, RobotConfig
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import require_finite_array
 from drake_handmpc.walking.gait import GaitSchedule
-from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane, WalkingPlan
+from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane, WalkingPlan, shifted_plan
 
 
 @runtime_checkable
@@ -80,6 +86,124 @@ class WalkingPlanner(Protocol):
         """``plan`` one period later (the fallback of a tick whose inputs are not
         finite), marked ``failed``; ``footholds`` (m) are the feet at the new start."""
         ...
+
+
+class LipmPlannerBase:
+    """What the LIPM planners of this package share (a :class:`WalkingPlanner` needs
+    the first five; the trajectory is how both turn a CoM jerk into a plan).
+
+    A subclass sets ``_schedule`` (its :class:`GaitSchedule`), ``_N`` and ``_T`` (the
+    horizon and the period, s), ``_height`` (CoM height, m), ``_pred`` (the
+    ``lipm.prediction_matrices`` of that horizon) and ``_initial_footholds``.
+    """
+
+    @property
+    def schedule(self) -> GaitSchedule:
+        """The gait clock this planner plans with (immutable)."""
+        return self._schedule
+
+    @property
+    def horizon_steps(self) -> int:
+        return self._N
+
+    @property
+    def period_s(self) -> float:
+        return self._T
+
+    def initial_footholds(self) -> Footholds:
+        """The feet at t = 0 (m)."""
+        return Footholds(self._initial_footholds.left_xy.copy(),
+                         self._initial_footholds.right_xy.copy())
+
+    def shift_plan(self, plan: WalkingPlan, footholds: Footholds | None = None,
+                   status: str = "shifted") -> WalkingPlan:
+        """``plan`` one MPC step later: first sample dropped, extended with zero jerk.
+
+        The fallback of a failed solve; the result is marked ``failed`` and
+        carries ``status``. Footsteps that have landed by the new start are
+        dropped; stance, phase and footholds follow the gait clock (``footholds``
+        defaults to the plan's own).
+
+        Args:
+            plan: the plan to shift (must come from a planner with the same period).
+            footholds: the feet at the new start time, m.
+            status: text stored in the result.
+        """
+        return shifted_plan(plan, self._schedule, footholds, status)
+
+    def _com_trajectory(self, x0: np.ndarray, jerk: np.ndarray):
+        """(position (N, 3), velocity (N, 3), acceleration (N, 3), zmp (N, 2), initial
+        (3, 3)) of the CoM from ``x0`` ((3, 2) rows position, velocity, acceleration)
+        under ``jerk`` ((N, 2), m/s^3); z holds the CoM height, zero rates."""
+        N, pred = self._N, self._pred
+        position, velocity = np.zeros((N, 3)), np.zeros((N, 3))
+        acceleration, zmp = np.zeros((N, 3)), np.zeros((N, 2))
+        for axis in range(2):
+            state, u = x0[:, axis], jerk[:, axis]
+            position[:, axis] = pred.position_state @ state + pred.position_jerk @ u
+            velocity[:, axis] = pred.velocity_state @ state + pred.velocity_jerk @ u
+            acceleration[:, axis] = pred.acceleration_state @ state + pred.acceleration_jerk @ u
+            zmp[:, axis] = pred.zmp_state @ state + pred.zmp_jerk @ u
+        position[:, 2] = self._height
+        initial = np.zeros((3, 3))
+        initial[:, :2] = x0
+        initial[0, 2] = self._height
+        return position, velocity, acceleration, zmp, initial
+
+
+def checked_initial_footholds(gait: GaitConfig, initial_footholds: Footholds | None,
+                              half_planes, min_step_width_m: float | None = None
+                              ) -> Footholds:
+    """The feet at t = 0 (default ``(0, +-w/2)``, w the nominal step width), finite,
+    at least ``min_step_width_m`` apart laterally (left on the +y side; None: no such
+    check) and on the allowed side of every validated ``(normal, offset)`` half-plane.
+
+    Raises:
+        ConfigError: naming the offending field and quoting its value.
+    """
+    if initial_footholds is None:
+        half_width = 0.5 * gait.nominal_step_width_m
+        initial_footholds = Footholds(
+            left_xy=np.array([0.0, half_width]), right_xy=np.array([0.0, -half_width])
+        )
+    footholds = Footholds(
+        left_xy=require_finite_array("initial_footholds.left_xy",
+                                     initial_footholds.left_xy, (2,)).copy(),
+        right_xy=require_finite_array("initial_footholds.right_xy",
+                                      initial_footholds.right_xy, (2,)).copy(),
+    )
+    width = float(footholds.left_xy[1] - footholds.right_xy[1])
+    if min_step_width_m is not None and width < min_step_width_m - 1e-9:
+        raise ConfigError(
+            f"initial_footholds: left_xy={footholds.left_xy.tolist()!r} and "
+            f"right_xy={footholds.right_xy.tolist()!r} are "
+            + ("crossed (the left foot must be on the +y side of the right one)"
+               if width <= 0.0 else "too close")
+            + f": lateral distance {width:.4g} m < gait.min_step_width_m="
+            f"{min_step_width_m!r}")
+    for index, (normal, offset) in enumerate(half_planes):
+        for side in SIDES:
+            p = footholds.of(side)
+            if float(normal @ p) < offset - 1e-9:
+                raise ConfigError(
+                    f"initial_footholds.{side}_xy={p!r} violates "
+                    f"no_step_half_planes[{index}] (n . p = {float(normal @ p)!r} < "
+                    f"d = {offset!r})"
+                )
+    return footholds
+
+
+def com_state_array(com_state) -> np.ndarray:
+    """(3, 2) rows position, velocity, acceleration; a (2, 2) input gets zero acceleration."""
+    array = require_finite_array("com_state", com_state)
+    if array.shape == (2, 2):
+        array = np.vstack([array, np.zeros((1, 2))])
+    if array.shape != (3, 2):
+        raise ConfigError(
+            f"com_state has shape {array.shape}, expected (3, 2) or (2, 2) "
+            "(rows position, velocity[, acceleration]; columns x, y)"
+        )
+    return array.copy()
 
 
 _PLANNERS: dict[str, str] = {

@@ -27,18 +27,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.config import SIDES, GaitConfig, RobotConfig
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.config import GaitConfig, RobotConfig
 from drake_handmpc.lipm import prediction_matrices
-from drake_handmpc.validation import require_finite_array, require_positive, require_positive_int
+from drake_handmpc.validation import require_positive, require_positive_int
 from drake_handmpc.walking.gait import GaitSchedule, other_side
 from drake_handmpc.walking.plan import (
     Footholds,
     Footstep,
     NoStepHalfPlane,
     WalkingPlan,
-    shifted_plan,
     validated_half_plane,
+)
+from drake_handmpc.walking.planner import (
+    LipmPlannerBase,
+    checked_initial_footholds,
+    com_state_array,
 )
 
 
@@ -69,7 +72,7 @@ class SupportHoldConfig:
         return self
 
 
-class SupportHoldPlanner:
+class SupportHoldPlanner(LipmPlannerBase):
     """Walks in place with the ZMP on the current support (a :class:`WalkingPlanner`).
 
     Args:
@@ -90,21 +93,10 @@ class SupportHoldPlanner:
         self._schedule = GaitSchedule(self._gait, self._config)
         self._N, self._T = self._config.horizon_steps, self._config.period_s
         self._height = self._robot.com_height_m
-        if initial_footholds is None:
-            half_width = 0.5 * self._gait.nominal_step_width_m
-            initial_footholds = Footholds(np.array([0.0, half_width]),
-                                          np.array([0.0, -half_width]))
-        self._footholds = Footholds(
-            require_finite_array("initial_footholds.left_xy", initial_footholds.left_xy, (2,)),
-            require_finite_array("initial_footholds.right_xy", initial_footholds.right_xy, (2,)),
-        )
-        for index, half_plane in enumerate(no_step_half_planes):
-            normal, offset = validated_half_plane(f"no_step_half_planes[{index}]", half_plane)
-            for side in SIDES:
-                if float(normal @ self._footholds.of(side)) < offset - 1e-9:
-                    raise ConfigError(f"initial_footholds.{side}_xy="
-                                      f"{self._footholds.of(side)!r} violates "
-                                      f"no_step_half_planes[{index}]")
+        half_planes = [validated_half_plane(f"no_step_half_planes[{index}]", half_plane)
+                       for index, half_plane in enumerate(no_step_half_planes)]
+        self._initial_footholds = checked_initial_footholds(self._gait, initial_footholds,
+                                                            half_planes)
         self._half_box = 0.5 * np.array([self._robot.foot_length_m, self._robot.foot_width_m])
         pred = prediction_matrices(self._T, self._N, self._height)
         self._pred = pred
@@ -115,24 +107,9 @@ class SupportHoldPlanner:
         self._cholesky = np.linalg.cholesky(hessian)
 
     # ------------------------------------------------------------ the protocol
-    @property
-    def schedule(self) -> GaitSchedule:
-        return self._schedule
-
-    @property
-    def horizon_steps(self) -> int:
-        return self._N
-
-    @property
-    def period_s(self) -> float:
-        return self._T
-
-    def initial_footholds(self) -> Footholds:
-        return Footholds(self._footholds.left_xy.copy(), self._footholds.right_xy.copy())
-
     def standing_plan(self, time_s: float, com_state, footholds: Footholds,
                       status: str = "standing") -> WalkingPlan:
-        x0 = _com_state(com_state)
+        x0 = com_state_array(com_state)
         tick = self._schedule.tick_of(time_s)
         return self._plan(tick, x0, np.zeros((self._N, 2)), footholds, 0, status, 0.0,
                           failed=True)
@@ -141,7 +118,7 @@ class SupportHoldPlanner:
               velocity_command_xy=(0.0, 0.0),
               previous_plan: WalkingPlan | None = None) -> WalkingPlan:
         tick = self._schedule.tick_of(time_s)
-        x0 = _com_state(com_state)
+        x0 = com_state_array(com_state)
         start = time.perf_counter()
         reference = self._support_centers(tick, footholds)
         pred, cfg = self._pred, self._config
@@ -162,10 +139,6 @@ class SupportHoldPlanner:
             return self.shift_plan(previous_plan, footholds, status=status)
         return self._plan(tick, x0, jerk, footholds, int(reach_delay_steps), "solved", elapsed,
                           failed=False)
-
-    def shift_plan(self, plan: WalkingPlan, footholds: Footholds | None = None,
-                   status: str = "shifted") -> WalkingPlan:
-        return shifted_plan(plan, self._schedule, footholds, status)
 
     # ----------------------------------------------------------------- helpers
     def _support_centers(self, tick: int, footholds: Footholds) -> np.ndarray:
@@ -188,16 +161,8 @@ class SupportHoldPlanner:
         return centers
 
     def _plan(self, tick, x0, jerk, footholds, delay, status, solve_time, failed):
-        N, T, pred, schedule = self._N, self._T, self._pred, self._schedule
-        position, velocity = np.zeros((N, 3)), np.zeros((N, 3))
-        acceleration, zmp = np.zeros((N, 3)), np.zeros((N, 2))
-        for axis in range(2):
-            state, u = x0[:, axis], jerk[:, axis]
-            position[:, axis] = pred.position_state @ state + pred.position_jerk @ u
-            velocity[:, axis] = pred.velocity_state @ state + pred.velocity_jerk @ u
-            acceleration[:, axis] = pred.acceleration_state @ state + pred.acceleration_jerk @ u
-            zmp[:, axis] = pred.zmp_state @ state + pred.zmp_jerk @ u
-        position[:, 2] = self._height
+        N, T, schedule = self._N, self._T, self._schedule
+        position, velocity, acceleration, zmp, initial = self._com_trajectory(x0, jerk)
         gait = schedule.state(tick * T)
         centers = self._support_centers(tick, footholds)
         horizon_end = (tick + N) * T
@@ -210,9 +175,6 @@ class SupportHoldPlanner:
             side = schedule.side_of_footstep(index)
             footsteps.append(Footstep(footholds.of(side).copy(), side, liftoff, touchdown))
             index += 1
-        initial = np.zeros((3, 3))
-        initial[:, :2] = x0
-        initial[0, 2] = self._height
         stance_side = gait["stance_side"]
         return WalkingPlan(
             start_time_s=tick * T, period_s=T, sample_times_s=(tick + 1 + np.arange(N)) * T,
@@ -228,12 +190,3 @@ class SupportHoldPlanner:
             failed=bool(failed),
         )
 
-
-def _com_state(com_state) -> np.ndarray:
-    """(3, 2) rows position, velocity, acceleration; (2, 2) gets zero acceleration."""
-    array = require_finite_array("com_state", com_state)
-    if array.shape == (2, 2):
-        array = np.vstack([array, np.zeros((1, 2))])
-    if array.shape != (3, 2):
-        raise ConfigError(f"com_state has shape {array.shape}, expected (3, 2) or (2, 2)")
-    return array.copy()
