@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 
 import numpy as np
 
@@ -116,6 +117,53 @@ class Task:
         R a (3, 3) world rotation whose angular velocity the first three rows are (or
         None) and p the (k,) vector the remaining rows are the rate of (or None)."""
         raise NotImplementedError
+
+
+class GainTask(Task):
+    """A task whose group gives its weight and the gains of its PD law: ``kp`` (1/s^2)
+    and ``kd`` (1/s)."""
+
+    def __init__(self, name: str, config):
+        self.name = name
+        self.weight = config.weight
+        self.kp, self.kd = config.kp, config.kd
+
+
+class FrameOrientationTask(GainTask):
+    """``a_des = kp e(R_heading, R) - kd w`` of one body frame, rad/s^2, world (3 angular
+    rows): the pelvis and torso tasks.
+
+    ``body`` names the frame's fields of ``TickKinematics``: ``J_<body>``,
+    ``Jdv_<body>`` and ``R_W<letter>``, ``w_W<letter>``. With a ``jacobian`` (a constant
+    selection, (3, nv)) the task is fixed and its J is not rewritten each tick.
+    """
+
+    num_rows = 3
+
+    def __init__(self, name: str, config, frame, body: str, letter: str,
+                 jacobian: np.ndarray | None = None):
+        super().__init__(name, config)
+        self._frame = frame
+        self._rows_of = operator.attrgetter(f"J_{body}", f"Jdv_{body}", f"R_W{letter}",
+                                            f"w_W{letter}")
+        self._jacobian = jacobian
+        self.fixed = jacobian is not None
+
+    def constant_jacobian(self):
+        if self._jacobian is None:
+            return super().constant_jacobian()
+        return self._jacobian
+
+    def fill(self, kin, refs, rows, start):
+        stop = start + 3
+        J, Jdv, R, w = self._rows_of(kin)
+        if not self.fixed:
+            rows.J[start:stop] = J
+        rows.jdv[start:stop] = Jdv  # zero for a constant selection
+        rows.a_des[start:stop] = orientation3(R, w.tolist(), refs.R_heading, self.kp, self.kd)
+
+    def measure(self, plant, plant_context, refs):
+        return self._frame.CalcRotationMatrixInWorld(plant_context).matrix(), None
 
 
 class TaskConfig:

@@ -5,7 +5,7 @@
 import dataclasses
 
 from drake_handmpc.whole_body.checks import nonnegative, positive
-from drake_handmpc.whole_body.tasks.base import Task, TaskConfig, pd3
+from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig, pd3
 
 
 @dataclasses.dataclass
@@ -26,15 +26,13 @@ class ComTaskConfig(TaskConfig):
         return ComTask(name, self, model)
 
 
-class ComTask(Task):
+class ComTask(GainTask):
     """``a_des = a_plan + kp (p_plan - p_com) + kd (v_plan - v_com)``, m/s^2, world."""
 
     num_rows = 3
 
     def __init__(self, name, config: ComTaskConfig, model):
-        self.name = name
-        self.weight = config.weight
-        self.kp, self.kd = config.kp, config.kd
+        super().__init__(name, config)
         self._instances = [model.frames.model_instance]
 
     def fill(self, kin, refs, rows, start):

@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 
 from drake_handmpc.whole_body.checks import nonnegative, positive
-from drake_handmpc.whole_body.tasks.base import Task, TaskConfig, pd3
+from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig, pd3
 
 _ZEROS3 = (0.0, 0.0, 0.0)
 
@@ -34,15 +34,14 @@ class HandPositionTaskConfig(TaskConfig):
         return HandPositionTask(name, self, model)
 
 
-class HandPositionTask(Task):
+class HandPositionTask(GainTask):
     """``a_des = kp (p_target - p_palm) - kd v_palm``, m/s^2, world."""
 
     num_rows = 3
 
     def __init__(self, name, config: HandPositionTaskConfig, model):
-        self.name = name
-        self.weight = config.weight
-        self.kp, self.kd, self.contact_kp = config.kp, config.kd, config.contact_kp
+        super().__init__(name, config)
+        self.contact_kp = config.contact_kp
         self._palm = model.frames.palm_frame
 
     def active(self, refs):

@@ -7,7 +7,7 @@ fixed and the stack caches its Gram matrix.
 import dataclasses
 
 from drake_handmpc.whole_body.checks import nonnegative
-from drake_handmpc.whole_body.tasks.base import Task, TaskConfig
+from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig
 
 
 @dataclasses.dataclass
@@ -22,7 +22,7 @@ class PostureTaskConfig(TaskConfig):
         return PostureTask(name, self, model)
 
 
-class JointPostureTask(Task):
+class JointPostureTask(GainTask):
     """``a_des = kp (q_target - q) - kd v`` of chosen joint coordinates, rad/s^2: the rows
     of a posture-like task (posture, free arm). ``jacobian`` selects the joints' velocity
     columns; ``q_index`` / ``v_index`` are their position and velocity indices."""
@@ -30,9 +30,7 @@ class JointPostureTask(Task):
     fixed = True
 
     def __init__(self, name, config, jacobian, q_index, v_index, q_target):
-        self.name = name
-        self.weight = config.weight
-        self.kp, self.kd = config.kp, config.kd
+        super().__init__(name, config)
         self._J = jacobian
         self.num_rows = self._J.shape[0]
         self._q_index = q_index

@@ -8,7 +8,7 @@ import numpy as np
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.whole_body.checks import nonnegative, positive
 from drake_handmpc.whole_body.tasks.base import (
-    Task,
+    GainTask,
     TaskConfig,
     orientation3,
     pd3,
@@ -90,7 +90,7 @@ class SwingTrajectory:
         return p, v, a, self.yaw_start + dyaw * s, dyaw * ds, dyaw * dds
 
 
-class SwingFootTask(Task):
+class SwingFootTask(GainTask):
     """Angular ``[0, 0, ddyaw] + kp e(Rz(yaw), R_WS) + kd ([0, 0, dyaw] - w_WS)`` and
     translational ``a + kp (p - p_WS) + kd (v - v_WS)`` along the swing trajectory.
 
@@ -101,9 +101,7 @@ class SwingFootTask(Task):
     num_rows = 6
 
     def __init__(self, name, config: SwingFootTaskConfig, model):
-        self.name = name
-        self.weight = config.weight
-        self.kp, self.kd = config.kp, config.kd
+        super().__init__(name, config)
         self.apex_height_m = config.apex_height_m
         self._sole_frames = model.frames.sole_frames
 
