@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import operator
+import typing
 
 import numpy as np
 
@@ -167,11 +168,14 @@ class FrameOrientationTask(GainTask):
 
 
 class TaskConfig:
-    """Base of a task's configuration group (a dataclass of checked fields)."""
+    """Base of a task's configuration group (a dataclass of checked fields); ``task``,
+    a class attribute, is the ``Task`` class it builds as ``task(name, group, model)``."""
+
+    task: typing.ClassVar[type]
 
     def build(self, name: str, model: TaskModel) -> Task:
         """The task, built once for the controller (``name``: its config field)."""
-        raise NotImplementedError
+        return self.task(name, self, model)
 
 
 @dataclasses.dataclass

@@ -3,27 +3,10 @@
 # No `from __future__ import annotations` in task files: yaml_load_typed reads the
 # config group's field types at run time.
 import dataclasses
+import typing
 
 from drake_handmpc.whole_body.checks import nonnegative, positive
 from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig, pd3
-
-
-@dataclasses.dataclass
-class ComTaskConfig(TaskConfig):
-    """Weight, stiffness (1/s^2) and damping (1/s) of the CoM task.
-
-    Measured on the 31-DoF model (walk_in_place, reach): weights com 100 / posture 0.5
-    let the posture task hold the CoM back (walking in place fell within 3.5 s, the hand
-    force held 8 % high); com 2000 / posture 0.02 walk 10 s and hold the hand force
-    within 1 %.
-    """
-
-    weight: float = positive(2000.0)
-    kp: float = nonnegative(100.0)
-    kd: float = nonnegative(20.0)
-
-    def build(self, name, model):
-        return ComTask(name, self, model)
 
 
 class ComTask(GainTask):
@@ -31,7 +14,7 @@ class ComTask(GainTask):
 
     num_rows = 3
 
-    def __init__(self, name, config: ComTaskConfig, model):
+    def __init__(self, name, config: "ComTaskConfig", model):
         super().__init__(name, config)
         self._instances = [model.frames.model_instance]
 
@@ -45,3 +28,20 @@ class ComTask(GainTask):
 
     def measure(self, plant, plant_context, refs):
         return None, plant.CalcCenterOfMassPositionInWorld(plant_context, self._instances)
+
+
+@dataclasses.dataclass
+class ComTaskConfig(TaskConfig):
+    """Weight, stiffness (1/s^2) and damping (1/s) of the CoM task.
+
+    Measured on the 31-DoF model (walk_in_place, reach): weights com 100 / posture 0.5
+    let the posture task hold the CoM back (walking in place fell within 3.5 s, the hand
+    force held 8 % high); com 2000 / posture 0.02 walk 10 s and hold the hand force
+    within 1 %.
+    """
+
+    task: typing.ClassVar[type] = ComTask
+
+    weight: float = positive(2000.0)
+    kp: float = nonnegative(100.0)
+    kd: float = nonnegative(20.0)

@@ -11,6 +11,7 @@ weight are constant: the task is fixed and the stack caches its Gram matrix.
 """
 
 import dataclasses
+import typing
 
 import numpy as np
 
@@ -20,27 +21,6 @@ from drake_handmpc.whole_body.tasks.base import TaskConfig
 from drake_handmpc.whole_body.tasks.posture import JointPostureTask
 
 _OTHER_SIDE = {"left": "right", "right": "left"}
-
-
-@dataclasses.dataclass
-class FreeArmTaskConfig(TaskConfig):
-    """Weight, stiffness (1/s^2) and damping (1/s) of the free arm's posture task
-    (weight 0: the arm is held by the posture task alone).
-
-    Measured on the shipped demo (``drake-handmpc demo``, 6 s) with the torso task at
-    weight 1: the free arm's largest joint excursion from nominal 2.69 rad at weight 0
-    (torso 10), 0.18 rad at 0.5. Holding the arm without softening the torso task
-    (weight 0.5, 2 or 20, torso 10) kept it down (0.27-0.35 rad in the first 4 s) but
-    raised the peak hand force from 190.7 N to 220-259 N: the torso's demand then went
-    through the hand and the legs.
-    """
-
-    weight: float = nonnegative(0.5)
-    kp: float = nonnegative(50.0)
-    kd: float = nonnegative(14.0)
-
-    def build(self, name, model):
-        return FreeArmTask(name, self, model)
 
 
 def free_arm_joints(plant, palm_frame) -> list:
@@ -76,7 +56,7 @@ def free_arm_joints(plant, palm_frame) -> list:
 class FreeArmTask(JointPostureTask):
     """``a_des = kp (q_nominal - q) - kd v`` of the free arm's joints, rad/s^2."""
 
-    def __init__(self, name, config: FreeArmTaskConfig, model):
+    def __init__(self, name, config: "FreeArmTaskConfig", model):
         plant = model.plant
         joints = free_arm_joints(plant, model.frames.palm_frame)
         self.joint_names = tuple(joint.name() for joint in joints)
@@ -86,3 +66,23 @@ class FreeArmTask(JointPostureTask):
         jacobian[np.arange(len(joints)), v_index] = 1.0
         super().__init__(name, config, jacobian, q_index, v_index,
                          np.asarray(model.q_nominal, dtype=float)[q_index].copy())
+
+
+@dataclasses.dataclass
+class FreeArmTaskConfig(TaskConfig):
+    """Weight, stiffness (1/s^2) and damping (1/s) of the free arm's posture task
+    (weight 0: the arm is held by the posture task alone).
+
+    Measured on the shipped demo (``drake-handmpc demo``, 6 s) with the torso task at
+    weight 1: the free arm's largest joint excursion from nominal 2.69 rad at weight 0
+    (torso 10), 0.18 rad at 0.5. Holding the arm without softening the torso task
+    (weight 0.5, 2 or 20, torso 10) kept it down (0.27-0.35 rad in the first 4 s) but
+    raised the peak hand force from 190.7 N to 220-259 N: the torso's demand then went
+    through the hand and the legs.
+    """
+
+    task: typing.ClassVar[type] = FreeArmTask
+
+    weight: float = nonnegative(0.5)
+    kp: float = nonnegative(50.0)
+    kd: float = nonnegative(14.0)

@@ -5,6 +5,7 @@ the QP ("feedback" mode); in contact it uses ``contact_kp``.
 """
 
 import dataclasses
+import typing
 
 import numpy as np
 
@@ -14,32 +15,12 @@ from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig, pd3
 _ZEROS3 = (0.0, 0.0, 0.0)
 
 
-@dataclasses.dataclass
-class HandPositionTaskConfig(TaskConfig):
-    """Weight, stiffness (1/s^2) and damping (1/s) of the palm position task.
-
-    ``kd`` is also the damping of the palm's zero-acceleration constraint in the
-    "in_qp" hand-force mode.
-    """
-
-    weight: float = positive(20.0)
-    kp: float = nonnegative(150.0)
-    kd: float = nonnegative(25.0)
-    # Stiffness while in contact ("feedback" mode), 1/s^2. The target of a press lies
-    # inside the wall, so any stiffness adds an untracked force; 0 leaves only damping
-    # and the force comes from the feedback law alone.
-    contact_kp: float = nonnegative(0.0)
-
-    def build(self, name, model):
-        return HandPositionTask(name, self, model)
-
-
 class HandPositionTask(GainTask):
     """``a_des = kp (p_target - p_palm) - kd v_palm``, m/s^2, world."""
 
     num_rows = 3
 
-    def __init__(self, name, config: HandPositionTaskConfig, model):
+    def __init__(self, name, config: "HandPositionTaskConfig", model):
         super().__init__(name, config)
         self.contact_kp = config.contact_kp
         self._palm = model.frames.palm_frame
@@ -58,3 +39,22 @@ class HandPositionTask(GainTask):
 
     def measure(self, plant, plant_context, refs):
         return None, self._palm.CalcPoseInWorld(plant_context).translation()
+
+
+@dataclasses.dataclass
+class HandPositionTaskConfig(TaskConfig):
+    """Weight, stiffness (1/s^2) and damping (1/s) of the palm position task.
+
+    ``kd`` is also the damping of the palm's zero-acceleration constraint in the
+    "in_qp" hand-force mode.
+    """
+
+    task: typing.ClassVar[type] = HandPositionTask
+
+    weight: float = positive(20.0)
+    kp: float = nonnegative(150.0)
+    kd: float = nonnegative(25.0)
+    # Stiffness while in contact ("feedback" mode), 1/s^2. The target of a press lies
+    # inside the wall, so any stiffness adds an untracked force; 0 leaves only damping
+    # and the force comes from the feedback law alone.
+    contact_kp: float = nonnegative(0.0)

@@ -5,21 +5,10 @@ fixed and the stack caches its Gram matrix.
 """
 
 import dataclasses
+import typing
 
 from drake_handmpc.whole_body.checks import nonnegative
 from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig
-
-
-@dataclasses.dataclass
-class PostureTaskConfig(TaskConfig):
-    """Weight, stiffness (1/s^2) and damping (1/s) of the posture task."""
-
-    weight: float = nonnegative(0.02)
-    kp: float = nonnegative(50.0)
-    kd: float = nonnegative(10.0)
-
-    def build(self, name, model):
-        return PostureTask(name, self, model)
 
 
 class JointPostureTask(GainTask):
@@ -53,7 +42,18 @@ class JointPostureTask(GainTask):
 class PostureTask(JointPostureTask):
     """``a_des = kp (q_nominal - q) - kd v`` of the actuated joints, rad/s^2."""
 
-    def __init__(self, name, config: PostureTaskConfig, model):
+    def __init__(self, name, config: "PostureTaskConfig", model):
         super().__init__(name, config, model.actuated_selection.copy(),
                          model.actuated_q_index, model.actuated_v_index,
                          model.q_nominal[model.actuated_q_index].copy())
+
+
+@dataclasses.dataclass
+class PostureTaskConfig(TaskConfig):
+    """Weight, stiffness (1/s^2) and damping (1/s) of the posture task."""
+
+    task: typing.ClassVar[type] = PostureTask
+
+    weight: float = nonnegative(0.02)
+    kp: float = nonnegative(50.0)
+    kd: float = nonnegative(10.0)

@@ -2,6 +2,7 @@
 (6 rows: angular then translational, like Drake's spatial velocity)."""
 
 import dataclasses
+import typing
 
 import numpy as np
 
@@ -14,20 +15,6 @@ from drake_handmpc.whole_body.tasks.base import (
     pd3,
     yaw_rotation,
 )
-
-
-@dataclasses.dataclass
-class SwingFootTaskConfig(TaskConfig):
-    """Weight, stiffness (1/s^2), damping (1/s) and apex height of the swing task."""
-
-    weight: float = positive(100.0)
-    kp: float = nonnegative(400.0)
-    kd: float = nonnegative(40.0)
-    # Apex height of the swing trajectory above the straight line liftoff->touchdown, m.
-    apex_height_m: float = nonnegative(0.06)
-
-    def build(self, name, model):
-        return SwingFootTask(name, self, model)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,7 +87,7 @@ class SwingFootTask(GainTask):
 
     num_rows = 6
 
-    def __init__(self, name, config: SwingFootTaskConfig, model):
+    def __init__(self, name, config: "SwingFootTaskConfig", model):
         super().__init__(name, config)
         self.apex_height_m = config.apex_height_m
         self._sole_frames = model.frames.sole_frames
@@ -135,3 +122,16 @@ class SwingFootTask(GainTask):
     def measure(self, plant, plant_context, refs):
         X = self._sole_frames[refs.phase.swing_foot].CalcPoseInWorld(plant_context)
         return X.rotation().matrix(), X.translation()
+
+
+@dataclasses.dataclass
+class SwingFootTaskConfig(TaskConfig):
+    """Weight, stiffness (1/s^2), damping (1/s) and apex height of the swing task."""
+
+    task: typing.ClassVar[type] = SwingFootTask
+
+    weight: float = positive(100.0)
+    kp: float = nonnegative(400.0)
+    kd: float = nonnegative(40.0)
+    # Apex height of the swing trajectory above the straight line liftoff->touchdown, m.
+    apex_height_m: float = nonnegative(0.06)

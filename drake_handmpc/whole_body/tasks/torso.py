@@ -1,9 +1,17 @@
 """Torso orientation task: the torso toward the heading frame (3 angular rows)."""
 
 import dataclasses
+import typing
 
 from drake_handmpc.whole_body.checks import nonnegative, positive
 from drake_handmpc.whole_body.tasks.base import FrameOrientationTask, TaskConfig
+
+
+class TorsoTask(FrameOrientationTask):
+    """``a_des = kp e(R_heading, R_WT) - kd w_WT``, rad/s^2, world."""
+
+    def __init__(self, name, config: "TorsoTaskConfig", model):
+        super().__init__(name, config, model.frames.torso_frame, "torso", "T")
 
 
 @dataclasses.dataclass
@@ -20,16 +28,8 @@ class TorsoTaskConfig(TaskConfig):
     of its contact samples instead of 2.9 %.
     """
 
+    task: typing.ClassVar[type] = TorsoTask
+
     weight: float = positive(1.0)
     kp: float = nonnegative(200.0)
     kd: float = nonnegative(30.0)
-
-    def build(self, name, model):
-        return TorsoTask(name, self, model)
-
-
-class TorsoTask(FrameOrientationTask):
-    """``a_des = kp e(R_heading, R_WT) - kd w_WT``, rad/s^2, world."""
-
-    def __init__(self, name, config: TorsoTaskConfig, model):
-        super().__init__(name, config, model.frames.torso_frame, "torso", "T")
