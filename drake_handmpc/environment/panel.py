@@ -17,23 +17,15 @@ import numpy as np
 
 from drake_handmpc.environment.surface import (
     FOOT_CLEARANCE_M,
-    SurfaceBox,
-    add_welded_body,
+    BoxSurface,
     candidate_markers,
-    face_half_plane,
     register_surface,
-    rigid_properties,
     surface_friction,
+    validate_name,
     yaw_rotation,
 )
-from drake_handmpc.environment.wall import validate_name
 from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import (
-    require_finite_array,
-    require_finite_scalar,
-    require_nonnegative,
-    require_positive,
-)
+from drake_handmpc.validation import require_finite_array, require_finite_scalar, require_positive
 
 PANEL_COLOR = (0.45, 0.6, 0.75, 0.8)
 
@@ -50,13 +42,22 @@ class FacePointConfig:
     # Largest normal force the planner may ask for, in newtons.
     max_normal_force_n: float = 200.0
 
+    def validate(self, prefix: str = "candidate") -> "FacePointConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        validate_name(prefix, self.name)
+        require_finite_array(f"{prefix}.position_m", self.position_m, (2,))
+        require_positive(f"{prefix}.mu", self.mu)
+        require_positive(f"{prefix}.max_normal_force_n", self.max_normal_force_n)
+        return self
+
 
 @register_surface
 @dataclass
-class PanelConfig:
+class PanelConfig(BoxSurface):
     """A thin plate welded to the world at any inclination, and candidates on its face."""
 
     kind: typing.ClassVar[str] = "panel"
+    color: typing.ClassVar[tuple[float, float, float, float]] = PANEL_COLOR
     # Unique among the scenario's surfaces; the plant body and model instance are named so.
     name: str = "panel"
     # Centre of the robot-facing face in W: x, y, z in meters.
@@ -76,36 +77,20 @@ class PanelConfig:
 
     def validate(self, prefix: str = "panel") -> "PanelConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
-        validate_name(prefix, self.name)
-        require_finite_array(f"{prefix}.position_m", self.position_m, (3,))
-        require_finite_scalar(f"{prefix}.yaw_rad", self.yaw_rad)
+        _, size = self._validate_body(prefix, 3)
         tilt = require_finite_scalar(f"{prefix}.tilt_rad", self.tilt_rad)
         if not abs(tilt) < 0.5 * math.pi:
             raise ConfigError(f"{prefix}.tilt_rad={self.tilt_rad!r} must lie in (-pi/2, pi/2) "
                               "(beyond, the face turns away from the robot)")
-        size = require_finite_array(f"{prefix}.size_m", self.size_m, (3,))
-        if np.any(size <= 0.0):
-            raise ConfigError(f"{prefix}.size_m={self.size_m!r} must be > 0 in every axis")
-        require_positive(f"{prefix}.friction_mu", self.friction_mu)
-        require_nonnegative(f"{prefix}.foot_clearance_m", self.foot_clearance_m)
-        require_nonnegative(f"{prefix}.body_clearance_m", self.body_clearance_m)
-        names = set()
-        for index, candidate in enumerate(self.candidates):
-            where = f"{prefix}.candidates[{index}]"
-            validate_name(where, candidate.name)
-            if candidate.name in names:
-                raise ConfigError(f"{where}.name={candidate.name!r} is not unique")
-            names.add(candidate.name)
-            u, v = require_finite_array(f"{where}.position_m", candidate.position_m, (2,))
+        for where, candidate in self._validated_candidates(prefix):
+            u, v = (float(x) for x in candidate.position_m)
             if abs(u) > 0.5 * size[1] or abs(v) > 0.5 * size[2]:
                 raise ConfigError(
                     f"{where}.position_m={candidate.position_m!r} must lie on the face: "
                     f"|y_A| <= {0.5 * size[1]!r} m and |z_A| <= {0.5 * size[2]!r} m")
-            if self._point_W(candidate)[2] <= 0.0:
+            if self.candidate_position_W(candidate)[2] <= 0.0:
                 raise ConfigError(f"{where}.position_m={candidate.position_m!r}: the point "
                                   "lies at or below the ground (z <= 0)")
-            require_positive(f"{where}.mu", candidate.mu)
-            require_positive(f"{where}.max_normal_force_n", candidate.max_normal_force_n)
         return self
 
     def rotation_WA(self) -> np.ndarray:
@@ -115,55 +100,27 @@ class PanelConfig:
         tilt = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
         return yaw_rotation(self.yaw_rad) @ tilt
 
-    def _point_W(self, candidate: FacePointConfig) -> np.ndarray:
+    def origin_W(self) -> np.ndarray:
+        """p_WA (3,), m: the face centre."""
+        return np.asarray(self.position_m, dtype=float).copy()
+
+    def candidate_position_W(self, candidate: FacePointConfig) -> np.ndarray:
+        """p_WC (3,) in meters of a candidate ``(y_A, z_A)`` on the face."""
         u, v = (float(x) for x in candidate.position_m)
         return np.asarray(self.position_m, dtype=float) + self.rotation_WA() @ np.array(
             [0.0, u, v])
 
-    def face_W(self) -> tuple[np.ndarray, np.ndarray]:
-        """The face centre and its outward normal in W."""
-        return np.asarray(self.position_m, dtype=float).copy(), self.rotation_WA()[:, 0]
+    def candidate_normal_W(self, candidate: FacePointConfig) -> np.ndarray:
+        """The face's unit outward normal (3,) in world, every candidate's."""
+        return self.rotation_WA()[:, 0]
 
-    def contact_candidates(self) -> list:
-        """The candidates in world, each with the face's normal."""
-        from drake_handmpc.contacts import ContactCandidate
-
-        normal = self.rotation_WA()[:, 0]
-        return [ContactCandidate.from_normal(self._point_W(c), normal, c.mu,
-                                             c.max_normal_force_n, c.name)
-                for c in self.candidates]
-
-    def no_step_half_planes(self) -> list:
-        """Footstep centres keep ``foot_clearance_m`` in front of the face's centre, along
-        its normal's horizontal part (none for a face that looks straight up)."""
-        plane = face_half_plane(*self.face_W(), self.foot_clearance_m)
-        return [plane] if plane is not None else []
-
-    def body_half_planes(self) -> list:
-        plane = face_half_plane(*self.face_W(), self.body_clearance_m)
-        return [plane] if plane is not None else []
-
-    def visual_boxes(self) -> list[SurfaceBox]:
-        R_WA = self.rotation_WA()
-        size = tuple(float(v) for v in self.size_m)
-        centre = np.asarray(self.position_m, dtype=float) + R_WA @ np.array(
-            [-0.5 * size[0], 0.0, 0.0])
-        return [SurfaceBox(self.name, R_WA, centre, size, PANEL_COLOR)]
+    def _box_A(self) -> tuple[np.ndarray, tuple[float, float, float]]:
+        thickness, width, height = (float(v) for v in self.size_m)
+        return np.array([-0.5 * thickness, 0.0, 0.0]), (thickness, width, height)
 
     def add_to_plant(self, plant, hand_friction_mu: float) -> None:
         """Body ``name`` welded at the face centre, the plate as collision and visual
         geometry, and a visual-only sphere per candidate."""
-        from pydrake.geometry import Box
-        from pydrake.math import RigidTransform, RotationMatrix
-
-        body = add_welded_body(plant, self.name, RigidTransform(
-            RotationMatrix(self.rotation_WA()), np.asarray(self.position_m, dtype=float)))
-        size = [float(v) for v in self.size_m]
-        X_AB = RigidTransform([-0.5 * size[0], 0.0, 0.0])
-        plant.RegisterCollisionGeometry(
-            body, X_AB, Box(*size), f"{self.name}_collision",
-            rigid_properties(surface_friction(hand_friction_mu, self.friction_mu)))
-        plant.RegisterVisualGeometry(body, X_AB, Box(*size), f"{self.name}_visual",
-                                     np.array(PANEL_COLOR))
+        body = self._add_body(plant, surface_friction(hand_friction_mu, self.friction_mu))
         candidate_markers(plant, body, [(c.name, [0.0, *c.position_m])
                                         for c in self.candidates])

@@ -17,6 +17,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_handmpc.errors import ConfigError
+from drake_handmpc.validation import (
+    require_finite_array,
+    require_finite_scalar,
+    require_nonnegative,
+    require_positive,
+)
 
 GROUND_HALF_SIZE_M = 20.0
 """Half the side of the square ground slab, in meters (the slab is 40 m x 40 m)."""
@@ -83,6 +89,122 @@ class SurfaceBox:
         """(8, 3) corner points in world, m."""
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
         return (self.R_WB @ (0.5 * signs * np.asarray(self.size_m)).T).T + self.p_WB
+
+
+def validate_name(prefix: str, name) -> None:
+    """A surface or candidate name: a non-empty string without surrounding spaces."""
+    if not isinstance(name, str) or not name or name != name.strip():
+        raise ConfigError(f"{prefix}.name={name!r} must be a non-empty string without "
+                          "surrounding spaces")
+
+
+class BoxSurface:
+    """What the kinds made of one welded box share (the wall, a box, a tilted panel).
+
+    A surface frame A is placed in W by ``origin_W`` and ``rotation_WA`` (by default a
+    yaw about world z); the robot-facing face passes through A's origin with outward
+    normal x_A; the body is one box (``_box_A``: its centre in A and its size, by
+    default standing on A's origin: ``[-depth / 2, 0, height / 2]``) in the colour
+    ``color``; candidates are given in A. A subclass is a dataclass with the fields
+    ``name``, ``position_m``, ``yaw_rad``, ``size_m`` (depth, width, height, m),
+    ``friction_mu``, ``foot_clearance_m``, ``body_clearance_m`` and ``candidates``
+    (each with ``name``, ``mu``, ``max_normal_force_n`` and ``validate(prefix)``), and
+    supplies ``origin_W`` and ``candidate_normal_W``.
+    """
+
+    color: typing.ClassVar[tuple[float, float, float, float]]
+
+    def _validate_body(self, prefix: str, position_size: int):
+        """Checks the fields every kind has; returns (position, size) as arrays."""
+        validate_name(prefix, self.name)
+        position = require_finite_array(f"{prefix}.position_m", self.position_m,
+                                        (position_size,))
+        require_finite_scalar(f"{prefix}.yaw_rad", self.yaw_rad)
+        size = require_finite_array(f"{prefix}.size_m", self.size_m, (3,))
+        if np.any(size <= 0.0):
+            raise ConfigError(f"{prefix}.size_m={self.size_m!r} must be > 0 in every axis")
+        require_positive(f"{prefix}.friction_mu", self.friction_mu)
+        require_nonnegative(f"{prefix}.foot_clearance_m", self.foot_clearance_m)
+        require_nonnegative(f"{prefix}.body_clearance_m", self.body_clearance_m)
+        return position, size
+
+    def _validated_candidates(self, prefix: str):
+        """Yields ``(where, candidate)`` for each candidate once its own fields are valid
+        and its name is unique (``where``: its field path, for the kind's own checks)."""
+        names = set()
+        for index, candidate in enumerate(self.candidates):
+            where = f"{prefix}.candidates[{index}]"
+            candidate.validate(where)
+            if candidate.name in names:
+                raise ConfigError(f"{where}.name={candidate.name!r} is not unique")
+            names.add(candidate.name)
+            yield where, candidate
+
+    def rotation_WA(self) -> np.ndarray:
+        """R_WA (3, 3) of the surface frame."""
+        return yaw_rotation(self.yaw_rad)
+
+    def face_W(self) -> tuple[np.ndarray, np.ndarray]:
+        """(p_WA, the outward normal x_A in W): the face's origin and normal."""
+        return self.origin_W(), self.rotation_WA()[:, 0]
+
+    def candidate_position_W(self, candidate) -> np.ndarray:
+        """p_WC (3,) in meters of a candidate."""
+        return self.origin_W() + self.rotation_WA() @ np.asarray(candidate.position_m, float)
+
+    def contact_candidates(self) -> list:
+        """The candidates as :class:`drake_handmpc.contacts.ContactCandidate` in world."""
+        from drake_handmpc.contacts import ContactCandidate
+
+        return [ContactCandidate.from_normal(
+            self.candidate_position_W(c), self.candidate_normal_W(c), c.mu,
+            c.max_normal_force_n, c.name) for c in self.candidates]
+
+    def no_step_half_planes(self, min_distance_m: float | None = None) -> list:
+        """Footstep centres keep ``min_distance_m`` (default ``foot_clearance_m``) in front
+        of the face: ``n . p >= n . p_A + min_distance_m`` with n the outward normal's
+        horizontal part (none for a face that looks straight up)."""
+        if min_distance_m is None:
+            min_distance_m = self.foot_clearance_m
+        return self._face_half_planes(min_distance_m)
+
+    def body_half_planes(self) -> list:
+        """The reduced model's CoM keeps ``body_clearance_m`` in front of the face (closer
+        counts as the trunk touching it)."""
+        return self._face_half_planes(self.body_clearance_m)
+
+    def _face_half_planes(self, distance_m: float) -> list:
+        plane = face_half_plane(*self.face_W(), distance_m)
+        return [plane] if plane is not None else []
+
+    def _box_A(self) -> tuple[np.ndarray, tuple[float, float, float]]:
+        depth, width, height = (float(v) for v in self.size_m)
+        return np.array([-0.5 * depth, 0.0, 0.5 * height]), (depth, width, height)
+
+    def visual_boxes(self) -> list[SurfaceBox]:
+        """The body's box in world."""
+        centre_A, size = self._box_A()
+        R_WA = self.rotation_WA()
+        return [SurfaceBox(self.name, R_WA, self.origin_W() + R_WA @ centre_A, size,
+                           self.color)]
+
+    def _add_body(self, plant, friction_mu: float):
+        """Body ``name`` (model instance ``name``) welded to world at A, its box as
+        collision geometry of Coulomb friction ``friction_mu`` and as visual geometry;
+        returns the body."""
+        from pydrake.geometry import Box
+        from pydrake.math import RigidTransform, RotationMatrix
+
+        body = add_welded_body(plant, self.name, RigidTransform(
+            RotationMatrix(self.rotation_WA()), self.origin_W()))
+        centre_A, size = self._box_A()
+        X_AB = RigidTransform(centre_A)
+        box = Box(*size)
+        plant.RegisterCollisionGeometry(body, X_AB, box, f"{self.name}_collision",
+                                        rigid_properties(friction_mu))
+        plant.RegisterVisualGeometry(body, X_AB, box, f"{self.name}_visual",
+                                     np.array(self.color))
+        return body
 
 
 _KINDS: dict[str, type] = {}

@@ -18,19 +18,15 @@ import numpy as np
 from drake_handmpc.contacts import rotation_from_normal
 from drake_handmpc.environment.surface import (
     FOOT_CLEARANCE_M,
-    SurfaceBox,
-    add_welded_body,
+    BoxSurface,
     candidate_markers,
-    face_half_plane,
     register_surface,
     rigid_properties,
     surface_friction,
-    yaw_rotation,
 )
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.validation import (
     require_finite_array,
-    require_finite_scalar,
     require_nonnegative,
     require_positive,
 )
@@ -38,13 +34,6 @@ from drake_handmpc.validation import (
 
 def _vector(name: str, value, size: int) -> np.ndarray:
     return require_finite_array(name, value, (size,))
-
-
-def validate_name(prefix: str, name) -> None:
-    """A surface or candidate name: a non-empty string without surrounding spaces."""
-    if not isinstance(name, str) or not name or name != name.strip():
-        raise ConfigError(f"{prefix}.name={name!r} must be a non-empty string without "
-                          "surrounding spaces")
 
 
 @dataclass
@@ -92,10 +81,11 @@ WALL_COLOR = (0.75, 0.7, 0.6, 0.6)
 
 @register_surface
 @dataclass
-class WallConfig:
+class WallConfig(BoxSurface):
     """A vertical box welded to the world, and the contact candidates on its face."""
 
     kind: typing.ClassVar[str] = "wall"
+    color: typing.ClassVar[tuple[float, float, float, float]] = WALL_COLOR
     # Unique among the scenario's surfaces; the plant body and model instance are named so.
     name: str = "wall"
     # Origin of the wall frame A (robot-facing surface, ground level) in W: x, y in meters.
@@ -115,30 +105,14 @@ class WallConfig:
 
     def validate(self, prefix: str = "wall") -> "WallConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
-        validate_name(prefix, self.name)
-        _vector(f"{prefix}.position_m", self.position_m, 2)
-        require_finite_scalar(f"{prefix}.yaw_rad", self.yaw_rad)
-        size = _vector(f"{prefix}.size_m", self.size_m, 3)
-        if np.any(size <= 0.0):
-            raise ConfigError(f"{prefix}.size_m={self.size_m!r} must be > 0 in every axis")
-        require_positive(f"{prefix}.friction_mu", self.friction_mu)
-        require_nonnegative(f"{prefix}.foot_clearance_m", self.foot_clearance_m)
-        require_nonnegative(f"{prefix}.body_clearance_m", self.body_clearance_m)
-        names = set()
-        for index, candidate in enumerate(self.candidates):
-            candidate.validate(f"{prefix}.candidates[{index}]")
-            if candidate.name in names:
-                raise ConfigError(
-                    f"{prefix}.candidates[{index}].name={candidate.name!r} is not unique"
-                )
-            names.add(candidate.name)
+        _, size = self._validate_body(prefix, 2)
+        for where, candidate in self._validated_candidates(prefix):
             if candidate.surface_mu > 0.0 and not candidate.surface_mu < 2.0 * self.friction_mu:
                 raise ConfigError(
-                    f"{prefix}.candidates[{index}].surface_mu={candidate.surface_mu!r} must be "
+                    f"{where}.surface_mu={candidate.surface_mu!r} must be "
                     f"< 2 x {prefix}.friction_mu={self.friction_mu!r} (the hand carries the "
                     "wall's friction; a patch cannot make the combined coefficient larger)")
             p_A = np.asarray(candidate.position_m, dtype=float)
-            where = f"{prefix}.candidates[{index}]"
             named = f"(candidate {candidate.name!r})"
             if not 0.0 < p_A[2] <= size[2]:
                 raise ConfigError(
@@ -174,38 +148,14 @@ class WallConfig:
                 )
         return self
 
-    def rotation_WA(self) -> np.ndarray:
-        """R_WA (3, 3) of the wall frame."""
-        return yaw_rotation(self.yaw_rad)
-
     def origin_W(self) -> np.ndarray:
         """p_WA (3,) in meters: the wall frame origin in world."""
         return np.array([self.position_m[0], self.position_m[1], 0.0], dtype=float)
-
-    def face_W(self) -> tuple[np.ndarray, np.ndarray]:
-        """(p_WA, the outward normal x_A in W): the face's origin and normal."""
-        return self.origin_W(), self.rotation_WA()[:, 0]
-
-    def candidate_position_W(self, candidate: CandidateConfig) -> np.ndarray:
-        """p_WC (3,) in meters of a candidate."""
-        return self.origin_W() + self.rotation_WA() @ np.asarray(candidate.position_m, float)
 
     def candidate_normal_W(self, candidate: CandidateConfig) -> np.ndarray:
         """Unit outward normal (3,) of a candidate in world."""
         normal = self.rotation_WA() @ np.asarray(candidate.normal, dtype=float)
         return normal / np.linalg.norm(normal)
-
-    def contact_candidates(self) -> list:
-        """The candidates as :class:`drake_handmpc.contacts.ContactCandidate` in world."""
-        from drake_handmpc.contacts import ContactCandidate
-
-        return [
-            ContactCandidate.from_normal(
-                self.candidate_position_W(c), self.candidate_normal_W(c), c.mu,
-                c.max_normal_force_n, c.name,
-            )
-            for c in self.candidates
-        ]
 
     def find_candidate(self, name: str) -> CandidateConfig:
         """The candidate called ``name``; raises ConfigError listing the known names."""
@@ -216,44 +166,16 @@ class WallConfig:
             f"candidate {name!r} is not on the wall; known: {[c.name for c in self.candidates]}"
         )
 
-    def no_step_half_planes(self, min_distance_m: float | None = None) -> list:
-        """Footstep centres keep ``min_distance_m`` (default ``foot_clearance_m``) from the
-        face: ``n . p >= n . p_A + min_distance_m`` with n the outward normal (xy)."""
-        if min_distance_m is None:
-            min_distance_m = self.foot_clearance_m
-        return [face_half_plane(*self.face_W(), min_distance_m)]
-
-    def body_half_planes(self) -> list:
-        """The CoM keeps ``body_clearance_m`` from the face (the reduced model's fall)."""
-        return [face_half_plane(*self.face_W(), self.body_clearance_m)]
-
-    def visual_boxes(self) -> list[SurfaceBox]:
-        """The wall box in world."""
-        thickness, width, height = (float(v) for v in self.size_m)
-        R_WA = self.rotation_WA()
-        centre = self.origin_W() + R_WA @ np.array([-0.5 * thickness, 0.0, 0.5 * height])
-        return [SurfaceBox(self.name, R_WA, centre, (thickness, width, height), WALL_COLOR)]
-
     def add_to_plant(self, plant, hand_friction_mu: float) -> None:
         """Body ``name`` (model instance ``name``) welded to world, a box collision
         geometry with the wall's friction, one small visual-only sphere per candidate,
         and a box patch (collision and visual) for every candidate whose normal or
         friction differs from the wall's (:func:`candidate_needs_patch`)."""
         from pydrake.geometry import Box
-        from pydrake.math import RigidTransform, RotationMatrix
 
-        X_WA = RigidTransform(RotationMatrix(self.rotation_WA()), self.origin_W())
-        body = add_welded_body(plant, self.name, X_WA)
-        thickness, width, height = self.size_m
-        X_AB = RigidTransform([-0.5 * thickness, 0.0, 0.5 * height])  # box centre in A
-        box = Box(thickness, width, height)
         wall_mu = (self.friction_mu if self.friction_mu == hand_friction_mu
                    else surface_friction(hand_friction_mu, self.friction_mu))
-        plant.RegisterCollisionGeometry(
-            body, X_AB, box, f"{self.name}_collision", rigid_properties(wall_mu)
-        )
-        plant.RegisterVisualGeometry(body, X_AB, box, f"{self.name}_visual",
-                                     np.array(WALL_COLOR))
+        body = self._add_body(plant, wall_mu)
         for candidate in self.candidates:
             candidate_markers(plant, body, [(candidate.name, candidate.position_m)])
             if candidate_needs_patch(candidate):
