@@ -391,7 +391,7 @@ def test_one_gait_phase_is_one_foot_state_on_both_plants():
     def wall_foot_state(plant, phase):
         gait, mpc = plants[plant]
         start = pr.push_start_for_phase(phase, sides[plant], gait)
-        state = GaitSchedule(gait, mpc).state(start + 1e-6)
+        state = GaitSchedule.from_config(gait, mpc).state(start + 1e-6)
         swinging = not state["in_double_support"] and state["swing_side"] == sides[plant]
         return swinging, state["in_double_support"]
 

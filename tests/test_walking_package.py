@@ -25,7 +25,7 @@ def test_stride_phases_land_on_the_schedules_liftoffs(gait):
     # other foot, phase 0 is footstep 1's liftoff, phase 0.5 footstep 2's, and a full
     # stride later footstep 3's; counted from the first stance foot, phase 0 is
     # footstep 2's liftoff.
-    schedule = GaitSchedule(gait, MpcConfig())
+    schedule = GaitSchedule.from_config(gait, MpcConfig())
     first_swing = schedule.side_of_footstep(1)
     first_stance = schedule.side_of_footstep(2)
     assert stride_phase_time_s(0.0, first_swing, gait) == pytest.approx(

@@ -23,6 +23,7 @@ Times in seconds.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -77,54 +78,47 @@ def touchdowns_after_s(time_s: float, count: int, side: str,
     return [first + (start + n) * stride for n in range(int(count))]
 
 
+@dataclass(frozen=True)
 class GaitSchedule:
     """Which foot stands, which swings, and when, at any time (the module's clock).
 
-    Args:
-        gait: timing (s); validated. Durations must be whole multiples of the period.
-        mpc: the MPC whose step ``period_s`` (s) is the clock's tick.
+    A frozen value, built from a configuration by :meth:`from_config`.
 
-    Raises:
-        ConfigError: on invalid configuration (see ``config.gait_ticks``).
+    Attributes:
+        first_stance_side: footstep 0's side (``gait.first_stance_side``).
+        period_s: the clock's tick, the MPC step T, seconds.
+        single_support_ticks, double_support_ticks: MPC steps of each support.
+        offset_ticks: ticks of standing before cycle 0 starts (cycle 0's double
+            support is the last ``double_support_ticks`` of the initial one).
+        cycle_ticks: MPC steps per gait cycle (double + single support).
     """
 
-    def __init__(self, gait: GaitConfig, mpc: MpcConfig):
-        self._first_side = gait.first_stance_side
-        self._single_ticks, self._double_ticks, initial_ticks = gait_ticks(gait, mpc)
-        self._cycle_ticks = self._single_ticks + self._double_ticks
-        # Ticks of standing before the periodic gait clock starts (cycle 0's
-        # double support is the last double_ticks of the initial one).
-        self._offset = initial_ticks - self._double_ticks
-        self._T = mpc.period_s
+    first_stance_side: str
+    period_s: float
+    single_support_ticks: int
+    double_support_ticks: int
+    offset_ticks: int
+    cycle_ticks: int = field(init=False)
 
-    # ----------------------------------------------------------------- sizes
-    @property
-    def period_s(self) -> float:
-        """The clock's tick, the MPC step T, seconds."""
-        return self._T
+    def __post_init__(self):
+        object.__setattr__(self, "cycle_ticks",
+                           self.single_support_ticks + self.double_support_ticks)
 
-    @property
-    def cycle_ticks(self) -> int:
-        """MPC steps per gait cycle (double + single support)."""
-        return self._cycle_ticks
+    @classmethod
+    def from_config(cls, gait: GaitConfig, mpc: MpcConfig) -> GaitSchedule:
+        """The clock of ``gait`` (validated; durations whole multiples of the period) on
+        the tick ``mpc.period_s`` (s) of any planner configuration.
 
-    @property
-    def single_support_ticks(self) -> int:
-        return self._single_ticks
-
-    @property
-    def double_support_ticks(self) -> int:
-        return self._double_ticks
-
-    @property
-    def offset_ticks(self) -> int:
-        """Ticks of standing before cycle 0 starts."""
-        return self._offset
+        Raises:
+            ConfigError: on invalid configuration (see ``config.gait_ticks``).
+        """
+        single, double, initial = gait_ticks(gait, mpc)
+        return cls(gait.first_stance_side, mpc.period_s, single, double, initial - double)
 
     # ----------------------------------------------------------------- clock
     def side_of_footstep(self, index: int) -> str:
         """Side of footstep ``index`` (0: the first stance foot, -1: the other)."""
-        first = self._first_side
+        first = self.first_stance_side
         return first if index % 2 == 0 else other_side(first)
 
     def tick_of(self, time_s: float) -> int:
@@ -132,24 +126,26 @@ class GaitSchedule:
         t = require_finite_scalar("time_s", time_s)
         if t < -1e-9:
             raise ConfigError(f"time_s={time_s!r} must be >= 0")
-        tick = int(round(t / self._T))
-        if abs(t - tick * self._T) > 1e-6:
-            raise ConfigError(f"time_s={time_s!r} is not a multiple of mpc.period_s={self._T!r}")
+        tick = int(round(t / self.period_s))
+        if abs(t - tick * self.period_s) > 1e-6:
+            raise ConfigError(
+                f"time_s={time_s!r} is not a multiple of mpc.period_s={self.period_s!r}")
         return tick
 
     def cycle_of_tick(self, tick: int) -> int:
         """The gait cycle q of MPC step ``tick`` (0 during the initial double support)."""
-        return max(0, (tick - self._offset) // self._cycle_ticks)
+        return max(0, (tick - self.offset_ticks) // self.cycle_ticks)
 
     def phase_index_of_tick(self, tick: int) -> int:
         """Index of the QP structure of ``tick``: ``(tick - offset) mod C`` in the
         periodic gait, ``C + tick`` during the initial standing."""
-        gait_tick = tick - self._offset
-        return self._cycle_ticks + tick if gait_tick < 0 else gait_tick % self._cycle_ticks
+        gait_tick = tick - self.offset_ticks
+        return self.cycle_ticks + tick if gait_tick < 0 else gait_tick % self.cycle_ticks
 
     def footstep_times(self, index: int) -> tuple[float, float]:
         """(liftoff, touchdown) of footstep ``index`` >= 1, in seconds."""
-        C, nd, T, offset = self._cycle_ticks, self._double_ticks, self._T, self._offset
+        C, nd = self.cycle_ticks, self.double_support_ticks
+        T, offset = self.period_s, self.offset_ticks
         return ((index - 1) * C + nd + offset) * T, (index * C + offset) * T
 
     def state(self, time_s: float) -> dict:
@@ -161,9 +157,9 @@ class GaitSchedule:
         is True and the phase is 0.
         """
         t = require_finite_scalar("time_s", time_s)
-        C, nd, T = self._cycle_ticks, self._double_ticks, self._T
+        C, nd, T = self.cycle_ticks, self.double_support_ticks, self.period_s
         cycle_time = C * T
-        gait_time = t - self._offset * T
+        gait_time = t - self.offset_ticks * T
         # A tiny epsilon so t = q C T exactly lands in cycle q despite rounding.
         q = max(0, int(np.floor(gait_time / cycle_time + 1e-9)))
         elapsed = gait_time - q * cycle_time
@@ -183,9 +179,9 @@ class GaitSchedule:
         """``(cycle, in_double_support, gait_phase)`` of :meth:`state`, for a finite
         ``time_s`` (s) the caller has checked: the 1 kHz footstep port's per-tick
         part, in scalar arithmetic (no dict, no validation)."""
-        cycle_time = self._cycle_ticks * self._T
-        gait_time = time_s - self._offset * self._T
+        cycle_time = self.cycle_ticks * self.period_s
+        gait_time = time_s - self.offset_ticks * self.period_s
         q = max(0, math.floor(gait_time / cycle_time + 1e-9))
         elapsed = gait_time - q * cycle_time
         phase = min(max(elapsed / cycle_time, 0.0), _BELOW_ONE)
-        return q, elapsed < self._double_ticks * self._T - 1e-9, phase
+        return q, elapsed < self.double_support_ticks * self.period_s - 1e-9, phase

@@ -494,7 +494,7 @@ def validated_mpc_inputs(robot, gait, mpc, no_step_half_planes, initial_foothold
     robot = copy.deepcopy(robot or RobotConfig()).validate()
     gait = copy.deepcopy(gait or GaitConfig()).validate()
     mpc = copy.deepcopy(mpc or MpcConfig()).validate()
-    schedule = GaitSchedule(gait, mpc)
+    schedule = GaitSchedule.from_config(gait, mpc)
     half_box = 0.5 * mpc.support_polygon_scale * np.array(
         [robot.foot_length_m, robot.foot_width_m]
     )

@@ -90,7 +90,7 @@ class SupportHoldPlanner(LipmPlannerBase):
         self._robot = copy.deepcopy(robot or RobotConfig()).validate()
         self._gait = copy.deepcopy(gait or GaitConfig()).validate()
         self._config = copy.deepcopy(config or SupportHoldConfig()).validate()
-        self._schedule = GaitSchedule(self._gait, self._config)
+        self._schedule = GaitSchedule.from_config(self._gait, self._config)
         self._N, self._T = self._config.horizon_steps, self._config.period_s
         self._height = self._robot.com_height_m
         half_planes = [validated_half_plane(f"no_step_half_planes[{index}]", half_plane)
