@@ -58,6 +58,12 @@ class LipmQp:
         schedule: the gait clock.
         half_box: (2,) conservative box half length and half width, m.
         half_planes: ((unit normal (2,), offset m), ...) the no-step half-planes.
+
+    Attributes (what :class:`~drake_handmpc.walking.lipm_mpc.WalkingMpc` reads once):
+        num_footsteps: m, the footstep variables per axis.
+        num_variables: n without the softened terminal rows' violation E.
+        prediction: the LIPM prediction matrices over the horizon
+            (``lipm.prediction_matrices``).
     """
 
     def __init__(self, robot: RobotConfig, gait: GaitConfig, mpc: MpcConfig,
@@ -84,21 +90,7 @@ class LipmQp:
                                + self._pred.velocity_state[-1] / omega)
         self._capture_jerk = (self._pred.position_jerk[-1]
                               + self._pred.velocity_jerk[-1] / omega)
-
-    @property
-    def num_footsteps(self) -> int:
-        """m, the footstep variables per axis."""
-        return self._m
-
-    @property
-    def num_variables(self) -> int:
-        """n without the softened terminal rows' violation E."""
-        return self._n
-
-    @property
-    def prediction(self):
-        """The LIPM prediction matrices over the horizon (``lipm.prediction_matrices``)."""
-        return self._pred
+        self.num_footsteps, self.num_variables, self.prediction = self._m, self._n, self._pred
 
     def side_of_footstep(self, index: int) -> str:
         return self._schedule.side_of_footstep(index)
