@@ -228,13 +228,11 @@ class WalkingMpcSystem(LeafSystem):
     # ------------------------------------------------------------------ access
     @property
     def planner(self) -> WalkingPlanner:
-        """The planner, for read-only use (each context solves with its own copy)."""
+        """The planner, for read-only use (each context solves with its own copy); also
+        read as ``mpc``, the name existing callers use."""
         return self._planner
 
-    @property
-    def mpc(self) -> WalkingPlanner:
-        """The planner (the name existing callers use); see :attr:`planner`."""
-        return self._planner
+    mpc = planner
 
     def get_com_state_input_port(self):
         return self._com_port
