@@ -1,5 +1,8 @@
 """Whole-body controller benchmark: tick cost split and real-time factor of closed loops.
 
+One module of about 690 lines on purpose: one command whose runs, replays, summaries and
+printout all read the same per-run record, so its layout is defined in one place.
+
 For each scenario (by default ``walk_in_place`` for 10 s, then ``stand``) the shipped
 scenario diagram (``simulation.build_diagram``: plant with point contact, MPC, sensor,
 controller) is simulated and timed, once per controller dynamics (``--dynamics``:
