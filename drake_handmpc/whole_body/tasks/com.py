@@ -3,38 +3,19 @@
 # No `from __future__ import annotations` in task files: yaml_load_typed reads the
 # config group's field types at run time.
 import dataclasses
+import typing
 
 from drake_handmpc.whole_body.checks import nonnegative, positive
-from drake_handmpc.whole_body.tasks.base import Task, TaskConfig, pd3
+from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig, pd3
 
 
-@dataclasses.dataclass
-class ComTaskConfig(TaskConfig):
-    """Weight, stiffness (1/s^2) and damping (1/s) of the CoM task.
-
-    Measured on the 31-DoF model (walk_in_place, reach): weights com 100 / posture 0.5
-    let the posture task hold the CoM back (walking in place fell within 3.5 s, the hand
-    force held 8 % high); com 2000 / posture 0.02 walk 10 s and hold the hand force
-    within 1 %.
-    """
-
-    weight: float = positive(2000.0)
-    kp: float = nonnegative(100.0)
-    kd: float = nonnegative(20.0)
-
-    def build(self, name, model):
-        return ComTask(name, self, model)
-
-
-class ComTask(Task):
+class ComTask(GainTask):
     """``a_des = a_plan + kp (p_plan - p_com) + kd (v_plan - v_com)``, m/s^2, world."""
 
     num_rows = 3
 
-    def __init__(self, name, config: ComTaskConfig, model):
-        self.name = name
-        self.weight = config.weight
-        self.kp, self.kd = config.kp, config.kd
+    def __init__(self, name, config: "ComTaskConfig", model):
+        super().__init__(name, config)
         self._instances = [model.frames.model_instance]
 
     def fill(self, kin, refs, rows, start):
@@ -47,3 +28,20 @@ class ComTask(Task):
 
     def measure(self, plant, plant_context, refs):
         return None, plant.CalcCenterOfMassPositionInWorld(plant_context, self._instances)
+
+
+@dataclasses.dataclass
+class ComTaskConfig(TaskConfig):
+    """Weight, stiffness (1/s^2) and damping (1/s) of the CoM task.
+
+    Measured on the 31-DoF model (walk_in_place, reach): weights com 100 / posture 0.5
+    let the posture task hold the CoM back (walking in place fell within 3.5 s, the hand
+    force held 8 % high); com 2000 / posture 0.02 walk 10 s and hold the hand force
+    within 1 %.
+    """
+
+    task: typing.ClassVar[type] = ComTask
+
+    weight: float = positive(2000.0)
+    kp: float = nonnegative(100.0)
+    kd: float = nonnegative(20.0)

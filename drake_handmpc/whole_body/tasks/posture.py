@@ -5,24 +5,13 @@ fixed and the stack caches its Gram matrix.
 """
 
 import dataclasses
+import typing
 
 from drake_handmpc.whole_body.checks import nonnegative
-from drake_handmpc.whole_body.tasks.base import Task, TaskConfig
+from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig
 
 
-@dataclasses.dataclass
-class PostureTaskConfig(TaskConfig):
-    """Weight, stiffness (1/s^2) and damping (1/s) of the posture task."""
-
-    weight: float = nonnegative(0.02)
-    kp: float = nonnegative(50.0)
-    kd: float = nonnegative(10.0)
-
-    def build(self, name, model):
-        return PostureTask(name, self, model)
-
-
-class JointPostureTask(Task):
+class JointPostureTask(GainTask):
     """``a_des = kp (q_target - q) - kd v`` of chosen joint coordinates, rad/s^2: the rows
     of a posture-like task (posture, free arm). ``jacobian`` selects the joints' velocity
     columns; ``q_index`` / ``v_index`` are their position and velocity indices."""
@@ -30,9 +19,7 @@ class JointPostureTask(Task):
     fixed = True
 
     def __init__(self, name, config, jacobian, q_index, v_index, q_target):
-        self.name = name
-        self.weight = config.weight
-        self.kp, self.kd = config.kp, config.kd
+        super().__init__(name, config)
         self._J = jacobian
         self.num_rows = self._J.shape[0]
         self._q_index = q_index
@@ -55,7 +42,18 @@ class JointPostureTask(Task):
 class PostureTask(JointPostureTask):
     """``a_des = kp (q_nominal - q) - kd v`` of the actuated joints, rad/s^2."""
 
-    def __init__(self, name, config: PostureTaskConfig, model):
+    def __init__(self, name, config: "PostureTaskConfig", model):
         super().__init__(name, config, model.actuated_selection.copy(),
                          model.actuated_q_index, model.actuated_v_index,
                          model.q_nominal[model.actuated_q_index].copy())
+
+
+@dataclasses.dataclass
+class PostureTaskConfig(TaskConfig):
+    """Weight, stiffness (1/s^2) and damping (1/s) of the posture task."""
+
+    task: typing.ClassVar[type] = PostureTask
+
+    weight: float = nonnegative(0.02)
+    kp: float = nonnegative(50.0)
+    kd: float = nonnegative(10.0)

@@ -2,32 +2,19 @@
 (6 rows: angular then translational, like Drake's spatial velocity)."""
 
 import dataclasses
+import typing
 
 import numpy as np
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.whole_body.checks import nonnegative, positive
 from drake_handmpc.whole_body.tasks.base import (
-    Task,
+    GainTask,
     TaskConfig,
     orientation3,
     pd3,
     yaw_rotation,
 )
-
-
-@dataclasses.dataclass
-class SwingFootTaskConfig(TaskConfig):
-    """Weight, stiffness (1/s^2), damping (1/s) and apex height of the swing task."""
-
-    weight: float = positive(100.0)
-    kp: float = nonnegative(400.0)
-    kd: float = nonnegative(40.0)
-    # Apex height of the swing trajectory above the straight line liftoff->touchdown, m.
-    apex_height_m: float = nonnegative(0.06)
-
-    def build(self, name, model):
-        return SwingFootTask(name, self, model)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +77,7 @@ class SwingTrajectory:
         return p, v, a, self.yaw_start + dyaw * s, dyaw * ds, dyaw * dds
 
 
-class SwingFootTask(Task):
+class SwingFootTask(GainTask):
     """Angular ``[0, 0, ddyaw] + kp e(Rz(yaw), R_WS) + kd ([0, 0, dyaw] - w_WS)`` and
     translational ``a + kp (p - p_WS) + kd (v - v_WS)`` along the swing trajectory.
 
@@ -100,10 +87,8 @@ class SwingFootTask(Task):
 
     num_rows = 6
 
-    def __init__(self, name, config: SwingFootTaskConfig, model):
-        self.name = name
-        self.weight = config.weight
-        self.kp, self.kd = config.kp, config.kd
+    def __init__(self, name, config: "SwingFootTaskConfig", model):
+        super().__init__(name, config)
         self.apex_height_m = config.apex_height_m
         self._sole_frames = model.frames.sole_frames
 
@@ -137,3 +122,16 @@ class SwingFootTask(Task):
     def measure(self, plant, plant_context, refs):
         X = self._sole_frames[refs.phase.swing_foot].CalcPoseInWorld(plant_context)
         return X.rotation().matrix(), X.translation()
+
+
+@dataclasses.dataclass
+class SwingFootTaskConfig(TaskConfig):
+    """Weight, stiffness (1/s^2), damping (1/s) and apex height of the swing task."""
+
+    task: typing.ClassVar[type] = SwingFootTask
+
+    weight: float = positive(100.0)
+    kp: float = nonnegative(400.0)
+    kd: float = nonnegative(40.0)
+    # Apex height of the swing trajectory above the straight line liftoff->touchdown, m.
+    apex_height_m: float = nonnegative(0.06)
