@@ -24,6 +24,8 @@ Units: m, s, N; world frame.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
@@ -85,16 +87,19 @@ class ReducedHand(LeafSystem):
             "hand_command", AbstractValue.Make(HandCommand.idle()))
         self._shoulder_port = self.DeclareVectorInputPort("shoulder_position", 3)
         self._state_index = self.DeclareDiscreteState(initial)
+        # The force lag's factor per update (first-order hold of 1 - exp(-T / tau)).
+        self._alpha = 1.0 if self._tau == 0.0 else float(1.0 - np.exp(-self._period / self._tau))
+        self._surfaces: dict[int, tuple] = {}
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         # Each output port reads one slice of the discrete state.
         ticket = {self.discrete_state_ticket(self._state_index)}
         self._position_out, self._contact_out, self._force_out, self._slip_out = (
             self.DeclareVectorOutputPort(
                 name, BasicVector(size),
-                lambda c, o, part=part: o.SetFromVector(np.atleast_1d(self._x(c)[part])),
+                lambda c, o, part=part: o.SetFromVector(self._x(c)[part]),
                 prerequisites_of_calc=ticket)
-            for name, size, part in (("hand_position", 3, _P), ("hand_contact", 1, _CONTACT),
-                                     ("hand_force", 3, _F), ("slip_count", 1, _SLIPS)))
+            for name, size, part in (("hand_position", 3, _P), ("hand_contact", 1, slice(_CONTACT, _CONTACT + 1)),
+                                     ("hand_force", 3, _F), ("slip_count", 1, slice(_SLIPS, _SLIPS + 1))))
 
     def get_hand_command_input_port(self):
         return self._command_port
@@ -117,50 +122,94 @@ class ReducedHand(LeafSystem):
     def _x(self, context) -> np.ndarray:
         return context.get_discrete_state(self._state_index).get_value()
 
+    def _surface(self, candidate: ContactCandidate) -> tuple:
+        """The candidate as floats (position, rows of R_WS, mu, max normal force)."""
+        found = self._surfaces.get(id(candidate))
+        if found is None or found[0] is not candidate:
+            if len(self._surfaces) >= 64:
+                self._surfaces.clear()
+            found = self._surfaces[id(candidate)] = (
+                candidate, tuple(candidate.position.tolist()),
+                tuple(tuple(row) for row in candidate.rotation.tolist()),
+                float(candidate.mu), float(candidate.max_normal_force))
+        return found
+
     def _update(self, context, discrete_state):
-        x = np.array(self._x(context))
+        # Python floats throughout: this runs every 1 ms, on 3-vectors.
+        x = self._x(context).tolist()
         command: HandCommand = self._command_port.Eval(context)
         mode = command.mode
-        target = np.asarray(command.target_W, dtype=float)
-        desired = np.asarray(command.force_desired_W, dtype=float)
-        shoulder = np.asarray(self._shoulder_port.Eval(context), dtype=float)
-        if not (np.all(np.isfinite(target)) and np.all(np.isfinite(desired))
-                and np.all(np.isfinite(shoulder))):
-            target, desired = x[_P].copy(), np.zeros(3)
-        hand = x[_P]
+        target = _floats(command.target_W)
+        desired = _floats(command.force_desired_W)
+        sx, sy, sz = self._shoulder_port.Eval(context).tolist()
+        if not (all(math.isfinite(v) for v in target) and all(math.isfinite(v) for v in desired)
+                and math.isfinite(sx) and math.isfinite(sy) and math.isfinite(sz)):
+            target, desired = x[0:3], [0.0, 0.0, 0.0]
+        hx, hy, hz = x[0:3]
         candidate = command.candidate
         in_contact = x[_CONTACT] > 0.5
         wants_contact = candidate is not None and mode in (HandMode.REACHING, HandMode.IN_CONTACT)
+        surface = self._surface(candidate) if candidate is not None else None
         if in_contact and (not wants_contact
-                           or np.linalg.norm(candidate.position - shoulder) > self._arm):
+                           or _norm(surface[1][0] - sx, surface[1][1] - sy,
+                                    surface[1][2] - sz) > self._arm):
             in_contact = False
         if in_contact:
-            hand = candidate.position.copy()
+            hx, hy, hz = surface[1]
         else:
-            goal = candidate.position if wants_contact else target
+            gx, gy, gz = surface[1] if wants_contact else target
             # The arm cannot stretch: the goal is clipped to the reachable sphere.
-            offset = goal - shoulder
-            distance = np.linalg.norm(offset)
+            ox, oy, oz = gx - sx, gy - sy, gz - sz
+            distance = _norm(ox, oy, oz)
             if distance > self._arm:
-                goal = shoulder + offset * (self._arm / distance)
-            step = goal - hand
-            length = np.linalg.norm(step)
+                scale = self._arm / distance
+                gx, gy, gz = sx + ox * scale, sy + oy * scale, sz + oz * scale
+            dx, dy, dz = gx - hx, gy - hy, gz - hz
+            length = _norm(dx, dy, dz)
             max_step = self._speed * self._period
-            hand = goal.copy() if length <= max_step else hand + step * (max_step / length)
-            if wants_contact and np.linalg.norm(hand - candidate.position) <= self._tolerance:
-                in_contact = True
-                hand = candidate.position.copy()
-        force = np.zeros(3)
+            if length <= max_step:
+                hx, hy, hz = gx, gy, gz
+            else:
+                scale = max_step / length
+                hx, hy, hz = hx + dx * scale, hy + dy * scale, hz + dz * scale
+            if wants_contact:
+                px, py, pz = surface[1]
+                if _norm(hx - px, hy - py, hz - pz) <= self._tolerance:
+                    in_contact = True
+                    hx, hy, hz = px, py, pz
+        force = [0.0, 0.0, 0.0]
         slipped = False
         if in_contact and mode == HandMode.IN_CONTACT:
-            alpha = 1.0 if self._tau == 0.0 else 1.0 - np.exp(-self._period / self._tau)
-            tracked = x[_F] + alpha * (desired - x[_F])
-            force, slipped = _limit_to_surface(candidate, tracked)
-        x[_P] = hand
-        x[_F] = force
+            alpha = self._alpha
+            tracked = [x[3 + i] + alpha * (desired[i] - x[3 + i]) for i in range(3)]
+            force, slipped = _limit_floats(surface, tracked)
+        x[0:3] = [hx, hy, hz]
+        x[3:6] = force
         x[_CONTACT] = 1.0 if in_contact else 0.0
         x[_SLIPS] += 1.0 if slipped else 0.0
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
+
+
+def _floats(vector) -> list:
+    return vector.tolist() if isinstance(vector, np.ndarray) else [float(v) for v in vector]
+
+
+def _norm(x: float, y: float, z: float) -> float:
+    return math.sqrt(x * x + y * y + z * z)
+
+
+def _limit_floats(surface: tuple, force_W) -> tuple[list, bool]:
+    """:func:`_limit_to_surface` on floats, with the candidate from ``ReducedHand._surface``."""
+    _, _, rows, mu, max_normal = surface
+    fx, fy, fz = force_W
+    # R_WS^T f: the columns of R_WS (b, t, n) dotted with f.
+    local = [rows[0][j] * fx + rows[1][j] * fy + rows[2][j] * fz for j in range(3)]
+    normal = min(max(local[2], 0.0), max_normal)
+    bound = mu * normal
+    limited = [min(max(local[0], -bound), bound), min(max(local[1], -bound), bound), normal]
+    cut = max(abs(limited[j] - local[j]) for j in range(3)) > 1e-6
+    return [row[0] * limited[0] + row[1] * limited[1] + row[2] * limited[2]
+            for row in rows], cut
 
 
 def _limit_to_surface(candidate: ContactCandidate, force_W) -> tuple[np.ndarray, bool]:
