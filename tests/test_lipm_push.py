@@ -102,15 +102,28 @@ def desired_in_contact(log, index):
     return log["hand_force_desired"][holding]
 
 
-def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand):
+@pytest.fixture(scope="module")
+def with_hand_measured_com():
+    scenario = lipm_push_scenario(push=default_push(), duration_s=DURATION_S)
+    scenario.contact_planner.contact_com = "measured"
+    return run_lipm_push(scenario)
+
+
+def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand_measured_com):
     """The planner's desired force (which nothing clips: ReducedHand limits only what it
     applies, and counts each limited tick as a slip) lies in the chosen candidate's
     pyramid, no tick was limited, and the applied force's ZMP shift, by Newton-Euler moment
     balance about the ground written in the test, matches the logged hand_zmp_shift and the
     slack the plan requested.
 
+    The in-contact force QP takes the measured CoM here (``contact_com: measured``): the
+    shift it plans is then the one the applied force gives at the plant's CoM. With the
+    default (``plan``: the stored plan's CoM, up to 0.1 s old) the shift realized at the
+    true CoM is off the requested one by up to 1.1 cm on this run (at 2.47 s).
+
     Fails if the planner's force leaves the pyramid (a wrong cone row), if the logged shift
     (eq. 7) is wrong, or if the applied force does not realize the requested Delta Z."""
+    with_hand = with_hand_measured_com
     log, summary = with_hand["log"], with_hand["summary"]
     wall = lipm_push_scenario().environment()
     index = int(log["chosen_contact"][np.argmax(log["hand_contact"][:, 0] > 0.5), 0])

@@ -10,8 +10,7 @@ lipm_push:
   task: demo
   whole_body: {hand: left}
   push: {force_n: 135.0, start_s: 1.7, duration_s: 0.1, direction: [0.0, 1.0]}
-  # The in-contact force QP's CoM: the measured one with the plan's acceleration.
-  contact_planner: {arm_length: 0.75, contact_com: measured}
+  contact_planner: {arm_length: 0.75}
   surfaces:
     - kind: wall
       # Yaw -pi/2: the frame's x axis (the face's outward normal) points along -y, its
