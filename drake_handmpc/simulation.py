@@ -123,8 +123,10 @@ def populate_diagram(builder, scenario):
         scenario = dataclasses.replace(scenario, robot=lipm_model(
             plant, station.scene_graph, station.humanoid, station.q0))
         commander = commander_for(scenario)
-    controller = add_whole_body_controller(builder, station.diagram, plant,
-                                           scenario.whole_body, station.q0)
+    # With the hand interface the hand contact phase feeds the controller's force input.
+    controller = add_whole_body_controller(
+        builder, station.diagram, plant, scenario.whole_body, station.q0,
+        connect_hand_force=not commander.needs_hand_interface)
     parts = commander.add(builder, station, controller)
 
     ports = {station.diagram.get_output_port(i).get_name(): station.diagram.get_output_port(i)

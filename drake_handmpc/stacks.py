@@ -114,10 +114,13 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
     return stack
 
 
-def add_whole_body_controller(builder, station, plant, config, q0):
+def add_whole_body_controller(builder, station, plant, config, q0, *,
+                              connect_hand_force: bool = True):
     """Adds the whole-body controller between the humanoid station's state, wrist force
     and actuation; returns it. Its references (``com_desired``, ``footstep_plan``) and
-    hand inputs are left for :func:`connect_reference` and the hand connection."""
+    hand inputs are left for :func:`connect_reference` and the hand connection; its
+    ``hand_force_measured`` is the station's wrist sensor unless ``connect_hand_force`` is
+    False (the hand contact phase of :func:`connect_hand_command` feeds it then)."""
     from drake_handmpc import humanoid
     from drake_handmpc.whole_body.controller import WholeBodyController
 
@@ -125,8 +128,9 @@ def add_whole_body_controller(builder, station, plant, config, q0):
         "controller", WholeBodyController(plant, config, q0, humanoid.SOLE_CORNERS_IN_SOLE))
     builder.Connect(station.GetOutputPort("robot_state"), controller.GetInputPort("robot_state"))
     builder.Connect(controller.GetOutputPort("actuation"), station.GetInputPort("actuation"))
-    builder.Connect(station.GetOutputPort("hand_force_measured"),
-                    controller.GetInputPort("hand_force_measured"))
+    if connect_hand_force:
+        builder.Connect(station.GetOutputPort("hand_force_measured"),
+                        controller.GetInputPort("hand_force_measured"))
     return controller
 
 
@@ -161,8 +165,6 @@ def connect_hand_command(builder, stack: WalkingStack, station, controller, *, p
     builder.Connect(station.GetOutputPort("hand_force_measured"),
                     phase.get_hand_force_measured_input_port())
     builder.Connect(phase.get_palm_command_output_port(), controller.GetInputPort("hand_command"))
-    builder.Disconnect(station.GetOutputPort("hand_force_measured"),
-                       controller.GetInputPort("hand_force_measured"))
     builder.Connect(phase.get_hand_force_feedback_output_port(),
                     controller.GetInputPort("hand_force_measured"))
     if stack.hand_contact_free:

@@ -96,3 +96,13 @@ def test_the_shim_check_recognises_a_shim():
                      '__all__ = ["Footstep"]\n')
     real = ast.parse('"""Home."""\nimport math\nTAU = 2 * math.pi\n')
     assert only_forwards(shim) and not only_forwards(real)
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda path: module_name(path))
+def test_no_module_rewires_a_diagram(path):
+    """Each input is connected once, by the part that owns its source: no module
+    disconnects a port to connect another in its place."""
+    calls = [node.lineno for node in ast.walk(ast.parse(path.read_text()))
+             if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+             and node.func.attr == "Disconnect"]
+    assert not calls, f"{module_name(path)} calls Disconnect (line {calls[0]})"
