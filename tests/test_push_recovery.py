@@ -21,6 +21,7 @@ from drake_handmpc.config import GaitConfig
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.sweeps import make_case, push_limits
 from drake_handmpc.sweeps import push as pr
+from drake_handmpc.sweeps import push_protocol as pp
 
 # Short runs: push at t = 2.1 s (phase 0: the left, wall-side foot lifts off), falls judged
 # until 2.1 + 0.1 + 1.5 = 3.7 s.
@@ -56,20 +57,20 @@ def test_wall_distances_allow_zero_one_two_full_steps():
     # 0.1 + 0.35 + k 0.25 = 0.45, 0.70, 0.95 m.
     expected = {0: 0.45, 1: 0.70, 2: 0.95}
     for k, wall_y in expected.items():
-        assert pr.wall_y_for_recovery_steps(k) == pytest.approx(wall_y, abs=1e-12)
-        assert pr.recovery_steps_allowed(pr.wall_y_for_recovery_steps(k)) == k
+        assert pp.wall_y_for_recovery_steps(k) == pytest.approx(wall_y, abs=1e-12)
+        assert pp.recovery_steps_allowed(pp.wall_y_for_recovery_steps(k)) == k
         assert _greedy_wall_side_steps(wall_y, gait, pr.FOOT_CLEARANCE_M) == k
         # 1 cm closer, the k-th step no longer fits in full (the greedy walk
         # still counts it as a step when it gains >= g/2, so only check the rule).
         if k > 0:
-            assert pr.recovery_steps_allowed(wall_y - 0.01) == k - 1
+            assert pp.recovery_steps_allowed(wall_y - 0.01) == k - 1
         # 1 cm farther does not allow another full step.
-        assert pr.recovery_steps_allowed(wall_y + 0.01) == k
+        assert pp.recovery_steps_allowed(wall_y + 0.01) == k
         assert _greedy_wall_side_steps(wall_y + 0.01, gait, pr.FOOT_CLEARANCE_M) == k
     with pytest.raises(ConfigError, match="wall_y_m=0.3"):
-        pr.recovery_steps_allowed(0.3)  # the nominal left foot (0.1) is 0.2 < 0.35 from it
+        pp.recovery_steps_allowed(0.3)  # the nominal left foot (0.1) is 0.2 < 0.35 from it
     wide = GaitConfig(max_step_width_m=0.5)  # gain 0.35 m: 0.1 + 0.35 + 0.35 = 0.80 m
-    assert pr.wall_y_for_recovery_steps(1, wide) == pytest.approx(0.80, abs=1e-12)
+    assert pp.wall_y_for_recovery_steps(1, wide) == pytest.approx(0.80, abs=1e-12)
 
 
 def test_count_steps_toward_wall_on_a_hand_made_log():
@@ -77,8 +78,8 @@ def test_count_steps_toward_wall_on_a_hand_made_log():
     feet = np.zeros((6, 6))
     feet[:, 1] = [0.1, 0.1, 0.2, 0.2, 0.35, 0.35]
     times = np.arange(6) * 0.5
-    assert pr.count_steps_toward_wall(feet) == 1
-    assert pr.count_steps_toward_wall(feet, times_s=times, before_s=1.9) == 0
+    assert pp.count_steps_toward_wall(feet) == 1
+    assert pp.count_steps_toward_wall(feet, times_s=times, before_s=1.9) == 0
 
 
 @pytest.mark.parametrize("recovery_steps", [0, 1])
@@ -102,10 +103,10 @@ def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recover
     left_y = log["foot_state"][:, 1]
     limit = case.wall_y_m - case.foot_clearance_m
     assert np.all(left_y <= limit + 1e-9)  # the half-plane holds (MPC hard constraint)
-    assert pr.count_steps_toward_wall(log["foot_state"]) == recovery_steps
+    assert pp.count_steps_toward_wall(log["foot_state"]) == recovery_steps
     # The touchdown record counts the same steps and sees the half-plane where it binds.
-    record = pr.stepping_record(
-        pr.touchdowns_from_foot_state(log["times_s"], log["foot_state"]), wall_side="left",
+    record = pp.stepping_record(
+        pp.touchdowns_from_foot_state(log["times_s"], log["foot_state"]), wall_side="left",
         wall_y_m=case.wall_y_m, foot_clearance_m=case.foot_clearance_m,
         push_start_s=case.push_start_s, contact_time_s=None)
     assert record["steps_toward_wall"] == recovery_steps
@@ -387,12 +388,12 @@ def test_one_gait_phase_is_one_foot_state_on_both_plants():
     humanoid = load_scenario(scenario_name="default")
     plants = {"lipm": (GaitConfig(), MpcConfig()),
               "humanoid": (humanoid.gait, humanoid.mpc)}
-    sides = {plant: pr.plant_wall_side(plant) for plant in plants}
+    sides = {plant: pp.plant_wall_side(plant) for plant in plants}
     assert sides == {"lipm": "left", "humanoid": "right"}
 
     def wall_foot_state(plant, phase):
         gait, mpc = plants[plant]
-        start = pr.push_start_for_phase(phase, sides[plant], gait)
+        start = pp.push_start_for_phase(phase, sides[plant], gait)
         state = GaitSchedule.from_config(gait, mpc).state(start + 1e-6)
         swinging = not state["in_double_support"] and state["swing_side"] == sides[plant]
         return swinging, state["in_double_support"]
@@ -415,7 +416,7 @@ def test_one_gait_phase_is_one_foot_state_on_both_plants():
 
 def test_protocol_window_holds_two_wall_side_steps_after_every_push():
     for plant in ("lipm", "humanoid"):
-        side = pr.plant_wall_side(plant)
+        side = pp.plant_wall_side(plant)
         for phase in (0.0, 0.2, 0.4, 0.6, 0.8):
             case = pr.make_push_case(plant=plant, recovery_steps=1, gait_phase=phase)
             end = case.push_start_s + case.push_duration_s

@@ -38,7 +38,7 @@ from drake_handmpc.sweeps import (
 from drake_handmpc.sweeps import cases as sweep_cases
 from drake_handmpc.sweeps import executors as sweep_executors
 from drake_handmpc.sweeps import results as sweep_results
-from drake_handmpc.sweeps.push import bisect_max_force, bisection_steps
+from drake_handmpc.sweeps.push_protocol import bisect_max_force, bisection_steps
 
 PREVIEW = "drake_handmpc.sweeps.workers:lipm_preview_tracking"
 PUSH = "drake_handmpc.sweeps.workers:capture_point_push"

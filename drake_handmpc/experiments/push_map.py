@@ -36,7 +36,13 @@ import numpy as np
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.experiments import push_recovery as pr
-from drake_handmpc.sweeps import add_executor_arguments, push, push_tables, save_figure
+from drake_handmpc.sweeps import (
+    add_executor_arguments,
+    push,
+    push_protocol,
+    push_tables,
+    save_figure,
+)
 
 DEFAULT_DIRECTIONS_DEG = tuple(float(a) for a in range(0, 360, 45))
 """Push directions, degrees from +x toward +y (90: toward the wall)."""
@@ -49,7 +55,7 @@ WORKER = push.WORKER
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     pr.add_push_arguments(parser, default_plant="lipm",
-                          default_distances=push.RECOVERY_STEP_LABELS,
+                          default_distances=push_protocol.RECOVERY_STEP_LABELS,
                           default_phases=DEFAULT_PHASES, default_out="out/push_map",
                           default_baselines="strongest")
     from drake_handmpc.validation import finite_float_arg
@@ -114,7 +120,7 @@ def summarize(records, cases) -> dict:
         mean_with = float(np.mean(with_hand[both])) if both.any() else None
         per_distance.append({
             "recovery_steps": k,
-            "wall_y_m": push.wall_y_for_recovery_steps(k),
+            "wall_y_m": push_protocol.wall_y_for_recovery_steps(k),
             "n_cells_complete": int(both.sum()),
             "mean_max_impulse_without_hand_ns": mean_without,
             "mean_max_impulse_with_hand_ns": mean_with,

@@ -8,14 +8,12 @@ from __future__ import annotations
 
 from drake_handmpc.errors import ConfigError
 from drake_handmpc.sweeps.push import (
-    MONOTONIC_GRID_POINTS,
-    PLANTS,
-    RECOVERY_STEP_LABELS,
     WORKER,
     PushRecoveryCase,
     make_push_case,
     settings_fingerprint,
 )
+from drake_handmpc.sweeps.push_protocol import MONOTONIC_GRID_POINTS, PLANTS, RECOVERY_STEP_LABELS
 
 # --------------------------------------------------------------------------- CLI pieces
 

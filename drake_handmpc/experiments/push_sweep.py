@@ -58,10 +58,16 @@ import argparse
 from pathlib import Path
 
 from drake_handmpc.experiments import push_recovery as pr
-from drake_handmpc.sweeps import add_executor_arguments, push, push_tables, save_figure
+from drake_handmpc.sweeps import (
+    add_executor_arguments,
+    push,
+    push_protocol,
+    push_tables,
+    save_figure,
+)
 
 DEFAULT_PHASES = (0.0, 0.2, 0.4, 0.6, 0.8)
-"""Push onsets, fractions of the stride (see drake_handmpc.sweeps.push's module docstring)."""
+"""Push onsets, fractions of the stride (see drake_handmpc.sweeps.push_protocol)."""
 
 WORKER = push.WORKER
 
@@ -70,14 +76,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = __doc__
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     pr.add_push_arguments(parser, default_plant="humanoid",
-                          default_distances=push.RECOVERY_STEP_LABELS,
+                          default_distances=push_protocol.RECOVERY_STEP_LABELS,
                           default_phases=DEFAULT_PHASES, default_out="out/push_sweep")
     add_executor_arguments(parser)
 
 
 def sweep_cases(args) -> list[push.PushRecoveryCase]:
     """The push-sweep grid: distances x phases x hand on/off, pushes toward the wall."""
-    return pr.cases_from_args(args, [push.TOWARD_WALL_XY])
+    return pr.cases_from_args(args, [push_protocol.TOWARD_WALL_XY])
 
 
 def _reason_counts(cells, side: str, key: str) -> dict:
@@ -176,7 +182,7 @@ def summarize(records, cases) -> dict:
                                                               "fall_limit_reason"),
             "fall_limit_reasons_with_hand": _reason_counts(complete, "with_hand",
                                                            "fall_limit_reason"),
-            "paper_improvement_percent": push.PAPER_IMPROVEMENT_PERCENT.get(k),
+            "paper_improvement_percent": push_protocol.PAPER_IMPROVEMENT_PERCENT.get(k),
         })
         per_distance.append(row)
     failed = [r for r in records if r["status"] != "ok"]
@@ -190,7 +196,7 @@ def summarize(records, cases) -> dict:
                    "first_finished_utc": finished[0] if finished else None,
                    "last_finished_utc": finished[-1] if finished else None},
         "settings": push_tables.grid_settings(cases),
-        "push_direction_xy": list(push.TOWARD_WALL_XY),
+        "push_direction_xy": list(push_protocol.TOWARD_WALL_XY),
         "improvement_definition": "100 (with - without) / without, of the max impulse (N s) "
                                   "recovered within limits (survived_*: survived at all)",
         "n_cases": len(cases),
@@ -199,7 +205,8 @@ def summarize(records, cases) -> dict:
         "failed": [{"case": r["case"], "error": push_tables.cell_side(r)["error"]} for r in failed],
         "cells": cells,
         "per_distance": per_distance,
-        "paper_improvement_percent": {str(k): v for k, v in push.PAPER_IMPROVEMENT_PERCENT.items()},
+        "paper_improvement_percent": {
+            str(k): v for k, v in push_protocol.PAPER_IMPROVEMENT_PERCENT.items()},
     }
 
 

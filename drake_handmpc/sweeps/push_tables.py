@@ -12,9 +12,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from drake_handmpc.sweeps import push_limits
-from drake_handmpc.sweeps.push import (
+from drake_handmpc.sweeps.push import PushRecoveryCase
+from drake_handmpc.sweeps.push_protocol import (
     REAL_POLYGON_SCALE,
-    PushRecoveryCase,
     lateral_step_gain_m,
     stride_duration_s,
 )
@@ -348,7 +348,7 @@ def readme_table(documents: Sequence[dict]) -> str:
     0 / 1 / 2-step walls, recovered within limits without and with the hand, their gain,
     the survived-at-all bracket beside them, and what failed first; the paper's gains in
     the last row, then each row's command and wall time."""
-    from drake_handmpc.sweeps.push import PAPER_IMPROVEMENT_PERCENT
+    from drake_handmpc.sweeps.push_protocol import PAPER_IMPROVEMENT_PERCENT
 
     def order(document):
         label = stage1_label(document["settings"]["stage1"])

@@ -8,7 +8,7 @@ worker process or on a Ray node.
   experiment: the LIPM (a continuous ``LinearSystem``) under a 1 kHz Python
   capture-point ZMP controller saturated at the support edge, pushed for a
   fixed duration; the largest survived push force is found with
-  :func:`~drake_handmpc.sweeps.push.bisect_max_force`. It has a closed
+  :func:`~drake_handmpc.sweeps.push_protocol.bisect_max_force`. It has a closed
   form (:func:`bang_bang_max_force`) to check against. 0.2-1 s per case.
 - :func:`lipm_preview_tracking`: numpy only, a receding-horizon ZMP preview
   controller (paper eq. 4 predictions) walking a ZMP staircase, re-solved every
@@ -221,7 +221,7 @@ def capture_point_push(case: dict) -> dict:
         ``max_force_n``, ``max_impulse_ns``, the closed-form bound
         ``bang_bang_force_n``, ``n_simulations`` and the bisection ``history``.
     """
-    from drake_handmpc.sweeps.push import bisect_max_force
+    from drake_handmpc.sweeps.push_protocol import bisect_max_force
 
     params = _push_params(case)
     bound = bang_bang_max_force(params["mass_kg"], params["com_height_m"],

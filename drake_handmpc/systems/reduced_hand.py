@@ -98,8 +98,9 @@ class ReducedHand(LeafSystem):
                 name, BasicVector(size),
                 lambda c, o, part=part: o.SetFromVector(self._x(c)[part]),
                 prerequisites_of_calc=ticket)
-            for name, size, part in (("hand_position", 3, _P), ("hand_contact", 1, slice(_CONTACT, _CONTACT + 1)),
-                                     ("hand_force", 3, _F), ("slip_count", 1, slice(_SLIPS, _SLIPS + 1))))
+            for name, size, part in (
+                ("hand_position", 3, _P), ("hand_contact", 1, slice(_CONTACT, _CONTACT + 1)),
+                ("hand_force", 3, _F), ("slip_count", 1, slice(_SLIPS, _SLIPS + 1))))
 
     def get_hand_command_input_port(self):
         return self._command_port
