@@ -256,17 +256,44 @@ def test_readme_table_reads_both_brackets_and_the_reasons():
     table = readme_table(documents).splitlines()
     # The humanoid first, then the reduced model; the paper's gains last.
     assert table[2].startswith("| humanoid | DCM trigger [1] | 1 | 4.0 / 4.0 | 10.0 / 10.0 | "
-                               "+150 / +150 | 4.0 / 4.0; 16.0 / 16.0; +300 / +300 | "
+                               "+150 / +150 | 4.0 / 4.0; 16.0 / 16.0; +300 / +300 | - / -; - / - | "
                                "capture point / capture point | "
                                "hand force limit / hand force limit |")
     assert table[3].startswith("| reduced model | default [2] |")
-    assert table[4] == "| paper (Fig. 4) | | | | | +233 / +156 / +13 | | | |"
+    assert table[4] == ("| paper (Fig. 4) | | | | | +233 / +156 / +13 | | +233 / +156 / +13 "
+                        "| | |")
     assert table[6] == ("[1] `" + sweep_command(documents[1]) + "` (2 case-minutes)")
     assert sweep_command(documents[0]) == (
         "drake-handmpc push-sweep --plant lipm --distances 0 1 --phases 0.2 "
-        "--force-max 800 --force-tol 10 --settle 3.66")  # one phase: the protocol's window
+        "--force-max 800 --force-tol 10 --settle 3.66 "
+        "--baselines strongest")  # one phase: the protocol's window; no paper-like cases
     assert sweep_command(documents[1]).endswith(
-        "--stage1 '{contact_planner: {trigger: dcm}}'")
+        "--stage1 '{contact_planner: {trigger: dcm}}' --baselines strongest")
+
+
+def test_a_sweep_without_baselines_takes_the_default_modes_no_hand_cases():
+    """The DCM sweep of the reduced model ran its hand cases only (with the hand disabled
+    the contact planner is inert, so its no-hand runs are the default's): its row takes
+    the default sweep's no-hand cases, cell by cell, and computes its gains over them."""
+    import json
+    from pathlib import Path
+
+    from drake_handmpc.sweeps.push_tables import readme_table, with_baselines_of
+
+    root = Path(__file__).resolve().parents[1] / "docs" / "results"
+    default = json.loads((root / "lipm_default" / "results.json").read_text())
+    dcm = json.loads((root / "lipm_dcm" / "results.json").read_text())
+    assert not any(row["n_phases_complete"] for row in dcm["per_distance"])
+    merged = with_baselines_of(dcm, default)
+    for mine, theirs in zip(merged["per_distance"], default["per_distance"], strict=True):
+        assert mine["mean_max_impulse_without_hand_ns"] == \
+            theirs["mean_max_impulse_without_hand_ns"]
+        assert mine["n_phases_complete"] == theirs["n_phases_complete"] == 5
+    cell = merged["cells"][0]
+    hand, base = cell["with_hand"]["max_impulse_ns"], cell["without_hand"]["max_impulse_ns"]
+    assert cell["improvement_percent"] == pytest.approx(100.0 * (hand - base) / base)
+    rows = readme_table([default, dcm]).splitlines()
+    assert "(no-hand cases: the default's)" in rows[-1] and "--baselines none" in rows[-1]
 
 
 def test_walking_mpc_system_counts_its_softened_plans():

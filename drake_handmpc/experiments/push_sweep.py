@@ -86,16 +86,6 @@ def sweep_cases(args) -> list[push.PushRecoveryCase]:
     return pr.cases_from_args(args, [push_protocol.TOWARD_WALL_XY])
 
 
-def _reason_counts(cells, side: str, key: str) -> dict:
-    """How many of the cells' ``side`` gave each limit reason (``key`` of :func:`cell_side`)."""
-    counts: dict[str, int] = {}
-    for cell in cells:
-        reason = cell[side].get(key) if cell[side] else None
-        if reason is not None:
-            counts[reason] = counts.get(reason, 0) + 1
-    return dict(sorted(counts.items()))
-
-
 def summarize(records, cases) -> dict:
     """The results.json document from the runner's records (pure; prints nothing).
 
@@ -115,76 +105,7 @@ def summarize(records, cases) -> dict:
     a sweep run without baselines).
     """
     cells = push_tables.pair_cells(records)
-    per_distance = []
-    for k in sorted({cell["recovery_steps"] for cell in cells}):
-        mine = [c for c in cells if c["recovery_steps"] == k]
-        complete = [c for c in mine if c["with_hand"] and c["without_hand"]
-                    and c["with_hand"]["status"] == "ok" and c["without_hand"]["status"] == "ok"]
-        row = {"recovery_steps": k, "wall_y_m": mine[0]["wall_y_m"], "n_phases": len(mine),
-               "n_phases_complete": len(complete)}
-        for prefix, key, gain in (("", "max_impulse_ns", "improvement_percent"),
-                                  ("survived_", "survived_max_impulse_ns",
-                                   "survived_improvement_percent")):
-            mean_with = push_tables.mean_or_none(c["with_hand"][key] for c in complete)
-            mean_without = push_tables.mean_or_none(c["without_hand"][key] for c in complete)
-            row[f"{prefix}mean_max_impulse_without_hand_ns"] = mean_without
-            row[f"{prefix}mean_max_impulse_with_hand_ns"] = mean_with
-            row[f"{prefix}improvement_of_means_percent"] = push_tables.improvement_percent(
-                mean_with, mean_without)
-            row[f"{prefix}mean_improvement_percent"] = push_tables.mean_or_none(
-                c[gain] for c in complete)
-        paper_complete = [c for c in complete if c["without_hand_paper"]
-                          and c["without_hand_paper"]["status"] == "ok"]
-        mean_with_paper_cells = push_tables.mean_or_none(
-            c["with_hand"]["max_impulse_ns"] for c in paper_complete)
-        mean_paper = push_tables.mean_or_none(c["without_hand_paper"]["max_impulse_ns"]
-                                              for c in paper_complete)
-        survived_mean_with_paper_cells = push_tables.mean_or_none(
-            c["with_hand"]["survived_max_impulse_ns"] for c in paper_complete)
-        survived_mean_paper = push_tables.mean_or_none(
-            c["without_hand_paper"]["survived_max_impulse_ns"] for c in paper_complete)
-        row.update({
-            "mean_max_impulse_with_hand_all_phases_ns": push_tables.mean_or_none(
-                c["with_hand"]["max_impulse_ns"] for c in mine
-                if c["with_hand"] and c["with_hand"]["status"] == "ok"),
-            "n_phases_complete_paper_baseline": len(paper_complete),
-            "mean_max_impulse_without_hand_paper_ns": mean_paper,
-            "improvement_over_paper_baseline_of_means_percent":
-                push_tables.improvement_percent(mean_with_paper_cells, mean_paper),
-            "survived_mean_max_impulse_without_hand_paper_ns": survived_mean_paper,
-            "survived_improvement_over_paper_baseline_of_means_percent":
-                push_tables.improvement_percent(survived_mean_with_paper_cells,
-                                                survived_mean_paper),
-            "steps_toward_wall_without_hand": [c["without_hand"].get("steps_toward_wall")
-                                               for c in complete],
-            "steps_toward_wall_without_hand_at_first_fall": [
-                c["without_hand"].get("steps_toward_wall_at_first_fall") for c in complete],
-            "stepping_without_hand": [
-                {"gait_phase": c["gait_phase"],
-                 "steps_toward_wall": c["without_hand"].get("steps_toward_wall"),
-                 "steps_toward_wall_at_first_fall":
-                     c["without_hand"].get("steps_toward_wall_at_first_fall"),
-                 "wall_side_touchdowns": [
-                     {key: f[key] for key in ("time_s", "y_m", "width_m", "at_max_width",
-                                              "at_wall_limit")}
-                     for f in c["without_hand"].get("footsteps") or [] if f["foot"] == "wall"]}
-                for c in complete],
-            "non_monotonic_cells": [
-                {"gait_phase": c["gait_phase"], "side": side}
-                for c in mine for side in ("with_hand", "without_hand", "without_hand_paper")
-                if c[side] and c[side].get("non_monotonic")],
-            "any_censored": any(c[side]["censored"] for c in complete
-                                for side in ("with_hand", "without_hand")),
-            "limit_reasons_without_hand": _reason_counts(complete, "without_hand",
-                                                         "limit_reason"),
-            "limit_reasons_with_hand": _reason_counts(complete, "with_hand", "limit_reason"),
-            "fall_limit_reasons_without_hand": _reason_counts(complete, "without_hand",
-                                                              "fall_limit_reason"),
-            "fall_limit_reasons_with_hand": _reason_counts(complete, "with_hand",
-                                                           "fall_limit_reason"),
-            "paper_improvement_percent": push_protocol.PAPER_IMPROVEMENT_PERCENT.get(k),
-        })
-        per_distance.append(row)
+    per_distance = push_tables.per_distance_rows(cells)
     failed = [r for r in records if r["status"] != "ok"]
     durations = [float(r["duration_s"]) for r in records if r.get("duration_s") is not None]
     finished = sorted(r["finished_utc"] for r in records if r.get("finished_utc"))

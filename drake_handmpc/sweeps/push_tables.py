@@ -14,6 +14,7 @@ import numpy as np
 from drake_handmpc.sweeps import push_limits
 from drake_handmpc.sweeps.push import PushRecoveryCase
 from drake_handmpc.sweeps.push_protocol import (
+    MONOTONIC_GRID_POINTS,
     REAL_POLYGON_SCALE,
     lateral_step_gain_m,
     stride_duration_s,
@@ -278,6 +279,97 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
     }
 
 
+def _reason_counts(cells, side: str, key: str) -> dict:
+    """How many of the cells' ``side`` gave each limit reason (``key`` of :func:`cell_side`)."""
+    counts: dict[str, int] = {}
+    for cell in cells:
+        reason = cell[side].get(key) if cell[side] else None
+        if reason is not None:
+            counts[reason] = counts.get(reason, 0) + 1
+    return dict(sorted(counts.items()))
+
+
+def per_distance_rows(cells: Sequence[dict]) -> list[dict]:
+    """``results.json``'s ``per_distance`` from its cells (:func:`pair_cells`): per wall
+    distance, over the phases where both the hand's case and the strongest baseline
+    finished, the means and gains of both brackets, the paper-like baseline's beside
+    them, the no-hand stepping, the non-monotonic cells and the limit reasons (see
+    ``push-sweep``'s ``summarize``)."""
+    from drake_handmpc.sweeps.push_protocol import PAPER_IMPROVEMENT_PERCENT
+
+    per_distance = []
+    for k in sorted({cell["recovery_steps"] for cell in cells}):
+        mine = [c for c in cells if c["recovery_steps"] == k]
+        complete = [c for c in mine if c["with_hand"] and c["without_hand"]
+                    and c["with_hand"]["status"] == "ok" and c["without_hand"]["status"] == "ok"]
+        row = {"recovery_steps": k, "wall_y_m": mine[0]["wall_y_m"], "n_phases": len(mine),
+               "n_phases_complete": len(complete)}
+        for prefix, key, gain in (("", "max_impulse_ns", "improvement_percent"),
+                                  ("survived_", "survived_max_impulse_ns",
+                                   "survived_improvement_percent")):
+            mean_with = mean_or_none(c["with_hand"][key] for c in complete)
+            mean_without = mean_or_none(c["without_hand"][key] for c in complete)
+            row[f"{prefix}mean_max_impulse_without_hand_ns"] = mean_without
+            row[f"{prefix}mean_max_impulse_with_hand_ns"] = mean_with
+            row[f"{prefix}improvement_of_means_percent"] = improvement_percent(
+                mean_with, mean_without)
+            row[f"{prefix}mean_improvement_percent"] = mean_or_none(
+                c[gain] for c in complete)
+        paper_complete = [c for c in complete if c["without_hand_paper"]
+                          and c["without_hand_paper"]["status"] == "ok"]
+        mean_with_paper_cells = mean_or_none(
+            c["with_hand"]["max_impulse_ns"] for c in paper_complete)
+        mean_paper = mean_or_none(c["without_hand_paper"]["max_impulse_ns"]
+                                              for c in paper_complete)
+        survived_mean_with_paper_cells = mean_or_none(
+            c["with_hand"]["survived_max_impulse_ns"] for c in paper_complete)
+        survived_mean_paper = mean_or_none(
+            c["without_hand_paper"]["survived_max_impulse_ns"] for c in paper_complete)
+        row.update({
+            "mean_max_impulse_with_hand_all_phases_ns": mean_or_none(
+                c["with_hand"]["max_impulse_ns"] for c in mine
+                if c["with_hand"] and c["with_hand"]["status"] == "ok"),
+            "n_phases_complete_paper_baseline": len(paper_complete),
+            "mean_max_impulse_without_hand_paper_ns": mean_paper,
+            "improvement_over_paper_baseline_of_means_percent":
+                improvement_percent(mean_with_paper_cells, mean_paper),
+            "survived_mean_max_impulse_without_hand_paper_ns": survived_mean_paper,
+            "survived_improvement_over_paper_baseline_of_means_percent":
+                improvement_percent(survived_mean_with_paper_cells,
+                                                survived_mean_paper),
+            "steps_toward_wall_without_hand": [c["without_hand"].get("steps_toward_wall")
+                                               for c in complete],
+            "steps_toward_wall_without_hand_at_first_fall": [
+                c["without_hand"].get("steps_toward_wall_at_first_fall") for c in complete],
+            "stepping_without_hand": [
+                {"gait_phase": c["gait_phase"],
+                 "steps_toward_wall": c["without_hand"].get("steps_toward_wall"),
+                 "steps_toward_wall_at_first_fall":
+                     c["without_hand"].get("steps_toward_wall_at_first_fall"),
+                 "wall_side_touchdowns": [
+                     {key: f[key] for key in ("time_s", "y_m", "width_m", "at_max_width",
+                                              "at_wall_limit")}
+                     for f in c["without_hand"].get("footsteps") or [] if f["foot"] == "wall"]}
+                for c in complete],
+            "non_monotonic_cells": [
+                {"gait_phase": c["gait_phase"], "side": side}
+                for c in mine for side in ("with_hand", "without_hand", "without_hand_paper")
+                if c[side] and c[side].get("non_monotonic")],
+            "any_censored": any(c[side]["censored"] for c in complete
+                                for side in ("with_hand", "without_hand")),
+            "limit_reasons_without_hand": _reason_counts(complete, "without_hand",
+                                                         "limit_reason"),
+            "limit_reasons_with_hand": _reason_counts(complete, "with_hand", "limit_reason"),
+            "fall_limit_reasons_without_hand": _reason_counts(complete, "without_hand",
+                                                              "fall_limit_reason"),
+            "fall_limit_reasons_with_hand": _reason_counts(complete, "with_hand",
+                                                           "fall_limit_reason"),
+            "paper_improvement_percent": PAPER_IMPROVEMENT_PERCENT.get(k),
+        })
+        per_distance.append(row)
+    return per_distance
+
+
 # --------------------------------------------------------------------------- the README table
 
 def stage1_label(stage1_text: str) -> str:
@@ -324,6 +416,13 @@ def sweep_command(document: dict) -> str:
             parts += [flag, f"{settings[key]:g}"]
     if settings["stage1"] not in ("", "{}"):
         parts += ["--stage1", settings["stage1"]]
+    grid = settings.get("monotonic_grid_points")
+    if grid is not None and grid != MONOTONIC_GRID_POINTS:
+        parts += ["--grid-points", str(grid)]
+    if not any(c["without_hand"] for c in cells):
+        parts += ["--baselines", "none"]
+    elif not any(c["without_hand_paper"] for c in cells):
+        parts += ["--baselines", "strongest"]
     return shlex.join(parts)
 
 
@@ -342,6 +441,35 @@ def _reasons(rows: Sequence[dict], side: str) -> str:
     return " / ".join(parts)
 
 
+def with_baselines_of(document: dict, donor: dict) -> dict:
+    """``document`` (a sweep run without baselines: ``--baselines none``) with the no-hand
+    cases of ``donor`` (a sweep of the same plant and grid whose Stage-1 mode gives the
+    same no-hand runs, e.g. the default mode for the DCM trigger: with the hand disabled
+    the contact planner is inert) put into its cells, and ``per_distance`` recomputed."""
+    import copy
+
+    baselines = {(c["recovery_steps"], c["gait_phase"]): c for c in donor["cells"]}
+    merged = copy.deepcopy(document)
+    for cell in merged["cells"]:
+        source = baselines.get((cell["recovery_steps"], cell["gait_phase"]))
+        if source is None:
+            continue
+        for side in ("without_hand", "without_hand_paper"):
+            cell[side] = copy.deepcopy(source[side])
+        for gain, key, side in (
+                ("improvement_percent", "max_impulse_ns", "without_hand"),
+                ("survived_improvement_percent", "survived_max_impulse_ns", "without_hand"),
+                ("improvement_over_paper_baseline_percent", "max_impulse_ns",
+                 "without_hand_paper"),
+                ("survived_improvement_over_paper_baseline_percent", "survived_max_impulse_ns",
+                 "without_hand_paper")):
+            hand, base = cell["with_hand"], cell[side]
+            ok = hand and base and hand["status"] == "ok" and base["status"] == "ok"
+            cell[gain] = improvement_percent(hand[key], base[key]) if ok else None
+    merged["per_distance"] = per_distance_rows(merged["cells"])
+    return merged
+
+
 def readme_table(documents: Sequence[dict]) -> str:
     """The README's push-sweep table (markdown) from push-sweep results.json documents:
     one row per plant and Stage-1 mode with the mean max impulses over the phases at the
@@ -357,12 +485,20 @@ def readme_table(documents: Sequence[dict]) -> str:
 
     lines = [
         "| plant | Stage 1 | phases | without hand, N s (0 / 1 / 2 steps) | with hand, N s | "
-        "gain, % | survived at all: without / with hand, N s; gain, % | what failed first: "
-        "without hand | with hand |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "gain, % | survived at all: without / with hand, N s; gain, % | paper-like "
+        "baseline, N s; gain over it, % | what failed first: without hand | with hand |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     footnotes = []
+    defaults = {d["settings"]["plant"]: d for d in documents
+                if stage1_label(d["settings"]["stage1"]) == "default"}
     for number, document in enumerate(sorted(documents, key=order), start=1):
+        borrowed, command = "", sweep_command(document)
+        donor = defaults.get(document["settings"]["plant"])
+        if donor is not None and donor is not document and not any(
+                row["n_phases_complete"] for row in document["per_distance"]):
+            document = with_baselines_of(document, donor)
+            borrowed = " (no-hand cases: the default's)"
         rows = sorted(document["per_distance"], key=lambda row: row["recovery_steps"])
         settings = document["settings"]
         phases = sorted({c["gait_phase"] for c in document["cells"]})
@@ -377,12 +513,14 @@ def readme_table(documents: Sequence[dict]) -> str:
             f"{incomplete} | {_triple(rows, 'mean_max_impulse_without_hand_ns', '.1f')} | "
             f"{_triple(rows, 'mean_max_impulse_with_hand_ns', '.1f')} | "
             f"{_triple(rows, 'improvement_of_means_percent', '+.0f')} | {survived} | "
+            f"{_triple(rows, 'mean_max_impulse_without_hand_paper_ns', '.1f')}; "
+            f"{_triple(rows, 'improvement_over_paper_baseline_of_means_percent', '+.0f')} | "
             f"{_reasons(rows, 'without_hand')} | {_reasons(rows, 'with_hand')} |")
         timing = document.get("timing") or {}
         wall = timing.get("cases_wall_time_s")
-        footnotes.append(f"[{number}] `{sweep_command(document)}`" + (
-            "" if wall is None else f" ({wall / 60.0:.0f} case-minutes)"))
+        footnotes.append(f"[{number}] `{command}`" + (
+            "" if wall is None else f" ({wall / 60.0:.0f} case-minutes)") + borrowed)
     paper = " / ".join(f"{PAPER_IMPROVEMENT_PERCENT[k]:+.0f}" for k in sorted(
         PAPER_IMPROVEMENT_PERCENT))
-    lines.append(f"| paper (Fig. 4) | | | | | {paper} | | | |")
+    lines.append(f"| paper (Fig. 4) | | | | | {paper} | | {paper} | | |")
     return "\n".join(lines + [""] + footnotes) + "\n"
