@@ -20,16 +20,16 @@ from __future__ import annotations
 
 import importlib
 
-from drake_handmpc.errors import ConfigError as ConfigError
-from drake_handmpc.errors import HandMpcError as HandMpcError
+from drake_handmpc.core.errors import ConfigError as ConfigError
+from drake_handmpc.core.errors import HandMpcError as HandMpcError
 
 __version__ = "0.1.0"
 
 _LAZY: dict[str, str] = {}
 """Public name -> the module (under drake_handmpc) that defines it."""
 for _module, _names in {
-    "config": ("RobotConfig", "GaitConfig", "MpcConfig", "PushConfig"),
-    "contacts": ("ContactCandidate", "rotation_from_normal", "wall_candidates",
+    "core.config": ("RobotConfig", "GaitConfig", "MpcConfig", "PushConfig"),
+    "core.contacts": ("ContactCandidate", "rotation_from_normal", "wall_candidates",
                  "friction_pyramid"),
     "contact_force": ("solve_contact_force", "Qp1ContactForce", "ContactForceResult",
                       "solve_qp2_force_space"),
@@ -38,7 +38,7 @@ for _module, _names in {
     "walking.plan": ("WalkingPlan", "Footstep", "FootstepPlan", "Footholds", "NoStepHalfPlane"),
     "walking.gait": ("GaitSchedule",),
     "walking.planner": ("WalkingPlanner", "make_walking_planner"),
-    "lipm": ("zmp_lipm", "zmp_hand", "delta_zmp"),
+    "core.lipm": ("zmp_lipm", "zmp_hand", "delta_zmp"),
     "walking.system": ("WalkingMpcSystem",),
     "hand_command": ("HandMode", "HandCommand"),
     "systems.hand_contact_planner_system": ("HandContactPlannerSystem", "HandCommandVectors"),

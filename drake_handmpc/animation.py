@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_positive
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_positive
 
 VIEWS = {"front": (1, 2), "top": (0, 1)}
 """View name -> the two world axes it shows (horizontal, vertical)."""

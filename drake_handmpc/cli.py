@@ -19,7 +19,7 @@ import importlib
 import sys
 
 from drake_handmpc import __version__
-from drake_handmpc.errors import HandMpcError, one_line, report_error
+from drake_handmpc.core.errors import HandMpcError, one_line, report_error
 
 _EXPERIMENTS = "drake_handmpc.experiments."
 EXIT_CODE_EPILOG = (
@@ -150,9 +150,9 @@ def check_common_arguments(args: argparse.Namespace, argv=()) -> None:
     ``--out`` must be given as a non-empty path (an empty one would mean the current
     folder), be a folder this process can create or write into, and hold nothing this
     command may not replace (:func:`drake_handmpc.run_folder.check_out_folder`)."""
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
+    from drake_handmpc.core.validation import require_output_dir
     from drake_handmpc.run_folder import check_out_folder
-    from drake_handmpc.validation import require_output_dir
 
     argv = list(argv)
     for index, item in enumerate(argv):

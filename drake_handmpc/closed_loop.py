@@ -57,8 +57,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
-from drake_handmpc.errors import ConfigError
 from drake_handmpc.hand_command import HandMode
 
 FORCE_SETTLE_S = 0.05
@@ -401,7 +401,7 @@ def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
 
     Args:
         wall_y_m: the wall surface's world y, in meters (non-zero).
-        push: a :class:`drake_handmpc.config.PushConfig` (on the torso).
+        push: a :class:`drake_handmpc.core.config.PushConfig` (on the torso).
         hand_enabled: False runs stepping alone.
         duration_s: simulated time, s (default: the push's end + 3 s).
         seed: ``simulation.random_seed``.
@@ -412,9 +412,9 @@ def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
     import copy
     import math
 
+    from drake_handmpc.core.validation import require_finite_scalar
     from drake_handmpc.environment import only_surface
     from drake_handmpc.scenario import load_scenario
-    from drake_handmpc.validation import require_finite_scalar
 
     wall_y = require_finite_scalar("wall_y_m", wall_y_m)
     if abs(wall_y) < 1e-9:

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 
 
 @dataclass
@@ -91,7 +91,7 @@ class ReachTask(StandTask):
 
     def add(self, builder, station, controller) -> CommanderParts:
         from drake_handmpc import humanoid
-        from drake_handmpc.contacts import ContactCandidate
+        from drake_handmpc.core.contacts import ContactCandidate
         from drake_handmpc.hand_contact_phase import HandCommandFromVectors
         from drake_handmpc.systems.scenario_sources import ReachCommander
 

@@ -197,7 +197,7 @@ def stop_at_fall(simulator, system, *, margin_s: float = FALL_STOP_MARGIN_S,
     Raises:
         ConfigError: ``system`` has neither output, or ``margin_s`` is negative.
     """
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
 
     margin = float(margin_s)
     if not math.isfinite(margin) or margin < 0.0:

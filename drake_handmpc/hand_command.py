@@ -6,7 +6,7 @@ and the whole-body controller's ``hand_mode`` input carry.
 
 :class:`HandCommand` is what ``HandContactPlannerSystem`` puts on its
 ``hand_command`` output: the mode, the target point, the chosen
-:class:`~drake_handmpc.contacts.ContactCandidate` itself (no index into a list
+:class:`~drake_handmpc.core.contacts.ContactCandidate` itself (no index into a list
 that consumers would have to hold a copy of) and the desired force.
 
 Sign convention: the desired force is the force ON the robot at the hand, world
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.contacts import ContactCandidate
+from drake_handmpc.core.contacts import ContactCandidate
 
 
 class HandMode(enum.IntEnum):

@@ -24,10 +24,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_handmpc.contacts import ContactCandidate
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.contacts import ContactCandidate
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_nonnegative, require_positive
 from drake_handmpc.hand_command import HandCommand, HandMode
-from drake_handmpc.validation import require_nonnegative, require_positive
 from drake_handmpc.whole_body.config import ContactPhaseConfig
 
 _HAND_MODES = {int(mode): mode for mode in HandMode}

@@ -26,7 +26,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 
 
 def _models_directory() -> Path:
@@ -174,7 +174,7 @@ def lipm_model(plant: MultibodyPlant, scene_graph, instance: ModelInstanceIndex,
     the instance's total mass (kg), whose CoM height is the CoM's height at ``q0`` (m),
     and whose feet span the sole-corner contact spheres of the left foot (m, in its sole
     frame, lowest points)."""
-    from drake_handmpc.config import RobotConfig
+    from drake_handmpc.core.config import RobotConfig
 
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q0)

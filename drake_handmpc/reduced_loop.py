@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.config import PushConfig, RobotConfig
+from drake_handmpc.core.config import PushConfig, RobotConfig
 from drake_handmpc.stacks import HandStack
 
 LOG_PERIOD_S = 0.005
@@ -90,7 +90,7 @@ def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkH
     (``reach_delay_steps``) -> MPC ``reach_delay_steps``, and the station's
     ``hand_force`` and ``hand_point`` stay free (zero hand force) for the caller.
     """
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.stacks import add_walking_stack
     from drake_handmpc.station import make_reduced_station
 
@@ -175,7 +175,7 @@ def build_lipm_push_diagram(scenario):
     (diagram, handles)."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.stacks import LoggedSignal, add_loggers
 
     if scenario.task != "demo":
@@ -210,7 +210,7 @@ def run_lipm_push(scenario=None, *, progress: bool = False) -> dict:
 
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.lipm import delta_zmp
+    from drake_handmpc.core.lipm import delta_zmp
     from drake_handmpc.run_folder import cut_log_at
 
     scenario = (scenario or lipm_push_scenario()).validate()

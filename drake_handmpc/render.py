@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from drake_handmpc.animation import frame_indices
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_positive
 from drake_handmpc.render_overlay import (  # noqa: F401  (MODE_NAMES, MODE_COLORS: importable here)
     MODE_COLORS,
     MODE_NAMES,
@@ -36,7 +37,6 @@ from drake_handmpc.render_overlay import (  # noqa: F401  (MODE_NAMES, MODE_COLO
     Overlay,
     mode_spans,
 )
-from drake_handmpc.validation import require_positive
 
 RENDERER_NAME = "drake_handmpc_vtk"
 BACKEND = "EGL"
@@ -319,7 +319,7 @@ def _identity():
 
 def _rotation_z_to(direction) -> np.ndarray:
     """A rotation whose z axis is the unit ``direction``."""
-    from drake_handmpc.contacts import rotation_from_normal
+    from drake_handmpc.core.contacts import rotation_from_normal
 
     return rotation_from_normal(direction)
 

@@ -213,7 +213,7 @@ def folder_files(folder, limit: int | None = None) -> dict[str, tuple[int, int, 
     files = {}
     for name, path in _iter_files(folder):
         if limit is not None and len(files) >= limit:
-            from drake_handmpc.errors import ConfigError
+            from drake_handmpc.core.errors import ConfigError
 
             raise ConfigError(f"--out {str(folder)!r} holds more than {limit} files: no run "
                               "folder; pick a folder of its own")
@@ -255,7 +255,7 @@ def check_out_folder(out, command: str, *, overwrite: bool = False) -> dict:
 
     Raises ConfigError naming ``--out`` and what the folder holds.
     """
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
 
     folder = Path(out)
     state = {"out": str(folder), "stale_candidates": {}}
@@ -291,7 +291,7 @@ def check_out_folder(out, command: str, *, overwrite: bool = False) -> dict:
 
 
 def _refuse_overwriting_a_working_folder(folder: Path) -> None:
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
 
     resolved = folder.resolve()
     cwd = Path.cwd().resolve()

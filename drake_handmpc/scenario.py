@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlantConfig
 
-from drake_handmpc.config import (
+from drake_handmpc.contact_planner import ContactPlannerConfig
+from drake_handmpc.core.config import (
     GaitConfig,
     HandPlannerSystemConfig,
     MpcConfig,
@@ -36,7 +37,20 @@ from drake_handmpc.config import (
     RobotConfig,
     check_walking_velocity,
 )
-from drake_handmpc.contact_planner import ContactPlannerConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
+    require_finite_array,
+    require_finite_scalar,
+    require_nonnegative,
+    require_positive,
+)
+from drake_handmpc.core.yaml_check import (
+    check_node,
+    compose_yaml,
+    node_kind,
+    read_scenario_file,
+    resolve_string_annotations,
+)
 from drake_handmpc.environment import (
     Environment,
     WallConfig,
@@ -44,22 +58,8 @@ from drake_handmpc.environment import (
     load_surfaces,
 )
 from drake_handmpc.environment.surface import GROUND_HALF_SIZE_M
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import (
-    require_finite_array,
-    require_finite_scalar,
-    require_nonnegative,
-    require_positive,
-)
 from drake_handmpc.walking.planner import check_stage1_node, load_stage1, stage1_yaml
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
-from drake_handmpc.yaml_check import (
-    check_node,
-    compose_yaml,
-    node_kind,
-    read_scenario_file,
-    resolve_string_annotations,
-)
 
 START_MARGIN_M = 1.0
 """How far inside the ground's edge the robot must start, in meters."""

@@ -103,7 +103,7 @@ def populate_diagram(builder, scenario):
     ``SIMULATION_LOG_TABLE``; the exported ports are those listed in :func:`build_diagram`.
     """
     from drake_handmpc.commanders import commander_for
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.stacks import add_whole_body_controller
     from drake_handmpc.station import make_humanoid_station
 

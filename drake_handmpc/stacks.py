@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.config import HandPlannerSystemConfig
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.config import HandPlannerSystemConfig
+from drake_handmpc.core.errors import ConfigError
 
 
 @dataclass

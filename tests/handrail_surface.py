@@ -15,7 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.contacts import ContactCandidate
+from drake_handmpc.core.contacts import ContactCandidate
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_finite_array, require_positive
 from drake_handmpc.environment import (
     SurfaceBox,
     add_welded_body,
@@ -25,8 +27,6 @@ from drake_handmpc.environment import (
     surface_friction,
     yaw_rotation,
 )
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array, require_positive
 
 
 @dataclass

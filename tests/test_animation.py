@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from drake_handmpc import animation, humanoid
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 
 
 def test_convex_hull_of_a_square_with_interior_points():

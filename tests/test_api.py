@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import drake_handmpc as dh
-from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.core.errors import ConfigError
 
 
 def test_every_public_name_resolves_to_its_defining_module():

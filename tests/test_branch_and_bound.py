@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw, RotationMatrix
 
-from drake_handmpc import ConfigError, lipm
+from drake_handmpc import ConfigError
 from drake_handmpc.contact_force import FOOT_LOAD_MARGIN
 from drake_handmpc.contact_planner import build_program, miqp_data, plan_contact
-from drake_handmpc.contacts import ContactCandidate, rotation_from_normal, stack_candidates
+from drake_handmpc.core import lipm
+from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal, stack_candidates
 from drake_handmpc.experiments.bench_miqp import random_instance
 
 MASS = 62.5  # kg

@@ -40,7 +40,7 @@ def test_lipm_push_prints_a_short_list_like_demo(tmp_path, capsys):
 
 
 def test_a_shape_error_says_the_shape_in_words():
-    from drake_handmpc.validation import require_finite_array
+    from drake_handmpc.core.validation import require_finite_array
 
     with pytest.raises(ConfigError) as error:
         require_finite_array("delta_zmp", np.zeros(3), (None, 2))

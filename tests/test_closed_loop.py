@@ -363,7 +363,7 @@ def test_patch_friction_combines_to_the_surface_mu_as_drake_combines_it():
         combined = CalcContactFrictionFromSurfaceProperties(
             CoulombFriction(hand_mu, hand_mu), CoulombFriction(patch, patch))
         assert combined.static_friction() == pytest.approx(surface_mu, rel=1e-12)
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="mu"):
         surface_friction(1.0, 2.0)
@@ -372,8 +372,8 @@ def test_patch_friction_combines_to_the_surface_mu_as_drake_combines_it():
 def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
     """The push sweeps' entry (no simulation): wall plane, its normal toward the robot,
     the hand on the wall's side, the footstep half-plane at the clearance."""
-    from drake_handmpc.config import PushConfig
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.config import PushConfig
+    from drake_handmpc.core.errors import ConfigError
 
     push = PushConfig(force_n=100.0, start_s=2.1, duration_s=0.1, direction=[0.0, 1.0])
     left = closed_loop.push_recovery_scenario(wall_y_m=0.7, push=push, mu=0.8,
@@ -446,7 +446,7 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface():
     from pydrake.multibody.plant import MultibodyPlant
 
     from drake_handmpc import humanoid
-    from drake_handmpc.contacts import ContactCandidate
+    from drake_handmpc.core.contacts import ContactCandidate
     from drake_handmpc.hand_command import HandCommand
     from drake_handmpc.systems.scenario_sources import HandPlannerAdapter
 

@@ -6,7 +6,7 @@ import pytest
 from pydrake.math import RollPitchYaw
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
-from drake_handmpc import ConfigError, lipm
+from drake_handmpc import ConfigError
 from drake_handmpc.contact_force import (
     FOOT_LOAD_MARGIN,
     force_line,
@@ -15,8 +15,9 @@ from drake_handmpc.contact_force import (
     solve_contact_force,
     vertical_force_bounds,
 )
-from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
-from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.core import lipm
+from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.core.lipm import GRAVITY
 
 MASS = 62.5  # kg, the paper's robot
 CAP = (1.0 - FOOT_LOAD_MARGIN) * MASS * GRAVITY  # largest upward hand force, N

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pydrake.math import RollPitchYaw
 
-from drake_handmpc import ConfigError, lipm
+from drake_handmpc import ConfigError
 from drake_handmpc.contact_force import solve_contact_force
 from drake_handmpc.contact_planner import (
     ContactPlannerConfig,
@@ -12,7 +12,8 @@ from drake_handmpc.contact_planner import (
     miqp_variable_count,
     plan_contact,
 )
-from drake_handmpc.contacts import ContactCandidate, rotation_from_normal, stack_candidates
+from drake_handmpc.core import lipm
+from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal, stack_candidates
 
 MASS = 62.5  # kg, the paper's robot
 WALL_R = rotation_from_normal((-1.0, 0.0, 0.0))

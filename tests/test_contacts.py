@@ -6,7 +6,7 @@ from pydrake.common import RandomGenerator
 from pydrake.math import RollPitchYaw, UniformlyRandomRotationMatrix
 
 from drake_handmpc import ConfigError
-from drake_handmpc.contacts import (
+from drake_handmpc.core.contacts import (
     ContactCandidate,
     friction_pyramid,
     reach_steps,

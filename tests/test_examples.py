@@ -52,7 +52,7 @@ def test_humanoid_my_wall_builds_and_stands():
 def test_planner_in_my_system_forces_give_the_requested_zmp_shift():
     """The printed first forces, put through the ZMP map (paper eq. 7) at the chosen
     candidate, give back the requested Delta Z (2 cm, then 6 cm, toward -y)."""
-    from drake_handmpc.lipm import delta_zmp
+    from drake_handmpc.core.lipm import delta_zmp
 
     out = run_example("planner_in_my_system.py")
     points = {"grippy_high": (0.0, 0.6, 1.1), "grippy_low": (0.0, 0.6, 0.9),

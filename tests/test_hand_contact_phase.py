@@ -7,8 +7,8 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import SpatialInertia
 
-from drake_handmpc.contacts import ContactCandidate
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.contacts import ContactCandidate
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.hand_command import HandCommand, HandMode
 from drake_handmpc.hand_contact_phase import (
     FREE,

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from drake_handmpc import ConfigError, lipm
-from drake_handmpc.lipm import GRAVITY
+from drake_handmpc import ConfigError
+from drake_handmpc.core import lipm
+from drake_handmpc.core.lipm import GRAVITY
 
 MASS = 62.5  # kg, the paper's robot
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from pydrake.common.value import AbstractValue
 
-from drake_handmpc.config import RobotConfig
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY, delta_zmp, zmp_hand
+from drake_handmpc.core.config import RobotConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY, delta_zmp, zmp_hand
 from drake_handmpc.systems.lipm_plant import (
     LipmPlant,
     convex_hull,

@@ -8,7 +8,7 @@ import newton_euler  # tests/newton_euler.py
 import numpy as np
 import pytest
 
-from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 from drake_handmpc.environment import CandidateConfig, WallConfig
 from drake_handmpc.reduced_loop import (
     LOG_PERIOD_S,

@@ -9,7 +9,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from drake_handmpc.cli import main
-from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig
+from drake_handmpc.core.config import GaitConfig, MpcConfig, PushConfig
 from drake_handmpc.experiments.lipm_walk import run_lipm_walk
 from drake_handmpc.walking.plan import NoStepHalfPlane
 from drake_handmpc.walking.system import WalkingMpcSystem
@@ -203,7 +203,7 @@ def test_a_walk_whose_mpc_solves_all_fail_says_so():
     """A solver allowed one iteration (walking at 0.25 m/s): every MPC solve fails, each
     tick falls back, and the summary's warnings say so (before, a run whose solves all
     failed exited 0 with no word of it). 1 s at the 0.1 s MPC period: 11 solves."""
-    from drake_handmpc.config import MpcConfig
+    from drake_handmpc.core.config import MpcConfig
     from drake_handmpc.experiments.lipm_walk import run_lipm_walk, solve_warnings
 
     summary = run_lipm_walk(duration_s=1.0, velocity_xy=(0.25, 0.0),

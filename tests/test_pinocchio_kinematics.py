@@ -18,7 +18,7 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_handmpc import humanoid
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.hand_command import HandCommand
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.controller import HandMode, WholeBodyController

@@ -109,7 +109,7 @@ def test_recovery_rule_brackets():
 
 
 def test_hand_signals_from_per_sample_arrays():
-    from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+    from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 
     candidate = ContactCandidate(position=[0.0, 0.5, 1.0],
                                  rotation=rotation_from_normal([0.0, -1.0, 0.0]), mu=1.0,

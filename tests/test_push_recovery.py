@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from drake_handmpc import cli
-from drake_handmpc.config import GaitConfig
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.config import GaitConfig
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.sweeps import make_case, push_limits
 from drake_handmpc.sweeps import push as pr
 from drake_handmpc.sweeps import push_protocol as pp
@@ -91,7 +91,7 @@ def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recover
     case = pr.make_push_case(recovery_steps=recovery_steps, gait_phase=0.0, hand_enabled=False,
                              settle_s=1.1)
     assert case.push_start_s == pytest.approx(2.1, abs=1e-12)
-    from drake_handmpc.config import PushConfig
+    from drake_handmpc.core.config import PushConfig
     from drake_handmpc.environment import only_surface, place_wall
     from drake_handmpc.reduced_loop import lipm_push_scenario, run_lipm_push
 
@@ -381,7 +381,7 @@ def test_one_gait_phase_is_one_foot_state_on_both_plants():
     """The same phase gives the wall-side foot the same state (swinging or on the ground,
     and whether both feet are down) on the reduced model (wall left, left foot stands
     first) and the humanoid (wall right, right foot swings first)."""
-    from drake_handmpc.config import MpcConfig
+    from drake_handmpc.core.config import MpcConfig
     from drake_handmpc.scenario import load_scenario
     from drake_handmpc.walking.gait import GaitSchedule
 

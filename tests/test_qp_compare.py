@@ -14,8 +14,8 @@ from drake_handmpc.contact_force import (
     qp2_step_matrices,
     vertical_force_bounds,
 )
+from drake_handmpc.core.lipm import GRAVITY
 from drake_handmpc.experiments import qp_compare
-from drake_handmpc.lipm import GRAVITY
 
 SETTINGS = qp_compare.SweepSettings(outer_samples=4)
 COM = (0.0, 0.0, SETTINGS.com_height)  # m, every case's CoM

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from drake_handmpc import humanoid, render
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.scenario import load_scenario
 
 pytestmark = pytest.mark.skipif(not render.render_available()[0],
@@ -161,7 +161,7 @@ def test_video_reaches_the_fall_with_its_banner_and_whole_centisecond_gif(tmp_pa
 
 @pytest.mark.parametrize("fps", [2.0, 5.0, 6.0, 10.0, 12.0, 30.0])
 def test_push_arrow_is_on_every_frame_the_push_overlaps_and_held(fps):
-    from drake_handmpc.config import PushConfig
+    from drake_handmpc.core.config import PushConfig
 
     rng = np.random.default_rng(7)
     period = 1.0 / fps

@@ -21,8 +21,8 @@ from pydrake.systems.primitives import ConstantVectorSource, Integrator
 
 from drake_handmpc import run_folder
 from drake_handmpc.cli import COMMANDS, EXIT_CODE_EPILOG, main
+from drake_handmpc.core.lipm import GRAVITY
 from drake_handmpc.falls import FALL_STOP_MARGIN_S, FallStop
-from drake_handmpc.lipm import GRAVITY
 
 # ---------------------------------------------------------------------------------------
 # The monitor.

@@ -7,7 +7,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from drake_handmpc import falls
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.scenario import list_scenarios, load_scenario
 from drake_handmpc.simulation import SimulationLog, build_diagram, simulate
 from drake_handmpc.systems.scenario_sources import (

@@ -9,7 +9,7 @@ import json
 import pytest
 
 from drake_handmpc.cli import main
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.scenario import load_scenario
 from drake_handmpc.walking.support_hold import SupportHoldConfig, SupportHoldPlanner
 

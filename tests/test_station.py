@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.scenario import load_scenario
 
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.environment import BoxConfig, Environment, PanelConfig, surface_kinds
-from drake_handmpc.errors import ConfigError
 from drake_handmpc.scenario import load_scenario
 from drake_handmpc.simulation import build_diagram
 from drake_handmpc.station import add_scenario_plant
@@ -61,7 +61,7 @@ def test_a_surface_kind_added_in_one_file_reaches_the_plant_and_the_planner():
     from pydrake.multibody.plant import CalcContactFrictionFromSurfaceProperties
 
     from drake_handmpc.contact_planner import plan_contact
-    from drake_handmpc.lipm import delta_zmp
+    from drake_handmpc.core.lipm import delta_zmp
 
     assert "handrail" in surface_kinds()
     scenario = load_scenario(None, "default", f"{{surfaces: [{WALL}, {RAIL}]}}")

@@ -35,7 +35,7 @@ def test_a_reduced_plant_case_leaves_no_python_system_alive():
     vector ports, reduced hand) are freed once the case returns: their own port callbacks
     no longer keep them (and their C++ side) alive. Before, five empty shells per case
     stayed, and a serial sweep crept by 0.25 MiB per case."""
-    from drake_handmpc.lifetime import python_leaf_systems
+    from drake_handmpc.core.lifetime import python_leaf_systems
     from drake_handmpc.sweeps.executors import _run_worker
 
     before = len(python_leaf_systems())
@@ -48,7 +48,7 @@ def test_released_systems_are_only_those_built_inside(tmp_path):
     """A system built before the block survives it intact; one built inside is emptied."""
     from pydrake.systems.framework import LeafSystem
 
-    from drake_handmpc.lifetime import releasing_new_systems
+    from drake_handmpc.core.lifetime import releasing_new_systems
 
     class Kept(LeafSystem):
         def __init__(self):

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY
 from drake_handmpc.sweeps import (
     ExecutorUnavailableError,
     SweepError,

@@ -4,7 +4,7 @@
 import numpy as np
 import pytest
 
-from drake_handmpc.validation import contiguous_index
+from drake_handmpc.core.validation import contiguous_index
 
 
 @pytest.mark.parametrize("index", [[3, 4, 5], [0], list(range(6, 37))])
@@ -47,7 +47,7 @@ def _narrow_mpc():
 
 
 def _candidates(*names):
-    from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+    from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 
     rotation = rotation_from_normal((0.0, -1.0, 0.0))
     return [ContactCandidate((0.3 * i, 0.75, 1.1), rotation, 1.0, 300.0, name)
@@ -55,13 +55,13 @@ def _candidates(*names):
 
 
 def _validated(candidates, **options):
-    from drake_handmpc.contacts import validated_candidates
+    from drake_handmpc.core.contacts import validated_candidates
 
     return validated_candidates(candidates, **options)
 
 
 def _stacked(candidates):
-    from drake_handmpc.contacts import stack_candidates
+    from drake_handmpc.core.contacts import stack_candidates
 
     return stack_candidates(candidates)
 
@@ -166,19 +166,19 @@ def _plan(candidates):
 
 
 def _candidate(position=(0.3, 0.75, 1.1), name="c"):
-    from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+    from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 
     return ContactCandidate(position, rotation_from_normal((0.0, -1.0, 0.0)), 1.0, 300.0, name)
 
 
 def _mpc(**fields):
-    from drake_handmpc.config import MpcConfig
+    from drake_handmpc.core.config import MpcConfig
 
     return MpcConfig(**fields).validate()
 
 
 def _push(**fields):
-    from drake_handmpc.config import PushConfig
+    from drake_handmpc.core.config import PushConfig
 
     return PushConfig(**fields).validate()
 
@@ -222,7 +222,7 @@ def _load_folder(tmp_path):
 
 
 def _push_window(start, duration, run):
-    from drake_handmpc.validation import check_push_window
+    from drake_handmpc.core.validation import check_push_window
 
     check_push_window(100.0, start, duration, run)
 
@@ -230,7 +230,7 @@ def _push_window(start, duration, run):
 @pytest.mark.parametrize("call, field", [case[1:] for case in API_CASES],
                          ids=[case[0] for case in API_CASES])
 def test_api_refuses_bad_input_naming_the_field(call, field, tmp_path):
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match=field):
         call(tmp_path)
@@ -239,8 +239,8 @@ def test_api_refuses_bad_input_naming_the_field(call, field, tmp_path):
 def test_the_checks_accept_what_is_valid(tmp_path):
     """The other side of the refusals: the shipped walls, unnamed candidates in the
     math API, a push inside its run, a writable folder."""
+    from drake_handmpc.core.validation import check_push_window, require_output_dir
     from drake_handmpc.scenario import list_scenarios, load_scenario
-    from drake_handmpc.validation import check_push_window, require_output_dir
 
     for name in list_scenarios():
         assert load_scenario(scenario_name=name).name
@@ -268,7 +268,7 @@ def test_the_checks_accept_what_is_valid(tmp_path):
 def test_flag_converters(converter, text, ok):
     import argparse
 
-    from drake_handmpc import validation
+    from drake_handmpc.core import validation
 
     function = getattr(validation, converter)
     if ok is None:
@@ -279,7 +279,7 @@ def test_flag_converters(converter, text, ok):
 
 
 def test_qp_compare_settings_refuse_a_seed_numpy_would_refuse_in_every_worker():
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.experiments.qp_compare import SweepSettings
 
     with pytest.raises(ConfigError, match="seed=-1"):

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY, discrete_lipm
+from drake_handmpc.core.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY, discrete_lipm
 from drake_handmpc.walking.lipm_mpc import WalkingMpc
 from drake_handmpc.walking.lipm_qp import _VIRTUAL_FOOTSTEP_WEIGHT as VIRTUAL_FOOTSTEP_WEIGHT
 from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane

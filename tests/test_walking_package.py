@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_handmpc.config import GaitConfig, MpcConfig
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import prediction_matrices
+from drake_handmpc.core.config import GaitConfig, MpcConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import prediction_matrices
 from drake_handmpc.walking.gait import GaitSchedule, stride_duration_s, stride_phase_time_s
 from drake_handmpc.walking.lipm_mpc import WalkingMpc
 from drake_handmpc.walking.plan import ComSegments, Footholds

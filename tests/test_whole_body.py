@@ -18,7 +18,7 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_handmpc import humanoid
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.hand_command import HandCommand
 from drake_handmpc.walking.plan import Footstep, FootstepPlan
 from drake_handmpc.whole_body import support

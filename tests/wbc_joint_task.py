@@ -8,8 +8,8 @@ import dataclasses
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.whole_body.checks import finite, nonempty_text, nonnegative
+from drake_handmpc.core.checks import finite, nonempty_text, nonnegative
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.whole_body.tasks.base import Task, TaskConfig
 
 

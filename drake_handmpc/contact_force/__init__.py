@@ -76,10 +76,10 @@ from drake_handmpc.contact_force.qp2 import (
     solve_qp2_force_space,
     vertical_force_bounds,
 )
-from drake_handmpc.contacts import ContactCandidate
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY
-from drake_handmpc.validation import require_nonnegative, require_positive
+from drake_handmpc.core.contacts import ContactCandidate
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY
+from drake_handmpc.core.validation import require_nonnegative, require_positive
 
 __all__ = [
     "FEASIBILITY_TOLERANCE_N", "FOOT_LOAD_MARGIN", "FORMULATIONS", "QP2_METHODS",

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY
-from drake_handmpc.validation import require_finite_array
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY
+from drake_handmpc.core.validation import require_finite_array
 
 FOOT_LOAD_MARGIN = 0.05
 """The hand may carry at most (1 - 0.05) m g upward: the feet keep 5 % of the weight.

@@ -9,10 +9,10 @@ from drake_handmpc.contact_force.common import (
     FEASIBILITY_TOLERANCE_N,
     FOOT_LOAD_MARGIN,
 )
-from drake_handmpc.contacts import ContactCandidate, pyramid_rows_world
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY
-from drake_handmpc.validation import require_positive
+from drake_handmpc.core.contacts import ContactCandidate, pyramid_rows_world
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY
+from drake_handmpc.core.validation import require_positive
 
 
 def qp1_closed_form(rotations, mu, max_normal_force, a, o, kappa, f_z_cap):
@@ -72,7 +72,7 @@ def qp1_world_kernel(rows, rhs, normals, a, o, kappa, f_z_cap):
 
     Args:
         rows: (N, 6, 3), rhs (N, 6) from
-            :func:`drake_handmpc.contacts.pyramid_rows_world`; normals (N, 3).
+            :func:`drake_handmpc.core.contacts.pyramid_rows_world`; normals (N, 3).
         a, o: (N, K, 2) from :func:`force_line`. kappa: > 0. f_z_cap: N.
     Returns:
         (f_z (N, K), feasible (N, K), cost (N, K) inf where infeasible, lower, upper).

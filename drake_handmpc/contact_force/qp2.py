@@ -10,8 +10,8 @@ import numpy as np
 from drake_handmpc.contact_force.common import (
     FEASIBILITY_TOLERANCE_N,
 )
-from drake_handmpc.contacts import friction_pyramid
-from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.core.contacts import friction_pyramid
+from drake_handmpc.core.lipm import GRAVITY
 
 
 def vertical_force_bounds(rotations, mu, max_normal_force, f_z_cap):

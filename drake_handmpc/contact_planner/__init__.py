@@ -33,10 +33,10 @@ Back ends of :func:`plan_contact`:
 (validation, program data and the back end's solves). ``candidate_costs``
 holds what the back end itself computed, see :class:`ContactPlan`.
 
-For a 10 Hz planner: pass :class:`~drake_handmpc.contacts.CandidateArrays`
-(stack once with :func:`~drake_handmpc.contacts.stack_candidates`) to skip
+For a 10 Hz planner: pass :class:`~drake_handmpc.core.contacts.CandidateArrays`
+(stack once with :func:`~drake_handmpc.core.contacts.stack_candidates`) to skip
 restacking, and the reachability mask and N_D steps from
-:mod:`drake_handmpc.contacts`.
+:mod:`drake_handmpc.core.contacts`.
 """
 
 from __future__ import annotations
@@ -60,9 +60,9 @@ from drake_handmpc.contact_planner.program import (
     miqp_data,
     variable_count,
 )
-from drake_handmpc.contacts import CandidateArrays, stack_candidates
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import (
+from drake_handmpc.core.contacts import CandidateArrays, stack_candidates
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
     require_nonnegative,
     require_positive,
     require_positive_int,

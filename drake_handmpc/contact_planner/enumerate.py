@@ -21,7 +21,7 @@ from drake_handmpc.contact_force import (
     qp1_world_kernel,
     solve_qp2_force_space,
 )
-from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.core.lipm import GRAVITY
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ GUROBIPY_MISSING = ("{field}='gurobi' needs the gurobipy package, which is not i
 
 def require_gurobipy(field: str = "method") -> None:
     """Raises ConfigError naming ``field`` and gurobipy when gurobipy does not import."""
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
 
     if not gurobi_available():
         raise ConfigError(GUROBIPY_MISSING.format(field=field))

@@ -52,7 +52,7 @@ from drake_handmpc.contact_force import (
     mccormick_rows,
     vertical_force_bounds,
 )
-from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.core.lipm import GRAVITY
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ def miqp_data(arrays, delta, com, cdd, mass, kappa, formulation, slack, reachabl
     """The contact MIQP of :mod:`~drake_handmpc.contact_planner.program` from the data.
 
     Args:
-        arrays: :class:`~drake_handmpc.contacts.CandidateArrays` (N >= 1).
+        arrays: :class:`~drake_handmpc.core.contacts.CandidateArrays` (N >= 1).
         delta (K, 2) m, com (K, 3) m, cdd (K, 2) m/s^2: validated trajectory.
         mass kg, kappa (> 0), formulation "qp1"/"qp2", slack m (QP2's |S_z| bound).
         reachable: (N,) bool or None. reach_steps: (N,) int N_D or None.

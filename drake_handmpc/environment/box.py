@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.environment.surface import (
     FOOT_CLEARANCE_M,
     BoxSurface,
@@ -22,7 +23,6 @@ from drake_handmpc.environment.surface import (
     surface_friction,
 )
 from drake_handmpc.environment.wall import CandidateConfig
-from drake_handmpc.errors import ConfigError
 
 BOX_SURFACE_TOLERANCE_M = 0.01
 """A box candidate lies at most this far from the box's surface, m."""

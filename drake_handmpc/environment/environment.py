@@ -17,8 +17,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.environment.surface import Surface, surface_class
-from drake_handmpc.errors import ConfigError
 
 DEFAULT_HAND_FRICTION_MU = 1.0
 """The hands' friction coefficient when the scenario has no surface, dimensionless."""

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_finite_array, require_finite_scalar
 from drake_handmpc.environment.surface import register_surface
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array, require_finite_scalar
 
 MAX_LINE_OFFSET_M = 100.0
 """The farthest a no-step line may lie from the world origin, in meters."""

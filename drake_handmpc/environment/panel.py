@@ -15,6 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
+    require_finite_array,
+    require_finite_scalar,
+    require_positive,
+)
 from drake_handmpc.environment.surface import (
     FOOT_CLEARANCE_M,
     BoxSurface,
@@ -24,8 +30,6 @@ from drake_handmpc.environment.surface import (
     validate_name,
     yaw_rotation,
 )
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array, require_finite_scalar, require_positive
 
 PANEL_COLOR = (0.45, 0.6, 0.75, 0.8)
 

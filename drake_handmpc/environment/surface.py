@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import (
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
     require_finite_array,
     require_finite_scalar,
     require_nonnegative,
@@ -57,7 +57,7 @@ class Surface(typing.Protocol):
         Drake's combination of the pair is the surface's ``friction_mu``."""
 
     def contact_candidates(self) -> list:
-        """Its hand-contact points as :class:`drake_handmpc.contacts.ContactCandidate`
+        """Its hand-contact points as :class:`drake_handmpc.core.contacts.ContactCandidate`
         in world (names unique within the scenario)."""
 
     def no_step_half_planes(self) -> list:
@@ -153,8 +153,8 @@ class BoxSurface:
         return self.origin_W() + self.rotation_WA() @ np.asarray(candidate.position_m, float)
 
     def contact_candidates(self) -> list:
-        """The candidates as :class:`drake_handmpc.contacts.ContactCandidate` in world."""
-        from drake_handmpc.contacts import ContactCandidate
+        """The candidates as :class:`drake_handmpc.core.contacts.ContactCandidate` in world."""
+        from drake_handmpc.core.contacts import ContactCandidate
 
         return [ContactCandidate.from_normal(
             self.candidate_position_W(c), self.candidate_normal_W(c), c.mu,

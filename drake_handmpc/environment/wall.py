@@ -15,7 +15,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.contacts import rotation_from_normal
+from drake_handmpc.core.contacts import rotation_from_normal
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
+    require_finite_array,
+    require_finite_scalar,
+    require_nonnegative,
+    require_positive,
+)
 from drake_handmpc.environment.surface import (
     FOOT_CLEARANCE_M,
     BoxSurface,
@@ -23,13 +30,6 @@ from drake_handmpc.environment.surface import (
     register_surface,
     rigid_properties,
     surface_friction,
-)
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import (
-    require_finite_array,
-    require_finite_scalar,
-    require_nonnegative,
-    require_positive,
 )
 
 
@@ -203,8 +203,8 @@ def candidate_needs_patch(candidate: CandidateConfig) -> bool:
 def candidate_patch_pose(candidate: CandidateConfig):
     """(X_AP, size): the pose in the wall frame A of the candidate's patch box (its
     outer face through the candidate point, its x axis the candidate's normal, its z axis
-    the surface frame's up-leaning tangent of :func:`~drake_handmpc.contacts.rotation_from_normal`)
-    and the box size in meters."""
+    the surface frame's up-leaning tangent of
+    :func:`~drake_handmpc.core.contacts.rotation_from_normal`) and the box size in meters."""
     from pydrake.math import RigidTransform, RotationMatrix
 
     R_AS = rotation_from_normal(candidate.normal)  # [b t n]

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 
 _CHILD = """
 import json, sys, time
@@ -46,7 +46,7 @@ print(json.dumps({"wall_s": wall, "sim_s": result["summary"]["sim_time_s"],
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from drake_handmpc.validation import positive_float_arg, positive_int_arg
+    from drake_handmpc.core.validation import positive_float_arg, positive_int_arg
 
     parser.add_argument("--duration", type=positive_float_arg, default=6.0,
                         help="simulated time per run, s")

@@ -84,7 +84,7 @@ def random_instance(rng: np.random.Generator, candidates: int, steps: int):
     """A seeded random planning instance: (list of ContactCandidate, delta, com, cdd)."""
     from pydrake.math import RollPitchYaw
 
-    from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+    from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 
     wall = rotation_from_normal((-1.0, 0.0, 0.0))
     listed = []
@@ -138,7 +138,7 @@ def run_benchmark(instances: int, repeats: int, bnb_repeats: int, seed: int, met
         miqp_variable_count,
         plan_contact,
     )
-    from drake_handmpc.contacts import stack_candidates
+    from drake_handmpc.core.contacts import stack_candidates
 
     have_gurobi = gurobi_available()
     cells = []
@@ -283,7 +283,7 @@ def bound_study(instances: int, seed: int, K: int = 16, N: int = 40) -> dict:
         leaf_bounds,
         solve_branch_and_bound,
     )
-    from drake_handmpc.contacts import stack_candidates
+    from drake_handmpc.core.contacts import stack_candidates
 
     study = {}
     for formulation in ("qp1", "qp2"):
@@ -474,7 +474,7 @@ def write_outputs(out: Path, results: dict) -> None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from drake_handmpc.validation import seed_arg
+    from drake_handmpc.core.validation import seed_arg
 
     parser.add_argument("--out", type=Path, default=Path("out/bench_miqp"),
                         help="output folder (default out/bench_miqp)")
@@ -498,8 +498,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     from tqdm import tqdm
 
-    from drake_handmpc.errors import ConfigError
-    from drake_handmpc.validation import require_positive_int
+    from drake_handmpc.core.errors import ConfigError
+    from drake_handmpc.core.validation import require_positive_int
 
     for name in ("repeats", "bnb_repeats", "instances"):
         require_positive_int(name, getattr(args, name))

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.config import MpcConfig, PushConfig
+from drake_handmpc.core.config import MpcConfig, PushConfig
 from drake_handmpc.walking.lipm_mpc import WalkingMpc
 from drake_handmpc.walking.plan import Footholds, WalkingPlan
 
@@ -103,7 +103,11 @@ def benchmark(duration_s: float = 10.0, repeats: int = 5, push_force_n: float = 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from drake_handmpc.validation import nonnegative_float_arg, positive_float_arg, positive_int_arg
+    from drake_handmpc.core.validation import (
+        nonnegative_float_arg,
+        positive_float_arg,
+        positive_int_arg,
+    )
 
     parser.add_argument("--duration", type=positive_float_arg, default=10.0,
                         help="closed-loop time, s")
@@ -117,7 +121,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from drake_handmpc.validation import check_push_window
+    from drake_handmpc.core.validation import check_push_window
 
     if args.push_force is None:  # the default push, when the run reaches its end
         args.push_force = DEFAULT_PUSH_FORCE_N if args.duration >= 2.8 else 0.0

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_positive_int
 from drake_handmpc.sweeps import (
     EXECUTORS,
     ExecutorUnavailableError,
@@ -33,7 +34,6 @@ from drake_handmpc.sweeps import (
     save_figure,
     write_derived,
 )
-from drake_handmpc.validation import require_positive_int
 
 WORKER = "drake_handmpc.sweeps.workers:capture_point_push"
 
@@ -263,7 +263,7 @@ def memory_benchmark(n_cases: int, duration_s: float, out_dir, progress: bool = 
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from drake_handmpc.validation import positive_float_arg, positive_int_arg
+    from drake_handmpc.core.validation import positive_float_arg, positive_int_arg
 
     parser.add_argument("--out", default="out/bench_sweep", help="output folder")
     parser.add_argument("--executors", default=None,

@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.validation import require_positive, require_positive_int
+from drake_handmpc.core.validation import require_positive, require_positive_int
 
 DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged")
 DYNAMICS = ("drake", "pinocchio")
@@ -58,7 +58,7 @@ PARTS = ("kinematics", "assembly", "solve")  # the controller's own work
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from drake_handmpc.validation import positive_float_arg, positive_int_arg
+    from drake_handmpc.core.validation import positive_float_arg, positive_int_arg
 
     parser.add_argument("--out", default="out/bench_wbc", help="output folder")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -512,7 +512,7 @@ def _approximations(requested) -> list:
 
 
 def run(args) -> int:
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.scenario import list_scenarios
 
     shipped = list_scenarios()

@@ -35,8 +35,8 @@ STANCE_HEIGHT_M = 0.005
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.core.validation import positive_float_arg
     from drake_handmpc.scenario import set_help
-    from drake_handmpc.validation import positive_float_arg
 
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default out/demo, or out/demo_no_hand)")
@@ -72,7 +72,7 @@ def make_scenario(*, scenario_file=None, scenario_name=None, overrides="{}", no_
     """The validated demo Scenario (shipped ``default`` unless a file is given)."""
     from pydrake.common.yaml import yaml_load_typed
 
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.scenario import check_flags_against_set, load_scenario
 
     check_flags_against_set(overrides, {
@@ -99,7 +99,7 @@ def make_scenario(*, scenario_file=None, scenario_name=None, overrides="{}", no_
 def zmp_traces(scenario, log) -> dict:
     """The CoM, the LIPM ZMP (eq. 4, planned CoM acceleration) and the ZMP with the
     measured hand force (eq. 3), (T, 2) each in meters; NaN where eq. 3 is undefined."""
-    from drake_handmpc.lipm import zmp_lipm
+    from drake_handmpc.core.lipm import zmp_lipm
 
     com = np.asarray(log.com[:, :3], dtype=float)
     cdd = np.asarray(log.com_desired[:, 6:8], dtype=float)
@@ -277,10 +277,10 @@ def run(args) -> int:
 
     from drake_handmpc import run_folder
     from drake_handmpc.closed_loop import run_closed_loop
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
+    from drake_handmpc.core.validation import require_output_dir
     from drake_handmpc.experiments import humanoid_runs
     from drake_handmpc.scenario import check_scenario_arguments
-    from drake_handmpc.validation import require_output_dir
 
     if args.no_animation and args.fps is not None:
         raise ConfigError(f"--fps {args.fps!r} has no effect with --no-animation")

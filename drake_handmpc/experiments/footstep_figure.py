@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 
 STANCE_HEIGHT_M = 0.005
 """A sole lower than this above the ground is down, in meters."""

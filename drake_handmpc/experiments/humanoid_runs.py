@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 
 DEFAULT_SCENARIOS = {"stand": "stand", "walk": "walk_in_place", "reach": "reach"}
 FLAG_FIELDS = {"--duration": "simulation.duration_s", "--velocity": "walk_velocity_mps",
@@ -36,8 +36,12 @@ CONTACT_SETTLE_S = 0.3
 
 def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
     """Options of the ``stand``, ``walk`` and ``reach`` subcommands."""
+    from drake_handmpc.core.validation import (
+        finite_float_arg,
+        nonnegative_float_arg,
+        positive_float_arg,
+    )
     from drake_handmpc.scenario import set_help
-    from drake_handmpc.validation import finite_float_arg, nonnegative_float_arg, positive_float_arg
 
     parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's)")
@@ -77,7 +81,7 @@ def make_scenario(name: str, *, scenario_file=None, scenario_name=None, override
     """The validated Scenario a subcommand runs (the shipped default, then the options)."""
     from pydrake.common.yaml import yaml_load_typed
 
-    from drake_handmpc.config import check_walking_velocity
+    from drake_handmpc.core.config import check_walking_velocity
     from drake_handmpc.scenario import check_flags_against_set, check_scenario_task, load_scenario
 
     if name not in DEFAULT_SCENARIOS:

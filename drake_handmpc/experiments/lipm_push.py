@@ -40,8 +40,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drake_handmpc.config import PushConfig, RobotConfig
 from drake_handmpc.contact_planner import METHODS
+from drake_handmpc.core.config import PushConfig, RobotConfig
+from drake_handmpc.core.validation import require_finite_scalar
 from drake_handmpc.reduced_loop import (
     DEFAULT_PUSH_DURATION_S,
     DEFAULT_PUSH_FORCE_N,
@@ -49,7 +50,6 @@ from drake_handmpc.reduced_loop import (
     run_lipm_push,
 )
 from drake_handmpc.simulation import index_signal_for_file
-from drake_handmpc.validation import require_finite_scalar
 
 
 def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, title: str) -> None:
@@ -110,8 +110,12 @@ FLAG_FIELDS = {
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from drake_handmpc.core.validation import (
+        finite_float_arg,
+        nonnegative_float_arg,
+        positive_float_arg,
+    )
     from drake_handmpc.scenario import set_help
-    from drake_handmpc.validation import finite_float_arg, nonnegative_float_arg, positive_float_arg
 
     parser.add_argument("--scenario", type=Path, default=None,
                         help="a reduced scenario YAML file (plant: lipm, task: demo; default: "
@@ -188,7 +192,7 @@ def base_scenario(args):
     """The scenario ``--scenario`` / ``--scenario-name`` / ``--set`` give (default the
     shipped ``lipm_push``), before the other flags; refuses one that is not a reduced
     push (plant lipm, task demo)."""
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.scenario import (
         check_flags_against_set,
         check_scenario_arguments,
@@ -211,9 +215,9 @@ def base_scenario(args):
 
 def check_arguments(args, scenario) -> None:
     """Refuses flag values no run of ``scenario`` could honour, naming the flag."""
-    from drake_handmpc.config import MAX_PUSH_FORCE_N
-    from drake_handmpc.errors import ConfigError
-    from drake_handmpc.validation import check_push_window
+    from drake_handmpc.core.config import MAX_PUSH_FORCE_N
+    from drake_handmpc.core.errors import ConfigError
+    from drake_handmpc.core.validation import check_push_window
 
     push = scenario.push
     force = push.force_n if args.push_force is None else args.push_force

@@ -28,14 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import check_push_window
 from drake_handmpc.reduced_loop import (
     add_lipm_walk,
     logged_signals,
     simulate_collecting_plans,
 )
-from drake_handmpc.validation import check_push_window
 from drake_handmpc.walking.plan import NoStepHalfPlane
 
 MAX_WALL_OFFSET_M = 100.0
@@ -313,7 +313,7 @@ def write_outputs(result: dict, out_dir: Path, robot: RobotConfig, scale: float,
 
 # ---------------------------------------------------------------------- CLI
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from drake_handmpc.validation import (
+    from drake_handmpc.core.validation import (
         finite_float_arg,
         nonnegative_float_arg,
         nonnegative_int_arg,
@@ -349,7 +349,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args):
     """(mpc, push, half_planes) from the parsed arguments (validated; errors name the flag)."""
-    from drake_handmpc.config import MAX_PUSH_FORCE_N, check_walking_velocity
+    from drake_handmpc.core.config import MAX_PUSH_FORCE_N, check_walking_velocity
 
     mpc = MpcConfig(solver=args.solver).validate()
     check_walking_velocity("--velocity", args.velocity, GaitConfig())

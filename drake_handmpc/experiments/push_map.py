@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.experiments import push_recovery as pr
 from drake_handmpc.sweeps import (
     add_executor_arguments,
@@ -58,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                           default_distances=push_protocol.RECOVERY_STEP_LABELS,
                           default_phases=DEFAULT_PHASES, default_out="out/push_map",
                           default_baselines="strongest")
-    from drake_handmpc.validation import finite_float_arg
+    from drake_handmpc.core.validation import finite_float_arg
 
     parser.add_argument("--directions", type=finite_float_arg, nargs="+",
                         default=list(DEFAULT_DIRECTIONS_DEG), metavar="DEG",

@@ -6,7 +6,7 @@ The push case, its bisection and the result tables are package code in
 """
 from __future__ import annotations
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.sweeps.push import (
     WORKER,
     PushRecoveryCase,
@@ -23,7 +23,7 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
     """The flags push-sweep and push-map share (plant, grid, bisection, output)."""
     from pathlib import Path
 
-    from drake_handmpc.validation import (
+    from drake_handmpc.core.validation import (
         nonnegative_int_arg,
         positive_float_arg,
         seed_arg,
@@ -91,12 +91,12 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
         raise ConfigError("--distances must name at least one wall distance")
     if not args.phases:
         raise ConfigError("--phases must name at least one gait phase")
-    from drake_handmpc.config import MAX_PUSH_FORCE_N
+    from drake_handmpc.core.config import MAX_PUSH_FORCE_N
 
     if args.force_max > MAX_PUSH_FORCE_N:
         raise ConfigError(f"--force-max {args.force_max!r} must be <= {MAX_PUSH_FORCE_N:g} N "
                           "(MAX_PUSH_FORCE_N)")
-    from drake_handmpc.yaml_check import compose_yaml
+    from drake_handmpc.core.yaml_check import compose_yaml
 
     compose_yaml(args.stage1, "--stage1")  # depth, expansion, duplicate keys, tags
     if args.force_tol > args.force_max:

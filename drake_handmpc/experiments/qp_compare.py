@@ -56,8 +56,9 @@ from drake_handmpc.contact_force import (
     solve_qp2_force_space,
     vertical_force_bounds,
 )
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY
+from drake_handmpc.core.validation import require_positive, require_positive_int
 from drake_handmpc.sweeps import (
     add_executor_arguments,
     run_sweep_cli,
@@ -65,7 +66,6 @@ from drake_handmpc.sweeps import (
     sweep_kwargs_from_args,
     write_derived,
 )
-from drake_handmpc.validation import require_positive, require_positive_int
 
 PAPER = {
     "qp1_success_rate": 0.361,
@@ -478,7 +478,7 @@ def pick_figure_case(results: dict) -> int:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/qp_compare"),
                         help="output folder (default out/qp_compare)")
-    from drake_handmpc.validation import positive_int_arg, seed_arg
+    from drake_handmpc.core.validation import positive_int_arg, seed_arg
 
     parser.add_argument("--cases", type=positive_int_arg, default=PAPER["cases"],
                         help="number of cases, rounded up to a multiple of 400 (default 2e6)")

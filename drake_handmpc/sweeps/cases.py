@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError, HandMpcError
+from drake_handmpc.core.errors import ConfigError, HandMpcError
 
 if TYPE_CHECKING:
     from drake_handmpc.sweeps.results import SweepResults

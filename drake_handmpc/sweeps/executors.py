@@ -25,7 +25,7 @@ from concurrent.futures.process import BrokenProcessPool
 from datetime import datetime, timezone
 from typing import Any
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.sweeps.cases import (
     ExecutorUnavailableError,
     SweepCase,
@@ -108,8 +108,8 @@ def execute_case(worker: str, case_id: str, params_json: str) -> dict:
 
 def _run_worker(worker: str, params: dict):
     """Calls the worker; Drake systems it built and dropped are released afterwards
-    (see :mod:`drake_handmpc.lifetime`), so a long sweep keeps a flat memory."""
-    from drake_handmpc.lifetime import releasing_new_systems
+    (see :mod:`drake_handmpc.core.lifetime`), so a long sweep keeps a flat memory."""
+    from drake_handmpc.core.lifetime import releasing_new_systems
 
     function = resolve_worker(worker)
 

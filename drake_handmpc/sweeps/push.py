@@ -48,9 +48,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from drake_handmpc.config import GaitConfig, PushConfig
+from drake_handmpc.core.config import GaitConfig, PushConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
+    require_finite_array,
+    require_finite_scalar,
+    require_nonnegative,
+    require_nonnegative_int,
+    require_positive,
+)
 from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
-from drake_handmpc.errors import ConfigError
 from drake_handmpc.sweeps import push_limits
 from drake_handmpc.sweeps.push_protocol import (
     MONOTONIC_GRID_POINTS,
@@ -67,13 +74,6 @@ from drake_handmpc.sweeps.push_protocol import (
     touchdowns_from_foot_state,
     touchdowns_from_soles,
     wall_y_for_recovery_steps,
-)
-from drake_handmpc.validation import (
-    require_finite_array,
-    require_finite_scalar,
-    require_nonnegative,
-    require_nonnegative_int,
-    require_positive,
 )
 
 # --------------------------------------------------------------------------- the case
@@ -221,8 +221,8 @@ def check_stage1(text: str) -> None:
     """
     import yaml
 
+    from drake_handmpc.core.yaml_check import compose_yaml
     from drake_handmpc.scenario import load_scenario
-    from drake_handmpc.yaml_check import compose_yaml
 
     try:
         if isinstance(text, str):  # bounded first: depth, expansion, duplicate keys, tags
@@ -555,7 +555,7 @@ def max_impulse_worker(case: dict) -> dict:
 
 def settings_fingerprint(case: PushRecoveryCase) -> dict:
     """What every case shares and the grid does not say: recorded in the sweep manifest."""
-    from drake_handmpc.config import MpcConfig, RobotConfig
+    from drake_handmpc.core.config import MpcConfig, RobotConfig
 
     return {
         "gait": dataclasses.asdict(GaitConfig()),

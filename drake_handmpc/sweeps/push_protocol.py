@@ -65,11 +65,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from drake_handmpc.config import GaitConfig
-from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.sweeps.cases import SweepError
-from drake_handmpc.validation import (
+from drake_handmpc.core.config import GaitConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
     require_finite_array,
     require_finite_scalar,
     require_nonnegative,
@@ -77,6 +75,8 @@ from drake_handmpc.validation import (
     require_positive,
     require_positive_int,
 )
+from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
+from drake_handmpc.sweeps.cases import SweepError
 from drake_handmpc.walking import gait as gait_clock
 
 PLANTS = ("lipm", "humanoid")

@@ -51,7 +51,7 @@ Derived outputs
 Memory
     A case's worker builds Drake diagrams and returns plain data; the Python
     systems it built are released when it returns
-    (:mod:`drake_handmpc.lifetime`), so a long serial sweep keeps a flat memory.
+    (:mod:`drake_handmpc.core.lifetime`), so a long serial sweep keeps a flat memory.
 
 Signals
     The first SIGINT or SIGTERM stops submitting, lets the cases in flight
@@ -78,7 +78,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_positive_int
 from drake_handmpc.sweeps.cases import (
     SweepError,
     SweepInterrupted,
@@ -115,7 +116,6 @@ from drake_handmpc.sweeps.results import (
     read_manifest,
     read_records,
 )
-from drake_handmpc.validation import require_positive_int
 
 
 def _package_version() -> str:
@@ -331,7 +331,7 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
         "--executor", choices=EXECUTORS, default="process",
         help="serial; process pool on all cores (default); ray (needs the 'cluster' extra)",
     )
-    from drake_handmpc.validation import positive_int_arg
+    from drake_handmpc.core.validation import positive_int_arg
 
     group.add_argument(
         "--workers", type=positive_int_arg, default=None,
@@ -392,7 +392,7 @@ def run_sweep_cli(
         (mismatched or corrupt folder, unreachable Ray, bad arguments), printed
         as the command line's one error line.
     """
-    from drake_handmpc.errors import report_error
+    from drake_handmpc.core.errors import report_error
 
     try:
         results = run_sweep(cases, worker, out_dir, **sweep_kwargs_from_args(args), **kwargs)

@@ -30,8 +30,8 @@ import sys
 
 import numpy as np
 
-from drake_handmpc.lipm import GRAVITY, discrete_lipm, prediction_matrices
-from drake_handmpc.validation import (
+from drake_handmpc.core.lipm import GRAVITY, discrete_lipm, prediction_matrices
+from drake_handmpc.core.validation import (
     require_nonnegative,
     require_positive,
     require_positive_int,
@@ -312,7 +312,7 @@ def reduced_plant_push(case: dict) -> dict:
     ``fell`` and ``rss_mb_at_start``, this process's resident memory when the case
     started (so after the previous case was released), in MiB.
     """
-    from drake_handmpc.config import PushConfig
+    from drake_handmpc.core.config import PushConfig
     from drake_handmpc.reduced_loop import lipm_push_scenario, run_lipm_push
 
     rss = resident_memory_mb()

@@ -39,10 +39,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_handmpc.config import RobotConfig
 from drake_handmpc.contact_force import solve_contact_force
 from drake_handmpc.contact_planner import ContactPlannerConfig, plan_contact
-from drake_handmpc.contacts import (
+from drake_handmpc.core.config import RobotConfig
+from drake_handmpc.core.contacts import (
     ContactCandidate,
     reach_steps,
     reachable_mask,
@@ -50,14 +50,14 @@ from drake_handmpc.contacts import (
     time_to_reach,
     validated_candidates,
 )
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.hand_command import HandCommand, HandMode
-from drake_handmpc.validation import (
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
     require_finite_array,
     require_nonnegative,
     require_positive,
     require_positive_int,
 )
+from drake_handmpc.hand_command import HandCommand, HandMode
 from drake_handmpc.walking.capture_shift import capture_point_error, capture_shift_gain
 from drake_handmpc.walking.plan import WalkingPlan
 

@@ -9,8 +9,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import ContactResults, MultibodyPlant
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import (
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
     require_finite_array,
     require_nonnegative,
     require_nonnegative_int,

@@ -55,11 +55,11 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from drake_handmpc.config import RobotConfig
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lifetime import weak_method
-from drake_handmpc.lipm import GRAVITY
-from drake_handmpc.validation import require_finite_array, require_positive
+from drake_handmpc.core.config import RobotConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lifetime import weak_method
+from drake_handmpc.core.lipm import GRAVITY
+from drake_handmpc.core.validation import require_finite_array, require_positive
 from drake_handmpc.walking.plan import FootstepPlan, validated_half_plane
 
 FALL_REASONS = (None, "capture_point", "body_contact", "non_finite")

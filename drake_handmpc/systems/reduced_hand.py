@@ -30,13 +30,13 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from drake_handmpc.contacts import ContactCandidate
-from drake_handmpc.hand_command import HandCommand, HandMode
-from drake_handmpc.validation import (
+from drake_handmpc.core.contacts import ContactCandidate
+from drake_handmpc.core.validation import (
     require_finite_array,
     require_nonnegative,
     require_positive,
 )
+from drake_handmpc.hand_command import HandCommand, HandMode
 
 # Discrete state layout.
 _P = slice(0, 3)  # hand point, m

@@ -17,14 +17,14 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.falls import forbidden_contact_bodies
-from drake_handmpc.hand_command import HandCommand
-from drake_handmpc.validation import (
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
     require_finite_array,
     require_nonnegative,
     require_positive,
 )
+from drake_handmpc.falls import forbidden_contact_bodies
+from drake_handmpc.hand_command import HandCommand
 
 CONTACT_DISTANCE_M = 0.02
 """Palm gap to the surface (m) below which a sensed force means contact, for the reach

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_handmpc.config import MpcConfig
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.config import MpcConfig
+from drake_handmpc.core.errors import ConfigError
 
 INFINITY = 1e20
 """Stands for an absent bound; finite so no solver sees inf arithmetic."""

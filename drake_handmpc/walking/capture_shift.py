@@ -45,8 +45,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY, prediction_matrices
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY, prediction_matrices
 
 
 def capture_shift_gain(period_s: float, horizon_steps: int, com_height_m: float,

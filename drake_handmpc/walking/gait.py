@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.config import GaitConfig, MpcConfig, gait_ticks
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_scalar
+from drake_handmpc.core.config import GaitConfig, MpcConfig, gait_ticks
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_finite_scalar
 
 _BELOW_ONE = float(np.nextafter(1.0, 0.0))  # the largest gait phase
 

@@ -127,10 +127,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.config import GaitConfig, MpcConfig, RobotConfig
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY
-from drake_handmpc.validation import require_finite_array
+from drake_handmpc.core.config import GaitConfig, MpcConfig, RobotConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY
+from drake_handmpc.core.validation import require_finite_array
 from drake_handmpc.walking.backends import make_backend
 from drake_handmpc.walking.gait import GaitSchedule, other_side
 from drake_handmpc.walking.lipm_qp import (

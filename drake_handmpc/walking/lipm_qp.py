@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.config import GaitConfig, MpcConfig, RobotConfig
-from drake_handmpc.lipm import GRAVITY, prediction_matrices
+from drake_handmpc.core.config import GaitConfig, MpcConfig, RobotConfig
+from drake_handmpc.core.lipm import GRAVITY, prediction_matrices
 from drake_handmpc.walking.backends import INFINITY as _INFINITY
 from drake_handmpc.walking.gait import GaitSchedule, other_side
 from drake_handmpc.walking.plan import Footholds

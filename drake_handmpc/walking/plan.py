@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY
-from drake_handmpc.validation import require_finite_array, require_finite_scalar
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY
+from drake_handmpc.core.validation import require_finite_array, require_finite_scalar
 
 
 @dataclass(frozen=True)

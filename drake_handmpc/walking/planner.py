@@ -11,7 +11,7 @@ reads it and :func:`check_stage1_node` checks it before loading.
 
 Every configuration carries ``period_s`` (s), ``horizon_steps`` and
 ``support_polygon_scale`` (the foot box the plan keeps its ZMP in, scaled about its
-centre; 1: the real foot) as :class:`drake_handmpc.config.MpcConfig` does, so the gait
+centre; 1: the real foot) as :class:`drake_handmpc.core.config.MpcConfig` does, so the gait
 schedule, the hand planner and the drawings read them the same way from any planner's
 configuration, and ``summary_keys()``, the planner's own keys in a run's summary.
 
@@ -29,9 +29,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from drake_handmpc.config import SIDES, GaitConfig, MpcConfig, RobotConfig
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array
+from drake_handmpc.core.config import SIDES, GaitConfig, MpcConfig, RobotConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_finite_array
 from drake_handmpc.walking.gait import GaitSchedule
 from drake_handmpc.walking.plan import Footholds, NoStepHalfPlane, WalkingPlan, shifted_plan
 
@@ -210,7 +210,8 @@ def com_state_array(com_state) -> np.ndarray:
 
 
 _PLANNERS: dict[str, tuple[str, str]] = {
-    "lipm_mpc": ("drake_handmpc.config:MpcConfig", "drake_handmpc.walking.lipm_mpc:WalkingMpc"),
+    "lipm_mpc": ("drake_handmpc.core.config:MpcConfig",
+                 "drake_handmpc.walking.lipm_mpc:WalkingMpc"),
     "support_hold": ("drake_handmpc.walking.support_hold:SupportHoldConfig",
                      "drake_handmpc.walking.support_hold:SupportHoldPlanner"),
 }
@@ -232,7 +233,7 @@ def stage1_kinds() -> tuple[str, ...]:
 
 def stage1_config_class(kind, where: str = "mpc.kind") -> type:
     """The config dataclass of ``kind``; ConfigError listing the known kinds."""
-    from drake_handmpc.yaml_check import resolve_string_annotations
+    from drake_handmpc.core.yaml_check import resolve_string_annotations
 
     if kind not in _PLANNERS:
         raise ConfigError(f"{where}={kind!r} is not a Stage-1 kind; known: {list(_PLANNERS)}")

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.config import GaitConfig, RobotConfig
-from drake_handmpc.lipm import prediction_matrices
-from drake_handmpc.validation import require_positive, require_positive_int
+from drake_handmpc.core.config import GaitConfig, RobotConfig
+from drake_handmpc.core.lipm import prediction_matrices
+from drake_handmpc.core.validation import require_positive, require_positive_int
 from drake_handmpc.walking.gait import GaitSchedule, other_side
 from drake_handmpc.walking.plan import (
     Footholds,

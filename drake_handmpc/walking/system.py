@@ -17,10 +17,10 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from drake_handmpc.config import GaitConfig, MpcConfig, RobotConfig
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lifetime import weak_method
-from drake_handmpc.validation import require_finite_array
+from drake_handmpc.core.config import GaitConfig, MpcConfig, RobotConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lifetime import weak_method
+from drake_handmpc.core.validation import require_finite_array
 from drake_handmpc.walking.plan import (
     ComSegments,
     Footholds,

@@ -3,7 +3,7 @@
 One dataclass with one nested group per task (``com``, ``pelvis``, ...), loadable with
 ``pydrake.common.yaml.yaml_load_typed``; call ``validate()`` after loading (the loader
 accepts NaN and negative numbers). Each field declares its own check
-(``whole_body.checks``), so validation is one loop over the fields and groups.
+(``core.checks``), so validation is one loop over the fields and groups.
 
 The task groups, in field order, are the controller's task stack: adding a task is one
 module under ``whole_body/tasks/`` plus one group field here (or in a subclass).
@@ -13,7 +13,7 @@ module under ``whole_body/tasks/`` plus one group field here (or in a subclass).
 # time and does not resolve string annotations.
 import dataclasses
 
-from drake_handmpc.whole_body.checks import (
+from drake_handmpc.core.checks import (
     nonnegative,
     nonnegative_int,
     one_of,

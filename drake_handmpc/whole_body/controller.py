@@ -20,9 +20,9 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import contiguous_index, require_finite_array
 from drake_handmpc.hand_command import HandCommand, HandMode
-from drake_handmpc.validation import contiguous_index, require_finite_array
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
 from drake_handmpc.whole_body.qp import InverseDynamicsQp

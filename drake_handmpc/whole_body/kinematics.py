@@ -14,8 +14,8 @@ import dataclasses
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_finite_array
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_finite_array
 
 FEET = ("left", "right")
 

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics
 
 # The construction check's tolerance: both models are exact, so only round-off differs

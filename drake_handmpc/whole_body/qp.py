@@ -30,8 +30,8 @@ import dataclasses
 import daqp
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import contiguous_index, require_finite_array, require_positive
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import contiguous_index, require_finite_array, require_positive
 
 NUM_FEET = 2
 NUM_CORNERS = 4

@@ -21,7 +21,7 @@ import typing
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.whole_body.support import DOUBLE_SUPPORT, SupportPhase
 
 

@@ -5,7 +5,7 @@
 import dataclasses
 import typing
 
-from drake_handmpc.whole_body.checks import nonnegative, positive
+from drake_handmpc.core.checks import nonnegative, positive
 from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig, pd3
 
 

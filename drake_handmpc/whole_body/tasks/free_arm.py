@@ -15,8 +15,8 @@ import typing
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.whole_body.checks import nonnegative
+from drake_handmpc.core.checks import nonnegative
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.whole_body.tasks.base import TaskConfig
 from drake_handmpc.whole_body.tasks.posture import JointPostureTask
 

@@ -9,7 +9,7 @@ import typing
 
 import numpy as np
 
-from drake_handmpc.whole_body.checks import nonnegative, positive
+from drake_handmpc.core.checks import nonnegative, positive
 from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig, pd3
 
 _ZEROS3 = (0.0, 0.0, 0.0)

@@ -7,7 +7,7 @@ fixed and the stack caches its Gram matrix.
 import dataclasses
 import typing
 
-from drake_handmpc.whole_body.checks import nonnegative
+from drake_handmpc.core.checks import nonnegative
 from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig
 
 

@@ -6,8 +6,8 @@ import typing
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.whole_body.checks import nonnegative, positive
+from drake_handmpc.core.checks import nonnegative, positive
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.whole_body.tasks.base import (
     GainTask,
     TaskConfig,

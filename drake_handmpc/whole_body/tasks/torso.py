@@ -3,7 +3,7 @@
 import dataclasses
 import typing
 
-from drake_handmpc.whole_body.checks import nonnegative, positive
+from drake_handmpc.core.checks import nonnegative, positive
 from drake_handmpc.whole_body.tasks.base import FrameOrientationTask, TaskConfig
 
 

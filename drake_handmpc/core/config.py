@@ -2,7 +2,7 @@
 
 Every schema loads with ``pydrake.common.yaml.yaml_load_typed`` (plain float,
 int, str and list fields, all with defaults) and has a ``validate()`` that
-raises :class:`~drake_handmpc.errors.ConfigError` naming the field and its
+raises :class:`~drake_handmpc.core.errors.ConfigError` naming the field and its
 value, e.g. ``"mpc.period_s=0.0 must be finite and > 0"``. The loader accepts
 NaN and negative numbers, so call ``validate()`` after every load.
 
@@ -18,8 +18,8 @@ import math
 import typing
 from dataclasses import dataclass, field
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import (
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
     require_finite_array,
     require_finite_scalar,
     require_nonnegative,

@@ -11,7 +11,7 @@ import dataclasses
 import typing
 from pathlib import Path
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 
 
 def resolve_string_annotations(cls) -> None:

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import (
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
     require_finite_array,
     require_nonnegative,
     require_positive,
@@ -261,7 +261,7 @@ class ContactCandidate:
 def pyramid_rows_world(rotations, mu, max_normal_force):
     """Friction pyramids as world-frame rows ``P f_W <= rhs``: P (N, 6, 3), rhs (N, 6) in N.
 
-    Row order as :func:`drake_handmpc.contacts.friction_pyramid`: with b, t, n
+    Row order as :func:`drake_handmpc.core.contacts.friction_pyramid`: with b, t, n
     the columns of R_WS, the rows are +-b - mu n, +-t - mu n, n, -n.
     """
     b, t, n = rotations[..., 0], rotations[..., 1], rotations[..., 2]

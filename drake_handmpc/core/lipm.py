@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import require_positive, require_positive_int
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_positive, require_positive_int
 
 GRAVITY = 9.81
 """Gravitational acceleration in m/s^2."""

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 
 
 def require_finite_scalar(name: str, value) -> float:

@@ -10,8 +10,8 @@ declares a check or is itself such a dataclass.
 # helpers are read by yaml_load_typed, which needs real annotations.
 import dataclasses
 
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.validation import (
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
     require_finite_scalar,
     require_nonnegative,
     require_nonnegative_int,
