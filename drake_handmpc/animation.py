@@ -128,7 +128,7 @@ class RobotSilhouettes:
         from pydrake.multibody.plant import MultibodyPlant
         from pydrake.systems.framework import DiagramBuilder
 
-        from drake_handmpc import humanoid
+        from drake_handmpc.stations import humanoid
 
         require_positive("min_size_m", min_size_m)
         builder = DiagramBuilder()

@@ -7,7 +7,7 @@ the humanoid push sweeps, the tests). It simulates a ``task: demo`` scenario wit
 Python values (JSON-ready):
 
 - ``fell`` / ``fall_time_s`` / ``fall_reason``: the fall definition of
-  :mod:`drake_handmpc.falls`, judged over the whole run (a fall before the push counts
+  :mod:`drake_handmpc.stations.falls`, judged over the whole run (a fall before the push counts
   too); the run stops ``falls.FALL_STOP_MARGIN_S`` after the fall (``sim_time_s`` says
   where), and every metric below is computed up to ``fall_time_s``;
 - ``chosen_contact``: the name of the first candidate the planner chose (null if none);
@@ -59,7 +59,7 @@ import numpy as np
 
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
-from drake_handmpc.hand_command import HandMode
+from drake_handmpc.hand.command import HandMode
 
 FORCE_SETTLE_S = 0.05
 """Force tracking is judged this long after a contact onset (the ramp-in), in seconds."""
@@ -85,8 +85,8 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
     Returns:
         dict with ``summary`` (see the module docstring) and ``log``.
     """
-    from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
     from drake_handmpc.simulation import simulate
+    from drake_handmpc.stations.falls import MIN_JUDGED_AFTER_PUSH_S
 
     if scenario is None:
         scenario = push_recovery_scenario(**push_case)
@@ -101,7 +101,7 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
         raise ConfigError(
             f"simulation.duration_s={scenario.simulation.duration_s!r} must reach "
             f"{MIN_JUDGED_AFTER_PUSH_S} s past the push's end ({push_end} s) for the fall "
-            "verdict (drake_handmpc.falls)")
+            "verdict (drake_handmpc.stations.falls)")
     log = simulate(scenario, progress=progress)
     return {"summary": summarize(scenario, log), "log": log}
 

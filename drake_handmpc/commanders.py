@@ -90,10 +90,10 @@ class ReachTask(StandTask):
                    period_s=scenario.whole_body.control_period_s)
 
     def add(self, builder, station, controller) -> CommanderParts:
-        from drake_handmpc import humanoid
         from drake_handmpc.core.contacts import ContactCandidate
-        from drake_handmpc.hand_contact_phase import HandCommandFromVectors
-        from drake_handmpc.systems.scenario_sources import ReachCommander
+        from drake_handmpc.hand.contact_phase import HandCommandFromVectors
+        from drake_handmpc.hand.reach import ReachCommander
+        from drake_handmpc.stations import humanoid
 
         parts = super().add(builder, station, controller)
         plant, config, system = station.plant, self.reach, station.diagram
@@ -143,7 +143,7 @@ class WalkTask:
 
     def add(self, builder, station, controller) -> CommanderParts:
         from drake_handmpc.stacks import add_walking_stack, connect_reference, humanoid_walking_mpc
-        from drake_handmpc.systems.scenario_sources import FootstepPlanVector
+        from drake_handmpc.walking.system import FootstepPlanVector
 
         scenario = self.scenario
         mpc_system = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid)
@@ -166,8 +166,8 @@ class WalkTask:
                    **{name: walking_mpc.GetOutputPort(name)
                       for name in ("walking_plan", "footstep_plan", "zmp_slack")}})
         if stack.hand_planner is not None:
-            from drake_handmpc import humanoid
             from drake_handmpc.stacks import connect_hand_command
+            from drake_handmpc.stations import humanoid
 
             whole_body = scenario.whole_body
             plant = station.plant

@@ -2,7 +2,7 @@
 plant, its surfaces, its push and, with ``task: demo``, the hand planner and a kinematic
 hand), as package code a user can build on.
 
-:func:`add_lipm_walk` adds the reduced station (:func:`drake_handmpc.station.
+:func:`add_lipm_walk` adds the reduced station (:func:`drake_handmpc.stations.station.
 make_reduced_station`) and the walking stack of a scenario to a caller's
 ``DiagramBuilder``; :func:`build_lipm_push_diagram` adds loggers;
 :func:`run_lipm_push` simulates it and returns the log, the summary and every MPC plan.
@@ -10,7 +10,7 @@ The shipped scenarios ``lipm_push`` and ``lipm_walk`` (``scenarios/lipm.yaml``) 
 ``drake-handmpc lipm-push`` and ``lipm-walk`` run; :func:`lipm_push_scenario` is the
 first with fields replaced.
 
-A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion: the
+A fall is the :class:`~drake_handmpc.stations.lipm_plant.LipmPlant` criterion: the
 capture point more than 0.5 m outside the region of LIPM ZMPs the feet and the applied
 hand force can give (so leaning on the wall through the hand is not a fall), or the
 CoM closer than a surface's ``body_clearance_m`` (a wall's: 0.25 m) to its face (the
@@ -60,24 +60,11 @@ def reduced_robot(scenario) -> RobotConfig:
         return scenario.robot
     from pydrake.systems.framework import DiagramBuilder
 
-    from drake_handmpc.humanoid import lipm_model
-    from drake_handmpc.station import add_scenario_plant
+    from drake_handmpc.stations.humanoid import lipm_model
+    from drake_handmpc.stations.station import add_scenario_plant
 
     plant, scene_graph, instance, q0 = add_scenario_plant(DiagramBuilder(), scenario)
     return lipm_model(plant, scene_graph, instance, q0)
-
-
-def reduced_walking_planner(scenario, robot: RobotConfig | None = None):
-    """The Stage-1 planner system of a reduced scenario (not added to any builder): its
-    ``mpc`` config, the surfaces' footstep and CoM half-planes, the commanded velocity."""
-    from drake_handmpc.walking.system import WalkingMpcSystem
-
-    environment = scenario.environment()
-    return WalkingMpcSystem.from_config(
-        robot=robot or scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
-        no_step_half_planes=environment.no_step_half_planes(),
-        reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
-        body_half_planes=environment.body_half_planes())
 
 
 def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkHandles:
@@ -92,7 +79,7 @@ def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkH
     """
     from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.stacks import add_walking_stack
-    from drake_handmpc.station import make_reduced_station
+    from drake_handmpc.stations.station import make_reduced_station, reduced_walking_planner
 
     scenario = scenario.validate()
     if scenario.plant != "lipm":
@@ -269,7 +256,7 @@ def simulate_collecting_plans(simulator, plant, mpc_system, duration_s: float, p
     """
     import time
 
-    from drake_handmpc.falls import FallStop
+    from drake_handmpc.stations.falls import FallStop
 
     integrator = simulator.get_mutable_integrator()
     integrator.set_maximum_step_size(INTEGRATOR_MAX_STEP_S)
@@ -307,7 +294,7 @@ def simulate_collecting_plans(simulator, plant, mpc_system, duration_s: float, p
 
 def mode_sequence(modes) -> list[str]:
     """The logged ``hand_mode`` samples as the list of modes visited, repeats merged."""
-    from drake_handmpc.hand_command import HandMode
+    from drake_handmpc.hand.command import HandMode
 
     names = []
     for value in np.asarray(modes, dtype=float).reshape(-1):
@@ -319,7 +306,7 @@ def mode_sequence(modes) -> list[str]:
 
 def _summary(log, plans, handles, root, scenario, fall_reason, fall_time_s,
              mpc_failures) -> dict:
-    from drake_handmpc.hand_command import HandMode
+    from drake_handmpc.hand.command import HandMode
 
     t = log["times_s"]
     push, hand_enabled = scenario.push, scenario.hand_enabled

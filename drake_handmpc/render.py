@@ -148,7 +148,7 @@ class DemoRenderer:
         from pydrake.systems.framework import DiagramBuilder
         from pydrake.systems.sensors import CameraInfo
 
-        from drake_handmpc import humanoid
+        from drake_handmpc.stations import humanoid
 
         if int(width) != width or int(height) != height or width < 16 or height < 16:
             raise ConfigError(f"image size {width!r} x {height!r} must be integers >= 16 px")

@@ -2,7 +2,7 @@
 loggers from a table), the simulator run, and the log of numpy arrays.
 
 :func:`populate_diagram` adds to a caller's builder the humanoid station of the scenario
-(:mod:`drake_handmpc.station`), the whole-body controller and the commander of the
+(:mod:`drake_handmpc.stations.station`), the whole-body controller and the commander of the
 scenario's task (:mod:`drake_handmpc.commanders`), and one logger per row of
 ``SIMULATION_LOG_TABLE`` whose port the diagram has. :func:`build_diagram` builds it;
 :func:`simulate` runs it and returns a :class:`SimulationLog`. No visualizer is ever
@@ -98,14 +98,14 @@ def populate_diagram(builder, scenario):
     """Adds the scenario's systems to ``builder`` (not built); returns DiagramHandles.
 
     The humanoid station (``handles.station``, a Diagram with named ports, see
-    :mod:`drake_handmpc.station`), the whole-body controller and the commander of
+    :mod:`drake_handmpc.stations.station`), the whole-body controller and the commander of
     ``scenario.task``. Loggers come from
     ``SIMULATION_LOG_TABLE``; the exported ports are those listed in :func:`build_diagram`.
     """
     from drake_handmpc.commanders import commander_for
     from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.stacks import add_whole_body_controller
-    from drake_handmpc.station import make_humanoid_station
+    from drake_handmpc.stations.station import make_humanoid_station
 
     scenario = scenario.validate()
     if scenario.plant != "humanoid":
@@ -118,7 +118,7 @@ def populate_diagram(builder, scenario):
     builder.AddSystem(station.diagram)
     plant = station.plant
     if scenario.robot_from_plant:
-        from drake_handmpc.humanoid import lipm_model
+        from drake_handmpc.stations.humanoid import lipm_model
 
         scenario = dataclasses.replace(scenario, robot=lipm_model(
             plant, station.scene_graph, station.humanoid, station.q0))
@@ -164,7 +164,7 @@ class SimulationLog:
     ``hand_target`` (T, 3) m; ``palm_position`` (T, 3) m; ``sole_positions`` (T, 2, 3) m
     (left, right); ``actuation`` (T, na) N m; ``fall_signals`` (T, 2) pelvis height (m)
     and forbidden-contact flag; ``footstep`` (T, 8) the MPC footstep plan (see
-    ``systems.scenario_sources.FOOTSTEP_VECTOR_SIZE``; zeros when not walking);
+    ``walking.system.FOOTSTEP_VECTOR_SIZE``; zeros when not walking);
     ``hand_normal`` (3,) the unit normal of the surface the hand was sent to (the reach
     target's, or the first candidate the hand planner chose), NaN when there was none.
     Scalars: wall time, real-time factor, QP and MPC failure counts, the fall verdict.
@@ -316,7 +316,7 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
 
     No visualizer is attached. ``progress`` shows a tqdm bar (on stderr) in simulated
     seconds. The run stops ``falls.FALL_STOP_MARGIN_S`` after a fall
-    (:class:`drake_handmpc.falls.FallStop`, checked at every logged sample, so the log's
+    (:class:`drake_handmpc.stations.falls.FallStop`, checked at every logged sample, so the log's
     first fallen sample is the monitor's): ``fall_time_s`` and ``fall_reason`` say when
     and why, ``sim_time_s`` where the run ended. A run that the simulator aborts (e.g. a
     solver exception) returns the log up to that time with ``error`` set and ``fell``
@@ -326,8 +326,8 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
 
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc import humanoid
-    from drake_handmpc.falls import FallStop, fall_reason, fell_from_log
+    from drake_handmpc.stations import humanoid
+    from drake_handmpc.stations.falls import FallStop, fall_reason, fell_from_log
 
     diagram, handles = build_diagram(scenario)
     plant = handles.plant

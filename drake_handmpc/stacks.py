@@ -1,7 +1,7 @@
 """Stacks: the controllers and planners added next to a station, by port name.
 
 :func:`add_walking_stack` adds the Stage-1 walking MPC and, optionally, the Stage-2 hand
-contact planner to a builder that holds a station (:mod:`drake_handmpc.station`). It is
+contact planner to a builder that holds a station (:mod:`drake_handmpc.stations.station`). It is
 written once for both stations: it reads ``com_state`` from the station and, with the
 hand, ``hand_position``, ``shoulder_position`` and ``hand_contact``, and drives the
 station's ``hand_command``. When the station takes ``com_desired`` and ``footstep_plan``
@@ -65,7 +65,7 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
     """
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from drake_handmpc.systems.hand_contact_planner_system import (
+    from drake_handmpc.hand.planner_system import (
         HandCommandVectors,
         HandContactPlannerSystem,
     )
@@ -121,7 +121,7 @@ def add_whole_body_controller(builder, station, plant, config, q0, *,
     hand inputs are left for :func:`connect_reference` and the hand connection; its
     ``hand_force_measured`` is the station's wrist sensor unless ``connect_hand_force`` is
     False (the hand contact phase of :func:`connect_hand_command` feeds it then)."""
-    from drake_handmpc import humanoid
+    from drake_handmpc.stations import humanoid
     from drake_handmpc.whole_body.controller import WholeBodyController
 
     controller = builder.AddNamedSystem(
@@ -145,7 +145,7 @@ def connect_hand_command(builder, stack: WalkingStack, station, controller, *, p
                          palm_frame, hand_radius_m, contact_phase, press_depth_m, task_kp,
                          task_kd, period_s, sensor_noise_std_n=0.0) -> dict:
     """The hand planner's command to the whole-body controller, through the hand contact
-    phase (:class:`~drake_handmpc.hand_contact_phase.HandContactPhase`): it turns the
+    phase (:class:`~drake_handmpc.hand.contact_phase.HandContactPhase`): it turns the
     planner's surface command into the palm command the controller takes on its one
     ``hand_command`` port, senses the touch, and tells the planner (its ``hand_contact``
     input, when the stack was built with ``contact_from_station=False``). Returns the
@@ -153,7 +153,7 @@ def connect_hand_command(builder, stack: WalkingStack, station, controller, *, p
     ``contact_phase``) and the phase system under ``"system"``. The controller's
     ``hand_force_measured`` comes from the phase's ``hand_force_feedback`` (the sensor
     as it is when ``sensor_noise_std_n`` is 0, N)."""
-    from drake_handmpc.hand_contact_phase import HandContactPhase
+    from drake_handmpc.hand.contact_phase import HandContactPhase
 
     phase = builder.AddNamedSystem("hand_contact_phase", HandContactPhase(
         plant, palm_frame, hand_radius_m, contact_phase, press_depth_m=press_depth_m,

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_handmpc import animation, humanoid
+from drake_handmpc import animation
 from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.stations import humanoid
 
 
 def test_convex_hull_of_a_square_with_interior_points():

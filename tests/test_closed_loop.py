@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from drake_handmpc import closed_loop
-from drake_handmpc.falls import FALL_REASONS, FALL_STOP_MARGIN_S, FallCriterion
-from drake_handmpc.hand_command import HandMode
+from drake_handmpc.hand.command import HandMode
 from drake_handmpc.scenario import load_scenario
+from drake_handmpc.stations.falls import FALL_REASONS, FALL_STOP_MARGIN_S, FallCriterion
 
 DURATION_S = 3.5
 
@@ -445,10 +445,10 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface():
     from pydrake.common.value import AbstractValue
     from pydrake.multibody.plant import MultibodyPlant
 
-    from drake_handmpc import humanoid
     from drake_handmpc.core.contacts import ContactCandidate
-    from drake_handmpc.hand_command import HandCommand
-    from drake_handmpc.systems.scenario_sources import HandPlannerAdapter
+    from drake_handmpc.hand.command import HandCommand
+    from drake_handmpc.hand.reach import HandPlannerAdapter
+    from drake_handmpc.stations import humanoid
 
     plant = MultibodyPlant(0.001)
     instance = humanoid.add_humanoid(plant)

@@ -163,7 +163,7 @@ def test_candidate_deep_copy_and_pickle_give_independent_equal_candidates():
     import copy
     import pickle
 
-    from drake_handmpc.hand_command import HandCommand, HandMode
+    from drake_handmpc.hand.command import HandCommand, HandMode
 
     original = _candidate(name="grip", rotation=rotation_from_normal((-0.6, 0.8, 0.0)))
     assert copy.copy(original) is original  # immutable: sharing is a correct shallow copy

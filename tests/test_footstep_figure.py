@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_handmpc import humanoid
 from drake_handmpc.experiments.footstep_figure import (
     no_step_segments,
     sole_touchdowns,
     write_footsteps_figure,
 )
 from drake_handmpc.scenario import load_scenario
+from drake_handmpc.stations import humanoid
 
 
 def _standing_log(x_W: float, y_W: float, yaw: float, count: int = 30,

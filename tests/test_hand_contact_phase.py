@@ -9,8 +9,9 @@ from pydrake.multibody.tree import SpatialInertia
 
 from drake_handmpc.core.contacts import ContactCandidate
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.hand_command import HandCommand, HandMode
-from drake_handmpc.hand_contact_phase import (
+from drake_handmpc.hand.command import HandCommand, HandMode
+from drake_handmpc.hand.config import ContactPhaseConfig
+from drake_handmpc.hand.contact_phase import (
     FREE,
     HOLDING,
     RELEASED,
@@ -18,7 +19,6 @@ from drake_handmpc.hand_contact_phase import (
     HandCommandFromVectors,
     HandContactPhase,
 )
-from drake_handmpc.whole_body.config import ContactPhaseConfig
 
 RADIUS = 0.04
 PRESS = 0.01

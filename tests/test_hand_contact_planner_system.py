@@ -10,8 +10,8 @@ from pydrake.common.value import AbstractValue
 from drake_handmpc import ConfigError
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
-from drake_handmpc.hand_command import HandCommand
-from drake_handmpc.systems.hand_contact_planner_system import (
+from drake_handmpc.hand.command import HandCommand
+from drake_handmpc.hand.planner_system import (
     HandCommandVectors,
     HandContactPlannerSystem,
     HandMode,
@@ -280,7 +280,7 @@ def test_the_hand_command_carries_the_chosen_candidate_and_unpacks_into_the_logg
 
 def test_in_contact_candidate_moves_to_the_palm_foot_and_scales_mu():
     from drake_handmpc.core.contacts import ContactCandidate
-    from drake_handmpc.systems.hand_contact_planner_system import _contact_candidate
+    from drake_handmpc.hand.planner_system import _contact_candidate
 
     candidate = ContactCandidate.from_normal([0.0, -0.65, 0.9], [0.0, 1.0, 0.0], 1.0, 400.0,
                                              "wall")

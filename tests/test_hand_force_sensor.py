@@ -24,7 +24,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.systems.hand_force_sensor import HandForceSensor
+from drake_handmpc.hand.force_sensor import HandForceSensor
 
 GRAVITY = 9.81
 HAND_RADIUS = 0.04

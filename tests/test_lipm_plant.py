@@ -12,7 +12,7 @@ from pydrake.common.value import AbstractValue
 from drake_handmpc.core.config import RobotConfig
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.lipm import GRAVITY, delta_zmp, zmp_hand
-from drake_handmpc.systems.lipm_plant import (
+from drake_handmpc.stations.lipm_plant import (
     LipmPlant,
     convex_hull,
     distance_to_polygon,
@@ -229,7 +229,7 @@ def test_plant_derivatives_and_zmp_region_match_newton_euler_by_hand():
 
     Fails if any term of the plant's dynamics is wrong: a flipped p_z f_xy or p_xy f_z
     hand moment, a dropped push or hand vertical load, or a region map that disagrees."""
-    from drake_handmpc.systems.lipm_plant import lipm_zmp_region
+    from drake_handmpc.stations.lipm_plant import lipm_zmp_region
 
     plant = LipmPlant()
     rng = np.random.default_rng(5)
@@ -297,7 +297,7 @@ def test_body_half_plane_latches_a_body_contact_fall():
 
 def test_cached_support_geometry_projects_as_the_array_reference():
     """SupportGeometry.project (floats, the derivative's path) equals project_to_polygon."""
-    from drake_handmpc.systems.lipm_plant import SupportGeometry
+    from drake_handmpc.stations.lipm_plant import SupportGeometry
 
     rng = np.random.default_rng(11)
     for _ in range(50):

@@ -10,6 +10,7 @@ import pytest
 
 from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 from drake_handmpc.environment import CandidateConfig, WallConfig
+from drake_handmpc.hand.planner_system import HandMode
 from drake_handmpc.reduced_loop import (
     LOG_PERIOD_S,
     default_push,
@@ -17,7 +18,6 @@ from drake_handmpc.reduced_loop import (
     mode_sequence,
     run_lipm_push,
 )
-from drake_handmpc.systems.hand_contact_planner_system import HandMode
 
 # Long enough for push (1.7-1.8 s), reach, contact, release (4.17 s with the 0.25 s
 # release hold; 3.92 s without it, when 5 s was enough) and some walking after.

@@ -6,7 +6,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_handmpc import humanoid
+from drake_handmpc.stations import humanoid
 
 
 @pytest.fixture(scope="module")

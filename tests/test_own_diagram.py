@@ -74,10 +74,10 @@ def test_stop_at_fall_refuses_a_system_without_a_fall_output():
 def test_stop_at_fall_reads_the_humanoid_stations_fall_signals():
     """On the humanoid station the monitor judges ``fall_signals`` with the package's fall
     definition: a standing robot is not stopped, and the same monitor on a pelvis height
-    below 0.55 m (the criterion of ``drake_handmpc.falls``) reports the fall."""
-    from drake_handmpc.falls import FallCriterion
+    below 0.55 m (the criterion of ``drake_handmpc.stations.falls``) reports the fall."""
     from drake_handmpc.scenario import load_scenario
-    from drake_handmpc.station import make_humanoid_station
+    from drake_handmpc.stations.falls import FallCriterion
+    from drake_handmpc.stations.station import make_humanoid_station
 
     station = make_humanoid_station(load_scenario(scenario_name="stand"))
     builder = DiagramBuilder()

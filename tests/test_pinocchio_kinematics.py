@@ -17,9 +17,9 @@ import pinocchio as pin
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_handmpc import humanoid
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.hand_command import HandCommand
+from drake_handmpc.hand.command import HandCommand
+from drake_handmpc.stations import humanoid
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.controller import HandMode, WholeBodyController
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics

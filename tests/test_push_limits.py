@@ -11,7 +11,7 @@ import types
 import numpy as np
 import pytest
 
-from drake_handmpc.hand_command import HandMode
+from drake_handmpc.hand.command import HandMode
 from drake_handmpc.sweeps import push_limits as pl
 
 

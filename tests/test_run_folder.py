@@ -1,6 +1,6 @@
 """Runs stop at a fall, and run folders describe themselves.
 
-The monitor (:class:`drake_handmpc.falls.FallStop`) on tiny diagrams whose fall time is
+The monitor (:class:`drake_handmpc.stations.falls.FallStop`) on tiny diagrams whose fall time is
 known in closed form; the stop on the reduced plant through ``lipm-walk``; the
 capture-point sweep worker's verdicts with the stop against an independent exact
 discretization run to the end; and every fast command's output folder (``run.json``,
@@ -22,7 +22,7 @@ from pydrake.systems.primitives import ConstantVectorSource, Integrator
 from drake_handmpc import run_folder
 from drake_handmpc.cli import COMMANDS, EXIT_CODE_EPILOG, main
 from drake_handmpc.core.lipm import GRAVITY
-from drake_handmpc.falls import FALL_STOP_MARGIN_S, FallStop
+from drake_handmpc.stations.falls import FALL_STOP_MARGIN_S, FallStop
 
 # ---------------------------------------------------------------------------------------
 # The monitor.
@@ -279,7 +279,7 @@ def test_a_true_hand_force_far_above_the_candidate_limit_is_flagged():
     from types import SimpleNamespace
 
     from drake_handmpc.closed_loop import force_limit_metrics
-    from drake_handmpc.hand_command import HandMode
+    from drake_handmpc.hand.command import HandMode
     from drake_handmpc.scenario import load_scenario
 
     scenario = load_scenario(None, "default")

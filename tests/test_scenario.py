@@ -6,15 +6,12 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from drake_handmpc import falls
 from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.hand.reach import ReachCommander, minimum_jerk
 from drake_handmpc.scenario import list_scenarios, load_scenario
 from drake_handmpc.simulation import SimulationLog, build_diagram, simulate
-from drake_handmpc.systems.scenario_sources import (
-    ComStateEstimator,
-    ReachCommander,
-    minimum_jerk,
-)
+from drake_handmpc.stations import falls
+from drake_handmpc.stations.sources import ComStateEstimator
 
 SHIPPED = sorted(list_scenarios())
 HUMANOID_SHIPPED = [name for name in SHIPPED

@@ -19,7 +19,7 @@ def _port_names(system, kind):
 
 def test_the_two_stations_export_the_shared_names():
     from drake_handmpc.reduced_loop import lipm_push_scenario
-    from drake_handmpc.station import HUMANOID_PORTS, REDUCED_PORTS, make_station
+    from drake_handmpc.stations.station import HUMANOID_PORTS, REDUCED_PORTS, make_station
 
     scenario = load_scenario(scenario_name="default")
     plain = make_station(scenario).diagram
@@ -77,8 +77,8 @@ def test_loggers_come_from_the_table_and_skip_missing_ports():
 
 
 def test_the_lipm_model_read_from_the_plant_matches_a_sum_over_bodies():
-    from drake_handmpc import humanoid
-    from drake_handmpc.station import make_humanoid_station
+    from drake_handmpc.stations import humanoid
+    from drake_handmpc.stations.station import make_humanoid_station
 
     station = make_humanoid_station(load_scenario(scenario_name="stand"))
     plant, instance = station.plant, station.humanoid
@@ -116,7 +116,7 @@ def test_your_own_diagram_from_the_station_and_stacks_is_the_scenario_diagram():
         connect_reference,
         humanoid_walking_mpc,
     )
-    from drake_handmpc.station import make_humanoid_station
+    from drake_handmpc.stations.station import make_humanoid_station
 
     scenario = load_scenario(scenario_name="walk_in_place",
                              scenario_text="{simulation: {duration_s: 0.3}}")

@@ -13,7 +13,7 @@ from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.environment import BoxConfig, Environment, PanelConfig, surface_kinds
 from drake_handmpc.scenario import load_scenario
 from drake_handmpc.simulation import build_diagram
-from drake_handmpc.station import add_scenario_plant
+from drake_handmpc.stations.station import add_scenario_plant
 
 # The shipped demo's wall (on the robot's right, facing +y) with two of its candidates,
 # and one more entry: a handrail on the robot's left (its normal -y, toward the robot).

@@ -67,7 +67,7 @@ def _stacked(candidates):
 
 
 def _planner_system(candidates):
-    from drake_handmpc.systems.hand_contact_planner_system import HandContactPlannerSystem
+    from drake_handmpc.hand.planner_system import HandContactPlannerSystem
 
     return HandContactPlannerSystem(candidates)
 

@@ -10,9 +10,9 @@ from pydrake.math import RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
 from wbc_joint_task import JointTargetTaskConfig  # tests/wbc_joint_task.py
 
-from drake_handmpc import humanoid
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.hand_command import HandCommand
+from drake_handmpc.hand.command import HandCommand
+from drake_handmpc.stations import humanoid
 from drake_handmpc.whole_body import tasks as task_lib
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.controller import WholeBodyController

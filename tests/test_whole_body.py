@@ -17,9 +17,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_handmpc import humanoid
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.hand_command import HandCommand
+from drake_handmpc.hand.command import HandCommand
+from drake_handmpc.stations import humanoid
 from drake_handmpc.walking.plan import Footstep, FootstepPlan
 from drake_handmpc.whole_body import support
 from drake_handmpc.whole_body import tasks as task_lib

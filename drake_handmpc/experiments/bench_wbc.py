@@ -133,9 +133,9 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     """
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.falls import fell_from_log
     from drake_handmpc.scenario import load_scenario
     from drake_handmpc.simulation import build_diagram
+    from drake_handmpc.stations.falls import fell_from_log
 
     duration_s = require_positive("duration", duration_s)
     simulation = {"duration_s": duration_s}
@@ -235,7 +235,7 @@ def replay_ticks(record: dict, max_ticks: int) -> dict:
     work per tick) and the feet are in double support; this isolates the controller's
     cost from the simulation sharing the CPU.
     """
-    from drake_handmpc import humanoid
+    from drake_handmpc.stations import humanoid
     from drake_handmpc.whole_body.controller import WholeBodyController
 
     plant = record["_plant"]
@@ -301,7 +301,7 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1,
     from pydrake.systems.primitives import TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
-    from drake_handmpc.station import add_scenario_plant
+    from drake_handmpc.stations.station import add_scenario_plant
 
     times, states, actuations = record["_log_times"], record["_states"], record["_actuations"]
     rows = min(times.shape[0], states.shape[0], actuations.shape[0])
@@ -330,7 +330,7 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1,
     builder.Connect(source.get_output_port(), plant.get_actuation_input_port())
     period = scenario.whole_body.control_period_s
     if "hand_force_sensor" in extras:
-        from drake_handmpc.systems.hand_force_sensor import HandForceSensor
+        from drake_handmpc.hand.force_sensor import HandForceSensor
 
         sim = scenario.simulation
         sensor = builder.AddSystem(HandForceSensor(

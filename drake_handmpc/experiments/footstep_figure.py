@@ -1,7 +1,7 @@
 """``footsteps.png``: where the humanoid's feet landed, seen from above and against time.
 
 Left, the top view: the sole rectangle at every touchdown (the humanoid's real sole
-corners, :data:`drake_handmpc.humanoid.SOLE_CORNERS_IN_SOLE`, posed by the plant's
+corners, :data:`drake_handmpc.stations.humanoid.SOLE_CORNERS_IN_SOLE`, posed by the plant's
 forward kinematics at the logged positions), numbered in landing order, the planned
 footsteps, the CoM path, the scenario's surfaces (the wall) and their no-step lines (the
 MPC keeps footstep centres on the robot's side of each). Right, the lateral coordinate
@@ -53,7 +53,7 @@ def sole_touchdowns(log) -> list[SoleTouchdown]:
     """
     from pydrake.multibody.plant import MultibodyPlant
 
-    from drake_handmpc import humanoid
+    from drake_handmpc.stations import humanoid
 
     times = np.asarray(log.times_s, dtype=float)
     q = np.asarray(log.q, dtype=float)

@@ -18,7 +18,7 @@ along the chosen candidate's normal, N), ``slip_ticks``, ``stage1_terminal``,
 ``trigger``, ``slack_bound_m``, ``max_slack_before_contact_m`` (max |S| over the
 plans from the push to the first contact), ...) and ``run.json``.
 
-A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion:
+A fall is the :class:`~drake_handmpc.stations.lipm_plant.LipmPlant` criterion:
 the capture point more than 0.5 m outside the region of LIPM ZMPs the feet
 and the applied hand force can give (so leaning on the wall through the hand
 is not a fall), or the CoM closer than the wall's ``body_clearance_m`` (0.25 m)

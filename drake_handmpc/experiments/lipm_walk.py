@@ -7,7 +7,7 @@ feet, push over time; every MPC plan's slack and solve time), ``lipm_walk.png``
 ``max_slack_m``, ``mpc_failures``, ``mpc_solve_ms_median``, ..., and ``warnings``: a
 sentence when MPC solves failed, also printed on stderr) and ``run.json``.
 
-A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` latched criterion; the
+A fall is the :class:`~drake_handmpc.stations.lipm_plant.LipmPlant` latched criterion; the
 run stops ``falls.FALL_STOP_MARGIN_S`` after it, and the summary's metrics are computed up
 to the fall time.
 
@@ -100,7 +100,7 @@ def conservative_violation(zmp_xy, foot_state, robot: RobotConfig, scale: float)
     each scaled by ``scale`` about its centre (in single support: the stance
     foot's conservative box).
     """
-    from drake_handmpc.systems.lipm_plant import distance_to_polygon, support_polygon
+    from drake_handmpc.stations.lipm_plant import distance_to_polygon, support_polygon
 
     length, width = scale * robot.foot_length_m, scale * robot.foot_width_m
     out = np.zeros(len(zmp_xy))

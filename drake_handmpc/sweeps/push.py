@@ -26,7 +26,7 @@ The measurement
       full humanoid Diagram) on the shipped ``default`` demo scenario with
       the case's wall, push, hand switch and seed (:func:`case_scenario`);
       the fall is its ``summary["fell"]``, the definition of
-      :mod:`drake_handmpc.falls`.
+      :mod:`drake_handmpc.stations.falls`.
 
     A second bracket over the same runs counts a push as recovered only within
     the contact's limits (no fall, the hand's true normal force within its
@@ -404,8 +404,8 @@ def case_scenario(case: PushRecoveryCase, force_n: float):
             window.
     """
     from drake_handmpc.environment import only_surface, place_wall
-    from drake_handmpc.falls import MIN_JUDGED_AFTER_PUSH_S
     from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.stations.falls import MIN_JUDGED_AFTER_PUSH_S
 
     text = case.stage1_text()
     scenario = load_scenario(scenario_name=CASE_SCENARIOS[case.plant], scenario_text=text)

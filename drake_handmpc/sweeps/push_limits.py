@@ -78,7 +78,7 @@ FALL_REASON_NAMES = {
     "non_finite": "simulation_error",
 }
 """The plants' ``fall_reason`` words (``falls.FALL_REASONS``,
-``systems.lipm_plant.FALL_REASONS``) -> limit reasons."""
+``stations.lipm_plant.FALL_REASONS``) -> limit reasons."""
 
 _PHYSICAL = ("hand_force_limit", "hand_slip", "torque_limit")
 
@@ -204,7 +204,7 @@ def _none_if_nan(value) -> float | None:
 
 def _hand_signals(times, mode, chosen, force_W, candidates, slipping) -> dict:
     """The hand's part of the signals from per-sample arrays (both plants)."""
-    from drake_handmpc.hand_command import HandMode
+    from drake_handmpc.hand.command import HandMode
 
     mode = np.round(np.asarray(mode, dtype=float)).astype(int)
     out = {"triggered_time_s": _first_time(times, mode != HandMode.IDLE),

@@ -274,7 +274,7 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
                               push_limits.LIMIT_REASONS)),
         "fall_definition": ("lipm: LipmPlant's latched capture-point criterion (run_lipm_push "
                             "summary 'fell')" if first.plant == "lipm" else
-                            "humanoid: drake_handmpc.falls"),
+                            "humanoid: drake_handmpc.stations.falls"),
     }
 
 

@@ -143,7 +143,7 @@ def simulate_push(case: dict, push_force: float) -> dict:
     a``) the ZMP, held at the edge, cannot bring it back (``xi_dot = w (xi - u) + F / (m
     w) > 0`` for ``xi > a >= u`` and a push ``F >= 0``; mirrored for ``xi < -a``), so the
     verdict is the one the run's end would give, and a
-    :class:`~drake_handmpc.falls.FallStop` monitor ends the simulation there.
+    :class:`~drake_handmpc.stations.falls.FallStop` monitor ends the simulation there.
 
     Args:
         case: the parameters of :func:`capture_point_push`.
@@ -155,7 +155,7 @@ def simulate_push(case: dict, push_force: float) -> dict:
     """
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.falls import FallStop
+    from drake_handmpc.stations.falls import FallStop
 
     params = _push_params(case)
     diagram, plant = _build_push_diagram(

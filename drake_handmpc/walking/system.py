@@ -379,3 +379,49 @@ class WalkingMpcSystem(LeafSystem):
             touchdown_time_s=gait["touchdown_time_s"],
             gait_phase=gait["gait_phase"],
         )
+
+
+FOOTSTEP_VECTOR_SIZE = 8
+"""Layout of ``footstep_vector``: [next_x, next_y, next_touchdown_s, next_is_left,
+in_double_support, gait_phase, stance_x, stance_y]; NaN-free (zeros without a plan)."""
+
+
+class FootstepPlanVector(LeafSystem):
+    """The MPC's abstract ``footstep_plan`` flattened into a vector for logging.
+
+    .. pydrake_system::
+
+        name: FootstepPlanVector
+        input_ports:
+        - footstep_plan
+        output_ports:
+        - footstep_vector
+    """
+
+    def __init__(self, model_value: AbstractValue):
+        super().__init__()
+        self._plan_port = self.DeclareAbstractInputPort("footstep_plan", model_value)
+        self._output = self.DeclareVectorOutputPort(
+            "footstep_vector", FOOTSTEP_VECTOR_SIZE, self._calc,
+            prerequisites_of_calc={self._plan_port.ticket()},
+        )
+
+    def get_footstep_plan_input_port(self):
+        return self._plan_port
+
+    def get_footstep_vector_output_port(self):
+        return self._output
+
+    def _calc(self, context, output):
+        plan = self._plan_port.Eval(context)
+        values = np.zeros(FOOTSTEP_VECTOR_SIZE)
+        if plan is not None:
+            step = plan.next_footstep
+            if step is not None:
+                values[0:2] = step.position_xy
+                values[2] = step.touchdown_time_s
+                values[3] = 1.0 if step.side == "left" else 0.0
+            values[4] = 1.0 if plan.in_double_support else 0.0
+            values[5] = plan.gait_phase
+            values[6:8] = plan.stance_position_xy
+        output.SetFromVector(np.where(np.isfinite(values), values, 0.0))

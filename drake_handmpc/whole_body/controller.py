@@ -22,7 +22,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import contiguous_index, require_finite_array
-from drake_handmpc.hand_command import HandCommand, HandMode
+from drake_handmpc.hand.command import HandCommand, HandMode
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
 from drake_handmpc.whole_body.qp import InverseDynamicsQp
@@ -149,7 +149,7 @@ class WholeBodyController(LeafSystem):
         com_desired: (9) CoM position (m), velocity (m/s), acceleration (m/s^2), world.
         footstep_plan: abstract ``walking.plan.FootstepPlan``; unconnected or None means
             double support at the current feet.
-        hand_command: abstract :class:`~drake_handmpc.hand_command.HandCommand` for the
+        hand_command: abstract :class:`~drake_handmpc.hand.command.HandCommand` for the
             palm: its mode, its ``target_W`` the palm target (m, world; reaching,
             releasing and in contact), its ``force_desired_W`` the desired force ON the
             robot at the palm (N, world) and its candidate's normal (toward the robot)

@@ -45,7 +45,7 @@ MATCH_TOLERANCE = 1e-9
 
 def humanoid_urdf_path() -> str:
     """Absolute path of ``humanoid.urdf`` beside the shipped SDF."""
-    from drake_handmpc.humanoid import HUMANOID_SDF
+    from drake_handmpc.stations.humanoid import HUMANOID_SDF
 
     return str(Path(HUMANOID_SDF).with_suffix(".urdf"))
 

@@ -1,10 +1,9 @@
-"""Small LeafSystems the scenario diagram needs around the plant and the controller.
+"""The hand's systems beside the humanoid plant: a scripted reach, and the adapter of the
+Stage-2 hand planner.
 
-- :class:`PushForceSource`: the push, an ExternallyAppliedSpatialForce on one body.
-- :class:`ComStateEstimator`: the CoM position and velocity from the plant state.
 - :class:`ReachCommander`: the ``reach`` task's hand mode, target and desired force.
-- :class:`FallMonitor`: the signals of the fall definition (``drake_handmpc.falls``).
-- :class:`FootstepPlanVector`: the MPC's footstep plan as a vector, for logging.
+- :class:`HandPlannerAdapter`: the palm and shoulder points, sensed contact, and the palm
+  target of the planner's surface point.
 """
 
 from __future__ import annotations
@@ -13,9 +12,7 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import (
@@ -23,118 +20,11 @@ from drake_handmpc.core.validation import (
     require_nonnegative,
     require_positive,
 )
-from drake_handmpc.falls import forbidden_contact_bodies
-from drake_handmpc.hand_command import HandCommand
+from drake_handmpc.hand.command import HandCommand
 
 CONTACT_DISTANCE_M = 0.02
 """Palm gap to the surface (m) below which a sensed force means contact, for the reach
 commander and the hand planner adapter alike: sensor bias or noise alone is not contact."""
-
-
-class PushForceSource(LeafSystem):
-    """A constant force on one body's point over ``[start_s, start_s + duration_s)``.
-
-    .. pydrake_system::
-
-        name: PushForceSource
-        output_ports:
-        - spatial_forces
-
-    Args:
-        plant: the MultibodyPlant (for the body).
-        body: the pushed body (e.g. the torso).
-        force_W: (3,) force in world, in newtons.
-        start_s: onset, in seconds. duration_s: length, in seconds (0: no push).
-        p_BoBq_B: (3,) application point in the body frame, in meters (default: the
-            body's centre of mass).
-    """
-
-    def __init__(self, plant, body, force_W, start_s: float, duration_s: float,
-                 p_BoBq_B=None):
-        super().__init__()
-        self._force_W = require_finite_array("force_W", force_W, (3,)).copy()
-        self._start = require_nonnegative("start_s", start_s)
-        self._end = self._start + require_nonnegative("duration_s", duration_s)
-        if p_BoBq_B is None:
-            p_BoBq_B = body.default_com()
-        self._p_BoBq_B = require_finite_array("p_BoBq_B", p_BoBq_B, (3,)).copy()
-        self._body_index = body.index()
-        self._output = self.DeclareAbstractOutputPort(
-            "spatial_forces",
-            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc,
-            prerequisites_of_calc={self.time_ticket()},
-        )
-
-    def get_spatial_forces_output_port(self):
-        return self._output
-
-    def force_at(self, time_s: float) -> np.ndarray:
-        """The push force (3,) in world at ``time_s``, in newtons."""
-        return self._force_W if self._start <= time_s < self._end else np.zeros(3)
-
-    def _calc(self, context, output):
-        applied = ExternallyAppliedSpatialForce()
-        applied.body_index = self._body_index
-        applied.p_BoBq_B = self._p_BoBq_B
-        applied.F_Bq_W = SpatialForce(np.zeros(3), self.force_at(context.get_time()))
-        output.set_value([applied])
-
-
-class ComStateEstimator(LeafSystem):
-    """The CoM state [p_WCcm; v_WCcm] (6: m, m/s, world) of the whole plant from its state.
-
-    .. pydrake_system::
-
-        name: ComStateEstimator
-        input_ports:
-        - robot_state
-        output_ports:
-        - com_state
-    """
-
-    def __init__(self, plant, model_instances=None):
-        super().__init__()
-        self._plant = plant
-        self._instances = list(model_instances) if model_instances is not None else None
-        self._state_port = self.DeclareVectorInputPort(
-            "robot_state", plant.num_positions() + plant.num_velocities()
-        )
-        self._scratch = self.DeclareCacheEntry(
-            "plant_context",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
-                calc=lambda context, value: None,
-            ),
-            prerequisites_of_calc={self.nothing_ticket()},
-        )
-        self._output = self.DeclareVectorOutputPort(
-            "com_state", 6, self._calc, prerequisites_of_calc={self._state_port.ticket()}
-        )
-
-    def get_robot_state_input_port(self):
-        return self._state_port
-
-    def get_com_state_output_port(self):
-        return self._output
-
-    def _calc(self, context, output: BasicVector):
-        scratch = self._scratch.get_mutable_cache_entry_value(context)
-        plant_context = scratch.GetMutableValueOrThrow()
-        x = self._state_port.Eval(context)
-        if not np.all(np.isfinite(x)):
-            output.SetFromVector(np.zeros(6))
-            return
-        self._plant.SetPositionsAndVelocities(plant_context, x)
-        if self._instances is None:
-            p = self._plant.CalcCenterOfMassPositionInWorld(plant_context)
-            v = self._plant.CalcCenterOfMassTranslationalVelocityInWorld(plant_context)
-        else:
-            p = self._plant.CalcCenterOfMassPositionInWorld(plant_context, self._instances)
-            v = self._plant.CalcCenterOfMassTranslationalVelocityInWorld(
-                plant_context, self._instances
-            )
-        output.SetFromVector(np.concatenate([p, v]))
 
 
 def minimum_jerk(s: float) -> float:
@@ -328,103 +218,6 @@ class ReachCommander(LeafSystem):
         output.SetFromVector(ramp * self._force * self._n)
 
 
-class FallMonitor(LeafSystem):
-    """The signals of the fall definition (``drake_handmpc.falls``).
-
-    Output ``fall_signals`` (2): the pelvis origin height in meters, and 1.0 when a robot
-    body other than the feet and hands is in contact (else 0.0).
-
-    .. pydrake_system::
-
-        name: FallMonitor
-        input_ports:
-        - body_poses
-        - contact_results
-        output_ports:
-        - fall_signals
-    """
-
-    def __init__(self, plant, model_instance, pelvis_body, allowed_bodies):
-        super().__init__()
-        self._plant = plant
-        self._pelvis_index = int(pelvis_body.index())
-        self._robot = set(plant.GetBodyIndices(model_instance))
-        self._allowed = {body.index() for body in allowed_bodies}
-        self._poses_port = self.DeclareAbstractInputPort(
-            "body_poses", plant.get_body_poses_output_port().Allocate()
-        )
-        self._contacts_port = self.DeclareAbstractInputPort(
-            "contact_results", plant.get_contact_results_output_port().Allocate()
-        )
-        self._output = self.DeclareVectorOutputPort(
-            "fall_signals", 2, self._calc,
-            prerequisites_of_calc={self._poses_port.ticket(), self._contacts_port.ticket()},
-        )
-
-    def get_body_poses_input_port(self):
-        return self._poses_port
-
-    def get_contact_results_input_port(self):
-        return self._contacts_port
-
-    def get_fall_signals_output_port(self):
-        return self._output
-
-    def _calc(self, context, output):
-        poses = self._poses_port.Eval(context)
-        height = poses[self._pelvis_index].translation()[2]
-        bad = forbidden_contact_bodies(
-            self._contacts_port.Eval(context), self._plant, self._robot, self._allowed
-        )
-        output.SetFromVector([height if np.isfinite(height) else -1.0, 1.0 if bad else 0.0])
-
-
-FOOTSTEP_VECTOR_SIZE = 8
-"""Layout of ``footstep_vector``: [next_x, next_y, next_touchdown_s, next_is_left,
-in_double_support, gait_phase, stance_x, stance_y]; NaN-free (zeros without a plan)."""
-
-
-class FootstepPlanVector(LeafSystem):
-    """The MPC's abstract ``footstep_plan`` flattened into a vector for logging.
-
-    .. pydrake_system::
-
-        name: FootstepPlanVector
-        input_ports:
-        - footstep_plan
-        output_ports:
-        - footstep_vector
-    """
-
-    def __init__(self, model_value: AbstractValue):
-        super().__init__()
-        self._plan_port = self.DeclareAbstractInputPort("footstep_plan", model_value)
-        self._output = self.DeclareVectorOutputPort(
-            "footstep_vector", FOOTSTEP_VECTOR_SIZE, self._calc,
-            prerequisites_of_calc={self._plan_port.ticket()},
-        )
-
-    def get_footstep_plan_input_port(self):
-        return self._plan_port
-
-    def get_footstep_vector_output_port(self):
-        return self._output
-
-    def _calc(self, context, output):
-        plan = self._plan_port.Eval(context)
-        values = np.zeros(FOOTSTEP_VECTOR_SIZE)
-        if plan is not None:
-            step = plan.next_footstep
-            if step is not None:
-                values[0:2] = step.position_xy
-                values[2] = step.touchdown_time_s
-                values[3] = 1.0 if step.side == "left" else 0.0
-            values[4] = 1.0 if plan.in_double_support else 0.0
-            values[5] = plan.gait_phase
-            values[6:8] = plan.stance_position_xy
-        output.SetFromVector(np.where(np.isfinite(values), values, 0.0))
-
-
 class HandPlannerAdapter(LeafSystem):
     """Glue between the Stage-2 hand planner and the whole-body controller.
 
@@ -450,7 +243,7 @@ class HandPlannerAdapter(LeafSystem):
         - hand_contact_normal
 
     Input ports: robot_state; hand_force_measured (3,) N; hand_command, the planner's
-    :class:`~drake_handmpc.hand_command.HandCommand` (its target is a surface point, its
+    :class:`~drake_handmpc.hand.command.HandCommand` (its target is a surface point, its
     candidate gives the surface normal).
 
     Args:

@@ -36,7 +36,7 @@ from drake_handmpc.core.validation import (
     require_nonnegative,
     require_positive,
 )
-from drake_handmpc.hand_command import HandCommand, HandMode
+from drake_handmpc.hand.command import HandCommand, HandMode
 
 # Discrete state layout.
 _P = slice(0, 3)  # hand point, m
@@ -62,7 +62,7 @@ class ReducedHand(LeafSystem):
         - slip_count
 
     Input ports: hand_command, the planner's
-    :class:`~drake_handmpc.hand_command.HandCommand` (its candidate is the surface the
+    :class:`~drake_handmpc.hand.command.HandCommand` (its candidate is the surface the
     hand goes to); shoulder_position (3,) m, world.
 
     Args:

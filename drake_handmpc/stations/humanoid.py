@@ -35,7 +35,7 @@ def _models_directory() -> Path:
     try:
         return Path(str(resources.files("drake_handmpc.models")))
     except ModuleNotFoundError:
-        return Path(__file__).resolve().parent.parent / "models"
+        return Path(__file__).resolve().parents[2] / "models"
 
 
 HUMANOID_SDF = str(_models_directory() / "humanoid.sdf")

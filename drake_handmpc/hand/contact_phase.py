@@ -6,11 +6,11 @@ tick; the whole-body controller moves the palm (the hand sphere's centre) at 1 k
 itself: the palm target one hand radius (minus a press depth) out of the surface, the
 guarded approach, the touch (sensed from the wrist sensor and the palm's gap, at the
 controller's rate), the force ramp after it, the unloading release, and the wrist
-sensor's filter. ``whole_body.config.ContactPhaseConfig`` holds its settings.
+sensor's filter. ``hand.config.ContactPhaseConfig`` holds its settings.
 
 :class:`HandCommandFromVectors` packs a commander's plain vectors (mode, palm target,
 desired force) and a fixed candidate into the controller's
-:class:`~drake_handmpc.hand_command.HandCommand`.
+:class:`~drake_handmpc.hand.command.HandCommand`.
 
 Sign convention: forces are the force ON the robot at the hand, world frame, N.
 """
@@ -27,8 +27,8 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from drake_handmpc.core.contacts import ContactCandidate
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import require_nonnegative, require_positive
-from drake_handmpc.hand_command import HandCommand, HandMode
-from drake_handmpc.whole_body.config import ContactPhaseConfig
+from drake_handmpc.hand.command import HandCommand, HandMode
+from drake_handmpc.hand.config import ContactPhaseConfig
 
 _HAND_MODES = {int(mode): mode for mode in HandMode}
 
@@ -110,7 +110,7 @@ class HandContactPhase(LeafSystem):
     Args:
         plant: the MultibodyPlant; palm_frame: the palm (hand sphere centre) frame.
         hand_radius_m: palm to contact surface, m (> 0).
-        config: :class:`~drake_handmpc.whole_body.config.ContactPhaseConfig`.
+        config: :class:`~drake_handmpc.hand.config.ContactPhaseConfig`.
         press_depth_m: how far past the surface the palm target lies, m, in
             [0, hand_radius_m).
         task_kp, task_kd: the hand position task's stiffness (1/s^2) and damping (1/s)

@@ -57,7 +57,7 @@ from drake_handmpc.core.validation import (
     require_positive,
     require_positive_int,
 )
-from drake_handmpc.hand_command import HandCommand, HandMode
+from drake_handmpc.hand.command import HandCommand, HandMode
 from drake_handmpc.walking.capture_shift import capture_point_error, capture_shift_gain
 from drake_handmpc.walking.plan import WalkingPlan
 
@@ -134,7 +134,7 @@ class HandContactPlannerSystem(LeafSystem):
         hand_contact: (1,) > 0.5 while contact with the chosen surface is sensed.
 
     Output ports (all read the stored state only):
-        hand_command: the :class:`~drake_handmpc.hand_command.HandCommand` (mode,
+        hand_command: the :class:`~drake_handmpc.hand.command.HandCommand` (mode,
             target m world, the chosen candidate or None, desired force N world on
             the robot); :class:`HandCommandVectors` unpacks it into vectors.
         reach_delay_steps: (1,) N_D for the walking MPC.
@@ -489,7 +489,7 @@ class HandContactPlannerSystem(LeafSystem):
 
 
 class HandCommandVectors(LeafSystem):
-    """Unpacks a :class:`~drake_handmpc.hand_command.HandCommand` into vectors, for
+    """Unpacks a :class:`~drake_handmpc.hand.command.HandCommand` into vectors, for
     loggers and for consumers that take plain vectors (the whole-body controller).
 
     .. pydrake_system::

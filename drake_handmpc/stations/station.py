@@ -31,7 +31,7 @@ port                     dir     what
 ``hand_contact_normal``  out     the commanded surface normal (3,) (ditto)
 =======================  ======  ==================================================
 
-:func:`make_reduced_station` (the LIPM plant, :class:`~drake_handmpc.systems.lipm_plant.
+:func:`make_reduced_station` (the LIPM plant, :class:`~drake_handmpc.stations.lipm_plant.
 LipmPlant`, with the push and, with the hand interface, a kinematic hand on a
 friction-limited wall) exports the names above with the same meaning, and its own:
 
@@ -77,6 +77,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from drake_handmpc.core.config import RobotConfig
 
 HUMANOID_PORTS = ("actuation", "hand_command", "robot_state", "com_state",
                   "hand_force_measured", "hand_force_true", "hand_slip_speed", "hand_touches",
@@ -137,8 +139,8 @@ def add_scenario_plant(builder, scenario):
     """
     from pydrake.multibody.plant import AddMultibodyPlant
 
-    from drake_handmpc import humanoid
     from drake_handmpc.environment import add_ground
+    from drake_handmpc.stations import humanoid
 
     scenario = scenario.validate()
     sim = scenario.simulation
@@ -173,7 +175,7 @@ def _assign_robot_materials(plant, scene_graph, instance, scenario) -> None:
     )
     from pydrake.multibody.plant import CoulombFriction
 
-    from drake_handmpc import humanoid
+    from drake_handmpc.stations import humanoid
 
     inspector = scene_graph.model_inspector()
     source_id = plant.get_source_id()
@@ -208,14 +210,10 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
     """
     from pydrake.systems.framework import DiagramBuilder
 
-    from drake_handmpc import humanoid
-    from drake_handmpc.systems.hand_force_sensor import HandForceSensor
-    from drake_handmpc.systems.scenario_sources import (
-        ComStateEstimator,
-        FallMonitor,
-        HandPlannerAdapter,
-        PushForceSource,
-    )
+    from drake_handmpc.hand.force_sensor import HandForceSensor
+    from drake_handmpc.hand.reach import HandPlannerAdapter
+    from drake_handmpc.stations import humanoid
+    from drake_handmpc.stations.sources import ComStateEstimator, FallMonitor, PushForceSource
 
     scenario = scenario.validate()
     sim = scenario.simulation
@@ -365,13 +363,11 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, TrajectorySource
 
-    from drake_handmpc.systems.lipm_plant import LipmPlant
-    from drake_handmpc.systems.reduced_hand import ReducedHand
+    from drake_handmpc.hand.reduced_hand import ReducedHand
+    from drake_handmpc.stations.lipm_plant import LipmPlant
 
     robot = robot or scenario.robot
     if initial_footholds is None:
-        from drake_handmpc.reduced_loop import reduced_walking_planner
-
         initial_footholds = reduced_walking_planner(scenario, robot).mpc.initial_footholds()
     mpc_period_s = scenario.mpc.period_s
     push_trajectory = push_force_trajectory(scenario.push, scenario.simulation.duration_s)
@@ -438,3 +434,15 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
     return ReducedStation(diagram=diagram, plant=plant, push_source=push_source,
                           hand=hand_system)
 
+
+def reduced_walking_planner(scenario, robot: RobotConfig | None = None):
+    """The Stage-1 planner system of a reduced scenario (not added to any builder): its
+    ``mpc`` config, the surfaces' footstep and CoM half-planes, the commanded velocity."""
+    from drake_handmpc.walking.system import WalkingMpcSystem
+
+    environment = scenario.environment()
+    return WalkingMpcSystem.from_config(
+        robot=robot or scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
+        no_step_half_planes=environment.no_step_half_planes(),
+        reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
+        body_half_planes=environment.body_half_planes())

@@ -20,7 +20,7 @@ summaries, metrics and figures are computed up to the fall time. Every run names
 fell (``fall_reason``, one of :data:`FALL_REASONS`; None, and null in summaries, for no
 fall).
 
-Pure functions here; ``systems.scenario_sources.FallMonitor`` evaluates them in a
+Pure functions here; ``stations.sources.FallMonitor`` evaluates them in a
 Diagram. In a diagram of your own, :func:`stop_at_fall` (``drake_handmpc.stop_at_fall``)
 puts the same stop on your ``Simulator``, for a ``LipmPlant`` (its latched ``fallen``
 output) or a humanoid station (its ``fall_signals`` output).
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_handmpc.humanoid import FOOT_BODIES, HAND_BODIES
+from drake_handmpc.stations.humanoid import FOOT_BODIES, HAND_BODIES
 
 MIN_JUDGED_AFTER_PUSH_S = 1.0
 """A push-recovery run lasts at least this long after the push ends, in seconds."""
@@ -51,7 +51,7 @@ fall time itself, not at the stop."""
 FALL_REASONS = ("pelvis_low", "body_contact", "simulation_error")
 """Why the humanoid fell: the pelvis below ``FallCriterion.pelvis_min_height_m`` (or a
 non-finite pose), a forbidden body touching something, or the simulator aborting the run.
-(The reduced plant names its own reasons, ``systems.lipm_plant.FALL_REASONS``.)"""
+(The reduced plant names its own reasons, ``stations.lipm_plant.FALL_REASONS``.)"""
 
 
 @dataclass(frozen=True)
@@ -181,7 +181,7 @@ def stop_at_fall(simulator, system, *, margin_s: float = FALL_STOP_MARGIN_S,
     """Makes ``simulator`` stop ``margin_s`` after ``system`` falls; returns the monitor.
 
     ``system`` is the part of the simulator's diagram that says whether the robot fell:
-    a :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` (its ``fallen`` output, 1.0
+    a :class:`~drake_handmpc.stations.lipm_plant.LipmPlant` (its ``fallen`` output, 1.0
     once its latched criterion held) or a humanoid station diagram, or its
     ``FallMonitor``, with a ``fall_signals`` output (pelvis height in m, forbidden-contact
     flag; judged by :func:`fall_reason`). The monitor replaces any the simulator had.

@@ -1,0 +1,16 @@
+"""The hand: its message, its planner system, its contact and its sensing.
+
+- :mod:`.command`: ``HandMode`` (Algorithm 1's modes) and ``HandCommand``, the one message
+  the hand planner sends (mode, target, chosen candidate, desired force);
+- :mod:`.planner_system`: ``HandContactPlannerSystem``, Algorithm 1 as a LeafSystem over
+  the contact MIQP, and ``HandCommandVectors``;
+- :mod:`.contact_phase`: ``HandContactPhase``, the contact itself between the planner and
+  the controller at 1 kHz, and ``HandCommandFromVectors``; :mod:`.config` holds its
+  settings (``ContactPhaseConfig``, a group of the controller's configuration);
+- :mod:`.reach`: ``ReachCommander`` (the ``reach`` task) and ``HandPlannerAdapter`` (the
+  palm and shoulder points and the sensed contact on the humanoid);
+- :mod:`.force_sensor`: ``HandForceSensor``, the simulated wrist sensor;
+- :mod:`.reduced_hand`: ``ReducedHand``, the kinematic hand and wall of the reduced model.
+
+May import: core, walking, contact_force, contact_planner.
+"""
