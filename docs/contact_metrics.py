@@ -7,7 +7,7 @@ Run from the repository root (about 4 CPU-minutes, two cases at a time)::
 
 Cases: the demo, the demo without the hand, a low-friction patch next to a grippy one,
 candidates on surfaces rotated by +-30 degrees, and the wrist sensor with 2, 5 and 10 N of
-noise per axis plus a bias (``drake_handmpc.closed_loop.robustness_scenario``).
+noise per axis plus a bias (``drake_handmpc.running.closed_loop.robustness_scenario``).
 """
 
 import argparse
@@ -23,8 +23,8 @@ KEYS = ("fell", "fall_time_s", "contact_time_s", "contact_onsets", "contact_epis
 
 
 def _summary(case) -> dict:
-    from drake_handmpc.closed_loop import robustness_scenario, run_closed_loop
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.running.closed_loop import robustness_scenario, run_closed_loop
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     label, what = case
     if label == "demo":

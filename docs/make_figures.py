@@ -52,8 +52,8 @@ def main() -> int:
         _run("push-sweep", "--plant", "lipm", "--no-progress", "--out", str(sweep))
 
     from drake_handmpc.experiments.demo import DEFAULT_FPS, make_scenario
-    from drake_handmpc.render import write_video
-    from drake_handmpc.simulation import SimulationLog
+    from drake_handmpc.rendering.render import write_video
+    from drake_handmpc.running.simulation import SimulationLog
 
     frames = Path("out/docs/frame")
     write_video(SimulationLog.load_npz(demo / "log.npz"), make_scenario(), frames,

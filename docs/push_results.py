@@ -8,7 +8,7 @@ Run from the repository root (reads only; no simulation)::
 One row per plant and Stage-1 mode: the mean max impulse over the gait phases at the
 0 / 1 / 2-step walls, recovered within the contact's limits without and with the hand, the
 gain, the survived-at-all bracket beside it and what failed first in the smallest failing
-run of each cell (``drake_handmpc.sweeps.push_limits``); each row's command below the table.
+run of each cell (``drake_handmpc.running.push_limits``); each row's command below the table.
 Each ``docs/results/<plant>_<mode>/`` folder holds one ``push-sweep`` run's
 ``results.json`` (``--out docs/results/<plant>_<mode>``, then keep only results.json and
 push_sweep.png).

@@ -51,14 +51,14 @@ for _module, _names in {
     "environment": ("Environment", "BoxConfig", "PanelConfig", "NoStepLineConfig", "Surface",
                     "register_surface", "place_wall"),
     "environment.wall": ("WallConfig", "CandidateConfig"),
-    "scenario": ("Scenario", "load_scenario", "list_scenarios"),
-    "simulation": ("build_diagram", "populate_diagram", "simulate", "SimulationLog"),
+    "scenarios.scenario": ("Scenario", "load_scenario", "list_scenarios"),
+    "running.simulation": ("build_diagram", "populate_diagram", "simulate", "SimulationLog"),
     "stations.station": ("add_scenario_plant", "make_station"),
-    "closed_loop": ("run_closed_loop",),
+    "running.closed_loop": ("run_closed_loop",),
     "stations.falls": ("stop_at_fall", "FallStop", "FALL_STOP_MARGIN_S"),
-    "reduced_loop": ("lipm_push_scenario", "default_push", "add_lipm_walk",
+    "running.reduced_loop": ("lipm_push_scenario", "default_push", "add_lipm_walk",
                      "build_lipm_push_diagram", "run_lipm_push"),
-    "render": ("DemoRenderer", "write_video"),
+    "rendering.render": ("DemoRenderer", "write_video"),
 }.items():
     for _name in _names:
         _LAZY[_name] = _module

@@ -25,7 +25,7 @@ _EXPERIMENTS = "drake_handmpc.experiments."
 EXIT_CODE_EPILOG = (
     "exit status: 0 when the run completed, whatever the robot did (a fall is a result, "
     "recorded in summary.json); 2 for bad input; 1 when the run could not complete.")
-"""The exit-code rule (``drake_handmpc.run_folder.EXIT_CODE_EPILOG``; repeated here so that
+"""The exit-code rule (``drake_handmpc.running.run_folder.EXIT_CODE_EPILOG``; repeated here so that
 ``--help`` imports nothing)."""
 DESCRIPTION = """\
 Walking MPC with planned hand contacts (Mason et al., ICRA 2018) on Drake: one command
@@ -45,7 +45,7 @@ OVERWRITE_HELP = (
     "command wrote (the files this run does not write again are deleted when it ends). "
     "Without it such a folder is refused; a folder of this command's own earlier run is "
     "replaced by the rerun (a sweep's is resumed) without it")
-"""The ``--overwrite`` help (the rule: ``drake_handmpc.run_folder.check_out_folder``)."""
+"""The ``--overwrite`` help (the rule: ``drake_handmpc.running.run_folder.check_out_folder``)."""
 
 COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("demo", "the main job: push, reach the wall, recover"),
@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "out", None) is None and hasattr(module, "default_out"):
             args.out = module.default_out(args)
         check_common_arguments(args, argv)
-        from drake_handmpc import run_folder
+        from drake_handmpc.running import run_folder
 
         args.argv = argv  # for run.json: the command line as given
         run_folder.start_run(args)
@@ -149,10 +149,10 @@ def check_common_arguments(args: argparse.Namespace, argv=()) -> None:
     """Checks the flags every command shares before its ``run`` touches anything:
     ``--out`` must be given as a non-empty path (an empty one would mean the current
     folder), be a folder this process can create or write into, and hold nothing this
-    command may not replace (:func:`drake_handmpc.run_folder.check_out_folder`)."""
+    command may not replace (:func:`drake_handmpc.running.run_folder.check_out_folder`)."""
     from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.core.validation import require_output_dir
-    from drake_handmpc.run_folder import check_out_folder
+    from drake_handmpc.running.run_folder import check_out_folder
 
     argv = list(argv)
     for index, item in enumerate(argv):

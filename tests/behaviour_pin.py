@@ -33,9 +33,9 @@ LIPM_SIGNALS = ("com_state", "com_desired", "hand_force", "hand_mode", "plan_sla
 
 def run_all() -> dict[str, np.ndarray]:
     """Every pinned signal, keyed ``<run>/<signal>``."""
-    from drake_handmpc.reduced_loop import lipm_push_scenario, run_lipm_push
-    from drake_handmpc.scenario import load_scenario
-    from drake_handmpc.simulation import simulate
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.running.simulation import simulate
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     arrays = {}
     for name, (scenario_name, duration_s) in HUMANOID_RUNS.items():

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_handmpc import animation
 from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.rendering import animation
 from drake_handmpc.stations import humanoid
 
 
@@ -90,7 +90,7 @@ def test_write_gif_from_a_synthetic_log(tmp_path):
     from PIL import Image
     from pydrake.multibody.plant import MultibodyPlant
 
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     scenario = load_scenario(None, "default")
     plant = MultibodyPlant(0.0)

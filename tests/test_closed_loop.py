@@ -12,9 +12,9 @@ import copy
 import numpy as np
 import pytest
 
-from drake_handmpc import closed_loop
 from drake_handmpc.hand.command import HandMode
-from drake_handmpc.scenario import load_scenario
+from drake_handmpc.running import closed_loop
+from drake_handmpc.scenarios.scenario import load_scenario
 from drake_handmpc.stations.falls import FALL_REASONS, FALL_STOP_MARGIN_S, FallCriterion
 
 DURATION_S = 3.5
@@ -413,7 +413,7 @@ def test_demo_cli_writes_its_outputs(tmp_path):
     out = tmp_path / "demo"
     assert main(["demo", "--no-hand", "--out", str(out), "--duration", "3.5", "--fps", "5",
                  "--no-progress"]) == 0
-    from drake_handmpc.render import render_available
+    from drake_handmpc.rendering.render import render_available
 
     names = ["log.npz", "summary.json", "fig5.png", "com_tracking.png", "footsteps.png",
              "demo.gif", "run.json", "scenario.yaml"] + (
@@ -425,7 +425,7 @@ def test_demo_cli_writes_its_outputs(tmp_path):
                 "hand_force_rms_error_n", "real_time_factor"):
         assert key in summary, key
     assert summary["fell"] and not summary["hand_enabled"]
-    from drake_handmpc import run_folder
+    from drake_handmpc.running import run_folder
 
     run_folder.check_summary(summary)  # the shared keys, null for none
     assert summary["command"] == "demo" and summary["max_hand_force_n"] is None

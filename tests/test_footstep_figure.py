@@ -11,7 +11,7 @@ from drake_handmpc.experiments.footstep_figure import (
     sole_touchdowns,
     write_footsteps_figure,
 )
-from drake_handmpc.scenario import load_scenario
+from drake_handmpc.scenarios.scenario import load_scenario
 from drake_handmpc.stations import humanoid
 
 

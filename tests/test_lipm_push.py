@@ -11,7 +11,7 @@ import pytest
 from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 from drake_handmpc.environment import CandidateConfig, WallConfig
 from drake_handmpc.hand.planner_system import HandMode
-from drake_handmpc.reduced_loop import (
+from drake_handmpc.running.reduced_loop import (
     LOG_PERIOD_S,
     default_push,
     lipm_push_scenario,

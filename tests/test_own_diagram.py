@@ -75,7 +75,7 @@ def test_stop_at_fall_reads_the_humanoid_stations_fall_signals():
     """On the humanoid station the monitor judges ``fall_signals`` with the package's fall
     definition: a standing robot is not stopped, and the same monitor on a pelvis height
     below 0.55 m (the criterion of ``drake_handmpc.stations.falls``) reports the fall."""
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
     from drake_handmpc.stations.falls import FallCriterion
     from drake_handmpc.stations.station import make_humanoid_station
 

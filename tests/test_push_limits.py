@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from drake_handmpc.hand.command import HandMode
-from drake_handmpc.sweeps import push_limits as pl
+from drake_handmpc.running import push_limits as pl
 
 
 def _signals(**changes) -> dict:
@@ -140,7 +140,7 @@ def test_sustained_saturation_needs_its_duration():
 
 
 def test_humanoid_signals_from_a_constructed_log():
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     scenario = load_scenario(None, "default")
     candidates = scenario.contact_candidates()

@@ -19,7 +19,8 @@ import pytest
 from drake_handmpc import cli
 from drake_handmpc.core.config import GaitConfig
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.sweeps import make_case, push_limits
+from drake_handmpc.running import push_limits
+from drake_handmpc.sweeps import make_case
 from drake_handmpc.sweeps import push as pr
 from drake_handmpc.sweeps import push_protocol as pp
 
@@ -93,7 +94,7 @@ def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recover
     assert case.push_start_s == pytest.approx(2.1, abs=1e-12)
     from drake_handmpc.core.config import PushConfig
     from drake_handmpc.environment import only_surface, place_wall
-    from drake_handmpc.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
 
     push = PushConfig(force_n=60.0, start_s=case.push_start_s, duration_s=0.1,
                       direction=[0.0, 1.0])
@@ -167,7 +168,7 @@ def test_bisection_brackets_the_fall_on_the_reduced_closed_loop():
 
 
 def test_humanoid_scenario_places_the_wall_and_push_of_the_case():
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     case = pr.make_push_case(plant="humanoid", recovery_steps=1, gait_phase=0.5,
                              push_direction_xy=(1.0, 1.0), hand_enabled=False, seed=7)
@@ -382,7 +383,7 @@ def test_one_gait_phase_is_one_foot_state_on_both_plants():
     and whether both feet are down) on the reduced model (wall left, left foot stands
     first) and the humanoid (wall right, right foot swings first)."""
     from drake_handmpc.core.config import MpcConfig
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
     from drake_handmpc.walking.gait import GaitSchedule
 
     humanoid = load_scenario(scenario_name="default")

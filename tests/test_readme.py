@@ -37,8 +37,7 @@ def test_the_module_map_names_every_module_of_the_package():
     section = text[start:text.index("\n## ", start + 1)]
     names = {path.name for path in package.iterdir()
              if (path.suffix == ".py" and path.name != "__init__.py")
-             or (path.is_dir() and (path / "__init__.py").exists()
-                 and path.name not in ("scenarios",))}
+             or (path.is_dir() and (path / "__init__.py").exists())}
     missing = sorted(name for name in names if f"`{name}" not in section
                      and f"`{name.removesuffix('.py')}/" not in section)
     assert not missing, f"modules missing from the README's module map: {missing}"

@@ -8,9 +8,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_handmpc import render
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.scenario import load_scenario
+from drake_handmpc.rendering import render
+from drake_handmpc.scenarios.scenario import load_scenario
 from drake_handmpc.stations import humanoid
 
 pytestmark = pytest.mark.skipif(not render.render_available()[0],

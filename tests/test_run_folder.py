@@ -19,9 +19,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, Integrator
 
-from drake_handmpc import run_folder
 from drake_handmpc.cli import COMMANDS, EXIT_CODE_EPILOG, main
 from drake_handmpc.core.lipm import GRAVITY
+from drake_handmpc.running import run_folder
 from drake_handmpc.stations.falls import FALL_STOP_MARGIN_S, FallStop
 
 # ---------------------------------------------------------------------------------------
@@ -210,7 +210,7 @@ def test_stand_folder_has_the_resolved_scenario_and_named_columns(tmp_path):
     """The scenario.yaml a run writes loads back into the same scenario, with the seed
     from --set; log.npz names every column of q, v and the actuation."""
     from drake_handmpc.experiments.humanoid_runs import make_scenario
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     out = tmp_path / "stand"
     assert main(["stand", "--duration", "0.05", "--set", "{simulation: {random_seed: 5}}",
@@ -278,9 +278,9 @@ def test_a_true_hand_force_far_above_the_candidate_limit_is_flagged():
     planned contact: not judged). The largest ratio is 2.0; two samples exceed 1.5x."""
     from types import SimpleNamespace
 
-    from drake_handmpc.closed_loop import force_limit_metrics
     from drake_handmpc.hand.command import HandMode
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.running.closed_loop import force_limit_metrics
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     scenario = load_scenario(None, "default")
     candidate = scenario.surfaces[0].candidates[0]

@@ -8,8 +8,8 @@ from pydrake.systems.analysis import Simulator
 
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.hand.reach import ReachCommander, minimum_jerk
-from drake_handmpc.scenario import list_scenarios, load_scenario
-from drake_handmpc.simulation import SimulationLog, build_diagram, simulate
+from drake_handmpc.running.simulation import SimulationLog, build_diagram, simulate
+from drake_handmpc.scenarios.scenario import list_scenarios, load_scenario
 from drake_handmpc.stations import falls
 from drake_handmpc.stations.sources import ComStateEstimator
 
@@ -305,7 +305,7 @@ def test_every_scenario_simulates_finite_and_deterministic(name):
 
 def test_the_reduced_shipped_scenarios_run_finite_and_deterministic():
     from drake_handmpc.experiments.lipm_walk import run_lipm_walk
-    from drake_handmpc.reduced_loop import run_lipm_push
+    from drake_handmpc.running.reduced_loop import run_lipm_push
 
     assert sorted(set(SHIPPED) - set(HUMANOID_SHIPPED)) == ["lipm_push", "lipm_walk"]
     text = "{simulation: {duration_s: 0.3}}"

@@ -10,7 +10,7 @@ import pytest
 
 from drake_handmpc.cli import main
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.scenario import load_scenario
+from drake_handmpc.scenarios.scenario import load_scenario
 from drake_handmpc.walking.support_hold import SupportHoldConfig, SupportHoldPlanner
 
 STAGE1 = "mpc: {kind: support_hold, jerk_weight: 0.0002}"

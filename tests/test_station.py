@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.scenario import load_scenario
+from drake_handmpc.scenarios.scenario import load_scenario
 
 
 def _port_names(system, kind):
@@ -18,7 +18,7 @@ def _port_names(system, kind):
 
 
 def test_the_two_stations_export_the_shared_names():
-    from drake_handmpc.reduced_loop import lipm_push_scenario
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
     from drake_handmpc.stations.station import HUMANOID_PORTS, REDUCED_PORTS, make_station
 
     scenario = load_scenario(scenario_name="default")
@@ -45,8 +45,8 @@ def test_the_two_stations_export_the_shared_names():
 
 
 def test_a_task_kind_without_a_commander_is_refused():
-    from drake_handmpc.commanders import COMMANDERS, commander_for
-    from drake_handmpc.scenario import TASKS
+    from drake_handmpc.running.commanders import COMMANDERS, commander_for
+    from drake_handmpc.scenarios.scenario import TASKS
 
     scenario = load_scenario(scenario_name="stand")
     # The schema's task names and the commanders are one list: each task has one.
@@ -64,7 +64,7 @@ def test_a_plant_key_outside_plant_config_is_an_unknown_field():
 
 
 def test_loggers_come_from_the_table_and_skip_missing_ports():
-    from drake_handmpc.simulation import SIMULATION_LOG_TABLE, build_diagram
+    from drake_handmpc.running.simulation import SIMULATION_LOG_TABLE, build_diagram
 
     stand = build_diagram(load_scenario(scenario_name="stand"))[1]
     demo = build_diagram(load_scenario(scenario_name="default"))[1]
@@ -109,8 +109,8 @@ def test_your_own_diagram_from_the_station_and_stacks_is_the_scenario_diagram():
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_handmpc.simulation import simulate
-    from drake_handmpc.stacks import (
+    from drake_handmpc.running.simulation import simulate
+    from drake_handmpc.running.stacks import (
         add_walking_stack,
         add_whole_body_controller,
         connect_reference,
@@ -145,7 +145,7 @@ def test_one_of_everything_runs_on_both_plants(plant):
     scenario = load_scenario(scenario_name="one_of_everything",
                              scenario_text="{simulation: {duration_s: 0.3}}")
     if plant == "humanoid":
-        from drake_handmpc.simulation import build_diagram, simulate
+        from drake_handmpc.running.simulation import build_diagram, simulate
 
         log = simulate(scenario)
         assert log.error is None and not log.fell
@@ -164,7 +164,7 @@ def test_one_of_everything_runs_on_both_plants(plant):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_handmpc.reduced_loop import add_lipm_walk, simulate_collecting_plans
+    from drake_handmpc.running.reduced_loop import add_lipm_walk, simulate_collecting_plans
 
     builder = DiagramBuilder()
     handles = add_lipm_walk(builder, dataclasses.replace(scenario, plant="lipm"))

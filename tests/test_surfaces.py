@@ -11,8 +11,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.environment import BoxConfig, Environment, PanelConfig, surface_kinds
-from drake_handmpc.scenario import load_scenario
-from drake_handmpc.simulation import build_diagram
+from drake_handmpc.running.simulation import build_diagram
+from drake_handmpc.scenarios.scenario import load_scenario
 from drake_handmpc.stations.station import add_scenario_plant
 
 # The shipped demo's wall (on the robot's right, facing +y) with two of its candidates,
@@ -199,7 +199,7 @@ def test_the_reduced_model_leans_on_the_handrail_of_one_test_file():
     lipm_push push toward it (+y) needs the hand, the planner picks a rail candidate, the
     hand touches it and the robot stands; without the hand the same push falls (so the
     rail, not stepping, saved it). The humanoid builds the same rail (the tests above)."""
-    from drake_handmpc.reduced_loop import run_lipm_push
+    from drake_handmpc.running.reduced_loop import run_lipm_push
 
     text = (f"{{surfaces: [{RAIL}], simulation: {{duration_s: 4.0}}}}")
     scenario = load_scenario(None, "lipm_push", scenario_text=text)

@@ -27,7 +27,7 @@ def test_other_indices_stay_arrays(index):
 
 def _wall_candidate(**fields):
     from drake_handmpc.environment.wall import CandidateConfig
-    from drake_handmpc.scenario import WallConfig
+    from drake_handmpc.scenarios.scenario import WallConfig
 
     return WallConfig(candidates=[CandidateConfig(name="c", **fields)])
 
@@ -73,7 +73,7 @@ def _planner_system(candidates):
 
 
 def _load(tmp_path, text, name=None):
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     path = tmp_path / "scenario.yaml"
     path.write_text(text)
@@ -191,7 +191,7 @@ def _laughs():
 
 
 def _load_path(path):
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     return load_scenario(path)
 
@@ -204,19 +204,19 @@ def _load_fifo(tmp_path):
 
 
 def _shipped(name, overrides):
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     return load_scenario(None, name, overrides)
 
 
 def _load_missing(tmp_path):
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     return load_scenario(tmp_path / "missing.yaml")
 
 
 def _load_folder(tmp_path):
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     return load_scenario(tmp_path)
 
@@ -240,7 +240,7 @@ def test_the_checks_accept_what_is_valid(tmp_path):
     """The other side of the refusals: the shipped walls, unnamed candidates in the
     math API, a push inside its run, a writable folder."""
     from drake_handmpc.core.validation import check_push_window, require_output_dir
-    from drake_handmpc.scenario import list_scenarios, load_scenario
+    from drake_handmpc.scenarios.scenario import list_scenarios, load_scenario
 
     for name in list_scenarios():
         assert load_scenario(scenario_name=name).name

@@ -527,7 +527,7 @@ def test_paper_stage1_builds_no_terminal_rows():
 
 
 def test_terminal_mode_is_validated_and_an_unknown_key_is_refused():
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     with pytest.raises(ConfigError, match=r"mpc\.terminal='soft' must be one of"):
         MpcConfig(terminal="soft").validate()
@@ -563,7 +563,7 @@ def test_capture_slack_is_the_exact_minimal_shift_at_every_reach_delay():
     matrices) to 1e-6 relative at every N_D = 1..N-1, on pushed states (the push scaled
     down for late reaches so that the shift stays below max_slack_m and the terminal rows
     are not softened). The continuous-time form e / (exp(omega (N - N_D) T) - 1) is off."""
-    from drake_handmpc.reduced_loop import lipm_push_scenario
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
     from drake_handmpc.walking import minimal_capture_shift
 
     wall = lipm_push_scenario().environment()
@@ -600,7 +600,7 @@ def test_keep_out_rows_only_ever_ask_for_more_than_the_minimal_shift():
     """With the reduced model's CoM keep-out rows the capture mode's S is at least the
     minimal shift (the keep-out is not preserved by the shift map), equal where the rows
     do not bind (early reaches), more where they do."""
-    from drake_handmpc.reduced_loop import lipm_push_scenario
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
     from drake_handmpc.walking import minimal_capture_shift
 
     wall = lipm_push_scenario().environment()

@@ -103,7 +103,7 @@ def test_second_planner_walks_in_place_on_the_reduced_plant():
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_handmpc.reduced_loop import add_lipm_walk
+    from drake_handmpc.running.reduced_loop import add_lipm_walk
 
     duration = 3.4  # initial double support 1.0 s, then two 1.1 s cycles and a bit
     builder = DiagramBuilder()

@@ -492,8 +492,8 @@ def test_centroidal_shortcut_matches_drake_com_and_gravity(model):
 def test_short_walk_in_place_through_the_scenario_diagram():
     """The shipped walk_in_place scenario (Stage-1 MPC -> controller -> plant) for one
     step: the right foot lifts off near 1.0 s and lands at 2.0 s."""
-    from drake_handmpc.scenario import load_scenario
-    from drake_handmpc.simulation import simulate
+    from drake_handmpc.running.simulation import simulate
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     scenario = load_scenario(None, "walk_in_place", "{simulation: {duration_s: 2.3}}")
     log = simulate(scenario)

@@ -51,6 +51,8 @@ force-space solvers; this module the validated entry point :func:`solve_contact_
 Every public name is importable from ``drake_handmpc.contact_force``.
 
 Units: m, s, kg, N throughout. Nothing here prints.
+
+May import: core.
 """
 
 from __future__ import annotations

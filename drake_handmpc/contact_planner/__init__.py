@@ -37,6 +37,8 @@ For a 10 Hz planner: pass :class:`~drake_handmpc.core.contacts.CandidateArrays`
 (stack once with :func:`~drake_handmpc.core.contacts.stack_candidates`) to skip
 restacking, and the reachability mask and N_D steps from
 :mod:`drake_handmpc.core.contacts`.
+
+May import: core, contact_force.
 """
 
 from __future__ import annotations

@@ -5,6 +5,8 @@ hand-contact candidates, its footstep half-planes and its body half-planes.
 A new surface kind is one dataclass with a ``kind`` name, decorated with
 :func:`register_surface`, that implements :class:`Surface`; a scenario then writes
 ``surfaces: [{kind: <kind>, ...}]``. See :mod:`.wall` for the paper's wall.
+
+May import: core, walking (the footstep half-planes a surface yields).
 """
 
 from drake_handmpc.environment.box import BoxConfig

@@ -28,9 +28,9 @@ from drake_handmpc.core.errors import ConfigError
 _CHILD = """
 import json, sys, time
 import numpy as np
-from drake_handmpc.reduced_loop import run_lipm_push
+from drake_handmpc.running.reduced_loop import run_lipm_push
 try:
-    from drake_handmpc.reduced_loop import lipm_push_scenario
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
     scenario = lipm_push_scenario(duration_s=float(sys.argv[1]))
     run = lambda: run_lipm_push(scenario)
 except ImportError:  # a checkout from before the reduced loop took a Scenario
@@ -72,7 +72,7 @@ def _run_child(tree: Path | None, duration_s: float, log_path: Path) -> dict:
 
 
 def run(args) -> int:
-    from drake_handmpc import run_folder
+    from drake_handmpc.running import run_folder
 
     if args.against is not None and not (args.against / "drake_handmpc").is_dir():
         raise ConfigError(f"--against {str(args.against)!r} holds no drake_handmpc package")

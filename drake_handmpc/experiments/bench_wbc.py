@@ -133,8 +133,8 @@ def run_closed_loop(scenario_name: str, duration_s: float, progress: bool = True
     """
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.scenario import load_scenario
-    from drake_handmpc.simulation import build_diagram
+    from drake_handmpc.running.simulation import build_diagram
+    from drake_handmpc.scenarios.scenario import load_scenario
     from drake_handmpc.stations.falls import fell_from_log
 
     duration_s = require_positive("duration", duration_s)
@@ -513,7 +513,7 @@ def _approximations(requested) -> list:
 
 def run(args) -> int:
     from drake_handmpc.core.errors import ConfigError
-    from drake_handmpc.scenario import list_scenarios
+    from drake_handmpc.scenarios.scenario import list_scenarios
 
     shipped = list_scenarios()
     unknown = [name for name in args.scenarios if name not in shipped]

@@ -4,15 +4,15 @@ force the contact QP asks for, and recovers; ``--no-hand`` runs the same push wi
 hand disabled (stepping alone).
 
 Writes into ``--out DIR`` (default ``out/demo``, ``out/demo_no_hand`` with ``--no-hand``):
-``log.npz`` (every logged signal, :class:`~drake_handmpc.simulation.SimulationLog`),
+``log.npz`` (every logged signal, :class:`~drake_handmpc.running.simulation.SimulationLog`),
 ``summary.json`` (``fell``, ``chosen_contact``, ``contact_time_s``, ``max_hand_force_n``,
 ``hand_force_rms_error_n``, ``real_time_factor`` and more, see
-:mod:`drake_handmpc.closed_loop`), ``fig5.png`` (in the spirit of the paper's Fig. 5:
+:mod:`drake_handmpc.running.closed_loop`), ``fig5.png`` (in the spirit of the paper's Fig. 5:
 the push, the commanded and measured hand force, the CoM and the ZMP against the support
 polygon and its hand-shifted copy), ``com_tracking.png``, ``footsteps.png``, and
 ``demo.mp4`` and ``demo.gif`` (the logged poses replayed through Drake's offscreen
-renderer at 1280 x 720, see :mod:`drake_handmpc.render`; without EGL, one line says so
-and ``demo.gif`` is the 2-D animation of :mod:`drake_handmpc.animation`).
+renderer at 1280 x 720, see :mod:`drake_handmpc.rendering.render`; without EGL, one line says so
+and ``demo.gif`` is the 2-D animation of :mod:`drake_handmpc.rendering.animation`).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ STANCE_HEIGHT_M = 0.005
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from drake_handmpc.core.validation import positive_float_arg
-    from drake_handmpc.scenario import set_help
+    from drake_handmpc.scenarios.scenario import set_help
 
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default out/demo, or out/demo_no_hand)")
@@ -73,7 +73,7 @@ def make_scenario(*, scenario_file=None, scenario_name=None, overrides="{}", no_
     from pydrake.common.yaml import yaml_load_typed
 
     from drake_handmpc.core.errors import ConfigError
-    from drake_handmpc.scenario import check_flags_against_set, load_scenario
+    from drake_handmpc.scenarios.scenario import check_flags_against_set, load_scenario
 
     check_flags_against_set(overrides, {
         "--duration": (FLAG_FIELDS["--duration"], duration_s),
@@ -265,7 +265,7 @@ def write_outputs(scenario, result: dict, out: Path, *, animation: bool = True,
     judged = log.until_fall()
     paths.append(write_fig5(scenario, judged, summary, out / "fig5.png"))
     if animation:
-        from drake_handmpc.render import write_demo_video
+        from drake_handmpc.rendering.render import write_demo_video
 
         paths.extend(write_demo_video(judged, scenario, out, fps=fps, gif_fps=0.5 * fps,
                                       progress=progress))
@@ -275,12 +275,12 @@ def write_outputs(scenario, result: dict, out: Path, *, animation: bool = True,
 def run(args) -> int:
     import time
 
-    from drake_handmpc import run_folder
-    from drake_handmpc.closed_loop import run_closed_loop
     from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.core.validation import require_output_dir
     from drake_handmpc.experiments import humanoid_runs
-    from drake_handmpc.scenario import check_scenario_arguments
+    from drake_handmpc.running import run_folder
+    from drake_handmpc.running.closed_loop import run_closed_loop
+    from drake_handmpc.scenarios.scenario import check_scenario_arguments
 
     if args.no_animation and args.fps is not None:
         raise ConfigError(f"--fps {args.fps!r} has no effect with --no-animation")

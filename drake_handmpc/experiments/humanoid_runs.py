@@ -41,7 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
         nonnegative_float_arg,
         positive_float_arg,
     )
-    from drake_handmpc.scenario import set_help
+    from drake_handmpc.scenarios.scenario import set_help
 
     parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's)")
@@ -82,7 +82,11 @@ def make_scenario(name: str, *, scenario_file=None, scenario_name=None, override
     from pydrake.common.yaml import yaml_load_typed
 
     from drake_handmpc.core.config import check_walking_velocity
-    from drake_handmpc.scenario import check_flags_against_set, check_scenario_task, load_scenario
+    from drake_handmpc.scenarios.scenario import (
+        check_flags_against_set,
+        check_scenario_task,
+        load_scenario,
+    )
 
     if name not in DEFAULT_SCENARIOS:
         raise ConfigError(f"command {name!r} must be one of {sorted(DEFAULT_SCENARIOS)}")
@@ -194,8 +198,8 @@ def hand_force_metrics(log) -> dict:
 def summarize(log, command: str | None = None) -> dict:
     """The summary.json fields of a SimulationLog (see the module docstring), computed up
     to the fall (``log.until_fall()``); the shared keys of
-    :data:`drake_handmpc.run_folder.SHARED_SUMMARY_KEYS` included."""
-    from drake_handmpc.run_folder import summary_fields
+    :data:`drake_handmpc.running.run_folder.SHARED_SUMMARY_KEYS` included."""
+    from drake_handmpc.running.run_folder import summary_fields
 
     log = log.until_fall()
     com_error = log.com[:, :3] - log.com_desired[:, :3]
@@ -230,7 +234,7 @@ def write_outputs(log, summary: dict, out: Path, scenario=None) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from drake_handmpc.run_folder import write_scenario_yaml, write_summary
+    from drake_handmpc.running.run_folder import write_scenario_yaml, write_summary
 
     out.mkdir(parents=True, exist_ok=True)
     paths = [log.save_npz(out / "log.npz")]
@@ -312,7 +316,7 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
     import matplotlib.pyplot as plt
     from pydrake.common.yaml import yaml_load_typed
 
-    from drake_handmpc.simulation import simulate
+    from drake_handmpc.running.simulation import simulate
     from drake_handmpc.whole_body.config import HAND_FORCE_MODES
 
     out.mkdir(parents=True, exist_ok=True)
@@ -345,16 +349,16 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
     fig.tight_layout()
     fig.savefig(out / "hand_force_modes.png", dpi=120)
     plt.close(fig)
-    from drake_handmpc.run_folder import write_json
+    from drake_handmpc.running.run_folder import write_json
 
     write_json(out / "modes.json", summaries)
     return summaries
 
 
 def run(args) -> int:
-    from drake_handmpc import run_folder
-    from drake_handmpc.scenario import check_scenario_arguments
-    from drake_handmpc.simulation import simulate
+    from drake_handmpc.running import run_folder
+    from drake_handmpc.running.simulation import simulate
+    from drake_handmpc.scenarios.scenario import check_scenario_arguments
 
     run_folder.start_run(args)
     name = args.command_name

@@ -43,13 +43,13 @@ from pathlib import Path
 from drake_handmpc.contact_planner import METHODS
 from drake_handmpc.core.config import PushConfig, RobotConfig
 from drake_handmpc.core.validation import require_finite_scalar
-from drake_handmpc.reduced_loop import (
+from drake_handmpc.running.reduced_loop import (
     DEFAULT_PUSH_DURATION_S,
     DEFAULT_PUSH_FORCE_N,
     DEFAULT_PUSH_START_S,
     run_lipm_push,
 )
-from drake_handmpc.simulation import index_signal_for_file
+from drake_handmpc.running.simulation import index_signal_for_file
 
 
 def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, title: str) -> None:
@@ -115,7 +115,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nonnegative_float_arg,
         positive_float_arg,
     )
-    from drake_handmpc.scenario import set_help
+    from drake_handmpc.scenarios.scenario import set_help
 
     parser.add_argument("--scenario", type=Path, default=None,
                         help="a reduced scenario YAML file (plant: lipm, task: demo; default: "
@@ -193,7 +193,7 @@ def base_scenario(args):
     shipped ``lipm_push``), before the other flags; refuses one that is not a reduced
     push (plant lipm, task demo)."""
     from drake_handmpc.core.errors import ConfigError
-    from drake_handmpc.scenario import (
+    from drake_handmpc.scenarios.scenario import (
         check_flags_against_set,
         check_scenario_arguments,
         load_scenario,
@@ -283,9 +283,9 @@ def scenario_from_args(args, scenario=None):
 
 
 def run(args) -> int:
-    from drake_handmpc import run_folder
     from drake_handmpc.experiments.humanoid_runs import print_summary
     from drake_handmpc.experiments.lipm_walk import LOG_COLUMN_NAMES as WALK_COLUMN_NAMES
+    from drake_handmpc.running import run_folder
 
     scenario = scenario_from_args(args)
     run_folder.start_run(args)

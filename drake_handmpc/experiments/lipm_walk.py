@@ -13,7 +13,7 @@ to the fall time.
 
 Library use: :func:`lipm_walk_scenario` is the shipped ``lipm_walk`` scenario (plant
 ``lipm``, task ``walk``) with the command's settings;
-:func:`drake_handmpc.reduced_loop.add_lipm_walk` adds its station and walking stack to a
+:func:`drake_handmpc.running.reduced_loop.add_lipm_walk` adds its station and walking stack to a
 ``DiagramBuilder``; :func:`build_lipm_walk_diagram` builds it with loggers;
 :func:`run_lipm_walk` simulates and returns the log and the summary.
 """
@@ -31,7 +31,7 @@ import numpy as np
 from drake_handmpc.core.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import check_push_window
-from drake_handmpc.reduced_loop import (
+from drake_handmpc.running.reduced_loop import (
     add_lipm_walk,
     logged_signals,
     simulate_collecting_plans,
@@ -55,7 +55,7 @@ def lipm_walk_scenario(duration_s: float = 10.0, robot: RobotConfig | None = Non
     import dataclasses
 
     from drake_handmpc.environment import NoStepLineConfig
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     scenario = load_scenario(None, "lipm_walk")
     lines = [NoStepLineConfig(name=f"no_step_line_{index}",
@@ -79,7 +79,7 @@ def build_lipm_walk_diagram(scenario, reach_delay_steps: int = 4):
     """
     from pydrake.systems.framework import DiagramBuilder
 
-    from drake_handmpc.stacks import LoggedSignal, add_loggers
+    from drake_handmpc.running.stacks import LoggedSignal, add_loggers
 
     builder = DiagramBuilder()
     handles = add_lipm_walk(builder, scenario, reach_delay_steps=reach_delay_steps)
@@ -300,7 +300,7 @@ def write_outputs(result: dict, out_dir: Path, robot: RobotConfig, scale: float,
                   name: str = "lipm_walk") -> None:
     """Writes ``log.npz`` (with its signal and column names; the whole run, to its stop),
     ``<name>.png`` (up to the fall) and ``summary.json`` into ``out_dir``."""
-    from drake_handmpc.run_folder import cut_log_at, save_log_npz, write_summary
+    from drake_handmpc.running.run_folder import cut_log_at, save_log_npz, write_summary
 
     out_dir.mkdir(parents=True, exist_ok=True)
     names = {key: value for key, value in LOG_COLUMN_NAMES.items()
@@ -384,7 +384,7 @@ def config_from_args(args):
 
 
 def run(args) -> int:
-    from drake_handmpc import run_folder
+    from drake_handmpc.running import run_folder
 
     run_folder.start_run(args)
     mpc, push, half_planes = config_from_args(args)

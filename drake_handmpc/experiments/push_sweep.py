@@ -27,7 +27,7 @@ The protocol (the defaults; the same on both plants):
   step-width limit or at the wall's no-step line.
 
 ``--plant humanoid`` (the default) runs the humanoid closed
-loop ``drake_handmpc.closed_loop.run_closed_loop`` on the shipped demo scenario
+loop ``drake_handmpc.running.closed_loop.run_closed_loop`` on the shipped demo scenario
 with each case's wall and push (``sweeps.push.case_scenario``); in a
 version without it the command says so and exits with status 2 before writing
 anything. ``--plant lipm`` runs the reduced closed loop (``lipm-push``).
@@ -35,7 +35,7 @@ anything. ``--plant lipm`` runs the reduced closed loop (``lipm-push``).
 A push counts as recovered within the contact's limits only if the robot did
 not fall, the hand's true normal force stayed within its candidate's limit and
 the hand slipped on at most 5 % of its contact samples
-(``drake_handmpc.sweeps.push_limits``); every case reports that bracket (the
+(``drake_handmpc.running.push_limits``); every case reports that bracket (the
 one every gain uses) and the survived-at-all bracket beside it, each with what
 failed first in its smallest failing push (hand force limit, hand slip, torque
 limit, hand late, no feasible candidate, softened Stage-1 plan, the fall's
@@ -100,7 +100,7 @@ def summarize(records, cases) -> dict:
     """The results.json document from the runner's records (pure; prints nothing).
 
     ``per_distance[k]``, over the phases where both cases finished: the mean max impulse
-    recovered within limits (``sweeps.push_limits``) without and with the hand and
+    recovered within limits (``running.push_limits``) without and with the hand and
     ``improvement_of_means_percent`` (of those means: what the bars show; the headline
     compared with the paper), ``mean_improvement_percent`` (the mean of the
     per-phase improvements); the same for the survived-at-all bracket under
@@ -217,7 +217,7 @@ REASON_ABBREVIATIONS = {
     "softened_plan": "soft", "pelvis_drop": "pel", "body_contact": "body",
     "capture_point": "cp", "simulation_error": "err",
 }
-"""The figure's short labels of the limit reasons (``sweeps.push_limits.LIMIT_REASONS``)."""
+"""The figure's short labels of the limit reasons (``running.push_limits.LIMIT_REASONS``)."""
 
 
 def plot_push_sweep(summary: dict, path: Path) -> None:

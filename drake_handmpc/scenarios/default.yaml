@@ -38,7 +38,7 @@ default: &default
     duration_s: 6.0
 
 # The robustness cases: the demo with only its candidates or its wrist sensor changed
-# (and random_seed 7). drake_handmpc.closed_loop.robustness_scenario loads them by case.
+# (and random_seed 7). drake_handmpc.running.closed_loop.robustness_scenario loads them by case.
 
 # A slippery patch (mu 0.1) where the demo's hand went and a grippy one 0.15 m further
 # forward, 2 cm proud of the wall; a push with a component along the wall needs a

@@ -9,5 +9,5 @@
 
 Controllers and planners stay outside a station (``running.stacks`` adds them by port).
 
-May import: core, walking, environment, hand.
+May import: core, walking, environment, hand, models (the SDF files, package data).
 """

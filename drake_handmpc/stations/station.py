@@ -2,7 +2,7 @@
 
 A station holds what is simulated (the plant, its environment, the push, the sensors and
 the monitors); controllers and planners stay outside it and are added next to it by
-:mod:`drake_handmpc.stacks`. Two stations share the port names that mean the same thing,
+:mod:`drake_handmpc.running.stacks`. Two stations share the port names that mean the same thing,
 so the walking stack is wired once for both.
 
 :func:`make_humanoid_station` (the humanoid MultibodyPlant on the ground, next to the

@@ -10,11 +10,13 @@
 - :mod:`~drake_handmpc.sweeps.workers`: cheap real workers (tests, ``bench-sweep``).
 - :mod:`~drake_handmpc.sweeps.push`, :mod:`~drake_handmpc.sweeps.push_tables`:
   the push-recovery case, the force bisection, and the tables of its records;
-  :mod:`~drake_handmpc.sweeps.push_limits`: when a push counts as recovered
+  :mod:`~drake_handmpc.running.push_limits`: when a push counts as recovered
   within the contact's limits, and what failed first when it did not.
 
 The names below are the runner's public API; the push modules are imported on
 their own.
+
+May import: core, walking, environment, stations, scenarios, running.
 """
 
 from drake_handmpc.sweeps.cases import (

@@ -19,10 +19,10 @@ The measurement
     plant's one fall flag:
 
     - ``plant="lipm"``: the reduced closed loop of
-      :func:`~drake_handmpc.reduced_loop.run_lipm_push` (Stage-1 MPC,
+      :func:`~drake_handmpc.running.reduced_loop.run_lipm_push` (Stage-1 MPC,
       LIPM plant, hand planner and reduced hand next to the wall); the fall is
       its ``summary["fell"]``, the LipmPlant's latched capture-point criterion.
-    - ``plant="humanoid"``: ``drake_handmpc.closed_loop.run_closed_loop`` (the
+    - ``plant="humanoid"``: ``drake_handmpc.running.closed_loop.run_closed_loop`` (the
       full humanoid Diagram) on the shipped ``default`` demo scenario with
       the case's wall, push, hand switch and seed (:func:`case_scenario`);
       the fall is its ``summary["fell"]``, the definition of
@@ -30,7 +30,7 @@ The measurement
 
     A second bracket over the same runs counts a push as recovered only within
     the contact's limits (no fall, the hand's true normal force within its
-    candidate's limit, little slip: :mod:`drake_handmpc.sweeps.push_limits`);
+    candidate's limit, little slip: :mod:`drake_handmpc.running.push_limits`);
     the tables' gains use it. Each bracket keeps its smallest failing run,
     classified by what failed first.
 
@@ -58,7 +58,7 @@ from drake_handmpc.core.validation import (
     require_positive,
 )
 from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
-from drake_handmpc.sweeps import push_limits
+from drake_handmpc.running import push_limits
 from drake_handmpc.sweeps.push_protocol import (
     MONOTONIC_GRID_POINTS,
     PLANTS,
@@ -222,7 +222,7 @@ def check_stage1(text: str) -> None:
     import yaml
 
     from drake_handmpc.core.yaml_check import compose_yaml
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     try:
         if isinstance(text, str):  # bounded first: depth, expansion, duplicate keys, tags
@@ -322,8 +322,8 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
         whether it is at a step limit (:func:`stepping_record`); the last four may
         be None when the plant does not report them.
         Also ``within_limits`` (the recovery rule of
-        :func:`~drake_handmpc.sweeps.push_limits.recovery_verdict`), ``violations``,
-        ``limit_reason`` and ``limit_events`` (:func:`~drake_handmpc.sweeps.push_limits.
+        :func:`~drake_handmpc.running.push_limits.recovery_verdict`), ``violations``,
+        ``limit_reason`` and ``limit_events`` (:func:`~drake_handmpc.running.push_limits.
         classify_limit`) and ``signals``, the recorded signals they are computed from.
 
     Raises:
@@ -337,15 +337,15 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
                 "foot_clearance_m": case.foot_clearance_m, "push_start_s": case.push_start_s}
     scenario = case_scenario(case, force)
     if scenario.plant == "lipm":
-        from drake_handmpc.reduced_loop import run_lipm_push
+        from drake_handmpc.running.reduced_loop import run_lipm_push
 
         result = run_lipm_push(scenario)
         summary, log = result["summary"], result["log"]
         touchdowns = touchdowns_from_foot_state(log["times_s"], log["foot_state"])
         signals = push_limits.lipm_run_signals(result, scenario.contact_candidates(), push)
     else:
-        from drake_handmpc.closed_loop import run_closed_loop
         from drake_handmpc.environment import only_surface
+        from drake_handmpc.running.closed_loop import run_closed_loop
 
         result = run_closed_loop(scenario)
         summary, log = result["summary"], result["log"]
@@ -370,7 +370,7 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
 
 
 def _judged(signals: dict) -> dict:
-    """A run's recovery verdict and limit reason (``sweeps.push_limits``), with its signals."""
+    """A run's recovery verdict and limit reason (``running.push_limits``), with its signals."""
     verdict = push_limits.recovery_verdict(signals)
     limit = push_limits.classify_limit(signals)
     return {"within_limits": verdict["within_limits"], "violations": verdict["violations"],
@@ -404,7 +404,7 @@ def case_scenario(case: PushRecoveryCase, force_n: float):
             window.
     """
     from drake_handmpc.environment import only_surface, place_wall
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
     from drake_handmpc.stations.falls import MIN_JUDGED_AFTER_PUSH_S
 
     text = case.stage1_text()
@@ -440,7 +440,7 @@ def find_max_impulse(case: PushRecoveryCase) -> dict:
     checked for monotonic survival on a coarse grid below it.
 
     Both brackets bisect ``[force_min_n, force_max_n]`` down to ``force_tol_n``; the
-    second with the rule of :func:`drake_handmpc.sweeps.push_limits.recovery_verdict`
+    second with the rule of :func:`drake_handmpc.running.push_limits.recovery_verdict`
     (no fall, the hand's true normal force within its candidate's limit, slip on at most
     ``MAX_SLIP_FRACTION`` of the contact samples). They share their runs (a force is
     simulated once), so without the hand, where the rules agree, the second costs little.

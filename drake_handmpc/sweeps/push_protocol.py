@@ -189,7 +189,7 @@ def plant_wall_side(plant: str) -> str:
     if plant == "lipm":
         return "left"
     from drake_handmpc.environment import only_surface
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     scenario = load_scenario(scenario_name="default")
     normal = only_surface(scenario.surfaces, "wall").rotation_WA()[:2, 0]

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from drake_handmpc.sweeps import push_limits
+from drake_handmpc.running import push_limits
 from drake_handmpc.sweeps.push import PushRecoveryCase
 from drake_handmpc.sweeps.push_protocol import (
     REAL_POLYGON_SCALE,
@@ -101,7 +101,7 @@ def cell_side(record: dict) -> dict:
     reasons (or the error).
 
     ``max_impulse_ns`` / ``max_force_n`` / ``censored`` / ``limit_reason`` are the
-    recovered-within-limits bracket (:mod:`drake_handmpc.sweeps.push_limits`), the one
+    recovered-within-limits bracket (:mod:`drake_handmpc.running.push_limits`), the one
     every gain uses; ``survived_*`` and ``fall_limit_reason`` the survived-at-all bracket
     beside it. ``at_max_hand_force_ratio``: the largest true normal hand force over its
     candidate's limit in the run at the within-limits maximum (None without contact). A
@@ -267,10 +267,10 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
             "recovered within limits = no fall, the true normal hand force at most "
             f"{push_limits.HAND_FORCE_LIMIT_RATIO:g}x its chosen candidate's max_normal_force "
             f"and slip on at most {100 * push_limits.MAX_SLIP_FRACTION:g} % of the loaded "
-            "contact samples (sweeps.push_limits.recovery_verdict); max_impulse_ns is that "
+            "contact samples (running.push_limits.recovery_verdict); max_impulse_ns is that "
             "bracket, survived_max_impulse_ns the survived-at-all one"),
         "limit_reasons": ("what failed first in the smallest failing run of each bracket "
-                          "(sweeps.push_limits.classify_limit): " + ", ".join(
+                          "(running.push_limits.classify_limit): " + ", ".join(
                               push_limits.LIMIT_REASONS)),
         "fall_definition": ("lipm: LipmPlant's latched capture-point criterion (run_lipm_push "
                             "summary 'fell')" if first.plant == "lipm" else

@@ -313,7 +313,7 @@ def reduced_plant_push(case: dict) -> dict:
     started (so after the previous case was released), in MiB.
     """
     from drake_handmpc.core.config import PushConfig
-    from drake_handmpc.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
 
     rss = resident_memory_mb()
     duration = require_positive("duration_s", case.get("duration_s", 1.0))

@@ -2,6 +2,8 @@
 
 Public here: :func:`minimal_capture_shift`, the exact smallest hand shift of the
 capture mode (:mod:`~drake_handmpc.walking.capture_shift`).
+
+May import: core.
 """
 
 from drake_handmpc.walking.capture_shift import minimal_capture_shift

@@ -237,13 +237,13 @@ def _hand_signals(times, mode, chosen, force_W, candidates, slipping) -> dict:
 
 def humanoid_run_signals(scenario, log) -> dict:
     """The signals :func:`classify_limit` reads, from a humanoid run (its Scenario and
-    :class:`~drake_handmpc.simulation.SimulationLog`); every per-sample signal is judged
+    :class:`~drake_handmpc.running.simulation.SimulationLog`); every per-sample signal is judged
     up to the fall, as the summary is.
 
     Slip: a loaded IN_CONTACT sample whose hand slip speed exceeds
     ``closed_loop.SLIP_SPEED_MPS`` (the summary's ``slip_fraction``, same definition).
     """
-    from drake_handmpc.closed_loop import SLIP_SPEED_MPS
+    from drake_handmpc.running.closed_loop import SLIP_SPEED_MPS
 
     full = log
     log = log.until_fall()
@@ -286,7 +286,7 @@ def humanoid_run_signals(scenario, log) -> dict:
 
 def lipm_run_signals(result: dict, candidates, push) -> dict:
     """The signals :func:`classify_limit` reads, from a reduced-model run
-    (:func:`drake_handmpc.reduced_loop.run_lipm_push`'s dict, the wall's candidates and the
+    (:func:`drake_handmpc.running.reduced_loop.run_lipm_push`'s dict, the wall's candidates and the
     push config).
 
     Slip: a loaded IN_CONTACT sample whose force the reduced hand cut to the friction

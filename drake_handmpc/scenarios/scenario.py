@@ -7,7 +7,7 @@ which validates after loading (``yaml_load_typed`` accepts NaN and negative numb
 The shipped scenarios live in ``drake_handmpc/scenarios/*.yaml``; :func:`list_scenarios`
 names them.
 
-:mod:`drake_handmpc.simulation` builds and runs a scenario (``build_diagram``,
+:mod:`drake_handmpc.running.simulation` builds and runs a scenario (``build_diagram``,
 ``populate_diagram``, ``simulate``, ``SimulationLog``).
 
 Frames: world W (z up, ground at z = 0). Each surface (``surfaces``, a list of typed
@@ -66,12 +66,12 @@ START_MARGIN_M = 1.0
 PLANTS = ("humanoid", "lipm")
 """What a scenario runs on: the humanoid (the 31-DoF MultibodyPlant with the whole-body
 controller) or the reduced model (the LIPM point mass with a kinematic hand, see
-:mod:`drake_handmpc.reduced_loop`). ``station.make_station`` builds either."""
+:mod:`drake_handmpc.running.reduced_loop`). ``station.make_station`` builds either."""
 REDUCED_TASKS = ("walk", "demo")
 """The tasks the reduced model runs (it has no arm to stand or reach with)."""
 TASKS = ("stand", "walk", "reach", "demo")
 """What a scenario does: stand still, walk with the Stage-1 MPC, reach a wall candidate
-and hold a force, or the full closed loop (built in :mod:`drake_handmpc.closed_loop`).
+and hold a force, or the full closed loop (built in :mod:`drake_handmpc.running.closed_loop`).
 Each name is the ``kind`` of one commander in ``commanders.COMMANDERS`` (a test checks
 the two lists agree; the schema does not import the builders)."""
 CONTACT_MODELS = ("point", "hydroelastic_with_fallback")

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drake_handmpc.core.config import PushConfig, RobotConfig
-from drake_handmpc.stacks import HandStack
+from drake_handmpc.running.stacks import HandStack
 
 LOG_PERIOD_S = 0.005
 """Sampling period of the shipped reduced scenarios' logs (their ``simulation.log_period_s``), s."""
@@ -78,7 +78,7 @@ def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkH
     ``hand_force`` and ``hand_point`` stay free (zero hand force) for the caller.
     """
     from drake_handmpc.core.errors import ConfigError
-    from drake_handmpc.stacks import add_walking_stack
+    from drake_handmpc.running.stacks import add_walking_stack
     from drake_handmpc.stations.station import make_reduced_station, reduced_walking_planner
 
     scenario = scenario.validate()
@@ -131,7 +131,7 @@ def lipm_push_scenario(*, push: PushConfig | None = None, hand_enabled: bool | N
                        duration_s: float | None = None, surfaces=None, mpc=None,
                        contact_planner=None, robot: RobotConfig | None = None):
     """The shipped ``lipm_push`` scenario with the given fields replaced (None: keep)."""
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     scenario = load_scenario(None, "lipm_push")
     changes = {"push": push, "hand_enabled": hand_enabled, "surfaces": surfaces, "mpc": mpc,
@@ -163,7 +163,7 @@ def build_lipm_push_diagram(scenario):
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_handmpc.core.errors import ConfigError
-    from drake_handmpc.stacks import LoggedSignal, add_loggers
+    from drake_handmpc.running.stacks import LoggedSignal, add_loggers
 
     if scenario.task != "demo":
         raise ConfigError(f"task={scenario.task!r}: the reduced push loop runs task 'demo'")
@@ -198,7 +198,7 @@ def run_lipm_push(scenario=None, *, progress: bool = False) -> dict:
     from pydrake.systems.analysis import Simulator
 
     from drake_handmpc.core.lipm import delta_zmp
-    from drake_handmpc.run_folder import cut_log_at
+    from drake_handmpc.running.run_folder import cut_log_at
 
     scenario = (scenario or lipm_push_scenario()).validate()
     push = scenario.push
@@ -231,7 +231,7 @@ def run_lipm_push(scenario=None, *, progress: bool = False) -> dict:
                        fall_reason, fall_time, mpc_system.failure_count(mpc_context))
     summary["sim_time_s"] = float(root.get_time())
     summary["wall_time_s"] = float(wall_time)
-    from drake_handmpc.closed_loop import stage1_keys
+    from drake_handmpc.running.closed_loop import stage1_keys
 
     contact_time = summary["contact_time_s"]
     window = [p for p in judged_plans if p.start_time_s >= push.start_s - 1e-9
@@ -273,7 +273,7 @@ def simulate_collecting_plans(simulator, plant, mpc_system, duration_s: float, p
     ticks = int(math.floor(duration_s / period_s + 1e-9))
     bar = None
     if progress:
-        from drake_handmpc.run_folder import sim_progress
+        from drake_handmpc.running.run_folder import sim_progress
 
         bar = sim_progress(duration_s, label)
     plans = {}

@@ -3,7 +3,7 @@ loggers from a table), the simulator run, and the log of numpy arrays.
 
 :func:`populate_diagram` adds to a caller's builder the humanoid station of the scenario
 (:mod:`drake_handmpc.stations.station`), the whole-body controller and the commander of the
-scenario's task (:mod:`drake_handmpc.commanders`), and one logger per row of
+scenario's task (:mod:`drake_handmpc.running.commanders`), and one logger per row of
 ``SIMULATION_LOG_TABLE`` whose port the diagram has. :func:`build_diagram` builds it;
 :func:`simulate` runs it and returns a :class:`SimulationLog`. No visualizer is ever
 added.
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.stacks import LoggedSignal, add_loggers
+from drake_handmpc.running.stacks import LoggedSignal, add_loggers
 
 
 @dataclass
@@ -102,16 +102,16 @@ def populate_diagram(builder, scenario):
     ``scenario.task``. Loggers come from
     ``SIMULATION_LOG_TABLE``; the exported ports are those listed in :func:`build_diagram`.
     """
-    from drake_handmpc.commanders import commander_for
     from drake_handmpc.core.errors import ConfigError
-    from drake_handmpc.stacks import add_whole_body_controller
+    from drake_handmpc.running.commanders import commander_for
+    from drake_handmpc.running.stacks import add_whole_body_controller
     from drake_handmpc.stations.station import make_humanoid_station
 
     scenario = scenario.validate()
     if scenario.plant != "humanoid":
         raise ConfigError(f"scenario {scenario.name!r} has plant={scenario.plant!r}: this "
                           "diagram is the humanoid's (the reduced model runs through "
-                          "drake_handmpc.reduced_loop: lipm-push, lipm-walk)")
+                          "drake_handmpc.running.reduced_loop: lipm-push, lipm-walk)")
     commander = commander_for(scenario)
     station = make_humanoid_station(
         scenario, hand_interface=commander.needs_hand_interface)
@@ -348,7 +348,7 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
     error = None
     bar = None
     if progress:
-        from drake_handmpc.run_folder import sim_progress
+        from drake_handmpc.running.run_folder import sim_progress
 
         bar = sim_progress(duration, scenario.name)
     start = wall_clock.perf_counter()

@@ -56,7 +56,7 @@ class StandTask:
     def add(self, builder, station, controller) -> CommanderParts:
         from pydrake.systems.primitives import ConstantVectorSource
 
-        from drake_handmpc.stacks import connect_reference, nominal_com
+        from drake_handmpc.running.stacks import connect_reference, nominal_com
 
         com0 = nominal_com(station.plant, station.q0)
         reference = builder.AddNamedSystem(
@@ -142,7 +142,11 @@ class WalkTask:
         return None
 
     def add(self, builder, station, controller) -> CommanderParts:
-        from drake_handmpc.stacks import add_walking_stack, connect_reference, humanoid_walking_mpc
+        from drake_handmpc.running.stacks import (
+            add_walking_stack,
+            connect_reference,
+            humanoid_walking_mpc,
+        )
         from drake_handmpc.walking.system import FootstepPlanVector
 
         scenario = self.scenario
@@ -166,7 +170,7 @@ class WalkTask:
                    **{name: walking_mpc.GetOutputPort(name)
                       for name in ("walking_plan", "footstep_plan", "zmp_slack")}})
         if stack.hand_planner is not None:
-            from drake_handmpc.stacks import connect_hand_command
+            from drake_handmpc.running.stacks import connect_hand_command
             from drake_handmpc.stations import humanoid
 
             whole_body = scenario.whole_body
@@ -200,7 +204,7 @@ class DemoTask(WalkTask):
     needs_hand_interface: typing.ClassVar[bool] = True
 
     def _hand(self):
-        from drake_handmpc.stacks import HandStack
+        from drake_handmpc.running.stacks import HandStack
 
         scenario = self.scenario
         candidates = scenario.contact_candidates()

@@ -15,7 +15,7 @@ drawn on the scene as arrows projected through the camera intrinsics (hand force
 ``imageio-ffmpeg`` wheel ships) and ``demo.gif`` (Pillow). :func:`render_available`
 tries the renderer once in a child process, so a machine without EGL gets a one-line
 reason instead of a crash. Nothing here runs inside the simulation loop. The arrows,
-caption and timeline are drawn by :mod:`drake_handmpc.render_overlay`.
+caption and timeline are drawn by :mod:`drake_handmpc.rendering.overlay`.
 """
 
 from __future__ import annotations
@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.animation import frame_indices
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import require_positive
-from drake_handmpc.render_overlay import (  # noqa: F401  (MODE_NAMES, MODE_COLORS: importable here)
+from drake_handmpc.rendering.animation import frame_indices
+from drake_handmpc.rendering.overlay import (  # noqa: F401  (MODE_NAMES, MODE_COLORS: importable here)
     MODE_COLORS,
     MODE_NAMES,
     PUSH_RGB,
@@ -398,7 +398,7 @@ def write_video(log, scenario, out_dir, *, fps: float = 15.0, gif_fps: float = 1
     """Renders the run into ``out_dir/<stem>.mp4`` and ``out_dir/<stem>.gif``.
 
     Args:
-        log: a :class:`drake_handmpc.simulation.SimulationLog` of the humanoid.
+        log: a :class:`drake_handmpc.running.simulation.SimulationLog` of the humanoid.
         scenario: the run's Scenario (wall, candidates, push).
         fps: MP4 frames per second of simulated time (it plays in real time).
         gif_fps: GIF frame rate: every ``round(fps / gif_fps)``-th frame, each shown for
@@ -541,12 +541,12 @@ def write_demo_video(log, scenario, out_dir, *, fps: float = 10.0, gif_fps: floa
                      progress: bool = False, stem: str = "demo") -> list[Path]:
     """``<stem>.mp4`` and ``<stem>.gif`` rendered by Drake (:func:`write_video`); where
     the renderer is not available, one line says so and ``<stem>.gif`` is the 2-D
-    matplotlib animation (:func:`drake_handmpc.animation.write_gif`) instead. Prints one
+    matplotlib animation (:func:`drake_handmpc.rendering.animation.write_gif`) instead. Prints one
     line either way; returns the paths written."""
     ok, reason = render_available()
     out_dir = Path(out_dir)
     if not ok:
-        from drake_handmpc.animation import write_gif
+        from drake_handmpc.rendering.animation import write_gif
 
         print(f"  video: Drake's offscreen renderer ({BACKEND}) is not available here "
               f"({reason}); {stem}.gif is the 2-D animation, no {stem}.mp4")

@@ -1,6 +1,6 @@
 """The fallback animation of a logged humanoid run: matplotlib, two 2-D views, a GIF.
 
-The demo's video is rendered by Drake (:mod:`drake_handmpc.render`); this module writes
+The demo's video is rendered by Drake (:mod:`drake_handmpc.rendering.render`); this module writes
 ``demo.gif`` only where that renderer is not available (no EGL). No Meshcat and no
 renderer: the robot's illustration geometries (boxes, cylinders,
 spheres, read from the SceneGraph inspector) are posed from the logged generalized
@@ -204,7 +204,7 @@ def write_gif(log, scenario, path, *, fps: float = 12.0, dpi: int = 60,
     """Renders the run into a GIF at ``path`` (Pillow); returns the path.
 
     Args:
-        log: a :class:`drake_handmpc.simulation.SimulationLog` of the humanoid.
+        log: a :class:`drake_handmpc.running.simulation.SimulationLog` of the humanoid.
         scenario: the run's Scenario (wall, candidates, push).
         fps: frames per second of simulated time (the GIF plays in real time).
         dpi: resolution of the 8 x 4 inch frame (60: 480 x 240 pixels).

@@ -3,7 +3,7 @@ humanoid next to the wall, pushed toward it; one run and its summary.
 
 :func:`run_closed_loop` is the one entry point every caller uses (``drake-handmpc demo``,
 the humanoid push sweeps, the tests). It simulates a ``task: demo`` scenario with
-:func:`drake_handmpc.simulation.simulate` and condenses the log into a summary of plain
+:func:`drake_handmpc.running.simulation.simulate` and condenses the log into a summary of plain
 Python values (JSON-ready):
 
 - ``fell`` / ``fall_time_s`` / ``fall_reason``: the fall definition of
@@ -38,7 +38,7 @@ Python values (JSON-ready):
   made of it);
 - ``recovered_within_limits``: the push sweeps' rule (no fall, the true normal hand force
   within its candidate's limit, slip on at most 5 % of the loaded contact samples;
-  :mod:`drake_handmpc.sweeps.push_limits`), and ``limit_reason``, what failed first when
+  :mod:`drake_handmpc.running.push_limits`), and ``limit_reason``, what failed first when
   it did not ("none" when it did);
 - ``push_impulse_ns``: push force times duration, N s;
 - ``hand_tangential_over_normal_max``: over the same samples, the largest ratio of the
@@ -77,7 +77,7 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
     :func:`push_recovery_scenario` (the push sweeps) instead of a scenario.
 
     Args:
-        scenario: a validated :class:`drake_handmpc.scenario.Scenario` with ``task: demo``
+        scenario: a validated :class:`drake_handmpc.scenarios.scenario.Scenario` with ``task: demo``
             (``hand_enabled: false`` is the stepping-only run).
         progress: show a tqdm bar on stderr.
         push_case: keyword arguments of :func:`push_recovery_scenario` (only without
@@ -85,7 +85,7 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
     Returns:
         dict with ``summary`` (see the module docstring) and ``log``.
     """
-    from drake_handmpc.simulation import simulate
+    from drake_handmpc.running.simulation import simulate
     from drake_handmpc.stations.falls import MIN_JUDGED_AFTER_PUSH_S
 
     if scenario is None:
@@ -132,7 +132,7 @@ def force_tracking_mask(times_s: np.ndarray, hand_mode: np.ndarray,
 def summarize(scenario, log) -> dict:
     """The run's summary (module docstring) from its scenario and SimulationLog; every
     metric is computed up to the fall (``log.until_fall()``)."""
-    from drake_handmpc.run_folder import fall_time_or_none
+    from drake_handmpc.running.run_folder import fall_time_or_none
 
     full_log = log
     log = log.until_fall()
@@ -199,8 +199,8 @@ def summarize(scenario, log) -> dict:
 
 def recovery_keys(scenario, log) -> dict:
     """``recovered_within_limits`` and ``limit_reason``: the push sweeps' recovery rule and
-    limit classifier (:mod:`drake_handmpc.sweeps.push_limits`) applied to this run."""
-    from drake_handmpc.sweeps import push_limits
+    limit classifier (:mod:`drake_handmpc.running.push_limits`) applied to this run."""
+    from drake_handmpc.running import push_limits
 
     signals = push_limits.humanoid_run_signals(scenario, log)
     return {"recovered_within_limits": push_limits.recovery_verdict(signals)["within_limits"],
@@ -370,7 +370,7 @@ def robustness_scenario(case: str, *, duration_s: float | None = None,
     ``noise_std_n`` per axis (N) and bias ``bias_n`` (3,) in world (N) replace the
     scenario's own when given.
     """
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     if case not in ROBUSTNESS_CASES:
         raise ConfigError(f"case={case!r} must be one of {ROBUSTNESS_CASES}")
@@ -414,7 +414,7 @@ def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
 
     from drake_handmpc.core.validation import require_finite_scalar
     from drake_handmpc.environment import only_surface
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     wall_y = require_finite_scalar("wall_y_m", wall_y_m)
     if abs(wall_y) < 1e-9:
