@@ -1,7 +1,10 @@
-"""The package's layering, read from the source: the command layer sits on top, and no
-module only forwards names that live elsewhere."""
+"""The package's layering, read from the source: each package imports only itself and the
+packages its ``__init__`` docstring declares (``May import: ...``), the declarations form
+layers (no cycle), the command layer sits on top, and no module only forwards names that
+live elsewhere."""
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -106,3 +109,139 @@ def test_no_module_rewires_a_diagram(path):
              if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
              and node.func.attr == "Disconnect"]
     assert not calls, f"{module_name(path)} calls Disconnect (line {calls[0]})"
+
+
+# The declared layering: one ``May import:`` paragraph per package docstring.
+
+PACKAGES = sorted(path.parent.name for path in PACKAGE.glob("*/__init__.py"))
+DATA_PACKAGES = ("models",)
+"""Packages of data only: ``drake_handmpc.models`` (the SDF files; ``models/`` at the top of
+the repository, mapped in pyproject.toml)."""
+TOP_LEVEL_MODULES = ("__init__.py", "cli.py")
+"""The root (``__version__``, the lazy table of public names) and the entry point, both above
+every package."""
+
+
+def declared_imports(docstring: str) -> set[str]:
+    """The packages a ``May import: a, b (why), c.`` paragraph names (``none``: no package)."""
+    match = re.search(r"^May import: (.*?)(?:\n\n|\Z)", docstring, re.MULTILINE | re.DOTALL)
+    assert match, "no 'May import:' paragraph"
+    text = re.sub(r"\([^)]*\)", "", match.group(1).replace("\n", " ")).strip().rstrip(".")
+    return set() if text.startswith("none") else {name.strip() for name in text.split(",")}
+
+
+def declarations() -> dict[str, set[str]]:
+    return {name: declared_imports(ast.get_docstring(ast.parse(
+        (PACKAGE / name / "__init__.py").read_text())) or "") for name in PACKAGES}
+
+
+def cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """A cycle of ``graph`` (package -> the packages it may import) as a path, or None."""
+    state: dict[str, int] = {}
+
+    def visit(node, path):
+        state[node] = 1
+        for target in sorted(graph.get(node, ())):
+            if state.get(target) == 1:
+                return path + [node, target]
+            if target not in state and (found := visit(target, path + [node])):
+                return found
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (found := visit(node, [])):
+            return found
+    return None
+
+
+def test_the_top_level_holds_packages_and_the_entry_points_only():
+    modules = sorted(path.name for path in PACKAGE.glob("*.py"))
+    assert modules == sorted(TOP_LEVEL_MODULES), f"modules outside a package: {modules}"
+
+
+def test_every_package_declares_known_packages_in_layers():
+    declared = declarations()
+    for name, targets in declared.items():
+        unknown = targets - set(PACKAGES) - set(DATA_PACKAGES)
+        assert not unknown, f"{name} declares unknown packages {sorted(unknown)}"
+        assert name not in targets, f"{name} declares itself"
+    assert cycle(declared) is None, f"the declared imports have a cycle: {cycle(declared)}"
+    # The foundation imports nothing and the command layer may import every other package.
+    assert declared["core"] == set()
+    assert declared["experiments"] == set(PACKAGES) - {"experiments"}
+
+
+def test_the_layer_checks_can_fail():
+    assert cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert cycle({"a": {"b"}, "b": set()}) is None
+    assert declared_imports("X.\n\nMay import: a, b (why, and\nhow), c.\n") == {"a", "b", "c"}
+    assert declared_imports("May import: none (the foundation).") == set()
+
+
+def root_defines(name: str) -> bool:
+    """True for a name the root module itself defines (``__version__``, the errors), not one of
+    its lazy names, which live in a package and count as an import of that package."""
+    import drake_handmpc
+
+    return name not in drake_handmpc._LAZY
+
+
+def import_violations(name: str, source: str, allowed: set[str]) -> list[str]:
+    """The imports of module ``name`` (dotted, in a package) outside its own package and
+    ``allowed``."""
+    package = name.rpartition(".")[0] if name.count(".") > 1 else name
+    own = name.split(".")[1]
+    offending = []
+    for line, target in imported_names(ast.parse(source), package):
+        parts = target.split(".")
+        if parts[0] != "drake_handmpc" or len(parts) == 1 or parts[1] in (own, *allowed):
+            continue
+        top = parts[1]
+        if not (PACKAGE / top).is_dir() and not (PACKAGE / f"{top}.py").is_file() \
+                and top not in DATA_PACKAGES and root_defines(top):
+            continue  # from drake_handmpc import __version__
+        offending.append(f"line {line}: {target}")
+    return offending
+
+
+PACKAGED_MODULES = [path for path in MODULES if path.parent != PACKAGE]
+
+
+@pytest.mark.parametrize("path", PACKAGED_MODULES, ids=lambda path: module_name(path))
+def test_a_module_imports_its_package_and_the_declared_layers_below_only(path):
+    name = module_name(path)
+    own = name.split(".")[1]
+    allowed = declarations()[own]
+    if path.name == "__init__.py":
+        name += ".__init__"  # relative imports resolve against the package itself
+    offending = import_violations(name, path.read_text(), allowed)
+    assert not offending, f"{module_name(path)} imports outside {own}'s declared " \
+                          f"{sorted(allowed)}: {offending}"
+
+
+def test_the_import_check_recognises_an_upward_import():
+    source = ('"""Reaches up."""\nfrom drake_handmpc.running import x\n'
+              'from drake_handmpc import __version__, run_closed_loop\n'
+              'from .errors import ConfigError\n'
+              'WORKER = "drake_handmpc.sweeps.workers:sleep"\n')
+    assert import_violations("drake_handmpc.core.fake", source, set()) == [
+        "line 2: drake_handmpc.running.x", "line 2: drake_handmpc.running",
+        "line 3: drake_handmpc.run_closed_loop", "line 5: drake_handmpc.sweeps.workers"]
+    assert import_violations("drake_handmpc.core.fake", source, {"running", "sweeps"}) == [
+        "line 3: drake_handmpc.run_closed_loop"]
+
+
+LONG_MODULE_LINES = 600
+
+
+@pytest.mark.parametrize("path", MODULES, ids=lambda path: module_name(path))
+def test_a_module_over_600_lines_says_why_at_its_top(path):
+    """A long module is a choice made on purpose, stated in its docstring's first lines
+    (``One module of about N lines on purpose: ...``)."""
+    text = path.read_text()
+    lines = text.count("\n")
+    if lines <= LONG_MODULE_LINES:
+        return
+    top = "\n".join((ast.get_docstring(ast.parse(text)) or "").splitlines()[:5])
+    assert "on purpose" in top, f"{module_name(path)} has {lines} lines and no reason at its top"
