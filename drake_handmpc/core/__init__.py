@@ -8,7 +8,8 @@
 - :mod:`.lipm`: the linear inverted pendulum and the paper's ZMP maps;
 - :mod:`.contacts`: a hand-contact candidate (point, surface frame, friction pyramid), the
   type the environment yields and Stage 2, the hand and the renderer read;
-- :mod:`.lifetime`: releasing the Python systems of finished Drake diagrams.
+- :mod:`.lifetime`: releasing the Python systems of finished Drake diagrams;
+- :mod:`.scratch`: the scratch plant context a LeafSystem evaluates its plant in.
 
 May import: none (the foundation).
 """

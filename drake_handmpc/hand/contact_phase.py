@@ -22,10 +22,11 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem
 
 from drake_handmpc.core.contacts import ContactCandidate
 from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.scratch import declare_plant_context_scratch
 from drake_handmpc.core.validation import require_nonnegative, require_positive
 from drake_handmpc.hand.command import HandCommand, HandMode
 from drake_handmpc.hand.config import ContactPhaseConfig
@@ -152,11 +153,7 @@ class HandContactPhase(LeafSystem):
         self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
         self._state = self.DeclareDiscreteState(_S_SIZE)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
-        self._scratch = self.DeclareCacheEntry(
-            "plant_context",
-            ValueProducer(allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
-                          calc=lambda context, value: None),
-            prerequisites_of_calc={self.nothing_ticket()})
+        self._scratch = declare_plant_context_scratch(self, plant)
         depends = {self._command_port.ticket(), self._state_port.ticket(),
                    self.discrete_state_ticket(self._state), self.time_ticket()}
         self._palm_port = self.DeclareAbstractOutputPort(

@@ -12,9 +12,10 @@ import math
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem, ValueProducer
+from pydrake.systems.framework import LeafSystem
 
 from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.scratch import declare_plant_context_scratch
 from drake_handmpc.core.validation import (
     require_finite_array,
     require_nonnegative,
@@ -100,14 +101,7 @@ class ReachCommander(LeafSystem):
         self._state_port = self.DeclareVectorInputPort("robot_state", nx)
         self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
         self._state = self.DeclareDiscreteState(5)
-        self._scratch = self.DeclareCacheEntry(
-            "plant_context",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
-                calc=lambda context, value: None,
-            ),
-            prerequisites_of_calc={self.nothing_ticket()},
-        )
+        self._scratch = declare_plant_context_scratch(self, plant)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         depends = {self.time_ticket(), self.discrete_state_ticket(self._state)}
         self._mode_port = self.DeclareVectorOutputPort(
@@ -272,14 +266,7 @@ class HandPlannerAdapter(LeafSystem):
         self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
         self._command_port = self.DeclareAbstractInputPort(
             "hand_command", AbstractValue.Make(HandCommand.idle()))
-        self._scratch = self.DeclareCacheEntry(
-            "plant_context",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
-                calc=lambda context, value: None,
-            ),
-            prerequisites_of_calc={self.nothing_ticket()},
-        )
+        self._scratch = declare_plant_context_scratch(self, plant)
         state_only = {self._state_port.ticket()}
         self.DeclareVectorOutputPort(
             "hand_position", 3, lambda c, o: o.SetFromVector(self._point(c, self._palm_frame)),

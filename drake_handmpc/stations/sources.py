@@ -11,8 +11,9 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, LeafSystem
 
+from drake_handmpc.core.scratch import declare_plant_context_scratch
 from drake_handmpc.core.validation import require_finite_array, require_nonnegative
 from drake_handmpc.stations.falls import forbidden_contact_bodies
 
@@ -86,14 +87,7 @@ class ComStateEstimator(LeafSystem):
         self._state_port = self.DeclareVectorInputPort(
             "robot_state", plant.num_positions() + plant.num_velocities()
         )
-        self._scratch = self.DeclareCacheEntry(
-            "plant_context",
-            ValueProducer(
-                allocate=lambda: AbstractValue.Make(plant.CreateDefaultContext()),
-                calc=lambda context, value: None,
-            ),
-            prerequisites_of_calc={self.nothing_ticket()},
-        )
+        self._scratch = declare_plant_context_scratch(self, plant)
         self._output = self.DeclareVectorOutputPort(
             "com_state", 6, self._calc, prerequisites_of_calc={self._state_port.ticket()}
         )
