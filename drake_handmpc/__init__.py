@@ -20,16 +20,16 @@ from __future__ import annotations
 
 import importlib
 
-from drake_handmpc.errors import ConfigError as ConfigError
-from drake_handmpc.errors import HandMpcError as HandMpcError
+from drake_handmpc.core.errors import ConfigError as ConfigError
+from drake_handmpc.core.errors import HandMpcError as HandMpcError
 
 __version__ = "0.1.0"
 
 _LAZY: dict[str, str] = {}
 """Public name -> the module (under drake_handmpc) that defines it."""
 for _module, _names in {
-    "config": ("RobotConfig", "GaitConfig", "MpcConfig", "PushConfig"),
-    "contacts": ("ContactCandidate", "rotation_from_normal", "wall_candidates",
+    "core.config": ("RobotConfig", "GaitConfig", "MpcConfig", "PushConfig"),
+    "core.contacts": ("ContactCandidate", "rotation_from_normal", "wall_candidates",
                  "friction_pyramid"),
     "contact_force": ("solve_contact_force", "Qp1ContactForce", "ContactForceResult",
                       "solve_qp2_force_space"),
@@ -38,27 +38,27 @@ for _module, _names in {
     "walking.plan": ("WalkingPlan", "Footstep", "FootstepPlan", "Footholds", "NoStepHalfPlane"),
     "walking.gait": ("GaitSchedule",),
     "walking.planner": ("WalkingPlanner", "make_walking_planner"),
-    "lipm": ("zmp_lipm", "zmp_hand", "delta_zmp"),
+    "core.lipm": ("zmp_lipm", "zmp_hand", "delta_zmp"),
     "walking.system": ("WalkingMpcSystem",),
-    "hand_command": ("HandMode", "HandCommand"),
-    "systems.hand_contact_planner_system": ("HandContactPlannerSystem", "HandCommandVectors"),
-    "systems.lipm_plant": ("LipmPlant",),
-    "systems.reduced_hand": ("ReducedHand",),
-    "systems.hand_force_sensor": ("HandForceSensor",),
+    "hand.command": ("HandMode", "HandCommand"),
+    "hand.planner_system": ("HandContactPlannerSystem", "HandCommandVectors"),
+    "stations.lipm_plant": ("LipmPlant",),
+    "hand.reduced_hand": ("ReducedHand",),
+    "hand.force_sensor": ("HandForceSensor",),
     "whole_body.controller": ("WholeBodyController",),
     "whole_body.config": ("WholeBodyControllerConfig",),
-    "humanoid": ("add_humanoid", "nominal_positions"),
+    "stations.humanoid": ("add_humanoid", "nominal_positions"),
     "environment": ("Environment", "BoxConfig", "PanelConfig", "NoStepLineConfig", "Surface",
                     "register_surface", "place_wall"),
     "environment.wall": ("WallConfig", "CandidateConfig"),
-    "scenario": ("Scenario", "load_scenario", "list_scenarios"),
-    "simulation": ("build_diagram", "populate_diagram", "simulate", "SimulationLog"),
-    "station": ("add_scenario_plant", "make_station"),
-    "closed_loop": ("run_closed_loop",),
-    "falls": ("stop_at_fall", "FallStop", "FALL_STOP_MARGIN_S"),
-    "reduced_loop": ("lipm_push_scenario", "default_push", "add_lipm_walk",
+    "scenarios.scenario": ("Scenario", "load_scenario", "list_scenarios"),
+    "running.simulation": ("build_diagram", "populate_diagram", "simulate", "SimulationLog"),
+    "stations.station": ("add_scenario_plant", "make_station"),
+    "running.closed_loop": ("run_closed_loop",),
+    "stations.falls": ("stop_at_fall", "FallStop", "FALL_STOP_MARGIN_S"),
+    "running.reduced_loop": ("lipm_push_scenario", "default_push", "add_lipm_walk",
                      "build_lipm_push_diagram", "run_lipm_push"),
-    "render": ("DemoRenderer", "write_video"),
+    "rendering.render": ("DemoRenderer", "write_video"),
 }.items():
     for _name in _names:
         _LAZY[_name] = _module

@@ -12,10 +12,10 @@ import copy
 import numpy as np
 import pytest
 
-from drake_handmpc import closed_loop
-from drake_handmpc.falls import FALL_REASONS, FALL_STOP_MARGIN_S, FallCriterion
-from drake_handmpc.hand_command import HandMode
-from drake_handmpc.scenario import load_scenario
+from drake_handmpc.hand.command import HandMode
+from drake_handmpc.running import closed_loop
+from drake_handmpc.scenarios.scenario import load_scenario
+from drake_handmpc.stations.falls import FALL_REASONS, FALL_STOP_MARGIN_S, FallCriterion
 
 DURATION_S = 3.5
 
@@ -363,7 +363,7 @@ def test_patch_friction_combines_to_the_surface_mu_as_drake_combines_it():
         combined = CalcContactFrictionFromSurfaceProperties(
             CoulombFriction(hand_mu, hand_mu), CoulombFriction(patch, patch))
         assert combined.static_friction() == pytest.approx(surface_mu, rel=1e-12)
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="mu"):
         surface_friction(1.0, 2.0)
@@ -372,8 +372,8 @@ def test_patch_friction_combines_to_the_surface_mu_as_drake_combines_it():
 def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
     """The push sweeps' entry (no simulation): wall plane, its normal toward the robot,
     the hand on the wall's side, the footstep half-plane at the clearance."""
-    from drake_handmpc.config import PushConfig
-    from drake_handmpc.errors import ConfigError
+    from drake_handmpc.core.config import PushConfig
+    from drake_handmpc.core.errors import ConfigError
 
     push = PushConfig(force_n=100.0, start_s=2.1, duration_s=0.1, direction=[0.0, 1.0])
     left = closed_loop.push_recovery_scenario(wall_y_m=0.7, push=push, mu=0.8,
@@ -413,7 +413,7 @@ def test_demo_cli_writes_its_outputs(tmp_path):
     out = tmp_path / "demo"
     assert main(["demo", "--no-hand", "--out", str(out), "--duration", "3.5", "--fps", "5",
                  "--no-progress"]) == 0
-    from drake_handmpc.render import render_available
+    from drake_handmpc.rendering.render import render_available
 
     names = ["log.npz", "summary.json", "fig5.png", "com_tracking.png", "footsteps.png",
              "demo.gif", "run.json", "scenario.yaml"] + (
@@ -425,7 +425,7 @@ def test_demo_cli_writes_its_outputs(tmp_path):
                 "hand_force_rms_error_n", "real_time_factor"):
         assert key in summary, key
     assert summary["fell"] and not summary["hand_enabled"]
-    from drake_handmpc import run_folder
+    from drake_handmpc.running import run_folder
 
     run_folder.check_summary(summary)  # the shared keys, null for none
     assert summary["command"] == "demo" and summary["max_hand_force_n"] is None
@@ -445,10 +445,10 @@ def test_hand_planner_adapter_contact_needs_a_chosen_surface():
     from pydrake.common.value import AbstractValue
     from pydrake.multibody.plant import MultibodyPlant
 
-    from drake_handmpc import humanoid
-    from drake_handmpc.contacts import ContactCandidate
-    from drake_handmpc.hand_command import HandCommand
-    from drake_handmpc.systems.scenario_sources import HandPlannerAdapter
+    from drake_handmpc.core.contacts import ContactCandidate
+    from drake_handmpc.hand.command import HandCommand
+    from drake_handmpc.hand.reach import HandPlannerAdapter
+    from drake_handmpc.stations import humanoid
 
     plant = MultibodyPlant(0.001)
     instance = humanoid.add_humanoid(plant)

@@ -11,8 +11,8 @@ import types
 import numpy as np
 import pytest
 
-from drake_handmpc.hand_command import HandMode
-from drake_handmpc.sweeps import push_limits as pl
+from drake_handmpc.hand.command import HandMode
+from drake_handmpc.running import push_limits as pl
 
 
 def _signals(**changes) -> dict:
@@ -109,7 +109,7 @@ def test_recovery_rule_brackets():
 
 
 def test_hand_signals_from_per_sample_arrays():
-    from drake_handmpc.contacts import ContactCandidate, rotation_from_normal
+    from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 
     candidate = ContactCandidate(position=[0.0, 0.5, 1.0],
                                  rotation=rotation_from_normal([0.0, -1.0, 0.0]), mu=1.0,
@@ -140,7 +140,7 @@ def test_sustained_saturation_needs_its_duration():
 
 
 def test_humanoid_signals_from_a_constructed_log():
-    from drake_handmpc.scenario import load_scenario
+    from drake_handmpc.scenarios.scenario import load_scenario
 
     scenario = load_scenario(None, "default")
     candidates = scenario.contact_candidates()

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_handmpc.config import GaitConfig, MpcConfig
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import prediction_matrices
+from drake_handmpc.core.config import GaitConfig, MpcConfig
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import prediction_matrices
 from drake_handmpc.walking.gait import GaitSchedule, stride_duration_s, stride_phase_time_s
 from drake_handmpc.walking.lipm_mpc import WalkingMpc
 from drake_handmpc.walking.plan import ComSegments, Footholds
@@ -103,7 +103,7 @@ def test_second_planner_walks_in_place_on_the_reduced_plant():
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from drake_handmpc.reduced_loop import add_lipm_walk
+    from drake_handmpc.running.reduced_loop import add_lipm_walk
 
     duration = 3.4  # initial double support 1.0 s, then two 1.1 s cycles and a bit
     builder = DiagramBuilder()

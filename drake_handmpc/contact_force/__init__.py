@@ -51,6 +51,8 @@ force-space solvers; this module the validated entry point :func:`solve_contact_
 Every public name is importable from ``drake_handmpc.contact_force``.
 
 Units: m, s, kg, N throughout. Nothing here prints.
+
+May import: core.
 """
 
 from __future__ import annotations
@@ -76,10 +78,10 @@ from drake_handmpc.contact_force.qp2 import (
     solve_qp2_force_space,
     vertical_force_bounds,
 )
-from drake_handmpc.contacts import ContactCandidate
-from drake_handmpc.errors import ConfigError
-from drake_handmpc.lipm import GRAVITY
-from drake_handmpc.validation import require_nonnegative, require_positive
+from drake_handmpc.core.contacts import ContactCandidate
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.lipm import GRAVITY
+from drake_handmpc.core.validation import require_nonnegative, require_positive
 
 __all__ = [
     "FEASIBILITY_TOLERANCE_N", "FOOT_LOAD_MARGIN", "FORMULATIONS", "QP2_METHODS",

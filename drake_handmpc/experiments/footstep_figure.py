@@ -1,7 +1,7 @@
 """``footsteps.png``: where the humanoid's feet landed, seen from above and against time.
 
 Left, the top view: the sole rectangle at every touchdown (the humanoid's real sole
-corners, :data:`drake_handmpc.humanoid.SOLE_CORNERS_IN_SOLE`, posed by the plant's
+corners, :data:`drake_handmpc.stations.humanoid.SOLE_CORNERS_IN_SOLE`, posed by the plant's
 forward kinematics at the logged positions), numbered in landing order, the planned
 footsteps, the CoM path, the scenario's surfaces (the wall) and their no-step lines (the
 MPC keeps footstep centres on the robot's side of each). Right, the lateral coordinate
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 
 STANCE_HEIGHT_M = 0.005
 """A sole lower than this above the ground is down, in meters."""
@@ -53,7 +53,7 @@ def sole_touchdowns(log) -> list[SoleTouchdown]:
     """
     from pydrake.multibody.plant import MultibodyPlant
 
-    from drake_handmpc import humanoid
+    from drake_handmpc.stations import humanoid
 
     times = np.asarray(log.times_s, dtype=float)
     q = np.asarray(log.q, dtype=float)
@@ -117,7 +117,7 @@ def write_footsteps_figure(log, path, scenario=None, planned=None, title: str = 
     """Writes ``footsteps.png`` (see the module docstring) at ``path``; returns it.
 
     Args:
-        log: a humanoid :class:`~drake_handmpc.simulation.SimulationLog` (up to the fall).
+        log: a humanoid :class:`~drake_handmpc.running.simulation.SimulationLog` (up to the fall).
         scenario: its Scenario, for the surfaces and their no-step lines (None: none).
         planned: (K, 2) planned footstep centres in world xy, m, or None.
         title: appended to the top view's title.
@@ -128,7 +128,7 @@ def write_footsteps_figure(log, path, scenario=None, planned=None, title: str = 
     import matplotlib.pyplot as plt
     from matplotlib.patches import Polygon
 
-    from drake_handmpc.animation import convex_hull_2d
+    from drake_handmpc.rendering.animation import convex_hull_2d
 
     path = Path(path)
     touchdowns = sole_touchdowns(log)

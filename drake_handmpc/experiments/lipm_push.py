@@ -18,7 +18,7 @@ along the chosen candidate's normal, N), ``slip_ticks``, ``stage1_terminal``,
 ``trigger``, ``slack_bound_m``, ``max_slack_before_contact_m`` (max |S| over the
 plans from the push to the first contact), ...) and ``run.json``.
 
-A fall is the :class:`~drake_handmpc.systems.lipm_plant.LipmPlant` criterion:
+A fall is the :class:`~drake_handmpc.stations.lipm_plant.LipmPlant` criterion:
 the capture point more than 0.5 m outside the region of LIPM ZMPs the feet
 and the applied hand force can give (so leaning on the wall through the hand
 is not a fall), or the CoM closer than the wall's ``body_clearance_m`` (0.25 m)
@@ -40,16 +40,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from drake_handmpc.config import PushConfig, RobotConfig
 from drake_handmpc.contact_planner import METHODS
-from drake_handmpc.reduced_loop import (
+from drake_handmpc.core.config import PushConfig, RobotConfig
+from drake_handmpc.core.validation import require_finite_scalar
+from drake_handmpc.running.reduced_loop import (
     DEFAULT_PUSH_DURATION_S,
     DEFAULT_PUSH_FORCE_N,
     DEFAULT_PUSH_START_S,
     run_lipm_push,
 )
-from drake_handmpc.simulation import index_signal_for_file
-from drake_handmpc.validation import require_finite_scalar
+from drake_handmpc.running.simulation import index_signal_for_file
 
 
 def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, title: str) -> None:
@@ -110,8 +110,12 @@ FLAG_FIELDS = {
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from drake_handmpc.scenario import set_help
-    from drake_handmpc.validation import finite_float_arg, nonnegative_float_arg, positive_float_arg
+    from drake_handmpc.core.validation import (
+        finite_float_arg,
+        nonnegative_float_arg,
+        positive_float_arg,
+    )
+    from drake_handmpc.scenarios.scenario import set_help
 
     parser.add_argument("--scenario", type=Path, default=None,
                         help="a reduced scenario YAML file (plant: lipm, task: demo; default: "
@@ -188,8 +192,8 @@ def base_scenario(args):
     """The scenario ``--scenario`` / ``--scenario-name`` / ``--set`` give (default the
     shipped ``lipm_push``), before the other flags; refuses one that is not a reduced
     push (plant lipm, task demo)."""
-    from drake_handmpc.errors import ConfigError
-    from drake_handmpc.scenario import (
+    from drake_handmpc.core.errors import ConfigError
+    from drake_handmpc.scenarios.scenario import (
         check_flags_against_set,
         check_scenario_arguments,
         load_scenario,
@@ -211,9 +215,9 @@ def base_scenario(args):
 
 def check_arguments(args, scenario) -> None:
     """Refuses flag values no run of ``scenario`` could honour, naming the flag."""
-    from drake_handmpc.config import MAX_PUSH_FORCE_N
-    from drake_handmpc.errors import ConfigError
-    from drake_handmpc.validation import check_push_window
+    from drake_handmpc.core.config import MAX_PUSH_FORCE_N
+    from drake_handmpc.core.errors import ConfigError
+    from drake_handmpc.core.validation import check_push_window
 
     push = scenario.push
     force = push.force_n if args.push_force is None else args.push_force
@@ -279,9 +283,9 @@ def scenario_from_args(args, scenario=None):
 
 
 def run(args) -> int:
-    from drake_handmpc import run_folder
     from drake_handmpc.experiments.humanoid_runs import print_summary
     from drake_handmpc.experiments.lipm_walk import LOG_COLUMN_NAMES as WALK_COLUMN_NAMES
+    from drake_handmpc.running import run_folder
 
     scenario = scenario_from_args(args)
     run_folder.start_run(args)

@@ -30,8 +30,8 @@ import sys
 
 import numpy as np
 
-from drake_handmpc.lipm import GRAVITY, discrete_lipm, prediction_matrices
-from drake_handmpc.validation import (
+from drake_handmpc.core.lipm import GRAVITY, discrete_lipm, prediction_matrices
+from drake_handmpc.core.validation import (
     require_nonnegative,
     require_positive,
     require_positive_int,
@@ -143,7 +143,7 @@ def simulate_push(case: dict, push_force: float) -> dict:
     a``) the ZMP, held at the edge, cannot bring it back (``xi_dot = w (xi - u) + F / (m
     w) > 0`` for ``xi > a >= u`` and a push ``F >= 0``; mirrored for ``xi < -a``), so the
     verdict is the one the run's end would give, and a
-    :class:`~drake_handmpc.falls.FallStop` monitor ends the simulation there.
+    :class:`~drake_handmpc.stations.falls.FallStop` monitor ends the simulation there.
 
     Args:
         case: the parameters of :func:`capture_point_push`.
@@ -155,7 +155,7 @@ def simulate_push(case: dict, push_force: float) -> dict:
     """
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.falls import FallStop
+    from drake_handmpc.stations.falls import FallStop
 
     params = _push_params(case)
     diagram, plant = _build_push_diagram(
@@ -312,8 +312,8 @@ def reduced_plant_push(case: dict) -> dict:
     ``fell`` and ``rss_mb_at_start``, this process's resident memory when the case
     started (so after the previous case was released), in MiB.
     """
-    from drake_handmpc.config import PushConfig
-    from drake_handmpc.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.core.config import PushConfig
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
 
     rss = resident_memory_mb()
     duration = require_positive("duration_s", case.get("duration_s", 1.0))

@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.errors import ConfigError
+from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics
 
 # The construction check's tolerance: both models are exact, so only round-off differs
@@ -45,7 +45,7 @@ MATCH_TOLERANCE = 1e-9
 
 def humanoid_urdf_path() -> str:
     """Absolute path of ``humanoid.urdf`` beside the shipped SDF."""
-    from drake_handmpc.humanoid import HUMANOID_SDF
+    from drake_handmpc.stations.humanoid import HUMANOID_SDF
 
     return str(Path(HUMANOID_SDF).with_suffix(".urdf"))
 

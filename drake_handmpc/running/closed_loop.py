@@ -1,0 +1,440 @@
+"""The full closed loop: Stage 1, Stage 2 and the whole-body controller on the
+humanoid next to the wall, pushed toward it; one run and its summary.
+
+:func:`run_closed_loop` is the one entry point every caller uses (``drake-handmpc demo``,
+the humanoid push sweeps, the tests). It simulates a ``task: demo`` scenario with
+:func:`drake_handmpc.running.simulation.simulate` and condenses the log into a summary of plain
+Python values (JSON-ready):
+
+- ``fell`` / ``fall_time_s`` / ``fall_reason``: the fall definition of
+  :mod:`drake_handmpc.stations.falls`, judged over the whole run (a fall before the push counts
+  too); the run stops ``falls.FALL_STOP_MARGIN_S`` after the fall (``sim_time_s`` says
+  where), and every metric below is computed up to ``fall_time_s``;
+- ``chosen_contact``: the name of the first candidate the planner chose (null if none);
+- ``contact_time_s``: first time the planner was IN_CONTACT (null if never);
+  ``contact_episodes``: how many times it became IN_CONTACT; ``contact_onsets``: how
+  many times the hand touched, from the true contact force at every control tick (one
+  touch per episode: no bounce);
+- ``max_planned_hand_force_n``: the largest norm of the planned hand force over the
+  IN_CONTACT samples, N; ``max_planned_hand_normal_force_n``: the largest component of
+  the planned force along the chosen candidate's normal over the same samples, N;
+- ``slip_fraction``: the share of loaded IN_CONTACT samples whose hand slip speed exceeds
+  ``SLIP_SPEED_MPS`` (null without such samples);
+- ``max_hand_force_n``: the largest norm of the true hand contact force over the samples
+  the planner was IN_CONTACT, N (null when it never was: with the hand disabled);
+  ``max_hand_normal_force_n``: the largest component of that force along the chosen
+  candidate's normal over the same samples, N (null likewise);
+  ``hand_unplanned_force_max_n``: the same outside IN_CONTACT, N: the hand striking the
+  wall unplanned (falling against it), which is reported, never folded into the former;
+- ``hand_force_rms_error_n``: RMS of the true minus the planned normal hand force over
+  the IN_CONTACT samples from ``FORCE_SETTLE_S`` after each contact onset, N (null
+  without such samples: nothing was tracked); ``hand_force_rms_error_measured_n``: RMS of
+  |measured - planned| force over the same samples, N (includes the sensor's noise);
+- ``hand_normal_force_max_over_limit``: the largest true normal hand force over the
+  IN_CONTACT samples divided by the chosen candidate's ``max_normal_force_n`` (null
+  without contact); ``hand_force_over_limit_samples`` counts the samples above
+  ``HAND_FORCE_LIMIT_WARNING_RATIO`` times that limit, and ``warnings`` says so in words
+  (the planner keeps its force within the limit; the true force is what the contact
+  made of it);
+- ``recovered_within_limits``: the push sweeps' rule (no fall, the true normal hand force
+  within its candidate's limit, slip on at most 5 % of the loaded contact samples;
+  :mod:`drake_handmpc.running.push_limits`), and ``limit_reason``, what failed first when
+  it did not ("none" when it did);
+- ``push_impulse_ns``: push force times duration, N s;
+- ``hand_tangential_over_normal_max``: over the same samples, the largest ratio of the
+  true contact force's tangential part to its normal part (along the chosen candidate's
+  normal), to compare with ``hand_cone_mu``, that candidate's friction coefficient;
+  ``hand_slip_speed_max_mps``: the largest slip speed the contact results report for the
+  hand over those samples, m/s;
+- ``real_time_factor``, ``wall_time_s``, ``sim_time_s``, and the solver failure counts.
+
+:func:`robustness_scenario` loads the shipped robustness cases of the demo scenario
+(a slippery candidate next to a grippy one, surfaces rotated by +-30 degrees, no
+reachable candidate, a noisy and biased wrist sensor). The library prints nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
+from drake_handmpc.hand.command import HandMode
+
+FORCE_SETTLE_S = 0.05
+"""Force tracking is judged this long after a contact onset (the ramp-in), in seconds."""
+HAND_FORCE_LIMIT_WARNING_RATIO = 1.5
+"""A true normal hand force above this multiple of the chosen candidate's
+``max_normal_force_n`` is flagged (a count and a warning in the summary): the planner
+never asks for more than the limit, so a force this far above it is the contact's doing
+(a sensor error driving the feedback, a slip, an impact), not the plan."""
+
+
+def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> dict:
+    """Simulates one closed-loop scenario; returns ``{"summary": dict, "log": SimulationLog}``.
+
+    Two ways to call it: ``run_closed_loop(scenario)``, or with the keyword arguments of
+    :func:`push_recovery_scenario` (the push sweeps) instead of a scenario.
+
+    Args:
+        scenario: a validated :class:`drake_handmpc.scenarios.scenario.Scenario` with ``task: demo``
+            (``hand_enabled: false`` is the stepping-only run).
+        progress: show a tqdm bar on stderr.
+        push_case: keyword arguments of :func:`push_recovery_scenario` (only without
+            ``scenario``).
+    Returns:
+        dict with ``summary`` (see the module docstring) and ``log``.
+    """
+    from drake_handmpc.running.simulation import simulate
+    from drake_handmpc.stations.falls import MIN_JUDGED_AFTER_PUSH_S
+
+    if scenario is None:
+        scenario = push_recovery_scenario(**push_case)
+    elif push_case:
+        raise ConfigError(f"run_closed_loop: pass a scenario or {sorted(push_case)}, not both")
+    scenario = scenario.validate()
+    if scenario.task != "demo":
+        raise ConfigError(f"task={scenario.task!r}: the closed loop runs task 'demo'")
+    push_end = scenario.push.start_s + scenario.push.duration_s
+    if scenario.push.force_n > 0.0 and (
+            scenario.simulation.duration_s < push_end + MIN_JUDGED_AFTER_PUSH_S - 1e-9):
+        raise ConfigError(
+            f"simulation.duration_s={scenario.simulation.duration_s!r} must reach "
+            f"{MIN_JUDGED_AFTER_PUSH_S} s past the push's end ({push_end} s) for the fall "
+            "verdict (drake_handmpc.stations.falls)")
+    log = simulate(scenario, progress=progress)
+    return {"summary": summarize(scenario, log), "log": log}
+
+
+def contact_onsets(hand_mode: np.ndarray) -> np.ndarray:
+    """Indices where ``hand_mode`` becomes IN_CONTACT (a sample equal to it after one that
+    is not, or the first sample)."""
+    in_contact = np.asarray(hand_mode).round() == HandMode.IN_CONTACT
+    previous = np.concatenate([[False], in_contact[:-1]])
+    return np.flatnonzero(in_contact & ~previous)
+
+
+def force_tracking_mask(times_s: np.ndarray, hand_mode: np.ndarray,
+                        settle_s: float = FORCE_SETTLE_S) -> np.ndarray:
+    """(T,) bool: IN_CONTACT samples at least ``settle_s`` seconds after their onset."""
+    times_s = np.asarray(times_s, dtype=float)
+    in_contact = np.asarray(hand_mode).round() == HandMode.IN_CONTACT
+    onset_time = np.full(len(times_s), np.inf)
+    current = np.inf
+    for k in range(len(times_s)):
+        if in_contact[k]:
+            if k == 0 or not in_contact[k - 1]:
+                current = times_s[k]
+            onset_time[k] = current
+    return in_contact & (times_s - onset_time >= settle_s - 1e-9)
+
+
+def summarize(scenario, log) -> dict:
+    """The run's summary (module docstring) from its scenario and SimulationLog; every
+    metric is computed up to the fall (``log.until_fall()``)."""
+    from drake_handmpc.running.run_folder import fall_time_or_none
+
+    full_log = log
+    log = log.until_fall()
+    times = np.asarray(log.times_s, dtype=float)
+    mode = np.asarray(log.hand_mode, dtype=float)
+    onsets = contact_onsets(mode) if mode.size else np.zeros(0, dtype=int)
+    chosen_name = None
+    chosen = np.asarray(log.chosen_contact, dtype=float)
+    picked = chosen[chosen >= 0] if chosen.size else chosen
+    names = [c.name for c in scenario.contact_candidates()]
+    if picked.size:
+        index = int(round(picked[0]))
+        if 0 <= index < len(names):
+            chosen_name = names[index]
+    names_used = sorted({names[int(round(i))] for i in np.unique(picked)
+                         if 0 <= int(round(i)) < len(names)})
+    true_norm = (np.linalg.norm(np.nan_to_num(log.hand_force_true), axis=1) if times.size
+                 else np.zeros(0))
+    planned = mode.round() == HandMode.IN_CONTACT if mode.size == true_norm.size else np.zeros(
+        true_norm.size, dtype=bool)
+    tracking = force_tracking_mask(times, mode) if times.size else np.zeros(0, dtype=bool)
+    contact = contact_metrics(scenario, log, tracking)
+    in_contact_s = float(np.sum(mode.round() == HandMode.IN_CONTACT)
+                         * scenario.simulation.log_period_s)
+    cone = friction_cone_metrics(scenario, log, tracking)
+    limit = force_limit_metrics(scenario, log)
+    return {
+        **recovery_keys(scenario, full_log),
+        "scenario": scenario.name,
+        "hand_enabled": bool(scenario.hand_enabled),
+        "fell": bool(log.fell),
+        "fall_time_s": fall_time_or_none(log.fell, log.fall_time_s),
+        "fall_reason": log.fall_reason if log.fell else None,
+        "error": log.error or None,
+        "push_force_n": float(scenario.push.force_n),
+        "push_start_s": float(scenario.push.start_s),
+        "push_duration_s": float(scenario.push.duration_s),
+        "push_impulse_ns": float(scenario.push.force_n * scenario.push.duration_s),
+        "chosen_contact": chosen_name,
+        "contacts_used": names_used,
+        "contact_time_s": float(times[onsets[0]]) if len(onsets) else None,
+        "contact_episodes": int(len(onsets)),
+        "in_contact_s": in_contact_s,
+        "max_hand_force_n": float(np.max(true_norm[planned])) if np.any(planned) else None,
+        "max_planned_hand_force_n": (
+            float(np.max(np.linalg.norm(log.hand_force_desired[planned], axis=1)))
+            if np.any(planned) else None),
+        "hand_unplanned_force_max_n": (float(np.max(true_norm[~planned]))
+                                       if np.any(~planned) else None),
+        **contact,
+        **cone,
+        **limit,
+        "sim_time_s": float(log.sim_time_s),
+        "wall_time_s": float(log.wall_time_s),
+        "real_time_factor": float(log.real_time_factor),
+        "hand_feedback_clipped_ticks": int(log.hand_feedback_clipped_ticks),
+        "qp_failures": int(log.qp_failures),
+        "gravity_fallbacks": int(log.gravity_fallbacks),
+        "mpc_failures": int(log.mpc_failures),
+        **stage1_keys(scenario.mpc, scenario.contact_planner,
+                      getattr(log, "max_slack_before_contact_m", float("nan"))),
+    }
+
+
+def recovery_keys(scenario, log) -> dict:
+    """``recovered_within_limits`` and ``limit_reason``: the push sweeps' recovery rule and
+    limit classifier (:mod:`drake_handmpc.running.push_limits`) applied to this run."""
+    from drake_handmpc.running import push_limits
+
+    signals = push_limits.humanoid_run_signals(scenario, log)
+    return {"recovered_within_limits": push_limits.recovery_verdict(signals)["within_limits"],
+            "limit_reason": push_limits.classify_limit(signals)["reason"]}
+
+
+def stage1_keys(mpc, planner, max_slack_before_contact_m) -> dict:
+    """The summary keys that say how Stage 1 and the hand trigger ran: the Stage-1
+    planner's own (``summary_keys()``: the LIPM MPC's terminal mode and slack bound, m),
+    the trigger, and max |S| over the plans from the push to the first contact (m; null
+    without a hand planner)."""
+    value = float(max_slack_before_contact_m)
+    return {
+        **mpc.summary_keys(),  # the Stage-1 planner's own keys
+        "trigger": planner.trigger,
+        "max_slack_before_contact_m": value if np.isfinite(value) else None,
+    }
+
+
+SLIP_SPEED_MPS = 1e-3
+"""A hand in contact moving faster than this along the surface slips, m/s."""
+LOADED_N = 1.0
+"""A true hand force below this norm is no contact for the slip count, N."""
+
+
+def contact_metrics(scenario, log, tracking) -> dict:
+    """Touches, normal-force tracking and slip of the hand (module docstring).
+
+    ``contact_onsets``: the hand's touches, counted by the wrist sensor from the true
+    contact force at every control tick (``log.hand_touches``), to compare with the
+    planned IN_CONTACT episodes; ``hand_force_rms_error_n``: RMS of the true normal
+    force minus the planned normal force over the ``tracking`` samples, N (null without
+    any); ``hand_force_rms_error_measured_n``: the same for the measured force vector
+    minus the planned one, N; ``max_hand_normal_force_n`` and
+    ``max_planned_hand_normal_force_n``: the largest true and planned force components
+    along the chosen candidate's normal over the IN_CONTACT samples, N (null without
+    any); ``slip_fraction``: the share of IN_CONTACT samples with a
+    loaded contact (true force above LOADED_N) whose slip speed exceeds SLIP_SPEED_MPS
+    (null without such samples).
+    """
+    touches = np.asarray(log.hand_touches, dtype=float)
+    result = {"contact_onsets": int(round(touches[-1])) if touches.size else None,
+              "hand_force_rms_error_n": None, "hand_force_rms_error_measured_n": None,
+              "max_hand_normal_force_n": None, "max_planned_hand_normal_force_n": None,
+              "slip_fraction": None}
+    chosen = _chosen_candidates(scenario, log)
+    if chosen is None:
+        return result
+    mode, index, valid, candidates = chosen
+    normals = np.array([c.normal for c in candidates], dtype=float)
+    normal = np.zeros((mode.size, 3))
+    normal[valid] = normals[index[valid]]
+    true = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float))
+    desired = np.asarray(log.hand_force_desired, dtype=float)
+    in_contact = (mode.round() == HandMode.IN_CONTACT) & valid
+    if np.any(in_contact):
+        # The normal components, along each sample's chosen candidate's normal, N.
+        result["max_hand_normal_force_n"] = float(np.max(
+            np.sum(true[in_contact] * normal[in_contact], axis=1)))
+        result["max_planned_hand_normal_force_n"] = float(np.max(
+            np.sum(desired[in_contact] * normal[in_contact], axis=1)))
+    judged = np.asarray(tracking, dtype=bool) & valid
+    if np.any(judged):
+        error_n = np.sum((true[judged] - desired[judged]) * normal[judged], axis=1)
+        result["hand_force_rms_error_n"] = float(np.sqrt(np.mean(error_n ** 2)))
+        error = np.asarray(log.hand_force_measured, dtype=float)[judged] - desired[judged]
+        result["hand_force_rms_error_measured_n"] = float(
+            np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
+    slip = np.asarray(log.hand_slip_speed, dtype=float)
+    loaded = ((mode.round() == HandMode.IN_CONTACT) & valid
+              & (np.linalg.norm(true, axis=1) > LOADED_N))
+    if slip.size == mode.size and np.any(loaded):
+        result["slip_fraction"] = float(np.mean(slip[loaded] > SLIP_SPEED_MPS))
+    return result
+
+
+def _chosen_candidates(scenario, log):
+    """``(hand_mode, chosen index, index valid, candidates)`` per logged sample, or None
+    when the log has no hand mode, no chosen-contact column of its length, or the
+    scenario no candidate."""
+    mode = np.asarray(log.hand_mode, dtype=float)
+    chosen = np.asarray(log.chosen_contact, dtype=float)
+    candidates = scenario.contact_candidates()
+    if not mode.size or chosen.size != mode.size or not candidates:
+        return None
+    index = np.round(chosen).astype(int)
+    return mode, index, (index >= 0) & (index < len(candidates)), candidates
+
+
+def force_limit_metrics(scenario, log) -> dict:
+    """The true normal hand force against the chosen candidate's limit over the IN_CONTACT
+    samples (module docstring): the largest ratio (null without contact), the count of
+    samples above ``HAND_FORCE_LIMIT_WARNING_RATIO`` and the ``warnings`` list."""
+    result = {"hand_normal_force_max_over_limit": None, "hand_force_over_limit_samples": 0,
+              "warnings": []}
+    chosen = _chosen_candidates(scenario, log)
+    if chosen is None:
+        return result
+    mode, index, valid, candidates = chosen
+    judged = (mode.round() == HandMode.IN_CONTACT) & valid
+    if not np.any(judged):
+        return result
+    normals = np.array([c.normal for c in candidates])
+    limits = np.array([c.max_normal_force for c in candidates], dtype=float)
+    force = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float)[judged])
+    f_n = np.sum(force * normals[index[judged]], axis=1)
+    ratio = f_n / limits[index[judged]]
+    over = int(np.sum(ratio > HAND_FORCE_LIMIT_WARNING_RATIO))
+    result["hand_normal_force_max_over_limit"] = float(np.max(ratio))
+    result["hand_force_over_limit_samples"] = over
+    if over:
+        worst = int(np.argmax(ratio))
+        name = candidates[index[judged][worst]].name
+        result["warnings"].append(
+            f"true normal hand force reached {f_n[worst]:.0f} N, {ratio[worst]:.1f}x the "
+            f"limit {limits[index[judged]][worst]:.0f} N of candidate {name!r} "
+            f"({over} sample(s) above {HAND_FORCE_LIMIT_WARNING_RATIO}x)")
+    return result
+
+
+def friction_cone_metrics(scenario, log, mask) -> dict:
+    """Friction-cone use and slip of the hand over the ``mask`` samples (see the module
+    docstring); null when no sample is judged."""
+    result = {"hand_tangential_over_normal_max": None, "hand_cone_mu": None,
+              "hand_slip_speed_max_mps": None, "hand_pulls": False}
+    mask = np.asarray(mask, dtype=bool)
+    chosen = np.asarray(log.chosen_contact, dtype=float)
+    if not np.any(mask) or chosen.size != mask.size:
+        return result
+    candidates = scenario.contact_candidates()
+    index = np.round(chosen[mask]).astype(int)
+    valid = (index >= 0) & (index < len(candidates))
+    if not np.any(valid):
+        return result
+    normals = np.array([c.normal for c in candidates])
+    mus = np.array([c.mu for c in candidates])
+    force = np.nan_to_num(np.asarray(log.hand_force_true, dtype=float)[mask][valid])
+    normal = normals[index[valid]]
+    f_n = np.sum(force * normal, axis=1)
+    tangential = np.linalg.norm(force - f_n[:, None] * normal, axis=1)
+    loaded = f_n > 1.0  # ratios of a near-zero normal force say nothing, N
+    ratio = tangential[loaded] / f_n[loaded]
+    result["hand_tangential_over_normal_max"] = float(ratio.max()) if ratio.size else None
+    result["hand_cone_mu"] = float(np.max(mus[index[valid]]))
+    result["hand_pulls"] = bool(np.any(f_n < -1.0))
+    slip = np.asarray(log.hand_slip_speed, dtype=float)
+    if slip.size == mask.size:
+        result["hand_slip_speed_max_mps"] = float(np.max(slip[mask]))
+    return result
+
+
+ROBUSTNESS_CASES = ("low_friction", "rotated", "unreachable", "sensor_noise")
+"""The robustness cases, each a shipped scenario ``default_<case>`` (in ``default.yaml``,
+where each one's values are explained)."""
+
+
+def robustness_scenario(case: str, *, duration_s: float | None = None,
+                        random_seed: int | None = None, noise_std_n: float | None = None,
+                        bias_n=None):
+    """The shipped robustness scenario ``default_<case>``: the demo with only its
+    candidates or its wrist sensor changed.
+
+    Cases: ``low_friction`` (a slippery patch next to a grippy one, a push with a
+    component along the wall), ``rotated`` (two candidates on surfaces rotated by +-30
+    degrees), ``unreachable`` (two candidates out of reach) and ``sensor_noise`` (a noisy,
+    biased wrist sensor). ``duration_s`` (s), ``random_seed``, the sensor noise
+    ``noise_std_n`` per axis (N) and bias ``bias_n`` (3,) in world (N) replace the
+    scenario's own when given.
+    """
+    from drake_handmpc.scenarios.scenario import load_scenario
+
+    if case not in ROBUSTNESS_CASES:
+        raise ConfigError(f"case={case!r} must be one of {ROBUSTNESS_CASES}")
+    scenario = load_scenario(None, f"default_{case}")
+    simulation = scenario.simulation
+    if random_seed is not None:
+        simulation.random_seed = int(random_seed)
+    if noise_std_n is not None:
+        simulation.hand_force_noise_std_n = float(noise_std_n)
+    if bias_n is not None:
+        simulation.hand_force_bias_n = [float(value) for value in bias_n]
+    if duration_s is not None:
+        simulation.duration_s = float(duration_s)
+    return scenario.validate()
+
+
+def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
+                           duration_s: float | None = None, seed: int = 0,
+                           foot_clearance_m: float = FOOT_CLEARANCE_M, mu: float = 1.0,
+                           base=None):
+    """The demo scenario moved to a push-sweep cell: the wall plane ``y = wall_y_m``.
+
+    A wall at ``wall_y_m > 0`` stands on the robot's left (its normal -y, the left hand
+    reaches), at ``wall_y_m < 0`` on its right (normal +y, the right hand). The demo's
+    candidates keep their places in the wall frame, with friction ``mu`` (planner and
+    surface: the simulated wall too); footstep centres keep ``foot_clearance_m`` from the
+    wall.
+
+    Args:
+        wall_y_m: the wall surface's world y, in meters (non-zero).
+        push: a :class:`drake_handmpc.core.config.PushConfig` (on the torso).
+        hand_enabled: False runs stepping alone.
+        duration_s: simulated time, s (default: the push's end + 3 s).
+        seed: ``simulation.random_seed``.
+        foot_clearance_m: footstep distance kept from the wall, in meters.
+        mu: every candidate's friction coefficient, dimensionless.
+        base: the scenario to start from (default: the shipped ``default``).
+    """
+    import copy
+    import math
+
+    from drake_handmpc.core.validation import require_finite_scalar
+    from drake_handmpc.environment import only_surface
+    from drake_handmpc.scenarios.scenario import load_scenario
+
+    wall_y = require_finite_scalar("wall_y_m", wall_y_m)
+    if abs(wall_y) < 1e-9:
+        raise ConfigError(f"wall_y_m={wall_y_m!r} must be non-zero (the robot stands at y = 0)")
+    scenario = copy.deepcopy(base) if base is not None else load_scenario(None, "default")
+    scenario.name = f"{scenario.name}_wall{wall_y:+.2f}"
+    scenario.hand_enabled = bool(hand_enabled)
+    scenario.push = copy.deepcopy(push)
+    wall = only_surface(scenario.surfaces, "wall")  # the sweep moves the scenario's wall
+    wall.position_m = [0.0, wall_y]
+    wall.yaw_rad = -math.pi / 2 if wall_y > 0.0 else math.pi / 2
+    wall.foot_clearance_m = float(foot_clearance_m)
+    scenario.whole_body.hand = "left" if wall_y > 0.0 else "right"
+    wall.friction_mu = float(mu)  # the wall, and the hand against it
+    for candidate in wall.candidates:
+        candidate.mu = float(mu)
+        if candidate.surface_mu > 0.0:
+            candidate.surface_mu = float(mu)
+    push_end = scenario.push.start_s + scenario.push.duration_s
+    scenario.simulation.duration_s = float(duration_s if duration_s is not None
+                                           else push_end + 3.0)
+    scenario.simulation.random_seed = int(seed)
+    return scenario.validate()

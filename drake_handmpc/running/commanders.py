@@ -1,0 +1,225 @@
+"""Commanders: what drives the whole-body controller in each scenario task.
+
+One small dataclass per task kind (``Scenario.task``), made from the scenario by
+:func:`commander_for` and knowing how to add itself next to a humanoid station and its
+controller:
+
+- :class:`StandTask`: a constant CoM reference at the nominal stance;
+- :class:`ReachTask`: the same, plus a scripted reach to one wall candidate that holds a
+  force (``ReachCommander``);
+- :class:`WalkTask`: the walking stack (the Stage-1 MPC) with a zero N_D;
+- :class:`DemoTask`: the walking stack with the hand contact planner (Algorithm 1),
+  which talks to the station's hand interface.
+
+A kind with no commander is refused with a ConfigError listing the known ones.
+"""
+
+from __future__ import annotations
+
+import typing
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_handmpc.core.errors import ConfigError
+
+
+@dataclass
+class CommanderParts:
+    """What a commander added: the controller's references and the named signal ports
+    that the log table reads (``com_desired``, ``footstep``, ``hand_mode``, ...)."""
+
+    com_desired: typing.Any
+    ports: dict = field(default_factory=dict)
+    com_reference: typing.Any = None
+    walking_mpc: typing.Any = None
+    footstep_vector: typing.Any = None
+    reach: typing.Any = None
+    hand_planner: typing.Any = None
+    command_vectors: typing.Any = None
+    contact_phase: typing.Any = None
+
+
+@dataclass
+class StandTask:
+    """Stand still: the CoM held at the nominal stance."""
+
+    kind: typing.ClassVar[str] = "stand"
+    # True: the station exports the hand interface (palm and shoulder kinematics) the
+    # hand planner's stack reads.
+    needs_hand_interface: typing.ClassVar[bool] = False
+
+    @classmethod
+    def from_scenario(cls, scenario) -> StandTask:
+        return cls()
+
+    def add(self, builder, station, controller) -> CommanderParts:
+        from pydrake.systems.primitives import ConstantVectorSource
+
+        from drake_handmpc.running.stacks import connect_reference, nominal_com
+
+        com0 = nominal_com(station.plant, station.q0)
+        reference = builder.AddNamedSystem(
+            "com_reference", ConstantVectorSource(np.concatenate([com0, np.zeros(6)])))
+        connect_reference(builder, controller, reference.get_output_port())
+        return CommanderParts(com_desired=reference.get_output_port(),
+                              ports={"com_desired": reference.get_output_port()},
+                              com_reference=reference)
+
+
+@dataclass
+class ReachTask(StandTask):
+    """Stand, and reach one wall candidate with the hand and hold a force there."""
+
+    kind: typing.ClassVar[str] = "reach"
+    # The scenario's reach settings (ReachConfig), the target in world and its normal.
+    reach: typing.Any = None
+    candidate: typing.Any = None  # the ContactCandidate reached
+    p_WC: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    normal_W: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    hand: str = "left"
+    period_s: float = 0.001
+
+    @classmethod
+    def from_scenario(cls, scenario) -> ReachTask:
+        candidate = scenario.reach_candidate()
+        return cls(reach=scenario.reach, candidate=candidate,
+                   p_WC=np.asarray(candidate.position, dtype=float),
+                   normal_W=np.asarray(candidate.normal, dtype=float),
+                   hand=scenario.whole_body.hand,
+                   period_s=scenario.whole_body.control_period_s)
+
+    def add(self, builder, station, controller) -> CommanderParts:
+        from drake_handmpc.core.contacts import ContactCandidate
+        from drake_handmpc.hand.contact_phase import HandCommandFromVectors
+        from drake_handmpc.hand.reach import ReachCommander
+        from drake_handmpc.stations import humanoid
+
+        parts = super().add(builder, station, controller)
+        plant, config, system = station.plant, self.reach, station.diagram
+        reach = builder.AddNamedSystem("reach", ReachCommander(
+            plant, plant.GetFrameByName(f"{self.hand}_palm", station.humanoid),
+            self.p_WC, self.normal_W,
+            hand_radius_m=humanoid.HAND_RADIUS_M, press_depth_m=config.press_depth_m,
+            force_n=config.force_n, start_s=config.start_s, approach_s=config.approach_s,
+            force_ramp_s=config.force_ramp_s, contact_threshold_n=config.contact_threshold_n,
+            hold_s=config.hold_s, period_s=self.period_s,
+        ))
+        builder.Connect(system.GetOutputPort("robot_state"), reach.get_robot_state_input_port())
+        builder.Connect(system.GetOutputPort("hand_force_measured"),
+                        reach.get_hand_force_measured_input_port())
+        # The reach's vectors packed into the controller's one hand command, with the
+        # candidate the hand presses on (its normal and friction).
+        candidate = self.candidate
+        packer = builder.AddNamedSystem("reach_command", HandCommandFromVectors(
+            ContactCandidate.from_normal(reach.goal_W, reach.normal_W, candidate.mu,
+                                         candidate.max_normal_force, candidate.name)))
+        hand_ports = {name: reach.GetOutputPort(name) for name in
+                      ("hand_mode", "hand_target", "hand_force_desired")}
+        for name, port in hand_ports.items():
+            builder.Connect(port, packer.GetInputPort(name))
+        builder.Connect(packer.GetOutputPort("hand_command"),
+                        controller.GetInputPort("hand_command"))
+        parts.reach = reach
+        parts.ports.update({name: hand_ports[name]
+                            for name in ("hand_mode", "hand_force_desired", "hand_target")})
+        return parts
+
+
+@dataclass
+class WalkTask:
+    """Walk with the Stage-1 MPC at the scenario's velocity; no hand (N_D = 0)."""
+
+    kind: typing.ClassVar[str] = "walk"
+    needs_hand_interface: typing.ClassVar[bool] = False
+    scenario: typing.Any = None
+
+    @classmethod
+    def from_scenario(cls, scenario):
+        return cls(scenario=scenario)
+
+    def _hand(self):
+        return None
+
+    def add(self, builder, station, controller) -> CommanderParts:
+        from drake_handmpc.running.stacks import (
+            add_walking_stack,
+            connect_reference,
+            humanoid_walking_mpc,
+        )
+        from drake_handmpc.walking.system import FootstepPlanVector
+
+        scenario = self.scenario
+        mpc_system = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid)
+        stack = add_walking_stack(
+            builder, station.diagram, mpc_system, robot=scenario.robot, mpc=scenario.mpc,
+            hand=self._hand(), reach_delay_steps=0)
+        walking_mpc = stack.walking_mpc
+        connect_reference(builder, controller, walking_mpc.GetOutputPort("com_desired"),
+                          walking_mpc.GetOutputPort("footstep_plan"))
+        footstep_vector = builder.AddNamedSystem("footstep_vector", FootstepPlanVector(
+            walking_mpc.GetOutputPort("footstep_plan").Allocate()))
+        builder.Connect(walking_mpc.GetOutputPort("footstep_plan"),
+                        footstep_vector.get_footstep_plan_input_port())
+        parts = CommanderParts(
+            com_desired=walking_mpc.GetOutputPort("com_desired"), com_reference=walking_mpc,
+            walking_mpc=walking_mpc, footstep_vector=footstep_vector,
+            hand_planner=stack.hand_planner, command_vectors=stack.command_vectors,
+            ports={"com_desired": walking_mpc.GetOutputPort("com_desired"),
+                   "footstep": footstep_vector.get_footstep_vector_output_port(),
+                   **{name: walking_mpc.GetOutputPort(name)
+                      for name in ("walking_plan", "footstep_plan", "zmp_slack")}})
+        if stack.hand_planner is not None:
+            from drake_handmpc.running.stacks import connect_hand_command
+            from drake_handmpc.stations import humanoid
+
+            whole_body = scenario.whole_body
+            plant = station.plant
+            hand_ports = connect_hand_command(
+                builder, stack, station.diagram, controller, plant=plant,
+                palm_frame=plant.GetFrameByName(f"{whole_body.hand}_palm", station.humanoid),
+                hand_radius_m=humanoid.HAND_RADIUS_M, contact_phase=whole_body.contact_phase,
+                press_depth_m=scenario.reach.press_depth_m,
+                task_kp=whole_body.hand_position.kp, task_kd=whole_body.hand_position.kd,
+                period_s=whole_body.control_period_s,
+                sensor_noise_std_n=scenario.simulation.hand_force_noise_std_n)
+            vectors = stack.command_vectors
+            parts.contact_phase = hand_ports["system"]
+            parts.ports.update({
+                "hand_mode": hand_ports["hand_mode"],
+                "hand_force_desired": hand_ports["hand_force_desired"],
+                "hand_target": hand_ports["hand_target"],
+                "contact_phase": hand_ports["contact_phase"],
+                "chosen_contact": vectors.GetOutputPort("chosen_contact"),
+                "planner_status": stack.hand_planner.GetOutputPort("planner_status"),
+            })
+        return parts
+
+
+@dataclass
+class DemoTask(WalkTask):
+    """Walk, pushed toward the wall, with the hand contact planner (Algorithm 1)."""
+
+    kind: typing.ClassVar[str] = "demo"
+    needs_hand_interface: typing.ClassVar[bool] = True
+
+    def _hand(self):
+        from drake_handmpc.running.stacks import HandStack
+
+        scenario = self.scenario
+        candidates = scenario.contact_candidates()
+        return HandStack(candidates=candidates, planner=scenario.contact_planner,
+                         system=scenario.hand_planner, enabled=scenario.hand_enabled,
+                         contact_from_station=False)
+
+
+COMMANDERS = {kind.kind: kind for kind in (StandTask, WalkTask, ReachTask, DemoTask)}
+"""Scenario task kind -> its commander class."""
+
+
+def commander_for(scenario):
+    """The commander of ``scenario.task``; raises ConfigError for a kind with none."""
+    kind = COMMANDERS.get(scenario.task)
+    if kind is None:
+        raise ConfigError(f"task={scenario.task!r} has no commander; known: {sorted(COMMANDERS)}")
+    return kind.from_scenario(scenario)

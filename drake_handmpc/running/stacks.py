@@ -1,0 +1,235 @@
+"""Stacks: the controllers and planners added next to a station, by port name.
+
+:func:`add_walking_stack` adds the Stage-1 walking MPC and, optionally, the Stage-2 hand
+contact planner to a builder that holds a station (:mod:`drake_handmpc.stations.station`). It is
+written once for both stations: it reads ``com_state`` from the station and, with the
+hand, ``hand_position``, ``shoulder_position`` and ``hand_contact``, and drives the
+station's ``hand_command``. When the station takes ``com_desired`` and ``footstep_plan``
+itself (the reduced station) the MPC drives them; on the humanoid the whole-body
+controller takes them instead (:func:`add_whole_body_controller`,
+:func:`connect_reference`).
+
+:func:`connect_hand_command` is the one place where the hand planner's command reaches
+the whole-body controller.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drake_handmpc.core.config import HandPlannerSystemConfig
+from drake_handmpc.core.errors import ConfigError
+
+
+@dataclass
+class HandStack:
+    """What the hand planner of a walking stack needs: the candidates and the configs."""
+
+    candidates: list
+    planner: object  # ContactPlannerConfig
+    system: HandPlannerSystemConfig = field(default_factory=HandPlannerSystemConfig)
+    enabled: bool = True
+    # Where the planner learns that the hand touches: the station's ``hand_contact``
+    # port (True), or the caller connects it (the humanoid's hand contact phase does).
+    contact_from_station: bool = True
+
+
+@dataclass
+class WalkingStack:
+    """The systems :func:`add_walking_stack` added."""
+
+    walking_mpc: object
+    hand_planner: object = None
+    command_vectors: object = None
+    reach_delay_source: object = None
+    # True when the planner's ``hand_contact`` input is left for the caller.
+    hand_contact_free: bool = False
+
+
+def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
+                      hand: HandStack | None = None,
+                      reach_delay_steps: int | None = 0) -> WalkingStack:
+    """Adds the walking MPC (and the hand planner) next to ``station``.
+
+    Args:
+        builder: the DiagramBuilder that holds ``station`` (a station Diagram).
+        station: the station system in ``builder``.
+        walking_mpc: the (not yet added) WalkingMpcSystem, started from the station's feet.
+        robot, mpc: RobotConfig (the planner's mass) and the MPC config (T, N).
+        hand: the hand planner; None: no planner.
+        reach_delay_steps: without a hand, a constant N_D drives the MPC; None leaves
+            its ``reach_delay_steps`` input free for the caller.
+    """
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_handmpc.hand.planner_system import (
+        HandCommandVectors,
+        HandContactPlannerSystem,
+    )
+
+    walking_mpc = builder.AddNamedSystem("walking_mpc", walking_mpc)
+    builder.Connect(station.GetOutputPort("com_state"), walking_mpc.GetInputPort("com_state"))
+    for name in ("com_desired", "footstep_plan"):
+        if station.HasInputPort(name):
+            builder.Connect(walking_mpc.GetOutputPort(name), station.GetInputPort(name))
+    stack = WalkingStack(walking_mpc=walking_mpc)
+    if hand is None:
+        if reach_delay_steps is not None:
+            delay = int(reach_delay_steps)
+            if delay != reach_delay_steps or not 0 <= delay < mpc.horizon_steps:
+                raise ConfigError(
+                    f"reach_delay_steps={reach_delay_steps!r} must be an integer in "
+                    f"[0, mpc.horizon_steps={mpc.horizon_steps})")
+            stack.reach_delay_source = builder.AddNamedSystem(
+                "reach_delay_steps", ConstantVectorSource([float(delay)]))
+            builder.Connect(stack.reach_delay_source.get_output_port(),
+                            walking_mpc.GetInputPort("reach_delay_steps"))
+        return stack
+    system = hand.system.validate()
+    planner = builder.AddNamedSystem("hand_planner", HandContactPlannerSystem(
+        hand.candidates, hand.planner, robot, mpc_period_s=mpc.period_s,
+        horizon_steps=mpc.horizon_steps, period_s=system.period_s,
+        rest_offset_W=system.rest_offset_m, release_time_s=system.release_time_s,
+        release_hold_s=system.release_hold_s,
+        enabled=hand.enabled))
+    builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
+                    planner.GetInputPort("walking_plan"))
+    inputs = ("com_state", "hand_position", "shoulder_position") + (
+        ("hand_contact",) if hand.contact_from_station else ())
+    for name in inputs:
+        builder.Connect(station.GetOutputPort(name), planner.GetInputPort(name))
+    builder.Connect(planner.GetOutputPort("hand_command"), station.GetInputPort("hand_command"))
+    builder.Connect(planner.GetOutputPort("reach_delay_steps"),
+                    walking_mpc.GetInputPort("reach_delay_steps"))
+    # The command unpacked into vectors, for logs (and today's controller inputs).
+    command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
+    builder.Connect(planner.GetOutputPort("hand_command"),
+                    command_vectors.get_hand_command_input_port())
+    stack.hand_planner = planner
+    stack.hand_contact_free = not hand.contact_from_station
+    stack.command_vectors = command_vectors
+    return stack
+
+
+def add_whole_body_controller(builder, station, plant, config, q0, *,
+                              connect_hand_force: bool = True):
+    """Adds the whole-body controller between the humanoid station's state, wrist force
+    and actuation; returns it. Its references (``com_desired``, ``footstep_plan``) and
+    hand inputs are left for :func:`connect_reference` and the hand connection; its
+    ``hand_force_measured`` is the station's wrist sensor unless ``connect_hand_force`` is
+    False (the hand contact phase of :func:`connect_hand_command` feeds it then)."""
+    from drake_handmpc.stations import humanoid
+    from drake_handmpc.whole_body.controller import WholeBodyController
+
+    controller = builder.AddNamedSystem(
+        "controller", WholeBodyController(plant, config, q0, humanoid.SOLE_CORNERS_IN_SOLE))
+    builder.Connect(station.GetOutputPort("robot_state"), controller.GetInputPort("robot_state"))
+    builder.Connect(controller.GetOutputPort("actuation"), station.GetInputPort("actuation"))
+    if connect_hand_force:
+        builder.Connect(station.GetOutputPort("hand_force_measured"),
+                        controller.GetInputPort("hand_force_measured"))
+    return controller
+
+
+def connect_reference(builder, controller, com_desired, footstep_plan=None) -> None:
+    """The controller follows ``com_desired`` (9,) and, when walking, ``footstep_plan``."""
+    builder.Connect(com_desired, controller.GetInputPort("com_desired"))
+    if footstep_plan is not None:
+        builder.Connect(footstep_plan, controller.GetInputPort("footstep_plan"))
+
+
+def connect_hand_command(builder, stack: WalkingStack, station, controller, *, plant,
+                         palm_frame, hand_radius_m, contact_phase, press_depth_m, task_kp,
+                         task_kd, period_s, sensor_noise_std_n=0.0) -> dict:
+    """The hand planner's command to the whole-body controller, through the hand contact
+    phase (:class:`~drake_handmpc.hand.contact_phase.HandContactPhase`): it turns the
+    planner's surface command into the palm command the controller takes on its one
+    ``hand_command`` port, senses the touch, and tells the planner (its ``hand_contact``
+    input, when the stack was built with ``contact_from_station=False``). Returns the
+    ports the logs use (``hand_mode``, ``hand_force_desired``, ``hand_target``,
+    ``contact_phase``) and the phase system under ``"system"``. The controller's
+    ``hand_force_measured`` comes from the phase's ``hand_force_feedback`` (the sensor
+    as it is when ``sensor_noise_std_n`` is 0, N)."""
+    from drake_handmpc.hand.contact_phase import HandContactPhase
+
+    phase = builder.AddNamedSystem("hand_contact_phase", HandContactPhase(
+        plant, palm_frame, hand_radius_m, contact_phase, press_depth_m=press_depth_m,
+        task_kp=task_kp, task_kd=task_kd, period_s=period_s,
+        sensor_noise_std_n=sensor_noise_std_n))
+    planner = stack.hand_planner
+    builder.Connect(planner.GetOutputPort("hand_command"), phase.get_hand_command_input_port())
+    builder.Connect(station.GetOutputPort("robot_state"), phase.get_robot_state_input_port())
+    builder.Connect(station.GetOutputPort("hand_force_measured"),
+                    phase.get_hand_force_measured_input_port())
+    builder.Connect(phase.get_palm_command_output_port(), controller.GetInputPort("hand_command"))
+    builder.Connect(phase.get_hand_force_feedback_output_port(),
+                    controller.GetInputPort("hand_force_measured"))
+    if stack.hand_contact_free:
+        builder.Connect(phase.get_hand_contact_output_port(), planner.GetInputPort("hand_contact"))
+    return {
+        "hand_mode": stack.command_vectors.GetOutputPort("hand_mode"),
+        "hand_force_desired": stack.command_vectors.GetOutputPort("hand_force_desired"),
+        "hand_target": station.GetOutputPort("hand_target"),
+        "contact_phase": phase.GetOutputPort("contact_phase"),
+        "hand_contact": phase.get_hand_contact_output_port(),
+        "system": phase,
+    }
+
+
+def humanoid_walking_mpc(scenario, plant, q0, instance):
+    """The Stage-1 MPC system of a scenario, started from the robot's actual feet and CoM
+    (not added to any builder)."""
+    from drake_handmpc.walking.plan import Footholds
+    from drake_handmpc.walking.system import WalkingMpcSystem
+
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    feet = {
+        side: plant.GetFrameByName(f"{side}_sole", instance).CalcPoseInWorld(
+            context).translation()[:2].copy()
+        for side in ("left", "right")
+    }
+    return WalkingMpcSystem.from_config(
+        robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
+        no_step_half_planes=scenario.environment().no_step_half_planes(),
+        initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
+        reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
+        initial_com_xy=nominal_com(plant, q0)[:2],
+    )
+
+
+def nominal_com(plant, q0) -> np.ndarray:
+    """p_WCcm (3,) of the plant at the positions ``q0``, m."""
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q0)
+    return plant.CalcCenterOfMassPositionInWorld(context).copy()
+
+
+@dataclass(frozen=True)
+class LoggedSignal:
+    """One row of a log table: the log's name, the named port it reads, its size."""
+
+    name: str
+    port: str
+    size: int
+
+
+def add_loggers(builder, table, ports: dict, period_s: float) -> dict:
+    """A VectorLogSink (named ``log_<name>``) for every row of ``table`` whose port is in
+    ``ports``; returns ``{name: logger}``."""
+    from pydrake.systems.primitives import LogVectorOutput
+
+    if not math.isfinite(period_s) or period_s <= 0.0:
+        raise ConfigError(f"log period_s={period_s!r} must be > 0")
+    loggers = {}
+    for row in table:
+        port = ports.get(row.port)
+        if port is None:
+            continue
+        logger = LogVectorOutput(port, builder, period_s)
+        logger.set_name(f"log_{row.name}")
+        loggers[row.name] = logger
+    return loggers
