@@ -28,13 +28,20 @@ from drake_handmpc.core.errors import ConfigError
 _CHILD = """
 import json, sys, time
 import numpy as np
-from drake_handmpc.running.reduced_loop import run_lipm_push
+# The reduced loop of this checkout, or of an older one the benchmark compares against
+# (before the package's layout by role, and before the loop took a Scenario).
 try:
-    from drake_handmpc.running.reduced_loop import lipm_push_scenario
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
     scenario = lipm_push_scenario(duration_s=float(sys.argv[1]))
     run = lambda: run_lipm_push(scenario)
-except ImportError:  # a checkout from before the reduced loop took a Scenario
-    run = lambda: run_lipm_push(duration_s=float(sys.argv[1]))
+except ImportError:
+    from drake_handmpc.reduced_loop import run_lipm_push
+    try:
+        from drake_handmpc.reduced_loop import lipm_push_scenario
+        scenario = lipm_push_scenario(duration_s=float(sys.argv[1]))
+        run = lambda: run_lipm_push(scenario)
+    except ImportError:
+        run = lambda: run_lipm_push(duration_s=float(sys.argv[1]))
 start = time.perf_counter()
 result = run()
 wall = time.perf_counter() - start
