@@ -319,3 +319,22 @@ def test_walking_mpc_system_counts_its_softened_plans():
     assert SOFTENED_STATUS in system.current_plan(context).status
     assert system.softened_count(context) == 1
     assert system.first_softened_time_s(context) == pytest.approx(0.1)
+
+
+def test_a_reduced_run_records_its_touches_and_planned_contacts():
+    """The default lipm-push run calls the hand twice (the release and the recall of the
+    README's limitations): its signals count two planned contacts, as its summary's mode
+    sequence (another function over the same log) lists IN_CONTACT twice, and at least as
+    many touches of the kinematic hand."""
+    from drake_handmpc.running import push_limits
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
+
+    scenario = lipm_push_scenario()
+    result = run_lipm_push(scenario)
+    signals = push_limits.lipm_run_signals(result, scenario.contact_candidates(), scenario.push)
+    episodes = result["summary"]["mode_sequence"].count("IN_CONTACT")
+    assert episodes == 2
+    assert signals["contact_episodes"] == episodes
+    assert signals["touches"] >= episodes
+    assert push_limits._rising_edges([False, True, True, False, True]) == 2
+    assert push_limits._rising_edges([True, False]) == 1

@@ -235,6 +235,19 @@ def _hand_signals(times, mode, chosen, force_W, candidates, slipping) -> dict:
     return out
 
 
+def _rising_edges(flags) -> int:
+    """How many times a boolean series becomes true (the first sample counts if true)."""
+    flags = np.asarray(flags, dtype=bool)
+    return int(np.sum(flags & ~np.concatenate([[False], flags[:-1]]))) if flags.size else 0
+
+
+def _contact_episodes(hand_mode) -> int:
+    """How many times the logged hand mode becomes IN_CONTACT."""
+    from drake_handmpc.hand.command import HandMode
+
+    return _rising_edges(np.round(np.asarray(hand_mode, dtype=float)) == HandMode.IN_CONTACT)
+
+
 def humanoid_run_signals(scenario, log) -> dict:
     """The signals :func:`classify_limit` reads, from a humanoid run (its Scenario and
     :class:`~drake_handmpc.running.simulation.SimulationLog`); every per-sample signal is judged
@@ -270,6 +283,11 @@ def humanoid_run_signals(scenario, log) -> dict:
         "stage1_failures": int(full.mpc_failures),
         "controller_failures": int(full.qp_failures + full.gravity_fallbacks),
         "torque_limit_time_s": None,
+        # The hand's touches (the wrist sensor's count) and its planned contacts (entries
+        # into IN_CONTACT) up to the fall: a clean recovery has one touch per contact.
+        "touches": (int(round(float(np.max(log.hand_touches))))
+                    if np.asarray(log.hand_touches).size else 0),
+        "contact_episodes": _contact_episodes(log.hand_mode),
     }
     limits = np.asarray(full.torque_limits_nm, dtype=float)
     actuation = np.asarray(log.actuation, dtype=float)
@@ -327,4 +345,8 @@ def lipm_run_signals(result: dict, candidates, push) -> dict:
         "stage1_failures": int(summary.get("mpc_failures", 0)),
         "controller_failures": 0,
         "torque_limit_time_s": None,
+        # Touches: the kinematic hand's contact flag rising; contacts: entries into
+        # IN_CONTACT (both up to the fall).
+        "touches": _rising_edges(np.asarray(log["hand_contact"], dtype=float)[keep, 0] > 0.5),
+        "contact_episodes": _contact_episodes(log["hand_mode"][keep, 0]),
     }

@@ -135,6 +135,10 @@ def cell_side(record: dict) -> dict:
         "contact_time_s": at_max.get("contact_time_s"),
         "chosen_contact": at_max.get("chosen_contact"),
         "at_max_hand_force_ratio": (at_max.get("signals") or {}).get("hand_force_ratio_max"),
+        # At the within-limits maximum: the hand's touches and planned contacts (None in a
+        # record written before they were recorded).
+        "at_max_touches": (at_max.get("signals") or {}).get("touches"),
+        "at_max_contact_episodes": (at_max.get("signals") or {}).get("contact_episodes"),
         "footsteps": at_max.get("footsteps"),
         "non_monotonic": within.get("non_monotonic"),
         "survived_non_monotonic": result.get("non_monotonic"),
