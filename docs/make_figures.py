@@ -1,15 +1,14 @@
-"""Regenerates the README's pictures under docs/ from a demo run and a reduced-model sweep.
+"""Regenerates the README's demo pictures under docs/ from a demo run.
 
 Run from the repository root::
 
-    python docs/make_figures.py                           # runs the demo and the sweep
-    python docs/make_figures.py --sweep out/push_sweep    # reuses a finished lipm sweep
+    python docs/make_figures.py                   # runs the demo
+    python docs/make_figures.py --demo out/demo   # reuses a finished demo folder
 
 It runs ``drake-handmpc demo`` into ``out/docs/demo`` (unless ``--demo DIR`` points at a
-finished one) and ``drake-handmpc push-sweep --plant lipm`` into ``out/docs/push_sweep``
-(unless ``--sweep DIR`` does; the sweep takes about half an hour of CPU), then writes
-small PNGs: ``demo_frame.png`` (the video frame at 2.7 s, rendered by Drake),
-``fig5.png`` and ``push_sweep_lipm.png``.
+finished one), then writes small PNGs: ``demo_frame.png`` (the video frame at 2.7 s,
+rendered by Drake) and ``fig5.png``. The push sweeps' Fig.-4 pictures are the sweeps' own
+``push_sweep.png``, kept beside their ``results.json`` under ``docs/results/``.
 """
 
 import argparse
@@ -38,18 +37,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--demo", type=Path, default=None, help="a finished demo folder")
-    parser.add_argument("--sweep", type=Path, default=None,
-                        help="a finished push-sweep --plant lipm folder")
     args = parser.parse_args()
 
     demo = args.demo
     if demo is None:
         demo = Path("out/docs/demo")
         _run("demo", "--no-animation", "--no-progress", "--out", str(demo))
-    sweep = args.sweep
-    if sweep is None:
-        sweep = Path("out/docs/push_sweep")
-        _run("push-sweep", "--plant", "lipm", "--no-progress", "--out", str(sweep))
 
     from drake_handmpc.experiments.demo import DEFAULT_FPS, make_scenario
     from drake_handmpc.rendering.render import write_video
@@ -61,7 +54,6 @@ def main() -> int:
     (DOCS / "demo_frame.png").write_bytes((frames / "demo_frame.png").read_bytes())
     print(f"wrote {DOCS / 'demo_frame.png'}")
     _shrink(demo / "fig5.png", DOCS / "fig5.png", 640)
-    _shrink(sweep / "push_sweep.png", DOCS / "push_sweep_lipm.png", 900)
     return 0
 
 
