@@ -164,9 +164,11 @@ def test_humanoid_signals_from_a_constructed_log():
         hand_slip_speed=np.zeros(n), hand_mode=mode, chosen_contact=chosen,
         hand_force_true=force, hand_planner_miqp_solves=1, hand_planner_last_reason="",
         mpc_softened_plans=1, mpc_first_softened_s=2.1, mpc_failures=0, qp_failures=0,
-        gravity_fallbacks=0, torque_limits_nm=limits, actuation=actuation)
+        gravity_fallbacks=0, torque_limits_nm=limits, actuation=actuation,
+        hand_touches=np.where(times >= 2.5, 1.0, 0.0))
     log.until_fall = lambda: log
     out = pl.humanoid_run_signals(scenario, log)
+    assert out["touches"] == 1 and out["contact_episodes"] == 1  # one touch, one contact
     assert out["fell"] and out["fall_time_s"] == fall_time
     assert out["triggered_time_s"] == pytest.approx(2.2) and out["contact_time_s"] == 2.5
     assert out["hand_force_ratio_max"] == pytest.approx(1.5, abs=1e-9)
