@@ -30,6 +30,7 @@ from drake_handmpc.core.scratch import declare_plant_context_scratch
 from drake_handmpc.core.validation import require_nonnegative, require_positive
 from drake_handmpc.hand.command import HandCommand, HandMode
 from drake_handmpc.hand.config import ContactPhaseConfig
+from drake_handmpc.hand.reach import minimum_jerk
 
 _HAND_MODES = {int(mode): mode for mode in HandMode}
 
@@ -397,12 +398,6 @@ class HandContactPhase(LeafSystem):
         n = command.candidate.normal if command.candidate is not None else np.zeros(3)
         output.SetFromVector([float(self._phase(context)),
                               float(n @ command.force_desired_W)])
-
-
-def minimum_jerk(s: float) -> float:
-    """The minimum-jerk blend 10 s^3 - 15 s^4 + 6 s^5 of s clipped to [0, 1]."""
-    s = min(max(s, 0.0), 1.0)
-    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
 class HandCommandFromVectors(LeafSystem):
