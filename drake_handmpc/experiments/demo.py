@@ -36,19 +36,14 @@ STANCE_HEIGHT_M = 0.005
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from drake_handmpc.core.validation import positive_float_arg
-    from drake_handmpc.scenarios.scenario import set_help
+    from drake_handmpc.scenarios.scenario import add_scenario_arguments
 
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default out/demo, or out/demo_no_hand)")
     parser.add_argument("--no-hand", action="store_true",
                         help="disable the hand contact: the same push, stepping alone")
-    parser.add_argument("--scenario", type=Path, default=None,
-                        help="a scenario YAML file (default: the shipped 'default')")
-    parser.add_argument("--scenario-name", default=None,
-                        help="top-level key in --scenario (default: the file is one "
-                             "scenario); without --scenario, the shipped scenario of that name")
-    parser.add_argument("--set", dest="overrides", default="{}",
-                        help=set_help("{push: {force_n: 120}}", FLAG_FIELDS))
+    add_scenario_arguments(parser, "a scenario YAML file (default: the shipped 'default')",
+                           "{push: {force_n: 120}}", FLAG_FIELDS)
     parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's); it must "
                              "reach 1 s past the push's end: a quick run is --duration 1.5 "

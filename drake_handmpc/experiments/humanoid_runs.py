@@ -41,20 +41,14 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
         nonnegative_float_arg,
         positive_float_arg,
     )
-    from drake_handmpc.scenarios.scenario import set_help
+    from drake_handmpc.scenarios.scenario import add_scenario_arguments
 
     parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time in seconds (default: the scenario's)")
-    parser.add_argument("--scenario", type=Path, default=None,
-                        help="a scenario YAML file (default: the shipped "
-                             f"'{DEFAULT_SCENARIOS[name]}')")
-    parser.add_argument("--scenario-name", default=None,
-                        help="top-level key in --scenario (default: the file is one "
-                             "scenario); without --scenario, the shipped scenario of that name")
-    parser.add_argument("--set", dest="overrides", default="{}",
-                        help=set_help("{simulation: {random_seed: 3}}", {
-                            flag: path for flag, path in FLAG_FIELDS.items()
-                            if flag in COMMAND_FLAGS[name]}))
+    add_scenario_arguments(
+        parser, f"a scenario YAML file (default: the shipped '{DEFAULT_SCENARIOS[name]}')",
+        "{simulation: {random_seed: 3}}",
+        {flag: path for flag, path in FLAG_FIELDS.items() if flag in COMMAND_FLAGS[name]})
     parser.add_argument("--out", type=Path, default=Path("out") / name,
                         help=f"output folder (default: out/{name})")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")

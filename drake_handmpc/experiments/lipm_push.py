@@ -115,16 +115,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         nonnegative_float_arg,
         positive_float_arg,
     )
-    from drake_handmpc.scenarios.scenario import set_help
+    from drake_handmpc.scenarios.scenario import add_scenario_arguments
 
-    parser.add_argument("--scenario", type=Path, default=None,
-                        help="a reduced scenario YAML file (plant: lipm, task: demo; default: "
-                             "the shipped 'lipm_push')")
-    parser.add_argument("--scenario-name", default=None,
-                        help="top-level key in --scenario (default: the file is one scenario); "
-                             "without --scenario, the shipped scenario of that name")
-    parser.add_argument("--set", dest="overrides", default="{}",
-                        help=set_help("{mpc: {kind: support_hold}}", FLAG_FIELDS))
+    add_scenario_arguments(parser, "a reduced scenario YAML file (plant: lipm, task: demo; "
+                           "default: the shipped 'lipm_push')", "{mpc: {kind: support_hold}}",
+                           FLAG_FIELDS)
     parser.add_argument("--duration", type=positive_float_arg, default=None,
                         help="simulated time, s (default: the scenario's, 6)")
     parser.add_argument("--push-force", type=nonnegative_float_arg, default=None,
@@ -213,18 +208,25 @@ def base_scenario(args):
     return scenario
 
 
+def _push_from_args(args, scenario) -> PushConfig:
+    """The scenario's push with the push flags that were given (not validated)."""
+    push = scenario.push
+    return PushConfig(
+        force_n=push.force_n if args.push_force is None else args.push_force,
+        start_s=push.start_s if args.push_start is None else args.push_start,
+        duration_s=push.duration_s if args.push_duration is None else args.push_duration,
+        direction=list(push.direction))
+
+
 def check_arguments(args, scenario) -> None:
     """Refuses flag values no run of ``scenario`` could honour, naming the flag."""
     from drake_handmpc.core.config import MAX_PUSH_FORCE_N
     from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.core.validation import check_push_window
 
-    push = scenario.push
-    force = push.force_n if args.push_force is None else args.push_force
-    start = push.start_s if args.push_start is None else args.push_start
-    length = push.duration_s if args.push_duration is None else args.push_duration
+    push = _push_from_args(args, scenario)
     duration = scenario.simulation.duration_s if args.duration is None else args.duration
-    check_push_window(force, start, length, duration)
+    check_push_window(push.force_n, push.start_s, push.duration_s, duration)
     if args.push_force is not None and args.push_force > MAX_PUSH_FORCE_N:
         raise ConfigError(f"--push-force {args.push_force!r} must be <= {MAX_PUSH_FORCE_N:g} N")
     if args.no_hand:
@@ -256,12 +258,7 @@ def scenario_from_args(args, scenario=None):
 
     scenario = base_scenario(args) if scenario is None else scenario
     check_arguments(args, scenario)
-    push = scenario.push
-    scenario.push = PushConfig(
-        force_n=push.force_n if args.push_force is None else args.push_force,
-        start_s=push.start_s if args.push_start is None else args.push_start,
-        duration_s=push.duration_s if args.push_duration is None else args.push_duration,
-        direction=list(push.direction))
+    scenario.push = _push_from_args(args, scenario)
     if args.duration is not None:
         scenario.simulation = dataclasses.replace(scenario.simulation, duration_s=args.duration)
     if args.no_hand:

@@ -52,22 +52,17 @@ def lipm_walk_scenario(duration_s: float = 10.0, robot: RobotConfig | None = Non
                        no_step_half_planes=()):
     """The shipped ``lipm_walk`` scenario with these settings: each no-step half-plane
     becomes a ``no_step_line`` surface (``n . p >= offset``, the normal as given)."""
-    import dataclasses
-
     from drake_handmpc.environment import NoStepLineConfig
-    from drake_handmpc.scenarios.scenario import load_scenario
+    from drake_handmpc.running.reduced_loop import shipped_scenario_with
 
-    scenario = load_scenario(None, "lipm_walk")
     lines = [NoStepLineConfig(name=f"no_step_line_{index}",
                               normal_xy=[float(v) for v in plane.normal_xy],
                               offset_m=float(plane.offset_m))
              for index, plane in enumerate(no_step_half_planes)]
-    changes = {"robot": robot, "gait": gait, "mpc": mpc, "push": push}
-    scenario = dataclasses.replace(
-        scenario, surfaces=lines, walk_velocity_mps=[float(v) for v in velocity_xy],
-        **{key: value for key, value in changes.items() if value is not None})
-    scenario.simulation = dataclasses.replace(scenario.simulation, duration_s=duration_s)
-    return scenario.validate()
+    return shipped_scenario_with(
+        "lipm_walk", duration_s=duration_s, surfaces=lines,
+        walk_velocity_mps=[float(v) for v in velocity_xy], robot=robot, gait=gait, mpc=mpc,
+        push=push)
 
 
 def build_lipm_walk_diagram(scenario, reach_delay_steps: int = 4):

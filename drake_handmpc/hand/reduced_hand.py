@@ -200,7 +200,10 @@ def _norm(x: float, y: float, z: float) -> float:
 
 
 def _limit_floats(surface: tuple, force_W) -> tuple[list, bool]:
-    """:func:`_limit_to_surface` on floats, with the candidate from ``ReducedHand._surface``."""
+    """``force_W`` (N, world) limited to the candidate's surface, on floats (the candidate
+    from ``ReducedHand._surface``): in the surface frame the normal component clipped to
+    [0, max normal force], each tangential one to mu times it; returns (the limited force
+    in world, whether anything was cut by more than 1e-6 N)."""
     _, _, rows, mu, max_normal = surface
     fx, fy, fz = force_W
     # R_WS^T f: the columns of R_WS (b, t, n) dotted with f.

@@ -127,20 +127,25 @@ def default_push(force_n: float = DEFAULT_PUSH_FORCE_N) -> PushConfig:
                       duration_s=DEFAULT_PUSH_DURATION_S, direction=[0.0, 1.0]).validate("push")
 
 
+def shipped_scenario_with(name: str, *, duration_s: float | None = None, **fields):
+    """The shipped scenario ``name`` with the given Scenario fields replaced and its
+    ``simulation.duration_s`` set (None: keep either); validated."""
+    from drake_handmpc.scenarios.scenario import load_scenario
+
+    scenario = dataclasses.replace(load_scenario(None, name), **{
+        key: value for key, value in fields.items() if value is not None})
+    if duration_s is not None:
+        scenario.simulation = dataclasses.replace(scenario.simulation, duration_s=duration_s)
+    return scenario.validate()
+
+
 def lipm_push_scenario(*, push: PushConfig | None = None, hand_enabled: bool | None = None,
                        duration_s: float | None = None, surfaces=None, mpc=None,
                        contact_planner=None, robot: RobotConfig | None = None):
     """The shipped ``lipm_push`` scenario with the given fields replaced (None: keep)."""
-    from drake_handmpc.scenarios.scenario import load_scenario
-
-    scenario = load_scenario(None, "lipm_push")
-    changes = {"push": push, "hand_enabled": hand_enabled, "surfaces": surfaces, "mpc": mpc,
-               "contact_planner": contact_planner, "robot": robot}
-    scenario = dataclasses.replace(
-        scenario, **{key: value for key, value in changes.items() if value is not None})
-    if duration_s is not None:
-        scenario.simulation = dataclasses.replace(scenario.simulation, duration_s=duration_s)
-    return scenario.validate()
+    return shipped_scenario_with(
+        "lipm_push", duration_s=duration_s, push=push, hand_enabled=hand_enabled,
+        surfaces=surfaces, mpc=mpc, contact_planner=contact_planner, robot=robot)
 
 
 LIPM_PUSH_LOGGED = ("com_state", "zmp", "foot_state", "fallen", "com_desired", "push_force",

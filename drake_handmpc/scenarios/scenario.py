@@ -402,6 +402,19 @@ def set_help(example: str, flag_fields: dict) -> str:
             f"set the same field are refused together ({fields})")
 
 
+def add_scenario_arguments(parser, scenario_help: str, set_example: str,
+                           flag_fields: dict) -> None:
+    """The scenario options every scenario command takes: ``--scenario`` (a YAML file;
+    ``scenario_help`` says which one runs without it), ``--scenario-name`` and ``--set``
+    (into ``args.overrides``; :func:`set_help` with ``set_example`` and ``flag_fields``)."""
+    parser.add_argument("--scenario", type=Path, default=None, help=scenario_help)
+    parser.add_argument("--scenario-name", default=None,
+                        help="top-level key in --scenario (default: the file is one "
+                             "scenario); without --scenario, the shipped scenario of that name")
+    parser.add_argument("--set", dest="overrides", default="{}",
+                        help=set_help(set_example, flag_fields))
+
+
 def check_flags_against_set(overrides: str, flags: dict) -> None:
     """Refuses a flag and ``--set`` that name the same scenario field: one rule for every
     command, so no value silently beats another.

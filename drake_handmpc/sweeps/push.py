@@ -43,6 +43,7 @@ Seeds
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Sequence
 
@@ -219,15 +220,24 @@ def check_stage1(text: str) -> None:
     Raises:
         ConfigError: not such a mapping, or a field or value the scenario refuses (named).
     """
+    if not isinstance(text, str):
+        raise ConfigError(f"case.stage1={text!r} must be a mapping with 'mpc' and/or "
+                          "'contact_planner' mappings")
+    _check_stage1_text(text)
+
+
+@functools.lru_cache(maxsize=64)
+def _check_stage1_text(text: str) -> None:
+    """:func:`check_stage1` of a YAML text, once per text: a case is validated at every
+    run of its bisection, and loading both plants' scenarios takes about 0.1 s."""
     import yaml
 
     from drake_handmpc.core.yaml_check import compose_yaml
     from drake_handmpc.scenarios.scenario import load_scenario
 
     try:
-        if isinstance(text, str):  # bounded first: depth, expansion, duplicate keys, tags
-            compose_yaml(text, "case.stage1")
-        data = yaml.safe_load(text) if isinstance(text, str) else None
+        compose_yaml(text, "case.stage1")  # bounded first: depth, expansion, duplicate keys
+        data = yaml.safe_load(text)
     except yaml.YAMLError as error:
         raise ConfigError(f"case.stage1={text!r} is not YAML: {error}") from None
     if not isinstance(data, dict) or not set(data) <= {"mpc", "contact_planner"} or not all(

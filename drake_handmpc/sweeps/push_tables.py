@@ -65,21 +65,26 @@ def pair_cells(records: Sequence[dict]) -> list[dict]:
         cell[side_of_case(case)] = cell_side(record)
     out = []
     for key in sorted(cells, key=lambda k: (k[0], push_angle_deg(k[3]), k[2])):
-        cell = cells[key]
-        with_hand = cell["with_hand"]
-        for side, name in (("without_hand", "improvement_percent"),
-                           ("without_hand_paper", "improvement_over_paper_baseline_percent")):
-            without = cell[side]
-            cell[name] = improvement_percent(
-                with_hand["max_impulse_ns"] if with_hand else None,
-                without["max_impulse_ns"] if without else None,
-            )
-            cell[f"survived_{name}"] = improvement_percent(
-                with_hand["survived_max_impulse_ns"] if with_hand else None,
-                without["survived_max_impulse_ns"] if without else None,
-            )
-        out.append(cell)
+        out.append(set_cell_gains(cells[key]))
     return out
+
+
+def set_cell_gains(cell: dict) -> dict:
+    """Sets a cell's gains of the hand over both baselines, in both brackets (None where
+    a side is missing or failed); returns the cell."""
+    with_hand = cell["with_hand"]
+    for side, name in (("without_hand", "improvement_percent"),
+                       ("without_hand_paper", "improvement_over_paper_baseline_percent")):
+        without = cell[side]
+        cell[name] = improvement_percent(
+            with_hand["max_impulse_ns"] if with_hand else None,
+            without["max_impulse_ns"] if without else None,
+        )
+        cell[f"survived_{name}"] = improvement_percent(
+            with_hand["survived_max_impulse_ns"] if with_hand else None,
+            without["survived_max_impulse_ns"] if without else None,
+        )
+    return cell
 
 
 def side_of_case(case: PushRecoveryCase) -> str:
@@ -460,16 +465,7 @@ def with_baselines_of(document: dict, donor: dict) -> dict:
             continue
         for side in ("without_hand", "without_hand_paper"):
             cell[side] = copy.deepcopy(source[side])
-        for gain, key, side in (
-                ("improvement_percent", "max_impulse_ns", "without_hand"),
-                ("survived_improvement_percent", "survived_max_impulse_ns", "without_hand"),
-                ("improvement_over_paper_baseline_percent", "max_impulse_ns",
-                 "without_hand_paper"),
-                ("survived_improvement_over_paper_baseline_percent", "survived_max_impulse_ns",
-                 "without_hand_paper")):
-            hand, base = cell["with_hand"], cell[side]
-            ok = hand and base and hand["status"] == "ok" and base["status"] == "ok"
-            cell[gain] = improvement_percent(hand[key], base[key]) if ok else None
+        set_cell_gains(cell)
     merged["per_distance"] = per_distance_rows(merged["cells"])
     return merged
 
