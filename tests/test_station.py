@@ -190,3 +190,37 @@ def test_one_of_everything_runs_on_both_plants(plant):
 def test_bad_hand_planner_settings_name_the_field(override, field):
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
         load_scenario(scenario_name="default", scenario_text=override)
+
+
+def test_the_humanoid_walking_mpc_keeps_the_planned_com_off_the_wall():
+    """The humanoid's Stage-1 MPC gets the wall's CoM keep-out rows, as the reduced
+    model's does: from a CoM moving toward the wall (y = -0.15 m, -0.3 m/s, the wall's
+    keep-out line at y = -0.4 m) the plan keeps every CoM sample
+    ``body_keep_out_margin_m`` inside the line and buys it with a larger S; the same
+    planner without the rows plans the CoM 2.1 cm past the margin."""
+    from drake_handmpc.running.stacks import humanoid_walking_mpc
+    from drake_handmpc.stations.station import make_humanoid_station
+    from drake_handmpc.walking.lipm_mpc import WalkingMpc
+
+    scenario = load_scenario(scenario_name="default")
+    station = make_humanoid_station(scenario)
+    mpc = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid).mpc
+    environment = scenario.environment()
+    (line,) = environment.body_half_planes()
+    normal, offset = np.asarray(line.normal_xy), line.offset_m
+    bare = WalkingMpc(robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
+                      no_step_half_planes=environment.no_step_half_planes(),
+                      initial_footholds=mpc.initial_footholds())
+    state = np.array([[0.0, -0.15], [0.0, -0.3], [0.0, 0.0]])
+    feet = mpc.initial_footholds()
+    with_rows = mpc.solve(1.9, state, feet, 1)
+    without = bare.solve(1.9, state, feet, 1)
+    assert with_rows.status == without.status == "solved"
+    margin = scenario.mpc.body_keep_out_margin_m
+
+    def closest(plan):
+        return float(np.min(plan.com_position[:, :2] @ normal - offset))
+
+    assert closest(with_rows) >= margin - 1e-6
+    assert closest(without) < margin - 0.01
+    assert np.max(np.abs(with_rows.slack)) > np.max(np.abs(without.slack)) + 1e-3

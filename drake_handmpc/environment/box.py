@@ -48,7 +48,8 @@ class BoxConfig(BoxSurface):
     friction_mu: float = 1.0
     # Footstep centres keep this distance from the front face's plane, in meters.
     foot_clearance_m: float = FOOT_CLEARANCE_M
-    # The reduced model's CoM keeps this distance from the front face's plane, meters.
+    # Both plants' walking MPCs keep the planned CoM this far (plus mpc.body_keep_out_margin_m)
+    # from the front face's plane, and the reduced model counts it closer as a fall, meters.
     body_clearance_m: float = 0.25
     # Points on the box in A; each normal must leave the box through the nearest face.
     candidates: list[CandidateConfig] = field(default_factory=list)

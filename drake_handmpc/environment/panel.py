@@ -75,7 +75,8 @@ class PanelConfig(BoxSurface):
     friction_mu: float = 1.0
     # Footstep centres keep this distance from the face's vertical projection, meters.
     foot_clearance_m: float = FOOT_CLEARANCE_M
-    # The reduced model's CoM keeps this distance from it, meters.
+    # Both plants' walking MPCs keep the planned CoM this far (plus mpc.body_keep_out_margin_m)
+    # from it, and the reduced model counts it closer as a fall, meters.
     body_clearance_m: float = 0.25
     candidates: list[FacePointConfig] = field(default_factory=list)
 

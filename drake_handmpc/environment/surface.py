@@ -169,8 +169,8 @@ class BoxSurface:
         return self._face_half_planes(min_distance_m)
 
     def body_half_planes(self) -> list:
-        """The reduced model's CoM keeps ``body_clearance_m`` in front of the face (closer
-        counts as the trunk touching it)."""
+        """The CoM keeps ``body_clearance_m`` in front of the face: the walking MPC's keep-out
+        rows on both plants, and the reduced model's body-contact fall."""
         return self._face_half_planes(self.body_clearance_m)
 
     def _face_half_planes(self, distance_m: float) -> list:

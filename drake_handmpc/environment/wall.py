@@ -99,8 +99,10 @@ class WallConfig(BoxSurface):
     friction_mu: float = 1.0
     # Footstep centres keep at least this distance from the wall surface, in meters.
     foot_clearance_m: float = FOOT_CLEARANCE_M
-    # The reduced model counts the CoM closer than this to the face as the trunk touching
-    # it (a fall), in meters; the humanoid's own contacts decide that for the humanoid.
+    # Both plants' walking MPCs keep the planned CoM this far (plus
+    # mpc.body_keep_out_margin_m) from the face; the reduced model counts the CoM closer as
+    # the trunk touching it (a fall); the humanoid's own contacts decide that for the
+    # humanoid (its torso is 0.30 m wide), in meters.
     body_clearance_m: float = 0.25
     candidates: list[CandidateConfig] = field(default_factory=list)
 

@@ -79,13 +79,13 @@ def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkH
     """
     from drake_handmpc.core.errors import ConfigError
     from drake_handmpc.running.stacks import add_walking_stack
-    from drake_handmpc.stations.station import make_reduced_station, reduced_walking_planner
+    from drake_handmpc.stations.station import make_reduced_station, walking_planner
 
     scenario = scenario.validate()
     if scenario.plant != "lipm":
         raise ConfigError(f"plant={scenario.plant!r}: add_lipm_walk builds plant 'lipm'")
     robot = reduced_robot(scenario)
-    mpc_system = reduced_walking_planner(scenario, robot)
+    mpc_system = walking_planner(scenario, robot)
     station = make_reduced_station(scenario, mpc_system.mpc.initial_footholds(), robot=robot)
     builder.AddSystem(station.diagram)
     hand = None

@@ -180,10 +180,11 @@ def connect_hand_command(builder, stack: WalkingStack, station, controller, *, p
 
 
 def humanoid_walking_mpc(scenario, plant, q0, instance):
-    """The Stage-1 MPC system of a scenario, started from the robot's actual feet and CoM
-    (not added to any builder)."""
+    """The Stage-1 planner system of a humanoid scenario
+    (:func:`drake_handmpc.stations.station.walking_planner`), started from the robot's
+    actual feet and CoM at the positions ``q0`` (not added to any builder)."""
+    from drake_handmpc.stations.station import walking_planner
     from drake_handmpc.walking.plan import Footholds
-    from drake_handmpc.walking.system import WalkingMpcSystem
 
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q0)
@@ -192,13 +193,9 @@ def humanoid_walking_mpc(scenario, plant, q0, instance):
             context).translation()[:2].copy()
         for side in ("left", "right")
     }
-    return WalkingMpcSystem.from_config(
-        robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
-        no_step_half_planes=scenario.environment().no_step_half_planes(),
-        initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
-        reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
-        initial_com_xy=nominal_com(plant, q0)[:2],
-    )
+    return walking_planner(
+        scenario, initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
+        initial_com_xy=nominal_com(plant, q0)[:2])
 
 
 def nominal_com(plant, q0) -> np.ndarray:

@@ -368,7 +368,7 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
 
     robot = robot or scenario.robot
     if initial_footholds is None:
-        initial_footholds = reduced_walking_planner(scenario, robot).mpc.initial_footholds()
+        initial_footholds = walking_planner(scenario, robot).mpc.initial_footholds()
     mpc_period_s = scenario.mpc.period_s
     push_trajectory = push_force_trajectory(scenario.push, scenario.simulation.duration_s)
     body_half_planes = scenario.environment().body_half_planes()
@@ -435,14 +435,25 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
                           hand=hand_system)
 
 
-def reduced_walking_planner(scenario, robot: RobotConfig | None = None):
-    """The Stage-1 planner system of a reduced scenario (not added to any builder): its
-    ``mpc`` config, the surfaces' footstep and CoM half-planes, the commanded velocity."""
+def walking_planner(scenario, robot: RobotConfig | None = None, *, initial_footholds=None,
+                    initial_com_xy=None):
+    """The Stage-1 planner system of a scenario, for either plant (not added to any
+    builder): its ``mpc`` config, the surfaces' footstep half-planes (``foot_clearance_m``)
+    and CoM keep-out half-planes (``body_clearance_m``), the commanded velocity.
+
+    Args:
+        scenario: the Scenario.
+        robot: the RobotConfig to use instead of ``scenario.robot``.
+        initial_footholds: Footholds at t = 0; None: the planner's nominal stance.
+        initial_com_xy: the CoM at t = 0 (m); None: the planner's default.
+    """
     from drake_handmpc.walking.system import WalkingMpcSystem
 
     environment = scenario.environment()
     return WalkingMpcSystem.from_config(
         robot=robot or scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
         no_step_half_planes=environment.no_step_half_planes(),
+        initial_footholds=initial_footholds,
         reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
+        initial_com_xy=initial_com_xy,
         body_half_planes=environment.body_half_planes())

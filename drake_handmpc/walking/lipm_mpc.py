@@ -103,7 +103,7 @@ The hard terminal constraint holds xi_N + S, i.e. the shift is assumed to stay
 while the robot stands on V: the hand keeps the shift it is asked for.
 
 CoM keep-out (capture mode, when the planner is given ``body_half_planes``,
-as the reduced model's wall is): every sample's CoM satisfies
+as both plants' walls give it): every sample's CoM satisfies
 ``n . c_k >= d + mpc.body_keep_out_margin_m``. Without these rows the minimal
 shift is found by letting the CoM drift up to the wall (a lean of 0.55 m was
 planned past a 0.5 m clearance line), which the plant counts as a body contact;
