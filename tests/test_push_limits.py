@@ -340,3 +340,38 @@ def test_a_reduced_run_records_its_touches_and_planned_contacts():
     assert signals["touches"] >= episodes
     assert push_limits._rising_edges([False, True, True, False, True]) == 2
     assert push_limits._rising_edges([True, False]) == 1
+
+
+def test_hand_polygon_real_plans_the_hands_runs_on_the_baselines_foot():
+    """``--hand-polygon real``: the hand's cases get the strongest baseline's Stage-1
+    polygon (the real foot scaled by REAL_POLYGON_SCALE), the baselines are unchanged,
+    and the results' settings, label and printed command say so."""
+    import argparse
+
+    import yaml
+
+    from drake_handmpc.experiments.push_recovery import add_push_arguments, cases_from_args
+    from drake_handmpc.sweeps.push_protocol import REAL_POLYGON_SCALE, TOWARD_WALL_XY
+    from drake_handmpc.sweeps.push_tables import grid_settings, settings_label, stage1_label
+
+    parser = argparse.ArgumentParser()
+    add_push_arguments(parser, default_plant="lipm", default_distances=[1],
+                       default_phases=[0.2], default_out="out")
+    by_polygon = {}
+    for polygon in ("conservative", "real"):
+        args = parser.parse_args(["--hand-polygon", polygon])
+        cases = cases_from_args(args, [TOWARD_WALL_XY])
+        hand = [c for c in cases if c.hand_enabled]
+        assert len(hand) == 1 and len(cases) == 3
+        scale = (yaml.safe_load(hand[0].stage1_text()) or {}).get("mpc", {}).get(
+            "support_polygon_scale")
+        by_polygon[polygon] = (scale, sorted(c.stage1_text() for c in cases
+                                             if not c.hand_enabled))
+        settings = grid_settings(cases)
+        assert settings["hand_polygon"] == polygon
+    assert by_polygon["conservative"][0] is None  # the scenario's own, 0.1
+    assert by_polygon["real"][0] == REAL_POLYGON_SCALE
+    assert by_polygon["conservative"][1] == by_polygon["real"][1]
+    assert settings_label(settings) == "hand on the real foot"
+    assert stage1_label("{contact_planner: {trigger: dcm}}", "real") == \
+        "hand on the real foot, DCM trigger"

@@ -13,7 +13,13 @@ from drake_handmpc.sweeps.push import (
     make_push_case,
     settings_fingerprint,
 )
-from drake_handmpc.sweeps.push_protocol import MONOTONIC_GRID_POINTS, PLANTS, RECOVERY_STEP_LABELS
+from drake_handmpc.sweeps.push_protocol import (
+    MONOTONIC_GRID_POINTS,
+    PLANTS,
+    REAL_POLYGON_SCALE,
+    RECOVERY_STEP_LABELS,
+    STAGE1_POLYGONS,
+)
 
 # --------------------------------------------------------------------------- CLI pieces
 
@@ -71,6 +77,12 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
                              "hand disabled the contact_planner fields change nothing, so "
                              f"another --stage1 mode's baselines serve; default "
                              f"{default_baselines})")
+    parser.add_argument("--hand-polygon", choices=STAGE1_POLYGONS, default="conservative",
+                        help="the polygon the hand's runs plan Stage 1 on: 'conservative' "
+                             "(the foot scaled by mpc.support_polygon_scale, 0.1: the "
+                             "paper's, which calls the hand early) or 'real' (the real foot "
+                             f"scaled by {REAL_POLYGON_SCALE}, as the strongest baseline: the "
+                             "hand only adds to the same stepping; default conservative)")
     parser.add_argument("--mu", type=positive_float_arg, default=1.0,
                         help="wall friction coefficient")
     parser.add_argument("--seed", type=seed_arg, default=0, help="random seed of every run")
@@ -96,9 +108,16 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
     if args.force_max > MAX_PUSH_FORCE_N:
         raise ConfigError(f"--force-max {args.force_max!r} must be <= {MAX_PUSH_FORCE_N:g} N "
                           "(MAX_PUSH_FORCE_N)")
+    import yaml
+
     from drake_handmpc.core.yaml_check import compose_yaml
 
     compose_yaml(args.stage1, "--stage1")  # depth, expansion, duplicate keys, tags
+    stage1 = yaml.safe_load(args.stage1)
+    mpc = stage1.get("mpc") if isinstance(stage1, dict) else None
+    if isinstance(mpc, dict) and "support_polygon_scale" in mpc:
+        raise ConfigError("--stage1: mpc.support_polygon_scale is set per case by the sweep "
+                          "(the baselines, and --hand-polygon for the hand's runs)")
     if args.force_tol > args.force_max:
         raise ConfigError(f"--force-tol {args.force_tol!r} must be <= --force-max "
                           f"{args.force_max!r}: a bracket finer than the whole range")
@@ -108,7 +127,7 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
     variants = [] if baselines == "none" else [(False, "real")]
     if baselines == "both":
         variants.append((False, "conservative"))
-    variants.append((True, "conservative"))
+    variants.append((True, getattr(args, "hand_polygon", "conservative")))
     cases = []
     for k in sorted(set(args.distances)):
         for direction in directions_xy:

@@ -12,10 +12,12 @@ The protocol (the defaults; the same on both plants):
   1.0 s after the wall-side foot's second touchdown after the push (two wall-side
   steps can follow any push).
 - Per cell three cases: with the hand (Stage 1 on the conservative polygon, the
-  hand's trigger); the strongest stepping-only baseline (no hand, Stage 1 on the
-  real foot scaled by 0.9: a 6 mm lateral margin on the reduced model's foot),
-  the reference of every headline gain; the paper-like baseline (no hand, the
-  conservative polygon), reported beside it (--baselines chooses).
+  hand's trigger, as the paper; --hand-polygon real plans it on the real foot like
+  the strongest baseline, so the hand only adds to the same stepping); the
+  strongest stepping-only baseline (no hand, Stage 1 on the real foot scaled by
+  0.9: a 6 mm lateral margin on the reduced model's foot), the reference of every
+  headline gain; the paper-like baseline (no hand, the conservative polygon),
+  reported beside it (--baselines chooses).
 - Per case the largest survived force is found by bisection from 0 N to
   --force-max down to --force-tol (default 800 N, 5 N: the impulse to 0.5 N s);
   the maximum recoverable impulse is force x duration. Bisection assumes a
@@ -217,7 +219,7 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
     mean_axis.set_ylim(0.0, 1.3 * top)
     handles, labels = axes[0].get_legend_handles_labels()
     settings = summary["settings"]
-    label = push_tables.stage1_label(settings["stage1"])
+    label = push_tables.settings_label(settings)
     fig.suptitle(f"{settings['plant']}, Stage 1 {label}: max "
                  f"impulse of a {settings['push_duration_s']:g} s push toward the wall\n"
                  f"bars: recovered within the contact's limits; ticks: survived at all; "

@@ -255,6 +255,8 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
         "foot_clearance_m": first.foot_clearance_m,
         "mu": first.mu,
         "stage1": first.stage1,
+        "hand_polygon": next((case.stage1_polygon for case in cases if case.hand_enabled),
+                             None),
         "seed": first.seed,
         "lateral_step_gain_m": lateral_step_gain_m(),
         "stride_duration_s": stride_duration_s(),
@@ -381,14 +383,15 @@ def per_distance_rows(cells: Sequence[dict]) -> list[dict]:
 
 # --------------------------------------------------------------------------- the README table
 
-def stage1_label(stage1_text: str) -> str:
-    """A short name of a sweep's ``--stage1`` YAML: ``default``, ``DCM trigger``, ``paper's
-    Stage 1`` (``mpc.terminal: none``), with any other field named in brackets."""
+def stage1_label(stage1_text: str, hand_polygon: str | None = None) -> str:
+    """A short name of a sweep's ``--stage1`` YAML and ``--hand-polygon``: ``default``,
+    ``DCM trigger``, ``paper's Stage 1`` (``mpc.terminal: none``), ``hand on the real
+    foot`` (``--hand-polygon real``), with any other field named in brackets."""
     import yaml
 
     data = yaml.safe_load(stage1_text or "{}") or {}
     mpc, planner = dict(data.get("mpc") or {}), dict(data.get("contact_planner") or {})
-    names = []
+    names = ["hand on the real foot"] if hand_polygon == "real" else []
     if mpc.pop("terminal", None) == "none":
         names.append("paper's Stage 1")
     if planner.pop("trigger", None) == "dcm":
@@ -398,7 +401,12 @@ def stage1_label(stage1_text: str) -> str:
     return label + (f" ({', '.join(others)})" if others else "")
 
 
-MODE_ORDER = ("default", "DCM trigger", "paper's Stage 1")
+def settings_label(settings: dict) -> str:
+    """:func:`stage1_label` of a results.json's ``settings``."""
+    return stage1_label(settings["stage1"], settings.get("hand_polygon"))
+
+
+MODE_ORDER = ("default", "hand on the real foot", "DCM trigger", "paper's Stage 1")
 """The Stage-1 modes in the order the README table lists them (others after them)."""
 
 
@@ -425,6 +433,8 @@ def sweep_command(document: dict) -> str:
             parts += [flag, f"{settings[key]:g}"]
     if settings["stage1"] not in ("", "{}"):
         parts += ["--stage1", settings["stage1"]]
+    if settings.get("hand_polygon") == "real":
+        parts += ["--hand-polygon", "real"]
     grid = settings.get("monotonic_grid_points")
     if grid is not None and grid != MONOTONIC_GRID_POINTS:
         parts += ["--grid-points", str(grid)]
@@ -479,7 +489,7 @@ def readme_table(documents: Sequence[dict]) -> str:
     from drake_handmpc.sweeps.push_protocol import PAPER_IMPROVEMENT_PERCENT
 
     def order(document):
-        label = stage1_label(document["settings"]["stage1"])
+        label = settings_label(document["settings"])
         return (document["settings"]["plant"] != "humanoid",
                 MODE_ORDER.index(label) if label in MODE_ORDER else len(MODE_ORDER), label)
 
@@ -491,7 +501,7 @@ def readme_table(documents: Sequence[dict]) -> str:
     ]
     footnotes = []
     defaults = {d["settings"]["plant"]: d for d in documents
-                if stage1_label(d["settings"]["stage1"]) == "default"}
+                if settings_label(d["settings"]) == "default"}
     for number, document in enumerate(sorted(documents, key=order), start=1):
         borrowed, command = "", sweep_command(document)
         donor = defaults.get(document["settings"]["plant"])
@@ -509,7 +519,7 @@ def readme_table(documents: Sequence[dict]) -> str:
         incomplete = "" if document["n_recorded"] == document["n_cases"] else (
             f" ({document['n_recorded']} of {document['n_cases']} cases)")
         lines.append(
-            f"| {plant} | {stage1_label(settings['stage1'])} [{number}] | {len(phases)}"
+            f"| {plant} | {settings_label(settings)} [{number}] | {len(phases)}"
             f"{incomplete} | {_triple(rows, 'mean_max_impulse_without_hand_ns', '.1f')} | "
             f"{_triple(rows, 'mean_max_impulse_with_hand_ns', '.1f')} | "
             f"{_triple(rows, 'improvement_of_means_percent', '+.0f')} | {survived} | "
