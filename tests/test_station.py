@@ -44,6 +44,29 @@ def test_the_two_stations_export_the_shared_names():
         assert reduced.GetOutputPort(name).size() == handed.GetOutputPort(name).size(), name
 
 
+@pytest.mark.parametrize("name", ["default", "lipm_push"])
+def test_one_push_source_gives_the_scenarios_push_on_both_stations(name):
+    # The same source on both stations: the push's force from its onset, zero from its
+    # end on (half-open window), as exported on each station's push_force port.
+    from drake_handmpc.core.config import PushConfig
+    from drake_handmpc.stations.sources import PushForceSource
+    from drake_handmpc.stations.station import make_station
+
+    scenario = load_scenario(scenario_name=name)
+    scenario.push = PushConfig(force_n=120.0, start_s=1.2, duration_s=0.3,
+                               direction=[0.6, -0.8])
+    station = make_station(scenario.validate())
+    assert isinstance(station.diagram.GetSubsystemByName("push"), PushForceSource)
+    context = station.diagram.CreateDefaultContext()
+    port = station.diagram.GetOutputPort("push_force")
+    expected = np.array([72.0, -96.0, 0.0])
+    for time_s, force in ((0.0, 0.0), (1.1999, 0.0), (1.2, expected), (1.35, expected),
+                          (1.4999, expected), (1.5, 0.0), (9.0, 0.0)):
+        context.SetTime(time_s)
+        np.testing.assert_allclose(port.Eval(context), force * np.ones(3), atol=1e-12,
+                                   err_msg=f"{name} at {time_s} s")
+
+
 def test_a_task_kind_without_a_commander_is_refused():
     from drake_handmpc.running.commanders import COMMANDERS, commander_for
     from drake_handmpc.scenarios.scenario import TASKS

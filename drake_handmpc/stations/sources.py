@@ -1,6 +1,7 @@
 """Small LeafSystems the humanoid station needs around its plant.
 
-- :class:`PushForceSource`: the push, an ExternallyAppliedSpatialForce on one body.
+- :class:`PushForceSource`: the push (both stations), a force vector and, on the
+  humanoid, an ExternallyAppliedSpatialForce on one body.
 - :class:`ComStateEstimator`: the CoM position and velocity from the plant state.
 - :class:`FallMonitor`: the signals of the fall definition (:mod:`.falls`).
 """
@@ -19,39 +20,59 @@ from drake_handmpc.stations.falls import forbidden_contact_bodies
 
 
 class PushForceSource(LeafSystem):
-    """A constant force on one body's point over ``[start_s, start_s + duration_s)``.
+    """The push of a scenario: a constant force over ``[start_s, start_s + duration_s)``,
+    zero outside, the one push source of both stations.
 
     .. pydrake_system::
 
         name: PushForceSource
         output_ports:
+        - push_force
         - spatial_forces
 
+    Output ``push_force`` (3,): the force in world, N (the reduced plant's CoM input and
+    both stations' ``push_force`` export). With ``body``, output ``spatial_forces``: the
+    same force as an ExternallyAppliedSpatialForce on that body's point (the humanoid
+    plant's applied-force input); without, that port is absent.
+
     Args:
-        plant: the MultibodyPlant (for the body).
-        body: the pushed body (e.g. the torso).
         force_W: (3,) force in world, in newtons.
         start_s: onset, in seconds. duration_s: length, in seconds (0: no push).
+        body: the pushed body (e.g. the humanoid's torso); None: the vector output only.
         p_BoBq_B: (3,) application point in the body frame, in meters (default: the
             body's centre of mass).
     """
 
-    def __init__(self, plant, body, force_W, start_s: float, duration_s: float,
+    def __init__(self, force_W, start_s: float, duration_s: float, *, body=None,
                  p_BoBq_B=None):
         super().__init__()
         self._force_W = require_finite_array("force_W", force_W, (3,)).copy()
         self._start = require_nonnegative("start_s", start_s)
         self._end = self._start + require_nonnegative("duration_s", duration_s)
-        if p_BoBq_B is None:
-            p_BoBq_B = body.default_com()
-        self._p_BoBq_B = require_finite_array("p_BoBq_B", p_BoBq_B, (3,)).copy()
-        self._body_index = body.index()
-        self._output = self.DeclareAbstractOutputPort(
-            "spatial_forces",
-            lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-            self._calc,
-            prerequisites_of_calc={self.time_ticket()},
-        )
+        self._force_output = self.DeclareVectorOutputPort(
+            "push_force", 3, lambda context, output: output.SetFromVector(
+                self.force_at(context.get_time())),
+            prerequisites_of_calc={self.time_ticket()})
+        self._output = None
+        if body is not None:
+            if p_BoBq_B is None:
+                p_BoBq_B = body.default_com()
+            self._p_BoBq_B = require_finite_array("p_BoBq_B", p_BoBq_B, (3,)).copy()
+            self._body_index = body.index()
+            self._output = self.DeclareAbstractOutputPort(
+                "spatial_forces",
+                lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
+                self._calc,
+                prerequisites_of_calc={self.time_ticket()},
+            )
+
+    @classmethod
+    def from_config(cls, push, **options):
+        """The source of a validated :class:`~drake_handmpc.core.config.PushConfig`."""
+        return cls(push.force_vector(), push.start_s, push.duration_s, **options)
+
+    def get_push_force_output_port(self):
+        return self._force_output
 
     def get_spatial_forces_output_port(self):
         return self._output

@@ -23,6 +23,8 @@ port                     dir     what
 ``contact_results``      out     the plant's ContactResults
 ``body_poses``           out     the plant's body poses
 ``query_object``         out     SceneGraph's QueryObject (for renderers)
+``push_force``           out     the push (3,), N, world (on the torso; on the reduced
+                                 model: at the CoM)
 ``hand_position``        out     palm point (3,), m (hand interface only)
 ``shoulder_position``    out     shoulder point (3,), m (hand interface only)
 ``hand_contact``         out     1 when the hand touches its commanded surface (1,); the
@@ -53,7 +55,6 @@ port                     dir     what
 ``foot_state``           out     left foot xy, right foot xy (m), left and right on the
                                  ground (1/0) (6,)
 ``fallen``               out     1 once the plant's latched fall criterion held (1,)
-``push_force``           out     the push applied at the CoM (3,), N, world
 ``hand_position``        out     palm point (3,), m (hand interface only)
 ``shoulder_position``    out     shoulder point (3,), m (hand interface only)
 ``hand_contact``         out     1 when the hand holds the surface (1,) (ditto)
@@ -82,7 +83,7 @@ from drake_handmpc.core.config import RobotConfig
 
 HUMANOID_PORTS = ("actuation", "hand_command", "robot_state", "com_state",
                   "hand_force_measured", "hand_force_true", "hand_slip_speed", "hand_touches",
-                  "fall_signals",
+                  "fall_signals", "push_force",
                   "contact_results", "body_poses", "query_object", "hand_position",
                   "shoulder_position", "hand_contact", "hand_target", "hand_contact_normal")
 """Every port name the humanoid station may export (see the module docstring)."""
@@ -234,10 +235,8 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
         "com_estimator", ComStateEstimator(plant, [instance]))
     builder.Connect(plant.get_state_output_port(), com_estimator.get_robot_state_input_port())
 
-    push = builder.AddNamedSystem("push", PushForceSource(
-        plant, plant.GetBodyByName("torso", instance), scenario.push.force_vector(),
-        scenario.push.start_s, scenario.push.duration_s,
-    ))
+    push = builder.AddNamedSystem("push", PushForceSource.from_config(
+        scenario.push, body=plant.GetBodyByName("torso", instance)))
     if scenario.push.force_n > 0.0 and scenario.push.duration_s > 0.0:
         # Unconnected when there is no push: the plant evaluates this input every step
         # (0.08 ms per call measured, ~3 % of a walking run).
@@ -265,6 +264,7 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
         "contact_results": plant.get_contact_results_output_port(),
         "body_poses": plant.get_body_poses_output_port(),
         "query_object": scene_graph.get_query_output_port(),
+        "push_force": push.get_push_force_output_port(),
     }
 
     adapter = None
@@ -310,22 +310,6 @@ class ReducedHandConfig:
     force_time_constant: float = 0.02
 
 
-def push_force_trajectory(push, end_time_s: float):
-    """A zero-order-hold PiecewisePolynomial (3,) of the push force, N in world: the
-    reduced station's push source (``push`` a validated PushConfig)."""
-    from pydrake.trajectories import PiecewisePolynomial
-
-    force = np.asarray(push.force_vector(), dtype=float)
-    start, stop = push.start_s, push.start_s + push.duration_s
-    end = max(end_time_s, stop) + 1.0
-    if push.force_n == 0.0 or push.duration_s == 0.0:
-        return PiecewisePolynomial.ZeroOrderHold([0.0, end], np.zeros((3, 2)))
-    breaks = [0.0, start, stop, end] if start > 0.0 else [0.0, stop, end]
-    values = ([np.zeros(3), force, np.zeros(3), np.zeros(3)] if start > 0.0
-              else [force, np.zeros(3), np.zeros(3)])
-    return PiecewisePolynomial.ZeroOrderHold(breaks, np.column_stack(values))
-
-
 def reduced_shoulder_offset(scenario) -> np.ndarray:
     """(3,) the reduced hand's shoulder relative to the CoM, world, m: ``SHOULDER_OFFSET_W``
     on the side of ``scenario.whole_body.hand``."""
@@ -347,7 +331,7 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
     ``station``.
 
     From the scenario: the robot (``robot`` when given: the LIPM model the caller
-    resolved, e.g. from the humanoid plant), the push over ``simulation.duration_s``, the
+    resolved, e.g. from the humanoid plant), the push (the humanoid station's source), the
     surfaces' body half-planes (the CoM keep-out of the plant's fall), and with
     ``task: demo`` the kinematic hand (``contact_planner.hand_speed`` and ``arm_length``),
     its shoulder on the side of ``whole_body.hand``.
@@ -361,16 +345,16 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
     Ports: the module docstring.
     """
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, TrajectorySource
+    from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain
 
     from drake_handmpc.hand.reduced_hand import ReducedHand
     from drake_handmpc.stations.lipm_plant import LipmPlant
+    from drake_handmpc.stations.sources import PushForceSource
 
     robot = robot or scenario.robot
     if initial_footholds is None:
         initial_footholds = reduced_walking_planner(scenario, robot).mpc.initial_footholds()
     mpc_period_s = scenario.mpc.period_s
-    push_trajectory = push_force_trajectory(scenario.push, scenario.simulation.duration_s)
     body_half_planes = scenario.environment().body_half_planes()
     hand = None
     if scenario.task == "demo":
@@ -385,8 +369,8 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
         update_period_s=mpc_period_s / 10.0,
         body_half_planes=body_half_planes,
     ))
-    push_source = builder.AddNamedSystem("push_force", TrajectorySource(push_trajectory))
-    builder.Connect(push_source.get_output_port(), plant.get_push_force_input_port())
+    push_source = builder.AddNamedSystem("push", PushForceSource.from_config(scenario.push))
+    builder.Connect(push_source.get_push_force_output_port(), plant.get_push_force_input_port())
     builder.ExportInput(plant.get_com_desired_input_port(), "com_desired")
     builder.ExportInput(plant.get_footstep_plan_input_port(), "footstep_plan")
     exports = {
@@ -394,7 +378,7 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
         "zmp": plant.get_zmp_output_port(),
         "foot_state": plant.get_foot_state_output_port(),
         "fallen": plant.get_fallen_output_port(),
-        "push_force": push_source.get_output_port(),
+        "push_force": push_source.get_push_force_output_port(),
     }
     hand_system = None
     if hand is None:
