@@ -46,7 +46,7 @@ def main() -> int:
 
     from drake_handmpc.experiments.demo import DEFAULT_FPS, make_scenario
     from drake_handmpc.rendering.render import write_video
-    from drake_handmpc.running.simulation import SimulationLog
+    from drake_handmpc.running.run_log import SimulationLog
 
     frames = Path("out/docs/frame")
     write_video(SimulationLog.load_npz(demo / "log.npz"), make_scenario(), frames,

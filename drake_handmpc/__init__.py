@@ -52,12 +52,12 @@ for _module, _names in {
                     "register_surface", "place_wall"),
     "environment.wall": ("WallConfig", "CandidateConfig"),
     "scenarios.scenario": ("Scenario", "load_scenario", "list_scenarios"),
-    "running.simulation": ("build_diagram", "populate_diagram", "simulate", "SimulationLog"),
+    "running.simulation": ("build_diagram", "populate_diagram", "simulate"),
+    "running.run_log": ("SimulationLog",),
     "stations.station": ("add_scenario_plant", "make_station"),
     "running.closed_loop": ("run_closed_loop",),
     "stations.falls": ("stop_at_fall", "FallStop", "FALL_STOP_MARGIN_S"),
-    "running.reduced_loop": ("lipm_push_scenario", "default_push", "add_lipm_walk",
-                     "build_lipm_push_diagram", "run_lipm_push"),
+    "running.reduced_loop": ("lipm_push_scenario", "default_push", "add_lipm_walk"),
     "rendering.render": ("DemoRenderer", "write_video"),
 }.items():
     for _name in _names:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc import CandidateConfig, lipm_push_scenario, place_wall, run_lipm_push
+from drake_handmpc import CandidateConfig, lipm_push_scenario, place_wall, run_closed_loop
 
 
 def main() -> int:
@@ -37,10 +37,10 @@ def main() -> int:
                         max_normal_force_n=300.0)
         for x, mu in ((0.25, 0.15), (-0.25, 1.0)) for z in (0.9, 1.1)]
     place_wall(wall, args.wall_y)
-    result = run_lipm_push(scenario.validate())
+    result = run_closed_loop(scenario.validate())
     log = result["log"]
-    force = log["hand_force"]
-    in_contact = log["hand_contact"][:, 0] > 0.5
+    force = log.hand_force_true
+    in_contact = log.hand_contact[:, 0] > 0.5
     ratio = 0.0
     if in_contact.any():
         normal = -force[in_contact, 1]  # the wall pushes toward -y

@@ -28,12 +28,15 @@ HUMANOID_RUNS = {
 }
 HUMANOID_SIGNALS = ("q", "actuation", "hand_force_desired", "hand_mode", "chosen_contact")
 LIPM_PUSH_DURATION_S = 3.0  # push at 1.7 s, contact at about 2.35 s
-LIPM_SIGNALS = ("com_state", "com_desired", "hand_force", "hand_mode", "plan_slack")
+LIPM_SIGNALS = {"com_state": "com", "com_desired": "com_desired",
+                "hand_force": "hand_force_true", "hand_mode": "hand_mode",
+                "plan_slack": "plan_slack"}
+"""Pinned name (the reduced station's port name) -> SimulationLog field."""
 
 
 def run_all() -> dict[str, np.ndarray]:
     """Every pinned signal, keyed ``<run>/<signal>``."""
-    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
     from drake_handmpc.running.simulation import simulate
     from drake_handmpc.scenarios.scenario import load_scenario
 
@@ -44,9 +47,11 @@ def run_all() -> dict[str, np.ndarray]:
         log = simulate(scenario.validate())
         for signal in HUMANOID_SIGNALS:
             arrays[f"{name}/{signal}"] = np.asarray(getattr(log, signal), dtype=float)
-    log = run_lipm_push(lipm_push_scenario(duration_s=LIPM_PUSH_DURATION_S))["log"]
-    for signal in LIPM_SIGNALS:
-        arrays[f"lipm_push/{signal}"] = np.asarray(log[signal], dtype=float)
+    log = simulate(lipm_push_scenario(duration_s=LIPM_PUSH_DURATION_S))
+    for signal, name in LIPM_SIGNALS.items():
+        value = np.asarray(getattr(log, name), dtype=float)
+        # The pin holds the logger's (T, 1) column of the hand mode.
+        arrays[f"lipm_push/{signal}"] = value.reshape(-1, 1) if value.ndim == 1 else value
     return arrays
 
 

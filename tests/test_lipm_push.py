@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import newton_euler  # tests/newton_euler.py
@@ -11,13 +12,8 @@ import pytest
 from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 from drake_handmpc.environment import CandidateConfig, WallConfig
 from drake_handmpc.hand.planner_system import HandMode
-from drake_handmpc.running.reduced_loop import (
-    LOG_PERIOD_S,
-    default_push,
-    lipm_push_scenario,
-    mode_sequence,
-    run_lipm_push,
-)
+from drake_handmpc.running.closed_loop import mode_sequence, run_closed_loop
+from drake_handmpc.running.reduced_loop import LOG_PERIOD_S, default_push, lipm_push_scenario
 
 # Long enough for push (1.7-1.8 s), reach, contact, release (4.17 s with the 0.25 s
 # release hold; 3.92 s without it, when 5 s was enough) and some walking after.
@@ -28,20 +24,20 @@ CONE_TOLERANCE_N = 1e-6
 
 @pytest.fixture(scope="module")
 def with_hand():
-    return run_lipm_push(lipm_push_scenario(push=default_push(), duration_s=DURATION_S))
+    return run_closed_loop(lipm_push_scenario(push=default_push(), duration_s=DURATION_S))
 
 
 @pytest.fixture(scope="module")
 def without_hand():
-    return run_lipm_push(lipm_push_scenario(push=default_push(), duration_s=DURATION_S,
-                                            hand_enabled=False))
+    return run_closed_loop(lipm_push_scenario(push=default_push(), duration_s=DURATION_S,
+                                              hand_enabled=False))
 
 
 def test_default_push_recovered_with_the_hand_and_a_fall_without(with_hand, without_hand):
     summary = with_hand["summary"]
     assert not summary["fell"]
     assert summary["chosen_contact"] is not None
-    assert summary["contact_time_s"] is not None and summary["contact_duration_s"] > 0.5
+    assert summary["contact_time_s"] is not None and summary["in_contact_s"] > 0.5
     assert summary["slip_ticks"] == 0 and summary["mpc_failures"] == 0
     assert summary["max_hand_force_n"] > 50.0  # it really leans on the wall
     # The CoM stays clear of the wall (face y = 0.75, trunk 0.25 m beside the CoM).
@@ -56,7 +52,7 @@ def test_default_push_recovered_with_the_hand_and_a_fall_without(with_hand, with
 def test_no_hand_baseline_plans_without_any_slack(without_hand):
     """The hand disabled: N_D = N, so every S_k of every plan is exactly 0 (pure
     stepping; nothing left free for a terminal row to use)."""
-    plans = without_hand["plans"]
+    plans = without_hand["log"].plans
     assert len(plans) > 20
     assert all(plan.reach_delay_steps == plan.horizon_steps for plan in plans[1:])
     for plan in plans:
@@ -67,7 +63,7 @@ def test_no_hand_baseline_plans_without_any_slack(without_hand):
 def test_slack_rises_right_after_the_push_from_step_n_d(with_hand):
     """The terminal capture constraint: the plan asks for slack on the first tick after
     the push, exactly from step N_D on (before: ~1e-4 m for 0.7 s)."""
-    plans = {round(p.start_time_s * 10): p for p in with_hand["plans"]}
+    plans = {round(p.start_time_s * 10): p for p in with_hand["log"].plans}
     before, after = plans[17], plans[18]  # 1.7 s (push onset), 1.8 s (push over)
     assert np.max(np.abs(before.slack)) < 1e-5
     delay = after.reach_delay_steps
@@ -84,29 +80,29 @@ def test_modes_run_idle_reaching_contact_releasing_idle(with_hand):
     # Released once the plan's slack was back below the release threshold (3 mm).
     log = with_hand["log"]
     release = with_hand["summary"]["release_time_s"]
-    plan_index = np.searchsorted(log["plan_times_s"], release - 1e-9) - 1
-    assert np.max(np.abs(log["plan_slack"][plan_index])) < 3e-3
+    plan_index = np.searchsorted(log.plan_times_s, release - 1e-9) - 1
+    assert np.max(np.abs(log.plan_slack[plan_index])) < 3e-3
     # ... and keeps walking in place: feet still land after the release (a foothold
     # changes), the lateral CoM speed stays a walking sway (< 0.5 m/s).
-    after = log["times_s"] >= release
-    feet = log["foot_state"][after][:, :4]
+    after = log.times_s >= release
+    feet = log.foot_state[after][:, :4]
     assert np.max(np.abs(feet - feet[0])) > 0.01
-    assert np.max(np.abs(log["com_state"][after, 4])) < 0.5
+    assert np.max(np.abs(log.com[after, 4])) < 0.5
 
 
 def desired_in_contact(log, index):
     """(M, 3) the planner's desired hand force (before ReducedHand limits it to the
     surface) on the samples where it holds candidate ``index`` IN_CONTACT."""
-    modes = np.round(log["hand_mode"][:, 0]).astype(int)
-    holding = (modes == HandMode.IN_CONTACT) & (np.round(log["chosen_contact"][:, 0]) == index)
-    return log["hand_force_desired"][holding]
+    modes = np.round(log.hand_mode).astype(int)
+    holding = (modes == HandMode.IN_CONTACT) & (np.round(log.chosen_contact) == index)
+    return log.hand_force_desired[holding]
 
 
 @pytest.fixture(scope="module")
 def with_hand_measured_com():
     scenario = lipm_push_scenario(push=default_push(), duration_s=DURATION_S)
     scenario.contact_planner.contact_com = "measured"
-    return run_lipm_push(scenario)
+    return run_closed_loop(scenario)
 
 
 def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand_measured_com):
@@ -126,7 +122,7 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand_me
     with_hand = with_hand_measured_com
     log, summary = with_hand["log"], with_hand["summary"]
     wall = lipm_push_scenario().environment()
-    index = int(log["chosen_contact"][np.argmax(log["hand_contact"][:, 0] > 0.5), 0])
+    index = int(log.chosen_contact[np.argmax(log.hand_contact[:, 0] > 0.5)])
     candidate = wall.contact_candidates()[index]
     desired = desired_in_contact(log, index) @ candidate.rotation
     assert desired.shape[0] > 100 and np.max(desired[:, 2]) > 50.0
@@ -135,8 +131,8 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand_me
     assert np.all(np.abs(desired[:, :2]) <= candidate.mu * desired[:, 2:3] + CONE_TOLERANCE_N)
     assert summary["slip_ticks"] == 0
     # Only the chosen candidate ever pushes: zero force whenever not in contact.
-    in_contact = log["hand_contact"][:, 0] > 0.5
-    assert np.all(log["hand_force"][~in_contact] == 0.0)
+    in_contact = log.hand_contact[:, 0] > 0.5
+    assert np.all(log.hand_force_true[~in_contact] == 0.0)
     # Delta Z of the applied force (Newton-Euler, independent of the planner's QP) against
     # the requested Delta Z = S of the plan at that time. The planner's QP1 force
     # reproduces S exactly; the applied force follows it through a first-order
@@ -144,27 +140,27 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand_me
     # the contact, as the push is absorbed). So compare from 3 tau = 0.06 s after
     # each tick and 0.1 s after contact: e^-3 * 0.12 m = 6 mm of lag left, plus
     # the desired force drifting with the CoM within a tick: 1 cm.
-    modes = np.round(log["hand_mode"][:, 0]).astype(int)
+    modes = np.round(log.hand_mode).astype(int)
     holding = in_contact & (modes == HandMode.IN_CONTACT)
     contact_start = summary["contact_time_s"]
-    since_tick = np.mod(log["times_s"] + 1e-9, 0.1)
-    settled = holding & (log["times_s"] >= contact_start + 0.1) & (since_tick >= 0.06 - 1e-6)
+    since_tick = np.mod(log.times_s + 1e-9, 0.1)
+    settled = holding & (log.times_s >= contact_start + 0.1) & (since_tick >= 0.06 - 1e-6)
     assert settled.sum() > 50
-    com = log["com_state"]
+    com = log.com
     com_xyz = np.column_stack([com[:, :2], np.full(len(com), 0.78)])
     shift = np.zeros((len(com), 2))
     for k in np.flatnonzero(in_contact):
-        shift[k] = newton_euler.zmp_shift(62.5, com_xyz[k], log["com_desired"][k, 6:8],
-                                          log["hand_position"][k], log["hand_force"][k])
+        shift[k] = newton_euler.zmp_shift(62.5, com_xyz[k], log.com_desired[k, 6:8],
+                                          log.palm_position[k], log.hand_force_true[k])
     # Two routes to one number for forces of O(100 N): round-off, 1e-9 m.
-    np.testing.assert_allclose(shift, log["hand_zmp_shift"], atol=1e-9)
-    rows = np.searchsorted(log["plan_times_s"], log["times_s"] - 1e-9, side="right") - 1
+    np.testing.assert_allclose(shift, log.hand_zmp_shift, atol=1e-9)
+    rows = np.searchsorted(log.plan_times_s, log.times_s - 1e-9, side="right") - 1
     for k in np.flatnonzero(settled):
-        plan = with_hand["plans"][rows[k]]
-        sample = int(np.clip(np.searchsorted(plan.sample_times_s, log["times_s"][k] - 1e-9),
+        plan = log.plans[rows[k]]
+        sample = int(np.clip(np.searchsorted(plan.sample_times_s, log.times_s[k] - 1e-9),
                              0, plan.horizon_steps - 1))
         requested = plan.slack[sample]
-        assert np.max(np.abs(shift[k] - requested)) < 0.01, (log["times_s"][k], shift[k],
+        assert np.max(np.abs(shift[k] - requested)) < 0.01, (log.times_s[k], shift[k],
                                                             requested)
 
 
@@ -181,7 +177,8 @@ def wall_with(candidates, wall_y_m=0.75) -> list:
 
 
 def push_run(surfaces, push, duration_s):
-    return run_lipm_push(lipm_push_scenario(surfaces=surfaces, push=push, duration_s=duration_s))
+    return run_closed_loop(lipm_push_scenario(surfaces=surfaces, push=push,
+                                              duration_s=duration_s))
 
 
 def test_low_friction_candidate_next_to_a_high_friction_one():
@@ -196,15 +193,15 @@ def test_low_friction_candidate_next_to_a_high_friction_one():
     control = push_run(
         wall_with([ContactCandidate(first, rotation, 1.0, 300.0, "first"), grippy]),
         default_push(), duration_s=2.6)
-    assert control["summary"]["chosen_contacts"] == ["first"]
+    assert control["summary"]["contacts_used"] == ["first"]
     reversed_order = push_run(
         wall_with([grippy, ContactCandidate(first, rotation, 1.0, 300.0, "first")]),
         default_push(), duration_s=2.6)
-    assert reversed_order["summary"]["chosen_contacts"] == ["first"]
+    assert reversed_order["summary"]["contacts_used"] == ["first"]
     slippery = ContactCandidate(first, rotation, 0.05, 300.0, "slippery")
     result = push_run(wall_with([slippery, grippy]), default_push(), duration_s=3.5)
     summary = result["summary"]
-    assert summary["chosen_contacts"] == ["grippy"]
+    assert summary["contacts_used"] == ["grippy"]
     assert not summary["fell"] and summary["slip_ticks"] == 0
     # The planner's desired force on grippy (nothing clips it) is in grippy's pyramid.
     desired = desired_in_contact(result["log"], 1) @ grippy.rotation
@@ -223,8 +220,8 @@ def test_no_reachable_candidate_means_stepping_alone():
     # The hand could have saved this one; without a reachable candidate it falls, cleanly.
     strong = push_run(wall_with(far), default_push(), duration_s=DURATION_S)
     assert strong["summary"]["fell"] and strong["summary"]["chosen_contact"] is None
-    assert np.all(np.isfinite(strong["log"]["com_state"]))
-    assert np.all(strong["log"]["reach_delay_steps"][:, 0] == 16)  # N: no slack at all
+    assert np.all(np.isfinite(strong["log"].com))
+    assert np.all(strong["log"].reach_delay_steps[:, 0] == 16)  # N: no slack at all
     assert LOG_PERIOD_S > 0.0
 
 
@@ -242,7 +239,7 @@ def test_lipm_push_cli_writes_its_outputs(tmp_path, capsys):
         assert key in summary
     assert (out / "lipm_push.png").stat().st_size > 10_000
     with np.load(out / "log.npz") as log:
-        assert log["hand_force"].shape[1] == 3
+        assert log["hand_force_true"].shape[1] == 3
         if "chosen_contact" in log:  # no candidate is NaN in the file, never -1
             assert not np.any(log["chosen_contact"] < 0)
     printed = capsys.readouterr().out
@@ -251,14 +248,14 @@ def test_lipm_push_cli_writes_its_outputs(tmp_path, capsys):
 
 def test_peak_slack_before_contact_grows_with_the_push():
     """Metamorphic: five increasing pushes toward the wall, each needing the hand (stepping
-    alone falls from 85 N). The peak |S| of the plans from the push to the first contact
-    strictly increases with the push and, in every recovered case (standing at 3 s), stays
-    below 50 % of the safeguard bound (kept at 0.5 m): S is the one hand shift from N_D on
-    that makes the state capturable, not the bound. Measured (6 s runs, all recovered):
-    0.052, 0.120, 0.191, 0.230 m at 90, 100, 110, 115 N; 120 N asks for 0.271 m."""
+    alone falls from 85 N). The peak |S| of the plans the hand planner read before the
+    first contact strictly increases with the push and, in every recovered case (standing
+    at 3 s), stays below 50 % of the safeguard bound (kept at 0.5 m): S is the one hand
+    shift from N_D on that makes the state capturable, not the bound. Measured (6 s runs,
+    all recovered): 0.052, 0.120, 0.191, 0.230 m at 90, 100, 110, 115 N; 120 N asks for 0.271 m."""
     peaks = []
     for force in (90.0, 95.0, 100.0, 110.0, 115.0):
-        result = run_lipm_push(lipm_push_scenario(push=default_push(force), duration_s=3.0))
+        result = run_closed_loop(lipm_push_scenario(push=default_push(force), duration_s=3.0))
         summary = result["summary"]
         assert summary["slack_bound_m"] == 0.5
         assert summary["stage1_terminal"] == "capture" and summary["trigger"] == "slack"
@@ -277,14 +274,19 @@ def test_branch_and_bound_default_makes_the_same_choices_as_enumerate(with_hand)
     assert ContactPlannerConfig().method == "branch_and_bound"
     scenario = lipm_push_scenario(push=default_push(), duration_s=DURATION_S)
     scenario.contact_planner.method = "enumerate"
-    reference = run_lipm_push(scenario)
+    reference = run_closed_loop(scenario)
     summary, expected = with_hand["summary"], reference["summary"]
     assert summary["miqp_solves"] >= 1 and summary["chosen_contact"] is not None
     assert set(summary) == set(expected)
     for key in summary:
-        if key != "wall_time_s":
+        if key not in ("wall_time_s", "real_time_factor"):
             assert summary[key] == expected[key], key
-    assert set(with_hand["log"]) == set(reference["log"])
-    for key, values in with_hand["log"].items():
-        np.testing.assert_array_equal(np.asarray(values), np.asarray(reference["log"][key]),
-                                      err_msg=key)
+    log, expected_log = with_hand["log"], reference["log"]
+    for item in dataclasses.fields(log):
+        if item.name in ("wall_time_s", "real_time_factor", "plans"):
+            continue
+        value, other = getattr(log, item.name), getattr(expected_log, item.name)
+        assert (value is None) == (other is None), item.name
+        if value is not None:
+            np.testing.assert_array_equal(np.asarray(value), np.asarray(other),
+                                          err_msg=item.name)

@@ -1,7 +1,7 @@
 """The recovery rule and the limit classifier of a push sweep, on small constructed runs.
 
 One constructed run per reason the classifier names; the signals are what the sweep
-records (``push_limits.humanoid_run_signals`` / ``lipm_run_signals``), built by hand.
+records (``push_limits.run_signals``), built by hand.
 """
 
 from __future__ import annotations
@@ -161,13 +161,14 @@ def test_humanoid_signals_from_a_constructed_log():
     fall_time = 3.5
     log = types.SimpleNamespace(
         times_s=times, fell=True, fall_time_s=fall_time, fall_reason="pelvis_low",
-        hand_slip_speed=np.zeros(n), hand_mode=mode, chosen_contact=chosen,
+        hand_slipping=np.zeros(n), hand_mode=mode, chosen_contact=chosen, plant="humanoid",
         hand_force_true=force, hand_planner_miqp_solves=1, hand_planner_last_reason="",
-        mpc_softened_plans=1, mpc_first_softened_s=2.1, mpc_failures=0, qp_failures=0,
+        plan_times_s=np.array([2.0, 2.1, 2.2]), plan_softened=np.array([False, True, False]),
+        mpc_failures=0, qp_failures=0,
         gravity_fallbacks=0, torque_limits_nm=limits, actuation=actuation,
         hand_touches=np.where(times >= 2.5, 1.0, 0.0))
     log.until_fall = lambda: log
-    out = pl.humanoid_run_signals(scenario, log)
+    out = pl.run_signals(scenario, log)
     assert out["touches"] == 1 and out["contact_episodes"] == 1  # one touch, one contact
     assert out["fell"] and out["fall_time_s"] == fall_time
     assert out["triggered_time_s"] == pytest.approx(2.2) and out["contact_time_s"] == 2.5
@@ -305,7 +306,7 @@ def test_walking_mpc_system_counts_its_softened_plans():
     rest does not."""
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.walking.system import SOFTENED_STATUS, WalkingMpcSystem
+    from drake_handmpc.walking.system import WalkingMpcSystem
 
     system = WalkingMpcSystem.from_config()
     simulator = Simulator(system)
@@ -318,7 +319,7 @@ def test_walking_mpc_system_counts_its_softened_plans():
     assert system.first_softened_time_s(context) is None
     system.get_com_state_input_port().FixValue(context, np.array([0, 0, 0.78, 0, 1.5, 0.0]))
     simulator.AdvanceTo(0.15)  # the update at 0.1 s
-    assert SOFTENED_STATUS in system.current_plan(context).status
+    assert system.current_plan(context).softened
     assert system.softened_count(context) == 1
     assert system.first_softened_time_s(context) == pytest.approx(0.1)
 
@@ -329,11 +330,12 @@ def test_a_reduced_run_records_its_touches_and_planned_contacts():
     sequence (another function over the same log) lists IN_CONTACT twice, and at least as
     many touches of the kinematic hand."""
     from drake_handmpc.running import push_limits
-    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.running.closed_loop import run_closed_loop
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
 
     scenario = lipm_push_scenario()
-    result = run_lipm_push(scenario)
-    signals = push_limits.lipm_run_signals(result, scenario.contact_candidates(), scenario.push)
+    result = run_closed_loop(scenario)
+    signals = push_limits.run_signals(scenario, result["log"])
     episodes = result["summary"]["mode_sequence"].count("IN_CONTACT")
     assert episodes == 2
     assert signals["contact_episodes"] == episodes

@@ -1,7 +1,7 @@
 """Push-recovery experiments: the bisection brackets the fall, the wall distances, both commands.
 
-The closed loop is the real reduced one (``run_lipm_push``: Stage-1 MPC, LIPM
-plant, hand planner, reduced hand). Runs are kept short: the push comes at the
+The closed loop is the real reduced one (``run_closed_loop`` on ``plant: lipm``:
+Stage-1 MPC, LIPM plant, hand planner, reduced hand). Runs are kept short: the push comes at the
 wall-side (left) foot's first lift-off (gait phase 0, t = 2.1 s on the reduced model)
 and a fall must show within 1.0-1.5 s after it, 3.2-3.7 s simulated per run.
 """
@@ -94,20 +94,21 @@ def test_pushed_run_steps_toward_the_wall_only_where_the_distance_allows(recover
     assert case.push_start_s == pytest.approx(2.1, abs=1e-12)
     from drake_handmpc.core.config import PushConfig
     from drake_handmpc.environment import only_surface, place_wall
-    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
+    from drake_handmpc.running.simulation import simulate
 
     push = PushConfig(force_n=60.0, start_s=case.push_start_s, duration_s=0.1,
                       direction=[0.0, 1.0])
     scenario = lipm_push_scenario(push=push, hand_enabled=False, duration_s=case.duration_s)
     place_wall(only_surface(scenario.surfaces, "wall"), case.wall_y_m)
-    log = run_lipm_push(scenario)["log"]
-    left_y = log["foot_state"][:, 1]
+    log = simulate(scenario)
+    left_y = log.foot_state[:, 1]
     limit = case.wall_y_m - case.foot_clearance_m
     assert np.all(left_y <= limit + 1e-9)  # the half-plane holds (MPC hard constraint)
-    assert pp.count_steps_toward_wall(log["foot_state"]) == recovery_steps
+    assert pp.count_steps_toward_wall(log.foot_state) == recovery_steps
     # The touchdown record counts the same steps and sees the half-plane where it binds.
     record = pp.stepping_record(
-        pp.touchdowns_from_foot_state(log["times_s"], log["foot_state"]), wall_side="left",
+        pp.touchdowns_from_log(log, (0.0, 1.0)), wall_side="left",
         wall_y_m=case.wall_y_m, foot_clearance_m=case.foot_clearance_m,
         push_start_s=case.push_start_s, contact_time_s=None)
     assert record["steps_toward_wall"] == recovery_steps

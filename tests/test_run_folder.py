@@ -203,7 +203,7 @@ def test_lipm_push_folder(tmp_path):
     assert summary["fall_reason"] is None or summary["fell"]
     _check_run_json(out, "lipm-push", None)
     with np.load(out / "log.npz") as log:
-        assert set(log["signal_names"]) >= {"com_state", "hand_force", "fallen"}
+        assert set(log["signal_names"]) >= {"com", "hand_force_true", "fallen"}
 
 
 def test_stand_folder_has_the_resolved_scenario_and_named_columns(tmp_path):

@@ -1,5 +1,6 @@
 """Scenarios: loading and validation, the diagram's pieces, and short closed-loop runs."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -8,7 +9,8 @@ from pydrake.systems.analysis import Simulator
 
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.hand.reach import ReachCommander, minimum_jerk
-from drake_handmpc.running.simulation import SimulationLog, build_diagram, simulate
+from drake_handmpc.running.run_log import SimulationLog
+from drake_handmpc.running.simulation import build_diagram, simulate
 from drake_handmpc.scenarios.scenario import list_scenarios, load_scenario
 from drake_handmpc.stations import falls
 from drake_handmpc.stations.sources import ComStateEstimator
@@ -305,19 +307,27 @@ def test_every_scenario_simulates_finite_and_deterministic(name):
 
 def test_the_reduced_shipped_scenarios_run_finite_and_deterministic():
     from drake_handmpc.experiments.lipm_walk import run_lipm_walk
-    from drake_handmpc.running.reduced_loop import run_lipm_push
 
     assert sorted(set(SHIPPED) - set(HUMANOID_SHIPPED)) == ["lipm_push", "lipm_walk"]
     text = "{simulation: {duration_s: 0.3}}"
-    for run, name in ((run_lipm_push, "lipm_push"),
-                      (lambda s: run_lipm_walk(scenario=s), "lipm_walk")):
-        first = run(load_scenario(scenario_name=name, scenario_text=text))
-        second = run(load_scenario(scenario_name=name, scenario_text=text))
-        assert not first["summary"]["fell"]
-        for key, values in first["log"].items():
-            assert np.all(np.isfinite(values)), key
-            if key != "plan_solve_ms":  # wall-clock solve times
-                np.testing.assert_array_equal(values, second["log"][key], err_msg=key)
+    first = simulate(load_scenario(scenario_name="lipm_push", scenario_text=text))
+    second = simulate(load_scenario(scenario_name="lipm_push", scenario_text=text))
+    assert not first.fell
+    arrays = {item.name: getattr(first, item.name) for item in dataclasses.fields(first)
+              if isinstance(getattr(first, item.name), np.ndarray)}
+    assert {"com", "foot_state", "hand_force_true", "plan_slack"} <= set(arrays)
+    for key, values in arrays.items():
+        assert np.all(np.isfinite(values)), key
+        if key != "plan_solve_ms":  # wall-clock solve times
+            np.testing.assert_array_equal(values, getattr(second, key), err_msg=key)
+    first, second = (run_lipm_walk(scenario=load_scenario(scenario_name="lipm_walk",
+                                                          scenario_text=text))
+                     for _ in range(2))
+    assert not first["summary"]["fell"]
+    for key, values in first["log"].items():
+        assert np.all(np.isfinite(values)), key
+        if key != "plan_solve_ms":  # wall-clock solve times
+            np.testing.assert_array_equal(values, second["log"][key], err_msg=key)
 
 
 def test_log_round_trips_through_npz(tmp_path):

@@ -183,26 +183,18 @@ def test_one_of_everything_runs_on_both_plants(plant):
                  handles.scene_graph.model_inspector().GetAllGeometryIds()}
         assert any(name.endswith("patch_rotated") for name in names)
         return
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
+    from drake_handmpc.running.simulation import build_diagram, simulate
 
-    from drake_handmpc.running.reduced_loop import add_lipm_walk, simulate_collecting_plans
-
-    builder = DiagramBuilder()
-    handles = add_lipm_walk(builder, dataclasses.replace(scenario, plant="lipm"))
-    com_log = LogVectorOutput(handles.station.diagram.GetOutputPort("com_state"), builder,
-                              0.01)
-    simulator = Simulator(builder.Build())
-    plans, fall_stop, _ = simulate_collecting_plans(
-        simulator, handles.plant, handles.walking_mpc, 0.3, scenario.mpc.period_s,
-        label="one_of_everything", finish=True)
-    com = com_log.FindLog(simulator.get_context()).data()
-    assert not fall_stop.stopped and len(plans) == 3  # the ticks at 0, 0.1, 0.2 s
-    assert np.all(np.isfinite(com))
-    assert handles.stack.hand_planner is not None
+    reduced = dataclasses.replace(scenario, plant="lipm")
+    log = simulate(reduced)
+    assert log.plant == "lipm" and not log.fell and log.error is None
+    assert len(log.plans) == 3  # the ticks at 0, 0.1, 0.2 s
+    assert np.all(np.isfinite(log.com))
+    _, handles = build_diagram(reduced)
+    assert handles.hand_planner is not None
     # The reduced model is the plant's (robot_from_plant): its CoM height.
-    assert handles.plant._robot.com_height_m == pytest.approx(0.7837, abs=1e-4)
+    assert handles.robot.com_height_m == pytest.approx(0.7837, abs=1e-4)
+    np.testing.assert_allclose(log.com[:, 2], handles.robot.com_height_m)
 
 
 @pytest.mark.parametrize("override, field", [

@@ -199,14 +199,14 @@ def test_the_reduced_model_leans_on_the_handrail_of_one_test_file():
     lipm_push push toward it (+y) needs the hand, the planner picks a rail candidate, the
     hand touches it and the robot stands; without the hand the same push falls (so the
     rail, not stepping, saved it). The humanoid builds the same rail (the tests above)."""
-    from drake_handmpc.running.reduced_loop import run_lipm_push
+    from drake_handmpc.running.closed_loop import run_closed_loop
 
     text = (f"{{surfaces: [{RAIL}], simulation: {{duration_s: 4.0}}}}")
     scenario = load_scenario(None, "lipm_push", scenario_text=text)
     assert [type(s).kind for s in scenario.surfaces] == ["handrail"]
-    result = run_lipm_push(scenario)
+    result = run_closed_loop(scenario)
     summary = result["summary"]
     assert summary["chosen_contact"] in ("rail_back", "rail_front")
     assert summary["contact_time_s"] is not None and not summary["fell"]
     scenario.hand_enabled = False
-    assert run_lipm_push(scenario)["summary"]["fell"]
+    assert run_closed_loop(scenario)["summary"]["fell"]

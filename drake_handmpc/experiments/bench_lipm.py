@@ -29,11 +29,19 @@ _CHILD = """
 import json, sys, time
 import numpy as np
 # The reduced loop of this checkout, or of an older one the benchmark compares against
-# (before the package's layout by role, and before the loop took a Scenario).
+# (before the one closed loop of both plants, before the package's layout by role, and
+# before the loop took a Scenario).
+com = lambda result: result["log"]["com_state"]
 try:
-    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
     scenario = lipm_push_scenario(duration_s=float(sys.argv[1]))
-    run = lambda: run_lipm_push(scenario)
+    try:
+        from drake_handmpc.running.reduced_loop import run_lipm_push
+        run = lambda: run_lipm_push(scenario)
+    except ImportError:
+        from drake_handmpc.running.closed_loop import run_closed_loop
+        run = lambda: run_closed_loop(scenario)
+        com = lambda result: result["log"].com
 except ImportError:
     from drake_handmpc.reduced_loop import run_lipm_push
     try:
@@ -45,7 +53,7 @@ except ImportError:
 start = time.perf_counter()
 result = run()
 wall = time.perf_counter() - start
-np.save(sys.argv[2], result["log"]["com_state"])
+np.save(sys.argv[2], com(result))
 import drake_handmpc
 print(json.dumps({"wall_s": wall, "sim_s": result["summary"]["sim_time_s"],
                   "package": drake_handmpc.__file__}))

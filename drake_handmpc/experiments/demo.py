@@ -4,7 +4,7 @@ force the contact QP asks for, and recovers; ``--no-hand`` runs the same push wi
 hand disabled (stepping alone).
 
 Writes into ``--out DIR`` (default ``out/demo``, ``out/demo_no_hand`` with ``--no-hand``):
-``log.npz`` (every logged signal, :class:`~drake_handmpc.running.simulation.SimulationLog`),
+``log.npz`` (every logged signal, :class:`~drake_handmpc.running.run_log.SimulationLog`),
 ``summary.json`` (``fell``, ``chosen_contact``, ``contact_time_s``, ``max_hand_force_n``,
 ``hand_force_rms_error_n``, ``real_time_factor`` and more, see
 :mod:`drake_handmpc.running.closed_loop`), ``fig5.png`` (in the spirit of the paper's Fig. 5:

@@ -117,7 +117,7 @@ def write_footsteps_figure(log, path, scenario=None, planned=None, title: str = 
     """Writes ``footsteps.png`` (see the module docstring) at ``path``; returns it.
 
     Args:
-        log: a humanoid :class:`~drake_handmpc.running.simulation.SimulationLog` (up to the fall).
+        log: a humanoid :class:`~drake_handmpc.running.run_log.SimulationLog` (up to the fall).
         scenario: its Scenario, for the surfaces and their no-step lines (None: none).
         planned: (K, 2) planned footstep centres in world xy, m, or None.
         title: appended to the top view's title.

@@ -9,14 +9,16 @@ non-zero, and the ``ReducedHand`` (kinematic hand + friction-limited wall)
 applying the planned force. The push acts toward the wall. ``--no-hand`` runs
 the same push with the planner disabled.
 
-Writes into ``--out DIR``: ``log.npz``, ``lipm_push.png`` (the paper's Fig. 2:
-ZMP with the shifted support polygon; hand force; mode over time) and
-``summary.json`` (``fell``, ``fall_time_s``, ``fall_reason``, ``chosen_contact``,
-``mode_sequence``, ``max_hand_force_n`` (the applied hand force's largest norm in
-contact, N; null without contact), ``max_hand_normal_force_n`` (its largest component
-along the chosen candidate's normal, N), ``slip_ticks``, ``stage1_terminal``,
-``trigger``, ``slack_bound_m``, ``max_slack_before_contact_m`` (max |S| over the
-plans from the push to the first contact), ...) and ``run.json``.
+Writes into ``--out DIR``: ``log.npz`` (the run's log, by the field names of
+``SimulationLog``), ``lipm_push.png`` (the paper's Fig. 2: ZMP with the shifted support
+polygon; hand force; mode over time), ``summary.json`` (the closed loop's summary,
+``drake_handmpc.running.closed_loop``, one meaning per key on both plants: ``fell``,
+``fall_time_s``, ``fall_reason``, ``chosen_contact``, ``mode_sequence``,
+``max_hand_force_n`` (the applied hand force's largest norm while the planner is
+IN_CONTACT, N; null without contact), ``max_hand_normal_force_n`` (its largest component
+along the chosen candidate's normal, N), ``slip_ticks``, ``stage1_terminal``, ``trigger``,
+``slack_bound_m``, ``max_slack_before_contact_m``, ..., and ``wall_y_m``) and
+``run.json``.
 
 A fall is the :class:`~drake_handmpc.stations.lipm_plant.LipmPlant` criterion:
 the capture point more than 0.5 m outside the region of LIPM ZMPs the feet
@@ -43,17 +45,18 @@ from pathlib import Path
 from drake_handmpc.contact_planner import METHODS
 from drake_handmpc.core.config import PushConfig, RobotConfig
 from drake_handmpc.core.validation import require_finite_scalar
+from drake_handmpc.running.closed_loop import run_closed_loop
 from drake_handmpc.running.reduced_loop import (
     DEFAULT_PUSH_DURATION_S,
     DEFAULT_PUSH_FORCE_N,
     DEFAULT_PUSH_START_S,
-    run_lipm_push,
 )
-from drake_handmpc.running.simulation import index_signal_for_file
+from drake_handmpc.running.run_log import PLAN_FIELDS, index_signal_for_file
 
 
-def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, title: str) -> None:
-    """The paper's Fig. 2 on the y axis: ZMP with the shifted support polygon; force; mode."""
+def plot_lipm_push(log, robot: RobotConfig, scale: float, path: Path, title: str) -> None:
+    """The paper's Fig. 2 on the y axis: ZMP with the shifted support polygon; force; mode
+    (``log`` a reduced run's SimulationLog)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -61,34 +64,34 @@ def plot_lipm_push(log: dict, robot: RobotConfig, scale: float, path: Path, titl
 
     from drake_handmpc.experiments.lipm_walk import support_bounds
 
-    t = log["times_s"]
-    feet = log["foot_state"]
+    t = log.times_s
+    feet = log.foot_state
     fig, axes = plt.subplots(3, 1, figsize=(10, 10), sharex=True)
     ax = axes[0]
     lo, hi, lo_c, hi_c = support_bounds(feet, 1, 0.5 * robot.foot_width_m, scale)
-    shift = log["hand_zmp_shift"][:, 1]
+    shift = log.hand_zmp_shift[:, 1]
     ax.fill_between(t, lo, hi, color="0.85", label="support polygon (real)")
     ax.fill_between(t, lo_c, hi_c, color="tab:green", alpha=0.35, label="conservative polygon")
     ax.fill_between(t, lo_c - shift, hi_c - shift, color="tab:orange", alpha=0.35,
                     label="shifted by the hand (eq. 6)")
-    ax.plot(t, log["com_state"][:, 1], "tab:blue", label="CoM y")
-    ax.plot(t, log["zmp"][:, 1], "tab:red", lw=0.8, label="ZMP of the feet")
-    ax.plot(t, log["zmp"][:, 1] - shift, "k--", lw=0.8, label="Z_lipm = ZMP - Delta Z")
+    ax.plot(t, log.com[:, 1], "tab:blue", label="CoM y")
+    ax.plot(t, log.zmp[:, 1], "tab:red", lw=0.8, label="ZMP of the feet")
+    ax.plot(t, log.zmp[:, 1] - shift, "k--", lw=0.8, label="Z_lipm = ZMP - Delta Z")
     ax.set_ylabel("y (m)")
     ax.set_title(title)
     ax.legend(loc="upper left", fontsize=8)
     ax = axes[1]
     for i, name in enumerate("xyz"):
-        ax.plot(t, log["hand_force_desired"][:, i], lw=0.8, ls="--", label=f"desired f_{name}")
-        ax.plot(t, log["hand_force"][:, i], lw=1.2, label=f"applied f_{name}")
+        ax.plot(t, log.hand_force_desired[:, i], lw=0.8, ls="--", label=f"desired f_{name}")
+        ax.plot(t, log.hand_force_true[:, i], lw=1.2, label=f"applied f_{name}")
     ax2 = ax.twinx()
-    ax2.plot(t, log["push_force"][:, 1], "k:", lw=0.8)
+    ax2.plot(t, log.push_force[:, 1], "k:", lw=0.8)
     ax2.set_ylabel("push y (N)")
     ax.set_ylabel("hand force on robot (N)")
     ax.legend(loc="upper left", fontsize=8, ncol=3)
     ax = axes[2]
-    ax.step(t, log["hand_mode"][:, 0], where="post", label="mode")
-    ax.step(t, log["reach_delay_steps"][:, 0] / 10.0, where="post", label="N_D / 10")
+    ax.step(t, log.hand_mode, where="post", label="mode")
+    ax.step(t, log.reach_delay_steps[:, 0] / 10.0, where="post", label="N_D / 10")
     ax.set_yticks([0, 1, 2, 3], ["IDLE", "REACHING", "IN_CONTACT", "RELEASING"])
     ax.set_xlabel("time (s)")
     ax.legend(loc="upper right", fontsize=8)
@@ -170,13 +173,37 @@ HAND_ONLY_FLAGS = ("--hand-speed", "--formulation", "--method", "--trigger", "--
 MAX_WALL_Y_M = 100.0
 """The farthest ``--wall-y`` accepted, in meters."""
 
-LOG_COLUMN_NAMES = {
-    "column_names_hand_force": ("fx_n", "fy_n", "fz_n"),
-    "column_names_hand_force_desired": ("fx_n", "fy_n", "fz_n"),
-    "column_names_hand_position": ("x_m", "y_m", "z_m"),
-    "column_names_hand_zmp_shift": ("dx_m", "dy_m"),
-}
-"""The column names of ``lipm-push``'s own arrays in ``log.npz`` (with lipm-walk's)."""
+def _log_column_names() -> dict:
+    """The column names of ``lipm-push``'s arrays in ``log.npz`` (``column_names_<array>``;
+    the CoM, ZMP, feet and push as lipm-walk names them)."""
+    from drake_handmpc.experiments.lipm_walk import LOG_COLUMN_NAMES as WALK
+
+    return {
+        "column_names_com": WALK["column_names_com_state"],
+        **{key: WALK[key] for key in ("column_names_zmp", "column_names_com_desired",
+                                      "column_names_foot_state", "column_names_push_force")},
+        "column_names_hand_force_true": ("fx_n", "fy_n", "fz_n"),
+        "column_names_hand_force_desired": ("fx_n", "fy_n", "fz_n"),
+        "column_names_palm_position": ("x_m", "y_m", "z_m"),
+        "column_names_hand_zmp_shift": ("dx_m", "dy_m"),
+    }
+
+
+def log_arrays(log) -> dict:
+    """The arrays of a reduced run's SimulationLog that ``log.npz`` holds, by field name
+    (the signals every ``simulation.log_period_s``, the ``plan_*`` arrays per MPC tick;
+    ``chosen_contact`` with NaN for no candidate)."""
+    import dataclasses
+
+    import numpy as np
+
+    arrays = {item.name: getattr(log, item.name) for item in dataclasses.fields(log)
+              if isinstance(getattr(log, item.name), np.ndarray)
+              and (len(getattr(log, item.name)) == len(log.times_s)
+                   or item.name in PLAN_FIELDS)}
+    if "chosen_contact" in arrays:
+        arrays["chosen_contact"] = index_signal_for_file(arrays["chosen_contact"])
+    return arrays
 
 
 def _flag(args, flag: str):
@@ -281,29 +308,28 @@ def scenario_from_args(args, scenario=None):
 
 def run(args) -> int:
     from drake_handmpc.experiments.humanoid_runs import print_summary
-    from drake_handmpc.experiments.lipm_walk import LOG_COLUMN_NAMES as WALK_COLUMN_NAMES
     from drake_handmpc.running import run_folder
 
     scenario = scenario_from_args(args)
     run_folder.start_run(args)
-    push, robot, mpc = scenario.push, scenario.robot, scenario.mpc
-    result = run_lipm_push(scenario, progress=not args.no_progress)
+    push, mpc = scenario.push, scenario.mpc
+    result = run_closed_loop(scenario, progress=not args.no_progress)
+    log = result["log"]
     # The wall's face: its distance from the start, m (null without exactly one wall).
     walls = [s for s in scenario.surfaces if type(s).kind == "wall"]
-    result["summary"]["wall_y_m"] = (float(-walls[0].face_W()[1][:2] @ walls[0].face_W()[0][:2])
-                                     if len(walls) == 1 else None)
+    result["summary"] = {"command": "lipm-push", **result["summary"], "wall_y_m": (
+        float(-walls[0].face_W()[1][:2] @ walls[0].face_W()[0][:2]) if len(walls) == 1
+        else None)}
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    names = {key: value for key, value in {**WALK_COLUMN_NAMES, **LOG_COLUMN_NAMES}.items()
-             if key.removeprefix("column_names_") in result["log"]}
-    signals = dict(result["log"])
-    if "chosen_contact" in signals:
-        signals["chosen_contact"] = index_signal_for_file(signals["chosen_contact"])
-    run_folder.save_log_npz(out / "log.npz", signals, names=names)
+    arrays = log_arrays(log)
+    names = {key: value for key, value in _log_column_names().items()
+             if key.removeprefix("column_names_") in arrays}
+    run_folder.save_log_npz(out / "log.npz", arrays, names=names)
     title = f"push {push.force_n:g} N x {push.duration_s:g} s toward the wall, " + (
         "hand disabled" if args.no_hand else "hand enabled")
-    plot_lipm_push(run_folder.cut_log_at(result["log"], result["summary"]["fall_time_s"]), robot,
-                   mpc.support_polygon_scale, out / "lipm_push.png", title)
+    plot_lipm_push(log.until_fall(), scenario.robot, mpc.support_polygon_scale,
+                   out / "lipm_push.png", title)
     run_folder.write_summary(out, result["summary"])
     # The reduced closed loop draws no random numbers: no seed. A fall is a result: exit 0.
     run_folder.write_run_json(out, args, seed=None, exit_code=run_folder.EXIT_OK)

@@ -31,11 +31,7 @@ import numpy as np
 from drake_handmpc.core.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import check_push_window
-from drake_handmpc.running.reduced_loop import (
-    add_lipm_walk,
-    logged_signals,
-    simulate_collecting_plans,
-)
+from drake_handmpc.running.reduced_loop import add_lipm_walk
 from drake_handmpc.walking.plan import NoStepHalfPlane
 
 MAX_WALL_OFFSET_M = 100.0
@@ -63,6 +59,16 @@ def lipm_walk_scenario(duration_s: float = 10.0, robot: RobotConfig | None = Non
         "lipm_walk", duration_s=duration_s, surfaces=lines,
         walk_velocity_mps=[float(v) for v in velocity_xy], robot=robot, gait=gait, mpc=mpc,
         push=push)
+
+
+def logged_signals(loggers: dict, root_context) -> dict:
+    """``{"times_s": (T,), name: (T, n)}`` from named VectorLogSinks sampled at one period."""
+    log = {}
+    for name, logger in loggers.items():
+        data = logger.FindLog(root_context)
+        log["times_s"] = data.sample_times().copy()
+        log[name] = data.data().T.copy()
+    return log
 
 
 def build_lipm_walk_diagram(scenario, reach_delay_steps: int = 4):
@@ -133,6 +139,10 @@ def run_lipm_walk(
     """
     from pydrake.systems.analysis import Simulator
 
+    from drake_handmpc.running.reduced_loop import configure_integrator
+    from drake_handmpc.running.simulation import run_loop
+    from drake_handmpc.stations.falls import stop_at_fall
+
     if scenario is None:
         scenario = lipm_walk_scenario(duration_s, robot, gait, mpc, push, velocity_xy,
                                       no_step_half_planes)
@@ -149,9 +159,13 @@ def run_lipm_walk(
     mpc_context = mpc_system.GetMyContextFromRoot(root)
     plant = handles.plant
     plant_context = plant.GetMyContextFromRoot(root)
-    plan_list, fall_stop, wall_time = simulate_collecting_plans(
-        simulator, plant, mpc_system, duration_s, mpc.period_s, label="lipm-walk",
-        progress=progress, finish=True)
+    configure_integrator(simulator)
+    fall_stop = stop_at_fall(simulator, plant)
+    plan_list, wall_time, error = run_loop(
+        simulator, duration_s, mpc.period_s, fall_stop, walking_mpc=mpc_system,
+        label="lipm-walk", progress=progress)
+    if error:
+        raise RuntimeError(error)
     end_time = root.get_time()
     log = logged_signals(handles.loggers, root)
     log["zmp_violation_m"] = conservative_violation(

@@ -204,7 +204,7 @@ def write_gif(log, scenario, path, *, fps: float = 12.0, dpi: int = 60,
     """Renders the run into a GIF at ``path`` (Pillow); returns the path.
 
     Args:
-        log: a :class:`drake_handmpc.running.simulation.SimulationLog` of the humanoid.
+        log: a :class:`drake_handmpc.running.run_log.SimulationLog` of the humanoid.
         scenario: the run's Scenario (wall, candidates, push).
         fps: frames per second of simulated time (the GIF plays in real time).
         dpi: resolution of the 8 x 4 inch frame (60: 480 x 240 pixels).

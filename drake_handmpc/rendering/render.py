@@ -398,7 +398,7 @@ def write_video(log, scenario, out_dir, *, fps: float = 15.0, gif_fps: float = 1
     """Renders the run into ``out_dir/<stem>.mp4`` and ``out_dir/<stem>.gif``.
 
     Args:
-        log: a :class:`drake_handmpc.running.simulation.SimulationLog` of the humanoid.
+        log: a :class:`drake_handmpc.running.run_log.SimulationLog` of the humanoid.
         scenario: the run's Scenario (wall, candidates, push).
         fps: MP4 frames per second of simulated time (it plays in real time).
         gif_fps: GIF frame rate: every ``round(fps / gif_fps)``-th frame, each shown for

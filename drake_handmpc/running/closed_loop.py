@@ -1,52 +1,71 @@
-"""The full closed loop: Stage 1, Stage 2 and the whole-body controller on the
-humanoid next to the wall, pushed toward it; one run and its summary.
+"""The closed loop of a ``task: demo`` scenario on either plant (``plant: humanoid``:
+Stage 1, Stage 2 and the whole-body controller on the humanoid; ``plant: lipm``: Stage 1
+and the hand planner on the reduced model), pushed toward the wall; one run and its summary.
 
-:func:`run_closed_loop` is the one entry point every caller uses (``drake-handmpc demo``,
-the humanoid push sweeps, the tests). It simulates a ``task: demo`` scenario with
-:func:`drake_handmpc.running.simulation.simulate` and condenses the log into a summary of plain
-Python values (JSON-ready):
+:func:`run_closed_loop` is the one entry point every caller uses (``drake-handmpc demo``
+and ``lipm-push``, the push sweeps, the tests). It simulates the scenario with
+:func:`drake_handmpc.running.simulation.simulate` and condenses the log with
+:func:`summarize` into a summary of plain Python values (JSON-ready), one meaning per key
+on both plants (a key one plant cannot give is null on the other, as said below).
+"IN_CONTACT samples" are the logged samples at which the hand planner's mode was
+IN_CONTACT; every metric is computed up to ``fall_time_s``:
 
-- ``fell`` / ``fall_time_s`` / ``fall_reason``: the fall definition of
-  :mod:`drake_handmpc.stations.falls`, judged over the whole run (a fall before the push counts
+- ``fell`` / ``fall_time_s`` / ``fall_reason``: the station's fall definition (humanoid:
+  :mod:`drake_handmpc.stations.falls`; reduced: the LipmPlant's latched capture-point and
+  body-clearance criterion), judged over the whole run (a fall before the push counts
   too); the run stops ``falls.FALL_STOP_MARGIN_S`` after the fall (``sim_time_s`` says
-  where), and every metric below is computed up to ``fall_time_s``;
+  where); ``error``: what stopped the simulator (null when nothing did);
+- ``scenario``, ``hand_enabled``, ``push_force_n``, ``push_start_s``, ``push_duration_s``,
+  ``push_impulse_ns`` (force times duration, N s): the run's settings;
 - ``chosen_contact``: the name of the first candidate the planner chose (null if none);
-- ``contact_time_s``: first time the planner was IN_CONTACT (null if never);
-  ``contact_episodes``: how many times it became IN_CONTACT; ``contact_onsets``: how
-  many times the hand touched, from the true contact force at every control tick (one
-  touch per episode: no bounce);
-- ``max_planned_hand_force_n``: the largest norm of the planned hand force over the
-  IN_CONTACT samples, N; ``max_planned_hand_normal_force_n``: the largest component of
-  the planned force along the chosen candidate's normal over the same samples, N;
-- ``slip_fraction``: the share of loaded IN_CONTACT samples whose hand slip speed exceeds
-  ``SLIP_SPEED_MPS`` (null without such samples);
-- ``max_hand_force_n``: the largest norm of the true hand contact force over the samples
-  the planner was IN_CONTACT, N (null when it never was: with the hand disabled);
+  ``contacts_used``: the names of every candidate it chose, sorted;
+  ``mode_sequence``: the hand modes visited, repeats merged;
+- ``contact_time_s``: first IN_CONTACT sample (null if never); ``release_time_s``: first
+  sample the mode became RELEASING (null if never); ``contact_episodes``: how many times
+  it became IN_CONTACT; ``in_contact_s``: time spent IN_CONTACT, s; ``contact_onsets``:
+  how many times the hand touched (humanoid: counted from the true contact force at
+  every control tick; reduced: the kinematic hand's contact flag rising);
+- ``max_hand_force_n``: the largest norm of the true (applied) hand force over the
+  IN_CONTACT samples, N (null when there were none: with the hand disabled);
   ``max_hand_normal_force_n``: the largest component of that force along the chosen
-  candidate's normal over the same samples, N (null likewise);
-  ``hand_unplanned_force_max_n``: the same outside IN_CONTACT, N: the hand striking the
-  wall unplanned (falling against it), which is reported, never folded into the former;
+  candidate's normal over the same samples, N; ``max_planned_hand_force_n`` and
+  ``max_planned_hand_normal_force_n``: the same of the planned force;
+  ``hand_unplanned_force_max_n``: the largest true hand force norm outside IN_CONTACT,
+  N: the hand striking the wall unplanned, reported, never folded into the former;
+- ``slip_fraction``: the share of loaded IN_CONTACT samples (true force above
+  ``LOADED_N``) at which the hand slipped (humanoid: slip speed above
+  ``SLIP_SPEED_MPS``; reduced: its force cut to the friction pyramid), null without
+  such samples; ``slip_ticks`` (reduced only): the kinematic hand's update ticks on which
+  friction limited its force;
 - ``hand_force_rms_error_n``: RMS of the true minus the planned normal hand force over
   the IN_CONTACT samples from ``FORCE_SETTLE_S`` after each contact onset, N (null
-  without such samples: nothing was tracked); ``hand_force_rms_error_measured_n``: RMS of
+  without such samples); ``hand_force_rms_error_measured_n`` (humanoid only): RMS of
   |measured - planned| force over the same samples, N (includes the sensor's noise);
 - ``hand_normal_force_max_over_limit``: the largest true normal hand force over the
   IN_CONTACT samples divided by the chosen candidate's ``max_normal_force_n`` (null
   without contact); ``hand_force_over_limit_samples`` counts the samples above
-  ``HAND_FORCE_LIMIT_WARNING_RATIO`` times that limit, and ``warnings`` says so in words
-  (the planner keeps its force within the limit; the true force is what the contact
-  made of it);
+  ``HAND_FORCE_LIMIT_WARNING_RATIO`` times that limit, and ``warnings`` says so in words;
+- ``hand_tangential_over_normal_max``: over the tracked samples, the largest ratio of the
+  true force's tangential part to its normal part, to compare with ``hand_cone_mu``, that
+  candidate's friction coefficient; ``hand_pulls``: the normal force went below -1 N;
+  ``hand_slip_speed_max_mps`` (humanoid only): the largest slip speed the contact results
+  report for the hand over those samples, m/s;
 - ``recovered_within_limits``: the push sweeps' rule (no fall, the true normal hand force
   within its candidate's limit, slip on at most 5 % of the loaded contact samples;
   :mod:`drake_handmpc.running.push_limits`), and ``limit_reason``, what failed first when
   it did not ("none" when it did);
-- ``push_impulse_ns``: push force times duration, N s;
-- ``hand_tangential_over_normal_max``: over the same samples, the largest ratio of the
-  true contact force's tangential part to its normal part (along the chosen candidate's
-  normal), to compare with ``hand_cone_mu``, that candidate's friction coefficient;
-  ``hand_slip_speed_max_mps``: the largest slip speed the contact results report for the
-  hand over those samples, m/s;
-- ``real_time_factor``, ``wall_time_s``, ``sim_time_s``, and the solver failure counts.
+- ``max_com_y_m``: the largest CoM y, m (world);
+- ``mpc_failures``: Stage-1 solves that failed over the run (each tick then re-used the
+  previous plan); ``mpc_softened_plans``: Stage-1 plans that needed the softened retry;
+  ``max_slack_m`` and ``final_slack_m``: max |S| over every plan and over the last one,
+  m; ``stage1_terminal``, ``slack_bound_m`` (the Stage-1 planner's own keys),
+  ``trigger``, and ``max_slack_before_contact_m``: max |S| over the plans the hand planner
+  read before its first contact (the whole run without contact), m;
+- ``miqp_solves``, ``planner_last_reason`` (why its last MIQP chose nothing; null when
+  it chose), ``force_qp_solves``, ``force_qp_infeasible``: the hand planner's counts;
+- ``real_time_factor``, ``wall_time_s``, ``sim_time_s``; humanoid only (null on the
+  reduced model, which has no whole-body controller): ``qp_failures``,
+  ``gravity_fallbacks``, ``hand_feedback_clipped_ticks``.
 
 :func:`robustness_scenario` loads the shipped robustness cases of the demo scenario
 (a slippery candidate next to a grippy one, surfaces rotated by +-30 degrees, no
@@ -71,14 +90,16 @@ never asks for more than the limit, so a force this far above it is the contact'
 
 
 def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> dict:
-    """Simulates one closed-loop scenario; returns ``{"summary": dict, "log": SimulationLog}``.
+    """Simulates one closed-loop scenario on its plant; returns ``{"summary": dict, "log":
+    SimulationLog}``.
 
     Two ways to call it: ``run_closed_loop(scenario)``, or with the keyword arguments of
-    :func:`push_recovery_scenario` (the push sweeps) instead of a scenario.
+    :func:`push_recovery_scenario` (the humanoid push sweeps) instead of a scenario.
 
     Args:
-        scenario: a validated :class:`drake_handmpc.scenarios.scenario.Scenario` with ``task: demo``
-            (``hand_enabled: false`` is the stepping-only run).
+        scenario: a validated :class:`drake_handmpc.scenarios.scenario.Scenario` with
+            ``task: demo`` on either plant (``hand_enabled: false`` is the stepping-only
+            run).
         progress: show a tqdm bar on stderr.
         push_case: keyword arguments of :func:`push_recovery_scenario` (only without
             ``scenario``).
@@ -96,7 +117,7 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
     if scenario.task != "demo":
         raise ConfigError(f"task={scenario.task!r}: the closed loop runs task 'demo'")
     push_end = scenario.push.start_s + scenario.push.duration_s
-    if scenario.push.force_n > 0.0 and (
+    if scenario.plant == "humanoid" and scenario.push.force_n > 0.0 and (
             scenario.simulation.duration_s < push_end + MIN_JUDGED_AFTER_PUSH_S - 1e-9):
         raise ConfigError(
             f"simulation.duration_s={scenario.simulation.duration_s!r} must reach "
@@ -130,17 +151,18 @@ def force_tracking_mask(times_s: np.ndarray, hand_mode: np.ndarray,
 
 
 def summarize(scenario, log) -> dict:
-    """The run's summary (module docstring) from its scenario and SimulationLog; every
-    metric is computed up to the fall (``log.until_fall()``)."""
+    """The run's summary (module docstring) from its scenario and SimulationLog, on either
+    plant; every metric is computed up to the fall (``log.until_fall()``)."""
     from drake_handmpc.running.run_folder import fall_time_or_none
 
     full_log = log
     log = log.until_fall()
     times = np.asarray(log.times_s, dtype=float)
-    mode = np.asarray(log.hand_mode, dtype=float)
+    mode = np.asarray(log.hand_mode if log.hand_mode is not None else [], dtype=float)
     onsets = contact_onsets(mode) if mode.size else np.zeros(0, dtype=int)
     chosen_name = None
-    chosen = np.asarray(log.chosen_contact, dtype=float)
+    chosen = np.asarray(log.chosen_contact if log.chosen_contact is not None else [],
+                        dtype=float)
     picked = chosen[chosen >= 0] if chosen.size else chosen
     names = [c.name for c in scenario.contact_candidates()]
     if picked.size:
@@ -149,16 +171,20 @@ def summarize(scenario, log) -> dict:
             chosen_name = names[index]
     names_used = sorted({names[int(round(i))] for i in np.unique(picked)
                          if 0 <= int(round(i)) < len(names)})
-    true_norm = (np.linalg.norm(np.nan_to_num(log.hand_force_true), axis=1) if times.size
-                 else np.zeros(0))
+    true_norm = (np.linalg.norm(np.nan_to_num(log.hand_force_true), axis=1)
+                 if times.size and log.hand_force_true is not None else np.zeros(0))
     planned = mode.round() == HandMode.IN_CONTACT if mode.size == true_norm.size else np.zeros(
         true_norm.size, dtype=bool)
-    tracking = force_tracking_mask(times, mode) if times.size else np.zeros(0, dtype=bool)
+    tracking = force_tracking_mask(times, mode) if mode.size else np.zeros(0, dtype=bool)
     contact = contact_metrics(scenario, log, tracking)
     in_contact_s = float(np.sum(mode.round() == HandMode.IN_CONTACT)
                          * scenario.simulation.log_period_s)
     cone = friction_cone_metrics(scenario, log, tracking)
     limit = force_limit_metrics(scenario, log)
+    released = (np.flatnonzero((mode[1:].round() == HandMode.RELEASING)
+                               & (mode[:-1].round() != mode[1:].round()))
+                if mode.size else np.zeros(0, dtype=int))
+    slack = log.plan_slack if log.plan_slack is not None and len(log.plan_slack) else None
     return {
         **recovery_keys(scenario, full_log),
         "scenario": scenario.name,
@@ -173,7 +199,9 @@ def summarize(scenario, log) -> dict:
         "push_impulse_ns": float(scenario.push.force_n * scenario.push.duration_s),
         "chosen_contact": chosen_name,
         "contacts_used": names_used,
+        "mode_sequence": mode_sequence(mode),
         "contact_time_s": float(times[onsets[0]]) if len(onsets) else None,
+        "release_time_s": float(times[released[0] + 1]) if released.size else None,
         "contact_episodes": int(len(onsets)),
         "in_contact_s": in_contact_s,
         "max_hand_force_n": float(np.max(true_norm[planned])) if np.any(planned) else None,
@@ -185,16 +213,41 @@ def summarize(scenario, log) -> dict:
         **contact,
         **cone,
         **limit,
+        "slip_ticks": (int(round(float(log.slip_count[-1, 0])))
+                       if log.slip_count is not None and len(log.slip_count) else None),
+        "max_com_y_m": float(np.max(log.com[:, 1])) if len(log.com) else None,
         "sim_time_s": float(log.sim_time_s),
         "wall_time_s": float(log.wall_time_s),
         "real_time_factor": float(log.real_time_factor),
-        "hand_feedback_clipped_ticks": int(log.hand_feedback_clipped_ticks),
-        "qp_failures": int(log.qp_failures),
-        "gravity_fallbacks": int(log.gravity_fallbacks),
-        "mpc_failures": int(log.mpc_failures),
+        "hand_feedback_clipped_ticks": _int_or_none(log.hand_feedback_clipped_ticks),
+        "qp_failures": _int_or_none(log.qp_failures),
+        "gravity_fallbacks": _int_or_none(log.gravity_fallbacks),
+        "mpc_failures": _int_or_none(log.mpc_failures),
+        "mpc_softened_plans": (int(np.sum(log.plan_softened))
+                               if log.plan_softened is not None else None),
+        "max_slack_m": float(np.max(np.abs(slack))) if slack is not None else None,
+        "final_slack_m": float(np.max(np.abs(slack[-1]))) if slack is not None else None,
+        "miqp_solves": int(log.hand_planner_miqp_solves),
+        "planner_last_reason": log.hand_planner_last_reason or None,
+        "force_qp_solves": _int_or_none(log.hand_planner_force_solves),
+        "force_qp_infeasible": _int_or_none(log.hand_planner_force_infeasible),
         **stage1_keys(scenario.mpc, scenario.contact_planner,
                       getattr(log, "max_slack_before_contact_m", float("nan"))),
     }
+
+
+def _int_or_none(value):
+    return None if value is None else int(value)
+
+
+def mode_sequence(modes) -> list[str]:
+    """The logged ``hand_mode`` samples as the list of modes visited, repeats merged."""
+    names = []
+    for value in np.asarray(modes, dtype=float).reshape(-1):
+        name = HandMode(int(round(value))).name
+        if not names or names[-1] != name:
+            names.append(name)
+    return names
 
 
 def recovery_keys(scenario, log) -> dict:
@@ -202,7 +255,7 @@ def recovery_keys(scenario, log) -> dict:
     limit classifier (:mod:`drake_handmpc.running.push_limits`) applied to this run."""
     from drake_handmpc.running import push_limits
 
-    signals = push_limits.humanoid_run_signals(scenario, log)
+    signals = push_limits.run_signals(scenario, log)
     return {"recovered_within_limits": push_limits.recovery_verdict(signals)["within_limits"],
             "limit_reason": push_limits.classify_limit(signals)["reason"]}
 
@@ -241,7 +294,7 @@ def contact_metrics(scenario, log, tracking) -> dict:
     loaded contact (true force above LOADED_N) whose slip speed exceeds SLIP_SPEED_MPS
     (null without such samples).
     """
-    touches = np.asarray(log.hand_touches, dtype=float)
+    touches = np.asarray(log.hand_touches if log.hand_touches is not None else [], dtype=float)
     result = {"contact_onsets": int(round(touches[-1])) if touches.size else None,
               "hand_force_rms_error_n": None, "hand_force_rms_error_measured_n": None,
               "max_hand_normal_force_n": None, "max_planned_hand_normal_force_n": None,
@@ -266,14 +319,16 @@ def contact_metrics(scenario, log, tracking) -> dict:
     if np.any(judged):
         error_n = np.sum((true[judged] - desired[judged]) * normal[judged], axis=1)
         result["hand_force_rms_error_n"] = float(np.sqrt(np.mean(error_n ** 2)))
-        error = np.asarray(log.hand_force_measured, dtype=float)[judged] - desired[judged]
-        result["hand_force_rms_error_measured_n"] = float(
-            np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
-    slip = np.asarray(log.hand_slip_speed, dtype=float)
+        if log.hand_force_measured is not None:
+            error = np.asarray(log.hand_force_measured, dtype=float)[judged] - desired[judged]
+            result["hand_force_rms_error_measured_n"] = float(
+                np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
+    slipping = np.asarray(log.hand_slipping if log.hand_slipping is not None else [],
+                          dtype=float)
     loaded = ((mode.round() == HandMode.IN_CONTACT) & valid
               & (np.linalg.norm(true, axis=1) > LOADED_N))
-    if slip.size == mode.size and np.any(loaded):
-        result["slip_fraction"] = float(np.mean(slip[loaded] > SLIP_SPEED_MPS))
+    if slipping.size == mode.size and np.any(loaded):
+        result["slip_fraction"] = float(np.mean(slipping[loaded] > 0.5))
     return result
 
 
@@ -281,6 +336,8 @@ def _chosen_candidates(scenario, log):
     """``(hand_mode, chosen index, index valid, candidates)`` per logged sample, or None
     when the log has no hand mode, no chosen-contact column of its length, or the
     scenario no candidate."""
+    if log.hand_mode is None or log.chosen_contact is None:
+        return None
     mode = np.asarray(log.hand_mode, dtype=float)
     chosen = np.asarray(log.chosen_contact, dtype=float)
     candidates = scenario.contact_candidates()
@@ -327,7 +384,8 @@ def friction_cone_metrics(scenario, log, mask) -> dict:
     result = {"hand_tangential_over_normal_max": None, "hand_cone_mu": None,
               "hand_slip_speed_max_mps": None, "hand_pulls": False}
     mask = np.asarray(mask, dtype=bool)
-    chosen = np.asarray(log.chosen_contact, dtype=float)
+    chosen = np.asarray(log.chosen_contact if log.chosen_contact is not None else [],
+                        dtype=float)
     if not np.any(mask) or chosen.size != mask.size:
         return result
     candidates = scenario.contact_candidates()
@@ -346,7 +404,8 @@ def friction_cone_metrics(scenario, log, mask) -> dict:
     result["hand_tangential_over_normal_max"] = float(ratio.max()) if ratio.size else None
     result["hand_cone_mu"] = float(np.max(mus[index[valid]]))
     result["hand_pulls"] = bool(np.any(f_n < -1.0))
-    slip = np.asarray(log.hand_slip_speed, dtype=float)
+    slip = np.asarray(log.hand_slip_speed if log.hand_slip_speed is not None else [],
+                      dtype=float)
     if slip.size == mask.size:
         result["hand_slip_speed_max_mps"] = float(np.max(slip[mask]))
     return result

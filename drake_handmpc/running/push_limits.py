@@ -13,8 +13,8 @@ recovery the paper would count. Two brackets come out of every sweep cell:
   hand slipped on at most ``MAX_SLIP_FRACTION`` (5 %) of its loaded contact samples.
 
 Every failing run is classified by :func:`classify_limit`, a pure function of the
-run's recorded signals (:func:`humanoid_run_signals`, :func:`lipm_run_signals`: a small
-JSON-ready dict, kept in the sweep's results). The reasons (:data:`LIMIT_REASONS`) and
+run's recorded signals (:func:`run_signals`, either plant: a small JSON-ready dict, kept
+in the sweep's results). The reasons (:data:`LIMIT_REASONS`) and
 the order in which the first is picked:
 
 1. a solver defect (untimed counts): ``controller_qp_failure`` (the whole-body QP failed
@@ -87,7 +87,7 @@ def recovery_verdict(signals: dict) -> dict:
     """Whether a run survived, and whether it recovered within the contact's limits.
 
     Args:
-        signals: :func:`humanoid_run_signals` or :func:`lipm_run_signals` of the run.
+        signals: :func:`run_signals` of the run.
 
     Returns:
         ``{"survived": bool, "within_limits": bool, "violations": [...]}``, the
@@ -248,49 +248,62 @@ def _contact_episodes(hand_mode) -> int:
     return _rising_edges(np.round(np.asarray(hand_mode, dtype=float)) == HandMode.IN_CONTACT)
 
 
-def humanoid_run_signals(scenario, log) -> dict:
-    """The signals :func:`classify_limit` reads, from a humanoid run (its Scenario and
-    :class:`~drake_handmpc.running.simulation.SimulationLog`); every per-sample signal is judged
-    up to the fall, as the summary is.
+def run_signals(scenario, log) -> dict:
+    """The signals :func:`classify_limit` reads, from a run on either plant (its Scenario
+    and :class:`~drake_handmpc.running.run_log.SimulationLog`); every per-sample signal
+    is judged up to the fall, as the summary is.
 
-    Slip: a loaded IN_CONTACT sample whose hand slip speed exceeds
-    ``closed_loop.SLIP_SPEED_MPS`` (the summary's ``slip_fraction``, same definition).
+    Slip: a loaded IN_CONTACT sample at which the log says the hand slipped
+    (``log.hand_slipping``: on the humanoid a slip speed above
+    ``closed_loop.SLIP_SPEED_MPS``, the summary's ``slip_fraction`` definition; on the
+    reduced model its force cut to the friction pyramid). At the limit: a normal force at
+    ``HAND_AT_LIMIT_RATIO`` of the candidate's ``max_normal_force`` (the reduced hand cuts
+    it there). Touches: ``log.hand_touches`` (the wrist sensor's count; the kinematic
+    hand's contact flag rising); contacts: entries into IN_CONTACT. Softened plans: the
+    Stage-1 plans up to the fall that needed the softened retry. Torque limits: the
+    humanoid's actuation (None on the reduced model, which has no actuators).
     """
-    from drake_handmpc.running.closed_loop import SLIP_SPEED_MPS
-
     full = log
     log = log.until_fall()
     times = np.asarray(log.times_s, dtype=float)
     fell = bool(full.fell)
     fall_time = _none_if_nan(full.fall_time_s) if fell else None
     push = scenario.push
-    slip = np.asarray(log.hand_slip_speed, dtype=float)
-    slipping = slip > SLIP_SPEED_MPS if slip.size == times.size else np.zeros(times.size, bool)
+    slip = np.asarray(log.hand_slipping if log.hand_slipping is not None else [], dtype=float)
+    slipping = slip > 0.5 if slip.size == times.size else np.zeros(times.size, bool)
+    mode = np.asarray(log.hand_mode if log.hand_mode is not None else [], dtype=float)
+    chosen = np.asarray(log.chosen_contact if log.chosen_contact is not None else [],
+                        dtype=float)
+    force = (log.hand_force_true if log.hand_force_true is not None
+             else np.zeros((times.size, 3)))
+    softened = ([] if log.plan_softened is None else
+                [float(t) for t, s in zip(log.plan_times_s, log.plan_softened, strict=True)
+                 if s])
+    touches = np.asarray(log.hand_touches if log.hand_touches is not None else [],
+                         dtype=float)
     signals = {
-        "plant": "humanoid",
+        "plant": full.plant,
         "hand_enabled": bool(scenario.hand_enabled),
         "push_start_s": float(push.start_s),
         "push_end_s": float(push.start_s + push.duration_s),
         "fell": fell,
         "fall_time_s": fall_time,
         "fall_reason": full.fall_reason if fell else "",
-        **_hand_signals(times, log.hand_mode, log.chosen_contact, log.hand_force_true,
-                        scenario.contact_candidates(), slipping),
+        **_hand_signals(times, mode, chosen, force, scenario.contact_candidates(), slipping),
         "no_candidate": bool(full.hand_planner_miqp_solves > 0
                              and full.hand_planner_last_reason),
-        "softened_plans": int(full.mpc_softened_plans),
-        "softened_time_s": _none_if_nan(full.mpc_first_softened_s),
-        "stage1_failures": int(full.mpc_failures),
-        "controller_failures": int(full.qp_failures + full.gravity_fallbacks),
+        "softened_plans": len(softened),
+        "softened_time_s": min(softened) if softened else None,
+        "stage1_failures": int(full.mpc_failures or 0),
+        "controller_failures": int((full.qp_failures or 0) + (full.gravity_fallbacks or 0)),
         "torque_limit_time_s": None,
-        # The hand's touches (the wrist sensor's count) and its planned contacts (entries
-        # into IN_CONTACT) up to the fall: a clean recovery has one touch per contact.
-        "touches": (int(round(float(np.max(log.hand_touches))))
-                    if np.asarray(log.hand_touches).size else 0),
-        "contact_episodes": _contact_episodes(log.hand_mode),
+        # A clean recovery has one touch per planned contact (both up to the fall).
+        "touches": int(round(float(np.max(touches)))) if touches.size else 0,
+        "contact_episodes": _contact_episodes(mode),
     }
-    limits = np.asarray(full.torque_limits_nm, dtype=float)
-    actuation = np.asarray(log.actuation, dtype=float)
+    limits = np.asarray(full.torque_limits_nm if full.torque_limits_nm is not None else [],
+                        dtype=float)
+    actuation = np.asarray(log.actuation if log.actuation is not None else [], dtype=float)
     if limits.size and actuation.ndim == 2 and actuation.shape[1] == limits.size:
         after_push = times >= push.start_s - 1e-9
         saturated = np.abs(actuation) >= TORQUE_SATURATION_RATIO * limits
@@ -300,53 +313,3 @@ def humanoid_run_signals(scenario, log) -> dict:
         firsts = [t for t in firsts if t is not None]
         signals["torque_limit_time_s"] = min(firsts) if firsts else None
     return signals
-
-
-def lipm_run_signals(result: dict, candidates, push) -> dict:
-    """The signals :func:`classify_limit` reads, from a reduced-model run
-    (:func:`drake_handmpc.running.reduced_loop.run_lipm_push`'s dict, the wall's candidates and the
-    push config).
-
-    Slip: a loaded IN_CONTACT sample whose force the reduced hand cut to the friction
-    pyramid (a tangential component at ``mu`` times the normal one); at the limit: a
-    normal force the hand cut to the candidate's ``max_normal_force``.
-    """
-    summary, log = result["summary"], result["log"]
-    times = np.asarray(log["times_s"], dtype=float)
-    fell = bool(summary["fell"])
-    fall_time = summary.get("fall_time_s") if fell else None
-    keep = times <= fall_time + 1e-9 if fall_time is not None else np.ones(times.size, bool)
-    times = times[keep]
-    chosen = log["chosen_contact"][keep, 0]
-    force = np.asarray(log["hand_force"], dtype=float)[keep]
-    index = np.round(chosen).astype(int)
-    slipping = np.zeros(times.size, dtype=bool)
-    for k in np.flatnonzero((index >= 0) & (index < len(candidates))):
-        candidate = candidates[index[k]]
-        surface = np.asarray(candidate.rotation, dtype=float).T @ force[k]
-        slipping[k] = np.max(np.abs(surface[:2])) >= candidate.mu * surface[2] - 1e-6
-    plans = result.get("plans") or []
-    softened = [p.start_time_s for p in plans if "constraint softened" in p.status
-                and (fall_time is None or p.start_time_s <= fall_time + 1e-9)]
-    return {
-        "plant": "lipm",
-        "hand_enabled": bool(summary["hand_enabled"]),
-        "push_start_s": float(push.start_s),
-        "push_end_s": float(push.start_s + push.duration_s),
-        "fell": fell,
-        "fall_time_s": fall_time,
-        "fall_reason": summary.get("fall_reason") or "",
-        **_hand_signals(times, log["hand_mode"][keep, 0], chosen, force, list(candidates),
-                        slipping),
-        "no_candidate": bool(summary.get("miqp_solves", 0) > 0
-                             and summary.get("planner_last_reason")),
-        "softened_plans": len(softened),
-        "softened_time_s": float(min(softened)) if softened else None,
-        "stage1_failures": int(summary.get("mpc_failures", 0)),
-        "controller_failures": 0,
-        "torque_limit_time_s": None,
-        # Touches: the kinematic hand's contact flag rising; contacts: entries into
-        # IN_CONTACT (both up to the fall).
-        "touches": _rising_edges(np.asarray(log["hand_contact"], dtype=float)[keep, 0] > 0.5),
-        "contact_episodes": _contact_episodes(log["hand_mode"][keep, 0]),
-    }

@@ -1,22 +1,26 @@
-"""Simulating a scenario: its diagram (a station, the controller, the task's commander,
-loggers from a table), the simulator run, and the log of numpy arrays.
+"""Simulating a scenario on either plant: its diagram (a station, what drives it, loggers
+from the station's table), the one run loop, and the one log of numpy arrays.
 
-:func:`populate_diagram` adds to a caller's builder the humanoid station of the scenario
-(:mod:`drake_handmpc.stations.station`), the whole-body controller and the commander of the
-scenario's task (:mod:`drake_handmpc.running.commanders`), and one logger per row of
-``SIMULATION_LOG_TABLE`` whose port the diagram has. :func:`build_diagram` builds it;
-:func:`simulate` runs it and returns a :class:`SimulationLog`. No visualizer is ever
+:func:`populate_diagram` adds to a caller's builder the station of ``scenario.plant``
+(:func:`drake_handmpc.stations.station.make_station`) and what drives it: on the humanoid
+the whole-body controller and the commander of the scenario's task
+(:mod:`drake_handmpc.running.commanders`); on the reduced model (``plant: lipm``) the
+walking stack (:func:`drake_handmpc.running.reduced_loop.add_lipm_walk`). Loggers come from
+the station's table (``LOG_TABLES``: ``SIMULATION_LOG_TABLE``, ``REDUCED_LOG_TABLE``), one
+per row whose port the diagram has. :func:`build_diagram` builds it; :func:`simulate` runs
+it through :func:`run_loop` and returns a
+:class:`~drake_handmpc.running.run_log.SimulationLog`. No visualizer is ever
 added.
 """
 
-# No `from __future__ import annotations`: SimulationLog.load_npz reads the field types.
 import dataclasses
+import math
 import typing
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from drake_handmpc.running.run_log import NO_FALL, SimulationLog
 from drake_handmpc.running.stacks import LoggedSignal, add_loggers
 
 
@@ -25,19 +29,24 @@ class DiagramHandles:
     """The systems inside a scenario diagram, for reading their outputs and contexts.
 
     ``loggers`` maps a signal name (the keys of :class:`SimulationLog` arrays) to its
-    VectorLogSink. Entries that a task does not use are None.
+    VectorLogSink. Entries that a task or a plant does not have are None (the reduced
+    model has no scene graph, controller, sensor or CoM estimator; its ``plant`` is the
+    LipmPlant, ``robot`` its LIPM model and ``hand`` its kinematic hand).
+    ``fall_system`` is the system whose ``fall_signals`` or ``fallen`` output says whether
+    the robot fell (:func:`drake_handmpc.stations.falls.stop_at_fall`), checked every
+    ``fall_check_period_s`` (None: after every step).
     """
 
     plant: typing.Any
-    scene_graph: typing.Any
-    humanoid: typing.Any  # ModelInstanceIndex
-    q0: np.ndarray
-    controller: typing.Any
-    hand_force_sensor: typing.Any
-    com_estimator: typing.Any
-    push: typing.Any
-    fall_monitor: typing.Any
-    com_reference: typing.Any
+    scene_graph: typing.Any = None
+    humanoid: typing.Any = None  # ModelInstanceIndex
+    q0: np.ndarray | None = None
+    controller: typing.Any = None
+    hand_force_sensor: typing.Any = None
+    com_estimator: typing.Any = None
+    push: typing.Any = None
+    fall_monitor: typing.Any = None
+    com_reference: typing.Any = None
     station: typing.Any = None
     walking_mpc: typing.Any = None
     reach: typing.Any = None
@@ -45,6 +54,11 @@ class DiagramHandles:
     hand_planner: typing.Any = None
     hand_adapter: typing.Any = None
     loggers: dict = field(default_factory=dict)
+    kind: str = "humanoid"  # scenario.plant
+    robot: typing.Any = None  # the reduced model's RobotConfig
+    hand: typing.Any = None  # the reduced model's kinematic hand
+    fall_system: typing.Any = None
+    fall_check_period_s: float | None = None
 
 
 SIMULATION_LOG_TABLE = (
@@ -63,10 +77,35 @@ SIMULATION_LOG_TABLE = (
     LoggedSignal("chosen_contact", "chosen_contact", 1),
     LoggedSignal("hand_touches", "hand_touches", 1),
     LoggedSignal("contact_phase", "contact_phase", 2),
+    LoggedSignal("push_force", "push_force", 3),
 )
-"""What a scenario run logs: (log name, named port, size; 0: sized by the plant). A row
+"""What a humanoid run logs: (log name, named port, size; 0: sized by the plant). A row
 whose port the diagram lacks (no footstep plan when standing, no hand command when
 walking) is not logged; :class:`SimulationLog` gives it zeros."""
+
+REDUCED_LOG_TABLE = (
+    LoggedSignal("com", "com_state", 6),
+    LoggedSignal("com_desired", "com_desired", 9),
+    LoggedSignal("push_force", "push_force", 3),
+    LoggedSignal("zmp", "zmp", 2),
+    LoggedSignal("foot_state", "foot_state", 6),
+    LoggedSignal("fallen", "fallen", 1),
+    LoggedSignal("hand_mode", "hand_mode", 1),
+    LoggedSignal("chosen_contact", "chosen_contact", 1),
+    LoggedSignal("reach_delay_steps", "reach_delay_steps", 1),
+    LoggedSignal("hand_force_desired", "hand_force_desired", 3),
+    LoggedSignal("hand_force_true", "hand_force", 3),
+    LoggedSignal("palm_position", "hand_position", 3),
+    LoggedSignal("hand_contact", "hand_contact", 1),
+    LoggedSignal("slip_count", "slip_count", 1),
+)
+"""What a reduced run logs, by the same log names where the meaning is the humanoid's
+(the kinematic hand's applied force is ``hand_force_true``, its point
+``palm_position``). A row whose port the diagram lacks (no hand with ``task: walk``) is not
+logged, and its field of :class:`SimulationLog` is None."""
+
+LOG_TABLES = {"humanoid": SIMULATION_LOG_TABLE, "lipm": REDUCED_LOG_TABLE}
+"""The log table of each station (``scenario.plant``)."""
 
 OUTER_EXPORTS = ("robot_state", "com_state", "com_desired", "hand_force_measured",
                  "hand_force_true", "actuation", "controller_status", "contact_results",
@@ -78,9 +117,11 @@ OUTER_EXPORTS = ("robot_state", "com_state", "com_desired", "hand_force_measured
 def build_diagram(scenario):
     """Builds the scenario's Diagram; returns ``(diagram, DiagramHandles)``.
 
-    Exported ports (``OUTER_EXPORTS``): outputs ``robot_state`` (plant state),
-    ``com_state`` (6), ``com_desired`` (9), ``hand_force_measured`` (3),
-    ``hand_force_true`` (3), ``actuation`` (31), ``controller_status``,
+    Exported ports of the reduced model: its station's outputs and ``com_desired`` (and
+    with the hand planner ``reach_delay_steps``, ``hand_mode``, ``chosen_contact``,
+    ``hand_force_desired``). Of the humanoid (``OUTER_EXPORTS``): outputs
+    ``robot_state`` (plant state), ``com_state`` (6), ``com_desired`` (9),
+    ``hand_force_measured`` (3), ``hand_force_true`` (3), ``actuation`` (31), ``controller_status``,
     ``contact_results``, ``fall_signals`` (2), ``body_poses``, ``query_object``; and for
     walking ``walking_plan``, ``footstep_plan``, ``zmp_slack``; with the hand planner
     ``planner_status``.
@@ -97,21 +138,45 @@ def build_diagram(scenario):
 def populate_diagram(builder, scenario):
     """Adds the scenario's systems to ``builder`` (not built); returns DiagramHandles.
 
-    The humanoid station (``handles.station``, a Diagram with named ports, see
-    :mod:`drake_handmpc.stations.station`), the whole-body controller and the commander of
-    ``scenario.task``. Loggers come from
-    ``SIMULATION_LOG_TABLE``; the exported ports are those listed in :func:`build_diagram`.
+    The station of ``scenario.plant`` (``handles.station``, a Diagram with named ports, see
+    :mod:`drake_handmpc.stations.station`) and what drives it: on the humanoid the
+    whole-body controller and the commander of ``scenario.task``; on the reduced model the
+    walking stack (with ``task: demo`` the hand planner too). Loggers come from the
+    station's table (``LOG_TABLES``); the humanoid's exported ports are those listed in
+    :func:`build_diagram`, the reduced model's are its station's outputs.
     """
-    from drake_handmpc.core.errors import ConfigError
+    scenario = scenario.validate()
+    if scenario.plant == "lipm":
+        return _populate_reduced(builder, scenario)
+    return _populate_humanoid(builder, scenario)
+
+
+def _populate_reduced(builder, scenario):
+    from drake_handmpc.running.reduced_loop import add_lipm_walk
+
+    walk = add_lipm_walk(builder, scenario)
+    station, stack = walk.station.diagram, walk.stack
+    ports = {station.get_output_port(i).get_name(): station.get_output_port(i)
+             for i in range(station.num_output_ports())}
+    ports["com_desired"] = stack.walking_mpc.get_com_desired_output_port()
+    if stack.hand_planner is not None:
+        ports["reach_delay_steps"] = stack.hand_planner.get_reach_delay_steps_output_port()
+        for name in ("hand_mode", "chosen_contact", "hand_force_desired"):
+            ports[name] = stack.command_vectors.GetOutputPort(name)
+    for name, port in ports.items():
+        builder.ExportOutput(port, name)
+    loggers = add_loggers(builder, REDUCED_LOG_TABLE, ports, scenario.simulation.log_period_s)
+    return DiagramHandles(
+        plant=walk.plant, station=station, walking_mpc=stack.walking_mpc,
+        hand_planner=stack.hand_planner, push=walk.push_source, loggers=loggers, kind="lipm",
+        robot=walk.robot, hand=walk.station.hand, fall_system=walk.plant)
+
+
+def _populate_humanoid(builder, scenario):
     from drake_handmpc.running.commanders import commander_for
     from drake_handmpc.running.stacks import add_whole_body_controller
     from drake_handmpc.stations.station import make_humanoid_station
 
-    scenario = scenario.validate()
-    if scenario.plant != "humanoid":
-        raise ConfigError(f"scenario {scenario.name!r} has plant={scenario.plant!r}: this "
-                          "diagram is the humanoid's (the reduced model runs through "
-                          "drake_handmpc.running.reduced_loop: lipm-push, lipm-walk)")
     commander = commander_for(scenario)
     station = make_humanoid_station(
         scenario, hand_interface=commander.needs_hand_interface)
@@ -145,162 +210,10 @@ def populate_diagram(builder, scenario):
         fall_monitor=station.fall_monitor, com_reference=parts.com_reference,
         station=station.diagram, walking_mpc=parts.walking_mpc, reach=parts.reach,
         footstep_vector=parts.footstep_vector, hand_planner=parts.hand_planner,
-        hand_adapter=station.hand_adapter, loggers=loggers,
+        hand_adapter=station.hand_adapter, loggers=loggers, kind="humanoid",
+        fall_system=station.fall_monitor,
+        fall_check_period_s=scenario.simulation.log_period_s,
     )
-
-
-NO_FALL = float("nan")
-"""``SimulationLog.fall_time_s`` of a run without a fall (an npz holds no None)."""
-
-
-@dataclass
-class SimulationLog:
-    """What one run recorded, sampled every ``simulation.log_period_s`` (T samples).
-
-    Arrays: ``times_s`` (T,) s; ``q`` (T, nq) and ``v`` (T, nv) plant positions (rad, m)
-    and velocities; ``com`` (T, 6) CoM position (m) and velocity (m/s); ``com_desired``
-    (T, 9) position, velocity, acceleration; ``hand_force_measured``, ``hand_force_true``,
-    ``hand_force_desired`` (T, 3) N, world, ON the robot; ``hand_mode`` (T,);
-    ``hand_target`` (T, 3) m; ``palm_position`` (T, 3) m; ``sole_positions`` (T, 2, 3) m
-    (left, right); ``actuation`` (T, na) N m; ``fall_signals`` (T, 2) pelvis height (m)
-    and forbidden-contact flag; ``footstep`` (T, 8) the MPC footstep plan (see
-    ``walking.system.FOOTSTEP_VECTOR_SIZE``; zeros when not walking);
-    ``hand_normal`` (3,) the unit normal of the surface the hand was sent to (the reach
-    target's, or the first candidate the hand planner chose), NaN when there was none.
-    Scalars: wall time, real-time factor, QP and MPC failure counts, the fall verdict.
-    """
-
-    scenario_name: str
-    task: str
-    times_s: np.ndarray
-    q: np.ndarray
-    v: np.ndarray
-    com: np.ndarray
-    com_desired: np.ndarray
-    hand_force_measured: np.ndarray
-    hand_force_true: np.ndarray
-    hand_force_desired: np.ndarray
-    hand_mode: np.ndarray
-    hand_target: np.ndarray
-    palm_position: np.ndarray
-    sole_positions: np.ndarray
-    actuation: np.ndarray
-    fall_signals: np.ndarray
-    footstep: np.ndarray
-    hand_normal: np.ndarray
-    sim_time_s: float
-    wall_time_s: float
-    real_time_factor: float
-    qp_solves: int
-    qp_failures: int
-    gravity_fallbacks: int
-    mpc_failures: int
-    fell: bool
-    # The fall time in seconds; NO_FALL (NaN) when the robot did not fall (summaries: null).
-    fall_time_s: float
-    # What stopped the simulator (the exception's type and message); None when nothing did.
-    error: str | None = None
-    # Why it fell (falls.FALL_REASONS); None for no fall.
-    fall_reason: str | None = None
-    # (T,) the hand planner's chosen candidate index (-1: none); empty without a planner.
-    chosen_contact: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    # (T,) largest slip speed of the hand's point contacts, m/s (contact results).
-    hand_slip_speed: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    # (T,) the hand's touches so far, counted by the wrist sensor from the true force at
-    # every control tick; (T, 2) the hand contact phase [phase, commanded normal force N]
-    # (empty without a hand planner).
-    hand_touches: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    contact_phase: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    # Controller ticks whose "feedback" hand torque took the actuation past its limits.
-    hand_feedback_clipped_ticks: int = field(default_factory=int)
-    # max |S| over the walking plans the hand planner read before its first contact, m
-    # (the whole run without contact); NaN without a hand planner.
-    max_slack_before_contact_m: float = float("nan")
-    # Stage-1 plans that needed the softened retry, and the start time of the first, s
-    # (NaN: none).
-    mpc_softened_plans: int = field(default_factory=int)
-    mpc_first_softened_s: float = field(default_factory=lambda: float("nan"))
-    # The hand planner's MIQP runs and why its last one chose nothing (None when it chose).
-    hand_planner_miqp_solves: int = field(default_factory=int)
-    hand_planner_last_reason: str | None = None
-    # (na,) the controller's torque limit of each actuator (actuation's columns), N m.
-    torque_limits_nm: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    # Names of the columns of q (nq,), v (nv,) and actuation (na,), as the plant gives them.
-    position_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
-    velocity_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
-    actuator_names: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=str))
-
-    def until_fall(self) -> "SimulationLog":
-        """The log up to the fall time (itself when the robot did not fall): what summaries,
-        metrics and figures are computed from. The run goes on ``FALL_STOP_MARGIN_S`` past
-        the fall; ``log.npz`` keeps that too."""
-        if not self.fell or not np.isfinite(self.fall_time_s):
-            return self
-        keep = np.asarray(self.times_s) <= self.fall_time_s + 1e-9
-        count = len(keep)
-        values = {}
-        for item in dataclasses.fields(self):
-            value = getattr(self, item.name)
-            if isinstance(value, np.ndarray) and value.ndim >= 1 and len(value) == count:
-                value = value[keep]
-            values[item.name] = value
-        return SimulationLog(**values)
-
-    def save_npz(self, path) -> Path:
-        """Writes every field into one compressed ``.npz`` file; returns its path. A field
-        that is None (``fall_reason`` without a fall, ``error`` without one) is left out:
-        absent, never an empty-string sentinel."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        data = {item.name: np.asarray(getattr(self, item.name))
-                for item in dataclasses.fields(self) if getattr(self, item.name) is not None}
-        # The planner's port says "no candidate" with -1; the file says it with NaN.
-        data["chosen_contact"] = index_signal_for_file(data["chosen_contact"])
-        # What each array is: the per-sample signals (first axis: times_s) by name.
-        count = len(self.times_s)
-        data["signal_names"] = np.array(
-            [name for name, value in data.items()
-             if value.ndim >= 1 and len(value) == count and name != "times_s"], dtype=str)
-        np.savez_compressed(path, **data)
-        return path
-
-    @staticmethod
-    def load_npz(path) -> "SimulationLog":
-        """Reads a file written by :meth:`save_npz`."""
-        with np.load(path, allow_pickle=False) as data:
-            values = {}
-            for item in dataclasses.fields(SimulationLog):
-                if item.name not in data and (item.default_factory is not dataclasses.MISSING
-                                              or item.default is not dataclasses.MISSING):
-                    continue  # absent (None), or written before the field existed: default
-                value = data[item.name]
-                if item.type in (str, "str", str | None, "str | None"):
-                    value = str(value)
-                elif item.type in (float, "float"):
-                    value = float(value)
-                elif item.type in (int, "int"):
-                    value = int(value)
-                elif item.type in (bool, "bool"):
-                    value = bool(value)
-                values[item.name] = value
-        if "chosen_contact" in values:
-            values["chosen_contact"] = index_signal_from_file(values["chosen_contact"])
-        return SimulationLog(**values)
-
-
-def index_signal_for_file(values) -> np.ndarray:
-    """A logged candidate index as ``log.npz`` stores it: float, NaN where no candidate
-    was chosen (the planner's ``chosen_contact`` port uses -1 there)."""
-    values = np.asarray(values, dtype=float).copy()
-    values[values < 0] = np.nan
-    return values
-
-
-def index_signal_from_file(values) -> np.ndarray:
-    """The inverse of :func:`index_signal_for_file` (NaN back to the port's -1)."""
-    values = np.asarray(values, dtype=float).copy()
-    values[~np.isfinite(values)] = -1.0
-    return values
 
 
 def _log_data(logger, context, size: int, times=None):
@@ -311,53 +224,45 @@ def _log_data(logger, context, size: int, times=None):
     return log.sample_times().copy(), data.reshape(-1, size)
 
 
-def simulate(scenario, progress: bool = False) -> SimulationLog:
-    """Builds and runs the scenario for ``simulation.duration_s``; returns the log.
+def run_loop(simulator, duration_s: float, period_s: float, fall_stop, *, walking_mpc=None,
+             label: str = "", progress: bool = False):
+    """The one run loop of both plants: runs ``simulator`` to ``duration_s`` or until
+    ``fall_stop`` (a :class:`~drake_handmpc.stations.falls.FallStop` already set as its
+    monitor) ends the run; returns ``(plans, wall_time_s, error)``.
 
-    No visualizer is attached. ``progress`` shows a tqdm bar (on stderr) in simulated
-    seconds. The run stops ``falls.FALL_STOP_MARGIN_S`` after a fall
-    (:class:`drake_handmpc.stations.falls.FallStop`, checked at every logged sample, so the log's
-    first fallen sample is the monitor's): ``fall_time_s`` and ``fall_reason`` say when
-    and why, ``sim_time_s`` where the run ended. A run that the simulator aborts (e.g. a
-    solver exception) returns the log up to that time with ``error`` set and ``fell``
-    true (``fall_reason`` "simulation_error"); it never raises for a failed physics step.
+    It advances tick by tick, to ``(k + 1/2) period_s`` (clipped to ``duration_s``; an
+    MPC update at ``k period_s`` runs at the start of the step after AdvanceTo(k T), so
+    half a period later the plan of ``k T`` is there), then to ``duration_s``. With
+    ``walking_mpc`` (a WalkingMpcSystem in the simulator's diagram) ``plans`` holds its
+    plan of every tick in time order; else None. ``error`` is the exception's type and
+    message when the simulator raised (the run stops there), else None. ``progress``
+    shows a tqdm bar (on stderr) in simulated seconds.
     """
     import time as wall_clock
 
-    from pydrake.systems.analysis import Simulator
-
-    from drake_handmpc.stations import humanoid
-    from drake_handmpc.stations.falls import FallStop, fall_reason, fell_from_log
-
-    diagram, handles = build_diagram(scenario)
-    plant = handles.plant
-    simulator = Simulator(diagram)
     root = simulator.get_mutable_context()
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(root), handles.q0)
-    fall_port = handles.fall_monitor.get_fall_signals_output_port()
-    fall_context = handles.fall_monitor.GetMyContextFromRoot(root)
-
-    def fallen(_root) -> bool:
-        height, flag = fall_port.Eval(fall_context)
-        return bool(fall_reason(height, flag))
-
-    fall_stop = FallStop(fallen, diagram, check_period_s=scenario.simulation.log_period_s)
-    simulator.set_monitor(fall_stop)
-    duration = scenario.simulation.duration_s
-    chunk = 0.1
-    error = None
+    mpc_context = None if walking_mpc is None else walking_mpc.GetMyContextFromRoot(root)
     bar = None
     if progress:
         from drake_handmpc.running.run_folder import sim_progress
 
-        bar = sim_progress(duration, scenario.name)
+        bar = sim_progress(duration_s, label)
+    plans, error = {}, None
     start = wall_clock.perf_counter()
     try:
         simulator.Initialize()
-        t = 0.0
-        while t < duration - 1e-12 and not fall_stop.stopped:
-            t = min(t + chunk, duration)
-            simulator.AdvanceTo(t)
+        ticks = int(math.floor(duration_s / period_s + 1e-9))
+        for k in range(ticks + 1):
+            simulator.AdvanceTo(min((k + 0.5) * period_s, duration_s))
+            if mpc_context is not None:
+                plan = walking_mpc.current_plan(mpc_context)
+                plans[round(plan.start_time_s / period_s)] = plan
+            if bar is not None:
+                bar.update(root.get_time() - bar.n)
+            if fall_stop.stopped:
+                break
+        if not fall_stop.stopped and root.get_time() < duration_s:
+            simulator.AdvanceTo(duration_s)
             if bar is not None:
                 bar.update(root.get_time() - bar.n)
     except RuntimeError as exc:
@@ -366,24 +271,167 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         if bar is not None:
             bar.close()
     wall_time = wall_clock.perf_counter() - start
-    sim_time = root.get_time()
+    return (None if mpc_context is None else [plans[key] for key in sorted(plans)],
+            wall_time, error)
 
-    nq, nv = plant.num_positions(), plant.num_velocities()
-    sizes = {row.name: row.size for row in SIMULATION_LOG_TABLE}
-    sizes.update(state=nq + nv, actuation=plant.num_actuators())
-    times, state = _log_data(handles.loggers["state"], root, sizes["state"])
+
+def simulate(scenario, progress: bool = False) -> SimulationLog:
+    """Builds and runs the scenario, on either plant, for ``simulation.duration_s``;
+    returns the log.
+
+    No visualizer is attached. ``progress`` shows a tqdm bar (on stderr) in simulated
+    seconds. The run (:func:`run_loop`) stops ``falls.FALL_STOP_MARGIN_S`` after a fall
+    (:func:`drake_handmpc.stations.falls.stop_at_fall` on the station's fall signals: the
+    humanoid's checked at every logged sample, so the log's first fallen sample is the
+    monitor's; the reduced plant's latched flag after every step): ``fall_time_s`` and
+    ``fall_reason`` say when and why, ``sim_time_s`` where the run ended. A run that the
+    simulator aborts (e.g. a solver exception) returns the log up to that time with
+    ``error`` set and ``fell`` true (``fall_reason`` "simulation_error"); it never raises
+    for a failed physics step.
+    """
+    from pydrake.systems.analysis import Simulator
+
+    from drake_handmpc.stations.falls import stop_at_fall
+
+    scenario = scenario.validate()
+    diagram, handles = build_diagram(scenario)
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    if handles.kind == "lipm":
+        from drake_handmpc.running.reduced_loop import configure_integrator
+
+        configure_integrator(simulator)
+    else:
+        handles.plant.SetPositions(handles.plant.GetMyMutableContextFromRoot(root), handles.q0)
+    fall_stop = stop_at_fall(simulator, handles.fall_system,
+                             check_period_s=handles.fall_check_period_s)
+    plans, wall_time, error = run_loop(
+        simulator, scenario.simulation.duration_s, scenario.mpc.period_s, fall_stop,
+        walking_mpc=handles.walking_mpc, label=scenario.name, progress=progress)
+    sim_time = root.get_time()
+    table = LOG_TABLES[handles.kind]
+    sizes = {row.name: row.size for row in table}
+    if handles.kind == "humanoid":
+        plant = handles.plant
+        sizes.update(state=plant.num_positions() + plant.num_velocities(),
+                     actuation=plant.num_actuators())
+    first = "state" if handles.kind == "humanoid" else "com"
+    times, _ = _log_data(handles.loggers[first], root, sizes[first])
     count = len(times)
 
-    def read(name):
+    def read(name, *, zeros: bool = True):
         size = sizes[name]
         logger = handles.loggers.get(name)
         if logger is None:
-            return np.zeros((count, size))
+            return np.zeros((count, size)) if zeros else None
         data = _log_data(logger, root, size)[1]
         if data.shape[0] < count:  # a logger of a system that stopped early
             data = np.vstack([data, np.zeros((count - data.shape[0], size))])
         return data[:count]
 
+    common = dict(
+        scenario_name=scenario.name, task=scenario.task, plant=handles.kind, times_s=times,
+        sim_time_s=float(sim_time), wall_time_s=float(wall_time),
+        real_time_factor=float(sim_time / wall_time) if wall_time > 0 else float("nan"),
+        error=error, **_plan_fields(plans), **_hand_planner_fields(handles, root))
+    if handles.walking_mpc is not None:
+        common["mpc_failures"] = int(handles.walking_mpc.failure_count(
+            handles.walking_mpc.GetMyContextFromRoot(root)))
+    if handles.kind == "lipm":
+        return _reduced_log(scenario, handles, root, fall_stop, read, common)
+    return _humanoid_log(scenario, handles, root, read, common)
+
+
+def _plan_fields(plans) -> dict:
+    """The ``plan*`` fields of a log from the plans of every MPC tick (None: no MPC)."""
+    if plans is None:
+        return {}
+    return {"plans": plans,
+            "plan_times_s": np.array([p.start_time_s for p in plans]),
+            "plan_slack": np.array([p.slack for p in plans]),
+            "plan_failed": np.array([p.failed for p in plans]),
+            "plan_softened": np.array([p.softened for p in plans]),
+            "plan_solve_ms": np.array([p.solve_time_s * 1e3 for p in plans])}
+
+
+def _hand_planner_fields(handles, root) -> dict:
+    """The hand planner's counts at the end of the run (none without a hand planner)."""
+    if handles.hand_planner is None:
+        return {}
+    state = handles.hand_planner.planner_state(handles.hand_planner.GetMyContextFromRoot(root))
+    return {"hand_planner_miqp_solves": int(state.miqp_solves),
+            "hand_planner_last_reason": str(state.last_reason) or None,
+            "hand_planner_force_solves": int(state.force_solves),
+            "hand_planner_force_infeasible": int(state.force_infeasible),
+            "max_slack_before_contact_m": float(state.max_slack_before_contact_m)}
+
+
+def _rises(flags) -> np.ndarray:
+    """(T,) how many times a boolean series has become true so far (a true first sample
+    counts)."""
+    flags = np.asarray(flags, dtype=bool)
+    return np.cumsum(flags & ~np.concatenate([[False], flags[:-1]])).astype(float)
+
+
+def _reduced_log(scenario, handles, root, fall_stop, read, common) -> SimulationLog:
+    """The reduced run's log: the plant's own state says whether and why it fell, the
+    monitor saw when."""
+    from drake_handmpc.core.lipm import delta_zmp
+
+    plant, robot = handles.plant, handles.robot
+    fall_reason = plant.fall_reason(plant.GetMyContextFromRoot(root))
+    fell = fall_reason is not None
+    fields = {name: read(name, zeros=False) for name in (
+        "push_force", "zmp", "foot_state", "fallen", "reach_delay_steps", "hand_force_desired",
+        "hand_force_true", "palm_position", "hand_contact", "slip_count")}
+    for name in ("hand_mode", "chosen_contact"):
+        data = read(name, zeros=False)
+        fields[name] = None if data is None else data[:, 0]
+    com = read("com")
+    if handles.hand is not None:
+        com_xyz = np.column_stack([com[:, :2], np.full(len(com), robot.com_height_m)])
+        fields["hand_zmp_shift"] = delta_zmp(
+            robot.mass_kg, com_xyz, read("com_desired")[:, 6:8], fields["palm_position"],
+            fields["hand_force_true"])
+        fields["hand_touches"] = _rises(fields["hand_contact"][:, 0] > 0.5)
+        fields["hand_slipping"] = _pyramid_slipping(
+            fields["chosen_contact"], fields["hand_force_true"], scenario.contact_candidates())
+    else:
+        fields["hand_touches"] = None
+    fall_time = fall_stop.fall_time_s
+    if common["error"] and not fell:
+        fell, fall_reason, fall_time = True, "simulation_error", common["sim_time_s"]
+    return SimulationLog(
+        **common, com=com, com_desired=read("com_desired"), fell=fell,
+        fall_time_s=float(fall_time) if fell and fall_time is not None else NO_FALL,
+        fall_reason=fall_reason, **fields)
+
+
+def _pyramid_slipping(chosen, force_W, candidates) -> np.ndarray:
+    """(T,) 1 where the reduced hand's force lies on its chosen candidate's friction
+    pyramid (a tangential component at ``mu`` times the normal one): the hand cut it
+    there, it slips."""
+    index = np.round(np.asarray(chosen, dtype=float)).astype(int)
+    slipping = np.zeros(index.size)
+    for k in np.flatnonzero((index >= 0) & (index < len(candidates))):
+        candidate = candidates[index[k]]
+        surface = np.asarray(candidate.rotation, dtype=float).T @ force_W[k]
+        slipping[k] = float(np.max(np.abs(surface[:2])) >= candidate.mu * surface[2] - 1e-6)
+    return slipping
+
+
+def _humanoid_log(scenario, handles, root, read, common) -> SimulationLog:
+    """The humanoid run's log: the fall from the logged fall signals, kinematics (palm,
+    soles) once per logged sample, the controller's counts."""
+    from drake_handmpc.running.closed_loop import SLIP_SPEED_MPS
+    from drake_handmpc.stations import humanoid
+    from drake_handmpc.stations.falls import fall_reason, fell_from_log
+
+    plant = handles.plant
+    nq = plant.num_positions()
+    times, sim_time, error = common["times_s"], common["sim_time_s"], common["error"]
+    count = len(times)
+    state = read("state")
     q, v = state[:, :nq], state[:, nq:]
     # Kinematics for the summaries, once per logged sample.
     plant_context = plant.CreateDefaultContext()
@@ -403,10 +451,6 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
 
     status = handles.controller.GetOutputPort("controller_status").Eval(
         handles.controller.GetMyContextFromRoot(root))
-    mpc_failures = 0
-    if handles.walking_mpc is not None:
-        mpc_failures = handles.walking_mpc.failure_count(
-            handles.walking_mpc.GetMyContextFromRoot(root))
     fall_signals = read("fall_signals")
     fell, fall_time = fell_from_log(fall_signals[:, 0], fall_signals[:, 1], times)
     reason = None
@@ -427,21 +471,12 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         candidates = scenario.contact_candidates()
         if 0 <= first < len(candidates):
             hand_normal = np.asarray(candidates[first].normal, dtype=float)
-    max_slack_before_contact = float("nan")
-    miqp_solves, last_reason = 0, ""
-    if handles.hand_planner is not None:
-        planner_state = handles.hand_planner.planner_state(
-            handles.hand_planner.GetMyContextFromRoot(root))
-        max_slack_before_contact = planner_state.max_slack_before_contact_m
-        miqp_solves, last_reason = planner_state.miqp_solves, planner_state.last_reason
-    softened, first_softened = 0, None
-    if handles.walking_mpc is not None and hasattr(handles.walking_mpc, "softened_count"):
-        mpc_context = handles.walking_mpc.GetMyContextFromRoot(root)
-        softened = handles.walking_mpc.softened_count(mpc_context)
-        first_softened = handles.walking_mpc.first_softened_time_s(mpc_context)
+    slip_speed = read("hand_slip_speed")[:, 0]
+    if handles.walking_mpc is None:
+        common["mpc_failures"] = 0
     return SimulationLog(
-        scenario_name=scenario.name, task=scenario.task, times_s=times, q=q, v=v,
-        com=read("com"), com_desired=read("com_desired"),
+        **common, q=q, v=v,
+        com=read("com"), com_desired=read("com_desired"), push_force=read("push_force"),
         hand_force_measured=read("hand_force_measured"),
         hand_force_true=read("hand_force_true"),
         hand_force_desired=read("hand_force_desired"),
@@ -449,19 +484,14 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         palm_position=palm, sole_positions=soles,
         actuation=read("actuation"), fall_signals=fall_signals,
         footstep=read("footstep"), hand_normal=hand_normal,
-        sim_time_s=float(sim_time), wall_time_s=float(wall_time),
-        real_time_factor=float(sim_time / wall_time) if wall_time > 0 else float("nan"),
         qp_solves=int(status.solve_count), qp_failures=int(status.failure_count),
-        gravity_fallbacks=int(status.gravity_fallback_count), mpc_failures=int(mpc_failures),
+        gravity_fallbacks=int(status.gravity_fallback_count),
         fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else NO_FALL,
-        fall_reason=reason, error=error, max_slack_before_contact_m=max_slack_before_contact,
-        mpc_softened_plans=int(softened),
-        mpc_first_softened_s=float("nan") if first_softened is None else float(first_softened),
-        hand_planner_miqp_solves=int(miqp_solves),
-        hand_planner_last_reason=str(last_reason) or None,
+        fall_reason=reason,
         torque_limits_nm=np.asarray(handles.controller.torque_limits, dtype=float),
         chosen_contact=chosen_contact,
-        hand_slip_speed=read("hand_slip_speed")[:, 0],
+        hand_slip_speed=slip_speed,
+        hand_slipping=(slip_speed > SLIP_SPEED_MPS).astype(float),
         hand_touches=read("hand_touches")[:, 0],
         contact_phase=(read("contact_phase") if "contact_phase" in handles.loggers
                        else np.zeros((0, 2))),

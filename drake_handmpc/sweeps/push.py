@@ -15,17 +15,16 @@ The measurement
     force ``F*`` is found by bisection (:func:`bisect_max_force`) on
     ``[force_min_n, force_max_n]`` down to ``force_tol_n``; the maximum
     recoverable impulse is ``F* T`` (both are in the output). ``survives(F)``
-    runs the whole closed loop once with a push of ``F`` newtons and reads the
-    plant's one fall flag:
+    runs the whole closed loop once with a push of ``F`` newtons
+    (:func:`~drake_handmpc.running.closed_loop.run_closed_loop` on the case's
+    scenario, :func:`case_scenario`) and reads the plant's one fall flag,
+    ``summary["fell"]``:
 
-    - ``plant="lipm"``: the reduced closed loop of
-      :func:`~drake_handmpc.running.reduced_loop.run_lipm_push` (Stage-1 MPC,
-      LIPM plant, hand planner and reduced hand next to the wall); the fall is
-      its ``summary["fell"]``, the LipmPlant's latched capture-point criterion.
-    - ``plant="humanoid"``: ``drake_handmpc.running.closed_loop.run_closed_loop`` (the
-      full humanoid Diagram) on the shipped ``default`` demo scenario with
-      the case's wall, push, hand switch and seed (:func:`case_scenario`);
-      the fall is its ``summary["fell"]``, the definition of
+    - ``plant="lipm"``: the reduced closed loop (Stage-1 MPC, LIPM plant, hand
+      planner and reduced hand next to the wall) of the shipped ``lipm_push``;
+      the fall is the LipmPlant's latched capture-point criterion.
+    - ``plant="humanoid"``: the full humanoid Diagram on the shipped ``default``
+      demo scenario; the fall is the definition of
       :mod:`drake_handmpc.stations.falls`.
 
     A second bracket over the same runs counts a push as recovered only within
@@ -58,8 +57,10 @@ from drake_handmpc.core.validation import (
     require_nonnegative_int,
     require_positive,
 )
+from drake_handmpc.environment import only_surface
 from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
 from drake_handmpc.running import push_limits
+from drake_handmpc.running.closed_loop import run_closed_loop
 from drake_handmpc.sweeps.push_protocol import (
     MONOTONIC_GRID_POINTS,
     PLANTS,
@@ -72,8 +73,7 @@ from drake_handmpc.sweeps.push_protocol import (
     push_start_for_phase,
     recovery_steps_allowed,
     stepping_record,
-    touchdowns_from_foot_state,
-    touchdowns_from_soles,
+    touchdowns_from_log,
     wall_y_for_recovery_steps,
 )
 
@@ -341,27 +341,16 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
     """
     case = case.validate()
     force = require_nonnegative("force_n", force_n)
-    push = PushConfig(force_n=force, start_s=case.push_start_s, duration_s=case.push_duration_s,
-                      direction=list(case.push_direction_xy)).validate("push")
+    PushConfig(force_n=force, start_s=case.push_start_s, duration_s=case.push_duration_s,
+               direction=list(case.push_direction_xy)).validate("push")  # names a bad force
     stepping = {"wall_side": case.wall_side, "wall_y_m": case.wall_y_m,
                 "foot_clearance_m": case.foot_clearance_m, "push_start_s": case.push_start_s}
     scenario = case_scenario(case, force)
-    if scenario.plant == "lipm":
-        from drake_handmpc.running.reduced_loop import run_lipm_push
-
-        result = run_lipm_push(scenario)
-        summary, log = result["summary"], result["log"]
-        touchdowns = touchdowns_from_foot_state(log["times_s"], log["foot_state"])
-        signals = push_limits.lipm_run_signals(result, scenario.contact_candidates(), push)
-    else:
-        from drake_handmpc.environment import only_surface
-        from drake_handmpc.running.closed_loop import run_closed_loop
-
-        result = run_closed_loop(scenario)
-        summary, log = result["summary"], result["log"]
-        signals = push_limits.humanoid_run_signals(scenario, log)
-        normal = only_surface(scenario.surfaces, "wall").rotation_WA()[:2, 0]
-        touchdowns = touchdowns_from_soles(log.times_s, log.sole_positions, -normal)
+    result = run_closed_loop(scenario)
+    summary, log = result["summary"], result["log"]
+    signals = push_limits.run_signals(scenario, log)
+    normal = only_surface(scenario.surfaces, "wall").rotation_WA()[:2, 0]
+    touchdowns = touchdowns_from_log(log, -normal)
     contact_time = summary.get("contact_time_s")
     contact_time = None if contact_time is None or contact_time < 0.0 else contact_time
     record = stepping_record(touchdowns, contact_time_s=contact_time, **stepping)

@@ -288,6 +288,25 @@ def touchdowns_from_soles(times_s, soles_W, toward_wall_xy, *, lift_m: float = 0
     return sorted(out, key=lambda t: t["time_s"])
 
 
+def touchdowns_from_log(log, toward_wall_xy) -> list[dict]:
+    """The footholds of a logged run on either plant, in the case's frame (+y toward the
+    wall): from the reduced plant's ``foot_state`` (:func:`touchdowns_from_foot_state`,
+    its y mapped onto ``toward_wall_xy``) when the log has it, else from the humanoid's
+    sole positions (:func:`touchdowns_from_soles`).
+
+    Args:
+        log: a :class:`~drake_handmpc.running.run_log.SimulationLog`.
+        toward_wall_xy: the world unit vector the case's +y maps to (x stays x).
+    """
+    if log.foot_state is None:
+        return touchdowns_from_soles(log.times_s, log.sole_positions, toward_wall_xy)
+    toward = require_finite_array("toward_wall_xy", toward_wall_xy, (2,))
+    out = touchdowns_from_foot_state(log.times_s, log.foot_state)
+    for touchdown in out:
+        touchdown["y_m"] = float(np.array([touchdown["x_m"], touchdown["y_m"]]) @ toward)
+    return out
+
+
 def stepping_record(touchdowns: list[dict], *, wall_side: str, wall_y_m: float,
                     foot_clearance_m: float, push_start_s: float,
                     contact_time_s: float | None, gait: GaitConfig | None = None) -> dict:

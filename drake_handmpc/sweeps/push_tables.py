@@ -282,7 +282,7 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
         "limit_reasons": ("what failed first in the smallest failing run of each bracket "
                           "(running.push_limits.classify_limit): " + ", ".join(
                               push_limits.LIMIT_REASONS)),
-        "fall_definition": ("lipm: LipmPlant's latched capture-point criterion (run_lipm_push "
+        "fall_definition": ("lipm: LipmPlant's latched capture-point criterion (closed-loop "
                             "summary 'fell')" if first.plant == "lipm" else
                             "humanoid: drake_handmpc.stations.falls"),
     }

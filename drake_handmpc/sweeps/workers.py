@@ -313,14 +313,15 @@ def reduced_plant_push(case: dict) -> dict:
     started (so after the previous case was released), in MiB.
     """
     from drake_handmpc.core.config import PushConfig
-    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.running.closed_loop import run_closed_loop
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
 
     rss = resident_memory_mb()
     duration = require_positive("duration_s", case.get("duration_s", 1.0))
     push = PushConfig(force_n=float(case.get("force_n", 60.0)),
                       start_s=float(case.get("push_start_s", 0.2)), duration_s=0.1,
                       direction=[0.0, 1.0])
-    summary = run_lipm_push(lipm_push_scenario(push=push, duration_s=duration))["summary"]
+    summary = run_closed_loop(lipm_push_scenario(push=push, duration_s=duration))["summary"]
     return {"fell": bool(summary["fell"]), "rss_mb_at_start": rss}
 
 

@@ -86,6 +86,10 @@ class FootstepPlan:
     gait_phase: float
 
 
+SOFTENED_STATUS = "constraint softened"
+"""The words a plan's status carries when it needed the softened retry (``walking.lipm_mpc``)."""
+
+
 @dataclass(frozen=True)
 class WalkingPlan:
     """One Stage-1 MPC solution (or a fallback), in world frame.
@@ -151,6 +155,11 @@ class WalkingPlan:
     failed: bool = field(default=False)
     terminal_capture_point_xy: np.ndarray | None = field(default=None)
     virtual_footstep_xy: np.ndarray | None = field(default=None)
+
+    @property
+    def softened(self) -> bool:
+        """Whether this plan needed the softened retry (its terminal constraint softened)."""
+        return SOFTENED_STATUS in self.status
 
     @property
     def horizon_steps(self) -> int:

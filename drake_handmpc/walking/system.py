@@ -30,9 +30,6 @@ from drake_handmpc.walking.plan import (
 )
 from drake_handmpc.walking.planner import WalkingPlanner, make_walking_planner
 
-SOFTENED_STATUS = "constraint softened"
-"""The words a plan's status carries when it needed the softened retry (``walking.lipm_mpc``)."""
-
 
 @dataclass(frozen=True)
 class _MpcMemory:
@@ -322,7 +319,7 @@ class WalkingMpcSystem(LeafSystem):
                 on_grid_time, com_state, footholds, delay, velocity,
                 previous_plan=None if previous.status == "initial" else previous,
             )
-        softened = SOFTENED_STATUS in plan.status
+        softened = plan.softened
         state.get_mutable_abstract_state(self._memory_index).set_value(
             _MpcMemory(
                 plan=plan,
