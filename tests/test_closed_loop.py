@@ -109,7 +109,7 @@ def test_contact_metrics_on_a_hand_made_log():
         hand_touches=np.array([0, 1, 1, 1, 2, 2.0]), hand_mode=mode,
         chosen_contact=np.full(6, float(index)), hand_force_true=true,
         hand_force_desired=planned, hand_force_measured=true + [0.0, 1.0, 0.0],
-        hand_slip_speed=np.array([0, 0.002, 0, 0.0005, 0.05, 0]))
+        hand_slipping=np.array([0, 0.002, 0, 0.0005, 0.05, 0]) > closed_loop.SLIP_SPEED_MPS)
     tracking = np.array([0, 0, 1, 1, 1, 0], dtype=bool)
     metrics = closed_loop.contact_metrics(scenario, log, tracking)
     assert metrics["contact_onsets"] == 2

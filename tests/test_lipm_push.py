@@ -283,7 +283,7 @@ def test_branch_and_bound_default_makes_the_same_choices_as_enumerate(with_hand)
             assert summary[key] == expected[key], key
     log, expected_log = with_hand["log"], reference["log"]
     for item in dataclasses.fields(log):
-        if item.name in ("wall_time_s", "real_time_factor", "plans"):
+        if item.name in ("wall_time_s", "real_time_factor", "plans", "plan_solve_ms"):
             continue
         value, other = getattr(log, item.name), getattr(expected_log, item.name)
         assert (value is None) == (other is None), item.name

@@ -80,6 +80,9 @@ def make_scenario(*, scenario_file=None, scenario_name=None, overrides="{}", no_
     if scenario.task != "demo":
         raise ConfigError(f"scenario {scenario.name!r} has task={scenario.task!r}; the demo "
                           "runs task 'demo'")
+    if scenario.plant != "humanoid":
+        raise ConfigError(f"scenario {scenario.name!r} has plant={scenario.plant!r}: the demo "
+                          "runs the humanoid (the reduced model's push is lipm-push)")
     patch: dict = {}
     if no_hand:
         patch["hand_enabled"] = False

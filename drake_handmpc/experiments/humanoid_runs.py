@@ -95,6 +95,10 @@ def make_scenario(name: str, *, scenario_file=None, scenario_name=None, override
         scenario = load_scenario(scenario_file, scenario_name, overrides)
     task = {"stand": "stand", "walk": "walk", "reach": "reach"}[name]
     check_scenario_task(scenario, task, name, scenario_file, scenario_name)
+    if scenario.plant != "humanoid":
+        raise ConfigError(f"scenario {scenario.name!r} has plant={scenario.plant!r}: {name} "
+                          "runs the humanoid (the reduced model runs through lipm-push and "
+                          "lipm-walk)")
     patch: dict = {"task": task}
     names = [c.name for c in scenario.contact_candidates()]
     if task == "reach" and candidate is not None and candidate not in names:
