@@ -9,6 +9,8 @@
   settings (``ContactPhaseConfig``, a group of the controller's configuration);
 - :mod:`.reach`: ``ReachCommander`` (the ``reach`` task) and ``HandPlannerAdapter`` (the
   palm and shoulder points and the sensed contact on the humanoid);
+- :mod:`.palm`: the palm against a surface (the palm goal of a surface point, the hand
+  sphere's gap, the touch), computed once for all of the above;
 - :mod:`.force_sensor`: ``HandForceSensor``, the simulated wrist sensor;
 - :mod:`.reduced_hand`: ``ReducedHand``, the kinematic hand and wall of the reduced model.
 

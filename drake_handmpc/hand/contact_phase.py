@@ -30,6 +30,7 @@ from drake_handmpc.core.scratch import declare_plant_context_scratch
 from drake_handmpc.core.validation import require_nonnegative, require_positive
 from drake_handmpc.hand.command import HandCommand, HandMode
 from drake_handmpc.hand.config import ContactPhaseConfig
+from drake_handmpc.hand.palm import is_touch, palm_goal, surface_gap
 from drake_handmpc.hand.reach import minimum_jerk
 
 _HAND_MODES = {int(mode): mode for mode in HandMode}
@@ -225,15 +226,13 @@ class HandContactPhase(LeafSystem):
         return p, v
 
     def _palm_goal(self, command: HandCommand) -> np.ndarray:
-        target = np.array(command.target_W, dtype=float)
-        if command.candidate is not None:
-            target = target + (self._radius - self._press) * command.candidate.normal
-        return target
+        if command.candidate is None:
+            return np.array(command.target_W, dtype=float)
+        return palm_goal(command.target_W, command.candidate.normal, self._radius, self._press)
 
     def gap(self, command: HandCommand, p_palm) -> float:
         """The hand sphere's gap to the command's surface plane, m (< 0: pressed in)."""
-        n = command.candidate.normal
-        return float(n @ (np.asarray(p_palm) - command.target_W)) - self._radius
+        return surface_gap(p_palm, command.target_W, command.candidate.normal, self._radius)
 
     # ----------------------------------------------------------------- update
     def _update(self, context, discrete_state) -> None:
@@ -261,7 +260,8 @@ class HandContactPhase(LeafSystem):
                     and command.candidate is not None):
                 f_n = float(command.candidate.normal @ state[_S_FILTERED:_S_FILTERED + 3])
                 palm = self._palm(context) if f_n >= self._touch_force else None
-                if palm is not None and self.gap(command, palm[0]) <= config.touch_gap_m:
+                if palm is not None and is_touch(f_n, self.gap(command, palm[0]),
+                                                 self._touch_force, config.touch_gap_m):
                     state[_S_PHASE], state[_S_SINCE], state[_S_TOUCH_N] = HOLDING, t, f_n
                     state[_S_GOAL:_S_GOAL + 3] = palm[0]  # where the palm touched
         elif phase == HOLDING:

@@ -22,6 +22,7 @@ from drake_handmpc.core.validation import (
     require_positive,
 )
 from drake_handmpc.hand.command import HandCommand
+from drake_handmpc.hand.palm import is_touch, palm_goal, surface_gap
 
 CONTACT_DISTANCE_M = 0.02
 """Palm gap to the surface (m) below which a sensed force means contact, for the reach
@@ -87,7 +88,7 @@ class ReachCommander(LeafSystem):
             raise ConfigError(f"normal_W={normal_W!r} must be non-zero")
         self._n = normal / np.linalg.norm(normal)
         self._radius = require_positive("hand_radius_m", hand_radius_m)
-        self._offset = self._radius - require_nonnegative("press_depth_m", press_depth_m)
+        self._press = require_nonnegative("press_depth_m", press_depth_m)
         self._force = require_nonnegative("force_n", force_n)
         self._start = require_nonnegative("start_s", start_s)
         self._approach = require_positive("approach_s", approach_s)
@@ -95,7 +96,7 @@ class ReachCommander(LeafSystem):
         self._threshold = require_positive("contact_threshold_n", contact_threshold_n)
         self._hold = require_nonnegative("hold_s", hold_s)
         self._period = require_positive("period_s", period_s)
-        self._p_goal = self._p_WC + self._offset * self._n
+        self._p_goal = palm_goal(self._p_WC, self._n, self._radius, self._press)
 
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("robot_state", nx)
@@ -130,7 +131,7 @@ class ReachCommander(LeafSystem):
 
     def surface_gap(self, p_WPalm) -> float:
         """Distance from the hand sphere to the contact plane, in meters (< 0: pressed in)."""
-        return float(self._n @ (np.asarray(p_WPalm) - self._p_WC)) - self._radius
+        return surface_gap(p_WPalm, self._p_WC, self._n, self._radius)
 
     def get_robot_state_input_port(self):
         return self._state_port
@@ -169,12 +170,11 @@ class ReachCommander(LeafSystem):
                 state[_R_MODE], state[_R_START], state[_R_P0:] = 1, t, palm
         elif mode == 1:
             measured = np.asarray(self._force_port.Eval(context))
-            if np.all(np.isfinite(measured)) and measured @ self._n >= self._threshold:
-                # A biased or noisy sensor alone must not declare contact: the palm must
-                # also be within CONTACT_DISTANCE_M of touching the surface.
-                palm = self._palm_position(context)
-                if palm is not None and self.surface_gap(palm) <= CONTACT_DISTANCE_M:
-                    state[_R_MODE], state[_R_START] = 2, t
+            f_n = float(measured @ self._n) if np.all(np.isfinite(measured)) else -math.inf
+            palm = self._palm_position(context) if f_n >= self._threshold else None
+            if palm is not None and is_touch(f_n, self.surface_gap(palm), self._threshold,
+                                             CONTACT_DISTANCE_M):
+                state[_R_MODE], state[_R_START] = 2, t
         elif mode == 2 and self._hold > 0.0 and t - state[_R_START] >= self._hold:
             state[_R_MODE], state[_R_START] = 3, t
         elif mode == 3 and t - state[_R_START] >= self._approach:
@@ -312,11 +312,11 @@ class HandPlannerAdapter(LeafSystem):
             # Contact means contact with the chosen surface; with none chosen, a force is
             # a bump or sensor bias (remembered, it would fake contact at the next choice).
             return False
-        # Sensor bias or noise alone is not contact: the palm must be within
-        # CONTACT_DISTANCE_M of the chosen surface point's plane.
         palm = self._point(context, self._palm_frame)
         target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
-        return float(normal @ (palm - target)) - self._radius <= CONTACT_DISTANCE_M
+        return is_touch(math.sqrt(fx * fx + fy * fy + fz * fz),
+                        surface_gap(palm, target, normal, self._radius), self._threshold,
+                        CONTACT_DISTANCE_M)
 
     def _calc_target(self, context, output):
         target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
@@ -324,7 +324,7 @@ class HandPlannerAdapter(LeafSystem):
         if normal is None:
             output.SetFromVector(target)
         else:
-            output.SetFromVector(target + (self._radius - self._press) * normal)
+            output.SetFromVector(palm_goal(target, normal, self._radius, self._press))
 
     def _calc_normal(self, context, output):
         normal = self._chosen_normal(context)

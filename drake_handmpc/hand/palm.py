@@ -1,0 +1,41 @@
+"""The palm against a surface, computed once for every system of the hand.
+
+The controller moves the palm (the hand sphere's centre); a contact is a surface point
+and its outward normal. Three numbers relate the two, and only these functions compute
+them:
+
+- :func:`palm_goal`: where the palm goes for a surface point: one hand radius minus a
+  press depth out along the normal (a palm exactly one radius out stops the hand just
+  short of touching);
+- :func:`surface_gap`: the hand sphere's gap to the surface plane (< 0: pressed in);
+- :func:`is_touch`: a sensed force is the touch only with the palm at the surface
+  (sensor bias or noise alone is not a touch).
+
+Units: m, N; world frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def palm_goal(surface_point_W, normal_W, hand_radius_m: float,
+              press_depth_m: float) -> np.ndarray:
+    """The palm target (3,) for ``surface_point_W``: ``hand_radius_m - press_depth_m``
+    out along the unit ``normal_W``, m, world."""
+    return np.asarray(surface_point_W, dtype=float) + (hand_radius_m - press_depth_m) * \
+        np.asarray(normal_W, dtype=float)
+
+
+def surface_gap(p_palm_W, surface_point_W, normal_W, hand_radius_m: float) -> float:
+    """The hand sphere's gap (m) to the plane through ``surface_point_W`` with the unit
+    outward ``normal_W`` (< 0: pressed in)."""
+    return float(np.asarray(normal_W) @ (np.asarray(p_palm_W) - surface_point_W)) \
+        - hand_radius_m
+
+
+def is_touch(normal_force_n: float, gap_m: float, touch_force_n: float,
+             touch_gap_m: float) -> bool:
+    """True when the sensed force along the normal (N, pushing the hand out) reaches
+    ``touch_force_n`` with the hand sphere within ``touch_gap_m`` of the surface."""
+    return normal_force_n >= touch_force_n and gap_m <= touch_gap_m
