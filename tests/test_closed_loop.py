@@ -441,56 +441,6 @@ def test_demo_cli_writes_its_outputs(tmp_path):
         assert gif.n_frames == (frames + 1) // 2 + (frames % 2 == 0)
 
 
-def test_hand_planner_adapter_contact_needs_a_chosen_surface():
-    from pydrake.common.value import AbstractValue
-    from pydrake.multibody.plant import MultibodyPlant
-
-    from drake_handmpc.core.contacts import ContactCandidate
-    from drake_handmpc.hand.command import HandCommand
-    from drake_handmpc.hand.reach import HandPlannerAdapter
-    from drake_handmpc.stations import humanoid
-
-    plant = MultibodyPlant(0.001)
-    instance = humanoid.add_humanoid(plant)
-    plant.Finalize()
-    q0 = humanoid.nominal_positions(plant, instance)
-    plant_context = plant.CreateDefaultContext()
-    plant.SetPositions(plant_context, q0)
-    palm = plant.GetFrameByName("right_palm", instance).CalcPoseInWorld(
-        plant_context).translation()
-    normal = np.array([0.0, 1.0, 0.0])
-    radius, press = 0.04, 0.01
-    adapter = HandPlannerAdapter(
-        plant, plant.GetFrameByName("right_palm", instance),
-        plant.GetFrameByName("right_shoulder", instance), radius,
-        contact_threshold_n=2.0, press_depth_m=press)
-    context = adapter.CreateDefaultContext()
-    x = np.concatenate([q0, np.zeros(plant.num_velocities())])
-    adapter.GetInputPort("robot_state").FixValue(context, x)
-    surface_point = palm - radius * normal  # the palm sphere touches this plane point
-
-    wall = ContactCandidate.from_normal(surface_point, normal, 0.8, 300.0, "wall")
-
-    def contact(force_n, chosen, target=surface_point):
-        """``chosen``: 0 sends a command holding the wall candidate, -1 one with none."""
-        adapter.GetInputPort("hand_force_measured").FixValue(context, [0.0, force_n, 0.0])
-        command = HandCommand(mode=HandMode.REACHING if chosen == 0 else HandMode.IDLE,
-                              target_W=np.asarray(target, dtype=float),
-                              candidate=wall if chosen == 0 else None,
-                              candidate_index=chosen)
-        adapter.GetInputPort("hand_command").FixValue(context, AbstractValue.Make(command))
-        return adapter.GetOutputPort("hand_contact").Eval(context)[0]
-
-    assert contact(5.0, 0) == 1.0
-    assert contact(5.0, -1) == 0.0  # no surface chosen: a force is not contact
-    assert contact(1.0, 0) == 0.0  # below the 2 N threshold
-    assert contact(5.0, 0, target=surface_point - 0.3 * normal) == 0.0  # palm 0.3 m away
-    # The palm target: the surface point plus (radius - press depth) along the normal.
-    np.testing.assert_allclose(adapter.GetOutputPort("hand_target").Eval(context),
-                               surface_point - 0.3 * normal + (radius - press) * normal,
-                               atol=1e-12)
-
-
 def test_demo_default_run_recovers_with_the_hand(tmp_path):
     """The main job as a user runs it (shipped default scenario, full duration), figures
     only: the robot stays up and the hand was used."""

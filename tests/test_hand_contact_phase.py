@@ -100,6 +100,22 @@ def test_guard_servoes_the_normal_speed_near_the_surface_and_not_far_from_it():
                                goal, atol=1e-12)
 
 
+def test_a_force_with_no_chosen_surface_is_no_touch():
+    system, context, plant = _phase(touch_force_n=2.0, filter_time_constant_s=0.0)
+    _set(system, context, plant, t=0.100, mode=HandMode.REACHING, gap=0.0, force_n=5.0)
+    # The same force at the surface, but the command holds no candidate (a bump, or a
+    # bias that would otherwise fake a touch at the next choice).
+    command = system.get_hand_command_input_port().Eval(context)
+    system.get_hand_command_input_port().FixValue(context, HandCommand(
+        mode=HandMode.REACHING, target_W=command.target_W))
+    _tick(system, context)
+    assert _phase_of(system, context) == FREE
+    # With the candidate chosen, it is.
+    _set(system, context, plant, t=0.101, mode=HandMode.REACHING, gap=0.0, force_n=5.0)
+    _tick(system, context)
+    assert _phase_of(system, context) == HOLDING
+
+
 def test_touch_needs_force_at_the_surface_then_ramps_from_touch_force_to_the_plan():
     system, context, plant = _phase(touch_force_n=2.0, force_ramp_s=0.04, hold_force_n=0.0,
                                     filter_time_constant_s=0.0)

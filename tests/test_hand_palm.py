@@ -1,10 +1,11 @@
 """The palm against a surface (drake_handmpc.hand.palm): the palm goal and the gap against
-the humanoid's own hand sphere, and the touch on constructed signals."""
+the humanoid's own hand sphere, the touch on constructed signals, and the palm and
+shoulder points against the plant's forward kinematics."""
 
 import numpy as np
 import pytest
 
-from drake_handmpc.hand.palm import is_touch, palm_goal, surface_gap
+from drake_handmpc.hand.palm import PalmAndShoulder, is_touch, palm_goal, surface_gap
 
 
 @pytest.fixture(scope="module")
@@ -72,3 +73,22 @@ def test_a_touch_needs_the_force_and_the_palm_at_the_surface():
     # Force alone (samples 4, 5: bias in free air) is not a touch; both at once are,
     # the thresholds inclusive; the force falling away ends it.
     assert touched == [False, False, False, False, False, False, True, True, False]
+
+
+def test_palm_and_shoulder_points_are_the_frames_in_world(humanoid):
+    plant, _, instance, context = humanoid
+    system = PalmAndShoulder(plant, plant.GetFrameByName("right_palm", instance),
+                             plant.GetFrameByName("right_shoulder", instance))
+    system_context = system.CreateDefaultContext()
+    system.get_robot_state_input_port().FixValue(
+        system_context, plant.GetPositionsAndVelocities(context))
+    for port, frame in (("hand_position", "right_palm"),
+                        ("shoulder_position", "right_shoulder")):
+        expected = plant.GetFrameByName(frame, instance).CalcPoseInWorld(context).translation()
+        np.testing.assert_allclose(system.GetOutputPort(port).Eval(system_context), expected,
+                                   atol=1e-12)
+    bad = plant.GetPositionsAndVelocities(context).copy()
+    bad[0] = np.nan
+    system.get_robot_state_input_port().FixValue(system_context, bad)
+    np.testing.assert_array_equal(system.GetOutputPort("hand_position").Eval(system_context),
+                                  np.zeros(3))

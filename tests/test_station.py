@@ -25,9 +25,10 @@ def test_the_two_stations_export_the_shared_names():
     plain = make_station(scenario).diagram
     handed = make_station(scenario, hand_interface=True).diagram
     assert _port_names(plain, "in") == {"actuation"}
-    hand_outputs = {"hand_position", "shoulder_position", "hand_contact", "hand_target",
-                    "hand_contact_normal"}
-    assert _port_names(handed, "in") == {"actuation", "hand_command"}
+    # The humanoid's hand interface is the palm and shoulder kinematics only (the hand
+    # contact itself is the hand contact phase's, outside the station).
+    hand_outputs = {"hand_position", "shoulder_position"}
+    assert _port_names(handed, "in") == {"actuation"}
     assert _port_names(handed, "out") == _port_names(plain, "out") | hand_outputs
     assert (_port_names(handed, "in") | _port_names(handed, "out")) == set(HUMANOID_PORTS)
 
@@ -35,12 +36,11 @@ def test_the_two_stations_export_the_shared_names():
     reduced = make_station(lipm_push_scenario()).diagram
     reduced_names = _port_names(reduced, "in") | _port_names(reduced, "out")
     assert reduced_names <= set(REDUCED_PORTS)
-    # What the walking stack reads and drives has one name on both plants.
-    shared = {"com_state", "hand_position", "shoulder_position", "hand_contact",
-              "hand_command"}
+    # What the walking stack reads has one name on both plants.
+    shared = {"com_state", "hand_position", "shoulder_position"}
     assert shared <= reduced_names and shared <= set(HUMANOID_PORTS)
     # Each shared output means the same size on both.
-    for name in shared - {"hand_command"}:
+    for name in shared:
         assert reduced.GetOutputPort(name).size() == handed.GetOutputPort(name).size(), name
 
 

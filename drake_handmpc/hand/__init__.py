@@ -7,10 +7,10 @@
 - :mod:`.contact_phase`: ``HandContactPhase``, the contact itself between the planner and
   the controller at 1 kHz, and ``HandCommandFromVectors``; :mod:`.config` holds its
   settings (``ContactPhaseConfig``, a group of the controller's configuration);
-- :mod:`.reach`: ``ReachCommander`` (the ``reach`` task) and ``HandPlannerAdapter`` (the
-  palm and shoulder points and the sensed contact on the humanoid);
+- :mod:`.reach`: ``ReachCommander`` (the ``reach`` task);
 - :mod:`.palm`: the palm against a surface (the palm goal of a surface point, the hand
-  sphere's gap, the touch), computed once for all of the above;
+  sphere's gap, the touch), computed once for all of the above, and ``PalmAndShoulder``
+  (the palm and shoulder points the hand planner reads on the humanoid);
 - :mod:`.force_sensor`: ``HandForceSensor``, the simulated wrist sensor;
 - :mod:`.reduced_hand`: ``ReducedHand``, the kinematic hand and wall of the reduced model.
 

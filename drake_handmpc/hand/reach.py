@@ -1,17 +1,11 @@
-"""The hand's systems beside the humanoid plant: a scripted reach, and the adapter of the
-Stage-2 hand planner.
-
-- :class:`ReachCommander`: the ``reach`` task's hand mode, target and desired force.
-- :class:`HandPlannerAdapter`: the palm and shoulder points, sensed contact, and the palm
-  target of the planner's surface point.
-"""
+"""The ``reach`` task's scripted hand: :class:`ReachCommander` gives its hand mode, target
+and desired force."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from drake_handmpc.core.errors import ConfigError
@@ -21,12 +15,11 @@ from drake_handmpc.core.validation import (
     require_nonnegative,
     require_positive,
 )
-from drake_handmpc.hand.command import HandCommand
 from drake_handmpc.hand.palm import is_touch, palm_goal, surface_gap
 
 CONTACT_DISTANCE_M = 0.02
-"""Palm gap to the surface (m) below which a sensed force means contact, for the reach
-commander and the hand planner adapter alike: sensor bias or noise alone is not contact."""
+"""Palm gap to the surface (m) below which a sensed force means contact for the reach
+commander: sensor bias or noise alone is not contact."""
 
 
 def minimum_jerk(s: float) -> float:
@@ -210,122 +203,3 @@ class ReachCommander(LeafSystem):
         elapsed = context.get_time() - state[_R_START]
         ramp = 1.0 if self._ramp == 0.0 else min(max(elapsed / self._ramp, 0.0), 1.0)
         output.SetFromVector(ramp * self._force * self._n)
-
-
-class HandPlannerAdapter(LeafSystem):
-    """Glue between the Stage-2 hand planner and the whole-body controller.
-
-    The planner reasons about contact points on surfaces; the controller moves the palm
-    (the hand sphere's centre). This system measures the palm and shoulder points,
-    senses contact from the wrist sensor, and turns the planner's surface point into a
-    palm target one hand radius minus ``press_depth_m`` out along the chosen candidate's
-    normal (a target exactly at the surface stops the hand just short of touching, and
-    contact is then sensed only when the body falls in).
-
-    .. pydrake_system::
-
-        name: HandPlannerAdapter
-        input_ports:
-        - robot_state
-        - hand_force_measured
-        - hand_command
-        output_ports:
-        - hand_position
-        - shoulder_position
-        - hand_contact
-        - hand_target
-        - hand_contact_normal
-
-    Input ports: robot_state; hand_force_measured (3,) N; hand_command, the planner's
-    :class:`~drake_handmpc.hand.command.HandCommand` (its target is a surface point, its
-    candidate gives the surface normal).
-
-    Args:
-        plant: the MultibodyPlant. palm_frame, shoulder_frame: frames of the hand used.
-        hand_radius_m: palm to contact surface, in meters.
-        contact_threshold_n: measured force norm that counts as contact, in newtons.
-        press_depth_m: how far past the surface the palm target lies, in meters
-            (in [0, hand_radius_m)).
-    """
-
-    def __init__(self, plant, palm_frame, shoulder_frame, hand_radius_m: float,
-                 contact_threshold_n: float = 2.0,
-                 press_depth_m: float = 0.0):
-        super().__init__()
-        self._plant = plant
-        self._palm_frame = palm_frame
-        self._shoulder_frame = shoulder_frame
-        self._radius = require_positive("hand_radius_m", hand_radius_m)
-        self._threshold = require_positive("contact_threshold_n", contact_threshold_n)
-        self._press = require_nonnegative("press_depth_m", press_depth_m)
-        if self._press >= self._radius:
-            raise ConfigError(f"press_depth_m={press_depth_m!r} must be < hand_radius_m="
-                              f"{hand_radius_m!r}")
-        nx = plant.num_positions() + plant.num_velocities()
-        self._state_port = self.DeclareVectorInputPort("robot_state", nx)
-        self._force_port = self.DeclareVectorInputPort("hand_force_measured", 3)
-        self._command_port = self.DeclareAbstractInputPort(
-            "hand_command", AbstractValue.Make(HandCommand.idle()))
-        self._scratch = declare_plant_context_scratch(self, plant)
-        state_only = {self._state_port.ticket()}
-        self.DeclareVectorOutputPort(
-            "hand_position", 3, lambda c, o: o.SetFromVector(self._point(c, self._palm_frame)),
-            prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort(
-            "shoulder_position", 3,
-            lambda c, o: o.SetFromVector(self._point(c, self._shoulder_frame)),
-            prerequisites_of_calc=state_only)
-        self.DeclareVectorOutputPort(
-            "hand_contact", 1, self._calc_contact,
-            prerequisites_of_calc={self._force_port.ticket(), self._state_port.ticket(),
-                                   self._command_port.ticket()})
-        planner = {self._command_port.ticket()}
-        self.DeclareVectorOutputPort("hand_target", 3, self._calc_target,
-                                     prerequisites_of_calc=planner)
-        self.DeclareVectorOutputPort("hand_contact_normal", 3, self._calc_normal,
-                                     prerequisites_of_calc=planner)
-
-    def _point(self, context, frame) -> np.ndarray:
-        x = self._state_port.Eval(context)
-        if not np.all(np.isfinite(x)):
-            return np.zeros(3)
-        scratch = self._scratch.get_mutable_cache_entry_value(context)
-        plant_context = scratch.GetMutableValueOrThrow()
-        self._plant.SetPositionsAndVelocities(plant_context, x)
-        return frame.CalcPoseInWorld(plant_context).translation().copy()
-
-    def _chosen_normal(self, context) -> np.ndarray | None:
-        candidate = self._command_port.Eval(context).candidate
-        return None if candidate is None else candidate.normal
-
-    def _calc_contact(self, context, output):
-        output.SetAtIndex(0, 1.0 if self._sensed_contact(context) else 0.0)
-
-    def _sensed_contact(self, context) -> bool:
-        # Every control period while a hold is configured: scalar arithmetic.
-        fx, fy, fz = self._force_port.Eval(context).tolist()
-        if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)
-                and math.sqrt(fx * fx + fy * fy + fz * fz) >= self._threshold):
-            return False
-        normal = self._chosen_normal(context)
-        if normal is None:
-            # Contact means contact with the chosen surface; with none chosen, a force is
-            # a bump or sensor bias (remembered, it would fake contact at the next choice).
-            return False
-        palm = self._point(context, self._palm_frame)
-        target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
-        return is_touch(math.sqrt(fx * fx + fy * fy + fz * fz),
-                        surface_gap(palm, target, normal, self._radius), self._threshold,
-                        CONTACT_DISTANCE_M)
-
-    def _calc_target(self, context, output):
-        target = np.asarray(self._command_port.Eval(context).target_W, dtype=float)
-        normal = self._chosen_normal(context)
-        if normal is None:
-            output.SetFromVector(target)
-        else:
-            output.SetFromVector(palm_goal(target, normal, self._radius, self._press))
-
-    def _calc_normal(self, context, output):
-        normal = self._chosen_normal(context)
-        output.SetFromVector(np.zeros(3) if normal is None else normal)

@@ -43,7 +43,7 @@ class DiagramHandles:
     reach: typing.Any = None
     footstep_vector: typing.Any = None
     hand_planner: typing.Any = None
-    hand_adapter: typing.Any = None
+    hand_kinematics: typing.Any = None
     loggers: dict = field(default_factory=dict)
 
 
@@ -145,7 +145,7 @@ def populate_diagram(builder, scenario):
         fall_monitor=station.fall_monitor, com_reference=parts.com_reference,
         station=station.diagram, walking_mpc=parts.walking_mpc, reach=parts.reach,
         footstep_vector=parts.footstep_vector, hand_planner=parts.hand_planner,
-        hand_adapter=station.hand_adapter, loggers=loggers,
+        hand_kinematics=station.hand_kinematics, loggers=loggers,
     )
 
 

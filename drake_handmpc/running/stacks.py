@@ -3,11 +3,11 @@
 :func:`add_walking_stack` adds the Stage-1 walking MPC and, optionally, the Stage-2 hand
 contact planner to a builder that holds a station (:mod:`drake_handmpc.stations.station`). It is
 written once for both stations: it reads ``com_state`` from the station and, with the
-hand, ``hand_position``, ``shoulder_position`` and ``hand_contact``, and drives the
-station's ``hand_command``. When the station takes ``com_desired`` and ``footstep_plan``
-itself (the reduced station) the MPC drives them; on the humanoid the whole-body
-controller takes them instead (:func:`add_whole_body_controller`,
-:func:`connect_reference`).
+hand, ``hand_position``, ``shoulder_position`` and (on the reduced station)
+``hand_contact``, and drives the reduced station's ``hand_command``. When the station
+takes ``com_desired`` and ``footstep_plan`` itself (the reduced station) the MPC drives
+them; on the humanoid the whole-body controller takes them instead
+(:func:`add_whole_body_controller`, :func:`connect_reference`).
 
 :func:`connect_hand_command` is the one place where the hand planner's command reaches
 the whole-body controller.
@@ -101,7 +101,9 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
         ("hand_contact",) if hand.contact_from_station else ())
     for name in inputs:
         builder.Connect(station.GetOutputPort(name), planner.GetInputPort(name))
-    builder.Connect(planner.GetOutputPort("hand_command"), station.GetInputPort("hand_command"))
+    if station.HasInputPort("hand_command"):  # the reduced station's kinematic hand
+        builder.Connect(planner.GetOutputPort("hand_command"),
+                        station.GetInputPort("hand_command"))
     builder.Connect(planner.GetOutputPort("reach_delay_steps"),
                     walking_mpc.GetInputPort("reach_delay_steps"))
     # The command unpacked into vectors, for logs (and today's controller inputs).
@@ -154,6 +156,7 @@ def connect_hand_command(builder, stack: WalkingStack, station, controller, *, p
     ``hand_force_measured`` comes from the phase's ``hand_force_feedback`` (the sensor
     as it is when ``sensor_noise_std_n`` is 0, N)."""
     from drake_handmpc.hand.contact_phase import HandContactPhase
+    from drake_handmpc.hand.planner_system import HandCommandVectors
 
     phase = builder.AddNamedSystem("hand_contact_phase", HandContactPhase(
         plant, palm_frame, hand_radius_m, contact_phase, press_depth_m=press_depth_m,
@@ -169,10 +172,14 @@ def connect_hand_command(builder, stack: WalkingStack, station, controller, *, p
                     controller.GetInputPort("hand_force_measured"))
     if stack.hand_contact_free:
         builder.Connect(phase.get_hand_contact_output_port(), planner.GetInputPort("hand_contact"))
+    # The palm command as vectors: its target is the palm target the controller follows.
+    palm_vectors = builder.AddNamedSystem("palm_command_vectors", HandCommandVectors())
+    builder.Connect(phase.get_palm_command_output_port(),
+                    palm_vectors.get_hand_command_input_port())
     return {
         "hand_mode": stack.command_vectors.GetOutputPort("hand_mode"),
         "hand_force_desired": stack.command_vectors.GetOutputPort("hand_force_desired"),
-        "hand_target": station.GetOutputPort("hand_target"),
+        "hand_target": palm_vectors.GetOutputPort("hand_target"),
         "contact_phase": phase.GetOutputPort("contact_phase"),
         "hand_contact": phase.get_hand_contact_output_port(),
         "system": phase,

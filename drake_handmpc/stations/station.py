@@ -12,7 +12,6 @@ wall of the scenario) exports:
 port                     dir     what
 =======================  ======  ==================================================
 ``actuation``            in      joint torques (na,), N m
-``hand_command``         in      the hand planner's HandCommand (hand interface only)
 ``robot_state``          out     plant state [q; v]
 ``com_state``            out     CoM position and velocity (6,), m, m/s, world
 ``hand_force_measured``  out     wrist sensor force ON the robot (3,), N, world
@@ -25,11 +24,11 @@ port                     dir     what
 ``query_object``         out     SceneGraph's QueryObject (for renderers)
 ``hand_position``        out     palm point (3,), m (hand interface only)
 ``shoulder_position``    out     shoulder point (3,), m (hand interface only)
-``hand_contact``         out     1 when the hand touches its commanded surface (1,); the
-                                 demo's planner reads the hand contact phase's instead
-``hand_target``          out     the palm target for the controller (3,), m (ditto)
-``hand_contact_normal``  out     the commanded surface normal (3,) (ditto)
 =======================  ======  ==================================================
+
+The humanoid's hand contact itself (the palm target of the planner's surface point, the
+touch, the force) is the hand contact phase's, outside the station
+(:func:`drake_handmpc.running.stacks.connect_hand_command`).
 
 :func:`make_reduced_station` (the LIPM plant, :class:`~drake_handmpc.stations.lipm_plant.
 LipmPlant`, with the push and, with the hand interface, a kinematic hand on a
@@ -66,10 +65,10 @@ port                     dir     what
 In a diagram of your own, ``drake_handmpc.stop_at_fall(simulator, station.diagram)``
 stops the run 0.2 s after a fall on either station (``fall_signals`` or ``fallen``).
 
-The "hand interface" (``hand_interface=True``) is what a hand planner talks to: on the
-humanoid, an adapter that reads the palm and shoulder from the plant and the contact
-from the wrist sensor; on the reduced model, the kinematic hand itself. A station
-without it has no ``hand_command`` input.
+The "hand interface" (``hand_interface=True``) is what a hand planner reads and drives:
+on the humanoid, the palm and shoulder points of the plant state
+(:class:`~drake_handmpc.hand.palm.PalmAndShoulder`); on the reduced model, the kinematic
+hand itself, with its ``hand_command`` input.
 """
 
 from __future__ import annotations
@@ -80,11 +79,11 @@ import numpy as np
 
 from drake_handmpc.core.config import RobotConfig
 
-HUMANOID_PORTS = ("actuation", "hand_command", "robot_state", "com_state",
+HUMANOID_PORTS = ("actuation", "robot_state", "com_state",
                   "hand_force_measured", "hand_force_true", "hand_slip_speed", "hand_touches",
                   "fall_signals",
                   "contact_results", "body_poses", "query_object", "hand_position",
-                  "shoulder_position", "hand_contact", "hand_target", "hand_contact_normal")
+                  "shoulder_position")
 """Every port name the humanoid station may export (see the module docstring)."""
 REDUCED_PORTS = ("com_desired", "footstep_plan", "hand_command", "hand_point", "com_state", "zmp",
                  "foot_state", "fallen", "push_force", "hand_position", "shoulder_position",
@@ -118,7 +117,7 @@ class HumanoidStation:
     com_estimator: object
     push: object
     fall_monitor: object
-    hand_adapter: object = None
+    hand_kinematics: object = None  # PalmAndShoulder, with the hand interface
 
 
 @dataclass
@@ -206,12 +205,12 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
 
     Contents: the plant (ground, surfaces, humanoid), the wrist force sensor, the CoM
     estimator, the push on the torso, the fall monitor, and with ``hand_interface`` the
-    adapter between the plant and a hand planner. Ports: the module docstring.
+    palm and shoulder points a hand planner reads. Ports: the module docstring.
     """
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_handmpc.hand.force_sensor import HandForceSensor
-    from drake_handmpc.hand.reach import HandPlannerAdapter
+    from drake_handmpc.hand.palm import PalmAndShoulder
     from drake_handmpc.stations import humanoid
     from drake_handmpc.stations.sources import ComStateEstimator, FallMonitor, PushForceSource
 
@@ -267,21 +266,14 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
         "query_object": scene_graph.get_query_output_port(),
     }
 
-    adapter = None
+    kinematics = None
     if hand_interface:
-        adapter = builder.AddNamedSystem("hand_adapter", HandPlannerAdapter(
+        kinematics = builder.AddNamedSystem("hand_kinematics", PalmAndShoulder(
             plant, plant.GetFrameByName(f"{side}_palm", instance),
-            plant.GetFrameByName(f"{side}_shoulder", instance), humanoid.HAND_RADIUS_M,
-            contact_threshold_n=scenario.reach.contact_threshold_n,
-            press_depth_m=scenario.reach.press_depth_m,
-        ))
-        builder.Connect(plant.get_state_output_port(), adapter.GetInputPort("robot_state"))
-        builder.Connect(sensor.get_hand_force_measured_output_port(),
-                        adapter.GetInputPort("hand_force_measured"))
-        builder.ExportInput(adapter.GetInputPort("hand_command"), "hand_command")
-        for name in ("hand_position", "shoulder_position", "hand_contact", "hand_target",
-                     "hand_contact_normal"):
-            exports[name] = adapter.GetOutputPort(name)
+            plant.GetFrameByName(f"{side}_shoulder", instance)))
+        builder.Connect(plant.get_state_output_port(), kinematics.get_robot_state_input_port())
+        for name in ("hand_position", "shoulder_position"):
+            exports[name] = kinematics.GetOutputPort(name)
     for name, port in exports.items():
         builder.ExportOutput(port, name)
     diagram = builder.Build()
@@ -289,7 +281,7 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
     return HumanoidStation(
         diagram=diagram, plant=plant, scene_graph=scene_graph, humanoid=instance, q0=q0,
         hand_force_sensor=sensor, com_estimator=com_estimator, push=push,
-        fall_monitor=fall_monitor, hand_adapter=adapter)
+        fall_monitor=fall_monitor, hand_kinematics=kinematics)
 
 
 SHOULDER_OFFSET_W = (0.0, 0.18, 0.45)
