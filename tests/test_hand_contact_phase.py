@@ -16,7 +16,6 @@ from drake_handmpc.hand.contact_phase import (
     HOLDING,
     RELEASED,
     UNLOADING,
-    HandCommandFromVectors,
     HandContactPhase,
 )
 
@@ -280,17 +279,3 @@ def test_config_rejects_bad_values():
     plant, frame = _palm_plant()
     with pytest.raises(ConfigError, match="press_depth_m"):
         HandContactPhase(plant, frame, RADIUS, press_depth_m=RADIUS)
-
-
-def test_command_from_vectors_packs_mode_target_force_and_candidate():
-    packer = HandCommandFromVectors(CANDIDATE)
-    context = packer.CreateDefaultContext()
-    packer.GetInputPort("hand_mode").FixValue(context, [2.0])
-    packer.GetInputPort("hand_target").FixValue(context, [1.0, 2.0, 3.0])
-    packer.GetInputPort("hand_force_desired").FixValue(context, [4.0, 5.0, 6.0])
-    command = packer.GetOutputPort("hand_command").Eval(context)
-    assert command.mode == HandMode.IN_CONTACT and command.candidate is CANDIDATE
-    np.testing.assert_array_equal(command.target_W, [1.0, 2.0, 3.0])
-    np.testing.assert_array_equal(command.force_desired_W, [4.0, 5.0, 6.0])
-    packer.GetInputPort("hand_mode").FixValue(context, [0.0])
-    assert packer.GetOutputPort("hand_command").Eval(context).candidate is None

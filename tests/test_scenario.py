@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from drake_handmpc.core.contacts import ContactCandidate
 from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.hand.command import HandMode
 from drake_handmpc.hand.reach import ReachCommander, minimum_jerk
 from drake_handmpc.running.simulation import SimulationLog, build_diagram, simulate
 from drake_handmpc.scenarios.scenario import list_scenarios, load_scenario
@@ -186,90 +188,56 @@ def test_minimum_jerk_blend():
     assert (minimum_jerk(1.0) - minimum_jerk(1.0 - h)) / h < 1e-9
 
 
-def _commander(handles, p_WC, n):
-    return ReachCommander(
-        handles.plant, handles.plant.GetFrameByName("right_palm"), p_WC, n,
-        hand_radius_m=0.04, press_depth_m=0.01, force_n=30.0, start_s=0.1, approach_s=0.5,
-        force_ramp_s=0.2, contact_threshold_n=2.0, hold_s=0.4,
-    )
-
-
-def _fixed_inputs(commander, handles):
+def _commander():
+    candidate = ContactCandidate.from_normal([0.3, -0.6, 1.1], [0.0, 1.0, 0.0], 1.0, 200.0,
+                                             "wall")
+    commander = ReachCommander(candidate, hand_radius_m=0.04, press_depth_m=0.01,
+                               force_n=30.0, start_s=0.1, approach_s=0.5, hold_s=0.4)
     simulator = Simulator(commander)
     context = simulator.get_mutable_context()
-    state = np.concatenate([handles.q0, np.zeros(handles.plant.num_velocities())])
-    commander.get_robot_state_input_port().FixValue(context, state)
-    commander.get_hand_force_measured_input_port().FixValue(context, np.zeros(3))
-    return simulator, context
+    return commander, candidate, simulator, context
 
 
 def test_reach_commander_modes():
-    scenario = load_scenario(scenario_name="reach")
-    _, handles = build_diagram(scenario)
-    plant = handles.plant
-    n = scenario.reach_candidate().normal
-    plant_context = plant.CreateDefaultContext()
-    plant.SetPositions(plant_context, handles.q0)
-    p_palm0 = plant.GetFrameByName("right_palm").CalcPoseInWorld(plant_context).translation()
-    # The robot state stays fixed at q0, so put the contact point 1 cm beyond the hand
-    # sphere (gap 0.01 m < CONTACT_DISTANCE_M): a sensed force then means contact.
-    p_WC = p_palm0 - (0.04 + 0.01) * n
-    commander = _commander(handles, p_WC, n)
-    assert commander.surface_gap(p_palm0) == pytest.approx(0.01)
-    simulator, context = _fixed_inputs(commander, handles)
-    force_port = commander.get_hand_force_measured_input_port()
-    goal = p_WC + 0.03 * n  # hand radius 0.04 m minus 0.01 m press depth
+    commander, candidate, simulator, context = _commander()
+    n, p_WC = candidate.normal, candidate.position
+    palm0 = np.array([0.25, -0.3, 0.8])
+    commander.get_hand_position_input_port().FixValue(context, palm0)
+    contact_port = commander.get_hand_contact_input_port()
+    contact_port.FixValue(context, [0.0])
 
     def read():
-        return (commander.get_hand_mode_output_port().Eval(context)[0],
-                commander.get_hand_target_output_port().Eval(context),
-                commander.get_hand_force_desired_output_port().Eval(context))
+        return commander.get_hand_command_output_port().Eval(context)
+
+    def palm_target(command):  # what the contact phase makes of the surface target
+        return command.target_W + (0.04 - 0.01) * n
 
     simulator.AdvanceTo(0.05)
-    assert read()[0] == 0
+    assert read().mode == HandMode.IDLE
     simulator.AdvanceTo(0.1005)
-    mode, target, force = read()
-    assert mode == 1
-    np.testing.assert_allclose(target, p_palm0, atol=1e-6)  # starts where the palm is
-    simulator.AdvanceTo(0.9)  # approach over (0.5 s), still no contact
-    mode, target, force = read()
-    assert mode == 1 and np.all(force == 0.0)
-    np.testing.assert_allclose(target, goal, atol=1e-12)
-    force_port.FixValue(context, 1.0 * n)  # below the 2 N threshold
-    simulator.AdvanceTo(0.95)
-    assert read()[0] == 1
-    force_port.FixValue(context, 5.0 * n)
-    simulator.AdvanceTo(1.0)
-    mode, _, force = read()
-    assert mode == 2
-    contact_time = 0.951  # the first update after the force crossed the threshold
-    simulator.AdvanceTo(contact_time + 0.1)
-    # Ramp: half way through 0.2 s -> 15 N along n (one update period of slack, 1 ms).
-    np.testing.assert_allclose(read()[2], 15.0 * n, atol=30.0 * 0.001 / 0.2 + 1e-9)
-    simulator.AdvanceTo(contact_time + 0.3)
-    np.testing.assert_allclose(read()[2], 30.0 * n, atol=1e-12)
-    simulator.AdvanceTo(contact_time + 0.41)
-    mode, _, force = read()
-    assert mode == 3 and np.all(force == 0.0)
-    simulator.AdvanceTo(contact_time + 0.95)
-    mode, target, _ = read()
-    assert mode == 0
-    np.testing.assert_allclose(target, goal + 0.1 * n, atol=1e-12)
-    simulator.AdvanceTo(contact_time + 1.5)
-    assert read()[0] == 0  # done for good: no second reach
-
-
-def test_reach_commander_ignores_force_far_from_the_wall():
-    """A biased sensor reading 5 N while the palm is 0.3 m away is not contact."""
-    scenario = load_scenario(scenario_name="reach")
-    _, handles = build_diagram(scenario)
-    candidate = scenario.reach_candidate()
-    commander = _commander(handles, candidate.position, candidate.normal)
-    simulator, context = _fixed_inputs(commander, handles)
-    commander.get_hand_force_measured_input_port().FixValue(
-        context, 5.0 * candidate.normal)
-    simulator.AdvanceTo(1.0)
-    assert commander.get_hand_mode_output_port().Eval(context)[0] == 1
+    command = read()
+    assert command.mode == HandMode.REACHING and command.candidate is candidate
+    np.testing.assert_allclose(palm_target(command), palm0, atol=1e-6)  # where the palm is
+    simulator.AdvanceTo(0.35)  # half way (t = 0.25 of 0.5 s): the minimum-jerk midpoint
+    np.testing.assert_allclose(read().target_W, 0.5 * (p_WC + palm0 - 0.03 * n), atol=1e-3)
+    simulator.AdvanceTo(0.9)  # approach over, no touch reported: still reaching
+    command = read()
+    assert command.mode == HandMode.REACHING and np.all(command.force_desired_W == 0.0)
+    np.testing.assert_allclose(command.target_W, p_WC, atol=1e-12)
+    contact_port.FixValue(context, [1.0])  # the contact phase reports the touch
+    simulator.AdvanceTo(0.9005)
+    command = read()
+    assert command.mode == HandMode.IN_CONTACT
+    np.testing.assert_allclose(command.force_desired_W, 30.0 * n, atol=1e-12)
+    contact_time = 0.9
+    simulator.AdvanceTo(contact_time + 0.4005)
+    command = read()
+    assert command.mode == HandMode.RELEASING and np.all(command.force_desired_W == 0.0)
+    simulator.AdvanceTo(contact_time + 0.4 + 0.5 + 0.0015)
+    assert read().mode == HandMode.IDLE
+    contact_port.FixValue(context, [0.0])
+    simulator.AdvanceTo(contact_time + 2.0)
+    assert read().mode == HandMode.IDLE  # done for good: no second reach
 
 
 def test_fall_from_log():

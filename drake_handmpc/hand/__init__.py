@@ -4,10 +4,11 @@
   the hand planner sends (mode, target, chosen candidate, desired force);
 - :mod:`.planner_system`: ``HandContactPlannerSystem``, Algorithm 1 as a LeafSystem over
   the contact MIQP, and ``HandCommandVectors``;
-- :mod:`.contact_phase`: ``HandContactPhase``, the contact itself between the planner and
-  the controller at 1 kHz, and ``HandCommandFromVectors``; :mod:`.config` holds its
-  settings (``ContactPhaseConfig``, a group of the controller's configuration);
-- :mod:`.reach`: ``ReachCommander`` (the ``reach`` task);
+- :mod:`.contact_phase`: ``HandContactPhase``, the contact itself between a hand planner
+  (the contact planner, or the reach task's commander) and the controller at 1 kHz, the
+  only palm-side system; :mod:`.config` holds its settings (``ContactPhaseConfig``, a
+  group of the controller's configuration);
+- :mod:`.reach`: ``ReachCommander``, the ``reach`` task's scripted hand planner;
 - :mod:`.palm`: the palm against a surface (the palm goal of a surface point, the hand
   sphere's gap, the touch), computed once for all of the above, and ``PalmAndShoulder``
   (the palm and shoulder points the hand planner reads on the humanoid);

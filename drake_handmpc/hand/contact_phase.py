@@ -8,10 +8,6 @@ guarded approach, the touch (sensed from the wrist sensor and the palm's gap, at
 controller's rate), the force ramp after it, the unloading release, and the wrist
 sensor's filter. ``hand.config.ContactPhaseConfig`` holds its settings.
 
-:class:`HandCommandFromVectors` packs a commander's plain vectors (mode, palm target,
-desired force) and a fixed candidate into the controller's
-:class:`~drake_handmpc.hand.command.HandCommand`.
-
 Sign convention: forces are the force ON the robot at the hand, world frame, N.
 """
 
@@ -24,7 +20,6 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from drake_handmpc.core.contacts import ContactCandidate
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.scratch import declare_plant_context_scratch
 from drake_handmpc.core.validation import require_nonnegative, require_positive
@@ -32,9 +27,6 @@ from drake_handmpc.hand.command import HandCommand, HandMode
 from drake_handmpc.hand.config import ContactPhaseConfig
 from drake_handmpc.hand.palm import is_touch, palm_goal, surface_gap
 from drake_handmpc.hand.reach import minimum_jerk
-
-_HAND_MODES = {int(mode): mode for mode in HandMode}
-
 
 # Phases of the contact (the ``contact_phase`` output's first entry).
 FREE = 0  # no contact: the planner's mode passes through (guarded while reaching)
@@ -231,8 +223,10 @@ class HandContactPhase(LeafSystem):
         return palm_goal(command.target_W, command.candidate.normal, self._radius, self._press)
 
     def gap(self, command: HandCommand, p_palm) -> float:
-        """The hand sphere's gap to the command's surface plane, m (< 0: pressed in)."""
-        return surface_gap(p_palm, command.target_W, command.candidate.normal, self._radius)
+        """The hand sphere's gap to the chosen candidate's surface plane, m (< 0: pressed
+        in); the command's target may lie off it (a commander's approach path)."""
+        candidate = command.candidate
+        return surface_gap(p_palm, candidate.position, candidate.normal, self._radius)
 
     # ----------------------------------------------------------------- update
     def _update(self, context, discrete_state) -> None:
@@ -294,7 +288,8 @@ class HandContactPhase(LeafSystem):
         the palm is now if that is deeper (no stiffness pulls it out of the surface)."""
         n = command.candidate.normal
         touched = np.array(state[_S_GOAL:_S_GOAL + 3])
-        surface = float(n @ command.target_W) + self._radius - self._config.hold_press_depth_m
+        surface = (float(n @ command.candidate.position) + self._radius
+                   - self._config.hold_press_depth_m)
         palm = self._palm(context)
         depth = surface if palm is None else min(surface, float(n @ palm[0]))
         return touched + (depth - float(n @ touched)) * n
@@ -398,47 +393,3 @@ class HandContactPhase(LeafSystem):
         n = command.candidate.normal if command.candidate is not None else np.zeros(3)
         output.SetFromVector([float(self._phase(context)),
                               float(n @ command.force_desired_W)])
-
-
-class HandCommandFromVectors(LeafSystem):
-    """Packs ``hand_mode`` (1), ``hand_target`` (3, palm, m, world) and
-    ``hand_force_desired`` (3, N, world, ON the robot) into a :class:`HandCommand` on
-    ``hand_command``; outside IDLE it carries ``candidate`` (the surface the commander
-    presses on, whose normal the controller's "in_qp" mode uses).
-
-    .. pydrake_system::
-
-        name: HandCommandFromVectors
-        input_ports:
-        - hand_mode
-        - hand_target
-        - hand_force_desired
-        output_ports:
-        - hand_command
-    """
-
-    def __init__(self, candidate: ContactCandidate | None = None):
-        super().__init__()
-        if candidate is not None and not isinstance(candidate, ContactCandidate):
-            raise ConfigError(f"candidate={candidate!r} must be a ContactCandidate or None")
-        self._candidate = candidate
-        self._mode = self.DeclareVectorInputPort("hand_mode", 1)
-        self._target = self.DeclareVectorInputPort("hand_target", 3)
-        self._force = self.DeclareVectorInputPort("hand_force_desired", 3)
-        self.DeclareAbstractOutputPort(
-            "hand_command", lambda: AbstractValue.Make(HandCommand.idle()), self._calc,
-            prerequisites_of_calc={self._mode.ticket(), self._target.ticket(),
-                                   self._force.ticket()})
-
-    def _calc(self, context, output) -> None:
-        value = float(self._mode.Eval(context)[0])
-        mode = _HAND_MODES.get(int(round(value)), HandMode.IDLE) if np.isfinite(value) \
-            else HandMode.IDLE
-        target = np.array(self._target.Eval(context), dtype=float)
-        if mode == HandMode.IDLE:
-            output.set_value(HandCommand.idle(target))
-            return
-        output.set_value(HandCommand(
-            mode=mode, target_W=target, candidate=self._candidate,
-            force_desired_W=np.array(self._force.Eval(context), dtype=float),
-            candidate_index=-1 if self._candidate is None else 0))

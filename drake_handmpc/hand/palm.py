@@ -6,7 +6,7 @@ them:
 
 - :func:`palm_goal`: where the palm goes for a surface point: one hand radius minus a
   press depth out along the normal (a palm exactly one radius out stops the hand just
-  short of touching);
+  short of touching); :func:`surface_point_of_palm` is its inverse;
 - :func:`surface_gap`: the hand sphere's gap to the surface plane (< 0: pressed in);
 - :func:`is_touch`: a sensed force is the touch only with the palm at the surface
   (sensor bias or noise alone is not a touch).
@@ -30,6 +30,14 @@ def palm_goal(surface_point_W, normal_W, hand_radius_m: float,
     """The palm target (3,) for ``surface_point_W``: ``hand_radius_m - press_depth_m``
     out along the unit ``normal_W``, m, world."""
     return np.asarray(surface_point_W, dtype=float) + (hand_radius_m - press_depth_m) * \
+        np.asarray(normal_W, dtype=float)
+
+
+def surface_point_of_palm(p_palm_W, normal_W, hand_radius_m: float,
+                          press_depth_m: float) -> np.ndarray:
+    """The surface point (3,) whose :func:`palm_goal` is ``p_palm_W``, m, world (its
+    inverse: a commander that plans a palm path sends its points this way)."""
+    return np.asarray(p_palm_W, dtype=float) - (hand_radius_m - press_depth_m) * \
         np.asarray(normal_W, dtype=float)
 
 

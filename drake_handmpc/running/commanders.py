@@ -6,7 +6,7 @@ controller:
 
 - :class:`StandTask`: a constant CoM reference at the nominal stance;
 - :class:`ReachTask`: the same, plus a scripted reach to one wall candidate that holds a
-  force (``ReachCommander``);
+  force (``ReachCommander``, through the hand contact phase as the planner's command);
 - :class:`WalkTask`: the walking stack (the Stage-1 MPC) with a zero N_D;
 - :class:`DemoTask`: the walking stack with the hand contact planner (Algorithm 1),
   which talks to the station's hand interface.
@@ -67,62 +67,67 @@ class StandTask:
                               com_reference=reference)
 
 
+def add_contact_phase(builder, station, controller, scenario, command_port) -> dict:
+    """The scenario's hand contact phase between ``command_port`` (a hand planner's
+    ``hand_command``) and the controller (``stacks.connect_hand_command``)."""
+    from drake_handmpc.running.stacks import connect_hand_command
+    from drake_handmpc.stations import humanoid
+
+    whole_body = scenario.whole_body
+    plant = station.plant
+    return connect_hand_command(
+        builder, command_port, station.diagram, controller, plant=plant,
+        palm_frame=plant.GetFrameByName(f"{whole_body.hand}_palm", station.humanoid),
+        hand_radius_m=humanoid.HAND_RADIUS_M, contact_phase=whole_body.contact_phase,
+        press_depth_m=scenario.reach.press_depth_m,
+        task_kp=whole_body.hand_position.kp, task_kd=whole_body.hand_position.kd,
+        period_s=whole_body.control_period_s,
+        sensor_noise_std_n=scenario.simulation.hand_force_noise_std_n)
+
+
 @dataclass
 class ReachTask(StandTask):
     """Stand, and reach one wall candidate with the hand and hold a force there."""
 
     kind: typing.ClassVar[str] = "reach"
-    # The scenario's reach settings (ReachConfig), the target in world and its normal.
-    reach: typing.Any = None
-    candidate: typing.Any = None  # the ContactCandidate reached
-    p_WC: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    normal_W: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
-    hand: str = "left"
-    period_s: float = 0.001
+    # The reach commander reads the palm where the reach begins; the hand contact phase
+    # feeds the controller's force input.
+    needs_hand_interface: typing.ClassVar[bool] = True
+    scenario: typing.Any = None
 
     @classmethod
     def from_scenario(cls, scenario) -> ReachTask:
-        candidate = scenario.reach_candidate()
-        return cls(reach=scenario.reach, candidate=candidate,
-                   p_WC=np.asarray(candidate.position, dtype=float),
-                   normal_W=np.asarray(candidate.normal, dtype=float),
-                   hand=scenario.whole_body.hand,
-                   period_s=scenario.whole_body.control_period_s)
+        scenario.reach_candidate()  # refuses a scenario with nothing to reach
+        return cls(scenario=scenario)
 
     def add(self, builder, station, controller) -> CommanderParts:
-        from drake_handmpc.core.contacts import ContactCandidate
-        from drake_handmpc.hand.contact_phase import HandCommandFromVectors
+        from drake_handmpc.hand.planner_system import HandCommandVectors
         from drake_handmpc.hand.reach import ReachCommander
         from drake_handmpc.stations import humanoid
 
         parts = super().add(builder, station, controller)
-        plant, config, system = station.plant, self.reach, station.diagram
+        scenario = self.scenario
+        config = scenario.reach
         reach = builder.AddNamedSystem("reach", ReachCommander(
-            plant, plant.GetFrameByName(f"{self.hand}_palm", station.humanoid),
-            self.p_WC, self.normal_W,
-            hand_radius_m=humanoid.HAND_RADIUS_M, press_depth_m=config.press_depth_m,
-            force_n=config.force_n, start_s=config.start_s, approach_s=config.approach_s,
-            force_ramp_s=config.force_ramp_s, contact_threshold_n=config.contact_threshold_n,
-            hold_s=config.hold_s, period_s=self.period_s,
-        ))
-        builder.Connect(system.GetOutputPort("robot_state"), reach.get_robot_state_input_port())
-        builder.Connect(system.GetOutputPort("hand_force_measured"),
-                        reach.get_hand_force_measured_input_port())
-        # The reach's vectors packed into the controller's one hand command, with the
-        # candidate the hand presses on (its normal and friction).
-        candidate = self.candidate
-        packer = builder.AddNamedSystem("reach_command", HandCommandFromVectors(
-            ContactCandidate.from_normal(reach.goal_W, reach.normal_W, candidate.mu,
-                                         candidate.max_normal_force, candidate.name)))
-        hand_ports = {name: reach.GetOutputPort(name) for name in
-                      ("hand_mode", "hand_target", "hand_force_desired")}
-        for name, port in hand_ports.items():
-            builder.Connect(port, packer.GetInputPort(name))
-        builder.Connect(packer.GetOutputPort("hand_command"),
-                        controller.GetInputPort("hand_command"))
+            scenario.reach_candidate(), hand_radius_m=humanoid.HAND_RADIUS_M,
+            press_depth_m=config.press_depth_m, force_n=config.force_n,
+            start_s=config.start_s, approach_s=config.approach_s, hold_s=config.hold_s,
+            period_s=scenario.whole_body.control_period_s))
+        builder.Connect(station.diagram.GetOutputPort("hand_position"),
+                        reach.get_hand_position_input_port())
+        command = reach.get_hand_command_output_port()
+        phase = add_contact_phase(builder, station, controller, scenario, command)
+        builder.Connect(phase["hand_contact"], reach.get_hand_contact_input_port())
+        vectors = builder.AddNamedSystem("reach_command_vectors", HandCommandVectors())
+        builder.Connect(command, vectors.get_hand_command_input_port())
         parts.reach = reach
-        parts.ports.update({name: hand_ports[name]
-                            for name in ("hand_mode", "hand_force_desired", "hand_target")})
+        parts.contact_phase = phase["system"]
+        parts.ports.update({
+            "hand_mode": vectors.GetOutputPort("hand_mode"),
+            "hand_force_desired": vectors.GetOutputPort("hand_force_desired"),
+            "hand_target": phase["hand_target"],
+            "contact_phase": phase["contact_phase"],
+        })
         return parts
 
 
@@ -170,24 +175,16 @@ class WalkTask:
                    **{name: walking_mpc.GetOutputPort(name)
                       for name in ("walking_plan", "footstep_plan", "zmp_slack")}})
         if stack.hand_planner is not None:
-            from drake_handmpc.running.stacks import connect_hand_command
-            from drake_handmpc.stations import humanoid
-
-            whole_body = scenario.whole_body
-            plant = station.plant
-            hand_ports = connect_hand_command(
-                builder, stack, station.diagram, controller, plant=plant,
-                palm_frame=plant.GetFrameByName(f"{whole_body.hand}_palm", station.humanoid),
-                hand_radius_m=humanoid.HAND_RADIUS_M, contact_phase=whole_body.contact_phase,
-                press_depth_m=scenario.reach.press_depth_m,
-                task_kp=whole_body.hand_position.kp, task_kd=whole_body.hand_position.kd,
-                period_s=whole_body.control_period_s,
-                sensor_noise_std_n=scenario.simulation.hand_force_noise_std_n)
+            planner = stack.hand_planner
+            hand_ports = add_contact_phase(builder, station, controller, scenario,
+                                           planner.GetOutputPort("hand_command"))
+            if stack.hand_contact_free:
+                builder.Connect(hand_ports["hand_contact"], planner.GetInputPort("hand_contact"))
             vectors = stack.command_vectors
             parts.contact_phase = hand_ports["system"]
             parts.ports.update({
-                "hand_mode": hand_ports["hand_mode"],
-                "hand_force_desired": hand_ports["hand_force_desired"],
+                "hand_mode": vectors.GetOutputPort("hand_mode"),
+                "hand_force_desired": vectors.GetOutputPort("hand_force_desired"),
                 "hand_target": hand_ports["hand_target"],
                 "contact_phase": hand_ports["contact_phase"],
                 "chosen_contact": vectors.GetOutputPort("chosen_contact"),

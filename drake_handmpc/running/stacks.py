@@ -9,8 +9,8 @@ takes ``com_desired`` and ``footstep_plan`` itself (the reduced station) the MPC
 them; on the humanoid the whole-body controller takes them instead
 (:func:`add_whole_body_controller`, :func:`connect_reference`).
 
-:func:`connect_hand_command` is the one place where the hand planner's command reaches
-the whole-body controller.
+:func:`connect_hand_command` is the one place where a hand planner's command reaches
+the whole-body controller (the contact planner's and the reach task's alike).
 """
 
 from __future__ import annotations
@@ -143,18 +143,18 @@ def connect_reference(builder, controller, com_desired, footstep_plan=None) -> N
         builder.Connect(footstep_plan, controller.GetInputPort("footstep_plan"))
 
 
-def connect_hand_command(builder, stack: WalkingStack, station, controller, *, plant,
-                         palm_frame, hand_radius_m, contact_phase, press_depth_m, task_kp,
-                         task_kd, period_s, sensor_noise_std_n=0.0) -> dict:
-    """The hand planner's command to the whole-body controller, through the hand contact
-    phase (:class:`~drake_handmpc.hand.contact_phase.HandContactPhase`): it turns the
+def connect_hand_command(builder, command_port, station, controller, *, plant, palm_frame,
+                         hand_radius_m, contact_phase, press_depth_m, task_kp, task_kd,
+                         period_s, sensor_noise_std_n=0.0) -> dict:
+    """A hand planner's ``hand_command`` (``command_port``: the contact planner's or the
+    reach commander's) to the whole-body controller, through the hand contact phase
+    (:class:`~drake_handmpc.hand.contact_phase.HandContactPhase`): it turns the
     planner's surface command into the palm command the controller takes on its one
-    ``hand_command`` port, senses the touch, and tells the planner (its ``hand_contact``
-    input, when the stack was built with ``contact_from_station=False``). Returns the
-    ports the logs use (``hand_mode``, ``hand_force_desired``, ``hand_target``,
-    ``contact_phase``) and the phase system under ``"system"``. The controller's
-    ``hand_force_measured`` comes from the phase's ``hand_force_feedback`` (the sensor
-    as it is when ``sensor_noise_std_n`` is 0, N)."""
+    ``hand_command`` port and senses the touch. Returns the phase's ports the logs and
+    the planner use (``hand_target``, the palm target the controller follows;
+    ``contact_phase``; ``hand_contact``, the touch) and the phase system under
+    ``"system"``. The controller's ``hand_force_measured`` comes from the phase's
+    ``hand_force_feedback`` (the sensor as it is when ``sensor_noise_std_n`` is 0, N)."""
     from drake_handmpc.hand.contact_phase import HandContactPhase
     from drake_handmpc.hand.planner_system import HandCommandVectors
 
@@ -162,23 +162,18 @@ def connect_hand_command(builder, stack: WalkingStack, station, controller, *, p
         plant, palm_frame, hand_radius_m, contact_phase, press_depth_m=press_depth_m,
         task_kp=task_kp, task_kd=task_kd, period_s=period_s,
         sensor_noise_std_n=sensor_noise_std_n))
-    planner = stack.hand_planner
-    builder.Connect(planner.GetOutputPort("hand_command"), phase.get_hand_command_input_port())
+    builder.Connect(command_port, phase.get_hand_command_input_port())
     builder.Connect(station.GetOutputPort("robot_state"), phase.get_robot_state_input_port())
     builder.Connect(station.GetOutputPort("hand_force_measured"),
                     phase.get_hand_force_measured_input_port())
     builder.Connect(phase.get_palm_command_output_port(), controller.GetInputPort("hand_command"))
     builder.Connect(phase.get_hand_force_feedback_output_port(),
                     controller.GetInputPort("hand_force_measured"))
-    if stack.hand_contact_free:
-        builder.Connect(phase.get_hand_contact_output_port(), planner.GetInputPort("hand_contact"))
     # The palm command as vectors: its target is the palm target the controller follows.
     palm_vectors = builder.AddNamedSystem("palm_command_vectors", HandCommandVectors())
     builder.Connect(phase.get_palm_command_output_port(),
                     palm_vectors.get_hand_command_input_port())
     return {
-        "hand_mode": stack.command_vectors.GetOutputPort("hand_mode"),
-        "hand_force_desired": stack.command_vectors.GetOutputPort("hand_force_desired"),
         "hand_target": palm_vectors.GetOutputPort("hand_target"),
         "contact_phase": phase.GetOutputPort("contact_phase"),
         "hand_contact": phase.get_hand_contact_output_port(),

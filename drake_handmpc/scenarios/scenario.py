@@ -98,15 +98,12 @@ class ReachConfig:
     # Duration of the hand's approach to the point, in seconds.
     approach_s: float = 1.0
     # How far past the surface (along -normal) the position target lies, in meters, so the
-    # hand presses on the wall rather than hovering at it (the demo's reach uses it too,
-    # with contact_threshold_n).
+    # hand presses on the wall rather than hovering at it (the demo's reach uses it too).
     press_depth_m: float = 0.01
-    # Commanded normal force once in contact, in newtons (force ON the robot along n).
+    # Commanded normal force once in contact, in newtons (force ON the robot along n; the
+    # hand contact phase ramps it from the touch force over whole_body.contact_phase's
+    # force_ramp_s).
     force_n: float = 30.0
-    # Ramp of the commanded force from 0 to force_n after contact, in seconds.
-    force_ramp_s: float = 0.2
-    # Measured normal force that declares contact, in newtons.
-    contact_threshold_n: float = 2.0
     # Time in contact before the hand releases (0: never), in seconds.
     hold_s: float = 2.0
 
@@ -116,8 +113,6 @@ class ReachConfig:
         require_positive(f"{prefix}.approach_s", self.approach_s)
         require_nonnegative(f"{prefix}.press_depth_m", self.press_depth_m)
         require_nonnegative(f"{prefix}.force_n", self.force_n)
-        require_nonnegative(f"{prefix}.force_ramp_s", self.force_ramp_s)
-        require_positive(f"{prefix}.contact_threshold_n", self.contact_threshold_n)
         require_nonnegative(f"{prefix}.hold_s", self.hold_s)
         return self
 
