@@ -52,7 +52,7 @@ class DiagramHandles:
     reach: typing.Any = None
     footstep_vector: typing.Any = None
     hand_planner: typing.Any = None
-    hand_adapter: typing.Any = None
+    hand_kinematics: typing.Any = None
     loggers: dict = field(default_factory=dict)
     kind: str = "humanoid"  # scenario.plant
     robot: typing.Any = None  # the reduced model's RobotConfig
@@ -210,7 +210,7 @@ def _populate_humanoid(builder, scenario):
         fall_monitor=station.fall_monitor, com_reference=parts.com_reference,
         station=station.diagram, walking_mpc=parts.walking_mpc, reach=parts.reach,
         footstep_vector=parts.footstep_vector, hand_planner=parts.hand_planner,
-        hand_adapter=station.hand_adapter, loggers=loggers, kind="humanoid",
+        hand_kinematics=station.hand_kinematics, loggers=loggers, kind="humanoid",
         fall_system=station.fall_monitor,
         fall_check_period_s=scenario.simulation.log_period_s,
     )
