@@ -4,6 +4,7 @@ Run from the repository root (reads only; no simulation)::
 
     python docs/push_results.py                      # every docs/results/*/results.json
     python docs/push_results.py path/to/results.json # or the files named
+    python docs/push_results.py --figures            # also redraw each push_sweep.png
 
 One row per plant and Stage-1 mode: the mean max impulse over the gait phases at the
 0 / 1 / 2-step walls, recovered within the contact's limits without and with the hand, the
@@ -11,7 +12,9 @@ gain, the survived-at-all bracket beside it and what failed first in the smalles
 run of each cell (``drake_handmpc.running.push_limits``); each row's command below the table.
 Each ``docs/results/<plant>_<mode>/`` folder holds one ``push-sweep`` run's
 ``results.json`` (``--out docs/results/<plant>_<mode>``, then keep only results.json and
-push_sweep.png).
+push_sweep.png). A sweep run without baselines (``--baselines none``) takes the
+no-hand cases of the default sweep of its plant, cell by cell, in the table and, with
+``--figures``, in its redrawn picture (the title says so).
 """
 
 import argparse
@@ -19,7 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-from drake_handmpc.sweeps.push_tables import readme_table
+from drake_handmpc.sweeps.push_tables import readme_table, settings_label, with_baselines_of
 
 ROOT = Path(__file__).resolve().parent / "results"
 
@@ -29,6 +32,8 @@ def main() -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("paths", nargs="*", type=Path,
                         help=f"results.json files (default: {ROOT.name}/*/results.json)")
+    parser.add_argument("--figures", action="store_true",
+                        help="redraw each file's push_sweep.png beside it")
     args = parser.parse_args()
     paths = args.paths or sorted(ROOT.glob("*/results.json"))
     if not paths:
@@ -42,6 +47,18 @@ def main() -> int:
             return 2
         documents.append(document)
     print(readme_table(documents), end="")
+    if args.figures:
+        from drake_handmpc.experiments.push_sweep import plot_push_sweep
+
+        defaults = {d["settings"]["plant"]: d for d in documents
+                    if settings_label(d["settings"]) == "default"}
+        for path, document in zip(paths, documents, strict=True):
+            donor, note = defaults.get(document["settings"]["plant"]), ""
+            if donor is not None and donor is not document and not any(
+                    row["n_phases_complete"] for row in document["per_distance"]):
+                document, note = with_baselines_of(document, donor), " (no-hand: the default's)"
+            plot_push_sweep(document, Path(path).parent / "push_sweep.png", note)
+            print(f"wrote {Path(path).parent / 'push_sweep.png'}", file=sys.stderr)
     return 0
 
 

@@ -377,3 +377,14 @@ def test_hand_polygon_real_plans_the_hands_runs_on_the_baselines_foot():
     assert settings_label(settings) == "hand on the real foot"
     assert stage1_label("{contact_planner: {trigger: dcm}}", "real") == \
         "hand on the real foot, DCM trigger"
+
+
+def test_a_bar_without_a_case_says_not_run_not_failed():
+    """A sweep run without baselines has no no-hand cases: their bars say "not run"; a
+    case that did not finish says "failed"; a finished one names what failed first."""
+    from drake_handmpc.experiments.push_sweep import bar_label
+
+    assert bar_label(None) == "not run"
+    assert bar_label({"status": "error", "limit_reason": None}) == "failed"
+    assert bar_label({"status": "ok", "limit_reason": "hand_slip"}) == "sl"
+    assert bar_label({"status": "ok", "limit_reason": "none"}) == ""

@@ -143,11 +143,23 @@ REASON_ABBREVIATIONS = {
 """The figure's short labels of the limit reasons (``running.push_limits.LIMIT_REASONS``)."""
 
 
-def plot_push_sweep(summary: dict, path: Path) -> None:
+def bar_label(side: dict | None) -> str:
+    """The text under one bar of :func:`plot_push_sweep`: "not run" for a side the sweep
+    has no case of, "failed" for a case that did not run to the end, else the
+    abbreviation of what failed first in its smallest failing push."""
+    if not side:
+        return "not run"
+    if side["status"] != "ok":
+        return "failed"
+    return REASON_ABBREVIATIONS.get(side.get("limit_reason") or "", "?")
+
+
+def plot_push_sweep(summary: dict, path: Path, note: str = "") -> None:
     """Fig.-4-style bars: one panel per gait phase (max impulse recovered within limits,
     without and with the hand, at each wall distance; the survived-at-all bracket as a
-    black tick, the limit reason under each bar), and a last panel with the means over
-    the phases and their gains beside the paper's."""
+    black tick, the limit reason under each bar: "failed" where the case did not run to
+    the end, "not run" where the sweep has no such case), and a last panel with the means
+    over the phases and their gains beside the paper's. ``note`` is added to the title."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -183,8 +195,7 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
                 data = cell[side] if cell else None
                 within.append(value(data["max_impulse_ns"]) if data else np.nan)
                 survived.append(value(data["survived_max_impulse_ns"]) if data else np.nan)
-                reasons.append(REASON_ABBREVIATIONS.get(data.get("limit_reason") or "", "?")
-                               if data and data["status"] == "ok" else "failed")
+                reasons.append(bar_label(data))
             axis.bar(x + offsets[side], within, width, color=colour,
                      label=side.replace("_", " "))
             axis.plot(x + offsets[side], survived, "k_", ms=14, mew=1.5,
@@ -220,14 +231,14 @@ def plot_push_sweep(summary: dict, path: Path) -> None:
     handles, labels = axes[0].get_legend_handles_labels()
     settings = summary["settings"]
     label = push_tables.settings_label(settings)
-    fig.suptitle(f"{settings['plant']}, Stage 1 {label}: max "
+    fig.suptitle(f"{settings['plant']}, Stage 1 {label}{note}: max "
                  f"impulse of a {settings['push_duration_s']:g} s push toward the wall\n"
                  f"bars: recovered within the contact's limits; ticks: survived at all; "
                  f"labels: what failed first", fontsize=9)
     fig.legend(handles, labels, loc="lower left", ncol=3, fontsize=8)
     names = {short: long for long, short in REASON_ABBREVIATIONS.items() if short}
     key = "; ".join(f"{short}: {names.get(short, short).replace('_', ' ')}"
-                    for short in sorted(used))
+                    for short in sorted(used - {"failed", "not run"}))
     fig.text(0.99, 0.02, f"what failed first: {key}", ha="right", va="bottom", fontsize=8)
     fig.tight_layout(rect=(0, 0.08, 1, 0.93))
     save_figure(fig, path, dpi=110)
