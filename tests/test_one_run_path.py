@@ -93,3 +93,23 @@ def test_a_reduced_log_round_trips_through_npz_without_the_fields_it_lacks(runs,
     assert loaded.plant == "lipm" and loaded.q is None and loaded.plans is None
     for name in ("com", "zmp", "hand_force_true", "chosen_contact", "plan_slack"):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(log, name), err_msg=name)
+
+
+def test_the_minimum_run_after_the_push_is_the_stations_and_no_caller_branches_on_it():
+    """The run length a fall verdict needs after the push is one table by station kind
+    (every station has an entry, the humanoid's the fall module's), and neither the closed
+    loop nor the push sweep tests the plant's name for it."""
+    import inspect
+
+    from drake_handmpc.running import closed_loop
+    from drake_handmpc.running.simulation import LOG_TABLES
+    from drake_handmpc.stations.falls import MIN_JUDGED_AFTER_PUSH_S
+    from drake_handmpc.stations.station import MIN_RUN_AFTER_PUSH_S, min_run_after_push_s
+    from drake_handmpc.sweeps import push
+
+    assert set(MIN_RUN_AFTER_PUSH_S) == set(LOG_TABLES)
+    assert min_run_after_push_s("humanoid") == MIN_JUDGED_AFTER_PUSH_S
+    for function in (closed_loop.run_closed_loop, push.case_scenario):
+        source = inspect.getsource(function)
+        assert "MIN_JUDGED_AFTER_PUSH_S" not in source, function.__name__
+        assert '== "humanoid"' not in source, function.__name__

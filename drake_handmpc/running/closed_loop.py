@@ -107,7 +107,7 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
         dict with ``summary`` (see the module docstring) and ``log``.
     """
     from drake_handmpc.running.simulation import simulate
-    from drake_handmpc.stations.falls import MIN_JUDGED_AFTER_PUSH_S
+    from drake_handmpc.stations.station import min_run_after_push_s
 
     if scenario is None:
         scenario = push_recovery_scenario(**push_case)
@@ -117,12 +117,13 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
     if scenario.task != "demo":
         raise ConfigError(f"task={scenario.task!r}: the closed loop runs task 'demo'")
     push_end = scenario.push.start_s + scenario.push.duration_s
-    if scenario.plant == "humanoid" and scenario.push.force_n > 0.0 and (
-            scenario.simulation.duration_s < push_end + MIN_JUDGED_AFTER_PUSH_S - 1e-9):
+    after_push_s = min_run_after_push_s(scenario.plant)  # the station's fall verdict needs it
+    if scenario.push.force_n > 0.0 and (
+            scenario.simulation.duration_s < push_end + after_push_s - 1e-9):
         raise ConfigError(
             f"simulation.duration_s={scenario.simulation.duration_s!r} must reach "
-            f"{MIN_JUDGED_AFTER_PUSH_S} s past the push's end ({push_end} s) for the fall "
-            "verdict (drake_handmpc.stations.falls)")
+            f"{after_push_s} s past the push's end ({push_end} s) for the {scenario.plant} "
+            "station's fall verdict (drake_handmpc.stations.station.MIN_RUN_AFTER_PUSH_S)")
     log = simulate(scenario, progress=progress)
     return {"summary": summarize(scenario, log), "log": log}
 

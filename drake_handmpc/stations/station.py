@@ -79,6 +79,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_handmpc.core.config import RobotConfig
+from drake_handmpc.stations.falls import MIN_JUDGED_AFTER_PUSH_S
 
 HUMANOID_PORTS = ("actuation", "robot_state", "com_state",
                   "hand_force_measured", "hand_force_true", "hand_slip_speed", "hand_touches",
@@ -307,6 +308,24 @@ def reduced_shoulder_offset(scenario) -> np.ndarray:
     on the side of ``scenario.whole_body.hand``."""
     side = 1.0 if scenario.whole_body.hand == "left" else -1.0
     return np.array(SHOULDER_OFFSET_W) * np.array([1.0, side, 1.0])
+
+
+MIN_RUN_AFTER_PUSH_S = {"humanoid": MIN_JUDGED_AFTER_PUSH_S, "lipm": 0.0}
+"""How long a pushed run must go on after the push ends for its station's fall verdict,
+by ``scenario.plant``, in seconds. The humanoid's fall is read from the pelvis height
+and the forbidden contacts, which lag the push (``falls.MIN_JUDGED_AFTER_PUSH_S``: without
+the hand the default demo falls 0.96 s after its push ends); the reduced plant's
+criterion is on the capture point and latches when it holds, so any run length gives its
+verdict."""
+
+
+def min_run_after_push_s(plant: str) -> float:
+    """``MIN_RUN_AFTER_PUSH_S`` of the station ``plant`` ("humanoid" or "lipm"), s."""
+    from drake_handmpc.core.errors import ConfigError
+
+    if plant not in MIN_RUN_AFTER_PUSH_S:
+        raise ConfigError(f"plant={plant!r} must be one of {sorted(MIN_RUN_AFTER_PUSH_S)}")
+    return MIN_RUN_AFTER_PUSH_S[plant]
 
 
 def make_station(scenario, **options):

@@ -404,7 +404,7 @@ def case_scenario(case: PushRecoveryCase, force_n: float):
     """
     from drake_handmpc.environment import only_surface, place_wall
     from drake_handmpc.scenarios.scenario import load_scenario
-    from drake_handmpc.stations.falls import MIN_JUDGED_AFTER_PUSH_S
+    from drake_handmpc.stations.station import min_run_after_push_s
 
     text = case.stage1_text()
     scenario = load_scenario(scenario_name=CASE_SCENARIOS[case.plant], scenario_text=text)
@@ -413,9 +413,10 @@ def case_scenario(case: PushRecoveryCase, force_n: float):
         raise ConfigError(
             f"case.wall_y_m={case.wall_y_m!r} allows {steps} recovery step(s) with the "
             f"{case.plant} scenario's gait, not case.recovery_steps={case.recovery_steps!r}")
-    if case.plant == "humanoid" and case.settle_s < MIN_JUDGED_AFTER_PUSH_S:
+    if case.settle_s < min_run_after_push_s(case.plant):
         raise ConfigError(f"case.settle_s={case.settle_s!r} must be >= "
-                          f"{MIN_JUDGED_AFTER_PUSH_S} s for the humanoid's fall verdict")
+                          f"{min_run_after_push_s(case.plant)} s for the {case.plant}'s fall "
+                          "verdict")
     wall = place_wall(only_surface(scenario.surfaces, "wall"), case.wall_y_m)
     normal = np.round(wall.rotation_WA()[:2, 0], 12) + 0.0  # no 1e-17 noise in the case's log
     wall.foot_clearance_m = float(case.foot_clearance_m)
