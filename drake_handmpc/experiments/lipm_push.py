@@ -110,6 +110,9 @@ FLAG_FIELDS = {
 }
 """The scenario field each flag sets (a flag and ``--set`` for one field are refused);
 ``--wall-y`` and ``--mu`` move the scenario's one wall and set its candidates' friction."""
+FLAG_TEXT = {"--no-terminal-constraint": "{mpc: {terminal: none}}"}
+"""The scenario text a switch gives (merged over ``--set``, which may not set the same
+field): the command names no field of the Stage-1 planner in code."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -224,15 +227,45 @@ def base_scenario(args):
     check_scenario_arguments(args.scenario, args.scenario_name, args.overrides)
     check_flags_against_set(args.overrides, {
         flag: (path, _flag(args, flag)) for flag, path in FLAG_FIELDS.items()})
-    if args.scenario is None:
-        scenario = load_scenario(None, args.scenario_name or "lipm_push", args.overrides)
-    else:
-        scenario = load_scenario(args.scenario, args.scenario_name, args.overrides)
+    switches = [flag for flag in FLAG_TEXT if _flag(args, flag)]
+    text = merged_text(args.overrides, *(FLAG_TEXT[flag] for flag in switches))
+    try:
+        if args.scenario is None:
+            scenario = load_scenario(None, args.scenario_name or "lipm_push", text)
+        else:
+            scenario = load_scenario(args.scenario, args.scenario_name, text)
+    except ConfigError as error:
+        named = [flag for flag in switches if FLAG_FIELDS[flag] in str(error)]
+        if not named:
+            raise
+        raise ConfigError(f"{' '.join(named)} has no effect on this scenario's Stage 1: "
+                          f"{error}") from None
     if scenario.plant != "lipm" or scenario.task != "demo":
         raise ConfigError(f"scenario {scenario.name!r} has plant={scenario.plant!r}, "
                           f"task={scenario.task!r}; lipm-push runs plant 'lipm', task 'demo' "
                           "(the humanoid's push is the demo command)")
     return scenario
+
+
+def merged_text(*texts: str) -> str:
+    """One scenario text (JSON) from YAML mappings merged in order, nested mappings key by
+    key (``check_flags_against_set`` has refused two that set one field)."""
+    import json
+
+    import yaml
+
+    def merge(into: dict, extra: dict) -> dict:
+        for key, value in extra.items():
+            if isinstance(value, dict) and isinstance(into.get(key), dict):
+                merge(into[key], value)
+            else:
+                into[key] = value
+        return into
+
+    merged: dict = {}
+    for text in texts:
+        merge(merged, yaml.safe_load(text) or {})
+    return json.dumps(merged)
 
 
 def _push_from_args(args, scenario) -> PushConfig:
@@ -261,9 +294,6 @@ def check_arguments(args, scenario) -> None:
             value = _flag(args, flag)
             if value is not None:
                 raise ConfigError(f"{flag} {value!r} has no effect with --no-hand")
-    if args.no_terminal_constraint and not hasattr(scenario.mpc, "terminal"):
-        raise ConfigError(f"--no-terminal-constraint has no effect on Stage-1 kind "
-                          f"{type(scenario.mpc).kind!r} (it has no terminal condition)")
     if args.wall_y is not None:
         from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
 
@@ -296,8 +326,6 @@ def scenario_from_args(args, scenario=None):
             place_wall(wall, require_finite_scalar("wall_y", args.wall_y))
         for candidate in wall.candidates if args.mu is not None else ():
             candidate.mu = float(args.mu)
-    if args.no_terminal_constraint:
-        scenario.mpc = dataclasses.replace(scenario.mpc, terminal="none")
     planner = {name: value for name, value in (
         ("hand_speed", args.hand_speed), ("formulation", args.formulation),
         ("method", args.method), ("trigger", args.trigger), ("replanning", args.replanning))
