@@ -214,3 +214,26 @@ def test_a_walk_whose_mpc_solves_all_fail_says_so():
     assert summary["warnings"][0].startswith(f"every one of the {summary['mpc_solves']} MPC")
     assert solve_warnings(0, 11) == []
     assert solve_warnings(2, 11) == ["2 of 11 MPC solves failed (each re-used the previous plan)"]
+
+
+def test_lipm_walk_runs_through_simulate_with_the_shipped_scenario(monkeypatch):
+    """``lipm-walk`` runs the one run path: its arrays are the SimulationLog's that
+    ``simulate`` returned for the shipped ``lipm_walk`` scenario, and N_D is that
+    scenario's ``walk_reach_delay_steps`` (4)."""
+    from drake_handmpc.running import simulation
+    from drake_handmpc.running.run_log import SimulationLog
+
+    seen = []
+    real = simulation.simulate
+
+    def spy(scenario, progress=False):
+        seen.append(scenario)
+        return real(scenario, progress=progress)
+
+    monkeypatch.setattr(simulation, "simulate", spy)
+    result = run_lipm_walk(duration_s=1.0)
+    assert [s.name for s in seen] == ["lipm_walk"] and seen[0].walk_reach_delay_steps == 4
+    run = result["simulation_log"]
+    assert isinstance(run, SimulationLog) and result["log"]["com_state"] is run.com
+    assert result["summary"]["reach_delay_steps"] == 4
+    assert all(plan.reach_delay_steps == 4 for plan in result["plans"])

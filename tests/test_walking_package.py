@@ -109,8 +109,8 @@ def test_second_planner_walks_in_place_on_the_reduced_plant():
     builder = DiagramBuilder()
     from drake_handmpc.experiments.lipm_walk import lipm_walk_scenario
 
-    handles = add_lipm_walk(builder, lipm_walk_scenario(duration, mpc=SupportHoldConfig()),
-                            reach_delay_steps=0)
+    handles = add_lipm_walk(builder, lipm_walk_scenario(duration, mpc=SupportHoldConfig(),
+                                                           reach_delay_steps=0))
     assert isinstance(handles.walking_mpc.planner, SupportHoldPlanner)
     station = handles.station.diagram  # the plant is inside: its ports by name
     com_log = LogVectorOutput(station.GetOutputPort("com_state"), builder, 0.01)

@@ -227,8 +227,10 @@ class MpcConfig:
     the last slack S_N (see ``drake_handmpc.walking.lipm_mpc``)."""
 
     def summary_keys(self) -> dict:
-        """Its keys in a run's summary: the terminal mode and the slack bound (m)."""
-        return {"stage1_terminal": self.terminal, "slack_bound_m": float(self.max_slack_m)}
+        """Its keys in a run's summary: the terminal mode, the slack bound (m) and the QP
+        back end."""
+        return {"stage1_terminal": self.terminal, "slack_bound_m": float(self.max_slack_m),
+                "solver": self.solver}
 
     def validate(self, prefix: str = "mpc") -> "MpcConfig":
         """Raises ConfigError naming the first invalid field; returns self."""

@@ -12,10 +12,11 @@ run stops ``falls.FALL_STOP_MARGIN_S`` after it, and the summary's metrics are c
 to the fall time.
 
 Library use: :func:`lipm_walk_scenario` is the shipped ``lipm_walk`` scenario (plant
-``lipm``, task ``walk``) with the command's settings;
-:func:`drake_handmpc.running.reduced_loop.add_lipm_walk` adds its station and walking stack to a
-``DiagramBuilder``; :func:`build_lipm_walk_diagram` builds it with loggers;
-:func:`run_lipm_walk` simulates and returns the log and the summary.
+``lipm``, task ``walk``) with the command's settings, and :func:`run_lipm_walk` runs it
+through :func:`drake_handmpc.running.simulation.simulate` (the one run path of both plants)
+and returns the log and the summary. The command passes its flags to the scenario as
+scenario text (``FLAG_FIELDS``), so N_D is the scenario's ``walk_reach_delay_steps`` and
+the solver its ``mpc.solver``.
 """
 
 from __future__ import annotations
@@ -28,11 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_handmpc.core.config import GaitConfig, MpcConfig, PushConfig, RobotConfig
+from drake_handmpc.core.config import GaitConfig, PushConfig, RobotConfig
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import check_push_window
-from drake_handmpc.running.reduced_loop import add_lipm_walk
-from drake_handmpc.walking.plan import NoStepHalfPlane
 
 MAX_WALL_OFFSET_M = 100.0
 """The farthest a ``--wall`` half-plane may lie from the origin, in meters."""
@@ -43,11 +42,12 @@ LIPM_WALK_LOGGED = ("com_state", "zmp", "com_desired", "foot_state", "fallen", "
 
 
 def lipm_walk_scenario(duration_s: float = 10.0, robot: RobotConfig | None = None,
-                       gait: GaitConfig | None = None, mpc: MpcConfig | None = None,
+                       gait: GaitConfig | None = None, mpc=None,
                        push: PushConfig | None = None, velocity_xy=(0.0, 0.0),
-                       no_step_half_planes=()):
-    """The shipped ``lipm_walk`` scenario with these settings: each no-step half-plane
-    becomes a ``no_step_line`` surface (``n . p >= offset``, the normal as given)."""
+                       no_step_half_planes=(), reach_delay_steps: int | None = None):
+    """The shipped ``lipm_walk`` scenario with these settings (None: the scenario's): each
+    no-step half-plane becomes a ``no_step_line`` surface (``n . p >= offset``, the normal
+    as given); ``reach_delay_steps`` sets ``walk_reach_delay_steps`` (N_D)."""
     from drake_handmpc.environment import NoStepLineConfig
     from drake_handmpc.running.reduced_loop import shipped_scenario_with
 
@@ -58,40 +58,7 @@ def lipm_walk_scenario(duration_s: float = 10.0, robot: RobotConfig | None = Non
     return shipped_scenario_with(
         "lipm_walk", duration_s=duration_s, surfaces=lines,
         walk_velocity_mps=[float(v) for v in velocity_xy], robot=robot, gait=gait, mpc=mpc,
-        push=push)
-
-
-def logged_signals(loggers: dict, root_context) -> dict:
-    """``{"times_s": (T,), name: (T, n)}`` from named VectorLogSinks sampled at one period."""
-    log = {}
-    for name, logger in loggers.items():
-        data = logger.FindLog(root_context)
-        log["times_s"] = data.sample_times().copy()
-        log[name] = data.data().T.copy()
-    return log
-
-
-def build_lipm_walk_diagram(scenario, reach_delay_steps: int = 4):
-    """Builds the closed loop of :func:`add_lipm_walk` with loggers; returns (diagram, handles).
-
-    Loggers (``handles.loggers``, sampled every ``simulation.log_period_s``): ``com_state``
-    (6), ``zmp`` (2), ``com_desired`` (9), ``foot_state`` (6), ``fallen`` (1),
-    ``push_force`` (3).
-    """
-    from pydrake.systems.framework import DiagramBuilder
-
-    from drake_handmpc.running.stacks import LoggedSignal, add_loggers
-
-    builder = DiagramBuilder()
-    handles = add_lipm_walk(builder, scenario, reach_delay_steps=reach_delay_steps)
-    station = handles.station.diagram
-    ports = {name: station.GetOutputPort(name)
-             for name in ("com_state", "zmp", "foot_state", "fallen", "push_force")}
-    ports["com_desired"] = handles.walking_mpc.get_com_desired_output_port()
-    table = [LoggedSignal(name, name, 0) for name in LIPM_WALK_LOGGED]
-    handles.loggers.update(add_loggers(builder, table, ports, scenario.simulation.log_period_s))
-    diagram = builder.Build()
-    return diagram, handles
+        push=push, walk_reach_delay_steps=reach_delay_steps)
 
 
 def conservative_violation(zmp_xy, foot_state, robot: RobotConfig, scale: float) -> np.ndarray:
@@ -117,75 +84,54 @@ def run_lipm_walk(
     duration_s: float = 10.0,
     robot: RobotConfig | None = None,
     gait: GaitConfig | None = None,
-    mpc: MpcConfig | None = None,
+    mpc=None,
     push: PushConfig | None = None,
     velocity_xy=(0.0, 0.0),
     no_step_half_planes=(),
-    reach_delay_steps: int = 4,
+    reach_delay_steps: int | None = None,
     progress: bool = False,
     scenario=None,
 ) -> dict:
     """Simulates the reduced walk of :func:`lipm_walk_scenario` with these settings (or
-    ``scenario``, a ``plant: lipm``, ``task: walk`` scenario, in their place) for its
-    ``simulation.duration_s``; returns log and summary.
+    ``scenario``, a ``plant: lipm``, ``task: walk`` scenario, in their place) through
+    :func:`drake_handmpc.running.simulation.simulate`; returns log and summary.
 
     Returns:
-        dict with ``summary`` (the summary.json content) and ``log`` (arrays:
+        dict with ``summary`` (the summary.json content), ``log`` (arrays:
         ``times_s``, ``com_state``, ``zmp``, ``com_desired``, ``foot_state``,
         ``fallen``, ``push_force``, ``zmp_violation_m``; per MPC tick
         ``plan_times_s``, ``plan_slack`` (K, N, 2), ``plan_solve_ms``,
         ``plan_failed``, ``footsteps`` (landed, (M, 3): touchdown time, x, y)),
-        and ``plans`` (the list of WalkingPlan).
+        ``plans`` (the list of WalkingPlan) and ``simulation_log`` (the
+        :class:`~drake_handmpc.running.run_log.SimulationLog` they come from).
     """
-    from pydrake.systems.analysis import Simulator
-
-    from drake_handmpc.running.reduced_loop import configure_integrator
-    from drake_handmpc.running.simulation import run_loop
-    from drake_handmpc.stations.falls import stop_at_fall
+    from drake_handmpc.running.reduced_loop import reduced_robot
+    from drake_handmpc.running.simulation import simulate
 
     if scenario is None:
         scenario = lipm_walk_scenario(duration_s, robot, gait, mpc, push, velocity_xy,
-                                      no_step_half_planes)
+                                      no_step_half_planes, reach_delay_steps)
     scenario = scenario.validate()
-    if scenario.task != "walk":
-        raise ConfigError(f"task={scenario.task!r}: run_lipm_walk runs task 'walk'")
+    if scenario.plant != "lipm" or scenario.task != "walk":
+        raise ConfigError(f"plant={scenario.plant!r}, task={scenario.task!r}: run_lipm_walk "
+                          "runs plant 'lipm', task 'walk'")
+    run = simulate(scenario, progress=progress)
+    if run.error:
+        raise RuntimeError(run.error)
+    robot = reduced_robot(scenario)
     mpc, duration_s = scenario.mpc, scenario.simulation.duration_s
-    velocity_xy = scenario.walk_velocity_mps
-    diagram, handles = build_lipm_walk_diagram(scenario, reach_delay_steps)
-    robot = handles.robot
-    simulator = Simulator(diagram)
-    root = simulator.get_mutable_context()
-    mpc_system = handles.walking_mpc
-    mpc_context = mpc_system.GetMyContextFromRoot(root)
-    plant = handles.plant
-    plant_context = plant.GetMyContextFromRoot(root)
-    configure_integrator(simulator)
-    fall_stop = stop_at_fall(simulator, plant)
-    plan_list, wall_time, error = run_loop(
-        simulator, duration_s, mpc.period_s, fall_stop, walking_mpc=mpc_system,
-        label="lipm-walk", progress=progress)
-    if error:
-        raise RuntimeError(error)
-    end_time = root.get_time()
-    log = logged_signals(handles.loggers, root)
+    log = {"times_s": run.times_s, "com_state": run.com, "zmp": run.zmp,
+           "com_desired": run.com_desired, "foot_state": run.foot_state, "fallen": run.fallen,
+           "push_force": run.push_force}
     log["zmp_violation_m"] = conservative_violation(
         log["zmp"], log["foot_state"], robot, mpc.support_polygon_scale
     )
-    log["plan_times_s"] = np.array([p.start_time_s for p in plan_list])
-    log["plan_slack"] = np.array([p.slack for p in plan_list])
-    log["plan_solve_ms"] = np.array([p.solve_time_s * 1e3 for p in plan_list])
-    log["plan_failed"] = np.array([p.failed for p in plan_list])
-    landed = {}
-    for p in plan_list:
-        for step in p.footsteps:
-            if step.touchdown_time_s <= duration_s + 1e-9:
-                landed[round(step.touchdown_time_s / mpc.period_s)] = step
-    log["footsteps"] = np.array(
-        [[s.touchdown_time_s, *s.position_xy] for _, s in sorted(landed.items())]
-    ).reshape(-1, 3)
+    for name in ("plan_times_s", "plan_slack", "plan_solve_ms", "plan_failed"):
+        log[name] = getattr(run, name)
+    log["footsteps"] = landed_footsteps(run.plans, duration_s, mpc.period_s)
     # Metrics up to the fall (the run goes on FALL_STOP_MARGIN_S past it).
-    fell = fall_stop.fall_time_s is not None
-    judged_until = fall_stop.fall_time_s if fell else end_time
+    fell = bool(run.fell)
+    judged_until = run.fall_time_s if fell else run.sim_time_s
     judged = log["times_s"] <= judged_until + 1e-9
     planned = log["plan_times_s"] <= judged_until + 1e-9
     solved = log["plan_solve_ms"][planned & ~log["plan_failed"]]
@@ -193,26 +139,39 @@ def run_lipm_walk(
     summary = {
         "command": "lipm-walk",
         "fell": fell,
-        "fall_time_s": float(fall_stop.fall_time_s) if fell else None,
-        "fall_reason": plant.fall_reason(plant_context) if fell else None,
-        "sim_time_s": float(end_time),
-        "wall_time_s": float(wall_time),
+        "fall_time_s": float(run.fall_time_s) if fell else None,
+        "fall_reason": run.fall_reason if fell else None,
+        "sim_time_s": float(run.sim_time_s),
+        "wall_time_s": float(run.wall_time_s),
         "duration_s": float(duration_s),
         "max_zmp_violation_m": float(np.max(log["zmp_violation_m"][judged])),
         "max_slack_m": (float(np.max(np.abs(log["plan_slack"][planned])))
                         if np.any(planned) else None),
-        "mpc_failures": int(mpc_system.failure_count(mpc_context)),
-        "mpc_solves": int(mpc_system.solve_count(mpc_context)),
+        "mpc_failures": int(run.mpc_failures),
+        "mpc_solves": int(run.mpc_solves),
         "mpc_solve_ms_median": float(np.median(solved)) if solved.size else None,
         "mpc_solve_ms_p90": float(np.percentile(solved, 90)) if solved.size else None,
-        "solver": getattr(mpc, "solver", None),  # the LIPM MPC's QP back end
-        "reach_delay_steps": int(reach_delay_steps),
-        "velocity_command_mps": [float(v) for v in velocity_xy],
+        **mpc.summary_keys(),  # the Stage-1 planner's own keys (the LIPM MPC: its QP solver)
+        "reach_delay_steps": int(scenario.walk_reach_delay_steps),
+        "velocity_command_mps": [float(v) for v in scenario.walk_velocity_mps],
         "final_com_xy_m": [float(v) for v in com_judged[-1, :2]],
         "footsteps_landed": int(np.sum(log["footsteps"][:, 0] <= judged_until + 1e-9)),
     }
     summary["warnings"] = solve_warnings(summary["mpc_failures"], summary["mpc_solves"])
-    return {"summary": summary, "log": log, "plans": plan_list}
+    return {"summary": summary, "log": log, "plans": run.plans, "simulation_log": run}
+
+
+def landed_footsteps(plans, duration_s: float, period_s: float) -> np.ndarray:
+    """(M, 3) [touchdown_s, x_m, y_m] of the footsteps the plans put down by
+    ``duration_s``, one per touchdown tick (the latest plan's), in time order."""
+    landed = {}
+    for plan in plans:
+        for step in plan.footsteps:
+            if step.touchdown_time_s <= duration_s + 1e-9:
+                landed[round(step.touchdown_time_s / period_s)] = step
+    return np.array(
+        [[s.touchdown_time_s, *s.position_xy] for _, s in sorted(landed.items())]
+    ).reshape(-1, 3)
 
 
 def solve_warnings(failures: int, solves: int) -> list[str]:
@@ -321,6 +280,16 @@ def write_outputs(result: dict, out_dir: Path, robot: RobotConfig, scale: float,
 
 
 # ---------------------------------------------------------------------- CLI
+FLAG_FIELDS = {
+    "--duration": "simulation.duration_s", "--velocity": "walk_velocity_mps",
+    "--push-force": "push.force_n", "--push-start": "push.start_s",
+    "--push-duration": "push.duration_s", "--push-direction": "push.direction",
+    "--reach-delay-steps": "walk_reach_delay_steps", "--solver": "mpc.solver",
+}
+"""The field of the ``lipm_walk`` scenario each flag sets (``--wall`` adds a
+``no_step_line`` surface); the command passes the flags as scenario text."""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from drake_handmpc.core.validation import (
         finite_float_arg,
@@ -349,61 +318,85 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar=("NX", "NY", "OFFSET"),
                         help="no-step half-plane: footstep centres p keep n . p >= OFFSET (m, "
                              "|OFFSET| <= 100)")
-    parser.add_argument("--reach-delay-steps", type=nonnegative_int_arg, default=4,
-                        help="N_D: slack is zero for the first N_D MPC steps")
-    parser.add_argument("--solver", choices=("daqp", "osqp"), default="daqp")
+    parser.add_argument("--reach-delay-steps", type=nonnegative_int_arg, default=None,
+                        help="N_D: slack is zero for the first N_D MPC steps (the scenario's "
+                             "walk_reach_delay_steps; default: the scenario's, 4)")
+    parser.add_argument("--solver", default=None,
+                        help="the Stage-1 MPC's QP back end, daqp or osqp (mpc.solver; "
+                             "default: the scenario's, daqp)")
     parser.add_argument("--out", type=Path, default=Path("out/lipm_walk"))
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
-def config_from_args(args):
-    """(mpc, push, half_planes) from the parsed arguments (validated; errors name the flag)."""
-    from drake_handmpc.core.config import MAX_PUSH_FORCE_N, check_walking_velocity
+def _flag_values(args) -> dict:
+    """``{flag: value}`` of the FLAG_FIELDS flags that were given (not None)."""
+    values = {flag: getattr(args, flag.removeprefix("--").replace("-", "_"))
+              for flag in FLAG_FIELDS}
+    return {flag: value for flag, value in values.items() if value is not None}
 
-    mpc = MpcConfig(solver=args.solver).validate()
-    check_walking_velocity("--velocity", args.velocity, GaitConfig())
+
+def scenario_text(values: dict, surfaces=()) -> str:
+    """The scenario text (JSON, a YAML subset) that sets each flag's field of FLAG_FIELDS
+    to its value (``values``: flag -> value), with ``surfaces`` (mappings) when given."""
+    patch: dict = {}
+    for flag, value in values.items():
+        *parents, leaf = FLAG_FIELDS[flag].split(".")
+        node = patch
+        for key in parents:
+            node = node.setdefault(key, {})
+        node[leaf] = list(value) if isinstance(value, (list, tuple)) else value
+    if surfaces:
+        patch["surfaces"] = list(surfaces)
+    return json.dumps(patch)
+
+
+def scenario_from_args(args):
+    """The shipped ``lipm_walk`` scenario with the flags given as scenario text; validated
+    (errors name the flag)."""
+    from drake_handmpc.core.config import MAX_PUSH_FORCE_N
+    from drake_handmpc.scenarios.scenario import load_scenario
+
     if args.push_force > MAX_PUSH_FORCE_N:
         raise ConfigError(f"--push-force {args.push_force!r} must be <= {MAX_PUSH_FORCE_N:g} N")
     if args.push_direction is not None and args.push_force == 0.0:
         raise ConfigError(f"--push-direction {args.push_direction!r} has no effect without "
                           "--push-force")
-    if args.push_direction is None:
-        args.push_direction = [1.0, 0.0]
-    if len(args.push_direction) not in (2, 3):
-        raise ConfigError(f"--push-direction {args.push_direction!r} takes 2 or 3 components")
-    if math.hypot(*args.push_direction) < 1e-9:
-        raise ConfigError(f"--push-direction {args.push_direction!r} must be a non-zero vector")
+    if args.push_direction is not None:
+        if len(args.push_direction) not in (2, 3):
+            raise ConfigError(f"--push-direction {args.push_direction!r} takes 2 or 3 "
+                              "components")
+        if math.hypot(*args.push_direction) < 1e-9:
+            raise ConfigError(f"--push-direction {args.push_direction!r} must be a non-zero "
+                              "vector")
     check_push_window(args.push_force, args.push_start, args.push_duration, args.duration)
-    if args.reach_delay_steps >= mpc.horizon_steps:
-        raise ConfigError(f"--reach-delay-steps {args.reach_delay_steps!r} must be < the "
-                          f"horizon, {mpc.horizon_steps} MPC steps")
-    if args.wall is not None and math.hypot(args.wall[0], args.wall[1]) < 1e-9:
-        raise ConfigError(f"--wall {args.wall!r}: the normal (NX, NY) must be non-zero")
-    if args.wall is not None and abs(args.wall[2]) > MAX_WALL_OFFSET_M:
-        raise ConfigError(f"--wall {args.wall!r}: |OFFSET| = {abs(args.wall[2]):g} m must be "
-                          f"<= {MAX_WALL_OFFSET_M:g} m (the robot starts at the origin)")
-    push = PushConfig(force_n=args.push_force, start_s=args.push_start,
-                      duration_s=args.push_duration,
-                      direction=list(args.push_direction)).validate()
-    half_planes = []
+    surfaces = []
     if args.wall is not None:
-        half_planes.append(NoStepHalfPlane(normal_xy=(args.wall[0], args.wall[1]),
-                                           offset_m=args.wall[2]))
-    return mpc, push, half_planes
+        if math.hypot(args.wall[0], args.wall[1]) < 1e-9:
+            raise ConfigError(f"--wall {args.wall!r}: the normal (NX, NY) must be non-zero")
+        if abs(args.wall[2]) > MAX_WALL_OFFSET_M:
+            raise ConfigError(f"--wall {args.wall!r}: |OFFSET| = {abs(args.wall[2]):g} m must "
+                              f"be <= {MAX_WALL_OFFSET_M:g} m (the robot starts at the origin)")
+        surfaces.append({"kind": "no_step_line", "name": "no_step_line_0",
+                         "normal_xy": [float(args.wall[0]), float(args.wall[1])],
+                         "offset_m": float(args.wall[2])})
+    values = _flag_values(args)
+    try:
+        return load_scenario(None, "lipm_walk", scenario_text(values, surfaces))
+    except ConfigError as error:
+        named = [flag for flag in values if FLAG_FIELDS[flag] in str(error)]
+        if not named:
+            raise
+        shown = " ".join(f"{flag} {values[flag]!r}" for flag in named)
+        raise ConfigError(f"{shown}: {error}") from None
 
 
 def run(args) -> int:
     from drake_handmpc.running import run_folder
 
     run_folder.start_run(args)
-    mpc, push, half_planes = config_from_args(args)
-    robot = RobotConfig()
-    result = run_lipm_walk(
-        duration_s=args.duration, mpc=mpc, push=push, velocity_xy=args.velocity,
-        no_step_half_planes=half_planes, reach_delay_steps=args.reach_delay_steps,
-        progress=not args.no_progress,
-    )
-    write_outputs(result, args.out, robot, mpc.support_polygon_scale)
+    scenario = scenario_from_args(args)
+    result = run_lipm_walk(scenario=scenario, progress=not args.no_progress)
+    write_outputs(result, args.out, scenario.robot, scenario.mpc.support_polygon_scale)
     summary = result["summary"]
     # The reduced closed loop draws no random numbers: no seed. A fall is a result: exit 0.
     run_folder.write_run_json(args.out, args, seed=None, exit_code=run_folder.EXIT_OK)

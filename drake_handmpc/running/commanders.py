@@ -158,7 +158,8 @@ class WalkTask:
         mpc_system = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid)
         stack = add_walking_stack(
             builder, station.diagram, mpc_system, robot=scenario.robot, mpc=scenario.mpc,
-            hand=self._hand(), reach_delay_steps=0)
+            hand=self._hand(),
+            reach_delay_steps=scenario.walk_reach_delay_steps)
         walking_mpc = stack.walking_mpc
         connect_reference(builder, controller, walking_mpc.GetOutputPort("com_desired"),
                           walking_mpc.GetOutputPort("footstep_plan"))

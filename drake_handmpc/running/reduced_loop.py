@@ -75,14 +75,14 @@ def reduced_robot(scenario) -> RobotConfig:
     return lipm_model(plant, scene_graph, instance, q0)
 
 
-def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkHandles:
+def add_lipm_walk(builder, scenario) -> LipmWalkHandles:
     """Adds the reduced station and the walking stack of ``scenario`` (``plant: lipm``) to
     ``builder``; with ``task: demo`` the hand planner (the scenario's candidates,
     ``contact_planner``, ``hand_planner``, ``hand_enabled``) drives the station's hand.
 
     Connections: station ``com_state`` -> MPC ``com_state``; MPC ``com_desired``
     and ``footstep_plan`` -> station; without the hand a constant N_D
-    (``reach_delay_steps``) -> MPC ``reach_delay_steps``, and the station's
+    (``scenario.walk_reach_delay_steps``) -> MPC ``reach_delay_steps``, and the station's
     ``hand_force`` and ``hand_point`` stay free (zero hand force) for the caller.
     """
     from drake_handmpc.core.errors import ConfigError
@@ -94,7 +94,7 @@ def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkH
         raise ConfigError(f"plant={scenario.plant!r}: add_lipm_walk builds plant 'lipm'")
     robot = reduced_robot(scenario)
     mpc_system = walking_planner(scenario, robot)
-    station = make_reduced_station(scenario, mpc_system.mpc.initial_footholds(), robot=robot)
+    station = make_reduced_station(scenario, mpc_system.planner.initial_footholds(), robot=robot)
     builder.AddSystem(station.diagram)
     hand = None
     if scenario.task == "demo":
@@ -103,7 +103,7 @@ def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkH
                          enabled=scenario.hand_enabled)
     stack = add_walking_stack(
         builder, station.diagram, mpc_system, robot=robot, mpc=scenario.mpc, hand=hand,
-        reach_delay_steps=reach_delay_steps)
+        reach_delay_steps=scenario.walk_reach_delay_steps)
     return LipmWalkHandles(walking_mpc=stack.walking_mpc, plant=station.plant,
                            reach_delay_source=stack.reach_delay_source,
                            push_source=station.push_source, station=station, stack=stack,

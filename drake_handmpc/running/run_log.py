@@ -87,8 +87,10 @@ class SimulationLog:
     chosen_contact: np.ndarray | None = field(default_factory=lambda: np.zeros(0))
     hand_touches: np.ndarray | None = field(default_factory=lambda: np.zeros(0))
     hand_slipping: np.ndarray | None = None
-    # The Stage-1 failures (fallback plans) over the run; None without a walking MPC.
+    # The Stage-1 solves and failures (fallback plans) over the run; None without a
+    # walking MPC.
     mpc_failures: int | None = None
+    mpc_solves: int | None = None
     plans: list | None = field(default=None, metadata=NOT_SAVED)
     plan_times_s: np.ndarray | None = None
     plan_slack: np.ndarray | None = None

@@ -335,8 +335,9 @@ def simulate(scenario, progress: bool = False) -> SimulationLog:
         real_time_factor=float(sim_time / wall_time) if wall_time > 0 else float("nan"),
         error=error, **_plan_fields(plans), **_hand_planner_fields(handles, root))
     if handles.walking_mpc is not None:
-        common["mpc_failures"] = int(handles.walking_mpc.failure_count(
-            handles.walking_mpc.GetMyContextFromRoot(root)))
+        mpc_context = handles.walking_mpc.GetMyContextFromRoot(root)
+        common["mpc_failures"] = int(handles.walking_mpc.failure_count(mpc_context))
+        common["mpc_solves"] = int(handles.walking_mpc.solve_count(mpc_context))
     if handles.kind == "lipm":
         return _reduced_log(scenario, handles, root, fall_stop, read, common)
     return _humanoid_log(scenario, handles, root, read, common)

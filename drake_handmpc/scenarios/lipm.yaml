@@ -31,12 +31,14 @@ lipm_push:
   simulation: {duration_s: 6.0, log_period_s: 0.005}
 
 # Walking in place on open ground, no hand; lipm-walk's flags set the velocity, the push,
-# a no-step line and the MPC.
+# a no-step line, N_D and the MPC. Slack is free from the fifth MPC step on (N_D = 4), as
+# if a hand could act 0.4 s into the plan.
 lipm_walk:
   name: lipm_walk
   plant: lipm
   task: walk
   hand_enabled: false
-  push: {force_n: 0.0}
+  walk_reach_delay_steps: 4
+  push: {force_n: 0.0, start_s: 2.7, duration_s: 0.1, direction: [1.0, 0.0]}
   surfaces: []
   simulation: {duration_s: 10.0, log_period_s: 0.005}

@@ -197,6 +197,10 @@ class Scenario:
     task: str = "stand"
     # Commanded CoM velocity (x, y) in world for walking, in m/s (zero: walk in place).
     walk_velocity_mps: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    # Walking without a hand planner (task walk): the constant N_D the walking MPC gets, in
+    # MPC steps in [0, mpc.horizon_steps): its slack is zero for the first N_D steps, free
+    # after (0: from the first step).
+    walk_reach_delay_steps: int = 0
     # Start pose of the robot: midpoint of the soles (x, y) in meters, heading in radians.
     initial_position_m: list[float] = field(default_factory=lambda: [0.0, 0.0])
     initial_yaw_rad: float = 0.0
@@ -256,6 +260,11 @@ class Scenario:
         self.gait.validate("gait")
         check_walking_velocity("walk_velocity_mps", self.walk_velocity_mps, self.gait)
         self.mpc.validate("mpc")
+        delay = self.walk_reach_delay_steps
+        if isinstance(delay, bool) or not isinstance(delay, int) or not (
+                0 <= delay < self.mpc.horizon_steps):
+            raise ConfigError(f"walk_reach_delay_steps={delay!r} must be an integer in "
+                              f"[0, mpc.horizon_steps={self.mpc.horizon_steps})")
         self.push.validate("push")
         self.whole_body.validate()
         self.contact_planner.validate()

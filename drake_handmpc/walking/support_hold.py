@@ -69,8 +69,8 @@ class SupportHoldConfig:
     velocity_weight: float = 1.0
 
     def summary_keys(self) -> dict:
-        """Its keys in a run's summary: no terminal condition and no slack."""
-        return {"stage1_terminal": None, "slack_bound_m": None}
+        """Its keys in a run's summary: no terminal condition, no slack and no QP solver."""
+        return {"stage1_terminal": None, "slack_bound_m": None, "solver": None}
 
     def validate(self, prefix: str = "mpc") -> SupportHoldConfig:
         """Raises ConfigError naming the field for a non-positive value; returns self."""
