@@ -245,3 +245,48 @@ def test_a_module_over_600_lines_says_why_at_its_top(path):
         return
     top = "\n".join((ast.get_docstring(ast.parse(text)) or "").splitlines()[:5])
     assert "on purpose" in top, f"{module_name(path)} has {lines} lines and no reason at its top"
+
+
+# Stage 1 (the walking planner) owns its fields: outside ``walking/`` code reaches it only
+# through the planner's declared interface.
+
+STAGE1_INTERFACE = {"period_s", "horizon_steps", "support_polygon_scale", "summary_keys",
+                    "validate", "kind"}
+"""What code outside ``walking/`` may read of a scenario's Stage-1 config (``*.mpc.X``)."""
+STAGE1_FIELD_EXEMPT = {"drake_handmpc.core.config", "drake_handmpc.experiments.bench_mpc"}
+"""Modules that may name Stage-1 fields: the LIPM MPC config's own module, and the
+benchmark of its QP back ends (``bench-mpc`` times each ``solver`` on one QP sequence)."""
+
+
+def stage1_field_uses(tree: ast.Module) -> list[str]:
+    """``line: what`` of each read or write of ``<x>.mpc.<field>`` (field not in
+    STAGE1_INTERFACE) and each ``MpcConfig(...)`` built with fields, in a module."""
+    found = []
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Attribute)
+                and node.value.attr == "mpc" and node.attr not in STAGE1_INTERFACE
+                and not node.attr.startswith("_")):
+            found.append(f"{node.lineno}: .mpc.{node.attr}")
+        if (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "MpcConfig"
+                and (node.args or node.keywords)):
+            found.append(f"{node.lineno}: MpcConfig(...)")
+    return found
+
+
+def test_the_stage1_field_check_finds_a_field_use():
+    used = ast.parse("mpc = MpcConfig(solver=args.solver)\n"
+                     "scenario.mpc = replace(scenario.mpc, terminal='none')\n"
+                     "x = scenario.mpc.terminal\n")
+    fine = ast.parse("t = scenario.mpc.period_s\nkeys = scenario.mpc.summary_keys()\n"
+                     "m = MpcConfig()\n")
+    assert [use.split(":")[0] for use in stage1_field_uses(used)] == ["1", "3"]
+    assert not stage1_field_uses(fine)
+
+
+@pytest.mark.parametrize("path", [path for path in MODULES
+                                  if module_name(path).split(".")[1:2] != ["walking"]
+                                  and module_name(path) not in STAGE1_FIELD_EXEMPT],
+                         ids=lambda path: module_name(path))
+def test_no_module_outside_walking_names_a_stage1_field(path):
+    uses = stage1_field_uses(ast.parse(path.read_text()))
+    assert not uses, f"{module_name(path)} reads or sets Stage-1 fields: {uses}"

@@ -364,7 +364,7 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
 
     robot = robot or scenario.robot
     if initial_footholds is None:
-        initial_footholds = walking_planner(scenario, robot).mpc.initial_footholds()
+        initial_footholds = walking_planner(scenario, robot).planner.initial_footholds()
     mpc_period_s = scenario.mpc.period_s
     body_half_planes = scenario.environment().body_half_planes()
     hand = None
