@@ -340,10 +340,10 @@ def test_short_reach_holds_the_force_without_slipping():
     log = simulate(load_scenario(scenario_name="reach", scenario_text=text))
     summary = summarize(log)
     assert not summary["fell"] and summary["qp_failures"] == 0
-    assert summary["hand_force_samples"] >= 10
-    assert summary["hand_normal_force_error_max_ratio"] <= 0.10
+    assert summary["settled_hand_force_samples"] >= 10
+    assert summary["settled_hand_normal_force_error_max_ratio"] <= 0.10
     # Measured 0.008 (|f_t| / f_n of the true force); 0.05 is 3 degrees off the normal.
-    assert summary["hand_tangential_over_normal_max"] < 0.05
+    assert summary["settled_hand_tangential_over_normal_max"] < 0.05
     in_contact = log.hand_mode == 2
     onset = log.times_s[np.argmax(in_contact)]
     judged = in_contact & (log.times_s >= onset + CONTACT_SETTLE_S)
@@ -361,8 +361,8 @@ def test_stand_command_writes_its_outputs(tmp_path):
     code = main(["stand", "--duration", "0.1", "--out", str(out), "--no-progress"])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
-    for key in ("fell", "com_tracking_rms_m", "footstep_error_max_m", "hand_force_rms_error_n",
-                "qp_failures", "real_time_factor"):
+    for key in ("fell", "com_tracking_rms_m", "footstep_error_max_m",
+                "settled_hand_force_rms_error_n", "qp_failures", "real_time_factor"):
         assert key in summary
     assert summary["fell"] is False
     for name in ("log.npz", "com_tracking.png", "footsteps.png"):
@@ -418,11 +418,11 @@ def test_hand_force_metrics_by_hand():
     log.hand_force_measured[contact] = [3.0, 33.0, 0.0]
     log.hand_force_true[contact] = [3.0, 33.0, 0.0]
     metrics = hand_force_metrics(log)
-    assert metrics["hand_force_samples"] == int(np.sum(t >= 0.5 - 1e-9))
+    assert metrics["settled_hand_force_samples"] == int(np.sum(t >= 0.5 - 1e-9))
     # |(3, 3, 0)| = sqrt(18) N in every judged sample.
-    assert metrics["hand_force_rms_error_n"] == pytest.approx(np.sqrt(18.0))
-    assert metrics["hand_normal_force_error_max_ratio"] == pytest.approx(0.1)
-    assert metrics["hand_tangential_over_normal_max"] == pytest.approx(3.0 / 33.0)
+    assert metrics["settled_hand_force_rms_error_n"] == pytest.approx(np.sqrt(18.0))
+    assert metrics["settled_hand_normal_force_error_max_ratio"] == pytest.approx(0.1)
+    assert metrics["settled_hand_tangential_over_normal_max"] == pytest.approx(3.0 / 33.0)
 
 
 @pytest.mark.parametrize("contact_model", ["point", "hydroelastic_with_fallback"])
@@ -465,7 +465,7 @@ def test_reach_compares_the_feedback_law_with_the_in_qp_hand_force(tmp_path):
     assert set(summaries) == {"feedback", "in_qp"}
     for mode, summary in summaries.items():
         assert not summary["fell"], mode
-        assert summary["hand_force_samples"] > 0, mode
+        assert summary["settled_hand_force_samples"] > 0, mode
         # 30 N commanded; 10 % is the tolerance for the reach-and-hold.
-        assert summary["hand_normal_force_error_max_ratio"] < 0.10, mode
+        assert summary["settled_hand_normal_force_error_max_ratio"] < 0.10, mode
     assert (tmp_path / "hand_force_modes.png").stat().st_size > 10_000

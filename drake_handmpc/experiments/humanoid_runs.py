@@ -4,7 +4,7 @@ Each runs a shipped scenario (or ``--scenario FILE``) on the MultibodyPlant huma
 the 1 kHz whole-body controller and writes into ``--out DIR`` (default ``out/<command>``):
 ``log.npz`` (every logged signal), ``com_tracking.png``, ``footsteps.png``,
 ``hand_force.png`` (reach) and ``summary.json`` with ``fell``, ``com_tracking_rms_m``,
-``footstep_error_max_m``, ``hand_force_rms_error_n``, ``qp_failures`` and
+``footstep_error_max_m``, ``settled_hand_force_rms_error_n``, ``qp_failures`` and
 ``real_time_factor``.
 
 The library part (:func:`make_scenario`, :func:`summarize`, :func:`write_outputs`) returns
@@ -156,10 +156,14 @@ def footstep_errors(log) -> np.ndarray:
 
 
 def hand_force_metrics(log) -> dict:
-    """Hand-force tracking once settled in contact (mode 2, >= CONTACT_SETTLE_S in).
+    """Hand-force tracking once settled in contact (mode 2, >= CONTACT_SETTLE_S in), the
+    ``settled_`` keys (the closed loop's ``hand_force_rms_error_n`` and
+    ``hand_tangential_over_normal_max`` judge other samples and other forces).
 
-    Returns RMS of |f_measured - f_desired| (N), the largest relative normal-force error,
-    the largest tangential / normal ratio of the true force, and the samples judged.
+    Returns ``settled_hand_force_rms_error_n``, the RMS of |f_measured - f_desired| (N);
+    ``settled_hand_normal_force_error_max_ratio``, the largest relative normal-force error;
+    ``settled_hand_tangential_over_normal_max``, the largest tangential / normal ratio of
+    the true force; ``settled_hand_force_samples``, the samples judged.
     """
     mode = log.hand_mode
     times = log.times_s
@@ -172,23 +176,25 @@ def hand_force_metrics(log) -> dict:
             judged[k] = times[k] - start >= CONTACT_SETTLE_S
         else:
             start = None
-    result = {"hand_force_rms_error_n": None, "hand_normal_force_error_max_ratio": None,
-              "hand_tangential_over_normal_max": None, "hand_force_samples": int(judged.sum())}
+    result = {"settled_hand_force_rms_error_n": None,
+              "settled_hand_normal_force_error_max_ratio": None,
+              "settled_hand_tangential_over_normal_max": None,
+              "settled_hand_force_samples": int(judged.sum())}
     if not np.any(judged):
         return result
     error = log.hand_force_measured[judged] - log.hand_force_desired[judged]
-    result["hand_force_rms_error_n"] = float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
+    result["settled_hand_force_rms_error_n"] = float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
     n = log.hand_normal / max(np.linalg.norm(log.hand_normal), 1e-12)
     desired_n = log.hand_force_desired[judged] @ n
     measured_n = log.hand_force_measured[judged] @ n
     ok = desired_n > 1e-6
     if np.any(ok):
-        result["hand_normal_force_error_max_ratio"] = float(
+        result["settled_hand_normal_force_error_max_ratio"] = float(
             np.max(np.abs(measured_n[ok] - desired_n[ok]) / desired_n[ok]))
     true = log.hand_force_true[judged]
     true_n = true @ n
     tangential = np.linalg.norm(true - np.outer(true_n, n), axis=1)
-    result["hand_tangential_over_normal_max"] = float(
+    result["settled_hand_tangential_over_normal_max"] = float(
         np.max(tangential / np.maximum(true_n, 1e-9)))
     return result
 
@@ -329,7 +335,7 @@ def compare_hand_force_modes(scenario, out: Path, progress: bool = False) -> dic
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for mode, log in logs.items():
         n = log.hand_normal / max(np.linalg.norm(log.hand_normal), 1e-12)
-        rms = summaries[mode]["hand_force_rms_error_n"]
+        rms = summaries[mode]["settled_hand_force_rms_error_n"]
         label = f"{mode} (RMS error {rms:.3g} N)" if rms is not None else mode
         line, = axes[0].plot(log.times_s, log.hand_force_measured @ n, label=label)
         axes[0].plot(log.times_s, log.hand_force_desired @ n, "--", color=line.get_color(),
@@ -371,9 +377,9 @@ def run(args) -> int:
         summaries = compare_hand_force_modes(scenario, Path(args.out),
                                              progress=not args.no_progress)
         for mode, summary in summaries.items():
-            print(f"{mode}: fell {summary['fell']}, hand_force_rms_error_n "
-                  f"{summary['hand_force_rms_error_n']}, normal error max ratio "
-                  f"{summary['hand_normal_force_error_max_ratio']}, com_tracking_rms_m "
+            print(f"{mode}: fell {summary['fell']}, settled_hand_force_rms_error_n "
+                  f"{summary['settled_hand_force_rms_error_n']}, normal error max ratio "
+                  f"{summary['settled_hand_normal_force_error_max_ratio']}, com_tracking_rms_m "
                   f"{summary['com_tracking_rms_m']:.4g}")
         completed = not any(summary["error"] for summary in summaries.values())
         code = run_folder.exit_code_for(completed)
@@ -393,7 +399,9 @@ def run(args) -> int:
           f"in {summary['wall_time_s']:.1f} s (real-time factor "
           f"{summary['real_time_factor']:.2f})")
     print_summary(summary, ("fell", "com_tracking_rms_m", "footstep_error_max_m",
-                            "hand_force_rms_error_n", "hand_normal_force_error_max_ratio",
-                            "hand_tangential_over_normal_max", "qp_failures", "mpc_failures"))
+                            "settled_hand_force_rms_error_n",
+                            "settled_hand_normal_force_error_max_ratio",
+                            "settled_hand_tangential_over_normal_max", "qp_failures",
+                            "mpc_failures"))
     print(f"  wrote {len(paths)} files into {args.out}")
     return code
