@@ -379,7 +379,7 @@ def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
     left = closed_loop.push_recovery_scenario(wall_y_m=0.7, push=push, mu=0.8,
                                               foot_clearance_m=0.3)
     np.testing.assert_allclose(left.surfaces[0].rotation_WA()[:, 0], [0.0, -1.0, 0.0], atol=1e-12)
-    assert left.whole_body.hand == "left" and left.surfaces[0].friction_mu == 0.8
+    assert left.hand.side == "left" and left.surfaces[0].friction_mu == 0.8
     assert all(c.mu == 0.8 for c in left.surfaces[0].candidates)
     # Default duration: push end (2.2 s) + 3 s.
     assert left.simulation.duration_s == pytest.approx(5.2, abs=1e-12)
@@ -388,7 +388,7 @@ def test_push_recovery_scenario_places_the_wall_and_picks_the_hand():
     np.testing.assert_allclose(plane.normal_xy, [0.0, -1.0], atol=1e-12)
     assert plane.offset_m == pytest.approx(-0.4, abs=1e-12)
     right = closed_loop.push_recovery_scenario(wall_y_m=-0.65, push=push, hand_enabled=False)
-    assert right.whole_body.hand == "right" and not right.hand_enabled
+    assert right.hand.side == "right" and not right.hand_enabled
     for candidate in right.surfaces[0].candidates:  # every candidate on the wall face y = -0.65
         assert right.surfaces[0].candidate_position_W(candidate)[1] == pytest.approx(
             -0.65, abs=1e-12)

@@ -155,7 +155,8 @@ def test_a_welded_humanoid_is_refused():
         PinocchioModel(plant, frames)
     with pytest.raises(ConfigError, match="floating base"):
         WholeBodyController(plant, WholeBodyControllerConfig(dynamics="pinocchio"),
-                            plant.GetPositions(plant.CreateDefaultContext()), CORNERS)
+                            plant.GetPositions(plant.CreateDefaultContext()), CORNERS,
+                            hand="right")
 
 
 @pytest.mark.parametrize("hand_force_mode", ["feedback", "in_qp"])
@@ -166,7 +167,7 @@ def test_controller_ticks_agree_between_the_two_dynamics(setup, hand_force_mode)
     q0 = humanoid.nominal_positions(plant)
     controllers = [
         WholeBodyController(plant, WholeBodyControllerConfig(
-            dynamics=dynamics, hand_force_mode=hand_force_mode), q0, CORNERS)
+            dynamics=dynamics, hand_force_mode=hand_force_mode), q0, CORNERS, hand="right")
         for dynamics in ("drake", "pinocchio")
     ]
     rng = np.random.default_rng(5)
@@ -200,7 +201,7 @@ def test_a_cloned_context_ticks_on_its_own_pinocchio_data(setup):
     plant, _, _ = setup
     q0 = humanoid.nominal_positions(plant)
     controller = WholeBodyController(
-        plant, WholeBodyControllerConfig(dynamics="pinocchio"), q0, CORNERS)
+        plant, WholeBodyControllerConfig(dynamics="pinocchio"), q0, CORNERS, hand="right")
     context = controller.CreateDefaultContext()
     controller.GetInputPort("robot_state").FixValue(
         context, np.r_[q0, np.zeros(plant.num_velocities())])

@@ -80,8 +80,8 @@ def test_layers_file_child_and_inline_override(tmp_path):
         ("{surfaces: [{kind: wall, name: a}, {kind: box, name: a}]}", "surfaces[1].name"),
         ("{surfaces: [{kind: wall, candidates: [{name: a}]}, "
          "{kind: box, candidates: [{name: a, position_m: [0, 0, 0.5]}]}]}", "unique across"),
-        ("{reach: {force_n: .nan}}", "reach.force_n"),
-        ("{reach: {candidate: nowhere}}", "nowhere"),
+        ("{hand: {reach: {force_n: .nan}}}", "hand.reach.force_n"),
+        ("{hand: {reach: {candidate: nowhere}}}", "nowhere"),
         ("{initial_position_m: [0.0]}", "initial_position_m"),
     ],
 )
@@ -335,7 +335,7 @@ def test_short_reach_holds_the_force_without_slipping():
     task pushes sideways or lets the palm slide along the wall."""
     from drake_handmpc.experiments.humanoid_runs import CONTACT_SETTLE_S, summarize
 
-    text = ("{reach: {start_s: 0.1, approach_s: 0.8, hold_s: 0.0}, "
+    text = ("{hand: {reach: {start_s: 0.1, approach_s: 0.8, hold_s: 0.0}}, "
             "simulation: {duration_s: 1.9}}")
     log = simulate(load_scenario(scenario_name="reach", scenario_text=text))
     summary = summarize(log)

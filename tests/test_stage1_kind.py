@@ -34,7 +34,7 @@ name: lipm_support_hold
 plant: lipm
 task: demo
 {STAGE1}
-whole_body: {{hand: left}}
+hand: {{side: left}}
 push: {{force_n: 40.0, start_s: 0.5, duration_s: 0.1, direction: [0.0, 1.0]}}
 surfaces:
   - kind: wall

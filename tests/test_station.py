@@ -147,7 +147,8 @@ def test_your_own_diagram_from_the_station_and_stacks_is_the_scenario_diagram():
     builder = DiagramBuilder()
     builder.AddSystem(station.diagram)
     controller = add_whole_body_controller(builder, station.diagram, station.plant,
-                                           scenario.whole_body, station.q0)
+                                           scenario.whole_body, station.q0,
+                                           hand=scenario.hand.side)
     mpc = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid)
     stack = add_walking_stack(builder, station.diagram, mpc, robot=scenario.robot,
                               mpc=scenario.mpc)
@@ -198,9 +199,9 @@ def test_one_of_everything_runs_on_both_plants(plant):
 
 
 @pytest.mark.parametrize("override, field", [
-    ("{hand_planner: {period_s: -0.01}}", "hand_planner.period_s"),
-    ("{hand_planner: {rest_offset_m: [0.0, .nan, 0.0]}}", "hand_planner.rest_offset_m"),
-    ("{hand_planner: {release_time_s: -1.0}}", "hand_planner.release_time_s"),
+    ("{hand: {period_s: -0.01}}", "hand.period_s"),
+    ("{hand: {rest_offset_m: [0.0, .nan, 0.0]}}", "hand.rest_offset_m"),
+    ("{hand: {release_time_s: -1.0}}", "hand.release_time_s"),
 ])
 def test_bad_hand_planner_settings_name_the_field(override, field):
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):

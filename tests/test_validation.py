@@ -153,7 +153,7 @@ API_CASES = [
     ("walk-velocity-unreachable", lambda tmp: _load(tmp, "walk_velocity_mps: [0.5, 0]\n"),
      r"walk_velocity_mps=\[0\.5, 0\.0\]: \|vx\| = 0\.5 m/s"),
     ("reach-force-over-the-limit",
-     lambda tmp: _shipped("reach", "{reach: {force_n: 1e9}}"),
+     lambda tmp: _shipped("reach", "{hand: {reach: {force_n: 1e9}}}"),
      r"reach\.force_n=1000000000\.0 N is more than the candidate 'mid'"),
 ]
 

@@ -135,7 +135,7 @@ def test_task_jacobian_and_bias_match_finite_differences(setup, name):
 
 
 def _desired_accelerations(plant, q0, config):
-    controller = WholeBodyController(plant, config, q0, CORNERS)
+    controller = WholeBodyController(plant, config, q0, CORNERS, hand="right")
     context = controller.CreateDefaultContext()
     plant_context = plant.CreateDefaultContext()
     plant.SetPositions(plant_context, q0)

@@ -71,7 +71,7 @@ def _assemble_and_solve(plant, q0, q, v, stance, hand_in_qp, config, f_desired=N
                         R_WC=None):
     f_desired = np.zeros(3) if f_desired is None else f_desired
     R_WC = np.eye(3) if R_WC is None else R_WC
-    frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
+    frames = RobotFrames.from_plant(plant, CORNERS, "right")
     B = plant.MakeActuationMatrix()
     qp = InverseDynamicsQp(B, frames.effort_limits, CORNERS, config.foot_friction_mu,
                            config.hand_friction_mu)
@@ -123,7 +123,7 @@ def test_qp_solution_satisfies_equations_of_motion_and_cones(model, seed):
                 context, JacobianWrtVariable.kV, frame, CORNERS[k], world, world
             )
             external += J.T @ corner_forces[foot, k]
-    palm = plant.GetFrameByName(f"{config.hand}_palm")
+    palm = plant.GetFrameByName("right_palm")
     J_palm = plant.CalcJacobianTranslationalVelocity(
         context, JacobianWrtVariable.kV, palm, np.zeros(3), world, world
     )
@@ -227,13 +227,13 @@ def test_config_rejects_bad_values():
 def test_controller_rejects_bad_construction(model):
     plant, q0 = model
     with pytest.raises(ConfigError, match="q_nominal"):
-        WholeBodyController(plant, WholeBodyControllerConfig(), q0[:-1], CORNERS)
+        WholeBodyController(plant, WholeBodyControllerConfig(), q0[:-1], CORNERS, hand="right")
     bad = q0.copy()
     bad[10] = np.nan
     with pytest.raises(ConfigError, match="q_nominal"):
-        WholeBodyController(plant, WholeBodyControllerConfig(), bad, CORNERS)
+        WholeBodyController(plant, WholeBodyControllerConfig(), bad, CORNERS, hand="right")
     with pytest.raises(ConfigError, match="sole_corners_S"):
-        WholeBodyController(plant, WholeBodyControllerConfig(), q0, CORNERS[:3])
+        WholeBodyController(plant, WholeBodyControllerConfig(), q0, CORNERS[:3], hand="right")
 
 
 def _tick_once(controller, plant, q, v, com_desired, hand_mode=HandMode.IDLE,
@@ -255,7 +255,7 @@ def test_controller_output_is_finite_on_random_states(model):
     rng = np.random.default_rng(11)
     for mode in ("feedback", "in_qp"):
         config = WholeBodyControllerConfig(hand_force_mode=mode)
-        controller = WholeBodyController(plant, config, q0, CORNERS)
+        controller = WholeBodyController(plant, config, q0, CORNERS, hand="right")
         for trial in range(8):
             # Far from nominal on purpose: large joint noise and velocities.
             q, v = _random_state(plant, q0, rng, joint_sigma=0.5, velocity_sigma=2.0)
@@ -273,7 +273,7 @@ def test_controller_output_is_finite_on_random_states(model):
 
 def test_non_finite_input_takes_the_counted_fallback(model):
     plant, q0 = model
-    controller = WholeBodyController(plant, WholeBodyControllerConfig(), q0, CORNERS)
+    controller = WholeBodyController(plant, WholeBodyControllerConfig(), q0, CORNERS, hand="right")
     com = np.full(9, np.nan)
     context = _tick_once(controller, plant, q0, np.zeros(plant.num_velocities()), com)
     status = controller.GetOutputPort("controller_status").Eval(context)
@@ -289,7 +289,7 @@ def test_infeasible_qp_is_reported_as_failure(model):
                                            (True, True), False, config)
     assert solution.success
     # Impossible torque limits: every actuator's lower bound above its upper bound.
-    frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
+    frames = RobotFrames.from_plant(plant, CORNERS, "right")
     impossible = InverseDynamicsQp(plant.MakeActuationMatrix(), frames.effort_limits, CORNERS,
                                    config.foot_friction_mu)
     workspace = impossible.allocate()
@@ -319,7 +319,7 @@ def test_failed_solves_hold_previous_then_gravity_compensation(model):
     # of their effort limits. daqp reports the QP infeasible on every tick.
     config = WholeBodyControllerConfig(torque_limit_scale=1e-3, min_corner_normal_force_n=200.0,
                                        fallback_hold_ticks=2)
-    controller = WholeBodyController(plant, config, q0, CORNERS)
+    controller = WholeBodyController(plant, config, q0, CORNERS, hand="right")
     context = controller.CreateDefaultContext()
     v = np.zeros(plant.num_velocities())
     controller.GetInputPort("robot_state").FixValue(context, np.r_[q0, v])
@@ -359,7 +359,7 @@ def _closed_loop(config, duration_s, plan_system=None, com_source=None):
                                     "ground", CoulombFriction(1.0, 1.0))
     plant.Finalize()
     q0 = humanoid.nominal_positions(plant)
-    controller = builder.AddSystem(WholeBodyController(plant, config, q0, CORNERS))
+    controller = builder.AddSystem(WholeBodyController(plant, config, q0, CORNERS, hand="right"))
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q0)
     com0 = plant.CalcCenterOfMassPositionInWorld(context)
@@ -530,7 +530,7 @@ def test_hand_force_feedback_pushes_harder_when_the_measured_force_is_low(model)
     config = WholeBodyControllerConfig(
         hand_position=task_lib.HandPositionTaskConfig(contact_kp=150.0, kp=150.0),
         force_feedback_gain=0.7)
-    controller = WholeBodyController(plant, config, q0, CORNERS)
+    controller = WholeBodyController(plant, config, q0, CORNERS, hand="right")
     v0 = np.zeros(plant.num_velocities())
     com = np.r_[[-0.003, 0.0, 0.78], np.zeros(6)]
     f_desired = np.array([0.0, 20.0, 0.0])
@@ -638,7 +638,7 @@ def test_torque_rows_left_out_or_added_match_the_full_qp(model, limit_scale):
 
     plant, q0 = model
     config = WholeBodyControllerConfig().validate()
-    frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
+    frames = RobotFrames.from_plant(plant, CORNERS, "right")
     B = plant.MakeActuationMatrix()
     limits = limit_scale * frames.effort_limits
     qp = InverseDynamicsQp(B, limits, CORNERS, config.foot_friction_mu)
@@ -676,7 +676,7 @@ def test_fixed_task_rows_give_the_same_qp_as_rows_added_every_tick(model):
     every task as varying and re-adds all rows each tick (the plain path)."""
     plant, q0 = model
     config = WholeBodyControllerConfig().validate()
-    frames = RobotFrames.from_plant(plant, CORNERS, config.hand)
+    frames = RobotFrames.from_plant(plant, CORNERS, "right")
     B = plant.MakeActuationMatrix()
     qp = InverseDynamicsQp(B, frames.effort_limits, CORNERS, config.foot_friction_mu)
     nv = plant.num_velocities()

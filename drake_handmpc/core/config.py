@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import (
-    require_finite_array,
     require_finite_scalar,
     require_nonnegative,
     require_positive,
@@ -334,30 +333,3 @@ class PushConfig:
         components = [float(value) for value in self.direction] + [0.0] * (3 - len(self.direction))
         norm = math.hypot(*components)
         return tuple(self.force_n * value / norm for value in components)
-
-
-@dataclass
-class HandPlannerSystemConfig:
-    """How the hand contact planner system runs inside a diagram (its tick and the
-    hand's rest pose and release); the planning itself is ``ContactPlannerConfig``."""
-
-    # The planner's tick, in seconds.
-    period_s: float = 0.01
-    # The hand's rest point relative to the shoulder, world (x, y, z), in meters.
-    rest_offset_m: list[float] = field(default_factory=lambda: [0.0, 0.0, -0.55])
-    # How long RELEASING lasts before IDLE, in seconds.
-    release_time_s: float = 0.3
-    # How long the plan's slack must stay below contact_planner.release_threshold, in
-    # contact, before the hand lets go, in seconds (0, the default: at once): a need that
-    # comes back within it keeps the same contact instead of a release and a recall. The
-    # README's "The hand contact" gives its measured effect on the demo and the robustness
-    # cases, and why it is off by default.
-    release_hold_s: float = 0.0
-
-    def validate(self, prefix: str = "hand_planner") -> "HandPlannerSystemConfig":
-        """Raises ConfigError naming the first invalid field; returns self."""
-        require_positive(f"{prefix}.period_s", self.period_s)
-        require_finite_array(f"{prefix}.rest_offset_m", self.rest_offset_m, (3,))
-        require_nonnegative(f"{prefix}.release_time_s", self.release_time_s)
-        require_nonnegative(f"{prefix}.release_hold_s", self.release_hold_s)
-        return self

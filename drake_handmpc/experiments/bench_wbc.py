@@ -244,7 +244,8 @@ def replay_ticks(record: dict, max_ticks: int) -> dict:
     if states.shape[0] == 0:
         return _split_stats(np.zeros((0, 5)))
     controller = WholeBodyController(plant, record["_scenario"].whole_body, record["_q0"],
-                                     humanoid.SOLE_CORNERS_IN_SOLE)
+                                     humanoid.SOLE_CORNERS_IN_SOLE,
+                                     hand=record["_scenario"].hand.side)
     context = controller.CreateDefaultContext()
     nq = plant.num_positions()
     plant_context = plant.CreateDefaultContext()
@@ -334,7 +335,7 @@ def plant_step_replay(record: dict, max_steps: int, window_s: float = 0.1,
 
         sim = scenario.simulation
         sensor = builder.AddSystem(HandForceSensor(
-            plant, plant.GetBodyByName(f"{scenario.whole_body.hand}_hand", instance),
+            plant, plant.GetBodyByName(f"{scenario.hand.side}_hand", instance),
             noise_std_n=sim.hand_force_noise_std_n, bias_n=sim.hand_force_bias_n,
             random_seed=sim.random_seed, sample_period_s=period))
         builder.Connect(plant.get_contact_results_output_port(),

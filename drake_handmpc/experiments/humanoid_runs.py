@@ -24,7 +24,7 @@ from drake_handmpc.core.errors import ConfigError
 
 DEFAULT_SCENARIOS = {"stand": "stand", "walk": "walk_in_place", "reach": "reach"}
 FLAG_FIELDS = {"--duration": "simulation.duration_s", "--velocity": "walk_velocity_mps",
-               "--force": "reach.force_n", "--candidate": "reach.candidate"}
+               "--force": "hand.reach.force_n", "--candidate": "hand.reach.candidate"}
 """The scenario field each flag sets (a flag and ``--set`` for one field are refused)."""
 COMMAND_FLAGS = {"stand": ("--duration",), "walk": ("--duration", "--velocity"),
                  "reach": ("--duration", "--force", "--candidate")}
@@ -104,8 +104,8 @@ def make_scenario(name: str, *, scenario_file=None, scenario_name=None, override
     if task == "reach" and candidate is not None and candidate not in names:
         raise ConfigError(f"--candidate {candidate!r} is on no surface; known: {names}")
     if task == "reach" and force_n is not None:
-        target = (scenario.environment().find_candidate(candidate or scenario.reach.candidate)
-                  if (candidate or scenario.reach.candidate)
+        target = (scenario.environment().find_candidate(candidate or scenario.hand.reach.candidate)
+                  if (candidate or scenario.hand.reach.candidate)
                   else scenario.contact_candidates()[0])
         if float(force_n) > target.max_normal_force:
             raise ConfigError(f"--force {force_n!r} N is more than the candidate "
@@ -120,11 +120,11 @@ def make_scenario(name: str, *, scenario_file=None, scenario_name=None, override
         patch["walk_velocity_mps"] = check_walking_velocity("--velocity", (values + [0.0])[:2],
                                                             scenario.gait)
     if force_n is not None or candidate is not None:
-        patch["reach"] = {}
+        reach = patch.setdefault("hand", {}).setdefault("reach", {})
         if force_n is not None:
-            patch["reach"]["force_n"] = float(force_n)
+            reach["force_n"] = float(force_n)
         if candidate is not None:
-            patch["reach"]["candidate"] = str(candidate)
+            reach["candidate"] = str(candidate)
     scenario = yaml_load_typed(schema=type(scenario), data=json.dumps(patch), defaults=scenario)
     return scenario.validate()
 

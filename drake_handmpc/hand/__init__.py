@@ -6,8 +6,10 @@
   the contact MIQP, and ``HandCommandVectors``;
 - :mod:`.contact_phase`: ``HandContactPhase``, the contact itself between a hand planner
   (the contact planner, or the reach task's commander) and the controller at 1 kHz, the
-  only palm-side system; :mod:`.config` holds its settings (``ContactPhaseConfig``, a
-  group of the controller's configuration);
+  only palm-side system;
+- :mod:`.config`: ``HandConfig``, the scenario's ``hand`` block (which hand, its press
+  depth, the planner system's tick, rest point and release, the contact phase's
+  ``ContactPhaseConfig`` and the reach task's ``ReachConfig``);
 - :mod:`.reach`: ``ReachCommander``, the ``reach`` task's scripted hand planner;
 - :mod:`.palm`: the palm against a surface (the palm goal of a surface point, the hand
   sphere's gap, the touch), computed once for all of the above, and ``PalmAndShoulder``

@@ -1,7 +1,11 @@
-"""The hand contact phase's settings: how the hand makes, holds and breaks its contact.
+"""The hand's settings, the scenario's ``hand`` block (:class:`HandConfig`).
 
-A group of the whole-body controller's configuration (``whole_body.contact_phase`` in a
-scenario), read by :class:`~drake_handmpc.hand.contact_phase.HandContactPhase`.
+One block for the hand: which hand makes the contact, how far past the surface its
+target lies, how the hand planner system runs (its tick, the hand's rest point, its
+release), the contact phase (:class:`ContactPhaseConfig`, read by
+:class:`~drake_handmpc.hand.contact_phase.HandContactPhase`) and the ``reach`` task's
+scripted reach (:class:`ReachConfig`). The planning itself (the hand's speed, the arm's
+length, the MIQP's options) is the contact planner's ``ContactPlannerConfig``.
 """
 
 # No `from __future__ import annotations`: yaml_load_typed reads the field types at run
@@ -9,6 +13,13 @@ scenario), read by :class:`~drake_handmpc.hand.contact_phase.HandContactPhase`.
 import dataclasses
 
 from drake_handmpc.core.checks import nonnegative, positive, validate_fields
+from drake_handmpc.core.config import SIDES
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import (
+    require_finite_array,
+    require_nonnegative,
+    require_positive,
+)
 
 
 @dataclasses.dataclass
@@ -56,4 +67,73 @@ class ContactPhaseConfig:
     def validate(self, prefix: str = "contact_phase") -> "ContactPhaseConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
         validate_fields(self, prefix)
+        return self
+
+
+@dataclasses.dataclass
+class ReachConfig:
+    """The ``reach`` task: move the controller's hand to one candidate and hold a force."""
+
+    # Name of the wall candidate to reach (empty: the first one).
+    candidate: str = ""
+    # Time the reach starts, in seconds.
+    start_s: float = 0.5
+    # Duration of the hand's approach to the point, in seconds.
+    approach_s: float = 1.0
+    # Commanded normal force once in contact, in newtons (force ON the robot along n; the
+    # hand contact phase ramps it from the touch force over hand.contact_phase's
+    # force_ramp_s).
+    force_n: float = 30.0
+    # Time in contact before the hand releases (0: never), in seconds.
+    hold_s: float = 2.0
+
+    def validate(self, prefix: str = "hand.reach") -> "ReachConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        require_nonnegative(f"{prefix}.start_s", self.start_s)
+        require_positive(f"{prefix}.approach_s", self.approach_s)
+        require_nonnegative(f"{prefix}.force_n", self.force_n)
+        require_nonnegative(f"{prefix}.hold_s", self.hold_s)
+        return self
+
+
+@dataclasses.dataclass
+class HandConfig:
+    """The hand: its side, its press depth, the hand planner system's tick, rest point and
+    release, the contact phase and the ``reach`` task."""
+
+    # Which hand makes the contact: "left" or "right" (the controller's hand task and
+    # free arm, the station's palm and shoulder, the contact phase's palm all follow it).
+    side: str = "right"
+    # How far past the surface (along -normal) the palm's position target lies while
+    # reaching, in meters, so the hand presses on the surface rather than hovering at it
+    # (the contact planner's reach and the reach task alike).
+    press_depth_m: float = 0.01
+    # The hand planner system's tick, in seconds.
+    period_s: float = 0.01
+    # The hand's rest point relative to the shoulder, world (x, y, z), in meters.
+    rest_offset_m: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, -0.55])
+    # How long RELEASING lasts before IDLE, in seconds.
+    release_time_s: float = 0.3
+    # How long the plan's slack must stay below contact_planner.release_threshold, in
+    # contact, before the hand lets go, in seconds (0, the default: at once): a need that
+    # comes back within it keeps the same contact instead of a release and a recall. The
+    # README's "The hand contact" gives its measured effect on the demo and the robustness
+    # cases, and why it is off by default.
+    release_hold_s: float = 0.0
+    # The contact's approach, touch, force ramp, release and wrist-sensor filter.
+    contact_phase: ContactPhaseConfig = dataclasses.field(default_factory=ContactPhaseConfig)
+    # The reach task's scripted reach (task: reach).
+    reach: ReachConfig = dataclasses.field(default_factory=ReachConfig)
+
+    def validate(self, prefix: str = "hand") -> "HandConfig":
+        """Raises ConfigError naming the first invalid field; returns self."""
+        if self.side not in SIDES:
+            raise ConfigError(f"{prefix}.side={self.side!r} must be one of {SIDES}")
+        require_nonnegative(f"{prefix}.press_depth_m", self.press_depth_m)
+        require_positive(f"{prefix}.period_s", self.period_s)
+        require_finite_array(f"{prefix}.rest_offset_m", self.rest_offset_m, (3,))
+        require_nonnegative(f"{prefix}.release_time_s", self.release_time_s)
+        require_nonnegative(f"{prefix}.release_hold_s", self.release_hold_s)
+        self.contact_phase.validate(f"{prefix}.contact_phase")
+        self.reach.validate(f"{prefix}.reach")
         return self

@@ -486,7 +486,7 @@ def push_recovery_scenario(*, wall_y_m: float, push, hand_enabled: bool = True,
     wall.position_m = [0.0, wall_y]
     wall.yaw_rad = -math.pi / 2 if wall_y > 0.0 else math.pi / 2
     wall.foot_clearance_m = float(foot_clearance_m)
-    scenario.whole_body.hand = "left" if wall_y > 0.0 else "right"
+    scenario.hand.side = "left" if wall_y > 0.0 else "right"
     wall.friction_mu = float(mu)  # the wall, and the hand against it
     for candidate in wall.candidates:
         candidate.mu = float(mu)

@@ -73,13 +73,13 @@ def add_contact_phase(builder, station, controller, scenario, command_port) -> d
     from drake_handmpc.running.stacks import connect_hand_command
     from drake_handmpc.stations import humanoid
 
-    whole_body = scenario.whole_body
+    whole_body, hand = scenario.whole_body, scenario.hand
     plant = station.plant
     return connect_hand_command(
         builder, command_port, station.diagram, controller, plant=plant,
-        palm_frame=plant.GetFrameByName(f"{whole_body.hand}_palm", station.humanoid),
-        hand_radius_m=humanoid.HAND_RADIUS_M, contact_phase=whole_body.contact_phase,
-        press_depth_m=scenario.reach.press_depth_m,
+        palm_frame=plant.GetFrameByName(f"{hand.side}_palm", station.humanoid),
+        hand_radius_m=humanoid.HAND_RADIUS_M, contact_phase=hand.contact_phase,
+        press_depth_m=hand.press_depth_m,
         task_kp=whole_body.hand_position.kp, task_kd=whole_body.hand_position.kd,
         period_s=whole_body.control_period_s,
         sensor_noise_std_n=scenario.simulation.hand_force_noise_std_n)
@@ -107,10 +107,10 @@ class ReachTask(StandTask):
 
         parts = super().add(builder, station, controller)
         scenario = self.scenario
-        config = scenario.reach
+        config = scenario.hand.reach
         reach = builder.AddNamedSystem("reach", ReachCommander(
             scenario.reach_candidate(), hand_radius_m=humanoid.HAND_RADIUS_M,
-            press_depth_m=config.press_depth_m, force_n=config.force_n,
+            press_depth_m=scenario.hand.press_depth_m, force_n=config.force_n,
             start_s=config.start_s, approach_s=config.approach_s, hold_s=config.hold_s,
             period_s=scenario.whole_body.control_period_s))
         builder.Connect(station.diagram.GetOutputPort("hand_position"),
@@ -206,7 +206,7 @@ class DemoTask(WalkTask):
         scenario = self.scenario
         candidates = scenario.contact_candidates()
         return HandStack(candidates=candidates, planner=scenario.contact_planner,
-                         system=scenario.hand_planner, enabled=scenario.hand_enabled,
+                         config=scenario.hand, enabled=scenario.hand_enabled,
                          contact_from_station=False)
 
 

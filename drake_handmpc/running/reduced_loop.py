@@ -78,7 +78,7 @@ def reduced_robot(scenario) -> RobotConfig:
 def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkHandles:
     """Adds the reduced station and the walking stack of ``scenario`` (``plant: lipm``) to
     ``builder``; with ``task: demo`` the hand planner (the scenario's candidates,
-    ``contact_planner``, ``hand_planner``, ``hand_enabled``) drives the station's hand.
+    ``contact_planner``, ``hand``, ``hand_enabled``) drives the station's hand.
 
     Connections: station ``com_state`` -> MPC ``com_state``; MPC ``com_desired``
     and ``footstep_plan`` -> station; without the hand a constant N_D
@@ -99,7 +99,7 @@ def add_lipm_walk(builder, scenario, *, reach_delay_steps: int = 0) -> LipmWalkH
     hand = None
     if scenario.task == "demo":
         hand = HandStack(candidates=scenario.contact_candidates(),
-                         planner=scenario.contact_planner, system=scenario.hand_planner,
+                         planner=scenario.contact_planner, config=scenario.hand,
                          enabled=scenario.hand_enabled)
     stack = add_walking_stack(
         builder, station.diagram, mpc_system, robot=robot, mpc=scenario.mpc, hand=hand,

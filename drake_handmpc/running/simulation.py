@@ -191,7 +191,7 @@ def _populate_humanoid(builder, scenario):
     # With the hand interface the hand contact phase feeds the controller's force input.
     controller = add_whole_body_controller(
         builder, station.diagram, plant, scenario.whole_body, station.q0,
-        connect_hand_force=not commander.needs_hand_interface)
+        hand=scenario.hand.side, connect_hand_force=not commander.needs_hand_interface)
     parts = commander.add(builder, station, controller)
 
     ports = {station.diagram.get_output_port(i).get_name(): station.diagram.get_output_port(i)
@@ -435,7 +435,7 @@ def _humanoid_log(scenario, handles, root, read, common) -> SimulationLog:
     q, v = state[:, :nq], state[:, nq:]
     # Kinematics for the summaries, once per logged sample.
     plant_context = plant.CreateDefaultContext()
-    hand = scenario.whole_body.hand
+    hand = scenario.hand.side
     palm_frame = plant.GetFrameByName(f"{hand}_palm", handles.humanoid)
     sole_frames = [plant.GetFrameByName(f"{side}_sole", handles.humanoid)
                    for side in humanoid.SIDES]

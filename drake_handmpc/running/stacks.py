@@ -20,17 +20,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drake_handmpc.core.config import HandPlannerSystemConfig
 from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.hand.config import HandConfig
 
 
 @dataclass
 class HandStack:
-    """What the hand planner of a walking stack needs: the candidates and the configs."""
+    """What the hand planner of a walking stack needs: the candidates, the planning
+    (``ContactPlannerConfig``) and the hand (its planner system's tick, rest point and
+    release)."""
 
     candidates: list
     planner: object  # ContactPlannerConfig
-    system: HandPlannerSystemConfig = field(default_factory=HandPlannerSystemConfig)
+    config: HandConfig = field(default_factory=HandConfig)
     enabled: bool = True
     # Where the planner learns that the hand touches: the station's ``hand_contact``
     # port (True), or the caller connects it (the humanoid's hand contact phase does).
@@ -88,12 +90,12 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
             builder.Connect(stack.reach_delay_source.get_output_port(),
                             walking_mpc.GetInputPort("reach_delay_steps"))
         return stack
-    system = hand.system.validate()
+    config = hand.config.validate()
     planner = builder.AddNamedSystem("hand_planner", HandContactPlannerSystem(
         hand.candidates, hand.planner, robot, mpc_period_s=mpc.period_s,
-        horizon_steps=mpc.horizon_steps, period_s=system.period_s,
-        rest_offset_W=system.rest_offset_m, release_time_s=system.release_time_s,
-        release_hold_s=system.release_hold_s,
+        horizon_steps=mpc.horizon_steps, period_s=config.period_s,
+        rest_offset_W=config.rest_offset_m, release_time_s=config.release_time_s,
+        release_hold_s=config.release_hold_s,
         enabled=hand.enabled))
     builder.Connect(walking_mpc.GetOutputPort("walking_plan"),
                     planner.GetInputPort("walking_plan"))
@@ -116,10 +118,11 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
     return stack
 
 
-def add_whole_body_controller(builder, station, plant, config, q0, *,
+def add_whole_body_controller(builder, station, plant, config, q0, *, hand: str,
                               connect_hand_force: bool = True):
     """Adds the whole-body controller between the humanoid station's state, wrist force
-    and actuation; returns it. Its references (``com_desired``, ``footstep_plan``) and
+    and actuation, for the contact hand ``hand`` (a scenario's ``hand.side``); returns
+    it. Its references (``com_desired``, ``footstep_plan``) and
     hand inputs are left for :func:`connect_reference` and the hand connection; its
     ``hand_force_measured`` is the station's wrist sensor unless ``connect_hand_force`` is
     False (the hand contact phase of :func:`connect_hand_command` feeds it then)."""
@@ -127,7 +130,8 @@ def add_whole_body_controller(builder, station, plant, config, q0, *,
     from drake_handmpc.whole_body.controller import WholeBodyController
 
     controller = builder.AddNamedSystem(
-        "controller", WholeBodyController(plant, config, q0, humanoid.SOLE_CORNERS_IN_SOLE))
+        "controller", WholeBodyController(plant, config, q0, humanoid.SOLE_CORNERS_IN_SOLE,
+                                          hand=hand))
     builder.Connect(station.GetOutputPort("robot_state"), controller.GetInputPort("robot_state"))
     builder.Connect(controller.GetOutputPort("actuation"), station.GetInputPort("actuation"))
     if connect_hand_force:

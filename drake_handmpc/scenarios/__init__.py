@@ -4,5 +4,6 @@
   ``list_scenarios``;
 - ``*.yaml``: the shipped scenarios (package data).
 
-May import: core, walking, contact_planner, environment, whole_body (each concern's schema).
+May import: core, walking, contact_planner, environment, hand, whole_body (each concern's
+schema).
 """

@@ -5,7 +5,6 @@ default: &default
   task: demo
   walk_velocity_mps: [0.0, 0.0]
   whole_body: &default_whole_body
-    hand: right
     # Stiff enough that the palm reaches the wall in about 0.3 s; with softer gains the
     # CoM diverged toward the wall before the hand got there.
     hand_position: &default_hand_position {kp: 400.0, kd: 40.0, weight: 200.0}
@@ -28,7 +27,8 @@ default: &default
         - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
         - {name: front, position_m: [0.0, -0.25, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
         - {name: mid_low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
-  reach:
+  hand: &default_hand
+    side: right
     # Palm target 1 cm into the surface (a target at the surface stops just short of it
     # and contact came only when the body fell in).
     press_depth_m: 0.01
@@ -52,7 +52,7 @@ default_low_friction:
   whole_body:
     <<: *default_whole_body
     hand_position: {<<: *default_hand_position, contact_kp: 100.0}
-    contact_phase: {hold_force_n: 10.0}
+  hand: {<<: *default_hand, contact_phase: {hold_force_n: 10.0}}
   surfaces:
     - kind: wall
       position_m: [0.0, -0.65]
@@ -74,7 +74,7 @@ default_rotated:
   whole_body:
     <<: *default_whole_body
     hand_position: {<<: *default_hand_position, contact_kp: 150.0}
-    contact_phase: {hold_force_n: 10.0}
+  hand: {<<: *default_hand, contact_phase: {hold_force_n: 10.0}}
   surfaces:
     - kind: wall
       position_m: [0.0, -0.65]

@@ -8,7 +8,7 @@ lipm_push:
   name: lipm_push
   plant: lipm
   task: demo
-  whole_body: {hand: left}
+  hand: {side: left}
   push: {force_n: 135.0, start_s: 1.7, duration_s: 0.1, direction: [0.0, 1.0]}
   contact_planner: {arm_length: 0.75}
   surfaces:

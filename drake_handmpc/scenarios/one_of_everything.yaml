@@ -7,7 +7,6 @@ one_of_everything:
   task: demo
   robot_from_plant: true
   whole_body:
-    hand: right
     hand_force_mode: in_qp
   push:
     force_n: 150.0
@@ -24,7 +23,8 @@ one_of_everything:
         - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 400.0}
         # cos 30 deg, sin 30 deg: the patch faces 30 degrees toward the robot's front.
         - {name: rotated, position_m: [0.0, -0.25, 1.1], normal: [0.866, -0.5, 0.0], mu: 0.8, surface_mu: 0.8, max_normal_force_n: 400.0}
-  reach:
+  hand:
+    side: right
     press_depth_m: 0.01
   contact_planner:
     arm_length: 0.6

@@ -3,8 +3,6 @@
 reach:
   name: reach
   task: reach
-  whole_body:
-    hand: right
   surfaces:
     - kind: wall
       position_m: [0.0, -0.65]
@@ -15,11 +13,13 @@ reach:
         - {name: mid, position_m: [0.0, 0.0, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
         - {name: front, position_m: [0.0, -0.2, 1.1], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
         - {name: low, position_m: [0.0, 0.0, 0.9], normal: [1.0, 0.0, 0.0], mu: 1.0, max_normal_force_n: 200.0}
-  reach:
-    candidate: mid
-    start_s: 0.5
-    approach_s: 1.0
-    force_n: 30.0
-    hold_s: 2.0
+  hand:
+    side: right
+    reach:
+      candidate: mid
+      start_s: 0.5
+      approach_s: 1.0
+      force_n: 30.0
+      hold_s: 2.0
   simulation:
     duration_s: 4.5

@@ -1,9 +1,10 @@
 """Scenarios: typed configuration loaded from YAML and checked, and the shipped ones.
 
 A :class:`Scenario` composes one dataclass per concern (robot, gait, MPC, push, whole-body
-controller, the surfaces with their contact candidates, reach command, simulation). Load it in
-layers with :func:`load_scenario` (a YAML file, a named child in it, an inline override),
-which validates after loading (``yaml_load_typed`` accepts NaN and negative numbers).
+controller, contact planner, the hand with its reach command, the surfaces with their
+contact candidates, simulation). Load it in layers with :func:`load_scenario` (a YAML
+file, a named child in it, an inline override), which validates after loading
+(``yaml_load_typed`` accepts NaN and negative numbers).
 The shipped scenarios live in ``drake_handmpc/scenarios/*.yaml``; :func:`list_scenarios`
 names them.
 
@@ -31,7 +32,6 @@ from pydrake.multibody.plant import MultibodyPlantConfig
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.core.config import (
     GaitConfig,
-    HandPlannerSystemConfig,
     MpcConfig,
     PushConfig,
     RobotConfig,
@@ -58,6 +58,7 @@ from drake_handmpc.environment import (
     load_surfaces,
 )
 from drake_handmpc.environment.surface import GROUND_HALF_SIZE_M
+from drake_handmpc.hand.config import HandConfig
 from drake_handmpc.walking.planner import check_stage1_node, load_stage1, stage1_yaml
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 
@@ -79,42 +80,12 @@ DISCRETE_CONTACT_APPROXIMATIONS = ("sap", "tamsi", "similar", "lagged")
 
 
 for _schema in (RobotConfig, GaitConfig, MpcConfig, PushConfig, WholeBodyControllerConfig,
-                ContactPlannerConfig, HandPlannerSystemConfig):
+                ContactPlannerConfig):
     resolve_string_annotations(_schema)
 
 
 def _vector(name: str, value, size: int) -> np.ndarray:
     return require_finite_array(name, value, (size,))
-
-
-@dataclass
-class ReachConfig:
-    """The ``reach`` task: move the controller's hand to one candidate and hold a force."""
-
-    # Name of the wall candidate to reach (empty: the first one).
-    candidate: str = ""
-    # Time the reach starts, in seconds.
-    start_s: float = 0.5
-    # Duration of the hand's approach to the point, in seconds.
-    approach_s: float = 1.0
-    # How far past the surface (along -normal) the position target lies, in meters, so the
-    # hand presses on the wall rather than hovering at it (the demo's reach uses it too).
-    press_depth_m: float = 0.01
-    # Commanded normal force once in contact, in newtons (force ON the robot along n; the
-    # hand contact phase ramps it from the touch force over whole_body.contact_phase's
-    # force_ramp_s).
-    force_n: float = 30.0
-    # Time in contact before the hand releases (0: never), in seconds.
-    hold_s: float = 2.0
-
-    def validate(self, prefix: str = "reach") -> "ReachConfig":
-        """Raises ConfigError naming the first invalid field; returns self."""
-        require_nonnegative(f"{prefix}.start_s", self.start_s)
-        require_positive(f"{prefix}.approach_s", self.approach_s)
-        require_nonnegative(f"{prefix}.press_depth_m", self.press_depth_m)
-        require_nonnegative(f"{prefix}.force_n", self.force_n)
-        require_nonnegative(f"{prefix}.hold_s", self.hold_s)
-        return self
 
 
 @dataclass(eq=False)
@@ -214,17 +185,19 @@ class Scenario:
     mpc: typing.Any = field(default_factory=MpcConfig)
     push: PushConfig = field(default_factory=PushConfig)
     whole_body: WholeBodyControllerConfig = field(default_factory=WholeBodyControllerConfig)
-    # Stage 2, the hand contact planner; the humanoid's reach from the shoulder point to a
-    # wall contact is 0.60 m (shoulder to palm 0.56 m plus the 0.04 m hand radius).
+    # Stage 2, the hand contact planner (the hand's speed, the arm's length, the MIQP's
+    # options); the humanoid's reach from the shoulder point to a wall contact is 0.60 m
+    # (shoulder to palm 0.56 m plus the 0.04 m hand radius).
     contact_planner: ContactPlannerConfig = field(
         default_factory=lambda: ContactPlannerConfig(arm_length=0.6))
-    # How the hand planner runs in the diagram: its tick, the hand's rest pose, release.
-    hand_planner: HandPlannerSystemConfig = field(default_factory=HandPlannerSystemConfig)
+    # The hand: which one makes the contact, its press depth, the hand planner system's
+    # tick, rest point and release, the contact phase and the reach task
+    # (drake_handmpc.hand.config.HandConfig).
+    hand: HandConfig = field(default_factory=HandConfig)
     # The surroundings: a list of typed surfaces (drake_handmpc.environment), declared in
     # YAML as [{kind: wall, ...}, {kind: box, ...}]; empty for open ground. The default
     # is one wall with no candidates.
     surfaces: list = field(default_factory=lambda: [WallConfig()])
-    reach: ReachConfig = field(default_factory=ReachConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def validate(self) -> "Scenario":
@@ -259,20 +232,20 @@ class Scenario:
         self.push.validate("push")
         self.whole_body.validate()
         self.contact_planner.validate()
-        self.hand_planner.validate("hand_planner")
+        self.hand.validate("hand")
         environment = self.environment().validate("surfaces")
-        self.reach.validate("reach")
         self.simulation.validate("simulation")
         if self.task == "reach":
             if not environment.contact_candidates():
                 raise ConfigError(
                     "task='reach' needs a surface with at least one candidate in surfaces"
                 )
-            target = (environment.find_candidate(self.reach.candidate) if self.reach.candidate
+            reach = self.hand.reach
+            target = (environment.find_candidate(reach.candidate) if reach.candidate
                       else environment.contact_candidates()[0])
-            if self.reach.force_n > target.max_normal_force:
+            if reach.force_n > target.max_normal_force:
                 raise ConfigError(
-                    f"reach.force_n={self.reach.force_n!r} N is more than the candidate "
+                    f"hand.reach.force_n={reach.force_n!r} N is more than the candidate "
                     f"{target.name!r} takes (max_normal_force {target.max_normal_force!r} N)")
         time_step = self.simulation.plant_config.time_step
         if not math.isclose(self.whole_body.control_period_s, time_step, rel_tol=1e-9) and \
@@ -316,8 +289,8 @@ class Scenario:
     def reach_candidate(self):
         """The ContactCandidate the reach task targets (the first one if none is named)."""
         environment = self.environment()
-        if self.reach.candidate:
-            return environment.find_candidate(self.reach.candidate)
+        if self.hand.reach.candidate:
+            return environment.find_candidate(self.hand.reach.candidate)
         candidates = environment.contact_candidates()
         if not candidates:
             raise ConfigError("surfaces hold no candidate: nothing to reach")

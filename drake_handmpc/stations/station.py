@@ -219,7 +219,7 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
     sim = scenario.simulation
     builder = DiagramBuilder()
     plant, scene_graph, instance, q0 = add_scenario_plant(builder, scenario)
-    side = scenario.whole_body.hand
+    side = scenario.hand.side
     period = scenario.whole_body.control_period_s
 
     sensor = builder.AddNamedSystem("hand_force_sensor", HandForceSensor(
@@ -304,8 +304,8 @@ class ReducedHandConfig:
 
 def reduced_shoulder_offset(scenario) -> np.ndarray:
     """(3,) the reduced hand's shoulder relative to the CoM, world, m: ``SHOULDER_OFFSET_W``
-    on the side of ``scenario.whole_body.hand``."""
-    side = 1.0 if scenario.whole_body.hand == "left" else -1.0
+    on the side of ``scenario.hand.side``."""
+    side = 1.0 if scenario.hand.side == "left" else -1.0
     return np.array(SHOULDER_OFFSET_W) * np.array([1.0, side, 1.0])
 
 
@@ -326,7 +326,7 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
     resolved, e.g. from the humanoid plant), the push (the humanoid station's source), the
     surfaces' body half-planes (the CoM keep-out of the plant's fall), and with
     ``task: demo`` the kinematic hand (``contact_planner.hand_speed`` and ``arm_length``),
-    its shoulder on the side of ``whole_body.hand``.
+    its shoulder on the side of ``hand.side``.
 
     Args:
         scenario: the Scenario.

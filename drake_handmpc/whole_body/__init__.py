@@ -8,6 +8,5 @@
 - :mod:`.qp`: the inverse-dynamics QP;
 - :mod:`.tasks`: one task per module and the ordered task stack.
 
-May import: core, hand (the hand's command and contact-phase config), stations (the
-humanoid model).
+May import: core, hand (the hand's command), stations (the humanoid model).
 """

@@ -21,7 +21,6 @@ from drake_handmpc.core.checks import (
     positive_int,
     validate_fields,
 )
-from drake_handmpc.hand.config import ContactPhaseConfig
 from drake_handmpc.whole_body.tasks.base import TaskConfig
 from drake_handmpc.whole_body.tasks.com import ComTaskConfig
 from drake_handmpc.whole_body.tasks.free_arm import FreeArmTaskConfig
@@ -32,7 +31,6 @@ from drake_handmpc.whole_body.tasks.swing_foot import SwingFootTaskConfig
 from drake_handmpc.whole_body.tasks.torso import TorsoTaskConfig
 
 HAND_FORCE_MODES = ("feedback", "in_qp")
-HANDS = ("left", "right")
 DYNAMICS = ("drake", "pinocchio")
 
 
@@ -60,19 +58,14 @@ class WholeBodyControllerConfig:
 
     # The tasks, one group each, in stack order (fixed tasks are moved first).
     posture: PostureTaskConfig = _group(PostureTaskConfig)
-    # The arm that makes no contact (the one opposite ``hand``) toward its nominal angles.
+    # The arm that makes no contact (the one opposite the controller's ``hand``, the
+    # scenario's hand.side) toward its nominal angles.
     free_arm: FreeArmTaskConfig = _group(FreeArmTaskConfig)
     pelvis: PelvisTaskConfig = _group(PelvisTaskConfig)
     com: ComTaskConfig = _group(ComTaskConfig)
     swing_foot: SwingFootTaskConfig = _group(SwingFootTaskConfig)
     torso: TorsoTaskConfig = _group(TorsoTaskConfig)
     hand_position: HandPositionTaskConfig = _group(HandPositionTaskConfig)
-
-    # The hand contact's approach, touch, force ramp, release and wrist-sensor filter.
-    contact_phase: ContactPhaseConfig = _group(ContactPhaseConfig)
-
-    # Which hand makes the contact: "left" or "right".
-    hand: str = one_of("right", HANDS)
 
     # Hand force: "feedback" (the paper's law tau = tau_qp + J_c^T (f_c + P (f_c - f_meas)))
     # or "in_qp" (beyond the paper: the hand force and its friction cone inside the QP).

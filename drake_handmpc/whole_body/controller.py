@@ -176,7 +176,7 @@ class WholeBodyController(LeafSystem):
     """
 
     def __init__(self, plant, config: WholeBodyControllerConfig, q_nominal, sole_corners_S,
-                 model_instance_name: str = "humanoid"):
+                 *, hand: str, model_instance_name: str = "humanoid"):
         """
         Args:
             plant: the finalized MultibodyPlant the controller drives (not owned; its
@@ -184,13 +184,15 @@ class WholeBodyController(LeafSystem):
             config: validated here.
             q_nominal: (nq) nominal positions, the posture task's target, rad / m.
             sole_corners_S: (4, 3) sole-corner contact points in the sole frame, m.
+            hand: "left" or "right", the hand that makes the contact (a scenario's
+                ``hand.side``); the other arm is the free arm.
             model_instance_name: the humanoid's model instance.
         """
         super().__init__()
         if not isinstance(config, WholeBodyControllerConfig):
             raise ConfigError(f"config={config!r} must be a WholeBodyControllerConfig")
         config = dataclasses.replace(config).validate()  # a private copy
-        frames = RobotFrames.from_plant(plant, sole_corners_S, config.hand, model_instance_name)
+        frames = RobotFrames.from_plant(plant, sole_corners_S, hand, model_instance_name)
         nq, nv = plant.num_positions(), plant.num_velocities()
         q_nominal = require_finite_array("q_nominal", q_nominal, (nq,))
         B = plant.MakeActuationMatrix()
