@@ -91,6 +91,36 @@ def test_bad_values_raise_config_error_naming_the_field(override, field):
     assert field in str(error.value)
 
 
+@pytest.mark.parametrize("text, key", [
+    ("hand_planner: {release_hold_s: 2.0}", "hand_planner"),
+    ("reach: {force_n: 20.0}", "reach"),
+    ("whole_body: {contact_phase: {hold_force_n: 10.0}}", "whole_body.contact_phase"),
+    ("whole_body: {hand: left}", "whole_body.hand"),
+    ("hand: {reach: {press_depth_m: 0.02}}", "hand.reach.press_depth_m"),
+])
+def test_a_key_of_the_old_hand_blocks_is_refused_in_one_line(text, key, tmp_path):
+    # The hand's settings live in the one `hand` block; the old keys are simply unknown,
+    # in a file (with its line) and in --set alike.
+    path = tmp_path / "old.yaml"
+    path.write_text(f"task: stand\n{text}\n")
+    for where, call in (("file", lambda: load_scenario(path)),
+                        ("--set", lambda: load_scenario(scenario_name="stand",
+                                                        scenario_text=f"{{{text}}}"))):
+        with pytest.raises(ConfigError) as error:
+            call()
+        message = str(error.value)
+        assert f"unknown field {key} " in message and "\n" not in message, (where, message)
+
+
+def test_the_hand_block_holds_the_side_and_the_reach():
+    scenario = load_scenario(scenario_name="reach", scenario_text=(
+        "{hand: {side: left, press_depth_m: 0.02, reach: {force_n: 25.0}}}"))
+    assert scenario.hand.side == "left" and scenario.hand.press_depth_m == 0.02
+    assert scenario.hand.reach.force_n == 25.0 and scenario.hand.reach.candidate == "mid"
+    with pytest.raises(ConfigError, match=r"hand\.side='up' must be one of"):
+        load_scenario(scenario_name="reach", scenario_text="{hand: {side: up}}")
+
+
 def test_unknown_fields_and_names_are_config_errors():
     with pytest.raises(ConfigError, match="unknown"):
         load_scenario(scenario_name="stand", scenario_text="{simulation: {time_stpe_s: 1}}")
