@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's three push sweeps about 20 minutes and the humanoid's about 2 hours
+# reduced model's four push sweeps about an hour and the humanoid's about 2.5 hours
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
@@ -15,19 +15,25 @@ drake-handmpc bench-mpc --out "$out/bench_mpc"                   # Stage-1 solve
 drake-handmpc demo --out "$out/fig5_demo"                        # Fig. 5, with the hand
 drake-handmpc demo --no-hand --out "$out/fig5_demo_no_hand"      # the same push falls
 # Fig. 4 under the push protocol (five gait phases, the 0 / 1 / 2-step walls, with the hand,
-# the strongest stepping-only baseline and the paper-like one), on both plants and in three
-# Stage-1 modes: the default (capture mode, slack trigger), the DCM trigger (its hand cases
-# only: with the hand disabled the contact planner is inert, so the default's baselines
-# are its baselines) and the paper's Stage 1 (terminal none). The flags are those of the
-# results committed under docs/results/.
-for mode in default dcm paper_stage1; do
+# the strongest stepping-only baseline and the paper-like one), on both plants and in four
+# Stage-1 modes: the default (capture mode, slack trigger, the hand's runs on the
+# conservative polygon), the same with the hand's runs on the strongest baseline's real
+# foot (ours; its hand cases only), the DCM trigger (its hand cases only: with the hand
+# disabled the contact planner is inert, so the default's baselines are its baselines) and
+# the paper's Stage 1 (terminal none). The flags are those of the results committed under
+# docs/results/.
+for mode in default real_foot dcm paper_stage1; do
+    polygon=conservative
     case $mode in
         default) stage1='{}'; baselines=both;;
+        real_foot) stage1='{}'; baselines=none; polygon=real;;
         dcm) stage1='{contact_planner: {trigger: dcm}}'; baselines=none;;
         paper_stage1) stage1='{mpc: {terminal: none}}'; baselines=both;;
     esac
     drake-handmpc push-sweep --plant lipm --force-max 400 --force-tol 25 --grid-points 2 \
-        --stage1 "$stage1" --baselines $baselines --out "$out/fig4_lipm_$mode" $sweep_args
+        --stage1 "$stage1" --baselines $baselines --hand-polygon $polygon \
+        --out "$out/fig4_lipm_$mode" $sweep_args
     drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
-        --stage1 "$stage1" --baselines $baselines --out "$out/fig4_humanoid_$mode" $sweep_args
+        --stage1 "$stage1" --baselines $baselines --hand-polygon $polygon \
+        --out "$out/fig4_humanoid_$mode" $sweep_args
 done
