@@ -165,18 +165,21 @@ class SupportGeometry:
 
     The derivative of :class:`LipmPlant` projects the needed centre of pressure onto
     the support polygon on every call, and the polygon changes only at touchdown and
-    lift-off: it lives in a cache entry that depends on the discrete state only, and
-    :meth:`project` does on Python floats what :func:`project_to_polygon` does on
-    arrays (the same operations in the same order).
+    lift-off: it lives in a cache entry that depends on the discrete state only and is
+    rebuilt only when the feet (``key``) change, and :meth:`project` does on Python
+    floats what :func:`project_to_polygon` does on arrays (the same operations in the
+    same order).
 
     Attributes:
         vertices: (K, 2) the polygon (m).
+        key: what the polygon was built from (the plant's feet and contacts), or None.
     """
 
-    __slots__ = ("vertices", "_rows")
+    __slots__ = ("vertices", "key", "_rows")
 
-    def __init__(self, polygon):
+    def __init__(self, polygon, key=None):
         self.vertices = np.asarray(polygon, dtype=float)
+        self.key = key
         rolled = np.roll(self.vertices, -1, axis=0)
         rows = []
         for (x0, y0), (x1, y1) in zip(self.vertices.tolist(), rolled.tolist(), strict=True):
@@ -204,6 +207,11 @@ class SupportGeometry:
             if distance < best[0]:
                 best = (distance, qx, qy)
         return best[1], best[2]
+
+    def distance(self, px: float, py: float) -> float:
+        """Distance (m) from (px, py) to the polygon; 0 inside (:func:`distance_to_polygon`)."""
+        qx, qy = self.project(px, py)
+        return math.hypot(qx - px, qy - py)
 
 
 # ------------------------------------------------------------------- system
@@ -296,6 +304,8 @@ class LipmPlant(LeafSystem):
         self._body_half_planes = tuple(
             validated_half_plane(f"body_half_planes[{i}]", h)
             for i, h in enumerate(body_half_planes))
+        self._body_rows = tuple((float(normal[0]), float(normal[1]), float(offset))
+                                for normal, offset in self._body_half_planes)
         for index, (normal, offset) in enumerate(self._body_half_planes):
             if float(normal @ com) < offset:
                 raise ConfigError(
@@ -316,17 +326,28 @@ class LipmPlant(LeafSystem):
         initial_discrete[_FEET] = feet.reshape(-1)
         initial_discrete[_CONTACT] = 1.0
         self._discrete = self.DeclareDiscreteState(initial_discrete)
-        # The real support polygon changes only when the discrete state does (touchdown,
-        # lift-off): built once per change, not in every derivative.
+        # The real support polygon changes only at touchdown and lift-off: the cache
+        # follows the discrete state (rewritten at every update) but rebuilds the polygon
+        # only when the feet or their contacts changed, never in a derivative.
         self._support_cache = self.DeclareCacheEntry(
             description="support_geometry",
             value_producer=ValueProducer(
-                allocate=lambda: AbstractValue.Make(SupportGeometry(self._polygon(
-                    initial_discrete))),
-                calc=lambda context, value: value.set_value(SupportGeometry(self._polygon(
-                    context.get_discrete_state(self._discrete).get_value()))),
+                allocate=lambda: AbstractValue.Make(self._support_geometry(
+                    initial_discrete, None)),
+                calc=weak_method(self._calc_support_geometry),
             ),
             prerequisites_of_calc={self.xd_ticket()},
+        )
+        # The hand's force and point are held between the hand's updates: read, checked and
+        # reduced to the terms of the dynamics once per change, not in every derivative.
+        self._hand_cache = self.DeclareCacheEntry(
+            description="hand_terms",
+            value_producer=ValueProducer(
+                allocate=lambda: AbstractValue.Make(_NO_HAND),
+                calc=weak_method(self._calc_hand_terms),
+            ),
+            prerequisites_of_calc={self._hand_force_port.ticket(),
+                                   self._hand_point_port.ticket()},
         )
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
@@ -405,43 +426,66 @@ class LipmPlant(LeafSystem):
             down = [feet[_LEFT], feet[_RIGHT]]
         return support_polygon(down, *self._foot)
 
-    def _forces(self, context):
-        """(push, hand force, hand point) as float lists: N, N, m (see the class doc)."""
-        def read(port, default):
-            if not port.HasValue(context):
-                return list(default)
-            value = port.Eval(context).tolist()
-            return value if all(math.isfinite(v) for v in value) else list(default)
+    def _support_geometry(self, xd, previous: SupportGeometry | None) -> SupportGeometry:
+        """The support polygon of the discrete state ``xd``: ``previous`` when it was built
+        from the same feet and contacts, else a new one."""
+        key = tuple(xd[:_CONTACT.stop].tolist())
+        if previous is not None and previous.key == key:
+            return previous
+        return SupportGeometry(self._polygon(xd), key)
 
-        push = read(self._push_port, (0.0, 0.0, 0.0))
-        hand_force = read(self._hand_force_port, (0.0, 0.0, 0.0))
-        hand_point = read(self._hand_point_port, (0.0, 0.0, 1.0))
+    def _calc_support_geometry(self, context, value):
+        xd = context.get_discrete_state(self._discrete).get_value()
+        previous = value.get_value()
+        geometry = self._support_geometry(xd, previous)
+        if geometry is not previous:
+            value.set_value(geometry)
+
+    @staticmethod
+    def _read(port, context, default) -> list:
+        """The port's value as floats; ``default`` when unconnected or non-finite."""
+        if not port.HasValue(context):
+            return list(default)
+        value = port.Eval(context).tolist()
+        return value if all(map(math.isfinite, value)) else list(default)
+
+    def _calc_hand_terms(self, context, value):
+        hand_force = self._read(self._hand_force_port, context, (0.0, 0.0, 0.0))
+        hand_point = self._read(self._hand_point_port, context, (0.0, 0.0, 1.0))
         weight = self._mass * GRAVITY
         if weight - hand_force[2] <= 0.1 * weight or hand_point[2] <= 0.0:
             hand_force = [0.0, 0.0, 0.0]
-        if weight - push[2] - hand_force[2] <= 0.1 * weight:
-            push = [push[0], push[1], 0.0]
-        return push, hand_force, hand_point
+        value.set_value((*hand_force, *hand_point))
+
+    def _push(self, context, hand_fz: float) -> list:
+        """The push (N) as floats, its vertical part dropped when the feet would carry
+        less than a tenth of the weight with the hand's vertical force ``hand_fz``."""
+        push = self._read(self._push_port, context, (0.0, 0.0, 0.0))
+        weight = self._mass * GRAVITY
+        if weight - push[2] - hand_fz <= 0.1 * weight:
+            push[2] = 0.0
+        return push
 
     def _zmp_and_acceleration(self, context):
-        """The feet's centre of pressure (m) and the CoM acceleration (m/s^2), as tuples.
+        """The feet's centre of pressure (m), the CoM acceleration (m/s^2) and the CoM
+        velocity (m/s), as tuples.
 
         The same arithmetic as :func:`project_to_polygon` and :func:`lipm_acceleration`,
-        on Python floats with the polygon from the cache: this runs in every derivative.
+        on Python floats with the polygon and the hand's terms from their caches: this
+        runs in every derivative.
         """
         cx, cy, vx, vy = context.get_continuous_state_vector().CopyToVector().tolist()
         desired = self._com_desired_port.Eval(context).tolist()
-        if not all(math.isfinite(value) for value in desired):
+        if not all(map(math.isfinite, desired)):
             desired = [cx, cy, self._height, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        push, hand_force, hand_point = self._forces(context)
+        fx, fy, fz, hx, hy, hz = self._hand_cache.Eval(context)
+        push = self._push(context, fz)
         kp, kd = self._kp, self._kd
         command_x = desired[6] + kp * (desired[0] - cx) + kd * (desired[3] - vx)
         command_y = desired[7] + kp * (desired[1] - cy) + kd * (desired[4] - vy)
         # Paper eq. 3: the foot CoP that realizes `command` given the hand force.
         mass, height = self._mass, self._height
         weight = mass * GRAVITY
-        fx, fy, fz = hand_force
-        hx, hy, hz = hand_point
         load = weight - fz
         needed_x = (weight * cx - mass * height * command_x + hz * fx - hx * fz) / load
         needed_y = (weight * cy - mass * height * command_y + hz * fy - hy * fz) / load
@@ -451,13 +495,11 @@ class LipmPlant(LeafSystem):
         scale = mass * height
         ax = (height * push[0] + (cx - zx) * normal_load + hz * fx - (hx - cx) * fz) / scale
         ay = (height * push[1] + (cy - zy) * normal_load + hz * fy - (hy - cy) * fz) / scale
-        return (zx, zy), (ax, ay)
+        return (zx, zy), (ax, ay), (vx, vy)
 
     def DoCalcTimeDerivatives(self, context, derivatives):  # noqa: N802 (Drake's name)
-        x = context.get_continuous_state_vector()
-        _, (ax, ay) = self._zmp_and_acceleration(context)
-        derivatives.get_mutable_vector().SetFromVector(
-            [x.GetAtIndex(2), x.GetAtIndex(3), ax, ay])
+        _, (ax, ay), (vx, vy) = self._zmp_and_acceleration(context)
+        derivatives.get_mutable_vector().SetFromVector([vx, vy, ax, ay])
 
     # ------------------------------------------------------------------ events
     def _initialize(self, context, discrete_state):
@@ -482,8 +524,8 @@ class LipmPlant(LeafSystem):
                     feet[foot] = target
             xd[_FEET] = feet.reshape(-1)
             xd[_CONTACT] = contact
-        x = context.get_continuous_state_vector().CopyToVector()
         if xd[_FALLEN] < 0.5:
+            x = context.get_continuous_state_vector().CopyToVector().tolist()
             reason = self._fall_reason_now(context, x, xd)
             if reason:
                 xd[_FALLEN] = 1.0
@@ -491,18 +533,26 @@ class LipmPlant(LeafSystem):
         discrete_state.get_mutable_vector(self._discrete).SetFromVector(xd)
 
     def _fall_reason_now(self, context, x, xd) -> int:
-        """Index into FALL_REASONS of the first fall criterion that holds now (0: none)."""
-        if not np.all(np.isfinite(x)):
+        """Index into FALL_REASONS of the first fall criterion that holds now (0: none).
+
+        ``x``: the continuous state as 4 floats; ``xd``: the discrete state after this
+        update's foothold switch."""
+        if not all(map(math.isfinite, x)):
             return 3
-        com = x[:2]
-        for normal, offset in self._body_half_planes:
-            if float(normal @ com) < offset:
+        cx, cy, vx, vy = x
+        for nx, ny, offset in self._body_rows:
+            if nx * cx + ny * cy < offset:
                 return 2
-        _, hand_force, hand_point = self._forces(context)
-        region = lipm_zmp_region(self._polygon(xd), self._mass, np.array(hand_point),
-                                 np.array(hand_force))
-        capture_point = com + x[2:] / self._omega
-        if distance_to_polygon(capture_point, convex_hull(region)) > self._fall_margin:
+        fx, fy, fz, hx, hy, hz = self._hand_cache.Eval(context)
+        support = self._support_geometry(xd, self._support_cache.Eval(context))
+        # The region of lipm_zmp_region is the polygon scaled by s = (m g - f_z) / (m g)
+        # (> 0.1: see _calc_hand_terms) about the origin and shifted by o, so the capture
+        # point's distance to it is s times the distance of (xi - o) / s to the polygon.
+        weight = self._mass * GRAVITY
+        s = (weight - fz) / weight
+        ox, oy = (hx * fz - hz * fx) / weight, (hy * fz - hz * fy) / weight
+        xi_x, xi_y = cx + vx / self._omega, cy + vy / self._omega
+        if s * support.distance((xi_x - ox) / s, (xi_y - oy) / s) > self._fall_margin:
             return 1
         return 0
 
@@ -517,7 +567,7 @@ class LipmPlant(LeafSystem):
         output.SetFromVector([x[0], x[1], self._height, x[2], x[3], 0.0])
 
     def _calc_zmp(self, context, output):
-        zmp, _ = self._zmp_and_acceleration(context)
+        zmp, _, _ = self._zmp_and_acceleration(context)
         output.SetFromVector(zmp)
 
     def _calc_foot_state(self, context, output):
@@ -527,6 +577,10 @@ class LipmPlant(LeafSystem):
     def _calc_fallen(self, context, output):
         xd = context.get_discrete_state(self._discrete).get_value()
         output.SetFromVector([xd[_FALLEN]])
+
+
+_NO_HAND = (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+"""The hand's terms with no hand force: (f_x, f_y, f_z) N at the point (x, y, z) m."""
 
 
 def _default_footstep_plan(feet: np.ndarray) -> FootstepPlan:
