@@ -33,8 +33,11 @@ LOG_PERIOD_S = 0.005
 INTEGRATOR_MAX_STEP_S = 0.01
 """Largest step of the reduced loop's integrator (Drake's default RK3 with error
 control), s: a tenth of the default MPC period (0.1 s)."""
-INTEGRATOR_TARGET_ACCURACY = 1e-5
-"""The reduced loop's integrator target accuracy (Drake's relative error measure)."""
+INTEGRATOR_TARGET_ACCURACY = 1e-7
+"""The reduced loop's integrator target accuracy (Drake's relative error measure): the
+CoM of the shipped ``lipm_push`` (110 / 135 / 160 N, with and without the hand) and
+``lipm_walk`` runs stays within 4.8e-7 m of a Runge-Kutta 5 reference at 1e-12, where
+1e-5 was up to 3.0e-5 m off and 1e-6 up to 6.3e-6 m."""
 
 
 @dataclass
