@@ -1,12 +1,15 @@
 """Wall time of the reduced closed loop against simulated time: ``lipm-push`` timed.
 
 Runs the default ``lipm-push`` case (push 135 N for 0.1 s at 1.7 s, hand enabled) for
-``--duration`` simulated seconds, ``--repeats`` times, and prints the wall time and the
-real-time factor (simulated seconds per wall second). ``--against DIR`` also runs the same
-case from another checkout of the package (``DIR`` holds its ``drake_handmpc``), in a
-child Python whose import path starts at ``DIR``, alternating the two so that both see the
-same machine load, and prints them side by side with the largest difference of the logged
-CoM trajectories (m). Writes ``results.json`` into ``--out``.
+``--duration`` simulated seconds, ``--repeats`` times, and prints the median wall time, the
+median CPU time of the run's process and the real-time factor (simulated seconds per wall
+second). The CPU time is what the run itself used: on a machine shared with other work it
+moves much less than the wall time does. ``--against DIR`` also runs the same case from
+another checkout of the package (``DIR`` holds its ``drake_handmpc``), in a child Python
+whose import path starts at ``DIR``, alternating the two so that both see the same machine
+load, and prints them side by side, how many times faster this tree is (the ratio of the
+medians), and the largest difference of the logged CoM positions (m) and velocities
+(m/s). Writes ``results.json`` into ``--out``.
 """
 
 from __future__ import annotations
@@ -42,12 +45,12 @@ except ImportError:
         run = lambda: run_lipm_push(scenario)
     except ImportError:
         run = lambda: run_lipm_push(duration_s=float(sys.argv[1]))
-start = time.perf_counter()
+start, cpu_start = time.perf_counter(), time.process_time()
 result = run()
-wall = time.perf_counter() - start
+wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
 np.save(sys.argv[2], result["log"]["com_state"])
 import drake_handmpc
-print(json.dumps({"wall_s": wall, "sim_s": result["summary"]["sim_time_s"],
+print(json.dumps({"wall_s": wall, "cpu_s": cpu, "sim_s": result["summary"]["sim_time_s"],
                   "package": drake_handmpc.__file__}))
 """
 
@@ -99,27 +102,45 @@ def run(args) -> int:
                 logs.setdefault(name, np.load(path))
                 if not args.no_progress:
                     print(f"[{repeat + 1}/{args.repeats}] {name} ({measured['package']}): "
-                          f"{measured['wall_s']:.2f} s wall for {measured['sim_s']:.2f} s "
-                          "simulated", flush=True)
+                          f"{measured['wall_s']:.2f} s wall, {measured['cpu_s']:.2f} s CPU "
+                          f"for {measured['sim_s']:.2f} s simulated", flush=True)
     rows = {}
     for name, samples in times.items():
         wall = statistics.median(s["wall_s"] for s in samples)
+        # An older child may not report CPU time: None then.
+        cpu = (statistics.median(s["cpu_s"] for s in samples)
+               if all("cpu_s" in s for s in samples) else None)
         simulated = samples[0]["sim_s"]
-        rows[name] = {"wall_s_median": wall, "sim_s": simulated,
+        rows[name] = {"wall_s_median": wall, "cpu_s_median": cpu, "sim_s": simulated,
                       "real_time_factor": simulated / wall,
-                      "wall_s": [s["wall_s"] for s in samples]}
-    print(f"{'tree':<40} {'sim (s)':>8} {'wall (s)':>9} {'x real time':>12}")
+                      "wall_s": [s["wall_s"] for s in samples],
+                      "cpu_s": [s.get("cpu_s") for s in samples]}
+    print(f"{'tree':<40} {'sim (s)':>8} {'wall (s)':>9} {'CPU (s)':>8} {'x real time':>12}")
     for name, row in rows.items():
-        print(f"{name:<40} {row['sim_s']:>8.2f} {row['wall_s_median']:>9.2f} "
+        cpu = "-" if row["cpu_s_median"] is None else f"{row['cpu_s_median']:.2f}"
+        print(f"{name:<40} {row['sim_s']:>8.2f} {row['wall_s_median']:>9.2f} {cpu:>8} "
               f"{row['real_time_factor']:>12.2f}")
     results = {"duration_s": args.duration, "repeats": args.repeats, "trees": rows,
                "bench_wall_time_s": time.perf_counter() - start}
+    if len(rows) == 2:
+        this, other = rows.values()
+        results["speedup_wall"] = other["wall_s_median"] / this["wall_s_median"]
+        results["speedup_cpu"] = (other["cpu_s_median"] / this["cpu_s_median"]
+                                  if this["cpu_s_median"] and other["cpu_s_median"] else None)
+        cpu_ratio = ("" if results["speedup_cpu"] is None
+                     else f", {results['speedup_cpu']:.2f}x in CPU time")
+        print(f"this tree is {results['speedup_wall']:.2f}x faster in wall time{cpu_ratio} "
+              "(ratio of the medians)")
     if len(logs) == 2:
         first, second = logs.values()
         if first.shape == second.shape:
-            results["max_com_difference_m"] = float(np.max(np.abs(first - second)))
+            # com_state: position xyz (m), then velocity xyz (m/s).
+            results["max_com_difference_m"] = float(np.max(np.abs(first[:, :3] - second[:, :3])))
+            results["max_com_velocity_difference_mps"] = float(
+                np.max(np.abs(first[:, 3:] - second[:, 3:])))
             print(f"largest CoM difference between the trees: "
-                  f"{results['max_com_difference_m']:.3g} m")
+                  f"{results['max_com_difference_m']:.3g} m "
+                  f"({results['max_com_velocity_difference_mps']:.3g} m/s in velocity)")
         else:
             results["max_com_difference_m"] = None
             print(f"the trees' logs differ in length: {first.shape} vs {second.shape}")
