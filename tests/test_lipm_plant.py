@@ -348,3 +348,30 @@ def test_derivative_matches_the_array_reference_after_touchdown():
             expected = lipm_acceleration(MASS, HEIGHT, com, zmp, hand_point, hand_force, push)
             assert np.allclose(derivatives[:2], velocity, atol=0.0)
             assert np.allclose(derivatives[2:], expected, atol=1e-12, rtol=0.0)
+
+
+def test_capture_point_fall_matches_the_hull_of_the_shifted_region():
+    """The fall check's distance (the support polygon scaled and shifted by the hand force,
+    without building the region) decides as the hull of lipm_zmp_region does."""
+    from drake_handmpc.stations.lipm_plant import lipm_zmp_region
+
+    rng = np.random.default_rng(23)
+    omega = math.sqrt(GRAVITY / HEIGHT)
+    polygon = support_polygon([[0.0, 0.1], [0.0, -0.1]], 0.22, 0.12)
+    outcomes = []
+    for _ in range(40):
+        force = rng.uniform(-150.0, 150.0, 3)
+        point = np.array([*rng.uniform(-0.6, 0.6, 2), rng.uniform(0.6, 1.4)])
+        com = rng.uniform(-0.1, 0.1, 2)
+        velocity = rng.uniform(-3.0, 3.0, 2)
+        region = convex_hull(lipm_zmp_region(polygon, MASS, point, force))
+        expected = distance_to_polygon(com + velocity / omega, region) > 0.5
+        plant = LipmPlant(fall_capture_margin_m=0.5)
+        context = plant_context(plant, np.zeros(9), hand_force=force, hand_point=point)
+        plant.set_com_state(context, com, velocity)
+        state = plant.AllocateDiscreteVariables()
+        plant.CalcForcedDiscreteVariableUpdate(context, state)
+        context.SetDiscreteState(state)
+        assert (plant.fall_reason(context) == "capture_point") == expected
+        outcomes.append(expected)
+    assert 5 <= sum(outcomes) <= 35  # falls and no falls both checked
