@@ -343,7 +343,8 @@ class LipmPlant(LeafSystem):
         self._hand_cache = self.DeclareCacheEntry(
             description="hand_terms",
             value_producer=ValueProducer(
-                allocate=lambda: AbstractValue.Make(_NO_HAND),
+                # (f_x, f_y, f_z) N at (x, y, z) m; this one (no force) is never read.
+                allocate=lambda: AbstractValue.Make((0.0, 0.0, 0.0, 0.0, 0.0, 1.0)),
                 calc=weak_method(self._calc_hand_terms),
             ),
             prerequisites_of_calc={self._hand_force_port.ticket(),
@@ -533,10 +534,8 @@ class LipmPlant(LeafSystem):
         discrete_state.get_mutable_vector(self._discrete).SetFromVector(xd)
 
     def _fall_reason_now(self, context, x, xd) -> int:
-        """Index into FALL_REASONS of the first fall criterion that holds now (0: none).
-
-        ``x``: the continuous state as 4 floats; ``xd``: the discrete state after this
-        update's foothold switch."""
+        """Index into FALL_REASONS of the first fall criterion that holds now (0: none),
+        for the continuous state ``x`` (4 floats) and this update's discrete state ``xd``."""
         if not all(map(math.isfinite, x)):
             return 3
         cx, cy, vx, vy = x
@@ -577,10 +576,6 @@ class LipmPlant(LeafSystem):
     def _calc_fallen(self, context, output):
         xd = context.get_discrete_state(self._discrete).get_value()
         output.SetFromVector([xd[_FALLEN]])
-
-
-_NO_HAND = (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-"""The hand's terms with no hand force: (f_x, f_y, f_z) N at the point (x, y, z) m."""
 
 
 def _default_footstep_plan(feet: np.ndarray) -> FootstepPlan:
