@@ -16,7 +16,6 @@ from drake_handmpc.hand.contact_phase import (
     HOLDING,
     RELEASED,
     UNLOADING,
-    HandCommandFromVectors,
     HandContactPhase,
 )
 
@@ -98,6 +97,22 @@ def test_guard_servoes_the_normal_speed_near_the_surface_and_not_far_from_it():
     _set(system, context, plant, t=0.0, mode=HandMode.REACHING, gap=gap, v_n=0.0)
     np.testing.assert_allclose(system.get_palm_command_output_port().Eval(context).target_W,
                                goal, atol=1e-12)
+
+
+def test_a_force_with_no_chosen_surface_is_no_touch():
+    system, context, plant = _phase(touch_force_n=2.0, filter_time_constant_s=0.0)
+    _set(system, context, plant, t=0.100, mode=HandMode.REACHING, gap=0.0, force_n=5.0)
+    # The same force at the surface, but the command holds no candidate (a bump, or a
+    # bias that would otherwise fake a touch at the next choice).
+    command = system.get_hand_command_input_port().Eval(context)
+    system.get_hand_command_input_port().FixValue(context, HandCommand(
+        mode=HandMode.REACHING, target_W=command.target_W))
+    _tick(system, context)
+    assert _phase_of(system, context) == FREE
+    # With the candidate chosen, it is.
+    _set(system, context, plant, t=0.101, mode=HandMode.REACHING, gap=0.0, force_n=5.0)
+    _tick(system, context)
+    assert _phase_of(system, context) == HOLDING
 
 
 def test_touch_needs_force_at_the_surface_then_ramps_from_touch_force_to_the_plan():
@@ -264,17 +279,3 @@ def test_config_rejects_bad_values():
     plant, frame = _palm_plant()
     with pytest.raises(ConfigError, match="press_depth_m"):
         HandContactPhase(plant, frame, RADIUS, press_depth_m=RADIUS)
-
-
-def test_command_from_vectors_packs_mode_target_force_and_candidate():
-    packer = HandCommandFromVectors(CANDIDATE)
-    context = packer.CreateDefaultContext()
-    packer.GetInputPort("hand_mode").FixValue(context, [2.0])
-    packer.GetInputPort("hand_target").FixValue(context, [1.0, 2.0, 3.0])
-    packer.GetInputPort("hand_force_desired").FixValue(context, [4.0, 5.0, 6.0])
-    command = packer.GetOutputPort("hand_command").Eval(context)
-    assert command.mode == HandMode.IN_CONTACT and command.candidate is CANDIDATE
-    np.testing.assert_array_equal(command.target_W, [1.0, 2.0, 3.0])
-    np.testing.assert_array_equal(command.force_desired_W, [4.0, 5.0, 6.0])
-    packer.GetInputPort("hand_mode").FixValue(context, [0.0])
-    assert packer.GetOutputPort("hand_command").Eval(context).candidate is None

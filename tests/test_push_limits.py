@@ -1,7 +1,7 @@
 """The recovery rule and the limit classifier of a push sweep, on small constructed runs.
 
 One constructed run per reason the classifier names; the signals are what the sweep
-records (``push_limits.humanoid_run_signals`` / ``lipm_run_signals``), built by hand.
+records (``push_limits.run_signals``), built by hand.
 """
 
 from __future__ import annotations
@@ -161,13 +161,14 @@ def test_humanoid_signals_from_a_constructed_log():
     fall_time = 3.5
     log = types.SimpleNamespace(
         times_s=times, fell=True, fall_time_s=fall_time, fall_reason="pelvis_low",
-        hand_slip_speed=np.zeros(n), hand_mode=mode, chosen_contact=chosen,
+        hand_slipping=np.zeros(n), hand_mode=mode, chosen_contact=chosen, plant="humanoid",
         hand_force_true=force, hand_planner_miqp_solves=1, hand_planner_last_reason="",
-        mpc_softened_plans=1, mpc_first_softened_s=2.1, mpc_failures=0, qp_failures=0,
+        plan_times_s=np.array([2.0, 2.1, 2.2]), plan_softened=np.array([False, True, False]),
+        mpc_failures=0, qp_failures=0,
         gravity_fallbacks=0, torque_limits_nm=limits, actuation=actuation,
         hand_touches=np.where(times >= 2.5, 1.0, 0.0))
     log.until_fall = lambda: log
-    out = pl.humanoid_run_signals(scenario, log)
+    out = pl.run_signals(scenario, log)
     assert out["touches"] == 1 and out["contact_episodes"] == 1  # one touch, one contact
     assert out["fell"] and out["fall_time_s"] == fall_time
     assert out["triggered_time_s"] == pytest.approx(2.2) and out["contact_time_s"] == 2.5
@@ -305,7 +306,7 @@ def test_walking_mpc_system_counts_its_softened_plans():
     rest does not."""
     from pydrake.systems.analysis import Simulator
 
-    from drake_handmpc.walking.system import SOFTENED_STATUS, WalkingMpcSystem
+    from drake_handmpc.walking.system import WalkingMpcSystem
 
     system = WalkingMpcSystem.from_config()
     simulator = Simulator(system)
@@ -318,7 +319,7 @@ def test_walking_mpc_system_counts_its_softened_plans():
     assert system.first_softened_time_s(context) is None
     system.get_com_state_input_port().FixValue(context, np.array([0, 0, 0.78, 0, 1.5, 0.0]))
     simulator.AdvanceTo(0.15)  # the update at 0.1 s
-    assert SOFTENED_STATUS in system.current_plan(context).status
+    assert system.current_plan(context).softened
     assert system.softened_count(context) == 1
     assert system.first_softened_time_s(context) == pytest.approx(0.1)
 
@@ -329,14 +330,61 @@ def test_a_reduced_run_records_its_touches_and_planned_contacts():
     sequence (another function over the same log) lists IN_CONTACT twice, and at least as
     many touches of the kinematic hand."""
     from drake_handmpc.running import push_limits
-    from drake_handmpc.running.reduced_loop import lipm_push_scenario, run_lipm_push
+    from drake_handmpc.running.closed_loop import run_closed_loop
+    from drake_handmpc.running.reduced_loop import lipm_push_scenario
 
     scenario = lipm_push_scenario()
-    result = run_lipm_push(scenario)
-    signals = push_limits.lipm_run_signals(result, scenario.contact_candidates(), scenario.push)
+    result = run_closed_loop(scenario)
+    signals = push_limits.run_signals(scenario, result["log"])
     episodes = result["summary"]["mode_sequence"].count("IN_CONTACT")
     assert episodes == 2
     assert signals["contact_episodes"] == episodes
     assert signals["touches"] >= episodes
     assert push_limits._rising_edges([False, True, True, False, True]) == 2
     assert push_limits._rising_edges([True, False]) == 1
+
+
+def test_hand_polygon_real_plans_the_hands_runs_on_the_baselines_foot():
+    """``--hand-polygon real``: the hand's cases get the strongest baseline's Stage-1
+    polygon (the real foot scaled by REAL_POLYGON_SCALE), the baselines are unchanged,
+    and the results' settings, label and printed command say so."""
+    import argparse
+
+    import yaml
+
+    from drake_handmpc.experiments.push_recovery import add_push_arguments, cases_from_args
+    from drake_handmpc.sweeps.push_protocol import REAL_POLYGON_SCALE, TOWARD_WALL_XY
+    from drake_handmpc.sweeps.push_tables import grid_settings, settings_label, stage1_label
+
+    parser = argparse.ArgumentParser()
+    add_push_arguments(parser, default_plant="lipm", default_distances=[1],
+                       default_phases=[0.2], default_out="out")
+    by_polygon = {}
+    for polygon in ("conservative", "real"):
+        args = parser.parse_args(["--hand-polygon", polygon])
+        cases = cases_from_args(args, [TOWARD_WALL_XY])
+        hand = [c for c in cases if c.hand_enabled]
+        assert len(hand) == 1 and len(cases) == 3
+        scale = (yaml.safe_load(hand[0].stage1_text()) or {}).get("mpc", {}).get(
+            "support_polygon_scale")
+        by_polygon[polygon] = (scale, sorted(c.stage1_text() for c in cases
+                                             if not c.hand_enabled))
+        settings = grid_settings(cases)
+        assert settings["hand_polygon"] == polygon
+    assert by_polygon["conservative"][0] is None  # the scenario's own, 0.1
+    assert by_polygon["real"][0] == REAL_POLYGON_SCALE
+    assert by_polygon["conservative"][1] == by_polygon["real"][1]
+    assert settings_label(settings) == "hand on the real foot"
+    assert stage1_label("{contact_planner: {trigger: dcm}}", "real") == \
+        "hand on the real foot, DCM trigger"
+
+
+def test_a_bar_without_a_case_says_not_run_not_failed():
+    """A sweep run without baselines has no no-hand cases: their bars say "not run"; a
+    case that did not finish says "failed"; a finished one names what failed first."""
+    from drake_handmpc.experiments.push_sweep import bar_label
+
+    assert bar_label(None) == "not run"
+    assert bar_label({"status": "error", "limit_reason": None}) == "failed"
+    assert bar_label({"status": "ok", "limit_reason": "hand_slip"}) == "sl"
+    assert bar_label({"status": "ok", "limit_reason": "none"}) == ""

@@ -25,9 +25,10 @@ def test_the_two_stations_export_the_shared_names():
     plain = make_station(scenario).diagram
     handed = make_station(scenario, hand_interface=True).diagram
     assert _port_names(plain, "in") == {"actuation"}
-    hand_outputs = {"hand_position", "shoulder_position", "hand_contact", "hand_target",
-                    "hand_contact_normal"}
-    assert _port_names(handed, "in") == {"actuation", "hand_command"}
+    # The humanoid's hand interface is the palm and shoulder kinematics only (the hand
+    # contact itself is the hand contact phase's, outside the station).
+    hand_outputs = {"hand_position", "shoulder_position"}
+    assert _port_names(handed, "in") == {"actuation"}
     assert _port_names(handed, "out") == _port_names(plain, "out") | hand_outputs
     assert (_port_names(handed, "in") | _port_names(handed, "out")) == set(HUMANOID_PORTS)
 
@@ -35,13 +36,35 @@ def test_the_two_stations_export_the_shared_names():
     reduced = make_station(lipm_push_scenario()).diagram
     reduced_names = _port_names(reduced, "in") | _port_names(reduced, "out")
     assert reduced_names <= set(REDUCED_PORTS)
-    # What the walking stack reads and drives has one name on both plants.
-    shared = {"com_state", "hand_position", "shoulder_position", "hand_contact",
-              "hand_command"}
+    # What the walking stack reads has one name on both plants.
+    shared = {"com_state", "hand_position", "shoulder_position"}
     assert shared <= reduced_names and shared <= set(HUMANOID_PORTS)
     # Each shared output means the same size on both.
-    for name in shared - {"hand_command"}:
+    for name in shared:
         assert reduced.GetOutputPort(name).size() == handed.GetOutputPort(name).size(), name
+
+
+@pytest.mark.parametrize("name", ["default", "lipm_push"])
+def test_one_push_source_gives_the_scenarios_push_on_both_stations(name):
+    # The same source on both stations: the push's force from its onset, zero from its
+    # end on (half-open window), as exported on each station's push_force port.
+    from drake_handmpc.core.config import PushConfig
+    from drake_handmpc.stations.sources import PushForceSource
+    from drake_handmpc.stations.station import make_station
+
+    scenario = load_scenario(scenario_name=name)
+    scenario.push = PushConfig(force_n=120.0, start_s=1.2, duration_s=0.3,
+                               direction=[0.6, -0.8])
+    station = make_station(scenario.validate())
+    assert isinstance(station.diagram.GetSubsystemByName("push"), PushForceSource)
+    context = station.diagram.CreateDefaultContext()
+    port = station.diagram.GetOutputPort("push_force")
+    expected = np.array([72.0, -96.0, 0.0])
+    for time_s, force in ((0.0, 0.0), (1.1999, 0.0), (1.2, expected), (1.35, expected),
+                          (1.4999, expected), (1.5, 0.0), (9.0, 0.0)):
+        context.SetTime(time_s)
+        np.testing.assert_allclose(port.Eval(context), force * np.ones(3), atol=1e-12,
+                                   err_msg=f"{name} at {time_s} s")
 
 
 def test_a_task_kind_without_a_commander_is_refused():
@@ -160,26 +183,18 @@ def test_one_of_everything_runs_on_both_plants(plant):
                  handles.scene_graph.model_inspector().GetAllGeometryIds()}
         assert any(name.endswith("patch_rotated") for name in names)
         return
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
+    from drake_handmpc.running.simulation import build_diagram, simulate
 
-    from drake_handmpc.running.reduced_loop import add_lipm_walk, simulate_collecting_plans
-
-    builder = DiagramBuilder()
-    handles = add_lipm_walk(builder, dataclasses.replace(scenario, plant="lipm"))
-    com_log = LogVectorOutput(handles.station.diagram.GetOutputPort("com_state"), builder,
-                              0.01)
-    simulator = Simulator(builder.Build())
-    plans, fall_stop, _ = simulate_collecting_plans(
-        simulator, handles.plant, handles.walking_mpc, 0.3, scenario.mpc.period_s,
-        label="one_of_everything", finish=True)
-    com = com_log.FindLog(simulator.get_context()).data()
-    assert not fall_stop.stopped and len(plans) == 3  # the ticks at 0, 0.1, 0.2 s
-    assert np.all(np.isfinite(com))
-    assert handles.stack.hand_planner is not None
+    reduced = dataclasses.replace(scenario, plant="lipm")
+    log = simulate(reduced)
+    assert log.plant == "lipm" and not log.fell and log.error is None
+    assert len(log.plans) == 3  # the ticks at 0, 0.1, 0.2 s
+    assert np.all(np.isfinite(log.com))
+    _, handles = build_diagram(reduced)
+    assert handles.hand_planner is not None
     # The reduced model is the plant's (robot_from_plant): its CoM height.
-    assert handles.plant._robot.com_height_m == pytest.approx(0.7837, abs=1e-4)
+    assert handles.robot.com_height_m == pytest.approx(0.7837, abs=1e-4)
+    np.testing.assert_allclose(log.com[:, 2], handles.robot.com_height_m)
 
 
 @pytest.mark.parametrize("override, field", [
@@ -190,3 +205,37 @@ def test_one_of_everything_runs_on_both_plants(plant):
 def test_bad_hand_planner_settings_name_the_field(override, field):
     with pytest.raises(ConfigError, match=field.replace(".", r"\.")):
         load_scenario(scenario_name="default", scenario_text=override)
+
+
+def test_the_humanoid_walking_mpc_keeps_the_planned_com_off_the_wall():
+    """The humanoid's Stage-1 MPC gets the wall's CoM keep-out rows, as the reduced
+    model's does: from a CoM moving toward the wall (y = -0.15 m, -0.3 m/s, the wall's
+    keep-out line at y = -0.4 m) the plan keeps every CoM sample
+    ``body_keep_out_margin_m`` inside the line and buys it with a larger S; the same
+    planner without the rows plans the CoM 2.1 cm past the margin."""
+    from drake_handmpc.running.stacks import humanoid_walking_mpc
+    from drake_handmpc.stations.station import make_humanoid_station
+    from drake_handmpc.walking.lipm_mpc import WalkingMpc
+
+    scenario = load_scenario(scenario_name="default")
+    station = make_humanoid_station(scenario)
+    mpc = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid).mpc
+    environment = scenario.environment()
+    (line,) = environment.body_half_planes()
+    normal, offset = np.asarray(line.normal_xy), line.offset_m
+    bare = WalkingMpc(robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
+                      no_step_half_planes=environment.no_step_half_planes(),
+                      initial_footholds=mpc.initial_footholds())
+    state = np.array([[0.0, -0.15], [0.0, -0.3], [0.0, 0.0]])
+    feet = mpc.initial_footholds()
+    with_rows = mpc.solve(1.9, state, feet, 1)
+    without = bare.solve(1.9, state, feet, 1)
+    assert with_rows.status == without.status == "solved"
+    margin = scenario.mpc.body_keep_out_margin_m
+
+    def closest(plan):
+        return float(np.min(plan.com_position[:, :2] @ normal - offset))
+
+    assert closest(with_rows) >= margin - 1e-6
+    assert closest(without) < margin - 0.01
+    assert np.max(np.abs(with_rows.slack)) > np.max(np.abs(without.slack)) + 1e-3

@@ -3,14 +3,14 @@
 :func:`add_walking_stack` adds the Stage-1 walking MPC and, optionally, the Stage-2 hand
 contact planner to a builder that holds a station (:mod:`drake_handmpc.stations.station`). It is
 written once for both stations: it reads ``com_state`` from the station and, with the
-hand, ``hand_position``, ``shoulder_position`` and ``hand_contact``, and drives the
-station's ``hand_command``. When the station takes ``com_desired`` and ``footstep_plan``
-itself (the reduced station) the MPC drives them; on the humanoid the whole-body
-controller takes them instead (:func:`add_whole_body_controller`,
-:func:`connect_reference`).
+hand, ``hand_position``, ``shoulder_position`` and (on the reduced station)
+``hand_contact``, and drives the reduced station's ``hand_command``. When the station
+takes ``com_desired`` and ``footstep_plan`` itself (the reduced station) the MPC drives
+them; on the humanoid the whole-body controller takes them instead
+(:func:`add_whole_body_controller`, :func:`connect_reference`).
 
-:func:`connect_hand_command` is the one place where the hand planner's command reaches
-the whole-body controller.
+:func:`connect_hand_command` is the one place where a hand planner's command reaches
+the whole-body controller (the contact planner's and the reach task's alike).
 """
 
 from __future__ import annotations
@@ -101,7 +101,9 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
         ("hand_contact",) if hand.contact_from_station else ())
     for name in inputs:
         builder.Connect(station.GetOutputPort(name), planner.GetInputPort(name))
-    builder.Connect(planner.GetOutputPort("hand_command"), station.GetInputPort("hand_command"))
+    if station.HasInputPort("hand_command"):  # the reduced station's kinematic hand
+        builder.Connect(planner.GetOutputPort("hand_command"),
+                        station.GetInputPort("hand_command"))
     builder.Connect(planner.GetOutputPort("reach_delay_steps"),
                     walking_mpc.GetInputPort("reach_delay_steps"))
     # The command unpacked into vectors, for logs (and today's controller inputs).
@@ -141,38 +143,38 @@ def connect_reference(builder, controller, com_desired, footstep_plan=None) -> N
         builder.Connect(footstep_plan, controller.GetInputPort("footstep_plan"))
 
 
-def connect_hand_command(builder, stack: WalkingStack, station, controller, *, plant,
-                         palm_frame, hand_radius_m, contact_phase, press_depth_m, task_kp,
-                         task_kd, period_s, sensor_noise_std_n=0.0) -> dict:
-    """The hand planner's command to the whole-body controller, through the hand contact
-    phase (:class:`~drake_handmpc.hand.contact_phase.HandContactPhase`): it turns the
+def connect_hand_command(builder, command_port, station, controller, *, plant, palm_frame,
+                         hand_radius_m, contact_phase, press_depth_m, task_kp, task_kd,
+                         period_s, sensor_noise_std_n=0.0) -> dict:
+    """A hand planner's ``hand_command`` (``command_port``: the contact planner's or the
+    reach commander's) to the whole-body controller, through the hand contact phase
+    (:class:`~drake_handmpc.hand.contact_phase.HandContactPhase`): it turns the
     planner's surface command into the palm command the controller takes on its one
-    ``hand_command`` port, senses the touch, and tells the planner (its ``hand_contact``
-    input, when the stack was built with ``contact_from_station=False``). Returns the
-    ports the logs use (``hand_mode``, ``hand_force_desired``, ``hand_target``,
-    ``contact_phase``) and the phase system under ``"system"``. The controller's
-    ``hand_force_measured`` comes from the phase's ``hand_force_feedback`` (the sensor
-    as it is when ``sensor_noise_std_n`` is 0, N)."""
+    ``hand_command`` port and senses the touch. Returns the phase's ports the logs and
+    the planner use (``hand_target``, the palm target the controller follows;
+    ``contact_phase``; ``hand_contact``, the touch) and the phase system under
+    ``"system"``. The controller's ``hand_force_measured`` comes from the phase's
+    ``hand_force_feedback`` (the sensor as it is when ``sensor_noise_std_n`` is 0, N)."""
     from drake_handmpc.hand.contact_phase import HandContactPhase
+    from drake_handmpc.hand.planner_system import HandCommandVectors
 
     phase = builder.AddNamedSystem("hand_contact_phase", HandContactPhase(
         plant, palm_frame, hand_radius_m, contact_phase, press_depth_m=press_depth_m,
         task_kp=task_kp, task_kd=task_kd, period_s=period_s,
         sensor_noise_std_n=sensor_noise_std_n))
-    planner = stack.hand_planner
-    builder.Connect(planner.GetOutputPort("hand_command"), phase.get_hand_command_input_port())
+    builder.Connect(command_port, phase.get_hand_command_input_port())
     builder.Connect(station.GetOutputPort("robot_state"), phase.get_robot_state_input_port())
     builder.Connect(station.GetOutputPort("hand_force_measured"),
                     phase.get_hand_force_measured_input_port())
     builder.Connect(phase.get_palm_command_output_port(), controller.GetInputPort("hand_command"))
     builder.Connect(phase.get_hand_force_feedback_output_port(),
                     controller.GetInputPort("hand_force_measured"))
-    if stack.hand_contact_free:
-        builder.Connect(phase.get_hand_contact_output_port(), planner.GetInputPort("hand_contact"))
+    # The palm command as vectors: its target is the palm target the controller follows.
+    palm_vectors = builder.AddNamedSystem("palm_command_vectors", HandCommandVectors())
+    builder.Connect(phase.get_palm_command_output_port(),
+                    palm_vectors.get_hand_command_input_port())
     return {
-        "hand_mode": stack.command_vectors.GetOutputPort("hand_mode"),
-        "hand_force_desired": stack.command_vectors.GetOutputPort("hand_force_desired"),
-        "hand_target": station.GetOutputPort("hand_target"),
+        "hand_target": palm_vectors.GetOutputPort("hand_target"),
         "contact_phase": phase.GetOutputPort("contact_phase"),
         "hand_contact": phase.get_hand_contact_output_port(),
         "system": phase,
@@ -180,10 +182,11 @@ def connect_hand_command(builder, stack: WalkingStack, station, controller, *, p
 
 
 def humanoid_walking_mpc(scenario, plant, q0, instance):
-    """The Stage-1 MPC system of a scenario, started from the robot's actual feet and CoM
-    (not added to any builder)."""
+    """The Stage-1 planner system of a humanoid scenario
+    (:func:`drake_handmpc.stations.station.walking_planner`), started from the robot's
+    actual feet and CoM at the positions ``q0`` (not added to any builder)."""
+    from drake_handmpc.stations.station import walking_planner
     from drake_handmpc.walking.plan import Footholds
-    from drake_handmpc.walking.system import WalkingMpcSystem
 
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q0)
@@ -192,13 +195,9 @@ def humanoid_walking_mpc(scenario, plant, q0, instance):
             context).translation()[:2].copy()
         for side in ("left", "right")
     }
-    return WalkingMpcSystem.from_config(
-        robot=scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
-        no_step_half_planes=scenario.environment().no_step_half_planes(),
-        initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
-        reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
-        initial_com_xy=nominal_com(plant, q0)[:2],
-    )
+    return walking_planner(
+        scenario, initial_footholds=Footholds(left_xy=feet["left"], right_xy=feet["right"]),
+        initial_com_xy=nominal_com(plant, q0)[:2])
 
 
 def nominal_com(plant, q0) -> np.ndarray:

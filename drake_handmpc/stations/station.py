@@ -12,7 +12,6 @@ wall of the scenario) exports:
 port                     dir     what
 =======================  ======  ==================================================
 ``actuation``            in      joint torques (na,), N m
-``hand_command``         in      the hand planner's HandCommand (hand interface only)
 ``robot_state``          out     plant state [q; v]
 ``com_state``            out     CoM position and velocity (6,), m, m/s, world
 ``hand_force_measured``  out     wrist sensor force ON the robot (3,), N, world
@@ -23,13 +22,15 @@ port                     dir     what
 ``contact_results``      out     the plant's ContactResults
 ``body_poses``           out     the plant's body poses
 ``query_object``         out     SceneGraph's QueryObject (for renderers)
+``push_force``           out     the push (3,), N, world (on the torso; on the reduced
+                                 model: at the CoM)
 ``hand_position``        out     palm point (3,), m (hand interface only)
 ``shoulder_position``    out     shoulder point (3,), m (hand interface only)
-``hand_contact``         out     1 when the hand touches its commanded surface (1,); the
-                                 demo's planner reads the hand contact phase's instead
-``hand_target``          out     the palm target for the controller (3,), m (ditto)
-``hand_contact_normal``  out     the commanded surface normal (3,) (ditto)
 =======================  ======  ==================================================
+
+The humanoid's hand contact itself (the palm target of the planner's surface point, the
+touch, the force) is the hand contact phase's, outside the station
+(:func:`drake_handmpc.running.stacks.connect_hand_command`).
 
 :func:`make_reduced_station` (the LIPM plant, :class:`~drake_handmpc.stations.lipm_plant.
 LipmPlant`, with the push and, with the hand interface, a kinematic hand on a
@@ -53,7 +54,6 @@ port                     dir     what
 ``foot_state``           out     left foot xy, right foot xy (m), left and right on the
                                  ground (1/0) (6,)
 ``fallen``               out     1 once the plant's latched fall criterion held (1,)
-``push_force``           out     the push applied at the CoM (3,), N, world
 ``hand_position``        out     palm point (3,), m (hand interface only)
 ``shoulder_position``    out     shoulder point (3,), m (hand interface only)
 ``hand_contact``         out     1 when the hand holds the surface (1,) (ditto)
@@ -66,10 +66,10 @@ port                     dir     what
 In a diagram of your own, ``drake_handmpc.stop_at_fall(simulator, station.diagram)``
 stops the run 0.2 s after a fall on either station (``fall_signals`` or ``fallen``).
 
-The "hand interface" (``hand_interface=True``) is what a hand planner talks to: on the
-humanoid, an adapter that reads the palm and shoulder from the plant and the contact
-from the wrist sensor; on the reduced model, the kinematic hand itself. A station
-without it has no ``hand_command`` input.
+The "hand interface" (``hand_interface=True``) is what a hand planner reads and drives:
+on the humanoid, the palm and shoulder points of the plant state
+(:class:`~drake_handmpc.hand.palm.PalmAndShoulder`); on the reduced model, the kinematic
+hand itself, with its ``hand_command`` input.
 """
 
 from __future__ import annotations
@@ -80,11 +80,11 @@ import numpy as np
 
 from drake_handmpc.core.config import RobotConfig
 
-HUMANOID_PORTS = ("actuation", "hand_command", "robot_state", "com_state",
+HUMANOID_PORTS = ("actuation", "robot_state", "com_state",
                   "hand_force_measured", "hand_force_true", "hand_slip_speed", "hand_touches",
-                  "fall_signals",
+                  "fall_signals", "push_force",
                   "contact_results", "body_poses", "query_object", "hand_position",
-                  "shoulder_position", "hand_contact", "hand_target", "hand_contact_normal")
+                  "shoulder_position")
 """Every port name the humanoid station may export (see the module docstring)."""
 REDUCED_PORTS = ("com_desired", "footstep_plan", "hand_command", "hand_point", "com_state", "zmp",
                  "foot_state", "fallen", "push_force", "hand_position", "shoulder_position",
@@ -118,7 +118,7 @@ class HumanoidStation:
     com_estimator: object
     push: object
     fall_monitor: object
-    hand_adapter: object = None
+    hand_kinematics: object = None  # PalmAndShoulder, with the hand interface
 
 
 @dataclass
@@ -206,12 +206,12 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
 
     Contents: the plant (ground, surfaces, humanoid), the wrist force sensor, the CoM
     estimator, the push on the torso, the fall monitor, and with ``hand_interface`` the
-    adapter between the plant and a hand planner. Ports: the module docstring.
+    palm and shoulder points a hand planner reads. Ports: the module docstring.
     """
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_handmpc.hand.force_sensor import HandForceSensor
-    from drake_handmpc.hand.reach import HandPlannerAdapter
+    from drake_handmpc.hand.palm import PalmAndShoulder
     from drake_handmpc.stations import humanoid
     from drake_handmpc.stations.sources import ComStateEstimator, FallMonitor, PushForceSource
 
@@ -234,10 +234,8 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
         "com_estimator", ComStateEstimator(plant, [instance]))
     builder.Connect(plant.get_state_output_port(), com_estimator.get_robot_state_input_port())
 
-    push = builder.AddNamedSystem("push", PushForceSource(
-        plant, plant.GetBodyByName("torso", instance), scenario.push.force_vector(),
-        scenario.push.start_s, scenario.push.duration_s,
-    ))
+    push = builder.AddNamedSystem("push", PushForceSource.from_config(
+        scenario.push, body=plant.GetBodyByName("torso", instance)))
     if scenario.push.force_n > 0.0 and scenario.push.duration_s > 0.0:
         # Unconnected when there is no push: the plant evaluates this input every step
         # (0.08 ms per call measured, ~3 % of a walking run).
@@ -265,23 +263,17 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
         "contact_results": plant.get_contact_results_output_port(),
         "body_poses": plant.get_body_poses_output_port(),
         "query_object": scene_graph.get_query_output_port(),
+        "push_force": push.get_push_force_output_port(),
     }
 
-    adapter = None
+    kinematics = None
     if hand_interface:
-        adapter = builder.AddNamedSystem("hand_adapter", HandPlannerAdapter(
+        kinematics = builder.AddNamedSystem("hand_kinematics", PalmAndShoulder(
             plant, plant.GetFrameByName(f"{side}_palm", instance),
-            plant.GetFrameByName(f"{side}_shoulder", instance), humanoid.HAND_RADIUS_M,
-            contact_threshold_n=scenario.reach.contact_threshold_n,
-            press_depth_m=scenario.reach.press_depth_m,
-        ))
-        builder.Connect(plant.get_state_output_port(), adapter.GetInputPort("robot_state"))
-        builder.Connect(sensor.get_hand_force_measured_output_port(),
-                        adapter.GetInputPort("hand_force_measured"))
-        builder.ExportInput(adapter.GetInputPort("hand_command"), "hand_command")
-        for name in ("hand_position", "shoulder_position", "hand_contact", "hand_target",
-                     "hand_contact_normal"):
-            exports[name] = adapter.GetOutputPort(name)
+            plant.GetFrameByName(f"{side}_shoulder", instance)))
+        builder.Connect(plant.get_state_output_port(), kinematics.get_robot_state_input_port())
+        for name in ("hand_position", "shoulder_position"):
+            exports[name] = kinematics.GetOutputPort(name)
     for name, port in exports.items():
         builder.ExportOutput(port, name)
     diagram = builder.Build()
@@ -289,7 +281,7 @@ def make_humanoid_station(scenario, *, hand_interface: bool = False) -> Humanoid
     return HumanoidStation(
         diagram=diagram, plant=plant, scene_graph=scene_graph, humanoid=instance, q0=q0,
         hand_force_sensor=sensor, com_estimator=com_estimator, push=push,
-        fall_monitor=fall_monitor, hand_adapter=adapter)
+        fall_monitor=fall_monitor, hand_kinematics=kinematics)
 
 
 SHOULDER_OFFSET_W = (0.0, 0.18, 0.45)
@@ -308,22 +300,6 @@ class ReducedHandConfig:
     arm_length: float = 0.75
     # Time constant of the applied force following the commanded one, s (0: perfect).
     force_time_constant: float = 0.02
-
-
-def push_force_trajectory(push, end_time_s: float):
-    """A zero-order-hold PiecewisePolynomial (3,) of the push force, N in world: the
-    reduced station's push source (``push`` a validated PushConfig)."""
-    from pydrake.trajectories import PiecewisePolynomial
-
-    force = np.asarray(push.force_vector(), dtype=float)
-    start, stop = push.start_s, push.start_s + push.duration_s
-    end = max(end_time_s, stop) + 1.0
-    if push.force_n == 0.0 or push.duration_s == 0.0:
-        return PiecewisePolynomial.ZeroOrderHold([0.0, end], np.zeros((3, 2)))
-    breaks = [0.0, start, stop, end] if start > 0.0 else [0.0, stop, end]
-    values = ([np.zeros(3), force, np.zeros(3), np.zeros(3)] if start > 0.0
-              else [force, np.zeros(3), np.zeros(3)])
-    return PiecewisePolynomial.ZeroOrderHold(breaks, np.column_stack(values))
 
 
 def reduced_shoulder_offset(scenario) -> np.ndarray:
@@ -347,7 +323,7 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
     ``station``.
 
     From the scenario: the robot (``robot`` when given: the LIPM model the caller
-    resolved, e.g. from the humanoid plant), the push over ``simulation.duration_s``, the
+    resolved, e.g. from the humanoid plant), the push (the humanoid station's source), the
     surfaces' body half-planes (the CoM keep-out of the plant's fall), and with
     ``task: demo`` the kinematic hand (``contact_planner.hand_speed`` and ``arm_length``),
     its shoulder on the side of ``whole_body.hand``.
@@ -361,16 +337,16 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
     Ports: the module docstring.
     """
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, TrajectorySource
+    from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain
 
     from drake_handmpc.hand.reduced_hand import ReducedHand
     from drake_handmpc.stations.lipm_plant import LipmPlant
+    from drake_handmpc.stations.sources import PushForceSource
 
     robot = robot or scenario.robot
     if initial_footholds is None:
-        initial_footholds = reduced_walking_planner(scenario, robot).mpc.initial_footholds()
+        initial_footholds = walking_planner(scenario, robot).mpc.initial_footholds()
     mpc_period_s = scenario.mpc.period_s
-    push_trajectory = push_force_trajectory(scenario.push, scenario.simulation.duration_s)
     body_half_planes = scenario.environment().body_half_planes()
     hand = None
     if scenario.task == "demo":
@@ -385,8 +361,8 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
         update_period_s=mpc_period_s / 10.0,
         body_half_planes=body_half_planes,
     ))
-    push_source = builder.AddNamedSystem("push_force", TrajectorySource(push_trajectory))
-    builder.Connect(push_source.get_output_port(), plant.get_push_force_input_port())
+    push_source = builder.AddNamedSystem("push", PushForceSource.from_config(scenario.push))
+    builder.Connect(push_source.get_push_force_output_port(), plant.get_push_force_input_port())
     builder.ExportInput(plant.get_com_desired_input_port(), "com_desired")
     builder.ExportInput(plant.get_footstep_plan_input_port(), "footstep_plan")
     exports = {
@@ -394,7 +370,7 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
         "zmp": plant.get_zmp_output_port(),
         "foot_state": plant.get_foot_state_output_port(),
         "fallen": plant.get_fallen_output_port(),
-        "push_force": push_source.get_output_port(),
+        "push_force": push_source.get_push_force_output_port(),
     }
     hand_system = None
     if hand is None:
@@ -435,14 +411,25 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
                           hand=hand_system)
 
 
-def reduced_walking_planner(scenario, robot: RobotConfig | None = None):
-    """The Stage-1 planner system of a reduced scenario (not added to any builder): its
-    ``mpc`` config, the surfaces' footstep and CoM half-planes, the commanded velocity."""
+def walking_planner(scenario, robot: RobotConfig | None = None, *, initial_footholds=None,
+                    initial_com_xy=None):
+    """The Stage-1 planner system of a scenario, for either plant (not added to any
+    builder): its ``mpc`` config, the surfaces' footstep half-planes (``foot_clearance_m``)
+    and CoM keep-out half-planes (``body_clearance_m``), the commanded velocity.
+
+    Args:
+        scenario: the Scenario.
+        robot: the RobotConfig to use instead of ``scenario.robot``.
+        initial_footholds: Footholds at t = 0; None: the planner's nominal stance.
+        initial_com_xy: the CoM at t = 0 (m); None: the planner's default.
+    """
     from drake_handmpc.walking.system import WalkingMpcSystem
 
     environment = scenario.environment()
     return WalkingMpcSystem.from_config(
         robot=robot or scenario.robot, gait=scenario.gait, mpc=scenario.mpc,
         no_step_half_planes=environment.no_step_half_planes(),
+        initial_footholds=initial_footholds,
         reference_velocity_xy=np.asarray(scenario.walk_velocity_mps, dtype=float),
+        initial_com_xy=initial_com_xy,
         body_half_planes=environment.body_half_planes())
