@@ -1,7 +1,7 @@
 """The reduced loop's integration of LipmPlant against closed-form LIPM solutions.
 
-The plant alone, simulated with the integrator settings of the reduced closed loop
-(``reduced_loop.INTEGRATOR_*``), on two inputs whose CoM motion is known in closed form:
+The plant alone, simulated with the integrator of the reduced closed loop
+(``reduced_loop.configure_integrator``), on two inputs whose CoM motion is known in closed form:
 
 * a demand the feet cannot give in either axis: the centre of pressure sits on a corner
   Z of the support polygon and ``c(t) = Z + (c0 - Z) cosh(omega t)`` (the LIPM on a fixed
@@ -52,9 +52,7 @@ def simulate(desired_acceleration_xy, push=None, times=()):
         push_source = builder.AddSystem(TrajectorySource(push))
         builder.Connect(push_source.get_output_port(), plant.get_push_force_input_port())
     simulator = Simulator(builder.Build())
-    integrator = simulator.get_mutable_integrator()
-    integrator.set_maximum_step_size(reduced_loop.INTEGRATOR_MAX_STEP_S)
-    integrator.set_target_accuracy(reduced_loop.INTEGRATOR_TARGET_ACCURACY)
+    reduced_loop.configure_integrator(simulator)
     context = plant.GetMyContextFromRoot(simulator.get_mutable_context())
     simulator.Initialize()
     states = []
