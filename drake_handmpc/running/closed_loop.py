@@ -118,7 +118,7 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
         raise ConfigError(f"task={scenario.task!r}: the closed loop runs task 'demo'")
     push_end = scenario.push.start_s + scenario.push.duration_s
     after_push_s = min_run_after_push_s(scenario.plant)  # the station's fall verdict needs it
-    if scenario.push.force_n > 0.0 and (
+    if after_push_s > 0.0 and scenario.push.force_n > 0.0 and (
             scenario.simulation.duration_s < push_end + after_push_s - 1e-9):
         raise ConfigError(
             f"simulation.duration_s={scenario.simulation.duration_s!r} must reach "

@@ -316,7 +316,7 @@ by ``scenario.plant``, in seconds. The humanoid's fall is read from the pelvis h
 and the forbidden contacts, which lag the push (``falls.MIN_JUDGED_AFTER_PUSH_S``: without
 the hand the default demo falls 0.96 s after its push ends); the reduced plant's
 criterion is on the capture point and latches when it holds, so any run length gives its
-verdict."""
+verdict (0: no requirement, a run may even end before its push does)."""
 
 
 def min_run_after_push_s(plant: str) -> float:
