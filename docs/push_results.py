@@ -22,7 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-from drake_handmpc.sweeps.push_tables import readme_table, settings_label, with_baselines_of
+from drake_handmpc.sweeps.push_tables import readme_table, with_default_baselines
 
 ROOT = Path(__file__).resolve().parent / "results"
 
@@ -50,13 +50,9 @@ def main() -> int:
     if args.figures:
         from drake_handmpc.experiments.push_sweep import plot_push_sweep
 
-        defaults = {d["settings"]["plant"]: d for d in documents
-                    if settings_label(d["settings"]) == "default"}
-        for path, document in zip(paths, documents, strict=True):
-            donor, note = defaults.get(document["settings"]["plant"]), ""
-            if donor is not None and donor is not document and not any(
-                    row["n_phases_complete"] for row in document["per_distance"]):
-                document, note = with_baselines_of(document, donor), " (no-hand: the default's)"
+        merged = with_default_baselines(documents)
+        for path, (document, borrowed) in zip(paths, merged, strict=True):
+            note = " (no-hand: the default's)" if borrowed else ""
             plot_push_sweep(document, Path(path).parent / "push_sweep.png", note)
             print(f"wrote {Path(path).parent / 'push_sweep.png'}", file=sys.stderr)
     return 0

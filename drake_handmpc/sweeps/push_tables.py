@@ -480,6 +480,21 @@ def with_baselines_of(document: dict, donor: dict) -> dict:
     return merged
 
 
+def with_default_baselines(documents: Sequence[dict]) -> list[tuple[dict, bool]]:
+    """Per document, in order: the document itself or, for a sweep run without baselines
+    (``--baselines none``), a copy with the no-hand cases of its plant's default sweep
+    among ``documents`` (:func:`with_baselines_of`); and whether they were borrowed."""
+    defaults = {d["settings"]["plant"]: d for d in documents
+                if settings_label(d["settings"]) == "default"}
+    out = []
+    for document in documents:
+        donor = defaults.get(document["settings"]["plant"])
+        borrow = donor is not None and donor is not document and not any(
+            row["n_phases_complete"] for row in document["per_distance"])
+        out.append((with_baselines_of(document, donor) if borrow else document, borrow))
+    return out
+
+
 def readme_table(documents: Sequence[dict]) -> str:
     """The README's push-sweep table (markdown) from push-sweep results.json documents:
     one row per plant and Stage-1 mode with the mean max impulses over the phases at the
@@ -500,15 +515,12 @@ def readme_table(documents: Sequence[dict]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     footnotes = []
-    defaults = {d["settings"]["plant"]: d for d in documents
-                if settings_label(d["settings"]) == "default"}
-    for number, document in enumerate(sorted(documents, key=order), start=1):
-        borrowed, command = "", sweep_command(document)
-        donor = defaults.get(document["settings"]["plant"])
-        if donor is not None and donor is not document and not any(
-                row["n_phases_complete"] for row in document["per_distance"]):
-            document = with_baselines_of(document, donor)
-            borrowed = " (no-hand cases: the default's)"
+    merged = with_default_baselines(documents)
+    ranked = sorted(range(len(documents)), key=lambda i: order(documents[i]))
+    for number, index in enumerate(ranked, start=1):
+        command = sweep_command(documents[index])  # the sweep as it ran
+        document, borrow = merged[index]
+        borrowed = " (no-hand cases: the default's)" if borrow else ""
         rows = sorted(document["per_distance"], key=lambda row: row["recovery_steps"])
         settings = document["settings"]
         phases = sorted({c["gait_phase"] for c in document["cells"]})
