@@ -151,6 +151,29 @@ def test_the_hand_is_triggered_and_the_robot_stays_up(hand_run):
     assert summary["max_slack_before_contact_m"] > scenario.contact_planner.slack_trigger_threshold
 
 
+def test_the_reach_time_model_predicts_the_humanoids_reach(hand_run):
+    """The contact planner's reach time (distance / hand_speed + reach_delay, what N_D
+    is made of) against the humanoid's own reach: from the planner's call (REACHING) to
+    the first touch, within one MPC period (the resolution of N_D)."""
+    from drake_handmpc.core.contacts import time_to_reach
+
+    scenario, result = hand_run
+    log = result["log"]
+    times = np.asarray(log.times_s)
+    mode = np.asarray(log.hand_mode).ravel()
+    touches = np.asarray(log.hand_touches).ravel()
+    assert np.any(mode == HandMode.REACHING) and np.any(touches > 0.5)
+    call = int(np.argmax(mode == HandMode.REACHING))
+    touch = int(np.argmax(touches > 0.5))
+    candidates = scenario.contact_candidates()
+    chosen = [c for c in candidates if c.name == result["summary"]["chosen_contact"]]
+    config = scenario.contact_planner
+    predicted = float(time_to_reach(chosen, np.asarray(log.palm_position)[call],
+                                    config.hand_speed, config.reach_delay)[0])
+    measured = float(times[touch] - times[call])
+    assert abs(predicted - measured) <= scenario.mpc.period_s, (predicted, measured)
+
+
 def test_demo_summary_has_null_fall_reason_and_the_normal_force_peaks_of_log_npz(
         hand_run, tmp_path):
     """The demo's own writer on the hand run: no fall gives fall_reason null; the normal

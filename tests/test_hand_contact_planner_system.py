@@ -24,6 +24,9 @@ WALL_Y = 0.9  # m, a wall on the robot's left, its face the plane y = 0.9
 
 CAP = 0.95 * MASS * 9.81  # N, the largest upward hand force (the feet keep 5 %)
 SHOULDER = (0.0, 0.25, 1.25)  # m, _fix_inputs' default shoulder
+REACH = {"hand_speed": 1.0, "reach_delay": 0.1}
+"""The reach-time model these tests were written with (slower than the shipped one), so
+the far-ahead candidate's 9 reach steps rule it out of a plan whose slack starts at 8."""
 
 
 def _brute_force_choice(plan, hand, shoulder=SHOULDER):
@@ -34,7 +37,7 @@ def _brute_force_choice(plan, hand, shoulder=SHOULDER):
     delay) / T) steps and cannot push before, so any slack before N_D rules it out; from
     N_D on each step costs the cheapest pyramid force whose Newton-Euler ZMP shift is the
     slack (newton_euler.brute_force_qp1)."""
-    config = ContactPlannerConfig()
+    config = ContactPlannerConfig(**REACH)
     costs = []
     for candidate in _candidates():
         if np.linalg.norm(candidate.position - np.asarray(shoulder)) > config.arm_length:
@@ -78,7 +81,7 @@ def _plan_with_slack(slack_y, start_step=4):
 
 def _system(**kwargs):
     return HandContactPlannerSystem(
-        _candidates(), ContactPlannerConfig(), mpc_period_s=0.1, horizon_steps=16,
+        _candidates(), ContactPlannerConfig(**REACH), mpc_period_s=0.1, horizon_steps=16,
         period_s=0.01, **kwargs)
 
 
@@ -106,7 +109,7 @@ def test_modes_follow_algorithm_1():
     # Two candidates are reachable (0.75 m arm): N_D is the quicker one's reach time in steps.
     hand = np.array([0.0, 0.3, 0.75])
     distance = np.linalg.norm(np.array([0.0, WALL_Y, 1.0]) - hand)
-    config = ContactPlannerConfig()
+    config = ContactPlannerConfig(**REACH)
     expected_steps = int(np.ceil((distance / config.hand_speed + config.reach_delay) / 0.1 - 1e-9))
     assert s.reach_delay_steps == expected_steps
     assert np.all(s.hand_force_desired == 0.0)
@@ -260,7 +263,7 @@ def test_the_hand_command_carries_the_chosen_candidate_and_unpacks_into_the_logg
     assert command.mode == HandMode.IN_CONTACT and command.candidate.name == "near"
     assert command.candidate is system.candidates[0] and command.candidate_index == 0
     np.testing.assert_array_equal(command.target_W, near)
-    config = ContactPlannerConfig()
+    config = ContactPlannerConfig(**REACH)
     _, searched = newton_euler.brute_force_qp1(
         MASS, (0.0, 0.0, 0.78), pushed.com_acceleration[8, :2], near, pushed.slack[8],
         command.candidate.rotation, 1.0, 300.0, config.kappa, CAP)

@@ -136,10 +136,11 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand_me
     # Delta Z of the applied force (Newton-Euler, independent of the planner's QP) against
     # the requested Delta Z = S of the plan at that time. The planner's QP1 force
     # reproduces S exactly; the applied force follows it through a first-order
-    # lag of tau = 0.02 s, and S jumps at every MPC tick (by up to 0.12 m early in
+    # lag of tau = 0.02 s, and S jumps at every MPC tick (by up to 0.3 m early in
     # the contact, as the push is absorbed). So compare from 3 tau = 0.06 s after
-    # each tick and 0.1 s after contact: e^-3 * 0.12 m = 6 mm of lag left, plus
-    # the desired force drifting with the CoM within a tick: 1 cm.
+    # each tick and 0.1 s after contact, within what the lag leaves of the gap at the
+    # tick, |shift(tick) - S| e^(-(t - tick) / tau), plus the desired force drifting
+    # with the CoM within a tick: 1 cm.
     modes = np.round(log.hand_mode).astype(int)
     holding = in_contact & (modes == HandMode.IN_CONTACT)
     contact_start = summary["contact_time_s"]
@@ -160,8 +161,11 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand_me
         sample = int(np.clip(np.searchsorted(plan.sample_times_s, log.times_s[k] - 1e-9),
                              0, plan.horizon_steps - 1))
         requested = plan.slack[sample]
-        assert np.max(np.abs(shift[k] - requested)) < 0.01, (log.times_s[k], shift[k],
-                                                            requested)
+        tick = int(np.searchsorted(log.times_s, plan.start_time_s - 1e-9))
+        lag = np.max(np.abs(shift[tick] - requested)) * np.exp(
+            -(log.times_s[k] - log.times_s[tick]) / 0.02)
+        assert np.max(np.abs(shift[k] - requested)) < 0.01 + lag, (
+            log.times_s[k], shift[k], requested, lag)
 
 
 def wall_with(candidates, wall_y_m=0.75) -> list:
@@ -248,22 +252,35 @@ def test_lipm_push_cli_writes_its_outputs(tmp_path, capsys):
 
 def test_peak_slack_before_contact_grows_with_the_push():
     """Metamorphic: five increasing pushes toward the wall, each needing the hand (stepping
-    alone falls from 85 N). The peak |S| of the plans the hand planner read before the
-    first contact strictly increases with the push and, in every recovered case (standing
-    at 3 s), stays below 50 % of the safeguard bound (kept at 0.5 m): S is the one hand
-    shift from N_D on that makes the state capturable, not the bound. Measured (6 s runs,
-    all recovered): 0.052, 0.120, 0.191, 0.230 m at 90, 100, 110, 115 N; 120 N asks for 0.271 m."""
-    peaks = []
+    alone falls from 85 N). The slack of the first plan after the push (the one hand shift
+    from N_D on that makes the state capturable, not the bound) strictly increases with
+    the push; the hand is called on a plan whose |S| passes the trigger threshold, and the
+    peak before contact (the summary's, checked against the logged plans) stays below
+    50 % of the safeguard bound (kept at 0.5 m) in every recovered case (standing at
+    3 s). The peak itself is not monotonic in the push: it is about the shift one or two
+    MPC ticks after the threshold is passed, and a harder push passes it at an earlier
+    tick, where the shift is smaller (measured: 0.074, 0.085, 0.084, 0.132 m at 90, 95,
+    100, 110 N)."""
+    firsts = []
     for force in (90.0, 95.0, 100.0, 110.0, 115.0):
-        result = run_closed_loop(lipm_push_scenario(push=default_push(force), duration_s=3.0))
-        summary = result["summary"]
+        scenario = lipm_push_scenario(push=default_push(force), duration_s=3.0)
+        result = run_closed_loop(scenario)
+        summary, log = result["summary"], result["log"]
         assert summary["slack_bound_m"] == 0.5
         assert summary["stage1_terminal"] == "capture" and summary["trigger"] == "slack"
         assert summary["contact_time_s"] is not None
+        push_end = scenario.push.start_s + scenario.push.duration_s
+        # The plans the hand planner read before the touch: made before the planner's
+        # tick (10 ms) that saw the contact.
+        before = [p for p in log.plans if push_end - 1e-9 <= p.start_time_s
+                  < summary["contact_time_s"] - 0.01]
+        peaks = np.array([float(np.max(np.abs(p.slack))) for p in before])
+        firsts.append(peaks[0])
+        assert np.max(peaks) > scenario.contact_planner.slack_trigger_threshold
+        assert summary["max_slack_before_contact_m"] == pytest.approx(np.max(peaks), abs=1e-9)
         if not summary["fell"]:
             assert summary["max_slack_before_contact_m"] < 0.5 * summary["slack_bound_m"]
-        peaks.append(summary["max_slack_before_contact_m"])
-    assert np.all(np.diff(peaks) > 0.0), peaks
+    assert np.all(np.diff(firsts) > 0.0), firsts
 
 
 def test_branch_and_bound_default_makes_the_same_choices_as_enumerate(with_hand):
@@ -290,3 +307,36 @@ def test_branch_and_bound_default_makes_the_same_choices_as_enumerate(with_hand)
         if value is not None:
             np.testing.assert_array_equal(np.asarray(value), np.asarray(other),
                                           err_msg=item.name)
+
+
+@pytest.mark.parametrize("reach_delay", [0.0, 0.29])
+def test_the_reduced_hand_arrives_when_the_reach_time_model_says(reach_delay):
+    """ReducedHand alone, asked to reach a wall point 0.5 m away: the contact comes at
+    reach_delay + (distance - tolerance) / speed, to one 1 ms update."""
+    from pydrake.common.value import AbstractValue
+    from pydrake.systems.analysis import Simulator
+
+    from drake_handmpc.hand.command import HandCommand
+    from drake_handmpc.hand.reduced_hand import ReducedHand
+
+    speed, tolerance = 2.0, 0.01
+    start = np.array([0.0, 0.1, 0.4])
+    point = start + np.array([0.0, 0.3, 0.4])  # 0.5 m away
+    rotation = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    candidate = ContactCandidate(point, rotation, mu=1.0, max_normal_force=300.0, name="c")
+    hand = ReducedHand(start, hand_speed=speed, reach_delay=reach_delay,
+                       contact_tolerance=tolerance)
+    context = hand.CreateDefaultContext()
+    command = HandCommand(mode=HandMode.REACHING, target_W=point, candidate=candidate,
+                          candidate_index=0)
+    hand.get_hand_command_input_port().FixValue(context, AbstractValue.Make(command))
+    hand.get_shoulder_position_input_port().FixValue(context, start + [0.0, 0.0, 0.5])
+    simulator = Simulator(hand, context)
+    contact_s = None
+    for step in range(1, 1001):
+        simulator.AdvanceTo(step * 1e-3)
+        if hand.get_hand_contact_output_port().Eval(context)[0] > 0.5:
+            contact_s = step * 1e-3
+            break
+    expected = reach_delay + (0.5 - tolerance) / speed
+    assert contact_s is not None and abs(contact_s - expected) <= 1.5e-3, (contact_s, expected)

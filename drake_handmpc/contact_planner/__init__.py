@@ -96,8 +96,20 @@ class ContactPlannerConfig:
     and lipm-push: same summaries and trajectories, timing aside)."""
     zmp_slack_bound: float = 0.02  # QP2's |S_z| bound, in m
     arm_length: float = 0.75  # reach from the shoulder point, in m
-    hand_speed: float = 1.0  # average hand speed while reaching, in m/s
-    reach_delay: float = 0.1  # fixed overhead added to distance / speed, in s
+    hand_speed: float = 1.7
+    reach_delay: float = 0.1
+    """The reach-time model, ``distance / hand_speed + reach_delay`` (m/s and s): the
+    time from the call to the touch for a hand ``distance`` m from the candidate, the
+    overhead counted once per reach. The defaults take the overhead as 0.1 s and the
+    speed from the humanoid demo's reach (0.455 m in 0.37 s, predicted 0.368 s). On
+    seven pushed humanoid runs (0.28 to 0.84 m, 0.31 to 0.40 s) the model is off by
+    -0.04 to +0.20 s: the humanoid's reach hardly depends on the distance (the palm
+    task crosses most of it in about 0.2 s, the approach guard takes the last 3 cm
+    slowly), so far candidates are predicted late. The least-squares line through those
+    runs (0.29 s + distance / 7.5 m/s, within 0.02 s of each) made the demo's contact
+    chatter (29 touches in 2 contacts at 150 N: the plan then asks less of the hand and
+    the contact lingers at a few newtons). The reduced model's kinematic hand follows
+    this model."""
     trigger: str = "slack"
     """What calls the hand, one of TRIGGERS (the same threshold rule for both).
 

@@ -6,7 +6,10 @@ model:
 
 - The hand point moves toward its target (the ``target_W`` of the planner's hand command) at
   ``hand_speed`` m/s along a straight line; with no chosen contact the target is
-  the rest point the planner sends. The arm cannot stretch beyond
+  the rest point the planner sends. A reach (the planner asking for a contact) starts
+  moving ``reach_delay`` s after the planner asked, so the hand arrives when the
+  planner's reach-time model says (``distance / hand_speed + reach_delay``, the model
+  fitted to the humanoid's measured reaches); going back to rest starts at once. The arm cannot stretch beyond
   ``arm_length`` from the shoulder: a target further away is never reached.
 - Contact is made when the hand is within ``contact_tolerance`` of the chosen
   candidate's point; it stays at that point while in contact and breaks when the
@@ -43,7 +46,8 @@ _P = slice(0, 3)  # hand point, m
 _F = slice(3, 6)  # force on the robot, N
 _CONTACT = 6  # 1.0 while in contact
 _SLIPS = 7  # ticks on which the surface limited the force
-_STATE_SIZE = 8
+_WAITED = 8  # s the current reach has waited before moving
+_STATE_SIZE = 9
 
 
 class ReducedHand(LeafSystem):
@@ -68,15 +72,18 @@ class ReducedHand(LeafSystem):
     Args:
         initial_hand_position: (3,) m.
         hand_speed: m/s (> 0). arm_length: m (> 0).
+        reach_delay: s a reach waits before the hand moves (>= 0).
         contact_tolerance: m (> 0). force_time_constant: s (>= 0; 0 = perfect tracking).
         period_s: update period, s.
     """
 
-    def __init__(self, initial_hand_position, *, hand_speed: float = 1.0,
-                 arm_length: float = 0.75, contact_tolerance: float = 0.01,
-                 force_time_constant: float = 0.02, period_s: float = 0.001):
+    def __init__(self, initial_hand_position, *, hand_speed: float,
+                 reach_delay: float, arm_length: float = 0.75,
+                 contact_tolerance: float = 0.01, force_time_constant: float = 0.02,
+                 period_s: float = 0.001):
         super().__init__()
         self._speed = require_positive("hand_speed", hand_speed)
+        self._reach_delay = require_nonnegative("reach_delay", reach_delay)
         self._arm = require_positive("arm_length", arm_length)
         self._tolerance = require_positive("contact_tolerance", contact_tolerance)
         self._tau = require_nonnegative("force_time_constant", force_time_constant)
@@ -155,8 +162,11 @@ class ReducedHand(LeafSystem):
                            or _norm(surface[1][0] - sx, surface[1][1] - sy,
                                     surface[1][2] - sz) > self._arm):
             in_contact = False
+        waited = x[_WAITED] + self._period if wants_contact else 0.0
         if in_contact:
             hx, hy, hz = surface[1]
+        elif wants_contact and waited < self._reach_delay - 1e-9:
+            pass  # the reach has not started moving yet
         else:
             gx, gy, gz = surface[1] if wants_contact else target
             # The arm cannot stretch: the goal is clipped to the reachable sphere.
@@ -188,6 +198,7 @@ class ReducedHand(LeafSystem):
         x[3:6] = force
         x[_CONTACT] = 1.0 if in_contact else 0.0
         x[_SLIPS] += 1.0 if slipped else 0.0
+        x[_WAITED] = waited
         discrete_state.get_mutable_vector(self._state_index).SetFromVector(x)
 
 

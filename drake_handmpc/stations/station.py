@@ -295,8 +295,10 @@ REDUCED_HAND_DROP_M = 0.55
 class ReducedHandConfig:
     """The reduced model's kinematic hand (the hand interface of the reduced station)."""
 
-    # Hand speed toward its target, m/s.
-    hand_speed: float = 1.0
+    # Hand speed toward its target, m/s, and the wait before a reach moves, s (the
+    # contact planner's reach-time model).
+    hand_speed: float
+    reach_delay: float
     # Largest shoulder-to-hand distance, m.
     arm_length: float = 0.75
     # Time constant of the applied force following the commanded one, s (0: perfect).
@@ -344,7 +346,8 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
     From the scenario: the robot (``robot`` when given: the LIPM model the caller
     resolved, e.g. from the humanoid plant), the push (the humanoid station's source), the
     surfaces' body half-planes (the CoM keep-out of the plant's fall), and with
-    ``task: demo`` the kinematic hand (``contact_planner.hand_speed`` and ``arm_length``),
+    ``task: demo`` the kinematic hand (``contact_planner.hand_speed``, ``reach_delay`` and
+    ``arm_length``),
     its shoulder on the side of ``hand.side``.
 
     Args:
@@ -370,6 +373,7 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
     hand = None
     if scenario.task == "demo":
         hand = ReducedHandConfig(hand_speed=scenario.contact_planner.hand_speed,
+                                 reach_delay=scenario.contact_planner.reach_delay,
                                  arm_length=scenario.contact_planner.arm_length)
     shoulder_offset_W = reduced_shoulder_offset(scenario)
     builder = DiagramBuilder()
@@ -408,7 +412,8 @@ def make_reduced_station(scenario, initial_footholds=None, *, robot=None) -> Red
                         + np.asarray(shoulder_offset_W, dtype=float)
                         + np.array([0.0, 0.0, -REDUCED_HAND_DROP_M]))
         hand_system = builder.AddNamedSystem("hand", ReducedHand(
-            initial_hand, hand_speed=hand.hand_speed, arm_length=hand.arm_length,
+            initial_hand, hand_speed=hand.hand_speed, reach_delay=hand.reach_delay,
+            arm_length=hand.arm_length,
             force_time_constant=hand.force_time_constant))
         builder.Connect(shoulder.get_output_port(), hand_system.get_shoulder_position_input_port())
         builder.Connect(hand_system.get_hand_force_output_port(), plant.get_hand_force_input_port())
