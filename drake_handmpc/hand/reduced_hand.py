@@ -9,8 +9,9 @@ model:
   the rest point the planner sends. A reach (the planner asking for a contact) starts
   moving ``reach_delay`` s after the planner asked, so the hand arrives when the
   planner's reach-time model says (``distance / hand_speed + reach_delay``, the model
-  fitted to the humanoid's measured reaches); going back to rest starts at once. The arm cannot stretch beyond
-  ``arm_length`` from the shoulder: a target further away is never reached.
+  taken from the humanoid's measured reach); going back to rest starts at once. The arm
+  cannot stretch beyond ``arm_length`` from the shoulder: a target further away is
+  never reached.
 - Contact is made when the hand is within ``contact_tolerance`` of the chosen
   candidate's point; it stays at that point while in contact and breaks when the
   shoulder moves further than ``arm_length`` from it or the planner leaves
