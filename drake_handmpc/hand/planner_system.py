@@ -4,9 +4,9 @@ Each tick (a periodic unrestricted update every ``period_s``):
 
 1. Filter the candidates reachable from the measured shoulder point
    (``contact_planner.arm_length``) and turn each one's time to reach
-   (``distance / hand_speed + reach_delay``, the overhead counted once from the
-   call: while REACHING only what is left of it) into N_D MPC steps; N_D goes to
-   the walking MPC, which keeps its slack at zero for those first steps.
+   (``distance / hand_speed + reach_delay`` from the hand's current point, the
+   overhead the final approach still ahead) into N_D MPC steps; N_D goes to the
+   walking MPC, which keeps its slack at zero for those first steps.
 2. IDLE (or RELEASING) and max |Delta Z| over the horizon exceeds
    ``slack_trigger_threshold`` (m), Delta Z being the Stage-1 slack S of the
    stored walking plan (``trigger: slack``) or the shift the DCM error asks for
@@ -294,14 +294,11 @@ class HandContactPlannerSystem(LeafSystem):
             state.get_mutable_abstract_state(self._state_index).set_value(new)
             return
         reachable = reachable_mask(self._arrays, shoulder, self._config.arm_length)
-        # The reach's fixed overhead is paid once, from the call: a reach under way
-        # has only what is left of it (plus its remaining distance over the speed).
-        overhead = self._config.reach_delay
-        if previous.mode == HandMode.REACHING:
-            overhead = max(0.0, overhead - (float(time_s) - previous.mode_since_s))
+        # The overhead is still ahead at every tick of a reach: it is the slow final
+        # approach (the humanoid's guard), not a start-up delay.
         steps = np.minimum(
             reach_steps(time_to_reach(self._arrays, hand, self._config.hand_speed,
-                                      overhead), self._mpc_period),
+                                      self._config.reach_delay), self._mpc_period),
             self._max_delay)
         new = self._step(previous, time_s, plan, slack_max, reachable, steps, contact, rest,
                          context, np.asarray(hand, dtype=float))

@@ -6,14 +6,14 @@ model:
 
 - The hand point moves toward its target (the ``target_W`` of the planner's hand command) at
   ``hand_speed`` m/s along a straight line; with no chosen contact the target is
-  the rest point the planner sends. A reach (the planner asking for a contact) starts
-  moving ``reach_delay`` s after the planner asked, so the hand arrives when the
-  planner's reach-time model says (``distance / hand_speed + reach_delay``, the model
-  taken from the humanoid's measured reach); going back to rest starts at once. The arm
-  cannot stretch beyond ``arm_length`` from the shoulder: a target further away is
-  never reached.
-- Contact is made when the hand is within ``contact_tolerance`` of the chosen
-  candidate's point; it stays at that point while in contact and breaks when the
+  the rest point the planner sends. The arm cannot stretch beyond ``arm_length`` from
+  the shoulder: a target further away is never reached.
+- Contact is made once the hand has been within ``contact_tolerance`` of the chosen
+  candidate's point for ``reach_delay`` s (the final approach: the humanoid's palm
+  crosses most of the distance fast and its last centimetres slowly), so the touch
+  comes when the planner's reach-time model says (``distance / hand_speed +
+  reach_delay``, from the hand's current point at every tick, as the planner
+  computes N_D); it stays at that point while in contact and breaks when the
   shoulder moves further than ``arm_length`` from it or the planner leaves
   IN_CONTACT.
 - The force on the robot follows the planner's desired force through a first-
@@ -47,7 +47,7 @@ _P = slice(0, 3)  # hand point, m
 _F = slice(3, 6)  # force on the robot, N
 _CONTACT = 6  # 1.0 while in contact
 _SLIPS = 7  # ticks on which the surface limited the force
-_WAITED = 8  # s the current reach has waited before moving
+_WAITED = 8  # s the hand has been at its chosen point before the touch
 _STATE_SIZE = 9
 
 
@@ -73,7 +73,7 @@ class ReducedHand(LeafSystem):
     Args:
         initial_hand_position: (3,) m.
         hand_speed: m/s (> 0). arm_length: m (> 0).
-        reach_delay: s a reach waits before the hand moves (>= 0).
+        reach_delay: s the hand stays at the chosen point before the touch (>= 0).
         contact_tolerance: m (> 0). force_time_constant: s (>= 0; 0 = perfect tracking).
         period_s: update period, s.
     """
@@ -163,11 +163,9 @@ class ReducedHand(LeafSystem):
                            or _norm(surface[1][0] - sx, surface[1][1] - sy,
                                     surface[1][2] - sz) > self._arm):
             in_contact = False
-        waited = x[_WAITED] + self._period if wants_contact else 0.0
+        waited = 0.0
         if in_contact:
             hx, hy, hz = surface[1]
-        elif wants_contact and waited < self._reach_delay - 1e-9:
-            pass  # the reach has not started moving yet
         else:
             gx, gy, gz = surface[1] if wants_contact else target
             # The arm cannot stretch: the goal is clipped to the reachable sphere.
@@ -187,8 +185,10 @@ class ReducedHand(LeafSystem):
             if wants_contact:
                 px, py, pz = surface[1]
                 if _norm(hx - px, hy - py, hz - pz) <= self._tolerance:
-                    in_contact = True
                     hx, hy, hz = px, py, pz
+                    waited = x[_WAITED] + self._period
+                    if waited >= self._reach_delay - 1e-9:
+                        in_contact = True
         force = [0.0, 0.0, 0.0]
         slipped = False
         if in_contact and mode == HandMode.IN_CONTACT:
