@@ -99,9 +99,10 @@ class ContactPlannerConfig:
     hand_speed: float = 1.7
     reach_delay: float = 0.1
     """The reach-time model, ``distance / hand_speed + reach_delay`` (m/s and s): the
-    time from the call to the touch for a hand ``distance`` m from the candidate, the
-    overhead counted once per reach. The defaults take the overhead as 0.1 s and the
-    speed from the humanoid demo's reach (0.455 m in 0.37 s, predicted 0.368 s). On
+    time to the touch for a hand ``distance`` m from the candidate, recomputed at every
+    tick from the hand's current point (the overhead is the slow final approach, still
+    ahead until the touch). The defaults take the overhead as 0.1 s and the speed from
+    the humanoid demo's reach (0.455 m in 0.37 s, predicted 0.368 s). On
     seven pushed humanoid runs (0.28 to 0.84 m, 0.31 to 0.40 s) the model is off by
     -0.04 to +0.20 s: the humanoid's reach hardly depends on the distance (the palm
     task crosses most of it in about 0.2 s, the approach guard takes the last 3 cm
