@@ -136,8 +136,8 @@ def test_hand_force_inside_the_chosen_cone_and_reproduces_the_slack(with_hand_me
     # Delta Z of the applied force (Newton-Euler, independent of the planner's QP) against
     # the requested Delta Z = S of the plan at that time. The planner's QP1 force
     # reproduces S exactly; the applied force follows it through a first-order
-    # lag of tau = 0.02 s, and S jumps at every MPC tick (by up to 0.3 m early in
-    # the contact, as the push is absorbed). So compare from 3 tau = 0.06 s after
+    # lag of tau = 0.02 s, and S jumps at every MPC tick (by up to 0.44 m at the
+    # first plan in contact, as the push is absorbed). So compare from 3 tau = 0.06 s after
     # each tick and 0.1 s after contact, within what the lag leaves of the gap at the
     # tick, |shift(tick) - S| e^(-(t - tick) / tau), plus the desired force drifting
     # with the CoM within a tick: 1 cm.

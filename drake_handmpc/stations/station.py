@@ -295,8 +295,8 @@ REDUCED_HAND_DROP_M = 0.55
 class ReducedHandConfig:
     """The reduced model's kinematic hand (the hand interface of the reduced station)."""
 
-    # Hand speed toward its target, m/s, and the wait before a reach moves, s (the
-    # contact planner's reach-time model).
+    # Hand speed toward its target, m/s, and how long the hand stays at its chosen
+    # point before the touch, s (the contact planner's reach-time model).
     hand_speed: float
     reach_delay: float
     # Largest shoulder-to-hand distance, m.
