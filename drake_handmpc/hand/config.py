@@ -42,8 +42,10 @@ class ContactPhaseConfig:
     # While holding, the palm target lies this far past the surface, m (the position
     # task's ``contact_kp`` then pulls a separating hand back).
     hold_press_depth_m: float = nonnegative(0.0)
-    # The least normal force commanded while holding the contact (a preload), N.
-    hold_force_n: float = nonnegative(3.0)
+    # The least normal force commanded while holding the contact (a preload), N. At 3 N
+    # the humanoid's palm crept along the wall as a plan tapered off (the arm's own few
+    # newtons along the surface exceed mu times a 2-3 N normal force): 10 N holds it.
+    hold_force_n: float = nonnegative(10.0)
     # The commanded force ramps from the touch force to the plan over this time, s.
     force_ramp_s: float = nonnegative(0.04)
     # After the planner releases, the force ramps to zero over this time with the palm

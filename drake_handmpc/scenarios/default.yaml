@@ -43,8 +43,8 @@ default: &default
 # A slippery patch (mu 0.1) where the demo's hand went and a grippy one 0.15 m further
 # forward, 2 cm proud of the wall; a push with a component along the wall needs a
 # tangential hand force (about 0.3 of the normal one) the slippery patch cannot hold. The
-# palm is held along the patch where it touched, with at least 10 N: at a few newtons the
-# hand slid along the small patch and off it.
+# palm is held along the patch where it touched (with the default 10 N preload: at a few
+# newtons the hand slid along the small patch and off it).
 default_low_friction:
   <<: *default
   name: default_low_friction
@@ -52,7 +52,6 @@ default_low_friction:
   whole_body:
     <<: *default_whole_body
     hand_position: {<<: *default_hand_position, contact_kp: 100.0}
-  hand: {<<: *default_hand, contact_phase: {hold_force_n: 10.0}}
   surfaces:
     - kind: wall
       position_m: [0.0, -0.65]
@@ -74,7 +73,6 @@ default_rotated:
   whole_body:
     <<: *default_whole_body
     hand_position: {<<: *default_hand_position, contact_kp: 150.0}
-  hand: {<<: *default_hand, contact_phase: {hold_force_n: 10.0}}
   surfaces:
     - kind: wall
       position_m: [0.0, -0.65]
