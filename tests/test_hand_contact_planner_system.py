@@ -427,3 +427,47 @@ def test_release_waits_for_the_need_to_stay_gone_for_the_hold_time():
     assert _tick(system, context, 0.1).mode == HandMode.RELEASING
     with pytest.raises(ConfigError, match="release_hold_s=-1"):
         _system(release_hold_s=-1.0)
+
+
+def _qp1_cost(force, candidate, kappa):
+    surface = np.asarray(force, dtype=float) @ candidate.rotation
+    return surface[0] ** 2 + surface[1] ** 2 + kappa * surface[2] ** 2
+
+
+def test_a_plan_outside_the_friction_margin_is_solved_in_the_full_cone_and_counted():
+    """With ``contact_friction_margin`` 0.5 the in-contact force QP keeps to half of mu; a
+    plan whose shift along the wall only the full cone can give gets the full cone's force
+    (not zero), counted in ``force_full_cone`` and not as infeasible. Checked against QP1
+    by search (tests/newton_euler.py) at mu and at mu / 2: 2 cm along the wall fits half
+    the cone, 8 cm only the whole one."""
+    config = ContactPlannerConfig(**REACH, contact_friction_margin=0.5)
+    system = HandContactPlannerSystem(_candidates(), config, mpc_period_s=0.1,
+                                      horizon_steps=16, period_s=0.01)
+    context = system.CreateDefaultContext()
+    _fix_inputs(system, context, _plan_with_slack(-0.08, start_step=8), hand=(0, 0.3, 0.75),
+                contact=False)
+    s = _tick(system, context, 0.0)
+    assert s.mode == HandMode.REACHING and s.chosen_index == 0
+    near = _candidates()[0]
+    for slack_x, time_s, full_cone in ((0.02, 0.01, 0), (0.08, 0.02, 1)):
+        plan = _plan_with_slack(-0.08, start_step=0)
+        slack = plan.slack.copy()
+        slack[:, 0] = slack_x
+        plan = replace(plan, slack=slack)
+        _fix_inputs(system, context, plan, hand=near.position, contact=True)
+        s = _tick(system, context, time_s)
+        assert s.mode == HandMode.IN_CONTACT
+        assert s.force_full_cone == full_cone and s.force_infeasible == 0
+        searched = {
+            mu: newton_euler.brute_force_qp1(
+                MASS, plan.com_position[0], plan.com_acceleration[0, :2], near.position,
+                plan.slack[0], near.rotation, mu, near.max_normal_force, config.kappa, CAP)[0]
+            for mu in (near.mu, 0.5 * near.mu)}
+        cost = _qp1_cost(s.hand_force_desired, near, config.kappa)
+        if full_cone:
+            assert np.isinf(searched[0.5 * near.mu])
+            assert cost == pytest.approx(searched[near.mu], rel=1e-3)
+        else:
+            assert cost == pytest.approx(searched[0.5 * near.mu], rel=1e-3)
+            surface = s.hand_force_desired @ near.rotation
+            assert max(abs(surface[0]), abs(surface[1])) <= 0.5 * near.mu * surface[2] + 1e-6

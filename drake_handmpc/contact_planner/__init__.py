@@ -158,7 +158,9 @@ class ContactPlannerConfig:
     max_branch_and_bound_nodes: int = 1000  # OSQP solves the branch_and_bound back end may use
     contact_friction_margin: float = 1.0
     """In contact, the force QP uses this fraction of the candidate's friction
-    coefficient (in (0, 1]; 1: none), keeping the plan off the cone's edge."""
+    coefficient (in (0, 1]; 1: none), keeping the plan off the cone's edge; a plan with
+    no force inside that cone is solved again in the candidate's full cone (counted in
+    the summary's ``force_qp_full_cone``)."""
     contact_com: str = "plan"
     """The in-contact force QP's CoM and CoM acceleration, one of CONTACT_COM_SOURCES:
     ``plan`` (both from the stored walking plan at the current time, one consistent

@@ -77,6 +77,8 @@ class PlannerState:
         miqp_solves: number of MIQP runs. miqp_time_s: wall time of the last one, s.
         force_solves: number of single-candidate QP runs in contact.
         force_infeasible: how many of those had no force inside the cone.
+        force_full_cone: how many of those had no force inside the friction margin's
+            cone and were solved again in the candidate's full cone (a fallback).
         last_reason: why the last MIQP chose nothing ("" otherwise).
         last_status: the last MIQP/QP status text.
         max_slack_before_contact_m: max |S| over the walking plans this system
@@ -100,6 +102,7 @@ class PlannerState:
     miqp_time_s: float = 0.0
     force_solves: int = 0
     force_infeasible: int = 0
+    force_full_cone: int = 0
     last_reason: str = ""
     last_status: str = ""
     max_slack_before_contact_m: float = 0.0
@@ -466,13 +469,14 @@ class HandContactPlannerSystem(LeafSystem):
             com = plan.com_position[k]
         palm = (self._hand_port.Eval(context) if self._contact_point == "palm"
                 else np.full(3, np.nan))
-        contact = _contact_candidate(candidate, palm, self._friction_margin)
+        full_cone = 0
         try:
-            result = solve_contact_force(
-                contact, delta, com[None, :], cdd, mass=self._robot.mass_kg,
-                kappa=self._config.kappa, formulation=self._config.formulation,
-                zmp_slack_bound=self._config.zmp_slack_bound,
-            )
+            result = self._solve_force(candidate, palm, self._friction_margin, delta, com, cdd)
+            if not result.feasible[0] and self._friction_margin < 1.0:
+                # No force fits the margin's cone: the candidate's own cone, counted, rather
+                # than no force at all.
+                result = self._solve_force(candidate, palm, 1.0, delta, com, cdd)
+                full_cone = 1
         except ConfigError as error:
             # Same policy as the MIQP: a malformed plan gives zero force, counted.
             return replace(
@@ -487,7 +491,16 @@ class HandContactPlannerSystem(LeafSystem):
             s, hand_target=candidate.position.copy(), hand_force_desired=force,
             reach_delay_steps=0, force_solves=s.force_solves + 1,
             force_infeasible=s.force_infeasible + int(not result.feasible[0]),
+            force_full_cone=s.force_full_cone + full_cone,
             last_status=result.solver_status[0],
+        )
+
+    def _solve_force(self, candidate, palm, friction_margin, delta, com, cdd):
+        """The single-candidate QP on ``candidate`` with its mu scaled by ``friction_margin``."""
+        return solve_contact_force(
+            _contact_candidate(candidate, palm, friction_margin), delta, com[None, :], cdd,
+            mass=self._robot.mass_kg, kappa=self._config.kappa,
+            formulation=self._config.formulation, zmp_slack_bound=self._config.zmp_slack_bound,
         )
 
 

@@ -62,7 +62,9 @@ IN_CONTACT; every metric is computed up to ``fall_time_s``:
   ``trigger``, and ``max_slack_before_contact_m``: max |S| over the plans the hand planner
   read before its first contact (the whole run without contact), m;
 - ``miqp_solves``, ``planner_last_reason`` (why its last MIQP chose nothing; null when
-  it chose), ``force_qp_solves``, ``force_qp_infeasible``: the hand planner's counts;
+  it chose), ``force_qp_solves``, ``force_qp_infeasible``, ``force_qp_full_cone`` (plans
+  solved again in the candidate's full friction cone when none fit the friction margin's):
+  the hand planner's counts;
 - ``real_time_factor``, ``wall_time_s``, ``sim_time_s``; humanoid only (null on the
   reduced model, which has no whole-body controller): ``qp_failures``,
   ``gravity_fallbacks``, ``hand_feedback_clipped_ticks``.
@@ -232,6 +234,7 @@ def summarize(scenario, log) -> dict:
         "planner_last_reason": log.hand_planner_last_reason or None,
         "force_qp_solves": _int_or_none(log.hand_planner_force_solves),
         "force_qp_infeasible": _int_or_none(log.hand_planner_force_infeasible),
+        "force_qp_full_cone": _int_or_none(log.hand_planner_force_full_cone),
         **stage1_keys(scenario.mpc, scenario.contact_planner,
                       getattr(log, "max_slack_before_contact_m", float("nan"))),
     }

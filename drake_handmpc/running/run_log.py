@@ -105,6 +105,7 @@ class SimulationLog:
     hand_planner_last_reason: str | None = None
     hand_planner_force_solves: int | None = None
     hand_planner_force_infeasible: int | None = None
+    hand_planner_force_full_cone: int | None = None
     max_slack_before_contact_m: float = float("nan")
     # Humanoid only.
     q: np.ndarray | None = None

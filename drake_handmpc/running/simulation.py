@@ -364,6 +364,7 @@ def _hand_planner_fields(handles, root) -> dict:
             "hand_planner_last_reason": str(state.last_reason) or None,
             "hand_planner_force_solves": int(state.force_solves),
             "hand_planner_force_infeasible": int(state.force_infeasible),
+            "hand_planner_force_full_cone": int(state.force_full_cone),
             "max_slack_before_contact_m": float(state.max_slack_before_contact_m)}
 
 
