@@ -483,3 +483,28 @@ def test_demo_default_run_recovers_with_the_hand(tmp_path):
     # without it 5 touches in 3 planned contacts), within the contact's limits.
     assert summary["contact_onsets"] == summary["contact_episodes"] == 1, summary
     assert summary["recovered_within_limits"] and summary["limit_reason"] == "none"
+
+
+# ---------------------------------------------------------------------------------------
+# The holding preload under light load.
+
+
+def test_the_holding_preload_keeps_the_palm_from_creeping_as_the_plan_tapers_off():
+    """The push sweep's 0-step wall at gait phase 0.4, 100 N: the hand's plan tapers off
+    below 3 N before the release. With a 3 N preload the palm creeps along the wall (the
+    arm's own force along it exceeds mu times the normal force): measured on this shortened
+    run 14 % of the loaded samples (7.6 % over the sweep's longer window), over the recovery
+    rule's 5 %; with the default 10 N it holds (0 %)."""
+    from drake_handmpc.sweeps.push import case_scenario, make_push_case
+
+    case = make_push_case(plant="humanoid", recovery_steps=0, gait_phase=0.4, settle_s=1.6)
+    slip = {}
+    for preload in (3.0, None):
+        scenario = case_scenario(case, 100.0)
+        if preload is not None:
+            scenario.hand.contact_phase.hold_force_n = preload
+        summary = closed_loop.run_closed_loop(scenario.validate())["summary"]
+        assert not summary["fell"] and summary["contact_episodes"] >= 1, summary
+        slip[preload] = summary["slip_fraction"]
+    assert slip[3.0] > MAX_SLIP_FRACTION, slip
+    assert slip[None] <= MAX_SLIP_FRACTION, slip
