@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's four push sweeps about 15 minutes and the humanoid's about 70 minutes
+# reduced model's four push sweeps about 15 minutes and the humanoid's about 85 minutes
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
