@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's four push sweeps about 15 minutes and the humanoid's about 85 minutes
+# reduced model's four push sweeps about 15 minutes and the humanoid's five about 100 minutes
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
@@ -37,3 +37,8 @@ for mode in default real_foot dcm paper_stage1; do
         --stage1 "$stage1" --baselines $baselines --hand-polygon $polygon \
         --out "$out/fig4_humanoid_$mode" $sweep_args
 done
+# The humanoid with the in-contact force plan kept to 0.7 of each candidate's mu (ours; its
+# hand cases only, the default's baselines).
+drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
+    --stage1 '{contact_planner: {contact_friction_margin: 0.7}}' --baselines none \
+    --out "$out/fig4_humanoid_margin07" $sweep_args
