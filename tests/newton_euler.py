@@ -90,6 +90,14 @@ def pyramid_rows(R, mu, f_max):
     return A, np.array([0.0, 0.0, 0.0, 0.0, 0.0, f_max])
 
 
+def force_cost(forces, R, kappa):
+    """The contact-force QPs' cost f_b^2 + f_t^2 + kappa f_n^2 (QP1 and QP2 alike) of
+    world forces (3,) or (N, 3), N^2: the force in the candidate's frame (columns of
+    ``R``: binormal, tangent, normal)."""
+    surface = np.asarray(forces, dtype=float) @ np.asarray(R, dtype=float)
+    return surface[..., 0] ** 2 + surface[..., 1] ** 2 + kappa * surface[..., 2] ** 2
+
+
 def brute_force_qp1(mass, com, acceleration_xy, hand_point, delta, R, mu, f_max, kappa, cap,
                     samples=20001):
     """QP1 by search: the cheapest pyramid force whose ZMP is exactly Z_lipm + ``delta``.
@@ -102,7 +110,6 @@ def brute_force_qp1(mass, com, acceleration_xy, hand_point, delta, R, mu, f_max,
     target, rows, constants = zmp_moment_rows(mass, com, acceleration_xy, hand_point, delta)
     weight = mass * G
     A_cone, b_cone = pyramid_rows(R, mu, f_max)
-    R = np.asarray(R, dtype=float)
 
     def evaluate(f_z):
         # rows_xy f_xy = target (m g - f_z) - constants - rows_z f_z
@@ -110,9 +117,7 @@ def brute_force_qp1(mass, com, acceleration_xy, hand_point, delta, R, mu, f_max,
                - rows[:, 2:3] * f_z[None])
         forces = np.column_stack([np.linalg.solve(rows[:, :2], rhs).T, f_z])
         inside = np.all(forces @ A_cone.T <= b_cone + 1e-12, axis=1) & (f_z <= cap)
-        surface = forces @ R
-        cost = surface[:, 0] ** 2 + surface[:, 1] ** 2 + kappa * surface[:, 2] ** 2
-        return np.where(inside, cost, np.inf), forces
+        return np.where(inside, force_cost(forces, R, kappa), np.inf), forces
 
     limit = f_max * (1.0 + 2.0 * mu)  # |f_z| <= |f_n| + |f_b| + |f_t|
     # f_z = 0 itself: with no shift asked, f = 0 (the pyramid's apex) may be the only force.

@@ -52,9 +52,8 @@ def _brute_force_qp1(candidate, delta, com, cdd, kappa, samples=20001):
     for k in range(delta.shape[0]):
         forces = np.column_stack([a[0, k, 0] * grid + o[0, k, 0], a[0, k, 1] * grid + o[0, k, 1],
                                   grid])
-        surface = forces @ candidate.rotation
         inside = candidate.cone_violation(forces) <= 0.0
-        cost = surface[:, 0] ** 2 + surface[:, 1] ** 2 + kappa * surface[:, 2] ** 2
+        cost = newton_euler.force_cost(forces, candidate.rotation, kappa)
         costs.append(np.min(cost[inside]) if np.any(inside) else np.inf)
     # Curvature of the 1-D cost in f_z, per step: |R^T d|_w^2 with d = (a_x, a_y, 1).
     d = np.concatenate([a[0], np.ones((delta.shape[0], 1))], axis=1) @ candidate.rotation
@@ -228,8 +227,7 @@ def test_qp2_daqp_matches_enumeration_and_clarabel():
                     # the constant h'Wh); Clarabel's 1e-8 gaps on costs up to ~1e4 N^2.
                     x = result.GetSolution()
                     force = qp["M"] @ x + qp["e"]
-                    surface = force @ candidate.rotation
-                    cost = surface[0] ** 2 + surface[1] ** 2 + 0.7 * surface[2] ** 2
+                    cost = newton_euler.force_cost(force, candidate.rotation, 0.7)
                     assert cost == pytest.approx(by_enum.step_costs[k], rel=1e-5, abs=1e-5)
                     clarabel_compared += 1
     assert compared >= 100 and clarabel_compared >= 20

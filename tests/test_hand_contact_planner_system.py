@@ -429,11 +429,6 @@ def test_release_waits_for_the_need_to_stay_gone_for_the_hold_time():
         _system(release_hold_s=-1.0)
 
 
-def _qp1_cost(force, candidate, kappa):
-    surface = np.asarray(force, dtype=float) @ candidate.rotation
-    return surface[0] ** 2 + surface[1] ** 2 + kappa * surface[2] ** 2
-
-
 def test_a_plan_outside_the_friction_margin_is_solved_in_the_full_cone_and_counted():
     """With ``contact_friction_margin`` 0.5 the in-contact force QP keeps to half of mu; a
     plan whose shift along the wall only the full cone can give gets the full cone's force
@@ -463,7 +458,7 @@ def test_a_plan_outside_the_friction_margin_is_solved_in_the_full_cone_and_count
                 MASS, plan.com_position[0], plan.com_acceleration[0, :2], near.position,
                 plan.slack[0], near.rotation, mu, near.max_normal_force, config.kappa, CAP)[0]
             for mu in (near.mu, 0.5 * near.mu)}
-        cost = _qp1_cost(s.hand_force_desired, near, config.kappa)
+        cost = newton_euler.force_cost(s.hand_force_desired, near.rotation, config.kappa)
         if full_cone:
             assert np.isinf(searched[0.5 * near.mu])
             assert cost == pytest.approx(searched[near.mu], rel=1e-3)

@@ -59,8 +59,7 @@ def test_qp2_sweep_matches_daqp_on_the_literal_mccormick_qp():
         assert (exitflag >= 1) == bool(results["qp2_feasible"][index])
         if exitflag >= 1:
             force = qp["M"] @ x + qp["e"]
-            surface = force @ R
-            cost = surface[0] ** 2 + surface[1] ** 2 + SETTINGS.kappa * surface[2] ** 2
+            cost = newton_euler.force_cost(force, R, SETTINGS.kappa)
             # Two exact solvers of one strictly convex (in force) QP: daqp's 1e-10 tolerances.
             assert cost == pytest.approx(results["qp2_cost"][index], rel=1e-6, abs=1e-7)
             checked_feasible += 1
