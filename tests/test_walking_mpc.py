@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -386,27 +387,50 @@ def test_plan_com_state_between_samples_is_the_exact_jerk_integral(mpc):
                                   plan.initial_com_state)
 
 
-@pytest.mark.parametrize("terminal", [True, False], ids=["terminal", "no_terminal"])
-def test_plan_matches_an_independent_symbolic_formulation(terminal):
+@pytest.mark.parametrize("terminal, path_weight", [(True, 0.0), (False, 0.0), (True, 300.0)],
+                         ids=["terminal", "no_terminal", "terminal_lateral_path"])
+def test_plan_matches_an_independent_symbolic_formulation(terminal, path_weight):
     """The MPC written out from the problem statement, solved by Clarabel, vs the plan.
 
     Independent of the per-phase matrices: dynamics by repeated A x + B u, the
     support foot of each sample from the touchdown times by hand, every
     constraint and cost term spelled out symbolically; with ``terminal`` the
     capture point at the horizon end held by a virtual footstep, one slack from
-    N_D on and the CoM kept off a body half-plane (planned margin inside it).
+    N_D on and the CoM kept off a body half-plane (planned margin inside it); with
+    ``path_weight`` each footstep pulled to its place beside a walking path that starts
+    at the initial stance's mid point (y = 0.05 m) and moves with the lateral command.
     """
     from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
     wall = NoStepHalfPlane((-1.0, 0.0), -0.12)  # footsteps at x <= 0.12 m
     body = NoStepHalfPlane((0.0, -2.0), -0.5)  # CoM at y <= 0.25 m (scaled normal)
-    cfg, gait = MpcConfig(terminal="capture" if terminal else "none"), GaitConfig()
-    mpc = WalkingMpc(mpc=cfg, no_step_half_planes=[wall], body_half_planes=[body])
-    t0, delay, v_ref = 2.7, 3, np.array([0.1, 0.0])
-    state = np.array([[0.01, -0.03], [0.5, 0.12], [0.2, -0.1]])
-    right, left = np.array([0.0, -0.09]), np.array([0.0, 0.1])  # stance: right (landed 2.0)
+    cfg = MpcConfig(terminal="capture" if terminal else "none",
+                    lateral_path_weight=path_weight)
+    gait = GaitConfig()
+    start = Footholds(np.array([0.0, 0.05 + 0.5 * gait.nominal_step_width_m]),
+                      np.array([0.0, 0.05 - 0.5 * gait.nominal_step_width_m]))
+    mpc = WalkingMpc(mpc=cfg, no_step_half_planes=[wall], body_half_planes=[body],
+                     initial_footholds=start)
+    t0, delay = 2.7, 3
+    if path_weight:
+        # A state needing no slack, so the path term (not a width limit) places the feet.
+        v_ref = np.array([0.1, 0.02])
+        state = np.array([[-0.1, 0.02], [0.1, 0.05], [0.0, 0.0]])
+        right, left = np.array([-0.1, 0.0]), np.array([-0.1, 0.2])
+    else:
+        v_ref = np.array([0.1, 0.0])
+        state = np.array([[0.01, -0.03], [0.5, 0.12], [0.2, -0.1]])
+        right, left = np.array([0.0, -0.09]), np.array([0.0, 0.1])  # stance: right (landed 2.0)
     plan = mpc.solve(t0, state, Footholds(left, right), delay, v_ref)
     assert not plan.failed
+    if path_weight:
+        without = WalkingMpc(mpc=dataclasses.replace(cfg, lateral_path_weight=0.0),
+                             no_step_half_planes=[wall], body_half_planes=[body],
+                             initial_footholds=start).solve(
+            t0, state, Footholds(left, right), delay, v_ref)
+        # The term moves the right foot 2.3 cm toward its place at y = -0.016 m.
+        assert plan.footsteps[1].position_xy[1] - without.footsteps[1].position_xy[1] \
+            == pytest.approx(0.023, abs=0.002)
 
     T, N, h = 0.1, 16, 0.78
     A, B = discrete_lipm(T)
@@ -467,6 +491,9 @@ def test_plan_matches_an_independent_symbolic_formulation(terminal):
         cost += cfg.footstep_regularization_weight * (dx - v_ref[0] * 1.1) ** 2
         cost += cfg.footstep_regularization_weight * (
             dy - v_ref[1] * 1.1 - width[j] * gait.nominal_step_width_m) ** 2
+        # Its place beside the path: y = 0.05 m + v_y * touchdown (3.1 s, 4.2 s).
+        place = 0.05 + v_ref[1] * (3.1, 4.2)[j] + width[j] * 0.5 * gait.nominal_step_width_m
+        cost += path_weight * (F[j, 1] - place) ** 2
     if terminal:
         # V relative to F[1]: |dx| <= 0.3, the left foot 0 .. 0.4 m to the left
         # (width 0: staying on F[1] counts), and the wall.
@@ -497,7 +524,8 @@ def test_plan_matches_an_independent_symbolic_formulation(terminal):
     if terminal:
         np.testing.assert_allclose(plan.virtual_footstep_xy, result.GetSolution(V), atol=1e-5)
         assert plan.status == "solved"
-        assert np.max(plan.com_position[:, 1]) == pytest.approx(0.2, abs=1e-6)  # active
+        if not path_weight:
+            assert np.max(plan.com_position[:, 1]) == pytest.approx(0.2, abs=1e-6)  # active
         assert np.ptp(plan.slack[delay:], axis=0) == pytest.approx([0.0, 0.0], abs=1e-9)
     else:
         assert plan.virtual_footstep_xy is None
@@ -524,6 +552,11 @@ def test_paper_stage1_builds_no_terminal_rows():
     state = np.array([[0.0, 0.09], [0.0, 0.15], [0.0, 0.0]])
     plan = paper.solve(1.5, state, Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1])), 4)
     assert plan.virtual_footstep_xy is None and plan.terminal_capture_point_xy is None
+
+
+def test_a_negative_lateral_path_weight_is_refused():
+    with pytest.raises(ConfigError, match=r"mpc\.lateral_path_weight=-1\.0 must be finite and >= 0"):
+        MpcConfig(lateral_path_weight=-1.0).validate()
 
 
 def test_terminal_mode_is_validated_and_an_unknown_key_is_refused():

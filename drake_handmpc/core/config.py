@@ -172,8 +172,10 @@ class MpcConfig:
 
     The cost is ``0.5 * (jerk_weight |U|^2 + velocity_weight |V - v_ref|^2 +
     zmp_weight |Z - foot centre|^2 + slack_weight |S|^2 +
-    footstep_regularization_weight |F_j - F_{j-1} - stride|^2)`` summed over both
-    axes and the horizon (U in m/s^3, V in m/s, Z, S and footsteps F in m).
+    footstep_regularization_weight |F_j - F_{j-1} - stride|^2 +
+    lateral_path_weight |F_j,y - path_j|^2)`` summed over the horizon and both axes
+    (the path term: the lateral axis only; U in m/s^3, V in m/s, Z, S and footsteps F
+    in m).
     """
 
     period_s: float = 0.1
@@ -196,6 +198,14 @@ class MpcConfig:
 
     Nominal stride: ``v_ref_x * cycle duration`` along x, +-nominal_step_width_m
     along y. Without it the footsteps under-stride: 0.16 m/s instead of 0.2."""
+    lateral_path_weight: float = 0.0
+    """Pulls each planned footstep's lateral position to the walking path, per m^2.
+
+    The path is the line along x through the mid point of the initial stance, moved
+    laterally by the commanded lateral velocity times the footstep's touchdown time; a
+    footstep's target on it is +-nominal_step_width_m / 2. 0 (the paper's cost, which
+    tracks a velocity only): after a push the feet keep whatever lateral offset the
+    recovery gave them."""
     support_polygon_scale: float = 0.1
     """Conservative polygon = foot box scaled by this factor about its centre (paper: 0.1)."""
     max_slack_m: float = 0.5
@@ -246,6 +256,7 @@ class MpcConfig:
             _prefixed(prefix, "footstep_regularization_weight"),
             self.footstep_regularization_weight,
         )
+        require_nonnegative(_prefixed(prefix, "lateral_path_weight"), self.lateral_path_weight)
         scale = require_positive(_prefixed(prefix, "support_polygon_scale"),
                                  self.support_polygon_scale)
         if scale > 1.0:

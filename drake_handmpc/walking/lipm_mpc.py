@@ -38,7 +38,10 @@ the other lifts off: a 0.1 s start is infeasible without slack.
 Cost per axis (weights in :class:`MpcConfig`): jerk, CoM velocity minus the
 command, ZMP minus the centre of its support foot, slack, and each footstep's
 offset from the previous foot minus the nominal stride (``v_cmd * cycle`` plus
-+-``nominal_step_width_m`` in y).
++-``nominal_step_width_m`` in y) and, with ``lateral_path_weight`` > 0 (not in the
+paper), each footstep's lateral distance from its place beside the walking path (the
+line along x through the initial stance's mid point, moved by the commanded lateral
+velocity times the touchdown time; the place +-``nominal_step_width_m`` / 2 from it).
 
 No-step half-planes: each :class:`NoStepHalfPlane` ``(n, d)`` requires every
 planned footstep centre p (world xy) to satisfy ``n . p >= d``; n points from
@@ -201,7 +204,9 @@ class WalkingMpc(LipmPlannerBase):
         self._height = self._robot.com_height_m
         self._qp = LipmQp(self._robot, self._gait, self._mpc, self._schedule, self._half_box,
                           self._half_planes,
-                          body if self._mpc.terminal == "capture" else ())
+                          body if self._mpc.terminal == "capture" else (),
+                          path_lateral_m=0.5 * float(self._initial_footholds.left_xy[1]
+                                                     + self._initial_footholds.right_xy[1]))
         self._m = self._qp.num_footsteps
         self._terminal = self._mpc.terminal == "capture"
         self._n = self._qp.num_variables

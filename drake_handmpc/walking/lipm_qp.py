@@ -68,8 +68,9 @@ class LipmQp:
 
     def __init__(self, robot: RobotConfig, gait: GaitConfig, mpc: MpcConfig,
                  schedule: GaitSchedule, half_box: np.ndarray, half_planes: tuple,
-                 body_half_planes: tuple = ()):
+                 body_half_planes: tuple = (), path_lateral_m: float = 0.0):
         self._gait, self._mpc, self._schedule = gait, mpc, schedule
+        self._path_lateral_m = float(path_lateral_m)
         self._body_half_planes = body_half_planes
         self._cycle_ticks = schedule.cycle_ticks
         self._double_ticks = schedule.double_support_ticks
@@ -135,6 +136,7 @@ class LipmQp:
                 + cfg.zmp_weight * Pzu.T @ Pzu)
         H_uf = -cfg.zmp_weight * Pzu.T @ selection
         H_ff = cfg.zmp_weight * selection.T @ selection + w_reg * difference.T @ difference
+        H_path = cfg.lateral_path_weight * np.eye(m)  # lateral_path_weight / 2 |F_y - path|^2
         n = 4 * N + 2 * m + (2 if terminal else 0) + (2 if terminal and soft else 0)
         H = np.zeros((n, n))
         H[: 2 * N, : 2 * N] = cfg.slack_weight * np.eye(2 * N)
@@ -144,7 +146,7 @@ class LipmQp:
             H[u, u] = H_uu
             H[u, f] = H_uf
             H[f, u] = H_uf.T
-            H[f, f] = H_ff
+            H[f, f] = H_ff + (H_path if axis == 1 else 0.0)
             if terminal:
                 # _VIRTUAL_FOOTSTEP_WEIGHT / 2 |V - R|^2 (R known: linear term in _vectors).
                 v = 4 * N + 2 * m + axis
@@ -279,6 +281,12 @@ class LipmQp:
             nominal[0] += stance[axis]
             linear[f] = (-cfg.zmp_weight * phase.selection.T @ zmp_free
                          - cfg.footstep_regularization_weight * difference.T @ nominal)
+            if axis == 1 and cfg.lateral_path_weight > 0.0:
+                touchdown = np.array([self._schedule.footstep_times(q0 + l)[1]
+                                      for l in range(1, m + 1)])
+                path = (self._path_lateral_m + velocity[1] * touchdown
+                        + 0.5 * width_sign * gait.nominal_step_width_m)
+                linear[f] -= cfg.lateral_path_weight * path
             lower_rows.append(region_lo[:, axis] - zmp_state)
             upper_rows.append(region_hi[:, axis] - zmp_state)
         for axis in range(2):
