@@ -188,6 +188,78 @@ def test_release_unloads_then_leaves_and_ignores_a_later_touch():
     assert _phase_of(system, context) == RELEASED
 
 
+def _command(system, context, mode, target):
+    system.get_hand_command_input_port().FixValue(context, HandCommand(
+        mode=mode, target_W=np.array(target, dtype=float), candidate=CANDIDATE,
+        force_desired_W=np.zeros(3), candidate_index=0))
+
+
+def test_the_palm_retracts_to_the_rest_point_along_a_minimum_jerk_path():
+    """After unloading the target moves from the held palm to the rest point in
+    ``retract_s`` (10 s^3 - 15 s^4 + 6 s^5 of the way at s = elapsed / retract_s), stays
+    RELEASING while the planner is already idle, then passes the planner's command on; a
+    target that jumped there swung the humanoid's arm hard enough to cost its CoM 0.055
+    m/s toward the wall and call the hand again (measured on the low-friction case)."""
+    rest = np.array([0.2, -0.3, 0.6])
+    system, context, plant = _phase(force_ramp_s=0.0, unload_s=0.01, hold_force_n=0.0,
+                                    touch_force_n=2.0, filter_time_constant_s=0.0,
+                                    retract_s=0.4)
+    _set(system, context, plant, t=0.1, mode=HandMode.REACHING, gap=0.0, force_n=4.0)
+    _tick(system, context)
+    assert _phase_of(system, context) == HOLDING
+    held = SURFACE + RADIUS * N  # the palm's centre at the surface (gap 0)
+    rest_goal = rest + (RADIUS - PRESS) * N  # the target the planner's rest point gives
+    t = 0.2
+    _set(system, context, plant, t=t, mode=HandMode.RELEASING, gap=0.0, force_n=4.0)
+    _command(system, context, HandMode.RELEASING, rest)
+    while _phase_of(system, context) != RELEASED:
+        t += 0.001
+        context.SetTime(t)
+        _tick(system, context)
+    released_at = t
+    for elapsed in (0.0, 0.1, 0.2, 0.3, 0.399):
+        context.SetTime(released_at + elapsed)
+        # The planner is idle from 0.15 s on: the retraction goes on regardless.
+        _command(system, context, HandMode.IDLE if elapsed > 0.15 else HandMode.RELEASING,
+                 rest)
+        command = system.get_palm_command_output_port().Eval(context)
+        s = elapsed / 0.4
+        blend = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+        assert command.mode == HandMode.RELEASING
+        np.testing.assert_allclose(command.target_W, held + blend * (rest_goal - held),
+                                   atol=1e-12)
+        np.testing.assert_array_equal(command.force_desired_W, np.zeros(3))
+    context.SetTime(released_at + 0.4)
+    assert system.get_palm_command_output_port().Eval(context).mode == HandMode.IDLE
+    # A new reach interrupts a retraction at once.
+    context.SetTime(released_at + 0.2)
+    _command(system, context, HandMode.REACHING, SURFACE)
+    command = system.get_palm_command_output_port().Eval(context)
+    assert command.mode == HandMode.REACHING
+    np.testing.assert_allclose(command.target_W, SURFACE + (RADIUS - PRESS) * N, atol=1e-12)
+
+
+def test_without_a_retraction_time_the_target_jumps_to_the_rest_point():
+    rest = np.array([0.2, -0.3, 0.6])
+    system, context, plant = _phase(force_ramp_s=0.0, unload_s=0.01, hold_force_n=0.0,
+                                    touch_force_n=2.0, filter_time_constant_s=0.0,
+                                    retract_s=0.0)
+    _set(system, context, plant, t=0.1, mode=HandMode.REACHING, gap=0.0, force_n=4.0)
+    _tick(system, context)
+    t = 0.2
+    _set(system, context, plant, t=t, mode=HandMode.RELEASING, gap=0.0, force_n=4.0)
+    _command(system, context, HandMode.RELEASING, rest)
+    while _phase_of(system, context) != RELEASED:
+        t += 0.001
+        context.SetTime(t)
+        _tick(system, context)
+    command = system.get_palm_command_output_port().Eval(context)
+    assert command.mode == HandMode.RELEASING
+    np.testing.assert_allclose(command.target_W, rest + (RADIUS - PRESS) * N, atol=1e-12)
+    _command(system, context, HandMode.IDLE, rest)
+    assert system.get_palm_command_output_port().Eval(context).mode == HandMode.IDLE
+
+
 def test_filter_is_a_first_order_low_pass_with_the_stated_time_constant():
     tau = 0.005
     system, context, plant = _phase(filter_time_constant_s=tau)

@@ -340,3 +340,24 @@ def test_the_reduced_hand_arrives_when_the_reach_time_model_says(reach_delay):
             break
     expected = reach_delay + (0.5 - tolerance) / speed
     assert contact_s is not None and abs(contact_s - expected) <= 1.5e-3, (contact_s, expected)
+
+
+def test_the_lateral_path_term_walks_the_feet_back_and_the_hand_is_called_once():
+    """135 N over 12 s. With the paper's velocity-only cost the feet walk on where the
+    recovery put them (the wall-side foot on the no-step line at y = 0.40 m, the other at
+    the minimum width, 0.25 m) and every sway toward the wall calls the hand again (4
+    calls, measured); with ``mpc.lateral_path_weight`` 1e4 the far foot steps out, both
+    feet go back toward their places beside the path (+-0.1 m about y = 0) and the hand is
+    called once (the mid point of the feet ends at 0.09 m, measured)."""
+    calls, mid = {}, {}
+    for weight in (0.0, 1e4):
+        scenario = lipm_push_scenario(push=default_push(135.0), duration_s=12.0)
+        scenario.mpc = dataclasses.replace(scenario.mpc, lateral_path_weight=weight)
+        result = run_closed_loop(scenario)
+        summary, log = result["summary"], result["log"]
+        assert not summary["fell"]
+        calls[weight] = summary["contact_episodes"]
+        feet = log.foot_state[-1]  # left x, y, right x, y, left down, right down
+        mid[weight] = 0.5 * (feet[1] + feet[3])
+    assert calls[0.0] >= 3 and mid[0.0] > 0.3, (calls, mid)
+    assert calls[1e4] == 1 and mid[1e4] < 0.15, (calls, mid)

@@ -41,7 +41,9 @@ _S_FILTERED = 6  # (3,) the low-passed measured force, N
 _S_GOAL = 9  # (3,) where the palm touched, then where it was when unloading began, m
 _S_FB_MEASURED = 12  # (3,) the feedback filter's measured force, N
 _S_FB_COMMAND = 15  # (3,) the feedback filter's commanded force, N
-_S_SIZE = 18
+_S_REST = 18  # (3,) the planner's rest point when RELEASED began, m
+_S_RETRACTING = 21  # 1 while RELEASED moves the palm from _S_GOAL to _S_REST
+_S_SIZE = 22
 
 
 class HandContactPhase(LeafSystem):
@@ -68,9 +70,11 @@ class HandContactPhase(LeafSystem):
       :meth:`_holding_target`).
     - **Release** (planner RELEASING or IDLE while HOLDING): UNLOADING ramps the force
       command to zero over ``unload_s`` with the palm held where it was (ending early
-      once the command is below ``touch_force_n``), then RELEASED passes the planner's
-      target (the rest point) on; no touch is detected until the planner reaches
-      again.
+      once the command is below ``touch_force_n``), then RELEASED moves the palm target
+      from where the palm was held to the planner's target (the rest point) along a
+      minimum-jerk path over ``retract_s`` (mode RELEASING until it arrives, even if the
+      planner is idle by then; 0: the target jumps to the rest point), then passes the
+      planner's command on; no touch is detected until the planner reaches again.
 
     .. pydrake_system::
 
@@ -275,6 +279,10 @@ class HandContactPhase(LeafSystem):
                 n @ state[_S_HELD:_S_HELD + 3])
             if t - state[_S_SINCE] >= config.unload_s - 1e-12 or left < config.touch_force_n:
                 state[_S_PHASE], state[_S_SINCE] = RELEASED, t
+                retract = config.retract_s > 0.0 and planner == HandMode.RELEASING
+                state[_S_RETRACTING] = 1.0 if retract else 0.0
+                if retract:
+                    state[_S_REST:_S_REST + 3] = self._palm_goal(command)
         elif (phase == RELEASED and planner == HandMode.REACHING
               and t - state[_S_SINCE] > self._period):
             # A new reach (the planner chose again): touches count again.
@@ -341,6 +349,16 @@ class HandContactPhase(LeafSystem):
         mode = command.mode
         if phase == RELEASED and mode == HandMode.IN_CONTACT:
             mode = HandMode.RELEASING
+        if (phase == RELEASED and state[_S_RETRACTING] > 0.5
+                and mode in (HandMode.RELEASING, HandMode.IDLE)):
+            progress = (t - state[_S_SINCE]) / self._config.retract_s
+            if progress < 1.0:
+                start = np.array(state[_S_GOAL:_S_GOAL + 3])
+                rest = np.array(state[_S_REST:_S_REST + 3])
+                return HandCommand(
+                    mode=HandMode.RELEASING, target_W=start + minimum_jerk(progress) * (
+                        rest - start), candidate=command.candidate, force_desired_W=np.zeros(3),
+                    candidate_index=command.candidate_index)
         target = self._palm_goal(command)
         if (phase == FREE and mode == HandMode.REACHING and command.candidate is not None
                 and self._config.guard_distance_m > 0.0):
