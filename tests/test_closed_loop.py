@@ -508,3 +508,35 @@ def test_the_holding_preload_keeps_the_palm_from_creeping_as_the_plan_tapers_off
         slip[preload] = summary["slip_fraction"]
     assert slip[3.0] > MAX_SLIP_FRACTION, slip
     assert slip[None] <= MAX_SLIP_FRACTION, slip
+
+
+def _release_tracking_error(log, window_s=0.3):
+    """(release time, largest |v_y - v_y,desired| of the CoM over ``window_s`` after it)
+    for the first release (hand mode RELEASING), m/s."""
+    mode = np.round(log.hand_mode).ravel()
+    release = int(np.flatnonzero(mode == HandMode.RELEASING)[0])
+    t = log.times_s
+    window = (t >= t[release]) & (t <= t[release] + window_s)
+    return float(t[release]), float(np.max(np.abs(log.com[window, 4]
+                                                 - log.com_desired[window, 4])))
+
+
+@pytest.mark.parametrize("retract_s", [0.5, 0.0], ids=["retracting", "jumping"])
+def test_a_smooth_retraction_keeps_the_low_friction_case_to_one_contact(retract_s):
+    """The whole 6 s of the low-friction case. With the palm retracting over 0.5 s (the
+    default) the CoM's lateral velocity stays within 5 mm/s of its plan after the release
+    and the hand touches once in one contact; with the target jumping to the rest point
+    the arm's swing costs the CoM 0.055 m/s within 20 ms of the release and the hand is
+    called back (2 contacts; measured)."""
+    scenario = closed_loop.robustness_scenario("low_friction", duration_s=6.0)
+    scenario.hand.contact_phase.retract_s = retract_s
+    summary, log = (lambda r: (r["summary"], r["log"]))(closed_loop.run_closed_loop(scenario))
+    assert not summary["fell"] and summary["contacts_used"][0] == "grippy", summary
+    released, error = _release_tracking_error(log)
+    assert 3.2 < released < 3.5, released
+    if retract_s:
+        assert error < 0.01, error
+        assert (summary["contact_onsets"], summary["contact_episodes"]) == (1, 1), summary
+    else:
+        assert error > 0.03, error
+        assert summary["contact_episodes"] >= 2, summary

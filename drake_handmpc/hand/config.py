@@ -51,9 +51,13 @@ class ContactPhaseConfig:
     # After the planner releases, the force ramps to zero over this time with the palm
     # held, before the palm leaves, s.
     unload_s: float = nonnegative(0.1)
-    # After unloading, the palm target moves from where the palm was held to the rest
-    # point along a minimum-jerk path over this time, s (0: it jumps there).
+    # After unloading, the palm target moves to the rest point along a minimum-jerk path
+    # over this time, s (0: it jumps there). A jump swung the humanoid's arm hard enough
+    # to knock its CoM 0.055 m/s toward the wall just after the plan let the hand go.
     retract_s: float = nonnegative(0.5)
+    # The retraction starts this far off the surface from the palm, along the candidate's
+    # normal, m, so the palm leaves the surface at once instead of hovering on it.
+    retract_lift_m: float = nonnegative(0.01)
     # First-order low-pass time constant of the measured hand force the touch detection
     # sees, s (0: unfiltered). The force feedback takes the sensor as it is: measured on
     # the demo, feeding it the 5 ms filtered force gave 6 touches instead of 4.

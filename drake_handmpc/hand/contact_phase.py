@@ -38,7 +38,8 @@ RELEASED = 3  # unloaded: the palm leaves; no touch is detected until a new reac
 _S_PHASE, _S_SINCE, _S_TOUCH_N = 0, 1, 2
 _S_HELD = 3  # (3,) the force command when unloading began, N
 _S_FILTERED = 6  # (3,) the low-passed measured force, N
-_S_GOAL = 9  # (3,) where the palm touched, then where it was when unloading began, m
+_S_GOAL = 9  # (3,) where the palm touched, then where it was when unloading began, then
+# where the retraction starts, m
 _S_FB_MEASURED = 12  # (3,) the feedback filter's measured force, N
 _S_FB_COMMAND = 15  # (3,) the feedback filter's commanded force, N
 _S_REST = 18  # (3,) the planner's rest point when RELEASED began, m
@@ -71,10 +72,11 @@ class HandContactPhase(LeafSystem):
     - **Release** (planner RELEASING or IDLE while HOLDING): UNLOADING ramps the force
       command to zero over ``unload_s`` with the palm held where it was (ending early
       once the command is below ``touch_force_n``), then RELEASED moves the palm target
-      from where the palm was held to the planner's target (the rest point) along a
-      minimum-jerk path over ``retract_s`` (mode RELEASING until it arrives, even if the
-      planner is idle by then; 0: the target jumps to the rest point), then passes the
-      planner's command on; no touch is detected until the planner reaches again.
+      from ``retract_lift_m`` off the surface at the palm (along the candidate's normal)
+      to the planner's target (the rest point) along a minimum-jerk path over
+      ``retract_s`` (mode RELEASING until it arrives, even if the planner is idle by
+      then; 0: the target jumps to the rest point), then passes the planner's command
+      on; no touch is detected until the planner reaches again.
 
     .. pydrake_system::
 
@@ -282,6 +284,11 @@ class HandContactPhase(LeafSystem):
                 retract = config.retract_s > 0.0 and planner == HandMode.RELEASING
                 state[_S_RETRACTING] = 1.0 if retract else 0.0
                 if retract:
+                    # From where the palm is now, lifted off the surface (a target left at
+                    # the unloading's pressed-in goal pressed the palm again: a second touch).
+                    palm = self._palm(context)
+                    start = np.array(state[_S_GOAL:_S_GOAL + 3]) if palm is None else palm[0]
+                    state[_S_GOAL:_S_GOAL + 3] = start + config.retract_lift_m * n
                     state[_S_REST:_S_REST + 3] = self._palm_goal(command)
         elif (phase == RELEASED and planner == HandMode.REACHING
               and t - state[_S_SINCE] > self._period):
