@@ -237,13 +237,13 @@ def test_controller_rejects_bad_construction(model):
 
 
 def _tick_once(controller, plant, q, v, com_desired, hand_mode=HandMode.IDLE,
-               f_desired=(0.0, 0.0, 0.0), f_measured=(0.0, 0.0, 0.0)):
+               f_desired=(0.0, 0.0, 0.0), f_measured=(0.0, 0.0, 0.0), candidate=None):
     context = controller.CreateDefaultContext()
     controller.GetInputPort("robot_state").FixValue(context, np.r_[q, v])
     controller.GetInputPort("com_desired").FixValue(context, com_desired)
     controller.GetInputPort("hand_command").FixValue(context, HandCommand(
         mode=HandMode(hand_mode), target_W=np.array([0.3, -0.2, 1.0]),
-        force_desired_W=np.array(f_desired, dtype=float)))
+        force_desired_W=np.array(f_desired, dtype=float), candidate=candidate))
     controller.GetInputPort("hand_force_measured").FixValue(context, f_measured)
     update = controller.EvalUniquePeriodicDiscreteUpdate(context)
     context.SetDiscreteState(update)
@@ -571,6 +571,67 @@ def test_hand_force_feedback_pushes_harder_when_the_measured_force_is_low(model)
         commanded = f_desired + 0.7 * (f_desired - measured)
         assert (B @ (touching - reaching)) @ v == pytest.approx(
             -commanded @ palm_velocity, abs=1e-6)
+        checked += 1
+    assert checked >= 4
+
+
+def test_the_feedback_cone_fraction_limits_the_commanded_force_along_the_surface(model):
+    """With ``feedback_cone_fraction`` the commanded force's part along the surface is
+    scaled to at most that fraction of the candidate's mu times the measured normal force,
+    its normal part kept (virtual work on finite-difference palm motion, as above): here
+    the command f_d + P (f_d - f_m) has 27 N along the normal (+y) and 26.9 N along the
+    surface, the measured normal force is 10 N, mu 1 and the fraction 0.8, so 8 N are left
+    along the surface. Without a candidate (no surface known) it is not limited."""
+    from drake_handmpc.core.contacts import ContactCandidate
+
+    plant, q0 = model
+    candidate = ContactCandidate.from_normal(np.array([0.3, -0.2, 1.0]),
+                                             np.array([0.0, 1.0, 0.0]), 1.0, 400.0, "wall")
+    v0 = np.zeros(plant.num_velocities())
+    com = np.r_[[-0.003, 0.0, 0.78], np.zeros(6)]
+    f_desired, f_measured = np.array([0.0, 20.0, 15.0]), np.array([1.0, 10.0, -2.0])
+
+    def actuation(fraction, mode, with_candidate=True):
+        config = WholeBodyControllerConfig(
+            hand_position=task_lib.HandPositionTaskConfig(contact_kp=150.0, kp=150.0),
+            force_feedback_gain=0.7, feedback_cone_fraction=fraction)
+        controller = WholeBodyController(plant, config, q0, CORNERS, hand="right")
+        context = _tick_once(controller, plant, q0, v0, com, mode, f_desired, f_measured,
+                             candidate if with_candidate else None)
+        return controller.GetOutputPort("actuation").Eval(context).copy()
+
+    limited = actuation(0.8, HandMode.IN_CONTACT)
+    free = actuation(0.0, HandMode.IN_CONTACT)
+    no_surface = actuation(0.8, HandMode.IN_CONTACT, with_candidate=False)
+    reaching = actuation(0.8, HandMode.REACHING)
+    command = f_desired + 0.7 * (f_desired - f_measured)  # [-0.7, 27, 26.9]
+    along = command - command[1] * np.array([0.0, 1.0, 0.0])
+    expected = np.array([0.0, command[1], 0.0]) + 8.0 / np.linalg.norm(along) * along
+
+    B = plant.MakeActuationMatrix()
+    context = plant.CreateDefaultContext()
+    palm = plant.GetFrameByName("right_palm")
+
+    def palm_at(q):
+        plant.SetPositions(context, q)
+        return palm.CalcPoseInWorld(context).translation()
+
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(6):
+        v = np.zeros(plant.num_velocities())
+        v[6:] = rng.normal(size=plant.num_velocities() - 6)
+        plant.SetPositions(context, q0)
+        qdot = plant.MapVelocityToQDot(context, v)
+        h = 1e-6
+        palm_velocity = (palm_at(q0 + h * qdot) - palm_at(q0 - h * qdot)) / (2 * h)
+        if np.linalg.norm(palm_velocity) < 0.05:
+            continue
+        assert (B @ (limited - reaching)) @ v == pytest.approx(
+            -expected @ palm_velocity, abs=1e-6)
+        assert (B @ (free - reaching)) @ v == pytest.approx(-command @ palm_velocity, abs=1e-6)
+        assert (B @ (no_surface - reaching)) @ v == pytest.approx(
+            -command @ palm_velocity, abs=1e-6)
         checked += 1
     assert checked >= 4
 

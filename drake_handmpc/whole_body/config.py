@@ -72,6 +72,9 @@ class WholeBodyControllerConfig:
     hand_force_mode: str = one_of("feedback", HAND_FORCE_MODES)
     # Force feedback gain P of the paper's law, dimensionless.
     force_feedback_gain: float = nonnegative(1.0)
+    # "feedback" mode: the commanded force's part along the surface is kept within this
+    # fraction of the candidate's mu times the measured normal force (0: not limited).
+    feedback_cone_fraction: float = nonnegative(0.0)
     # Weight of ||f_hand - f_desired||^2 in the "in_qp" mode, per N^2.
     hand_force_weight: float = nonnegative(1.0)
     # Friction coefficient of the hand on the wall (paper: mu = 1), dimensionless.

@@ -122,6 +122,8 @@ class _Scratch:
         self.feedback_clipped_ticks = 0
         # The "in_qp" hand normal-force bound of this tick, N.
         self.hand_max_normal_force_n = 0.0
+        # The chosen candidate's mu this tick (0: none; the feedback's cone limit is off).
+        self.hand_mu = 0.0
         # Wall times per tick (not state: they must not make simulations differ).
         self.timings = np.zeros((MAX_TIMING_SAMPLES, len(TIMING_COLUMNS)))
         self.num_timings = 0
@@ -403,6 +405,10 @@ class WholeBodyController(LeafSystem):
                 finite = True
                 if config.hand_force_mode == "feedback" and mode == HandMode.IN_CONTACT:
                     command = f_desired + config.force_feedback_gain * (f_desired - f_measured)
+                    if config.feedback_cone_fraction > 0.0 and scratch.hand_mu > 0.0:
+                        command = _within_measured_cone(
+                            command, f_measured, normal,
+                            config.feedback_cone_fraction * scratch.hand_mu)
                     u = u - self._B_T @ (kin.J_hand.T @ command)
                     finite = bool(np.isfinite(u).all())
                     if finite and np.any(np.abs(u) > self._torque_limits):
@@ -473,8 +479,12 @@ class WholeBodyController(LeafSystem):
             f_measured = np.array(self._hand_force_measured.Eval(context))
         normal = zeros
         scratch.hand_max_normal_force_n = self._config.hand_max_normal_force_n
-        if not feedback and command.candidate is not None:
+        scratch.hand_mu = 0.0
+        if command.candidate is not None and (not feedback
+                                              or self._config.feedback_cone_fraction > 0.0):
             normal = np.array(command.candidate.normal, dtype=float)
+            scratch.hand_mu = float(command.candidate.mu)
+        if not feedback and command.candidate is not None:
             # The candidate's own limit, the one the planner planned within.
             scratch.hand_max_normal_force_n = float(command.candidate.max_normal_force)
         return mode, hand_target, f_desired, f_measured, normal
@@ -524,6 +534,19 @@ class WholeBodyController(LeafSystem):
         )
         u = np.clip(u, -self._torque_limits, self._torque_limits)
         return u if np.all(np.isfinite(u)) else np.zeros(self._na)
+
+
+def _within_measured_cone(command, measured, normal, mu):
+    """``command`` (3,) with its part along the surface (normal ``normal``, toward the
+    robot) scaled down to at most ``mu`` times the measured normal force (>= 0), N."""
+    measured_normal = max(float(normal @ measured), 0.0)
+    command_normal = float(normal @ command)
+    along = command - command_normal * normal
+    size = float(np.linalg.norm(along))
+    limit = mu * measured_normal
+    if size <= limit:
+        return command
+    return command_normal * normal + (limit / size) * along
 
 
 def _status_from_counters(counters: np.ndarray, timing=None) -> ControllerStatus:
