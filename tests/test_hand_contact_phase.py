@@ -196,10 +196,11 @@ def _command(system, context, mode, target):
 
 def test_the_palm_retracts_to_the_rest_point_along_a_minimum_jerk_path():
     """After unloading the target moves from ``retract_lift_m`` off the surface at the palm
-    to the rest point in ``retract_s`` (10 s^3 - 15 s^4 + 6 s^5 of the way at s = elapsed / retract_s), stays
-    RELEASING while the planner is already idle, then passes the planner's command on; a
-    target that jumped there swung the humanoid's arm hard enough to cost its CoM 0.055
-    m/s toward the wall and call the hand again (measured on the low-friction case)."""
+    to the rest point in ``retract_s`` (10 s^3 - 15 s^4 + 6 s^5 of the way at s = elapsed /
+    retract_s), stays RELEASING while the planner is already idle, then passes the
+    planner's command on; a target that jumped there swung the humanoid's arm hard enough
+    to cost its CoM 0.055 m/s toward the wall and call the hand again (measured on the
+    low-friction case)."""
     rest = np.array([0.2, -0.3, 0.6])
     system, context, plant = _phase(force_ramp_s=0.0, unload_s=0.01, hold_force_n=0.0,
                                     touch_force_n=2.0, filter_time_constant_s=0.0,

@@ -555,7 +555,8 @@ def test_paper_stage1_builds_no_terminal_rows():
 
 
 def test_a_negative_lateral_path_weight_is_refused():
-    with pytest.raises(ConfigError, match=r"mpc\.lateral_path_weight=-1\.0 must be finite and >= 0"):
+    with pytest.raises(ConfigError,
+                       match=r"mpc\.lateral_path_weight=-1\.0 must be finite and >= 0"):
         MpcConfig(lateral_path_weight=-1.0).validate()
 
 
