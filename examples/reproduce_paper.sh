@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's five push sweeps about 21 minutes and the humanoid's five about 100 minutes
+# reduced model's five push sweeps about 21 minutes and the humanoid's six about 2 hours
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
@@ -41,6 +41,10 @@ done
 drake-handmpc push-sweep --plant lipm --force-max 400 --force-tol 25 --grid-points 2 \
     --stage1 '{mpc: {lateral_path_weight: 10000}}' \
     --out "$out/fig4_lipm_lateral_path" $sweep_args
+# The humanoid with the walking-path term (ours; every run).
+drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
+    --stage1 '{mpc: {lateral_path_weight: 10000}}' \
+    --out "$out/fig4_humanoid_lateral_path" $sweep_args
 # The humanoid with the in-contact force plan kept to 0.7 of each candidate's mu (ours; its
 # hand cases only, the default's baselines).
 drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
