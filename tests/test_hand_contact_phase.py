@@ -194,6 +194,25 @@ def _command(system, context, mode, target):
         force_desired_W=np.zeros(3), candidate_index=0))
 
 
+def _released(retract_s, rest, **config):
+    """A phase that touched at 0.1 s and was released from 0.2 s, ticked at 1 ms until
+    RELEASED; returns (system, context, the time RELEASED began)."""
+    system, context, plant = _phase(force_ramp_s=0.0, unload_s=0.01, hold_force_n=0.0,
+                                    touch_force_n=2.0, filter_time_constant_s=0.0,
+                                    retract_s=retract_s, **config)
+    _set(system, context, plant, t=0.1, mode=HandMode.REACHING, gap=0.0, force_n=4.0)
+    _tick(system, context)
+    assert _phase_of(system, context) == HOLDING
+    t = 0.2
+    _set(system, context, plant, t=t, mode=HandMode.RELEASING, gap=0.0, force_n=4.0)
+    _command(system, context, HandMode.RELEASING, rest)
+    while _phase_of(system, context) != RELEASED:
+        t += 0.001
+        context.SetTime(t)
+        _tick(system, context)
+    return system, context, t
+
+
 def test_the_palm_retracts_to_the_rest_point_along_a_minimum_jerk_path():
     """After unloading the target moves from ``retract_lift_m`` off the surface at the palm
     to the rest point in ``retract_s`` (10 s^3 - 15 s^4 + 6 s^5 of the way at s = elapsed /
@@ -202,23 +221,10 @@ def test_the_palm_retracts_to_the_rest_point_along_a_minimum_jerk_path():
     to cost its CoM 0.055 m/s toward the wall and call the hand again (measured on the
     low-friction case)."""
     rest = np.array([0.2, -0.3, 0.6])
-    system, context, plant = _phase(force_ramp_s=0.0, unload_s=0.01, hold_force_n=0.0,
-                                    touch_force_n=2.0, filter_time_constant_s=0.0,
-                                    retract_s=0.4, retract_lift_m=0.02)
-    _set(system, context, plant, t=0.1, mode=HandMode.REACHING, gap=0.0, force_n=4.0)
-    _tick(system, context)
-    assert _phase_of(system, context) == HOLDING
+    system, context, released_at = _released(0.4, rest, retract_lift_m=0.02)
     # The palm's centre at the surface (gap 0) when unloading ends, lifted 2 cm along n.
     held = SURFACE + (RADIUS + 0.02) * N
     rest_goal = rest + (RADIUS - PRESS) * N  # the target the planner's rest point gives
-    t = 0.2
-    _set(system, context, plant, t=t, mode=HandMode.RELEASING, gap=0.0, force_n=4.0)
-    _command(system, context, HandMode.RELEASING, rest)
-    while _phase_of(system, context) != RELEASED:
-        t += 0.001
-        context.SetTime(t)
-        _tick(system, context)
-    released_at = t
     for elapsed in (0.0, 0.1, 0.2, 0.3, 0.399):
         context.SetTime(released_at + elapsed)
         # The planner is idle from 0.15 s on: the retraction goes on regardless.
@@ -243,18 +249,7 @@ def test_the_palm_retracts_to_the_rest_point_along_a_minimum_jerk_path():
 
 def test_without_a_retraction_time_the_target_jumps_to_the_rest_point():
     rest = np.array([0.2, -0.3, 0.6])
-    system, context, plant = _phase(force_ramp_s=0.0, unload_s=0.01, hold_force_n=0.0,
-                                    touch_force_n=2.0, filter_time_constant_s=0.0,
-                                    retract_s=0.0)
-    _set(system, context, plant, t=0.1, mode=HandMode.REACHING, gap=0.0, force_n=4.0)
-    _tick(system, context)
-    t = 0.2
-    _set(system, context, plant, t=t, mode=HandMode.RELEASING, gap=0.0, force_n=4.0)
-    _command(system, context, HandMode.RELEASING, rest)
-    while _phase_of(system, context) != RELEASED:
-        t += 0.001
-        context.SetTime(t)
-        _tick(system, context)
+    system, context, _ = _released(0.0, rest)
     command = system.get_palm_command_output_port().Eval(context)
     assert command.mode == HandMode.RELEASING
     np.testing.assert_allclose(command.target_W, rest + (RADIUS - PRESS) * N, atol=1e-12)

@@ -514,6 +514,31 @@ def test_short_walk_in_place_through_the_scenario_diagram():
     assert np.sqrt(np.mean(np.sum(error**2, axis=1))) < 0.02
 
 
+def _palm_velocities(plant, q0, seed, count=6):
+    """(v, palm velocity) for ``count`` random joint velocities v at ``q0`` (base still),
+    the palm's by central finite differences of its position (O(h^2) = 1e-12 m/s), the
+    ones under 0.05 m/s left out (too small to test a power against)."""
+    context = plant.CreateDefaultContext()
+    palm = plant.GetFrameByName("right_palm")
+
+    def palm_at(q):
+        plant.SetPositions(context, q)
+        return palm.CalcPoseInWorld(context).translation()
+
+    rng = np.random.default_rng(seed)
+    pairs = []
+    for _ in range(count):
+        v = np.zeros(plant.num_velocities())
+        v[6:] = rng.normal(size=plant.num_velocities() - 6)  # joints only, base still
+        plant.SetPositions(context, q0)
+        qdot = plant.MapVelocityToQDot(context, v)
+        h = 1e-6
+        palm_velocity = (palm_at(q0 + h * qdot) - palm_at(q0 - h * qdot)) / (2 * h)
+        if np.linalg.norm(palm_velocity) >= 0.05:
+            pairs.append((v, palm_velocity))
+    return pairs
+
+
 def test_hand_force_feedback_pushes_harder_when_the_measured_force_is_low(model):
     """The physical effect of the hand-force law, by virtual work on finite-difference palm
     motion (no Jacobian of the controller's): a torque change tau = B du acts on the robot
@@ -546,24 +571,9 @@ def test_hand_force_feedback_pushes_harder_when_the_measured_force_is_low(model)
     reaching = actuation(HandMode.REACHING, measured)
 
     B = plant.MakeActuationMatrix()  # actuator torques -> generalized forces
-    context = plant.CreateDefaultContext()
-    palm = plant.GetFrameByName("right_palm")
-
-    def palm_at(q):
-        plant.SetPositions(context, q)
-        return palm.CalcPoseInWorld(context).translation()
-
-    rng = np.random.default_rng(4)
-    checked = 0
-    for _ in range(6):
-        v = np.zeros(plant.num_velocities())
-        v[6:] = rng.normal(size=plant.num_velocities() - 6)  # joints only, base still
-        plant.SetPositions(context, q0)
-        qdot = plant.MapVelocityToQDot(context, v)
-        h = 1e-6  # central difference: O(h^2) = 1e-12 m/s error on O(1) m/s
-        palm_velocity = (palm_at(q0 + h * qdot) - palm_at(q0 - h * qdot)) / (2 * h)
-        if np.linalg.norm(palm_velocity) < 0.05:
-            continue
+    pairs = _palm_velocities(plant, q0, seed=4)
+    assert len(pairs) >= 4
+    for v, palm_velocity in pairs:
         # Both sides are powers of O(10 W); the QPs agree to daqp's 1e-8 and the finite
         # difference to ~1e-8 m/s: 1e-6 W.
         assert (B @ (low - high)) @ v == pytest.approx(
@@ -571,8 +581,6 @@ def test_hand_force_feedback_pushes_harder_when_the_measured_force_is_low(model)
         commanded = f_desired + 0.7 * (f_desired - measured)
         assert (B @ (touching - reaching)) @ v == pytest.approx(
             -commanded @ palm_velocity, abs=1e-6)
-        checked += 1
-    assert checked >= 4
 
 
 def test_the_feedback_cone_fraction_limits_the_commanded_force_along_the_surface(model):
@@ -609,31 +617,14 @@ def test_the_feedback_cone_fraction_limits_the_commanded_force_along_the_surface
     expected = np.array([0.0, command[1], 0.0]) + 8.0 / np.linalg.norm(along) * along
 
     B = plant.MakeActuationMatrix()
-    context = plant.CreateDefaultContext()
-    palm = plant.GetFrameByName("right_palm")
-
-    def palm_at(q):
-        plant.SetPositions(context, q)
-        return palm.CalcPoseInWorld(context).translation()
-
-    rng = np.random.default_rng(5)
-    checked = 0
-    for _ in range(6):
-        v = np.zeros(plant.num_velocities())
-        v[6:] = rng.normal(size=plant.num_velocities() - 6)
-        plant.SetPositions(context, q0)
-        qdot = plant.MapVelocityToQDot(context, v)
-        h = 1e-6
-        palm_velocity = (palm_at(q0 + h * qdot) - palm_at(q0 - h * qdot)) / (2 * h)
-        if np.linalg.norm(palm_velocity) < 0.05:
-            continue
+    pairs = _palm_velocities(plant, q0, seed=5)
+    assert len(pairs) >= 4
+    for v, palm_velocity in pairs:
         assert (B @ (limited - reaching)) @ v == pytest.approx(
             -expected @ palm_velocity, abs=1e-6)
         assert (B @ (free - reaching)) @ v == pytest.approx(-command @ palm_velocity, abs=1e-6)
         assert (B @ (no_surface - reaching)) @ v == pytest.approx(
             -command @ palm_velocity, abs=1e-6)
-        checked += 1
-    assert checked >= 4
 
 
 def test_support_phase_from_footstep_plan():
