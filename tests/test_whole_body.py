@@ -68,7 +68,7 @@ def _append(stack, group, name, model, kin, com_desired=None, **refs):
 
 
 def _assemble_and_solve(plant, q0, q, v, stance, hand_in_qp, config, f_desired=None,
-                        R_WC=None):
+                        R_WC=None, known_hand_force=None):
     f_desired = np.zeros(3) if f_desired is None else f_desired
     R_WC = np.eye(3) if R_WC is None else R_WC
     frames = RobotFrames.from_plant(plant, CORNERS, "right")
@@ -89,23 +89,28 @@ def _assemble_and_solve(plant, q0, q, v, stance, hand_in_qp, config, f_desired=N
     _append(stack, config.posture, "posture", model, kin)
     buffers = qp.allocate()
     qp.assemble(buffers, kin, stack, stance, hand_in_qp, f_desired, 1.0, R_WC, 200.0,
-                config.stance_foot_kd, 10.0, 1e-4, 1e-5)
+                config.stance_foot_kd, 10.0, 1e-4, 1e-5, known_hand_force=known_hand_force)
     return qp, qp.solve(buffers), context, kin, frames
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(9))
 def test_qp_solution_satisfies_equations_of_motion_and_cones(model, seed):
+    """Seeds 0-2: no hand force; 3-5: the hand force a QP variable ("in_qp"); 6-8: a
+    known hand force in the equations of motion (the "feedback" mode's
+    ``feedback_force_in_dynamics``), which Drake's inverse dynamics must see applied at
+    the palm beside the QP's foot forces."""
     plant, q0 = model
     rng = np.random.default_rng(seed)
     config = WholeBodyControllerConfig().validate()
     q, v = _random_state(plant, q0, rng)
     stance = [(True, True), (True, False), (False, True)][seed % 3]
-    hand_in_qp = seed >= 3
+    hand_in_qp = 3 <= seed < 6
+    known = np.array([-60.0, 15.0, 25.0]) if seed >= 6 else None
     # A wall in front: normal -x (toward the robot), the desired force pushes the robot back.
     R_WC = np.column_stack([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
     f_desired = np.array([-20.0, 0.0, 0.0])
     qp, solution, context, kin, frames = _assemble_and_solve(
-        plant, q0, q, v, stance, hand_in_qp, config, f_desired, R_WC
+        plant, q0, q, v, stance, hand_in_qp, config, f_desired, R_WC, known
     )
     assert solution.success, solution.exitflag
 
@@ -127,7 +132,7 @@ def test_qp_solution_satisfies_equations_of_motion_and_cones(model, seed):
     J_palm = plant.CalcJacobianTranslationalVelocity(
         context, JacobianWrtVariable.kV, palm, np.zeros(3), world, world
     )
-    external += J_palm.T @ solution.f_hand
+    external += J_palm.T @ (solution.f_hand if known is None else known)
     forces.mutable_generalized_forces()[:] += external
     tau_id = plant.CalcInverseDynamics(context, solution.vdot, forces)
     B = plant.MakeActuationMatrix()

@@ -31,6 +31,7 @@ from drake_handmpc.whole_body.tasks.swing_foot import SwingFootTaskConfig
 from drake_handmpc.whole_body.tasks.torso import TorsoTaskConfig
 
 HAND_FORCE_MODES = ("feedback", "in_qp")
+FEEDBACK_FORCE_IN_DYNAMICS = ("none", "desired", "measured")
 DYNAMICS = ("drake", "pinocchio")
 
 
@@ -75,6 +76,12 @@ class WholeBodyControllerConfig:
     # "feedback" mode: the commanded force's part along the surface is kept within this
     # fraction of the candidate's mu times the measured normal force (0: not limited).
     feedback_cone_fraction: float = nonnegative(0.0)
+    # "feedback" mode: which hand force the QP's equations of motion carry while in
+    # contact: "none" (the paper: the QP plans as if the palm were free, and the law's
+    # torque is added after it), "desired" (the planned force f_d) or "measured"
+    # (f_meas). With one, the feet's forces are planned knowing the hand's push on the
+    # body, and only the law's remainder is added after the QP.
+    feedback_force_in_dynamics: str = one_of("none", FEEDBACK_FORCE_IN_DYNAMICS)
     # Weight of ||f_hand - f_desired||^2 in the "in_qp" mode, per N^2.
     hand_force_weight: float = nonnegative(1.0)
     # Friction coefficient of the hand on the wall (paper: mu = 1), dimensionless.

@@ -386,12 +386,22 @@ class WholeBodyController(LeafSystem):
                 hand_in_qp = False
             self._fill_tasks(scratch, kin, phase, swing_memory, com_desired, mode,
                              hand_target, hand_in_qp, t)
+            feedback_in_contact = (config.hand_force_mode == "feedback"
+                                   and mode == HandMode.IN_CONTACT)
+            known = None
+            if feedback_in_contact and config.feedback_force_in_dynamics != "none":
+                known = (f_desired if config.feedback_force_in_dynamics == "desired"
+                         else f_measured)
+                if scratch.hand_mu > 0.0:
+                    known = _within_cone_and_limit(known, normal, scratch.hand_mu,
+                                                   scratch.hand_max_normal_force_n)
             self._qp.assemble(
                 scratch.buffers, kin, scratch.stack, phase.stance, hand_in_qp, f_desired,
                 config.hand_force_weight, R_WC, scratch.hand_max_normal_force_n,
                 config.stance_foot_kd, config.hand_position.kd,
                 config.acceleration_regularization,
                 config.force_regularization, config.min_corner_normal_force_n,
+                known_hand_force=known,
             )
             t2 = time.perf_counter()
             solution = self._qp.solve(scratch.buffers)
@@ -403,12 +413,14 @@ class WholeBodyController(LeafSystem):
             if solution.success:  # solve() checked tau finite
                 u = solution.tau
                 finite = True
-                if config.hand_force_mode == "feedback" and mode == HandMode.IN_CONTACT:
+                if feedback_in_contact:
                     command = f_desired + config.force_feedback_gain * (f_desired - f_measured)
                     if config.feedback_cone_fraction > 0.0 and scratch.hand_mu > 0.0:
                         command = _within_measured_cone(
                             command, f_measured, normal,
                             config.feedback_cone_fraction * scratch.hand_mu)
+                    if known is not None:
+                        command = command - known  # the QP's u carries -B^T J^T known
                     u = u - self._B_T @ (kin.J_hand.T @ command)
                     finite = bool(np.isfinite(u).all())
                     if finite and np.any(np.abs(u) > self._torque_limits):
@@ -480,11 +492,12 @@ class WholeBodyController(LeafSystem):
         normal = zeros
         scratch.hand_max_normal_force_n = self._config.hand_max_normal_force_n
         scratch.hand_mu = 0.0
-        if command.candidate is not None and (not feedback
-                                              or self._config.feedback_cone_fraction > 0.0):
+        if command.candidate is not None and (
+                not feedback or self._config.feedback_cone_fraction > 0.0
+                or self._config.feedback_force_in_dynamics != "none"):
             normal = np.array(command.candidate.normal, dtype=float)
             scratch.hand_mu = float(command.candidate.mu)
-        if not feedback and command.candidate is not None:
+        if command.candidate is not None:
             # The candidate's own limit, the one the planner planned within.
             scratch.hand_max_normal_force_n = float(command.candidate.max_normal_force)
         return mode, hand_target, f_desired, f_measured, normal
@@ -547,6 +560,20 @@ def _within_measured_cone(command, measured, normal, mu):
     if size <= limit:
         return command
     return command_normal * normal + (limit / size) * along
+
+
+def _within_cone_and_limit(force, normal, mu, max_normal):
+    """``force`` (3,) with its normal part (``normal`` toward the robot) clipped to
+    ``[0, max_normal]`` and its part along the surface scaled down to at most ``mu``
+    times that, N: the force a contact within its candidate's cone and limit gives."""
+    force_normal = float(normal @ force)
+    along = force - force_normal * normal
+    clipped = min(max(force_normal, 0.0), max_normal)
+    size = float(np.linalg.norm(along))
+    limit = mu * clipped
+    if size > limit:
+        along = (limit / size) * along
+    return clipped * normal + along
 
 
 def _status_from_counters(counters: np.ndarray, timing=None) -> ControllerStatus:

@@ -9,7 +9,9 @@ Pure numpy + daqp, no Drake systems. Decision variables (the full layout)
   ``f = R_WS E lambda_corner``; its normal component is ``sum(lambda_corner)`` and the
   cone is exactly ``|f_x| <= mu f_z, |f_y| <= mu f_z`` in the sole frame.
 - ``f_hand``: the force ON the robot at the palm, world frame, in newtons (DESIGN sign
-  convention). Fixed to 0 unless the hand force lives in the QP ("in_qp" mode).
+  convention). Fixed to 0 unless the hand force lives in the QP ("in_qp" mode); a
+  hand force the caller takes as known enters the equations of motion beside the bias
+  instead (``assemble``'s ``known_hand_force``).
 
 Constraints: the 6 floating-base rows of ``M vdot + bias = B u + sum J_S^T w_S +
 J_H^T f_hand`` (equalities), one 6-row spatial acceleration constraint per stance sole,
@@ -220,7 +222,8 @@ class InverseDynamicsQp:
                  f_hand_desired, hand_force_weight: float, R_WC_hand,
                  hand_max_normal_force: float, stance_foot_kd: float,
                  hand_contact_kd: float, acceleration_regularization: float,
-                 force_regularization: float, min_corner_normal_force: float = 0.0) -> None:
+                 force_regularization: float, min_corner_normal_force: float = 0.0,
+                 known_hand_force=None) -> None:
         """Fills the buffers of this tick's configuration and marks them active.
 
         Args:
@@ -242,6 +245,10 @@ class InverseDynamicsQp:
             hand_contact_kd: palm acceleration target ``-kd v_WH`` in contact, in 1/s.
             acceleration_regularization, force_regularization: diagonal Hessian terms.
             min_corner_normal_force: lower bound on each stance corner's normal force, N.
+            known_hand_force: (3,) or None: a force ON the robot at the palm, world, N,
+                taken as known (not a variable): it enters the equations of motion as
+                ``J_H^T f`` beside the bias, so the floating-base rows plan with it and
+                the torques ``u`` include ``-B^T J_H^T f``. Not with ``hand_in_qp``.
         """
         key = self._key(stance, hand_in_qp)
         workspace.active = key
@@ -292,14 +299,19 @@ class InverseDynamicsQp:
                 lower[columns] = min_corner_normal_force / NUM_EDGES
         if sh is not None:
             D[:, sh] = -kin.J_hand.T
-        buffers.bias[:] = kin.bias
+        bias = buffers.bias
+        bias[:] = kin.bias
+        if known_hand_force is not None:
+            if hand_in_qp:
+                raise ConfigError("known_hand_force and hand_in_qp exclude each other")
+            bias -= kin.J_hand.T @ known_hand_force
 
         # General rows, one block after the other (their order is fixed by the layout):
         # row r's bounds sit at n + r.
         # Floating-base equations of motion: D_base x = -bias_base.
         nb = self.num_base_rows
         A[:nb] = D[self._base_index]
-        upper[n: n + nb] = -kin.bias[self._base_index]
+        upper[n: n + nb] = -bias[self._base_index]
         lower[n: n + nb] = upper[n: n + nb]
         row = nb
         # Stance soles: J_S vdot = -Jdot_v_S - kd V_WS (6 rows each; force columns zero).
@@ -333,7 +345,7 @@ class InverseDynamicsQp:
             row += 3
         # Torque limits last: u = B^T (D x + bias) within +- limits. Their matrix rows
         # B^T D are written only when a solve needs them (``_torque_rows``).
-        Bb = self._transpose_B(kin.bias)
+        Bb = self._transpose_B(bias)
         buffers.torque_bias = Bb
         upper[n + row: n + row + self.na] = self._torque_limits - Bb
         lower[n + row: n + row + self.na] = -self._torque_limits - Bb
@@ -415,7 +427,8 @@ class InverseDynamicsQp:
 @dataclasses.dataclass
 class QpBuffers:
     """Preallocated data of one compact QP: daqp's ``H, f, A, upper, lower, sense`` and
-    the dynamics rows ``D`` (nv x n) with ``bias``.
+    the dynamics rows ``D`` (nv x n) with ``bias`` (the kinematics' bias minus
+    ``J_H^T f`` of a known hand force, when the assembly was given one).
 
     ``full_index[j]`` is the full-layout index of compact variable j; ``lambda_columns``
     the compact columns of each stance foot's edge coefficients (None in swing);
