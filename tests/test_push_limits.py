@@ -379,6 +379,41 @@ def test_hand_polygon_real_plans_the_hands_runs_on_the_baselines_foot():
         "hand on the real foot, DCM trigger"
 
 
+def test_set_gives_every_run_its_fields_and_the_results_name_them():
+    """``--set``: every case of the grid (both baselines and the hand) runs with the
+    fields, beside the Stage-1 fields; the settings, the label and the printed command
+    name them."""
+    import argparse
+
+    from drake_handmpc.experiments import push_sweep
+    from drake_handmpc.experiments.push_recovery import add_push_arguments, cases_from_args
+    from drake_handmpc.sweeps import push as pr
+    from drake_handmpc.sweeps.push_protocol import TOWARD_WALL_XY
+    from drake_handmpc.sweeps.push_tables import grid_settings, settings_label, sweep_command
+
+    parser = argparse.ArgumentParser()
+    add_push_arguments(parser, default_plant="humanoid", default_distances=[1],
+                       default_phases=[0.2], default_out="out")
+    text = "{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}}"
+    args = parser.parse_args(["--set", text, "--stage1", "{contact_planner: {trigger: dcm}}"])
+    cases = cases_from_args(args, [TOWARD_WALL_XY])
+    scenarios = [pr.case_scenario(case, 10.0) for case in cases]
+    assert len(scenarios) == 3
+    assert [s.hand.contact_phase.guard_deceleration_mps2 for s in scenarios] == [5.0] * 3
+    assert [s.contact_planner.trigger for s in scenarios] == ["dcm"] * 3
+    default = pr.case_scenario(pr.make_push_case(plant="humanoid", gait_phase=0.2), 10.0)
+    assert default.hand.contact_phase.guard_deceleration_mps2 == 1.0
+    settings = grid_settings(cases)
+    assert settings["overrides"] == text
+    assert settings_label(settings) == (
+        "DCM trigger (hand.contact_phase.guard_deceleration_mps2=5.0)")
+    records = [_sweep_record(case, 4.0, 4.0, "capture_point") for case in cases]
+    document = push_sweep.summarize(records, cases)
+    assert sweep_command(document).endswith(
+        "--stage1 '{contact_planner: {trigger: dcm}}' --set "
+        "'{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}}'")
+
+
 def test_a_bar_without_a_case_says_not_run_not_failed():
     """A sweep run without baselines has no no-hand cases: their bars say "not run"; a
     case that did not finish says "failed"; a finished one names what failed first."""

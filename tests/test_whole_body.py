@@ -632,6 +632,40 @@ def test_the_feedback_cone_fraction_limits_the_commanded_force_along_the_surface
             -command @ palm_velocity, abs=1e-6)
 
 
+def test_the_qp_plans_with_the_measured_hand_force_within_the_cone_and_limit(model):
+    """``feedback_force_in_dynamics``: "measured" puts the measured force, its normal part
+    clipped to the candidate's limit and its part along the surface to mu times that, into
+    the QP's equations of motion; "desired" puts the desired force there. Here the
+    measured force has 60 N along the normal (+y) against a 40 N limit and 30.4 N along
+    the surface against mu 0.5: the QP must plan what "desired" plans for the force
+    written out below, 40 N normal and 20 N along the surface. "none" plans another
+    motion (the hand's push is then missing from the plan)."""
+    from drake_handmpc.core.contacts import ContactCandidate
+
+    plant, q0 = model
+    candidate = ContactCandidate.from_normal(np.array([0.3, -0.2, 1.0]),
+                                             np.array([0.0, 1.0, 0.0]), 0.5, 40.0, "wall")
+    v0 = np.zeros(plant.num_velocities())
+    com = np.r_[[-0.003, 0.0, 0.78], np.zeros(6)]
+    measured = np.array([30.0, 60.0, 5.0])
+    along = np.array([30.0, 0.0, 5.0])
+    expected = np.array([0.0, 40.0, 0.0]) + 20.0 / np.linalg.norm(along) * along
+
+    def accelerations(mode, f_desired, f_measured):
+        config = WholeBodyControllerConfig(feedback_force_in_dynamics=mode)
+        controller = WholeBodyController(plant, config, q0, CORNERS, hand="right")
+        context = _tick_once(controller, plant, q0, v0, com, HandMode.IN_CONTACT,
+                             f_desired, f_measured, candidate)
+        assert controller.GetOutputPort("controller_status").Eval(context).failure_count == 0
+        return controller.GetOutputPort("desired_accelerations").Eval(context).copy()
+
+    from_measured = accelerations("measured", [0.0, 20.0, 0.0], measured)
+    from_desired = accelerations("desired", expected, [0.0, 3.0, 0.0])
+    without = accelerations("none", [0.0, 20.0, 0.0], measured)
+    np.testing.assert_allclose(from_measured, from_desired, atol=1e-8)
+    assert np.max(np.abs(without - from_measured)) > 1e-3  # measured: 3.7e-3
+
+
 def test_support_phase_from_footstep_plan():
     step = Footstep(position_xy=np.array([0.1, -0.1]), side="right", liftoff_time_s=1.0,
                     touchdown_time_s=2.0)

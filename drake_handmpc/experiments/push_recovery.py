@@ -89,10 +89,10 @@ def add_push_arguments(parser, *, default_plant: str, default_distances, default
     parser.add_argument("--stage1", default="{}", metavar="YAML",
                         help="mpc / contact_planner fields for every run, e.g. "
                              "'{mpc: {terminal: none}, contact_planner: {trigger: dcm}}'")
-    parser.add_argument("--whole-body", default="{}", metavar="YAML",
-                        help="whole_body fields for every humanoid run, e.g. "
-                             "'{feedback_force_in_dynamics: measured}' (the reduced model "
-                             "has no whole-body controller)")
+    parser.add_argument("--set", dest="overrides", default="{}", metavar="YAML",
+                        help="whole_body and hand fields for every run, e.g. '{whole_body: "
+                             "{feedback_force_in_dynamics: measured}}' (the reduced model "
+                             "takes hand fields only, not hand.contact_phase)")
     parser.add_argument("--out", type=Path, default=Path(default_out),
                         help=f"output folder (default {default_out})")
 
@@ -117,7 +117,7 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
     from drake_handmpc.core.yaml_check import compose_yaml
 
     compose_yaml(args.stage1, "--stage1")  # depth, expansion, duplicate keys, tags
-    compose_yaml(getattr(args, "whole_body", "{}"), "--whole-body")
+    compose_yaml(getattr(args, "overrides", "{}"), "--set")
     stage1 = yaml.safe_load(args.stage1)
     mpc = stage1.get("mpc") if isinstance(stage1, dict) else None
     if isinstance(mpc, dict) and "support_polygon_scale" in mpc:
@@ -144,7 +144,7 @@ def cases_from_args(args, directions_xy) -> list[PushRecoveryCase]:
                         hand_enabled=hand, seed=args.seed, settle_s=args.settle,
                         force_max_n=args.force_max, force_tol_n=args.force_tol, mu=args.mu,
                         stage1=args.stage1, stage1_polygon=polygon,
-                        whole_body=getattr(args, "whole_body", "{}"),
+                        overrides=getattr(args, "overrides", "{}"),
                         monotonic_grid_points=getattr(args, "grid_points",
                                                       MONOTONIC_GRID_POINTS)))
     return cases

@@ -103,10 +103,10 @@ class PushRecoveryCase:
         stage1: YAML mapping with ``mpc`` and/or ``contact_planner`` fields set on
             both plants (e.g. ``{mpc: {terminal: none}, contact_planner: {trigger:
             dcm}}``); ``"{}"`` keeps the defaults.
-        whole_body: YAML mapping of ``whole_body`` fields (the humanoid's whole-body
-            controller, e.g. ``{feedback_force_in_dynamics: measured}``), set on every run
-            of a humanoid case; ``"{}"`` keeps the defaults (the reduced model has no
-            whole-body controller and refuses anything else).
+        overrides: YAML mapping of ``whole_body`` and ``hand`` fields set on every run
+            (e.g. ``{whole_body: {feedback_force_in_dynamics: measured}}``); ``"{}"``
+            keeps the defaults. The reduced model, which has no whole-body controller
+            and no contact phase, refuses ``whole_body`` and ``hand.contact_phase``.
         wall_side: the plant's wall-side foot, "left" or "right" (:func:`plant_wall_side`);
             the gait phase counts from its first lift-off.
         stage1_polygon: one of ``STAGE1_POLYGONS``: ``"real"`` replaces the
@@ -132,7 +132,7 @@ class PushRecoveryCase:
     force_tol_n: float = 5.0
     mu: float = 1.0
     stage1: str = "{}"
-    whole_body: str = "{}"
+    overrides: str = "{}"
     wall_side: str = "left"
     stage1_polygon: str = "conservative"
     monotonic_grid_points: int = MONOTONIC_GRID_POINTS
@@ -172,7 +172,7 @@ class PushRecoveryCase:
         require_positive("case.force_tol_n", self.force_tol_n)
         require_positive("case.mu", self.mu)
         check_stage1(self.stage1)
-        check_whole_body(self.whole_body, self.plant)
+        check_overrides(self.overrides, self.plant)
         if self.wall_side not in ("left", "right"):
             raise ConfigError(f"case.wall_side={self.wall_side!r} must be 'left' or 'right'")
         if self.stage1_polygon not in STAGE1_POLYGONS:
@@ -257,53 +257,67 @@ def _check_stage1_text(text: str) -> None:
             raise ConfigError(f"case.stage1={text!r} ({plant}): {error}") from None
 
 
-def check_whole_body(text: str, plant: str) -> None:
-    """Checks a case's ``whole_body`` YAML: ``"{}"``, or on the humanoid a mapping of
-    ``whole_body`` fields its scenario accepts.
+OVERRIDE_GROUPS = ("whole_body", "hand")
+"""The scenario groups a case's ``overrides`` may set (the sweep sets push, surfaces, gait
+and simulation per case; Stage 1's fields are the case's ``stage1``)."""
+
+
+def check_overrides(text: str, plant: str) -> None:
+    """Checks a case's ``overrides`` YAML: a mapping of ``OVERRIDE_GROUPS`` mappings whose
+    fields the plant's scenario accepts.
 
     Raises:
-        ConfigError: not such a mapping, a field or value the scenario refuses (named), or
-            fields for the reduced model (which has no whole-body controller).
+        ConfigError: not such a mapping, another group, a field or value the scenario
+            refuses (named), or on the reduced model ``whole_body`` or
+            ``hand.contact_phase`` (it has neither).
     """
     if not isinstance(text, str):
-        raise ConfigError(f"case.whole_body={text!r} must be a mapping of whole_body fields")
-    _check_whole_body_text(text, plant)
+        raise ConfigError(f"case.overrides={text!r} must be a mapping with {OVERRIDE_GROUPS} "
+                          "mappings")
+    _check_overrides_text(text, plant)
 
 
 @functools.lru_cache(maxsize=64)
-def _check_whole_body_text(text: str, plant: str) -> None:
+def _check_overrides_text(text: str, plant: str) -> None:
     import yaml
 
     from drake_handmpc.core.yaml_check import compose_yaml
     from drake_handmpc.scenarios.scenario import load_scenario
 
     try:
-        compose_yaml(text, "case.whole_body")
+        compose_yaml(text, "case.overrides")
         data = yaml.safe_load(text)
     except yaml.YAMLError as error:
-        raise ConfigError(f"case.whole_body={text!r} is not YAML: {error}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"case.whole_body={text!r} must be a mapping of whole_body fields")
+        raise ConfigError(f"case.overrides={text!r} is not YAML: {error}") from None
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ConfigError(f"case.overrides={text!r} must be a mapping with {OVERRIDE_GROUPS} "
+                          "mappings")
+    others = sorted(set(data) - set(OVERRIDE_GROUPS))
+    if others:
+        raise ConfigError(f"case.overrides={text!r}: {others} cannot be set here; it takes "
+                          f"{OVERRIDE_GROUPS} fields (mpc and contact_planner: the case's "
+                          "stage1; push, surfaces, gait and simulation are set per case)")
+    if plant == "lipm" and ("whole_body" in data or "contact_phase" in data.get("hand", {})):
+        raise ConfigError(f"case.overrides={text!r}: the reduced model has no whole-body "
+                          "controller and no contact phase (whole_body and "
+                          "hand.contact_phase are the humanoid's)")
     if not data:
         return
-    if plant != "humanoid":
-        raise ConfigError(f"case.whole_body={text!r}: the {plant} plant has no whole-body "
-                          "controller (humanoid only)")
     try:
-        load_scenario(None, CASE_SCENARIOS[plant], scenario_text=_merged_text("{}", text))
+        load_scenario(None, CASE_SCENARIOS[plant], scenario_text=text)
     except ConfigError as error:
-        raise ConfigError(f"case.whole_body={text!r}: {error}") from None
+        raise ConfigError(f"case.overrides={text!r}: {error}") from None
 
 
-def _merged_text(stage1_text: str, whole_body_text: str) -> str:
-    """One scenario override: the Stage-1 mapping with ``whole_body`` beside it."""
+def _merged_text(stage1_text: str, overrides_text: str) -> str:
+    """One scenario override: the Stage-1 mapping with the case's overrides beside it."""
     import yaml
 
-    whole_body = yaml.safe_load(whole_body_text) or {}
-    if not whole_body:
+    overrides = yaml.safe_load(overrides_text) or {}
+    if not overrides:
         return stage1_text
     data = yaml.safe_load(stage1_text) or {}
-    data["whole_body"] = whole_body
+    data.update(overrides)
     return yaml.safe_dump(data, default_flow_style=True).strip()
 
 
@@ -326,7 +340,7 @@ def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: 
                    force_max_n: float = 800.0, force_tol_n: float = 5.0, mu: float = 1.0,
                    foot_clearance_m: float = FOOT_CLEARANCE_M,
                    gait: GaitConfig | None = None, stage1: str = "{}",
-                   stage1_polygon: str = "conservative", whole_body: str = "{}",
+                   stage1_polygon: str = "conservative", overrides: str = "{}",
                    monotonic_grid_points: int = MONOTONIC_GRID_POINTS) -> PushRecoveryCase:
     """A validated case with the wall distance and push onset derived from their labels.
 
@@ -346,7 +360,7 @@ def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: 
         gait: the gait (default GaitConfig(), what the closed loops run).
         stage1: ``mpc`` / ``contact_planner`` fields for both plants, YAML text.
         stage1_polygon: "conservative" or "real" (see :class:`PushRecoveryCase`).
-        whole_body: ``whole_body`` fields of the humanoid's runs, YAML text.
+        overrides: ``whole_body`` / ``hand`` fields of every run, YAML text.
         monotonic_grid_points: the coarse grid's size below the bracket.
     """
     direction = require_finite_array("push_direction_xy", push_direction_xy, (2,))
@@ -367,7 +381,7 @@ def make_push_case(*, plant: str = "lipm", recovery_steps: int = 1, gait_phase: 
         hand_enabled=bool(hand_enabled), seed=int(seed), settle_s=float(settle_s),
         force_min_n=float(force_min_n), force_max_n=float(force_max_n),
         force_tol_n=float(force_tol_n), mu=float(mu), stage1=str(stage1),
-        whole_body=str(whole_body), wall_side=wall_side, stage1_polygon=str(stage1_polygon),
+        overrides=str(overrides), wall_side=wall_side, stage1_polygon=str(stage1_polygon),
         monotonic_grid_points=int(monotonic_grid_points),
     ).validate()
 
@@ -463,7 +477,7 @@ def case_scenario(case: PushRecoveryCase, force_n: float):
     from drake_handmpc.scenarios.scenario import load_scenario
     from drake_handmpc.stations.station import min_run_after_push_s
 
-    text = _merged_text(case.stage1_text(), case.whole_body)
+    text = _merged_text(case.stage1_text(), case.overrides)
     scenario = load_scenario(scenario_name=CASE_SCENARIOS[case.plant], scenario_text=text)
     steps = recovery_steps_allowed(case.wall_y_m, scenario.gait, case.foot_clearance_m)
     if steps != case.recovery_steps:

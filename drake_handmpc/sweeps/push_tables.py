@@ -255,7 +255,7 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
         "foot_clearance_m": first.foot_clearance_m,
         "mu": first.mu,
         "stage1": first.stage1,
-        "whole_body": first.whole_body,
+        "overrides": first.overrides,
         "hand_polygon": next((case.stage1_polygon for case in cases if case.hand_enabled),
                              None),
         "seed": first.seed,
@@ -385,16 +385,17 @@ def per_distance_rows(cells: Sequence[dict]) -> list[dict]:
 # --------------------------------------------------------------------------- the README table
 
 def stage1_label(stage1_text: str, hand_polygon: str | None = None,
-                 whole_body_text: str = "{}") -> str:
-    """A short name of a sweep's ``--stage1`` YAML, ``--hand-polygon`` and
-    ``--whole-body`` YAML: ``default``, ``DCM trigger``, ``paper's Stage 1``
+                 overrides_text: str = "{}") -> str:
+    """A short name of a sweep's ``--stage1`` YAML, ``--hand-polygon`` and ``--set``
+    YAML: ``default``, ``DCM trigger``, ``paper's Stage 1``
     (``mpc.terminal: none``), ``hand on the real foot`` (``--hand-polygon real``), with
     any other field named in brackets."""
     import yaml
 
     data = yaml.safe_load(stage1_text or "{}") or {}
     mpc, planner = dict(data.get("mpc") or {}), dict(data.get("contact_planner") or {})
-    planner.update(yaml.safe_load(whole_body_text or "{}") or {})
+    for group, fields in (yaml.safe_load(overrides_text or "{}") or {}).items():
+        planner.update({f"{group}.{key}": value for key, value in _flat(fields)})
     names = ["hand on the real foot"] if hand_polygon == "real" else []
     if mpc.pop("terminal", None) == "none":
         names.append("paper's Stage 1")
@@ -405,10 +406,19 @@ def stage1_label(stage1_text: str, hand_polygon: str | None = None,
     return label + (f" ({', '.join(others)})" if others else "")
 
 
+def _flat(fields: dict, prefix: str = ""):
+    """``(dotted key, value)`` of a nested mapping's leaves."""
+    for key, value in fields.items():
+        if isinstance(value, dict):
+            yield from _flat(value, f"{prefix}{key}.")
+        else:
+            yield f"{prefix}{key}", value
+
+
 def settings_label(settings: dict) -> str:
     """:func:`stage1_label` of a results.json's ``settings``."""
     return stage1_label(settings["stage1"], settings.get("hand_polygon"),
-                        settings.get("whole_body", "{}"))
+                        settings.get("overrides", "{}"))
 
 
 MODE_ORDER = ("default", "hand on the real foot", "DCM trigger", "paper's Stage 1")
@@ -438,8 +448,8 @@ def sweep_command(document: dict) -> str:
             parts += [flag, f"{settings[key]:g}"]
     if settings["stage1"] not in ("", "{}"):
         parts += ["--stage1", settings["stage1"]]
-    if settings.get("whole_body", "{}") not in ("", "{}"):
-        parts += ["--whole-body", settings["whole_body"]]
+    if settings.get("overrides", "{}") not in ("", "{}"):
+        parts += ["--set", settings["overrides"]]
     if settings.get("hand_polygon") == "real":
         parts += ["--hand-polygon", "real"]
     grid = settings.get("monotonic_grid_points")
