@@ -243,6 +243,42 @@ def test_the_same_push_without_the_hand_falls(no_hand_run, hand_run):
                                atol=1e-6, rtol=0.0)
 
 
+def test_a_body_contact_fall_names_the_bodies_that_touched(no_hand_run, hand_run):
+    """Without the hand the demo falls onto the wall: ``fall_bodies`` names the body groups
+    the logged forbidden-contact code holds at the fall; independently, SceneGraph's
+    penetration query on the logged positions at that sample finds those bodies (and no
+    other forbidden one) in the wall or the ground."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_handmpc.stations.falls import FALL_BODY_GROUPS
+    from drake_handmpc.stations.humanoid import FOOT_BODIES, HAND_BODIES
+    from drake_handmpc.stations.station import add_scenario_plant
+
+    scenario, result = no_hand_run
+    summary, log = result["summary"], result["log"]
+    assert summary["fall_reason"] == "body_contact"
+    builder = DiagramBuilder()
+    plant, _, instance, _ = add_scenario_plant(builder, scenario)
+    diagram = builder.Build()
+    context = plant.GetMyMutableContextFromRoot(diagram.CreateDefaultContext())
+    k = int(np.argmin(np.abs(log.times_s - summary["fall_time_s"])))
+    plant.SetPositions(context, log.q[k])
+    query = plant.get_geometry_query_input_port().Eval(context)
+    inspector = query.inspector()
+    robot = {plant.get_body(index).name() for index in plant.GetBodyIndices(instance)}
+    touching = set()
+    for pair in query.ComputePointPairPenetration():
+        for geometry in (pair.id_A, pair.id_B):
+            name = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry)).name()
+            if name in robot and name not in FOOT_BODIES + HAND_BODIES:
+                touching.add(name)
+    groups = {next((g for g in FALL_BODY_GROUPS[:-1] if g in name), "other")
+              for name in touching}
+    assert summary["fall_bodies"] and sorted(groups) == sorted(summary["fall_bodies"])
+    # The hand run did not fall: no bodies.
+    assert not hand_run[1]["summary"]["fell"] and hand_run[1]["summary"]["fall_bodies"] is None
+
+
 # ---------------------------------------------------------------------------------------
 # Determinism and the noisy, biased wrist sensor.
 

@@ -14,7 +14,9 @@ IN_CONTACT; every metric is computed up to ``fall_time_s``:
   :mod:`drake_handmpc.stations.falls`; reduced: the LipmPlant's latched capture-point and
   body-clearance criterion), judged over the whole run (a fall before the push counts
   too); the run stops ``falls.FALL_STOP_MARGIN_S`` after the fall (``sim_time_s`` says
-  where); ``error``: what stopped the simulator (null when nothing did);
+  where); ``fall_bodies`` (humanoid, a body-contact fall): the body groups touching at
+  the fall's first sample (``falls.FALL_BODY_GROUPS``: "head", "torso", ...), else null;
+  ``error``: what stopped the simulator (null when nothing did);
 - ``scenario``, ``hand_enabled``, ``push_force_n``, ``push_start_s``, ``push_duration_s``,
   ``push_impulse_ns`` (force times duration, N s): the run's settings;
 - ``chosen_contact``: the name of the first candidate the planner chose (null if none);
@@ -153,6 +155,19 @@ def force_tracking_mask(times_s: np.ndarray, hand_mode: np.ndarray,
     return in_contact & (times_s - onset_time >= settle_s - 1e-9)
 
 
+def fall_bodies(log) -> list[str] | None:
+    """The humanoid's body groups (``stations.falls.FALL_BODY_GROUPS``) touching at the
+    first sample of a body-contact fall; None for another fall, no fall or the reduced
+    model (whose body contact is its CoM crossing a clearance line)."""
+    from drake_handmpc.stations.falls import fall_body_groups
+
+    if not log.fell or log.fall_reason != "body_contact" or log.fall_signals is None:
+        return None
+    times = np.asarray(log.times_s, dtype=float)
+    first = int(np.argmin(np.abs(times - float(log.fall_time_s))))
+    return fall_body_groups(np.asarray(log.fall_signals)[first, 1])
+
+
 def summarize(scenario, log) -> dict:
     """The run's summary (module docstring) from its scenario and SimulationLog, on either
     plant; every metric is computed up to the fall (``log.until_fall()``)."""
@@ -195,6 +210,7 @@ def summarize(scenario, log) -> dict:
         "fell": bool(log.fell),
         "fall_time_s": fall_time_or_none(log.fell, log.fall_time_s),
         "fall_reason": log.fall_reason if log.fell else None,
+        "fall_bodies": fall_bodies(full_log),
         "error": log.error or None,
         "push_force_n": float(scenario.push.force_n),
         "push_start_s": float(scenario.push.start_s),

@@ -263,6 +263,8 @@ def run_signals(scenario, log) -> dict:
     Stage-1 plans up to the fall that needed the softened retry. Torque limits: the
     humanoid's actuation (None on the reduced model, which has no actuators).
     """
+    from drake_handmpc.running.closed_loop import fall_bodies
+
     full = log
     log = log.until_fall()
     times = np.asarray(log.times_s, dtype=float)
@@ -289,6 +291,7 @@ def run_signals(scenario, log) -> dict:
         "fell": fell,
         "fall_time_s": fall_time,
         "fall_reason": full.fall_reason if fell else "",
+        "fall_bodies": fall_bodies(full),
         **_hand_signals(times, mode, chosen, force, scenario.contact_candidates(), slipping),
         "no_candidate": bool(full.hand_planner_miqp_solves > 0
                              and full.hand_planner_last_reason),

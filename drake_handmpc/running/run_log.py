@@ -47,7 +47,8 @@ class SimulationLog:
     Humanoid only: ``q`` (T, nq) and ``v`` (T, nv) plant positions (rad, m) and
     velocities; ``hand_force_measured`` (T, 3) N; ``hand_target`` (T, 3) m;
     ``sole_positions`` (T, 2, 3) m (left, right); ``actuation`` (T, na) N m;
-    ``fall_signals`` (T, 2) pelvis height (m) and forbidden-contact flag; ``footstep``
+    ``fall_signals`` (T, 2) pelvis height (m) and forbidden-contact code
+    (``stations.falls.fall_body_code``: 0 none, bit i ``FALL_BODY_GROUPS[i]``); ``footstep``
     (T, 8) the MPC footstep plan (see ``walking.system.FOOTSTEP_VECTOR_SIZE``; zeros when
     not walking); ``hand_normal`` (3,) the unit normal of the surface the hand was sent to
     (the reach target's, or the first candidate the hand planner chose), NaN when there

@@ -48,6 +48,11 @@ what the models mean (before, a fallen humanoid was simulated for seconds on the
 and the reduced model's CoM ran off by kilometres). Summaries and figures end at the
 fall time itself, not at the stop."""
 
+FALL_BODY_GROUPS = ("pelvis", "thigh", "shin", "torso", "head", "other")
+"""The forbidden bodies a body-contact fall names (left and right counted as one): the
+logged forbidden-contact signal is a code with bit i set while a body of group i touches
+(:func:`fall_body_code`, :func:`fall_body_groups`)."""
+
 FALL_REASONS = ("pelvis_low", "body_contact", "simulation_error")
 """Why the humanoid fell: the pelvis below ``FallCriterion.pelvis_min_height_m`` (or a
 non-finite pose), a forbidden body touching something, or the simulator aborting the run.
@@ -82,12 +87,31 @@ def forbidden_contact_bodies(contact_results, plant, robot_body_indices, allowed
     return sorted(names)
 
 
+def fall_body_code(names) -> float:
+    """The forbidden-contact code of touching body names: bit i set for a body of
+    ``FALL_BODY_GROUPS[i]`` (a name containing the group's word; anything else "other");
+    0 for none."""
+    code = 0
+    for name in names:
+        group = next((i for i, word in enumerate(FALL_BODY_GROUPS[:-1]) if word in name),
+                     len(FALL_BODY_GROUPS) - 1)
+        code |= 1 << group
+    return float(code)
+
+
+def fall_body_groups(code: float) -> list[str]:
+    """The ``FALL_BODY_GROUPS`` set in a forbidden-contact code, in their order."""
+    value = int(round(float(code))) if np.isfinite(code) else 0
+    return [group for i, group in enumerate(FALL_BODY_GROUPS) if value & (1 << i)]
+
+
 def fell_from_log(pelvis_height_m, forbidden_contact_flags, times_s=None, window=None):
     """(fell, first_time_s) from logged pelvis heights and forbidden-contact flags.
 
     Args:
         pelvis_height_m: (T,) pelvis origin heights, in meters.
-        forbidden_contact_flags: (T,) 1 where a forbidden body touched something.
+        forbidden_contact_flags: (T,) forbidden-contact codes (:func:`fall_body_code`:
+            0 for none, >= 1 where a forbidden body touched something).
         times_s: (T,) sample times, seconds (needed with ``window``).
         window: optional (start_s, end_s) to judge only part of the run.
     Returns:
@@ -112,7 +136,8 @@ def fall_reason(pelvis_height_m: float, forbidden_contact_flag: float) -> str | 
 
     Args:
         pelvis_height_m: pelvis origin height, in meters (non-finite counts as low).
-        forbidden_contact_flag: 1 when a forbidden body touches something, else 0.
+        forbidden_contact_flag: the forbidden-contact code (>= 1 when a forbidden body
+            touches something, else 0).
     """
     height = float(pelvis_height_m)
     if not np.isfinite(height) or height < FallCriterion().pelvis_min_height_m:

@@ -16,7 +16,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_handmpc.core.scratch import declare_plant_context_scratch
 from drake_handmpc.core.validation import require_finite_array, require_nonnegative
-from drake_handmpc.stations.falls import forbidden_contact_bodies
+from drake_handmpc.stations.falls import fall_body_code, forbidden_contact_bodies
 
 
 class PushForceSource(LeafSystem):
@@ -141,8 +141,9 @@ class ComStateEstimator(LeafSystem):
 class FallMonitor(LeafSystem):
     """The signals of the fall definition (``drake_handmpc.stations.falls``).
 
-    Output ``fall_signals`` (2): the pelvis origin height in meters, and 1.0 when a robot
-    body other than the feet and hands is in contact (else 0.0).
+    Output ``fall_signals`` (2): the pelvis origin height in meters, and the
+    forbidden-contact code of the robot bodies other than the feet and hands in contact
+    (``falls.fall_body_code``: 0.0 for none, bit i for ``falls.FALL_BODY_GROUPS[i]``).
 
     .. pydrake_system::
 
@@ -186,4 +187,4 @@ class FallMonitor(LeafSystem):
         bad = forbidden_contact_bodies(
             self._contacts_port.Eval(context), self._plant, self._robot, self._allowed
         )
-        output.SetFromVector([height if np.isfinite(height) else -1.0, 1.0 if bad else 0.0])
+        output.SetFromVector([height if np.isfinite(height) else -1.0, fall_body_code(bad)])

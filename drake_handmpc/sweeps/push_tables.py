@@ -149,6 +149,10 @@ def cell_side(record: dict) -> dict:
         "survived_non_monotonic": result.get("non_monotonic"),
         "steps_toward_wall_at_first_fall": (result.get("at_failure") or {}).get(
             "steps_toward_wall"),
+        # The humanoid's bodies touching at the smallest failing run's fall (a body
+        # contact), e.g. ["head"]: None for another fall or a record without them.
+        "fall_bodies_at_first_fall": ((result.get("at_failure") or {}).get("signals")
+                                      or {}).get("fall_bodies"),
         "error": None,
     }
 
