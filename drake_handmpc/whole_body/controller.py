@@ -168,7 +168,11 @@ class WholeBodyController(LeafSystem):
     The hand force law in "feedback" mode (paper, Sec. V-C) is
     ``u = u_qp - B^T J_H^T (f_d + P (f_d - f_measured))``, with f the force ON the robot
     (so the robot pushes the wall with -f_d); the QP itself then plans without the hand
-    force, as in the paper. In "in_qp" mode the hand force is a QP variable in its
+    force, as in the paper. With ``feedback_force_in_dynamics`` "desired" or "measured"
+    (ours) the QP's equations of motion carry that force (the measured one clipped to the
+    candidate's cone and limit) as a known force at the palm, its torques then include
+    ``-B^T J_H^T`` of it, and only the law's remainder is added after the QP. In "in_qp"
+    mode the hand force is a QP variable in its
     friction pyramid (its normal bounded by the command's candidate's
     ``max_normal_force``, else ``hand_max_normal_force_n``), the palm is held at zero
     acceleration and ``||f - f_d||^2`` is penalized. A failed solve (or non-finite
