@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's five push sweeps about 21 minutes and the humanoid's six about 2 hours
+# reduced model's five push sweeps about 21 minutes and the humanoid's nine about 3 hours
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
@@ -50,3 +50,13 @@ drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-
 drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
     --stage1 '{contact_planner: {contact_friction_margin: 0.7}}' --baselines none \
     --out "$out/fig4_humanoid_margin07" $sweep_args
+# The humanoid with three options of the hand and the controller (ours; hand cases only, the
+# default's baselines): the measured hand force in the whole-body QP's dynamics, a faster
+# guarded approach, and the feedback's cone limit.
+for option in '{whole_body: {feedback_force_in_dynamics: measured}}:force_in_dynamics' \
+              '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}}:guard5' \
+              '{whole_body: {feedback_cone_fraction: 0.8}}:cone08'; do
+    drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
+        --set "${option%:*}" --baselines none \
+        --out "$out/fig4_humanoid_${option##*:}" $sweep_args
+done
