@@ -42,7 +42,6 @@ Seeds
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from collections.abc import Sequence
 
@@ -61,6 +60,12 @@ from drake_handmpc.environment import only_surface
 from drake_handmpc.environment.surface import FOOT_CLEARANCE_M
 from drake_handmpc.running import push_limits
 from drake_handmpc.running.closed_loop import run_closed_loop
+from drake_handmpc.sweeps.case_yaml import (
+    CASE_SCENARIOS,
+    check_overrides,
+    check_stage1,
+    merged_text,
+)
 from drake_handmpc.sweeps.push_protocol import (
     MONOTONIC_GRID_POINTS,
     PLANTS,
@@ -218,109 +223,6 @@ class PushRecoveryCase:
         return cls(**values).validate()
 
 
-def check_stage1(text: str) -> None:
-    """Checks a case's ``stage1`` YAML: a mapping with ``mpc`` (a Stage-1 entry, kind-tagged
-    or fields of the scenario's kind, see ``walking.planner``) and/or ``contact_planner``
-    fields, merged on the scenario of each plant (:func:`case_scenario`).
-
-    Raises:
-        ConfigError: not such a mapping, or a field or value the scenario refuses (named).
-    """
-    if not isinstance(text, str):
-        raise ConfigError(f"case.stage1={text!r} must be a mapping with 'mpc' and/or "
-                          "'contact_planner' mappings")
-    _check_stage1_text(text)
-
-
-@functools.lru_cache(maxsize=64)
-def _check_stage1_text(text: str) -> None:
-    """:func:`check_stage1` of a YAML text, once per text: a case is validated at every
-    run of its bisection, and loading both plants' scenarios takes about 0.1 s."""
-    import yaml
-
-    from drake_handmpc.core.yaml_check import compose_yaml
-    from drake_handmpc.scenarios.scenario import load_scenario
-
-    try:
-        compose_yaml(text, "case.stage1")  # bounded first: depth, expansion, duplicate keys
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ConfigError(f"case.stage1={text!r} is not YAML: {error}") from None
-    if not isinstance(data, dict) or not set(data) <= {"mpc", "contact_planner"} or not all(
-            isinstance(v, dict) for v in data.values()):
-        raise ConfigError(f"case.stage1={text!r} must be a mapping with 'mpc' and/or "
-                          "'contact_planner' mappings")
-    for plant, name in CASE_SCENARIOS.items():
-        try:
-            load_scenario(None, name, scenario_text=text)
-        except ConfigError as error:
-            raise ConfigError(f"case.stage1={text!r} ({plant}): {error}") from None
-
-
-OVERRIDE_GROUPS = ("whole_body", "hand")
-"""The scenario groups a case's ``overrides`` may set (the sweep sets push, surfaces, gait
-and simulation per case; Stage 1's fields are the case's ``stage1``)."""
-
-
-def check_overrides(text: str, plant: str) -> None:
-    """Checks a case's ``overrides`` YAML: a mapping of ``OVERRIDE_GROUPS`` mappings whose
-    fields the plant's scenario accepts.
-
-    Raises:
-        ConfigError: not such a mapping, another group, a field or value the scenario
-            refuses (named), or on the reduced model ``whole_body`` or
-            ``hand.contact_phase`` (it has neither).
-    """
-    if not isinstance(text, str):
-        raise ConfigError(f"case.overrides={text!r} must be a mapping with {OVERRIDE_GROUPS} "
-                          "mappings")
-    _check_overrides_text(text, plant)
-
-
-@functools.lru_cache(maxsize=64)
-def _check_overrides_text(text: str, plant: str) -> None:
-    import yaml
-
-    from drake_handmpc.core.yaml_check import compose_yaml
-    from drake_handmpc.scenarios.scenario import load_scenario
-
-    try:
-        compose_yaml(text, "case.overrides")
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ConfigError(f"case.overrides={text!r} is not YAML: {error}") from None
-    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
-        raise ConfigError(f"case.overrides={text!r} must be a mapping with {OVERRIDE_GROUPS} "
-                          "mappings")
-    others = sorted(set(data) - set(OVERRIDE_GROUPS))
-    if others:
-        raise ConfigError(f"case.overrides={text!r}: {others} cannot be set here; it takes "
-                          f"{OVERRIDE_GROUPS} fields (mpc and contact_planner: the case's "
-                          "stage1; push, surfaces, gait and simulation are set per case)")
-    if plant == "lipm" and ("whole_body" in data or "contact_phase" in data.get("hand", {})):
-        raise ConfigError(f"case.overrides={text!r}: the reduced model has no whole-body "
-                          "controller and no contact phase (whole_body and "
-                          "hand.contact_phase are the humanoid's)")
-    if not data:
-        return
-    try:
-        load_scenario(None, CASE_SCENARIOS[plant], scenario_text=text)
-    except ConfigError as error:
-        raise ConfigError(f"case.overrides={text!r}: {error}") from None
-
-
-def _merged_text(stage1_text: str, overrides_text: str) -> str:
-    """One scenario override: the Stage-1 mapping with the case's overrides beside it."""
-    import yaml
-
-    overrides = yaml.safe_load(overrides_text) or {}
-    if not overrides:
-        return stage1_text
-    data = yaml.safe_load(stage1_text) or {}
-    data.update(overrides)
-    return yaml.safe_dump(data, default_flow_style=True).strip()
-
-
 def direction_from_angle(angle_deg: float) -> tuple[float, float]:
     """Unit (x, y) of a push direction given by its angle from +x toward +y, degrees.
 
@@ -448,13 +350,9 @@ def _judged(signals: dict) -> dict:
             "signals": signals}
 
 
-CASE_SCENARIOS = {"humanoid": "default", "lipm": "lipm_push"}
-"""The shipped scenario each plant's cases start from (both: a wall, a hand, a push)."""
-
-
 def case_scenario(case: PushRecoveryCase, force_n: float):
     """The closed-loop Scenario of a case on its plant: the shipped scenario of
-    ``CASE_SCENARIOS`` (the humanoid's demo, the reduced model's ``lipm_push``) with the
+    ``case_yaml.CASE_SCENARIOS`` (the humanoid's demo, the reduced model's ``lipm_push``) with the
     case's Stage-1 fields, wall distance and clearance, push, hand switch, friction and
     seed.
 
@@ -477,7 +375,7 @@ def case_scenario(case: PushRecoveryCase, force_n: float):
     from drake_handmpc.scenarios.scenario import load_scenario
     from drake_handmpc.stations.station import min_run_after_push_s
 
-    text = _merged_text(case.stage1_text(), case.overrides)
+    text = merged_text(case.stage1_text(), case.overrides)
     scenario = load_scenario(scenario_name=CASE_SCENARIOS[case.plant], scenario_text=text)
     steps = recovery_steps_allowed(case.wall_y_m, scenario.gait, case.foot_clearance_m)
     if steps != case.recovery_steps:

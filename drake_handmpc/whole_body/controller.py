@@ -24,6 +24,7 @@ from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import contiguous_index, require_finite_array
 from drake_handmpc.hand.command import HandCommand, HandMode
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
+from drake_handmpc.whole_body.hand_force import within_cone_and_limit, within_measured_cone
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
 from drake_handmpc.whole_body.qp import InverseDynamicsQp
 from drake_handmpc.whole_body.support import LEFT, RIGHT, support_phase_from_plan
@@ -397,7 +398,7 @@ class WholeBodyController(LeafSystem):
                 known = (f_desired if config.feedback_force_in_dynamics == "desired"
                          else f_measured)
                 if scratch.hand_mu > 0.0:
-                    known = _within_cone_and_limit(known, normal, scratch.hand_mu,
+                    known = within_cone_and_limit(known, normal, scratch.hand_mu,
                                                    scratch.hand_max_normal_force_n)
             self._qp.assemble(
                 scratch.buffers, kin, scratch.stack, phase.stance, hand_in_qp, f_desired,
@@ -420,7 +421,7 @@ class WholeBodyController(LeafSystem):
                 if feedback_in_contact:
                     command = f_desired + config.force_feedback_gain * (f_desired - f_measured)
                     if config.feedback_cone_fraction > 0.0 and scratch.hand_mu > 0.0:
-                        command = _within_measured_cone(
+                        command = within_measured_cone(
                             command, f_measured, normal,
                             config.feedback_cone_fraction * scratch.hand_mu)
                     if known is not None:
@@ -551,33 +552,6 @@ class WholeBodyController(LeafSystem):
         )
         u = np.clip(u, -self._torque_limits, self._torque_limits)
         return u if np.all(np.isfinite(u)) else np.zeros(self._na)
-
-
-def _within_measured_cone(command, measured, normal, mu):
-    """``command`` (3,) with its part along the surface (normal ``normal``, toward the
-    robot) scaled down to at most ``mu`` times the measured normal force (>= 0), N."""
-    measured_normal = max(float(normal @ measured), 0.0)
-    command_normal = float(normal @ command)
-    along = command - command_normal * normal
-    size = float(np.linalg.norm(along))
-    limit = mu * measured_normal
-    if size <= limit:
-        return command
-    return command_normal * normal + (limit / size) * along
-
-
-def _within_cone_and_limit(force, normal, mu, max_normal):
-    """``force`` (3,) with its normal part (``normal`` toward the robot) clipped to
-    ``[0, max_normal]`` and its part along the surface scaled down to at most ``mu``
-    times that, N: the force a contact within its candidate's cone and limit gives."""
-    force_normal = float(normal @ force)
-    along = force - force_normal * normal
-    clipped = min(max(force_normal, 0.0), max_normal)
-    size = float(np.linalg.norm(along))
-    limit = mu * clipped
-    if size > limit:
-        along = (limit / size) * along
-    return clipped * normal + along
 
 
 def _status_from_counters(counters: np.ndarray, timing=None) -> ControllerStatus:

@@ -1,0 +1,35 @@
+"""The two clips of the hand force the controller's "feedback" mode applies: the
+commanded force's part along the surface kept within a fraction of mu times the measured
+normal force (``feedback_cone_fraction``), and a force brought within a candidate's cone
+and normal-force limit (the known force of ``feedback_force_in_dynamics``). Forces are ON
+the robot, N, world; ``normal`` is the surface's unit normal toward the robot.
+"""
+
+import numpy as np
+
+
+def within_measured_cone(command, measured, normal, mu):
+    """``command`` (3,) with its part along the surface (normal ``normal``, toward the
+    robot) scaled down to at most ``mu`` times the measured normal force (>= 0), N."""
+    measured_normal = max(float(normal @ measured), 0.0)
+    command_normal = float(normal @ command)
+    along = command - command_normal * normal
+    size = float(np.linalg.norm(along))
+    limit = mu * measured_normal
+    if size <= limit:
+        return command
+    return command_normal * normal + (limit / size) * along
+
+
+def within_cone_and_limit(force, normal, mu, max_normal):
+    """``force`` (3,) with its normal part (``normal`` toward the robot) clipped to
+    ``[0, max_normal]`` and its part along the surface scaled down to at most ``mu``
+    times that, N: the force a contact within its candidate's cone and limit gives."""
+    force_normal = float(normal @ force)
+    along = force - force_normal * normal
+    clipped = min(max(force_normal, 0.0), max_normal)
+    size = float(np.linalg.norm(along))
+    limit = mu * clipped
+    if size > limit:
+        along = (limit / size) * along
+    return clipped * normal + along
