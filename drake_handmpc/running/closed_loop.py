@@ -155,23 +155,11 @@ def force_tracking_mask(times_s: np.ndarray, hand_mode: np.ndarray,
     return in_contact & (times_s - onset_time >= settle_s - 1e-9)
 
 
-def fall_bodies(log) -> list[str] | None:
-    """The humanoid's body groups (``stations.falls.FALL_BODY_GROUPS``) touching at the
-    first sample of a body-contact fall; None for another fall, no fall or the reduced
-    model (whose body contact is its CoM crossing a clearance line)."""
-    from drake_handmpc.stations.falls import fall_body_groups
-
-    if not log.fell or log.fall_reason != "body_contact" or log.fall_signals is None:
-        return None
-    times = np.asarray(log.times_s, dtype=float)
-    first = int(np.argmin(np.abs(times - float(log.fall_time_s))))
-    return fall_body_groups(np.asarray(log.fall_signals)[first, 1])
-
-
 def summarize(scenario, log) -> dict:
     """The run's summary (module docstring) from its scenario and SimulationLog, on either
     plant; every metric is computed up to the fall (``log.until_fall()``)."""
     from drake_handmpc.running.run_folder import fall_time_or_none
+    from drake_handmpc.stations.falls import fall_bodies
 
     full_log = log
     log = log.until_fall()

@@ -263,7 +263,7 @@ def run_signals(scenario, log) -> dict:
     Stage-1 plans up to the fall that needed the softened retry. Torque limits: the
     humanoid's actuation (None on the reduced model, which has no actuators).
     """
-    from drake_handmpc.running.closed_loop import fall_bodies
+    from drake_handmpc.stations.falls import fall_bodies
 
     full = log
     log = log.until_fall()

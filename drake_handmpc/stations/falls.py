@@ -105,6 +105,18 @@ def fall_body_groups(code: float) -> list[str]:
     return [group for i, group in enumerate(FALL_BODY_GROUPS) if value & (1 << i)]
 
 
+def fall_bodies(log) -> list[str] | None:
+    """The humanoid's body groups touching at the first sample of a body-contact fall
+    (:func:`fall_body_groups` of the logged code there), from a
+    ``running.run_log.SimulationLog``; None for another fall, no fall or the reduced
+    model (whose body contact is its CoM crossing a clearance line, no code logged)."""
+    if not log.fell or log.fall_reason != "body_contact" or log.fall_signals is None:
+        return None
+    times = np.asarray(log.times_s, dtype=float)
+    first = int(np.argmin(np.abs(times - float(log.fall_time_s))))
+    return fall_body_groups(np.asarray(log.fall_signals)[first, 1])
+
+
 def fell_from_log(pelvis_height_m, forbidden_contact_flags, times_s=None, window=None):
     """(fell, first_time_s) from logged pelvis heights and forbidden-contact flags.
 

@@ -16,7 +16,7 @@ CASE_SCENARIOS = {"humanoid": "default", "lipm": "lipm_push"}
 def check_stage1(text: str) -> None:
     """Checks a case's ``stage1`` YAML: a mapping with ``mpc`` (a Stage-1 entry, kind-tagged
     or fields of the scenario's kind, see ``walking.planner``) and/or ``contact_planner``
-    fields, merged on the scenario of each plant (:func:`case_scenario`).
+    fields, merged on the scenario of each plant (``sweeps.push.case_scenario``).
 
     Raises:
         ConfigError: not such a mapping, or a field or value the scenario refuses (named).
@@ -31,18 +31,10 @@ def check_stage1(text: str) -> None:
 def _check_stage1_text(text: str) -> None:
     """:func:`check_stage1` of a YAML text, once per text: a case is validated at every
     run of its bisection, and loading both plants' scenarios takes about 0.1 s."""
-    import yaml
-
-    from drake_handmpc.core.yaml_check import compose_yaml
     from drake_handmpc.scenarios.scenario import load_scenario
 
-    try:
-        compose_yaml(text, "case.stage1")  # bounded first: depth, expansion, duplicate keys
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ConfigError(f"case.stage1={text!r} is not YAML: {error}") from None
-    if not isinstance(data, dict) or not set(data) <= {"mpc", "contact_planner"} or not all(
-            isinstance(v, dict) for v in data.values()):
+    data = _mapping_of_mappings(text, "case.stage1", "'mpc' and/or 'contact_planner'")
+    if not set(data) <= {"mpc", "contact_planner"}:
         raise ConfigError(f"case.stage1={text!r} must be a mapping with 'mpc' and/or "
                           "'contact_planner' mappings")
     for plant, name in CASE_SCENARIOS.items():
@@ -74,19 +66,9 @@ def check_overrides(text: str, plant: str) -> None:
 
 @functools.lru_cache(maxsize=64)
 def _check_overrides_text(text: str, plant: str) -> None:
-    import yaml
-
-    from drake_handmpc.core.yaml_check import compose_yaml
     from drake_handmpc.scenarios.scenario import load_scenario
 
-    try:
-        compose_yaml(text, "case.overrides")
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as error:
-        raise ConfigError(f"case.overrides={text!r} is not YAML: {error}") from None
-    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
-        raise ConfigError(f"case.overrides={text!r} must be a mapping with {OVERRIDE_GROUPS} "
-                          "mappings")
+    data = _mapping_of_mappings(text, "case.overrides", str(OVERRIDE_GROUPS))
     others = sorted(set(data) - set(OVERRIDE_GROUPS))
     if others:
         raise ConfigError(f"case.overrides={text!r}: {others} cannot be set here; it takes "
@@ -102,6 +84,23 @@ def _check_overrides_text(text: str, plant: str) -> None:
         load_scenario(None, CASE_SCENARIOS[plant], scenario_text=text)
     except ConfigError as error:
         raise ConfigError(f"case.overrides={text!r}: {error}") from None
+
+
+def _mapping_of_mappings(text: str, name: str, groups: str) -> dict:
+    """``text`` parsed (bounded first: depth, expansion, duplicate keys) and checked to be
+    a mapping of mappings; ConfigError naming ``name`` and the ``groups`` it takes."""
+    import yaml
+
+    from drake_handmpc.core.yaml_check import compose_yaml
+
+    try:
+        compose_yaml(text, name)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{name}={text!r} is not YAML: {error}") from None
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ConfigError(f"{name}={text!r} must be a mapping with {groups} mappings")
+    return data
 
 
 def merged_text(stage1_text: str, overrides_text: str) -> str:

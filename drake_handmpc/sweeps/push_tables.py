@@ -398,8 +398,9 @@ def stage1_label(stage1_text: str, hand_polygon: str | None = None,
 
     data = yaml.safe_load(stage1_text or "{}") or {}
     mpc, planner = dict(data.get("mpc") or {}), dict(data.get("contact_planner") or {})
-    for group, fields in (yaml.safe_load(overrides_text or "{}") or {}).items():
-        planner.update({f"{group}.{key}": value for key, value in _flat(fields)})
+    overrides = {f"{group}.{key}": value
+                 for group, fields in (yaml.safe_load(overrides_text or "{}") or {}).items()
+                 for key, value in _flat(fields)}
     names = ["hand on the real foot"] if hand_polygon == "real" else []
     if mpc.pop("terminal", None) == "none":
         names.append("paper's Stage 1")
@@ -407,6 +408,7 @@ def stage1_label(stage1_text: str, hand_polygon: str | None = None,
         names.append("DCM trigger")
     label = ", ".join(names) or "default"
     others = [f"{key}={value}" for key, value in sorted({**mpc, **planner}.items())]
+    others += [f"{key}={value}" for key, value in sorted(overrides.items())]
     return label + (f" ({', '.join(others)})" if others else "")
 
 

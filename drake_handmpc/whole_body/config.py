@@ -79,8 +79,9 @@ class WholeBodyControllerConfig:
     # "feedback" mode: which hand force the QP's equations of motion carry while in
     # contact: "none" (the paper: the QP plans as if the palm were free, and the law's
     # torque is added after it), "desired" (the planned force f_d) or "measured"
-    # (f_meas). With one, the feet's forces are planned knowing the hand's push on the
-    # body, and only the law's remainder is added after the QP.
+    # (f_meas), either clipped to the candidate's cone and limit. With one, the feet's
+    # forces are planned knowing the hand's push on the body, and only the law's
+    # remainder is added after the QP.
     feedback_force_in_dynamics: str = one_of("none", FEEDBACK_FORCE_IN_DYNAMICS)
     # Weight of ||f_hand - f_desired||^2 in the "in_qp" mode, per N^2.
     hand_force_weight: float = nonnegative(1.0)

@@ -11,14 +11,9 @@ import numpy as np
 def within_measured_cone(command, measured, normal, mu):
     """``command`` (3,) with its part along the surface (normal ``normal``, toward the
     robot) scaled down to at most ``mu`` times the measured normal force (>= 0), N."""
-    measured_normal = max(float(normal @ measured), 0.0)
     command_normal = float(normal @ command)
-    along = command - command_normal * normal
-    size = float(np.linalg.norm(along))
-    limit = mu * measured_normal
-    if size <= limit:
-        return command
-    return command_normal * normal + (limit / size) * along
+    return _along_within(command, normal, command_normal, command_normal,
+                         mu * max(float(normal @ measured), 0.0))
 
 
 def within_cone_and_limit(force, normal, mu, max_normal):
@@ -26,10 +21,19 @@ def within_cone_and_limit(force, normal, mu, max_normal):
     ``[0, max_normal]`` and its part along the surface scaled down to at most ``mu``
     times that, N: the force a contact within its candidate's cone and limit gives."""
     force_normal = float(normal @ force)
-    along = force - force_normal * normal
     clipped = min(max(force_normal, 0.0), max_normal)
+    return _along_within(force, normal, force_normal, clipped, mu * clipped)
+
+
+def _along_within(force, normal, force_normal, normal_part, limit):
+    """``normal_part`` along ``normal`` plus ``force``'s part along the surface (its
+    normal part ``force_normal`` taken off), scaled down to at most ``limit`` N;
+    ``force`` itself when neither changes it."""
+    along = force - force_normal * normal
     size = float(np.linalg.norm(along))
-    limit = mu * clipped
-    if size > limit:
+    if size <= limit:
+        if normal_part == force_normal:
+            return force
+    else:
         along = (limit / size) * along
-    return clipped * normal + along
+    return normal_part * normal + along
