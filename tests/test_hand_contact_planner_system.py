@@ -11,11 +11,8 @@ from drake_handmpc import ConfigError
 from drake_handmpc.contact_planner import ContactPlannerConfig
 from drake_handmpc.core.contacts import ContactCandidate, rotation_from_normal
 from drake_handmpc.hand.command import HandCommand
-from drake_handmpc.hand.planner_system import (
-    HandCommandVectors,
-    HandContactPlannerSystem,
-    HandMode,
-)
+from drake_handmpc.hand.command_vectors import HandCommandVectors
+from drake_handmpc.hand.planner_system import HandContactPlannerSystem, HandMode
 from drake_handmpc.walking.lipm_mpc import WalkingMpc
 
 MASS = 62.5  # kg

@@ -3,7 +3,9 @@
 - :mod:`.command`: ``HandMode`` (Algorithm 1's modes) and ``HandCommand``, the one message
   the hand planner sends (mode, target, chosen candidate, desired force);
 - :mod:`.planner_system`: ``HandContactPlannerSystem``, Algorithm 1 as a LeafSystem over
-  the contact MIQP, and ``HandCommandVectors``;
+  the contact MIQP;
+- :mod:`.command_vectors`: ``HandCommandVectors``, the command unpacked into vectors for
+  logs and the controller;
 - :mod:`.contact_phase`: ``HandContactPhase``, the contact itself between a hand planner
   (the contact planner, or the reach task's commander) and the controller at 1 kHz, the
   only palm-side system;

@@ -140,7 +140,8 @@ class HandContactPlannerSystem(LeafSystem):
     Output ports (all read the stored state only):
         hand_command: the :class:`~drake_handmpc.hand.command.HandCommand` (mode,
             target m world, the chosen candidate or None, desired force N world on
-            the robot); :class:`HandCommandVectors` unpacks it into vectors.
+            the robot), unpacked into vectors by
+            :class:`~drake_handmpc.hand.command_vectors.HandCommandVectors`.
         reach_delay_steps: (1,) N_D for the walking MPC.
         planner_status: the :class:`PlannerState`.
 
@@ -502,56 +503,6 @@ class HandContactPlannerSystem(LeafSystem):
             mass=self._robot.mass_kg, kappa=self._config.kappa,
             formulation=self._config.formulation, zmp_slack_bound=self._config.zmp_slack_bound,
         )
-
-
-class HandCommandVectors(LeafSystem):
-    """Unpacks a :class:`~drake_handmpc.hand.command.HandCommand` into vectors, for
-    loggers and for consumers that take plain vectors (the whole-body controller).
-
-    .. pydrake_system::
-
-        name: HandCommandVectors
-        input_ports:
-        - hand_command
-        output_ports:
-        - hand_mode
-        - chosen_contact
-        - hand_target
-        - hand_force_desired
-
-    Output ports: hand_mode (1,) the :class:`HandMode` value; chosen_contact (1,) the
-    command's ``candidate_index`` (-1 when no candidate is chosen), for logs only;
-    hand_target (3,) m, world; hand_force_desired (3,) N, world, ON the robot.
-    """
-
-    def __init__(self):
-        super().__init__()
-        self._command_port = self.DeclareAbstractInputPort(
-            "hand_command", AbstractValue.Make(HandCommand.idle()))
-        ticket = {self._command_port.ticket()}
-        self.DeclareVectorOutputPort(
-            "hand_mode", BasicVector(1),
-            lambda c, o: o.SetAtIndex(0, float(self._command(c).mode)),
-            prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "chosen_contact", BasicVector(1),
-            lambda c, o: o.SetAtIndex(0, float(self._command(c).candidate_index)),
-            prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "hand_target", BasicVector(3),
-            lambda c, o: o.SetFromVector(self._command(c).target_W), prerequisites_of_calc=ticket)
-        self.DeclareVectorOutputPort(
-            "hand_force_desired", BasicVector(3),
-            lambda c, o: o.SetFromVector(self._command(c).force_desired_W),
-            prerequisites_of_calc=ticket)
-
-    def get_hand_command_input_port(self):
-        return self._command_port
-
-    def _command(self, context) -> HandCommand:
-        return self._command_port.Eval(context)
-
-
 
 
 def _contact_candidate(candidate: ContactCandidate, palm, friction_margin: float):

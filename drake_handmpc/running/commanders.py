@@ -101,7 +101,7 @@ class ReachTask(StandTask):
         return cls(scenario=scenario)
 
     def add(self, builder, station, controller) -> CommanderParts:
-        from drake_handmpc.hand.planner_system import HandCommandVectors
+        from drake_handmpc.hand.command_vectors import HandCommandVectors
         from drake_handmpc.hand.reach import ReachCommander
         from drake_handmpc.stations import humanoid
 

@@ -67,10 +67,8 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
     """
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from drake_handmpc.hand.planner_system import (
-        HandCommandVectors,
-        HandContactPlannerSystem,
-    )
+    from drake_handmpc.hand.command_vectors import HandCommandVectors
+    from drake_handmpc.hand.planner_system import HandContactPlannerSystem
 
     walking_mpc = builder.AddNamedSystem("walking_mpc", walking_mpc)
     builder.Connect(station.GetOutputPort("com_state"), walking_mpc.GetInputPort("com_state"))
@@ -159,8 +157,8 @@ def connect_hand_command(builder, command_port, station, controller, *, plant, p
     ``contact_phase``; ``hand_contact``, the touch) and the phase system under
     ``"system"``. The controller's ``hand_force_measured`` comes from the phase's
     ``hand_force_feedback`` (the sensor as it is when ``sensor_noise_std_n`` is 0, N)."""
+    from drake_handmpc.hand.command_vectors import HandCommandVectors
     from drake_handmpc.hand.contact_phase import HandContactPhase
-    from drake_handmpc.hand.planner_system import HandCommandVectors
 
     phase = builder.AddNamedSystem("hand_contact_phase", HandContactPhase(
         plant, palm_frame, hand_radius_m, contact_phase, press_depth_m=press_depth_m,
