@@ -182,6 +182,48 @@ def test_no_reachable_candidate_stays_idle():
     assert s.reach_delay_steps == 16  # N: no candidate, no hand to provide slack
 
 
+def _out_of_reach_output(system, context) -> float:
+    return float(system.get_hand_out_of_reach_output_port().Eval(context)[0])
+
+
+def test_out_of_reach_latches_after_the_hold_and_clears_after_as_long_in_reach():
+    """``hand_out_of_reach`` with ``out_of_reach_after_s`` 0.05 s: set at once when no
+    candidate was ever within reach (the shoulder 2 m from the wall, the arm 0.75 m); kept
+    while the hand reaches; cleared only after 0.05 s within reach without a break while
+    the hand is idle; set again 0.05 s after the last tick in reach; never while
+    disabled."""
+    config = ContactPlannerConfig(**REACH, out_of_reach_after_s=0.05)
+    system = HandContactPlannerSystem(_candidates(), config, mpc_period_s=0.1,
+                                      horizon_steps=16, period_s=0.01)
+    context = system.CreateDefaultContext()
+    far = dict(hand=(0, -2, 0.7), contact=False, shoulder=(0.0, -2.0, 1.3))
+    near = dict(hand=(0.0, 0.3, 0.75), contact=False)
+    hand = np.array(near["hand"])
+    distance = np.linalg.norm(np.array([0.0, WALL_Y, 1.0]) - hand)
+    steps = int(np.ceil((distance / config.hand_speed + config.reach_delay) / 0.1 - 1e-9))
+    pushed, quiet = _plan_with_slack(-0.08, start_step=steps), _plan_with_slack(0.0)
+    _fix_inputs(system, context, quiet, **far)
+    assert _out_of_reach_output(system, context) == 0.0  # before the first tick
+    expected = []
+    for time_s, plan, where in [(0.0, quiet, far), (0.01, quiet, near), (0.03, quiet, near),
+                                (0.06, quiet, near), (0.07, quiet, far), (0.10, quiet, far),
+                                (0.11, quiet, far), (0.12, pushed, near), (0.20, pushed, near)]:
+        _fix_inputs(system, context, plan, **where)
+        s = _tick(system, context, time_s)
+        assert _out_of_reach_output(system, context) == float(s.out_of_reach)
+        expected.append((s.mode, s.out_of_reach))
+    idle, reaching = HandMode.IDLE, HandMode.REACHING
+    assert expected == [(idle, True), (idle, True), (idle, True), (idle, False), (idle, False),
+                        (idle, False), (idle, True), (reaching, True), (reaching, True)]
+    disabled = _system(enabled=False)
+    context = disabled.CreateDefaultContext()
+    _fix_inputs(disabled, context, quiet, **far)
+    s = _tick(disabled, context, 0.0)
+    assert not s.out_of_reach and _out_of_reach_output(disabled, context) == 0.0
+    with pytest.raises(ConfigError, match="contact_planner.out_of_reach_after_s"):
+        ContactPlannerConfig(out_of_reach_after_s=-1.0).validate()
+
+
 def test_infeasible_request_stays_idle_with_reason():
     system = _system()
     context = system.CreateDefaultContext()

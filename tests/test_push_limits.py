@@ -164,7 +164,7 @@ def test_humanoid_signals_from_a_constructed_log():
         hand_slipping=np.zeros(n), hand_mode=mode, chosen_contact=chosen, plant="humanoid",
         hand_force_true=force, hand_planner_miqp_solves=1, hand_planner_last_reason="",
         plan_times_s=np.array([2.0, 2.1, 2.2]), plan_softened=np.array([False, True, False]),
-        mpc_failures=0, qp_failures=0,
+        plan_out_of_reach=np.array([True, True, False]), mpc_failures=0, qp_failures=0,
         gravity_fallbacks=0, torque_limits_nm=limits, actuation=actuation,
         hand_touches=np.where(times >= 2.5, 1.0, 0.0))
     log.until_fall = lambda: log
@@ -176,6 +176,7 @@ def test_humanoid_signals_from_a_constructed_log():
     assert out["hand_over_limit_time_s"] == 3.0
     assert out["torque_limit_time_s"] == pytest.approx(2.8)
     assert out["softened_time_s"] == 2.1 and out["slip_fraction"] == 0.0
+    assert out["out_of_reach_plans"] == 2
     # The torque limit at 2.8 s came before the hand's over-limit force at 3.0 s.
     assert [e["reason"] for e in pl.classify_limit(out)["events"]] == [
         "torque_limit", "hand_force_limit", "softened_plan", "pelvis_drop"]

@@ -492,3 +492,33 @@ def test_push_sweep_on_the_humanoid_end_to_end(tmp_path):
     assert side["status"] == "ok" and side["n_simulations"] == 2
     assert isinstance(side["steps_toward_wall"], int)
     assert isinstance(side["footsteps"], list)
+
+
+def test_out_of_reach_polygon_lets_the_reduced_model_step_at_a_wall_out_of_reach():
+    """The reduced model at the 2-step wall (0.95 m), phase 0.4, 150 N: with the hand on
+    the conservative polygon it falls (the hand late); with ``mpc.out_of_reach_polygon_scale``
+    0.9 the hand is out of reach from the start, Stage 1 plans on the foot scaled by 0.9
+    (every plan before the hand is called, counted in the summary and flagged on the
+    plans), and it recovers. Off, no plan is flagged."""
+    from drake_handmpc.running.closed_loop import run_closed_loop
+
+    case = pr.make_push_case(recovery_steps=2, gait_phase=0.4)
+    summaries = {}
+    for scale in (0.0, 0.9):
+        scenario = pr.case_scenario(case, 150.0)
+        scenario.mpc.out_of_reach_polygon_scale = scale
+        result = run_closed_loop(scenario.validate())
+        summaries[scale] = result["summary"]
+        flagged = np.asarray(result["log"].plan_out_of_reach)
+        assert summaries[scale]["mpc_out_of_reach_plans"] == int(flagged.sum())
+        for plan in result["log"].plans:
+            width = plan.zmp_upper[0, 1] - plan.zmp_lower[0, 1]
+            single = not plan.in_double_support
+            if single and plan.out_of_reach_polygon:
+                assert width == pytest.approx(0.9 * scenario.robot.foot_width_m)
+            elif single:
+                assert width == pytest.approx(scenario.mpc.support_polygon_scale
+                                              * scenario.robot.foot_width_m)
+    assert summaries[0.0]["fell"] and summaries[0.0]["mpc_out_of_reach_plans"] == 0
+    assert not summaries[0.9]["fell"] and summaries[0.9]["recovered_within_limits"]
+    assert summaries[0.9]["mpc_out_of_reach_plans"] >= 40

@@ -657,3 +657,42 @@ def test_body_keep_out_margin_is_validated():
         MpcConfig(body_keep_out_margin_m=-0.01).validate()
     with pytest.raises(ConfigError, match=r"body_half_planes\[0\]"):
         WalkingMpc(body_half_planes=[(0.0, -1.0)])
+
+
+def test_out_of_reach_plan_is_the_plan_on_that_polygon():
+    """With ``out_of_reach_polygon_scale`` 0.9 a plan made while the hand is out of reach
+    is, to 1e-9 m, the plan of an MPC configured with ``support_polygon_scale`` 0.9 (an
+    independent build of the same QP on the other box), and differs from the conservative
+    plan; with the option off the flag changes nothing (bit for bit). The pushed state
+    needs the real foot's room: on the 0.1 box the plan is different."""
+    wall = NoStepHalfPlane((0.0, -1.0), -0.30)
+    state = np.array([[0.0, 0.05], [0.0, 0.25], [0.0, 0.0]])
+    footholds = Footholds(np.array([0.0, 0.1]), np.array([0.0, -0.1]))
+    option = WalkingMpc(mpc=MpcConfig(out_of_reach_polygon_scale=0.9),
+                        no_step_half_planes=[wall])
+    real = WalkingMpc(mpc=MpcConfig(support_polygon_scale=0.9), no_step_half_planes=[wall])
+    off = WalkingMpc(no_step_half_planes=[wall])
+    N = option.horizon_steps
+    planned = option.solve(1.5, state, footholds, N, hand_out_of_reach=True)
+    expected = real.solve(1.5, state, footholds, N)
+    conservative = option.solve(1.5, state, footholds, N)
+    assert not planned.failed and not expected.failed
+    assert planned.out_of_reach_polygon and not conservative.out_of_reach_polygon
+    for name in ("com_position", "zmp", "zmp_lower", "zmp_upper", "slack"):
+        np.testing.assert_allclose(getattr(planned, name), getattr(expected, name), atol=1e-9)
+    np.testing.assert_allclose(planned.footsteps[0].position_xy,
+                               expected.footsteps[0].position_xy, atol=1e-9)
+    assert np.max(np.abs(planned.zmp - conservative.zmp)) > 1e-3
+    assert np.allclose(conservative.zmp_upper - conservative.zmp_lower,
+                       0.1 / 0.9 * (planned.zmp_upper - planned.zmp_lower))
+    flagged = off.solve(1.5, state, footholds, N, hand_out_of_reach=True)
+    unflagged = off.solve(1.5, state, footholds, N)
+    assert not flagged.out_of_reach_polygon
+    for name in ("com_position", "zmp", "zmp_lower", "zmp_upper", "slack"):
+        assert np.array_equal(getattr(flagged, name), getattr(unflagged, name))
+
+
+@pytest.mark.parametrize("value", [-0.1, 1.5, float("nan")])
+def test_out_of_reach_polygon_scale_is_validated(value):
+    with pytest.raises(ConfigError, match="mpc.out_of_reach_polygon_scale"):
+        MpcConfig(out_of_reach_polygon_scale=value).validate()

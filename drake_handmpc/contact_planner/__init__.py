@@ -170,6 +170,14 @@ class ContactPlannerConfig:
     candidate's nominal point, or ``palm`` (the measured palm's foot on the candidate's
     surface plane)."""
 
+    out_of_reach_after_s: float = 2.2
+    """The planner reports the hand out of reach (its ``hand_out_of_reach`` output, which
+    ``mpc.out_of_reach_polygon_scale`` acts on) once the hand is free and no candidate has
+    been within the arm's reach for this long, s (no candidate since the start counts as
+    long ago). The default is one stride of the default gait, so that a wall at the edge
+    of reach, which the shoulder's sway brings within reach once per stride, does not
+    switch Stage 1's polygon back and forth while walking."""
+
     def validate(self) -> ContactPlannerConfig:
         """Raises ConfigError naming the field and value; returns self."""
         require_positive("contact_planner.kappa", self.kappa)
@@ -217,6 +225,7 @@ class ContactPlannerConfig:
         require_positive_int(
             "contact_planner.max_branch_and_bound_nodes", self.max_branch_and_bound_nodes
         )
+        require_nonnegative("contact_planner.out_of_reach_after_s", self.out_of_reach_after_s)
         return self
 
 

@@ -208,6 +208,16 @@ class MpcConfig:
     recovery gave them."""
     support_polygon_scale: float = 0.1
     """Conservative polygon = foot box scaled by this factor about its centre (paper: 0.1)."""
+    out_of_reach_polygon_scale: float = 0.0
+    """The scale Stage 1 plans with instead while the hand planner reports that no
+    candidate has been within the arm's reach for ``contact_planner.out_of_reach_after_s``
+    and the hand is free (its ``hand_out_of_reach`` output); in [0, 1], 0:
+    ``support_polygon_scale`` always, as the paper.
+
+    Not in the paper. The conservative polygon is there to call the hand early; while no
+    wall is in reach there is no hand to call, and with e.g. 0.9 the robot then steps on
+    its real foot, like the strongest stepping-only baseline, until a candidate comes
+    within reach."""
     max_slack_m: float = 0.5
     """Bound on |S| per axis in metres, keeping the QP bounded."""
     solver: str = "daqp"
@@ -264,6 +274,13 @@ class MpcConfig:
                 f"{_prefixed(prefix, 'support_polygon_scale')}={self.support_polygon_scale!r} "
                 "must be in (0, 1]: the conservative polygon lies inside the foot"
             )
+        out_of_reach = require_nonnegative(_prefixed(prefix, "out_of_reach_polygon_scale"),
+                                           self.out_of_reach_polygon_scale)
+        if out_of_reach > 1.0:
+            raise ConfigError(
+                f"{_prefixed(prefix, 'out_of_reach_polygon_scale')}="
+                f"{self.out_of_reach_polygon_scale!r} must be in [0, 1] (0: off; 1: the "
+                "real foot)")
         require_positive(_prefixed(prefix, "max_slack_m"), self.max_slack_m)
         require_nonnegative(_prefixed(prefix, "body_keep_out_margin_m"),
                             self.body_keep_out_margin_m)

@@ -34,6 +34,7 @@ Sign convention: the force is the force ON the robot, world frame.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -90,6 +91,11 @@ class PlannerState:
         replanned_plan_time_s: start time of the walking plan last re-planned on, s.
         release_pending_since_s: in contact, since when the plan's slack has stayed
             below the release threshold, s (-1 while it is not).
+        last_in_reach_s: the last tick at which a candidate was within the arm's reach
+            of the shoulder, s (-inf before the first).
+        out_of_reach: the hand is free (idle or releasing) and no candidate has been
+            within reach for ``contact_planner.out_of_reach_after_s`` (False while
+            disabled).
     """
 
     mode: HandMode
@@ -111,6 +117,9 @@ class PlannerState:
     switches_locked: int = 0
     replanned_plan_time_s: float = -1.0
     release_pending_since_s: float = -1.0
+    last_in_reach_s: float = -math.inf
+    in_reach_since_s: float = math.inf
+    out_of_reach: bool = False
 
 
 class HandContactPlannerSystem(LeafSystem):
@@ -128,6 +137,7 @@ class HandContactPlannerSystem(LeafSystem):
         output_ports:
         - hand_command
         - reach_delay_steps
+        - hand_out_of_reach
         - planner_status
 
     Input ports:
@@ -143,6 +153,10 @@ class HandContactPlannerSystem(LeafSystem):
             the robot), unpacked into vectors by
             :class:`~drake_handmpc.hand.command_vectors.HandCommandVectors`.
         reach_delay_steps: (1,) N_D for the walking MPC.
+        hand_out_of_reach: (1,) 1 while the hand is free and no candidate has been within
+            the arm's reach for ``contact_planner.out_of_reach_after_s``
+            (``PlannerState.out_of_reach``), for the walking MPC's input of that name
+            (``mpc.out_of_reach_polygon_scale``); 0 otherwise and while disabled.
         planner_status: the :class:`PlannerState`.
 
     Args:
@@ -224,6 +238,10 @@ class HandContactPlannerSystem(LeafSystem):
             "reach_delay_steps", BasicVector(1),
             lambda c, o: o.SetAtIndex(0, float(self._state(c).reach_delay_steps)),
             prerequisites_of_calc=ticket)
+        self._out_of_reach_port = self.DeclareVectorOutputPort(
+            "hand_out_of_reach", BasicVector(1),
+            lambda c, o: o.SetAtIndex(0, 1.0 if self._state(c).out_of_reach else 0.0),
+            prerequisites_of_calc=ticket)
         self._status_port = self.DeclareAbstractOutputPort(
             "planner_status", lambda: AbstractValue.Make(initial),
             lambda c, o: o.set_value(self._state(c)), prerequisites_of_calc=ticket)
@@ -253,6 +271,9 @@ class HandContactPlannerSystem(LeafSystem):
 
     def get_reach_delay_steps_output_port(self):
         return self._delay_port
+
+    def get_hand_out_of_reach_output_port(self):
+        return self._out_of_reach_port
 
     def get_planner_status_output_port(self):
         return self._status_port
@@ -294,7 +315,7 @@ class HandContactPlannerSystem(LeafSystem):
                 or not (np.all(np.isfinite(shoulder)) and np.all(np.isfinite(hand)))):
             new = replace(previous, mode=HandMode.IDLE, chosen_index=-1,
                           hand_target=_finite_or_zero(rest), hand_force_desired=np.zeros(3),
-                          reach_delay_steps=self._no_hand_delay)
+                          reach_delay_steps=self._no_hand_delay, out_of_reach=False)
             state.get_mutable_abstract_state(self._state_index).set_value(new)
             return
         reachable = reachable_mask(self._arrays, shoulder, self._config.arm_length)
@@ -306,7 +327,24 @@ class HandContactPlannerSystem(LeafSystem):
             self._max_delay)
         new = self._step(previous, time_s, plan, slack_max, reachable, steps, contact, rest,
                          context, np.asarray(hand, dtype=float))
+        new = self._with_out_of_reach(previous, new, float(time_s), bool(np.any(reachable)))
         state.get_mutable_abstract_state(self._state_index).set_value(new)
+
+    def _with_out_of_reach(self, previous: PlannerState, new: PlannerState, t: float,
+                           in_reach: bool) -> PlannerState:
+        """``new`` with the out-of-reach latch of this tick: set once no candidate has been
+        within reach for ``out_of_reach_after_s``; cleared once one has been within reach
+        for as long without a break while the hand is free."""
+        hold = self._config.out_of_reach_after_s - 1e-9
+        last = t if in_reach else previous.last_in_reach_s
+        since = (min(previous.in_reach_since_s, t) if in_reach else math.inf)
+        latched = previous.out_of_reach
+        if not latched and t - last >= hold:
+            latched = True
+        elif latched and t - since >= hold and new.mode == HandMode.IDLE:
+            latched = False
+        return replace(new, last_in_reach_s=last, in_reach_since_s=since,
+                       out_of_reach=latched)
 
     def _step(self, s: PlannerState, t, plan, slack_max, reachable, steps, contact, rest,
               context, hand) -> PlannerState:

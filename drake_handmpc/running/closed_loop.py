@@ -59,6 +59,8 @@ IN_CONTACT; every metric is computed up to ``fall_time_s``:
 - ``max_com_y_m``: the largest CoM y, m (world);
 - ``mpc_failures``: Stage-1 solves that failed over the run (each tick then re-used the
   previous plan); ``mpc_softened_plans``: Stage-1 plans that needed the softened retry;
+  ``mpc_out_of_reach_plans``: plans made on ``mpc.out_of_reach_polygon_scale``'s polygon
+  while no hand candidate was within reach (0 with that option off);
   ``max_slack_m`` and ``final_slack_m``: max |S| over every plan and over the last one,
   m; ``stage1_terminal``, ``slack_bound_m`` (the Stage-1 planner's own keys),
   ``trigger``, and ``max_slack_before_contact_m``: max |S| over the plans the hand planner
@@ -232,6 +234,8 @@ def summarize(scenario, log) -> dict:
         "mpc_failures": _int_or_none(log.mpc_failures),
         "mpc_softened_plans": (int(np.sum(log.plan_softened))
                                if log.plan_softened is not None else None),
+        "mpc_out_of_reach_plans": (int(np.sum(log.plan_out_of_reach))
+                                   if log.plan_out_of_reach is not None else None),
         "max_slack_m": float(np.max(np.abs(slack))) if slack is not None else None,
         "final_slack_m": float(np.max(np.abs(slack[-1]))) if slack is not None else None,
         "miqp_solves": int(log.hand_planner_miqp_solves),

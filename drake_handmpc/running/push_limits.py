@@ -297,6 +297,9 @@ def run_signals(scenario, log) -> dict:
                              and full.hand_planner_last_reason),
         "softened_plans": len(softened),
         "softened_time_s": min(softened) if softened else None,
+        # Plans on mpc.out_of_reach_polygon_scale's polygon (0 with it off).
+        "out_of_reach_plans": (int(np.sum(log.plan_out_of_reach))
+                               if log.plan_out_of_reach is not None else 0),
         "stage1_failures": int(full.mpc_failures or 0),
         "controller_failures": int((full.qp_failures or 0) + (full.gravity_fallbacks or 0)),
         "torque_limit_time_s": None,

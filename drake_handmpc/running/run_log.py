@@ -17,7 +17,7 @@ NO_FALL = float("nan")
 """``SimulationLog.fall_time_s`` of a run without a fall (an npz holds no None)."""
 
 PLAN_FIELDS = ("plans", "plan_times_s", "plan_slack", "plan_failed", "plan_softened",
-               "plan_solve_ms")
+               "plan_out_of_reach", "plan_solve_ms")
 """The :class:`SimulationLog` fields with one entry per MPC tick (not per sample)."""
 NOT_SAVED = {"npz": False}
 """Field metadata of a :class:`SimulationLog` field that ``log.npz`` does not hold."""
@@ -42,6 +42,7 @@ class SimulationLog:
     candidate's friction pyramid). With a walking MPC, per MPC tick (K plans): ``plans``
     (the WalkingPlans, not in ``log.npz``), ``plan_times_s`` (K,), ``plan_slack`` (K, N, 2)
     m, ``plan_failed`` (K,), ``plan_softened`` (K,) (the plan needed the softened retry),
+    ``plan_out_of_reach`` (K,) (planned on ``mpc.out_of_reach_polygon_scale``'s polygon),
     ``plan_solve_ms`` (K,).
 
     Humanoid only: ``q`` (T, nq) and ``v`` (T, nv) plant positions (rad, m) and
@@ -97,6 +98,7 @@ class SimulationLog:
     plan_slack: np.ndarray | None = None
     plan_failed: np.ndarray | None = None
     plan_softened: np.ndarray | None = None
+    plan_out_of_reach: np.ndarray | None = None
     plan_solve_ms: np.ndarray | None = None
     # The hand planner's MIQP runs and why its last one chose nothing (None when it chose),
     # its single-candidate force QPs in contact and how many had no force in the cone, and

@@ -352,6 +352,7 @@ def _plan_fields(plans) -> dict:
             "plan_slack": np.array([p.slack for p in plans]),
             "plan_failed": np.array([p.failed for p in plans]),
             "plan_softened": np.array([p.softened for p in plans]),
+            "plan_out_of_reach": np.array([p.out_of_reach_polygon for p in plans]),
             "plan_solve_ms": np.array([p.solve_time_s * 1e3 for p in plans])}
 
 

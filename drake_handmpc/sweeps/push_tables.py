@@ -144,6 +144,8 @@ def cell_side(record: dict) -> dict:
         # record written before they were recorded).
         "at_max_touches": (at_max.get("signals") or {}).get("touches"),
         "at_max_contact_episodes": (at_max.get("signals") or {}).get("contact_episodes"),
+        # Its Stage-1 plans made on mpc.out_of_reach_polygon_scale's polygon (None likewise).
+        "at_max_out_of_reach_plans": (at_max.get("signals") or {}).get("out_of_reach_plans"),
         "footsteps": at_max.get("footsteps"),
         "non_monotonic": within.get("non_monotonic"),
         "survived_non_monotonic": result.get("non_monotonic"),

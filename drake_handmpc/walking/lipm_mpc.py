@@ -195,6 +195,11 @@ class WalkingMpc(LipmPlannerBase):
         self._robot, self._gait, self._mpc = checked.robot, checked.gait, checked.mpc
         self._schedule = checked.schedule
         self._half_box = checked.half_box
+        # The box of mpc.out_of_reach_polygon_scale (None: off), m.
+        self._out_of_reach_half_box = (
+            0.5 * self._mpc.out_of_reach_polygon_scale
+            * np.array([self._robot.foot_length_m, self._robot.foot_width_m])
+            if self._mpc.out_of_reach_polygon_scale > 0.0 else None)
         self._half_planes = checked.half_planes
         self._initial_footholds = checked.initial_footholds
         self._offset = self._schedule.offset_ticks
@@ -323,6 +328,7 @@ class WalkingMpc(LipmPlannerBase):
         reach_delay_steps: int,
         velocity_command_xy=(0.0, 0.0),
         previous_plan: WalkingPlan | None = None,
+        hand_out_of_reach: bool = False,
     ) -> WalkingPlan:
         """Plans CoM and footsteps from the measured state.
 
@@ -336,6 +342,10 @@ class WalkingMpc(LipmPlannerBase):
             velocity_command_xy: (2,) commanded CoM velocity, m/s.
             previous_plan: returned shifted by one step if the solve fails;
                 None falls back to :meth:`standing_plan`.
+            hand_out_of_reach: the hand planner reports no candidate within reach; with
+                ``mpc.out_of_reach_polygon_scale`` > 0 the plan keeps its ZMP in the foot
+                scaled by that instead of the conservative box (the plan's
+                ``zmp_lower`` / ``zmp_upper`` show which).
 
         Returns:
             The plan; ``plan.failed`` tells a fallback. Never contains NaN.
@@ -355,13 +365,17 @@ class WalkingMpc(LipmPlannerBase):
         phase_index = self._schedule.phase_index_of_tick(tick)
         phase = self._phases[phase_index]
         q0 = self._schedule.cycle_of_tick(tick)
-        linear, lower, upper = self._qp.vectors(phase, q0, x0, footholds, delay, velocity)
+        out_of_reach = hand_out_of_reach and self._out_of_reach_half_box is not None
+        half_box = self._out_of_reach_half_box if out_of_reach else self._half_box
+        linear, lower, upper = self._qp.vectors(phase, q0, x0, footholds, delay, velocity,
+                                                half_box)
         start = time.perf_counter()
         solution, status = self._checked_solve(self._backend, phase_index, phase, linear,
                                                lower, upper)
         if solution is None and self._relaxed_backend is not None:
             phase = self._relaxed_phases[phase_index]
-            linear, lower, upper = self._qp.vectors(phase, q0, x0, footholds, delay, velocity)
+            linear, lower, upper = self._qp.vectors(phase, q0, x0, footholds, delay, velocity,
+                                                    half_box)
             solution, relaxed_status = self._checked_solve(
                 self._relaxed_backend, phase_index, phase, linear, lower, upper)
             if solution is not None:
@@ -385,7 +399,8 @@ class WalkingMpc(LipmPlannerBase):
         virtual = solution[4 * N + 2 * m:4 * N + 2 * m + 2] if solution.size > 4 * N + 2 * m \
             else None
         return self._assemble(tick, x0, jerk, slack, steps, footholds, delay, status, elapsed,
-                              failed=False, used=phase.footstep_used, virtual=virtual)
+                              failed=False, used=phase.footstep_used, virtual=virtual,
+                              half_box=half_box, out_of_reach=out_of_reach)
 
     def _checked_solve(self, backend, phase_index: int, phase: PhaseStructure, linear, lower,
                        upper):
@@ -400,7 +415,8 @@ class WalkingMpc(LipmPlannerBase):
         return solution, status
 
     def _assemble(self, tick, x0, jerk, slack, steps, footholds, delay, status, solve_time,
-                  failed, used=None, virtual=None) -> WalkingPlan:
+                  failed, used=None, virtual=None, half_box=None,
+                  out_of_reach=False) -> WalkingPlan:
         N, T = self._N, self._T
         q0 = self._schedule.cycle_of_tick(tick)
         position, velocity, acceleration, zmp, initial = self._com_trajectory(x0, jerk)
@@ -424,7 +440,7 @@ class WalkingMpc(LipmPlannerBase):
                 liftoff_time_s=liftoff,
                 touchdown_time_s=touchdown,
             ))
-        region_lo, region_hi, centers = self._qp.support_regions(phase, q0, footholds)
+        region_lo, region_hi, centers = self._qp.support_regions(phase, q0, footholds, half_box)
         variable = phase.support_index >= 1
         centers = centers.copy()
         centers[variable] = centers_of_steps[phase.support_index[variable] - 1]
@@ -463,6 +479,7 @@ class WalkingMpc(LipmPlannerBase):
             failed=bool(failed),
             terminal_capture_point_xy=capture_point,
             virtual_footstep_xy=virtual,
+            out_of_reach_polygon=bool(out_of_reach),
         )
 
 

@@ -235,10 +235,12 @@ class LipmQp:
             rows.append(row)
         return rows
 
-    def support_regions(self, phase: PhaseStructure, q0: int, footholds: Footholds):
+    def support_regions(self, phase: PhaseStructure, q0: int, footholds: Footholds,
+                        half_box: np.ndarray | None = None):
         """Per sample: (N, 2) lower and upper corners of the known support box
         (relative to zero for samples bounded by a footstep variable), and the
-        (N, 2) known centre the ZMP tracks (zero for variable samples)."""
+        (N, 2) known centre the ZMP tracks (zero for variable samples); ``half_box``
+        (2,) m replaces the conservative box's half sizes (None: keep them)."""
         stance_side = self.side_of_footstep(q0)
         stance = footholds.of(stance_side)
         lifting = footholds.of(other_side(stance_side))
@@ -248,17 +250,19 @@ class LipmQp:
         center = np.where(code == 0, stance,
                           np.where(code == -1, lifting,
                                    np.where(code == -2, 0.5 * (stance + lifting), 0.0)))
-        half = self._half_box
+        half = self._half_box if half_box is None else half_box
         lower = np.where(code == -2, both_lo - half, center - half)
         upper = np.where(code == -2, both_hi + half, center + half)
         return lower, upper, center
 
     def vectors(self, phase: PhaseStructure, q0: int, x0: np.ndarray,
-                 footholds: Footholds, delay: int, velocity: np.ndarray):
+                 footholds: Footholds, delay: int, velocity: np.ndarray,
+                 half_box: np.ndarray | None = None):
         N, m = self._N, self._m
         cfg, pred, gait = self._mpc, self._pred, self._gait
         stance = footholds.of(self.side_of_footstep(q0))
-        region_lo, region_hi, center = self.support_regions(phase, q0, footholds)
+        half_box = self._half_box if half_box is None else half_box
+        region_lo, region_hi, center = self.support_regions(phase, q0, footholds, half_box)
         cycle_time = self._cycle_ticks * self._T
         linear = np.zeros(phase.hessian.shape[0])
         lower_rows, upper_rows = [], []
@@ -318,7 +322,8 @@ class LipmQp:
                             + normal[1] * (pred.position_state @ x0[:, 1]))
                 lower_rows.append(offset + cfg.body_keep_out_margin_m - com_free)
                 upper_rows.append(np.full(N, _INFINITY))
-            self._terminal_vectors(phase, q0, x0, stance, linear, lower_rows, upper_rows)
+            self._terminal_vectors(phase, q0, x0, stance, linear, lower_rows, upper_rows,
+                                   half_box)
         slack_bound = np.full(N, cfg.max_slack_m)
         slack_bound[:delay] = 0.0
         lower = np.concatenate([-slack_bound, -slack_bound, *lower_rows])
@@ -326,13 +331,14 @@ class LipmQp:
         return linear, lower, upper
 
     def _terminal_vectors(self, phase: PhaseStructure, q0: int, x0: np.ndarray,
-                          stance: np.ndarray, linear, lower_rows, upper_rows) -> None:
+                          stance: np.ndarray, linear, lower_rows, upper_rows,
+                          half_box: np.ndarray) -> None:
         """Appends the bounds of :meth:`_terminal_rows`; adds V's linear cost if R is known."""
         gait, reference = self._gait, phase.terminal_reference
         for axis in range(2):
             xi_free = float(self._capture_state @ x0[:, axis])
-            lower_rows.append(np.array([-self._half_box[axis] - xi_free]))
-            upper_rows.append(np.array([self._half_box[axis] - xi_free]))
+            lower_rows.append(np.array([-half_box[axis] - xi_free]))
+            upper_rows.append(np.array([half_box[axis] - xi_free]))
         virtual_side = self.side_of_footstep(q0 + reference + 1)
         sign = 1.0 if virtual_side == "left" else -1.0
         known = stance if reference == 0 else np.zeros(2)

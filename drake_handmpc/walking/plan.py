@@ -128,6 +128,9 @@ class WalkingPlan:
             end, m (None for a fallback or with the terminal constraint off).
         virtual_footstep_xy: (2,) the virtual footstep V after the horizon that
             holds xi_N + S_N in its conservative box, m (None likewise).
+        out_of_reach_polygon: the boxes are the foot scaled by
+            ``mpc.out_of_reach_polygon_scale`` (no hand candidate was within reach),
+            not the conservative polygon.
     """
 
     start_time_s: float
@@ -155,6 +158,7 @@ class WalkingPlan:
     failed: bool = field(default=False)
     terminal_capture_point_xy: np.ndarray | None = field(default=None)
     virtual_footstep_xy: np.ndarray | None = field(default=None)
+    out_of_reach_polygon: bool = field(default=False)
 
     @property
     def softened(self) -> bool:

@@ -74,13 +74,16 @@ class WalkingPlanner(Protocol):
 
     def solve(self, time_s: float, com_state, footholds: Footholds, reach_delay_steps: int,
               velocity_command_xy=(0.0, 0.0),
-              previous_plan: WalkingPlan | None = None) -> WalkingPlan:
+              previous_plan: WalkingPlan | None = None,
+              hand_out_of_reach: bool = False) -> WalkingPlan:
         """Plans from the measured state at ``time_s`` (s, a multiple of ``period_s``).
 
         ``com_state``: (3, 2) CoM position (m), velocity (m/s), acceleration (m/s^2)
         in world xy. ``footholds``: the landed feet (m). ``reach_delay_steps``: N_D in
         [0, N): no ZMP slack before it. ``velocity_command_xy``: (2,) m/s. On a failed
         solve: ``previous_plan`` shifted (or a standing plan), marked ``failed``.
+        ``hand_out_of_reach``: the hand planner reports no candidate within the arm's
+        reach (a planner may plan differently then; one with a single polygon ignores it).
         """
         ...
 

@@ -131,7 +131,9 @@ class SupportHoldPlanner(LipmPlannerBase):
 
     def solve(self, time_s: float, com_state, footholds: Footholds, reach_delay_steps: int,
               velocity_command_xy=(0.0, 0.0),
-              previous_plan: WalkingPlan | None = None) -> WalkingPlan:
+              previous_plan: WalkingPlan | None = None,
+              hand_out_of_reach: bool = False) -> WalkingPlan:
+        # One polygon, the real foot: hand_out_of_reach changes nothing here.
         tick = self._schedule.tick_of(time_s)
         x0 = com_state_array(com_state)
         start = time.perf_counter()

@@ -35,7 +35,8 @@ from drake_handmpc.walking.planner import WalkingPlanner, make_walking_planner
 class _MpcMemory:
     """The system's abstract state: the stored plan, the landed footholds and the counts
     (``softened``: plans solved with the terminal constraint softened; ``first_softened_s``:
-    the start time of the first of them, s, -1 before it)."""
+    the start time of the first of them, s, -1 before it; ``out_of_reach``: solves made
+    while the ``hand_out_of_reach`` input was set)."""
 
     plan: WalkingPlan
     footholds: Footholds
@@ -43,6 +44,7 @@ class _MpcMemory:
     failures: int
     softened: int = 0
     first_softened_s: float = -1.0
+    out_of_reach: int = 0
 
 
 class _FootstepMemo:
@@ -70,6 +72,7 @@ class WalkingMpcSystem(LeafSystem):
         - com_state
         - reach_delay_steps
         - velocity_command (optional)
+        - hand_out_of_reach (optional)
         output_ports:
         - com_desired
         - walking_plan
@@ -84,6 +87,9 @@ class WalkingMpcSystem(LeafSystem):
             non-finite value makes that tick's solve count as failed.
         velocity_command: (2,) commanded CoM velocity xy in m/s; when not
             connected, ``reference_velocity_xy`` from the constructor.
+        hand_out_of_reach: (1,) > 0.5 while the hand planner reports no candidate
+            within the arm's reach (its output of that name); passed to the planner's
+            ``solve``; unconnected or not finite: 0.
 
     Output ports:
         com_desired: (9,) CoM position (m), velocity (m/s), acceleration (m/s^2)
@@ -169,6 +175,7 @@ class WalkingMpcSystem(LeafSystem):
         self._com_port = self.DeclareVectorInputPort("com_state", 6)
         self._delay_port = self.DeclareVectorInputPort("reach_delay_steps", 1)
         self._velocity_port = self.DeclareVectorInputPort("velocity_command", 2)
+        self._out_of_reach_port = self.DeclareVectorInputPort("hand_out_of_reach", 1)
         self._memory_index = self.DeclareAbstractState(AbstractValue.Make(model_memory))
         # Per-context solver workspaces (a planner copy), never invalidated
         # (nothing_ticket): only the update uses them, and their contents only
@@ -237,6 +244,9 @@ class WalkingMpcSystem(LeafSystem):
     def get_reach_delay_steps_input_port(self):
         return self._delay_port
 
+    def get_hand_out_of_reach_input_port(self):
+        return self._out_of_reach_port
+
     def get_velocity_command_input_port(self):
         return self._velocity_port
 
@@ -262,6 +272,10 @@ class WalkingMpcSystem(LeafSystem):
     def solve_count(self, context) -> int:
         """MPC updates so far."""
         return self._memory(context).solves
+
+    def out_of_reach_count(self, context) -> int:
+        """Solves made while ``hand_out_of_reach`` was set."""
+        return self._memory(context).out_of_reach
 
     def softened_count(self, context) -> int:
         """Plans so far that needed the softened retry (terminal constraint softened)."""
@@ -297,6 +311,10 @@ class WalkingMpcSystem(LeafSystem):
             velocity = np.asarray(self._velocity_port.Eval(context), dtype=float)
         else:
             velocity = self._reference_velocity
+        out_of_reach = False
+        if self._out_of_reach_port.HasValue(context):
+            flag = float(self._out_of_reach_port.Eval(context)[0])
+            out_of_reach = math.isfinite(flag) and flag > 0.5
         # Run-time inputs never raise: anything non-finite is a counted failure
         # that keeps the previous plan (shifted), so no NaN reaches daqp or Drake.
         problem = None
@@ -318,6 +336,7 @@ class WalkingMpcSystem(LeafSystem):
             plan = solver.solve(
                 on_grid_time, com_state, footholds, delay, velocity,
                 previous_plan=None if previous.status == "initial" else previous,
+                hand_out_of_reach=out_of_reach,
             )
         softened = plan.softened
         state.get_mutable_abstract_state(self._memory_index).set_value(
@@ -329,6 +348,8 @@ class WalkingMpcSystem(LeafSystem):
                 softened=memory.softened + (1 if softened else 0),
                 first_softened_s=(on_grid_time if softened and memory.first_softened_s < 0.0
                                   else memory.first_softened_s),
+                out_of_reach=memory.out_of_reach + (1 if out_of_reach and problem is None
+                                                    else 0),
             )
         )
 
