@@ -87,6 +87,15 @@ def test_classifier_orders_the_events_it_finds():
     # A limit reached after the fall is not what failed first.
     late_torque = _signals(**FELL, torque_limit_time_s=3.1)
     assert pl.classify_limit(late_torque)["reason"] == "pelvis_drop"
+    # Nor is a controller failure after it (the run goes on past the fall); one before
+    # it comes first, with its time.
+    late_failure = _signals(**FELL, controller_failures=3, controller_failure_time_s=3.05)
+    assert pl.classify_limit(late_failure)["reason"] == "pelvis_drop"
+    early_failure = _signals(**FELL, controller_failures=3, controller_failure_time_s=2.4,
+                             torque_limit_time_s=2.2)
+    assert pl.classify_limit(early_failure)["events"][:2] == [
+        {"reason": "controller_qp_failure", "time_s": 2.4},
+        {"reason": "torque_limit", "time_s": 2.2}]
     # At 99 % of the limit counts only in a run that fell (the reduced hand clamps there).
     at_limit = _signals(hand_force_ratio_max=1.0, hand_at_limit_time_s=2.7)
     assert pl.recovery_verdict(at_limit)["within_limits"]
@@ -164,7 +173,8 @@ def test_humanoid_signals_from_a_constructed_log():
         hand_slipping=np.zeros(n), hand_mode=mode, chosen_contact=chosen, plant="humanoid",
         hand_force_true=force, hand_planner_miqp_solves=1, hand_planner_last_reason="",
         plan_times_s=np.array([2.0, 2.1, 2.2]), plan_softened=np.array([False, True, False]),
-        plan_out_of_reach=np.array([True, True, False]), mpc_failures=0, qp_failures=0,
+        plan_out_of_reach=np.array([True, True, False]), plan_failed=np.zeros(3, bool),
+        mpc_failures=0, qp_failures=0, qp_first_failure_time_s=None,
         gravity_fallbacks=0, torque_limits_nm=limits, actuation=actuation,
         hand_touches=np.where(times >= 2.5, 1.0, 0.0))
     log.until_fall = lambda: log

@@ -24,9 +24,10 @@ from drake_handmpc.walking.plan import Footstep, FootstepPlan
 from drake_handmpc.whole_body import support
 from drake_handmpc.whole_body import tasks as task_lib
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
-from drake_handmpc.whole_body.controller import HandMode, TickOutcome, WholeBodyController
+from drake_handmpc.whole_body.controller import HandMode, WholeBodyController
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
 from drake_handmpc.whole_body.qp import InverseDynamicsQp, sole_wrench_map
+from drake_handmpc.whole_body.status import TickOutcome
 
 CORNERS = humanoid.SOLE_CORNERS_IN_SOLE
 
@@ -274,6 +275,7 @@ def test_controller_output_is_finite_on_random_states(model):
             assert np.all(np.abs(u) <= controller.torque_limits + 1e-9)
             status = controller.GetOutputPort("controller_status").Eval(context)
             assert status.solve_count == 1
+            assert status.first_failure_time_s is None
 
 
 def test_non_finite_input_takes_the_counted_fallback(model):
@@ -335,7 +337,8 @@ def test_failed_solves_hold_previous_then_gravity_compensation(model):
     previous = np.linspace(-0.01, 0.01, plant.num_actuators())  # within the 1e-3 limits
     controller.set_last_good_actuation(context, previous)
     actuations = []
-    for _ in range(4):
+    for k in range(4):
+        context.SetTime(0.003 + 0.001 * k)
         context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))
         status = controller.GetOutputPort("controller_status").Eval(context)
         outcomes.append(TickOutcome(status.outcome))
@@ -347,6 +350,7 @@ def test_failed_solves_hold_previous_then_gravity_compensation(model):
     assert outcomes == [TickOutcome.HOLD_PREVIOUS, TickOutcome.HOLD_PREVIOUS,
                         TickOutcome.GRAVITY_COMPENSATION, TickOutcome.GRAVITY_COMPENSATION]
     assert status.gravity_fallback_count == 2
+    assert status.first_failure_time_s == pytest.approx(0.003)  # the first tick's time
     np.testing.assert_array_equal(actuations[0], previous)
     # Gravity compensation at rest: u = -B^T tau_g(q0) (the plant's), clipped to limits.
     plant_context = plant.CreateDefaultContext()

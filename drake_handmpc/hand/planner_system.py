@@ -93,9 +93,11 @@ class PlannerState:
             below the release threshold, s (-1 while it is not).
         last_in_reach_s: the last tick at which a candidate was within the arm's reach
             of the shoulder, s (-inf before the first).
-        out_of_reach: the hand is free (idle or releasing) and no candidate has been
-            within reach for ``contact_planner.out_of_reach_after_s`` (False while
-            disabled).
+        out_of_reach: the out-of-reach latch: set once no candidate has been within reach
+            for ``contact_planner.out_of_reach_after_s``, cleared once one has been within
+            reach for as long without a break while the hand is idle (so it can be set
+            while a candidate is within reach, or while the hand reaches); False while
+            disabled.
     """
 
     mode: HandMode
@@ -153,8 +155,7 @@ class HandContactPlannerSystem(LeafSystem):
             the robot), unpacked into vectors by
             :class:`~drake_handmpc.hand.command_vectors.HandCommandVectors`.
         reach_delay_steps: (1,) N_D for the walking MPC.
-        hand_out_of_reach: (1,) 1 while the hand is free and no candidate has been within
-            the arm's reach for ``contact_planner.out_of_reach_after_s``
+        hand_out_of_reach: (1,) 1 while the out-of-reach latch is set
             (``PlannerState.out_of_reach``), for the walking MPC's input of that name
             (``mpc.out_of_reach_polygon_scale``); 0 otherwise and while disabled.
         planner_status: the :class:`PlannerState`.

@@ -8,7 +8,8 @@ and ``lipm-push``, the push sweeps, the tests). It simulates the scenario with
 :func:`summarize` into a summary of plain Python values (JSON-ready), one meaning per key
 on both plants (a key one plant cannot give is null on the other, as said below).
 "IN_CONTACT samples" are the logged samples at which the hand planner's mode was
-IN_CONTACT; every metric is computed up to ``fall_time_s``:
+IN_CONTACT; every metric is computed up to ``fall_time_s`` except the solver and planner
+counts, which are the whole run's (it goes on 0.2 s past a fall):
 
 - ``fell`` / ``fall_time_s`` / ``fall_reason``: the station's fall definition (humanoid:
   :mod:`drake_handmpc.stations.falls`; reduced: the LipmPlant's latched capture-point and
@@ -33,12 +34,16 @@ IN_CONTACT; every metric is computed up to ``fall_time_s``:
   candidate's normal over the same samples, N; ``max_planned_hand_force_n`` and
   ``max_planned_hand_normal_force_n``: the same of the planned force;
   ``hand_unplanned_force_max_n``: the largest true hand force norm outside IN_CONTACT,
-  N: the hand striking the wall unplanned, reported, never folded into the former;
-- ``slip_fraction``: the share of loaded IN_CONTACT samples (true force above
-  ``LOADED_N``) at which the hand slipped (humanoid: slip speed above
-  ``SLIP_SPEED_MPS``; reduced: its force cut to the friction pyramid), null without
-  such samples; ``slip_ticks`` (reduced only): the kinematic hand's update ticks on which
-  friction limited its force;
+  N: the hand striking the wall unplanned, and also the release's unloading (RELEASING)
+  and a touch before the planner's next tick enters IN_CONTACT, reported, never folded
+  into the former;
+- ``slip_fraction``: the share of loaded IN_CONTACT samples (the true force's component
+  along the chosen candidate's normal above ``LOADED_N``, as the recovery rule counts
+  them) at which the hand slipped (humanoid: slip speed above
+  ``SLIP_SPEED_MPS``, from point contacts only: with hydroelastic hand contact no slip is
+  measured; reduced: its force on the friction pyramid's face), null without such
+  samples; ``slip_ticks`` (reduced only): the kinematic hand's update ticks on which the
+  surface limited its force (its friction or its normal-force limit);
 - ``hand_force_rms_error_n``: RMS of the true minus the planned normal hand force over
   the IN_CONTACT samples from ``FORCE_SETTLE_S`` after each contact onset, N (null
   without such samples); ``hand_force_rms_error_measured_n`` (humanoid only): RMS of
@@ -48,8 +53,9 @@ IN_CONTACT; every metric is computed up to ``fall_time_s``:
   without contact); ``hand_force_over_limit_samples`` counts the samples above
   ``HAND_FORCE_LIMIT_WARNING_RATIO`` times that limit, and ``warnings`` says so in words;
 - ``hand_tangential_over_normal_max``: over the tracked samples, the largest ratio of the
-  true force's tangential part to its normal part, to compare with ``hand_cone_mu``, that
-  candidate's friction coefficient; ``hand_pulls``: the normal force went below -1 N;
+  true force's tangential part to its normal part, to compare with ``hand_cone_mu``, the
+  largest friction coefficient of the candidates used over those samples;
+  ``hand_pulls``: the normal force went below -1 N;
   ``hand_slip_speed_max_mps`` (humanoid only): the largest slip speed the contact results
   report for the hand over those samples, m/s;
 - ``recovered_within_limits``: the push sweeps' rule (no fall, the true normal hand force
@@ -60,18 +66,21 @@ IN_CONTACT; every metric is computed up to ``fall_time_s``:
 - ``mpc_failures``: Stage-1 solves that failed over the run (each tick then re-used the
   previous plan); ``mpc_softened_plans``: Stage-1 plans that needed the softened retry;
   ``mpc_out_of_reach_plans``: plans made on ``mpc.out_of_reach_polygon_scale``'s polygon
-  while no hand candidate was within reach (0 with that option off);
+  while the hand planner reported the hand out of reach (its latch; 0 with that option
+  off);
   ``max_slack_m`` and ``final_slack_m``: max |S| over every plan and over the last one,
-  m; ``stage1_terminal``, ``slack_bound_m`` (the Stage-1 planner's own keys),
+  m; ``stage1_terminal``, ``slack_bound_m``, ``solver`` (the Stage-1 planner's own keys),
   ``trigger``, and ``max_slack_before_contact_m``: max |S| over the plans the hand planner
   read before its first contact (the whole run without contact), m;
-- ``miqp_solves``, ``planner_last_reason`` (why its last MIQP chose nothing; null when
-  it chose), ``force_qp_solves``, ``force_qp_infeasible``, ``force_qp_full_cone`` (plans
+- ``miqp_solves``, ``planner_last_reason`` (why its last MIQP chose nothing, or the
+  error of a malformed plan's force QP; null when it chose), ``force_qp_solves``,
+  ``force_qp_infeasible``, ``force_qp_full_cone`` (plans
   solved again in the candidate's full friction cone when none fit the friction margin's):
   the hand planner's counts;
 - ``real_time_factor``, ``wall_time_s``, ``sim_time_s``; humanoid only (null on the
   reduced model, which has no whole-body controller): ``qp_failures``,
-  ``gravity_fallbacks``, ``hand_feedback_clipped_ticks``.
+  ``gravity_fallbacks``, ``hand_feedback_clipped_ticks``, and ``qp_first_failure_time_s``,
+  the controller's first failed tick (s; null without one).
 
 :func:`robustness_scenario` loads the shipped robustness cases of the demo scenario
 (a slippery candidate next to a grippy one, surfaces rotated by +-30 degrees, no
@@ -231,6 +240,7 @@ def summarize(scenario, log) -> dict:
         "hand_feedback_clipped_ticks": _int_or_none(log.hand_feedback_clipped_ticks),
         "qp_failures": _int_or_none(log.qp_failures),
         "gravity_fallbacks": _int_or_none(log.gravity_fallbacks),
+        "qp_first_failure_time_s": log.qp_first_failure_time_s,
         "mpc_failures": _int_or_none(log.mpc_failures),
         "mpc_softened_plans": (int(np.sum(log.plan_softened))
                                if log.plan_softened is not None else None),
@@ -274,9 +284,9 @@ def recovery_keys(scenario, log) -> dict:
 
 def stage1_keys(mpc, planner, max_slack_before_contact_m) -> dict:
     """The summary keys that say how Stage 1 and the hand trigger ran: the Stage-1
-    planner's own (``summary_keys()``: the LIPM MPC's terminal mode and slack bound, m),
-    the trigger, and max |S| over the plans from the push to the first contact (m; null
-    without a hand planner)."""
+    planner's own (``summary_keys()``: the LIPM MPC's terminal mode, slack bound, m, and QP
+    back end), the trigger, and max |S| over the plans from the start to the first contact
+    (m; null without a hand planner)."""
     value = float(max_slack_before_contact_m)
     return {
         **mpc.summary_keys(),  # the Stage-1 planner's own keys
@@ -303,8 +313,8 @@ def contact_metrics(scenario, log, tracking) -> dict:
     ``max_planned_hand_normal_force_n``: the largest true and planned force components
     along the chosen candidate's normal over the IN_CONTACT samples, N (null without
     any); ``slip_fraction``: the share of IN_CONTACT samples with a
-    loaded contact (true force above LOADED_N) whose slip speed exceeds SLIP_SPEED_MPS
-    (null without such samples).
+    loaded contact (the true force's normal component above LOADED_N) whose slip speed
+    exceeds SLIP_SPEED_MPS (null without such samples).
     """
     touches = np.asarray(log.hand_touches if log.hand_touches is not None else [], dtype=float)
     result = {"contact_onsets": int(round(touches[-1])) if touches.size else None,
@@ -337,8 +347,10 @@ def contact_metrics(scenario, log, tracking) -> dict:
                 np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
     slipping = np.asarray(log.hand_slipping if log.hand_slipping is not None else [],
                           dtype=float)
+    # Loaded: the true force's component along the candidate's normal above LOADED_N,
+    # as the push sweeps' recovery rule (push_limits) counts it.
     loaded = ((mode.round() == HandMode.IN_CONTACT) & valid
-              & (np.linalg.norm(true, axis=1) > LOADED_N))
+              & (np.sum(true * normal, axis=1) > LOADED_N))
     if slipping.size == mode.size and np.any(loaded):
         result["slip_fraction"] = float(np.mean(slipping[loaded] > 0.5))
     return result

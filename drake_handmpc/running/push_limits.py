@@ -17,9 +17,10 @@ run's recorded signals (:func:`run_signals`, either plant: a small JSON-ready di
 in the sweep's results). The reasons (:data:`LIMIT_REASONS`) and
 the order in which the first is picked:
 
-1. a solver defect (untimed counts): ``controller_qp_failure`` (the whole-body QP failed
-   or fell back to gravity compensation), ``stage1_failure`` (the walking MPC failed and
-   shifted its previous plan);
+1. a solver defect up to the fall: ``controller_qp_failure`` (the whole-body QP failed
+   or fell back to gravity compensation, its first failed tick at or before the fall),
+   ``stage1_failure`` (the walking MPC failed and shifted its previous plan, in a plan
+   made at or before the fall);
 2. the earliest physical limit before the fall: ``hand_force_limit`` (the true normal
    force above the candidate's limit, or, in a run that fell, at 99 % of it: the hand
    gave all the contact allows), ``hand_slip`` (slip on more than MAX_SLIP_FRACTION of
@@ -127,9 +128,11 @@ def classify_limit(signals: dict) -> dict:
     fall_time = signals.get("fall_time_s") if fell else None
     push_start = float(signals.get("push_start_s") or 0.0)
     events: list[dict] = []
-    # 1. solver defects, untimed counts.
-    if signals.get("controller_failures", 0) > 0:
-        events.append({"reason": "controller_qp_failure", "time_s": None})
+    # 1. solver defects up to the fall (a record without the first failure's time: counted).
+    failure_time = signals.get("controller_failure_time_s")
+    if signals.get("controller_failures", 0) > 0 and (
+            failure_time is None or _before(failure_time, fall_time)):
+        events.append({"reason": "controller_qp_failure", "time_s": failure_time})
     if signals.get("stage1_failures", 0) > 0:
         events.append({"reason": "stage1_failure", "time_s": None})
     # 2. physical limits before the fall, by time.
@@ -300,8 +303,12 @@ def run_signals(scenario, log) -> dict:
         # Plans on mpc.out_of_reach_polygon_scale's polygon (0 with it off).
         "out_of_reach_plans": (int(np.sum(log.plan_out_of_reach))
                                if log.plan_out_of_reach is not None else 0),
-        "stage1_failures": int(full.mpc_failures or 0),
+        # Up to the fall: failed Stage-1 plans; the controller's failures (a whole-run
+        # count) with the time of its first failed tick.
+        "stage1_failures": (int(np.sum(log.plan_failed)) if log.plan_failed is not None
+                            else int(full.mpc_failures or 0)),
         "controller_failures": int((full.qp_failures or 0) + (full.gravity_fallbacks or 0)),
+        "controller_failure_time_s": full.qp_first_failure_time_s,
         "torque_limit_time_s": None,
         # A clean recovery has one touch per planned contact (both up to the fall).
         "touches": int(round(float(np.max(touches)))) if touches.size else 0,

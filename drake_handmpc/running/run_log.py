@@ -38,8 +38,9 @@ class SimulationLog:
     ``hand_touches`` (T,) the hand's touches so far (humanoid: the wrist sensor's count
     from the true force at every control tick; reduced: rises of the kinematic hand's
     contact flag) and ``hand_slipping`` (T,) 1 where the hand slips (humanoid: a slip speed
-    above ``closed_loop.SLIP_SPEED_MPS``; reduced: the hand cut its force to the chosen
-    candidate's friction pyramid). With a walking MPC, per MPC tick (K plans): ``plans``
+    above ``closed_loop.SLIP_SPEED_MPS``; reduced: the hand's force on the face of the
+    chosen candidate's friction pyramid, where the kinematic hand cuts it). With a walking
+    MPC, per MPC tick (K plans): ``plans``
     (the WalkingPlans, not in ``log.npz``), ``plan_times_s`` (K,), ``plan_slack`` (K, N, 2)
     m, ``plan_failed`` (K,), ``plan_softened`` (K,) (the plan needed the softened retry),
     ``plan_out_of_reach`` (K,) (planned on ``mpc.out_of_reach_polygon_scale``'s polygon),
@@ -123,6 +124,8 @@ class SimulationLog:
     qp_solves: int | None = None
     qp_failures: int | None = None
     gravity_fallbacks: int | None = None
+    # The whole-body controller's first failed tick, s (None: none, or no controller).
+    qp_first_failure_time_s: float | None = None
     # (T,) largest slip speed of the hand's point contacts, m/s (contact results).
     hand_slip_speed: np.ndarray | None = None
     # (T, 2) the hand contact phase [phase, commanded normal force N] (empty without a

@@ -489,6 +489,7 @@ def _humanoid_log(scenario, handles, root, read, common) -> SimulationLog:
         footstep=read("footstep"), hand_normal=hand_normal,
         qp_solves=int(status.solve_count), qp_failures=int(status.failure_count),
         gravity_fallbacks=int(status.gravity_fallback_count),
+        qp_first_failure_time_s=status.first_failure_time_s,
         fell=bool(fell), fall_time_s=float(fall_time) if fall_time is not None else NO_FALL,
         fall_reason=reason,
         torque_limits_nm=np.asarray(handles.controller.torque_limits, dtype=float),

@@ -16,9 +16,9 @@ port                     dir     what
 ``com_state``            out     CoM position and velocity (6,), m, m/s, world
 ``hand_force_measured``  out     wrist sensor force ON the robot (3,), N, world
 ``hand_force_true``      out     the true hand contact force (3,), N, world
-``hand_slip_speed``      out     largest slip speed of the hand's contacts (1,), m/s
+``hand_slip_speed``      out     largest slip speed of the hand's point contacts (1,), m/s
 ``hand_touches``         out     touches counted from the true hand force so far (1,)
-``fall_signals``         out     pelvis height (m) and forbidden-contact flag (2,)
+``fall_signals``         out     pelvis height (m) and forbidden-contact code (2,)
 ``contact_results``      out     the plant's ContactResults
 ``body_poses``           out     the plant's body poses
 ``query_object``         out     SceneGraph's QueryObject (for renderers)
@@ -59,8 +59,9 @@ port                     dir     what
 ``hand_contact``         out     1 when the hand holds the surface (1,) (ditto)
 ``hand_force``           out     the hand force the kinematic hand applies ON the robot
                                  (3,), N, world (ditto)
-``slip_count``           out     the hand's update ticks on which friction limited its
-                                 force, so far (1,) (ditto)
+``slip_count``           out     the hand's update ticks on which the surface (friction
+                                 or the normal-force limit) limited its force, so far
+                                 (1,) (ditto)
 =======================  ======  ==================================================
 
 In a diagram of your own, ``drake_handmpc.stop_at_fall(simulator, station.diagram)``

@@ -12,7 +12,6 @@ plant state).
 from __future__ import annotations
 
 import dataclasses
-import enum
 import math
 import time
 
@@ -27,6 +26,20 @@ from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.hand_force import within_cone_and_limit, within_measured_cone
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
 from drake_handmpc.whole_body.qp import InverseDynamicsQp
+from drake_handmpc.whole_body.status import (
+    C_CONSEC,
+    C_EXITFLAG,
+    C_FAILS,
+    C_FIRST_FAILURE_S,
+    C_GRAVITY,
+    C_ITER,
+    C_OUTCOME,
+    C_SOLVES,
+    NUM_COUNTERS,
+    TIMING_COLUMNS,
+    TickOutcome,
+    status_from_counters,
+)
 from drake_handmpc.whole_body.support import LEFT, RIGHT, support_phase_from_plan
 from drake_handmpc.whole_body.tasks.base import (
     TaskModel,
@@ -42,54 +55,10 @@ MAX_TIMING_SAMPLES = 30_000  # a ring: the last 30 s at 1 kHz (1.2 MB per contex
 _HAND_MODES = {int(mode): mode for mode in HandMode}
 
 
-class TickOutcome(enum.IntEnum):
-    """What produced the stored actuation (``ControllerStatus.outcome``)."""
-
-    NOT_RUN = 0
-    QP = 1
-    HOLD_PREVIOUS = 2
-    GRAVITY_COMPENSATION = 3
-
-
-@dataclasses.dataclass(frozen=True)
-class ControllerStatus:
-    """The ``controller_status`` output.
-
-    Attributes:
-        outcome: a ``TickOutcome`` value of the last tick.
-        qp_exitflag: daqp's exit flag of the last solve (1 = optimal; 0 before any).
-        qp_iterations: daqp iterations of the last solve.
-        solve_count: QP solves so far. failure_count: failed solves (or non-finite
-            inputs) so far. consecutive_failures: failures since the last success.
-        gravity_fallback_count: ticks that used gravity compensation.
-        inputs_s, kinematics_s, assembly_s, solve_s: wall time of the last tick's parts
-            (input evaluation, which includes upstream systems; plant kinematics; tasks
-            and QP matrices; daqp), seconds. total_s: the whole tick, seconds. Timings
-            live in the scratch, not in state, so simulations stay deterministic.
-    """
-
-    outcome: int
-    qp_exitflag: int
-    qp_iterations: int
-    solve_count: int
-    failure_count: int
-    consecutive_failures: int
-    gravity_fallback_count: int
-    inputs_s: float
-    kinematics_s: float
-    assembly_s: float
-    solve_s: float
-    total_s: float
-
-
-# Indices into the ``counters`` discrete state group.
-_C_OUTCOME, _C_EXITFLAG, _C_ITER, _C_SOLVES, _C_FAILS, _C_CONSEC, _C_GRAVITY = range(7)
-_NUM_COUNTERS = 7
-TIMING_COLUMNS = ("inputs", "kinematics", "assembly", "solve", "total")
 # ``swing_memory`` group: per foot [in_stance_last_tick, x, y, z, yaw].
 _SWING_STRIDE = 5
 # Offsets in the ``memory`` discrete state group.
-_MEMORY_SWING = _NUM_COUNTERS
+_MEMORY_SWING = NUM_COUNTERS
 _MEMORY_LAST_GOOD = _MEMORY_SWING + 2 * _SWING_STRIDE
 
 
@@ -247,6 +216,7 @@ class WholeBodyController(LeafSystem):
         # (one group: the tick fetches one writable view instead of three).
         self._actuation_state = self.DeclareDiscreteState(na)
         memory_initial = np.zeros(_MEMORY_LAST_GOOD + na + 1)
+        memory_initial[C_FIRST_FAILURE_S] = -1.0
         memory_initial[_MEMORY_SWING] = 1.0  # both feet start in stance
         memory_initial[_MEMORY_SWING + _SWING_STRIDE] = 1.0
         self._memory = self.DeclareDiscreteState(memory_initial)
@@ -270,7 +240,8 @@ class WholeBodyController(LeafSystem):
         self._actuation = self.DeclareStateOutputPort("actuation", self._actuation_state)
         self._status = self.DeclareAbstractOutputPort(
             "controller_status",
-            alloc=lambda: AbstractValue.Make(_status_from_counters(np.zeros(_NUM_COUNTERS))),
+            alloc=lambda: AbstractValue.Make(status_from_counters(
+                np.r_[np.zeros(NUM_COUNTERS - 1), -1.0])),
             calc=self._calc_status,
             prerequisites_of_calc={self.discrete_state_ticket(self._memory)},
         )
@@ -323,12 +294,12 @@ class WholeBodyController(LeafSystem):
         return self._scratch.Eval(context)
 
     def _calc_status(self, context, output) -> None:
-        counters = context.get_discrete_state(self._memory).get_value()[:_NUM_COUNTERS]
+        counters = context.get_discrete_state(self._memory).get_value()[:NUM_COUNTERS]
         scratch = self._get_scratch(context)
         timing = None
         if scratch.num_timings:
             timing = scratch.timings[(scratch.num_timings - 1) % MAX_TIMING_SAMPLES]
-        output.set_value(_status_from_counters(counters, timing))
+        output.set_value(status_from_counters(counters, timing))
 
     # ---------------------------------------------------------------- the tick
     def _tick(self, context, discrete_state) -> None:
@@ -337,7 +308,7 @@ class WholeBodyController(LeafSystem):
         # Drake hands the update its output pre-initialized with the current discrete
         # state: these groups are updated in place through writable views.
         memory = discrete_state.get_mutable_vector(self._memory).get_mutable_value()
-        counters = memory[:_NUM_COUNTERS]
+        counters = memory[:NUM_COUNTERS]
         swing_memory = memory[_MEMORY_SWING: _MEMORY_LAST_GOOD]
         last_good = memory[_MEMORY_LAST_GOOD:]
         scratch = self._get_scratch(context)
@@ -412,9 +383,9 @@ class WholeBodyController(LeafSystem):
             solution = self._qp.solve(scratch.buffers)
             t3 = time.perf_counter()
             timing[1:4] = (t1 - t0, t2 - t1, t3 - t2)
-            counters[_C_SOLVES] += 1
-            counters[_C_EXITFLAG] = solution.exitflag
-            counters[_C_ITER] = solution.iterations
+            counters[C_SOLVES] += 1
+            counters[C_EXITFLAG] = solution.exitflag
+            counters[C_ITER] = solution.iterations
             if solution.success:  # solve() checked tau finite
                 u = solution.tau
                 finite = True
@@ -438,19 +409,21 @@ class WholeBodyController(LeafSystem):
                 else:
                     u = None
         if u is not None:
-            counters[_C_OUTCOME] = TickOutcome.QP
-            counters[_C_CONSEC] = 0
+            counters[C_OUTCOME] = TickOutcome.QP
+            counters[C_CONSEC] = 0
             last_good[: self._na] = u
             last_good[self._na] = 1.0
         else:
-            counters[_C_FAILS] += 1
-            counters[_C_CONSEC] += 1
-            if last_good[self._na] > 0.0 and counters[_C_CONSEC] <= config.fallback_hold_ticks:
-                counters[_C_OUTCOME] = TickOutcome.HOLD_PREVIOUS
+            counters[C_FAILS] += 1
+            counters[C_CONSEC] += 1
+            if counters[C_FIRST_FAILURE_S] < 0.0:
+                counters[C_FIRST_FAILURE_S] = t
+            if last_good[self._na] > 0.0 and counters[C_CONSEC] <= config.fallback_hold_ticks:
+                counters[C_OUTCOME] = TickOutcome.HOLD_PREVIOUS
                 u = last_good[: self._na].copy()
             else:
-                counters[_C_OUTCOME] = TickOutcome.GRAVITY_COMPENSATION
-                counters[_C_GRAVITY] += 1
+                counters[C_OUTCOME] = TickOutcome.GRAVITY_COMPENSATION
+                counters[C_GRAVITY] += 1
                 u = self._gravity_compensation(scratch, q, v, inputs_ok)
         discrete_state.get_mutable_vector(self._actuation_state).SetFromVector(u)
         accelerations_state = discrete_state.get_mutable_vector(self._accelerations)
@@ -552,24 +525,6 @@ class WholeBodyController(LeafSystem):
         )
         u = np.clip(u, -self._torque_limits, self._torque_limits)
         return u if np.all(np.isfinite(u)) else np.zeros(self._na)
-
-
-def _status_from_counters(counters: np.ndarray, timing=None) -> ControllerStatus:
-    timing = np.zeros(len(TIMING_COLUMNS)) if timing is None else timing
-    return ControllerStatus(
-        outcome=int(counters[_C_OUTCOME]),
-        qp_exitflag=int(counters[_C_EXITFLAG]),
-        qp_iterations=int(counters[_C_ITER]),
-        solve_count=int(counters[_C_SOLVES]),
-        failure_count=int(counters[_C_FAILS]),
-        consecutive_failures=int(counters[_C_CONSEC]),
-        gravity_fallback_count=int(counters[_C_GRAVITY]),
-        inputs_s=float(timing[0]),
-        kinematics_s=float(timing[1]),
-        assembly_s=float(timing[2]),
-        solve_s=float(timing[3]),
-        total_s=float(timing[4]),
-    )
 
 
 def _surface_frame(normal: np.ndarray, f_desired: np.ndarray):
