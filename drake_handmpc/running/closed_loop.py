@@ -38,8 +38,8 @@ counts, which are the whole run's (it goes on 0.2 s past a fall):
   and a touch before the planner's next tick enters IN_CONTACT, reported, never folded
   into the former;
 - ``slip_fraction``: the share of loaded IN_CONTACT samples (the true force's component
-  along the chosen candidate's normal above ``LOADED_N``, as the recovery rule counts
-  them) at which the hand slipped (humanoid: slip speed above
+  along the chosen candidate's normal above ``push_limits.LOADED_N``, as the recovery
+  rule counts them) at which the hand slipped (humanoid: slip speed above
   ``SLIP_SPEED_MPS``, from point contacts only: with hydroelastic hand contact no slip is
   measured; reduced: its force on the friction pyramid's face), null without such
   samples; ``slip_ticks`` (reduced only): the kinematic hand's update ticks on which the
@@ -297,8 +297,6 @@ def stage1_keys(mpc, planner, max_slack_before_contact_m) -> dict:
 
 SLIP_SPEED_MPS = 1e-3
 """A hand in contact moving faster than this along the surface slips, m/s."""
-LOADED_N = 1.0
-"""A true hand force below this norm is no contact for the slip count, N."""
 
 
 def contact_metrics(scenario, log, tracking) -> dict:
@@ -313,7 +311,7 @@ def contact_metrics(scenario, log, tracking) -> dict:
     ``max_planned_hand_normal_force_n``: the largest true and planned force components
     along the chosen candidate's normal over the IN_CONTACT samples, N (null without
     any); ``slip_fraction``: the share of IN_CONTACT samples with a
-    loaded contact (the true force's normal component above LOADED_N) whose slip speed
+    loaded contact (``push_limits.loaded_samples``) whose slip speed
     exceeds SLIP_SPEED_MPS (null without such samples).
     """
     touches = np.asarray(log.hand_touches if log.hand_touches is not None else [], dtype=float)
@@ -347,10 +345,10 @@ def contact_metrics(scenario, log, tracking) -> dict:
                 np.sqrt(np.mean(np.sum(error ** 2, axis=1))))
     slipping = np.asarray(log.hand_slipping if log.hand_slipping is not None else [],
                           dtype=float)
-    # Loaded: the true force's component along the candidate's normal above LOADED_N,
-    # as the push sweeps' recovery rule (push_limits) counts it.
-    loaded = ((mode.round() == HandMode.IN_CONTACT) & valid
-              & (np.sum(true * normal, axis=1) > LOADED_N))
+    from drake_handmpc.running.push_limits import loaded_samples
+
+    loaded = loaded_samples((mode.round() == HandMode.IN_CONTACT) & valid,
+                            np.sum(true * normal, axis=1))
     if slipping.size == mode.size and np.any(loaded):
         result["slip_fraction"] = float(np.mean(slipping[loaded] > 0.5))
     return result

@@ -205,6 +205,14 @@ def _none_if_nan(value) -> float | None:
     return None if value is None or not math.isfinite(float(value)) else float(value)
 
 
+def loaded_samples(in_contact, normal_force_n) -> np.ndarray:
+    """(T,) bool: the contact samples the slip rule judges, ``in_contact`` with a true
+    normal force (N, along the chosen candidate's normal) above LOADED_N; the summary's
+    ``slip_fraction`` counts the same samples."""
+    return np.asarray(in_contact, dtype=bool) & (np.asarray(normal_force_n, dtype=float)
+                                                > LOADED_N)
+
+
 def _hand_signals(times, mode, chosen, force_W, candidates, slipping) -> dict:
     """The hand's part of the signals from per-sample arrays (both plants)."""
     from drake_handmpc.hand.command import HandMode
@@ -229,7 +237,7 @@ def _hand_signals(times, mode, chosen, force_W, candidates, slipping) -> dict:
     out["hand_force_ratio_max"] = float(np.max(ratio[judged]))
     out["hand_over_limit_time_s"] = _first_time(times, ratio > HAND_FORCE_LIMIT_RATIO)
     out["hand_at_limit_time_s"] = _first_time(times, ratio >= HAND_AT_LIMIT_RATIO)
-    loaded = judged & (f_n > LOADED_N)
+    loaded = loaded_samples(judged, f_n)
     out["loaded_contact_time_s"] = _first_time(times, loaded)
     if loaded.any():
         slips = loaded & np.asarray(slipping, dtype=bool)

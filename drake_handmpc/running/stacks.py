@@ -106,9 +106,8 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
                         station.GetInputPort("hand_command"))
     builder.Connect(planner.GetOutputPort("reach_delay_steps"),
                     walking_mpc.GetInputPort("reach_delay_steps"))
-    if walking_mpc.HasInputPort("hand_out_of_reach"):
-        builder.Connect(planner.GetOutputPort("hand_out_of_reach"),
-                        walking_mpc.GetInputPort("hand_out_of_reach"))
+    builder.Connect(planner.GetOutputPort("hand_out_of_reach"),
+                    walking_mpc.GetInputPort("hand_out_of_reach"))
     # The command unpacked into vectors, for logs (and today's controller inputs).
     command_vectors = builder.AddNamedSystem("hand_command_vectors", HandCommandVectors())
     builder.Connect(planner.GetOutputPort("hand_command"),

@@ -197,8 +197,7 @@ class WalkingMpc(LipmPlannerBase):
         self._half_box = checked.half_box
         # The box of mpc.out_of_reach_polygon_scale (None: off), m.
         self._out_of_reach_half_box = (
-            0.5 * self._mpc.out_of_reach_polygon_scale
-            * np.array([self._robot.foot_length_m, self._robot.foot_width_m])
+            _foot_half_box(self._robot, self._mpc.out_of_reach_polygon_scale)
             if self._mpc.out_of_reach_polygon_scale > 0.0 else None)
         self._half_planes = checked.half_planes
         self._initial_footholds = checked.initial_footholds
@@ -342,7 +341,7 @@ class WalkingMpc(LipmPlannerBase):
             velocity_command_xy: (2,) commanded CoM velocity, m/s.
             previous_plan: returned shifted by one step if the solve fails;
                 None falls back to :meth:`standing_plan`.
-            hand_out_of_reach: the hand planner reports no candidate within reach; with
+            hand_out_of_reach: the hand planner's out-of-reach latch is set; with
                 ``mpc.out_of_reach_polygon_scale`` > 0 the plan keeps its ZMP in the foot
                 scaled by that instead of the conservative box (the plan's
                 ``zmp_lower`` / ``zmp_upper`` show which).
@@ -517,9 +516,7 @@ def validated_mpc_inputs(robot, gait, mpc, no_step_half_planes, initial_foothold
     gait = copy.deepcopy(gait or GaitConfig()).validate()
     mpc = copy.deepcopy(mpc or MpcConfig()).validate()
     schedule = GaitSchedule.from_config(gait, mpc)
-    half_box = 0.5 * mpc.support_polygon_scale * np.array(
-        [robot.foot_length_m, robot.foot_width_m]
-    )
+    half_box = _foot_half_box(robot, mpc.support_polygon_scale)
     if not np.all(half_box > 0.0):
         raise ConfigError(f"conservative polygon half sizes {half_box!r} must be > 0")
     half_planes = tuple(validated_half_plane(f"no_step_half_planes[{i}]", h)
@@ -529,6 +526,11 @@ def validated_mpc_inputs(robot, gait, mpc, no_step_half_planes, initial_foothold
     return _CheckedInputs(robot=robot, gait=gait, mpc=mpc, schedule=schedule,
                           half_box=half_box, half_planes=half_planes,
                           initial_footholds=footholds)
+
+
+def _foot_half_box(robot, scale: float) -> np.ndarray:
+    """(2,) half length and half width of the robot's foot box scaled by ``scale``, m."""
+    return 0.5 * scale * np.array([robot.foot_length_m, robot.foot_width_m])
 
 
 def _validated_reach_delay(value, horizon_steps: int) -> int:

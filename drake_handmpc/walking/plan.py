@@ -129,7 +129,7 @@ class WalkingPlan:
         virtual_footstep_xy: (2,) the virtual footstep V after the horizon that
             holds xi_N + S_N in its conservative box, m (None likewise).
         out_of_reach_polygon: the boxes are the foot scaled by
-            ``mpc.out_of_reach_polygon_scale`` (no hand candidate was within reach),
+            ``mpc.out_of_reach_polygon_scale`` (the hand planner's out-of-reach latch set),
             not the conservative polygon.
     """
 

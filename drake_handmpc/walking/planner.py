@@ -82,8 +82,9 @@ class WalkingPlanner(Protocol):
         in world xy. ``footholds``: the landed feet (m). ``reach_delay_steps``: N_D in
         [0, N): no ZMP slack before it. ``velocity_command_xy``: (2,) m/s. On a failed
         solve: ``previous_plan`` shifted (or a standing plan), marked ``failed``.
-        ``hand_out_of_reach``: the hand planner reports no candidate within the arm's
-        reach (a planner may plan differently then; one with a single polygon ignores it).
+        ``hand_out_of_reach``: the hand planner's out-of-reach latch is set (no candidate
+        has been within the arm's reach for a while; a planner may plan differently then,
+        one with a single polygon ignores it).
         """
         ...
 

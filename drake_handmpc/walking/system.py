@@ -35,8 +35,7 @@ from drake_handmpc.walking.planner import WalkingPlanner, make_walking_planner
 class _MpcMemory:
     """The system's abstract state: the stored plan, the landed footholds and the counts
     (``softened``: plans solved with the terminal constraint softened; ``first_softened_s``:
-    the start time of the first of them, s, -1 before it; ``out_of_reach``: solves made
-    while the ``hand_out_of_reach`` input was set)."""
+    the start time of the first of them, s, -1 before it)."""
 
     plan: WalkingPlan
     footholds: Footholds
@@ -44,7 +43,6 @@ class _MpcMemory:
     failures: int
     softened: int = 0
     first_softened_s: float = -1.0
-    out_of_reach: int = 0
 
 
 class _FootstepMemo:
@@ -87,9 +85,9 @@ class WalkingMpcSystem(LeafSystem):
             non-finite value makes that tick's solve count as failed.
         velocity_command: (2,) commanded CoM velocity xy in m/s; when not
             connected, ``reference_velocity_xy`` from the constructor.
-        hand_out_of_reach: (1,) > 0.5 while the hand planner reports no candidate
-            within the arm's reach (its output of that name); passed to the planner's
-            ``solve``; unconnected or not finite: 0.
+        hand_out_of_reach: (1,) > 0.5 while the hand planner's out-of-reach latch is
+            set (its output of that name); passed to the planner's ``solve`` (each plan
+            records what it did with it); unconnected or not finite: 0.
 
     Output ports:
         com_desired: (9,) CoM position (m), velocity (m/s), acceleration (m/s^2)
@@ -273,10 +271,6 @@ class WalkingMpcSystem(LeafSystem):
         """MPC updates so far."""
         return self._memory(context).solves
 
-    def out_of_reach_count(self, context) -> int:
-        """Solves made while ``hand_out_of_reach`` was set."""
-        return self._memory(context).out_of_reach
-
     def softened_count(self, context) -> int:
         """Plans so far that needed the softened retry (terminal constraint softened)."""
         return self._memory(context).softened
@@ -348,8 +342,6 @@ class WalkingMpcSystem(LeafSystem):
                 softened=memory.softened + (1 if softened else 0),
                 first_softened_s=(on_grid_time if softened and memory.first_softened_s < 0.0
                                   else memory.first_softened_s),
-                out_of_reach=memory.out_of_reach + (1 if out_of_reach and problem is None
-                                                    else 0),
             )
         )
 

@@ -38,6 +38,7 @@ from drake_handmpc.whole_body.status import (
     NUM_COUNTERS,
     TIMING_COLUMNS,
     TickOutcome,
+    initial_counters,
     status_from_counters,
 )
 from drake_handmpc.whole_body.support import LEFT, RIGHT, support_phase_from_plan
@@ -216,7 +217,7 @@ class WholeBodyController(LeafSystem):
         # (one group: the tick fetches one writable view instead of three).
         self._actuation_state = self.DeclareDiscreteState(na)
         memory_initial = np.zeros(_MEMORY_LAST_GOOD + na + 1)
-        memory_initial[C_FIRST_FAILURE_S] = -1.0
+        memory_initial[:NUM_COUNTERS] = initial_counters()
         memory_initial[_MEMORY_SWING] = 1.0  # both feet start in stance
         memory_initial[_MEMORY_SWING + _SWING_STRIDE] = 1.0
         self._memory = self.DeclareDiscreteState(memory_initial)
@@ -240,8 +241,7 @@ class WholeBodyController(LeafSystem):
         self._actuation = self.DeclareStateOutputPort("actuation", self._actuation_state)
         self._status = self.DeclareAbstractOutputPort(
             "controller_status",
-            alloc=lambda: AbstractValue.Make(status_from_counters(
-                np.r_[np.zeros(NUM_COUNTERS - 1), -1.0])),
+            alloc=lambda: AbstractValue.Make(status_from_counters(initial_counters())),
             calc=self._calc_status,
             prerequisites_of_calc={self.discrete_state_ticket(self._memory)},
         )

@@ -59,6 +59,13 @@ NUM_COUNTERS = 8
 TIMING_COLUMNS = ("inputs", "kinematics", "assembly", "solve", "total")
 
 
+def initial_counters() -> np.ndarray:
+    """(NUM_COUNTERS,) the counters before the first tick (no failure yet: -1)."""
+    counters = np.zeros(NUM_COUNTERS)
+    counters[C_FIRST_FAILURE_S] = -1.0
+    return counters
+
+
 def status_from_counters(counters: np.ndarray, timing=None) -> ControllerStatus:
     timing = np.zeros(len(TIMING_COLUMNS)) if timing is None else timing
     return ControllerStatus(
