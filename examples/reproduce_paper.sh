@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's six push sweeps about 24 minutes and the humanoid's ten about 3 hours
+# reduced model's seven push sweeps about 27 minutes and the humanoid's eleven about 3.5 hours
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
@@ -59,6 +59,17 @@ for option in '{whole_body: {feedback_force_in_dynamics: measured}}:force_in_dyn
     drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
         --set "${option%:*}" --baselines none \
         --out "$out/fig4_humanoid_${option##*:}" $sweep_args
+done
+# Both plants with the force cost's kappa at 0.3 instead of 1.0 (hand cases only, the
+# default's baselines).
+for plant in lipm humanoid; do
+    case $plant in
+        lipm) limits='--force-max 400 --force-tol 25';;
+        humanoid) limits='--force-max 480 --force-tol 30';;
+    esac
+    drake-handmpc push-sweep --plant $plant $limits --grid-points 2 \
+        --stage1 '{contact_planner: {kappa: 0.3}}' --baselines none \
+        --out "$out/fig4_${plant}_kappa03" $sweep_args
 done
 # Both plants with Stage 1 on the real foot while no candidate is within the hand's reach
 # (ours; hand cases only, the default's baselines).
