@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's seven push sweeps about 27 minutes and the humanoid's eleven about 3.5 hours
+# reduced model's seven push sweeps about 27 minutes and the humanoid's twelve about 3.7 hours
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
@@ -71,6 +71,10 @@ for plant in lipm humanoid; do
         --stage1 '{contact_planner: {kappa: 0.3}}' --baselines none \
         --out "$out/fig4_${plant}_kappa03" $sweep_args
 done
+# The humanoid with kappa at 0.5 (hand cases only).
+drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
+    --stage1 '{contact_planner: {kappa: 0.5}}' --baselines none \
+    --out "$out/fig4_humanoid_kappa05" $sweep_args
 # Both plants with Stage 1 on the real foot while no candidate is within the hand's reach
 # (ours; hand cases only, the default's baselines).
 for plant in lipm humanoid; do
