@@ -45,44 +45,30 @@ drake-handmpc push-sweep --plant lipm --force-max 400 --force-tol 25 --grid-poin
 drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
     --stage1 '{mpc: {lateral_path_weight: 10000}}' \
     --out "$out/fig4_humanoid_lateral_path" $sweep_args
-# The humanoid with the in-contact force plan kept to 0.7 of each candidate's mu (ours; its
-# hand cases only, the default's baselines).
-drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
-    --stage1 '{contact_planner: {contact_friction_margin: 0.7}}' --baselines none \
-    --out "$out/fig4_humanoid_margin07" $sweep_args
-# The humanoid with three options of the hand and the controller (ours; hand cases only, the
-# default's baselines): the measured hand force in the whole-body QP's dynamics, a faster
-# guarded approach, and the feedback's cone limit.
-for option in '{whole_body: {feedback_force_in_dynamics: measured}}:force_in_dynamics' \
-              '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}}:guard5' \
-              '{whole_body: {feedback_cone_fraction: 0.8}}:cone08'; do
-    drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
-        --set "${option%:*}" --baselines none \
-        --out "$out/fig4_humanoid_${option##*:}" $sweep_args
-done
-# Both plants with the force cost's kappa at 0.3 instead of 1.0 (hand cases only, the
-# default's baselines).
-for plant in lipm humanoid; do
-    case $plant in
+# The option sweeps below run the hand's cases only; the table takes the default's no-hand
+# cases for them, cell by cell.
+hand_sweep() {  # plant, --stage1 or --set, its YAML, the folder's suffix
+    case $1 in
         lipm) limits='--force-max 400 --force-tol 25';;
         humanoid) limits='--force-max 480 --force-tol 30';;
     esac
-    drake-handmpc push-sweep --plant $plant $limits --grid-points 2 \
-        --stage1 '{contact_planner: {kappa: 0.3}}' --baselines none \
-        --out "$out/fig4_${plant}_kappa03" $sweep_args
-done
-# The humanoid with kappa at 0.5 (hand cases only).
-drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
-    --stage1 '{contact_planner: {kappa: 0.5}}' --baselines none \
-    --out "$out/fig4_humanoid_kappa05" $sweep_args
-# Both plants with Stage 1 on the real foot while no candidate is within the hand's reach
-# (ours; hand cases only, the default's baselines).
+    drake-handmpc push-sweep --plant "$1" $limits --grid-points 2 "$2" "$3" \
+        --baselines none --out "$out/fig4_$1_$4" $sweep_args
+}
+# The humanoid with the in-contact force plan kept to 0.7 of each candidate's mu (ours).
+hand_sweep humanoid --stage1 '{contact_planner: {contact_friction_margin: 0.7}}' margin07
+# The humanoid with three options of the hand and the controller (ours): the measured hand
+# force in the whole-body QP's dynamics, a faster guarded approach, and the feedback's cone
+# limit.
+hand_sweep humanoid --set '{whole_body: {feedback_force_in_dynamics: measured}}' \
+    force_in_dynamics
+hand_sweep humanoid --set '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}}' guard5
+hand_sweep humanoid --set '{whole_body: {feedback_cone_fraction: 0.8}}' cone08
 for plant in lipm humanoid; do
-    case $plant in
-        lipm) limits='--force-max 400 --force-tol 25';;
-        humanoid) limits='--force-max 480 --force-tol 30';;
-    esac
-    drake-handmpc push-sweep --plant $plant $limits --grid-points 2 \
-        --stage1 '{mpc: {out_of_reach_polygon_scale: 0.9}}' --baselines none \
-        --out "$out/fig4_${plant}_out_of_reach" $sweep_args
+    # The force cost's kappa at 0.3 instead of 1.0.
+    hand_sweep $plant --stage1 '{contact_planner: {kappa: 0.3}}' kappa03
+    # Stage 1 on the real foot while no candidate is within the hand's reach (ours).
+    hand_sweep $plant --stage1 '{mpc: {out_of_reach_polygon_scale: 0.9}}' out_of_reach
 done
+# The humanoid with kappa at 0.5.
+hand_sweep humanoid --stage1 '{contact_planner: {kappa: 0.5}}' kappa05

@@ -192,6 +192,35 @@ def test_humanoid_signals_from_a_constructed_log():
         "torque_limit", "hand_force_limit", "softened_plan", "pelvis_drop"]
 
 
+def test_stage1_and_controller_failures_count_only_up_to_the_fall():
+    """A real log cut at its fall: a Stage-1 plan that failed after the fall (the run goes
+    on past it) is not counted, one before it is, whatever the whole run's count says; the
+    controller's first failed tick is passed on and judged against the fall time."""
+    from drake_handmpc.running.run_log import SimulationLog
+    from drake_handmpc.scenarios.scenario import load_scenario
+
+    scenario = load_scenario(None, "default")
+    scenario.hand_enabled = False  # no hand signals: the solver events and the fall alone
+    times = np.arange(400) * 0.01
+
+    def signals(plan_failed, first_failure_s):
+        log = SimulationLog(
+            scenario_name="default", task="demo", times_s=times, com=np.zeros((400, 6)),
+            com_desired=np.zeros((400, 9)), sim_time_s=4.0, wall_time_s=1.0, fell=True,
+            fall_time_s=3.5, fall_reason="pelvis_low", plan_times_s=np.array([2.0, 3.6]),
+            plan_failed=np.array(plan_failed), mpc_failures=int(sum(plan_failed)),
+            qp_failures=2, gravity_fallbacks=0, qp_first_failure_time_s=first_failure_s)
+        return pl.run_signals(scenario, log)
+
+    after = signals([False, True], 3.7)
+    assert after["stage1_failures"] == 0 and after["controller_failure_time_s"] == 3.7
+    assert pl.classify_limit(after)["reason"] == "pelvis_drop"
+    before = signals([True, False], 3.0)
+    assert before["stage1_failures"] == 1
+    assert [e["reason"] for e in pl.classify_limit(before)["events"]] == [
+        "controller_qp_failure", "stage1_failure", "pelvis_drop"]
+
+
 def test_two_brackets_share_their_runs_and_keep_the_failing_runs(monkeypatch):
     """find_max_impulse on a stand-in plant: falls above 200 N, over its hand limit above
     120 N (the force ratio F / 100 N), so the brackets are (200, 120) N to the tolerance."""
