@@ -10,6 +10,7 @@ import types
 
 import numpy as np
 import pytest
+from push_records import push_record  # tests/push_records.py
 
 from drake_handmpc.hand.command import HandMode
 from drake_handmpc.running import push_limits as pl
@@ -244,35 +245,23 @@ def test_two_brackets_share_their_runs_and_keep_the_failing_runs(monkeypatch):
     result = pr.find_max_impulse(case)
     # Survived: 0, 400, 200, 300, 250, 225, 212.5, 206.25 N -> 200 N; within limits
     # 0, 400, 200 (shared), 100, 150, 125, 112.5, 118.75 N -> 118.75 N.
-    assert result["max_force_n"] == 200.0 and result["first_fall_force_n"] == 206.25
-    within = result["within_limits"]
+    survived, within = result["survived"], result["within_limits"]
+    assert survived["max_force_n"] == 200.0 and survived["first_fall_force_n"] == 206.25
     assert within["max_force_n"] == 118.75 and within["first_failure_force_n"] == 125.0
     assert len(calls) == len(set(calls)) == result["n_simulations"] == 13
     # What failed first: the fall's smallest run was over the hand limit at 2.6 s first;
     # the within-limits bracket's smallest failure survived, over the limit.
-    assert result["limit_reason"] == "hand_force_limit"
-    assert result["at_failure"]["force_n"] == 206.25 and result["at_failure"]["fell"]
+    assert survived["limit_reason"] == "hand_force_limit"
+    assert survived["at_failure"]["force_n"] == 206.25 and survived["at_failure"]["fell"]
     assert within["limit_reason"] == "hand_force_limit"
     assert within["at_failure"]["force_n"] == 125.0 and not within["at_failure"]["fell"]
     # No maximum counted as recovered within limits has a hand force over its limit.
     assert within["at_max"]["signals"]["hand_force_ratio_max"] <= pl.HAND_FORCE_LIMIT_RATIO
-    assert result["at_max"]["signals"]["hand_force_ratio_max"] > pl.HAND_FORCE_LIMIT_RATIO
+    assert survived["at_max"]["signals"]["hand_force_ratio_max"] > pl.HAND_FORCE_LIMIT_RATIO
 
 
 def _sweep_record(case, within_ns, survived_ns, reason):
-    from drake_handmpc.sweeps import make_case
-
-    sweep_case = make_case(case)
-    return {"case_id": sweep_case.case_id, "case": sweep_case.params, "status": "ok",
-            "error": None, "duration_s": 30.0, "finished_utc": "2026-01-01T00:00:00Z",
-            "result": {"max_impulse_ns": survived_ns, "max_force_n": 10.0 * survived_ns,
-                       "first_fall_force_n": 10.0 * survived_ns + 5.0, "censored": False,
-                       "limit_reason": "pelvis_drop", "n_simulations": 9, "at_max": {},
-                       "within_limits": {"max_impulse_ns": within_ns,
-                                         "max_force_n": 10.0 * within_ns,
-                                         "first_failure_force_n": 10.0 * within_ns + 5.0,
-                                         "censored": False, "limit_reason": reason,
-                                         "at_max": {}}}}
+    return push_record(case, within_ns, survived_ns, reason)
 
 
 def test_readme_table_reads_both_brackets_and_the_reasons():

@@ -15,6 +15,7 @@ import pickle
 
 import numpy as np
 import pytest
+from push_records import push_record  # tests/push_records.py
 
 from drake_handmpc import cli
 from drake_handmpc.core.config import GaitConfig
@@ -155,13 +156,14 @@ def test_bisection_brackets_the_fall_on_the_reduced_closed_loop():
     case = pr.make_push_case(recovery_steps=1, hand_enabled=False, force_max_n=160.0,
                              force_tol_n=40.0, monotonic_grid_points=0, **SHORT)
     result = pr.max_impulse_worker(json.loads(make_case(case).params_json))
-    value, tol = result["max_force_n"], case.force_tol_n
-    assert not result["censored"]
+    survived = result["survived"]
+    value, tol = survived["max_force_n"], case.force_tol_n
+    assert not survived["censored"]
     assert 0.0 < value < case.force_max_n
     # 0 N and 160 N, then bisection halving 160 N down to <= 40 N: 2 steps.
     assert result["n_simulations"] == 2 + math.ceil(math.log2(160.0 / 40.0))
-    assert result["first_fall_force_n"] - value <= tol + 1e-12
-    assert result["max_impulse_ns"] == pytest.approx(value * 0.1, rel=1e-12)
+    assert survived["first_fall_force_n"] - value <= tol + 1e-12
+    assert survived["max_impulse_ns"] == pytest.approx(value * 0.1, rel=1e-12)
     assert result["push_duration_s"] == 0.1
     # Re-simulated from scratch: the reported maximum survives, maximum + tol falls.
     assert not pr.simulate_push(case, value)["fell"]
@@ -218,16 +220,7 @@ def _record(case: pr.PushRecoveryCase, impulse_ns: float | None,
                 "result": None, "error": {"type": "SweepError", "message": "boom"}}
     survived_ns = impulse_ns if survived_ns is None else survived_ns
     reason = "hand_force_limit" if case.hand_enabled else "capture_point"
-    return {"case_id": sweep_case.case_id, "case": sweep_case.params, "status": "ok",
-            "error": None, "result": {
-                "max_impulse_ns": survived_ns, "max_force_n": survived_ns / 0.1,
-                "first_fall_force_n": survived_ns / 0.1 + 5.0, "censored": False,
-                "limit_reason": "body_contact", "n_simulations": 9,
-                "at_max": {"steps_toward_wall": 0},
-                "within_limits": {
-                    "max_impulse_ns": impulse_ns, "max_force_n": impulse_ns / 0.1,
-                    "first_failure_force_n": impulse_ns / 0.1 + 5.0, "censored": False,
-                    "limit_reason": reason, "at_max": {"steps_toward_wall": 0}}}}
+    return push_record(case, impulse_ns, survived_ns, reason, fall_reason="body_contact")
 
 
 def test_push_sweep_summary_on_hand_made_records():
@@ -299,7 +292,7 @@ def _check_cells_against_csv(document: dict, csv_path):
             assert cell["improvement_percent"] is None
 
 
-def test_push_sweep_end_to_end_serial(tmp_path, capsys):
+def test_push_sweep_end_to_end_serial(tmp_path, capsys, monkeypatch):
     out = tmp_path / "push_sweep"
     # One distance, one phase: the hand and both baselines, 3 cases; 0 .. 100 N down to
     # 50 N with one grid push below the bracket: at most 4 runs each.
@@ -346,6 +339,11 @@ def test_push_sweep_end_to_end_serial(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "wrote" in printed and "gain = 100 (with - without) / without" in printed
     assert "target" not in printed  # only the paper's gains, explained in the header
+    # A folder whose records have another layout is refused, not resumed into a mix.
+    monkeypatch.setattr(pr, "RESULT_FORMAT", pr.RESULT_FORMAT + 1)
+    assert cli.main(argv) == 2
+    assert "holds a different sweep (scenario_fingerprint" in capsys.readouterr().err
+    assert (out / "results.jsonl").read_text().splitlines() == lines
 
 
 def test_push_map_end_to_end_serial(tmp_path):
@@ -455,7 +453,7 @@ def test_monotonic_check_finds_a_harder_push_that_was_recovered(monkeypatch):
     monkeypatch.setattr(pr, "simulate_push", fake)
     case = pr.make_push_case(recovery_steps=0, force_max_n=100.0, force_tol_n=2.0,
                              monotonic_grid_points=3, settle_s=1.0)
-    result = pr.find_max_impulse(case)
+    result = pr.find_max_impulse(case)["survived"]
     # Bisection: 0, 100, 50, 75, 62.5, 68.75, 71.875, 70.3125 (bracket width 1.56 <= 2):
     # F* = 68.75 N; the grid at 68.75 (1/4, 2/4, 3/4) = 17.2, 34.4, 51.6 N all survive, so
     # the band [20, 30) is missed and the cell looks monotonic.
@@ -463,7 +461,8 @@ def test_monotonic_check_finds_a_harder_push_that_was_recovered(monkeypatch):
     assert result["max_force_n"] == pytest.approx(68.75)
     case = pr.make_push_case(recovery_steps=0, force_max_n=100.0, force_tol_n=2.0,
                              monotonic_grid_points=5, settle_s=1.0)
-    result = pr.find_max_impulse(case)
+    full = pr.find_max_impulse(case)
+    result = full["survived"]
     # Grid at 68.75 k / 6: 11.46, 22.92 (falls), 34.38, 45.83, 57.29 N: non-monotonic; the
     # bracket [11.46, 22.92] is bisected to 2 N: 17.19 survives, 20.05 falls, 18.62
     # survives (width 1.43): F* = 18.62 N, within 2 N below the band's 20 N edge.
@@ -472,7 +471,7 @@ def test_monotonic_check_finds_a_harder_push_that_was_recovered(monkeypatch):
     assert result["first_fall_force_n"] - result["max_force_n"] <= 2.0 + 1e-9
     assert [g["survived"] for g in result["grid"]] == [True, False, True, True, True]
     assert not result["censored"]
-    within = result["within_limits"]
+    within = full["within_limits"]
     assert within["non_monotonic"] and within["max_force_n"] == result["max_force_n"]
 
 

@@ -421,21 +421,22 @@ def find_max_impulse(case: PushRecoveryCase) -> dict:
     failing push seen (``non_monotonic`` True).
 
     Returns:
-        A JSON-ready dict. The survived bracket at the top level: ``max_force_n`` (F*,
-        N), ``push_duration_s`` (T, s), ``max_impulse_ns`` (F* T, N s),
-        ``first_fall_force_n`` (the smallest force seen to fall, N; None when
-        censored), ``censored`` (the ceiling ``force_max_n`` was survived and no grid
-        push fell: the true maximum is above it), ``non_monotonic``, ``grid`` (the
-        grid's forces and outcomes), ``history`` (every evaluated force and outcome, in
-        order), ``at_max`` (the run at F*: steps toward the wall, footsteps, contact
-        time, chosen contact, peak hand force, its verdict and signals), ``at_failure``
-        (the run at the smallest failing force, None when censored) and
-        ``limit_reason`` (what failed first in it, ``push_limits.classify_limit``;
-        "none" when censored). ``within_limits``: the same keys for the second bracket
-        (``first_failure_force_n`` for the smallest force that did not recover within
-        limits). ``stage1_polygon``, ``n_simulations`` (distinct runs of both),
-        ``simulated_s`` (their simulated time, s: each fallen run stops at its fall plus
-        ``falls.FALL_STOP_MARGIN_S``).
+        A JSON-ready dict (layout :data:`RESULT_FORMAT`). ``survived`` and
+        ``within_limits``: the two brackets, with the same keys: ``max_force_n`` (F*, N),
+        ``max_impulse_ns`` (F* T, N s), ``censored`` (the ceiling ``force_max_n`` passed
+        and no grid push failed: the true maximum is above it), ``non_monotonic``,
+        ``grid`` (the grid's forces and outcomes), ``history`` (every evaluated force and
+        outcome, in order), ``at_max`` (the run at F*: steps toward the wall, footsteps,
+        contact time, chosen contact, peak hand force, its verdict and signals),
+        ``at_failure`` (the run at the smallest failing force, None when censored) and
+        ``limit_reason`` (what failed first in it, ``push_limits.classify_limit``; "none"
+        when censored); the smallest failing force is ``first_fall_force_n`` in
+        ``survived`` and ``first_failure_force_n`` (the smallest force that did not
+        recover within limits) in ``within_limits`` (None when censored). Beside them:
+        ``plant``, ``recovery_steps``, ``hand_enabled``, ``stage1_polygon``,
+        ``push_duration_s`` (T, s), ``force_tol_n``, ``n_simulations`` (distinct runs of
+        both) and ``simulated_s`` (their simulated time, s: each fallen run stops at its
+        fall plus ``falls.FALL_STOP_MARGIN_S``).
 
     Raises:
         SweepError: the lower end ``force_min_n`` already falls.
@@ -455,27 +456,29 @@ def find_max_impulse(case: PushRecoveryCase) -> dict:
     def within(outcome: dict) -> bool:
         return bool(outcome["within_limits"])
 
-    survived_bracket = _bracket(case, run, runs, survived)
-    within_bracket = _bracket(case, run, runs, within)
-    within_bracket["first_failure_force_n"] = within_bracket.pop("first_fall_force_n")
+    survived_bracket = _bracket(case, run, runs, survived, "first_fall_force_n")
+    within_bracket = _bracket(case, run, runs, within, "first_failure_force_n")
     return {
         "plant": case.plant,
         "recovery_steps": case.recovery_steps,
         "hand_enabled": case.hand_enabled,
         "stage1_polygon": case.stage1_polygon,
-        **survived_bracket,
+        "push_duration_s": float(case.push_duration_s),
         "force_tol_n": float(case.force_tol_n),
         "n_simulations": len(runs),
         "simulated_s": float(sum(run["sim_time_s"] for run in runs.values()
                                  if run.get("sim_time_s") is not None)),
+        "survived": survived_bracket,
         "within_limits": within_bracket,
     }
 
 
-def _bracket(case: PushRecoveryCase, run, runs: dict[float, dict], passes) -> dict:
+def _bracket(case: PushRecoveryCase, run, runs: dict[float, dict], passes,
+             failing_key: str) -> dict:
     """One bracket of :func:`find_max_impulse`: the bisection of ``passes(run(force))``,
     its monotonicity grid and, where the grid fails, the bisection below the lowest
-    failing push, from the runs shared with the other bracket."""
+    failing push, from the runs shared with the other bracket. The smallest failing force
+    is recorded under ``failing_key``."""
     value, history = bisect_max_force(lambda force: passes(run(force)), case.force_min_n,
                                       case.force_max_n, case.force_tol_n)
     n = case.monotonic_grid_points
@@ -504,9 +507,8 @@ def _bracket(case: PushRecoveryCase, run, runs: dict[float, dict], passes) -> di
     at_failure = dict(runs[failing[0]]) if failing else None
     return {
         "max_force_n": float(value),
-        "push_duration_s": float(case.push_duration_s),
         "max_impulse_ns": float(value) * case.push_duration_s,
-        "first_fall_force_n": failing[0] if failing else None,
+        failing_key: failing[0] if failing else None,
         "censored": not failing,
         "non_monotonic": non_monotonic,
         "grid": grid,
@@ -527,6 +529,7 @@ def settings_fingerprint(case: PushRecoveryCase) -> dict:
     from drake_handmpc.core.config import MpcConfig, RobotConfig
 
     return {
+        "result_format": RESULT_FORMAT,
         "gait": dataclasses.asdict(GaitConfig()),
         "robot": dataclasses.asdict(RobotConfig()),
         "mpc": dataclasses.asdict(MpcConfig()),
@@ -535,6 +538,10 @@ def settings_fingerprint(case: PushRecoveryCase) -> dict:
 
 
 
+
+RESULT_FORMAT = 2
+"""The layout of :func:`find_max_impulse`'s dict, recorded in the sweep manifest: a run
+folder written with another layout is refused on resume (rerun it with ``--restart``)."""
 
 WORKER = "drake_handmpc.sweeps.push:max_impulse_worker"
 """The sweep-runner worker every push experiment uses."""

@@ -110,8 +110,7 @@ def cell_side(record: dict) -> dict:
     recovered-within-limits bracket (:mod:`drake_handmpc.running.push_limits`), the one
     every gain uses; ``survived_*`` and ``fall_limit_reason`` the survived-at-all bracket
     beside it. ``at_max_hand_force_ratio``: the largest true normal hand force over its
-    candidate's limit in the run at the within-limits maximum (None without contact). A
-    record written before the within-limits bracket existed has None there.
+    candidate's limit in the run at the within-limits maximum (None without contact).
     """
     if record["status"] != "ok":
         error = record.get("error") or {}
@@ -121,40 +120,39 @@ def cell_side(record: dict) -> dict:
                 "survived_censored": None, "fall_limit_reason": None,
                 "error": f"{error.get('type', '?')}: {error.get('message', '')}"}
     result = record["result"]
-    within = result.get("within_limits") or {}
-    at_max = within.get("at_max") or {}
+    within, survived = result["within_limits"], result["survived"]
+    at_max = within["at_max"]
     return {
         "status": "ok",
-        "max_impulse_ns": within.get("max_impulse_ns"),
-        "max_force_n": within.get("max_force_n"),
-        "first_failure_force_n": within.get("first_failure_force_n"),
-        "censored": within.get("censored"),
-        "limit_reason": within.get("limit_reason"),
-        "survived_max_impulse_ns": result["max_impulse_ns"],
-        "survived_max_force_n": result["max_force_n"],
-        "first_fall_force_n": result["first_fall_force_n"],
-        "survived_censored": result["censored"],
-        "fall_limit_reason": result.get("limit_reason"),
+        "max_impulse_ns": within["max_impulse_ns"],
+        "max_force_n": within["max_force_n"],
+        "first_failure_force_n": within["first_failure_force_n"],
+        "censored": within["censored"],
+        "limit_reason": within["limit_reason"],
+        "survived_max_impulse_ns": survived["max_impulse_ns"],
+        "survived_max_force_n": survived["max_force_n"],
+        "first_fall_force_n": survived["first_fall_force_n"],
+        "survived_censored": survived["censored"],
+        "fall_limit_reason": survived["limit_reason"],
         "n_simulations": result["n_simulations"],
-        "steps_toward_wall": at_max.get("steps_toward_wall"),
-        "contact_time_s": at_max.get("contact_time_s"),
-        "chosen_contact": at_max.get("chosen_contact"),
-        "at_max_hand_force_ratio": (at_max.get("signals") or {}).get("hand_force_ratio_max"),
-        # At the within-limits maximum: the hand's touches and planned contacts (None in a
-        # record written before they were recorded).
-        "at_max_touches": (at_max.get("signals") or {}).get("touches"),
-        "at_max_contact_episodes": (at_max.get("signals") or {}).get("contact_episodes"),
-        # Its Stage-1 plans made on mpc.out_of_reach_polygon_scale's polygon (None likewise).
-        "at_max_out_of_reach_plans": (at_max.get("signals") or {}).get("out_of_reach_plans"),
-        "footsteps": at_max.get("footsteps"),
-        "non_monotonic": within.get("non_monotonic"),
-        "survived_non_monotonic": result.get("non_monotonic"),
-        "steps_toward_wall_at_first_fall": (result.get("at_failure") or {}).get(
+        "steps_toward_wall": at_max["steps_toward_wall"],
+        "contact_time_s": at_max["contact_time_s"],
+        "chosen_contact": at_max["chosen_contact"],
+        "at_max_hand_force_ratio": at_max["signals"]["hand_force_ratio_max"],
+        # At the within-limits maximum: the hand's touches and planned contacts, and its
+        # Stage-1 plans made on mpc.out_of_reach_polygon_scale's polygon.
+        "at_max_touches": at_max["signals"]["touches"],
+        "at_max_contact_episodes": at_max["signals"]["contact_episodes"],
+        "at_max_out_of_reach_plans": at_max["signals"]["out_of_reach_plans"],
+        "footsteps": at_max["footsteps"],
+        "non_monotonic": within["non_monotonic"],
+        "survived_non_monotonic": survived["non_monotonic"],
+        "steps_toward_wall_at_first_fall": (survived["at_failure"] or {}).get(
             "steps_toward_wall"),
         # The humanoid's bodies touching at the smallest failing run's fall (a body
-        # contact), e.g. ["head"]: None for another fall or a record without them.
-        "fall_bodies_at_first_fall": ((result.get("at_failure") or {}).get("signals")
-                                      or {}).get("fall_bodies"),
+        # contact), e.g. ["head"]: None when censored or for another fall.
+        "fall_bodies_at_first_fall": (survived["at_failure"] or {"signals": {}})[
+            "signals"].get("fall_bodies"),
         "error": None,
     }
 
