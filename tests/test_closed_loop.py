@@ -519,6 +519,8 @@ def test_demo_default_run_recovers_with_the_hand(tmp_path):
     # without it 5 touches in 3 planned contacts), within the contact's limits.
     assert summary["contact_onsets"] == summary["contact_episodes"] == 1, summary
     assert summary["recovered_within_limits"] and summary["limit_reason"] == "none"
+    # Its right arm stays out of the wall (4.4 cm at the closest, 2.73 s).
+    assert 0.0 < summary["arm_surface_gap_min_m"] < 0.1
 
 
 # ---------------------------------------------------------------------------------------

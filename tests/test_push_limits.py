@@ -26,6 +26,7 @@ def _signals(**changes) -> dict:
         "hand_at_limit_time_s": None, "slip_fraction": 0.01, "hand_slip_time_s": 2.9,
         "no_candidate": False, "softened_plans": 0, "softened_time_s": None,
         "stage1_failures": 0, "controller_failures": 0, "torque_limit_time_s": None,
+        "arm_surface_gap_min_m": 0.04, "arm_in_surface_time_s": None,
     }
     base.update(changes)
     return base
@@ -45,6 +46,10 @@ CASES = {
     "hand_slip": _signals(**FELL, slip_fraction=0.2, hand_slip_time_s=2.6,
                           torque_limit_time_s=2.8),
     "torque_limit": _signals(**FELL, torque_limit_time_s=2.4, softened_time_s=2.1),
+    # The elbow 2 cm inside the wall from 2.45 s, before the hand slips: survived, not
+    # within limits.
+    "arm_in_surface": _signals(arm_surface_gap_min_m=-0.02, arm_in_surface_time_s=2.45,
+                               slip_fraction=0.2, hand_slip_time_s=2.6),
     "no_feasible_candidate": _signals(**FELL, triggered_time_s=None, contact_time_s=None,
                                       loaded_contact_time_s=None, no_candidate=True,
                                       hand_force_ratio_max=None, slip_fraction=None),
@@ -116,6 +121,12 @@ def test_recovery_rule_brackets():
     assert pl.recovery_verdict(_signals(slip_fraction=0.051))["violations"] == ["hand_slip"]
     fell = pl.recovery_verdict(_signals(**FELL))
     assert not fell["survived"] and fell["violations"] == ["fell"]
+    # An arm link touching a surface (gap 0) is within the rule; 1 mm inside is not; the
+    # reduced model (no arms: None) is not judged.
+    assert pl.recovery_verdict(_signals(arm_surface_gap_min_m=0.0))["within_limits"]
+    assert pl.recovery_verdict(_signals(arm_surface_gap_min_m=-0.001))["violations"] == [
+        "arm_in_surface"]
+    assert pl.recovery_verdict(_signals(arm_surface_gap_min_m=None))["within_limits"]
 
 
 def test_hand_signals_from_per_sample_arrays():
@@ -178,8 +189,23 @@ def test_humanoid_signals_from_a_constructed_log():
         mpc_failures=0, qp_failures=0, qp_first_failure_time_s=None,
         gravity_fallbacks=0, torque_limits_nm=limits, actuation=actuation,
         hand_touches=np.where(times >= 2.5, 1.0, 0.0))
+    # The humanoid in its nominal stance; from 2.9 s slid toward the wall until an arm
+    # link is 2 cm inside it.
+    from drake_handmpc.stations import arm_clearance as ac
+    from drake_handmpc.stations.humanoid import nominal_positions
+
+    plant = ac._arm_model()[0]
+    log.position_names = np.array(plant.GetPositionNames(add_model_instance_prefix=False))
+    boxes = scenario.environment().visual_boxes()
+    q0 = nominal_positions(plant)
+    clear = ac.arm_surface_gaps(q0[None, :], log.position_names, boxes)[0]
+    inside = q0.copy()
+    inside[list(log.position_names).index("pelvis_y")] -= clear + 0.02
+    log.q = np.where((times >= 2.9)[:, None], inside, q0)
     log.until_fall = lambda: log
     out = pl.run_signals(scenario, log)
+    assert out["arm_surface_gap_min_m"] == pytest.approx(-0.02, abs=1e-9)
+    assert out["arm_in_surface_time_s"] == pytest.approx(2.9)
     assert out["touches"] == 1 and out["contact_episodes"] == 1  # one touch, one contact
     assert out["fell"] and out["fall_time_s"] == fall_time
     assert out["triggered_time_s"] == pytest.approx(2.2) and out["contact_time_s"] == 2.5
@@ -188,9 +214,10 @@ def test_humanoid_signals_from_a_constructed_log():
     assert out["torque_limit_time_s"] == pytest.approx(2.8)
     assert out["softened_time_s"] == 2.1 and out["slip_fraction"] == 0.0
     assert out["out_of_reach_plans"] == 2
-    # The torque limit at 2.8 s came before the hand's over-limit force at 3.0 s.
+    # The torque limit at 2.8 s came before the arm in the wall at 2.9 s and the hand's
+    # over-limit force at 3.0 s.
     assert [e["reason"] for e in pl.classify_limit(out)["events"]] == [
-        "torque_limit", "hand_force_limit", "softened_plan", "pelvis_drop"]
+        "torque_limit", "arm_in_surface", "hand_force_limit", "softened_plan", "pelvis_drop"]
 
 
 def test_stage1_and_controller_failures_count_only_up_to_the_fall():

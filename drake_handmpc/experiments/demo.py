@@ -309,7 +309,7 @@ def run(args) -> int:
         "chosen_contact", "contact_time_s",
         "contact_onsets", "contact_episodes", "max_hand_force_n", "max_planned_hand_force_n",
         "max_hand_normal_force_n", "max_planned_hand_normal_force_n", "hand_force_rms_error_n",
-        "slip_fraction", "hand_normal_force_max_over_limit",
+        "slip_fraction", "hand_normal_force_max_over_limit", "arm_surface_gap_min_m",
         "qp_failures", "mpc_failures"))
     # A fall is a result (exit 0, with or without the hand); a run the simulator aborted
     # did not complete (exit 1, its outputs written all the same).

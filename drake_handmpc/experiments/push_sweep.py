@@ -135,7 +135,7 @@ def summarize(records, cases) -> dict:
 
 REASON_ABBREVIATIONS = {
     "none": "", "controller_qp_failure": "QP", "stage1_failure": "MPC",
-    "hand_force_limit": "F", "hand_slip": "sl", "torque_limit": "tq",
+    "hand_force_limit": "F", "hand_slip": "sl", "torque_limit": "tq", "arm_in_surface": "arm",
     "no_feasible_candidate": "nc", "hand_not_triggered": "nt", "hand_late": "late",
     "softened_plan": "soft", "pelvis_drop": "pel", "body_contact": "body",
     "capture_point": "cp", "simulation_error": "err",

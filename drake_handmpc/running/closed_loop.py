@@ -59,9 +59,12 @@ counts, which are the whole run's (it goes on 0.2 s past a fall):
   ``hand_slip_speed_max_mps`` (humanoid only): the largest slip speed the contact results
   report for the hand over those samples, m/s;
 - ``recovered_within_limits``: the push sweeps' rule (no fall, the true normal hand force
-  within its candidate's limit, slip on at most 5 % of the loaded contact samples;
-  :mod:`drake_handmpc.running.push_limits`), and ``limit_reason``, what failed first when
-  it did not ("none" when it did);
+  within its candidate's limit, slip on at most 5 % of the loaded contact samples, no arm
+  link inside a surface; :mod:`drake_handmpc.running.push_limits`), and ``limit_reason``,
+  what failed first when it did not ("none" when it did); ``arm_surface_gap_min_m``
+  (humanoid; null on the reduced model): the smallest gap between an upper arm or forearm
+  and a surface up to the fall, m, negative when a link is inside one (the arm links have
+  no collision geometry, :mod:`drake_handmpc.stations.arm_clearance`);
 - ``max_com_y_m``: the largest CoM y, m (world);
 - ``mpc_failures``: Stage-1 solves that failed over the run (each tick then re-used the
   previous plan); ``mpc_softened_plans``: Stage-1 plans that needed the softened retry;
@@ -274,12 +277,15 @@ def mode_sequence(modes) -> list[str]:
 
 def recovery_keys(scenario, log) -> dict:
     """``recovered_within_limits`` and ``limit_reason``: the push sweeps' recovery rule and
-    limit classifier (:mod:`drake_handmpc.running.push_limits`) applied to this run."""
+    limit classifier (:mod:`drake_handmpc.running.push_limits`) applied to this run; and
+    ``arm_surface_gap_min_m``, the smallest gap between an arm link and a surface up to
+    the fall (m, negative: inside it; null on the reduced model)."""
     from drake_handmpc.running import push_limits
 
     signals = push_limits.run_signals(scenario, log)
     return {"recovered_within_limits": push_limits.recovery_verdict(signals)["within_limits"],
-            "limit_reason": push_limits.classify_limit(signals)["reason"]}
+            "limit_reason": push_limits.classify_limit(signals)["reason"],
+            "arm_surface_gap_min_m": signals["arm_surface_gap_min_m"]}
 
 
 def stage1_keys(mpc, planner, max_slack_before_contact_m) -> dict:

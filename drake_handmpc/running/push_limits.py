@@ -10,7 +10,9 @@ recovery the paper would count. Two brackets come out of every sweep cell:
   true normal hand force never exceeded its chosen candidate's ``max_normal_force``
   (``HAND_FORCE_LIMIT_RATIO`` = 1.0 times the limit, over the IN_CONTACT samples;
   the humanoid summary's 1.5x warning flag is a separate, looser warning), AND the
-  hand slipped on at most ``MAX_SLIP_FRACTION`` (5 %) of its loaded contact samples.
+  hand slipped on at most ``MAX_SLIP_FRACTION`` (5 %) of its loaded contact samples,
+  AND (humanoid) no arm link entered a surface up to the fall
+  (:mod:`drake_handmpc.stations.arm_clearance`; the links have no collision geometry).
 
 Every failing run is classified by :func:`classify_limit`, a pure function of the
 run's recorded signals (:func:`run_signals`, either plant: a small JSON-ready dict, kept
@@ -25,7 +27,8 @@ the order in which the first is picked:
    force above the candidate's limit, or, in a run that fell, at 99 % of it: the hand
    gave all the contact allows), ``hand_slip`` (slip on more than MAX_SLIP_FRACTION of
    the contact samples), ``torque_limit`` (an actuator held at its torque limit for
-   ``TORQUE_SATURATION_MIN_S``; humanoid only);
+   ``TORQUE_SATURATION_MIN_S``; humanoid only), ``arm_in_surface`` (an upper arm or
+   forearm inside a wall or box; humanoid only);
 3. the hand at the fall: ``no_feasible_candidate`` (the contact MIQP ran and chose
    nothing), ``hand_not_triggered`` (the hand was never called), ``hand_late`` (it was
    reaching, or touching without load, when the robot fell);
@@ -62,13 +65,17 @@ TORQUE_SATURATION_RATIO = 0.999
 TORQUE_SATURATION_MIN_S = 0.05
 """A torque limit counts when one actuator stays saturated this long, s (the 150 N demo,
 which recovers, saturates a hip for 10-20 ms at a time)."""
+ARM_SURFACE_GAP_MIN_M = 0.0
+"""A recovery within limits keeps every arm link at least this far from every surface, m
+(``stations.arm_clearance``: the links have no collision geometry, so an arm inside a
+wall would otherwise pass unseen)."""
 LOADED_N = 1.0
 """Contact samples with a true normal force below this, N, carry no load: not judged for
 slip, and a hand that touched without load before the fall was late."""
 
 LIMIT_REASONS = (
     "none", "controller_qp_failure", "stage1_failure", "hand_force_limit", "hand_slip",
-    "torque_limit", "no_feasible_candidate", "hand_not_triggered", "hand_late",
+    "torque_limit", "arm_in_surface", "no_feasible_candidate", "hand_not_triggered", "hand_late",
     "softened_plan", "pelvis_drop", "body_contact", "capture_point", "simulation_error",
 )
 """Every reason :func:`classify_limit` can give (module docstring)."""
@@ -81,7 +88,7 @@ FALL_REASON_NAMES = {
 """The plants' ``fall_reason`` words (``falls.FALL_REASONS``,
 ``stations.lipm_plant.FALL_REASONS``) -> limit reasons."""
 
-_PHYSICAL = ("hand_force_limit", "hand_slip", "torque_limit")
+_PHYSICAL = ("hand_force_limit", "hand_slip", "torque_limit", "arm_in_surface")
 
 
 def recovery_verdict(signals: dict) -> dict:
@@ -93,8 +100,9 @@ def recovery_verdict(signals: dict) -> dict:
     Returns:
         ``{"survived": bool, "within_limits": bool, "violations": [...]}``, the
         violations among ``"fell"``, ``"hand_force_over_limit"`` (max true normal
-        force over the limit > HAND_FORCE_LIMIT_RATIO) and ``"hand_slip"`` (slip
-        fraction > MAX_SLIP_FRACTION).
+        force over the limit > HAND_FORCE_LIMIT_RATIO), ``"hand_slip"`` (slip
+        fraction > MAX_SLIP_FRACTION) and ``"arm_in_surface"`` (an arm link inside a
+        surface: the humanoid's smallest arm gap below ARM_SURFACE_GAP_MIN_M).
     """
     violations = []
     if signals["fell"]:
@@ -105,6 +113,9 @@ def recovery_verdict(signals: dict) -> dict:
     slip = signals.get("slip_fraction")
     if slip is not None and slip > MAX_SLIP_FRACTION:
         violations.append("hand_slip")
+    gap = signals.get("arm_surface_gap_min_m")
+    if gap is not None and gap < ARM_SURFACE_GAP_MIN_M:
+        violations.append("arm_in_surface")
     return {"survived": not signals["fell"], "within_limits": not violations,
             "violations": violations}
 
@@ -150,6 +161,9 @@ def classify_limit(signals: dict) -> dict:
     torque = signals.get("torque_limit_time_s")
     if fell and _before(torque, fall_time):
         physical.append(("torque_limit", torque))
+    arm = signals.get("arm_in_surface_time_s")
+    if _before(arm, fall_time):
+        physical.append(("arm_in_surface", arm))
     physical.sort(key=lambda item: (item[1], _PHYSICAL.index(item[0])))
     events.extend({"reason": name, "time_s": float(time)} for name, time in physical)
     # 3. the hand at the fall.
@@ -259,6 +273,20 @@ def _contact_episodes(hand_mode) -> int:
     return _rising_edges(np.round(np.asarray(hand_mode, dtype=float)) == HandMode.IN_CONTACT)
 
 
+def _arm_signals(scenario, log, times) -> dict:
+    """The humanoid's arm clearance up to the fall (:mod:`drake_handmpc.stations.
+    arm_clearance`): the smallest gap between an arm link and a surface, m, and the first
+    sample with the arm inside one; both None on the reduced model (it has no arms)."""
+    if log.q is None or log.position_names is None or np.asarray(log.q).shape[0] != times.size:
+        return {"arm_surface_gap_min_m": None, "arm_in_surface_time_s": None}
+    from drake_handmpc.stations.arm_clearance import arm_surface_gaps
+
+    gaps = arm_surface_gaps(log.q, log.position_names, scenario.environment().visual_boxes())
+    smallest = float(np.min(gaps)) if gaps.size else math.inf
+    return {"arm_surface_gap_min_m": smallest if math.isfinite(smallest) else None,
+            "arm_in_surface_time_s": _first_time(times, gaps < ARM_SURFACE_GAP_MIN_M)}
+
+
 def run_signals(scenario, log) -> dict:
     """The signals :func:`classify_limit` reads, from a run on either plant (its Scenario
     and :class:`~drake_handmpc.running.run_log.SimulationLog`); every per-sample signal
@@ -321,6 +349,7 @@ def run_signals(scenario, log) -> dict:
         # A clean recovery has one touch per planned contact (both up to the fall).
         "touches": int(round(float(np.max(touches)))) if touches.size else 0,
         "contact_episodes": _contact_episodes(mode),
+        **_arm_signals(scenario, log, times),
     }
     limits = np.asarray(full.torque_limits_nm if full.torque_limits_nm is not None else [],
                         dtype=float)

@@ -1,0 +1,118 @@
+"""How close the humanoid's arms come to the environment's surfaces, from logged positions.
+
+The model's arm links have visual geometry only (``humanoid.py``: only the hands, feet,
+legs, pelvis, torso and head collide), so in the simulation an upper arm or forearm can
+pass through a wall without any force. A recovery that needs the arm inside a wall is one
+a real robot cannot make; :mod:`drake_handmpc.running.push_limits` does not count it as
+recovered within limits.
+
+The clearance is computed after the run from the logged generalized positions: each
+upper arm and forearm is the capsule of its visual cylinder's radius around its
+joint-to-joint segment (``ARM_LINKS``), and each surface is the boxes it reports
+(``Surface.visual_boxes``, the walls', boxes' and panels' collision boxes). A negative
+gap is how deep the capsule's surface lies inside a box. It is judged at the log's
+samples (every ``simulation.log_period_s``, 10 ms by default). Lengths in meters.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from drake_handmpc.core.errors import ConfigError
+
+ARM_LINKS = (
+    # (body, segment end in the body frame from its origin, capsule radius), in meters:
+    # the joint-to-joint segment and the radius of the link's visual cylinder.
+    ("left_upper_arm", (0.0, 0.0, -0.26), 0.04),
+    ("left_forearm", (0.0, 0.0, -0.24), 0.035),
+    ("right_upper_arm", (0.0, 0.0, -0.26), 0.04),
+    ("right_forearm", (0.0, 0.0, -0.24), 0.035),
+)
+"""The arm links judged, with their segments and radii (must match the model)."""
+
+POINTS_PER_LINK = 9
+"""Points sampled evenly along each segment, ends included: the distance to a box face
+is linear along a segment, so its ends are exact there; the inner points catch edges."""
+
+
+def box_signed_distance(points_W, box) -> np.ndarray:
+    """Signed distance (m) from points to an oriented box: positive outside (Euclidean
+    distance to the box), negative inside (minus the distance to the nearest face).
+
+    Args:
+        points_W: (K, 3) points in world, m.
+        box: a :class:`~drake_handmpc.environment.surface.SurfaceBox`.
+    Returns:
+        (K,) distances, m.
+    """
+    points = np.atleast_2d(np.asarray(points_W, dtype=float))
+    local = (points - np.asarray(box.p_WB, dtype=float)) @ np.asarray(box.R_WB, dtype=float)
+    excess = np.abs(local) - 0.5 * np.asarray(box.size_m, dtype=float)
+    outside = np.linalg.norm(np.maximum(excess, 0.0), axis=1)
+    inside = np.minimum(np.max(excess, axis=1), 0.0)
+    return outside + inside
+
+
+@functools.lru_cache(maxsize=1)
+def _arm_model():
+    """The humanoid alone (no scene): its plant, a context and the arm bodies. Built once
+    per process and reused; its context is scratch space for :func:`arm_surface_gaps`."""
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from drake_handmpc.stations.humanoid import add_humanoid
+
+    plant = MultibodyPlant(0.0)
+    add_humanoid(plant)
+    plant.Finalize()
+    bodies = [plant.GetBodyByName(name) for name, _, _ in ARM_LINKS]
+    return plant, plant.CreateDefaultContext(), bodies
+
+
+def arm_link_points_W(plant, context, bodies) -> tuple[np.ndarray, np.ndarray]:
+    """The sample points of every arm link in world at the context's positions.
+
+    Returns:
+        ``(points (L, POINTS_PER_LINK, 3) m, radii (L,) m)``, in ``ARM_LINKS`` order.
+    """
+    fractions = np.linspace(0.0, 1.0, POINTS_PER_LINK)[:, None]
+    points = np.empty((len(ARM_LINKS), POINTS_PER_LINK, 3))
+    for k, ((_, end_B, _), body) in enumerate(zip(ARM_LINKS, bodies, strict=True)):
+        X_WB = plant.EvalBodyPoseInWorld(context, body)
+        points[k] = X_WB.multiply((fractions * np.asarray(end_B)).T).T
+    return points, np.array([radius for _, _, radius in ARM_LINKS])
+
+
+def arm_surface_gaps(q, position_names, boxes) -> np.ndarray:
+    """Per sample, the smallest gap between an arm link and a surface box, m.
+
+    Args:
+        q: (T, nq) logged generalized positions of the scene's plant.
+        position_names: (nq,) their names (``SimulationLog.position_names``); the
+            humanoid's are looked up by name, so the scene may add welded bodies.
+        boxes: the surfaces' :class:`~drake_handmpc.environment.surface.SurfaceBox` list.
+    Returns:
+        (T,) gaps (negative: a link inside a box by that much); +inf without a box.
+    Raises:
+        ConfigError: ``position_names`` lacks one of the humanoid's positions.
+    """
+    plant, context, bodies = _arm_model()
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    names = [str(name) for name in position_names]
+    index = {name: k for k, name in enumerate(names)}
+    wanted = plant.GetPositionNames(add_model_instance_prefix=False)
+    missing = [name for name in wanted if name not in index]
+    if missing or q.shape[1] != len(names):
+        raise ConfigError(f"logged positions ({q.shape[1]}) lack the humanoid's {missing[:3]}")
+    columns = np.array([index[name] for name in wanted])
+    gaps = np.full(q.shape[0], np.inf)
+    if not boxes:
+        return gaps
+    for t in range(q.shape[0]):
+        plant.SetPositions(context, q[t, columns])
+        points, radii = arm_link_points_W(plant, context, bodies)
+        flat = points.reshape(-1, 3)
+        radius = np.repeat(radii, POINTS_PER_LINK)
+        gaps[t] = min(float(np.min(box_signed_distance(flat, box) - radius)) for box in boxes)
+    return gaps
