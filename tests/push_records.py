@@ -10,7 +10,7 @@ def _at_max(steps_toward_wall: int) -> dict:
     return {"steps_toward_wall": steps_toward_wall, "contact_time_s": None,
             "chosen_contact": None, "footsteps": [],
             "signals": {"hand_force_ratio_max": None, "touches": 0, "contact_episodes": 0,
-                        "out_of_reach_plans": 0}}
+                        "out_of_reach_plans": 0, "arm_surface_gap_min_m": None}}
 
 
 def _bracket(impulse_ns: float, failing_key: str, reason: str, steps: int) -> dict:

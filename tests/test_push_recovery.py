@@ -326,6 +326,7 @@ def test_push_sweep_end_to_end_serial(tmp_path, capsys, monkeypatch):
         assert cell[side]["survived_max_impulse_ns"] is not None
         ratio = cell[side]["at_max_hand_force_ratio"]
         assert ratio is None or ratio <= push_limits.HAND_FORCE_LIMIT_RATIO
+        assert cell[side]["at_max_arm_surface_gap_m"] is None  # the reduced model: no arms
     (distance,) = document["per_distance"]
     assert distance["paper_improvement_percent"] == 233.0
     assert distance["improvement_of_means_percent"] == cell["improvement_percent"]
@@ -491,6 +492,8 @@ def test_push_sweep_on_the_humanoid_end_to_end(tmp_path):
     assert side["status"] == "ok" and side["n_simulations"] == 2
     assert isinstance(side["steps_toward_wall"], int)
     assert isinstance(side["footsteps"], list)
+    # The humanoid's arm clearance at the largest push within limits: measured, not inside.
+    assert side["at_max_arm_surface_gap_m"] >= push_limits.ARM_SURFACE_GAP_MIN_M
 
 
 def test_out_of_reach_polygon_lets_the_reduced_model_step_at_a_wall_out_of_reach():

@@ -144,6 +144,8 @@ def cell_side(record: dict) -> dict:
         "at_max_touches": at_max["signals"]["touches"],
         "at_max_contact_episodes": at_max["signals"]["contact_episodes"],
         "at_max_out_of_reach_plans": at_max["signals"]["out_of_reach_plans"],
+        # Its smallest arm-to-surface gap, m (humanoid; None on the reduced model).
+        "at_max_arm_surface_gap_m": at_max["signals"]["arm_surface_gap_min_m"],
         "footsteps": at_max["footsteps"],
         "non_monotonic": within["non_monotonic"],
         "survived_non_monotonic": survived["non_monotonic"],
