@@ -17,7 +17,7 @@ from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.environment.surface import SurfaceBox
 from drake_handmpc.scenarios.scenario import load_scenario
 from drake_handmpc.stations import arm_clearance as ac
-from drake_handmpc.stations.humanoid import HUMANOID_SDF, nominal_positions
+from drake_handmpc.stations.humanoid import HUMANOID_SDF, kinematics_plant, nominal_positions
 
 
 def _drake_distances(boxes, moving_shapes, poses):
@@ -91,8 +91,7 @@ def test_arm_gaps_match_drake_capsules_at_the_wall():
     joints: the smallest link-to-wall gap equals Drake's capsule-to-box signed distance."""
     scenario = load_scenario()
     boxes = scenario.environment().visual_boxes()
-    plant, context, bodies = ac._arm_model()
-    names = plant.GetPositionNames(add_model_instance_prefix=False)
+    plant, context, _ = kinematics_plant()
     rng = np.random.default_rng(3)
     arm_joints = [f"right_{j}" for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw",
                                           "elbow")]
@@ -106,14 +105,14 @@ def test_arm_gaps_match_drake_capsules_at_the_wall():
         # Slide the robot toward the wall (its face normal is +y) until the gap is near
         # the target: the wall's broad face is then the nearest feature.
         arms = plant.GetPositions(context).copy()
-        gap = ac.arm_surface_gaps(arms[None, :], names, boxes)[0]
-        y_index = names.index("pelvis_y")
+        gap = ac.arm_surface_gaps(arms[None, :], boxes)[0]
+        y_index = plant.GetPositionNames(add_model_instance_prefix=False).index("pelvis_y")
         arms[y_index] -= gap - target
-        plant.SetPositions(context, arms)
-        got.append(ac.arm_surface_gaps(arms[None, :], names, boxes)[0])
+        got.append(ac.arm_surface_gaps(arms[None, :], boxes)[0])
+        plant.SetPositions(context, arms)  # the call above left the context at these
         shapes, poses = [], []
-        for (_, end_B, radius), body in zip(ac.ARM_LINKS, bodies, strict=True):
-            X_WB = plant.EvalBodyPoseInWorld(context, body)
+        for name, end_B, radius in ac.ARM_LINKS:
+            X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(name))
             shapes.append(Capsule(radius, -end_B[2]))
             poses.append(X_WB.multiply(RigidTransform([0.0, 0.0, end_B[2] / 2])))
         expected.append(np.min(_drake_distances(boxes, shapes, poses)))
@@ -128,15 +127,14 @@ def test_arm_gaps_match_drake_capsules_at_the_wall():
 
 
 def test_arm_gaps_refuse_positions_of_another_robot():
-    with pytest.raises(ConfigError, match="lack the humanoid"):
-        ac.arm_surface_gaps(np.zeros((1, 3)), ["a", "b", "c"], [])
+    with pytest.raises(ConfigError, match="does not hold the humanoid's"):
+        ac.arm_surface_gaps(np.zeros((1, 3)), [])
 
 
 def test_humanoid_nominal_stance_keeps_clear_and_no_box_is_infinite():
-    plant, _, _ = ac._arm_model()
-    names = plant.GetPositionNames(add_model_instance_prefix=False)
+    plant, _, _ = kinematics_plant()
     q = nominal_positions(plant)[None, :]
-    assert ac.arm_surface_gaps(q, names, [])[0] == np.inf
+    assert ac.arm_surface_gaps(q, [])[0] == np.inf
     # The demo's wall at 0.45 m: the nominal stance's right arm is well clear of it.
-    gap = ac.arm_surface_gaps(q, names, load_scenario().environment().visual_boxes())[0]
+    gap = ac.arm_surface_gaps(q, load_scenario().environment().visual_boxes())[0]
     assert 0.1 < gap < 0.45

@@ -192,15 +192,15 @@ def test_humanoid_signals_from_a_constructed_log():
     # The humanoid in its nominal stance; from 2.9 s slid toward the wall until an arm
     # link is 2 cm inside it.
     from drake_handmpc.stations import arm_clearance as ac
-    from drake_handmpc.stations.humanoid import nominal_positions
+    from drake_handmpc.stations.humanoid import kinematics_plant, nominal_positions
 
-    plant = ac._arm_model()[0]
-    log.position_names = np.array(plant.GetPositionNames(add_model_instance_prefix=False))
+    plant = kinematics_plant()[0]
     boxes = scenario.environment().visual_boxes()
     q0 = nominal_positions(plant)
-    clear = ac.arm_surface_gaps(q0[None, :], log.position_names, boxes)[0]
+    clear = ac.arm_surface_gaps(q0[None, :], boxes)[0]
     inside = q0.copy()
-    inside[list(log.position_names).index("pelvis_y")] -= clear + 0.02
+    inside[plant.GetPositionNames(add_model_instance_prefix=False).index("pelvis_y")] -= \
+        clear + 0.02
     log.q = np.where((times >= 2.9)[:, None], inside, q0)
     log.until_fall = lambda: log
     out = pl.run_signals(scenario, log)

@@ -51,20 +51,15 @@ def sole_touchdowns(log) -> list[SoleTouchdown]:
     from the plant's forward kinematics at ``log.q``. Raises ConfigError when ``log.q``
     does not have the humanoid's positions.
     """
-    from pydrake.multibody.plant import MultibodyPlant
-
     from drake_handmpc.stations import humanoid
 
     times = np.asarray(log.times_s, dtype=float)
     q = np.asarray(log.q, dtype=float)
     soles = np.asarray(log.sole_positions, dtype=float).reshape(len(times), 2, 3)
-    plant = MultibodyPlant(0.0)
-    instance = humanoid.add_humanoid(plant)
-    plant.Finalize()
+    plant, context, instance = humanoid.kinematics_plant()
     if q.ndim != 2 or q.shape != (len(times), plant.num_positions()):
         raise ConfigError(f"log.q of shape {q.shape} does not match the humanoid "
                           f"({len(times)} samples x {plant.num_positions()} positions)")
-    context = plant.CreateDefaultContext()
     frames = [plant.GetFrameByName(f"{side}_sole", instance) for side in SIDE_NAMES]
     corners_S = humanoid.SOLE_CORNERS_IN_SOLE
     found = []

@@ -109,7 +109,7 @@ never asks for more than the limit, so a force this far above it is the contact'
 
 def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> dict:
     """Simulates one closed-loop scenario on its plant; returns ``{"summary": dict, "log":
-    SimulationLog}``.
+    SimulationLog, "signals": dict}``.
 
     Two ways to call it: ``run_closed_loop(scenario)``, or with the keyword arguments of
     :func:`push_recovery_scenario` (the humanoid push sweeps) instead of a scenario.
@@ -122,7 +122,9 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
         push_case: keyword arguments of :func:`push_recovery_scenario` (only without
             ``scenario``).
     Returns:
-        dict with ``summary`` (see the module docstring) and ``log``.
+        dict with ``summary`` (see the module docstring), ``log`` and ``signals``, the
+        run's :func:`drake_handmpc.running.push_limits.run_signals` (the summary's
+        recovery keys come from them).
     """
     from drake_handmpc.running.simulation import simulate
     from drake_handmpc.stations.station import min_run_after_push_s
@@ -142,8 +144,11 @@ def run_closed_loop(scenario=None, *, progress: bool = False, **push_case) -> di
             f"simulation.duration_s={scenario.simulation.duration_s!r} must reach "
             f"{after_push_s} s past the push's end ({push_end} s) for the {scenario.plant} "
             "station's fall verdict (drake_handmpc.stations.station.MIN_RUN_AFTER_PUSH_S)")
+    from drake_handmpc.running import push_limits
+
     log = simulate(scenario, progress=progress)
-    return {"summary": summarize(scenario, log), "log": log}
+    signals = push_limits.run_signals(scenario, log)
+    return {"summary": summarize(scenario, log, signals), "log": log, "signals": signals}
 
 
 def contact_onsets(hand_mode: np.ndarray) -> np.ndarray:
@@ -169,9 +174,11 @@ def force_tracking_mask(times_s: np.ndarray, hand_mode: np.ndarray,
     return in_contact & (times_s - onset_time >= settle_s - 1e-9)
 
 
-def summarize(scenario, log) -> dict:
+def summarize(scenario, log, signals: dict | None = None) -> dict:
     """The run's summary (module docstring) from its scenario and SimulationLog, on either
-    plant; every metric is computed up to the fall (``log.until_fall()``)."""
+    plant; every metric is computed up to the fall (``log.until_fall()``). ``signals``:
+    the run's ``push_limits.run_signals``, computed here when not given."""
+    from drake_handmpc.running import push_limits
     from drake_handmpc.running.run_folder import fall_time_or_none
     from drake_handmpc.stations.falls import fall_bodies
 
@@ -206,7 +213,8 @@ def summarize(scenario, log) -> dict:
                 if mode.size else np.zeros(0, dtype=int))
     slack = log.plan_slack if log.plan_slack is not None and len(log.plan_slack) else None
     return {
-        **recovery_keys(scenario, full_log),
+        **recovery_keys(signals if signals is not None
+                        else push_limits.run_signals(scenario, full_log)),
         "scenario": scenario.name,
         "hand_enabled": bool(scenario.hand_enabled),
         "fell": bool(log.fell),
@@ -275,14 +283,13 @@ def mode_sequence(modes) -> list[str]:
     return names
 
 
-def recovery_keys(scenario, log) -> dict:
+def recovery_keys(signals: dict) -> dict:
     """``recovered_within_limits`` and ``limit_reason``: the push sweeps' recovery rule and
-    limit classifier (:mod:`drake_handmpc.running.push_limits`) applied to this run; and
-    ``arm_surface_gap_min_m``, the smallest gap between an arm link and a surface up to
-    the fall (m, negative: inside it; null on the reduced model)."""
+    limit classifier (:mod:`drake_handmpc.running.push_limits`) applied to a run's
+    signals; and ``arm_surface_gap_min_m``, the smallest gap between an arm link and a
+    surface up to the fall (m, negative: inside it; null on the reduced model)."""
     from drake_handmpc.running import push_limits
 
-    signals = push_limits.run_signals(scenario, log)
     return {"recovered_within_limits": push_limits.recovery_verdict(signals)["within_limits"],
             "limit_reason": push_limits.classify_limit(signals)["reason"],
             "arm_surface_gap_min_m": signals["arm_surface_gap_min_m"]}

@@ -273,15 +273,16 @@ def _contact_episodes(hand_mode) -> int:
     return _rising_edges(np.round(np.asarray(hand_mode, dtype=float)) == HandMode.IN_CONTACT)
 
 
-def _arm_signals(scenario, log, times) -> dict:
+def _arm_signals(scenario, plant: str, log, times) -> dict:
     """The humanoid's arm clearance up to the fall (:mod:`drake_handmpc.stations.
     arm_clearance`): the smallest gap between an arm link and a surface, m, and the first
-    sample with the arm inside one; both None on the reduced model (it has no arms)."""
-    if log.q is None or log.position_names is None or np.asarray(log.q).shape[0] != times.size:
+    sample with the arm inside one; both None on the reduced model (it has no arms) and for
+    a log without positions."""
+    if plant != "humanoid" or log.q is None:
         return {"arm_surface_gap_min_m": None, "arm_in_surface_time_s": None}
     from drake_handmpc.stations.arm_clearance import arm_surface_gaps
 
-    gaps = arm_surface_gaps(log.q, log.position_names, scenario.environment().visual_boxes())
+    gaps = arm_surface_gaps(log.q, scenario.environment().visual_boxes())
     smallest = float(np.min(gaps)) if gaps.size else math.inf
     return {"arm_surface_gap_min_m": smallest if math.isfinite(smallest) else None,
             "arm_in_surface_time_s": _first_time(times, gaps < ARM_SURFACE_GAP_MIN_M)}
@@ -349,7 +350,7 @@ def run_signals(scenario, log) -> dict:
         # A clean recovery has one touch per planned contact (both up to the fall).
         "touches": int(round(float(np.max(touches)))) if touches.size else 0,
         "contact_episodes": _contact_episodes(mode),
-        **_arm_signals(scenario, log, times),
+        **_arm_signals(scenario, full.plant, log, times),
     }
     limits = np.asarray(full.torque_limits_nm if full.torque_limits_nm is not None else [],
                         dtype=float)

@@ -16,8 +16,6 @@ samples (every ``simulation.log_period_s``, 10 ms by default). Lengths in meters
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from drake_handmpc.core.errors import ConfigError
@@ -55,64 +53,46 @@ def box_signed_distance(points_W, box) -> np.ndarray:
     return outside + inside
 
 
-@functools.lru_cache(maxsize=1)
-def _arm_model():
-    """The humanoid alone (no scene): its plant, a context and the arm bodies. Built once
-    per process and reused; its context is scratch space for :func:`arm_surface_gaps`."""
-    from pydrake.multibody.plant import MultibodyPlant
-
-    from drake_handmpc.stations.humanoid import add_humanoid
-
-    plant = MultibodyPlant(0.0)
-    add_humanoid(plant)
-    plant.Finalize()
-    bodies = [plant.GetBodyByName(name) for name, _, _ in ARM_LINKS]
-    return plant, plant.CreateDefaultContext(), bodies
+# Each link's sample points in its body frame (L, POINTS_PER_LINK, 3), m, and their radii.
+_POINTS_B = np.array([np.linspace(0.0, 1.0, POINTS_PER_LINK)[:, None] * np.asarray(end_B)
+                      for _, end_B, _ in ARM_LINKS])
+_RADII = np.repeat([radius for _, _, radius in ARM_LINKS], POINTS_PER_LINK)
 
 
-def arm_link_points_W(plant, context, bodies) -> tuple[np.ndarray, np.ndarray]:
-    """The sample points of every arm link in world at the context's positions.
-
-    Returns:
-        ``(points (L, POINTS_PER_LINK, 3) m, radii (L,) m)``, in ``ARM_LINKS`` order.
-    """
-    fractions = np.linspace(0.0, 1.0, POINTS_PER_LINK)[:, None]
-    points = np.empty((len(ARM_LINKS), POINTS_PER_LINK, 3))
-    for k, ((_, end_B, _), body) in enumerate(zip(ARM_LINKS, bodies, strict=True)):
-        X_WB = plant.EvalBodyPoseInWorld(context, body)
-        points[k] = X_WB.multiply((fractions * np.asarray(end_B)).T).T
-    return points, np.array([radius for _, _, radius in ARM_LINKS])
+def arm_link_points_W(plant, context) -> np.ndarray:
+    """The sample points of every arm link in world at the context's positions, m:
+    (L, POINTS_PER_LINK, 3) in ``ARM_LINKS`` order (``plant``: the humanoid's)."""
+    points = np.empty_like(_POINTS_B)
+    for k, (name, _, _) in enumerate(ARM_LINKS):
+        X_WB = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(name))
+        points[k] = X_WB.multiply(_POINTS_B[k].T).T
+    return points
 
 
-def arm_surface_gaps(q, position_names, boxes) -> np.ndarray:
+def arm_surface_gaps(q, boxes) -> np.ndarray:
     """Per sample, the smallest gap between an arm link and a surface box, m.
 
     Args:
-        q: (T, nq) logged generalized positions of the scene's plant.
-        position_names: (nq,) their names (``SimulationLog.position_names``); the
-            humanoid's are looked up by name, so the scene may add welded bodies.
+        q: (T, nq) a humanoid station's logged generalized positions (``log.q``: the
+            humanoid's, :func:`drake_handmpc.stations.humanoid.kinematics_plant`).
         boxes: the surfaces' :class:`~drake_handmpc.environment.surface.SurfaceBox` list.
     Returns:
         (T,) gaps (negative: a link inside a box by that much); +inf without a box.
     Raises:
-        ConfigError: ``position_names`` lacks one of the humanoid's positions.
+        ConfigError: ``q`` does not hold the humanoid's positions.
     """
-    plant, context, bodies = _arm_model()
+    from drake_handmpc.stations.humanoid import kinematics_plant
+
+    plant, context, _ = kinematics_plant()
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    names = [str(name) for name in position_names]
-    index = {name: k for k, name in enumerate(names)}
-    wanted = plant.GetPositionNames(add_model_instance_prefix=False)
-    missing = [name for name in wanted if name not in index]
-    if missing or q.shape[1] != len(names):
-        raise ConfigError(f"logged positions ({q.shape[1]}) lack the humanoid's {missing[:3]}")
-    columns = np.array([index[name] for name in wanted])
+    if q.ndim != 2 or q.shape[1] != plant.num_positions():
+        raise ConfigError(f"q of shape {q.shape} does not hold the humanoid's "
+                          f"{plant.num_positions()} positions")
     gaps = np.full(q.shape[0], np.inf)
     if not boxes:
         return gaps
     for t in range(q.shape[0]):
-        plant.SetPositions(context, q[t, columns])
-        points, radii = arm_link_points_W(plant, context, bodies)
-        flat = points.reshape(-1, 3)
-        radius = np.repeat(radii, POINTS_PER_LINK)
-        gaps[t] = min(float(np.min(box_signed_distance(flat, box) - radius)) for box in boxes)
+        plant.SetPositions(context, q[t])
+        flat = arm_link_points_W(plant, context).reshape(-1, 3)
+        gaps[t] = min(float(np.min(box_signed_distance(flat, box) - _RADII)) for box in boxes)
     return gaps

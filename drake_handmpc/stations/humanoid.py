@@ -16,6 +16,7 @@ are filtered out by ``add_humanoid``.
 
 from __future__ import annotations
 
+import functools
 from importlib import resources
 from pathlib import Path
 
@@ -121,6 +122,22 @@ def add_humanoid(plant: MultibodyPlant, scene_graph=None) -> ModelInstanceIndex:
     if scene_graph is not None:
         filter_self_collisions(plant, scene_graph, instance)
     return instance
+
+
+@functools.lru_cache(maxsize=1)
+def kinematics_plant():
+    """The humanoid alone in a finalized continuous MultibodyPlant, with no scene: for
+    forward kinematics at a log's positions (a humanoid station's ``log.q`` is this plant's
+    ``q``: its surfaces are welded and add none). Built once per process and shared; its
+    context is scratch space, set before every use.
+
+    Returns:
+        ``(plant, context, instance)``.
+    """
+    plant = MultibodyPlant(0.0)
+    instance = add_humanoid(plant)
+    plant.Finalize()
+    return plant, plant.CreateDefaultContext(), instance
 
 
 def filter_self_collisions(plant: MultibodyPlant, scene_graph, instance) -> None:

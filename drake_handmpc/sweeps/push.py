@@ -320,8 +320,7 @@ def simulate_push(case: PushRecoveryCase, force_n: float) -> dict:
                 "foot_clearance_m": case.foot_clearance_m, "push_start_s": case.push_start_s}
     scenario = case_scenario(case, force)
     result = run_closed_loop(scenario)
-    summary, log = result["summary"], result["log"]
-    signals = push_limits.run_signals(scenario, log)
+    summary, log, signals = result["summary"], result["log"], result["signals"]
     normal = only_surface(scenario.surfaces, "wall").rotation_WA()[:2, 0]
     touchdowns = touchdowns_from_log(log, -normal)
     contact_time = summary.get("contact_time_s")
