@@ -55,6 +55,14 @@ def nonnegative_int(default: int):
     return _field(default, require_nonnegative_int)
 
 
+def flag(default: bool):
+    """A boolean field (``True`` or ``False``, not a number or a string)."""
+    def check(name, value):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name}={value!r} must be true or false")
+    return _field(default, check)
+
+
 def one_of(default: str, choices: tuple):
     """A string field that must be one of ``choices``."""
     def check(name, value):

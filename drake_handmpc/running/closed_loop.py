@@ -82,8 +82,10 @@ counts, which are the whole run's (it goes on 0.2 s past a fall):
   the hand planner's counts;
 - ``real_time_factor``, ``wall_time_s``, ``sim_time_s``; humanoid only (null on the
   reduced model, which has no whole-body controller): ``qp_failures``,
-  ``gravity_fallbacks``, ``hand_feedback_clipped_ticks``, and ``qp_first_failure_time_s``,
-  the controller's first failed tick (s; null without one).
+  ``gravity_fallbacks``, ``hand_feedback_clipped_ticks``, ``arm_clearance_ticks`` (ticks
+  with elbow keep-off rows), ``arm_clearance_dropped_ticks`` (ticks whose QP failed with
+  them and was solved again without: a fallback), and ``qp_first_failure_time_s``, the
+  controller's first failed tick (s; null without one).
 
 :func:`robustness_scenario` loads the shipped robustness cases of the demo scenario
 (a slippery candidate next to a grippy one, surfaces rotated by +-30 degrees, no
@@ -249,6 +251,8 @@ def summarize(scenario, log, signals: dict | None = None) -> dict:
         "wall_time_s": float(log.wall_time_s),
         "real_time_factor": float(log.real_time_factor),
         "hand_feedback_clipped_ticks": _int_or_none(log.hand_feedback_clipped_ticks),
+        "arm_clearance_ticks": _int_or_none(log.arm_clearance_ticks),
+        "arm_clearance_dropped_ticks": _int_or_none(log.arm_clearance_dropped_ticks),
         "qp_failures": _int_or_none(log.qp_failures),
         "gravity_fallbacks": _int_or_none(log.gravity_fallbacks),
         "qp_first_failure_time_s": log.qp_first_failure_time_s,

@@ -133,6 +133,10 @@ class SimulationLog:
     contact_phase: np.ndarray | None = None
     # Controller ticks whose "feedback" hand torque took the actuation past its limits.
     hand_feedback_clipped_ticks: int | None = None
+    # Controller ticks with elbow keep-off rows in the QP, and those whose QP failed with
+    # them and was solved again without (whole_body.arm_clearance).
+    arm_clearance_ticks: int | None = None
+    arm_clearance_dropped_ticks: int | None = None
     # (na,) the controller's torque limit of each actuator (actuation's columns), N m.
     torque_limits_nm: np.ndarray | None = None
     # Names of the columns of q (nq,), v (nv,) and actuation (na,), as the plant gives them

@@ -191,7 +191,8 @@ def _populate_humanoid(builder, scenario):
     # With the hand interface the hand contact phase feeds the controller's force input.
     controller = add_whole_body_controller(
         builder, station.diagram, plant, scenario.whole_body, station.q0,
-        hand=scenario.hand.side, connect_hand_force=not commander.needs_hand_interface)
+        hand=scenario.hand.side, connect_hand_force=not commander.needs_hand_interface,
+        surface_boxes=scenario.environment().visual_boxes())
     parts = commander.add(builder, station, controller)
 
     ports = {station.diagram.get_output_port(i).get_name(): station.diagram.get_output_port(i)
@@ -475,6 +476,8 @@ def _humanoid_log(scenario, handles, root, read, common) -> SimulationLog:
         if 0 <= first < len(candidates):
             hand_normal = np.asarray(candidates[first].normal, dtype=float)
     slip_speed = read("hand_slip_speed")[:, 0]
+    clearance = handles.controller.clearance_ticks(
+        handles.controller.GetMyContextFromRoot(root))
     if handles.walking_mpc is None:
         common["mpc_failures"] = 0
     return SimulationLog(
@@ -501,6 +504,7 @@ def _humanoid_log(scenario, handles, root, read, common) -> SimulationLog:
                        else np.zeros((0, 2))),
         hand_feedback_clipped_ticks=handles.controller.feedback_clipped_ticks(
             handles.controller.GetMyContextFromRoot(root)),
+        arm_clearance_ticks=clearance[0], arm_clearance_dropped_ticks=clearance[1],
         position_names=np.array(plant.GetPositionNames(add_model_instance_prefix=False),
                                 dtype=str),
         velocity_names=np.array(plant.GetVelocityNames(add_model_instance_prefix=False),

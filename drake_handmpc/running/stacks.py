@@ -119,19 +119,23 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
 
 
 def add_whole_body_controller(builder, station, plant, config, q0, *, hand: str,
-                              connect_hand_force: bool = True):
+                              connect_hand_force: bool = True, surface_boxes=()):
     """Adds the whole-body controller between the humanoid station's state, wrist force
     and actuation, for the contact hand ``hand`` (a scenario's ``hand.side``); returns
     it. Its references (``com_desired``, ``footstep_plan``) and
     hand inputs are left for :func:`connect_reference` and the hand connection; its
     ``hand_force_measured`` is the station's wrist sensor unless ``connect_hand_force`` is
-    False (the hand contact phase of :func:`connect_hand_command` feeds it then)."""
+    False (the hand contact phase of :func:`connect_hand_command` feeds it then).
+    ``surface_boxes`` (the environment's :meth:`visual_boxes`) are the surfaces the
+    controller keeps the elbows off (``config.arm_clearance``)."""
     from drake_handmpc.stations import humanoid
+    from drake_handmpc.stations.arm_clearance import ELBOW_CLEARANCE_POINTS
     from drake_handmpc.whole_body.controller import WholeBodyController
 
     controller = builder.AddNamedSystem(
         "controller", WholeBodyController(plant, config, q0, humanoid.SOLE_CORNERS_IN_SOLE,
-                                          hand=hand))
+                                          hand=hand, surface_boxes=tuple(surface_boxes),
+                                          clearance_points=ELBOW_CLEARANCE_POINTS))
     builder.Connect(station.GetOutputPort("robot_state"), controller.GetInputPort("robot_state"))
     builder.Connect(controller.GetOutputPort("actuation"), station.GetInputPort("actuation"))
     if connect_hand_force:

@@ -21,6 +21,7 @@ from drake_handmpc.core.checks import (
     positive_int,
     validate_fields,
 )
+from drake_handmpc.whole_body.clearance import ArmClearanceConfig
 from drake_handmpc.whole_body.tasks.base import TaskConfig
 from drake_handmpc.whole_body.tasks.com import ComTaskConfig
 from drake_handmpc.whole_body.tasks.free_arm import FreeArmTaskConfig
@@ -67,6 +68,9 @@ class WholeBodyControllerConfig:
     swing_foot: SwingFootTaskConfig = _group(SwingFootTaskConfig)
     torso: TorsoTaskConfig = _group(TorsoTaskConfig)
     hand_position: HandPositionTaskConfig = _group(HandPositionTaskConfig)
+
+    # The elbows kept off the surfaces by inequality rows (ours; the paper has none).
+    arm_clearance: ArmClearanceConfig = _group(ArmClearanceConfig)
 
     # Hand force: "feedback" (the paper's law tau = tau_qp + J_c^T (f_c + P (f_c - f_meas)))
     # or "in_qp" (beyond the paper: the hand force and its friction cone inside the QP).
@@ -123,4 +127,5 @@ class WholeBodyControllerConfig:
     def validate(self) -> "WholeBodyControllerConfig":
         """Raises ConfigError naming the first invalid field; returns self."""
         validate_fields(self, "whole_body")
+        self.arm_clearance.validate_relations("whole_body.arm_clearance")
         return self

@@ -22,6 +22,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import contiguous_index, require_finite_array
 from drake_handmpc.hand.command import HandCommand, HandMode
+from drake_handmpc.whole_body.clearance import ArmClearance
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.hand_force import within_cone_and_limit, within_measured_cone
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
@@ -81,6 +82,13 @@ class _Scratch:
 
     def __init__(self, plant, qp: InverseDynamicsQp, tasks, dynamics_model=None):
         self.plant_context = plant.CreateDefaultContext()
+        # This tick's clearance rows C vdot >= b (room for the QP's max_clearance_rows).
+        self.clearance_C = np.zeros((qp.max_clearance_rows, plant.num_velocities()))
+        self.clearance_b = np.zeros(qp.max_clearance_rows)
+        # Ticks with at least one clearance row, and ticks whose QP failed with them and
+        # was solved again without (deterministic counts, like the clipped ticks).
+        self.clearance_ticks = 0
+        self.clearance_dropped_ticks = 0
         # Pinocchio's per-context data when the controller's dynamics are "pinocchio".
         self.dynamics_data = None if dynamics_model is None else dynamics_model.allocate()
         self.kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
@@ -150,10 +158,16 @@ class WholeBodyController(LeafSystem):
     input) holds the previous actuation for ``fallback_hold_ticks`` ticks, then
     switches to gravity compensation with joint damping; every failure is counted. The
     output is never NaN.
+
+    With ``surface_boxes`` and ``clearance_points`` (and ``arm_clearance.enabled``) the QP
+    also keeps those points (the elbows) off the boxes
+    (:mod:`~drake_handmpc.whole_body.clearance`, ours); a tick whose QP fails with these
+    rows is solved again without them and counted (``clearance_dropped_ticks``).
     """
 
     def __init__(self, plant, config: WholeBodyControllerConfig, q_nominal, sole_corners_S,
-                 *, hand: str, model_instance_name: str = "humanoid"):
+                 *, hand: str, model_instance_name: str = "humanoid", surface_boxes=(),
+                 clearance_points=()):
         """
         Args:
             plant: the finalized MultibodyPlant the controller drives (not owned; its
@@ -164,6 +178,10 @@ class WholeBodyController(LeafSystem):
             hand: "left" or "right", the hand that makes the contact (a scenario's
                 ``hand.side``); the other arm is the free arm.
             model_instance_name: the humanoid's model instance.
+            surface_boxes: the environment's surfaces as world boxes
+                (:class:`~drake_handmpc.environment.surface.SurfaceBox`), fixed.
+            clearance_points: :class:`~drake_handmpc.whole_body.clearance.ClearancePoint`
+                sequence, the points kept off ``surface_boxes``.
         """
         super().__init__()
         if not isinstance(config, WholeBodyControllerConfig):
@@ -191,9 +209,14 @@ class WholeBodyController(LeafSystem):
         )
         tasks = [group.build(name, model) for name, group in config.task_groups()]
         self._tasks = tuple(sorted(tasks, key=lambda task: not task.fixed))  # stable
+        self._clearance = None
+        if config.arm_clearance.enabled and surface_boxes and clearance_points:
+            self._clearance = ArmClearance(plant, clearance_points, surface_boxes,
+                                           config.arm_clearance, frames.model_instance)
         self._qp = InverseDynamicsQp(
             B, self._torque_limits, frames.sole_corners_S, config.foot_friction_mu,
             config.hand_friction_mu, config.qp_iteration_limit,
+            max_clearance_rows=0 if self._clearance is None else self._clearance.max_rows,
         )
         self._quaternion_start = _floating_quaternion_start(plant, model_instance_name)
         self._dynamics_model = None
@@ -283,6 +306,12 @@ class WholeBodyController(LeafSystem):
         split = count % MAX_TIMING_SAMPLES
         return np.vstack([scratch.timings[split:], scratch.timings[:split]])
 
+    def clearance_ticks(self, context) -> tuple[int, int]:
+        """(ticks with clearance rows, ticks whose QP failed with them and was solved
+        again without them) so far."""
+        scratch = self._get_scratch(context)
+        return int(scratch.clearance_ticks), int(scratch.clearance_dropped_ticks)
+
     def feedback_clipped_ticks(self, context) -> int:
         """Ticks so far whose "feedback" hand torque, added after the QP, took the
         actuation past its limits (the clip then changed what the QP planned)."""
@@ -371,13 +400,20 @@ class WholeBodyController(LeafSystem):
                 if scratch.hand_mu > 0.0:
                     known = within_cone_and_limit(known, normal, scratch.hand_mu,
                                                    scratch.hand_max_normal_force_n)
+            clearance = None
+            if self._clearance is not None:
+                rows = self._clearance.fill(self._plant, scratch.plant_context, v,
+                                            scratch.clearance_C, scratch.clearance_b)
+                if rows:
+                    scratch.clearance_ticks += 1
+                clearance = (scratch.clearance_C, scratch.clearance_b, rows)
             self._qp.assemble(
                 scratch.buffers, kin, scratch.stack, phase.stance, hand_in_qp, f_desired,
                 config.hand_force_weight, R_WC, scratch.hand_max_normal_force_n,
                 config.stance_foot_kd, config.hand_position.kd,
                 config.acceleration_regularization,
                 config.force_regularization, config.min_corner_normal_force_n,
-                known_hand_force=known,
+                known_hand_force=known, clearance=clearance,
             )
             t2 = time.perf_counter()
             solution = self._qp.solve(scratch.buffers)
@@ -386,6 +422,8 @@ class WholeBodyController(LeafSystem):
             counters[C_SOLVES] += 1
             counters[C_EXITFLAG] = solution.exitflag
             counters[C_ITER] = solution.iterations
+            if solution.clearance_dropped:
+                scratch.clearance_dropped_ticks += 1
             if solution.success:  # solve() checked tau finite
                 u = solution.tau
                 finite = True

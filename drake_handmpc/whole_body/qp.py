@@ -15,8 +15,10 @@ Pure numpy + daqp, no Drake systems. Decision variables (the full layout)
 
 Constraints: the 6 floating-base rows of ``M vdot + bias = B u + sum J_S^T w_S +
 J_H^T f_hand`` (equalities), one 6-row spatial acceleration constraint per stance sole,
-torque limits on the actuated rows (torques recovered from them), and in "in_qp" contact
-the hand friction pyramid plus a 3-row zero-hand-acceleration constraint. Tasks enter
+torque limits on the actuated rows (torques recovered from them), in "in_qp" contact
+the hand friction pyramid plus a 3-row zero-hand-acceleration constraint, and up to
+``max_clearance_rows`` one-sided rows ``c^T vdot >= b`` the caller fills per tick (the
+arms' keep-off rows, :mod:`drake_handmpc.whole_body.clearance`). Tasks enter
 the cost as ``sum_i w_i ||J_i vdot + Jdot_v_i - a_des_i||^2``.
 
 The QP daqp sees is compact: a swing foot's lambda and an unused hand force are fixed to
@@ -95,6 +97,8 @@ class QpSolution:
     lam: np.ndarray
     f_hand: np.ndarray
     tau: np.ndarray
+    # The QP with clearance rows failed and this is the solution without them.
+    clearance_dropped: bool = False
 
 
 class InverseDynamicsQp:
@@ -108,10 +112,13 @@ class InverseDynamicsQp:
         foot_mu: friction coefficient of the foot pyramids, dimensionless, > 0.
         hand_mu: friction coefficient of the hand pyramid, dimensionless, > 0.
         iteration_limit: daqp's iteration limit.
+        max_clearance_rows: room for one-sided rows on vdot (``assemble``'s
+            ``clearance``), >= 0.
     """
 
     def __init__(self, actuation_matrix, torque_limits, sole_corners_S, foot_mu: float,
-                 hand_mu: float = 1.0, iteration_limit: int = 1000):
+                 hand_mu: float = 1.0, iteration_limit: int = 1000,
+                 max_clearance_rows: int = 0):
         B = require_finite_array("actuation_matrix", actuation_matrix, (None, None))
         nv, na = B.shape
         limits = require_finite_array("torque_limits", torque_limits, (na,))
@@ -126,6 +133,9 @@ class InverseDynamicsQp:
         self.foot_mu = require_positive("foot_mu", foot_mu)
         self.hand_mu = require_positive("hand_mu", hand_mu)
         self.iteration_limit = int(iteration_limit)
+        self.max_clearance_rows = int(max_clearance_rows)
+        if self.max_clearance_rows < 0:
+            raise ConfigError(f"max_clearance_rows={max_clearance_rows!r} must be >= 0")
         self._B_T = B.T.copy()
         # SDF actuators make B a selection (one 1 per column, distinct rows): B^T y is
         # then an index, not a product.
@@ -149,10 +159,11 @@ class InverseDynamicsQp:
         self.slice_lambda = slice(nv, nv + nl)
         self.slice_hand = slice(nv + nl, nv + nl + 3)
         # Rows (compact, per tick): base equations, stance soles (6 each), hand pyramid
-        # and hand acceleration (in_qp contact), then the torque limits last, so a first
-        # solve can leave them out (see ``solve``).
+        # and hand acceleration (in_qp contact), the clearance rows, then the torque
+        # limits last, so a first solve can leave them out (see ``solve``).
         self.num_base_rows = base.size
-        self.num_constraints = base.size + 6 * NUM_FEET + NUM_HAND_CONE_ROWS + 3 + na
+        self.num_constraints = (base.size + 6 * NUM_FEET + NUM_HAND_CONE_ROWS + 3
+                                + self.max_clearance_rows + na)
 
     @staticmethod
     def _key(stance, hand_in_qp: bool) -> tuple:
@@ -191,7 +202,8 @@ class InverseDynamicsQp:
         stance_rows = 6 * (int(left) + int(right))
         equality_end = self.num_base_rows + stance_rows
         cone_start = equality_end
-        torque_start = equality_end + (NUM_HAND_CONE_ROWS + 3 if hand else 0)
+        clearance_start = equality_end + (NUM_HAND_CONE_ROWS + 3 if hand else 0)
+        torque_start = clearance_start + self.max_clearance_rows
         m = torque_start + self.na
         sense = np.zeros(n + m, dtype=np.int32)
         sense[n: n + equality_end] = DAQP_EQUALITY
@@ -205,7 +217,7 @@ class InverseDynamicsQp:
             H=H, f=np.zeros(n), A=np.zeros((m, n)), upper=upper, lower=lower, sense=sense,
             dynamics=np.zeros((nv, n)), bias=np.zeros(nv), full_index=np.concatenate(columns),
             lambda_columns=tuple(lambda_columns), hand_columns=hand_columns,
-            torque_row_start=torque_start, num_rows=m,
+            clearance_row_start=clearance_start, torque_row_start=torque_start, num_rows=m,
             vdot_diagonal=diagonal[:nv], force_diagonal=diagonal[nv:],
             hand_diagonal=None if hand_columns is None else diagonal[hand_columns],
         )
@@ -223,7 +235,7 @@ class InverseDynamicsQp:
                  hand_max_normal_force: float, stance_foot_kd: float,
                  hand_contact_kd: float, acceleration_regularization: float,
                  force_regularization: float, min_corner_normal_force: float = 0.0,
-                 known_hand_force=None) -> None:
+                 known_hand_force=None, clearance=None) -> None:
         """Fills the buffers of this tick's configuration and marks them active.
 
         Args:
@@ -249,6 +261,9 @@ class InverseDynamicsQp:
                 taken as known (not a variable): it enters the equations of motion as
                 ``J_H^T f`` beside the bias, so the floating-base rows plan with it and
                 the torques ``u`` include ``-B^T J_H^T f``. Not with ``hand_in_qp``.
+            clearance: None or ``(C, b, k)``: the first k rows of C (>= k, nv) and b
+                give this tick's rows ``C vdot >= b`` (k <= ``max_clearance_rows``);
+                the rest of the room is left unbounded.
         """
         key = self._key(stance, hand_in_qp)
         workspace.active = key
@@ -343,6 +358,21 @@ class InverseDynamicsQp:
             upper[n + row: n + row + 3] = target
             lower[n + row: n + row + 3] = target
             row += 3
+        # Clearance rows: C vdot >= b; the unused room is a zero row without bounds.
+        room = self.max_clearance_rows
+        if room:
+            used = 0
+            if clearance is not None:
+                C, b, used = clearance
+                if used > room:
+                    raise ConfigError(f"{used} clearance rows exceed the room for {room}")
+                A[row: row + used, :nv] = C[:used]
+                lower[n + row: n + row + used] = b[:used]
+            A[row + used: row + room] = 0.0
+            lower[n + row + used: n + row + room] = -np.inf
+            upper[n + row: n + row + room] = np.inf
+            buffers.clearance_rows_used = used
+            row += room
         # Torque limits last: u = B^T (D x + bias) within +- limits. Their matrix rows
         # B^T D are written only when a solve needs them (``_torque_rows``).
         Bb = self._transpose_B(bias)
@@ -369,9 +399,24 @@ class InverseDynamicsQp:
 
         The torque-limit rows are first left out; if that solution satisfies them it is
         also the optimum of the full QP (adding constraints that hold at the optimum of
-        a convex relaxation does not move it), otherwise the full QP is solved.
+        a convex relaxation does not move it), otherwise the full QP is solved. When a
+        QP with clearance rows fails, it is solved again without them
+        (``QpSolution.clearance_dropped``; the iterations add up).
         """
         buffers = workspace.layouts[workspace.active]
+        solution = self._solve(buffers)
+        if solution.success or not buffers.clearance_rows_used:
+            return solution
+        n = buffers.H.shape[0]
+        start = n + buffers.clearance_row_start
+        buffers.lower[start: start + buffers.clearance_rows_used] = -np.inf
+        buffers.clearance_rows_used = 0
+        retry = self._solve(buffers)
+        retry.iterations += solution.iterations
+        retry.clearance_dropped = True
+        return retry
+
+    def _solve(self, buffers: QpBuffers) -> QpSolution:
         n = buffers.H.shape[0]
         start, stop = buffers.torque_row_start, buffers.num_rows
         x, exitflag, iterations = self._daqp(buffers, start)
@@ -433,7 +478,9 @@ class QpBuffers:
     ``full_index[j]`` is the full-layout index of compact variable j; ``lambda_columns``
     the compact columns of each stance foot's edge coefficients (None in swing);
     ``hand_columns`` those of the hand force (None when fixed to zero). A has
-    ``num_rows`` rows; the torque-limit rows start at ``torque_row_start`` and their
+    ``num_rows`` rows; the clearance rows start at ``clearance_row_start`` (the last
+    assembly bounded ``clearance_rows_used`` of them), the torque-limit rows at
+    ``torque_row_start``, and their
     matrix part is written only when a solve needs it (``torque_rows_written``).
     ``*_diagonal`` are flat indices of H's diagonal (no views are stored: a Context
     copy deep-copies the buffers and would detach them);
@@ -451,8 +498,10 @@ class QpBuffers:
     full_index: np.ndarray
     lambda_columns: tuple
     hand_columns: slice | None
+    clearance_row_start: int = 0
     torque_row_start: int = 0
     num_rows: int = 0
+    clearance_rows_used: int = 0
     vdot_diagonal: np.ndarray | None = None
     force_diagonal: np.ndarray | None = None
     hand_diagonal: np.ndarray | None = None

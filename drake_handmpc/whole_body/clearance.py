@@ -1,0 +1,151 @@
+"""Keeping the elbows off the environment's surfaces: inequality rows of the whole-body QP.
+
+The humanoid's upper arms and forearms have no collision geometry, so nothing in the
+simulation stops an elbow entering a wall; while the palm reaches for a wall and pushes
+on it, the hand-position task is met as well with the elbow swung out through the wall
+as with it kept inside. These rows make the controller keep each point it is given (the
+elbows, by default) a gap ``min_gap_m`` from every surface box, counted from the link's
+surface (the point's radius).
+
+For a point P at gap ``h = d(p_WP) - r - min_gap`` from a box (``d`` the signed
+distance, positive outside), with ``n`` the gradient of ``d`` at P (the unit direction
+from the box's nearest point to P; inside the box, the normal of the nearest face), the
+row is the second-order barrier
+
+    n^T (J_P vdot + Jdot_P v) >= -kd n^T J_P v - kp h,
+
+i.e. ``h'' + kd h' + kp h >= 0`` to first order (the change of ``n`` along the motion is
+left out: zero on a face, the curvature of an edge's distance there). With ``kd^2 >=
+4 kp`` a gap that starts at or above the margin with ``h' >= 0`` stays there in the
+linearized dynamics (``h' + a h`` with ``a`` a root of ``s^2 + kd s + kp`` cannot turn
+negative, nor then ``h``); one that starts below is pushed back out. A row is
+added only while ``h < activation_gap_m - min_gap_m``, nearest boxes first, at most
+``MAX_BOXES_PER_POINT`` per point. Lengths in meters.
+
+This is ours: the paper's controller (its Sec. V-C) has no such constraint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
+
+from drake_handmpc.core.checks import flag, nonnegative, positive
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.core.validation import require_finite_array, require_positive
+
+MAX_BOXES_PER_POINT = 2
+"""Boxes one point is kept from at once (a point near a box's edge has two faces)."""
+
+
+@dataclasses.dataclass
+class ArmClearanceConfig:
+    """The elbow keep-off rows of the whole-body QP (ours; not in the paper)."""
+
+    # Keep the clearance points (the elbows) off the surfaces.
+    enabled: bool = flag(False)
+    # The gap each point's link surface keeps from every surface box, m.
+    min_gap_m: float = nonnegative(0.02)
+    # A box's row enters the QP once the gap is below this, m (> min_gap_m).
+    activation_gap_m: float = positive(0.15)
+    # Barrier gains: gap'' + kd gap' + kp (gap - min_gap) >= 0, in 1/s^2 and 1/s.
+    kp: float = positive(100.0)
+    kd: float = positive(20.0)
+
+    def validate_relations(self, prefix: str) -> None:
+        """Raises ConfigError when the activation gap does not exceed the margin."""
+        if not self.activation_gap_m > self.min_gap_m:
+            raise ConfigError(
+                f"{prefix}.activation_gap_m={self.activation_gap_m!r} must be > "
+                f"{prefix}.min_gap_m={self.min_gap_m!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class ClearancePoint:
+    """A point kept off the surfaces: ``body`` (a body name of the humanoid), its
+    position ``p_BP`` (3,) in the body frame, m, and the link's radius there, m."""
+
+    body: str
+    p_BP: tuple
+    radius_m: float
+
+
+def box_distance_and_normal(p_W, R_WB, p_WB, half_size) -> tuple[float, np.ndarray]:
+    """Signed distance (m; positive outside, minus the depth to the nearest face inside)
+    from a point to an oriented box, and its gradient (3,), a unit vector in world."""
+    local = R_WB.T @ (p_W - p_WB)
+    excess = np.abs(local) - half_size
+    if np.any(excess > 0.0):
+        offset = local - np.clip(local, -half_size, half_size)
+        distance = float(np.linalg.norm(offset))
+        return distance, R_WB @ (offset / distance)
+    axis = int(np.argmax(excess))
+    normal = np.zeros(3)
+    normal[axis] = 1.0 if local[axis] >= 0.0 else -1.0
+    return float(excess[axis]), R_WB @ normal
+
+
+class ArmClearance:
+    """The clearance rows of one controller: its points, the surfaces' boxes, the gains.
+
+    Args:
+        plant: the controller's finalized plant.
+        points: :class:`ClearancePoint` sequence.
+        boxes: the surfaces' :class:`~drake_handmpc.environment.surface.SurfaceBox` list
+            (world, fixed).
+        config: a validated :class:`ArmClearanceConfig`.
+        model_instance: the humanoid's model instance (the points' bodies are its).
+    """
+
+    def __init__(self, plant, points, boxes, config: ArmClearanceConfig, model_instance):
+        self._config = config
+        self._frames = []
+        self._p_BP = []
+        self._radii = []
+        for point in points:
+            if not plant.HasBodyNamed(point.body, model_instance):
+                raise ConfigError(f"clearance point body {point.body!r} is not in the plant")
+            self._frames.append(plant.GetBodyByName(point.body, model_instance).body_frame())
+            self._p_BP.append(require_finite_array("p_BP", point.p_BP, (3,)).reshape(3, 1))
+            self._radii.append(require_positive("radius_m", point.radius_m))
+        self._boxes = [
+            (np.asarray(box.R_WB, dtype=float), np.asarray(box.p_WB, dtype=float),
+             0.5 * np.asarray(box.size_m, dtype=float))
+            for box in boxes
+        ]
+        self.max_rows = len(self._frames) * min(len(self._boxes), MAX_BOXES_PER_POINT)
+
+    def fill(self, plant, plant_context, v, J_out, lower_out) -> int:
+        """Writes this tick's rows ``J_out[k] vdot >= lower_out[k]``; returns their count.
+
+        ``plant_context`` holds this tick's state; ``v`` its velocities.
+        """
+        config = self._config
+        activation = config.activation_gap_m
+        world = plant.world_frame()
+        count = 0
+        for frame, p_BP, radius in zip(self._frames, self._p_BP, self._radii):
+            p_W = frame.CalcPoseInWorld(plant_context).multiply(p_BP)[:, 0]
+            near = []
+            for R_WB, p_WB, half in self._boxes:
+                distance, normal = box_distance_and_normal(p_W, R_WB, p_WB, half)
+                gap = distance - radius
+                if gap < activation:
+                    near.append((gap, normal))
+            if not near:
+                continue
+            near.sort(key=lambda item: item[0])
+            J = plant.CalcJacobianTranslationalVelocity(
+                plant_context, JacobianWrtVariable.kV, frame, p_BP, world, world)
+            Jdv = plant.CalcBiasTranslationalAcceleration(
+                plant_context, JacobianWrtVariable.kV, frame, p_BP, world, world)[:, 0]
+            velocity = J @ v
+            for gap, normal in near[:MAX_BOXES_PER_POINT]:
+                np.matmul(normal, J, out=J_out[count])
+                h = gap - config.min_gap_m
+                lower_out[count] = (-float(normal @ Jdv) - config.kd * float(normal @ velocity)
+                                    - config.kp * h)
+                count += 1
+        return count
