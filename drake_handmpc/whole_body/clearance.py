@@ -45,7 +45,7 @@ class ArmClearanceConfig:
     """The elbow keep-off rows of the whole-body QP (ours; not in the paper)."""
 
     # Keep the clearance points (the elbows) off the surfaces.
-    enabled: bool = flag(False)
+    enabled: bool = flag(True)
     # The gap each point's link surface keeps from every surface box, m.
     min_gap_m: float = nonnegative(0.02)
     # A box's row enters the QP once the gap is below this, m (> min_gap_m).
