@@ -115,6 +115,15 @@ class ArmClearance:
              0.5 * np.asarray(box.size_m, dtype=float))
             for box in boxes
         ]
+        # For the per-tick screening in plain floats (a handful of small numpy calls cost
+        # more than the arithmetic): each box's axes as rows, the centre's coordinates
+        # along them and the half sizes.
+        self._screen = [
+            tuple(zip((tuple(axis) for axis in R.T), (float(c) for c in p @ R),
+                      (float(h) for h in half), strict=True))
+            for R, p, half in self._boxes
+        ]
+        self._p_B_floats = [tuple(float(c) for c in p_BP[:, 0]) for p_BP in self._p_BP]
         self.max_rows = len(self._frames) * min(len(self._boxes), MAX_BOXES_PER_POINT)
 
     def fill(self, plant, plant_context, v, J_out, lower_out) -> int:
@@ -122,14 +131,35 @@ class ArmClearance:
 
         ``plant_context`` holds this tick's state; ``v`` its velocities.
         """
+        if not self.max_rows:
+            return 0
         config = self._config
         activation = config.activation_gap_m
+        candidates = []
+        for i, frame in enumerate(self._frames):
+            (r0, r1, r2) = frame.CalcPoseInWorld(plant_context).GetAsMatrix34().tolist()
+            bx, by, bz = self._p_B_floats[i]
+            p = (r0[0] * bx + r0[1] * by + r0[2] * bz + r0[3],
+                 r1[0] * bx + r1[1] * by + r1[2] * bz + r1[3],
+                 r2[0] * bx + r2[1] * by + r2[2] * bz + r2[3])
+            radius = self._radii[i]
+            # A lower bound of the distance to each box: the largest excess of the
+            # point's box coordinates over the half sizes (the distance itself inside;
+            # outside, at most the distance).
+            near = [j for j, box in enumerate(self._screen)
+                    if max(abs(a[0] * p[0] + a[1] * p[1] + a[2] * p[2] - c) - h
+                           for a, c, h in box) - radius < activation]
+            if near:
+                candidates.append((i, np.array(p), near))
+        if not candidates:
+            return 0
         world = plant.world_frame()
         count = 0
-        for frame, p_BP, radius in zip(self._frames, self._p_BP, self._radii):
-            p_W = frame.CalcPoseInWorld(plant_context).multiply(p_BP)[:, 0]
+        for i, p_W, boxes in candidates:
+            frame, p_BP, radius = self._frames[i], self._p_BP[i], self._radii[i]
             near = []
-            for R_WB, p_WB, half in self._boxes:
+            for j in boxes:
+                R_WB, p_WB, half = self._boxes[j]
                 distance, normal = box_distance_and_normal(p_W, R_WB, p_WB, half)
                 gap = distance - radius
                 if gap < activation:
