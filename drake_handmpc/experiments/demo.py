@@ -310,7 +310,7 @@ def run(args) -> int:
         "contact_onsets", "contact_episodes", "max_hand_force_n", "max_planned_hand_force_n",
         "max_hand_normal_force_n", "max_planned_hand_normal_force_n", "hand_force_rms_error_n",
         "slip_fraction", "hand_normal_force_max_over_limit", "arm_surface_gap_min_m",
-        "qp_failures", "mpc_failures"))
+        "arm_clearance_ticks", "arm_clearance_dropped_ticks", "qp_failures", "mpc_failures"))
     # A fall is a result (exit 0, with or without the hand); a run the simulator aborted
     # did not complete (exit 1, its outputs written all the same).
     code = run_folder.exit_code_for(not summary["error"])
