@@ -15,6 +15,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.environment.surface import SurfaceBox
+from drake_handmpc.running.stacks import elbow_clearance_points
 from drake_handmpc.stations import arm_clearance as measure
 from drake_handmpc.stations import humanoid
 from drake_handmpc.whole_body import tasks as task_lib
@@ -77,7 +78,7 @@ def _elbow_and_wall(plant, q):
     the elbow's link surface (toward -y), 0.5 m thick."""
     context = plant.CreateDefaultContext()
     plant.SetPositions(context, q)
-    point = measure.ELBOW_CLEARANCE_POINTS[1]
+    point = elbow_clearance_points()[1]
     frame = plant.GetBodyByName(point.body).body_frame()
     p_W = frame.CalcPoseInWorld(context).multiply(np.asarray(point.p_BP))
     face_y = p_W[1] - point.radius_m - 0.06

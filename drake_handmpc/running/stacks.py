@@ -118,6 +118,18 @@ def add_walking_stack(builder, station, walking_mpc, *, robot, mpc,
     return stack
 
 
+def elbow_clearance_points() -> tuple:
+    """The humanoid's points the whole-body controller keeps off the surfaces
+    (:class:`~drake_handmpc.whole_body.clearance.ClearancePoint`): each elbow, the upper
+    arm's far end in ``stations.arm_clearance.ARM_LINKS``, with the upper arm's radius
+    (the larger of the two links that meet there)."""
+    from drake_handmpc.stations.arm_clearance import ARM_LINKS
+    from drake_handmpc.whole_body.clearance import ClearancePoint
+
+    return tuple(ClearancePoint(name, end_B, radius) for name, end_B, radius in ARM_LINKS
+                 if name.endswith("_upper_arm"))
+
+
 def add_whole_body_controller(builder, station, plant, config, q0, *, hand: str,
                               connect_hand_force: bool = True, surface_boxes=()):
     """Adds the whole-body controller between the humanoid station's state, wrist force
@@ -129,13 +141,12 @@ def add_whole_body_controller(builder, station, plant, config, q0, *, hand: str,
     ``surface_boxes`` (the environment's :meth:`visual_boxes`) are the surfaces the
     controller keeps the elbows off (``config.arm_clearance``)."""
     from drake_handmpc.stations import humanoid
-    from drake_handmpc.stations.arm_clearance import ELBOW_CLEARANCE_POINTS
     from drake_handmpc.whole_body.controller import WholeBodyController
 
     controller = builder.AddNamedSystem(
         "controller", WholeBodyController(plant, config, q0, humanoid.SOLE_CORNERS_IN_SOLE,
                                           hand=hand, surface_boxes=tuple(surface_boxes),
-                                          clearance_points=ELBOW_CLEARANCE_POINTS))
+                                          clearance_points=elbow_clearance_points()))
     builder.Connect(station.GetOutputPort("robot_state"), controller.GetInputPort("robot_state"))
     builder.Connect(controller.GetOutputPort("actuation"), station.GetInputPort("actuation"))
     if connect_hand_force:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import numpy as np
 
 from drake_handmpc.core.errors import ConfigError
-from drake_handmpc.whole_body.clearance import ClearancePoint
 
 ARM_LINKS = (
     # (body, segment end in the body frame from its origin, capsule radius), in meters:
@@ -30,12 +29,6 @@ ARM_LINKS = (
     ("right_forearm", (0.0, 0.0, -0.24), 0.035),
 )
 """The arm links judged, with their segments and radii (must match the model)."""
-
-ELBOW_CLEARANCE_POINTS = tuple(
-    ClearancePoint(name, end_B, radius) for name, end_B, radius in ARM_LINKS
-    if name.endswith("_upper_arm"))
-"""The points the whole-body controller keeps off the surfaces: each elbow (the upper
-arm's far end), with the upper arm's radius (the larger of the two links meeting there)."""
 
 POINTS_PER_LINK = 9
 """Points sampled evenly along each segment, ends included: the distance to a box face
