@@ -246,8 +246,11 @@ def test_the_same_push_without_the_hand_falls(no_hand_run, hand_run):
 def test_a_body_contact_fall_names_the_bodies_that_touched(no_hand_run, hand_run):
     """Without the hand the demo falls onto the wall: ``fall_bodies`` names the body groups
     the logged forbidden-contact code holds at the fall; independently, SceneGraph's
-    penetration query on the logged positions at that sample finds those bodies (and no
-    other forbidden one) in the wall or the ground."""
+    penetration query on the logged positions finds those bodies (and no other forbidden
+    one) in the wall or the ground at the first logged sample from the fall on where it
+    finds any (the monitor reads the plant's 1 ms contact results; the log keeps every
+    10 ms, and a touch that begins between two samples shows at the next: measured 30 ms
+    after the 3.17 s fall of this run)."""
     from pydrake.systems.framework import DiagramBuilder
 
     from drake_handmpc.stations.falls import FALL_BODY_GROUPS
@@ -261,17 +264,20 @@ def test_a_body_contact_fall_names_the_bodies_that_touched(no_hand_run, hand_run
     plant, _, instance, _ = add_scenario_plant(builder, scenario)
     diagram = builder.Build()
     context = plant.GetMyMutableContextFromRoot(diagram.CreateDefaultContext())
-    k = int(np.argmin(np.abs(log.times_s - summary["fall_time_s"])))
-    plant.SetPositions(context, log.q[k])
-    query = plant.get_geometry_query_input_port().Eval(context)
-    inspector = query.inspector()
     robot = {plant.get_body(index).name() for index in plant.GetBodyIndices(instance)}
+    first = int(np.searchsorted(log.times_s, summary["fall_time_s"] - 1e-9))
     touching = set()
-    for pair in query.ComputePointPairPenetration():
-        for geometry in (pair.id_A, pair.id_B):
-            name = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry)).name()
-            if name in robot and name not in FOOT_BODIES + HAND_BODIES:
-                touching.add(name)
+    for k in range(first, min(first + 5, len(log.times_s))):  # the 50 ms after the fall
+        plant.SetPositions(context, log.q[k])
+        query = plant.get_geometry_query_input_port().Eval(context)
+        inspector = query.inspector()
+        for pair in query.ComputePointPairPenetration():
+            for geometry in (pair.id_A, pair.id_B):
+                name = plant.GetBodyFromFrameId(inspector.GetFrameId(geometry)).name()
+                if name in robot and name not in FOOT_BODIES + HAND_BODIES:
+                    touching.add(name)
+        if touching:
+            break
     groups = {next((g for g in FALL_BODY_GROUPS[:-1] if g in name), "other")
               for name in touching}
     assert summary["fall_bodies"] and sorted(groups) == sorted(summary["fall_bodies"])
@@ -405,7 +411,13 @@ def test_no_reachable_candidate_means_stepping_alone_without_a_crash():
     # the hand) to 0.2 s past its fall, where the monitor stops it.
     end = summary["fall_time_s"] + FALL_STOP_MARGIN_S if summary["fell"] else DURATION_S
     assert np.all(np.isfinite(log.q)) and log.sim_time_s == pytest.approx(end, abs=1e-6)
-    assert summary["qp_failures"] == 0 and summary["mpc_failures"] == 0
+    assert summary["mpc_failures"] == 0
+    # No controller failure up to the fall (the recovery rule's, push_limits); after it,
+    # with the torso on the wall, the QP may fail (measured: 9 ticks from 52 ms after the
+    # 3.17 s fall with the elbow rows, each a QP that failed with and without them, held
+    # or replaced by gravity compensation; none without the rows, which fall at 3.27 s).
+    first_failure = summary["qp_first_failure_time_s"]
+    assert first_failure is None or (summary["fell"] and first_failure > summary["fall_time_s"])
 
 
 # ---------------------------------------------------------------------------------------
@@ -529,23 +541,29 @@ def test_demo_default_run_recovers_with_the_hand(tmp_path):
 
 def test_the_holding_preload_keeps_the_palm_from_creeping_as_the_plan_tapers_off():
     """The push sweep's 0-step wall at gait phase 0.4, 100 N: the hand's plan tapers off
-    below 3 N before the release. With a 3 N preload the palm creeps along the wall (the
-    arm's own force along it exceeds mu times the normal force): measured on this shortened
-    run 14 % of the loaded samples (7.6 % over the sweep's longer window), over the recovery
-    rule's 5 %; with the default 10 N it holds (0 %)."""
+    below 3 N before the release. Without the elbow rows (the controller the 10 N default
+    was chosen on) a 3 N preload lets the palm creep along the wall (the arm's own force
+    along it exceeds mu times the normal force): measured on this shortened run 14 % of
+    the loaded samples (7.6 % over the sweep's longer window), over the recovery rule's
+    5 %; with the default 10 N it holds (0 %). With the rows, which keep the elbow from
+    swinging out along the wall, both hold on this run (0 %; over the longer window 0.85 %
+    at 3 N)."""
     from drake_handmpc.sweeps.push import case_scenario, make_push_case
 
     case = make_push_case(plant="humanoid", recovery_steps=0, gait_phase=0.4, settle_s=1.6)
     slip = {}
-    for preload in (3.0, None):
-        scenario = case_scenario(case, 100.0)
-        if preload is not None:
-            scenario.hand.contact_phase.hold_force_n = preload
-        summary = closed_loop.run_closed_loop(scenario.validate())["summary"]
-        assert not summary["fell"] and summary["contact_episodes"] >= 1, summary
-        slip[preload] = summary["slip_fraction"]
-    assert slip[3.0] > MAX_SLIP_FRACTION, slip
-    assert slip[None] <= MAX_SLIP_FRACTION, slip
+    for rows in (False, True):
+        for preload in (3.0, None):
+            scenario = case_scenario(case, 100.0)
+            scenario.whole_body.arm_clearance.enabled = rows
+            if preload is not None:
+                scenario.hand.contact_phase.hold_force_n = preload
+            summary = closed_loop.run_closed_loop(scenario.validate())["summary"]
+            assert not summary["fell"] and summary["contact_episodes"] >= 1, summary
+            slip[rows, preload] = summary["slip_fraction"]
+    assert slip[False, 3.0] > MAX_SLIP_FRACTION, slip
+    assert slip[False, None] <= MAX_SLIP_FRACTION, slip
+    assert slip[True, 3.0] <= MAX_SLIP_FRACTION and slip[True, None] <= MAX_SLIP_FRACTION, slip
 
 
 def _release_tracking_error(log, window_s=0.3):
