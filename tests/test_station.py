@@ -148,7 +148,8 @@ def test_your_own_diagram_from_the_station_and_stacks_is_the_scenario_diagram():
     builder.AddSystem(station.diagram)
     controller = add_whole_body_controller(builder, station.diagram, station.plant,
                                            scenario.whole_body, station.q0,
-                                           hand=scenario.hand.side)
+                                           hand=scenario.hand.side,
+                                           surface_boxes=scenario.environment().visual_boxes())
     mpc = humanoid_walking_mpc(scenario, station.plant, station.q0, station.humanoid)
     stack = add_walking_stack(builder, station.diagram, mpc, robot=scenario.robot,
                               mpc=scenario.mpc)
