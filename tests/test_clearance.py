@@ -23,7 +23,6 @@ from drake_handmpc.whole_body.clearance import (
     ArmClearance,
     ArmClearanceConfig,
     ClearancePoint,
-    box_distance_and_normal,
 )
 from drake_handmpc.whole_body.config import WholeBodyControllerConfig
 from drake_handmpc.whole_body.kinematics import RobotFrames, TickKinematics, compute_kinematics
@@ -46,30 +45,32 @@ def _box(box):
     return np.asarray(box.R_WB), np.asarray(box.p_WB), 0.5 * np.asarray(box.size_m)
 
 
-def test_box_distance_matches_the_measure_and_its_gradient_the_finite_differences():
+def test_the_box_distance_gradient_is_the_finite_differences_of_the_distance():
+    """The rows' gradient (``box_distance_and_gradient``) against central differences of
+    the distance itself (``box_signed_distance``, checked against Drake in
+    tests/test_arm_clearance.py), inside and outside a tilted box."""
     rng = np.random.default_rng(11)
     box = SurfaceBox("tilted", RollPitchYaw(-0.4, 0.25, 1.1).ToRotationMatrix().matrix(),
                      np.array([0.1, -0.6, 0.9]), (0.2, 0.5, 0.7))
     R, p, half = _box(box)
     local = rng.uniform(-0.9, 0.9, size=(60, 3)) * np.asarray(box.size_m)
     points = p + local @ R.T
-    expected = measure.box_signed_distance(points, box)  # checked against Drake
+    distances, gradients = measure.box_distance_and_gradient(points, box)
+    np.testing.assert_array_equal(distances, measure.box_signed_distance(points, box))
+    np.testing.assert_allclose(np.linalg.norm(gradients, axis=1), 1.0, atol=1e-12)
     step = 1e-6
     inside = outside = 0
-    for point, distance_expected in zip(points, expected, strict=True):
-        distance, normal = box_distance_and_normal(point, R, p, half)
-        assert distance == pytest.approx(distance_expected, abs=1e-12)
-        assert np.linalg.norm(normal) == pytest.approx(1.0, abs=1e-12)
+    for point, distance, gradient in zip(points, distances, gradients, strict=True):
         excess = np.sort(np.abs(R.T @ (point - p)) - half)
         if abs(distance) < 1e-3 or (distance < 0 and excess[2] - excess[1] < 1e-3):
             continue  # at the surface or the inside's ridge, the gradient jumps
         inside += distance < 0
         outside += distance > 0
         numeric = np.array([
-            (box_distance_and_normal(point + step * e, R, p, half)[0]
-             - box_distance_and_normal(point - step * e, R, p, half)[0]) / (2 * step)
+            (measure.box_signed_distance(point + step * e, box)[0]
+             - measure.box_signed_distance(point - step * e, box)[0]) / (2 * step)
             for e in np.eye(3)])
-        np.testing.assert_allclose(normal, numeric, atol=1e-6)
+        np.testing.assert_allclose(gradient, numeric, atol=1e-6)
     assert inside >= 3 and outside >= 10
 
 
@@ -135,8 +136,9 @@ def test_a_row_is_the_barrier_on_the_gap_along_a_joint_trajectory(model):
     Jdv = plant.CalcBiasTranslationalAcceleration(
         context, JacobianWrtVariable.kV, frame, p_BP, plant.world_frame(),
         plant.world_frame())[:, 0]
-    _, normal = box_distance_and_normal(
-        frame.CalcPoseInWorld(context).multiply(p_BP)[:, 0], *_box(wall))
+    _, normal = measure.box_distance_and_gradient(
+        frame.CalcPoseInWorld(context).multiply(p_BP)[:, 0], wall)
+    normal = normal[0]
     assert abs(h_dot) > 0.1 and abs(float(C[0] @ a)) > 1.0 and abs(float(normal @ Jdv)) > 0.1
 
 
@@ -161,19 +163,17 @@ def test_rows_enter_below_the_activation_gap_only(model):
     assert far.fill(plant, context, v, C, b) == 0
 
 
-def test_config_rejects_an_activation_gap_within_the_margin_and_a_non_boolean_switch():
+def test_config_rejects_an_activation_gap_within_the_margin_and_a_non_boolean_switch(model):
     with pytest.raises(ConfigError, match="activation_gap_m=0.02 must be > .*min_gap_m=0.02"):
         dataclasses.replace(WholeBodyControllerConfig(), arm_clearance=ArmClearanceConfig(
             activation_gap_m=0.02)).validate()
     with pytest.raises(ConfigError, match="arm_clearance.enabled=1 must be true or false"):
         dataclasses.replace(WholeBodyControllerConfig(), arm_clearance=ArmClearanceConfig(
             enabled=1)).validate()
+    plant, _ = model
     with pytest.raises(ConfigError, match="'no_such_body'"):
-        model_plant = MultibodyPlant(0.001)
-        humanoid.add_humanoid(model_plant)
-        model_plant.Finalize()
-        ArmClearance(model_plant, [ClearancePoint("no_such_body", (0, 0, 0), 0.04)], [],
-                     ArmClearanceConfig(), model_plant.GetModelInstanceByName("humanoid"))
+        ArmClearance(plant, [ClearancePoint("no_such_body", (0, 0, 0), 0.04)], [],
+                     ArmClearanceConfig(), plant.GetModelInstanceByName("humanoid"))
 
 
 def _assembled(plant, q0, qp, clearance=None):

@@ -35,6 +35,20 @@ POINTS_PER_LINK = 9
 is linear along a segment, so its ends are exact there; the inner points catch edges."""
 
 
+def _box_coordinates(points_W, box):
+    """(K, 3) points in the box's frame from its centre, and their excess over the half
+    sizes (positive along an axis where the point is beyond the box's faces)."""
+    points = np.atleast_2d(np.asarray(points_W, dtype=float))
+    local = (points - np.asarray(box.p_WB, dtype=float)) @ np.asarray(box.R_WB, dtype=float)
+    return local, np.abs(local) - 0.5 * np.asarray(box.size_m, dtype=float)
+
+
+def _signed_distance(excess) -> np.ndarray:
+    outside = np.linalg.norm(np.maximum(excess, 0.0), axis=1)
+    inside = np.minimum(np.max(excess, axis=1), 0.0)
+    return outside + inside
+
+
 def box_signed_distance(points_W, box) -> np.ndarray:
     """Signed distance (m) from points to an oriented box: positive outside (Euclidean
     distance to the box), negative inside (minus the distance to the nearest face).
@@ -45,12 +59,27 @@ def box_signed_distance(points_W, box) -> np.ndarray:
     Returns:
         (K,) distances, m.
     """
-    points = np.atleast_2d(np.asarray(points_W, dtype=float))
-    local = (points - np.asarray(box.p_WB, dtype=float)) @ np.asarray(box.R_WB, dtype=float)
-    excess = np.abs(local) - 0.5 * np.asarray(box.size_m, dtype=float)
-    outside = np.linalg.norm(np.maximum(excess, 0.0), axis=1)
-    inside = np.minimum(np.max(excess, axis=1), 0.0)
-    return outside + inside
+    return _signed_distance(_box_coordinates(points_W, box)[1])
+
+
+def box_distance_and_gradient(points_W, box) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`box_signed_distance` and its gradient, (K,) and (K, 3): the unit vectors in
+    world from the box's nearest point to each point outside it, and the normal of the
+    nearest face for a point inside (where two faces are equally near, the first axis's).
+    """
+    local, excess = _box_coordinates(points_W, box)
+    beyond = np.maximum(excess, 0.0)
+    outside = np.linalg.norm(beyond, axis=1)
+    rows = np.arange(local.shape[0])
+    axis = np.argmax(excess, axis=1)
+    gradient = np.zeros_like(local)
+    gradient[rows, axis] = np.where(local[rows, axis] >= 0.0, 1.0, -1.0)  # inside
+    is_outside = outside > 0.0
+    if is_outside.any():  # from the nearest point: the signed excess, normalised
+        offset = np.copysign(beyond, local) / np.where(is_outside, outside, 1.0)[:, None]
+        gradient = np.where(is_outside[:, None], offset, gradient)
+    distance = outside + np.minimum(np.max(excess, axis=1), 0.0)
+    return distance, gradient @ np.asarray(box.R_WB, dtype=float).T
 
 
 # Each link's sample points in its body frame (L, POINTS_PER_LINK, 3), m, and their radii.

@@ -35,6 +35,7 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from drake_handmpc.core.checks import flag, nonnegative, positive
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.core.validation import require_finite_array, require_positive
+from drake_handmpc.stations.arm_clearance import box_distance_and_gradient
 
 MAX_BOXES_PER_POINT = 2
 """Boxes one point is kept from at once (a point near a box's edge has two faces)."""
@@ -72,21 +73,6 @@ class ClearancePoint:
     radius_m: float
 
 
-def box_distance_and_normal(p_W, R_WB, p_WB, half_size) -> tuple[float, np.ndarray]:
-    """Signed distance (m; positive outside, minus the depth to the nearest face inside)
-    from a point to an oriented box, and its gradient (3,), a unit vector in world."""
-    local = R_WB.T @ (p_W - p_WB)
-    excess = np.abs(local) - half_size
-    if np.any(excess > 0.0):
-        offset = local - np.clip(local, -half_size, half_size)
-        distance = float(np.linalg.norm(offset))
-        return distance, R_WB @ (offset / distance)
-    axis = int(np.argmax(excess))
-    normal = np.zeros(3)
-    normal[axis] = 1.0 if local[axis] >= 0.0 else -1.0
-    return float(excess[axis]), R_WB @ normal
-
-
 class ArmClearance:
     """The clearance rows of one controller: its points, the surfaces' boxes, the gains.
 
@@ -110,19 +96,19 @@ class ArmClearance:
             self._frames.append(plant.GetBodyByName(point.body, model_instance).body_frame())
             self._p_BP.append(require_finite_array("p_BP", point.p_BP, (3,)).reshape(3, 1))
             self._radii.append(require_positive("radius_m", point.radius_m))
-        self._boxes = [
-            (np.asarray(box.R_WB, dtype=float), np.asarray(box.p_WB, dtype=float),
-             0.5 * np.asarray(box.size_m, dtype=float))
-            for box in boxes
-        ]
+        self._boxes = tuple(boxes)
         # For the per-tick screening in plain floats (a handful of small numpy calls cost
         # more than the arithmetic): each box's axes as rows, the centre's coordinates
         # along them and the half sizes.
-        self._screen = [
-            tuple(zip((tuple(axis) for axis in R.T), (float(c) for c in p @ R),
-                      (float(h) for h in half), strict=True))
-            for R, p, half in self._boxes
-        ]
+        self._screen = []
+        for box in self._boxes:
+            R = np.asarray(box.R_WB, dtype=float)
+            centre = np.asarray(box.p_WB, dtype=float) @ R
+            half = 0.5 * np.asarray(box.size_m, dtype=float)
+            self._screen.append(tuple(zip((tuple(axis) for axis in R.T),
+                                          (float(c) for c in centre),
+                                          (float(h) for h in half), strict=True)))
+        self._world = plant.world_frame()
         self._p_B_floats = [tuple(float(c) for c in p_BP[:, 0]) for p_BP in self._p_BP]
         self.max_rows = len(self._frames) * min(len(self._boxes), MAX_BOXES_PER_POINT)
 
@@ -135,7 +121,9 @@ class ArmClearance:
             return 0
         config = self._config
         activation = config.activation_gap_m
-        candidates = []
+        # The points each box may be near (screened in plain floats), and their positions.
+        points_near = [[] for _ in self._boxes]
+        positions = {}
         for i, frame in enumerate(self._frames):
             (r0, r1, r2) = frame.CalcPoseInWorld(plant_context).GetAsMatrix34().tolist()
             bx, by, bz = self._p_B_floats[i]
@@ -146,33 +134,37 @@ class ArmClearance:
             # A lower bound of the distance to each box: the largest excess of the
             # point's box coordinates over the half sizes (the distance itself inside;
             # outside, at most the distance).
-            near = [j for j, box in enumerate(self._screen)
-                    if max(abs(a[0] * p[0] + a[1] * p[1] + a[2] * p[2] - c) - h
-                           for a, c, h in box) - radius < activation]
-            if near:
-                candidates.append((i, np.array(p), near))
-        if not candidates:
+            for j, box in enumerate(self._screen):
+                if max(abs(a[0] * p[0] + a[1] * p[1] + a[2] * p[2] - c) - h
+                       for a, c, h in box) - radius < activation:
+                    points_near[j].append(i)
+                    positions[i] = p
+        if not positions:
             return 0
-        world = plant.world_frame()
-        count = 0
-        for i, p_W, boxes in candidates:
-            frame, p_BP, radius = self._frames[i], self._p_BP[i], self._radii[i]
-            near = []
-            for j in boxes:
-                R_WB, p_WB, half = self._boxes[j]
-                distance, normal = box_distance_and_normal(p_W, R_WB, p_WB, half)
-                gap = distance - radius
-                if gap < activation:
-                    near.append((gap, normal))
-            if not near:
+        # The exact gaps: one call per box for all its candidate points.
+        near = {i: [] for i in positions}
+        for j, indices in enumerate(points_near):
+            if not indices:
                 continue
-            near.sort(key=lambda item: item[0])
+            distances, normals = box_distance_and_gradient(
+                [positions[i] for i in indices], self._boxes[j])
+            for i, distance, normal in zip(indices, distances, normals, strict=True):
+                gap = float(distance) - self._radii[i]
+                if gap < activation:
+                    near[i].append((gap, normal))
+        world = self._world
+        count = 0
+        for i in sorted(near):
+            if not near[i]:
+                continue
+            frame, p_BP = self._frames[i], self._p_BP[i]
+            near[i].sort(key=lambda item: item[0])
             J = plant.CalcJacobianTranslationalVelocity(
                 plant_context, JacobianWrtVariable.kV, frame, p_BP, world, world)
             Jdv = plant.CalcBiasTranslationalAcceleration(
                 plant_context, JacobianWrtVariable.kV, frame, p_BP, world, world)[:, 0]
             velocity = J @ v
-            for gap, normal in near[:MAX_BOXES_PER_POINT]:
+            for gap, normal in near[i][:MAX_BOXES_PER_POINT]:
                 np.matmul(normal, J, out=J_out[count])
                 h = gap - config.min_gap_m
                 lower_out[count] = (-float(normal @ Jdv) - config.kd * float(normal @ velocity)
