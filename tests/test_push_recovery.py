@@ -266,6 +266,36 @@ def test_push_sweep_summary_on_hand_made_records():
     assert failed_cell["with_hand"]["status"] == "failed"
 
 
+def test_survived_bracket_counts_the_within_limits_runs():
+    """The survived bisection stops at 140 N under a fall at 160 N; the within-limits one,
+    run after it on the same case, recovers 150 N within limits. A run within limits did
+    not fall, so the cell's survived maximum is 150 N, from that run, and its first fall
+    stays 160 N; where the survived bisection found the larger push, nothing moves."""
+    from drake_handmpc.sweeps.push_tables import cell_side, survived_bracket
+
+    case = pr.make_push_case(recovery_steps=1, gait_phase=0.2, settle_s=3.0)
+    record = push_record(case, 15.0, 14.0, "hand_slip", fall_reason="body_contact")
+    result = record["result"]
+    result["survived"]["first_fall_force_n"] = 160.0
+    result["within_limits"]["first_failure_force_n"] = 160.0
+    result["within_limits"]["at_max"] = dict(result["within_limits"]["at_max"],
+                                             contact_time_s=1.9)
+    lifted = survived_bracket(result)
+    assert lifted["max_force_n"] == 150.0 and lifted["max_impulse_ns"] == 15.0
+    assert lifted["from_within_run"] is True
+    assert lifted["at_max"]["contact_time_s"] == 1.9
+    assert lifted["first_fall_force_n"] == 160.0
+    side = cell_side(record)
+    assert side["survived_max_impulse_ns"] == 15.0 and side["survived_max_force_n"] == 150.0
+    assert side["survived_from_within_run"] is True and side["first_fall_force_n"] == 160.0
+    assert side["max_impulse_ns"] == 15.0  # the within-limits bracket itself is unchanged
+    assert result["survived"]["max_force_n"] == 140.0  # the record is not modified
+
+    kept = push_record(case, 12.0, 18.0, "hand_slip")
+    side = cell_side(kept)
+    assert side["survived_max_impulse_ns"] == 18.0 and side["survived_from_within_run"] is False
+
+
 # --------------------------------------------------------------------------- commands
 
 

@@ -102,6 +102,25 @@ def push_angle_deg(direction_xy) -> float:
     return round(math.degrees(math.atan2(y, x)) % 360.0, 9) % 360.0
 
 
+def survived_bracket(result: dict) -> dict:
+    """The survived-at-all bracket of a :func:`~drake_handmpc.sweeps.push.find_max_impulse`
+    result, with every run of the case counted.
+
+    The two brackets share their runs, and the survived bisection runs first: the
+    within-limits bisection may then run a push between the survived maximum and the
+    first fall (the within maximum is always below every failing push of the case, a fall
+    included). A run within the limits did not fall, so where the within-limits maximum is
+    the larger, it is the survived maximum too (``from_within_run`` True, its run the
+    ``at_max``); the first fall is unchanged.
+    """
+    within, survived = result["within_limits"], result["survived"]
+    if within["max_force_n"] <= survived["max_force_n"]:
+        return {**survived, "from_within_run": False}
+    return {**survived, "max_force_n": within["max_force_n"],
+            "max_impulse_ns": within["max_impulse_ns"], "at_max": within["at_max"],
+            "from_within_run": True}
+
+
 def cell_side(record: dict) -> dict:
     """The part of a runner record a results table needs: both brackets and their limit
     reasons (or the error).
@@ -117,10 +136,11 @@ def cell_side(record: dict) -> dict:
         return {"status": "failed", "max_impulse_ns": None, "max_force_n": None,
                 "censored": None, "n_simulations": None, "limit_reason": None,
                 "survived_max_impulse_ns": None, "survived_max_force_n": None,
-                "survived_censored": None, "fall_limit_reason": None,
+                "survived_censored": None, "survived_from_within_run": None,
+                "fall_limit_reason": None,
                 "error": f"{error.get('type', '?')}: {error.get('message', '')}"}
     result = record["result"]
-    within, survived = result["within_limits"], result["survived"]
+    within, survived = result["within_limits"], survived_bracket(result)
     at_max = within["at_max"]
     return {
         "status": "ok",
@@ -133,6 +153,8 @@ def cell_side(record: dict) -> dict:
         "survived_max_force_n": survived["max_force_n"],
         "first_fall_force_n": survived["first_fall_force_n"],
         "survived_censored": survived["censored"],
+        # The survived maximum is the within-limits bisection's run (survived_bracket).
+        "survived_from_within_run": survived["from_within_run"],
         "fall_limit_reason": survived["limit_reason"],
         "n_simulations": result["n_simulations"],
         "steps_toward_wall": at_max["steps_toward_wall"],
@@ -281,12 +303,16 @@ def grid_settings(cases: Sequence[PushRecoveryCase]) -> dict:
                      "(sweeps.push.bisect_max_force), then monotonic_grid_points pushes "
                      "evenly spaced below it; a failing grid push marks the cell "
                      "non_monotonic and the bracket is bisected again below the lowest "
-                     "failing push; censored = the ceiling itself was survived",
+                     "failing push; censored = the ceiling itself was survived; the two "
+                     "brackets share their runs, and the survived maximum counts the "
+                     "within-limits bisection's runs too (survived_from_within_run)",
         "recovery_rule": (
             "recovered within limits = no fall, the true normal hand force at most "
-            f"{push_limits.HAND_FORCE_LIMIT_RATIO:g}x its chosen candidate's max_normal_force "
-            f"and slip on at most {100 * push_limits.MAX_SLIP_FRACTION:g} % of the loaded "
-            "contact samples (running.push_limits.recovery_verdict); max_impulse_ns is that "
+            f"{push_limits.HAND_FORCE_LIMIT_RATIO:g}x its chosen candidate's max_normal_force"
+            f", slip on at most {100 * push_limits.MAX_SLIP_FRACTION:g} % of the loaded "
+            "contact samples and, on the humanoid, every arm link at least "
+            f"{push_limits.ARM_SURFACE_GAP_MIN_M:g} m outside every surface "
+            "(running.push_limits.recovery_verdict); max_impulse_ns is that "
             "bracket, survived_max_impulse_ns the survived-at-all one"),
         "limit_reasons": ("what failed first in the smallest failing run of each bracket "
                           "(running.push_limits.classify_limit): " + ", ".join(
