@@ -35,13 +35,14 @@ version without it the command says so and exits with status 2 before writing
 anything. ``--plant lipm`` runs the reduced closed loop (``lipm-push``).
 
 A push counts as recovered within the contact's limits only if the robot did
-not fall, the hand's true normal force stayed within its candidate's limit and
-the hand slipped on at most 5 % of its contact samples
-(``drake_handmpc.running.push_limits``); every case reports that bracket (the
-one every gain uses) and the survived-at-all bracket beside it, each with what
-failed first in its smallest failing push (hand force limit, hand slip, torque
-limit, hand late, no feasible candidate, softened Stage-1 plan, the fall's
-reason, ...).
+not fall, the hand's true normal force stayed within its candidate's limit, the
+hand slipped on at most 5 % of its contact samples and, on the humanoid, no arm
+link entered a surface (``drake_handmpc.running.push_limits``); every case
+reports that bracket (the one every gain uses) and the survived-at-all bracket
+beside it, each with what failed first in its smallest failing push (arm in a
+surface, hand force limit, hand slip, torque limit, hand late, no feasible
+candidate, softened Stage-1 plan, the fall's reason, ...). The two bisections
+share their runs, and a push recovered within the limits counts as survived.
 
 Runs through the sweep runner (``--executor serial|process|ray``, resumable:
 rerun the same command to continue an interrupted sweep). Writes into ``--out``
