@@ -8,6 +8,7 @@ import pytest
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.math import RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
 from wbc_joint_task import JointTargetTaskConfig  # tests/wbc_joint_task.py
 
 from drake_handmpc.core.errors import ConfigError
@@ -83,8 +84,9 @@ def _rows_rate(task, plant, context, q_plus, q_minus, refs):
 
 
 def _task_rows(task, plant, frames, q, v, refs):
-    """The task's J and Jdot v rows as the controller computes them at (q, v)."""
-    context = plant.CreateDefaultContext()
+    """The task's J and Jdot v rows as the controller computes them at (q, v) (in
+    ``refs.plant_context`` when it is set, as the controller's references carry it)."""
+    context = refs.plant_context or plant.CreateDefaultContext()
     kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
     compute_kinematics(plant, context, frames, kin, q=q, v=v)
     stack = task_lib.TaskStack.allocate(task.num_rows, plant.num_velocities())
@@ -132,6 +134,86 @@ def test_task_jacobian_and_bias_match_finite_differences(setup, name):
         jdv_fd = (Jv_plus - Jv_minus) / (2 * STEP)
         # Measured: at most 2.4e-10, with |Jdot v| up to 1.1 (hand) on these states.
         np.testing.assert_allclose(jdv, jdv_fd, rtol=0, atol=1e-8)
+
+
+def test_axis_error_turns_the_axis_onto_the_target():
+    """exp(skew(e)) a = t for seeded random unit pairs (Drake's angle-axis rotation, an
+    independent computation), |e| the angle between them, and e normal to a; aligned gives
+    zero, opposed a rotation by pi."""
+    from drake_handmpc.whole_body.tasks.hand_axis import axis_error, normal_pair
+    from pydrake.common.eigen_geometry import AngleAxis
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        a, t = (x / np.linalg.norm(x) for x in rng.normal(size=(2, 3)))
+        e = axis_error(a, t)
+        angle = np.linalg.norm(e)
+        assert angle == pytest.approx(np.arccos(np.clip(a @ t, -1.0, 1.0)), abs=1e-12)
+        R = RotationMatrix(AngleAxis(angle, e / angle)).matrix()
+        np.testing.assert_allclose(R @ a, t, atol=1e-12)
+        assert abs(e @ a) < 1e-12
+        u1, u2 = normal_pair(a)
+        np.testing.assert_allclose(np.array([u1, u2, a]) @ np.array([u1, u2, a]).T,
+                                   np.eye(3), atol=1e-12)
+    a = np.array([0.0, 0.0, -1.0])
+    np.testing.assert_array_equal(axis_error(a, a), np.zeros(3))
+    opposed = axis_error(a, -a)
+    assert np.linalg.norm(opposed) == pytest.approx(np.pi) and abs(opposed @ a) < 1e-12
+
+
+def test_hand_axis_rows_are_the_palm_angular_acceleration_normal_to_its_axis(setup):
+    """The hand axis task's J is U J_w with J_w the palm's angular-velocity Jacobian from
+    central differences of its rotation (U: the two directions normal to the hand's axis
+    at the state), its Jdot v is U times the difference of J_w v along q(t), and a_des
+    points the axis at -n: off by default, inactive without a normal."""
+    from drake_handmpc.whole_body.tasks.hand_axis import HandAxisTaskConfig, normal_pair
+
+    plant, q0, frames, _ = setup
+    model = task_lib.TaskModel(
+        plant=plant, frames=frames, q_nominal=q0, actuated_q_index=frames.actuated_q_index,
+        actuated_v_index=frames.actuated_v_index,
+        actuated_selection=plant.MakeActuationMatrix().T.copy())
+    assert HandAxisTaskConfig().enabled is False
+    task = HandAxisTaskConfig(enabled=True).build("hand_axis", model)
+    refs = _references()
+    assert not task.active(refs)  # no candidate normal
+    refs.hand_normal = np.array([0.0, 1.0, 0.0])
+    assert task.active(refs)
+    assert not HandAxisTaskConfig().build("hand_axis", model).active(refs)
+    context = plant.CreateDefaultContext()
+    nv = plant.num_velocities()
+    rng = np.random.default_rng(11)
+    for _ in range(2):
+        q, v = _random_state(plant, q0, rng)
+        # As the controller calls it: the references carry a context at the tick's state.
+        refs.plant_context = plant.CreateDefaultContext()
+        J, jdv = _task_rows(task, plant, frames, q, v, refs)
+        plant.SetPositions(context, q)
+        axis = -frames.palm_frame.CalcRotationMatrixInWorld(context).matrix()[:, 2]
+        U = np.array(normal_pair(axis))
+        J_w_fd = np.column_stack([
+            _rows_rate(task, plant, context, _moved(plant, context, q, STEP * e),
+                       _moved(plant, context, q, -STEP * e), refs)
+            for e in np.eye(nv)])
+        np.testing.assert_allclose(J, U @ J_w_fd, rtol=0, atol=1e-8)
+
+        def angular_velocity(q_at):
+            plant.SetPositions(context, q_at)
+            plant.SetVelocities(context, v)
+            return (plant.CalcJacobianSpatialVelocity(
+                context, JacobianWrtVariable.kV, frames.palm_frame, np.zeros(3),
+                plant.world_frame(), plant.world_frame())[:3] @ v)
+        q_plus, q_minus = _moved(plant, context, q, STEP * v), _moved(plant, context, q, -STEP * v)
+        dw_fd = (angular_velocity(q_plus) - angular_velocity(q_minus)) / (2 * STEP)
+        np.testing.assert_allclose(jdv, U @ dw_fd, rtol=0, atol=1e-8)
+        # At rest the target is -n: a_des = kp U e with e turning the axis onto it.
+        plant.SetPositions(context, q)
+        plant.SetVelocities(context, np.zeros(nv))
+        _, _, a_des = task.rows(context, np.zeros(nv), refs.hand_normal)
+        target = -refs.hand_normal
+        angle = np.arccos(np.clip(axis @ target, -1.0, 1.0))
+        e = angle * np.cross(axis, target) / np.linalg.norm(np.cross(axis, target))
+        np.testing.assert_allclose(a_des, task.kp * U @ e, atol=1e-9)
 
 
 def _desired_accelerations(plant, q0, config):

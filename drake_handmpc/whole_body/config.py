@@ -25,6 +25,7 @@ from drake_handmpc.whole_body.clearance import ArmClearanceConfig
 from drake_handmpc.whole_body.tasks.base import TaskConfig
 from drake_handmpc.whole_body.tasks.com import ComTaskConfig
 from drake_handmpc.whole_body.tasks.free_arm import FreeArmTaskConfig
+from drake_handmpc.whole_body.tasks.hand_axis import HandAxisTaskConfig
 from drake_handmpc.whole_body.tasks.hand_position import HandPositionTaskConfig
 from drake_handmpc.whole_body.tasks.pelvis import PelvisTaskConfig
 from drake_handmpc.whole_body.tasks.posture import PostureTaskConfig
@@ -68,6 +69,8 @@ class WholeBodyControllerConfig:
     swing_foot: SwingFootTaskConfig = _group(SwingFootTaskConfig)
     torso: TorsoTaskConfig = _group(TorsoTaskConfig)
     hand_position: HandPositionTaskConfig = _group(HandPositionTaskConfig)
+    # The hand's wrist-to-palm axis into the chosen surface (ours; off by default).
+    hand_axis: HandAxisTaskConfig = _group(HandAxisTaskConfig)
 
     # The elbows kept off the surfaces by inequality rows (ours; the paper has none).
     arm_clearance: ArmClearanceConfig = _group(ArmClearanceConfig)

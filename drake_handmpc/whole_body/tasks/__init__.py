@@ -20,6 +20,7 @@ from drake_handmpc.whole_body.tasks.base import (
 )
 from drake_handmpc.whole_body.tasks.com import ComTask, ComTaskConfig
 from drake_handmpc.whole_body.tasks.free_arm import FreeArmTask, FreeArmTaskConfig
+from drake_handmpc.whole_body.tasks.hand_axis import HandAxisTask, HandAxisTaskConfig
 from drake_handmpc.whole_body.tasks.hand_position import HandPositionTask, HandPositionTaskConfig
 from drake_handmpc.whole_body.tasks.pelvis import PelvisTask, PelvisTaskConfig
 from drake_handmpc.whole_body.tasks.posture import PostureTask, PostureTaskConfig
@@ -31,7 +32,8 @@ from drake_handmpc.whole_body.tasks.swing_foot import (
 from drake_handmpc.whole_body.tasks.torso import TorsoTask, TorsoTaskConfig
 
 __all__ = [
-    "ComTask", "ComTaskConfig", "FreeArmTask", "FreeArmTaskConfig", "HandPositionTask",
+    "ComTask", "ComTaskConfig", "FreeArmTask", "FreeArmTaskConfig", "HandAxisTask",
+    "HandAxisTaskConfig", "HandPositionTask",
     "HandPositionTaskConfig", "PelvisTask", "PelvisTaskConfig", "PostureTask",
     "PostureTaskConfig", "SwingFootTask", "SwingFootTaskConfig", "SwingTrajectory", "Task",
     "TaskConfig", "TaskModel", "TaskStack", "TickReferences", "TorsoTask", "TorsoTaskConfig",

@@ -64,6 +64,8 @@ class TickReferences:
             contact with the hand force outside the QP).
         hand_in_contact: the hand is in contact.
         hand_target: (3,) palm target, m, world.
+        hand_normal: (3,) the chosen candidate's outward unit normal, world (zero while
+            the hand is idle or the command has no candidate).
         R_heading: (3, 3) the heading frame (mean yaw of the soles), the pelvis' and
             torso's orientation target.
     """
@@ -77,6 +79,7 @@ class TickReferences:
     hand_tracking: bool = False
     hand_in_contact: bool = False
     hand_target: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    hand_normal: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     R_heading: np.ndarray = dataclasses.field(default_factory=lambda: np.eye(3))
 
 
