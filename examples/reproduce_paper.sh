@@ -72,3 +72,5 @@ for plant in lipm humanoid; do
 done
 # The humanoid with kappa at 0.5.
 hand_sweep humanoid --stage1 '{contact_planner: {kappa: 0.5}}' kappa05
+# The humanoid with the hand's axis turned into the wall (ours).
+hand_sweep humanoid --set '{whole_body: {hand_axis: {enabled: true}}}' hand_axis
