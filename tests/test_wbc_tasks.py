@@ -140,8 +140,9 @@ def test_axis_error_turns_the_axis_onto_the_target():
     """exp(skew(e)) a = t for seeded random unit pairs (Drake's angle-axis rotation, an
     independent computation), |e| the angle between them, and e normal to a; aligned gives
     zero, opposed a rotation by pi."""
-    from drake_handmpc.whole_body.tasks.hand_axis import axis_error, normal_pair
     from pydrake.common.eigen_geometry import AngleAxis
+
+    from drake_handmpc.whole_body.tasks.hand_axis import axis_error, normal_pair
 
     rng = np.random.default_rng(7)
     for _ in range(20):
@@ -159,6 +160,15 @@ def test_axis_error_turns_the_axis_onto_the_target():
     np.testing.assert_array_equal(axis_error(a, a), np.zeros(3))
     opposed = axis_error(a, -a)
     assert np.linalg.norm(opposed) == pytest.approx(np.pi) and abs(opposed @ a) < 1e-12
+
+
+def _palm_angular_velocity(plant, context, frames, q, v):
+    """The palm's angular velocity in world at (q, v), rad/s."""
+    plant.SetPositions(context, q)
+    plant.SetVelocities(context, v)
+    return plant.CalcJacobianSpatialVelocity(
+        context, JacobianWrtVariable.kV, frames.palm_frame, np.zeros(3), plant.world_frame(),
+        plant.world_frame())[:3] @ v
 
 
 def test_hand_axis_rows_are_the_palm_angular_acceleration_normal_to_its_axis(setup):
@@ -197,14 +207,9 @@ def test_hand_axis_rows_are_the_palm_angular_acceleration_normal_to_its_axis(set
             for e in np.eye(nv)])
         np.testing.assert_allclose(J, U @ J_w_fd, rtol=0, atol=1e-8)
 
-        def angular_velocity(q_at):
-            plant.SetPositions(context, q_at)
-            plant.SetVelocities(context, v)
-            return (plant.CalcJacobianSpatialVelocity(
-                context, JacobianWrtVariable.kV, frames.palm_frame, np.zeros(3),
-                plant.world_frame(), plant.world_frame())[:3] @ v)
         q_plus, q_minus = _moved(plant, context, q, STEP * v), _moved(plant, context, q, -STEP * v)
-        dw_fd = (angular_velocity(q_plus) - angular_velocity(q_minus)) / (2 * STEP)
+        dw_fd = (_palm_angular_velocity(plant, context, frames, q_plus, v)
+                 - _palm_angular_velocity(plant, context, frames, q_minus, v)) / (2 * STEP)
         np.testing.assert_allclose(jdv, U @ dw_fd, rtol=0, atol=1e-8)
         # At rest the target is -n: a_des = kp U e with e turning the axis onto it.
         plant.SetPositions(context, q)
