@@ -5,6 +5,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.common.yaml import yaml_load_typed
 from pydrake.math import RotationMatrix
 from pydrake.multibody.plant import MultibodyPlant
@@ -86,7 +87,7 @@ def _rows_rate(task, plant, context, q_plus, q_minus, refs):
 def _task_rows(task, plant, frames, q, v, refs):
     """The task's J and Jdot v rows as the controller computes them at (q, v) (in
     ``refs.plant_context`` when it is set, as the controller's references carry it)."""
-    context = refs.plant_context or plant.CreateDefaultContext()
+    context = plant.CreateDefaultContext() if refs.plant_context is None else refs.plant_context
     kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
     compute_kinematics(plant, context, frames, kin, q=q, v=v)
     stack = task_lib.TaskStack.allocate(task.num_rows, plant.num_velocities())
@@ -140,8 +141,6 @@ def test_axis_error_turns_the_axis_onto_the_target():
     """exp(skew(e)) a = t for seeded random unit pairs (Drake's angle-axis rotation, an
     independent computation), |e| the angle between them, and e normal to a; aligned gives
     zero, opposed a rotation by pi."""
-    from pydrake.common.eigen_geometry import AngleAxis
-
     from drake_handmpc.whole_body.tasks.hand_axis import axis_error, normal_pair
 
     rng = np.random.default_rng(7)
@@ -153,9 +152,8 @@ def test_axis_error_turns_the_axis_onto_the_target():
         R = RotationMatrix(AngleAxis(angle, e / angle)).matrix()
         np.testing.assert_allclose(R @ a, t, atol=1e-12)
         assert abs(e @ a) < 1e-12
-        u1, u2 = normal_pair(a)
-        np.testing.assert_allclose(np.array([u1, u2, a]) @ np.array([u1, u2, a]).T,
-                                   np.eye(3), atol=1e-12)
+        frame = np.vstack([normal_pair(a), a])
+        np.testing.assert_allclose(frame @ frame.T, np.eye(3), atol=1e-12)
     a = np.array([0.0, 0.0, -1.0])
     np.testing.assert_array_equal(axis_error(a, a), np.zeros(3))
     opposed = axis_error(a, -a)
@@ -200,7 +198,7 @@ def test_hand_axis_rows_are_the_palm_angular_acceleration_normal_to_its_axis(set
         J, jdv = _task_rows(task, plant, frames, q, v, refs)
         plant.SetPositions(context, q)
         axis = -frames.palm_frame.CalcRotationMatrixInWorld(context).matrix()[:, 2]
-        U = np.array(normal_pair(axis))
+        U = normal_pair(axis)
         J_w_fd = np.column_stack([
             _rows_rate(task, plant, context, _moved(plant, context, q, STEP * e),
                        _moved(plant, context, q, -STEP * e), refs)
@@ -211,14 +209,16 @@ def test_hand_axis_rows_are_the_palm_angular_acceleration_normal_to_its_axis(set
         dw_fd = (_palm_angular_velocity(plant, context, frames, q_plus, v)
                  - _palm_angular_velocity(plant, context, frames, q_minus, v)) / (2 * STEP)
         np.testing.assert_allclose(jdv, U @ dw_fd, rtol=0, atol=1e-8)
-        # At rest the target is -n: a_des = kp U e with e turning the axis onto it.
+        # At rest a_des / kp, taken back to world (it lies normal to the axis), is the
+        # rotation vector that turns the axis onto -n (checked with Drake's angle-axis).
         plant.SetPositions(context, q)
         plant.SetVelocities(context, np.zeros(nv))
         _, _, a_des = task.rows(context, np.zeros(nv), refs.hand_normal)
-        target = -refs.hand_normal
-        angle = np.arccos(np.clip(axis @ target, -1.0, 1.0))
-        e = angle * np.cross(axis, target) / np.linalg.norm(np.cross(axis, target))
-        np.testing.assert_allclose(a_des, task.kp * U @ e, atol=1e-9)
+        e = U.T @ a_des / task.kp
+        angle = np.linalg.norm(e)
+        assert angle > 0.1
+        np.testing.assert_allclose(RotationMatrix(AngleAxis(angle, e / angle)).matrix() @ axis,
+                                   -refs.hand_normal, atol=1e-9)
 
 
 def _desired_accelerations(plant, q0, config):

@@ -103,8 +103,6 @@ class _Scratch:
         self.hand_max_normal_force_n = 0.0
         # The chosen candidate's mu this tick (0: none; the feedback's cone limit is off).
         self.hand_mu = 0.0
-        # The chosen candidate's outward normal this tick (zero: idle or no candidate).
-        self.hand_normal = np.zeros(3)
         # Wall times per tick (not state: they must not make simulations differ).
         self.timings = np.zeros((MAX_TIMING_SAMPLES, len(TIMING_COLUMNS)))
         self.num_timings = 0
@@ -493,7 +491,7 @@ class WholeBodyController(LeafSystem):
         measured force and the surface normal are read in contact only.
         """
         zeros = np.zeros(3)
-        scratch.hand_normal.fill(0.0)
+        scratch.refs.hand_normal.fill(0.0)  # the tasks' chosen-candidate normal
         if not self._has_value(self._hand_command, context, scratch):
             return HandMode.IDLE, zeros, zeros, zeros, zeros
         command = self._hand_command.Eval(context)
@@ -502,7 +500,7 @@ class WholeBodyController(LeafSystem):
             return mode, zeros, zeros, zeros, zeros
         hand_target = np.array(command.target_W, dtype=float)
         if command.candidate is not None:
-            scratch.hand_normal[:] = command.candidate.normal
+            scratch.refs.hand_normal[:] = command.candidate.normal
         if mode != HandMode.IN_CONTACT:
             return mode, hand_target, zeros, zeros, zeros
         f_desired = np.array(command.force_desired_W, dtype=float)
@@ -552,7 +550,6 @@ class WholeBodyController(LeafSystem):
         refs.hand_tracking = mode != HandMode.IDLE and not hand_in_qp
         refs.hand_in_contact = mode == HandMode.IN_CONTACT
         refs.hand_target = hand_target
-        refs.hand_normal = scratch.hand_normal
         heading = 0.5 * (yaw_of(kin.R_WS[0]) + yaw_of(kin.R_WS[1]))
         refs.R_heading = yaw_rotation(heading)
         scratch.stack.fill(kin, refs)

@@ -22,6 +22,7 @@ import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 
 from drake_handmpc.core.checks import flag, nonnegative, positive
+from drake_handmpc.core.contacts import rotation_from_normal
 from drake_handmpc.whole_body.tasks.base import GainTask, TaskConfig
 
 _ZERO3 = np.zeros(3)
@@ -44,12 +45,10 @@ def axis_error(axis, target) -> np.ndarray:
     return cross * (angle / sine)
 
 
-def normal_pair(axis) -> tuple:
-    """Two unit vectors normal to unit ``axis`` and to each other."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    first = np.cross(axis, helper)
-    first /= np.linalg.norm(first)
-    return first, np.cross(axis, first)
+def normal_pair(axis) -> np.ndarray:
+    """(2, 3): two unit vectors normal to unit ``axis`` and to each other, the tangent
+    columns of :func:`~drake_handmpc.core.contacts.rotation_from_normal`."""
+    return rotation_from_normal(axis)[:, :2].T
 
 
 class HandAxisTask(GainTask):
@@ -82,7 +81,7 @@ class HandAxisTask(GainTask):
         target = -n / np.linalg.norm(n)
         w = J_w @ v
         a_des = self.kp * axis_error(axis, target) - self.kd * w
-        U = np.array(normal_pair(axis))
+        U = normal_pair(axis)
         return U @ J_w, U @ bias, U @ a_des
 
     def fill(self, kin, refs, rows, start):
