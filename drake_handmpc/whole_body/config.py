@@ -22,6 +22,7 @@ from drake_handmpc.core.checks import (
     validate_fields,
 )
 from drake_handmpc.whole_body.clearance import ArmClearanceConfig
+from drake_handmpc.whole_body.tasks.angular_momentum import AngularMomentumTaskConfig
 from drake_handmpc.whole_body.tasks.base import TaskConfig
 from drake_handmpc.whole_body.tasks.com import ComTaskConfig
 from drake_handmpc.whole_body.tasks.free_arm import FreeArmTaskConfig
@@ -71,6 +72,9 @@ class WholeBodyControllerConfig:
     hand_position: HandPositionTaskConfig = _group(HandPositionTaskConfig)
     # The hand's wrist-to-palm axis into the chosen surface (ours; off by default).
     hand_axis: HandAxisTaskConfig = _group(HandAxisTaskConfig)
+    # The whole body's angular momentum about its CoM damped toward zero (ours; off by
+    # default).
+    angular_momentum: AngularMomentumTaskConfig = _group(AngularMomentumTaskConfig)
 
     # The elbows kept off the surfaces by inequality rows (ours; the paper has none).
     arm_clearance: ArmClearanceConfig = _group(ArmClearanceConfig)

@@ -6,6 +6,10 @@ builds the tasks from its configuration's groups, in field order, into one
 ``TaskStack``.
 """
 
+from drake_handmpc.whole_body.tasks.angular_momentum import (
+    AngularMomentumTask,
+    AngularMomentumTaskConfig,
+)
 from drake_handmpc.whole_body.tasks.base import (
     Task,
     TaskConfig,
@@ -32,7 +36,7 @@ from drake_handmpc.whole_body.tasks.swing_foot import (
 from drake_handmpc.whole_body.tasks.torso import TorsoTask, TorsoTaskConfig
 
 __all__ = [
-    "ComTask", "ComTaskConfig", "FreeArmTask", "FreeArmTaskConfig", "HandAxisTask",
+    "AngularMomentumTask", "AngularMomentumTaskConfig", "ComTask", "ComTaskConfig", "FreeArmTask", "FreeArmTaskConfig", "HandAxisTask",
     "HandAxisTaskConfig", "HandPositionTask",
     "HandPositionTaskConfig", "PelvisTask", "PelvisTaskConfig", "PostureTask",
     "PostureTaskConfig", "SwingFootTask", "SwingFootTaskConfig", "SwingTrajectory", "Task",

@@ -1,0 +1,116 @@
+"""Centroidal angular momentum task: damp the whole body's spin about its CoM (3 rows).
+
+The Stage-1 and Stage-2 plans are point masses: they plan the CoM and the forces on it,
+and nothing in them keeps the body from rotating about the CoM. The QP may meet a
+planned CoM acceleration by spinning the upper body (a hip strategy), and after a push
+toward the wall the trunk then rolls into it while the CoM stands. This task asks for
+``kdot_G = -kd k_G``, with ``k_G`` the centroidal angular momentum (kg m^2/s, world):
+the whole body's rotation about its CoM is damped toward zero, as in momentum-based
+humanoid balance control.
+
+Rows, per kilogram of the robot (so the weight reads like the CoM task's, m/s^2 per m):
+``(1/m) A_G vdot + (1/m) Adot_G v ~= -(kd/m) k_G``. Both come from the floating base's
+rows of the equations of motion the controller already has: those rows,
+``M_b vdot + (C v - tau_g)_b``, are the net contact wrench on the robot about the pelvis
+origin ``P`` in world (torque; force), the torque of gravity about the CoM ``G`` is
+zero, and the rate of the angular momentum about ``G`` is the torque of every external
+force about ``G``:
+
+    kdot_G = [I, -skew(p_G - p_P)] (M_b vdot + (C v - tau_g)_b),
+
+so ``A_G = [I, -skew(p_G - p_P)] M_b`` and ``k_G = A_G v``. This holds when the robot is
+the whole tree under a quaternion floating pelvis (the kinematics' centroidal shortcut,
+checked when the controller is built); the task refuses any other model.
+
+Ours, off by default (the paper's controller has no momentum task).
+"""
+
+import dataclasses
+import typing
+
+import numpy as np
+
+from drake_handmpc.core.checks import flag, nonnegative, positive
+from drake_handmpc.core.errors import ConfigError
+from drake_handmpc.whole_body.tasks.base import Task, TaskConfig
+
+
+def centroidal_rows(M, bias, q, frames, p_com, pelvis_position_start: int):
+    """(3, nv) ``A_G`` and (3,) ``Adot_G v`` (N m) from the mass matrix ``M`` and the
+    bias ``bias`` (``C v - tau_g`` plus joint damping, which the free pelvis rows do not
+    carry) at positions ``q`` with CoM ``p_com`` (m, world)."""
+    rotation = int(frames.base_rotation_v_index[0])
+    translation = int(frames.base_translation_v_index[0])
+    p_pelvis = q[pelvis_position_start: pelvis_position_start + 3]
+    rx, ry, rz = (p_com - p_pelvis).tolist()
+    # -skew(r) applied to the translational rows: rows of (r x F) subtracted.
+    minus_skew = np.array([[0.0, rz, -ry], [-rz, 0.0, rx], [ry, -rx, 0.0]])
+    A = M[rotation: rotation + 3] + minus_skew @ M[translation: translation + 3]
+    a = bias[rotation: rotation + 3] + minus_skew @ bias[translation: translation + 3]
+    return A, a
+
+
+class AngularMomentumTask(Task):
+    """``(A_G vdot + Adot_G v) / m ~= -kd k_G / m``, m^2/s^2 (per kg), world."""
+
+    num_rows = 3
+
+    def __init__(self, name, config: "AngularMomentumTaskConfig", model):
+        self.name = name
+        self.weight = config.weight
+        self.kd = config.kd
+        self.enabled = config.enabled
+        self.with_hand_only = config.with_hand_only
+        frames = model.frames
+        if self.enabled and not frames.centroidal_shortcut:
+            raise ConfigError(
+                f"whole_body.{name} needs the humanoid to be the whole tree under a "
+                "quaternion floating pelvis (its rows are the pelvis' rows of M and C v)")
+        self._frames = frames
+        self._inverse_mass = 1.0 / frames.total_mass
+        pelvis = model.plant.GetBodyByName("pelvis", frames.model_instance)
+        # The floating joint's positions are [quaternion (4), position of P in W (3)].
+        self._position_start = pelvis.floating_positions_start() + 4
+
+    def active(self, refs):
+        if not self.enabled:
+            return False
+        return not self.with_hand_only or refs.hand_tracking or refs.hand_in_contact
+
+    def momentum(self, kin) -> np.ndarray:
+        """(3,) centroidal angular momentum ``k_G`` at the tick's state, kg m^2/s."""
+        A, _ = centroidal_rows(kin.M, kin.bias, kin.q, self._frames, kin.p_WCcm,
+                               self._position_start)
+        return A @ kin.v
+
+    def fill(self, kin, refs, rows, start):
+        stop = start + 3
+        A, a = centroidal_rows(kin.M, kin.bias, kin.q, self._frames, kin.p_WCcm,
+                               self._position_start)
+        scale = self._inverse_mass
+        np.multiply(A, scale, out=rows.J[start:stop])
+        rows.jdv[start:stop] = a * scale
+        rows.a_des[start:stop] = (A @ kin.v) * (-self.kd * scale)
+
+    def measure(self, plant, plant_context, refs):
+        raise NotImplementedError(
+            "the angular momentum is not the rate of a pose: its rows are checked against "
+            "Drake's spatial momentum about the CoM")
+
+
+@dataclasses.dataclass
+class AngularMomentumTaskConfig(TaskConfig):
+    """Switch, weight and damping (1/s) of the centroidal angular momentum task (ours).
+
+    Off by default. There is no stiffness: the task damps the momentum toward zero and
+    holds no angle (the torso and pelvis tasks hold the orientations).
+    """
+
+    task: typing.ClassVar[type] = AngularMomentumTask
+
+    enabled: bool = flag(False)
+    # Only while the hand reaches, holds or releases (the palm task is on or the hand is
+    # in contact); False: every tick, walking included.
+    with_hand_only: bool = flag(True)
+    weight: float = positive(1.0)
+    kd: float = nonnegative(10.0)
