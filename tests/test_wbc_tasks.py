@@ -221,6 +221,71 @@ def test_hand_axis_rows_are_the_palm_angular_acceleration_normal_to_its_axis(set
                                    -refs.hand_normal, atol=1e-9)
 
 
+def _centroidal_momentum(plant, context, q, v):
+    """Drake's angular momentum of the whole plant about its CoM at (q, v), kg m^2/s."""
+    plant.SetPositions(context, q)
+    plant.SetVelocities(context, v)
+    p_G = plant.CalcCenterOfMassPositionInWorld(context)
+    return plant.CalcSpatialMomentumInWorldAboutPoint(context, p_G).rotational()
+
+
+def test_angular_momentum_rows_are_the_rate_of_drakes_centroidal_momentum(setup):
+    """The momentum task's rows times the mass, J vdot + Jdot v, against the central
+    difference of Drake's spatial momentum about the CoM along q(t) = q + N(q) v t,
+    v(t) = v + vdot t, for seeded random states and accelerations far from nominal (an
+    independent computation: Drake sums every body's momentum); its J v is Drake's
+    momentum itself, and a_des is -kd times it (per kg). Off by default, and on only with
+    the hand unless told otherwise."""
+    import dataclasses as dc
+
+    from drake_handmpc.whole_body.tasks.angular_momentum import AngularMomentumTaskConfig
+
+    plant, q0, frames, _ = setup
+    model = task_lib.TaskModel(
+        plant=plant, frames=frames, q_nominal=q0, actuated_q_index=frames.actuated_q_index,
+        actuated_v_index=frames.actuated_v_index,
+        actuated_selection=plant.MakeActuationMatrix().T.copy())
+    assert AngularMomentumTaskConfig().enabled is False
+    task = AngularMomentumTaskConfig(enabled=True, kd=7.0).build("angular_momentum", model)
+    refs = _references()
+    refs.hand_tracking = False
+    assert not AngularMomentumTaskConfig().build("angular_momentum", model).active(refs)
+    assert not task.active(refs)  # the hand idle
+    assert AngularMomentumTaskConfig(enabled=True, with_hand_only=False).build(
+        "angular_momentum", model).active(refs)
+    refs.hand_in_contact = True
+    assert task.active(refs)
+    context = plant.CreateDefaultContext()
+    mass = frames.total_mass
+    rng = np.random.default_rng(23)
+    for _ in range(3):
+        q, v = _random_state(plant, q0, rng)
+        vdot = rng.normal(0.0, 2.0, v.size)
+        kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+        compute_kinematics(plant, plant.CreateDefaultContext(), frames, kin, q=q, v=v)
+        stack = task_lib.TaskStack.allocate(3, plant.num_velocities())
+        stack.append(task, kin, refs)
+        J, jdv, a_des = stack.J[:3].copy(), stack.jdv[:3].copy(), stack.a_des[:3].copy()
+        k = _centroidal_momentum(plant, context, q, v)
+        assert np.linalg.norm(k) > 0.5
+        np.testing.assert_allclose(mass * J @ v, k, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(task.momentum(kin), k, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(a_des, -7.0 * k / mass, rtol=0, atol=1e-12)
+        h = 1e-6
+        k_plus = _centroidal_momentum(plant, context, _moved(plant, context, q, h * v),
+                                      v + h * vdot)
+        k_minus = _centroidal_momentum(plant, context, _moved(plant, context, q, -h * v),
+                                       v - h * vdot)
+        kdot_fd = (k_plus - k_minus) / (2 * h)
+        # Measured: at most 2.3e-9 N m (round-off of the differences), with |kdot| up to
+        # 30 N m and |Adot v| up to 5.7 N m on these states.
+        np.testing.assert_allclose(mass * (J @ vdot + jdv), kdot_fd, rtol=0, atol=1e-7)
+    unlike_the_pelvis_tree = dc.replace(frames, centroidal_shortcut=False)
+    with pytest.raises(ConfigError, match="angular_momentum needs the humanoid"):
+        AngularMomentumTaskConfig(enabled=True).build(
+            "angular_momentum", dc.replace(model, frames=unlike_the_pelvis_tree))
+
+
 def _desired_accelerations(plant, q0, config):
     controller = WholeBodyController(plant, config, q0, CORNERS, hand="right")
     context = controller.CreateDefaultContext()
