@@ -36,8 +36,8 @@ from drake_handmpc.whole_body.tasks.swing_foot import (
 from drake_handmpc.whole_body.tasks.torso import TorsoTask, TorsoTaskConfig
 
 __all__ = [
-    "AngularMomentumTask", "AngularMomentumTaskConfig", "ComTask", "ComTaskConfig", "FreeArmTask", "FreeArmTaskConfig", "HandAxisTask",
-    "HandAxisTaskConfig", "HandPositionTask",
+    "AngularMomentumTask", "AngularMomentumTaskConfig", "ComTask", "ComTaskConfig",
+    "FreeArmTask", "FreeArmTaskConfig", "HandAxisTask", "HandAxisTaskConfig", "HandPositionTask",
     "HandPositionTaskConfig", "PelvisTask", "PelvisTaskConfig", "PostureTask",
     "PostureTaskConfig", "SwingFootTask", "SwingFootTaskConfig", "SwingTrajectory", "Task",
     "TaskConfig", "TaskModel", "TaskStack", "TickReferences", "TorsoTask", "TorsoTaskConfig",
