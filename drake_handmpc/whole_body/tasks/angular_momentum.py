@@ -103,7 +103,14 @@ class AngularMomentumTaskConfig(TaskConfig):
     """Switch, weight and damping (1/s) of the centroidal angular momentum task (ours).
 
     Off by default. There is no stiffness: the task damps the momentum toward zero and
-    holds no angle (the torso and pelvis tasks hold the orientations).
+    holds no angle (the torso and pelvis tasks hold the orientations). Measured on one
+    push-sweep cell (0 steps, phase 0.2, 210 N; the default falls at 2.19 s), with the
+    task on every tick: at weights 1, 100 and 1000 the robot fell at 2.19-2.25 s, at 3000
+    at 2.17 s, at 30000 at 3.37 s after 13 failed QPs, and at 10000 it recovered within
+    the contact's limits. On every tick at 10000 the walk itself breaks the limits: at
+    the zero-step wall, without the hand, Stage 1 on the real foot and no push, an arm
+    went 3.3 cm into the wall, and all five zero-step no-hand cases of a sweep failed
+    their limits at 0 N. So by default it acts only while the hand is in play.
     """
 
     task: typing.ClassVar[type] = AngularMomentumTask
@@ -112,5 +119,5 @@ class AngularMomentumTaskConfig(TaskConfig):
     # Only while the hand reaches, holds or releases (the palm task is on or the hand is
     # in contact); False: every tick, walking included.
     with_hand_only: bool = flag(True)
-    weight: float = positive(1.0)
+    weight: float = positive(10000.0)
     kd: float = nonnegative(10.0)
