@@ -47,30 +47,39 @@ drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-
     --out "$out/fig4_humanoid_lateral_path" $sweep_args
 # The option sweeps below run the hand's cases only; the table takes the default's no-hand
 # cases for them, cell by cell.
-hand_sweep() {  # plant, --stage1 or --set, its YAML, the folder's suffix
-    case $1 in
+hand_sweep() {  # plant, the folder's suffix, then the sweep's --stage1 / --set flags
+    local plant=$1 suffix=$2
+    shift 2
+    case $plant in
         lipm) limits='--force-max 400 --force-tol 25';;
         humanoid) limits='--force-max 480 --force-tol 30';;
     esac
-    drake-handmpc push-sweep --plant "$1" $limits --grid-points 2 "$2" "$3" \
-        --baselines none --out "$out/fig4_$1_$4" $sweep_args
+    drake-handmpc push-sweep --plant "$plant" $limits --grid-points 2 "$@" \
+        --baselines none --out "$out/fig4_${plant}_$suffix" $sweep_args
 }
 # The humanoid with the in-contact force plan kept to 0.7 of each candidate's mu (ours).
-hand_sweep humanoid --stage1 '{contact_planner: {contact_friction_margin: 0.7}}' margin07
+hand_sweep humanoid margin07 --stage1 '{contact_planner: {contact_friction_margin: 0.7}}'
 # The humanoid with three options of the hand and the controller (ours): the measured hand
 # force in the whole-body QP's dynamics, a faster guarded approach, and the feedback's cone
 # limit.
-hand_sweep humanoid --set '{whole_body: {feedback_force_in_dynamics: measured}}' \
-    force_in_dynamics
-hand_sweep humanoid --set '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}}' guard5
-hand_sweep humanoid --set '{whole_body: {feedback_cone_fraction: 0.8}}' cone08
+hand_sweep humanoid force_in_dynamics --set '{whole_body: {feedback_force_in_dynamics: measured}}'
+hand_sweep humanoid guard5 --set '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}}'
+hand_sweep humanoid cone08 --set '{whole_body: {feedback_cone_fraction: 0.8}}'
 for plant in lipm humanoid; do
     # The force cost's kappa at 0.3 instead of 1.0.
-    hand_sweep $plant --stage1 '{contact_planner: {kappa: 0.3}}' kappa03
+    hand_sweep $plant kappa03 --stage1 '{contact_planner: {kappa: 0.3}}'
     # Stage 1 on the real foot while no candidate is within the hand's reach (ours).
-    hand_sweep $plant --stage1 '{mpc: {out_of_reach_polygon_scale: 0.9}}' out_of_reach
+    hand_sweep $plant out_of_reach --stage1 '{mpc: {out_of_reach_polygon_scale: 0.9}}'
 done
 # The humanoid with kappa at 0.5.
-hand_sweep humanoid --stage1 '{contact_planner: {kappa: 0.5}}' kappa05
+hand_sweep humanoid kappa05 --stage1 '{contact_planner: {kappa: 0.5}}'
 # The humanoid with the hand's axis turned into the wall (ours).
-hand_sweep humanoid --set '{whole_body: {hand_axis: {enabled: true}}}' hand_axis
+hand_sweep humanoid hand_axis --set '{whole_body: {hand_axis: {enabled: true}}}'
+# The humanoid with the body's angular momentum about its CoM damped while the hand is in
+# play (ours): alone, with the measured hand force in the QP's dynamics, with kappa 0.3.
+hand_sweep humanoid angular_momentum \
+    --set '{whole_body: {angular_momentum: {enabled: true, weight: 10000}}}'
+hand_sweep humanoid angular_momentum_measured --set \
+    '{whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}}}'
+hand_sweep humanoid angular_momentum_kappa03 --stage1 '{contact_planner: {kappa: 0.3}}' \
+    --set '{whole_body: {angular_momentum: {enabled: true, weight: 10000}}}'

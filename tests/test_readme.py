@@ -45,3 +45,44 @@ def test_the_module_map_names_every_module_of_the_package():
     named = set(re.findall(r"`([a-z_]+\.py)", section))
     stale = sorted(named - existing - {"make_humanoid.py"})  # the model script lives in models/
     assert not stale, f"the module map names modules that do not exist: {stale}"
+
+
+def test_the_reproduction_script_runs_every_committed_sweep_with_its_flags(tmp_path):
+    """examples/reproduce_paper.sh, run with a stand-in ``drake-handmpc`` that records its
+    arguments, runs one push-sweep per folder of docs/results/ and no other, each with the
+    Stage-1 and controller YAML, hand polygon and force range its results.json records."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    if shutil.which("bash") is None:
+        pytest.skip("no bash")
+    fake = tmp_path / "bin" / "drake-handmpc"
+    fake.parent.mkdir()
+    fake.write_text(f"#!{sys.executable}\nimport json, sys\nprint(json.dumps(sys.argv[1:]))\n")
+    fake.chmod(0o755)
+    env = dict(os.environ, PATH=f"{fake.parent}{os.pathsep}{os.environ['PATH']}",
+               OUT=str(tmp_path / "out"), SWEEP_ARGS="")
+    script = README.parent / "examples" / "reproduce_paper.sh"
+    printed = subprocess.run(["bash", str(script)], env=env, check=True, capture_output=True,
+                             text=True).stdout.splitlines()
+    sweeps = {}
+    for argv in map(json.loads, printed):
+        if argv[0] != "push-sweep":
+            continue
+        flags = dict(zip(argv[1::2], argv[2::2], strict=False))
+        assert all(key.startswith("--") for key in flags), argv
+        sweeps[Path(flags["--out"]).name.removeprefix("fig4_")] = flags
+    for path in sorted((README.parent / "docs" / "results").glob("*/results.json")):
+        settings = json.loads(path.read_text())["settings"]
+        flags = sweeps.pop(path.parent.name, None)
+        assert flags is not None, f"the script does not run {path.parent.name}"
+        assert flags["--plant"] == settings["plant"], path
+        assert flags.get("--stage1", "{}") == settings["stage1"], path
+        assert flags.get("--set", "{}") == settings.get("overrides", "{}"), path
+        assert flags.get("--hand-polygon", "conservative") == settings["hand_polygon"], path
+        assert float(flags["--force-max"]) == settings["force_max_n"], path
+        assert float(flags["--force-tol"]) == settings["force_tol_n"], path
+    assert not sweeps, f"the script runs sweeps with no committed results: {sorted(sweeps)}"
