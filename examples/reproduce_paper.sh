@@ -77,7 +77,7 @@ hand_sweep humanoid kappa05 --stage1 '{contact_planner: {kappa: 0.5}}'
 hand_sweep humanoid hand_axis --set '{whole_body: {hand_axis: {enabled: true}}}'
 # The humanoid with the body's angular momentum about its CoM damped while the hand is in
 # play (ours): alone, with the measured hand force in the QP's dynamics, with kappa 0.3, and
-# with the measured force and kappa 0.3 or the weight at 3000.
+# with the measured force and kappa 0.3, the weight at 3000, or the faster guarded approach.
 hand_sweep humanoid angular_momentum \
     --set '{whole_body: {angular_momentum: {enabled: true, weight: 10000}}}'
 hand_sweep humanoid angular_momentum_measured --set \
@@ -89,3 +89,5 @@ hand_sweep humanoid angular_momentum_measured_kappa03 \
     '{whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}}}'
 hand_sweep humanoid angular_momentum_measured_w3000 --set \
     '{whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 3000}}}'
+hand_sweep humanoid angular_momentum_measured_guard5 --set \
+    '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}}}'
