@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's seven push sweeps about 27 minutes and the humanoid's twelve about 3.7 hours
+# reduced model's seven push sweeps about 27 minutes and the humanoid's twenty about 7 hours
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
@@ -77,7 +77,8 @@ hand_sweep humanoid kappa05 --stage1 '{contact_planner: {kappa: 0.5}}'
 hand_sweep humanoid hand_axis --set '{whole_body: {hand_axis: {enabled: true}}}'
 # The humanoid with the body's angular momentum about its CoM damped while the hand is in
 # play (ours): alone, with the measured hand force in the QP's dynamics, with kappa 0.3, and
-# with the measured force and kappa 0.3, the weight at 3000, or the faster guarded approach.
+# with the measured force and kappa 0.3, the weight at 3000, or the faster guarded approach
+# (and with the hand's axis task as well).
 hand_sweep humanoid angular_momentum \
     --set '{whole_body: {angular_momentum: {enabled: true, weight: 10000}}}'
 hand_sweep humanoid angular_momentum_measured --set \
@@ -91,3 +92,5 @@ hand_sweep humanoid angular_momentum_measured_w3000 --set \
     '{whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 3000}}}'
 hand_sweep humanoid angular_momentum_measured_guard5 --set \
     '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}}}'
+hand_sweep humanoid angular_momentum_measured_guard5_axis --set \
+    '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}, hand_axis: {enabled: true}}}'
