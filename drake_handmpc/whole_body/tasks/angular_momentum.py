@@ -68,9 +68,11 @@ class AngularMomentumTask(Task):
                 "quaternion floating pelvis (its rows are the pelvis' rows of M and C v)")
         self._frames = frames
         self._inverse_mass = 1.0 / frames.total_mass
-        pelvis = model.plant.GetBodyByName("pelvis", frames.model_instance)
-        # The floating joint's positions are [quaternion (4), position of P in W (3)].
-        self._position_start = pelvis.floating_positions_start() + 4
+        self._position_start = None
+        if self.enabled:
+            pelvis = model.plant.GetBodyByName("pelvis", frames.model_instance)
+            # The floating joint's positions: [quaternion (4), position of P in W (3)].
+            self._position_start = pelvis.floating_positions_start() + 4
 
     def active(self, refs):
         if not self.enabled:
