@@ -33,6 +33,14 @@ class ConfigWithJointTask(WholeBodyControllerConfig):
         default_factory=JointTargetTaskConfig)
 
 
+def _task_model(plant, q0, frames):
+    """What the controller gives its tasks when it builds them."""
+    return task_lib.TaskModel(
+        plant=plant, frames=frames, q_nominal=q0, actuated_q_index=frames.actuated_q_index,
+        actuated_v_index=frames.actuated_v_index,
+        actuated_selection=plant.MakeActuationMatrix().T.copy())
+
+
 @pytest.fixture(scope="module")
 def setup():
     plant = MultibodyPlant(0.001)
@@ -40,10 +48,7 @@ def setup():
     plant.Finalize()
     q0 = humanoid.nominal_positions(plant)
     frames = RobotFrames.from_plant(plant, CORNERS, "right")
-    model = task_lib.TaskModel(
-        plant=plant, frames=frames, q_nominal=q0, actuated_q_index=frames.actuated_q_index,
-        actuated_v_index=frames.actuated_v_index,
-        actuated_selection=plant.MakeActuationMatrix().T.copy())
+    model = _task_model(plant, q0, frames)
     config = ConfigWithJointTask(left_elbow_target=JointTargetTaskConfig(weight=1.0))
     tasks = [group.build(name, model) for name, group in config.task_groups()]
     return plant, q0, frames, tasks
@@ -177,10 +182,7 @@ def test_hand_axis_rows_are_the_palm_angular_acceleration_normal_to_its_axis(set
     from drake_handmpc.whole_body.tasks.hand_axis import HandAxisTaskConfig, normal_pair
 
     plant, q0, frames, _ = setup
-    model = task_lib.TaskModel(
-        plant=plant, frames=frames, q_nominal=q0, actuated_q_index=frames.actuated_q_index,
-        actuated_v_index=frames.actuated_v_index,
-        actuated_selection=plant.MakeActuationMatrix().T.copy())
+    model = _task_model(plant, q0, frames)
     assert HandAxisTaskConfig().enabled is False
     task = HandAxisTaskConfig(enabled=True).build("hand_axis", model)
     refs = _references()
@@ -236,15 +238,10 @@ def test_angular_momentum_rows_are_the_rate_of_drakes_centroidal_momentum(setup)
     independent computation: Drake sums every body's momentum); its J v is Drake's
     momentum itself, and a_des is -kd times it (per kg). Off by default, and on only with
     the hand unless told otherwise."""
-    import dataclasses as dc
-
     from drake_handmpc.whole_body.tasks.angular_momentum import AngularMomentumTaskConfig
 
     plant, q0, frames, _ = setup
-    model = task_lib.TaskModel(
-        plant=plant, frames=frames, q_nominal=q0, actuated_q_index=frames.actuated_q_index,
-        actuated_v_index=frames.actuated_v_index,
-        actuated_selection=plant.MakeActuationMatrix().T.copy())
+    model = _task_model(plant, q0, frames)
     assert AngularMomentumTaskConfig().enabled is False
     task = AngularMomentumTaskConfig(enabled=True, kd=7.0).build("angular_momentum", model)
     refs = _references()
@@ -280,10 +277,10 @@ def test_angular_momentum_rows_are_the_rate_of_drakes_centroidal_momentum(setup)
         # Measured: at most 2.3e-9 N m (round-off of the differences), with |kdot| up to
         # 30 N m and |Adot v| up to 5.7 N m on these states.
         np.testing.assert_allclose(mass * (J @ vdot + jdv), kdot_fd, rtol=0, atol=1e-7)
-    unlike_the_pelvis_tree = dc.replace(frames, centroidal_shortcut=False)
+    unlike_the_pelvis_tree = dataclasses.replace(frames, centroidal_shortcut=False)
     with pytest.raises(ConfigError, match="angular_momentum needs the humanoid"):
         AngularMomentumTaskConfig(enabled=True).build(
-            "angular_momentum", dc.replace(model, frames=unlike_the_pelvis_tree))
+            "angular_momentum", dataclasses.replace(model, frames=unlike_the_pelvis_tree))
 
 
 def _desired_accelerations(plant, q0, config):
@@ -356,10 +353,7 @@ def test_free_arm_task_holds_the_other_arm_toward_its_nominal_angles(hand):
     plant.Finalize()
     q0 = humanoid.nominal_positions(plant)
     frames = RobotFrames.from_plant(plant, CORNERS, hand)
-    model = task_lib.TaskModel(
-        plant=plant, frames=frames, q_nominal=q0, actuated_q_index=frames.actuated_q_index,
-        actuated_v_index=frames.actuated_v_index,
-        actuated_selection=plant.MakeActuationMatrix().T.copy())
+    model = _task_model(plant, q0, frames)
     task = FreeArmTaskConfig(weight=1.0, kp=50.0, kd=14.0).build("free_arm", model)
     # The chain from the torso to the other palm is that arm's seven joints, in the
     # model's own order (shoulder first).

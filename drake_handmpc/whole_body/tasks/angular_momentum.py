@@ -35,19 +35,13 @@ from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.whole_body.tasks.base import Task, TaskConfig
 
 
-def centroidal_rows(M, bias, q, frames, p_com, pelvis_position_start: int):
-    """(3, nv) ``A_G`` and (3,) ``Adot_G v`` (N m) from the mass matrix ``M`` and the
-    bias ``bias`` (``C v - tau_g`` plus joint damping, which the free pelvis rows do not
-    carry) at positions ``q`` with CoM ``p_com`` (m, world)."""
-    rotation = int(frames.base_rotation_v_index[0])
-    translation = int(frames.base_translation_v_index[0])
-    p_pelvis = q[pelvis_position_start: pelvis_position_start + 3]
+def centroid_transform(p_com, p_pelvis) -> np.ndarray:
+    """(3, 6) ``[I, -skew(p_com - p_pelvis)]``: takes a wrench ``[torque; force]`` about
+    the pelvis origin to its torque about the CoM (m, world)."""
     rx, ry, rz = (p_com - p_pelvis).tolist()
-    # -skew(r) applied to the translational rows: rows of (r x F) subtracted.
-    minus_skew = np.array([[0.0, rz, -ry], [-rz, 0.0, rx], [ry, -rx, 0.0]])
-    A = M[rotation: rotation + 3] + minus_skew @ M[translation: translation + 3]
-    a = bias[rotation: rotation + 3] + minus_skew @ bias[translation: translation + 3]
-    return A, a
+    return np.array([[1.0, 0.0, 0.0, 0.0, rz, -ry],
+                     [0.0, 1.0, 0.0, -rz, 0.0, rx],
+                     [0.0, 0.0, 1.0, ry, -rx, 0.0]])
 
 
 class AngularMomentumTask(Task):
@@ -66,33 +60,40 @@ class AngularMomentumTask(Task):
             raise ConfigError(
                 f"whole_body.{name} needs the humanoid to be the whole tree under a "
                 "quaternion floating pelvis (its rows are the pelvis' rows of M and C v)")
-        self._frames = frames
         self._inverse_mass = 1.0 / frames.total_mass
-        self._position_start = None
+        self._base_rows = self._pelvis_position = None
         if self.enabled:
+            # The shortcut's pelvis velocities: [w_WP (3), v_WP (3)], consecutive.
+            rotation = int(frames.base_rotation_v_index[0])
+            self._base_rows = slice(rotation, rotation + 6)
             pelvis = model.plant.GetBodyByName("pelvis", frames.model_instance)
             # The floating joint's positions: [quaternion (4), position of P in W (3)].
-            self._position_start = pelvis.floating_positions_start() + 4
+            position = pelvis.floating_positions_start() + 4
+            self._pelvis_position = slice(position, position + 3)
 
     def active(self, refs):
         if not self.enabled:
             return False
         return not self.with_hand_only or refs.hand_tracking or refs.hand_in_contact
 
+    def _transform(self, kin) -> np.ndarray:
+        return centroid_transform(kin.p_WCcm, kin.q[self._pelvis_position])
+
     def momentum(self, kin) -> np.ndarray:
-        """(3,) centroidal angular momentum ``k_G`` at the tick's state, kg m^2/s."""
-        A, _ = centroidal_rows(kin.M, kin.bias, kin.q, self._frames, kin.p_WCcm,
-                               self._position_start)
-        return A @ kin.v
+        """(3,) centroidal angular momentum ``k_G = A_G v`` at the tick's state, kg m^2/s."""
+        return self._transform(kin) @ (kin.M[self._base_rows] @ kin.v)
 
     def fill(self, kin, refs, rows, start):
         stop = start + 3
-        A, a = centroidal_rows(kin.M, kin.bias, kin.q, self._frames, kin.p_WCcm,
-                               self._position_start)
-        scale = self._inverse_mass
-        np.multiply(A, scale, out=rows.J[start:stop])
-        rows.jdv[start:stop] = a * scale
-        rows.a_des[start:stop] = (A @ kin.v) * (-self.kd * scale)
+        X = self._transform(kin)
+        base = self._base_rows
+        J = rows.J[start:stop]
+        np.matmul(X, kin.M[base], out=J)  # A_G
+        J *= self._inverse_mass
+        # bias = C v - tau_g + d v: the free pelvis has no damping, and tau_g no torque
+        # about the CoM, so these rows are Adot_G v.
+        rows.jdv[start:stop] = (X @ kin.bias[base]) * self._inverse_mass
+        rows.a_des[start:stop] = (J @ kin.v) * -self.kd
 
     def measure(self, plant, plant_context, refs):
         raise NotImplementedError(
