@@ -12,6 +12,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from wbc_joint_task import JointTargetTaskConfig  # tests/wbc_joint_task.py
 
+from drake_handmpc.core.checks import validate_fields
 from drake_handmpc.core.errors import ConfigError
 from drake_handmpc.hand.command import HandCommand
 from drake_handmpc.stations import humanoid
@@ -281,6 +282,49 @@ def test_angular_momentum_rows_are_the_rate_of_drakes_centroidal_momentum(setup)
     with pytest.raises(ConfigError, match="angular_momentum needs the humanoid"):
         AngularMomentumTaskConfig(enabled=True).build(
             "angular_momentum", dataclasses.replace(model, frames=unlike_the_pelvis_tree))
+
+
+def test_angular_momentum_off_the_hand_ramps_with_drakes_momentum(setup):
+    """With ``disturbance_momentum`` the task acts off the hand too: its rows are the
+    hand's rows times a factor that is 0 up to that momentum per kg and 1 from twice
+    it, linear between, the momentum being Drake's about the CoM (independent of the
+    task's rows). Scaling a random state's velocity sweeps the momentum across the ramp."""
+    from drake_handmpc.whole_body.tasks.angular_momentum import AngularMomentumTaskConfig
+
+    plant, q0, frames, _ = setup
+    model = _task_model(plant, q0, frames)
+    threshold = 0.04
+    task = AngularMomentumTaskConfig(enabled=True, disturbance_momentum=threshold).build(
+        "angular_momentum", model)
+    refs = _references()
+    refs.hand_tracking = refs.hand_in_contact = False
+    assert task.active(refs)
+    with pytest.raises(ConfigError, match="angular_momentum.disturbance_momentum"):
+        validate_fields(AngularMomentumTaskConfig(disturbance_momentum=-0.01),
+                        "whole_body.angular_momentum")
+    context = plant.CreateDefaultContext()
+    mass = frames.total_mass
+    q, v_unit = _random_state(plant, q0, np.random.default_rng(5))
+    k_unit = np.linalg.norm(_centroidal_momentum(plant, context, q, v_unit)) / mass
+    seen = set()
+    for per_kg in (0.5 * threshold, 0.999 * threshold, 1.25 * threshold, 1.75 * threshold,
+                   2.0 * threshold, 3.0 * threshold):
+        v = v_unit * (per_kg / k_unit)
+        expected = min(max(per_kg / threshold - 1.0, 0.0), 1.0)
+        rows = []
+        for hand in (False, True):
+            refs.hand_in_contact = hand
+            kin = TickKinematics.allocate(plant.num_positions(), plant.num_velocities())
+            compute_kinematics(plant, plant.CreateDefaultContext(), frames, kin, q=q, v=v)
+            stack = task_lib.TaskStack.allocate(3, plant.num_velocities())
+            stack.append(task, kin, refs)
+            rows.append((stack.J[:3].copy(), stack.jdv[:3].copy(), stack.a_des[:3].copy()))
+        for off_hand, on_hand in zip(*rows):
+            np.testing.assert_allclose(off_hand, expected * on_hand, rtol=1e-9, atol=1e-14)
+        assert np.abs(rows[1][0]).max() > 0.1  # the hand's rows are not zero
+        seen.add(0.0 if expected == 0.0 else 1.0 if expected == 1.0 else 0.5)
+    assert seen == {0.0, 0.5, 1.0}
+    refs.hand_in_contact = False
 
 
 def _desired_accelerations(plant, q0, config):

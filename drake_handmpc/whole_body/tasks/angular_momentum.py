@@ -55,6 +55,7 @@ class AngularMomentumTask(Task):
         self.kd = config.kd
         self.enabled = config.enabled
         self.with_hand_only = config.with_hand_only
+        self.disturbance_momentum = config.disturbance_momentum
         frames = model.frames
         if self.enabled and not frames.centroidal_shortcut:
             raise ConfigError(
@@ -74,7 +75,16 @@ class AngularMomentumTask(Task):
     def active(self, refs):
         if not self.enabled:
             return False
+        return self._full(refs) or self.disturbance_momentum > 0.0
+
+    def _full(self, refs) -> bool:
+        """Whether the task acts at its full weight this tick (no momentum ramp)."""
         return not self.with_hand_only or refs.hand_tracking or refs.hand_in_contact
+
+    def ramp(self, momentum_per_kg: float) -> float:
+        """The rows' factor off the hand: 0 up to ``disturbance_momentum`` (m^2/s per
+        kg), rising linearly to 1 at twice it."""
+        return min(max(momentum_per_kg / self.disturbance_momentum - 1.0, 0.0), 1.0)
 
     def _transform(self, kin) -> np.ndarray:
         return centroid_transform(kin.p_WCcm, kin.q[self._pelvis_position])
@@ -93,7 +103,14 @@ class AngularMomentumTask(Task):
         # bias = C v - tau_g + d v: the free pelvis has no damping, and tau_g no torque
         # about the CoM, so these rows are Adot_G v.
         rows.jdv[start:stop] = (X @ kin.bias[base]) * self._inverse_mass
-        rows.a_des[start:stop] = (J @ kin.v) * -self.kd
+        k_per_kg = J @ kin.v
+        rows.a_des[start:stop] = k_per_kg * -self.kd
+        if not self._full(refs):
+            # Only the disturbance trigger is on: scale the rows (the weight by its square).
+            scale = self.ramp(float(np.linalg.norm(k_per_kg)))
+            J *= scale
+            rows.jdv[start:stop] *= scale
+            rows.a_des[start:stop] *= scale
 
     def measure(self, plant, plant_context, refs):
         raise NotImplementedError(
@@ -114,6 +131,13 @@ class AngularMomentumTaskConfig(TaskConfig):
     the zero-step wall, without the hand, Stage 1 on the real foot and no push, an arm
     went 3.3 cm into the wall, and all five zero-step no-hand cases of a sweep failed
     their limits at 0 N. So by default it acts only while the hand is in play.
+
+    ``disturbance_momentum`` (m^2/s per kg, 0: off) lets it act off the hand too, for a
+    robot without one: its rows are scaled by a ramp from 0 at that momentum to 1 at
+    twice it, so it acts only once a push has set the body spinning. Walking in place at
+    the zero-step wall (no hand, Stage 1 on the real foot) the momentum per kg stays under
+    0.027 m^2/s; a 90 N push for 0.1 s toward the wall at phase 0.2 raises it to 0.058
+    within 0.5 s, a 120 N one (which falls) to 0.089.
     """
 
     task: typing.ClassVar[type] = AngularMomentumTask
@@ -124,3 +148,6 @@ class AngularMomentumTaskConfig(TaskConfig):
     with_hand_only: bool = flag(True)
     weight: float = positive(10000.0)
     kd: float = nonnegative(10.0)
+    # Off the hand, act from this centroidal angular momentum per kg (m^2/s), at the full
+    # weight from twice it; 0: never off the hand.
+    disturbance_momentum: float = nonnegative(0.0)
