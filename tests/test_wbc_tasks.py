@@ -319,7 +319,7 @@ def test_angular_momentum_off_the_hand_ramps_with_drakes_momentum(setup):
             stack = task_lib.TaskStack.allocate(3, plant.num_velocities())
             stack.append(task, kin, refs)
             rows.append((stack.J[:3].copy(), stack.jdv[:3].copy(), stack.a_des[:3].copy()))
-        for off_hand, on_hand in zip(*rows):
+        for off_hand, on_hand in zip(*rows, strict=True):
             np.testing.assert_allclose(off_hand, expected * on_hand, rtol=1e-9, atol=1e-14)
         assert np.abs(rows[1][0]).max() > 0.1  # the hand's rows are not zero
         seen.add(0.0 if expected == 0.0 else 1.0 if expected == 1.0 else 0.5)
