@@ -314,7 +314,7 @@ def test_readme_table_reads_both_brackets_and_the_reasons():
         documents.append(push_sweep.summarize(records, cases))
     table = readme_table(documents).splitlines()
     # The humanoid first, then the reduced model; the paper's gains last.
-    assert table[2].startswith("| humanoid | DCM trigger [1] | 1 | 4.0 / 4.0 | 10.0 / 10.0 | "
+    assert table[2].startswith("| humanoid | DCM trigger [1] | 1 (0.2) | 4.0 / 4.0 | 10.0 / 10.0 | "
                                "+150 / +150 | 4.0 / 4.0; 16.0 / 16.0; +300 / +300 | - / -; - / - | "
                                "capture point / capture point | "
                                "hand force limit / hand force limit |")
@@ -337,7 +337,11 @@ def test_a_sweep_without_baselines_takes_the_default_modes_no_hand_cases():
     import json
     from pathlib import Path
 
-    from drake_handmpc.sweeps.push_tables import readme_table, with_baselines_of
+    from drake_handmpc.sweeps.push_tables import (
+        readme_table,
+        with_baselines_of,
+        with_default_baselines,
+    )
 
     root = Path(__file__).resolve().parents[1] / "docs" / "results"
     default = json.loads((root / "lipm_default" / "results.json").read_text())
@@ -353,6 +357,27 @@ def test_a_sweep_without_baselines_takes_the_default_modes_no_hand_cases():
     assert cell["improvement_percent"] == pytest.approx(100.0 * (hand - base) / base)
     rows = readme_table([default, dcm]).splitlines()
     assert "(no-hand cases: the default's)" in rows[-1] and "--baselines none" in rows[-1]
+    # A default sweep at other gait phases lends its no-hand cases only to the sweeps of
+    # its own phases: each hand-only sweep takes the default of its cells.
+    import copy
+
+    def shifted(document, offset, no_hand_ns=None):
+        out = copy.deepcopy(document)
+        for c in out["cells"]:
+            c["gait_phase"] = round(c["gait_phase"] + offset, 12)
+            if no_hand_ns is not None:
+                c["without_hand"]["max_impulse_ns"] = no_hand_ns
+        return out
+
+    other_default, other_dcm = shifted(default, 0.1, no_hand_ns=1.0), shifted(dcm, 0.1)
+    merged = dict(zip(("default", "other_default", "dcm", "other_dcm"), (
+        document for document, _ in with_default_baselines(
+            [default, other_default, dcm, other_dcm])), strict=True))
+    for name, donor in (("dcm", default), ("other_dcm", other_default)):
+        assert [c["without_hand"]["max_impulse_ns"] for c in merged[name]["cells"]] == [
+            c["without_hand"]["max_impulse_ns"] for c in donor["cells"]]
+    assert {c["without_hand"]["max_impulse_ns"] for c in merged["other_dcm"]["cells"]} == {1.0}
+    assert "| 5 (0, 0.2, 0.4, 0.6, 0.8) |" in readme_table([default, dcm])
 
 
 def test_walking_mpc_system_counts_its_softened_plans():

@@ -50,7 +50,8 @@ def test_the_module_map_names_every_module_of_the_package():
 def test_the_reproduction_script_runs_every_committed_sweep_with_its_flags(tmp_path):
     """examples/reproduce_paper.sh, run with a stand-in ``drake-handmpc`` that records its
     arguments, runs one push-sweep per folder of docs/results/ and no other, each with the
-    Stage-1 and controller YAML, hand polygon and force range its results.json records."""
+    Stage-1 and controller YAML, hand polygon, force range, gait phases and baselines its
+    results.json records."""
     import json
     import os
     import shutil
@@ -72,8 +73,15 @@ def test_the_reproduction_script_runs_every_committed_sweep_with_its_flags(tmp_p
     for argv in map(json.loads, printed):
         if argv[0] != "push-sweep":
             continue
-        flags = dict(zip(argv[1::2], argv[2::2], strict=False))
-        assert all(key.startswith("--") for key in flags), argv
+        flags, key = {}, None
+        for word in argv[1:]:
+            if word.startswith("--"):
+                key = word
+                flags[key] = []
+            else:
+                assert key is not None, argv
+                flags[key].append(word)
+        flags = {k: values[0] if len(values) == 1 else values for k, values in flags.items()}
         sweeps[Path(flags["--out"]).name.removeprefix("fig4_")] = flags
     for path in sorted((README.parent / "docs" / "results").glob("*/results.json")):
         settings = json.loads(path.read_text())["settings"]
@@ -85,4 +93,10 @@ def test_the_reproduction_script_runs_every_committed_sweep_with_its_flags(tmp_p
         assert flags.get("--hand-polygon", "conservative") == settings["hand_polygon"], path
         assert float(flags["--force-max"]) == settings["force_max_n"], path
         assert float(flags["--force-tol"]) == settings["force_tol_n"], path
+        cells = json.loads(path.read_text())["cells"]
+        phases = flags.get("--phases", ["0", "0.2", "0.4", "0.6", "0.8"])
+        assert sorted({c["gait_phase"] for c in cells}) == [float(p) for p in phases], path
+        baselines = ("both" if any(c["without_hand_paper"] for c in cells) else
+                     "strongest" if any(c["without_hand"] for c in cells) else "none")
+        assert flags.get("--baselines", "both") == baselines, path
     assert not sweeps, f"the script runs sweeps with no committed results: {sorted(sweeps)}"

@@ -531,15 +531,21 @@ def with_baselines_of(document: dict, donor: dict) -> dict:
     return merged
 
 
+def _grid(document: dict) -> tuple:
+    """A sweep's plant and its cells' (recovery steps, gait phase) pairs."""
+    return (document["settings"]["plant"],
+            tuple(sorted((c["recovery_steps"], c["gait_phase"]) for c in document["cells"])))
+
+
 def with_default_baselines(documents: Sequence[dict]) -> list[tuple[dict, bool]]:
     """Per document, in order: the document itself or, for a sweep run without baselines
-    (``--baselines none``), a copy with the no-hand cases of its plant's default sweep
-    among ``documents`` (:func:`with_baselines_of`); and whether they were borrowed."""
-    defaults = {d["settings"]["plant"]: d for d in documents
-                if settings_label(d["settings"]) == "default"}
+    (``--baselines none``), a copy with the no-hand cases of the default sweep among
+    ``documents`` of its plant on the same cells (walls and gait phases;
+    :func:`with_baselines_of`); and whether they were borrowed."""
+    defaults = {_grid(d): d for d in documents if settings_label(d["settings"]) == "default"}
     out = []
     for document in documents:
-        donor = defaults.get(document["settings"]["plant"])
+        donor = defaults.get(_grid(document))
         borrow = donor is not None and donor is not document and not any(
             row["n_phases_complete"] for row in document["per_distance"])
         out.append((with_baselines_of(document, donor) if borrow else document, borrow))
@@ -556,8 +562,10 @@ def readme_table(documents: Sequence[dict]) -> str:
 
     def order(document):
         label = settings_label(document["settings"])
+        phases = sorted({c["gait_phase"] for c in document["cells"]})
         return (document["settings"]["plant"] != "humanoid",
-                MODE_ORDER.index(label) if label in MODE_ORDER else len(MODE_ORDER), label)
+                MODE_ORDER.index(label) if label in MODE_ORDER else len(MODE_ORDER), label,
+                phases)
 
     lines = [
         "| plant | Stage 1 | phases | without hand, N s (0 / 1 / 2 steps) | with hand, N s | "
@@ -582,7 +590,8 @@ def readme_table(documents: Sequence[dict]) -> str:
         incomplete = "" if document["n_recorded"] == document["n_cases"] else (
             f" ({document['n_recorded']} of {document['n_cases']} cases)")
         lines.append(
-            f"| {plant} | {settings_label(settings)} [{number}] | {len(phases)}"
+            f"| {plant} | {settings_label(settings)} [{number}] | {len(phases)} "
+            f"({', '.join(f'{phase:g}' for phase in phases)})"
             f"{incomplete} | {_triple(rows, 'mean_max_impulse_without_hand_ns', '.1f')} | "
             f"{_triple(rows, 'mean_max_impulse_with_hand_ns', '.1f')} | "
             f"{_triple(rows, 'improvement_of_means_percent', '+.0f')} | {survived} | "
