@@ -94,14 +94,23 @@ def test_classifier_orders_the_events_it_finds():
     late_torque = _signals(**FELL, torque_limit_time_s=3.1)
     assert pl.classify_limit(late_torque)["reason"] == "pelvis_drop"
     # Nor is a controller failure after it (the run goes on past the fall); one before
-    # it comes first, with its time.
+    # it takes its place among the physical limits by its time: after a torque limit
+    # held from 2.2 s, a QP failing at 2.4 s is not what failed first; before it, it is.
     late_failure = _signals(**FELL, controller_failures=3, controller_failure_time_s=3.05)
     assert pl.classify_limit(late_failure)["reason"] == "pelvis_drop"
-    early_failure = _signals(**FELL, controller_failures=3, controller_failure_time_s=2.4,
+    collapse = _signals(**FELL, controller_failures=3, controller_failure_time_s=2.4,
+                        torque_limit_time_s=2.2)
+    assert pl.classify_limit(collapse)["events"][:2] == [
+        {"reason": "torque_limit", "time_s": 2.2},
+        {"reason": "controller_qp_failure", "time_s": 2.4}]
+    early_failure = _signals(**FELL, controller_failures=3, controller_failure_time_s=2.1,
                              torque_limit_time_s=2.2)
     assert pl.classify_limit(early_failure)["events"][:2] == [
-        {"reason": "controller_qp_failure", "time_s": 2.4},
+        {"reason": "controller_qp_failure", "time_s": 2.1},
         {"reason": "torque_limit", "time_s": 2.2}]
+    at_once = _signals(**FELL, controller_failures=1, controller_failure_time_s=2.2,
+                       torque_limit_time_s=2.2)
+    assert pl.classify_limit(at_once)["reason"] == "controller_qp_failure"
     # At 99 % of the limit counts only in a run that fell (the reduced hand clamps there).
     at_limit = _signals(hand_force_ratio_max=1.0, hand_at_limit_time_s=2.7)
     assert pl.recovery_verdict(at_limit)["within_limits"]
@@ -246,7 +255,7 @@ def test_stage1_and_controller_failures_count_only_up_to_the_fall():
     before = signals([True, False], 3.0)
     assert before["stage1_failures"] == 1
     assert [e["reason"] for e in pl.classify_limit(before)["events"]] == [
-        "controller_qp_failure", "stage1_failure", "pelvis_drop"]
+        "stage1_failure", "controller_qp_failure", "pelvis_drop"]  # untimed first
 
 
 def test_two_brackets_share_their_runs_and_keep_the_failing_runs(monkeypatch):

@@ -19,16 +19,20 @@ run's recorded signals (:func:`run_signals`, either plant: a small JSON-ready di
 in the sweep's results). The reasons (:data:`LIMIT_REASONS`) and
 the order in which the first is picked:
 
-1. a solver defect up to the fall: ``controller_qp_failure`` (the whole-body QP failed
-   or fell back to gravity compensation, its first failed tick at or before the fall),
-   ``stage1_failure`` (the walking MPC failed and shifted its previous plan, in a plan
-   made at or before the fall);
-2. the earliest physical limit before the fall: ``hand_force_limit`` (the true normal
-   force above the candidate's limit, or, in a run that fell, at 99 % of it: the hand
-   gave all the contact allows), ``hand_slip`` (slip on more than MAX_SLIP_FRACTION of
-   the contact samples), ``torque_limit`` (an actuator held at its torque limit for
+1. a solver defect whose time is not recorded: ``controller_qp_failure`` (a record
+   without the first failed tick's time), ``stage1_failure`` (the walking MPC failed and
+   shifted its previous plan, in a plan made at or before the fall);
+2. the earliest, by time, of a whole-body QP failure and the physical limits before
+   the fall: ``controller_qp_failure`` (the QP failed or fell back to gravity
+   compensation, its first failed tick at or before the fall; at one time it comes
+   first), ``hand_force_limit`` (the true normal force above the candidate's limit,
+   or, in a run that fell, at 99 % of it: the hand gave all the contact allows),
+   ``hand_slip`` (slip on more than MAX_SLIP_FRACTION of the contact samples),
+   ``torque_limit`` (an actuator held at its torque limit for
    ``TORQUE_SATURATION_MIN_S``; humanoid only), ``arm_in_surface`` (an upper arm or
-   forearm inside a wall or box; humanoid only);
+   forearm inside a wall or box; humanoid only). A collapsing robot's QP often fails
+   in the last few hundred milliseconds before the fall, after the limit that started
+   the collapse: ordered by time, the QP failure is named only when it came first;
 3. the hand at the fall: ``no_feasible_candidate`` (the contact MIQP ran and chose
    nothing), ``hand_not_triggered`` (the hand was never called), ``hand_late`` (it was
    reaching, or touching without load, when the robot fell);
@@ -88,7 +92,9 @@ FALL_REASON_NAMES = {
 """The plants' ``fall_reason`` words (``falls.FALL_REASONS``,
 ``stations.lipm_plant.FALL_REASONS``) -> limit reasons."""
 
-_PHYSICAL = ("hand_force_limit", "hand_slip", "torque_limit", "arm_in_surface")
+_PHYSICAL = ("controller_qp_failure", "hand_force_limit", "hand_slip", "torque_limit",
+             "arm_in_surface")
+"""The timed events of step 2 of the module docstring; at one time, in this order."""
 
 
 def recovery_verdict(signals: dict) -> dict:
@@ -139,15 +145,18 @@ def classify_limit(signals: dict) -> dict:
     fall_time = signals.get("fall_time_s") if fell else None
     push_start = float(signals.get("push_start_s") or 0.0)
     events: list[dict] = []
-    # 1. solver defects up to the fall (a record without the first failure's time: counted).
+    # 1. solver defects up to the fall that have no time (a record without the first
+    # failure's time): they cannot be placed, so they come first.
     failure_time = signals.get("controller_failure_time_s")
-    if signals.get("controller_failures", 0) > 0 and (
-            failure_time is None or _before(failure_time, fall_time)):
-        events.append({"reason": "controller_qp_failure", "time_s": failure_time})
+    physical = []
+    if signals.get("controller_failures", 0) > 0:
+        if failure_time is None:
+            events.append({"reason": "controller_qp_failure", "time_s": None})
+        elif _before(failure_time, fall_time):
+            physical.append(("controller_qp_failure", failure_time))
     if signals.get("stage1_failures", 0) > 0:
         events.append({"reason": "stage1_failure", "time_s": None})
-    # 2. physical limits before the fall, by time.
-    physical = []
+    # 2. the physical limits and a timed controller failure before the fall, by time.
     over = signals.get("hand_over_limit_time_s")
     at_limit = signals.get("hand_at_limit_time_s")
     if _before(over, fall_time):
