@@ -96,16 +96,16 @@ def main() -> int:
                         jobs.append((document["settings"], cell, side, record[force_key],
                                      bracket))
                         where.append((index, side, key))
-        # The two brackets often share their smallest failing run: run each once.
-        unique = {}
-        for job in jobs:
-            unique.setdefault((job[0]["plant"], id(job[1]), job[2], job[3], job[4]), job)
+        # One re-run per bracket (the two brackets' smallest failing runs are often the
+        # same run: each is still re-run, and judged by its own bracket).
+        unique = {(index, side, key): job for job, (index, side, key) in zip(
+            jobs, where, strict=True)}
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
             results = dict(zip(unique, pool.map(_rerun, unique.values()), strict=True))
         renamed, kept = {}, []
         for job, (index, side, key) in zip(jobs, where, strict=True):
             cell = document["cells"][index]
-            result = results[(job[0]["plant"], id(job[1]), job[2], job[3], job[4])]
+            result = results[(index, side, key)]
             label = (f"{cell['recovery_steps']} steps, phase {cell['gait_phase']:g}, {side}, "
                      f"{key}, {job[3]:g} N")
             if not result["reproduced"]:
