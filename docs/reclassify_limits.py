@@ -15,7 +15,10 @@ listed. Run from the repository root (it simulates; about 5-10 s a run)::
     python docs/reclassify_limits.py docs/results/humanoid_default [...]   # rewrites them
     python docs/reclassify_limits.py --dry-run docs/results/humanoid_*     # prints only
 
-Each rewritten ``results.json`` records what was done under ``reclassified``.
+With ``--from-signals`` the script re-runs nothing: it reads the failing runs' signals
+from the sweep folder's own ``results.jsonl`` (the runner's per-case records, which keep
+them) and classifies those, which is exact (``classify_limit`` is a pure function of the
+signals). Each rewritten ``results.json`` records what was done under ``reclassified``.
 """
 
 import argparse
@@ -69,12 +72,40 @@ def _rerun(job):
             "reason": limit["reason"], "events": limit["events"]}
 
 
+def _from_signals(records_path: Path, document: dict, unique: dict) -> dict:
+    """The classification of each bracket's smallest failing run from the signals the
+    sweep's ``results.jsonl`` kept for it (the same keys as the re-runs')."""
+    from drake_handmpc.running.push_limits import classify_limit
+
+    runs = {}
+    for line in records_path.read_text(encoding="utf-8").splitlines():
+        record = json.loads(line)
+        case = record["case"]
+        side = ("with_hand" if case["hand_enabled"] else
+                "without_hand" if case["stage1_polygon"] == "real" else "without_hand_paper")
+        runs[(case["recovery_steps"], case["gait_phase"], side)] = record["result"]
+    results = {}
+    for (index, side, key), job in unique.items():
+        cell = document["cells"][index]
+        bracket = job[4]
+        at_failure = runs[(cell["recovery_steps"], cell["gait_phase"], side)][bracket][
+            "at_failure"]
+        limit = classify_limit(at_failure["signals"])
+        results[(index, side, key)] = {
+            "reproduced": at_failure["force_n"] == job[3] and _earlier_rule_names_qp(
+                at_failure["signals"]),
+            "reason": limit["reason"], "events": limit["events"]}
+    return results
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("folders", nargs="+", type=Path)
     parser.add_argument("--dry-run", action="store_true", help="print, write nothing")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--from-signals", action="store_true",
+                        help="classify the signals the folder's results.jsonl kept; no re-run")
     args = parser.parse_args()
     from drake_handmpc.sweeps.push_tables import per_distance_rows
 
@@ -100,8 +131,11 @@ def main() -> int:
         # same run: each is still re-run, and judged by its own bracket).
         unique = {(index, side, key): job for job, (index, side, key) in zip(
             jobs, where, strict=True)}
-        with ProcessPoolExecutor(max_workers=args.workers) as pool:
-            results = dict(zip(unique, pool.map(_rerun, unique.values()), strict=True))
+        if args.from_signals:
+            results = _from_signals(folder / "results.jsonl", document, unique)
+        else:
+            with ProcessPoolExecutor(max_workers=args.workers) as pool:
+                results = dict(zip(unique, pool.map(_rerun, unique.values()), strict=True))
         renamed, kept = {}, []
         for job, (index, side, key) in zip(jobs, where, strict=True):
             cell = document["cells"][index]
@@ -121,9 +155,11 @@ def main() -> int:
             continue
         document["per_distance"] = per_distance_rows(document["cells"])
         document["reclassified"] = {
-            "by": "python docs/reclassify_limits.py",
+            "by": "python docs/reclassify_limits.py" + (
+                " --from-signals" if args.from_signals else ""),
             "rule": "controller_qp_failure ordered by time among the physical limits",
-            "reruns": len(unique), "brackets": len(jobs), "renamed": renamed,
+            "reruns": 0 if args.from_signals else len(unique), "brackets": len(jobs),
+            "renamed": renamed,
             "not_reproduced_kept": kept}
         path.write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")
         print(f"{path}: {len(jobs)} brackets, {len(renamed)} renamed, {len(kept)} kept",
