@@ -22,7 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-from drake_handmpc.sweeps.push_tables import readme_table, with_default_baselines
+from drake_handmpc.sweeps.push_readme import readme_table, with_default_baselines
 
 ROOT = Path(__file__).resolve().parent / "results"
 

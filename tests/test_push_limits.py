@@ -303,7 +303,7 @@ def _sweep_record(case, within_ns, survived_ns, reason):
 def test_readme_table_reads_both_brackets_and_the_reasons():
     from drake_handmpc.experiments import push_sweep
     from drake_handmpc.sweeps import push as pr
-    from drake_handmpc.sweeps.push_tables import readme_table, sweep_command
+    from drake_handmpc.sweeps.push_readme import readme_table, sweep_command
 
     documents = []
     for plant, stage1 in (("lipm", "{}"), ("humanoid", "{contact_planner: {trigger: dcm}}")):
@@ -346,7 +346,7 @@ def test_a_sweep_without_baselines_takes_the_default_modes_no_hand_cases():
     import json
     from pathlib import Path
 
-    from drake_handmpc.sweeps.push_tables import (
+    from drake_handmpc.sweeps.push_readme import (
         readme_table,
         with_baselines_of,
         with_default_baselines,
@@ -444,7 +444,8 @@ def test_hand_polygon_real_plans_the_hands_runs_on_the_baselines_foot():
 
     from drake_handmpc.experiments.push_recovery import add_push_arguments, cases_from_args
     from drake_handmpc.sweeps.push_protocol import REAL_POLYGON_SCALE, TOWARD_WALL_XY
-    from drake_handmpc.sweeps.push_tables import grid_settings, settings_label, stage1_label
+    from drake_handmpc.sweeps.push_readme import settings_label, stage1_label
+    from drake_handmpc.sweeps.push_tables import grid_settings
 
     parser = argparse.ArgumentParser()
     add_push_arguments(parser, default_plant="lipm", default_distances=[1],
@@ -479,7 +480,8 @@ def test_set_gives_every_run_its_fields_and_the_results_name_them():
     from drake_handmpc.experiments.push_recovery import add_push_arguments, cases_from_args
     from drake_handmpc.sweeps import push as pr
     from drake_handmpc.sweeps.push_protocol import TOWARD_WALL_XY
-    from drake_handmpc.sweeps.push_tables import grid_settings, settings_label, sweep_command
+    from drake_handmpc.sweeps.push_readme import settings_label, sweep_command
+    from drake_handmpc.sweeps.push_tables import grid_settings
 
     parser = argparse.ArgumentParser()
     add_push_arguments(parser, default_plant="humanoid", default_distances=[1],

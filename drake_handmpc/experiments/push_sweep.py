@@ -65,6 +65,7 @@ from drake_handmpc.sweeps import (
     add_executor_arguments,
     push,
     push_protocol,
+    push_readme,
     push_tables,
     save_figure,
 )
@@ -231,7 +232,7 @@ def plot_push_sweep(summary: dict, path: Path, note: str = "") -> None:
     mean_axis.set_ylim(0.0, 1.3 * top)
     handles, labels = axes[0].get_legend_handles_labels()
     settings = summary["settings"]
-    label = push_tables.settings_label(settings)
+    label = push_readme.settings_label(settings)
     fig.suptitle(f"{settings['plant']}, Stage 1 {label}{note}: max "
                  f"impulse of a {settings['push_duration_s']:g} s push toward the wall\n"
                  f"bars: recovered within the contact's limits; ticks: survived at all; "

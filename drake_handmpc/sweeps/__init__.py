@@ -10,6 +10,8 @@
 - :mod:`~drake_handmpc.sweeps.workers`: cheap real workers (tests, ``bench-sweep``).
 - :mod:`~drake_handmpc.sweeps.push`, :mod:`~drake_handmpc.sweeps.push_tables`:
   the push-recovery case, the force bisection, and the tables of its records;
+  :mod:`~drake_handmpc.sweeps.push_readme`: across sweeps, a sweep's label and command
+  line and the README's table of sweeps;
   :mod:`~drake_handmpc.running.push_limits`: when a push counts as recovered
   within the contact's limits, and what failed first when it did not.
 
