@@ -94,3 +94,10 @@ hand_sweep humanoid angular_momentum_measured_guard5 --set \
     '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}}}'
 hand_sweep humanoid angular_momentum_measured_guard5_axis --set \
     '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}, hand_axis: {enabled: true}}}'
+# The same three options with the angular momentum task also offered off the hand, from
+# 0.04 m^2/s per kg (ours), with the strongest baseline's cases too: the robot without a
+# hand gets the task as well.
+drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
+    --baselines strongest --set \
+    '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000, disturbance_momentum: 0.04}}}' \
+    --out "$out/fig4_humanoid_angular_momentum_measured_guard5_disturbance" $sweep_args
