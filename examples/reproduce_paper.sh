@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's seven push sweeps about 27 minutes and the humanoid's twenty about 7 hours
+# reduced model's seven push sweeps about 27 minutes and the humanoid's twenty-three
+# about 8.5 hours
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
@@ -101,3 +102,11 @@ drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-
     --baselines strongest --set \
     '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000, disturbance_momentum: 0.04}}}' \
     --out "$out/fig4_humanoid_angular_momentum_measured_guard5_disturbance" $sweep_args
+# The default and the three options of the hand and the controller (the measured force in
+# the QP's dynamics, the guard at 5 m/s^2, the angular momentum task; their hand cases
+# only) at the five gait phases between the protocol's.
+drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-points 2 \
+    --phases 0.1 0.3 0.5 0.7 0.9 --out "$out/fig4_humanoid_default_phases_between" $sweep_args
+hand_sweep humanoid angular_momentum_measured_guard5_phases_between \
+    --phases 0.1 0.3 0.5 0.7 0.9 --set \
+    '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}}}'
