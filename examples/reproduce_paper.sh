@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Reproduces the README's results table, one command each, into out/paper/. Long: on a
 # 2-core machine with 2 workers the qp-compare sweep takes about half a minute, the
-# reduced model's seven push sweeps about 27 minutes and the humanoid's twenty-three
-# about 8.5 hours
+# reduced model's seven push sweeps about 27 minutes and the humanoid's twenty-four
+# about 8.7 hours
 # (every sweep resumes if interrupted: run this script again).
 # Pass extra sweep flags through SWEEP_ARGS, e.g.
 # SWEEP_ARGS="--executor ray --ray-address ray://head:10001".
@@ -110,3 +110,6 @@ drake-handmpc push-sweep --plant humanoid --force-max 480 --force-tol 30 --grid-
 hand_sweep humanoid angular_momentum_measured_guard5_phases_between \
     --phases 0.1 0.3 0.5 0.7 0.9 --set \
     '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}}}'
+hand_sweep humanoid angular_momentum_measured_guard5_axis_phases_between \
+    --phases 0.1 0.3 0.5 0.7 0.9 --set \
+    '{hand: {contact_phase: {guard_deceleration_mps2: 5.0}}, whole_body: {feedback_force_in_dynamics: measured, angular_momentum: {enabled: true, weight: 10000}, hand_axis: {enabled: true}}}'
