@@ -72,7 +72,7 @@ def _rerun(job):
             "reason": limit["reason"], "events": limit["events"]}
 
 
-def _from_signals(records_path: Path, document: dict, unique: dict) -> dict:
+def _from_signals(records_path: Path, document: dict, jobs: dict) -> dict:
     """The classification of each bracket's smallest failing run from the signals the
     sweep's ``results.jsonl`` kept for it (the same keys as the re-runs')."""
     from drake_handmpc.running.push_limits import classify_limit
@@ -85,7 +85,7 @@ def _from_signals(records_path: Path, document: dict, unique: dict) -> dict:
                 "without_hand" if case["stage1_polygon"] == "real" else "without_hand_paper")
         runs[(case["recovery_steps"], case["gait_phase"], side)] = record["result"]
     results = {}
-    for (index, side, key), job in unique.items():
+    for (index, side, key), job in jobs.items():
         cell = document["cells"][index]
         bracket = job[4]
         at_failure = runs[(cell["recovery_steps"], cell["gait_phase"], side)][bracket][
@@ -116,7 +116,9 @@ def main() -> int:
             print(f"{path}: not a humanoid sweep (the reduced model has no whole-body QP)",
                   file=sys.stderr)
             return 2
-        jobs, where = [], []
+        # One re-run per bracket, keyed by (cell index, side, reason key): the two
+        # brackets' smallest failing runs are often the same run, each judged by its own.
+        jobs = {}
         for index, cell in enumerate(document["cells"]):
             for side in SIDES:
                 record = cell.get(side)
@@ -124,20 +126,15 @@ def main() -> int:
                     continue
                 for key, force_key, bracket in BRACKETS:
                     if record.get(key) == QP and record.get(force_key) is not None:
-                        jobs.append((document["settings"], cell, side, record[force_key],
-                                     bracket))
-                        where.append((index, side, key))
-        # One re-run per bracket (the two brackets' smallest failing runs are often the
-        # same run: each is still re-run, and judged by its own bracket).
-        unique = {(index, side, key): job for job, (index, side, key) in zip(
-            jobs, where, strict=True)}
+                        jobs[(index, side, key)] = (document["settings"], cell, side,
+                                                    record[force_key], bracket)
         if args.from_signals:
-            results = _from_signals(folder / "results.jsonl", document, unique)
+            results = _from_signals(folder / "results.jsonl", document, jobs)
         else:
             with ProcessPoolExecutor(max_workers=args.workers) as pool:
-                results = dict(zip(unique, pool.map(_rerun, unique.values()), strict=True))
+                results = dict(zip(jobs, pool.map(_rerun, jobs.values()), strict=True))
         renamed, kept = {}, []
-        for job, (index, side, key) in zip(jobs, where, strict=True):
+        for (index, side, key), job in jobs.items():
             cell = document["cells"][index]
             result = results[(index, side, key)]
             label = (f"{cell['recovery_steps']} steps, phase {cell['gait_phase']:g}, {side}, "
@@ -158,7 +155,7 @@ def main() -> int:
             "by": "python docs/reclassify_limits.py" + (
                 " --from-signals" if args.from_signals else ""),
             "rule": "controller_qp_failure ordered by time among the physical limits",
-            "reruns": 0 if args.from_signals else len(unique), "brackets": len(jobs),
+            "reruns": 0 if args.from_signals else len(jobs), "brackets": len(jobs),
             "renamed": renamed,
             "not_reproduced_kept": kept}
         path.write_text(json.dumps(document, indent=2) + "\n", encoding="utf-8")

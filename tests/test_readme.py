@@ -58,6 +58,8 @@ def test_the_reproduction_script_runs_every_committed_sweep_with_its_flags(tmp_p
     import subprocess
     import sys
 
+    from drake_handmpc.experiments.push_sweep import DEFAULT_PHASES
+
     if shutil.which("bash") is None:
         pytest.skip("no bash")
     fake = tmp_path / "bin" / "drake-handmpc"
@@ -94,8 +96,9 @@ def test_the_reproduction_script_runs_every_committed_sweep_with_its_flags(tmp_p
         assert float(flags["--force-max"]) == settings["force_max_n"], path
         assert float(flags["--force-tol"]) == settings["force_tol_n"], path
         cells = json.loads(path.read_text())["cells"]
-        phases = flags.get("--phases", ["0", "0.2", "0.4", "0.6", "0.8"])
-        assert sorted({c["gait_phase"] for c in cells}) == [float(p) for p in phases], path
+        phases = ([float(p) for p in flags["--phases"]] if "--phases" in flags
+                  else list(DEFAULT_PHASES))
+        assert sorted({c["gait_phase"] for c in cells}) == phases, path
         baselines = ("both" if any(c["without_hand_paper"] for c in cells) else
                      "strongest" if any(c["without_hand"] for c in cells) else "none")
         assert flags.get("--baselines", "both") == baselines, path

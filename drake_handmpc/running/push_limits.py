@@ -92,7 +92,7 @@ FALL_REASON_NAMES = {
 """The plants' ``fall_reason`` words (``falls.FALL_REASONS``,
 ``stations.lipm_plant.FALL_REASONS``) -> limit reasons."""
 
-_PHYSICAL = ("controller_qp_failure", "hand_force_limit", "hand_slip", "torque_limit",
+_TIMED = ("controller_qp_failure", "hand_force_limit", "hand_slip", "torque_limit",
              "arm_in_surface")
 """The timed events of step 2 of the module docstring; at one time, in this order."""
 
@@ -136,8 +136,9 @@ def classify_limit(signals: dict) -> dict:
     Returns:
         ``{"reason": one of LIMIT_REASONS, "time_s": when (s, None if untimed),
         "events": [{"reason", "time_s"}, ...]}``: every failure event found, in the
-        order of the module docstring (timed physical limits by time), the first
-        being ``reason``; ``reason`` is ``"none"`` when the run recovered within limits.
+        order of the module docstring (a timed QP failure and the physical limits by
+        time), the first being ``reason``; ``reason`` is ``"none"`` when the run
+        recovered within limits.
     """
     if recovery_verdict(signals)["within_limits"]:
         return {"reason": "none", "time_s": None, "events": []}
@@ -148,33 +149,33 @@ def classify_limit(signals: dict) -> dict:
     # 1. solver defects up to the fall that have no time (a record without the first
     # failure's time): they cannot be placed, so they come first.
     failure_time = signals.get("controller_failure_time_s")
-    physical = []
+    timed = []
     if signals.get("controller_failures", 0) > 0:
         if failure_time is None:
             events.append({"reason": "controller_qp_failure", "time_s": None})
         elif _before(failure_time, fall_time):
-            physical.append(("controller_qp_failure", failure_time))
+            timed.append(("controller_qp_failure", failure_time))
     if signals.get("stage1_failures", 0) > 0:
         events.append({"reason": "stage1_failure", "time_s": None})
     # 2. the physical limits and a timed controller failure before the fall, by time.
     over = signals.get("hand_over_limit_time_s")
     at_limit = signals.get("hand_at_limit_time_s")
     if _before(over, fall_time):
-        physical.append(("hand_force_limit", over))
+        timed.append(("hand_force_limit", over))
     elif fell and _before(at_limit, fall_time):
-        physical.append(("hand_force_limit", at_limit))
+        timed.append(("hand_force_limit", at_limit))
     slip = signals.get("slip_fraction")
     if slip is not None and slip > MAX_SLIP_FRACTION and _before(
             signals.get("hand_slip_time_s"), fall_time):
-        physical.append(("hand_slip", signals["hand_slip_time_s"]))
+        timed.append(("hand_slip", signals["hand_slip_time_s"]))
     torque = signals.get("torque_limit_time_s")
     if fell and _before(torque, fall_time):
-        physical.append(("torque_limit", torque))
+        timed.append(("torque_limit", torque))
     arm = signals.get("arm_in_surface_time_s")
     if _before(arm, fall_time):
-        physical.append(("arm_in_surface", arm))
-    physical.sort(key=lambda item: (item[1], _PHYSICAL.index(item[0])))
-    events.extend({"reason": name, "time_s": float(time)} for name, time in physical)
+        timed.append(("arm_in_surface", arm))
+    timed.sort(key=lambda item: (item[1], _TIMED.index(item[0])))
+    events.extend({"reason": name, "time_s": float(time)} for name, time in timed)
     # 3. the hand at the fall.
     if fell and signals.get("hand_enabled"):
         contact = signals.get("loaded_contact_time_s")

@@ -91,12 +91,24 @@ class AngularMomentumTask(Task):
 
     def momentum(self, kin) -> np.ndarray:
         """(3,) centroidal angular momentum ``k_G = A_G v`` at the tick's state, kg m^2/s."""
-        return self._transform(kin) @ (kin.M[self._base_rows] @ kin.v)
+        return self._momentum(self._transform(kin), kin)
+
+    def _momentum(self, X, kin) -> np.ndarray:
+        # X (M_b v): the 6-row product first, without forming the 3 x nv A_G.
+        return X @ (kin.M[self._base_rows] @ kin.v)
 
     def fill(self, kin, refs, rows, start):
         stop = start + 3
         X = self._transform(kin)
         base = self._base_rows
+        full = self._full(refs)
+        if not full and self.ramp(
+                float(np.linalg.norm(self._momentum(X, kin))) * self._inverse_mass) == 0.0:
+            # Off the hand below the ramp (most ticks): zero rows, without the 3 x nv A_G.
+            rows.J[start:stop] = 0.0
+            rows.jdv[start:stop] = 0.0
+            rows.a_des[start:stop] = 0.0
+            return
         J = rows.J[start:stop]
         np.matmul(X, kin.M[base], out=J)  # A_G
         J *= self._inverse_mass
@@ -105,7 +117,7 @@ class AngularMomentumTask(Task):
         rows.jdv[start:stop] = (X @ kin.bias[base]) * self._inverse_mass
         k_per_kg = J @ kin.v
         rows.a_des[start:stop] = k_per_kg * -self.kd
-        if not self._full(refs):
+        if not full:
             # Only the disturbance trigger is on: scale the rows (the weight by its square).
             scale = self.ramp(float(np.linalg.norm(k_per_kg)))
             J *= scale
